@@ -1,0 +1,140 @@
+//! What a calibration works on: the robot description and the measured
+//! dataset, in internal units (mm, radians). `io` fills these from files.
+
+use crate::geom::Vec3;
+use crate::kin::{DhRow, JointKind};
+use std::path::PathBuf;
+
+/// Length unit of a robot file; internal computations are in mm.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum LengthUnit {
+    #[default]
+    Mm,
+    M,
+}
+
+impl LengthUnit {
+    /// Millimetres per unit.
+    pub fn to_mm(self) -> f64 {
+        match self {
+            LengthUnit::Mm => 1.0,
+            LengthUnit::M => 1000.0,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LengthUnit::Mm => "mm",
+            LengthUnit::M => "m",
+        }
+    }
+}
+
+/// Laser-tracker noise model (INTERFACE.md `[tracker]`): 1σ along the beam
+/// (mm) and 1σ of each angle (rad); across the beam σ = angle × distance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackerModel {
+    pub sigma_range: f64,
+    pub sigma_angle: f64,
+}
+
+impl TrackerModel {
+    /// The 3×3 covariance (mm²) of a point at `p` in the tracker frame.
+    pub fn covariance(&self, p: &Vec3) -> nalgebra::Matrix3<f64> {
+        let r = p.norm().max(1e-9);
+        let e = p / r;
+        let s_across = self.sigma_angle * r;
+        let radial = e * e.transpose();
+        radial * self.sigma_range.powi(2) + (nalgebra::Matrix3::identity() - radial) * s_across.powi(2)
+    }
+}
+
+/// Controller coupling (0-based joints): physical q[joint] = reading q[joint] + factor · reading q[with].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coupling {
+    pub joint: usize,
+    pub with: usize,
+    pub factor: f64,
+}
+
+/// A robot description.
+#[derive(Clone, Debug)]
+pub struct Robot {
+    pub name: String,
+    pub length_unit: LengthUnit,
+    pub joints: Vec<JointKind>,
+    /// Controller readings at home, physical (coupling applied), rad / mm.
+    pub home_q: Vec<f64>,
+    pub tracker: Option<TrackerModel>,
+    pub couplings: Vec<Coupling>,
+    /// Nominal standard DH (offsets at zero reading), rad / mm.
+    pub nominal: Option<Vec<DhRow>>,
+}
+
+impl Robot {
+    /// Physical joint values from controller readings in internal units.
+    pub fn apply_coupling(&self, reading: &[f64]) -> Vec<f64> {
+        let mut q = reading.to_vec();
+        for c in &self.couplings {
+            q[c.joint] = reading[c.joint] + c.factor * reading[c.with];
+        }
+        q
+    }
+}
+
+/// One measured point.
+#[derive(Clone, Copy, Debug)]
+pub struct Point {
+    pub pos: Vec3,
+    /// Isotropic 1σ per coordinate (mm), if the row gave one.
+    pub sigma: Option<f64>,
+    /// 1-based line of the file it came from.
+    pub line: usize,
+}
+
+/// One robot configuration.
+#[derive(Clone, Debug)]
+pub struct Pose {
+    pub id: String,
+    /// 1-based joint its sweep moves, or 0 for a free pose.
+    pub joint: usize,
+    /// Index into `Dataset::sweeps` (None for free poses).
+    pub sweep: Option<usize>,
+    /// Physical joint values (coupling applied), rad / mm.
+    pub q: Option<Vec<f64>>,
+    /// Indexed by target; None where the target was not seen.
+    pub points: Vec<Option<Point>>,
+    pub line: usize,
+}
+
+/// A run of poses moving one joint, in file order.
+#[derive(Clone, Debug)]
+pub struct Sweep {
+    pub label: String,
+    /// 1-based joint.
+    pub joint: usize,
+    pub poses: Vec<usize>,
+    pub line: usize,
+}
+
+/// A measurement file, parsed and checked.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub source: PathBuf,
+    pub targets: Vec<String>,
+    pub poses: Vec<Pose>,
+    pub sweeps: Vec<Sweep>,
+    pub has_readings: bool,
+}
+
+impl Dataset {
+    /// Number of measured points.
+    pub fn point_count(&self) -> usize {
+        self.poses.iter().map(|p| p.points.iter().flatten().count()).sum()
+    }
+
+    /// Sweeps of joint `j` (1-based).
+    pub fn sweeps_of(&self, j: usize) -> impl Iterator<Item = &Sweep> {
+        self.sweeps.iter().filter(move |s| s.joint == j)
+    }
+}

@@ -1,0 +1,79 @@
+//! What identification produces, in internal units.
+
+use crate::geom::Vec3;
+use crate::kin::Chain;
+
+/// Which estimator produced a result.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    ClosedForm,
+    Circle,
+    Chain,
+}
+
+impl Method {
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::ClosedForm => "closed-form",
+            Method::Circle => "circle",
+            Method::Chain => "chain",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Method> {
+        match s {
+            "closed-form" => Some(Method::ClosedForm),
+            "circle" => Some(Method::Circle),
+            "chain" => Some(Method::Chain),
+            _ => None,
+        }
+    }
+}
+
+/// 1σ uncertainty of one axis: direction (rad, root-sum-square across the
+/// axis) and point (mm, across the axis at the reported point).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AxisStd {
+    pub direction: Option<f64>,
+    pub point: Option<f64>,
+}
+
+/// Residual statistics of the final model over every measured point (mm).
+#[derive(Clone, Debug, Default)]
+pub struct Residuals {
+    pub count: usize,
+    pub rms: f64,
+    pub max: f64,
+    /// (pose id, target name) of points rejected as outliers.
+    pub outlier_points: Vec<(String, String)>,
+}
+
+/// One sweep's summary.
+#[derive(Clone, Debug)]
+pub struct SweepReport {
+    pub label: String,
+    pub joint: usize,
+    pub poses: usize,
+    /// Total signed motion first → last pose (rad or mm).
+    pub range: f64,
+    /// RMS of the sweep's residuals (mm).
+    pub rms: f64,
+}
+
+/// An identified model: everything the result file holds.
+#[derive(Clone, Debug)]
+pub struct Calibration {
+    pub method: Method,
+    /// Axes at the reference configuration, tracker frame.
+    pub chain: Chain,
+    /// Controller readings of the reference configuration (rad / mm).
+    pub reference_q: Vec<f64>,
+    pub targets: Vec<(String, Vec3)>,
+    /// Per pose θ relative to the reference (rad / mm).
+    pub joint_values: Vec<(String, Vec<f64>)>,
+    pub axis_std: Vec<AxisStd>,
+    pub residuals: Residuals,
+    pub sweeps: Vec<SweepReport>,
+    /// Plain sentences about what the data could not give, or looks wrong.
+    pub warnings: Vec<String>,
+}

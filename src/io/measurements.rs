@@ -1,0 +1,278 @@
+//! Measurement file (CSV, INTERFACE.md "Measurement file").
+
+use super::text::read_text;
+use crate::calib::{Dataset, Point, Pose, Robot, Sweep};
+use crate::error::{Error, Result};
+use crate::geom::Vec3;
+use crate::kin::JointKind;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// Parses and checks a measurement file against a robot (INTERFACE.md's list
+/// of bad inputs: each is refused naming the file, the line and the column).
+///
+/// ```
+/// let dir = std::env::temp_dir().join("axcal-doc-meas");
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let rp = dir.join("r.toml");
+/// std::fs::write(&rp, "joints = [\"R\"]\n").unwrap();
+/// let mp = dir.join("m.csv");
+/// std::fs::write(&mp, "pose,joint,target,x,y,z\np0,1,A,1,0,0\np1,1,A,0,1,0\np2,1,A,-1,0,0\n").unwrap();
+/// let robot = axcal::io::read_robot(&rp).unwrap();
+/// let ds = axcal::io::read_measurements(&mp, &robot).unwrap();
+/// assert_eq!(ds.sweeps[0].poses.len(), 3);
+/// ```
+pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
+    let text = read_text(path)?;
+    let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .comment(Some(b'#'))
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(text.as_bytes());
+    let mut records = rdr.records();
+    let header = loop {
+        match records.next() {
+            None => return Err(Error::input(path, Some(1), "empty file: expected a header row (pose,joint,target,x,y,z[,q1..qN][,sigma][,sweep])")),
+            Some(Err(e)) => return Err(csv_err(path, &e)),
+            Some(Ok(r)) if r.iter().all(|f| f.is_empty()) => continue,
+            Some(Ok(r)) => break r,
+        }
+    };
+    let hline = header.position().map_or(1, |p| p.line() as usize);
+    let mut col: HashMap<String, usize> = HashMap::new();
+    for (i, name) in header.iter().enumerate() {
+        let key = name.to_ascii_lowercase();
+        if key.is_empty() {
+            continue;
+        }
+        if col.insert(key.clone(), i).is_some() {
+            return Err(err(hline, format!("column '{name}' appears twice in the header")));
+        }
+    }
+    for req in ["pose", "joint", "target", "x", "y", "z"] {
+        if !col.contains_key(req) {
+            return Err(err(hline, format!("missing column '{req}' (header must name pose, joint, target, x, y, z)")));
+        }
+    }
+    let n = robot.joints.len();
+    let q_cols: Vec<usize> = col.keys().filter_map(|k| k.strip_prefix('q').and_then(|d| d.parse::<usize>().ok())).collect();
+    let has_q = !q_cols.is_empty();
+    if has_q {
+        if let Some(bad) = q_cols.iter().find(|&&k| k < 1 || k > n) {
+            return Err(err(hline, format!("column 'q{bad}': the robot has {n} joints (q1..q{n})")));
+        }
+        if let Some(miss) = (1..=n).find(|k| !col.contains_key(&format!("q{k}"))) {
+            return Err(err(hline, format!("missing column 'q{miss}': joint readings are all (q1..q{n}) or none")));
+        }
+    }
+    let idx = |k: &str| col.get(k).copied();
+    let (c_pose, c_joint, c_target) = (idx("pose").unwrap(), idx("joint").unwrap(), idx("target").unwrap());
+    let c_xyz = [idx("x").unwrap(), idx("y").unwrap(), idx("z").unwrap()];
+    let c_sigma = idx("sigma");
+    let c_sweep = idx("sweep");
+    let c_q: Vec<usize> = if has_q { (1..=n).map(|k| idx(&format!("q{k}")).unwrap()).collect() } else { vec![] };
+    let ncols = header.len();
+    let s = robot.length_unit.to_mm();
+
+    let mut targets: Vec<String> = Vec::new();
+    let mut target_idx: HashMap<String, usize> = HashMap::new();
+    let mut poses: Vec<Pose> = Vec::new();
+    let mut pose_idx: HashMap<String, usize> = HashMap::new();
+    let mut pose_meta: Vec<(usize, Option<String>, Option<Vec<f64>>)> = Vec::new(); // joint, sweep label, raw q
+    let mut sweeps: Vec<Sweep> = Vec::new();
+    let mut sweep_idx: HashMap<String, usize> = HashMap::new();
+
+    for rec in records {
+        let rec = rec.map_err(|e| csv_err(path, &e))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        if rec.iter().all(|f| f.is_empty()) {
+            continue;
+        }
+        if rec.len() != ncols {
+            return Err(err(line, format!("{} fields, but the header has {ncols}", rec.len())));
+        }
+        let field = |c: usize, name: &str| -> Result<&str> {
+            let f = rec.get(c).unwrap_or("");
+            if f.is_empty() {
+                Err(err(line, format!("column '{name}' is empty")))
+            } else {
+                Ok(f)
+            }
+        };
+        let number = |c: usize, name: &str| -> Result<f64> {
+            let f = field(c, name)?;
+            match f.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                Ok(_) => Err(err(line, format!("column '{name}': '{f}' is not a finite number"))),
+                Err(_) => Err(err(line, format!("column '{name}': '{f}' is not a number"))),
+            }
+        };
+        let pose_id = field(c_pose, "pose")?.to_string();
+        let jtxt = field(c_joint, "joint")?;
+        let joint: usize = match jtxt.parse::<usize>() {
+            Ok(j) if j <= n => j,
+            Ok(j) => return Err(err(line, format!("column 'joint': joint {j} does not exist (the robot has {n} joints; 0 = free pose)"))),
+            Err(_) => return Err(err(line, format!("column 'joint': '{jtxt}' is not a joint number (1..{n}, or 0 for a free pose)"))),
+        };
+        let target = field(c_target, "target")?.to_string();
+        let pos = Vec3::new(number(c_xyz[0], "x")? * s, number(c_xyz[1], "y")? * s, number(c_xyz[2], "z")? * s);
+        let sigma = match c_sigma {
+            Some(c) if !rec.get(c).unwrap_or("").is_empty() => {
+                let v = number(c, "sigma")?;
+                if v <= 0.0 {
+                    return Err(err(line, format!("column 'sigma': {v} is not positive")));
+                }
+                Some(v * s)
+            }
+            _ => None,
+        };
+        let sweep_label = if joint == 0 {
+            None
+        } else {
+            Some(match c_sweep.map(|c| rec.get(c).unwrap_or("")) {
+                Some(l) if !l.is_empty() => l.to_string(),
+                _ => joint.to_string(),
+            })
+        };
+        let q = if has_q {
+            let mut q = Vec::with_capacity(n);
+            for (k, &c) in c_q.iter().enumerate() {
+                q.push(number(c, &format!("q{}", k + 1))?);
+            }
+            Some(q)
+        } else {
+            None
+        };
+        let ti = *target_idx.entry(target.clone()).or_insert_with(|| {
+            targets.push(target.clone());
+            for p in poses.iter_mut() {
+                p.points.push(None);
+            }
+            targets.len() - 1
+        });
+        let pi = match pose_idx.get(&pose_id) {
+            Some(&pi) => {
+                let (pj, ps, pq) = &pose_meta[pi];
+                let first = poses[pi].line;
+                if *pj != joint {
+                    return Err(err(line, format!("pose '{pose_id}' has joint {joint} here but joint {pj} on line {first}")));
+                }
+                if *ps != sweep_label {
+                    return Err(err(line, format!("pose '{pose_id}' has sweep '{}' here but '{}' on line {first}", sweep_label.as_deref().unwrap_or(""), ps.as_deref().unwrap_or(""))));
+                }
+                if let (Some(a), Some(b)) = (pq, &q) {
+                    if let Some(k) = (0..n).find(|&k| a[k] != b[k]) {
+                        return Err(err(line, format!("pose '{pose_id}' has q{} = {} here but {} on line {first}", k + 1, b[k], a[k])));
+                    }
+                }
+                pi
+            }
+            None => {
+                let sweep = match &sweep_label {
+                    None => None,
+                    Some(l) => Some(match sweep_idx.get(l) {
+                        Some(&si) => {
+                            if sweeps[si].joint != joint {
+                                return Err(err(line, format!("sweep '{l}' moves joint {} (line {}), not joint {joint}", sweeps[si].joint, sweeps[si].line)));
+                            }
+                            si
+                        }
+                        None => {
+                            sweeps.push(Sweep { label: l.clone(), joint, poses: vec![], line });
+                            sweep_idx.insert(l.clone(), sweeps.len() - 1);
+                            sweeps.len() - 1
+                        }
+                    }),
+                };
+                let qi = q.as_ref().map(|raw| {
+                    let internal: Vec<f64> = raw.iter().zip(&robot.joints).map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s }).collect();
+                    robot.apply_coupling(&internal)
+                });
+                poses.push(Pose { id: pose_id.clone(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
+                pose_meta.push((joint, sweep_label.clone(), q.clone()));
+                pose_idx.insert(pose_id.clone(), poses.len() - 1);
+                if let Some(si) = sweep {
+                    sweeps[si].poses.push(poses.len() - 1);
+                }
+                poses.len() - 1
+            }
+        };
+        if let Some(prev) = &poses[pi].points[ti] {
+            return Err(err(line, format!("pose '{pose_id}' has target '{target}' twice (first on line {})", prev.line)));
+        }
+        poses[pi].points[ti] = Some(Point { pos, sigma, line });
+    }
+    if poses.is_empty() {
+        return Err(Error::input(path, Some(hline), "no data rows after the header"));
+    }
+    for sw in &sweeps {
+        if sw.poses.len() < 3 {
+            return Err(err(sw.line, format!("sweep '{}' (joint {}) has {} poses; a sweep needs at least 3", sw.label, sw.joint, sw.poses.len())));
+        }
+    }
+    if let Some(free) = poses.iter().find(|p| p.joint == 0) {
+        if !has_q {
+            return Err(err(free.line, format!("pose '{}' is a free pose (joint 0), which needs joint readings q1..q{n}", free.id)));
+        }
+        let all_swept = (1..=n).all(|j| sweeps.iter().any(|s| s.joint == j));
+        if robot.nominal.is_none() && !all_swept {
+            return Err(err(free.line, format!("pose '{}' is a free pose, but the robot file has no [[nominal]] model and not every joint has a sweep to seed from", free.id)));
+        }
+    }
+    Ok(Dataset { source: path.to_path_buf(), targets, poses, sweeps, has_readings: has_q })
+}
+
+fn csv_err(path: &Path, e: &csv::Error) -> Error {
+    let line = e.position().map(|p| p.line() as usize);
+    Error::input(path, line, format!("CSV: {e}"))
+}
+
+/// One row to write (internal units; readings physical, as in a dataset).
+pub struct MeasurementRow<'a> {
+    pub pose: &'a str,
+    pub joint: usize,
+    pub sweep: Option<&'a str>,
+    pub target: &'a str,
+    pub pos: Vec3,
+    pub q: Option<&'a [f64]>,
+}
+
+/// Formats measurement rows as CSV in the robot's units.
+pub fn write_measurements(rows: &[MeasurementRow<'_>], robot: &Robot, header_comment: &str) -> String {
+    let s = robot.length_unit.to_mm();
+    let n = robot.joints.len();
+    let with_q = rows.first().is_some_and(|r| r.q.is_some());
+    let with_sweep = rows.iter().any(|r| r.sweep.is_some());
+    let mut out = String::new();
+    for l in header_comment.lines() {
+        let _ = writeln!(out, "# {l}");
+    }
+    out.push_str("pose,joint,");
+    if with_sweep {
+        out.push_str("sweep,");
+    }
+    out.push_str("target,x,y,z");
+    if with_q {
+        for k in 1..=n {
+            let _ = write!(out, ",q{k}");
+        }
+    }
+    out.push('\n');
+    for r in rows {
+        let _ = write!(out, "{},{},", r.pose, r.joint);
+        if with_sweep {
+            let _ = write!(out, "{},", r.sweep.unwrap_or(""));
+        }
+        let _ = write!(out, "{},{:.9},{:.9},{:.9}", r.target, r.pos.x / s, r.pos.y / s, r.pos.z / s);
+        if let Some(q) = r.q {
+            for (v, k) in q.iter().zip(&robot.joints) {
+                let _ = write!(out, ",{:.12}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s });
+            }
+        }
+        out.push('\n');
+    }
+    out
+}

@@ -1,0 +1,254 @@
+//! Result file (JSON, INTERFACE.md "Result file" and result.schema.json).
+
+use super::text::{read_text, write_atomic};
+use crate::calib::{AxisStd, Calibration, LengthUnit, Residuals};
+use crate::error::{Error, Result};
+use crate::geom::{AxisLine, Vec3};
+use crate::kin::{dh_from_chain, mdh_from_dh, Chain, Joint, JointKind};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct AxisOut {
+    pub joint: usize,
+    pub kind: JointKind,
+    pub point: [f64; 3],
+    pub direction: [f64; 3],
+    #[serde(default)]
+    pub direction_std_urad: Option<f64>,
+    #[serde(default)]
+    pub point_std: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DhOut {
+    pub joint: usize,
+    pub theta: f64,
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub beta: Option<f64>,
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub parallel: bool,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MdhOut {
+    pub joint: usize,
+    pub alpha: f64,
+    pub a: f64,
+    pub theta: f64,
+    pub d: f64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub beta: Option<f64>,
+    #[serde(skip_serializing_if = "std::ops::Not::not", default)]
+    pub parallel: bool,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct OutlierOut {
+    pub pose: String,
+    pub target: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, Default)]
+pub struct ResidualsOut {
+    pub count: usize,
+    pub rms: f64,
+    pub max: f64,
+    pub outliers: usize,
+    #[serde(default)]
+    pub outlier_points: Vec<OutlierOut>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepOut {
+    pub sweep: String,
+    pub joint: usize,
+    pub poses: usize,
+    /// degrees for R, length_unit for P
+    pub range: f64,
+    pub rms: f64,
+}
+
+/// The result file. Maps keep the order of the input (pose order, target order).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ResultFile {
+    #[serde(default)]
+    pub axcal_version: String,
+    #[serde(default = "default_unit")]
+    pub length_unit: String,
+    #[serde(default)]
+    pub method: String,
+    pub axes: Vec<AxisOut>,
+    #[serde(default)]
+    pub reference_q: Vec<f64>,
+    #[serde(default)]
+    pub targets: serde_json::Map<String, serde_json::Value>,
+    #[serde(default)]
+    pub joint_values: serde_json::Map<String, serde_json::Value>,
+    #[serde(default)]
+    pub dh: Vec<DhOut>,
+    #[serde(default)]
+    pub mdh: Vec<MdhOut>,
+    #[serde(default)]
+    pub residuals: ResidualsOut,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sweeps: Vec<SweepOut>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+}
+
+fn default_unit() -> String {
+    "mm".into()
+}
+
+fn v3(v: &Vec3, s: f64) -> [f64; 3] {
+    [v.x / s, v.y / s, v.z / s]
+}
+
+impl ResultFile {
+    pub fn unit(&self) -> LengthUnit {
+        if self.length_unit == "m" {
+            LengthUnit::M
+        } else {
+            LengthUnit::Mm
+        }
+    }
+
+    /// The chain the file's axes describe (internal units).
+    pub fn chain(&self) -> Chain {
+        let s = self.unit().to_mm();
+        Chain {
+            joints: self
+                .axes
+                .iter()
+                .map(|a| Joint {
+                    kind: a.kind,
+                    line: AxisLine::new(Vec3::from(a.point) * s, Vec3::from(a.direction)),
+                })
+                .collect(),
+        }
+    }
+
+    /// Target positions (internal units), in file order.
+    pub fn target_list(&self) -> Vec<(String, Vec3)> {
+        let s = self.unit().to_mm();
+        self.targets
+            .iter()
+            .filter_map(|(k, v)| {
+                let a = v.as_array()?;
+                let f = |i: usize| a.get(i).and_then(|x| x.as_f64());
+                Some((k.clone(), Vec3::new(f(0)?, f(1)?, f(2)?) * s))
+            })
+            .collect()
+    }
+
+    /// Fills `dh` and `mdh` from the axes (with Hayati β where near-parallel).
+    pub fn fill_derived(&mut self, parallel_deg: f64) -> Result<()> {
+        let s = self.unit().to_mm();
+        let chain = self.chain();
+        let table = dh_from_chain(&chain, parallel_deg)?;
+        self.dh = table
+            .rows
+            .iter()
+            .enumerate()
+            .map(|(i, r)| DhOut { joint: i + 1, theta: r.theta.to_degrees(), d: r.d / s, a: r.a / s, alpha: r.alpha.to_degrees(), beta: r.beta.map(f64::to_degrees), parallel: r.beta.is_some() })
+            .collect();
+        self.mdh = mdh_from_dh(&table.rows)
+            .iter()
+            .enumerate()
+            .map(|(i, r)| MdhOut { joint: i + 1, alpha: r.alpha.to_degrees(), a: r.a / s, theta: r.theta.to_degrees(), d: r.d / s, beta: r.beta.map(f64::to_degrees), parallel: r.beta.is_some() })
+            .collect();
+        Ok(())
+    }
+}
+
+/// Builds the result file of a calibration, in the robot's length unit.
+pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64) -> Result<ResultFile> {
+    let s = unit.to_mm();
+    let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
+    let q_out = |q: &[f64]| -> Vec<f64> { q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_degrees() } else { v / s }).collect() };
+    let axes = cal
+        .chain
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(i, j)| {
+            let std = cal.axis_std.get(i).copied().unwrap_or(AxisStd::default());
+            AxisOut {
+                joint: i + 1,
+                kind: j.kind,
+                point: v3(&j.line.point, s),
+                direction: [j.line.dir.x, j.line.dir.y, j.line.dir.z],
+                direction_std_urad: std.direction.map(|v| v * 1e6),
+                point_std: if j.kind == JointKind::Prismatic { None } else { std.point.map(|v| v / s) },
+            }
+        })
+        .collect();
+    let mut targets = serde_json::Map::new();
+    for (name, p) in &cal.targets {
+        targets.insert(name.clone(), serde_json::json!(v3(p, s)));
+    }
+    let mut joint_values = serde_json::Map::new();
+    for (id, th) in &cal.joint_values {
+        joint_values.insert(id.clone(), serde_json::json!(q_out(th)));
+    }
+    let Residuals { count, rms, max, outlier_points } = &cal.residuals;
+    let mut file = ResultFile {
+        axcal_version: env!("CARGO_PKG_VERSION").to_string(),
+        length_unit: unit.name().to_string(),
+        method: cal.method.name().to_string(),
+        axes,
+        reference_q: q_out(&cal.reference_q),
+        targets,
+        joint_values,
+        dh: vec![],
+        mdh: vec![],
+        residuals: ResidualsOut {
+            count: *count,
+            rms: rms / s,
+            max: max / s,
+            outliers: outlier_points.len(),
+            outlier_points: outlier_points.iter().map(|(p, t)| OutlierOut { pose: p.clone(), target: t.clone() }).collect(),
+        },
+        sweeps: cal
+            .sweeps
+            .iter()
+            .map(|w| SweepOut {
+                sweep: w.label.clone(),
+                joint: w.joint,
+                poses: w.poses,
+                range: if kinds[w.joint - 1] == JointKind::Revolute { w.range.to_degrees() } else { w.range / s },
+                rms: w.rms / s,
+            })
+            .collect(),
+        warnings: cal.warnings.clone(),
+    };
+    file.fill_derived(parallel_deg)?;
+    Ok(file)
+}
+
+/// Reads a result file; only `axes` is required.
+pub fn read_result(path: &Path) -> Result<ResultFile> {
+    let text = read_text(path)?;
+    let r: ResultFile = serde_json::from_str(&text).map_err(|e| Error::input(path, Some(e.line()), format!("result JSON: {e}")))?;
+    if r.axes.is_empty() {
+        return Err(Error::input(path, None, "result has no axes"));
+    }
+    for a in &r.axes {
+        let d = Vec3::from(a.direction);
+        if !(d.norm() > 0.5 && d.norm() < 1.5) || a.point.iter().any(|v| !v.is_finite()) {
+            return Err(Error::input(path, None, format!("axis {}: direction must be a unit vector and point finite", a.joint)));
+        }
+    }
+    Ok(r)
+}
+
+/// Writes any serialisable value as pretty JSON, atomically.
+pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let mut s = serde_json::to_string_pretty(value).map_err(|e| Error::Options(format!("JSON: {e}")))?;
+    s.push('\n');
+    write_atomic(path, s.as_bytes())
+}

@@ -1,0 +1,17 @@
+//! axcal: geometric calibration of serial robots from laser-tracker data.
+//!
+//! Layers, lowest first (each imports only from those above it in this list):
+//! [`geom`] → [`linalg`] → [`nlls`] → [`fit`] → [`kin`] → [`calib`] → [`sim`] → [`io`].
+//! The `axcal` binary (`src/main.rs`, `src/cli/`) is glue over these.
+
+pub mod calib;
+pub mod error;
+pub mod fit;
+pub mod geom;
+pub mod io;
+pub mod kin;
+pub mod linalg;
+pub mod sim;
+pub mod tol;
+
+pub use error::{Error, Result};

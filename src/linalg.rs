@@ -1,0 +1,122 @@
+//! Dense linear algebra behind non-generic `f64` functions, so that faer is
+//! monomorphised once. Inputs and outputs are nalgebra matrices (column-major).
+
+use faer::linalg::solvers::Solve;
+use faer::{Mat, Side};
+use nalgebra::{DMatrix, DVector};
+
+fn to_faer(a: &DMatrix<f64>) -> Mat<f64> {
+    Mat::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)])
+}
+
+fn from_faer(a: faer::MatRef<'_, f64>) -> DMatrix<f64> {
+    DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)])
+}
+
+/// Solves `a x = b` for symmetric positive definite `a` by Cholesky.
+/// Returns `None` when `a` is not numerically positive definite.
+pub fn cholesky_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+    let n = a.nrows();
+    if n == 0 {
+        return Some(DVector::zeros(0));
+    }
+    let llt = to_faer(a).llt(Side::Lower).ok()?;
+    let mut x = Mat::from_fn(n, 1, |i, _| b[i]);
+    llt.solve_in_place(x.as_mut());
+    let out = DVector::from_fn(n, |i, _| x[(i, 0)]);
+    out.iter().all(|v| v.is_finite()).then_some(out)
+}
+
+/// Eigen-decomposition of a symmetric matrix: eigenvalues ascending and the
+/// eigenvectors as columns.
+pub fn sym_eigen(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
+    let n = a.nrows();
+    if n == 0 {
+        return (DVector::zeros(0), DMatrix::zeros(0, 0));
+    }
+    match to_faer(a).self_adjoint_eigen(Side::Lower) {
+        Ok(e) => {
+            let s = e.S().column_vector();
+            (DVector::from_fn(n, |i, _| s[i]), from_faer(e.U()))
+        }
+        Err(_) => {
+            let e = a.clone().symmetric_eigen();
+            let mut idx: Vec<usize> = (0..n).collect();
+            idx.sort_by(|&i, &j| e.eigenvalues[i].total_cmp(&e.eigenvalues[j]));
+            let vals = DVector::from_fn(n, |i, _| e.eigenvalues[idx[i]]);
+            let vecs = DMatrix::from_fn(n, n, |r, c| e.eigenvectors[(r, idx[c])]);
+            (vals, vecs)
+        }
+    }
+}
+
+/// Singular values of `a`, descending.
+pub fn singular_values(a: &DMatrix<f64>) -> Vec<f64> {
+    if a.nrows() == 0 || a.ncols() == 0 {
+        return Vec::new();
+    }
+    match to_faer(a).thin_svd() {
+        Ok(s) => {
+            let d = s.S().column_vector();
+            (0..d.nrows()).map(|i| d[i]).collect()
+        }
+        Err(_) => {
+            let mut v: Vec<f64> = a.clone().singular_values().iter().copied().collect();
+            v.sort_by(|x, y| y.total_cmp(x));
+            v
+        }
+    }
+}
+
+/// Thin SVD: (U, singular values descending, V).
+pub fn svd(a: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>, DMatrix<f64>) {
+    match to_faer(a).thin_svd() {
+        Ok(s) => {
+            let d = s.S().column_vector();
+            (from_faer(s.U()), (0..d.nrows()).map(|i| d[i]).collect(), from_faer(s.V()))
+        }
+        Err(_) => {
+            let s = a.clone().svd(true, true);
+            let v_t = s.v_t.expect("requested");
+            (s.u.expect("requested"), s.singular_values.iter().copied().collect(), v_t.transpose())
+        }
+    }
+}
+
+/// Minimum-norm least-squares solution of `a x = b` for symmetric `a`,
+/// discarding eigen-directions with eigenvalue below `rel_tol * max`.
+/// Returns the solution and the number of discarded directions.
+pub fn sym_pinv_solve(a: &DMatrix<f64>, b: &DVector<f64>, rel_tol: f64) -> (DVector<f64>, usize) {
+    let (vals, vecs) = sym_eigen(a);
+    let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut x = DVector::zeros(a.nrows());
+    let mut dropped = 0;
+    for k in 0..vals.len() {
+        if vals[k] > rel_tol * max && vals[k] > 0.0 {
+            let v = vecs.column(k);
+            x += v * (v.dot(b) / vals[k]);
+        } else {
+            dropped += 1;
+        }
+    }
+    (x, dropped)
+}
+
+/// Pseudo-inverse of a symmetric positive semi-definite matrix, and the
+/// eigenvectors of its null space (eigenvalue below `rel_tol * max`).
+pub fn sym_pinv(a: &DMatrix<f64>, rel_tol: f64) -> (DMatrix<f64>, Vec<DVector<f64>>) {
+    let n = a.nrows();
+    let (vals, vecs) = sym_eigen(a);
+    let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let mut p = DMatrix::zeros(n, n);
+    let mut null = Vec::new();
+    for k in 0..n {
+        let v = vecs.column(k);
+        if vals[k] > rel_tol * max && vals[k] > 0.0 {
+            p += v * v.transpose() / vals[k];
+        } else {
+            null.push(v.into_owned());
+        }
+    }
+    (p, null)
+}

@@ -1,0 +1,257 @@
+//! Synthetic robots, sweeps and tracker noise with known truth.
+//!
+//! A true robot is a nominal DH model ([`presets`] or a robot file) with
+//! random geometric errors: every axis tilted by 0.05-0.3° and shifted by
+//! 0.1-1 mm across itself (ranges in [`SimOptions`]), the base placed 2-4 m
+//! from the tracker. Targets sit on the flange. Sweeps move one joint at a
+//! time from home. Noise: isotropic Gaussian, the laser-tracker model
+//! (range along the beam, angles across it), and gross outliers.
+
+pub mod presets;
+
+use crate::calib::{Dataset, Point, Pose, Robot, Sweep, TrackerModel};
+use crate::geom::{rotation_about_line, tangent_basis, AxisLine, Motion, Vec3};
+use crate::kin::{chain_from_dh, Chain, Joint, JointKind};
+use nalgebra::{Point3, Translation3, UnitQuaternion};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+use std::path::PathBuf;
+
+/// Measurement noise.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Noise {
+    /// 1σ per coordinate, mm.
+    Isotropic { sigma: f64 },
+    /// The laser tracker's range/angle model.
+    Tracker(TrackerModel),
+}
+
+/// What to simulate. Lengths in mm, angles in degrees where named `_deg`.
+#[derive(Clone, Debug)]
+pub struct SimOptions {
+    pub seed: u64,
+    pub noise: Noise,
+    /// Fraction of points replaced by gross outliers.
+    pub outlier_fraction: f64,
+    pub outlier_mm: (f64, f64),
+    pub targets: usize,
+    /// Distance of the targets from the flange origin.
+    pub target_distance: f64,
+    pub poses_per_sweep: usize,
+    /// Sweep range of revolute joints (deg) and prismatic joints (mm).
+    pub range_deg: f64,
+    pub range_mm: f64,
+    pub readings: bool,
+    pub validation_poses: usize,
+    pub tilt_deg: (f64, f64),
+    pub shift_mm: (f64, f64),
+    pub tracker_distance: (f64, f64),
+    /// Inject no geometric error (truth = nominal), for tests of the conversions.
+    pub perfect: bool,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions {
+            seed: 1,
+            noise: Noise::Isotropic { sigma: 0.0 },
+            outlier_fraction: 0.0,
+            outlier_mm: (0.5, 5.0),
+            targets: 2,
+            target_distance: 100.0,
+            poses_per_sweep: 20,
+            range_deg: 90.0,
+            range_mm: 100.0,
+            readings: false,
+            validation_poses: 20,
+            tilt_deg: (0.05, 0.3),
+            shift_mm: (0.1, 1.0),
+            tracker_distance: (2000.0, 4000.0),
+            perfect: false,
+        }
+    }
+}
+
+/// The truth behind a simulated dataset, at the dataset's reference
+/// configuration (home without readings, the controller's zero with).
+#[derive(Clone, Debug)]
+pub struct Truth {
+    pub chain: Chain,
+    pub targets: Vec<Vec3>,
+    pub reference_q: Vec<f64>,
+    /// Per pose of the dataset, θ relative to the reference.
+    pub thetas: Vec<Vec<f64>>,
+    /// The true robot at zero reading, and targets there (for validation).
+    pub chain_zero: Chain,
+    pub targets_zero: Vec<Vec3>,
+    pub tracker_from_base: Motion,
+    /// Indices (pose, target) of injected outliers.
+    pub outliers: Vec<(usize, usize)>,
+}
+
+/// A simulated calibration.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    /// The robot file to write: nominal model, home, tracker model if used.
+    pub robot: Robot,
+    pub dataset: Dataset,
+    pub validation: Dataset,
+    pub truth: Truth,
+}
+
+fn uniform(rng: &mut ChaCha8Rng, (a, b): (f64, f64)) -> f64 {
+    if b > a {
+        rng.random_range(a..b)
+    } else {
+        a
+    }
+}
+
+fn gauss(rng: &mut ChaCha8Rng) -> f64 {
+    rng.sample(StandardNormal)
+}
+
+fn random_unit_perp(rng: &mut ChaCha8Rng, n: &Vec3) -> Vec3 {
+    let (b1, b2) = tangent_basis(n);
+    let a = rng.random_range(0.0..std::f64::consts::TAU);
+    b1 * a.cos() + b2 * a.sin()
+}
+
+/// Adds measurement noise to a point.
+pub fn add_noise(rng: &mut ChaCha8Rng, noise: &Noise, p: &Vec3) -> Vec3 {
+    match noise {
+        Noise::Isotropic { sigma } => p + Vec3::new(gauss(rng), gauss(rng), gauss(rng)) * *sigma,
+        Noise::Tracker(t) => {
+            let r = p.norm();
+            let e = p / r;
+            let (b1, b2) = tangent_basis(&e);
+            p + e * (t.sigma_range * gauss(rng)) + (b1 * gauss(rng) + b2 * gauss(rng)) * (t.sigma_angle * r)
+        }
+    }
+}
+
+/// Builds the true robot: nominal chain at zero reading with random axis
+/// errors, placed in the tracker frame; returns (chain, flange frame at zero, base).
+pub fn true_robot(robot: &Robot, opts: &SimOptions, rng: &mut ChaCha8Rng) -> (Chain, Motion, Motion) {
+    let nominal = robot.nominal.as_ref().expect("simulation needs a [[nominal]] model");
+    let dist = uniform(rng, opts.tracker_distance);
+    let az = rng.random_range(0.0..std::f64::consts::TAU);
+    let yaw = rng.random_range(0.0..std::f64::consts::TAU);
+    let base = Motion::from_parts(Translation3::new(dist * az.cos(), dist * az.sin(), uniform(rng, (-600.0, -200.0))), UnitQuaternion::from_axis_angle(&Vec3::z_axis(), yaw));
+    let (mut chain, frames) = chain_from_dh(nominal, &robot.joints, &base);
+    if !opts.perfect {
+        for j in chain.joints.iter_mut() {
+            let tilt = uniform(rng, opts.tilt_deg).to_radians();
+            let axis = random_unit_perp(rng, &j.line.dir);
+            let dir = UnitQuaternion::from_scaled_axis(axis * tilt) * j.line.dir;
+            let shift = random_unit_perp(rng, &j.line.dir) * uniform(rng, opts.shift_mm);
+            j.line = AxisLine::new(j.line.point + shift, dir);
+        }
+    }
+    (chain, *frames.last().expect("flange"), base)
+}
+
+/// Target positions in the flange frame: spread around the flange axis at
+/// `target_distance`, raised along it, with a little random jitter.
+pub fn flange_targets(opts: &SimOptions, rng: &mut ChaCha8Rng) -> Vec<Vec3> {
+    let d = opts.target_distance;
+    let base = [Vec3::new(d, 0.0, 0.6 * d), Vec3::new(-0.3 * d, 0.95 * d, 0.4 * d), Vec3::new(-0.8 * d, -0.6 * d, 0.8 * d)];
+    (0..opts.targets.clamp(1, 3)).map(|i| base[i] + Vec3::new(gauss(rng), gauss(rng), gauss(rng)) * (0.02 * d)).collect()
+}
+
+/// Simulates a calibration dataset, a validation set and their truth.
+///
+/// ```
+/// use axcal::sim::{presets, simulate, SimOptions};
+/// let s = simulate(&presets::industrial6(), &SimOptions { poses_per_sweep: 5, ..Default::default() });
+/// assert_eq!(s.dataset.sweeps.len(), 6);
+/// assert_eq!(s.dataset.poses.len(), 30);
+/// ```
+pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
+    let n = robot.joints.len();
+    let (chain_zero, flange, base) = true_robot(robot, opts, &mut rng);
+    let targets_zero: Vec<Vec3> = flange_targets(opts, &mut rng).iter().map(|t| (flange * Point3::from(*t)).coords).collect();
+    let home = robot.home_q.clone();
+    let reference_q = if opts.readings { vec![0.0; n] } else { home.clone() };
+    // Truth at the reference: move the zero-reading robot to the reference.
+    let chain = Chain { joints: chain_zero.axes_at(&reference_q).into_iter().zip(&chain_zero.joints).map(|(line, j)| Joint { kind: j.kind, line }).collect() };
+    let m_ref = chain_zero.forward(&reference_q);
+    let targets: Vec<Vec3> = targets_zero.iter().map(|t| (m_ref * Point3::from(*t)).coords).collect();
+    let names: Vec<String> = (1..=targets.len()).map(|i| format!("S{i}")).collect();
+
+    let mut measure = |rng: &mut ChaCha8Rng, q_phys: &[f64], pose_line: usize, outliers: &mut Vec<(usize, usize)>, pose_index: usize| -> Vec<Option<Point>> {
+        let m = chain_zero.forward(q_phys);
+        targets_zero
+            .iter()
+            .enumerate()
+            .map(|(t, tz)| {
+                let p = (m * Point3::from(*tz)).coords;
+                let mut x = add_noise(rng, &opts.noise, &p);
+                if opts.outlier_fraction > 0.0 && rng.random::<f64>() < opts.outlier_fraction {
+                    let dir = Vec3::new(gauss(rng), gauss(rng), gauss(rng)).normalize();
+                    x += dir * uniform(rng, opts.outlier_mm);
+                    outliers.push((pose_index, t));
+                }
+                Some(Point { pos: x, sigma: None, line: pose_line })
+            })
+            .collect()
+    };
+
+    let mut poses = Vec::new();
+    let mut sweeps = Vec::new();
+    let mut thetas = Vec::new();
+    let mut outliers = Vec::new();
+    let mut line = 2;
+    for j in 0..n {
+        let range = match robot.joints[j] {
+            JointKind::Revolute => opts.range_deg.to_radians(),
+            JointKind::Prismatic => opts.range_mm,
+        };
+        let mut sw = Sweep { label: (j + 1).to_string(), joint: j + 1, poses: vec![], line };
+        for k in 0..opts.poses_per_sweep {
+            let mut q = home.clone();
+            q[j] += range * k as f64 / (opts.poses_per_sweep.max(2) - 1) as f64;
+            let idx = poses.len();
+            let points = measure(&mut rng, &q, line, &mut outliers, idx);
+            thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
+            poses.push(Pose { id: format!("j{}p{:03}", j + 1, k), joint: j + 1, sweep: Some(sweeps.len()), q: opts.readings.then(|| q.clone()), points, line });
+            sw.poses.push(idx);
+            line += targets.len();
+        }
+        sweeps.push(sw);
+    }
+    let dataset = Dataset { source: PathBuf::from("measurements.csv"), targets: names.clone(), poses, sweeps, has_readings: opts.readings };
+
+    // Validation: random configurations around home, with readings.
+    let mut vposes = Vec::new();
+    let mut vline = 2;
+    let mut scratch = Vec::new();
+    for k in 0..opts.validation_poses {
+        let q: Vec<f64> = (0..n)
+            .map(|j| {
+                let r = match robot.joints[j] {
+                    JointKind::Revolute => opts.range_deg.to_radians(),
+                    JointKind::Prismatic => opts.range_mm,
+                };
+                home[j] + rng.random_range(-0.5..0.5) * r
+            })
+            .collect();
+        let points = measure(&mut rng, &q, vline, &mut scratch, k);
+        vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline });
+        vline += targets.len();
+    }
+    let validation = Dataset { source: PathBuf::from("validation.csv"), targets: names, poses: vposes, sweeps: vec![], has_readings: true };
+
+    let mut robot_out = robot.clone();
+    if let Noise::Tracker(t) = opts.noise {
+        robot_out.tracker = Some(t);
+    }
+    Simulation { robot: robot_out, dataset, validation, truth: Truth { chain, targets, reference_q, thetas, chain_zero, targets_zero, tracker_from_base: base, outliers } }
+}
+
+/// Rotation about a line, re-exported for tests that build poses by hand.
+pub fn rotate(p: &Vec3, line: &AxisLine, phi: f64) -> Vec3 {
+    (rotation_about_line(&line.point, &line.dir, phi) * Point3::from(*p)).coords
+}
