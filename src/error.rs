@@ -13,7 +13,9 @@ pub enum Error {
     Input { file: PathBuf, line: Option<usize>, msg: String },
 
     /// A sweep whose targets do not move enough to define an axis.
-    #[error("sweep '{sweep}': the targets move at most {spread_mm:.4} mm, too little to define joint {joint}'s axis (did the joint move?)")]
+    #[error(
+        "sweep '{sweep}': the targets move at most {spread_mm:.4} mm, too little to define joint {joint}'s axis (did the joint move?)"
+    )]
     DegenerateSweep { sweep: String, joint: usize, spread_mm: f64 },
 
     /// Two targets and the axis are (nearly) coplanar: the closed form's

@@ -4,6 +4,10 @@
 //! [`geom`] → [`linalg`] → [`nlls`] → [`fit`] → [`kin`] → [`calib`] → [`sim`] → [`io`].
 //! The `axcal` binary (`src/main.rs`, `src/cli/`) is glue over these.
 
+// Index loops over joints and parameters mirror the equations; iterator
+// chains would hide which index is which.
+#![allow(clippy::needless_range_loop)]
+
 pub mod calib;
 pub mod error;
 pub mod fit;

@@ -27,10 +27,14 @@ fn combine_lines(lines: &[AxisLine]) -> AxisLine {
 
 /// Per pose θ relative to the reference, for a model built from sweep fits.
 pub(crate) fn pose_thetas(ds: &Dataset, n: usize, reference_q: &[f64], fits: &[SweepFit]) -> Vec<Vec<f64>> {
-    let mut out: Vec<Vec<f64>> = ds.poses.iter().map(|p| match &p.q {
-        Some(q) => q.iter().zip(reference_q).map(|(a, b)| a - b).collect(),
-        None => vec![0.0; n],
-    }).collect();
+    let mut out: Vec<Vec<f64>> = ds
+        .poses
+        .iter()
+        .map(|p| match &p.q {
+            Some(q) => q.iter().zip(reference_q).map(|(a, b)| a - b).collect(),
+            None => vec![0.0; n],
+        })
+        .collect();
     if !ds.has_readings {
         for f in fits {
             let sw = &ds.sweeps[f.sweep];
@@ -90,7 +94,9 @@ pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) 
             }
         }
         if cnt == 0 {
-            return Err(Error::Unidentifiable(format!("target '{name}' is seen in no sweep pose, so its position on the robot is unknown")));
+            return Err(Error::Unidentifiable(format!(
+                "target '{name}' is seen in no sweep pose, so its position on the robot is unknown"
+            )));
         }
         targets.push((name.clone(), sum / cnt as f64));
     }
@@ -119,13 +125,22 @@ fn home_check(ds: &Dataset, targets: &[(String, Vec3)], warnings: &mut Vec<Strin
         let p = &ds.poses[sw.poses[0]];
         let worst = p.points.iter().zip(targets).filter_map(|(pt, (_, t))| pt.map(|pt| (pt.pos - t).norm())).fold(0.0f64, f64::max);
         if ds.sweeps.len() > 1 && worst > 0.1 {
-            warnings.push(format!("sweep '{}' starts {:.3} mm from the mean home position (pose '{}'): was the robot or the tracker moved?", sw.label, worst, p.id));
+            warnings.push(format!(
+                "sweep '{}' starts {:.3} mm from the mean home position (pose '{}'): was the robot or the tracker moved?",
+                sw.label, worst, p.id
+            ));
         }
     }
 }
 
 /// Residual statistics and per-sweep RMS; `outliers` lists (pose, target) to leave out.
-pub(crate) fn residual_stats(ds: &Dataset, chain: &Chain, thetas: &[Vec<f64>], t_ref: &[Vec3], outliers: &[(usize, usize)]) -> (Residuals, Vec<(SweepReport, f64)>) {
+pub(crate) fn residual_stats(
+    ds: &Dataset,
+    chain: &Chain,
+    thetas: &[Vec<f64>],
+    t_ref: &[Vec3],
+    outliers: &[(usize, usize)],
+) -> (Residuals, Vec<(SweepReport, f64)>) {
     let mut sum2 = 0.0;
     let mut max: f64 = 0.0;
     let mut count = 0;
@@ -154,7 +169,10 @@ pub(crate) fn residual_stats(ds: &Dataset, chain: &Chain, thetas: &[Vec<f64>], t
             let (first, last) = (sw.poses[0], *sw.poses.last().expect("poses"));
             let j = sw.joint - 1;
             let range = thetas[last][j] - thetas[first][j];
-            (SweepReport { label: sw.label.clone(), joint: sw.joint, poses: sw.poses.len(), range, rms: 0.0 }, if c > 0 { (s2 / c as f64).sqrt() } else { 0.0 })
+            (
+                SweepReport { label: sw.label.clone(), joint: sw.joint, poses: sw.poses.len(), range, rms: 0.0 },
+                if c > 0 { (s2 / c as f64).sqrt() } else { 0.0 },
+            )
         })
         .collect();
     let outlier_points = outliers.iter().map(|&(p, t)| (ds.poses[p].id.clone(), ds.targets[t].clone())).collect();

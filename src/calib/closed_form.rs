@@ -16,6 +16,10 @@ pub struct SweepFit {
     pub kind: JointKind,
     pub line: AxisLine,
     pub values: Vec<f64>,
+    /// The closed form's conditioning: chord lengths of the pair used and
+    /// sin β (ERRATA eq. 17; direction noise gain ≈ 1/sin β). None for the
+    /// one-target circle and for prismatic joints.
+    pub conditioning: Option<([f64; 2], f64)>,
 }
 
 pub(crate) fn pos(ds: &Dataset, pose: usize, t: usize) -> Option<Vec3> {
@@ -80,7 +84,10 @@ fn linear_positions(ds: &Dataset, si: usize, dir: &Vec3) -> Result<Vec<f64>> {
         let (a, b) = (sw.poses[k - 1], sw.poses[k]);
         let steps: Vec<f64> = (0..ds.targets.len()).filter_map(|t| Some(dir.dot(&(pos(ds, b, t)? - pos(ds, a, t)?)))).collect();
         if steps.is_empty() {
-            return Err(Error::Degenerate(format!("sweep '{}': poses '{}' and '{}' share no target", sw.label, ds.poses[a].id, ds.poses[b].id)));
+            return Err(Error::Degenerate(format!(
+                "sweep '{}': poses '{}' and '{}' share no target",
+                sw.label, ds.poses[a].id, ds.poses[b].id
+            )));
         }
         out[k] = out[k - 1] + steps.iter().sum::<f64>() / steps.len() as f64;
     }
@@ -92,7 +99,10 @@ fn map_err(ds: &Dataset, si: usize, e: TwoPoseError) -> Error {
     match e {
         TwoPoseError::NoMotion { chord } => Error::DegenerateSweep { sweep: sw.label.clone(), joint: sw.joint, spread_mm: chord },
         TwoPoseError::ParallelChords { sin_beta } => Error::ParallelChords { sweep: sw.label.clone(), sin_beta },
-        TwoPoseError::Collinear => Error::Degenerate(format!("sweep '{}': the target's positions are collinear, not on a circle (is joint {} prismatic?)", sw.label, sw.joint)),
+        TwoPoseError::Collinear => Error::Degenerate(format!(
+            "sweep '{}': the target's positions are collinear, not on a circle (is joint {} prismatic?)",
+            sw.label, sw.joint
+        )),
     }
 }
 
@@ -103,7 +113,8 @@ fn fix_sense(ds: &Dataset, si: usize, line: &mut AxisLine, values: &mut [f64]) {
     let j = sw.joint - 1;
     let flip = match ds.poses[sw.poses[0]].q.as_ref() {
         Some(q0) => {
-            let corr: f64 = sw.poses.iter().zip(values.iter()).map(|(&p, v)| v * (ds.poses[p].q.as_ref().expect("all or none")[j] - q0[j])).sum();
+            let corr: f64 =
+                sw.poses.iter().zip(values.iter()).map(|(&p, v)| v * (ds.poses[p].q.as_ref().expect("all or none")[j] - q0[j])).sum();
             corr < 0.0
         }
         None => values.last().copied().unwrap_or(0.0) < 0.0,
@@ -132,11 +143,13 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
             return Err(Error::DegenerateSweep { sweep: sw.label.clone(), joint: sw.joint, spread_mm: d.norm() });
         }
         let dir = d.normalize();
-        let point = (0..ds.targets.len()).find_map(|t| pos(ds, first, t)).unwrap_or_else(|| (0..ds.targets.len()).find_map(|t| pos(ds, sw.poses[1], t)).expect("a visible target"));
+        let point = (0..ds.targets.len())
+            .find_map(|t| pos(ds, first, t))
+            .unwrap_or_else(|| (0..ds.targets.len()).find_map(|t| pos(ds, sw.poses[1], t)).expect("a visible target"));
         let mut line = AxisLine { point, dir };
         let mut values = linear_positions(ds, si, &dir)?;
         fix_sense(ds, si, &mut line, &mut values);
-        return Ok(SweepFit { sweep: si, kind, line, values });
+        return Ok(SweepFit { sweep: si, kind, line, values, conditioning: None });
     }
 
     // Pick the two targets whose chords are least parallel (largest sin β),
@@ -149,7 +162,11 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
             let common: Vec<usize> = sw.poses.iter().copied().filter(|&p| pos(ds, p, a).is_some() && pos(ds, p, b).is_some()).collect();
             for w in common.windows(2) {
                 let (p0, p1) = (w[0], w[1]);
-                match two_pose_axis(&[pos(ds, p0, a).unwrap(), pos(ds, p1, a).unwrap()], &[pos(ds, p0, b).unwrap(), pos(ds, p1, b).unwrap()], min_motion) {
+                match two_pose_axis(
+                    &[pos(ds, p0, a).unwrap(), pos(ds, p1, a).unwrap()],
+                    &[pos(ds, p0, b).unwrap(), pos(ds, p1, b).unwrap()],
+                    min_motion,
+                ) {
                     Ok(ax) => {
                         if best.is_none_or(|(s, _, _)| ax.sin_beta > s) {
                             best = Some((ax.sin_beta, a, b));
@@ -170,7 +187,14 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
             let common: Vec<usize> = sw.poses.iter().copied().filter(|&p| pos(ds, p, a).is_some() && pos(ds, p, b).is_some()).collect();
             let ax = common
                 .windows(2)
-                .find_map(|w| two_pose_axis(&[pos(ds, w[0], a).unwrap(), pos(ds, w[1], a).unwrap()], &[pos(ds, w[0], b).unwrap(), pos(ds, w[1], b).unwrap()], min_motion).ok())
+                .find_map(|w| {
+                    two_pose_axis(
+                        &[pos(ds, w[0], a).unwrap(), pos(ds, w[1], a).unwrap()],
+                        &[pos(ds, w[0], b).unwrap(), pos(ds, w[1], b).unwrap()],
+                        min_motion,
+                    )
+                    .ok()
+                })
                 .expect("found above");
             (ax.line, Some((a, b)))
         }
@@ -179,9 +203,12 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
             let t = (0..nt).max_by_key(|&t| sw.poses.iter().filter(|&&p| pos(ds, p, t).is_some()).count()).expect("a target");
             let seen: Vec<usize> = sw.poses.iter().copied().filter(|&p| pos(ds, p, t).is_some()).collect();
             if seen.len() < 3 {
-                return Err(last_err.map(|e| map_err(ds, si, e)).unwrap_or_else(|| Error::Degenerate(format!("sweep '{}': no target is seen in 3 poses", sw.label))));
+                return Err(last_err
+                    .map(|e| map_err(ds, si, e))
+                    .unwrap_or_else(|| Error::Degenerate(format!("sweep '{}': no target is seen in 3 poses", sw.label))));
             }
-            let l = three_point_axis(&[pos(ds, seen[0], t).unwrap(), pos(ds, seen[1], t).unwrap(), pos(ds, seen[2], t).unwrap()]).map_err(|e| map_err(ds, si, last_err.unwrap_or(e)))?;
+            let l = three_point_axis(&[pos(ds, seen[0], t).unwrap(), pos(ds, seen[1], t).unwrap(), pos(ds, seen[2], t).unwrap()])
+                .map_err(|e| map_err(ds, si, last_err.unwrap_or(e)))?;
             (l, None)
         }
     };
@@ -211,10 +238,15 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
     let Some((_, i, k)) = pair else {
         return Err(Error::RotationNear180 { sweep: sw.label.clone(), angle_deg: smallest_over.to_degrees() });
     };
+    let mut conditioning = None;
     line = match pair_targets {
         Some((a, b)) => {
             let (pi, pk) = (sw.poses[i], sw.poses[k]);
-            two_pose_axis(&[pos(ds, pi, a).unwrap(), pos(ds, pk, a).unwrap()], &[pos(ds, pi, b).unwrap(), pos(ds, pk, b).unwrap()], min_motion).map_err(|e| map_err(ds, si, e))?.line
+            let (s0, s1) = (pos(ds, pi, a).unwrap(), pos(ds, pk, a).unwrap());
+            let (t0, t1) = (pos(ds, pi, b).unwrap(), pos(ds, pk, b).unwrap());
+            let ax = two_pose_axis(&[s0, s1], &[t0, t1], min_motion).map_err(|e| map_err(ds, si, e))?;
+            conditioning = Some(([(s1 - s0).norm(), (t1 - t0).norm()], ax.sin_beta));
+            ax.line
         }
         None => {
             let t = (0..nt).max_by_key(|&t| sw.poses.iter().filter(|&&p| pos(ds, p, t).is_some()).count()).expect("a target");
@@ -223,12 +255,14 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
                 (angles[m1] - h).abs().total_cmp(&(angles[m2] - h).abs())
             });
             match (mid, pos(ds, sw.poses[i], t), pos(ds, sw.poses[k], t)) {
-                (Some(m), Some(x0), Some(x2)) => three_point_axis(&[x0, pos(ds, sw.poses[m], t).unwrap(), x2]).map_err(|e| map_err(ds, si, e))?,
+                (Some(m), Some(x0), Some(x2)) => {
+                    three_point_axis(&[x0, pos(ds, sw.poses[m], t).unwrap(), x2]).map_err(|e| map_err(ds, si, e))?
+                }
                 _ => line,
             }
         }
     };
     let mut values = unwrapped_angles(ds, si, &line)?;
     fix_sense(ds, si, &mut line, &mut values);
-    Ok(SweepFit { sweep: si, kind, line, values })
+    Ok(SweepFit { sweep: si, kind, line, values, conditioning })
 }

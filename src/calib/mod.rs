@@ -30,5 +30,8 @@ impl Default for IdentifyOptions {
 /// Identifies the robot's axes and targets from a dataset.
 pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
     let fits = (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si)).collect::<Result<Vec<_>>>()?;
-    assemble(robot, ds, &fits, Method::ClosedForm)
+    match opts.method {
+        Method::ClosedForm => assemble(robot, ds, &fits, Method::ClosedForm),
+        other => Err(crate::Error::Options(format!("--method {} is not available in this build yet", other.name()))),
+    }
 }

@@ -26,16 +26,18 @@ use std::path::Path;
 pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let text = read_text(path)?;
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .comment(Some(b'#'))
-        .flexible(true)
-        .trim(csv::Trim::All)
-        .from_reader(text.as_bytes());
+    let mut rdr =
+        csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).trim(csv::Trim::All).from_reader(text.as_bytes());
     let mut records = rdr.records();
     let header = loop {
         match records.next() {
-            None => return Err(Error::input(path, Some(1), "empty file: expected a header row (pose,joint,target,x,y,z[,q1..qN][,sigma][,sweep])")),
+            None => {
+                return Err(Error::input(
+                    path,
+                    Some(1),
+                    "empty file: expected a header row (pose,joint,target,x,y,z[,q1..qN][,sigma][,sweep])",
+                ))
+            }
             Some(Err(e)) => return Err(csv_err(path, &e)),
             Some(Ok(r)) if r.iter().all(|f| f.is_empty()) => continue,
             Some(Ok(r)) => break r,
@@ -161,7 +163,14 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                     return Err(err(line, format!("pose '{pose_id}' has joint {joint} here but joint {pj} on line {first}")));
                 }
                 if *ps != sweep_label {
-                    return Err(err(line, format!("pose '{pose_id}' has sweep '{}' here but '{}' on line {first}", sweep_label.as_deref().unwrap_or(""), ps.as_deref().unwrap_or(""))));
+                    return Err(err(
+                        line,
+                        format!(
+                            "pose '{pose_id}' has sweep '{}' here but '{}' on line {first}",
+                            sweep_label.as_deref().unwrap_or(""),
+                            ps.as_deref().unwrap_or("")
+                        ),
+                    ));
                 }
                 if let (Some(a), Some(b)) = (pq, &q) {
                     if let Some(k) = (0..n).find(|&k| a[k] != b[k]) {
@@ -176,7 +185,10 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                     Some(l) => Some(match sweep_idx.get(l) {
                         Some(&si) => {
                             if sweeps[si].joint != joint {
-                                return Err(err(line, format!("sweep '{l}' moves joint {} (line {}), not joint {joint}", sweeps[si].joint, sweeps[si].line)));
+                                return Err(err(
+                                    line,
+                                    format!("sweep '{l}' moves joint {} (line {}), not joint {joint}", sweeps[si].joint, sweeps[si].line),
+                                ));
                             }
                             si
                         }
@@ -188,7 +200,11 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                     }),
                 };
                 let qi = q.as_ref().map(|raw| {
-                    let internal: Vec<f64> = raw.iter().zip(&robot.joints).map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s }).collect();
+                    let internal: Vec<f64> = raw
+                        .iter()
+                        .zip(&robot.joints)
+                        .map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s })
+                        .collect();
                     robot.apply_coupling(&internal)
                 });
                 poses.push(Pose { id: pose_id.clone(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
@@ -210,7 +226,10 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     }
     for sw in &sweeps {
         if sw.poses.len() < 3 {
-            return Err(err(sw.line, format!("sweep '{}' (joint {}) has {} poses; a sweep needs at least 3", sw.label, sw.joint, sw.poses.len())));
+            return Err(err(
+                sw.line,
+                format!("sweep '{}' (joint {}) has {} poses; a sweep needs at least 3", sw.label, sw.joint, sw.poses.len()),
+            ));
         }
     }
     if let Some(free) = poses.iter().find(|p| p.joint == 0) {
@@ -219,7 +238,13 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
         }
         let all_swept = (1..=n).all(|j| sweeps.iter().any(|s| s.joint == j));
         if robot.nominal.is_none() && !all_swept {
-            return Err(err(free.line, format!("pose '{}' is a free pose, but the robot file has no [[nominal]] model and not every joint has a sweep to seed from", free.id)));
+            return Err(err(
+                free.line,
+                format!(
+                    "pose '{}' is a free pose, but the robot file has no [[nominal]] model and not every joint has a sweep to seed from",
+                    free.id
+                ),
+            ));
         }
     }
     Ok(Dataset { source: path.to_path_buf(), targets, poses, sweeps, has_readings: has_q })
@@ -230,22 +255,12 @@ fn csv_err(path: &Path, e: &csv::Error) -> Error {
     Error::input(path, line, format!("CSV: {e}"))
 }
 
-/// One row to write (internal units; readings physical, as in a dataset).
-pub struct MeasurementRow<'a> {
-    pub pose: &'a str,
-    pub joint: usize,
-    pub sweep: Option<&'a str>,
-    pub target: &'a str,
-    pub pos: Vec3,
-    pub q: Option<&'a [f64]>,
-}
-
-/// Formats measurement rows as CSV in the robot's units.
-pub fn write_measurements(rows: &[MeasurementRow<'_>], robot: &Robot, header_comment: &str) -> String {
+/// Formats a dataset as a measurement CSV in the robot's units (readings
+/// written as physical values: the robot's couplings are not inverted).
+pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> String {
     let s = robot.length_unit.to_mm();
     let n = robot.joints.len();
-    let with_q = rows.first().is_some_and(|r| r.q.is_some());
-    let with_sweep = rows.iter().any(|r| r.sweep.is_some());
+    let with_sweep = ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
     let mut out = String::new();
     for l in header_comment.lines() {
         let _ = writeln!(out, "# {l}");
@@ -255,24 +270,27 @@ pub fn write_measurements(rows: &[MeasurementRow<'_>], robot: &Robot, header_com
         out.push_str("sweep,");
     }
     out.push_str("target,x,y,z");
-    if with_q {
+    if ds.has_readings {
         for k in 1..=n {
             let _ = write!(out, ",q{k}");
         }
     }
     out.push('\n');
-    for r in rows {
-        let _ = write!(out, "{},{},", r.pose, r.joint);
-        if with_sweep {
-            let _ = write!(out, "{},", r.sweep.unwrap_or(""));
-        }
-        let _ = write!(out, "{},{:.9},{:.9},{:.9}", r.target, r.pos.x / s, r.pos.y / s, r.pos.z / s);
-        if let Some(q) = r.q {
-            for (v, k) in q.iter().zip(&robot.joints) {
-                let _ = write!(out, ",{:.12}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s });
+    for p in &ds.poses {
+        for (t, pt) in p.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            let _ = write!(out, "{},{},", p.id, p.joint);
+            if with_sweep {
+                let _ = write!(out, "{},", p.sweep.map(|w| ds.sweeps[w].label.as_str()).unwrap_or(""));
             }
+            let _ = write!(out, "{},{:.9},{:.9},{:.9}", ds.targets[t], pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
+            if let Some(q) = &p.q {
+                for (v, k) in q.iter().zip(&robot.joints) {
+                    let _ = write!(out, ",{:.12}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s });
+                }
+            }
+            out.push('\n');
         }
-        out.push('\n');
     }
     out
 }

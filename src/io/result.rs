@@ -124,10 +124,7 @@ impl ResultFile {
             joints: self
                 .axes
                 .iter()
-                .map(|a| Joint {
-                    kind: a.kind,
-                    line: AxisLine::new(Vec3::from(a.point) * s, Vec3::from(a.direction)),
-                })
+                .map(|a| Joint { kind: a.kind, line: AxisLine::new(Vec3::from(a.point) * s, Vec3::from(a.direction)) })
                 .collect(),
         }
     }
@@ -154,12 +151,28 @@ impl ResultFile {
             .rows
             .iter()
             .enumerate()
-            .map(|(i, r)| DhOut { joint: i + 1, theta: r.theta.to_degrees(), d: r.d / s, a: r.a / s, alpha: r.alpha.to_degrees(), beta: r.beta.map(f64::to_degrees), parallel: r.beta.is_some() })
+            .map(|(i, r)| DhOut {
+                joint: i + 1,
+                theta: r.theta.to_degrees(),
+                d: r.d / s,
+                a: r.a / s,
+                alpha: r.alpha.to_degrees(),
+                beta: r.beta.map(f64::to_degrees),
+                parallel: r.beta.is_some(),
+            })
             .collect();
         self.mdh = mdh_from_dh(&table.rows)
             .iter()
             .enumerate()
-            .map(|(i, r)| MdhOut { joint: i + 1, alpha: r.alpha.to_degrees(), a: r.a / s, theta: r.theta.to_degrees(), d: r.d / s, beta: r.beta.map(f64::to_degrees), parallel: r.beta.is_some() })
+            .map(|(i, r)| MdhOut {
+                joint: i + 1,
+                alpha: r.alpha.to_degrees(),
+                a: r.a / s,
+                theta: r.theta.to_degrees(),
+                d: r.d / s,
+                beta: r.beta.map(f64::to_degrees),
+                parallel: r.beta.is_some(),
+            })
             .collect();
         Ok(())
     }
@@ -169,7 +182,9 @@ impl ResultFile {
 pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64) -> Result<ResultFile> {
     let s = unit.to_mm();
     let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
-    let q_out = |q: &[f64]| -> Vec<f64> { q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_degrees() } else { v / s }).collect() };
+    let q_out = |q: &[f64]| -> Vec<f64> {
+        q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_degrees() } else { v / s }).collect()
+    };
     let axes = cal
         .chain
         .joints

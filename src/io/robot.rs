@@ -92,7 +92,10 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
     let mut couplings = Vec::new();
     for c in raw.coupling.unwrap_or_default() {
         if c.joint < 1 || c.joint > n || c.with < 1 || c.with > n || c.joint == c.with || !c.factor.is_finite() {
-            return Err(bad("[[coupling]]", format!("coupling joint = {}, with = {}: both must be distinct joints 1..{n} and factor finite", c.joint, c.with)));
+            return Err(bad(
+                "[[coupling]]",
+                format!("coupling joint = {}, with = {}: both must be distinct joints 1..{n} and factor finite", c.joint, c.with),
+            ));
         }
         couplings.push(Coupling { joint: c.joint - 1, with: c.with - 1, factor: c.factor });
     }
@@ -129,7 +132,13 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
             if ![r.theta, r.d, r.a, r.alpha, r.beta.unwrap_or(0.0)].iter().all(|v| v.is_finite()) {
                 return Err(bad("[[nominal]]", "a [[nominal]] row holds a value that is not finite".into()));
             }
-            out.push(DhRow { theta: r.theta.to_radians(), d: r.d * s, a: r.a * s, alpha: r.alpha.to_radians(), beta: r.beta.map(f64::to_radians) });
+            out.push(DhRow {
+                theta: r.theta.to_radians(),
+                d: r.d * s,
+                a: r.a * s,
+                alpha: r.alpha.to_radians(),
+                beta: r.beta.map(f64::to_radians),
+            });
         }
         robot.nominal = Some(out);
     }
@@ -157,7 +166,14 @@ pub fn robot_to_toml(r: &Robot) -> String {
     }
     if let Some(rows) = &r.nominal {
         for row in rows {
-            let _ = writeln!(t, "\n[[nominal]]\ntheta = {}\nd = {}\na = {}\nalpha = {}", row.theta.to_degrees(), row.d / s, row.a / s, row.alpha.to_degrees());
+            let _ = writeln!(
+                t,
+                "\n[[nominal]]\ntheta = {}\nd = {}\na = {}\nalpha = {}",
+                row.theta.to_degrees(),
+                row.d / s,
+                row.a / s,
+                row.alpha.to_degrees()
+            );
             if let Some(b) = row.beta {
                 let _ = writeln!(t, "beta = {}", b.to_degrees());
             }

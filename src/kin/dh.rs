@@ -13,6 +13,13 @@
 //! crosses the plane through frame i−1's origin ⊥ `n_i`, `d_i = 0`, and
 //! `A_i = Rz(θ) Tx(a) Rx(α) Ry(β)`. The last row is the paper's placeholder:
 //! frame n = frame n−1 moved to nothing (z_n = n_n, x_n = x_{n−1}).
+//!
+//! A prismatic axis has a direction but no position (sliding along any
+//! parallel line is the same motion), so before conversion it is placed, by
+//! convention, through the foot of its common normal on the next axis, or,
+//! when the two are parallel, through the point where the next axis crosses
+//! the plane ⊥ the prismatic direction through frame 0's origin (a choice
+//! that depends on nothing but identifiable lines).
 
 use super::{Chain, Joint, JointKind};
 use crate::error::{Error, Result};
@@ -91,7 +98,17 @@ pub fn dh_from_chain(chain: &Chain, parallel_deg: f64) -> Result<DhTable> {
         return Err(Error::Degenerate("a DH table needs at least one axis".into()));
     }
     let sin_par = parallel_deg.to_radians().sin();
-    let lines: Vec<AxisLine> = chain.joints.iter().map(|j| j.line).collect();
+    let mut lines: Vec<AxisLine> = chain.joints.iter().map(|j| j.line).collect();
+    for i in 0..n.saturating_sub(1) {
+        if chain.joints[i].kind == JointKind::Prismatic {
+            let cn = common_normal(&lines[i], &lines[i + 1], sin_par);
+            lines[i].point = if cn.sin_angle > sin_par {
+                cn.foot2
+            } else {
+                lines[i + 1].intersect_plane(&lines[0].point, &lines[i].dir).unwrap_or(lines[i + 1].point)
+            };
+        }
+    }
     for (i, l) in lines.iter().enumerate() {
         if !(l.point.iter().chain(l.dir.iter()).all(|v| v.is_finite())) || (l.dir.norm() - 1.0).abs() > 1e-9 {
             return Err(Error::Degenerate(format!("axis {} is not a finite line with a unit direction", i + 1)));

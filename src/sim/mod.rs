@@ -138,7 +138,10 @@ pub fn true_robot(robot: &Robot, opts: &SimOptions, rng: &mut ChaCha8Rng) -> (Ch
     let dist = uniform(rng, opts.tracker_distance);
     let az = rng.random_range(0.0..std::f64::consts::TAU);
     let yaw = rng.random_range(0.0..std::f64::consts::TAU);
-    let base = Motion::from_parts(Translation3::new(dist * az.cos(), dist * az.sin(), uniform(rng, (-600.0, -200.0))), UnitQuaternion::from_axis_angle(&Vec3::z_axis(), yaw));
+    let base = Motion::from_parts(
+        Translation3::new(dist * az.cos(), dist * az.sin(), uniform(rng, (-600.0, -200.0))),
+        UnitQuaternion::from_axis_angle(&Vec3::z_axis(), yaw),
+    );
     let (mut chain, frames) = chain_from_dh(nominal, &robot.joints, &base);
     if !opts.perfect {
         for j in chain.joints.iter_mut() {
@@ -176,12 +179,24 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     let home = robot.home_q.clone();
     let reference_q = if opts.readings { vec![0.0; n] } else { home.clone() };
     // Truth at the reference: move the zero-reading robot to the reference.
-    let chain = Chain { joints: chain_zero.axes_at(&reference_q).into_iter().zip(&chain_zero.joints).map(|(line, j)| Joint { kind: j.kind, line }).collect() };
+    let chain = Chain {
+        joints: chain_zero
+            .axes_at(&reference_q)
+            .into_iter()
+            .zip(&chain_zero.joints)
+            .map(|(line, j)| Joint { kind: j.kind, line })
+            .collect(),
+    };
     let m_ref = chain_zero.forward(&reference_q);
     let targets: Vec<Vec3> = targets_zero.iter().map(|t| (m_ref * Point3::from(*t)).coords).collect();
     let names: Vec<String> = (1..=targets.len()).map(|i| format!("S{i}")).collect();
 
-    let mut measure = |rng: &mut ChaCha8Rng, q_phys: &[f64], pose_line: usize, outliers: &mut Vec<(usize, usize)>, pose_index: usize| -> Vec<Option<Point>> {
+    let measure = |rng: &mut ChaCha8Rng,
+                   q_phys: &[f64],
+                   pose_line: usize,
+                   outliers: &mut Vec<(usize, usize)>,
+                   pose_index: usize|
+     -> Vec<Option<Point>> {
         let m = chain_zero.forward(q_phys);
         targets_zero
             .iter()
@@ -216,7 +231,14 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             let idx = poses.len();
             let points = measure(&mut rng, &q, line, &mut outliers, idx);
             thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
-            poses.push(Pose { id: format!("j{}p{:03}", j + 1, k), joint: j + 1, sweep: Some(sweeps.len()), q: opts.readings.then(|| q.clone()), points, line });
+            poses.push(Pose {
+                id: format!("j{}p{:03}", j + 1, k),
+                joint: j + 1,
+                sweep: Some(sweeps.len()),
+                q: opts.readings.then(|| q.clone()),
+                points,
+                line,
+            });
             sw.poses.push(idx);
             line += targets.len();
         }
@@ -248,7 +270,12 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     if let Noise::Tracker(t) = opts.noise {
         robot_out.tracker = Some(t);
     }
-    Simulation { robot: robot_out, dataset, validation, truth: Truth { chain, targets, reference_q, thetas, chain_zero, targets_zero, tracker_from_base: base, outliers } }
+    Simulation {
+        robot: robot_out,
+        dataset,
+        validation,
+        truth: Truth { chain, targets, reference_q, thetas, chain_zero, targets_zero, tracker_from_base: base, outliers },
+    }
 }
 
 /// Rotation about a line, re-exported for tests that build poses by hand.

@@ -1,0 +1,82 @@
+use super::check_not_input;
+use axcal::calib::{identify, IdentifyOptions, Method};
+use axcal::error::{Error, Result};
+use axcal::io::{read_measurements, read_robot, result_file, write_json_atomic, ResultFile};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Robot file (TOML).
+    #[arg(long)]
+    robot: PathBuf,
+    /// Measurement file (CSV).
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Result file to write (JSON, written atomically).
+    #[arg(long)]
+    out: PathBuf,
+    /// Estimator: closed-form (seed paper, two poses per sweep), circle, chain.
+    #[arg(long, default_value = "closed-form")]
+    method: String,
+    /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
+    #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
+    parallel_deg: f64,
+    /// Print nothing but errors.
+    #[arg(long)]
+    quiet: bool,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let method =
+        Method::parse(&a.method).ok_or_else(|| Error::Options(format!("--method '{}': use closed-form, circle or chain", a.method)))?;
+    check_not_input(&a.out, &[&a.robot, &a.measurements])?;
+    let robot = read_robot(&a.robot)?;
+    let ds = read_measurements(&a.measurements, &robot)?;
+    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg };
+    let cal = identify(&robot, &ds, &opts)?;
+    let file = result_file(&cal, robot.length_unit, a.parallel_deg)?;
+    write_json_atomic(&a.out, &file)?;
+    if !a.quiet {
+        print_summary(&file, ds.point_count(), ds.poses.len());
+    }
+    for w in &file.warnings {
+        eprintln!("axcal: warning: {w}");
+    }
+    Ok(())
+}
+
+fn print_summary(f: &ResultFile, points: usize, poses: usize) {
+    let u = &f.length_unit;
+    println!("axcal identify ({}): {points} points, {poses} poses, {} axes", f.method, f.axes.len());
+    println!(
+        "{:>5} {:>4} {:>34} {:>30} {:>12} {:>12}",
+        "joint",
+        "kind",
+        format!("point [{u}]"),
+        "direction",
+        "dir σ [µrad]",
+        format!("pt σ [{u}]")
+    );
+    for ax in &f.axes {
+        let p = format!("[{:.4}, {:.4}, {:.4}]", ax.point[0], ax.point[1], ax.point[2]);
+        let d = format!("[{:.6}, {:.6}, {:.6}]", ax.direction[0], ax.direction[1], ax.direction[2]);
+        let ds = ax.direction_std_urad.map_or("—".into(), |v| format!("{v:.2}"));
+        let ps = ax.point_std.map_or("—".into(), |v| format!("{v:.5}"));
+        println!(
+            "{:>5} {:>4} {:>34} {:>30} {:>12} {:>12}",
+            ax.joint,
+            serde_json::to_value(ax.kind).unwrap().as_str().unwrap_or(""),
+            p,
+            d,
+            ds,
+            ps
+        );
+    }
+    println!("DH (standard; deg, {u}):");
+    for r in &f.dh {
+        let b = r.beta.map_or(String::new(), |b| format!("  beta {b:.5} (parallel)"));
+        println!("  {:>2}: theta {:>11.5}  d {:>11.4}  a {:>11.4}  alpha {:>10.5}{b}", r.joint, r.theta, r.d, r.a, r.alpha);
+    }
+    let r = &f.residuals;
+    println!("residuals: {} points, rms {:.4} {u}, max {:.4} {u}, {} outliers", r.count, r.rms, r.max, r.outliers);
+}

@@ -1,0 +1,47 @@
+//! Subcommands, one file each.
+
+mod convert;
+mod identify;
+mod simulate;
+
+use axcal::error::{Error, Result};
+use clap::{Parser, Subcommand};
+use std::path::Path;
+
+#[derive(Parser)]
+#[command(name = "axcal", version, about = "Calibrate the joint axes of serial robots from laser-tracker measurements")]
+pub struct Cli {
+    #[command(subcommand)]
+    cmd: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Identify axes, targets, joint values and DH parameters from tracker data.
+    Identify(identify::Args),
+    /// Print a result's DH or MDH table, or the result with every derived field.
+    Convert(convert::Args),
+    /// Simulate a robot with known errors and write a dataset with its truth.
+    Simulate(simulate::Args),
+}
+
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.cmd {
+        Command::Identify(a) => identify::run(a),
+        Command::Convert(a) => convert::run(a),
+        Command::Simulate(a) => simulate::run(a),
+    }
+}
+
+/// Refuses to write over an input file.
+pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
+    let canon = |p: &Path| std::fs::canonicalize(p).ok();
+    if let Some(o) = canon(out) {
+        for i in inputs {
+            if canon(i).as_ref() == Some(&o) {
+                return Err(Error::Options(format!("--out {} is an input file; axcal never writes its inputs", out.display())));
+            }
+        }
+    }
+    Ok(())
+}
