@@ -15,6 +15,7 @@ pub mod geom;
 pub mod io;
 pub mod kin;
 pub mod linalg;
+pub mod nlls;
 pub mod sim;
 pub mod tol;
 

@@ -1,0 +1,149 @@
+//! Covariance of the free, non-eliminated parameters at the solution, and
+//! the singular values of the whitened Jacobian with the eliminated
+//! (nuisance) parameters profiled out (docs/theory.md §7.4).
+//!
+//! `Cov(x_G) = σ² S⁺`, `S = A − Σ_e B_e C_e⁻¹ B_eᵀ` (the Schur complement of
+//! the undamped Gauss–Newton matrix, i.e. the inverse of the marginal
+//! covariance), in the manifolds' tangent spaces; σ² is given (whitened
+//! residuals: 1) or estimated as `2·cost/(m − n)`. The profiled Jacobian is
+//! `J_red = (I − J_E (J_EᵀJ_E)⁻¹ J_Eᵀ) J_G`, assembled block by block.
+
+use super::problem::{ParamId, Problem};
+use super::solver::{build_normal, global_blocks, linearize, Layout, Slot};
+use crate::error::{Error, Result};
+use crate::linalg;
+use nalgebra::{DMatrix, DVector};
+
+/// Options of [`covariance`].
+#[derive(Clone, Debug)]
+pub struct CovarianceOptions {
+    /// Variance of a whitened residual; None: estimate from the residuals.
+    pub sigma2: Option<f64>,
+    /// Eigenvalues of S below `rel_tol · max` count as unidentified.
+    pub rel_tol: f64,
+    /// Also compute the singular values of the profiled Jacobian.
+    pub singular_values: bool,
+}
+
+impl Default for CovarianceOptions {
+    fn default() -> Self {
+        CovarianceOptions { sigma2: None, rel_tol: 1e-12, singular_values: true }
+    }
+}
+
+/// The covariance of the global parameters.
+#[derive(Clone, Debug)]
+pub struct Covariance {
+    /// (block, offset, tangent size) of each global block in `matrix`.
+    pub blocks: Vec<(ParamId, usize, usize)>,
+    pub matrix: DMatrix<f64>,
+    pub sigma2: f64,
+    pub num_residuals: usize,
+    pub num_parameters: usize,
+    /// Singular values of the profiled whitened Jacobian, descending.
+    pub singular_values: Vec<f64>,
+    /// Unit tangent directions (over `matrix`'s coordinates) the data do not determine.
+    pub null_space: Vec<DVector<f64>>,
+}
+
+impl Covariance {
+    /// The tangent-space covariance between two global blocks.
+    pub fn block(&self, a: ParamId, b: ParamId) -> Option<DMatrix<f64>> {
+        let fa = self.blocks.iter().find(|x| x.0 == a)?;
+        let fb = self.blocks.iter().find(|x| x.0 == b)?;
+        Some(self.matrix.view((fa.1, fb.1), (fa.2, fb.2)).into_owned())
+    }
+
+    /// Offset and size of a block in `matrix`.
+    pub fn offset(&self, a: ParamId) -> Option<(usize, usize)> {
+        self.blocks.iter().find(|x| x.0 == a).map(|x| (x.1, x.2))
+    }
+
+    /// Largest over smallest singular value (∞ when rank deficient).
+    pub fn condition_number(&self) -> f64 {
+        match (self.singular_values.first(), self.singular_values.last()) {
+            (Some(&a), Some(&b)) if b > 0.0 => a / b,
+            (Some(_), Some(_)) => f64::INFINITY,
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// Covariance of the global blocks at the problem's current values.
+pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
+    let layout = Layout::new(p, true)?;
+    let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
+    let (cost, n) = build_normal(p, &layout, &x)
+        .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
+    let ng = layout.n_global;
+    let mut s = n.a.clone();
+    let mut cinv = Vec::with_capacity(layout.elim.len());
+    for (e, blk) in layout.elim.iter().enumerate() {
+        let (ci, _) = linalg::sym_pinv(&n.c[e], 1e-14);
+        let upd = &n.b[e] * &ci * n.b[e].transpose();
+        for (li, &gi) in blk.rows.iter().enumerate() {
+            for (lj, &gj) in blk.rows.iter().enumerate() {
+                s[(gi, gj)] -= upd[(li, lj)];
+            }
+        }
+        cinv.push(ci);
+    }
+    let m: usize = p.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+    let nparams = layout.n_total();
+    let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
+    let (pinv, null_space) = linalg::sym_pinv(&s, opts.rel_tol);
+    let singular_values = if opts.singular_values { profiled_singular_values(p, &layout, &x, &cinv, ng) } else { Vec::new() };
+    Ok(Covariance {
+        blocks: global_blocks(p, &layout),
+        matrix: pinv * sigma2,
+        sigma2,
+        num_residuals: m,
+        num_parameters: nparams,
+        singular_values,
+        null_space,
+    })
+}
+
+fn profiled_singular_values(p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+    if ng == 0 {
+        return Vec::new();
+    }
+    let m: usize = p.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+    let mut jg = DMatrix::zeros(m, ng);
+    // Rows of each eliminated block: (row start, rows, J_E rows).
+    let mut je_rows: Vec<Vec<(usize, DMatrix<f64>)>> = vec![Vec::new(); layout.elim.len()];
+    let mut row = 0;
+    linearize(p, layout, x, |i, lin| {
+        let rb = &p.residuals[i];
+        let mm = lin.residual.len();
+        for (k, j) in lin.jacobians {
+            match layout.slots[rb.params[*k].0] {
+                Slot::Global { off, t } => {
+                    for r in 0..mm {
+                        for c in 0..t {
+                            jg[(row + r, off + c)] += j[r * t + c];
+                        }
+                    }
+                }
+                Slot::Elim { e, t } => je_rows[e].push((row, DMatrix::from_row_slice(mm, t, j))),
+                Slot::Const => {}
+            }
+        }
+        row += mm;
+    });
+    for (e, rows) in je_rows.iter().enumerate() {
+        // J_Eᵀ J_G over this block's rows, then subtract J_E C⁻¹ (J_Eᵀ J_G).
+        let t = layout.elim[e].t;
+        let mut etg = DMatrix::zeros(t, ng);
+        for (r0, je) in rows {
+            etg += je.transpose() * jg.rows(*r0, je.nrows());
+        }
+        let w = &cinv[e] * etg;
+        for (r0, je) in rows {
+            let upd = je * &w;
+            let mut block = jg.rows_mut(*r0, je.nrows());
+            block -= upd;
+        }
+    }
+    linalg::singular_values(&jg)
+}

@@ -1,0 +1,20 @@
+//! A robust sparse Levenberg–Marquardt engine with Schur elimination, in
+//! the shape of Ceres: parameter blocks on manifolds (held constant or
+//! marked for elimination), residual blocks with analytic Jacobians, robust
+//! losses with the Triggs correction, per-block whitening, covariance and a
+//! gradient checker. It knows nothing about robots. The maths is in
+//! docs/theory.md §7.
+
+mod check;
+mod covariance;
+mod loss;
+mod manifold;
+mod problem;
+mod solver;
+
+pub use check::{check_gradients, GradientCheck};
+pub use covariance::{covariance, Covariance, CovarianceOptions};
+pub use loss::Loss;
+pub use manifold::Manifold;
+pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
+pub use solver::{solve, Iteration, LinearSolver, Options, Summary, Termination};

@@ -1,0 +1,167 @@
+//! Parameter blocks, residual blocks, whitening.
+
+use super::{Loss, Manifold};
+use nalgebra::DMatrix;
+
+/// Typed id of a parameter block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct ParamId(pub usize);
+
+/// Typed id of a residual block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct ResidualId(pub usize);
+
+/// A residual function with its analytic Jacobian.
+pub trait CostFunction: Send + Sync {
+    fn num_residuals(&self) -> usize;
+    /// Fills `residuals`; when `jacobians` is given, also `jacobians[k]`: the
+    /// derivative with respect to the k-th parameter block's *ambient*
+    /// coordinates, `num_residuals × ambient_size`, row-major. Returns false
+    /// when the residual cannot be evaluated at `params` (the step is rejected).
+    fn evaluate(&self, params: &[&[f64]], residuals: &mut [f64], jacobians: Option<&mut [Vec<f64>]>) -> bool;
+}
+
+/// How a residual block is whitened before the loss: `r_w = W r`.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub enum Whitening {
+    #[default]
+    None,
+    /// Isotropic 1σ: `W = I/σ`.
+    Sigma(f64),
+    /// A general square root of the information matrix (row-major m×m),
+    /// `Wᵀ W = Σ⁻¹`.
+    SqrtInformation(Vec<f64>),
+}
+
+impl Whitening {
+    /// From a covariance: `W = C⁻¹` with `Σ = C Cᵀ` (Cholesky). `None` when
+    /// the covariance is not positive definite.
+    pub fn from_covariance(cov: &DMatrix<f64>) -> Option<Whitening> {
+        let c = cov.clone().cholesky()?.l();
+        let w = c.try_inverse()?;
+        let m = w.nrows();
+        Some(Whitening::SqrtInformation((0..m * m).map(|k| w[(k / m, k % m)]).collect()))
+    }
+
+    /// Applies `W` to the rows of `v` (length m, or m×cols row-major).
+    pub(crate) fn apply(&self, v: &mut [f64], m: usize) {
+        match self {
+            Whitening::None => {}
+            Whitening::Sigma(s) => v.iter_mut().for_each(|x| *x /= s),
+            Whitening::SqrtInformation(w) => {
+                let cols = v.len() / m;
+                let orig = v.to_vec();
+                for r in 0..m {
+                    for c in 0..cols {
+                        v[r * cols + c] = (0..m).map(|k| w[r * m + k] * orig[k * cols + c]).sum();
+                    }
+                }
+            }
+        }
+    }
+}
+
+pub(crate) struct ParamBlock {
+    pub values: Vec<f64>,
+    pub manifold: Manifold,
+    pub constant: bool,
+    pub eliminate: bool,
+}
+
+pub(crate) struct ResidualBlock {
+    pub cost: Box<dyn CostFunction>,
+    pub params: Vec<ParamId>,
+    pub loss: Loss,
+    pub whitening: Whitening,
+}
+
+/// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
+#[derive(Default)]
+pub struct Problem {
+    pub(crate) params: Vec<ParamBlock>,
+    pub(crate) residuals: Vec<ResidualBlock>,
+}
+
+impl Problem {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Adds a parameter block with its initial value.
+    pub fn add_parameter_block(&mut self, values: &[f64], manifold: Manifold) -> ParamId {
+        assert_eq!(values.len(), manifold.ambient_size(), "parameter block size does not match its manifold");
+        self.params.push(ParamBlock { values: values.to_vec(), manifold, constant: false, eliminate: false });
+        ParamId(self.params.len() - 1)
+    }
+
+    /// Holds a block constant (or frees it).
+    pub fn set_constant(&mut self, id: ParamId, constant: bool) {
+        self.params[id.0].constant = constant;
+    }
+
+    /// Marks a block for Schur elimination. Every residual block may touch at
+    /// most one eliminated block (checked by the solver).
+    pub fn set_eliminated(&mut self, id: ParamId, eliminate: bool) {
+        self.params[id.0].eliminate = eliminate;
+    }
+
+    pub fn add_residual_block(&mut self, cost: Box<dyn CostFunction>, params: &[ParamId], loss: Loss, whitening: Whitening) -> ResidualId {
+        for p in params {
+            assert!(p.0 < self.params.len(), "unknown parameter block");
+        }
+        self.residuals.push(ResidualBlock { cost, params: params.to_vec(), loss, whitening });
+        ResidualId(self.residuals.len() - 1)
+    }
+
+    pub fn values(&self, id: ParamId) -> &[f64] {
+        &self.params[id.0].values
+    }
+
+    pub fn set_values(&mut self, id: ParamId, v: &[f64]) {
+        self.params[id.0].values.copy_from_slice(v);
+    }
+
+    pub fn num_parameter_blocks(&self) -> usize {
+        self.params.len()
+    }
+
+    pub fn num_residual_blocks(&self) -> usize {
+        self.residuals.len()
+    }
+
+    pub fn is_constant(&self, id: ParamId) -> bool {
+        self.params[id.0].constant
+    }
+
+    pub fn manifold(&self, id: ParamId) -> Manifold {
+        self.params[id.0].manifold
+    }
+
+    /// The whitened residual of one block at the current values, before the
+    /// loss (None if it cannot be evaluated).
+    pub fn whitened_residual(&self, r: ResidualId) -> Option<Vec<f64>> {
+        let rb = &self.residuals[r.0];
+        let m = rb.cost.num_residuals();
+        let mut out = vec![0.0; m];
+        let ps: Vec<&[f64]> = rb.params.iter().map(|p| self.params[p.0].values.as_slice()).collect();
+        rb.cost.evaluate(&ps, &mut out, None).then(|| {
+            rb.whitening.apply(&mut out, m);
+            out
+        })
+    }
+
+    /// Changes the loss of a residual block.
+    pub fn set_loss(&mut self, r: ResidualId, loss: Loss) {
+        self.residuals[r.0].loss = loss;
+    }
+
+    /// `½ Σ ρ(‖W r‖²)` at the current values.
+    pub fn cost(&self) -> f64 {
+        (0..self.residuals.len())
+            .map(|i| {
+                self.whitened_residual(ResidualId(i))
+                    .map_or(f64::INFINITY, |r| 0.5 * self.residuals[i].loss.evaluate(r.iter().map(|x| x * x).sum())[0])
+            })
+            .sum()
+    }
+}

@@ -1,0 +1,736 @@
+//! Levenberg–Marquardt with Schur elimination (docs/theory.md §7).
+//!
+//! Each iteration solves `(H + μD) δ = −g` with `H = J̃ᵀJ̃`, `g = J̃ᵀr̃` from the
+//! loss-corrected, whitened residuals, `D = diag(H)` clamped to
+//! `[min_diagonal, max_diagonal]`. Eliminated blocks `e` (one per pose, say)
+//! are removed first: with `H = [[A, B], [Bᵀ, C]]`, `C` block-diagonal,
+//! `S = A − Σ_e B_e C_e⁻¹ B_eᵀ`, `S δ_G = −g_G + Σ_e B_e C_e⁻¹ g_e`,
+//! `δ_e = C_e⁻¹(−g_e − B_eᵀ δ_G)`. The reduced system is solved by Cholesky
+//! (faer), falling back to an eigen-decomposition pseudo-inverse when it is
+//! rank deficient. μ follows Nielsen: on success μ ← μ·max(1/3, 1 − (2ρ−1)³),
+//! ν ← 2; on failure μ ← μν, ν ← 2ν (ρ: actual over predicted decrease).
+
+use super::problem::{ParamId, Problem};
+use crate::error::{Error, Result};
+use crate::linalg;
+use nalgebra::{DMatrix, DVector};
+use std::time::{Duration, Instant};
+
+/// How the linear system of each iteration is solved.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LinearSolver {
+    /// Eliminate the blocks marked for elimination, then Cholesky on the reduced system.
+    Schur,
+    /// One dense system over every free parameter (for testing, small problems).
+    Dense,
+}
+
+/// Solver options. `Options::default()` suits the calibration problems.
+#[derive(Clone, Debug)]
+pub struct Options {
+    pub max_iterations: usize,
+    pub max_time: Option<Duration>,
+    /// Stop when |Δcost| ≤ function_tolerance · cost.
+    pub function_tolerance: f64,
+    /// Stop when max |g| ≤ gradient_tolerance.
+    pub gradient_tolerance: f64,
+    /// Stop when ‖δ‖ ≤ parameter_tolerance · (‖x‖ + parameter_tolerance).
+    pub parameter_tolerance: f64,
+    /// μ₀ = 1 / initial_trust_radius.
+    pub initial_trust_radius: f64,
+    pub min_diagonal: f64,
+    pub max_diagonal: f64,
+    /// A step is accepted when actual/predicted decrease exceeds this.
+    pub min_relative_decrease: f64,
+    pub linear_solver: LinearSolver,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            max_iterations: 100,
+            max_time: None,
+            function_tolerance: 1e-12,
+            gradient_tolerance: 1e-12,
+            parameter_tolerance: 1e-12,
+            initial_trust_radius: 1e4,
+            min_diagonal: 1e-6,
+            max_diagonal: 1e32,
+            min_relative_decrease: 1e-3,
+            linear_solver: LinearSolver::Schur,
+        }
+    }
+}
+
+impl Options {
+    pub fn validate(&self) -> Result<()> {
+        let pos = |v: f64| v.is_finite() && v >= 0.0;
+        if self.max_iterations == 0
+            || !pos(self.function_tolerance)
+            || !pos(self.gradient_tolerance)
+            || !pos(self.parameter_tolerance)
+            || !(self.initial_trust_radius > 0.0)
+            || !(self.min_diagonal > 0.0 && self.max_diagonal >= self.min_diagonal)
+            || !(0.0..1.0).contains(&self.min_relative_decrease)
+        {
+            return Err(Error::Options(format!("nlls options out of range: {self:?}")));
+        }
+        Ok(())
+    }
+}
+
+/// Why the solver stopped. Not converging is not an error: the last
+/// parameters are kept.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Termination {
+    FunctionTolerance,
+    GradientTolerance,
+    ParameterTolerance,
+    /// μ grew past 1e32 without an acceptable step: at a minimum to machine precision.
+    TrustRegionTooSmall,
+    MaxIterations,
+    MaxTime,
+    NoParameters,
+    NumericalFailure(String),
+}
+
+impl Termination {
+    pub fn converged(&self) -> bool {
+        matches!(
+            self,
+            Termination::FunctionTolerance
+                | Termination::GradientTolerance
+                | Termination::ParameterTolerance
+                | Termination::TrustRegionTooSmall
+                | Termination::NoParameters
+        )
+    }
+}
+
+/// One row of the iteration table.
+#[derive(Clone, Debug)]
+pub struct Iteration {
+    pub iteration: usize,
+    pub cost: f64,
+    pub cost_change: f64,
+    pub gradient_max_norm: f64,
+    pub step_norm: f64,
+    pub mu: f64,
+    pub relative_decrease: f64,
+    pub accepted: bool,
+    pub time: Duration,
+}
+
+/// What the solver did.
+#[derive(Clone, Debug)]
+pub struct Summary {
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub iterations: Vec<Iteration>,
+    pub termination: Termination,
+    pub residual_evaluations: usize,
+    pub jacobian_evaluations: usize,
+    pub linear_solver_requested: LinearSolver,
+    pub linear_solver_used: LinearSolver,
+    /// Reduced systems solved by pseudo-inverse (rank deficient).
+    pub rank_deficient_solves: usize,
+    pub num_residuals: usize,
+    pub num_parameters: usize,
+    pub num_eliminated_parameters: usize,
+    pub total_time: Duration,
+}
+
+impl Summary {
+    pub fn converged(&self) -> bool {
+        self.termination.converged()
+    }
+
+    /// A Ceres-style report: the iteration table and the totals.
+    pub fn full_report(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "{:>4} {:>14} {:>11} {:>10} {:>10} {:>9} {:>9} {:>10}",
+            "iter", "cost", "cost_change", "|gradient|", "|step|", "mu", "rho", "time_ms"
+        );
+        for it in &self.iterations {
+            let _ = writeln!(
+                s,
+                "{:>4} {:>14.6e} {:>11.3e} {:>10.3e} {:>10.3e} {:>9.2e} {:>9.2e} {:>10.3}{}",
+                it.iteration,
+                it.cost,
+                it.cost_change,
+                it.gradient_max_norm,
+                it.step_norm,
+                it.mu,
+                it.relative_decrease,
+                it.time.as_secs_f64() * 1e3,
+                if it.accepted { "" } else { "  (rejected)" }
+            );
+        }
+        let _ = writeln!(
+            s,
+            "residuals {} | parameters {} ({} eliminated)",
+            self.num_residuals, self.num_parameters, self.num_eliminated_parameters
+        );
+        let _ = writeln!(
+            s,
+            "linear solver: requested {:?}, used {:?} ({} rank-deficient solves)",
+            self.linear_solver_requested, self.linear_solver_used, self.rank_deficient_solves
+        );
+        let _ = writeln!(s, "cost: initial {:.6e}, final {:.6e}", self.initial_cost, self.final_cost);
+        let _ = writeln!(
+            s,
+            "evaluations: {} residual, {} jacobian; time {:.3} ms",
+            self.residual_evaluations,
+            self.jacobian_evaluations,
+            self.total_time.as_secs_f64() * 1e3
+        );
+        let _ = writeln!(s, "termination: {:?}", self.termination);
+        s
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Slot {
+    Const,
+    Global { off: usize, t: usize },
+    Elim { e: usize, t: usize },
+}
+
+pub(crate) struct ElimBlock {
+    pub t: usize,
+    /// Global tangent rows this block couples to, ascending.
+    pub rows: Vec<usize>,
+}
+
+/// Index of the free parameters.
+pub(crate) struct Layout {
+    pub slots: Vec<Slot>,
+    pub n_global: usize,
+    pub elim: Vec<ElimBlock>,
+    pub n_elim: usize,
+    /// Per residual block, per parameter: row of that (global) block inside B_e.
+    pub res_brow: Vec<Vec<usize>>,
+}
+
+impl Layout {
+    pub fn new(p: &Problem, schur: bool) -> Result<Layout> {
+        let mut slots = Vec::with_capacity(p.params.len());
+        let (mut n_global, mut elim) = (0, Vec::new());
+        let mut n_elim = 0;
+        for b in &p.params {
+            let t = b.manifold.tangent_size();
+            slots.push(if b.constant {
+                Slot::Const
+            } else if b.eliminate && schur {
+                elim.push(ElimBlock { t, rows: vec![] });
+                n_elim += t;
+                Slot::Elim { e: elim.len() - 1, t }
+            } else {
+                n_global += t;
+                Slot::Global { off: n_global - t, t }
+            });
+        }
+        let mut res_elim = Vec::with_capacity(p.residuals.len());
+        for (i, r) in p.residuals.iter().enumerate() {
+            let es: Vec<usize> =
+                r.params.iter().filter_map(|q| if let Slot::Elim { e, .. } = slots[q.0] { Some(e) } else { None }).collect();
+            if es.len() > 1 && es.iter().any(|&e| e != es[0]) {
+                return Err(Error::Options(format!(
+                    "residual block {i} touches two eliminated parameter blocks: Schur elimination needs at most one"
+                )));
+            }
+            let e = es.first().copied();
+            if let Some(e) = e {
+                for q in &r.params {
+                    if let Slot::Global { off, t } = slots[q.0] {
+                        elim[e].rows.extend(off..off + t);
+                    }
+                }
+            }
+            res_elim.push(e);
+        }
+        for e in elim.iter_mut() {
+            e.rows.sort_unstable();
+            e.rows.dedup();
+        }
+        let res_brow = p
+            .residuals
+            .iter()
+            .zip(&res_elim)
+            .map(|(r, e)| {
+                r.params
+                    .iter()
+                    .map(|q| match (slots[q.0], e) {
+                        (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
+                        _ => usize::MAX,
+                    })
+                    .collect()
+            })
+            .collect();
+        Ok(Layout { slots, n_global, elim, n_elim, res_brow })
+    }
+
+    pub fn n_total(&self) -> usize {
+        self.n_global + self.n_elim
+    }
+}
+
+/// The corrected, whitened linearisation of one residual block.
+pub(crate) struct Linearized<'a> {
+    pub residual: &'a [f64],
+    /// (parameter index within the block, tangent Jacobian m×t row-major)
+    pub jacobians: &'a [(usize, Vec<f64>)],
+}
+
+/// Evaluates every residual block at `x`, applying whitening and the loss
+/// correction (Triggs), and calls `f` with each. Returns the cost, or None
+/// when a residual cannot be evaluated.
+pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
+    // Plus-Jacobians once per parameter block.
+    let plus_j: Vec<Option<Vec<f64>>> = p
+        .params
+        .iter()
+        .zip(x)
+        .zip(&layout.slots)
+        .map(|((b, v), s)| {
+            (!matches!(s, Slot::Const)).then(|| {
+                let mut j = vec![0.0; b.manifold.ambient_size() * b.manifold.tangent_size()];
+                b.manifold.plus_jacobian(v, &mut j);
+                j
+            })
+        })
+        .collect();
+    let mut cost = 0.0;
+    let mut jac_amb: Vec<Vec<f64>> = Vec::new();
+    let mut out_j: Vec<(usize, Vec<f64>)> = Vec::new();
+    let mut r = Vec::new();
+    for (i, rb) in p.residuals.iter().enumerate() {
+        let m = rb.cost.num_residuals();
+        r.clear();
+        r.resize(m, 0.0);
+        jac_amb.resize(rb.params.len(), Vec::new());
+        for (k, q) in rb.params.iter().enumerate() {
+            jac_amb[k].clear();
+            jac_amb[k].resize(m * p.params[q.0].manifold.ambient_size(), 0.0);
+        }
+        let ps: Vec<&[f64]> = rb.params.iter().map(|q| x[q.0].as_slice()).collect();
+        if !rb.cost.evaluate(&ps, &mut r, Some(&mut jac_amb[..rb.params.len()])) || r.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        rb.whitening.apply(&mut r, m);
+        let s: f64 = r.iter().map(|v| v * v).sum();
+        let rho = rb.loss.evaluate(s);
+        cost += 0.5 * rho[0];
+        // Triggs correction: r̃ = (√ρ′/(1−α)) r, J̃ = √ρ′ (I − α r rᵀ/‖r‖²) J with
+        // ½α² − α − (ρ″/ρ′) s = 0, so that J̃ᵀJ̃ = Jᵀ(ρ′ I + 2ρ″ r rᵀ)J exactly; used
+        // while its discriminant is positive, else plain √ρ′ re-weighting.
+        let sqrt_rho1 = rho[1].max(0.0).sqrt();
+        let (scale_r, alpha_s) = if s > 0.0 && rho[1] > 0.0 && rho[2] != 0.0 {
+            let d = 1.0 + 2.0 * s * rho[2] / rho[1];
+            if d > 0.0 {
+                let alpha = 1.0 - d.sqrt();
+                (sqrt_rho1 / (1.0 - alpha), alpha / s)
+            } else {
+                (sqrt_rho1, 0.0)
+            }
+        } else {
+            (sqrt_rho1, 0.0)
+        };
+        out_j.clear();
+        for (k, q) in rb.params.iter().enumerate() {
+            let Some(pj) = &plus_j[q.0] else { continue };
+            let man = p.params[q.0].manifold;
+            let (a, t) = (man.ambient_size(), man.tangent_size());
+            let ja = &mut jac_amb[k];
+            rb.whitening.apply(ja, m);
+            if alpha_s != 0.0 {
+                // rᵀJ (1×a)
+                let rtj: Vec<f64> = (0..a).map(|c| (0..m).map(|rr| r[rr] * ja[rr * a + c]).sum()).collect();
+                for rr in 0..m {
+                    for c in 0..a {
+                        ja[rr * a + c] -= alpha_s * r[rr] * rtj[c];
+                    }
+                }
+            }
+            let mut jt = vec![0.0; m * t];
+            for rr in 0..m {
+                for c in 0..t {
+                    let mut acc = 0.0;
+                    for kk in 0..a {
+                        acc += ja[rr * a + kk] * pj[kk * t + c];
+                    }
+                    jt[rr * t + c] = acc * sqrt_rho1;
+                }
+            }
+            out_j.push((k, jt));
+        }
+        r.iter_mut().for_each(|v| *v *= scale_r);
+        f(i, Linearized { residual: &r, jacobians: &out_j });
+    }
+    Some(cost)
+}
+
+/// Cost at `x` without Jacobians.
+pub(crate) fn evaluate_cost(p: &Problem, x: &[Vec<f64>]) -> Option<f64> {
+    let mut cost = 0.0;
+    let mut r = Vec::new();
+    for rb in &p.residuals {
+        let m = rb.cost.num_residuals();
+        r.clear();
+        r.resize(m, 0.0);
+        let ps: Vec<&[f64]> = rb.params.iter().map(|q| x[q.0].as_slice()).collect();
+        if !rb.cost.evaluate(&ps, &mut r, None) || r.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        rb.whitening.apply(&mut r, m);
+        cost += 0.5 * rb.loss.evaluate(r.iter().map(|v| v * v).sum())[0];
+    }
+    Some(cost)
+}
+
+/// The normal equations in Schur-ready blocks.
+pub(crate) struct Normal {
+    pub a: DMatrix<f64>,
+    pub g: DVector<f64>,
+    pub c: Vec<DMatrix<f64>>,
+    pub ge: Vec<DVector<f64>>,
+    pub b: Vec<DMatrix<f64>>,
+}
+
+pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+    let ng = layout.n_global;
+    let mut n = Normal {
+        a: DMatrix::zeros(ng, ng),
+        g: DVector::zeros(ng),
+        c: layout.elim.iter().map(|e| DMatrix::zeros(e.t, e.t)).collect(),
+        ge: layout.elim.iter().map(|e| DVector::zeros(e.t)).collect(),
+        b: layout.elim.iter().map(|e| DMatrix::zeros(e.rows.len(), e.t)).collect(),
+    };
+    let cost = linearize(p, layout, x, |i, lin| {
+        let rb = &p.residuals[i];
+        let m = lin.residual.len();
+        let r = lin.residual;
+        for (ka, ja) in lin.jacobians {
+            let slot_a = layout.slots[rb.params[*ka].0];
+            let (ta, jt_r) = match slot_a {
+                Slot::Global { t, .. } | Slot::Elim { t, .. } => {
+                    (t, (0..t).map(|c| (0..m).map(|rr| ja[rr * t + c] * r[rr]).sum::<f64>()).collect::<Vec<_>>())
+                }
+                Slot::Const => unreachable!(),
+            };
+            match slot_a {
+                Slot::Global { off, .. } => (0..ta).for_each(|c| n.g[off + c] += jt_r[c]),
+                Slot::Elim { e, .. } => (0..ta).for_each(|c| n.ge[e][c] += jt_r[c]),
+                Slot::Const => {}
+            }
+            for (kb, jb) in lin.jacobians {
+                let slot_b = layout.slots[rb.params[*kb].0];
+                let tb = match slot_b {
+                    Slot::Global { t, .. } | Slot::Elim { t, .. } => t,
+                    Slot::Const => unreachable!(),
+                };
+                let prod = |ia: usize, ib: usize| -> f64 { (0..m).map(|rr| ja[rr * ta + ia] * jb[rr * tb + ib]).sum() };
+                match (slot_a, slot_b) {
+                    (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => {
+                        for ia in 0..ta {
+                            for ib in 0..tb {
+                                n.a[(oa + ia, ob + ib)] += prod(ia, ib);
+                            }
+                        }
+                    }
+                    (Slot::Global { .. }, Slot::Elim { e, .. }) => {
+                        let row = layout.res_brow[i][*ka];
+                        for ia in 0..ta {
+                            for ib in 0..tb {
+                                n.b[e][(row + ia, ib)] += prod(ia, ib);
+                            }
+                        }
+                    }
+                    (Slot::Elim { e, .. }, Slot::Elim { .. }) => {
+                        for ia in 0..ta {
+                            for ib in 0..tb {
+                                n.c[e][(ia, ib)] += prod(ia, ib);
+                            }
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+    })?;
+    Some((cost, n))
+}
+
+fn small_inverse(c: &DMatrix<f64>) -> (DMatrix<f64>, bool) {
+    if let Some(ch) = c.clone().cholesky() {
+        return (ch.inverse(), false);
+    }
+    let (p, _) = linalg::sym_pinv(c, 1e-14);
+    (p, true)
+}
+
+/// Solves the damped system; returns (δ_G, δ_e per block, rank deficient?).
+pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) -> Option<(DVector<f64>, Vec<DVector<f64>>, bool)> {
+    let ng = layout.n_global;
+    let damp = |v: f64| v.clamp(opts.min_diagonal, opts.max_diagonal);
+    let mut s = n.a.clone();
+    for k in 0..ng {
+        s[(k, k)] += mu * damp(n.a[(k, k)]);
+    }
+    let mut rhs = -&n.g;
+    let mut cinv = Vec::with_capacity(layout.elim.len());
+    let mut deficient = false;
+    for (e, blk) in layout.elim.iter().enumerate() {
+        let mut cd = n.c[e].clone();
+        for k in 0..blk.t {
+            cd[(k, k)] += mu * damp(n.c[e][(k, k)]);
+        }
+        let (ci, def) = small_inverse(&cd);
+        deficient |= def;
+        let w = &n.b[e] * &ci; // rows × t
+        let upd = &w * n.b[e].transpose();
+        let wg = &w * &n.ge[e];
+        for (li, &gi) in blk.rows.iter().enumerate() {
+            rhs[gi] += wg[li];
+            for (lj, &gj) in blk.rows.iter().enumerate() {
+                s[(gi, gj)] -= upd[(li, lj)];
+            }
+        }
+        cinv.push(ci);
+    }
+    let dg = match linalg::cholesky_solve(&s, &rhs) {
+        Some(d) => d,
+        None => {
+            deficient = true;
+            linalg::sym_pinv_solve(&s, &rhs, 1e-14).0
+        }
+    };
+    if dg.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let de = layout
+        .elim
+        .iter()
+        .enumerate()
+        .map(|(e, blk)| {
+            let bt_dg = n.b[e].transpose() * DVector::from_iterator(blk.rows.len(), blk.rows.iter().map(|&r| dg[r]));
+            &cinv[e] * (-&n.ge[e] - bt_dg)
+        })
+        .collect();
+    Some((dg, de, deficient))
+}
+
+/// δᵀHδ from the blocks.
+fn quad(n: &Normal, layout: &Layout, dg: &DVector<f64>, de: &[DVector<f64>]) -> f64 {
+    let mut q = dg.dot(&(&n.a * dg));
+    for (e, blk) in layout.elim.iter().enumerate() {
+        let dgr = DVector::from_iterator(blk.rows.len(), blk.rows.iter().map(|&r| dg[r]));
+        q += 2.0 * de[e].dot(&(n.b[e].transpose() * dgr)) + de[e].dot(&(&n.c[e] * &de[e]));
+    }
+    q
+}
+
+fn gradient_max(n: &Normal) -> f64 {
+    n.g.iter().chain(n.ge.iter().flat_map(|g| g.iter())).fold(0.0f64, |m, v| m.max(v.abs()))
+}
+
+/// Runs LM on `problem` from its current values; writes the final values back.
+///
+/// ```
+/// use axcal::nlls::{solve, CostFunction, Loss, Manifold, Options, Problem, Whitening};
+/// struct Line { x: f64, y: f64 } // y = a x + b
+/// impl CostFunction for Line {
+///     fn num_residuals(&self) -> usize { 1 }
+///     fn evaluate(&self, p: &[&[f64]], r: &mut [f64], j: Option<&mut [Vec<f64>]>) -> bool {
+///         r[0] = p[0][0] * self.x + p[0][1] - self.y;
+///         if let Some(j) = j { j[0][0] = self.x; j[0][1] = 1.0; }
+///         true
+///     }
+/// }
+/// let mut pb = Problem::new();
+/// let ab = pb.add_parameter_block(&[0.0, 0.0], Manifold::Euclidean(2));
+/// for (x, y) in [(0.0, 1.0), (1.0, 3.0), (2.0, 5.0)] {
+///     pb.add_residual_block(Box::new(Line { x, y }), &[ab], Loss::Trivial, Whitening::None);
+/// }
+/// let summary = solve(&mut pb, &Options::default()).unwrap();
+/// assert!(summary.converged());
+/// assert!((pb.values(ab)[0] - 2.0).abs() < 1e-12 && (pb.values(ab)[1] - 1.0).abs() < 1e-12);
+/// ```
+pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
+    opts.validate()?;
+    let start = Instant::now();
+    let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
+    let mut x: Vec<Vec<f64>> = problem.params.iter().map(|b| b.values.clone()).collect();
+    let num_residuals = problem.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+    let mut summary = Summary {
+        initial_cost: f64::NAN,
+        final_cost: f64::NAN,
+        iterations: vec![],
+        termination: Termination::MaxIterations,
+        residual_evaluations: 0,
+        jacobian_evaluations: 1,
+        linear_solver_requested: opts.linear_solver,
+        linear_solver_used: opts.linear_solver,
+        rank_deficient_solves: 0,
+        num_residuals,
+        num_parameters: layout.n_total(),
+        num_eliminated_parameters: layout.n_elim,
+        total_time: Duration::ZERO,
+    };
+    let Some((mut cost, mut normal)) = build_normal(problem, &layout, &x) else {
+        summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
+        summary.total_time = start.elapsed();
+        return Ok(summary);
+    };
+    summary.initial_cost = cost;
+    summary.final_cost = cost;
+    if layout.n_total() == 0 {
+        summary.termination = Termination::NoParameters;
+        summary.total_time = start.elapsed();
+        return Ok(summary);
+    }
+    let mut mu = 1.0 / opts.initial_trust_radius;
+    let mut nu = 2.0;
+    let mut gmax = gradient_max(&normal);
+    summary.iterations.push(Iteration {
+        iteration: 0,
+        cost,
+        cost_change: 0.0,
+        gradient_max_norm: gmax,
+        step_norm: 0.0,
+        mu,
+        relative_decrease: 0.0,
+        accepted: true,
+        time: start.elapsed(),
+    });
+    if gmax <= opts.gradient_tolerance {
+        summary.termination = Termination::GradientTolerance;
+        summary.total_time = start.elapsed();
+        return Ok(summary);
+    }
+    let mut x_new = x.clone();
+    for iter in 1..=opts.max_iterations {
+        if opts.max_time.is_some_and(|t| start.elapsed() > t) {
+            summary.termination = Termination::MaxTime;
+            break;
+        }
+        let Some((dg, de, deficient)) = solve_schur(&normal, &layout, mu, opts) else {
+            mu *= nu;
+            nu *= 2.0;
+            if mu > 1e32 {
+                summary.termination = Termination::NumericalFailure("the linear system could not be solved".into());
+                break;
+            }
+            continue;
+        };
+        summary.rank_deficient_solves += deficient as usize;
+        let step_norm = (dg.norm_squared() + de.iter().map(|d| d.norm_squared()).sum::<f64>()).sqrt();
+        let x_norm = x
+            .iter()
+            .zip(&layout.slots)
+            .filter(|(_, s)| !matches!(s, Slot::Const))
+            .map(|(v, _)| v.iter().map(|a| a * a).sum::<f64>())
+            .sum::<f64>()
+            .sqrt();
+        if step_norm <= opts.parameter_tolerance * (x_norm + opts.parameter_tolerance) {
+            summary.termination = Termination::ParameterTolerance;
+            break;
+        }
+        for (bi, b) in problem.params.iter().enumerate() {
+            match layout.slots[bi] {
+                Slot::Const => {}
+                Slot::Global { off, t } => b.manifold.plus(&x[bi], &dg.as_slice()[off..off + t], &mut x_new[bi]),
+                Slot::Elim { e, .. } => b.manifold.plus(&x[bi], de[e].as_slice(), &mut x_new[bi]),
+            }
+        }
+        let g_dot: f64 = n_dot(&normal, &dg, &de);
+        let model = -(g_dot + 0.5 * quad(&normal, &layout, &dg, &de));
+        summary.residual_evaluations += 1;
+        let new_cost = evaluate_cost(problem, &x_new);
+        let (accepted, ratio) = match new_cost {
+            Some(c) if model > 0.0 => {
+                let r = (cost - c) / model;
+                (r > opts.min_relative_decrease, r)
+            }
+            Some(c) if c < cost => (true, 1.0),
+            _ => (false, f64::NEG_INFINITY),
+        };
+        if accepted {
+            let c = new_cost.expect("accepted");
+            let change = cost - c;
+            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * ratio - 1.0).powi(3));
+            nu = 2.0;
+            std::mem::swap(&mut x, &mut x_new);
+            cost = c;
+            summary.jacobian_evaluations += 1;
+            match build_normal(problem, &layout, &x) {
+                Some((_, nn)) => normal = nn,
+                None => {
+                    summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());
+                    break;
+                }
+            }
+            gmax = gradient_max(&normal);
+            summary.iterations.push(Iteration {
+                iteration: iter,
+                cost,
+                cost_change: change,
+                gradient_max_norm: gmax,
+                step_norm,
+                mu,
+                relative_decrease: ratio,
+                accepted: true,
+                time: start.elapsed(),
+            });
+            if change.abs() <= opts.function_tolerance * cost {
+                summary.termination = Termination::FunctionTolerance;
+                break;
+            }
+            if gmax <= opts.gradient_tolerance {
+                summary.termination = Termination::GradientTolerance;
+                break;
+            }
+        } else {
+            mu *= nu;
+            nu *= 2.0;
+            summary.iterations.push(Iteration {
+                iteration: iter,
+                cost,
+                cost_change: 0.0,
+                gradient_max_norm: gmax,
+                step_norm,
+                mu,
+                relative_decrease: ratio,
+                accepted: false,
+                time: start.elapsed(),
+            });
+            if mu > 1e32 {
+                summary.termination = Termination::TrustRegionTooSmall;
+                break;
+            }
+        }
+        if iter == opts.max_iterations {
+            summary.termination = Termination::MaxIterations;
+        }
+    }
+    for (b, v) in problem.params.iter_mut().zip(x) {
+        b.values = v;
+    }
+    summary.final_cost = cost;
+    summary.total_time = start.elapsed();
+    Ok(summary)
+}
+
+fn n_dot(n: &Normal, dg: &DVector<f64>, de: &[DVector<f64>]) -> f64 {
+    n.g.dot(dg) + n.ge.iter().zip(de).map(|(g, d)| g.dot(d)).sum::<f64>()
+}
+
+/// Ids of the parameter blocks that are free and not eliminated, in order.
+pub(crate) fn global_blocks(p: &Problem, layout: &Layout) -> Vec<(ParamId, usize, usize)> {
+    (0..p.params.len())
+        .filter_map(|i| if let Slot::Global { off, t } = layout.slots[i] { Some((ParamId(i), off, t)) } else { None })
+        .collect()
+}

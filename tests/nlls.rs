@@ -1,0 +1,380 @@
+//! The nlls engine: axioms of manifolds and losses, Schur = dense,
+//! covariance, the gradient checker, a robust 3-D circle, NIST StRD.
+
+mod nist_data;
+
+use axcal::fit::residuals::RotatedPoint;
+use axcal::geom::{rotation_about_line, Vec3};
+use axcal::nlls::*;
+use nalgebra::{DMatrix, Point3};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+use rand_distr::StandardNormal;
+
+fn rng(seed: u64) -> ChaCha8Rng {
+    ChaCha8Rng::seed_from_u64(seed)
+}
+
+fn random_point(m: Manifold, r: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut v: Vec<f64> = (0..m.ambient_size()).map(|_| r.sample(StandardNormal)).collect();
+    match m {
+        Manifold::UnitVector3 => {
+            let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+            v.iter_mut().for_each(|x| *x /= n);
+        }
+        Manifold::Line => {
+            let n = (v[3] * v[3] + v[4] * v[4] + v[5] * v[5]).sqrt();
+            v[3..].iter_mut().for_each(|x| *x /= n);
+        }
+        Manifold::Rotation => {
+            let n = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+            v.iter_mut().for_each(|x| *x /= n);
+        }
+        Manifold::Euclidean(_) => {}
+    }
+    v
+}
+
+/// x ⊞ 0 = x, (x ⊞ δ) ⊟ x = δ, and ∂(x ⊞ δ)/∂δ at 0 by central differences.
+#[test]
+fn manifold_axioms() {
+    let mut r = rng(1);
+    for m in [Manifold::Euclidean(3), Manifold::UnitVector3, Manifold::Line, Manifold::Rotation] {
+        for _ in 0..50 {
+            let x = random_point(m, &mut r);
+            let (a, t) = (m.ambient_size(), m.tangent_size());
+            let mut y = vec![0.0; a];
+            m.plus(&x, &vec![0.0; t], &mut y);
+            let same = x.iter().zip(&y).all(|(p, q)| (p - q).abs() < 1e-15)
+                || (m == Manifold::Rotation && x.iter().zip(&y).all(|(p, q)| (p + q).abs() < 1e-15));
+            assert!(same, "{m:?}: x ⊞ 0 = {y:?} ≠ {x:?}");
+            let d: Vec<f64> = (0..t).map(|_| 0.3 * r.sample::<f64, _>(StandardNormal)).collect();
+            m.plus(&x, &d, &mut y);
+            let mut back = vec![0.0; t];
+            m.minus(&y, &x, &mut back);
+            for (p, q) in d.iter().zip(&back) {
+                assert!((p - q).abs() < 1e-12, "{m:?}: (x ⊞ δ) ⊟ x = {back:?} ≠ {d:?}");
+            }
+            let mut j = vec![0.0; a * t];
+            m.plus_jacobian(&x, &mut j);
+            let h = 1e-6;
+            for c in 0..t {
+                let mut e = vec![0.0; t];
+                e[c] = h;
+                let (mut yp, mut ym) = (vec![0.0; a], vec![0.0; a]);
+                m.plus(&x, &e, &mut yp);
+                e[c] = -h;
+                m.plus(&x, &e, &mut ym);
+                for row in 0..a {
+                    let num = (yp[row] - ym[row]) / (2.0 * h);
+                    assert!((num - j[row * t + c]).abs() < 1e-8, "{m:?} plus-Jacobian ({row},{c}): {num} vs {}", j[row * t + c]);
+                }
+            }
+        }
+    }
+}
+
+/// Every loss: ρ(0) = 0, ρ′(0) = 1, and ρ′, ρ″ by central differences.
+#[test]
+fn loss_axioms() {
+    for l in [Loss::Trivial, Loss::Huber(1.5), Loss::Cauchy(2.0), Loss::SoftL1(0.7), Loss::Tukey(3.0)] {
+        let [r0, d0, _] = l.evaluate(0.0);
+        assert_eq!(r0, 0.0, "{l:?}");
+        assert_eq!(d0, 1.0, "{l:?}");
+        for s in [0.01f64, 0.5, 1.0, 2.0, 4.0, 8.9, 9.5, 30.0] {
+            let h = 1e-6 * s.max(1.0);
+            let [_, d1, d2] = l.evaluate(s);
+            let num1 = (l.evaluate(s + h)[0] - l.evaluate(s - h)[0]) / (2.0 * h);
+            let num2 = (l.evaluate(s + h)[1] - l.evaluate(s - h)[1]) / (2.0 * h);
+            assert!((num1 - d1).abs() < 1e-6, "{l:?} ρ′({s}): {num1} vs {d1}");
+            assert!((num2 - d2).abs() < 1e-6, "{l:?} ρ″({s}): {num2} vs {d2}");
+        }
+    }
+}
+
+struct Circle {
+    line: (Vec3, Vec3),
+    target: Vec3,
+    angles: Vec<f64>,
+    points: Vec<Vec3>,
+}
+
+/// A target on a circle in 3-D, one angle per point, σ noise, a fraction of
+/// gross outliers (1-5 mm).
+fn circle(seed: u64, n: usize, sigma: f64, outliers: f64) -> (Circle, Vec<usize>) {
+    let mut r = rng(seed);
+    let c = Vec3::new(1200.0, -300.0, 800.0);
+    let dir = Vec3::new(0.2, -0.4, 0.9).normalize();
+    let target = c + Vec3::new(150.0, 80.0, 40.0);
+    let mut angles = Vec::new();
+    let mut points = Vec::new();
+    let mut bad = Vec::new();
+    for i in 0..n {
+        let a = -1.2 + 2.4 * i as f64 / (n - 1) as f64;
+        let p = (rotation_about_line(&c, &dir, a) * Point3::from(target)).coords;
+        let mut m = p + Vec3::new(r.sample(StandardNormal), r.sample(StandardNormal), r.sample(StandardNormal)) * sigma;
+        if i > 0 && r.random::<f64>() < outliers {
+            let d = Vec3::new(r.sample(StandardNormal), r.sample(StandardNormal), r.sample(StandardNormal)).normalize();
+            m += d * r.random_range(1.0..5.0);
+            bad.push(i);
+        }
+        angles.push(a);
+        points.push(m);
+    }
+    (Circle { line: (c, dir), target, angles, points }, bad)
+}
+
+/// The circle problem: line and target global, one eliminated angle per
+/// point, the first angle held at its true value (the gauge).
+fn circle_problem(c: &Circle, start_err: f64, loss: Loss, sigma: f64) -> (Problem, ParamId, ParamId, Vec<ParamId>) {
+    let mut p = Problem::new();
+    let (cc, n) = c.line;
+    let n0 = (n + Vec3::new(start_err, -start_err, 0.5 * start_err)).normalize();
+    let line = p.add_parameter_block(&[cc.x + 2.0, cc.y - 1.0, cc.z, n0.x, n0.y, n0.z], Manifold::Line);
+    let t = p.add_parameter_block(&[c.target.x + 1.0, c.target.y, c.target.z - 1.0], Manifold::Euclidean(3));
+    let mut ang = Vec::new();
+    for (i, m) in c.points.iter().enumerate() {
+        let a = p.add_parameter_block(&[c.angles[i] + if i == 0 { 0.0 } else { start_err }], Manifold::Euclidean(1));
+        if i == 0 {
+            p.set_constant(a, true);
+        } else {
+            p.set_eliminated(a, true);
+        }
+        p.add_residual_block(Box::new(RotatedPoint { measured: *m, fixed_angle: None }), &[line, t, a], loss, Whitening::Sigma(sigma));
+        ang.push(a);
+    }
+    (p, line, t, ang)
+}
+
+/// Schur elimination gives the dense solution: one step and the converged answer, 1e-10 relative.
+#[test]
+fn schur_equals_dense() {
+    for seed in 0..5 {
+        let (c, _) = circle(seed, 40, 0.01, 0.0);
+        for iters in [1, 100] {
+            let run = |ls: LinearSolver| {
+                let (mut p, line, t, ang) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
+                let s = solve(&mut p, &Options { linear_solver: ls, max_iterations: iters, ..Default::default() }).unwrap();
+                // The line, not the stored point on it, is the invariant: compare
+                // its point closest to the origin and its direction.
+                let l = p.values(line);
+                let ln = axcal::geom::AxisLine::new(Vec3::new(l[0], l[1], l[2]), Vec3::new(l[3], l[4], l[5]));
+                let mut v: Vec<f64> = ln.closest_to_origin().iter().chain(ln.dir.iter()).copied().collect();
+                v.extend_from_slice(p.values(t));
+                // Angles modulo 2π: a converged run may land a full turn away.
+                v.extend(ang.iter().map(|a| if iters == 1 { p.values(*a)[0] } else { axcal::geom::wrap_pi(p.values(*a)[0]) }));
+                (v, s)
+            };
+            let (a, sa) = run(LinearSolver::Schur);
+            let (b, sb) = run(LinearSolver::Dense);
+            assert_eq!(sa.num_parameters, sb.num_parameters);
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-10 * x.abs().max(1.0), "seed {seed} iters {iters}: {x} vs {y}");
+            }
+        }
+    }
+}
+
+/// On a linear problem the covariance is σ²(JᵀJ)⁻¹ exactly, and the Schur
+/// (profiled) covariance equals the corresponding block of the full inverse.
+#[test]
+fn covariance_is_the_inverse_fisher_information() {
+    let (c, _) = circle(3, 30, 0.02, 0.0);
+    let (mut p, line, t, _) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
+    solve(&mut p, &Options::default()).unwrap();
+    let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+    // Dense reference: every free parameter global.
+    let mut dense = Problem::new();
+    let l2 = dense.add_parameter_block(p.values(line), Manifold::Line);
+    let t2 = dense.add_parameter_block(p.values(t), Manifold::Euclidean(3));
+    for (i, m) in c.points.iter().enumerate() {
+        if i == 0 {
+            dense.add_residual_block(
+                Box::new(RotatedPoint { measured: *m, fixed_angle: Some(c.angles[0]) }),
+                &[l2, t2],
+                Loss::Trivial,
+                Whitening::Sigma(0.02),
+            );
+        }
+    }
+    let _ = dense;
+    // Compare with the full dense inverse computed through the same engine, no elimination.
+    let (mut q, line_q, t_q, ang_q) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
+    for (i, a) in ang_q.iter().enumerate() {
+        q.set_eliminated(*a, false);
+        q.set_values(*a, &[p.values(ParamId(2 + i))[0]]);
+    }
+    q.set_values(line_q, p.values(line));
+    q.set_values(t_q, p.values(t));
+    let full = covariance(&q, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+    let a = cov.block(line, t).unwrap();
+    let b = full.block(line_q, t_q).unwrap();
+    assert!((&a - &b).norm() <= 1e-9 * b.norm(), "{a} vs {b}");
+    let a = cov.block(line, line).unwrap();
+    let b = full.block(line_q, line_q).unwrap();
+    assert!((&a - &b).norm() <= 1e-9 * b.norm());
+    assert!(cov.null_space.is_empty());
+    assert_eq!(cov.singular_values.len(), 7);
+    // Estimated σ² from whitened residuals at the right noise level: ≈ 1.
+    let est = covariance(&p, &CovarianceOptions::default()).unwrap();
+    let dof = (est.num_residuals - est.num_parameters) as f64;
+    assert!((est.sigma2 - 1.0).abs() < 4.0 * (2.0 / dof).sqrt(), "σ² = {} with {dof} dof", est.sigma2);
+}
+
+/// The Line manifold keeps the along-line slide out; a free target angle
+/// gauge (nothing held) is reported as a null space.
+#[test]
+fn covariance_reports_the_null_space() {
+    let (c, _) = circle(4, 20, 0.02, 0.0);
+    let (mut p, _, _, ang) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
+    solve(&mut p, &Options::default()).unwrap();
+    p.set_constant(ang[0], false);
+    p.set_eliminated(ang[0], true);
+    let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+    assert_eq!(cov.null_space.len(), 1, "rotating the target about the axis against all angles");
+    assert!(cov.singular_values.last().unwrap() / cov.singular_values[0] < 1e-6);
+}
+
+/// The checker passes right Jacobians and catches a wrong one.
+#[test]
+fn gradient_checker_catches_wrong_jacobians() {
+    let (c, _) = circle(5, 10, 0.01, 0.0);
+    let (p, _, _, _) = circle_problem(&c, 0.05, Loss::Trivial, 0.01);
+    for g in check_gradients(&p, 1e-6) {
+        assert!(g.max_rel_error < 1e-6, "{g:?}");
+    }
+    struct Wrong;
+    impl CostFunction for Wrong {
+        fn num_residuals(&self) -> usize {
+            1
+        }
+        fn evaluate(&self, p: &[&[f64]], r: &mut [f64], j: Option<&mut [Vec<f64>]>) -> bool {
+            r[0] = p[0][0].sin();
+            if let Some(j) = j {
+                j[0][0] = p[0][0].cos() * 1.01;
+            }
+            true
+        }
+    }
+    let mut q = Problem::new();
+    let x = q.add_parameter_block(&[0.3], Manifold::Euclidean(1));
+    q.add_residual_block(Box::new(Wrong), &[x], Loss::Trivial, Whitening::None);
+    let g = check_gradients(&q, 1e-6);
+    assert!(g[0].max_rel_error > 5e-3, "{g:?}");
+}
+
+/// A circle with one angle per point and 5 % outliers: the robust fit
+/// recovers the axis within a bound from σ and its own covariance; plain
+/// least squares does not.
+#[test]
+fn robust_circle_rejects_outliers() {
+    let sigma = 0.01;
+    let (c, bad) = circle(7, 200, sigma, 0.05);
+    assert!(bad.len() >= 5);
+    let err = |loss: Loss| {
+        let (mut p, line, _, _) = circle_problem(&c, 0.01, loss, sigma);
+        let s = solve(&mut p, &Options::default()).unwrap();
+        assert!(s.converged(), "{}", s.full_report());
+        let v = p.values(line);
+        let n = Vec3::new(v[3], v[4], v[5]);
+        let ang = n.cross(&c.line.1).norm();
+        let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+        let sd = (cov.matrix[(0, 0)] + cov.matrix[(1, 1)]).sqrt();
+        (ang, sd)
+    };
+    let (robust, sd) = err(Loss::Cauchy(3.0));
+    let (plain, _) = err(Loss::Trivial);
+    println!("direction error: robust {robust:.2e} rad (σ_dir {sd:.2e}), plain {plain:.2e} rad");
+    // A 2-D Gaussian error exceeds 4× its RMS with probability e^(−16).
+    assert!(robust < 4.0 * sd, "robust {robust} vs 4σ = {}", 4.0 * sd);
+    assert!(plain > 4.0 * sd, "plain LS should break the bound the robust fit meets: {plain} vs 4σ = {}", 4.0 * sd);
+}
+
+fn lre(est: f64, cert: f64) -> f64 {
+    let rel = (est - cert).abs() / cert.abs();
+    if rel == 0.0 {
+        15.0
+    } else {
+        (-rel.log10()).min(15.0)
+    }
+}
+
+struct NistCost {
+    name: &'static str,
+    x: f64,
+    y: f64,
+    n: usize,
+}
+
+impl CostFunction for NistCost {
+    fn num_residuals(&self) -> usize {
+        1
+    }
+    fn evaluate(&self, p: &[&[f64]], r: &mut [f64], j: Option<&mut [Vec<f64>]>) -> bool {
+        let mut g = vec![0.0; self.n];
+        r[0] = nist_data::model(self.name, p[0], self.x, &mut g) - self.y;
+        if let Some(j) = j {
+            j[0].copy_from_slice(&g);
+        }
+        r[0].is_finite()
+    }
+}
+
+/// NIST StRD from both starts (the table Ceres' examples/nist.cc prints):
+/// wherever the solver reaches the certified minimum it must agree with the
+/// certified parameters to LRE ≥ 6; and most starts must get there.
+#[test]
+fn nist_strd() {
+    let mut solved = 0;
+    let mut total = 0;
+    println!("{:<10} {:>5} {:>6} {:>10} {:>18}  termination", "problem", "start", "iters", "min LRE", "RSS");
+    for prob in nist_data::problems() {
+        for (k, start) in prob.starts.iter().enumerate() {
+            total += 1;
+            let mut p = Problem::new();
+            let b = p.add_parameter_block(start, Manifold::Euclidean(start.len()));
+            for (x, y) in prob.x.iter().zip(prob.y) {
+                p.add_residual_block(
+                    Box::new(NistCost { name: prob.name, x: *x, y: *y, n: start.len() }),
+                    &[b],
+                    Loss::Trivial,
+                    Whitening::None,
+                );
+            }
+            let opts = Options {
+                max_iterations: 1000,
+                function_tolerance: 1e-15,
+                gradient_tolerance: 1e-16,
+                parameter_tolerance: 1e-15,
+                ..Default::default()
+            };
+            let s = solve(&mut p, &opts).unwrap();
+            let est = p.values(b);
+            let min_lre = est.iter().zip(prob.certified).map(|(e, c)| lre(*e, *c)).fold(f64::INFINITY, f64::min);
+            let rss = 2.0 * s.final_cost;
+            println!("{:<10} {:>5} {:>6} {:>10.1} {:>18.10e}  {:?}", prob.name, k + 1, s.iterations.len() - 1, min_lre, rss, s.termination);
+            let at_minimum = (rss - prob.certified_rss).abs() <= 1e-8 * prob.certified_rss;
+            if at_minimum {
+                assert!(min_lre >= 6.0, "{} start {}: at the certified RSS but LRE {min_lre:.1}", prob.name, k + 1);
+                solved += 1;
+            }
+        }
+    }
+    println!("solved {solved} of {total}");
+    assert!(solved >= 12, "only {solved} of {total} NIST starts reached the certified minimum");
+}
+
+#[test]
+fn options_are_validated_and_summary_reports() {
+    let mut p = Problem::new();
+    let x = p.add_parameter_block(&[1.0], Manifold::Euclidean(1));
+    let _ = x;
+    assert!(solve(&mut p, &Options { max_iterations: 0, ..Default::default() }).is_err());
+    assert!(solve(&mut p, &Options { min_diagonal: -1.0, ..Default::default() }).is_err());
+    let (c, _) = circle(9, 20, 0.01, 0.0);
+    let (mut p, _, _, _) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
+    let s = solve(&mut p, &Options::default()).unwrap();
+    let rep = s.full_report();
+    assert!(rep.contains("termination") && rep.contains("Schur"), "{rep}");
+    let _ = DMatrix::<f64>::zeros(1, 1);
+}
