@@ -64,15 +64,17 @@ impl Default for Options {
 
 impl Options {
     pub fn validate(&self) -> Result<()> {
-        let pos = |v: f64| v.is_finite() && v >= 0.0;
-        if self.max_iterations == 0
-            || !pos(self.function_tolerance)
-            || !pos(self.gradient_tolerance)
-            || !pos(self.parameter_tolerance)
-            || !(self.initial_trust_radius > 0.0)
-            || !(self.min_diagonal > 0.0 && self.max_diagonal >= self.min_diagonal)
-            || !(0.0..1.0).contains(&self.min_relative_decrease)
-        {
+        let non_negative = |v: f64| v.is_finite() && v >= 0.0;
+        let ok = self.max_iterations > 0
+            && non_negative(self.function_tolerance)
+            && non_negative(self.gradient_tolerance)
+            && non_negative(self.parameter_tolerance)
+            && self.initial_trust_radius.is_finite()
+            && self.initial_trust_radius > 0.0
+            && self.min_diagonal > 0.0
+            && self.max_diagonal >= self.min_diagonal
+            && (0.0..1.0).contains(&self.min_relative_decrease);
+        if !ok {
             return Err(Error::Options(format!("nlls options out of range: {self:?}")));
         }
         Ok(())
