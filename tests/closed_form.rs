@@ -1,7 +1,7 @@
 //! The seed paper's closed form (ERRATA-corrected) on simulated data.
 
 mod common;
-use axcal::calib::{closed_form_sweep, identify, IdentifyOptions};
+use axcal::calib::{closed_form_sweep, identify, IdentifyOptions, Method};
 use axcal::geom::angle_between;
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use common::*;
@@ -17,7 +17,7 @@ fn exact_recovery_at_zero_noise() {
             for targets in 1..=3 {
                 let robot = presets::by_name(name).unwrap();
                 let s = simulate(&robot, &SimOptions { readings, targets, seed: 11, ..Default::default() });
-                let cal = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap();
+                let cal = identify(&s.robot, &s.dataset, &cf()).unwrap();
                 for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &centroid(&s.truth.targets)).into_iter().enumerate() {
                     assert!(
                         d < 1e-9 && p < 1e-9 * scale,
@@ -78,7 +78,7 @@ fn degenerate_sweeps_are_named() {
     for &p in &sw.poses {
         s.dataset.poses[p].points = first.clone();
     }
-    let e = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap_err();
+    let e = identify(&s.robot, &s.dataset, &cf()).unwrap_err();
     assert!(matches!(e, axcal::Error::DegenerateSweep { joint: 3, .. }), "{e}");
     assert!(e.to_string().contains("did the joint move"));
 }
@@ -92,7 +92,7 @@ fn coincident_targets_fall_back_to_one_target() {
     for p in s.dataset.poses.iter_mut() {
         p.points[1] = p.points[0];
     }
-    let cal = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap();
+    let cal = identify(&s.robot, &s.dataset, &cf()).unwrap();
     for (d, p) in axis_errors(&s.truth.chain, &cal.chain, &centroid(&s.truth.targets)) {
         assert!(d < 1e-9 && p < 3e-6, "{d} {p}");
     }
@@ -103,6 +103,10 @@ fn coincident_targets_fall_back_to_one_target() {
 fn rotation_near_180_is_refused() {
     let robot = presets::industrial6();
     let s = simulate(&robot, &SimOptions { poses_per_sweep: 3, range_deg: 357.0, ..Default::default() });
-    let e = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap_err();
+    let e = identify(&s.robot, &s.dataset, &cf()).unwrap_err();
     assert!(matches!(e, axcal::Error::RotationNear180 { .. }), "{e}");
+}
+
+fn cf() -> IdentifyOptions {
+    IdentifyOptions { method: Method::ClosedForm, ..Default::default() }
 }

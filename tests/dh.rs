@@ -2,7 +2,7 @@
 //! rows on parallel axes, and DH recovery from simulated data.
 
 mod common;
-use axcal::calib::{identify, IdentifyOptions};
+use axcal::calib::{identify, IdentifyOptions, Method};
 use axcal::geom::{AxisLine, Vec3};
 use axcal::kin::{chain_from_dh, dh_from_chain, Chain, DhRow, JointKind};
 use axcal::sim::{presets, simulate, SimOptions};
@@ -123,7 +123,7 @@ fn closed_form_recovers_dh_at_zero_noise() {
         for readings in [false, true] {
             let robot = presets::by_name(name).unwrap();
             let s = simulate(&robot, &SimOptions { readings, ..Default::default() });
-            let cal = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap();
+            let cal = identify(&s.robot, &s.dataset, &cf()).unwrap();
             // Same origin on axis 1 for both (DH d1 is measured from axes[0].point).
             let mut est = cal.chain.clone();
             est.joints[0].line.point = est.joints[0].line.foot(&s.truth.chain.joints[0].line.point);
@@ -135,4 +135,8 @@ fn closed_form_recovers_dh_at_zero_noise() {
             }
         }
     }
+}
+
+fn cf() -> IdentifyOptions {
+    IdentifyOptions { method: Method::ClosedForm, ..Default::default() }
 }

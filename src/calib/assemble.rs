@@ -115,6 +115,11 @@ pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) 
         residuals,
         sweeps: sweeps.into_iter().map(|(r, rms)| SweepReport { rms, ..r }).collect(),
         warnings,
+        target_std: vec![None; ds.targets.len()],
+        dh_std: vec![],
+        identifiability: None,
+        sigma_hat: None,
+        nominal_rms: None,
     })
 }
 

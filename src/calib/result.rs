@@ -60,6 +60,32 @@ pub struct SweepReport {
     pub rms: f64,
 }
 
+/// How well the data determine the parameters (from the whitened Jacobian of
+/// the final fit with the per-pose joint values profiled out).
+#[derive(Clone, Debug, Default)]
+pub struct Identifiability {
+    /// Singular values of the whitened Jacobian, descending (units: whitened
+    /// residual per rad of direction, per mm of position).
+    pub singular_values: Vec<f64>,
+    pub condition_number: f64,
+    /// Observability indices O1-O5 (Sun & Hollerbach 2008) from the singular values.
+    pub observability: [f64; 5],
+    /// Plain sentences naming each combination the data cannot determine.
+    pub unidentifiable: Vec<String>,
+    pub num_residuals: usize,
+    pub num_parameters: usize,
+}
+
+/// 1σ of one DH row (radians / mm), propagated from the axes' covariance.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct DhStd {
+    pub theta: f64,
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+    pub beta: Option<f64>,
+}
+
 /// An identified model: everything the result file holds.
 #[derive(Clone, Debug)]
 pub struct Calibration {
@@ -76,4 +102,14 @@ pub struct Calibration {
     pub sweeps: Vec<SweepReport>,
     /// Plain sentences about what the data could not give, or looks wrong.
     pub warnings: Vec<String>,
+    /// 1σ of each target position (mm, root-sum-square of x, y, z).
+    pub target_std: Vec<Option<f64>>,
+    /// Per DH row, propagated 1σ (chain and circle methods).
+    pub dh_std: Vec<DhStd>,
+    pub identifiability: Option<Identifiability>,
+    /// A-posteriori scale of the whitened residuals (1 when the noise model is right;
+    /// in mm when no noise model is given).
+    pub sigma_hat: Option<f64>,
+    /// RMS (mm) of the registered nominal model on the calibration data, where one was used.
+    pub nominal_rms: Option<f64>,
 }

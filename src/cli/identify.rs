@@ -16,11 +16,14 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Estimator: closed-form (seed paper, two poses per sweep), circle, chain.
-    #[arg(long, default_value = "closed-form")]
+    #[arg(long, default_value = "chain")]
     method: String,
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
     #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
     parallel_deg: f64,
+    /// Without readings: refuse, instead of warning, when a sweep's home moved.
+    #[arg(long)]
+    refuse_moved_home: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -32,7 +35,7 @@ pub fn run(a: Args) -> Result<()> {
     check_not_input(&a.out, &[&a.robot, &a.measurements])?;
     let robot = read_robot(&a.robot)?;
     let ds = read_measurements(&a.measurements, &robot)?;
-    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg };
+    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     let cal = identify(&robot, &ds, &opts)?;
     let file = result_file(&cal, robot.length_unit, a.parallel_deg)?;
     write_json_atomic(&a.out, &file)?;

@@ -102,6 +102,11 @@ pub fn run(a: Args) -> Result<()> {
         residuals: Residuals::default(),
         sweeps: vec![],
         warnings: vec![],
+        target_std: vec![],
+        dh_std: vec![],
+        identifiability: None,
+        sigma_hat: None,
+        nominal_rms: None,
     };
     let mut file = result_file(&truth, sim.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG)?;
     file.method = "truth".into();

@@ -10,7 +10,9 @@ pub struct GradientCheck {
     pub param: ParamId,
     /// max |analytic − numeric| over the tangent Jacobian's entries.
     pub max_abs_error: f64,
-    /// max_abs_error / max(|analytic|∞, |numeric|∞, 1e-300).
+    /// max_abs_error over the largest Jacobian entry of the whole residual
+    /// block (so that a block whose true Jacobian is zero is judged against
+    /// the rounding of its neighbours' scale, as central differences see it).
     pub max_rel_error: f64,
 }
 
@@ -29,6 +31,7 @@ pub fn check_gradients(p: &Problem, h: f64) -> Vec<GradientCheck> {
                 continue;
             }
         }
+        let mut per_block = Vec::new();
         for (k, q) in rb.params.iter().enumerate() {
             let blk = &p.params[q.0];
             if blk.constant {
@@ -59,8 +62,12 @@ pub fn check_gradients(p: &Problem, h: f64) -> Vec<GradientCheck> {
                 }
             }
             let max_abs = analytic.iter().zip(&numeric).fold(0.0f64, |mx, (x, y)| mx.max((x - y).abs()));
-            let scale = analytic.iter().chain(&numeric).fold(1e-300f64, |mx, v| mx.max(v.abs()));
-            out.push(GradientCheck { residual: i, param: *q, max_abs_error: max_abs, max_rel_error: max_abs / scale });
+            let scale = analytic.iter().chain(&numeric).fold(0.0f64, |mx, v| mx.max(v.abs()));
+            per_block.push((*q, max_abs, scale));
+        }
+        let scale = per_block.iter().fold(1e-300f64, |m, b| m.max(b.2));
+        for (q, max_abs, _) in per_block {
+            out.push(GradientCheck { residual: i, param: q, max_abs_error: max_abs, max_rel_error: max_abs / scale });
         }
     }
     out

@@ -43,6 +43,12 @@ impl Whitening {
         Some(Whitening::SqrtInformation((0..m * m).map(|k| w[(k / m, k % m)]).collect()))
     }
 
+    /// Applies `W` to a residual vector.
+    pub fn apply_to(&self, v: &mut [f64]) {
+        let m = v.len();
+        self.apply(v, m);
+    }
+
     /// Applies `W` to the rows of `v` (length m, or m×cols row-major).
     pub(crate) fn apply(&self, v: &mut [f64], m: usize) {
         match self {
@@ -125,6 +131,11 @@ impl Problem {
         self.params.len()
     }
 
+    /// Degrees of freedom of the blocks that are not held constant.
+    pub fn num_free_parameters(&self) -> usize {
+        self.params.iter().filter(|b| !b.constant).map(|b| b.manifold.tangent_size()).sum()
+    }
+
     pub fn num_residual_blocks(&self) -> usize {
         self.residuals.len()
     }
@@ -148,6 +159,14 @@ impl Problem {
             rb.whitening.apply(&mut out, m);
             out
         })
+    }
+
+    /// The residual of one block at the current values, not whitened.
+    pub fn raw_residual(&self, r: ResidualId) -> Option<Vec<f64>> {
+        let rb = &self.residuals[r.0];
+        let mut out = vec![0.0; rb.cost.num_residuals()];
+        let ps: Vec<&[f64]> = rb.params.iter().map(|p| self.params[p.0].values.as_slice()).collect();
+        rb.cost.evaluate(&ps, &mut out, None).then_some(out)
     }
 
     /// Changes the loss of a residual block.

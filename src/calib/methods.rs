@@ -1,0 +1,189 @@
+//! The circle and chain estimators (`identify --method circle|chain`).
+
+use super::assemble::{assemble, residual_stats};
+use super::closed_form::{closed_form_sweep, pos, SweepFit};
+use super::refine::{refine, Estimate, RefineOptions, Refined, Scope};
+use super::register::register_nominal;
+use super::uncertainty::{axis_std, dh_std, identifiability, relocate};
+use super::{AxisStd, Calibration, Dataset, IdentifyOptions, Method, Robot, SweepReport};
+use crate::error::{Error, Result};
+use crate::geom::{rotation_about_line, translation_along, Vec3};
+use crate::kin::{Chain, Joint, JointKind};
+use nalgebra::Point3;
+
+fn centroid(v: &[Vec3]) -> Vec3 {
+    v.iter().sum::<Vec3>() / v.len().max(1) as f64
+}
+
+/// Circle fit of one sweep, seeded by its closed form: returns the refined
+/// sweep fit, the axis' 1σ at its (relocated) point, and the outliers.
+pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions) -> Result<(SweepFit, AxisStd, Refined)> {
+    let cf = closed_form_sweep(ds, robot, si)?;
+    let sw = &ds.sweeps[si];
+    let j = sw.joint - 1;
+    let n = robot.joints.len();
+    let mut thetas = vec![vec![0.0; n]; ds.poses.len()];
+    for (k, &p) in sw.poses.iter().enumerate() {
+        thetas[p][j] = cf.values[k];
+    }
+    // Targets at the sweep's first pose: measured there, or moved back from their first sighting.
+    let targets: Vec<Vec3> = (0..ds.targets.len())
+        .map(|t| {
+            sw.poses
+                .iter()
+                .enumerate()
+                .find_map(|(k, &p)| {
+                    let x = pos(ds, p, t)?;
+                    let back = match cf.kind {
+                        JointKind::Revolute => rotation_about_line(&cf.line.point, &cf.line.dir, -cf.values[k]),
+                        JointKind::Prismatic => translation_along(&cf.line.dir, -cf.values[k]),
+                    };
+                    Some((back * Point3::from(x)).coords)
+                })
+                .unwrap_or_default()
+        })
+        .collect();
+    let seed = Estimate { lines: vec![cf.line; n], targets, thetas };
+    let r = refine(ds, robot, &seed, Scope::Sweep(si), opts)?;
+    let seen: Vec<Vec3> = r.target_blocks.iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
+    let (line, s) = relocate(&r.estimate.lines[j], &centroid(&seen));
+    let id = r.axis_blocks[j].expect("swept axis");
+    let std = axis_std(cf.kind, &r.covariance.block(id, id).expect("axis block"), s);
+    let values = sw.poses.iter().map(|&p| r.estimate.thetas[p][j]).collect();
+    Ok((SweepFit { sweep: si, kind: cf.kind, line, values, conditioning: cf.conditioning }, std, r))
+}
+
+/// `identify --method circle`: every sweep fitted on its own, then assembled.
+pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    let mut fits = Vec::new();
+    let mut stds = vec![Vec::new(); robot.joints.len()];
+    let mut outliers = Vec::new();
+    for si in 0..ds.sweeps.len() {
+        let (fit, std, r) = circle_sweep(ds, robot, si, &opts.refine)?;
+        stds[ds.sweeps[si].joint - 1].push(std);
+        outliers.extend(r.outliers);
+        fits.push(fit);
+    }
+    let mut cal = assemble(robot, ds, &fits, Method::Circle)?;
+    // Several sweeps of one joint average: 1/σ² adds.
+    cal.axis_std = stds
+        .iter()
+        .map(|v| {
+            let comb = |f: fn(&AxisStd) -> Option<f64>| -> Option<f64> {
+                let inv: Option<f64> = v.iter().map(|s| f(s).map(|x| 1.0 / (x * x))).sum();
+                inv.map(|i| (1.0 / i).sqrt())
+            };
+            AxisStd { direction: comb(|s| s.direction), point: comb(|s| s.point) }
+        })
+        .collect();
+    outliers.sort_unstable();
+    outliers.dedup();
+    finish_residuals(ds, &mut cal, &outliers);
+    if ds.has_readings {
+        cal.warnings.push("circle: axis uncertainties are each sweep's own; carrying axes back to the reference through the joints before them adds those joints' errors, which only --method chain accounts for".into());
+    }
+    Ok(cal)
+}
+
+fn finish_residuals(ds: &Dataset, cal: &mut Calibration, outliers: &[(usize, usize)]) {
+    let thetas: Vec<Vec<f64>> = cal.joint_values.iter().map(|(_, t)| t.clone()).collect();
+    let t_ref: Vec<Vec3> = cal.targets.iter().map(|(_, p)| *p).collect();
+    let (res, sweeps) = residual_stats(ds, &cal.chain, &thetas, &t_ref, outliers);
+    cal.residuals = res;
+    cal.sweeps = sweeps.into_iter().map(|(r, rms)| SweepReport { rms, ..r }).collect();
+}
+
+/// `identify --method chain`: the whole chain at once, seeded by the circle
+/// fits when every joint has a sweep, else by the registered nominal model.
+pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    let n = robot.joints.len();
+    let all_swept = (1..=n).all(|j| ds.sweeps_of(j).next().is_some());
+    let mut nominal_rms = None;
+    let mut warnings = Vec::new();
+    let (seed, reference_q) = if all_swept {
+        let c = identify_circle(robot, ds, opts)?;
+        let est = Estimate {
+            lines: c.chain.joints.iter().map(|j| j.line).collect(),
+            targets: c.targets.iter().map(|t| t.1).collect(),
+            thetas: c.joint_values.iter().map(|v| v.1.clone()).collect(),
+        };
+        (est, c.reference_q)
+    } else {
+        if !ds.has_readings {
+            return Err(Error::Unidentifiable("without joint readings every joint needs a sweep".into()));
+        }
+        let reg = register_nominal(robot, ds)?;
+        nominal_rms = Some(reg.rms);
+        warnings.push(format!("seeded from the nominal model registered to the tracker (RMS {:.3} mm before calibration)", reg.rms));
+        (reg.seed(ds), vec![0.0; n])
+    };
+    let r = refine(ds, robot, &seed, Scope::Chain, &opts.refine)?;
+    let est = &r.estimate;
+    let centre = centroid(&est.targets);
+    let mut joints = Vec::with_capacity(n);
+    let mut stds = Vec::with_capacity(n);
+    for j in 0..n {
+        let (line, s) = relocate(&est.lines[j], &centre);
+        let id = r.axis_blocks[j].expect("every axis is fitted");
+        stds.push(axis_std(robot.joints[j], &r.covariance.block(id, id).expect("axis block"), s));
+        joints.push(Joint { kind: robot.joints[j], line: if robot.joints[j] == JointKind::Revolute { line } else { est.lines[j] } });
+    }
+    let chain = Chain { joints };
+    let target_std =
+        r.target_blocks.iter().map(|b| b.and_then(|id| r.covariance.block(id, id)).map(|c| c.trace().max(0.0).sqrt())).collect();
+    let ident = identifiability(&r);
+    warnings.extend(ident.unidentifiable.iter().cloned());
+    if !ds.has_readings {
+        home_check(ds, &r, opts, &mut warnings)?;
+    }
+    for s in &r.summaries {
+        if !s.converged() {
+            warnings.push(format!("the chain fit stopped before converging ({:?}); the result is its last iterate", s.termination));
+        }
+    }
+    let mut cal = Calibration {
+        method: Method::Chain,
+        dh_std: dh_std(&chain, &r, opts.parallel_deg),
+        chain,
+        reference_q,
+        targets: ds.targets.iter().cloned().zip(est.targets.iter().copied()).collect(),
+        joint_values: ds.poses.iter().map(|p| p.id.clone()).zip(est.thetas.iter().cloned()).collect(),
+        axis_std: stds,
+        residuals: Default::default(),
+        sweeps: vec![],
+        warnings,
+        target_std,
+        identifiability: Some(ident),
+        sigma_hat: Some(r.sigma_hat),
+        nominal_rms,
+    };
+    finish_residuals(ds, &mut cal, &r.outliers);
+    Ok(cal)
+}
+
+/// Without readings each sweep's first pose is home: a sweep whose home
+/// points sit beyond 5σ̂ of the fitted home was probably measured after the
+/// robot or the tracker moved.
+fn home_check(ds: &Dataset, r: &Refined, opts: &IdentifyOptions, warnings: &mut Vec<String>) -> Result<()> {
+    for sw in &ds.sweeps {
+        let p = sw.poses[0];
+        let worst = ds.poses[p]
+            .points
+            .iter()
+            .enumerate()
+            .filter_map(|(t, pt)| pt.map(|pt| (pt.pos - r.estimate.targets[t]).norm()))
+            .fold(0.0f64, f64::max);
+        let flagged = r.outliers.iter().any(|&(op, _)| op == p);
+        if flagged {
+            let msg = format!(
+                "sweep '{}' starts {worst:.3} mm from the common home (beyond {}σ): was the robot or the tracker moved?",
+                sw.label, opts.refine.reject_sigma
+            );
+            if opts.refuse_moved_home {
+                return Err(Error::Degenerate(msg));
+            }
+            warnings.push(msg);
+        }
+    }
+    Ok(())
+}

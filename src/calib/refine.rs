@@ -1,0 +1,481 @@
+//! Robust refinement shared by the circle fit (one sweep, `Scope::Sweep`) and
+//! the chain fit (`Scope::Chain`), docs/theory.md §3 and §5.
+//!
+//! 1. A robust solve (Cauchy, scale 3σ̂ with σ̂ from the seed's residuals).
+//! 2. σ̂ re-estimated from all whitened residual norms, robustly:
+//!    `σ̂ = median ‖r_w‖ / 1.5382` (the median of a χ₃ variable is 1.5382).
+//! 3. Points beyond `reject_sigma · σ̂` are outliers; the rest are fitted by
+//!    plain least squares (efficient: it reaches the Cramér–Rao bound), and
+//!    2-3 repeat while the outlier set changes.
+//! 4. The covariance of the final fit, scaled by the a-posteriori σ².
+
+use super::{Dataset, Robot};
+use crate::error::{Error, Result};
+use crate::fit::residuals::{RotatedPoint, SlidPoint};
+use crate::geom::{AxisLine, Vec3};
+use crate::kin::JointKind;
+use crate::nlls::{
+    self, covariance, solve, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, ResidualId, Summary, Whitening,
+};
+
+use super::chain_cost::ChainPoint;
+
+/// Median of ‖r‖ for r ~ N(0, I₃): √(χ²₃ median) = √2.36597.
+pub const CHI3_MEDIAN: f64 = 1.538_170;
+
+/// What a refinement fits.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Scope {
+    /// One sweep alone: its axis, the targets at its first pose, its angles
+    /// (readings unused). The circle fit.
+    Sweep(usize),
+    /// Every pose: all axes at the reference, targets at the reference, and
+    /// per pose the swept joint's value (without readings).
+    Chain,
+}
+
+/// Current values: axes, targets and per-pose θ (relative to the reference,
+/// or for `Scope::Sweep` relative to the sweep's first pose).
+#[derive(Clone, Debug)]
+pub struct Estimate {
+    pub lines: Vec<AxisLine>,
+    pub targets: Vec<Vec3>,
+    pub thetas: Vec<Vec<f64>>,
+}
+
+/// Options of the robust refinement.
+#[derive(Clone, Debug)]
+pub struct RefineOptions {
+    /// Robust loss of the first stage, scale in units of σ̂.
+    pub robust_scale: f64,
+    /// Whitened residual norm beyond which a point is an outlier, in σ̂.
+    pub reject_sigma: f64,
+    pub max_rounds: usize,
+    pub solver: nlls::Options,
+    /// Use the robust stage at all.
+    pub robust: bool,
+}
+
+impl Default for RefineOptions {
+    fn default() -> Self {
+        RefineOptions { robust_scale: 3.0, reject_sigma: 5.0, max_rounds: 10, solver: nlls::Options::default(), robust: true }
+    }
+}
+
+/// A refined fit.
+pub struct Refined {
+    pub estimate: Estimate,
+    /// (pose, target) of rejected points.
+    pub outliers: Vec<(usize, usize)>,
+    pub covariance: Covariance,
+    /// Parameter block of each joint's axis in `covariance` (None: not fitted).
+    pub axis_blocks: Vec<Option<ParamId>>,
+    pub target_blocks: Vec<Option<ParamId>>,
+    /// σ̂ of a whitened residual (1 when the noise model is right).
+    pub sigma_hat: f64,
+    pub summaries: Vec<Summary>,
+    /// Names of the tangent coordinates of `covariance.matrix`, for reports.
+    pub coordinate_names: Vec<String>,
+}
+
+/// The whitening of one point: its row's σ, else the tracker model, else none.
+pub fn whitening(robot: &Robot, p: &super::Point) -> Whitening {
+    if let Some(s) = p.sigma {
+        return Whitening::Sigma(s);
+    }
+    if let Some(t) = &robot.tracker {
+        if let Some(w) = Whitening::from_covariance(&nalgebra::DMatrix::from_iterator(3, 3, t.covariance(&p.pos).iter().copied())) {
+            return w;
+        }
+    }
+    Whitening::None
+}
+
+struct Built {
+    problem: Problem,
+    axis_blocks: Vec<Option<ParamId>>,
+    target_blocks: Vec<Option<ParamId>>,
+    angle_blocks: Vec<Option<ParamId>>,
+    residuals: Vec<(ResidualId, usize, usize)>,
+}
+
+fn poses_in(ds: &Dataset, scope: Scope) -> Vec<usize> {
+    match scope {
+        Scope::Sweep(si) => ds.sweeps[si].poses.clone(),
+        Scope::Chain => (0..ds.poses.len()).collect(),
+    }
+}
+
+/// Whether a pose's joint values are fixed by readings in this scope.
+fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
+    ds.has_readings && scope == Scope::Chain
+}
+
+fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
+    let n = robot.joints.len();
+    let mut problem = Problem::new();
+    let mut axis_blocks = vec![None; n];
+    let readings = uses_readings(ds, scope);
+    let joints: Vec<usize> = match scope {
+        Scope::Sweep(si) => vec![ds.sweeps[si].joint - 1],
+        Scope::Chain => (0..n).collect(),
+    };
+    for &j in &joints {
+        let l = &est.lines[j];
+        axis_blocks[j] = Some(match robot.joints[j] {
+            JointKind::Revolute => {
+                problem.add_parameter_block(&[l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z], Manifold::Line)
+            }
+            JointKind::Prismatic => problem.add_parameter_block(l.dir.as_slice(), Manifold::UnitVector3),
+        });
+    }
+    // A target gets a block only where the scope sees it (else it would be a null direction).
+    let in_scope = poses_in(ds, scope);
+    let target_blocks: Vec<Option<ParamId>> = est
+        .targets
+        .iter()
+        .enumerate()
+        .map(|(t, v)| {
+            in_scope
+                .iter()
+                .any(|&p| ds.poses[p].points[t].is_some())
+                .then(|| problem.add_parameter_block(v.as_slice(), Manifold::Euclidean(3)))
+        })
+        .collect();
+    let mut angle_blocks = vec![None; ds.poses.len()];
+    let mut residuals = Vec::new();
+    for pi in in_scope {
+        let pose = &ds.poses[pi];
+        let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
+        let j = pose.joint.saturating_sub(1);
+        if !readings && !first_of_sweep {
+            let b = problem.add_parameter_block(&[est.thetas[pi][j]], Manifold::Euclidean(1));
+            problem.set_eliminated(b, true);
+            angle_blocks[pi] = Some(b);
+        }
+        for (t, pt) in pose.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            if excluded.contains(&(pi, t)) {
+                continue;
+            }
+            let w = whitening(robot, pt);
+            let tb = target_blocks[t].expect("target block");
+            let rid = if readings {
+                let mut blocks: Vec<ParamId> = axis_blocks.iter().map(|b| b.expect("all axes")).collect();
+                blocks.push(tb);
+                let cost = ChainPoint { kinds: robot.joints.clone(), theta: est.thetas[pi].clone(), measured: pt.pos };
+                problem.add_residual_block(Box::new(cost), &blocks, loss, w)
+            } else {
+                let ab = axis_blocks[j].expect("swept axis");
+                let fixed = first_of_sweep.then_some(0.0);
+                let mut blocks = vec![ab, tb];
+                if let Some(b) = angle_blocks[pi] {
+                    blocks.push(b);
+                }
+                match robot.joints[j] {
+                    JointKind::Revolute => {
+                        problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), &blocks, loss, w)
+                    }
+                    JointKind::Prismatic => {
+                        problem.add_residual_block(Box::new(SlidPoint { measured: pt.pos, fixed_displacement: fixed }), &blocks, loss, w)
+                    }
+                }
+            };
+            residuals.push((rid, pi, t));
+        }
+    }
+    Built { problem, axis_blocks, target_blocks, angle_blocks, residuals }
+}
+
+fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate {
+    let mut out = est.clone();
+    for (j, blk) in b.axis_blocks.iter().enumerate() {
+        if let Some(id) = blk {
+            let v = b.problem.values(*id);
+            out.lines[j] = match robot.joints[j] {
+                JointKind::Revolute => AxisLine::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])),
+                JointKind::Prismatic => AxisLine::new(est.lines[j].point, Vec3::new(v[0], v[1], v[2])),
+            };
+        }
+    }
+    for (t, blk) in b.target_blocks.iter().enumerate() {
+        if let Some(id) = blk {
+            let v = b.problem.values(*id);
+            out.targets[t] = Vec3::new(v[0], v[1], v[2]);
+        }
+    }
+    for (pi, blk) in b.angle_blocks.iter().enumerate() {
+        if let Some(id) = blk {
+            let j = ds.poses[pi].joint - 1;
+            out.thetas[pi][j] = b.problem.values(*id)[0];
+        }
+    }
+    out
+}
+
+/// Whitened and raw (mm) residual norms of every point of the scope at
+/// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
+/// that makes the median of fitted residuals an unbiased scale.
+fn all_norms(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
+    let b = build(ds, robot, est, scope, &[], Loss::Trivial);
+    let norm = |r: Option<Vec<f64>>| r.map_or(f64::INFINITY, |r| (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt());
+    let norms: Vec<_> = b
+        .residuals
+        .iter()
+        .map(|(rid, p, t)| (*p, *t, norm(b.problem.whitened_residual(*rid)), norm(b.problem.raw_residual(*rid))))
+        .collect();
+    let m = 3.0 * norms.len() as f64;
+    let p = b.problem.num_free_parameters() as f64;
+    (norms, if m > p { (m / (m - p)).sqrt() } else { 1.0 })
+}
+
+/// Re-fits every estimated joint value (pose angle or displacement) to its
+/// pose's points not in `excluded` (all of them if none is left), by
+/// Gauss–Newton on that one value with the globals held: the outlier tests
+/// then judge each pose at its own best angle, whatever the previous stage
+/// left behind.
+fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Scope, excluded: &[(usize, usize)]) {
+    if uses_readings(ds, scope) {
+        return;
+    }
+    for pi in poses_in(ds, scope) {
+        let pose = &ds.poses[pi];
+        if pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi) {
+            continue;
+        }
+        let j = pose.joint - 1;
+        let line = est.lines[j];
+        let mut pts: Vec<(usize, super::Point)> =
+            pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).filter(|(t, _)| !excluded.contains(&(pi, *t))).collect();
+        if pts.is_empty() {
+            pts = pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).collect();
+        }
+        let mut th = est.thetas[pi][j];
+        for _ in 0..10 {
+            let (mut jtj, mut jtr) = (0.0, 0.0);
+            for (t, pt) in &pts {
+                let w = whitening(robot, pt);
+                let (r, d) = match robot.joints[j] {
+                    JointKind::Revolute => {
+                        let m = crate::geom::rotation_about_line(&line.point, &line.dir, th);
+                        let x = (m * nalgebra::Point3::from(est.targets[*t])).coords;
+                        (x - pt.pos, line.dir.cross(&(x - line.point)))
+                    }
+                    JointKind::Prismatic => (est.targets[*t] + line.dir * th - pt.pos, line.dir),
+                };
+                let (mut r, mut d) = ([r.x, r.y, r.z], [d.x, d.y, d.z]);
+                w.apply_to(&mut r);
+                w.apply_to(&mut d);
+                jtj += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                jtr += d[0] * r[0] + d[1] * r[1] + d[2] * r[2];
+            }
+            if jtj <= 1e-300 {
+                break;
+            }
+            let step = jtr / jtj;
+            th -= step;
+            if step.abs() < 1e-15 {
+                break;
+            }
+        }
+        est.thetas[pi][j] = th;
+    }
+}
+
+/// Robust σ̂ of a whitened residual from fitted residual norms.
+fn robust_sigma(norms: &[(usize, usize, f64, f64)], dof_factor: f64) -> f64 {
+    (median(norms.iter().map(|x| x.2).collect()) / CHI3_MEDIAN * dof_factor).max(1e-300)
+}
+
+/// Below this (mm) no residual is called an outlier: a nanometre is far
+/// below any tracker's resolution, and above rounding at zero noise.
+const MIN_OUTLIER_MM: f64 = 1e-6;
+
+/// Outliers at `est`, in two tests (docs/theory.md §5.2):
+///
+/// (a) a point far from its own circle (its pose's angle profiled out for
+///     that point alone: immune to the pull an outlier exerts on the angle
+///     it shares with its partners), or, where the joint values are known
+///     (readings, home poses), far from its prediction;
+/// (b) in a pose with an estimated angle and no point caught by (a), the
+///     worst point if the pose's fitted residuals exceed the threshold (a
+///     purely tangential outlier, which its circle cannot show).
+fn select_outliers(
+    ds: &Dataset,
+    robot: &Robot,
+    est: &Estimate,
+    scope: Scope,
+    full: &[(usize, usize, f64, f64)],
+    threshold: f64,
+) -> Vec<(usize, usize)> {
+    let readings = uses_readings(ds, scope);
+    let mut out: Vec<(usize, usize)> = Vec::new();
+    let free = |p: usize| !readings && ds.poses[p].sweep.is_none_or(|s| ds.sweeps[s].poses[0] != p);
+    for &(p, t, w, mm) in full {
+        let (w, mm) = if free(p) { circle_distance(ds, robot, est, p, t) } else { (w, mm) };
+        if w > threshold && mm >= MIN_OUTLIER_MM {
+            out.push((p, t));
+        }
+    }
+    let mut worst: Vec<(usize, usize, f64)> = Vec::new();
+    for &(p, t, w, mm) in full {
+        if !free(p) || w <= threshold || mm < MIN_OUTLIER_MM || out.iter().any(|o| o.0 == p) {
+            continue;
+        }
+        match worst.iter_mut().find(|o| o.0 == p) {
+            Some(o) if w > o.2 => *o = (p, t, w),
+            Some(_) => {}
+            None => worst.push((p, t, w)),
+        }
+    }
+    out.extend(worst.into_iter().map(|o| (o.0, o.1)));
+    out.sort_unstable();
+    out
+}
+
+/// Distance (whitened, mm) of a point from the circle (revolute) or line
+/// (prismatic) its target traces about its sweep's axis, the position on the
+/// circle chosen in the whitened metric (with an anisotropic tracker the
+/// Euclidean foot would leak across-beam noise into the precise range).
+fn circle_distance(ds: &Dataset, robot: &Robot, est: &Estimate, p: usize, t: usize) -> (f64, f64) {
+    let pose = &ds.poses[p];
+    let j = pose.joint - 1;
+    let pt = pose.points[t].expect("point");
+    let l = &est.lines[j];
+    let tg = est.targets[t];
+    let w = whitening(robot, &pt);
+    let wv = |v: Vec3| -> Vec3 {
+        let mut a = [v.x, v.y, v.z];
+        w.apply_to(&mut a);
+        Vec3::new(a[0], a[1], a[2])
+    };
+    let closest = match robot.joints[j] {
+        JointKind::Revolute => {
+            let c0 = l.foot(&tg);
+            let rho = (tg - c0).norm();
+            let (u, v) = crate::geom::tangent_basis(&l.dir);
+            let mp = pt.pos - c0;
+            let mut th = mp.dot(&v).atan2(mp.dot(&u));
+            // Gauss–Newton on the one angle in the whitened metric.
+            for _ in 0..8 {
+                let c = c0 + (u * th.cos() + v * th.sin()) * rho;
+                let dc = (v * th.cos() - u * th.sin()) * rho;
+                let (r, jw) = (wv(pt.pos - c), wv(dc));
+                let den = jw.norm_squared();
+                if den < 1e-300 {
+                    break;
+                }
+                let step = jw.dot(&r) / den;
+                th += step;
+                if step.abs() < 1e-14 {
+                    break;
+                }
+            }
+            c0 + (u * th.cos() + v * th.sin()) * rho
+        }
+        JointKind::Prismatic => {
+            let wn = wv(l.dir);
+            tg + l.dir * (wn.dot(&wv(pt.pos - tg)) / wn.norm_squared().max(1e-300))
+        }
+    };
+    let e = pt.pos - closest;
+    (wv(e).norm(), e.norm())
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
+}
+
+/// Robust refinement from `seed` (module doc).
+pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: &RefineOptions) -> Result<Refined> {
+    let mut est = seed.clone();
+    let mut summaries = Vec::new();
+    let mut outliers: Vec<(usize, usize)> = Vec::new();
+    if opts.robust {
+        let (norms, _) = all_norms(ds, robot, &est, scope);
+        // At the seed nothing is fitted yet: no degrees-of-freedom correction.
+        let s0 = robust_sigma(&norms, 1.0);
+        let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
+        summaries.push(solve(&mut b.problem, &opts.solver)?);
+        est = read_back(&b, &est, ds, robot);
+    }
+    let mut last: Option<Built> = None;
+    for _ in 0..opts.max_rounds.max(1) {
+        refit_pose_values(ds, robot, &mut est, scope, &outliers);
+        let (norms, dof) = all_norms(ds, robot, &est, scope);
+        let s = robust_sigma(&norms, dof);
+        let new_out = if opts.robust { select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s) } else { vec![] };
+        if last.is_some() && new_out == outliers {
+            break;
+        }
+        outliers = new_out;
+        let mut b = build(ds, robot, &est, scope, &outliers, Loss::Trivial);
+        summaries.push(solve(&mut b.problem, &opts.solver)?);
+        est = read_back(&b, &est, ds, robot);
+        last = Some(b);
+    }
+    let b = last.expect("at least one round");
+    let cov = covariance(&b.problem, &CovarianceOptions::default())?;
+    if !cov.matrix.iter().all(|v| v.is_finite()) {
+        return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
+    }
+    let names = coordinate_names(&b, robot, ds);
+    Ok(Refined {
+        estimate: est,
+        outliers,
+        sigma_hat: cov.sigma2.sqrt(),
+        covariance: cov,
+        axis_blocks: b.axis_blocks,
+        target_blocks: b.target_blocks,
+        summaries,
+        coordinate_names: names,
+    })
+}
+
+fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
+    let mut names = Vec::new();
+    for (j, blk) in b.axis_blocks.iter().enumerate() {
+        if blk.is_some() {
+            match robot.joints[j] {
+                JointKind::Revolute => {
+                    names.extend([format!("axis {} direction (tilt 1)", j + 1), format!("axis {} direction (tilt 2)", j + 1)]);
+                    names.extend([format!("axis {} position (across 1)", j + 1), format!("axis {} position (across 2)", j + 1)]);
+                }
+                JointKind::Prismatic => {
+                    names.extend([format!("axis {} direction (tilt 1)", j + 1), format!("axis {} direction (tilt 2)", j + 1)])
+                }
+            }
+        }
+    }
+    for (t, blk) in b.target_blocks.iter().enumerate() {
+        if blk.is_some() {
+            names.extend(["x", "y", "z"].iter().map(|c| format!("target {} {c}", ds.targets[t])));
+        }
+    }
+    names
+}
+
+/// The fit's least-squares problem at `est` with every point included and
+/// no robust loss (for gradient checks and bounds).
+pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
+    build(ds, robot, est, scope, &[], Loss::Trivial).problem
+}
+
+/// The Cramér–Rao bound of a scope at the truth: the covariance of the
+/// global parameters (axes, targets) with the per-pose joint values as
+/// nuisance parameters, for whitened residuals of variance `sigma2` (1 when
+/// the points carry their σ). Returns the covariance and each axis' block.
+pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
+    let b = build(ds, robot, truth, scope, &[], Loss::Trivial);
+    let cov = covariance(&b.problem, &CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
+    Ok((cov, b.axis_blocks))
+}

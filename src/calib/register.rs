@@ -1,0 +1,174 @@
+//! Registering the nominal model to the tracker (docs/theory.md §5.3): the
+//! base transform `tracker_from_base` and each target's position on the
+//! flange, from poses with readings, so that free poses can be seeded and a
+//! "before calibration" figure computed.
+//!
+//! Start: the flange origins of the nominal model at every pose, matched to
+//! the measured target centroids by Horn/Kabsch (SVD). Then LM over the base
+//! rotation (unit quaternion), translation and the flange targets:
+//! `r = R · F(q) · t_f + b − m`.
+
+use super::refine::Estimate;
+use super::{Dataset, Robot};
+use crate::error::{Error, Result};
+use crate::geom::{skew, Mat3, Motion, Vec3};
+use crate::kin::{chain_from_dh, Chain};
+use crate::nlls::{solve, CostFunction, Loss, Manifold, Options, Problem, Whitening};
+use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
+
+/// The nominal model placed in the tracker frame.
+#[derive(Clone, Debug)]
+pub struct Registration {
+    pub tracker_from_base: Motion,
+    /// Nominal chain at zero reading, base frame.
+    pub chain_base: Chain,
+    /// `base_from_flange` at zero reading.
+    pub flange_zero: Motion,
+    /// Targets in the flange frame (None: not seen in any pose with readings).
+    pub targets_flange: Vec<Option<Vec3>>,
+    /// RMS of the registration residuals (mm): the nominal model's error.
+    pub rms: f64,
+}
+
+impl Registration {
+    /// Where the nominal model puts target `t` at physical joint values `q`.
+    pub fn predict(&self, q: &[f64], t: usize) -> Option<Vec3> {
+        let f = self.chain_base.forward(q) * self.flange_zero;
+        Some((self.tracker_from_base * f * Point3::from(self.targets_flange[t]?)).coords)
+    }
+
+    /// The nominal model as a seed in the chain's terms (reference = zero reading).
+    pub fn seed(&self, ds: &Dataset) -> Estimate {
+        let lines = self.chain_base.joints.iter().map(|j| j.line.transformed(&self.tracker_from_base)).collect();
+        let f0 = self.tracker_from_base * self.flange_zero;
+        let targets = self.targets_flange.iter().map(|t| (f0 * Point3::from(t.unwrap_or_default())).coords).collect();
+        let thetas = ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect();
+        Estimate { lines, targets, thetas }
+    }
+}
+
+struct RegisterPoint {
+    base_from_flange: Motion,
+    measured: Vec3,
+}
+
+impl CostFunction for RegisterPoint {
+    fn num_residuals(&self) -> usize {
+        3
+    }
+
+    fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
+        let (w, v) = (p[0][0], Vec3::new(p[0][1], p[0][2], p[0][3]));
+        let q = UnitQuaternion::new_normalize(Quaternion::new(w, v.x, v.y, v.z));
+        let b = Vec3::new(p[1][0], p[1][1], p[1][2]);
+        let tf = Vec3::new(p[2][0], p[2][1], p[2][2]);
+        let u = (self.base_from_flange * Point3::from(tf)).coords;
+        let e = q * u + b - self.measured;
+        r.copy_from_slice(e.as_slice());
+        if let Some(j) = jac {
+            // R u = u + 2w (v × u) + 2 v × (v × u) for a unit quaternion (w, v).
+            let dw = v.cross(&u) * 2.0;
+            let dv = -skew(&u) * (2.0 * w) + (Mat3::identity() * v.dot(&u) + v * u.transpose() - u * v.transpose() * 2.0) * 2.0;
+            for rr in 0..3 {
+                j[0][rr * 4] = dw[rr];
+                for c in 0..3 {
+                    j[0][rr * 4 + 1 + c] = dv[(rr, c)];
+                    j[1][rr * 3 + c] = if rr == c { 1.0 } else { 0.0 };
+                }
+            }
+            let m = q.to_rotation_matrix().into_inner() * self.base_from_flange.rotation.to_rotation_matrix().into_inner();
+            for rr in 0..3 {
+                for c in 0..3 {
+                    j[2][rr * 3 + c] = m[(rr, c)];
+                }
+            }
+        }
+        true
+    }
+}
+
+/// Kabsch: the rotation and translation with `R a_i + t ≈ b_i`.
+fn kabsch(a: &[Vec3], b: &[Vec3]) -> Option<Motion> {
+    let ca = a.iter().sum::<Vec3>() / a.len() as f64;
+    let cb = b.iter().sum::<Vec3>() / b.len() as f64;
+    let h: Mat3 = a.iter().zip(b).map(|(x, y)| (x - ca) * (y - cb).transpose()).sum();
+    let svd = h.svd(true, true);
+    let (u, vt) = (svd.u?, svd.v_t?);
+    let mut d = Mat3::identity();
+    if (vt.transpose() * u.transpose()).determinant() < 0.0 {
+        d[(2, 2)] = -1.0;
+    }
+    let r = vt.transpose() * d * u.transpose();
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
+    Some(Motion::from_parts(Translation3::from(cb - rot * ca), rot))
+}
+
+/// Registers the robot file's nominal model on every pose with readings.
+pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
+    let nominal =
+        robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file to seed from".into()))?;
+    if !ds.has_readings {
+        return Err(Error::Unidentifiable("registering the nominal model needs joint readings".into()));
+    }
+    let (chain_base, frames) = chain_from_dh(nominal, &robot.joints, &Motion::identity());
+    let flange_zero = *frames.last().expect("flange");
+    let flange_at = |q: &[f64]| chain_base.forward(q) * flange_zero;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    for p in &ds.poses {
+        let pts: Vec<Vec3> = p.points.iter().flatten().map(|x| x.pos).collect();
+        if pts.is_empty() {
+            continue;
+        }
+        a.push((flange_at(p.q.as_ref().expect("readings")) * Point3::origin()).coords);
+        b.push(pts.iter().sum::<Vec3>() / pts.len() as f64);
+    }
+    if a.len() < 3 {
+        return Err(Error::Unidentifiable("registering the nominal model needs at least 3 poses with readings".into()));
+    }
+    let t0 = kabsch(&a, &b)
+        .ok_or_else(|| Error::Degenerate("the poses' flange positions are collinear: the base transform is undefined".into()))?;
+    let mut pb = Problem::new();
+    let qc = t0.rotation.quaternion().coords;
+    let rot = pb.add_parameter_block(&[qc[3], qc[0], qc[1], qc[2]], Manifold::Rotation);
+    let tr = pb.add_parameter_block(t0.translation.vector.as_slice(), Manifold::Euclidean(3));
+    let tgt: Vec<_> = ds.targets.iter().map(|_| pb.add_parameter_block(&[0.0, 0.0, 0.0], Manifold::Euclidean(3))).collect();
+    let mut seen = vec![false; ds.targets.len()];
+    let mut n_res = 0;
+    for p in &ds.poses {
+        let f = flange_at(p.q.as_ref().expect("readings"));
+        for (t, pt) in p.points.iter().enumerate() {
+            if let Some(pt) = pt {
+                seen[t] = true;
+                pb.add_residual_block(
+                    Box::new(RegisterPoint { base_from_flange: f, measured: pt.pos }),
+                    &[rot, tr, tgt[t]],
+                    Loss::Cauchy(5.0),
+                    Whitening::None,
+                );
+                n_res += 1;
+            }
+        }
+    }
+    for (t, s) in seen.iter().enumerate() {
+        if !s {
+            pb.set_constant(tgt[t], true);
+        }
+    }
+    solve(&mut pb, &Options { max_iterations: 200, ..Default::default() })?;
+    let qv = pb.values(rot);
+    let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
+    let tv = pb.values(tr);
+    let tracker_from_base = Motion::from_parts(Translation3::new(tv[0], tv[1], tv[2]), rq);
+    let targets_flange: Vec<Option<Vec3>> =
+        tgt.iter().zip(&seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
+    let reg = Registration { tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
+    let mut s2 = 0.0;
+    for p in &ds.poses {
+        for (t, pt) in p.points.iter().enumerate() {
+            if let (Some(pt), Some(x)) = (pt, reg.predict(p.q.as_ref().expect("readings"), t)) {
+                s2 += (x - pt.pos).norm_squared();
+            }
+        }
+    }
+    Ok(Registration { rms: (s2 / n_res.max(1) as f64).sqrt(), ..reg })
+}

@@ -1,0 +1,134 @@
+//! Turning a fit's covariance into the numbers a result reports: axis
+//! direction / position 1σ at the reported point, target 1σ, DH 1σ by
+//! linear propagation, and identifiability (docs/theory.md §5.4).
+
+use super::refine::Refined;
+use super::{AxisStd, DhStd, Identifiability};
+use crate::geom::{wrap_pi, AxisLine, Vec3};
+use crate::kin::{dh_from_chain, Chain, JointKind};
+use crate::nlls::Manifold;
+use nalgebra::DMatrix;
+
+/// Moves a line's point to the foot of `at` (where the axis matters), and
+/// returns the signed distance moved along the line.
+pub fn relocate(line: &AxisLine, at: &Vec3) -> (AxisLine, f64) {
+    let s = line.dir.dot(&(at - line.point));
+    (AxisLine { point: line.point + line.dir * s, dir: line.dir }, s)
+}
+
+/// 1σ of an axis from its tangent covariance. For a Line block
+/// `[tilt1, tilt2, across1, across2]` at the stored point, the position at a
+/// point `s` further along the line moves by `across + s·tilt`.
+pub fn axis_std(kind: JointKind, cov: &DMatrix<f64>, s: f64) -> AxisStd {
+    let dir = (cov[(0, 0)] + cov[(1, 1)]).max(0.0).sqrt();
+    match kind {
+        JointKind::Revolute => {
+            let a = DMatrix::from_row_slice(2, 4, &[s, 0.0, 1.0, 0.0, 0.0, s, 0.0, 1.0]);
+            let p = &a * cov * a.transpose();
+            AxisStd { direction: Some(dir), point: Some((p[(0, 0)] + p[(1, 1)]).max(0.0).sqrt()) }
+        }
+        JointKind::Prismatic => AxisStd { direction: Some(dir), point: None },
+    }
+}
+
+/// Identifiability from the fit's profiled singular values and null space.
+pub fn identifiability(r: &Refined) -> Identifiability {
+    let sv = r.covariance.singular_values.clone();
+    let l = sv.len();
+    let m = r.covariance.num_residuals as f64;
+    let (first, last) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
+    let o1 = if l > 0 && last > 0.0 { (sv.iter().map(|v| v.ln()).sum::<f64>() / l as f64).exp() / m.sqrt() } else { 0.0 };
+    let o5 = if last > 0.0 { 1.0 / sv.iter().map(|v| 1.0 / v).sum::<f64>() } else { 0.0 };
+    let observability = [o1, if first > 0.0 { last / first } else { 0.0 }, last, if first > 0.0 { last * last / first } else { 0.0 }, o5];
+    let unidentifiable = r
+        .covariance
+        .null_space
+        .iter()
+        .map(|v| {
+            let mut parts: Vec<(f64, &str)> =
+                v.iter().zip(&r.coordinate_names).map(|(c, n)| (c * c, n.as_str())).filter(|(w, _)| *w > 0.05).collect();
+            parts.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let list: Vec<String> = parts.iter().map(|(w, n)| format!("{n} ({:.0}%)", 100.0 * w)).collect();
+            format!("the data cannot identify this combination: {}", list.join(", "))
+        })
+        .collect();
+    Identifiability {
+        condition_number: r.covariance.condition_number(),
+        singular_values: sv,
+        observability,
+        unidentifiable,
+        num_residuals: r.covariance.num_residuals,
+        num_parameters: r.covariance.num_parameters,
+    }
+}
+
+/// DH 1σ by central differences of the DH conversion over every axis'
+/// tangent coordinates, `J Σ Jᵀ` with Σ the axes' joint covariance.
+pub fn dh_std(chain: &Chain, r: &Refined, parallel_deg: f64) -> Vec<DhStd> {
+    let n = chain.len();
+    // (joint, manifold, offset in covariance)
+    let mut coords = Vec::new();
+    for j in 0..n {
+        if let Some(id) = r.axis_blocks[j] {
+            if let Some((off, t)) = r.covariance.offset(id) {
+                coords.push((j, off, t));
+            }
+        }
+    }
+    let total: usize = coords.iter().map(|c| c.2).sum();
+    let base = match dh_from_chain(chain, parallel_deg) {
+        Ok(t) => t,
+        Err(_) => return vec![],
+    };
+    let flat = |rows: &[crate::kin::DhRow]| -> Vec<f64> {
+        rows.iter().flat_map(|r| [r.theta, r.d, r.a, r.alpha, r.beta.unwrap_or(0.0)]).collect()
+    };
+    let f0 = flat(&base.rows);
+    let mut jac = DMatrix::zeros(f0.len(), total);
+    let mut idx = Vec::new();
+    let mut col = 0;
+    for &(j, off, t) in &coords {
+        let (man, x) = match chain.joints[j].kind {
+            JointKind::Revolute => {
+                let l = chain.joints[j].line;
+                (Manifold::Line, vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z])
+            }
+            JointKind::Prismatic => (Manifold::UnitVector3, chain.joints[j].line.dir.as_slice().to_vec()),
+        };
+        for c in 0..t {
+            let h = if man == Manifold::Line && c >= 2 { 1e-4 } else { 1e-7 };
+            let eval = |sign: f64| -> Option<Vec<f64>> {
+                let mut d = vec![0.0; t];
+                d[c] = sign * h;
+                let mut y = vec![0.0; x.len()];
+                man.plus(&x, &d, &mut y);
+                let mut ch = chain.clone();
+                ch.joints[j].line = match man {
+                    Manifold::Line => AxisLine::new(Vec3::new(y[0], y[1], y[2]), Vec3::new(y[3], y[4], y[5])),
+                    _ => AxisLine::new(ch.joints[j].line.point, Vec3::new(y[0], y[1], y[2])),
+                };
+                let t = dh_from_chain(&ch, parallel_deg).ok()?;
+                // same parameterisation (parallel or not) as the base, else no derivative
+                t.rows.iter().zip(&base.rows).all(|(a, b)| a.beta.is_some() == b.beta.is_some()).then(|| flat(&t.rows))
+            };
+            if let (Some(p), Some(m)) = (eval(1.0), eval(-1.0)) {
+                for k in 0..f0.len() {
+                    let diff = if k % 5 == 1 || k % 5 == 2 { p[k] - m[k] } else { wrap_pi(p[k] - m[k]) };
+                    jac[(k, col)] = diff / (2.0 * h);
+                }
+            }
+            idx.push(off + c);
+            col += 1;
+        }
+    }
+    let sigma = DMatrix::from_fn(total, total, |a, b| r.covariance.matrix[(idx[a], idx[b])]);
+    let v = &jac * sigma * jac.transpose();
+    base.rows
+        .iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let sd = |k: usize| v[(5 * i + k, 5 * i + k)].max(0.0).sqrt();
+            DhStd { theta: sd(0), d: sd(1), a: sd(2), alpha: sd(3), beta: row.beta.map(|_| sd(4)) }
+        })
+        .collect()
+}
