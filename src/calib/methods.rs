@@ -48,7 +48,7 @@ pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions
     let seen: Vec<Vec3> = r.target_blocks.iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
     let (line, s) = relocate(&r.estimate.lines[j], &centroid(&seen));
     let id = r.axis_blocks[j].expect("swept axis");
-    let std = axis_std(cf.kind, &r.covariance.block(id, id).expect("axis block"), s);
+    let std = r.covariance.block(id, id).map(|c| axis_std(cf.kind, &c, s)).unwrap_or_default();
     let values = sw.poses.iter().map(|&p| r.estimate.thetas[p][j]).collect();
     Ok((SweepFit { sweep: si, kind: cf.kind, line, values, conditioning: cf.conditioning }, std, r))
 }
@@ -101,7 +101,13 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let mut nominal_rms = None;
     let mut warnings = Vec::new();
     let (seed, reference_q) = if all_swept {
-        let c = identify_circle(robot, ds, opts)?;
+        // The circles only seed the chain, which has its own robust stage:
+        // least squares, no rounds, no covariance.
+        let seed_opts = IdentifyOptions {
+            refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, ..opts.refine.clone() },
+            ..opts.clone()
+        };
+        let c = identify_circle(robot, ds, &seed_opts)?;
         let est = Estimate {
             lines: c.chain.joints.iter().map(|j| j.line).collect(),
             targets: c.targets.iter().map(|t| t.1).collect(),
@@ -117,7 +123,9 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         warnings.push(format!("seeded from the nominal model registered to the tracker (RMS {:.3} mm before calibration)", reg.rms));
         (reg.seed(ds), vec![0.0; n])
     };
-    let r = refine(ds, robot, &seed, Scope::Chain, &opts.refine)?;
+    // A circle seed is already a least-squares fit; the nominal one is not.
+    let ropts = RefineOptions { seed_least_squares: !all_swept, ..opts.refine.clone() };
+    let r = refine(ds, robot, &seed, Scope::Chain, &ropts)?;
     let est = &r.estimate;
     let centre = centroid(&est.targets);
     let mut joints = Vec::with_capacity(n);

@@ -54,11 +54,24 @@ pub struct RefineOptions {
     pub solver: nlls::Options,
     /// Use the robust stage at all.
     pub robust: bool,
+    /// Compute the covariance (off for a fit that only seeds another).
+    pub covariance: bool,
+    /// Run plain least squares from the seed before the robust stage (needed
+    /// when the seed is far off; unneeded when it is itself a least-squares fit).
+    pub seed_least_squares: bool,
 }
 
 impl Default for RefineOptions {
     fn default() -> Self {
-        RefineOptions { robust_scale: 3.0, reject_sigma: 5.0, max_rounds: 10, solver: nlls::Options::default(), robust: true }
+        RefineOptions {
+            robust_scale: 3.0,
+            reject_sigma: 5.0,
+            max_rounds: 10,
+            solver: nlls::Options::default(),
+            robust: true,
+            covariance: true,
+            seed_least_squares: true,
+        }
     }
 }
 
@@ -400,12 +413,22 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     let mut est = seed.clone();
     let mut summaries = Vec::new();
     let mut outliers: Vec<(usize, usize)> = Vec::new();
+    // The robust stage only has to come close enough for the outlier tests:
+    // the least-squares stages after it run to full precision.
+    let loose = nlls::Options { function_tolerance: 1e-6, parameter_tolerance: 1e-8, ..opts.solver.clone() };
     if opts.robust {
-        let (norms, _) = all_norms(ds, robot, &est, scope);
-        // At the seed nothing is fitted yet: no degrees-of-freedom correction.
-        let s0 = robust_sigma(&norms, 1.0);
+        // A seed (the closed form) can be far off: plain least squares first
+        // converges fast from it; the Cauchy stage then starts where residuals
+        // are noise plus outliers, not seed error.
+        if opts.seed_least_squares {
+            let mut b = build(ds, robot, &est, scope, &[], Loss::Trivial);
+            summaries.push(solve(&mut b.problem, &loose)?);
+            est = read_back(&b, &est, ds, robot);
+        }
+        let (norms, dof) = all_norms(ds, robot, &est, scope);
+        let s0 = robust_sigma(&norms, dof);
         let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
-        summaries.push(solve(&mut b.problem, &opts.solver)?);
+        summaries.push(solve(&mut b.problem, &loose)?);
         est = read_back(&b, &est, ds, robot);
     }
     let mut last: Option<Built> = None;
@@ -424,7 +447,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         last = Some(b);
     }
     let b = last.expect("at least one round");
-    let cov = covariance(&b.problem, &CovarianceOptions::default())?;
+    let cov = if opts.covariance { covariance(&b.problem, &CovarianceOptions::default())? } else { Covariance::empty() };
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }

@@ -47,6 +47,19 @@ pub struct Covariance {
 }
 
 impl Covariance {
+    /// No covariance (for fits that only seed another).
+    pub fn empty() -> Covariance {
+        Covariance {
+            blocks: vec![],
+            matrix: DMatrix::zeros(0, 0),
+            sigma2: 1.0,
+            num_residuals: 0,
+            num_parameters: 0,
+            singular_values: vec![],
+            null_space: vec![],
+        }
+    }
+
     /// The tangent-space covariance between two global blocks.
     pub fn block(&self, a: ParamId, b: ParamId) -> Option<DMatrix<f64>> {
         let fa = self.blocks.iter().find(|x| x.0 == a)?;
@@ -76,11 +89,12 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
     let (cost, n) = build_normal(p, &layout, &x)
         .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
     let ng = layout.n_global;
-    let mut s = n.a.clone();
+    let mut s = n.a_matrix();
     let mut cinv = Vec::with_capacity(layout.elim.len());
     for (e, blk) in layout.elim.iter().enumerate() {
-        let (ci, _) = linalg::sym_pinv(&n.c[e], 1e-14);
-        let upd = &n.b[e] * &ci * n.b[e].transpose();
+        let (ci, _) = linalg::sym_pinv(&n.c_matrix(&layout, e), 1e-14);
+        let b = n.b_matrix(&layout, e);
+        let upd = &b * &ci * b.transpose();
         for (li, &gi) in blk.rows.iter().enumerate() {
             for (lj, &gj) in blk.rows.iter().enumerate() {
                 s[(gi, gj)] -= upd[(li, lj)];
@@ -92,7 +106,7 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
     let nparams = layout.n_total();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (pinv, null_space) = linalg::sym_pinv(&s, opts.rel_tol);
-    let singular_values = if opts.singular_values { profiled_singular_values(p, &layout, &x, &cinv, ng) } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&s, p, &layout, &x, &cinv, ng) } else { Vec::new() };
     Ok(Covariance {
         blocks: global_blocks(p, &layout),
         matrix: pinv * sigma2,
@@ -102,6 +116,19 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
         singular_values,
         null_space,
     })
+}
+
+/// Singular values of the profiled Jacobian. `S = J_redᵀ J_red`, so they are
+/// √eig(S), accurate to about ε·κ² relative for the smallest; where κ > 1e6
+/// that is not good enough and J_red is decomposed itself.
+fn singular_values_of_j(s: &DMatrix<f64>, p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+    let (vals, _) = linalg::sym_eigen(s);
+    let mut sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
+    let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
+    if min > 0.0 && max / min <= 1e6 {
+        return std::mem::take(&mut sv);
+    }
+    profiled_singular_values(p, layout, x, cinv, ng)
 }
 
 fn profiled_singular_values(p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {

@@ -49,17 +49,35 @@ impl Whitening {
         self.apply(v, m);
     }
 
-    /// Applies `W` to the rows of `v` (length m, or m×cols row-major).
+    /// Applies `W` to the rows of `v` (length m, or m×cols row-major), in
+    /// place, without allocating for m ≤ 16.
     pub(crate) fn apply(&self, v: &mut [f64], m: usize) {
         match self {
             Whitening::None => {}
-            Whitening::Sigma(s) => v.iter_mut().for_each(|x| *x /= s),
+            Whitening::Sigma(s) => {
+                let inv = 1.0 / s;
+                v.iter_mut().for_each(|x| *x *= inv);
+            }
             Whitening::SqrtInformation(w) => {
                 let cols = v.len() / m;
-                let orig = v.to_vec();
-                for r in 0..m {
-                    for c in 0..cols {
-                        v[r * cols + c] = (0..m).map(|k| w[r * m + k] * orig[k * cols + c]).sum();
+                let mut heap = Vec::new();
+                let mut stack = [0.0f64; 16];
+                let tmp: &mut [f64] = if m <= 16 {
+                    &mut stack[..m]
+                } else {
+                    heap.resize(m, 0.0);
+                    &mut heap
+                };
+                for c in 0..cols {
+                    for k in 0..m {
+                        tmp[k] = v[k * cols + c];
+                    }
+                    for r in 0..m {
+                        let mut acc = 0.0;
+                        for k in 0..m {
+                            acc += w[r * m + k] * tmp[k];
+                        }
+                        v[r * cols + c] = acc;
                     }
                 }
             }

@@ -291,34 +291,39 @@ pub(crate) struct Linearized<'a> {
 /// correction (Triggs), and calls `f` with each. Returns the cost, or None
 /// when a residual cannot be evaluated.
 pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
-    // Plus-Jacobians once per parameter block.
-    let plus_j: Vec<Option<Vec<f64>>> = p
-        .params
-        .iter()
-        .zip(x)
-        .zip(&layout.slots)
-        .map(|((b, v), s)| {
-            (!matches!(s, Slot::Const)).then(|| {
-                let mut j = vec![0.0; b.manifold.ambient_size() * b.manifold.tangent_size()];
-                b.manifold.plus_jacobian(v, &mut j);
-                j
-            })
-        })
-        .collect();
+    // Plus-Jacobians once per parameter block, in one flat buffer.
+    let mut pj_off = vec![usize::MAX; p.params.len()];
+    let mut pj_all = Vec::new();
+    for (bi, (b, v)) in p.params.iter().zip(x).enumerate() {
+        if matches!(layout.slots[bi], Slot::Const) {
+            continue;
+        }
+        let len = b.manifold.ambient_size() * b.manifold.tangent_size();
+        pj_off[bi] = pj_all.len();
+        pj_all.resize(pj_all.len() + len, 0.0);
+        let o = pj_off[bi];
+        b.manifold.plus_jacobian(v, &mut pj_all[o..o + len]);
+    }
     let mut cost = 0.0;
     let mut jac_amb: Vec<Vec<f64>> = Vec::new();
+    // Tangent Jacobians: a pool reused across residual blocks (no allocation per block).
     let mut out_j: Vec<(usize, Vec<f64>)> = Vec::new();
     let mut r = Vec::new();
+    let mut ps: Vec<&[f64]> = Vec::new();
+    let mut rtj = Vec::new();
     for (i, rb) in p.residuals.iter().enumerate() {
         let m = rb.cost.num_residuals();
         r.clear();
         r.resize(m, 0.0);
-        jac_amb.resize(rb.params.len(), Vec::new());
+        if jac_amb.len() < rb.params.len() {
+            jac_amb.resize(rb.params.len(), Vec::new());
+        }
         for (k, q) in rb.params.iter().enumerate() {
             jac_amb[k].clear();
             jac_amb[k].resize(m * p.params[q.0].manifold.ambient_size(), 0.0);
         }
-        let ps: Vec<&[f64]> = rb.params.iter().map(|q| x[q.0].as_slice()).collect();
+        ps.clear();
+        ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
         if !rb.cost.evaluate(&ps, &mut r, Some(&mut jac_amb[..rb.params.len()])) || r.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -341,23 +346,33 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
         } else {
             (sqrt_rho1, 0.0)
         };
-        out_j.clear();
+        let mut used = 0;
         for (k, q) in rb.params.iter().enumerate() {
-            let Some(pj) = &plus_j[q.0] else { continue };
+            if pj_off[q.0] == usize::MAX {
+                continue;
+            }
             let man = p.params[q.0].manifold;
             let (a, t) = (man.ambient_size(), man.tangent_size());
+            let pj = &pj_all[pj_off[q.0]..pj_off[q.0] + a * t];
             let ja = &mut jac_amb[k];
             rb.whitening.apply(ja, m);
             if alpha_s != 0.0 {
-                // rᵀJ (1×a)
-                let rtj: Vec<f64> = (0..a).map(|c| (0..m).map(|rr| r[rr] * ja[rr * a + c]).sum()).collect();
+                rtj.clear();
+                rtj.extend((0..a).map(|c| (0..m).map(|rr| r[rr] * ja[rr * a + c]).sum::<f64>()));
                 for rr in 0..m {
                     for c in 0..a {
                         ja[rr * a + c] -= alpha_s * r[rr] * rtj[c];
                     }
                 }
             }
-            let mut jt = vec![0.0; m * t];
+            if out_j.len() <= used {
+                out_j.push((0, Vec::new()));
+            }
+            let slot = &mut out_j[used];
+            slot.0 = k;
+            let jt = &mut slot.1;
+            jt.clear();
+            jt.resize(m * t, 0.0);
             for rr in 0..m {
                 for c in 0..t {
                     let mut acc = 0.0;
@@ -367,10 +382,10 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
                     jt[rr * t + c] = acc * sqrt_rho1;
                 }
             }
-            out_j.push((k, jt));
+            used += 1;
         }
         r.iter_mut().for_each(|v| *v *= scale_r);
-        f(i, Linearized { residual: &r, jacobians: &out_j });
+        f(i, Linearized { residual: &r, jacobians: &out_j[..used] });
     }
     Some(cost)
 }
@@ -379,11 +394,13 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
 pub(crate) fn evaluate_cost(p: &Problem, x: &[Vec<f64>]) -> Option<f64> {
     let mut cost = 0.0;
     let mut r = Vec::new();
+    let mut ps: Vec<&[f64]> = Vec::new();
     for rb in &p.residuals {
         let m = rb.cost.num_residuals();
         r.clear();
         r.resize(m, 0.0);
-        let ps: Vec<&[f64]> = rb.params.iter().map(|q| x[q.0].as_slice()).collect();
+        ps.clear();
+        ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
         if !rb.cost.evaluate(&ps, &mut r, None) || r.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -393,40 +410,80 @@ pub(crate) fn evaluate_cost(p: &Problem, x: &[Vec<f64>]) -> Option<f64> {
     Some(cost)
 }
 
-/// The normal equations in Schur-ready blocks.
+/// The normal equations in Schur-ready blocks, stored flat: `a` (n_G × n_G,
+/// row-major) and `g` over the global parameters; per eliminated block e its
+/// `C_e` (t×t), `g_e` (t) and `B_e` (rows_e × t, row-major) at offsets.
 pub(crate) struct Normal {
-    pub a: DMatrix<f64>,
-    pub g: DVector<f64>,
-    pub c: Vec<DMatrix<f64>>,
-    pub ge: Vec<DVector<f64>>,
-    pub b: Vec<DMatrix<f64>>,
+    pub ng: usize,
+    pub a: Vec<f64>,
+    pub g: Vec<f64>,
+    pub c: Vec<f64>,
+    pub ge: Vec<f64>,
+    pub b: Vec<f64>,
+    pub c_off: Vec<usize>,
+    pub ge_off: Vec<usize>,
+    pub b_off: Vec<usize>,
+}
+
+impl Normal {
+    fn new(layout: &Layout) -> Normal {
+        let ng = layout.n_global;
+        let (mut c_off, mut ge_off, mut b_off) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut nc, mut nge, mut nb) = (0, 0, 0);
+        for e in &layout.elim {
+            c_off.push(nc);
+            ge_off.push(nge);
+            b_off.push(nb);
+            nc += e.t * e.t;
+            nge += e.t;
+            nb += e.rows.len() * e.t;
+        }
+        Normal { ng, a: vec![0.0; ng * ng], g: vec![0.0; ng], c: vec![0.0; nc], ge: vec![0.0; nge], b: vec![0.0; nb], c_off, ge_off, b_off }
+    }
+
+    pub fn a_matrix(&self) -> DMatrix<f64> {
+        DMatrix::from_row_slice(self.ng, self.ng, &self.a)
+    }
+
+    pub fn c_matrix(&self, layout: &Layout, e: usize) -> DMatrix<f64> {
+        let t = layout.elim[e].t;
+        DMatrix::from_row_slice(t, t, &self.c[self.c_off[e]..self.c_off[e] + t * t])
+    }
+
+    pub fn b_matrix(&self, layout: &Layout, e: usize) -> DMatrix<f64> {
+        let (r, t) = (layout.elim[e].rows.len(), layout.elim[e].t);
+        DMatrix::from_row_slice(r, t, &self.b[self.b_off[e]..self.b_off[e] + r * t])
+    }
+
+    pub fn ge_vector(&self, layout: &Layout, e: usize) -> DVector<f64> {
+        let t = layout.elim[e].t;
+        DVector::from_column_slice(&self.ge[self.ge_off[e]..self.ge_off[e] + t])
+    }
 }
 
 pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
     let ng = layout.n_global;
-    let mut n = Normal {
-        a: DMatrix::zeros(ng, ng),
-        g: DVector::zeros(ng),
-        c: layout.elim.iter().map(|e| DMatrix::zeros(e.t, e.t)).collect(),
-        ge: layout.elim.iter().map(|e| DVector::zeros(e.t)).collect(),
-        b: layout.elim.iter().map(|e| DMatrix::zeros(e.rows.len(), e.t)).collect(),
-    };
+    let mut n = Normal::new(layout);
     let cost = linearize(p, layout, x, |i, lin| {
         let rb = &p.residuals[i];
         let m = lin.residual.len();
         let r = lin.residual;
         for (ka, ja) in lin.jacobians {
             let slot_a = layout.slots[rb.params[*ka].0];
-            let (ta, jt_r) = match slot_a {
-                Slot::Global { t, .. } | Slot::Elim { t, .. } => {
-                    (t, (0..t).map(|c| (0..m).map(|rr| ja[rr * t + c] * r[rr]).sum::<f64>()).collect::<Vec<_>>())
-                }
+            let ta = match slot_a {
+                Slot::Global { t, .. } | Slot::Elim { t, .. } => t,
                 Slot::Const => unreachable!(),
             };
-            match slot_a {
-                Slot::Global { off, .. } => (0..ta).for_each(|c| n.g[off + c] += jt_r[c]),
-                Slot::Elim { e, .. } => (0..ta).for_each(|c| n.ge[e][c] += jt_r[c]),
-                Slot::Const => {}
+            for c in 0..ta {
+                let mut acc = 0.0;
+                for rr in 0..m {
+                    acc += ja[rr * ta + c] * r[rr];
+                }
+                match slot_a {
+                    Slot::Global { off, .. } => n.g[off + c] += acc,
+                    Slot::Elim { e, .. } => n.ge[n.ge_off[e] + c] += acc,
+                    Slot::Const => {}
+                }
             }
             for (kb, jb) in lin.jacobians {
                 let slot_b = layout.slots[rb.params[*kb].0];
@@ -434,31 +491,27 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Opti
                     Slot::Global { t, .. } | Slot::Elim { t, .. } => t,
                     Slot::Const => unreachable!(),
                 };
-                let prod = |ia: usize, ib: usize| -> f64 { (0..m).map(|rr| ja[rr * ta + ia] * jb[rr * tb + ib]).sum() };
-                match (slot_a, slot_b) {
-                    (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => {
-                        for ia in 0..ta {
-                            for ib in 0..tb {
-                                n.a[(oa + ia, ob + ib)] += prod(ia, ib);
-                            }
-                        }
-                    }
+                // (target slice, its row stride, row offset, column offset)
+                let (dst, stride, r0, c0): (&mut [f64], usize, usize, usize) = match (slot_a, slot_b) {
+                    (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => (&mut n.a[..], ng, oa, ob),
                     (Slot::Global { .. }, Slot::Elim { e, .. }) => {
-                        let row = layout.res_brow[i][*ka];
-                        for ia in 0..ta {
-                            for ib in 0..tb {
-                                n.b[e][(row + ia, ib)] += prod(ia, ib);
-                            }
-                        }
+                        let (o, len) = (n.b_off[e], layout.elim[e].rows.len() * tb);
+                        (&mut n.b[o..o + len], tb, layout.res_brow[i][*ka], 0)
                     }
                     (Slot::Elim { e, .. }, Slot::Elim { .. }) => {
-                        for ia in 0..ta {
-                            for ib in 0..tb {
-                                n.c[e][(ia, ib)] += prod(ia, ib);
-                            }
-                        }
+                        let o = n.c_off[e];
+                        (&mut n.c[o..o + tb * tb], tb, 0, 0)
                     }
-                    _ => {}
+                    _ => continue,
+                };
+                for ia in 0..ta {
+                    for ib in 0..tb {
+                        let mut acc = 0.0;
+                        for rr in 0..m {
+                            acc += ja[rr * ta + ia] * jb[rr * tb + ib];
+                        }
+                        dst[(r0 + ia) * stride + c0 + ib] += acc;
+                    }
                 }
             }
         }
@@ -474,34 +527,67 @@ fn small_inverse(c: &DMatrix<f64>) -> (DMatrix<f64>, bool) {
     (p, true)
 }
 
-/// Solves the damped system; returns (δ_G, δ_e per block, rank deficient?).
-pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) -> Option<(DVector<f64>, Vec<DVector<f64>>, bool)> {
+/// The damped step: δ_G and, flat, δ_e of every eliminated block.
+pub(crate) struct Step {
+    pub dg: DVector<f64>,
+    pub de: Vec<f64>,
+    pub deficient: bool,
+}
+
+/// Solves the damped system by Schur elimination (module doc).
+pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) -> Option<Step> {
     let ng = layout.n_global;
     let damp = |v: f64| v.clamp(opts.min_diagonal, opts.max_diagonal);
-    let mut s = n.a.clone();
+    let mut s = n.a_matrix();
     for k in 0..ng {
-        s[(k, k)] += mu * damp(n.a[(k, k)]);
+        s[(k, k)] += mu * damp(n.a[k * ng + k]);
     }
-    let mut rhs = -&n.g;
-    let mut cinv = Vec::with_capacity(layout.elim.len());
+    let mut rhs = DVector::from_iterator(ng, n.g.iter().map(|v| -v));
+    // C_e⁻¹ of every block, flat (same offsets as C).
+    let mut cinv = vec![0.0; n.c.len()];
     let mut deficient = false;
     for (e, blk) in layout.elim.iter().enumerate() {
-        let mut cd = n.c[e].clone();
-        for k in 0..blk.t {
-            cd[(k, k)] += mu * damp(n.c[e][(k, k)]);
+        let (t, co, bo, go) = (blk.t, n.c_off[e], n.b_off[e], n.ge_off[e]);
+        let b = &n.b[bo..bo + blk.rows.len() * t];
+        if t == 1 {
+            // One nuisance value (a pose's joint value): S −= b bᵀ/c, rhs += b g/c.
+            let c = n.c[co] + mu * damp(n.c[co]);
+            if c.is_nan() || c <= 0.0 {
+                return None;
+            }
+            let inv = 1.0 / c;
+            cinv[co] = inv;
+            let g = n.ge[go];
+            for (li, &gi) in blk.rows.iter().enumerate() {
+                let bi = b[li] * inv;
+                rhs[gi] += bi * g;
+                for (lj, &gj) in blk.rows.iter().enumerate() {
+                    s[(gi, gj)] -= bi * b[lj];
+                }
+            }
+            continue;
+        }
+        let mut cd = n.c_matrix(layout, e);
+        for k in 0..t {
+            cd[(k, k)] += mu * damp(n.c[co + k * t + k]);
         }
         let (ci, def) = small_inverse(&cd);
         deficient |= def;
-        let w = &n.b[e] * &ci; // rows × t
-        let upd = &w * n.b[e].transpose();
-        let wg = &w * &n.ge[e];
+        for r in 0..t {
+            for c in 0..t {
+                cinv[co + r * t + c] = ci[(r, c)];
+            }
+        }
+        let bm = n.b_matrix(layout, e);
+        let w = &bm * &ci; // rows × t
+        let upd = &w * bm.transpose();
+        let wg = &w * n.ge_vector(layout, e);
         for (li, &gi) in blk.rows.iter().enumerate() {
             rhs[gi] += wg[li];
             for (lj, &gj) in blk.rows.iter().enumerate() {
                 s[(gi, gj)] -= upd[(li, lj)];
             }
         }
-        cinv.push(ci);
     }
     let dg = match linalg::cholesky_solve(&s, &rhs) {
         Some(d) => d,
@@ -513,30 +599,56 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
     if dg.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    let de = layout
-        .elim
-        .iter()
-        .enumerate()
-        .map(|(e, blk)| {
-            let bt_dg = n.b[e].transpose() * DVector::from_iterator(blk.rows.len(), blk.rows.iter().map(|&r| dg[r]));
-            &cinv[e] * (-&n.ge[e] - bt_dg)
-        })
-        .collect();
-    Some((dg, de, deficient))
+    // δ_e = C_e⁻¹ (−g_e − B_eᵀ δ_G)
+    let mut de = vec![0.0; n.ge.len()];
+    let mut tmp = Vec::new();
+    for (e, blk) in layout.elim.iter().enumerate() {
+        let (t, co, bo, go) = (blk.t, n.c_off[e], n.b_off[e], n.ge_off[e]);
+        tmp.clear();
+        for c in 0..t {
+            let mut acc = -n.ge[go + c];
+            for (li, &gi) in blk.rows.iter().enumerate() {
+                acc -= n.b[bo + li * t + c] * dg[gi];
+            }
+            tmp.push(acc);
+        }
+        for r in 0..t {
+            de[go + r] = (0..t).map(|c| cinv[co + r * t + c] * tmp[c]).sum();
+        }
+    }
+    Some(Step { dg, de, deficient })
 }
 
 /// δᵀHδ from the blocks.
-fn quad(n: &Normal, layout: &Layout, dg: &DVector<f64>, de: &[DVector<f64>]) -> f64 {
-    let mut q = dg.dot(&(&n.a * dg));
+fn quad(n: &Normal, layout: &Layout, st: &Step) -> f64 {
+    let ng = layout.n_global;
+    let dg = &st.dg;
+    let mut q = 0.0;
+    for r in 0..ng {
+        let mut acc = 0.0;
+        for c in 0..ng {
+            acc += n.a[r * ng + c] * dg[c];
+        }
+        q += dg[r] * acc;
+    }
     for (e, blk) in layout.elim.iter().enumerate() {
-        let dgr = DVector::from_iterator(blk.rows.len(), blk.rows.iter().map(|&r| dg[r]));
-        q += 2.0 * de[e].dot(&(n.b[e].transpose() * dgr)) + de[e].dot(&(&n.c[e] * &de[e]));
+        let (t, co, bo, go) = (blk.t, n.c_off[e], n.b_off[e], n.ge_off[e]);
+        for c in 0..t {
+            let mut btd = 0.0;
+            for (li, &gi) in blk.rows.iter().enumerate() {
+                btd += n.b[bo + li * t + c] * dg[gi];
+            }
+            q += 2.0 * st.de[go + c] * btd;
+            for c2 in 0..t {
+                q += st.de[go + c] * n.c[co + c * t + c2] * st.de[go + c2];
+            }
+        }
     }
     q
 }
 
 fn gradient_max(n: &Normal) -> f64 {
-    n.g.iter().chain(n.ge.iter().flat_map(|g| g.iter())).fold(0.0f64, |m, v| m.max(v.abs()))
+    n.g.iter().chain(n.ge.iter()).fold(0.0f64, |m, v| m.max(v.abs()))
 }
 
 /// Runs LM on `problem` from its current values; writes the final values back.
@@ -619,7 +731,7 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
             summary.termination = Termination::MaxTime;
             break;
         }
-        let Some((dg, de, deficient)) = solve_schur(&normal, &layout, mu, opts) else {
+        let Some(step) = solve_schur(&normal, &layout, mu, opts) else {
             mu *= nu;
             nu *= 2.0;
             if mu > 1e32 {
@@ -628,8 +740,8 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
             }
             continue;
         };
-        summary.rank_deficient_solves += deficient as usize;
-        let step_norm = (dg.norm_squared() + de.iter().map(|d| d.norm_squared()).sum::<f64>()).sqrt();
+        summary.rank_deficient_solves += step.deficient as usize;
+        let step_norm = (step.dg.norm_squared() + step.de.iter().map(|d| d * d).sum::<f64>()).sqrt();
         let x_norm = x
             .iter()
             .zip(&layout.slots)
@@ -644,12 +756,16 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
         for (bi, b) in problem.params.iter().enumerate() {
             match layout.slots[bi] {
                 Slot::Const => {}
-                Slot::Global { off, t } => b.manifold.plus(&x[bi], &dg.as_slice()[off..off + t], &mut x_new[bi]),
-                Slot::Elim { e, .. } => b.manifold.plus(&x[bi], de[e].as_slice(), &mut x_new[bi]),
+                Slot::Global { off, t } => b.manifold.plus(&x[bi], &step.dg.as_slice()[off..off + t], &mut x_new[bi]),
+                Slot::Elim { e, t } => {
+                    let o = normal.ge_off[e];
+                    b.manifold.plus(&x[bi], &step.de[o..o + t], &mut x_new[bi])
+                }
             }
         }
-        let g_dot: f64 = n_dot(&normal, &dg, &de);
-        let model = -(g_dot + 0.5 * quad(&normal, &layout, &dg, &de));
+        let g_dot: f64 = normal.g.iter().zip(step.dg.iter()).map(|(a, b)| a * b).sum::<f64>()
+            + normal.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
+        let model = -(g_dot + 0.5 * quad(&normal, &layout, &step));
         summary.residual_evaluations += 1;
         let new_cost = evaluate_cost(problem, &x_new);
         let (accepted, ratio) = match new_cost {
@@ -724,10 +840,6 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
     summary.final_cost = cost;
     summary.total_time = start.elapsed();
     Ok(summary)
-}
-
-fn n_dot(n: &Normal, dg: &DVector<f64>, de: &[DVector<f64>]) -> f64 {
-    n.g.dot(dg) + n.ge.iter().zip(de).map(|(g, d)| g.dot(d)).sum::<f64>()
 }
 
 /// Ids of the parameter blocks that are free and not eliminated, in order.
