@@ -120,6 +120,7 @@ pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) 
         identifiability: None,
         sigma_hat: None,
         nominal_rms: None,
+        registration: None,
     })
 }
 

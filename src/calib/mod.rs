@@ -10,13 +10,16 @@ pub mod refine;
 pub mod register;
 mod result;
 pub mod uncertainty;
+mod verify;
 
 pub use assemble::assemble;
 pub use chain_cost::ChainPoint;
 pub use closed_form::{closed_form_sweep, SweepFit};
 pub use data::{Coupling, Dataset, LengthUnit, Point, Pose, Robot, Sweep, TrackerModel};
 pub use methods::{circle_sweep, identify_chain, identify_circle};
+pub use register::{register_nominal, register_nominal_at, Registration};
 pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SweepReport};
+pub use verify::{verify, ErrorStats, Model, PointCheck, Verification};
 
 use crate::error::Result;
 
@@ -52,5 +55,29 @@ pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<C
         }
         Method::Circle => identify_circle(robot, ds, opts),
         Method::Chain => identify_chain(robot, ds, opts),
+    }
+    .map(|mut cal| {
+        attach_registration(robot, ds, &mut cal);
+        cal
+    })
+}
+
+/// Registers the nominal model (when the robot file has one) on the
+/// calibration data, for `verify`'s "before" figures: with readings at the
+/// readings, without at home_q plus the identified joint values.
+fn attach_registration(robot: &Robot, ds: &Dataset, cal: &mut Calibration) {
+    if robot.nominal.is_none() {
+        return;
+    }
+    let qs: Vec<Vec<f64>> = match ds.has_readings {
+        true => ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect(),
+        false => cal.joint_values.iter().map(|(_, th)| th.iter().zip(&cal.reference_q).map(|(t, r)| t + r).collect()).collect(),
+    };
+    match register_nominal_at(robot, ds, &qs) {
+        Ok(r) => {
+            cal.nominal_rms = Some(r.rms);
+            cal.registration = Some(r);
+        }
+        Err(e) => cal.warnings.push(format!("the nominal model could not be registered for 'before' figures: {e}")),
     }
 }

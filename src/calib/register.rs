@@ -19,6 +19,8 @@ use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 /// The nominal model placed in the tracker frame.
 #[derive(Clone, Debug)]
 pub struct Registration {
+    /// Target names, in the order of `targets_flange`.
+    pub names: Vec<String>,
     pub tracker_from_base: Motion,
     /// Nominal chain at zero reading, base frame.
     pub chain_base: Chain,
@@ -35,6 +37,24 @@ impl Registration {
     pub fn predict(&self, q: &[f64], t: usize) -> Option<Vec3> {
         let f = self.chain_base.forward(q) * self.flange_zero;
         Some((self.tracker_from_base * f * Point3::from(self.targets_flange[t]?)).coords)
+    }
+
+    /// As [`Registration::predict`], by target name.
+    pub fn predict_named(&self, q: &[f64], name: &str) -> Option<Vec3> {
+        self.predict(q, self.names.iter().position(|n| n == name)?)
+    }
+
+    /// Rebuilds a stored registration for a robot's nominal model.
+    pub fn from_parts(
+        robot: &Robot,
+        tracker_from_base: Motion,
+        names: Vec<String>,
+        targets_flange: Vec<Option<Vec3>>,
+        rms: f64,
+    ) -> Result<Registration> {
+        let nominal = robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file".into()))?;
+        let (chain_base, frames) = chain_from_dh(nominal, &robot.joints, &Motion::identity());
+        Ok(Registration { names, tracker_from_base, chain_base, flange_zero: *frames.last().expect("flange"), targets_flange, rms })
     }
 
     /// The nominal model as a seed in the chain's terms (reference = zero reading).
@@ -105,21 +125,28 @@ fn kabsch(a: &[Vec3], b: &[Vec3]) -> Option<Motion> {
 
 /// Registers the robot file's nominal model on every pose with readings.
 pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
-    let nominal =
-        robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file to seed from".into()))?;
     if !ds.has_readings {
         return Err(Error::Unidentifiable("registering the nominal model needs joint readings".into()));
     }
+    let qs: Vec<Vec<f64>> = ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect();
+    register_nominal_at(robot, ds, &qs)
+}
+
+/// Registers the nominal model with given physical joint values per pose
+/// (readings, or without them home_q plus the identified joint values).
+pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Result<Registration> {
+    let nominal =
+        robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file to seed from".into()))?;
     let (chain_base, frames) = chain_from_dh(nominal, &robot.joints, &Motion::identity());
     let flange_zero = *frames.last().expect("flange");
     let flange_at = |q: &[f64]| chain_base.forward(q) * flange_zero;
     let (mut a, mut b) = (Vec::new(), Vec::new());
-    for p in &ds.poses {
+    for (p, q) in ds.poses.iter().zip(qs) {
         let pts: Vec<Vec3> = p.points.iter().flatten().map(|x| x.pos).collect();
         if pts.is_empty() {
             continue;
         }
-        a.push((flange_at(p.q.as_ref().expect("readings")) * Point3::origin()).coords);
+        a.push((flange_at(q) * Point3::origin()).coords);
         b.push(pts.iter().sum::<Vec3>() / pts.len() as f64);
     }
     if a.len() < 3 {
@@ -134,8 +161,8 @@ pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
     let tgt: Vec<_> = ds.targets.iter().map(|_| pb.add_parameter_block(&[0.0, 0.0, 0.0], Manifold::Euclidean(3))).collect();
     let mut seen = vec![false; ds.targets.len()];
     let mut n_res = 0;
-    for p in &ds.poses {
-        let f = flange_at(p.q.as_ref().expect("readings"));
+    for (p, q) in ds.poses.iter().zip(qs) {
+        let f = flange_at(q);
         for (t, pt) in p.points.iter().enumerate() {
             if let Some(pt) = pt {
                 seen[t] = true;
@@ -161,11 +188,11 @@ pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
     let tracker_from_base = Motion::from_parts(Translation3::new(tv[0], tv[1], tv[2]), rq);
     let targets_flange: Vec<Option<Vec3>> =
         tgt.iter().zip(&seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
-    let reg = Registration { tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
+    let reg = Registration { names: ds.targets.clone(), tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
     let mut s2 = 0.0;
-    for p in &ds.poses {
+    for (p, q) in ds.poses.iter().zip(qs) {
         for (t, pt) in p.points.iter().enumerate() {
-            if let (Some(pt), Some(x)) = (pt, reg.predict(p.q.as_ref().expect("readings"), t)) {
+            if let (Some(pt), Some(x)) = (pt, reg.predict(q, t)) {
                 s2 += (x - pt.pos).norm_squared();
             }
         }

@@ -112,4 +112,6 @@ pub struct Calibration {
     pub sigma_hat: Option<f64>,
     /// RMS (mm) of the registered nominal model on the calibration data, where one was used.
     pub nominal_rms: Option<f64>,
+    /// The nominal model registered on the calibration data (for `verify`).
+    pub registration: Option<super::Registration>,
 }

@@ -37,7 +37,8 @@ pub fn run(a: Args) -> Result<()> {
     let ds = read_measurements(&a.measurements, &robot)?;
     let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     let cal = identify(&robot, &ds, &opts)?;
-    let file = result_file(&cal, robot.length_unit, a.parallel_deg)?;
+    let noise_model = robot.tracker.is_some() || ds.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()));
+    let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model)?;
     write_json_atomic(&a.out, &file)?;
     if !a.quiet {
         print_summary(&file, ds.point_count(), ds.poses.len());
@@ -81,5 +82,34 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
         println!("  {:>2}: theta {:>11.5}  d {:>11.4}  a {:>11.4}  alpha {:>10.5}{b}", r.joint, r.theta, r.d, r.a, r.alpha);
     }
     let r = &f.residuals;
-    println!("residuals: {} points, rms {:.4} {u}, max {:.4} {u}, {} outliers", r.count, r.rms, r.max, r.outliers);
+    println!("residuals: {} points, rms {:.4} {u}, max {:.4} {u}, {} outliers rejected", r.count, r.rms, r.max, r.outliers);
+    if let (Some(s), Some(unit)) = (f.sigma_hat, &f.sigma_hat_unit) {
+        if unit == "noise model" {
+            println!("a-posteriori sigma: {s:.3} x the noise model (1 = residuals as modelled; uncertainties are scaled by it)");
+        } else {
+            println!("a-posteriori sigma: {s:.5} {unit} per coordinate (no noise model given; uncertainties use it)");
+        }
+    }
+    for o in r.outlier_points.iter().take(10) {
+        println!("  outlier: pose {} target {}", o.pose, o.target);
+    }
+    if r.outlier_points.len() > 10 {
+        println!("  ... {} more in the result file", r.outlier_points.len() - 10);
+    }
+    if let Some(id) = &f.identifiability {
+        let o = id.observability;
+        println!(
+            "identifiability: {} residuals, {} parameters, condition number {:.3e}; O1 {:.3e} O2 {:.3e} O3 {:.3e} O4 {:.3e} O5 {:.3e}",
+            id.residuals, id.parameters, id.condition_number, o[0], o[1], o[2], o[3], o[4]
+        );
+        for s in &id.unidentifiable {
+            println!("  {s}");
+        }
+        if id.unidentifiable.is_empty() {
+            println!("  every fitted parameter is identified by these data");
+        }
+    }
+    if let Some(n) = f.nominal_rms {
+        println!("nominal model (registered) on these data: rms {n:.4} {u}");
+    }
 }

@@ -3,6 +3,7 @@
 mod convert;
 mod identify;
 mod simulate;
+mod verify;
 
 use axcal::error::{Error, Result};
 use clap::{Parser, Subcommand};
@@ -23,6 +24,8 @@ enum Command {
     Convert(convert::Args),
     /// Simulate a robot with known errors and write a dataset with its truth.
     Simulate(simulate::Args),
+    /// Check a result on poses the fit never saw, against the nominal model.
+    Verify(verify::Args),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -30,6 +33,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Identify(a) => identify::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Simulate(a) => simulate::run(a),
+        Command::Verify(a) => verify::run(a),
     }
 }
 

@@ -107,8 +107,9 @@ pub fn run(a: Args) -> Result<()> {
         identifiability: None,
         sigma_hat: None,
         nominal_rms: None,
+        registration: None,
     };
-    let mut file = result_file(&truth, sim.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG)?;
+    let mut file = result_file(&truth, sim.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, false)?;
     file.method = "truth".into();
     write_json_atomic(&a.out_dir.join("truth.json"), &file)?;
     println!("wrote {} ({} points, {} validation points)", a.out_dir.display(), sim.dataset.point_count(), sim.validation.point_count());

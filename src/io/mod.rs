@@ -7,6 +7,8 @@ mod robot;
 mod text;
 
 pub use measurements::{read_measurements, write_measurements};
-pub use result::{read_result, result_file, write_json_atomic, AxisOut, DhOut, MdhOut, ResidualsOut, ResultFile};
+pub use result::{
+    read_result, result_file, write_json_atomic, AxisOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, ResidualsOut, ResultFile,
+};
 pub use robot::{read_robot, robot_to_toml};
 pub use text::{read_text, write_atomic};

@@ -1,10 +1,12 @@
 //! Result file (JSON, INTERFACE.md "Result file" and result.schema.json).
 
 use super::text::{read_text, write_atomic};
-use crate::calib::{AxisStd, Calibration, LengthUnit, Residuals};
+use crate::calib::{AxisStd, Calibration, LengthUnit, Model, Registration, Residuals, Robot};
 use crate::error::{Error, Result};
+use crate::geom::Motion;
 use crate::geom::{AxisLine, Vec3};
 use crate::kin::{dh_from_chain, mdh_from_dh, Chain, Joint, JointKind};
+use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -31,6 +33,31 @@ pub struct DhOut {
     pub beta: Option<f64>,
     #[serde(skip_serializing_if = "std::ops::Not::not", default)]
     pub parallel: bool,
+    /// 1σ of each parameter (degrees / length unit), propagated from the axes.
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub std: Option<DhStdOut>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct DhStdOut {
+    pub theta: f64,
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub beta: Option<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct IdentifiabilityOut {
+    /// Singular values of the whitened Jacobian (per-pose joint values profiled out), descending.
+    pub singular_values: Vec<f64>,
+    pub condition_number: f64,
+    /// O1-O5 of Sun & Hollerbach (2008).
+    pub observability: [f64; 5],
+    pub unidentifiable: Vec<String>,
+    pub residuals: usize,
+    pub parameters: usize,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -98,6 +125,33 @@ pub struct ResultFile {
     pub sweeps: Vec<SweepOut>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub warnings: Vec<String>,
+    /// 1σ of each target position (root-sum-square of x, y, z; length unit).
+    #[serde(default, skip_serializing_if = "serde_json::Map::is_empty")]
+    pub target_std: serde_json::Map<String, serde_json::Value>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identifiability: Option<IdentifiabilityOut>,
+    /// A-posteriori σ of the residuals: relative to the noise model (1 = as
+    /// modelled) when the data carry one, else per coordinate in length_unit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_hat: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_hat_unit: Option<String>,
+    /// RMS of the registered nominal model on the calibration data (length unit), when used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nominal_rms: Option<f64>,
+    /// The nominal model registered on the calibration data (for verify's "before").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nominal_registration: Option<RegistrationOut>,
+}
+
+/// `tracker_from_base` of the nominal model and its targets on the flange.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RegistrationOut {
+    /// Unit quaternion [w, x, y, z].
+    pub rotation_wxyz: [f64; 4],
+    pub translation: [f64; 3],
+    pub targets_flange: serde_json::Map<String, serde_json::Value>,
+    pub rms: f64,
 }
 
 fn default_unit() -> String {
@@ -142,6 +196,39 @@ impl ResultFile {
             .collect()
     }
 
+    /// The model the file describes (internal units).
+    pub fn model(&self) -> Model {
+        let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
+        let s = self.unit().to_mm();
+        let reference_q = if self.reference_q.len() == kinds.len() {
+            self.reference_q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s }).collect()
+        } else {
+            vec![0.0; kinds.len()]
+        };
+        Model { chain: self.chain(), reference_q, targets: self.target_list() }
+    }
+
+    /// The stored nominal registration, rebuilt for `robot` (None if absent).
+    pub fn registration(&self, robot: &Robot) -> Option<Registration> {
+        let r = self.nominal_registration.as_ref()?;
+        let s = self.unit().to_mm();
+        let [w, x, y, z] = r.rotation_wxyz;
+        let m = Motion::from_parts(
+            Translation3::new(r.translation[0] * s, r.translation[1] * s, r.translation[2] * s),
+            UnitQuaternion::new_normalize(Quaternion::new(w, x, y, z)),
+        );
+        let names: Vec<String> = r.targets_flange.keys().cloned().collect();
+        let pts = r
+            .targets_flange
+            .values()
+            .map(|v| {
+                let a = v.as_array()?;
+                Some(Vec3::new(a.first()?.as_f64()?, a.get(1)?.as_f64()?, a.get(2)?.as_f64()?) * s)
+            })
+            .collect();
+        Registration::from_parts(robot, m, names, pts, r.rms * s).ok()
+    }
+
     /// Fills `dh` and `mdh` from the axes (with Hayati β where near-parallel).
     pub fn fill_derived(&mut self, parallel_deg: f64) -> Result<()> {
         let s = self.unit().to_mm();
@@ -159,6 +246,8 @@ impl ResultFile {
                 alpha: r.alpha.to_degrees(),
                 beta: r.beta.map(f64::to_degrees),
                 parallel: r.beta.is_some(),
+                // kept when the axes are unchanged (a result read back keeps its uncertainties)
+                std: self.dh.get(i).and_then(|d| d.std.clone()),
             })
             .collect();
         self.mdh = mdh_from_dh(&table.rows)
@@ -179,7 +268,7 @@ impl ResultFile {
 }
 
 /// Builds the result file of a calibration, in the robot's length unit.
-pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64) -> Result<ResultFile> {
+pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise_model: bool) -> Result<ResultFile> {
     let s = unit.to_mm();
     let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
     let q_out = |q: &[f64]| -> Vec<f64> {
@@ -240,8 +329,48 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64) -> Re
             })
             .collect(),
         warnings: cal.warnings.clone(),
+        target_std: cal
+            .targets
+            .iter()
+            .zip(&cal.target_std)
+            .filter_map(|((n, _), sd)| sd.map(|v| (n.clone(), serde_json::json!(v / s))))
+            .collect(),
+        identifiability: cal.identifiability.as_ref().map(|i| IdentifiabilityOut {
+            singular_values: i.singular_values.clone(),
+            condition_number: i.condition_number,
+            observability: i.observability,
+            unidentifiable: i.unidentifiable.clone(),
+            residuals: i.num_residuals,
+            parameters: i.num_parameters,
+        }),
+        sigma_hat: cal.sigma_hat.map(|v| if noise_model { v } else { v / s }),
+        sigma_hat_unit: cal.sigma_hat.map(|_| if noise_model { "noise model".to_string() } else { unit.name().to_string() }),
+        nominal_rms: cal.nominal_rms.map(|v| v / s),
+        nominal_registration: cal.registration.as_ref().map(|r| {
+            let q = r.tracker_from_base.rotation.quaternion().coords;
+            RegistrationOut {
+                rotation_wxyz: [q[3], q[0], q[1], q[2]],
+                translation: v3(&r.tracker_from_base.translation.vector, s),
+                targets_flange: r
+                    .names
+                    .iter()
+                    .zip(&r.targets_flange)
+                    .filter_map(|(n, t)| t.map(|t| (n.clone(), serde_json::json!(v3(&t, s)))))
+                    .collect(),
+                rms: r.rms / s,
+            }
+        }),
     };
     file.fill_derived(parallel_deg)?;
+    for (row, sd) in file.dh.iter_mut().zip(&cal.dh_std) {
+        row.std = Some(DhStdOut {
+            theta: sd.theta.to_degrees(),
+            d: sd.d / s,
+            a: sd.a / s,
+            alpha: sd.alpha.to_degrees(),
+            beta: sd.beta.map(f64::to_degrees),
+        });
+    }
     Ok(file)
 }
 

@@ -1,0 +1,125 @@
+//! Checking a model on poses the fit never saw (`axcal verify`): per point
+//! the 3-D distance between measured and predicted, after calibration (the
+//! identified model) and before (the nominal model registered on the
+//! calibration data).
+
+use super::register::Registration;
+use super::Dataset;
+use crate::error::{Error, Result};
+use crate::geom::Vec3;
+use crate::kin::Chain;
+
+/// A model to predict with: axes and targets at the reference configuration.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub chain: Chain,
+    pub reference_q: Vec<f64>,
+    pub targets: Vec<(String, Vec3)>,
+}
+
+impl Model {
+    /// Where target `name` is at physical joint values `q`.
+    pub fn predict(&self, q: &[f64], name: &str) -> Option<Vec3> {
+        let t = self.targets.iter().find(|(n, _)| n == name)?.1;
+        let theta: Vec<f64> = q.iter().zip(&self.reference_q).map(|(a, b)| a - b).collect();
+        Some(self.chain.predict(&theta, &t))
+    }
+}
+
+/// Mean, RMS, 95th percentile and max of a set of distances.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ErrorStats {
+    pub count: usize,
+    pub mean: f64,
+    pub rms: f64,
+    pub p95: f64,
+    pub max: f64,
+}
+
+impl ErrorStats {
+    /// ```
+    /// let s = axcal::calib::ErrorStats::of(&[1.0, 2.0, 3.0, 4.0]);
+    /// assert_eq!((s.mean, s.max), (2.5, 4.0));
+    /// ```
+    pub fn of(e: &[f64]) -> ErrorStats {
+        if e.is_empty() {
+            return ErrorStats::default();
+        }
+        let mut v = e.to_vec();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        // 95th percentile by linear interpolation between order statistics.
+        let pos = 0.95 * (n - 1) as f64;
+        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+        let p95 = v[lo] + (v[hi] - v[lo]) * (pos - lo as f64);
+        ErrorStats {
+            count: n,
+            mean: v.iter().sum::<f64>() / n as f64,
+            rms: (v.iter().map(|x| x * x).sum::<f64>() / n as f64).sqrt(),
+            p95,
+            max: v[n - 1],
+        }
+    }
+}
+
+/// One checked point.
+#[derive(Clone, Debug)]
+pub struct PointCheck {
+    pub pose: String,
+    pub target: String,
+    pub after: f64,
+    pub before: Option<f64>,
+}
+
+/// The verification of a model on a dataset.
+#[derive(Clone, Debug)]
+pub struct Verification {
+    pub points: Vec<PointCheck>,
+    pub after: ErrorStats,
+    pub before: Option<ErrorStats>,
+    /// (target, after, before)
+    pub per_target: Vec<(String, ErrorStats, Option<ErrorStats>)>,
+}
+
+/// Predicts every point of `ds` (poses with readings) by `model` and, where
+/// given, by the registered nominal model.
+pub fn verify(model: &Model, nominal: Option<&Registration>, ds: &Dataset) -> Result<Verification> {
+    if !ds.has_readings {
+        return Err(Error::input(&ds.source, None, "verification poses need joint readings q1..qN"));
+    }
+    let mut points = Vec::new();
+    for p in &ds.poses {
+        let q = p.q.as_ref().expect("readings");
+        for (t, pt) in p.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            let name = &ds.targets[t];
+            let pred = model.predict(q, name).ok_or_else(|| {
+                Error::input(
+                    &ds.source,
+                    Some(pt.line),
+                    format!(
+                        "target '{name}' is not in the result (it has {})",
+                        model.targets.iter().map(|t| t.0.as_str()).collect::<Vec<_>>().join(", ")
+                    ),
+                )
+            })?;
+            let before = nominal.and_then(|r| r.predict_named(q, name)).map(|x| (x - pt.pos).norm());
+            points.push(PointCheck { pose: p.id.clone(), target: name.clone(), after: (pred - pt.pos).norm(), before });
+        }
+    }
+    let stats = |sel: &dyn Fn(&PointCheck) -> bool| -> (ErrorStats, Option<ErrorStats>) {
+        let a: Vec<f64> = points.iter().filter(|p| sel(p)).map(|p| p.after).collect();
+        let b: Option<Vec<f64>> = points.iter().filter(|p| sel(p)).map(|p| p.before).collect();
+        (ErrorStats::of(&a), b.map(|b| ErrorStats::of(&b)))
+    };
+    let (after, before) = stats(&|_| true);
+    let per_target = ds
+        .targets
+        .iter()
+        .map(|n| {
+            let (a, b) = stats(&|p: &PointCheck| &p.target == n);
+            (n.clone(), a, b)
+        })
+        .collect();
+    Ok(Verification { points, after, before, per_target })
+}

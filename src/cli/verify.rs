@@ -1,0 +1,90 @@
+use super::check_not_input;
+use axcal::calib::{verify, ErrorStats, Verification};
+use axcal::error::Result;
+use axcal::io::{read_measurements, read_result, read_robot, write_json_atomic};
+use serde_json::json;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Robot file (TOML); its nominal model gives the "before" figures.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Result of `axcal identify` (JSON).
+    #[arg(long)]
+    result: PathBuf,
+    /// Validation poses with joint readings (CSV), not used in the fit.
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Also write the verification as JSON here (atomically).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// How many of the worst points to list.
+    #[arg(long, default_value_t = 5)]
+    worst: usize,
+}
+
+fn stats_json(s: &ErrorStats, k: f64) -> serde_json::Value {
+    json!({"count": s.count, "mean": s.mean / k, "rms": s.rms / k, "p95": s.p95 / k, "max": s.max / k})
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let robot = read_robot(&a.robot)?;
+    let res = read_result(&a.result)?;
+    let ds = read_measurements(&a.measurements, &robot)?;
+    if let Some(out) = &a.out {
+        check_not_input(out, &[&a.robot, &a.result, &a.measurements])?;
+    }
+    let reg = res.registration(&robot);
+    let v = verify(&res.model(), reg.as_ref(), &ds)?;
+    let k = robot.length_unit.to_mm();
+    let u = robot.length_unit.name();
+    print_table(&v, k, u);
+    let mut worst: Vec<_> = v.points.iter().collect();
+    worst.sort_by(|x, y| y.after.total_cmp(&x.after));
+    println!("worst points after calibration:");
+    for p in worst.iter().take(a.worst) {
+        println!(
+            "  pose {} target {}: {:.4} {u}{}",
+            p.pose,
+            p.target,
+            p.after / k,
+            p.before.map_or(String::new(), |b| format!(" (nominal {:.4})", b / k))
+        );
+    }
+    if let Some(out) = &a.out {
+        let doc = json!({
+            "length_unit": u,
+            "after": stats_json(&v.after, k),
+            "before": v.before.as_ref().map(|b| stats_json(b, k)),
+            "per_target": v.per_target.iter().map(|(n, a, b)| json!({"target": n, "after": stats_json(a, k), "before": b.as_ref().map(|b| stats_json(b, k))})).collect::<Vec<_>>(),
+            "worst": worst.iter().take(a.worst).map(|p| json!({"pose": p.pose, "target": p.target, "after": p.after / k, "before": p.before.map(|b| b / k)})).collect::<Vec<_>>(),
+            "points": v.points.iter().map(|p| json!({"pose": p.pose, "target": p.target, "after": p.after / k, "before": p.before.map(|b| b / k)})).collect::<Vec<_>>(),
+        });
+        write_json_atomic(out, &doc)?;
+    }
+    Ok(())
+}
+
+fn print_table(v: &Verification, k: f64, u: &str) {
+    println!("axcal verify: {} points ({u})", v.after.count);
+    println!("{:<12} {:>10} {:>10} {:>10} {:>10}", "", "mean", "rms", "p95", "max");
+    let row = |name: &str, s: &ErrorStats| {
+        println!("{:<12} {:>10.4} {:>10.4} {:>10.4} {:>10.4}", name, s.mean / k, s.rms / k, s.p95 / k, s.max / k)
+    };
+    if let Some(b) = &v.before {
+        row("before", b);
+    }
+    row("after", &v.after);
+    if v.per_target.len() > 1 {
+        for (n, a, b) in &v.per_target {
+            if let Some(b) = b {
+                row(&format!("{n} before"), b);
+            }
+            row(&format!("{n} after"), a);
+        }
+    }
+    if v.before.is_none() {
+        println!("(no 'before' figures: the robot file has no [[nominal]] model, or the result holds no registration)");
+    }
+}
