@@ -152,13 +152,46 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     if a.len() < 3 {
         return Err(Error::Unidentifiable("registering the nominal model needs at least 3 poses with readings".into()));
     }
-    let t0 = kabsch(&a, &b)
+    let mut t0 = kabsch(&a, &b)
         .ok_or_else(|| Error::Degenerate("the poses' flange positions are collinear: the base transform is undefined".into()))?;
+    // Better start: each target's flange position averaged over the poses at
+    // this base transform, then Kabsch again on the point correspondences.
+    let mut tf0 = vec![Vec3::zeros(); ds.targets.len()];
+    for _ in 0..2 {
+        let mut sums = vec![(Vec3::zeros(), 0usize); ds.targets.len()];
+        for (p, q) in ds.poses.iter().zip(qs) {
+            let inv = (t0 * flange_at(q)).inverse();
+            for (t, pt) in p.points.iter().enumerate() {
+                if let Some(pt) = pt {
+                    sums[t].0 += (inv * Point3::from(pt.pos)).coords;
+                    sums[t].1 += 1;
+                }
+            }
+        }
+        for (t, (sum, n)) in sums.iter().enumerate() {
+            if *n > 0 {
+                tf0[t] = sum / *n as f64;
+            }
+        }
+        let (mut a2, mut b2) = (Vec::new(), Vec::new());
+        for (p, q) in ds.poses.iter().zip(qs) {
+            let f = flange_at(q);
+            for (t, pt) in p.points.iter().enumerate() {
+                if let Some(pt) = pt {
+                    a2.push((f * Point3::from(tf0[t])).coords);
+                    b2.push(pt.pos);
+                }
+            }
+        }
+        if let Some(k) = kabsch(&a2, &b2) {
+            t0 = k;
+        }
+    }
     let mut pb = Problem::new();
     let qc = t0.rotation.quaternion().coords;
     let rot = pb.add_parameter_block(&[qc[3], qc[0], qc[1], qc[2]], Manifold::Rotation);
     let tr = pb.add_parameter_block(t0.translation.vector.as_slice(), Manifold::Euclidean(3));
-    let tgt: Vec<_> = ds.targets.iter().map(|_| pb.add_parameter_block(&[0.0, 0.0, 0.0], Manifold::Euclidean(3))).collect();
+    let tgt: Vec<_> = tf0.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
     let mut seen = vec![false; ds.targets.len()];
     let mut n_res = 0;
     for (p, q) in ds.poses.iter().zip(qs) {
@@ -181,7 +214,10 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             pb.set_constant(tgt[t], true);
         }
     }
-    solve(&mut pb, &Options { max_iterations: 200, ..Default::default() })?;
+    let summary = solve(&mut pb, &Options { max_iterations: 200, function_tolerance: 1e-10, ..Default::default() })?;
+    if std::env::var_os("AXCAL_TRACE").is_some() {
+        eprintln!("registration:\n{}", summary.full_report());
+    }
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
     let tv = pb.values(tr);

@@ -1,0 +1,56 @@
+//! Speed of each stage as the problem grows: (a) 6 joints × 60 poses × 2
+//! targets (720 points) and (b) 6 joints × 400 poses × 3 targets (7,200
+//! points), σ = 0.02 mm, no readings. Figures: docs/benchmarks.md.
+
+use axcal::calib::refine::{refine, Estimate, RefineOptions, Scope};
+use axcal::calib::{circle_sweep, closed_form_sweep, identify, identify_circle, IdentifyOptions, Method};
+use axcal::sim::{presets, simulate, Noise, SimOptions};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::time::Duration;
+
+fn cases() -> Vec<(&'static str, axcal::sim::Simulation)> {
+    [("a_720", 60, 2), ("b_7200", 400, 3)]
+        .into_iter()
+        .map(|(name, poses, targets)| {
+            let s = simulate(
+                &presets::industrial6(),
+                &SimOptions { seed: 3, noise: Noise::Isotropic { sigma: 0.02 }, poses_per_sweep: poses, targets, ..Default::default() },
+            );
+            (name, s)
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("stages");
+    g.sample_size(20).measurement_time(Duration::from_secs(3)).warm_up_time(Duration::from_millis(500));
+    for (name, s) in cases() {
+        let (ds, robot) = (&s.dataset, &s.robot);
+        g.bench_with_input(BenchmarkId::new("closed_form_all_sweeps", name), &(), |b, _| {
+            b.iter(|| (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si).unwrap()).count())
+        });
+        g.bench_with_input(BenchmarkId::new("circle_fit_one_sweep", name), &(), |b, _| {
+            b.iter(|| circle_sweep(ds, robot, 0, &RefineOptions::default()).unwrap())
+        });
+        let seed_opts = IdentifyOptions {
+            refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, ..Default::default() },
+            ..Default::default()
+        };
+        let c0 = identify_circle(robot, ds, &seed_opts).unwrap();
+        let est = Estimate {
+            lines: c0.chain.joints.iter().map(|j| j.line).collect(),
+            targets: c0.targets.iter().map(|t| t.1).collect(),
+            thetas: c0.joint_values.iter().map(|v| v.1.clone()).collect(),
+        };
+        g.bench_with_input(BenchmarkId::new("chain_refine_with_covariance", name), &(), |b, _| {
+            b.iter(|| refine(ds, robot, &est, Scope::Chain, &RefineOptions { seed_least_squares: false, ..Default::default() }).unwrap())
+        });
+        g.bench_with_input(BenchmarkId::new("identify_chain_end_to_end", name), &(), |b, _| {
+            b.iter(|| identify(robot, ds, &IdentifyOptions { method: Method::Chain, ..Default::default() }).unwrap())
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
