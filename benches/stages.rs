@@ -27,7 +27,7 @@ fn bench(c: &mut Criterion) {
     for (name, s) in cases() {
         let (ds, robot) = (&s.dataset, &s.robot);
         g.bench_with_input(BenchmarkId::new("closed_form_all_sweeps", name), &(), |b, _| {
-            b.iter(|| (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si).unwrap()).count())
+            b.iter(|| (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si).unwrap()).collect::<Vec<_>>())
         });
         g.bench_with_input(BenchmarkId::new("circle_fit_one_sweep", name), &(), |b, _| {
             b.iter(|| circle_sweep(ds, robot, 0, &RefineOptions::default()).unwrap())
