@@ -4,6 +4,7 @@
 mod assemble;
 mod chain_cost;
 mod closed_form;
+mod compensate;
 mod data;
 mod methods;
 pub mod refine;
@@ -15,6 +16,7 @@ mod verify;
 pub use assemble::assemble;
 pub use chain_cost::ChainPoint;
 pub use closed_form::{closed_form_sweep, SweepFit};
+pub use compensate::{compensate, nominal_ik, solve_ik, Compensation};
 pub use data::{Coupling, Dataset, LengthUnit, Point, Pose, Robot, Sweep, TrackerModel};
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, Registration};

@@ -9,7 +9,7 @@ pub struct Args {
     /// Result file (JSON); only `axes` is required.
     #[arg(long)]
     from: PathBuf,
-    /// dh (standard DH), mdh (modified DH, Craig) or json (the result with every derived field).
+    /// dh (standard DH), mdh (modified DH, Craig), urdf, or json (the result with every derived field).
     #[arg(long)]
     to: String,
     /// Table format for dh/mdh: md (Markdown) or csv.
@@ -21,6 +21,13 @@ pub struct Args {
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
     #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
     parallel_deg: f64,
+    /// URDF frame: tracker, or base (the nominal model's base frame, from the
+    /// registration stored in the result; needs --robot).
+    #[arg(long, default_value = "tracker")]
+    frame: String,
+    /// Robot file, for --frame base.
+    #[arg(long)]
+    robot: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -35,7 +42,25 @@ pub fn run(a: Args) -> Result<()> {
         "json" => serde_json::to_string_pretty(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
         "dh" => dh_table(&r, csv),
         "mdh" => mdh_table(&r, csv),
-        other => return Err(Error::Options(format!("--to '{other}': use dh, mdh or json"))),
+        "urdf" => {
+            let export_from_tracker = match a.frame.as_str() {
+                "tracker" => axcal::geom::Motion::identity(),
+                "base" => {
+                    let rp =
+                        a.robot.as_ref().ok_or_else(|| Error::Options("--frame base needs --robot R.toml (the nominal model)".into()))?;
+                    let robot = axcal::io::read_robot(rp)?;
+                    r.registration(&robot)
+                        .ok_or_else(|| {
+                            Error::input(&a.from, None, "the result holds no nominal registration: --frame base is not available")
+                        })?
+                        .tracker_from_base
+                        .inverse()
+                }
+                other => return Err(Error::Options(format!("--frame '{other}': use tracker or base"))),
+            };
+            axcal::io::to_urdf("axcal_calibrated", &r.chain(), &r.target_list(), &export_from_tracker)
+        }
+        other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, urdf or json"))),
     };
     match a.out {
         Some(out) => {
@@ -53,37 +78,59 @@ fn fmt_beta(b: Option<f64>) -> String {
     b.map_or(String::new(), |b| format!("{b:.6}"))
 }
 
+fn pm(v: f64, sd: Option<f64>, prec: usize) -> String {
+    match sd {
+        Some(sd) => format!("{v:.prec$} ± {sd:.prec$}"),
+        None => format!("{v:.prec$}"),
+    }
+}
+
 fn dh_table(r: &ResultFile, csv: bool) -> String {
     let u = &r.length_unit;
     let mut s = String::new();
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.9}"));
     if csv {
-        let _ = writeln!(s, "joint,theta_deg,d_{u},a_{u},alpha_deg,beta_deg,parallel");
+        let _ = writeln!(
+            s,
+            "joint,theta_deg,d_{u},a_{u},alpha_deg,beta_deg,parallel,theta_std_deg,d_std_{u},a_std_{u},alpha_std_deg,beta_std_deg"
+        );
         for row in &r.dh {
+            let sd = row.std.as_ref();
             let _ = writeln!(
                 s,
-                "{},{:.9},{:.9},{:.9},{:.9},{},{}",
+                "{},{:.9},{:.9},{:.9},{:.9},{},{},{},{},{},{},{}",
                 row.joint,
                 row.theta,
                 row.d,
                 row.a,
                 row.alpha,
                 fmt_beta(row.beta),
-                row.parallel
+                row.parallel,
+                opt(sd.map(|x| x.theta)),
+                opt(sd.map(|x| x.d)),
+                opt(sd.map(|x| x.a)),
+                opt(sd.map(|x| x.alpha)),
+                opt(sd.and_then(|x| x.beta))
             );
         }
     } else {
         let _ = writeln!(s, "| joint | theta (deg) | d ({u}) | a ({u}) | alpha (deg) | beta (deg) |\n|---:|---:|---:|---:|---:|---:|");
         for row in &r.dh {
+            let sd = row.std.as_ref();
+            let beta = row.beta.map_or(String::new(), |b| pm(b, sd.and_then(|x| x.beta), 6));
             let _ = writeln!(
                 s,
-                "| {} | {:.6} | {:.6} | {:.6} | {:.6} | {} |",
+                "| {} | {} | {} | {} | {} | {} |",
                 row.joint,
-                row.theta,
-                row.d,
-                row.a,
-                row.alpha,
-                fmt_beta(row.beta)
+                pm(row.theta, sd.map(|x| x.theta), 6),
+                pm(row.d, sd.map(|x| x.d), 4),
+                pm(row.a, sd.map(|x| x.a), 4),
+                pm(row.alpha, sd.map(|x| x.alpha), 6),
+                beta
             );
+        }
+        if r.dh.iter().any(|d| d.std.is_some()) {
+            let _ = writeln!(s, "\n± is 1σ, propagated from the axes' covariance.");
         }
     }
     s

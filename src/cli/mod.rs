@@ -1,5 +1,6 @@
 //! Subcommands, one file each.
 
+mod compensate;
 mod convert;
 mod identify;
 mod simulate;
@@ -26,6 +27,8 @@ enum Command {
     Simulate(simulate::Args),
     /// Check a result on poses the fit never saw, against the nominal model.
     Verify(verify::Args),
+    /// Joint values and filtered Cartesian targets that reach desired positions.
+    Compensate(compensate::Args),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -34,6 +37,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Convert(a) => convert::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Verify(a) => verify::run(a),
+        Command::Compensate(a) => compensate::run(a),
     }
 }
 

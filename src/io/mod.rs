@@ -5,6 +5,7 @@ mod measurements;
 mod result;
 mod robot;
 mod text;
+mod urdf;
 
 pub use measurements::{read_measurements, write_measurements};
 pub use result::{
@@ -12,3 +13,4 @@ pub use result::{
 };
 pub use robot::{read_robot, robot_to_toml};
 pub use text::{read_text, write_atomic};
+pub use urdf::to_urdf;

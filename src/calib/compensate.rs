@@ -1,0 +1,96 @@
+//! Compensation (`axcal compensate`, docs/theory.md §6.2): for a desired
+//! position of a target in the robot's base frame, the joint values that put
+//! it there under the calibrated model (damped least squares from a seed),
+//! and the "filtered" Cartesian target: where the nominal model puts the
+//! target at those joint values, i.e. what a controller that knows only the
+//! nominal model must be sent so that the real robot reaches the desired
+//! position.
+
+use super::register::Registration;
+use super::verify::Model;
+use crate::error::{Error, Result};
+use crate::geom::Vec3;
+use nalgebra::{DMatrix, DVector, Point3};
+
+/// The solution for one desired position.
+#[derive(Clone, Debug)]
+pub struct Compensation {
+    /// Physical joint values (rad / mm) under the calibrated model.
+    pub q: Vec<f64>,
+    /// Where the nominal model puts the target at `q`, base frame (mm).
+    pub filtered: Vec3,
+    /// ‖calibrated prediction − desired‖ at `q` (mm).
+    pub residual: f64,
+    pub iterations: usize,
+}
+
+/// Damped least-squares inverse kinematics of `f(q) ≈ goal` from `q0`:
+/// `Δq = Jᵀ(J Jᵀ + λ² I)⁻¹ e` with central-difference Jacobians, λ adapted
+/// (Levenberg) so that every accepted step lowers the error.
+pub fn solve_ik(f: &dyn Fn(&[f64]) -> Option<Vec3>, goal: &Vec3, q0: &[f64], tol: f64, max_iter: usize) -> Option<(Vec<f64>, f64, usize)> {
+    let n = q0.len();
+    let mut q = q0.to_vec();
+    let mut err = goal - f(&q)?;
+    let mut lambda = 1e-3;
+    for it in 0..max_iter {
+        if err.norm() <= tol {
+            return Some((q, err.norm(), it));
+        }
+        let h = 1e-7;
+        let mut j = DMatrix::zeros(3, n);
+        for k in 0..n {
+            let mut qp = q.clone();
+            let mut qm = q.clone();
+            qp[k] += h;
+            qm[k] -= h;
+            let d = (f(&qp)? - f(&qm)?) / (2.0 * h);
+            j.set_column(k, &d);
+        }
+        let e = DVector::from_column_slice(err.as_slice());
+        loop {
+            let jjt = &j * j.transpose() + DMatrix::identity(3, 3) * (lambda * lambda);
+            let dq = j.transpose() * jjt.try_inverse()? * &e;
+            let qn: Vec<f64> = q.iter().zip(dq.iter()).map(|(a, b)| a + b).collect();
+            let en = goal - f(&qn)?;
+            if en.norm() < err.norm() {
+                q = qn;
+                err = en;
+                lambda = (lambda * 0.3).max(1e-9);
+                break;
+            }
+            lambda *= 10.0;
+            if lambda > 1e6 {
+                return Some((q, err.norm(), it));
+            }
+        }
+    }
+    Some((q.clone(), err.norm(), max_iter))
+}
+
+/// Compensates one desired position `desired_base` (base frame, mm) of
+/// target `name`, from the seed `q_seed` (physical joint values). The solve
+/// runs to a thousandth of `tol_mm`, the residual beyond which a caller
+/// calls the position unreachable.
+pub fn compensate(model: &Model, reg: &Registration, name: &str, desired_base: &Vec3, q_seed: &[f64], tol_mm: f64) -> Result<Compensation> {
+    let t = reg
+        .names
+        .iter()
+        .position(|n| n == name)
+        .ok_or_else(|| Error::Unidentifiable(format!("target '{name}' is not in the result's nominal registration")))?;
+    let goal = (reg.tracker_from_base * Point3::from(*desired_base)).coords;
+    let f = |q: &[f64]| model.predict(q, name);
+    let (q, residual, iterations) = solve_ik(&f, &goal, q_seed, tol_mm * 1e-3, 200)
+        .ok_or_else(|| Error::Degenerate(format!("target '{name}': the model cannot be evaluated")))?;
+    let filtered_w =
+        reg.predict(&q, t).ok_or_else(|| Error::Unidentifiable(format!("target '{name}' has no flange position in the registration")))?;
+    let filtered = (reg.tracker_from_base.inverse() * Point3::from(filtered_w)).coords;
+    Ok(Compensation { q, filtered, residual, iterations })
+}
+
+/// The nominal model's inverse kinematics for a desired base-frame position
+/// (the seed a controller would use), from `q0`.
+pub fn nominal_ik(reg: &Registration, t: usize, desired_base: &Vec3, q0: &[f64]) -> Option<Vec<f64>> {
+    let goal = (reg.tracker_from_base * Point3::from(*desired_base)).coords;
+    let f = |q: &[f64]| reg.predict(q, t);
+    solve_ik(&f, &goal, q0, 1e-9, 200).map(|r| r.0)
+}

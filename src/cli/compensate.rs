@@ -1,0 +1,148 @@
+use super::check_not_input;
+use axcal::calib::{compensate, nominal_ik, Robot};
+use axcal::error::{Error, Result};
+use axcal::geom::Vec3;
+use axcal::io::{read_result, read_robot, read_text, write_atomic};
+use axcal::kin::JointKind;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Robot file (TOML) with the nominal model the controller uses.
+    #[arg(long)]
+    robot: PathBuf,
+    /// Result of `axcal identify` (JSON) holding the nominal registration.
+    #[arg(long)]
+    result: PathBuf,
+    /// Desired positions (CSV): id, target, x, y, z in the robot's base frame
+    /// (length unit), optional q1..qN seed (else the nominal IK from home).
+    #[arg(long)]
+    targets: PathBuf,
+    /// Write the CSV here instead of standard output (atomically).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// A solve whose residual exceeds this (µm) is refused as unreachable.
+    #[arg(long, default_value_t = 1.0)]
+    tol_um: f64,
+}
+
+struct Row {
+    id: String,
+    target: String,
+    p: Vec3,
+    q: Option<Vec<f64>>,
+    line: usize,
+}
+
+fn read_rows(path: &Path, robot: &Robot) -> Result<Vec<Row>> {
+    let text = read_text(path)?;
+    let s = robot.length_unit.to_mm();
+    let n = robot.joints.len();
+    let mut rdr = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).flexible(true).from_reader(text.as_bytes());
+    let headers: Vec<String> =
+        rdr.headers().map_err(|e| Error::input(path, Some(1), format!("CSV: {e}")))?.iter().map(|h| h.to_ascii_lowercase()).collect();
+    let col = |name: &str| headers.iter().position(|h| h == name);
+    let need =
+        |name: &str| col(name).ok_or_else(|| Error::input(path, Some(1), format!("missing column '{name}' (need id, target, x, y, z)")));
+    let (ci, ct, cx, cy, cz) = (need("id")?, need("target")?, need("x")?, need("y")?, need("z")?);
+    let cq: Vec<Option<usize>> = (1..=n).map(|k| col(&format!("q{k}"))).collect();
+    let has_q = cq.iter().any(|c| c.is_some());
+    if has_q && cq.iter().any(|c| c.is_none()) {
+        return Err(Error::input(path, Some(1), format!("joint seeds are all q1..q{n} or none")));
+    }
+    let mut rows = Vec::new();
+    for rec in rdr.records() {
+        let rec = rec.map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let num = |c: usize, name: &str| -> Result<f64> {
+            let f = rec.get(c).unwrap_or("");
+            f.parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| Error::input(path, Some(line), format!("column '{name}': '{f}' is not a finite number")))
+        };
+        let q = if has_q {
+            Some(
+                (0..n)
+                    .map(|k| {
+                        num(cq[k].unwrap(), &format!("q{}", k + 1)).map(|v| {
+                            if robot.joints[k] == JointKind::Revolute {
+                                v.to_radians()
+                            } else {
+                                v * s
+                            }
+                        })
+                    })
+                    .collect::<Result<Vec<_>>>()?,
+            )
+        } else {
+            None
+        };
+        rows.push(Row {
+            id: rec.get(ci).unwrap_or("").to_string(),
+            target: rec.get(ct).unwrap_or("").to_string(),
+            p: Vec3::new(num(cx, "x")?, num(cy, "y")?, num(cz, "z")?) * s,
+            q: q.map(|q| robot.apply_coupling(&q)),
+            line,
+        });
+    }
+    if rows.is_empty() {
+        return Err(Error::input(path, Some(1), "no desired positions"));
+    }
+    Ok(rows)
+}
+
+pub fn run(a: Args) -> Result<()> {
+    let robot = read_robot(&a.robot)?;
+    let res = read_result(&a.result)?;
+    let rows = read_rows(&a.targets, &robot)?;
+    if let Some(out) = &a.out {
+        check_not_input(out, &[&a.robot, &a.result, &a.targets])?;
+    }
+    let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
+    let model = res.model();
+    let s = robot.length_unit.to_mm();
+    let deg = |q: &[f64]| -> Vec<String> {
+        q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s })).collect()
+    };
+    let mut out = String::new();
+    let n = robot.joints.len();
+    let _ = writeln!(out, "id,target,{},fx,fy,fz,residual_um", (1..=n).map(|k| format!("q{k}")).collect::<Vec<_>>().join(","));
+    let mut unreachable = Vec::new();
+    for r in &rows {
+        let t = reg.names.iter().position(|x| *x == r.target).ok_or_else(|| {
+            Error::input(&a.targets, Some(r.line), format!("target '{}' is not in the result ({})", r.target, reg.names.join(", ")))
+        })?;
+        let seed = match &r.q {
+            Some(q) => q.clone(),
+            None => nominal_ik(&reg, t, &r.p, &robot.home_q).unwrap_or_else(|| robot.home_q.clone()),
+        };
+        let c = compensate(&model, &reg, &r.target, &r.p, &seed, a.tol_um * 1e-3)?;
+        if c.residual > a.tol_um * 1e-3 {
+            unreachable.push(format!("{} (line {}, {:.3} mm short)", r.id, r.line, c.residual / s));
+            continue;
+        }
+        let _ = writeln!(
+            out,
+            "{},{},{},{:.6},{:.6},{:.6},{:.4}",
+            r.id,
+            r.target,
+            deg(&c.q).join(","),
+            c.filtered.x / s,
+            c.filtered.y / s,
+            c.filtered.z / s,
+            c.residual * 1e3
+        );
+    }
+    if !unreachable.is_empty() {
+        return Err(Error::input(&a.targets, None, format!("unreachable under the calibrated model: {}", unreachable.join("; "))));
+    }
+    match a.out {
+        Some(p) => write_atomic(&p, out.as_bytes()),
+        None => {
+            print!("{out}");
+            Ok(())
+        }
+    }
+}
