@@ -151,14 +151,17 @@ pub(crate) fn residual_stats(
     let mut max: f64 = 0.0;
     let mut count = 0;
     let mut per_pose = vec![(0.0, 0usize); ds.poses.len()];
+    let mut points = Vec::with_capacity(ds.point_count());
     for (pi, p) in ds.poses.iter().enumerate() {
         let m = chain.forward(&thetas[pi]);
         for (t, pt) in p.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
-            if outliers.contains(&(pi, t)) {
+            let e = (m * Point3::from(t_ref[t])).coords - pt.pos;
+            let rejected = outliers.contains(&(pi, t));
+            points.push((pi, t, e, rejected));
+            if rejected {
                 continue;
             }
-            let e = (m * Point3::from(t_ref[t])).coords - pt.pos;
             let e2 = e.norm_squared();
             sum2 += e2;
             max = max.max(e2.sqrt());
@@ -176,11 +179,18 @@ pub(crate) fn residual_stats(
             let j = sw.joint - 1;
             let range = thetas[last][j] - thetas[first][j];
             (
-                SweepReport { label: sw.label.clone(), joint: sw.joint, poses: sw.poses.len(), range, rms: 0.0 },
+                SweepReport {
+                    label: sw.label.clone(),
+                    joint: sw.joint,
+                    poses: sw.poses.len(),
+                    range,
+                    rms: 0.0,
+                    pose_ids: sw.poses.iter().map(|&p| ds.poses[p].id.clone()).collect(),
+                },
                 if c > 0 { (s2 / c as f64).sqrt() } else { 0.0 },
             )
         })
         .collect();
     let outlier_points = outliers.iter().map(|&(p, t)| (ds.poses[p].id.clone(), ds.targets[t].clone())).collect();
-    (Residuals { count, rms: if count > 0 { (sum2 / count as f64).sqrt() } else { 0.0 }, max, outlier_points }, sweeps)
+    (Residuals { count, rms: if count > 0 { (sum2 / count as f64).sqrt() } else { 0.0 }, max, outlier_points, points }, sweeps)
 }

@@ -46,6 +46,9 @@ pub struct Residuals {
     pub max: f64,
     /// (pose id, target name) of points rejected as outliers.
     pub outlier_points: Vec<(String, String)>,
+    /// Every measured point's residual, prediction − measurement (mm), with
+    /// whether it was rejected: (pose index, target index, residual, outlier).
+    pub points: Vec<(usize, usize, crate::geom::Vec3, bool)>,
 }
 
 /// One sweep's summary.
@@ -58,6 +61,8 @@ pub struct SweepReport {
     pub range: f64,
     /// RMS of the sweep's residuals (mm).
     pub rms: f64,
+    /// Ids of its poses, in order.
+    pub pose_ids: Vec<String>,
 }
 
 /// How well the data determine the parameters (from the whitened Jacobian of

@@ -3,6 +3,7 @@
 mod compensate;
 mod convert;
 mod identify;
+mod report;
 mod simulate;
 mod verify;
 
@@ -29,6 +30,8 @@ enum Command {
     Verify(verify::Args),
     /// Joint values and filtered Cartesian targets that reach desired positions.
     Compensate(compensate::Args),
+    /// A self-contained HTML report with SVG plots.
+    Report(report::Args),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -38,6 +41,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Simulate(a) => simulate::run(a),
         Command::Verify(a) => verify::run(a),
         Command::Compensate(a) => compensate::run(a),
+        Command::Report(a) => report::run(a),
     }
 }
 

@@ -2,8 +2,10 @@
 //! converted here; everything inside is mm and radians.
 
 mod measurements;
+pub mod report;
 mod result;
 mod robot;
+pub mod svg;
 mod text;
 mod urdf;
 

@@ -87,6 +87,19 @@ pub struct ResidualsOut {
     pub outliers: usize,
     #[serde(default)]
     pub outlier_points: Vec<OutlierOut>,
+    /// Every point: pose, target, residual (prediction − measurement,
+    /// length_unit), and whether it was rejected.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub points: Vec<PointResidualOut>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PointResidualOut {
+    pub pose: String,
+    pub target: String,
+    pub r: [f64; 3],
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub outlier: bool,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -97,6 +110,8 @@ pub struct SweepOut {
     /// degrees for R, length_unit for P
     pub range: f64,
     pub rms: f64,
+    #[serde(default)]
+    pub pose_ids: Vec<String>,
 }
 
 /// The result file. Maps keep the order of the input (pose order, target order).
@@ -299,7 +314,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
     for (id, th) in &cal.joint_values {
         joint_values.insert(id.clone(), serde_json::json!(q_out(th)));
     }
-    let Residuals { count, rms, max, outlier_points } = &cal.residuals;
+    let Residuals { count, rms, max, outlier_points, points } = &cal.residuals;
     let mut file = ResultFile {
         axcal_version: env!("CARGO_PKG_VERSION").to_string(),
         length_unit: unit.name().to_string(),
@@ -316,6 +331,15 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
             max: max / s,
             outliers: outlier_points.len(),
             outlier_points: outlier_points.iter().map(|(p, t)| OutlierOut { pose: p.clone(), target: t.clone() }).collect(),
+            points: points
+                .iter()
+                .map(|(p, t, e, o)| PointResidualOut {
+                    pose: cal.joint_values[*p].0.clone(),
+                    target: cal.targets[*t].0.clone(),
+                    r: v3(e, s),
+                    outlier: *o,
+                })
+                .collect(),
         },
         sweeps: cal
             .sweeps
@@ -326,6 +350,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
                 poses: w.poses,
                 range: if kinds[w.joint - 1] == JointKind::Revolute { w.range.to_degrees() } else { w.range / s },
                 rms: w.rms / s,
+                pose_ids: w.pose_ids.clone(),
             })
             .collect(),
         warnings: cal.warnings.clone(),
