@@ -124,7 +124,8 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         (reg.seed(ds), vec![0.0; n])
     };
     // A circle seed is already a least-squares fit; the nominal one is not.
-    let ropts = RefineOptions { seed_least_squares: !all_swept, ..opts.refine.clone() };
+    let ropts =
+        RefineOptions { seed_least_squares: !all_swept, covariance: opts.refine.covariance && opts.full_outputs, ..opts.refine.clone() };
     let r = refine(ds, robot, &seed, Scope::Chain, &ropts)?;
     let est = &r.estimate;
     let centre = centroid(&est.targets);
@@ -133,13 +134,13 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     for j in 0..n {
         let (line, s) = relocate(&est.lines[j], &centre);
         let id = r.axis_blocks[j].expect("every axis is fitted");
-        stds.push(axis_std(robot.joints[j], &r.covariance.block(id, id).expect("axis block"), s));
+        stds.push(r.covariance.block(id, id).map(|c| axis_std(robot.joints[j], &c, s)).unwrap_or_default());
         joints.push(Joint { kind: robot.joints[j], line: if robot.joints[j] == JointKind::Revolute { line } else { est.lines[j] } });
     }
     let chain = Chain { joints };
     let target_std =
         r.target_blocks.iter().map(|b| b.and_then(|id| r.covariance.block(id, id)).map(|c| c.trace().max(0.0).sqrt())).collect();
-    let ident = identifiability(&r);
+    let ident = if ropts.covariance { identifiability(&r) } else { Default::default() };
     warnings.extend(ident.unidentifiable.iter().cloned());
     let noise_model = robot.tracker.is_some() || ds.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()));
     if noise_model && r.sigma_hat > 3.0 {
@@ -158,7 +159,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     }
     let mut cal = Calibration {
         method: Method::Chain,
-        dh_std: dh_std(&chain, &r, opts.parallel_deg),
+        dh_std: if ropts.covariance { dh_std(&chain, &r, opts.parallel_deg) } else { vec![] },
         chain,
         reference_q,
         targets: ds.targets.iter().cloned().zip(est.targets.iter().copied()).collect(),
@@ -168,8 +169,8 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         sweeps: vec![],
         warnings,
         target_std,
-        identifiability: Some(ident),
-        sigma_hat: Some(r.sigma_hat),
+        identifiability: ropts.covariance.then_some(ident),
+        sigma_hat: ropts.covariance.then_some(r.sigma_hat),
         nominal_rms,
         registration: None,
     };

@@ -35,6 +35,10 @@ pub struct IdentifyOptions {
     pub refine: refine::RefineOptions,
     /// Without readings: refuse (instead of warning) when a sweep's home moved.
     pub refuse_moved_home: bool,
+    /// Compute what a report needs beyond the axes and targets: covariance,
+    /// uncertainties, identifiability, the nominal registration (off in
+    /// Monte Carlo studies, which need only the estimates).
+    pub full_outputs: bool,
 }
 
 impl Default for IdentifyOptions {
@@ -44,6 +48,7 @@ impl Default for IdentifyOptions {
             parallel_deg: crate::tol::PARALLEL_AXES_DEG,
             refine: refine::RefineOptions::default(),
             refuse_moved_home: false,
+            full_outputs: true,
         }
     }
 }
@@ -59,7 +64,9 @@ pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<C
         Method::Chain => identify_chain(robot, ds, opts),
     }
     .map(|mut cal| {
-        attach_registration(robot, ds, &mut cal);
+        if opts.full_outputs {
+            attach_registration(robot, ds, &mut cal);
+        }
         cal
     })
 }

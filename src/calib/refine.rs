@@ -455,7 +455,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     Ok(Refined {
         estimate: est,
         outliers,
-        sigma_hat: cov.sigma2.sqrt(),
+        sigma_hat: if opts.covariance { cov.sigma2.sqrt() } else { f64::NAN },
         covariance: cov,
         axis_blocks: b.axis_blocks,
         target_blocks: b.target_blocks,

@@ -5,6 +5,7 @@ mod convert;
 mod identify;
 mod report;
 mod simulate;
+mod study;
 mod verify;
 
 use axcal::error::{Error, Result};
@@ -32,6 +33,8 @@ enum Command {
     Compensate(compensate::Args),
     /// A self-contained HTML report with SVG plots.
     Report(report::Args),
+    /// Monte Carlo noise studies against the Cramér–Rao bound (and `study merge`).
+    Study(study::Args),
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -42,6 +45,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Verify(a) => verify::run(a),
         Command::Compensate(a) => compensate::run(a),
         Command::Report(a) => report::run(a),
+        Command::Study(a) => study::run_cli(a),
     }
 }
 

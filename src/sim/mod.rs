@@ -8,6 +8,7 @@
 //! (range along the beam, angles across it), and gross outliers.
 
 pub mod presets;
+pub mod study;
 
 use crate::calib::{Dataset, Point, Pose, Robot, Sweep, TrackerModel};
 use crate::geom::{rotation_about_line, tangent_basis, AxisLine, Motion, Vec3};

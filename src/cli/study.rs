@@ -1,0 +1,202 @@
+use axcal::error::{Error, Result};
+use axcal::io::svg::{Chart, Style};
+use axcal::io::{read_robot, read_text, write_atomic, write_json_atomic};
+use axcal::sim::study::{merge, run, shard_trials, to_csv, to_markdown, Agg, Partials, StudyConfig};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct Args {
+    #[command(subcommand)]
+    sub: Option<Sub>,
+    /// Study file (TOML): seed, trials, estimators, robot, [grid].
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Folder for study.csv, study.md, the plots and partials.json.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only shard I of N (0-based), e.g. 3/16 for a Slurm array task.
+    #[arg(long)]
+    shard: Option<String>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(clap::Subcommand)]
+enum Sub {
+    /// Combine the shard outputs of one study into the unsharded result.
+    Merge {
+        /// Folders holding partials-*.json of the shards.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged outputs (default: the first folder).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
+}
+
+fn read_config(path: &Path) -> Result<(StudyConfig, Option<axcal::calib::Robot>)> {
+    let text = read_text(path)?;
+    let cfg: StudyConfig = toml::from_str(&text)
+        .map_err(|e| Error::input(path, e.span().map(|s| 1 + text[..s.start].matches('\n').count()), e.message().trim().to_string()))?;
+    let robot = match &cfg.robot_file {
+        Some(f) => Some(read_robot(&path.parent().unwrap_or(Path::new(".")).join(f))?),
+        None => None,
+    };
+    cfg.validate().map_err(|e| Error::input(path, None, e.to_string()))?;
+    Ok((cfg, robot))
+}
+
+fn parse_shard(s: &str) -> Result<(usize, usize)> {
+    let bad = || Error::Options(format!("--shard '{s}': use I/N with 0 ≤ I < N"));
+    let (i, n) = s.split_once('/').ok_or_else(bad)?;
+    let (i, n): (usize, usize) = (i.trim().parse().map_err(|_| bad())?, n.trim().parse().map_err(|_| bad())?);
+    if n == 0 || i >= n {
+        return Err(bad());
+    }
+    Ok((i, n))
+}
+
+pub fn run_cli(a: Args) -> Result<()> {
+    if let Some(Sub::Merge { dirs, out }) = a.sub {
+        return merge_cli(&dirs, out.as_deref());
+    }
+    let config = a.config.ok_or_else(|| Error::Options("study needs --config STUDY.toml (or: study merge DIR...)".into()))?;
+    let out = a.out.ok_or_else(|| Error::Options("study needs --out DIR".into()))?;
+    let (cfg, robot) = read_config(&config)?;
+    let shard = a.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
+    let total = shard_trials(&cfg, shard);
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}").expect("template"));
+    let progress = |n: usize| bar.set_position(n as u64);
+    let parts = match a.threads {
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t.max(1))
+            .build()
+            .map_err(|e| Error::Options(e.to_string()))?
+            .install(|| run(&cfg, robot.as_ref(), shard, &progress))?,
+        None => run(&cfg, robot.as_ref(), shard, &progress)?,
+    };
+    bar.finish_and_clear();
+    std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
+    if shard.1 > 1 {
+        let p = out.join(format!("partials-{}-of-{}.json", shard.0, shard.1));
+        write_json_atomic(&p, &parts)?;
+        println!("wrote {} ({total} trials); combine the shards with: axcal study merge DIR...", p.display());
+        return Ok(());
+    }
+    write_json_atomic(&out.join("partials.json"), &parts)?;
+    let n_axes = robot.as_ref().map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(0, |r| r.joints.len()), |r| r.joints.len());
+    write_outputs(&cfg, &merge(&cfg, &[parts])?, n_axes, &out)
+}
+
+fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
+    let mut parts: Vec<Partials> = Vec::new();
+    for d in dirs {
+        let entries = std::fs::read_dir(d).map_err(|source| Error::Io { path: d.clone(), source })?;
+        let mut files: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name().is_some_and(|n| n.to_string_lossy().starts_with("partials") && n.to_string_lossy().ends_with(".json"))
+            })
+            .collect();
+        files.sort();
+        for f in files {
+            let text = read_text(&f)?;
+            parts.push(serde_json::from_str(&text).map_err(|e| Error::input(&f, Some(e.line()), format!("partials: {e}")))?);
+        }
+    }
+    let cfg =
+        parts.first().and_then(|p| p.config.clone()).ok_or_else(|| Error::Options("no partials-*.json in the given folders".into()))?;
+    let same = |c: &StudyConfig| toml::to_string(c).ok() == toml::to_string(&cfg).ok();
+    if let Some(bad) = parts.iter().find(|p| p.config.as_ref().is_none_or(|c| !same(c))) {
+        return Err(Error::Options(format!("shard {}/{} belongs to another study (its configuration differs)", bad.shard.0, bad.shard.1)));
+    }
+    let aggs = merge(&cfg, &parts)?;
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dirs[0].clone());
+    let n_axes = aggs.iter().flatten().map(|a| a.dir2.len()).max().unwrap_or(0);
+    write_outputs(&cfg, &aggs, n_axes, &out)
+}
+
+fn write_outputs(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize, out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.to_path_buf(), source })?;
+    let csv = to_csv(cfg, aggs, n_axes);
+    let md = to_markdown(cfg, aggs, n_axes);
+    write_atomic(&out.join("study.csv"), csv.as_bytes())?;
+    write_atomic(&out.join("study.md"), md.as_bytes())?;
+    let plots = plots(cfg, aggs, n_axes);
+    for (name, svg) in &plots {
+        write_atomic(&out.join(name), svg.as_bytes())?;
+    }
+    print!("{md}");
+    println!("\nwrote {} (study.csv, study.md, {} plots)", out.display(), plots.len());
+    Ok(())
+}
+
+/// Mean over axes of (error RMS, bound) for a grid point and estimator.
+fn mean_dir(a: &Agg, n: usize) -> (f64, f64) {
+    let n = n.min(a.dir2.len()).max(1);
+    ((0..n).map(|j| a.dir_rms(j)).sum::<f64>() / n as f64, (0..n).map(|j| a.dir_bound(j)).sum::<f64>() / n as f64)
+}
+
+fn plots(cfg: &StudyConfig, aggs: &[Vec<Agg>], n: usize) -> Vec<(String, String)> {
+    let points = cfg.points();
+    let methods = cfg.methods().unwrap_or_default();
+    let mut out = Vec::new();
+    let varies = |f: &dyn Fn(&axcal::sim::study::Point) -> f64| {
+        let mut v: Vec<f64> = points.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.dedup();
+        v.len() > 1
+    };
+    let others_same = |a: &axcal::sim::study::Point, b: &axcal::sim::study::Point, skip: &str| {
+        (skip == "sigma" || a.noise == b.noise)
+            && (skip == "range" || a.range_deg == b.range_deg)
+            && (skip == "poses" || a.poses == b.poses)
+            && a.targets == b.targets
+            && a.target_distance == b.target_distance
+            && a.outlier_fraction == b.outlier_fraction
+            && a.readings == b.readings
+    };
+    for (key, label, f) in [
+        ("sigma", "noise σ (mm)", (|p: &axcal::sim::study::Point| p.sigma()) as fn(&axcal::sim::study::Point) -> f64),
+        ("range", "sweep range (deg)", |p| p.range_deg),
+        ("poses", "poses per sweep", |p| p.poses as f64),
+    ] {
+        if !varies(&|p| f(p)) {
+            continue;
+        }
+        let base = &points[0];
+        let idx: Vec<usize> = (0..points.len()).filter(|&g| others_same(&points[g], base, key)).collect();
+        let mut c = if key == "sigma" {
+            Chart::new("direction error vs noise (mean over axes)", label, "direction error RMS (µrad)")
+        } else {
+            Chart::new(&format!("ratio to the Cramér–Rao bound vs {label}"), label, "RMS error / bound (mean over axes)")
+        };
+        if key == "sigma" {
+            c.xlog = true;
+            c.ylog = true;
+        }
+        for (k, m) in methods.iter().enumerate() {
+            let pts: Vec<(f64, f64)> = idx
+                .iter()
+                .map(|&g| {
+                    let (e, b) = mean_dir(&aggs[g][k], n);
+                    (f(&points[g]), if key == "sigma" { e * 1e6 } else { e / b })
+                })
+                .collect();
+            c.add(m.name(), pts, Style::LinePoints);
+        }
+        if key == "sigma" {
+            let pts: Vec<(f64, f64)> = idx.iter().map(|&g| (f(&points[g]), mean_dir(&aggs[g][0], n).1 * 1e6)).collect();
+            c.add("Cramér–Rao bound", pts, Style::Dashed);
+        } else {
+            let pts: Vec<(f64, f64)> = idx.iter().map(|&g| (f(&points[g]), 1.0)).collect();
+            c.add("bound", pts, Style::Dashed);
+        }
+        out.push((format!("study_vs_{key}.svg"), c.render()));
+    }
+    out
+}

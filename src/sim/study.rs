@@ -1,0 +1,552 @@
+//! Monte Carlo noise studies (`axcal study`, docs/studies.md).
+//!
+//! A study is a grid over noise, sweep range, poses per sweep, targets,
+//! their distance, outliers and readings; at each grid point K trials, each
+//! a new simulated robot, run through the chosen estimators. Per grid point
+//! and estimator: RMS and 95th percentile of each axis' direction and
+//! position error, the Cramér–Rao bound and the ratio, target and
+//! validation errors, failures.
+//!
+//! Reproducible and shardable: trial i of grid point g draws its seed from
+//! (study seed, g, i) only; trials are grouped into blocks of
+//! [`BLOCK`]; each block is aggregated in trial order and blocks are folded
+//! in block order, whoever computed them: any thread count, any sharding
+//! (shard I/N takes the blocks b with b mod N = I) and `merge` give the same
+//! bits. Percentiles come from a log-binned histogram (0.5 % bins), which
+//! merges exactly. Memory is flat in the number of trials.
+
+use super::{presets, simulate, Noise, SimOptions};
+use crate::calib::refine::{cramer_rao, Estimate, Scope};
+use crate::calib::uncertainty::axis_std;
+use crate::calib::{identify, Dataset, IdentifyOptions, Method, Model, Robot, TrackerModel};
+use crate::error::{Error, Result};
+use crate::geom::{angle_between, Vec3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// Trials per aggregation block.
+pub const BLOCK: usize = 10;
+
+/// The study file (TOML).
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudyConfig {
+    #[serde(default = "one")]
+    pub seed: u64,
+    pub trials: usize,
+    #[serde(default = "default_estimators")]
+    pub estimators: Vec<String>,
+    /// A built-in robot (industrial6, ur-like, scara); `robot_file` overrides.
+    #[serde(default = "default_robot")]
+    pub robot: String,
+    #[serde(default)]
+    pub robot_file: Option<String>,
+    #[serde(default)]
+    pub grid: Grid,
+    #[serde(default = "default_validation")]
+    pub validation_poses: usize,
+}
+
+fn one() -> u64 {
+    1
+}
+fn default_estimators() -> Vec<String> {
+    vec!["closed-form".into(), "circle".into(), "chain".into()]
+}
+fn default_robot() -> String {
+    "industrial6".into()
+}
+fn default_validation() -> usize {
+    20
+}
+
+/// Lists to take the Cartesian product of (each defaults to one value).
+#[derive(Clone, Debug, Deserialize, Serialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Grid {
+    /// Isotropic σ per coordinate (mm).
+    #[serde(default)]
+    pub sigma: Vec<f64>,
+    /// Laser-tracker noise instead: pairs [σ along the beam mm, σ angle µrad].
+    #[serde(default)]
+    pub tracker: Vec<[f64; 2]>,
+    #[serde(default)]
+    pub range_deg: Vec<f64>,
+    #[serde(default)]
+    pub poses: Vec<usize>,
+    #[serde(default)]
+    pub targets: Vec<usize>,
+    #[serde(default)]
+    pub target_distance: Vec<f64>,
+    #[serde(default)]
+    pub outlier_fraction: Vec<f64>,
+    #[serde(default)]
+    pub readings: Vec<bool>,
+}
+
+/// One grid point.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Point {
+    pub noise: Noise,
+    pub range_deg: f64,
+    pub poses: usize,
+    pub targets: usize,
+    pub target_distance: f64,
+    pub outlier_fraction: f64,
+    pub readings: bool,
+}
+
+impl Point {
+    pub fn noise_label(&self) -> String {
+        match self.noise {
+            Noise::Isotropic { sigma } => format!("iso:{sigma}"),
+            Noise::Tracker(t) => format!("tracker:{}/{}", t.sigma_range, t.sigma_angle * 1e6),
+        }
+    }
+
+    /// A representative σ (mm) for plots: isotropic σ, or the tracker's range σ.
+    pub fn sigma(&self) -> f64 {
+        match self.noise {
+            Noise::Isotropic { sigma } => sigma,
+            Noise::Tracker(t) => t.sigma_range,
+        }
+    }
+}
+
+impl StudyConfig {
+    pub fn methods(&self) -> Result<Vec<Method>> {
+        self.estimators
+            .iter()
+            .map(|e| Method::parse(e).ok_or_else(|| Error::Options(format!("estimator '{e}': use closed-form, circle or chain"))))
+            .collect()
+    }
+
+    /// The grid points, in a fixed order.
+    pub fn points(&self) -> Vec<Point> {
+        let g = &self.grid;
+        let or = |v: &Vec<f64>, d: f64| if v.is_empty() { vec![d] } else { v.clone() };
+        let mut noises: Vec<Noise> = g.sigma.iter().map(|&s| Noise::Isotropic { sigma: s }).collect();
+        noises.extend(g.tracker.iter().map(|t| Noise::Tracker(TrackerModel { sigma_range: t[0], sigma_angle: t[1] * 1e-6 })));
+        if noises.is_empty() {
+            noises.push(Noise::Isotropic { sigma: 0.02 });
+        }
+        let mut out = Vec::new();
+        for &noise in &noises {
+            for &range_deg in &or(&g.range_deg, 90.0) {
+                for &poses in &(if g.poses.is_empty() { vec![20] } else { g.poses.clone() }) {
+                    for &targets in &(if g.targets.is_empty() { vec![2] } else { g.targets.clone() }) {
+                        for &target_distance in &or(&g.target_distance, 100.0) {
+                            for &outlier_fraction in &or(&g.outlier_fraction, 0.0) {
+                                for &readings in &(if g.readings.is_empty() { vec![false] } else { g.readings.clone() }) {
+                                    out.push(Point { noise, range_deg, poses, targets, target_distance, outlier_fraction, readings });
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        self.methods()?;
+        if self.trials == 0 {
+            return Err(Error::Options("trials must be at least 1".into()));
+        }
+        for p in self.points() {
+            if p.poses < 3 || !(1..=3).contains(&p.targets) || !(0.0..0.5).contains(&p.outlier_fraction) || p.sigma() < 0.0 {
+                return Err(Error::Options(format!("grid point {p:?}: need poses ≥ 3, targets 1-3, outlier_fraction in [0, 0.5), σ ≥ 0")));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// splitmix64: a seed from (study seed, grid point, trial) only.
+pub fn trial_seed(seed: u64, g: usize, i: usize) -> u64 {
+    let mut z = seed ^ (g as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+const BINS_PER_DECADE: f64 = 200.0;
+const LOG_MIN: f64 = -12.0;
+
+fn bin_of(v: f64) -> u32 {
+    if v <= 0.0 {
+        return 0;
+    }
+    ((v.log10() - LOG_MIN) * BINS_PER_DECADE).max(0.0) as u32
+}
+
+fn bin_value(b: u32) -> f64 {
+    10f64.powf(LOG_MIN + (b as f64 + 0.5) / BINS_PER_DECADE)
+}
+
+/// Sums over trials of one (grid point, estimator), mergeable in block order.
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Agg {
+    pub trials: usize,
+    pub failures: usize,
+    /// per axis Σ err²: direction (rad²), position (mm²)
+    pub dir2: Vec<f64>,
+    pub pos2: Vec<f64>,
+    /// per axis Σ bound²
+    pub bdir2: Vec<f64>,
+    pub bpos2: Vec<f64>,
+    pub target2: f64,
+    pub val2: f64,
+    /// per axis histograms of errors: bin → count
+    pub hdir: Vec<BTreeMap<u32, u64>>,
+    pub hpos: Vec<BTreeMap<u32, u64>>,
+    /// seconds (not reproducible: excluded from the CSV)
+    pub seconds: f64,
+}
+
+impl Agg {
+    fn ensure(&mut self, n: usize) {
+        if self.dir2.len() < n {
+            self.dir2.resize(n, 0.0);
+            self.pos2.resize(n, 0.0);
+            self.bdir2.resize(n, 0.0);
+            self.bpos2.resize(n, 0.0);
+            self.hdir.resize(n, BTreeMap::new());
+            self.hpos.resize(n, BTreeMap::new());
+        }
+    }
+
+    /// Folds `o` in (the order of folds is the block order).
+    pub fn fold(&mut self, o: &Agg) {
+        self.ensure(o.dir2.len());
+        self.trials += o.trials;
+        self.failures += o.failures;
+        for j in 0..o.dir2.len() {
+            self.dir2[j] += o.dir2[j];
+            self.pos2[j] += o.pos2[j];
+            self.bdir2[j] += o.bdir2[j];
+            self.bpos2[j] += o.bpos2[j];
+            for (b, c) in &o.hdir[j] {
+                *self.hdir[j].entry(*b).or_insert(0) += c;
+            }
+            for (b, c) in &o.hpos[j] {
+                *self.hpos[j].entry(*b).or_insert(0) += c;
+            }
+        }
+        self.target2 += o.target2;
+        self.val2 += o.val2;
+        self.seconds += o.seconds;
+    }
+
+    fn ok(&self) -> f64 {
+        (self.trials - self.failures).max(1) as f64
+    }
+
+    pub fn dir_rms(&self, j: usize) -> f64 {
+        (self.dir2[j] / self.ok()).sqrt()
+    }
+    pub fn pos_rms(&self, j: usize) -> f64 {
+        (self.pos2[j] / self.ok()).sqrt()
+    }
+    pub fn dir_bound(&self, j: usize) -> f64 {
+        (self.bdir2[j] / self.ok()).sqrt()
+    }
+    pub fn pos_bound(&self, j: usize) -> f64 {
+        (self.bpos2[j] / self.ok()).sqrt()
+    }
+    pub fn target_rms(&self) -> f64 {
+        (self.target2 / self.ok()).sqrt()
+    }
+    pub fn validation_rms(&self) -> f64 {
+        (self.val2 / self.ok()).sqrt()
+    }
+
+    fn p95(h: &BTreeMap<u32, u64>) -> f64 {
+        let n: u64 = h.values().sum();
+        if n == 0 {
+            return f64::NAN;
+        }
+        let want = (0.95 * n as f64).ceil() as u64;
+        let mut acc = 0;
+        for (b, c) in h {
+            acc += c;
+            if acc >= want {
+                return bin_value(*b);
+            }
+        }
+        f64::NAN
+    }
+    pub fn dir_p95(&self, j: usize) -> f64 {
+        Self::p95(&self.hdir[j])
+    }
+    pub fn pos_p95(&self, j: usize) -> f64 {
+        Self::p95(&self.hpos[j])
+    }
+}
+
+/// Block partials of a (sharded) run: (grid point, estimator, block) → sums.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct Partials {
+    pub config: Option<StudyConfig>,
+    pub shard: (usize, usize),
+    pub blocks: Vec<(usize, usize, usize, Agg)>,
+}
+
+fn robot_of(cfg: &StudyConfig, file_robot: Option<&Robot>) -> Result<Robot> {
+    match file_robot {
+        Some(r) => Ok(r.clone()),
+        None => presets::by_name(&cfg.robot)
+            .ok_or_else(|| Error::Options(format!("robot '{}': use {} or robot_file", cfg.robot, presets::NAMES.join(", ")))),
+    }
+}
+
+fn with_sigma(mut ds: Dataset, sigma: f64) -> Dataset {
+    for p in ds.poses.iter_mut() {
+        for pt in p.points.iter_mut().flatten() {
+            pt.sigma = Some(sigma);
+        }
+    }
+    ds
+}
+
+/// Runs one trial, adding it to the per-estimator sums.
+fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: usize, out: &mut [Agg]) {
+    let opts = SimOptions {
+        seed,
+        noise: p.noise,
+        outlier_fraction: p.outlier_fraction,
+        targets: p.targets,
+        target_distance: p.target_distance,
+        poses_per_sweep: p.poses,
+        range_deg: p.range_deg,
+        readings: p.readings,
+        validation_poses: validation,
+        ..Default::default()
+    };
+    let s = simulate(robot, &opts);
+    let n = robot.joints.len();
+    // The bound: the true noise model at the truth (isotropic σ carried by the points).
+    let (ds_b, robot_b) = match p.noise {
+        Noise::Isotropic { sigma } if sigma > 0.0 => (with_sigma(s.dataset.clone(), sigma), s.robot.clone()),
+        _ => (s.dataset.clone(), s.robot.clone()),
+    };
+    let truth = Estimate {
+        lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
+        targets: s.truth.targets.clone(),
+        thetas: s.truth.thetas.clone(),
+    };
+    let at = s.truth.targets.iter().sum::<Vec3>() / s.truth.targets.len() as f64;
+    let bound = if p.sigma() > 0.0 { cramer_rao(&ds_b, &robot_b, &truth, Scope::Chain, 1.0).ok() } else { None };
+    for (k, &m) in methods.iter().enumerate() {
+        let a = &mut out[k];
+        a.ensure(n);
+        a.trials += 1;
+        let t0 = Instant::now();
+        let res = identify(&s.robot, &s.dataset, &IdentifyOptions { method: m, full_outputs: false, ..Default::default() });
+        a.seconds += t0.elapsed().as_secs_f64();
+        let Ok(cal) = res else {
+            a.failures += 1;
+            continue;
+        };
+        for j in 0..n {
+            let tl = s.truth.chain.joints[j].line;
+            let el = cal.chain.joints[j].line;
+            let d = angle_between(&tl.dir, &el.dir);
+            let pe = if robot.joints[j] == crate::kin::JointKind::Prismatic { 0.0 } else { el.distance(&tl.foot(&at)) };
+            a.dir2[j] += d * d;
+            a.pos2[j] += pe * pe;
+            *a.hdir[j].entry(bin_of(d)).or_insert(0) += 1;
+            *a.hpos[j].entry(bin_of(pe)).or_insert(0) += 1;
+            if let Some((cov, blocks)) = &bound {
+                if let (Some(id), true) = (blocks[j], true) {
+                    if let Some(c) = cov.block(id, id) {
+                        let sd = axis_std(robot.joints[j], &c, tl.dir.dot(&(at - tl.point)));
+                        a.bdir2[j] += sd.direction.unwrap_or(0.0).powi(2);
+                        a.bpos2[j] += sd.point.unwrap_or(0.0).powi(2);
+                    }
+                }
+            }
+        }
+        let te: f64 =
+            cal.targets.iter().zip(&s.truth.targets).map(|((_, e), t)| (e - t).norm_squared()).sum::<f64>() / s.truth.targets.len() as f64;
+        a.target2 += te;
+        let model = Model { chain: cal.chain.clone(), reference_q: cal.reference_q.clone(), targets: cal.targets.clone() };
+        let (mut v2, mut vn) = (0.0, 0usize);
+        for vp in &s.validation.poses {
+            let q = vp.q.as_ref().expect("validation has readings");
+            for (t, pt) in vp.points.iter().enumerate() {
+                if let (Some(pt), Some(pred)) = (pt, model.predict(q, &s.validation.targets[t])) {
+                    v2 += (pred - pt.pos).norm_squared();
+                    vn += 1;
+                }
+            }
+        }
+        a.val2 += if vn > 0 { v2 / vn as f64 } else { 0.0 };
+    }
+}
+
+/// Runs the blocks of shard `shard` = (I, N), in parallel over blocks,
+/// calling `progress` with the number of trials done.
+pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize), progress: &(dyn Fn(usize) + Sync)) -> Result<Partials> {
+    cfg.validate()?;
+    let robot = robot_of(cfg, file_robot)?;
+    let methods = cfg.methods()?;
+    let points = cfg.points();
+    let nblocks = cfg.trials.div_ceil(BLOCK);
+    let work: Vec<(usize, usize)> =
+        (0..points.len()).flat_map(|g| (0..nblocks).map(move |b| (g, b))).filter(|(g, b)| (g * nblocks + b) % shard.1 == shard.0).collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<(usize, usize, Vec<Agg>)> = work
+        .par_iter()
+        .map(|&(g, b)| {
+            let mut aggs = vec![Agg::default(); methods.len()];
+            for i in b * BLOCK..((b + 1) * BLOCK).min(cfg.trials) {
+                trial(&robot, &points[g], trial_seed(cfg.seed, g, i), &methods, cfg.validation_poses, &mut aggs);
+                progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
+            }
+            (g, b, aggs)
+        })
+        .collect();
+    let mut blocks = Vec::new();
+    for (g, b, aggs) in results {
+        for (k, a) in aggs.into_iter().enumerate() {
+            blocks.push((g, k, b, a));
+        }
+    }
+    Ok(Partials { config: Some(cfg.clone()), shard, blocks })
+}
+
+/// Trials a shard will run.
+pub fn shard_trials(cfg: &StudyConfig, shard: (usize, usize)) -> usize {
+    let nblocks = cfg.trials.div_ceil(BLOCK);
+    (0..cfg.points().len() * nblocks).filter(|w| w % shard.1 == shard.0).map(|w| (cfg.trials - (w % nblocks) * BLOCK).min(BLOCK)).sum()
+}
+
+/// Folds block partials (from one run or many shards) in block order.
+/// Refuses missing or repeated blocks.
+pub fn merge(cfg: &StudyConfig, parts: &[Partials]) -> Result<Vec<Vec<Agg>>> {
+    let points = cfg.points().len();
+    let methods = cfg.methods()?.len();
+    let nblocks = cfg.trials.div_ceil(BLOCK);
+    let mut table: BTreeMap<(usize, usize, usize), &Agg> = BTreeMap::new();
+    for p in parts {
+        for (g, k, b, a) in &p.blocks {
+            if table.insert((*g, *k, *b), a).is_some() {
+                return Err(Error::Options(format!("block {b} of grid point {g} appears in two shards")));
+            }
+        }
+    }
+    let mut out = vec![vec![Agg::default(); methods]; points];
+    for g in 0..points {
+        for k in 0..methods {
+            for b in 0..nblocks {
+                let a = table
+                    .get(&(g, k, b))
+                    .ok_or_else(|| Error::Options(format!("block {b} of grid point {g} is missing: merge every shard of the study")))?;
+                out[g][k].fold(a);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The study table as CSV: one row per grid point × estimator (no timings:
+/// they are not reproducible).
+pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
+    let methods = cfg.methods().unwrap_or_default();
+    let mut s = String::from("noise,range_deg,poses,targets,target_distance_mm,outlier_fraction,readings,estimator,trials,failures");
+    for j in 1..=n_axes {
+        s.push_str(&format!(",dir_rms_urad_{j},dir_p95_urad_{j},dir_bound_urad_{j},dir_ratio_{j},pos_rms_mm_{j},pos_p95_mm_{j},pos_bound_mm_{j},pos_ratio_{j}"));
+    }
+    s.push_str(",mean_dir_ratio,mean_pos_ratio,target_rms_mm,validation_rms_mm\n");
+    for (g, p) in cfg.points().iter().enumerate() {
+        for (k, m) in methods.iter().enumerate() {
+            let a = &aggs[g][k];
+            s.push_str(&format!(
+                "{},{},{},{},{},{},{},{},{},{}",
+                p.noise_label(),
+                p.range_deg,
+                p.poses,
+                p.targets,
+                p.target_distance,
+                p.outlier_fraction,
+                p.readings,
+                m.name(),
+                a.trials,
+                a.failures
+            ));
+            let (mut dr, mut pr, mut nr) = (0.0, 0.0, 0);
+            for j in 0..n_axes.min(a.dir2.len()) {
+                let (d, db, pp, pb) = (a.dir_rms(j), a.dir_bound(j), a.pos_rms(j), a.pos_bound(j));
+                let ratio = |x: f64, b: f64| if b > 0.0 { x / b } else { f64::NAN };
+                s.push_str(&format!(
+                    ",{:.6e},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6}",
+                    d * 1e6,
+                    a.dir_p95(j) * 1e6,
+                    db * 1e6,
+                    ratio(d, db),
+                    pp,
+                    a.pos_p95(j),
+                    pb,
+                    ratio(pp, pb)
+                ));
+                if db > 0.0 {
+                    dr += d / db;
+                    pr += if pb > 0.0 { pp / pb } else { 0.0 };
+                    nr += 1;
+                }
+            }
+            let nrf = nr.max(1) as f64;
+            s.push_str(&format!(",{:.6},{:.6},{:.6e},{:.6e}\n", dr / nrf, pr / nrf, a.target_rms(), a.validation_rms()));
+        }
+    }
+    s
+}
+
+/// A Markdown summary: per grid point and estimator, the mean ratio to the
+/// bound over the axes, the worst axis, validation RMS, failures, time.
+pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
+    let methods = cfg.methods().unwrap_or_default();
+    let mut s = format!("# axcal study\n\nrobot `{}`, {} trials per grid point, seed {}; errors per axis: direction (µrad), position (mm) at the targets' centroid; ratio = RMS error / Cramér–Rao bound.\n\n", cfg.robot_file.as_deref().unwrap_or(&cfg.robot), cfg.trials, cfg.seed);
+    s.push_str("| noise | range (deg) | poses | targets | outliers | readings | estimator | mean ratio dir | mean ratio pos | worst dir RMS (µrad) | worst pos RMS (mm) | validation RMS (mm) | failures | ms / trial |\n|---|---:|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    for (g, p) in cfg.points().iter().enumerate() {
+        for (k, m) in methods.iter().enumerate() {
+            let a = &aggs[g][k];
+            let nax = n_axes.min(a.dir2.len());
+            let ratios: Vec<(f64, f64)> = (0..nax)
+                .filter(|&j| a.dir_bound(j) > 0.0)
+                .map(|j| (a.dir_rms(j) / a.dir_bound(j), if a.pos_bound(j) > 0.0 { a.pos_rms(j) / a.pos_bound(j) } else { 0.0 }))
+                .collect();
+            let mean = |f: fn(&(f64, f64)) -> f64| {
+                if ratios.is_empty() {
+                    f64::NAN
+                } else {
+                    ratios.iter().map(f).sum::<f64>() / ratios.len() as f64
+                }
+            };
+            let wd = (0..nax).map(|j| a.dir_rms(j)).fold(0.0f64, f64::max);
+            let wp = (0..nax).map(|j| a.pos_rms(j)).fold(0.0f64, f64::max);
+            s.push_str(&format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.5} | {:.4} | {} | {:.2} |\n",
+                p.noise_label(),
+                p.range_deg,
+                p.poses,
+                p.targets,
+                p.outlier_fraction,
+                p.readings,
+                m.name(),
+                mean(|r| r.0),
+                mean(|r| r.1),
+                wd * 1e6,
+                wp,
+                a.validation_rms(),
+                a.failures,
+                1e3 * a.seconds / a.trials.max(1) as f64
+            ));
+        }
+    }
+    s
+}
