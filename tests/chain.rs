@@ -341,3 +341,51 @@ fn quoted_uncertainties_are_honest() {
     assert!((0.9..1.1).contains(&rms_z), "{rms_z}");
     let _ = (Vec3::zeros(), JointKind::Revolute);
 }
+
+/// Without readings every sweep starts at home: a sweep measured after the
+/// robot moved by 1 mm is named in a warning ("was the robot moved?"), or
+/// refused with the flag.
+#[test]
+fn moved_home_is_reported() {
+    let robot = presets::industrial6();
+    let mut s = simulate(&robot, &SimOptions { seed: 6, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() });
+    let sw = s.dataset.sweeps[3].clone();
+    for &p in &sw.poses {
+        for pt in s.dataset.poses[p].points.iter_mut().flatten() {
+            pt.pos += Vec3::new(1.0, 0.0, 0.0);
+        }
+    }
+    let cal = identify(&s.robot, &s.dataset, &opts(Method::Chain)).unwrap();
+    assert!(cal.warnings.iter().any(|w| w.contains("sweep '4'") && w.contains("moved")), "{:?}", cal.warnings);
+    let e = identify(&s.robot, &s.dataset, &IdentifyOptions { refuse_moved_home: true, ..opts(Method::Chain) }).unwrap_err();
+    assert!(e.to_string().contains("sweep '4'"), "{e}");
+}
+
+/// Free poses in which joint 6 never moves: axis 6 cannot be identified.
+/// The fit still succeeds (exit 0) and says so in a sentence naming it.
+#[test]
+fn unidentifiable_axis_is_named() {
+    let robot = presets::industrial6();
+    let mut s = simulate(&robot, &SimOptions { seed: 9, readings: true, validation_poses: 120, ..Default::default() });
+    // Re-measure the free poses with joint 6 held at zero.
+    for p in s.validation.poses.iter_mut() {
+        let q = p.q.as_mut().unwrap();
+        q[5] = 0.0;
+        for (t, pt) in p.points.iter_mut().enumerate() {
+            pt.as_mut().unwrap().pos = s.truth.chain_zero.predict(q, &s.truth.targets_zero[t]);
+        }
+    }
+    let cal = identify(&s.robot, &s.validation, &opts(Method::Chain)).unwrap();
+    let id = cal.identifiability.as_ref().unwrap();
+    assert!(!id.unidentifiable.is_empty(), "a null space is reported");
+    assert_eq!(
+        id.unidentifiable,
+        vec!["the data cannot identify axis 6 at all (4 parameters) (does joint 6 move in these data?)".to_string()]
+    );
+    assert!(cal.warnings.iter().any(|w| w.contains("cannot identify axis 6")));
+    // Everything else is still recovered exactly.
+    let at = centroid(&s.truth.targets_zero);
+    for (j, (d, p)) in axis_errors(&s.truth.chain_zero, &cal.chain, &at).into_iter().enumerate().take(5) {
+        assert!(d < 1e-7 && p < 1e-5, "joint {}: {d:e} {p:e}", j + 1);
+    }
+}

@@ -7,7 +7,7 @@ use super::{AxisStd, DhStd, Identifiability};
 use crate::geom::{wrap_pi, AxisLine, Vec3};
 use crate::kin::{dh_from_chain, Chain, JointKind};
 use crate::nlls::Manifold;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 /// Moves a line's point to the foot of `at` (where the axis matters), and
 /// returns the signed distance moved along the line.
@@ -40,18 +40,7 @@ pub fn identifiability(r: &Refined) -> Identifiability {
     let o1 = if l > 0 && last > 0.0 { (sv.iter().map(|v| v.ln()).sum::<f64>() / l as f64).exp() / m.sqrt() } else { 0.0 };
     let o5 = if last > 0.0 { 1.0 / sv.iter().map(|v| 1.0 / v).sum::<f64>() } else { 0.0 };
     let observability = [o1, if first > 0.0 { last / first } else { 0.0 }, last, if first > 0.0 { last * last / first } else { 0.0 }, o5];
-    let unidentifiable = r
-        .covariance
-        .null_space
-        .iter()
-        .map(|v| {
-            let mut parts: Vec<(f64, &str)> =
-                v.iter().zip(&r.coordinate_names).map(|(c, n)| (c * c, n.as_str())).filter(|(w, _)| *w > 0.05).collect();
-            parts.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let list: Vec<String> = parts.iter().map(|(w, n)| format!("{n} ({:.0}%)", 100.0 * w)).collect();
-            format!("the data cannot identify this combination: {}", list.join(", "))
-        })
-        .collect();
+    let unidentifiable = name_null_space(r);
     Identifiability {
         condition_number: r.covariance.condition_number(),
         singular_values: sv,
@@ -60,6 +49,54 @@ pub fn identifiability(r: &Refined) -> Identifiability {
         num_residuals: r.covariance.num_residuals,
         num_parameters: r.covariance.num_parameters,
     }
+}
+
+/// The parameter block a coordinate name belongs to: "axis 6", "target S1".
+fn block_name(coord: &str) -> String {
+    if let Some(rest) = coord.strip_prefix("target ") {
+        return format!("target {}", rest.rsplit_once(' ').map_or(rest, |x| x.0));
+    }
+    coord.split(" direction").next().unwrap_or(coord).split(" position").next().unwrap_or(coord).to_string()
+}
+
+/// Plain sentences for the null space: a parameter block wholly inside it
+/// (all four coordinates of an axis, say) is named once with a hint; the
+/// rest of the null space is named as combinations of coordinates.
+fn name_null_space(r: &Refined) -> Vec<String> {
+    let null = &r.covariance.null_space;
+    if null.is_empty() {
+        return Vec::new();
+    }
+    let n = r.coordinate_names.len();
+    let mut proj = DMatrix::<f64>::zeros(n, n);
+    for v in null {
+        proj += v * v.transpose();
+    }
+    let mut out = Vec::new();
+    let mut covered = vec![false; n];
+    let mut whole = 0;
+    for (_, off, t) in &r.covariance.blocks {
+        let frac = (0..*t).map(|k| proj[(off + k, off + k)]).sum::<f64>() / *t as f64;
+        if frac > 0.99 {
+            let name = block_name(&r.coordinate_names[*off]);
+            let hint = name.strip_prefix("axis ").map_or(String::new(), |j| format!(" (does joint {j} move in these data?)"));
+            out.push(format!("the data cannot identify {name} at all ({t} parameters){hint}"));
+            (0..*t).for_each(|k| covered[off + k] = true);
+            whole += t;
+        }
+    }
+    // The null dimensions that whole blocks do not explain, as combinations.
+    let mut rest: Vec<(f64, &DVector<f64>)> =
+        null.iter().map(|v| ((0..n).filter(|&i| !covered[i]).map(|i| v[i] * v[i]).sum::<f64>(), v)).filter(|x| x.0 > 0.05).collect();
+    rest.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (_, v) in rest.into_iter().take(null.len().saturating_sub(whole)) {
+        let mut parts: Vec<(f64, &str)> =
+            (0..n).filter(|&i| !covered[i]).map(|i| (v[i] * v[i], r.coordinate_names[i].as_str())).filter(|(w, _)| *w > 0.05).collect();
+        parts.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let list: Vec<String> = parts.iter().map(|(w, nm)| format!("{nm} ({:.0}%)", 100.0 * w)).collect();
+        out.push(format!("the data cannot identify this combination: {}", list.join(", ")));
+    }
+    out
 }
 
 /// DH 1σ by central differences of the DH conversion over every axis'
