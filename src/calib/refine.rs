@@ -427,9 +427,15 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         }
         let (norms, dof) = all_norms(ds, robot, &est, scope);
         let s0 = robust_sigma(&norms, dof);
-        let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
-        summaries.push(solve(&mut b.problem, &loose)?);
-        est = read_back(&b, &est, ds, robot);
+        // The robust stage is for data with outliers: when no point of the
+        // least-squares fit lies beyond the rejection threshold (judged on
+        // its own circle, immune to the pull of an outlier), it would keep
+        // every point, and the rounds below start from the same place.
+        if !select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
+            let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
+            summaries.push(solve(&mut b.problem, &loose)?);
+            est = read_back(&b, &est, ds, robot);
+        }
     }
     let mut last: Option<Built> = None;
     for _ in 0..opts.max_rounds.max(1) {

@@ -121,6 +121,42 @@ impl Manifold {
         }
     }
 
+    /// `out = ja · ∂(x ⊞ δ)/∂δ|₀ · scale` for an m × ambient Jacobian `ja`
+    /// (row-major), without forming the plus-Jacobian: for S² and lines it is
+    /// a product with the two tangent basis vectors, for ℝⁿ a copy.
+    pub fn project_jacobian(&self, x: &[f64], ja: &[f64], m: usize, scale: f64, out: &mut [f64]) {
+        match self {
+            Manifold::Euclidean(_) => out.iter_mut().zip(ja).for_each(|(o, a)| *o = a * scale),
+            Manifold::UnitVector3 => {
+                let (b1, b2) = tangent_basis(&v3(x));
+                for r in 0..m {
+                    let row = &ja[r * 3..r * 3 + 3];
+                    out[r * 2] = (row[0] * b1.x + row[1] * b1.y + row[2] * b1.z) * scale;
+                    out[r * 2 + 1] = (row[0] * b2.x + row[1] * b2.y + row[2] * b2.z) * scale;
+                }
+            }
+            Manifold::Line => {
+                let (b1, b2) = tangent_basis(&v3(&x[3..]));
+                for r in 0..m {
+                    let row = &ja[r * 6..r * 6 + 6];
+                    out[r * 4] = (row[3] * b1.x + row[4] * b1.y + row[5] * b1.z) * scale;
+                    out[r * 4 + 1] = (row[3] * b2.x + row[4] * b2.y + row[5] * b2.z) * scale;
+                    out[r * 4 + 2] = (row[0] * b1.x + row[1] * b1.y + row[2] * b1.z) * scale;
+                    out[r * 4 + 3] = (row[0] * b2.x + row[1] * b2.y + row[2] * b2.z) * scale;
+                }
+            }
+            Manifold::Rotation => {
+                let mut pj = [0.0; 12];
+                self.plus_jacobian(x, &mut pj);
+                for r in 0..m {
+                    for c in 0..3 {
+                        out[r * 3 + c] = (0..4).map(|k| ja[r * 4 + k] * pj[k * 3 + c]).sum::<f64>() * scale;
+                    }
+                }
+            }
+        }
+    }
+
     /// `∂(x ⊞ δ)/∂δ` at δ = 0, ambient × tangent, row-major.
     pub fn plus_jacobian(&self, x: &[f64], out: &mut [f64]) {
         out.iter_mut().for_each(|v| *v = 0.0);

@@ -291,19 +291,6 @@ pub(crate) struct Linearized<'a> {
 /// correction (Triggs), and calls `f` with each. Returns the cost, or None
 /// when a residual cannot be evaluated.
 pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
-    // Plus-Jacobians once per parameter block, in one flat buffer.
-    let mut pj_off = vec![usize::MAX; p.params.len()];
-    let mut pj_all = Vec::new();
-    for (bi, (b, v)) in p.params.iter().zip(x).enumerate() {
-        if matches!(layout.slots[bi], Slot::Const) {
-            continue;
-        }
-        let len = b.manifold.ambient_size() * b.manifold.tangent_size();
-        pj_off[bi] = pj_all.len();
-        pj_all.resize(pj_all.len() + len, 0.0);
-        let o = pj_off[bi];
-        b.manifold.plus_jacobian(v, &mut pj_all[o..o + len]);
-    }
     let mut cost = 0.0;
     let mut jac_amb: Vec<Vec<f64>> = Vec::new();
     // Tangent Jacobians: a pool reused across residual blocks (no allocation per block).
@@ -348,12 +335,11 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
         };
         let mut used = 0;
         for (k, q) in rb.params.iter().enumerate() {
-            if pj_off[q.0] == usize::MAX {
+            if matches!(layout.slots[q.0], Slot::Const) {
                 continue;
             }
             let man = p.params[q.0].manifold;
             let (a, t) = (man.ambient_size(), man.tangent_size());
-            let pj = &pj_all[pj_off[q.0]..pj_off[q.0] + a * t];
             let ja = &mut jac_amb[k];
             rb.whitening.apply(ja, m);
             if alpha_s != 0.0 {
@@ -373,15 +359,7 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
             let jt = &mut slot.1;
             jt.clear();
             jt.resize(m * t, 0.0);
-            for rr in 0..m {
-                for c in 0..t {
-                    let mut acc = 0.0;
-                    for kk in 0..a {
-                        acc += ja[rr * a + kk] * pj[kk * t + c];
-                    }
-                    jt[rr * t + c] = acc * sqrt_rho1;
-                }
-            }
+            man.project_jacobian(&x[q.0], ja, m, sqrt_rho1, jt);
             used += 1;
         }
         r.iter_mut().for_each(|v| *v *= scale_r);
@@ -504,13 +482,13 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Opti
                     }
                     _ => continue,
                 };
-                for ia in 0..ta {
-                    for ib in 0..tb {
-                        let mut acc = 0.0;
-                        for rr in 0..m {
-                            acc += ja[rr * ta + ia] * jb[rr * tb + ib];
+                // dst block += Σ_rows ja_rowᵀ ⊗ jb_row (outer products over slices).
+                for (ra, rb) in ja.chunks_exact(ta).zip(jb.chunks_exact(tb)).take(m) {
+                    for (ia, &va) in ra.iter().enumerate() {
+                        let o = (r0 + ia) * stride + c0;
+                        for (d, &vb) in dst[o..o + tb].iter_mut().zip(rb) {
+                            *d += va * vb;
                         }
-                        dst[(r0 + ia) * stride + c0 + ib] += acc;
                     }
                 }
             }
