@@ -24,6 +24,9 @@ pub struct Args {
     /// Without readings: refuse, instead of warning, when a sweep's home moved.
     #[arg(long)]
     refuse_moved_home: bool,
+    /// Linearise in parallel (rayon); identical results.
+    #[arg(long)]
+    parallel: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -35,7 +38,10 @@ pub fn run(a: Args) -> Result<()> {
     check_not_input(&a.out, &[&a.robot, &a.measurements])?;
     let robot = read_robot(&a.robot)?;
     let ds = read_measurements(&a.measurements, &robot)?;
-    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
+    let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
+    // Off by default: on 2 cores it measured 5-10 % slower at 7,200 points
+    // (docs/benchmarks.md); the results are the same bits either way.
+    opts.refine.solver.parallel = a.parallel;
     let cal = identify(&robot, &ds, &opts)?;
     let noise_model = robot.tracker.is_some() || ds.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()));
     let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model)?;

@@ -86,7 +86,7 @@ impl Covariance {
 pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
     let layout = Layout::new(p, true)?;
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
-    let (cost, n) = build_normal(p, &layout, &x)
+    let (cost, n) = build_normal(p, &layout, &x, false)
         .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
     let ng = layout.n_global;
     let mut s = n.a_matrix();

@@ -14,6 +14,7 @@ use super::problem::{ParamId, Problem};
 use crate::error::{Error, Result};
 use crate::linalg;
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
 /// How the linear system of each iteration is solved.
@@ -43,6 +44,10 @@ pub struct Options {
     /// A step is accepted when actual/predicted decrease exceeds this.
     pub min_relative_decrease: f64,
     pub linear_solver: LinearSolver,
+    /// Linearise residual blocks in parallel (rayon). The blocks are summed
+    /// in a fixed chunk order either way, so results are bit-identical to
+    /// the serial run; worth it from a few thousand residual blocks.
+    pub parallel: bool,
 }
 
 impl Default for Options {
@@ -58,6 +63,7 @@ impl Default for Options {
             max_diagonal: 1e32,
             min_relative_decrease: 1e-3,
             linear_solver: LinearSolver::Schur,
+            parallel: false,
         }
     }
 }
@@ -215,7 +221,17 @@ pub(crate) struct Layout {
     pub n_elim: usize,
     /// Per residual block, per parameter: row of that (global) block inside B_e.
     pub res_brow: Vec<Vec<usize>>,
+    /// Residual blocks in chunks of about [`CHUNK`]; all residuals of one
+    /// eliminated block are in one chunk.
+    pub chunks: Vec<Vec<usize>>,
+    /// Eliminated blocks in storage order: chunk by chunk.
+    pub e_order: Vec<usize>,
+    /// Per chunk, the range of `e_order` it owns.
+    pub chunk_e: Vec<std::ops::Range<usize>>,
 }
+
+/// Residual blocks per chunk of the (parallel or serial) linearisation.
+pub const CHUNK: usize = 256;
 
 impl Layout {
     pub fn new(p: &Problem, schur: bool) -> Result<Layout> {
@@ -272,7 +288,35 @@ impl Layout {
                     .collect()
             })
             .collect();
-        Ok(Layout { slots, n_global, elim, n_elim, res_brow })
+        // Chunks: a residual joins the chunk of its eliminated block if that
+        // block already has one, else the current chunk.
+        let mut chunks: Vec<Vec<usize>> = vec![Vec::new()];
+        let mut e_chunk = vec![usize::MAX; elim.len()];
+        for (i, e) in res_elim.iter().enumerate() {
+            match e.map(|e| (e, e_chunk[e])) {
+                Some((_, c)) if c != usize::MAX => chunks[c].push(i),
+                other => {
+                    if chunks.last().is_some_and(|c| c.len() >= CHUNK) {
+                        chunks.push(Vec::new());
+                    }
+                    let cur = chunks.len() - 1;
+                    if let Some((e, _)) = other {
+                        e_chunk[e] = cur;
+                    }
+                    chunks[cur].push(i);
+                }
+            }
+        }
+        let mut e_order = Vec::with_capacity(elim.len());
+        let mut chunk_e = Vec::with_capacity(chunks.len());
+        for k in 0..chunks.len() {
+            let start = e_order.len();
+            e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == k));
+            chunk_e.push(start..e_order.len());
+        }
+        // blocks touched by no residual: stored last, owned by no chunk
+        e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
+        Ok(Layout { slots, n_global, elim, n_elim, res_brow, chunks, e_order, chunk_e })
     }
 
     pub fn n_total(&self) -> usize {
@@ -290,7 +334,19 @@ pub(crate) struct Linearized<'a> {
 /// Evaluates every residual block at `x`, applying whitening and the loss
 /// correction (Triggs), and calls `f` with each. Returns the cost, or None
 /// when a residual cannot be evaluated.
-pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
+pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
+    let all: Vec<usize> = (0..p.residuals.len()).collect();
+    linearize_some(p, layout, x, &all, f)
+}
+
+/// [`linearize`] over the residual blocks `indices`, in that order.
+pub(crate) fn linearize_some(
+    p: &Problem,
+    layout: &Layout,
+    x: &[Vec<f64>],
+    indices: &[usize],
+    mut f: impl FnMut(usize, Linearized<'_>),
+) -> Option<f64> {
     let mut cost = 0.0;
     let mut jac_amb: Vec<Vec<f64>> = Vec::new();
     // Tangent Jacobians: a pool reused across residual blocks (no allocation per block).
@@ -298,7 +354,8 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
     let mut r = Vec::new();
     let mut ps: Vec<&[f64]> = Vec::new();
     let mut rtj = Vec::new();
-    for (i, rb) in p.residuals.iter().enumerate() {
+    for &i in indices {
+        let rb = &p.residuals[i];
         let m = rb.cost.num_residuals();
         r.clear();
         r.resize(m, 0.0);
@@ -369,23 +426,30 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], mut f: imp
 }
 
 /// Cost at `x` without Jacobians.
-pub(crate) fn evaluate_cost(p: &Problem, x: &[Vec<f64>]) -> Option<f64> {
-    let mut cost = 0.0;
-    let mut r = Vec::new();
-    let mut ps: Vec<&[f64]> = Vec::new();
-    for rb in &p.residuals {
-        let m = rb.cost.num_residuals();
-        r.clear();
-        r.resize(m, 0.0);
-        ps.clear();
-        ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
-        if !rb.cost.evaluate(&ps, &mut r, None) || r.iter().any(|v| !v.is_finite()) {
-            return None;
+pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<f64> {
+    let chunk_cost = |idx: &Vec<usize>| -> Option<f64> {
+        let mut cost = 0.0;
+        let mut r = Vec::new();
+        let mut ps: Vec<&[f64]> = Vec::new();
+        for &i in idx {
+            let rb = &p.residuals[i];
+            let m = rb.cost.num_residuals();
+            r.clear();
+            r.resize(m, 0.0);
+            ps.clear();
+            ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
+            if !rb.cost.evaluate(&ps, &mut r, None) || r.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            rb.whitening.apply(&mut r, m);
+            cost += 0.5 * rb.loss.evaluate(r.iter().map(|v| v * v).sum())[0];
         }
-        rb.whitening.apply(&mut r, m);
-        cost += 0.5 * rb.loss.evaluate(r.iter().map(|v| v * v).sum())[0];
-    }
-    Some(cost)
+        Some(cost)
+    };
+    let parts: Vec<Option<f64>> =
+        if parallel { layout.chunks.par_iter().map(chunk_cost).collect() } else { layout.chunks.iter().map(chunk_cost).collect() };
+    // summed in chunk order: the same bits serial or parallel
+    parts.into_iter().sum()
 }
 
 /// The normal equations in Schur-ready blocks, stored flat: `a` (n_G × n_G,
@@ -406,15 +470,18 @@ pub(crate) struct Normal {
 impl Normal {
     fn new(layout: &Layout) -> Normal {
         let ng = layout.n_global;
-        let (mut c_off, mut ge_off, mut b_off) = (Vec::new(), Vec::new(), Vec::new());
+        let ne = layout.elim.len();
+        let (mut c_off, mut ge_off, mut b_off) = (vec![0; ne], vec![0; ne], vec![0; ne]);
         let (mut nc, mut nge, mut nb) = (0, 0, 0);
-        for e in &layout.elim {
-            c_off.push(nc);
-            ge_off.push(nge);
-            b_off.push(nb);
-            nc += e.t * e.t;
-            nge += e.t;
-            nb += e.rows.len() * e.t;
+        // Chunk by chunk, so that every chunk owns contiguous ranges.
+        for &e in &layout.e_order {
+            let blk = &layout.elim[e];
+            c_off[e] = nc;
+            ge_off[e] = nge;
+            b_off[e] = nb;
+            nc += blk.t * blk.t;
+            nge += blk.t;
+            nb += blk.rows.len() * blk.t;
         }
         Normal { ng, a: vec![0.0; ng * ng], g: vec![0.0; ng], c: vec![0.0; nc], ge: vec![0.0; nge], b: vec![0.0; nb], c_off, ge_off, b_off }
     }
@@ -439,10 +506,30 @@ impl Normal {
     }
 }
 
-pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+/// Where a chunk accumulates: its own A and g (summed over chunks in chunk
+/// order afterwards) and its eliminated blocks' C, g_e, B (owned outright).
+struct ChunkSink<'a> {
+    a: Vec<f64>,
+    g: Vec<f64>,
+    c: &'a mut [f64],
+    ge: &'a mut [f64],
+    b: &'a mut [f64],
+    c0: usize,
+    ge0: usize,
+    b0: usize,
+}
+
+fn accumulate_chunk(
+    p: &Problem,
+    layout: &Layout,
+    n_offs: (&[usize], &[usize], &[usize]),
+    x: &[Vec<f64>],
+    idx: &[usize],
+    sink: &mut ChunkSink<'_>,
+) -> Option<f64> {
     let ng = layout.n_global;
-    let mut n = Normal::new(layout);
-    let cost = linearize(p, layout, x, |i, lin| {
+    let (c_off, ge_off, b_off) = n_offs;
+    linearize_some(p, layout, x, idx, |i, lin| {
         let rb = &p.residuals[i];
         let m = lin.residual.len();
         let r = lin.residual;
@@ -458,8 +545,8 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Opti
                     acc += ja[rr * ta + c] * r[rr];
                 }
                 match slot_a {
-                    Slot::Global { off, .. } => n.g[off + c] += acc,
-                    Slot::Elim { e, .. } => n.ge[n.ge_off[e] + c] += acc,
+                    Slot::Global { off, .. } => sink.g[off + c] += acc,
+                    Slot::Elim { e, .. } => sink.ge[ge_off[e] - sink.ge0 + c] += acc,
                     Slot::Const => {}
                 }
             }
@@ -471,14 +558,14 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Opti
                 };
                 // (target slice, its row stride, row offset, column offset)
                 let (dst, stride, r0, c0): (&mut [f64], usize, usize, usize) = match (slot_a, slot_b) {
-                    (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => (&mut n.a[..], ng, oa, ob),
+                    (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => (&mut sink.a[..], ng, oa, ob),
                     (Slot::Global { .. }, Slot::Elim { e, .. }) => {
-                        let (o, len) = (n.b_off[e], layout.elim[e].rows.len() * tb);
-                        (&mut n.b[o..o + len], tb, layout.res_brow[i][*ka], 0)
+                        let (o, len) = (b_off[e] - sink.b0, layout.elim[e].rows.len() * tb);
+                        (&mut sink.b[o..o + len], tb, layout.res_brow[i][*ka], 0)
                     }
                     (Slot::Elim { e, .. }, Slot::Elim { .. }) => {
-                        let o = n.c_off[e];
-                        (&mut n.c[o..o + tb * tb], tb, 0, 0)
+                        let o = c_off[e] - sink.c0;
+                        (&mut sink.c[o..o + tb * tb], tb, 0, 0)
                     }
                     _ => continue,
                 };
@@ -493,7 +580,71 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>]) -> Opti
                 }
             }
         }
-    })?;
+    })
+}
+
+pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<(f64, Normal)> {
+    let ng = layout.n_global;
+    let mut n = Normal::new(layout);
+    // Split the eliminated storage into the chunks' contiguous ranges.
+    let ranges: Vec<(usize, usize, usize, usize, usize, usize)> = layout
+        .chunk_e
+        .iter()
+        .map(|r| {
+            let span = |off: &[usize], size: &dyn Fn(usize) -> usize| -> (usize, usize) {
+                match (layout.e_order[r.clone()].first(), layout.e_order[r.clone()].last()) {
+                    (Some(&f), Some(&l)) => (off[f], off[l] + size(l)),
+                    _ => (0, 0),
+                }
+            };
+            let (c0, c1) = span(&n.c_off, &|e| layout.elim[e].t * layout.elim[e].t);
+            let (g0, g1) = span(&n.ge_off, &|e| layout.elim[e].t);
+            let (b0, b1) = span(&n.b_off, &|e| layout.elim[e].rows.len() * layout.elim[e].t);
+            (c0, c1, g0, g1, b0, b1)
+        })
+        .collect();
+    let offs = (n.c_off.clone(), n.ge_off.clone(), n.b_off.clone());
+    let results: Vec<Option<(f64, Vec<f64>, Vec<f64>)>> = {
+        let (mut c_rest, mut g_rest, mut b_rest) = (&mut n.c[..], &mut n.ge[..], &mut n.b[..]);
+        let (mut c_pos, mut g_pos, mut b_pos) = (0, 0, 0);
+        let mut sinks = Vec::with_capacity(ranges.len());
+        for &(c0, c1, g0, g1, b0, b1) in &ranges {
+            // empty chunks own empty ranges at the current position
+            let (c0, c1) = if c1 > c0 { (c0, c1) } else { (c_pos, c_pos) };
+            let (g0, g1) = if g1 > g0 { (g0, g1) } else { (g_pos, g_pos) };
+            let (b0, b1) = if b1 > b0 { (b0, b1) } else { (b_pos, b_pos) };
+            let (_, cr) = std::mem::take(&mut c_rest).split_at_mut(c0 - c_pos);
+            let (cm, cr) = cr.split_at_mut(c1 - c0);
+            let (_, gr) = std::mem::take(&mut g_rest).split_at_mut(g0 - g_pos);
+            let (gm, gr) = gr.split_at_mut(g1 - g0);
+            let (_, br) = std::mem::take(&mut b_rest).split_at_mut(b0 - b_pos);
+            let (bm, br) = br.split_at_mut(b1 - b0);
+            c_rest = cr;
+            g_rest = gr;
+            b_rest = br;
+            (c_pos, g_pos, b_pos) = (c1, g1, b1);
+            sinks.push(ChunkSink { a: Vec::new(), g: Vec::new(), c: cm, ge: gm, b: bm, c0, ge0: g0, b0 });
+        }
+        let run = |(idx, mut sink): (&Vec<usize>, ChunkSink<'_>)| -> Option<(f64, Vec<f64>, Vec<f64>)> {
+            sink.a = vec![0.0; ng * ng];
+            sink.g = vec![0.0; ng];
+            let cost = accumulate_chunk(p, layout, (&offs.0, &offs.1, &offs.2), x, idx, &mut sink)?;
+            Some((cost, std::mem::take(&mut sink.a), std::mem::take(&mut sink.g)))
+        };
+        if parallel {
+            layout.chunks.par_iter().zip(sinks.into_par_iter()).map(run).collect()
+        } else {
+            layout.chunks.iter().zip(sinks).map(run).collect()
+        }
+    };
+    // Sum the chunks' A, g and cost in chunk order: the same bits either way.
+    let mut cost = 0.0;
+    for r in results {
+        let (c, a, g) = r?;
+        cost += c;
+        n.a.iter_mut().zip(&a).for_each(|(x, y)| *x += y);
+        n.g.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
+    }
     Some((cost, n))
 }
 
@@ -672,7 +823,7 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
         num_eliminated_parameters: layout.n_elim,
         total_time: Duration::ZERO,
     };
-    let Some((mut cost, mut normal)) = build_normal(problem, &layout, &x) else {
+    let Some((mut cost, mut normal)) = build_normal(problem, &layout, &x, opts.parallel) else {
         summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
         summary.total_time = start.elapsed();
         return Ok(summary);
@@ -745,7 +896,7 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
             + normal.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
         let model = -(g_dot + 0.5 * quad(&normal, &layout, &step));
         summary.residual_evaluations += 1;
-        let new_cost = evaluate_cost(problem, &x_new);
+        let new_cost = evaluate_cost(problem, &layout, &x_new, opts.parallel);
         let (accepted, ratio) = match new_cost {
             Some(c) if model > 0.0 => {
                 let r = (cost - c) / model;
@@ -762,7 +913,7 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
             std::mem::swap(&mut x, &mut x_new);
             cost = c;
             summary.jacobian_evaluations += 1;
-            match build_normal(problem, &layout, &x) {
+            match build_normal(problem, &layout, &x, opts.parallel) {
                 Some((_, nn)) => normal = nn,
                 None => {
                     summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());
