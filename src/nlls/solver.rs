@@ -506,6 +506,9 @@ impl Normal {
     }
 }
 
+/// A chunk's cost, A and g, to be summed in chunk order.
+type ChunkSums = (f64, Vec<f64>, Vec<f64>);
+
 /// Where a chunk accumulates: its own A and g (summed over chunks in chunk
 /// order afterwards) and its eliminated blocks' C, g_e, B (owned outright).
 struct ChunkSink<'a> {
@@ -604,7 +607,7 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], paralle
         })
         .collect();
     let offs = (n.c_off.clone(), n.ge_off.clone(), n.b_off.clone());
-    let results: Vec<Option<(f64, Vec<f64>, Vec<f64>)>> = {
+    let results: Vec<Option<ChunkSums>> = {
         let (mut c_rest, mut g_rest, mut b_rest) = (&mut n.c[..], &mut n.ge[..], &mut n.b[..]);
         let (mut c_pos, mut g_pos, mut b_pos) = (0, 0, 0);
         let mut sinks = Vec::with_capacity(ranges.len());
@@ -625,7 +628,7 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], paralle
             (c_pos, g_pos, b_pos) = (c1, g1, b1);
             sinks.push(ChunkSink { a: Vec::new(), g: Vec::new(), c: cm, ge: gm, b: bm, c0, ge0: g0, b0 });
         }
-        let run = |(idx, mut sink): (&Vec<usize>, ChunkSink<'_>)| -> Option<(f64, Vec<f64>, Vec<f64>)> {
+        let run = |(idx, mut sink): (&Vec<usize>, ChunkSink<'_>)| -> Option<ChunkSums> {
             sink.a = vec![0.0; ng * ng];
             sink.g = vec![0.0; ng];
             let cost = accumulate_chunk(p, layout, (&offs.0, &offs.1, &offs.2), x, idx, &mut sink)?;
