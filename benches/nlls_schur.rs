@@ -55,6 +55,23 @@ fn bench(c: &mut Criterion) {
             });
         }
     }
+    // The same solver driven by argmin's Executor (its overhead, measured).
+    for n in [100usize, 1000] {
+        g.bench_with_input(BenchmarkId::new("Schur_via_argmin", n), &n, |b, &n| {
+            b.iter_batched(
+                || problem(n),
+                |p| {
+                    let res = argmin::core::Executor::new(p, axcal::nlls::ArgminLm::new(Options::default()))
+                        .configure(|s| s.max_iters(100))
+                        .run()
+                        .unwrap();
+                    let mut q = res.problem.problem.unwrap();
+                    res.solver.finish(&mut q).unwrap()
+                },
+                criterion::BatchSize::LargeInput,
+            )
+        });
+    }
     g.finish();
     // Iterations per solve, for time per iteration.
     for n in [100usize, 1000, 10000] {

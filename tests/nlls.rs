@@ -398,3 +398,29 @@ fn parallel_equals_serial_bit_for_bit() {
     assert_eq!(ca.to_bits(), cb.to_bits());
     assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "parallel differs from serial");
 }
+
+/// argmin's Executor drives the same iterations: identical values and
+/// cost; its iteration limit stops the run with the last iterate kept.
+#[test]
+fn argmin_executor_runs_the_same_solver() {
+    use argmin::core::{Executor, State};
+    let (c, _) = circle(13, 200, 0.01, 0.0);
+    let (mut p, line, _, _) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
+    let direct = solve(&mut p, &Options::default()).unwrap();
+    let want = p.values(line).to_vec();
+    let (q, line_q, _, _) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
+    let res = Executor::new(q, ArgminLm::new(Options::default())).configure(|s| s.max_iters(100)).run().unwrap();
+    assert!(res.state.get_termination_status().terminated());
+    let mut q = res.problem.problem.unwrap();
+    let s = res.solver.finish(&mut q).unwrap();
+    assert_eq!(s.final_cost.to_bits(), direct.final_cost.to_bits());
+    assert_eq!(q.values(line_q), &want[..]);
+    // max_iters(2): not converged, last iterate kept, no error
+    let (q, _, _, _) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
+    let res = Executor::new(q, ArgminLm::new(Options::default())).configure(|s| s.max_iters(2)).run().unwrap();
+    assert_eq!(res.state.get_iter(), 2);
+    let mut q = res.problem.problem.unwrap();
+    let s = res.solver.finish(&mut q).unwrap();
+    assert_eq!(s.termination, Termination::MaxIterations);
+    assert!(s.final_cost <= s.initial_cost);
+}

@@ -5,6 +5,7 @@
 //! gradient checker. It knows nothing about robots. The maths is in
 //! docs/theory.md §7.
 
+mod argmin_lm;
 mod check;
 mod covariance;
 mod loss;
@@ -12,9 +13,10 @@ mod manifold;
 mod problem;
 mod solver;
 
+pub use argmin_lm::{ArgminLm, LmState};
 pub use check::{check_gradients, GradientCheck};
 pub use covariance::{covariance, Covariance, CovarianceOptions};
 pub use loss::Loss;
 pub use manifold::Manifold;
 pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
-pub use solver::{solve, Iteration, LinearSolver, Options, Summary, Termination};
+pub use solver::{solve, Iteration, LinearSolver, LmRun, Options, Summary, Termination};

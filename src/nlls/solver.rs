@@ -806,172 +806,220 @@ fn gradient_max(n: &Normal) -> f64 {
 /// assert!((pb.values(ab)[0] - 2.0).abs() < 1e-12 && (pb.values(ab)[1] - 1.0).abs() < 1e-12);
 /// ```
 pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
-    opts.validate()?;
-    let start = Instant::now();
-    let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
-    let mut x: Vec<Vec<f64>> = problem.params.iter().map(|b| b.values.clone()).collect();
-    let num_residuals = problem.residuals.iter().map(|r| r.cost.num_residuals()).sum();
-    let mut summary = Summary {
-        initial_cost: f64::NAN,
-        final_cost: f64::NAN,
-        iterations: vec![],
-        termination: Termination::MaxIterations,
-        residual_evaluations: 0,
-        jacobian_evaluations: 1,
-        linear_solver_requested: opts.linear_solver,
-        linear_solver_used: opts.linear_solver,
-        rank_deficient_solves: 0,
-        num_residuals,
-        num_parameters: layout.n_total(),
-        num_eliminated_parameters: layout.n_elim,
-        total_time: Duration::ZERO,
-    };
-    let Some((mut cost, mut normal)) = build_normal(problem, &layout, &x, opts.parallel) else {
-        summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
-        summary.total_time = start.elapsed();
-        return Ok(summary);
-    };
-    summary.initial_cost = cost;
-    summary.final_cost = cost;
-    if layout.n_total() == 0 {
-        summary.termination = Termination::NoParameters;
-        summary.total_time = start.elapsed();
-        return Ok(summary);
+    let mut run = LmRun::start(problem, opts)?;
+    let mut iter = 1;
+    while !run.done && iter <= opts.max_iterations {
+        run.step(problem, opts, iter);
+        iter += 1;
     }
-    let mut mu = 1.0 / opts.initial_trust_radius;
-    let mut nu = 2.0;
-    let mut gmax = gradient_max(&normal);
-    summary.iterations.push(Iteration {
-        iteration: 0,
-        cost,
-        cost_change: 0.0,
-        gradient_max_norm: gmax,
-        step_norm: 0.0,
-        mu,
-        relative_decrease: 0.0,
-        accepted: true,
-        time: start.elapsed(),
-    });
-    if gmax <= opts.gradient_tolerance {
-        summary.termination = Termination::GradientTolerance;
-        summary.total_time = start.elapsed();
-        return Ok(summary);
-    }
-    let mut x_new = x.clone();
-    for iter in 1..=opts.max_iterations {
-        if opts.max_time.is_some_and(|t| start.elapsed() > t) {
-            summary.termination = Termination::MaxTime;
-            break;
-        }
-        let Some(step) = solve_schur(&normal, &layout, mu, opts) else {
-            mu *= nu;
-            nu *= 2.0;
-            if mu > 1e32 {
-                summary.termination = Termination::NumericalFailure("the linear system could not be solved".into());
-                break;
-            }
-            continue;
+    Ok(run.finish(problem))
+}
+
+/// One Levenberg–Marquardt run, iteration by iteration: [`solve`] drives it
+/// in a loop, [`super::ArgminLm`] through argmin's `Executor`.
+pub struct LmRun {
+    layout: Layout,
+    x: Vec<Vec<f64>>,
+    x_new: Vec<Vec<f64>>,
+    pub(crate) cost: f64,
+    normal: Normal,
+    pub(crate) mu: f64,
+    nu: f64,
+    pub(crate) gmax: f64,
+    pub(crate) summary: Summary,
+    start: Instant,
+    /// The run has stopped (`summary.termination` says why).
+    pub done: bool,
+}
+
+impl LmRun {
+    /// Linearises at the problem's current values.
+    pub fn start(problem: &Problem, opts: &Options) -> Result<LmRun> {
+        opts.validate()?;
+        let start = Instant::now();
+        let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
+        let x: Vec<Vec<f64>> = problem.params.iter().map(|b| b.values.clone()).collect();
+        let num_residuals = problem.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+        let mut summary = Summary {
+            initial_cost: f64::NAN,
+            final_cost: f64::NAN,
+            iterations: vec![],
+            termination: Termination::MaxIterations,
+            residual_evaluations: 0,
+            jacobian_evaluations: 1,
+            linear_solver_requested: opts.linear_solver,
+            linear_solver_used: opts.linear_solver,
+            rank_deficient_solves: 0,
+            num_residuals,
+            num_parameters: layout.n_total(),
+            num_eliminated_parameters: layout.n_elim,
+            total_time: Duration::ZERO,
         };
-        summary.rank_deficient_solves += step.deficient as usize;
+        let mu = 1.0 / opts.initial_trust_radius;
+        let x_new = x.clone();
+        let Some((cost, normal)) = build_normal(problem, &layout, &x, opts.parallel) else {
+            summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
+            let normal = Normal::new(&layout);
+            return Ok(LmRun { layout, x, x_new, cost: f64::NAN, normal, mu, nu: 2.0, gmax: f64::NAN, summary, start, done: true });
+        };
+        summary.initial_cost = cost;
+        summary.final_cost = cost;
+        let gmax = gradient_max(&normal);
+        let mut run = LmRun { layout, x, x_new, cost, normal, mu, nu: 2.0, gmax, summary, start, done: false };
+        if run.layout.n_total() == 0 {
+            run.summary.termination = Termination::NoParameters;
+            run.done = true;
+            return Ok(run);
+        }
+        run.summary.iterations.push(Iteration {
+            iteration: 0,
+            cost,
+            cost_change: 0.0,
+            gradient_max_norm: gmax,
+            step_norm: 0.0,
+            mu,
+            relative_decrease: 0.0,
+            accepted: true,
+            time: start.elapsed(),
+        });
+        if gmax <= opts.gradient_tolerance {
+            run.summary.termination = Termination::GradientTolerance;
+            run.done = true;
+        }
+        Ok(run)
+    }
+
+    /// One iteration (numbered `iter`): a step accepted or rejected.
+    pub fn step(&mut self, problem: &Problem, opts: &Options, iter: usize) {
+        if self.done {
+            return;
+        }
+        if opts.max_time.is_some_and(|t| self.start.elapsed() > t) {
+            self.summary.termination = Termination::MaxTime;
+            self.done = true;
+            return;
+        }
+        let Some(step) = solve_schur(&self.normal, &self.layout, self.mu, opts) else {
+            self.mu *= self.nu;
+            self.nu *= 2.0;
+            if self.mu > 1e32 {
+                self.summary.termination = Termination::NumericalFailure("the linear system could not be solved".into());
+                self.done = true;
+            }
+            return;
+        };
+        self.summary.rank_deficient_solves += step.deficient as usize;
         let step_norm = (step.dg.norm_squared() + step.de.iter().map(|d| d * d).sum::<f64>()).sqrt();
-        let x_norm = x
+        let x_norm = self
+            .x
             .iter()
-            .zip(&layout.slots)
+            .zip(&self.layout.slots)
             .filter(|(_, s)| !matches!(s, Slot::Const))
             .map(|(v, _)| v.iter().map(|a| a * a).sum::<f64>())
             .sum::<f64>()
             .sqrt();
         if step_norm <= opts.parameter_tolerance * (x_norm + opts.parameter_tolerance) {
-            summary.termination = Termination::ParameterTolerance;
-            break;
+            self.summary.termination = Termination::ParameterTolerance;
+            self.done = true;
+            return;
         }
         for (bi, b) in problem.params.iter().enumerate() {
-            match layout.slots[bi] {
+            match self.layout.slots[bi] {
                 Slot::Const => {}
-                Slot::Global { off, t } => b.manifold.plus(&x[bi], &step.dg.as_slice()[off..off + t], &mut x_new[bi]),
+                Slot::Global { off, t } => b.manifold.plus(&self.x[bi], &step.dg.as_slice()[off..off + t], &mut self.x_new[bi]),
                 Slot::Elim { e, t } => {
-                    let o = normal.ge_off[e];
-                    b.manifold.plus(&x[bi], &step.de[o..o + t], &mut x_new[bi])
+                    let o = self.normal.ge_off[e];
+                    b.manifold.plus(&self.x[bi], &step.de[o..o + t], &mut self.x_new[bi])
                 }
             }
         }
-        let g_dot: f64 = normal.g.iter().zip(step.dg.iter()).map(|(a, b)| a * b).sum::<f64>()
-            + normal.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
-        let model = -(g_dot + 0.5 * quad(&normal, &layout, &step));
-        summary.residual_evaluations += 1;
-        let new_cost = evaluate_cost(problem, &layout, &x_new, opts.parallel);
+        let n = &self.normal;
+        let g_dot: f64 =
+            n.g.iter().zip(step.dg.iter()).map(|(a, b)| a * b).sum::<f64>() + n.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
+        let model = -(g_dot + 0.5 * quad(n, &self.layout, &step));
+        self.summary.residual_evaluations += 1;
+        let new_cost = evaluate_cost(problem, &self.layout, &self.x_new, opts.parallel);
         let (accepted, ratio) = match new_cost {
             Some(c) if model > 0.0 => {
-                let r = (cost - c) / model;
+                let r = (self.cost - c) / model;
                 (r > opts.min_relative_decrease, r)
             }
-            Some(c) if c < cost => (true, 1.0),
+            Some(c) if c < self.cost => (true, 1.0),
             _ => (false, f64::NEG_INFINITY),
         };
         if accepted {
             let c = new_cost.expect("accepted");
-            let change = cost - c;
-            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * ratio - 1.0).powi(3));
-            nu = 2.0;
-            std::mem::swap(&mut x, &mut x_new);
-            cost = c;
-            summary.jacobian_evaluations += 1;
-            match build_normal(problem, &layout, &x, opts.parallel) {
-                Some((_, nn)) => normal = nn,
+            let change = self.cost - c;
+            self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * ratio - 1.0).powi(3));
+            self.nu = 2.0;
+            std::mem::swap(&mut self.x, &mut self.x_new);
+            self.cost = c;
+            self.summary.jacobian_evaluations += 1;
+            match build_normal(problem, &self.layout, &self.x, opts.parallel) {
+                Some((_, nn)) => self.normal = nn,
                 None => {
-                    summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());
-                    break;
+                    self.summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());
+                    self.done = true;
+                    return;
                 }
             }
-            gmax = gradient_max(&normal);
-            summary.iterations.push(Iteration {
+            self.gmax = gradient_max(&self.normal);
+            self.summary.iterations.push(Iteration {
                 iteration: iter,
-                cost,
+                cost: c,
                 cost_change: change,
-                gradient_max_norm: gmax,
+                gradient_max_norm: self.gmax,
                 step_norm,
-                mu,
+                mu: self.mu,
                 relative_decrease: ratio,
                 accepted: true,
-                time: start.elapsed(),
+                time: self.start.elapsed(),
             });
-            if change.abs() <= opts.function_tolerance * cost {
-                summary.termination = Termination::FunctionTolerance;
-                break;
-            }
-            if gmax <= opts.gradient_tolerance {
-                summary.termination = Termination::GradientTolerance;
-                break;
+            if change.abs() <= opts.function_tolerance * c {
+                self.summary.termination = Termination::FunctionTolerance;
+                self.done = true;
+            } else if self.gmax <= opts.gradient_tolerance {
+                self.summary.termination = Termination::GradientTolerance;
+                self.done = true;
             }
         } else {
-            mu *= nu;
-            nu *= 2.0;
-            summary.iterations.push(Iteration {
+            self.mu *= self.nu;
+            self.nu *= 2.0;
+            self.summary.iterations.push(Iteration {
                 iteration: iter,
-                cost,
+                cost: self.cost,
                 cost_change: 0.0,
-                gradient_max_norm: gmax,
+                gradient_max_norm: self.gmax,
                 step_norm,
-                mu,
+                mu: self.mu,
                 relative_decrease: ratio,
                 accepted: false,
-                time: start.elapsed(),
+                time: self.start.elapsed(),
             });
-            if mu > 1e32 {
-                summary.termination = Termination::TrustRegionTooSmall;
-                break;
+            if self.mu > 1e32 {
+                self.summary.termination = Termination::TrustRegionTooSmall;
+                self.done = true;
             }
         }
-        if iter == opts.max_iterations {
-            summary.termination = Termination::MaxIterations;
+        if !self.done && iter >= opts.max_iterations {
+            self.summary.termination = Termination::MaxIterations;
         }
     }
-    for (b, v) in problem.params.iter_mut().zip(x) {
-        b.values = v;
+
+    /// The current values, flattened block after block.
+    pub fn flat_values(&self) -> Vec<f64> {
+        self.x.iter().flatten().copied().collect()
     }
-    summary.final_cost = cost;
-    summary.total_time = start.elapsed();
-    Ok(summary)
+
+    /// Writes the final values into the problem and returns the summary.
+    pub fn finish(mut self, problem: &mut Problem) -> Summary {
+        for (b, v) in problem.params.iter_mut().zip(self.x) {
+            b.values = v;
+        }
+        self.summary.final_cost = if self.cost.is_finite() { self.cost } else { self.summary.final_cost };
+        self.summary.total_time = self.start.elapsed();
+        self.summary
+    }
 }
 
 /// Ids of the parameter blocks that are free and not eliminated, in order.

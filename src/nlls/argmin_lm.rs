@@ -1,0 +1,92 @@
+//! The LM solver as an argmin `Solver`, so that argmin's `Executor` drives
+//! the iterations and its observers (progress, logging), iteration limits
+//! and timeouts work. Each argmin iteration is one [`LmRun::step`]; the core
+//! stays independent of argmin (`nlls::solve` runs the same stepper in a
+//! plain loop, see docs/benchmarks.md for the cost of going through argmin).
+//!
+//! ```
+//! use argmin::core::{Executor, State};
+//! use axcal::nlls::{ArgminLm, CostFunction, Loss, Manifold, Options, Problem, Whitening};
+//! struct Exp { x: f64, y: f64 } // y = a·exp(b x)
+//! impl CostFunction for Exp {
+//!     fn num_residuals(&self) -> usize { 1 }
+//!     fn evaluate(&self, p: &[&[f64]], r: &mut [f64], j: Option<&mut [Vec<f64>]>) -> bool {
+//!         let e = (p[0][1] * self.x).exp();
+//!         r[0] = p[0][0] * e - self.y;
+//!         if let Some(j) = j { j[0][0] = e; j[0][1] = p[0][0] * self.x * e; }
+//!         true
+//!     }
+//! }
+//! let mut pb = Problem::new();
+//! let ab = pb.add_parameter_block(&[1.0, 0.0], Manifold::Euclidean(2));
+//! for i in 0..10 {
+//!     let x = i as f64 * 0.3;
+//!     pb.add_residual_block(Box::new(Exp { x, y: 2.0 * (0.5 * x).exp() }), &[ab], Loss::Trivial, Whitening::None);
+//! }
+//! let res = Executor::new(pb, ArgminLm::new(Options::default())).configure(|s| s.max_iters(50)).run().unwrap();
+//! let mut pb = res.problem.problem.unwrap();
+//! let summary = res.solver.finish(&mut pb).unwrap();
+//! assert!(summary.converged());
+//! assert!((pb.values(ab)[0] - 2.0).abs() < 1e-10 && (pb.values(ab)[1] - 0.5).abs() < 1e-10);
+//! ```
+
+use super::problem::Problem;
+use super::solver::{LmRun, Options, Summary};
+use argmin::core::{Error as ArgminError, IterState, Problem as ArgminProblem, Solver, State, TerminationReason, TerminationStatus, KV};
+
+/// The argmin state this solver uses: parameters flattened block after
+/// block, cost `½ Σ ρ`.
+pub type LmState = IterState<Vec<f64>, (), (), (), (), f64>;
+
+/// axcal's Levenberg–Marquardt as an argmin solver.
+pub struct ArgminLm {
+    opts: Options,
+    run: Option<LmRun>,
+}
+
+impl ArgminLm {
+    pub fn new(opts: Options) -> ArgminLm {
+        ArgminLm { opts, run: None }
+    }
+
+    /// Writes the final values into the problem (take it back from argmin's
+    /// result: `result.problem.problem`) and returns the summary.
+    pub fn finish(self, problem: &mut Problem) -> Option<Summary> {
+        self.run.map(|r| r.finish(problem))
+    }
+}
+
+fn no_problem() -> ArgminError {
+    argmin::core::ArgminError::NotInitialized { text: "the argmin Problem holds no nlls::Problem".into() }.into()
+}
+
+impl Solver<Problem, LmState> for ArgminLm {
+    fn name(&self) -> &str {
+        "axcal Levenberg-Marquardt (Schur)"
+    }
+
+    fn init(&mut self, problem: &mut ArgminProblem<Problem>, state: LmState) -> Result<(LmState, Option<KV>), ArgminError> {
+        let p = problem.problem.as_ref().ok_or_else(no_problem)?;
+        let run = LmRun::start(p, &self.opts).map_err(|e| ArgminError::msg(e.to_string()))?;
+        let state = state.param(run.flat_values()).cost(run.cost);
+        self.run = Some(run);
+        Ok((state, None))
+    }
+
+    fn next_iter(&mut self, problem: &mut ArgminProblem<Problem>, state: LmState) -> Result<(LmState, Option<KV>), ArgminError> {
+        let p = problem.problem.as_ref().ok_or_else(no_problem)?;
+        let run = self.run.as_mut().ok_or_else(no_problem)?;
+        let iter = state.get_iter() as usize + 1;
+        run.step(p, &self.opts, iter);
+        let kv = argmin::kv!("mu" => run.mu; "gradient_max" => run.gmax;);
+        Ok((state.param(run.flat_values()).cost(run.cost), Some(kv)))
+    }
+
+    fn terminate(&mut self, _state: &LmState) -> TerminationStatus {
+        match &self.run {
+            Some(r) if r.done && r.summary.converged() => TerminationStatus::Terminated(TerminationReason::SolverConverged),
+            Some(r) if r.done => TerminationStatus::Terminated(TerminationReason::SolverExit(format!("{:?}", r.summary.termination))),
+            _ => TerminationStatus::NotTerminated,
+        }
+    }
+}
