@@ -27,7 +27,6 @@ fn truth_estimate(s: &Simulation) -> Estimate {
 /// readings, 6R industrial, UR-like (three parallel axes), SCARA (RRPR).
 #[test]
 fn exact_recovery_at_zero_noise() {
-    let scale = 3000.0;
     for name in presets::NAMES {
         for readings in [false, true] {
             for targets in 1..=3 {
@@ -35,22 +34,7 @@ fn exact_recovery_at_zero_noise() {
                     let robot = presets::by_name(name).unwrap();
                     let s = simulate(&robot, &SimOptions { readings, targets, seed: 21, poses_per_sweep: 8, ..Default::default() });
                     let cal = identify(&s.robot, &s.dataset, &opts(method)).unwrap();
-                    let at = centroid(&s.truth.targets);
-                    for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
-                        assert!(
-                            d < 1e-9 && p < 1e-9 * scale,
-                            "{name} {method:?} readings={readings} targets={targets} joint {}: {d:e} rad {p:e} mm",
-                            j + 1
-                        );
-                    }
-                    for ((_, e), t) in cal.targets.iter().zip(&s.truth.targets) {
-                        assert!((e - t).norm() < 1e-9 * scale, "{name} {method:?}: target {e} vs {t}");
-                    }
-                    for ((_, e), t) in cal.joint_values.iter().zip(&s.truth.thetas) {
-                        for (a, b) in e.iter().zip(t) {
-                            assert!((a - b).abs() < 1e-9, "{name} {method:?}: joint value {a} vs {b}");
-                        }
-                    }
+                    assert_exact(&s, &cal, &format!("{name} {method:?} readings={readings} targets={targets}"));
                     assert_eq!(cal.residuals.outlier_points.len(), 0, "{name} {method:?}: no outliers at zero noise");
                 }
             }
@@ -84,20 +68,21 @@ impl Study {
     }
 }
 
-fn with_sigma(mut ds: Dataset, sigma: f64) -> Dataset {
-    for p in ds.poses.iter_mut() {
-        for pt in p.points.iter_mut().flatten() {
-            pt.sigma = Some(sigma);
-        }
-    }
-    ds
-}
-
-fn accumulate(study: &mut Study, s: &Simulation, ds: &Dataset, robot: &Robot, method: Method, refine: &RefineOptions) {
+/// Adds one trial: the estimator's per-axis errors and, at the same point,
+/// the bound of `scope(joint)` (the chain's, or the one sweep a circle uses).
+fn accumulate_with(
+    study: &mut Study,
+    s: &Simulation,
+    ds: &Dataset,
+    robot: &Robot,
+    method: Method,
+    refine: &RefineOptions,
+    scope: &dyn Fn(usize) -> Scope,
+) {
     let cal = identify(robot, ds, &IdentifyOptions { method, refine: refine.clone(), ..Default::default() }).unwrap();
     let at = centroid(&s.truth.targets);
-    let (cov, blocks) = cramer_rao(ds, robot, &truth_estimate(s), Scope::Chain, 1.0).unwrap();
     for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
+        let (cov, blocks) = cramer_rao(ds, robot, &truth_estimate(s), scope(j), 1.0).unwrap();
         let id = blocks[j].unwrap();
         let line = s.truth.chain.joints[j].line;
         let sd = axis_std(robot.joints[j], &cov.block(id, id).unwrap(), line.dir.dot(&(at - line.point)));
@@ -107,6 +92,10 @@ fn accumulate(study: &mut Study, s: &Simulation, ds: &Dataset, robot: &Robot, me
         study.bound[j].1 += sd.point.unwrap_or(0.0).powi(2);
     }
     study.trials += 1;
+}
+
+fn accumulate(study: &mut Study, s: &Simulation, ds: &Dataset, robot: &Robot, method: Method, refine: &RefineOptions) {
+    accumulate_with(study, s, ds, robot, method, refine, &|_| Scope::Chain);
 }
 
 /// σ = 0.02 mm, 300 seeded trials (each a new robot): the chain estimator's
@@ -127,7 +116,7 @@ fn chain_reaches_the_cramer_rao_bound() {
             &robot,
             &SimOptions { seed: 1000 + seed, noise: Noise::Isotropic { sigma }, poses_per_sweep: 20, ..Default::default() },
         );
-        let ds = with_sigma(s.dataset.clone(), sigma);
+        let ds = s.dataset.with_sigma(sigma);
         accumulate(&mut chain, &s, &ds, &s.robot, Method::Chain, &RefineOptions::default());
         accumulate(&mut circle, &s, &ds, &s.robot, Method::Circle, &RefineOptions::default());
         accumulate(&mut closed, &s, &ds, &s.robot, Method::ClosedForm, &RefineOptions::default());
@@ -151,20 +140,8 @@ fn chain_reaches_the_cramer_rao_bound() {
 
 /// The circle estimator's error against the bound of the one sweep it uses.
 fn accumulate_circle_own(study: &mut Study, s: &Simulation, ds: &Dataset, robot: &Robot) {
-    let cal = identify(robot, ds, &opts(Method::Circle)).unwrap();
-    let at = centroid(&s.truth.targets);
-    for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
-        let si = ds.sweeps.iter().position(|w| w.joint == j + 1).unwrap();
-        let (cov, blocks) = cramer_rao(ds, robot, &truth_estimate(s), Scope::Sweep(si), 1.0).unwrap();
-        let id = blocks[j].unwrap();
-        let line = s.truth.chain.joints[j].line;
-        let sd = axis_std(robot.joints[j], &cov.block(id, id).unwrap(), line.dir.dot(&(at - line.point)));
-        study.err2[j].0 += d * d;
-        study.err2[j].1 += p * p;
-        study.bound[j].0 += sd.direction.unwrap().powi(2);
-        study.bound[j].1 += sd.point.unwrap_or(0.0).powi(2);
-    }
-    study.trials += 1;
+    let sweep_of = |j: usize| Scope::Sweep(ds.sweeps.iter().position(|w| w.joint == j + 1).unwrap());
+    accumulate_with(study, s, ds, robot, Method::Circle, &RefineOptions::default(), &sweep_of);
 }
 
 /// Laser-tracker noise (10 µm along the beam, 5 µrad ≈ 15 µm across at 3 m):
@@ -226,7 +203,7 @@ fn robust_chain_rejects_gross_outliers() {
                 ..Default::default()
             },
         );
-        let ds = with_sigma(s.dataset.clone(), sigma);
+        let ds = s.dataset.with_sigma(sigma);
         // the clean bound: the same data without the outliers' points changes nothing in J at the truth
         accumulate(&mut robust, &s, &ds, &s.robot, Method::Chain, &RefineOptions::default());
         accumulate(&mut plain, &s, &ds, &s.robot, Method::Chain, &RefineOptions { robust: false, ..Default::default() });

@@ -18,21 +18,7 @@ fn exact_recovery_at_zero_noise() {
                 let robot = presets::by_name(name).unwrap();
                 let s = simulate(&robot, &SimOptions { readings, targets, seed: 11, ..Default::default() });
                 let cal = identify(&s.robot, &s.dataset, &cf()).unwrap();
-                for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &centroid(&s.truth.targets)).into_iter().enumerate() {
-                    assert!(
-                        d < 1e-9 && p < 1e-9 * scale,
-                        "{name} readings={readings} targets={targets} joint {}: {d:e} rad {p:e} mm",
-                        j + 1
-                    );
-                }
-                for ((_, est), tru) in cal.targets.iter().zip(&s.truth.targets) {
-                    assert!((est - tru).norm() < 1e-9 * scale, "{name}: target {est} vs {tru}");
-                }
-                for ((_, est), tru) in cal.joint_values.iter().zip(&s.truth.thetas) {
-                    for (a, b) in est.iter().zip(tru) {
-                        assert!((a - b).abs() < 1e-9, "{name}: joint value {a} vs {b}");
-                    }
-                }
+                assert_exact(&s, &cal, &format!("{name} readings={readings} targets={targets}"));
                 assert!(cal.residuals.rms < 1e-9 * scale);
             }
         }

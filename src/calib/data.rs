@@ -133,6 +133,17 @@ impl Dataset {
         self.poses.iter().map(|p| p.points.iter().flatten().count()).sum()
     }
 
+    /// The same data with every point's isotropic σ set (mm).
+    pub fn with_sigma(&self, sigma: f64) -> Dataset {
+        let mut ds = self.clone();
+        for p in ds.poses.iter_mut() {
+            for pt in p.points.iter_mut().flatten() {
+                pt.sigma = Some(sigma);
+            }
+        }
+        ds
+    }
+
     /// Sweeps of joint `j` (1-based).
     pub fn sweeps_of(&self, j: usize) -> impl Iterator<Item = &Sweep> {
         self.sweeps.iter().filter(move |s| s.joint == j)

@@ -8,8 +8,9 @@
 //! residuals: 1) or estimated as `2·cost/(m − n)`. The profiled Jacobian is
 //! `J_red = (I − J_E (J_EᵀJ_E)⁻¹ J_Eᵀ) J_G`, assembled block by block.
 
+use super::layout::{global_blocks, Layout, Slot};
+use super::normal::{build_normal, linearize};
 use super::problem::{ParamId, Problem};
-use super::solver::{build_normal, global_blocks, linearize, Layout, Slot};
 use crate::error::{Error, Result};
 use crate::linalg;
 use nalgebra::{DMatrix, DVector};

@@ -8,9 +8,12 @@
 mod argmin_lm;
 mod check;
 mod covariance;
+mod layout;
 mod loss;
 mod manifold;
+mod normal;
 mod problem;
+mod schur;
 mod solver;
 
 pub use argmin_lm::{ArgminLm, LmState};

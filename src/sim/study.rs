@@ -18,7 +18,7 @@
 use super::{presets, simulate, Noise, SimOptions};
 use crate::calib::refine::{cramer_rao, Estimate, Scope};
 use crate::calib::uncertainty::axis_std;
-use crate::calib::{identify, Dataset, IdentifyOptions, Method, Model, Robot, TrackerModel};
+use crate::calib::{identify, IdentifyOptions, Method, Model, Robot, TrackerModel};
 use crate::error::{Error, Result};
 use crate::geom::{angle_between, Vec3};
 use rayon::prelude::*;
@@ -303,15 +303,6 @@ fn robot_of(cfg: &StudyConfig, file_robot: Option<&Robot>) -> Result<Robot> {
     }
 }
 
-fn with_sigma(mut ds: Dataset, sigma: f64) -> Dataset {
-    for p in ds.poses.iter_mut() {
-        for pt in p.points.iter_mut().flatten() {
-            pt.sigma = Some(sigma);
-        }
-    }
-    ds
-}
-
 /// Runs one trial, adding it to the per-estimator sums.
 fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: usize, out: &mut [Agg]) {
     let opts = SimOptions {
@@ -330,7 +321,7 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
     let n = robot.joints.len();
     // The bound: the true noise model at the truth (isotropic σ carried by the points).
     let (ds_b, robot_b) = match p.noise {
-        Noise::Isotropic { sigma } if sigma > 0.0 => (with_sigma(s.dataset.clone(), sigma), s.robot.clone()),
+        Noise::Isotropic { sigma } if sigma > 0.0 => (s.dataset.with_sigma(sigma), s.robot.clone()),
         _ => (s.dataset.clone(), s.robot.clone()),
     };
     let truth = Estimate {

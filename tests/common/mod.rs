@@ -23,3 +23,21 @@ pub fn axis_errors(truth: &Chain, est: &Chain, at: &Vec3) -> Vec<(f64, f64)> {
 pub fn centroid(p: &[Vec3]) -> Vec3 {
     p.iter().sum::<Vec3>() / p.len() as f64
 }
+
+/// Exact recovery at zero noise: every axis, target and joint value of `cal`
+/// to 1e-9 relative to the robot's 3 m.
+pub fn assert_exact(s: &axcal::sim::Simulation, cal: &axcal::calib::Calibration, label: &str) {
+    let scale = 3000.0;
+    let at = centroid(&s.truth.targets);
+    for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
+        assert!(d < 1e-9 && p < 1e-9 * scale, "{label} joint {}: {d:e} rad {p:e} mm", j + 1);
+    }
+    for ((_, e), t) in cal.targets.iter().zip(&s.truth.targets) {
+        assert!((e - t).norm() < 1e-9 * scale, "{label}: target {e} vs {t}");
+    }
+    for ((_, e), t) in cal.joint_values.iter().zip(&s.truth.thetas) {
+        for (a, b) in e.iter().zip(t) {
+            assert!((a - b).abs() < 1e-9, "{label}: joint value {a} vs {b}");
+        }
+    }
+}

@@ -1,0 +1,136 @@
+//! Which parameters are free, which are eliminated, and how residual blocks
+//! are chunked (docs/theory.md §7.4).
+
+use super::problem::{ParamId, Problem};
+use crate::error::{Error, Result};
+
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Slot {
+    Const,
+    Global { off: usize, t: usize },
+    Elim { e: usize, t: usize },
+}
+
+pub(crate) struct ElimBlock {
+    pub t: usize,
+    /// Global tangent rows this block couples to, ascending.
+    pub rows: Vec<usize>,
+}
+
+/// Index of the free parameters.
+pub(crate) struct Layout {
+    pub slots: Vec<Slot>,
+    pub n_global: usize,
+    pub elim: Vec<ElimBlock>,
+    pub n_elim: usize,
+    /// Per residual block, per parameter: row of that (global) block inside B_e.
+    pub res_brow: Vec<Vec<usize>>,
+    /// Residual blocks in chunks of about [`CHUNK`]; all residuals of one
+    /// eliminated block are in one chunk.
+    pub chunks: Vec<Vec<usize>>,
+    /// Eliminated blocks in storage order: chunk by chunk.
+    pub e_order: Vec<usize>,
+    /// Per chunk, the range of `e_order` it owns.
+    pub chunk_e: Vec<std::ops::Range<usize>>,
+}
+
+/// Residual blocks per chunk of the (parallel or serial) linearisation.
+pub const CHUNK: usize = 256;
+
+impl Layout {
+    pub fn new(p: &Problem, schur: bool) -> Result<Layout> {
+        let mut slots = Vec::with_capacity(p.params.len());
+        let (mut n_global, mut elim) = (0, Vec::new());
+        let mut n_elim = 0;
+        for b in &p.params {
+            let t = b.manifold.tangent_size();
+            slots.push(if b.constant {
+                Slot::Const
+            } else if b.eliminate && schur {
+                elim.push(ElimBlock { t, rows: vec![] });
+                n_elim += t;
+                Slot::Elim { e: elim.len() - 1, t }
+            } else {
+                n_global += t;
+                Slot::Global { off: n_global - t, t }
+            });
+        }
+        let mut res_elim = Vec::with_capacity(p.residuals.len());
+        for (i, r) in p.residuals.iter().enumerate() {
+            let es: Vec<usize> =
+                r.params.iter().filter_map(|q| if let Slot::Elim { e, .. } = slots[q.0] { Some(e) } else { None }).collect();
+            if es.len() > 1 && es.iter().any(|&e| e != es[0]) {
+                return Err(Error::Options(format!(
+                    "residual block {i} touches two eliminated parameter blocks: Schur elimination needs at most one"
+                )));
+            }
+            let e = es.first().copied();
+            if let Some(e) = e {
+                for q in &r.params {
+                    if let Slot::Global { off, t } = slots[q.0] {
+                        elim[e].rows.extend(off..off + t);
+                    }
+                }
+            }
+            res_elim.push(e);
+        }
+        for e in elim.iter_mut() {
+            e.rows.sort_unstable();
+            e.rows.dedup();
+        }
+        let res_brow = p
+            .residuals
+            .iter()
+            .zip(&res_elim)
+            .map(|(r, e)| {
+                r.params
+                    .iter()
+                    .map(|q| match (slots[q.0], e) {
+                        (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
+                        _ => usize::MAX,
+                    })
+                    .collect()
+            })
+            .collect();
+        // Chunks: a residual joins the chunk of its eliminated block if that
+        // block already has one, else the current chunk.
+        let mut chunks: Vec<Vec<usize>> = vec![Vec::new()];
+        let mut e_chunk = vec![usize::MAX; elim.len()];
+        for (i, e) in res_elim.iter().enumerate() {
+            match e.map(|e| (e, e_chunk[e])) {
+                Some((_, c)) if c != usize::MAX => chunks[c].push(i),
+                other => {
+                    if chunks.last().is_some_and(|c| c.len() >= CHUNK) {
+                        chunks.push(Vec::new());
+                    }
+                    let cur = chunks.len() - 1;
+                    if let Some((e, _)) = other {
+                        e_chunk[e] = cur;
+                    }
+                    chunks[cur].push(i);
+                }
+            }
+        }
+        let mut e_order = Vec::with_capacity(elim.len());
+        let mut chunk_e = Vec::with_capacity(chunks.len());
+        for k in 0..chunks.len() {
+            let start = e_order.len();
+            e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == k));
+            chunk_e.push(start..e_order.len());
+        }
+        // blocks touched by no residual: stored last, owned by no chunk
+        e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
+        Ok(Layout { slots, n_global, elim, n_elim, res_brow, chunks, e_order, chunk_e })
+    }
+
+    pub fn n_total(&self) -> usize {
+        self.n_global + self.n_elim
+    }
+}
+
+/// Ids of the parameter blocks that are free and not eliminated, in order.
+pub(crate) fn global_blocks(p: &Problem, layout: &Layout) -> Vec<(ParamId, usize, usize)> {
+    (0..p.params.len())
+        .filter_map(|i| if let Slot::Global { off, t } = layout.slots[i] { Some((ParamId(i), off, t)) } else { None })
+        .collect()
+}
