@@ -139,19 +139,26 @@ fn dh_table(r: &ResultFile, csv: bool) -> String {
 fn mdh_table(r: &ResultFile, csv: bool) -> String {
     let u = &r.length_unit;
     let mut s = String::new();
+    let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.9}"));
     if csv {
-        let _ = writeln!(s, "joint,alpha_prev_deg,a_prev_{u},beta_prev_deg,theta_deg,d_{u},parallel");
+        let _ = writeln!(s, "joint,alpha_prev_deg,a_prev_{u},beta_prev_deg,theta_deg,d_{u},parallel,alpha_prev_std_deg,a_prev_std_{u},beta_prev_std_deg,theta_std_deg,d_std_{u}");
         for row in &r.mdh {
+            let sd = row.std.as_ref();
             let _ = writeln!(
                 s,
-                "{},{:.9},{:.9},{},{:.9},{:.9},{}",
+                "{},{:.9},{:.9},{},{:.9},{:.9},{},{},{},{},{},{}",
                 row.joint,
                 row.alpha,
                 row.a,
                 fmt_beta(row.beta),
                 row.theta,
                 row.d,
-                row.parallel
+                row.parallel,
+                opt(sd.map(|x| x.alpha)),
+                opt(sd.map(|x| x.a)),
+                opt(sd.and_then(|x| x.beta)),
+                opt(sd.map(|x| x.theta)),
+                opt(sd.map(|x| x.d))
             );
         }
     } else {
@@ -160,16 +167,21 @@ fn mdh_table(r: &ResultFile, csv: bool) -> String {
             "| joint | alpha(i-1) (deg) | a(i-1) ({u}) | beta(i-1) (deg) | theta (deg) | d ({u}) |\n|---:|---:|---:|---:|---:|---:|"
         );
         for row in &r.mdh {
+            let sd = row.std.as_ref();
+            let beta = row.beta.map_or(String::new(), |b| pm(b, sd.and_then(|x| x.beta), 6));
             let _ = writeln!(
                 s,
-                "| {} | {:.6} | {:.6} | {} | {:.6} | {:.6} |",
+                "| {} | {} | {} | {} | {} | {} |",
                 row.joint,
-                row.alpha,
-                row.a,
-                fmt_beta(row.beta),
-                row.theta,
-                row.d
+                pm(row.alpha, sd.map(|x| x.alpha), 6),
+                pm(row.a, sd.map(|x| x.a), 4),
+                beta,
+                pm(row.theta, sd.map(|x| x.theta), 6),
+                pm(row.d, sd.map(|x| x.d), 4)
             );
+        }
+        if r.mdh.iter().any(|d| d.std.is_some()) {
+            let _ = writeln!(s, "\n± is 1σ, propagated from the axes' covariance.");
         }
     }
     s

@@ -71,6 +71,9 @@ pub struct MdhOut {
     pub beta: Option<f64>,
     #[serde(skip_serializing_if = "std::ops::Not::not", default)]
     pub parallel: bool,
+    /// 1σ (the same frames as DH, re-indexed: α, a, β from DH row i−1).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub std: Option<DhStdOut>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -276,6 +279,7 @@ impl ResultFile {
                 d: r.d / s,
                 beta: r.beta.map(f64::to_degrees),
                 parallel: r.beta.is_some(),
+                std: self.mdh.get(i).and_then(|m| m.std.clone()),
             })
             .collect();
         Ok(())
