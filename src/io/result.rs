@@ -400,6 +400,20 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
             beta: sd.beta.map(f64::to_degrees),
         });
     }
+    if !cal.dh_std.is_empty() {
+        for (i, row) in file.mdh.iter_mut().enumerate() {
+            let cur = &cal.dh_std[i];
+            let prev = if i == 0 { crate::calib::DhStd::default() } else { cal.dh_std[i - 1] };
+            row.std = Some(DhStdOut {
+                theta: cur.theta.to_degrees(),
+                d: cur.d / s,
+                a: prev.a / s,
+                alpha: prev.alpha.to_degrees(),
+                beta: prev.beta.map(f64::to_degrees),
+            });
+        }
+    }
+
     Ok(file)
 }
 
