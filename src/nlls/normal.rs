@@ -219,7 +219,7 @@ fn accumulate_chunk(
         let rb = &p.residuals[i];
         let m = lin.residual.len();
         let r = lin.residual;
-        for (ka, ja) in lin.jacobians {
+        for (pa, (ka, ja)) in lin.jacobians.iter().enumerate() {
             let slot_a = layout.slots[rb.params[*ka].0];
             let ta = match slot_a {
                 Slot::Global { t, .. } | Slot::Elim { t, .. } => t,
@@ -236,18 +236,27 @@ fn accumulate_chunk(
                     Slot::Const => {}
                 }
             }
-            for (kb, jb) in lin.jacobians {
+            // Each unordered pair once: blocks after this one, and this
+            // block's own upper triangle; A and the C blocks are mirrored
+            // once at the end (build_normal).
+            for (kb, jb) in &lin.jacobians[pa..] {
                 let slot_b = layout.slots[rb.params[*kb].0];
                 let tb = match slot_b {
                     Slot::Global { t, .. } | Slot::Elim { t, .. } => t,
                     Slot::Const => unreachable!(),
+                };
+                let same = kb == ka;
+                // (G, E) and (E, G) both go to B_e, rows from the global block.
+                let (ja, ta, jb, tb, slot_a, slot_b, kg) = match (slot_a, slot_b) {
+                    (Slot::Elim { .. }, Slot::Global { .. }) => (jb.as_slice(), tb, ja.as_slice(), ta, slot_b, slot_a, *kb),
+                    _ => (ja.as_slice(), ta, jb.as_slice(), tb, slot_a, slot_b, *ka),
                 };
                 // (target slice, its row stride, row offset, column offset)
                 let (dst, stride, r0, c0): (&mut [f64], usize, usize, usize) = match (slot_a, slot_b) {
                     (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => (&mut sink.a[..], ng, oa, ob),
                     (Slot::Global { .. }, Slot::Elim { e, .. }) => {
                         let (o, len) = (b_off[e] - sink.b0, layout.elim[e].rows.len() * tb);
-                        (&mut sink.b[o..o + len], tb, layout.res_brow[i][*ka], 0)
+                        (&mut sink.b[o..o + len], tb, layout.res_brow[i][kg], 0)
                     }
                     (Slot::Elim { e, .. }, Slot::Elim { .. }) => {
                         let o = c_off[e] - sink.c0;
@@ -256,10 +265,11 @@ fn accumulate_chunk(
                     _ => continue,
                 };
                 // dst block += Σ_rows ja_rowᵀ ⊗ jb_row (outer products over slices).
-                for (ra, rb) in ja.chunks_exact(ta).zip(jb.chunks_exact(tb)).take(m) {
+                for (ra, rbw) in ja.chunks_exact(ta).zip(jb.chunks_exact(tb)).take(m) {
                     for (ia, &va) in ra.iter().enumerate() {
                         let o = (r0 + ia) * stride + c0;
-                        for (d, &vb) in dst[o..o + tb].iter_mut().zip(rb) {
+                        let from = if same { ia } else { 0 };
+                        for (d, &vb) in dst[o + from..o + tb].iter_mut().zip(&rbw[from..]) {
                             *d += va * vb;
                         }
                     }
@@ -330,6 +340,25 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], paralle
         cost += c;
         n.a.iter_mut().zip(&a).for_each(|(x, y)| *x += y);
         n.g.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
+    }
+    // Every off-diagonal pair was accumulated in exactly one of its two
+    // cells: the symmetric matrix is their sum in both.
+    for r in 0..ng {
+        for c in r + 1..ng {
+            let v = n.a[r * ng + c] + n.a[c * ng + r];
+            n.a[r * ng + c] = v;
+            n.a[c * ng + r] = v;
+        }
+    }
+    for (e, blk) in layout.elim.iter().enumerate() {
+        let (t, o) = (blk.t, n.c_off[e]);
+        for r in 0..t {
+            for c in r + 1..t {
+                let v = n.c[o + r * t + c] + n.c[o + c * t + r];
+                n.c[o + r * t + c] = v;
+                n.c[o + c * t + r] = v;
+            }
+        }
     }
     Some((cost, n))
 }

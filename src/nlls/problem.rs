@@ -130,8 +130,9 @@ impl Problem {
     }
 
     pub fn add_residual_block(&mut self, cost: Box<dyn CostFunction>, params: &[ParamId], loss: Loss, whitening: Whitening) -> ResidualId {
-        for p in params {
+        for (k, p) in params.iter().enumerate() {
             assert!(p.0 < self.params.len(), "unknown parameter block");
+            assert!(!params[..k].contains(p), "a parameter block appears twice in one residual block");
         }
         self.residuals.push(ResidualBlock { cost, params: params.to_vec(), loss, whitening });
         ResidualId(self.residuals.len() - 1)
