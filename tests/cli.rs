@@ -1,22 +1,16 @@
 //! The real binary on fixture files: outputs, exit codes, and every bad
 //! input of INTERFACE.md (exit 2, one line `FILE:LINE: problem`, inputs unchanged).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{axcal, fixture};
 
-fn axcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().expect("run axcal")
-}
+use std::path::PathBuf;
 
 fn tmpdir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("axcal-cli-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
-}
-
-fn fixture(p: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(p).to_string_lossy().into_owned()
 }
 
 const ROBOT: &str = "joints = [\"R\", \"R\"]\n";

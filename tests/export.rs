@@ -1,12 +1,13 @@
 //! URDF round trip and the CLI of verify / compensate / convert.
 
+mod common;
+use common::{axcal, fixture};
+
 use axcal::calib::{identify, IdentifyOptions};
 use axcal::geom::{rotation_about_line, Motion, Vec3};
 use axcal::io::to_urdf;
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{Point3, Translation3};
-use std::path::Path;
-use std::process::Command;
 
 struct UJoint {
     kind: String,
@@ -80,14 +81,6 @@ fn urdf_round_trip() {
     }
 }
 
-fn axcal(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().unwrap()
-}
-
-fn fix(p: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(p).to_string_lossy().into_owned()
-}
-
 #[test]
 fn verify_compensate_and_urdf_from_the_cli() {
     let d = std::env::temp_dir().join(format!("axcal-export-{}", std::process::id()));
@@ -97,9 +90,9 @@ fn verify_compensate_and_urdf_from_the_cli() {
     let o = axcal(&[
         "identify",
         "--robot",
-        &fix("example/robot.toml"),
+        &fixture("example/robot.toml"),
         "--measurements",
-        &fix("example/measurements.csv"),
+        &fixture("example/measurements.csv"),
         "--out",
         r,
         "--quiet",
@@ -110,11 +103,11 @@ fn verify_compensate_and_urdf_from_the_cli() {
     let o = axcal(&[
         "verify",
         "--robot",
-        &fix("example/robot.toml"),
+        &fixture("example/robot.toml"),
         "--result",
         r,
         "--measurements",
-        &fix("example/validation.csv"),
+        &fixture("example/validation.csv"),
         "--out",
         vj.to_str().unwrap(),
     ]);
@@ -125,30 +118,30 @@ fn verify_compensate_and_urdf_from_the_cli() {
     // verify: a target the result does not know, named with its line
     let bad = d.join("bad.csv");
     std::fs::write(&bad, "pose,joint,target,x,y,z,q1,q2,q3,q4,q5,q6\nv0,0,S9,1,2,3,0,0,0,0,0,0\n").unwrap();
-    let o = axcal(&["verify", "--robot", &fix("example/robot.toml"), "--result", r, "--measurements", bad.to_str().unwrap()]);
+    let o = axcal(&["verify", "--robot", &fixture("example/robot.toml"), "--result", r, "--measurements", bad.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("bad.csv:2:"));
     // compensate: desired positions from the validation set's nominal prediction
     let t = d.join("t.csv");
     std::fs::write(&t, "id,target,x,y,z\nA,S1,700,100,900\nB,S2,650,-50,1000\n").unwrap();
-    let o = axcal(&["compensate", "--robot", &fix("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
+    let o = axcal(&["compensate", "--robot", &fixture("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(out.lines().count(), 3, "{out}");
     assert!(out.lines().next().unwrap().starts_with("id,target,q1"));
     // unreachable: refused by name
     std::fs::write(&t, "id,target,x,y,z\nfar,S1,9000,0,0\n").unwrap();
-    let o = axcal(&["compensate", "--robot", &fix("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
+    let o = axcal(&["compensate", "--robot", &fixture("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("far"), "{}", String::from_utf8_lossy(&o.stderr));
     // bad number with its line
     std::fs::write(&t, "id,target,x,y,z\nA,S1,700,x,900\n").unwrap();
-    let o = axcal(&["compensate", "--robot", &fix("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
+    let o = axcal(&["compensate", "--robot", &fixture("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("t.csv:2:"));
     // urdf in both frames, dh with uncertainties
     for frame in ["tracker", "base"] {
-        let o = axcal(&["convert", "--from", r, "--to", "urdf", "--frame", frame, "--robot", &fix("example/robot.toml")]);
+        let o = axcal(&["convert", "--from", r, "--to", "urdf", "--frame", frame, "--robot", &fixture("example/robot.toml")]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(String::from_utf8_lossy(&o.stdout).matches("type=\"continuous\"").count(), 6);
     }

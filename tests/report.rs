@@ -1,15 +1,10 @@
 //! report: files written, and the page loads in a real headless browser.
 
+mod common;
+use common::{axcal, fixture};
+
 use std::path::Path;
 use std::process::Command;
-
-fn axcal(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().unwrap()
-}
-
-fn fix(p: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(p).to_string_lossy().into_owned()
-}
 
 fn chromium() -> Option<&'static str> {
     ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| Path::new(p).exists())
@@ -24,9 +19,9 @@ fn report_is_written_and_renders_in_chromium() {
     assert!(axcal(&[
         "identify",
         "--robot",
-        &fix("example/robot.toml"),
+        &fixture("example/robot.toml"),
         "--measurements",
-        &fix("example/measurements.csv"),
+        &fixture("example/measurements.csv"),
         "--out",
         r.to_str().unwrap(),
         "--quiet"
@@ -36,11 +31,11 @@ fn report_is_written_and_renders_in_chromium() {
     assert!(axcal(&[
         "verify",
         "--robot",
-        &fix("example/robot.toml"),
+        &fixture("example/robot.toml"),
         "--result",
         r.to_str().unwrap(),
         "--measurements",
-        &fix("example/validation.csv"),
+        &fixture("example/validation.csv"),
         "--out",
         v.to_str().unwrap()
     ])

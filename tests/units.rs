@@ -2,12 +2,10 @@
 //! result scaled (angles unchanged); controller coupling makes readings
 //! physical joint values.
 
-use std::path::Path;
-use std::process::Command;
+mod common;
+use common::axcal;
 
-fn axcal(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().unwrap()
-}
+use std::path::Path;
 
 #[test]
 fn metres_give_the_millimetre_result_scaled() {

@@ -41,3 +41,13 @@ pub fn assert_exact(s: &axcal::sim::Simulation, cal: &axcal::calib::Calibration,
         }
     }
 }
+
+/// Runs the real `axcal` binary.
+pub fn axcal(args: &[&str]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().expect("run axcal")
+}
+
+/// Absolute path of a file under `fixtures/`.
+pub fn fixture(p: &str) -> String {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(p).to_string_lossy().into_owned()
+}
