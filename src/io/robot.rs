@@ -149,9 +149,12 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
 /// Coupling is not inverted into readings: `home_q` is written as physical values.
 pub fn robot_to_toml(r: &Robot) -> String {
     let s = r.length_unit.to_mm();
+    // Degrees and lengths back from radians and mm, rounded to 1e-12 so that
+    // 15° does not come out as 14.999999999999998.
+    let clean = |v: f64| (v * 1e12).round() / 1e12;
     let mut t = String::new();
     let q_out = |q: &[f64]| -> Vec<String> {
-        q.iter().zip(&r.joints).map(|(v, k)| format!("{}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s })).collect()
+        q.iter().zip(&r.joints).map(|(v, k)| format!("{}", clean(if *k == JointKind::Revolute { v.to_degrees() } else { v / s }))).collect()
     };
     let _ = writeln!(t, "name = {:?}", r.name);
     let _ = writeln!(t, "length_unit = \"{}\"", r.length_unit.name());
@@ -169,13 +172,13 @@ pub fn robot_to_toml(r: &Robot) -> String {
             let _ = writeln!(
                 t,
                 "\n[[nominal]]\ntheta = {}\nd = {}\na = {}\nalpha = {}",
-                row.theta.to_degrees(),
-                row.d / s,
-                row.a / s,
-                row.alpha.to_degrees()
+                clean(row.theta.to_degrees()),
+                clean(row.d / s),
+                clean(row.a / s),
+                clean(row.alpha.to_degrees())
             );
             if let Some(b) = row.beta {
-                let _ = writeln!(t, "beta = {}", b.to_degrees());
+                let _ = writeln!(t, "beta = {}", clean(b.to_degrees()));
             }
         }
     }
