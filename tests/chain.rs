@@ -366,3 +366,35 @@ fn unidentifiable_axis_is_named() {
         assert!(d < 1e-7 && p < 1e-5, "joint {}: {d:e} {p:e}", j + 1);
     }
 }
+
+/// Real sweeps lose sight of a target now and then, and a joint may be swept
+/// twice: at zero noise every estimator still recovers the truth exactly.
+#[test]
+fn occlusions_and_repeated_sweeps() {
+    for readings in [false, true] {
+        let robot = presets::industrial6();
+        let mut s = simulate(&robot, &SimOptions { seed: 41, readings, poses_per_sweep: 12, targets: 3, ..Default::default() });
+        // every third pose loses one target (never at home, never two at once)
+        for (i, p) in s.dataset.poses.iter_mut().enumerate() {
+            if i % 3 == 1 {
+                p.points[i % 2 + 1] = None;
+            }
+        }
+        // joint 2 swept a second time: same poses under a new sweep label
+        let sw = s.dataset.sweeps[1].clone();
+        let mut new_poses = Vec::new();
+        for &p in &sw.poses {
+            let mut q = s.dataset.poses[p].clone();
+            q.id = format!("{}-again", q.id);
+            q.sweep = Some(s.dataset.sweeps.len());
+            new_poses.push(s.dataset.poses.len());
+            s.truth.thetas.push(s.truth.thetas[p].clone());
+            s.dataset.poses.push(q);
+        }
+        s.dataset.sweeps.push(axcal::calib::Sweep { label: "2b".into(), joint: 2, poses: new_poses, line: 0 });
+        for method in [Method::ClosedForm, Method::Circle, Method::Chain] {
+            let cal = identify(&s.robot, &s.dataset, &opts(method)).unwrap();
+            assert_exact(&s, &cal, &format!("readings={readings} {method:?}"));
+        }
+    }
+}
