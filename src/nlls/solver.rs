@@ -31,7 +31,8 @@ pub enum LinearSolver {
 pub struct Options {
     pub max_iterations: usize,
     pub max_time: Option<Duration>,
-    /// Stop when |Δcost| ≤ function_tolerance · cost.
+    /// Stop when |Δcost| ≤ function_tolerance · cost. The default 1e-10 puts
+    /// the parameters within ~1e-5 of their own σ (√1e-10) of the minimum.
     pub function_tolerance: f64,
     /// Stop when max |g| ≤ gradient_tolerance.
     pub gradient_tolerance: f64,
@@ -55,7 +56,7 @@ impl Default for Options {
         Options {
             max_iterations: 100,
             max_time: None,
-            function_tolerance: 1e-12,
+            function_tolerance: 1e-10,
             gradient_tolerance: 1e-12,
             parameter_tolerance: 1e-12,
             initial_trust_radius: 1e4,
