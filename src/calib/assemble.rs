@@ -48,6 +48,12 @@ pub(crate) fn pose_thetas(ds: &Dataset, n: usize, reference_q: &[f64], fits: &[S
 
 /// Builds the calibration from sweep fits (one or more per joint).
 pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) -> Result<Calibration> {
+    assemble_with(robot, ds, fits, method, true)
+}
+
+/// [`assemble`], optionally without the residual statistics (for a fit that
+/// only seeds another).
+pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method, with_residuals: bool) -> Result<Calibration> {
     let n = robot.joints.len();
     let mut warnings = Vec::new();
     let reference_q = if ds.has_readings { vec![0.0; n] } else { robot.home_q.clone() };
@@ -104,7 +110,7 @@ pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) 
         home_check(ds, &targets, &mut warnings);
     }
     let t_ref: Vec<Vec3> = targets.iter().map(|(_, p)| *p).collect();
-    let (residuals, sweeps) = residual_stats(ds, &chain, &thetas, &t_ref, &[]);
+    let (residuals, sweeps) = if with_residuals { residual_stats(ds, &chain, &thetas, &t_ref, &[]) } else { Default::default() };
     Ok(Calibration {
         method,
         axis_std: vec![AxisStd::default(); n],

@@ -1,6 +1,6 @@
 //! The circle and chain estimators (`identify --method circle|chain`).
 
-use super::assemble::{assemble, residual_stats};
+use super::assemble::{assemble_with, residual_stats};
 use super::closed_form::{closed_form_sweep, pos, SweepFit};
 use super::refine::{refine, Estimate, RefineOptions, Refined, Scope};
 use super::register::register_nominal;
@@ -64,7 +64,9 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
         outliers.extend(r.outliers);
         fits.push(fit);
     }
-    let mut cal = assemble(robot, ds, &fits, Method::Circle)?;
+    // A circle fit that only seeds the chain needs no residual statistics.
+    let for_output = opts.refine.covariance;
+    let mut cal = assemble_with(robot, ds, &fits, Method::Circle, for_output)?;
     // Several sweeps of one joint average: 1/σ² adds.
     cal.axis_std = stds
         .iter()
@@ -78,7 +80,9 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
         .collect();
     outliers.sort_unstable();
     outliers.dedup();
-    finish_residuals(ds, &mut cal, &outliers);
+    if for_output {
+        finish_residuals(ds, &mut cal, &outliers);
+    }
     if ds.has_readings {
         cal.warnings.push("circle: axis uncertainties are each sweep's own; carrying axes back to the reference through the joints before them adds those joints' errors, which only --method chain accounts for".into());
     }

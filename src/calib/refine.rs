@@ -13,10 +13,8 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::fit::residuals::{RotatedPoint, SlidPoint};
 use crate::geom::{AxisLine, Vec3};
-use crate::kin::JointKind;
-use crate::nlls::{
-    self, covariance, solve, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, ResidualId, Summary, Whitening,
-};
+use crate::kin::{Chain, Joint, JointKind};
+use crate::nlls::{self, covariance, solve, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
 
 use super::chain_cost::ChainPoint;
 
@@ -109,7 +107,6 @@ struct Built {
     axis_blocks: Vec<Option<ParamId>>,
     target_blocks: Vec<Option<ParamId>>,
     angle_blocks: Vec<Option<ParamId>>,
-    residuals: Vec<(ResidualId, usize, usize)>,
 }
 
 fn poses_in(ds: &Dataset, scope: Scope) -> Vec<usize> {
@@ -156,7 +153,6 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
-    let mut residuals = Vec::new();
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
@@ -173,11 +169,11 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
             }
             let w = whitening(robot, pt);
             let tb = target_blocks[t].expect("target block");
-            let rid = if readings {
+            if readings {
                 let mut blocks: Vec<ParamId> = axis_blocks.iter().map(|b| b.expect("all axes")).collect();
                 blocks.push(tb);
                 let cost = ChainPoint { kinds: robot.joints.clone(), theta: est.thetas[pi].clone(), measured: pt.pos };
-                problem.add_residual_block(Box::new(cost), &blocks, loss, w)
+                problem.add_residual_block(Box::new(cost), &blocks, loss, w);
             } else {
                 let ab = axis_blocks[j].expect("swept axis");
                 let fixed = first_of_sweep.then_some(0.0);
@@ -192,12 +188,11 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
                     JointKind::Prismatic => {
                         problem.add_residual_block(Box::new(SlidPoint { measured: pt.pos, fixed_displacement: fixed }), &blocks, loss, w)
                     }
-                }
-            };
-            residuals.push((rid, pi, t));
+                };
+            }
         }
     }
-    Built { problem, axis_blocks, target_blocks, angle_blocks, residuals }
+    Built { problem, axis_blocks, target_blocks, angle_blocks }
 }
 
 fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate {
@@ -230,15 +225,48 @@ fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate
 /// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
 /// that makes the median of fitted residuals an unbiased scale.
 fn all_norms(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
-    let b = build(ds, robot, est, scope, &[], Loss::Trivial);
-    let norm = |r: Option<Vec<f64>>| r.map_or(f64::INFINITY, |r| (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt());
-    let norms: Vec<_> = b
-        .residuals
-        .iter()
-        .map(|(rid, p, t)| (*p, *t, norm(b.problem.whitened_residual(*rid)), norm(b.problem.raw_residual(*rid))))
-        .collect();
+    // Straight from the model (no nlls problem is built): the same residuals
+    // as `build`'s, prediction − measurement, whitened in place.
+    let readings = uses_readings(ds, scope);
+    let chain = Chain { joints: est.lines.iter().zip(&robot.joints).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
+    let mut norms = Vec::with_capacity(ds.point_count());
+    let mut free_values = 0usize;
+    let mut seen = vec![false; est.targets.len()];
+    for pi in poses_in(ds, scope) {
+        let pose = &ds.poses[pi];
+        let first = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
+        let j = pose.joint.saturating_sub(1);
+        if !readings && !first {
+            free_values += 1;
+        }
+        let m = readings.then(|| chain.forward(&est.thetas[pi]));
+        for (t, pt) in pose.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            seen[t] = true;
+            let pred = match &m {
+                Some(m) => (m * nalgebra::Point3::from(est.targets[t])).coords,
+                None => {
+                    let th = if first { 0.0 } else { est.thetas[pi][j] };
+                    let l = &est.lines[j];
+                    match robot.joints[j] {
+                        JointKind::Revolute => crate::geom::rodrigues(&l.dir, th) * (est.targets[t] - l.point) + l.point,
+                        JointKind::Prismatic => est.targets[t] + l.dir * th,
+                    }
+                }
+            };
+            let e = pred - pt.pos;
+            let mut w = [e.x, e.y, e.z];
+            whitening(robot, pt).apply_to(&mut w);
+            norms.push((pi, t, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(), e.norm()));
+        }
+    }
+    let axis_dof = |j: usize| if robot.joints[j] == JointKind::Revolute { 4 } else { 2 };
+    let axes: usize = match scope {
+        Scope::Sweep(si) => axis_dof(ds.sweeps[si].joint - 1),
+        Scope::Chain => (0..robot.joints.len()).map(axis_dof).sum(),
+    };
+    let p = (axes + 3 * seen.iter().filter(|s| **s).count() + free_values) as f64;
     let m = 3.0 * norms.len() as f64;
-    let p = b.problem.num_free_parameters() as f64;
     (norms, if m > p { (m / (m - p)).sqrt() } else { 1.0 })
 }
 
@@ -251,6 +279,7 @@ fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Sco
     if uses_readings(ds, scope) {
         return;
     }
+    let mut pts: Vec<(usize, super::Point)> = Vec::new();
     for pi in poses_in(ds, scope) {
         let pose = &ds.poses[pi];
         if pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi) {
@@ -258,10 +287,10 @@ fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Sco
         }
         let j = pose.joint - 1;
         let line = est.lines[j];
-        let mut pts: Vec<(usize, super::Point)> =
-            pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).filter(|(t, _)| !excluded.contains(&(pi, *t))).collect();
+        pts.clear();
+        pts.extend(pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).filter(|(t, _)| !excluded.contains(&(pi, *t))));
         if pts.is_empty() {
-            pts = pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).collect();
+            pts.extend(pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))));
         }
         let mut th = est.thetas[pi][j];
         for _ in 0..10 {
@@ -439,10 +468,15 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     }
     let mut last: Option<Built> = None;
     for _ in 0..opts.max_rounds.max(1) {
-        refit_pose_values(ds, robot, &mut est, scope, &outliers);
-        let (norms, dof) = all_norms(ds, robot, &est, scope);
-        let s = robust_sigma(&norms, dof);
-        let new_out = if opts.robust { select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s) } else { vec![] };
+        // The outlier tests (and what they need) only when robust.
+        let new_out = if opts.robust {
+            refit_pose_values(ds, robot, &mut est, scope, &outliers);
+            let (norms, dof) = all_norms(ds, robot, &est, scope);
+            let s = robust_sigma(&norms, dof);
+            select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s)
+        } else {
+            vec![]
+        };
         if last.is_some() && new_out == outliers {
             break;
         }
