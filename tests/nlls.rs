@@ -154,7 +154,11 @@ fn schur_equals_dense() {
         for iters in [1, 100] {
             let run = |ls: LinearSolver| {
                 let (mut p, line, t, ang) = circle_problem(&c, 0.02, Loss::Huber(3.0), 0.01);
-                let s = solve(&mut p, &Options { linear_solver: ls, max_iterations: iters, ..Default::default() }).unwrap();
+                // Converged runs compared at a tight stop: with the default (1e-8) the
+                // two paths may stop an iteration apart; the linear solves are equal.
+                let s =
+                    solve(&mut p, &Options { linear_solver: ls, max_iterations: iters, function_tolerance: 1e-15, ..Default::default() })
+                        .unwrap();
                 // The line, not the stored point on it, is the invariant: compare
                 // its point closest to the origin and its direction.
                 let l = p.values(line);

@@ -9,13 +9,24 @@
 //! `∂(Rv)/∂n = −sin θ [v]× + (1 − cos θ)((nᵀv) I + n vᵀ − 2 v nᵀ)` (from
 //! Rodrigues with n unconstrained; the manifold projects it), `∂(Rv)/∂θ = n × Rv`.
 
-use crate::geom::{rodrigues, skew, Mat3, Vec3};
+use crate::geom::{skew, Mat3, Vec3};
 use crate::nlls::CostFunction;
 
 /// `∂(R(n, θ) v)/∂n` for unit `n`, as a 3×3 matrix.
 pub fn d_rotated_dn(n: &Vec3, theta: f64, v: &Vec3) -> Mat3 {
     let (s, c) = theta.sin_cos();
+    d_rotated_dn_sc(n, s, c, v)
+}
+
+/// [`d_rotated_dn`] from `sin θ`, `cos θ`.
+pub fn d_rotated_dn_sc(n: &Vec3, s: f64, c: f64, v: &Vec3) -> Mat3 {
     -skew(v) * s + (Mat3::identity() * n.dot(v) + n * v.transpose() - v * n.transpose() * 2.0) * (1.0 - c)
+}
+
+/// Rodrigues from `sin θ`, `cos θ` (eq. 11).
+fn rodrigues_sc(n: &Vec3, s: f64, c: f64) -> Mat3 {
+    let k = skew(n);
+    Mat3::identity() + k * s + k * k * (1.0 - c)
 }
 
 fn put(j: &mut [f64], cols: usize, col0: usize, m: &Mat3) {
@@ -44,14 +55,15 @@ impl CostFunction for RotatedPoint {
         let n = Vec3::new(p[0][3], p[0][4], p[0][5]);
         let t = Vec3::new(p[1][0], p[1][1], p[1][2]);
         let theta = self.fixed_angle.unwrap_or_else(|| p[2][0]);
-        let rot = rodrigues(&n, theta);
+        let (sn, cs) = theta.sin_cos();
+        let rot = rodrigues_sc(&n, sn, cs);
         let v = t - c;
         let rv = rot * v;
         let e = rv + c - self.measured;
         r.copy_from_slice(e.as_slice());
         if let Some(j) = jac {
             put(&mut j[0], 6, 0, &(Mat3::identity() - rot));
-            put(&mut j[0], 6, 3, &d_rotated_dn(&n, theta, &v));
+            put(&mut j[0], 6, 3, &d_rotated_dn_sc(&n, sn, cs, &v));
             put(&mut j[1], 3, 0, &rot);
             if self.fixed_angle.is_none() {
                 let d = n.cross(&rv);

@@ -31,8 +31,11 @@ pub enum LinearSolver {
 pub struct Options {
     pub max_iterations: usize,
     pub max_time: Option<Duration>,
-    /// Stop when |Δcost| ≤ function_tolerance · cost. The default 1e-10 puts
-    /// the parameters within ~1e-5 of their own σ (√1e-10) of the minimum.
+    /// Stop when |Δcost| ≤ function_tolerance · cost. With the default 1e-8
+    /// the remaining cost decrease ½δᵀHδ ≤ 1e-8·cost ≈ 1e-8·m/2 (σ² units)
+    /// puts the parameters within 1e-4·√m of their own σ of the minimum:
+    /// 0.5 % of σ for m = 2,160 residuals, negligible against σ itself.
+    /// (Ceres' default is 1e-6.)
     pub function_tolerance: f64,
     /// Stop when max |g| ≤ gradient_tolerance.
     pub gradient_tolerance: f64,
@@ -56,7 +59,7 @@ impl Default for Options {
         Options {
             max_iterations: 100,
             max_time: None,
-            function_tolerance: 1e-10,
+            function_tolerance: 1e-8,
             gradient_tolerance: 1e-12,
             parameter_tolerance: 1e-12,
             initial_trust_radius: 1e4,
