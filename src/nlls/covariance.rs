@@ -93,7 +93,15 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
     let mut s = n.a_matrix();
     let mut cinv = Vec::with_capacity(layout.elim.len());
     for (e, blk) in layout.elim.iter().enumerate() {
-        let (ci, _) = linalg::sym_pinv(&n.c_matrix(&layout, e), 1e-14);
+        let c = n.c_matrix(&layout, e);
+        // One nuisance value (a pose's joint value): its pseudo-inverse is a
+        // reciprocal (zero when the value is not determined at all).
+        let ci = if blk.t == 1 {
+            let v = c[(0, 0)];
+            DMatrix::from_element(1, 1, if v > 1e-300 { 1.0 / v } else { 0.0 })
+        } else {
+            linalg::sym_pinv(&c, 1e-14).0
+        };
         let b = n.b_matrix(&layout, e);
         let upd = &b * &ci * b.transpose();
         for (li, &gi) in blk.rows.iter().enumerate() {
