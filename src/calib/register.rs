@@ -68,8 +68,20 @@ impl Registration {
 }
 
 struct RegisterPoint {
-    base_from_flange: Motion,
+    /// `base_from_flange` as a rotation matrix and a translation, precomputed.
+    flange_rot: Mat3,
+    flange_t: Vec3,
     measured: Vec3,
+}
+
+impl RegisterPoint {
+    fn new(base_from_flange: &Motion, measured: Vec3) -> RegisterPoint {
+        RegisterPoint {
+            flange_rot: base_from_flange.rotation.to_rotation_matrix().into_inner(),
+            flange_t: base_from_flange.translation.vector,
+            measured,
+        }
+    }
 }
 
 impl CostFunction for RegisterPoint {
@@ -82,8 +94,9 @@ impl CostFunction for RegisterPoint {
         let q = UnitQuaternion::new_normalize(Quaternion::new(w, v.x, v.y, v.z));
         let b = Vec3::new(p[1][0], p[1][1], p[1][2]);
         let tf = Vec3::new(p[2][0], p[2][1], p[2][2]);
-        let u = (self.base_from_flange * Point3::from(tf)).coords;
-        let e = q * u + b - self.measured;
+        let u = self.flange_rot * tf + self.flange_t;
+        let rq = q.to_rotation_matrix().into_inner();
+        let e = rq * u + b - self.measured;
         r.copy_from_slice(e.as_slice());
         if let Some(j) = jac {
             // R u = u + 2w (v × u) + 2 v × (v × u) for a unit quaternion (w, v).
@@ -96,7 +109,7 @@ impl CostFunction for RegisterPoint {
                     j[1][rr * 3 + c] = if rr == c { 1.0 } else { 0.0 };
                 }
             }
-            let m = q.to_rotation_matrix().into_inner() * self.base_from_flange.rotation.to_rotation_matrix().into_inner();
+            let m = rq * self.flange_rot;
             for rr in 0..3 {
                 for c in 0..3 {
                     j[2][rr * 3 + c] = m[(rr, c)];
@@ -199,12 +212,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         for (t, pt) in p.points.iter().enumerate() {
             if let Some(pt) = pt {
                 seen[t] = true;
-                pb.add_residual_block(
-                    Box::new(RegisterPoint { base_from_flange: f, measured: pt.pos }),
-                    &[rot, tr, tgt[t]],
-                    Loss::Cauchy(5.0),
-                    Whitening::None,
-                );
+                pb.add_residual_block(Box::new(RegisterPoint::new(&f, pt.pos)), &[rot, tr, tgt[t]], Loss::Cauchy(5.0), Whitening::None);
                 n_res += 1;
             }
         }
