@@ -195,9 +195,10 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     let measure = |rng: &mut ChaCha8Rng,
                    q_phys: &[f64],
                    pose_line: usize,
-                   outliers: &mut Vec<(usize, usize)>,
+                   outliers: Option<&mut Vec<(usize, usize)>>,
                    pose_index: usize|
      -> Vec<Option<Point>> {
+        let mut outliers = outliers;
         let m = chain_zero.forward(q_phys);
         targets_zero
             .iter()
@@ -205,10 +206,13 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             .map(|(t, tz)| {
                 let p = (m * Point3::from(*tz)).coords;
                 let mut x = add_noise(rng, &opts.noise, &p);
-                if opts.outlier_fraction > 0.0 && rng.random::<f64>() < opts.outlier_fraction {
+                // Gross outliers only in the calibration data: validation poses stay clean.
+                if outliers.is_some() && opts.outlier_fraction > 0.0 && rng.random::<f64>() < opts.outlier_fraction {
                     let dir = Vec3::new(gauss(rng), gauss(rng), gauss(rng)).normalize();
                     x += dir * uniform(rng, opts.outlier_mm);
-                    outliers.push((pose_index, t));
+                    if let Some(o) = outliers.as_deref_mut() {
+                        o.push((pose_index, t));
+                    }
                 }
                 Some(Point { pos: x, sigma: None, line: pose_line })
             })
@@ -230,7 +234,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             let mut q = home.clone();
             q[j] += range * k as f64 / (opts.poses_per_sweep.max(2) - 1) as f64;
             let idx = poses.len();
-            let points = measure(&mut rng, &q, line, &mut outliers, idx);
+            let points = measure(&mut rng, &q, line, Some(&mut outliers), idx);
             thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
             poses.push(Pose {
                 id: format!("j{}p{:03}", j + 1, k),
@@ -250,7 +254,6 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     // Validation: random configurations around home, with readings.
     let mut vposes = Vec::new();
     let mut vline = 2;
-    let mut scratch = Vec::new();
     for k in 0..opts.validation_poses {
         let q: Vec<f64> = (0..n)
             .map(|j| {
@@ -261,7 +264,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
                 home[j] + rng.random_range(-0.5..0.5) * r
             })
             .collect();
-        let points = measure(&mut rng, &q, vline, &mut scratch, k);
+        let points = measure(&mut rng, &q, vline, None, k);
         vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline });
         vline += targets.len();
     }

@@ -82,6 +82,9 @@ pub struct Grid {
     pub target_distance: Vec<f64>,
     #[serde(default)]
     pub outlier_fraction: Vec<f64>,
+    /// Outlier sizes: pairs [min mm, max mm] (default [0.5, 5]).
+    #[serde(default)]
+    pub outlier_mm: Vec<[f64; 2]>,
     #[serde(default)]
     pub readings: Vec<bool>,
 }
@@ -95,6 +98,7 @@ pub struct Point {
     pub targets: usize,
     pub target_distance: f64,
     pub outlier_fraction: f64,
+    pub outlier_mm: [f64; 2],
     pub readings: bool,
 }
 
@@ -139,8 +143,19 @@ impl StudyConfig {
                     for &targets in &(if g.targets.is_empty() { vec![2] } else { g.targets.clone() }) {
                         for &target_distance in &or(&g.target_distance, 100.0) {
                             for &outlier_fraction in &or(&g.outlier_fraction, 0.0) {
-                                for &readings in &(if g.readings.is_empty() { vec![false] } else { g.readings.clone() }) {
-                                    out.push(Point { noise, range_deg, poses, targets, target_distance, outlier_fraction, readings });
+                                for &outlier_mm in &(if g.outlier_mm.is_empty() { vec![[0.5, 5.0]] } else { g.outlier_mm.clone() }) {
+                                    for &readings in &(if g.readings.is_empty() { vec![false] } else { g.readings.clone() }) {
+                                        out.push(Point {
+                                            noise,
+                                            range_deg,
+                                            poses,
+                                            targets,
+                                            target_distance,
+                                            outlier_fraction,
+                                            outlier_mm,
+                                            readings,
+                                        });
+                                    }
                                 }
                             }
                         }
@@ -157,7 +172,12 @@ impl StudyConfig {
             return Err(Error::Options("trials must be at least 1".into()));
         }
         for p in self.points() {
-            if p.poses < 3 || !(1..=3).contains(&p.targets) || !(0.0..0.5).contains(&p.outlier_fraction) || p.sigma() < 0.0 {
+            if p.poses < 3
+                || !(1..=3).contains(&p.targets)
+                || !(0.0..0.5).contains(&p.outlier_fraction)
+                || p.sigma() < 0.0
+                || !(p.outlier_mm[0] >= 0.0 && p.outlier_mm[1] >= p.outlier_mm[0])
+            {
                 return Err(Error::Options(format!("grid point {p:?}: need poses ≥ 3, targets 1-3, outlier_fraction in [0, 0.5), σ ≥ 0")));
             }
         }
@@ -309,6 +329,7 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
         seed,
         noise: p.noise,
         outlier_fraction: p.outlier_fraction,
+        outlier_mm: (p.outlier_mm[0], p.outlier_mm[1]),
         targets: p.targets,
         target_distance: p.target_distance,
         poses_per_sweep: p.poses,
@@ -448,7 +469,8 @@ pub fn merge(cfg: &StudyConfig, parts: &[Partials]) -> Result<Vec<Vec<Agg>>> {
 /// they are not reproducible).
 pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
     let methods = cfg.methods().unwrap_or_default();
-    let mut s = String::from("noise,range_deg,poses,targets,target_distance_mm,outlier_fraction,readings,estimator,trials,failures");
+    let mut s =
+        String::from("noise,range_deg,poses,targets,target_distance_mm,outlier_fraction,outlier_mm,readings,estimator,trials,failures");
     for j in 1..=n_axes {
         s.push_str(&format!(",dir_rms_urad_{j},dir_p95_urad_{j},dir_bound_urad_{j},dir_ratio_{j},pos_rms_mm_{j},pos_p95_mm_{j},pos_bound_mm_{j},pos_ratio_{j}"));
     }
@@ -457,13 +479,15 @@ pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
         for (k, m) in methods.iter().enumerate() {
             let a = &aggs[g][k];
             s.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{}-{},{},{},{},{}",
                 p.noise_label(),
                 p.range_deg,
                 p.poses,
                 p.targets,
                 p.target_distance,
                 p.outlier_fraction,
+                p.outlier_mm[0],
+                p.outlier_mm[1],
                 p.readings,
                 m.name(),
                 a.trials,
@@ -526,7 +550,11 @@ pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> Strin
                 p.range_deg,
                 p.poses,
                 p.targets,
-                p.outlier_fraction,
+                if p.outlier_fraction > 0.0 {
+                    format!("{} × {}-{} mm", p.outlier_fraction, p.outlier_mm[0], p.outlier_mm[1])
+                } else {
+                    "0".into()
+                },
                 p.readings,
                 m.name(),
                 mean(|r| r.0),
