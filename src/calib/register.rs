@@ -222,7 +222,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             pb.set_constant(tgt[t], true);
         }
     }
-    solve(&mut pb, &Options { max_iterations: 200, function_tolerance: 1e-10, ..Default::default() })?;
+    solve(&mut pb, &Options { max_iterations: 200, ..Default::default() })?;
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
     let tv = pb.values(tr);
