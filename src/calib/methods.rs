@@ -103,6 +103,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let n = robot.joints.len();
     let all_swept = (1..=n).all(|j| ds.sweeps_of(j).next().is_some());
     let mut nominal_rms = None;
+    let mut registration = None;
     let mut warnings = Vec::new();
     let (seed, reference_q) = if all_swept {
         // The circles only seed the chain, which has its own robust stage:
@@ -125,7 +126,10 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         let reg = register_nominal(robot, ds)?;
         nominal_rms = Some(reg.rms);
         warnings.push(format!("seeded from the nominal model registered to the tracker (RMS {:.3} mm before calibration)", reg.rms));
-        (reg.seed(ds), vec![0.0; n])
+        let seed = reg.seed(ds);
+        // the same registration the result keeps for verify (at the readings)
+        registration = Some(reg);
+        (seed, vec![0.0; n])
     };
     // A circle seed is already a least-squares fit; the nominal one is not.
     let ropts =
@@ -176,7 +180,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         identifiability: ropts.covariance.then_some(ident),
         sigma_hat: ropts.covariance.then_some(r.sigma_hat),
         nominal_rms,
-        registration: None,
+        registration,
     };
     finish_residuals(ds, &mut cal, &r.outliers);
     Ok(cal)

@@ -75,7 +75,7 @@ pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<C
 /// calibration data, for `verify`'s "before" figures: with readings at the
 /// readings, without at home_q plus the identified joint values.
 fn attach_registration(robot: &Robot, ds: &Dataset, cal: &mut Calibration) {
-    if robot.nominal.is_none() {
+    if robot.nominal.is_none() || cal.registration.is_some() {
         return;
     }
     let qs: Vec<Vec<f64>> = match ds.has_readings {
