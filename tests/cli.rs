@@ -2,7 +2,7 @@
 //! input of INTERFACE.md (exit 2, one line `FILE:LINE: problem`, inputs unchanged).
 
 mod common;
-use common::{axcal, fixture};
+use common::{axcal, fixture, identify_example};
 
 use std::path::PathBuf;
 
@@ -111,17 +111,7 @@ fn bom_and_crlf_are_accepted() {
 fn identify_on_the_example_writes_a_schema_shaped_result() {
     let d = tmpdir("example");
     let out = d.join("r.json");
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--measurements",
-        &fixture("example/measurements.csv"),
-        "--out",
-        out.to_str().unwrap(),
-        "--method",
-        "closed-form",
-    ]);
+    let o = identify_example(&out, &["--method", "closed-form"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("720 points"), "{stdout}");
@@ -141,15 +131,7 @@ fn identify_on_the_example_writes_a_schema_shaped_result() {
     let left: Vec<_> = std::fs::read_dir(&d).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(left.len(), 1, "{left:?}");
     // Refuses to overwrite an input.
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--measurements",
-        &fixture("example/measurements.csv"),
-        "--out",
-        &fixture("example/measurements.csv"),
-    ]);
+    let o = identify_example(std::path::Path::new(&fixture("example/measurements.csv")), &[]);
     assert_eq!(o.status.code(), Some(2));
 }
 

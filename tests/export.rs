@@ -1,7 +1,7 @@
 //! URDF round trip and the CLI of verify / compensate / convert.
 
 mod common;
-use common::{axcal, fixture};
+use common::{axcal, fixture, identify_example};
 
 use axcal::calib::{identify, IdentifyOptions};
 use axcal::geom::{rotation_about_line, Motion, Vec3};
@@ -87,16 +87,7 @@ fn verify_compensate_and_urdf_from_the_cli() {
     std::fs::create_dir_all(&d).unwrap();
     let res = d.join("r.json");
     let r = res.to_str().unwrap();
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--measurements",
-        &fixture("example/measurements.csv"),
-        "--out",
-        r,
-        "--quiet",
-    ]);
+    let o = identify_example(std::path::Path::new(r), &["--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // verify
     let vj = d.join("v.json");

@@ -1,7 +1,7 @@
 //! report: files written, and the page loads in a real headless browser.
 
 mod common;
-use common::{axcal, fixture};
+use common::{axcal, fixture, identify_example};
 
 use std::path::Path;
 use std::process::Command;
@@ -16,18 +16,7 @@ fn report_is_written_and_renders_in_chromium() {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     let (r, v, out) = (d.join("r.json"), d.join("v.json"), d.join("report"));
-    assert!(axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--measurements",
-        &fixture("example/measurements.csv"),
-        "--out",
-        r.to_str().unwrap(),
-        "--quiet"
-    ])
-    .status
-    .success());
+    assert!(identify_example(&r, &["--quiet"]).status.success());
     assert!(axcal(&[
         "verify",
         "--robot",

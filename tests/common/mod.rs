@@ -51,3 +51,11 @@ pub fn axcal(args: &[&str]) -> std::process::Output {
 pub fn fixture(p: &str) -> String {
     std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures").join(p).to_string_lossy().into_owned()
 }
+
+/// `axcal identify` on the shipped example, writing `out`, with `extra` arguments.
+pub fn identify_example(out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let (robot, meas) = (fixture("example/robot.toml"), fixture("example/measurements.csv"));
+    let mut args = vec!["identify", "--robot", robot.as_str(), "--measurements", meas.as_str(), "--out", out.to_str().expect("utf-8 path")];
+    args.extend_from_slice(extra);
+    axcal(&args)
+}
