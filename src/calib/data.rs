@@ -133,6 +133,11 @@ impl Dataset {
         self.poses.iter().map(|p| p.points.iter().flatten().count()).sum()
     }
 
+    /// Whether the points carry a noise model: a row σ, or the robot's tracker model.
+    pub fn has_noise_model(&self, robot: &Robot) -> bool {
+        robot.tracker.is_some() || self.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()))
+    }
+
     /// The same data with every point's isotropic σ set (mm).
     pub fn with_sigma(&self, sigma: f64) -> Dataset {
         let mut ds = self.clone();

@@ -150,7 +150,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         r.target_blocks.iter().map(|b| b.and_then(|id| r.covariance.block(id, id)).map(|c| c.trace().max(0.0).sqrt())).collect();
     let ident = if ropts.covariance { identifiability(&r) } else { Default::default() };
     warnings.extend(ident.unidentifiable.iter().cloned());
-    let noise_model = robot.tracker.is_some() || ds.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()));
+    let noise_model = ds.has_noise_model(robot);
     if noise_model && r.sigma_hat > 3.0 {
         warnings.push(format!(
             "the residuals are {:.1}x the noise model: the geometric model does not explain these data to the tracker's accuracy (non-geometric errors such as compliance or cable stretch, a wrong noise model, or a setup that moved); the quoted uncertainties are scaled by this factor",

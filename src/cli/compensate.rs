@@ -103,9 +103,7 @@ pub fn run(a: Args) -> Result<()> {
     let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
     let model = res.model();
     let s = robot.length_unit.to_mm();
-    let deg = |q: &[f64]| -> Vec<String> {
-        q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s })).collect()
-    };
+    let deg = |q: &[f64]| -> Vec<String> { q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", k.value_to_file(*v, s))).collect() };
     let mut out = String::new();
     let n = robot.joints.len();
     let _ = writeln!(out, "id,target,{},fx,fy,fz,residual_um", (1..=n).map(|k| format!("q{k}")).collect::<Vec<_>>().join(","));

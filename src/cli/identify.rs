@@ -43,7 +43,7 @@ pub fn run(a: Args) -> Result<()> {
     // (docs/benchmarks.md); the results are the same bits either way.
     opts.refine.solver.parallel = a.parallel;
     let cal = identify(&robot, &ds, &opts)?;
-    let noise_model = robot.tracker.is_some() || ds.poses.iter().any(|p| p.points.iter().flatten().any(|pt| pt.sigma.is_some()));
+    let noise_model = ds.has_noise_model(&robot);
     let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model)?;
     write_json_atomic(&a.out, &file)?;
     if !a.quiet {

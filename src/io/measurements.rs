@@ -4,7 +4,6 @@ use super::text::read_text;
 use crate::calib::{Dataset, Point, Pose, Robot, Sweep};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
-use crate::kin::JointKind;
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -200,11 +199,7 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                     }),
                 };
                 let qi = q.as_ref().map(|raw| {
-                    let internal: Vec<f64> = raw
-                        .iter()
-                        .zip(&robot.joints)
-                        .map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s })
-                        .collect();
+                    let internal: Vec<f64> = raw.iter().zip(&robot.joints).map(|(v, k)| k.value_from_file(*v, s)).collect();
                     robot.apply_coupling(&internal)
                 });
                 poses.push(Pose { id: pose_id.clone(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
@@ -286,7 +281,7 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
             let _ = write!(out, "{},{:.9},{:.9},{:.9}", ds.targets[t], pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
             if let Some(q) = &p.q {
                 for (v, k) in q.iter().zip(&robot.joints) {
-                    let _ = write!(out, ",{:.12}", if *k == JointKind::Revolute { v.to_degrees() } else { v / s });
+                    let _ = write!(out, ",{:.12}", k.value_to_file(*v, s));
                 }
             }
             out.push('\n');

@@ -30,10 +30,7 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>) -> Repor
     let kinds: Vec<JointKind> = r.axes.iter().map(|a| a.kind).collect();
     let theta_of = |pose: &str| -> Option<Vec<f64>> {
         let v = r.joint_values.get(pose)?.as_array()?;
-        v.iter()
-            .zip(&kinds)
-            .map(|(x, k)| x.as_f64().map(|x| if *k == JointKind::Revolute { x.to_radians() } else { x * s }))
-            .collect::<Option<Vec<f64>>>()
+        v.iter().zip(&kinds).map(|(x, k)| x.as_f64().map(|x| k.value_from_file(x, s))).collect::<Option<Vec<f64>>>()
     };
     // Per sweep: residual norm per target against the joint value, and a polar view.
     for sw in &r.sweeps {

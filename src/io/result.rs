@@ -219,7 +219,7 @@ impl ResultFile {
         let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
         let s = self.unit().to_mm();
         let reference_q = if self.reference_q.len() == kinds.len() {
-            self.reference_q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s }).collect()
+            self.reference_q.iter().zip(&kinds).map(|(v, k)| k.value_from_file(*v, s)).collect()
         } else {
             vec![0.0; kinds.len()]
         };
@@ -290,9 +290,7 @@ impl ResultFile {
 pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise_model: bool) -> Result<ResultFile> {
     let s = unit.to_mm();
     let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
-    let q_out = |q: &[f64]| -> Vec<f64> {
-        q.iter().zip(&kinds).map(|(v, k)| if *k == JointKind::Revolute { v.to_degrees() } else { v / s }).collect()
-    };
+    let q_out = |q: &[f64]| -> Vec<f64> { q.iter().zip(&kinds).map(|(v, k)| k.value_to_file(*v, s)).collect() };
     let axes = cal
         .chain
         .joints
@@ -352,7 +350,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
                 sweep: w.label.clone(),
                 joint: w.joint,
                 poses: w.poses,
-                range: if kinds[w.joint - 1] == JointKind::Revolute { w.range.to_degrees() } else { w.range / s },
+                range: kinds[w.joint - 1].value_to_file(w.range, s),
                 rms: w.rms / s,
                 pose_ids: w.pose_ids.clone(),
             })

@@ -86,9 +86,7 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
         });
     }
     let n = joints.len();
-    let to_internal = |q: &[f64]| -> Vec<f64> {
-        q.iter().zip(&joints).map(|(v, k)| if *k == JointKind::Revolute { v.to_radians() } else { v * s }).collect()
-    };
+    let to_internal = |q: &[f64]| -> Vec<f64> { q.iter().zip(&joints).map(|(v, k)| k.value_from_file(*v, s)).collect() };
     let mut couplings = Vec::new();
     for c in raw.coupling.unwrap_or_default() {
         if c.joint < 1 || c.joint > n || c.with < 1 || c.with > n || c.joint == c.with || !c.factor.is_finite() {
@@ -153,9 +151,7 @@ pub fn robot_to_toml(r: &Robot) -> String {
     // 15° does not come out as 14.999999999999998.
     let clean = |v: f64| (v * 1e12).round() / 1e12;
     let mut t = String::new();
-    let q_out = |q: &[f64]| -> Vec<String> {
-        q.iter().zip(&r.joints).map(|(v, k)| format!("{}", clean(if *k == JointKind::Revolute { v.to_degrees() } else { v / s }))).collect()
-    };
+    let q_out = |q: &[f64]| -> Vec<String> { q.iter().zip(&r.joints).map(|(v, k)| format!("{}", clean(k.value_to_file(*v, s)))).collect() };
     let _ = writeln!(t, "name = {:?}", r.name);
     let _ = writeln!(t, "length_unit = \"{}\"", r.length_unit.name());
     let joints: Vec<String> = r.joints.iter().map(|k| format!("\"{}\"", k.letter())).collect();

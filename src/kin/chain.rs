@@ -16,6 +16,23 @@ pub enum JointKind {
 }
 
 impl JointKind {
+    /// A joint value from file units (degrees for R, length unit for P, with
+    /// `mm_per_unit` mm per length unit) to internal (rad / mm).
+    pub fn value_from_file(self, v: f64, mm_per_unit: f64) -> f64 {
+        match self {
+            JointKind::Revolute => v.to_radians(),
+            JointKind::Prismatic => v * mm_per_unit,
+        }
+    }
+
+    /// The inverse of [`JointKind::value_from_file`].
+    pub fn value_to_file(self, v: f64, mm_per_unit: f64) -> f64 {
+        match self {
+            JointKind::Revolute => v.to_degrees(),
+            JointKind::Prismatic => v / mm_per_unit,
+        }
+    }
+
     pub fn letter(self) -> &'static str {
         match self {
             JointKind::Revolute => "R",
