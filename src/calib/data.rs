@@ -39,6 +39,22 @@ pub struct TrackerModel {
 }
 
 impl TrackerModel {
+    /// `Σ^{-1/2}` of a point at `p`, row-major: `(1/σ_r) e eᵀ + (1/(σ_θ‖p‖))(I − e eᵀ)`
+    /// (the symmetric inverse square root of [`TrackerModel::covariance`]).
+    pub fn sqrt_information(&self, p: &Vec3) -> [f64; 9] {
+        let r = p.norm().max(1e-9);
+        let e = p / r;
+        let (a, b) = (1.0 / self.sigma_range, 1.0 / (self.sigma_angle * r));
+        let mut w = [0.0; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                let radial = e[i] * e[j];
+                w[i * 3 + j] = a * radial + b * (if i == j { 1.0 } else { 0.0 } - radial);
+            }
+        }
+        w
+    }
+
     /// The 3×3 covariance (mm²) of a point at `p` in the tracker frame.
     pub fn covariance(&self, p: &Vec3) -> nalgebra::Matrix3<f64> {
         let r = p.norm().max(1e-9);
@@ -152,5 +168,20 @@ impl Dataset {
     /// Sweeps of joint `j` (1-based).
     pub fn sweeps_of(&self, j: usize) -> impl Iterator<Item = &Sweep> {
         self.sweeps.iter().filter(move |s| s.joint == j)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The closed-form whitening of the tracker model: W Σ Wᵀ = I.
+    #[test]
+    fn tracker_sqrt_information_whitens_its_covariance() {
+        let t = TrackerModel { sigma_range: 0.004, sigma_angle: 3e-6 };
+        let p = Vec3::new(1800.0, -2400.0, 700.0);
+        let w = nalgebra::Matrix3::from_row_slice(&t.sqrt_information(&p));
+        let i = w * t.covariance(&p) * w.transpose();
+        assert!((i - nalgebra::Matrix3::identity()).norm() < 1e-12, "{i}");
     }
 }

@@ -94,12 +94,10 @@ pub fn whitening(robot: &Robot, p: &super::Point) -> Whitening {
     if let Some(s) = p.sigma {
         return Whitening::Sigma(s);
     }
-    if let Some(t) = &robot.tracker {
-        if let Some(w) = Whitening::from_covariance(&nalgebra::DMatrix::from_iterator(3, 3, t.covariance(&p.pos).iter().copied())) {
-            return w;
-        }
+    match &robot.tracker {
+        Some(t) => Whitening::SqrtInformation3(t.sqrt_information(&p.pos)),
+        None => Whitening::None,
     }
-    Whitening::None
 }
 
 struct Built {

@@ -31,6 +31,8 @@ pub enum Whitening {
     /// A general square root of the information matrix (row-major m×m),
     /// `Wᵀ W = Σ⁻¹`.
     SqrtInformation(Vec<f64>),
+    /// The same for a 3-residual block, without a heap allocation.
+    SqrtInformation3([f64; 9]),
 }
 
 impl Whitening {
@@ -57,6 +59,16 @@ impl Whitening {
             Whitening::Sigma(s) => {
                 let inv = 1.0 / s;
                 v.iter_mut().for_each(|x| *x *= inv);
+            }
+            Whitening::SqrtInformation3(w) => {
+                debug_assert_eq!(m, 3);
+                let cols = v.len() / 3;
+                for c in 0..cols {
+                    let t = [v[c], v[cols + c], v[2 * cols + c]];
+                    for r in 0..3 {
+                        v[r * cols + c] = w[r * 3] * t[0] + w[r * 3 + 1] * t[1] + w[r * 3 + 2] * t[2];
+                    }
+                }
             }
             Whitening::SqrtInformation(w) => {
                 let cols = v.len() / m;
