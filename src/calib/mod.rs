@@ -6,6 +6,7 @@ mod chain_cost;
 mod closed_form;
 mod compensate;
 mod data;
+mod kernel;
 mod methods;
 pub mod refine;
 pub mod register;

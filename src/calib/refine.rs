@@ -14,9 +14,10 @@ use crate::error::{Error, Result};
 use crate::fit::residuals::{RotatedPoint, SlidPoint};
 use crate::geom::{AxisLine, Vec3};
 use crate::kin::{Chain, Joint, JointKind};
-use crate::nlls::{self, covariance, solve, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
+use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
 
 use super::chain_cost::ChainPoint;
+use super::kernel::SweepKernel;
 
 /// Median of ‖r‖ for r ~ N(0, I₃): √(χ²₃ median) = √2.36597.
 pub const CHI3_MEDIAN: f64 = 1.538_170;
@@ -102,9 +103,28 @@ pub fn whitening(robot: &Robot, p: &super::Point) -> Whitening {
 
 struct Built {
     problem: Problem,
+    /// The same problem's hand-written linearisation (sweep model, no readings).
+    kernel: Option<SweepKernel>,
     axis_blocks: Vec<Option<ParamId>>,
     target_blocks: Vec<Option<ParamId>>,
     angle_blocks: Vec<Option<ParamId>>,
+}
+
+impl Built {
+    fn kernel(&self) -> Option<&dyn nlls::Kernel> {
+        self.kernel.as_ref().map(|k| k as &dyn nlls::Kernel)
+    }
+
+    fn solve(&mut self, opts: &nlls::Options) -> Result<Summary> {
+        let k = self.kernel.take();
+        let s = nlls::solve_with(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
+        self.kernel = k;
+        s
+    }
+
+    fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
+        nlls::covariance_with(&self.problem, self.kernel(), opts)
+    }
 }
 
 fn poses_in(ds: &Dataset, scope: Scope) -> Vec<usize> {
@@ -151,6 +171,7 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
+    let mut kernel = SweepKernel::default();
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
@@ -179,6 +200,8 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
                 if let Some(b) = angle_blocks[pi] {
                     blocks.push(b);
                 }
+                let revolute = robot.joints[j] == JointKind::Revolute;
+                kernel.push(revolute, pt.pos, &w, loss, ab.0, tb.0, angle_blocks[pi].map(|b| b.0), 0.0);
                 match robot.joints[j] {
                     JointKind::Revolute => {
                         problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), &blocks, loss, w)
@@ -190,7 +213,7 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
             }
         }
     }
-    Built { problem, axis_blocks, target_blocks, angle_blocks }
+    Built { problem, kernel: (!readings).then_some(kernel), axis_blocks, target_blocks, angle_blocks }
 }
 
 fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate {
@@ -449,7 +472,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // are noise plus outliers, not seed error.
         if opts.seed_least_squares {
             let mut b = build(ds, robot, &est, scope, &[], Loss::Trivial);
-            summaries.push(solve(&mut b.problem, &loose)?);
+            summaries.push(b.solve(&loose)?);
             est = read_back(&b, &est, ds, robot);
         }
         let (norms, dof) = all_norms(ds, robot, &est, scope);
@@ -460,7 +483,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // every point, and the rounds below start from the same place.
         if !select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
             let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
-            summaries.push(solve(&mut b.problem, &loose)?);
+            summaries.push(b.solve(&loose)?);
             est = read_back(&b, &est, ds, robot);
         }
     }
@@ -480,12 +503,12 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         }
         outliers = new_out;
         let mut b = build(ds, robot, &est, scope, &outliers, Loss::Trivial);
-        summaries.push(solve(&mut b.problem, &opts.solver)?);
+        summaries.push(b.solve(&opts.solver)?);
         est = read_back(&b, &est, ds, robot);
         last = Some(b);
     }
     let b = last.expect("at least one round");
-    let cov = if opts.covariance { covariance(&b.problem, &CovarianceOptions::default())? } else { Covariance::empty() };
+    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default())? } else { Covariance::empty() };
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
@@ -537,6 +560,56 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// the points carry their σ). Returns the covariance and each axis' block.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
     let b = build(ds, robot, truth, scope, &[], Loss::Trivial);
-    let cov = covariance(&b.problem, &CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
+    let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
     Ok((cov, b.axis_blocks))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nlls::normal_for_test;
+    use crate::sim::{presets, simulate, Noise, SimOptions};
+
+    /// The hand-written kernel gives the generic engine's cost and normal
+    /// equations (both scopes, revolute and prismatic, tracker whitening,
+    /// Cauchy loss with its Triggs correction in play), to rounding.
+    #[test]
+    fn kernel_matches_generic_linearisation() {
+        let tracker = super::super::TrackerModel { sigma_range: 0.002, sigma_angle: 5e-6 };
+        for (robot, noise) in [(presets::industrial6(), Noise::Tracker(tracker)), (presets::scara(), Noise::Isotropic { sigma: 0.02 })] {
+            let s = simulate(
+                &robot,
+                &SimOptions { seed: 5, noise, outlier_fraction: 0.05, poses_per_sweep: 8, targets: 3, ..Default::default() },
+            );
+            let (ds, robot) = (&s.dataset, &s.robot);
+            // Off the minimum: every line tilted, every value shifted.
+            let est = Estimate {
+                lines: s
+                    .truth
+                    .chain
+                    .joints
+                    .iter()
+                    .map(|j| {
+                        AxisLine::new(j.line.point + Vec3::new(0.1, -0.2, 0.05), (j.line.dir + Vec3::new(1e-3, 2e-3, -1e-3)).normalize())
+                    })
+                    .collect(),
+                targets: s.truth.targets.iter().map(|t| t + Vec3::new(0.03, 0.0, -0.02)).collect(),
+                thetas: s.truth.thetas.iter().map(|t| t.iter().map(|v| v + 1e-3).collect()).collect(),
+            };
+            for scope in [Scope::Chain, Scope::Sweep(1)] {
+                for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
+                    let b = build(ds, robot, &est, scope, &[(3, 0)], loss);
+                    let k = b.kernel.as_ref().expect("no readings: a kernel");
+                    let x: Vec<Vec<f64>> = (0..b.problem.num_parameter_blocks()).map(|i| b.problem.values(ParamId(i)).to_vec()).collect();
+                    let (generic, fast) = normal_for_test(&b.problem, k, &x);
+                    for (name, a, f) in generic.iter().zip(&fast).map(|((n, a), (_, f))| (n, a, f)) {
+                        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+                        let worst = a.iter().zip(f.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                        assert_eq!(a.len(), f.len(), "{name}");
+                        assert!(worst <= 1e-12 * scale, "{scope:?} {loss:?} {name}: differs by {worst:e} of {scale:e}");
+                    }
+                }
+            }
+        }
+    }
 }

@@ -24,7 +24,7 @@ pub fn d_rotated_dn_sc(n: &Vec3, s: f64, c: f64, v: &Vec3) -> Mat3 {
 }
 
 /// Rodrigues from `sin θ`, `cos θ` (eq. 11).
-fn rodrigues_sc(n: &Vec3, s: f64, c: f64) -> Mat3 {
+pub fn rodrigues_sc(n: &Vec3, s: f64, c: f64) -> Mat3 {
     let k = skew(n);
     Mat3::identity() + k * s + k * k * (1.0 - c)
 }

@@ -9,7 +9,7 @@
 //! `J_red = (I − J_E (J_EᵀJ_E)⁻¹ J_Eᵀ) J_G`, assembled block by block.
 
 use super::layout::{global_blocks, Layout, Slot};
-use super::normal::{build_normal, linearize};
+use super::normal::{linearize, normal_with, Kernel};
 use super::problem::{ParamId, Problem};
 use crate::error::{Error, Result};
 use crate::linalg;
@@ -85,9 +85,14 @@ impl Covariance {
 
 /// Covariance of the global blocks at the problem's current values.
 pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
+    covariance_with(p, None, opts)
+}
+
+/// [`covariance`], linearising through a hand-written `kernel` of the same problem.
+pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, opts: &CovarianceOptions) -> Result<Covariance> {
     let layout = Layout::new(p, true)?;
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
-    let (cost, n) = build_normal(p, &layout, &x, false)
+    let (cost, n) = normal_with(p, kernel, &layout, &x, false)
         .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
     let ng = layout.n_global;
     let mut s = n.a_matrix();

@@ -18,8 +18,14 @@ mod solver;
 
 pub use argmin_lm::{ArgminLm, LmState};
 pub use check::{check_gradients, GradientCheck};
+pub(crate) use covariance::covariance_with;
 pub use covariance::{covariance, Covariance, CovarianceOptions};
+pub(crate) use layout::{Layout, Slot};
 pub use loss::Loss;
 pub use manifold::Manifold;
+#[cfg(test)]
+pub(crate) use normal::normal_for_test;
+pub(crate) use normal::{Kernel, Normal};
 pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
+pub(crate) use solver::solve_with;
 pub use solver::{solve, Iteration, LinearSolver, LmRun, Options, Summary, Termination};

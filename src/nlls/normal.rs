@@ -135,6 +135,40 @@ pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &[Vec<f64>], parall
     parts.into_iter().sum()
 }
 
+/// A hand-written linearisation of a whole problem: the same cost and
+/// normal equations as [`build_normal`] / [`evaluate_cost`] on the problem's
+/// residual blocks, from fixed-size code with no per-block dispatch or
+/// allocation (a caller's kernel for its own residual; `calib::kernel`).
+pub(crate) trait Kernel: Sync {
+    /// Cost and normal equations at `x` (A and every C symmetric, both
+    /// triangles filled), or None when a residual cannot be evaluated.
+    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)>;
+    /// Cost at `x`, or None.
+    fn cost(&self, x: &[Vec<f64>]) -> Option<f64>;
+}
+
+/// [`build_normal`] through `kernel` when there is one.
+pub(crate) fn normal_with(
+    p: &Problem,
+    kernel: Option<&dyn Kernel>,
+    layout: &Layout,
+    x: &[Vec<f64>],
+    parallel: bool,
+) -> Option<(f64, Normal)> {
+    match kernel {
+        Some(k) => k.normal(layout, x),
+        None => build_normal(p, layout, x, parallel),
+    }
+}
+
+/// [`evaluate_cost`] through `kernel` when there is one.
+pub(crate) fn cost_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<f64> {
+    match kernel {
+        Some(k) => k.cost(x),
+        None => evaluate_cost(p, layout, x, parallel),
+    }
+}
+
 /// The normal equations in Schur-ready blocks, stored flat: `a` (n_G × n_G,
 /// row-major) and `g` over the global parameters; per eliminated block e its
 /// `C_e` (t×t), `g_e` (t) and `B_e` (rows_e × t, row-major) at offsets.
@@ -361,4 +395,21 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], paralle
         }
     }
     Some((cost, n))
+}
+
+/// Generic and kernel linearisations of one problem at `x`, named, for tests.
+#[cfg(test)]
+#[allow(clippy::type_complexity)]
+pub(crate) fn normal_for_test(
+    p: &Problem,
+    k: &dyn Kernel,
+    x: &[Vec<f64>],
+) -> (Vec<(&'static str, Vec<f64>)>, Vec<(&'static str, Vec<f64>)>) {
+    let layout = Layout::new(p, true).expect("layout");
+    let named = |(cost, n): (f64, Normal), only: f64| {
+        vec![("cost", vec![cost]), ("cost without Jacobians", vec![only]), ("A", n.a), ("g", n.g), ("C", n.c), ("g_e", n.ge), ("B", n.b)]
+    };
+    let generic = named(build_normal(p, &layout, x, false).expect("generic"), evaluate_cost(p, &layout, x, false).expect("cost"));
+    let fast = named(k.normal(&layout, x).expect("kernel"), k.cost(x).expect("kernel cost"));
+    (generic, fast)
 }

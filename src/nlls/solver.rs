@@ -11,7 +11,7 @@
 //! ν ← 2; on failure μ ← μν, ν ← 2ν (ρ: actual over predicted decrease).
 
 use super::layout::{Layout, Slot};
-use super::normal::{build_normal, evaluate_cost, Normal};
+use super::normal::{cost_with, normal_with, Kernel, Normal};
 use super::problem::Problem;
 use super::schur::{gradient_max, quad, solve_schur};
 use crate::error::{Error, Result};
@@ -227,10 +227,15 @@ impl Summary {
 /// assert!((pb.values(ab)[0] - 2.0).abs() < 1e-12 && (pb.values(ab)[1] - 1.0).abs() < 1e-12);
 /// ```
 pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
-    let mut run = LmRun::start(problem, opts)?;
+    solve_with(problem, None, opts)
+}
+
+/// [`solve`], linearising through a hand-written `kernel` of the same problem.
+pub(crate) fn solve_with(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<Summary> {
+    let mut run = LmRun::start_with(problem, kernel, opts)?;
     let mut iter = 1;
     while !run.done && iter <= opts.max_iterations {
-        run.step(problem, opts, iter);
+        run.step_with(problem, kernel, opts, iter);
         iter += 1;
     }
     Ok(run.finish(problem))
@@ -256,6 +261,10 @@ pub struct LmRun {
 impl LmRun {
     /// Linearises at the problem's current values.
     pub fn start(problem: &Problem, opts: &Options) -> Result<LmRun> {
+        Self::start_with(problem, None, opts)
+    }
+
+    pub(crate) fn start_with(problem: &Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<LmRun> {
         opts.validate()?;
         let start = Instant::now();
         let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
@@ -278,7 +287,7 @@ impl LmRun {
         };
         let mu = 1.0 / opts.initial_trust_radius;
         let x_new = x.clone();
-        let Some((cost, normal)) = build_normal(problem, &layout, &x, opts.parallel) else {
+        let Some((cost, normal)) = normal_with(problem, kernel, &layout, &x, opts.parallel) else {
             summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
             let normal = Normal::new(&layout);
             return Ok(LmRun { layout, x, x_new, cost: f64::NAN, normal, mu, nu: 2.0, gmax: f64::NAN, summary, start, done: true });
@@ -312,6 +321,10 @@ impl LmRun {
 
     /// One iteration (numbered `iter`): a step accepted or rejected.
     pub fn step(&mut self, problem: &Problem, opts: &Options, iter: usize) {
+        self.step_with(problem, None, opts, iter)
+    }
+
+    pub(crate) fn step_with(&mut self, problem: &Problem, kernel: Option<&dyn Kernel>, opts: &Options, iter: usize) {
         if self.done {
             return;
         }
@@ -359,7 +372,7 @@ impl LmRun {
             n.g.iter().zip(step.dg.iter()).map(|(a, b)| a * b).sum::<f64>() + n.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
         let model = -(g_dot + 0.5 * quad(n, &self.layout, &step));
         self.summary.residual_evaluations += 1;
-        let new_cost = evaluate_cost(problem, &self.layout, &self.x_new, opts.parallel);
+        let new_cost = cost_with(problem, kernel, &self.layout, &self.x_new, opts.parallel);
         let (accepted, ratio) = match new_cost {
             Some(c) if model > 0.0 => {
                 let r = (self.cost - c) / model;
@@ -376,7 +389,7 @@ impl LmRun {
             std::mem::swap(&mut self.x, &mut self.x_new);
             self.cost = c;
             self.summary.jacobian_evaluations += 1;
-            match build_normal(problem, &self.layout, &self.x, opts.parallel) {
+            match normal_with(problem, kernel, &self.layout, &self.x, opts.parallel) {
                 Some((_, nn)) => self.normal = nn,
                 None => {
                     self.summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());

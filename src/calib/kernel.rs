@@ -1,0 +1,250 @@
+//! The sweep model's residuals (`fit::residuals::{RotatedPoint, SlidPoint}`)
+//! linearised by hand, for the circle and the chain fits without readings:
+//! every residual block has three rows and touches one axis, one target and
+//! at most one eliminated joint value, so the whole linearisation is
+//! fixed-size arithmetic on the stack, accumulated straight into the normal
+//! equations (no per-block dispatch, `Vec` or generic pair loop).
+//!
+//! It is an implementation of the same problem, not another model: the nlls
+//! problem built beside it keeps every residual block (covariance fallbacks,
+//! gradient checks and tests use it), and `tests/kernel.rs` checks that both
+//! give the same cost and normal equations.
+
+use crate::fit::residuals::{d_rotated_dn_sc, rodrigues_sc};
+use crate::geom::{tangent_basis, Vec3};
+use crate::nlls::{Kernel, Layout, Loss, Normal, Slot, Whitening};
+
+/// A whitening in fixed form.
+#[derive(Clone, Copy, Debug)]
+enum W3 {
+    None,
+    Scale(f64),
+    Mat([f64; 9]),
+}
+
+impl W3 {
+    fn from(w: &Whitening) -> W3 {
+        match w {
+            Whitening::None => W3::None,
+            Whitening::Sigma(s) => W3::Scale(1.0 / s),
+            Whitening::SqrtInformation3(m) => W3::Mat(*m),
+            Whitening::SqrtInformation(m) => W3::Mat(m.as_slice().try_into().expect("a 3×3 whitening for a 3-residual block")),
+        }
+    }
+
+    #[inline(always)]
+    fn apply(&self, v: [f64; 3]) -> [f64; 3] {
+        match self {
+            W3::None => v,
+            W3::Scale(s) => [v[0] * s, v[1] * s, v[2] * s],
+            W3::Mat(w) => {
+                [w[0] * v[0] + w[1] * v[1] + w[2] * v[2], w[3] * v[0] + w[4] * v[1] + w[5] * v[2], w[6] * v[0] + w[7] * v[1] + w[8] * v[2]]
+            }
+        }
+    }
+}
+
+/// One measured point: its blocks (indices into the problem's parameter
+/// blocks, in the order the residual block lists them), whitening and loss.
+#[derive(Clone, Debug)]
+struct KPoint {
+    revolute: bool,
+    measured: Vec3,
+    w: W3,
+    loss: Loss,
+    line: usize,
+    target: usize,
+    /// The joint-value block, or None with `fixed` the value.
+    angle: Option<usize>,
+    fixed: f64,
+}
+
+/// The kernel of one sweep-model problem, its points in residual-block order.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct SweepKernel {
+    points: Vec<KPoint>,
+}
+
+/// Columns of one point's tangent Jacobian: line (4, or 2 for a prismatic
+/// direction), target (3), joint value (1).
+const COLS: usize = 8;
+
+impl SweepKernel {
+    /// Adds the point of the next residual block (block indices as given to
+    /// the problem: `line` is the line (revolute) or direction (prismatic)
+    /// block, `angle` the joint-value block or None for the fixed value).
+    #[allow(clippy::too_many_arguments)]
+    pub fn push(
+        &mut self,
+        revolute: bool,
+        measured: Vec3,
+        whitening: &Whitening,
+        loss: Loss,
+        line: usize,
+        target: usize,
+        angle: Option<usize>,
+        fixed: f64,
+    ) {
+        self.points.push(KPoint { revolute, measured, w: W3::from(whitening), loss, line, target, angle, fixed });
+    }
+
+    /// Whitened residual and, when asked, the whitened tangent Jacobian
+    /// (columns as [`COLS`]; unused columns zero) of point `p` at `x`.
+    #[inline(always)]
+    fn eval(p: &KPoint, x: &[Vec<f64>], jac: Option<&mut [[f64; 3]; COLS]>) -> [f64; 3] {
+        let xl = &x[p.line];
+        let t = Vec3::new(x[p.target][0], x[p.target][1], x[p.target][2]);
+        let th = p.angle.map_or(p.fixed, |a| x[a][0]);
+        let w = &p.w;
+        let e = if p.revolute {
+            let c = Vec3::new(xl[0], xl[1], xl[2]);
+            let n = Vec3::new(xl[3], xl[4], xl[5]);
+            let (s, co) = th.sin_cos();
+            let rot = rodrigues_sc(&n, s, co);
+            let v = t - c;
+            let rv = rot * v;
+            if let Some(j) = jac {
+                let (b1, b2) = tangent_basis(&n);
+                let dn = d_rotated_dn_sc(&n, s, co, &v);
+                let cols = [
+                    dn * b1,
+                    dn * b2,
+                    b1 - rot * b1,
+                    b2 - rot * b2,
+                    rot.column(0).into(),
+                    rot.column(1).into(),
+                    rot.column(2).into(),
+                    n.cross(&rv),
+                ];
+                for (k, col) in cols.iter().enumerate() {
+                    j[k] = w.apply([col.x, col.y, col.z]);
+                }
+            }
+            rv + c - p.measured
+        } else {
+            let n = Vec3::new(xl[0], xl[1], xl[2]);
+            if let Some(j) = jac {
+                let (b1, b2) = tangent_basis(&n);
+                let cols = [b1 * th, b2 * th, Vec3::zeros(), Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z(), n];
+                for (k, col) in cols.iter().enumerate() {
+                    j[k] = w.apply([col.x, col.y, col.z]);
+                }
+            }
+            t + n * th - p.measured
+        };
+        w.apply([e.x, e.y, e.z])
+    }
+}
+
+/// Triggs' correction (as `nlls::normal::linearize_some`): the residual's
+/// scale and `(√ρ′, α/s)` for `J̃ = √ρ′ (I − (α/s) r rᵀ) J`.
+#[inline(always)]
+fn loss_factors(rho: [f64; 3], s: f64) -> (f64, f64, f64) {
+    let sqrt_rho1 = rho[1].max(0.0).sqrt();
+    if s > 0.0 && rho[1] > 0.0 && rho[2] != 0.0 {
+        let d = 1.0 + 2.0 * s * rho[2] / rho[1];
+        if d > 0.0 {
+            let alpha = 1.0 - d.sqrt();
+            return (sqrt_rho1 / (1.0 - alpha), sqrt_rho1, alpha / s);
+        }
+    }
+    (sqrt_rho1, sqrt_rho1, 0.0)
+}
+
+fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+impl Kernel for SweepKernel {
+    fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
+        let mut cost = 0.0;
+        for p in &self.points {
+            let r = Self::eval(p, x, None);
+            if !r.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            cost += 0.5 * p.loss.evaluate(dot3(&r, &r))[0];
+        }
+        Some(cost)
+    }
+
+    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+        let ng = layout.n_global;
+        let mut n = Normal::new(layout);
+        let mut cost = 0.0;
+        let mut j = [[0.0f64; 3]; COLS];
+        // Global row of each column (usize::MAX: not a global column).
+        let mut gcol = [usize::MAX; COLS];
+        for (i, p) in self.points.iter().enumerate() {
+            let mut r = Self::eval(p, x, Some(&mut j));
+            if !r.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            let s = dot3(&r, &r);
+            let rho = p.loss.evaluate(s);
+            cost += 0.5 * rho[0];
+            let (scale_r, sqrt_rho1, alpha_s) = loss_factors(rho, s);
+            for col in j.iter_mut() {
+                let k = alpha_s * dot3(&r, col);
+                for c in 0..3 {
+                    col[c] = sqrt_rho1 * (col[c] - k * r[c]);
+                }
+            }
+            r.iter_mut().for_each(|v| *v *= scale_r);
+            // Columns' places: the line's tangent (4 revolute, 2 prismatic), the target's 3.
+            gcol.fill(usize::MAX);
+            let nl = if p.revolute { 4 } else { 2 };
+            if let Slot::Global { off, .. } = layout.slots[p.line] {
+                (0..nl).for_each(|k| gcol[k] = off + k);
+            }
+            if let Slot::Global { off, .. } = layout.slots[p.target] {
+                (0..3).for_each(|k| gcol[4 + k] = off + k);
+            }
+            for a in 0..COLS - 1 {
+                let ga = gcol[a];
+                if ga == usize::MAX {
+                    continue;
+                }
+                n.g[ga] += dot3(&j[a], &r);
+                for b in a..COLS - 1 {
+                    let gb = gcol[b];
+                    if gb == usize::MAX {
+                        continue;
+                    }
+                    let v = dot3(&j[a], &j[b]);
+                    n.a[ga * ng + gb] += v;
+                    if gb != ga {
+                        n.a[gb * ng + ga] += v;
+                    }
+                }
+            }
+            if let Some(Slot::Elim { e, .. }) = p.angle.map(|a| layout.slots[a]) {
+                let jt = &j[COLS - 1];
+                n.c[n.c_off[e]] += dot3(jt, jt);
+                n.ge[n.ge_off[e]] += dot3(jt, &r);
+                let (bo, rows) = (n.b_off[e], &layout.res_brow[i]);
+                // B_e rows: the line block's from res_brow[i][0], the target's from [1].
+                for a in 0..COLS - 1 {
+                    if gcol[a] == usize::MAX {
+                        continue;
+                    }
+                    let row = if a < 4 { rows[0] + a } else { rows[1] + a - 4 };
+                    n.b[bo + row] += dot3(&j[a], jt);
+                }
+            } else if let Some(Slot::Global { off, .. }) = p.angle.map(|a| layout.slots[a]) {
+                // A joint value not eliminated (the dense solver): a global column.
+                let jt = j[COLS - 1];
+                n.g[off] += dot3(&jt, &r);
+                for a in 0..COLS - 1 {
+                    if gcol[a] != usize::MAX {
+                        let v = dot3(&j[a], &jt);
+                        n.a[gcol[a] * ng + off] += v;
+                        n.a[off * ng + gcol[a]] += v;
+                    }
+                }
+                n.a[off * ng + off] += dot3(&jt, &jt);
+            }
+        }
+        Some((cost, n))
+    }
+}
