@@ -12,7 +12,7 @@
 
 use crate::fit::residuals::{d_rotated_dn_sc, rodrigues_sc};
 use crate::geom::{tangent_basis, Vec3};
-use crate::nlls::{Kernel, Layout, Loss, Normal, Slot, Whitening};
+use crate::nlls::{add_global3, apply_loss3, Kernel, Layout, Loss, Normal, Slot, Whitening};
 
 /// A whitening in fixed form.
 #[derive(Clone, Copy, Debug)]
@@ -136,21 +136,6 @@ impl SweepKernel {
     }
 }
 
-/// Triggs' correction (as `nlls::normal::linearize_some`): the residual's
-/// scale and `(√ρ′, α/s)` for `J̃ = √ρ′ (I − (α/s) r rᵀ) J`.
-#[inline(always)]
-fn loss_factors(rho: [f64; 3], s: f64) -> (f64, f64, f64) {
-    let sqrt_rho1 = rho[1].max(0.0).sqrt();
-    if s > 0.0 && rho[1] > 0.0 && rho[2] != 0.0 {
-        let d = 1.0 + 2.0 * s * rho[2] / rho[1];
-        if d > 0.0 {
-            let alpha = 1.0 - d.sqrt();
-            return (sqrt_rho1 / (1.0 - alpha), sqrt_rho1, alpha / s);
-        }
-    }
-    (sqrt_rho1, sqrt_rho1, 0.0)
-}
-
 fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
@@ -169,7 +154,6 @@ impl Kernel for SweepKernel {
     }
 
     fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
-        let ng = layout.n_global;
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
         let mut j = [[0.0f64; 3]; COLS];
@@ -180,17 +164,7 @@ impl Kernel for SweepKernel {
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
-            let s = dot3(&r, &r);
-            let rho = p.loss.evaluate(s);
-            cost += 0.5 * rho[0];
-            let (scale_r, sqrt_rho1, alpha_s) = loss_factors(rho, s);
-            for col in j.iter_mut() {
-                let k = alpha_s * dot3(&r, col);
-                for c in 0..3 {
-                    col[c] = sqrt_rho1 * (col[c] - k * r[c]);
-                }
-            }
-            r.iter_mut().for_each(|v| *v *= scale_r);
+            cost += apply_loss3(&p.loss, &mut r, &mut j);
             // Columns' places: the line's tangent (4 revolute, 2 prismatic), the target's 3.
             gcol.fill(usize::MAX);
             let nl = if p.revolute { 4 } else { 2 };
@@ -200,50 +174,25 @@ impl Kernel for SweepKernel {
             if let Slot::Global { off, .. } = layout.slots[p.target] {
                 (0..3).for_each(|k| gcol[4 + k] = off + k);
             }
-            for a in 0..COLS - 1 {
-                let ga = gcol[a];
-                if ga == usize::MAX {
-                    continue;
-                }
-                n.g[ga] += dot3(&j[a], &r);
-                for b in a..COLS - 1 {
-                    let gb = gcol[b];
-                    if gb == usize::MAX {
-                        continue;
+            match p.angle.map(|a| layout.slots[a]) {
+                // A joint value not eliminated (the dense solver): one more global column.
+                Some(Slot::Global { off, .. }) => gcol[COLS - 1] = off,
+                Some(Slot::Elim { e, .. }) => {
+                    let jt = &j[COLS - 1];
+                    n.c[n.c_off[e]] += dot3(jt, jt);
+                    n.ge[n.ge_off[e]] += dot3(jt, &r);
+                    let (bo, rows) = (n.b_off[e], &layout.res_brow[i]);
+                    // B_e rows: the line block's from res_brow[i][0], the target's from [1].
+                    for a in 0..COLS - 1 {
+                        if gcol[a] != usize::MAX {
+                            let row = if a < 4 { rows[0] + a } else { rows[1] + a - 4 };
+                            n.b[bo + row] += dot3(&j[a], jt);
+                        }
                     }
-                    let v = dot3(&j[a], &j[b]);
-                    n.a[ga * ng + gb] += v;
-                    if gb != ga {
-                        n.a[gb * ng + ga] += v;
-                    }
                 }
+                _ => {}
             }
-            if let Some(Slot::Elim { e, .. }) = p.angle.map(|a| layout.slots[a]) {
-                let jt = &j[COLS - 1];
-                n.c[n.c_off[e]] += dot3(jt, jt);
-                n.ge[n.ge_off[e]] += dot3(jt, &r);
-                let (bo, rows) = (n.b_off[e], &layout.res_brow[i]);
-                // B_e rows: the line block's from res_brow[i][0], the target's from [1].
-                for a in 0..COLS - 1 {
-                    if gcol[a] == usize::MAX {
-                        continue;
-                    }
-                    let row = if a < 4 { rows[0] + a } else { rows[1] + a - 4 };
-                    n.b[bo + row] += dot3(&j[a], jt);
-                }
-            } else if let Some(Slot::Global { off, .. }) = p.angle.map(|a| layout.slots[a]) {
-                // A joint value not eliminated (the dense solver): a global column.
-                let jt = j[COLS - 1];
-                n.g[off] += dot3(&jt, &r);
-                for a in 0..COLS - 1 {
-                    if gcol[a] != usize::MAX {
-                        let v = dot3(&j[a], &jt);
-                        n.a[gcol[a] * ng + off] += v;
-                        n.a[off * ng + gcol[a]] += v;
-                    }
-                }
-                n.a[off * ng + off] += dot3(&jt, &jt);
-            }
+            add_global3(&mut n, &j, &gcol, &r);
         }
         Some((cost, n))
     }

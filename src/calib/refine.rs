@@ -601,12 +601,14 @@ mod tests {
                     let b = build(ds, robot, &est, scope, &[(3, 0)], loss);
                     let k = b.kernel.as_ref().expect("no readings: a kernel");
                     let x: Vec<Vec<f64>> = (0..b.problem.num_parameter_blocks()).map(|i| b.problem.values(ParamId(i)).to_vec()).collect();
-                    let (generic, fast) = normal_for_test(&b.problem, k, &x);
-                    for (name, a, f) in generic.iter().zip(&fast).map(|((n, a), (_, f))| (n, a, f)) {
-                        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-                        let worst = a.iter().zip(f.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-                        assert_eq!(a.len(), f.len(), "{name}");
-                        assert!(worst <= 1e-12 * scale, "{scope:?} {loss:?} {name}: differs by {worst:e} of {scale:e}");
+                    for schur in [true, false] {
+                        let (generic, fast) = normal_for_test(&b.problem, k, &x, schur);
+                        for (name, a, f) in generic.iter().zip(&fast).map(|((n, a), (_, f))| (n, a, f)) {
+                            let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+                            let worst = a.iter().zip(f.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+                            assert_eq!(a.len(), f.len(), "{name}");
+                            assert!(worst <= 1e-12 * scale, "{scope:?} {loss:?} Schur {schur} {name}: differs by {worst:e} of {scale:e}");
+                        }
                     }
                 }
             }

@@ -13,7 +13,9 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
-use crate::nlls::{solve, CostFunction, Loss, Manifold, Options, Problem, Whitening};
+use crate::nlls::{
+    add_global3, apply_loss3, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, Problem, Slot, Whitening,
+};
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
 /// The nominal model placed in the tracker frame.
@@ -120,6 +122,78 @@ impl CostFunction for RegisterPoint {
     }
 }
 
+/// [`RegisterPoint`] over every point, linearised by hand (nlls `Kernel`):
+/// the base rotation is formed once per evaluation, not once per point, and
+/// `∂r/∂δ_R = −R [u]×` for the rotation's tangent `q ⊗ exp(δ)`.
+struct RegisterKernel {
+    rot: usize,
+    tr: usize,
+    loss: Loss,
+    /// Per point, in residual-block order: flange rotation and translation, measured, target block.
+    points: Vec<(Mat3, Vec3, Vec3, usize)>,
+}
+
+impl RegisterKernel {
+    fn base(&self, x: &[Vec<f64>]) -> (Mat3, Vec3) {
+        let q = &x[self.rot];
+        let rq = UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])).to_rotation_matrix().into_inner();
+        (rq, Vec3::new(x[self.tr][0], x[self.tr][1], x[self.tr][2]))
+    }
+}
+
+impl Kernel for RegisterKernel {
+    fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
+        let (rq, b) = self.base(x);
+        let mut cost = 0.0;
+        for (fr, ft, m, t) in &self.points {
+            let u = fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft;
+            let e = rq * u + b - m;
+            if !e.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            cost += 0.5 * self.loss.evaluate(e.norm_squared())[0];
+        }
+        Some(cost)
+    }
+
+    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+        let (rq, b) = self.base(x);
+        let mut n = Normal::new(layout);
+        let mut cost = 0.0;
+        let off = |blk: usize| match layout.slots[blk] {
+            Slot::Global { off, .. } => off,
+            _ => usize::MAX,
+        };
+        let (o_rot, o_tr) = (off(self.rot), off(self.tr));
+        let mut gcol = [usize::MAX; 9];
+        for (fr, ft, m, t) in &self.points {
+            let u = fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft;
+            let e = rq * u + b - m;
+            if !e.iter().all(|v| v.is_finite()) {
+                return None;
+            }
+            let d_rot = -rq * skew(&u);
+            let d_t = rq * fr;
+            let mut j = [[0.0f64; 3]; 9];
+            for c in 0..3 {
+                j[c] = [d_rot[(0, c)], d_rot[(1, c)], d_rot[(2, c)]];
+                j[3 + c][c] = 1.0;
+                j[6 + c] = [d_t[(0, c)], d_t[(1, c)], d_t[(2, c)]];
+            }
+            let mut r = [e.x, e.y, e.z];
+            cost += apply_loss3(&self.loss, &mut r, &mut j);
+            let o_t = off(*t);
+            for c in 0..3 {
+                gcol[c] = if o_rot == usize::MAX { usize::MAX } else { o_rot + c };
+                gcol[3 + c] = if o_tr == usize::MAX { usize::MAX } else { o_tr + c };
+                gcol[6 + c] = if o_t == usize::MAX { usize::MAX } else { o_t + c };
+            }
+            add_global3(&mut n, &j, &gcol, &r);
+        }
+        Some((cost, n))
+    }
+}
+
 /// Kabsch: the rotation and translation with `R a_i + t ≈ b_i`.
 fn kabsch(a: &[Vec3], b: &[Vec3]) -> Option<Motion> {
     let ca = a.iter().sum::<Vec3>() / a.len() as f64;
@@ -207,12 +281,16 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     let tgt: Vec<_> = tf0.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
     let mut seen = vec![false; ds.targets.len()];
     let mut n_res = 0;
+    let loss = Loss::Cauchy(5.0);
+    let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, points: Vec::with_capacity(ds.point_count()) };
     for (p, q) in ds.poses.iter().zip(qs) {
         let f = flange_at(q);
         for (t, pt) in p.points.iter().enumerate() {
             if let Some(pt) = pt {
                 seen[t] = true;
-                pb.add_residual_block(Box::new(RegisterPoint::new(&f, pt.pos)), &[rot, tr, tgt[t]], Loss::Cauchy(5.0), Whitening::None);
+                let cost = RegisterPoint::new(&f, pt.pos);
+                kernel.points.push((cost.flange_rot, cost.flange_t, pt.pos, tgt[t].0));
+                pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
                 n_res += 1;
             }
         }
@@ -222,7 +300,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             pb.set_constant(tgt[t], true);
         }
     }
-    solve(&mut pb, &Options { max_iterations: 200, ..Default::default() })?;
+    solve_with(&mut pb, Some(&kernel), &Options { max_iterations: 200, ..Default::default() })?;
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
     let tv = pb.values(tr);
@@ -239,4 +317,48 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         }
     }
     Ok(Registration { rms: (s2 / n_res.max(1) as f64).sqrt(), ..reg })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::nlls::{normal_for_test, ParamId};
+    use crate::sim::{presets, simulate, SimOptions};
+
+    /// The registration kernel gives the generic engine's linearisation.
+    #[test]
+    fn kernel_matches_generic_linearisation() {
+        let s = simulate(
+            &presets::industrial6(),
+            &SimOptions { seed: 2, readings: true, poses_per_sweep: 6, targets: 3, ..Default::default() },
+        );
+        let (ds, robot) = (&s.dataset, &s.robot);
+        let (chain_base, frames) = chain_from_dh(robot.nominal.as_ref().unwrap(), &robot.joints, &Motion::identity());
+        let mut pb = Problem::new();
+        // a unit quaternion, as the manifold keeps it
+        let q = nalgebra::Vector4::new(0.9, 0.1, -0.3, 0.2).normalize();
+        let rot = pb.add_parameter_block(q.as_slice(), Manifold::Rotation);
+        let tr = pb.add_parameter_block(&[100.0, -50.0, 20.0], Manifold::Euclidean(3));
+        let tgt: Vec<_> = (0..3).map(|k| pb.add_parameter_block(&[10.0 * k as f64, 5.0, 80.0], Manifold::Euclidean(3))).collect();
+        pb.set_constant(tgt[2], true);
+        let loss = Loss::Cauchy(5.0);
+        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, points: vec![] };
+        for p in &ds.poses {
+            let f = chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap();
+            for (t, pt) in p.points.iter().enumerate() {
+                if let Some(pt) = pt {
+                    let cost = RegisterPoint::new(&f, pt.pos);
+                    kernel.points.push((cost.flange_rot, cost.flange_t, pt.pos, tgt[t].0));
+                    pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
+                }
+            }
+        }
+        let x: Vec<Vec<f64>> = (0..pb.num_parameter_blocks()).map(|i| pb.values(ParamId(i)).to_vec()).collect();
+        let (generic, fast) = normal_for_test(&pb, &kernel, &x, true);
+        for ((name, a), (_, f)) in generic.iter().zip(&fast) {
+            let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+            let worst = a.iter().zip(f).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+            assert!(worst <= 1e-12 * scale, "{name}: differs by {worst:e} of {scale:e}");
+        }
+    }
 }

@@ -14,6 +14,66 @@ pub(crate) struct Linearized<'a> {
     pub jacobians: &'a [(usize, Vec<f64>)],
 }
 
+/// Triggs' correction from `[ρ, ρ′, ρ″]` at `s = ‖r‖²`: the residual's
+/// scale, `√ρ′` and `α/s`, for `r̃ = scale·r` and `J̃ = √ρ′ (I − (α/s) r rᵀ) J`.
+pub(crate) fn triggs(rho: [f64; 3], s: f64) -> (f64, f64, f64) {
+    let sqrt_rho1 = rho[1].max(0.0).sqrt();
+    if s > 0.0 && rho[1] > 0.0 && rho[2] != 0.0 {
+        let d = 1.0 + 2.0 * s * rho[2] / rho[1];
+        if d > 0.0 {
+            let alpha = 1.0 - d.sqrt();
+            return (sqrt_rho1 / (1.0 - alpha), sqrt_rho1, alpha / s);
+        }
+    }
+    (sqrt_rho1, sqrt_rho1, 0.0)
+}
+
+/// For kernels: one 3-row residual block's whitened residual `r` and
+/// Jacobian columns `j` (each 3 rows), loss-corrected in place (Triggs);
+/// returns `½ρ`.
+#[inline(always)]
+pub(crate) fn apply_loss3(loss: &super::Loss, r: &mut [f64; 3], j: &mut [[f64; 3]]) -> f64 {
+    let s = r[0] * r[0] + r[1] * r[1] + r[2] * r[2];
+    let rho = loss.evaluate(s);
+    let (scale_r, sqrt_rho1, alpha_s) = triggs(rho, s);
+    if sqrt_rho1 != 1.0 || alpha_s != 0.0 {
+        for col in j.iter_mut() {
+            let k = alpha_s * (r[0] * col[0] + r[1] * col[1] + r[2] * col[2]);
+            for c in 0..3 {
+                col[c] = sqrt_rho1 * (col[c] - k * r[c]);
+            }
+        }
+    }
+    r.iter_mut().for_each(|v| *v *= scale_r);
+    0.5 * rho[0]
+}
+
+/// For kernels: adds `Jᵀr` and `JᵀJ` of the columns `j` at global rows
+/// `gcol` (usize::MAX: not a global column) to `g` and the full symmetric `A`.
+#[inline(always)]
+pub(crate) fn add_global3(n: &mut Normal, j: &[[f64; 3]], gcol: &[usize], r: &[f64; 3]) {
+    let ng = n.ng;
+    let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for a in 0..j.len() {
+        let ga = gcol[a];
+        if ga == usize::MAX {
+            continue;
+        }
+        n.g[ga] += dot(&j[a], r);
+        for b in a..j.len() {
+            let gb = gcol[b];
+            if gb == usize::MAX {
+                continue;
+            }
+            let v = dot(&j[a], &j[b]);
+            n.a[ga * ng + gb] += v;
+            if gb != ga {
+                n.a[gb * ng + ga] += v;
+            }
+        }
+    }
+}
+
 /// Evaluates every residual block at `x`, applying whitening and the loss
 /// correction (Triggs), and calls `f` with each. Returns the cost, or None
 /// when a residual cannot be evaluated.
@@ -61,18 +121,7 @@ pub(crate) fn linearize_some(
         // Triggs correction: r̃ = (√ρ′/(1−α)) r, J̃ = √ρ′ (I − α r rᵀ/‖r‖²) J with
         // ½α² − α − (ρ″/ρ′) s = 0, so that J̃ᵀJ̃ = Jᵀ(ρ′ I + 2ρ″ r rᵀ)J exactly; used
         // while its discriminant is positive, else plain √ρ′ re-weighting.
-        let sqrt_rho1 = rho[1].max(0.0).sqrt();
-        let (scale_r, alpha_s) = if s > 0.0 && rho[1] > 0.0 && rho[2] != 0.0 {
-            let d = 1.0 + 2.0 * s * rho[2] / rho[1];
-            if d > 0.0 {
-                let alpha = 1.0 - d.sqrt();
-                (sqrt_rho1 / (1.0 - alpha), alpha / s)
-            } else {
-                (sqrt_rho1, 0.0)
-            }
-        } else {
-            (sqrt_rho1, 0.0)
-        };
+        let (scale_r, sqrt_rho1, alpha_s) = triggs(rho, s);
         let mut used = 0;
         for (k, q) in rb.params.iter().enumerate() {
             if matches!(layout.slots[q.0], Slot::Const) {
@@ -404,8 +453,9 @@ pub(crate) fn normal_for_test(
     p: &Problem,
     k: &dyn Kernel,
     x: &[Vec<f64>],
+    schur: bool,
 ) -> (Vec<(&'static str, Vec<f64>)>, Vec<(&'static str, Vec<f64>)>) {
-    let layout = Layout::new(p, true).expect("layout");
+    let layout = Layout::new(p, schur).expect("layout");
     let named = |(cost, n): (f64, Normal), only: f64| {
         vec![("cost", vec![cost]), ("cost without Jacobians", vec![only]), ("A", n.a), ("g", n.g), ("C", n.c), ("g_e", n.ge), ("B", n.b)]
     };
