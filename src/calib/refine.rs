@@ -101,6 +101,24 @@ pub fn whitening(robot: &Robot, p: &super::Point) -> Whitening {
     }
 }
 
+/// Every point's whitening, computed once per refinement: `(pose, target)`
+/// at `pose · targets + target` (None where there is no point).
+struct Weights {
+    targets: usize,
+    w: Vec<Option<Whitening>>,
+}
+
+impl Weights {
+    fn new(ds: &Dataset, robot: &Robot) -> Weights {
+        let w = ds.poses.iter().flat_map(|p| p.points.iter().map(|pt| pt.as_ref().map(|pt| whitening(robot, pt)))).collect();
+        Weights { targets: ds.targets.len(), w }
+    }
+
+    fn at(&self, pose: usize, target: usize) -> &Whitening {
+        self.w[pose * self.targets + target].as_ref().expect("a point")
+    }
+}
+
 struct Built {
     problem: Problem,
     /// The same problem's hand-written linearisation (sweep model, no readings).
@@ -139,7 +157,7 @@ fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
     ds.has_readings && scope == Scope::Chain
 }
 
-fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
+fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
     let n = robot.joints.len();
     let mut problem = Problem::new();
     let mut axis_blocks = vec![None; n];
@@ -183,10 +201,10 @@ fn build(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope, excluded: &[
         }
         for (t, pt) in pose.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
-            if excluded.contains(&(pi, t)) {
+            if excluded.binary_search(&(pi, t)).is_ok() {
                 continue;
             }
-            let w = whitening(robot, pt);
+            let w = wt.at(pi, t).clone();
             let tb = target_blocks[t].expect("target block");
             if readings {
                 let mut blocks: Vec<ParamId> = axis_blocks.iter().map(|b| b.expect("all axes")).collect();
@@ -245,7 +263,7 @@ fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate
 /// Whitened and raw (mm) residual norms of every point of the scope at
 /// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
 /// that makes the median of fitted residuals an unbiased scale.
-fn all_norms(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
+fn all_norms(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
     // Straight from the model (no nlls problem is built): the same residuals
     // as `build`'s, prediction − measurement, whitened in place.
     let readings = uses_readings(ds, scope);
@@ -277,7 +295,7 @@ fn all_norms(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> (Vec<
             };
             let e = pred - pt.pos;
             let mut w = [e.x, e.y, e.z];
-            whitening(robot, pt).apply_to(&mut w);
+            wt.at(pi, t).apply_to(&mut w);
             norms.push((pi, t, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(), e.norm()));
         }
     }
@@ -296,11 +314,11 @@ fn all_norms(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> (Vec<
 /// Gauss–Newton on that one value with the globals held: the outlier tests
 /// then judge each pose at its own best angle, whatever the previous stage
 /// left behind.
-fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Scope, excluded: &[(usize, usize)]) {
+fn refit_pose_values(ds: &Dataset, robot: &Robot, wt: &Weights, est: &mut Estimate, scope: Scope, excluded: &[(usize, usize)]) {
     if uses_readings(ds, scope) {
         return;
     }
-    let mut pts: Vec<(usize, super::Point)> = Vec::new();
+    let mut pts: Vec<usize> = Vec::new();
     for pi in poses_in(ds, scope) {
         let pose = &ds.poses[pi];
         if pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi) {
@@ -308,24 +326,26 @@ fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Sco
         }
         let j = pose.joint - 1;
         let line = est.lines[j];
+        let revolute = robot.joints[j] == JointKind::Revolute;
         pts.clear();
-        pts.extend(pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))).filter(|(t, _)| !excluded.contains(&(pi, *t))));
+        pts.extend((0..pose.points.len()).filter(|&t| pose.points[t].is_some() && excluded.binary_search(&(pi, t)).is_err()));
         if pts.is_empty() {
-            pts.extend(pose.points.iter().enumerate().filter_map(|(t, p)| p.map(|p| (t, p))));
+            pts.extend((0..pose.points.len()).filter(|&t| pose.points[t].is_some()));
         }
         let mut th = est.thetas[pi][j];
         for _ in 0..10 {
             let (mut jtj, mut jtr) = (0.0, 0.0);
-            for (t, pt) in &pts {
-                let w = whitening(robot, pt);
-                let (r, d) = match robot.joints[j] {
-                    JointKind::Revolute => {
-                        let m = crate::geom::rotation_about_line(&line.point, &line.dir, th);
-                        let x = (m * nalgebra::Point3::from(est.targets[*t])).coords;
-                        (x - pt.pos, line.dir.cross(&(x - line.point)))
-                    }
-                    JointKind::Prismatic => (est.targets[*t] + line.dir * th - pt.pos, line.dir),
+            let (sn, cs) = th.sin_cos();
+            let rot = crate::fit::residuals::rodrigues_sc(&line.dir, sn, cs);
+            for &t in &pts {
+                let m = pose.points[t].expect("point").pos;
+                let (r, d) = if revolute {
+                    let x = rot * (est.targets[t] - line.point) + line.point;
+                    (x - m, line.dir.cross(&(x - line.point)))
+                } else {
+                    (est.targets[t] + line.dir * th - m, line.dir)
                 };
+                let w = wt.at(pi, t);
                 let (mut r, mut d) = ([r.x, r.y, r.z], [d.x, d.y, d.z]);
                 w.apply_to(&mut r);
                 w.apply_to(&mut d);
@@ -337,7 +357,8 @@ fn refit_pose_values(ds: &Dataset, robot: &Robot, est: &mut Estimate, scope: Sco
             }
             let step = jtr / jtj;
             th -= step;
-            if step.abs() < 1e-15 {
+            // 1e-13 rad moves a point 1 m from the axis by 0.1 nm
+            if step.abs() < 1e-13 {
                 break;
             }
         }
@@ -366,6 +387,7 @@ const MIN_OUTLIER_MM: f64 = 1e-6;
 fn select_outliers(
     ds: &Dataset,
     robot: &Robot,
+    wt: &Weights,
     est: &Estimate,
     scope: Scope,
     full: &[(usize, usize, f64, f64)],
@@ -375,7 +397,7 @@ fn select_outliers(
     let mut out: Vec<(usize, usize)> = Vec::new();
     let free = |p: usize| !readings && ds.poses[p].sweep.is_none_or(|s| ds.sweeps[s].poses[0] != p);
     for &(p, t, w, mm) in full {
-        let (w, mm) = if free(p) { circle_distance(ds, robot, est, p, t) } else { (w, mm) };
+        let (w, mm) = if free(p) { circle_distance(ds, robot, wt.at(p, t), est, p, t) } else { (w, mm) };
         if w > threshold && mm >= MIN_OUTLIER_MM {
             out.push((p, t));
         }
@@ -400,13 +422,14 @@ fn select_outliers(
 /// (prismatic) its target traces about its sweep's axis, the position on the
 /// circle chosen in the whitened metric (with an anisotropic tracker the
 /// Euclidean foot would leak across-beam noise into the precise range).
-fn circle_distance(ds: &Dataset, robot: &Robot, est: &Estimate, p: usize, t: usize) -> (f64, f64) {
+fn circle_distance(ds: &Dataset, robot: &Robot, w: &Whitening, est: &Estimate, p: usize, t: usize) -> (f64, f64) {
     let pose = &ds.poses[p];
     let j = pose.joint - 1;
     let pt = pose.points[t].expect("point");
     let l = &est.lines[j];
     let tg = est.targets[t];
-    let w = whitening(robot, &pt);
+    // Isotropic weights: the Euclidean foot is the whitened one.
+    let isotropic = matches!(w, Whitening::None | Whitening::Sigma(_));
     let wv = |v: Vec3| -> Vec3 {
         let mut a = [v.x, v.y, v.z];
         w.apply_to(&mut a);
@@ -420,7 +443,7 @@ fn circle_distance(ds: &Dataset, robot: &Robot, est: &Estimate, p: usize, t: usi
             let mp = pt.pos - c0;
             let mut th = mp.dot(&v).atan2(mp.dot(&u));
             // Gauss–Newton on the one angle in the whitened metric.
-            for _ in 0..8 {
+            for _ in 0..if isotropic { 0 } else { 8 } {
                 let c = c0 + (u * th.cos() + v * th.sin()) * rho;
                 let dc = (v * th.cos() - u * th.sin()) * rho;
                 let (r, jw) = (wv(pt.pos - c), wv(dc));
@@ -461,6 +484,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Robust refinement from `seed` (module doc).
 pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: &RefineOptions) -> Result<Refined> {
     let mut est = seed.clone();
+    let wt = Weights::new(ds, robot);
     let mut summaries = Vec::new();
     let mut outliers: Vec<(usize, usize)> = Vec::new();
     // The robust stage only has to come close enough for the outlier tests:
@@ -471,18 +495,18 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // converges fast from it; the Cauchy stage then starts where residuals
         // are noise plus outliers, not seed error.
         if opts.seed_least_squares {
-            let mut b = build(ds, robot, &est, scope, &[], Loss::Trivial);
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial);
             summaries.push(b.solve(&loose)?);
             est = read_back(&b, &est, ds, robot);
         }
-        let (norms, dof) = all_norms(ds, robot, &est, scope);
+        let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
         let s0 = robust_sigma(&norms, dof);
         // The robust stage is for data with outliers: when no point of the
         // least-squares fit lies beyond the rejection threshold (judged on
         // its own circle, immune to the pull of an outlier), it would keep
         // every point, and the rounds below start from the same place.
-        if !select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
-            let mut b = build(ds, robot, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
+        if !select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
             summaries.push(b.solve(&loose)?);
             est = read_back(&b, &est, ds, robot);
         }
@@ -491,10 +515,10 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     for _ in 0..opts.max_rounds.max(1) {
         // The outlier tests (and what they need) only when robust.
         let new_out = if opts.robust {
-            refit_pose_values(ds, robot, &mut est, scope, &outliers);
-            let (norms, dof) = all_norms(ds, robot, &est, scope);
+            refit_pose_values(ds, robot, &wt, &mut est, scope, &outliers);
+            let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
             let s = robust_sigma(&norms, dof);
-            select_outliers(ds, robot, &est, scope, &norms, opts.reject_sigma * s)
+            select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s)
         } else {
             vec![]
         };
@@ -502,7 +526,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
             break;
         }
         outliers = new_out;
-        let mut b = build(ds, robot, &est, scope, &outliers, Loss::Trivial);
+        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial);
         summaries.push(b.solve(&opts.solver)?);
         est = read_back(&b, &est, ds, robot);
         last = Some(b);
@@ -551,7 +575,7 @@ fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(ds, robot, est, scope, &[], Loss::Trivial).problem
+    build(ds, robot, &Weights::new(ds, robot), est, scope, &[], Loss::Trivial).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
@@ -559,7 +583,7 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// nuisance parameters, for whitened residuals of variance `sigma2` (1 when
 /// the points carry their σ). Returns the covariance and each axis' block.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
-    let b = build(ds, robot, truth, scope, &[], Loss::Trivial);
+    let b = build(ds, robot, &Weights::new(ds, robot), truth, scope, &[], Loss::Trivial);
     let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
     Ok((cov, b.axis_blocks))
 }
@@ -596,9 +620,10 @@ mod tests {
                 targets: s.truth.targets.iter().map(|t| t + Vec3::new(0.03, 0.0, -0.02)).collect(),
                 thetas: s.truth.thetas.iter().map(|t| t.iter().map(|v| v + 1e-3).collect()).collect(),
             };
+            let wt = Weights::new(ds, robot);
             for scope in [Scope::Chain, Scope::Sweep(1)] {
                 for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
-                    let b = build(ds, robot, &est, scope, &[(3, 0)], loss);
+                    let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss);
                     let k = b.kernel.as_ref().expect("no readings: a kernel");
                     let x: Vec<Vec<f64>> = (0..b.problem.num_parameter_blocks()).map(|i| b.problem.values(ParamId(i)).to_vec()).collect();
                     for schur in [true, false] {

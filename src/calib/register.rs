@@ -226,15 +226,16 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file to seed from".into()))?;
     let (chain_base, frames) = chain_from_dh(nominal, &robot.joints, &Motion::identity());
     let flange_zero = *frames.last().expect("flange");
-    let flange_at = |q: &[f64]| chain_base.forward(q) * flange_zero;
+    // base_from_flange at every pose, once
+    let flanges: Vec<Motion> = qs.iter().map(|q| chain_base.forward(q) * flange_zero).collect();
     let (mut a, mut b) = (Vec::new(), Vec::new());
-    for (p, q) in ds.poses.iter().zip(qs) {
-        let pts: Vec<Vec3> = p.points.iter().flatten().map(|x| x.pos).collect();
-        if pts.is_empty() {
+    for (p, f) in ds.poses.iter().zip(&flanges) {
+        let (sum, n) = p.points.iter().flatten().fold((Vec3::zeros(), 0usize), |(s, n), x| (s + x.pos, n + 1));
+        if n == 0 {
             continue;
         }
-        a.push((flange_at(q) * Point3::origin()).coords);
-        b.push(pts.iter().sum::<Vec3>() / pts.len() as f64);
+        a.push(f.translation.vector);
+        b.push(sum / n as f64);
     }
     if a.len() < 3 {
         return Err(Error::Unidentifiable("registering the nominal model needs at least 3 poses with readings".into()));
@@ -246,8 +247,8 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     let mut tf0 = vec![Vec3::zeros(); ds.targets.len()];
     for _ in 0..2 {
         let mut sums = vec![(Vec3::zeros(), 0usize); ds.targets.len()];
-        for (p, q) in ds.poses.iter().zip(qs) {
-            let inv = (t0 * flange_at(q)).inverse();
+        for (p, f) in ds.poses.iter().zip(&flanges) {
+            let inv = (t0 * f).inverse();
             for (t, pt) in p.points.iter().enumerate() {
                 if let Some(pt) = pt {
                     sums[t].0 += (inv * Point3::from(pt.pos)).coords;
@@ -261,8 +262,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             }
         }
         let (mut a2, mut b2) = (Vec::new(), Vec::new());
-        for (p, q) in ds.poses.iter().zip(qs) {
-            let f = flange_at(q);
+        for (p, f) in ds.poses.iter().zip(&flanges) {
             for (t, pt) in p.points.iter().enumerate() {
                 if let Some(pt) = pt {
                     a2.push((f * Point3::from(tf0[t])).coords);
@@ -283,12 +283,11 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     let mut n_res = 0;
     let loss = Loss::Cauchy(5.0);
     let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, points: Vec::with_capacity(ds.point_count()) };
-    for (p, q) in ds.poses.iter().zip(qs) {
-        let f = flange_at(q);
+    for (p, f) in ds.poses.iter().zip(&flanges) {
         for (t, pt) in p.points.iter().enumerate() {
             if let Some(pt) = pt {
                 seen[t] = true;
-                let cost = RegisterPoint::new(&f, pt.pos);
+                let cost = RegisterPoint::new(f, pt.pos);
                 kernel.points.push((cost.flange_rot, cost.flange_t, pt.pos, tgt[t].0));
                 pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
                 n_res += 1;
@@ -309,10 +308,11 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         tgt.iter().zip(&seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
     let reg = Registration { names: ds.targets.clone(), tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
     let mut s2 = 0.0;
-    for (p, q) in ds.poses.iter().zip(qs) {
+    for (p, f) in ds.poses.iter().zip(&flanges) {
+        let m = reg.tracker_from_base * f;
         for (t, pt) in p.points.iter().enumerate() {
-            if let (Some(pt), Some(x)) = (pt, reg.predict(q, t)) {
-                s2 += (x - pt.pos).norm_squared();
+            if let (Some(pt), Some(tf)) = (pt, reg.targets_flange[t]) {
+                s2 += ((m * Point3::from(tf)).coords - pt.pos).norm_squared();
             }
         }
     }
