@@ -7,10 +7,9 @@
 //!
 //! It is an implementation of the same problem, not another model: the nlls
 //! problem built beside it keeps every residual block (covariance fallbacks,
-//! gradient checks and tests use it), and `tests/kernel.rs` checks that both
-//! give the same cost and normal equations.
+//! gradient checks and tests use it), and a unit test (`calib::refine`) checks
+//! that both give the same cost and normal equations.
 
-use crate::fit::residuals::{d_rotated_dn_sc, rodrigues_sc};
 use crate::geom::{tangent_basis, Vec3};
 use crate::nlls::{add_global3, apply_loss3, Kernel, Layout, Loss, Normal, Slot, Whitening};
 
@@ -100,22 +99,22 @@ impl SweepKernel {
             let c = Vec3::new(xl[0], xl[1], xl[2]);
             let n = Vec3::new(xl[3], xl[4], xl[5]);
             let (s, co) = th.sin_cos();
-            let rot = rodrigues_sc(&n, s, co);
+            let omc = 1.0 - co;
             let v = t - c;
-            let rv = rot * v;
+            let nv = n.dot(&v);
+            // Rodrigues: R v = cos θ v + sin θ (n × v) + (1 − cos θ)(n·v) n
+            let rv = v * co + n.cross(&v) * s + n * (omc * nv);
             if let Some(j) = jac {
                 let (b1, b2) = tangent_basis(&n);
-                let dn = d_rotated_dn_sc(&n, s, co, &v);
-                let cols = [
-                    dn * b1,
-                    dn * b2,
-                    b1 - rot * b1,
-                    b2 - rot * b2,
-                    rot.column(0).into(),
-                    rot.column(1).into(),
-                    rot.column(2).into(),
-                    n.cross(&rv),
-                ];
+                // For b ⊥ n: ∂(Rv)/∂n · b = −sin θ (v × b) + (1 − cos θ)((n·v) b + (v·b) n)
+                // (fit::residuals::d_rotated_dn times b) and (I − R) b = (1 − cos θ) b − sin θ (n × b).
+                let dn = |b: &Vec3| -v.cross(b) * s + (b * nv + n * v.dot(b)) * omc;
+                let dc = |b: &Vec3| b * omc - n.cross(b) * s;
+                // R's columns: cos θ e_k + sin θ (n × e_k) + (1 − cos θ) n_k n
+                let r0 = Vec3::new(co, n.z * s, -n.y * s) + n * (omc * n.x);
+                let r1 = Vec3::new(-n.z * s, co, n.x * s) + n * (omc * n.y);
+                let r2 = Vec3::new(n.y * s, -n.x * s, co) + n * (omc * n.z);
+                let cols = [dn(&b1), dn(&b2), dc(&b1), dc(&b2), r0, r1, r2, n.cross(&rv)];
                 for (k, col) in cols.iter().enumerate() {
                     j[k] = w.apply([col.x, col.y, col.z]);
                 }
@@ -181,8 +180,8 @@ impl Kernel for SweepKernel {
                     let jt = &j[COLS - 1];
                     n.c[n.c_off[e]] += dot3(jt, jt);
                     n.ge[n.ge_off[e]] += dot3(jt, &r);
-                    let (bo, rows) = (n.b_off[e], &layout.res_brow[i]);
-                    // B_e rows: the line block's from res_brow[i][0], the target's from [1].
+                    let (bo, rows) = (n.b_off[e], layout.brow(i));
+                    // B_e rows: the line block's from brow(i)[0], the target's from [1].
                     for a in 0..COLS - 1 {
                         if gcol[a] != usize::MAX {
                             let row = if a < 4 { rows[0] + a } else { rows[1] + a - 4 };

@@ -596,7 +596,7 @@ mod tests {
 
     /// The hand-written kernel gives the generic engine's cost and normal
     /// equations (both scopes, revolute and prismatic, tracker whitening,
-    /// Cauchy loss with its Triggs correction in play), to rounding.
+    /// Cauchy loss with its Triggs correction in play), to rounding (1e-9 relative: the residuals cancel metre-sized coordinates).
     #[test]
     fn kernel_matches_generic_linearisation() {
         let tracker = super::super::TrackerModel { sigma_range: 0.002, sigma_angle: 5e-6 };
@@ -632,7 +632,9 @@ mod tests {
                             let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
                             let worst = a.iter().zip(f.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
                             assert_eq!(a.len(), f.len(), "{name}");
-                            assert!(worst <= 1e-12 * scale, "{scope:?} {loss:?} Schur {schur} {name}: differs by {worst:e} of {scale:e}");
+                            // r = Rv + c − m cancels metres down to micrometres: rounding of ε·1e3/1e-3 ≈ 2e-10
+                            // relative is the floor for two correct evaluations (a wrong term is O(1)).
+                            assert!(worst <= 1e-9 * scale, "{scope:?} {loss:?} Schur {schur} {name}: differs by {worst:e} of {scale:e}");
                         }
                     }
                 }

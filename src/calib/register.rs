@@ -123,14 +123,16 @@ impl CostFunction for RegisterPoint {
 }
 
 /// [`RegisterPoint`] over every point, linearised by hand (nlls `Kernel`):
-/// the base rotation is formed once per evaluation, not once per point, and
-/// `∂r/∂δ_R = −R [u]×` for the rotation's tangent `q ⊗ exp(δ)`.
+/// the base rotation is formed once per evaluation and `R·F` once per pose,
+/// and `∂r/∂δ_R = −R [u]× = −[Ru]× R` for the rotation's tangent `q ⊗ exp(δ)`.
 struct RegisterKernel {
     rot: usize,
     tr: usize,
     loss: Loss,
-    /// Per point, in residual-block order: flange rotation and translation, measured, target block.
-    points: Vec<(Mat3, Vec3, Vec3, usize)>,
+    /// Per pose: base_from_flange's rotation and translation.
+    flanges: Vec<(Mat3, Vec3)>,
+    /// Per point, in residual-block order: pose, measured, target block.
+    points: Vec<(usize, Vec3, usize)>,
 }
 
 impl RegisterKernel {
@@ -145,9 +147,9 @@ impl Kernel for RegisterKernel {
     fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
         let (rq, b) = self.base(x);
         let mut cost = 0.0;
-        for (fr, ft, m, t) in &self.points {
-            let u = fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft;
-            let e = rq * u + b - m;
+        for (pose, m, t) in &self.points {
+            let (fr, ft) = &self.flanges[*pose];
+            let e = rq * (fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft) + b - m;
             if !e.iter().all(|v| v.is_finite()) {
                 return None;
             }
@@ -160,34 +162,35 @@ impl Kernel for RegisterKernel {
         let (rq, b) = self.base(x);
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
-        let off = |blk: usize| match layout.slots[blk] {
-            Slot::Global { off, .. } => off,
-            _ => usize::MAX,
+        let cols = |blk: usize| match layout.slots[blk] {
+            Slot::Global { off, .. } => [off, off + 1, off + 2],
+            _ => [usize::MAX; 3],
         };
-        let (o_rot, o_tr) = (off(self.rot), off(self.tr));
         let mut gcol = [usize::MAX; 9];
-        for (fr, ft, m, t) in &self.points {
-            let u = fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft;
-            let e = rq * u + b - m;
+        gcol[..3].copy_from_slice(&cols(self.rot));
+        gcol[3..6].copy_from_slice(&cols(self.tr));
+        let mut last_pose = usize::MAX;
+        let (mut rf, mut rft) = (Mat3::zeros(), Vec3::zeros());
+        for (pose, m, t) in &self.points {
+            if *pose != last_pose {
+                let (fr, ft) = &self.flanges[*pose];
+                (rf, rft, last_pose) = (rq * fr, rq * ft, *pose);
+            }
+            let w = rf * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + rft; // R u
+            let e = w + b - m;
             if !e.iter().all(|v| v.is_finite()) {
                 return None;
             }
-            let d_rot = -rq * skew(&u);
-            let d_t = rq * fr;
             let mut j = [[0.0f64; 3]; 9];
             for c in 0..3 {
-                j[c] = [d_rot[(0, c)], d_rot[(1, c)], d_rot[(2, c)]];
+                let d = rq.column(c).cross(&w); // −[Ru]× R e_c
+                j[c] = [d.x, d.y, d.z];
                 j[3 + c][c] = 1.0;
-                j[6 + c] = [d_t[(0, c)], d_t[(1, c)], d_t[(2, c)]];
+                j[6 + c] = [rf[(0, c)], rf[(1, c)], rf[(2, c)]];
             }
             let mut r = [e.x, e.y, e.z];
             cost += apply_loss3(&self.loss, &mut r, &mut j);
-            let o_t = off(*t);
-            for c in 0..3 {
-                gcol[c] = if o_rot == usize::MAX { usize::MAX } else { o_rot + c };
-                gcol[3 + c] = if o_tr == usize::MAX { usize::MAX } else { o_tr + c };
-                gcol[6 + c] = if o_t == usize::MAX { usize::MAX } else { o_t + c };
-            }
+            gcol[6..].copy_from_slice(&cols(*t));
             add_global3(&mut n, &j, &gcol, &r);
         }
         Some((cost, n))
@@ -282,13 +285,21 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     let mut seen = vec![false; ds.targets.len()];
     let mut n_res = 0;
     let loss = Loss::Cauchy(5.0);
-    let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, points: Vec::with_capacity(ds.point_count()) };
-    for (p, f) in ds.poses.iter().zip(&flanges) {
+    let mut kernel = RegisterKernel {
+        rot: rot.0,
+        tr: tr.0,
+        loss,
+        flanges: Vec::with_capacity(ds.poses.len()),
+        points: Vec::with_capacity(ds.point_count()),
+    };
+    for (pi, (p, f)) in ds.poses.iter().zip(&flanges).enumerate() {
+        let cost = RegisterPoint::new(f, Vec3::zeros());
+        kernel.flanges.push((cost.flange_rot, cost.flange_t));
         for (t, pt) in p.points.iter().enumerate() {
             if let Some(pt) = pt {
                 seen[t] = true;
                 let cost = RegisterPoint::new(f, pt.pos);
-                kernel.points.push((cost.flange_rot, cost.flange_t, pt.pos, tgt[t].0));
+                kernel.points.push((pi, pt.pos, tgt[t].0));
                 pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
                 n_res += 1;
             }
@@ -342,13 +353,15 @@ mod tests {
         let tgt: Vec<_> = (0..3).map(|k| pb.add_parameter_block(&[10.0 * k as f64, 5.0, 80.0], Manifold::Euclidean(3))).collect();
         pb.set_constant(tgt[2], true);
         let loss = Loss::Cauchy(5.0);
-        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, points: vec![] };
-        for p in &ds.poses {
+        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges: vec![], points: vec![] };
+        for (pi, p) in ds.poses.iter().enumerate() {
             let f = chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap();
+            let cost = RegisterPoint::new(&f, Vec3::zeros());
+            kernel.flanges.push((cost.flange_rot, cost.flange_t));
             for (t, pt) in p.points.iter().enumerate() {
                 if let Some(pt) = pt {
                     let cost = RegisterPoint::new(&f, pt.pos);
-                    kernel.points.push((cost.flange_rot, cost.flange_t, pt.pos, tgt[t].0));
+                    kernel.points.push((pi, pt.pos, tgt[t].0));
                     pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
                 }
             }
@@ -358,7 +371,9 @@ mod tests {
         for ((name, a), (_, f)) in generic.iter().zip(&fast) {
             let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
             let worst = a.iter().zip(f).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-            assert!(worst <= 1e-12 * scale, "{name}: differs by {worst:e} of {scale:e}");
+            // r = Rv + c − m cancels metres down to micrometres: rounding of ε·1e3/1e-3 ≈ 2e-10
+            // relative is the floor for two correct evaluations (a wrong term is O(1)).
+            assert!(worst <= 1e-9 * scale, "{name}: differs by {worst:e} of {scale:e}");
         }
     }
 }

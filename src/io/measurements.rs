@@ -27,21 +27,22 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
     let mut rdr =
         csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).trim(csv::Trim::All).from_reader(text.as_bytes());
-    let mut records = rdr.records();
-    let header = loop {
-        match records.next() {
-            None => {
+    // One record reused for every row (no allocation per row).
+    let mut header = csv::StringRecord::new();
+    loop {
+        match rdr.read_record(&mut header) {
+            Ok(false) => {
                 return Err(Error::input(
                     path,
                     Some(1),
                     "empty file: expected a header row (pose,joint,target,x,y,z[,q1..qN][,sigma][,sweep])",
                 ))
             }
-            Some(Err(e)) => return Err(csv_err(path, &e)),
-            Some(Ok(r)) if r.iter().all(|f| f.is_empty()) => continue,
-            Some(Ok(r)) => break r,
+            Err(e) => return Err(csv_err(path, &e)),
+            Ok(true) if header.iter().all(|f| f.is_empty()) => continue,
+            Ok(true) => break,
         }
-    };
+    }
     let hline = header.position().map_or(1, |p| p.line() as usize);
     let mut col: HashMap<String, usize> = HashMap::new();
     for (i, name) in header.iter().enumerate() {
@@ -86,8 +87,10 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let mut sweeps: Vec<Sweep> = Vec::new();
     let mut sweep_idx: HashMap<String, usize> = HashMap::new();
 
-    for rec in records {
-        let rec = rec.map_err(|e| csv_err(path, &e))?;
+    // Default sweep labels: the joint number.
+    let joint_labels: Vec<String> = (0..=n).map(|j| j.to_string()).collect();
+    let mut rec = csv::StringRecord::new();
+    while rdr.read_record(&mut rec).map_err(|e| csv_err(path, &e))? {
         let line = rec.position().map_or(0, |p| p.line() as usize);
         if rec.iter().all(|f| f.is_empty()) {
             continue;
@@ -111,14 +114,14 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                 Err(_) => Err(err(line, format!("column '{name}': '{f}' is not a number"))),
             }
         };
-        let pose_id = field(c_pose, "pose")?.to_string();
+        let pose_id = field(c_pose, "pose")?;
         let jtxt = field(c_joint, "joint")?;
         let joint: usize = match jtxt.parse::<usize>() {
             Ok(j) if j <= n => j,
             Ok(j) => return Err(err(line, format!("column 'joint': joint {j} does not exist (the robot has {n} joints; 0 = free pose)"))),
             Err(_) => return Err(err(line, format!("column 'joint': '{jtxt}' is not a joint number (1..{n}, or 0 for a free pose)"))),
         };
-        let target = field(c_target, "target")?.to_string();
+        let target = field(c_target, "target")?;
         let pos = Vec3::new(number(c_xyz[0], "x")? * s, number(c_xyz[1], "y")? * s, number(c_xyz[2], "z")? * s);
         let sigma = match c_sigma {
             Some(c) if !rec.get(c).unwrap_or("").is_empty() => {
@@ -134,8 +137,8 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
             None
         } else {
             Some(match c_sweep.map(|c| rec.get(c).unwrap_or("")) {
-                Some(l) if !l.is_empty() => l.to_string(),
-                _ => joint.to_string(),
+                Some(l) if !l.is_empty() => l,
+                _ => joint_labels[joint].as_str(),
             })
         };
         let q = if has_q {
@@ -147,26 +150,30 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
         } else {
             None
         };
-        let ti = *target_idx.entry(target.clone()).or_insert_with(|| {
-            targets.push(target.clone());
-            for p in poses.iter_mut() {
-                p.points.push(None);
+        let ti = match target_idx.get(target) {
+            Some(&ti) => ti,
+            None => {
+                targets.push(target.to_string());
+                target_idx.insert(target.to_string(), targets.len() - 1);
+                for p in poses.iter_mut() {
+                    p.points.push(None);
+                }
+                targets.len() - 1
             }
-            targets.len() - 1
-        });
-        let pi = match pose_idx.get(&pose_id) {
+        };
+        let pi = match pose_idx.get(pose_id) {
             Some(&pi) => {
                 let (pj, ps, pq) = &pose_meta[pi];
                 let first = poses[pi].line;
                 if *pj != joint {
                     return Err(err(line, format!("pose '{pose_id}' has joint {joint} here but joint {pj} on line {first}")));
                 }
-                if *ps != sweep_label {
+                if ps.as_deref() != sweep_label {
                     return Err(err(
                         line,
                         format!(
                             "pose '{pose_id}' has sweep '{}' here but '{}' on line {first}",
-                            sweep_label.as_deref().unwrap_or(""),
+                            sweep_label.unwrap_or(""),
                             ps.as_deref().unwrap_or("")
                         ),
                     ));
@@ -179,7 +186,7 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                 pi
             }
             None => {
-                let sweep = match &sweep_label {
+                let sweep = match sweep_label {
                     None => None,
                     Some(l) => Some(match sweep_idx.get(l) {
                         Some(&si) => {
@@ -192,8 +199,8 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                             si
                         }
                         None => {
-                            sweeps.push(Sweep { label: l.clone(), joint, poses: vec![], line });
-                            sweep_idx.insert(l.clone(), sweeps.len() - 1);
+                            sweeps.push(Sweep { label: l.to_string(), joint, poses: vec![], line });
+                            sweep_idx.insert(l.to_string(), sweeps.len() - 1);
                             sweeps.len() - 1
                         }
                     }),
@@ -202,9 +209,9 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                     let internal: Vec<f64> = raw.iter().zip(&robot.joints).map(|(v, k)| k.value_from_file(*v, s)).collect();
                     robot.apply_coupling(&internal)
                 });
-                poses.push(Pose { id: pose_id.clone(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
-                pose_meta.push((joint, sweep_label.clone(), q.clone()));
-                pose_idx.insert(pose_id.clone(), poses.len() - 1);
+                poses.push(Pose { id: pose_id.to_string(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
+                pose_meta.push((joint, sweep_label.map(str::to_string), q.clone()));
+                pose_idx.insert(pose_id.to_string(), poses.len() - 1);
                 if let Some(si) = sweep {
                     sweeps[si].poses.push(poses.len() - 1);
                 }

@@ -23,8 +23,10 @@ pub(crate) struct Layout {
     pub n_global: usize,
     pub elim: Vec<ElimBlock>,
     pub n_elim: usize,
-    /// Per residual block, per parameter: row of that (global) block inside B_e.
-    pub res_brow: Vec<Vec<usize>>,
+    /// Per residual block, per parameter: row of that (global) block inside
+    /// B_e, flat (residual i's at `res_brow_off[i]..res_brow_off[i + 1]`).
+    res_brow: Vec<usize>,
+    res_brow_off: Vec<usize>,
     /// Residual blocks in chunks of about [`CHUNK`]; all residuals of one
     /// eliminated block are in one chunk.
     pub chunks: Vec<Vec<usize>>,
@@ -57,14 +59,17 @@ impl Layout {
         }
         let mut res_elim = Vec::with_capacity(p.residuals.len());
         for (i, r) in p.residuals.iter().enumerate() {
-            let es: Vec<usize> =
-                r.params.iter().filter_map(|q| if let Slot::Elim { e, .. } = slots[q.0] { Some(e) } else { None }).collect();
-            if es.len() > 1 && es.iter().any(|&e| e != es[0]) {
-                return Err(Error::Options(format!(
-                    "residual block {i} touches two eliminated parameter blocks: Schur elimination needs at most one"
-                )));
+            let mut e: Option<usize> = None;
+            for q in &r.params {
+                if let Slot::Elim { e: eq, .. } = slots[q.0] {
+                    if e.is_some_and(|e0| e0 != eq) {
+                        return Err(Error::Options(format!(
+                            "residual block {i} touches two eliminated parameter blocks: Schur elimination needs at most one"
+                        )));
+                    }
+                    e = Some(eq);
+                }
             }
-            let e = es.first().copied();
             if let Some(e) = e {
                 for q in &r.params {
                     if let Slot::Global { off, t } = slots[q.0] {
@@ -78,20 +83,16 @@ impl Layout {
             e.rows.sort_unstable();
             e.rows.dedup();
         }
-        let res_brow = p
-            .residuals
-            .iter()
-            .zip(&res_elim)
-            .map(|(r, e)| {
-                r.params
-                    .iter()
-                    .map(|q| match (slots[q.0], e) {
-                        (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
-                        _ => usize::MAX,
-                    })
-                    .collect()
-            })
-            .collect();
+        let mut res_brow = Vec::with_capacity(p.residuals.iter().map(|r| r.params.len()).sum());
+        let mut res_brow_off = Vec::with_capacity(p.residuals.len() + 1);
+        res_brow_off.push(0);
+        for (r, e) in p.residuals.iter().zip(&res_elim) {
+            res_brow.extend(r.params.iter().map(|q| match (slots[q.0], e) {
+                (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
+                _ => usize::MAX,
+            }));
+            res_brow_off.push(res_brow.len());
+        }
         // Chunks: a residual joins the chunk of its eliminated block if that
         // block already has one, else the current chunk.
         let mut chunks: Vec<Vec<usize>> = vec![Vec::new()];
@@ -120,7 +121,13 @@ impl Layout {
         }
         // blocks touched by no residual: stored last, owned by no chunk
         e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
-        Ok(Layout { slots, n_global, elim, n_elim, res_brow, chunks, e_order, chunk_e })
+        Ok(Layout { slots, n_global, elim, n_elim, res_brow, res_brow_off, chunks, e_order, chunk_e })
+    }
+
+    /// Per parameter of residual block `i`: the row of that (global) block
+    /// inside its eliminated block's B_e (usize::MAX: none).
+    pub fn brow(&self, i: usize) -> &[usize] {
+        &self.res_brow[self.res_brow_off[i]..self.res_brow_off[i + 1]]
     }
 
     pub fn n_total(&self) -> usize {

@@ -339,7 +339,7 @@ fn accumulate_chunk(
                     (Slot::Global { off: oa, .. }, Slot::Global { off: ob, .. }) => (&mut sink.a[..], ng, oa, ob),
                     (Slot::Global { .. }, Slot::Elim { e, .. }) => {
                         let (o, len) = (b_off[e] - sink.b0, layout.elim[e].rows.len() * tb);
-                        (&mut sink.b[o..o + len], tb, layout.res_brow[i][kg], 0)
+                        (&mut sink.b[o..o + len], tb, layout.brow(i)[kg], 0)
                     }
                     (Slot::Elim { e, .. }, Slot::Elim { .. }) => {
                         let o = c_off[e] - sink.c0;
