@@ -372,7 +372,17 @@ impl LmRun {
             n.g.iter().zip(step.dg.iter()).map(|(a, b)| a * b).sum::<f64>() + n.ge.iter().zip(&step.de).map(|(a, b)| a * b).sum::<f64>();
         let model = -(g_dot + 0.5 * quad(n, &self.layout, &step));
         self.summary.residual_evaluations += 1;
-        let new_cost = cost_with(problem, kernel, &self.layout, &self.x_new, opts.parallel);
+        // A kernel linearises at the trial point straight away (its cost is
+        // the same sum, bit for bit): LM steps here are nearly always
+        // accepted, and this saves the separate cost pass of each.
+        let speculative = kernel.map(|k| k.normal(&self.layout, &self.x_new));
+        if speculative.is_some() {
+            self.summary.jacobian_evaluations += 1;
+        }
+        let new_cost = match &speculative {
+            Some(lin) => lin.as_ref().map(|(c, _)| *c),
+            None => cost_with(problem, kernel, &self.layout, &self.x_new, opts.parallel),
+        };
         let (accepted, ratio) = match new_cost {
             Some(c) if model > 0.0 => {
                 let r = (self.cost - c) / model;
@@ -388,8 +398,14 @@ impl LmRun {
             self.nu = 2.0;
             std::mem::swap(&mut self.x, &mut self.x_new);
             self.cost = c;
-            self.summary.jacobian_evaluations += 1;
-            match normal_with(problem, kernel, &self.layout, &self.x, opts.parallel) {
+            let lin = match speculative {
+                Some(lin) => lin,
+                None => {
+                    self.summary.jacobian_evaluations += 1;
+                    normal_with(problem, kernel, &self.layout, &self.x, opts.parallel)
+                }
+            };
+            match lin {
                 Some((_, nn)) => self.normal = nn,
                 None => {
                     self.summary.termination = Termination::NumericalFailure("a Jacobian could not be evaluated".into());
