@@ -9,6 +9,7 @@ use super::{AxisStd, Calibration, Dataset, IdentifyOptions, Method, Robot, Sweep
 use crate::error::{Error, Result};
 use crate::geom::{rotation_about_line, translation_along, Vec3};
 use crate::kin::{Chain, Joint, JointKind};
+use crate::nlls;
 use nalgebra::Point3;
 
 fn centroid(v: &[Vec3]) -> Vec3 {
@@ -107,9 +108,12 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let mut warnings = Vec::new();
     let (seed, reference_q) = if all_swept {
         // The circles only seed the chain, which has its own robust stage:
-        // least squares, no rounds, no covariance.
+        // least squares, no rounds, no covariance, and converged only to
+        // 1e-4 of the cost (the chain converges from there to its own
+        // tolerance; a seed needs to be in the basin, not at the minimum).
+        let solver = nlls::Options { function_tolerance: 1e-4, ..opts.refine.solver.clone() };
         let seed_opts = IdentifyOptions {
-            refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, ..opts.refine.clone() },
+            refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, solver, ..opts.refine.clone() },
             ..opts.clone()
         };
         let c = identify_circle(robot, ds, &seed_opts)?;
