@@ -11,7 +11,7 @@
 //! that both give the same cost and normal equations.
 
 use crate::geom::{tangent_basis, Vec3};
-use crate::nlls::{add_global3, apply_loss3, Kernel, Layout, Loss, Normal, Slot, Whitening};
+use crate::nlls::{add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Whitening};
 
 /// A whitening in fixed form.
 #[derive(Clone, Copy, Debug)]
@@ -156,43 +156,46 @@ impl Kernel for SweepKernel {
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
         let mut j = [[0.0f64; 3]; COLS];
-        // Global row of each column (usize::MAX: not a global column).
-        let mut gcol = [usize::MAX; COLS];
         for (i, p) in self.points.iter().enumerate() {
             let mut r = Self::eval(p, x, Some(&mut j));
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
             cost += apply_loss3(&p.loss, &mut r, &mut j);
-            // Columns' places: the line's tangent (4 revolute, 2 prismatic), the target's 3.
-            gcol.fill(usize::MAX);
-            let nl = if p.revolute { 4 } else { 2 };
+            // Column runs: the line's tangent (4 revolute, 2 prismatic), the target's 3,
+            // and a joint value that is not eliminated (the dense solver).
+            let mut runs = [Run { col: 0, off: 0, len: 0 }; 3];
+            let mut nr = 0;
             if let Slot::Global { off, .. } = layout.slots[p.line] {
-                (0..nl).for_each(|k| gcol[k] = off + k);
+                runs[nr] = Run { col: 0, off, len: if p.revolute { 4 } else { 2 } };
+                nr += 1;
             }
             if let Slot::Global { off, .. } = layout.slots[p.target] {
-                (0..3).for_each(|k| gcol[4 + k] = off + k);
+                runs[nr] = Run { col: 4, off, len: 3 };
+                nr += 1;
             }
             match p.angle.map(|a| layout.slots[a]) {
-                // A joint value not eliminated (the dense solver): one more global column.
-                Some(Slot::Global { off, .. }) => gcol[COLS - 1] = off,
+                Some(Slot::Global { off, .. }) => {
+                    runs[nr] = Run { col: COLS - 1, off, len: 1 };
+                    nr += 1;
+                }
                 Some(Slot::Elim { e, .. }) => {
                     let jt = &j[COLS - 1];
                     n.c[n.c_off[e]] += dot3(jt, jt);
                     n.ge[n.ge_off[e]] += dot3(jt, &r);
                     let (bo, rows) = (n.b_off[e], layout.brow(i));
                     // B_e rows: the line block's from brow(i)[0], the target's from [1].
-                    for a in 0..COLS - 1 {
-                        if gcol[a] != usize::MAX {
-                            let row = if a < 4 { rows[0] + a } else { rows[1] + a - 4 };
-                            n.b[bo + row] += dot3(&j[a], jt);
+                    for (k, run) in runs[..nr].iter().enumerate() {
+                        for c in 0..run.len {
+                            n.b[bo + rows[k] + c] += dot3(&j[run.col + c], jt);
                         }
                     }
                 }
                 _ => {}
             }
-            add_global3(&mut n, &j, &gcol, &r);
+            add_runs3(&mut n, &j, &runs[..nr], &r);
         }
+        mirror_upper(&mut n);
         Some((cost, n))
     }
 }

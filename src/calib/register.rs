@@ -14,7 +14,8 @@ use crate::error::{Error, Result};
 use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
 use crate::nlls::{
-    add_global3, apply_loss3, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, Problem, Slot, Whitening,
+    add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, Problem, Run, Slot,
+    Whitening,
 };
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
@@ -162,13 +163,11 @@ impl Kernel for RegisterKernel {
         let (rq, b) = self.base(x);
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
-        let cols = |blk: usize| match layout.slots[blk] {
-            Slot::Global { off, .. } => [off, off + 1, off + 2],
-            _ => [usize::MAX; 3],
+        let off = |blk: usize| match layout.slots[blk] {
+            Slot::Global { off, .. } => Some(off),
+            _ => None,
         };
-        let mut gcol = [usize::MAX; 9];
-        gcol[..3].copy_from_slice(&cols(self.rot));
-        gcol[3..6].copy_from_slice(&cols(self.tr));
+        let (o_rot, o_tr) = (off(self.rot), off(self.tr));
         let mut last_pose = usize::MAX;
         let (mut rf, mut rft) = (Mat3::zeros(), Vec3::zeros());
         for (pose, m, t) in &self.points {
@@ -190,9 +189,17 @@ impl Kernel for RegisterKernel {
             }
             let mut r = [e.x, e.y, e.z];
             cost += apply_loss3(&self.loss, &mut r, &mut j);
-            gcol[6..].copy_from_slice(&cols(*t));
-            add_global3(&mut n, &j, &gcol, &r);
+            let mut runs = [Run { col: 0, off: 0, len: 0 }; 3];
+            let mut nr = 0;
+            for (col, o) in [(0, o_rot), (3, o_tr), (6, off(*t))] {
+                if let Some(off) = o {
+                    runs[nr] = Run { col, off, len: 3 };
+                    nr += 1;
+                }
+            }
+            add_runs3(&mut n, &j, &runs[..nr], &r);
         }
+        mirror_upper(&mut n);
         Some((cost, n))
     }
 }

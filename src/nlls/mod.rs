@@ -25,7 +25,7 @@ pub use loss::Loss;
 pub use manifold::Manifold;
 #[cfg(test)]
 pub(crate) use normal::normal_for_test;
-pub(crate) use normal::{add_global3, apply_loss3, Kernel, Normal};
+pub(crate) use normal::{add_runs3, apply_loss3, mirror_upper, Kernel, Normal, Run};
 pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
 pub(crate) use solver::solve_with;
 pub use solver::{solve, Iteration, LinearSolver, LmRun, Options, Summary, Termination};

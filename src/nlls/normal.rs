@@ -48,28 +48,48 @@ pub(crate) fn apply_loss3(loss: &super::Loss, r: &mut [f64; 3], j: &mut [[f64; 3
     0.5 * rho[0]
 }
 
-/// For kernels: adds `Jᵀr` and `JᵀJ` of the columns `j` at global rows
-/// `gcol` (usize::MAX: not a global column) to `g` and the full symmetric `A`.
+/// For kernels: a run of Jacobian columns `j[col..col + len]` that belongs
+/// to the global rows `off..off + len` (one parameter block's tangent).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Run {
+    pub col: usize,
+    pub off: usize,
+    pub len: usize,
+}
+
+/// For kernels: adds `Jᵀr` to `g` and `JᵀJ` to the upper triangle of `A`
+/// for the column runs `runs` (distinct blocks); [`mirror_upper`] completes
+/// `A` once all points are in.
 #[inline(always)]
-pub(crate) fn add_global3(n: &mut Normal, j: &[[f64; 3]], gcol: &[usize], r: &[f64; 3]) {
+pub(crate) fn add_runs3(n: &mut Normal, j: &[[f64; 3]], runs: &[Run], r: &[f64; 3]) {
     let ng = n.ng;
     let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
-    for a in 0..j.len() {
-        let ga = gcol[a];
-        if ga == usize::MAX {
-            continue;
+    for (ia, ra) in runs.iter().enumerate() {
+        for (g, col) in n.g[ra.off..ra.off + ra.len].iter_mut().zip(&j[ra.col..ra.col + ra.len]) {
+            *g += dot(col, r);
         }
-        n.g[ga] += dot(&j[a], r);
-        for b in a..j.len() {
-            let gb = gcol[b];
-            if gb == usize::MAX {
-                continue;
+        for rb in &runs[ia..] {
+            // rows from the block that comes first in A: the upper triangle
+            let (lo, hi) = if ra.off <= rb.off { (ra, rb) } else { (rb, ra) };
+            let same = ra.off == rb.off;
+            for a in 0..lo.len {
+                let ja = &j[lo.col + a];
+                let from = if same { a } else { 0 };
+                let row = &mut n.a[(lo.off + a) * ng + hi.off + from..(lo.off + a) * ng + hi.off + hi.len];
+                for (dst, jb) in row.iter_mut().zip(&j[hi.col + from..hi.col + hi.len]) {
+                    *dst += dot(ja, jb);
+                }
             }
-            let v = dot(&j[a], &j[b]);
-            n.a[ga * ng + gb] += v;
-            if gb != ga {
-                n.a[gb * ng + ga] += v;
-            }
+        }
+    }
+}
+
+/// Copies `A`'s upper triangle into its lower one.
+pub(crate) fn mirror_upper(n: &mut Normal) {
+    let ng = n.ng;
+    for r in 0..ng {
+        for c in r + 1..ng {
+            n.a[c * ng + r] = n.a[r * ng + c];
         }
     }
 }
