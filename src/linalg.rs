@@ -105,18 +105,24 @@ pub fn sym_pinv_solve(a: &DMatrix<f64>, b: &DVector<f64>, rel_tol: f64) -> (DVec
 /// Pseudo-inverse of a symmetric positive semi-definite matrix, and the
 /// eigenvectors of its null space (eigenvalue below `rel_tol * max`).
 pub fn sym_pinv(a: &DMatrix<f64>, rel_tol: f64) -> (DMatrix<f64>, Vec<DVector<f64>>) {
-    let n = a.nrows();
     let (vals, vecs) = sym_eigen(a);
+    pinv_from_eigen(&vals, &vecs, rel_tol)
+}
+
+/// [`sym_pinv`] from a [`sym_eigen`] decomposition already at hand:
+/// `V diag(1/λ) Vᵀ` over the eigenvalues above `rel_tol * max`.
+pub fn pinv_from_eigen(vals: &DVector<f64>, vecs: &DMatrix<f64>, rel_tol: f64) -> (DMatrix<f64>, Vec<DVector<f64>>) {
+    let n = vals.len();
     let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let mut p = DMatrix::zeros(n, n);
+    let mut scaled = vecs.clone();
     let mut null = Vec::new();
     for k in 0..n {
-        let v = vecs.column(k);
-        if vals[k] > rel_tol * max && vals[k] > 0.0 {
-            p += v * v.transpose() / vals[k];
-        } else {
-            null.push(v.into_owned());
+        let keep = vals[k] > rel_tol * max && vals[k] > 0.0;
+        if !keep {
+            null.push(vecs.column(k).into_owned());
         }
+        let f = if keep { 1.0 / vals[k] } else { 0.0 };
+        scaled.column_mut(k).iter_mut().for_each(|v| *v *= f);
     }
-    (p, null)
+    (&scaled * vecs.transpose(), null)
 }

@@ -109,9 +109,16 @@ struct Weights {
 }
 
 impl Weights {
-    fn new(ds: &Dataset, robot: &Robot) -> Weights {
-        let w = ds.poses.iter().flat_map(|p| p.points.iter().map(|pt| pt.as_ref().map(|pt| whitening(robot, pt)))).collect();
-        Weights { targets: ds.targets.len(), w }
+    /// Of the points of the poses in `scope`.
+    fn new(ds: &Dataset, robot: &Robot, scope: Scope) -> Weights {
+        let nt = ds.targets.len();
+        let mut w = vec![None; ds.poses.len() * nt];
+        for p in poses_in(ds, scope) {
+            for (t, pt) in ds.poses[p].points.iter().enumerate() {
+                w[p * nt + t] = pt.as_ref().map(|pt| whitening(robot, pt));
+            }
+        }
+        Weights { targets: nt, w }
     }
 
     fn at(&self, pose: usize, target: usize) -> &Whitening {
@@ -234,14 +241,13 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
     Built { problem, kernel: (!readings).then_some(kernel), axis_blocks, target_blocks, angle_blocks }
 }
 
-fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate {
-    let mut out = est.clone();
+fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
     for (j, blk) in b.axis_blocks.iter().enumerate() {
         if let Some(id) = blk {
             let v = b.problem.values(*id);
             out.lines[j] = match robot.joints[j] {
                 JointKind::Revolute => AxisLine::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])),
-                JointKind::Prismatic => AxisLine::new(est.lines[j].point, Vec3::new(v[0], v[1], v[2])),
+                JointKind::Prismatic => AxisLine::new(out.lines[j].point, Vec3::new(v[0], v[1], v[2])),
             };
         }
     }
@@ -257,7 +263,6 @@ fn read_back(b: &Built, est: &Estimate, ds: &Dataset, robot: &Robot) -> Estimate
             out.thetas[pi][j] = b.problem.values(*id)[0];
         }
     }
-    out
 }
 
 /// Whitened and raw (mm) residual norms of every point of the scope at
@@ -484,7 +489,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 /// Robust refinement from `seed` (module doc).
 pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: &RefineOptions) -> Result<Refined> {
     let mut est = seed.clone();
-    let wt = Weights::new(ds, robot);
+    let wt = Weights::new(ds, robot, scope);
     let mut summaries = Vec::new();
     let mut outliers: Vec<(usize, usize)> = Vec::new();
     // The robust stage only has to come close enough for the outlier tests:
@@ -497,7 +502,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         if opts.seed_least_squares {
             let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial);
             summaries.push(b.solve(&loose)?);
-            est = read_back(&b, &est, ds, robot);
+            read_back(&b, &mut est, ds, robot);
         }
         let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
         let s0 = robust_sigma(&norms, dof);
@@ -508,7 +513,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         if !select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
             let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
             summaries.push(b.solve(&loose)?);
-            est = read_back(&b, &est, ds, robot);
+            read_back(&b, &mut est, ds, robot);
         }
     }
     let mut last: Option<Built> = None;
@@ -528,7 +533,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         outliers = new_out;
         let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial);
         summaries.push(b.solve(&opts.solver)?);
-        est = read_back(&b, &est, ds, robot);
+        read_back(&b, &mut est, ds, robot);
         last = Some(b);
     }
     let b = last.expect("at least one round");
@@ -575,7 +580,7 @@ fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(ds, robot, &Weights::new(ds, robot), est, scope, &[], Loss::Trivial).problem
+    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
@@ -583,7 +588,7 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// nuisance parameters, for whitened residuals of variance `sigma2` (1 when
 /// the points carry their σ). Returns the covariance and each axis' block.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
-    let b = build(ds, robot, &Weights::new(ds, robot), truth, scope, &[], Loss::Trivial);
+    let b = build(ds, robot, &Weights::new(ds, robot, scope), truth, scope, &[], Loss::Trivial);
     let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
     Ok((cov, b.axis_blocks))
 }
@@ -620,8 +625,8 @@ mod tests {
                 targets: s.truth.targets.iter().map(|t| t + Vec3::new(0.03, 0.0, -0.02)).collect(),
                 thetas: s.truth.thetas.iter().map(|t| t.iter().map(|v| v + 1e-3).collect()).collect(),
             };
-            let wt = Weights::new(ds, robot);
             for scope in [Scope::Chain, Scope::Sweep(1)] {
+                let wt = Weights::new(ds, robot, scope);
                 for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
                     let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss);
                     let k = b.kernel.as_ref().expect("no readings: a kernel");

@@ -119,8 +119,9 @@ pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, opts: &C
     let m: usize = p.residuals.iter().map(|r| r.cost.num_residuals()).sum();
     let nparams = layout.n_total();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
-    let (pinv, null_space) = linalg::sym_pinv(&s, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&s, p, &layout, &x, &cinv, ng) } else { Vec::new() };
+    let (vals, vecs) = linalg::sym_eigen(&s);
+    let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, &layout, &x, &cinv, ng) } else { Vec::new() };
     Ok(Covariance {
         blocks: global_blocks(p, &layout),
         matrix: pinv * sigma2,
@@ -132,11 +133,10 @@ pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, opts: &C
     })
 }
 
-/// Singular values of the profiled Jacobian. `S = J_redᵀ J_red`, so they are
-/// √eig(S), accurate to about ε·κ² relative for the smallest; where κ > 1e6
+/// Singular values of the profiled Jacobian from the eigenvalues `vals` of
+/// `S = J_redᵀ J_red`: √eig(S), accurate to about ε·κ² relative for the smallest; where κ > 1e6
 /// that is not good enough and J_red is decomposed itself.
-fn singular_values_of_j(s: &DMatrix<f64>, p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
-    let (vals, _) = linalg::sym_eigen(s);
+fn singular_values_of_j(vals: &DVector<f64>, p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
     let mut sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
     let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
     if min > 0.0 && max / min <= 1e6 {
