@@ -26,7 +26,8 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let text = read_text(path)?;
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
     let mut rdr =
-        csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).trim(csv::Trim::All).from_reader(text.as_bytes());
+        csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    // Fields are trimmed where they are read (csv's own trimming copies every record).
     // One record reused for every row (no allocation per row).
     let mut header = csv::StringRecord::new();
     loop {
@@ -39,13 +40,13 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                 ))
             }
             Err(e) => return Err(csv_err(path, &e)),
-            Ok(true) if header.iter().all(|f| f.is_empty()) => continue,
+            Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
             Ok(true) => break,
         }
     }
     let hline = header.position().map_or(1, |p| p.line() as usize);
     let mut col: HashMap<String, usize> = HashMap::new();
-    for (i, name) in header.iter().enumerate() {
+    for (i, name) in header.iter().map(str::trim).enumerate() {
         let key = name.to_ascii_lowercase();
         if key.is_empty() {
             continue;
@@ -92,14 +93,14 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let mut rec = csv::StringRecord::new();
     while rdr.read_record(&mut rec).map_err(|e| csv_err(path, &e))? {
         let line = rec.position().map_or(0, |p| p.line() as usize);
-        if rec.iter().all(|f| f.is_empty()) {
+        if rec.iter().all(|f| f.trim().is_empty()) {
             continue;
         }
         if rec.len() != ncols {
             return Err(err(line, format!("{} fields, but the header has {ncols}", rec.len())));
         }
         let field = |c: usize, name: &str| -> Result<&str> {
-            let f = rec.get(c).unwrap_or("");
+            let f = rec.get(c).unwrap_or("").trim();
             if f.is_empty() {
                 Err(err(line, format!("column '{name}' is empty")))
             } else {
@@ -124,7 +125,7 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
         let target = field(c_target, "target")?;
         let pos = Vec3::new(number(c_xyz[0], "x")? * s, number(c_xyz[1], "y")? * s, number(c_xyz[2], "z")? * s);
         let sigma = match c_sigma {
-            Some(c) if !rec.get(c).unwrap_or("").is_empty() => {
+            Some(c) if !rec.get(c).unwrap_or("").trim().is_empty() => {
                 let v = number(c, "sigma")?;
                 if v <= 0.0 {
                     return Err(err(line, format!("column 'sigma': {v} is not positive")));
@@ -136,7 +137,7 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
         let sweep_label = if joint == 0 {
             None
         } else {
-            Some(match c_sweep.map(|c| rec.get(c).unwrap_or("")) {
+            Some(match c_sweep.map(|c| rec.get(c).unwrap_or("").trim()) {
                 Some(l) if !l.is_empty() => l,
                 _ => joint_labels[joint].as_str(),
             })
