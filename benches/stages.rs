@@ -1,11 +1,14 @@
 //! Speed of each stage as the problem grows: (a) 6 joints × 60 poses × 2
 //! targets (720 points) and (b) 6 joints × 400 poses × 3 targets (7,200
-//! points), σ = 0.02 mm, no readings. Figures: docs/benchmarks.md.
+//! points), σ = 0.02 mm, no readings; and the whole `axcal identify`
+//! process on the same two cases (spawned: parse, every stage, JSON, atomic
+//! write with fsync). Figures: docs/benchmarks.md.
 
 use axcal::calib::refine::{refine, Estimate, RefineOptions, Scope};
 use axcal::calib::{circle_sweep, closed_form_sweep, identify, identify_circle, IdentifyOptions, Method};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use std::process::Command;
 use std::time::Duration;
 
 fn cases() -> Vec<(&'static str, axcal::sim::Simulation)> {
@@ -50,6 +53,45 @@ fn bench(c: &mut Criterion) {
         });
     }
     g.finish();
+    whole_process(c);
+}
+
+/// `axcal identify` as a user runs it, on files `axcal simulate` wrote
+/// (the same robot and sizes as above).
+fn whole_process(c: &mut Criterion) {
+    let exe = env!("CARGO_BIN_EXE_axcal");
+    let dir = std::env::temp_dir().join(format!("axcal-bench-{}", std::process::id()));
+    let mut g = c.benchmark_group("process");
+    g.sample_size(30).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_millis(500));
+    for (name, poses, targets) in [("a_720", 60, 2), ("b_7200", 400, 3)] {
+        let d = dir.join(name);
+        let ok = Command::new(exe)
+            .args(["simulate", "--preset", "industrial6", "--seed", "3", "--noise", "0.02", "--poses", &poses.to_string()])
+            .args(["--targets", &targets.to_string(), "--out-dir"])
+            .arg(&d)
+            .output()
+            .expect("run axcal simulate")
+            .status
+            .success();
+        assert!(ok, "axcal simulate failed");
+        let run = || {
+            let out = Command::new(exe)
+                .args(["identify", "--quiet", "--robot"])
+                .arg(d.join("robot.toml"))
+                .arg("--measurements")
+                .arg(d.join("measurements.csv"))
+                .arg("--out")
+                .arg(d.join("result.json"))
+                .output()
+                .expect("run axcal identify");
+            assert!(out.status.success(), "identify failed: {}", String::from_utf8_lossy(&out.stderr));
+        };
+        g.bench_function(BenchmarkId::new("identify_whole_process", name), |b| b.iter(run));
+    }
+    // For scale: the same spawn of a process that does nothing.
+    g.bench_function("spawn_axcal_version", |b| b.iter(|| assert!(Command::new(exe).arg("--version").output().unwrap().status.success())));
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 criterion_group!(benches, bench);

@@ -25,8 +25,7 @@ use std::path::Path;
 pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
     let text = read_text(path)?;
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
-    let mut rdr =
-        csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut rdr = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
     // Fields are trimmed where they are read (csv's own trimming copies every record).
     // One record reused for every row (no allocation per row).
     let mut header = csv::StringRecord::new();

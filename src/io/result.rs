@@ -1,6 +1,6 @@
 //! Result file (JSON, INTERFACE.md "Result file" and result.schema.json).
 
-use super::text::{read_text, write_atomic};
+use super::text::{read_text, write_atomic_with};
 use crate::calib::{AxisStd, Calibration, LengthUnit, Model, Registration, Residuals, Robot};
 use crate::error::{Error, Result};
 use crate::geom::Motion;
@@ -433,7 +433,8 @@ pub fn read_result(path: &Path) -> Result<ResultFile> {
 
 /// Writes any serialisable value as pretty JSON, atomically.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let mut s = serde_json::to_string_pretty(value).map_err(|e| Error::Options(format!("JSON: {e}")))?;
-    s.push('\n');
-    write_atomic(path, s.as_bytes())
+    write_atomic_with(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
+        w.write_all(b"\n")
+    })
 }
