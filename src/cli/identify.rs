@@ -24,7 +24,8 @@ pub struct Args {
     /// Without readings: refuse, instead of warning, when a sweep's home moved.
     #[arg(long)]
     refuse_moved_home: bool,
-    /// Linearise in parallel (rayon); identical results.
+    /// Linearise in parallel (rayon); identical results. Applies to fits with
+    /// joint readings; those without use a serial hand-written kernel.
     #[arg(long)]
     parallel: bool,
     /// Print nothing but errors.
