@@ -317,7 +317,10 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             pb.set_constant(tgt[t], true);
         }
     }
-    solve_with(&mut pb, Some(&kernel), &Options { max_iterations: 200, ..Default::default() })?;
+    // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
+    // the step left at that point is ~1e-5 mm (the registration serves the
+    // "before" figures and a base frame, not a calibration).
+    solve_with(&mut pb, Some(&kernel), &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
     let tv = pb.values(tr);
