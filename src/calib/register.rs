@@ -14,8 +14,8 @@ use crate::error::{Error, Result};
 use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
 use crate::nlls::{
-    add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, Problem, Run, Slot,
-    Whitening,
+    add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run,
+    Slot, Whitening,
 };
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
@@ -220,6 +220,82 @@ fn kabsch(a: &[Vec3], b: &[Vec3]) -> Option<Motion> {
     Some(Motion::from_parts(Translation3::from(cb - rot * ca), rot))
 }
 
+/// Values of a registration: base rotation `[w, x, y, z]`, translation, flange targets.
+#[derive(Clone)]
+struct RegisterValues {
+    rotation: [f64; 4],
+    translation: Vec3,
+    targets: Vec<Vec3>,
+}
+
+/// The registration's nlls problem and kernel over every `stride`-th pose.
+struct RegisterProblem {
+    problem: Problem,
+    kernel: RegisterKernel,
+    rot: ParamId,
+    tr: ParamId,
+    targets: Vec<ParamId>,
+    /// Targets seen by these poses (the others are held constant).
+    seen: Vec<bool>,
+    n_res: usize,
+}
+
+impl RegisterProblem {
+    fn new(ds: &Dataset, flanges: &[Motion], stride: usize, start: &RegisterValues, loss: Loss) -> RegisterProblem {
+        let mut pb = Problem::new();
+        let rot = pb.add_parameter_block(&start.rotation, Manifold::Rotation);
+        let tr = pb.add_parameter_block(start.translation.as_slice(), Manifold::Euclidean(3));
+        let tgt: Vec<_> = start.targets.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
+        let mut seen = vec![false; ds.targets.len()];
+        let mut n_res = 0;
+        let mut kernel = RegisterKernel {
+            rot: rot.0,
+            tr: tr.0,
+            loss,
+            flanges: Vec::with_capacity(ds.poses.len()),
+            points: Vec::with_capacity(ds.point_count() / stride + 1),
+        };
+        for (pi, (p, f)) in ds.poses.iter().zip(flanges).enumerate() {
+            let cost = RegisterPoint::new(f, Vec3::zeros());
+            kernel.flanges.push((cost.flange_rot, cost.flange_t));
+            if pi % stride != 0 {
+                continue;
+            }
+            for (t, pt) in p.points.iter().enumerate() {
+                if let Some(pt) = pt {
+                    seen[t] = true;
+                    kernel.points.push((pi, pt.pos, tgt[t].0));
+                    pb.add_residual_block(Box::new(RegisterPoint::new(f, pt.pos)), &[rot, tr, tgt[t]], loss, Whitening::None);
+                    n_res += 1;
+                }
+            }
+        }
+        for (t, s) in seen.iter().enumerate() {
+            if !s {
+                pb.set_constant(tgt[t], true);
+            }
+        }
+        RegisterProblem { problem: pb, kernel, rot, tr, targets: tgt, seen, n_res }
+    }
+
+    /// The current values (targets not seen here keep `start`'s).
+    fn values(&self, start: &RegisterValues) -> RegisterValues {
+        let q = self.problem.values(self.rot);
+        let t = self.problem.values(self.tr);
+        RegisterValues {
+            rotation: [q[0], q[1], q[2], q[3]],
+            translation: Vec3::new(t[0], t[1], t[2]),
+            targets: self
+                .targets
+                .iter()
+                .zip(&self.seen)
+                .zip(&start.targets)
+                .map(|((id, s), old)| if *s { Vec3::from_column_slice(self.problem.values(*id)) } else { *old })
+                .collect(),
+        }
+    }
+}
+
 /// Registers the robot file's nominal model on every pose with readings.
 pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
     if !ds.has_readings {
@@ -284,49 +360,34 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
             t0 = k;
         }
     }
-    let mut pb = Problem::new();
     let qc = t0.rotation.quaternion().coords;
-    let rot = pb.add_parameter_block(&[qc[3], qc[0], qc[1], qc[2]], Manifold::Rotation);
-    let tr = pb.add_parameter_block(t0.translation.vector.as_slice(), Manifold::Euclidean(3));
-    let tgt: Vec<_> = tf0.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
-    let mut seen = vec![false; ds.targets.len()];
-    let mut n_res = 0;
+    let mut start = RegisterValues { rotation: [qc[3], qc[0], qc[1], qc[2]], translation: t0.translation.vector, targets: tf0 };
     let loss = Loss::Cauchy(5.0);
-    let mut kernel = RegisterKernel {
-        rot: rot.0,
-        tr: tr.0,
-        loss,
-        flanges: Vec::with_capacity(ds.poses.len()),
-        points: Vec::with_capacity(ds.point_count()),
-    };
-    for (pi, (p, f)) in ds.poses.iter().zip(&flanges).enumerate() {
-        let cost = RegisterPoint::new(f, Vec3::zeros());
-        kernel.flanges.push((cost.flange_rot, cost.flange_t));
-        for (t, pt) in p.points.iter().enumerate() {
-            if let Some(pt) = pt {
-                seen[t] = true;
-                let cost = RegisterPoint::new(f, pt.pos);
-                kernel.points.push((pi, pt.pos, tgt[t].0));
-                pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
-                n_res += 1;
-            }
-        }
+    // Coarse to fine: the start is often tens of millimetres off (the poses
+    // of single-joint sweeps are clustered), and the first LM steps need no
+    // more than a subsample of the poses to take; every pose then polishes.
+    let stride = ds.poses.len() / 64;
+    if stride > 1 {
+        let mut coarse = RegisterProblem::new(ds, &flanges, stride, &start, loss);
+        solve_with(
+            &mut coarse.problem,
+            Some(&coarse.kernel),
+            &Options { max_iterations: 200, function_tolerance: 1e-4, ..Default::default() },
+        )?;
+        start = coarse.values(&start);
     }
-    for (t, s) in seen.iter().enumerate() {
-        if !s {
-            pb.set_constant(tgt[t], true);
-        }
-    }
+    let mut full = RegisterProblem::new(ds, &flanges, 1, &start, loss);
     // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
     // the step left at that point is ~1e-5 mm (the registration serves the
     // "before" figures and a base frame, not a calibration).
-    solve_with(&mut pb, Some(&kernel), &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
+    solve_with(&mut full.problem, Some(&full.kernel), &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
+    let (pb, rot, tr, tgt, seen, n_res) = (&full.problem, full.rot, full.tr, &full.targets, &full.seen, full.n_res);
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
     let tv = pb.values(tr);
     let tracker_from_base = Motion::from_parts(Translation3::new(tv[0], tv[1], tv[2]), rq);
     let targets_flange: Vec<Option<Vec3>> =
-        tgt.iter().zip(&seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
+        tgt.iter().zip(seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
     let reg = Registration { names: ds.targets.clone(), tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
     let mut s2 = 0.0;
     for (p, f) in ds.poses.iter().zip(&flanges) {
