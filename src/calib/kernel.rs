@@ -69,6 +69,10 @@ pub(crate) struct SweepKernel {
 const COLS: usize = 8;
 
 impl SweepKernel {
+    pub fn with_capacity(points: usize) -> SweepKernel {
+        SweepKernel { points: Vec::with_capacity(points) }
+    }
+
     /// Adds the point of the next residual block (block indices as given to
     /// the problem: `line` is the line (revolute) or direction (prismatic)
     /// block, `angle` the joint-value block or None for the fixed value).

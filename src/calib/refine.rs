@@ -130,6 +130,8 @@ struct Built {
     problem: Problem,
     /// The same problem's hand-written linearisation (sweep model, no readings).
     kernel: Option<SweepKernel>,
+    /// The layout of the last solve (for the covariance).
+    layout: Option<nlls::Layout>,
     axis_blocks: Vec<Option<ParamId>>,
     target_blocks: Vec<Option<ParamId>>,
     angle_blocks: Vec<Option<ParamId>>,
@@ -142,13 +144,16 @@ impl Built {
 
     fn solve(&mut self, opts: &nlls::Options) -> Result<Summary> {
         let k = self.kernel.take();
-        let s = nlls::solve_with(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
+        let s = nlls::solve_keeping_layout(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
         self.kernel = k;
-        s
+        s.map(|(summary, layout)| {
+            self.layout = Some(layout);
+            summary
+        })
     }
 
     fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.kernel(), opts)
+        nlls::covariance_with(&self.problem, self.kernel(), self.layout.as_ref(), opts)
     }
 }
 
@@ -167,6 +172,8 @@ fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
 fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
     let n = robot.joints.len();
     let mut problem = Problem::new();
+    let points: usize = poses_in(ds, scope).iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
+    problem.reserve(n + ds.targets.len() + ds.poses.len(), points);
     let mut axis_blocks = vec![None; n];
     let readings = uses_readings(ds, scope);
     let joints: Vec<usize> = match scope {
@@ -196,7 +203,7 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
-    let mut kernel = SweepKernel::default();
+    let mut kernel = SweepKernel::with_capacity(if readings { 0 } else { points });
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
@@ -221,24 +228,22 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
             } else {
                 let ab = axis_blocks[j].expect("swept axis");
                 let fixed = first_of_sweep.then_some(0.0);
-                let mut blocks = vec![ab, tb];
-                if let Some(b) = angle_blocks[pi] {
-                    blocks.push(b);
-                }
+                let all = [ab, tb, angle_blocks[pi].unwrap_or(ab)];
+                let blocks = &all[..if angle_blocks[pi].is_some() { 3 } else { 2 }];
                 let revolute = robot.joints[j] == JointKind::Revolute;
                 kernel.push(revolute, pt.pos, &w, loss, ab.0, tb.0, angle_blocks[pi].map(|b| b.0), 0.0);
                 match robot.joints[j] {
                     JointKind::Revolute => {
-                        problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), &blocks, loss, w)
+                        problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), blocks, loss, w)
                     }
                     JointKind::Prismatic => {
-                        problem.add_residual_block(Box::new(SlidPoint { measured: pt.pos, fixed_displacement: fixed }), &blocks, loss, w)
+                        problem.add_residual_block(Box::new(SlidPoint { measured: pt.pos, fixed_displacement: fixed }), blocks, loss, w)
                     }
                 };
             }
         }
     }
-    Built { problem, kernel: (!readings).then_some(kernel), axis_blocks, target_blocks, angle_blocks }
+    Built { problem, kernel: (!readings).then_some(kernel), layout: None, axis_blocks, target_blocks, angle_blocks }
 }
 
 fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {

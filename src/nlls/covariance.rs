@@ -85,14 +85,22 @@ impl Covariance {
 
 /// Covariance of the global blocks at the problem's current values.
 pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
-    covariance_with(p, None, opts)
+    covariance_with(p, None, None, opts)
 }
 
-/// [`covariance`], linearising through a hand-written `kernel` of the same problem.
-pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, opts: &CovarianceOptions) -> Result<Covariance> {
-    let layout = Layout::new(p, true)?;
+/// [`covariance`], linearising through a hand-written `kernel` of the same
+/// problem, with the Schur `layout` of a solve of it when there is one.
+pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: Option<&Layout>, opts: &CovarianceOptions) -> Result<Covariance> {
+    let own;
+    let layout = match layout {
+        Some(l) if l.is_schur() => l,
+        _ => {
+            own = Layout::new(p, true)?;
+            &own
+        }
+    };
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
-    let (cost, n) = normal_with(p, kernel, &layout, &x, false)
+    let (cost, n) = normal_with(p, kernel, layout, &x, false)
         .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
     let ng = layout.n_global;
     let mut s = n.a_matrix();
@@ -121,9 +129,9 @@ pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, opts: &C
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (vals, vecs) = linalg::sym_eigen(&s);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, &layout, &x, &cinv, ng) } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, &x, &cinv, ng) } else { Vec::new() };
     Ok(Covariance {
-        blocks: global_blocks(p, &layout),
+        blocks: global_blocks(p, layout),
         matrix: pinv * sigma2,
         sigma2,
         num_residuals: m,

@@ -19,6 +19,8 @@ pub(crate) struct ElimBlock {
 
 /// Index of the free parameters.
 pub(crate) struct Layout {
+    /// Built for Schur elimination (else every free block is global).
+    schur: bool,
     pub slots: Vec<Slot>,
     pub n_global: usize,
     pub elim: Vec<ElimBlock>,
@@ -121,13 +123,17 @@ impl Layout {
         }
         // blocks touched by no residual: stored last, owned by no chunk
         e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
-        Ok(Layout { slots, n_global, elim, n_elim, res_brow, res_brow_off, chunks, e_order, chunk_e })
+        Ok(Layout { schur, slots, n_global, elim, n_elim, res_brow, res_brow_off, chunks, e_order, chunk_e })
     }
 
     /// Per parameter of residual block `i`: the row of that (global) block
     /// inside its eliminated block's B_e (usize::MAX: none).
     pub fn brow(&self, i: usize) -> &[usize] {
         &self.res_brow[self.res_brow_off[i]..self.res_brow_off[i + 1]]
+    }
+
+    pub fn is_schur(&self) -> bool {
+        self.schur
     }
 
     pub fn n_total(&self) -> usize {

@@ -123,6 +123,12 @@ impl Problem {
         Self::default()
     }
 
+    /// Reserves room for `params` more parameter blocks and `residuals` more residual blocks.
+    pub fn reserve(&mut self, params: usize, residuals: usize) {
+        self.params.reserve(params);
+        self.residuals.reserve(residuals);
+    }
+
     /// Adds a parameter block with its initial value.
     pub fn add_parameter_block(&mut self, values: &[f64], manifold: Manifold) -> ParamId {
         assert_eq!(values.len(), manifold.ambient_size(), "parameter block size does not match its manifold");

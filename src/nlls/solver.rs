@@ -232,13 +232,19 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
 
 /// [`solve`], linearising through a hand-written `kernel` of the same problem.
 pub(crate) fn solve_with(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<Summary> {
+    solve_keeping_layout(problem, kernel, opts).map(|(s, _)| s)
+}
+
+/// [`solve_with`], returning the layout too (a covariance of the same
+/// problem can use it instead of building its own).
+pub(crate) fn solve_keeping_layout(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<(Summary, Layout)> {
     let mut run = LmRun::start_with(problem, kernel, opts)?;
     let mut iter = 1;
     while !run.done && iter <= opts.max_iterations {
         run.step_with(problem, kernel, opts, iter);
         iter += 1;
     }
-    Ok(run.finish(problem))
+    Ok(run.finish_keeping_layout(problem))
 }
 
 /// One Levenberg–Marquardt run, iteration by iteration: [`solve`] drives it
@@ -462,12 +468,16 @@ impl LmRun {
     }
 
     /// Writes the final values into the problem and returns the summary.
-    pub fn finish(mut self, problem: &mut Problem) -> Summary {
+    pub fn finish(self, problem: &mut Problem) -> Summary {
+        self.finish_keeping_layout(problem).0
+    }
+
+    pub(crate) fn finish_keeping_layout(mut self, problem: &mut Problem) -> (Summary, Layout) {
         for (b, v) in problem.params.iter_mut().zip(self.x) {
             b.values = v;
         }
         self.summary.final_cost = if self.cost.is_finite() { self.cost } else { self.summary.final_cost };
         self.summary.total_time = self.start.elapsed();
-        self.summary
+        (self.summary, self.layout)
     }
 }
