@@ -130,8 +130,8 @@ struct Built {
     problem: Problem,
     /// The same problem's hand-written linearisation (sweep model, no readings).
     kernel: Option<SweepKernel>,
-    /// The layout of the last solve (for the covariance).
-    layout: Option<nlls::Layout>,
+    /// What the last solve left for the covariance (layout, final linearisation).
+    solved: Option<nlls::Solved>,
     axis_blocks: Vec<Option<ParamId>>,
     target_blocks: Vec<Option<ParamId>>,
     angle_blocks: Vec<Option<ParamId>>,
@@ -144,16 +144,16 @@ impl Built {
 
     fn solve(&mut self, opts: &nlls::Options) -> Result<Summary> {
         let k = self.kernel.take();
-        let s = nlls::solve_keeping_layout(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
+        let s = nlls::solve_keeping(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
         self.kernel = k;
-        s.map(|(summary, layout)| {
-            self.layout = Some(layout);
+        s.map(|(summary, solved)| {
+            self.solved = Some(solved);
             summary
         })
     }
 
     fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.kernel(), self.layout.as_ref(), opts)
+        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), opts)
     }
 }
 
@@ -243,7 +243,7 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
             }
         }
     }
-    Built { problem, kernel: (!readings).then_some(kernel), layout: None, axis_blocks, target_blocks, angle_blocks }
+    Built { problem, kernel: (!readings).then_some(kernel), solved: None, axis_blocks, target_blocks, angle_blocks }
 }
 
 fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
@@ -500,6 +500,8 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     // The robust stage only has to come close enough for the outlier tests:
     // the least-squares stages after it run to full precision.
     let loose = nlls::Options { function_tolerance: 1e-6, parameter_tolerance: 1e-8, ..opts.solver.clone() };
+    // The least-squares seed has no point beyond the rejection threshold.
+    let mut clean = false;
     if opts.robust {
         // A seed (the closed form) can be far off: plain least squares first
         // converges fast from it; the Cauchy stage then starts where residuals
@@ -515,7 +517,8 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // least-squares fit lies beyond the rejection threshold (judged on
         // its own circle, immune to the pull of an outlier), it would keep
         // every point, and the rounds below start from the same place.
-        if !select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty() {
+        clean = select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty();
+        if !clean {
             let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
             summaries.push(b.solve(&loose)?);
             read_back(&b, &mut est, ds, robot);
@@ -524,7 +527,8 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     let mut last: Option<Built> = None;
     for _ in 0..opts.max_rounds.max(1) {
         // The outlier tests (and what they need) only when robust.
-        let new_out = if opts.robust {
+        // (A clean seed needs no test before the first round: it just found none.)
+        let new_out = if opts.robust && !(clean && last.is_none()) {
             refit_pose_values(ds, robot, &wt, &mut est, scope, &outliers);
             let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
             let s = robust_sigma(&norms, dof);

@@ -10,6 +10,7 @@
 
 use super::layout::{global_blocks, Layout, Slot};
 use super::normal::{linearize, normal_with, Kernel};
+use super::solver::Solved;
 use super::problem::{ParamId, Problem};
 use crate::error::{Error, Result};
 use crate::linalg;
@@ -89,24 +90,25 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
 }
 
 /// [`covariance`], linearising through a hand-written `kernel` of the same
-/// problem, with the Schur `layout` of a solve of it when there is one.
-pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: Option<&Layout>, opts: &CovarianceOptions) -> Result<Covariance> {
-    let own;
-    let layout = match layout {
-        Some(l) if l.is_schur() => l,
+/// problem, or taking the layout and final linearisation of a Schur solve of
+/// it (`solved`: the problem's values are that solve's result).
+pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, solved: Option<&Solved>, opts: &CovarianceOptions) -> Result<Covariance> {
+    let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
+    let (own_layout, own_normal);
+    let (layout, cost, n) = match solved {
+        Some(Solved { layout, last: Some((cost, n)) }) if layout.is_schur() => (layout, *cost, n),
         _ => {
-            own = Layout::new(p, true)?;
-            &own
+            own_layout = Layout::new(p, true)?;
+            own_normal = normal_with(p, kernel, &own_layout, &x, false)
+                .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
+            (&own_layout, own_normal.0, &own_normal.1)
         }
     };
-    let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
-    let (cost, n) = normal_with(p, kernel, layout, &x, false)
-        .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
     let ng = layout.n_global;
     let mut s = n.a_matrix();
     let mut cinv = Vec::with_capacity(layout.elim.len());
     for (e, blk) in layout.elim.iter().enumerate() {
-        let c = n.c_matrix(&layout, e);
+        let c = n.c_matrix(layout, e);
         // One nuisance value (a pose's joint value): its pseudo-inverse is a
         // reciprocal (zero when the value is not determined at all).
         let ci = if blk.t == 1 {
@@ -115,7 +117,7 @@ pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: 
         } else {
             linalg::sym_pinv(&c, 1e-14).0
         };
-        let b = n.b_matrix(&layout, e);
+        let b = n.b_matrix(layout, e);
         let upd = &b * &ci * b.transpose();
         for (li, &gi) in blk.rows.iter().enumerate() {
             for (lj, &gj) in blk.rows.iter().enumerate() {

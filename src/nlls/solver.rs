@@ -232,19 +232,27 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
 
 /// [`solve`], linearising through a hand-written `kernel` of the same problem.
 pub(crate) fn solve_with(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<Summary> {
-    solve_keeping_layout(problem, kernel, opts).map(|(s, _)| s)
+    solve_keeping(problem, kernel, opts).map(|(s, _)| s)
 }
 
-/// [`solve_with`], returning the layout too (a covariance of the same
-/// problem can use it instead of building its own).
-pub(crate) fn solve_keeping_layout(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<(Summary, Layout)> {
+/// What a solve leaves for a covariance of the same problem: its layout and
+/// the cost and normal equations at the final values (None after a
+/// numerical failure).
+pub(crate) struct Solved {
+    pub layout: Layout,
+    pub last: Option<(f64, Normal)>,
+}
+
+/// [`solve_with`], keeping the layout and the last linearisation (a
+/// covariance at the solution needs exactly these).
+pub(crate) fn solve_keeping(problem: &mut Problem, kernel: Option<&dyn Kernel>, opts: &Options) -> Result<(Summary, Solved)> {
     let mut run = LmRun::start_with(problem, kernel, opts)?;
     let mut iter = 1;
     while !run.done && iter <= opts.max_iterations {
         run.step_with(problem, kernel, opts, iter);
         iter += 1;
     }
-    Ok(run.finish_keeping_layout(problem))
+    Ok(run.finish_keeping(problem))
 }
 
 /// One Levenberg–Marquardt run, iteration by iteration: [`solve`] drives it
@@ -469,15 +477,19 @@ impl LmRun {
 
     /// Writes the final values into the problem and returns the summary.
     pub fn finish(self, problem: &mut Problem) -> Summary {
-        self.finish_keeping_layout(problem).0
+        self.finish_keeping(problem).0
     }
 
-    pub(crate) fn finish_keeping_layout(mut self, problem: &mut Problem) -> (Summary, Layout) {
+    pub(crate) fn finish_keeping(mut self, problem: &mut Problem) -> (Summary, Solved) {
         for (b, v) in problem.params.iter_mut().zip(self.x) {
             b.values = v;
         }
         self.summary.final_cost = if self.cost.is_finite() { self.cost } else { self.summary.final_cost };
         self.summary.total_time = self.start.elapsed();
-        (self.summary, self.layout)
+        // `normal` is the linearisation at the final values except after a
+        // numerical failure (a step accepted whose Jacobian failed).
+        let valid = !matches!(self.summary.termination, Termination::NumericalFailure(_)) && self.cost.is_finite();
+        let last = valid.then_some((self.cost, self.normal));
+        (self.summary, Solved { layout: self.layout, last })
     }
 }
