@@ -527,12 +527,17 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     let mut last: Option<Built> = None;
     for _ in 0..opts.max_rounds.max(1) {
         // The outlier tests (and what they need) only when robust.
-        // (A clean seed needs no test before the first round: it just found none.)
-        let new_out = if opts.robust && !(clean && last.is_none()) {
+        // (Each pose's value is refitted first: the round then starts closer.
+        // A clean seed needs no test before the first round: it just found none.)
+        let new_out = if opts.robust {
             refit_pose_values(ds, robot, &wt, &mut est, scope, &outliers);
-            let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
-            let s = robust_sigma(&norms, dof);
-            select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s)
+            if clean && last.is_none() {
+                Vec::new()
+            } else {
+                let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
+                let s = robust_sigma(&norms, dof);
+                select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s)
+            }
         } else {
             vec![]
         };

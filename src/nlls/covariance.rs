@@ -10,8 +10,8 @@
 
 use super::layout::{global_blocks, Layout, Slot};
 use super::normal::{linearize, normal_with, Kernel};
-use super::solver::Solved;
 use super::problem::{ParamId, Problem};
+use super::solver::Solved;
 use crate::error::{Error, Result};
 use crate::linalg;
 use nalgebra::{DMatrix, DVector};
@@ -92,7 +92,12 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
 /// [`covariance`], linearising through a hand-written `kernel` of the same
 /// problem, or taking the layout and final linearisation of a Schur solve of
 /// it (`solved`: the problem's values are that solve's result).
-pub(crate) fn covariance_with(p: &Problem, kernel: Option<&dyn Kernel>, solved: Option<&Solved>, opts: &CovarianceOptions) -> Result<Covariance> {
+pub(crate) fn covariance_with(
+    p: &Problem,
+    kernel: Option<&dyn Kernel>,
+    solved: Option<&Solved>,
+    opts: &CovarianceOptions,
+) -> Result<Covariance> {
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
     let (own_layout, own_normal);
     let (layout, cost, n) = match solved {
