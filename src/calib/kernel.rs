@@ -92,43 +92,33 @@ impl SweepKernel {
     }
 
     /// Whitened residual and, when asked, the whitened tangent Jacobian
-    /// (columns as [`COLS`]; unused columns zero) of point `p` at `x`.
+    /// (columns as [`COLS`]; unused columns zero) of point `p` at `x`, with
+    /// `turn` the line's frame and the joint's turn at this point's pose.
     #[inline(always)]
-    fn eval(p: &KPoint, x: &[Vec<f64>], jac: Option<&mut [[f64; 3]; COLS]>) -> [f64; 3] {
-        let xl = &x[p.line];
+    fn eval(p: &KPoint, x: &[Vec<f64>], turn: &Turn, jac: Option<&mut [[f64; 3]; COLS]>) -> [f64; 3] {
         let t = Vec3::new(x[p.target][0], x[p.target][1], x[p.target][2]);
-        let th = p.angle.map_or(p.fixed, |a| x[a][0]);
         let w = &p.w;
+        let Turn { c, n, s, co, omc, th, .. } = *turn;
         let e = if p.revolute {
-            let c = Vec3::new(xl[0], xl[1], xl[2]);
-            let n = Vec3::new(xl[3], xl[4], xl[5]);
-            let (s, co) = th.sin_cos();
-            let omc = 1.0 - co;
             let v = t - c;
             let nv = n.dot(&v);
             // Rodrigues: R v = cos θ v + sin θ (n × v) + (1 − cos θ)(n·v) n
             let rv = v * co + n.cross(&v) * s + n * (omc * nv);
             if let Some(j) = jac {
-                let (b1, b2) = tangent_basis(&n);
+                let (b1, b2) = (turn.b1, turn.b2);
                 // For b ⊥ n: ∂(Rv)/∂n · b = −sin θ (v × b) + (1 − cos θ)((n·v) b + (v·b) n)
-                // (fit::residuals::d_rotated_dn times b) and (I − R) b = (1 − cos θ) b − sin θ (n × b).
+                // (fit::residuals::d_rotated_dn times b); (I − R) b and R's columns are the turn's.
                 let dn = |b: &Vec3| -v.cross(b) * s + (b * nv + n * v.dot(b)) * omc;
-                let dc = |b: &Vec3| b * omc - n.cross(b) * s;
-                // R's columns: cos θ e_k + sin θ (n × e_k) + (1 − cos θ) n_k n
-                let r0 = Vec3::new(co, n.z * s, -n.y * s) + n * (omc * n.x);
-                let r1 = Vec3::new(-n.z * s, co, n.x * s) + n * (omc * n.y);
-                let r2 = Vec3::new(n.y * s, -n.x * s, co) + n * (omc * n.z);
-                let cols = [dn(&b1), dn(&b2), dc(&b1), dc(&b2), r0, r1, r2, n.cross(&rv)];
+                let [r0, r1, r2] = turn.r;
+                let cols = [dn(&b1), dn(&b2), turn.dc[0], turn.dc[1], r0, r1, r2, n.cross(&rv)];
                 for (k, col) in cols.iter().enumerate() {
                     j[k] = w.apply([col.x, col.y, col.z]);
                 }
             }
             rv + c - p.measured
         } else {
-            let n = Vec3::new(xl[0], xl[1], xl[2]);
             if let Some(j) = jac {
-                let (b1, b2) = tangent_basis(&n);
-                let cols = [b1 * th, b2 * th, Vec3::zeros(), Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z(), n];
+                let cols = [turn.b1 * th, turn.b2 * th, Vec3::zeros(), Vec3::zeros(), Vec3::x(), Vec3::y(), Vec3::z(), n];
                 for (k, col) in cols.iter().enumerate() {
                     j[k] = w.apply([col.x, col.y, col.z]);
                 }
@@ -143,11 +133,65 @@ fn dot3(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// What the points of one pose share: the line (point `c`, direction `n`,
+/// tangent basis), the joint value and, revolute, its turn: `sin θ`,
+/// `cos θ`, R's columns `cos θ e_k + sin θ (n × e_k) + (1 − cos θ) n_k n`
+/// and `(I − R) b = (1 − cos θ) b − sin θ (n × b)` for the basis vectors.
+#[derive(Clone, Copy)]
+struct Turn {
+    key: (usize, usize, u64),
+    c: Vec3,
+    n: Vec3,
+    th: f64,
+    s: f64,
+    co: f64,
+    omc: f64,
+    b1: Vec3,
+    b2: Vec3,
+    r: [Vec3; 3],
+    dc: [Vec3; 2],
+}
+
+impl Turn {
+    fn key(p: &KPoint, x: &[Vec<f64>]) -> (usize, usize, u64) {
+        (p.line, p.angle.unwrap_or(usize::MAX), p.angle.map_or(p.fixed, |a| x[a][0]).to_bits())
+    }
+
+    fn new(p: &KPoint, x: &[Vec<f64>], jac: bool) -> Turn {
+        let xl = &x[p.line];
+        let th = p.angle.map_or(p.fixed, |a| x[a][0]);
+        let (c, n) = if p.revolute {
+            (Vec3::new(xl[0], xl[1], xl[2]), Vec3::new(xl[3], xl[4], xl[5]))
+        } else {
+            (Vec3::zeros(), Vec3::new(xl[0], xl[1], xl[2]))
+        };
+        let (s, co) = if p.revolute { th.sin_cos() } else { (0.0, 1.0) };
+        let omc = 1.0 - co;
+        let (b1, b2) = if jac { tangent_basis(&n) } else { (Vec3::zeros(), Vec3::zeros()) };
+        let (r, dc) = if jac && p.revolute {
+            let r0 = Vec3::new(co, n.z * s, -n.y * s) + n * (omc * n.x);
+            let r1 = Vec3::new(-n.z * s, co, n.x * s) + n * (omc * n.y);
+            let r2 = Vec3::new(n.y * s, -n.x * s, co) + n * (omc * n.z);
+            let dc = |b: &Vec3| b * omc - n.cross(b) * s;
+            ([r0, r1, r2], [dc(&b1), dc(&b2)])
+        } else {
+            ([Vec3::zeros(); 3], [Vec3::zeros(); 2])
+        };
+        Turn { key: Self::key(p, x), c, n, th, s, co, omc, b1, b2, r, dc }
+    }
+}
+
 impl Kernel for SweepKernel {
     fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
         let mut cost = 0.0;
+        let mut turn: Option<Turn> = None;
         for p in &self.points {
-            let r = Self::eval(p, x, None);
+            let key = Turn::key(p, x);
+            let tn = match turn {
+                Some(t) if t.key == key => t,
+                _ => *turn.insert(Turn::new(p, x, false)),
+            };
+            let r = Self::eval(p, x, &tn, None);
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
@@ -160,8 +204,14 @@ impl Kernel for SweepKernel {
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
         let mut j = [[0.0f64; 3]; COLS];
+        let mut turn: Option<Turn> = None;
         for (i, p) in self.points.iter().enumerate() {
-            let mut r = Self::eval(p, x, Some(&mut j));
+            let key = Turn::key(p, x);
+            let tn = match turn {
+                Some(t) if t.key == key => t,
+                _ => *turn.insert(Turn::new(p, x, true)),
+            };
+            let mut r = Self::eval(p, x, &tn, Some(&mut j));
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
