@@ -27,14 +27,17 @@ pub(crate) struct Step {
 pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) -> Option<Step> {
     let ng = layout.n_global;
     let damp = |v: f64| v.clamp(opts.min_diagonal, opts.max_diagonal);
-    let mut s = n.a_matrix();
+    // S row-major, flat; the one-value blocks update its upper triangle only
+    // (mirrored below), the others all of it.
+    let mut sf = n.a.clone();
     for k in 0..ng {
-        s[(k, k)] += mu * damp(n.a[k * ng + k]);
+        sf[k * ng + k] += mu * damp(n.a[k * ng + k]);
     }
     let mut rhs = DVector::from_iterator(ng, n.g.iter().map(|v| -v));
     // C_e⁻¹ of every block, flat (same offsets as C).
     let mut cinv = vec![0.0; n.c.len()];
     let mut deficient = false;
+    let mut scaled: Vec<f64> = Vec::new();
     for (e, blk) in layout.elim.iter().enumerate() {
         let (t, co, bo, go) = (blk.t, n.c_off[e], n.b_off[e], n.ge_off[e]);
         let b = &n.b[bo..bo + blk.rows.len() * t];
@@ -47,11 +50,15 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
             let inv = 1.0 / c;
             cinv[co] = inv;
             let g = n.ge[go];
+            scaled.clear();
+            scaled.extend(b.iter().map(|v| v * inv));
             for (li, &gi) in blk.rows.iter().enumerate() {
-                let bi = b[li] * inv;
+                let bi = scaled[li];
                 rhs[gi] += bi * g;
-                for (lj, &gj) in blk.rows.iter().enumerate() {
-                    s[(gi, gj)] -= bi * b[lj];
+                let row = &mut sf[gi * ng..(gi + 1) * ng];
+                // rows ascend: the pairs (li, lj ≥ li) are the upper triangle
+                for (&gj, &bj) in blk.rows[li..].iter().zip(&b[li..]) {
+                    row[gj] -= bi * bj;
                 }
             }
             continue;
@@ -74,10 +81,19 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
         for (li, &gi) in blk.rows.iter().enumerate() {
             rhs[gi] += wg[li];
             for (lj, &gj) in blk.rows.iter().enumerate() {
-                s[(gi, gj)] -= upd[(li, lj)];
+                // the upper triangle only (the lower one is mirrored from it)
+                if gj >= gi {
+                    sf[gi * ng + gj] -= upd[(li, lj)];
+                }
             }
         }
     }
+    for r in 0..ng {
+        for c in r + 1..ng {
+            sf[c * ng + r] = sf[r * ng + c];
+        }
+    }
+    let s = DMatrix::from_row_slice(ng, ng, &sf);
     let dg = match linalg::cholesky_solve(&s, &rhs) {
         Some(d) => d,
         None => {
