@@ -150,8 +150,11 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
         } else {
             None
         };
-        let ti = match target_idx.get(target) {
-            Some(&ti) => ti,
+        // Few targets: a scan beats hashing; a pose's rows are usually
+        // adjacent: the previous row's pose is tried before the map.
+        let found = if targets.len() <= 8 { targets.iter().position(|t| t == target) } else { target_idx.get(target).copied() };
+        let ti = match found {
+            Some(ti) => ti,
             None => {
                 targets.push(target.to_string());
                 target_idx.insert(target.to_string(), targets.len() - 1);
@@ -161,8 +164,12 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
                 targets.len() - 1
             }
         };
-        let pi = match pose_idx.get(pose_id) {
-            Some(&pi) => {
+        let known = match poses.last() {
+            Some(p) if p.id == pose_id => Some(poses.len() - 1),
+            _ => pose_idx.get(pose_id).copied(),
+        };
+        let pi = match known {
+            Some(pi) => {
                 let (pj, ps, pq) = &pose_meta[pi];
                 let first = poses[pi].line;
                 if *pj != joint {
