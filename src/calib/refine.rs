@@ -152,8 +152,10 @@ impl Built {
         })
     }
 
-    fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), opts)
+    /// The covariance at the last solve; `generic` rebuilds the same problem
+    /// with evaluable residual blocks (needed only for an ill-conditioned fit).
+    fn covariance(&self, opts: &CovarianceOptions, generic: nlls::Generic<'_>) -> Result<Covariance> {
+        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), Some(generic), opts)
     }
 }
 
@@ -169,7 +171,19 @@ fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
     ds.has_readings && scope == Scope::Chain
 }
 
-fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
+/// The fit's problem. Without readings the kernel evaluates it, and unless
+/// `generic` the nlls residual blocks only declare their structure.
+#[allow(clippy::too_many_arguments)]
+fn build(
+    ds: &Dataset,
+    robot: &Robot,
+    wt: &Weights,
+    est: &Estimate,
+    scope: Scope,
+    excluded: &[(usize, usize)],
+    loss: Loss,
+    generic: bool,
+) -> Built {
     let n = robot.joints.len();
     let mut problem = Problem::new();
     let points: usize = poses_in(ds, scope).iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
@@ -233,6 +247,7 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
                 let revolute = robot.joints[j] == JointKind::Revolute;
                 kernel.push(revolute, pt.pos, &w, loss, ab.0, tb.0, angle_blocks[pi].map(|b| b.0), 0.0);
                 match robot.joints[j] {
+                    _ if !generic => problem.add_residual_structure(blocks),
                     JointKind::Revolute => {
                         problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), blocks, loss, w)
                     }
@@ -507,7 +522,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // converges fast from it; the Cauchy stage then starts where residuals
         // are noise plus outliers, not seed error.
         if opts.seed_least_squares {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial);
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, false);
             summaries.push(b.solve(&loose)?);
             read_back(&b, &mut est, ds, robot);
         }
@@ -519,7 +534,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // every point, and the rounds below start from the same place.
         clean = select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty();
         if !clean {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0), false);
             summaries.push(b.solve(&loose)?);
             read_back(&b, &mut est, ds, robot);
         }
@@ -545,13 +560,14 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
             break;
         }
         outliers = new_out;
-        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial);
+        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, false);
         summaries.push(b.solve(&opts.solver)?);
         read_back(&b, &mut est, ds, robot);
         last = Some(b);
     }
     let b = last.expect("at least one round");
-    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default())? } else { Covariance::empty() };
+    let generic = || build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, true).problem;
+    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default(), &generic)? } else { Covariance::empty() };
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
@@ -594,7 +610,7 @@ fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial).problem
+    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial, true).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
@@ -602,8 +618,10 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// nuisance parameters, for whitened residuals of variance `sigma2` (1 when
 /// the points carry their σ). Returns the covariance and each axis' block.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
-    let b = build(ds, robot, &Weights::new(ds, robot, scope), truth, scope, &[], Loss::Trivial);
-    let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
+    let wt = Weights::new(ds, robot, scope);
+    let b = build(ds, robot, &wt, truth, scope, &[], Loss::Trivial, true);
+    let cov =
+        b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() }, &|| Problem::new())?;
     Ok((cov, b.axis_blocks))
 }
 
@@ -642,7 +660,7 @@ mod tests {
             for scope in [Scope::Chain, Scope::Sweep(1)] {
                 let wt = Weights::new(ds, robot, scope);
                 for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
-                    let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss);
+                    let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss, true);
                     let k = b.kernel.as_ref().expect("no readings: a kernel");
                     let x: Vec<Vec<f64>> = (0..b.problem.num_parameter_blocks()).map(|i| b.problem.values(ParamId(i)).to_vec()).collect();
                     for schur in [true, false] {
@@ -659,5 +677,46 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod structure_tests {
+    use super::*;
+    use crate::sim::{presets, simulate, Noise, SimOptions};
+
+    /// A structure-only problem's covariance equals the generic problem's,
+    /// also where the fit is so ill-conditioned (κ > 1e6: a 0.002° sweep)
+    /// that the singular values come from the profiled Jacobian of the
+    /// generic twin.
+    #[test]
+    fn structure_only_covariance_matches_generic() {
+        let s = simulate(
+            &presets::industrial6(),
+            &SimOptions { seed: 4, noise: Noise::Isotropic { sigma: 0.02 }, range_deg: 0.002, poses_per_sweep: 12, ..Default::default() },
+        );
+        let (ds, robot) = (&s.dataset, &s.robot);
+        let est = Estimate {
+            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
+            targets: s.truth.targets.clone(),
+            thetas: s.truth.thetas.clone(),
+        };
+        let scope = Scope::Sweep(0);
+        let wt = Weights::new(ds, robot, scope);
+        let structural = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, false);
+        let generic = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true);
+        assert!(structural.problem.structural && !generic.problem.structural);
+        let twin = || build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true).problem;
+        let a = structural.covariance(&CovarianceOptions::default(), &twin).unwrap();
+        let b = nlls::covariance(&generic.problem, &CovarianceOptions::default()).unwrap();
+        assert!(b.condition_number() > 1e6, "the profiled path is exercised: κ = {:e}", b.condition_number());
+        for (x, y) in a.singular_values.iter().zip(&b.singular_values) {
+            assert!((x - y).abs() <= 1e-9 * b.singular_values[0], "{x} vs {y}");
+        }
+        // The two normal equations agree to rounding (≲ 1e-11 relative); the
+        // inverse of an ill-conditioned S amplifies that by up to κ.
+        let (scale, kappa) = (b.matrix.abs().max(), b.condition_number().powi(2));
+        let diff = (&a.matrix - &b.matrix).abs().max();
+        assert!(diff <= 1e-11 * kappa * scale, "covariance differs by {diff:e} of {scale:e} (κ(S) = {kappa:e})");
     }
 }

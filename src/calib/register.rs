@@ -15,7 +15,7 @@ use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
 use crate::nlls::{
     add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run,
-    Slot, Whitening,
+    Slot,
 };
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
@@ -265,7 +265,8 @@ impl RegisterProblem {
                 if let Some(pt) = pt {
                     seen[t] = true;
                     kernel.points.push((pi, pt.pos, tgt[t].0));
-                    pb.add_residual_block(Box::new(RegisterPoint::new(f, pt.pos)), &[rot, tr, tgt[t]], loss, Whitening::None);
+                    // the kernel evaluates it: the problem only needs the structure
+                    pb.add_residual_structure(&[rot, tr, tgt[t]]);
                     n_res += 1;
                 }
             }
@@ -404,7 +405,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nlls::{normal_for_test, ParamId};
+    use crate::nlls::{normal_for_test, ParamId, Whitening};
     use crate::sim::{presets, simulate, SimOptions};
 
     /// The registration kernel gives the generic engine's linearisation.

@@ -86,16 +86,23 @@ impl Covariance {
 
 /// Covariance of the global blocks at the problem's current values.
 pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
-    covariance_with(p, None, None, opts)
+    covariance_with(p, None, None, None, opts)
 }
+
+/// Builds the evaluable twin of a structure-only problem (same blocks in the
+/// same order), for the one path a kernel does not cover.
+pub(crate) type Generic<'a> = &'a dyn Fn() -> Problem;
 
 /// [`covariance`], linearising through a hand-written `kernel` of the same
 /// problem, or taking the layout and final linearisation of a Schur solve of
-/// it (`solved`: the problem's values are that solve's result).
+/// it (`solved`: the problem's values are that solve's result). A problem
+/// whose residual blocks only declare structure needs `generic` for the
+/// profiled Jacobian of an ill-conditioned fit.
 pub(crate) fn covariance_with(
     p: &Problem,
     kernel: Option<&dyn Kernel>,
     solved: Option<&Solved>,
+    generic: Option<Generic<'_>>,
     opts: &CovarianceOptions,
 ) -> Result<Covariance> {
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
@@ -136,7 +143,7 @@ pub(crate) fn covariance_with(
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (vals, vecs) = linalg::sym_eigen(&s);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, &x, &cinv, ng) } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, generic, layout, &x, &cinv, ng)? } else { Vec::new() };
     Ok(Covariance {
         blocks: global_blocks(p, layout),
         matrix: pinv * sigma2,
@@ -151,13 +158,28 @@ pub(crate) fn covariance_with(
 /// Singular values of the profiled Jacobian from the eigenvalues `vals` of
 /// `S = J_redᵀ J_red`: √eig(S), accurate to about ε·κ² relative for the smallest; where κ > 1e6
 /// that is not good enough and J_red is decomposed itself.
-fn singular_values_of_j(vals: &DVector<f64>, p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+fn singular_values_of_j(
+    vals: &DVector<f64>,
+    p: &Problem,
+    generic: Option<Generic<'_>>,
+    layout: &Layout,
+    x: &[Vec<f64>],
+    cinv: &[DMatrix<f64>],
+    ng: usize,
+) -> Result<Vec<f64>> {
     let mut sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
     let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
     if min > 0.0 && max / min <= 1e6 {
-        return std::mem::take(&mut sv);
+        return Ok(std::mem::take(&mut sv));
     }
-    profiled_singular_values(p, layout, x, cinv, ng)
+    if !p.structural {
+        return Ok(profiled_singular_values(p, layout, x, cinv, ng));
+    }
+    let twin = generic.ok_or_else(|| Error::Options("covariance of a structure-only problem needs its generic twin".into()))?();
+    if twin.residuals.len() != p.residuals.len() || twin.params.len() != p.params.len() {
+        return Err(Error::Options("the generic twin does not match the structure-only problem".into()));
+    }
+    Ok(profiled_singular_values(&twin, layout, x, cinv, ng))
 }
 
 fn profiled_singular_values(p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {

@@ -62,7 +62,7 @@ impl Layout {
         let mut res_elim = Vec::with_capacity(p.residuals.len());
         for (i, r) in p.residuals.iter().enumerate() {
             let mut e: Option<usize> = None;
-            for q in &r.params {
+            for q in r.params.iter() {
                 if let Slot::Elim { e: eq, .. } = slots[q.0] {
                     if e.is_some_and(|e0| e0 != eq) {
                         return Err(Error::Options(format!(
@@ -73,7 +73,7 @@ impl Layout {
                 }
             }
             if let Some(e) = e {
-                for q in &r.params {
+                for q in r.params.iter() {
                     if let Slot::Global { off, t } = slots[q.0] {
                         elim[e].rows.extend(off..off + t);
                     }

@@ -18,8 +18,8 @@ mod solver;
 
 pub use argmin_lm::{ArgminLm, LmState};
 pub use check::{check_gradients, GradientCheck};
-pub(crate) use covariance::covariance_with;
 pub use covariance::{covariance, Covariance, CovarianceOptions};
+pub(crate) use covariance::{covariance_with, Generic};
 pub(crate) use layout::{Layout, Slot};
 pub use loss::Loss;
 pub use manifold::Manifold;

@@ -106,9 +106,55 @@ pub(crate) struct ParamBlock {
 
 pub(crate) struct ResidualBlock {
     pub cost: Box<dyn CostFunction>,
-    pub params: Vec<ParamId>,
+    pub params: ParamList,
     pub loss: Loss,
     pub whitening: Whitening,
+}
+
+/// A residual block's parameter blocks: up to four inline (no allocation),
+/// more on the heap.
+pub(crate) struct ParamList {
+    inline: [ParamId; 4],
+    len: usize,
+    heap: Vec<ParamId>,
+}
+
+impl ParamList {
+    fn new(p: &[ParamId]) -> ParamList {
+        let mut inline = [ParamId(0); 4];
+        if p.len() <= 4 {
+            inline[..p.len()].copy_from_slice(p);
+            ParamList { inline, len: p.len(), heap: Vec::new() }
+        } else {
+            ParamList { inline, len: p.len(), heap: p.to_vec() }
+        }
+    }
+}
+
+impl std::ops::Deref for ParamList {
+    type Target = [ParamId];
+    fn deref(&self) -> &[ParamId] {
+        if self.len <= 4 {
+            &self.inline[..self.len]
+        } else {
+            &self.heap
+        }
+    }
+}
+
+/// The cost of a residual block that only declares its structure (three
+/// residuals): for problems whose `Kernel` computes everything. It cannot be
+/// evaluated; a zero-sized type, so its box allocates nothing.
+struct Structure3;
+
+impl CostFunction for Structure3 {
+    fn num_residuals(&self) -> usize {
+        3
+    }
+
+    fn evaluate(&self, _: &[&[f64]], _: &mut [f64], _: Option<&mut [Vec<f64>]>) -> bool {
+        false
+    }
 }
 
 /// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
@@ -116,6 +162,8 @@ pub(crate) struct ResidualBlock {
 pub struct Problem {
     pub(crate) params: Vec<ParamBlock>,
     pub(crate) residuals: Vec<ResidualBlock>,
+    /// Some residual blocks only declare their structure (a kernel evaluates them).
+    pub(crate) structural: bool,
 }
 
 impl Problem {
@@ -152,7 +200,22 @@ impl Problem {
             assert!(p.0 < self.params.len(), "unknown parameter block");
             assert!(!params[..k].contains(p), "a parameter block appears twice in one residual block");
         }
-        self.residuals.push(ResidualBlock { cost, params: params.to_vec(), loss, whitening });
+        self.residuals.push(ResidualBlock { cost, params: ParamList::new(params), loss, whitening });
+        ResidualId(self.residuals.len() - 1)
+    }
+
+    /// Adds a residual block of three residuals that only declares which
+    /// parameter blocks it touches: for a problem solved through a
+    /// `Kernel`, which evaluates it (the generic path cannot).
+    pub(crate) fn add_residual_structure(&mut self, params: &[ParamId]) -> ResidualId {
+        debug_assert!(params.iter().all(|p| p.0 < self.params.len()));
+        self.structural = true;
+        self.residuals.push(ResidualBlock {
+            cost: Box::new(Structure3),
+            params: ParamList::new(params),
+            loss: Loss::Trivial,
+            whitening: Whitening::None,
+        });
         ResidualId(self.residuals.len() - 1)
     }
 
