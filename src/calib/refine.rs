@@ -185,11 +185,14 @@ fn build(
     generic: bool,
 ) -> Built {
     let n = robot.joints.len();
+    let readings = uses_readings(ds, scope);
     let mut problem = Problem::new();
     let points: usize = poses_in(ds, scope).iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
-    problem.reserve(n + ds.targets.len() + ds.poses.len(), points);
+    problem.reserve(n + ds.targets.len() + ds.poses.len(), if generic || readings { points } else { 0 });
+    if !generic && !readings {
+        problem.reserve_structure(points, 3);
+    }
     let mut axis_blocks = vec![None; n];
-    let readings = uses_readings(ds, scope);
     let joints: Vec<usize> = match scope {
         Scope::Sweep(si) => vec![ds.sweeps[si].joint - 1],
         Scope::Chain => (0..n).collect(),

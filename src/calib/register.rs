@@ -248,6 +248,7 @@ impl RegisterProblem {
         let tgt: Vec<_> = start.targets.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
         let mut seen = vec![false; ds.targets.len()];
         let mut n_res = 0;
+        pb.reserve_structure(ds.point_count() / stride + 1, 3);
         let mut kernel = RegisterKernel {
             rot: rot.0,
             tr: tr.0,

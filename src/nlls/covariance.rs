@@ -138,7 +138,7 @@ pub(crate) fn covariance_with(
         }
         cinv.push(ci);
     }
-    let m: usize = p.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+    let m: usize = p.scalar_residual_count();
     let nparams = layout.n_total();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (vals, vecs) = linalg::sym_eigen(&s);
@@ -176,7 +176,7 @@ fn singular_values_of_j(
         return Ok(profiled_singular_values(p, layout, x, cinv, ng));
     }
     let twin = generic.ok_or_else(|| Error::Options("covariance of a structure-only problem needs its generic twin".into()))?();
-    if twin.residuals.len() != p.residuals.len() || twin.params.len() != p.params.len() {
+    if twin.residual_count() != p.residual_count() || twin.params.len() != p.params.len() {
         return Err(Error::Options("the generic twin does not match the structure-only problem".into()));
     }
     Ok(profiled_singular_values(&twin, layout, x, cinv, ng))

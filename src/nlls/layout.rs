@@ -59,10 +59,12 @@ impl Layout {
                 Slot::Global { off: n_global - t, t }
             });
         }
-        let mut res_elim = Vec::with_capacity(p.residuals.len());
-        for (i, r) in p.residuals.iter().enumerate() {
+        let nres = p.residual_count();
+        let mut res_elim = Vec::with_capacity(nres);
+        for i in 0..nres {
+            let params = p.residual_params(i);
             let mut e: Option<usize> = None;
-            for q in r.params.iter() {
+            for q in params {
                 if let Slot::Elim { e: eq, .. } = slots[q.0] {
                     if e.is_some_and(|e0| e0 != eq) {
                         return Err(Error::Options(format!(
@@ -73,7 +75,7 @@ impl Layout {
                 }
             }
             if let Some(e) = e {
-                for q in r.params.iter() {
+                for q in params {
                     if let Slot::Global { off, t } = slots[q.0] {
                         elim[e].rows.extend(off..off + t);
                     }
@@ -85,11 +87,11 @@ impl Layout {
             e.rows.sort_unstable();
             e.rows.dedup();
         }
-        let mut res_brow = Vec::with_capacity(p.residuals.iter().map(|r| r.params.len()).sum());
-        let mut res_brow_off = Vec::with_capacity(p.residuals.len() + 1);
+        let mut res_brow = Vec::with_capacity(3 * nres);
+        let mut res_brow_off = Vec::with_capacity(nres + 1);
         res_brow_off.push(0);
-        for (r, e) in p.residuals.iter().zip(&res_elim) {
-            res_brow.extend(r.params.iter().map(|q| match (slots[q.0], e) {
+        for (i, e) in res_elim.iter().enumerate() {
+            res_brow.extend(p.residual_params(i).iter().map(|q| match (slots[q.0], e) {
                 (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
                 _ => usize::MAX,
             }));

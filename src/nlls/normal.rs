@@ -226,7 +226,10 @@ pub(crate) fn normal_with(
 ) -> Option<(f64, Normal)> {
     match kernel {
         Some(k) => k.normal(layout, x),
-        None => build_normal(p, layout, x, parallel),
+        None => {
+            assert!(!p.structural, "a structure-only problem is linearised by its kernel");
+            build_normal(p, layout, x, parallel)
+        }
     }
 }
 
@@ -234,7 +237,10 @@ pub(crate) fn normal_with(
 pub(crate) fn cost_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<f64> {
     match kernel {
         Some(k) => k.cost(x),
-        None => evaluate_cost(p, layout, x, parallel),
+        None => {
+            assert!(!p.structural, "a structure-only problem is evaluated by its kernel");
+            evaluate_cost(p, layout, x, parallel)
+        }
     }
 }
 

@@ -142,28 +142,19 @@ impl std::ops::Deref for ParamList {
     }
 }
 
-/// The cost of a residual block that only declares its structure (three
-/// residuals): for problems whose `Kernel` computes everything. It cannot be
-/// evaluated; a zero-sized type, so its box allocates nothing.
-struct Structure3;
-
-impl CostFunction for Structure3 {
-    fn num_residuals(&self) -> usize {
-        3
-    }
-
-    fn evaluate(&self, _: &[&[f64]], _: &mut [f64], _: Option<&mut [Vec<f64>]>) -> bool {
-        false
-    }
-}
 
 /// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
 #[derive(Default)]
 pub struct Problem {
     pub(crate) params: Vec<ParamBlock>,
     pub(crate) residuals: Vec<ResidualBlock>,
-    /// Some residual blocks only declare their structure (a kernel evaluates them).
+    /// Residual blocks that only declare their structure (a `Kernel`
+    /// evaluates them): three residuals each, parameter blocks of block i at
+    /// `structure[structure_off[i]..structure_off[i + 1]]`. A problem has
+    /// these or `residuals`, never both.
     pub(crate) structural: bool,
+    structure: Vec<ParamId>,
+    structure_off: Vec<usize>,
 }
 
 impl Problem {
@@ -206,17 +197,51 @@ impl Problem {
 
     /// Adds a residual block of three residuals that only declares which
     /// parameter blocks it touches: for a problem solved through a
-    /// `Kernel`, which evaluates it (the generic path cannot).
+    /// `Kernel`, which evaluates it (the generic path cannot). Stored flat:
+    /// no allocation per block.
     pub(crate) fn add_residual_structure(&mut self, params: &[ParamId]) -> ResidualId {
+        assert!(self.residuals.is_empty(), "a problem has evaluable or structure-only residual blocks, not both");
         debug_assert!(params.iter().all(|p| p.0 < self.params.len()));
+        if self.structure_off.is_empty() {
+            self.structure_off.push(0);
+        }
         self.structural = true;
-        self.residuals.push(ResidualBlock {
-            cost: Box::new(Structure3),
-            params: ParamList::new(params),
-            loss: Loss::Trivial,
-            whitening: Whitening::None,
-        });
-        ResidualId(self.residuals.len() - 1)
+        self.structure.extend_from_slice(params);
+        self.structure_off.push(self.structure.len());
+        ResidualId(self.structure_off.len() - 2)
+    }
+
+    /// Reserves room for `blocks` structure-only residual blocks of `per` parameter blocks.
+    pub(crate) fn reserve_structure(&mut self, blocks: usize, per: usize) {
+        self.structure.reserve(blocks * per);
+        self.structure_off.reserve(blocks + 1);
+    }
+
+    /// Residual blocks, evaluable or structure-only.
+    pub(crate) fn residual_count(&self) -> usize {
+        if self.structural {
+            self.structure_off.len() - 1
+        } else {
+            self.residuals.len()
+        }
+    }
+
+    /// The parameter blocks of residual block `i`.
+    pub(crate) fn residual_params(&self, i: usize) -> &[ParamId] {
+        if self.structural {
+            &self.structure[self.structure_off[i]..self.structure_off[i + 1]]
+        } else {
+            &self.residuals[i].params
+        }
+    }
+
+    /// Total number of scalar residuals.
+    pub(crate) fn scalar_residual_count(&self) -> usize {
+        if self.structural {
+            3 * self.residual_count()
+        } else {
+            self.residuals.iter().map(|r| r.cost.num_residuals()).sum()
+        }
     }
 
     pub fn values(&self, id: ParamId) -> &[f64] {
@@ -237,7 +262,7 @@ impl Problem {
     }
 
     pub fn num_residual_blocks(&self) -> usize {
-        self.residuals.len()
+        self.residual_count()
     }
 
     pub fn is_constant(&self, id: ParamId) -> bool {

@@ -283,7 +283,7 @@ impl LmRun {
         let start = Instant::now();
         let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
         let x: Vec<Vec<f64>> = problem.params.iter().map(|b| b.values.clone()).collect();
-        let num_residuals = problem.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+        let num_residuals = problem.scalar_residual_count();
         let mut summary = Summary {
             initial_cost: f64::NAN,
             final_cost: f64::NAN,
