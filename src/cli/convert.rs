@@ -39,7 +39,7 @@ pub fn run(a: Args) -> Result<()> {
         other => return Err(Error::Options(format!("--format '{other}': use md or csv"))),
     };
     let text = match a.to.as_str() {
-        "json" => serde_json::to_string_pretty(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
+        "json" => axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
         "dh" => dh_table(&r, csv),
         "mdh" => mdh_table(&r, csv),
         "urdf" => {

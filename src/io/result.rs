@@ -434,7 +434,7 @@ pub fn read_result(path: &Path) -> Result<ResultFile> {
 /// Writes any serialisable value as pretty JSON, atomically.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic_with(path, |w| {
-        serde_json::to_writer_pretty(&mut *w, value).map_err(std::io::Error::other)?;
+        super::json::to_writer(&mut *w, value)?;
         w.write_all(b"\n")
     })
 }

@@ -142,7 +142,6 @@ impl std::ops::Deref for ParamList {
     }
 }
 
-
 /// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
 #[derive(Default)]
 pub struct Problem {
