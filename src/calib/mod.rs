@@ -20,7 +20,7 @@ pub use closed_form::{closed_form_sweep, SweepFit};
 pub use compensate::{compensate, nominal_ik, solve_ik, Compensation};
 pub use data::{Coupling, Dataset, LengthUnit, Point, Pose, Robot, Sweep, TrackerModel};
 pub use methods::{circle_sweep, identify_chain, identify_circle};
-pub use register::{register_nominal, register_nominal_at, Registration};
+pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
 pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SweepReport};
 pub use verify::{verify, ErrorStats, Model, PointCheck, Verification};
 
@@ -74,7 +74,8 @@ pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<C
 
 /// Registers the nominal model (when the robot file has one) on the
 /// calibration data, for `verify`'s "before" figures: with readings at the
-/// readings, without at home_q plus the identified joint values.
+/// readings, without at home_q plus the identified joint values; by least
+/// squares over the points the calibration did not reject.
 fn attach_registration(robot: &Robot, ds: &Dataset, cal: &mut Calibration) {
     if robot.nominal.is_none() || cal.registration.is_some() {
         return;
@@ -83,7 +84,19 @@ fn attach_registration(robot: &Robot, ds: &Dataset, cal: &mut Calibration) {
         true => ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect(),
         false => cal.joint_values.iter().map(|(_, th)| th.iter().zip(&cal.reference_q).map(|(t, r)| t + r).collect()).collect(),
     };
-    match register_nominal_at(robot, ds, &qs) {
+    // The outliers the calibration named, as (pose, target) indices.
+    let pose_index: std::collections::HashMap<&str, usize> = match cal.residuals.outlier_points.is_empty() {
+        true => Default::default(),
+        false => ds.poses.iter().enumerate().map(|(i, p)| (p.id.as_str(), i)).collect(),
+    };
+    let mut excluded: Vec<(usize, usize)> = cal
+        .residuals
+        .outlier_points
+        .iter()
+        .filter_map(|(p, t)| Some((*pose_index.get(p.as_str())?, ds.targets.iter().position(|x| x == t)?)))
+        .collect();
+    excluded.sort_unstable();
+    match register_nominal_least_squares(robot, ds, &qs, &excluded) {
         Ok(r) => {
             cal.nominal_rms = Some(r.rms);
             cal.registration = Some(r);

@@ -241,7 +241,7 @@ struct RegisterProblem {
 }
 
 impl RegisterProblem {
-    fn new(ds: &Dataset, flanges: &[Motion], stride: usize, start: &RegisterValues, loss: Loss) -> RegisterProblem {
+    fn new(ds: &Dataset, flanges: &[Motion], stride: usize, excluded: &[(usize, usize)], start: &RegisterValues, loss: Loss) -> RegisterProblem {
         let mut pb = Problem::new();
         let rot = pb.add_parameter_block(&start.rotation, Manifold::Rotation);
         let tr = pb.add_parameter_block(start.translation.as_slice(), Manifold::Euclidean(3));
@@ -263,7 +263,7 @@ impl RegisterProblem {
                 continue;
             }
             for (t, pt) in p.points.iter().enumerate() {
-                if let Some(pt) = pt {
+                if let Some(pt) = pt.filter(|_| excluded.binary_search(&(pi, t)).is_err()) {
                     seen[t] = true;
                     kernel.points.push((pi, pt.pos, tgt[t].0));
                     // the kernel evaluates it: the problem only needs the structure
@@ -310,6 +310,18 @@ pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
 /// Registers the nominal model with given physical joint values per pose
 /// (readings, or without them home_q plus the identified joint values).
 pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Result<Registration> {
+    register(robot, ds, qs, &[], Loss::Cauchy(5.0))
+}
+
+/// The nominal model registered by least squares at given joint values,
+/// without the points `excluded` ((pose, target), sorted): for the "before"
+/// figures once a calibration has named its outliers (the registration that
+/// minimises the RMS it reports).
+pub fn register_nominal_least_squares(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, usize)]) -> Result<Registration> {
+    register(robot, ds, qs, excluded, Loss::Trivial)
+}
+
+fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, usize)], loss: Loss) -> Result<Registration> {
     let nominal =
         robot.nominal.as_ref().ok_or_else(|| Error::Unidentifiable("no [[nominal]] model in the robot file to seed from".into()))?;
     let (chain_base, frames) = chain_from_dh(nominal, &robot.joints, &Motion::identity());
@@ -364,13 +376,12 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
     }
     let qc = t0.rotation.quaternion().coords;
     let mut start = RegisterValues { rotation: [qc[3], qc[0], qc[1], qc[2]], translation: t0.translation.vector, targets: tf0 };
-    let loss = Loss::Cauchy(5.0);
     // Coarse to fine: the start is often tens of millimetres off (the poses
     // of single-joint sweeps are clustered), and the first LM steps need no
     // more than a subsample of the poses to take; every pose then polishes.
     let stride = ds.poses.len() / 64;
     if stride > 1 {
-        let mut coarse = RegisterProblem::new(ds, &flanges, stride, &start, loss);
+        let mut coarse = RegisterProblem::new(ds, &flanges, stride, excluded, &start, loss);
         solve_with(
             &mut coarse.problem,
             Some(&coarse.kernel),
@@ -378,7 +389,7 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         )?;
         start = coarse.values(&start);
     }
-    let mut full = RegisterProblem::new(ds, &flanges, 1, &start, loss);
+    let mut full = RegisterProblem::new(ds, &flanges, 1, excluded, &start, loss);
     // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
     // the step left at that point is ~1e-5 mm (the registration serves the
     // "before" figures and a base frame, not a calibration).
@@ -392,9 +403,12 @@ pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Resu
         tgt.iter().zip(seen).map(|(id, s)| s.then(|| Vec3::from_column_slice(pb.values(*id)))).collect();
     let reg = Registration { names: ds.targets.clone(), tracker_from_base, chain_base, flange_zero, targets_flange, rms: 0.0 };
     let mut s2 = 0.0;
-    for (p, f) in ds.poses.iter().zip(&flanges) {
+    for (pi, (p, f)) in ds.poses.iter().zip(&flanges).enumerate() {
         let m = reg.tracker_from_base * f;
         for (t, pt) in p.points.iter().enumerate() {
+            if excluded.binary_search(&(pi, t)).is_ok() {
+                continue;
+            }
             if let (Some(pt), Some(tf)) = (pt, reg.targets_flange[t]) {
                 s2 += ((m * Point3::from(tf)).coords - pt.pos).norm_squared();
             }
