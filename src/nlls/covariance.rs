@@ -107,13 +107,19 @@ pub(crate) fn covariance_with(
 ) -> Result<Covariance> {
     let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
     let (own_layout, own_normal);
-    let (layout, cost, n) = match solved {
-        Some(Solved { layout, last: Some((cost, n)) }) if layout.is_schur() => (layout, *cost, n),
+    let layout = match solved {
+        Some(Solved { layout, .. }) if layout.is_schur() => layout,
         _ => {
             own_layout = Layout::new(p, true)?;
-            own_normal = normal_with(p, kernel, &own_layout, &x, false)
+            &own_layout
+        }
+    };
+    let (cost, n) = match solved {
+        Some(Solved { layout: l, last: Some((cost, n)) }) if l.is_schur() => (*cost, n),
+        _ => {
+            own_normal = normal_with(p, kernel, layout, &x, false)
                 .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
-            (&own_layout, own_normal.0, &own_normal.1)
+            (own_normal.0, &own_normal.1)
         }
     };
     let ng = layout.n_global;

@@ -125,6 +125,8 @@ pub struct Iteration {
     pub iteration: usize,
     pub cost: f64,
     pub cost_change: f64,
+    /// At the iteration's point; NaN where the converging last step of a
+    /// kernel-linearised problem needed no Jacobian.
     pub gradient_max_norm: f64,
     pub step_norm: f64,
     pub mu: f64,
@@ -268,6 +270,8 @@ pub struct LmRun {
     pub(crate) gmax: f64,
     pub(crate) summary: Summary,
     start: Instant,
+    /// `normal` is not at `x` (the last step converged without a Jacobian).
+    normal_stale: bool,
     /// The run has stopped (`summary.termination` says why).
     pub done: bool,
 }
@@ -304,12 +308,12 @@ impl LmRun {
         let Some((cost, normal)) = normal_with(problem, kernel, &layout, &x, opts.parallel) else {
             summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
             let normal = Normal::new(&layout);
-            return Ok(LmRun { layout, x, x_new, cost: f64::NAN, normal, mu, nu: 2.0, gmax: f64::NAN, summary, start, done: true });
+            return Ok(LmRun { layout, x, x_new, cost: f64::NAN, normal, mu, nu: 2.0, gmax: f64::NAN, summary, start, normal_stale: false, done: true });
         };
         summary.initial_cost = cost;
         summary.final_cost = cost;
         let gmax = gradient_max(&normal);
-        let mut run = LmRun { layout, x, x_new, cost, normal, mu, nu: 2.0, gmax, summary, start, done: false };
+        let mut run = LmRun { layout, x, x_new, cost, normal, mu, nu: 2.0, gmax, summary, start, normal_stale: false, done: false };
         if run.layout.n_total() == 0 {
             run.summary.termination = Termination::NoParameters;
             run.done = true;
@@ -388,8 +392,11 @@ impl LmRun {
         self.summary.residual_evaluations += 1;
         // A kernel linearises at the trial point straight away (its cost is
         // the same sum, bit for bit): LM steps here are nearly always
-        // accepted, and this saves the separate cost pass of each.
-        let speculative = kernel.map(|k| k.normal(&self.layout, &self.x_new));
+        // accepted, and this saves the separate cost pass of each. Not when
+        // the step is predicted to change the cost by less than the function
+        // tolerance: that one is most likely the last, and needs no Jacobian.
+        let likely_last = kernel.is_some() && model >= 0.0 && model <= opts.function_tolerance * self.cost;
+        let speculative = if likely_last { None } else { kernel.map(|k| k.normal(&self.layout, &self.x_new)) };
         if speculative.is_some() {
             self.summary.jacobian_evaluations += 1;
         }
@@ -412,6 +419,24 @@ impl LmRun {
             self.nu = 2.0;
             std::mem::swap(&mut self.x, &mut self.x_new);
             self.cost = c;
+            if likely_last && change.abs() <= opts.function_tolerance * c {
+                // Converged: the linearisation stays at the previous point.
+                self.normal_stale = true;
+                self.summary.iterations.push(Iteration {
+                    iteration: iter,
+                    cost: c,
+                    cost_change: change,
+                    gradient_max_norm: f64::NAN,
+                    step_norm,
+                    mu: self.mu,
+                    relative_decrease: ratio,
+                    accepted: true,
+                    time: self.start.elapsed(),
+                });
+                self.summary.termination = Termination::FunctionTolerance;
+                self.done = true;
+                return;
+            }
             let lin = match speculative {
                 Some(lin) => lin,
                 None => {
@@ -488,7 +513,7 @@ impl LmRun {
         self.summary.total_time = self.start.elapsed();
         // `normal` is the linearisation at the final values except after a
         // numerical failure (a step accepted whose Jacobian failed).
-        let valid = !matches!(self.summary.termination, Termination::NumericalFailure(_)) && self.cost.is_finite();
+        let valid = !matches!(self.summary.termination, Termination::NumericalFailure(_)) && self.cost.is_finite() && !self.normal_stale;
         let last = valid.then_some((self.cost, self.normal));
         (self.summary, Solved { layout: self.layout, last })
     }
