@@ -9,7 +9,7 @@ use serde_json::ser::{CompactFormatter, Formatter};
 use std::io::{self, Write};
 
 /// Serialises `value` to `w` in the layout above.
-pub fn to_writer<T: Serialize + ?Sized>(w: &mut dyn Write, value: &T) -> io::Result<()> {
+pub fn to_writer<T: Serialize + ?Sized, W: Write>(w: &mut W, value: &T) -> io::Result<()> {
     let mut ser = serde_json::Serializer::with_formatter(w, Layout::default());
     value.serialize(&mut ser).map_err(io::Error::other)
 }

@@ -431,10 +431,10 @@ pub fn read_result(path: &Path) -> Result<ResultFile> {
     Ok(r)
 }
 
-/// Writes any serialisable value as pretty JSON, atomically.
+/// Writes any serialisable value as JSON (`io::json` layout), atomically.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     write_atomic_with(path, |w| {
         super::json::to_writer(&mut *w, value)?;
-        w.write_all(b"\n")
+        std::io::Write::write_all(w, b"\n")
     })
 }

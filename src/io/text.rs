@@ -32,7 +32,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 /// buffer, without the whole text in memory first): a temporary file in the
 /// same folder, flushed to disk (fsync), then renamed over `path`; on any
 /// error the temporary file is removed and `path` is untouched.
-pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) -> Result<()> {
+pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<()> {
     let io_err = |source| Error::Io { path: path.to_path_buf(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| Error::Options(format!("'{}' is not a file path", path.display())))?;

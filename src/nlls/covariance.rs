@@ -123,27 +123,45 @@ pub(crate) fn covariance_with(
         }
     };
     let ng = layout.n_global;
-    let mut s = n.a_matrix();
+    // S row-major and flat; one-value blocks update its upper triangle by
+    // slices (mirrored below), larger ones all of it.
+    let mut sf = n.a.clone();
     let mut cinv = Vec::with_capacity(layout.elim.len());
     for (e, blk) in layout.elim.iter().enumerate() {
-        let c = n.c_matrix(layout, e);
-        // One nuisance value (a pose's joint value): its pseudo-inverse is a
-        // reciprocal (zero when the value is not determined at all).
-        let ci = if blk.t == 1 {
-            let v = c[(0, 0)];
-            DMatrix::from_element(1, 1, if v > 1e-300 { 1.0 / v } else { 0.0 })
-        } else {
-            linalg::sym_pinv(&c, 1e-14).0
-        };
+        if blk.t == 1 {
+            // One nuisance value (a pose's joint value): its pseudo-inverse is a
+            // reciprocal (zero when the value is not determined at all).
+            let v = n.c[n.c_off[e]];
+            let inv = if v > 1e-300 { 1.0 / v } else { 0.0 };
+            let b = &n.b[n.b_off[e]..n.b_off[e] + blk.rows.len()];
+            for (li, &gi) in blk.rows.iter().enumerate() {
+                let bi = b[li] * inv;
+                let row = &mut sf[gi * ng..(gi + 1) * ng];
+                for (&gj, &bj) in blk.rows[li..].iter().zip(&b[li..]) {
+                    row[gj] -= bi * bj;
+                }
+            }
+            cinv.push(DMatrix::from_element(1, 1, inv));
+            continue;
+        }
+        let ci = linalg::sym_pinv(&n.c_matrix(layout, e), 1e-14).0;
         let b = n.b_matrix(layout, e);
         let upd = &b * &ci * b.transpose();
         for (li, &gi) in blk.rows.iter().enumerate() {
             for (lj, &gj) in blk.rows.iter().enumerate() {
-                s[(gi, gj)] -= upd[(li, lj)];
+                if gj >= gi {
+                    sf[gi * ng + gj] -= upd[(li, lj)];
+                }
             }
         }
         cinv.push(ci);
     }
+    for r in 0..ng {
+        for c in r + 1..ng {
+            sf[c * ng + r] = sf[r * ng + c];
+        }
+    }
+    let s = DMatrix::from_row_slice(ng, ng, &sf);
     let m: usize = p.scalar_residual_count();
     let nparams = layout.n_total();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });

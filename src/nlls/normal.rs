@@ -278,10 +278,6 @@ impl Normal {
         Normal { ng, a: vec![0.0; ng * ng], g: vec![0.0; ng], c: vec![0.0; nc], ge: vec![0.0; nge], b: vec![0.0; nb], c_off, ge_off, b_off }
     }
 
-    pub fn a_matrix(&self) -> DMatrix<f64> {
-        DMatrix::from_row_slice(self.ng, self.ng, &self.a)
-    }
-
     pub fn c_matrix(&self, layout: &Layout, e: usize) -> DMatrix<f64> {
         let t = layout.elim[e].t;
         DMatrix::from_row_slice(t, t, &self.c[self.c_off[e]..self.c_off[e] + t * t])
