@@ -564,7 +564,8 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         }
         outliers = new_out;
         let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, false);
-        summaries.push(b.solve(&opts.solver)?);
+        // the covariance (if asked) takes this solve's last linearisation
+        summaries.push(b.solve(&nlls::Options { linearise_at_solution: opts.covariance, ..opts.solver.clone() })?);
         read_back(&b, &mut est, ds, robot);
         last = Some(b);
     }

@@ -52,6 +52,10 @@ pub struct Options {
     /// in a fixed chunk order either way, so results are bit-identical to
     /// the serial run; worth it from a few thousand residual blocks.
     pub parallel: bool,
+    /// Always end linearised at the solution (a covariance follows and can
+    /// use it). Otherwise a kernel-linearised run may take its converging
+    /// last step on the cost alone.
+    pub linearise_at_solution: bool,
 }
 
 impl Default for Options {
@@ -68,6 +72,7 @@ impl Default for Options {
             min_relative_decrease: 1e-3,
             linear_solver: LinearSolver::Schur,
             parallel: false,
+            linearise_at_solution: false,
         }
     }
 }
@@ -395,7 +400,8 @@ impl LmRun {
         // accepted, and this saves the separate cost pass of each. Not when
         // the step is predicted to change the cost by less than the function
         // tolerance: that one is most likely the last, and needs no Jacobian.
-        let likely_last = kernel.is_some() && model >= 0.0 && model <= opts.function_tolerance * self.cost;
+        let likely_last =
+            kernel.is_some() && !opts.linearise_at_solution && model >= 0.0 && model <= opts.function_tolerance * self.cost;
         let speculative = if likely_last { None } else { kernel.map(|k| k.normal(&self.layout, &self.x_new)) };
         if speculative.is_some() {
             self.summary.jacobian_evaluations += 1;
