@@ -23,8 +23,11 @@ pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions
     let sw = &ds.sweeps[si];
     let j = sw.joint - 1;
     let n = robot.joints.len();
-    let mut thetas = vec![vec![0.0; n]; ds.poses.len()];
+    // Values for this sweep's poses only (a sweep's fit reads no others; an
+    // empty Vec allocates nothing).
+    let mut thetas = vec![Vec::new(); ds.poses.len()];
     for (k, &p) in sw.poses.iter().enumerate() {
+        thetas[p] = vec![0.0; n];
         thetas[p][j] = cf.values[k];
     }
     // Targets at the sweep's first pose: measured there, or moved back from their first sighting.
