@@ -123,7 +123,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         let est = Estimate {
             lines: c.chain.joints.iter().map(|j| j.line).collect(),
             targets: c.targets.iter().map(|t| t.1).collect(),
-            thetas: c.joint_values.iter().map(|v| v.1.clone()).collect(),
+            thetas: c.joint_values.into_iter().map(|v| v.1).collect(),
         };
         (est, c.reference_q)
     } else {
@@ -172,24 +172,28 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
             warnings.push(format!("the chain fit stopped before converging ({:?}); the result is its last iterate", s.termination));
         }
     }
+    let dh_std = if ropts.covariance { dh_std(&chain, &r, opts.parallel_deg) } else { vec![] };
+    let targets = ds.targets.iter().cloned().zip(est.targets.iter().copied()).collect();
+    let sigma_hat = ropts.covariance.then_some(r.sigma_hat);
+    let Refined { estimate, outliers, .. } = r;
     let mut cal = Calibration {
         method: Method::Chain,
-        dh_std: if ropts.covariance { dh_std(&chain, &r, opts.parallel_deg) } else { vec![] },
+        dh_std,
         chain,
         reference_q,
-        targets: ds.targets.iter().cloned().zip(est.targets.iter().copied()).collect(),
-        joint_values: ds.poses.iter().map(|p| p.id.clone()).zip(est.thetas.iter().cloned()).collect(),
+        targets,
+        joint_values: ds.poses.iter().map(|p| p.id.clone()).zip(estimate.thetas).collect(),
         axis_std: stds,
         residuals: Default::default(),
         sweeps: vec![],
         warnings,
         target_std,
         identifiability: ropts.covariance.then_some(ident),
-        sigma_hat: ropts.covariance.then_some(r.sigma_hat),
+        sigma_hat,
         nominal_rms,
         registration,
     };
-    finish_residuals(ds, &mut cal, &r.outliers);
+    finish_residuals(ds, &mut cal, &outliers);
     Ok(cal)
 }
 
