@@ -30,8 +30,17 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 
 /// [`write_atomic`] for output produced by `fill` as it is written (through a
 /// buffer, without the whole text in memory first): a temporary file in the
-/// same folder, flushed to disk (fsync), then renamed over `path`; on any
-/// error the temporary file is removed and `path` is untouched.
+/// same folder, then renamed over `path` (INTERFACE.md); on any error the
+/// temporary file is removed and `path` is untouched. Readers see the old
+/// file or the whole new one, never a part.
+///
+/// No fsync before the rename: it cost 0.4-1.8 ms of every run here (a
+/// sixth of a whole `identify` on 720 points) for durability across a power
+/// cut in the seconds after a run, which ext4 (`auto_da_alloc`) and btrfs
+/// give the rename-over pattern anyway (they flush a file renamed over
+/// another before the rename commits); elsewhere the worst case is the last
+/// result missing, and the inputs, never written, reproduce it in
+/// milliseconds.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<()> {
     let io_err = |source| Error::Io { path: path.to_path_buf(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
@@ -40,8 +49,7 @@ pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<
     let result = (|| {
         let mut w = std::io::BufWriter::with_capacity(1 << 16, std::fs::File::create(&tmp)?);
         fill(&mut w)?;
-        let f = w.into_inner().map_err(|e| e.into_error())?;
-        f.sync_all()?;
+        w.into_inner().map_err(|e| e.into_error())?;
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
