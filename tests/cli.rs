@@ -133,6 +133,23 @@ fn identify_on_the_example_writes_a_schema_shaped_result() {
     // Refuses to overwrite an input.
     let o = identify_example(std::path::Path::new(&fixture("example/measurements.csv")), &[]);
     assert_eq!(o.status.code(), Some(2));
+    // Also under another name for the same file (a hard link).
+    let (m, link) = (d.join("m.csv"), d.join("link.json"));
+    std::fs::copy(fixture("example/measurements.csv"), &m).unwrap();
+    std::fs::hard_link(&m, &link).unwrap();
+    let before = std::fs::read(&m).unwrap();
+    let o = axcal(&[
+        "identify",
+        "--robot",
+        &fixture("example/robot.toml"),
+        "--measurements",
+        m.to_str().unwrap(),
+        "--out",
+        link.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("is an input file"));
+    assert_eq!(std::fs::read(&m).unwrap(), before, "input unchanged");
 }
 
 #[test]

@@ -51,10 +51,18 @@ pub fn run(cli: Cli) -> Result<()> {
 
 /// Refuses to write over an input file.
 pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
-    let canon = |p: &Path| std::fs::canonicalize(p).ok();
-    if let Some(o) = canon(out) {
+    // The same file, however named (links included): the same device and
+    // inode on Unix, the same canonical path elsewhere.
+    #[cfg(unix)]
+    let id = |p: &Path| {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
+    };
+    #[cfg(not(unix))]
+    let id = |p: &Path| std::fs::canonicalize(p).ok();
+    if let Some(o) = id(out) {
         for i in inputs {
-            if canon(i).as_ref() == Some(&o) {
+            if id(i).as_ref() == Some(&o) {
                 return Err(Error::Options(format!("--out {} is an input file; axcal never writes its inputs", out.display())));
             }
         }
