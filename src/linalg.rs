@@ -1,5 +1,8 @@
 //! Dense linear algebra behind non-generic `f64` functions, so that faer is
 //! monomorphised once. Inputs and outputs are nalgebra matrices (column-major).
+//! Cholesky and the symmetric eigen-decomposition of matrices up to
+//! [`SMALL`] rows use nalgebra's own (faster there, and no faer start-up);
+//! larger ones, and every SVD, faer.
 
 use faer::linalg::solvers::Solve;
 use faer::{Mat, Side};
@@ -13,12 +16,21 @@ fn from_faer(a: faer::MatRef<'_, f64>) -> DMatrix<f64> {
     DMatrix::from_fn(a.nrows(), a.ncols(), |i, j| a[(i, j)])
 }
 
+/// Up to this size nalgebra's decompositions are used: on matrices this small
+/// they are faster than faer's, and a process that needs nothing larger
+/// skips faer's one-time start-up (≈ 0.1-0.2 ms here).
+pub const SMALL: usize = 64;
+
 /// Solves `a x = b` for symmetric positive definite `a` by Cholesky.
 /// Returns `None` when `a` is not numerically positive definite.
 pub fn cholesky_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
     let n = a.nrows();
     if n == 0 {
         return Some(DVector::zeros(0));
+    }
+    if n <= SMALL {
+        let out = a.clone().cholesky()?.solve(b);
+        return out.iter().all(|v| v.is_finite()).then_some(out);
     }
     let llt = to_faer(a).llt(Side::Lower).ok()?;
     let mut x = Mat::from_fn(n, 1, |i, _| b[i]);
@@ -34,7 +46,8 @@ pub fn sym_eigen(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
     if n == 0 {
         return (DVector::zeros(0), DMatrix::zeros(0, 0));
     }
-    match to_faer(a).self_adjoint_eigen(Side::Lower) {
+    let dense = if n <= SMALL { Err(()) } else { to_faer(a).self_adjoint_eigen(Side::Lower).map_err(|_| ()) };
+    match dense {
         Ok(e) => {
             let s = e.S().column_vector();
             (DVector::from_fn(n, |i, _| s[i]), from_faer(e.U()))
