@@ -11,7 +11,7 @@
 //! that both give the same cost and normal equations.
 
 use crate::geom::{tangent_basis, Vec3};
-use crate::nlls::{add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Whitening};
+use crate::nlls::{Values, add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Whitening};
 
 /// A whitening in fixed form.
 #[derive(Clone, Copy, Debug)]
@@ -95,7 +95,7 @@ impl SweepKernel {
     /// (columns as [`COLS`]; unused columns zero) of point `p` at `x`, with
     /// `turn` the line's frame and the joint's turn at this point's pose.
     #[inline(always)]
-    fn eval(p: &KPoint, x: &[Vec<f64>], turn: &Turn, jac: Option<&mut [[f64; 3]; COLS]>) -> [f64; 3] {
+    fn eval(p: &KPoint, x: &Values, turn: &Turn, jac: Option<&mut [[f64; 3]; COLS]>) -> [f64; 3] {
         let t = Vec3::new(x[p.target][0], x[p.target][1], x[p.target][2]);
         let w = &p.w;
         let Turn { c, n, s, co, omc, th, .. } = *turn;
@@ -153,11 +153,11 @@ struct Turn {
 }
 
 impl Turn {
-    fn key(p: &KPoint, x: &[Vec<f64>]) -> (usize, usize, u64) {
+    fn key(p: &KPoint, x: &Values) -> (usize, usize, u64) {
         (p.line, p.angle.unwrap_or(usize::MAX), p.angle.map_or(p.fixed, |a| x[a][0]).to_bits())
     }
 
-    fn new(p: &KPoint, x: &[Vec<f64>], jac: bool) -> Turn {
+    fn new(p: &KPoint, x: &Values, jac: bool) -> Turn {
         let xl = &x[p.line];
         let th = p.angle.map_or(p.fixed, |a| x[a][0]);
         let (c, n) = if p.revolute {
@@ -182,7 +182,7 @@ impl Turn {
 }
 
 impl Kernel for SweepKernel {
-    fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
+    fn cost(&self, x: &Values) -> Option<f64> {
         let mut cost = 0.0;
         let mut turn: Option<Turn> = None;
         for p in &self.points {
@@ -200,7 +200,7 @@ impl Kernel for SweepKernel {
         Some(cost)
     }
 
-    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+    fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)> {
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
         let mut j = [[0.0f64; 3]; COLS];

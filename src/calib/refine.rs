@@ -666,7 +666,7 @@ mod tests {
                 for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
                     let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss, true);
                     let k = b.kernel.as_ref().expect("no readings: a kernel");
-                    let x: Vec<Vec<f64>> = (0..b.problem.num_parameter_blocks()).map(|i| b.problem.values(ParamId(i)).to_vec()).collect();
+                    let x = b.problem.values.clone();
                     for schur in [true, false] {
                         let (generic, fast) = normal_for_test(&b.problem, k, &x, schur);
                         for (name, a, f) in generic.iter().zip(&fast).map(|((n, a), (_, f))| (n, a, f)) {

@@ -13,7 +13,7 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
-use crate::nlls::{
+use crate::nlls::{Values, 
     add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run,
     Slot,
 };
@@ -137,7 +137,7 @@ struct RegisterKernel {
 }
 
 impl RegisterKernel {
-    fn base(&self, x: &[Vec<f64>]) -> (Mat3, Vec3) {
+    fn base(&self, x: &Values) -> (Mat3, Vec3) {
         let q = &x[self.rot];
         let rq = UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])).to_rotation_matrix().into_inner();
         (rq, Vec3::new(x[self.tr][0], x[self.tr][1], x[self.tr][2]))
@@ -145,7 +145,7 @@ impl RegisterKernel {
 }
 
 impl Kernel for RegisterKernel {
-    fn cost(&self, x: &[Vec<f64>]) -> Option<f64> {
+    fn cost(&self, x: &Values) -> Option<f64> {
         let (rq, b) = self.base(x);
         let mut cost = 0.0;
         for (pose, m, t) in &self.points {
@@ -159,7 +159,7 @@ impl Kernel for RegisterKernel {
         Some(cost)
     }
 
-    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)> {
+    fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)> {
         let (rq, b) = self.base(x);
         let mut n = Normal::new(layout);
         let mut cost = 0.0;
@@ -420,7 +420,7 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nlls::{normal_for_test, ParamId, Whitening};
+    use crate::nlls::{normal_for_test, Whitening};
     use crate::sim::{presets, simulate, SimOptions};
 
     /// The registration kernel gives the generic engine's linearisation.
@@ -453,7 +453,7 @@ mod tests {
                 }
             }
         }
-        let x: Vec<Vec<f64>> = (0..pb.num_parameter_blocks()).map(|i| pb.values(ParamId(i)).to_vec()).collect();
+        let x = pb.values.clone();
         let (generic, fast) = normal_for_test(&pb, &kernel, &x, true);
         for ((name, a), (_, f)) in generic.iter().zip(&fast) {
             let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);

@@ -22,7 +22,7 @@ pub fn check_gradients(p: &Problem, h: f64) -> Vec<GradientCheck> {
     let mut out = Vec::new();
     for (i, rb) in p.residuals.iter().enumerate() {
         let m = rb.cost.num_residuals();
-        let vals: Vec<Vec<f64>> = rb.params.iter().map(|q| p.params[q.0].values.clone()).collect();
+        let vals: Vec<Vec<f64>> = rb.params.iter().map(|q| p.values[q.0].to_vec()).collect();
         let mut jac: Vec<Vec<f64>> = rb.params.iter().map(|q| vec![0.0; m * p.params[q.0].manifold.ambient_size()]).collect();
         let mut r = vec![0.0; m];
         {

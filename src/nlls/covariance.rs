@@ -10,7 +10,7 @@
 
 use super::layout::{global_blocks, Layout, Slot};
 use super::normal::{linearize, normal_with, Kernel};
-use super::problem::{ParamId, Problem};
+use super::problem::{ParamId, Problem, Values};
 use super::solver::Solved;
 use crate::error::{Error, Result};
 use crate::linalg;
@@ -105,7 +105,7 @@ pub(crate) fn covariance_with(
     generic: Option<Generic<'_>>,
     opts: &CovarianceOptions,
 ) -> Result<Covariance> {
-    let x: Vec<Vec<f64>> = p.params.iter().map(|b| b.values.clone()).collect();
+    let x = &p.values;
     let (own_layout, own_normal);
     let layout = match solved {
         Some(Solved { layout, .. }) if layout.is_schur() => layout,
@@ -117,7 +117,7 @@ pub(crate) fn covariance_with(
     let (cost, n) = match solved {
         Some(Solved { layout: l, last: Some((cost, n)) }) if l.is_schur() => (*cost, n),
         _ => {
-            own_normal = normal_with(p, kernel, layout, &x, false)
+            own_normal = normal_with(p, kernel, layout, x, false)
                 .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
             (own_normal.0, &own_normal.1)
         }
@@ -167,7 +167,7 @@ pub(crate) fn covariance_with(
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (vals, vecs) = linalg::sym_eigen(&s);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, generic, layout, &x, &cinv, ng)? } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, generic, layout, x, &cinv, ng)? } else { Vec::new() };
     Ok(Covariance {
         blocks: global_blocks(p, layout),
         matrix: pinv * sigma2,
@@ -187,7 +187,7 @@ fn singular_values_of_j(
     p: &Problem,
     generic: Option<Generic<'_>>,
     layout: &Layout,
-    x: &[Vec<f64>],
+    x: &Values,
     cinv: &[DMatrix<f64>],
     ng: usize,
 ) -> Result<Vec<f64>> {
@@ -206,7 +206,7 @@ fn singular_values_of_j(
     Ok(profiled_singular_values(&twin, layout, x, cinv, ng))
 }
 
-fn profiled_singular_values(p: &Problem, layout: &Layout, x: &[Vec<f64>], cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+fn profiled_singular_values(p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
     if ng == 0 {
         return Vec::new();
     }

@@ -3,7 +3,7 @@
 //! with the same bits (docs/theory.md §7.3-7.4).
 
 use super::layout::{Layout, Slot};
-use super::problem::Problem;
+use super::problem::{Problem, Values};
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
@@ -97,7 +97,7 @@ pub(crate) fn mirror_upper(n: &mut Normal) {
 /// Evaluates every residual block at `x`, applying whitening and the loss
 /// correction (Triggs), and calls `f` with each. Returns the cost, or None
 /// when a residual cannot be evaluated.
-pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
+pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &Values, f: impl FnMut(usize, Linearized<'_>)) -> Option<f64> {
     let all: Vec<usize> = (0..p.residuals.len()).collect();
     linearize_some(p, layout, x, &all, f)
 }
@@ -106,7 +106,7 @@ pub(crate) fn linearize(p: &Problem, layout: &Layout, x: &[Vec<f64>], f: impl Fn
 pub(crate) fn linearize_some(
     p: &Problem,
     layout: &Layout,
-    x: &[Vec<f64>],
+    x: &Values,
     indices: &[usize],
     mut f: impl FnMut(usize, Linearized<'_>),
 ) -> Option<f64> {
@@ -130,7 +130,7 @@ pub(crate) fn linearize_some(
             jac_amb[k].resize(m * p.params[q.0].manifold.ambient_size(), 0.0);
         }
         ps.clear();
-        ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
+        ps.extend(rb.params.iter().map(|q| &x[q.0]));
         if !rb.cost.evaluate(&ps, &mut r, Some(&mut jac_amb[..rb.params.len()])) || r.iter().any(|v| !v.is_finite()) {
             return None;
         }
@@ -178,7 +178,7 @@ pub(crate) fn linearize_some(
 }
 
 /// Cost at `x` without Jacobians.
-pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<f64> {
+pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &Values, parallel: bool) -> Option<f64> {
     let chunk_cost = |idx: &Vec<usize>| -> Option<f64> {
         let mut cost = 0.0;
         let mut r = Vec::new();
@@ -189,7 +189,7 @@ pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &[Vec<f64>], parall
             r.clear();
             r.resize(m, 0.0);
             ps.clear();
-            ps.extend(rb.params.iter().map(|q| x[q.0].as_slice()));
+            ps.extend(rb.params.iter().map(|q| &x[q.0]));
             if !rb.cost.evaluate(&ps, &mut r, None) || r.iter().any(|v| !v.is_finite()) {
                 return None;
             }
@@ -211,9 +211,9 @@ pub(crate) fn evaluate_cost(p: &Problem, layout: &Layout, x: &[Vec<f64>], parall
 pub(crate) trait Kernel: Sync {
     /// Cost and normal equations at `x` (A and every C symmetric, both
     /// triangles filled), or None when a residual cannot be evaluated.
-    fn normal(&self, layout: &Layout, x: &[Vec<f64>]) -> Option<(f64, Normal)>;
+    fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)>;
     /// Cost at `x`, or None.
-    fn cost(&self, x: &[Vec<f64>]) -> Option<f64>;
+    fn cost(&self, x: &Values) -> Option<f64>;
 }
 
 /// [`build_normal`] through `kernel` when there is one.
@@ -221,7 +221,7 @@ pub(crate) fn normal_with(
     p: &Problem,
     kernel: Option<&dyn Kernel>,
     layout: &Layout,
-    x: &[Vec<f64>],
+    x: &Values,
     parallel: bool,
 ) -> Option<(f64, Normal)> {
     match kernel {
@@ -234,7 +234,7 @@ pub(crate) fn normal_with(
 }
 
 /// [`evaluate_cost`] through `kernel` when there is one.
-pub(crate) fn cost_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<f64> {
+pub(crate) fn cost_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: &Layout, x: &Values, parallel: bool) -> Option<f64> {
     match kernel {
         Some(k) => k.cost(x),
         None => {
@@ -314,7 +314,7 @@ fn accumulate_chunk(
     p: &Problem,
     layout: &Layout,
     n_offs: (&[usize], &[usize], &[usize]),
-    x: &[Vec<f64>],
+    x: &Values,
     idx: &[usize],
     sink: &mut ChunkSink<'_>,
 ) -> Option<f64> {
@@ -384,7 +384,7 @@ fn accumulate_chunk(
     })
 }
 
-pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], parallel: bool) -> Option<(f64, Normal)> {
+pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &Values, parallel: bool) -> Option<(f64, Normal)> {
     let ng = layout.n_global;
     let mut n = Normal::new(layout);
     // Split the eliminated storage into the chunks' contiguous ranges.
@@ -474,7 +474,7 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &[Vec<f64>], paralle
 pub(crate) fn normal_for_test(
     p: &Problem,
     k: &dyn Kernel,
-    x: &[Vec<f64>],
+    x: &Values,
     schur: bool,
 ) -> (Vec<(&'static str, Vec<f64>)>, Vec<(&'static str, Vec<f64>)>) {
     let layout = Layout::new(p, schur).expect("layout");

@@ -97,8 +97,58 @@ impl Whitening {
     }
 }
 
+/// Every parameter block's values, flat: block i at `off[i]..off[i + 1]`
+/// (one allocation for a problem, however many blocks).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Values {
+    data: Vec<f64>,
+    off: Vec<usize>,
+}
+
+impl Values {
+    fn push(&mut self, v: &[f64]) {
+        if self.off.is_empty() {
+            self.off.push(0);
+        }
+        self.data.extend_from_slice(v);
+        self.off.push(self.data.len());
+    }
+
+    fn reserve(&mut self, blocks: usize, values: usize) {
+        self.data.reserve(values);
+        self.off.reserve(blocks + 1);
+    }
+
+    /// Number of blocks.
+    pub fn len(&self) -> usize {
+        self.off.len().saturating_sub(1)
+    }
+
+    /// Every block's values, in order.
+    pub fn iter(&self) -> impl Iterator<Item = &[f64]> + '_ {
+        (0..self.len()).map(move |i| &self[i])
+    }
+
+    /// All values, block after block.
+    pub fn flat(&self) -> &[f64] {
+        &self.data
+    }
+}
+
+impl std::ops::Index<usize> for Values {
+    type Output = [f64];
+    fn index(&self, i: usize) -> &[f64] {
+        &self.data[self.off[i]..self.off[i + 1]]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Values {
+    fn index_mut(&mut self, i: usize) -> &mut [f64] {
+        &mut self.data[self.off[i]..self.off[i + 1]]
+    }
+}
+
 pub(crate) struct ParamBlock {
-    pub values: Vec<f64>,
     pub manifold: Manifold,
     pub constant: bool,
     pub eliminate: bool,
@@ -146,6 +196,7 @@ impl std::ops::Deref for ParamList {
 #[derive(Default)]
 pub struct Problem {
     pub(crate) params: Vec<ParamBlock>,
+    pub(crate) values: Values,
     pub(crate) residuals: Vec<ResidualBlock>,
     /// Residual blocks that only declare their structure (a `Kernel`
     /// evaluates them): three residuals each, parameter blocks of block i at
@@ -164,13 +215,15 @@ impl Problem {
     /// Reserves room for `params` more parameter blocks and `residuals` more residual blocks.
     pub fn reserve(&mut self, params: usize, residuals: usize) {
         self.params.reserve(params);
+        self.values.reserve(params, 2 * params);
         self.residuals.reserve(residuals);
     }
 
     /// Adds a parameter block with its initial value.
     pub fn add_parameter_block(&mut self, values: &[f64], manifold: Manifold) -> ParamId {
         assert_eq!(values.len(), manifold.ambient_size(), "parameter block size does not match its manifold");
-        self.params.push(ParamBlock { values: values.to_vec(), manifold, constant: false, eliminate: false });
+        self.params.push(ParamBlock { manifold, constant: false, eliminate: false });
+        self.values.push(values);
         ParamId(self.params.len() - 1)
     }
 
@@ -244,11 +297,11 @@ impl Problem {
     }
 
     pub fn values(&self, id: ParamId) -> &[f64] {
-        &self.params[id.0].values
+        &self.values[id.0]
     }
 
     pub fn set_values(&mut self, id: ParamId, v: &[f64]) {
-        self.params[id.0].values.copy_from_slice(v);
+        self.values[id.0].copy_from_slice(v);
     }
 
     pub fn num_parameter_blocks(&self) -> usize {
@@ -278,7 +331,7 @@ impl Problem {
         let rb = &self.residuals[r.0];
         let m = rb.cost.num_residuals();
         let mut out = vec![0.0; m];
-        let ps: Vec<&[f64]> = rb.params.iter().map(|p| self.params[p.0].values.as_slice()).collect();
+        let ps: Vec<&[f64]> = rb.params.iter().map(|p| &self.values[p.0]).collect();
         rb.cost.evaluate(&ps, &mut out, None).then(|| {
             rb.whitening.apply(&mut out, m);
             out
@@ -289,7 +342,7 @@ impl Problem {
     pub fn raw_residual(&self, r: ResidualId) -> Option<Vec<f64>> {
         let rb = &self.residuals[r.0];
         let mut out = vec![0.0; rb.cost.num_residuals()];
-        let ps: Vec<&[f64]> = rb.params.iter().map(|p| self.params[p.0].values.as_slice()).collect();
+        let ps: Vec<&[f64]> = rb.params.iter().map(|p| &self.values[p.0]).collect();
         rb.cost.evaluate(&ps, &mut out, None).then_some(out)
     }
 

@@ -12,7 +12,7 @@
 
 use super::layout::{Layout, Slot};
 use super::normal::{cost_with, normal_with, Kernel, Normal};
-use super::problem::Problem;
+use super::problem::{Problem, Values};
 use super::schur::{gradient_max, quad, solve_schur};
 use crate::error::{Error, Result};
 use std::time::{Duration, Instant};
@@ -266,8 +266,8 @@ pub(crate) fn solve_keeping(problem: &mut Problem, kernel: Option<&dyn Kernel>, 
 /// in a loop, [`super::ArgminLm`] through argmin's `Executor`.
 pub struct LmRun {
     layout: Layout,
-    x: Vec<Vec<f64>>,
-    x_new: Vec<Vec<f64>>,
+    x: Values,
+    x_new: Values,
     pub(crate) cost: f64,
     normal: Normal,
     pub(crate) mu: f64,
@@ -291,7 +291,7 @@ impl LmRun {
         opts.validate()?;
         let start = Instant::now();
         let layout = Layout::new(problem, opts.linear_solver == LinearSolver::Schur)?;
-        let x: Vec<Vec<f64>> = problem.params.iter().map(|b| b.values.clone()).collect();
+        let x = problem.values.clone();
         let num_residuals = problem.scalar_residual_count();
         let mut summary = Summary {
             initial_cost: f64::NAN,
@@ -503,7 +503,7 @@ impl LmRun {
 
     /// The current values, flattened block after block.
     pub fn flat_values(&self) -> Vec<f64> {
-        self.x.iter().flatten().copied().collect()
+        self.x.flat().to_vec()
     }
 
     /// Writes the final values into the problem and returns the summary.
@@ -512,9 +512,7 @@ impl LmRun {
     }
 
     pub(crate) fn finish_keeping(mut self, problem: &mut Problem) -> (Summary, Solved) {
-        for (b, v) in problem.params.iter_mut().zip(self.x) {
-            b.values = v;
-        }
+        problem.values = self.x;
         self.summary.final_cost = if self.cost.is_finite() { self.cost } else { self.summary.final_cost };
         self.summary.total_time = self.start.elapsed();
         // `normal` is the linearisation at the final values except after a
