@@ -11,7 +11,7 @@
 //! that both give the same cost and normal equations.
 
 use crate::geom::{tangent_basis, Vec3};
-use crate::nlls::{Values, add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Whitening};
+use crate::nlls::{add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Values, Whitening};
 
 /// A whitening in fixed form.
 #[derive(Clone, Copy, Debug)]

@@ -13,9 +13,9 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{skew, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
-use crate::nlls::{Values, 
+use crate::nlls::{
     add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run,
-    Slot,
+    Slot, Values,
 };
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
@@ -241,7 +241,14 @@ struct RegisterProblem {
 }
 
 impl RegisterProblem {
-    fn new(ds: &Dataset, flanges: &[Motion], stride: usize, excluded: &[(usize, usize)], start: &RegisterValues, loss: Loss) -> RegisterProblem {
+    fn new(
+        ds: &Dataset,
+        flanges: &[Motion],
+        stride: usize,
+        excluded: &[(usize, usize)],
+        start: &RegisterValues,
+        loss: Loss,
+    ) -> RegisterProblem {
         let mut pb = Problem::new();
         let rot = pb.add_parameter_block(&start.rotation, Manifold::Rotation);
         let tr = pb.add_parameter_block(start.translation.as_slice(), Manifold::Euclidean(3));

@@ -26,7 +26,7 @@ pub use manifold::Manifold;
 #[cfg(test)]
 pub(crate) use normal::normal_for_test;
 pub(crate) use normal::{add_runs3, apply_loss3, mirror_upper, Kernel, Normal, Run};
-pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
 pub(crate) use problem::Values;
+pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
 pub use solver::{solve, Iteration, LinearSolver, LmRun, Options, Summary, Termination};
 pub(crate) use solver::{solve_keeping, solve_with, Solved};

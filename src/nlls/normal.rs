@@ -217,13 +217,7 @@ pub(crate) trait Kernel: Sync {
 }
 
 /// [`build_normal`] through `kernel` when there is one.
-pub(crate) fn normal_with(
-    p: &Problem,
-    kernel: Option<&dyn Kernel>,
-    layout: &Layout,
-    x: &Values,
-    parallel: bool,
-) -> Option<(f64, Normal)> {
+pub(crate) fn normal_with(p: &Problem, kernel: Option<&dyn Kernel>, layout: &Layout, x: &Values, parallel: bool) -> Option<(f64, Normal)> {
     match kernel {
         Some(k) => k.normal(layout, x),
         None => {

@@ -313,7 +313,20 @@ impl LmRun {
         let Some((cost, normal)) = normal_with(problem, kernel, &layout, &x, opts.parallel) else {
             summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
             let normal = Normal::new(&layout);
-            return Ok(LmRun { layout, x, x_new, cost: f64::NAN, normal, mu, nu: 2.0, gmax: f64::NAN, summary, start, normal_stale: false, done: true });
+            return Ok(LmRun {
+                layout,
+                x,
+                x_new,
+                cost: f64::NAN,
+                normal,
+                mu,
+                nu: 2.0,
+                gmax: f64::NAN,
+                summary,
+                start,
+                normal_stale: false,
+                done: true,
+            });
         };
         summary.initial_cost = cost;
         summary.final_cost = cost;
@@ -400,8 +413,7 @@ impl LmRun {
         // accepted, and this saves the separate cost pass of each. Not when
         // the step is predicted to change the cost by less than the function
         // tolerance: that one is most likely the last, and needs no Jacobian.
-        let likely_last =
-            kernel.is_some() && !opts.linearise_at_solution && model >= 0.0 && model <= opts.function_tolerance * self.cost;
+        let likely_last = kernel.is_some() && !opts.linearise_at_solution && model >= 0.0 && model <= opts.function_tolerance * self.cost;
         let speculative = if likely_last { None } else { kernel.map(|k| k.normal(&self.layout, &self.x_new)) };
         if speculative.is_some() {
             self.summary.jacobian_evaluations += 1;
