@@ -6,9 +6,11 @@
 //! equations (no per-block dispatch, `Vec` or generic pair loop).
 //!
 //! It is an implementation of the same problem, not another model: the nlls
-//! problem built beside it keeps every residual block (covariance fallbacks,
-//! gradient checks and tests use it), and a unit test (`calib::refine`) checks
-//! that both give the same cost and normal equations.
+//! problem solved with it declares only which blocks each point touches, and
+//! `refine::build(.., generic: true)` builds the same problem with evaluable
+//! residual blocks (`RotatedPoint`, `SlidPoint`) for gradient checks, bounds
+//! and the covariance's ill-conditioned fallback; unit tests in
+//! `calib::refine` check that both give the same cost and normal equations.
 
 use crate::geom::{tangent_basis, Vec3};
 use crate::nlls::{add_runs3, apply_loss3, mirror_upper, Kernel, Layout, Loss, Normal, Run, Slot, Values, Whitening};
