@@ -70,6 +70,9 @@ impl Registration {
     }
 }
 
+/// One point's residual `R · F · t_f + b − m` as an nlls cost function: the
+/// reference the [`RegisterKernel`] is tested against (the solves themselves
+/// go through the kernel).
 struct RegisterPoint {
     /// `base_from_flange` as a rotation matrix and a translation, precomputed.
     flange_rot: Mat3,
