@@ -153,6 +153,7 @@ pub(crate) fn residual_stats(
     t_ref: &[Vec3],
     outliers: &[(usize, usize)],
 ) -> (Residuals, Vec<(SweepReport, f64)>) {
+    debug_assert!(outliers.windows(2).all(|w| w[0] < w[1]), "outliers sorted");
     let mut sum2 = 0.0;
     let mut max: f64 = 0.0;
     let mut count = 0;
@@ -163,7 +164,7 @@ pub(crate) fn residual_stats(
         for (t, pt) in p.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             let e = (m * Point3::from(t_ref[t])).coords - pt.pos;
-            let rejected = outliers.contains(&(pi, t));
+            let rejected = outliers.binary_search(&(pi, t)).is_ok();
             points.push((pi, t, e, rejected));
             if rejected {
                 continue;

@@ -84,18 +84,8 @@ fn attach_registration(robot: &Robot, ds: &Dataset, cal: &mut Calibration) {
         true => ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect(),
         false => cal.joint_values.iter().map(|(_, th)| th.iter().zip(&cal.reference_q).map(|(t, r)| t + r).collect()).collect(),
     };
-    // The outliers the calibration named, as (pose, target) indices.
-    let pose_index: std::collections::HashMap<&str, usize> = match cal.residuals.outlier_points.is_empty() {
-        true => Default::default(),
-        false => ds.poses.iter().enumerate().map(|(i, p)| (p.id.as_str(), i)).collect(),
-    };
-    let mut excluded: Vec<(usize, usize)> = cal
-        .residuals
-        .outlier_points
-        .iter()
-        .filter_map(|(p, t)| Some((*pose_index.get(p.as_str())?, ds.targets.iter().position(|x| x == t)?)))
-        .collect();
-    excluded.sort_unstable();
+    // The points the calibration rejected, in (pose, target) order.
+    let excluded: Vec<(usize, usize)> = cal.residuals.points.iter().filter(|p| p.3).map(|p| (p.0, p.1)).collect();
     match register_nominal_least_squares(robot, ds, &qs, &excluded) {
         Ok(r) => {
             cal.nominal_rms = Some(r.rms);

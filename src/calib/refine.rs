@@ -13,11 +13,14 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::fit::residuals::{RotatedPoint, SlidPoint};
 use crate::geom::{AxisLine, Vec3};
-use crate::kin::{Chain, Joint, JointKind};
+use crate::kin::JointKind;
 use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
 
 use super::chain_cost::ChainPoint;
 use super::kernel::SweepKernel;
+
+mod outliers;
+use outliers::{all_norms, refit_pose_values, robust_sigma, select_outliers};
 
 /// Median of ‖r‖ for r ~ N(0, I₃): √(χ²₃ median) = √2.36597.
 pub const CHI3_MEDIAN: f64 = 1.538_170;
@@ -153,9 +156,10 @@ impl Built {
     }
 
     /// The covariance at the last solve; `generic` rebuilds the same problem
-    /// with evaluable residual blocks (needed only for an ill-conditioned fit).
-    fn covariance(&self, opts: &CovarianceOptions, generic: nlls::Generic<'_>) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), Some(generic), opts)
+    /// with evaluable residual blocks (needed only when this one declares
+    /// structure only, and then only for an ill-conditioned fit).
+    fn covariance(&self, opts: &CovarianceOptions, generic: Option<nlls::Generic<'_>>) -> Result<Covariance> {
+        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), generic, opts)
     }
 }
 
@@ -288,227 +292,6 @@ fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
     }
 }
 
-/// Whitened and raw (mm) residual norms of every point of the scope at
-/// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
-/// that makes the median of fitted residuals an unbiased scale.
-fn all_norms(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
-    // Straight from the model (no nlls problem is built): the same residuals
-    // as `build`'s, prediction − measurement, whitened in place.
-    let readings = uses_readings(ds, scope);
-    let chain = Chain { joints: est.lines.iter().zip(&robot.joints).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
-    let mut norms = Vec::with_capacity(ds.point_count());
-    let mut free_values = 0usize;
-    let mut seen = vec![false; est.targets.len()];
-    for pi in poses_in(ds, scope) {
-        let pose = &ds.poses[pi];
-        let first = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
-        let j = pose.joint.saturating_sub(1);
-        if !readings && !first {
-            free_values += 1;
-        }
-        let m = readings.then(|| chain.forward(&est.thetas[pi]));
-        for (t, pt) in pose.points.iter().enumerate() {
-            let Some(pt) = pt else { continue };
-            seen[t] = true;
-            let pred = match &m {
-                Some(m) => (m * nalgebra::Point3::from(est.targets[t])).coords,
-                None => {
-                    let th = if first { 0.0 } else { est.thetas[pi][j] };
-                    let l = &est.lines[j];
-                    match robot.joints[j] {
-                        JointKind::Revolute => crate::geom::rodrigues(&l.dir, th) * (est.targets[t] - l.point) + l.point,
-                        JointKind::Prismatic => est.targets[t] + l.dir * th,
-                    }
-                }
-            };
-            let e = pred - pt.pos;
-            let mut w = [e.x, e.y, e.z];
-            wt.at(pi, t).apply_to(&mut w);
-            norms.push((pi, t, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(), e.norm()));
-        }
-    }
-    let axis_dof = |j: usize| if robot.joints[j] == JointKind::Revolute { 4 } else { 2 };
-    let axes: usize = match scope {
-        Scope::Sweep(si) => axis_dof(ds.sweeps[si].joint - 1),
-        Scope::Chain => (0..robot.joints.len()).map(axis_dof).sum(),
-    };
-    let p = (axes + 3 * seen.iter().filter(|s| **s).count() + free_values) as f64;
-    let m = 3.0 * norms.len() as f64;
-    (norms, if m > p { (m / (m - p)).sqrt() } else { 1.0 })
-}
-
-/// Re-fits every estimated joint value (pose angle or displacement) to its
-/// pose's points not in `excluded` (all of them if none is left), by
-/// Gauss–Newton on that one value with the globals held: the outlier tests
-/// then judge each pose at its own best angle, whatever the previous stage
-/// left behind.
-fn refit_pose_values(ds: &Dataset, robot: &Robot, wt: &Weights, est: &mut Estimate, scope: Scope, excluded: &[(usize, usize)]) {
-    if uses_readings(ds, scope) {
-        return;
-    }
-    let mut pts: Vec<usize> = Vec::new();
-    for pi in poses_in(ds, scope) {
-        let pose = &ds.poses[pi];
-        if pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi) {
-            continue;
-        }
-        let j = pose.joint - 1;
-        let line = est.lines[j];
-        let revolute = robot.joints[j] == JointKind::Revolute;
-        pts.clear();
-        pts.extend((0..pose.points.len()).filter(|&t| pose.points[t].is_some() && excluded.binary_search(&(pi, t)).is_err()));
-        if pts.is_empty() {
-            pts.extend((0..pose.points.len()).filter(|&t| pose.points[t].is_some()));
-        }
-        let mut th = est.thetas[pi][j];
-        for _ in 0..10 {
-            let (mut jtj, mut jtr) = (0.0, 0.0);
-            let (sn, cs) = th.sin_cos();
-            let rot = crate::fit::residuals::rodrigues_sc(&line.dir, sn, cs);
-            for &t in &pts {
-                let m = pose.points[t].expect("point").pos;
-                let (r, d) = if revolute {
-                    let x = rot * (est.targets[t] - line.point) + line.point;
-                    (x - m, line.dir.cross(&(x - line.point)))
-                } else {
-                    (est.targets[t] + line.dir * th - m, line.dir)
-                };
-                let w = wt.at(pi, t);
-                let (mut r, mut d) = ([r.x, r.y, r.z], [d.x, d.y, d.z]);
-                w.apply_to(&mut r);
-                w.apply_to(&mut d);
-                jtj += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                jtr += d[0] * r[0] + d[1] * r[1] + d[2] * r[2];
-            }
-            if jtj <= 1e-300 {
-                break;
-            }
-            let step = jtr / jtj;
-            th -= step;
-            // 1e-13 rad moves a point 1 m from the axis by 0.1 nm
-            if step.abs() < 1e-13 {
-                break;
-            }
-        }
-        est.thetas[pi][j] = th;
-    }
-}
-
-/// Robust σ̂ of a whitened residual from fitted residual norms.
-fn robust_sigma(norms: &[(usize, usize, f64, f64)], dof_factor: f64) -> f64 {
-    (median(norms.iter().map(|x| x.2).collect()) / CHI3_MEDIAN * dof_factor).max(1e-300)
-}
-
-/// Below this (mm) no residual is called an outlier: a nanometre is far
-/// below any tracker's resolution, and above rounding at zero noise.
-const MIN_OUTLIER_MM: f64 = 1e-6;
-
-/// Outliers at `est`, in two tests (docs/theory.md §5.2):
-///
-/// (a) a point far from its own circle (its pose's angle profiled out for
-///     that point alone: immune to the pull an outlier exerts on the angle
-///     it shares with its partners), or, where the joint values are known
-///     (readings, home poses), far from its prediction;
-/// (b) in a pose with an estimated angle and no point caught by (a), the
-///     worst point if the pose's fitted residuals exceed the threshold (a
-///     purely tangential outlier, which its circle cannot show).
-fn select_outliers(
-    ds: &Dataset,
-    robot: &Robot,
-    wt: &Weights,
-    est: &Estimate,
-    scope: Scope,
-    full: &[(usize, usize, f64, f64)],
-    threshold: f64,
-) -> Vec<(usize, usize)> {
-    let readings = uses_readings(ds, scope);
-    let mut out: Vec<(usize, usize)> = Vec::new();
-    let free = |p: usize| !readings && ds.poses[p].sweep.is_none_or(|s| ds.sweeps[s].poses[0] != p);
-    for &(p, t, w, mm) in full {
-        let (w, mm) = if free(p) { circle_distance(ds, robot, wt.at(p, t), est, p, t) } else { (w, mm) };
-        if w > threshold && mm >= MIN_OUTLIER_MM {
-            out.push((p, t));
-        }
-    }
-    let mut worst: Vec<(usize, usize, f64)> = Vec::new();
-    for &(p, t, w, mm) in full {
-        if !free(p) || w <= threshold || mm < MIN_OUTLIER_MM || out.iter().any(|o| o.0 == p) {
-            continue;
-        }
-        match worst.iter_mut().find(|o| o.0 == p) {
-            Some(o) if w > o.2 => *o = (p, t, w),
-            Some(_) => {}
-            None => worst.push((p, t, w)),
-        }
-    }
-    out.extend(worst.into_iter().map(|o| (o.0, o.1)));
-    out.sort_unstable();
-    out
-}
-
-/// Distance (whitened, mm) of a point from the circle (revolute) or line
-/// (prismatic) its target traces about its sweep's axis, the position on the
-/// circle chosen in the whitened metric (with an anisotropic tracker the
-/// Euclidean foot would leak across-beam noise into the precise range).
-fn circle_distance(ds: &Dataset, robot: &Robot, w: &Whitening, est: &Estimate, p: usize, t: usize) -> (f64, f64) {
-    let pose = &ds.poses[p];
-    let j = pose.joint - 1;
-    let pt = pose.points[t].expect("point");
-    let l = &est.lines[j];
-    let tg = est.targets[t];
-    // Isotropic weights: the Euclidean foot is the whitened one.
-    let isotropic = matches!(w, Whitening::None | Whitening::Sigma(_));
-    let wv = |v: Vec3| -> Vec3 {
-        let mut a = [v.x, v.y, v.z];
-        w.apply_to(&mut a);
-        Vec3::new(a[0], a[1], a[2])
-    };
-    let closest = match robot.joints[j] {
-        JointKind::Revolute => {
-            let c0 = l.foot(&tg);
-            let rho = (tg - c0).norm();
-            let (u, v) = crate::geom::tangent_basis(&l.dir);
-            let mp = pt.pos - c0;
-            let mut th = mp.dot(&v).atan2(mp.dot(&u));
-            // Gauss–Newton on the one angle in the whitened metric.
-            for _ in 0..if isotropic { 0 } else { 8 } {
-                let c = c0 + (u * th.cos() + v * th.sin()) * rho;
-                let dc = (v * th.cos() - u * th.sin()) * rho;
-                let (r, jw) = (wv(pt.pos - c), wv(dc));
-                let den = jw.norm_squared();
-                if den < 1e-300 {
-                    break;
-                }
-                let step = jw.dot(&r) / den;
-                th += step;
-                if step.abs() < 1e-14 {
-                    break;
-                }
-            }
-            c0 + (u * th.cos() + v * th.sin()) * rho
-        }
-        JointKind::Prismatic => {
-            let wn = wv(l.dir);
-            tg + l.dir * (wn.dot(&wv(pt.pos - tg)) / wn.norm_squared().max(1e-300))
-        }
-    };
-    let e = pt.pos - closest;
-    (wv(e).norm(), e.norm())
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
 /// Robust refinement from `seed` (module doc).
 pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: &RefineOptions) -> Result<Refined> {
     let mut est = seed.clone();
@@ -571,7 +354,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     }
     let b = last.expect("at least one round");
     let generic = || build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, true).problem;
-    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default(), &generic)? } else { Covariance::empty() };
+    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default(), Some(&generic))? } else { Covariance::empty() };
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
@@ -624,15 +407,14 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
     let wt = Weights::new(ds, robot, scope);
     let b = build(ds, robot, &wt, truth, scope, &[], Loss::Trivial, true);
-    let cov =
-        b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() }, &|| Problem::new())?;
+    let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() }, None)?;
     Ok((cov, b.axis_blocks))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nlls::normal_for_test;
+    use crate::nlls::assert_kernel_matches;
     use crate::sim::{presets, simulate, Noise, SimOptions};
 
     /// The hand-written kernel gives the generic engine's cost and normal
@@ -668,15 +450,7 @@ mod tests {
                     let k = b.kernel.as_ref().expect("no readings: a kernel");
                     let x = b.problem.values.clone();
                     for schur in [true, false] {
-                        let (generic, fast) = normal_for_test(&b.problem, k, &x, schur);
-                        for (name, a, f) in generic.iter().zip(&fast).map(|((n, a), (_, f))| (n, a, f)) {
-                            let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-                            let worst = a.iter().zip(f.iter()).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-                            assert_eq!(a.len(), f.len(), "{name}");
-                            // r = Rv + c − m cancels metres down to micrometres: rounding of ε·1e3/1e-3 ≈ 2e-10
-                            // relative is the floor for two correct evaluations (a wrong term is O(1)).
-                            assert!(worst <= 1e-9 * scale, "{scope:?} {loss:?} Schur {schur} {name}: differs by {worst:e} of {scale:e}");
-                        }
+                        assert_kernel_matches(&b.problem, k, &x, schur, &format!("{scope:?} {loss:?}"));
                     }
                 }
             }
@@ -711,7 +485,7 @@ mod structure_tests {
         let generic = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true);
         assert!(structural.problem.structural && !generic.problem.structural);
         let twin = || build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true).problem;
-        let a = structural.covariance(&CovarianceOptions::default(), &twin).unwrap();
+        let a = structural.covariance(&CovarianceOptions::default(), Some(&twin)).unwrap();
         let b = nlls::covariance(&generic.problem, &CovarianceOptions::default()).unwrap();
         assert!(b.condition_number() > 1e6, "the profiled path is exercised: κ = {:e}", b.condition_number());
         for (x, y) in a.singular_values.iter().zip(&b.singular_values) {

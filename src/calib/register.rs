@@ -11,11 +11,10 @@
 use super::refine::Estimate;
 use super::{Dataset, Robot};
 use crate::error::{Error, Result};
-use crate::geom::{skew, Mat3, Motion, Vec3};
+use crate::geom::{Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
 use crate::nlls::{
-    add_runs3, apply_loss3, mirror_upper, solve_with, CostFunction, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run,
-    Slot, Values,
+    add_runs3, apply_loss3, mirror_upper, solve_with, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run, Slot, Values,
 };
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
@@ -70,76 +69,27 @@ impl Registration {
     }
 }
 
-/// One point's residual `R · F · t_f + b − m` as an nlls cost function: the
-/// reference the [`RegisterKernel`] is tested against (the solves themselves
-/// go through the kernel).
-struct RegisterPoint {
-    /// `base_from_flange` as a rotation matrix and a translation, precomputed.
-    flange_rot: Mat3,
-    flange_t: Vec3,
-    measured: Vec3,
+/// A motion as its rotation matrix and translation.
+fn flange_parts(m: &Motion) -> (Mat3, Vec3) {
+    (m.rotation.to_rotation_matrix().into_inner(), m.translation.vector)
 }
 
-impl RegisterPoint {
-    fn new(base_from_flange: &Motion, measured: Vec3) -> RegisterPoint {
-        RegisterPoint {
-            flange_rot: base_from_flange.rotation.to_rotation_matrix().into_inner(),
-            flange_t: base_from_flange.translation.vector,
-            measured,
-        }
-    }
-}
-
-impl CostFunction for RegisterPoint {
-    fn num_residuals(&self) -> usize {
-        3
-    }
-
-    fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
-        let (w, v) = (p[0][0], Vec3::new(p[0][1], p[0][2], p[0][3]));
-        let q = UnitQuaternion::new_normalize(Quaternion::new(w, v.x, v.y, v.z));
-        let b = Vec3::new(p[1][0], p[1][1], p[1][2]);
-        let tf = Vec3::new(p[2][0], p[2][1], p[2][2]);
-        let u = self.flange_rot * tf + self.flange_t;
-        let rq = q.to_rotation_matrix().into_inner();
-        let e = rq * u + b - self.measured;
-        r.copy_from_slice(e.as_slice());
-        if let Some(j) = jac {
-            // R u = u + 2w (v × u) + 2 v × (v × u) for a unit quaternion (w, v).
-            let dw = v.cross(&u) * 2.0;
-            let dv = -skew(&u) * (2.0 * w) + (Mat3::identity() * v.dot(&u) + v * u.transpose() - u * v.transpose() * 2.0) * 2.0;
-            for rr in 0..3 {
-                j[0][rr * 4] = dw[rr];
-                for c in 0..3 {
-                    j[0][rr * 4 + 1 + c] = dv[(rr, c)];
-                    j[1][rr * 3 + c] = if rr == c { 1.0 } else { 0.0 };
-                }
-            }
-            let m = rq * self.flange_rot;
-            for rr in 0..3 {
-                for c in 0..3 {
-                    j[2][rr * 3 + c] = m[(rr, c)];
-                }
-            }
-        }
-        true
-    }
-}
-
-/// [`RegisterPoint`] over every point, linearised by hand (nlls `Kernel`):
+/// The registration residual `R · F · t_f + b − m` over every point,
+/// linearised by hand (nlls `Kernel`; the unit test checks it against the
+/// same residual as a generic cost function):
 /// the base rotation is formed once per evaluation and `R·F` once per pose,
 /// and `∂r/∂δ_R = −R [u]× = −[Ru]× R` for the rotation's tangent `q ⊗ exp(δ)`.
-struct RegisterKernel {
+struct RegisterKernel<'a> {
     rot: usize,
     tr: usize,
     loss: Loss,
     /// Per pose: base_from_flange's rotation and translation.
-    flanges: Vec<(Mat3, Vec3)>,
+    flanges: &'a [(Mat3, Vec3)],
     /// Per point, in residual-block order: pose, measured, target block.
     points: Vec<(usize, Vec3, usize)>,
 }
 
-impl RegisterKernel {
+impl RegisterKernel<'_> {
     fn base(&self, x: &Values) -> (Mat3, Vec3) {
         let q = &x[self.rot];
         let rq = UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])).to_rotation_matrix().into_inner();
@@ -147,7 +97,7 @@ impl RegisterKernel {
     }
 }
 
-impl Kernel for RegisterKernel {
+impl Kernel for RegisterKernel<'_> {
     fn cost(&self, x: &Values) -> Option<f64> {
         let (rq, b) = self.base(x);
         let mut cost = 0.0;
@@ -232,9 +182,9 @@ struct RegisterValues {
 }
 
 /// The registration's nlls problem and kernel over every `stride`-th pose.
-struct RegisterProblem {
+struct RegisterProblem<'a> {
     problem: Problem,
-    kernel: RegisterKernel,
+    kernel: RegisterKernel<'a>,
     rot: ParamId,
     tr: ParamId,
     targets: Vec<ParamId>,
@@ -243,15 +193,16 @@ struct RegisterProblem {
     n_res: usize,
 }
 
-impl RegisterProblem {
+impl<'a> RegisterProblem<'a> {
+    /// `flanges`: every pose's base_from_flange as [`flange_parts`].
     fn new(
         ds: &Dataset,
-        flanges: &[Motion],
+        flanges: &'a [(Mat3, Vec3)],
         stride: usize,
         excluded: &[(usize, usize)],
         start: &RegisterValues,
         loss: Loss,
-    ) -> RegisterProblem {
+    ) -> RegisterProblem<'a> {
         let mut pb = Problem::new();
         let rot = pb.add_parameter_block(&start.rotation, Manifold::Rotation);
         let tr = pb.add_parameter_block(start.translation.as_slice(), Manifold::Euclidean(3));
@@ -259,16 +210,8 @@ impl RegisterProblem {
         let mut seen = vec![false; ds.targets.len()];
         let mut n_res = 0;
         pb.reserve_structure(ds.point_count() / stride + 1, 3);
-        let mut kernel = RegisterKernel {
-            rot: rot.0,
-            tr: tr.0,
-            loss,
-            flanges: Vec::with_capacity(ds.poses.len()),
-            points: Vec::with_capacity(ds.point_count() / stride + 1),
-        };
-        for (pi, (p, f)) in ds.poses.iter().zip(flanges).enumerate() {
-            let cost = RegisterPoint::new(f, Vec3::zeros());
-            kernel.flanges.push((cost.flange_rot, cost.flange_t));
+        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges, points: Vec::with_capacity(ds.point_count() / stride + 1) };
+        for (pi, p) in ds.poses.iter().enumerate() {
             if pi % stride != 0 {
                 continue;
             }
@@ -389,9 +332,10 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
     // Coarse to fine: the start is often tens of millimetres off (the poses
     // of single-joint sweeps are clustered), and the first LM steps need no
     // more than a subsample of the poses to take; every pose then polishes.
+    let parts: Vec<(Mat3, Vec3)> = flanges.iter().map(flange_parts).collect();
     let stride = ds.poses.len() / 64;
     if stride > 1 {
-        let mut coarse = RegisterProblem::new(ds, &flanges, stride, excluded, &start, loss);
+        let mut coarse = RegisterProblem::new(ds, &parts, stride, excluded, &start, loss);
         solve_with(
             &mut coarse.problem,
             Some(&coarse.kernel),
@@ -399,7 +343,7 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
         )?;
         start = coarse.values(&start);
     }
-    let mut full = RegisterProblem::new(ds, &flanges, 1, excluded, &start, loss);
+    let mut full = RegisterProblem::new(ds, &parts, 1, excluded, &start, loss);
     // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
     // the step left at that point is ~1e-5 mm (the registration serves the
     // "before" figures and a base frame, not a calibration).
@@ -430,8 +374,62 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::nlls::{normal_for_test, Whitening};
+    use crate::geom::skew;
+    use crate::nlls::{assert_kernel_matches, CostFunction, Whitening};
     use crate::sim::{presets, simulate, SimOptions};
+
+    /// One point's residual `R · F · t_f + b − m` as an nlls cost function: the
+    /// reference the `RegisterKernel` is tested against (the solves themselves
+    /// go through the kernel).
+    struct RegisterPoint {
+        /// `base_from_flange` as a rotation matrix and a translation, precomputed.
+        flange_rot: Mat3,
+        flange_t: Vec3,
+        measured: Vec3,
+    }
+
+    impl RegisterPoint {
+        fn new(base_from_flange: &Motion, measured: Vec3) -> RegisterPoint {
+            let (flange_rot, flange_t) = flange_parts(base_from_flange);
+            RegisterPoint { flange_rot, flange_t, measured }
+        }
+    }
+
+    impl CostFunction for RegisterPoint {
+        fn num_residuals(&self) -> usize {
+            3
+        }
+
+        fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
+            let (w, v) = (p[0][0], Vec3::new(p[0][1], p[0][2], p[0][3]));
+            let q = UnitQuaternion::new_normalize(Quaternion::new(w, v.x, v.y, v.z));
+            let b = Vec3::new(p[1][0], p[1][1], p[1][2]);
+            let tf = Vec3::new(p[2][0], p[2][1], p[2][2]);
+            let u = self.flange_rot * tf + self.flange_t;
+            let rq = q.to_rotation_matrix().into_inner();
+            let e = rq * u + b - self.measured;
+            r.copy_from_slice(e.as_slice());
+            if let Some(j) = jac {
+                // R u = u + 2w (v × u) + 2 v × (v × u) for a unit quaternion (w, v).
+                let dw = v.cross(&u) * 2.0;
+                let dv = -skew(&u) * (2.0 * w) + (Mat3::identity() * v.dot(&u) + v * u.transpose() - u * v.transpose() * 2.0) * 2.0;
+                for rr in 0..3 {
+                    j[0][rr * 4] = dw[rr];
+                    for c in 0..3 {
+                        j[0][rr * 4 + 1 + c] = dv[(rr, c)];
+                        j[1][rr * 3 + c] = if rr == c { 1.0 } else { 0.0 };
+                    }
+                }
+                let m = rq * self.flange_rot;
+                for rr in 0..3 {
+                    for c in 0..3 {
+                        j[2][rr * 3 + c] = m[(rr, c)];
+                    }
+                }
+            }
+            true
+        }
+    }
 
     /// The registration kernel gives the generic engine's linearisation.
     #[test]
@@ -450,27 +448,19 @@ mod tests {
         let tgt: Vec<_> = (0..3).map(|k| pb.add_parameter_block(&[10.0 * k as f64, 5.0, 80.0], Manifold::Euclidean(3))).collect();
         pb.set_constant(tgt[2], true);
         let loss = Loss::Cauchy(5.0);
-        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges: vec![], points: vec![] };
-        for (pi, p) in ds.poses.iter().enumerate() {
-            let f = chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap();
-            let cost = RegisterPoint::new(&f, Vec3::zeros());
-            kernel.flanges.push((cost.flange_rot, cost.flange_t));
+        let flanges: Vec<Motion> = ds.poses.iter().map(|p| chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap()).collect();
+        let parts: Vec<(Mat3, Vec3)> = flanges.iter().map(flange_parts).collect();
+        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges: &parts, points: vec![] };
+        for (pi, (p, f)) in ds.poses.iter().zip(&flanges).enumerate() {
             for (t, pt) in p.points.iter().enumerate() {
                 if let Some(pt) = pt {
-                    let cost = RegisterPoint::new(&f, pt.pos);
+                    let cost = RegisterPoint::new(f, pt.pos);
                     kernel.points.push((pi, pt.pos, tgt[t].0));
                     pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
                 }
             }
         }
         let x = pb.values.clone();
-        let (generic, fast) = normal_for_test(&pb, &kernel, &x, true);
-        for ((name, a), (_, f)) in generic.iter().zip(&fast) {
-            let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-            let worst = a.iter().zip(f).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
-            // r = Rv + c − m cancels metres down to micrometres: rounding of ε·1e3/1e-3 ≈ 2e-10
-            // relative is the floor for two correct evaluations (a wrong term is O(1)).
-            assert!(worst <= 1e-9 * scale, "{name}: differs by {worst:e} of {scale:e}");
-        }
+        assert_kernel_matches(&pb, &kernel, &x, true, "registration");
     }
 }

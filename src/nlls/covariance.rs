@@ -11,6 +11,7 @@
 use super::layout::{global_blocks, Layout, Slot};
 use super::normal::{linearize, normal_with, Kernel};
 use super::problem::{ParamId, Problem, Values};
+use super::schur::{mirror_upper_flat, subtract_block_upper, subtract_rank1_upper};
 use super::solver::Solved;
 use crate::error::{Error, Result};
 use crate::linalg;
@@ -106,17 +107,19 @@ pub(crate) fn covariance_with(
     opts: &CovarianceOptions,
 ) -> Result<Covariance> {
     let x = &p.values;
+    // A solve's layout and last linearisation serve when it was a Schur solve.
+    let solved = solved.filter(|s| s.layout.is_schur());
     let (own_layout, own_normal);
     let layout = match solved {
-        Some(Solved { layout, .. }) if layout.is_schur() => layout,
-        _ => {
+        Some(s) => &s.layout,
+        None => {
             own_layout = Layout::new(p, true)?;
             &own_layout
         }
     };
-    let (cost, n) = match solved {
-        Some(Solved { layout: l, last: Some((cost, n)) }) if l.is_schur() => (*cost, n),
-        _ => {
+    let (cost, n) = match solved.and_then(|s| s.last.as_ref()) {
+        Some((cost, n)) => (*cost, n),
+        None => {
             own_normal = normal_with(p, kernel, layout, x, false)
                 .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
             (own_normal.0, &own_normal.1)
@@ -133,34 +136,16 @@ pub(crate) fn covariance_with(
             // reciprocal (zero when the value is not determined at all).
             let v = n.c[n.c_off[e]];
             let inv = if v > 1e-300 { 1.0 / v } else { 0.0 };
-            let b = &n.b[n.b_off[e]..n.b_off[e] + blk.rows.len()];
-            for (li, &gi) in blk.rows.iter().enumerate() {
-                let bi = b[li] * inv;
-                let row = &mut sf[gi * ng..(gi + 1) * ng];
-                for (&gj, &bj) in blk.rows[li..].iter().zip(&b[li..]) {
-                    row[gj] -= bi * bj;
-                }
-            }
+            subtract_rank1_upper(&mut sf, ng, &blk.rows, &n.b[n.b_off[e]..n.b_off[e] + blk.rows.len()], inv);
             cinv.push(DMatrix::from_element(1, 1, inv));
             continue;
         }
         let ci = linalg::sym_pinv(&n.c_matrix(layout, e), 1e-14).0;
         let b = n.b_matrix(layout, e);
-        let upd = &b * &ci * b.transpose();
-        for (li, &gi) in blk.rows.iter().enumerate() {
-            for (lj, &gj) in blk.rows.iter().enumerate() {
-                if gj >= gi {
-                    sf[gi * ng + gj] -= upd[(li, lj)];
-                }
-            }
-        }
+        subtract_block_upper(&mut sf, ng, &blk.rows, &(&b * &ci * b.transpose()));
         cinv.push(ci);
     }
-    for r in 0..ng {
-        for c in r + 1..ng {
-            sf[c * ng + r] = sf[r * ng + c];
-        }
-    }
+    mirror_upper_flat(&mut sf, ng);
     let s = DMatrix::from_row_slice(ng, ng, &sf);
     let m: usize = p.scalar_residual_count();
     let nparams = layout.n_total();

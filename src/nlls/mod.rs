@@ -24,7 +24,7 @@ pub(crate) use layout::{Layout, Slot};
 pub use loss::Loss;
 pub use manifold::Manifold;
 #[cfg(test)]
-pub(crate) use normal::normal_for_test;
+pub(crate) use normal::assert_kernel_matches;
 pub(crate) use normal::{add_runs3, apply_loss3, mirror_upper, Kernel, Normal, Run};
 pub(crate) use problem::Values;
 pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};

@@ -86,12 +86,7 @@ pub(crate) fn add_runs3(n: &mut Normal, j: &[[f64; 3]], runs: &[Run], r: &[f64; 
 
 /// Copies `A`'s upper triangle into its lower one.
 pub(crate) fn mirror_upper(n: &mut Normal) {
-    let ng = n.ng;
-    for r in 0..ng {
-        for c in r + 1..ng {
-            n.a[c * ng + r] = n.a[r * ng + c];
-        }
-    }
+    super::schur::mirror_upper_flat(&mut n.a, n.ng);
 }
 
 /// Evaluates every residual block at `x`, applying whitening and the loss
@@ -462,20 +457,23 @@ pub(crate) fn build_normal(p: &Problem, layout: &Layout, x: &Values, parallel: b
     Some((cost, n))
 }
 
-/// Generic and kernel linearisations of one problem at `x`, named, for tests.
+/// For tests: asserts that kernel `k` gives problem `p`'s generic cost and
+/// normal equations at `x` (Schur or dense layout), every part to 1e-9 of its
+/// largest entry. `context` names the case in a failure.
 #[cfg(test)]
-#[allow(clippy::type_complexity)]
-pub(crate) fn normal_for_test(
-    p: &Problem,
-    k: &dyn Kernel,
-    x: &Values,
-    schur: bool,
-) -> (Vec<(&'static str, Vec<f64>)>, Vec<(&'static str, Vec<f64>)>) {
+pub(crate) fn assert_kernel_matches(p: &Problem, k: &dyn Kernel, x: &Values, schur: bool, context: &str) {
     let layout = Layout::new(p, schur).expect("layout");
     let named = |(cost, n): (f64, Normal), only: f64| {
         vec![("cost", vec![cost]), ("cost without Jacobians", vec![only]), ("A", n.a), ("g", n.g), ("C", n.c), ("g_e", n.ge), ("B", n.b)]
     };
     let generic = named(build_normal(p, &layout, x, false).expect("generic"), evaluate_cost(p, &layout, x, false).expect("cost"));
     let fast = named(k.normal(&layout, x).expect("kernel"), k.cost(x).expect("kernel cost"));
-    (generic, fast)
+    for ((name, a), (_, f)) in generic.iter().zip(&fast) {
+        assert_eq!(a.len(), f.len(), "{context} Schur {schur} {name}");
+        let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let worst = a.iter().zip(f).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+        // r = Rv + c − m cancels metres down to micrometres: rounding of ε·1e3/1e-3 ≈ 2e-10
+        // relative is the floor for two correct evaluations (a wrong term is O(1)).
+        assert!(worst <= 1e-9 * scale, "{context} Schur {schur} {name}: differs by {worst:e} of {scale:e}");
+    }
 }

@@ -16,6 +16,39 @@ fn small_inverse(c: &DMatrix<f64>) -> (DMatrix<f64>, bool) {
     (p, true)
 }
 
+/// `S −= (b bᵀ)·inv` on the upper triangle of the flat row-major n_G × n_G
+/// `S`, over the global rows `rows` (ascending) of one eliminated value.
+pub(crate) fn subtract_rank1_upper(s: &mut [f64], ng: usize, rows: &[usize], b: &[f64], inv: f64) {
+    for (li, &gi) in rows.iter().enumerate() {
+        let bi = b[li] * inv;
+        let row = &mut s[gi * ng..(gi + 1) * ng];
+        // rows ascend: the pairs (li, lj ≥ li) are the upper triangle
+        for (&gj, &bj) in rows[li..].iter().zip(&b[li..]) {
+            row[gj] -= bi * bj;
+        }
+    }
+}
+
+/// `S −= upd` (rows × rows, over the global rows `rows`) on S's upper triangle.
+pub(crate) fn subtract_block_upper(s: &mut [f64], ng: usize, rows: &[usize], upd: &DMatrix<f64>) {
+    for (li, &gi) in rows.iter().enumerate() {
+        for (lj, &gj) in rows.iter().enumerate() {
+            if gj >= gi {
+                s[gi * ng + gj] -= upd[(li, lj)];
+            }
+        }
+    }
+}
+
+/// Copies the upper triangle of a flat row-major n × n matrix into its lower one.
+pub(crate) fn mirror_upper_flat(s: &mut [f64], n: usize) {
+    for r in 0..n {
+        for c in r + 1..n {
+            s[c * n + r] = s[r * n + c];
+        }
+    }
+}
+
 /// The damped step: δ_G and, flat, δ_e of every eliminated block.
 pub(crate) struct Step {
     pub dg: DVector<f64>,
@@ -37,7 +70,6 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
     // C_e⁻¹ of every block, flat (same offsets as C).
     let mut cinv = vec![0.0; n.c.len()];
     let mut deficient = false;
-    let mut scaled: Vec<f64> = Vec::new();
     for (e, blk) in layout.elim.iter().enumerate() {
         let (t, co, bo, go) = (blk.t, n.c_off[e], n.b_off[e], n.ge_off[e]);
         let b = &n.b[bo..bo + blk.rows.len() * t];
@@ -50,17 +82,10 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
             let inv = 1.0 / c;
             cinv[co] = inv;
             let g = n.ge[go];
-            scaled.clear();
-            scaled.extend(b.iter().map(|v| v * inv));
-            for (li, &gi) in blk.rows.iter().enumerate() {
-                let bi = scaled[li];
-                rhs[gi] += bi * g;
-                let row = &mut sf[gi * ng..(gi + 1) * ng];
-                // rows ascend: the pairs (li, lj ≥ li) are the upper triangle
-                for (&gj, &bj) in blk.rows[li..].iter().zip(&b[li..]) {
-                    row[gj] -= bi * bj;
-                }
+            for (&gi, &bi) in blk.rows.iter().zip(b) {
+                rhs[gi] += bi * inv * g;
             }
+            subtract_rank1_upper(&mut sf, ng, &blk.rows, b, inv);
             continue;
         }
         let mut cd = n.c_matrix(layout, e);
@@ -80,19 +105,10 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
         let wg = &w * n.ge_vector(layout, e);
         for (li, &gi) in blk.rows.iter().enumerate() {
             rhs[gi] += wg[li];
-            for (lj, &gj) in blk.rows.iter().enumerate() {
-                // the upper triangle only (the lower one is mirrored from it)
-                if gj >= gi {
-                    sf[gi * ng + gj] -= upd[(li, lj)];
-                }
-            }
         }
+        subtract_block_upper(&mut sf, ng, &blk.rows, &upd);
     }
-    for r in 0..ng {
-        for c in r + 1..ng {
-            sf[c * ng + r] = sf[r * ng + c];
-        }
-    }
+    mirror_upper_flat(&mut sf, ng);
     let s = DMatrix::from_row_slice(ng, ng, &sf);
     let dg = match linalg::cholesky_solve(&s, &rhs) {
         Some(d) => d,
