@@ -191,7 +191,8 @@ fn build(
     let n = robot.joints.len();
     let readings = uses_readings(ds, scope);
     let mut problem = Problem::new();
-    let points: usize = poses_in(ds, scope).iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
+    let in_scope = poses_in(ds, scope);
+    let points: usize = in_scope.iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
     problem.reserve(n + ds.targets.len() + ds.poses.len(), if generic || readings { points } else { 0 });
     if !generic && !readings {
         problem.reserve_structure(points, 3);
@@ -211,7 +212,6 @@ fn build(
         });
     }
     // A target gets a block only where the scope sees it (else it would be a null direction).
-    let in_scope = poses_in(ds, scope);
     let target_blocks: Vec<Option<ParamId>> = est
         .targets
         .iter()
