@@ -46,23 +46,23 @@ impl W3 {
 }
 
 /// One measured point: its blocks (indices into the problem's parameter
-/// blocks, in the order the residual block lists them), whitening and loss.
+/// blocks, in the order the residual block lists them) and whitening.
 #[derive(Clone, Debug)]
 struct KPoint {
     revolute: bool,
     measured: Vec3,
     w: W3,
-    loss: Loss,
     line: usize,
     target: usize,
-    /// The joint-value block, or None with `fixed` the value.
+    /// The joint-value block, or None at the sweep's first pose (value 0).
     angle: Option<usize>,
-    fixed: f64,
 }
 
 /// The kernel of one sweep-model problem, its points in residual-block order.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub(crate) struct SweepKernel {
+    /// The loss of every point.
+    loss: Loss,
     points: Vec<KPoint>,
 }
 
@@ -71,26 +71,15 @@ pub(crate) struct SweepKernel {
 const COLS: usize = 8;
 
 impl SweepKernel {
-    pub fn with_capacity(points: usize) -> SweepKernel {
-        SweepKernel { points: Vec::with_capacity(points) }
+    pub fn new(loss: Loss, points: usize) -> SweepKernel {
+        SweepKernel { loss, points: Vec::with_capacity(points) }
     }
 
     /// Adds the point of the next residual block (block indices as given to
     /// the problem: `line` is the line (revolute) or direction (prismatic)
-    /// block, `angle` the joint-value block or None for the fixed value).
-    #[allow(clippy::too_many_arguments)]
-    pub fn push(
-        &mut self,
-        revolute: bool,
-        measured: Vec3,
-        whitening: &Whitening,
-        loss: Loss,
-        line: usize,
-        target: usize,
-        angle: Option<usize>,
-        fixed: f64,
-    ) {
-        self.points.push(KPoint { revolute, measured, w: W3::from(whitening), loss, line, target, angle, fixed });
+    /// block, `angle` the joint-value block or None for the sweep's first pose).
+    pub fn push(&mut self, revolute: bool, measured: Vec3, whitening: &Whitening, line: usize, target: usize, angle: Option<usize>) {
+        self.points.push(KPoint { revolute, measured, w: W3::from(whitening), line, target, angle });
     }
 
     /// Whitened residual and, when asked, the whitened tangent Jacobian
@@ -156,12 +145,12 @@ struct Turn {
 
 impl Turn {
     fn key(p: &KPoint, x: &Values) -> (usize, usize, u64) {
-        (p.line, p.angle.unwrap_or(usize::MAX), p.angle.map_or(p.fixed, |a| x[a][0]).to_bits())
+        (p.line, p.angle.unwrap_or(usize::MAX), p.angle.map_or(0.0, |a| x[a][0]).to_bits())
     }
 
     fn new(p: &KPoint, x: &Values, jac: bool) -> Turn {
         let xl = &x[p.line];
-        let th = p.angle.map_or(p.fixed, |a| x[a][0]);
+        let th = p.angle.map_or(0.0, |a| x[a][0]);
         let (c, n) = if p.revolute {
             (Vec3::new(xl[0], xl[1], xl[2]), Vec3::new(xl[3], xl[4], xl[5]))
         } else {
@@ -197,7 +186,7 @@ impl Kernel for SweepKernel {
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
-            cost += 0.5 * p.loss.evaluate(dot3(&r, &r))[0];
+            cost += 0.5 * self.loss.evaluate(dot3(&r, &r))[0];
         }
         Some(cost)
     }
@@ -217,7 +206,7 @@ impl Kernel for SweepKernel {
             if !r.iter().all(|v| v.is_finite()) {
                 return None;
             }
-            cost += apply_loss3(&p.loss, &mut r, &mut j);
+            cost += apply_loss3(&self.loss, &mut r, &mut j);
             // Column runs: the line's tangent (4 revolute, 2 prismatic), the target's 3,
             // and a joint value that is not eliminated (the dense solver).
             let mut runs = [Run { col: 0, off: 0, len: 0 }; 3];

@@ -224,7 +224,7 @@ fn build(
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
-    let mut kernel = SweepKernel::with_capacity(if readings { 0 } else { points });
+    let mut kernel = SweepKernel::new(loss, if readings { 0 } else { points });
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
@@ -252,7 +252,7 @@ fn build(
                 let all = [ab, tb, angle_blocks[pi].unwrap_or(ab)];
                 let blocks = &all[..if angle_blocks[pi].is_some() { 3 } else { 2 }];
                 let revolute = robot.joints[j] == JointKind::Revolute;
-                kernel.push(revolute, pt.pos, &w, loss, ab.0, tb.0, angle_blocks[pi].map(|b| b.0), 0.0);
+                kernel.push(revolute, pt.pos, &w, ab.0, tb.0, angle_blocks[pi].map(|b| b.0));
                 match robot.joints[j] {
                     _ if !generic => problem.add_residual_structure(blocks),
                     JointKind::Revolute => {
