@@ -85,9 +85,24 @@ pub struct Robot {
     pub couplings: Vec<Coupling>,
     /// Nominal standard DH (offsets at zero reading), rad / mm.
     pub nominal: Option<Vec<DhRow>>,
+    /// Joint limits (`[[limits]]`), physical values, rad / mm; indexed by
+    /// 0-based joint (empty, or one entry per joint). See [`Robot::limit`].
+    pub limits: Vec<Option<JointLimit>>,
+}
+
+/// A joint's range of physical values (rad / mm), `min < max`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointLimit {
+    pub min: f64,
+    pub max: f64,
 }
 
 impl Robot {
+    /// The limit of 0-based joint `j`, if the robot file gives one.
+    pub fn limit(&self, j: usize) -> Option<JointLimit> {
+        self.limits.get(j).copied().flatten()
+    }
+
     /// Physical joint values from controller readings in internal units.
     pub fn apply_coupling(&self, reading: &[f64]) -> Vec<f64> {
         let mut q = reading.to_vec();

@@ -1,7 +1,7 @@
 //! Robot file (TOML, INTERFACE.md "Robot file").
 
 use super::text::{line_of_offset, read_text};
-use crate::calib::{Coupling, LengthUnit, Robot, TrackerModel};
+use crate::calib::{Coupling, JointLimit, LengthUnit, Robot, TrackerModel};
 use crate::error::{Error, Result};
 use crate::kin::{DhRow, JointKind};
 use serde::Deserialize;
@@ -18,6 +18,15 @@ struct RawRobot {
     tracker: Option<RawTracker>,
     coupling: Option<Vec<RawCoupling>>,
     nominal: Option<Vec<RawDh>>,
+    limits: Option<Vec<RawLimit>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLimit {
+    joint: usize,
+    min: f64,
+    max: f64,
 }
 
 #[derive(Deserialize)]
@@ -105,7 +114,25 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
         tracker: None,
         couplings,
         nominal: None,
+        limits: vec![],
     };
+    if let Some(ls) = raw.limits {
+        let mut limits = vec![None; n];
+        for l in ls {
+            if l.joint < 1 || l.joint > n {
+                return Err(bad("[[limits]]", format!("[[limits]] joint = {}: joints are 1..{n}", l.joint)));
+            }
+            if !(l.min.is_finite() && l.max.is_finite() && l.min < l.max) {
+                return Err(bad("[[limits]]", format!("[[limits]] joint = {}: min and max must be finite with min < max", l.joint)));
+            }
+            if limits[l.joint - 1].is_some() {
+                return Err(bad("[[limits]]", format!("[[limits]] joint = {} is given twice", l.joint)));
+            }
+            let k = joints[l.joint - 1];
+            limits[l.joint - 1] = Some(JointLimit { min: k.value_from_file(l.min, s), max: k.value_from_file(l.max, s) });
+        }
+        robot.limits = limits;
+    }
     if let Some(h) = raw.home_q {
         if h.len() != n {
             return Err(bad("home_q", format!("home_q has {} values for {n} joints", h.len())));
@@ -162,6 +189,18 @@ pub fn robot_to_toml(r: &Robot) -> String {
     }
     for c in &r.couplings {
         let _ = writeln!(t, "\n[[coupling]]\njoint = {}\nwith = {}\nfactor = {}", c.joint + 1, c.with + 1, c.factor);
+    }
+    for (j, l) in r.limits.iter().enumerate() {
+        if let Some(l) = l {
+            let k = r.joints[j];
+            let _ = writeln!(
+                t,
+                "\n[[limits]]\njoint = {}\nmin = {}\nmax = {}",
+                j + 1,
+                clean(k.value_to_file(l.min, s)),
+                clean(k.value_to_file(l.max, s))
+            );
+        }
     }
     if let Some(rows) = &r.nominal {
         for row in rows {
