@@ -135,10 +135,20 @@ fn write_outputs(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize, out: &Path
     Ok(())
 }
 
-/// Mean over axes of (error RMS, bound) for a grid point and estimator.
-fn mean_dir(a: &Agg, n: usize) -> (f64, f64) {
+/// Mean over axes of (error RMS, bound, half-width of its 95 % Monte Carlo
+/// interval). The half-width is the mean of the axes' half-widths: exact when
+/// the axes' errors are fully correlated, an over-estimate otherwise.
+fn mean_dir(a: &Agg, n: usize) -> (f64, f64, f64) {
     let n = n.min(a.dir2.len()).max(1);
-    ((0..n).map(|j| a.dir_rms(j)).sum::<f64>() / n as f64, (0..n).map(|j| a.dir_bound(j)).sum::<f64>() / n as f64)
+    let half = (0..n).map(|j| {
+        let (lo, hi) = a.dir_rms_ci95(j);
+        0.5 * (hi - lo)
+    });
+    (
+        (0..n).map(|j| a.dir_rms(j)).sum::<f64>() / n as f64,
+        (0..n).map(|j| a.dir_bound(j)).sum::<f64>() / n as f64,
+        half.sum::<f64>() / n as f64,
+    )
 }
 
 fn plots(cfg: &StudyConfig, aggs: &[Vec<Agg>], n: usize) -> Vec<(String, String)> {
@@ -161,40 +171,52 @@ fn plots(cfg: &StudyConfig, aggs: &[Vec<Agg>], n: usize) -> Vec<(String, String)
             && a.readings == b.readings
     };
     for (key, label, f) in [
-        ("sigma", "noise σ (mm)", (|p: &axcal::sim::study::Point| p.sigma()) as fn(&axcal::sim::study::Point) -> f64),
+        ("sigma", "noise σ per coordinate (mm)", (|p: &axcal::sim::study::Point| p.sigma()) as fn(&axcal::sim::study::Point) -> f64),
         ("range", "sweep range (deg)", |p| p.range_deg),
-        ("poses", "poses per sweep", |p| p.poses as f64),
+        ("poses", "poses per sweep (count)", |p| p.poses as f64),
     ] {
         if !varies(&|p| f(p)) {
             continue;
         }
         let base = &points[0];
         let idx: Vec<usize> = (0..points.len()).filter(|&g| others_same(&points[g], base, key)).collect();
+        let trials = cfg.trials;
         let mut c = if key == "sigma" {
-            Chart::new("direction error vs noise (mean over axes)", label, "direction error RMS (µrad)")
+            Chart::new(
+                &format!("direction error vs noise ({trials} trials per point)"),
+                label,
+                "direction error RMS, mean over axes (µrad)",
+            )
         } else {
-            Chart::new(&format!("ratio to the Cramér–Rao bound vs {label}"), label, "RMS error / bound (mean over axes)")
+            Chart::new(
+                &format!("error / Cramér–Rao bound vs {} ({trials} trials per point)", label.split(" (").next().unwrap_or(label)),
+                label,
+                "RMS error / Cramér–Rao bound (ratio), mean over axes",
+            )
         };
-        if key == "sigma" {
-            c.xlog = true;
-            c.ylog = true;
-        }
+        c.width = 720.0;
+        c.height = 440.0;
+        c.dodge = true;
+        c.y.log = true;
+        c.x.log = key != "range";
+        c.x.values = idx.iter().map(|&g| f(&points[g])).collect();
         for (k, m) in methods.iter().enumerate() {
-            let pts: Vec<(f64, f64)> = idx
-                .iter()
-                .map(|&g| {
-                    let (e, b) = mean_dir(&aggs[g][k], n);
-                    (f(&points[g]), if key == "sigma" { e * 1e6 } else { e / b })
-                })
-                .collect();
-            c.add(m.name(), pts, Style::LinePoints);
+            let mut pts = Vec::new();
+            let mut err = Vec::new();
+            for &g in &idx {
+                let (e, b, half) = mean_dir(&aggs[g][k], n);
+                let scale = if key == "sigma" { 1e6 } else { 1.0 / b };
+                pts.push((f(&points[g]), e * scale));
+                err.push(half.is_finite().then_some(((e - half) * scale, (e + half) * scale)));
+            }
+            c.add(m.name(), pts, Style::LinePoints).err = err;
         }
         if key == "sigma" {
             let pts: Vec<(f64, f64)> = idx.iter().map(|&g| (f(&points[g]), mean_dir(&aggs[g][0], n).1 * 1e6)).collect();
             c.add("Cramér–Rao bound", pts, Style::Dashed);
         } else {
             let pts: Vec<(f64, f64)> = idx.iter().map(|&g| (f(&points[g]), 1.0)).collect();
-            c.add("bound", pts, Style::Dashed);
+            c.add("bound (ratio 1)", pts, Style::Dashed);
         }
         out.push((format!("study_vs_{key}.svg"), c.render()));
     }

@@ -82,13 +82,18 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>) -> Repor
         let pts = v["points"].as_array().cloned().unwrap_or_default();
         let after: Vec<f64> = pts.iter().filter_map(|p| p["after"].as_f64()).collect();
         let before: Vec<f64> = pts.iter().filter_map(|p| p["before"].as_f64()).collect();
-        let mut samples: Vec<(&str, &[f64])> = vec![("after calibration", &after)];
+        plots.push((
+            "verify_histogram_after.svg".into(),
+            histogram("verification: errors after calibration", &format!("|error| ({u})"), "after", &after, 40, "#0072B2"),
+        ));
         if !before.is_empty() {
-            samples.push(("before (registered nominal)", &before));
+            plots.push((
+                "verify_histogram_before.svg".into(),
+                histogram("verification: errors before (registered nominal)", &format!("|error| ({u})"), "before", &before, 40, "#D55E00"),
+            ));
         }
-        plots.push(("verify_histogram.svg".into(), histogram("verification: point errors", &format!("|error| ({u})"), &samples, 20)));
         let mut c = Chart::new("verification: error per held-out point", "point", &format!("|error| ({u})"));
-        c.ylog = true;
+        c.y.log = true;
         c.add("after", after.iter().enumerate().map(|(i, e)| (i as f64, *e)).collect(), Style::Points);
         if !before.is_empty() {
             c.add("before", before.iter().enumerate().map(|(i, e)| (i as f64, *e)).collect(), Style::Points);
@@ -100,7 +105,7 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>) -> Repor
     }
     if let Some(id) = &r.identifiability {
         let mut c = Chart::new("singular values of the whitened Jacobian", "index", "singular value");
-        c.ylog = true;
+        c.y.log = true;
         c.add("σ_i", id.singular_values.iter().enumerate().map(|(i, v)| ((i + 1) as f64, *v)).collect(), Style::LinePoints);
         plots.push(("singular_values.svg".into(), c.render()));
     }

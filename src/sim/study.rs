@@ -299,6 +299,23 @@ impl Agg {
         }
         f64::NAN
     }
+    /// 95 % Monte Carlo interval of `dir_rms(j)`: the mean of e² over the K
+    /// trials has standard error √((m₄ − m₂²)/K), m₄ the fourth moment taken
+    /// from the error histogram (bins 1.2 % wide, so m₄ to about 5 %), carried
+    /// through the square root by the delta method (±1.96 SE).
+    pub fn dir_rms_ci95(&self, j: usize) -> (f64, f64) {
+        let k = self.ok();
+        let m2 = self.dir2[j] / k;
+        let n: u64 = self.hdir[j].values().sum();
+        if n == 0 || m2 <= 0.0 {
+            return (f64::NAN, f64::NAN);
+        }
+        let m4 = self.hdir[j].iter().map(|(b, c)| *c as f64 * bin_value(*b).powi(4)).sum::<f64>() / n as f64;
+        let se = ((m4 - m2 * m2).max(0.0) / k).sqrt();
+        let rms = m2.sqrt();
+        let half = 1.96 * se / (2.0 * rms);
+        ((rms - half).max(0.0), rms + half)
+    }
     pub fn dir_p95(&self, j: usize) -> f64 {
         Self::p95(&self.hdir[j])
     }
