@@ -33,7 +33,14 @@ fn report_is_written_and_renders_in_chromium() {
     let o = axcal(&["report", "--result", r.to_str().unwrap(), "--verify", v.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
-    for f in ["residuals_sweep_1.svg", "polar_sweep_2.svg", "verify_histogram_after.svg", "verify_histogram_before.svg", "verify_points.svg", "singular_values.svg"] {
+    for f in [
+        "residuals_sweep_1.svg",
+        "polar_sweep_2.svg",
+        "verify_histogram_after.svg",
+        "verify_histogram_before.svg",
+        "verify_points.svg",
+        "singular_values.svg",
+    ] {
         let svg = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
         assert!(html.contains(&format!("id=\"{f}\"")), "{f} inlined");
