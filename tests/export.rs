@@ -5,7 +5,7 @@ use common::{axcal, fixture, identify_example};
 
 use axcal::calib::{identify, IdentifyOptions};
 use axcal::geom::{rotation_about_line, Motion, Vec3};
-use axcal::io::to_urdf;
+use axcal::io::{to_urdf, UrdfSpec};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{Point3, Translation3};
 
@@ -67,7 +67,13 @@ fn urdf_round_trip() {
         let frame =
             Motion::from_parts(Translation3::new(-2000.0, 300.0, 100.0), nalgebra::UnitQuaternion::from_euler_angles(0.1, -0.2, 0.7));
         for export in [Motion::identity(), frame] {
-            let u = to_urdf("r", &cal.chain, &cal.targets, &export);
+            let moved = axcal::kin::Chain {
+                joints: cal.chain.joints.iter().map(|j| axcal::kin::Joint { kind: j.kind, line: j.line.transformed(&export) }).collect(),
+            };
+            let targets: Vec<(String, Vec3)> = cal.targets.iter().map(|(n, t)| (n.clone(), (export * Point3::from(*t)).coords)).collect();
+            let limits = vec![Some(axcal::calib::JointLimit { min: -1000.0, max: 1000.0 }); robot.joints.len()];
+            let spec = UrdfSpec { name: "r", chain: &moved, targets: &targets, limits: &limits, tracker: None, frame_note: "test" };
+            let u = to_urdf(&spec).unwrap();
             let joints = parse(&u);
             for k in 0..20 {
                 let theta: Vec<f64> = (0..robot.joints.len()).map(|j| ((k * 7 + j * 3) % 11) as f64 * 0.13 - 0.6).collect();
@@ -135,6 +141,7 @@ fn verify_compensate_and_urdf_from_the_cli() {
         let o = axcal(&["convert", "--from", r, "--to", "urdf", "--frame", frame, "--robot", &fixture("example/robot.toml")]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(String::from_utf8_lossy(&o.stdout).matches("type=\"continuous\"").count(), 6);
+        // (tests/urdf.rs checks these exports against verify)
     }
     let o = axcal(&["convert", "--from", r, "--to", "dh", "--format", "csv"]);
     let s = String::from_utf8_lossy(&o.stdout);

@@ -1,6 +1,9 @@
 use super::check_not_input;
 use axcal::error::{Error, Result};
-use axcal::io::{read_result, write_atomic, ResultFile};
+use axcal::geom::{Motion, Vec3};
+use axcal::io::{align_chains, at_zero_reading, read_result, read_urdf, to_urdf, update_urdf, write_atomic, ResultFile, UrdfSpec};
+use axcal::kin::{Chain, Joint};
+use nalgebra::Point3;
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -25,9 +28,19 @@ pub struct Args {
     /// registration stored in the result; needs --robot).
     #[arg(long, default_value = "tracker")]
     frame: String,
-    /// Robot file, for --frame base.
+    /// Robot file: for --frame base (its nominal model), URDF joint limits
+    /// ([[limits]]) and --update.
     #[arg(long)]
     robot: Option<PathBuf>,
+    /// For --to urdf: write the calibrated kinematics into this nominal URDF
+    /// (its links, visuals, inertias and names kept; only the movable joints'
+    /// origins change). Implies --frame base; needs --robot.
+    #[arg(long)]
+    update: Option<PathBuf>,
+    /// For --update: the URDF link the chain ends at (default: the leaf with
+    /// the most movable joints).
+    #[arg(long)]
+    tip: Option<String>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -42,24 +55,7 @@ pub fn run(a: Args) -> Result<()> {
         "json" => axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
         "dh" => dh_table(&r, csv),
         "mdh" => mdh_table(&r, csv),
-        "urdf" => {
-            let export_from_tracker = match a.frame.as_str() {
-                "tracker" => axcal::geom::Motion::identity(),
-                "base" => {
-                    let rp =
-                        a.robot.as_ref().ok_or_else(|| Error::Options("--frame base needs --robot R.toml (the nominal model)".into()))?;
-                    let robot = axcal::io::read_robot(rp)?;
-                    r.registration(&robot)
-                        .ok_or_else(|| {
-                            Error::input(&a.from, None, "the result holds no nominal registration: --frame base is not available")
-                        })?
-                        .tracker_from_base
-                        .inverse()
-                }
-                other => return Err(Error::Options(format!("--frame '{other}': use tracker or base"))),
-            };
-            axcal::io::to_urdf("axcal_calibrated", &r.chain(), &r.target_list(), &export_from_tracker)
-        }
+        "urdf" => urdf(&a, &r)?,
         other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, urdf or json"))),
     };
     match a.out {
@@ -72,6 +68,64 @@ pub fn run(a: Args) -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn urdf(a: &Args, r: &ResultFile) -> Result<String> {
+    let robot = a.robot.as_ref().map(|p| axcal::io::read_robot(p)).transpose()?;
+    let (chain0, targets0) = at_zero_reading(&r.model());
+    let base_from_tracker = || -> Result<Motion> {
+        let robot =
+            robot.as_ref().ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
+        Ok(r.registration(robot)
+            .ok_or_else(|| Error::input(&a.from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): the base frame is not available"))?
+            .tracker_from_base
+            .inverse())
+    };
+    let in_frame = |m: &Motion| -> (Chain, Vec<(String, Vec3)>) {
+        let c = Chain { joints: chain0.joints.iter().map(|j| Joint { kind: j.kind, line: j.line.transformed(m) }).collect() };
+        (c, targets0.iter().map(|(n, t)| (n.clone(), (m * Point3::from(*t)).coords)).collect())
+    };
+    if let Some(up) = &a.update {
+        if a.frame != "base" && a.frame != "tracker" {
+            return Err(Error::Options(format!("--frame '{}': use tracker or base", a.frame)));
+        }
+        let robot = robot.as_ref().ok_or_else(|| Error::Options("--update needs --robot R.toml (the nominal model)".into()))?;
+        let u = read_urdf(up)?;
+        let uc = u.chain(a.tip.as_deref(), Some(&robot.joints))?;
+        let (nominal_root, _, _) = u.nominal(&uc);
+        let reg = r.registration(robot).ok_or_else(|| {
+            Error::input(&a.from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): --update needs the base frame")
+        })?;
+        // base_from_root: the URDF's nominal chain on the robot file's.
+        let (base_from_root, worst) = align_chains(&nominal_root, &reg.chain_base)
+            .ok_or_else(|| Error::Degenerate("cannot align the URDF's chain with the robot file's nominal model".into()))?;
+        if worst > axcal::io::NOMINAL_MATCH_MM {
+            return Err(Error::input(
+                up,
+                None,
+                format!("this URDF's chain {} → {} is not the robot file's nominal model (they differ by {worst:.3} mm at their axes; zero offsets, senses or lengths disagree)", uc.root, uc.tip),
+            ));
+        }
+        let root_from_tracker = base_from_root.inverse() * reg.tracker_from_base.inverse();
+        let (c, t) = in_frame(&root_from_tracker);
+        return update_urdf(&u, &uc, &c, &t, &root_from_tracker);
+    }
+    let limits = robot.as_ref().map(|r| r.limits.clone()).unwrap_or_default();
+    let (export, note, tracker) = match a.frame.as_str() {
+        "tracker" => (Motion::identity(), "the tracker frame".to_string(), None),
+        "base" => {
+            let m = base_from_tracker()?;
+            (
+                m,
+                "the robot's base frame (the nominal model's base, registered on the calibration data); link tracker = the tracker frame"
+                    .to_string(),
+                Some(m),
+            )
+        }
+        other => return Err(Error::Options(format!("--frame '{other}': use tracker or base"))),
+    };
+    let (c, t) = in_frame(&export);
+    to_urdf(&UrdfSpec { name: "axcal_calibrated", chain: &c, targets: &t, limits: &limits, tracker, frame_note: &note })
 }
 
 fn fmt_beta(b: Option<f64>) -> String {

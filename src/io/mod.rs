@@ -16,4 +16,4 @@ pub use result::{
 };
 pub use robot::{read_robot, robot_to_toml};
 pub use text::{read_text, write_atomic};
-pub use urdf::to_urdf;
+pub use urdf::{align_chains, at_zero_reading, read_urdf, to_urdf, update_urdf, Urdf, UrdfChain, UrdfJoint, UrdfSpec, NOMINAL_MATCH_MM};
