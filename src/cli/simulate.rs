@@ -1,8 +1,6 @@
-use axcal::calib::{AxisStd, Calibration, Method, Residuals, TrackerModel};
 use axcal::error::{Error, Result};
-use axcal::io::{read_robot, result_file, robot_to_toml, write_atomic, write_json_atomic, write_measurements};
-use axcal::kin::Chain;
-use axcal::sim::{presets, simulate, Noise, SimOptions};
+use axcal::io::{read_robot, robot_to_toml, truth_file, write_atomic, write_json_atomic, write_measurements, SimulateArgs};
+use axcal::sim::{presets, simulate};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -64,53 +62,28 @@ pub fn run(a: Args) -> Result<()> {
     if robot.nominal.is_none() {
         return Err(Error::input(a.robot.clone().unwrap_or_default(), None, "simulate needs a [[nominal]] DH model in the robot file"));
     }
-    if a.poses < 3 || !(1..=3).contains(&a.targets) || !(0.0..1.0).contains(&a.outliers) || a.noise < 0.0 {
-        return Err(Error::Options("need --poses >= 3, --targets 1..3, 0 <= --outliers < 1, --noise >= 0".into()));
-    }
-    let s = robot.length_unit.to_mm();
-    let noise = match (a.tracker_range, a.tracker_angle_urad) {
-        (Some(r), Some(ang)) => Noise::Tracker(TrackerModel { sigma_range: r * s, sigma_angle: ang * 1e-6 }),
-        _ => Noise::Isotropic { sigma: a.noise * s },
-    };
-    let opts = SimOptions {
+    let args = SimulateArgs {
         seed: a.seed,
-        noise,
-        outlier_fraction: a.outliers,
+        noise: a.noise,
+        tracker: a.tracker_range.zip(a.tracker_angle_urad),
+        outliers: a.outliers,
         targets: a.targets,
-        target_distance: a.target_distance * s,
-        poses_per_sweep: a.poses,
+        target_distance: a.target_distance,
+        poses: a.poses,
         range_deg: a.range_deg,
-        range_mm: a.range_p * s,
+        range_p: a.range_p,
         readings: a.readings,
-        validation_poses: a.validation,
-        ..Default::default()
+        validation: a.validation,
     };
+    let opts = args.options(&robot)?;
+    let noise = opts.noise;
     let sim = simulate(&robot, &opts);
     std::fs::create_dir_all(&a.out_dir).map_err(|source| Error::Io { path: a.out_dir.clone(), source })?;
     let comment = format!("axcal simulate --seed {} (robot '{}', noise {:?}, outliers {})", a.seed, robot.name, noise, a.outliers);
     write_atomic(&a.out_dir.join("robot.toml"), robot_to_toml(&sim.robot).as_bytes())?;
     write_atomic(&a.out_dir.join("measurements.csv"), write_measurements(&sim.dataset, &sim.robot, &comment).as_bytes())?;
     write_atomic(&a.out_dir.join("validation.csv"), write_measurements(&sim.validation, &sim.robot, &comment).as_bytes())?;
-    let t = &sim.truth;
-    let truth = Calibration {
-        method: Method::Chain,
-        chain: Chain { joints: t.chain.joints.clone() },
-        reference_q: t.reference_q.clone(),
-        targets: sim.dataset.targets.iter().cloned().zip(t.targets.iter().copied()).collect(),
-        joint_values: sim.dataset.poses.iter().map(|p| p.id.clone()).zip(t.thetas.iter().cloned()).collect(),
-        axis_std: vec![AxisStd::default(); t.chain.len()],
-        residuals: Residuals::default(),
-        sweeps: vec![],
-        warnings: vec![],
-        target_std: vec![],
-        dh_std: vec![],
-        identifiability: None,
-        sigma_hat: None,
-        nominal_rms: None,
-        registration: None,
-    };
-    let mut file = result_file(&truth, sim.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, false)?;
-    file.method = "truth".into();
+    let file = truth_file(&sim)?;
     write_json_atomic(&a.out_dir.join("truth.json"), &file)?;
     println!("wrote {} ({} points, {} validation points)", a.out_dir.display(), sim.dataset.point_count(), sim.validation.point_count());
     Ok(())

@@ -1,6 +1,6 @@
 use axcal::error::{Error, Result};
 use axcal::io::svg::{Chart, Style};
-use axcal::io::{read_robot, read_text, write_atomic, write_json_atomic};
+use axcal::io::{merge_partials, parse_partials, read_study_config, read_text, write_atomic, write_json_atomic};
 use axcal::sim::study::{merge, run, shard_trials, to_csv, to_markdown, Agg, Partials, StudyConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -37,18 +37,6 @@ enum Sub {
     },
 }
 
-fn read_config(path: &Path) -> Result<(StudyConfig, Option<axcal::calib::Robot>)> {
-    let text = read_text(path)?;
-    let cfg: StudyConfig = toml::from_str(&text)
-        .map_err(|e| Error::input(path, e.span().map(|s| 1 + text[..s.start].matches('\n').count()), e.message().trim().to_string()))?;
-    let robot = match &cfg.robot_file {
-        Some(f) => Some(read_robot(&path.parent().unwrap_or(Path::new(".")).join(f))?),
-        None => None,
-    };
-    cfg.validate().map_err(|e| Error::input(path, None, e.to_string()))?;
-    Ok((cfg, robot))
-}
-
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
     let bad = || Error::Options(format!("--shard '{s}': use I/N with 0 ≤ I < N"));
     let (i, n) = s.split_once('/').ok_or_else(bad)?;
@@ -65,7 +53,7 @@ pub fn run_cli(a: Args) -> Result<()> {
     }
     let config = a.config.ok_or_else(|| Error::Options("study needs --config STUDY.toml (or: study merge DIR...)".into()))?;
     let out = a.out.ok_or_else(|| Error::Options("study needs --out DIR".into()))?;
-    let (cfg, robot) = read_config(&config)?;
+    let (cfg, robot) = read_study_config(&config)?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
     let total = shard_trials(&cfg, shard);
     let bar = ProgressBar::new(total as u64);
@@ -104,20 +92,15 @@ fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
             .collect();
         files.sort();
         for f in files {
-            let text = read_text(&f)?;
-            parts.push(serde_json::from_str(&text).map_err(|e| Error::input(&f, Some(e.line()), format!("partials: {e}")))?);
+            parts.push(parse_partials(&read_text(&f)?, &f)?);
         }
     }
-    let cfg =
-        parts.first().and_then(|p| p.config.clone()).ok_or_else(|| Error::Options("no partials-*.json in the given folders".into()))?;
-    let same = |c: &StudyConfig| toml::to_string(c).ok() == toml::to_string(&cfg).ok();
-    if let Some(bad) = parts.iter().find(|p| p.config.as_ref().is_none_or(|c| !same(c))) {
-        return Err(Error::Options(format!("shard {}/{} belongs to another study (its configuration differs)", bad.shard.0, bad.shard.1)));
+    if parts.is_empty() {
+        return Err(Error::Options("no partials-*.json in the given folders".into()));
     }
-    let aggs = merge(&cfg, &parts)?;
+    let table = merge_partials(&parts)?;
     let out = out.map(Path::to_path_buf).unwrap_or_else(|| dirs[0].clone());
-    let n_axes = aggs.iter().flatten().map(|a| a.dir2.len()).max().unwrap_or(0);
-    write_outputs(&cfg, &aggs, n_axes, &out)
+    write_outputs(&table.config, &table.aggs, table.n_axes, &out)
 }
 
 fn write_outputs(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize, out: &Path) -> Result<()> {

@@ -23,7 +23,12 @@ use std::path::Path;
 /// assert_eq!(ds.sweeps[0].poses.len(), 3);
 /// ```
 pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
-    let text = read_text(path)?;
+    parse_measurements(&read_text(path)?, path, robot)
+}
+
+/// [`read_measurements`] on text already in memory; `path` names it in
+/// errors (the Python module checks arrays this way: one validation).
+pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Dataset> {
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
     let mut rdr = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
     // Fields are trimmed where they are read (csv's own trimming copies every record).

@@ -6,14 +6,18 @@ mod measurements;
 pub mod report;
 mod result;
 mod robot;
+mod sim;
 pub mod svg;
 mod text;
 mod urdf;
 
-pub use measurements::{read_measurements, write_measurements};
+pub use measurements::{parse_measurements, read_measurements, write_measurements};
 pub use result::{
     read_result, result_file, write_json_atomic, AxisOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, ResidualsOut, ResultFile,
 };
-pub use robot::{read_robot, robot_to_toml};
+pub use robot::{parse_robot, read_robot, robot_to_toml};
+pub use sim::{
+    merge_partials, parse_partials, parse_study_config_json, partials_json, read_study_config, truth_file, SimulateArgs, StudyTable,
+};
 pub use text::{read_text, write_atomic};
 pub use urdf::{align_chains, at_zero_reading, read_urdf, to_urdf, update_urdf, Urdf, UrdfChain, UrdfJoint, UrdfSpec, NOMINAL_MATCH_MM};

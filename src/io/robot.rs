@@ -71,12 +71,17 @@ fn key_line(text: &str, key: &str) -> Option<usize> {
 /// assert_eq!(r.home_q[1], 500.0); // mm inside
 /// ```
 pub fn read_robot(path: &Path) -> Result<Robot> {
-    let text = read_text(path)?;
-    let raw: RawRobot = toml::from_str(&text).map_err(|e| {
-        let line = e.span().map(|s| line_of_offset(&text, s.start));
+    parse_robot(&read_text(path)?, path)
+}
+
+/// [`read_robot`] on text already in memory; `path` names it in errors
+/// (the Python module builds robots from values this way).
+pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
+    let raw: RawRobot = toml::from_str(text).map_err(|e| {
+        let line = e.span().map(|s| line_of_offset(text, s.start));
         Error::input(path, line, e.message().trim().to_string())
     })?;
-    let bad = |key: &str, msg: String| Error::input(path, key_line(&text, key), msg);
+    let bad = |key: &str, msg: String| Error::input(path, key_line(text, key), msg);
     let length_unit = match raw.length_unit.as_deref().map(str::to_ascii_lowercase).as_deref() {
         None | Some("mm") => LengthUnit::Mm,
         Some("m") => LengthUnit::M,

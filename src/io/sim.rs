@@ -1,0 +1,174 @@
+//! Files of simulations and studies, in memory: the study file (TOML or
+//! the same fields as JSON), shard partials and their merge, simulation
+//! options in the robot's units, the simulator's truth as a result file.
+//! `axcal simulate`, `axcal study` and the Python module share these.
+
+use super::result::{result_file, ResultFile};
+use super::robot::read_robot;
+use super::text::{line_of_offset, read_text};
+use crate::calib::{AxisStd, Calibration, Method, Residuals, Robot, TrackerModel};
+use crate::error::{Error, Result};
+use crate::kin::Chain;
+use crate::sim::study::{merge, to_csv, to_markdown, Agg, Partials, StudyConfig};
+use crate::sim::{Noise, SimOptions, Simulation};
+use std::path::Path;
+
+/// Reads a study file; `robot_file` is read relative to the study file's folder.
+pub fn read_study_config(path: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+    let text = read_text(path)?;
+    let cfg: StudyConfig = toml::from_str(&text)
+        .map_err(|e| Error::input(path, e.span().map(|s| line_of_offset(&text, s.start)), e.message().trim().to_string()))?;
+    study_robot(cfg, path, path.parent().unwrap_or(Path::new(".")))
+}
+
+/// A study configuration given as JSON (the study file's fields; the Python
+/// module passes a dict this way); `robot_file` is read relative to `base`,
+/// `source` names the configuration in errors.
+pub fn parse_study_config_json(text: &str, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+    let cfg: StudyConfig = serde_json::from_str(text).map_err(|e| Error::input(source, None, format!("study configuration: {e}")))?;
+    study_robot(cfg, source, base)
+}
+
+fn study_robot(cfg: StudyConfig, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+    let robot = match &cfg.robot_file {
+        Some(f) => Some(read_robot(&base.join(f))?),
+        None => None,
+    };
+    cfg.validate().map_err(|e| Error::input(source, None, e.to_string()))?;
+    Ok((cfg, robot))
+}
+
+/// Parses one shard's partials (`partials*.json` as `axcal study` writes it).
+pub fn parse_partials(text: &str, path: &Path) -> Result<Partials> {
+    serde_json::from_str(text).map_err(|e| Error::input(path, Some(e.line()), format!("partials: {e}")))
+}
+
+/// The partials as `axcal study` writes them (`io::json` layout, final newline).
+pub fn partials_json(parts: &Partials) -> Result<String> {
+    super::json::to_string(parts).map(|s| s + "\n").map_err(|e| Error::Options(format!("partials: {e}")))
+}
+
+/// A study's table: the folded sums per grid point and estimator.
+pub struct StudyTable {
+    pub config: StudyConfig,
+    pub aggs: Vec<Vec<Agg>>,
+    pub n_axes: usize,
+}
+
+impl StudyTable {
+    /// `study.csv`.
+    pub fn csv(&self) -> String {
+        to_csv(&self.config, &self.aggs, self.n_axes)
+    }
+    /// `study.md`.
+    pub fn markdown(&self) -> String {
+        to_markdown(&self.config, &self.aggs, self.n_axes)
+    }
+}
+
+/// Merges the partials of one study (one unsharded run, or every shard in
+/// any order) into its table; refuses shards of different studies and
+/// missing or repeated blocks. The same bits as one unsharded run.
+pub fn merge_partials(parts: &[Partials]) -> Result<StudyTable> {
+    let cfg = parts.first().and_then(|p| p.config.clone()).ok_or_else(|| Error::Options("no partials to merge".into()))?;
+    let same = |c: &StudyConfig| toml::to_string(c).ok() == toml::to_string(&cfg).ok();
+    if let Some(bad) = parts.iter().find(|p| p.config.as_ref().is_none_or(|c| !same(c))) {
+        return Err(Error::Options(format!("shard {}/{} belongs to another study (its configuration differs)", bad.shard.0, bad.shard.1)));
+    }
+    let aggs = merge(&cfg, parts)?;
+    let n_axes = aggs.iter().flatten().map(|a| a.dir2.len()).max().unwrap_or(0);
+    Ok(StudyTable { config: cfg, aggs, n_axes })
+}
+
+/// `axcal simulate`'s options, in the robot's length unit (as on the
+/// command line); [`SimulateArgs::options`] checks them and converts.
+#[derive(Clone, Debug)]
+pub struct SimulateArgs {
+    pub seed: u64,
+    /// Isotropic noise, 1σ per coordinate.
+    pub noise: f64,
+    /// Laser-tracker noise instead: (1σ along the beam, 1σ angle µrad).
+    pub tracker: Option<(f64, f64)>,
+    pub outliers: f64,
+    pub targets: usize,
+    pub target_distance: f64,
+    pub poses: usize,
+    pub range_deg: f64,
+    /// Sweep range of prismatic joints.
+    pub range_p: f64,
+    pub readings: bool,
+    pub validation: usize,
+}
+
+impl Default for SimulateArgs {
+    fn default() -> Self {
+        SimulateArgs {
+            seed: 1,
+            noise: 0.0,
+            tracker: None,
+            outliers: 0.0,
+            targets: 2,
+            target_distance: 100.0,
+            poses: 20,
+            range_deg: 90.0,
+            range_p: 100.0,
+            readings: false,
+            validation: 20,
+        }
+    }
+}
+
+impl SimulateArgs {
+    /// The simulator's options for `robot` (internal units), or why not.
+    pub fn options(&self, robot: &Robot) -> Result<SimOptions> {
+        let a = self;
+        let finite = [a.noise, a.outliers, a.target_distance, a.range_deg, a.range_p].iter().all(|v| v.is_finite())
+            && a.tracker.is_none_or(|(r, g)| r.is_finite() && g.is_finite() && r >= 0.0 && g >= 0.0);
+        if !finite || a.poses < 3 || !(1..=3).contains(&a.targets) || !(0.0..1.0).contains(&a.outliers) || a.noise < 0.0 {
+            return Err(Error::Options("need --poses >= 3, --targets 1..3, 0 <= --outliers < 1, --noise >= 0".into()));
+        }
+        let s = robot.length_unit.to_mm();
+        let noise = match a.tracker {
+            Some((r, ang)) => Noise::Tracker(TrackerModel { sigma_range: r * s, sigma_angle: ang * 1e-6 }),
+            None => Noise::Isotropic { sigma: a.noise * s },
+        };
+        Ok(SimOptions {
+            seed: a.seed,
+            noise,
+            outlier_fraction: a.outliers,
+            targets: a.targets,
+            target_distance: a.target_distance * s,
+            poses_per_sweep: a.poses,
+            range_deg: a.range_deg,
+            range_mm: a.range_p * s,
+            readings: a.readings,
+            validation_poses: a.validation,
+            ..Default::default()
+        })
+    }
+}
+
+/// The truth of a simulation as a result file (`truth.json`, method "truth").
+pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
+    let t = &sim.truth;
+    let truth = Calibration {
+        method: Method::Chain,
+        chain: Chain { joints: t.chain.joints.clone() },
+        reference_q: t.reference_q.clone(),
+        targets: sim.dataset.targets.iter().cloned().zip(t.targets.iter().copied()).collect(),
+        joint_values: sim.dataset.poses.iter().map(|p| p.id.clone()).zip(t.thetas.iter().cloned()).collect(),
+        axis_std: vec![AxisStd::default(); t.chain.len()],
+        residuals: Residuals::default(),
+        sweeps: vec![],
+        warnings: vec![],
+        target_std: vec![],
+        dh_std: vec![],
+        identifiability: None,
+        sigma_hat: None,
+        nominal_rms: None,
+        registration: None,
+    };
+    let mut file = result_file(&truth, sim.robot.length_unit, crate::tol::PARALLEL_AXES_DEG, false)?;
+    file.method = "truth".into();
+    Ok(file)
+}
