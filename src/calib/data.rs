@@ -73,6 +73,39 @@ pub struct Coupling {
     pub factor: f64,
 }
 
+impl JointLimit {
+    pub fn contains(&self, q: f64) -> bool {
+        (self.min..=self.max).contains(&q)
+    }
+}
+
+/// A target (SMR) as mounted on the flange, for planning: its nominal
+/// position and the normal of its acceptance cone in the flange frame (the
+/// last frame of the nominal DH model at zero reading), mm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TargetSpec {
+    pub name: String,
+    pub position: Vec3,
+    /// Unit vector the SMR faces.
+    pub normal: Vec3,
+    /// Half-angle of the acceptance cone (rad).
+    pub cone: f64,
+}
+
+/// Default SMR acceptance half-angle (deg): a standard 1.5" SMR accepts ±30°.
+pub const DEFAULT_CONE_DEG: f64 = 30.0;
+
+/// The measuring cell as planning sees it (INTERFACE.md `[tracker]`
+/// `max_range`, `position_in_base` and `[[target]]`; docs/formats.md).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Cell {
+    /// The tracker's origin in the robot's nominal base frame (DH frame 0), mm.
+    pub tracker_in_base: Option<Vec3>,
+    /// The tracker's maximum range, mm.
+    pub max_range: Option<f64>,
+    pub targets: Vec<TargetSpec>,
+}
+
 /// A robot description.
 #[derive(Clone, Debug)]
 pub struct Robot {
@@ -88,6 +121,8 @@ pub struct Robot {
     /// Joint limits (`[[limits]]`), physical values, rad / mm; indexed by
     /// 0-based joint (empty, or one entry per joint). See [`Robot::limit`].
     pub limits: Vec<Option<JointLimit>>,
+    /// Tracker placement and targets for planning.
+    pub cell: Cell,
 }
 
 /// A joint's range of physical values (rad / mm), `min < max`.

@@ -15,7 +15,7 @@ pub use measurements::{parse_measurements, read_measurements, write_measurements
 pub use result::{
     read_result, result_file, write_json_atomic, AxisOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, ResidualsOut, ResultFile,
 };
-pub use robot::{parse_robot, read_robot, robot_to_toml};
+pub use robot::{parse_robot, read_robot, read_targets, robot_to_toml};
 pub use sim::{
     merge_partials, parse_partials, parse_study_config_json, partials_json, read_study_config, truth_file, SimulateArgs, StudyTable,
 };

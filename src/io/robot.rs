@@ -1,8 +1,9 @@
 //! Robot file (TOML, INTERFACE.md "Robot file").
 
 use super::text::{line_of_offset, read_text};
-use crate::calib::{Coupling, JointLimit, LengthUnit, Robot, TrackerModel};
+use crate::calib::{Cell, Coupling, JointLimit, LengthUnit, Robot, TargetSpec, TrackerModel, DEFAULT_CONE_DEG};
 use crate::error::{Error, Result};
+use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
 use serde::Deserialize;
 use std::fmt::Write as _;
@@ -19,6 +20,7 @@ struct RawRobot {
     coupling: Option<Vec<RawCoupling>>,
     nominal: Option<Vec<RawDh>>,
     limits: Option<Vec<RawLimit>>,
+    target: Option<Vec<toml::Spanned<RawTarget>>>,
 }
 
 #[derive(Deserialize)]
@@ -34,6 +36,75 @@ struct RawLimit {
 struct RawTracker {
     sigma_range: f64,
     sigma_angle_urad: f64,
+    max_range: Option<f64>,
+    position_in_base: Option<Vec<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTarget {
+    name: String,
+    position: Vec<f64>,
+    normal: Option<Vec<f64>>,
+    cone_deg: Option<f64>,
+}
+
+/// Checks one `[[target]]` table (lengths scaled by `s` to mm); `Err` is the message.
+pub(crate) fn target_spec(t: &RawTarget, s: f64) -> std::result::Result<TargetSpec, String> {
+    let name = t.name.trim();
+    if name.is_empty() || name.contains(',') {
+        return Err(format!("[[target]] name \"{}\" must be non-empty and hold no comma", t.name));
+    }
+    let vec3 = |v: &[f64], what: &str| -> std::result::Result<Vec3, String> {
+        if v.len() != 3 || !v.iter().all(|x| x.is_finite()) {
+            return Err(format!("[[target]] {name}: {what} must be three finite numbers"));
+        }
+        Ok(Vec3::new(v[0], v[1], v[2]))
+    };
+    let position = vec3(&t.position, "position")? * s;
+    let normal = match &t.normal {
+        Some(n) => vec3(n, "normal")?,
+        None => Vec3::z(),
+    };
+    if normal.norm() < 1e-9 {
+        return Err(format!("[[target]] {name}: normal is the zero vector"));
+    }
+    let cone = t.cone_deg.unwrap_or(DEFAULT_CONE_DEG);
+    if !(cone.is_finite() && cone > 0.0 && cone <= 90.0) {
+        return Err(format!("[[target]] {name}: cone_deg = {cone} must be in (0, 90]"));
+    }
+    Ok(TargetSpec { name: name.to_string(), position, normal: normal.normalize(), cone: cone.to_radians() })
+}
+
+/// Reads a targets file (`plan --targets`): `[[target]]` tables alone, lengths in `length_unit`.
+pub fn read_targets(path: &Path, unit: LengthUnit) -> Result<Vec<TargetSpec>> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct RawTargets {
+        target: Vec<toml::Spanned<RawTarget>>,
+    }
+    let text = read_text(path)?;
+    let raw: RawTargets = toml::from_str(&text).map_err(|e| {
+        let line = e.span().map(|s| line_of_offset(&text, s.start));
+        Error::input(path, line, e.message().trim().to_string())
+    })?;
+    targets_from(&raw.target, unit.to_mm(), &text, path)
+}
+
+fn targets_from(raw: &[toml::Spanned<RawTarget>], s: f64, text: &str, path: &Path) -> Result<Vec<TargetSpec>> {
+    let mut out: Vec<TargetSpec> = Vec::new();
+    for t in raw {
+        let line = Some(line_of_offset(text, t.span().start));
+        let spec = target_spec(t.get_ref(), s).map_err(|m| Error::input(path, line, m))?;
+        if out.iter().any(|o| o.name == spec.name) {
+            return Err(Error::input(path, line, format!("[[target]] {} appears twice", spec.name)));
+        }
+        out.push(spec);
+    }
+    if out.is_empty() {
+        return Err(Error::input(path, None, "no [[target]] tables".to_string()));
+    }
+    Ok(out)
 }
 
 #[derive(Deserialize)]
@@ -120,6 +191,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         couplings,
         nominal: None,
         limits: vec![],
+        cell: Cell::default(),
     };
     if let Some(ls) = raw.limits {
         let mut limits = vec![None; n];
@@ -152,6 +224,21 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
             return Err(bad("sigma_range", "[tracker] sigma_range and sigma_angle_urad must be positive numbers".into()));
         }
         robot.tracker = Some(TrackerModel { sigma_range: t.sigma_range * s, sigma_angle: t.sigma_angle_urad * 1e-6 });
+        if let Some(r) = t.max_range {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(bad("max_range", format!("[tracker] max_range = {r} must be a positive number")));
+            }
+            robot.cell.max_range = Some(r * s);
+        }
+        if let Some(p) = t.position_in_base {
+            if p.len() != 3 || !p.iter().all(|v| v.is_finite()) {
+                return Err(bad("position_in_base", "[tracker] position_in_base must be three finite numbers [x, y, z]".into()));
+            }
+            robot.cell.tracker_in_base = Some(Vec3::new(p[0], p[1], p[2]) * s);
+        }
+    }
+    if let Some(ts) = raw.target {
+        robot.cell.targets = targets_from(&ts, s, text, path)?;
     }
     if let Some(rows) = raw.nominal {
         if rows.len() != n {
@@ -191,6 +278,27 @@ pub fn robot_to_toml(r: &Robot) -> String {
     let _ = writeln!(t, "home_q = [{}]", q_out(&r.home_q).join(", "));
     if let Some(tr) = r.tracker {
         let _ = writeln!(t, "\n[tracker]\nsigma_range = {}\nsigma_angle_urad = {}", tr.sigma_range / s, tr.sigma_angle * 1e6);
+        if let Some(m) = r.cell.max_range {
+            let _ = writeln!(t, "max_range = {}", clean(m / s));
+        }
+        if let Some(p) = r.cell.tracker_in_base {
+            let _ = writeln!(t, "position_in_base = [{}, {}, {}]", clean(p.x / s), clean(p.y / s), clean(p.z / s));
+        }
+    }
+    for tg in &r.cell.targets {
+        let (p, n) = (tg.position / s, tg.normal);
+        let _ = writeln!(
+            t,
+            "\n[[target]]\nname = {:?}\nposition = [{}, {}, {}]\nnormal = [{}, {}, {}]\ncone_deg = {}",
+            tg.name,
+            clean(p.x),
+            clean(p.y),
+            clean(p.z),
+            clean(n.x),
+            clean(n.y),
+            clean(n.z),
+            clean(tg.cone.to_degrees())
+        );
     }
     for c in &r.couplings {
         let _ = writeln!(t, "\n[[coupling]]\njoint = {}\nwith = {}\nfactor = {}", c.joint + 1, c.with + 1, c.factor);

@@ -18,6 +18,7 @@ fn robot(name: &str, joints: Vec<JointKind>, home_deg_mm: &[f64], rows: Vec<DhRo
         couplings: vec![],
         nominal: Some(rows),
         limits: vec![],
+        cell: Default::default(),
     }
 }
 
