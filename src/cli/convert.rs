@@ -2,7 +2,8 @@ use super::check_not_input;
 use axcal::error::{Error, Result};
 use axcal::geom::{Motion, Vec3};
 use axcal::io::{align_chains, at_zero_reading, read_result, read_urdf, to_urdf, update_urdf, write_atomic, ResultFile, UrdfSpec};
-use axcal::kin::{Chain, Joint};
+use axcal::io::{DhOut, DhStdOut, MdhOut};
+use axcal::kin::{dh_in_base, mdh_from_dh, Chain, DhRow, DhTable, Joint};
 use nalgebra::Point3;
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -12,7 +13,9 @@ pub struct Args {
     /// Result file (JSON); only `axes` is required.
     #[arg(long)]
     from: PathBuf,
-    /// dh (standard DH), mdh (modified DH, Craig), urdf, or json (the result with every derived field).
+    /// dh (standard DH), mdh (modified DH, Craig), dh-deltas (per-joint
+    /// deltas to the nominal DH in Universal Robots' calibration.conf
+    /// convention; base frame), urdf, or json (the result with every derived field).
     #[arg(long)]
     to: String,
     /// Table format for dh/mdh: md (Markdown) or csv.
@@ -24,10 +27,16 @@ pub struct Args {
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
     #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
     parallel_deg: f64,
-    /// URDF frame: tracker, or base (the nominal model's base frame, from the
-    /// registration stored in the result; needs --robot).
+    /// Frame of every output: tracker, or base (the robot file's nominal base
+    /// frame as registered on the calibration data and stored in the result;
+    /// needs --robot). In the base frame DH/MDH tables are anchored to the base
+    /// (θ₁, d₁ measured from it) at zero joint values, with a mounting row.
     #[arg(long, default_value = "tracker")]
     frame: String,
+    /// For --to dh: print nominal, calibrated, difference and 1σ per
+    /// parameter (base frame; needs --robot with a nominal model).
+    #[arg(long)]
+    compare_nominal: bool,
     /// Robot file: for --frame base (its nominal model), URDF joint limits
     /// ([[limits]]) and --update.
     #[arg(long)]
@@ -51,12 +60,37 @@ pub fn run(a: Args) -> Result<()> {
         "csv" => true,
         other => return Err(Error::Options(format!("--format '{other}': use md or csv"))),
     };
+    if a.frame != "tracker" && a.frame != "base" {
+        return Err(Error::Options(format!("--frame '{}': use tracker or base", a.frame)));
+    }
+    let base = a.frame == "base" || a.compare_nominal || a.to == "dh-deltas";
     let text = match a.to.as_str() {
+        "json" if base => {
+            let b = BaseModel::new(&a, &r)?;
+            let (mount, dh, mdh) = b.tables(&r, a.parallel_deg)?;
+            r.base_frame = Some(axcal::io::BaseFrameOut { mounting: mount, dh, mdh, note: BASE_NOTE.into() });
+            axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n"
+        }
         "json" => axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
+        "dh" if a.compare_nominal => BaseModel::new(&a, &r)?.compare(&r, a.parallel_deg, csv)?,
+        "dh" | "mdh" if base => {
+            let b = BaseModel::new(&a, &r)?;
+            let (mount, dh, mdh) = b.tables(&r, a.parallel_deg)?;
+            let mut rb = r.clone();
+            (rb.dh, rb.mdh) = (dh, mdh);
+            let table = if a.to == "dh" { dh_table(&rb, csv) } else { mdh_table(&rb, csv) };
+            let u = &r.length_unit;
+            if csv {
+                format!("# {BASE_NOTE}\n# mounting (base_from_frame0): x,y,z {u} = {:.9},{:.9},{:.9}; roll,pitch,yaw deg = {:.9},{:.9},{:.9}\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
+            } else {
+                format!("{BASE_NOTE}\n\nMounting (base_from_frame0): xyz = ({:.6}, {:.6}, {:.6}) {u}, rpy = ({:.6}, {:.6}, {:.6}) deg\n\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
+            }
+        }
         "dh" => dh_table(&r, csv),
         "mdh" => mdh_table(&r, csv),
+        "dh-deltas" => BaseModel::new(&a, &r)?.deltas()?,
         "urdf" => urdf(&a, &r)?,
-        other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, urdf or json"))),
+        other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, dh-deltas, urdf or json"))),
     };
     match a.out {
         Some(out) => {
@@ -67,6 +101,253 @@ pub fn run(a: Args) -> Result<()> {
             print!("{text}");
             Ok(())
         }
+    }
+}
+
+const BASE_NOTE: &str = "Base frame = the robot file's nominal base, registered on the calibration data (the result's nominal_registration). DH at zero joint values (the controller's zero); frame 0: z on axis 1, origin at the foot of the base origin on axis 1, x = base x made perpendicular to axis 1; the last row is the nominal model's (the flange is not identified by target points).";
+
+/// joint, parameter, unit, nominal, calibrated, difference, 1σ
+type CompareRow = (String, String, String, f64, f64, f64, Option<f64>);
+
+/// The calibrated model in the robot's base frame at zero joint values.
+struct BaseModel {
+    robot: axcal::calib::Robot,
+    chain: Chain,
+    /// Targets at zero joint values, base frame (mm).
+    targets: Vec<(String, Vec3)>,
+}
+
+fn rpy_deg(m: &Motion) -> [f64; 3] {
+    let (r, p, y) = m.rotation.euler_angles();
+    [r.to_degrees(), p.to_degrees(), y.to_degrees()]
+}
+
+impl BaseModel {
+    fn new(a: &Args, r: &ResultFile) -> Result<BaseModel> {
+        let rp = a.robot.as_ref().ok_or_else(|| {
+            Error::Options("the base frame (--frame base, --compare-nominal, dh-deltas) needs --robot R.toml with the nominal model".into())
+        })?;
+        let robot = axcal::io::read_robot(rp)?;
+        if robot.nominal.is_none() {
+            return Err(Error::input(rp, None, "no nominal model ([[nominal]]): the base frame is the nominal model's"));
+        }
+        let reg = r.registration(&robot).ok_or_else(|| {
+            Error::input(&a.from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): the base frame is not available")
+        })?;
+        if reg.chain_base.len() != r.axes.len() {
+            return Err(Error::input(
+                rp,
+                None,
+                format!("the robot file has {} joints, the result {} axes", reg.chain_base.len(), r.axes.len()),
+            ));
+        }
+        let (c0, t0) = at_zero_reading(&r.model());
+        let m = reg.tracker_from_base.inverse();
+        let chain = Chain { joints: c0.joints.iter().map(|j| Joint { kind: j.kind, line: j.line.transformed(&m) }).collect() };
+        let targets = t0.iter().map(|(n, t)| (n.clone(), (m * Point3::from(*t)).coords)).collect();
+        Ok(BaseModel { robot, chain, targets })
+    }
+
+    fn nominal(&self) -> &[DhRow] {
+        self.robot.nominal.as_deref().expect("checked in new")
+    }
+
+    fn table(&self, parallel_deg: f64) -> Result<(Motion, DhTable)> {
+        dh_in_base(&self.chain, self.nominal(), parallel_deg)
+    }
+
+    /// 1σ of row 1's θ and d, which depend on the base frame: propagated by
+    /// central differences from axes 1 and 2's reported σ (each split equally
+    /// over its two components across the axis; the axes taken independent).
+    fn row1_std(&self, r: &ResultFile, parallel_deg: f64) -> Option<(f64, f64)> {
+        let n = self.chain.len();
+        if n < 2 {
+            return None;
+        }
+        let s = r.unit().to_mm();
+        let mut var = (0.0, 0.0);
+        let row0 = |c: &Chain| dh_in_base(c, self.nominal(), parallel_deg).ok().map(|(_, t)| (t.rows[0].theta, t.rows[0].d));
+        row0(&self.chain)?;
+        for j in 0..2 {
+            let ax = r.axes.get(j)?;
+            let sd_dir = ax.direction_std_urad? * 1e-6 / 2f64.sqrt();
+            let sd_pt = ax.point_std.unwrap_or(0.0) * s / 2f64.sqrt();
+            let l = self.chain.joints[j].line;
+            let (b1, b2) = axcal::geom::tangent_basis(&l.dir);
+            for (is_dir, e, sd) in [(true, b1, sd_dir), (true, b2, sd_dir), (false, b1, sd_pt), (false, b2, sd_pt)] {
+                if sd == 0.0 {
+                    continue;
+                }
+                let h = if is_dir { 1e-7 } else { 1e-4 };
+                let bump = |sign: f64| {
+                    let mut c = self.chain.clone();
+                    let lj = &mut c.joints[j].line;
+                    if is_dir {
+                        lj.dir = (lj.dir + e * (sign * h)).normalize();
+                    } else {
+                        lj.point += e * (sign * h);
+                    }
+                    row0(&c)
+                };
+                let (p, m) = (bump(1.0)?, bump(-1.0)?);
+                let dt = axcal::geom::wrap_pi(p.0 - m.0) / (2.0 * h);
+                let dd = (p.1 - m.1) / (2.0 * h);
+                var.0 += (dt * sd).powi(2);
+                var.1 += (dd * sd).powi(2);
+            }
+        }
+        Some((var.0.sqrt(), var.1.sqrt()))
+    }
+
+    /// Mounting, DH and MDH rows in the base frame (result units), with 1σ
+    /// where the result gives it: rows 2..n−1 and row 1's a, α are the same
+    /// geometric quantities as the tracker-frame table's (common normals
+    /// between consecutive axes), so they carry its propagated σ; row 1's θ
+    /// and d are propagated by [`BaseModel::row1_std`]; the last row is
+    /// the nominal convention (no σ).
+    fn tables(&self, r: &ResultFile, parallel_deg: f64) -> Result<(axcal::io::MountingOut, Vec<DhOut>, Vec<MdhOut>)> {
+        let s = r.unit().to_mm();
+        let (mount, t) = self.table(parallel_deg)?;
+        let n = t.rows.len();
+        let row1 = self.row1_std(r, parallel_deg);
+        let std_of = |i: usize| -> Option<DhStdOut> {
+            if i + 1 == n {
+                return None;
+            }
+            let sd = r.dh.get(i)?.std.clone()?;
+            if i == 0 {
+                let (th, d) = row1?;
+                return Some(DhStdOut { theta: th.to_degrees(), d: d / s, ..sd });
+            }
+            Some(sd)
+        };
+        let dh: Vec<DhOut> = t
+            .rows
+            .iter()
+            .enumerate()
+            .map(|(i, row)| DhOut {
+                joint: i + 1,
+                theta: row.theta.to_degrees(),
+                d: row.d / s,
+                a: row.a / s,
+                alpha: row.alpha.to_degrees(),
+                beta: row.beta.map(f64::to_degrees),
+                parallel: row.beta.is_some(),
+                std: std_of(i),
+            })
+            .collect();
+        let mdh = mdh_from_dh(&t.rows)
+            .iter()
+            .enumerate()
+            .map(|(i, row)| {
+                let std = match (dh[i].std.as_ref(), if i == 0 { None } else { dh[i - 1].std.as_ref() }) {
+                    (Some(cur), Some(prev)) => Some(DhStdOut { theta: cur.theta, d: cur.d, a: prev.a, alpha: prev.alpha, beta: prev.beta }),
+                    (Some(cur), None) if i == 0 => Some(DhStdOut { theta: cur.theta, d: cur.d, a: 0.0, alpha: 0.0, beta: None }),
+                    _ => None,
+                };
+                MdhOut {
+                    joint: i + 1,
+                    alpha: row.alpha.to_degrees(),
+                    a: row.a / s,
+                    theta: row.theta.to_degrees(),
+                    d: row.d / s,
+                    beta: row.beta.map(f64::to_degrees),
+                    parallel: row.beta.is_some(),
+                    std,
+                }
+            })
+            .collect();
+        let v = mount.translation.vector / s;
+        Ok((axcal::io::MountingOut { xyz: [v.x, v.y, v.z], rpy_deg: rpy_deg(&mount) }, dh, mdh))
+    }
+
+    /// `--compare-nominal`: per joint and parameter, nominal, calibrated,
+    /// calibrated − nominal (θ, α wrapped to ±180°) and 1σ.
+    fn compare(&self, r: &ResultFile, parallel_deg: f64, csv: bool) -> Result<String> {
+        let s = r.unit().to_mm();
+        let u = r.length_unit.clone();
+        let (mount, dh, _) = self.tables(r, parallel_deg)?;
+        let wrap = |d: f64| axcal::geom::wrap_pi(d.to_radians()).to_degrees();
+        let mut rows: Vec<CompareRow> = Vec::new();
+        for (k, nm) in ["x", "y", "z"].iter().enumerate() {
+            rows.push(("mounting".into(), (*nm).into(), u.clone(), 0.0, mount.xyz[k], mount.xyz[k], None));
+        }
+        for (k, nm) in ["roll", "pitch", "yaw"].iter().enumerate() {
+            rows.push(("mounting".into(), (*nm).into(), "deg".into(), 0.0, mount.rpy_deg[k], wrap(mount.rpy_deg[k]), None));
+        }
+        for (i, (row, nom)) in dh.iter().zip(self.nominal()).enumerate() {
+            let j = format!("{}", i + 1);
+            let sd = row.std.as_ref();
+            let (nt, nd, na, nal) = (nom.theta.to_degrees(), nom.d / s, nom.a / s, nom.alpha.to_degrees());
+            rows.push((j.clone(), "theta".into(), "deg".into(), nt, row.theta, wrap(row.theta - nt), sd.map(|x| x.theta)));
+            rows.push((j.clone(), "d".into(), u.clone(), nd, row.d, row.d - nd, sd.map(|x| x.d)));
+            rows.push((j.clone(), "a".into(), u.clone(), na, row.a, row.a - na, sd.map(|x| x.a)));
+            rows.push((j.clone(), "alpha".into(), "deg".into(), nal, row.alpha, wrap(row.alpha - nal), sd.map(|x| x.alpha)));
+            if row.beta.is_some() || nom.beta.is_some() {
+                let nb = nom.beta.unwrap_or(0.0).to_degrees();
+                let b = row.beta.unwrap_or(0.0);
+                rows.push((j.clone(), "beta".into(), "deg".into(), nb, b, b - nb, sd.and_then(|x| x.beta)));
+            }
+        }
+        let mut out = String::new();
+        if csv {
+            let _ = writeln!(out, "# {BASE_NOTE}");
+            let _ = writeln!(out, "joint,parameter,unit,nominal,calibrated,difference,std");
+            for (j, p, un, n, c, d, sd) in &rows {
+                let _ = writeln!(out, "{j},{p},{un},{n:.9},{c:.9},{d:.9},{}", sd.map_or(String::new(), |v| format!("{v:.9}")));
+            }
+        } else {
+            let _ = writeln!(out, "{BASE_NOTE}\n");
+            let _ =
+                writeln!(out, "| joint | parameter | unit | nominal | calibrated | difference | 1σ |\n|---:|---|---|---:|---:|---:|---:|");
+            for (j, p, un, n, c, d, sd) in &rows {
+                let _ = writeln!(
+                    out,
+                    "| {j} | {p} | {un} | {n:.6} | {c:.6} | {d:+.6} | {} |",
+                    sd.map_or("—".to_string(), |v| format!("{v:.6}"))
+                );
+            }
+            let _ = writeln!(out, "\n1σ propagated from the axes' covariance (row 1's θ and d from axes 1-2's σ, taken independent); — where not identified or not given.");
+        }
+        Ok(out)
+    }
+
+    /// `--to dh-deltas`: Universal Robots' calibration.conf `[mounting]`
+    /// layout (metres, radians; calibrated = nominal + delta, pure DH as UR
+    /// stores it: no Hayati β unless two axes are exactly parallel), and an
+    /// `[axcal]` section with what exact reproduction needs beyond it.
+    fn deltas(&self) -> Result<String> {
+        let (mount, t) = self.table(0.0)?;
+        let nom = self.nominal();
+        let n = t.rows.len();
+        let list = |f: &dyn Fn(usize) -> f64| -> String { (0..n).map(|i| format!("{:.17e}", f(i))).collect::<Vec<_>>().join(", ") };
+        let m = 1e-3;
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "# written by axcal {}: calibrated DH as deltas to the robot file's nominal DH, in the layout of Universal Robots'\n# calibration.conf. Per joint i (standard DH, A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha) [Ry(beta)]):\n#   theta_i = q_i + nominal theta_i + delta_theta[i], d_i = nominal d_i + delta_d[i], a_i = nominal a_i + delta_a[i],\n#   alpha_i = nominal alpha_i + delta_alpha[i]; q = physical joint values (controller's zero). Metres and radians.\n# Base frame: the nominal model's base registered on the calibration data; base_from_flange = mounting * A_1 ... A_n.\n# The last row is the nominal flange (not identified by target points): its deltas are 0.",
+            env!("CARGO_PKG_VERSION")
+        );
+        let _ = writeln!(out, "[mounting]");
+        let _ = writeln!(out, "delta_theta = [ {} ]", list(&|i| axcal::geom::wrap_pi(t.rows[i].theta - nom[i].theta)));
+        let _ = writeln!(out, "delta_a = [ {} ]", list(&|i| (t.rows[i].a - nom[i].a) * m));
+        let _ = writeln!(out, "delta_d = [ {} ]", list(&|i| (t.rows[i].d - nom[i].d) * m));
+        let _ = writeln!(out, "delta_alpha = [ {} ]", list(&|i| axcal::geom::wrap_pi(t.rows[i].alpha - nom[i].alpha)));
+        let _ =
+            writeln!(out, "\n[axcal]\n# base_from_frame0 (the mounting correction: identity when axis 1 is the base z through its origin)");
+        let tr = mount.translation.vector * m;
+        let (ro, pi, ya) = mount.rotation.euler_angles();
+        let _ = writeln!(out, "mounting_xyz = [ {:.17e}, {:.17e}, {:.17e} ]", tr.x, tr.y, tr.z);
+        let _ = writeln!(out, "mounting_rpy = [ {ro:.17e}, {pi:.17e}, {ya:.17e} ]  # R = Rz(yaw) Ry(pitch) Rx(roll)");
+        if t.rows.iter().chain(nom).any(|r| r.beta.is_some()) {
+            let _ = writeln!(out, "delta_beta = [ {} ]", list(&|i| t.rows[i].beta.unwrap_or(0.0) - nom[i].beta.unwrap_or(0.0)));
+        }
+        let flange = t.frames[n];
+        for (name, p) in &self.targets {
+            let f = (flange.inverse() * Point3::from(*p)).coords * m;
+            let _ = writeln!(out, "target.{} = [ {:.17e}, {:.17e}, {:.17e} ]  # in the flange frame", name, f.x, f.y, f.z);
+        }
+        Ok(out)
     }
 }
 

@@ -13,7 +13,8 @@ mod urdf;
 
 pub use measurements::{parse_measurements, read_measurements, write_measurements};
 pub use result::{
-    read_result, result_file, write_json_atomic, AxisOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, ResidualsOut, ResultFile,
+    read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, MountingOut,
+    ResidualsOut, ResultFile,
 };
 pub use robot::{parse_robot, read_robot, read_targets, robot_to_toml};
 pub use sim::{

@@ -160,6 +160,26 @@ pub struct ResultFile {
     /// The nominal model registered on the calibration data (for verify's "before").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nominal_registration: Option<RegistrationOut>,
+    /// DH/MDH in the base frame, written by `convert --to json --frame base` only.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_frame: Option<BaseFrameOut>,
+}
+
+/// The calibrated DH/MDH tables in the robot's base frame (`convert --to json --frame base`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct BaseFrameOut {
+    pub note: String,
+    pub mounting: MountingOut,
+    pub dh: Vec<DhOut>,
+    pub mdh: Vec<MdhOut>,
+}
+
+/// `base_from_frame0`: translation (length unit) and roll, pitch, yaw
+/// (degrees; R = Rz(yaw) Ry(pitch) Rx(roll)).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MountingOut {
+    pub xyz: [f64; 3],
+    pub rpy_deg: [f64; 3],
 }
 
 /// `tracker_from_base` of the nominal model and its targets on the flange.
@@ -387,6 +407,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
                 rms: r.rms / s,
             }
         }),
+        base_frame: None,
     };
     file.fill_derived(parallel_deg)?;
     for (row, sd) in file.dh.iter_mut().zip(&cal.dh_std) {

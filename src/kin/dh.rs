@@ -23,7 +23,7 @@
 
 use super::{Chain, Joint, JointKind};
 use crate::error::{Error, Result};
-use crate::geom::{any_perpendicular, common_normal, signed_angle, AxisLine, Motion, Vec3};
+use crate::geom::{any_perpendicular, common_normal, signed_angle, wrap_pi, AxisLine, Motion, Vec3};
 use nalgebra::{Matrix3, Point3, Rotation3, Translation3, UnitQuaternion};
 
 /// A standard DH row (radians, internal length unit). `beta` is Hayati's
@@ -93,6 +93,43 @@ fn frame(origin: Vec3, x: Vec3, z: Vec3) -> Motion {
 /// assert!((t.rows[0].alpha.to_degrees() - 90.0).abs() < 1e-9);
 /// ```
 pub fn dh_from_chain(chain: &Chain, parallel_deg: f64) -> Result<DhTable> {
+    dh_rows(chain, parallel_deg, false)
+}
+
+/// Standard DH of a chain given in a base frame (at zero joint values), the
+/// table anchored to that frame and laid out like `nominal` so the two
+/// compare row by row: frame 0 has z along axis 1, its origin at the foot of
+/// the base origin on axis 1 and x along the base x made perpendicular to
+/// axis 1 (base y where x is parallel to the axis), so θ₁ and d₁ are
+/// measured from the base frame as a nominal table's are; each later x is
+/// the common normal's (or Hayati's) direction with the sign that keeps θ
+/// within 90° of the nominal θ (the DH sign freedom: x_i → −x_i is
+/// θ_i + π, −a_i, −α_i, −β_i and θ_{i+1} − π); the last row is the nominal's
+/// (the flange is not identified by target points: its convention comes
+/// from the nominal model). Returns `base_from_frame0` (the mounting
+/// correction that makes the table exact: identity when axis 1 is the base
+/// z through its origin) and the table (frames in base coordinates).
+pub fn dh_in_base(chain: &Chain, nominal: &[DhRow], parallel_deg: f64) -> Result<(Motion, DhTable)> {
+    let n = chain.len();
+    if nominal.len() != n {
+        return Err(Error::Degenerate(format!("{} nominal rows for {n} axes", nominal.len())));
+    }
+    let mut t = dh_rows(chain, parallel_deg, true)?;
+    let flip = Motion::rotation(Vec3::z() * std::f64::consts::PI);
+    for i in 0..n.saturating_sub(1) {
+        if wrap_pi(t.rows[i].theta - nominal[i].theta).abs() > std::f64::consts::FRAC_PI_2 {
+            let r = &mut t.rows[i];
+            (r.theta, r.a, r.alpha, r.beta) = (wrap_pi(r.theta + std::f64::consts::PI), -r.a, -r.alpha, r.beta.map(|b| -b));
+            t.rows[i + 1].theta = wrap_pi(t.rows[i + 1].theta - std::f64::consts::PI);
+            t.frames[i + 1] *= flip;
+        }
+    }
+    t.rows[n - 1] = nominal[n - 1];
+    t.frames[n] = t.frames[n - 1] * dh_transform(&nominal[n - 1]);
+    Ok((t.frames[0], t))
+}
+
+fn dh_rows(chain: &Chain, parallel_deg: f64, in_base: bool) -> Result<DhTable> {
     let n = chain.len();
     if n == 0 {
         return Err(Error::Degenerate("a DH table needs at least one axis".into()));
@@ -115,17 +152,21 @@ pub fn dh_from_chain(chain: &Chain, parallel_deg: f64) -> Result<DhTable> {
         }
     }
     // Frame 0.
-    let o0 = lines[0].point;
     let z0 = lines[0].dir;
-    let x0 = if n >= 2 {
+    let (o0, x0) = if in_base {
+        let bx = Vec3::x() - z0 * z0.x;
+        let x0 = if bx.norm() > 1e-6 { bx.normalize() } else { (Vec3::y() - z0 * z0.y).normalize() };
+        (lines[0].foot(&Vec3::zeros()), x0)
+    } else if n >= 2 {
         let cn = common_normal(&lines[0], &lines[1], sin_par);
-        if cn.sin_angle > sin_par {
+        let x0 = if cn.sin_angle > sin_par {
             cn.u.expect("non-parallel")
         } else {
-            hayati_x(&lines[0], &lines[1], &o0).unwrap_or_else(|| any_perpendicular(&z0))
-        }
+            hayati_x(&lines[0], &lines[1], &lines[0].point).unwrap_or_else(|| any_perpendicular(&z0))
+        };
+        (lines[0].point, x0)
     } else {
-        any_perpendicular(&z0)
+        (lines[0].point, any_perpendicular(&z0))
     };
     let mut frames = vec![frame(o0, x0, z0)];
     let mut rows = Vec::with_capacity(n);
