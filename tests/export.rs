@@ -125,12 +125,8 @@ fn verify_compensate_and_urdf_from_the_cli() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = String::from_utf8_lossy(&o.stdout);
     assert_eq!(out.lines().count(), 3, "{out}");
-    assert!(out.lines().next().unwrap().starts_with("id,target,q1"));
-    // unreachable: refused by name
-    std::fs::write(&t, "id,target,x,y,z\nfar,S1,9000,0,0\n").unwrap();
-    let o = axcal(&["compensate", "--robot", &fixture("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("far"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(out.lines().next().unwrap().starts_with("id,target,q1_deg"));
+    // unreachable rows: tests/compensate_rows.rs
     // bad number with its line
     std::fs::write(&t, "id,target,x,y,z\nA,S1,700,x,900\n").unwrap();
     let o = axcal(&["compensate", "--robot", &fixture("example/robot.toml"), "--result", r, "--targets", t.to_str().unwrap()]);

@@ -94,3 +94,72 @@ pub fn nominal_ik(reg: &Registration, t: usize, desired_base: &Vec3, q0: &[f64])
     let f = |q: &[f64]| reg.predict(q, t);
     solve_ik(&f, &goal, q0, 1e-9, 200).map(|r| r.0)
 }
+
+/// What became of one desired position.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RowStatus {
+    /// Reached within the tolerance, inside the limits, away from singularities.
+    Ok,
+    /// The calibrated model cannot put the target there (residual beyond the tolerance).
+    Unreachable,
+    /// Reached, but the position Jacobian's smallest singular value is below
+    /// the threshold: joint values amplify position errors (a wrist, elbow or
+    /// shoulder singularity).
+    NearSingularity,
+    /// Reached only with a joint beyond its `[[limits]]` (revolute joints are
+    /// first tried a full turn either way).
+    OutsideLimits,
+}
+
+impl RowStatus {
+    pub fn name(self) -> &'static str {
+        match self {
+            RowStatus::Ok => "ok",
+            RowStatus::Unreachable => "unreachable",
+            RowStatus::NearSingularity => "near-singularity",
+            RowStatus::OutsideLimits => "outside-limits",
+        }
+    }
+}
+
+/// The smallest singular value of the 3×n position Jacobian of target
+/// `name` at `q` (mm per rad, or per mm for prismatic columns), by central
+/// differences; the third one (a position has three directions).
+pub fn position_sigma_min(model: &Model, name: &str, q: &[f64]) -> Option<f64> {
+    let n = q.len();
+    let h = 1e-6;
+    let mut j = DMatrix::zeros(3, n);
+    for k in 0..n {
+        let mut qp = q.to_vec();
+        let mut qm = q.to_vec();
+        qp[k] += h;
+        qm[k] -= h;
+        let d = (model.predict(&qp, name)? - model.predict(&qm, name)?) / (2.0 * h);
+        j.set_column(k, &d);
+    }
+    let sv = j.singular_values();
+    let mut v: Vec<f64> = sv.iter().copied().collect();
+    v.sort_by(|a, b| b.total_cmp(a));
+    Some(if v.len() >= 3 { v[2] } else { 0.0 })
+}
+
+/// Brings revolute joint values into `limits` by whole turns where that
+/// helps (the same pose); returns whether every joint is inside its limits.
+pub fn fit_limits(q: &mut [f64], kinds: &[crate::kin::JointKind], limits: &[Option<super::JointLimit>]) -> bool {
+    let tau = std::f64::consts::TAU;
+    let mut inside = true;
+    for (j, v) in q.iter_mut().enumerate() {
+        let Some(l) = limits.get(j).copied().flatten() else { continue };
+        if kinds[j] == crate::kin::JointKind::Revolute {
+            for shift in [0.0, -tau, tau, -2.0 * tau, 2.0 * tau] {
+                let c = *v + shift;
+                if c >= l.min && c <= l.max {
+                    *v = c;
+                    break;
+                }
+            }
+        }
+        inside &= *v >= l.min && *v <= l.max;
+    }
+    inside
+}

@@ -1,5 +1,5 @@
 use super::check_not_input;
-use axcal::calib::{compensate, nominal_ik, Robot};
+use axcal::calib::{compensate, fit_limits, nominal_ik, position_sigma_min, Robot, RowStatus};
 use axcal::error::{Error, Result};
 use axcal::geom::Vec3;
 use axcal::io::{read_result, read_robot, read_text, write_atomic};
@@ -22,9 +22,14 @@ pub struct Args {
     /// Write the CSV here instead of standard output (atomically).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// A solve whose residual exceeds this (µm) is refused as unreachable.
+    /// A solve whose residual exceeds this (µm) is reported unreachable.
     #[arg(long, default_value_t = 1.0)]
     tol_um: f64,
+    /// A solution whose position Jacobian's smallest singular value is below
+    /// this (length unit of target motion per radian, or per length unit for
+    /// prismatic joints) is reported near a singularity.
+    #[arg(long, default_value_t = 10.0)]
+    singular: f64,
 }
 
 struct Row {
@@ -103,11 +108,18 @@ pub fn run(a: Args) -> Result<()> {
     let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
     let model = res.model();
     let s = robot.length_unit.to_mm();
-    let deg = |q: &[f64]| -> Vec<String> { q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", k.value_to_file(*v, s))).collect() };
+    let u = robot.length_unit.name();
+    let fmt_q = |q: &[f64]| -> Vec<String> { q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", k.value_to_file(*v, s))).collect() };
     let mut out = String::new();
     let n = robot.joints.len();
-    let _ = writeln!(out, "id,target,{},fx,fy,fz,residual_um", (1..=n).map(|k| format!("q{k}")).collect::<Vec<_>>().join(","));
-    let mut unreachable = Vec::new();
+    let q_cols: Vec<String> = robot
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(k, kind)| if *kind == JointKind::Revolute { format!("q{}_deg", k + 1) } else { format!("q{}_{u}", k + 1) })
+        .collect();
+    let _ = writeln!(out, "id,target,{},fx_{u},fy_{u},fz_{u},residual_um,sigma_min_{u}_per_rad,status", q_cols.join(","));
+    let mut warnings = Vec::new();
     for r in &rows {
         let t = reg.names.iter().position(|x| *x == r.target).ok_or_else(|| {
             Error::input(&a.targets, Some(r.line), format!("target '{}' is not in the result ({})", r.target, reg.names.join(", ")))
@@ -116,25 +128,56 @@ pub fn run(a: Args) -> Result<()> {
             Some(q) => q.clone(),
             None => nominal_ik(&reg, t, &r.p, &robot.home_q).unwrap_or_else(|| robot.home_q.clone()),
         };
-        let c = compensate(&model, &reg, &r.target, &r.p, &seed, a.tol_um * 1e-3)?;
-        if c.residual > a.tol_um * 1e-3 {
-            unreachable.push(format!("{} (line {}, {:.3} mm short)", r.id, r.line, c.residual / s));
-            continue;
+        let c = compensate(&model, &reg, &r.target, &r.p, &seed, a.tol_um * 1e-3).ok();
+        let (status, c) = match c {
+            Some(c) if c.residual <= a.tol_um * 1e-3 => {
+                let mut c = c;
+                let inside = fit_limits(&mut c.q, &robot.joints, &robot.limits);
+                let smin = position_sigma_min(&model, &r.target, &c.q).unwrap_or(0.0);
+                let st = if !inside {
+                    RowStatus::OutsideLimits
+                } else if smin < a.singular * s {
+                    RowStatus::NearSingularity
+                } else {
+                    RowStatus::Ok
+                };
+                (st, Some((c, smin)))
+            }
+            Some(c) => {
+                warnings.push(format!("{} (line {}): unreachable, {:.3} {u} short", r.id, r.line, c.residual / s));
+                let _ = writeln!(out, "{},{},{},,,,{:.4},,unreachable", r.id, r.target, vec![""; n].join(","), c.residual * 1e3);
+                continue;
+            }
+            None => {
+                warnings.push(format!("{} (line {}): unreachable, the model cannot be evaluated there", r.id, r.line));
+                let _ = writeln!(out, "{},{},{},,,,,,unreachable", r.id, r.target, vec![""; n].join(","));
+                continue;
+            }
+        };
+        let (c, smin) = c.expect("reached");
+        match status {
+            RowStatus::OutsideLimits => warnings.push(format!("{} (line {}): reached only outside the [[limits]]", r.id, r.line)),
+            RowStatus::NearSingularity => {
+                warnings.push(format!("{} (line {}): near a singularity ({:.3} {u}/rad)", r.id, r.line, smin / s))
+            }
+            _ => {}
         }
         let _ = writeln!(
             out,
-            "{},{},{},{:.6},{:.6},{:.6},{:.4}",
+            "{},{},{},{:.6},{:.6},{:.6},{:.4},{:.4},{}",
             r.id,
             r.target,
-            deg(&c.q).join(","),
+            fmt_q(&c.q).join(","),
             c.filtered.x / s,
             c.filtered.y / s,
             c.filtered.z / s,
-            c.residual * 1e3
+            c.residual * 1e3,
+            smin / s,
+            status.name()
         );
     }
-    if !unreachable.is_empty() {
-        return Err(Error::input(&a.targets, None, format!("unreachable under the calibrated model: {}", unreachable.join("; "))));
+    if !warnings.is_empty() {
+        eprintln!("axcal compensate: {} of {} rows not ok (status column): {}", warnings.len(), rows.len(), warnings.join("; "));
     }
     match a.out {
         Some(p) => write_atomic(&p, out.as_bytes()),
