@@ -149,7 +149,7 @@ fn accumulate_circle_own(study: &mut Study, s: &Simulation, ds: &Dataset, robot:
 /// weights and reaches the bound.
 #[test]
 fn tracker_weighting_beats_isotropic_and_reaches_the_bound() {
-    let tracker = axcal::calib::TrackerModel { sigma_range: 0.002, sigma_angle: 5e-6 };
+    let tracker = axcal::calib::TrackerModel::at_origin(0.002, 5e-6);
     let trials = 150;
     let (mut weighted, mut equal) = (Study::new(6), Study::new(6));
     for seed in 0..trials {

@@ -1,6 +1,7 @@
 //! What a calibration works on: the robot description and the measured
 //! dataset, in internal units (mm, radians). `io` fills these from files.
 
+use super::terms::{LinkMass, TermSet};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
 use std::path::PathBuf;
@@ -32,18 +33,28 @@ impl LengthUnit {
 
 /// Laser-tracker noise model (INTERFACE.md `[tracker]`): 1σ along the beam
 /// (mm) and 1σ of each angle (rad); across the beam σ = angle × distance.
+/// The beam runs from `position`, the tracker's origin in the data's frame
+/// (zero for data in the tracker frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TrackerModel {
     pub sigma_range: f64,
     pub sigma_angle: f64,
+    pub position: Vec3,
 }
 
 impl TrackerModel {
-    /// `Σ^{-1/2}` of a point at `p`, row-major: `(1/σ_r) e eᵀ + (1/(σ_θ‖p‖))(I − e eᵀ)`
-    /// (the symmetric inverse square root of [`TrackerModel::covariance`]).
+    /// A tracker at the data frame's origin (data in the tracker frame).
+    pub fn at_origin(sigma_range: f64, sigma_angle: f64) -> TrackerModel {
+        TrackerModel { sigma_range, sigma_angle, position: Vec3::zeros() }
+    }
+
+    /// `Σ^{-1/2}` of a point at `p`, row-major: `(1/σ_r) e eᵀ + (1/(σ_θ r))(I − e eᵀ)`
+    /// with `r e = p − position` (the symmetric inverse square root of
+    /// [`TrackerModel::covariance`]).
     pub fn sqrt_information(&self, p: &Vec3) -> [f64; 9] {
-        let r = p.norm().max(1e-9);
-        let e = p / r;
+        let d = p - self.position;
+        let r = d.norm().max(1e-9);
+        let e = d / r;
         let (a, b) = (1.0 / self.sigma_range, 1.0 / (self.sigma_angle * r));
         let mut w = [0.0; 9];
         for i in 0..3 {
@@ -55,10 +66,11 @@ impl TrackerModel {
         w
     }
 
-    /// The 3×3 covariance (mm²) of a point at `p` in the tracker frame.
+    /// The 3×3 covariance (mm²) of a point at `p` in the data's frame.
     pub fn covariance(&self, p: &Vec3) -> nalgebra::Matrix3<f64> {
-        let r = p.norm().max(1e-9);
-        let e = p / r;
+        let d = p - self.position;
+        let r = d.norm().max(1e-9);
+        let e = d / r;
         let s_across = self.sigma_angle * r;
         let radial = e * e.transpose();
         radial * self.sigma_range.powi(2) + (nalgebra::Matrix3::identity() - radial) * s_across.powi(2)
@@ -107,7 +119,7 @@ pub struct Cell {
 }
 
 /// A robot description.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Robot {
     pub name: String,
     pub length_unit: LengthUnit,
@@ -123,6 +135,12 @@ pub struct Robot {
     pub limits: Vec<Option<JointLimit>>,
     /// Tracker placement and targets for planning.
     pub cell: Cell,
+    /// Joint-angle error terms named in the file (`[[terms]]`; empty: none).
+    pub terms: TermSet,
+    /// Link masses for the gravity term (`[[mass]]`).
+    pub masses: Vec<LinkMass>,
+    /// Unit direction of gravity in the nominal base frame (`gravity`; None: −z).
+    pub gravity: Option<Vec3>,
 }
 
 /// A joint's range of physical values (rad / mm), `min < max`.
@@ -146,6 +164,11 @@ impl Robot {
         }
         q
     }
+
+    /// The direction of gravity in the nominal base frame (unit).
+    pub fn gravity_dir(&self) -> Vec3 {
+        self.gravity.unwrap_or(-Vec3::z())
+    }
 }
 
 /// One measured point.
@@ -159,7 +182,7 @@ pub struct Point {
 }
 
 /// One robot configuration.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Pose {
     pub id: String,
     /// 1-based joint its sweep moves, or 0 for a free pose.
@@ -171,6 +194,9 @@ pub struct Pose {
     /// Indexed by target; None where the target was not seen.
     pub points: Vec<Option<Point>>,
     pub line: usize,
+    /// The row's `time` or `order` value, where the file has such a column
+    /// (measurement order; otherwise the file's row order).
+    pub time: Option<f64>,
 }
 
 /// A run of poses moving one joint, in file order.
@@ -184,7 +210,7 @@ pub struct Sweep {
 }
 
 /// A measurement file, parsed and checked.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct Dataset {
     pub source: PathBuf,
     pub targets: Vec<String>,
@@ -228,10 +254,16 @@ mod tests {
     /// The closed-form whitening of the tracker model: W Σ Wᵀ = I.
     #[test]
     fn tracker_sqrt_information_whitens_its_covariance() {
-        let t = TrackerModel { sigma_range: 0.004, sigma_angle: 3e-6 };
-        let p = Vec3::new(1800.0, -2400.0, 700.0);
-        let w = nalgebra::Matrix3::from_row_slice(&t.sqrt_information(&p));
-        let i = w * t.covariance(&p) * w.transpose();
-        assert!((i - nalgebra::Matrix3::identity()).norm() < 1e-12, "{i}");
+        for position in [Vec3::zeros(), Vec3::new(-3000.0, 500.0, 200.0)] {
+            let t = TrackerModel { sigma_range: 0.004, sigma_angle: 3e-6, position };
+            let p = Vec3::new(1800.0, -2400.0, 700.0);
+            let w = nalgebra::Matrix3::from_row_slice(&t.sqrt_information(&p));
+            let i = w * t.covariance(&p) * w.transpose();
+            assert!((i - nalgebra::Matrix3::identity()).norm() < 1e-12, "{i}");
+            // the range σ lies along the line from the tracker's position
+            let e = (p - position).normalize();
+            let along = e.dot(&(t.covariance(&p) * e));
+            assert!((along - 0.004f64.powi(2)).abs() < 1e-15, "{along}");
+        }
     }
 }

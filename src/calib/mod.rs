@@ -11,6 +11,7 @@ mod methods;
 pub mod refine;
 pub mod register;
 mod result;
+pub mod terms;
 pub mod uncertainty;
 mod verify;
 
@@ -22,6 +23,7 @@ pub use data::{Cell, Coupling, Dataset, JointLimit, LengthUnit, Point, Pose, Rob
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
 pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SweepReport};
+pub use terms::{gravity_torques, LinkMass, TermKind, TermSet, G};
 pub use verify::{verify, ErrorStats, Model, PointCheck, Verification};
 
 use crate::error::Result;

@@ -422,7 +422,7 @@ mod tests {
     /// Cauchy loss with its Triggs correction in play), to rounding (1e-9 relative: the residuals cancel metre-sized coordinates).
     #[test]
     fn kernel_matches_generic_linearisation() {
-        let tracker = super::super::TrackerModel { sigma_range: 0.002, sigma_angle: 5e-6 };
+        let tracker = super::super::TrackerModel::at_origin(0.002, 5e-6);
         for (robot, noise) in [(presets::industrial6(), Noise::Tracker(tracker)), (presets::scara(), Noise::Isotropic { sigma: 0.02 })] {
             let s = simulate(
                 &robot,

@@ -80,6 +80,11 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
     let c_xyz = [idx("x").unwrap(), idx("y").unwrap(), idx("z").unwrap()];
     let c_sigma = idx("sigma");
     let c_sweep = idx("sweep");
+    // Measurement order (the "direction" term): a `time` or an `order` column, else row order.
+    let c_time = match (idx("time"), idx("order")) {
+        (Some(_), Some(_)) => return Err(err(hline, "columns 'time' and 'order' both give the measurement order: keep one".into())),
+        (t, o) => t.map(|c| (c, "time")).or(o.map(|c| (c, "order"))),
+    };
     let c_q: Vec<usize> = if has_q { (1..=n).map(|k| idx(&format!("q{k}")).unwrap()).collect() } else { vec![] };
     let ncols = header.len();
     let s = robot.length_unit.to_mm();
@@ -145,6 +150,10 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
                 Some(l) if !l.is_empty() => l,
                 _ => joint_labels[joint].as_str(),
             })
+        };
+        let time = match c_time {
+            Some((c, name)) => Some(number(c, name)?),
+            None => None,
         };
         let q = if has_q {
             let mut q = Vec::with_capacity(n);
@@ -221,7 +230,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
                     let internal: Vec<f64> = raw.iter().zip(&robot.joints).map(|(v, k)| k.value_from_file(*v, s)).collect();
                     robot.apply_coupling(&internal)
                 });
-                poses.push(Pose { id: pose_id.to_string(), joint, sweep, q: qi, points: vec![None; targets.len()], line });
+                poses.push(Pose { id: pose_id.to_string(), joint, sweep, q: qi, points: vec![None; targets.len()], line, time });
                 pose_meta.push((joint, sweep_label.map(str::to_string), q.clone()));
                 pose_idx.insert(pose_id.to_string(), poses.len() - 1);
                 if let Some(si) = sweep {

@@ -1,7 +1,10 @@
 //! Robot file (TOML, INTERFACE.md "Robot file").
 
 use super::text::{line_of_offset, read_text};
-use crate::calib::{Cell, Coupling, JointLimit, LengthUnit, Robot, TargetSpec, TrackerModel, DEFAULT_CONE_DEG};
+use crate::calib::terms::check_term;
+use crate::calib::{
+    Cell, Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG,
+};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
@@ -21,6 +24,9 @@ struct RawRobot {
     nominal: Option<Vec<RawDh>>,
     limits: Option<Vec<RawLimit>>,
     target: Option<Vec<toml::Spanned<RawTarget>>>,
+    terms: Option<Vec<RawTerms>>,
+    mass: Option<Vec<RawMass>>,
+    gravity: Option<Vec<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -33,9 +39,26 @@ struct RawLimit {
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
+struct RawTerms {
+    joint: usize,
+    #[serde(rename = "use")]
+    use_: Vec<String>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMass {
+    link: usize,
+    kg: f64,
+    com: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
 struct RawTracker {
     sigma_range: f64,
     sigma_angle_urad: f64,
+    position: Option<Vec<f64>>,
     max_range: Option<f64>,
     position_in_base: Option<Vec<f64>>,
 }
@@ -127,7 +150,19 @@ struct RawDh {
 
 /// First line whose text starts with `key` (for errors the TOML parser did not place).
 fn key_line(text: &str, key: &str) -> Option<usize> {
-    text.lines().position(|l| l.trim_start().starts_with(key)).map(|i| i + 1)
+    nth_key_line(text, key, 0)
+}
+
+/// The `k`-th (0-based) line whose text starts with `key` (the k-th `[[table]]`).
+fn nth_key_line(text: &str, key: &str, k: usize) -> Option<usize> {
+    text.lines().enumerate().filter(|(_, l)| l.trim_start().starts_with(key)).nth(k).map(|(i, _)| i + 1)
+}
+
+/// The line of `key` inside the `k`-th `[[table]]` (else the table's own line).
+fn table_key_line(text: &str, table: &str, k: usize, key: &str) -> Option<usize> {
+    let start = nth_key_line(text, table, k)?;
+    let found = text.lines().skip(start).take_while(|l| !l.trim_start().starts_with('[')).position(|l| l.trim_start().starts_with(key));
+    Some(found.map_or(start, |i| start + 1 + i))
 }
 
 /// Reads and checks a robot file.
@@ -190,8 +225,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         tracker: None,
         couplings,
         nominal: None,
-        limits: vec![],
-        cell: Cell::default(),
+        ..Default::default()
     };
     if let Some(ls) = raw.limits {
         let mut limits = vec![None; n];
@@ -223,7 +257,12 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         if !(t.sigma_range.is_finite() && t.sigma_range > 0.0 && t.sigma_angle_urad.is_finite() && t.sigma_angle_urad > 0.0) {
             return Err(bad("sigma_range", "[tracker] sigma_range and sigma_angle_urad must be positive numbers".into()));
         }
-        robot.tracker = Some(TrackerModel { sigma_range: t.sigma_range * s, sigma_angle: t.sigma_angle_urad * 1e-6 });
+        let position = match t.position {
+            None => Vec3::zeros(),
+            Some(p) if p.len() == 3 && p.iter().all(|v| v.is_finite()) => Vec3::new(p[0], p[1], p[2]) * s,
+            Some(_) => return Err(bad("position", "[tracker] position must be three finite numbers [x, y, z] (length_unit)".into())),
+        };
+        robot.tracker = Some(TrackerModel { sigma_range: t.sigma_range * s, sigma_angle: t.sigma_angle_urad * 1e-6, position });
         if let Some(r) = t.max_range {
             if !(r.is_finite() && r > 0.0) {
                 return Err(bad("max_range", format!("[tracker] max_range = {r} must be a positive number")));
@@ -259,6 +298,60 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         }
         robot.nominal = Some(out);
     }
+    if let Some(g) = raw.gravity {
+        let norm = (g.iter().map(|v| v * v).sum::<f64>()).sqrt();
+        if g.len() != 3 || !g.iter().all(|v| v.is_finite()) || norm < 1e-9 {
+            return Err(bad("gravity", "gravity must be a non-zero direction [x, y, z] in the nominal base frame".into()));
+        }
+        robot.gravity = Some(Vec3::new(g[0], g[1], g[2]) / norm);
+    }
+    for (k, m) in raw.mass.unwrap_or_default().into_iter().enumerate() {
+        let at = |key: &str, msg: String| Error::input(path, table_key_line(&text, "[[mass]]", k, key), msg);
+        if m.link < 1 || m.link > n {
+            return Err(at("link", format!("[[mass]] link = {}: links are 1..{n} (link i is moved by joint i)", m.link)));
+        }
+        if robot.masses.iter().any(|x| x.link == m.link - 1) {
+            return Err(at("link", format!("[[mass]] link {} appears twice", m.link)));
+        }
+        if !(m.kg.is_finite() && m.kg > 0.0) {
+            return Err(at("kg", format!("[[mass]] link {}: kg = {} must be a positive number", m.link, m.kg)));
+        }
+        if m.com.len() != 3 || !m.com.iter().all(|v| v.is_finite()) {
+            return Err(at(
+                "com",
+                format!("[[mass]] link {}: com must be three finite numbers [x, y, z] (length_unit, DH frame of the link)", m.link),
+            ));
+        }
+        robot.masses.push(LinkMass { link: m.link - 1, kg: m.kg, com: Vec3::new(m.com[0], m.com[1], m.com[2]) * s });
+    }
+    let mut terms = TermSet::none(n);
+    for (k, t) in raw.terms.unwrap_or_default().into_iter().enumerate() {
+        let at = |key: &str, msg: String| Error::input(path, table_key_line(&text, "[[terms]]", k, key), msg);
+        if t.joint < 1 || t.joint > n {
+            return Err(at("joint", format!("[[terms]] joint = {}: joints are 1..{n}", t.joint)));
+        }
+        if !terms.of(t.joint - 1).is_empty() {
+            return Err(at("joint", format!("[[terms]] joint {} appears twice: list all its terms in one `use`", t.joint)));
+        }
+        if t.use_.is_empty() {
+            return Err(at("use", format!("[[terms]] joint {}: `use` is empty (leave the joint out for no terms)", t.joint)));
+        }
+        for name in &t.use_ {
+            let kind = TermKind::parse(name, n).map_err(|e| at("use", format!("[[terms]] joint {}: {e}", t.joint)))?;
+            check_term(t.joint - 1, kind, &joints).map_err(|e| at("use", e))?;
+            if kind.needs_masses() && (robot.masses.is_empty() || robot.nominal.is_none()) {
+                return Err(at(
+                    "use",
+                    format!(
+                        "[[terms]] joint {}: the gravity term needs a [[mass]] table and a [[nominal]] model (the torques come from them)",
+                        t.joint
+                    ),
+                ));
+            }
+            terms.insert(t.joint - 1, kind);
+        }
+    }
+    robot.terms = terms;
     Ok(robot)
 }
 
@@ -276,8 +369,15 @@ pub fn robot_to_toml(r: &Robot) -> String {
     let joints: Vec<String> = r.joints.iter().map(|k| format!("\"{}\"", k.letter())).collect();
     let _ = writeln!(t, "joints = [{}]", joints.join(", "));
     let _ = writeln!(t, "home_q = [{}]", q_out(&r.home_q).join(", "));
+    if let Some(g) = r.gravity {
+        let _ = writeln!(t, "gravity = [{}, {}, {}]", clean(g.x), clean(g.y), clean(g.z));
+    }
     if let Some(tr) = r.tracker {
         let _ = writeln!(t, "\n[tracker]\nsigma_range = {}\nsigma_angle_urad = {}", tr.sigma_range / s, tr.sigma_angle * 1e6);
+        if tr.position != Vec3::zeros() {
+            let p = tr.position / s;
+            let _ = writeln!(t, "position = [{}, {}, {}]", clean(p.x), clean(p.y), clean(p.z));
+        }
         if let Some(m) = r.cell.max_range {
             let _ = writeln!(t, "max_range = {}", clean(m / s));
         }
@@ -299,6 +399,14 @@ pub fn robot_to_toml(r: &Robot) -> String {
             clean(n.z),
             clean(tg.cone.to_degrees())
         );
+    }
+    for (j, kinds) in r.terms.per_joint.iter().enumerate().filter(|(_, v)| !v.is_empty()) {
+        let names: Vec<String> = kinds.iter().map(|k| format!("\"{}\"", k.name())).collect();
+        let _ = writeln!(t, "\n[[terms]]\njoint = {}\nuse = [{}]", j + 1, names.join(", "));
+    }
+    for m in &r.masses {
+        let c = m.com / s;
+        let _ = writeln!(t, "\n[[mass]]\nlink = {}\nkg = {}\ncom = [{}, {}, {}]", m.link + 1, m.kg, clean(c.x), clean(c.y), clean(c.z));
     }
     for c in &r.couplings {
         let _ = writeln!(t, "\n[[coupling]]\njoint = {}\nwith = {}\nfactor = {}", c.joint + 1, c.with + 1, c.factor);

@@ -129,7 +129,7 @@ impl SimulateArgs {
         }
         let s = robot.length_unit.to_mm();
         let noise = match a.tracker {
-            Some((r, ang)) => Noise::Tracker(TrackerModel { sigma_range: r * s, sigma_angle: ang * 1e-6 }),
+            Some((r, ang)) => Noise::Tracker(TrackerModel::at_origin(r * s, ang * 1e-6)),
             None => Noise::Isotropic { sigma: a.noise * s },
         };
         Ok(SimOptions {

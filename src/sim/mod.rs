@@ -243,6 +243,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
                 q: opts.readings.then(|| q.clone()),
                 points,
                 line,
+                time: None,
             });
             sw.poses.push(idx);
             line += targets.len();
@@ -265,7 +266,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             })
             .collect();
         let points = measure(&mut rng, &q, vline, None, k);
-        vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline });
+        vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline, time: None });
         vline += targets.len();
     }
     let validation = Dataset { source: PathBuf::from("validation.csv"), targets: names, poses: vposes, sweeps: vec![], has_readings: true };

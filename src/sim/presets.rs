@@ -9,17 +9,7 @@ fn dh(theta_deg: f64, d: f64, a: f64, alpha_deg: f64) -> DhRow {
 
 fn robot(name: &str, joints: Vec<JointKind>, home_deg_mm: &[f64], rows: Vec<DhRow>) -> Robot {
     let home_q = home_deg_mm.iter().zip(&joints).map(|(v, k)| k.value_from_file(*v, 1.0)).collect();
-    Robot {
-        name: name.into(),
-        length_unit: LengthUnit::Mm,
-        joints,
-        home_q,
-        tracker: None,
-        couplings: vec![],
-        nominal: Some(rows),
-        limits: vec![],
-        cell: Default::default(),
-    }
+    Robot { name: name.into(), length_unit: LengthUnit::Mm, joints, home_q, nominal: Some(rows), ..Default::default() }
 }
 
 /// A 6R industrial arm (IRB-2600-like); joints 2 and 3 are parallel.

@@ -132,7 +132,7 @@ impl StudyConfig {
         let g = &self.grid;
         let or = |v: &Vec<f64>, d: f64| if v.is_empty() { vec![d] } else { v.clone() };
         let mut noises: Vec<Noise> = g.sigma.iter().map(|&s| Noise::Isotropic { sigma: s }).collect();
-        noises.extend(g.tracker.iter().map(|t| Noise::Tracker(TrackerModel { sigma_range: t[0], sigma_angle: t[1] * 1e-6 })));
+        noises.extend(g.tracker.iter().map(|t| Noise::Tracker(TrackerModel::at_origin(t[0], t[1] * 1e-6))));
         if noises.is_empty() {
             noises.push(Noise::Isotropic { sigma: 0.02 });
         }

@@ -1,0 +1,287 @@
+//! Joint-angle error terms (INTERFACE.md `[[terms]]`, docs/theory.md §8):
+//! with readings, the chain's joint value of a pose is
+//! `θ_i = q_i − ref_i + Σ_k c_ik φ_k(q, context)`, each φ a known function
+//! of the readings (and of the measurement order, for `direction`) and each
+//! c a fitted coefficient.
+//!
+//! | term | φ | physical cause |
+//! |---|---|---|
+//! | `scale` | q_i | gear-ratio error |
+//! | `harmonic1` | sin q_i, cos q_i | encoder eccentricity, first-order cyclic error |
+//! | `harmonic2` | sin 2q_i, cos 2q_i | second-order cyclic error |
+//! | `gravity` | τ_i(q), N·m | joint compliance under gravity (needs `[[mass]]`) |
+//! | `gravity@k` | τ_k(q), N·m | cross compliance: cable-coupled or differential joints |
+//! | `direction` | sign of joint i's last motion | backlash, cable hysteresis |
+//!
+//! Here q is the physical reading (coupling applied). The gravity torque is
+//! computed from the nominal DH model and the mass table, gravity along the
+//! robot file's `gravity` direction in the nominal base frame (default −z).
+
+use crate::geom::Vec3;
+use crate::kin::{dh_transform, DhRow, JointKind};
+use nalgebra::Point3;
+
+/// One kind of term of one joint (a family of one or two coefficients).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum TermKind {
+    Scale,
+    Harmonic1,
+    Harmonic2,
+    Gravity,
+    /// The gravity torque about another joint (0-based), for coupled joints.
+    GravityOf(usize),
+    Direction,
+}
+
+impl TermKind {
+    /// The candidate kinds `--terms auto` tries, in that order (harmonic2
+    /// and the cross terms only when named).
+    pub const AUTO: [TermKind; 4] = [TermKind::Scale, TermKind::Harmonic1, TermKind::Gravity, TermKind::Direction];
+
+    /// Number of coefficients (φ functions) of the kind.
+    pub fn width(self) -> usize {
+        match self {
+            TermKind::Harmonic1 | TermKind::Harmonic2 => 2,
+            _ => 1,
+        }
+    }
+
+    /// The name used in files and on the command line (`gravity@3` for a
+    /// cross term on joint 3, 1-based).
+    pub fn name(self) -> String {
+        match self {
+            TermKind::Scale => "scale".into(),
+            TermKind::Harmonic1 => "harmonic1".into(),
+            TermKind::Harmonic2 => "harmonic2".into(),
+            TermKind::Gravity => "gravity".into(),
+            TermKind::GravityOf(k) => format!("gravity@{}", k + 1),
+            TermKind::Direction => "direction".into(),
+        }
+    }
+
+    /// Parses a name; `n` is the joint count (for `gravity@k`).
+    ///
+    /// ```
+    /// use axcal::calib::TermKind;
+    /// assert_eq!(TermKind::parse("harmonic1", 6), Ok(TermKind::Harmonic1));
+    /// assert_eq!(TermKind::parse("gravity@3", 6), Ok(TermKind::GravityOf(2)));
+    /// assert!(TermKind::parse("gravity@9", 6).is_err());
+    /// ```
+    pub fn parse(s: &str, n: usize) -> Result<TermKind, String> {
+        let s = s.trim().to_ascii_lowercase();
+        Ok(match s.as_str() {
+            "scale" => TermKind::Scale,
+            "harmonic1" => TermKind::Harmonic1,
+            "harmonic2" => TermKind::Harmonic2,
+            "gravity" => TermKind::Gravity,
+            "direction" => TermKind::Direction,
+            other => match other.strip_prefix("gravity@").map(str::parse::<usize>) {
+                Some(Ok(k)) if (1..=n).contains(&k) => TermKind::GravityOf(k - 1),
+                Some(_) => return Err(format!("term '{other}': gravity@K needs a joint K in 1..{n}")),
+                None => return Err(format!("unknown term '{other}' (terms: scale, harmonic1, harmonic2, gravity, gravity@K, direction)")),
+            },
+        })
+    }
+
+    /// Plain words for messages: "joint 2's gear-ratio scale".
+    pub fn describe(self) -> String {
+        match self {
+            TermKind::Scale => "gear-ratio scale".into(),
+            TermKind::Harmonic1 => "first harmonic (encoder eccentricity)".into(),
+            TermKind::Harmonic2 => "second harmonic".into(),
+            TermKind::Gravity => "gravity compliance".into(),
+            TermKind::GravityOf(k) => format!("compliance to joint {}'s gravity torque", k + 1),
+            TermKind::Direction => "backlash (direction of the last motion)".into(),
+        }
+    }
+
+    /// Name of coefficient `k` of the kind (for the result file and tables).
+    pub fn coefficient_name(self, k: usize) -> String {
+        match (self, k) {
+            (TermKind::Harmonic1, 0) => "harmonic1 sin".into(),
+            (TermKind::Harmonic1, _) => "harmonic1 cos".into(),
+            (TermKind::Harmonic2, 0) => "harmonic2 sin".into(),
+            (TermKind::Harmonic2, _) => "harmonic2 cos".into(),
+            (t, _) => t.name(),
+        }
+    }
+
+    /// Whether the kind needs the mass table and the nominal model.
+    pub fn needs_masses(self) -> bool {
+        matches!(self, TermKind::Gravity | TermKind::GravityOf(_))
+    }
+}
+
+/// The terms of every joint (0-based), each list sorted and without repeats.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct TermSet {
+    pub per_joint: Vec<Vec<TermKind>>,
+}
+
+impl TermSet {
+    /// No terms on `n` joints.
+    pub fn none(n: usize) -> TermSet {
+        TermSet { per_joint: vec![Vec::new(); n] }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.per_joint.iter().all(Vec::is_empty)
+    }
+
+    /// Total coefficient count.
+    pub fn coefficient_count(&self) -> usize {
+        self.per_joint.iter().flatten().map(|t| t.width()).sum()
+    }
+
+    /// The terms of joint `j` (0-based; none beyond the set).
+    pub fn of(&self, j: usize) -> &[TermKind] {
+        self.per_joint.get(j).map_or(&[], Vec::as_slice)
+    }
+
+    /// Adds a term (kept sorted, no repeat).
+    pub fn insert(&mut self, j: usize, t: TermKind) {
+        if self.per_joint.len() <= j {
+            self.per_joint.resize(j + 1, Vec::new());
+        }
+        let v = &mut self.per_joint[j];
+        if !v.contains(&t) {
+            v.push(t);
+            v.sort();
+        }
+    }
+
+    /// `2:scale+harmonic1 3:gravity`, or `none`.
+    pub fn describe(&self) -> String {
+        let parts: Vec<String> = self
+            .per_joint
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| !v.is_empty())
+            .map(|(j, v)| format!("{}:{}", j + 1, v.iter().map(|t| t.name()).collect::<Vec<_>>().join("+")))
+            .collect();
+        if parts.is_empty() {
+            "none".into()
+        } else {
+            parts.join(",")
+        }
+    }
+
+    /// Parses `--terms LIST`: comma-separated items, each `KIND` (every
+    /// joint it applies to: harmonics only on revolute joints) or `J:KIND`
+    /// or `J:KIND+KIND`.
+    ///
+    /// ```
+    /// use axcal::calib::{TermKind, TermSet};
+    /// use axcal::kin::JointKind;
+    /// let t = TermSet::parse("2:scale+harmonic1,3:direction", &[JointKind::Revolute; 3]).unwrap();
+    /// assert_eq!(t.of(1), &[TermKind::Scale, TermKind::Harmonic1]);
+    /// assert_eq!(t.of(2), &[TermKind::Direction]);
+    /// ```
+    pub fn parse(s: &str, joints: &[JointKind]) -> Result<TermSet, String> {
+        let n = joints.len();
+        let mut set = TermSet::none(n);
+        for item in s.split(',').map(str::trim).filter(|x| !x.is_empty()) {
+            match item.split_once(':') {
+                Some((j, kinds)) => {
+                    let j: usize = match j.trim().parse() {
+                        Ok(j) if (1..=n).contains(&j) => j,
+                        _ => return Err(format!("'{item}': joint '{j}' is not in 1..{n}")),
+                    };
+                    for k in kinds.split('+') {
+                        let t = TermKind::parse(k, n)?;
+                        check_term(j - 1, t, joints)?;
+                        set.insert(j - 1, t);
+                    }
+                }
+                None => {
+                    let t = TermKind::parse(item, n)?;
+                    for (j, kind) in joints.iter().enumerate() {
+                        let harmonic = matches!(t, TermKind::Harmonic1 | TermKind::Harmonic2);
+                        if (harmonic && *kind == JointKind::Prismatic) || t == TermKind::GravityOf(j) {
+                            continue;
+                        }
+                        set.insert(j, t);
+                    }
+                }
+            }
+        }
+        Ok(set)
+    }
+}
+
+/// Whether term `t` makes sense on joint `j` (0-based).
+pub fn check_term(j: usize, t: TermKind, joints: &[JointKind]) -> Result<(), String> {
+    match t {
+        TermKind::Harmonic1 | TermKind::Harmonic2 if joints[j] == JointKind::Prismatic => {
+            Err(format!("joint {}: {} applies to revolute joints only (joint {} is prismatic)", j + 1, t.name(), j + 1))
+        }
+        TermKind::GravityOf(k) if k == j => {
+            Err(format!("joint {}: gravity@{} is joint {}'s own gravity term: use \"gravity\"", j + 1, k + 1, j + 1))
+        }
+        _ => Ok(()),
+    }
+}
+
+/// One link's mass (INTERFACE.md `[[mass]]`): link `link` (0-based) is the
+/// body moved by joint `link`, its centre of mass in that joint's
+/// standard-DH frame (frame `link + 1`), mm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkMass {
+    pub link: usize,
+    pub kg: f64,
+    pub com: Vec3,
+}
+
+/// Standard gravity, m/s².
+pub const G: f64 = 9.80665;
+
+/// Gravity torques (N·m; N for a prismatic joint: the force along it) about
+/// every joint at physical joint values `q`, from the nominal DH rows, the
+/// masses and the gravity direction `g_dir` (unit, nominal base frame).
+/// `τ_i = Σ_{k ≥ i} m_k ((c_k − o_i) × g) · z_i` with z_i, o_i joint i's axis
+/// and origin (frame i−1), c_k link k's centre of mass.
+///
+/// ```
+/// use axcal::calib::{gravity_torques, LinkMass};
+/// use axcal::kin::{DhRow, JointKind};
+/// use axcal::geom::Vec3;
+/// // One revolute joint about frame 0's z, a 1 m link along x, gravity along −y.
+/// let rows = [DhRow { a: 1000.0, ..Default::default() }];
+/// let m = [LinkMass { link: 0, kg: 2.0, com: Vec3::new(-500.0, 0.0, 0.0) }];
+/// let t = gravity_torques(&rows, &[JointKind::Revolute], &m, &Vec3::new(0.0, -1.0, 0.0), &[0.0]);
+/// // centre of mass 0.5 m out along x, gravity −y: τ = 0.5 m × 2 kg × g about +z, negative
+/// assert!((t[0] + 0.5 * 2.0 * axcal::calib::G).abs() < 1e-9);
+/// ```
+pub fn gravity_torques(rows: &[DhRow], kinds: &[JointKind], masses: &[LinkMass], g_dir: &Vec3, q: &[f64]) -> Vec<f64> {
+    let n = rows.len();
+    // frames[i] = base_from_frame_i
+    let mut frames = Vec::with_capacity(n + 1);
+    let mut m = crate::geom::Motion::identity();
+    frames.push(m);
+    for (i, r) in rows.iter().enumerate() {
+        let mut row = *r;
+        match kinds[i] {
+            JointKind::Revolute => row.theta += q[i],
+            JointKind::Prismatic => row.d += q[i],
+        }
+        m *= dh_transform(&row);
+        frames.push(m);
+    }
+    let g = g_dir * G;
+    // centres of mass in the base frame (m), kg
+    let coms: Vec<(usize, Vec3, f64)> =
+        masses.iter().map(|lm| (lm.link, (frames[lm.link + 1] * Point3::from(lm.com)).coords / 1000.0, lm.kg)).collect();
+    (0..n)
+        .map(|i| {
+            let z = frames[i].rotation * Vec3::z();
+            let o = frames[i].translation.vector / 1000.0;
+            coms.iter()
+                .filter(|(k, _, _)| *k >= i)
+                .map(|(_, c, kg)| match kinds[i] {
+                    JointKind::Revolute => ((c - o).cross(&(g * *kg))).dot(&z),
+                    JointKind::Prismatic => (g * *kg).dot(&z),
+                })
+                .sum()
+        })
+        .collect()
+}

@@ -1,0 +1,135 @@
+//! Joint-angle error terms (issue 12): the robot file's `[[terms]]`,
+//! `[[mass]]`, `gravity` and tracker `position`, read and refused where bad.
+
+use axcal::calib::{gravity_torques, LinkMass, TermKind, TermSet};
+use axcal::error::Error;
+use axcal::geom::Vec3;
+use axcal::io::{read_robot, robot_to_toml};
+use axcal::kin::{DhRow, JointKind};
+use std::path::PathBuf;
+
+fn write(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("axcal-terms-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join("robot.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+const NOMINAL3: &str = "
+[[nominal]]
+theta = 0.0
+d = 300.0
+a = 0.0
+alpha = 90.0
+
+[[nominal]]
+theta = 0.0
+d = 0.0
+a = 500.0
+alpha = 0.0
+
+[[nominal]]
+theta = 0.0
+d = 0.0
+a = 400.0
+alpha = 0.0
+";
+
+#[test]
+fn terms_masses_gravity_and_tracker_position_are_read() {
+    let text = format!(
+        "joints = [\"R\", \"R\", \"R\"]\nlength_unit = \"m\"\ngravity = [0.0, 0.0, -2.0]\n\n[tracker]\nsigma_range = 0.00001\nsigma_angle_urad = 5.0\nposition = [1.0, -2.0, 0.5]\n\n[[terms]]\njoint = 2\nuse = [\"scale\", \"harmonic1\", \"gravity\", \"gravity@3\"]\n\n[[terms]]\njoint = 3\nuse = [\"direction\"]\n\n[[mass]]\nlink = 2\nkg = 8.0\ncom = [-0.25, 0.0, 0.01]\n\n[[mass]]\nlink = 3\nkg = 3.0\ncom = [-0.2, 0.0, 0.0]\n{}",
+        NOMINAL3.replace("300.0", "0.3").replace("500.0", "0.5").replace("400.0", "0.4")
+    );
+    let r = read_robot(&write("ok", &text)).unwrap();
+    assert_eq!(r.tracker.unwrap().position, Vec3::new(1000.0, -2000.0, 500.0));
+    assert_eq!(r.gravity, Some(Vec3::new(0.0, 0.0, -1.0)));
+    assert_eq!(r.terms.of(0), &[] as &[TermKind]);
+    assert_eq!(r.terms.of(1), &[TermKind::Scale, TermKind::Harmonic1, TermKind::Gravity, TermKind::GravityOf(2)]);
+    assert_eq!(r.terms.of(2), &[TermKind::Direction]);
+    assert_eq!(r.terms.coefficient_count(), 6);
+    assert_eq!(
+        r.masses,
+        vec![
+            LinkMass { link: 1, kg: 8.0, com: Vec3::new(-250.0, 0.0, 10.0) },
+            LinkMass { link: 2, kg: 3.0, com: Vec3::new(-200.0, 0.0, 0.0) }
+        ]
+    );
+    // what simulate writes reads back the same
+    let again = read_robot(&write("again", &robot_to_toml(&r))).unwrap();
+    assert_eq!(again.terms, r.terms);
+    assert_eq!(again.masses, r.masses);
+    assert_eq!(again.tracker, r.tracker);
+    assert_eq!(again.gravity, r.gravity);
+}
+
+/// Every bad value is refused with the line it is on.
+#[test]
+fn bad_terms_and_masses_name_their_line() {
+    let head = "joints = [\"R\", \"R\", \"P\"]\n";
+    let cases: &[(&str, usize, &str)] = &[
+        ("[[terms]]\njoint = 4\nuse = [\"scale\"]\n", 3, "joints are 1..3"),
+        ("[[terms]]\njoint = 1\nuse = [\"wobble\"]\n", 4, "unknown term 'wobble'"),
+        ("[[terms]]\njoint = 1\nuse = []\n", 4, "`use` is empty"),
+        ("[[terms]]\njoint = 3\nuse = [\"harmonic1\"]\n", 4, "revolute joints only"),
+        ("[[terms]]\njoint = 1\nuse = [\"gravity@1\"]\n", 4, "use \"gravity\""),
+        ("[[terms]]\njoint = 1\nuse = [\"gravity@7\"]\n", 4, "gravity@K needs a joint K in 1..3"),
+        ("[[terms]]\njoint = 1\nuse = [\"gravity\"]\n", 4, "needs a [[mass]] table"),
+        ("[[terms]]\njoint = 1\nuse = [\"scale\"]\n\n[[terms]]\njoint = 1\nuse = [\"direction\"]\n", 7, "appears twice"),
+        ("[[mass]]\nlink = 0\nkg = 1.0\ncom = [0.0, 0.0, 0.0]\n", 3, "links are 1..3"),
+        ("[[mass]]\nlink = 1\nkg = -1.0\ncom = [0.0, 0.0, 0.0]\n", 4, "positive"),
+        ("[[mass]]\nlink = 1\nkg = 1.0\ncom = [0.0, 0.0]\n", 5, "three finite numbers"),
+        ("[[mass]]\nlink = 1\nkg = 1.0\ncom = [0.0, 0.0, 0.0]\n[[mass]]\nlink = 1\nkg = 1.0\ncom = [0.0, 0.0, 0.0]\n", 7, "appears twice"),
+        ("[tracker]\nsigma_range = 0.01\nsigma_angle_urad = 2.0\nposition = [1.0, 2.0]\n", 5, "position must be three"),
+        ("[tracker]\nsigma_range = 0.01\nsigma_angle_urad = 2.0\nposition = [1.0, 2.0, nan]\n", 5, "position must be three"),
+    ];
+    for (i, (body, line, needle)) in cases.iter().enumerate() {
+        let p = write(&format!("bad{i}"), &format!("{head}{body}"));
+        match read_robot(&p) {
+            Err(Error::Input { line: l, msg, .. }) => {
+                assert_eq!(l, Some(*line), "case {i} ({needle}): {msg}");
+                assert!(msg.contains(needle), "case {i}: '{msg}' lacks '{needle}'");
+            }
+            other => panic!("case {i} ({needle}) accepted: {:?}", other.map(|r| r.terms)),
+        }
+    }
+    let p = write("badg", "gravity = [0.0, 0.0, 0.0]\njoints = [\"R\"]\n");
+    assert!(matches!(read_robot(&p), Err(Error::Input { line: Some(1), .. })));
+}
+
+#[test]
+fn term_lists_parse_and_refuse() {
+    let j = [JointKind::Revolute, JointKind::Revolute, JointKind::Prismatic];
+    let all = TermSet::parse("harmonic1,scale", &j).unwrap();
+    assert_eq!(all.of(0), &[TermKind::Scale, TermKind::Harmonic1]);
+    assert_eq!(all.of(2), &[TermKind::Scale], "no harmonic on a prismatic joint");
+    assert_eq!(all.describe(), "1:scale+harmonic1,2:scale+harmonic1,3:scale");
+    assert_eq!(TermSet::parse(&all.describe(), &j).unwrap(), all, "describe() parses back");
+    assert!(TermSet::parse("3:harmonic2", &j).is_err());
+    assert!(TermSet::parse("0:scale", &j).is_err());
+    assert!(TermSet::parse("2:scale+twist", &j).is_err());
+    assert!(TermSet::parse("", &j).unwrap().is_empty());
+}
+
+/// The gravity torque against a hand computation: a planar 2R arm with
+/// horizontal axes (frame 0's z horizontal, gravity along −y of frame 0).
+#[test]
+fn gravity_torques_of_a_planar_arm() {
+    let rows = [DhRow { a: 600.0, ..Default::default() }, DhRow { a: 400.0, ..Default::default() }];
+    let kinds = [JointKind::Revolute; 2];
+    // link 1's centre 0.3 m from joint 1; link 2's 0.2 m from joint 2 (com in frame i, at −a/2 along x)
+    let m =
+        [LinkMass { link: 0, kg: 5.0, com: Vec3::new(-300.0, 0.0, 0.0) }, LinkMass { link: 1, kg: 2.0, com: Vec3::new(-200.0, 0.0, 0.0) }];
+    let g = Vec3::new(0.0, -1.0, 0.0);
+    for (q1, q2) in [(0.0f64, 0.0f64), (0.7, -1.1), (2.0, 0.4)] {
+        let t = gravity_torques(&rows, &kinds, &m, &g, &[q1, q2]);
+        let gg = axcal::calib::G;
+        // τ about +z = x-lever × (−m g)
+        let x1 = 0.3 * q1.cos();
+        let x2 = 0.6 * q1.cos() + 0.2 * (q1 + q2).cos();
+        let t2 = -2.0 * gg * 0.2 * (q1 + q2).cos();
+        let t1 = -5.0 * gg * x1 - 2.0 * gg * x2;
+        assert!((t[0] - t1).abs() < 1e-9 && (t[1] - t2).abs() < 1e-9, "{t:?} vs {t1} {t2}");
+    }
+}
