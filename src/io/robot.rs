@@ -306,7 +306,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         robot.gravity = Some(Vec3::new(g[0], g[1], g[2]) / norm);
     }
     for (k, m) in raw.mass.unwrap_or_default().into_iter().enumerate() {
-        let at = |key: &str, msg: String| Error::input(path, table_key_line(&text, "[[mass]]", k, key), msg);
+        let at = |key: &str, msg: String| Error::input(path, table_key_line(text, "[[mass]]", k, key), msg);
         if m.link < 1 || m.link > n {
             return Err(at("link", format!("[[mass]] link = {}: links are 1..{n} (link i is moved by joint i)", m.link)));
         }
@@ -326,7 +326,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     }
     let mut terms = TermSet::none(n);
     for (k, t) in raw.terms.unwrap_or_default().into_iter().enumerate() {
-        let at = |key: &str, msg: String| Error::input(path, table_key_line(&text, "[[terms]]", k, key), msg);
+        let at = |key: &str, msg: String| Error::input(path, table_key_line(text, "[[terms]]", k, key), msg);
         if t.joint < 1 || t.joint > n {
             return Err(at("joint", format!("[[terms]] joint = {}: joints are 1..{n}", t.joint)));
         }
