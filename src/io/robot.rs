@@ -2,9 +2,7 @@
 
 use super::text::{line_of_offset, read_text};
 use crate::calib::terms::check_term;
-use crate::calib::{
-    Cell, Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG,
-};
+use crate::calib::{Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
