@@ -1,23 +1,68 @@
-//! report: files written, and the page loads in a real headless browser.
+//! report: every section and file written; the tables' numbers are the result
+//! JSON's (parsed back from the HTML); outliers listed with their size and
+//! drawn apart; poorly determined parameters flagged (the WAM) and none on
+//! the well-determined example; the page loads in headless Chromium without
+//! console errors (a failure on CI when the browser is absent).
 
 mod common;
 use common::{axcal, fixture, identify_example};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
+
+const SECTIONS: [&str; 9] =
+    ["provenance", "summary", "flags", "parameters", "correlation", "identifiability", "outliers", "validation", "plots"];
 
 fn chromium() -> Option<&'static str> {
     ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| Path::new(p).exists())
 }
 
-#[test]
-fn report_is_written_and_renders_in_chromium() {
-    let d = std::env::temp_dir().join(format!("axcal-report-{}", std::process::id()));
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("axcal-report-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// The cells of the table with id `t-{id}`: rows of cell texts (tags stripped).
+fn table(html: &str, id: &str) -> Vec<Vec<String>> {
+    let start = html.find(&format!("<table id=\"t-{id}\"")).unwrap_or_else(|| panic!("table {id} missing"));
+    let body = &html[start..start + html[start..].find("</table>").unwrap()];
+    let body = &body[body.find("<tbody>").unwrap()..];
+    body.split("<tr>")
+        .skip(1)
+        .map(|row| {
+            row.split("<td")
+                .skip(1)
+                .map(|c| {
+                    let c = &c[c.find('>').unwrap() + 1..];
+                    c[..c.find("</td>").unwrap()].replace("&amp;", "&").replace('−', "-")
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `text` is `want` as printed: equal within half a unit of its last digit.
+fn same(text: &str, want: f64, what: &str) {
+    let x: f64 = text.parse().unwrap_or_else(|_| panic!("{what}: '{text}' is not a number"));
+    let (mant, exp) = match text.split_once('e') {
+        Some((m, e)) => (m, e.parse::<i32>().unwrap()),
+        None => (text, 0),
+    };
+    let decimals = mant.split_once('.').map_or(0, |(_, d)| d.len()) as i32;
+    let half = 0.5 * 10f64.powi(exp - decimals) * (1.0 + 1e-9);
+    assert!((x - want).abs() <= half, "{what}: printed {text}, JSON {want}");
+}
+
+fn example_report(d: &Path, extra: &[&str]) -> (serde_json::Value, serde_json::Value, String, PathBuf) {
     let (r, v, out) = (d.join("r.json"), d.join("v.json"), d.join("report"));
     assert!(identify_example(&r, &["--quiet"]).status.success());
-    assert!(axcal(&[
+    let o = axcal(&[
         "verify",
         "--robot",
         &fixture("example/robot.toml"),
@@ -26,13 +71,25 @@ fn report_is_written_and_renders_in_chromium() {
         "--measurements",
         &fixture("example/validation.csv"),
         "--out",
-        v.to_str().unwrap()
-    ])
-    .status
-    .success());
-    let o = axcal(&["report", "--result", r.to_str().unwrap(), "--verify", v.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+        v.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut args = vec!["report", "--result", r.to_str().unwrap(), "--verify", v.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let o = axcal(&args);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    (json(&r), json(&v), html, out)
+}
+
+#[test]
+fn report_tables_carry_the_result_numbers() {
+    let d = tmp("numbers");
+    let robot = fixture("example/robot.toml");
+    let (r, v, html, out) = example_report(&d, &["--robot", &robot, "--tolerance", "0.05"]);
+    for s in SECTIONS {
+        assert!(html.contains(&format!("<section id=\"{s}\">")), "section {s} missing");
+    }
     for f in [
         "residuals_sweep_1.svg",
         "polar_sweep_2.svg",
@@ -40,47 +97,242 @@ fn report_is_written_and_renders_in_chromium() {
         "verify_histogram_before.svg",
         "verify_points.svg",
         "singular_values.svg",
+        "correlation.svg",
     ] {
         let svg = std::fs::read_to_string(out.join(f)).unwrap();
         assert!(svg.starts_with("<svg") && svg.contains("</svg>"), "{f}");
         assert!(html.contains(&format!("id=\"{f}\"")), "{f} inlined");
     }
-    assert!(
-        !html.contains("http://") || html.matches("http://").all(|_| html.contains("xmlns=\"http://www.w3.org/2000/svg\"")),
-        "no network resources"
-    );
+    // self-contained: no scripts, no resources fetched
     assert!(!html.contains("<script"), "no scripts");
+    assert!(html.replace("xmlns=\"http://www.w3.org/2000/svg\"", "").matches("http").count() == 0, "no network resources");
+    assert!(html.contains("@media print"), "print stylesheet");
+    // axes
+    let axes = table(&html, "axes");
+    assert_eq!(axes.len(), r["axes"].as_array().unwrap().len());
+    for (row, a) in axes.iter().zip(r["axes"].as_array().unwrap()) {
+        assert_eq!(row[0], a["joint"].to_string());
+        for k in 0..3 {
+            same(&row[2 + k], a["point"][k].as_f64().unwrap(), "axis point");
+            same(&row[5 + k], a["direction"][k].as_f64().unwrap(), "axis direction");
+        }
+        same(&row[8], a["direction_std_urad"].as_f64().unwrap(), "direction σ");
+        same(&row[9], (a["direction_std_urad"].as_f64().unwrap() * 1e-6).to_degrees(), "direction σ (deg)");
+        same(&row[10], a["point_std"].as_f64().unwrap(), "point σ");
+    }
+    // DH with 1σ
+    let dh = table(&html, "dh");
+    assert_eq!(dh.len(), r["dh"].as_array().unwrap().len());
+    for (row, d) in dh.iter().zip(r["dh"].as_array().unwrap()) {
+        for (col, key) in [(1, "theta"), (3, "d"), (5, "a"), (7, "alpha")] {
+            same(&row[col], d[key].as_f64().unwrap(), key);
+            same(&row[col + 1], d["std"][key].as_f64().unwrap(), &format!("{key} σ"));
+        }
+        if let Some(b) = d["beta"].as_f64() {
+            same(&row[9], b, "beta");
+            same(&row[10], d["std"]["beta"].as_f64().unwrap(), "beta σ");
+        }
+    }
+    // MDH with 1σ (the guide promises them)
+    let mdh = table(&html, "mdh");
+    for (row, d) in mdh.iter().zip(r["mdh"].as_array().unwrap()) {
+        for (col, key) in [(1, "alpha"), (3, "a"), (7, "theta"), (9, "d")] {
+            same(&row[col], d[key].as_f64().unwrap(), key);
+            same(&row[col + 1], d["std"][key].as_f64().unwrap(), &format!("MDH {key} σ"));
+        }
+    }
+    // targets
+    for row in table(&html, "targets") {
+        let t = &r["targets"][&row[0]];
+        for k in 0..3 {
+            same(&row[1 + k], t[k].as_f64().unwrap(), "target");
+        }
+        same(&row[4], r["target_std"][&row[0]].as_f64().unwrap(), "target σ");
+    }
+    // validation per point, and the verdict against the tolerance
+    let val = table(&html, "validation");
+    let pts = v["points"].as_array().unwrap();
+    assert_eq!(val.len(), pts.len());
+    let mut fails = 0;
+    for (row, p) in val.iter().zip(pts) {
+        assert_eq!((row[0].as_str(), row[1].as_str()), (p["pose"].as_str().unwrap(), p["target"].as_str().unwrap()));
+        same(&row[2], p["before"].as_f64().unwrap(), "before");
+        same(&row[3], p["after"].as_f64().unwrap(), "after");
+        let fail = p["after"].as_f64().unwrap() > 0.05;
+        assert_eq!(row[4], if fail { "FAIL" } else { "pass" });
+        fails += fail as usize;
+    }
+    assert!(fails > 0, "the example's max error is 0.064 mm: some points exceed 0.05 mm");
+    assert!(html.contains(&format!("<b>FAIL</b>: {} of {} held-out points within", pts.len() - fails, pts.len())));
+    // the observability indices, named
+    let obs = table(&html, "observability");
+    for (k, row) in obs.iter().enumerate() {
+        assert_eq!(row[0], format!("O{}", k + 1));
+        let want = r["identifiability"]["observability"][k].as_f64().unwrap();
+        assert!((row[1].parse::<f64>().unwrap() / want - 1.0).abs() < 1e-3, "O{}", k + 1);
+        assert!(row[2].len() > 20, "O{} explained", k + 1);
+    }
+    // tables also as CSV beside the page, the same numbers
+    let csv = std::fs::read_to_string(out.join("dh.csv")).unwrap();
+    let line2: Vec<&str> = csv.lines().nth(2).unwrap().split(',').collect();
+    same(line2[5], r["dh"][1]["a"].as_f64().unwrap(), "dh.csv a");
+    // a tolerance they all meet: PASS
+    let d2 = tmp("pass");
+    let (_, _, html, _) = example_report(&d2, &["--tolerance", "0.1"]);
+    assert!(html.contains("<b>PASS</b>: 40 of 40 held-out points within 0.1000 mm"), "PASS verdict");
+    let d3 = tmp("noflags");
+    let (_, _, html, _) = example_report(&d3, &[]);
+    assert!(html.contains("None: every fitted parameter is determined"), "the example has no poorly determined parameter at 1 mm");
+    assert!(html.contains("<b>NO VERDICT</b>: no tolerance given"));
+    let _ = std::fs::remove_dir_all(&d3);
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&d2);
+}
+
+#[test]
+fn outliers_are_listed_with_their_size_and_drawn_apart() {
+    let d = tmp("outliers");
+    let sim = d.join("sim");
+    let o = axcal(&[
+        "simulate",
+        "--preset",
+        "industrial6",
+        "--noise",
+        "0.01",
+        "--outliers",
+        "0.03",
+        "--seed",
+        "5",
+        "--out-dir",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = d.join("r.json");
+    let o = axcal(&[
+        "identify",
+        "--robot",
+        sim.join("robot.toml").to_str().unwrap(),
+        "--measurements",
+        sim.join("measurements.csv").to_str().unwrap(),
+        "--out",
+        r.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = d.join("report");
+    assert!(axcal(&["report", "--result", r.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
+    let rj = json(&r);
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let listed = table(&html, "outliers");
+    let rejected: Vec<&serde_json::Value> = rj["residuals"]["points"].as_array().unwrap().iter().filter(|p| p["outlier"] == true).collect();
+    assert!(!rejected.is_empty(), "3 % outliers: some rejected");
+    assert_eq!(listed.len(), rejected.len());
+    let sigma = rj["residuals"]["rms"].as_f64().unwrap() / 3f64.sqrt();
+    for (row, p) in listed.iter().zip(&rejected) {
+        let n = p["r"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap().powi(2)).sum::<f64>().sqrt();
+        assert_eq!(row[0], p["pose"].as_str().unwrap());
+        same(&row[2], n, "outlier size mm");
+        assert!((row[3].parse::<f64>().unwrap() / (n / sigma) - 1.0).abs() < 5e-3, "outlier size in σ");
+        assert!(n / sigma > 5.0, "a rejected point is beyond 5σ");
+    }
+    // rejected points are their own series, and the y range is the kept points'
+    let sweeps_with_rejects: Vec<String> = rejected
+        .iter()
+        .filter_map(|p| {
+            rj["sweeps"].as_array().unwrap().iter().find(|s| s["pose_ids"].as_array().unwrap().iter().any(|id| id == &p["pose"]))
+        })
+        .map(|s| s["sweep"].as_str().unwrap().to_string())
+        .collect();
+    let svg = std::fs::read_to_string(out.join(format!("residuals_sweep_{}.svg", sweeps_with_rejects[0]))).unwrap();
+    assert!(svg.contains("rejected (outlier"), "rejected points in their own series");
+    assert!(svg.contains("off scale"), "outliers beyond the kept points' range marked at the edge");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn poorly_determined_parameters_are_flagged_on_the_wam() {
+    let d = tmp("wam");
+    let r = d.join("wam.json");
+    let o = axcal(&[
+        "identify",
+        "--robot",
+        &fixture("jacobi-wam/robot.toml"),
+        "--measurements",
+        &fixture("jacobi-wam/calibration.csv"),
+        "--out",
+        r.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(!stdout.contains("every fitted parameter is determined"), "{stdout}");
+    assert!(stdout.contains("POORLY DETERMINED") && stdout.contains("axis 7 direction: 1σ = 7."), "{stdout}");
+    let out = d.join("report");
+    assert!(axcal(&["report", "--result", r.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let rj = json(&r);
+    // DH row 6 a: 8.66 ± 22.98 mm in red
+    let dh = table(&html, "dh");
+    let a6 = rj["dh"][5]["std"]["a"].as_f64().unwrap();
+    assert!(a6 > 10.0, "WAM DH row 6 a σ {a6}");
+    assert!(html.contains(&format!("<td class=\"bad\">{}</td>", dh[5][6])), "DH row 6 a σ in red");
+    assert!(dh[5][11].contains('a'), "row 6 flagged: {:?}", dh[5]);
+    let axes = table(&html, "axes");
+    assert!(axes[6][11].contains("direction"), "axis 7 direction flagged: {:?}", axes[6]);
+    assert!(html.contains("<li class=\"flag\"><b>axis 7 direction</b>"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn report_renders_in_headless_chromium() {
+    let d = tmp("chromium");
+    let (_, _, _, out) = example_report(&d, &["--tolerance", "0.1"]);
     let Some(chrome) = chromium() else {
-        println!("skipped the browser check: chromium is not installed (apt-get install -y chromium)");
+        assert!(
+            std::env::var("CI").as_deref() != Ok("true"),
+            "CI=true and chromium is absent: .ci/run installs it (apt-get install chromium)"
+        );
+        println!("NOT CHECKED in a browser: chromium is not installed here (apt-get install -y chromium); on CI this test fails instead");
         return;
     };
+    let run = |extra: &[String]| {
+        let profile = d.join(format!("profile-{}", extra.len()));
+        let o = Command::new(chrome)
+            .args([
+                "--headless",
+                "--no-sandbox",
+                "--disable-gpu",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+                "--enable-logging=stderr",
+                "--v=0",
+                "--window-size=1300,2400",
+            ])
+            .arg(format!("--user-data-dir={}", profile.display()))
+            .args(extra)
+            .arg(format!("file://{}", out.join("report.html").display()))
+            .output()
+            .unwrap();
+        let log = String::from_utf8_lossy(&o.stderr).to_string();
+        let errors: Vec<String> =
+            log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR")).map(String::from).collect();
+        assert!(errors.is_empty(), "console errors: {errors:?}");
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    // the DOM as the browser built it: every section and table there
+    let dom = run(&["--dump-dom".to_string()]);
+    for s in SECTIONS {
+        assert!(dom.contains(&format!("<section id=\"{s}\">")), "section {s} missing from the rendered DOM");
+    }
+    for t in ["axes", "dh", "mdh", "targets", "observability", "validation"] {
+        assert!(dom.contains(&format!("<table id=\"t-{t}\"")), "table {t} missing from the rendered DOM");
+    }
     let shot = d.join("shot.png");
-    let profile = d.join("chrome-profile");
-    let o = Command::new(chrome)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--window-size=1300,2400",
-        ])
-        .arg(format!("--user-data-dir={}", profile.display()))
-        .arg(format!("--screenshot={}", shot.display()))
-        .arg(format!("file://{}", out.join("report.html").display()))
-        .output()
-        .unwrap();
-    let log = String::from_utf8_lossy(&o.stderr);
-    let console_errors: Vec<&str> =
-        log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR")).collect();
-    assert!(console_errors.is_empty(), "console errors: {console_errors:?}");
+    run(&[format!("--screenshot={}", shot.display())]);
     let png = std::fs::read(&shot).expect("screenshot written");
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    // A blank 1300×2400 page compresses to about 10 kB; tables and plots to
-    // several hundred.
+    // A blank 1300×2400 page compresses to about 10 kB; tables and plots to several hundred.
     assert!(png.len() > 60_000, "screenshot looks blank: {} bytes", png.len());
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -79,6 +79,12 @@ pub struct Identifiability {
     pub unidentifiable: Vec<String>,
     pub num_residuals: usize,
     pub num_parameters: usize,
+    /// Names of the fitted (tangent) coordinates, in covariance order.
+    pub parameter_names: Vec<String>,
+    /// 1σ of each coordinate (rad for directions, mm for positions).
+    pub parameter_std: Vec<f64>,
+    /// Correlation matrix of the coordinates (row-major, `parameter_names` order).
+    pub correlation: Vec<Vec<f64>>,
 }
 
 /// 1σ of one DH row (radians / mm), propagated from the axes' covariance.

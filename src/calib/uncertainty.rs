@@ -41,7 +41,29 @@ pub fn identifiability(r: &Refined) -> Identifiability {
     let o5 = if last > 0.0 { 1.0 / sv.iter().map(|v| 1.0 / v).sum::<f64>() } else { 0.0 };
     let observability = [o1, if first > 0.0 { last / first } else { 0.0 }, last, if first > 0.0 { last * last / first } else { 0.0 }, o5];
     let unidentifiable = name_null_space(r);
+    let c = &r.covariance.matrix;
+    let n = c.nrows().min(r.coordinate_names.len());
+    let parameter_std: Vec<f64> = (0..n).map(|i| c[(i, i)].max(0.0).sqrt()).collect();
+    let correlation = (0..n)
+        .map(|i| {
+            (0..n)
+                .map(|j| {
+                    let d = parameter_std[i] * parameter_std[j];
+                    if i == j {
+                        1.0
+                    } else if d > 0.0 {
+                        (c[(i, j)] / d).clamp(-1.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
     Identifiability {
+        parameter_names: r.coordinate_names[..n].to_vec(),
+        parameter_std,
+        correlation,
         condition_number: r.covariance.condition_number(),
         singular_values: sv,
         observability,

@@ -109,11 +109,25 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
             "identifiability: {} residuals, {} parameters, condition number {:.3e}; O1 {:.3e} O2 {:.3e} O3 {:.3e} O4 {:.3e} O5 {:.3e}",
             id.residuals, id.parameters, id.condition_number, o[0], o[1], o[2], o[3], o[4]
         );
+        println!("  O1 (geometric mean of σᵢ / √m), O2 (inverse condition number), O3 (smallest σᵢ), O4 (noise amplification σ_L²/σ₁), O5 (harmonic 1/Σ 1/σᵢ)");
         for s in &id.unidentifiable {
             println!("  {s}");
         }
-        if id.unidentifiable.is_empty() {
-            println!("  every fitted parameter is identified by these data");
+        let limit = axcal::io::report::FLAG_LENGTH_MM / f.unit().to_mm();
+        let flags = axcal::io::report::poorly_determined(f, limit);
+        if flags.is_empty() && id.unidentifiable.is_empty() {
+            println!(
+                "  every fitted parameter is determined by these data (none is poorly determined: {})",
+                axcal::io::report::flag_rule(f, limit)
+            );
+        } else if !flags.is_empty() {
+            println!("  POORLY DETERMINED ({}):", axcal::io::report::flag_rule(f, limit));
+            for fl in flags.iter().take(12) {
+                println!("    {}: {}", fl.what, fl.why);
+            }
+            if flags.len() > 12 {
+                println!("    ... {} more (axcal report lists them all)", flags.len() - 12);
+            }
         }
     }
     if let Some(n) = f.nominal_rms {

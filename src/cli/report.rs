@@ -1,6 +1,6 @@
 use axcal::error::{Error, Result};
-use axcal::io::report::build_report;
-use axcal::io::{read_result, read_text, write_atomic};
+use axcal::io::report::{build_report, sha256_hex, utc_now, ReportOptions};
+use axcal::io::{read_result, read_robot, read_text, write_atomic};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -8,32 +8,62 @@ pub struct Args {
     /// Result of `axcal identify` (JSON).
     #[arg(long)]
     result: PathBuf,
-    /// Verification of `axcal verify --out` (JSON), for before/after plots.
+    /// Verification of `axcal verify --out` (JSON), for the validation tables, plots and verdict.
     #[arg(long)]
     verify: Option<PathBuf>,
-    /// Folder to write report.html and the SVG plots into.
+    /// The robot file (TOML), for its name and hash in the report's header.
+    #[arg(long)]
+    robot: Option<PathBuf>,
+    /// Pass/fail limit of each validation point's error, in millimetres (also the
+    /// limit for flagging poorly determined parameters; default for those: 1 mm).
+    #[arg(long, value_name = "MM")]
+    tolerance: Option<f64>,
+    /// Folder to write report.html, the SVG plots and the CSV tables into.
     #[arg(long)]
     out: PathBuf,
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(t) = a.tolerance {
+        if !(t.is_finite() && t > 0.0) {
+            return Err(Error::Options(format!("--tolerance {t}: must be a positive number of millimetres")));
+        }
+    }
     let r = read_result(&a.result)?;
+    let text = read_text(&a.result)?;
+    let mut inputs = vec![("result file".to_string(), a.result.display().to_string(), sha256_hex(text.as_bytes()))];
+    let raw = serde_json::from_str::<serde_json::Value>(&text).ok();
     let v = match &a.verify {
         Some(p) => {
             let text = read_text(p)?;
-            Some(
-                serde_json::from_str::<serde_json::Value>(&text)
-                    .map_err(|e| Error::input(p, Some(e.line()), format!("verification JSON: {e}")))?,
-            )
+            inputs.push(("verification file".into(), p.display().to_string(), sha256_hex(text.as_bytes())));
+            let v = serde_json::from_str::<serde_json::Value>(&text)
+                .map_err(|e| Error::input(p, Some(e.line()), format!("verification JSON: {e}")))?;
+            if !v["points"].is_array() {
+                return Err(Error::input(p, None, "verification JSON has no \"points\" array (write it with axcal verify --out)"));
+            }
+            if v["length_unit"].as_str().is_some_and(|vu| vu != r.length_unit) {
+                return Err(Error::input(p, None, format!("verification is in {}, the result in {}", v["length_unit"], r.length_unit)));
+            }
+            Some(v)
         }
         None => None,
     };
-    let rep = build_report(&r, v.as_ref());
+    let robot_name = match &a.robot {
+        Some(p) => {
+            let robot = read_robot(p)?;
+            inputs.push(("robot file".into(), p.display().to_string(), sha256_hex(read_text(p)?.as_bytes())));
+            Some(robot.name)
+        }
+        None => None,
+    };
+    let opts = ReportOptions { tolerance: a.tolerance.map(|t| t / r.unit().to_mm()), robot_name, inputs, raw, date: utc_now() };
+    let rep = build_report(&r, v.as_ref(), &opts);
     std::fs::create_dir_all(&a.out).map_err(|source| Error::Io { path: a.out.clone(), source })?;
-    for (name, svg) in &rep.plots {
-        write_atomic(&a.out.join(name), svg.as_bytes())?;
+    for (name, body) in rep.plots.iter().chain(&rep.tables) {
+        write_atomic(&a.out.join(name), body.as_bytes())?;
     }
     write_atomic(&a.out.join("report.html"), rep.html.as_bytes())?;
-    println!("wrote {} ({} plots)", a.out.join("report.html").display(), rep.plots.len());
+    println!("wrote {} ({} plots, {} tables as CSV)", a.out.join("report.html").display(), rep.plots.len(), rep.tables.len());
     Ok(())
 }

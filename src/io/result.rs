@@ -58,6 +58,15 @@ pub struct IdentifiabilityOut {
     pub unidentifiable: Vec<String>,
     pub residuals: usize,
     pub parameters: usize,
+    /// The fitted (tangent) coordinates: names, 1σ (axis and target
+    /// positions in length_unit, everything else in its internal unit:
+    /// directions in rad) and their correlation matrix (6 decimals).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parameter_names: Vec<String>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parameter_std: Vec<f64>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub correlation: Vec<Vec<f64>>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -389,6 +398,14 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
             unidentifiable: i.unidentifiable.clone(),
             residuals: i.num_residuals,
             parameters: i.num_parameters,
+            parameter_names: i.parameter_names.clone(),
+            parameter_std: i
+                .parameter_names
+                .iter()
+                .zip(&i.parameter_std)
+                .map(|(n, v)| if n.contains(" position") || n.starts_with("target ") { v / s } else { *v })
+                .collect(),
+            correlation: i.correlation.iter().map(|r| r.iter().map(|v| (v * 1e6).round() / 1e6).collect()).collect(),
         }),
         sigma_hat: cal.sigma_hat.map(|v| if noise_model { v } else { v / s }),
         sigma_hat_unit: cal.sigma_hat.map(|_| if noise_model { "noise model".to_string() } else { unit.name().to_string() }),

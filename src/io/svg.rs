@@ -93,6 +93,8 @@ pub struct Chart {
     pub bars: Vec<(f64, f64, f64, &'static str)>,
     /// A horizontal reference line (y, label), dashed, e.g. a tolerance.
     pub hline: Option<(f64, String)>,
+    /// Draw the legend (right of the plot area).
+    pub legend: bool,
 }
 
 /// One tick of an axis: where (data units) and its label (None: an unlabelled minor tick).
@@ -114,6 +116,7 @@ impl Chart {
             dodge: false,
             bars: vec![],
             hline: None,
+            legend: true,
         }
     }
 
@@ -203,7 +206,7 @@ impl Chart {
             names.push("bars: 95 % interval".into());
         }
         names.extend(self.hline.iter().map(|h| h.1.clone()));
-        let legend_w = names.iter().map(|s| text_w(s)).fold(0.0f64, f64::max) + 34.0;
+        let legend_w = if self.legend { names.iter().map(|s| text_w(s)).fold(0.0f64, f64::max) + 34.0 } else { 0.0 };
         let (t, b) = (36.0, 52.0);
         let r = legend_w.min(w * 0.45) + 12.0;
         let ph = h - t - b;
@@ -338,7 +341,7 @@ impl Chart {
             let _ = writeln!(out, "<text x=\"{}\" y=\"{}\">{}</text>", lx + 30.0, ly + 4.0, esc(name));
             ly += 18.0;
         };
-        for s in &self.series {
+        for s in self.series.iter().filter(|_| self.legend) {
             let m = match s.style {
                 Style::Points | Style::LinePoints => Some((s.marker, s.hollow)),
                 Style::Dashed => Some((Marker::Cross, false)),
@@ -346,10 +349,10 @@ impl Chart {
             };
             legend(&mut out, &self.legend_name(s, y0, y1), s.color, Some(s.style), m);
         }
-        if self.series.iter().any(|s| !s.err.is_empty()) {
+        if self.legend && self.series.iter().any(|s| !s.err.is_empty()) {
             legend(&mut out, "bars: 95 % interval", "#444", None, None);
         }
-        if let Some((_, lab)) = &self.hline {
+        if let Some((_, lab)) = self.hline.as_ref().filter(|_| self.legend) {
             let _ = writeln!(out, "<line x1=\"{lx}\" y1=\"{ly}\" x2=\"{}\" y2=\"{ly}\" stroke=\"#C00000\" stroke-width=\"1.5\" stroke-dasharray=\"8,4\"/><text x=\"{}\" y=\"{}\">{}</text>", lx + 24.0, lx + 30.0, ly + 4.0, esc(lab));
         }
         out.push_str("</svg>\n");
@@ -659,6 +662,7 @@ fn decimal_label(v: f64) -> String {
 pub fn histogram(title: &str, xlabel: &str, name: &str, v: &[f64], max_bins: usize, color: &'static str) -> String {
     let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     let mut c = Chart::new(title, xlabel, "count (points)");
+    c.legend = false;
     c.width = 460.0;
     c.height = 320.0;
     if v.is_empty() {
@@ -684,7 +688,8 @@ pub fn histogram(title: &str, xlabel: &str, name: &str, v: &[f64], max_bins: usi
         pts.push((start + (i + 1) as f64 * width, n as f64));
     }
     pts.push((start + nb as f64 * width, 0.0));
-    let s = c.add(&format!("{name} (n = {}, bin {})", v.len(), log_label(width)), pts, Style::Line);
+    c.x.label = format!("{xlabel}; {name}: n = {}, bins {} wide", v.len(), log_label(width));
+    let s = c.add(name, pts, Style::Line);
     s.color = color;
     s.band = (0..nb)
         .flat_map(|i| [(start + i as f64 * width, 0.0, counts[i] as f64), (start + (i + 1) as f64 * width, 0.0, counts[i] as f64)])
@@ -745,7 +750,7 @@ fn diverging(r: f64) -> String {
 /// A polar view of a sweep: each point at its joint angle, at radius
 /// `1 + gain·deviation/scale`, so that the circle fit's residuals show.
 pub fn polar(title: &str, series: &[(&str, Vec<(f64, f64)>)], unit: &str) -> String {
-    let (w, h) = (520.0, 440.0);
+    let (w, h) = (560.0, 440.0);
     let (cx, cy, r0) = (200.0, 230.0, 150.0);
     let max_dev = series.iter().flat_map(|s| s.1.iter().map(|p| p.1.abs())).fold(0.0f64, f64::max).max(1e-12);
     let gain = 0.3 * r0 / max_dev;
@@ -771,13 +776,8 @@ pub fn polar(title: &str, series: &[(&str, Vec<(f64, f64)>)], unit: &str) -> Str
         let _ = writeln!(out, "<text x=\"412\" y=\"{}\">target {}</text>", 64.0 + 18.0 * i as f64, esc(name));
     }
     let _ = writeln!(out, "<text x=\"400\" y=\"{}\">dashed: fitted circle</text>", 64.0 + 18.0 * series.len() as f64);
-    let _ = writeln!(
-        out,
-        "<text x=\"400\" y=\"{}\">grey rings: ±{} {}</text>",
-        82.0 + 18.0 * series.len() as f64,
-        log_label(max_dev),
-        esc(unit)
-    );
+    let _ =
+        writeln!(out, "<text x=\"400\" y=\"{}\">rings: ±{} {}</text>", 82.0 + 18.0 * series.len() as f64, log_label(max_dev), esc(unit));
     let _ = writeln!(
         out,
         "<text x=\"{cx}\" y=\"{}\" text-anchor=\"middle\">angle: joint value; radius: radial residual (magnified)</text></svg>",
