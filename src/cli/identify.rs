@@ -1,7 +1,7 @@
 use super::check_not_input;
 use axcal::calib::{identify, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
-use axcal::io::{read_measurements, read_robot, result_file, write_json_atomic, ResultFile};
+use axcal::io::{read_robot, result_file, write_json_atomic, ResultFile};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -12,6 +12,8 @@ pub struct Args {
     /// Measurement file (CSV).
     #[arg(long)]
     measurements: PathBuf,
+    #[command(flatten)]
+    import: super::import_args::ImportArgs,
     /// Result file to write (JSON, written atomically).
     #[arg(long)]
     out: PathBuf,
@@ -36,9 +38,13 @@ pub struct Args {
 pub fn run(a: Args) -> Result<()> {
     let method =
         Method::parse(&a.method).ok_or_else(|| Error::Options(format!("--method '{}': use closed-form, circle or chain", a.method)))?;
-    check_not_input(&a.out, &[&a.robot, &a.measurements])?;
+    let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
+    if let Some(p) = &a.import.poses {
+        inputs.push(p.as_path());
+    }
+    check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
-    let ds = read_measurements(&a.measurements, &robot)?;
+    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     // Off by default: on 2 cores it measured 5-10 % slower at 7,200 points
     // (docs/benchmarks.md); the results are the same bits either way.

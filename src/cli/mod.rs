@@ -3,6 +3,7 @@
 mod compensate;
 mod convert;
 mod identify;
+mod import_args;
 mod report;
 mod simulate;
 mod study;

@@ -1,7 +1,7 @@
 use super::check_not_input;
 use axcal::calib::{verify, ErrorStats, Verification};
 use axcal::error::Result;
-use axcal::io::{read_measurements, read_result, read_robot, write_json_atomic};
+use axcal::io::{read_result, read_robot, write_json_atomic};
 use serde_json::json;
 use std::path::PathBuf;
 
@@ -16,6 +16,8 @@ pub struct Args {
     /// Validation poses with joint readings (CSV), not used in the fit.
     #[arg(long)]
     measurements: PathBuf,
+    #[command(flatten)]
+    import: super::import_args::ImportArgs,
     /// Also write the verification as JSON here (atomically).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -31,7 +33,7 @@ fn stats_json(s: &ErrorStats, k: f64) -> serde_json::Value {
 pub fn run(a: Args) -> Result<()> {
     let robot = read_robot(&a.robot)?;
     let res = read_result(&a.result)?;
-    let ds = read_measurements(&a.measurements, &robot)?;
+    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     if let Some(out) = &a.out {
         check_not_input(out, &[&a.robot, &a.result, &a.measurements])?;
     }

@@ -1,0 +1,514 @@
+//! Tracker data in other layouts (`--format axcal|sa|delimited`): a
+//! SpatialAnalyzer ASCII point export, a generic delimited file with a
+//! column map, and a join of tracker points with a separate controller
+//! joint log by pose id (docs/formats.md "Importers").
+//!
+//! Every importer produces the native measurement records, one per point,
+//! in the robot's length unit and degrees, and hands them to the one
+//! validation every measurement file goes through
+//! ([`super::parse_measurements`]): the dataset rules (sweeps of at least 3
+//! poses, free poses needing readings, a pose's rows agreeing, …) are
+//! applied identically, and every line a message or the dataset names is
+//! mapped back to the source file's line.
+
+use super::measurements::parse_measurements;
+use super::text::read_text;
+use crate::calib::{Dataset, Robot};
+use crate::error::{Error, Result};
+use crate::kin::JointKind;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Which layout a points file has.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Axcal,
+    Sa,
+    Delimited,
+}
+
+/// How to read a points file (the CLI's import options).
+#[derive(Clone, Debug, Default)]
+pub struct ImportOptions {
+    /// None: sniffed from the file when unambiguous.
+    pub format: Option<Format>,
+    /// Delimited: `field=Column` pairs (fields pose, joint, sweep, target, x, y, z, sigma, q1..qN).
+    pub columns: Vec<(String, String)>,
+    /// Delimited: the separator (None: sniffed among tab, ';', ',').
+    pub delimiter: Option<u8>,
+    /// Delimited: numbers written with a decimal comma (1,5 = 1.5).
+    pub decimal_comma: bool,
+    /// Length unit of the file's coordinates, sigma and prismatic values (None: the robot's).
+    pub length_unit: Option<FileLength>,
+    /// Angle unit of revolute joint values (default degrees).
+    pub radians: bool,
+    /// A controller joint log joined by pose id: pose, joint, [sweep], [q1..qN].
+    pub poses: Option<PathBuf>,
+    /// SA: which name field is the pose (the other named one is the target).
+    pub sa_pose: SaPose,
+}
+
+/// A length unit of an imported file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum FileLength {
+    Mm,
+    M,
+    In,
+}
+
+impl FileLength {
+    pub fn parse(s: &str) -> Option<FileLength> {
+        match s.to_ascii_lowercase().as_str() {
+            "mm" => Some(FileLength::Mm),
+            "m" => Some(FileLength::M),
+            "in" | "inch" => Some(FileLength::In),
+            _ => None,
+        }
+    }
+    fn mm(self) -> f64 {
+        match self {
+            FileLength::Mm => 1.0,
+            FileLength::M => 1000.0,
+            FileLength::In => 25.4,
+        }
+    }
+}
+
+/// In a SpatialAnalyzer `Collection Group Target` name, which part is the pose.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SaPose {
+    /// Group = pose, Target = SMR (one group per robot pose).
+    #[default]
+    Group,
+    /// Target = pose, Group = SMR (one group per SMR).
+    Target,
+}
+
+/// Parses `pose=Point,x=X,...`.
+pub fn parse_columns(s: &str) -> std::result::Result<Vec<(String, String)>, String> {
+    s.split(',')
+        .filter(|p| !p.trim().is_empty())
+        .map(|p| {
+            let (k, v) = p.split_once('=').ok_or_else(|| format!("'{p}' is not field=Column"))?;
+            Ok((k.trim().to_ascii_lowercase(), v.trim().to_string()))
+        })
+        .collect()
+}
+
+/// One native record and the line it came from.
+struct Rec {
+    pose: String,
+    joint: Option<String>,
+    sweep: Option<String>,
+    target: String,
+    xyz: [f64; 3],
+    sigma: Option<f64>,
+    q: Option<Vec<f64>>,
+    line: usize,
+}
+
+/// Reads a points file in any supported layout into a checked dataset.
+pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
+    let text = read_text(path)?;
+    let format = match o.format {
+        Some(f) => f,
+        None => sniff(&text).ok_or_else(|| {
+            Error::input(path, None, "cannot tell the file's layout: give --format axcal, sa or delimited (with --columns)")
+        })?,
+    };
+    let to_robot = o.length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
+    if format == Format::Axcal && o.poses.is_none() && to_robot == 1.0 && !o.radians && !o.decimal_comma && o.delimiter.is_none() {
+        return parse_measurements(&text, path, robot);
+    }
+    let mut recs = match format {
+        Format::Sa => read_sa(path, &text, o)?,
+        Format::Delimited | Format::Axcal => read_delimited(path, &text, o, robot, format == Format::Axcal)?,
+    };
+    if let Some(log) = &o.poses {
+        join_log(path, &mut recs, log, robot, o)?;
+    }
+    // Units: lengths to the robot's unit, revolute values to degrees.
+    for r in recs.iter_mut() {
+        for v in r.xyz.iter_mut() {
+            *v *= to_robot;
+        }
+        r.sigma = r.sigma.map(|s| s * to_robot);
+        if let Some(q) = r.q.as_mut() {
+            for (v, k) in q.iter_mut().zip(&robot.joints) {
+                match k {
+                    JointKind::Revolute if o.radians => *v = v.to_degrees(),
+                    JointKind::Prismatic => *v *= to_robot,
+                    _ => {}
+                }
+            }
+        }
+    }
+    validate(path, robot, &recs)
+}
+
+/// The native validation over the records, lines mapped back.
+fn validate(path: &Path, robot: &Robot, recs: &[Rec]) -> Result<Dataset> {
+    let n = robot.joints.len();
+    let has_q = recs.iter().any(|r| r.q.is_some());
+    if let Some(r) = recs.iter().find(|r| r.q.is_some() != has_q) {
+        return Err(Error::input(path, Some(r.line), "joint readings are given for some poses but not this one: all or none"));
+    }
+    if let Some(r) = recs.iter().find(|r| r.joint.is_none()) {
+        return Err(Error::input(
+            path,
+            Some(r.line),
+            format!("pose '{}': no joint number (give a joint column, or a joint log with --poses)", r.pose),
+        ));
+    }
+    let mut t = String::from("pose,joint,sweep,target,x,y,z,sigma");
+    if has_q {
+        for k in 1..=n {
+            let _ = write!(t, ",q{k}");
+        }
+    }
+    t.push('\n');
+    let mut lines = vec![0usize, 1]; // canonical line → source line (1-based; 0 unused)
+    let clean = |s: &str| -> String { s.replace([',', '"', '\n', '\r'], "_") };
+    for r in recs {
+        let _ = write!(
+            t,
+            "{},{},{},{},{:?},{:?},{:?},{}",
+            clean(&r.pose),
+            clean(r.joint.as_deref().unwrap_or("")),
+            clean(r.sweep.as_deref().unwrap_or("")),
+            clean(&r.target),
+            r.xyz[0],
+            r.xyz[1],
+            r.xyz[2],
+            r.sigma.map_or(String::new(), |s| format!("{s:?}"))
+        );
+        if let Some(q) = &r.q {
+            for v in q {
+                let _ = write!(t, ",{v:?}");
+            }
+        }
+        t.push('\n');
+        lines.push(r.line);
+    }
+    let map = |l: usize| lines.get(l).copied().unwrap_or(l);
+    let mut ds = parse_measurements(&t, path, robot).map_err(|e| match e {
+        Error::Input { file, line, msg } => Error::Input {
+            file,
+            line: line.map(|l| if l <= 1 { recs.first().map_or(1, |r| r.line) } else { map(l) }),
+            msg: remap_lines(&msg, &map),
+        },
+        other => other,
+    })?;
+    // Messages name other lines as "line N" of the canonical text: map those too.
+    for p in ds.poses.iter_mut() {
+        p.line = map(p.line);
+        for pt in p.points.iter_mut().flatten() {
+            pt.line = map(pt.line);
+        }
+    }
+    for s in ds.sweeps.iter_mut() {
+        s.line = map(s.line);
+    }
+    Ok(ds)
+}
+
+/// "line N" in a message of the native validation, N mapped to the source line.
+fn remap_lines(msg: &str, map: &dyn Fn(usize) -> usize) -> String {
+    let mut out = String::with_capacity(msg.len());
+    let mut rest = msg;
+    while let Some(i) = rest.find("line ") {
+        out.push_str(&rest[..i + 5]);
+        rest = &rest[i + 5..];
+        let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
+        if digits > 0 {
+            let n: usize = rest[..digits].parse().unwrap_or(0);
+            let _ = write!(out, "{}", map(n));
+            rest = &rest[digits..];
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
+/// The layout of a points file, when it is unambiguous.
+pub fn sniff(text: &str) -> Option<Format> {
+    let first = text.lines().map(str::trim).filter(|l| !l.is_empty()).find(|l| !l.starts_with('#') && !l.starts_with("//"))?;
+    if text.lines().any(|l| l.trim_start().starts_with("//")) {
+        return Some(Format::Sa);
+    }
+    let lower = first.to_ascii_lowercase();
+    let names: Vec<&str> = lower.split(',').map(str::trim).collect();
+    if ["pose", "joint", "target", "x", "y", "z"].iter().all(|k| names.contains(k)) {
+        return Some(Format::Axcal);
+    }
+    // No header and names followed by three or six numbers: an SA export.
+    let toks: Vec<&str> = first.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
+    let nums = toks.iter().rev().take_while(|t| t.parse::<f64>().is_ok()).count();
+    if (nums == 3 || nums == 6) && toks.len() > nums && toks.len() - nums <= 3 && !first.contains(';') && !first.contains('\t') {
+        return Some(Format::Sa);
+    }
+    None
+}
+
+fn number(path: &Path, line: usize, what: &str, f: &str, decimal_comma: bool) -> Result<f64> {
+    let s = f.trim();
+    let owned;
+    let s = if decimal_comma {
+        owned = s.replace('.', "").replace(',', ".");
+        owned.as_str()
+    } else {
+        s
+    };
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err(Error::input(path, Some(line), format!("{what}: '{f}' is not a finite number"))),
+        Err(_) => Err(Error::input(path, Some(line), format!("{what}: '{f}' is not a number"))),
+    }
+}
+
+/// SpatialAnalyzer ASCII export: `//` comment lines, then per point 1-3
+/// name fields (Collection Group Target, Group Target, or Target) and
+/// x y z, optionally followed by three coordinate uncertainties; space or
+/// comma separated. With three name fields the collection is dropped; a
+/// single name field is refused (pose and target cannot be told apart).
+fn read_sa(path: &Path, text: &str, o: &ImportOptions) -> Result<Vec<Rec>> {
+    let mut out = Vec::new();
+    let mut names_n = None;
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let l = raw.trim();
+        if l.is_empty() || l.starts_with("//") || l.starts_with('#') {
+            continue;
+        }
+        let toks: Vec<&str> = l.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
+        let nums = toks.iter().rev().take_while(|t| t.parse::<f64>().is_ok()).count();
+        let nn = toks.len() - nums;
+        let expect = *names_n.get_or_insert(nn);
+        if nn != expect || !(nums == 3 || nums == 6) {
+            return Err(Error::input(
+                path,
+                Some(line),
+                format!(
+                    "SA export: expected {expect} name field(s) then x y z [ux uy uz], found {nn} name(s) and {nums} number(s) (names with spaces need a comma-separated export)"
+                ),
+            ));
+        }
+        if nn < 2 {
+            return Err(Error::input(path, Some(line), "SA export: each point needs Group and Target names (export as Collection Group Target or Group Target): one names the pose, the other the target"));
+        }
+        let (group, target) = (toks[nn - 2], toks[nn - 1]);
+        let (pose, smr) = match o.sa_pose {
+            SaPose::Group => (group, target),
+            SaPose::Target => (target, group),
+        };
+        let v = |k: usize, what: &str| number(path, line, what, toks[nn + k], false);
+        let xyz = [v(0, "x")?, v(1, "y")?, v(2, "z")?];
+        let sigma = if nums == 6 {
+            let u = [v(3, "ux")?, v(4, "uy")?, v(5, "uz")?];
+            if u.iter().any(|x| *x <= 0.0) {
+                return Err(Error::input(path, Some(line), "SA export: coordinate uncertainties must be positive"));
+            }
+            Some(((u[0] * u[0] + u[1] * u[1] + u[2] * u[2]) / 3.0).sqrt())
+        } else {
+            None
+        };
+        out.push(Rec { pose: pose.to_string(), joint: None, sweep: None, target: smr.to_string(), xyz, sigma, q: None, line });
+    }
+    if out.is_empty() {
+        return Err(Error::input(path, Some(1), "SA export: no points"));
+    }
+    Ok(out)
+}
+
+fn sniff_delimiter(header: &str) -> u8 {
+    for d in [b'\t', b';', b','] {
+        if header.as_bytes().contains(&d) {
+            return d;
+        }
+    }
+    b','
+}
+
+/// A delimited file with a header: columns found by the map (`--columns`),
+/// else by the native names; fields pose, joint, sweep, target, x, y, z,
+/// sigma, q1..qN (joint may come from the joint log instead).
+fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, native: bool) -> Result<Vec<Rec>> {
+    let n = robot.joints.len();
+    let header_line = text
+        .lines()
+        .position(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#'))
+        .ok_or_else(|| Error::input(path, Some(1), "empty file: expected a header row"))?
+        + 1;
+    let header_text = text.lines().nth(header_line - 1).unwrap_or("");
+    let delim = o.delimiter.unwrap_or_else(|| if native { b',' } else { sniff_delimiter(header_text) });
+    if o.decimal_comma && delim == b',' {
+        return Err(Error::Options("--decimal-comma needs a delimiter other than ',' (--delimiter ';' or tab)".into()));
+    }
+    let mut rdr =
+        csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut header = csv::StringRecord::new();
+    loop {
+        match rdr.read_record(&mut header) {
+            Ok(false) => return Err(Error::input(path, Some(1), "empty file: expected a header row")),
+            Err(e) => return Err(Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}"))),
+            Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
+            Ok(true) => break,
+        }
+    }
+    let hline = header.position().map_or(1, |p| p.line() as usize);
+    let names: Vec<String> = header.iter().map(|h| h.trim().to_string()).collect();
+    let mut fields: Vec<String> = ["pose", "joint", "sweep", "target", "x", "y", "z", "sigma"].iter().map(|s| s.to_string()).collect();
+    fields.extend((1..=n).map(|k| format!("q{k}")));
+    for (k, _) in &o.columns {
+        if !fields.contains(k) {
+            return Err(Error::Options(format!("--columns: unknown field '{k}' (use {})", fields.join(", "))));
+        }
+    }
+    let find = |field: &str| -> Result<Option<usize>> {
+        let want = o.columns.iter().find(|(k, _)| k == field).map(|(_, v)| v.as_str());
+        match want {
+            Some(col) => names.iter().position(|h| h.eq_ignore_ascii_case(col)).map(Some).ok_or_else(|| {
+                Error::input(path, Some(hline), format!("--columns {field}={col}: no column '{col}' in the header ({})", names.join(", ")))
+            }),
+            None => Ok(names.iter().position(|h| h.eq_ignore_ascii_case(field))),
+        }
+    };
+    let mut c = HashMap::new();
+    for f in &fields {
+        if let Some(i) = find(f)? {
+            c.insert(f.clone(), i);
+        }
+    }
+    for req in ["pose", "target", "x", "y", "z"] {
+        if !c.contains_key(req) {
+            return Err(Error::input(
+                path,
+                Some(hline),
+                format!("missing column for '{req}' (map it with --columns {req}=NAME; header: {})", names.join(", ")),
+            ));
+        }
+    }
+    if !c.contains_key("joint") && o.poses.is_none() {
+        return Err(Error::input(
+            path,
+            Some(hline),
+            "missing column for 'joint' (map it with --columns joint=NAME, or join a joint log with --poses)",
+        ));
+    }
+    let qc: Vec<Option<usize>> = (1..=n).map(|k| c.get(&format!("q{k}")).copied()).collect();
+    if qc.iter().any(|x| x.is_some()) && qc.iter().any(|x| x.is_none()) {
+        return Err(Error::input(path, Some(hline), format!("joint readings are all of q1..q{n} or none")));
+    }
+    let mut out = Vec::new();
+    let mut rec = csv::StringRecord::new();
+    while rdr.read_record(&mut rec).map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))? {
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        if rec.iter().all(|f| f.trim().is_empty()) {
+            continue;
+        }
+        if rec.len() != names.len() {
+            return Err(Error::input(path, Some(line), format!("{} fields, but the header has {}", rec.len(), names.len())));
+        }
+        let get = |f: &str| c.get(f).map(|&i| rec.get(i).unwrap_or("").trim().to_string());
+        let num = |f: &str| -> Result<f64> {
+            let col = &names[c[f]];
+            number(path, line, &format!("column '{col}'"), &get(f).unwrap_or_default(), o.decimal_comma)
+        };
+        let sigma = match get("sigma") {
+            Some(s) if !s.is_empty() => Some(num("sigma")?),
+            _ => None,
+        };
+        let q = if qc[0].is_some() { Some((1..=n).map(|k| num(&format!("q{k}"))).collect::<Result<Vec<_>>>()?) } else { None };
+        out.push(Rec {
+            pose: get("pose").unwrap_or_default(),
+            joint: get("joint"),
+            sweep: get("sweep").filter(|s| !s.is_empty()),
+            target: get("target").unwrap_or_default(),
+            xyz: [num("x")?, num("y")?, num("z")?],
+            sigma,
+            q,
+            line,
+        });
+    }
+    Ok(out)
+}
+
+/// A joint log row: joint, sweep, readings, line.
+type LogRow = (String, Option<String>, Option<Vec<f64>>, usize);
+
+/// Joins a controller joint log (delimited, header with pose, joint,
+/// optional sweep, optional q1..qN; same delimiter/decimal options) to the
+/// points by pose id. Every point's pose must be in the log; log rows
+/// without points are ignored.
+fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &ImportOptions) -> Result<()> {
+    let n = robot.joints.len();
+    let text = read_text(log)?;
+    let lo = ImportOptions { columns: vec![], poses: None, ..o.clone() };
+    let hl = text.lines().find(|l| !l.trim().is_empty() && !l.trim_start().starts_with('#')).unwrap_or("");
+    let delim = o.delimiter.unwrap_or_else(|| sniff_delimiter(hl));
+    let mut rdr =
+        csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut header = csv::StringRecord::new();
+    loop {
+        match rdr.read_record(&mut header) {
+            Ok(false) => return Err(Error::input(log, Some(1), "empty joint log: expected a header pose,joint[,sweep][,q1..qN]")),
+            Err(e) => return Err(Error::input(log, e.position().map(|p| p.line() as usize), format!("CSV: {e}"))),
+            Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
+            Ok(true) => break,
+        }
+    }
+    let hline = header.position().map_or(1, |p| p.line() as usize);
+    let names: Vec<String> = header.iter().map(|h| h.trim().to_ascii_lowercase()).collect();
+    let col = |k: &str| names.iter().position(|h| h == k);
+    let (cp, cj) = (
+        col("pose").ok_or_else(|| Error::input(log, Some(hline), "joint log: missing column 'pose'"))?,
+        col("joint").ok_or_else(|| Error::input(log, Some(hline), "joint log: missing column 'joint'"))?,
+    );
+    let cs = col("sweep");
+    let cq: Vec<Option<usize>> = (1..=n).map(|k| col(&format!("q{k}"))).collect();
+    let has_q = cq.iter().all(|c| c.is_some());
+    if !has_q && cq.iter().any(|c| c.is_some()) {
+        return Err(Error::input(log, Some(hline), format!("joint log: readings are all of q1..q{n} or none")));
+    }
+    let mut by_pose: HashMap<String, LogRow> = HashMap::new();
+    let mut rec = csv::StringRecord::new();
+    while rdr.read_record(&mut rec).map_err(|e| Error::input(log, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))? {
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        if rec.iter().all(|f| f.trim().is_empty()) {
+            continue;
+        }
+        if rec.len() != names.len() {
+            return Err(Error::input(log, Some(line), format!("{} fields, but the header has {}", rec.len(), names.len())));
+        }
+        let g = |i: usize| rec.get(i).unwrap_or("").trim().to_string();
+        let q = if has_q {
+            Some(
+                cq.iter()
+                    .enumerate()
+                    .map(|(k, c)| number(log, line, &format!("column 'q{}'", k + 1), &g(c.expect("all")), lo.decimal_comma))
+                    .collect::<Result<Vec<_>>>()?,
+            )
+        } else {
+            None
+        };
+        let pose = g(cp);
+        if let Some(prev) = by_pose.get(&pose) {
+            return Err(Error::input(log, Some(line), format!("pose '{pose}' is logged twice (first on line {})", prev.3)));
+        }
+        by_pose.insert(pose, (g(cj), cs.map(g).filter(|s| !s.is_empty()), q, line));
+    }
+    for r in recs.iter_mut() {
+        let (j, s, q, _) = by_pose
+            .get(&r.pose)
+            .ok_or_else(|| Error::input(points, Some(r.line), format!("pose '{}' is not in the joint log {}", r.pose, log.display())))?;
+        r.joint = Some(j.clone());
+        if s.is_some() {
+            r.sweep = s.clone();
+        }
+        if q.is_some() {
+            r.q = q.clone();
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,145 @@
+//! Importers: the same dataset as a SpatialAnalyzer export (metres) joined
+//! with a controller joint log (radians), and as a semicolon-delimited file
+//! with a decimal comma, inches and its own column names, gives the native
+//! file's result axes to 1e-12; malformed files are exit 2 with FILE:LINE.
+
+mod common;
+use common::{axcal, fixture};
+use std::path::PathBuf;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("axcal-import-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d.join(name)
+}
+
+fn identify(out: &std::path::Path, meas: &str, extra: &[&str]) -> serde_json::Value {
+    let robot = fixture("example-readings/robot.toml");
+    let mut args = vec!["identify", "--robot", robot.as_str(), "--measurements", meas, "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    let o = axcal(&args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_str(&std::fs::read_to_string(out).unwrap()).unwrap()
+}
+
+fn axes(v: &serde_json::Value) -> Vec<f64> {
+    v["axes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|a| {
+            a["point"].as_array().unwrap().iter().chain(a["direction"].as_array().unwrap()).map(|x| x.as_f64().unwrap()).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+#[test]
+fn every_format_gives_the_native_result() {
+    let native = identify(&tmp("native.json"), &fixture("example-readings/measurements.csv"), &[]);
+    let want = axes(&native);
+    let sa = identify(
+        &tmp("sa.json"),
+        &fixture("import/sa_export_m.txt"),
+        &["--length-unit", "m", "--poses", &fixture("import/joint_log_rad.csv"), "--angle-unit", "rad"],
+    );
+    let semi = identify(
+        &tmp("semi.json"),
+        &fixture("import/tracker_semicolon_in.csv"),
+        &[
+            "--format",
+            "delimited",
+            "--decimal-comma",
+            "--length-unit",
+            "in",
+            "--columns",
+            "pose=Point,joint=Axis,target=SMR,x=X [in],y=Y [in],z=Z [in],q1=A1,q2=A2,q3=A3,q4=A4,q5=A5,q6=A6",
+        ],
+    );
+    for (name, v) in [("sa", &sa), ("semicolon", &semi)] {
+        let got = axes(v);
+        assert_eq!(got.len(), want.len());
+        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs() / b.abs().max(1.0)).fold(0.0, f64::max);
+        println!("{name}: largest axis difference from the native file {worst:e} (relative)");
+        assert!(worst < 1e-12, "{name}: {worst:e}");
+        assert_eq!(v["residuals"]["count"], native["residuals"]["count"]);
+        assert_eq!(v["joint_values"].as_object().unwrap().len(), native["joint_values"].as_object().unwrap().len());
+    }
+    // The SA export is sniffed (its // comments); the native file too.
+    let o = axcal(&[
+        "verify",
+        "--robot",
+        &fixture("example-readings/robot.toml"),
+        "--result",
+        tmp("native.json").to_str().unwrap(),
+        "--measurements",
+        &fixture("example-readings/validation.csv"),
+        "--format",
+        "axcal",
+    ]);
+    assert!(o.status.success());
+}
+
+fn expect_error(files: &[(&str, &str)], extra: &[&str], want: &str) {
+    for (name, text) in files {
+        std::fs::write(tmp(name), text).unwrap();
+    }
+    let meas = tmp(files[0].0);
+    let robot = tmp("r.toml");
+    std::fs::write(&robot, "joints = [\"R\", \"R\"]\n").unwrap();
+    let out = tmp("bad.json");
+    let mut args =
+        vec!["identify", "--robot", robot.to_str().unwrap(), "--measurements", meas.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let extra: Vec<String> =
+        extra.iter().map(|e| if e.starts_with('@') { tmp(&e[1..]).to_str().unwrap().to_string() } else { e.to_string() }).collect();
+    args.extend(extra.iter().map(|s| s.as_str()));
+    let o = axcal(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(want), "want '{want}' in: {err}");
+}
+
+#[test]
+fn malformed_files_name_their_line() {
+    let sa_ok = "// SA\nC p0 S1 1 0 0\nC p1 S1 0 1 0\nC p2 S1 -1 0 0\n";
+    let log = "pose,joint\np0,1\np1,1\np2,1\n";
+    // an SA line with a missing coordinate
+    expect_error(&[("a.txt", "// SA\nC p0 S1 1 0 0\nC p1 S1 0 1\n"), ("log.csv", log)], &["--poses", "@log.csv"], "a.txt:3:");
+    // a non-number in the joint log, named in the log
+    expect_error(
+        &[("b.txt", sa_ok), ("log2.csv", "pose,joint,q1,q2\np0,1,0,0\np1,1,x,0\np2,1,0,0\n")],
+        &["--poses", "@log2.csv"],
+        "log2.csv:3:",
+    );
+    // a pose missing from the log: the points file's line
+    expect_error(
+        &[("c.txt", sa_ok), ("log3.csv", "pose,joint\np0,1\np1,1\n")],
+        &["--poses", "@log3.csv"],
+        "c.txt:4: pose 'p2' is not in the joint log",
+    );
+    // the dataset rules, from the one validation, at the source line: a sweep of 2 poses
+    expect_error(
+        &[("d.txt", "// SA\nC p0 S1 1 0 0\nC p1 S1 0 1 0\n"), ("log4.csv", "pose,joint\np0,1\np1,1\n")],
+        &["--poses", "@log4.csv"],
+        "d.txt:2: sweep '1' (joint 1) has 2 poses",
+    );
+    // a target twice in one pose: the line of the second and of the first
+    expect_error(
+        &[("e.csv", "P;J;T;X;Y;Z\np0;1;S1;1,0;0;0\np1;1;S1;0;1;0\np1;1;S1;0;1,5;0\np2;1;S1;-1;0;0\n")],
+        &["--format", "delimited", "--decimal-comma", "--columns", "pose=P,joint=J,target=T,x=X,y=Y,z=Z"],
+        "e.csv:4: pose 'p1' has target 'S1' twice (first on line 3)",
+    );
+    // decimal comma field that is not a number
+    expect_error(
+        &[("f.csv", "P;J;T;X;Y;Z\np0;1;S1;1,0;0;0\np1;1;S1;0;abc;0\n")],
+        &["--format", "delimited", "--decimal-comma", "--columns", "pose=P,joint=J,target=T,x=X,y=Y,z=Z"],
+        "f.csv:3: column 'Y': 'abc' is not a number",
+    );
+    // a mapped column that is not in the header
+    expect_error(
+        &[("g.csv", "P,J,T,X,Y,Z\np0,1,S1,1,0,0\n")],
+        &["--format", "delimited", "--columns", "pose=Point"],
+        "g.csv:1: --columns pose=Point: no column 'Point'",
+    );
+    // not sniffable
+    expect_error(&[("h.csv", "a;b;c\n1;2;3\n")], &[], "--format");
+}
