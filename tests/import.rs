@@ -90,7 +90,7 @@ fn expect_error(files: &[(&str, &str)], extra: &[&str], want: &str) {
     let mut args =
         vec!["identify", "--robot", robot.to_str().unwrap(), "--measurements", meas.to_str().unwrap(), "--out", out.to_str().unwrap()];
     let extra: Vec<String> =
-        extra.iter().map(|e| if e.starts_with('@') { tmp(&e[1..]).to_str().unwrap().to_string() } else { e.to_string() }).collect();
+        extra.iter().map(|e| e.strip_prefix('@').map_or(e.to_string(), |f| tmp(f).to_str().unwrap().to_string())).collect();
     args.extend(extra.iter().map(|s| s.as_str()));
     let o = axcal(&args);
     let err = String::from_utf8_lossy(&o.stderr);
