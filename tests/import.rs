@@ -140,6 +140,7 @@ fn malformed_files_name_their_line() {
         &["--format", "delimited", "--columns", "pose=Point"],
         "g.csv:1: --columns pose=Point: no column 'Point'",
     );
-    // not sniffable
-    expect_error(&[("h.csv", "a;b;c\n1;2;3\n")], &[], "--format");
+    // neither native nor SA-like: the native message, with the other layouts named
+    expect_error(&[("h.csv", "a;b;c\n1;2;3\n")], &[], "h.csv:1: missing column 'pose'");
+    expect_error(&[("h2.csv", "a;b;c\n1;2;3\n")], &[], "--format sa, or delimited");
 }

@@ -111,15 +111,16 @@ struct Rec {
 /// Reads a points file in any supported layout into a checked dataset.
 pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
     let text = read_text(path)?;
-    let format = match o.format {
-        Some(f) => f,
-        None => sniff(&text).ok_or_else(|| {
-            Error::input(path, None, "cannot tell the file's layout: give --format axcal, sa or delimited (with --columns)")
-        })?,
-    };
+    let format = o.format.unwrap_or_else(|| sniff(&text));
     let to_robot = o.length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
     if format == Format::Axcal && o.poses.is_none() && to_robot == 1.0 && !o.radians && !o.decimal_comma && o.delimiter.is_none() {
-        return parse_measurements(&text, path, robot);
+        return parse_measurements(&text, path, robot).map_err(|e| match e {
+            // A file taken as native by default: say what else it could be.
+            Error::Input { file, line, msg } if o.format.is_none() && msg.starts_with("missing column") => {
+                Error::Input { file, line, msg: format!("{msg}; for another layout give --format sa, or delimited with --columns") }
+            }
+            other => other,
+        });
     }
     let mut recs = match format {
         Format::Sa => read_sa(path, &text, o)?,
@@ -231,24 +232,23 @@ fn remap_lines(msg: &str, map: &dyn Fn(usize) -> usize) -> String {
     out
 }
 
-/// The layout of a points file, when it is unambiguous.
-pub fn sniff(text: &str) -> Option<Format> {
-    let first = text.lines().map(str::trim).filter(|l| !l.is_empty()).find(|l| !l.starts_with('#') && !l.starts_with("//"))?;
+/// The layout of a points file: SA when it has `//` comments or starts
+/// header-less with 2-3 names and 3 or 6 numbers; otherwise the native CSV
+/// (whose own messages then say what is missing).
+pub fn sniff(text: &str) -> Format {
+    let Some(first) = text.lines().map(str::trim).filter(|l| !l.is_empty()).find(|l| !l.starts_with('#') && !l.starts_with("//")) else {
+        return Format::Axcal;
+    };
     if text.lines().any(|l| l.trim_start().starts_with("//")) {
-        return Some(Format::Sa);
-    }
-    let lower = first.to_ascii_lowercase();
-    let names: Vec<&str> = lower.split(',').map(str::trim).collect();
-    if ["pose", "joint", "target", "x", "y", "z"].iter().all(|k| names.contains(k)) {
-        return Some(Format::Axcal);
+        return Format::Sa;
     }
     // No header and names followed by three or six numbers: an SA export.
     let toks: Vec<&str> = first.split(|c: char| c == ',' || c.is_whitespace()).filter(|t| !t.is_empty()).collect();
     let nums = toks.iter().rev().take_while(|t| t.parse::<f64>().is_ok()).count();
     if (nums == 3 || nums == 6) && toks.len() > nums && toks.len() - nums <= 3 && !first.contains(';') && !first.contains('\t') {
-        return Some(Format::Sa);
+        return Format::Sa;
     }
-    None
+    Format::Axcal
 }
 
 fn number(path: &Path, line: usize, what: &str, f: &str, decimal_comma: bool) -> Result<f64> {
