@@ -1,8 +1,9 @@
 //! Speed of each stage as the problem grows: (a) 6 joints × 60 poses × 2
 //! targets (720 points) and (b) 6 joints × 400 poses × 3 targets (7,200
-//! points), σ = 0.02 mm, no readings; and the whole `axcal identify`
-//! process on the same two cases (spawned: parse, every stage, JSON, atomic
-//! write with fsync). Figures: docs/benchmarks.md.
+//! points), σ = 0.02 mm, no readings; (c) controller data: a UR5-like arm,
+//! 1,000 free poses with joint readings, one target (1,000 points); and the
+//! whole `axcal identify` process on the same cases (spawned: parse, every
+//! stage, JSON, atomic write). Figures: docs/benchmarks.md.
 
 use axcal::calib::refine::{refine, Estimate, RefineOptions, Scope};
 use axcal::calib::{circle_sweep, closed_form_sweep, identify, identify_circle, IdentifyOptions, Method};
@@ -52,6 +53,22 @@ fn bench(c: &mut Criterion) {
             b.iter(|| identify(robot, ds, &IdentifyOptions { method: Method::Chain, ..Default::default() }).unwrap())
         });
     }
+    // (c) controller data: free poses with readings (the validation poses of a simulation).
+    let s = simulate(
+        &presets::ur_like(),
+        &SimOptions {
+            seed: 5,
+            noise: Noise::Isotropic { sigma: 0.02 },
+            readings: true,
+            validation_poses: 1000,
+            targets: 1,
+            ..Default::default()
+        },
+    );
+    let (ds, robot) = (&s.validation, &s.robot);
+    g.bench_with_input(BenchmarkId::new("identify_chain_end_to_end", "c_free1000"), &(), |b, _| {
+        b.iter(|| identify(robot, ds, &IdentifyOptions { method: Method::Chain, ..Default::default() }).unwrap())
+    });
     g.finish();
     whole_process(c);
 }
@@ -89,6 +106,31 @@ fn whole_process(c: &mut Criterion) {
         g.bench_function(BenchmarkId::new("identify_whole_process", name), |b| b.iter(run));
     }
     // For scale: the same spawn of a process that does nothing.
+    // (c): 1,000 free UR5-like poses with readings, one target, as the CLI reads them.
+    let d = dir.join("c_free1000");
+    let ok = Command::new(exe)
+        .args(["simulate", "--preset", "ur-like", "--seed", "5", "--noise", "0.02", "--readings", "--validation", "1000", "--targets", "1"])
+        .arg("--out-dir")
+        .arg(&d)
+        .output()
+        .expect("run axcal simulate")
+        .status
+        .success();
+    assert!(ok, "axcal simulate failed");
+    g.bench_function(BenchmarkId::new("identify_whole_process", "c_free1000"), |b| {
+        b.iter(|| {
+            let out = Command::new(exe)
+                .args(["identify", "--quiet", "--robot"])
+                .arg(d.join("robot.toml"))
+                .arg("--measurements")
+                .arg(d.join("validation.csv"))
+                .arg("--out")
+                .arg(d.join("result.json"))
+                .output()
+                .expect("run axcal identify");
+            assert!(out.status.success(), "identify failed: {}", String::from_utf8_lossy(&out.stderr));
+        })
+    });
     g.bench_function("spawn_axcal_version", |b| b.iter(|| assert!(Command::new(exe).arg("--version").output().unwrap().status.success())));
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);

@@ -30,3 +30,27 @@ pub const COINCIDENT_MM: f64 = 1e-9;
 
 /// Targets closer than this (mm) are coincident.
 pub const COINCIDENT_TARGETS_MM: f64 = 1e-3;
+
+/// Tiny positive floor (a squared norm or pivot below it is zero): far
+/// below any real quantity yet above the denormals, so 1/x stays finite.
+pub const TINY: f64 = 1e-300;
+
+/// Eigenvalues below this fraction of the largest are zero in the small
+/// pseudo-inverses of the Schur elimination (C_e, and S when its Cholesky
+/// fails): about 50 ε, the rounding floor of a symmetric eigen-decomposition.
+pub const PINV_REL: f64 = 1e-14;
+
+/// LM damping μ beyond which no step can be accepted: the trust region is
+/// then smaller than ε of any parameter (μ·diag(H) ≫ 1/ε² of the curvature).
+pub const MU_MAX: f64 = 1e32;
+
+/// Condition number of the profiled Jacobian above which its singular values
+/// are decomposed from J itself instead of as √eig(JᵀJ): the latter lose
+/// ε·κ² relative, 1e-4 at κ = 1e6.
+pub const PROFILED_KAPPA: f64 = 1e6;
+
+/// Triggs' loss correction is used while its discriminant `D = 1 + 2sρ″/ρ′`
+/// exceeds this: the corrected residual is scaled by `√ρ′/√D`, which
+/// amplifies rounding by `1/√D` (here at most 1e3; at D = ±ε, Huber's outer
+/// branch, by 1e8). Below it, plain `√ρ′` re-weighting, as where D ≤ 0.
+pub const TRIGGS_MIN_D: f64 = 1e-6;

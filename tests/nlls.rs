@@ -39,7 +39,7 @@ fn random_point(m: Manifold, r: &mut ChaCha8Rng) -> Vec<f64> {
 #[test]
 fn manifold_axioms() {
     let mut r = rng(1);
-    for m in [Manifold::Euclidean(3), Manifold::UnitVector3, Manifold::Line, Manifold::Rotation] {
+    for m in Manifold::ALL {
         for _ in 0..50 {
             let x = random_point(m, &mut r);
             let (a, t) = (m.ambient_size(), m.tangent_size());
@@ -70,6 +70,18 @@ fn manifold_axioms() {
                     assert!((num - j[row * t + c]).abs() < 1e-8, "{m:?} plus-Jacobian ({row},{c}): {num} vs {}", j[row * t + c]);
                 }
             }
+            // project_jacobian(ja) = ja · plus_jacobian · scale, for a random 3 × ambient ja
+            let rows = 3;
+            let ja: Vec<f64> = (0..rows * a).map(|_| r.sample(StandardNormal)).collect();
+            let scale = 0.7;
+            let mut out = vec![0.0; rows * t];
+            m.project_jacobian(&x, &ja, rows, scale, &mut out);
+            for row in 0..rows {
+                for c in 0..t {
+                    let want: f64 = (0..a).map(|k| ja[row * a + k] * j[k * t + c]).sum::<f64>() * scale;
+                    assert!((out[row * t + c] - want).abs() < 1e-13, "{m:?} project_jacobian ({row},{c}): {} vs {want}", out[row * t + c]);
+                }
+            }
         }
     }
 }
@@ -77,7 +89,7 @@ fn manifold_axioms() {
 /// Every loss: ρ(0) = 0, ρ′(0) = 1, and ρ′, ρ″ by central differences.
 #[test]
 fn loss_axioms() {
-    for l in [Loss::Trivial, Loss::Huber(1.5), Loss::Cauchy(2.0), Loss::SoftL1(0.7), Loss::Tukey(3.0)] {
+    for l in Loss::ALL {
         let [r0, d0, _] = l.evaluate(0.0);
         assert_eq!(r0, 0.0, "{l:?}");
         assert_eq!(d0, 1.0, "{l:?}");
@@ -179,50 +191,89 @@ fn schur_equals_dense() {
     }
 }
 
-/// On a linear problem the covariance is σ²(JᵀJ)⁻¹ exactly, and the Schur
-/// (profiled) covariance equals the corresponding block of the full inverse.
+/// The Schur (profiled) covariance of the line and target equals the
+/// corresponding block of σ²(JᵀJ)⁻¹ formed independently: J stacked densely
+/// from the cost functions' own Jacobians times the manifolds'
+/// plus-Jacobians, every free parameter (angles too) as a column, inverted
+/// by nalgebra; and on a problem so ill-conditioned (a 0.01° arc, κ > 1e6)
+/// that the singular values come from the profiled Jacobian, those equal
+/// the singular values of `(I − J_E J_E⁺) J_G` formed the same way.
 #[test]
 fn covariance_is_the_inverse_fisher_information() {
+    // J dense over [line (4), target (3), free angles (1 each)], whitened by 1/σ.
+    let dense = |p: &Problem, c: &Circle, line: ParamId, t: ParamId, ang: &[ParamId], sigma: f64| {
+        let n = 7 + ang.len() - 1;
+        let mut j = DMatrix::zeros(3 * c.points.len(), n);
+        let (mut pl, mut pt) = (vec![0.0; 6 * 4], vec![0.0; 9]);
+        Manifold::Line.plus_jacobian(p.values(line), &mut pl);
+        Manifold::Euclidean(3).plus_jacobian(p.values(t), &mut pt);
+        for (i, m) in c.points.iter().enumerate() {
+            let cost = RotatedPoint { measured: *m, fixed_angle: None };
+            let mut jac = vec![vec![0.0; 18], vec![0.0; 9], vec![0.0; 3]];
+            let mut r = [0.0; 3];
+            assert!(cost.evaluate(&[p.values(line), p.values(t), p.values(ang[i])], &mut r, Some(&mut jac)));
+            for row in 0..3 {
+                for col in 0..4 {
+                    j[(3 * i + row, col)] = (0..6).map(|k| jac[0][row * 6 + k] * pl[k * 4 + col]).sum::<f64>() / sigma;
+                }
+                for col in 0..3 {
+                    j[(3 * i + row, 4 + col)] = (0..3).map(|k| jac[1][row * 3 + k] * pt[k * 3 + col]).sum::<f64>() / sigma;
+                }
+                if i > 0 {
+                    j[(3 * i + row, 7 + i - 1)] = jac[2][row] / sigma;
+                }
+            }
+        }
+        j
+    };
     let (c, _) = circle(3, 30, 0.02, 0.0);
-    let (mut p, line, t, _) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
+    let (mut p, line, t, ang) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
     solve(&mut p, &Options::default()).unwrap();
     let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
-    // Dense reference: every free parameter global.
-    let mut dense = Problem::new();
-    let l2 = dense.add_parameter_block(p.values(line), Manifold::Line);
-    let t2 = dense.add_parameter_block(p.values(t), Manifold::Euclidean(3));
-    for (i, m) in c.points.iter().enumerate() {
-        if i == 0 {
-            dense.add_residual_block(
-                Box::new(RotatedPoint { measured: *m, fixed_angle: Some(c.angles[0]) }),
-                &[l2, t2],
-                Loss::Trivial,
-                Whitening::Sigma(0.02),
-            );
-        }
-    }
-    let _ = dense;
-    // Compare with the full dense inverse computed through the same engine, no elimination.
-    let (mut q, line_q, t_q, ang_q) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
-    for (i, a) in ang_q.iter().enumerate() {
-        q.set_eliminated(*a, false);
-        q.set_values(*a, &[p.values(ParamId(2 + i))[0]]);
-    }
-    q.set_values(line_q, p.values(line));
-    q.set_values(t_q, p.values(t));
-    let full = covariance(&q, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
-    let a = cov.block(line, t).unwrap();
-    let b = full.block(line_q, t_q).unwrap();
-    assert!((&a - &b).norm() <= 1e-9 * b.norm(), "{a} vs {b}");
-    let a = cov.block(line, line).unwrap();
-    let b = full.block(line_q, line_q).unwrap();
-    assert!((&a - &b).norm() <= 1e-9 * b.norm());
+    let j = dense(&p, &c, line, t, &ang, 0.02);
+    let full = (j.transpose() * &j).try_inverse().expect("JᵀJ invertible");
+    let want = full.view((0, 0), (7, 7)).into_owned();
+    let (ol, _) = cov.offset(line).unwrap();
+    let (ot, _) = cov.offset(t).unwrap();
+    assert_eq!((ol, ot), (0, 4));
+    let got = &cov.matrix;
+    assert!((got - &want).norm() <= 1e-9 * want.norm(), "covariance\n{got}\nvs σ²(JᵀJ)⁻¹\n{want}");
     assert!(cov.null_space.is_empty());
     assert_eq!(cov.singular_values.len(), 7);
+    // σ² = 4: the covariance scales by it
+    let cov4 = covariance(&p, &CovarianceOptions { sigma2: Some(4.0), ..Default::default() }).unwrap();
+    assert!((&cov4.matrix - &want * 4.0).norm() <= 4e-9 * want.norm());
     // Estimated σ² from whitened residuals at the right noise level: ≈ 1.
     let est = covariance(&p, &CovarianceOptions::default()).unwrap();
     let dof = (est.num_residuals - est.num_parameters) as f64;
     assert!((est.sigma2 - 1.0).abs() < 4.0 * (2.0 / dof).sqrt(), "σ² = {} with {dof} dof", est.sigma2);
+
+    // Ill-conditioned: a 0.01° arc.
+    let mut c = circle(4, 30, 0.0, 0.0).0;
+    let (cc, dir) = c.line;
+    for (i, a) in c.angles.iter_mut().enumerate() {
+        *a = (i as f64 / 29.0 - 0.5) * 1e-2f64.to_radians();
+        c.points[i] = (rotation_about_line(&cc, &dir, *a) * Point3::from(c.target)).coords;
+    }
+    let (p, line, t, ang) = circle_problem(&c, 0.0, Loss::Trivial, 0.02);
+    let mut p = p;
+    for (i, a) in ang.iter().enumerate() {
+        p.set_values(*a, &[c.angles[i]]);
+    }
+    p.set_values(line, &[cc.x, cc.y, cc.z, dir.x, dir.y, dir.z]);
+    p.set_values(t, c.target.as_slice());
+    let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+    assert!(cov.condition_number() > 1e6, "the profiled path is exercised: κ = {:e}", cov.condition_number());
+    let j = dense(&p, &c, line, t, &ang, 0.02);
+    let (jg, je) = (j.columns(0, 7).into_owned(), j.columns(7, j.ncols() - 7).into_owned());
+    // J_E's columns are disjoint per point: J_E⁺ = (J_EᵀJ_E)⁻¹J_Eᵀ directly
+    let proj = &je * (je.transpose() * &je).try_inverse().unwrap() * je.transpose();
+    let red = &jg - proj * &jg;
+    let mut sv: Vec<f64> = red.singular_values().iter().copied().collect();
+    sv.sort_by(|a, b| b.total_cmp(a));
+    for (x, y) in cov.singular_values.iter().zip(&sv) {
+        assert!((x - y).abs() <= 1e-9 * sv[0], "singular values {:?} vs {sv:?}", cov.singular_values);
+    }
 }
 
 /// The Line manifold keeps the along-line slide out; a free target angle

@@ -1,91 +1,112 @@
 //! The chain model's residual for a pose with joint readings (INTERFACE.md
-//! "model", docs/theory.md §5): `r = E1(θ1)···En(θn) t − m`.
+//! "model", docs/theory.md §5): `r = E1(θ1)···En(θn) t − m`, as an nlls
+//! sized cost function (three rows, any number of joints).
 //!
 //! With `s_n = t`, `s_{k−1} = E_k(θ_k) s_k` and `R_k` the rotation of
 //! `E1···E_{k−1}`: `∂r/∂c_k = R_k (I − Q_k)`, `∂r/∂n_k = R_k ∂(Q_k v)/∂n` with
 //! `v = s_k − c_k` (revolute, `Q_k` the joint's rotation), `∂r/∂n_k = R_k θ_k`
-//! (prismatic), `∂r/∂t = R_{n+1}`.
+//! (prismatic), `∂r/∂t = R_{n+1}`; each in the tangent coordinates of the
+//! block's manifold (`Line`: direction then point across, by the direction's
+//! `tangent_basis`; `UnitVector3`: the same two).
 
 use crate::fit::residuals::d_rotated_dn;
-use crate::geom::{rodrigues, Mat3, Vec3};
+use crate::geom::{rodrigues, tangent_basis, Mat3, Vec3};
 use crate::kin::JointKind;
-use crate::nlls::CostFunction;
+use crate::nlls::{Blocks, SizedCostFunction};
+use std::sync::Arc;
 
-/// Parameter blocks: one per joint (revolute: line `[c, n]`; prismatic:
-/// direction `n`), then the target `t`.
+/// One point of a pose with readings. Parameter blocks: one per joint
+/// (revolute: line `[c, n]`; prismatic: direction `n`), then the target `t`.
+/// `kinds` and `theta` are shared by the points of a pose (and `kinds` by
+/// every pose): the per-pose transforms are computed once per pose, keyed by
+/// `theta`'s allocation.
 pub struct ChainPoint {
-    pub kinds: Vec<JointKind>,
-    pub theta: Vec<f64>,
+    pub kinds: Arc<[JointKind]>,
+    pub theta: Arc<[f64]>,
     pub measured: Vec3,
 }
 
-impl CostFunction for ChainPoint {
-    fn num_residuals(&self) -> usize {
-        3
-    }
+/// The last pose's per-joint transforms, reused by its other points.
+#[derive(Default)]
+pub struct ChainScratch {
+    /// (address of the pose's `theta`, with Jacobian)
+    key: Option<(usize, bool)>,
+    /// Per joint: rotation `Q_k`, centre `c_k`, axis `n_k`, the axis' tangent basis.
+    q: Vec<(Mat3, Vec3, Vec3, (Vec3, Vec3))>,
+    /// `pre[k]`: rotation of `E1···E_k` (pre[0] = I).
+    pre: Vec<Mat3>,
+    /// The point after each joint, per point.
+    s: Vec<Vec3>,
+}
 
-    fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
+fn col(v: Vec3) -> [f64; 3] {
+    [v.x, v.y, v.z]
+}
+
+impl SizedCostFunction<3> for ChainPoint {
+    type Scratch = ChainScratch;
+
+    fn evaluate(&self, p: &Blocks<'_>, sc: &mut ChainScratch, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
         let n = self.kinds.len();
-        let t = Vec3::new(p[n][0], p[n][1], p[n][2]);
-        // Per joint: rotation Q_k, centre c_k, axis n_k.
-        let mut q = Vec::with_capacity(n);
-        for k in 0..n {
-            let b = p[k];
-            match self.kinds[k] {
-                JointKind::Revolute => {
-                    let c = Vec3::new(b[0], b[1], b[2]);
-                    let a = Vec3::new(b[3], b[4], b[5]);
-                    q.push((rodrigues(&a, self.theta[k]), c, a));
-                }
-                JointKind::Prismatic => {
-                    let a = Vec3::new(b[0], b[1], b[2]);
-                    q.push((Mat3::identity(), Vec3::zeros(), a));
-                }
+        let key = (Arc::as_ptr(&self.theta) as *const f64 as usize, jac.is_some());
+        if sc.key != Some(key) {
+            sc.key = Some(key);
+            sc.q.clear();
+            sc.pre.clear();
+            sc.pre.push(Mat3::identity());
+            for k in 0..n {
+                let b = p.value(k);
+                let (rot, c, a) = match self.kinds[k] {
+                    JointKind::Revolute => {
+                        let a = Vec3::new(b[3], b[4], b[5]);
+                        (rodrigues(&a, self.theta[k]), Vec3::new(b[0], b[1], b[2]), a)
+                    }
+                    JointKind::Prismatic => (Mat3::identity(), Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
+                };
+                let basis = if key.1 { tangent_basis(&a) } else { (Vec3::zeros(), Vec3::zeros()) };
+                sc.q.push((rot, c, a, basis));
+                let next = sc.pre[k] * rot;
+                sc.pre.push(next);
             }
         }
-        // Backward: s_k, the point after joints k+1..n (0-based: s[k] is before joint k).
-        let mut s = vec![Vec3::zeros(); n + 1];
-        s[n] = t;
+        let tb = p.value(n);
+        // Backward: s[k], the point after joints k+1..n (0-based: s[k] is before joint k).
+        sc.s.clear();
+        sc.s.resize(n + 1, Vec3::zeros());
+        sc.s[n] = Vec3::new(tb[0], tb[1], tb[2]);
         for k in (0..n).rev() {
-            let (rot, c, a) = &q[k];
-            s[k] = match self.kinds[k] {
-                JointKind::Revolute => rot * (s[k + 1] - c) + c,
-                JointKind::Prismatic => s[k + 1] + a * self.theta[k],
+            let (rot, c, a, _) = &sc.q[k];
+            sc.s[k] = match self.kinds[k] {
+                JointKind::Revolute => rot * (sc.s[k + 1] - c) + c,
+                JointKind::Prismatic => sc.s[k + 1] + a * self.theta[k],
             };
         }
-        let e = s[0] - self.measured;
-        r.copy_from_slice(e.as_slice());
+        *r = col(sc.s[0] - self.measured);
         if let Some(j) = jac {
-            let mut pre = Mat3::identity();
+            let mut at = 0;
             for k in 0..n {
-                let (rot, c, a) = &q[k];
-                let jk = &mut j[k];
+                let (rot, c, a, (b1, b2)) = &sc.q[k];
+                let pre = &sc.pre[k];
                 match self.kinds[k] {
                     JointKind::Revolute => {
                         let dc = pre * (Mat3::identity() - rot);
-                        let dn = pre * d_rotated_dn(a, self.theta[k], &(s[k + 1] - c));
-                        for rr in 0..3 {
-                            for cc in 0..3 {
-                                jk[rr * 6 + cc] = dc[(rr, cc)];
-                                jk[rr * 6 + 3 + cc] = dn[(rr, cc)];
-                            }
-                        }
+                        let dn = pre * d_rotated_dn(a, self.theta[k], &(sc.s[k + 1] - c));
+                        j[at] = col(dn * b1);
+                        j[at + 1] = col(dn * b2);
+                        j[at + 2] = col(dc * b1);
+                        j[at + 3] = col(dc * b2);
+                        at += 4;
                     }
                     JointKind::Prismatic => {
-                        let dn = pre * self.theta[k];
-                        for rr in 0..3 {
-                            for cc in 0..3 {
-                                jk[rr * 3 + cc] = dn[(rr, cc)];
-                            }
-                        }
+                        j[at] = col(pre * b1 * self.theta[k]);
+                        j[at + 1] = col(pre * b2 * self.theta[k]);
+                        at += 2;
                     }
                 }
-                pre *= rot;
             }
-            for rr in 0..3 {
-                for cc in 0..3 {
-                    j[n][rr * 3 + cc] = pre[(rr, cc)];
-                }
+            let pre = &sc.pre[n];
+            for c in 0..3 {
+                j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
             }
         }
         true

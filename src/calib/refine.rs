@@ -11,13 +11,13 @@
 
 use super::{Dataset, Robot};
 use crate::error::{Error, Result};
-use crate::fit::residuals::{RotatedPoint, SlidPoint};
 use crate::geom::{AxisLine, Vec3};
 use crate::kin::JointKind;
 use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
 
 use super::chain_cost::ChainPoint;
-use super::kernel::SweepKernel;
+use super::kernel::SweepPoint;
+use std::sync::Arc;
 
 mod outliers;
 use outliers::{all_norms, refit_pose_values, robust_sigma, select_outliers};
@@ -131,8 +131,6 @@ impl Weights {
 
 struct Built {
     problem: Problem,
-    /// The same problem's hand-written linearisation (sweep model, no readings).
-    kernel: Option<SweepKernel>,
     /// What the last solve left for the covariance (layout, final linearisation).
     solved: Option<nlls::Solved>,
     axis_blocks: Vec<Option<ParamId>>,
@@ -141,25 +139,16 @@ struct Built {
 }
 
 impl Built {
-    fn kernel(&self) -> Option<&dyn nlls::Kernel> {
-        self.kernel.as_ref().map(|k| k as &dyn nlls::Kernel)
-    }
-
     fn solve(&mut self, opts: &nlls::Options) -> Result<Summary> {
-        let k = self.kernel.take();
-        let s = nlls::solve_keeping(&mut self.problem, k.as_ref().map(|k| k as &dyn nlls::Kernel), opts);
-        self.kernel = k;
-        s.map(|(summary, solved)| {
+        nlls::solve_keeping(&mut self.problem, opts).map(|(summary, solved)| {
             self.solved = Some(solved);
             summary
         })
     }
 
-    /// The covariance at the last solve; `generic` rebuilds the same problem
-    /// with evaluable residual blocks (needed only when this one declares
-    /// structure only, and then only for an ill-conditioned fit).
-    fn covariance(&self, opts: &CovarianceOptions, generic: Option<nlls::Generic<'_>>) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.kernel(), self.solved.as_ref(), generic, opts)
+    /// The covariance at the last solve (reusing its final linearisation).
+    fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
+        nlls::covariance_with(&self.problem, self.solved.as_ref(), opts)
     }
 }
 
@@ -175,28 +164,15 @@ fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
     ds.has_readings && scope == Scope::Chain
 }
 
-/// The fit's problem. Without readings the kernel evaluates it, and unless
-/// `generic` the nlls residual blocks only declare their structure.
-#[allow(clippy::too_many_arguments)]
-fn build(
-    ds: &Dataset,
-    robot: &Robot,
-    wt: &Weights,
-    est: &Estimate,
-    scope: Scope,
-    excluded: &[(usize, usize)],
-    loss: Loss,
-    generic: bool,
-) -> Built {
+/// The fit's problem: sized residual blocks, [`ChainPoint`] for poses with
+/// readings, [`SweepPoint`] otherwise.
+fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
     let n = robot.joints.len();
     let readings = uses_readings(ds, scope);
     let mut problem = Problem::new();
     let in_scope = poses_in(ds, scope);
     let points: usize = in_scope.iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
-    problem.reserve(n + ds.targets.len() + ds.poses.len(), if generic || readings { points } else { 0 });
-    if !generic && !readings {
-        problem.reserve_structure(points, 3);
-    }
+    problem.reserve(n + ds.targets.len() + ds.poses.len(), points);
     let mut axis_blocks = vec![None; n];
     let joints: Vec<usize> = match scope {
         Scope::Sweep(si) => vec![ds.sweeps[si].joint - 1],
@@ -224,11 +200,22 @@ fn build(
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
-    let mut kernel = SweepKernel::new(loss, if readings { 0 } else { points });
+    let kinds: Arc<[JointKind]> = robot.joints.clone().into();
+    if readings {
+        problem.reserve_sized::<3, ChainPoint>(points, n + 1);
+    } else {
+        problem.reserve_sized::<3, SweepPoint>(points, 3);
+    }
+    let mut chain_blocks: Vec<ParamId> = Vec::new();
+    if readings {
+        chain_blocks.extend(axis_blocks.iter().map(|b| b.expect("all axes")));
+        chain_blocks.push(ParamId(usize::MAX));
+    }
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
         let j = pose.joint.saturating_sub(1);
+        let theta: Arc<[f64]> = if readings { est.thetas[pi].clone().into() } else { Arc::from([]) };
         if !readings && !first_of_sweep {
             let b = problem.add_parameter_block(&[est.thetas[pi][j]], Manifold::Euclidean(1));
             problem.set_eliminated(b, true);
@@ -242,30 +229,19 @@ fn build(
             let w = wt.at(pi, t).clone();
             let tb = target_blocks[t].expect("target block");
             if readings {
-                let mut blocks: Vec<ParamId> = axis_blocks.iter().map(|b| b.expect("all axes")).collect();
-                blocks.push(tb);
-                let cost = ChainPoint { kinds: robot.joints.clone(), theta: est.thetas[pi].clone(), measured: pt.pos };
-                problem.add_residual_block(Box::new(cost), &blocks, loss, w);
+                *chain_blocks.last_mut().expect("target slot") = tb;
+                let cost = ChainPoint { kinds: kinds.clone(), theta: theta.clone(), measured: pt.pos };
+                problem.add_sized_residual_block(cost, &chain_blocks, loss, w);
             } else {
                 let ab = axis_blocks[j].expect("swept axis");
-                let fixed = first_of_sweep.then_some(0.0);
                 let all = [ab, tb, angle_blocks[pi].unwrap_or(ab)];
                 let blocks = &all[..if angle_blocks[pi].is_some() { 3 } else { 2 }];
-                let revolute = robot.joints[j] == JointKind::Revolute;
-                kernel.push(revolute, pt.pos, &w, ab.0, tb.0, angle_blocks[pi].map(|b| b.0));
-                match robot.joints[j] {
-                    _ if !generic => problem.add_residual_structure(blocks),
-                    JointKind::Revolute => {
-                        problem.add_residual_block(Box::new(RotatedPoint { measured: pt.pos, fixed_angle: fixed }), blocks, loss, w)
-                    }
-                    JointKind::Prismatic => {
-                        problem.add_residual_block(Box::new(SlidPoint { measured: pt.pos, fixed_displacement: fixed }), blocks, loss, w)
-                    }
-                };
+                let cost = SweepPoint { revolute: robot.joints[j] == JointKind::Revolute, measured: pt.pos };
+                problem.add_sized_residual_block(cost, blocks, loss, w);
             }
         }
     }
-    Built { problem, kernel: (!readings).then_some(kernel), solved: None, axis_blocks, target_blocks, angle_blocks }
+    Built { problem, solved: None, axis_blocks, target_blocks, angle_blocks }
 }
 
 fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
@@ -308,7 +284,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // converges fast from it; the Cauchy stage then starts where residuals
         // are noise plus outliers, not seed error.
         if opts.seed_least_squares {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, false);
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial);
             summaries.push(b.solve(&loose)?);
             read_back(&b, &mut est, ds, robot);
         }
@@ -320,7 +296,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // every point, and the rounds below start from the same place.
         clean = select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty();
         if !clean {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0), false);
+            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
             summaries.push(b.solve(&loose)?);
             read_back(&b, &mut est, ds, robot);
         }
@@ -346,15 +322,14 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
             break;
         }
         outliers = new_out;
-        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, false);
+        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial);
         // the covariance (if asked) takes this solve's last linearisation
         summaries.push(b.solve(&nlls::Options { linearise_at_solution: opts.covariance, ..opts.solver.clone() })?);
         read_back(&b, &mut est, ds, robot);
         last = Some(b);
     }
     let b = last.expect("at least one round");
-    let generic = || build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial, true).problem;
-    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default(), Some(&generic))? } else { Covariance::empty() };
+    let cov = if opts.covariance { b.covariance(&CovarianceOptions::default())? } else { Covariance::empty() };
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
@@ -397,7 +372,7 @@ fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial, true).problem
+    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
@@ -406,95 +381,7 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// the points carry their σ). Returns the covariance and each axis' block.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
     let wt = Weights::new(ds, robot, scope);
-    let b = build(ds, robot, &wt, truth, scope, &[], Loss::Trivial, true);
-    let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() }, None)?;
+    let b = build(ds, robot, &wt, truth, scope, &[], Loss::Trivial);
+    let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
     Ok((cov, b.axis_blocks))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::nlls::assert_kernel_matches;
-    use crate::sim::{presets, simulate, Noise, SimOptions};
-
-    /// The hand-written kernel gives the generic engine's cost and normal
-    /// equations (both scopes, revolute and prismatic, tracker whitening,
-    /// Cauchy loss with its Triggs correction in play), to rounding (1e-9 relative: the residuals cancel metre-sized coordinates).
-    #[test]
-    fn kernel_matches_generic_linearisation() {
-        let tracker = super::super::TrackerModel::at_origin(0.002, 5e-6);
-        for (robot, noise) in [(presets::industrial6(), Noise::Tracker(tracker)), (presets::scara(), Noise::Isotropic { sigma: 0.02 })] {
-            let s = simulate(
-                &robot,
-                &SimOptions { seed: 5, noise, outlier_fraction: 0.05, poses_per_sweep: 8, targets: 3, ..Default::default() },
-            );
-            let (ds, robot) = (&s.dataset, &s.robot);
-            // Off the minimum: every line tilted, every value shifted.
-            let est = Estimate {
-                lines: s
-                    .truth
-                    .chain
-                    .joints
-                    .iter()
-                    .map(|j| {
-                        AxisLine::new(j.line.point + Vec3::new(0.1, -0.2, 0.05), (j.line.dir + Vec3::new(1e-3, 2e-3, -1e-3)).normalize())
-                    })
-                    .collect(),
-                targets: s.truth.targets.iter().map(|t| t + Vec3::new(0.03, 0.0, -0.02)).collect(),
-                thetas: s.truth.thetas.iter().map(|t| t.iter().map(|v| v + 1e-3).collect()).collect(),
-            };
-            for scope in [Scope::Chain, Scope::Sweep(1)] {
-                let wt = Weights::new(ds, robot, scope);
-                for loss in [Loss::Trivial, Loss::Cauchy(0.5)] {
-                    let b = build(ds, robot, &wt, &est, scope, &[(3, 0)], loss, true);
-                    let k = b.kernel.as_ref().expect("no readings: a kernel");
-                    let x = b.problem.values.clone();
-                    for schur in [true, false] {
-                        assert_kernel_matches(&b.problem, k, &x, schur, &format!("{scope:?} {loss:?}"));
-                    }
-                }
-            }
-        }
-    }
-}
-
-#[cfg(test)]
-mod structure_tests {
-    use super::*;
-    use crate::sim::{presets, simulate, Noise, SimOptions};
-
-    /// A structure-only problem's covariance equals the generic problem's,
-    /// also where the fit is so ill-conditioned (κ > 1e6: a 0.002° sweep)
-    /// that the singular values come from the profiled Jacobian of the
-    /// generic twin.
-    #[test]
-    fn structure_only_covariance_matches_generic() {
-        let s = simulate(
-            &presets::industrial6(),
-            &SimOptions { seed: 4, noise: Noise::Isotropic { sigma: 0.02 }, range_deg: 0.002, poses_per_sweep: 12, ..Default::default() },
-        );
-        let (ds, robot) = (&s.dataset, &s.robot);
-        let est = Estimate {
-            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
-            targets: s.truth.targets.clone(),
-            thetas: s.truth.thetas.clone(),
-        };
-        let scope = Scope::Sweep(0);
-        let wt = Weights::new(ds, robot, scope);
-        let structural = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, false);
-        let generic = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true);
-        assert!(structural.problem.structural && !generic.problem.structural);
-        let twin = || build(ds, robot, &wt, &est, scope, &[], Loss::Trivial, true).problem;
-        let a = structural.covariance(&CovarianceOptions::default(), Some(&twin)).unwrap();
-        let b = nlls::covariance(&generic.problem, &CovarianceOptions::default()).unwrap();
-        assert!(b.condition_number() > 1e6, "the profiled path is exercised: κ = {:e}", b.condition_number());
-        for (x, y) in a.singular_values.iter().zip(&b.singular_values) {
-            assert!((x - y).abs() <= 1e-9 * b.singular_values[0], "{x} vs {y}");
-        }
-        // The two normal equations agree to rounding (≲ 1e-11 relative); the
-        // inverse of an ill-conditioned S amplifies that by up to κ.
-        let (scale, kappa) = (b.matrix.abs().max(), b.condition_number().powi(2));
-        let diff = (&a.matrix - &b.matrix).abs().max();
-        assert!(diff <= 1e-11 * kappa * scale, "covariance differs by {diff:e} of {scale:e} (κ(S) = {kappa:e})");
-    }
 }

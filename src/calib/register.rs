@@ -13,9 +13,7 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
-use crate::nlls::{
-    add_runs3, apply_loss3, mirror_upper, solve_with, Kernel, Layout, Loss, Manifold, Normal, Options, ParamId, Problem, Run, Slot, Values,
-};
+use crate::nlls::{solve, Blocks, Loss, Manifold, Options, ParamId, Problem, SizedCostFunction, Whitening};
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
 /// The nominal model placed in the tracker frame.
@@ -74,86 +72,52 @@ fn flange_parts(m: &Motion) -> (Mat3, Vec3) {
     (m.rotation.to_rotation_matrix().into_inner(), m.translation.vector)
 }
 
-/// The registration residual `R · F · t_f + b − m` over every point,
-/// linearised by hand (nlls `Kernel`; the unit test checks it against the
-/// same residual as a generic cost function):
-/// the base rotation is formed once per evaluation and `R·F` once per pose,
-/// and `∂r/∂δ_R = −R [u]× = −[Ru]× R` for the rotation's tangent `q ⊗ exp(δ)`.
-struct RegisterKernel<'a> {
-    rot: usize,
-    tr: usize,
-    loss: Loss,
-    /// Per pose: base_from_flange's rotation and translation.
-    flanges: &'a [(Mat3, Vec3)],
-    /// Per point, in residual-block order: pose, measured, target block.
-    points: Vec<(usize, Vec3, usize)>,
+/// One point's registration residual `r = R · F · t_f + b − m` (nlls sized
+/// cost; blocks: the base rotation `Manifold::Rotation`, its translation,
+/// the flange target), with `F` the pose's `base_from_flange` as a
+/// rotation and a translation. `∂r/∂δ_R = −R [u]× = (R e_c) × (R u)` per
+/// tangent column c of `q ⊗ exp(δ)`, `u = F t_f`. The base rotation matrix
+/// is formed once per pass and `R·F` once per pose (the scratch).
+pub(crate) struct RegisterPoint {
+    pose: usize,
+    flange: (Mat3, Vec3),
+    measured: Vec3,
 }
 
-impl RegisterKernel<'_> {
-    fn base(&self, x: &Values) -> (Mat3, Vec3) {
-        let q = &x[self.rot];
-        let rq = UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])).to_rotation_matrix().into_inner();
-        (rq, Vec3::new(x[self.tr][0], x[self.tr][1], x[self.tr][2]))
-    }
+/// The base rotation of this pass and the last pose's `R·F`.
+#[derive(Default)]
+pub(crate) struct RegisterScratch {
+    rq: Option<Mat3>,
+    pose: Option<usize>,
+    rf: Mat3,
+    rft: Vec3,
 }
 
-impl Kernel for RegisterKernel<'_> {
-    fn cost(&self, x: &Values) -> Option<f64> {
-        let (rq, b) = self.base(x);
-        let mut cost = 0.0;
-        for (pose, m, t) in &self.points {
-            let (fr, ft) = &self.flanges[*pose];
-            let e = rq * (fr * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + ft) + b - m;
-            if !e.iter().all(|v| v.is_finite()) {
-                return None;
-            }
-            cost += 0.5 * self.loss.evaluate(e.norm_squared())[0];
+impl SizedCostFunction<3> for RegisterPoint {
+    type Scratch = RegisterScratch;
+
+    fn evaluate(&self, x: &Blocks<'_>, sc: &mut RegisterScratch, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
+        let rq = *sc.rq.get_or_insert_with(|| {
+            let q = x.value(0);
+            UnitQuaternion::new_normalize(Quaternion::new(q[0], q[1], q[2], q[3])).to_rotation_matrix().into_inner()
+        });
+        if sc.pose != Some(self.pose) {
+            let (fr, ft) = &self.flange;
+            (sc.rf, sc.rft, sc.pose) = (rq * fr, rq * ft, Some(self.pose));
         }
-        Some(cost)
-    }
-
-    fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)> {
-        let (rq, b) = self.base(x);
-        let mut n = Normal::new(layout);
-        let mut cost = 0.0;
-        let off = |blk: usize| match layout.slots[blk] {
-            Slot::Global { off, .. } => Some(off),
-            _ => None,
-        };
-        let (o_rot, o_tr) = (off(self.rot), off(self.tr));
-        let mut last_pose = usize::MAX;
-        let (mut rf, mut rft) = (Mat3::zeros(), Vec3::zeros());
-        for (pose, m, t) in &self.points {
-            if *pose != last_pose {
-                let (fr, ft) = &self.flanges[*pose];
-                (rf, rft, last_pose) = (rq * fr, rq * ft, *pose);
-            }
-            let w = rf * Vec3::new(x[*t][0], x[*t][1], x[*t][2]) + rft; // R u
-            let e = w + b - m;
-            if !e.iter().all(|v| v.is_finite()) {
-                return None;
-            }
-            let mut j = [[0.0f64; 3]; 9];
+        let (b, t) = (x.value(1), x.value(2));
+        let w = sc.rf * Vec3::new(t[0], t[1], t[2]) + sc.rft; // R u
+        let e = w + Vec3::new(b[0], b[1], b[2]) - self.measured;
+        *r = [e.x, e.y, e.z];
+        if let Some(j) = jac {
             for c in 0..3 {
                 let d = rq.column(c).cross(&w); // −[Ru]× R e_c
                 j[c] = [d.x, d.y, d.z];
                 j[3 + c][c] = 1.0;
-                j[6 + c] = [rf[(0, c)], rf[(1, c)], rf[(2, c)]];
+                j[6 + c] = [sc.rf[(0, c)], sc.rf[(1, c)], sc.rf[(2, c)]];
             }
-            let mut r = [e.x, e.y, e.z];
-            cost += apply_loss3(&self.loss, &mut r, &mut j);
-            let mut runs = [Run { col: 0, off: 0, len: 0 }; 3];
-            let mut nr = 0;
-            for (col, o) in [(0, o_rot), (3, o_tr), (6, off(*t))] {
-                if let Some(off) = o {
-                    runs[nr] = Run { col, off, len: 3 };
-                    nr += 1;
-                }
-            }
-            add_runs3(&mut n, &j, &runs[..nr], &r);
         }
-        mirror_upper(&mut n);
-        Some((cost, n))
+        true
     }
 }
 
@@ -181,10 +145,9 @@ struct RegisterValues {
     targets: Vec<Vec3>,
 }
 
-/// The registration's nlls problem and kernel over every `stride`-th pose.
-struct RegisterProblem<'a> {
+/// The registration's nlls problem over every `stride`-th pose.
+struct RegisterProblem {
     problem: Problem,
-    kernel: RegisterKernel<'a>,
     rot: ParamId,
     tr: ParamId,
     targets: Vec<ParamId>,
@@ -193,24 +156,23 @@ struct RegisterProblem<'a> {
     n_res: usize,
 }
 
-impl<'a> RegisterProblem<'a> {
+impl RegisterProblem {
     /// `flanges`: every pose's base_from_flange as [`flange_parts`].
     fn new(
         ds: &Dataset,
-        flanges: &'a [(Mat3, Vec3)],
+        flanges: &[(Mat3, Vec3)],
         stride: usize,
         excluded: &[(usize, usize)],
         start: &RegisterValues,
         loss: Loss,
-    ) -> RegisterProblem<'a> {
+    ) -> RegisterProblem {
         let mut pb = Problem::new();
         let rot = pb.add_parameter_block(&start.rotation, Manifold::Rotation);
         let tr = pb.add_parameter_block(start.translation.as_slice(), Manifold::Euclidean(3));
         let tgt: Vec<_> = start.targets.iter().map(|t| pb.add_parameter_block(t.as_slice(), Manifold::Euclidean(3))).collect();
         let mut seen = vec![false; ds.targets.len()];
         let mut n_res = 0;
-        pb.reserve_structure(ds.point_count() / stride + 1, 3);
-        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges, points: Vec::with_capacity(ds.point_count() / stride + 1) };
+        pb.reserve_sized::<3, RegisterPoint>(ds.point_count() / stride + 1, 3);
         for (pi, p) in ds.poses.iter().enumerate() {
             if pi % stride != 0 {
                 continue;
@@ -218,9 +180,8 @@ impl<'a> RegisterProblem<'a> {
             for (t, pt) in p.points.iter().enumerate() {
                 if let Some(pt) = pt.filter(|_| excluded.binary_search(&(pi, t)).is_err()) {
                     seen[t] = true;
-                    kernel.points.push((pi, pt.pos, tgt[t].0));
-                    // the kernel evaluates it: the problem only needs the structure
-                    pb.add_residual_structure(&[rot, tr, tgt[t]]);
+                    let cost = RegisterPoint { pose: pi, flange: flanges[pi], measured: pt.pos };
+                    pb.add_sized_residual_block(cost, &[rot, tr, tgt[t]], loss, Whitening::None);
                     n_res += 1;
                 }
             }
@@ -230,7 +191,7 @@ impl<'a> RegisterProblem<'a> {
                 pb.set_constant(tgt[t], true);
             }
         }
-        RegisterProblem { problem: pb, kernel, rot, tr, targets: tgt, seen, n_res }
+        RegisterProblem { problem: pb, rot, tr, targets: tgt, seen, n_res }
     }
 
     /// The current values (targets not seen here keep `start`'s).
@@ -336,18 +297,14 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
     let stride = ds.poses.len() / 64;
     if stride > 1 {
         let mut coarse = RegisterProblem::new(ds, &parts, stride, excluded, &start, loss);
-        solve_with(
-            &mut coarse.problem,
-            Some(&coarse.kernel),
-            &Options { max_iterations: 200, function_tolerance: 1e-4, ..Default::default() },
-        )?;
+        solve(&mut coarse.problem, &Options { max_iterations: 200, function_tolerance: 1e-4, ..Default::default() })?;
         start = coarse.values(&start);
     }
     let mut full = RegisterProblem::new(ds, &parts, 1, excluded, &start, loss);
     // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
     // the step left at that point is ~1e-5 mm (the registration serves the
     // "before" figures and a base frame, not a calibration).
-    solve_with(&mut full.problem, Some(&full.kernel), &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
+    solve(&mut full.problem, &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
     let (pb, rot, tr, tgt, seen, n_res) = (&full.problem, full.rot, full.tr, &full.targets, &full.seen, full.n_res);
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));
@@ -374,93 +331,35 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::geom::skew;
-    use crate::nlls::{assert_kernel_matches, CostFunction, Whitening};
+    use crate::nlls::check_gradients;
     use crate::sim::{presets, simulate, SimOptions};
 
-    /// One point's residual `R · F · t_f + b − m` as an nlls cost function: the
-    /// reference the `RegisterKernel` is tested against (the solves themselves
-    /// go through the kernel).
-    struct RegisterPoint {
-        /// `base_from_flange` as a rotation matrix and a translation, precomputed.
-        flange_rot: Mat3,
-        flange_t: Vec3,
-        measured: Vec3,
-    }
-
-    impl RegisterPoint {
-        fn new(base_from_flange: &Motion, measured: Vec3) -> RegisterPoint {
-            let (flange_rot, flange_t) = flange_parts(base_from_flange);
-            RegisterPoint { flange_rot, flange_t, measured }
-        }
-    }
-
-    impl CostFunction for RegisterPoint {
-        fn num_residuals(&self) -> usize {
-            3
-        }
-
-        fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
-            let (w, v) = (p[0][0], Vec3::new(p[0][1], p[0][2], p[0][3]));
-            let q = UnitQuaternion::new_normalize(Quaternion::new(w, v.x, v.y, v.z));
-            let b = Vec3::new(p[1][0], p[1][1], p[1][2]);
-            let tf = Vec3::new(p[2][0], p[2][1], p[2][2]);
-            let u = self.flange_rot * tf + self.flange_t;
-            let rq = q.to_rotation_matrix().into_inner();
-            let e = rq * u + b - self.measured;
-            r.copy_from_slice(e.as_slice());
-            if let Some(j) = jac {
-                // R u = u + 2w (v × u) + 2 v × (v × u) for a unit quaternion (w, v).
-                let dw = v.cross(&u) * 2.0;
-                let dv = -skew(&u) * (2.0 * w) + (Mat3::identity() * v.dot(&u) + v * u.transpose() - u * v.transpose() * 2.0) * 2.0;
-                for rr in 0..3 {
-                    j[0][rr * 4] = dw[rr];
-                    for c in 0..3 {
-                        j[0][rr * 4 + 1 + c] = dv[(rr, c)];
-                        j[1][rr * 3 + c] = if rr == c { 1.0 } else { 0.0 };
-                    }
-                }
-                let m = rq * self.flange_rot;
-                for rr in 0..3 {
-                    for c in 0..3 {
-                        j[2][rr * 3 + c] = m[(rr, c)];
-                    }
-                }
-            }
-            true
-        }
-    }
-
-    /// The registration kernel gives the generic engine's linearisation.
+    /// The registration residual's tangent Jacobian (every block: rotation,
+    /// translation, target) against central differences through the
+    /// manifolds' plus, off the minimum (a tilted base, shifted targets).
     #[test]
-    fn kernel_matches_generic_linearisation() {
+    fn registration_jacobian_matches_finite_differences() {
         let s = simulate(
             &presets::industrial6(),
             &SimOptions { seed: 2, readings: true, poses_per_sweep: 6, targets: 3, ..Default::default() },
         );
         let (ds, robot) = (&s.dataset, &s.robot);
         let (chain_base, frames) = chain_from_dh(robot.nominal.as_ref().unwrap(), &robot.joints, &Motion::identity());
-        let mut pb = Problem::new();
-        // a unit quaternion, as the manifold keeps it
+        let parts: Vec<(Mat3, Vec3)> =
+            ds.poses.iter().map(|p| flange_parts(&(chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap()))).collect();
+        // a unit quaternion off the identity, as the manifold keeps it
         let q = nalgebra::Vector4::new(0.9, 0.1, -0.3, 0.2).normalize();
-        let rot = pb.add_parameter_block(q.as_slice(), Manifold::Rotation);
-        let tr = pb.add_parameter_block(&[100.0, -50.0, 20.0], Manifold::Euclidean(3));
-        let tgt: Vec<_> = (0..3).map(|k| pb.add_parameter_block(&[10.0 * k as f64, 5.0, 80.0], Manifold::Euclidean(3))).collect();
-        pb.set_constant(tgt[2], true);
-        let loss = Loss::Cauchy(5.0);
-        let flanges: Vec<Motion> = ds.poses.iter().map(|p| chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap()).collect();
-        let parts: Vec<(Mat3, Vec3)> = flanges.iter().map(flange_parts).collect();
-        let mut kernel = RegisterKernel { rot: rot.0, tr: tr.0, loss, flanges: &parts, points: vec![] };
-        for (pi, (p, f)) in ds.poses.iter().zip(&flanges).enumerate() {
-            for (t, pt) in p.points.iter().enumerate() {
-                if let Some(pt) = pt {
-                    let cost = RegisterPoint::new(f, pt.pos);
-                    kernel.points.push((pi, pt.pos, tgt[t].0));
-                    pb.add_residual_block(Box::new(cost), &[rot, tr, tgt[t]], loss, Whitening::None);
-                }
-            }
+        let start = RegisterValues {
+            rotation: [q[0], q[1], q[2], q[3]],
+            translation: Vec3::new(100.0, -50.0, 20.0),
+            targets: (0..ds.targets.len()).map(|k| Vec3::new(10.0 * k as f64, 5.0, 80.0)).collect(),
+        };
+        let rp = RegisterProblem::new(ds, &parts, 1, &[], &start, Loss::Cauchy(5.0));
+        let checks = check_gradients(&rp.problem, 1e-6);
+        assert_eq!(checks.len(), 3 * rp.n_res, "every block of every point is checked");
+        // central differences of step h on metre-sized values: ~h² + ε·|x|/h ≈ 1e-9 relative
+        for c in checks {
+            assert!(c.max_rel_error < 1e-6, "{c:?}");
         }
-        let x = pb.values.clone();
-        assert_kernel_matches(&pb, &kernel, &x, true, "registration");
     }
 }

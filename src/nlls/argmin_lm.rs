@@ -30,8 +30,9 @@
 //! assert!((pb.values(ab)[0] - 2.0).abs() < 1e-10 && (pb.values(ab)[1] - 0.5).abs() < 1e-10);
 //! ```
 
+use super::options::{Options, Summary};
 use super::problem::Problem;
-use super::solver::{LmRun, Options, Summary};
+use super::solver::LmRun;
 use argmin::core::{Error as ArgminError, IterState, Problem as ArgminProblem, Solver, State, TerminationReason, TerminationStatus, KV};
 
 /// The argmin state this solver uses: parameters flattened block after
@@ -78,7 +79,7 @@ impl Solver<Problem, LmState> for ArgminLm {
         let run = self.run.as_mut().ok_or_else(no_problem)?;
         let iter = state.get_iter() as usize + 1;
         run.step(p, &self.opts, iter);
-        let kv = argmin::kv!("mu" => run.mu; "gradient_max" => run.gmax;);
+        let kv = argmin::kv!("mu" => run.mu(); "gradient_max" => run.gmax;);
         Ok((state.param(run.flat_values()).cost(run.cost), Some(kv)))
     }
 

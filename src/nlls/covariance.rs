@@ -9,12 +9,13 @@
 //! `J_red = (I − J_E (J_EᵀJ_E)⁻¹ J_Eᵀ) J_G`, assembled block by block.
 
 use super::layout::{global_blocks, Layout, Slot};
-use super::normal::{linearize, normal_with, Kernel};
-use super::problem::{ParamId, Problem, Values};
-use super::schur::{mirror_upper_flat, subtract_block_upper, subtract_rank1_upper};
+use super::problem::Problem;
+use super::schur::{cinv_matrix, eliminate, Damping};
 use super::solver::Solved;
+use super::values::{ParamId, Values};
 use crate::error::{Error, Result};
 use crate::linalg;
+use crate::tol;
 use nalgebra::{DMatrix, DVector};
 
 /// Options of [`covariance`].
@@ -87,25 +88,13 @@ impl Covariance {
 
 /// Covariance of the global blocks at the problem's current values.
 pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
-    covariance_with(p, None, None, None, opts)
+    covariance_with(p, None, opts)
 }
 
-/// Builds the evaluable twin of a structure-only problem (same blocks in the
-/// same order), for the one path a kernel does not cover.
-pub(crate) type Generic<'a> = &'a dyn Fn() -> Problem;
-
-/// [`covariance`], linearising through a hand-written `kernel` of the same
-/// problem, or taking the layout and final linearisation of a Schur solve of
-/// it (`solved`: the problem's values are that solve's result). A problem
-/// whose residual blocks only declare structure needs `generic` for the
-/// profiled Jacobian of an ill-conditioned fit.
-pub(crate) fn covariance_with(
-    p: &Problem,
-    kernel: Option<&dyn Kernel>,
-    solved: Option<&Solved>,
-    generic: Option<Generic<'_>>,
-    opts: &CovarianceOptions,
-) -> Result<Covariance> {
+/// [`covariance`], taking the layout and final linearisation of a Schur
+/// solve of the same problem when there is one (`solved`: the problem's
+/// values are that solve's result).
+pub(crate) fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOptions) -> Result<Covariance> {
     let x = &p.values;
     // A solve's layout and last linearisation serve when it was a Schur solve.
     let solved = solved.filter(|s| s.layout.is_schur());
@@ -113,48 +102,31 @@ pub(crate) fn covariance_with(
     let layout = match solved {
         Some(s) => &s.layout,
         None => {
-            own_layout = Layout::new(p, true)?;
+            own_layout = p.layout(true)?;
             &own_layout
         }
     };
     let (cost, n) = match solved.and_then(|s| s.last.as_ref()) {
         Some((cost, n)) => (*cost, n),
         None => {
-            own_normal = normal_with(p, kernel, layout, x, false)
+            own_normal = p
+                .normal(layout, x, false)
                 .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
             (own_normal.0, &own_normal.1)
         }
     };
     let ng = layout.n_global;
-    // S row-major and flat; one-value blocks update its upper triangle by
-    // slices (mirrored below), larger ones all of it.
-    let mut sf = n.a.clone();
-    let mut cinv = Vec::with_capacity(layout.elim.len());
-    for (e, blk) in layout.elim.iter().enumerate() {
-        if blk.t == 1 {
-            // One nuisance value (a pose's joint value): its pseudo-inverse is a
-            // reciprocal (zero when the value is not determined at all).
-            let v = n.c[n.c_off[e]];
-            let inv = if v > 1e-300 { 1.0 / v } else { 0.0 };
-            subtract_rank1_upper(&mut sf, ng, &blk.rows, &n.b[n.b_off[e]..n.b_off[e] + blk.rows.len()], inv);
-            cinv.push(DMatrix::from_element(1, 1, inv));
-            continue;
-        }
-        let ci = linalg::sym_pinv(&n.c_matrix(layout, e), 1e-14).0;
-        let b = n.b_matrix(layout, e);
-        subtract_block_upper(&mut sf, ng, &blk.rows, &(&b * &ci * b.transpose()));
-        cinv.push(ci);
-    }
-    mirror_upper_flat(&mut sf, ng);
-    let s = DMatrix::from_row_slice(ng, ng, &sf);
+    let red = eliminate(n, layout, Damping::Marginal).expect("the marginal elimination does not fail");
+    let cinv: Vec<DMatrix<f64>> = (0..layout.elim.len()).map(|e| cinv_matrix(&red, n, layout, e)).collect();
+    let s = red.s;
     let m: usize = p.scalar_residual_count();
     let nparams = layout.n_total();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
     let (vals, vecs) = linalg::sym_eigen(&s);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, generic, layout, x, &cinv, ng)? } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, ng) } else { Vec::new() };
     Ok(Covariance {
-        blocks: global_blocks(p, layout),
+        blocks: global_blocks(layout),
         matrix: pinv * sigma2,
         sigma2,
         num_residuals: m,
@@ -165,50 +137,36 @@ pub(crate) fn covariance_with(
 }
 
 /// Singular values of the profiled Jacobian from the eigenvalues `vals` of
-/// `S = J_redᵀ J_red`: √eig(S), accurate to about ε·κ² relative for the smallest; where κ > 1e6
-/// that is not good enough and J_red is decomposed itself.
-fn singular_values_of_j(
-    vals: &DVector<f64>,
-    p: &Problem,
-    generic: Option<Generic<'_>>,
-    layout: &Layout,
-    x: &Values,
-    cinv: &[DMatrix<f64>],
-    ng: usize,
-) -> Result<Vec<f64>> {
-    let mut sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
+/// `S = J_redᵀ J_red`: √eig(S), accurate to about ε·κ² relative for the
+/// smallest; where κ > [`tol::PROFILED_KAPPA`] that is not good enough and
+/// J_red is decomposed itself.
+fn singular_values_of_j(vals: &DVector<f64>, p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+    let sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
     let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
-    if min > 0.0 && max / min <= 1e6 {
-        return Ok(std::mem::take(&mut sv));
+    if min > 0.0 && max / min <= tol::PROFILED_KAPPA {
+        return sv;
     }
-    if !p.structural {
-        return Ok(profiled_singular_values(p, layout, x, cinv, ng));
-    }
-    let twin = generic.ok_or_else(|| Error::Options("covariance of a structure-only problem needs its generic twin".into()))?();
-    if twin.residual_count() != p.residual_count() || twin.params.len() != p.params.len() {
-        return Err(Error::Options("the generic twin does not match the structure-only problem".into()));
-    }
-    Ok(profiled_singular_values(&twin, layout, x, cinv, ng))
+    profiled_singular_values(p, layout, x, cinv, ng)
 }
 
 fn profiled_singular_values(p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
     if ng == 0 {
         return Vec::new();
     }
-    let m: usize = p.residuals.iter().map(|r| r.cost.num_residuals()).sum();
+    let m = p.scalar_residual_count();
     let mut jg = DMatrix::zeros(m, ng);
     // Rows of each eliminated block: (row start, rows, J_E rows).
     let mut je_rows: Vec<Vec<(usize, DMatrix<f64>)>> = vec![Vec::new(); layout.elim.len()];
     let mut row = 0;
-    linearize(p, layout, x, |i, lin| {
-        let rb = &p.residuals[i];
-        let mm = lin.residual.len();
-        for (k, j) in lin.jacobians {
-            match layout.slots[rb.params[*k].0] {
+    let _ = p.linearize_dense(layout, x, |i, r, jac| {
+        let params = p.residual_params(i);
+        let mm = r.len();
+        for (k, j) in jac {
+            match layout.slots[params[*k].0] {
                 Slot::Global { off, t } => {
-                    for r in 0..mm {
+                    for rr in 0..mm {
                         for c in 0..t {
-                            jg[(row + r, off + c)] += j[r * t + c];
+                            jg[(row + rr, off + c)] += j[rr * t + c];
                         }
                     }
                 }

@@ -1,7 +1,7 @@
 //! Which parameters are free, which are eliminated, and how residual blocks
 //! are chunked (docs/theory.md §7.4).
 
-use super::problem::{ParamId, Problem};
+use super::values::{ParamBlock, ParamId};
 use crate::error::{Error, Result};
 
 #[derive(Clone, Copy, Debug)]
@@ -42,11 +42,13 @@ pub(crate) struct Layout {
 pub const CHUNK: usize = 256;
 
 impl Layout {
-    pub fn new(p: &Problem, schur: bool) -> Result<Layout> {
-        let mut slots = Vec::with_capacity(p.params.len());
+    /// Of parameter blocks `params` and `nres` residual blocks, residual
+    /// block i touching `res_params(i)`.
+    pub fn new<'a>(params: &[ParamBlock], nres: usize, res_params: impl Fn(usize) -> &'a [ParamId], schur: bool) -> Result<Layout> {
+        let mut slots = Vec::with_capacity(params.len());
         let (mut n_global, mut elim) = (0, Vec::new());
         let mut n_elim = 0;
-        for b in &p.params {
+        for b in params {
             let t = b.manifold.tangent_size();
             slots.push(if b.constant {
                 Slot::Const
@@ -59,10 +61,9 @@ impl Layout {
                 Slot::Global { off: n_global - t, t }
             });
         }
-        let nres = p.residual_count();
         let mut res_elim = Vec::with_capacity(nres);
         for i in 0..nres {
-            let params = p.residual_params(i);
+            let params = res_params(i);
             let mut e: Option<usize> = None;
             for q in params {
                 if let Slot::Elim { e: eq, .. } = slots[q.0] {
@@ -91,7 +92,7 @@ impl Layout {
         let mut res_brow_off = Vec::with_capacity(nres + 1);
         res_brow_off.push(0);
         for (i, e) in res_elim.iter().enumerate() {
-            res_brow.extend(p.residual_params(i).iter().map(|q| match (slots[q.0], e) {
+            res_brow.extend(res_params(i).iter().map(|q| match (slots[q.0], e) {
                 (Slot::Global { off, .. }, Some(e)) => elim[*e].rows.binary_search(&off).expect("row present"),
                 _ => usize::MAX,
             }));
@@ -143,9 +144,10 @@ impl Layout {
     }
 }
 
-/// Ids of the parameter blocks that are free and not eliminated, in order.
-pub(crate) fn global_blocks(p: &Problem, layout: &Layout) -> Vec<(ParamId, usize, usize)> {
-    (0..p.params.len())
+/// Ids of the parameter blocks that are free and not eliminated, in order,
+/// with their offset and tangent size among the global parameters.
+pub(crate) fn global_blocks(layout: &Layout) -> Vec<(ParamId, usize, usize)> {
+    (0..layout.slots.len())
         .filter_map(|i| if let Slot::Global { off, t } = layout.slots[i] { Some((ParamId(i), off, t)) } else { None })
         .collect()
 }

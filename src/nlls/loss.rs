@@ -19,6 +19,10 @@ pub enum Loss {
 }
 
 impl Loss {
+    /// One loss of each kind (scales in σ), for the axiom suites: a new
+    /// loss is tested by adding it here.
+    pub const ALL: [Loss; 5] = [Loss::Trivial, Loss::Huber(1.5), Loss::Cauchy(2.0), Loss::SoftL1(0.7), Loss::Tukey(3.0)];
+
     /// `[ρ(s), ρ′(s), ρ″(s)]`.
     ///
     /// ```

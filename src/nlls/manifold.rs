@@ -24,7 +24,7 @@ fn sphere_plus(n: &Vec3, d0: f64, d1: f64) -> Vec3 {
     let (b1, b2) = tangent_basis(n);
     let v = b1 * d0 + b2 * d1;
     let t = v.norm();
-    if t < 1e-300 {
+    if t < crate::tol::TINY {
         return *n;
     }
     (n * t.cos() + v * (t.sin() / t)).normalize()
@@ -34,7 +34,7 @@ fn sphere_minus(y: &Vec3, x: &Vec3) -> (f64, f64) {
     let (b1, b2) = tangent_basis(x);
     let w = y - x * x.dot(y);
     let wn = w.norm();
-    if wn < 1e-300 {
+    if wn < crate::tol::TINY {
         return (0.0, 0.0);
     }
     let t = wn.atan2(x.dot(y));
@@ -51,6 +51,11 @@ fn quat(s: &[f64]) -> UnitQuaternion<f64> {
 }
 
 impl Manifold {
+    /// One manifold of each kind, for the axiom suites: a new manifold is
+    /// tested by adding it here.
+    pub const ALL: [Manifold; 5] =
+        [Manifold::Euclidean(1), Manifold::Euclidean(3), Manifold::UnitVector3, Manifold::Line, Manifold::Rotation];
+
     /// Size of the stored vector.
     pub fn ambient_size(&self) -> usize {
         match self {

@@ -4,29 +4,47 @@
 //! losses with the Triggs correction, per-block whitening, covariance and a
 //! gradient checker. It knows nothing about robots. The maths is in
 //! docs/theory.md §7.
+//!
+//! Residual blocks come in two forms in one problem type: the dynamic
+//! [`CostFunction`] (any size, ambient Jacobians) for convenience, and
+//! [`SizedCostFunction`] (a fixed number of rows, tangent Jacobians), which
+//! nlls linearises by monomorphised code: the fast path every residual of
+//! axcal uses.
+//!
+//! Modules, leaves first (no import cycle): `values`, `loss`, `manifold`,
+//! `cost` → `layout` → `normal` → `group`, `sized` → `problem` → `schur`,
+//! `options` → `solver` → `covariance`, `check`, `argmin_lm`.
 
 mod argmin_lm;
 mod check;
+mod cost;
 mod covariance;
+mod group;
 mod layout;
 mod loss;
 mod manifold;
 mod normal;
+mod options;
 mod problem;
 mod schur;
+mod sized;
 mod solver;
+#[cfg(test)]
+mod tests;
+mod values;
 
 pub use argmin_lm::{ArgminLm, LmState};
 pub use check::{check_gradients, GradientCheck};
+pub use cost::{CostFunction, Whitening};
 pub use covariance::{covariance, Covariance, CovarianceOptions};
-pub(crate) use covariance::{covariance_with, Generic};
-pub(crate) use layout::{Layout, Slot};
 pub use loss::Loss;
 pub use manifold::Manifold;
-#[cfg(test)]
-pub(crate) use normal::assert_kernel_matches;
-pub(crate) use normal::{add_runs3, apply_loss3, mirror_upper, Kernel, Normal, Run};
-pub(crate) use problem::Values;
-pub use problem::{CostFunction, ParamId, Problem, ResidualId, Whitening};
-pub use solver::{solve, Iteration, LinearSolver, LmRun, Options, Summary, Termination};
-pub(crate) use solver::{solve_keeping, solve_with, Solved};
+pub use options::{Iteration, LinearSolver, Options, Summary, Termination};
+pub use problem::Problem;
+pub use sized::{Blocks, SizedCostFunction};
+pub use solver::{solve, LmRun};
+pub use values::{ParamId, ResidualId};
+
+/// A solve that keeps what a covariance of the same problem can reuse.
+pub(crate) use covariance::covariance_with;
+pub(crate) use solver::{solve_keeping, Solved};

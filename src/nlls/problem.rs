@@ -1,222 +1,37 @@
-//! Parameter blocks, residual blocks, whitening.
+//! The problem: parameter blocks on manifolds and residual blocks, either
+//! dynamic ([`CostFunction`]) or fixed-size ([`SizedCostFunction`]), stored
+//! by type in groups; its cost and normal equations at given values.
 
+use super::cost::{CostFunction, Whitening};
+use super::group::{DynBlock, DynGroup, Group, ParamList};
+use super::layout::{Layout, Slot};
+use super::normal::{triggs, Normal};
+use super::sized::{SizedCostFunction, SizedGroup};
+use super::values::{ParamBlock, ParamId, ResidualId, Values};
 use super::{Loss, Manifold};
-use nalgebra::DMatrix;
-
-/// Typed id of a parameter block.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub struct ParamId(pub usize);
-
-/// Typed id of a residual block.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct ResidualId(pub usize);
-
-/// A residual function with its analytic Jacobian.
-pub trait CostFunction: Send + Sync {
-    fn num_residuals(&self) -> usize;
-    /// Fills `residuals`; when `jacobians` is given, also `jacobians[k]`: the
-    /// derivative with respect to the k-th parameter block's *ambient*
-    /// coordinates, `num_residuals × ambient_size`, row-major. Returns false
-    /// when the residual cannot be evaluated at `params` (the step is rejected).
-    fn evaluate(&self, params: &[&[f64]], residuals: &mut [f64], jacobians: Option<&mut [Vec<f64>]>) -> bool;
-}
-
-/// How a residual block is whitened before the loss: `r_w = W r`.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub enum Whitening {
-    #[default]
-    None,
-    /// Isotropic 1σ: `W = I/σ`.
-    Sigma(f64),
-    /// A general square root of the information matrix (row-major m×m),
-    /// `Wᵀ W = Σ⁻¹`.
-    SqrtInformation(Vec<f64>),
-    /// The same for a 3-residual block, without a heap allocation.
-    SqrtInformation3([f64; 9]),
-}
-
-impl Whitening {
-    /// From a covariance: `W = C⁻¹` with `Σ = C Cᵀ` (Cholesky). `None` when
-    /// the covariance is not positive definite.
-    pub fn from_covariance(cov: &DMatrix<f64>) -> Option<Whitening> {
-        let c = cov.clone().cholesky()?.l();
-        let w = c.try_inverse()?;
-        let m = w.nrows();
-        Some(Whitening::SqrtInformation((0..m * m).map(|k| w[(k / m, k % m)]).collect()))
-    }
-
-    /// Applies `W` to a residual vector.
-    pub fn apply_to(&self, v: &mut [f64]) {
-        let m = v.len();
-        self.apply(v, m);
-    }
-
-    /// Applies `W` to the rows of `v` (length m, or m×cols row-major), in
-    /// place, without allocating for m ≤ 16.
-    pub(crate) fn apply(&self, v: &mut [f64], m: usize) {
-        match self {
-            Whitening::None => {}
-            Whitening::Sigma(s) => {
-                let inv = 1.0 / s;
-                v.iter_mut().for_each(|x| *x *= inv);
-            }
-            Whitening::SqrtInformation3(w) => {
-                debug_assert_eq!(m, 3);
-                let cols = v.len() / 3;
-                for c in 0..cols {
-                    let t = [v[c], v[cols + c], v[2 * cols + c]];
-                    for r in 0..3 {
-                        v[r * cols + c] = w[r * 3] * t[0] + w[r * 3 + 1] * t[1] + w[r * 3 + 2] * t[2];
-                    }
-                }
-            }
-            Whitening::SqrtInformation(w) => {
-                let cols = v.len() / m;
-                let mut heap = Vec::new();
-                let mut stack = [0.0f64; 16];
-                let tmp: &mut [f64] = if m <= 16 {
-                    &mut stack[..m]
-                } else {
-                    heap.resize(m, 0.0);
-                    &mut heap
-                };
-                for c in 0..cols {
-                    for k in 0..m {
-                        tmp[k] = v[k * cols + c];
-                    }
-                    for r in 0..m {
-                        let mut acc = 0.0;
-                        for k in 0..m {
-                            acc += w[r * m + k] * tmp[k];
-                        }
-                        v[r * cols + c] = acc;
-                    }
-                }
-            }
-        }
-    }
-}
-
-/// Every parameter block's values, flat: block i at `off[i]..off[i + 1]`
-/// (one allocation for a problem, however many blocks).
-#[derive(Clone, Debug, Default)]
-pub(crate) struct Values {
-    data: Vec<f64>,
-    off: Vec<usize>,
-}
-
-impl Values {
-    fn push(&mut self, v: &[f64]) {
-        if self.off.is_empty() {
-            self.off.push(0);
-        }
-        self.data.extend_from_slice(v);
-        self.off.push(self.data.len());
-    }
-
-    fn reserve(&mut self, blocks: usize, values: usize) {
-        self.data.reserve(values);
-        self.off.reserve(blocks + 1);
-    }
-
-    /// Number of blocks.
-    pub fn len(&self) -> usize {
-        self.off.len().saturating_sub(1)
-    }
-
-    /// Every block's values, in order.
-    pub fn iter(&self) -> impl Iterator<Item = &[f64]> + '_ {
-        (0..self.len()).map(move |i| &self[i])
-    }
-
-    /// All values, block after block.
-    pub fn flat(&self) -> &[f64] {
-        &self.data
-    }
-}
-
-impl std::ops::Index<usize> for Values {
-    type Output = [f64];
-    fn index(&self, i: usize) -> &[f64] {
-        &self.data[self.off[i]..self.off[i + 1]]
-    }
-}
-
-impl std::ops::IndexMut<usize> for Values {
-    fn index_mut(&mut self, i: usize) -> &mut [f64] {
-        &mut self.data[self.off[i]..self.off[i + 1]]
-    }
-}
-
-pub(crate) struct ParamBlock {
-    pub manifold: Manifold,
-    pub constant: bool,
-    pub eliminate: bool,
-}
-
-pub(crate) struct ResidualBlock {
-    pub cost: Box<dyn CostFunction>,
-    pub params: ParamList,
-    pub loss: Loss,
-    pub whitening: Whitening,
-}
-
-/// A residual block's parameter blocks: up to four inline (no allocation),
-/// more on the heap.
-pub(crate) struct ParamList {
-    inline: [ParamId; 4],
-    len: usize,
-    heap: Vec<ParamId>,
-}
-
-impl ParamList {
-    fn new(p: &[ParamId]) -> ParamList {
-        let mut inline = [ParamId(0); 4];
-        if p.len() <= 4 {
-            inline[..p.len()].copy_from_slice(p);
-            ParamList { inline, len: p.len(), heap: Vec::new() }
-        } else {
-            ParamList { inline, len: p.len(), heap: p.to_vec() }
-        }
-    }
-}
-
-impl std::ops::Deref for ParamList {
-    type Target = [ParamId];
-    fn deref(&self) -> &[ParamId] {
-        if self.len <= 4 {
-            &self.inline[..self.len]
-        } else {
-            &self.heap
-        }
-    }
-}
+use crate::error::Result;
+use rayon::prelude::*;
 
 /// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
 #[derive(Default)]
 pub struct Problem {
     pub(crate) params: Vec<ParamBlock>,
     pub(crate) values: Values,
-    pub(crate) residuals: Vec<ResidualBlock>,
-    /// Residual blocks that only declare their structure (a `Kernel`
-    /// evaluates them): three residuals each, parameter blocks of block i at
-    /// `structure[structure_off[i]..structure_off[i + 1]]`. A problem has
-    /// these or `residuals`, never both.
-    pub(crate) structural: bool,
-    structure: Vec<ParamId>,
-    structure_off: Vec<usize>,
+    /// Residual blocks, run by run of one kind; group k holds the blocks
+    /// `start[k]..start[k + 1]`.
+    groups: Vec<Box<dyn Group>>,
+    start: Vec<usize>,
 }
 
 impl Problem {
     pub fn new() -> Self {
-        Self::default()
+        Problem { start: vec![0], ..Default::default() }
     }
 
-    /// Reserves room for `params` more parameter blocks and `residuals` more residual blocks.
-    pub fn reserve(&mut self, params: usize, residuals: usize) {
+    /// Reserves room for `params` more parameter blocks.
+    pub fn reserve(&mut self, params: usize, _residuals: usize) {
         self.params.reserve(params);
         self.values.reserve(params, 2 * params);
-        self.residuals.reserve(residuals);
     }
 
     /// Adds a parameter block with its initial value.
@@ -238,62 +53,181 @@ impl Problem {
         self.params[id.0].eliminate = eliminate;
     }
 
-    pub fn add_residual_block(&mut self, cost: Box<dyn CostFunction>, params: &[ParamId], loss: Loss, whitening: Whitening) -> ResidualId {
+    fn check_params(&self, params: &[ParamId]) {
         for (k, p) in params.iter().enumerate() {
             assert!(p.0 < self.params.len(), "unknown parameter block");
             assert!(!params[..k].contains(p), "a parameter block appears twice in one residual block");
         }
-        self.residuals.push(ResidualBlock { cost, params: ParamList::new(params), loss, whitening });
-        ResidualId(self.residuals.len() - 1)
     }
 
-    /// Adds a residual block of three residuals that only declares which
-    /// parameter blocks it touches: for a problem solved through a
-    /// `Kernel`, which evaluates it (the generic path cannot). Stored flat:
-    /// no allocation per block.
-    pub(crate) fn add_residual_structure(&mut self, params: &[ParamId]) -> ResidualId {
-        assert!(self.residuals.is_empty(), "a problem has evaluable or structure-only residual blocks, not both");
-        debug_assert!(params.iter().all(|p| p.0 < self.params.len()));
-        if self.structure_off.is_empty() {
-            self.structure_off.push(0);
+    /// The last group if it is of type `G`, else a new one.
+    fn group_for<G: Group + 'static>(&mut self, new: impl FnOnce() -> G) -> &mut G {
+        if self.start.is_empty() {
+            self.start.push(0);
         }
-        self.structural = true;
-        self.structure.extend_from_slice(params);
-        self.structure_off.push(self.structure.len());
-        ResidualId(self.structure_off.len() - 2)
+        let last_is = self.groups.last_mut().is_some_and(|g| g.as_any_mut().is::<G>());
+        if !last_is {
+            self.groups.push(Box::new(new()));
+            self.start.push(*self.start.last().expect("start"));
+        }
+        self.groups.last_mut().expect("a group").as_any_mut().downcast_mut::<G>().expect("its type")
     }
 
-    /// Reserves room for `blocks` structure-only residual blocks of `per` parameter blocks.
-    pub(crate) fn reserve_structure(&mut self, blocks: usize, per: usize) {
-        self.structure.reserve(blocks * per);
-        self.structure_off.reserve(blocks + 1);
+    fn pushed(&mut self) -> ResidualId {
+        let end = self.start.last_mut().expect("start");
+        *end += 1;
+        ResidualId(*end - 1)
     }
 
-    /// Residual blocks, evaluable or structure-only.
+    /// Adds a residual block behind the dynamic interface.
+    pub fn add_residual_block(&mut self, cost: Box<dyn CostFunction>, params: &[ParamId], loss: Loss, whitening: Whitening) -> ResidualId {
+        self.check_params(params);
+        let g = self.group_for(DynGroup::default);
+        g.blocks.push(DynBlock { cost, params: ParamList::new(params), loss, whitening });
+        self.pushed()
+    }
+
+    /// Adds a residual block of `M` rows linearised by nlls' monomorphised
+    /// fast path ([`SizedCostFunction`]). Consecutive blocks of one type are
+    /// stored together without an allocation per block.
+    pub fn add_sized_residual_block<const M: usize, T: SizedCostFunction<M>>(
+        &mut self,
+        cost: T,
+        params: &[ParamId],
+        loss: Loss,
+        whitening: Whitening,
+    ) -> ResidualId {
+        self.check_params(params);
+        let cols = params.iter().map(|q| self.params[q.0].manifold.tangent_size()).sum();
+        let g = self.group_for(SizedGroup::<M, T>::new);
+        g.push(cost, params, cols, loss, whitening);
+        self.pushed()
+    }
+
+    /// Reserves room for `blocks` more residual blocks of type `T` with
+    /// `params_per` parameter blocks each (one allocation instead of growth).
+    pub fn reserve_sized<const M: usize, T: SizedCostFunction<M>>(&mut self, blocks: usize, params_per: usize) {
+        self.group_for(SizedGroup::<M, T>::new).reserve(blocks, params_per);
+    }
+
+    /// Group and index within it of residual block i.
+    fn locate(&self, i: usize) -> (usize, usize) {
+        let g = self.start.partition_point(|&s| s <= i) - 1;
+        (g, i - self.start[g])
+    }
+
+    /// Residual blocks.
     pub(crate) fn residual_count(&self) -> usize {
-        if self.structural {
-            self.structure_off.len() - 1
-        } else {
-            self.residuals.len()
-        }
+        self.start.last().copied().unwrap_or(0)
     }
 
     /// The parameter blocks of residual block `i`.
     pub(crate) fn residual_params(&self, i: usize) -> &[ParamId] {
-        if self.structural {
-            &self.structure[self.structure_off[i]..self.structure_off[i + 1]]
-        } else {
-            &self.residuals[i].params
-        }
+        let (g, l) = self.locate(i);
+        self.groups[g].params(l)
     }
 
     /// Total number of scalar residuals.
     pub(crate) fn scalar_residual_count(&self) -> usize {
-        if self.structural {
-            3 * self.residual_count()
-        } else {
-            self.residuals.iter().map(|r| r.cost.num_residuals()).sum()
+        self.groups.iter().map(|g| (0..g.len()).map(|l| g.rows(l)).sum::<usize>()).sum()
+    }
+
+    /// The layout of the free parameters (Schur-ready when `schur`).
+    pub(crate) fn layout(&self, schur: bool) -> Result<Layout> {
+        let (groups, start) = (&self.groups, &self.start);
+        Layout::new(
+            &self.params,
+            self.residual_count(),
+            |i| {
+                let g = start.partition_point(|&s| s <= i) - 1;
+                groups[g].params(i - start[g])
+            },
+            schur,
+        )
+    }
+
+    /// `f(group, residual indices of that group)` over the runs of `idx`
+    /// (ascending) by group, in order.
+    fn by_group<R>(&self, idx: &[usize], mut f: impl FnMut(&dyn Group, &[usize], usize) -> Option<R>) -> Option<Vec<R>> {
+        let mut out = Vec::new();
+        let mut rest = idx;
+        while let Some(&first) = rest.first() {
+            let (g, _) = self.locate(first);
+            let end = rest.partition_point(|&i| i < self.start[g + 1]);
+            out.push(f(self.groups[g].as_ref(), &rest[..end], self.start[g])?);
+            rest = &rest[end..];
         }
+        Some(out)
+    }
+
+    /// Cost and normal equations at `x`, A and every C symmetric (None when
+    /// a residual cannot be evaluated).
+    pub(crate) fn normal(&self, layout: &Layout, x: &Values, parallel: bool) -> Option<(f64, Normal)> {
+        Normal::assemble(layout, parallel, |idx, sink| {
+            self.by_group(idx, |g, part, base| g.accumulate(&self.params, x, part, base, sink)).map(|c| c.into_iter().sum())
+        })
+    }
+
+    /// Cost at `x` without Jacobians: the same sum, in the same order, as
+    /// [`Problem::normal`]'s.
+    pub(crate) fn cost_at(&self, layout: &Layout, x: &Values, parallel: bool) -> Option<f64> {
+        let chunk = |idx: &Vec<usize>| self.by_group(idx, |g, part, base| g.cost(x, part, base)).map(|c| c.into_iter().sum::<f64>());
+        let parts: Vec<Option<f64>> =
+            if parallel { layout.chunks.par_iter().map(chunk).collect() } else { layout.chunks.iter().map(chunk).collect() };
+        parts.into_iter().sum()
+    }
+
+    /// Every residual block at `x`, in order: `f(i, r̃, [(k, J̃_k)])` with the
+    /// whitened, loss-corrected residual and tangent Jacobians (m × t
+    /// row-major) of its free blocks (k: index in its block list). For dense
+    /// references and the profiled Jacobian; not a fast path.
+    pub(crate) fn linearize_dense(
+        &self,
+        layout: &Layout,
+        x: &Values,
+        mut f: impl FnMut(usize, &[f64], &[(usize, Vec<f64>)]),
+    ) -> Option<f64> {
+        let mut cost = 0.0;
+        for i in 0..self.residual_count() {
+            let (g, l) = self.locate(i);
+            let grp = &self.groups[g];
+            let (mut r, jt) = grp.tangent_jacobian(l, &self.params, x)?;
+            let s: f64 = r.iter().map(|v| v * v).sum();
+            let rho = grp.loss(l).evaluate(s);
+            cost += 0.5 * rho[0];
+            let (scale_r, sqrt_rho1, alpha_s) = triggs(rho, s);
+            let m = r.len();
+            let mut free = Vec::new();
+            for (k, (q, mut j)) in grp.params(l).iter().zip(jt).enumerate() {
+                if matches!(layout.slots[q.0], Slot::Const) {
+                    continue;
+                }
+                let t = j.len() / m.max(1);
+                for c in 0..t {
+                    let rtj: f64 = (0..m).map(|rr| r[rr] * j[rr * t + c]).sum();
+                    for rr in 0..m {
+                        j[rr * t + c] = sqrt_rho1 * (j[rr * t + c] - alpha_s * r[rr] * rtj);
+                    }
+                }
+                free.push((k, j));
+            }
+            r.iter_mut().for_each(|v| *v *= scale_r);
+            f(i, &r, &free);
+        }
+        Some(cost)
+    }
+
+    /// Whitened residual and whitened tangent Jacobians (every listed block,
+    /// before the loss) of residual block `r` at `x` (the gradient checker's view).
+    pub(crate) fn tangent_jacobian_at(&self, r: usize, x: &Values) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+        let (g, l) = self.locate(r);
+        self.groups[g].tangent_jacobian(l, &self.params, x)
+    }
+
+    /// Whitened residual of block `r` at `x`.
+    pub(crate) fn whitened_at(&self, r: usize, x: &Values) -> Option<Vec<f64>> {
+        let (g, l) = self.locate(r);
+        self.groups[g].residual(l, x, true)
     }
 
     pub fn values(&self, id: ParamId) -> &[f64] {
@@ -317,6 +251,11 @@ impl Problem {
         self.residual_count()
     }
 
+    /// The parameter blocks residual block `r` touches.
+    pub fn residual_blocks_params(&self, r: ResidualId) -> &[ParamId] {
+        self.residual_params(r.0)
+    }
+
     pub fn is_constant(&self, id: ParamId) -> bool {
         self.params[id.0].constant
     }
@@ -328,35 +267,34 @@ impl Problem {
     /// The whitened residual of one block at the current values, before the
     /// loss (None if it cannot be evaluated).
     pub fn whitened_residual(&self, r: ResidualId) -> Option<Vec<f64>> {
-        let rb = &self.residuals[r.0];
-        let m = rb.cost.num_residuals();
-        let mut out = vec![0.0; m];
-        let ps: Vec<&[f64]> = rb.params.iter().map(|p| &self.values[p.0]).collect();
-        rb.cost.evaluate(&ps, &mut out, None).then(|| {
-            rb.whitening.apply(&mut out, m);
-            out
-        })
+        self.whitened_at(r.0, &self.values)
     }
 
     /// The residual of one block at the current values, not whitened.
     pub fn raw_residual(&self, r: ResidualId) -> Option<Vec<f64>> {
-        let rb = &self.residuals[r.0];
-        let mut out = vec![0.0; rb.cost.num_residuals()];
-        let ps: Vec<&[f64]> = rb.params.iter().map(|p| &self.values[p.0]).collect();
-        rb.cost.evaluate(&ps, &mut out, None).then_some(out)
+        let (g, l) = self.locate(r.0);
+        self.groups[g].residual(l, &self.values, false)
     }
 
     /// Changes the loss of a residual block.
     pub fn set_loss(&mut self, r: ResidualId, loss: Loss) {
-        self.residuals[r.0].loss = loss;
+        let (g, l) = self.locate(r.0);
+        self.groups[g].set_loss(l, loss);
     }
 
-    /// `½ Σ ρ(‖W r‖²)` at the current values.
+    /// The loss of a residual block.
+    pub fn loss(&self, r: ResidualId) -> Loss {
+        let (g, l) = self.locate(r.0);
+        self.groups[g].loss(l)
+    }
+
+    /// `½ Σ ρ(‖W r‖²)` at the current values (∞ when a block cannot be evaluated).
     pub fn cost(&self) -> f64 {
-        (0..self.residuals.len())
+        (0..self.residual_count())
             .map(|i| {
-                self.whitened_residual(ResidualId(i))
-                    .map_or(f64::INFINITY, |r| 0.5 * self.residuals[i].loss.evaluate(r.iter().map(|x| x * x).sum())[0])
+                let (g, l) = self.locate(i);
+                self.whitened_at(i, &self.values)
+                    .map_or(f64::INFINITY, |r| 0.5 * self.groups[g].loss(l).evaluate(r.iter().map(|x| x * x).sum())[0])
             })
             .sum()
     }

@@ -1,24 +1,42 @@
-//! The damped step by Schur elimination of the eliminated blocks
-//! (docs/theory.md §7.4): `S = A − Σ_e B_e C_e⁻¹ B_eᵀ`, Cholesky (faer) or
-//! a pseudo-inverse when rank deficient, then back-substitution.
+//! Schur elimination of the eliminated blocks as two verbs shared by the LM
+//! step and the covariance (docs/theory.md §7.4):
+//! [`eliminate`] forms `S = A − Σ_e B_e C_e⁻¹ B_eᵀ` and its right-hand side
+//! `−g + Σ_e B_e C_e⁻¹ g_e` (damped for a step, undamped with
+//! pseudo-inverses for a marginal covariance); [`back_substitute`] recovers
+//! `δ_e = C_e⁻¹(−g_e − B_eᵀ δ_G)`.
 
 use super::layout::Layout;
 use super::normal::Normal;
-use super::solver::Options;
 use crate::linalg;
+use crate::tol;
 use nalgebra::{DMatrix, DVector};
 
-fn small_inverse(c: &DMatrix<f64>) -> (DMatrix<f64>, bool) {
-    if let Some(ch) = c.clone().cholesky() {
-        return (ch.inverse(), false);
-    }
-    let (p, _) = linalg::sym_pinv(c, 1e-14);
-    (p, true)
+/// How the blocks are inverted.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Damping {
+    /// An LM step: `H + μ D` with `D = diag(H)` clamped to `[min, max]`;
+    /// `C_e` by Cholesky (pseudo-inverse when singular); a one-value block
+    /// that is not positive fails the step.
+    Lm { mu: f64, min_diagonal: f64, max_diagonal: f64 },
+    /// The undamped Gauss–Newton matrix (the marginal information): every
+    /// `C_e` by pseudo-inverse, an undetermined value contributing nothing.
+    Marginal,
+}
+
+/// The reduced system of the global parameters.
+pub(crate) struct Reduced {
+    /// `S`, n_G × n_G.
+    pub s: DMatrix<f64>,
+    pub rhs: DVector<f64>,
+    /// `C_e⁻¹` of every block, flat (the offsets of `Normal::c`).
+    pub cinv: Vec<f64>,
+    /// Some `C_e` needed a pseudo-inverse.
+    pub deficient: bool,
 }
 
 /// `S −= (b bᵀ)·inv` on the upper triangle of the flat row-major n_G × n_G
 /// `S`, over the global rows `rows` (ascending) of one eliminated value.
-pub(crate) fn subtract_rank1_upper(s: &mut [f64], ng: usize, rows: &[usize], b: &[f64], inv: f64) {
+fn subtract_rank1_upper(s: &mut [f64], ng: usize, rows: &[usize], b: &[f64], inv: f64) {
     for (li, &gi) in rows.iter().enumerate() {
         let bi = b[li] * inv;
         let row = &mut s[gi * ng..(gi + 1) * ng];
@@ -30,7 +48,7 @@ pub(crate) fn subtract_rank1_upper(s: &mut [f64], ng: usize, rows: &[usize], b: 
 }
 
 /// `S −= upd` (rows × rows, over the global rows `rows`) on S's upper triangle.
-pub(crate) fn subtract_block_upper(s: &mut [f64], ng: usize, rows: &[usize], upd: &DMatrix<f64>) {
+fn subtract_block_upper(s: &mut [f64], ng: usize, rows: &[usize], upd: &DMatrix<f64>) {
     for (li, &gi) in rows.iter().enumerate() {
         for (lj, &gj) in rows.iter().enumerate() {
             if gj >= gi {
@@ -41,7 +59,7 @@ pub(crate) fn subtract_block_upper(s: &mut [f64], ng: usize, rows: &[usize], upd
 }
 
 /// Copies the upper triangle of a flat row-major n × n matrix into its lower one.
-pub(crate) fn mirror_upper_flat(s: &mut [f64], n: usize) {
+fn mirror_upper_flat(s: &mut [f64], n: usize) {
     for r in 0..n {
         for c in r + 1..n {
             s[c * n + r] = s[r * n + c];
@@ -49,25 +67,24 @@ pub(crate) fn mirror_upper_flat(s: &mut [f64], n: usize) {
     }
 }
 
-/// The damped step: δ_G and, flat, δ_e of every eliminated block.
-pub(crate) struct Step {
-    pub dg: DVector<f64>,
-    pub de: Vec<f64>,
-    pub deficient: bool,
-}
-
-/// Solves the damped system by Schur elimination (module doc).
-pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) -> Option<Step> {
+/// Forms the reduced system (module doc). None when a damped one-value
+/// block is not positive (the step fails).
+pub(crate) fn eliminate(n: &Normal, layout: &Layout, damping: Damping) -> Option<Reduced> {
     let ng = layout.n_global;
-    let damp = |v: f64| v.clamp(opts.min_diagonal, opts.max_diagonal);
+    let (mu, damp): (f64, Box<dyn Fn(f64) -> f64>) = match damping {
+        Damping::Lm { mu, min_diagonal, max_diagonal } => (mu, Box::new(move |v: f64| v.clamp(min_diagonal, max_diagonal))),
+        Damping::Marginal => (0.0, Box::new(|_| 0.0)),
+    };
+    let marginal = matches!(damping, Damping::Marginal);
     // S row-major, flat; the one-value blocks update its upper triangle only
-    // (mirrored below), the others all of it.
+    // (mirrored below), the others too.
     let mut sf = n.a.clone();
-    for k in 0..ng {
-        sf[k * ng + k] += mu * damp(n.a[k * ng + k]);
+    if !marginal {
+        for k in 0..ng {
+            sf[k * ng + k] += mu * damp(n.a[k * ng + k]);
+        }
     }
     let mut rhs = DVector::from_iterator(ng, n.g.iter().map(|v| -v));
-    // C_e⁻¹ of every block, flat (same offsets as C).
     let mut cinv = vec![0.0; n.c.len()];
     let mut deficient = false;
     for (e, blk) in layout.elim.iter().enumerate() {
@@ -75,11 +92,21 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
         let b = &n.b[bo..bo + blk.rows.len() * t];
         if t == 1 {
             // One nuisance value (a pose's joint value): S −= b bᵀ/c, rhs += b g/c.
-            let c = n.c[co] + mu * damp(n.c[co]);
-            if c.is_nan() || c <= 0.0 {
-                return None;
-            }
-            let inv = 1.0 / c;
+            let inv = if marginal {
+                // its pseudo-inverse: a reciprocal, zero when the value is not determined at all
+                let v = n.c[co];
+                if v > tol::TINY {
+                    1.0 / v
+                } else {
+                    0.0
+                }
+            } else {
+                let c = n.c[co] + mu * damp(n.c[co]);
+                if c.is_nan() || c <= 0.0 {
+                    return None;
+                }
+                1.0 / c
+            };
             cinv[co] = inv;
             let g = n.ge[go];
             for (&gi, &bi) in blk.rows.iter().zip(b) {
@@ -89,11 +116,20 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
             continue;
         }
         let mut cd = n.c_matrix(layout, e);
-        for k in 0..t {
-            cd[(k, k)] += mu * damp(n.c[co + k * t + k]);
-        }
-        let (ci, def) = small_inverse(&cd);
-        deficient |= def;
+        let ci = if marginal {
+            linalg::sym_pinv(&cd, tol::PINV_REL).0
+        } else {
+            for k in 0..t {
+                cd[(k, k)] += mu * damp(n.c[co + k * t + k]);
+            }
+            match cd.clone().cholesky() {
+                Some(ch) => ch.inverse(),
+                None => {
+                    deficient = true;
+                    linalg::sym_pinv(&cd, tol::PINV_REL).0
+                }
+            }
+        };
         for r in 0..t {
             for c in 0..t {
                 cinv[co + r * t + c] = ci[(r, c)];
@@ -101,26 +137,25 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
         }
         let bm = n.b_matrix(layout, e);
         let w = &bm * &ci; // rows × t
-        let upd = &w * bm.transpose();
         let wg = &w * n.ge_vector(layout, e);
         for (li, &gi) in blk.rows.iter().enumerate() {
             rhs[gi] += wg[li];
         }
-        subtract_block_upper(&mut sf, ng, &blk.rows, &upd);
+        subtract_block_upper(&mut sf, ng, &blk.rows, &(&w * bm.transpose()));
     }
     mirror_upper_flat(&mut sf, ng);
-    let s = DMatrix::from_row_slice(ng, ng, &sf);
-    let dg = match linalg::cholesky_solve(&s, &rhs) {
-        Some(d) => d,
-        None => {
-            deficient = true;
-            linalg::sym_pinv_solve(&s, &rhs, 1e-14).0
-        }
-    };
-    if dg.iter().any(|v| !v.is_finite()) {
-        return None;
-    }
-    // δ_e = C_e⁻¹ (−g_e − B_eᵀ δ_G)
+    Some(Reduced { s: DMatrix::from_row_slice(ng, ng, &sf), rhs, cinv, deficient })
+}
+
+/// `C_e⁻¹` of block e from a [`Reduced`].
+pub(crate) fn cinv_matrix(red: &Reduced, n: &Normal, layout: &Layout, e: usize) -> DMatrix<f64> {
+    let t = layout.elim[e].t;
+    DMatrix::from_row_slice(t, t, &red.cinv[n.c_off[e]..n.c_off[e] + t * t])
+}
+
+/// `δ_e = C_e⁻¹ (−g_e − B_eᵀ δ_G)` of every eliminated block, flat (the
+/// offsets of `Normal::ge`).
+pub(crate) fn back_substitute(n: &Normal, layout: &Layout, red: &Reduced, dg: &DVector<f64>) -> Vec<f64> {
     let mut de = vec![0.0; n.ge.len()];
     let mut tmp = Vec::new();
     for (e, blk) in layout.elim.iter().enumerate() {
@@ -134,9 +169,35 @@ pub(crate) fn solve_schur(n: &Normal, layout: &Layout, mu: f64, opts: &Options) 
             tmp.push(acc);
         }
         for r in 0..t {
-            de[go + r] = (0..t).map(|c| cinv[co + r * t + c] * tmp[c]).sum();
+            de[go + r] = (0..t).map(|c| red.cinv[co + r * t + c] * tmp[c]).sum();
         }
     }
+    de
+}
+
+/// The damped step: δ_G and, flat, δ_e of every eliminated block.
+pub(crate) struct Step {
+    pub dg: DVector<f64>,
+    pub de: Vec<f64>,
+    pub deficient: bool,
+}
+
+/// The damped LM step: [`eliminate`], `S δ_G = rhs` by Cholesky (a
+/// pseudo-inverse when S is rank deficient), [`back_substitute`].
+pub(crate) fn solve_step(n: &Normal, layout: &Layout, damping: Damping) -> Option<Step> {
+    let red = eliminate(n, layout, damping)?;
+    let mut deficient = red.deficient;
+    let dg = match linalg::cholesky_solve(&red.s, &red.rhs) {
+        Some(d) => d,
+        None => {
+            deficient = true;
+            linalg::sym_pinv_solve(&red.s, &red.rhs, tol::PINV_REL).0
+        }
+    };
+    if dg.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let de = back_substitute(n, layout, &red, &dg);
     Some(Step { dg, de, deficient })
 }
 

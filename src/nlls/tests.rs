@@ -1,0 +1,241 @@
+//! The engine's linear algebra against references formed independently:
+//! the Schur complement, its right-hand side and the back-substituted step
+//! against dense `R − QᵀP⁻¹Q` (Ceres' schur_eliminator_test), and the
+//! Triggs-corrected normal matrix against `Jᵀ(ρ′I + 2ρ″rrᵀ)J` for every loss;
+//! both through the dynamic and the sized path.
+
+use super::schur::{back_substitute, eliminate, Damping};
+use super::*;
+use nalgebra::{DMatrix, DVector};
+use rand::rngs::ChaCha8Rng;
+use rand::{RngExt, SeedableRng};
+
+const M: usize = 3;
+
+/// `r = Σ_k A_k x_k − b`: a linear residual with known Jacobians.
+#[derive(Clone)]
+struct Linear {
+    a: Vec<DMatrix<f64>>,
+    b: [f64; M],
+}
+
+impl Linear {
+    fn r(&self, x: &[&[f64]]) -> [f64; M] {
+        let mut r = self.b.map(|v| -v);
+        for (a, xk) in self.a.iter().zip(x) {
+            let v = a * DVector::from_column_slice(xk);
+            for i in 0..M {
+                r[i] += v[i];
+            }
+        }
+        r
+    }
+}
+
+impl CostFunction for Linear {
+    fn num_residuals(&self) -> usize {
+        M
+    }
+    fn evaluate(&self, p: &[&[f64]], r: &mut [f64], jac: Option<&mut [Vec<f64>]>) -> bool {
+        r.copy_from_slice(&self.r(p));
+        if let Some(j) = jac {
+            for (k, a) in self.a.iter().enumerate() {
+                for i in 0..M {
+                    for c in 0..a.ncols() {
+                        j[k][i * a.ncols() + c] = a[(i, c)];
+                    }
+                }
+            }
+        }
+        true
+    }
+}
+
+impl SizedCostFunction<M> for Linear {
+    type Scratch = ();
+    fn evaluate(&self, x: &Blocks<'_>, _: &mut (), r: &mut [f64; M], jac: Option<&mut [[f64; M]]>) -> bool {
+        let xs: Vec<&[f64]> = (0..x.len()).map(|k| x.value(k)).collect();
+        *r = self.r(&xs);
+        if let Some(j) = jac {
+            let mut at = 0;
+            for a in &self.a {
+                for c in 0..a.ncols() {
+                    j[at] = [a[(0, c)], a[(1, c)], a[(2, c)]];
+                    at += 1;
+                }
+            }
+        }
+        true
+    }
+}
+
+/// A problem of global blocks (sizes 2 and 4) and eliminated blocks of sizes
+/// 1 and 3, every residual touching one eliminated block and some global
+/// ones; returns it, its residuals and, per residual, the blocks it touches.
+/// Each residual with the blocks (indices) it touches.
+type Residuals = Vec<(Linear, Vec<usize>)>;
+
+fn random_problem(seed: u64, sized: bool, loss: Loss) -> (Problem, Residuals, Vec<usize>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut p = Problem::new();
+    let sizes = [2usize, 4, 1, 3, 1, 3, 1];
+    let mut ids = Vec::new();
+    for (k, &t) in sizes.iter().enumerate() {
+        let v: Vec<f64> = (0..t).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let id = p.add_parameter_block(&v, Manifold::Euclidean(t));
+        p.set_eliminated(id, k >= 2);
+        ids.push(id);
+    }
+    let mut res = Vec::new();
+    for i in 0..12 {
+        let e = 2 + i % 5;
+        let blocks: Vec<usize> = if i % 3 == 0 {
+            vec![0, e]
+        } else if i % 3 == 1 {
+            vec![e, 1]
+        } else {
+            vec![1, e, 0]
+        };
+        let a = blocks.iter().map(|&k| DMatrix::from_fn(M, sizes[k], |_, _| rng.random_range(-2.0..2.0))).collect();
+        let lin = Linear { a, b: [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)] };
+        let params: Vec<ParamId> = blocks.iter().map(|&k| ids[k]).collect();
+        if sized {
+            p.add_sized_residual_block(lin.clone(), &params, loss, Whitening::Sigma(0.5));
+        } else {
+            p.add_residual_block(Box::new(lin.clone()), &params, loss, Whitening::Sigma(0.5));
+        }
+        res.push((lin, blocks));
+    }
+    (p, res, sizes.to_vec())
+}
+
+/// Dense whitened J (rows: residuals; columns: blocks in order) and r.
+fn dense_j(p: &Problem, res: &[(Linear, Vec<usize>)], sizes: &[usize]) -> (DMatrix<f64>, DVector<f64>) {
+    let off: Vec<usize> = sizes.iter().scan(0, |s, t| Some(std::mem::replace(s, *s + t))).collect();
+    let n: usize = sizes.iter().sum();
+    let mut j = DMatrix::zeros(M * res.len(), n);
+    let mut r = DVector::zeros(M * res.len());
+    for (i, (lin, blocks)) in res.iter().enumerate() {
+        let xs: Vec<&[f64]> = blocks.iter().map(|&k| p.values(ParamId(k))).collect();
+        let ri = lin.r(&xs);
+        for row in 0..M {
+            r[i * M + row] = ri[row] / 0.5;
+            for (a, &k) in lin.a.iter().zip(blocks) {
+                for c in 0..sizes[k] {
+                    j[(i * M + row, off[k] + c)] = a[(row, c)] / 0.5;
+                }
+            }
+        }
+    }
+    (j, r)
+}
+
+fn max_abs(m: &DMatrix<f64>) -> f64 {
+    m.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+}
+
+/// S, its right-hand side and the back-substituted step equal the dense
+/// `R − QᵀP⁻¹Q` reduction of the damped `H = JᵀJ + μD` and the dense solve,
+/// to 1e-12 of their largest entry, on both paths.
+#[test]
+fn schur_complement_matches_dense_reduction() {
+    for sized in [false, true] {
+        for seed in 0..4 {
+            let (p, res, sizes) = random_problem(seed, sized, Loss::Trivial);
+            let layout = p.layout(true).unwrap();
+            let (_, n) = p.normal(&layout, &p.values, false).unwrap();
+            let (mu, lo, hi) = (0.3, 1e-6, 1e32);
+            let red = eliminate(&n, &layout, Damping::Lm { mu, min_diagonal: lo, max_diagonal: hi }).unwrap();
+            // the reference: dense, global columns first (blocks 0 and 1: 6 columns)
+            let (j, r) = dense_j(&p, &res, &sizes);
+            let mut h = j.transpose() * &j;
+            let g = j.transpose() * &r;
+            for k in 0..h.nrows() {
+                h[(k, k)] += mu * h[(k, k)].clamp(lo, hi);
+            }
+            let ng = 6;
+            let ne = h.nrows() - ng;
+            let rm = h.view((0, 0), (ng, ng)).into_owned();
+            let q = h.view((ng, 0), (ne, ng)).into_owned();
+            let pm = h.view((ng, ng), (ne, ne)).into_owned();
+            let pinv = pm.clone().try_inverse().unwrap();
+            let s_ref = &rm - q.transpose() * &pinv * &q;
+            let ge = g.rows(ng, ne).into_owned();
+            let rhs_ref = -g.rows(0, ng).into_owned() + q.transpose() * &pinv * &ge;
+            let scale = max_abs(&s_ref);
+            assert!(max_abs(&(&red.s - &s_ref)) <= 1e-12 * scale, "sized {sized} seed {seed}: S\n{}\nvs\n{s_ref}", red.s);
+            let rs = rhs_ref.amax();
+            assert!((&red.rhs - &rhs_ref).amax() <= 1e-12 * rs, "sized {sized} seed {seed}: rhs");
+            // the step: dense solve of the whole damped system
+            let full = h.clone().lu().solve(&(-&g)).unwrap();
+            let dg = red.s.clone().lu().solve(&red.rhs).unwrap();
+            let de = back_substitute(&n, &layout, &red, &dg);
+            let fs = full.amax();
+            assert!((&dg - full.rows(0, ng)).amax() <= 1e-12 * fs, "sized {sized} seed {seed}: δ_G");
+            // eliminated blocks in layout order are the problem's order here (blocks 2..)
+            let mut e_ref = Vec::new();
+            for (e, blk) in layout.elim.iter().enumerate() {
+                let o = n.ge_off[e];
+                e_ref.extend((0..blk.t).map(|c| (de[o + c], e, c)));
+            }
+            let mut col = ng;
+            for (e, blk) in layout.elim.iter().enumerate() {
+                for c in 0..blk.t {
+                    let got = de[n.ge_off[e] + c];
+                    assert!((got - full[col]).abs() <= 1e-12 * fs, "sized {sized} seed {seed}: δ_e {e}[{c}] {got} vs {}", full[col]);
+                    col += 1;
+                }
+            }
+            assert!(layout.elim.iter().any(|b| b.t == 1) && layout.elim.iter().any(|b| b.t == 3));
+        }
+    }
+}
+
+/// For every loss, at residuals in each of its regimes, the normal matrix
+/// and gradient are `Jᵀ(ρ′I + 2ρ″rrᵀ)J` and `ρ′Jᵀr` per residual block
+/// (plain `ρ′JᵀJ` where Triggs' discriminant `1 + 2sρ″/ρ′` is not above
+/// `tol::TRIGGS_MIN_D`), summed directly; the cost is `½Σρ`.
+#[test]
+fn triggs_corrected_normal_matrix_for_every_loss() {
+    for loss in Loss::ALL {
+        for sized in [false, true] {
+            for (seed, spread) in [(1u64, 0.05), (2, 1.0), (3, 4.0)] {
+                let (mut p, res, sizes) = random_problem(seed, sized, loss);
+                // scale the point so that residuals span small to large s
+                for k in 0..sizes.len() {
+                    let v: Vec<f64> = p.values(ParamId(k)).iter().map(|x| x * spread).collect();
+                    p.set_values(ParamId(k), &v);
+                }
+                let layout = p.layout(false).unwrap();
+                let (cost, n) = p.normal(&layout, &p.values, false).unwrap();
+                let (j, r) = dense_j(&p, &res, &sizes);
+                let nn = j.ncols();
+                let (mut h, mut g, mut c_ref) = (DMatrix::zeros(nn, nn), DVector::zeros(nn), 0.0);
+                for i in 0..res.len() {
+                    let ji = j.rows(i * M, M).into_owned();
+                    let ri = r.rows(i * M, M).into_owned();
+                    let s = ri.norm_squared();
+                    let [rho, d1, d2] = loss.evaluate(s);
+                    c_ref += 0.5 * rho;
+                    let w = if d1 > 0.0 && d2 != 0.0 && 1.0 + 2.0 * s * d2 / d1 > crate::tol::TRIGGS_MIN_D {
+                        DMatrix::identity(M, M) * d1 + &ri * ri.transpose() * (2.0 * d2)
+                    } else {
+                        DMatrix::identity(M, M) * d1.max(0.0)
+                    };
+                    h += ji.transpose() * w * &ji;
+                    g += ji.transpose() * &ri * d1;
+                }
+                let a = DMatrix::from_row_slice(nn, nn, &n.a);
+                let scale = max_abs(&h).max(1e-300);
+                assert!(
+                    max_abs(&(&a - &h)) <= 1e-12 * scale,
+                    "{loss:?} sized {sized} spread {spread}: A differs by {:e} of {scale:e}",
+                    max_abs(&(&a - &h))
+                );
+                let gv = DVector::from_column_slice(&n.g);
+                assert!((&gv - &g).amax() <= 1e-12 * g.amax().max(1e-300), "{loss:?} sized {sized} spread {spread}: g");
+                assert!((cost - c_ref).abs() <= 1e-12 * c_ref.abs().max(1e-300), "{loss:?}: cost {cost} vs {c_ref}");
+            }
+        }
+    }
+}
