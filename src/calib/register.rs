@@ -14,6 +14,7 @@ use crate::error::{Error, Result};
 use crate::geom::{Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain};
 use crate::nlls::{solve, Blocks, Loss, Manifold, Options, ParamId, Problem, SizedCostFunction, Whitening};
+use crate::tol;
 use nalgebra::{Point3, Quaternion, Rotation3, Translation3, UnitQuaternion};
 
 /// The nominal model placed in the tracker frame.
@@ -224,7 +225,7 @@ pub fn register_nominal(robot: &Robot, ds: &Dataset) -> Result<Registration> {
 /// Registers the nominal model with given physical joint values per pose
 /// (readings, or without them home_q plus the identified joint values).
 pub fn register_nominal_at(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>]) -> Result<Registration> {
-    register(robot, ds, qs, &[], Loss::Cauchy(5.0))
+    register(robot, ds, qs, &[], Loss::Cauchy(tol::REGISTER_CAUCHY_MM))
 }
 
 /// The nominal model registered by least squares at given joint values,
@@ -294,17 +295,14 @@ fn register(robot: &Robot, ds: &Dataset, qs: &[Vec<f64>], excluded: &[(usize, us
     // of single-joint sweeps are clustered), and the first LM steps need no
     // more than a subsample of the poses to take; every pose then polishes.
     let parts: Vec<(Mat3, Vec3)> = flanges.iter().map(flange_parts).collect();
-    let stride = ds.poses.len() / 64;
+    let stride = ds.poses.len() / tol::REGISTER_COARSE_POSES;
     if stride > 1 {
         let mut coarse = RegisterProblem::new(ds, &parts, stride, excluded, &start, loss);
-        solve(&mut coarse.problem, &Options { max_iterations: 200, function_tolerance: 1e-4, ..Default::default() })?;
+        solve(&mut coarse.problem, &Options { max_iterations: 200, function_tolerance: tol::REGISTER_COARSE_FTOL, ..Default::default() })?;
         start = coarse.values(&start);
     }
     let mut full = RegisterProblem::new(ds, &parts, 1, excluded, &start, loss);
-    // To 1e-7 of the cost: the nominal model misses the data by millimetres, so
-    // the step left at that point is ~1e-5 mm (the registration serves the
-    // "before" figures and a base frame, not a calibration).
-    solve(&mut full.problem, &Options { max_iterations: 200, function_tolerance: 1e-7, ..Default::default() })?;
+    solve(&mut full.problem, &Options { max_iterations: 200, function_tolerance: tol::REGISTER_FTOL, ..Default::default() })?;
     let (pb, rot, tr, tgt, seen, n_res) = (&full.problem, full.rot, full.tr, &full.targets, &full.seen, full.n_res);
     let qv = pb.values(rot);
     let rq = UnitQuaternion::new_normalize(Quaternion::new(qv[0], qv[1], qv[2], qv[3]));

@@ -99,7 +99,7 @@ fn name_null_space(r: &Refined) -> Vec<String> {
     let mut whole = 0;
     for (_, off, t) in &r.covariance.blocks {
         let frac = (0..*t).map(|k| proj[(off + k, off + k)]).sum::<f64>() / *t as f64;
-        if frac > 0.99 {
+        if frac > crate::tol::NULL_BLOCK_FRACTION {
             let name = block_name(&r.coordinate_names[*off]);
             let hint = name.strip_prefix("axis ").map_or(String::new(), |j| format!(" (does joint {j} move in these data?)"));
             out.push(format!("the data cannot identify {name} at all ({t} parameters){hint}"));
@@ -108,12 +108,18 @@ fn name_null_space(r: &Refined) -> Vec<String> {
         }
     }
     // The null dimensions that whole blocks do not explain, as combinations.
-    let mut rest: Vec<(f64, &DVector<f64>)> =
-        null.iter().map(|v| ((0..n).filter(|&i| !covered[i]).map(|i| v[i] * v[i]).sum::<f64>(), v)).filter(|x| x.0 > 0.05).collect();
+    let mut rest: Vec<(f64, &DVector<f64>)> = null
+        .iter()
+        .map(|v| ((0..n).filter(|&i| !covered[i]).map(|i| v[i] * v[i]).sum::<f64>(), v))
+        .filter(|x| x.0 > crate::tol::NULL_SHARE_MIN)
+        .collect();
     rest.sort_by(|a, b| b.0.total_cmp(&a.0));
     for (_, v) in rest.into_iter().take(null.len().saturating_sub(whole)) {
-        let mut parts: Vec<(f64, &str)> =
-            (0..n).filter(|&i| !covered[i]).map(|i| (v[i] * v[i], r.coordinate_names[i].as_str())).filter(|(w, _)| *w > 0.05).collect();
+        let mut parts: Vec<(f64, &str)> = (0..n)
+            .filter(|&i| !covered[i])
+            .map(|i| (v[i] * v[i], r.coordinate_names[i].as_str()))
+            .filter(|(w, _)| *w > crate::tol::NULL_SHARE_MIN)
+            .collect();
         parts.sort_by(|a, b| b.0.total_cmp(&a.0));
         let list: Vec<String> = parts.iter().map(|(w, nm)| format!("{nm} ({:.0}%)", 100.0 * w)).collect();
         out.push(format!("the data cannot identify this combination: {}", list.join(", ")));
