@@ -9,7 +9,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// Bad input file: names the file, the line (1-based) and what is wrong.
-    #[error("{}{}: {msg}", file.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    /// Every error about data that came from a file ends up here
+    /// ([`Error::located`]), so that the user sees `FILE:LINE: problem`.
+    #[error("{}{}: {}", file.display(), line.map(|l| format!(":{l}")).unwrap_or_default(), one_line(msg))]
     Input { file: PathBuf, line: Option<usize>, msg: String },
 
     /// A sweep whose targets do not move enough to define an axis.
@@ -57,6 +59,52 @@ impl Error {
     pub fn input(file: impl Into<PathBuf>, line: Option<usize>, msg: impl Into<String>) -> Self {
         Error::Input { file: file.into(), line, msg: msg.into() }
     }
+
+    /// The same error, placed in `file` at `line` where it has no place yet
+    /// (an error already naming a file, an option error and an I/O error are
+    /// kept as they are).
+    pub fn located(self, file: &std::path::Path, line: Option<usize>) -> Self {
+        match self {
+            Error::Input { .. } | Error::Options(_) | Error::Io { .. } => self,
+            other => Error::Input { file: file.to_path_buf(), line, msg: other.to_string() },
+        }
+    }
+}
+
+/// Longest message or quoted field shown (characters): a 1 MB field echoed
+/// whole is no message.
+pub const MAX_SHOWN_CHARS: usize = 200;
+
+/// `s` on one line (control characters escaped) and cut to `max` characters.
+pub fn cut(s: &str, max: usize) -> String {
+    let mut out = String::new();
+    for (n, c) in s.chars().enumerate() {
+        if n >= max {
+            out.push('…');
+            break;
+        }
+        if c.is_control() {
+            out.extend(c.escape_default());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// A field from a file, quoted for a message: `'S1'`, one line, at most 40 characters.
+///
+/// ```
+/// assert_eq!(axcal::error::quote("a\nb"), "'a\\nb'");
+/// assert_eq!(axcal::error::quote(&"x".repeat(100)).chars().count(), 43);
+/// ```
+pub fn quote(s: &str) -> String {
+    format!("'{}'", cut(s, 40))
+}
+
+/// A whole message on one line, at most a few hundred characters.
+fn one_line(msg: &str) -> String {
+    cut(msg, 2 * MAX_SHOWN_CHARS)
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

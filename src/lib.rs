@@ -14,6 +14,7 @@ pub mod fit;
 pub mod geom;
 pub mod io;
 pub mod kin;
+pub mod limits;
 pub mod linalg;
 pub mod nlls;
 pub mod sim;

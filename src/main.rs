@@ -9,15 +9,26 @@ fn main() -> ExitCode {
     let args = match cli::Cli::try_parse() {
         Ok(a) => a,
         Err(e) => {
-            let code = if e.use_stderr() { 2 } else { 0 };
-            let _ = e.print();
-            return ExitCode::from(code);
+            if !e.use_stderr() {
+                let _ = e.print(); // --help, --version
+                return ExitCode::SUCCESS;
+            }
+            // One line (clap adds a usage block): the first line, and where to look.
+            let text = e.render().to_string();
+            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad usage");
+            eprintln!("axcal: {} (see --help)", first.trim_start_matches("error: "));
+            return ExitCode::from(2);
         }
     };
     match cli::run(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("axcal: error: {e}");
+            // An error about a file begins with FILE:LINE (editors and CI
+            // annotators jump there); anything else says it is axcal's.
+            match e {
+                axcal::Error::Input { .. } => eprintln!("{e}"),
+                _ => eprintln!("axcal: error: {}", axcal::error::cut(&e.to_string(), 2 * axcal::error::MAX_SHOWN_CHARS)),
+            }
             ExitCode::from(e.exit_code())
         }
     }

@@ -65,8 +65,9 @@ fn degenerate_sweeps_are_named() {
         s.dataset.poses[p].points = first.clone();
     }
     let e = identify(&s.robot, &s.dataset, &cf()).unwrap_err();
-    assert!(matches!(e, axcal::Error::DegenerateSweep { joint: 3, .. }), "{e}");
-    assert!(e.to_string().contains("did the joint move"));
+    // placed at the sweep's line in the dataset's file
+    assert!(matches!(e, axcal::Error::Input { line: Some(l), .. } if l == sw.line), "{e}");
+    assert!(e.to_string().contains("did the joint move") && e.to_string().contains("joint 3"), "{e}");
 }
 
 /// Coincident targets (both SMRs at one place) leave one usable target: the
@@ -90,7 +91,8 @@ fn rotation_near_180_is_refused() {
     let robot = presets::industrial6();
     let s = simulate(&robot, &SimOptions { poses_per_sweep: 3, range_deg: 357.0, ..Default::default() });
     let e = identify(&s.robot, &s.dataset, &cf()).unwrap_err();
-    assert!(matches!(e, axcal::Error::RotationNear180 { .. }), "{e}");
+    assert!(matches!(e, axcal::Error::Input { line: Some(_), .. }), "{e}");
+    assert!(e.to_string().contains("too close to 180 deg"), "{e}");
 }
 
 fn cf() -> IdentifyOptions {

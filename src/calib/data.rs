@@ -2,8 +2,10 @@
 //! dataset, in internal units (mm, radians). `io` fills these from files.
 
 use super::terms::{LinkMass, TermSet};
+use crate::error::{quote, Error, Result};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
+use crate::limits;
 use std::path::PathBuf;
 
 /// Length unit of a robot file; internal computations are in mm.
@@ -55,7 +57,8 @@ impl TrackerModel {
         let d = p - self.position;
         let r = d.norm().max(1e-9);
         let e = d / r;
-        let (a, b) = (1.0 / self.sigma_range, 1.0 / (self.sigma_angle * r));
+        // A point at the tracker's origin has no across-beam σ: floored (limits).
+        let (a, b) = (1.0 / self.sigma_range, 1.0 / (self.sigma_angle * r).max(crate::limits::MIN_SIGMA_MM));
         let mut w = [0.0; 9];
         for i in 0..3 {
             for j in 0..3 {
@@ -71,7 +74,7 @@ impl TrackerModel {
         let d = p - self.position;
         let r = d.norm().max(1e-9);
         let e = d / r;
-        let s_across = self.sigma_angle * r;
+        let s_across = (self.sigma_angle * r).max(crate::limits::MIN_SIGMA_MM);
         let radial = e * e.transpose();
         radial * self.sigma_range.powi(2) + (nalgebra::Matrix3::identity() - radial) * s_across.powi(2)
     }
@@ -210,9 +213,19 @@ pub struct Sweep {
 }
 
 /// A measurement file, parsed and checked.
+///
+/// Every importer (the CSV reader, the tracker-software importers) fills
+/// one of these, keeping each pose's and point's 1-based `line` in `source`,
+/// and then calls [`Dataset::validate`]: the rules that make a dataset
+/// usable live there, once, and report `FILE:LINE`. [`Dataset::validate_for_fit`]
+/// adds what an identification needs, [`Dataset::validate_for_prediction`]
+/// what `verify` needs; [`Dataset::locate`] places the pipeline's own errors
+/// (a still sweep, parallel chords) at the sweep's line.
 #[derive(Clone, Debug, Default)]
 pub struct Dataset {
     pub source: PathBuf,
+    /// 1-based line of the header row in `source` (0 when not from a file).
+    pub header_line: usize,
     pub targets: Vec<String>,
     pub poses: Vec<Pose>,
     pub sweeps: Vec<Sweep>,
@@ -244,6 +257,223 @@ impl Dataset {
     /// Sweeps of joint `j` (1-based).
     pub fn sweeps_of(&self, j: usize) -> impl Iterator<Item = &Sweep> {
         self.sweeps.iter().filter(move |s| s.joint == j)
+    }
+
+    fn err(&self, line: usize, msg: String) -> Error {
+        Error::input(&self.source, (line > 0).then_some(line), msg)
+    }
+
+    /// The rules every dataset obeys, whatever it is used for (FILE:LINE on
+    /// failure): rows after the header; poses and points consistent with the
+    /// robot and the target list; every coordinate, σ and reading inside
+    /// [`crate::limits`]; every sweep at least 3 poses, consecutive poses
+    /// sharing a target, its targets moving; free poses with readings; no two
+    /// targets closer than a reflector's diameter.
+    pub fn validate(&self, robot: &Robot) -> Result<()> {
+        let n = robot.joints.len();
+        let nt = self.targets.len();
+        if self.poses.is_empty() {
+            return Err(self.err(self.header_line, "no data rows after the header".into()));
+        }
+        for p in &self.poses {
+            if p.points.len() != nt || p.joint > n {
+                return Err(self
+                    .err(p.line, format!("pose {}: joint {} of {n}, {} points for {nt} targets", quote(&p.id), p.joint, p.points.len())));
+            }
+            if !p.points.iter().any(|x| x.is_some()) {
+                return Err(self.err(p.line, format!("pose {} has no measured point", quote(&p.id))));
+            }
+            match (&p.q, self.has_readings) {
+                (Some(q), true) if q.len() == n => {
+                    if let Some(k) = q.iter().position(|v| !v.is_finite()) {
+                        return Err(self.err(p.line, format!("pose {}: q{} is not a usable joint value", quote(&p.id), k + 1)));
+                    }
+                }
+                (None, false) => {}
+                _ => return Err(self.err(p.line, format!("pose {}: joint readings are all q1..q{n} or none, for every row", quote(&p.id)))),
+            }
+            if p.joint == 0 && !self.has_readings {
+                return Err(
+                    self.err(p.line, format!("pose {} is a free pose (joint 0), which needs joint readings q1..q{n}", quote(&p.id)))
+                );
+            }
+            for pt in p.points.iter().flatten() {
+                let line = if pt.line > 0 { pt.line } else { p.line };
+                for v in pt.pos.iter() {
+                    limits::check_length(*v, *v, "a coordinate (mm)").map_err(|m| self.err(line, m))?;
+                }
+                if let Some(sg) = pt.sigma {
+                    limits::check_sigma(sg, sg, "sigma (mm)").map_err(|m| self.err(line, m))?;
+                }
+            }
+        }
+        for sw in &self.sweeps {
+            if sw.poses.len() < 3 {
+                return Err(self.err(
+                    sw.line,
+                    format!("sweep {} (joint {}) has {} poses; a sweep needs at least 3", quote(&sw.label), sw.joint, sw.poses.len()),
+                ));
+            }
+            for w in sw.poses.windows(2) {
+                let (a, b) = (&self.poses[w[0]], &self.poses[w[1]]);
+                if !a.points.iter().zip(&b.points).any(|(x, y)| x.is_some() && y.is_some()) {
+                    return Err(self.err(
+                        b.line,
+                        format!(
+                            "sweep {}: poses {} (line {}) and {} share no target, so the motion between them is unknown",
+                            quote(&sw.label),
+                            quote(&a.id),
+                            a.line,
+                            quote(&b.id)
+                        ),
+                    ));
+                }
+            }
+            let spread = self.sweep_spread(sw);
+            if spread < crate::tol::MIN_MOTION_MM {
+                return Err(self.err(
+                    sw.line,
+                    format!(
+                        "sweep {}: the targets move at most {spread:.3e} mm, too little to define joint {}'s axis (did the joint move?)",
+                        quote(&sw.label),
+                        sw.joint
+                    ),
+                ));
+            }
+        }
+        self.check_target_separation()?;
+        Ok(())
+    }
+
+    /// Largest displacement of any target from its first sighting in a sweep (mm).
+    pub fn sweep_spread(&self, sw: &Sweep) -> f64 {
+        let mut spread: f64 = 0.0;
+        for t in 0..self.targets.len() {
+            let mut first = None;
+            for &p in &sw.poses {
+                if let Some(x) = self.poses[p].points[t] {
+                    let f = *first.get_or_insert(x.pos);
+                    spread = spread.max((x.pos - f).norm());
+                }
+            }
+        }
+        spread
+    }
+
+    /// Two targets are one reflector (or a target listed under two names)
+    /// when their median distance over the poses that see both is below
+    /// [`limits::MIN_TARGET_SEPARATION_MM`]: their data then carry the same
+    /// point twice, and a fit would read noise as geometry.
+    fn check_target_separation(&self) -> Result<()> {
+        let nt = self.targets.len();
+        for a in 0..nt {
+            for b in a + 1..nt {
+                let mut d: Vec<(f64, usize)> = self
+                    .poses
+                    .iter()
+                    .filter_map(|p| Some(((p.points[a]?.pos - p.points[b]?.pos).norm(), p.points[b]?.line.max(p.line))))
+                    .collect();
+                if d.is_empty() {
+                    continue;
+                }
+                d.sort_by(|x, y| x.0.total_cmp(&y.0));
+                let (med, line) = d[d.len() / 2];
+                if med < limits::MIN_TARGET_SEPARATION_MM {
+                    return Err(self.err(
+                        line,
+                        format!(
+                            "targets {} and {} are {med:.3} mm apart (median over {} poses): two reflectors cannot be closer than {} mm; is one target listed under two names?",
+                            quote(&self.targets[a]),
+                            quote(&self.targets[b]),
+                            d.len(),
+                            limits::MIN_TARGET_SEPARATION_MM
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// What an identification needs beyond [`Dataset::validate`]:
+    /// `sweep_per_joint` for the sweep-based estimators (closed form, circle,
+    /// and the chain without readings); free poses need a `[[nominal]]`
+    /// model or a sweep of every joint to seed from; registering the nominal
+    /// model needs 3 poses.
+    pub fn validate_for_fit(&self, robot: &Robot, sweep_per_joint: bool, estimator: &str) -> Result<()> {
+        let n = robot.joints.len();
+        let all_swept = (1..=n).all(|j| self.sweeps_of(j).next().is_some());
+        if let Some(free) = self.poses.iter().find(|p| p.joint == 0) {
+            if robot.nominal.is_none() && !all_swept {
+                return Err(self.err(
+                    free.line,
+                    format!(
+                        "pose {} is a free pose, but the robot file has no [[nominal]] model and not every joint has a sweep to seed from",
+                        quote(&free.id)
+                    ),
+                ));
+            }
+        }
+        if !self.has_readings || sweep_per_joint {
+            if let Some(j) = (1..=n).find(|&j| self.sweeps_of(j).next().is_none()) {
+                return Err(self.err(
+                    self.header_line,
+                    if self.has_readings {
+                        format!("joint {j} has no sweep: the {estimator} estimator needs one per joint (free poses need --method chain)")
+                    } else {
+                        format!("joint {j} has no sweep and the data has no joint readings: nothing about joint {j} can be identified (every joint needs a sweep)")
+                    },
+                ));
+            }
+            for (t, name) in self.targets.iter().enumerate() {
+                let in_sweep = self.sweeps.iter().any(|sw| sw.poses.iter().any(|&p| self.poses[p].points[t].is_some()));
+                if !in_sweep {
+                    let line = self.poses.iter().find_map(|p| p.points[t].map(|x| x.line)).unwrap_or(self.header_line);
+                    return Err(self.err(
+                        line,
+                        format!(
+                            "target {} is seen in no sweep pose, so its position on the robot is unknown to the {estimator} estimator",
+                            quote(name)
+                        ),
+                    ));
+                }
+            }
+        }
+        if !all_swept && self.has_readings {
+            let with_points = self.poses.iter().filter(|p| p.points.iter().any(|x| x.is_some())).count();
+            if with_points < 3 {
+                return Err(self.err(
+                    self.header_line,
+                    format!("{with_points} poses: registering the nominal model to seed the chain needs at least 3"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// What predicting the points (`verify`) needs: joint readings. Free
+    /// poses need no `[[nominal]]` model here: nothing is seeded or fitted.
+    pub fn validate_for_prediction(&self, robot: &Robot) -> Result<()> {
+        if !self.has_readings {
+            return Err(self.err(self.header_line, format!("verification poses need joint readings q1..q{}", robot.joints.len())));
+        }
+        Ok(())
+    }
+
+    /// Places an error of the pipeline in this dataset's file: at the line of
+    /// the sweep it names, else the file alone.
+    pub fn locate(&self, e: Error) -> Error {
+        let sweep_line = |label: &str| self.sweeps.iter().find(|s| s.label == label).map(|s| s.line);
+        let line = match &e {
+            Error::DegenerateSweep { sweep, .. } | Error::ParallelChords { sweep, .. } | Error::RotationNear180 { sweep, .. } => {
+                sweep_line(sweep)
+            }
+            Error::Degenerate(m) | Error::Unidentifiable(m) => {
+                m.strip_prefix("sweep '").and_then(|r| r.split_once('\'')).and_then(|(l, _)| sweep_line(l))
+            }
+            _ => None,
+        };
+        e.located(&self.source, line)
     }
 }
 

@@ -57,7 +57,16 @@ impl Default for IdentifyOptions {
 }
 
 /// Identifies the robot's axes and targets from a dataset.
+///
+/// The dataset is checked first ([`Dataset::validate_for_fit`]), and every
+/// error is placed in the dataset's file ([`Dataset::locate`]).
 pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    identify_unlocated(robot, ds, opts).map_err(|e| ds.locate(e))
+}
+
+fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    crate::limits::check_parallel_deg(opts.parallel_deg).map_err(crate::Error::Options)?;
+    ds.validate_for_fit(robot, opts.method != Method::Chain, opts.method.name())?;
     match opts.method {
         Method::ClosedForm => {
             let fits = (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si)).collect::<Result<Vec<_>>>()?;

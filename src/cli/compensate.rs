@@ -1,6 +1,6 @@
 use super::check_not_input;
 use axcal::calib::{compensate, fit_limits, nominal_ik, position_sigma_min, Robot, RowStatus};
-use axcal::error::{Error, Result};
+use axcal::error::{quote, Error, Result};
 use axcal::geom::Vec3;
 use axcal::io::{read_result, read_robot, read_text, write_atomic};
 use axcal::kin::JointKind;
@@ -23,13 +23,18 @@ pub struct Args {
     #[arg(long)]
     out: Option<PathBuf>,
     /// A solve whose residual exceeds this (µm) is reported unreachable.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = tol_um)]
     tol_um: f64,
     /// A solution whose position Jacobian's smallest singular value is below
     /// this (length unit of target motion per radian, or per length unit for
     /// prismatic joints) is reported near a singularity.
     #[arg(long, default_value_t = 10.0)]
     singular: f64,
+}
+
+fn tol_um(s: &str) -> std::result::Result<f64, String> {
+    let v = super::positive(s)?;
+    axcal::limits::check_range(v, axcal::limits::TOL_UM_RANGE, "--tol-um")
 }
 
 struct Row {
@@ -45,66 +50,87 @@ fn read_rows(path: &Path, robot: &Robot) -> Result<Vec<Row>> {
     let s = robot.length_unit.to_mm();
     let n = robot.joints.len();
     let mut rdr = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).flexible(true).from_reader(text.as_bytes());
-    let headers: Vec<String> =
-        rdr.headers().map_err(|e| Error::input(path, Some(1), format!("CSV: {e}")))?.iter().map(|h| h.to_ascii_lowercase()).collect();
+    let hrec =
+        rdr.headers().map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize).or(Some(1)), format!("CSV: {e}")))?.clone();
+    let hline = hrec.position().map_or(1, |p| p.line() as usize);
+    let headers: Vec<String> = hrec.iter().map(|h| h.to_ascii_lowercase()).collect();
+    for (i, h) in headers.iter().enumerate() {
+        if !h.is_empty() && headers[..i].contains(h) {
+            return Err(Error::input(path, Some(hline), format!("column {} appears twice in the header", quote(h))));
+        }
+    }
     let col = |name: &str| headers.iter().position(|h| h == name);
-    let need =
-        |name: &str| col(name).ok_or_else(|| Error::input(path, Some(1), format!("missing column '{name}' (need id, target, x, y, z)")));
+    let need = |name: &str| {
+        col(name).ok_or_else(|| Error::input(path, Some(hline), format!("missing column '{name}' (need id, target, x, y, z)")))
+    };
     let (ci, ct, cx, cy, cz) = (need("id")?, need("target")?, need("x")?, need("y")?, need("z")?);
     let cq: Vec<Option<usize>> = (1..=n).map(|k| col(&format!("q{k}"))).collect();
     let has_q = cq.iter().any(|c| c.is_some());
     if has_q && cq.iter().any(|c| c.is_none()) {
-        return Err(Error::input(path, Some(1), format!("joint seeds are all q1..q{n} or none")));
+        return Err(Error::input(path, Some(hline), format!("joint seeds are all q1..q{n} or none")));
     }
     let mut rows = Vec::new();
     for rec in rdr.records() {
         let rec = rec.map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
+        if rec.len() != headers.len() {
+            return Err(Error::input(path, Some(line), format!("{} fields, but the header has {}", rec.len(), headers.len())));
+        }
         let num = |c: usize, name: &str| -> Result<f64> {
             let f = rec.get(c).unwrap_or("");
             f.parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| Error::input(path, Some(line), format!("column '{name}': '{f}' is not a finite number")))
+                .ok_or_else(|| Error::input(path, Some(line), format!("column '{name}': {} is not a finite number", quote(f))))
+        };
+        let len = |c: usize, name: &str| -> Result<f64> {
+            let v = num(c, name)?;
+            axcal::limits::check_length(v * s, v, &format!("column '{name}'")).map_err(|m| Error::input(path, Some(line), m))
         };
         let q = if has_q {
             Some(
                 (0..n)
                     .map(|k| {
-                        num(cq[k].unwrap(), &format!("q{}", k + 1)).map(|v| {
-                            if robot.joints[k] == JointKind::Revolute {
-                                v.to_radians()
-                            } else {
-                                v * s
-                            }
-                        })
+                        let name = format!("q{}", k + 1);
+                        let v = num(cq[k].unwrap(), &name)?;
+                        axcal::limits::check_joint_value(robot.joints[k], v, s, &format!("column '{name}'"))
+                            .map_err(|m| Error::input(path, Some(line), m))?;
+                        Ok(if robot.joints[k] == JointKind::Revolute { v.to_radians() } else { v * s })
                     })
                     .collect::<Result<Vec<_>>>()?,
             )
         } else {
             None
         };
+        let text_field = |c: usize, name: &str| -> Result<String> {
+            match rec.get(c).unwrap_or("") {
+                "" => Err(Error::input(path, Some(line), format!("column '{name}' is empty"))),
+                f => Ok(f.to_string()),
+            }
+        };
         rows.push(Row {
-            id: rec.get(ci).unwrap_or("").to_string(),
-            target: rec.get(ct).unwrap_or("").to_string(),
-            p: Vec3::new(num(cx, "x")?, num(cy, "y")?, num(cz, "z")?) * s,
+            id: text_field(ci, "id")?,
+            target: text_field(ct, "target")?,
+            p: Vec3::new(len(cx, "x")?, len(cy, "y")?, len(cz, "z")?),
             q: q.map(|q| robot.apply_coupling(&q)),
             line,
         });
     }
     if rows.is_empty() {
-        return Err(Error::input(path, Some(1), "no desired positions"));
+        return Err(Error::input(path, Some(hline), "no desired positions"));
     }
     Ok(rows)
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let robot = read_robot(&a.robot)?;
-    let res = read_result(&a.result)?;
-    let rows = read_rows(&a.targets, &robot)?;
+    super::one_stdin(&[&a.robot, &a.result, &a.targets])?;
     if let Some(out) = &a.out {
         check_not_input(out, &[&a.robot, &a.result, &a.targets])?;
     }
+    let robot = read_robot(&a.robot)?;
+    let res = read_result(&a.result)?;
+    res.check_robot(&robot, &a.result, &a.robot)?;
+    let rows = read_rows(&a.targets, &robot)?;
     let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
     let model = res.model();
     let s = robot.length_unit.to_mm();
@@ -122,13 +148,16 @@ pub fn run(a: Args) -> Result<()> {
     let mut warnings = Vec::new();
     for r in &rows {
         let t = reg.names.iter().position(|x| *x == r.target).ok_or_else(|| {
-            Error::input(&a.targets, Some(r.line), format!("target '{}' is not in the result ({})", r.target, reg.names.join(", ")))
+            Error::input(&a.targets, Some(r.line), format!("target {} is not in the result ({})", quote(&r.target), reg.names.join(", ")))
         })?;
         let seed = match &r.q {
             Some(q) => q.clone(),
             None => nominal_ik(&reg, t, &r.p, &robot.home_q).unwrap_or_else(|| robot.home_q.clone()),
         };
-        let c = compensate(&model, &reg, &r.target, &r.p, &seed, a.tol_um * 1e-3).ok();
+        // a solution that is not finite is no solution (degenerate model)
+        let c = compensate(&model, &reg, &r.target, &r.p, &seed, a.tol_um * 1e-3)
+            .ok()
+            .filter(|c| c.residual.is_finite() && c.q.iter().chain(c.filtered.iter()).all(|v| v.is_finite()));
         let (status, c) = match c {
             Some(c) if c.residual <= a.tol_um * 1e-3 => {
                 let mut c = c;

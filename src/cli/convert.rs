@@ -25,7 +25,7 @@ pub struct Args {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
-    #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
+    #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG, value_parser = super::parallel_deg)]
     parallel_deg: f64,
     /// Frame of every output: tracker, or base (the robot file's nominal base
     /// frame as registered on the calibration data and stored in the result;
@@ -53,8 +53,16 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> Result<()> {
+    if let Some(out) = &a.out {
+        let inputs: Vec<&std::path::Path> =
+            [Some(a.from.as_path()), a.robot.as_deref(), a.update.as_deref()].into_iter().flatten().collect();
+        check_not_input(out, &inputs)?;
+    }
     let mut r = read_result(&a.from)?;
-    r.fill_derived(a.parallel_deg)?;
+    r.fill_derived(a.parallel_deg).map_err(|e| e.located(&a.from, None))?;
+    if let Some(field) = axcal::io::json::first_non_finite(&r) {
+        return Err(Error::input(&a.from, None, format!("the derived {field} is not a finite number (degenerate axes)")));
+    }
     let csv = match a.format.as_str() {
         "md" => false,
         "csv" => true,
@@ -93,10 +101,7 @@ pub fn run(a: Args) -> Result<()> {
         other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, dh-deltas, urdf or json"))),
     };
     match a.out {
-        Some(out) => {
-            check_not_input(&out, &[&a.from])?;
-            write_atomic(&out, text.as_bytes())
-        }
+        Some(out) => write_atomic(&out, text.as_bytes()),
         None => {
             print!("{text}");
             Ok(())
@@ -353,6 +358,9 @@ impl BaseModel {
 
 fn urdf(a: &Args, r: &ResultFile) -> Result<String> {
     let robot = a.robot.as_ref().map(|p| axcal::io::read_robot(p)).transpose()?;
+    if let (Some(rb), Some(rp)) = (&robot, &a.robot) {
+        r.check_robot(rb, &a.from, rp)?;
+    }
     let (chain0, targets0) = at_zero_reading(&r.model());
     let base_from_tracker = || -> Result<Motion> {
         let robot =

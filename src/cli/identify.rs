@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long, default_value = "chain")]
     method: String,
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
-    #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG)]
+    #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG, value_parser = super::parallel_deg)]
     parallel_deg: f64,
     /// Without readings: refuse, instead of warning, when a sweep's home moved.
     #[arg(long)]
@@ -42,6 +42,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(p) = &a.import.poses {
         inputs.push(p.as_path());
     }
+    super::one_stdin(&inputs)?;
     check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
@@ -51,9 +52,10 @@ pub fn run(a: Args) -> Result<()> {
     opts.refine.solver.parallel = a.parallel;
     let cal = identify(&robot, &ds, &opts)?;
     let noise_model = ds.has_noise_model(&robot);
-    let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model)?;
-    write_json_atomic(&a.out, &file)?;
-    if !a.quiet {
+    let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model).map_err(|e| ds.locate(e))?;
+    write_json_atomic(&a.out, &file).map_err(|e| ds.locate(e))?;
+    // With the result on standard output, the summary would corrupt it.
+    if !a.quiet && !axcal::io::is_stdio(&a.out) {
         print_summary(&file, ds.point_count(), ds.poses.len());
     }
     for w in &file.warnings {

@@ -50,8 +50,47 @@ pub fn run(cli: Cli) -> Result<()> {
     }
 }
 
-/// Refuses to write over an input file.
+/// `--parallel-deg`: strictly between 0 and 90 degrees (axcal::limits).
+pub fn parallel_deg(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("'{}' is not a number", axcal::error::cut(s, 40)))?;
+    axcal::limits::check_parallel_deg(v)
+}
+
+/// A finite, non-negative number.
+pub fn non_negative(s: &str) -> std::result::Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("'{}' is not a number", axcal::error::cut(s, 40)))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v}: must be a finite number >= 0"))
+    }
+}
+
+/// A finite, positive number.
+pub fn positive(s: &str) -> std::result::Result<f64, String> {
+    let v = non_negative(s)?;
+    if v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{v}: must be > 0"))
+    }
+}
+
+/// At most one input may be standard input.
+pub fn one_stdin(inputs: &[&Path]) -> Result<()> {
+    if inputs.iter().filter(|p| axcal::io::is_stdio(p)).count() > 1 {
+        return Err(Error::Options("only one input can be standard input ('-')".into()));
+    }
+    Ok(())
+}
+
+/// Refuses to write over an input file, and an `--out` that is not a
+/// regular file or absent (axcal::io::check_out_path).
 pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
+    axcal::io::check_out_path(out)?;
+    if axcal::io::is_stdio(out) {
+        return Ok(());
+    }
     // The same file, however named (links included): the same device and
     // inode on Unix, the same canonical path elsewhere.
     #[cfg(unix)]

@@ -29,6 +29,11 @@ pub fn run(a: Args) -> Result<()> {
             return Err(Error::Options(format!("--tolerance {t}: must be a positive number of millimetres")));
         }
     }
+    axcal::io::check_out_dir(&a.out)?;
+    let in_paths: Vec<&std::path::Path> = std::iter::once(a.result.as_path()).chain(a.verify.as_deref()).collect();
+    // (a folder that does not exist yet holds no input)
+    let check = |name: &str| if a.out.is_dir() { super::check_not_input(&a.out.join(name), &in_paths) } else { Ok(()) };
+    check("report.html")?;
     let r = read_result(&a.result)?;
     let text = read_text(&a.result)?;
     let mut inputs = vec![("result file".to_string(), a.result.display().to_string(), sha256_hex(text.as_bytes()))];
@@ -60,6 +65,9 @@ pub fn run(a: Args) -> Result<()> {
     let opts = ReportOptions { tolerance: a.tolerance.map(|t| t / r.unit().to_mm()), robot_name, inputs, raw, date: utc_now() };
     let rep = build_report(&r, v.as_ref(), &opts);
     std::fs::create_dir_all(&a.out).map_err(|source| Error::Io { path: a.out.clone(), source })?;
+    for (name, _) in rep.plots.iter().chain(&rep.tables) {
+        check(name)?;
+    }
     for (name, body) in rep.plots.iter().chain(&rep.tables) {
         write_atomic(&a.out.join(name), body.as_bytes())?;
     }

@@ -17,31 +17,31 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Isotropic noise, 1 sigma per coordinate (length unit of the robot).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::non_negative)]
     noise: f64,
     /// Laser-tracker noise instead: 1 sigma along the beam (length unit)...
-    #[arg(long, requires = "tracker_angle_urad")]
+    #[arg(long, requires = "tracker_angle_urad", value_parser = super::positive)]
     tracker_range: Option<f64>,
     /// ...and 1 sigma of each angle (µrad).
-    #[arg(long, requires = "tracker_range")]
+    #[arg(long, requires = "tracker_range", value_parser = super::positive)]
     tracker_angle_urad: Option<f64>,
     /// Fraction of points replaced by gross outliers (0.5-5 mm off).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, value_parser = super::non_negative)]
     outliers: f64,
     /// Number of targets on the flange (1-3).
     #[arg(long, default_value_t = 2)]
     targets: usize,
     /// Distance of the targets from the flange (length unit).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, value_parser = super::non_negative)]
     target_distance: f64,
     /// Poses per sweep (at least 3).
     #[arg(long, default_value_t = 20)]
     poses: usize,
     /// Sweep range of revolute joints (deg).
-    #[arg(long, default_value_t = 90.0)]
+    #[arg(long, default_value_t = 90.0, value_parser = super::positive)]
     range_deg: f64,
     /// Sweep range of prismatic joints (length unit).
-    #[arg(long, default_value_t = 100.0)]
+    #[arg(long, default_value_t = 100.0, value_parser = super::positive)]
     range_p: f64,
     /// Write controller readings q1..qN.
     #[arg(long)]
@@ -61,6 +61,10 @@ pub fn run(a: Args) -> Result<()> {
     };
     if robot.nominal.is_none() {
         return Err(Error::input(a.robot.clone().unwrap_or_default(), None, "simulate needs a [[nominal]] DH model in the robot file"));
+    }
+    axcal::io::check_out_dir(&a.out_dir)?;
+    if let Some(rp) = &a.robot {
+        super::check_not_input(&a.out_dir.join("robot.toml"), &[rp])?;
     }
     let args = SimulateArgs {
         seed: a.seed,

@@ -31,14 +31,25 @@ fn stats_json(s: &ErrorStats, k: f64) -> serde_json::Value {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let robot = read_robot(&a.robot)?;
-    let res = read_result(&a.result)?;
-    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    super::one_stdin(&[&a.robot, &a.result, &a.measurements])?;
     if let Some(out) = &a.out {
         check_not_input(out, &[&a.robot, &a.result, &a.measurements])?;
     }
+    let robot = read_robot(&a.robot)?;
+    let res = read_result(&a.result)?;
+    res.check_robot(&robot, &a.result, &a.robot)?;
+    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    ds.validate_for_prediction(&robot)?;
     let reg = res.registration(&robot);
-    let v = verify(&res.model(), reg.as_ref(), &ds)?;
+    let v = verify(&res.model(), reg.as_ref(), &ds).map_err(|e| ds.locate(e))?;
+    if let Some(p) = v.points.iter().find(|p| !p.after.is_finite() || p.before.is_some_and(|b| !b.is_finite())) {
+        let line = ds.poses.iter().find(|q| q.id == p.pose).map(|q| q.line);
+        return Err(axcal::Error::input(
+            &ds.source,
+            line,
+            format!("the prediction of pose '{}' target '{}' is not finite", p.pose, p.target),
+        ));
+    }
     let k = robot.length_unit.to_mm();
     let u = robot.length_unit.name();
     print_table(&v, k, u);

@@ -4,6 +4,7 @@ use super::text::read_text;
 use crate::calib::{Dataset, Point, Pose, Robot, Sweep};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
+use crate::limits;
 use std::collections::HashMap;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -132,14 +133,15 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             Err(_) => return Err(err(line, format!("column 'joint': '{jtxt}' is not a joint number (1..{n}, or 0 for a free pose)"))),
         };
         let target = field(c_target, "target")?;
-        let pos = Vec3::new(number(c_xyz[0], "x")? * s, number(c_xyz[1], "y")? * s, number(c_xyz[2], "z")? * s);
+        let coord = |c: usize, name: &str| -> Result<f64> {
+            let v = number(c, name)?;
+            limits::check_length(v * s, v, &format!("column '{name}'")).map_err(|m| err(line, m))
+        };
+        let pos = Vec3::new(coord(c_xyz[0], "x")?, coord(c_xyz[1], "y")?, coord(c_xyz[2], "z")?);
         let sigma = match c_sigma {
             Some(c) if !rec.get(c).unwrap_or("").trim().is_empty() => {
                 let v = number(c, "sigma")?;
-                if v <= 0.0 {
-                    return Err(err(line, format!("column 'sigma': {v} is not positive")));
-                }
-                Some(v * s)
+                Some(limits::check_sigma(v * s, v, "column 'sigma'").map_err(|m| err(line, m))?)
             }
             _ => None,
         };
@@ -158,7 +160,9 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         let q = if has_q {
             let mut q = Vec::with_capacity(n);
             for (k, &c) in c_q.iter().enumerate() {
-                q.push(number(c, &format!("q{}", k + 1))?);
+                let name = format!("q{}", k + 1);
+                let v = number(c, &name)?;
+                q.push(limits::check_joint_value(robot.joints[k], v, s, &format!("column '{name}'")).map_err(|m| err(line, m))?);
             }
             Some(q)
         } else {
@@ -244,33 +248,9 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         }
         poses[pi].points[ti] = Some(Point { pos, sigma, line });
     }
-    if poses.is_empty() {
-        return Err(Error::input(path, Some(hline), "no data rows after the header"));
-    }
-    for sw in &sweeps {
-        if sw.poses.len() < 3 {
-            return Err(err(
-                sw.line,
-                format!("sweep '{}' (joint {}) has {} poses; a sweep needs at least 3", sw.label, sw.joint, sw.poses.len()),
-            ));
-        }
-    }
-    if let Some(free) = poses.iter().find(|p| p.joint == 0) {
-        if !has_q {
-            return Err(err(free.line, format!("pose '{}' is a free pose (joint 0), which needs joint readings q1..q{n}", free.id)));
-        }
-        let all_swept = (1..=n).all(|j| sweeps.iter().any(|s| s.joint == j));
-        if robot.nominal.is_none() && !all_swept {
-            return Err(err(
-                free.line,
-                format!(
-                    "pose '{}' is a free pose, but the robot file has no [[nominal]] model and not every joint has a sweep to seed from",
-                    free.id
-                ),
-            ));
-        }
-    }
-    Ok(Dataset { source: path.to_path_buf(), targets, poses, sweeps, has_readings: has_q })
+    let ds = Dataset { source: path.to_path_buf(), header_line: hline, targets, poses, sweeps, has_readings: has_q };
+    ds.validate(robot)?;
+    Ok(ds)
 }
 
 fn csv_err(path: &Path, e: &csv::Error) -> Error {

@@ -1,6 +1,6 @@
 //! Result file (JSON, INTERFACE.md "Result file" and result.schema.json).
 
-use super::text::{read_text, write_atomic_with};
+use super::text::{read_text_with, write_atomic_with, MAX_FILE_BYTES};
 use crate::calib::{AxisStd, Calibration, LengthUnit, Model, Registration, Residuals, Robot};
 use crate::error::{Error, Result};
 use crate::geom::Motion;
@@ -317,6 +317,24 @@ impl ResultFile {
 
 /// Builds the result file of a calibration, in the robot's length unit.
 pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise_model: bool) -> Result<ResultFile> {
+    // The maps below hold JSON values, in which a NaN would silently become
+    // null: the numbers are checked here (the rest by write_json_atomic).
+    fn finite(what: String, mut v: impl Iterator<Item = f64>) -> Result<()> {
+        match v.all(|x| x.is_finite()) {
+            true => Ok(()),
+            false => Err(Error::Degenerate(format!("the fit produced a non-finite {what} (the data or the geometry is degenerate)"))),
+        }
+    }
+    for (name, p) in &cal.targets {
+        finite(format!("position of target '{name}'"), p.iter().copied())?;
+    }
+    for (id, th) in &cal.joint_values {
+        finite(format!("joint value of pose '{id}'"), th.iter().copied())?;
+    }
+    finite("target σ".into(), cal.target_std.iter().flatten().copied())?;
+    if let Some(r) = &cal.registration {
+        finite("nominal registration".into(), r.targets_flange.iter().flatten().flat_map(|t| [t.x, t.y, t.z]))?;
+    }
     let s = unit.to_mm();
     let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
     let q_out = |q: &[f64]| -> Vec<f64> { q.iter().zip(&kinds).map(|(v, k)| k.value_to_file(*v, s)).collect() };
@@ -453,24 +471,138 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
     Ok(file)
 }
 
-/// Reads a result file; only `axes` is required.
+/// Reads a result file; only `axes` is required. Every number the engine
+/// computes with is checked against [`crate::limits`] and the parts must
+/// agree on the joint count; errors name the file and the line of the field.
 pub fn read_result(path: &Path) -> Result<ResultFile> {
-    let text = read_text(path)?;
+    let text = read_text_with(path, MAX_FILE_BYTES, None)?;
     let r: ResultFile = serde_json::from_str(&text).map_err(|e| Error::input(path, Some(e.line()), format!("result JSON: {e}")))?;
-    if r.axes.is_empty() {
-        return Err(Error::input(path, None, "result has no axes"));
-    }
-    for a in &r.axes {
-        let d = Vec3::from(a.direction);
-        if !(d.norm() > 0.5 && d.norm() < 1.5) || a.point.iter().any(|v| !v.is_finite()) {
-            return Err(Error::input(path, None, format!("axis {}: direction must be a unit vector and point finite", a.joint)));
-        }
-    }
+    check_result(&r, &text).map_err(|(needle, msg)| Error::input(path, Some(line_of(&text, &needle)), msg))?;
     Ok(r)
 }
 
-/// Writes any serialisable value as JSON (`io::json` layout), atomically.
+/// Line of the first occurrence of `needle` in `text` (1 if absent).
+fn line_of(text: &str, needle: &str) -> usize {
+    text.find(needle).map_or(1, |off| super::text::line_of_offset(text, off))
+}
+
+fn check_result(r: &ResultFile, text: &str) -> std::result::Result<(), (String, String)> {
+    use crate::limits::{check_length, check_range, MAX_ANGLE_DEG};
+    let at = |needle: &str, m: String| (needle.to_string(), m);
+    let s = match r.length_unit.as_str() {
+        "mm" => 1.0,
+        "m" => 1000.0,
+        other => return Err(at("\"length_unit\"", format!("length_unit {}: must be \"mm\" or \"m\"", crate::error::quote(other)))),
+    };
+    if r.axes.is_empty() {
+        return Err(at("\"axes\"", "result has no axes".into()));
+    }
+    let n = r.axes.len();
+    let _ = text;
+    for (i, a) in r.axes.iter().enumerate() {
+        let needle = format!("\"joint\": {}", a.joint);
+        if a.joint != i + 1 {
+            return Err(at(&needle, format!("axes[{i}] has joint {}: axes are listed base to tip as joints 1..{n}", a.joint)));
+        }
+        let d = Vec3::from(a.direction);
+        if !(d.norm() > 0.5 && d.norm() < 1.5) {
+            return Err(at(&needle, format!("axis {}: direction must be a unit vector", a.joint)));
+        }
+        for v in a.point {
+            check_length(v * s, v, &format!("axis {} point", a.joint)).map_err(|m| at(&needle, m))?;
+        }
+    }
+    if !r.reference_q.is_empty() {
+        if r.reference_q.len() != n {
+            return Err(at("\"reference_q\"", format!("reference_q has {} values for {n} axes", r.reference_q.len())));
+        }
+        for (k, (v, a)) in r.reference_q.iter().zip(&r.axes).enumerate() {
+            crate::limits::check_joint_value(a.kind, *v, s, &format!("reference_q[{}]", k + 1)).map_err(|m| at("\"reference_q\"", m))?;
+        }
+    }
+    let triple = |v: &serde_json::Value, what: &str| -> std::result::Result<(), String> {
+        let a = v.as_array().filter(|a| a.len() == 3).ok_or_else(|| format!("{what} must be [x, y, z]"))?;
+        for x in a {
+            let x = x.as_f64().ok_or_else(|| format!("{what} must hold numbers"))?;
+            check_length(x * s, x, what)?;
+        }
+        Ok(())
+    };
+    for (name, v) in &r.targets {
+        let what = format!("target {}", crate::error::quote(name));
+        triple(v, &what).map_err(|m| at(&format!("\"{name}\""), m))?;
+    }
+    for (id, v) in &r.joint_values {
+        let bad =
+            || at(&format!("\"{id}\""), format!("joint_values of pose {}: {n} numbers within ±{MAX_ANGLE_DEG}", crate::error::quote(id)));
+        let a = v.as_array().filter(|a| a.len() == n).ok_or_else(bad)?;
+        for x in a {
+            check_range(x.as_f64().ok_or_else(bad)?, (-MAX_ANGLE_DEG, MAX_ANGLE_DEG), "joint value").map_err(|_| bad())?;
+        }
+    }
+    if let Some(reg) = &r.nominal_registration {
+        let q = reg.rotation_wxyz;
+        let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+        if !(qn > 0.5 && qn < 1.5) {
+            return Err(at("\"rotation_wxyz\"", "nominal_registration.rotation_wxyz must be a unit quaternion".into()));
+        }
+        for v in reg.translation {
+            check_length(v * s, v, "nominal_registration.translation").map_err(|m| at("\"translation\"", m))?;
+        }
+        for (name, v) in &reg.targets_flange {
+            triple(v, &format!("flange target {}", crate::error::quote(name))).map_err(|m| at("\"targets_flange\"", m))?;
+        }
+    }
+    Ok(())
+}
+
+impl ResultFile {
+    /// Refuses a robot file whose joints are not the result's (count and
+    /// kinds): every command that uses both calls this first.
+    pub fn check_robot(&self, robot: &Robot, result_path: &Path, robot_path: &Path) -> Result<()> {
+        let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
+        if kinds.len() != robot.joints.len() {
+            return Err(Error::input(
+                robot_path,
+                None,
+                format!(
+                    "the robot has {} joints but the result {} has {} axes: not the same robot",
+                    robot.joints.len(),
+                    result_path.display(),
+                    kinds.len()
+                ),
+            ));
+        }
+        if let Some(k) = (0..kinds.len()).find(|&k| kinds[k] != robot.joints[k]) {
+            return Err(Error::input(
+                robot_path,
+                None,
+                format!(
+                    "joint {} is {} here but {} in the result {}: not the same robot",
+                    k + 1,
+                    robot.joints[k].letter(),
+                    kinds[k].letter(),
+                    result_path.display()
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Writes any serialisable value as JSON (`io::json` layout), atomically,
+/// refusing (before anything is written) a value holding a non-finite number.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    if let Some(field) = super::json::first_non_finite(value) {
+        return Err(Error::Degenerate(format!(
+            "refusing to write {}: {field} is not a finite number (the data or the geometry is degenerate)",
+            path.display()
+        )));
+    }
+    if super::text::is_stdio(path) {
+        let text = super::json::to_string(value).map_err(|source| Error::Io { path: path.to_path_buf(), source })? + "\n";
+        return super::text::write_atomic(path, text.as_bytes());
+    }
     write_atomic_with(path, |w| {
         super::json::to_writer(&mut *w, value)?;
         std::io::Write::write_all(w, b"\n")

@@ -1,11 +1,12 @@
 //! Robot file (TOML, INTERFACE.md "Robot file").
 
-use super::text::{line_of_offset, read_text};
+use super::text::{line_of_offset, read_text_with, MAX_LINE_BYTES, MAX_TOML_BYTES};
 use crate::calib::terms::check_term;
 use crate::calib::{Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
+use crate::limits;
 use serde::Deserialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -104,7 +105,7 @@ pub fn read_targets(path: &Path, unit: LengthUnit) -> Result<Vec<TargetSpec>> {
     struct RawTargets {
         target: Vec<toml::Spanned<RawTarget>>,
     }
-    let text = read_text(path)?;
+    let text = read_text_with(path, MAX_TOML_BYTES, Some(MAX_LINE_BYTES))?;
     let raw: RawTargets = toml::from_str(&text).map_err(|e| {
         let line = e.span().map(|s| line_of_offset(&text, s.start));
         Error::input(path, line, e.message().trim().to_string())
@@ -163,6 +164,16 @@ fn table_key_line(text: &str, table: &str, k: usize, key: &str) -> Option<usize>
     Some(found.map_or(start, |i| start + 1 + i))
 }
 
+/// Heaviest link mass (kg): the largest industrial robots' links weigh a few
+/// tonnes; beyond 1e5 kg a value is a unit mistake (and the gravity torques
+/// it gives would swamp every other term).
+const MAX_LINK_KG: f64 = 1e5;
+
+/// Line of the `i`-th (0-based) `[[table]]` header, else of the first.
+fn table_line(text: &str, table: &str, i: usize) -> Option<usize> {
+    text.lines().enumerate().filter(|(_, l)| l.trim_start().starts_with(table)).nth(i).map(|(k, _)| k + 1).or_else(|| key_line(text, table))
+}
+
 /// Reads and checks a robot file.
 ///
 /// ```
@@ -175,7 +186,7 @@ fn table_key_line(text: &str, table: &str, k: usize, key: &str) -> Option<usize>
 /// assert_eq!(r.home_q[1], 500.0); // mm inside
 /// ```
 pub fn read_robot(path: &Path) -> Result<Robot> {
-    parse_robot(&read_text(path)?, path)
+    parse_robot(&read_text_with(path, MAX_TOML_BYTES, Some(MAX_LINE_BYTES))?, path)
 }
 
 /// [`read_robot`] on text already in memory; `path` names it in errors
@@ -206,12 +217,17 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     let n = joints.len();
     let to_internal = |q: &[f64]| -> Vec<f64> { q.iter().zip(&joints).map(|(v, k)| k.value_from_file(*v, s)).collect() };
     let mut couplings = Vec::new();
-    for c in raw.coupling.unwrap_or_default() {
-        if c.joint < 1 || c.joint > n || c.with < 1 || c.with > n || c.joint == c.with || !c.factor.is_finite() {
-            return Err(bad(
-                "[[coupling]]",
-                format!("coupling joint = {}, with = {}: both must be distinct joints 1..{n} and factor finite", c.joint, c.with),
-            ));
+    for (i, c) in raw.coupling.unwrap_or_default().into_iter().enumerate() {
+        let at = |msg: String| Error::input(path, table_line(text, "[[coupling]]", i), msg);
+        if c.joint < 1 || c.joint > n || c.with < 1 || c.with > n || c.joint == c.with {
+            return Err(at(format!("[[coupling]] joint = {}, with = {}: both must be distinct joints 1..{n}", c.joint, c.with)));
+        }
+        if !(c.factor.is_finite() && c.factor.abs() <= limits::MAX_COUPLING_FACTOR) {
+            return Err(at(format!(
+                "[[coupling]] factor = {}: must be finite with |factor| <= {} (couplings are gear ratios of order 1)",
+                c.factor,
+                limits::MAX_COUPLING_FACTOR
+            )));
         }
         couplings.push(Coupling { joint: c.joint - 1, with: c.with - 1, factor: c.factor });
     }
@@ -226,50 +242,62 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         ..Default::default()
     };
     if let Some(ls) = raw.limits {
-        let mut limits = vec![None; n];
-        for l in ls {
+        let mut joint_limits = vec![None; n];
+        for (i, l) in ls.into_iter().enumerate() {
+            let bad = |_: &str, msg: String| Error::input(path, table_line(text, "[[limits]]", i), msg);
             if l.joint < 1 || l.joint > n {
                 return Err(bad("[[limits]]", format!("[[limits]] joint = {}: joints are 1..{n}", l.joint)));
             }
             if !(l.min.is_finite() && l.max.is_finite() && l.min < l.max) {
                 return Err(bad("[[limits]]", format!("[[limits]] joint = {}: min and max must be finite with min < max", l.joint)));
             }
-            if limits[l.joint - 1].is_some() {
-                return Err(bad("[[limits]]", format!("[[limits]] joint = {} is given twice", l.joint)));
+            for (name, v) in [("min", l.min), ("max", l.max)] {
+                limits::check_joint_value(joints[l.joint - 1], v, s, &format!("[[limits]] joint = {} {name}", l.joint))
+                    .map_err(|m| bad("", m))?;
+            }
+            if joint_limits[l.joint - 1].is_some() {
+                return Err(Error::input(path, key_line(text, "[[limits]]"), format!("[[limits]] joint = {} is given twice", l.joint)));
             }
             let k = joints[l.joint - 1];
-            limits[l.joint - 1] = Some(JointLimit { min: k.value_from_file(l.min, s), max: k.value_from_file(l.max, s) });
+            joint_limits[l.joint - 1] = Some(JointLimit { min: k.value_from_file(l.min, s), max: k.value_from_file(l.max, s) });
         }
-        robot.limits = limits;
+        robot.limits = joint_limits;
     }
     if let Some(h) = raw.home_q {
         if h.len() != n {
             return Err(bad("home_q", format!("home_q has {} values for {n} joints", h.len())));
         }
-        if h.iter().any(|v| !v.is_finite()) {
-            return Err(bad("home_q", "home_q holds a value that is not finite".into()));
+        for (k, (&v, &kind)) in h.iter().zip(&joints).enumerate() {
+            limits::check_joint_value(kind, v, s, &format!("home_q[{}]", k + 1)).map_err(|m| bad("home_q", m))?;
         }
         robot.home_q = robot.apply_coupling(&to_internal(&h));
     }
     if let Some(t) = raw.tracker {
-        if !(t.sigma_range.is_finite() && t.sigma_range > 0.0 && t.sigma_angle_urad.is_finite() && t.sigma_angle_urad > 0.0) {
-            return Err(bad("sigma_range", "[tracker] sigma_range and sigma_angle_urad must be positive numbers".into()));
-        }
+        limits::check_sigma(t.sigma_range * s, t.sigma_range, "[tracker] sigma_range").map_err(|m| bad("sigma_range", m))?;
+        let (lo, hi) = (limits::MIN_SIGMA_ANGLE_RAD * 1e6, limits::MAX_SIGMA_ANGLE_RAD * 1e6);
+        limits::check_range(t.sigma_angle_urad, (lo, hi), "[tracker] sigma_angle_urad").map_err(|m| bad("sigma_angle_urad", m))?;
         let position = match t.position {
             None => Vec3::zeros(),
             Some(p) if p.len() == 3 && p.iter().all(|v| v.is_finite()) => Vec3::new(p[0], p[1], p[2]) * s,
             Some(_) => return Err(bad("position", "[tracker] position must be three finite numbers [x, y, z] (length_unit)".into())),
         };
+        for v in position.iter() {
+            limits::check_length(*v, *v / s, "[tracker] position").map_err(|m| bad("position", m))?;
+        }
         robot.tracker = Some(TrackerModel { sigma_range: t.sigma_range * s, sigma_angle: t.sigma_angle_urad * 1e-6, position });
         if let Some(r) = t.max_range {
             if !(r.is_finite() && r > 0.0) {
                 return Err(bad("max_range", format!("[tracker] max_range = {r} must be a positive number")));
             }
+            limits::check_length(r * s, r, "[tracker] max_range").map_err(|m| bad("max_range", m))?;
             robot.cell.max_range = Some(r * s);
         }
         if let Some(p) = t.position_in_base {
             if p.len() != 3 || !p.iter().all(|v| v.is_finite()) {
                 return Err(bad("position_in_base", "[tracker] position_in_base must be three finite numbers [x, y, z]".into()));
+            }
+            for v in &p {
+                limits::check_length(v * s, *v, "[tracker] position_in_base").map_err(|m| bad("position_in_base", m))?;
             }
             robot.cell.tracker_in_base = Some(Vec3::new(p[0], p[1], p[2]) * s);
         }
@@ -282,9 +310,13 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
             return Err(bad("[[nominal]]", format!("{} [[nominal]] rows for {n} joints", rows.len())));
         }
         let mut out = Vec::new();
-        for r in rows {
-            if ![r.theta, r.d, r.a, r.alpha, r.beta.unwrap_or(0.0)].iter().all(|v| v.is_finite()) {
-                return Err(bad("[[nominal]]", "a [[nominal]] row holds a value that is not finite".into()));
+        for (i, r) in rows.into_iter().enumerate() {
+            let at = |m: String| Error::input(path, table_line(text, "[[nominal]]", i), format!("[[nominal]] row {}: {m}", i + 1));
+            for (name, v) in [("theta", r.theta), ("alpha", r.alpha), ("beta", r.beta.unwrap_or(0.0))] {
+                limits::check_angle_deg(v, name).map_err(at)?;
+            }
+            for (name, v) in [("d", r.d), ("a", r.a)] {
+                limits::check_length(v * s, v, name).map_err(at)?;
             }
             out.push(DhRow {
                 theta: r.theta.to_radians(),
@@ -319,6 +351,15 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
                 "com",
                 format!("[[mass]] link {}: com must be three finite numbers [x, y, z] (length_unit, DH frame of the link)", m.link),
             ));
+        }
+        if m.kg > MAX_LINK_KG {
+            return Err(at(
+                "kg",
+                format!("[[mass]] link {}: kg = {} beyond {MAX_LINK_KG} kg: a unit mistake?", m.link, limits::show(m.kg)),
+            ));
+        }
+        for v in &m.com {
+            limits::check_length(v * s, *v, &format!("[[mass]] link {} com", m.link)).map_err(|e| at("com", e))?;
         }
         robot.masses.push(LinkMass { link: m.link - 1, kg: m.kg, com: Vec3::new(m.com[0], m.com[1], m.com[2]) * s });
     }

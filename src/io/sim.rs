@@ -122,10 +122,41 @@ impl SimulateArgs {
     /// The simulator's options for `robot` (internal units), or why not.
     pub fn options(&self, robot: &Robot) -> Result<SimOptions> {
         let a = self;
-        let finite = [a.noise, a.outliers, a.target_distance, a.range_deg, a.range_p].iter().all(|v| v.is_finite())
-            && a.tracker.is_none_or(|(r, g)| r.is_finite() && g.is_finite() && r >= 0.0 && g >= 0.0);
-        if !finite || a.poses < 3 || !(1..=3).contains(&a.targets) || !(0.0..1.0).contains(&a.outliers) || a.noise < 0.0 {
-            return Err(Error::Options("need --poses >= 3, --targets 1..3, 0 <= --outliers < 1, --noise >= 0".into()));
+        // Every option within axcal::limits (lengths in the robot's unit, in mm there).
+        let max_poses = crate::limits::MAX_SIM_POSES;
+        let finite = [a.noise, a.outliers, a.target_distance, a.range_deg, a.range_p].iter().all(|v| v.is_finite());
+        if !finite
+            || !(3..=max_poses).contains(&a.poses)
+            || !(1..=3).contains(&a.targets)
+            || !(0.0..1.0).contains(&a.outliers)
+            || a.validation > max_poses
+            || a.noise < 0.0
+        {
+            return Err(Error::Options(format!(
+                "need finite options, 3 <= --poses <= {max_poses}, --targets 1..3, 0 <= --outliers < 1, --validation <= {max_poses}, --noise >= 0"
+            )));
+        }
+        if !(a.range_deg > 0.0 && a.range_deg <= 360.0) {
+            return Err(Error::Options(format!("--range-deg {}: a sweep turns more than 0 and at most 360 degrees", a.range_deg)));
+        }
+        let s = robot.length_unit.to_mm();
+        let opt = |v: f64, name: &str| crate::limits::check_length(v * s, v, name).map_err(Error::Options);
+        opt(a.noise, "--noise")?;
+        opt(a.target_distance, "--target-distance")?;
+        if a.target_distance < 0.0 {
+            return Err(Error::Options("--target-distance must be >= 0".into()));
+        }
+        if a.range_p <= 0.0 {
+            return Err(Error::Options("--range-p must be > 0".into()));
+        }
+        opt(a.range_p, "--range-p")?;
+        if let Some((r, ang)) = a.tracker {
+            crate::limits::check_sigma(r * s, r, "--tracker-range").map_err(Error::Options)?;
+            let (lo, hi) = (crate::limits::MIN_SIGMA_ANGLE_RAD * 1e6, crate::limits::MAX_SIGMA_ANGLE_RAD * 1e6);
+            crate::limits::check_range(ang, (lo, hi), "--tracker-angle-urad").map_err(Error::Options)?;
+        }
+        if a.noise > 0.0 {
+            crate::limits::check_sigma(a.noise * s, a.noise, "--noise").map_err(Error::Options)?;
         }
         let s = robot.length_unit.to_mm();
         let noise = match a.tracker {

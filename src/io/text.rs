@@ -5,10 +5,66 @@ use crate::error::{Error, Result};
 use std::io::Write;
 use std::path::Path;
 
-/// Reads a UTF-8 text file, dropping a byte-order mark.
+/// Largest input file (bytes): 256 MiB holds some 2.5 million measurement
+/// rows, far beyond any tracker campaign, and bounds the memory a run takes
+/// (the text, then the parsed data, a few times the file's size).
+pub const MAX_FILE_BYTES: u64 = 256 << 20;
+
+/// Largest robot or study file (bytes): such files are a few kilobytes; the
+/// TOML parser needs many times a file's size in memory.
+pub const MAX_TOML_BYTES: u64 = 16 << 20;
+
+/// Longest line of a CSV or TOML input (bytes): a measurement row is under
+/// 1 KiB; a longer line is not data (JSON inputs have no line limit: a
+/// result written on one line is valid).
+pub const MAX_LINE_BYTES: usize = 64 << 10;
+
+/// The path that means standard input (or, for `--out`, standard output).
+pub fn is_stdio(path: &Path) -> bool {
+    path.as_os_str() == "-"
+}
+
+/// Reads a UTF-8 CSV or TOML input (`-` = standard input) within
+/// [`MAX_FILE_BYTES`] and [`MAX_LINE_BYTES`], dropping a byte-order mark.
+/// A missing or unreadable file is bad input (exit 2) naming its path.
 pub fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    read_text_with(path, MAX_FILE_BYTES, Some(MAX_LINE_BYTES))
+}
+
+/// [`read_text`] with a size limit and an optional line-length limit.
+pub fn read_text_with(path: &Path, max_bytes: u64, max_line: Option<usize>) -> Result<String> {
+    let refuse = |msg: String| Error::input(path, None, msg);
+    let too_big =
+        || refuse(format!("larger than {} MiB: not an axcal input (the limit bounds memory; see docs/formats.md)", max_bytes >> 20));
+    let mut bytes = Vec::new();
+    {
+        use std::io::Read;
+        let reader: Box<dyn Read> = if is_stdio(path) {
+            Box::new(std::io::stdin().lock())
+        } else {
+            let f = std::fs::File::open(path).map_err(|e| refuse(format!("cannot read the file: {}", io_reason(&e))))?;
+            let meta = f.metadata().map_err(|e| refuse(format!("cannot read the file: {}", io_reason(&e))))?;
+            if meta.is_dir() {
+                return Err(refuse("is a folder, not a file".into()));
+            }
+            if meta.is_file() && meta.len() > max_bytes {
+                return Err(too_big());
+            }
+            Box::new(f)
+        };
+        reader.take(max_bytes + 1).read_to_end(&mut bytes).map_err(|e| refuse(format!("cannot read the file: {}", io_reason(&e))))?;
+    }
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_big());
+    }
     let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
+    if let Some(max) = max_line {
+        for (line, l) in (1..).zip(bytes.split(|&b| b == b'\n')) {
+            if l.len() > max {
+                return Err(Error::input(path, Some(line), format!("line longer than {} KiB: not a row of data", max >> 10)));
+            }
+        }
+    }
     match std::str::from_utf8(bytes) {
         Ok(s) => Ok(s.to_string()),
         Err(e) => {
@@ -18,13 +74,69 @@ pub fn read_text(path: &Path) -> Result<String> {
     }
 }
 
+/// An I/O error's reason without the "(os error N)" tail.
+fn io_reason(e: &std::io::Error) -> String {
+    match e.kind() {
+        std::io::ErrorKind::NotFound => "no such file".into(),
+        std::io::ErrorKind::PermissionDenied => "permission denied".into(),
+        _ => e.to_string(),
+    }
+}
+
+/// Refuses an `--out` path that is not a regular file or absent: a FIFO, a
+/// device, a folder, a symbolic link (the rename would replace the link, not
+/// its target), a read-only file, a path ending in `/`, or a folder that does
+/// not exist. `-` (standard output) passes.
+pub fn check_out_path(path: &Path) -> Result<()> {
+    if is_stdio(path) {
+        return Ok(());
+    }
+    let refuse = |why: &str| Err(Error::Options(format!("--out {}: {why}", path.display())));
+    let text = path.as_os_str().to_string_lossy();
+    if text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) || path.file_name().is_none() {
+        return refuse("is a folder path; give a file name");
+    }
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.file_type().is_symlink() => {
+            return refuse("is a symbolic link; axcal replaces files atomically and would replace the link, so give the real path")
+        }
+        Ok(m) if m.is_dir() => return refuse("is a folder; give a file name"),
+        Ok(m) if !m.is_file() => return refuse("is not a regular file (a FIFO or a device?); axcal writes only regular files"),
+        Ok(m) if m.permissions().readonly() => return refuse("is read-only; axcal does not replace read-only files"),
+        Ok(_) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return refuse(&io_reason(&e)),
+    }
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return refuse("its folder does not exist");
+    }
+    Ok(())
+}
+
+/// Refuses an output folder (`report --out`, `simulate --out-dir`) that
+/// exists but is not a folder.
+pub fn check_out_dir(path: &Path) -> Result<()> {
+    match std::fs::symlink_metadata(path) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(m) if m.file_type().is_symlink() && path.is_dir() => Ok(()),
+        Ok(_) => Err(Error::Options(format!("--out {}: exists and is not a folder", path.display()))),
+        Err(_) => Ok(()),
+    }
+}
+
 /// 1-based line of byte offset `off` in `text`.
 pub fn line_of_offset(text: &str, off: usize) -> usize {
     1 + text.as_bytes()[..off.min(text.len())].iter().filter(|&&b| b == b'\n').count()
 }
 
 /// Writes `contents` to `path` atomically: a failed run leaves no half-written file.
+/// `-` writes to standard output.
 pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
+    if is_stdio(path) {
+        let mut out = std::io::stdout().lock();
+        return out.write_all(contents).and_then(|_| out.flush()).map_err(|source| Error::Io { path: path.to_path_buf(), source });
+    }
     write_atomic_with(path, |w| w.write_all(contents))
 }
 
@@ -42,6 +154,7 @@ pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<()> {
 /// result missing, and the inputs, never written, reproduce it in
 /// milliseconds.
 pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>) -> Result<()> {
+    check_out_path(path)?;
     let io_err = |source| Error::Io { path: path.to_path_buf(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let name = path.file_name().ok_or_else(|| Error::Options(format!("'{}' is not a file path", path.display())))?;

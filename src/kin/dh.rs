@@ -134,6 +134,11 @@ fn dh_rows(chain: &Chain, parallel_deg: f64, in_base: bool) -> Result<DhTable> {
     if n == 0 {
         return Err(Error::Degenerate("a DH table needs at least one axis".into()));
     }
+    // 0 is allowed here (never Hayati: the UR calibration.conf convention);
+    // the command line's --parallel-deg is (0, 90) (crate::limits).
+    if !(parallel_deg.is_finite() && (0.0..crate::limits::PARALLEL_DEG_RANGE.1).contains(&parallel_deg)) {
+        return Err(Error::Options(format!("parallel threshold {parallel_deg} deg: must lie in [0, 90)")));
+    }
     let sin_par = parallel_deg.to_radians().sin();
     let mut lines: Vec<AxisLine> = chain.joints.iter().map(|j| j.line).collect();
     for i in 0..n.saturating_sub(1) {
@@ -187,7 +192,15 @@ fn dh_rows(chain: &Chain, parallel_deg: f64, in_base: bool) -> Result<DhTable> {
             o_prev = cn.foot2;
             x_prev = u;
         } else {
-            let oi = lj.intersect_plane(&o_prev, &ni).expect("near-parallel lines cross the plane");
+            let oi = lj.intersect_plane(&o_prev, &ni).ok_or_else(|| {
+                Error::Degenerate(format!(
+                    "axes {} and {} are taken as parallel but axis {} does not cross the plane normal to axis {}",
+                    i + 1,
+                    i + 2,
+                    i + 2,
+                    i + 1
+                ))
+            })?;
             let v = oi - o_prev;
             let a = v.norm();
             let xp = if a > crate::tol::COINCIDENT_MM { v / a } else { x_prev };

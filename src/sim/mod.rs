@@ -250,7 +250,14 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         }
         sweeps.push(sw);
     }
-    let dataset = Dataset { source: PathBuf::from("measurements.csv"), targets: names.clone(), poses, sweeps, has_readings: opts.readings };
+    let dataset = Dataset {
+        source: PathBuf::from("measurements.csv"),
+        header_line: 1,
+        targets: names.clone(),
+        poses,
+        sweeps,
+        has_readings: opts.readings,
+    };
 
     // Validation: random configurations around home, with readings.
     let mut vposes = Vec::new();
@@ -269,7 +276,14 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline, time: None });
         vline += targets.len();
     }
-    let validation = Dataset { source: PathBuf::from("validation.csv"), targets: names, poses: vposes, sweeps: vec![], has_readings: true };
+    let validation = Dataset {
+        source: PathBuf::from("validation.csv"),
+        header_line: 1,
+        targets: names,
+        poses: vposes,
+        sweeps: vec![],
+        has_readings: true,
+    };
 
     let mut robot_out = robot.clone();
     if let Noise::Tracker(t) = opts.noise {

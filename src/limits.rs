@@ -1,0 +1,146 @@
+//! Ranges of every number that enters axcal from a file or an option, each
+//! with the reason for its bounds (internal units: mm, radians). A value is
+//! checked once, where it enters (`io`, the CLI); inside, the pipeline may
+//! assume these ranges. `check_*` return the sentence of the refusal; the
+//! caller adds the file, line and column.
+
+/// Smallest σ of a coordinate (mm): a picometre is far below any instrument,
+/// and whitened residuals `r/σ` stay far inside f64 for any residual up to
+/// [`MAX_LENGTH_MM`] (a σ of 1e-300 made the cost overflow and LM loop forever).
+pub const MIN_SIGMA_MM: f64 = 1e-9;
+
+/// Largest coordinate, length or σ (mm): 1 km. The longest-range laser
+/// trackers reach 160 m; beyond 1 km a value is a unit or typing mistake, and
+/// the bound keeps squares and products of lengths far from overflow.
+pub const MAX_LENGTH_MM: f64 = 1e6;
+
+/// Smallest angular σ of a tracker (rad): a nanoradian, a thousandth of the
+/// best tracker's angular noise (across-beam σ = this × distance).
+pub const MIN_SIGMA_ANGLE_RAD: f64 = 1e-9;
+
+/// Largest angular σ of a tracker (rad): a whole radian is no measurement.
+pub const MAX_SIGMA_ANGLE_RAD: f64 = 1.0;
+
+/// Largest joint angle, DH angle or home reading (deg): a hundred turns.
+/// Multi-turn joints go a few turns; beyond this a value is a unit mistake,
+/// and sin/cos of huge arguments lose every significant digit.
+pub const MAX_ANGLE_DEG: f64 = 36_000.0;
+
+/// Largest |factor| of a controller coupling: couplings are gear ratios of
+/// order 1; at 1000 a reading error of 0.001° moves the coupled joint a degree.
+pub const MAX_COUPLING_FACTOR: f64 = 1e3;
+
+/// `--parallel-deg` lies strictly inside (0°, 90°): at 0 exactly parallel
+/// axes have no common normal, at 90 every pair would count as parallel and a
+/// perpendicular pair has no plane crossing for Hayati's frame.
+pub const PARALLEL_DEG_RANGE: (f64, f64) = (0.0, 90.0);
+
+/// `compensate --tol-um` range (µm): below a nanometre the inverse
+/// kinematics cannot converge in f64 at robot scale; above a metre it is no
+/// tolerance.
+pub const TOL_UM_RANGE: (f64, f64) = (1e-3, 1e6);
+
+/// Most poses per simulated sweep and validation poses: a million points
+/// is far beyond any measurement campaign and keeps memory bounded.
+pub const MAX_SIM_POSES: usize = 100_000;
+
+/// Smallest median distance between two targets (mm): the smallest
+/// spherically mounted retro-reflectors are 1/4" (6.35 mm) balls, so two
+/// reflectors cannot be closer; closer "targets" are one reflector twice.
+pub const MIN_TARGET_SEPARATION_MM: f64 = 5.0;
+
+/// A number for a message: plain where that is short, else with an exponent
+/// (1e-308 is not three hundred zeros).
+pub fn show(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e9).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// A finite number, else the sentence saying it is not.
+pub fn check_finite(v: f64, what: &str) -> Result<f64, String> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("{what} is {v}, not a finite number"))
+    }
+}
+
+/// A length (mm) with |v| ≤ [`MAX_LENGTH_MM`]; `shown` is the value as the
+/// user wrote it (for the message).
+pub fn check_length(mm: f64, shown: f64, what: &str) -> Result<f64, String> {
+    check_finite(mm, what)?;
+    if mm.abs() > MAX_LENGTH_MM {
+        return Err(format!("{what} is {}, beyond ±{MAX_LENGTH_MM} mm (1 km): a unit or typing mistake?", show(shown)));
+    }
+    Ok(mm)
+}
+
+/// A σ (mm) in [[`MIN_SIGMA_MM`], [`MAX_LENGTH_MM`]].
+pub fn check_sigma(mm: f64, shown: f64, what: &str) -> Result<f64, String> {
+    check_finite(mm, what)?;
+    if mm <= 0.0 {
+        return Err(format!("{what} is {}: not positive (a σ must be positive)", show(shown)));
+    }
+    if !(MIN_SIGMA_MM..=MAX_LENGTH_MM).contains(&mm) {
+        return Err(format!("{what} is {}: a σ must lie in [{}, {MAX_LENGTH_MM}] mm", show(shown), show(MIN_SIGMA_MM)));
+    }
+    Ok(mm)
+}
+
+/// An angle in degrees with |v| ≤ [`MAX_ANGLE_DEG`].
+pub fn check_angle_deg(deg: f64, what: &str) -> Result<f64, String> {
+    check_finite(deg, what)?;
+    if deg.abs() > MAX_ANGLE_DEG {
+        return Err(format!("{what} is {} deg, beyond ±{MAX_ANGLE_DEG} deg (a hundred turns): a unit mistake?", show(deg)));
+    }
+    Ok(deg)
+}
+
+/// A joint value in file units (degrees for R, `mm_per_unit` for P).
+pub fn check_joint_value(kind: crate::kin::JointKind, v: f64, mm_per_unit: f64, what: &str) -> Result<f64, String> {
+    match kind {
+        crate::kin::JointKind::Revolute => check_angle_deg(v, what),
+        crate::kin::JointKind::Prismatic => check_length(v * mm_per_unit, v, what).map(|_| v),
+    }
+}
+
+/// `--parallel-deg` (or any parallel threshold) inside [`PARALLEL_DEG_RANGE`].
+pub fn check_parallel_deg(deg: f64) -> Result<f64, String> {
+    let (lo, hi) = PARALLEL_DEG_RANGE;
+    if deg.is_finite() && deg > lo && deg < hi {
+        Ok(deg)
+    } else {
+        Err(format!("--parallel-deg {deg}: must lie strictly between {lo} and {hi} degrees"))
+    }
+}
+
+/// A value in the closed range `[lo, hi]`.
+pub fn check_range(v: f64, (lo, hi): (f64, f64), what: &str) -> Result<f64, String> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(format!("{what} {}: must lie in [{}, {}]", show(v), show(lo), show(hi)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_refuse_what_they_say() {
+        assert!(check_sigma(1e-308, 1e-308, "sigma").is_err());
+        assert!(check_sigma(MIN_SIGMA_MM, 1.0, "sigma").is_ok());
+        assert!(check_length(1e100, 1e100, "x").is_err());
+        assert!(check_length(f64::NAN, f64::NAN, "x").is_err());
+        assert!(check_length(-MAX_LENGTH_MM, 0.0, "x").is_ok());
+        assert!(check_parallel_deg(90.0).is_err());
+        assert!(check_parallel_deg(0.0).is_err());
+        assert!(check_parallel_deg(f64::NAN).is_err());
+        assert!(check_parallel_deg(89.9).is_ok());
+        assert!(check_angle_deg(1e300, "q1").is_err());
+    }
+}
