@@ -17,6 +17,7 @@ pub mod kin;
 pub mod limits;
 pub mod linalg;
 pub mod nlls;
+pub mod plan;
 pub mod sim;
 pub mod tol;
 

@@ -70,3 +70,370 @@ fn robot_file_cell_errors_name_the_line() {
         assert!(e.starts_with(&want) && e.contains(msg), "case {i}: {e} (want {want}…{msg})");
     }
 }
+
+mod common;
+use axcal::calib::{identify, IdentifyOptions, Method, Model, Robot};
+use axcal::geom::Vec3;
+use axcal::kin::{chain_from_dh, JointKind};
+use axcal::plan::search::{plan, Plan, PlanOptions};
+use axcal::plan::{information, inverse, point_jacobian, predict, Criterion, Mode, Prediction, Region, Setup};
+use axcal::sim::{presets, simulate, Noise, SimDesign, SimOptions};
+use nalgebra::{DMatrix, Point3};
+
+fn setup_of(name: &str) -> Setup {
+    let r = presets::with_planning_cell(presets::by_name(name).unwrap());
+    Setup::new(&r, std::path::Path::new(name)).unwrap()
+}
+
+fn region(setup: &Setup, poses: usize) -> Vec<Vec<f64>> {
+    Region { bounds: setup.limits.clone(), poses, seed: 7 }.sample()
+}
+
+fn plan_of(setup: &Setup, mode: Mode, budget: usize, reg: &[Vec<f64>]) -> Plan {
+    let t = std::time::Instant::now();
+    let p =
+        plan(setup, &PlanOptions { mode, budget, criterion: Criterion::I, seed: 1, region: reg.to_vec(), iterations: 120, candidates: 24 })
+            .unwrap_or_else(|e| panic!("{} {mode:?}: {e}", setup.robot.name));
+    println!("planned {} {mode:?} ({budget} poses): {} evaluations, {:.2} s", setup.robot.name, p.evaluations, t.elapsed().as_secs_f64());
+    p
+}
+
+/// The analytic point Jacobian against central differences of the model
+/// over the fit's own tangent steps (`Manifold::plus`), on every robot.
+#[test]
+fn point_jacobian_matches_finite_differences() {
+    use axcal::nlls::Manifold;
+    for name in presets::NAMES {
+        let setup = setup_of(name);
+        let q: Vec<f64> = setup.limits.iter().map(|(a, b)| a + 0.37 * (b - a)).collect();
+        let reference: Vec<f64> = setup.limits.iter().map(|(a, b)| a + 0.55 * (b - a)).collect();
+        let (chain, targets) = setup.model_at(&reference);
+        let lay = setup.layout();
+        let theta: Vec<f64> = q.iter().zip(&reference).map(|(a, b)| a - b).collect();
+        let mut jac = DMatrix::zeros(3, lay.total);
+        let (p, dth) = point_jacobian(&chain, &lay, 1, &targets[1], &theta, &mut jac, 0);
+        assert!((p - chain.predict(&theta, &targets[1])).norm() < 1e-9);
+        let h = 1e-6;
+        for (k, &(off, size)) in lay.axis.iter().enumerate() {
+            let l = chain.joints[k].line;
+            let (man, x) = match chain.joints[k].kind {
+                JointKind::Revolute => (Manifold::Line, vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z]),
+                JointKind::Prismatic => (Manifold::UnitVector3, l.dir.as_slice().to_vec()),
+            };
+            for c in 0..size {
+                let eval = |sgn: f64| {
+                    let mut d = vec![0.0; size];
+                    d[c] = sgn * h;
+                    let mut y = vec![0.0; x.len()];
+                    man.plus(&x, &d, &mut y);
+                    let mut ch = chain.clone();
+                    ch.joints[k].line = if man == Manifold::Line {
+                        axcal::geom::AxisLine::new(Vec3::new(y[0], y[1], y[2]), Vec3::new(y[3], y[4], y[5]))
+                    } else {
+                        axcal::geom::AxisLine::new(l.point, Vec3::new(y[0], y[1], y[2]))
+                    };
+                    ch.predict(&theta, &targets[1])
+                };
+                let fd = (eval(1.0) - eval(-1.0)) / (2.0 * h);
+                for r in 0..3 {
+                    assert!(
+                        (fd[r] - jac[(r, off + c)]).abs() < 1e-5 * (1.0 + fd.norm()),
+                        "{name} axis {k} coord {c}: fd {fd} vs {}",
+                        jac[(r, off + c)]
+                    );
+                }
+            }
+            let mut t2 = theta.clone();
+            t2[k] += h;
+            let mut t1 = theta.clone();
+            t1[k] -= h;
+            let fd = (chain.predict(&t2, &targets[1]) - chain.predict(&t1, &targets[1])) / (2.0 * h);
+            assert!((fd - dth[k]).norm() < 1e-5 * (1.0 + fd.norm()), "{name} dθ{k}: {fd} vs {}", dth[k]);
+        }
+    }
+}
+
+/// The design model's information inverted equals the library's own
+/// Cramér–Rao bound (the chain fit's covariance machinery) on the planned
+/// dataset, for every mode: two independent formations.
+#[test]
+fn design_information_matches_library_bound() {
+    for (name, mode) in
+        [("industrial6", Mode::Sweeps), ("ur-like", Mode::SweepsReadings), ("scara", Mode::Sweeps), ("industrial6", Mode::Free)]
+    {
+        let setup = setup_of(name);
+        let reg = region(&setup, 30);
+        let p = plan_of(&setup, mode, 8 * setup.joints(), &reg);
+        let pred = predict(&setup, &p.design, &reg);
+        let lib = pred.covariance.as_ref().expect("identifiable");
+        let own = inverse(&information(&setup, &p.design)).expect("identifiable");
+        for i in 0..own.nrows() {
+            let rel = (own[(i, i)] - lib[(i, i)]).abs() / lib[(i, i)];
+            assert!(rel < 1e-6, "{name} {mode:?} coord {i}: own {} library {}", own[(i, i)], lib[(i, i)]);
+        }
+    }
+}
+
+/// Every planned pose is within the limits, and the tracker sees every
+/// target it lists: checked here from the DH model directly (flange frames
+/// of `chain_from_dh`, not the planner's chain).
+#[test]
+fn planned_poses_are_admissible() {
+    for name in presets::NAMES {
+        let setup = setup_of(name);
+        let r = &setup.robot;
+        let reg = region(&setup, 20);
+        for mode in [Mode::Sweeps, Mode::SweepsReadings, Mode::Free] {
+            let p = plan_of(&setup, mode, 8 * setup.joints(), &reg);
+            assert_eq!(p.design.poses.len(), 8 * setup.joints(), "{name} {mode:?}: the budget");
+            for dp in &p.design.poses {
+                for (j, v) in dp.q.iter().enumerate() {
+                    let l = r.limit(j).unwrap();
+                    assert!(*v >= l.min - 1e-9 && *v <= l.max + 1e-9, "{name} {mode:?}: joint {} at {v} outside {l:?}", j + 1);
+                }
+                // The DH frames at these joint values: standard DH with θ offset + q for R, d + q for P.
+                let rows: Vec<_> = r
+                    .nominal
+                    .as_ref()
+                    .unwrap()
+                    .iter()
+                    .zip(&r.joints)
+                    .zip(&dp.q)
+                    .map(|((row, k), q)| {
+                        let mut row = row.clone();
+                        match k {
+                            JointKind::Revolute => row.theta += q,
+                            JointKind::Prismatic => row.d += q,
+                        }
+                        row
+                    })
+                    .collect();
+                let (_, frames) = chain_from_dh(&rows, &r.joints, &axcal::geom::Motion::identity());
+                let flange = frames.last().unwrap();
+                let tracker = r.cell.tracker_in_base.unwrap();
+                for (t, spec) in r.cell.targets.iter().enumerate() {
+                    assert!(dp.visible[t], "{name} {mode:?}: a planned pose lists every target");
+                    let pos = (flange * Point3::from(spec.position)).coords;
+                    let normal = flange.rotation * spec.normal;
+                    let to_tracker = tracker - pos;
+                    assert!(to_tracker.norm() <= r.cell.max_range.unwrap() + 1e-9, "{name}: out of range");
+                    let ang = normal.angle(&to_tracker);
+                    assert!(ang <= spec.cone + 1e-9, "{name} {mode:?}: target {} at {:.2}° off its normal", spec.name, ang.to_degrees());
+                }
+            }
+        }
+    }
+}
+
+/// Monte Carlo figures of a design: RMS direction error (rad) and position
+/// error (mm, revolute axes, at the foot of the targets' centroid) over all
+/// axes and trials, and RMS validation model error (mm) against the
+/// noise-free truth.
+struct Mc {
+    dir: f64,
+    pos: f64,
+    val: f64,
+    failures: usize,
+}
+
+fn monte_carlo(setup: &Setup, design: &axcal::plan::Design, reg: &[Vec<f64>], trials: usize) -> Mc {
+    let mut robot: Robot = setup.robot.clone();
+    if !design.mode.readings() {
+        robot.home_q = design.reference.clone();
+    }
+    let sd = SimDesign {
+        tracker_in_base: setup.tracker_in_base,
+        targets: robot.cell.targets.iter().map(|t| t.position).collect(),
+        names: setup.names.clone(),
+        poses: design.poses.iter().map(|p| (p.joint, p.sweep, p.q.clone(), p.visible.clone())).collect(),
+        validation: reg.to_vec(),
+    };
+    let (mut d2, mut p2, mut v2, mut nd, mut np, mut nv, mut failures) = (0.0, 0.0, 0.0, 0usize, 0usize, 0usize, 0usize);
+    for seed in 0..trials as u64 {
+        let s = simulate(
+            &robot,
+            &SimOptions {
+                seed: 1000 + seed,
+                noise: Noise::Tracker(setup.tracker),
+                readings: design.mode.readings(),
+                design: Some(sd.clone()),
+                ..Default::default()
+            },
+        );
+        let cal =
+            match identify(&s.robot, &s.dataset, &IdentifyOptions { method: Method::Chain, full_outputs: false, ..Default::default() }) {
+                Ok(c) => c,
+                Err(e) => {
+                    if failures == 0 {
+                        println!("trial {seed}: {e}");
+                    }
+                    failures += 1;
+                    continue;
+                }
+            };
+        let at = common::centroid(&s.truth.targets);
+        for (j, (d, p)) in common::axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
+            d2 += d * d;
+            nd += 1;
+            if setup.robot.joints[j] == JointKind::Revolute {
+                p2 += p * p;
+                np += 1;
+            }
+        }
+        let model = Model { chain: cal.chain.clone(), reference_q: cal.reference_q.clone(), targets: cal.targets.clone() };
+        for q in reg {
+            let m = s.truth.chain_zero.forward(q);
+            for (t, name) in s.dataset.targets.iter().enumerate() {
+                let truth = (m * Point3::from(s.truth.targets_zero[t])).coords;
+                v2 += (model.predict(q, name).unwrap() - truth).norm_squared();
+                nv += 1;
+            }
+        }
+    }
+    Mc { dir: (d2 / nd as f64).sqrt(), pos: (p2 / np as f64).sqrt(), val: (v2 / nv as f64).sqrt(), failures }
+}
+
+fn predicted_axis_rms(setup: &Setup, p: &Prediction) -> (f64, f64) {
+    let n = setup.joints() as f64;
+    let dir = (p.axes.iter().map(|a| a.direction.unwrap().powi(2)).sum::<f64>() / n).sqrt();
+    let rev: Vec<f64> = p.axes.iter().filter_map(|a| a.point).collect();
+    (dir, (rev.iter().map(|v| v * v).sum::<f64>() / rev.len() as f64).sqrt())
+}
+
+/// The promise holds: for three robots, 100 Monte Carlo trials of the
+/// plan's own design (true robots with 0.05-0.3° / 0.1-1 mm axis errors,
+/// the tracker's noise, the robust chain fit) give RMS axis and validation
+/// errors within [0.85, 1.15] of the predicted ones. (With 100 trials of
+/// ≥ 6 axes the RMS of a direction error has a relative 1σ under 3 %; the
+/// validation RMS averages 40 configurations × every target.)
+#[test]
+fn prediction_is_honest_under_monte_carlo() {
+    for (name, mode) in [("industrial6", Mode::Sweeps), ("ur-like", Mode::SweepsReadings), ("scara", Mode::Sweeps)] {
+        let setup = setup_of(name);
+        let reg = region(&setup, 40);
+        let p = plan_of(&setup, mode, 10 * setup.joints(), &reg);
+        let pred = predict(&setup, &p.design, &reg);
+        let (pd, pp) = predicted_axis_rms(&setup, &pred);
+        let mc = monte_carlo(&setup, &p.design, &reg, 100);
+        let ratios = [mc.dir / pd, mc.pos / pp, mc.val / pred.validation_rms];
+        println!(
+            "{name} {mode:?}: direction {:.3} µrad MC vs {:.3} predicted, position {:.5} vs {:.5} mm, validation {:.5} vs {:.5} mm; ratios {ratios:.3?}",
+            mc.dir * 1e6,
+            pd * 1e6,
+            mc.pos,
+            pp,
+            mc.val,
+            pred.validation_rms
+        );
+        assert_eq!(mc.failures, 0, "{name}: a fit failed");
+        for r in ratios {
+            assert!((0.85..=1.15).contains(&r), "{name} {mode:?}: Monte Carlo / predicted = {ratios:.3?}");
+        }
+    }
+}
+
+/// The plan beats the evenly spaced baseline of the same budget by at
+/// least 20 % in predicted and in Monte Carlo validation RMS, on the
+/// industrial 6R and the UR-like arm.
+#[test]
+fn plan_beats_the_baseline() {
+    for (name, mode) in [("industrial6", Mode::SweepsReadings), ("ur-like", Mode::SweepsReadings)] {
+        let setup = setup_of(name);
+        let reg = region(&setup, 40);
+        let p = plan_of(&setup, mode, 10 * setup.joints(), &reg);
+        let pred = predict(&setup, &p.design, &reg);
+        let base = predict(&setup, &p.baseline, &reg);
+        assert!(base.identifiable, "{name}: the baseline identifies everything ({:?})", base.unidentifiable);
+        let mc_plan = monte_carlo(&setup, &p.design, &reg, 100);
+        let mc_base = monte_carlo(&setup, &p.baseline, &reg, 100);
+        println!(
+            "{name} {mode:?}: validation RMS predicted plan {:.5} baseline {:.5} mm (gain {:.1} %); Monte Carlo plan {:.5} baseline {:.5} mm (gain {:.1} %)",
+            pred.validation_rms,
+            base.validation_rms,
+            100.0 * (1.0 - pred.validation_rms / base.validation_rms),
+            mc_plan.val,
+            mc_base.val,
+            100.0 * (1.0 - mc_plan.val / mc_base.val)
+        );
+        assert!(pred.validation_rms <= 0.8 * base.validation_rms, "{name}: predicted gain under 20 %");
+        assert!(mc_plan.val <= 0.8 * mc_base.val, "{name}: Monte Carlo gain under 20 %");
+    }
+}
+
+/// The loop through the binary: `plan`, `simulate --plan` at zero noise,
+/// `identify` recovers the truth to 1e-9 (sweeps without readings, and free
+/// poses with readings).
+#[test]
+fn simulate_plan_then_identify_recovers_truth() {
+    for (mode, readings) in [("sweeps", false), ("free", true)] {
+        let d = tmpdir(&format!("loop-{mode}"));
+        let robot = presets::with_planning_cell(presets::industrial6());
+        std::fs::write(d.join("robot.toml"), robot_to_toml(&robot)).unwrap();
+        let run = |args: &[&str]| {
+            let o = common::axcal(args);
+            assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+            String::from_utf8_lossy(&o.stdout).to_string()
+        };
+        let p = |f: &str| d.join(f).to_string_lossy().to_string();
+        let out = run(&[
+            "plan",
+            "--robot",
+            &p("robot.toml"),
+            "--out",
+            &p("plan.csv"),
+            "--mode",
+            mode,
+            "--budget",
+            "48",
+            "--validation-poses",
+            "30",
+            "--iterations",
+            "60",
+        ]);
+        assert!(out.contains("baseline"), "{out}");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("plan.json")).unwrap()).unwrap();
+        assert!(summary["predicted"]["validation_rms"].as_f64().unwrap() > 0.0);
+        let (robot_s, plan_s, dir_s) = (p("robot.toml"), p("plan.csv"), p("sim"));
+        let mut sim = vec!["simulate", "--robot", &robot_s];
+        sim.extend(["--plan", &plan_s, "--out-dir", &dir_s]);
+        if readings {
+            sim.push("--readings");
+        }
+        run(&sim);
+        let (r2, m2, o2) = (p("sim/robot.toml"), p("sim/measurements.csv"), p("sim/result.json"));
+        run(&["identify", "--robot", &r2, "--measurements", &m2, "--out", &o2]);
+        let res: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("sim/result.json")).unwrap()).unwrap();
+        let truth: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("sim/truth.json")).unwrap()).unwrap();
+        for (a, b) in res["axes"].as_array().unwrap().iter().zip(truth["axes"].as_array().unwrap()) {
+            for key in ["point", "direction"] {
+                let (x, y): (Vec<f64>, Vec<f64>) = (
+                    a[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect(),
+                    b[key].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect(),
+                );
+                let err = x.iter().zip(&y).map(|(u, v)| (u - v).powi(2)).sum::<f64>().sqrt();
+                let scale = if key == "point" { 3000.0 } else { 1.0 };
+                // points: the same line, compared across it
+                if key == "direction" {
+                    assert!(err < 1e-9 * scale, "{mode}: axis {key} {x:?} vs {y:?}");
+                } else {
+                    let dir = Vec3::new(
+                        b["direction"][0].as_f64().unwrap(),
+                        b["direction"][1].as_f64().unwrap(),
+                        b["direction"][2].as_f64().unwrap(),
+                    );
+                    let dv = Vec3::new(x[0] - y[0], x[1] - y[1], x[2] - y[2]);
+                    assert!(
+                        (dv - dir * dir.dot(&dv)).norm() < 1e-9 * scale,
+                        "{mode}: axis point off the true line by {}",
+                        (dv - dir * dir.dot(&dv)).norm()
+                    );
+                }
+            }
+        }
+        for (k, v) in truth["targets"].as_object().unwrap() {
+            let e = &res["targets"][k];
+            let err: f64 = (0..3).map(|i| (e[i].as_f64().unwrap() - v[i].as_f64().unwrap()).powi(2)).sum::<f64>().sqrt();
+            assert!(err < 1e-9 * 3000.0, "{mode}: target {k} off by {err}");
+        }
+    }
+}

@@ -6,7 +6,7 @@ use super::refine::Refined;
 use super::{AxisStd, DhStd, Identifiability};
 use crate::geom::{wrap_pi, AxisLine, Vec3};
 use crate::kin::{dh_from_chain, Chain, JointKind};
-use crate::nlls::Manifold;
+use crate::nlls::{Covariance, Manifold, ParamId};
 use nalgebra::{DMatrix, DVector};
 
 /// Moves a line's point to the foot of `at` (where the axis matters), and
@@ -130,12 +130,18 @@ fn name_null_space(r: &Refined) -> Vec<String> {
 /// DH 1σ by central differences of the DH conversion over every axis'
 /// tangent coordinates, `J Σ Jᵀ` with Σ the axes' joint covariance.
 pub fn dh_std(chain: &Chain, r: &Refined, parallel_deg: f64) -> Vec<DhStd> {
+    dh_std_of(chain, &r.covariance, &r.axis_blocks, parallel_deg)
+}
+
+/// [`dh_std`] from a covariance and each axis' block in it (also for a
+/// predicted covariance, `axcal plan`).
+pub fn dh_std_of(chain: &Chain, covariance: &Covariance, axis_blocks: &[Option<ParamId>], parallel_deg: f64) -> Vec<DhStd> {
     let n = chain.len();
     // (joint, manifold, offset in covariance)
     let mut coords = Vec::new();
     for j in 0..n {
-        if let Some(id) = r.axis_blocks[j] {
-            if let Some((off, t)) = r.covariance.offset(id) {
+        if let Some(id) = axis_blocks[j] {
+            if let Some((off, t)) = covariance.offset(id) {
                 coords.push((j, off, t));
             }
         }
@@ -186,7 +192,7 @@ pub fn dh_std(chain: &Chain, r: &Refined, parallel_deg: f64) -> Vec<DhStd> {
             col += 1;
         }
     }
-    let sigma = DMatrix::from_fn(total, total, |a, b| r.covariance.matrix[(idx[a], idx[b])]);
+    let sigma = DMatrix::from_fn(total, total, |a, b| covariance.matrix[(idx[a], idx[b])]);
     let v = &jac * sigma * jac.transpose();
     base.rows
         .iter()

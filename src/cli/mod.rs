@@ -4,6 +4,7 @@ mod compensate;
 mod convert;
 mod identify;
 mod import_args;
+mod plan;
 mod report;
 mod simulate;
 mod study;
@@ -24,6 +25,8 @@ pub struct Cli {
 enum Command {
     /// Identify axes, targets, joint values and DH parameters from tracker data.
     Identify(identify::Args),
+    /// Design the sweeps or poses to measure and predict the accuracy they give.
+    Plan(plan::Args),
     /// Print a result's DH or MDH table, or the result with every derived field.
     Convert(convert::Args),
     /// Simulate a robot with known errors and write a dataset with its truth.
@@ -41,6 +44,7 @@ enum Command {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
         Command::Identify(a) => identify::run(a),
+        Command::Plan(a) => plan::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Simulate(a) => simulate::run(a),
         Command::Verify(a) => verify::run(a),

@@ -49,6 +49,11 @@ pub struct Args {
     /// Number of validation poses (random configurations, with readings).
     #[arg(long, default_value_t = 20)]
     validation: usize,
+    /// Measure this plan (`axcal plan`'s CSV) instead of the regular sweeps:
+    /// the robot file's cell places the tracker and targets; validation
+    /// poses from the joint limits. With --readings the data carry q.
+    #[arg(long, requires = "robot")]
+    plan: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -79,7 +84,15 @@ pub fn run(a: Args) -> Result<()> {
         readings: a.readings,
         validation: a.validation,
     };
-    let opts = args.options(&robot)?;
+    let mut opts = args.options(&robot)?;
+    let mut robot = robot;
+    if let Some(plan) = &a.plan {
+        let setup = axcal::plan::Setup::new(&robot, a.robot.as_deref().expect("clap requires --robot"))?;
+        let region = axcal::plan::Region { bounds: setup.limits.clone(), poses: a.validation, seed: a.seed }.sample();
+        let (design, r) = axcal::plan::load_plan(plan, &robot, a.readings, region)?;
+        opts.design = Some(design);
+        robot = r;
+    }
     let noise = opts.noise;
     let sim = simulate(&robot, &opts);
     std::fs::create_dir_all(&a.out_dir).map_err(|source| Error::Io { path: a.out_dir.clone(), source })?;

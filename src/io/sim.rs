@@ -29,12 +29,27 @@ pub fn parse_study_config_json(text: &str, source: &Path, base: &Path) -> Result
     study_robot(cfg, source, base)
 }
 
-fn study_robot(cfg: StudyConfig, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
-    let robot = match &cfg.robot_file {
+fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+    let mut robot = match &cfg.robot_file {
         Some(f) => Some(read_robot(&base.join(f))?),
         None => None,
     };
     cfg.validate().map_err(|e| Error::input(source, None, e.to_string()))?;
+    // A plan as the design (`axcal plan`'s CSV): the robot file holds its cell.
+    if let Some(plan) = &cfg.plan {
+        let r = robot.as_ref().ok_or_else(|| Error::input(source, None, "a study of a plan needs robot_file (the plan's cell)"))?;
+        let readings = match cfg.grid.readings.as_slice() {
+            [] => false,
+            [r] => *r,
+            _ => return Err(Error::input(source, None, "a study of a plan takes one grid.readings value (the plan's mode)")),
+        };
+        let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
+        let setup = crate::plan::Setup::new(r, &rf)?;
+        let region = crate::plan::Region { bounds: setup.limits.clone(), poses: cfg.validation_poses, seed: cfg.seed }.sample();
+        let (design, r2) = crate::plan::load_plan(&base.join(plan), r, readings, region)?;
+        cfg.design = Some(design);
+        robot = Some(r2);
+    }
     Ok((cfg, robot))
 }
 

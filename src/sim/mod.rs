@@ -50,6 +50,24 @@ pub struct SimOptions {
     pub tracker_distance: (f64, f64),
     /// Inject no geometric error (truth = nominal), for tests of the conversions.
     pub perfect: bool,
+    /// Measure a planned design instead of the regular sweeps (`simulate --plan`, a study of a plan).
+    pub design: Option<SimDesign>,
+}
+
+/// A planned design to simulate: the cell as planned and the poses. The
+/// true base stands at `−tracker_in_base` from the tracker (no random
+/// placement), the targets at their nominal flange positions. Without
+/// readings the robot's `home_q` must be the design's home (its sweeps' first pose).
+#[derive(Clone, Debug)]
+pub struct SimDesign {
+    pub tracker_in_base: Vec3,
+    /// Flange-frame target positions, mm, and their names.
+    pub targets: Vec<Vec3>,
+    pub names: Vec<String>,
+    /// In measuring order: (joint 1-based or 0, sweep index, physical q, targets measured).
+    pub poses: Vec<(usize, Option<usize>, Vec<f64>, Vec<bool>)>,
+    /// Validation configurations (physical q); empty: the random ones of [`SimOptions`].
+    pub validation: Vec<Vec<f64>>,
 }
 
 impl Default for SimOptions {
@@ -70,6 +88,7 @@ impl Default for SimOptions {
             shift_mm: (0.1, 1.0),
             tracker_distance: (2000.0, 4000.0),
             perfect: false,
+            design: None,
         }
     }
 }
@@ -139,10 +158,13 @@ pub fn true_robot(robot: &Robot, opts: &SimOptions, rng: &mut ChaCha8Rng) -> (Ch
     let dist = uniform(rng, opts.tracker_distance);
     let az = rng.random_range(0.0..std::f64::consts::TAU);
     let yaw = rng.random_range(0.0..std::f64::consts::TAU);
-    let base = Motion::from_parts(
-        Translation3::new(dist * az.cos(), dist * az.sin(), uniform(rng, (-600.0, -200.0))),
-        UnitQuaternion::from_axis_angle(&Vec3::z_axis(), yaw),
-    );
+    let base = match &opts.design {
+        Some(d) => Motion::from_parts(Translation3::from(-d.tracker_in_base), UnitQuaternion::identity()),
+        None => Motion::from_parts(
+            Translation3::new(dist * az.cos(), dist * az.sin(), uniform(rng, (-600.0, -200.0))),
+            UnitQuaternion::from_axis_angle(&Vec3::z_axis(), yaw),
+        ),
+    };
     let (mut chain, frames) = chain_from_dh(nominal, &robot.joints, &base);
     if !opts.perfect {
         for j in chain.joints.iter_mut() {
@@ -176,7 +198,11 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed);
     let n = robot.joints.len();
     let (chain_zero, flange, base) = true_robot(robot, opts, &mut rng);
-    let targets_zero: Vec<Vec3> = flange_targets(opts, &mut rng).iter().map(|t| (flange * Point3::from(*t)).coords).collect();
+    let flange_t = match &opts.design {
+        Some(d) => d.targets.clone(),
+        None => flange_targets(opts, &mut rng),
+    };
+    let targets_zero: Vec<Vec3> = flange_t.iter().map(|t| (flange * Point3::from(*t)).coords).collect();
     let home = robot.home_q.clone();
     let reference_q = if opts.readings { vec![0.0; n] } else { home.clone() };
     // Truth at the reference: move the zero-reading robot to the reference.
@@ -190,13 +216,17 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     };
     let m_ref = chain_zero.forward(&reference_q);
     let targets: Vec<Vec3> = targets_zero.iter().map(|t| (m_ref * Point3::from(*t)).coords).collect();
-    let names: Vec<String> = (1..=targets.len()).map(|i| format!("S{i}")).collect();
+    let names: Vec<String> = match &opts.design {
+        Some(d) => d.names.clone(),
+        None => (1..=targets.len()).map(|i| format!("S{i}")).collect(),
+    };
 
     let measure = |rng: &mut ChaCha8Rng,
                    q_phys: &[f64],
                    pose_line: usize,
                    outliers: Option<&mut Vec<(usize, usize)>>,
-                   pose_index: usize|
+                   pose_index: usize,
+                   seen: Option<&[bool]>|
      -> Vec<Option<Point>> {
         let mut outliers = outliers;
         let m = chain_zero.forward(q_phys);
@@ -204,6 +234,9 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             .iter()
             .enumerate()
             .map(|(t, tz)| {
+                if seen.is_some_and(|v| !v[t]) {
+                    return None;
+                }
                 let p = (m * Point3::from(*tz)).coords;
                 let mut x = add_noise(rng, &opts.noise, &p);
                 // Gross outliers only in the calibration data: validation poses stay clean.
@@ -224,7 +257,28 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     let mut thetas = Vec::new();
     let mut outliers = Vec::new();
     let mut line = 2;
-    for j in 0..n {
+    if let Some(d) = &opts.design {
+        let mut index: Vec<(usize, usize)> = Vec::new();
+        for (k, (joint, sweep, q, seen)) in d.poses.iter().enumerate() {
+            let idx = poses.len();
+            let points = measure(&mut rng, q, line, Some(&mut outliers), idx, Some(seen));
+            thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
+            let si = sweep.map(|s| match index.iter().find(|(w, _)| *w == s) {
+                Some((_, i)) => *i,
+                None => {
+                    index.push((s, sweeps.len()));
+                    sweeps.push(Sweep { label: format!("s{}", s + 1), joint: *joint, poses: vec![], line });
+                    sweeps.len() - 1
+                }
+            });
+            if let Some(i) = si {
+                sweeps[i].poses.push(idx);
+            }
+            poses.push(Pose { id: format!("p{:04}", k + 1), joint: *joint, sweep: si, q: opts.readings.then(|| q.clone()), points, line, time: None });
+            line += targets.len();
+        }
+    }
+    for j in (0..n).filter(|_| opts.design.is_none()) {
         let range = match robot.joints[j] {
             JointKind::Revolute => opts.range_deg.to_radians(),
             JointKind::Prismatic => opts.range_mm,
@@ -234,7 +288,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             let mut q = home.clone();
             q[j] += range * k as f64 / (opts.poses_per_sweep.max(2) - 1) as f64;
             let idx = poses.len();
-            let points = measure(&mut rng, &q, line, Some(&mut outliers), idx);
+            let points = measure(&mut rng, &q, line, Some(&mut outliers), idx, None);
             thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
             poses.push(Pose {
                 id: format!("j{}p{:03}", j + 1, k),
@@ -262,17 +316,21 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
     // Validation: random configurations around home, with readings.
     let mut vposes = Vec::new();
     let mut vline = 2;
-    for k in 0..opts.validation_poses {
-        let q: Vec<f64> = (0..n)
-            .map(|j| {
-                let r = match robot.joints[j] {
-                    JointKind::Revolute => opts.range_deg.to_radians(),
-                    JointKind::Prismatic => opts.range_mm,
-                };
-                home[j] + rng.random_range(-0.5..0.5) * r
-            })
-            .collect();
-        let points = measure(&mut rng, &q, vline, None, k);
+    let planned = opts.design.as_ref().map_or(0, |d| d.validation.len());
+    for k in 0..if planned > 0 { planned } else { opts.validation_poses } {
+        let q: Vec<f64> = match &opts.design {
+            Some(d) if planned > 0 => d.validation[k].clone(),
+            _ => (0..n)
+                .map(|j| {
+                    let r = match robot.joints[j] {
+                        JointKind::Revolute => opts.range_deg.to_radians(),
+                        JointKind::Prismatic => opts.range_mm,
+                    };
+                    home[j] + rng.random_range(-0.5..0.5) * r
+                })
+                .collect(),
+        };
+        let points = measure(&mut rng, &q, vline, None, k, None);
         vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline, time: None });
         vline += targets.len();
     }

@@ -67,3 +67,42 @@ pub fn by_name(name: &str) -> Option<Robot> {
 }
 
 pub const NAMES: [&str; 3] = ["industrial6", "ur-like", "scara"];
+
+/// `r` with a measuring cell for planning (`axcal plan`): joint limits of
+/// its kind, a tracker 3 m off at shoulder height (σ 5 µm along the beam,
+/// 2.5 µrad across, 20 m range), and three SMRs on the flange facing along
+/// its axis (a SCARA's flange axis is vertical: there they face along the
+/// flange's x, horizontally) with the default ±30° acceptance.
+pub fn with_planning_cell(mut r: Robot) -> Robot {
+    use crate::calib::{Cell, JointLimit, TargetSpec, TrackerModel, DEFAULT_CONE_DEG};
+    use crate::geom::Vec3;
+    let deg: &[(f64, f64)] = match r.name.as_str() {
+        "industrial6" => &[(-170.0, 170.0), (-90.0, 110.0), (-120.0, 75.0), (-180.0, 180.0), (-120.0, 120.0), (-180.0, 180.0)],
+        "ur-like" => &[(-180.0, 180.0), (-180.0, 0.0), (-160.0, 160.0), (-180.0, 180.0), (-180.0, 180.0), (-180.0, 180.0)],
+        "scara" => &[(-130.0, 130.0), (-140.0, 140.0), (0.0, 200.0), (-180.0, 180.0)],
+        _ => &[],
+    };
+    r.limits = deg
+        .iter()
+        .zip(&r.joints)
+        .map(|(&(a, b), k)| Some(JointLimit { min: k.value_from_file(a, 1.0), max: k.value_from_file(b, 1.0) }))
+        .collect();
+    if r.limits.len() != r.joints.len() {
+        r.limits =
+            r.joints.iter().map(|k| Some(JointLimit { min: k.value_from_file(-170.0, 1.0), max: k.value_from_file(170.0, 1.0) })).collect();
+    }
+    r.tracker = Some(TrackerModel { sigma_range: 0.005, sigma_angle: 2.5e-6 });
+    let normal = if r.name == "scara" { Vec3::x() } else { Vec3::z() };
+    let d = 100.0;
+    let at = [Vec3::new(d, 0.0, 0.6 * d), Vec3::new(-0.3 * d, 0.95 * d, 0.4 * d), Vec3::new(-0.8 * d, -0.6 * d, 0.8 * d)];
+    r.cell = Cell {
+        tracker_in_base: Some(Vec3::new(3000.0, 400.0, 600.0)),
+        max_range: Some(20000.0),
+        targets: at
+            .iter()
+            .enumerate()
+            .map(|(i, p)| TargetSpec { name: format!("S{}", i + 1), position: *p, normal, cone: DEFAULT_CONE_DEG.to_radians() })
+            .collect(),
+    };
+    r
+}

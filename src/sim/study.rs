@@ -47,6 +47,14 @@ pub struct StudyConfig {
     pub grid: Grid,
     #[serde(default = "default_validation")]
     pub validation_poses: usize,
+    /// A plan (`axcal plan`'s CSV, relative to the study file) as the
+    /// design: every trial measures its poses (the grid's range and poses
+    /// then do not apply); needs `robot_file` with the plan's cell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan: Option<String>,
+    /// The plan, loaded (by `io::read_study_config`).
+    #[serde(skip)]
+    pub design: Option<super::SimDesign>,
 }
 
 fn one() -> u64 {
@@ -220,6 +228,11 @@ pub struct Agg {
     pub bpos2: Vec<f64>,
     pub target2: f64,
     pub val2: f64,
+    /// Σ over trials of the mean squared validation error against the
+    /// noise-free truth (the model's own error; `val2` includes the
+    /// validation points' noise).
+    #[serde(default)]
+    pub model_val2: f64,
     /// per axis histograms of errors: bin → count
     pub hdir: Vec<BTreeMap<u32, u64>>,
     pub hpos: Vec<BTreeMap<u32, u64>>,
@@ -258,6 +271,7 @@ impl Agg {
         }
         self.target2 += o.target2;
         self.val2 += o.val2;
+        self.model_val2 += o.model_val2;
         self.seconds += o.seconds;
     }
 
@@ -282,6 +296,10 @@ impl Agg {
     }
     pub fn validation_rms(&self) -> f64 {
         (self.val2 / self.ok()).sqrt()
+    }
+    /// RMS validation error against the noise-free truth.
+    pub fn validation_model_rms(&self) -> f64 {
+        (self.model_val2 / self.ok()).sqrt()
     }
 
     fn p95(h: &BTreeMap<u32, u64>) -> f64 {
@@ -341,8 +359,10 @@ fn robot_of(cfg: &StudyConfig, file_robot: Option<&Robot>) -> Result<Robot> {
 }
 
 /// Runs one trial, adding it to the per-estimator sums.
-fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: usize, out: &mut [Agg]) {
+#[allow(clippy::too_many_arguments)]
+fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: usize, design: Option<&super::SimDesign>, out: &mut [Agg]) {
     let opts = SimOptions {
+        design: design.cloned(),
         seed,
         noise: p.noise,
         outlier_fraction: p.outlier_fraction,
@@ -403,17 +423,20 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
             cal.targets.iter().zip(&s.truth.targets).map(|((_, e), t)| (e - t).norm_squared()).sum::<f64>() / s.truth.targets.len() as f64;
         a.target2 += te;
         let model = Model { chain: cal.chain.clone(), reference_q: cal.reference_q.clone(), targets: cal.targets.clone() };
-        let (mut v2, mut vn) = (0.0, 0usize);
+        let (mut v2, mut m2, mut vn) = (0.0, 0.0, 0usize);
         for vp in &s.validation.poses {
             let q = vp.q.as_ref().expect("validation has readings");
+            let m = s.truth.chain_zero.forward(q);
             for (t, pt) in vp.points.iter().enumerate() {
                 if let (Some(pt), Some(pred)) = (pt, model.predict(q, &s.validation.targets[t])) {
                     v2 += (pred - pt.pos).norm_squared();
+                    m2 += (pred - (m * nalgebra::Point3::from(s.truth.targets_zero[t])).coords).norm_squared();
                     vn += 1;
                 }
             }
         }
         a.val2 += if vn > 0 { v2 / vn as f64 } else { 0.0 };
+        a.model_val2 += if vn > 0 { m2 / vn as f64 } else { 0.0 };
     }
 }
 
@@ -433,7 +456,7 @@ pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize),
         .map(|&(g, b)| {
             let mut aggs = vec![Agg::default(); methods.len()];
             for i in b * BLOCK..((b + 1) * BLOCK).min(cfg.trials) {
-                trial(&robot, &points[g], trial_seed(cfg.seed, g, i), &methods, cfg.validation_poses, &mut aggs);
+                trial(&robot, &points[g], trial_seed(cfg.seed, g, i), &methods, cfg.validation_poses, cfg.design.as_ref(), &mut aggs);
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             }
             (g, b, aggs)
@@ -491,7 +514,7 @@ pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
     for j in 1..=n_axes {
         s.push_str(&format!(",dir_rms_urad_{j},dir_p95_urad_{j},dir_bound_urad_{j},dir_ratio_{j},pos_rms_mm_{j},pos_p95_mm_{j},pos_bound_mm_{j},pos_ratio_{j}"));
     }
-    s.push_str(",mean_dir_ratio,mean_pos_ratio,target_rms_mm,validation_rms_mm\n");
+    s.push_str(",mean_dir_ratio,mean_pos_ratio,target_rms_mm,validation_rms_mm,validation_model_rms_mm\n");
     for (g, p) in cfg.points().iter().enumerate() {
         for (k, m) in methods.iter().enumerate() {
             let a = &aggs[g][k];
@@ -532,7 +555,14 @@ pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
                 }
             }
             let nrf = nr.max(1) as f64;
-            s.push_str(&format!(",{:.6},{:.6},{:.6e},{:.6e}\n", dr / nrf, pr / nrf, a.target_rms(), a.validation_rms()));
+            s.push_str(&format!(
+                ",{:.6},{:.6},{:.6e},{:.6e},{:.6e}\n",
+                dr / nrf,
+                pr / nrf,
+                a.target_rms(),
+                a.validation_rms(),
+                a.validation_model_rms()
+            ));
         }
     }
     s
