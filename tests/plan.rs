@@ -200,7 +200,7 @@ fn planned_poses_are_admissible() {
                     .zip(&r.joints)
                     .zip(&dp.q)
                     .map(|((row, k), q)| {
-                        let mut row = row.clone();
+                        let mut row = *row;
                         match k {
                             JointKind::Revolute => row.theta += q,
                             JointKind::Prismatic => row.d += q,
@@ -337,8 +337,32 @@ fn prediction_is_honest_under_monte_carlo() {
 /// industrial 6R and the UR-like arm.
 #[test]
 fn plan_beats_the_baseline() {
+    // The UR-like arm's home posture points the flange down: joint 1 then
+    // turns SMRs the tracker never sees, and the baseline cannot identify
+    // axis 1 (a gain no Monte Carlo can confirm). There the baseline is
+    // taken about the first of seeded random homes at which the tracker
+    // sees every target and the baseline identifies every axis — what an
+    // engineer choosing a home by eye would do.
     for (name, mode) in [("industrial6", Mode::SweepsReadings), ("ur-like", Mode::SweepsReadings)] {
-        let setup = setup_of(name);
+        let mut r = presets::with_planning_cell(presets::by_name(name).unwrap());
+        let mut setup = Setup::new(&r, std::path::Path::new(name)).unwrap();
+        let probe = region(&setup, 20);
+        let ok = |s: &Setup| predict(s, &axcal::plan::search::baseline(s, mode, 10 * s.joints()), &probe).identifiable;
+        if !ok(&setup) {
+            let homes = Region { bounds: setup.limits.clone(), poses: 4000, seed: 11 }.sample();
+            let home = homes
+                .into_iter()
+                .find(|h| {
+                    let mut r2 = r.clone();
+                    r2.home_q = h.clone();
+                    let s2 = Setup::new(&r2, std::path::Path::new(name)).unwrap();
+                    s2.admissible(h) && ok(&s2)
+                })
+                .expect("a home whose baseline identifies everything");
+            println!("{name}: baseline home {:?} deg", home.iter().map(|v| v.to_degrees()).collect::<Vec<_>>());
+            r.home_q = home;
+            setup = Setup::new(&r, std::path::Path::new(name)).unwrap();
+        }
         let reg = region(&setup, 40);
         let p = plan_of(&setup, mode, 10 * setup.joints(), &reg);
         let pred = predict(&setup, &p.design, &reg);
@@ -435,5 +459,23 @@ fn simulate_plan_then_identify_recovers_truth() {
             let err: f64 = (0..3).map(|i| (e[i].as_f64().unwrap() - v[i].as_f64().unwrap()).powi(2)).sum::<f64>().sqrt();
             assert!(err < 1e-9 * 3000.0, "{mode}: target {k} off by {err}");
         }
+        // `axcal study` takes the plan as its design: a Monte Carlo of the plan in one command.
+        let cfg = format!(
+            "seed = 3\ntrials = 20\nestimators = [\"chain\"]\nrobot_file = \"robot.toml\"\nplan = \"plan.csv\"\nvalidation_poses = 30\n[grid]\ntracker = [[0.005, 2.5]]\nreadings = [{readings}]\n"
+        );
+        std::fs::write(d.join("study.toml"), cfg).unwrap();
+        let (cfg_s, study_s) = (p("study.toml"), p("study"));
+        run(&["study", "--config", &cfg_s, "--out", &study_s]);
+        let csv = std::fs::read_to_string(d.join("study/study.csv")).unwrap();
+        let (head, row) = (csv.lines().next().unwrap(), csv.lines().nth(1).unwrap());
+        let col = head.split(',').position(|h| h == "validation_model_rms_mm").unwrap();
+        let fails = head.split(',').position(|h| h == "failures").unwrap();
+        let mc: f64 = row.split(',').nth(col).unwrap().parse().unwrap();
+        assert_eq!(row.split(',').nth(fails).unwrap(), "0", "{mode}: study failures");
+        // The study's validation poses are its own draw over the limits: the
+        // same region as the plan's prediction, a different sample of it.
+        let predicted = summary["predicted"]["validation_rms"].as_f64().unwrap();
+        println!("{mode}: study of the plan: validation model RMS {mc:.5} mm over 20 trials, predicted {predicted:.5} mm");
+        assert!((0.7..1.3).contains(&(mc / predicted)), "{mode}: study {mc} vs predicted {predicted}");
     }
 }

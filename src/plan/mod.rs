@@ -144,7 +144,7 @@ pub struct Region {
 impl Region {
     /// Its sample configurations.
     pub fn sample(&self) -> Vec<Vec<f64>> {
-        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x5EED_0F_0A11);
+        let mut rng = ChaCha8Rng::seed_from_u64(self.seed ^ 0x005E_ED0F_0A11);
         (0..self.poses).map(|_| self.bounds.iter().map(|&(a, b)| if b > a { rng.random_range(a..b) } else { a }).collect()).collect()
     }
 }
@@ -446,8 +446,8 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
     let mut poses = Vec::new();
     let mut sweeps: Vec<Sweep> = Vec::new();
     let mut thetas = Vec::new();
-    let mut line = 2;
     for (i, dp) in design.poses.iter().enumerate() {
+        let line = i + 2;
         let pts = setup.predict(&dp.q);
         let sweep = dp.sweep.map(|s| {
             if let Some(k) = sweeps.iter().position(|w| w.label == format!("s{s}")) {
@@ -468,7 +468,6 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
             time: None,
         });
         thetas.push(dp.q.iter().zip(&design.reference).map(|(a, b)| a - b).collect::<Vec<f64>>());
-        line += 1;
     }
     let _ = n;
     let (chain, targets) = setup.model_at(&design.reference);

@@ -78,6 +78,7 @@ fn extent(setup: &Setup, q: &[f64], j: usize, dir: f64, want: f64) -> f64 {
 
 /// `k` evenly spaced poses of joint `j` over `[lo, hi]` from `base`; shrinks
 /// the span until every pose is admissible (None if it collapses).
+#[allow(clippy::too_many_arguments)]
 fn sweep_poses(setup: &Setup, base: &[f64], j: usize, lo: f64, hi: f64, k: usize, sweep: usize, keep_lo: bool) -> Option<Vec<DesignPose>> {
     let nt = setup.targets_zero.len();
     let h = step(setup, j);

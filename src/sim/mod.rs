@@ -54,6 +54,9 @@ pub struct SimOptions {
     pub design: Option<SimDesign>,
 }
 
+/// (joint 1-based or 0, sweep index, physical q, which targets are measured).
+pub type PlannedPose = (usize, Option<usize>, Vec<f64>, Vec<bool>);
+
 /// A planned design to simulate: the cell as planned and the poses. The
 /// true base stands at `−tracker_in_base` from the tracker (no random
 /// placement), the targets at their nominal flange positions. Without
@@ -64,8 +67,8 @@ pub struct SimDesign {
     /// Flange-frame target positions, mm, and their names.
     pub targets: Vec<Vec3>,
     pub names: Vec<String>,
-    /// In measuring order: (joint 1-based or 0, sweep index, physical q, targets measured).
-    pub poses: Vec<(usize, Option<usize>, Vec<f64>, Vec<bool>)>,
+    /// In measuring order.
+    pub poses: Vec<PlannedPose>,
     /// Validation configurations (physical q); empty: the random ones of [`SimOptions`].
     pub validation: Vec<Vec<f64>>,
 }
