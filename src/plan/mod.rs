@@ -157,8 +157,10 @@ impl Setup {
         if !robot.couplings.is_empty() {
             return Err(need("plan does not handle [[coupling]] yet: plan in physical joint values without it".into()));
         }
-        let tracker =
+        let mut tracker =
             robot.tracker.ok_or_else(|| need("plan needs the tracker's noise model: [tracker] sigma_range, sigma_angle_urad".into()))?;
+        // The plan's frame is centred on the tracker (`position` places it in measured data's frame, not here).
+        tracker.position = Vec3::zeros();
         let tracker_in_base = robot
             .cell
             .tracker_in_base
@@ -722,6 +724,10 @@ pub fn load_plan(path: &Path, robot: &Robot, readings: bool, validation: Vec<Vec
             }
         }
         out.home_q = home;
+    }
+    // Simulated data are in the tracker frame: the tracker at its origin.
+    if let Some(t) = out.tracker.as_mut() {
+        t.position = Vec3::zeros();
     }
     let design = crate::sim::SimDesign {
         tracker_in_base: setup.tracker_in_base,

@@ -277,7 +277,15 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             if let Some(i) = si {
                 sweeps[i].poses.push(idx);
             }
-            poses.push(Pose { id: format!("p{:04}", k + 1), joint: *joint, sweep: si, q: opts.readings.then(|| q.clone()), points, line, time: None });
+            poses.push(Pose {
+                id: format!("p{:04}", k + 1),
+                joint: *joint,
+                sweep: si,
+                q: opts.readings.then(|| q.clone()),
+                points,
+                line,
+                time: None,
+            });
             line += targets.len();
         }
     }

@@ -91,7 +91,7 @@ pub fn with_planning_cell(mut r: Robot) -> Robot {
         r.limits =
             r.joints.iter().map(|k| Some(JointLimit { min: k.value_from_file(-170.0, 1.0), max: k.value_from_file(170.0, 1.0) })).collect();
     }
-    r.tracker = Some(TrackerModel { sigma_range: 0.005, sigma_angle: 2.5e-6 });
+    r.tracker = Some(TrackerModel::at_origin(0.005, 2.5e-6));
     let normal = if r.name == "scara" { Vec3::x() } else { Vec3::z() };
     let d = 100.0;
     let at = [Vec3::new(d, 0.0, 0.6 * d), Vec3::new(-0.3 * d, 0.95 * d, 0.4 * d), Vec3::new(-0.8 * d, -0.6 * d, 0.8 * d)];
