@@ -473,8 +473,14 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
     }
     let _ = n;
     let (chain, targets) = setup.model_at(&design.reference);
-    let ds =
-        Dataset { source: PathBuf::from("plan.csv"), targets: setup.names.clone(), poses, sweeps, has_readings: design.mode.readings() };
+    let ds = Dataset {
+        source: PathBuf::from("plan.csv"),
+        targets: setup.names.clone(),
+        poses,
+        sweeps,
+        has_readings: design.mode.readings(),
+        header_line: 1,
+    };
     (ds, Estimate { lines: chain.joints.iter().map(|j| j.line).collect(), targets, thetas })
 }
 
