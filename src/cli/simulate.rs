@@ -68,7 +68,8 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Error::input(a.robot.clone().unwrap_or_default(), None, "simulate needs a [[nominal]] DH model in the robot file"));
     }
     axcal::io::check_out_dir(&a.out_dir)?;
-    if let Some(rp) = &a.robot {
+    // (a folder that does not exist yet holds no input)
+    if let (Some(rp), true) = (&a.robot, a.out_dir.is_dir()) {
         super::check_not_input(&a.out_dir.join("robot.toml"), &[rp])?;
     }
     let args = SimulateArgs {
