@@ -61,15 +61,30 @@ fn step(setup: &Setup, j: usize) -> f64 {
 
 /// How far joint `j` moves from `q` in sense `dir` (±1) up to `want` with
 /// every grid configuration admissible.
+/// Scanned in steps of four grid steps, the last one bisected to a
+/// quarter step (a gap shorter than the coarse step is caught by the
+/// explicit check of every pose in [`sweep_poses`]).
 fn extent(setup: &Setup, q: &[f64], j: usize, dir: f64, want: f64) -> f64 {
-    let h = step(setup, j);
+    let h = 4.0 * step(setup, j);
     let mut x = q.to_vec();
+    let mut ok = |v: f64| {
+        x[j] = q[j] + dir * v;
+        setup.admissible(&x)
+    };
     let mut got = 0.0;
     while got < want {
         let next = (got + h).min(want);
-        x[j] = q[j] + dir * next;
-        if !setup.admissible(&x) {
-            break;
+        if !ok(next) {
+            let (mut lo, mut hi) = (got, next);
+            for _ in 0..4 {
+                let mid = 0.5 * (lo + hi);
+                if ok(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            return lo;
         }
         got = next;
     }
@@ -227,7 +242,8 @@ fn refine_continuous(ev: &Evaluator, mode: Mode, counts: &[usize], x0: &[f64], i
 /// poses to another while that improves the criterion.
 fn exchange_counts(ev: &Evaluator, mode: Mode, x: &[f64], counts: &mut [usize], best: &mut f64) {
     let n = counts.len();
-    for _ in 0..4 * n {
+    // two passes: each evaluation is at full size
+    for _ in 0..2 {
         let mut improved = false;
         for a in 0..n {
             for b in 0..n {
@@ -371,7 +387,7 @@ fn plan_free(ev: &Evaluator, opts: &PlanOptions) -> Result<(Design, f64)> {
     let mut value = criterion_value(&f, &m, ev.criterion);
     let sample = 64.min(pool.len());
     let mut failures = 0;
-    for _ in 0..(2 * opts.budget).min(400) {
+    for _ in 0..opts.budget.min(200) {
         if pool.is_empty() || failures >= 8 {
             break;
         }
@@ -392,7 +408,12 @@ fn plan_free(ev: &Evaluator, opts: &PlanOptions) -> Result<(Design, f64)> {
                 },
             }
         };
-        let out = (0..design.poses.len()).map(|i| (i, delta(&cur_rows[i], -1.0))).min_by(|a, b| a.1.total_cmp(&b.1)).expect("poses");
+        // removal and addition each judged on a random sample of 64
+        let out = (0..sample.min(design.poses.len()))
+            .map(|_| rng.random_range(0..design.poses.len()))
+            .map(|i| (i, delta(&cur_rows[i], -1.0)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("poses");
         let cand = (0..sample)
             .map(|_| rng.random_range(0..pool.len()))
             .map(|c| (c, delta(&pool_rows[c], 1.0)))
