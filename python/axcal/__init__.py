@@ -1,0 +1,731 @@
+"""axcal: geometric calibration of serial robots from laser-tracker data.
+
+numpy in, numpy out; the Rust engine underneath (the same code, checks and
+output formats as the ``axcal`` command line; the GIL is released during
+every computation)::
+
+    import axcal
+    robot = axcal.Robot.from_toml("fixtures/example/robot.toml")
+    data = axcal.Dataset.from_csv("fixtures/example/measurements.csv", robot)
+    cal = axcal.identify(robot, data, method="chain")
+    cal.axes_direction          # (n, 3) unit vectors, tracker frame
+    cal.axes_direction_std_urad # (n,) 1-sigma
+    open("result.json", "w").write(cal.to_json())   # exactly `axcal identify --out`
+
+Units are the robot file's: ``length_unit`` for lengths, degrees for
+revolute joint values and DH angles. Bad input raises :class:`InputError`
+with ``.file``, ``.line`` and the message the CLI prints.
+"""
+
+from __future__ import annotations
+
+import csv as _csv
+import io as _io
+import json as _json
+import math as _math
+import os as _os
+from pathlib import Path as _Path
+from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union, overload
+
+import numpy as np
+
+from . import _axcal
+from ._errors import AxcalError, CalibrationError, FileError, InputError, OptionsError
+
+__version__: str = _axcal.__version__
+
+__all__ = [
+    "Robot",
+    "Dataset",
+    "Calibration",
+    "Verification",
+    "Simulation",
+    "StudyPart",
+    "StudyResult",
+    "identify",
+    "simulate",
+    "study",
+    "study_merge",
+    "presets",
+    "AxcalError",
+    "InputError",
+    "OptionsError",
+    "FileError",
+    "CalibrationError",
+]
+
+PathLike = Union[str, "_os.PathLike[str]"]
+ArrayLike = Any
+
+
+# --------------------------------------------------------------------------- robot
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        f = float(v)
+        if _math.isnan(f):
+            return "nan"
+        if _math.isinf(f):
+            return "inf" if f > 0 else "-inf"
+        return repr(f)
+    if isinstance(v, str):
+        return _json.dumps(v)
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise OptionsError(f"robot: cannot write {type(v).__name__} value {v!r} to the robot file")
+
+
+def _robot_toml(fields: Mapping[str, Any]) -> str:
+    """The robot file text for keyword values: scalars and lists as keys, a
+    dict as a [table], a list of dicts as [[tables]] (so any section the
+    robot file has, today's or a later one's, passes through unchanged)."""
+    top, tables = [], []
+    for key, v in fields.items():
+        if v is None:
+            continue
+        if isinstance(v, Mapping):
+            tables.append(f"\n[{key}]\n" + "".join(f"{k} = {_toml_value(x)}\n" for k, x in v.items() if x is not None))
+        elif isinstance(v, (list, tuple)) and v and all(isinstance(x, Mapping) for x in v):
+            for row in v:
+                tables.append(f"\n[[{key}]]\n" + "".join(f"{k} = {_toml_value(x)}\n" for k, x in row.items() if x is not None))
+        else:
+            top.append(f"{key} = {_toml_value(v)}\n")
+    return "".join(top) + "".join(tables)
+
+
+def _nominal_rows(nominal: Any) -> Optional[List[Dict[str, float]]]:
+    if nominal is None:
+        return None
+    if isinstance(nominal, (list, tuple)) and nominal and all(isinstance(r, Mapping) for r in nominal):
+        return [dict(r) for r in nominal]
+    a = np.asarray(nominal, dtype=float)
+    if a.ndim != 2 or a.shape[1] not in (4, 5):
+        raise OptionsError(f"nominal: expected rows [theta, d, a, alpha] or [theta, d, a, alpha, beta], got shape {a.shape}")
+    rows = []
+    for r in a:
+        row = {"theta": float(r[0]), "d": float(r[1]), "a": float(r[2]), "alpha": float(r[3])}
+        if a.shape[1] == 5 and not _math.isnan(r[4]):
+            row["beta"] = float(r[4])
+        rows.append(row)
+    return rows
+
+
+class Robot:
+    """A robot: joints, units, home, tracker model, nominal DH, couplings.
+
+    ``Robot(joints=["R"] * 6, length_unit="mm", home_q=[...], tracker={"sigma_range": 0.01,
+    "sigma_angle_urad": 2.5}, nominal=[[theta, d, a, alpha], ...], coupling=[{"joint": 3,
+    "with": 2, "factor": 1.0}], **more_sections)`` takes the robot file's fields as Python
+    values (any further section of the file passes through by name); they are written as
+    robot-file text and checked by the file reader, so the errors are the file's.
+    """
+
+    _native: Any
+
+    def __init__(
+        self,
+        joints: Sequence[str],
+        *,
+        name: str = "",
+        length_unit: str = "mm",
+        home_q: Optional[ArrayLike] = None,
+        tracker: Optional[Mapping[str, Any]] = None,
+        nominal: Optional[ArrayLike] = None,
+        coupling: Optional[Sequence[Mapping[str, Any]]] = None,
+        **sections: Any,
+    ) -> None:
+        fields: Dict[str, Any] = {"name": name, "length_unit": length_unit, "joints": list(joints)}
+        if home_q is not None:
+            fields["home_q"] = np.asarray(home_q, dtype=float).tolist()
+        fields["tracker"] = dict(tracker) if tracker is not None else None
+        fields["coupling"] = [dict(c) for c in coupling] if coupling else None
+        fields.update(sections)
+        fields["nominal"] = _nominal_rows(nominal)
+        self._native = _axcal.Robot.from_toml_str(_robot_toml(fields), "<Robot(...)>")
+
+    @classmethod
+    def _wrap(cls, native: Any) -> "Robot":
+        r = cls.__new__(cls)
+        r._native = native
+        return r
+
+    @classmethod
+    def from_toml(cls, path: PathLike) -> "Robot":
+        """Reads a robot file (TOML, docs/formats.md)."""
+        return cls._wrap(_axcal.Robot.from_toml(_os.fspath(path)))
+
+    @classmethod
+    def preset(cls, name: str) -> "Robot":
+        """A built-in robot with a nominal model: ``industrial6``, ``ur-like``, ``scara``."""
+        return cls._wrap(_axcal.Robot.preset(name))
+
+    def to_toml(self) -> str:
+        """The robot file text."""
+        return self._native.to_toml()
+
+    @property
+    def name(self) -> str:
+        return self._native.name
+
+    @property
+    def length_unit(self) -> str:
+        """``"mm"`` or ``"m"``: the unit of every length in and out."""
+        return self._native.length_unit
+
+    @property
+    def joints(self) -> List[str]:
+        """``"R"`` / ``"P"`` per joint, base to tip."""
+        return list(self._native.joints)
+
+    @property
+    def home_q(self) -> np.ndarray:
+        """Controller readings at home (degrees / length unit)."""
+        return np.array(self._native.home_q, dtype=float)
+
+    @property
+    def nominal(self) -> Optional[np.ndarray]:
+        """Nominal standard DH, (n, 5): theta, d, a, alpha, beta (NaN where none); degrees / length unit."""
+        rows = self._native.nominal
+        return None if rows is None else np.array(rows, dtype=float).reshape(-1, 5)
+
+    def __repr__(self) -> str:
+        return repr(self._native)
+
+
+def _robot(r: Union[Robot, PathLike]) -> Robot:
+    return r if isinstance(r, Robot) else Robot.from_toml(r)
+
+
+# --------------------------------------------------------------------------- dataset
+
+
+class Dataset:
+    """Tracker measurements: one row per measured point (the measurement file's rows).
+
+    ``Dataset(points=(N, 3), pose=N ids, joint=N ints (0 = free pose), target=N names,
+    readings=None or (N, n), sigma=None or N, sweep=None or N labels, robot=None)``, in the
+    robot's units (degrees for revolute readings). The columns are checked by the
+    measurement-file reader, as rows 0..N-1 on lines 2..N+1 of a file named ``<arrays>``:
+    a bad value raises :class:`InputError` with ``.line`` and ``.row``. Without ``robot``
+    the check happens when the data meet one (``identify``, ``verify``).
+    """
+
+    def __init__(
+        self,
+        points: ArrayLike,
+        pose: Sequence[Any],
+        joint: ArrayLike,
+        target: Sequence[Any],
+        readings: Optional[ArrayLike] = None,
+        sigma: Optional[ArrayLike] = None,
+        *,
+        sweep: Optional[Sequence[Any]] = None,
+        robot: Optional[Robot] = None,
+    ) -> None:
+        pts = np.asarray(points, dtype=float)
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise OptionsError(f"points: expected an (N, 3) array, got shape {pts.shape}")
+        n = pts.shape[0]
+        j = np.asarray(joint)
+        if j.shape != (n,) or not (np.issubdtype(j.dtype, np.integer) or (np.issubdtype(j.dtype, np.floating) and np.all(j == np.round(j)))):
+            raise OptionsError(f"joint: expected {n} integers (1-based joint, 0 = free pose), got {j.dtype} of shape {j.shape}")
+        self._points = pts
+        self._pose = np.array([str(p) for p in pose], dtype=object)
+        self._joint = j.astype(np.int64)
+        self._target = np.array([str(t) for t in target], dtype=object)
+        self._readings = None if readings is None else np.asarray(readings, dtype=float)
+        if self._readings is not None and (self._readings.ndim != 2 or self._readings.shape[0] != n):
+            raise OptionsError(f"readings: expected an (N, n) array with N = {n}, got shape {self._readings.shape}")
+        self._sigma = None if sigma is None else np.asarray(sigma, dtype=float).reshape(-1)
+        self._sweep = None if sweep is None else np.array([str(s) for s in sweep], dtype=object)
+        self._native: Dict[int, Any] = {}
+        self._source = "<arrays>"
+        if robot is not None:
+            self._for(robot)
+
+    @classmethod
+    def _from_native(cls, native: Any, robot: Robot) -> "Dataset":
+        pose, joint, sweep, target, pts, q, sigma, _line = native.rows()
+        n = len(pose)
+        d = cls.__new__(cls)
+        d._points = np.array(pts, dtype=float).reshape(n, 3)
+        d._pose = np.array(pose, dtype=object)
+        d._joint = np.array(joint, dtype=np.int64)
+        d._target = np.array(target, dtype=object)
+        d._readings = None if q is None else np.array(q, dtype=float).reshape(n, -1)
+        s = np.array(sigma, dtype=float)
+        d._sigma = None if np.all(np.isnan(s)) else s
+        labels = np.array(sweep, dtype=object)
+        d._sweep = labels if any(lab not in ("", str(jj)) for lab, jj in zip(sweep, joint)) else None
+        d._native = {id(robot._native): native}
+        d._robot_ref = robot
+        d._source = native.source
+        return d
+
+    @classmethod
+    def from_csv(cls, path: PathLike, robot: Robot) -> "Dataset":
+        """Reads a measurement file (CSV, docs/formats.md) against ``robot``."""
+        return cls._from_native(_axcal.Dataset.from_csv(_os.fspath(path), robot._native), robot)
+
+    @classmethod
+    def from_pandas(cls, df: Any, robot: Optional[Robot] = None) -> "Dataset":
+        """From a pandas DataFrame with the measurement file's columns (case-insensitive):
+        pose, joint, target, x, y, z, optional q1..qN, sigma, sweep."""
+        cols = {str(c).strip().lower(): c for c in df.columns}
+        for req in ("pose", "joint", "target", "x", "y", "z"):
+            if req not in cols:
+                raise InputError(
+                    f"<DataFrame>: missing column '{req}' (need pose, joint, target, x, y, z)", "<DataFrame>", None, f"missing column '{req}'"
+                )
+        qk = sorted((int(k[1:]), c) for k, c in cols.items() if k.startswith("q") and k[1:].isdigit())
+        readings = df[[c for _, c in qk]].to_numpy(dtype=float) if qk else None
+        return cls(
+            points=df[[cols["x"], cols["y"], cols["z"]]].to_numpy(dtype=float),
+            pose=df[cols["pose"]].astype(str).tolist(),
+            joint=df[cols["joint"]].to_numpy(),
+            target=df[cols["target"]].astype(str).tolist(),
+            readings=readings,
+            sigma=df[cols["sigma"]].to_numpy(dtype=float) if "sigma" in cols else None,
+            sweep=df[cols["sweep"]].astype(str).tolist() if "sweep" in cols else None,
+            robot=robot,
+        )
+
+    def _for(self, robot: Robot) -> Any:
+        key = id(robot._native)
+        nat = self._native.get(key)
+        if nat is None:
+            nat = _axcal.Dataset.from_columns(
+                robot._native,
+                self._pose.tolist(),
+                self._joint.tolist(),
+                self._target.tolist(),
+                self._points.tolist(),
+                None if self._readings is None else self._readings.tolist(),
+                None if self._sigma is None else self._sigma.tolist(),
+                None if self._sweep is None else self._sweep.tolist(),
+                self._source,
+            )
+            self._native[key] = nat
+            self._robot_ref = robot
+        return nat
+
+    @property
+    def points(self) -> np.ndarray:
+        """(N, 3) measured positions, tracker frame, length unit."""
+        return self._points
+
+    @property
+    def pose(self) -> np.ndarray:
+        return self._pose
+
+    @property
+    def joint(self) -> np.ndarray:
+        return self._joint
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._target
+
+    @property
+    def readings(self) -> Optional[np.ndarray]:
+        """(N, n) joint readings (degrees / length unit), or None."""
+        return self._readings
+
+    @property
+    def sigma(self) -> Optional[np.ndarray]:
+        """(N,) per-point 1-sigma (NaN where none), or None."""
+        return self._sigma
+
+    @property
+    def sweep(self) -> Optional[np.ndarray]:
+        return self._sweep
+
+    def __len__(self) -> int:
+        return int(self._points.shape[0])
+
+    def to_csv(self, robot: Optional[Robot] = None) -> str:
+        """The measurement file text (as ``axcal simulate`` writes it)."""
+        r = robot or getattr(self, "_robot_ref", None)
+        if r is None:
+            raise OptionsError("to_csv needs the robot (its units and joint count)")
+        return self._for(r).to_csv()
+
+    def to_pandas(self) -> Any:
+        """A pandas DataFrame with the measurement file's columns (needs pandas)."""
+        pd = _pandas()
+        cols: Dict[str, Any] = {"pose": self._pose, "joint": self._joint}
+        if self._sweep is not None:
+            cols["sweep"] = self._sweep
+        cols.update({"target": self._target, "x": self._points[:, 0], "y": self._points[:, 1], "z": self._points[:, 2]})
+        if self._readings is not None:
+            for k in range(self._readings.shape[1]):
+                cols[f"q{k + 1}"] = self._readings[:, k]
+        if self._sigma is not None:
+            cols["sigma"] = self._sigma
+        return pd.DataFrame(cols)
+
+    def __repr__(self) -> str:
+        return f"Dataset({len(self)} points, {len(set(self._pose.tolist()))} poses, readings={self._readings is not None}, source={self._source!r})"
+
+
+def _pandas() -> Any:
+    try:
+        import pandas as pd  # noqa: PLC0415
+    except ImportError as e:  # pragma: no cover - depends on the environment
+        raise ImportError("this needs pandas (pip install pandas); axcal itself does not") from e
+    return pd
+
+
+# --------------------------------------------------------------------------- results
+
+
+_DH_FIELDS = ["joint", "theta", "d", "a", "alpha", "beta", "parallel", "theta_std", "d_std", "a_std", "alpha_std", "beta_std"]
+
+
+def _dh_table(rows: List[Dict[str, Any]]) -> np.ndarray:
+    dt = np.dtype([(f, np.int64 if f == "joint" else (np.bool_ if f == "parallel" else float)) for f in _DH_FIELDS])
+    out = np.zeros(len(rows), dtype=dt)
+    nan = float("nan")
+    for i, r in enumerate(rows):
+        sd = r.get("std") or {}
+        out[i] = (
+            r["joint"], r["theta"], r["d"], r["a"], r["alpha"], r.get("beta", nan), bool(r.get("parallel", False)),
+            sd.get("theta", nan), sd.get("d", nan), sd.get("a", nan), sd.get("alpha", nan), sd.get("beta", nan) if sd.get("beta") is not None else nan,
+        )  # fmt: skip
+    return out
+
+
+def _nan(v: Optional[float]) -> float:
+    return float("nan") if v is None else float(v)
+
+
+class Verification:
+    """Errors of a model on held-out poses (as ``axcal verify``), length unit.
+
+    ``after``/``before``: per point distance under the calibrated / the registered nominal
+    model (NaN where the robot has no nominal model); ``after_stats``/``before_stats``:
+    count, mean, rms, p95, max.
+    """
+
+    def __init__(self, raw: Tuple[Any, ...]) -> None:
+        pose, target, after, before, sa, sb = raw
+        self.pose = np.array(pose, dtype=object)
+        self.target = np.array(target, dtype=object)
+        self.after = np.array(after, dtype=float)
+        self.before = np.array(before, dtype=float)
+        keys = ["count", "mean", "rms", "p95", "max"]
+        self.after_stats: Dict[str, float] = dict(zip(keys, sa))
+        self.before_stats: Optional[Dict[str, float]] = None if sb is None else dict(zip(keys, sb))
+        self.after_stats["count"] = int(self.after_stats["count"])
+        if self.before_stats is not None:
+            self.before_stats["count"] = int(self.before_stats["count"])
+
+    def __repr__(self) -> str:
+        b = "" if self.before_stats is None else f", before rms {self.before_stats['rms']:.4g}"
+        return f"Verification({self.after_stats['count']} points, after rms {self.after_stats['rms']:.4g}{b})"
+
+
+class Calibration:
+    """An identified model: the result file's content as numpy arrays.
+
+    Every value is the one ``axcal identify`` writes to its result file (docs/formats.md), in
+    the robot's units: ``axes_point``/``axes_direction`` (n, 3) at the reference configuration,
+    tracker frame; ``axes_point_std``/``axes_direction_std_urad`` (n,) 1-sigma (NaN where not
+    defined); ``targets`` (m, 3) with ``target_names`` and ``target_std``; ``joint_values``
+    (P, n) per pose (``pose_ids``), θ relative to ``reference_q`` (degrees for R);
+    ``residuals`` (K, 3) prediction − measurement per point with ``residual_pose``,
+    ``residual_target``, ``residual_outlier``; ``dh``/``mdh`` as structured arrays; ``result``
+    the whole document as a dict.
+    """
+
+    _robot: Robot
+
+    def __init__(self, native: Any) -> None:
+        self._native = native
+        self._json: str = native.to_json()
+        self.result: Dict[str, Any] = _json.loads(self._json)
+        d = self.result
+        axes = d["axes"]
+        self.method: str = d.get("method", "")
+        self.length_unit: str = d.get("length_unit", "mm")
+        self.joint_kinds: List[str] = [a["kind"] for a in axes]
+        self.axes_point = np.array([a["point"] for a in axes], dtype=float).reshape(-1, 3)
+        self.axes_direction = np.array([a["direction"] for a in axes], dtype=float).reshape(-1, 3)
+        self.axes_point_std = np.array([_nan(a.get("point_std")) for a in axes], dtype=float)
+        self.axes_direction_std_urad = np.array([_nan(a.get("direction_std_urad")) for a in axes], dtype=float)
+        self.reference_q = np.array(d.get("reference_q", []), dtype=float)
+        self.target_names: List[str] = list(d.get("targets", {}).keys())
+        self.targets = np.array(list(d.get("targets", {}).values()), dtype=float).reshape(-1, 3)
+        tstd = d.get("target_std", {})
+        self.target_std = np.array([_nan(tstd.get(t)) for t in self.target_names], dtype=float)
+        self.pose_ids: List[str] = list(d.get("joint_values", {}).keys())
+        self.joint_values = np.array(list(d.get("joint_values", {}).values()), dtype=float).reshape(len(self.pose_ids), -1)
+        res = d.get("residuals", {})
+        pts = res.get("points", [])
+        self.residuals = np.array([p["r"] for p in pts], dtype=float).reshape(-1, 3)
+        self.residual_pose = np.array([p["pose"] for p in pts], dtype=object)
+        self.residual_target = np.array([p["target"] for p in pts], dtype=object)
+        self.residual_outlier = np.array([bool(p.get("outlier", False)) for p in pts], dtype=bool)
+        self.rms: float = float(res.get("rms", float("nan")))
+        self.max: float = float(res.get("max", float("nan")))
+        self.outlier_points: List[Tuple[str, str]] = [(o["pose"], o["target"]) for o in res.get("outlier_points", [])]
+        self.dh = _dh_table(d.get("dh", []))
+        self.mdh = _dh_table(d.get("mdh", []))
+        self.identifiability: Optional[Dict[str, Any]] = d.get("identifiability")
+        self.sigma_hat: Optional[float] = d.get("sigma_hat")
+        self.warnings: List[str] = list(d.get("warnings", []))
+
+    @classmethod
+    def from_json_file(cls, path: PathLike, robot: Robot) -> "Calibration":
+        """Reads a result file (as ``axcal verify``/``compensate`` do)."""
+        return _bind(cls(_axcal.Calibration.from_json_file(_os.fspath(path), robot._native)), robot)
+
+    def to_json(self) -> str:
+        """The result file, byte for byte as ``axcal identify --out`` writes it."""
+        return self._json
+
+    def verify(self, data: Dataset) -> Verification:
+        """Errors on held-out poses with readings (as ``axcal verify``)."""
+        return Verification(self._native.verify(data._for(self._robot)))
+
+    def compensate(
+        self, targets: Sequence[str], points: ArrayLike, seeds: Optional[ArrayLike] = None, tol_um: float = 1.0
+    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Joint values reaching desired positions (robot base frame, length unit) of the
+        named targets under the calibrated model (as ``axcal compensate``): returns
+        (q (K, n) physical joint values, filtered (K, 3) Cartesian targets for a
+        nominal-model controller, residual_um (K,))."""
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        sd = None if seeds is None else np.asarray(seeds, dtype=float).tolist()
+        q, f, r = self._native.compensate([str(t) for t in targets], pts.tolist(), sd, float(tol_um))
+        return np.array(q, dtype=float).reshape(len(pts), -1), np.array(f, dtype=float).reshape(-1, 3), np.array(r, dtype=float)
+
+    def __repr__(self) -> str:
+        return f"Calibration(method={self.method!r}, {len(self.joint_kinds)} axes, rms {self.rms:.4g} {self.length_unit}, {len(self.outlier_points)} outliers)"
+
+
+def _bind(cal: Calibration, robot: Robot) -> Calibration:
+    cal._robot = robot
+    return cal
+
+
+def identify(
+    robot: Union[Robot, PathLike],
+    data: Union[Dataset, PathLike],
+    method: str = "chain",
+    terms: str = "none",
+    *,
+    parallel_deg: Optional[float] = None,
+    refuse_moved_home: bool = False,
+    parallel: bool = False,
+) -> Calibration:
+    """Identifies the robot's axes and targets (as ``axcal identify``).
+
+    ``method``: ``"closed-form"`` (the seed paper's two poses per sweep), ``"circle"`` or
+    ``"chain"`` (the whole-chain robust least squares). ``terms``: joint-angle error terms,
+    ``"none"`` (what this build supports). ``parallel_deg``: consecutive axes within this
+    angle (degrees) of parallel get Hayati's β (default: the CLI's, ``axcal::tol::PARALLEL_AXES_DEG``). The result equals the CLI's result file.
+    """
+    r = _robot(robot)
+    d = data if isinstance(data, Dataset) else Dataset.from_csv(data, r)
+    native = _axcal.identify(r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home, parallel)
+    return _bind(Calibration(native), r)
+
+
+# --------------------------------------------------------------------------- simulate
+
+
+class Simulation:
+    """A simulated calibration: ``robot`` (nominal model, as the robot file ``axcal simulate``
+    writes), ``data`` (the sweeps), ``validation`` (random poses with readings) and ``truth``
+    (the true model as a :class:`Calibration`, method ``"truth"``: ``truth.json``)."""
+
+    def __init__(self, robot: Robot, data: Dataset, validation: Dataset, truth: Calibration) -> None:
+        self.robot = robot
+        self.data = data
+        self.validation = validation
+        self.truth = truth
+
+    def __iter__(self) -> Any:
+        return iter((self.robot, self.data, self.validation, self.truth))
+
+    def __repr__(self) -> str:
+        return f"Simulation({self.robot!r}, {len(self.data)} points, {len(self.validation)} validation points)"
+
+
+def simulate(
+    robot: Union[Robot, str, "_os.PathLike[str]"] = "industrial6",
+    *,
+    seed: int = 1,
+    noise: float = 0.0,
+    tracker: Optional[Tuple[float, float]] = None,
+    outliers: float = 0.0,
+    targets: int = 2,
+    target_distance: float = 100.0,
+    poses: int = 20,
+    range_deg: float = 90.0,
+    range_p: float = 100.0,
+    readings: bool = False,
+    validation: int = 20,
+) -> Simulation:
+    """A robot with known errors, its dataset, validation poses and truth, in memory
+    (as ``axcal simulate``: the same seed gives the CLI's files' numbers — the data as the
+    measurement file holds them, coordinates to 1e-9 of the length unit — so identify on them
+    gives exactly what it gives on the CLI's files).
+
+    ``robot``: a :class:`Robot` with a nominal model, a preset name (``industrial6``,
+    ``ur-like``, ``scara``) or a robot-file path. ``noise``: isotropic 1-sigma per coordinate;
+    ``tracker``: (σ along the beam, σ angle µrad) instead. Lengths in the robot's unit.
+    """
+    if isinstance(robot, Robot):
+        r = robot
+    elif isinstance(robot, str) and robot in _axcal.presets():
+        r = Robot.preset(robot)
+    else:
+        r = Robot.from_toml(robot)
+    rob, data, val, truth = _axcal.simulate(
+        r._native, seed, noise, tracker, outliers, targets, target_distance, poses, range_deg, range_p, readings, validation
+    )
+    R = Robot._wrap(rob)
+    return Simulation(R, Dataset._from_native(data, R), Dataset._from_native(val, R), _bind(Calibration(truth), R))
+
+
+def presets() -> List[str]:
+    """Names of the built-in robots."""
+    return list(_axcal.presets())
+
+
+# --------------------------------------------------------------------------- study
+
+
+StudyPart = _axcal.StudyPart
+"""One shard's block partials; picklable (any executor can return it); ``.to_json()`` is the
+``partials-I-of-N.json`` text ``axcal study --shard`` writes; ``StudyPart.from_json(text)``."""
+
+
+class StudyResult:
+    """A study's table (``study.csv``): ``.csv`` (the same bytes as the CLI's), ``.markdown``
+    (``study.md``), ``.columns``, ``.to_numpy()`` (a structured array), ``.to_pandas()``."""
+
+    _STR = {"noise", "outlier_mm", "estimator"}
+    _INT = {"poses", "targets", "trials", "failures"}
+
+    def __init__(self, csv_text: str, markdown: str) -> None:
+        self.csv = csv_text
+        self.markdown = markdown
+        rows = list(_csv.reader(_io.StringIO(csv_text)))
+        self.columns: List[str] = rows[0]
+        self._rows = rows[1:]
+
+    def to_numpy(self) -> np.ndarray:
+        """The table as a numpy structured array, one record per grid point × estimator."""
+
+        def kind(c: str) -> Any:
+            if c in self._STR:
+                return object
+            if c in self._INT:
+                return np.int64
+            if c == "readings":
+                return np.bool_
+            return float
+
+        dt = np.dtype([(c, kind(c)) for c in self.columns])
+        out = np.zeros(len(self._rows), dtype=dt)
+        for i, row in enumerate(self._rows):
+            out[i] = tuple(
+                v if kind(c) is object else (v == "true" if c == "readings" else (int(v) if kind(c) is np.int64 else float(v)))
+                for c, v in zip(self.columns, row)
+            )
+        return out
+
+    def to_pandas(self) -> Any:
+        """The table as a pandas DataFrame (needs pandas)."""
+        return _pandas().read_csv(_io.StringIO(self.csv))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __repr__(self) -> str:
+        return f"StudyResult({len(self._rows)} rows × {len(self.columns)} columns)"
+
+
+def _config_args(config: Union[Mapping[str, Any], PathLike]) -> Dict[str, Any]:
+    if isinstance(config, Mapping):
+        return {"json": _json.dumps(dict(config)), "base": _os.getcwd()}
+    return {"path": _os.fspath(config)}
+
+
+def _shard(shard: Union[None, str, Tuple[int, int]]) -> Tuple[int, int]:
+    if shard is None:
+        return (0, 1)
+    if isinstance(shard, str):
+        i, _, n = shard.partition("/")
+        try:
+            return (int(i), int(n))
+        except ValueError:
+            raise OptionsError(f"invalid option: --shard '{shard}': use I/N with 0 ≤ I < N") from None
+    return (int(shard[0]), int(shard[1]))
+
+
+@overload
+def study(
+    config: Union[Mapping[str, Any], PathLike], shard: None = None, *, threads: Optional[int] = None,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> StudyResult: ...  # fmt: skip
+@overload
+def study(
+    config: Union[Mapping[str, Any], PathLike], shard: Union[str, Tuple[int, int]], *, threads: Optional[int] = None,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> "_axcal.StudyPart": ...  # fmt: skip
+def study(
+    config: Union[Mapping[str, Any], PathLike],
+    shard: Union[None, str, Tuple[int, int]] = None,
+    *,
+    threads: Optional[int] = None,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> Any:
+    """Runs a Monte Carlo noise study (as ``axcal study``, docs/studies.md).
+
+    ``config``: a study file path (TOML) or a dict of its fields (``{"seed": 7, "trials": 200,
+    "grid": {"sigma": [0.02], "range_deg": [20, 90]}}``; ``robot_file`` relative to the
+    working folder). Without ``shard``: the table (:class:`StudyResult`, the CLI's
+    ``study.csv``). With ``shard=(i, n)`` or ``"i/n"``: that shard's :class:`StudyPart`, to be
+    merged with :func:`study_merge` — shards run anywhere (``concurrent.futures``, Dask, Ray)
+    and merge to the same bytes as one run. ``threads``: worker threads (default all cores;
+    results do not depend on it). ``progress(done, total)``: called about once per percent.
+    """
+    part = _axcal.study_run(shard=_shard(shard), threads=threads, progress=progress, **_config_args(config))
+    if shard is None:
+        return StudyResult(*_axcal.study_merge([part]))
+    return part
+
+
+def study_merge(parts: Iterable[Union["_axcal.StudyPart", str, "_os.PathLike[str]"]]) -> StudyResult:
+    """Merges the shards of one study (:class:`StudyPart` objects, partials JSON text, or
+    paths to ``partials*.json`` files or to folders holding them, as ``axcal study merge``)
+    into its table: the same bytes as one unsharded run."""
+    natives = []
+    for p in parts:
+        if isinstance(p, _axcal.StudyPart):
+            natives.append(p)
+        elif isinstance(p, str) and p.lstrip().startswith("{"):
+            natives.append(_axcal.StudyPart.from_json(p))
+        else:
+            path = _Path(p)
+            files = sorted(f for f in path.iterdir() if f.name.startswith("partials") and f.name.endswith(".json")) if path.is_dir() else [path]
+            for f in files:
+                try:
+                    text = f.read_text(encoding="utf-8")
+                except OSError as e:
+                    raise FileError(f"{f}: {e.strerror}", str(f), None, str(e.strerror)) from None
+                natives.append(_axcal.StudyPart.from_json(text, str(f)))
+    if not natives:
+        raise OptionsError("invalid option: no partials to merge")
+    return StudyResult(*_axcal.study_merge(natives))

@@ -1,0 +1,109 @@
+"""Type stubs of the native half (axcal._axcal). Use the `axcal` package's classes."""
+
+from typing import Callable, List, Optional, Sequence, Tuple
+
+__version__: str
+
+class Robot:
+    @staticmethod
+    def from_toml(path: str) -> Robot: ...
+    @staticmethod
+    def from_toml_str(text: str, source: str) -> Robot: ...
+    @staticmethod
+    def preset(name: str) -> Robot: ...
+    def to_toml(self) -> str: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def length_unit(self) -> str: ...
+    @property
+    def joints(self) -> List[str]: ...
+    @property
+    def home_q(self) -> List[float]: ...
+    @property
+    def nominal(self) -> Optional[List[Tuple[float, float, float, float, float]]]: ...
+
+class Dataset:
+    @staticmethod
+    def from_csv(path: str, robot: Robot) -> Dataset: ...
+    @staticmethod
+    def from_csv_str(text: str, source: str, robot: Robot) -> Dataset: ...
+    @staticmethod
+    def from_columns(
+        robot: Robot,
+        pose: Sequence[str],
+        joint: Sequence[int],
+        target: Sequence[str],
+        points: Sequence[Sequence[float]],
+        readings: Optional[Sequence[Sequence[float]]] = None,
+        sigma: Optional[Sequence[float]] = None,
+        sweep: Optional[Sequence[str]] = None,
+        source: str = "<arrays>",
+    ) -> Dataset: ...
+    def to_csv(self) -> str: ...
+    def rows(
+        self,
+    ) -> Tuple[List[str], List[int], List[str], List[str], List[float], Optional[List[float]], List[float], List[int]]: ...
+    @property
+    def targets(self) -> List[str]: ...
+    @property
+    def has_readings(self) -> bool: ...
+    @property
+    def source(self) -> str: ...
+    @property
+    def pose_count(self) -> int: ...
+    def __len__(self) -> int: ...
+
+class Calibration:
+    def to_json(self) -> str: ...
+    @staticmethod
+    def from_json_file(path: str, robot: Robot) -> Calibration: ...
+    def verify(
+        self, data: Dataset
+    ) -> Tuple[List[str], List[str], List[float], List[float], Tuple[float, float, float, float, float], Optional[Tuple[float, float, float, float, float]]]: ...
+    def compensate(
+        self, target: Sequence[str], points: Sequence[Sequence[float]], seeds: Optional[Sequence[Sequence[float]]] = None, tol_um: float = 1.0
+    ) -> Tuple[List[List[float]], List[Tuple[float, float, float]], List[float]]: ...
+    @property
+    def length_unit(self) -> str: ...
+
+class StudyPart:
+    def to_json(self) -> str: ...
+    @staticmethod
+    def from_json(text: str, source: str = "<partials>") -> StudyPart: ...
+    @property
+    def shard(self) -> Tuple[int, int]: ...
+
+def identify(
+    robot: Robot,
+    data: Dataset,
+    method: str = "chain",
+    terms: str = "none",
+    parallel_deg: Optional[float] = None,
+    refuse_moved_home: bool = False,
+    parallel: bool = False,
+) -> Calibration: ...
+def simulate(
+    robot: Robot,
+    seed: int = 1,
+    noise: float = 0.0,
+    tracker: Optional[Tuple[float, float]] = None,
+    outliers: float = 0.0,
+    targets: int = 2,
+    target_distance: float = 100.0,
+    poses: int = 20,
+    range_deg: float = 90.0,
+    range_p: float = 100.0,
+    readings: bool = False,
+    validation: int = 20,
+) -> Tuple[Robot, Dataset, Dataset, Calibration]: ...
+def study_run(
+    path: Optional[str] = None,
+    json: Optional[str] = None,
+    base: str = ".",
+    shard: Tuple[int, int] = (0, 1),
+    threads: Optional[int] = None,
+    progress: Optional[Callable[[int, int], None]] = None,
+) -> StudyPart: ...
+def study_merge(parts: Sequence[StudyPart]) -> Tuple[str, str]: ...
+def presets() -> List[str]: ...

@@ -1,0 +1,580 @@
+//! `axcal._axcal`: the native half of the Python module. Thin glue over the
+//! library: every check, unit conversion and output format is the library's
+//! (the same functions the CLI calls); this file converts plain Python
+//! values (lists, strings, numbers) and releases the GIL around every
+//! computation. The Python package `axcal` (python/axcal/__init__.py) adds
+//! numpy arrays, pandas and the documented classes on top.
+
+use axcal::calib::{self, verify, IdentifyOptions, Method};
+use axcal::error::Error;
+use axcal::io::{self, ResultFile};
+use axcal::sim::study::{self, Partials};
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Raises the library's error as the Python exception of its kind
+/// (`axcal._errors`): file, line and the message the CLI prints.
+fn py_err(e: Error) -> PyErr {
+    Python::attach(|py| {
+        let (class, file, line, problem) = match &e {
+            Error::Input { file, line, msg } => ("InputError", Some(file.display().to_string()), *line, msg.clone()),
+            Error::Io { path, source } => ("FileError", Some(path.display().to_string()), None, source.to_string()),
+            Error::Options(m) => ("OptionsError", None, None, m.clone()),
+            other => ("CalibrationError", None, None, other.to_string()),
+        };
+        let made = py.import("axcal._errors").and_then(|m| m.getattr(class)).and_then(|c| c.call1((e.to_string(), file, line, problem)));
+        match made {
+            Ok(v) => PyErr::from_value(v),
+            Err(err) => err,
+        }
+    })
+}
+
+type R<T> = PyResult<T>;
+
+fn lib<T>(r: axcal::error::Result<T>) -> R<T> {
+    r.map_err(py_err)
+}
+
+fn options_err(msg: String) -> PyErr {
+    py_err(Error::Options(msg))
+}
+
+/// A robot (the robot file's content, checked).
+#[pyclass(frozen, module = "axcal._axcal")]
+pub struct Robot {
+    inner: calib::Robot,
+}
+
+#[pymethods]
+impl Robot {
+    /// Reads a robot file (TOML).
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, path: PathBuf) -> R<Robot> {
+        lib(py.detach(|| io::read_robot(&path))).map(|inner| Robot { inner })
+    }
+
+    /// Parses robot-file text; `source` names it in errors.
+    #[staticmethod]
+    fn from_toml_str(text: &str, source: &str) -> R<Robot> {
+        lib(io::parse_robot(text, Path::new(source))).map(|inner| Robot { inner })
+    }
+
+    /// A built-in robot: industrial6, ur-like, scara.
+    #[staticmethod]
+    fn preset(name: &str) -> R<Robot> {
+        axcal::sim::presets::by_name(name)
+            .map(|inner| Robot { inner })
+            .ok_or_else(|| options_err(format!("preset '{name}': use one of {}", axcal::sim::presets::NAMES.join(", "))))
+    }
+
+    /// The robot file text (`axcal simulate` writes this).
+    fn to_toml(&self) -> String {
+        io::robot_to_toml(&self.inner)
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.name.clone()
+    }
+
+    #[getter]
+    fn length_unit(&self) -> &'static str {
+        self.inner.length_unit.name()
+    }
+
+    #[getter]
+    fn joints(&self) -> Vec<&'static str> {
+        self.inner.joints.iter().map(|k| k.letter()).collect()
+    }
+
+    /// Controller readings at home (degrees / length unit; physical values).
+    #[getter]
+    fn home_q(&self) -> Vec<f64> {
+        let s = self.inner.length_unit.to_mm();
+        self.inner.home_q.iter().zip(&self.inner.joints).map(|(v, k)| k.value_to_file(*v, s)).collect()
+    }
+
+    /// Nominal DH rows [theta, d, a, alpha, beta or NaN] (degrees / length unit), or None.
+    #[getter]
+    fn nominal(&self) -> Option<Vec<[f64; 5]>> {
+        let s = self.inner.length_unit.to_mm();
+        self.inner.nominal.as_ref().map(|rows| {
+            rows.iter()
+                .map(|r| [r.theta.to_degrees(), r.d / s, r.a / s, r.alpha.to_degrees(), r.beta.map_or(f64::NAN, f64::to_degrees)])
+                .collect()
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Robot(name={:?}, joints={:?}, length_unit={:?})", self.inner.name, self.joints().join(""), self.length_unit())
+    }
+}
+
+/// A checked measurement dataset.
+#[pyclass(frozen, module = "axcal._axcal")]
+pub struct Dataset {
+    inner: calib::Dataset,
+    robot: calib::Robot,
+}
+
+/// Row-major columns of a dataset, in file order (file units).
+type Rows = (Vec<String>, Vec<usize>, Vec<String>, Vec<String>, Vec<f64>, Option<Vec<f64>>, Vec<f64>, Vec<usize>);
+
+#[pymethods]
+impl Dataset {
+    /// Reads a measurement file (CSV) against a robot.
+    #[staticmethod]
+    fn from_csv(py: Python<'_>, path: PathBuf, robot: &Robot) -> R<Dataset> {
+        let r = robot.inner.clone();
+        lib(py.detach(|| io::read_measurements(&path, &r))).map(|inner| Dataset { inner, robot: r })
+    }
+
+    /// Parses measurement-file text; `source` names it in errors.
+    #[staticmethod]
+    fn from_csv_str(py: Python<'_>, text: &str, source: &str, robot: &Robot) -> R<Dataset> {
+        let r = robot.inner.clone();
+        lib(py.detach(|| io::parse_measurements(text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
+    }
+
+    /// A dataset from columns (the measurement file's columns, one entry per
+    /// row, file units). They are written as the file's rows (header on line
+    /// 1, row i on line i + 2, numbers in shortest round-trip form) and read
+    /// by the file reader, so every check is the file's.
+    #[staticmethod]
+    #[pyo3(signature = (robot, pose, joint, target, points, readings=None, sigma=None, sweep=None, source="<arrays>"))]
+    #[allow(clippy::too_many_arguments)]
+    fn from_columns(
+        py: Python<'_>,
+        robot: &Robot,
+        pose: Vec<String>,
+        joint: Vec<i64>,
+        target: Vec<String>,
+        points: Vec<[f64; 3]>,
+        readings: Option<Vec<Vec<f64>>>,
+        sigma: Option<Vec<f64>>,
+        sweep: Option<Vec<String>>,
+        source: &str,
+    ) -> R<Dataset> {
+        let n = points.len();
+        let bad_len = |what: &str, k: usize| options_err(format!("{what} has {k} entries for {n} points"));
+        for (what, k) in [("pose", pose.len()), ("joint", joint.len()), ("target", target.len())] {
+            if k != n {
+                return Err(bad_len(what, k));
+            }
+        }
+        if let Some(s) = &sigma {
+            if s.len() != n {
+                return Err(bad_len("sigma", s.len()));
+            }
+        }
+        if let Some(s) = &sweep {
+            if s.len() != n {
+                return Err(bad_len("sweep", s.len()));
+            }
+        }
+        let nj = robot.inner.joints.len();
+        if let Some(q) = &readings {
+            if q.len() != n {
+                return Err(bad_len("readings", q.len()));
+            }
+            if let Some(i) = q.iter().position(|r| r.len() != nj) {
+                return Err(options_err(format!("readings row {i} has {} values for {nj} joints", q[i].len())));
+            }
+        }
+        let text = py.detach(|| -> Result<String, csv::Error> {
+            let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+            let mut head: Vec<String> = ["pose", "joint", "target", "x", "y", "z"].iter().map(|s| s.to_string()).collect();
+            if readings.is_some() {
+                head.extend((1..=nj).map(|k| format!("q{k}")));
+            }
+            if sigma.is_some() {
+                head.push("sigma".into());
+            }
+            if sweep.is_some() {
+                head.push("sweep".into());
+            }
+            w.write_record(&head)?;
+            for i in 0..n {
+                let mut rec = vec![pose[i].clone(), joint[i].to_string(), target[i].clone()];
+                rec.extend(points[i].iter().map(|v| v.to_string()));
+                if let Some(q) = &readings {
+                    rec.extend(q[i].iter().map(|v| v.to_string()));
+                }
+                if let Some(s) = &sigma {
+                    rec.push(if s[i].is_nan() { String::new() } else { s[i].to_string() });
+                }
+                if let Some(s) = &sweep {
+                    rec.push(s[i].clone());
+                }
+                w.write_record(&rec)?;
+            }
+            let bytes = w.into_inner().map_err(|e| csv::Error::from(e.into_error()))?;
+            Ok(String::from_utf8(bytes).expect("UTF-8 in, UTF-8 out"))
+        });
+        let text = text.map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+        let r = robot.inner.clone();
+        lib(py.detach(|| io::parse_measurements(&text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
+    }
+
+    /// The measurement file text (`axcal simulate` writes this).
+    fn to_csv(&self) -> String {
+        io::write_measurements(&self.inner, &self.robot, "")
+    }
+
+    /// Columns in file order: pose, joint, sweep, target, points (flat x,y,z),
+    /// readings (flat, physical values) or None, sigma (NaN where none), line.
+    fn rows(&self) -> Rows {
+        let s = self.robot.length_unit.to_mm();
+        let mut idx: Vec<(usize, usize, usize)> = Vec::new();
+        for (pi, p) in self.inner.poses.iter().enumerate() {
+            for (t, pt) in p.points.iter().enumerate() {
+                if let Some(pt) = pt {
+                    idx.push((pt.line, pi, t));
+                }
+            }
+        }
+        idx.sort_unstable();
+        let ds = &self.inner;
+        let mut out: Rows = (vec![], vec![], vec![], vec![], vec![], ds.has_readings.then(Vec::new), vec![], vec![]);
+        for &(line, pi, t) in &idx {
+            let p = &ds.poses[pi];
+            let pt = p.points[t].as_ref().expect("indexed");
+            out.0.push(p.id.clone());
+            out.1.push(p.joint);
+            out.2.push(p.sweep.map(|w| ds.sweeps[w].label.clone()).unwrap_or_default());
+            out.3.push(ds.targets[t].clone());
+            out.4.extend([pt.pos.x / s, pt.pos.y / s, pt.pos.z / s]);
+            if let (Some(q), Some(r)) = (&p.q, out.5.as_mut()) {
+                r.extend(q.iter().zip(&self.robot.joints).map(|(v, k)| k.value_to_file(*v, s)));
+            }
+            out.6.push(pt.sigma.map_or(f64::NAN, |v| v / s));
+            out.7.push(line);
+        }
+        out
+    }
+
+    #[getter]
+    fn targets(&self) -> Vec<String> {
+        self.inner.targets.clone()
+    }
+
+    #[getter]
+    fn has_readings(&self) -> bool {
+        self.inner.has_readings
+    }
+
+    #[getter]
+    fn source(&self) -> String {
+        self.inner.source.display().to_string()
+    }
+
+    #[getter]
+    fn pose_count(&self) -> usize {
+        self.inner.poses.len()
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.point_count()
+    }
+}
+
+/// An identified model: the result file, and the robot it was identified for.
+#[pyclass(frozen, module = "axcal._axcal")]
+pub struct Calibration {
+    file: ResultFile,
+    robot: calib::Robot,
+}
+
+#[pymethods]
+impl Calibration {
+    /// The result file exactly as `axcal identify --out` writes it.
+    fn to_json(&self) -> R<String> {
+        io::json::to_string(&self.file).map(|s| s + "\n").map_err(|e| PyRuntimeError::new_err(e.to_string()))
+    }
+
+    /// Reads a result file (JSON) for `robot`.
+    #[staticmethod]
+    fn from_json_file(py: Python<'_>, path: PathBuf, robot: &Robot) -> R<Calibration> {
+        let mut file = lib(py.detach(|| io::read_result(&path)))?;
+        lib(file.fill_derived(axcal::tol::PARALLEL_AXES_DEG))?;
+        Ok(Calibration { file, robot: robot.inner.clone() })
+    }
+
+    /// Errors on held-out poses (with readings), as `axcal verify`: per point
+    /// (pose, target, after, before or NaN), in the length unit; and the
+    /// summaries [count, mean, rms, p95, max] after and before (or None).
+    #[allow(clippy::type_complexity)]
+    fn verify(&self, py: Python<'_>, data: &Dataset) -> R<(Vec<String>, Vec<String>, Vec<f64>, Vec<f64>, [f64; 5], Option<[f64; 5]>)> {
+        let v = lib(py.detach(|| {
+            let reg = self.file.registration(&self.robot);
+            verify(&self.file.model(), reg.as_ref(), &data.inner)
+        }))?;
+        let k = self.robot.length_unit.to_mm();
+        let st = |s: &calib::ErrorStats| [s.count as f64, s.mean / k, s.rms / k, s.p95 / k, s.max / k];
+        Ok((
+            v.points.iter().map(|p| p.pose.clone()).collect(),
+            v.points.iter().map(|p| p.target.clone()).collect(),
+            v.points.iter().map(|p| p.after / k).collect(),
+            v.points.iter().map(|p| p.before.map_or(f64::NAN, |b| b / k)).collect(),
+            st(&v.after),
+            v.before.as_ref().map(st),
+        ))
+    }
+
+    /// Joint values reaching desired base-frame positions under the
+    /// calibrated model (as `axcal compensate`): per row the physical joint
+    /// values (degrees / length unit), the filtered Cartesian target for a
+    /// nominal-model controller, and the residual (µm). Seeds: readings per
+    /// row, or None for the nominal inverse kinematics from home.
+    #[pyo3(signature = (target, points, seeds=None, tol_um=1.0))]
+    #[allow(clippy::type_complexity)]
+    fn compensate(
+        &self,
+        py: Python<'_>,
+        target: Vec<String>,
+        points: Vec<[f64; 3]>,
+        seeds: Option<Vec<Vec<f64>>>,
+        tol_um: f64,
+    ) -> R<(Vec<Vec<f64>>, Vec<[f64; 3]>, Vec<f64>)> {
+        let robot = &self.robot;
+        let s = robot.length_unit.to_mm();
+        let n = robot.joints.len();
+        if target.len() != points.len() || seeds.as_ref().is_some_and(|q| q.len() != points.len() || q.iter().any(|r| r.len() != n)) {
+            return Err(options_err(format!("compensate: target, points and seeds need one entry per row (seeds {n} values each)")));
+        }
+        if !(tol_um.is_finite() && tol_um > 0.0) {
+            return Err(options_err(format!("tol_um {tol_um} must be a positive number")));
+        }
+        let reg = self.file.registration(robot).ok_or_else(|| {
+            py_err(Error::Options("the result holds no nominal registration (identify with a robot that has [[nominal]] rows): compensate needs the base frame".into()))
+        })?;
+        let model = self.file.model();
+        lib(py.detach(|| {
+            let (mut qs, mut fs, mut rs) = (vec![], vec![], vec![]);
+            for (i, (name, p)) in target.iter().zip(&points).enumerate() {
+                let t =
+                    reg.names.iter().position(|x| x == name).ok_or_else(|| {
+                        Error::Options(format!("row {i}: target '{name}' is not in the result ({})", reg.names.join(", ")))
+                    })?;
+                if p.iter().any(|v| !v.is_finite()) {
+                    return Err(Error::Options(format!("row {i}: the position is not finite")));
+                }
+                let goal = axcal::geom::Vec3::new(p[0], p[1], p[2]) * s;
+                let seed = match &seeds {
+                    Some(q) => {
+                        let internal: Vec<f64> = q[i].iter().zip(&robot.joints).map(|(v, k)| k.value_from_file(*v, s)).collect();
+                        robot.apply_coupling(&internal)
+                    }
+                    None => calib::nominal_ik(&reg, t, &goal, &robot.home_q).unwrap_or_else(|| robot.home_q.clone()),
+                };
+                let c = calib::compensate(&model, &reg, name, &goal, &seed, tol_um * 1e-3)?;
+                if c.residual > tol_um * 1e-3 {
+                    return Err(Error::Options(format!("row {i}: unreachable under the calibrated model ({:.3} short)", c.residual / s)));
+                }
+                qs.push(c.q.iter().zip(&robot.joints).map(|(v, k)| k.value_to_file(*v, s)).collect());
+                fs.push([c.filtered.x / s, c.filtered.y / s, c.filtered.z / s]);
+                rs.push(c.residual * 1e3);
+            }
+            Ok((qs, fs, rs))
+        }))
+    }
+
+    #[getter]
+    fn length_unit(&self) -> String {
+        self.file.length_unit.clone()
+    }
+}
+
+/// `identify`: as `axcal identify`, in memory.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (robot, data, method="chain", terms="none", parallel_deg=None, refuse_moved_home=false, parallel=false))]
+fn identify(
+    py: Python<'_>,
+    robot: &Robot,
+    data: &Dataset,
+    method: &str,
+    terms: &str,
+    parallel_deg: Option<f64>,
+    refuse_moved_home: bool,
+    parallel: bool,
+) -> R<Calibration> {
+    let method = Method::parse(method).ok_or_else(|| options_err(format!("--method '{method}': use closed-form, circle or chain")))?;
+    if terms != "none" {
+        return Err(options_err(format!("--terms '{terms}': this build of axcal identifies no joint-angle terms; use \"none\"")));
+    }
+    let parallel_deg = parallel_deg.unwrap_or(axcal::tol::PARALLEL_AXES_DEG);
+    let r = &robot.inner;
+    let ds = &data.inner;
+    let file = lib(py.detach(|| {
+        let mut opts = IdentifyOptions { method, parallel_deg, refuse_moved_home, ..Default::default() };
+        opts.refine.solver.parallel = parallel;
+        let cal = calib::identify(r, ds, &opts)?;
+        io::result_file(&cal, r.length_unit, parallel_deg, ds.has_noise_model(r))
+    }))?;
+    Ok(Calibration { file, robot: r.clone() })
+}
+
+/// `simulate`: as `axcal simulate`, in memory: (robot, data, validation, truth).
+#[pyfunction]
+#[pyo3(signature = (robot, seed=1, noise=0.0, tracker=None, outliers=0.0, targets=2, target_distance=100.0, poses=20, range_deg=90.0, range_p=100.0, readings=false, validation=20))]
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    py: Python<'_>,
+    robot: &Robot,
+    seed: u64,
+    noise: f64,
+    tracker: Option<(f64, f64)>,
+    outliers: f64,
+    targets: usize,
+    target_distance: f64,
+    poses: usize,
+    range_deg: f64,
+    range_p: f64,
+    readings: bool,
+    validation: usize,
+) -> R<(Robot, Dataset, Dataset, Calibration)> {
+    let r = &robot.inner;
+    if r.nominal.is_none() {
+        return Err(options_err("simulate needs a robot with a [[nominal]] DH model".into()));
+    }
+    let args =
+        io::SimulateArgs { seed, noise, tracker, outliers, targets, target_distance, poses, range_deg, range_p, readings, validation };
+    let opts = lib(args.options(r))?;
+    // The robot and the data as the CLI's files hold them (coordinates to
+    // 1e-9 of the length unit), read back by the file readers: identify on
+    // these gives exactly what it gives on `axcal simulate`'s files.
+    let (robot, data, validation, truth) = lib(py.detach(|| {
+        let sim = axcal::sim::simulate(r, &opts);
+        let truth = io::truth_file(&sim)?;
+        let robot = io::parse_robot(&io::robot_to_toml(&sim.robot), Path::new("robot.toml"))?;
+        let reread = |ds: &calib::Dataset, name: &str| io::parse_measurements(&io::write_measurements(ds, &sim.robot, ""), Path::new(name), &robot);
+        let data = reread(&sim.dataset, "measurements.csv")?;
+        let validation = reread(&sim.validation, "validation.csv")?;
+        Ok((robot, data, validation, truth))
+    }))?;
+    Ok((
+        Robot { inner: robot.clone() },
+        Dataset { inner: data, robot: robot.clone() },
+        Dataset { inner: validation, robot: robot.clone() },
+        Calibration { file: truth, robot },
+    ))
+}
+
+/// One shard's block partials (`partials-I-of-N.json`).
+#[pyclass(frozen, module = "axcal._axcal")]
+pub struct StudyPart {
+    inner: Partials,
+}
+
+#[pymethods]
+impl StudyPart {
+    /// The partials file text, exactly as `axcal study --shard` writes it.
+    fn to_json(&self) -> R<String> {
+        lib(io::partials_json(&self.inner))
+    }
+
+    /// Parses partials text (`source` names it in errors).
+    #[staticmethod]
+    #[pyo3(signature = (text, source="<partials>"))]
+    fn from_json(text: &str, source: &str) -> R<StudyPart> {
+        lib(io::parse_partials(text, Path::new(source))).map(|inner| StudyPart { inner })
+    }
+
+    #[getter]
+    fn shard(&self) -> (usize, usize) {
+        self.inner.shard
+    }
+
+    fn __reduce__(slf: &Bound<'_, Self>) -> R<(Py<PyAny>, (String,))> {
+        let from = slf.get_type().getattr("from_json")?.unbind();
+        Ok((from, (slf.get().to_json()?,)))
+    }
+}
+
+/// Runs a study (or one shard of it): the configuration as a study file
+/// path or as JSON of its fields (with `robot_file` relative to `base`).
+/// `progress(done, total)` is called from worker threads (with the GIL),
+/// at most about once per percent.
+#[pyfunction]
+#[pyo3(signature = (path=None, json=None, base=".", shard=(0, 1), threads=None, progress=None))]
+fn study_run(
+    py: Python<'_>,
+    path: Option<PathBuf>,
+    json: Option<String>,
+    base: &str,
+    shard: (usize, usize),
+    threads: Option<usize>,
+    progress: Option<Py<PyAny>>,
+) -> R<StudyPart> {
+    let (cfg, robot) = match (path, json) {
+        (Some(p), None) => lib(io::read_study_config(&p))?,
+        (None, Some(j)) => lib(io::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base)))?,
+        _ => return Err(options_err("study: give a study file path or a configuration, not both".into())),
+    };
+    if shard.1 == 0 || shard.0 >= shard.1 {
+        return Err(options_err(format!("--shard '{}/{}': use I/N with 0 ≤ I < N", shard.0, shard.1)));
+    }
+    let total = study::shard_trials(&cfg, shard);
+    let step = (total / 100).max(1);
+    let reported = AtomicUsize::new(0);
+    let failed: Mutex<Option<PyErr>> = Mutex::new(None);
+    let report = |done: usize| {
+        let Some(cb) = &progress else { return };
+        let last = reported.load(Ordering::Relaxed);
+        if (done < last + step && done != total) || reported.compare_exchange(last, done, Ordering::Relaxed, Ordering::Relaxed).is_err() {
+            return;
+        }
+        Python::attach(|py| {
+            if let Err(e) = cb.call1(py, (done, total)) {
+                failed.lock().expect("lock").get_or_insert(e);
+            }
+        });
+    };
+    let parts = py.detach(|| match threads {
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t.max(1))
+            .build()
+            .map_err(|e| Error::Options(e.to_string()))?
+            .install(|| study::run(&cfg, robot.as_ref(), shard, &report)),
+        None => study::run(&cfg, robot.as_ref(), shard, &report),
+    });
+    if let Some(e) = failed.into_inner().expect("lock") {
+        return Err(e);
+    }
+    lib(parts).map(|inner| StudyPart { inner })
+}
+
+/// Merges the partials of one study into its table: (study.csv, study.md),
+/// the same bytes as one unsharded `axcal study` run.
+#[pyfunction]
+fn study_merge(py: Python<'_>, parts: Vec<Py<StudyPart>>) -> R<(String, String)> {
+    let inner: Vec<Partials> = parts.iter().map(|p| p.get().inner.clone()).collect();
+    let table = lib(py.detach(|| io::merge_partials(&inner)))?;
+    Ok((table.csv(), table.markdown()))
+}
+
+/// Names of the built-in robots.
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    axcal::sim::presets::NAMES.to_vec()
+}
+
+#[pymodule]
+fn _axcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_class::<Robot>()?;
+    m.add_class::<Dataset>()?;
+    m.add_class::<Calibration>()?;
+    m.add_class::<StudyPart>()?;
+    m.add_function(wrap_pyfunction!(identify, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(study_run, m)?)?;
+    m.add_function(wrap_pyfunction!(study_merge, m)?)?;
+    m.add_function(wrap_pyfunction!(presets, m)?)?;
+    Ok(())
+}
