@@ -496,16 +496,31 @@ class Calibration:
         return Verification(self._native.verify(data._for(self._robot)))
 
     def compensate(
-        self, targets: Sequence[str], points: ArrayLike, seeds: Optional[ArrayLike] = None, tol_um: float = 1.0
-    ) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Joint values reaching desired positions (robot base frame, length unit) of the
-        named targets under the calibrated model (as ``axcal compensate``): returns
-        (q (K, n) physical joint values, filtered (K, 3) Cartesian targets for a
-        nominal-model controller, residual_um (K,))."""
+        self,
+        targets: Sequence[str],
+        points: ArrayLike,
+        seeds: Optional[ArrayLike] = None,
+        tol_um: float = 1.0,
+        singular: float = 10.0,
+    ) -> Dict[str, np.ndarray]:
+        """Joint values reaching desired positions of the named targets (robot base frame,
+        length unit) under the calibrated model, as ``axcal compensate`` (its options
+        ``--tol-um``, ``--singular``). Returns a dict of arrays, one entry per row: ``q`` (K, n)
+        physical joint values (degrees / length unit; NaN where unreachable), ``filtered``
+        (K, 3) Cartesian targets for a nominal-model controller, ``residual_um``,
+        ``sigma_min`` (length unit per rad) and ``status`` (ok, unreachable,
+        near-singularity, outside-limits). ``seeds``: (K, n) readings to start from, else the
+        nominal inverse kinematics from home."""
         pts = np.asarray(points, dtype=float).reshape(-1, 3)
         sd = None if seeds is None else np.asarray(seeds, dtype=float).tolist()
-        q, f, r = self._native.compensate([str(t) for t in targets], pts.tolist(), sd, float(tol_um))
-        return np.array(q, dtype=float).reshape(len(pts), -1), np.array(f, dtype=float).reshape(-1, 3), np.array(r, dtype=float)
+        q, f, r, smin, st = self._native.compensate([str(t) for t in targets], pts.tolist(), sd, float(tol_um), float(singular))
+        return {
+            "q": np.array(q, dtype=float).reshape(len(pts), -1),
+            "filtered": np.array(f, dtype=float).reshape(-1, 3),
+            "residual_um": np.array(r, dtype=float),
+            "sigma_min": np.array(smin, dtype=float),
+            "status": np.array(st, dtype=object),
+        }
 
     def __repr__(self) -> str:
         return f"Calibration(method={self.method!r}, {len(self.joint_kinds)} axes, rms {self.rms:.4g} {self.length_unit}, {len(self.outlier_points)} outliers)"

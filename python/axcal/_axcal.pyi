@@ -62,8 +62,13 @@ class Calibration:
         self, data: Dataset
     ) -> Tuple[List[str], List[str], List[float], List[float], Tuple[float, float, float, float, float], Optional[Tuple[float, float, float, float, float]]]: ...
     def compensate(
-        self, target: Sequence[str], points: Sequence[Sequence[float]], seeds: Optional[Sequence[Sequence[float]]] = None, tol_um: float = 1.0
-    ) -> Tuple[List[List[float]], List[Tuple[float, float, float]], List[float]]: ...
+        self,
+        target: Sequence[str],
+        points: Sequence[Sequence[float]],
+        seeds: Optional[Sequence[Sequence[float]]] = None,
+        tol_um: float = 1.0,
+        singular: float = 10.0,
+    ) -> Tuple[List[List[float]], List[Tuple[float, float, float]], List[float], List[float], List[str]]: ...
     @property
     def length_unit(self) -> str: ...
 

@@ -326,11 +326,14 @@ impl Calibration {
     }
 
     /// Joint values reaching desired base-frame positions under the
-    /// calibrated model (as `axcal compensate`): per row the physical joint
-    /// values (degrees / length unit), the filtered Cartesian target for a
-    /// nominal-model controller, and the residual (µm). Seeds: readings per
-    /// row, or None for the nominal inverse kinematics from home.
-    #[pyo3(signature = (target, points, seeds=None, tol_um=1.0))]
+    /// calibrated model (as `axcal compensate`, row by row the CLI's steps):
+    /// per row the physical joint values (degrees / length unit; NaN when
+    /// unreachable), the filtered Cartesian target for a nominal-model
+    /// controller, the residual (µm), the position Jacobian's smallest
+    /// singular value (length unit per rad) and the status (ok, unreachable,
+    /// near-singularity, outside-limits). Seeds: readings per row, or None
+    /// for the nominal inverse kinematics from home.
+    #[pyo3(signature = (target, points, seeds=None, tol_um=1.0, singular=10.0))]
     #[allow(clippy::type_complexity)]
     fn compensate(
         &self,
@@ -339,22 +342,24 @@ impl Calibration {
         points: Vec<[f64; 3]>,
         seeds: Option<Vec<Vec<f64>>>,
         tol_um: f64,
-    ) -> R<(Vec<Vec<f64>>, Vec<[f64; 3]>, Vec<f64>)> {
+        singular: f64,
+    ) -> R<(Vec<Vec<f64>>, Vec<[f64; 3]>, Vec<f64>, Vec<f64>, Vec<&'static str>)> {
         let robot = &self.robot;
         let s = robot.length_unit.to_mm();
         let n = robot.joints.len();
         if target.len() != points.len() || seeds.as_ref().is_some_and(|q| q.len() != points.len() || q.iter().any(|r| r.len() != n)) {
             return Err(options_err(format!("compensate: target, points and seeds need one entry per row (seeds {n} values each)")));
         }
-        if !(tol_um.is_finite() && tol_um > 0.0) {
-            return Err(options_err(format!("tol_um {tol_um} must be a positive number")));
+        if !(tol_um.is_finite() && tol_um > 0.0 && singular.is_finite() && singular >= 0.0) {
+            return Err(options_err(format!("tol_um {tol_um} must be positive and singular {singular} not negative")));
         }
         let reg = self.file.registration(robot).ok_or_else(|| {
             py_err(Error::Options("the result holds no nominal registration (identify with a robot that has [[nominal]] rows): compensate needs the base frame".into()))
         })?;
         let model = self.file.model();
+        let nan = f64::NAN;
         lib(py.detach(|| {
-            let (mut qs, mut fs, mut rs) = (vec![], vec![], vec![]);
+            let mut out = (vec![], vec![], vec![], vec![], vec![]);
             for (i, (name, p)) in target.iter().zip(&points).enumerate() {
                 let t =
                     reg.names.iter().position(|x| x == name).ok_or_else(|| {
@@ -371,15 +376,33 @@ impl Calibration {
                     }
                     None => calib::nominal_ik(&reg, t, &goal, &robot.home_q).unwrap_or_else(|| robot.home_q.clone()),
                 };
-                let c = calib::compensate(&model, &reg, name, &goal, &seed, tol_um * 1e-3)?;
-                if c.residual > tol_um * 1e-3 {
-                    return Err(Error::Options(format!("row {i}: unreachable under the calibrated model ({:.3} short)", c.residual / s)));
+                match calib::compensate(&model, &reg, name, &goal, &seed, tol_um * 1e-3).ok() {
+                    Some(mut c) if c.residual <= tol_um * 1e-3 => {
+                        let inside = calib::fit_limits(&mut c.q, &robot.joints, &robot.limits);
+                        let smin = calib::position_sigma_min(&model, name, &c.q).unwrap_or(0.0);
+                        let status = if !inside {
+                            calib::RowStatus::OutsideLimits
+                        } else if smin < singular * s {
+                            calib::RowStatus::NearSingularity
+                        } else {
+                            calib::RowStatus::Ok
+                        };
+                        out.0.push(c.q.iter().zip(&robot.joints).map(|(v, k)| k.value_to_file(*v, s)).collect());
+                        out.1.push([c.filtered.x / s, c.filtered.y / s, c.filtered.z / s]);
+                        out.2.push(c.residual * 1e3);
+                        out.3.push(smin / s);
+                        out.4.push(status.name());
+                    }
+                    c => {
+                        out.0.push(vec![nan; n]);
+                        out.1.push([nan; 3]);
+                        out.2.push(c.map_or(nan, |c| c.residual * 1e3));
+                        out.3.push(nan);
+                        out.4.push(calib::RowStatus::Unreachable.name());
+                    }
                 }
-                qs.push(c.q.iter().zip(&robot.joints).map(|(v, k)| k.value_to_file(*v, s)).collect());
-                fs.push([c.filtered.x / s, c.filtered.y / s, c.filtered.z / s]);
-                rs.push(c.residual * 1e3);
             }
-            Ok((qs, fs, rs))
+            Ok(out)
         }))
     }
 
@@ -452,7 +475,8 @@ fn simulate(
         let sim = axcal::sim::simulate(r, &opts);
         let truth = io::truth_file(&sim)?;
         let robot = io::parse_robot(&io::robot_to_toml(&sim.robot), Path::new("robot.toml"))?;
-        let reread = |ds: &calib::Dataset, name: &str| io::parse_measurements(&io::write_measurements(ds, &sim.robot, ""), Path::new(name), &robot);
+        let reread =
+            |ds: &calib::Dataset, name: &str| io::parse_measurements(&io::write_measurements(ds, &sim.robot, ""), Path::new(name), &robot);
         let data = reread(&sim.dataset, "measurements.csv")?;
         let validation = reread(&sim.validation, "validation.csv")?;
         Ok((robot, data, validation, truth))

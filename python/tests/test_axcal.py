@@ -298,15 +298,20 @@ def test_compensate_equals_the_cli(tmp_path):
     flange = cal.result["nominal_registration"]["targets_flange"]
     qs = [robot.home_q + dq for dq in ([5, -10, 8, 15, -20, 30], [-12, 6, -4, -25, 18, -40])]
     goals = np.array([(dh_fk(robot.nominal, q) @ np.r_[flange["S1"], 1.0])[:3] for q in qs])
-    q, filtered, resid = cal.compensate(["S1", "S1"], goals)
-    assert q.shape == (2, 6) and filtered.shape == (2, 3) and np.all(resid <= 1.0)
+    goals = np.vstack([goals, [[1e5, 0.0, 0.0]]])  # and one far out of reach
+    c = cal.compensate(["S1"] * 3, goals)
+    assert c["q"].shape == (3, 6) and c["filtered"].shape == (3, 3)
+    assert c["status"].tolist()[:2] == ["ok", "ok"] and c["status"][2] == "unreachable" and np.all(np.isnan(c["q"][2]))
+    assert np.all(c["residual_um"][:2] <= 1.0)
     res, tgt = tmp_path / "r.json", tmp_path / "t.csv"
     res.write_text(cal.to_json())
     tgt.write_text("id,target,x,y,z\n" + "".join(f"g{i},S1,{float(g[0])!r},{float(g[1])!r},{float(g[2])!r}\n" for i, g in enumerate(goals)))
     out = cli("compensate", "--robot", str(d / "robot.toml"), "--result", str(res), "--targets", str(tgt)).stdout
     rows = list(csv.DictReader(out.splitlines()))
-    np.testing.assert_allclose(q, [[float(r[f"q{k}"]) for k in range(1, 7)] for r in rows], atol=2e-9)
-    np.testing.assert_allclose(filtered, [[float(r[c]) for c in ("fx", "fy", "fz")] for r in rows], atol=2e-6)
+    assert [r["status"] for r in rows] == c["status"].tolist()
+    np.testing.assert_allclose(c["q"][:2], [[float(r[f"q{k}_deg"]) for k in range(1, 7)] for r in rows[:2]], atol=2e-9)
+    np.testing.assert_allclose(c["filtered"][:2], [[float(r[f"{a}_mm"]) for a in ("fx", "fy", "fz")] for r in rows[:2]], atol=2e-6)
+    np.testing.assert_allclose(c["sigma_min"][:2], [float(r["sigma_min_mm_per_rad"]) for r in rows[:2]], atol=2e-4)
     with pytest.raises(axcal.OptionsError, match="not in the result"):
         cal.compensate(["nope"], goals[:1])
 
