@@ -545,15 +545,21 @@ fn study_run(
     }
     let total = study::shard_trials(&cfg, shard);
     let step = (total / 100).max(1);
+    // Every `step`-th trial and the last are reported, in increasing order:
+    // a report older than one already made is dropped (checked with the GIL
+    // held, so callbacks start in order).
     let reported = AtomicUsize::new(0);
     let failed: Mutex<Option<PyErr>> = Mutex::new(None);
     let report = |done: usize| {
         let Some(cb) = &progress else { return };
-        let last = reported.load(Ordering::Relaxed);
-        if (done < last + step && done != total) || reported.compare_exchange(last, done, Ordering::Relaxed, Ordering::Relaxed).is_err() {
+        if done % step != 0 && done != total {
             return;
         }
         Python::attach(|py| {
+            if done <= reported.load(Ordering::Relaxed) {
+                return;
+            }
+            reported.store(done, Ordering::Relaxed);
             if let Err(e) = cb.call1(py, (done, total)) {
                 failed.lock().expect("lock").get_or_insert(e);
             }
