@@ -434,26 +434,6 @@ fn options_are_validated_and_summary_reports() {
     let _ = DMatrix::<f64>::zeros(1, 1);
 }
 
-/// The rayon option gives the serial run's bits: chunks are summed in a
-/// fixed order whatever the threads (a problem of many chunks).
-#[test]
-fn parallel_equals_serial_bit_for_bit() {
-    let (c, _) = circle(11, 3000, 0.01, 0.02);
-    let run = |parallel: bool| {
-        let (mut p, line, t, ang) = circle_problem(&c, 0.02, Loss::Cauchy(3.0), 0.01);
-        let s = solve(&mut p, &Options { parallel, ..Default::default() }).unwrap();
-        let mut v: Vec<f64> = p.values(line).to_vec();
-        v.extend_from_slice(p.values(t));
-        v.extend(ang.iter().map(|a| p.values(*a)[0]));
-        (v, s.final_cost, s.iterations.len())
-    };
-    let (a, ca, ia) = run(false);
-    let (b, cb, ib) = run(true);
-    assert_eq!(ia, ib);
-    assert_eq!(ca.to_bits(), cb.to_bits());
-    assert!(a.iter().zip(&b).all(|(x, y)| x.to_bits() == y.to_bits()), "parallel differs from serial");
-}
-
 /// argmin's Executor drives the same iterations: identical values and
 /// cost; its iteration limit stops the run with the last iterate kept.
 #[test]

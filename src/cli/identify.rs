@@ -26,10 +26,6 @@ pub struct Args {
     /// Without readings: refuse, instead of warning, when a sweep's home moved.
     #[arg(long)]
     refuse_moved_home: bool,
-    /// Linearise in parallel (rayon); identical results. Applies to fits with
-    /// joint readings; those without use a serial hand-written kernel.
-    #[arg(long)]
-    parallel: bool,
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
@@ -46,10 +42,9 @@ pub fn run(a: Args) -> Result<()> {
     check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
-    let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
+    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     // Off by default: on 2 cores it measured 5-10 % slower at 7,200 points
     // (docs/benchmarks.md); the results are the same bits either way.
-    opts.refine.solver.parallel = a.parallel;
     let cal = identify(&robot, &ds, &opts)?;
     let noise_model = ds.has_noise_model(&robot);
     let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model).map_err(|e| ds.locate(e))?;

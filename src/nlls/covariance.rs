@@ -110,7 +110,7 @@ pub(crate) fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &Covar
         Some((cost, n)) => (*cost, n),
         None => {
             own_normal = p
-                .normal(layout, x, false)
+                .normal(layout, x)
                 .ok_or_else(|| Error::Degenerate("covariance: a residual cannot be evaluated at the solution".into()))?;
             (own_normal.0, &own_normal.1)
         }

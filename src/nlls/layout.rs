@@ -38,7 +38,8 @@ pub(crate) struct Layout {
     pub chunk_e: Vec<std::ops::Range<usize>>,
 }
 
-/// Residual blocks per chunk of the (parallel or serial) linearisation.
+/// Residual blocks per chunk of the linearisation (a chunk owns its
+/// eliminated blocks' storage; sized groups restart their scratch per chunk).
 pub const CHUNK: usize = 256;
 
 impl Layout {

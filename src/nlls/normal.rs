@@ -1,14 +1,12 @@
 //! The normal equations in Schur-ready blocks and how residual blocks are
 //! added to them: Triggs-corrected, whitened rows of any size (the dynamic
 //! path) or of a fixed size `M` (monomorphised, for sized cost functions),
-//! chunk by chunk, serial or in parallel with the same bits
-//! (docs/theory.md §7.3-7.4).
+//! chunk by chunk (docs/theory.md §7.3-7.4).
 
 use super::layout::{Layout, Slot};
 use super::values::ParamId;
 use crate::tol;
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 
 /// Triggs' correction from `[ρ, ρ′, ρ″]` at `s = ‖r‖²`: the residual's
 /// scale, `√ρ′` and `α/s`, for `r̃ = scale·r` and `J̃ = √ρ′ (I − (α/s) r rᵀ) J`
@@ -79,12 +77,8 @@ impl Normal {
     /// Cost and normal equations from `accumulate`, called once per chunk of
     /// `layout` with the chunk's residual blocks (ascending) and the chunk's
     /// sink; None when any chunk returns None. Chunks are summed in chunk
-    /// order: the same bits serial or in parallel.
-    pub(crate) fn assemble(
-        layout: &Layout,
-        parallel: bool,
-        accumulate: impl Fn(&[usize], &mut Sink<'_>) -> Option<f64> + Sync,
-    ) -> Option<(f64, Normal)> {
+    /// order.
+    pub(crate) fn assemble(layout: &Layout, accumulate: impl Fn(&[usize], &mut Sink<'_>) -> Option<f64>) -> Option<(f64, Normal)> {
         let ng = layout.n_global;
         let mut n = Normal::new(layout);
         // Split the eliminated storage into the chunks' contiguous ranges.
@@ -135,11 +129,7 @@ impl Normal {
                 let cost = accumulate(idx, &mut sink)?;
                 Some((cost, std::mem::take(&mut sink.a), std::mem::take(&mut sink.g)))
             };
-            if parallel {
-                layout.chunks.par_iter().zip(sinks.into_par_iter()).map(run).collect()
-            } else {
-                layout.chunks.iter().zip(sinks).map(run).collect()
-            }
+            layout.chunks.iter().zip(sinks).map(run).collect()
         };
         let mut cost = 0.0;
         for r in results {
@@ -203,6 +193,7 @@ impl<'a> Sink<'a> {
     }
 
     /// The gradient entries of a (free) parameter block.
+    #[inline(always)]
     fn grad(&mut self, slot: Slot) -> &mut [f64] {
         match slot {
             Slot::Global { off, t } => &mut self.g[off..off + t],
@@ -218,6 +209,7 @@ impl<'a> Sink<'a> {
     /// index (in the residual's block list) of the global block of a
     /// (global, eliminated) pair; the pair is given as (global, eliminated)
     /// for B_e. None: nothing to add (a constant block).
+    #[inline(always)]
     fn cell(&mut self, i: usize, slot_a: Slot, slot_b: Slot, kg: usize) -> Option<Cell<'_>> {
         let ng = self.layout.n_global;
         match (slot_a, slot_b) {
@@ -272,39 +264,75 @@ impl<'a> Sink<'a> {
 
     /// Adds residual block i of `M` rows: `r` and the Jacobian's columns
     /// `cols`, block k of `params` at `cols[col[k]..col[k + 1]]` (constant
-    /// blocks' columns are skipped). Monomorphised per `M`.
+    /// blocks' columns are skipped). Monomorphised per `M`; the pairs are
+    /// written straight into their cells.
     #[inline(always)]
     pub fn add_sized<const M: usize>(&mut self, i: usize, params: &[ParamId], col: &[usize], cols: &[[f64; M]], r: &[f64; M]) {
         let layout: &'a Layout = self.layout;
+        let ng = layout.n_global;
         let slots = &layout.slots;
         for (ka, qa) in params.iter().enumerate() {
             let slot_a = slots[qa.0];
-            if matches!(slot_a, Slot::Const) {
-                continue;
-            }
             let ca = &cols[col[ka]..col[ka + 1]];
-            for (gv, cv) in self.grad(slot_a).iter_mut().zip(ca) {
-                *gv += dot(cv, r);
-            }
-            for (kb, qb) in params.iter().enumerate().skip(ka) {
-                let slot_b = slots[qb.0];
-                if matches!(slot_b, Slot::Const) {
-                    continue;
-                }
-                let same = ka == kb;
-                let cb = &cols[col[kb]..col[kb + 1]];
-                let (ca, cb, sa, sb, kg) = match (slot_a, slot_b) {
-                    (Slot::Elim { .. }, Slot::Global { .. }) => (cb, ca, slot_b, slot_a, kb),
-                    _ => (ca, cb, slot_a, slot_b, ka),
-                };
-                let Some((dst, stride, r0, c0)) = self.cell(i, sa, sb, kg) else { continue };
-                for (ia, va) in ca.iter().enumerate() {
-                    let from = if same { ia } else { 0 };
-                    let row = &mut dst[(r0 + ia) * stride + c0 + from..(r0 + ia) * stride + c0 + cb.len()];
-                    for (d, vb) in row.iter_mut().zip(&cb[from..]) {
-                        *d += dot(va, vb);
+            match slot_a {
+                Slot::Const => continue,
+                Slot::Global { off: oa, .. } => {
+                    for (gv, cv) in self.g[oa..oa + ca.len()].iter_mut().zip(ca) {
+                        *gv += dot(cv, r);
+                    }
+                    // this block's own upper triangle, then the blocks after it
+                    for (ia, va) in ca.iter().enumerate() {
+                        let row = &mut self.a[(oa + ia) * ng + oa + ia..(oa + ia) * ng + oa + ca.len()];
+                        for (d, vb) in row.iter_mut().zip(&ca[ia..]) {
+                            *d += dot(va, vb);
+                        }
+                    }
+                    for (kb, qb) in params.iter().enumerate().skip(ka + 1) {
+                        let cb = &cols[col[kb]..col[kb + 1]];
+                        match slots[qb.0] {
+                            Slot::Global { off: ob, .. } => {
+                                for (ia, va) in ca.iter().enumerate() {
+                                    let row = &mut self.a[(oa + ia) * ng + ob..(oa + ia) * ng + ob + cb.len()];
+                                    for (d, vb) in row.iter_mut().zip(cb) {
+                                        *d += dot(va, vb);
+                                    }
+                                }
+                            }
+                            Slot::Elim { e, t } => self.add_b(i, e, t, ka, ca, cb),
+                            Slot::Const => {}
+                        }
                     }
                 }
+                Slot::Elim { e, t } => {
+                    let o = self.ge_off[e] - self.ge0;
+                    for (gv, cv) in self.ge[o..o + t].iter_mut().zip(ca) {
+                        *gv += dot(cv, r);
+                    }
+                    let o = self.c_off[e] - self.c0;
+                    for (ia, va) in ca.iter().enumerate() {
+                        for (ib, vb) in ca.iter().enumerate().skip(ia) {
+                            self.c[o + ia * t + ib] += dot(va, vb);
+                        }
+                    }
+                    for (kb, qb) in params.iter().enumerate().skip(ka + 1) {
+                        if let Slot::Global { .. } = slots[qb.0] {
+                            let cb = &cols[col[kb]..col[kb + 1]];
+                            self.add_b(i, e, t, kb, cb, ca);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// `B_e += J_gᵀ J_e` for the global block at index `kg` of residual i's
+    /// list (columns `cg`) and eliminated block e (t columns `ce`).
+    #[inline(always)]
+    fn add_b<const M: usize>(&mut self, i: usize, e: usize, t: usize, kg: usize, cg: &[[f64; M]], ce: &[[f64; M]]) {
+        let o = self.b_off[e] - self.b0 + self.layout.brow(i)[kg] * t;
+        for (ia, va) in cg.iter().enumerate() {
+            for (d, vb) in self.b[o + ia * t..o + ia * t + t].iter_mut().zip(ce) {
+                *d += dot(va, vb);
             }
         }
     }

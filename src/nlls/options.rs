@@ -35,10 +35,6 @@ pub struct Options {
     /// A step is accepted when actual/predicted decrease exceeds this.
     pub min_relative_decrease: f64,
     pub linear_solver: LinearSolver,
-    /// Linearise residual blocks in parallel (rayon). The blocks are summed
-    /// in a fixed chunk order either way, so results are bit-identical to
-    /// the serial run; worth it from a few thousand residual blocks.
-    pub parallel: bool,
     /// Always end linearised at the solution (a covariance follows and can
     /// use it). Otherwise a kernel-linearised run may take its converging
     /// last step on the cost alone.
@@ -58,7 +54,6 @@ impl Default for Options {
             max_diagonal: crate::tol::MU_MAX,
             min_relative_decrease: 1e-3,
             linear_solver: LinearSolver::Schur,
-            parallel: false,
             linearise_at_solution: false,
         }
     }

@@ -10,7 +10,6 @@ use super::sized::{SizedCostFunction, SizedGroup};
 use super::values::{ParamBlock, ParamId, ResidualId, Values};
 use super::{Loss, Manifold};
 use crate::error::Result;
-use rayon::prelude::*;
 
 /// A robust non-linear least-squares problem, `min ½ Σ ρ_i(‖W_i r_i(x)‖²)`.
 #[derive(Default)]
@@ -162,19 +161,17 @@ impl Problem {
 
     /// Cost and normal equations at `x`, A and every C symmetric (None when
     /// a residual cannot be evaluated).
-    pub(crate) fn normal(&self, layout: &Layout, x: &Values, parallel: bool) -> Option<(f64, Normal)> {
-        Normal::assemble(layout, parallel, |idx, sink| {
+    pub(crate) fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)> {
+        Normal::assemble(layout, |idx, sink| {
             self.by_group(idx, |g, part, base| g.accumulate(&self.params, x, part, base, sink)).map(|c| c.into_iter().sum())
         })
     }
 
     /// Cost at `x` without Jacobians: the same sum, in the same order, as
     /// [`Problem::normal`]'s.
-    pub(crate) fn cost_at(&self, layout: &Layout, x: &Values, parallel: bool) -> Option<f64> {
+    pub(crate) fn cost_at(&self, layout: &Layout, x: &Values) -> Option<f64> {
         let chunk = |idx: &Vec<usize>| self.by_group(idx, |g, part, base| g.cost(x, part, base)).map(|c| c.into_iter().sum::<f64>());
-        let parts: Vec<Option<f64>> =
-            if parallel { layout.chunks.par_iter().map(chunk).collect() } else { layout.chunks.iter().map(chunk).collect() };
-        parts.into_iter().sum()
+        layout.chunks.iter().map(chunk).sum()
     }
 
     /// Every residual block at `x`, in order: `f(i, r̃, [(k, J̃_k)])` with the

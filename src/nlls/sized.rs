@@ -193,8 +193,10 @@ impl<const M: usize, T: SizedCostFunction<M>> SizedGroup<M, T> {
             Some(cols) => {
                 cols.iter_mut().for_each(|c| *c = [0.0; M]);
                 let ok = self.costs[l].evaluate(&blocks, scratch, &mut r, Some(&mut *cols));
-                for c in cols.iter_mut() {
-                    self.whiten(l, c);
+                match self.whitening[l] {
+                    SizedWhitening::None => {}
+                    SizedWhitening::Scale(s) => cols.iter_mut().for_each(|c| c.iter_mut().for_each(|v| *v *= s)),
+                    SizedWhitening::Mat(_) => cols.iter_mut().for_each(|c| self.whiten(l, c)),
                 }
                 ok
             }

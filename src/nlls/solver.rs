@@ -151,7 +151,7 @@ impl LmRun {
         };
         let damper = Damper::new(opts.initial_trust_radius);
         let x_new = x.clone();
-        let Some((cost, normal)) = problem.normal(&layout, &x, opts.parallel) else {
+        let Some((cost, normal)) = problem.normal(&layout, &x) else {
             summary.termination = Termination::NumericalFailure("a residual could not be evaluated at the initial point".into());
             let normal = Normal::new(&layout);
             return Ok(LmRun {
@@ -292,11 +292,11 @@ impl LmRun {
         self.summary.residual_evaluations += 1;
         let likely_last = !opts.linearise_at_solution && model >= 0.0 && model <= opts.function_tolerance * self.cost;
         if likely_last {
-            let cost = problem.cost_at(&self.layout, &self.x_new, opts.parallel);
+            let cost = problem.cost_at(&self.layout, &self.x_new);
             return Trial { cost, linearised: None, likely_last };
         }
         self.summary.jacobian_evaluations += 1;
-        let lin = problem.normal(&self.layout, &self.x_new, opts.parallel);
+        let lin = problem.normal(&self.layout, &self.x_new);
         Trial { cost: lin.as_ref().map(|(c, _)| *c), linearised: Some(lin), likely_last }
     }
 
@@ -316,7 +316,7 @@ impl LmRun {
         }
         let lin = trial.linearised.unwrap_or_else(|| {
             self.summary.jacobian_evaluations += 1;
-            problem.normal(&self.layout, &self.x, opts.parallel)
+            problem.normal(&self.layout, &self.x)
         });
         let Some((_, normal)) = lin else {
             self.stop(Termination::NumericalFailure("a Jacobian could not be evaluated".into()));

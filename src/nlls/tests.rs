@@ -143,7 +143,7 @@ fn schur_complement_matches_dense_reduction() {
         for seed in 0..4 {
             let (p, res, sizes) = random_problem(seed, sized, Loss::Trivial);
             let layout = p.layout(true).unwrap();
-            let (_, n) = p.normal(&layout, &p.values, false).unwrap();
+            let (_, n) = p.normal(&layout, &p.values).unwrap();
             let (mu, lo, hi) = (0.3, 1e-6, 1e32);
             let red = eliminate(&n, &layout, Damping::Lm { mu, min_diagonal: lo, max_diagonal: hi }).unwrap();
             // the reference: dense, global columns first (blocks 0 and 1: 6 columns)
@@ -207,7 +207,7 @@ fn triggs_corrected_normal_matrix_for_every_loss() {
                     p.set_values(ParamId(k), &v);
                 }
                 let layout = p.layout(false).unwrap();
-                let (cost, n) = p.normal(&layout, &p.values, false).unwrap();
+                let (cost, n) = p.normal(&layout, &p.values).unwrap();
                 let (j, r) = dense_j(&p, &res, &sizes);
                 let nn = j.ncols();
                 let (mut h, mut g, mut c_ref) = (DMatrix::zeros(nn, nn), DVector::zeros(nn), 0.0);
