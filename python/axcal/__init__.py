@@ -539,7 +539,6 @@ def identify(
     *,
     parallel_deg: Optional[float] = None,
     refuse_moved_home: bool = False,
-    parallel: bool = False,
 ) -> Calibration:
     """Identifies the robot's axes and targets (as ``axcal identify``).
 
@@ -550,7 +549,7 @@ def identify(
     """
     r = _robot(robot)
     d = data if isinstance(data, Dataset) else Dataset.from_csv(data, r)
-    native = _axcal.identify(r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home, parallel)
+    native = _axcal.identify(r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home)
     return _bind(Calibration(native), r)
 
 

@@ -415,7 +415,7 @@ impl Calibration {
 /// `identify`: as `axcal identify`, in memory.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (robot, data, method="chain", terms="none", parallel_deg=None, refuse_moved_home=false, parallel=false))]
+#[pyo3(signature = (robot, data, method="chain", terms="none", parallel_deg=None, refuse_moved_home=false))]
 fn identify(
     py: Python<'_>,
     robot: &Robot,
@@ -424,7 +424,6 @@ fn identify(
     terms: &str,
     parallel_deg: Option<f64>,
     refuse_moved_home: bool,
-    parallel: bool,
 ) -> R<Calibration> {
     let method = Method::parse(method).ok_or_else(|| options_err(format!("--method '{method}': use closed-form, circle or chain")))?;
     if terms != "none" {
@@ -434,8 +433,7 @@ fn identify(
     let r = &robot.inner;
     let ds = &data.inner;
     let file = lib(py.detach(|| {
-        let mut opts = IdentifyOptions { method, parallel_deg, refuse_moved_home, ..Default::default() };
-        opts.refine.solver.parallel = parallel;
+        let opts = IdentifyOptions { method, parallel_deg, refuse_moved_home, ..Default::default() };
         let cal = calib::identify(r, ds, &opts)?;
         io::result_file(&cal, r.length_unit, parallel_deg, ds.has_noise_model(r))
     }))?;
