@@ -86,7 +86,6 @@ def identify(
     terms: str = "none",
     parallel_deg: Optional[float] = None,
     refuse_moved_home: bool = False,
-    parallel: bool = False,
 ) -> Calibration: ...
 def simulate(
     robot: Robot,

@@ -12,7 +12,6 @@ use axcal::sim::study::{self, Partials};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// Raises the library's error as the Python exception of its kind
@@ -543,10 +542,11 @@ fn study_run(
     }
     let total = study::shard_trials(&cfg, shard);
     let step = (total / 100).max(1);
-    // Every `step`-th trial and the last are reported, in increasing order:
-    // a report older than one already made is dropped (checked with the GIL
-    // held, so callbacks start in order).
-    let reported = AtomicUsize::new(0);
+    // Every `step`-th trial is reported, in increasing order: one report at
+    // a time (a callback may let the GIL go; a report that finds another in
+    // progress is dropped rather than waited for), older ones dropped; the
+    // last, (total, total), is made after the run if it was not.
+    let reported: Mutex<usize> = Mutex::new(0);
     let failed: Mutex<Option<PyErr>> = Mutex::new(None);
     let report = |done: usize| {
         let Some(cb) = &progress else { return };
@@ -554,10 +554,11 @@ fn study_run(
             return;
         }
         Python::attach(|py| {
-            if done <= reported.load(Ordering::Relaxed) {
+            let Ok(mut last) = reported.try_lock() else { return };
+            if done <= *last {
                 return;
             }
-            reported.store(done, Ordering::Relaxed);
+            *last = done;
             if let Err(e) = cb.call1(py, (done, total)) {
                 failed.lock().expect("lock").get_or_insert(e);
             }
@@ -574,7 +575,13 @@ fn study_run(
     if let Some(e) = failed.into_inner().expect("lock") {
         return Err(e);
     }
-    lib(parts).map(|inner| StudyPart { inner })
+    let parts = lib(parts)?;
+    if let Some(cb) = &progress {
+        if *reported.lock().expect("lock") < total {
+            cb.call1(py, (total, total))?;
+        }
+    }
+    Ok(StudyPart { inner: parts })
 }
 
 /// Merges the partials of one study into its table: (study.csv, study.md),
