@@ -75,12 +75,66 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         Method::Circle => identify_circle(robot, ds, opts),
         Method::Chain => identify_chain(robot, ds, opts),
     }
-    .map(|mut cal| {
+    .and_then(|mut cal| {
         if opts.full_outputs {
             attach_registration(robot, ds, &mut cal);
         }
-        cal
+        noise_check(robot, ds, &mut cal)?;
+        Ok(cal)
     })
+}
+
+/// Residuals beyond this factor times the noise model, after every stage,
+/// are refused. Real robots' non-geometric errors reach 10²: the cable-driven
+/// Barrett WAM (fixtures/jacobi-wam) fits to 148× its tracker model, and
+/// is kept with a warning. Four orders of magnitude (10⁸ in the weights) is
+/// no robot: a unit mistake in `sigma` or `[tracker]` (µm given as mm), or
+/// data of something else; the quoted σ's and the 5σ outlier test rest on
+/// the noise model, so no number of such a fit can be trusted.
+pub const MAX_NOISE_FACTOR: f64 = 1e4;
+
+/// Beyond this factor a fit is kept with a warning (the chain scales its
+/// uncertainties by σ̂; non-geometric errors typically give 2-10×).
+pub const WARN_NOISE_FACTOR: f64 = 3.0;
+
+/// The residuals of the final fit against the data's noise model (row σ or
+/// tracker model), for every method: RMS over the kept points of the
+/// whitened distance, per coordinate. None without a noise model or residuals.
+pub fn noise_factor(robot: &Robot, ds: &Dataset, cal: &Calibration) -> Option<f64> {
+    if !ds.has_noise_model(robot) || cal.residuals.points.is_empty() {
+        return None;
+    }
+    let (mut sum, mut n) = (0.0, 0usize);
+    for &(pi, t, e, rejected) in &cal.residuals.points {
+        let Some(pt) = ds.poses.get(pi).and_then(|p| p.points.get(t)).copied().flatten() else { continue };
+        if rejected {
+            continue;
+        }
+        let var = match (pt.sigma, robot.tracker) {
+            (Some(s), _) => s * s,
+            (None, Some(tr)) => tr.covariance(&pt.pos).trace() / 3.0,
+            (None, None) => continue,
+        };
+        sum += e.norm_squared() / (3.0 * var);
+        n += 1;
+    }
+    (n > 0).then(|| (sum / n as f64).sqrt())
+}
+
+fn noise_check(robot: &Robot, ds: &Dataset, cal: &mut Calibration) -> Result<()> {
+    let Some(f) = noise_factor(robot, ds, cal) else { return Ok(()) };
+    if !f.is_finite() || f > MAX_NOISE_FACTOR {
+        return Err(crate::Error::Degenerate(format!(
+            "after every stage the residuals (RMS {:.4} mm) are {}x the noise model (row sigma or [tracker]): beyond {}x the noise model is wrong (a unit mistake?) or the data do not follow the robot's geometry; fix or remove the noise model",
+            cal.residuals.rms,
+            crate::limits::show((f * 10.0).round() / 10.0),
+            crate::limits::show(MAX_NOISE_FACTOR)
+        )));
+    }
+    if f > WARN_NOISE_FACTOR && !cal.warnings.iter().any(|w| w.contains("x the noise model")) {
+        cal.warnings.push(format!("the residuals are {f:.1}x the noise model: the geometric model does not explain these data to the noise model's accuracy (non-geometric errors, a wrong noise model, or a setup that moved)"));
+    }
+    Ok(())
 }
 
 /// Registers the nominal model (when the robot file has one) on the

@@ -49,7 +49,19 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             Ok(true) => break,
         }
     }
-    let hline = header.position().map_or(1, |p| p.line() as usize);
+    // csv places the header at the start of the comment lines before it:
+    // its real line is the first one from there that is no comment or blank.
+    let hline = {
+        let mut off = header.position().map_or(0, |p| p.byte() as usize).min(text.len());
+        while let Some(l) = text[off..].split_inclusive('\n').next() {
+            let t = l.trim();
+            if !(t.starts_with('#') || t.is_empty()) || off + l.len() >= text.len() {
+                break;
+            }
+            off += l.len();
+        }
+        super::text::line_of_offset(text, off)
+    };
     let mut col: HashMap<String, usize> = HashMap::new();
     for (i, name) in header.iter().map(str::trim).enumerate() {
         let key = name.to_ascii_lowercase();

@@ -1,0 +1,343 @@
+//! Regression tests for issue #11: every numbered defect, run through the
+//! real binary on the shipped fixtures or files derived from them.
+
+mod common;
+use common::{axcal, fixture};
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("axcal-rel-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = axcal(args);
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+/// Exit 2 with exactly one stderr line that begins with `prefix` and contains `needle`.
+fn refused(args: &[&str], prefix: &str, needle: &str) {
+    let (code, _, err) = run(args);
+    assert_eq!(code, 2, "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.starts_with(prefix), "starts with {prefix}: {err}");
+    assert!(err.contains(needle), "says '{needle}': {err}");
+}
+
+/// Every row's measurement text with a `sigma` column of `sigma`.
+fn with_sigma(meas: &str, sigma: &str) -> String {
+    let mut out = String::new();
+    for (i, l) in meas.lines().enumerate() {
+        if l.starts_with('#') {
+            out.push_str(l);
+        } else if i <= 1 && l.starts_with("pose") {
+            out.push_str(&format!("{l},sigma"));
+        } else {
+            out.push_str(&format!("{l},{sigma}"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn identify(robot: &str, meas: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
+    let mut a = vec!["identify", "--robot", robot, "--measurements", meas.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"];
+    a.extend_from_slice(extra);
+    run(&a)
+}
+
+/// #1: a tiny σ (1e-308 per row, 1e-320 in [tracker]) hung LM: now refused
+/// at the row, and a σ at the floor finishes (refused: residuals 10⁷× it).
+#[test]
+fn tiny_sigma_is_refused_not_a_hang() {
+    let d = tmp("sigma");
+    let robot = fixture("example-readings/robot.toml");
+    let text = std::fs::read_to_string(fixture("example-readings/measurements.csv")).unwrap();
+    let m = d.join("m.csv");
+    std::fs::write(&m, with_sigma(&text, "1e-308")).unwrap();
+    let t0 = std::time::Instant::now();
+    let (code, _, err) = identify(&robot, &m, &d.join("o.json"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("m.csv:3:") && err.contains("sigma") && err.contains("1e-308"), "{err}");
+    std::fs::write(&m, with_sigma(&text, "1e-9")).unwrap();
+    let (code, _, err) = identify(&robot, &m, &d.join("o.json"), &[]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("x the noise model") && err.starts_with(m.to_str().unwrap()), "{err}");
+    assert!(t0.elapsed().as_secs() < 20, "no hang");
+    let r = d.join("r.toml");
+    std::fs::write(&r, "joints = [\"R\"]\n[tracker]\nsigma_range = 1e-320\nsigma_angle_urad = 2\n").unwrap();
+    refused(
+        &["identify", "--robot", r.to_str().unwrap(), "--measurements", &m.to_string_lossy(), "--out", "x.json"],
+        &format!("{}:3:", r.display()),
+        "sigma_range",
+    );
+}
+
+/// #2: coincident targets (simulate --target-distance 0), with and without
+/// readings, chain and circle: named, never a small σ on a reversed axis.
+#[test]
+fn coincident_targets_are_named() {
+    for readings in [false, true] {
+        let d = tmp(&format!("coinc-{readings}"));
+        let mut a = vec![
+            "simulate",
+            "--preset",
+            "industrial6",
+            "--out-dir",
+            d.to_str().unwrap(),
+            "--targets",
+            "3",
+            "--target-distance",
+            "0",
+            "--noise",
+            "0.02",
+        ];
+        if readings {
+            a.push("--readings");
+        }
+        assert_eq!(run(&a).0, 0);
+        for method in ["chain", "circle"] {
+            let m = d.join("measurements.csv");
+            let (code, _, err) = identify(&d.join("robot.toml").to_string_lossy(), &m, &d.join("o.json"), &["--method", method]);
+            assert_eq!(code, 2, "{err}");
+            assert!(err.starts_with(&format!("{}:", m.display())) && err.contains("apart") && err.contains("'S1'"), "{err}");
+        }
+    }
+}
+
+/// #3 and #8: non-finite and out-of-range numbers in files and options.
+#[test]
+fn extreme_numbers_are_refused_where_they_enter() {
+    let d = tmp("extreme");
+    let robot = fixture("example/robot.toml");
+    let text = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
+    let m = d.join("m.csv");
+    let big = text.replacen("1047.075032086", "1e100", 1);
+    std::fs::write(&m, big).unwrap();
+    refused(
+        &["identify", "--robot", &robot, "--measurements", m.to_str().unwrap(), "--out", "x.json"],
+        &format!("{}:3:", m.display()),
+        "1e100",
+    );
+    let r = d.join("r.toml");
+    let rt = std::fs::read_to_string(&robot).unwrap();
+    std::fs::write(&r, rt.replacen("d = 445", "d = 1e300", 1)).unwrap();
+    refused(
+        &["identify", "--robot", r.to_str().unwrap(), "--measurements", &fixture("example/measurements.csv"), "--out", "x.json"],
+        &format!("{}:6:", r.display()),
+        "d is 1e300",
+    );
+    std::fs::write(&r, format!("{rt}\n[[coupling]]\njoint = 3\nwith = 2\nfactor = 1e308\n")).unwrap();
+    refused(
+        &["identify", "--robot", r.to_str().unwrap(), "--measurements", &fixture("example/measurements.csv"), "--out", "x.json"],
+        &format!("{}:", r.display()),
+        "factor",
+    );
+    for (opt, v) in [
+        ("--noise", "nan"),
+        ("--noise", "inf"),
+        ("--target-distance", "nan"),
+        ("--range-deg", "inf"),
+        ("--range-deg", "0"),
+        ("--tracker-range", "nan"),
+    ] {
+        let mut a = vec!["simulate", "--preset", "scara", "--out-dir", d.to_str().unwrap(), opt, v];
+        if opt == "--tracker-range" {
+            a.extend(["--tracker-angle-urad", "2"]);
+        }
+        let (code, _, err) = run(&a);
+        assert_eq!(code, 2, "{opt} {v}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
+    for v in ["90", "NaN", "0", "-1"] {
+        let (code, _, err) = run(&["convert", "--from", &fixture("example/truth.json"), "--to", "dh", "--parallel-deg", v]);
+        assert_eq!(code, 2, "--parallel-deg {v}: {err}");
+        let (code, _, err) = identify(&robot, Path::new(&fixture("example/measurements.csv")), &d.join("o.json"), &["--parallel-deg", v]);
+        assert_eq!(code, 2, "{err}");
+    }
+    // a result's axis point of 1e308
+    let res = d.join("r.json");
+    let t = std::fs::read_to_string(fixture("example/truth.json")).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&t).unwrap();
+    v["axes"][1]["point"][0] = serde_json::json!(1e308);
+    std::fs::write(&res, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    refused(&["convert", "--from", res.to_str().unwrap(), "--to", "dh", "--format", "csv"], &format!("{}:", res.display()), "axis 2 point");
+    // a result length unit other than m/mm
+    std::fs::write(&res, t.replacen("\"length_unit\": \"mm\"", "\"length_unit\": \"cm\"", 1)).unwrap();
+    refused(&["convert", "--from", res.to_str().unwrap(), "--to", "dh"], &format!("{}:", res.display()), "length_unit 'cm'");
+}
+
+/// #4: a robot file whose joint count differs from the result's, at every
+/// entry point that reads both; convert on perpendicular axes at 89.9°.
+#[test]
+fn robot_result_mismatch_is_refused() {
+    let d = tmp("mismatch");
+    let r = d.join("r.toml");
+    std::fs::write(&r, "joints = [\"R\", \"R\", \"R\"]\n[[nominal]]\ntheta = 0\nd = 1\na = 0\nalpha = 90\n[[nominal]]\ntheta = 0\nd = 0\na = 1\nalpha = 0\n[[nominal]]\ntheta = 0\nd = 0\na = 1\nalpha = 0\n").unwrap();
+    let res = fixture("example-readings/truth.json");
+    let rs = r.to_str().unwrap();
+    refused(
+        &["verify", "--robot", rs, "--result", &res, "--measurements", &fixture("example-readings/validation.csv")],
+        rs,
+        "3 joints but the result",
+    );
+    let t = d.join("t.csv");
+    std::fs::write(&t, "id,target,x,y,z\na,S1,1,2,3\n").unwrap();
+    refused(&["compensate", "--robot", rs, "--result", &res, "--targets", t.to_str().unwrap()], rs, "3 joints but the result");
+    refused(&["convert", "--from", &res, "--to", "urdf", "--robot", rs], rs, "3 joints but the result");
+    let (code, out, err) = run(&["convert", "--from", &res, "--to", "dh", "--parallel-deg", "89.9"]);
+    assert!(code == 0 || code == 2, "{err}");
+    assert!(!out.contains("NaN") && !out.contains("inf"), "{out}");
+}
+
+/// #5: bounded memory: a file beyond the limit fails at once, naming it; a
+/// line longer than the limit names its line.
+#[test]
+fn oversized_inputs_fail_fast() {
+    let d = tmp("big");
+    let r = d.join("r.toml");
+    let f = std::fs::File::create(&r).unwrap();
+    f.set_len(axcal::io::MAX_TOML_BYTES + 1).unwrap(); // sparse: no disk
+    let t0 = std::time::Instant::now();
+    refused(
+        &["identify", "--robot", r.to_str().unwrap(), "--measurements", "m.csv", "--out", "x.json"],
+        r.to_str().unwrap(),
+        "larger than",
+    );
+    assert!(t0.elapsed().as_secs_f64() < 5.0);
+    let m = d.join("m.csv");
+    std::fs::write(&m, format!("pose,joint,target,x,y,z\n{}\n", "x".repeat(axcal::io::MAX_LINE_BYTES + 1))).unwrap();
+    refused(
+        &["identify", "--robot", &fixture("example/robot.toml"), "--measurements", m.to_str().unwrap(), "--out", "x.json"],
+        &format!("{}:2:", m.display()),
+        "longer than",
+    );
+    refused(
+        &["identify", "--robot", &d.join("absent.toml").to_string_lossy(), "--measurements", "m.csv", "--out", "x.json"],
+        &d.join("absent.toml").to_string_lossy(),
+        "no such file",
+    );
+}
+
+/// #6: --out must be a regular file or absent; never an input.
+#[test]
+fn out_paths_are_checked() {
+    let d = tmp("out");
+    let from = fixture("example/truth.json");
+    let conv = |out: &Path| run(&["convert", "--from", &from, "--to", "dh", "--out", out.to_str().unwrap()]);
+    let dir = d.join("sub");
+    std::fs::create_dir(&dir).unwrap();
+    assert_eq!(conv(&dir).0, 2);
+    assert_eq!(conv(Path::new(&format!("{}/", d.join("new").display()))).0, 2);
+    let target = d.join("target.md");
+    std::fs::write(&target, "keep").unwrap();
+    #[cfg(unix)]
+    {
+        let link = d.join("link.md");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        assert_eq!(conv(&link).0, 2);
+        assert!(std::fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        let fifo = d.join("fifo");
+        assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+        assert_eq!(conv(&fifo).0, 2);
+    }
+    let ro = d.join("ro.md");
+    std::fs::write(&ro, "keep").unwrap();
+    let mut p = std::fs::metadata(&ro).unwrap().permissions();
+    p.set_readonly(true);
+    std::fs::set_permissions(&ro, p).unwrap();
+    assert_eq!(conv(&ro).0, 2);
+    assert_eq!(std::fs::read_to_string(&ro).unwrap(), "keep");
+    assert_eq!(conv(&d.join("ok.md")).0, 0);
+    // report --result rep/report.html --out rep: its own input
+    let rep = d.join("rep");
+    std::fs::create_dir(&rep).unwrap();
+    std::fs::copy(&from, rep.join("report.html")).unwrap();
+    let before = std::fs::read(rep.join("report.html")).unwrap();
+    let (code, _, err) = run(&["report", "--result", &rep.join("report.html").to_string_lossy(), "--out", rep.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("is an input file"), "{err}");
+    assert_eq!(std::fs::read(rep.join("report.html")).unwrap(), before);
+    // `-`: result to standard output, nothing else on it
+    let (code, out, err) =
+        run(&["identify", "--robot", &fixture("example/robot.toml"), "--measurements", &fixture("example/measurements.csv"), "--out", "-"]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("stdout is the result JSON");
+    assert_eq!(v["axes"].as_array().unwrap().len(), 6);
+}
+
+/// Measurements from standard input (`-`).
+#[test]
+fn measurements_from_stdin() {
+    use std::io::Write;
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_axcal"))
+        .args(["identify", "--robot", &fixture("example/robot.toml"), "--measurements", "-", "--out", "-", "--quiet"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    c.stdin.take().unwrap().write_all(&std::fs::read(fixture("example/measurements.csv")).unwrap()).unwrap();
+    let o = c.wait_with_output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["method"], "chain");
+}
+
+/// #7: messages carry FILE:LINE, one line, fields cut; a header after a
+/// leading comment is reported at its real line.
+#[test]
+fn messages_are_one_located_line() {
+    let d = tmp("msg");
+    let robot = fixture("example/robot.toml");
+    let m = d.join("m.csv");
+    let r = robot.as_str();
+    let ms = m.to_str().unwrap();
+    // a quoted field with a newline, and a 1,000,000-character field
+    std::fs::write(&m, "pose,joint,target,x,y,z\na0,1,S1,\"1\n2\",0,0\n").unwrap();
+    refused(&["identify", "--robot", r, "--measurements", ms, "--out", "x.json"], &format!("{ms}:2:"), "column 'x'");
+    std::fs::write(&m, format!("pose,joint,target,x,y,z\na0,1,S1,{},0,0\n", "7".repeat(60_000))).unwrap();
+    let (code, _, err) = run(&["identify", "--robot", r, "--measurements", ms, "--out", "x.json"]);
+    assert_eq!(code, 2);
+    assert!(err.len() < 600, "cut: {} bytes", err.len());
+    // the header after a comment line, and a missing column there
+    std::fs::write(&m, "# exported\npose,joint,target,x,y\na0,1,S1,1,2\n").unwrap();
+    refused(&["identify", "--robot", r, "--measurements", ms, "--out", "x.json"], &format!("{ms}:2:"), "missing column 'z'");
+    // dataset rules with their lines: a joint without a sweep (header line), a still sweep
+    let text = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
+    let no6: String = text.lines().filter(|l| !l.starts_with("j6")).map(|l| format!("{l}\n")).collect();
+    std::fs::write(&m, no6).unwrap();
+    refused(&["identify", "--robot", r, "--measurements", ms, "--out", "x.json"], &format!("{ms}:2:"), "joint 6 has no sweep");
+    // compensate: a column named twice
+    let t = d.join("t.csv");
+    std::fs::write(&t, "id,target,x,y,z,x\na,S1,1,2,3,4\n").unwrap();
+    let res = fixture("example-readings/truth.json");
+    refused(
+        &["compensate", "--robot", &fixture("example-readings/robot.toml"), "--result", &res, "--targets", t.to_str().unwrap()],
+        &format!("{}:1:", t.display()),
+        "appears twice",
+    );
+}
+
+/// #8: verify predicts free poses (joint 0, readings) without [[nominal]].
+#[test]
+fn verify_accepts_free_poses_without_nominal() {
+    let d = tmp("free");
+    let rt = std::fs::read_to_string(fixture("example-readings/robot.toml")).unwrap();
+    let cut = rt.find("[[nominal]]").unwrap_or(rt.len());
+    let r = d.join("r.toml");
+    std::fs::write(&r, &rt[..cut]).unwrap();
+    let (code, out, err) = run(&[
+        "verify",
+        "--robot",
+        r.to_str().unwrap(),
+        "--result",
+        &fixture("example-readings/truth.json"),
+        "--measurements",
+        &fixture("example-readings/validation.csv"),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("after"), "{out}");
+}
