@@ -336,3 +336,54 @@ fn report_renders_in_headless_chromium() {
     assert!(png.len() > 60_000, "screenshot looks blank: {} bytes", png.len());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn nominal_vs_calibrated_in_the_base_frame() {
+    let d = tmp("nominal");
+    let (r, rb, out) = (d.join("r.json"), d.join("rb.json"), d.join("report"));
+    let robot = fixture("example/robot.toml");
+    assert!(identify_example(&r, &["--quiet"]).status.success());
+    let o = axcal(&[
+        "convert",
+        "--from",
+        r.to_str().unwrap(),
+        "--to",
+        "json",
+        "--frame",
+        "base",
+        "--robot",
+        &robot,
+        "--out",
+        rb.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(axcal(&["report", "--result", rb.to_str().unwrap(), "--robot", &robot, "--out", out.to_str().unwrap()]).status.success());
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let j = json(&rb);
+    let rows = table(&html, "nominal");
+    let nominal: toml::Value = toml::from_str(&std::fs::read_to_string(&robot).unwrap()).unwrap();
+    let mut checked = 0;
+    for row in rows.iter().filter(|r| r[0] != "mounting") {
+        let i: usize = row[0].parse::<usize>().unwrap() - 1;
+        let key = match row[1].as_str() {
+            "θ" => "theta",
+            "α" => "alpha",
+            k => k,
+        };
+        if key == "β" {
+            continue;
+        }
+        let cal = j["base_frame"]["dh"][i][key].as_f64().unwrap();
+        let nom = nominal["nominal"][i][key].as_float().or_else(|| nominal["nominal"][i][key].as_integer().map(|v| v as f64)).unwrap();
+        same(&row[3], nom, "nominal");
+        same(&row[4], cal, "calibrated");
+        let diff = if key == "theta" || key == "alpha" { (cal - nom + 180.0).rem_euclid(360.0) - 180.0 } else { cal - nom };
+        same(&row[5], diff, "difference");
+        if let Some(sd) = j["base_frame"]["dh"][i]["std"][key].as_f64() {
+            same(&row[6], sd, "1σ");
+        }
+        checked += 1;
+    }
+    assert_eq!(checked, 24, "θ, d, a, α of six rows");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -54,15 +54,22 @@ pub fn run(a: Args) -> Result<()> {
         }
         None => None,
     };
-    let robot_name = match &a.robot {
+    let (robot_name, nominal) = match &a.robot {
         Some(p) => {
             let robot = read_robot(p)?;
             inputs.push(("robot file".into(), p.display().to_string(), sha256_hex(read_text(p)?.as_bytes())));
-            Some(robot.name)
+            if robot.joints.len() != r.axes.len() {
+                return Err(Error::input(
+                    p,
+                    None,
+                    format!("the robot file has {} joints, the result {} axes", robot.joints.len(), r.axes.len()),
+                ));
+            }
+            (Some(robot.name), robot.nominal)
         }
-        None => None,
+        None => (None, None),
     };
-    let opts = ReportOptions { tolerance: a.tolerance.map(|t| t / r.unit().to_mm()), robot_name, inputs, raw, date: utc_now() };
+    let opts = ReportOptions { tolerance: a.tolerance.map(|t| t / r.unit().to_mm()), robot_name, inputs, raw, date: utc_now(), nominal };
     let rep = build_report(&r, v.as_ref(), &opts);
     std::fs::create_dir_all(&a.out).map_err(|source| Error::Io { path: a.out.clone(), source })?;
     for (name, _) in rep.plots.iter().chain(&rep.tables) {

@@ -48,6 +48,8 @@ pub struct ReportOptions {
     pub raw: Option<serde_json::Value>,
     /// Date of the report (UTC, ISO 8601).
     pub date: String,
+    /// The robot file's nominal DH rows (rad, mm), for the nominal-vs-calibrated table.
+    pub nominal: Option<Vec<crate::kin::DhRow>>,
 }
 
 /// One poorly determined parameter (or pair).
@@ -625,6 +627,66 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
         }
         tables.push(t);
     }
+    if let (Some(bf), Some(nom)) = (&r.base_frame, &o.nominal) {
+        let wrap = |d: f64| crate::geom::wrap_pi(d.to_radians()).to_degrees();
+        let mut t = Table::new(
+            "nominal",
+            &format!("Nominal vs calibrated DH in the robot's base frame (deg, {u}; difference = calibrated − nominal)"),
+            &["joint", "parameter", "unit", "nominal", "calibrated", "difference", "1σ", "poorly determined"],
+        );
+        for (k, nm) in ["x", "y", "z"].iter().enumerate() {
+            t.rows.push(vec![
+                c("mounting"),
+                c(*nm),
+                c(u.clone()),
+                c("0"),
+                c(fixed(bf.mounting.xyz[k], 4)),
+                c(fixed(bf.mounting.xyz[k], 4)),
+                c("—"),
+                c(""),
+            ]);
+        }
+        for (k, nm) in ["roll", "pitch", "yaw"].iter().enumerate() {
+            t.rows.push(vec![
+                c("mounting"),
+                c(*nm),
+                c("deg"),
+                c("0"),
+                c(fixed(bf.mounting.rpy_deg[k], 5)),
+                c(fixed(wrap(bf.mounting.rpy_deg[k]), 5)),
+                c("—"),
+                c(""),
+            ]);
+        }
+        for (row, n) in bf.dh.iter().zip(nom) {
+            let sd = row.std.as_ref();
+            let j = row.joint.to_string();
+            let mut push = |p: &str, unit: &str, nv: f64, cv: f64, diff: f64, s1: Option<f64>, key: &str, prec: usize| {
+                let f = flagged(&format!("DH row {} {key}", row.joint));
+                t.rows.push(vec![
+                    c(j.clone()),
+                    c(p),
+                    c(unit),
+                    c(fixed(nv, prec)),
+                    c(fixed(cv, prec)),
+                    c(fixed(diff, prec)),
+                    bad(s1.map_or("—".into(), |v| sig(v, 3)), f),
+                    bad(if f { "yes" } else { "" }, f),
+                ]);
+            };
+            let (nt, nd, na, nal) = (n.theta.to_degrees(), n.d / s, n.a / s, n.alpha.to_degrees());
+            push("θ", "deg", nt, row.theta, wrap(row.theta - nt), sd.map(|x| x.theta), "θ", 5);
+            push("d", &u, nd, row.d, row.d - nd, sd.map(|x| x.d), "d", 4);
+            push("a", &u, na, row.a, row.a - na, sd.map(|x| x.a), "a", 4);
+            push("α", "deg", nal, row.alpha, wrap(row.alpha - nal), sd.map(|x| x.alpha), "α", 5);
+            if row.beta.is_some() || n.beta.is_some() {
+                let nb = n.beta.unwrap_or(0.0).to_degrees();
+                let b = row.beta.unwrap_or(0.0);
+                push("β", "deg", nb, b, b - nb, sd.and_then(|x| x.beta), "β", 5);
+            }
+        }
+        tables.push(t);
+    }
     let tol = o.tolerance;
     let mut t = Table::new(
         "validation",
@@ -788,7 +850,14 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
         })
     };
     let _ = writeln!(h, "<section id=\"parameters\"><h2>Calibrated parameters</h2>");
-    h.push_str("<p>Nominal vs calibrated: this result carries no base-frame DH of the calibrated robot, so its rows are not compared with the robot file's nominal ones (frame 0 here lies on axis 1 in the tracker frame; d₁, θ₁ and the axes' senses differ from the nominal base frame). The nominal model's error on the data is in the summary.</p>\n");
+    match (&r.base_frame, &o.nominal) {
+        (Some(bf), Some(_)) => {
+            let _ = writeln!(h, "<p>{}</p>", esc(&bf.note));
+            h.push_str(&table("nominal"));
+        }
+        (Some(_), None) => h.push_str("<p>Nominal vs calibrated: give the robot file (report --robot R.toml) for the nominal rows.</p>\n"),
+        (None, _) => h.push_str("<p>Nominal vs calibrated: this result carries no base-frame DH (frame 0 below lies on axis 1 in the tracker frame, so its d₁, θ₁ and axis senses are not the nominal base frame's). For the comparison, write it with <code>axcal convert --from result.json --to json --frame base --robot R.toml --out result-base.json</code> and report on that file with --robot R.toml. The nominal model's error on the data is in the summary.</p>\n"),
+    }
     h.push_str(&table("axes"));
     h.push_str(&table("dh"));
     h.push_str(&table("mdh"));
