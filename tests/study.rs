@@ -102,3 +102,21 @@ fn shards_and_threads_give_identical_bits() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("s.toml:2"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// The study files shipped beside their outputs (docs/studies/<name>/study.toml) parse and validate.
+#[test]
+fn shipped_study_files_are_valid() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/studies");
+    let mut n = 0;
+    for e in std::fs::read_dir(&root).unwrap() {
+        let p = e.unwrap().path().join("study.toml");
+        if !p.exists() {
+            continue;
+        }
+        let cfg: axcal::sim::study::StudyConfig =
+            toml::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        cfg.validate().unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        n += 1;
+    }
+    assert_eq!(n, 5, "errata, range, poses, quick, speed");
+}
