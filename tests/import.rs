@@ -144,3 +144,26 @@ fn malformed_files_name_their_line() {
     expect_error(&[("h.csv", "a;b;c\n1;2;3\n")], &[], "h.csv:1: missing column 'pose'");
     expect_error(&[("h2.csv", "a;b;c\n1;2;3\n")], &[], "--format sa, or delimited");
 }
+
+/// `axcal completions bash|zsh|fish`: a script naming the subcommands and
+/// their options; bash's (and zsh's, where installed) parse (`-n`).
+#[test]
+fn shell_completions() {
+    for shell in ["bash", "zsh", "fish"] {
+        let o = axcal(&["completions", shell]);
+        assert!(o.status.success(), "{shell}");
+        let s = String::from_utf8(o.stdout).unwrap();
+        for word in ["identify", "convert", "compensate", "--update", "--compare-nominal", "--poses", "--decimal-comma"] {
+            assert!(s.contains(word.trim_start_matches('-')), "{shell}: {word}");
+        }
+        if shell != "fish" && std::process::Command::new(shell).arg("--version").output().is_ok() {
+            let f = tmp(&format!("comp.{shell}"));
+            std::fs::write(&f, &s).unwrap();
+            let chk = std::process::Command::new(shell).arg("-n").arg(&f).output().unwrap();
+            assert!(chk.status.success(), "{shell} -n: {}", String::from_utf8_lossy(&chk.stderr));
+        } else if shell != "fish" {
+            println!("{shell} is not installed: its script's syntax is not checked");
+        }
+    }
+    assert_eq!(axcal(&["completions", "tcsh"]).status.code(), Some(2));
+}

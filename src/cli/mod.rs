@@ -39,6 +39,11 @@ enum Command {
     Report(report::Args),
     /// Monte Carlo noise studies against the Cramér–Rao bound (and `study merge`).
     Study(study::Args),
+    /// Print a shell completion script: `axcal completions bash > /etc/bash_completion.d/axcal`.
+    Completions {
+        /// bash, zsh, fish, elvish or powershell
+        shell: clap_complete::Shell,
+    },
 }
 
 pub fn run(cli: Cli) -> Result<()> {
@@ -51,6 +56,11 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compensate(a) => compensate::run(a),
         Command::Report(a) => report::run(a),
         Command::Study(a) => study::run_cli(a),
+        Command::Completions { shell } => {
+            let mut cmd = <Cli as clap::CommandFactory>::command();
+            clap_complete::generate(shell, &mut cmd, "axcal", &mut std::io::stdout());
+            Ok(())
+        }
     }
 }
 
