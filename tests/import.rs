@@ -167,3 +167,40 @@ fn shell_completions() {
     }
     assert_eq!(axcal(&["completions", "tcsh"]).status.code(), Some(2));
 }
+
+/// The result's provenance: version, command line and options, each input's
+/// SHA-256 (checked against `sha256sum` where installed, else against the
+/// NIST-tested implementation), units and the chain's solver stages.
+#[test]
+fn result_provenance() {
+    let out = tmp("prov.json");
+    let v = identify(&out, &fixture("example-readings/measurements.csv"), &[]);
+    let p = &v["provenance"];
+    assert_eq!(p["axcal_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(p["command"], "identify");
+    assert_eq!(p["angle_unit"], "deg");
+    assert_eq!(p["length_unit"], "mm");
+    assert_eq!(p["options"]["method"], "chain");
+    assert!(p["argv"].as_array().unwrap().iter().any(|a| a == "--quiet"));
+    let inputs = p["inputs"].as_array().unwrap();
+    assert_eq!(inputs.len(), 2);
+    for i in inputs {
+        let path = i["path"].as_str().unwrap();
+        let bytes = std::fs::read(path).unwrap();
+        assert_eq!(i["bytes"].as_u64().unwrap(), bytes.len() as u64);
+        let want = match std::process::Command::new("sha256sum").arg(path).output() {
+            Ok(o) if o.status.success() => String::from_utf8(o.stdout).unwrap().split_whitespace().next().unwrap().to_string(),
+            _ => axcal::io::sha256::sha256_hex(&bytes),
+        };
+        assert_eq!(i["sha256"].as_str().unwrap(), want, "{path}");
+    }
+    let stages = p["solver"].as_array().unwrap();
+    assert!(!stages.is_empty());
+    for s in stages {
+        assert!(s["iterations"].as_u64().unwrap() >= 1, "{s}");
+        assert!(s["final_cost"].as_f64().unwrap() <= s["initial_cost"].as_f64().unwrap());
+        assert!(s["seconds"].as_f64().unwrap() >= 0.0 && !s["termination"].as_str().unwrap().is_empty());
+    }
+    assert!(stages.last().unwrap()["converged"].as_bool().unwrap());
+    assert!(p["seconds"].as_f64().unwrap() > 0.0);
+}

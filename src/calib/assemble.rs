@@ -112,6 +112,7 @@ pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], meth
     let t_ref: Vec<Vec3> = targets.iter().map(|(_, p)| *p).collect();
     let (residuals, sweeps) = if with_residuals { residual_stats(ds, &chain, &thetas, &t_ref, &[]) } else { Default::default() };
     Ok(Calibration {
+        solver: vec![],
         method,
         axis_std: vec![AxisStd::default(); n],
         chain,

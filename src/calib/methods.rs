@@ -5,6 +5,7 @@ use super::closed_form::{closed_form_sweep, pos, SweepFit};
 use super::refine::{refine, Estimate, RefineOptions, Refined, Scope};
 use super::register::register_nominal;
 use super::uncertainty::{axis_std, dh_std, identifiability, relocate};
+use super::SolverStage;
 use super::{AxisStd, Calibration, Dataset, IdentifyOptions, Method, Robot, SweepReport};
 use crate::error::{Error, Result};
 use crate::geom::{rotation_about_line, translation_along, Vec3};
@@ -175,8 +176,11 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let dh_std = if ropts.covariance { dh_std(&chain, &r, opts.parallel_deg) } else { vec![] };
     let targets = ds.targets.iter().cloned().zip(est.targets.iter().copied()).collect();
     let sigma_hat = ropts.covariance.then_some(r.sigma_hat);
+    let n_sum = r.summaries.len();
+    let solver = r.summaries.iter().enumerate().map(|(i, s)| SolverStage::from_summary(format!("chain LM {}/{n_sum}", i + 1), s)).collect();
     let Refined { estimate, outliers, .. } = r;
     let mut cal = Calibration {
+        solver,
         method: Method::Chain,
         dh_std,
         chain,

@@ -22,7 +22,7 @@ pub use compensate::{compensate, fit_limits, nominal_ik, position_sigma_min, sol
 pub use data::{Cell, Coupling, Dataset, JointLimit, LengthUnit, Point, Pose, Robot, Sweep, TargetSpec, TrackerModel, DEFAULT_CONE_DEG};
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
-pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SweepReport};
+pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SolverStage, SweepReport};
 pub use terms::{gravity_torques, LinkMass, TermKind, TermSet, G};
 pub use verify::{verify, ErrorStats, Model, PointCheck, Verification};
 

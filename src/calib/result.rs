@@ -97,6 +97,34 @@ pub struct DhStd {
     pub beta: Option<f64>,
 }
 
+/// One solver run of the fit (for the result's provenance).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SolverStage {
+    pub stage: String,
+    pub iterations: usize,
+    /// Why it stopped (the solver's termination reason).
+    pub termination: String,
+    pub converged: bool,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub seconds: f64,
+}
+
+impl SolverStage {
+    /// From an nlls summary.
+    pub fn from_summary(stage: String, s: &crate::nlls::Summary) -> SolverStage {
+        SolverStage {
+            stage,
+            iterations: s.iterations.len(),
+            termination: format!("{:?}", s.termination),
+            converged: s.converged(),
+            initial_cost: s.initial_cost,
+            final_cost: s.final_cost,
+            seconds: s.total_time.as_secs_f64(),
+        }
+    }
+}
+
 /// An identified model: everything the result file holds.
 #[derive(Clone, Debug)]
 pub struct Calibration {
@@ -125,4 +153,6 @@ pub struct Calibration {
     pub nominal_rms: Option<f64>,
     /// The nominal model registered on the calibration data (for `verify`).
     pub registration: Option<super::Registration>,
+    /// The nonlinear solves of the fit, in order (empty for closed forms).
+    pub solver: Vec<SolverStage>,
 }

@@ -1,7 +1,7 @@
 use super::check_not_input;
 use axcal::calib::{identify, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
-use axcal::io::{read_robot, result_file, write_json_atomic, ResultFile};
+use axcal::io::{read_robot, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -43,11 +43,32 @@ pub fn run(a: Args) -> Result<()> {
     let robot = read_robot(&a.robot)?;
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
-    // Off by default: on 2 cores it measured 5-10 % slower at 7,200 points
-    // (docs/benchmarks.md); the results are the same bits either way.
+    let t0 = std::time::Instant::now();
     let cal = identify(&robot, &ds, &opts)?;
+    let seconds = t0.elapsed().as_secs_f64();
     let noise_model = ds.has_noise_model(&robot);
-    let file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model).map_err(|e| ds.locate(e))?;
+    let mut file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model).map_err(|e| ds.locate(e))?;
+    if let Some(p) = file.provenance.as_mut() {
+        p.command = "identify".into();
+        p.argv = std::env::args().collect();
+        p.seconds = seconds;
+        p.inputs.push(InputOut::of("robot", &a.robot)?);
+        p.inputs.push(InputOut::of("measurements", &a.measurements)?);
+        if let Some(log) = &a.import.poses {
+            p.inputs.push(InputOut::of("joint log", log)?);
+        }
+        let o = &mut p.options;
+        o.insert("method".into(), method.name().into());
+        o.insert("parallel_deg".into(), a.parallel_deg.into());
+        o.insert("refuse_moved_home".into(), a.refuse_moved_home.into());
+        o.insert("format".into(), a.import.format.clone().unwrap_or_else(|| "sniffed".into()).into());
+        o.insert("columns".into(), a.import.columns.clone().into());
+        o.insert("delimiter".into(), a.import.delimiter.clone().into());
+        o.insert("decimal_comma".into(), a.import.decimal_comma.into());
+        o.insert("length_unit".into(), a.import.length_unit.clone().unwrap_or_else(|| robot.length_unit.name().to_string()).into());
+        o.insert("angle_unit".into(), a.import.angle_unit.clone().into());
+        o.insert("sa_pose".into(), a.import.sa_pose.clone().into());
+    }
     write_json_atomic(&a.out, &file).map_err(|e| ds.locate(e))?;
     // With the result on standard output, the summary would corrupt it.
     if !a.quiet && !axcal::io::is_stdio(&a.out) {

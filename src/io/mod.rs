@@ -7,6 +7,7 @@ mod measurements;
 pub mod report;
 mod result;
 mod robot;
+pub mod sha256;
 mod sim;
 pub mod svg;
 mod text;
@@ -14,8 +15,8 @@ mod urdf;
 
 pub use measurements::{parse_measurements, read_measurements, write_measurements};
 pub use result::{
-    read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, MdhOut, MountingOut,
-    ResidualsOut, ResultFile,
+    read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, InputOut, MdhOut, MountingOut,
+    ProvenanceOut, ResidualsOut, ResultFile, SolverStageOut,
 };
 pub use robot::{parse_robot, read_robot, read_targets, robot_to_toml};
 pub use sim::{

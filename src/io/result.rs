@@ -169,9 +169,64 @@ pub struct ResultFile {
     /// The nominal model registered on the calibration data (for verify's "before").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nominal_registration: Option<RegistrationOut>,
+    /// Version, options, input hashes, units and solver summary of the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub provenance: Option<ProvenanceOut>,
     /// DH/MDH in the base frame, written by `convert --to json --frame base` only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_frame: Option<BaseFrameOut>,
+}
+
+/// Where a result came from (docs/formats.md "Provenance").
+#[derive(Clone, Debug, Serialize, Deserialize, Default)]
+pub struct ProvenanceOut {
+    pub axcal_version: String,
+    /// The subcommand (`identify`).
+    pub command: String,
+    /// The command line as given.
+    pub argv: Vec<String>,
+    /// Every option's value as used (defaults included).
+    pub options: serde_json::Map<String, serde_json::Value>,
+    /// Every input file: role, path, size, SHA-256.
+    pub inputs: Vec<InputOut>,
+    /// Unit of every angle in this file (joint values, DH angles; `direction_std_urad` is µrad).
+    pub angle_unit: String,
+    pub length_unit: String,
+    /// The nonlinear solves of the fit, in order.
+    pub solver: Vec<SolverStageOut>,
+    /// Wall time of the whole identification (s).
+    pub seconds: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct InputOut {
+    pub role: String,
+    pub path: String,
+    pub bytes: u64,
+    pub sha256: String,
+}
+
+impl InputOut {
+    /// Reads `path` and records its size and SHA-256 (standard input, `-`,
+    /// is consumed by then: recorded with an empty hash).
+    pub fn of(role: &str, path: &Path) -> Result<InputOut> {
+        if super::is_stdio(path) {
+            return Ok(InputOut { role: role.into(), path: "-".into(), bytes: 0, sha256: String::new() });
+        }
+        let b = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        Ok(InputOut { role: role.into(), path: path.display().to_string(), bytes: b.len() as u64, sha256: super::sha256::sha256_hex(&b) })
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SolverStageOut {
+    pub stage: String,
+    pub iterations: usize,
+    pub termination: String,
+    pub converged: bool,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+    pub seconds: f64,
 }
 
 /// The calibrated DH/MDH tables in the robot's base frame (`convert --to json --frame base`).
@@ -443,6 +498,25 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
             }
         }),
         base_frame: None,
+        provenance: Some(ProvenanceOut {
+            axcal_version: env!("CARGO_PKG_VERSION").to_string(),
+            angle_unit: "deg".into(),
+            length_unit: unit.name().to_string(),
+            solver: cal
+                .solver
+                .iter()
+                .map(|st| SolverStageOut {
+                    stage: st.stage.clone(),
+                    iterations: st.iterations,
+                    termination: st.termination.clone(),
+                    converged: st.converged,
+                    initial_cost: st.initial_cost,
+                    final_cost: st.final_cost,
+                    seconds: st.seconds,
+                })
+                .collect(),
+            ..Default::default()
+        }),
     };
     file.fill_derived(parallel_deg)?;
     for (row, sd) in file.dh.iter_mut().zip(&cal.dh_std) {

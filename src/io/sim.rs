@@ -198,6 +198,7 @@ impl SimulateArgs {
 pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
     let t = &sim.truth;
     let truth = Calibration {
+        solver: vec![],
         method: Method::Chain,
         chain: Chain { joints: t.chain.joints.clone() },
         reference_q: t.reference_q.clone(),
