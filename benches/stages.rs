@@ -45,6 +45,7 @@ fn bench(c: &mut Criterion) {
             lines: c0.chain.joints.iter().map(|j| j.line).collect(),
             targets: c0.targets.iter().map(|t| t.1).collect(),
             thetas: c0.joint_values.iter().map(|v| v.1.clone()).collect(),
+            ..Default::default()
         };
         g.bench_with_input(BenchmarkId::new("chain_refine_with_covariance", name), &(), |b, _| {
             b.iter(|| refine(ds, robot, &est, Scope::Chain, &RefineOptions { seed_least_squares: false, ..Default::default() }).unwrap())

@@ -19,6 +19,7 @@ fn truth_estimate(s: &Simulation) -> Estimate {
         lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
         targets: s.truth.targets.clone(),
         thetas: s.truth.thetas.clone(),
+        ..Default::default()
     }
 }
 

@@ -1,6 +1,7 @@
 //! Joint-angle error terms (issue 12): the robot file's `[[terms]]`,
 //! `[[mass]]`, `gravity` and tracker `position`, read and refused where bad.
 
+mod common;
 use axcal::calib::{gravity_torques, LinkMass, TermKind, TermSet};
 use axcal::error::Error;
 use axcal::geom::Vec3;
@@ -131,5 +132,242 @@ fn gravity_torques_of_a_planar_arm() {
         let t2 = -2.0 * gg * 0.2 * (q1 + q2).cos();
         let t1 = -5.0 * gg * x1 - 2.0 * gg * x2;
         assert!((t[0] - t1).abs() < 1e-9 && (t[1] - t2).abs() < 1e-9, "{t:?} vs {t1} {t2}");
+    }
+}
+
+mod fit {
+    use axcal::calib::refine::{problem_at, Estimate, Scope};
+    use axcal::calib::terms_auto::term_fit;
+    use axcal::calib::{identify, IdentifyOptions, LinkMass, Robot, TermKind, TermSet};
+    use axcal::geom::Vec3;
+    use axcal::kin::{DhRow, JointKind};
+    use axcal::nlls::check_gradients;
+    use axcal::sim::{presets, simulate, Noise, SimOptions, Simulation};
+    use std::sync::Arc;
+
+    fn dh(theta: f64, d: f64, a: f64, alpha: f64) -> DhRow {
+        DhRow { theta: theta.to_radians(), d, a, alpha: alpha.to_radians(), beta: None }
+    }
+
+    /// A 7R arm laid out as the Barrett WAM's nominal DH, with a made-up mass table.
+    pub fn arm7() -> Robot {
+        Robot {
+            name: "arm7".into(),
+            joints: vec![JointKind::Revolute; 7],
+            home_q: [0.0, 20.0, 0.0, 60.0, 0.0, 30.0, 0.0].iter().map(|v: &f64| v.to_radians()).collect(),
+            nominal: Some(vec![
+                dh(0.0, 0.0, 0.0, -90.0),
+                dh(0.0, 0.0, 0.0, 90.0),
+                dh(0.0, 550.0, 45.0, -90.0),
+                dh(0.0, 0.0, -45.0, 90.0),
+                dh(0.0, 300.0, 0.0, -90.0),
+                dh(0.0, 0.0, 0.0, 90.0),
+                dh(0.0, 60.0, 0.0, 0.0),
+            ]),
+            masses: masses(7),
+            ..Default::default()
+        }
+    }
+
+    pub fn masses(n: usize) -> Vec<LinkMass> {
+        (0..n)
+            .map(|l| LinkMass { link: l, kg: 6.0 - 0.6 * l as f64, com: Vec3::new(-20.0 + 5.0 * l as f64, 30.0, 40.0 - 7.0 * l as f64) })
+            .collect()
+    }
+
+    pub fn six() -> Robot {
+        Robot { masses: masses(6), ..presets::industrial6() }
+    }
+
+    /// Every kind on a few joints, with coefficients of realistic size (a
+    /// gear-ratio error of 3e-4, encoder eccentricity of 1e-4 rad, 2e-5
+    /// rad/(N·m) compliance, 5e-5 rad backlash).
+    pub fn truth_terms(robot: &Robot, kinds: &[TermKind]) -> (TermSet, Vec<f64>) {
+        let n = robot.joints.len();
+        let mut set = TermSet::none(n);
+        for (i, k) in kinds.iter().enumerate() {
+            // spread over joints 2, 3, 5 (gravity acts on joints 2 and 3)
+            let j = [1, 2, 4][i % 3];
+            set.insert(j, *k);
+        }
+        let c = axcal::calib::terms::layout(&set)
+            .iter()
+            .map(|(j, k, m)| match k {
+                TermKind::Scale => 3e-4 * (1.0 + *j as f64 * 0.1),
+                TermKind::Harmonic1 => {
+                    if *m == 0 {
+                        1e-4
+                    } else {
+                        -6e-5
+                    }
+                }
+                TermKind::Harmonic2 => {
+                    if *m == 0 {
+                        -4e-5
+                    } else {
+                        3e-5
+                    }
+                }
+                TermKind::Gravity | TermKind::GravityOf(_) => 2e-5,
+                TermKind::Direction => 5e-5,
+            })
+            .collect();
+        (set, c)
+    }
+
+    pub fn sim(robot: &Robot, set: &TermSet, c: &[f64], noise: f64, seed: u64, free: usize) -> Simulation {
+        simulate(
+            robot,
+            &SimOptions {
+                seed,
+                noise: Noise::Isotropic { sigma: noise },
+                readings: true,
+                free_poses: free,
+                targets: 3,
+                terms: Some((set.clone(), c.to_vec())),
+                ..Default::default()
+            },
+        )
+    }
+
+    /// Every new Jacobian column (φ × screw column, each kind, revolute and
+    /// prismatic joints) against central differences through nlls' checker.
+    #[test]
+    fn term_jacobians_match_finite_differences() {
+        let all =
+            [TermKind::Scale, TermKind::Harmonic1, TermKind::Harmonic2, TermKind::Gravity, TermKind::GravityOf(1), TermKind::Direction];
+        for robot in [six(), Robot { masses: masses(4), ..presets::scara() }] {
+            let mut set = TermSet::none(robot.joints.len());
+            for j in 0..robot.joints.len() {
+                for k in all {
+                    if axcal::calib::terms::check_term(j, k, &robot.joints).is_ok() {
+                        set.insert(j, k);
+                    }
+                }
+            }
+            let c: Vec<f64> = (0..set.coefficient_count()).map(|i| 1e-4 * (1.0 + 0.3 * i as f64)).collect();
+            let s = sim(&robot, &set, &c, 0.0, 3, 12);
+            let base: Vec<Vec<f64>> = s.dataset.poses.iter().map(|p| p.q.clone().unwrap()).collect();
+            let fit = Arc::new(term_fit(&s.robot, &s.dataset, &set, &base));
+            let est = Estimate {
+                lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
+                targets: s.truth.targets.clone(),
+                thetas: s.truth.thetas.clone(),
+                terms: Some(fit),
+                coefficients: c.clone(),
+            };
+            let p = problem_at(&s.dataset, &s.robot, &est, Scope::Chain);
+            let checks = check_gradients(&p, 1e-6);
+            assert!(!checks.is_empty());
+            let worst = checks.iter().map(|c| c.max_rel_error).fold(0.0, f64::max);
+            assert!(worst < 1e-6, "{}: worst relative Jacobian error {worst:e}", robot.name);
+        }
+    }
+
+    fn identify_with(s: &Simulation, set: &TermSet) -> axcal::calib::Calibration {
+        // Run the solver to the limit of double precision: these coefficients
+        // are 1e-4 beside metre-sized coordinates, and the default parameter
+        // tolerance (relative to the whole vector) stops them near 1e-8 relative.
+        let mut opts = IdentifyOptions { terms: Some(set.clone()), ..Default::default() };
+        opts.refine.solver.function_tolerance = 1e-30;
+        opts.refine.solver.parameter_tolerance = 1e-30;
+        opts.refine.solver.gradient_tolerance = 1e-30;
+        identify(&s.robot, &s.dataset, &opts).unwrap()
+    }
+
+    /// Zero noise: every term alone and all together, 6R and 7R, gravity
+    /// on a mass table, recovered to 1e-9 relative (coefficients), the axes
+    /// to 1e-9 of the robot's size.
+    #[test]
+    fn exact_recovery_of_every_term_alone_and_together() {
+        let kinds = [TermKind::Scale, TermKind::Harmonic1, TermKind::Harmonic2, TermKind::Gravity, TermKind::Direction];
+        for robot in [six(), arm7()] {
+            let mut cases: Vec<Vec<TermKind>> = kinds.iter().map(|k| vec![*k]).collect();
+            cases.push(kinds.to_vec());
+            for case in cases {
+                let (set, c) = truth_terms(&robot, &case);
+                let s = sim(&robot, &set, &c, 0.0, 11, 80);
+                let cal = identify_with(&s, &set);
+                let t = cal.terms.as_ref().expect("terms fitted");
+                for (i, (e, w)) in t.coefficients.iter().zip(&c).enumerate() {
+                    assert!((e - w).abs() <= 1e-9 * w.abs(), "{} {}: coefficient {i} {e:e} vs {w:e}", robot.name, set.describe());
+                }
+                let at = s.truth.targets.iter().sum::<Vec3>() / 3.0;
+                for (jt, je) in s.truth.chain.joints.iter().zip(&cal.chain.joints) {
+                    let dir = jt.line.dir.cross(&je.line.dir).norm();
+                    let pos = je.line.distance(&jt.line.foot(&at));
+                    assert!(dir < 1e-9 && pos < 3e-6, "{} {}: axis off by {dir:e} rad {pos:e} mm", robot.name, set.describe());
+                }
+            }
+        }
+    }
+
+    /// `--terms none` is today's model: the same fit with no term set.
+    #[test]
+    fn no_terms_is_the_geometric_model_bit_for_bit() {
+        let robot = six();
+        let s = simulate(&robot, &SimOptions { seed: 2, noise: Noise::Isotropic { sigma: 0.01 }, readings: true, ..Default::default() });
+        let a = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap();
+        let b = identify(&s.robot, &s.dataset, &IdentifyOptions { terms: Some(TermSet::none(6)), ..Default::default() }).unwrap();
+        assert!(a.terms.is_none() && b.terms.is_none());
+        for (x, y) in a.chain.joints.iter().zip(&b.chain.joints) {
+            assert_eq!(x.line, y.line);
+        }
+    }
+
+    /// Without readings the terms are refused.
+    #[test]
+    fn terms_without_readings_are_refused() {
+        let robot = six();
+        let s = simulate(&robot, &SimOptions { seed: 2, ..Default::default() });
+        let set = TermSet::parse("2:scale", &robot.joints).unwrap();
+        match identify(&s.robot, &s.dataset, &IdentifyOptions { terms: Some(set), ..Default::default() }) {
+            Err(e) => assert!(e.to_string().contains("joint readings") && e.exit_code() == 2, "{e}"),
+            Ok(_) => panic!("accepted terms without readings"),
+        }
+    }
+}
+
+/// Real data (../shared/datasets/jacobi-wam, converted on the fly): the
+/// Barrett WAM's 20 held-out random poses, calibrated on the 216 grid poses.
+mod wam {
+    use super::common;
+    use axcal::calib::{identify, terms_auto::AutoOptions, verify, ErrorStats, IdentifyOptions, Robot};
+    use axcal::io::{read_measurements, read_robot, result_file};
+
+    fn held_out(
+        robot: &Robot,
+        cal_csv: &std::path::Path,
+        val_csv: &std::path::Path,
+        auto: bool,
+    ) -> (ErrorStats, ErrorStats, axcal::calib::Calibration) {
+        let ds = read_measurements(cal_csv, robot).unwrap();
+        let val = read_measurements(val_csv, robot).unwrap();
+        let opts = IdentifyOptions { auto_terms: auto.then(AutoOptions::default), ..Default::default() };
+        let cal = identify(robot, &ds, &opts).unwrap();
+        // through the result file, as `axcal verify` predicts
+        let file = result_file(&cal, robot.length_unit, 0.5, false).unwrap();
+        let v = verify(&file.model_for(robot).unwrap(), cal.registration.as_ref(), &val).unwrap();
+        (v.after, v.before.unwrap(), cal)
+    }
+
+    /// The geometric model improves on the registered nominal one; the
+    /// terms chosen by cross-validation (no masses) reach a held-out mean
+    /// ≤ 2.5 mm (issue 12's target; the published MDH + neural network on
+    /// these data: 2.92 mm) and beat the geometric model.
+    #[test]
+    fn barrett_wam_held_out() {
+        let Some((robot_toml, cal, val)) = common::jacobi_wam() else { return };
+        let robot = read_robot(&robot_toml).unwrap();
+        assert!(robot.tracker.is_none(), "no tracker model: the points are in the base frame");
+        let (geo, before, _) = held_out(&robot, &cal, &val, false);
+        let (terms, _, cal_t) = held_out(&robot, &cal, &val, true);
+        println!("WAM held-out mean: nominal {:.3} mm, geometric {:.3} mm, --terms auto {:.3} mm", before.mean, geo.mean, terms.mean);
+        assert_eq!(geo.count, 20);
+        assert!(geo.mean < before.mean && geo.rms < before.rms);
+        let t = cal_t.terms.as_ref().unwrap();
+        println!("chosen: {}", t.set.describe());
+        assert!(terms.mean <= 2.5, "held-out mean {:.3} mm with --terms auto", terms.mean);
+        assert!(terms.mean < geo.mean);
     }
 }

@@ -128,6 +128,7 @@ pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], meth
         sigma_hat: None,
         nominal_rms: None,
         registration: None,
+        terms: None,
     })
 }
 

@@ -20,10 +20,17 @@ use std::sync::Arc;
 /// `kinds` and `theta` are shared by the points of a pose (and `kinds` by
 /// every pose): the per-pose transforms are computed once per pose, keyed by
 /// `theta`'s allocation.
+///
+/// With joint-angle terms (`terms`: every coefficient's joint and φ at this
+/// pose, docs/theory.md §8) a last block holds the coefficients c, the joint
+/// values are `theta + Σ c φ`, and the coefficient columns are
+/// `∂r/∂c_m = φ_m ∂r/∂θ_j` with the screw column `∂r/∂θ_k = R_k (n_k × (s_k − c_k))`
+/// (revolute; `s_k` the point after joints k..n) or `R_k n_k` (prismatic).
 pub struct ChainPoint {
     pub kinds: Arc<[JointKind]>,
     pub theta: Arc<[f64]>,
     pub measured: Vec3,
+    pub terms: Option<Arc<[(usize, f64)]>>,
 }
 
 /// The last pose's per-joint transforms, reused by its other points.
@@ -37,6 +44,9 @@ pub struct ChainScratch {
     pre: Vec<Mat3>,
     /// The point after each joint, per point.
     s: Vec<Vec3>,
+    /// With terms: the coefficients the transforms were made for, and the joint values.
+    c: Vec<f64>,
+    th: Vec<f64>,
 }
 
 fn col(v: Vec3) -> [f64; 3] {
@@ -49,8 +59,19 @@ impl SizedCostFunction<3> for ChainPoint {
     fn evaluate(&self, p: &Blocks<'_>, sc: &mut ChainScratch, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
         let n = self.kinds.len();
         let key = (Arc::as_ptr(&self.theta) as *const f64 as usize, jac.is_some());
-        if sc.key != Some(key) {
+        let coefficients = self.terms.as_ref().map(|_| p.value(n + 1));
+        let stale = coefficients.is_some_and(|c| c != sc.c.as_slice());
+        if sc.key != Some(key) || stale {
             sc.key = Some(key);
+            sc.th.clear();
+            sc.th.extend_from_slice(&self.theta);
+            if let (Some(t), Some(c)) = (&self.terms, coefficients) {
+                sc.c.clear();
+                sc.c.extend_from_slice(c);
+                for ((j, f), ci) in t.iter().zip(c) {
+                    sc.th[*j] += ci * f;
+                }
+            }
             sc.q.clear();
             sc.pre.clear();
             sc.pre.push(Mat3::identity());
@@ -59,7 +80,7 @@ impl SizedCostFunction<3> for ChainPoint {
                 let (rot, c, a) = match self.kinds[k] {
                     JointKind::Revolute => {
                         let a = Vec3::new(b[3], b[4], b[5]);
-                        (rodrigues(&a, self.theta[k]), Vec3::new(b[0], b[1], b[2]), a)
+                        (rodrigues(&a, sc.th[k]), Vec3::new(b[0], b[1], b[2]), a)
                     }
                     JointKind::Prismatic => (Mat3::identity(), Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
                 };
@@ -78,7 +99,7 @@ impl SizedCostFunction<3> for ChainPoint {
             let (rot, c, a, _) = &sc.q[k];
             sc.s[k] = match self.kinds[k] {
                 JointKind::Revolute => rot * (sc.s[k + 1] - c) + c,
-                JointKind::Prismatic => sc.s[k + 1] + a * self.theta[k],
+                JointKind::Prismatic => sc.s[k + 1] + a * sc.th[k],
             };
         }
         *r = col(sc.s[0] - self.measured);
@@ -90,7 +111,7 @@ impl SizedCostFunction<3> for ChainPoint {
                 match self.kinds[k] {
                     JointKind::Revolute => {
                         let dc = pre * (Mat3::identity() - rot);
-                        let dn = pre * d_rotated_dn(a, self.theta[k], &(sc.s[k + 1] - c));
+                        let dn = pre * d_rotated_dn(a, sc.th[k], &(sc.s[k + 1] - c));
                         j[at] = col(dn * b1);
                         j[at + 1] = col(dn * b2);
                         j[at + 2] = col(dc * b1);
@@ -98,8 +119,8 @@ impl SizedCostFunction<3> for ChainPoint {
                         at += 4;
                     }
                     JointKind::Prismatic => {
-                        j[at] = col(pre * b1 * self.theta[k]);
-                        j[at + 1] = col(pre * b2 * self.theta[k]);
+                        j[at] = col(pre * b1 * sc.th[k]);
+                        j[at + 1] = col(pre * b2 * sc.th[k]);
                         at += 2;
                     }
                 }
@@ -107,6 +128,17 @@ impl SizedCostFunction<3> for ChainPoint {
             let pre = &sc.pre[n];
             for c in 0..3 {
                 j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
+            }
+            at += 3;
+            if let Some(t) = &self.terms {
+                for (i, (k, f)) in t.iter().enumerate() {
+                    let (_, c, a, _) = &sc.q[*k];
+                    let screw = match self.kinds[*k] {
+                        JointKind::Revolute => sc.pre[*k] * a.cross(&(sc.s[*k] - c)),
+                        JointKind::Prismatic => sc.pre[*k] * a,
+                    };
+                    j[at + i] = col(screw * *f);
+                }
             }
         }
         true

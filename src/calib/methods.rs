@@ -48,7 +48,7 @@ pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions
                 .unwrap_or_default()
         })
         .collect();
-    let seed = Estimate { lines: vec![cf.line; n], targets, thetas };
+    let seed = Estimate { lines: vec![cf.line; n], targets, thetas, ..Default::default() };
     let r = refine(ds, robot, &seed, Scope::Sweep(si), opts)?;
     let seen: Vec<Vec3> = r.target_blocks.iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
     let (line, s) = relocate(&r.estimate.lines[j], &centroid(&seen));
@@ -110,7 +110,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let mut nominal_rms = None;
     let mut registration = None;
     let mut warnings = Vec::new();
-    let (seed, reference_q) = if all_swept {
+    let (mut seed, reference_q) = if all_swept {
         // The circles only seed the chain, which has its own robust stage:
         // least squares, no rounds, no covariance, and converged only to
         // 1e-4 of the cost (the chain converges from there to its own
@@ -125,6 +125,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
             lines: c.chain.joints.iter().map(|j| j.line).collect(),
             targets: c.targets.iter().map(|t| t.1).collect(),
             thetas: c.joint_values.into_iter().map(|v| v.1).collect(),
+            ..Default::default()
         };
         (est, c.reference_q)
     } else {
@@ -142,8 +143,45 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     // A circle seed is already a least-squares fit; the nominal one is not.
     let ropts =
         RefineOptions { seed_least_squares: !all_swept, covariance: opts.refine.covariance && opts.full_outputs, ..opts.refine.clone() };
+    let wants_terms = opts.auto_terms.is_some() || opts.terms.as_ref().is_some_and(|t| !t.is_empty());
+    if wants_terms && !ds.has_readings {
+        return Err(Error::Options(
+            "--terms needs joint readings (q1..qN): without them each pose's joint value is free and no term of it can be identified; use --terms none"
+                .into(),
+        ));
+    }
+    let mut selection = None;
+    let mut set = opts.terms.clone().filter(|t| !t.is_empty());
+    if let Some(auto) = &opts.auto_terms {
+        // The geometric fit first: the selection linearises at it, and the
+        // final fit starts from it.
+        let geo = refine(ds, robot, &seed, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?;
+        let (chosen, sel) = super::terms_auto::select(ds, robot, &geo.estimate, &geo.outliers, auto)?;
+        seed = geo.estimate;
+        set = (!chosen.is_empty()).then_some(chosen);
+        selection = Some(sel);
+    }
+    if let Some(set) = &set {
+        seed.terms = Some(std::sync::Arc::new(super::terms_auto::term_fit(robot, ds, set, &seed.thetas)));
+        seed.coefficients = vec![0.0; set.coefficient_count()];
+    }
     let r = refine(ds, robot, &seed, Scope::Chain, &ropts)?;
     let est = &r.estimate;
+    let fitted_terms = match (&set, &selection) {
+        (None, None) => None,
+        _ => {
+            let cov = r.coefficient_block.and_then(|id| r.covariance.block(id, id));
+            let m = est.coefficients.len();
+            Some(super::FittedTerms {
+                set: set.clone().unwrap_or_else(|| super::TermSet::none(n)),
+                coefficients: est.coefficients.clone(),
+                std: (0..m).map(|i| cov.as_ref().map(|c| c[(i, i)].max(0.0).sqrt())).collect(),
+                covariance: cov,
+                selection,
+                source: if opts.auto_terms.is_some() { "auto".into() } else { opts.terms_source.clone() },
+            })
+        }
+    };
     let centre = centroid(&est.targets);
     let mut joints = Vec::with_capacity(n);
     let mut stds = Vec::with_capacity(n);
@@ -196,6 +234,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         sigma_hat,
         nominal_rms,
         registration,
+        terms: fitted_terms,
     };
     finish_residuals(ds, &mut cal, &outliers);
     Ok(cal)

@@ -12,6 +12,8 @@ pub mod refine;
 pub mod register;
 mod result;
 pub mod terms;
+pub mod terms_auto;
+pub mod terms_cost;
 pub mod uncertainty;
 mod verify;
 
@@ -23,8 +25,8 @@ pub use data::{Cell, Coupling, Dataset, JointLimit, LengthUnit, Point, Pose, Rob
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
 pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SolverStage, SweepReport};
-pub use terms::{gravity_torques, LinkMass, TermKind, TermSet, G};
-pub use verify::{verify, ErrorStats, Model, PointCheck, Verification};
+pub use terms::{gravity_torques, last_motion_signs, Candidate, FittedTerms, LinkMass, Selection, TermContext, TermKind, TermSet, G};
+pub use verify::{verify, ErrorStats, Model, ModelTerms, PointCheck, Verification};
 
 use crate::error::Result;
 
@@ -42,6 +44,13 @@ pub struct IdentifyOptions {
     /// uncertainties, identifiability, the nominal registration (off in
     /// Monte Carlo studies, which need only the estimates).
     pub full_outputs: bool,
+    /// Joint-angle terms to fit with the chain (readings only): `None` for
+    /// the geometric model (bit for bit today's), or a set.
+    pub terms: Option<TermSet>,
+    /// Choose the terms by cross-validation (`--terms auto`).
+    pub auto_terms: Option<terms_auto::AutoOptions>,
+    /// How the set was named, for the result ("robot file", "list").
+    pub terms_source: String,
 }
 
 impl Default for IdentifyOptions {
@@ -52,6 +61,9 @@ impl Default for IdentifyOptions {
             refine: refine::RefineOptions::default(),
             refuse_moved_home: false,
             full_outputs: true,
+            terms: None,
+            auto_terms: None,
+            terms_source: String::new(),
         }
     }
 }

@@ -17,6 +17,7 @@ use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Manifold, ParamId, 
 
 use super::chain_cost::ChainPoint;
 use super::kernel::SweepPoint;
+use super::terms_cost::TermFit;
 use std::sync::Arc;
 
 mod outliers;
@@ -38,11 +39,17 @@ pub enum Scope {
 
 /// Current values: axes, targets and per-pose θ (relative to the reference,
 /// or for `Scope::Sweep` relative to the sweep's first pose).
-#[derive(Clone, Debug)]
+///
+/// With joint-angle terms (`terms`, readings only) `thetas` holds each
+/// pose's effective values `base + Σ c φ` at the current `coefficients`.
+#[derive(Clone, Debug, Default)]
 pub struct Estimate {
     pub lines: Vec<AxisLine>,
     pub targets: Vec<Vec3>,
     pub thetas: Vec<Vec<f64>>,
+    /// The term set being fitted, with each pose's base values and φ.
+    pub terms: Option<std::sync::Arc<TermFit>>,
+    pub coefficients: Vec<f64>,
 }
 
 /// Options of the robust refinement.
@@ -86,6 +93,8 @@ pub struct Refined {
     /// Parameter block of each joint's axis in `covariance` (None: not fitted).
     pub axis_blocks: Vec<Option<ParamId>>,
     pub target_blocks: Vec<Option<ParamId>>,
+    /// The joint-angle terms' coefficient block, when fitted.
+    pub coefficient_block: Option<ParamId>,
     /// σ̂ of a whitened residual (1 when the noise model is right).
     pub sigma_hat: f64,
     pub summaries: Vec<Summary>,
@@ -136,6 +145,8 @@ struct Built {
     axis_blocks: Vec<Option<ParamId>>,
     target_blocks: Vec<Option<ParamId>>,
     angle_blocks: Vec<Option<ParamId>>,
+    /// The joint-angle terms' coefficients (one block), when fitted.
+    coefficient_block: Option<ParamId>,
 }
 
 impl Built {
@@ -200,6 +211,8 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
         })
         .collect();
     let mut angle_blocks = vec![None; ds.poses.len()];
+    let term_fit = est.terms.as_ref().filter(|_| readings && !est.coefficients.is_empty());
+    let coefficient_block = term_fit.map(|_| problem.add_parameter_block(&est.coefficients, Manifold::Euclidean(est.coefficients.len())));
     let kinds: Arc<[JointKind]> = robot.joints.clone().into();
     if readings {
         problem.reserve_sized::<3, ChainPoint>(points, n + 1);
@@ -210,12 +223,18 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
     if readings {
         chain_blocks.extend(axis_blocks.iter().map(|b| b.expect("all axes")));
         chain_blocks.push(ParamId(usize::MAX));
+        chain_blocks.extend(coefficient_block);
     }
     for pi in in_scope {
         let pose = &ds.poses[pi];
         let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
         let j = pose.joint.saturating_sub(1);
-        let theta: Arc<[f64]> = if readings { est.thetas[pi].clone().into() } else { Arc::from([]) };
+        // With terms the cost adds Σ c φ to the base values itself.
+        let theta: Arc<[f64]> = match (readings, term_fit) {
+            (true, Some(f)) => f.base[pi].clone().into(),
+            (true, None) => est.thetas[pi].clone().into(),
+            _ => Arc::from([]),
+        };
         if !readings && !first_of_sweep {
             let b = problem.add_parameter_block(&[est.thetas[pi][j]], Manifold::Euclidean(1));
             problem.set_eliminated(b, true);
@@ -229,8 +248,9 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
             let w = wt.at(pi, t).clone();
             let tb = target_blocks[t].expect("target block");
             if readings {
-                *chain_blocks.last_mut().expect("target slot") = tb;
-                let cost = ChainPoint { kinds: kinds.clone(), theta: theta.clone(), measured: pt.pos };
+                chain_blocks[n] = tb;
+                let terms = term_fit.map(|f| f.phi_of(pi));
+                let cost = ChainPoint { kinds: kinds.clone(), theta: theta.clone(), measured: pt.pos, terms };
                 problem.add_sized_residual_block(cost, &chain_blocks, loss, w);
             } else {
                 let ab = axis_blocks[j].expect("swept axis");
@@ -241,7 +261,7 @@ fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope
             }
         }
     }
-    Built { problem, solved: None, axis_blocks, target_blocks, angle_blocks }
+    Built { problem, solved: None, axis_blocks, target_blocks, angle_blocks, coefficient_block }
 }
 
 fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
@@ -264,6 +284,12 @@ fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
         if let Some(id) = blk {
             let j = ds.poses[pi].joint - 1;
             out.thetas[pi][j] = b.problem.values(*id)[0];
+        }
+    }
+    if let (Some(id), Some(fit)) = (b.coefficient_block, out.terms.clone()) {
+        out.coefficients = b.problem.values(id).to_vec();
+        for p in 0..fit.base.len() {
+            out.thetas[p] = fit.theta(p, &out.coefficients);
         }
     }
 }
@@ -333,7 +359,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
-    let names = coordinate_names(&b, robot, ds);
+    let names = coordinate_names(&b, robot, ds, est.terms.as_deref());
     Ok(Refined {
         estimate: est,
         outliers,
@@ -341,12 +367,13 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         covariance: cov,
         axis_blocks: b.axis_blocks,
         target_blocks: b.target_blocks,
+        coefficient_block: b.coefficient_block,
         summaries,
         coordinate_names: names,
     })
 }
 
-fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
+fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset, est_terms: Option<&TermFit>) -> Vec<String> {
     let mut names = Vec::new();
     for (j, blk) in b.axis_blocks.iter().enumerate() {
         if blk.is_some() {
@@ -364,6 +391,20 @@ fn coordinate_names(b: &Built, robot: &Robot, ds: &Dataset) -> Vec<String> {
     for (t, blk) in b.target_blocks.iter().enumerate() {
         if blk.is_some() {
             names.extend(["x", "y", "z"].iter().map(|c| format!("target {} {c}", ds.targets[t])));
+        }
+    }
+    if let (Some(_), Some(fit)) = (b.coefficient_block, est_terms) {
+        for (j, kind, k) in super::terms::layout(&fit.set) {
+            let part = if kind.width() == 2 {
+                if k == 0 {
+                    " (sin)"
+                } else {
+                    " (cos)"
+                }
+            } else {
+                ""
+            };
+            names.push(format!("joint {} {}{part}", j + 1, kind.describe()));
         }
     }
     names

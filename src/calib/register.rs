@@ -64,7 +64,7 @@ impl Registration {
         let f0 = self.tracker_from_base * self.flange_zero;
         let targets = self.targets_flange.iter().map(|t| (f0 * Point3::from(t.unwrap_or_default())).coords).collect();
         let thetas = ds.poses.iter().map(|p| p.q.clone().expect("readings")).collect();
-        Estimate { lines, targets, thetas }
+        Estimate { lines, targets, thetas, ..Default::default() }
     }
 }
 

@@ -155,4 +155,6 @@ pub struct Calibration {
     pub registration: Option<super::Registration>,
     /// The nonlinear solves of the fit, in order (empty for closed forms).
     pub solver: Vec<SolverStage>,
+    /// The joint-angle terms fitted with the chain (None: geometric model).
+    pub terms: Option<super::FittedTerms>,
 }

@@ -285,3 +285,144 @@ pub fn gravity_torques(rows: &[DhRow], kinds: &[JointKind], masses: &[LinkMass],
         })
         .collect()
 }
+
+/// A joint counts as moved between two poses when its reading changes by
+/// more than this (rad or mm): readings are printed to far finer steps, and
+/// a repeated reading of a joint held still must not count as a motion.
+pub const MOVED_EPS: f64 = 1e-9;
+
+/// Per pose (in `ds.poses` order), the sign of each joint's last motion
+/// before it in measurement order (`time`/`order` column, else row order):
+/// +1, −1, or 0 before the joint's first motion.
+pub fn last_motion_signs(ds: &super::Dataset) -> Vec<Vec<f64>> {
+    let n = ds.poses.first().and_then(|p| p.q.as_ref()).map_or(0, Vec::len);
+    let mut order: Vec<usize> = (0..ds.poses.len()).collect();
+    if ds.poses.iter().any(|p| p.time.is_some()) {
+        order.sort_by(|&a, &b| ds.poses[a].time.unwrap_or(f64::NEG_INFINITY).total_cmp(&ds.poses[b].time.unwrap_or(f64::NEG_INFINITY)));
+    }
+    let mut out = vec![vec![0.0; n]; ds.poses.len()];
+    let mut sign = vec![0.0; n];
+    let mut prev: Option<&Vec<f64>> = None;
+    for &p in &order {
+        let Some(q) = ds.poses[p].q.as_ref() else { continue };
+        if let Some(pq) = prev {
+            for j in 0..n {
+                let d = q[j] - pq[j];
+                if d.abs() > MOVED_EPS {
+                    sign[j] = d.signum();
+                }
+            }
+        }
+        out[p].clone_from(&sign);
+        prev = Some(q);
+    }
+    out
+}
+
+/// What the φ functions of a term set need beyond the readings: the nominal
+/// model and masses (gravity).
+#[derive(Clone, Debug)]
+pub struct TermContext {
+    pub kinds: Vec<JointKind>,
+    pub nominal: Option<Vec<DhRow>>,
+    pub masses: Vec<LinkMass>,
+    pub gravity: Vec3,
+}
+
+impl TermContext {
+    pub fn of(robot: &super::Robot) -> TermContext {
+        TermContext {
+            kinds: robot.joints.clone(),
+            nominal: robot.nominal.clone(),
+            masses: robot.masses.clone(),
+            gravity: robot.gravity_dir(),
+        }
+    }
+
+    /// Every coefficient's (joint, φ) at physical readings `q` with last
+    /// motion signs `dir`, in the set's coefficient order (joint by joint,
+    /// kinds in order, sin before cos).
+    pub fn phi(&self, set: &TermSet, q: &[f64], dir: &[f64]) -> Vec<(usize, f64)> {
+        let needs_tau = set.per_joint.iter().flatten().any(|t| t.needs_masses());
+        let tau = match (&self.nominal, needs_tau) {
+            (Some(rows), true) => gravity_torques(rows, &self.kinds, &self.masses, &self.gravity, q),
+            _ => vec![0.0; q.len()],
+        };
+        let mut out = Vec::with_capacity(set.coefficient_count());
+        for (j, kinds) in set.per_joint.iter().enumerate() {
+            for t in kinds {
+                match t {
+                    TermKind::Scale => out.push((j, q[j])),
+                    TermKind::Harmonic1 => out.extend([(j, q[j].sin()), (j, q[j].cos())]),
+                    TermKind::Harmonic2 => out.extend([(j, (2.0 * q[j]).sin()), (j, (2.0 * q[j]).cos())]),
+                    TermKind::Gravity => out.push((j, tau[j])),
+                    TermKind::GravityOf(k) => out.push((j, tau[*k])),
+                    TermKind::Direction => out.push((j, dir.get(j).copied().unwrap_or(0.0))),
+                }
+            }
+        }
+        out
+    }
+
+    /// The joint-value correction `Σ c φ` of every joint.
+    pub fn correction(&self, set: &TermSet, coefficients: &[f64], q: &[f64], dir: &[f64]) -> Vec<f64> {
+        let mut d = vec![0.0; q.len()];
+        for ((j, f), c) in self.phi(set, q, dir).into_iter().zip(coefficients) {
+            d[j] += c * f;
+        }
+        d
+    }
+}
+
+/// The fitted terms of a calibration: the set, its coefficients (in the
+/// set's order) and their 1σ, and what `--terms auto` weighed.
+#[derive(Clone, Debug, Default)]
+pub struct FittedTerms {
+    pub set: TermSet,
+    pub coefficients: Vec<f64>,
+    pub std: Vec<Option<f64>>,
+    /// The coefficients' covariance (set order), for correction bands.
+    pub covariance: Option<nalgebra::DMatrix<f64>>,
+    /// `--terms auto`: the selection's record.
+    pub selection: Option<Selection>,
+    /// How the set was chosen: "none", "robot file", "list", "auto".
+    pub source: String,
+}
+
+impl FittedTerms {
+    /// (joint, kind, coefficient index within the kind) of every coefficient.
+    pub fn layout(&self) -> Vec<(usize, TermKind, usize)> {
+        layout(&self.set)
+    }
+}
+
+/// (joint, kind, k) of every coefficient of `set`, in order.
+pub fn layout(set: &TermSet) -> Vec<(usize, TermKind, usize)> {
+    set.per_joint.iter().enumerate().flat_map(|(j, v)| v.iter().flat_map(move |t| (0..t.width()).map(move |k| (j, *t, k)))).collect()
+}
+
+/// One row of the `--terms auto` candidate table.
+#[derive(Clone, Debug)]
+pub struct Candidate {
+    /// Selection step (1 = tried against the geometric model).
+    pub step: usize,
+    pub joint: usize,
+    pub kind: TermKind,
+    /// CV mean held-out point error with the candidate added (mm).
+    pub cv_error: f64,
+    /// Its fall from the step's model, and the standard error of that fall (mm).
+    pub gain: f64,
+    pub gain_se: f64,
+    /// "added", "below its standard error", "correlated 0.97 with …", …
+    pub verdict: String,
+}
+
+/// What `--terms auto` weighed and chose.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    pub folds: usize,
+    pub seed: u64,
+    /// CV error of the geometric model and of each accepted step (mm).
+    pub path: Vec<(String, f64)>,
+    pub candidates: Vec<Candidate>,
+}

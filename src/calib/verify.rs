@@ -9,19 +9,40 @@ use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::kin::Chain;
 
-/// A model to predict with: axes and targets at the reference configuration.
+/// A model to predict with: axes and targets at the reference configuration,
+/// and the joint-angle terms where fitted.
 #[derive(Clone, Debug)]
 pub struct Model {
     pub chain: Chain,
     pub reference_q: Vec<f64>,
     pub targets: Vec<(String, Vec3)>,
+    pub terms: Option<ModelTerms>,
+}
+
+/// Fitted joint-angle terms: `θ = q − ref + Σ c φ(q, last motion)`.
+#[derive(Clone, Debug)]
+pub struct ModelTerms {
+    pub ctx: super::TermContext,
+    pub set: super::TermSet,
+    pub coefficients: Vec<f64>,
 }
 
 impl Model {
-    /// Where target `name` is at physical joint values `q`.
+    /// Where target `name` is at physical joint values `q` (a `direction`
+    /// term taken as before any motion: sign 0).
     pub fn predict(&self, q: &[f64], name: &str) -> Option<Vec3> {
+        self.predict_with(q, &[], name)
+    }
+
+    /// [`Model::predict`] with each joint's last-motion sign `dir` (±1, 0).
+    pub fn predict_with(&self, q: &[f64], dir: &[f64], name: &str) -> Option<Vec3> {
         let t = self.targets.iter().find(|(n, _)| n == name)?.1;
-        let theta: Vec<f64> = q.iter().zip(&self.reference_q).map(|(a, b)| a - b).collect();
+        let mut theta: Vec<f64> = q.iter().zip(&self.reference_q).map(|(a, b)| a - b).collect();
+        if let Some(m) = &self.terms {
+            for (th, c) in theta.iter_mut().zip(m.ctx.correction(&m.set, &m.coefficients, q, dir)) {
+                *th += c;
+            }
+        }
         Some(self.chain.predict(&theta, &t))
     }
 }
@@ -88,12 +109,13 @@ pub fn verify(model: &Model, nominal: Option<&Registration>, ds: &Dataset) -> Re
         return Err(Error::input(&ds.source, None, "verification poses need joint readings q1..qN"));
     }
     let mut points = Vec::new();
-    for p in &ds.poses {
+    let dirs = super::last_motion_signs(ds);
+    for (p, dir) in ds.poses.iter().zip(&dirs) {
         let q = p.q.as_ref().expect("readings");
         for (t, pt) in p.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             let name = &ds.targets[t];
-            let pred = model.predict(q, name).ok_or_else(|| {
+            let pred = model.predict_with(q, dir, name).ok_or_else(|| {
                 Error::input(
                     &ds.source,
                     Some(pt.line),

@@ -132,7 +132,7 @@ pub fn run(a: Args) -> Result<()> {
     res.check_robot(&robot, &a.result, &a.robot)?;
     let rows = read_rows(&a.targets, &robot)?;
     let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
-    let model = res.model();
+    let model = res.model_for(&robot)?;
     let s = robot.length_unit.to_mm();
     let u = robot.length_unit.name();
     let fmt_q = |q: &[f64]| -> Vec<String> { q.iter().zip(&robot.joints).map(|(v, k)| format!("{:.9}", k.value_to_file(*v, s))).collect() };

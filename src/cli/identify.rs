@@ -29,6 +29,18 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
+    /// Joint-angle error terms fitted with the chain (needs readings):
+    /// `none`, `auto` (chosen per joint by k-fold cross-validation), or a
+    /// list such as `2:scale+harmonic1,3:gravity` or `scale,direction` (every
+    /// joint). Default: the robot file's [[terms]], else none.
+    #[arg(long)]
+    terms: Option<String>,
+    /// Folds of the `--terms auto` cross-validation (by pose).
+    #[arg(long, default_value_t = 5)]
+    cv_folds: usize,
+    /// Seed of the `--terms auto` fold assignment.
+    #[arg(long, default_value_t = 1)]
+    cv_seed: u64,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -42,7 +54,30 @@ pub fn run(a: Args) -> Result<()> {
     check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
-    let opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
+    let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
+    match a.terms.as_deref().map(str::trim) {
+        None if !robot.terms.is_empty() => {
+            opts.terms = Some(robot.terms.clone());
+            opts.terms_source = "robot file".into();
+        }
+        None | Some("none") => {}
+        Some("auto") => {
+            opts.auto_terms = Some(axcal::calib::terms_auto::AutoOptions { folds: a.cv_folds, seed: a.cv_seed, ..Default::default() })
+        }
+        Some(list) => {
+            let set = axcal::calib::TermSet::parse(list, &robot.joints).map_err(|e| Error::Options(format!("--terms: {e}")))?;
+            if set.per_joint.iter().flatten().any(|t| t.needs_masses()) && (robot.masses.is_empty() || robot.nominal.is_none()) {
+                return Err(Error::Options(
+                    "--terms: the gravity term needs a [[mass]] table and a [[nominal]] model in the robot file".into(),
+                ));
+            }
+            opts.terms = Some(set);
+            opts.terms_source = "list".into();
+        }
+    }
+    if (opts.terms.is_some() || opts.auto_terms.is_some()) && method != Method::Chain {
+        return Err(Error::Options("--terms is fitted by --method chain only".into()));
+    }
     let t0 = std::time::Instant::now();
     let cal = identify(&robot, &ds, &opts)?;
     let seconds = t0.elapsed().as_secs_f64();
@@ -154,7 +189,42 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
             }
         }
     }
+    if let Some(t) = &f.terms {
+        print_terms(t, u);
+    }
     if let Some(n) = f.nominal_rms {
         println!("nominal model (registered) on these data: rms {n:.4} {u}");
+    }
+}
+
+fn print_terms(t: &axcal::io::result_terms::TermsOut, u: &str) {
+    if let Some(sel) = &t.selection {
+        println!(
+            "joint-angle terms, chosen by {}-fold cross-validation by pose (seed {}), linearised at the geometric fit:",
+            sel.folds, sel.seed
+        );
+        println!(
+            "  {:>4} {:>5} {:<12} {:>12} {:>12} {:>10}  verdict",
+            "step",
+            "joint",
+            "term",
+            format!("CV [{u}]"),
+            format!("gain [{u}]"),
+            "1 SE"
+        );
+        for c in &sel.candidates {
+            println!(
+                "  {:>4} {:>5} {:<12} {:>12.4} {:>12.4} {:>10.4}  {}",
+                c.step, c.joint, c.term, c.cv_mean, c.gain, c.gain_se, c.verdict
+            );
+        }
+        for p in &sel.path {
+            println!("  CV mean held-out error {:.4} {u}: {}", p.cv_mean, p.model);
+        }
+    }
+    println!("terms ({}): {}", t.source, t.model);
+    for c in &t.coefficients {
+        let sd = c.std.map_or("—".into(), |s| format!("{s:.3e}"));
+        println!("  joint {:>2} {:<14} {:>12.4e} ± {sd} {}", c.joint, c.name, c.value, c.unit);
     }
 }

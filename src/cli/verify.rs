@@ -41,7 +41,7 @@ pub fn run(a: Args) -> Result<()> {
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     ds.validate_for_prediction(&robot)?;
     let reg = res.registration(&robot);
-    let v = verify(&res.model(), reg.as_ref(), &ds).map_err(|e| ds.locate(e))?;
+    let v = verify(&res.model_for(&robot)?, reg.as_ref(), &ds).map_err(|e| ds.locate(e))?;
     if let Some(p) = v.points.iter().find(|p| !p.after.is_finite() || p.before.is_some_and(|b| !b.is_finite())) {
         let line = ds.poses.iter().find(|q| q.id == p.pose).map(|q| q.line);
         return Err(axcal::Error::input(

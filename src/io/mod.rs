@@ -6,6 +6,7 @@ pub mod json;
 mod measurements;
 pub mod report;
 mod result;
+pub mod result_terms;
 mod robot;
 pub mod sha256;
 mod sim;

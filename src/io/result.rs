@@ -172,6 +172,9 @@ pub struct ResultFile {
     /// Version, options, input hashes, units and solver summary of the run.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub provenance: Option<ProvenanceOut>,
+    /// Joint-angle error terms fitted with the chain (docs/formats.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub terms: Option<super::result_terms::TermsOut>,
     /// DH/MDH in the base frame, written by `convert --to json --frame base` only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_frame: Option<BaseFrameOut>,
@@ -307,7 +310,27 @@ impl ResultFile {
         } else {
             vec![0.0; kinds.len()]
         };
-        Model { chain: self.chain(), reference_q, targets: self.target_list() }
+        Model { chain: self.chain(), reference_q, targets: self.target_list(), terms: None }
+    }
+
+    /// [`ResultFile::model`] with the file's joint-angle terms, whose φ need
+    /// the robot file (nominal model and masses for gravity).
+    pub fn model_for(&self, robot: &Robot) -> Result<Model> {
+        let mut m = self.model();
+        if let Some(t) = &self.terms {
+            let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
+            let (set, coefficients) =
+                super::result_terms::terms_in(t, &kinds, self.unit().to_mm()).map_err(crate::error::Error::Options)?;
+            if set.per_joint.iter().flatten().any(|k| k.needs_masses()) && (robot.masses.is_empty() || robot.nominal.is_none()) {
+                return Err(crate::error::Error::Options(
+                    "the result's gravity term needs the robot file's [[mass]] table and [[nominal]] model".into(),
+                ));
+            }
+            if !set.is_empty() {
+                m.terms = Some(crate::calib::ModelTerms { ctx: crate::calib::TermContext::of(robot), set, coefficients });
+            }
+        }
+        Ok(m)
     }
 
     /// The stored nominal registration, rebuilt for `robot` (None if absent).
@@ -517,7 +540,19 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
                 .collect(),
             ..Default::default()
         }),
+        terms: None,
     };
+    if let Some(t) = &cal.terms {
+        let n = kinds.len();
+        let mut range = vec![(f64::INFINITY, f64::NEG_INFINITY); n];
+        for (_, th) in &cal.joint_values {
+            for j in 0..n {
+                let v = th[j] + cal.reference_q.get(j).copied().unwrap_or(0.0);
+                range[j] = (range[j].0.min(v), range[j].1.max(v));
+            }
+        }
+        file.terms = Some(super::result_terms::terms_out(t, &kinds, s, &range));
+    }
     file.fill_derived(parallel_deg)?;
     for (row, sd) in file.dh.iter_mut().zip(&cal.dh_std) {
         row.std = Some(DhStdOut {

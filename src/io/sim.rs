@@ -214,6 +214,7 @@ pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
         sigma_hat: None,
         nominal_rms: None,
         registration: None,
+        terms: None,
     };
     let mut file = result_file(&truth, sim.robot.length_unit, crate::tol::PARALLEL_AXES_DEG, false)?;
     file.method = "truth".into();

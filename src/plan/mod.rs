@@ -481,7 +481,7 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
         has_readings: design.mode.readings(),
         header_line: 1,
     };
-    (ds, Estimate { lines: chain.joints.iter().map(|j| j.line).collect(), targets, thetas })
+    (ds, Estimate { lines: chain.joints.iter().map(|j| j.line).collect(), targets, thetas, ..Default::default() })
 }
 
 /// One parameter's predicted 1σ and how well the design separates it.

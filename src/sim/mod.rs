@@ -50,6 +50,12 @@ pub struct SimOptions {
     pub tracker_distance: (f64, f64),
     /// Inject no geometric error (truth = nominal), for tests of the conversions.
     pub perfect: bool,
+    /// Joint-angle terms of the true robot: the set and its coefficients
+    /// (calib::terms; the robot's masses and nominal model give gravity).
+    pub terms: Option<(crate::calib::TermSet, Vec<f64>)>,
+    /// With readings: this many random free poses (joint 0, every joint
+    /// within ±range/2 of home) instead of the sweeps.
+    pub free_poses: usize,
     /// Measure a planned design instead of the regular sweeps (`simulate --plan`, a study of a plan).
     pub design: Option<SimDesign>,
 }
@@ -92,6 +98,8 @@ impl Default for SimOptions {
             tracker_distance: (2000.0, 4000.0),
             perfect: false,
             design: None,
+            terms: None,
+            free_poses: 0,
         }
     }
 }
@@ -255,6 +263,24 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             .collect()
     };
 
+    // The true joint values: readings plus the injected terms, with each
+    // joint's last-motion sign tracked in measurement order.
+    let ctx = crate::calib::TermContext::of(robot);
+    let mut motion = (None::<Vec<f64>>, vec![0.0; n]);
+    let truly = |q: &[f64], motion: &mut (Option<Vec<f64>>, Vec<f64>)| -> Vec<f64> {
+        if let Some(prev) = &motion.0 {
+            for j in 0..n {
+                if (q[j] - prev[j]).abs() > crate::calib::terms::MOVED_EPS {
+                    motion.1[j] = (q[j] - prev[j]).signum();
+                }
+            }
+        }
+        motion.0 = Some(q.to_vec());
+        match &opts.terms {
+            Some((set, c)) => q.iter().zip(ctx.correction(set, c, q, &motion.1)).map(|(a, b)| a + b).collect(),
+            None => q.to_vec(),
+        }
+    };
     let mut poses = Vec::new();
     let mut sweeps = Vec::new();
     let mut thetas = Vec::new();
@@ -264,8 +290,9 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         let mut index: Vec<(usize, usize)> = Vec::new();
         for (k, (joint, sweep, q, seen)) in d.poses.iter().enumerate() {
             let idx = poses.len();
-            let points = measure(&mut rng, q, line, Some(&mut outliers), idx, Some(seen));
-            thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
+            let q_true = truly(q, &mut motion);
+            let points = measure(&mut rng, &q_true, line, Some(&mut outliers), idx, Some(seen));
+            thetas.push(q_true.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
             let si = sweep.map(|s| match index.iter().find(|(w, _)| *w == s) {
                 Some((_, i)) => *i,
                 None => {
@@ -289,7 +316,21 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             line += targets.len();
         }
     }
-    for j in (0..n).filter(|_| opts.design.is_none()) {
+    let range_of = |j: usize| match robot.joints[j] {
+        JointKind::Revolute => opts.range_deg.to_radians(),
+        JointKind::Prismatic => opts.range_mm,
+    };
+    let free = if opts.readings { opts.free_poses } else { 0 };
+    for k in 0..free {
+        let q: Vec<f64> = (0..n).map(|j| home[j] + rng.random_range(-0.5..0.5) * range_of(j)).collect();
+        let q_true = truly(&q, &mut motion);
+        let idx = poses.len();
+        let points = measure(&mut rng, &q_true, line, Some(&mut outliers), idx, None);
+        thetas.push(q_true.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
+        poses.push(Pose { id: format!("f{k:04}"), joint: 0, sweep: None, q: Some(q), points, line, time: None });
+        line += targets.len();
+    }
+    for j in (0..n).filter(|_| opts.design.is_none() && free == 0) {
         let range = match robot.joints[j] {
             JointKind::Revolute => opts.range_deg.to_radians(),
             JointKind::Prismatic => opts.range_mm,
@@ -299,8 +340,9 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
             let mut q = home.clone();
             q[j] += range * k as f64 / (opts.poses_per_sweep.max(2) - 1) as f64;
             let idx = poses.len();
-            let points = measure(&mut rng, &q, line, Some(&mut outliers), idx, None);
-            thetas.push(q.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
+            let q_true = truly(&q, &mut motion);
+            let points = measure(&mut rng, &q_true, line, Some(&mut outliers), idx, None);
+            thetas.push(q_true.iter().zip(&reference_q).map(|(a, b)| a - b).collect());
             poses.push(Pose {
                 id: format!("j{}p{:03}", j + 1, k),
                 joint: j + 1,
@@ -326,6 +368,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
 
     // Validation: random configurations around home, with readings.
     let mut vposes = Vec::new();
+    let mut vmotion = (None::<Vec<f64>>, vec![0.0; n]);
     let mut vline = 2;
     let planned = opts.design.as_ref().map_or(0, |d| d.validation.len());
     for k in 0..if planned > 0 { planned } else { opts.validation_poses } {
@@ -341,7 +384,8 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
                 })
                 .collect(),
         };
-        let points = measure(&mut rng, &q, vline, None, k, None);
+        let q_true = truly(&q, &mut vmotion);
+        let points = measure(&mut rng, &q_true, vline, None, k, None);
         vposes.push(Pose { id: format!("v{k:03}"), joint: 0, sweep: None, q: Some(q), points, line: vline, time: None });
         vline += targets.len();
     }

@@ -386,6 +386,7 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
         lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
         targets: s.truth.targets.clone(),
         thetas: s.truth.thetas.clone(),
+        ..Default::default()
     };
     let at = s.truth.targets.iter().sum::<Vec3>() / s.truth.targets.len() as f64;
     let bound = if p.sigma() > 0.0 { cramer_rao(&ds_b, &robot_b, &truth, Scope::Chain, 1.0).ok() } else { None };
@@ -422,7 +423,7 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
         let te: f64 =
             cal.targets.iter().zip(&s.truth.targets).map(|((_, e), t)| (e - t).norm_squared()).sum::<f64>() / s.truth.targets.len() as f64;
         a.target2 += te;
-        let model = Model { chain: cal.chain.clone(), reference_q: cal.reference_q.clone(), targets: cal.targets.clone() };
+        let model = Model { chain: cal.chain.clone(), reference_q: cal.reference_q.clone(), targets: cal.targets.clone(), terms: None };
         let (mut v2, mut m2, mut vn) = (0.0, 0.0, 0usize);
         for vp in &s.validation.poses {
             let q = vp.q.as_ref().expect("validation has readings");

@@ -59,3 +59,46 @@ pub fn identify_example(out: &std::path::Path, extra: &[&str]) -> std::process::
     args.extend_from_slice(extra);
     axcal(&args)
 }
+
+/// The Barrett WAM laser-tracker data (P. Jacobi, MIT licence) read from
+/// `../shared/datasets/jacobi-wam` and converted here (our own code; the
+/// repository keeps no copy): measured = desired + difference, every row a
+/// free pose with readings q1..q7 (degrees) and one target S1, in the
+/// robot's base frame. Returns (robot.toml, calibration.csv,
+/// validation.csv) in a temporary folder, or None, saying so, when the
+/// dataset is absent; on CI (`CI=true`) an absent dataset is a failure.
+pub fn jacobi_wam() -> Option<(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let src = root.join("../shared/datasets/jacobi-wam");
+    let grid = src.join("3D_WAM_uncalibrated_grid_cleaned.csv");
+    let random = src.join("3D_WAM_uncalibrated_random_cleaned.csv");
+    if !grid.exists() || !random.exists() {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "CI: the WAM dataset is missing at {}", src.display());
+        eprintln!("SKIPPED: the WAM dataset is absent ({} not found)", src.display());
+        return None;
+    }
+    let dir = std::env::temp_dir().join(format!("axcal-wam-{}-{:?}", std::process::id(), std::thread::current().id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let convert = |from: &std::path::Path, to: &std::path::Path| {
+        let text = std::fs::read_to_string(from).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').map(str::trim).collect();
+        let col = |n: &str| header.iter().position(|h| *h == n).unwrap_or_else(|| panic!("WAM data: no column {n}"));
+        let mut out = String::from("pose,joint,target,x,y,z,q1,q2,q3,q4,q5,q6,q7\n");
+        for l in lines.filter(|l| !l.trim().is_empty()) {
+            let f: Vec<&str> = l.split(',').map(str::trim).collect();
+            let v = |n: &str| f[col(n)].parse::<f64>().unwrap();
+            let step: usize = f[col("step_order")].parse().unwrap();
+            let (x, y, z) = (v("x_t") + v("x_dif"), v("y_t") + v("y_dif"), v("z_t") + v("z_dif"));
+            let q: Vec<&str> = (1..=7).map(|k| f[col(&format!("joint_{k}"))]).collect();
+            out.push_str(&format!("p{step:03},0,S1,{x:.9},{y:.9},{z:.9},{}\n", q.join(",")));
+        }
+        std::fs::write(to, out).unwrap();
+    };
+    let (cal, val) = (dir.join("calibration.csv"), dir.join("validation.csv"));
+    convert(&grid, &cal);
+    convert(&random, &val);
+    let robot = dir.join("robot.toml");
+    std::fs::copy(root.join("fixtures/jacobi-wam/robot.toml"), &robot).unwrap();
+    Some((robot, cal, val))
+}

@@ -52,7 +52,7 @@ pub(super) fn all_norms(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimat
         Scope::Sweep(si) => axis_dof(ds.sweeps[si].joint - 1),
         Scope::Chain => (0..robot.joints.len()).map(axis_dof).sum(),
     };
-    let p = (axes + 3 * seen.iter().filter(|s| **s).count() + free_values) as f64;
+    let p = (axes + 3 * seen.iter().filter(|s| **s).count() + free_values + est.coefficients.len()) as f64;
     let m = 3.0 * norms.len() as f64;
     (norms, if m > p { (m / (m - p)).sqrt() } else { 1.0 })
 }

@@ -1,0 +1,390 @@
+//! `identify --terms auto` (docs/theory.md §8.3): the joint-angle terms
+//! chosen per joint by k-fold cross-validation over the calibration poses.
+//!
+//! The chain is linearised once at the geometric fit: every inlier point's
+//! residual `e` and its Jacobian over the geometry (axis tilts and shifts,
+//! targets) and over every candidate coefficient (φ × the joint's screw
+//! column; exact, the model is linear in c). A model S (geometry plus a set
+//! of candidate coefficients) fitted on the poses outside fold f is the
+//! Gauss–Newton step `δ = −(J_trᵀJ_tr)⁻¹ J_trᵀ e_tr` from the geometric fit,
+//! and its held-out error is `‖e + J δ‖` on the fold's points. Folds are by
+//! pose (k = 5 by default), assigned by a seeded shuffle.
+//!
+//! Forward selection: at each step every candidate (joint, kind) not yet
+//! in the model is scored by the fall of the CV mean held-out error against
+//! the current model, paired point by point, and by the standard error of
+//! that fall. The best candidate whose fall exceeds its standard error (two
+//! for `harmonic2`) joins, unless a coefficient of it would correlate above
+//! 0.95 with another parameter, or is unobservable (its column lies in the
+//! span of the others: a lever too small); the selection stops when none
+//! qualifies. Cost: one Jacobian at the geometric fit and small dense solves
+//! (well under one plain fit), then the final fit of the chosen model.
+
+use super::refine::{whitening, Estimate};
+use super::terms::{last_motion_signs, Candidate, Selection, TermContext, TermKind, TermSet};
+use super::terms_cost::{screw_columns, TermFit};
+use super::{Dataset, Robot};
+use crate::error::{Error, Result};
+use crate::geom::{tangent_basis, AxisLine, Vec3};
+use crate::kin::{Chain, Joint, JointKind};
+use nalgebra::{DMatrix, DVector, UnitQuaternion};
+use rand::rngs::ChaCha8Rng;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+
+/// Options of the selection.
+#[derive(Clone, Debug)]
+pub struct AutoOptions {
+    pub folds: usize,
+    pub seed: u64,
+    /// Kinds tried on every joint (harmonics on revolute joints only;
+    /// gravity only with a mass table).
+    pub kinds: Vec<TermKind>,
+    /// A coefficient correlating above this with another parameter is dropped.
+    pub max_correlation: f64,
+}
+
+impl Default for AutoOptions {
+    fn default() -> Self {
+        AutoOptions { folds: 5, seed: 1, kinds: TermKind::AUTO.to_vec(), max_correlation: 0.95 }
+    }
+}
+
+/// 1 − R² below which a coefficient's column counts as lying in the span of
+/// the other parameters' (unobservable: its profiled information is a
+/// millionth of its own).
+const UNOBSERVABLE: f64 = 1e-6;
+
+/// The per-pose data the fit of `set` needs (base values `base`, readings, φ).
+pub fn term_fit(robot: &Robot, ds: &Dataset, set: &TermSet, base: &[Vec<f64>]) -> TermFit {
+    let ctx = TermContext::of(robot);
+    let dirs = last_motion_signs(ds);
+    let phi = ds.poses.iter().zip(&dirs).map(|(p, d)| p.q.as_ref().map(|q| ctx.phi(set, q, d)).unwrap_or_default().into()).collect();
+    TermFit { set: set.clone(), base: base.to_vec(), phi }
+}
+
+/// The linearised problem: per inlier point, raw residual and Jacobian
+/// (3 rows each), the whitened ones, and its pose.
+struct Linear {
+    pose: Vec<usize>,
+    e: Vec<[f64; 3]>,
+    j: Vec<DMatrix<f64>>,
+    ew: Vec<[f64; 3]>,
+    jw: Vec<DMatrix<f64>>,
+    geometry: usize,
+    /// (joint, kind) of each candidate group, its first column (after the geometry) and width.
+    groups: Vec<(usize, TermKind, usize, usize)>,
+}
+
+fn predict(lines: &[AxisLine], kinds: &[JointKind], theta: &[f64], t: &Vec3) -> Vec3 {
+    let chain = Chain { joints: lines.iter().zip(kinds).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
+    chain.predict(theta, t)
+}
+
+fn linearise(ds: &Dataset, robot: &Robot, est: &Estimate, outliers: &[(usize, usize)], candidates: &[(usize, TermKind)]) -> Linear {
+    let kinds = &robot.joints;
+    let n = kinds.len();
+    let mut cset = TermSet::none(n);
+    for &(j, k) in candidates {
+        cset.insert(j, k);
+    }
+    // candidate groups in the order of the set's coefficient layout
+    let mut groups = Vec::new();
+    let mut col = 0;
+    for (j, v) in cset.per_joint.iter().enumerate() {
+        for t in v {
+            groups.push((j, *t, col, t.width()));
+            col += t.width();
+        }
+    }
+    let fit = term_fit(robot, ds, &cset, &est.thetas);
+    let seen: Vec<usize> = (0..ds.targets.len()).filter(|&t| ds.poses.iter().any(|p| p.points[t].is_some())).collect();
+    let geometry: usize = kinds.iter().map(|k| if *k == JointKind::Revolute { 4 } else { 2 }).sum::<usize>() + 3 * seen.len();
+    let total = geometry + col;
+    // Geometry perturbations: (joint or target, which) → a function of the estimate.
+    let (hd, hp) = (1e-6, 1e-4);
+    let mut lin = Linear { pose: vec![], e: vec![], j: vec![], ew: vec![], jw: vec![], geometry, groups };
+    for (pi, pose) in ds.poses.iter().enumerate() {
+        let th = &est.thetas[pi];
+        for (t, pt) in pose.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            if outliers.binary_search(&(pi, t)).is_ok() {
+                continue;
+            }
+            let tr = est.targets[t];
+            let e = predict(&est.lines, kinds, th, &tr) - pt.pos;
+            let mut jm = DMatrix::zeros(3, total);
+            let mut c = 0;
+            for j in 0..n {
+                let l = est.lines[j];
+                let (b1, b2) = tangent_basis(&l.dir);
+                let mut moves: Vec<(Box<dyn Fn(f64) -> AxisLine>, f64)> = vec![
+                    (Box::new(move |h| AxisLine::new(l.point, UnitQuaternion::from_scaled_axis(b2 * h) * l.dir)), hd),
+                    (Box::new(move |h| AxisLine::new(l.point, UnitQuaternion::from_scaled_axis(-b1 * h) * l.dir)), hd),
+                ];
+                if kinds[j] == JointKind::Revolute {
+                    moves.push((Box::new(move |h| AxisLine::new(l.point + b1 * h, l.dir)), hp));
+                    moves.push((Box::new(move |h| AxisLine::new(l.point + b2 * h, l.dir)), hp));
+                }
+                for (mv, h) in moves {
+                    let mut lp = est.lines.clone();
+                    lp[j] = mv(h);
+                    let a = predict(&lp, kinds, th, &tr);
+                    lp[j] = mv(-h);
+                    let b = predict(&lp, kinds, th, &tr);
+                    jm.fixed_view_mut::<3, 1>(0, c).copy_from(&((a - b) / (2.0 * h)));
+                    c += 1;
+                }
+            }
+            let m = predict(&est.lines, kinds, th, &Vec3::zeros());
+            let rot = predict(&est.lines, kinds, th, &Vec3::x()) - m;
+            let rot_y = predict(&est.lines, kinds, th, &Vec3::y()) - m;
+            let rot_z = predict(&est.lines, kinds, th, &Vec3::z()) - m;
+            for (k, &ts) in seen.iter().enumerate() {
+                if ts == t {
+                    for (d, v) in [rot, rot_y, rot_z].iter().enumerate() {
+                        jm.fixed_view_mut::<3, 1>(0, c + 3 * k + d).copy_from(v);
+                    }
+                }
+            }
+            c += 3 * seen.len();
+            if col > 0 {
+                let mut blocks: Vec<Vec<f64>> = est
+                    .lines
+                    .iter()
+                    .zip(kinds)
+                    .map(|(l, k)| match k {
+                        JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
+                        JointKind::Prismatic => l.dir.as_slice().to_vec(),
+                    })
+                    .collect();
+                blocks.push(tr.as_slice().to_vec());
+                let refs: Vec<&[f64]> = blocks.iter().map(|b| b.as_slice()).collect();
+                let screws = screw_columns(kinds, th, &refs);
+                for (i, (j, f)) in fit.phi[pi].iter().enumerate() {
+                    jm.fixed_view_mut::<3, 1>(0, c + i).copy_from(&(screws[*j] * *f));
+                }
+            }
+            let w = whitening(robot, pt);
+            let mut ew = [e.x, e.y, e.z];
+            w.apply_to(&mut ew);
+            let mut jw = jm.clone();
+            for cc in 0..total {
+                let mut v = [jw[(0, cc)], jw[(1, cc)], jw[(2, cc)]];
+                w.apply_to(&mut v);
+                for r in 0..3 {
+                    jw[(r, cc)] = v[r];
+                }
+            }
+            lin.pose.push(pi);
+            lin.e.push([e.x, e.y, e.z]);
+            lin.j.push(jm);
+            lin.ew.push(ew);
+            lin.jw.push(jw);
+        }
+    }
+    lin
+}
+
+/// Per-fold normal equations over every column.
+struct Folds {
+    of_point: Vec<usize>,
+    a: Vec<DMatrix<f64>>,
+    b: Vec<DVector<f64>>,
+    a_all: DMatrix<f64>,
+}
+
+fn folds(lin: &Linear, ds: &Dataset, k: usize, seed: u64) -> Folds {
+    let mut poses: Vec<usize> = (0..ds.poses.len()).collect();
+    poses.shuffle(&mut ChaCha8Rng::seed_from_u64(seed));
+    let mut fold_of_pose = vec![0; ds.poses.len()];
+    for (i, p) in poses.iter().enumerate() {
+        fold_of_pose[*p] = i % k;
+    }
+    let total = lin.jw.first().map_or(0, |j| j.ncols());
+    let mut a_f = vec![DMatrix::zeros(total, total); k];
+    let mut b_f = vec![DVector::zeros(total); k];
+    let mut of_point = Vec::with_capacity(lin.pose.len());
+    for (i, jw) in lin.jw.iter().enumerate() {
+        let f = fold_of_pose[lin.pose[i]];
+        of_point.push(f);
+        a_f[f] += jw.transpose() * jw;
+        b_f[f] += jw.transpose() * DVector::from_column_slice(&lin.ew[i]);
+    }
+    let a_all: DMatrix<f64> = a_f.iter().fold(DMatrix::zeros(total, total), |s, a| s + a);
+    let b_all: DVector<f64> = b_f.iter().fold(DVector::zeros(total), |s, b| s + b);
+    // training = all − the fold's own
+    let a = a_f.iter().map(|a| &a_all - a).collect();
+    let b = b_f.iter().map(|b| &b_all - b).collect();
+    Folds { of_point, a, b, a_all }
+}
+
+fn sub(a: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
+    DMatrix::from_fn(cols.len(), cols.len(), |r, c| a[(cols[r], cols[c])])
+}
+
+/// Solves a symmetric positive (semi)definite system; a tiny relative ridge
+/// where the geometry has a gauge direction.
+fn spd_solve(a: DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
+    let n = a.nrows();
+    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
+    let ridge = DMatrix::identity(n, n) * (1e-12 * scale);
+    (a + ridge).cholesky().map(|c| c.solve(b))
+}
+
+/// Held-out error (mm) of every point for the model with the columns `cols`.
+fn cv_errors(lin: &Linear, f: &Folds, cols: &[usize]) -> Option<Vec<f64>> {
+    let k = f.a.len();
+    let mut steps = Vec::with_capacity(k);
+    for fi in 0..k {
+        let bsub = DVector::from_iterator(cols.len(), cols.iter().map(|&c| -f.b[fi][c]));
+        steps.push(spd_solve(sub(&f.a[fi], cols), &bsub)?);
+    }
+    Some(
+        (0..lin.e.len())
+            .map(|i| {
+                let d = &steps[f.of_point[i]];
+                let mut r = Vec3::new(lin.e[i][0], lin.e[i][1], lin.e[i][2]);
+                for (m, &c) in cols.iter().enumerate() {
+                    r += Vec3::new(lin.j[i][(0, c)], lin.j[i][(1, c)], lin.j[i][(2, c)]) * d[m];
+                }
+                r.norm()
+            })
+            .collect(),
+    )
+}
+
+/// Max |correlation| of the columns `new` with any other of `cols`, and their
+/// smallest 1 − R² against all the others (from the full-data covariance).
+fn correlation(f: &Folds, cols: &[usize], new: &[usize]) -> (f64, f64, usize) {
+    let a = sub(&f.a_all, cols);
+    let n = a.nrows();
+    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
+    let Some(inv) = (a.clone() + DMatrix::identity(n, n) * (1e-12 * scale)).try_inverse() else { return (1.0, 0.0, 0) };
+    let (mut worst, mut worst_with, mut min_free) = (0.0f64, 0, f64::INFINITY);
+    for &c in new {
+        let i = cols.iter().position(|&x| x == c).expect("new column in cols");
+        min_free = min_free.min(1.0 / (a[(i, i)] * inv[(i, i)]).max(1e-300));
+        for k in 0..n {
+            if k != i {
+                let r = (inv[(i, k)] / (inv[(i, i)] * inv[(k, k)]).sqrt()).abs();
+                if r > worst {
+                    worst = r;
+                    worst_with = cols[k];
+                }
+            }
+        }
+    }
+    (worst, min_free, worst_with)
+}
+
+fn mean(v: &[f64]) -> f64 {
+    v.iter().sum::<f64>() / v.len().max(1) as f64
+}
+
+/// Chooses the terms (module doc) from the geometric fit `est` with its
+/// outliers; returns the chosen set and the record of the selection.
+pub fn select(
+    ds: &Dataset,
+    robot: &Robot,
+    est: &Estimate,
+    outliers: &[(usize, usize)],
+    opts: &AutoOptions,
+) -> Result<(TermSet, Selection)> {
+    let n = robot.joints.len();
+    if opts.folds < 2 || ds.poses.len() < 2 * opts.folds {
+        return Err(Error::Options(format!(
+            "--terms auto needs at least {} poses for {}-fold cross-validation",
+            2 * opts.folds,
+            opts.folds
+        )));
+    }
+    let has_masses = !robot.masses.is_empty() && robot.nominal.is_some();
+    let moved = last_motion_signs(ds);
+    let mut candidates: Vec<(usize, TermKind)> = Vec::new();
+    let mut kinds = opts.kinds.clone();
+    // the robot file's named cross terms are candidates too
+    for (j, v) in robot.terms.per_joint.iter().enumerate() {
+        for t in v {
+            if !kinds.contains(t) || matches!(t, TermKind::GravityOf(_)) {
+                candidates.push((j, *t));
+            }
+        }
+    }
+    kinds.retain(|k| !matches!(k, TermKind::GravityOf(_)));
+    for j in 0..n {
+        for &k in &kinds {
+            let ok = match k {
+                TermKind::Harmonic1 | TermKind::Harmonic2 => robot.joints[j] == JointKind::Revolute,
+                TermKind::Gravity | TermKind::GravityOf(_) => has_masses,
+                TermKind::Direction => moved.iter().any(|d| d[j] != 0.0),
+                TermKind::Scale => true,
+            };
+            if ok && !candidates.contains(&(j, k)) {
+                candidates.push((j, k));
+            }
+        }
+    }
+    candidates.retain(|(_, k)| !k.needs_masses() || has_masses);
+    let lin = linearise(ds, robot, est, outliers, &candidates);
+    let f = folds(&lin, ds, opts.folds, opts.seed);
+    let mut cols: Vec<usize> = (0..lin.geometry).collect();
+    let mut current = cv_errors(&lin, &f, &cols).ok_or_else(|| Error::Degenerate("the geometric model is singular on a fold".into()))?;
+    let mut sel = Selection { folds: opts.folds, seed: opts.seed, path: vec![("geometric".into(), mean(&current))], candidates: vec![] };
+    let mut chosen = TermSet::none(n);
+    let mut left: Vec<usize> = (0..lin.groups.len()).collect();
+    let name_of = |c: usize| -> String {
+        if c < lin.geometry {
+            return "the geometry".into();
+        }
+        lin.groups
+            .iter()
+            .find(|g| c >= lin.geometry + g.2 && c < lin.geometry + g.2 + g.3)
+            .map_or("?".into(), |g| format!("joint {} {}", g.0 + 1, g.1.name()))
+    };
+    for step in 1.. {
+        let mut best: Option<(usize, f64, Vec<f64>)> = None;
+        for &g in &left {
+            let (j, kind, c0, w) = lin.groups[g];
+            let new: Vec<usize> = (0..w).map(|k| lin.geometry + c0 + k).collect();
+            let mut trial = cols.clone();
+            trial.extend(&new);
+            let (corr, free, with) = correlation(&f, &trial, &new);
+            let errs = cv_errors(&lin, &f, &trial);
+            let (cv, gain, se) = match &errs {
+                Some(e) => {
+                    let d: Vec<f64> = current.iter().zip(e).map(|(a, b)| a - b).collect();
+                    let g = mean(&d);
+                    let var = d.iter().map(|x| (x - g).powi(2)).sum::<f64>() / (d.len().max(2) - 1) as f64;
+                    (mean(e), g, (var / d.len() as f64).sqrt())
+                }
+                None => (f64::NAN, f64::NAN, f64::NAN),
+            };
+            let need = if kind == TermKind::Harmonic2 { 2.0 } else { 1.0 };
+            let verdict = if errs.is_none() || free < UNOBSERVABLE {
+                "unobservable (its lever is too small: the data cannot tell it from the geometry)".to_string()
+            } else if corr > opts.max_correlation {
+                format!("correlated {corr:.3} with {}", name_of(with))
+            } else if !(gain > need * se) {
+                format!("CV error falls {gain:.4} mm, not more than {need}× its standard error {se:.4} mm")
+            } else {
+                "qualifies".to_string()
+            };
+            if verdict == "qualifies" && best.as_ref().is_none_or(|b| gain > b.1) {
+                best = Some((g, gain, errs.clone().unwrap_or_default()));
+            }
+            sel.candidates.push(Candidate { step, joint: j, kind, cv_error: cv, gain, gain_se: se, verdict });
+        }
+        let Some((g, _, errs)) = best else { break };
+        let (j, kind, c0, w) = lin.groups[g];
+        for c in sel.candidates.iter_mut().filter(|c| c.step == step && c.joint == j && c.kind == kind) {
+            c.verdict = "added".into();
+        }
+        cols.extend((0..w).map(|k| lin.geometry + c0 + k));
+        chosen.insert(j, kind);
+        left.retain(|&x| x != g);
+        current = errs;
+        sel.path.push((chosen.describe(), mean(&current)));
+    }
+    Ok((chosen, sel))
+}

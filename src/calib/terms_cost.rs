@@ -1,0 +1,74 @@
+//! What the chain residual with joint-angle terms needs per pose
+//! (docs/theory.md §8; the residual is [`super::ChainPoint`] with its
+//! `terms`): the joint values are `θ = base + Σ c φ` ([`super::terms`]), and
+//! the Jacobian of the coefficient block is `∂r/∂c_m = φ_m · ∂r/∂θ_{j(m)}`
+//! with the joint's screw column `∂r/∂θ_k = R_k (n_k × (s_k − c_k))`
+//! (revolute; `s_k` the point after joints k..n, `R_k` the rotation of
+//! joints 1..k−1) or `R_k n_k` (prismatic).
+
+use crate::geom::{rodrigues, Mat3, Vec3};
+use crate::kin::JointKind;
+use std::sync::Arc;
+
+/// What the fit of a term set needs per pose: its base joint values (the
+/// readings relative to the reference) and every coefficient's (joint, φ).
+#[derive(Debug)]
+pub struct TermFit {
+    pub set: super::TermSet,
+    pub base: Vec<Vec<f64>>,
+    pub phi: Vec<Arc<[(usize, f64)]>>,
+}
+
+impl TermFit {
+    /// Pose `p`'s (joint, φ) of every coefficient, shared.
+    pub fn phi_of(&self, p: usize) -> Arc<[(usize, f64)]> {
+        self.phi[p].clone()
+    }
+
+    /// The joint values of pose `p` with coefficients `c`.
+    pub fn theta(&self, p: usize, c: &[f64]) -> Vec<f64> {
+        let mut th = self.base[p].clone();
+        for ((j, f), ci) in self.phi[p].iter().zip(c) {
+            th[*j] += ci * f;
+        }
+        th
+    }
+}
+
+/// The screw columns `∂r/∂θ_k` of a chain at joint values `theta` (blocks as [`ChainPoint`]'s).
+pub fn screw_columns(kinds: &[JointKind], theta: &[f64], p: &[&[f64]]) -> Vec<Vec3> {
+    let n = kinds.len();
+    let t = Vec3::new(p[n][0], p[n][1], p[n][2]);
+    let joint = |k: usize| -> (Mat3, Vec3, Vec3) {
+        let b = p[k];
+        match kinds[k] {
+            JointKind::Revolute => {
+                let a = Vec3::new(b[3], b[4], b[5]);
+                (rodrigues(&a, theta[k]), Vec3::new(b[0], b[1], b[2]), a)
+            }
+            JointKind::Prismatic => (Mat3::identity(), Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
+        }
+    };
+    let js: Vec<(Mat3, Vec3, Vec3)> = (0..n).map(joint).collect();
+    // s[k]: the target after joints k..n (0-based), in the frame before joint k.
+    let mut s = vec![Vec3::zeros(); n + 1];
+    s[n] = t;
+    for k in (0..n).rev() {
+        let (rot, c, a) = &js[k];
+        s[k] = match kinds[k] {
+            JointKind::Revolute => rot * (s[k + 1] - c) + c,
+            JointKind::Prismatic => s[k + 1] + a * theta[k],
+        };
+    }
+    let mut pre = Mat3::identity();
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let (rot, c, a) = &js[k];
+        out.push(match kinds[k] {
+            JointKind::Revolute => pre * a.cross(&(s[k] - c)),
+            JointKind::Prismatic => pre * a,
+        });
+        pre *= rot;
+    }
+    out
+}

@@ -1,0 +1,180 @@
+//! The `terms` section of the result file (docs/formats.md "Joint-angle
+//! terms"): the fitted set, each coefficient with its 1σ, the q-only
+//! correction curves with their 1σ band, and `--terms auto`'s record.
+
+use crate::calib::{FittedTerms, TermKind, TermSet};
+use crate::kin::JointKind;
+use serde::{Deserialize, Serialize};
+
+/// One coefficient, in file units: the joint's correction (degrees for R,
+/// length_unit for P) per unit of φ, where φ is q in radians or mm
+/// (`scale`: dimensionless), sin/cos (`harmonic*`), N·m or N (`gravity*`),
+/// ±1 (`direction`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CoefficientOut {
+    pub joint: usize,
+    pub term: String,
+    pub name: String,
+    pub value: f64,
+    pub std: Option<f64>,
+    pub unit: String,
+}
+
+/// A joint's correction from its q-only terms (scale, harmonics) over the
+/// range of the calibration readings, with 1σ.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CurveOut {
+    pub joint: usize,
+    /// Reading grid (degrees for R, length_unit for P).
+    pub q: Vec<f64>,
+    /// Correction θ − q at each q (degrees for R, length_unit for P).
+    pub correction: Vec<f64>,
+    pub std: Vec<f64>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct PathOut {
+    pub model: String,
+    pub cv_mean: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CandidateOut {
+    pub step: usize,
+    pub joint: usize,
+    pub term: String,
+    pub cv_mean: f64,
+    pub gain: f64,
+    pub gain_se: f64,
+    pub verdict: String,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SelectionOut {
+    pub folds: usize,
+    pub seed: u64,
+    /// CV mean held-out point error (length_unit) of the geometric model and of each accepted step.
+    pub path: Vec<PathOut>,
+    pub candidates: Vec<CandidateOut>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TermsOut {
+    /// "robot file", "list" or "auto".
+    pub source: String,
+    /// The set, as `--terms` takes it (`none` when auto chose nothing).
+    pub model: String,
+    pub coefficients: Vec<CoefficientOut>,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub curves: Vec<CurveOut>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub selection: Option<SelectionOut>,
+}
+
+/// File units per internal unit of a coefficient of `kind` on a joint of kind `jk`.
+fn factor(kind: TermKind, jk: JointKind, mm_per_unit: f64) -> (f64, String, &'static str) {
+    let (corr, cu) = match jk {
+        JointKind::Revolute => (180.0 / std::f64::consts::PI, "deg".to_string()),
+        JointKind::Prismatic => (1.0 / mm_per_unit, "length_unit".to_string()),
+    };
+    match kind {
+        TermKind::Scale => (1.0, "1".into(), "scale"),
+        TermKind::Harmonic1 | TermKind::Harmonic2 => (corr, cu, "harmonic"),
+        TermKind::Gravity | TermKind::GravityOf(_) => (corr, format!("{cu}/(N·m)"), "gravity"),
+        TermKind::Direction => (corr, cu, "direction"),
+    }
+}
+
+/// The section for a calibration's fitted terms; `joint_range` gives each
+/// joint's (min, max) physical reading (internal units) for the curves.
+pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_range: &[(f64, f64)]) -> TermsOut {
+    let layout = t.layout();
+    let coefficients = layout
+        .iter()
+        .enumerate()
+        .map(|(i, (j, kind, k))| {
+            let (f, unit, _) = factor(*kind, kinds[*j], mm_per_unit);
+            CoefficientOut {
+                joint: j + 1,
+                term: kind.name(),
+                name: kind.coefficient_name(*k),
+                value: t.coefficients[i] * f,
+                std: t.std.get(i).copied().flatten().map(|s| s * f),
+                unit,
+            }
+        })
+        .collect();
+    let mut curves = Vec::new();
+    for (j, jk) in kinds.iter().enumerate() {
+        let idx: Vec<usize> = (0..layout.len())
+            .filter(|&i| layout[i].0 == j && matches!(layout[i].1, TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2))
+            .collect();
+        let Some(&(lo, hi)) = joint_range.get(j) else { continue };
+        if idx.is_empty() || !(hi > lo) {
+            continue;
+        }
+        let (qf, cf) = match jk {
+            JointKind::Revolute => (180.0 / std::f64::consts::PI, 180.0 / std::f64::consts::PI),
+            JointKind::Prismatic => (1.0 / mm_per_unit, 1.0 / mm_per_unit),
+        };
+        let (mut q, mut correction, mut std) = (vec![], vec![], vec![]);
+        for s in 0..=50 {
+            let x = lo + (hi - lo) * s as f64 / 50.0;
+            let g: Vec<f64> = idx
+                .iter()
+                .map(|&i| match (layout[i].1, layout[i].2) {
+                    (TermKind::Scale, _) => x,
+                    (TermKind::Harmonic1, 0) => x.sin(),
+                    (TermKind::Harmonic1, _) => x.cos(),
+                    (TermKind::Harmonic2, 0) => (2.0 * x).sin(),
+                    (_, _) => (2.0 * x).cos(),
+                })
+                .collect();
+            let c: f64 = idx.iter().zip(&g).map(|(&i, gi)| t.coefficients[i] * gi).sum();
+            let var = t.covariance.as_ref().map_or(0.0, |cov| {
+                idx.iter().zip(&g).map(|(&a, ga)| idx.iter().zip(&g).map(|(&b, gb)| ga * cov[(a, b)] * gb).sum::<f64>()).sum::<f64>()
+            });
+            q.push(x * qf);
+            correction.push(c * cf);
+            std.push(var.max(0.0).sqrt() * cf);
+        }
+        curves.push(CurveOut { joint: j + 1, q, correction, std });
+    }
+    let selection = t.selection.as_ref().map(|s| SelectionOut {
+        folds: s.folds,
+        seed: s.seed,
+        path: s.path.iter().map(|(m, e)| PathOut { model: m.clone(), cv_mean: e / mm_per_unit }).collect(),
+        candidates: s
+            .candidates
+            .iter()
+            .map(|c| CandidateOut {
+                step: c.step,
+                joint: c.joint + 1,
+                term: c.kind.name(),
+                cv_mean: c.cv_error / mm_per_unit,
+                gain: c.gain / mm_per_unit,
+                gain_se: c.gain_se / mm_per_unit,
+                verdict: c.verdict.clone(),
+            })
+            .collect(),
+    });
+    TermsOut { source: t.source.clone(), model: t.set.describe(), coefficients, curves, selection }
+}
+
+/// The set and internal coefficients of a result file's section (for
+/// `verify` and `compensate`).
+pub fn terms_in(t: &TermsOut, kinds: &[JointKind], mm_per_unit: f64) -> Result<(TermSet, Vec<f64>), String> {
+    let set = if t.model == "none" { TermSet::none(kinds.len()) } else { TermSet::parse(&t.model, kinds)? };
+    let layout = crate::calib::terms::layout(&set);
+    if layout.len() != t.coefficients.len() {
+        return Err(format!("terms: model '{}' has {} coefficients, the file lists {}", t.model, layout.len(), t.coefficients.len()));
+    }
+    let mut c = Vec::with_capacity(layout.len());
+    for ((j, kind, _), out) in layout.iter().zip(&t.coefficients) {
+        if out.joint != j + 1 || out.term != kind.name() || !out.value.is_finite() {
+            return Err(format!("terms: coefficient '{}' of joint {} does not match the model '{}'", out.name, out.joint, t.model));
+        }
+        c.push(out.value / factor(*kind, kinds[*j], mm_per_unit).0);
+    }
+    Ok((set, c))
+}
