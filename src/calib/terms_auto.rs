@@ -118,7 +118,8 @@ fn linearise(ds: &Dataset, robot: &Robot, est: &Estimate, outliers: &[(usize, us
             for j in 0..n {
                 let l = est.lines[j];
                 let (b1, b2) = tangent_basis(&l.dir);
-                let mut moves: Vec<(Box<dyn Fn(f64) -> AxisLine>, f64)> = vec![
+                type Move = Box<dyn Fn(f64) -> AxisLine>;
+                let mut moves: Vec<(Move, f64)> = vec![
                     (Box::new(move |h| AxisLine::new(l.point, UnitQuaternion::from_scaled_axis(b2 * h) * l.dir)), hd),
                     (Box::new(move |h| AxisLine::new(l.point, UnitQuaternion::from_scaled_axis(-b1 * h) * l.dir)), hd),
                 ];
@@ -365,7 +366,7 @@ pub fn select(
                 "unobservable (its lever is too small: the data cannot tell it from the geometry)".to_string()
             } else if corr > opts.max_correlation {
                 format!("correlated {corr:.3} with {}", name_of(with))
-            } else if !(gain > need * se) {
+            } else if gain.partial_cmp(&(need * se)) != Some(std::cmp::Ordering::Greater) {
                 format!("CV error falls {gain:.4} mm, not more than {need}× its standard error {se:.4} mm")
             } else {
                 "qualifies".to_string()

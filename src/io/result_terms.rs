@@ -110,7 +110,7 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
             .filter(|&i| layout[i].0 == j && matches!(layout[i].1, TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2))
             .collect();
         let Some(&(lo, hi)) = joint_range.get(j) else { continue };
-        if idx.is_empty() || !(hi > lo) {
+        if idx.is_empty() || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         let (qf, cf) = match jk {
