@@ -38,6 +38,18 @@ def cli(*args: str, ok: bool = True) -> subprocess.CompletedProcess:
     return p
 
 
+def sans_provenance(doc):
+    """A result document without its `provenance` (the run's own command line,
+    input hashes and wall times, which differ between any two runs by design):
+    a parsed dict with the key removed, or for text the rest re-serialised,
+    so that equal texts mean every other number and string is equal."""
+    d = json.loads(doc) if isinstance(doc, str) else dict(doc)
+    prov = d.pop("provenance", None)
+    if prov is not None:
+        assert prov["axcal_version"] and prov["length_unit"] and prov["angle_unit"] == "deg"
+    return json.dumps(d, indent=1) if isinstance(doc, str) else d
+
+
 def close(a, b, path="$", tol=1e-12):
     """Recursive comparison of two JSON documents: same keys, same strings, numbers within tol (relative above 1)."""
     if isinstance(a, dict):
@@ -67,20 +79,37 @@ def read_columns(path: Path, n_joints: int):
     return dict(points=pts, pose=[r[col["pose"]] for r in body], joint=[int(r[col["joint"]]) for r in body], target=[r[col["target"]] for r in body], readings=q)
 
 
+WAM_DATA = ROOT.parent / "shared" / "datasets" / "jacobi-wam"
+
+
+def wam_calibration(tmp: Path) -> Path:
+    """The real WAM data, converted on the fly by the project's own converter
+    (the repository keeps no copy): skipped, saying so, where the public
+    dataset is absent; a failure on CI, which has it."""
+    src = WAM_DATA / "3D_WAM_uncalibrated_grid_cleaned.csv"
+    if not src.exists():
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"CI: the WAM dataset is missing at {WAM_DATA}")
+        pytest.skip(f"the WAM dataset is absent ({src} not found)")
+    out = tmp / "calibration.csv"
+    subprocess.run([sys.executable, str(FIX / "jacobi-wam" / "convert.py"), str(src), str(out)], check=True)
+    return out
+
+
 CASES = [("example", m) for m in ("closed-form", "circle", "chain")] + [("example-readings", "chain"), ("jacobi-wam", "chain")]
 
 
 @pytest.mark.parametrize("fixture,method", CASES)
 def test_identify_from_arrays_equals_the_cli(tmp_path, fixture, method):
     d = FIX / fixture
-    meas = d / ("calibration.csv" if fixture == "jacobi-wam" else "measurements.csv")
+    meas = wam_calibration(tmp_path) if fixture == "jacobi-wam" else d / "measurements.csv"
     out = tmp_path / "result.json"
     cli("identify", "--robot", str(d / "robot.toml"), "--measurements", str(meas), "--out", str(out), "--method", method, "--quiet")
     want = json.loads(out.read_text())
     robot = axcal.Robot.from_toml(d / "robot.toml")
     data = axcal.Dataset(**read_columns(meas, len(robot.joints)))
     cal = axcal.identify(robot, data, method=method)
-    close(json.loads(cal.to_json()), want)
+    close(sans_provenance(json.loads(cal.to_json())), sans_provenance(want))
     # The arrays are the file's fields.
     np.testing.assert_allclose(cal.axes_point, [a["point"] for a in want["axes"]], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(cal.axes_direction, [a["direction"] for a in want["axes"]], rtol=1e-12, atol=1e-12)
@@ -99,7 +128,7 @@ def test_from_csv_gives_the_cli_file_byte_for_byte(tmp_path):
     cli("identify", "--robot", str(d / "robot.toml"), "--measurements", str(d / "measurements.csv"), "--out", str(out), "--quiet")
     robot = axcal.Robot.from_toml(d / "robot.toml")
     cal = axcal.identify(robot, axcal.Dataset.from_csv(d / "measurements.csv", robot))
-    assert cal.to_json() == out.read_text()
+    assert sans_provenance(cal.to_json()) == sans_provenance(out.read_text())
 
 
 def test_verify_equals_the_cli(tmp_path):
@@ -130,7 +159,7 @@ def test_simulate_equals_the_cli_files(tmp_path):
     cal = axcal.identify(s.robot, s.data)
     out = tmp_path / "r.json"
     cli("identify", "--robot", str(tmp_path / "robot.toml"), "--measurements", str(tmp_path / "measurements.csv"), "--out", str(out), "--quiet")
-    assert cal.to_json() == out.read_text()
+    assert sans_provenance(cal.to_json()) == sans_provenance(out.read_text())
 
 
 def test_robot_from_values_equals_the_file():
@@ -325,7 +354,7 @@ def test_pandas_is_optional(monkeypatch):
     data = axcal.Dataset.from_csv(FIX / "example" / "measurements.csv", robot)
     df = data.to_pandas()
     again = axcal.Dataset.from_pandas(df, robot)
-    assert axcal.identify(robot, again).to_json() == axcal.identify(robot, data).to_json()
+    assert sans_provenance(axcal.identify(robot, again).to_json()) == sans_provenance(axcal.identify(robot, data).to_json())
     t = axcal.study(QUICK).to_pandas()
     assert list(t["estimator"]) == ["closed-form", "circle", "chain"] * 2
     monkeypatch.setitem(sys.modules, "pandas", None)
