@@ -422,8 +422,7 @@ fn nist_strd() {
 #[test]
 fn options_are_validated_and_summary_reports() {
     let mut p = Problem::new();
-    let x = p.add_parameter_block(&[1.0], Manifold::Euclidean(1));
-    let _ = x;
+    p.add_parameter_block(&[1.0], Manifold::Euclidean(1));
     assert!(solve(&mut p, &Options { max_iterations: 0, ..Default::default() }).is_err());
     assert!(solve(&mut p, &Options { min_diagonal: -1.0, ..Default::default() }).is_err());
     let (c, _) = circle(9, 20, 0.01, 0.0);

@@ -586,7 +586,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
 pub fn read_result(path: &Path) -> Result<ResultFile> {
     let text = read_text_with(path, MAX_FILE_BYTES, None)?;
     let r: ResultFile = serde_json::from_str(&text).map_err(|e| Error::input(path, Some(e.line()), format!("result JSON: {e}")))?;
-    check_result(&r, &text).map_err(|(needle, msg)| Error::input(path, Some(line_of(&text, &needle)), msg))?;
+    check_result(&r).map_err(|(needle, msg)| Error::input(path, Some(line_of(&text, &needle)), msg))?;
     Ok(r)
 }
 
@@ -595,7 +595,7 @@ fn line_of(text: &str, needle: &str) -> usize {
     text.find(needle).map_or(1, |off| super::text::line_of_offset(text, off))
 }
 
-fn check_result(r: &ResultFile, text: &str) -> std::result::Result<(), (String, String)> {
+fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     use crate::limits::{check_length, check_range, MAX_ANGLE_DEG};
     let at = |needle: &str, m: String| (needle.to_string(), m);
     let s = match r.length_unit.as_str() {
@@ -607,7 +607,6 @@ fn check_result(r: &ResultFile, text: &str) -> std::result::Result<(), (String, 
         return Err(at("\"axes\"", "result has no axes".into()));
     }
     let n = r.axes.len();
-    let _ = text;
     for (i, a) in r.axes.iter().enumerate() {
         let needle = format!("\"joint\": {}", a.joint);
         if a.joint != i + 1 {

@@ -444,7 +444,6 @@ pub fn criterion_value(f: &DMatrix<f64>, m: &DMatrix<f64>, c: Criterion) -> f64 
 /// A design's dataset as the fit would see it, measured without noise at
 /// the nominal model (tracker-centred frame), and the nominal estimate.
 pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
-    let n = setup.joints();
     let mut poses = Vec::new();
     let mut sweeps: Vec<Sweep> = Vec::new();
     let mut thetas = Vec::new();
@@ -471,7 +470,6 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
         });
         thetas.push(dp.q.iter().zip(&design.reference).map(|(a, b)| a - b).collect::<Vec<f64>>());
     }
-    let _ = n;
     let (chain, targets) = setup.model_at(&design.reference);
     let ds = Dataset {
         source: PathBuf::from("plan.csv"),
@@ -608,7 +606,7 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
     let c = DMatrix::from_fn(lay.total, lay.total, |i, j| f[(i, j)] * s[i] * s[j]);
     let ev = c.symmetric_eigenvalues();
     let (mn, mx) = ev.iter().fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(*v), b.max(*v)));
-    let (rms, p95) = validation_figures(setup, &chain, &targets, &lay, &design.reference, region, &sig);
+    let (rms, p95) = validation_figures(&chain, &targets, &lay, &design.reference, region, &sig);
     Prediction {
         identifiable: true,
         unidentifiable: vec![],
@@ -634,7 +632,6 @@ fn l_kind(setup: &Setup, j: usize) -> JointKind {
 /// the mixture of the points' error norms (each `‖L z‖`, `z ~ N(0, I₃)`),
 /// evaluated by 64 fixed-seed draws per point.
 pub fn validation_figures(
-    setup: &Setup,
     chain: &Chain,
     targets: &[Vec3],
     lay: &Layout,
@@ -669,7 +666,6 @@ pub fn validation_figures(
             }
         }
     }
-    let _ = setup;
     norms.sort_by(f64::total_cmp);
     let p95 = norms.get(((0.95 * norms.len() as f64).ceil() as usize).saturating_sub(1)).copied().unwrap_or(f64::NAN);
     ((sum / count.max(1) as f64).max(0.0).sqrt(), p95)
