@@ -1,6 +1,16 @@
 //! Named, justified tolerances: the thresholds that decide behaviour, each
 //! with its reason (solver settings a caller may change are options:
-//! `nlls::Options`, `nlls::CovarianceOptions`, `calib::RefineOptions`).
+//! `nlls::Options`, `nlls::CovarianceOptions`, `calib::RefineOptions`,
+//! `calib::terms_auto::AutoOptions`). Some are re-exported where they are
+//! used (`calib::short_sweep::MIN_CHORD_SIGMAS`, `io::report::FLAG_*`, ...).
+//!
+//! Kept elsewhere, each documented beside its use: the input plausibility
+//! limits of the file formats (`limits`), the file size limits (`io::text`),
+//! statistics' constants (`calib::refine::CHI3_MEDIAN`, the erfc fit's
+//! coefficients in `calib::terms_auto::normal_tail`), Nielsen's damping
+//! constants (`nlls::solver::Damper`), sizes that tune speed only
+//! (`nlls::layout::CHUNK`, `linalg::SMALL`), and the plots' layout
+//! (`io::svg`).
 
 /// Below this chord length (mm) a pose pair is taken not to have moved.
 /// A laser tracker resolves about 1 µm; 1e-6 mm is far below anything real.
@@ -204,3 +214,164 @@ pub const NOMINAL_IK_MM: f64 = 1e-9;
 /// torque about an axis along gravity is exactly zero up to rounding
 /// (1e-15 N·m), while a gram at a millimetre already gives 1e-5 N·m.
 pub const TERM_PHI_ZERO: f64 = 1e-9;
+
+// ---- pipeline checks (calib, calib::short_sweep, calib::terms) ----------
+
+/// Beyond this factor of the noise model a fit's residuals are refused.
+/// Real robots' non-geometric errors reach 10²: the cable-driven Barrett
+/// WAM (fixtures/jacobi-wam) fits to 148× its tracker model, and is kept
+/// with a warning. Four orders of magnitude (10⁸ in the weights) is no
+/// robot: a unit mistake in `sigma` or `[tracker]` (µm given as mm), or data
+/// of something else; the quoted σ's and the 5σ outlier test rest on the
+/// noise model, so no number of such a fit can be trusted.
+pub const MAX_NOISE_FACTOR: f64 = 1e4;
+
+/// Beyond this factor of the noise model a fit is kept with a warning (the
+/// chain scales its uncertainties by σ̂; non-geometric errors typically give
+/// 2-10×).
+pub const WARN_NOISE_FACTOR: f64 = 3.0;
+
+/// Fewest noise σ's the farthest-moving target must travel across the best
+/// sweep of a joint. A sweep's axis direction is known to about σ/chord per
+/// pair of poses (the rotation of a rigid set of points by a small angle
+/// is measured to σ/lever, its axis to that over the angle); below 10 σ's
+/// that is beyond 0.1 rad, outside the linear regime the quoted σ rests on.
+pub const MIN_CHORD_SIGMAS: f64 = 10.0;
+
+/// Largest fraction of a sweep's points the outlier rejection may drop.
+/// Outliers are a minority by definition (a robust fit breaks down at half
+/// the data): beyond half, the fit failed on that sweep (one coordinate 1.2 m
+/// off pulled the chain into a minimum that rejected 117 of sweep 6's 120
+/// points and left axis 6 undetermined), and its axis rests on the rest.
+pub const MAX_REJECTED_FRACTION: f64 = 0.5;
+
+/// A joint counts as moved between two poses when its reading changes by
+/// more than this (rad or mm): readings are printed to far finer steps, and
+/// a repeated reading of a joint held still must not count as a motion.
+pub const MOVED_EPS: f64 = 1e-9;
+
+// ---- joint-angle term selection (calib::terms_auto) ----------------------
+
+/// Family-wise rate of adding an absent term at one selection step: a
+/// candidate's coefficient must also differ from zero by more than the
+/// two-sided Bonferroni quantile z = Φ⁻¹(1 − α / (2m)) of its 1σ over the m
+/// candidate coefficients of the step (z ≈ 3.1 for 24). The CV rule alone
+/// added an absent term in 97 % of simulated null trials (24 candidates,
+/// each passing its one standard error often; tests/terms_sim.rs).
+pub const FALSE_ADD_RATE: f64 = 0.05;
+
+/// Default `AutoOptions::max_correlation`: a coefficient correlated above
+/// 0.95 with another has its σ inflated more than 1/√(1 − 0.95²) ≈ 3.2×, and
+/// the data determine only its combination with the other.
+pub const TERMS_MAX_CORRELATION: f64 = 0.95;
+
+/// 1 − R² below which a candidate coefficient's column counts as lying in
+/// the span of the other parameters' (unobservable: its profiled
+/// information is a millionth of its own).
+pub const TERM_UNOBSERVABLE: f64 = 1e-6;
+
+/// Ridge added to the term selection's normal matrices, relative to their
+/// largest diagonal: it makes a gauge direction of the geometry solvable
+/// and moves a well-posed solution by about 1e-12·κ relative (κ its
+/// condition number, ≪ 1e12 for anything the selection keeps).
+pub const TERMS_RIDGE_REL: f64 = 1e-12;
+
+/// Rotation angle (rad) below which the SO(3) left Jacobian's coefficients
+/// (1 − cos t)/t² and (t − sin t)/t³ are taken from their series: the closed
+/// forms lose ε/t² ≈ 2e-8 relative at 1e-4, the series' first omitted term
+/// is t⁴/720 ≈ 1e-19.
+pub const SO3_SERIES_RAD: f64 = 1e-4;
+
+/// Bracket width at which `normal_quantile`'s bisection stops: far below
+/// the 1.2e-7 relative accuracy of the tail function it inverts.
+pub const QUANTILE_BISECTION: f64 = 1e-12;
+
+// ---- experiment design (plan, plan::search) -------------------------------
+
+/// A parameter whose variance inflation `Σᵢᵢ Fᵢᵢ` exceeds this is reported
+/// "weak": its σ is more than 10× what it would be were it alone.
+pub const WEAK_INFLATION: f64 = 100.0;
+
+/// A joint value this far (rad or mm) beyond its limit still counts as
+/// within: a value the search clamps to the limit, mapped to the unit box
+/// and back, lands on it only to rounding.
+pub const LIMIT_SLACK: f64 = 1e-12;
+
+/// Condition number of the correlation-scaled information (from its
+/// Cholesky factor's diagonal, squared) beyond which `plan` counts a design
+/// as singular: its σ's would carry ε·κ ≈ 2 % of rounding.
+pub const PLAN_MAX_CONDITION: f64 = 1e14;
+
+/// Without readings every sweep of a plan file must start at one home: its
+/// first readings may differ by this (rad or mm), the rounding of one value
+/// written to the file and read back in its unit.
+pub const PLAN_HOME_MATCH: f64 = 1e-9;
+
+/// The design search's value for an inadmissible or unidentifiable design:
+/// finite, so that Nelder–Mead keeps moving, and above any criterion value.
+pub const PLAN_BAD_VALUE: f64 = 1e30;
+
+/// Edge of the design search's initial Nelder–Mead simplex in the unit box
+/// of each variable (a span or home in [0, 1]): large enough to leave a
+/// random start's basin, stepping back from the box's far edge.
+pub const PLAN_SIMPLEX_STEP: f64 = 0.15;
+
+/// Nelder–Mead stops when the simplex's values spread less than this
+/// (relative criterion units: a 1e-7 change of the predicted error is far
+/// below what the design's σ's resolve).
+pub const PLAN_SIMPLEX_SD: f64 = 1e-7;
+
+/// A design change (pose exchange, swap) is taken only when it lowers the
+/// criterion by more than this fraction: ties and rounding must not make
+/// the greedy passes cycle.
+pub const PLAN_MIN_GAIN: f64 = 1e-9;
+
+/// The pose tour's 2-opt takes a reversal only when it shortens the path by
+/// more than this (rad-equivalent): rounding of equal paths must not cycle.
+pub const TOUR_MIN_GAIN: f64 = 1e-12;
+
+/// Prismatic travel (mm) counted like one radian of revolute travel when
+/// ordering poses: about a radian's time on a typical arm.
+pub const TRAVEL_MM_PER_RAD: f64 = 100.0;
+
+// ---- input checks (io::robot, io::urdf, io::result) -----------------------
+
+/// A direction typed in a robot file or a URDF (a target's normal, gravity,
+/// a joint axis) with a norm below this is the zero vector: typed
+/// directions have norms of order 1.
+pub const ZERO_DIRECTION: f64 = 1e-9;
+
+/// Heaviest link mass (kg): the largest industrial robots' links weigh a few
+/// tonnes; beyond 1e5 kg a value is a unit mistake (and the gravity torques
+/// it gives would swamp every other term).
+pub const MAX_LINK_KG: f64 = 1e5;
+
+/// Two descriptions of one nominal robot (a URDF and the robot file's
+/// model) agree to this (mm at their axes): URDF files round lengths to
+/// about 1e-6 m, and any real disagreement (a zero offset, a sense) is far larger.
+pub const NOMINAL_MATCH_MM: f64 = 1e-2;
+
+// ---- report (io::report) ---------------------------------------------------
+
+/// Default length limit (mm) for "poorly determined": a parameter whose 1σ
+/// alone moves a point by a millimetre is not calibrated, for a tracker-based
+/// calibration whose points carry 0.01-0.1 mm.
+pub const FLAG_LENGTH_MM: f64 = 1.0;
+
+/// |ρ| above which two fitted coordinates are flagged: the data determine
+/// (nearly) only a combination of the two.
+pub const FLAG_CORRELATION: f64 = 0.95;
+
+/// A direction read from a result file (an axis, the registration's
+/// quaternion) whose norm is outside this range is refused: axcal writes
+/// them unit to 17 digits, so only a hand edit that is no direction fails.
+pub const UNIT_READ_NORM: (f64, f64) = (0.5, 1.5);
+
+/// Floor of the reach (result length unit) in the report's angle rule
+/// (limit / reach): a result without targets or joints has no lever, and
+/// the floor keeps the division finite.
+pub const REPORT_MIN_REACH: f64 = 1e-9;
+
+/// A predicted point this close (mm) to its joint's axis has no radial
+/// direction: the report's polar residual plot leaves it out.
+pub const ON_AXIS_MM: f64 = 1e-9;

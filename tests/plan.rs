@@ -479,3 +479,35 @@ fn simulate_plan_then_identify_recovers_truth() {
         assert!((0.7..1.3).contains(&(mc / predicted)), "{mode}: study {mc} vs predicted {predicted}");
     }
 }
+
+/// The condition cut (`tol::PLAN_MAX_CONDITION`): a positive definite
+/// information whose correlation is conditioned just inside the cut is
+/// inverted, one just beyond it is refused (None, criterion +∞, so the
+/// search never keeps it), whatever the units of its coordinates (the
+/// diagonal scaling of µrad against mm does not move the cut).
+#[test]
+fn plan_refuses_designs_beyond_the_condition_cut() {
+    use axcal::plan::{criterion_value, inverse, Criterion};
+    use nalgebra::DMatrix;
+    // correlation [[1, 1 − δ], [1 − δ, 1]]: Cholesky diagonal (1, √(2δ − δ²)),
+    // so the squared diagonal ratio the cut reads is 1/(2δ − δ²) ≈ 1/(2δ)
+    for (scale, unit) in [(1.0, 1.0), (1e12, 1e-6)] {
+        let info = |delta: f64| {
+            let s = [scale, unit];
+            DMatrix::from_fn(2, 2, |i, j| if i == j { 1.0 } else { 1.0 - delta } * s[i] * s[j])
+        };
+        let cut = axcal::tol::PLAN_MAX_CONDITION;
+        let inside = 5.0 / cut; // condition ≈ 1e13
+        let beyond = 0.05 / cut; // condition ≈ 1e15
+        let fi = info(inside);
+        let inv = inverse(&fi).expect("inside the cut: inverted");
+        let id = &inv * &fi;
+        assert!((id[(0, 0)] - 1.0).abs() < 1e-2 && (id[(1, 1)] - 1.0).abs() < 1e-2, "{id}");
+        assert!(criterion_value(&fi, &DMatrix::identity(2, 2), Criterion::D).is_finite());
+        let fb = info(beyond);
+        assert!(fb.clone().cholesky().is_some(), "beyond the cut but still positive definite: the cut, not Cholesky, refuses it");
+        assert!(inverse(&fb).is_none(), "beyond the condition cut: refused");
+        assert_eq!(criterion_value(&fb, &DMatrix::identity(2, 2), Criterion::D), f64::INFINITY);
+        assert_eq!(criterion_value(&fb, &DMatrix::identity(2, 2), Criterion::I), f64::INFINITY);
+    }
+}

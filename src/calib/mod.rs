@@ -136,18 +136,9 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     })
 }
 
-/// Residuals beyond this factor times the noise model, after every stage,
-/// are refused. Real robots' non-geometric errors reach 10²: the cable-driven
-/// Barrett WAM (fixtures/jacobi-wam) fits to 148× its tracker model, and
-/// is kept with a warning. Four orders of magnitude (10⁸ in the weights) is
-/// no robot: a unit mistake in `sigma` or `[tracker]` (µm given as mm), or
-/// data of something else; the quoted σ's and the 5σ outlier test rest on
-/// the noise model, so no number of such a fit can be trusted.
-pub const MAX_NOISE_FACTOR: f64 = 1e4;
-
-/// Beyond this factor a fit is kept with a warning (the chain scales its
-/// uncertainties by σ̂; non-geometric errors typically give 2-10×).
-pub const WARN_NOISE_FACTOR: f64 = 3.0;
+/// The noise-factor refusal and warning thresholds (reasons at
+/// [`crate::tol::MAX_NOISE_FACTOR`], [`crate::tol::WARN_NOISE_FACTOR`]).
+pub use crate::tol::{MAX_NOISE_FACTOR, WARN_NOISE_FACTOR};
 
 /// The residuals of the final fit against the data's noise model (row σ or
 /// tracker model), for every method: RMS over the kept points of the

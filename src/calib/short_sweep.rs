@@ -8,19 +8,8 @@ use super::data::{Dataset, Robot, Sweep};
 use super::Calibration;
 use crate::error::{quote, Error, Result};
 
-/// Fewest noise σ's the farthest-moving target must travel across the best
-/// sweep of a joint. A sweep's axis direction is known to about σ/chord per
-/// pair of poses (the rotation of a rigid set of points by a small angle
-/// is measured to σ/lever, its axis to that over the angle); below 10 σ's
-/// that is beyond 0.1 rad, outside the linear regime the quoted σ rests on.
-pub const MIN_CHORD_SIGMAS: f64 = 10.0;
-
-/// Largest fraction of a sweep's points the outlier rejection may drop.
-/// Outliers are a minority by definition (a robust fit breaks down at half
-/// the data): beyond half, the fit failed on that sweep (one coordinate 1.2 m
-/// off pulled the chain into a minimum that rejected 117 of sweep 6's 120
-/// points and left axis 6 undetermined), and its axis rests on the rest.
-pub const MAX_REJECTED_FRACTION: f64 = 0.5;
+/// The short-sweep rules' thresholds (reasons at [`crate::tol::MIN_CHORD_SIGMAS`], [`crate::tol::MAX_REJECTED_FRACTION`]).
+pub use crate::tol::{MAX_REJECTED_FRACTION, MIN_CHORD_SIGMAS};
 
 /// Refuses a fit that rejected more than [`MAX_REJECTED_FRACTION`] of some
 /// sweep's points as outliers and is then not fully determined (a

@@ -286,10 +286,8 @@ pub fn gravity_torques(rows: &[DhRow], kinds: &[JointKind], masses: &[LinkMass],
         .collect()
 }
 
-/// A joint counts as moved between two poses when its reading changes by
-/// more than this (rad or mm): readings are printed to far finer steps, and
-/// a repeated reading of a joint held still must not count as a motion.
-pub const MOVED_EPS: f64 = 1e-9;
+/// A joint's reading change that counts as a motion (the reason is at [`crate::tol::MOVED_EPS`]).
+pub use crate::tol::MOVED_EPS;
 
 /// Per pose (in `ds.poses` order), the sign of each joint's last motion
 /// before it in measurement order (`time`/`order` column, else row order):

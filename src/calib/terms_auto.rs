@@ -31,6 +31,7 @@ use super::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{tangent_basis, Vec3};
 use crate::kin::{Chain, Joint, JointKind};
+use crate::tol;
 use nalgebra::{DMatrix, DVector};
 use rand::rngs::ChaCha8Rng;
 use rand::seq::SliceRandom;
@@ -50,20 +51,16 @@ pub struct AutoOptions {
 
 impl Default for AutoOptions {
     fn default() -> Self {
-        AutoOptions { folds: 5, seed: 1, kinds: TermKind::AUTO.to_vec(), max_correlation: 0.95 }
+        AutoOptions { folds: 5, seed: 1, kinds: TermKind::AUTO.to_vec(), max_correlation: tol::TERMS_MAX_CORRELATION }
     }
 }
 
-/// Family-wise rate of adding an absent term at one selection step: a
-/// candidate's coefficient must also differ from zero by more than the
-/// two-sided Bonferroni quantile z = Φ⁻¹(1 − α / (2m)) of its 1σ over the m
-/// candidate coefficients of the step (z ≈ 3.1 for 24). The CV rule alone
-/// added an absent term in 97 % of simulated null trials (24 candidates,
-/// each passing its one standard error often; tests/terms_sim.rs).
-pub const FALSE_ADD_RATE: f64 = 0.05;
+/// Family-wise rate of adding an absent term at one selection step (the
+/// reason is at [`tol::FALSE_ADD_RATE`]).
+pub use crate::tol::FALSE_ADD_RATE;
 
 /// The standard normal quantile Φ⁻¹(p), p in (0, 1) (bisection on
-/// [`normal_tail`], to 1e-12).
+/// [`normal_tail`], to [`tol::QUANTILE_BISECTION`]).
 ///
 /// ```
 /// use axcal::calib::terms_auto::normal_quantile;
@@ -79,7 +76,7 @@ pub fn normal_quantile(p: f64) -> f64 {
         } else {
             hi = mid;
         }
-        if hi - lo < 1e-12 {
+        if hi - lo < tol::QUANTILE_BISECTION {
             break;
         }
     }
@@ -103,11 +100,6 @@ pub fn normal_tail(x: f64) -> f64 {
         1.0 - 0.5 * erfc
     }
 }
-
-/// 1 − R² below which a coefficient's column counts as lying in the span of
-/// the other parameters' (unobservable: its profiled information is a
-/// millionth of its own).
-const UNOBSERVABLE: f64 = 1e-6;
 
 /// The per-pose data the fit of `set` needs (base values `base`, readings, φ).
 pub fn term_fit(robot: &Robot, ds: &Dataset, set: &TermSet, base: &[Vec<f64>]) -> TermFit {
@@ -179,12 +171,15 @@ fn geometry_columns(chain: &Chain, th: &[f64], t: &Vec3, jm: &mut DMatrix<f64>) 
 }
 
 /// The left Jacobian of SO(3) at rotation vector `phi`:
-/// `I + (1 − cos t)/t² [φ]× + (t − sin t)/t³ [φ]×²`, t = |φ| (series below 1e-4).
+/// `I + (1 − cos t)/t² [φ]× + (t − sin t)/t³ [φ]×²`, t = |φ| (series below [`tol::SO3_SERIES_RAD`]).
 fn left_jacobian(phi: &Vec3) -> nalgebra::Matrix3<f64> {
     let t = phi.norm();
     let k = crate::geom::skew(phi);
-    let (a, b) =
-        if t < 1e-4 { (0.5 - t * t / 24.0, 1.0 / 6.0 - t * t / 120.0) } else { ((1.0 - t.cos()) / (t * t), (t - t.sin()) / (t * t * t)) };
+    let (a, b) = if t < tol::SO3_SERIES_RAD {
+        (0.5 - t * t / 24.0, 1.0 / 6.0 - t * t / 120.0)
+    } else {
+        ((1.0 - t.cos()) / (t * t), (t - t.sin()) / (t * t * t))
+    };
     nalgebra::Matrix3::identity() + k * a + k * k * b
 }
 
@@ -313,8 +308,8 @@ fn sub(a: &DMatrix<f64>, cols: &[usize]) -> DMatrix<f64> {
 /// where the geometry has a gauge direction.
 fn spd_solve(a: DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
     let n = a.nrows();
-    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
-    let ridge = DMatrix::identity(n, n) * (1e-12 * scale);
+    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(tol::TINY);
+    let ridge = DMatrix::identity(n, n) * (tol::TERMS_RIDGE_REL * scale);
     (a + ridge).cholesky().map(|c| c.solve(b))
 }
 
@@ -345,12 +340,12 @@ fn cv_errors(lin: &Linear, f: &Folds, cols: &[usize]) -> Option<Vec<f64>> {
 fn correlation(f: &Folds, cols: &[usize], new: &[usize]) -> (f64, f64, usize) {
     let a = sub(&f.a_all, cols);
     let n = a.nrows();
-    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
-    let Some(inv) = (a.clone() + DMatrix::identity(n, n) * (1e-12 * scale)).try_inverse() else { return (1.0, 0.0, 0) };
+    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(tol::TINY);
+    let Some(inv) = (a.clone() + DMatrix::identity(n, n) * (tol::TERMS_RIDGE_REL * scale)).try_inverse() else { return (1.0, 0.0, 0) };
     let (mut worst, mut worst_with, mut min_free) = (0.0f64, 0, f64::INFINITY);
     for &c in new {
         let i = cols.iter().position(|&x| x == c).expect("new column in cols");
-        min_free = min_free.min(1.0 / (a[(i, i)] * inv[(i, i)]).max(1e-300));
+        min_free = min_free.min(1.0 / (a[(i, i)] * inv[(i, i)]).max(tol::TINY));
         for k in 0..n {
             if k != i {
                 let r = (inv[(i, k)] / (inv[(i, i)] * inv[(k, k)]).sqrt()).abs();
@@ -370,8 +365,8 @@ fn correlation(f: &Folds, cols: &[usize], new: &[usize]) -> (f64, f64, usize) {
 fn significance(lin: &Linear, f: &Folds, cols: &[usize], new: &[usize]) -> f64 {
     let a = sub(&f.a_all, cols);
     let n = a.nrows();
-    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(1e-300);
-    let Some(inv) = (a + DMatrix::identity(n, n) * (1e-12 * scale)).try_inverse() else { return 0.0 };
+    let scale = (0..n).map(|i| a[(i, i)]).fold(0.0f64, f64::max).max(tol::TINY);
+    let Some(inv) = (a + DMatrix::identity(n, n) * (tol::TERMS_RIDGE_REL * scale)).try_inverse() else { return 0.0 };
     let b = DVector::from_iterator(n, cols.iter().map(|&c| f.b_all[c]));
     let delta = -(&inv * &b);
     let ee: f64 = lin.ew.iter().map(|e| e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sum();
@@ -517,7 +512,7 @@ fn step_of(
                 None => (f64::NAN, f64::NAN, f64::NAN),
             };
             let need = if kind == TermKind::Harmonic2 { 2.0 } else { 1.0 };
-            let verdict = if errs.is_none() || free < UNOBSERVABLE {
+            let verdict = if errs.is_none() || free < tol::TERM_UNOBSERVABLE {
                 "unobservable (its lever is too small: the data cannot tell it from the geometry)".to_string()
             } else if corr > opts.max_correlation {
                 format!("correlated {corr:.3} with {}", name_of(with))
@@ -553,6 +548,33 @@ mod tests {
     use nalgebra::UnitQuaternion;
 
     /// The analytic geometry columns against central differences of
+    /// The left Jacobian's series branch (below [`tol::SO3_SERIES_RAD`])
+    /// against the coefficients' series to t⁴ (exact to ε up to 1e-3) on both
+    /// sides of the switch: below it the result is exact to rounding (the
+    /// closed form there would lose ε/t² in a term of size t, 1e-10 at
+    /// t = 1e-6: a switch moved down fails here), above it within the closed
+    /// form's cancellation.
+    #[test]
+    fn left_jacobian_series_switch() {
+        let dir = Vec3::new(0.3, -0.5, 0.8).normalize();
+        for t in [1e-9, 1e-6, 0.999 * tol::SO3_SERIES_RAD, tol::SO3_SERIES_RAD, 1.001 * tol::SO3_SERIES_RAD, 1e-3, 0.5, 2.0] {
+            let phi = dir * t;
+            let k = crate::geom::skew(&phi);
+            // a = (1 − cos t)/t², b = (t − sin t)/t³ by their Taylor series (exact to ε for t ≤ 1e-3; at 0.5 and 2 the closed form is exact)
+            let (a, b) = if t <= 1e-3 {
+                let t2 = t * t;
+                (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
+            } else {
+                ((1.0 - t.cos()) / (t * t), (t - t.sin()) / (t * t * t))
+            };
+            let want = nalgebra::Matrix3::identity() + k * a + k * k * b;
+            let got = left_jacobian(&phi);
+            // the series: to rounding; the closed form: its cancellation, ε/t² relative in a term of size t
+            let allowed = if t < tol::SO3_SERIES_RAD { 4.0 * f64::EPSILON } else { 4.0 * f64::EPSILON * (1.0 + 1.0 / t) };
+            assert!((got - want).norm() <= allowed, "t = {t:e}: {got} vs {want} ({:e})", (got - want).norm());
+        }
+    }
+
     /// `Chain::predict` (the perturbations the columns name, applied to the
     /// lines), on a skew 6-joint chain with R and P joints, at large and
     /// near-zero angles (the left Jacobian's series branch).

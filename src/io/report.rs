@@ -20,18 +20,14 @@ use super::result::ResultFile;
 use super::svg::{heatmap, histogram, polar, Chart, Marker, Style};
 use crate::geom::Vec3;
 use crate::kin::JointKind;
+use crate::tol;
 use std::fmt::Write as _;
 
 mod terms;
 pub use terms::curve_plot_name;
 
-/// Default length limit (mm) for "poorly determined": a parameter whose 1σ
-/// alone moves a point by a millimetre is not calibrated, for a tracker-based
-/// calibration whose points carry 0.01-0.1 mm.
-pub const FLAG_LENGTH_MM: f64 = 1.0;
-/// |ρ| above which two fitted coordinates are flagged: the data determine
-/// (nearly) only a combination of the two.
-pub const FLAG_CORRELATION: f64 = 0.95;
+/// The report's flagging thresholds (reasons at [`tol::FLAG_LENGTH_MM`], [`tol::FLAG_CORRELATION`]).
+pub use crate::tol::{FLAG_CORRELATION, FLAG_LENGTH_MM};
 
 /// The report's plots (file name, SVG), tables (file name, CSV) and its HTML page.
 pub struct Report {
@@ -76,7 +72,7 @@ pub struct Flag {
 pub fn reach(r: &ResultFile) -> f64 {
     let s = r.unit().to_mm();
     let model = r.model();
-    let Some(p0) = model.chain.joints.first().map(|j| j.line.point) else { return 1e-9 };
+    let Some(p0) = model.chain.joints.first().map(|j| j.line.point) else { return tol::REPORT_MIN_REACH };
     let kinds: Vec<JointKind> = r.axes.iter().map(|a| a.kind).collect();
     let mut best = model.targets.iter().map(|(_, t)| (t - p0).norm()).fold(0.0f64, f64::max);
     for v in r.joint_values.values() {
@@ -93,7 +89,7 @@ pub fn reach(r: &ResultFile) -> f64 {
             best = best.max((model.chain.predict(&th, t) - p0).norm());
         }
     }
-    (best / s).max(1e-9)
+    (best / s).max(tol::REPORT_MIN_REACH)
 }
 
 /// Parameters the data determine poorly (the module doc's rule), worst
@@ -371,7 +367,7 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
                     let pred = model.chain.predict(&th, tref);
                     let axes = model.chain.axes_at(&th);
                     let rho = pred - axes[j].foot(&pred);
-                    if rho.norm() > 1e-9 {
+                    if rho.norm() > tol::ON_AXIS_MM {
                         pp.push((th[j], res.dot(&rho.normalize())));
                     }
                 }

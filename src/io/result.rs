@@ -631,7 +631,7 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
             return Err(at(&needle, format!("axes[{i}] has joint {}: axes are listed base to tip as joints 1..{n}", a.joint)));
         }
         let d = Vec3::from(a.direction);
-        if !(d.norm() > 0.5 && d.norm() < 1.5) {
+        if !(d.norm() > crate::tol::UNIT_READ_NORM.0 && d.norm() < crate::tol::UNIT_READ_NORM.1) {
             return Err(at(&needle, format!("axis {}: direction must be a unit vector", a.joint)));
         }
         for v in a.point {
@@ -669,7 +669,7 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     if let Some(reg) = &r.nominal_registration {
         let q = reg.rotation_wxyz;
         let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
-        if !(qn > 0.5 && qn < 1.5) {
+        if !(qn > crate::tol::UNIT_READ_NORM.0 && qn < crate::tol::UNIT_READ_NORM.1) {
             return Err(at("\"rotation_wxyz\"", "nominal_registration.rotation_wxyz must be a unit quaternion".into()));
         }
         for v in reg.translation {

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
 use crate::limits;
+use crate::tol;
 use serde::Deserialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -100,7 +101,7 @@ pub(crate) fn target_spec(t: &RawTarget, s: f64) -> std::result::Result<TargetSp
         Some(n) => vec3(n, "normal")?,
         None => Vec3::z(),
     };
-    if normal.norm() < 1e-9 {
+    if normal.norm() < tol::ZERO_DIRECTION {
         return Err(format!("[[target]] {name}: normal is the zero vector"));
     }
     let cone = t.cone_deg.unwrap_or(DEFAULT_CONE_DEG);
@@ -175,11 +176,6 @@ fn table_key_line(text: &str, table: &str, k: usize, key: &str) -> Option<usize>
     let found = text.lines().skip(start).take_while(|l| !l.trim_start().starts_with('[')).position(|l| l.trim_start().starts_with(key));
     Some(found.map_or(start, |i| start + 1 + i))
 }
-
-/// Heaviest link mass (kg): the largest industrial robots' links weigh a few
-/// tonnes; beyond 1e5 kg a value is a unit mistake (and the gravity torques
-/// it gives would swamp every other term).
-const MAX_LINK_KG: f64 = 1e5;
 
 /// Line of the `i`-th (0-based) `[[table]]` header, else of the first.
 fn table_line(text: &str, table: &str, i: usize) -> Option<usize> {
@@ -364,7 +360,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     }
     if let Some(g) = raw.gravity {
         let norm = (g.iter().map(|v| v * v).sum::<f64>()).sqrt();
-        if g.len() != 3 || !g.iter().all(|v| v.is_finite()) || norm < 1e-9 {
+        if g.len() != 3 || !g.iter().all(|v| v.is_finite()) || norm < tol::ZERO_DIRECTION {
             return Err(bad("gravity", "gravity must be a non-zero direction [x, y, z] in the nominal base frame".into()));
         }
         // A direction already unit to rounding is kept as written (so that
@@ -389,10 +385,10 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
                 format!("[[mass]] link {}: com must be three finite numbers [x, y, z] (length_unit, DH frame of the link)", m.link),
             ));
         }
-        if m.kg > MAX_LINK_KG {
+        if m.kg > tol::MAX_LINK_KG {
             return Err(at(
                 "kg",
-                format!("[[mass]] link {}: kg = {} beyond {MAX_LINK_KG} kg: a unit mistake?", m.link, limits::show(m.kg)),
+                format!("[[mass]] link {}: kg = {} beyond {} kg: a unit mistake?", m.link, limits::show(m.kg), tol::MAX_LINK_KG),
             ));
         }
         for v in &m.com {

@@ -36,10 +36,8 @@ use std::fmt::Write as _;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 
-/// Two descriptions of one nominal robot (a URDF and the robot file's
-/// model) agree to this (mm at their axes): URDF files round lengths to
-/// about 1e-6 m, and any real disagreement (a zero offset, a sense) is far larger.
-pub const NOMINAL_MATCH_MM: f64 = 1e-2;
+/// How closely a URDF and a robot file's nominal model must agree (the reason is at [`crate::tol::NOMINAL_MATCH_MM`]).
+pub use crate::tol::NOMINAL_MATCH_MM;
 
 /// The model moved to zero joint values: the axes and targets where every
 /// physical joint value is zero (see the module doc).
@@ -271,7 +269,7 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
                         let v = parse_floats(a.attribute("xyz").unwrap_or("1 0 0"), 3)
                             .ok_or_else(|| bad(format!("'{jname}': axis xyz is not three finite numbers")))?;
                         let v = Vec3::new(v[0], v[1], v[2]);
-                        if v.norm() < 1e-9 {
+                        if v.norm() < crate::tol::ZERO_DIRECTION {
                             return Err(bad(format!("'{jname}': axis is zero")));
                         }
                         v.normalize()

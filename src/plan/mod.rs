@@ -38,6 +38,7 @@ use crate::error::{Error, Result};
 use crate::fit::residuals::d_rotated_dn;
 use crate::geom::{angle_between, rodrigues, tangent_basis, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain, Joint, JointKind};
+use crate::tol;
 use nalgebra::{DMatrix, Point3, Translation3};
 use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
@@ -85,9 +86,8 @@ pub enum Criterion {
     D,
 }
 
-/// A parameter whose variance inflation `Σᵢᵢ Fᵢᵢ` exceeds this is reported
-/// "weak": its σ is more than 10× what it would be were it alone.
-pub const WEAK_INFLATION: f64 = 100.0;
+/// "Weak" parameters' variance inflation (the reason is at [`tol::WEAK_INFLATION`]).
+pub use crate::tol::WEAK_INFLATION;
 
 /// The cell, ready for planning: the nominal robot at zero reading in a
 /// frame centred on the tracker (the tracker model's frame), base at
@@ -198,7 +198,7 @@ impl Setup {
     }
 
     pub fn within_limits(&self, q: &[f64]) -> bool {
-        q.iter().zip(&self.limits).all(|(v, (a, b))| *v >= *a - 1e-12 && *v <= *b + 1e-12)
+        q.iter().zip(&self.limits).all(|(v, (a, b))| *v >= *a - tol::LIMIT_SLACK && *v <= *b + tol::LIMIT_SLACK)
     }
 
     /// Which targets the tracker sees at physical joint values `q`.
@@ -415,10 +415,10 @@ pub fn inverse(f: &DMatrix<f64>) -> Option<DMatrix<f64>> {
     let s: Vec<f64> = d.iter().map(|v| 1.0 / v.sqrt()).collect();
     let c = DMatrix::from_fn(f.nrows(), f.ncols(), |i, j| f[(i, j)] * s[i] * s[j]);
     let ch = c.cholesky()?;
-    // reject numerically singular designs (condition of the correlation beyond 1e14)
+    // reject numerically singular designs (condition of the correlation beyond tol::PLAN_MAX_CONDITION)
     let l = ch.l();
     let (mn, mx) = (0..l.nrows()).fold((f64::INFINITY, 0.0f64), |(a, b), i| (a.min(l[(i, i)]), b.max(l[(i, i)])));
-    if mn <= 0.0 || (mx / mn).powi(2) > 1e14 {
+    if mn <= 0.0 || (mx / mn).powi(2) > tol::PLAN_MAX_CONDITION {
         return None;
     }
     let ci = ch.inverse();
@@ -615,7 +615,7 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
         targets: tstd,
         dh,
         params,
-        condition_number: (mx / mn.max(1e-300)).sqrt(),
+        condition_number: (mx / mn.max(tol::TINY)).sqrt(),
         validation_rms: rms,
         validation_p95: p95,
         covariance: Some(sig),
@@ -715,7 +715,7 @@ pub fn load_plan(path: &Path, robot: &Robot, readings: bool, validation: Vec<Vec
         for s in &ds.sweeps {
             let first = &ds.poses[s.poses[0]];
             let q = first.q.as_ref().expect("readings");
-            if q.iter().zip(&home).any(|(a, b)| (a - b).abs() > 1e-9) {
+            if q.iter().zip(&home).any(|(a, b)| (a - b).abs() > tol::PLAN_HOME_MATCH) {
                 return Err(Error::input(
                     path,
                     Some(first.line),

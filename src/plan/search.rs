@@ -3,6 +3,7 @@
 use super::{criterion_value, information, inverse, pose_rows, validation_moment, Criterion, Design, DesignPose, Mode, Setup};
 use crate::error::{Error, Result};
 use crate::kin::JointKind;
+use crate::tol;
 use argmin::core::{CostFunction, Executor};
 use argmin::solver::neldermead::NelderMead;
 use nalgebra::DMatrix;
@@ -201,10 +202,6 @@ impl<'a> Evaluator<'a> {
 /// Poses per sweep of the proxy design the continuous refinement works on.
 pub const PROXY: usize = 10;
 
-/// Penalty for an inadmissible or unidentifiable design (finite, so that
-/// Nelder–Mead keeps moving).
-const BAD: f64 = 1e30;
-
 struct Continuous<'a, 'b> {
     ev: &'b Evaluator<'a>,
     mode: Mode,
@@ -217,8 +214,8 @@ impl CostFunction for Continuous<'_, '_> {
     fn cost(&self, x: &Vec<f64>) -> std::result::Result<f64, argmin::core::Error> {
         // Outside the unit box: the clamped design plus a pull back inside.
         let out: f64 = x.iter().map(|v| (v - v.clamp(0.0, 1.0)).powi(2)).sum();
-        let v = sweeps_from(self.ev.setup, self.mode, x, &self.counts).map_or(BAD, |d| self.ev.value(&d));
-        Ok(if v.is_finite() { v * (1.0 + out) } else { BAD })
+        let v = sweeps_from(self.ev.setup, self.mode, x, &self.counts).map_or(tol::PLAN_BAD_VALUE, |d| self.ev.value(&d));
+        Ok(if v.is_finite() { v * (1.0 + out) } else { tol::PLAN_BAD_VALUE })
     }
 }
 
@@ -227,10 +224,10 @@ fn refine_continuous(ev: &Evaluator, mode: Mode, counts: &[usize], x0: &[f64], i
     let mut simplex = vec![x0.to_vec()];
     for i in 0..x0.len() {
         let mut x = x0.to_vec();
-        x[i] += if x[i] > 0.85 { -0.15 } else { 0.15 };
+        x[i] += if x[i] > 1.0 - tol::PLAN_SIMPLEX_STEP { -tol::PLAN_SIMPLEX_STEP } else { tol::PLAN_SIMPLEX_STEP };
         simplex.push(x);
     }
-    let Ok(nm) = NelderMead::new(simplex).with_sd_tolerance(1e-7) else { return x0.to_vec() };
+    let Ok(nm) = NelderMead::new(simplex).with_sd_tolerance(tol::PLAN_SIMPLEX_SD) else { return x0.to_vec() };
     let cost = Continuous { ev, mode, counts: counts.to_vec() };
     match Executor::new(cost, nm).configure(|s| s.max_iters(iters as u64)).run() {
         Ok(r) => r.state.best_param.clone().unwrap_or_else(|| x0.to_vec()),
@@ -256,7 +253,7 @@ fn exchange_counts(ev: &Evaluator, mode: Mode, x: &[f64], counts: &mut [usize], 
                 c[b] += m;
                 if let Some(d) = sweeps_from(ev.setup, mode, x, &c) {
                     let v = ev.value(&d);
-                    if v < *best * (1.0 - 1e-9) {
+                    if v < *best * (1.0 - tol::PLAN_MIN_GAIN) {
                         *best = v;
                         counts.copy_from_slice(&c);
                         improved = true;
@@ -424,7 +421,7 @@ fn plan_free(ev: &Evaluator, opts: &PlanOptions) -> Result<(Design, f64)> {
         f2.gemm_tr(1.0, &pool_rows[cand.0], &pool_rows[cand.0], 1.0);
         *ev.count.borrow_mut() += 1;
         let v2 = criterion_value(&f2, &m, ev.criterion);
-        if v2 < value * (1.0 - 1e-9) {
+        if v2 < value * (1.0 - tol::PLAN_MIN_GAIN) {
             let q = pool.swap_remove(cand.0);
             cur_rows[out.0] = pool_rows.swap_remove(cand.0);
             design.poses[out.0] = DesignPose { joint: 0, sweep: None, q, visible: vec![true; nt] };
@@ -444,7 +441,7 @@ fn travel(setup: &Setup, a: &[f64], b: &[f64]) -> f64 {
     a.iter()
         .zip(b)
         .zip(&setup.robot.joints)
-        .map(|((x, y), k)| if *k == JointKind::Revolute { (x - y).abs() } else { (x - y).abs() / 100.0 })
+        .map(|((x, y), k)| if *k == JointKind::Revolute { (x - y).abs() } else { (x - y).abs() / tol::TRAVEL_MM_PER_RAD })
         .fold(0.0, f64::max)
 }
 
@@ -505,7 +502,7 @@ pub fn order(setup: &Setup, d: &mut Design, start: &[f64]) {
                         let prev = if i == 0 { start } else { &tour[i - 1].q[..] };
                         let before = dist(prev, &tour[i].q) + if k + 1 < tour.len() { dist(&tour[k].q, &tour[k + 1].q) } else { 0.0 };
                         let after = dist(prev, &tour[k].q) + if k + 1 < tour.len() { dist(&tour[i].q, &tour[k + 1].q) } else { 0.0 };
-                        if after < before - 1e-12 {
+                        if after < before - tol::TOUR_MIN_GAIN {
                             tour[i..=k].reverse();
                             better = true;
                         }
