@@ -307,7 +307,8 @@ pub fn sniff(text: &str) -> Format {
     let Some(first) = text.lines().map(str::trim).filter(|l| !l.is_empty()).find(|l| !l.starts_with('#') && !l.starts_with("//")) else {
         return Format::Axcal;
     };
-    if text.lines().any(|l| l.trim_start().starts_with("//")) {
+    // (A file without "//" anywhere has no such line: one fast search first.)
+    if text.contains("//") && text.lines().any(|l| l.trim_start().starts_with("//")) {
         return Format::Sa;
     }
     // No header and names followed by three or six numbers: an SA export.

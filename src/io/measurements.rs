@@ -99,6 +99,8 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         (t, o) => t.map(|c| (c, "time")).or(o.map(|c| (c, "order"))),
     };
     let c_q: Vec<usize> = if has_q { (1..=n).map(|k| idx(&format!("q{k}")).unwrap()).collect() } else { vec![] };
+    // "qK" and "column 'qK'" of every reading column, formatted once per file.
+    let q_names: Vec<(String, String)> = (1..=c_q.len()).map(|k| (format!("q{k}"), format!("column 'q{k}'"))).collect();
     let ncols = header.len();
     let s = robot.length_unit.to_mm();
 
@@ -145,11 +147,12 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             Err(_) => return Err(err(line, format!("column 'joint': '{jtxt}' is not a joint number (1..{n}, or 0 for a free pose)"))),
         };
         let target = field(c_target, "target")?;
-        let coord = |c: usize, name: &str| -> Result<f64> {
+        // `what` is the message's "column 'x'", spelled out: no string is formatted per value.
+        let coord = |c: usize, name: &str, what: &str| -> Result<f64> {
             let v = number(c, name)?;
-            limits::check_length(v * s, v, &format!("column '{name}'")).map_err(|m| err(line, m))
+            limits::check_length(v * s, v, what).map_err(|m| err(line, m))
         };
-        let pos = Vec3::new(coord(c_xyz[0], "x")?, coord(c_xyz[1], "y")?, coord(c_xyz[2], "z")?);
+        let pos = Vec3::new(coord(c_xyz[0], "x", "column 'x'")?, coord(c_xyz[1], "y", "column 'y'")?, coord(c_xyz[2], "z", "column 'z'")?);
         let sigma = match c_sigma {
             Some(c) if !rec.get(c).unwrap_or("").trim().is_empty() => {
                 let v = number(c, "sigma")?;
@@ -171,10 +174,9 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         };
         let q = if has_q {
             let mut q = Vec::with_capacity(n);
-            for (k, &c) in c_q.iter().enumerate() {
-                let name = format!("q{}", k + 1);
-                let v = number(c, &name)?;
-                q.push(limits::check_joint_value(robot.joints[k], v, s, &format!("column '{name}'")).map_err(|m| err(line, m))?);
+            for (k, (&c, (name, what))) in c_q.iter().zip(&q_names).enumerate() {
+                let v = number(c, name)?;
+                q.push(limits::check_joint_value(robot.joints[k], v, s, what).map_err(|m| err(line, m))?);
             }
             Some(q)
         } else {

@@ -57,18 +57,33 @@ pub fn read_text_with(path: &Path, max_bytes: u64, max_line: Option<usize>) -> R
     if bytes.len() as u64 > max_bytes {
         return Err(too_big());
     }
-    let bytes = bytes.strip_prefix(b"\xEF\xBB\xBF").unwrap_or(&bytes);
-    if let Some(max) = max_line {
-        for (line, l) in (1..).zip(bytes.split(|&b| b == b'\n')) {
-            if l.len() > max {
-                return Err(Error::input(path, Some(line), format!("line longer than {} KiB: not a row of data", max >> 10)));
-            }
-        }
+    if bytes.starts_with(b"\xEF\xBB\xBF") {
+        bytes.drain(..3);
     }
-    match std::str::from_utf8(bytes) {
-        Ok(s) => Ok(s.to_string()),
+    // A line too long is refused before invalid UTF-8 (the first check in
+    // the file's order): on valid text the lines are found by `str`'s
+    // memchr search, on invalid text byte by byte.
+    let long_line = |max: usize, lines: &mut dyn Iterator<Item = usize>| -> Result<()> {
+        match (1..).zip(lines).find(|(_, len)| *len > max) {
+            Some((line, _)) => Err(Error::input(path, Some(line), format!("line longer than {} KiB: not a row of data", max >> 10))),
+            None => Ok(()),
+        }
+    };
+    // (A file no longer than the limit has no line longer than it.)
+    let max_line = max_line.filter(|&max| bytes.len() > max);
+    match String::from_utf8(bytes) {
+        Ok(s) => {
+            if let Some(max) = max_line {
+                long_line(max, &mut s.split('\n').map(str::len))?;
+            }
+            Ok(s)
+        }
         Err(e) => {
-            let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+            let bytes = e.as_bytes();
+            if let Some(max) = max_line {
+                long_line(max, &mut bytes.split(|&b| b == b'\n').map(<[u8]>::len))?;
+            }
+            let line = 1 + bytes[..e.utf8_error().valid_up_to()].iter().filter(|&&b| b == b'\n').count();
             Err(Error::input(path, Some(line), "not valid UTF-8 text (save the file as UTF-8)"))
         }
     }
@@ -169,4 +184,49 @@ pub fn write_atomic_with(path: &Path, fill: impl FnOnce(&mut std::io::BufWriter<
         let _ = std::fs::remove_file(&tmp);
     }
     result.map_err(io_err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::read_text_with;
+    use crate::error::Error;
+
+    /// The line-length and UTF-8 checks, each naming its line; a long line
+    /// is refused first wherever the invalid byte is (the order of the
+    /// checks before the memchr search); a byte-order mark is dropped.
+    #[test]
+    fn long_lines_and_bad_utf8_name_their_line() {
+        let dir = std::env::temp_dir().join(format!("axcal-text-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let f = dir.join("t.csv");
+        let read = |bytes: &[u8]| {
+            std::fs::write(&f, bytes).unwrap();
+            match read_text_with(&f, 1 << 20, Some(16)) {
+                Ok(s) => Ok(s),
+                Err(Error::Input { line, msg, .. }) => Err((line, msg)),
+                Err(e) => panic!("{e}"),
+            }
+        };
+        let long = |r: Result<String, (Option<usize>, String)>, at: usize| {
+            let (line, msg) = r.unwrap_err();
+            assert_eq!(line, Some(at), "{msg}");
+            assert!(msg.contains("longer than"), "{msg}");
+        };
+        let bad = |r: Result<String, (Option<usize>, String)>, at: usize| {
+            let (line, msg) = r.unwrap_err();
+            assert_eq!(line, Some(at), "{msg}");
+            assert!(msg.contains("UTF-8"), "{msg}");
+        };
+        assert_eq!(read(b"\xEF\xBB\xBFa,b\r\n1,2\n").unwrap(), "a,b\r\n1,2\n");
+        assert_eq!(read("é,ü\n".repeat(10).as_bytes()).unwrap(), "é,ü\n".repeat(10));
+        // 16 bytes pass, 17 do not (a file under 16 bytes is never scanned).
+        assert_eq!(read(b"0123456789abcdef\n0123456789abcdef").unwrap().len(), 33);
+        long(read(b"a\nb\n0123456789abcdefg\nc\n"), 3);
+        long(read(b"a\nb\nc\n0123456789abcdefg"), 4);
+        long(read(b"\xEF\xBB\xBF0123456789abcdefg\n"), 1);
+        bad(read(b"a\nb\xFF\nc\n0123456789abcdef\n"), 2);
+        long(read(b"a\nb\xFF\nc\n0123456789abcdefg\n"), 4);
+        long(read(b"a\n0123456789abcdefg\nb\xFF\n"), 2);
+        bad(read(b"\xC3"), 1);
+    }
 }
