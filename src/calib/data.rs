@@ -410,16 +410,21 @@ impl Dataset {
         let nt = self.targets.len();
         for a in 0..nt {
             for b in a + 1..nt {
-                let mut d: Vec<(f64, usize)> = self
+                // (distance, line, pose order): the median is the element a
+                // stable sort by distance puts in the middle; selecting it by
+                // (distance, pose order), a total order, finds the same one
+                // without sorting (a sort was most of this check's time).
+                let mut d: Vec<(f64, usize, usize)> = self
                     .poses
                     .iter()
-                    .filter_map(|p| Some(((p.points[a]?.pos - p.points[b]?.pos).norm(), p.points[b]?.line.max(p.line))))
+                    .enumerate()
+                    .filter_map(|(k, p)| Some(((p.points[a]?.pos - p.points[b]?.pos).norm(), p.points[b]?.line.max(p.line), k)))
                     .collect();
                 if d.is_empty() {
                     continue;
                 }
-                d.sort_by(|x, y| x.0.total_cmp(&y.0));
-                let (med, line) = d[d.len() / 2];
+                let mid = d.len() / 2;
+                let (med, line, _) = *d.select_nth_unstable_by(mid, |x, y| x.0.total_cmp(&y.0).then(x.2.cmp(&y.2))).1;
                 if med < limits::MIN_TARGET_SEPARATION_MM {
                     return Err(self.err(
                         line,
@@ -522,6 +527,35 @@ impl Dataset {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Two names for one reflector are refused at the median pose's line,
+    /// the one a stable sort by distance puts in the middle, also when every
+    /// distance ties (3 mm exactly here: the pose order decides).
+    #[test]
+    fn target_separation_names_the_median_line() {
+        let dir = std::env::temp_dir().join(format!("axcal-sep-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let rp = dir.join("r.toml");
+        std::fs::write(&rp, "joints = [\"R\"]\n").unwrap();
+        let robot = crate::io::read_robot(&rp).unwrap();
+        let xy = [(100.0, 0.0), (0.0, 100.0), (-100.0, 0.0), (0.0, -100.0), (64.0, 64.0)];
+        // Rows: pose k's A on line 2 + 2k, its B on 3 + 2k (the line named).
+        // All gaps 3 mm: the tie's middle is pose 2 (line 7); gaps 3, 1, 4, 2,
+        // 0.5 sort as 0.5, 1, 2, 3, 4: the middle, 2 mm, is pose 3 (line 9).
+        for (gap, want) in [([3.0; 5], 7), ([3.0, 1.0, 4.0, 2.0, 0.5], 9)] {
+            let mut t = String::from("pose,joint,target,x,y,z\n");
+            for (k, (x, y)) in xy.iter().enumerate() {
+                t += &format!("p{k},1,A,{x},{y},0\np{k},1,B,{},{y},0\n", x + gap[k]);
+            }
+            match crate::io::parse_measurements(&t, &dir.join("m.csv"), &robot) {
+                Err(Error::Input { line, msg, .. }) => {
+                    assert_eq!(line, Some(want), "{msg}");
+                    assert!(msg.contains("apart"), "{msg}");
+                }
+                other => panic!("{other:?}"),
+            }
+        }
+    }
 
     /// The closed-form whitening of the tracker model: W Σ Wᵀ = I.
     #[test]
