@@ -420,21 +420,22 @@ pub fn parameter_to_file(name: &str, v: f64, mm_per_unit: f64) -> f64 {
 pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise_model: bool) -> Result<ResultFile> {
     // The maps below hold JSON values, in which a NaN would silently become
     // null: the numbers are checked here (the rest by write_json_atomic).
-    fn finite(what: String, mut v: impl Iterator<Item = f64>) -> Result<()> {
+    // (`what` is formatted only for the message: not once per pose.)
+    fn finite(what: impl FnOnce() -> String, mut v: impl Iterator<Item = f64>) -> Result<()> {
         match v.all(|x| x.is_finite()) {
             true => Ok(()),
-            false => Err(Error::Degenerate(format!("the fit produced a non-finite {what} (the data or the geometry is degenerate)"))),
+            false => Err(Error::Degenerate(format!("the fit produced a non-finite {} (the data or the geometry is degenerate)", what()))),
         }
     }
     for (name, p) in &cal.targets {
-        finite(format!("position of target '{name}'"), p.iter().copied())?;
+        finite(|| format!("position of target '{name}'"), p.iter().copied())?;
     }
     for (id, th) in &cal.joint_values {
-        finite(format!("joint value of pose '{id}'"), th.iter().copied())?;
+        finite(|| format!("joint value of pose '{id}'"), th.iter().copied())?;
     }
-    finite("target σ".into(), cal.target_std.iter().flatten().copied())?;
+    finite(|| "target σ".into(), cal.target_std.iter().flatten().copied())?;
     if let Some(r) = &cal.registration {
-        finite("nominal registration".into(), r.targets_flange.iter().flatten().flat_map(|t| [t.x, t.y, t.z]))?;
+        finite(|| "nominal registration".into(), r.targets_flange.iter().flatten().flat_map(|t| [t.x, t.y, t.z]))?;
     }
     let s = unit.to_mm();
     let kinds: Vec<JointKind> = cal.chain.joints.iter().map(|j| j.kind).collect();
