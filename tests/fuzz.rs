@@ -1,7 +1,11 @@
 //! Mutation fuzz test (issue #11): seeded mutations of the shipped fixtures
 //! (robot.toml and measurements with and without readings, validation
 //! points, results, compensation targets) run through the real binary's
-//! identify (all three methods), verify, compensate and convert.
+//! identify (all three methods), verify, compensate and convert; and (since
+//! session 5) the importers' inputs (SpatialAnalyzer exports with a joint
+//! log, a semicolon/decimal-comma file), a robot file whose nominal model
+//! is a URDF beside it (the URDF mutated too: attribute values), simulate,
+//! plan and report (their output folders checked file by file).
 //!
 //! For every run: the exit status is 0 or 2 and the run ends (20 s cap);
 //! exit 2 → stderr is one line (besides `axcal: warning:` lines) beginning
@@ -35,6 +39,15 @@ const WHOLE_FILE: &[&str] = &[
     "cannot read the file",
     "is a folder, not a file",
     "MiB: not an axcal input",
+    // plan and simulate need the nominal model (a robot file without one)
+    "plan needs",
+    "needs a [[nominal]] DH model",
+    // plan: the cell the robot file describes admits no design
+    "design found among",
+    "has no admissible design",
+    // a URDF's structure as a whole (docs/formats.md, [nominal_urdf])
+    "more than one chain of",
+    "no movable joint",
 ];
 
 /// JSON fields that may be `null` by design: the schema's undefined
@@ -161,6 +174,120 @@ fn scenarios(dir: &Path) -> Vec<Scenario> {
             out: "converted.txt",
         });
     }
+    s.extend(more_scenarios(dir, &exr_robot, &ex_robot, &ex_chain, &exr_chain));
+    s
+}
+
+/// Arguments as given (one may hold spaces, as `--columns x=X [in]`).
+fn argv(a: &[&str]) -> Vec<String> {
+    a.iter().map(|s| (*s).to_owned()).collect()
+}
+
+/// The importers (SA exports with a joint log, a delimited file with its
+/// own columns), a robot read from a URDF, simulate, plan and report.
+fn more_scenarios(dir: &Path, exr_robot: &[u8], ex_robot: &[u8], ex_chain: &[u8], exr_chain: &[u8]) -> Vec<Scenario> {
+    let id = ["identify", "--robot", "{robot}", "--measurements", "{meas}", "--out", "{out}"];
+    let with = |extra: &[&str]| argv(&[&id[..], extra].concat());
+    let robot = || input("robot", Kind::Toml, exr_robot.to_vec());
+    let mut s = vec![
+        Scenario {
+            label: "identify (SA export, m, joint log in rad)",
+            args: with(&["--length-unit", "m", "--poses", "{log}", "--angle-unit", "rad"]),
+            inputs: vec![
+                robot(),
+                input("meas", Kind::Text, read("import/sa_export_m.txt")),
+                input("log", Kind::Csv, read("import/joint_log_rad.csv")),
+            ],
+            out: "result.json",
+        },
+        Scenario {
+            label: "identify (SA one-name export, uncertainties)",
+            args: with(&["--sa-split", "_", "--poses", "{log}", "--angle-unit", "rad"]),
+            inputs: vec![
+                robot(),
+                input("meas", Kind::Text, read("import/sa_one_name_unc.txt")),
+                input("log", Kind::Csv, read("import/joint_log_rad.csv")),
+            ],
+            out: "result.json",
+        },
+        Scenario {
+            label: "identify (SA comma export with extras)",
+            args: with(&["--sa-pose", "target", "--poses", "{log}", "--angle-unit", "rad"]),
+            inputs: vec![
+                robot(),
+                input("meas", Kind::Csv, read("import/sa_comma_extras.txt")),
+                input("log", Kind::Csv, read("import/joint_log_rad.csv")),
+            ],
+            out: "result.json",
+        },
+        Scenario {
+            label: "identify (delimited, semicolons, decimal comma, inches)",
+            args: with(&[
+                "--format",
+                "delimited",
+                "--decimal-comma",
+                "--length-unit",
+                "in",
+                "--columns",
+                "pose=Point,joint=Axis,target=SMR,x=X [in],y=Y [in],z=Z [in],q1=A1,q2=A2,q3=A3,q4=A4,q5=A5,q6=A6",
+            ]),
+            inputs: vec![robot(), input("meas", Kind::Csv, read("import/tracker_semicolon_in.csv"))],
+            out: "result.json",
+        },
+        Scenario {
+            label: "simulate",
+            args: argv(&["simulate", "--robot", "{robot}", "--out-dir", "{out}", "--poses", "4", "--validation", "2", "--seed", "3"]),
+            inputs: vec![input("robot", Kind::Toml, ex_robot.to_vec())],
+            out: "sim",
+        },
+        Scenario {
+            label: "plan",
+            args: argv(&["plan", "--robot", "{robot}", "--out", "{out}", "--mode", "free", "--budget", "18"]),
+            inputs: vec![input("robot", Kind::Toml, read("plan/robot.toml"))],
+            out: "plan.csv",
+        },
+    ];
+    for result in [ex_chain, exr_chain] {
+        s.push(Scenario {
+            label: "report",
+            args: argv(&["report", "--result", "{result}", "--out", "{out}"]),
+            inputs: vec![input("result", Kind::Json, result.to_vec())],
+            out: "report",
+        });
+    }
+    // A UR5 robot file whose nominal model and limits come from a URDF
+    // beside it (`file = "ur5.urdf"`), with data simulated here.
+    let sim = dir.join("ur5-sim");
+    let o = common::axcal(&[
+        "simulate",
+        "--robot",
+        &fixture("ur5/robot.toml"),
+        "--readings",
+        "--poses",
+        "6",
+        "--targets",
+        "1",
+        "--noise",
+        "0.01",
+        "--validation",
+        "3",
+        "--seed",
+        "2",
+        "--out-dir",
+        sim.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let ur5_meas = std::fs::read(sim.join("measurements.csv")).unwrap();
+    s.push(Scenario {
+        label: "identify (robot from a URDF)",
+        args: argv(&id),
+        inputs: vec![
+            input("robot", Kind::Toml, read("ur5/robot-urdf.toml")),
+            input("ur5", Kind::Xml, read("ur5/ur5.urdf")),
+            input("meas", Kind::Csv, ur5_meas),
+        ],
+        out: "result.json",
+    });
     s
 }
 
@@ -217,6 +344,15 @@ fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
     if let Some(w) = non_finite_word(stdout) {
         return Some(format!("stdout holds '{w}'"));
     }
+    if out.is_dir() {
+        // simulate's and report's folders: every file they wrote
+        let mut files: Vec<PathBuf> = std::fs::read_dir(out).ok()?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+        files.sort();
+        return files.iter().find_map(|f| {
+            let n = f.file_name()?.to_str()?.to_owned();
+            check_outputs(f, "", &n).map(|p| format!("{name}/{p}"))
+        });
+    }
     let text = std::fs::read_to_string(out).ok()?;
     if name.ends_with(".json") {
         let v: serde_json::Value = match serde_json::from_str(&text) {
@@ -266,6 +402,8 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
             Kind::Csv => "csv",
             Kind::Toml => "toml",
             Kind::Json => "json",
+            Kind::Text => "txt",
+            Kind::Xml => "urdf",
         };
         let p = dir.join(format!("{}.{ext}", inp.name));
         std::fs::write(&p, if i == which { mutated } else { &inp.bytes }).unwrap();

@@ -654,3 +654,202 @@ fn joints_that_never_move_are_named_at_the_header() {
         "these data cannot determine every parameter",
     );
 }
+
+// Defects found by the fuzz test's importer, URDF, plan and report
+// scenarios (session 5): each input named at its line.
+
+/// A singular value of 5e-324 (the smallest f64) in a result made the
+/// report's log axis pad below 0: `log10(0) = −∞` and its decade loop ran
+/// over every i32 (a hang). Now the report is written and holds no NaN.
+#[test]
+fn report_of_a_denormal_singular_value_finishes() {
+    let d = tmp("report-denormal");
+    let res = d.join("r.json");
+    let (c, _, e) = identify(&fixture("example/robot.toml"), Path::new(&fixture("example/measurements.csv")), &res, &[]);
+    assert_eq!(c, 0, "{e}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let sv = v["identifiability"]["singular_values"].as_array_mut().expect("singular values");
+    let last = sv.len() - 1;
+    sv[last] = serde_json::json!(5e-324);
+    std::fs::write(&res, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    let out = d.join("rep");
+    let (c, _, e) = run(&["report", "--result", res.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(c, 0, "{e}");
+    let svg = std::fs::read_to_string(out.join("singular_values.svg")).unwrap();
+    assert!(!svg.contains("NaN") && !svg.contains("inf"), "finite plot");
+}
+
+/// A `[[target]]` position of -1e308 mm was accepted, and plan then found
+/// "no admissible design" with no file named. Now refused at its table.
+#[test]
+fn plan_target_position_beyond_a_km_is_refused_at_its_line() {
+    let d = tmp("plan-target");
+    let text = std::fs::read_to_string(fixture("plan/robot.toml")).unwrap();
+    let bad = text.replacen("position = [100.0, 0.0, 60.0]", "position = [-1e308, 0.0, 60.0]", 1);
+    assert_ne!(bad, text, "the fixture's first target");
+    let r = d.join("robot.toml");
+    std::fs::write(&r, bad).unwrap();
+    // the error is at the line of the [[target]] table's header
+    let pos = text.lines().position(|l| l.starts_with("position = [100.0, 0.0, 60.0]")).unwrap();
+    let header = text.lines().take(pos).collect::<Vec<_>>().iter().rposition(|l| l.trim() == "[[target]]").unwrap() + 1;
+    let out = d.join("plan.csv");
+    let (code, _, err) = run(&["plan", "--robot", r.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with(&format!("{}:{header}: ", r.display())) && err.contains("beyond ±"), "{err}");
+}
+
+/// A cell the tracker cannot see (every target facing away) gives plan's
+/// "no admissible design", now named at the robot file that describes it.
+#[test]
+fn plan_without_an_admissible_design_names_the_robot_file() {
+    let d = tmp("plan-blind");
+    let text = std::fs::read_to_string(fixture("plan/robot.toml")).unwrap();
+    // the tracker 10 km away: beyond max_range from every pose
+    let bad = text.replace("position_in_base = [3000.0, 400.0, 600.0]", "position_in_base = [900000.0, 400.0, 600.0]");
+    assert_ne!(bad, text);
+    let r = d.join("robot.toml");
+    std::fs::write(&r, bad).unwrap();
+    let out = d.join("plan.csv");
+    refused(&["plan", "--robot", r.to_str().unwrap(), "--out", out.to_str().unwrap()], &format!("{}: ", r.display()), "admissible");
+}
+
+/// The UR5 fixture with `[nominal_urdf]`, copied to `d` with the URDF
+/// changed by `edit`; returns the robot file and the URDF's path.
+fn ur5_urdf_robot(d: &Path, edit: &dyn Fn(&str) -> String) -> (PathBuf, PathBuf) {
+    let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
+    let edited = edit(&urdf);
+    assert_ne!(edited, urdf, "the edit applies");
+    let (r, u) = (d.join("robot-urdf.toml"), d.join("ur5.urdf"));
+    std::fs::copy(fixture("ur5/robot-urdf.toml"), &r).unwrap();
+    std::fs::write(&u, edited).unwrap();
+    (r, u)
+}
+
+/// The 1-based line of the first line of `text` containing `needle`.
+fn line_of(text: &str, needle: &str) -> usize {
+    text.lines().position(|l| l.contains(needle)).expect(needle) + 1
+}
+
+/// URDF defects found by the fuzz test, each now at its element's line:
+/// a joint naming a link the file lacks (it was "no link 'tool0'
+/// reachable", no line); a second root link (no line); an origin of 1e308 m
+/// (became "axis 3 is not a finite line", no line).
+#[test]
+fn urdf_structure_errors_name_their_element() {
+    let d = tmp("urdf-lines");
+    let meas = {
+        let sim = d.join("sim");
+        let (c, _, e) = run(&[
+            "simulate",
+            "--robot",
+            &fixture("ur5/robot.toml"),
+            "--readings",
+            "--poses",
+            "5",
+            "--targets",
+            "1",
+            "--validation",
+            "2",
+            "--out-dir",
+            sim.to_str().unwrap(),
+        ]);
+        assert_eq!(c, 0, "{e}");
+        sim.join("measurements.csv")
+    };
+    let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
+    let out = d.join("r.json");
+    type Edit = Box<dyn Fn(&str) -> String>;
+    let cases: [(&str, Edit, usize, &str); 3] = [
+        (
+            "a joint's parent link missing",
+            Box::new(|u: &str| u.replacen("<parent link=\"forearm_link\"/>", "<parent link=\"nowhere\"/>", 1)),
+            // the line of the <joint> element holding that <parent>
+            urdf.lines()
+                .take(line_of(&urdf, "<parent link=\"forearm_link\"/>"))
+                .collect::<Vec<_>>()
+                .iter()
+                .rposition(|l| l.contains("<joint "))
+                .unwrap()
+                + 1,
+            "is not a <link> of this file",
+        ),
+        (
+            "a second root",
+            Box::new(|u: &str| u.replacen("</robot>", "  <link name=\"stray\"/>\n</robot>", 1)),
+            urdf.lines().count(),
+            "second root link",
+        ),
+        (
+            "an origin of 1e308 m",
+            Box::new(|u: &str| {
+                // the origin of the first movable joint
+                let k = u.find("<joint name=\"shoulder_pan_joint\"").unwrap();
+                let i = k + u[k..].find("<origin xyz=\"").unwrap();
+                let j = i + 13 + u[i + 13..].find('"').unwrap();
+                format!("{}<origin xyz=\"1e308 0 0{}", &u[..i], &u[j..])
+            }),
+            line_of(&urdf, "<joint name=\"shoulder_pan_joint\""),
+            "beyond ±",
+        ),
+    ];
+    for (what, edit, line, needle) in cases {
+        let (r, u) = ur5_urdf_robot(&d, &*edit);
+        let (code, _, err) = identify(r.to_str().unwrap(), &meas, &out, &[]);
+        assert_eq!(code, 2, "{what}: {err}");
+        let prefix = format!("{}:", u.display());
+        assert!(err.starts_with(&prefix), "{what}: {err}");
+        let at: usize = err[prefix.len()..].split(':').next().unwrap().parse().unwrap_or_else(|_| panic!("{what}: no line: {err}"));
+        if line > 0 {
+            assert_eq!(at, line, "{what}: {err}");
+        }
+        assert!(err.contains(needle), "{what}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{what}: {err}");
+    }
+}
+
+/// `[nominal_urdf] file` naming a missing file was reported at that
+/// (missing) path, which is no input; now at the robot file's `file` line.
+#[test]
+fn missing_nominal_urdf_is_named_at_the_robot_files_line() {
+    let d = tmp("urdf-missing");
+    let text = std::fs::read_to_string(fixture("ur5/robot-urdf.toml")).unwrap();
+    let r = d.join("robot.toml");
+    std::fs::write(&r, text.replace("file = \"ur5.urdf\"", "file = \"gone.urdf\"")).unwrap();
+    let line = line_of(&text, "file = \"ur5.urdf\"");
+    let out = d.join("plan.csv");
+    // any command that reads the robot file
+    let m = fixture("example-readings/measurements.csv");
+    refused(
+        &["identify", "--robot", r.to_str().unwrap(), "--measurements", &m, "--out", out.to_str().unwrap()],
+        &format!("{}:{line}: ", r.display()),
+        "gone.urdf",
+    );
+}
+
+/// `--decimal-comma` on a file whose header the sniffer reads as
+/// comma-separated was an option error naming no file; the header is what
+/// to check, so it is named at its line.
+#[test]
+fn decimal_comma_on_a_comma_separated_header_names_the_header() {
+    let d = tmp("decimal-comma");
+    let m = d.join("m.csv");
+    std::fs::write(&m, "# exported\nPoint,Axis,SMR,X,Y,Z\np1,1,S1,1,2,3\n").unwrap();
+    let out = d.join("r.json");
+    let r = fixture("example-readings/robot.toml");
+    refused(
+        &[
+            "identify",
+            "--robot",
+            &r,
+            "--measurements",
+            m.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--format",
+            "delimited",
+            "--decimal-comma",
+        ],
+        &format!("{}:2: ", m.display()),
+        "--decimal-comma",
+    );
+}

@@ -72,7 +72,9 @@ pub fn run(a: Args) -> Result<()> {
         candidates: a.candidates,
         plan_file: a.out.file_name().map(|f| f.to_string_lossy().to_string()),
     };
-    let p = axcal::plan::run::run(&robot, &a.robot, &req)?;
+    // What the search cannot do (no admissible or no regular design) is a
+    // property of the cell the robot file describes: named at that file.
+    let p = axcal::plan::run::run(&robot, &a.robot, &req).map_err(|e| e.located(&a.robot, None))?;
     write_atomic(&a.out, p.csv.as_bytes())?;
     write_json_atomic(&summary_path, &p.summary)?;
     print!("{}", p.text);

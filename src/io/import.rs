@@ -495,6 +495,14 @@ fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, nat
     let header_text = text.lines().nth(header_line - 1).unwrap_or("");
     let delim = o.delimiter.unwrap_or_else(|| if native { b',' } else { sniff_delimiter(header_text) });
     if o.decimal_comma && delim == b',' {
+        if o.delimiter.is_none() {
+            // sniffed from the header: the file's header is what to check
+            return Err(Error::input(
+                path,
+                Some(header_line),
+                "the header is separated by ',' but --decimal-comma needs another delimiter (give --delimiter ';' or tab)",
+            ));
+        }
         return Err(Error::Options("--decimal-comma needs a delimiter other than ',' (--delimiter ';' or tab)".into()));
     }
     let mut rdr =

@@ -97,6 +97,9 @@ pub(crate) fn target_spec(t: &RawTarget, s: f64) -> std::result::Result<TargetSp
         Ok(Vec3::new(v[0], v[1], v[2]))
     };
     let position = vec3(&t.position, "position")? * s;
+    for (v, shown) in position.iter().zip(&t.position) {
+        limits::check_length(*v, *shown, &format!("[[target]] {name}: position"))?;
+    }
     let normal = match &t.normal {
         Some(n) => vec3(n, "normal")?,
         None => Vec3::z(),

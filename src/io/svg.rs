@@ -27,6 +27,10 @@ const FONT: f64 = 12.0;
 const CHAR_W: f64 = 0.6 * FONT;
 /// Minimum gap between two tick labels (px).
 const LABEL_GAP: f64 = 6.0;
+/// Log axes span at most 10^−300 … 10^300: inside f64's normal range
+/// (10^±307), so every tick value and its logarithm are finite (a
+/// singular value of 5e-324 padded by 4 % of its decades underflowed to 0).
+const LOG_DECADE_LIMIT: f64 = 300.0;
 
 /// How a series is drawn.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -431,13 +435,13 @@ fn text_w(s: &str) -> f64 {
 /// their maximum, widened around a single value. A fixed range is kept.
 pub fn plot_range(lo: f64, hi: f64, log: bool, fixed: bool, from_zero: bool) -> (f64, f64) {
     if log {
-        let (a, b) = (lo.log10(), hi.log10());
+        let (a, b) = (lo.log10().max(-LOG_DECADE_LIMIT), hi.log10().min(LOG_DECADE_LIMIT));
         if fixed && b > a {
-            return (lo, hi);
+            return (10f64.powf(a), 10f64.powf(b));
         }
         let (a, b) = if b - a < 1e-9 { (a - 0.3, b + 0.3) } else { (a, b) };
         let p = 0.04 * (b - a);
-        return (10f64.powf(a - p), 10f64.powf(b + p));
+        return (10f64.powf((a - p).max(-LOG_DECADE_LIMIT)), 10f64.powf((b + p).min(LOG_DECADE_LIMIT)));
     }
     if fixed && hi > lo {
         return (lo, hi);
@@ -478,6 +482,12 @@ pub fn axis_ticks(lo: f64, hi: f64, log: bool, pixels: f64, horizontal: bool, va
             }
         }
         unreachable!("the loop returns at n = 2")
+    }
+    // (a range reaching past 10^±LOG_DECADE_LIMIT is cut there: log10(0) = −∞
+    // would make the decade loop below run over every i32)
+    let (lo, hi) = (lo.max(10f64.powf(-LOG_DECADE_LIMIT)), hi.min(10f64.powf(LOG_DECADE_LIMIT)));
+    if hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
+        return linear_ticks(lo, hi, 2);
     }
     let (a, b) = (lo.log10(), hi.log10());
     let pos = |v: f64| (v.log10() - a) / (b - a) * pixels;
@@ -827,6 +837,27 @@ mod tests {
 
     fn labels(t: &[Tick]) -> Vec<String> {
         t.iter().filter_map(|k| k.label.clone()).collect()
+    }
+
+    #[test]
+    fn log_axis_of_denormal_data_is_bounded() {
+        // 5e-324 (the smallest f64) to 10: the padded range underflowed to 0
+        // and the decade loop ran over 2^31 decades (a hang in `report`).
+        let (lo, hi) = plot_range(5e-324, 10.0, true, false, false);
+        assert!(lo > 0.0 && lo.is_normal() && hi > 10.0 && hi.is_finite(), "{lo:e} {hi:e}");
+        let t = axis_ticks(lo, hi, true, 300.0, false, &[5e-324, 10.0]);
+        assert!(!t.is_empty() && t.len() < 3000, "{} ticks", t.len());
+        assert!(t.iter().all(|k| k.value.is_finite() && k.value >= lo * (1.0 - 1e-9) && k.value <= hi * (1.0 + 1e-9)));
+        // a caller's range reaching 0 or ∞ is cut, not looped over
+        let t = axis_ticks(0.0, f64::INFINITY, true, 300.0, true, &[]);
+        assert!(t.iter().all(|k| k.value.is_finite()));
+        let c = {
+            let mut c = Chart::new("s", "i", "σ");
+            c.y.log = true;
+            c.add("σᵢ", vec![(1.0, 5e-324), (2.0, 1.0)], Style::LinePoints);
+            c.render()
+        };
+        assert!(!c.contains("NaN") && !c.contains("inf"));
     }
 
     #[test]

@@ -31,6 +31,7 @@ use crate::calib::{JointLimit, Model};
 use crate::error::{Error, Result};
 use crate::geom::{AxisLine, Motion, Vec3};
 use crate::kin::{Chain, Joint, JointKind};
+use crate::limits;
 use nalgebra::{Point3, Rotation3, Translation3, UnitQuaternion};
 use std::fmt::Write as _;
 use std::ops::Range;
@@ -201,6 +202,8 @@ pub struct Urdf {
     pub text: String,
     pub name: String,
     pub links: Vec<String>,
+    /// The line of each link's element (for errors about a link).
+    pub(crate) link_lines: Vec<usize>,
     pub joints: Vec<UrdfJoint>,
 }
 
@@ -235,10 +238,14 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
     }
     let name = root.attribute("name").unwrap_or("").to_string();
     let mut links = Vec::new();
+    let mut link_lines = Vec::new();
     let mut joints = Vec::new();
     for el in root.children().filter(|n| n.is_element()) {
         match el.tag_name().name() {
-            "link" => links.push(el.attribute("name").unwrap_or("").to_string()),
+            "link" => {
+                links.push(el.attribute("name").unwrap_or("").to_string());
+                link_lines.push(line(&el));
+            }
             "joint" => {
                 let l = line(&el);
                 let bad = |msg: String| Error::input(path, Some(l), format!("URDF joint: {msg}"));
@@ -258,6 +265,14 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
                         .ok_or_else(|| bad(format!("'{jname}': origin xyz is not three finite numbers")))?;
                     let rpy = parse_floats(o.attribute("rpy").unwrap_or("0 0 0"), 3)
                         .ok_or_else(|| bad(format!("'{jname}': origin rpy is not three finite numbers")))?;
+                    for v in &xyz {
+                        // (clamped: 1e308 m is beyond the limit, not infinite)
+                        let mm = (v * 1e3).clamp(-f64::MAX, f64::MAX);
+                        limits::check_length(mm, *v, &format!("'{jname}': origin xyz (m)")).map_err(bad)?;
+                    }
+                    for v in &rpy {
+                        limits::check_angle_deg(v.to_degrees(), &format!("'{jname}': origin rpy (rad)")).map_err(bad)?;
+                    }
                     origin = Motion::from_parts(
                         Translation3::new(xyz[0] * 1e3, xyz[1] * 1e3, xyz[2] * 1e3),
                         UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]),
@@ -287,7 +302,19 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
             _ => {}
         }
     }
-    Ok(Urdf { path: path.to_path_buf(), text, name, links, joints })
+    // Every joint names links of this file (as urdfdom requires).
+    for j in &joints {
+        for (role, l) in [("parent", &j.parent), ("child", &j.child)] {
+            if !links.contains(l) {
+                return Err(Error::input(
+                    path,
+                    Some(j.line),
+                    format!("URDF joint '{}': its {role} link '{l}' is not a <link> of this file", j.name),
+                ));
+            }
+        }
+    }
+    Ok(Urdf { path: path.to_path_buf(), text, name, links, link_lines, joints })
 }
 
 impl Urdf {
@@ -303,14 +330,23 @@ impl Urdf {
     /// with the most movable joints, refused if two such leaves disagree).
     /// `joints`, when given, is the robot file's joint list the chain must match.
     pub fn chain(&self, tip: Option<&str>, joints: Option<&[JointKind]>) -> Result<UrdfChain> {
-        let roots: Vec<&String> = self.links.iter().filter(|l| !self.joints.iter().any(|j| &j.child == *l)).collect();
+        let roots: Vec<usize> = (0..self.links.len()).filter(|&l| !self.joints.iter().any(|j| j.child == self.links[l])).collect();
         let root = match roots.as_slice() {
-            [r] => (*r).clone(),
-            [] => return Err(self.err("no root link (every link is some joint's child)".into())),
-            _ => {
-                return Err(
-                    self.err(format!("more than one root link ({})", roots.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")))
-                )
+            [r] => self.links[*r].clone(),
+            [] => {
+                let line = self.link_lines.first().copied();
+                return Err(Error::input(&self.path, line, "URDF: no root link (every link is some joint's child)".to_string()));
+            }
+            [first, second, ..] => {
+                // placed at the second: the first root is the usual base
+                return Err(Error::input(
+                    &self.path,
+                    Some(self.link_lines[*second]),
+                    format!(
+                        "URDF: link '{}' is a second root link (no joint has it as child; the first is '{}'): one tree, one root",
+                        self.links[*second], self.links[*first]
+                    ),
+                ));
             }
         };
         // Depth-first: every path from the root to a link.
@@ -318,7 +354,8 @@ impl Urdf {
         let mut stack = vec![(root.clone(), Vec::<usize>::new())];
         while let Some((link, path)) = stack.pop() {
             if path.len() > self.joints.len() {
-                return Err(self.err("the joints form a cycle".into()));
+                let line = path.last().map(|&j| self.joints[j].line);
+                return Err(Error::input(&self.path, line, "URDF: the joints form a cycle".to_string()));
             }
             paths.push((link.clone(), path.clone()));
             for j in self.child_joints(&link) {

@@ -53,7 +53,11 @@ pub(crate) struct UrdfRequest<'a> {
 
 /// Reads the nominal model from a URDF (module doc).
 pub(crate) fn nominal_from_urdf(req: &UrdfRequest, at: &dyn Fn(&str, String) -> Error) -> Result<UrdfNominal> {
-    let u = read_urdf(&req.file)?;
+    // A URDF that cannot be read at all is the robot file's `file` line's problem.
+    let u = read_urdf(&req.file).map_err(|e| match e {
+        Error::Input { line: None, msg, .. } => at("file", format!("[nominal_urdf] file {}: {msg}", req.file.display())),
+        e => e,
+    })?;
     for (key, name) in [("base_link", req.base_link), ("tip_link", req.tip_link)] {
         if let Some(n) = name {
             if !u.links.iter().any(|l| l == n) {
@@ -134,7 +138,8 @@ pub(crate) fn nominal_from_urdf(req: &UrdfRequest, at: &dyn Fn(&str, String) -> 
             .and_then(|_| limits::check_length(r.a, r.a, &what("a")))
             .and_then(|_| limits::check_angle_deg(r.theta.to_degrees(), &what("theta")))
             .and_then(|_| limits::check_angle_deg(r.alpha.to_degrees(), &what("alpha")));
-        check.map_err(|m| Error::input(&req.file, None, m))?;
+        // DH row i is placed at movable joint i's element (row n: the tip)
+        check.map_err(|m| Error::input(&req.file, Some(u.joints[c.movable[i]].line), m))?;
     }
     let mut out_limits = Vec::with_capacity(n);
     for (i, l) in jlimits.into_iter().enumerate() {

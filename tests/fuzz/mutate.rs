@@ -31,6 +31,10 @@ pub enum Kind {
     Csv,
     Toml,
     Json,
+    /// Whitespace-separated text (a SpatialAnalyzer export): byte, line and number mutations.
+    Text,
+    /// XML (a URDF): byte, line and number mutations and attribute values.
+    Xml,
 }
 
 /// Numbers at the edges of f64 and the words that parse as non-finite.
@@ -102,6 +106,8 @@ pub fn mutate(rng: &mut Rng, data: &[u8], kind: Kind) -> (Vec<u8>, String) {
         Kind::Csv => 16,
         Kind::Toml => 13,
         Kind::Json => 13,
+        Kind::Text => 9,
+        Kind::Xml => 11,
     };
     let op = rng.below(n_ops);
     let text = || String::from_utf8_lossy(data).into_owned();
@@ -146,6 +152,8 @@ pub fn mutate(rng: &mut Rng, data: &[u8], kind: Kind) -> (Vec<u8>, String) {
                 }
             }
             Kind::Json => value_op(rng, &text(), ':', JSON_VALUES, "json"),
+            Kind::Xml => xml_attribute_op(rng, &text()),
+            Kind::Text => unreachable!("text has {n_ops} operations"),
         },
     }
 }
@@ -216,7 +224,12 @@ fn number_spans(t: &str) -> Vec<(usize, usize)> {
 }
 
 fn number_op(rng: &mut Rng, t: &str, kind: Kind) -> (Vec<u8>, String) {
-    let spans = number_spans(t);
+    let mut spans = number_spans(t);
+    if kind == Kind::Json {
+        // a digit inside a JSON string (a name such as "axis 3 direction
+        // (tilt 1)") is text: "nan" there is a name, not a number
+        spans.retain(|&(s, _)| !inside_json_string(t, s));
+    }
     if spans.is_empty() {
         return (t.as_bytes().to_vec(), "no-op (no number)".into());
     }
@@ -234,6 +247,25 @@ fn number_op(rng: &mut Rng, t: &str, kind: Kind) -> (Vec<u8>, String) {
     out.push_str(v);
     out.push_str(&t[e..]);
     (out.into_bytes(), format!("number '{}' at byte {s} := '{v}'", &t[s..e]))
+}
+
+/// Whether byte `at` of JSON text `t` lies inside a string literal (an odd
+/// number of unescaped quotes before it on its line; axcal writes no
+/// multi-line strings).
+fn inside_json_string(t: &str, at: usize) -> bool {
+    let start = t[..at].rfind('\n').map_or(0, |p| p + 1);
+    let (mut inside, mut escaped) = (false, false);
+    for b in t[start..at].bytes() {
+        match b {
+            b'\\' if inside => escaped = !escaped,
+            b'"' if !escaped => inside = !inside,
+            _ => escaped = false,
+        }
+        if b != b'\\' {
+            escaped = false;
+        }
+    }
+    inside
 }
 
 /// The field of `t` holding byte `at`, replaced by `v` on every data row.
@@ -429,4 +461,38 @@ fn toml_structure_op(rng: &mut Rng, t: &str) -> (Vec<u8>, String) {
             (join(&out), format!("duplicate key line {}", i + 1))
         }
     }
+}
+
+/// Attribute values that are wrong in a URDF: empty, non-finite, not a
+/// number, too few or too many numbers, names of nothing.
+const XML_VALUES: &[&str] = &[
+    "",
+    "nan",
+    "inf",
+    "1e309",
+    "-1e309",
+    "x",
+    "0 0",
+    "1 2 3 4",
+    "1e308 1e308 1e308",
+    "5e-324 0 0",
+    "0 0 0",
+    "revolute",
+    "fixed",
+    "nowhere",
+];
+
+/// One `name="value"` attribute's value replaced by one of [`XML_VALUES`].
+fn xml_attribute_op(rng: &mut Rng, t: &str) -> (Vec<u8>, String) {
+    let spans: Vec<(usize, usize)> = t.match_indices("=\"").filter_map(|(i, _)| t[i + 2..].find('"').map(|e| (i + 2, i + 2 + e))).collect();
+    if spans.is_empty() {
+        return (t.as_bytes().to_vec(), "no-op (no attribute)".into());
+    }
+    let (s, e) = *rng.pick(&spans);
+    let v = *rng.pick(XML_VALUES);
+    let mut out = String::with_capacity(t.len());
+    out.push_str(&t[..s]);
+    out.push_str(v);
+    out.push_str(&t[e..]);
+    (out.into_bytes(), format!("attribute value '{}' at byte {s} := '{v}'", &t[s..e]))
 }
