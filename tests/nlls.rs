@@ -558,3 +558,140 @@ fn argmin_observer_and_checkpoint_resume() {
     assert_eq!(s.iterations.len(), direct.iterations.len());
     assert_eq!(q.values(line_q), &want[..], "resumed run ends where the uninterrupted one does");
 }
+
+/// Every field of two summaries but the times, bit for bit.
+fn assert_same_summary(a: &Summary, b: &Summary) {
+    let bits = |v: f64| v.to_bits();
+    assert_eq!(bits(a.initial_cost), bits(b.initial_cost), "initial cost");
+    assert_eq!(bits(a.final_cost), bits(b.final_cost), "final cost");
+    assert_eq!(a.termination, b.termination);
+    assert_eq!((a.residual_evaluations, a.jacobian_evaluations), (b.residual_evaluations, b.jacobian_evaluations), "evaluations");
+    assert_eq!(
+        (a.linear_solver_requested, a.linear_solver_used, a.rank_deficient_solves),
+        (b.linear_solver_requested, b.linear_solver_used, b.rank_deficient_solves)
+    );
+    assert_eq!(
+        (a.num_residuals, a.num_parameters, a.num_eliminated_parameters),
+        (b.num_residuals, b.num_parameters, b.num_eliminated_parameters)
+    );
+    assert_eq!(a.iterations.len(), b.iterations.len(), "iterations");
+    for (x, y) in a.iterations.iter().zip(&b.iterations) {
+        let fx = [x.cost, x.cost_change, x.gradient_max_norm, x.step_norm, x.mu, x.relative_decrease].map(bits);
+        let fy = [y.cost, y.cost_change, y.gradient_max_norm, y.step_norm, y.mu, y.relative_decrease].map(bits);
+        assert_eq!((x.iteration, x.accepted, fx), (y.iteration, y.accepted, fy), "iteration {}", x.iteration);
+    }
+}
+
+/// The file checkpoint (`FileCheckpoint`): a run checkpointed to a file
+/// every iteration and stopped by an observer's error after iteration 4 (a
+/// kill: the file holds the state after iteration 4's predecessor) resumes
+/// in a fresh Executor on a fresh copy of the problem to the uninterrupted
+/// `nlls::solve`'s values and summary, bit for bit; the file of the finished
+/// run resumes to the same result without an iteration. A corrupted file, a
+/// file of another version, of another problem, of the same structure with
+/// other data, or one whose values were cut give an error from `run`, not
+/// a panic.
+#[test]
+fn argmin_file_checkpoint_resumes_bit_for_bit() {
+    use argmin::core::checkpointing::CheckpointingFrequency;
+    use argmin::core::observers::ObserverMode;
+    use argmin::core::{Executor, State};
+    use std::sync::{Arc, Mutex};
+    let dir = std::env::temp_dir().join(format!("axcal-file-ckpt-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("lm.json");
+    let _ = std::fs::remove_file(&path);
+    let (c, _) = circle(17, 200, 0.01, 0.05);
+    let problem = || circle_problem(&c, 0.05, Loss::Cauchy(2.0), 0.01);
+    let all_values = |p: &Problem, line: ParamId, t: ParamId, ang: &[ParamId]| -> Vec<u64> {
+        let mut v: Vec<f64> = p.values(line).to_vec();
+        v.extend(p.values(t));
+        ang.iter().for_each(|a| v.extend(p.values(*a)));
+        v.into_iter().map(f64::to_bits).collect()
+    };
+    let (mut p, line, t, ang) = problem();
+    let direct = solve(&mut p, &Options::default()).unwrap();
+    let want = all_values(&p, line, t, &ang);
+    let steps = direct.iterations.len() - 1;
+    assert!(steps >= 6, "the test needs a run of several iterations, got {steps}");
+    let run = |q: Problem, ckpt: FileCheckpoint, fail_at: Option<u64>| {
+        let seen = Arc::new(Mutex::new(Vec::new()));
+        let res = Executor::new(q, ArgminLm::new(Options::default()))
+            .configure(|s| s.max_iters(100))
+            .add_observer(Recorder { seen: seen.clone(), fail_at }, ObserverMode::Always)
+            .checkpointing(ckpt)
+            .run();
+        let seen: Vec<u64> = seen.lock().unwrap().iter().map(|s| s.0).collect();
+        (res, seen)
+    };
+
+    // 1. Stopped after iteration 4 was observed: the file holds iterations 0..=3.
+    let (q, _, _, _) = problem();
+    let ckpt = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &q);
+    let (res, seen) = run(q, ckpt, Some(4));
+    assert!(res.is_err(), "the observer's error ends the run");
+    assert_eq!(seen, vec![0, 1, 2, 3, 4]);
+    let text = std::fs::read_to_string(&path).expect("the checkpoint file");
+    let doc: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(doc["version"], serde_json::json!(CHECKPOINT_VERSION));
+    assert_eq!(doc["argmin"]["iter"], serde_json::json!(4), "saved after the fourth iteration");
+    assert!(!dir.join("lm.json.tmp").exists(), "the temporary file is renamed over the checkpoint");
+    let stopped = text.clone();
+
+    // 2. A fresh Executor and problem resume from the file: iterations 4, 5, ...
+    let (q, line_q, t_q, ang_q) = problem();
+    let ckpt = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &q);
+    let (res, seen) = run(q, ckpt, None);
+    let res = res.expect("resumed run");
+    assert_eq!(seen.first(), Some(&4), "resumed after the saved iterations");
+    let iters = res.state.get_iter();
+    let mut q = res.problem.problem.unwrap();
+    let s = res.solver.finish(&mut q).expect("a summary");
+    assert_same_summary(&s, &direct);
+    assert_eq!(all_values(&q, line_q, t_q, &ang_q), want, "resumed run ends where the uninterrupted one does, bit for bit");
+
+    // 3. The file now holds the finished run: resuming it runs no iteration.
+    let (q, line_q, t_q, ang_q) = problem();
+    let ckpt = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &q);
+    let (res, seen) = run(q, ckpt, None);
+    let res = res.expect("finished run loaded");
+    assert!(seen.is_empty(), "no iteration after the last: {seen:?}");
+    assert_eq!(res.state.get_iter(), iters);
+    let mut q = res.problem.problem.unwrap();
+    assert_same_summary(&res.solver.finish(&mut q).expect("a summary"), &direct);
+    assert_eq!(all_values(&q, line_q, t_q, &ang_q), want);
+
+    // 4. Refusals: each an error from run() naming the file.
+    let refused = |content: &str, q: Problem| -> String {
+        std::fs::write(&path, content).unwrap();
+        let ckpt = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &q);
+        let (res, seen) = run(q, ckpt, None);
+        assert!(seen.is_empty(), "no iteration from a refused checkpoint");
+        let e = res.err().expect("refused").to_string();
+        assert!(e.contains("lm.json"), "{e}");
+        e
+    };
+    let e = refused("not json at all", problem().0);
+    assert!(e.contains("not a checkpoint file"), "{e}");
+    let e = refused(&stopped[..stopped.len() / 2], problem().0);
+    assert!(e.contains("not a checkpoint file"), "{e}");
+    let e = refused(&stopped.replacen("\"version\":1", "\"version\":2", 1), problem().0);
+    assert!(e.contains("format version 2"), "{e}");
+    let (c_small, _) = circle(17, 150, 0.01, 0.05);
+    let e = refused(&stopped, circle_problem(&c_small, 0.05, Loss::Cauchy(2.0), 0.01).0);
+    assert!(e.contains("different problem") && e.contains("parameter blocks"), "{e}");
+    let e = refused(&stopped, circle_problem(&c, 0.05, Loss::Huber(2.0), 0.01).0);
+    assert!(e.contains("different problem") && e.contains("another structure"), "{e}");
+    let (c_other, _) = circle(18, 200, 0.01, 0.05);
+    let e = refused(&stopped, circle_problem(&c_other, 0.05, Loss::Cauchy(2.0), 0.01).0);
+    assert!(e.contains("the data differ"), "{e}");
+    let mut doc: serde_json::Value = serde_json::from_str(&stopped).unwrap();
+    doc["run"]["x"].as_array_mut().unwrap().pop();
+    let e = refused(&doc.to_string(), problem().0);
+    assert!(e.contains("parameter values"), "{e}");
+    let mut doc: serde_json::Value = serde_json::from_str(&stopped).unwrap();
+    doc["run"]["mu"] = serde_json::json!("fast");
+    let e = refused(&doc.to_string(), problem().0);
+    assert!(e.contains("'mu' is not a float"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

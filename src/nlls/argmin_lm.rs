@@ -1,9 +1,13 @@
 //! The LM solver as an argmin `Solver`: the second entry point of nlls,
 //! beside [`super::solve`], for callers who drive the iterations with
 //! argmin's `Executor`: its observers (progress, logging, recording each
-//! iterate), iteration limits, timeouts, and checkpointing ([`LmCheckpoint`]
+//! iterate), iteration limits, timeouts, and checkpointing: [`LmCheckpoint`]
 //! keeps the solver and its state in memory, so that a run stopped by an
-//! observer or a crash of the caller's code resumes where it was saved).
+//! observer or an error of the caller's code resumes where it was saved;
+//! [`super::FileCheckpoint`] writes them to a JSON file, atomically, so that
+//! a run whose process is killed resumes in a new process (the file carries
+//! a fingerprint of the problem and a version, and is refused for another
+//! problem; `nlls::checkpoint` describes it).
 //!
 //! Each argmin iteration is one [`LmRun::step`], the same stepper
 //! `nlls::solve` runs in a plain loop: the values, costs and summary are
@@ -49,7 +53,7 @@
 
 use super::options::{Options, Summary};
 use super::problem::Problem;
-use super::solver::LmRun;
+use super::solver::{LmRun, RunSnapshot};
 use argmin::core::checkpointing::{Checkpoint, CheckpointingFrequency};
 use argmin::core::{Error as ArgminError, IterState, Problem as ArgminProblem, Solver, State, TerminationReason, TerminationStatus, KV};
 use std::sync::{Arc, Mutex};
@@ -64,16 +68,51 @@ pub type LmState = IterState<Vec<f64>, (), (), (), (), f64>;
 pub struct ArgminLm {
     opts: Options,
     run: Option<LmRun>,
+    /// Loaded from a file checkpoint: the run, restored on the problem at
+    /// the first `next_iter` (or `finish`), where the problem is at hand.
+    resume: Option<Box<(RunSnapshot, String)>>,
 }
 
 impl ArgminLm {
     pub fn new(opts: Options) -> ArgminLm {
-        ArgminLm { opts, run: None }
+        ArgminLm { opts, run: None, resume: None }
+    }
+
+    /// A solver resuming the run of `snap` (the content of the checkpoint
+    /// `origin`, named in errors).
+    pub(crate) fn resumed(opts: Options, snap: RunSnapshot, origin: String) -> ArgminLm {
+        ArgminLm { opts, run: None, resume: Some(Box::new((snap, origin))) }
+    }
+
+    pub(crate) fn options(&self) -> &Options {
+        &self.opts
+    }
+
+    /// The run's resumable state (None before `init`).
+    pub(crate) fn snapshot(&self) -> Option<RunSnapshot> {
+        match (&self.run, &self.resume) {
+            (Some(r), _) => Some(r.snapshot()),
+            (None, Some(s)) => Some(s.0.clone()),
+            (None, None) => None,
+        }
+    }
+
+    /// The restored run of a file checkpoint, on `problem`.
+    fn restore(&mut self, problem: &Problem) -> Result<(), ArgminError> {
+        if let Some(resume) = self.resume.take() {
+            let (snap, origin) = *resume;
+            let run = LmRun::restore(problem, &self.opts, snap)
+                .map_err(|m| ArgminError::msg(format!("cannot resume from the checkpoint {origin}: {m}")))?;
+            self.run = Some(run);
+        }
+        Ok(())
     }
 
     /// Writes the final values into the problem (take it back from argmin's
-    /// result: `result.problem.problem`) and returns the summary.
-    pub fn finish(self, problem: &mut Problem) -> Option<Summary> {
+    /// result: `result.problem.problem`) and returns the summary (None when
+    /// the solver never started, or its checkpoint does not fit `problem`).
+    pub fn finish(mut self, problem: &mut Problem) -> Option<Summary> {
+        self.restore(problem).ok()?;
         self.run.map(|r| r.finish(problem))
     }
 }
@@ -97,6 +136,7 @@ impl Solver<Problem, LmState> for ArgminLm {
 
     fn next_iter(&mut self, problem: &mut ArgminProblem<Problem>, state: LmState) -> Result<(LmState, Option<KV>), ArgminError> {
         let p = problem.problem.as_ref().ok_or_else(no_problem)?;
+        self.restore(p)?;
         let run = self.run.as_mut().ok_or_else(no_problem)?;
         let iter = state.get_iter() as usize + 1;
         run.step(p, &self.opts, iter);
@@ -105,10 +145,15 @@ impl Solver<Problem, LmState> for ArgminLm {
     }
 
     fn terminate(&mut self, _state: &LmState) -> TerminationStatus {
-        match &self.run {
-            Some(r) if r.done && r.summary.converged() => TerminationStatus::Terminated(TerminationReason::SolverConverged),
-            Some(r) if r.done => TerminationStatus::Terminated(TerminationReason::SolverExit(format!("{:?}", r.summary.termination))),
-            _ => TerminationStatus::NotTerminated,
+        let (done, summary) = match (&self.run, &self.resume) {
+            (Some(r), _) => (r.done, &r.summary),
+            (None, Some(s)) => (s.0.done, &s.0.summary),
+            (None, None) => return TerminationStatus::NotTerminated,
+        };
+        match done {
+            true if summary.converged() => TerminationStatus::Terminated(TerminationReason::SolverConverged),
+            true => TerminationStatus::Terminated(TerminationReason::SolverExit(format!("{:?}", summary.termination))),
+            false => TerminationStatus::NotTerminated,
         }
     }
 }
@@ -119,8 +164,8 @@ impl Solver<Problem, LmState> for ArgminLm {
 /// and continues from the saved iteration (argmin skips `init` then). The
 /// problem handed to that `Executor` must be the same problem (its structure
 /// and constant values; the free values come from the checkpoint).
-/// Clones share the saved slot. (argmin's file checkpoints need serde on
-/// the solver's internals and another crate; this one needs neither.)
+/// Clones share the saved slot. For a checkpoint that outlives the
+/// process, [`super::FileCheckpoint`].
 #[derive(Clone)]
 pub struct LmCheckpoint {
     frequency: CheckpointingFrequency,

@@ -13,15 +13,17 @@
 //!
 //! Two entry points run the same Levenberg–Marquardt stepper ([`LmRun`]):
 //! [`solve`], a plain loop, and [`ArgminLm`], an argmin `Solver` for
-//! argmin's `Executor` (observers, limits, timeouts, checkpointing with
-//! [`LmCheckpoint`]); their results are bit-identical.
+//! argmin's `Executor` (observers, limits, timeouts, checkpointing in memory
+//! with [`LmCheckpoint`] or to a file with [`FileCheckpoint`]); their results
+//! are bit-identical, a resumed run's included.
 //!
 //! Modules, leaves first (no import cycle): `values`, `loss`, `manifold`,
 //! `cost` → `layout` → `normal` → `group`, `sized` → `problem` → `schur`,
-//! `options` → `solver` → `covariance`, `check`, `argmin_lm`.
+//! `options` → `solver` → `covariance`, `check`, `argmin_lm` → `checkpoint`.
 
 mod argmin_lm;
 mod check;
+mod checkpoint;
 mod cost;
 mod covariance;
 mod group;
@@ -40,6 +42,7 @@ mod values;
 
 pub use argmin_lm::{ArgminLm, LmCheckpoint, LmState};
 pub use check::{check_gradients, GradientCheck};
+pub use checkpoint::{FileCheckpoint, CHECKPOINT_VERSION};
 pub use cost::{CostFunction, Whitening};
 pub use covariance::{covariance, Covariance, CovarianceOptions};
 pub use loss::Loss;

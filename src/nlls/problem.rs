@@ -118,6 +118,12 @@ impl Problem {
         self.groups[g].params(l)
     }
 
+    /// Rows and loss of residual block `i` (a checkpoint's fingerprint).
+    pub(crate) fn residual_shape(&self, i: usize) -> (usize, Loss) {
+        let (g, l) = self.locate(i);
+        (self.groups[g].rows(l), self.groups[g].loss(l))
+    }
+
     /// Total number of scalar residuals.
     pub(crate) fn scalar_residual_count(&self) -> usize {
         self.groups.iter().map(|g| (0..g.len()).map(|l| g.rows(l)).sum::<usize>()).sum()

@@ -119,6 +119,24 @@ pub struct LmRun {
     pub done: bool,
 }
 
+/// What an [`LmRun`] needs to continue where it was, apart from what the
+/// problem gives (the layout, and the linearisation at `x`, formed again on
+/// resuming): a file checkpoint's content.
+#[derive(Clone, Debug)]
+pub(crate) struct RunSnapshot {
+    /// Every block's values, flattened block after block.
+    pub x: Vec<f64>,
+    pub cost: f64,
+    pub mu: f64,
+    pub nu: f64,
+    pub gmax: f64,
+    pub summary: Summary,
+    /// Time spent before the snapshot.
+    pub elapsed: Duration,
+    pub normal_stale: bool,
+    pub done: bool,
+}
+
 /// How a trial point was evaluated: its cost, and its linearisation when it
 /// was linearised straight away.
 struct Trial {
@@ -182,6 +200,88 @@ impl LmRun {
             run.stop(Termination::GradientTolerance);
         }
         Ok(run)
+    }
+
+    /// The run's resumable state.
+    pub(crate) fn snapshot(&self) -> RunSnapshot {
+        RunSnapshot {
+            x: self.flat_values(),
+            cost: self.cost,
+            mu: self.damper.mu,
+            nu: self.damper.nu,
+            gmax: self.gmax,
+            summary: self.summary.clone(),
+            elapsed: self.start.elapsed(),
+            normal_stale: self.normal_stale,
+            done: self.done,
+        }
+    }
+
+    /// The run of `snap` on `problem` (the problem the snapshot was taken
+    /// of: same structure, constant values and data). A run not yet done is
+    /// linearised again at its values, and that linearisation's cost and
+    /// gradient must equal the snapshot's bit for bit, else the problem's
+    /// data differ from the snapshot's and the run is refused. Continuing
+    /// it then repeats the uninterrupted run's iterations exactly.
+    pub(crate) fn restore(problem: &Problem, opts: &Options, snap: RunSnapshot) -> std::result::Result<LmRun, String> {
+        opts.validate().map_err(|e| e.to_string())?;
+        let layout = problem.layout(opts.linear_solver == LinearSolver::Schur).map_err(|e| e.to_string())?;
+        let mut x = problem.values.clone();
+        if snap.x.len() != x.flat().len() {
+            return Err(format!("it holds {} parameter values, this problem has {}", snap.x.len(), x.flat().len()));
+        }
+        let mut at = 0;
+        for (bi, slot) in layout.slots.iter().enumerate() {
+            let n = x[bi].len();
+            let saved = &snap.x[at..at + n];
+            if matches!(slot, Slot::Const) {
+                if saved.iter().zip(&x[bi]).any(|(a, b)| a.to_bits() != b.to_bits()) {
+                    return Err(format!("constant parameter block {bi} has other values than in this problem"));
+                }
+            } else {
+                x[bi].copy_from_slice(saved);
+            }
+            at += n;
+        }
+        let (normal, normal_stale) = if snap.done {
+            // A finished run only hands out its values and summary; its cost
+            // (the same sum as the linearisation's) still tells other data.
+            let cost = problem.cost_at(&layout, &x);
+            if snap.cost.is_finite() && cost.map(f64::to_bits) != Some(snap.cost.to_bits()) {
+                return Err(format!(
+                    "at its values this problem's cost is {:e}, the checkpoint recorded {:e}: the data differ",
+                    cost.unwrap_or(f64::NAN),
+                    snap.cost
+                ));
+            }
+            (Normal::new(&layout), true)
+        } else {
+            let Some((cost, normal)) = problem.normal(&layout, &x) else {
+                return Err("a residual cannot be evaluated at its values in this problem".into());
+            };
+            let gmax = gradient_max(&normal);
+            if cost.to_bits() != snap.cost.to_bits() || gmax.to_bits() != snap.gmax.to_bits() {
+                return Err(format!(
+                    "at its values this problem's cost is {cost:e} and max |gradient| {gmax:e}, the checkpoint recorded {:e} and {:e}: the data differ",
+                    snap.cost, snap.gmax
+                ));
+            }
+            (normal, snap.normal_stale)
+        };
+        let start = Instant::now().checked_sub(snap.elapsed).unwrap_or_else(Instant::now);
+        Ok(LmRun {
+            layout,
+            x_new: x.clone(),
+            x,
+            cost: snap.cost,
+            normal,
+            damper: Damper { mu: snap.mu, nu: snap.nu },
+            gmax: snap.gmax,
+            summary: snap.summary,
+            start,
+            normal_stale,
+            done: snap.done,
+        })
     }
 
     fn stop(&mut self, why: Termination) {
