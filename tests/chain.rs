@@ -1,6 +1,7 @@
 //! Circle and chain estimators against simulated truth and the Cramér–Rao bound.
 
 mod common;
+use axcal::calib::params::Family;
 use axcal::calib::refine::{cramer_rao, problem_at, Estimate, RefineOptions, Scope};
 use axcal::calib::uncertainty::axis_std;
 use axcal::calib::{identify, Dataset, IdentifyOptions, Method, Robot};
@@ -84,7 +85,7 @@ fn accumulate_with(
     let at = centroid(&s.truth.targets);
     for (j, (d, p)) in axis_errors(&s.truth.chain, &cal.chain, &at).into_iter().enumerate() {
         let (cov, blocks) = cramer_rao(ds, robot, &truth_estimate(s), scope(j), 1.0).unwrap();
-        let id = blocks[j].unwrap();
+        let id = blocks.get(Family::Axis, j).unwrap();
         let line = s.truth.chain.joints[j].line;
         let sd = axis_std(robot.joints[j], &cov.block(id, id).unwrap(), line.dir.dot(&(at - line.point)));
         study.err2[j].0 += d * d;

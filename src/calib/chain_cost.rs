@@ -9,20 +9,23 @@
 //! block's manifold (`Line`: direction then point across, by the direction's
 //! `tangent_basis`; `UnitVector3`: the same two).
 
+use super::params::{Family, Slots};
 use crate::fit::residuals::d_rotated_dn;
 use crate::geom::{rodrigues, tangent_basis, Mat3, Vec3};
 use crate::kin::JointKind;
 use crate::nlls::{Blocks, SizedCostFunction};
 use std::sync::Arc;
 
-/// One point of a pose with readings. Parameter blocks: one per joint
-/// (revolute: line `[c, n]`; prismatic: direction `n`), then the target `t`.
+/// One point of a pose with readings. Parameter blocks (found through
+/// `slots`, the family table's order): the family `Axis`, one per joint
+/// (revolute: line `[c, n]`; prismatic: direction `n`), the `Target` `t`,
+/// and with terms the `Terms` block.
 /// `kinds` and `theta` are shared by the points of a pose (and `kinds` by
 /// every pose): the per-pose transforms are computed once per pose, keyed by
 /// `theta`'s allocation.
 ///
 /// With joint-angle terms (`terms`: every coefficient's joint and φ at this
-/// pose, docs/theory.md §8) a last block holds the coefficients c, the joint
+/// pose, docs/theory.md §8) the `Terms` block holds the coefficients c, the joint
 /// values are `theta + Σ c φ`, and the coefficient columns are
 /// `∂r/∂c_m = φ_m ∂r/∂θ_j` with the screw column `∂r/∂θ_k = R_k (n_k × (s_k − c_k))`
 /// (revolute; `s_k` the point after joints k..n) or `R_k n_k` (prismatic).
@@ -31,6 +34,7 @@ pub struct ChainPoint {
     pub theta: Arc<[f64]>,
     pub measured: Vec3,
     pub terms: Option<Arc<[(usize, f64)]>>,
+    pub slots: Slots,
 }
 
 /// The last pose's per-joint transforms, reused by its other points.
@@ -59,7 +63,9 @@ impl SizedCostFunction<3> for ChainPoint {
     fn evaluate(&self, p: &Blocks<'_>, sc: &mut ChainScratch, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
         let n = self.kinds.len();
         let key = (Arc::as_ptr(&self.theta) as *const f64 as usize, jac.is_some());
-        let coefficients = self.terms.as_ref().map(|_| p.value(n + 1));
+        let sl = &self.slots;
+        let axis = sl.block(Family::Axis);
+        let coefficients = self.terms.as_ref().map(|_| p.value(sl.block(Family::Terms)));
         let stale = coefficients.is_some_and(|c| c != sc.c.as_slice());
         if sc.key != Some(key) || stale {
             sc.key = Some(key);
@@ -76,7 +82,7 @@ impl SizedCostFunction<3> for ChainPoint {
             sc.pre.clear();
             sc.pre.push(Mat3::identity());
             for k in 0..n {
-                let b = p.value(k);
+                let b = p.value(axis + k);
                 let (rot, c, a) = match self.kinds[k] {
                     JointKind::Revolute => {
                         let a = Vec3::new(b[3], b[4], b[5]);
@@ -90,7 +96,7 @@ impl SizedCostFunction<3> for ChainPoint {
                 sc.pre.push(next);
             }
         }
-        let tb = p.value(n);
+        let tb = p.value(sl.block(Family::Target));
         // Backward: s[k], the point after joints k+1..n (0-based: s[k] is before joint k).
         sc.s.clear();
         sc.s.resize(n + 1, Vec3::zeros());
@@ -104,7 +110,7 @@ impl SizedCostFunction<3> for ChainPoint {
         }
         *r = col(sc.s[0] - self.measured);
         if let Some(j) = jac {
-            let mut at = 0;
+            let mut at = sl.col(Family::Axis);
             for k in 0..n {
                 let (rot, c, a, (b1, b2)) = &sc.q[k];
                 let pre = &sc.pre[k];
@@ -126,10 +132,11 @@ impl SizedCostFunction<3> for ChainPoint {
                 }
             }
             let pre = &sc.pre[n];
+            let at = sl.col(Family::Target);
             for c in 0..3 {
                 j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
             }
-            at += 3;
+            let at = sl.col(Family::Terms);
             if let Some(t) = &self.terms {
                 for (i, (k, f)) in t.iter().enumerate() {
                     let (_, c, a, _) = &sc.q[*k];

@@ -4,21 +4,25 @@
 //! pose's joint value θ) or `r = t + θ n − m` (prismatic: direction `n`),
 //! with θ = 0 at the sweep's first pose (no value block). Three rows; the
 //! Jacobian in the tangent coordinates of the blocks' manifolds (line 4 /
-//! direction 2, target 3, value 1). The points of one pose share the
+//! direction 2, target 3, value 1), each block and its columns where the
+//! point's [`Slots`] (the family table, `calib::params`) put them. The points of one pose share the
 //! joint's turn, computed once per pose ([`Turn`], the cost's scratch).
 //! The circle and chain fits without readings are made of these.
 
+use super::params::{Family, Slots};
 use crate::geom::{tangent_basis, Vec3};
 use crate::nlls::{Blocks, ParamId, SizedCostFunction};
 
-/// One measured point of a sweep. Blocks: the line (revolute, `Manifold::Line`)
-/// or direction (prismatic, `Manifold::UnitVector3`), the target
-/// (`Euclidean(3)`) and, except at the sweep's first pose, the pose's joint
-/// value (`Euclidean(1)`).
+/// One measured point of a sweep. Blocks (found through `slots`): the
+/// family `Axis`'s line (revolute, `Manifold::Line`) or direction
+/// (prismatic, `Manifold::UnitVector3`), the `Target` (`Euclidean(3)`) and,
+/// except at the sweep's first pose, the pose's joint `Value`
+/// (`Euclidean(1)`).
 #[derive(Clone, Debug)]
 pub struct SweepPoint {
     pub revolute: bool,
     pub measured: Vec3,
+    pub slots: Slots,
 }
 
 /// What the points of one pose share: the line (point `c`, direction `n`,
@@ -41,10 +45,11 @@ pub struct Turn {
 }
 
 impl Turn {
-    fn new(revolute: bool, x: &Blocks<'_>, jac: bool) -> Turn {
-        let xl = x.value(0);
-        let angle = (x.len() > 2).then(|| x.id(2));
-        let th = if x.len() > 2 { x.value(2)[0] } else { 0.0 };
+    fn new(revolute: bool, x: &Blocks<'_>, slots: &Slots, jac: bool) -> Turn {
+        let a = slots.block(Family::Axis);
+        let xl = x.value(a);
+        let value = slots.has(Family::Value).then(|| slots.block(Family::Value));
+        let th = value.map_or(0.0, |v| x.value(v)[0]);
         let (c, n) = if revolute {
             (Vec3::new(xl[0], xl[1], xl[2]), Vec3::new(xl[3], xl[4], xl[5]))
         } else {
@@ -62,7 +67,7 @@ impl Turn {
         } else {
             ([Vec3::zeros(); 3], [Vec3::zeros(); 2])
         };
-        Turn { key: (x.id(0), angle, jac), c, n, th, s, co, omc, b1, b2, r, dc }
+        Turn { key: (x.id(a), value.map(|v| x.id(v)), jac), c, n, th, s, co, omc, b1, b2, r, dc }
     }
 }
 
@@ -77,12 +82,15 @@ impl SizedCostFunction<3> for SweepPoint {
     #[inline(always)]
     fn evaluate(&self, x: &Blocks<'_>, turn: &mut Option<Turn>, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
         // Within one pass the values do not change: the blocks identify the turn.
-        let key = (x.id(0), (x.len() > 2).then(|| x.id(2)), jac.is_some());
+        let sl = &self.slots;
+        let value = sl.has(Family::Value);
+        let key = (x.id(sl.block(Family::Axis)), value.then(|| x.id(sl.block(Family::Value))), jac.is_some());
         let tn = match turn {
             Some(t) if t.key == key => *t,
-            _ => *turn.insert(Turn::new(self.revolute, x, jac.is_some())),
+            _ => *turn.insert(Turn::new(self.revolute, x, sl, jac.is_some())),
         };
-        let tv = x.value(1);
+        let tv = x.value(sl.block(Family::Target));
+        let (ca, ct, cv) = (sl.col(Family::Axis), sl.col(Family::Target), sl.col(Family::Value));
         let t = Vec3::new(tv[0], tv[1], tv[2]);
         let Turn { c, n, s, co, omc, th, .. } = tn;
         let e = if self.revolute {
@@ -97,27 +105,31 @@ impl SizedCostFunction<3> for SweepPoint {
                 let dn = |b: &Vec3| -v.cross(b) * s + (b * nv + n * v.dot(b)) * omc;
                 let [r0, r1, r2] = tn.r;
                 // Line tangent: direction (b1, b2), then the point across (b1, b2).
-                j[0] = col(dn(&b1));
-                j[1] = col(dn(&b2));
-                j[2] = col(tn.dc[0]);
-                j[3] = col(tn.dc[1]);
-                j[4] = col(r0);
-                j[5] = col(r1);
-                j[6] = col(r2);
-                if x.len() > 2 {
-                    j[7] = col(n.cross(&rv));
+                let ja: &mut [[f64; 3]; 4] = j[ca..].first_chunk_mut().expect("the line's columns");
+                ja[0] = col(dn(&b1));
+                ja[1] = col(dn(&b2));
+                ja[2] = col(tn.dc[0]);
+                ja[3] = col(tn.dc[1]);
+                let jt: &mut [[f64; 3]; 3] = j[ct..].first_chunk_mut().expect("the target's columns");
+                jt[0] = col(r0);
+                jt[1] = col(r1);
+                jt[2] = col(r2);
+                if value {
+                    j[cv] = col(n.cross(&rv));
                 }
             }
             rv + c - self.measured
         } else {
             if let Some(j) = jac {
-                j[0] = col(tn.b1 * th);
-                j[1] = col(tn.b2 * th);
-                j[2] = [1.0, 0.0, 0.0];
-                j[3] = [0.0, 1.0, 0.0];
-                j[4] = [0.0, 0.0, 1.0];
-                if x.len() > 2 {
-                    j[5] = col(n);
+                let ja: &mut [[f64; 3]; 2] = j[ca..].first_chunk_mut().expect("the direction's columns");
+                ja[0] = col(tn.b1 * th);
+                ja[1] = col(tn.b2 * th);
+                let jt: &mut [[f64; 3]; 3] = j[ct..].first_chunk_mut().expect("the target's columns");
+                jt[0] = [1.0, 0.0, 0.0];
+                jt[1] = [0.0, 1.0, 0.0];
+                jt[2] = [0.0, 0.0, 1.0];
+                if value {
+                    j[cv] = col(n);
                 }
             }
             t + n * th - self.measured

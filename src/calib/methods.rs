@@ -2,9 +2,10 @@
 
 use super::assemble::{assemble_with, residual_stats};
 use super::closed_form::{closed_form_sweep, pos, SweepFit};
+use super::params::{Family, Sigma};
 use super::refine::{refine, Estimate, RefineOptions, Refined, Scope};
 use super::register::register_nominal;
-use super::uncertainty::{axis_std, dh_std, identifiability, relocate};
+use super::uncertainty::{dh_std, identifiability, relocate};
 use super::SolverStage;
 use super::{AxisStd, Calibration, Dataset, IdentifyOptions, Method, Robot, SweepReport};
 use crate::error::{Error, Result};
@@ -50,10 +51,11 @@ pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions
         .collect();
     let seed = Estimate { lines: vec![cf.line; n], targets, thetas, ..Default::default() };
     let r = refine(ds, robot, &seed, Scope::Sweep(si), opts)?;
-    let seen: Vec<Vec3> = r.target_blocks.iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
-    let (line, s) = relocate(&r.estimate.lines[j], &centroid(&seen));
-    let id = r.axis_blocks[j].expect("swept axis");
-    let std = r.covariance.block(id, id).map(|c| axis_std(cf.kind, &c, s)).unwrap_or_default();
+    let seen: Vec<Vec3> =
+        r.blocks.of(Family::Target).iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
+    let at = centroid(&seen);
+    let (line, _) = relocate(&r.estimate.lines[j], &at);
+    let std = r.sigma(robot, Family::Axis, j, &at).and_then(Sigma::axis).unwrap_or_default();
     let values = sw.poses.iter().map(|&p| r.estimate.thetas[p][j]).collect();
     Ok((SweepFit { sweep: si, kind: cf.kind, line, values, conditioning: cf.conditioning }, std, r))
 }
@@ -213,16 +215,8 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let fitted_terms = match (&set, &selection) {
         (None, None) => None,
         _ => {
-            // back from the fit's normalised units (TermFit::normalised)
-            let scale = est.terms.as_ref().map_or_else(Vec::new, |f| f.scale.clone());
-            let cov = r.coefficient_block.and_then(|id| r.covariance.block(id, id)).map(|mut c| {
-                for i in 0..c.nrows() {
-                    for k in 0..c.ncols() {
-                        c[(i, k)] /= scale[i] * scale[k];
-                    }
-                }
-                c
-            });
+            // in physical units (params::Family::sigma)
+            let cov = r.sigma(robot, Family::Terms, 0, &Vec3::zeros()).and_then(Sigma::covariance);
             let m = est.coefficients.len();
             Some(super::FittedTerms {
                 set: set.clone().unwrap_or_else(|| super::TermSet::none(n)),
@@ -238,14 +232,12 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let mut joints = Vec::with_capacity(n);
     let mut stds = Vec::with_capacity(n);
     for j in 0..n {
-        let (line, s) = relocate(&est.lines[j], &centre);
-        let id = r.axis_blocks[j].expect("every axis is fitted");
-        stds.push(r.covariance.block(id, id).map(|c| axis_std(robot.joints[j], &c, s)).unwrap_or_default());
+        let (line, _) = relocate(&est.lines[j], &centre);
+        stds.push(r.sigma(robot, Family::Axis, j, &centre).and_then(Sigma::axis).unwrap_or_default());
         joints.push(Joint { kind: robot.joints[j], line: if robot.joints[j] == JointKind::Revolute { line } else { est.lines[j] } });
     }
     let chain = Chain { joints };
-    let target_std =
-        r.target_blocks.iter().map(|b| b.and_then(|id| r.covariance.block(id, id)).map(|c| c.trace().max(0.0).sqrt())).collect();
+    let target_std = (0..est.targets.len()).map(|t| r.sigma(robot, Family::Target, t, &centre).and_then(Sigma::rss)).collect();
     let ident = if ropts.covariance { identifiability(&r) } else { Default::default() };
     warnings.extend(ident.unidentifiable.iter().cloned());
     let noise_model = ds.has_noise_model(robot);

@@ -11,13 +11,14 @@
 
 use super::{Dataset, Robot};
 use crate::error::{Error, Result};
-use crate::geom::{AxisLine, Vec3};
+use crate::geom::Vec3;
 use crate::kin::JointKind;
-use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Manifold, ParamId, Problem, Summary, Whitening};
+use crate::nlls::{self, Covariance, CovarianceOptions, Loss, Problem, Summary, Whitening};
 
 use super::chain_cost::ChainPoint;
 use super::kernel::SweepPoint;
-use super::terms_cost::TermFit;
+pub use super::params::Estimate;
+use super::params::{poses_in, Context, Coord, Family, Residual, Sigma, Table};
 use std::sync::Arc;
 
 mod outliers;
@@ -35,21 +36,6 @@ pub enum Scope {
     /// Every pose: all axes at the reference, targets at the reference, and
     /// per pose the swept joint's value (without readings).
     Chain,
-}
-
-/// Current values: axes, targets and per-pose θ (relative to the reference,
-/// or for `Scope::Sweep` relative to the sweep's first pose).
-///
-/// With joint-angle terms (`terms`, readings only) `thetas` holds each
-/// pose's effective values `base + Σ c φ` at the current `coefficients`.
-#[derive(Clone, Debug, Default)]
-pub struct Estimate {
-    pub lines: Vec<AxisLine>,
-    pub targets: Vec<Vec3>,
-    pub thetas: Vec<Vec<f64>>,
-    /// The term set being fitted, with each pose's base values and φ.
-    pub terms: Option<std::sync::Arc<TermFit>>,
-    pub coefficients: Vec<f64>,
 }
 
 /// Options of the robust refinement.
@@ -90,16 +76,22 @@ pub struct Refined {
     /// (pose, target) of rejected points.
     pub outliers: Vec<(usize, usize)>,
     pub covariance: Covariance,
-    /// Parameter block of each joint's axis in `covariance` (None: not fitted).
-    pub axis_blocks: Vec<Option<ParamId>>,
-    pub target_blocks: Vec<Option<ParamId>>,
-    /// The joint-angle terms' coefficient block, when fitted.
-    pub coefficient_block: Option<ParamId>,
+    /// Every family instance's parameter block (`blocks.get(Family::Axis, j)`;
+    /// None: not fitted), as in `covariance`.
+    pub blocks: Table,
     /// σ̂ of a whitened residual (1 when the noise model is right).
     pub sigma_hat: f64,
     pub summaries: Vec<Summary>,
     /// What each tangent coordinate of `covariance.matrix` is (its name for reports: `to_string`).
-    pub coordinates: Vec<super::coord::Coord>,
+    pub coordinates: Vec<Coord>,
+}
+
+impl Refined {
+    /// Instance `i` of family `f`: its 1σ in the result (params::Family::sigma;
+    /// an axis' position at the point of its line nearest `at`).
+    pub fn sigma(&self, robot: &Robot, f: Family, i: usize, at: &Vec3) -> Option<Sigma> {
+        self.blocks.sigma(&self.covariance, robot, &self.estimate, f, i, at)
+    }
 }
 
 /// The whitening of one point: its row's σ, else the tracker model, else none.
@@ -142,11 +134,8 @@ struct Built {
     problem: Problem,
     /// What the last solve left for the covariance (layout, final linearisation).
     solved: Option<nlls::Solved>,
-    axis_blocks: Vec<Option<ParamId>>,
-    target_blocks: Vec<Option<ParamId>>,
-    angle_blocks: Vec<Option<ParamId>>,
-    /// The joint-angle terms' coefficients (one block), when fitted.
-    coefficient_block: Option<ParamId>,
+    /// Each family instance's block.
+    blocks: Table,
 }
 
 impl Built {
@@ -163,141 +152,66 @@ impl Built {
     }
 }
 
-fn poses_in(ds: &Dataset, scope: Scope) -> Vec<usize> {
-    match scope {
-        Scope::Sweep(si) => ds.sweeps[si].poses.clone(),
-        Scope::Chain => (0..ds.poses.len()).collect(),
-    }
-}
-
-/// Whether a pose's joint values are fixed by readings in this scope.
-fn uses_readings(ds: &Dataset, scope: Scope) -> bool {
-    ds.has_readings && scope == Scope::Chain
-}
-
 /// The fit's problem: sized residual blocks, [`ChainPoint`] for poses with
 /// readings, [`SweepPoint`] otherwise.
-fn build(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope, excluded: &[(usize, usize)], loss: Loss) -> Built {
+///
+/// `cx` (which instances exist) depends on `est` only through its term set,
+/// fixed within a refinement.
+fn build(cx: &Context, wt: &Weights, est: &Estimate, excluded: &[(usize, usize)], loss: Loss) -> Built {
+    let (ds, robot) = (cx.ds, cx.robot);
     let n = robot.joints.len();
-    let readings = uses_readings(ds, scope);
     let mut problem = Problem::new();
-    let in_scope = poses_in(ds, scope);
-    let points: usize = in_scope.iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
+    let points: usize = cx.poses().iter().map(|&p| ds.poses[p].points.iter().flatten().count()).sum();
     problem.reserve(n + ds.targets.len() + ds.poses.len(), points);
-    let mut axis_blocks = vec![None; n];
-    let joints: Vec<usize> = match scope {
-        Scope::Sweep(si) => vec![ds.sweeps[si].joint - 1],
-        Scope::Chain => (0..n).collect(),
-    };
-    for &j in &joints {
-        let l = &est.lines[j];
-        axis_blocks[j] = Some(match robot.joints[j] {
-            JointKind::Revolute => {
-                problem.add_parameter_block(&[l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z], Manifold::Line)
-            }
-            JointKind::Prismatic => problem.add_parameter_block(l.dir.as_slice(), Manifold::UnitVector3),
-        });
-    }
-    // A target gets a block only where the scope sees it (else it would be a null direction).
-    let target_blocks: Vec<Option<ParamId>> = est
-        .targets
-        .iter()
-        .enumerate()
-        .map(|(t, v)| {
-            in_scope
-                .iter()
-                .any(|&p| ds.poses[p].points[t].is_some())
-                .then(|| problem.add_parameter_block(v.as_slice(), Manifold::Euclidean(3)))
-        })
-        .collect();
-    let mut angle_blocks = vec![None; ds.poses.len()];
-    let term_fit = est.terms.as_ref().filter(|_| readings && !est.coefficients.is_empty());
-    let coefficient_block = term_fit.map(|_| problem.add_parameter_block(&est.coefficients, Manifold::Euclidean(est.coefficients.len())));
+    let blocks = Table::add(&mut problem, cx, est);
+    // With terms the cost adds Σ c φ to the base values itself.
+    let term_fit = est.terms.as_ref().filter(|_| blocks.get(Family::Terms, 0).is_some());
     let kinds: Arc<[JointKind]> = robot.joints.clone().into();
-    if readings {
-        problem.reserve_sized::<3, ChainPoint>(points, n + 1);
-    } else {
-        problem.reserve_sized::<3, SweepPoint>(points, 3);
+    let mut ids = Vec::with_capacity(n + Family::COUNT);
+    match cx.residual {
+        Residual::Chain => problem.reserve_sized::<3, ChainPoint>(points, n + 1),
+        Residual::Sweep => problem.reserve_sized::<3, SweepPoint>(points, 3),
     }
-    let mut chain_blocks: Vec<ParamId> = Vec::new();
-    if readings {
-        chain_blocks.extend(axis_blocks.iter().map(|b| b.expect("all axes")));
-        chain_blocks.push(ParamId(usize::MAX));
-        chain_blocks.extend(coefficient_block);
-    }
-    for pi in in_scope {
+    for &pi in cx.poses() {
         let pose = &ds.poses[pi];
-        let first_of_sweep = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
-        let j = pose.joint.saturating_sub(1);
-        // With terms the cost adds Σ c φ to the base values itself.
-        let theta: Arc<[f64]> = match (readings, term_fit) {
-            (true, Some(f)) => f.base[pi].clone().into(),
-            (true, None) => est.thetas[pi].clone().into(),
-            _ => Arc::from([]),
+        // (the chain residual's joint values, shared by the pose's points; none for a sweep point)
+        let theta: Option<Arc<[f64]>> = match (cx.residual, term_fit) {
+            (Residual::Chain, Some(f)) => Some(f.base[pi].clone().into()),
+            (Residual::Chain, None) => Some(est.thetas[pi].clone().into()),
+            (Residual::Sweep, _) => None,
         };
-        if !readings && !first_of_sweep {
-            let b = problem.add_parameter_block(&[est.thetas[pi][j]], Manifold::Euclidean(1));
-            problem.set_eliminated(b, true);
-            angle_blocks[pi] = Some(b);
-        }
         for (t, pt) in pose.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             if excluded.binary_search(&(pi, t)).is_ok() {
                 continue;
             }
             let w = wt.at(pi, t).clone();
-            let tb = target_blocks[t].expect("target block");
-            if readings {
-                chain_blocks[n] = tb;
-                let terms = term_fit.map(|f| f.phi_of(pi));
-                let cost = ChainPoint { kinds: kinds.clone(), theta: theta.clone(), measured: pt.pos, terms };
-                problem.add_sized_residual_block(cost, &chain_blocks, loss, w);
-            } else {
-                let ab = axis_blocks[j].expect("swept axis");
-                let all = [ab, tb, angle_blocks[pi].unwrap_or(ab)];
-                let blocks = &all[..if angle_blocks[pi].is_some() { 3 } else { 2 }];
-                let cost = SweepPoint { revolute: robot.joints[j] == JointKind::Revolute, measured: pt.pos };
-                problem.add_sized_residual_block(cost, blocks, loss, w);
+            let slots = blocks.for_point(cx, pi, t, &mut ids);
+            match &theta {
+                Some(theta) => {
+                    let terms = term_fit.map(|f| f.phi_of(pi));
+                    let cost = ChainPoint { kinds: kinds.clone(), theta: theta.clone(), measured: pt.pos, terms, slots };
+                    problem.add_sized_residual_block(cost, &ids, loss, w);
+                }
+                None => {
+                    let revolute = robot.joints[pose.joint.saturating_sub(1)] == JointKind::Revolute;
+                    problem.add_sized_residual_block(SweepPoint { revolute, measured: pt.pos, slots }, &ids, loss, w);
+                }
             }
         }
     }
-    Built { problem, solved: None, axis_blocks, target_blocks, angle_blocks, coefficient_block }
+    Built { problem, solved: None, blocks }
 }
 
-fn read_back(b: &Built, out: &mut Estimate, ds: &Dataset, robot: &Robot) {
-    for (j, blk) in b.axis_blocks.iter().enumerate() {
-        if let Some(id) = blk {
-            let v = b.problem.values(*id);
-            out.lines[j] = match robot.joints[j] {
-                JointKind::Revolute => AxisLine::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])),
-                JointKind::Prismatic => AxisLine::new(out.lines[j].point, Vec3::new(v[0], v[1], v[2])),
-            };
-        }
-    }
-    for (t, blk) in b.target_blocks.iter().enumerate() {
-        if let Some(id) = blk {
-            let v = b.problem.values(*id);
-            out.targets[t] = Vec3::new(v[0], v[1], v[2]);
-        }
-    }
-    for (pi, blk) in b.angle_blocks.iter().enumerate() {
-        if let Some(id) = blk {
-            let j = ds.poses[pi].joint - 1;
-            out.thetas[pi][j] = b.problem.values(*id)[0];
-        }
-    }
-    if let (Some(id), Some(fit)) = (b.coefficient_block, out.terms.clone()) {
-        out.coefficients = b.problem.values(id).to_vec();
-        for p in 0..fit.base.len() {
-            out.thetas[p] = fit.theta(p, &out.coefficients);
-        }
-    }
+fn read_back(b: &Built, cx: &Context, out: &mut Estimate) {
+    b.blocks.read_back(&b.problem, cx, out);
 }
 
 /// Robust refinement from `seed` (module doc).
 pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: &RefineOptions) -> Result<Refined> {
     let mut est = seed.clone();
     let wt = Weights::new(ds, robot, scope);
+    let cx = Context::new(ds, robot, scope, seed);
     let mut summaries = Vec::new();
     let mut outliers: Vec<(usize, usize)> = Vec::new();
     // The robust stage only has to come close enough for the outlier tests:
@@ -314,11 +228,11 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // converges fast from it; the Cauchy stage then starts where residuals
         // are noise plus outliers, not seed error.
         if opts.seed_least_squares {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Trivial);
+            let mut b = build(&cx, &wt, &est, &[], Loss::Trivial);
             summaries.push(b.solve(&loose)?);
-            read_back(&b, &mut est, ds, robot);
+            read_back(&b, &cx, &mut est);
         }
-        let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
+        let (norms, dof) = all_norms(&cx, &wt, &est);
         let s0 = robust_sigma(&norms, dof);
         // The robust stage is for data with outliers: when no point of the
         // least-squares fit lies beyond the rejection threshold (judged on
@@ -326,9 +240,9 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         // every point, and the rounds below start from the same place.
         clean = select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty();
         if !clean {
-            let mut b = build(ds, robot, &wt, &est, scope, &[], Loss::Cauchy(opts.robust_scale * s0));
+            let mut b = build(&cx, &wt, &est, &[], Loss::Cauchy(opts.robust_scale * s0));
             summaries.push(b.solve(&loose)?);
-            read_back(&b, &mut est, ds, robot);
+            read_back(&b, &cx, &mut est);
         }
     }
     let mut last: Option<Built> = None;
@@ -341,7 +255,7 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
             if clean && last.is_none() {
                 Vec::new()
             } else {
-                let (norms, dof) = all_norms(ds, robot, &wt, &est, scope);
+                let (norms, dof) = all_norms(&cx, &wt, &est);
                 let s = robust_sigma(&norms, dof);
                 select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s)
             }
@@ -352,10 +266,10 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
             break;
         }
         outliers = new_out;
-        let mut b = build(ds, robot, &wt, &est, scope, &outliers, Loss::Trivial);
+        let mut b = build(&cx, &wt, &est, &outliers, Loss::Trivial);
         // the covariance (if asked) takes this solve's last linearisation
         summaries.push(b.solve(&nlls::Options { linearise_at_solution: opts.covariance, ..opts.solver.clone() })?);
-        read_back(&b, &mut est, ds, robot);
+        read_back(&b, &cx, &mut est);
         last = Some(b);
     }
     let b = last.expect("at least one round");
@@ -363,57 +277,50 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
     if !cov.matrix.iter().all(|v| v.is_finite()) {
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
-    let coordinates = coordinates(&b, robot, ds, est.terms.as_deref());
+    let coordinates = b.blocks.coordinates(&cx, &est);
     Ok(Refined {
         estimate: est,
         outliers,
         sigma_hat: if opts.covariance { cov.sigma2.sqrt() } else { f64::NAN },
         covariance: cov,
-        axis_blocks: b.axis_blocks,
-        target_blocks: b.target_blocks,
-        coefficient_block: b.coefficient_block,
+        blocks: b.blocks,
         summaries,
         coordinates,
     })
 }
 
-fn coordinates(b: &Built, robot: &Robot, ds: &Dataset, est_terms: Option<&TermFit>) -> Vec<super::coord::Coord> {
-    use super::coord::Coord;
-    let mut out = Vec::new();
-    for (j, blk) in b.axis_blocks.iter().enumerate() {
-        if blk.is_some() {
-            out.extend((0..2).map(|k| Coord::AxisTilt { joint: j, k }));
-            if robot.joints[j] == JointKind::Revolute {
-                out.extend((0..2).map(|k| Coord::AxisAcross { joint: j, k }));
-            }
-        }
-    }
-    for (t, blk) in b.target_blocks.iter().enumerate() {
-        if blk.is_some() {
-            out.extend((0..3).map(|c| Coord::Target { name: ds.targets[t].clone(), c }));
-        }
-    }
-    if let (Some(_), Some(fit)) = (b.coefficient_block, est_terms) {
-        for (j, kind, k) in super::terms::layout(&fit.set) {
-            out.push(Coord::Term { joint: j, kind, part: (kind.width() == 2).then_some(k) });
-        }
-    }
-    out
-}
-
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(ds, robot, &Weights::new(ds, robot, scope), est, scope, &[], Loss::Trivial).problem
+    build(&Context::new(ds, robot, scope, est), &Weights::new(ds, robot, scope), est, &[], Loss::Trivial).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
 /// global parameters (axes, targets) with the per-pose joint values as
 /// nuisance parameters, for whitened residuals of variance `sigma2` (1 when
-/// the points carry their σ). Returns the covariance and each axis' block.
-pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Vec<Option<ParamId>>)> {
+/// the points carry their σ). Returns the covariance and each family
+/// instance's block in it.
+pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Table)> {
     let wt = Weights::new(ds, robot, scope);
-    let b = build(ds, robot, &wt, truth, scope, &[], Loss::Trivial);
+    let b = build(&Context::new(ds, robot, scope, truth), &wt, truth, &[], Loss::Trivial);
     let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
-    Ok((cov, b.axis_blocks))
+    Ok((cov, b.blocks))
+}
+
+/// The fit's problem and family table at `est` (every point, no robust
+/// loss), its coordinates' names and the outlier tests' degrees-of-freedom
+/// factor: what the family table's test (`params.rs`) checks.
+#[cfg(test)]
+pub(crate) fn inspect<'a>(
+    ds: &'a Dataset,
+    robot: &'a Robot,
+    est: &Estimate,
+    scope: Scope,
+) -> (Problem, Table, Context<'a>, Vec<Coord>, f64) {
+    let wt = Weights::new(ds, robot, scope);
+    let cx = Context::new(ds, robot, scope, est);
+    let b = build(&cx, &wt, est, &[], Loss::Trivial);
+    let coordinates = b.blocks.coordinates(&cx, est);
+    let (_, dof) = all_norms(&cx, &wt, est);
+    (b.problem, b.blocks, cx, coordinates, dof)
 }

@@ -2,6 +2,7 @@
 //! direction / position 1σ at the reported point, target 1σ, DH 1σ by
 //! linear propagation, and identifiability (docs/theory.md §5.4).
 
+use super::params::Family;
 use super::refine::Refined;
 use super::{AxisStd, DhStd, Identifiability};
 use crate::geom::{wrap_pi, AxisLine, Vec3};
@@ -122,7 +123,7 @@ fn name_null_space(r: &Refined) -> Vec<String> {
 /// DH 1σ by central differences of the DH conversion over every axis'
 /// tangent coordinates, `J Σ Jᵀ` with Σ the axes' joint covariance.
 pub fn dh_std(chain: &Chain, r: &Refined, parallel_deg: f64) -> Vec<DhStd> {
-    dh_std_of(chain, &r.covariance, &r.axis_blocks, parallel_deg)
+    dh_std_of(chain, &r.covariance, r.blocks.of(Family::Axis), parallel_deg)
 }
 
 /// [`dh_std`] from a covariance and each axis' block in it (also for a

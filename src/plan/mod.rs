@@ -31,6 +31,7 @@ pub mod output;
 pub mod run;
 pub mod search;
 
+use crate::calib::params::Family;
 use crate::calib::refine::{cramer_rao, Estimate, Scope};
 use crate::calib::uncertainty::{axis_std, dh_std_of};
 use crate::calib::{AxisStd, Dataset, DhStd, Point, Pose, Robot, Sweep, TrackerModel};
@@ -569,10 +570,11 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
     }
     let seen_all = (0..setup.names.len()).all(|t| ds.poses.iter().any(|p| p.points[t].is_some()));
     let bound = if seen_all { cramer_rao(&ds, &robot, &est, Scope::Chain, 1.0).ok() } else { None };
-    let Some((cov, axis_blocks)) = bound else {
+    let Some((cov, blocks)) = bound else {
         return empty(vec!["the library's bound could not be formed (a target never seen)".into()]);
     };
     // The library's covariance in the layout's order: axes by their blocks, then the rest (targets) in order.
+    let axis_blocks = blocks.of(Family::Axis);
     let mut idx = vec![0usize; lay.total];
     for (j, blk) in axis_blocks.iter().enumerate() {
         let (off, t) = cov.offset(blk.expect("every axis fitted")).expect("axis block in covariance");
@@ -598,7 +600,7 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
         })
         .collect();
     let tstd = lay.target.iter().map(|&o| Vec3::new(sig[(o, o)].sqrt(), sig[(o + 1, o + 1)].sqrt(), sig[(o + 2, o + 2)].sqrt())).collect();
-    let dh = dh_std_of(&chain, &cov, &axis_blocks, crate::tol::PARALLEL_AXES_DEG);
+    let dh = dh_std_of(&chain, &cov, axis_blocks, crate::tol::PARALLEL_AXES_DEG);
     let params = (0..lay.total)
         .map(|i| ParamReport { name: names[i].clone(), sigma: sig[(i, i)].max(0.0).sqrt(), inflation: sig[(i, i)] * f[(i, i)] })
         .collect();

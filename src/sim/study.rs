@@ -16,8 +16,8 @@
 //! merges exactly. Memory is flat in the number of trials.
 
 use super::{presets, simulate, Noise, SimOptions};
+use crate::calib::params::{Family, Sigma};
 use crate::calib::refine::{cramer_rao, Estimate, Scope};
-use crate::calib::uncertainty::axis_std;
 use crate::calib::{identify, IdentifyOptions, Method, Model, Robot, TrackerModel};
 use crate::error::{Error, Result};
 use crate::geom::{angle_between, Vec3};
@@ -411,12 +411,9 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
             *a.hdir[j].entry(bin_of(d)).or_insert(0) += 1;
             *a.hpos[j].entry(bin_of(pe)).or_insert(0) += 1;
             if let Some((cov, blocks)) = &bound {
-                if let (Some(id), true) = (blocks[j], true) {
-                    if let Some(c) = cov.block(id, id) {
-                        let sd = axis_std(robot.joints[j], &c, tl.dir.dot(&(at - tl.point)));
-                        a.bdir2[j] += sd.direction.unwrap_or(0.0).powi(2);
-                        a.bpos2[j] += sd.point.unwrap_or(0.0).powi(2);
-                    }
+                if let Some(sd) = blocks.sigma(cov, robot, &truth, Family::Axis, j, &at).and_then(Sigma::axis) {
+                    a.bdir2[j] += sd.direction.unwrap_or(0.0).powi(2);
+                    a.bpos2[j] += sd.point.unwrap_or(0.0).powi(2);
                 }
             }
         }

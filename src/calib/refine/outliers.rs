@@ -2,7 +2,8 @@
 //! residual norms, the robust scale σ̂, each pose's value refitted to its
 //! inliers, and the two tests that name outliers.
 
-use super::{poses_in, uses_readings, Estimate, Scope, Weights, CHI3_MEDIAN};
+use super::{Estimate, Scope, Weights, CHI3_MEDIAN};
+use crate::calib::params::{parameter_count, poses_in, uses_readings, Context};
 use crate::calib::{Dataset, Robot};
 use crate::geom::Vec3;
 use crate::kin::{Chain, Joint, JointKind};
@@ -12,25 +13,20 @@ use crate::tol;
 /// Whitened and raw (mm) residual norms of every point of the scope at
 /// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
 /// that makes the median of fitted residuals an unbiased scale.
-pub(super) fn all_norms(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimate, scope: Scope) -> (Vec<(usize, usize, f64, f64)>, f64) {
+pub(super) fn all_norms(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usize, usize, f64, f64)>, f64) {
+    let (ds, robot, scope) = (cx.ds, cx.robot, cx.scope);
     // Straight from the model (no nlls problem is built): the same residuals
     // as `build`'s, prediction − measurement, whitened in place.
     let readings = uses_readings(ds, scope);
     let chain = Chain { joints: est.lines.iter().zip(&robot.joints).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
     let mut norms = Vec::with_capacity(ds.point_count());
-    let mut free_values = 0usize;
-    let mut seen = vec![false; est.targets.len()];
-    for pi in poses_in(ds, scope) {
+    for &pi in cx.poses() {
         let pose = &ds.poses[pi];
         let first = pose.sweep.is_some_and(|s| ds.sweeps[s].poses[0] == pi);
         let j = pose.joint.saturating_sub(1);
-        if !readings && !first {
-            free_values += 1;
-        }
         let m = readings.then(|| chain.forward(&est.thetas[pi]));
         for (t, pt) in pose.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
-            seen[t] = true;
             let pred = match &m {
                 Some(m) => (m * nalgebra::Point3::from(est.targets[t])).coords,
                 None => {
@@ -48,12 +44,8 @@ pub(super) fn all_norms(ds: &Dataset, robot: &Robot, wt: &Weights, est: &Estimat
             norms.push((pi, t, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(), e.norm()));
         }
     }
-    let axis_dof = |j: usize| if robot.joints[j] == JointKind::Revolute { 4 } else { 2 };
-    let axes: usize = match scope {
-        Scope::Sweep(si) => axis_dof(ds.sweeps[si].joint - 1),
-        Scope::Chain => (0..robot.joints.len()).map(axis_dof).sum(),
-    };
-    let p = (axes + 3 * seen.iter().filter(|s| **s).count() + free_values + est.coefficients.len()) as f64;
+    // the fit's parameters, as the family table declares them (eliminated values included)
+    let p = parameter_count(cx) as f64;
     let m = 3.0 * norms.len() as f64;
     (norms, if m > p { (m / (m - p)).sqrt() } else { 1.0 })
 }
