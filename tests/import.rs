@@ -173,8 +173,30 @@ fn shell_completions() {
 /// NIST-tested implementation), units and the chain's solver stages.
 #[test]
 fn result_provenance() {
+    // Also a copy with a byte-order mark: the parser drops it, the hash
+    // (of the bytes read once for both) keeps it.
+    let bom = tmp("bom.csv");
+    let mut text = b"\xEF\xBB\xBF".to_vec();
+    text.extend(std::fs::read(fixture("example-readings/measurements.csv")).unwrap());
+    std::fs::write(&bom, text).unwrap();
+    let with_bom = identify(&tmp("prov-bom.json"), bom.to_str().unwrap(), &[]);
     let out = tmp("prov.json");
     let v = identify(&out, &fixture("example-readings/measurements.csv"), &[]);
+    assert_eq!(with_bom["axes"], v["axes"]);
+    for p in [&with_bom["provenance"], &v["provenance"]] {
+        let inputs = p["inputs"].as_array().unwrap();
+        assert_eq!(inputs.len(), 2);
+        for i in inputs {
+            let path = i["path"].as_str().unwrap();
+            let bytes = std::fs::read(path).unwrap();
+            assert_eq!(i["bytes"].as_u64().unwrap(), bytes.len() as u64);
+            let want = match std::process::Command::new("sha256sum").arg(path).output() {
+                Ok(o) if o.status.success() => String::from_utf8(o.stdout).unwrap().split_whitespace().next().unwrap().to_string(),
+                _ => axcal::io::sha256::sha256_hex(&bytes),
+            };
+            assert_eq!(i["sha256"].as_str().unwrap(), want, "{path}");
+        }
+    }
     let p = &v["provenance"];
     assert_eq!(p["axcal_version"], env!("CARGO_PKG_VERSION"));
     assert_eq!(p["command"], "identify");
@@ -182,18 +204,6 @@ fn result_provenance() {
     assert_eq!(p["length_unit"], "mm");
     assert_eq!(p["options"]["method"], "chain");
     assert!(p["argv"].as_array().unwrap().iter().any(|a| a == "--quiet"));
-    let inputs = p["inputs"].as_array().unwrap();
-    assert_eq!(inputs.len(), 2);
-    for i in inputs {
-        let path = i["path"].as_str().unwrap();
-        let bytes = std::fs::read(path).unwrap();
-        assert_eq!(i["bytes"].as_u64().unwrap(), bytes.len() as u64);
-        let want = match std::process::Command::new("sha256sum").arg(path).output() {
-            Ok(o) if o.status.success() => String::from_utf8(o.stdout).unwrap().split_whitespace().next().unwrap().to_string(),
-            _ => axcal::io::sha256::sha256_hex(&bytes),
-        };
-        assert_eq!(i["sha256"].as_str().unwrap(), want, "{path}");
-    }
     let stages = p["solver"].as_array().unwrap();
     assert!(!stages.is_empty());
     for s in stages {

@@ -1,7 +1,7 @@
 use super::check_not_input;
 use axcal::calib::{identify, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
-use axcal::io::{read_robot, result_file, write_json_atomic, InputOut, ResultFile};
+use axcal::io::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -52,11 +52,12 @@ pub fn run(a: Args) -> Result<()> {
     }
     super::one_stdin(&inputs)?;
     check_not_input(&a.out, &inputs)?;
-    let robot = read_robot(&a.robot)?;
+    // Each input read once: the provenance hashes the bytes parsed.
+    let (robot, robot_in) = read_robot_hashed(&a.robot)?;
     if let Some(u) = &robot.nominal_urdf {
         check_not_input(&a.out, &[u.as_path()])?;
     }
-    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    let (ds, measurements_in) = axcal::io::import::read_points_hashed(&a.measurements, &robot, &a.import.options()?)?;
     let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     opts.set_terms(&robot, a.terms.as_deref(), a.cv_folds, a.cv_seed)?;
     let t0 = std::time::Instant::now();
@@ -80,8 +81,8 @@ pub fn run(a: Args) -> Result<()> {
         p.command = "identify".into();
         p.argv = std::env::args().collect();
         p.seconds = seconds;
-        p.inputs.push(InputOut::of("robot", &a.robot)?);
-        p.inputs.push(InputOut::of("measurements", &a.measurements)?);
+        p.inputs.push(robot_in);
+        p.inputs.push(measurements_in);
         if let Some(log) = &a.import.poses {
             p.inputs.push(InputOut::of("joint log", log)?);
         }

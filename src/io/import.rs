@@ -12,7 +12,8 @@
 //! mapped back to the source file's line.
 
 use super::measurements::parse_measurements;
-use super::text::read_text;
+use super::text::{read_bytes, read_text, text_of, MAX_FILE_BYTES, MAX_LINE_BYTES};
+use super::InputOut;
 use crate::calib::{Dataset, Robot};
 use crate::error::{Error, Result};
 use crate::kin::JointKind;
@@ -178,11 +179,23 @@ struct Rec {
 
 /// Reads a points file in any supported layout into a checked dataset.
 pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
-    let text = read_text(path)?;
-    let format = o.format.unwrap_or_else(|| sniff(&text));
+    read_points_text(path, &read_text(path)?, robot, o)
+}
+
+/// [`read_points`] and the file's provenance record (role "measurements":
+/// size and SHA-256 of the bytes parsed), from one read of the file.
+pub fn read_points_hashed(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<(Dataset, InputOut)> {
+    let bytes = read_bytes(path, MAX_FILE_BYTES)?;
+    let input = InputOut::of_bytes("measurements", path, &bytes);
+    Ok((read_points_text(path, &text_of(path, bytes, Some(MAX_LINE_BYTES))?, robot, o)?, input))
+}
+
+/// [`read_points`] on the file's text already in memory.
+fn read_points_text(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
+    let format = o.format.unwrap_or_else(|| sniff(text));
     let to_robot = o.length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
     if format == Format::Axcal && o.poses.is_none() && to_robot == 1.0 && !o.radians && !o.decimal_comma && o.delimiter.is_none() {
-        return parse_measurements(&text, path, robot).map_err(|e| match e {
+        return parse_measurements(text, path, robot).map_err(|e| match e {
             // A file taken as native by default: say what else it could be.
             Error::Input { file, line, msg } if o.format.is_none() && msg.starts_with("missing column") => {
                 Error::Input { file, line, msg: format!("{msg}; for another layout give --format sa, or delimited with --columns") }
@@ -191,8 +204,8 @@ pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Data
         });
     }
     let mut recs = match format {
-        Format::Sa => read_sa(path, &text, o)?,
-        Format::Delimited | Format::Axcal => read_delimited(path, &text, o, robot, format == Format::Axcal)?,
+        Format::Sa => read_sa(path, text, o)?,
+        Format::Delimited | Format::Axcal => read_delimited(path, text, o, robot, format == Format::Axcal)?,
     };
     if let Some(log) = &o.poses {
         join_log(path, &mut recs, log, robot, o)?;

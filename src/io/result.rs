@@ -247,7 +247,21 @@ impl InputOut {
             return Ok(InputOut { role: role.into(), path: "-".into(), bytes: 0, sha256: String::new() });
         }
         let b = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-        Ok(InputOut { role: role.into(), path: path.display().to_string(), bytes: b.len() as u64, sha256: super::sha256::sha256_hex(&b) })
+        Ok(InputOut::of_bytes(role, path, &b))
+    }
+
+    /// The record of an input from the bytes already read for parsing (the
+    /// hash is of what was parsed; standard input as in [`InputOut::of`]).
+    pub fn of_bytes(role: &str, path: &Path, bytes: &[u8]) -> InputOut {
+        if super::is_stdio(path) {
+            return InputOut { role: role.into(), path: "-".into(), bytes: 0, sha256: String::new() };
+        }
+        InputOut {
+            role: role.into(),
+            path: path.display().to_string(),
+            bytes: bytes.len() as u64,
+            sha256: super::sha256::sha256_hex(bytes),
+        }
     }
 }
 

@@ -200,6 +200,14 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
     parse_robot(&read_text_with(path, MAX_TOML_BYTES, Some(MAX_LINE_BYTES))?, path)
 }
 
+/// [`read_robot`] and the file's provenance record (role "robot": size and
+/// SHA-256 of the bytes parsed), from one read of the file.
+pub fn read_robot_hashed(path: &Path) -> Result<(Robot, super::InputOut)> {
+    let bytes = super::text::read_bytes(path, MAX_TOML_BYTES)?;
+    let input = super::InputOut::of_bytes("robot", path, &bytes);
+    Ok((parse_robot(&super::text::text_of(path, bytes, Some(MAX_LINE_BYTES))?, path)?, input))
+}
+
 /// [`read_robot`] on text already in memory; `path` names it in errors
 /// (the Python module builds robots from values this way).
 pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {

@@ -33,6 +33,13 @@ pub fn read_text(path: &Path) -> Result<String> {
 
 /// [`read_text`] with a size limit and an optional line-length limit.
 pub fn read_text_with(path: &Path, max_bytes: u64, max_line: Option<usize>) -> Result<String> {
+    text_of(path, read_bytes(path, max_bytes)?, max_line)
+}
+
+/// The bytes of an input (`-` = standard input) as they are on disk, within
+/// `max_bytes` (the first half of [`read_text_with`]: the provenance hashes
+/// these bytes, the parser reads [`text_of`] them; one read of the file).
+pub fn read_bytes(path: &Path, max_bytes: u64) -> Result<Vec<u8>> {
     let refuse = |msg: String| Error::input(path, None, msg);
     let too_big =
         || refuse(format!("larger than {} MiB: not an axcal input (the limit bounds memory; see docs/formats.md)", max_bytes >> 20));
@@ -57,6 +64,12 @@ pub fn read_text_with(path: &Path, max_bytes: u64, max_line: Option<usize>) -> R
     if bytes.len() as u64 > max_bytes {
         return Err(too_big());
     }
+    Ok(bytes)
+}
+
+/// An input's bytes as text (the second half of [`read_text_with`]): a
+/// byte-order mark dropped, lines within `max_line`, valid UTF-8.
+pub fn text_of(path: &Path, mut bytes: Vec<u8>, max_line: Option<usize>) -> Result<String> {
     if bytes.starts_with(b"\xEF\xBB\xBF") {
         bytes.drain(..3);
     }
