@@ -853,3 +853,67 @@ fn decimal_comma_on_a_comma_separated_header_names_the_header() {
         "--decimal-comma",
     );
 }
+
+/// Free poses with readings and the one target on axis 6 (no lever arm):
+/// axis 6's position across the axis is a null direction of the fit. It is
+/// named (warning and `identifiability.unidentifiable`), never reported as
+/// determined. (The short-sweep refusal covers sweeps; this is its
+/// free-pose counterpart.)
+#[test]
+fn free_pose_target_on_the_last_axis_is_named_unidentifiable() {
+    let d = tmp("target-on-axis");
+    let sim = d.join("sim");
+    let (c, _, e) = run(&[
+        "simulate",
+        "--preset",
+        "ur-like",
+        "--readings",
+        "--free-poses",
+        "200",
+        "--targets",
+        "1",
+        "--target-distance",
+        "0",
+        "--noise",
+        "0.01",
+        "--seed",
+        "4",
+        "--out-dir",
+        sim.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let out = d.join("r.json");
+    let (c, _, err) = identify(sim.join("robot.toml").to_str().unwrap(), &sim.join("measurements.csv"), &out, &[]);
+    assert_eq!(c, 0, "{err}");
+    assert!(
+        err.lines().any(|l| l.starts_with("axcal: warning:") && l.contains("cannot identify") && l.contains("axis 6 position")),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let un = v["identifiability"]["unidentifiable"].as_array().expect("unidentifiable list");
+    assert!(un.iter().any(|u| u.as_str().is_some_and(|s| s.contains("axis 6 position"))), "{un:?}");
+    // control: the same data with the target 100 mm off the axis identify every coordinate
+    let sim2 = d.join("sim-off-axis");
+    let (c, _, e) = run(&[
+        "simulate",
+        "--preset",
+        "ur-like",
+        "--readings",
+        "--free-poses",
+        "200",
+        "--targets",
+        "1",
+        "--target-distance",
+        "100",
+        "--noise",
+        "0.01",
+        "--seed",
+        "4",
+        "--out-dir",
+        sim2.to_str().unwrap(),
+    ]);
+    assert_eq!(c, 0, "{e}");
+    let (c, _, err) = identify(sim2.join("robot.toml").to_str().unwrap(), &sim2.join("measurements.csv"), &out, &[]);
+    assert_eq!(c, 0, "{err}");
+    assert!(!err.contains("cannot identify"), "{err}");
+}
