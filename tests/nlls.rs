@@ -240,6 +240,32 @@ fn covariance_is_the_inverse_fisher_information() {
     assert!((got - &want).norm() <= 1e-9 * want.norm(), "covariance\n{got}\nvs σ²(JᵀJ)⁻¹\n{want}");
     assert!(cov.null_space.is_empty());
     assert_eq!(cov.singular_values.len(), 7);
+    // Without elimination (every angle a global block): the whole of
+    // σ²(JᵀJ)⁻¹, every block at its offset, against the same reference.
+    let mut q = circle_problem(&c, 0.0, Loss::Trivial, 0.02).0;
+    q.set_values(line, p.values(line));
+    q.set_values(t, p.values(t));
+    for a in &ang {
+        q.set_values(*a, p.values(*a));
+        q.set_eliminated(*a, false);
+    }
+    let cov_g = covariance(&q, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+    let (ol, wl) = cov_g.offset(line).unwrap();
+    let (ot, wt) = cov_g.offset(t).unwrap();
+    assert_eq!((wl, wt), (4, 3));
+    let mut idx: Vec<usize> = (0..4).map(|k| ol + k).chain((0..3).map(|k| ot + k)).collect();
+    for a in &ang[1..] {
+        let (o, w) = cov_g.offset(*a).unwrap();
+        assert_eq!(w, 1);
+        idx.push(o);
+    }
+    assert_eq!(cov_g.matrix.nrows(), full.nrows(), "every free parameter in the covariance");
+    let got_g = DMatrix::from_fn(full.nrows(), full.ncols(), |r, k| cov_g.matrix[(idx[r], idx[k])]);
+    assert!(
+        (&got_g - &full).norm() <= 1e-9 * full.norm(),
+        "no elimination: covariance vs σ²(JᵀJ)⁻¹ differ by {:e}",
+        (&got_g - &full).norm()
+    );
     // σ² = 4: the covariance scales by it
     let cov4 = covariance(&p, &CovarianceOptions { sigma2: Some(4.0), ..Default::default() }).unwrap();
     assert!((&cov4.matrix - &want * 4.0).norm() <= 4e-9 * want.norm());

@@ -92,12 +92,19 @@ pub fn covariance(p: &Problem, opts: &CovarianceOptions) -> Result<Covariance> {
 }
 
 /// [`covariance`], taking the layout and final linearisation of a Schur
-/// solve of the same problem when there is one (`solved`: the problem's
-/// values are that solve's result).
-pub(crate) fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOptions) -> Result<Covariance> {
+/// solve of the same problem ([`super::solve_keeping`]) when there is one:
+/// the same result without forming the normal equations again. `solved`
+/// must come from a solve of this problem left as that solve left it
+/// (structure, constant and eliminated blocks, losses); values changed
+/// since are detected (bit for bit) and the solve's linearisation is then
+/// not used.
+pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOptions) -> Result<Covariance> {
     let x = &p.values;
-    // A solve's layout and last linearisation serve when it was a Schur solve.
-    let solved = solved.filter(|s| s.layout.is_schur());
+    // A solve's layout and last linearisation serve when it was a Schur solve
+    // ending at these values.
+    let solved = solved
+        .filter(|s| s.layout.is_schur() && s.values.len() == x.flat().len())
+        .filter(|s| s.values.iter().zip(x.flat()).all(|(a, b)| a.to_bits() == b.to_bits()));
     let (own_layout, own_normal);
     let layout = match solved {
         Some(s) => &s.layout,

@@ -15,7 +15,10 @@
 //! [`solve`], a plain loop, and [`ArgminLm`], an argmin `Solver` for
 //! argmin's `Executor` (observers, limits, timeouts, checkpointing in memory
 //! with [`LmCheckpoint`] or to a file with [`FileCheckpoint`]); their results
-//! are bit-identical, a resumed run's included.
+//! are bit-identical, a resumed run's included. [`solve_keeping`] also
+//! hands back the layout and final linearisation, which
+//! [`covariance_with`] reuses (the calibration's path; public, so a user of
+//! nlls has the same).
 //!
 //! Modules, leaves first (no import cycle): `values`, `loss`, `manifold`,
 //! `cost` → `layout` → `normal` → `group`, `sized` → `problem` → `schur`,
@@ -44,15 +47,11 @@ pub use argmin_lm::{ArgminLm, LmCheckpoint, LmState};
 pub use check::{check_gradients, GradientCheck};
 pub use checkpoint::{FileCheckpoint, CHECKPOINT_VERSION};
 pub use cost::{CostFunction, Whitening};
-pub use covariance::{covariance, Covariance, CovarianceOptions};
+pub use covariance::{covariance, covariance_with, Covariance, CovarianceOptions};
 pub use loss::Loss;
 pub use manifold::Manifold;
 pub use options::{Iteration, LinearSolver, Options, Summary, Termination};
 pub use problem::Problem;
 pub use sized::{Blocks, SizedCostFunction};
-pub use solver::{solve, LmRun};
+pub use solver::{solve, solve_keeping, LmRun, Solved};
 pub use values::{ParamId, ResidualId};
-
-/// A solve that keeps what a covariance of the same problem can reuse.
-pub(crate) use covariance::covariance_with;
-pub(crate) use solver::{solve_keeping, Solved};

@@ -46,17 +46,56 @@ pub fn solve(problem: &mut Problem, opts: &Options) -> Result<Summary> {
     solve_keeping(problem, opts).map(|(s, _)| s)
 }
 
-/// What a solve leaves for a covariance of the same problem: its layout and
-/// the cost and normal equations at the final values (None after a
-/// numerical failure or a last step taken on the cost alone).
-pub(crate) struct Solved {
-    pub layout: Layout,
-    pub last: Option<(f64, Normal)>,
+/// What a solve leaves for a covariance of the same problem
+/// ([`super::covariance_with`]): its layout and the cost and normal
+/// equations at the final values (none after a numerical failure or a last
+/// step taken on the cost alone, unless `Options::linearise_at_solution`),
+/// and those values, so that a covariance of a problem whose values have
+/// changed since does not use them.
+pub struct Solved {
+    pub(crate) layout: Layout,
+    pub(crate) last: Option<(f64, Normal)>,
+    pub(crate) values: Vec<f64>,
 }
 
-/// [`solve`], keeping the layout and the last linearisation (a covariance
-/// at the solution needs exactly these).
-pub(crate) fn solve_keeping(problem: &mut Problem, opts: &Options) -> Result<(Summary, Solved)> {
+impl Solved {
+    /// Whether the last linearisation was kept (the covariance then needs
+    /// no evaluation of the problem but the profiled singular values').
+    pub fn has_linearisation(&self) -> bool {
+        self.last.is_some()
+    }
+}
+
+/// [`solve`], keeping the layout and the last linearisation, which a
+/// covariance at the solution needs: `covariance_with(&problem,
+/// Some(&solved), opts)` then forms no Jacobian again (with
+/// `Options::linearise_at_solution` the solve always ends linearised).
+/// The calibration's refinement uses it for every fit it reports σ's of.
+///
+/// ```
+/// use axcal::nlls::{covariance, covariance_with, solve_keeping, CostFunction, CovarianceOptions, Loss, Manifold, Options, Problem, Whitening};
+/// struct Line { x: f64, y: f64 } // y = a x + b
+/// impl CostFunction for Line {
+///     fn num_residuals(&self) -> usize { 1 }
+///     fn evaluate(&self, p: &[&[f64]], r: &mut [f64], j: Option<&mut [Vec<f64>]>) -> bool {
+///         r[0] = p[0][0] * self.x + p[0][1] - self.y;
+///         if let Some(j) = j { j[0][0] = self.x; j[0][1] = 1.0; }
+///         true
+///     }
+/// }
+/// let mut pb = Problem::new();
+/// let ab = pb.add_parameter_block(&[0.0, 0.0], Manifold::Euclidean(2));
+/// for (x, y) in [(0.0, 1.1), (1.0, 2.9), (2.0, 5.05), (3.0, 7.0)] {
+///     pb.add_residual_block(Box::new(Line { x, y }), &[ab], Loss::Trivial, Whitening::None);
+/// }
+/// let opts = Options { linearise_at_solution: true, ..Options::default() };
+/// let (summary, solved) = solve_keeping(&mut pb, &opts).unwrap();
+/// assert!(summary.converged() && solved.has_linearisation());
+/// let kept = covariance_with(&pb, Some(&solved), &CovarianceOptions::default()).unwrap();
+/// let fresh = covariance(&pb, &CovarianceOptions::default()).unwrap();
+/// assert!((&kept.matrix - &fresh.matrix).norm() <= 1e-12 * fresh.matrix.norm());
+/// ```
+pub fn solve_keeping(problem: &mut Problem, opts: &Options) -> Result<(Summary, Solved)> {
     let mut run = LmRun::start(problem, opts)?;
     let mut iter = 1;
     while !run.done && iter <= opts.max_iterations {
@@ -456,6 +495,7 @@ impl LmRun {
         // numerical failure (a step accepted whose Jacobian failed).
         let valid = !matches!(self.summary.termination, Termination::NumericalFailure(_)) && self.cost.is_finite() && !self.normal_stale;
         let last = valid.then_some((self.cost, self.normal));
-        (self.summary, Solved { layout: self.layout, last })
+        let values = problem.values.flat().to_vec();
+        (self.summary, Solved { layout: self.layout, last, values })
     }
 }

@@ -174,11 +174,6 @@ fn schur_complement_matches_dense_reduction() {
             let fs = full.amax();
             assert!((&dg - full.rows(0, ng)).amax() <= 1e-12 * fs, "sized {sized} seed {seed}: δ_G");
             // eliminated blocks in layout order are the problem's order here (blocks 4..)
-            let mut e_ref = Vec::new();
-            for (e, blk) in layout.elim.iter().enumerate() {
-                let o = n.ge_off[e];
-                e_ref.extend((0..blk.t).map(|c| (de[o + c], e, c)));
-            }
             let mut col = ng;
             for (e, blk) in layout.elim.iter().enumerate() {
                 for c in 0..blk.t {
