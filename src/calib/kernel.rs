@@ -45,11 +45,12 @@ pub struct Turn {
 }
 
 impl Turn {
-    fn new(revolute: bool, x: &Blocks<'_>, slots: &Slots, jac: bool) -> Turn {
-        let a = slots.block(Family::Axis);
-        let xl = x.value(a);
-        let value = slots.has(Family::Value).then(|| slots.block(Family::Value));
-        let th = value.map_or(0.0, |v| x.value(v)[0]);
+    /// At `x`, the point's blocks; `key` its axis' and value's blocks (and
+    /// whether with Jacobian), `at` where they are in `x`.
+    fn new(revolute: bool, x: &Blocks<'_>, key: (ParamId, Option<ParamId>, bool), at: (usize, usize)) -> Turn {
+        let jac = key.2;
+        let xl = x.value(at.0);
+        let th = if key.1.is_some() { x.value(at.1)[0] } else { 0.0 };
         let (c, n) = if revolute {
             (Vec3::new(xl[0], xl[1], xl[2]), Vec3::new(xl[3], xl[4], xl[5]))
         } else {
@@ -67,7 +68,7 @@ impl Turn {
         } else {
             ([Vec3::zeros(); 3], [Vec3::zeros(); 2])
         };
-        Turn { key: (x.id(a), value.map(|v| x.id(v)), jac), c, n, th, s, co, omc, b1, b2, r, dc }
+        Turn { key, c, n, th, s, co, omc, b1, b2, r, dc }
     }
 }
 
@@ -84,10 +85,11 @@ impl SizedCostFunction<3> for SweepPoint {
         // Within one pass the values do not change: the blocks identify the turn.
         let sl = &self.slots;
         let value = sl.has(Family::Value);
-        let key = (x.id(sl.block(Family::Axis)), value.then(|| x.id(sl.block(Family::Value))), jac.is_some());
+        let at = (sl.block(Family::Axis), sl.block(Family::Value));
+        let key = (x.id(at.0), value.then(|| x.id(at.1)), jac.is_some());
         let tn = match turn {
             Some(t) if t.key == key => *t,
-            _ => *turn.insert(Turn::new(self.revolute, x, sl, jac.is_some())),
+            _ => *turn.insert(Turn::new(self.revolute, x, key, at)),
         };
         let tv = x.value(sl.block(Family::Target));
         let (ca, ct, cv) = (sl.col(Family::Axis), sl.col(Family::Target), sl.col(Family::Value));

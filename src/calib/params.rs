@@ -142,6 +142,8 @@ pub struct Context<'a> {
     seen: Vec<bool>,
     /// Size of the coefficient block (0: none is fitted).
     coefficients: usize,
+    /// [`parameter_count`], counted when first asked.
+    parameters: std::cell::OnceCell<usize>,
 }
 
 impl<'a> Context<'a> {
@@ -158,7 +160,7 @@ impl<'a> Context<'a> {
         }
         let terms = residual == Residual::Chain && est.terms.is_some();
         let coefficients = if terms { est.coefficients.len() } else { 0 };
-        Context { ds, robot, scope, residual, poses, in_scope, seen, coefficients }
+        Context { ds, robot, scope, residual, poses, in_scope, seen, coefficients, parameters: Default::default() }
     }
 
     /// The poses in scope, in order.
@@ -517,11 +519,14 @@ impl Table {
 
 /// The number of free tangent coordinates of the fit (eliminated ones
 /// included): the `p` of the outlier tests' `√(m/(m−p))`.
+/// Every family's existing instances' tangent sizes, counted once per context.
 pub fn parameter_count(cx: &Context) -> usize {
-    Family::ALL
-        .into_iter()
-        .map(|f| f.instances(cx).filter(|&i| f.exists(cx, i)).map(|i| f.manifold(cx, i).tangent_size()).sum::<usize>())
-        .sum()
+    *cx.parameters.get_or_init(|| {
+        Family::ALL
+            .into_iter()
+            .map(|f| f.instances(cx).filter(|&i| f.exists(cx, i)).map(|i| f.manifold(cx, i).tangent_size()).sum::<usize>())
+            .sum()
+    })
 }
 
 /// One tangent coordinate of the fit (joints numbered from 0): what it is,
