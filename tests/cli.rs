@@ -105,6 +105,15 @@ fn bom_and_crlf_are_accepted() {
     let (code, err, _) = identify_text("comments", "joints = [\"R\"]\n", text.as_bytes());
     assert_eq!(code, 2);
     assert!(err.contains("m.csv:8:"), "{err}");
+    // Also after a comment and a blank line between rows (line 8), and with
+    // CR LF ends (line 6): the csv crate's record position named 6 and 5.
+    let bad = GOOD.replace("a2,1,S1,-100,0,0", "a2,1,S1,-100,zz,0");
+    let mid = bad.replace("a2,1,S1", "# a comment\n\na2,1,S1");
+    for (name, text, line) in [("mid-comment", mid, 8), ("crlf-error", bad.replace('\n', "\r\n"), 6)] {
+        let (code, err, _) = identify_text(name, "joints = [\"R\"]\n", text.as_bytes());
+        assert_eq!(code, 2);
+        assert!(err.contains(&format!("m.csv:{line}:")) && err.contains("'zz'"), "{name}: {err}");
+    }
 }
 
 #[test]

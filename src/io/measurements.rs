@@ -31,39 +31,25 @@ pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {
 /// errors (the Python module checks arrays this way: one validation).
 pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Dataset> {
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
-    let mut rdr = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
-    // Fields are trimmed where they are read (csv's own trimming copies every record).
-    // One record reused for every row (no allocation per row).
-    let mut header = csv::StringRecord::new();
-    loop {
-        match rdr.read_record(&mut header) {
-            Ok(false) => {
+    // Fields borrow the text (trimmed where they are read); one vector of
+    // fields reused for every row.
+    let mut rdr = super::records::Records::new(text);
+    let mut header = Vec::new();
+    let hline = loop {
+        match rdr.next_into(&mut header) {
+            None => {
                 return Err(Error::input(
                     path,
                     Some(1),
                     "empty file: expected a header row (pose,joint,target,x,y,z[,q1..qN][,sigma][,sweep])",
                 ))
             }
-            Err(e) => return Err(csv_err(path, &e)),
-            Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
-            Ok(true) => break,
+            Some(_) if header.iter().all(|f| f.trim().is_empty()) => continue,
+            Some(line) => break line,
         }
-    }
-    // csv places the header at the start of the comment lines before it:
-    // its real line is the first one from there that is no comment or blank.
-    let hline = {
-        let mut off = header.position().map_or(0, |p| p.byte() as usize).min(text.len());
-        while let Some(l) = text[off..].split_inclusive('\n').next() {
-            let t = l.trim();
-            if !(t.starts_with('#') || t.is_empty()) || off + l.len() >= text.len() {
-                break;
-            }
-            off += l.len();
-        }
-        super::text::line_of_offset(text, off)
     };
     let mut col: HashMap<String, usize> = HashMap::new();
-    for (i, name) in header.iter().map(str::trim).enumerate() {
+    for (i, name) in header.iter().map(|f| f.trim()).enumerate() {
         let key = name.to_ascii_lowercase();
         if key.is_empty() {
             continue;
@@ -114,9 +100,8 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
 
     // Default sweep labels: the joint number.
     let joint_labels: Vec<String> = (0..=n).map(|j| j.to_string()).collect();
-    let mut rec = csv::StringRecord::new();
-    while rdr.read_record(&mut rec).map_err(|e| csv_err(path, &e))? {
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+    let mut rec = Vec::new();
+    while let Some(line) = rdr.next_into(&mut rec) {
         if rec.iter().all(|f| f.trim().is_empty()) {
             continue;
         }
@@ -124,7 +109,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             return Err(err(line, format!("{} fields, but the header has {ncols}", rec.len())));
         }
         let field = |c: usize, name: &str| -> Result<&str> {
-            let f = rec.get(c).unwrap_or("").trim();
+            let f = rec.get(c).map_or("", |f| f.trim());
             if f.is_empty() {
                 Err(err(line, format!("column '{name}' is empty")))
             } else {
@@ -154,7 +139,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         };
         let pos = Vec3::new(coord(c_xyz[0], "x", "column 'x'")?, coord(c_xyz[1], "y", "column 'y'")?, coord(c_xyz[2], "z", "column 'z'")?);
         let sigma = match c_sigma {
-            Some(c) if !rec.get(c).unwrap_or("").trim().is_empty() => {
+            Some(c) if !rec.get(c).map_or("", |f| f.trim()).is_empty() => {
                 let v = number(c, "sigma")?;
                 Some(limits::check_sigma(v * s, v, "column 'sigma'").map_err(|m| err(line, m))?)
             }
@@ -163,7 +148,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         let sweep_label = if joint == 0 {
             None
         } else {
-            Some(match c_sweep.map(|c| rec.get(c).unwrap_or("").trim()) {
+            Some(match c_sweep.map(|c| rec.get(c).map_or("", |f| f.trim())) {
                 Some(l) if !l.is_empty() => l,
                 _ => joint_labels[joint].as_str(),
             })
@@ -265,11 +250,6 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
     let ds = Dataset { source: path.to_path_buf(), header_line: hline, targets, poses, sweeps, has_readings: has_q };
     ds.validate(robot)?;
     Ok(ds)
-}
-
-fn csv_err(path: &Path, e: &csv::Error) -> Error {
-    let line = e.position().map(|p| p.line() as usize);
-    Error::input(path, line, format!("CSV: {e}"))
 }
 
 /// A text field as CSV: quoted (quotes doubled) where it holds a comma, a

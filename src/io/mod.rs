@@ -5,6 +5,7 @@ pub mod base_frame;
 pub mod import;
 pub mod json;
 mod measurements;
+mod records;
 pub mod report;
 mod result;
 pub mod result_terms;

@@ -1,0 +1,195 @@
+//! The records of a comma-separated text in memory, as the `csv` crate
+//! splits them with axcal's settings (`,` between fields, `"` quoting with
+//! `""` for a quote, `#` starting a comment line, any of CR, LF or CR LF
+//! ending a record, blank lines skipped, records of any length), each with
+//! the line it starts on.
+//!
+//! Own code for the measurement file, the one large input: no copy of a
+//! field that has no quotes (the fields borrow the text), no decoder state
+//! machine per byte (fields end at the next `,`, CR or LF, found by a
+//! byte search), and the line of each record counted exactly (the `csv`
+//! crate's record position is where the previous record ended: the line
+//! of a comment or blank line before a row, or of the LF of a CR LF). The
+//! fields are checked against the `csv` crate's on random texts (tests).
+
+use std::borrow::Cow;
+
+/// Splits `text` into records (see the module's documentation).
+pub struct Records<'a> {
+    text: &'a str,
+    pos: usize,
+    /// 1-based line at `pos`.
+    line: usize,
+}
+
+impl<'a> Records<'a> {
+    pub fn new(text: &'a str) -> Records<'a> {
+        Records { text, pos: 0, line: 1 }
+    }
+
+    /// The next record's fields into `fields` (cleared first) and its first
+    /// line; None at the end of the text.
+    pub fn next_into(&mut self, fields: &mut Vec<Cow<'a, str>>) -> Option<usize> {
+        let b = self.text.as_bytes();
+        let n = b.len();
+        // Between records: line ends, and comment lines (to the next LF).
+        loop {
+            match b.get(self.pos)? {
+                b'\n' => {
+                    self.line += 1;
+                    self.pos += 1;
+                }
+                b'\r' => self.pos += 1,
+                b'#' => match find(b, self.pos, |c| c == b'\n') {
+                    Some(i) => {
+                        self.line += 1;
+                        self.pos = i + 1;
+                    }
+                    None => self.pos = n,
+                },
+                _ => break,
+            }
+        }
+        let first_line = self.line;
+        fields.clear();
+        loop {
+            // One field from `pos`: a quoted part (if it starts with a quote),
+            // then unquoted bytes up to a comma or a line end.
+            let mut field: Cow<'a, str> = Cow::Borrowed("");
+            let mut from = self.pos;
+            if b.get(self.pos) == Some(&b'"') {
+                from += 1;
+                loop {
+                    let q = find(b, from, |c| c == b'"' || c == b'\n');
+                    match q {
+                        Some(i) if b[i] == b'\n' => {
+                            self.line += 1;
+                            append(&mut field, &self.text[from..=i]);
+                            from = i + 1;
+                        }
+                        Some(i) if b.get(i + 1) == Some(&b'"') => {
+                            // `""` in a quoted field: one quote.
+                            append(&mut field, &self.text[from..=i]);
+                            from = i + 2;
+                        }
+                        Some(i) => {
+                            // The closing quote.
+                            append(&mut field, &self.text[from..i]);
+                            from = i + 1;
+                            break;
+                        }
+                        None => {
+                            // No closing quote: the field runs to the end.
+                            append(&mut field, &self.text[from..]);
+                            from = n;
+                            break;
+                        }
+                    }
+                }
+            }
+            let end = find(b, from, |c| c == b',' || c == b'\n' || c == b'\r').unwrap_or(n);
+            append(&mut field, &self.text[from..end]);
+            fields.push(field);
+            self.pos = end;
+            match b.get(end) {
+                Some(b',') => self.pos += 1,
+                Some(b'\r') if b.get(end + 1) == Some(&b'\n') => {
+                    self.pos += 2;
+                    self.line += 1;
+                    return Some(first_line);
+                }
+                Some(b'\r') => {
+                    self.pos += 1;
+                    return Some(first_line);
+                }
+                Some(_) => {
+                    self.pos += 1;
+                    self.line += 1;
+                    return Some(first_line);
+                }
+                None => return Some(first_line),
+            }
+        }
+    }
+}
+
+/// First index at or after `from` whose byte matches.
+#[inline]
+fn find(b: &[u8], from: usize, hit: impl Fn(u8) -> bool) -> Option<usize> {
+    b.get(from..)?.iter().position(|&c| hit(c)).map(|i| from + i)
+}
+
+/// Appends `s` to a field, copying only when the field already has text.
+fn append<'a>(field: &mut Cow<'a, str>, s: &'a str) {
+    if field.is_empty() {
+        *field = Cow::Borrowed(s);
+    } else if !s.is_empty() {
+        field.to_mut().push_str(s);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Records;
+
+    fn split(text: &str) -> Vec<(usize, Vec<String>)> {
+        let mut r = Records::new(text);
+        let mut f = Vec::new();
+        let mut out = vec![];
+        while let Some(line) = r.next_into(&mut f) {
+            out.push((line, f.iter().map(|x| x.to_string()).collect()));
+        }
+        out
+    }
+
+    fn by_csv(text: &str) -> Vec<Vec<String>> {
+        let mut rdr = csv::ReaderBuilder::new().has_headers(false).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+        let mut rec = csv::StringRecord::new();
+        let mut out = vec![];
+        while rdr.read_record(&mut rec).unwrap() {
+            out.push(rec.iter().map(str::to_string).collect());
+        }
+        out
+    }
+
+    /// The `csv` crate's records, field for field, on random texts over the
+    /// bytes that matter (separators, quotes, comment signs, every line end,
+    /// spaces, letters, a two-byte character): 20,000 texts up to 40 bytes;
+    /// records of blank fields only (which the reader skips) left out.
+    #[test]
+    fn fields_are_the_csv_crates() {
+        let alphabet = ["a", "1", ",", ",", "\"", "\"", "#", "\n", "\r", "\r\n", " ", "é"];
+        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
+        for _ in 0..20_000 {
+            let mut t = String::new();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            for _ in 0..(x % 41) {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                t.push_str(alphabet[(x >> 40) as usize % alphabet.len()]);
+            }
+            // Records of blank fields only are skipped by the reader (csv
+            // also makes one of a comment at the very end): compared without.
+            let used = |f: &Vec<String>| f.iter().any(|x| !x.trim().is_empty());
+            let ours: Vec<Vec<String>> = split(&t).into_iter().map(|(_, f)| f).filter(used).collect();
+            let theirs: Vec<Vec<String>> = by_csv(&t).into_iter().filter(used).collect();
+            assert_eq!(ours, theirs, "{t:?}");
+        }
+    }
+
+    /// Each record's line: its first line, whatever comes before it (blank
+    /// lines, comments, CR LF or CR ends, a quoted line break).
+    #[test]
+    fn lines_are_where_records_start() {
+        let lines = |t: &str| split(t).into_iter().map(|(l, _)| l).collect::<Vec<_>>();
+        assert_eq!(lines("h\na\nb"), [1, 2, 3]);
+        assert_eq!(lines("# c\n\nh\n# c\n\na\n"), [3, 6]);
+        assert_eq!(lines("h\r\na\r\n\r\nb\r\n"), [1, 2, 4]);
+        assert_eq!(lines("h\ra\rb"), [1, 1, 1]);
+        assert_eq!(lines("h,\"x\ny\"\na\n"), [1, 3]);
+        assert_eq!(split("a,\"b\"\"c\"d,\"\"\n")[0].1, ["a", "b\"cd", ""]);
+    }
+}
