@@ -573,20 +573,17 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
     let Some((cov, blocks)) = bound else {
         return empty(vec!["the library's bound could not be formed (a target never seen)".into()]);
     };
-    // The library's covariance in the layout's order: axes by their blocks, then the rest (targets) in order.
+    // The library's covariance in the layout's order: each axis and target by its block in the family table.
     let axis_blocks = blocks.of(Family::Axis);
     let mut idx = vec![0usize; lay.total];
     for (j, blk) in axis_blocks.iter().enumerate() {
         let (off, t) = cov.offset(blk.expect("every axis fitted")).expect("axis block in covariance");
         (0..t).for_each(|c| idx[lay.axis[j].0 + c] = off + c);
     }
-    let axis_ids: Vec<_> = axis_blocks.iter().flatten().copied().collect();
-    let mut t = 0;
-    for (id, off, size) in &cov.blocks {
-        if !axis_ids.contains(id) && *size == 3 && t < lay.target.len() {
-            (0..3).for_each(|c| idx[lay.target[t] + c] = off + c);
-            t += 1;
-        }
+    for (t, &at) in lay.target.iter().enumerate() {
+        let id = blocks.get(Family::Target, t).expect("every target seen");
+        let (off, _) = cov.offset(id).expect("target block in covariance");
+        (0..3).for_each(|c| idx[at + c] = off + c);
     }
     let sig = DMatrix::from_fn(lay.total, lay.total, |a, b| cov.matrix[(idx[a], idx[b])]);
     let (chain, targets) = setup.model_at(&design.reference);
