@@ -111,6 +111,10 @@ pub fn run(a: Args) -> Result<()> {
     for w in &file.warnings {
         eprintln!("axcal: warning: {w}");
     }
+    // The process ends next and the OS takes its memory back at once:
+    // freeing the result, the fit and the data one allocation at a time
+    // cost 0.9 M instructions of the 720-point case (2 % of the process).
+    std::mem::forget((file, cal, ds));
     Ok(())
 }
 
