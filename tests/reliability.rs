@@ -862,29 +862,34 @@ fn decimal_comma_on_a_comma_separated_header_names_the_header() {
 #[test]
 fn free_pose_target_on_the_last_axis_is_named_unidentifiable() {
     let d = tmp("target-on-axis");
-    let sim = d.join("sim");
-    let (c, _, e) = run(&[
-        "simulate",
-        "--preset",
-        "ur-like",
-        "--readings",
-        "--free-poses",
-        "200",
-        "--targets",
-        "1",
-        "--target-distance",
-        "0",
-        "--noise",
-        "0.01",
-        "--seed",
-        "4",
-        "--out-dir",
-        sim.to_str().unwrap(),
-    ]);
-    assert_eq!(c, 0, "{e}");
     let out = d.join("r.json");
-    let (c, _, err) = identify(sim.join("robot.toml").to_str().unwrap(), &sim.join("measurements.csv"), &out, &[]);
-    assert_eq!(c, 0, "{err}");
+    // 200 free UR-like poses with readings, the one target `distance` mm from the flange along axis 6
+    let fit = |distance: &str| {
+        let sim = d.join(format!("sim-{distance}"));
+        let (c, _, e) = run(&[
+            "simulate",
+            "--preset",
+            "ur-like",
+            "--readings",
+            "--free-poses",
+            "200",
+            "--targets",
+            "1",
+            "--target-distance",
+            distance,
+            "--noise",
+            "0.01",
+            "--seed",
+            "4",
+            "--out-dir",
+            sim.to_str().unwrap(),
+        ]);
+        assert_eq!(c, 0, "{e}");
+        let (c, _, err) = identify(sim.join("robot.toml").to_str().unwrap(), &sim.join("measurements.csv"), &out, &[]);
+        assert_eq!(c, 0, "{err}");
+        err
+    };
+    let err = fit("0");
     assert!(
         err.lines().any(|l| l.starts_with("axcal: warning:") && l.contains("cannot identify") && l.contains("axis 6 position")),
         "{err}"
@@ -893,27 +898,6 @@ fn free_pose_target_on_the_last_axis_is_named_unidentifiable() {
     let un = v["identifiability"]["unidentifiable"].as_array().expect("unidentifiable list");
     assert!(un.iter().any(|u| u.as_str().is_some_and(|s| s.contains("axis 6 position"))), "{un:?}");
     // control: the same data with the target 100 mm off the axis identify every coordinate
-    let sim2 = d.join("sim-off-axis");
-    let (c, _, e) = run(&[
-        "simulate",
-        "--preset",
-        "ur-like",
-        "--readings",
-        "--free-poses",
-        "200",
-        "--targets",
-        "1",
-        "--target-distance",
-        "100",
-        "--noise",
-        "0.01",
-        "--seed",
-        "4",
-        "--out-dir",
-        sim2.to_str().unwrap(),
-    ]);
-    assert_eq!(c, 0, "{e}");
-    let (c, _, err) = identify(sim2.join("robot.toml").to_str().unwrap(), &sim2.join("measurements.csv"), &out, &[]);
-    assert_eq!(c, 0, "{err}");
+    let err = fit("100");
     assert!(!err.contains("cannot identify"), "{err}");
 }
