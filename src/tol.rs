@@ -375,3 +375,35 @@ pub const REPORT_MIN_REACH: f64 = 1e-9;
 /// A predicted point this close (mm) to its joint's axis has no radial
 /// direction: the report's polar residual plot leaves it out.
 pub const ON_AXIS_MM: f64 = 1e-9;
+
+// ---- the per-column gradient checker (nlls::check_columns) ---------------
+
+/// Central-difference step relative to a tangent coordinate's magnitude:
+/// with Richardson extrapolation the truncation is ≈ h⁴ ≈ 1e-12 of the
+/// column and the rounding ≈ ε/h ≈ 2e-13 of the coordinate's scale.
+pub const FD_COLUMN_STEP: f64 = 1e-3;
+
+/// A coordinate of magnitude below this (1 mm or 1 rad in axcal's units) is
+/// stepped as if of this magnitude: a step proportional to a value near 0
+/// would be lost in the rounding of the residual's other terms.
+pub const FD_MAGNITUDE_FLOOR: f64 = 1.0;
+
+/// Column error allowed relative to the numeric column's norm: what the
+/// rounding and extrapolation parts below miss (the step's own rounding,
+/// ≈ ε/FD_COLUMN_STEP ≈ 2e-13, curvature beyond h⁴), two decades below the
+/// 1e-5 column errors the checks must catch (measured: right columns agree
+/// to ≤ 1.7e-9 of their norm on the simulated robots).
+pub const FD_COLUMN_REL: f64 = 1e-7;
+
+/// Rounding floor of a difference quotient, in units of ε · size / h
+/// (`size`: the scale of the terms the residual adds up): the extrapolated
+/// quotient (4 D(h/2) − D(h)) / 3 amplifies an evaluation's rounding by
+/// ≈ 1.5, and an evaluation rounds several times; measured ≤ 1.04 on right
+/// columns of the simulated robots, so 16 leaves a factor 15.
+pub const FD_ROUNDING_ULPS: f64 = 16.0;
+
+/// Factor on the extrapolation's own error estimate ‖R(h) − R(h/2)‖ (the
+/// extrapolations from steps (h, h/2) and (h/2, h/4)): it bounds the
+/// truncation of R(h) with a factor 16 to spare and the rounding of R(h)
+/// statistically by ≈ 2; 4 keeps a margin on the second.
+pub const FD_EXTRAPOLATION_SAFETY: f64 = 4.0;

@@ -7,7 +7,7 @@ use axcal::calib::uncertainty::axis_std;
 use axcal::calib::{identify, Dataset, IdentifyOptions, Method, Robot};
 use axcal::geom::{angle_between, Vec3};
 use axcal::kin::{dh_from_chain, JointKind};
-use axcal::nlls::check_gradients;
+use axcal::nlls::{check_columns, check_gradients, ColumnOptions};
 use axcal::sim::{presets, simulate, Noise, SimOptions, Simulation};
 use common::*;
 
@@ -341,6 +341,10 @@ fn gradient_checker_passes_on_every_chain_residual() {
             assert!(!checks.is_empty());
             for c in checks {
                 assert!(c.max_rel_error < 1e-6, "{name} readings={readings}: {c:?}");
+            }
+            // and every column on its own (an error in a small column hides from the block's scale)
+            for c in check_columns(&p, &ColumnOptions::default()) {
+                assert!(c.passed(), "{name} readings={readings}: {c:?}");
             }
         }
     }

@@ -141,7 +141,7 @@ mod fit {
     use axcal::calib::terms_auto::term_fit;
     use axcal::calib::{identify, IdentifyOptions, Robot, TermKind, TermSet};
     use axcal::geom::Vec3;
-    use axcal::nlls::check_gradients;
+    use axcal::nlls::{check_columns, check_gradients, ColumnOptions};
     use axcal::sim::{presets, simulate, Noise, SimOptions, Simulation};
     use std::sync::Arc;
 
@@ -176,6 +176,10 @@ mod fit {
             assert!(!checks.is_empty());
             let worst = checks.iter().map(|c| c.max_rel_error).fold(0.0, f64::max);
             assert!(worst < 1e-6, "{}: worst relative Jacobian error {worst:e}", robot.name);
+            // and every column on its own: a coefficient's column is φ times a screw column, often far smaller than its neighbours
+            for c in check_columns(&p, &ColumnOptions::default()) {
+                assert!(c.passed(), "{}: {c:?}", robot.name);
+            }
         }
     }
 

@@ -151,3 +151,76 @@ impl SizedCostFunction<3> for ChainPoint {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::ChainPoint;
+    use crate::calib::refine::{inspect, Estimate, Scope};
+    use crate::calib::terms_auto::term_fit;
+    use crate::calib::TermSet;
+    use crate::nlls::inject::injected;
+    use crate::sim::{presets, simulate, Noise, SimOptions, Simulation};
+    use std::sync::Arc;
+
+    /// As the sweep point's test (`calib::kernel`).
+    const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
+
+    fn truth(s: &Simulation) -> Estimate {
+        Estimate {
+            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
+            targets: s.truth.targets.clone(),
+            thetas: s.truth.thetas.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// A 1e-5 relative error in any one Jacobian column of the chain point
+    /// (every joint's line or direction, the target, joint-angle term
+    /// coefficients) is caught by the per-column checker, while the
+    /// unperturbed columns pass: every preset with readings (the SCARA's
+    /// prismatic joint), and two term sets on free poses.
+    #[test]
+    fn column_checker_catches_an_error_in_any_chain_point_column() {
+        let mut cases = Vec::new();
+        for name in presets::NAMES {
+            let robot = presets::by_name(name).unwrap();
+            let opts = SimOptions {
+                seed: 6,
+                readings: true,
+                poses_per_sweep: 4,
+                targets: 2,
+                noise: Noise::Isotropic { sigma: 0.02 },
+                ..Default::default()
+            };
+            let s = simulate(&robot, &opts);
+            let est = truth(&s);
+            cases.push((name.to_string(), s, est));
+        }
+        for (robot, terms) in [(presets::industrial6(), "2:scale+harmonic1,5:scale"), (presets::scara(), "3:scale,4:harmonic1")] {
+            let set = TermSet::parse(terms, &robot.joints).unwrap();
+            let opts =
+                SimOptions { seed: 7, readings: true, free_poses: 20, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
+            let s = simulate(&robot, &opts);
+            let fit = Arc::new(term_fit(&s.robot, &s.dataset, &set, &s.truth.thetas).normalised());
+            let coefficients: Vec<f64> = (0..set.coefficient_count()).map(|i| 1e-4 * (1.0 + i as f64)).collect();
+            let thetas = (0..s.dataset.poses.len()).map(|p| fit.theta(p, &coefficients)).collect();
+            let est = Estimate { thetas, terms: Some(fit), coefficients, ..truth(&s) };
+            cases.push((format!("{} terms {terms}", robot.name), s, est));
+        }
+        let mut smallest = 0.0f64;
+        for (label, s, est) in &cases {
+            let (mut p, ..) = inspect(&s.dataset, &s.robot, est, Scope::Chain);
+            let (clean, caught) = injected::<3, ChainPoint>(&mut p, &ERRORS);
+            println!("{label}: {clean:?}");
+            assert_eq!(clean.failures, 0, "{label}: right columns fail: {clean:?}");
+            for c in &caught {
+                println!("  {c:?}");
+                assert_eq!(c.false_failures, 0, "{label}: {c:?}");
+            }
+            assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{label}: {:?}", caught[0]);
+            let at = caught.iter().take_while(|c| c.caught == c.perturbed).last().unwrap().error;
+            smallest = smallest.max(at);
+        }
+        println!("ChainPoint: every column's relative error caught down to {smallest:e}");
+    }
+}

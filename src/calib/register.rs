@@ -376,5 +376,56 @@ mod tests {
         for c in checks {
             assert!(c.max_rel_error < 1e-6, "{c:?}");
         }
+        let columns = crate::nlls::check_columns(&rp.problem, &crate::nlls::ColumnOptions::default());
+        assert_eq!(columns.len(), 9 * rp.n_res, "every column of every point is checked");
+        for c in columns {
+            assert!(c.passed(), "{c:?}");
+        }
+    }
+
+    /// A 1e-5 relative error in any one Jacobian column of the registration
+    /// residual (base rotation, translation, flange target) is caught by
+    /// the per-column checker, while the unperturbed columns pass: two
+    /// presets (the SCARA's prismatic joint), off the minimum and at it.
+    #[test]
+    fn column_checker_catches_an_error_in_any_register_point_column() {
+        const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
+        let mut smallest = 0.0f64;
+        for robot in [presets::industrial6(), presets::scara()] {
+            let s = simulate(&robot, &SimOptions { seed: 8, readings: true, poses_per_sweep: 6, targets: 3, ..Default::default() });
+            let (ds, robot) = (&s.dataset, &s.robot);
+            let (chain_base, frames) = chain_from_dh(robot.nominal.as_ref().unwrap(), &robot.joints, &Motion::identity());
+            let parts: Vec<(Mat3, Vec3)> =
+                ds.poses.iter().map(|p| flange_parts(&(chain_base.forward(p.q.as_ref().unwrap()) * frames.last().unwrap()))).collect();
+            let q = nalgebra::Vector4::new(0.9, 0.1, -0.3, 0.2).normalize();
+            let off = RegisterValues {
+                rotation: [q[0], q[1], q[2], q[3]],
+                translation: Vec3::new(100.0, -50.0, 20.0),
+                targets: (0..ds.targets.len()).map(|k| Vec3::new(10.0 * k as f64, 5.0, 80.0)).collect(),
+            };
+            // at the minimum: the registration's own solution
+            let reg = register_nominal(robot, ds).unwrap();
+            let qc = reg.tracker_from_base.rotation.quaternion().coords;
+            let at = RegisterValues {
+                rotation: [qc[3], qc[0], qc[1], qc[2]],
+                translation: reg.tracker_from_base.translation.vector,
+                targets: reg.targets_flange.iter().map(|t| t.unwrap()).collect(),
+            };
+            for (what, start) in [("off the minimum", off), ("at the minimum", at)] {
+                let mut rp = RegisterProblem::new(ds, &parts, 1, &[], &start, Loss::Trivial);
+                let (clean, caught) = crate::nlls::inject::injected::<3, RegisterPoint>(&mut rp.problem, &ERRORS);
+                let label = format!("{} {what}", robot.name);
+                println!("{label}: {clean:?}");
+                assert_eq!(clean.failures, 0, "{label}: right columns fail: {clean:?}");
+                for c in &caught {
+                    println!("  {c:?}");
+                    assert_eq!(c.false_failures, 0, "{label}: {c:?}");
+                }
+                assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{label}: {:?}", caught[0]);
+                let at = caught.iter().take_while(|c| c.caught == c.perturbed).last().unwrap().error;
+                smallest = smallest.max(at);
+            }
+        }
+        println!("RegisterPoint: every column's relative error caught down to {smallest:e}");
     }
 }

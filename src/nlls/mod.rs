@@ -44,7 +44,10 @@ mod tests;
 mod values;
 
 pub use argmin_lm::{ArgminLm, LmCheckpoint, LmState};
-pub use check::{check_gradients, GradientCheck};
+/// Test-only: adaptors that inject an error into one Jacobian column (the checker's own tests).
+#[cfg(test)]
+pub(crate) use check::inject;
+pub use check::{check_columns, check_gradients, ColumnCheck, ColumnOptions, GradientCheck};
 pub use checkpoint::{FileCheckpoint, CHECKPOINT_VERSION};
 pub use cost::{CostFunction, Whitening};
 pub use covariance::{covariance, covariance_with, Covariance, CovarianceOptions};

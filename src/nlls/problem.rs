@@ -101,6 +101,24 @@ impl Problem {
         self.group_for(SizedGroup::<M, T>::new).reserve(blocks, params_per);
     }
 
+    /// Replaces every sized cost function of type `T` by `f(cost)` (same
+    /// blocks, losses and whitening): the test-only adaptors of
+    /// `check::inject`, which perturb a Jacobian column. Returns how many.
+    #[cfg(test)]
+    pub(crate) fn wrap_sized<const M: usize, T: SizedCostFunction<M>, U: SizedCostFunction<M>>(
+        &mut self,
+        mut f: impl FnMut(T) -> U,
+    ) -> usize {
+        let mut n = 0;
+        for g in self.groups.iter_mut() {
+            let Some(old) = g.as_any_mut().downcast_mut::<SizedGroup<M, T>>() else { continue };
+            let old = std::mem::replace(old, SizedGroup::new());
+            n += old.len();
+            *g = Box::new(old.map(&mut f));
+        }
+        n
+    }
+
     /// Group and index within it of residual block i.
     fn locate(&self, i: usize) -> (usize, usize) {
         let g = self.start.partition_point(|&s| s <= i) - 1;

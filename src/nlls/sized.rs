@@ -169,6 +169,22 @@ impl<const M: usize, T: SizedCostFunction<M>> SizedGroup<M, T> {
         self.max_cols = self.max_cols.max(cols);
     }
 
+    /// The same blocks with each cost function replaced by `f(cost)` (the
+    /// test-only adaptors of `check::inject`).
+    #[cfg(test)]
+    pub fn map<U: SizedCostFunction<M>>(self, f: impl FnMut(T) -> U) -> SizedGroup<M, U> {
+        SizedGroup {
+            costs: self.costs.into_iter().map(f).collect(),
+            params: self.params,
+            off: self.off,
+            col: self.col,
+            loss: self.loss,
+            whitening: self.whitening,
+            mats: self.mats,
+            max_cols: self.max_cols,
+        }
+    }
+
     #[inline(always)]
     fn whiten(&self, l: usize, v: &mut [f64; M]) {
         match self.whitening[l] {
