@@ -625,7 +625,7 @@ mod tests {
     use crate::calib::refine::inspect;
     use crate::calib::terms_auto::term_fit;
     use crate::calib::TermSet;
-    use crate::nlls::{check_gradients, covariance, CovarianceOptions};
+    use crate::nlls::{check_columns, check_gradients, covariance, ColumnOptions, CovarianceOptions};
     use crate::sim::{presets, simulate, Noise, SimOptions, Simulation};
 
     /// Central differences at h = 1e-6 agree with a right Jacobian to ~1e-8
@@ -734,6 +734,11 @@ mod tests {
                 assert_eq!(r, problem.num_residual_blocks(), "{at}: residual count");
                 for c in check_gradients(&problem, 1e-6) {
                     assert!(c.max_rel_error < JACOBIAN_REL_TOL, "{at}: {c:?} (block of {:?})", owner[c.param.0]);
+                }
+                // and column by column: a family's small columns (an (I − R) b at
+                // a small turn) hide from the block-scale check above
+                for c in check_columns(&problem, &ColumnOptions::default()) {
+                    assert!(c.passed(), "{at}: {c:?}");
                 }
                 // the degrees of freedom the outlier tests use: nlls' own count
                 let (m, p) = (3.0 * r as f64, problem.num_free_parameters());
