@@ -80,6 +80,13 @@ fn every_format_gives_the_native_result() {
 }
 
 fn expect_error(files: &[(&str, &str)], extra: &[&str], want: &str) {
+    expect_error_in("", files, extra, want)
+}
+
+/// [`expect_error`] with every file named `{prefix}{name}`: tests running at
+/// the same time don't write each other's files.
+fn expect_error_in(prefix: &str, files: &[(&str, &str)], extra: &[&str], want: &str) {
+    let tmp = |name: &str| tmp(&format!("{prefix}{name}"));
     for (name, text) in files {
         std::fs::write(tmp(name), text).unwrap();
     }
@@ -302,4 +309,77 @@ fn sa_one_name_and_extra_columns_give_the_native_result() {
     expect_error(&[("g.txt", "// X Y Z\n1 0 0\n0 1 0\n-1 0 0\n"), l], a, "g.txt:2:");
     // names whose count changes (a name with a space in a space-separated export)
     expect_error(&[("h.txt", "// Group Target X Y Z\nG p0 1 0 0\nG p 1 0 1 0\nG p2 -1 0 0\n"), l], a, "h.txt:3:");
+}
+
+/// Every tabular reader names the exact line of a bad row (and of a bad
+/// header) with comment and blank lines before it, in an LF and in a CR LF
+/// file: delimited, SpatialAnalyzer, joint log (`--poses`) and compensate's
+/// targets. The line is counted here from the text (the line holding the
+/// bad value); the `csv` crate's record position named the comment or blank
+/// line before the row, and in a CR LF file the line before it.
+#[test]
+fn every_reader_names_the_exact_line_after_comments_and_in_crlf() {
+    let line_of = |text: &str, needle: &str| 1 + text.lines().position(|l| l.contains(needle)).unwrap();
+    let semi = ["--format", "delimited", "--decimal-comma", "--columns", "pose=P,joint=J,target=T,x=X,y=Y,z=Z"];
+    let sa_ok = "// SA\n# c\n\nC p0 S1 1 0 0\nC p1 S1 0 1 0\n\nC p2 S1 -1 0 0\n";
+    let res = tmp("lines-result.json");
+    let o = common::identify_example(&res, &["--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for crlf in [false, true] {
+        let ends = |t: &str| if crlf { t.replace('\n', "\r\n") } else { t.to_string() };
+        let tag = if crlf { "crlf" } else { "lf" };
+        // delimited: a row, and the header
+        let t = ends("# export\n\nP;J;T;X;Y;Z\np0;1;S1;1,0;0;0\n# note\n\np1;1;S1;0;abc;0\n");
+        let f = format!("dl-{tag}.csv");
+        expect_error_in("lines-", &[(&f, &t)], &semi, &format!("{f}:{}: column 'Y': 'abc' is not a number", line_of(&t, "abc")));
+        expect_error_in(
+            "lines-",
+            &[(&f, &t)],
+            &["--format", "delimited", "--columns", "pose=Point"],
+            &format!("{f}:3: --columns pose=Point"),
+        );
+        // SpatialAnalyzer: a point with a missing coordinate
+        let t = ends("// SA\n# c\n\nC p0 S1 1 0 0\n# c\n\nC p1 S1 0 1\nC p2 S1 -1 0 0\n");
+        let f = format!("sa-{tag}.txt");
+        let log = ("log-ok.csv", "pose,joint\np0,1\np1,1\np2,1\n");
+        expect_error_in("lines-", &[(&f, &t), log], &["--poses", "@log-ok.csv"], &format!("{f}:{}:", line_of(&t, "C p1")));
+        // joint log: a non-number, and a header without 'joint'
+        let t = ends("# controller\n\npose,joint,q1,q2\np0,1,0,0\n\n# c\np1,1,qq,0\np2,1,0,0\n");
+        let f = format!("jl-{tag}.csv");
+        let at = format!("{f}:{}: column 'q1': 'qq' is not a number", line_of(&t, "qq"));
+        expect_error_in("lines-", &[("sa-ok.txt", sa_ok), (&f, &t)], &["--poses", &format!("@{f}")], &at);
+        let t = ends("# controller\n\npose,axis\np0,1\n");
+        expect_error_in(
+            "lines-",
+            &[("sa-ok.txt", sa_ok), (&f, &t)],
+            &["--poses", &format!("@{f}")],
+            &format!("{f}:3: joint log: missing column 'joint'"),
+        );
+        // compensate's targets: a non-number, and a header without 'id'
+        let targets = tmp(&format!("targets-{tag}.csv"));
+        for (t, at, want) in [
+            (
+                ends("# desired\n\nid,target,x,y,z\nA,S1,700,100,900\n# c\n\nB,S2,zz,-50,1000\n"),
+                "zz",
+                "column 'x': 'zz' is not a finite number",
+            ),
+            (ends("# desired\n\nname,target,x,y,z\nA,S1,700,100,900\n"), "name", "missing column 'id'"),
+        ] {
+            let line = line_of(&t, at);
+            std::fs::write(&targets, &t).unwrap();
+            let o = axcal(&[
+                "compensate",
+                "--robot",
+                &fixture("example/robot.toml"),
+                "--result",
+                res.to_str().unwrap(),
+                "--targets",
+                targets.to_str().unwrap(),
+            ]);
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(2), "{err}");
+            let want = format!("{}:{line}: {want}", targets.display());
+            assert!(err.contains(&want), "want '{want}' in: {err}");
+        }
+    }
 }

@@ -50,9 +50,9 @@ fn read_rows(path: &Path, robot: &Robot) -> Result<Vec<Row>> {
     let s = robot.length_unit.to_mm();
     let n = robot.joints.len();
     let mut rdr = csv::ReaderBuilder::new().comment(Some(b'#')).trim(csv::Trim::All).flexible(true).from_reader(text.as_bytes());
-    let hrec =
-        rdr.headers().map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize).or(Some(1)), format!("CSV: {e}")))?.clone();
-    let hline = hrec.position().map_or(1, |p| p.line() as usize);
+    let mut lines = axcal::io::CsvLines::new(&text);
+    let hrec = rdr.headers().map_err(|e| Error::input(path, e.position().map(|p| lines.line(p)).or(Some(1)), format!("CSV: {e}")))?.clone();
+    let hline = hrec.position().map_or(1, |p| lines.line(p));
     let headers: Vec<String> = hrec.iter().map(|h| h.to_ascii_lowercase()).collect();
     for (i, h) in headers.iter().enumerate() {
         if !h.is_empty() && headers[..i].contains(h) {
@@ -71,8 +71,8 @@ fn read_rows(path: &Path, robot: &Robot) -> Result<Vec<Row>> {
     }
     let mut rows = Vec::new();
     for rec in rdr.records() {
-        let rec = rec.map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))?;
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let rec = rec.map_err(|e| Error::input(path, e.position().map(|p| lines.line(p)), format!("CSV: {e}")))?;
+        let line = rec.position().map_or(0, |p| lines.line(p));
         if rec.len() != headers.len() {
             return Err(Error::input(path, Some(line), format!("{} fields, but the header has {}", rec.len(), headers.len())));
         }

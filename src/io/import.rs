@@ -520,16 +520,17 @@ fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, nat
     }
     let mut rdr =
         csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut lines = super::CsvLines::new(text);
     let mut header = csv::StringRecord::new();
     loop {
         match rdr.read_record(&mut header) {
             Ok(false) => return Err(Error::input(path, Some(1), "empty file: expected a header row")),
-            Err(e) => return Err(Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}"))),
+            Err(e) => return Err(Error::input(path, e.position().map(|p| lines.line(p)), format!("CSV: {e}"))),
             Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
             Ok(true) => break,
         }
     }
-    let hline = header.position().map_or(1, |p| p.line() as usize);
+    let hline = header.position().map_or(1, |p| lines.line(p));
     let names: Vec<String> = header.iter().map(|h| h.trim().to_string()).collect();
     let mut fields: Vec<String> = ["pose", "joint", "sweep", "target", "x", "y", "z", "sigma"].iter().map(|s| s.to_string()).collect();
     fields.extend((1..=n).map(|k| format!("q{k}")));
@@ -575,8 +576,8 @@ fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, nat
     }
     let mut out = Vec::new();
     let mut rec = csv::StringRecord::new();
-    while rdr.read_record(&mut rec).map_err(|e| Error::input(path, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))? {
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+    while rdr.read_record(&mut rec).map_err(|e| Error::input(path, e.position().map(|p| lines.line(p)), format!("CSV: {e}")))? {
+        let line = rec.position().map_or(0, |p| lines.line(p));
         if rec.iter().all(|f| f.trim().is_empty()) {
             continue;
         }
@@ -622,16 +623,17 @@ fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &Impo
     let delim = o.delimiter.unwrap_or_else(|| sniff_delimiter(hl));
     let mut rdr =
         csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
+    let mut lines = super::CsvLines::new(&text);
     let mut header = csv::StringRecord::new();
     loop {
         match rdr.read_record(&mut header) {
             Ok(false) => return Err(Error::input(log, Some(1), "empty joint log: expected a header pose,joint[,sweep][,q1..qN]")),
-            Err(e) => return Err(Error::input(log, e.position().map(|p| p.line() as usize), format!("CSV: {e}"))),
+            Err(e) => return Err(Error::input(log, e.position().map(|p| lines.line(p)), format!("CSV: {e}"))),
             Ok(true) if header.iter().all(|f| f.trim().is_empty()) => continue,
             Ok(true) => break,
         }
     }
-    let hline = header.position().map_or(1, |p| p.line() as usize);
+    let hline = header.position().map_or(1, |p| lines.line(p));
     let names: Vec<String> = header.iter().map(|h| h.trim().to_ascii_lowercase()).collect();
     let col = |k: &str| names.iter().position(|h| h == k);
     let (cp, cj) = (
@@ -646,8 +648,8 @@ fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &Impo
     }
     let mut by_pose: HashMap<String, LogRow> = HashMap::new();
     let mut rec = csv::StringRecord::new();
-    while rdr.read_record(&mut rec).map_err(|e| Error::input(log, e.position().map(|p| p.line() as usize), format!("CSV: {e}")))? {
-        let line = rec.position().map_or(0, |p| p.line() as usize);
+    while rdr.read_record(&mut rec).map_err(|e| Error::input(log, e.position().map(|p| lines.line(p)), format!("CSV: {e}")))? {
+        let line = rec.position().map_or(0, |p| lines.line(p));
         if rec.iter().all(|f| f.trim().is_empty()) {
             continue;
         }

@@ -18,6 +18,7 @@ mod urdf;
 mod urdf_nominal;
 
 pub use measurements::{parse_measurements, read_measurements, write_measurements};
+pub use records::CsvLines;
 pub use result::{
     parameter_to_file, read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, InputOut,
     MdhOut, MountingOut, ProvenanceOut, ResidualsOut, ResultFile, SolverStageOut,

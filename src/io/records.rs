@@ -11,6 +11,12 @@
 //! crate's record position is where the previous record ended: the line
 //! of a comment or blank line before a row, or of the LF of a CR LF). The
 //! fields are checked against the `csv` crate's on random texts (tests).
+//!
+//! [`CsvLines`] gives the same exact line to the readers that keep the `csv`
+//! crate (the delimited importer and joint log, which take other delimiters,
+//! and compensate's targets): from the crate's record position it skips what
+//! [`Records`] skips between records, checked against [`Records`]' lines on
+//! random texts.
 
 use std::borrow::Cow;
 
@@ -113,6 +119,57 @@ impl<'a> Records<'a> {
     }
 }
 
+/// The exact first line of each record the `csv` crate reads from `text`
+/// (with axcal's settings: `#` comments, CR/LF/CR LF ends; any delimiter).
+/// The crate's record position is where the previous record ended, i.e.
+/// before the comment and blank lines ahead of the record, and at the LF
+/// of a CR LF: from that byte this skips what [`Records`] skips between
+/// records. Lines are counted incrementally, so the positions must come
+/// in file order (as the records are read).
+pub struct CsvLines<'a> {
+    text: &'a [u8],
+    /// Byte up to which LFs have been counted, and the 1-based line there.
+    at: usize,
+    line: usize,
+}
+
+impl<'a> CsvLines<'a> {
+    pub fn new(text: &'a str) -> CsvLines<'a> {
+        CsvLines { text: text.as_bytes(), at: 0, line: 1 }
+    }
+
+    /// The first line of the record (or error) at the `csv` crate's
+    /// position `pos`.
+    pub fn line(&mut self, pos: &csv::Position) -> usize {
+        let b = self.text;
+        let byte = (pos.byte() as usize).min(b.len());
+        if byte < self.at {
+            // Out of order: count from the start.
+            (self.at, self.line) = (0, 1);
+        }
+        self.line += b[self.at..byte].iter().filter(|&&c| c == b'\n').count();
+        self.at = byte;
+        let (mut i, mut line) = (byte, self.line);
+        loop {
+            match b.get(i) {
+                Some(b'\n') => {
+                    line += 1;
+                    i += 1;
+                }
+                Some(b'\r') => i += 1,
+                Some(b'#') => match find(b, i, |c| c == b'\n') {
+                    Some(j) => {
+                        line += 1;
+                        i = j + 1;
+                    }
+                    None => return line,
+                },
+                _ => return line,
+            }
+        }
+    }
+}
+
 /// First index at or after `from` whose byte matches.
 #[inline]
 fn find(b: &[u8], from: usize, hit: impl Fn(u8) -> bool) -> Option<usize> {
@@ -130,7 +187,7 @@ fn append<'a>(field: &mut Cow<'a, str>, s: &'a str) {
 
 #[cfg(test)]
 mod tests {
-    use super::Records;
+    use super::{CsvLines, Records};
 
     fn split(text: &str) -> Vec<(usize, Vec<String>)> {
         let mut r = Records::new(text);
@@ -191,5 +248,48 @@ mod tests {
         assert_eq!(lines("h\ra\rb"), [1, 1, 1]);
         assert_eq!(lines("h,\"x\ny\"\na\n"), [1, 3]);
         assert_eq!(split("a,\"b\"\"c\"d,\"\"\n")[0].1, ["a", "b\"cd", ""]);
+    }
+
+    /// [`CsvLines`] on the `csv` crate's positions gives [`Records`]' line
+    /// for every record, whatever the delimiter: random texts as above.
+    #[test]
+    fn csv_positions_corrected_to_records_lines() {
+        let alphabet = ["a", "1", ",", ";", "\"", "#", "\n", "\n", "\r", "\r\n", "\r\n", " ", "é"];
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        for k in 0..20_000 {
+            let mut t = String::new();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            for _ in 0..(x % 41) {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                t.push_str(alphabet[(x >> 40) as usize % alphabet.len()]);
+            }
+            let used = |f: &Vec<String>| f.iter().any(|x| !x.trim().is_empty());
+            // For ';': Records (which splits at ',') on the text with ',' and
+            // ';' exchanged has the same records.
+            let delim = if k % 2 == 0 { b',' } else { b';' };
+            let swap = |c| match c {
+                ';' if delim == b';' => ',',
+                ',' if delim == b';' => ';',
+                c => c,
+            };
+            let swapped: String = t.chars().map(swap).collect();
+            let ours: Vec<usize> = split(&swapped).into_iter().filter(|(_, f)| used(f)).map(|(l, _)| l).collect();
+            let mut rdr =
+                csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(t.as_bytes());
+            let mut rec = csv::StringRecord::new();
+            let mut lines = CsvLines::new(&t);
+            let mut theirs = vec![];
+            while rdr.read_record(&mut rec).unwrap() {
+                let line = lines.line(rec.position().unwrap());
+                if rec.iter().any(|x| !x.trim().is_empty()) {
+                    theirs.push(line);
+                }
+            }
+            assert_eq!(ours, theirs, "{t:?} delimiter {}", delim as char);
+        }
     }
 }
