@@ -155,24 +155,10 @@ impl SizedCostFunction<3> for ChainPoint {
 #[cfg(test)]
 mod tests {
     use super::ChainPoint;
-    use crate::calib::refine::{inspect, Estimate, Scope};
-    use crate::calib::terms_auto::term_fit;
-    use crate::calib::TermSet;
-    use crate::nlls::inject::injected;
-    use crate::sim::{presets, simulate, Noise, SimOptions, Simulation};
-    use std::sync::Arc;
-
-    /// As the sweep point's test (`calib::kernel`).
-    const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
-
-    fn truth(s: &Simulation) -> Estimate {
-        Estimate {
-            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
-            targets: s.truth.targets.clone(),
-            thetas: s.truth.thetas.clone(),
-            ..Default::default()
-        }
-    }
+    use crate::calib::params::test_cases::{terms_case, truth};
+    use crate::calib::refine::{inspect, Scope};
+    use crate::nlls::inject::assert_caught;
+    use crate::sim::{presets, simulate, Noise, SimOptions};
 
     /// A 1e-5 relative error in any one Jacobian column of the chain point
     /// (every joint's line or direction, the target, joint-angle term
@@ -197,29 +183,12 @@ mod tests {
             cases.push((name.to_string(), s, est));
         }
         for (robot, terms) in [(presets::industrial6(), "2:scale+harmonic1,5:scale"), (presets::scara(), "3:scale,4:harmonic1")] {
-            let set = TermSet::parse(terms, &robot.joints).unwrap();
-            let opts =
-                SimOptions { seed: 7, readings: true, free_poses: 20, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
-            let s = simulate(&robot, &opts);
-            let fit = Arc::new(term_fit(&s.robot, &s.dataset, &set, &s.truth.thetas).normalised());
-            let coefficients: Vec<f64> = (0..set.coefficient_count()).map(|i| 1e-4 * (1.0 + i as f64)).collect();
-            let thetas = (0..s.dataset.poses.len()).map(|p| fit.theta(p, &coefficients)).collect();
-            let est = Estimate { thetas, terms: Some(fit), coefficients, ..truth(&s) };
-            cases.push((format!("{} terms {terms}", robot.name), s, est));
+            cases.push(terms_case(robot, terms, 7, 20));
         }
         let mut smallest = 0.0f64;
         for (label, s, est) in &cases {
             let (mut p, ..) = inspect(&s.dataset, &s.robot, est, Scope::Chain);
-            let (clean, caught) = injected::<3, ChainPoint>(&mut p, &ERRORS);
-            println!("{label}: {clean:?}");
-            assert_eq!(clean.failures, 0, "{label}: right columns fail: {clean:?}");
-            for c in &caught {
-                println!("  {c:?}");
-                assert_eq!(c.false_failures, 0, "{label}: {c:?}");
-            }
-            assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{label}: {:?}", caught[0]);
-            let at = caught.iter().take_while(|c| c.caught == c.perturbed).last().unwrap().error;
-            smallest = smallest.max(at);
+            smallest = smallest.max(assert_caught::<3, ChainPoint>(label, &mut p));
         }
         println!("ChainPoint: every column's relative error caught down to {smallest:e}");
     }

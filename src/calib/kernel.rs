@@ -144,14 +144,10 @@ impl SizedCostFunction<3> for SweepPoint {
 #[cfg(test)]
 mod tests {
     use super::SweepPoint;
-    use crate::calib::refine::{inspect, Estimate, Scope};
-    use crate::nlls::inject::injected;
+    use crate::calib::params::test_cases::truth;
+    use crate::calib::refine::{inspect, Scope};
+    use crate::nlls::inject::assert_caught;
     use crate::sim::{presets, simulate, Noise, SimOptions};
-
-    /// The relative column errors tried, largest first: the checks must
-    /// catch the first (issue #10) in every column; the rest measure how far
-    /// below it they still do.
-    pub(crate) const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
 
     /// A 1e-5 relative error in any one Jacobian column of the sweep point
     /// (line direction, line point across, i.e. the small (I − R) b columns,
@@ -168,24 +164,10 @@ mod tests {
                 SimOptions { seed: 5, poses_per_sweep: 5, targets: 2, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
             let s = simulate(&robot, &opts);
             let (ds, robot) = (&s.dataset, &s.robot);
-            let est = Estimate {
-                lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
-                targets: s.truth.targets.clone(),
-                thetas: s.truth.thetas.clone(),
-                ..Default::default()
-            };
+            let est = truth(&s);
             for scope in std::iter::once(Scope::Chain).chain((0..ds.sweeps.len()).map(Scope::Sweep)) {
                 let (mut p, ..) = inspect(ds, robot, &est, scope);
-                let (clean, caught) = injected::<3, SweepPoint>(&mut p, &ERRORS);
-                println!("{name} {scope:?}: {clean:?}");
-                assert_eq!(clean.failures, 0, "{name} {scope:?}: right columns fail: {clean:?}");
-                for c in &caught {
-                    println!("  {c:?}");
-                    assert_eq!(c.false_failures, 0, "{name} {scope:?}: {c:?}");
-                }
-                assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{name} {scope:?}: {:?}", caught[0]);
-                let at = caught.iter().take_while(|c| c.caught == c.perturbed).last().unwrap().error;
-                smallest = smallest.max(at);
+                smallest = smallest.max(assert_caught::<3, SweepPoint>(&format!("{name} {scope:?}"), &mut p));
             }
         }
         println!("SweepPoint: every column's relative error caught down to {smallest:e}");

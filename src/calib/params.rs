@@ -619,12 +619,45 @@ impl fmt::Display for Block {
     }
 }
 
+/// Estimates at the simulated truth, shared by the cost functions' tests.
+#[cfg(test)]
+pub(crate) mod test_cases {
+    use super::Estimate;
+    use crate::calib::terms_auto::term_fit;
+    use crate::calib::{Robot, TermSet};
+    use crate::sim::{simulate, Noise, SimOptions, Simulation};
+    use std::sync::Arc;
+
+    /// The simulated truth as an estimate (no terms).
+    pub fn truth(s: &Simulation) -> Estimate {
+        Estimate {
+            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
+            targets: s.truth.targets.clone(),
+            thetas: s.truth.thetas.clone(),
+            ..Default::default()
+        }
+    }
+
+    /// `free_poses` free poses with readings of `robot` (σ 0.02 mm) and an
+    /// estimate at the truth with the term set `terms` fitted (normalised),
+    /// its coefficients at small distinct values: labelled "NAME terms TERMS".
+    pub fn terms_case(robot: Robot, terms: &str, seed: u64, free_poses: usize) -> (String, Simulation, Estimate) {
+        let set = TermSet::parse(terms, &robot.joints).unwrap();
+        let opts = SimOptions { seed, readings: true, free_poses, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
+        let s = simulate(&robot, &opts);
+        let fit = Arc::new(term_fit(&s.robot, &s.dataset, &set, &s.truth.thetas).normalised());
+        let coefficients: Vec<f64> = (0..set.coefficient_count()).map(|i| 1e-4 * (1.0 + i as f64)).collect();
+        let thetas = (0..s.dataset.poses.len()).map(|p| fit.theta(p, &coefficients)).collect();
+        let est = Estimate { thetas, terms: Some(fit), coefficients, ..truth(&s) };
+        (format!("{} terms {terms}", robot.name), s, est)
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::test_cases::{terms_case, truth};
     use super::*;
     use crate::calib::refine::inspect;
-    use crate::calib::terms_auto::term_fit;
-    use crate::calib::TermSet;
     use crate::nlls::{check_columns, check_gradients, covariance, ColumnOptions, CovarianceOptions};
     use crate::sim::{presets, simulate, Noise, SimOptions, Simulation};
 
@@ -633,15 +666,6 @@ mod tests {
     const JACOBIAN_REL_TOL: f64 = 1e-6;
     /// `AxisLine::new` renormalises a direction: a round trip may move it by an ulp or two.
     const ROUND_TRIP_ULPS: f64 = 4.0;
-
-    fn truth(s: &Simulation) -> Estimate {
-        Estimate {
-            lines: s.truth.chain.joints.iter().map(|j| j.line).collect(),
-            targets: s.truth.targets.clone(),
-            thetas: s.truth.thetas.clone(),
-            ..Default::default()
-        }
-    }
 
     /// The cases the table must describe: each preset (the SCARA has a
     /// prismatic joint) with and without readings, free poses, joint-angle
@@ -663,15 +687,7 @@ mod tests {
             }
         }
         for (robot, terms) in [(presets::industrial6(), "2:scale+harmonic1,5:scale"), (presets::scara(), "3:scale,4:harmonic1")] {
-            let set = TermSet::parse(terms, &robot.joints).unwrap();
-            let opts =
-                SimOptions { seed: 4, readings: true, free_poses: 40, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
-            let s = simulate(&robot, &opts);
-            let fit = Arc::new(term_fit(&s.robot, &s.dataset, &set, &s.truth.thetas).normalised());
-            let coefficients: Vec<f64> = (0..set.coefficient_count()).map(|i| 1e-4 * (1.0 + i as f64)).collect();
-            let thetas = (0..s.dataset.poses.len()).map(|p| fit.theta(p, &coefficients)).collect();
-            let est = Estimate { thetas, terms: Some(fit), coefficients, ..truth(&s) };
-            out.push((format!("{} terms {terms}", robot.name), s, est));
+            out.push(terms_case(robot, terms, 4, 40));
         }
         out
     }

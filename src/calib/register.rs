@@ -389,7 +389,6 @@ mod tests {
     /// presets (the SCARA's prismatic joint), off the minimum and at it.
     #[test]
     fn column_checker_catches_an_error_in_any_register_point_column() {
-        const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
         let mut smallest = 0.0f64;
         for robot in [presets::industrial6(), presets::scara()] {
             let s = simulate(&robot, &SimOptions { seed: 8, readings: true, poses_per_sweep: 6, targets: 3, ..Default::default() });
@@ -413,17 +412,8 @@ mod tests {
             };
             for (what, start) in [("off the minimum", off), ("at the minimum", at)] {
                 let mut rp = RegisterProblem::new(ds, &parts, 1, &[], &start, Loss::Trivial);
-                let (clean, caught) = crate::nlls::inject::injected::<3, RegisterPoint>(&mut rp.problem, &ERRORS);
                 let label = format!("{} {what}", robot.name);
-                println!("{label}: {clean:?}");
-                assert_eq!(clean.failures, 0, "{label}: right columns fail: {clean:?}");
-                for c in &caught {
-                    println!("  {c:?}");
-                    assert_eq!(c.false_failures, 0, "{label}: {c:?}");
-                }
-                assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{label}: {:?}", caught[0]);
-                let at = caught.iter().take_while(|c| c.caught == c.perturbed).last().unwrap().error;
-                smallest = smallest.max(at);
+                smallest = smallest.max(crate::nlls::inject::assert_caught::<3, RegisterPoint>(&label, &mut rp.problem));
             }
         }
         println!("RegisterPoint: every column's relative error caught down to {smallest:e}");

@@ -403,4 +403,25 @@ pub(crate) mod inject {
         }
         (cl, out)
     }
+
+    /// The relative column errors the injection tests try, largest first:
+    /// the checks must catch the first (issue #10) in every column; the rest
+    /// measure how far below it they still do.
+    pub const ERRORS: [f64; 7] = [1e-5, 3e-6, 1e-6, 5e-7, 3e-7, 2e-7, 1.5e-7];
+
+    /// [`injected`] at [`ERRORS`] with the tests' assertions: no right column
+    /// fails (unperturbed, or beside a perturbed one) and every perturbed
+    /// column is caught at the first error. Returns the smallest error at
+    /// which every perturbed column is still caught.
+    pub fn assert_caught<const M: usize, T: SizedCostFunction<M>>(label: &str, p: &mut Problem) -> f64 {
+        let (clean, caught) = injected::<M, T>(p, &ERRORS);
+        println!("{label}: {clean:?}");
+        assert_eq!(clean.failures, 0, "{label}: right columns fail: {clean:?}");
+        for c in &caught {
+            println!("  {c:?}");
+            assert_eq!(c.false_failures, 0, "{label}: {c:?}");
+        }
+        assert!(caught[0].perturbed > 0 && caught[0].caught == caught[0].perturbed, "{label}: {:?}", caught[0]);
+        caught.iter().take_while(|c| c.caught == c.perturbed).last().expect("the first is caught").error
+    }
 }
