@@ -209,6 +209,21 @@ mod tests {
         out
     }
 
+    /// `n` random texts of up to 40 pieces of `alphabet` (xorshift64 from `seed`).
+    fn random_texts<'a>(seed: u64, alphabet: &'a [&'a str], n: usize) -> impl Iterator<Item = String> + 'a {
+        let mut x = seed;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        (0..n).map(move |_| {
+            let len = next() % 41;
+            (0..len).map(|_| alphabet[(next() >> 40) as usize % alphabet.len()]).collect()
+        })
+    }
+
     /// The `csv` crate's records, field for field, on random texts over the
     /// bytes that matter (separators, quotes, comment signs, every line end,
     /// spaces, letters, a two-byte character): 20,000 texts up to 40 bytes;
@@ -216,18 +231,7 @@ mod tests {
     #[test]
     fn fields_are_the_csv_crates() {
         let alphabet = ["a", "1", ",", ",", "\"", "\"", "#", "\n", "\r", "\r\n", " ", "é"];
-        let mut x: u64 = 0x2545_F491_4F6C_DD1D;
-        for _ in 0..20_000 {
-            let mut t = String::new();
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            for _ in 0..(x % 41) {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                t.push_str(alphabet[(x >> 40) as usize % alphabet.len()]);
-            }
+        for t in random_texts(0x2545_F491_4F6C_DD1D, &alphabet, 20_000) {
             // Records of blank fields only are skipped by the reader (csv
             // also makes one of a comment at the very end): compared without.
             let used = |f: &Vec<String>| f.iter().any(|x| !x.trim().is_empty());
@@ -255,18 +259,7 @@ mod tests {
     #[test]
     fn csv_positions_corrected_to_records_lines() {
         let alphabet = ["a", "1", ",", ";", "\"", "#", "\n", "\n", "\r", "\r\n", "\r\n", " ", "é"];
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        for k in 0..20_000 {
-            let mut t = String::new();
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            for _ in 0..(x % 41) {
-                x ^= x << 13;
-                x ^= x >> 7;
-                x ^= x << 17;
-                t.push_str(alphabet[(x >> 40) as usize % alphabet.len()]);
-            }
+        for (k, t) in random_texts(0x9E37_79B9_7F4A_7C15, &alphabet, 20_000).enumerate() {
             let used = |f: &Vec<String>| f.iter().any(|x| !x.trim().is_empty());
             // For ';': Records (which splits at ',') on the text with ',' and
             // ';' exchanged has the same records.
