@@ -38,23 +38,9 @@ impl<'a> Records<'a> {
     pub fn next_into(&mut self, fields: &mut Vec<Cow<'a, str>>) -> Option<usize> {
         let b = self.text.as_bytes();
         let n = b.len();
-        // Between records: line ends, and comment lines (to the next LF).
-        loop {
-            match b.get(self.pos)? {
-                b'\n' => {
-                    self.line += 1;
-                    self.pos += 1;
-                }
-                b'\r' => self.pos += 1,
-                b'#' => match find(b, self.pos, |c| c == b'\n') {
-                    Some(i) => {
-                        self.line += 1;
-                        self.pos = i + 1;
-                    }
-                    None => self.pos = n,
-                },
-                _ => break,
-            }
+        (self.pos, self.line) = skip_between(b, self.pos, self.line);
+        if self.pos >= n {
+            return None;
         }
         let first_line = self.line;
         fields.clear();
@@ -149,23 +135,30 @@ impl<'a> CsvLines<'a> {
         }
         self.line += b[self.at..byte].iter().filter(|&&c| c == b'\n').count();
         self.at = byte;
-        let (mut i, mut line) = (byte, self.line);
-        loop {
-            match b.get(i) {
-                Some(b'\n') => {
-                    line += 1;
-                    i += 1;
-                }
-                Some(b'\r') => i += 1,
-                Some(b'#') => match find(b, i, |c| c == b'\n') {
-                    Some(j) => {
-                        line += 1;
-                        i = j + 1;
-                    }
-                    None => return line,
-                },
-                _ => return line,
+        skip_between(b, byte, self.line).1
+    }
+}
+
+/// What lies between records from byte `i` on line `line`: line ends and
+/// comment lines (to the next LF). Returns the first byte of the next
+/// record (`b.len()` at the end) and its line.
+#[inline]
+fn skip_between(b: &[u8], mut i: usize, mut line: usize) -> (usize, usize) {
+    loop {
+        match b.get(i) {
+            Some(b'\n') => {
+                line += 1;
+                i += 1;
             }
+            Some(b'\r') => i += 1,
+            Some(b'#') => match find(b, i, |c| c == b'\n') {
+                Some(j) => {
+                    line += 1;
+                    i = j + 1;
+                }
+                None => return (b.len(), line),
+            },
+            _ => return (i.min(b.len()), line),
         }
     }
 }
