@@ -673,8 +673,25 @@ fn report_of_a_denormal_singular_value_finishes() {
     sv[last] = serde_json::json!(5e-324);
     std::fs::write(&res, serde_json::to_string_pretty(&v).unwrap()).unwrap();
     let out = d.join("rep");
-    let (c, _, e) = run(&["report", "--result", res.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert_eq!(c, 0, "{e}");
+    // A regression is a hang: the run is given 30 s (it takes milliseconds), then killed and failed.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_axcal"))
+        .args(["report", "--result", res.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if t0.elapsed() > std::time::Duration::from_secs(30) {
+            let _ = child.kill();
+            panic!("report still running after 30 s (the log axis' decade loop?)");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    assert!(status.success(), "report exit {status}");
     let svg = std::fs::read_to_string(out.join("singular_values.svg")).unwrap();
     assert!(!svg.contains("NaN") && !svg.contains("inf"), "finite plot");
 }
