@@ -1,5 +1,14 @@
 //! The `axcal` command line: thin glue over the library (src/cli/).
 
+/// Text on standard error. These shadow std's `eprintln!`, which panics
+/// (exit 101) when standard error refuses a write (`2>/dev/full`, or
+/// `2>&1 | head -c 120` once the reader has gone): see [`cli::err`].
+macro_rules! eprintln {
+    ($($arg:tt)*) => {
+        $crate::cli::err(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
 mod cli;
 
 use clap::Parser;
@@ -10,7 +19,7 @@ fn main() -> ExitCode {
         Ok(a) => a,
         Err(e) => {
             if !e.use_stderr() {
-                let _ = e.print(); // --help, --version
+                let _ = e.print(); // --help, --version (a write error is ignored)
                 return ExitCode::SUCCESS;
             }
             // One line (clap adds a usage block): the first line, and where to look.

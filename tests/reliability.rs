@@ -494,6 +494,72 @@ fn closed_stdout_is_a_quiet_exit_0() {
     }
 }
 
+/// #25 item 8: a failed write to standard error was a panic (exit 101,
+/// "failed printing to stderr") with `2>/dev/full` always and with
+/// `2>&1 | head -c 120` when head had gone. Now the text is dropped and the
+/// run exits with the status it would have had (README: 0 done, 2 bad
+/// input), its files written: a warning of a finished run, a located input
+/// error, a usage error, each to a full device and to a closed pipe.
+#[test]
+fn failed_stderr_write_is_quiet_with_the_runs_own_status() {
+    use std::process::{Command, Stdio};
+    let d = tmp("stderr");
+    let res = d.join("r.json");
+    let (r, m) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let bad = d.join("bad.csv");
+    let text = std::fs::read_to_string(&m).unwrap();
+    std::fs::write(&bad, text.replacen(",0", ",zz", 1)).unwrap();
+    let res_s = res.to_str().unwrap();
+    let cases: [(&[&str], i32); 3] = [
+        // --method circle on readings always warns (uncertainties per sweep)
+        (&["identify", "--robot", &r, "--measurements", &m, "--out", res_s, "--method", "circle", "--quiet"], 0),
+        (&["identify", "--robot", &r, "--measurements", bad.to_str().unwrap(), "--out", res_s, "--quiet"], 2),
+        (&["identify", "--no-such-option"], 2),
+    ];
+    // the case's stderr text when it can be written (so each case does write there)
+    for (args, code) in cases {
+        let o = axcal(args);
+        assert_eq!(o.status.code(), Some(code), "{args:?}");
+        assert!(!o.stderr.is_empty(), "{args:?} writes to stderr");
+    }
+    let full = Path::new("/dev/full");
+    for (args, code) in cases {
+        let _ = std::fs::remove_file(&res);
+        if full.exists() {
+            let f = std::fs::OpenOptions::new().write(true).open(full).unwrap();
+            let o = Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).stdout(Stdio::null()).stderr(f).output().unwrap();
+            assert_eq!(o.status.code(), Some(code), "2>/dev/full {args:?}");
+            if code == 0 {
+                assert!(res.exists(), "the result is written");
+            }
+        } else {
+            println!("skipped 2>/dev/full: /dev/full is absent on this system");
+        }
+        // a reader that has gone before the first write: every write is EPIPE
+        let mut c = Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
+        drop(c.stderr.take());
+        let mut out = Vec::new();
+        std::io::Read::read_to_end(&mut c.stdout.take().unwrap(), &mut out).unwrap();
+        assert_eq!(c.wait().unwrap().code(), Some(code), "closed stderr {args:?}");
+    }
+    // `2>&1 | head -c 120` through a shell, as reported
+    {
+        let cmd = format!(
+            "set -o pipefail 2>/dev/null; '{}' identify --robot '{r}' --measurements '{}' --out '{res_s}' --method circle 2>&1 | head -c 120 >/dev/null; echo \"${{PIPESTATUS[0]:-}}\"",
+            env!("CARGO_BIN_EXE_axcal"),
+            m
+        );
+        for _ in 0..5 {
+            let Ok(o) = Command::new("bash").arg("-c").arg(&cmd).output() else {
+                println!("skipped `2>&1 | head -c 120`: no bash to run the pipeline");
+                break;
+            };
+            let st = String::from_utf8_lossy(&o.stdout);
+            assert_eq!(st.trim(), "0", "2>&1 | head -c 120: exit {st}");
+        }
+    }
+}
+
 /// #2 (0.01° sweeps): a sweep too short for its noise gave an axis off by
 /// 1.4 rad with σ 46 µrad (circle), 698 µrad (chain); now refused at the
 /// sweep's line for every method, with and without readings. The chords of

@@ -110,6 +110,17 @@ pub fn out(args: std::fmt::Arguments) {
     }
 }
 
+/// Writes text to standard error; a write that fails (a full disk, a pipe
+/// whose reader has gone) drops the text quietly. Standard error is where
+/// axcal would report that failure, so there is nowhere to say it: the run
+/// goes on and exits with the status it would have had (0 done, 2 bad
+/// input, 1 anything else), as when standard output closes early.
+pub fn err(args: std::fmt::Arguments) {
+    use std::io::Write;
+    let mut e = std::io::stderr().lock();
+    let _ = e.write_fmt(args).and_then(|_| e.flush());
+}
+
 /// The error that stopped standard output, unless it was a closed pipe.
 pub fn stdout_error() -> Option<std::io::Error> {
     STDOUT_ERROR.lock().unwrap_or_else(|p| p.into_inner()).take()
