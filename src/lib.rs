@@ -1,7 +1,7 @@
 //! axcal: geometric calibration of serial robots from laser-tracker data.
 //!
 //! Layers, lowest first (each imports only from those above it in this list):
-//! [`geom`] → [`linalg`] → [`nlls`] → [`fit`] → [`kin`] → [`calib`] → [`sim`] → [`io`].
+//! [`geom`] → [`linalg`] → [`nlls`] → [`fit`] → [`kin`] → [`calib`] → [`sim`] → [`iso9283`] → [`io`].
 //! The `axcal` binary (`src/main.rs`, `src/cli/`) is glue over these.
 
 // Index loops over joints and parameters mirror the equations; iterator
@@ -13,6 +13,7 @@ pub mod error;
 pub mod fit;
 pub mod geom;
 pub mod io;
+pub mod iso9283;
 pub mod kin;
 pub mod limits;
 pub mod linalg;
