@@ -127,11 +127,31 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
     let cinv: Vec<DMatrix<f64>> = (0..layout.elim.len()).map(|e| cinv_matrix(&red, n, layout, e)).collect();
     let s = red.s;
     let m: usize = p.scalar_residual_count();
-    let nparams = layout.n_total();
+    let nparams = layout.n_free();
     let sigma2 = opts.sigma2.unwrap_or(if m > nparams { 2.0 * cost / (m - nparams) as f64 } else { 1.0 });
-    let (vals, vecs) = linalg::sym_eigen(&s);
+    // Held coordinates (Normal::hold) are not parameters: the decomposition
+    // is of the free coordinates' S, their rows of the covariance zero.
+    let free = layout.free_globals();
+    let s_free = if layout.held.is_empty() { s } else { DMatrix::from_fn(free.len(), free.len(), |a, b| s[(free[a], free[b])]) };
+    let (vals, vecs) = linalg::sym_eigen(&s_free);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, ng) } else { Vec::new() };
+    let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, &free) } else { Vec::new() };
+    let (pinv, null_space) = if layout.held.is_empty() {
+        (pinv, null_space)
+    } else {
+        let mut full = DMatrix::zeros(ng, ng);
+        for (a, &fa) in free.iter().enumerate() {
+            for (b, &fb) in free.iter().enumerate() {
+                full[(fa, fb)] = pinv[(a, b)];
+            }
+        }
+        let scatter = |v: DVector<f64>| {
+            let mut w = DVector::zeros(ng);
+            free.iter().enumerate().for_each(|(a, &fa)| w[fa] = v[a]);
+            w
+        };
+        (full, null_space.into_iter().map(scatter).collect())
+    };
     Ok(Covariance {
         blocks: global_blocks(layout),
         matrix: pinv * sigma2,
@@ -147,16 +167,19 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
 /// `S = J_redᵀ J_red`: √eig(S), accurate to about ε·κ² relative for the
 /// smallest; where κ > [`tol::PROFILED_KAPPA`] that is not good enough and
 /// J_red is decomposed itself.
-fn singular_values_of_j(vals: &DVector<f64>, p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+fn singular_values_of_j(vals: &DVector<f64>, p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], free: &[usize]) -> Vec<f64> {
     let sv: Vec<f64> = vals.iter().rev().map(|v| v.max(0.0).sqrt()).collect();
     let (max, min) = (sv.first().copied().unwrap_or(0.0), sv.last().copied().unwrap_or(0.0));
     if min > 0.0 && max / min <= tol::PROFILED_KAPPA {
         return sv;
     }
-    profiled_singular_values(p, layout, x, cinv, ng)
+    profiled_singular_values(p, layout, x, cinv, free)
 }
 
-fn profiled_singular_values(p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], ng: usize) -> Vec<f64> {
+/// The profiled Jacobian's singular values over the free global
+/// coordinates `free` (held ones are no columns of it).
+fn profiled_singular_values(p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f64>], free: &[usize]) -> Vec<f64> {
+    let ng = layout.n_global;
     if ng == 0 {
         return Vec::new();
     }
@@ -196,6 +219,9 @@ fn profiled_singular_values(p: &Problem, layout: &Layout, x: &Values, cinv: &[DM
             let mut block = jg.rows_mut(*r0, je.nrows());
             block -= upd;
         }
+    }
+    if free.len() < ng {
+        jg = jg.select_columns(free);
     }
     linalg::singular_values(&jg)
 }

@@ -27,6 +27,8 @@ pub(crate) struct Layout {
     pub n_global: usize,
     pub elim: Vec<ElimBlock>,
     pub n_elim: usize,
+    /// Global coordinates held at their value ([`super::Problem::set_held`]), ascending.
+    pub held: Vec<usize>,
     /// Per residual block, per parameter: row of that (global) block inside
     /// B_e, flat (residual i's at `res_brow_off[i]..res_brow_off[i + 1]`).
     res_brow: Vec<usize>,
@@ -51,8 +53,17 @@ impl Layout {
         let mut slots = Vec::with_capacity(params.len());
         let (mut n_global, mut elim) = (0, Vec::new());
         let mut n_elim = 0;
-        for b in params {
+        let mut held = Vec::new();
+        for (bi, b) in params.iter().enumerate() {
             let t = b.manifold.tangent_size();
+            if !b.constant && !b.held.is_empty() {
+                if b.eliminate && schur {
+                    return Err(Error::Options(format!(
+                        "parameter block {bi} is eliminated and has held coordinates: hold an eliminated block whole (set_constant)"
+                    )));
+                }
+                held.extend(b.held.iter().map(|k| n_global + k));
+            }
             slots.push(if b.constant {
                 Slot::Const
             } else if b.eliminate && schur {
@@ -129,7 +140,7 @@ impl Layout {
         }
         // blocks touched by no residual: stored last, owned by no chunk
         e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
-        Ok(Layout { schur, slots, n_global, elim, n_elim, res_brow, res_brow_off, chunks, e_order, chunk_e })
+        Ok(Layout { schur, slots, n_global, elim, n_elim, held, res_brow, res_brow_off, chunks, e_order, chunk_e })
     }
 
     /// Per parameter of residual block `i`: the row of that (global) block
@@ -144,6 +155,26 @@ impl Layout {
 
     pub fn n_total(&self) -> usize {
         self.n_global + self.n_elim
+    }
+
+    /// Free coordinates: [`Layout::n_total`] less the held ones.
+    pub fn n_free(&self) -> usize {
+        self.n_total() - self.held.len()
+    }
+
+    /// The global coordinates not held, ascending.
+    pub fn free_globals(&self) -> Vec<usize> {
+        let mut h = self.held.iter().peekable();
+        (0..self.n_global)
+            .filter(|i| {
+                if h.peek() == Some(&i) {
+                    h.next();
+                    false
+                } else {
+                    true
+                }
+            })
+            .collect()
     }
 }
 

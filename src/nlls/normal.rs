@@ -60,6 +60,33 @@ impl Normal {
         Normal { a: vec![0.0; ng * ng], g: vec![0.0; ng], c: vec![0.0; nc], ge: vec![0.0; nge], b: vec![0.0; nb], c_off, ge_off, b_off }
     }
 
+    /// Decouples the held coordinates (`layout.held`): their rows and
+    /// columns of A and B_e zero, their diagonal 1 and gradient 0, so that
+    /// every step leaves them where they are (a subset manifold's tangent
+    /// space) and the covariance of the rest is that of the reduced problem.
+    pub(crate) fn hold(&mut self, layout: &Layout) {
+        if layout.held.is_empty() {
+            return;
+        }
+        let ng = layout.n_global;
+        for &i in &layout.held {
+            for k in 0..ng {
+                self.a[i * ng + k] = 0.0;
+                self.a[k * ng + i] = 0.0;
+            }
+            self.a[i * ng + i] = 1.0;
+            self.g[i] = 0.0;
+        }
+        for (e, blk) in layout.elim.iter().enumerate() {
+            for (li, gi) in blk.rows.iter().enumerate() {
+                if layout.held.binary_search(gi).is_ok() {
+                    let o = self.b_off[e] + li * blk.t;
+                    self.b[o..o + blk.t].iter_mut().for_each(|v| *v = 0.0);
+                }
+            }
+        }
+    }
+
     pub fn c_matrix(&self, layout: &Layout, e: usize) -> DMatrix<f64> {
         let t = layout.elim[e].t;
         DMatrix::from_row_slice(t, t, &self.c[self.c_off[e]..self.c_off[e] + t * t])

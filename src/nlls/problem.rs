@@ -36,7 +36,7 @@ impl Problem {
     /// Adds a parameter block with its initial value.
     pub fn add_parameter_block(&mut self, values: &[f64], manifold: Manifold) -> ParamId {
         assert_eq!(values.len(), manifold.ambient_size(), "parameter block size does not match its manifold");
-        self.params.push(ParamBlock { manifold, constant: false, eliminate: false });
+        self.params.push(ParamBlock { manifold, constant: false, eliminate: false, held: Vec::new() });
         self.values.push(values);
         ParamId(self.params.len() - 1)
     }
@@ -44,6 +44,26 @@ impl Problem {
     /// Holds a block constant (or frees it).
     pub fn set_constant(&mut self, id: ParamId, constant: bool) {
         self.params[id.0].constant = constant;
+    }
+
+    /// Holds tangent coordinates `held` of a block at their current value
+    /// (the block then moves on the subset of its tangent space the other
+    /// coordinates span: Ceres' `SubsetManifold`). Every coordinate held
+    /// keeps the block in the covariance with zero rows (unlike
+    /// [`Problem::set_constant`], which takes it out). Only for blocks that
+    /// are not eliminated (checked when solving).
+    pub fn set_held(&mut self, id: ParamId, held: &[usize]) {
+        let t = self.params[id.0].manifold.tangent_size();
+        let mut h = held.to_vec();
+        h.sort_unstable();
+        h.dedup();
+        assert!(h.iter().all(|&k| k < t), "a held coordinate beyond the block's tangent size");
+        self.params[id.0].held = h;
+    }
+
+    /// The held tangent coordinates of a block ([`Problem::set_held`]).
+    pub fn held(&self, id: ParamId) -> &[usize] {
+        &self.params[id.0].held
     }
 
     /// Marks a block for Schur elimination. Every residual block may touch at
@@ -178,9 +198,11 @@ impl Problem {
     /// Cost and normal equations at `x`, A and every C symmetric (None when
     /// a residual cannot be evaluated).
     pub(crate) fn normal(&self, layout: &Layout, x: &Values) -> Option<(f64, Normal)> {
-        Normal::assemble(layout, |idx, sink| {
+        let (cost, mut n) = Normal::assemble(layout, |idx, sink| {
             self.by_group(idx, |g, part, base| g.accumulate(&self.params, x, part, base, sink)).map(|c| c.into_iter().sum())
-        })
+        })?;
+        n.hold(layout);
+        Some((cost, n))
     }
 
     /// Cost at `x` without Jacobians: the same sum, in the same order, as
@@ -257,7 +279,7 @@ impl Problem {
 
     /// Degrees of freedom of the blocks that are not held constant.
     pub fn num_free_parameters(&self) -> usize {
-        self.params.iter().filter(|b| !b.constant).map(|b| b.manifold.tangent_size()).sum()
+        self.params.iter().filter(|b| !b.constant).map(|b| b.manifold.tangent_size() - b.held.len()).sum()
     }
 
     pub fn num_residual_blocks(&self) -> usize {

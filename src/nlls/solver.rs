@@ -203,7 +203,7 @@ impl LmRun {
             linear_solver_used: opts.linear_solver,
             rank_deficient_solves: 0,
             num_residuals: problem.scalar_residual_count(),
-            num_parameters: layout.n_total(),
+            num_parameters: layout.n_free(),
             num_eliminated_parameters: layout.n_elim,
             total_time: Duration::ZERO,
         };
@@ -230,7 +230,7 @@ impl LmRun {
         summary.final_cost = cost;
         let gmax = gradient_max(&normal);
         let mut run = LmRun { layout, x, x_new, cost, normal, damper, gmax, summary, start, normal_stale: false, done: false };
-        if run.layout.n_total() == 0 {
+        if run.layout.n_free() == 0 {
             run.stop(Termination::NoParameters);
             return Ok(run);
         }
@@ -353,12 +353,16 @@ impl LmRun {
             return;
         }
         let damping = Damping::Lm { mu: self.damper.mu, min_diagonal: opts.min_diagonal, max_diagonal: opts.max_diagonal };
-        let Some(step) = solve_step(&self.normal, &self.layout, damping) else {
+        let Some(mut step) = solve_step(&self.normal, &self.layout, damping) else {
             if !self.damper.step_rejected() {
                 self.stop(Termination::NumericalFailure("the linear system could not be solved".into()));
             }
             return;
         };
+        // held coordinates do not move: -0.0, so that x + δ is x bit for bit (also x = -0.0)
+        for &i in &self.layout.held {
+            step.dg[i] = -0.0;
+        }
         self.summary.rank_deficient_solves += step.deficient as usize;
         let step_norm = (step.dg.norm_squared() + step.de.iter().map(|d| d * d).sum::<f64>()).sqrt();
         if step_norm <= opts.parameter_tolerance * (self.free_norm() + opts.parameter_tolerance) {

@@ -235,3 +235,69 @@ fn triggs_corrected_normal_matrix_for_every_loss() {
         }
     }
 }
+
+/// Held coordinates (`Problem::set_held`, a subset manifold): on the
+/// linear problem above, with some coordinates of two global blocks held
+/// and a third block held whole, the held values stay bit for bit, and the
+/// free values and the covariance of the global coordinates equal the dense
+/// least-squares fit of the reduced problem (held columns removed, their
+/// contribution moved into the right-hand side) to 1e-10: x = x₀ −
+/// (J_FᵀJ_F)⁻¹J_Fᵀr₀, Cov = σ̂² [(J_FᵀJ_F)⁻¹]_GG with σ̂² = ‖r‖²/(m − n_F),
+/// the held rows and columns zero. Both residual paths, Schur and not.
+#[test]
+fn held_coordinates_equal_the_reduced_dense_fit() {
+    let held: [(usize, &[usize]); 3] = [(0, &[1]), (3, &[0, 2, 5]), (2, &[0, 1, 2, 3, 4])];
+    for sized in [false, true] {
+        for schur in [true, false] {
+            for seed in 0..3 {
+                let (mut p, res, sizes) = random_problem(seed, sized, Loss::Trivial);
+                for (b, h) in held {
+                    p.set_held(ParamId(b), h);
+                }
+                let before: Vec<Vec<f64>> = (0..sizes.len()).map(|k| p.values(ParamId(k)).to_vec()).collect();
+                let (j, r0) = dense_j(&p, &res, &sizes);
+                let off: Vec<usize> = sizes.iter().scan(0, |s, t| Some(std::mem::replace(s, *s + t))).collect();
+                let is_held = |col: usize| held.iter().any(|(b, h)| h.iter().any(|&k| off[*b] + k == col));
+                let free: Vec<usize> = (0..j.ncols()).filter(|&c| !is_held(c)).collect();
+                let jf = j.select_columns(&free);
+                let h_inv = (jf.transpose() * &jf).try_inverse().expect("the reduced problem has full rank");
+                let delta = -&h_inv * jf.transpose() * &r0;
+                let r = &r0 + &jf * &delta;
+                let sigma2 = r.norm_squared() / (j.nrows() - free.len()) as f64;
+                let opts = Options {
+                    function_tolerance: 1e-15,
+                    linear_solver: if schur { LinearSolver::Schur } else { LinearSolver::Dense },
+                    ..Options::default()
+                };
+                let summary = solve(&mut p, &opts).unwrap();
+                assert!(summary.converged(), "{summary:?}");
+                assert_eq!(summary.num_parameters, free.len());
+                let x_all: Vec<f64> = (0..sizes.len()).flat_map(|k| p.values(ParamId(k)).to_vec()).collect();
+                let x0: Vec<f64> = before.concat();
+                for c in 0..x_all.len() {
+                    if is_held(c) {
+                        assert_eq!(x_all[c].to_bits(), x0[c].to_bits(), "held coordinate {c} moved");
+                    } else {
+                        let want = x0[c] + delta[free.iter().position(|&f| f == c).unwrap()];
+                        assert!((x_all[c] - want).abs() <= 1e-10 * (1.0 + want.abs()), "coordinate {c}: {} vs {want}", x_all[c]);
+                    }
+                }
+                let cov = covariance(&p, &CovarianceOptions::default()).unwrap();
+                assert_eq!(cov.num_parameters, free.len());
+                // the engine's covariance is over the global blocks (0..4: 17 coordinates)
+                assert_eq!(cov.matrix.nrows(), 17);
+                for a in 0..17 {
+                    for b in 0..17 {
+                        let want = match (free.iter().position(|&f| f == a), free.iter().position(|&f| f == b)) {
+                            (Some(fa), Some(fb)) => sigma2 * h_inv[(fa, fb)],
+                            _ => 0.0,
+                        };
+                        let got = cov.matrix[(a, b)];
+                        assert!((got - want).abs() <= 1e-10 * (sigma2 * h_inv.amax()), "cov ({a}, {b}): {got} vs {want}");
+                    }
+                }
+                assert_eq!(cov.singular_values.len(), 17 - 9, "singular values of the free global coordinates only");
+            }
+        }
+    }
+}

@@ -16,6 +16,9 @@ pub(crate) struct ParamBlock {
     pub manifold: Manifold,
     pub constant: bool,
     pub eliminate: bool,
+    /// Tangent coordinates held at their value (Ceres' `SubsetManifold`),
+    /// ascending; empty: none.
+    pub held: Vec<usize>,
 }
 
 /// Every parameter block's values, flat: block i at `off[i]..off[i + 1]`
