@@ -225,7 +225,13 @@ fn outputs_match_the_golden_files() {
     let wam_s = wam.as_ref().map(|w| w.to_string_lossy().into_owned()).unwrap_or_default();
     // Longest first, so that no folder's name replaces part of another's.
     let bin = env!("CARGO_BIN_EXE_axcal").to_string();
-    let mut dirs = vec![("$AXCAL", bin), ("$F", fixtures.clone()), ("$I", inputs.clone()), ("$W", wam_s.clone()), ("$T", scratch.to_string_lossy().into_owned())];
+    let mut dirs = vec![
+        ("$AXCAL", bin),
+        ("$F", fixtures.clone()),
+        ("$I", inputs.clone()),
+        ("$W", wam_s.clone()),
+        ("$T", scratch.to_string_lossy().into_owned()),
+    ];
     dirs.sort_by_key(|d| std::cmp::Reverse(d.1.len()));
     let actual_dir = root.join("target/corpus-actual");
     let _ = std::fs::remove_dir_all(&actual_dir);
@@ -279,10 +285,13 @@ fn outputs_match_the_golden_files() {
                 std::fs::write(actual_dir.join(format!("{name}.txt")), &text).unwrap();
                 let why = match other {
                     Err(_) => "no golden file".to_string(),
-                    Ok(g) if is_wam => format!("hash {} != golden {}", String::from_utf8_lossy(&want_bytes).trim(), String::from_utf8_lossy(&g).trim()),
+                    Ok(g) if is_wam => {
+                        format!("hash {} != golden {}", String::from_utf8_lossy(&want_bytes).trim(), String::from_utf8_lossy(&g).trim())
+                    }
                     Ok(g) => {
                         let g = String::from_utf8_lossy(&g);
-                        let line = g.lines().zip(text.lines()).position(|(a, b)| a != b).unwrap_or(g.lines().count().min(text.lines().count()));
+                        let line =
+                            g.lines().zip(text.lines()).position(|(a, b)| a != b).unwrap_or(g.lines().count().min(text.lines().count()));
                         format!(
                             "first difference at line {}: golden {:?} vs now {:?}",
                             line + 1,
