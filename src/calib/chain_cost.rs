@@ -1,17 +1,11 @@
 //! The chain model's residual for a pose with joint readings (INTERFACE.md
 //! "model", docs/theory.md §5): `r = E1(θ1)···En(θn) t − m`, as an nlls
-//! sized cost function (three rows, any number of joints).
-//!
-//! With `s_n = t`, `s_{k−1} = E_k(θ_k) s_k` and `R_k` the rotation of
-//! `E1···E_{k−1}`: `∂r/∂c_k = R_k (I − Q_k)`, `∂r/∂n_k = R_k ∂(Q_k v)/∂n` with
-//! `v = s_k − c_k` (revolute, `Q_k` the joint's rotation), `∂r/∂n_k = R_k θ_k`
-//! (prismatic), `∂r/∂t = R_{n+1}`; each in the tangent coordinates of the
-//! block's manifold (`Line`: direction then point across, by the direction's
-//! `tangent_basis`; `UnitVector3`: the same two).
+//! sized cost function (three rows, any number of joints). The point and
+//! its columns are [`ChainFrames`]' (the chain written once, `chain_jac.rs`).
 
+use super::chain_jac::ChainFrames;
 use super::params::{Family, Slots};
-use crate::fit::residuals::d_rotated_dn;
-use crate::geom::{rodrigues, tangent_basis, Mat3, Vec3};
+use crate::geom::Vec3;
 use crate::kin::JointKind;
 use crate::nlls::{Blocks, SizedCostFunction};
 use std::sync::Arc;
@@ -42,10 +36,8 @@ pub struct ChainPoint {
 pub struct ChainScratch {
     /// (address of the pose's `theta`, with Jacobian)
     key: Option<(usize, bool)>,
-    /// Per joint: rotation `Q_k`, centre `c_k`, axis `n_k`, the axis' tangent basis.
-    q: Vec<(Mat3, Vec3, Vec3, (Vec3, Vec3))>,
-    /// `pre[k]`: rotation of `E1···E_k` (pre[0] = I).
-    pre: Vec<Mat3>,
+    /// The pose's transforms ([`ChainFrames`], the chain written once).
+    frames: ChainFrames,
     /// The point after each joint, per point.
     s: Vec<Vec3>,
     /// With terms: the coefficients the transforms were made for, and the joint values.
@@ -61,7 +53,6 @@ impl SizedCostFunction<3> for ChainPoint {
     type Scratch = ChainScratch;
 
     fn evaluate(&self, p: &Blocks<'_>, sc: &mut ChainScratch, r: &mut [f64; 3], jac: Option<&mut [[f64; 3]]>) -> bool {
-        let n = self.kinds.len();
         let key = (Arc::as_ptr(&self.theta) as *const f64 as usize, jac.is_some());
         let sl = &self.slots;
         let axis = sl.block(Family::Axis);
@@ -78,60 +69,23 @@ impl SizedCostFunction<3> for ChainPoint {
                     sc.th[*j] += ci * f;
                 }
             }
-            sc.q.clear();
-            sc.pre.clear();
-            sc.pre.push(Mat3::identity());
-            for k in 0..n {
+            let kinds = &self.kinds;
+            let block = |k: usize| {
                 let b = p.value(axis + k);
-                let (rot, c, a) = match self.kinds[k] {
-                    JointKind::Revolute => {
-                        let a = Vec3::new(b[3], b[4], b[5]);
-                        (rodrigues(&a, sc.th[k]), Vec3::new(b[0], b[1], b[2]), a)
-                    }
-                    JointKind::Prismatic => (Mat3::identity(), Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
-                };
-                let basis = if key.1 { tangent_basis(&a) } else { (Vec3::zeros(), Vec3::zeros()) };
-                sc.q.push((rot, c, a, basis));
-                let next = sc.pre[k] * rot;
-                sc.pre.push(next);
-            }
+                match kinds[k] {
+                    JointKind::Revolute => (Vec3::new(b[0], b[1], b[2]), Vec3::new(b[3], b[4], b[5])),
+                    JointKind::Prismatic => (Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
+                }
+            };
+            sc.frames.set(kinds, block, &sc.th, key.1);
         }
         let tb = p.value(sl.block(Family::Target));
-        // Backward: s[k], the point after joints k+1..n (0-based: s[k] is before joint k).
-        sc.s.clear();
-        sc.s.resize(n + 1, Vec3::zeros());
-        sc.s[n] = Vec3::new(tb[0], tb[1], tb[2]);
-        for k in (0..n).rev() {
-            let (rot, c, a, _) = &sc.q[k];
-            sc.s[k] = match self.kinds[k] {
-                JointKind::Revolute => rot * (sc.s[k + 1] - c) + c,
-                JointKind::Prismatic => sc.s[k + 1] + a * sc.th[k],
-            };
-        }
-        *r = col(sc.s[0] - self.measured);
+        let x = sc.frames.point(&Vec3::new(tb[0], tb[1], tb[2]), &mut sc.s);
+        *r = col(x - self.measured);
         if let Some(j) = jac {
-            let mut at = sl.col(Family::Axis);
-            for k in 0..n {
-                let (rot, c, a, (b1, b2)) = &sc.q[k];
-                let pre = &sc.pre[k];
-                match self.kinds[k] {
-                    JointKind::Revolute => {
-                        let dc = pre * (Mat3::identity() - rot);
-                        let dn = pre * d_rotated_dn(a, sc.th[k], &(sc.s[k + 1] - c));
-                        j[at] = col(dn * b1);
-                        j[at + 1] = col(dn * b2);
-                        j[at + 2] = col(dc * b1);
-                        j[at + 3] = col(dc * b2);
-                        at += 4;
-                    }
-                    JointKind::Prismatic => {
-                        j[at] = col(pre * b1 * sc.th[k]);
-                        j[at + 1] = col(pre * b2 * sc.th[k]);
-                        at += 2;
-                    }
-                }
-            }
-            let pre = &sc.pre[n];
+            let at = sl.col(Family::Axis);
+            sc.frames.axis_columns(&sc.s, |c, v| j[at + c] = col(v));
+            let pre = sc.frames.target_columns();
             let at = sl.col(Family::Target);
             for c in 0..3 {
                 j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
@@ -139,12 +93,7 @@ impl SizedCostFunction<3> for ChainPoint {
             let at = sl.col(Family::Terms);
             if let Some(t) = &self.terms {
                 for (i, (k, f)) in t.iter().enumerate() {
-                    let (_, c, a, _) = &sc.q[*k];
-                    let screw = match self.kinds[*k] {
-                        JointKind::Revolute => sc.pre[*k] * a.cross(&(sc.s[*k] - c)),
-                        JointKind::Prismatic => sc.pre[*k] * a,
-                    };
-                    j[at + i] = col(screw * *f);
+                    j[at + i] = col(sc.frames.screw(&sc.s, *k) * *f);
                 }
             }
         }

@@ -3,6 +3,7 @@
 
 mod assemble;
 mod chain_cost;
+pub mod chain_jac;
 mod closed_form;
 mod compensate;
 mod data;

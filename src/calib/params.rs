@@ -258,10 +258,7 @@ impl Family {
     /// Instance `i`'s manifold (its block's ambient and tangent sizes).
     pub fn manifold(self, cx: &Context, i: usize) -> Manifold {
         match self {
-            Family::Axis => match cx.robot.joints[i] {
-                JointKind::Revolute => Manifold::Line,
-                JointKind::Prismatic => Manifold::UnitVector3,
-            },
+            Family::Axis => axis_manifold(cx.robot.joints[i]),
             Family::Target => Manifold::Euclidean(3),
             Family::Value => Manifold::Euclidean(1),
             Family::Terms => Manifold::Euclidean(cx.coefficients),
@@ -335,14 +332,8 @@ impl Family {
     /// families in the covariance: not the eliminated ones).
     pub fn coordinates(self, cx: &Context, est: &Estimate, i: usize, out: &mut Vec<Coord>) {
         match self {
-            Family::Axis => {
-                // the Line tangent: direction (two tilts), then the point across
-                out.extend((0..2).map(|k| Coord::AxisTilt { joint: i, k }));
-                if cx.robot.joints[i] == JointKind::Revolute {
-                    out.extend((0..2).map(|k| Coord::AxisAcross { joint: i, k }));
-                }
-            }
-            Family::Target => out.extend((0..3).map(|c| Coord::Target { name: cx.ds.targets[i].clone(), c })),
+            Family::Axis => axis_coordinates(i, cx.robot.joints[i], out),
+            Family::Target => target_coordinates(&cx.ds.targets[i], out),
             Family::Value => out.push(Coord::Value { pose: cx.ds.poses[i].id.clone() }),
             Family::Terms => {
                 if let Some(fit) = &est.terms {
@@ -377,6 +368,29 @@ impl Family {
             }
         }
     }
+}
+
+/// An axis block's manifold by its joint's kind: revolute the line `[c, n]`,
+/// prismatic the direction `n`.
+pub fn axis_manifold(kind: JointKind) -> Manifold {
+    match kind {
+        JointKind::Revolute => Manifold::Line,
+        JointKind::Prismatic => Manifold::UnitVector3,
+    }
+}
+
+/// The names of joint `joint`'s axis coordinates (the `Line` tangent:
+/// direction, two tilts, then for a revolute joint the point across), appended to `out`.
+pub fn axis_coordinates(joint: usize, kind: JointKind, out: &mut Vec<Coord>) {
+    out.extend((0..2).map(|k| Coord::AxisTilt { joint, k }));
+    if kind == JointKind::Revolute {
+        out.extend((0..2).map(|k| Coord::AxisAcross { joint, k }));
+    }
+}
+
+/// The names of target `name`'s coordinates x, y, z, appended to `out`.
+pub fn target_coordinates(name: &str, out: &mut Vec<Coord>) {
+    out.extend((0..3).map(|c| Coord::Target { name: name.to_string(), c }));
 }
 
 /// Where one residual finds each family among its blocks (`block`) and its

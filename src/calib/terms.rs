@@ -9,10 +9,12 @@
 //! | `scale` | q_i | gear-ratio error |
 //! | `harmonic1` | sin q_i, cos q_i | encoder eccentricity, first-order cyclic error |
 //! | `harmonic2` | sin 2q_i, cos 2q_i | second-order cyclic error |
-//! | `gravity` | τ_i(q), N·m | joint compliance under gravity (needs `[[mass]]`) |
-//! | `gravity@k` | τ_k(q), N·m | cross compliance: cable-coupled or differential joints |
+//! | `gravity` | τ_i(q), N·m (N on a prismatic joint) | joint compliance under gravity (needs `[[mass]]`) |
+//! | `gravity@k` | τ_k(q), N·m (N when joint k is prismatic) | cross compliance: cable-coupled or differential joints |
 //! | `direction` | sign of joint i's last motion | backlash, cable hysteresis |
 //!
+//! Each kind's φ, the unit of φ and its names are [`TermKind`]'s methods
+//! (every match exhaustive: a new kind is listed by the compiler).
 //! Here q is the physical reading (coupling applied). The gravity torque is
 //! computed from the nominal DH model and the mass table, gravity along the
 //! robot file's `gravity` direction in the nominal base frame (default −z).
@@ -42,7 +44,57 @@ impl TermKind {
     pub fn width(self) -> usize {
         match self {
             TermKind::Harmonic1 | TermKind::Harmonic2 => 2,
-            _ => 1,
+            TermKind::Scale | TermKind::Gravity | TermKind::GravityOf(_) | TermKind::Direction => 1,
+        }
+    }
+
+    /// φ of coefficient `k` (0-based, below [`TermKind::width`]) of this kind
+    /// on joint `j`: from the joint's physical reading `q_j` (rad or mm), the
+    /// gravity torques `tau` of every joint (N·m, or N for a prismatic
+    /// joint; [`gravity_torques`]) and the sign `dir_j` of the joint's last
+    /// motion. The one definition of every term's basis function (the fit,
+    /// the result's curves and compensation all call it).
+    pub fn phi(self, k: usize, j: usize, q_j: f64, tau: &[f64], dir_j: f64) -> f64 {
+        match (self, k) {
+            (TermKind::Scale, _) => q_j,
+            (TermKind::Harmonic1, 0) => q_j.sin(),
+            (TermKind::Harmonic1, _) => q_j.cos(),
+            (TermKind::Harmonic2, 0) => (2.0 * q_j).sin(),
+            (TermKind::Harmonic2, _) => (2.0 * q_j).cos(),
+            (TermKind::Gravity, _) => tau[j],
+            (TermKind::GravityOf(i), _) => tau[i],
+            (TermKind::Direction, _) => dir_j,
+        }
+    }
+
+    /// Whether φ is a function of the joint's own reading alone (the result
+    /// draws such terms as a correction curve against the reading).
+    pub fn reading_only(self) -> bool {
+        match self {
+            TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 => true,
+            TermKind::Gravity | TermKind::GravityOf(_) | TermKind::Direction => false,
+        }
+    }
+
+    /// What φ is measured in, on joint `j` of a robot with joints `kinds`.
+    pub fn phi_unit(self, j: usize, kinds: &[JointKind]) -> PhiUnit {
+        let torque = |i: usize| match kinds[i] {
+            JointKind::Revolute => PhiUnit::NewtonMetre,
+            JointKind::Prismatic => PhiUnit::Newton,
+        };
+        match self {
+            TermKind::Scale => PhiUnit::Reading,
+            TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Direction => PhiUnit::None,
+            TermKind::Gravity => torque(j),
+            TermKind::GravityOf(i) => torque(i),
+        }
+    }
+
+    /// Whether the kind applies to a joint of kind `jk` (harmonics: revolute only).
+    pub fn applies_to(self, jk: JointKind) -> bool {
+        match self {
+            TermKind::Harmonic1 | TermKind::Harmonic2 => jk == JointKind::Revolute,
+            TermKind::Scale | TermKind::Gravity | TermKind::GravityOf(_) | TermKind::Direction => true,
         }
     }
 
@@ -102,7 +154,26 @@ impl TermKind {
             (TermKind::Harmonic1, _) => "harmonic1 cos".into(),
             (TermKind::Harmonic2, 0) => "harmonic2 sin".into(),
             (TermKind::Harmonic2, _) => "harmonic2 cos".into(),
-            (t, _) => t.name(),
+            (TermKind::Scale | TermKind::Gravity | TermKind::GravityOf(_) | TermKind::Direction, _) => self.name(),
+        }
+    }
+
+    /// The file units of a coefficient of this kind on joint `j` (of joints
+    /// `kinds`): the factor from internal units (the joint's correction in
+    /// rad or mm per unit of φ) and the unit's name. The correction is in
+    /// degrees (revolute) or length_unit (prismatic, `mm_per_unit` mm each);
+    /// a coefficient is the correction per unit of φ ([`TermKind::phi_unit`]).
+    pub fn coefficient_unit(self, j: usize, kinds: &[JointKind], mm_per_unit: f64) -> (f64, String) {
+        let (corr, cu) = match kinds[j] {
+            JointKind::Revolute => (180.0 / std::f64::consts::PI, "deg"),
+            JointKind::Prismatic => (1.0 / mm_per_unit, "length_unit"),
+        };
+        match self.phi_unit(j, kinds) {
+            // the correction per unit of the reading itself: dimensionless
+            PhiUnit::Reading => (1.0, "1".into()),
+            PhiUnit::None => (corr, cu.into()),
+            PhiUnit::NewtonMetre => (corr, format!("{cu}/(N·m)")),
+            PhiUnit::Newton => (corr, format!("{cu}/N")),
         }
     }
 
@@ -110,6 +181,19 @@ impl TermKind {
     pub fn needs_masses(self) -> bool {
         matches!(self, TermKind::Gravity | TermKind::GravityOf(_))
     }
+}
+
+/// The unit of a term's φ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PhiUnit {
+    /// The joint's own reading (rad or mm): the coefficient is dimensionless.
+    Reading,
+    /// Dimensionless (sin/cos, ±1): the coefficient is a correction.
+    None,
+    /// A revolute joint's gravity torque.
+    NewtonMetre,
+    /// A prismatic joint's gravity force (along it).
+    Newton,
 }
 
 /// The terms of every joint (0-based), each list sorted and without repeats.
@@ -196,8 +280,7 @@ impl TermSet {
                 None => {
                     let t = TermKind::parse(item, n)?;
                     for (j, kind) in joints.iter().enumerate() {
-                        let harmonic = matches!(t, TermKind::Harmonic1 | TermKind::Harmonic2);
-                        if (harmonic && *kind == JointKind::Prismatic) || t == TermKind::GravityOf(j) {
+                        if !t.applies_to(*kind) || t == TermKind::GravityOf(j) {
                             continue;
                         }
                         set.insert(j, t);
@@ -211,14 +294,16 @@ impl TermSet {
 
 /// Whether term `t` makes sense on joint `j` (0-based).
 pub fn check_term(j: usize, t: TermKind, joints: &[JointKind]) -> Result<(), String> {
+    if !t.applies_to(joints[j]) {
+        return Err(format!("joint {}: {} applies to revolute joints only (joint {} is prismatic)", j + 1, t.name(), j + 1));
+    }
     match t {
-        TermKind::Harmonic1 | TermKind::Harmonic2 if joints[j] == JointKind::Prismatic => {
-            Err(format!("joint {}: {} applies to revolute joints only (joint {} is prismatic)", j + 1, t.name(), j + 1))
-        }
         TermKind::GravityOf(k) if k == j => {
             Err(format!("joint {}: gravity@{} is joint {}'s own gravity term: use \"gravity\"", j + 1, k + 1, j + 1))
         }
-        _ => Ok(()),
+        TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Gravity | TermKind::GravityOf(_) | TermKind::Direction => {
+            Ok(())
+        }
     }
 }
 
@@ -348,15 +433,9 @@ impl TermContext {
         };
         let mut out = Vec::with_capacity(set.coefficient_count());
         for (j, kinds) in set.per_joint.iter().enumerate() {
+            let d = dir.get(j).copied().unwrap_or(0.0);
             for t in kinds {
-                match t {
-                    TermKind::Scale => out.push((j, q[j])),
-                    TermKind::Harmonic1 => out.extend([(j, q[j].sin()), (j, q[j].cos())]),
-                    TermKind::Harmonic2 => out.extend([(j, (2.0 * q[j]).sin()), (j, (2.0 * q[j]).cos())]),
-                    TermKind::Gravity => out.push((j, tau[j])),
-                    TermKind::GravityOf(k) => out.push((j, tau[*k])),
-                    TermKind::Direction => out.push((j, dir.get(j).copied().unwrap_or(0.0))),
-                }
+                out.extend((0..t.width()).map(|k| (j, t.phi(k, j, q[j], &tau, d))));
             }
         }
         out
@@ -423,4 +502,36 @@ pub struct Selection {
     /// CV error of the geometric model and of each accepted step (mm).
     pub path: Vec<(String, f64)>,
     pub candidates: Vec<Candidate>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The coefficient units follow φ's unit: a prismatic joint's gravity φ is
+    /// a force (N), so its coefficient is length_unit/N (it was labelled
+    /// "/(N·m)"); a cross term takes the unit of the other joint's torque.
+    #[test]
+    fn coefficient_units_follow_phi() {
+        let kinds = [JointKind::Revolute, JointKind::Prismatic];
+        let deg = 180.0 / std::f64::consts::PI;
+        assert_eq!(TermKind::Gravity.coefficient_unit(0, &kinds, 1.0), (deg, "deg/(N·m)".to_string()));
+        assert_eq!(TermKind::Gravity.coefficient_unit(1, &kinds, 2.0), (0.5, "length_unit/N".to_string()));
+        assert_eq!(TermKind::GravityOf(1).coefficient_unit(0, &kinds, 1.0), (deg, "deg/N".to_string()));
+        assert_eq!(TermKind::GravityOf(0).coefficient_unit(1, &kinds, 1.0), (1.0, "length_unit/(N·m)".to_string()));
+        assert_eq!(TermKind::Scale.coefficient_unit(1, &kinds, 2.0), (1.0, "1".to_string()));
+        assert_eq!(TermKind::Direction.coefficient_unit(1, &kinds, 2.0), (0.5, "length_unit".to_string()));
+        assert_eq!(TermKind::Harmonic1.coefficient_unit(0, &kinds, 2.0), (deg, "deg".to_string()));
+    }
+
+    /// Every kind's φ, as the fit sees it, against its definition written out.
+    #[test]
+    fn phi_of_every_kind() {
+        let set = TermSet::parse("1:scale+harmonic1+harmonic2+direction,2:gravity+gravity@1", &[JointKind::Revolute; 2]).unwrap();
+        let ctx = TermContext { kinds: vec![JointKind::Revolute; 2], nominal: None, masses: vec![], gravity: Vec3::z() };
+        let q = [0.7, -1.1];
+        let got = ctx.phi(&set, &q, &[-1.0, 1.0]);
+        let want = [(0, 0.7), (0, 0.7f64.sin()), (0, 0.7f64.cos()), (0, 1.4f64.sin()), (0, 1.4f64.cos()), (0, -1.0), (1, 0.0), (1, 0.0)];
+        assert_eq!(got, want);
+    }
 }

@@ -4,7 +4,8 @@
 //! The chain is linearised once at the geometric fit: every inlier point's
 //! residual `e` and its Jacobian over the geometry (axis tilts and shifts,
 //! targets) and over every candidate coefficient (φ × the joint's screw
-//! column; exact, the model is linear in c). A model S (geometry plus a set
+//! column; exact, the model is linear in c), all from
+//! [`ChainFrames`] (the chain written once). A model S (geometry plus a set
 //! of candidate coefficients) fitted on the poses outside fold f is the
 //! Gauss–Newton step `δ = −(J_trᵀJ_tr)⁻¹ J_trᵀ e_tr` from the geometric fit,
 //! and its held-out error is `‖e + J δ‖` on the fold's points. Folds are by
@@ -24,13 +25,14 @@
 //! Cost: one Jacobian and small dense solves per step, plus one fit of the
 //! chain per accepted term, then the final fit of the chosen model.
 
+use super::chain_jac::{axis_tangent, ChainFrames};
 use super::refine::{whitening, Estimate};
 use super::terms::{last_motion_signs, Candidate, Selection, TermContext, TermKind, TermSet};
-use super::terms_cost::{screw_columns, TermFit};
+use super::terms_cost::TermFit;
 use super::{Dataset, Robot};
 use crate::error::{Error, Result};
-use crate::geom::{tangent_basis, Vec3};
-use crate::kin::{Chain, Joint, JointKind};
+use crate::geom::Vec3;
+use crate::kin::{Chain, Joint};
 use crate::tol;
 use nalgebra::{DMatrix, DVector};
 use rand::rngs::ChaCha8Rng;
@@ -122,67 +124,6 @@ struct Linear {
     groups: Vec<(usize, TermKind, usize, usize)>,
 }
 
-/// The geometry columns of a point's prediction `x = E₁(θ₁)···Eₙ(θₙ) t`
-/// (analytic; they were central differences, costing ~50 forward
-/// kinematics a point): per joint, its direction tilted about `b₂` and `−b₁`
-/// (the tangent basis of its line, the point on the line held), then for a
-/// revolute joint its line shifted along `b₁` and `b₂`. With `A` the motion
-/// of the joints before j and `y` the point before joint j moves it:
-/// a shift `d` gives `R_A (I − R) d`; a tilt `δω = a × ω` of a revolute
-/// joint gives `R_A ((J_l(θω) θ δω) × R (y − p))` (`J_l` the left Jacobian
-/// of SO(3)), of a prismatic one `R_A θ δω`. Writes columns `0..` of `jm`
-/// and returns the next free column; checked against central differences
-/// of [`Chain::predict`] in the tests below.
-fn geometry_columns(chain: &Chain, th: &[f64], t: &Vec3, jm: &mut DMatrix<f64>) -> usize {
-    let n = chain.joints.len();
-    // y[j]: the point before joint j moves it (y[n − 1] = t)
-    let mut y = vec![*t; n];
-    for j in (0..n.saturating_sub(1)).rev() {
-        y[j] = (chain.joint_motion(j + 1, th[j + 1]) * nalgebra::Point3::from(y[j + 1])).coords;
-    }
-    let mut ra = nalgebra::UnitQuaternion::identity();
-    let mut c = 0;
-    for (j, jt) in chain.joints.iter().enumerate() {
-        let l = jt.line;
-        let (b1, b2) = tangent_basis(&l.dir);
-        let m = chain.joint_motion(j, th[j]);
-        for a in [b2, -b1] {
-            let dw = a.cross(&l.dir);
-            let d = match jt.kind {
-                JointKind::Revolute => {
-                    let phi = l.dir * th[j];
-                    let jl = left_jacobian(&phi);
-                    (jl * dw * th[j]).cross(&(m.rotation * (y[j] - l.point)))
-                }
-                JointKind::Prismatic => dw * th[j],
-            };
-            jm.fixed_view_mut::<3, 1>(0, c).copy_from(&(ra * d));
-            c += 1;
-        }
-        if jt.kind == JointKind::Revolute {
-            for d in [b1, b2] {
-                jm.fixed_view_mut::<3, 1>(0, c).copy_from(&(ra * (d - m.rotation * d)));
-                c += 1;
-            }
-        }
-        ra *= m.rotation;
-    }
-    c
-}
-
-/// The left Jacobian of SO(3) at rotation vector `phi`:
-/// `I + (1 − cos t)/t² [φ]× + (t − sin t)/t³ [φ]×²`, t = |φ| (series below [`tol::SO3_SERIES_RAD`]).
-fn left_jacobian(phi: &Vec3) -> nalgebra::Matrix3<f64> {
-    let t = phi.norm();
-    let k = crate::geom::skew(phi);
-    let (a, b) = if t < tol::SO3_SERIES_RAD {
-        (0.5 - t * t / 24.0, 1.0 / 6.0 - t * t / 120.0)
-    } else {
-        ((1.0 - t.cos()) / (t * t), (t - t.sin()) / (t * t * t))
-    };
-    nalgebra::Matrix3::identity() + k * a + k * k * b
-}
-
 fn linearise(ds: &Dataset, robot: &Robot, est: &Estimate, outliers: &[(usize, usize)], candidates: &[(usize, TermKind)]) -> Linear {
     let kinds = &robot.joints;
     let n = kinds.len();
@@ -201,49 +142,29 @@ fn linearise(ds: &Dataset, robot: &Robot, est: &Estimate, outliers: &[(usize, us
     }
     let fit = term_fit(robot, ds, &cset, &est.thetas);
     let seen: Vec<usize> = (0..ds.targets.len()).filter(|&t| ds.poses.iter().any(|p| p.points[t].is_some())).collect();
-    let geometry: usize = kinds.iter().map(|k| if *k == JointKind::Revolute { 4 } else { 2 }).sum::<usize>() + 3 * seen.len();
+    let geometry: usize = kinds.iter().map(|k| axis_tangent(*k)).sum::<usize>() + 3 * seen.len();
     let total = geometry + col;
     let mut lin = Linear { pose: vec![], e: vec![], j: vec![], ew: vec![], jw: vec![], geometry, groups };
     let chain = Chain { joints: est.lines.iter().zip(kinds).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
+    let mut s = Vec::new();
     for (pi, pose) in ds.poses.iter().enumerate() {
-        let th = &est.thetas[pi];
+        let frames = ChainFrames::of_chain(&chain, &est.thetas[pi], true);
         for (t, pt) in pose.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             if outliers.binary_search(&(pi, t)).is_ok() {
                 continue;
             }
             let tr = est.targets[t];
-            let e = chain.predict(th, &tr) - pt.pos;
+            let x = frames.point(&tr, &mut s);
+            let e = x - pt.pos;
             let mut jm = DMatrix::zeros(3, total);
-            let mut c = geometry_columns(&chain, th, &tr, &mut jm);
-            let m = chain.predict(th, &Vec3::zeros());
-            let rot = chain.predict(th, &Vec3::x()) - m;
-            let rot_y = chain.predict(th, &Vec3::y()) - m;
-            let rot_z = chain.predict(th, &Vec3::z()) - m;
-            for (k, &ts) in seen.iter().enumerate() {
-                if ts == t {
-                    for (d, v) in [rot, rot_y, rot_z].iter().enumerate() {
-                        jm.fixed_view_mut::<3, 1>(0, c + 3 * k + d).copy_from(v);
-                    }
-                }
+            let mut c = frames.axis_columns(&s, |c, v| jm.fixed_view_mut::<3, 1>(0, c).copy_from(&v));
+            if let Some(k) = seen.iter().position(|&ts| ts == t) {
+                jm.fixed_view_mut::<3, 3>(0, c + 3 * k).copy_from(frames.target_columns());
             }
             c += 3 * seen.len();
-            if col > 0 {
-                let mut blocks: Vec<Vec<f64>> = est
-                    .lines
-                    .iter()
-                    .zip(kinds)
-                    .map(|(l, k)| match k {
-                        JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
-                        JointKind::Prismatic => l.dir.as_slice().to_vec(),
-                    })
-                    .collect();
-                blocks.push(tr.as_slice().to_vec());
-                let refs: Vec<&[f64]> = blocks.iter().map(|b| b.as_slice()).collect();
-                let screws = screw_columns(kinds, th, &refs);
-                for (i, (j, f)) in fit.phi[pi].iter().enumerate() {
-                    jm.fixed_view_mut::<3, 1>(0, c + i).copy_from(&(screws[*j] * *f));
-                }
+            for (i, (j, f)) in fit.phi[pi].iter().enumerate() {
+                jm.fixed_view_mut::<3, 1>(0, c + i).copy_from(&(frames.screw(&s, *j) * *f));
             }
             let w = whitening(robot, pt);
             let mut ew = [e.x, e.y, e.z];
@@ -432,7 +353,7 @@ pub fn select(
     for j in 0..n {
         for &k in &kinds {
             let ok = match k {
-                TermKind::Harmonic1 | TermKind::Harmonic2 => robot.joints[j] == JointKind::Revolute,
+                TermKind::Harmonic1 | TermKind::Harmonic2 => k.applies_to(robot.joints[j]),
                 TermKind::Gravity | TermKind::GravityOf(_) => has_masses,
                 TermKind::Direction => moved.iter().any(|d| d[j] != 0.0),
                 TermKind::Scale => true,
@@ -538,86 +459,5 @@ fn step_of(
         }
         left.retain(|&x| x != g);
         Ok(Some((j, kind)))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geom::AxisLine;
-    use nalgebra::UnitQuaternion;
-
-    /// The analytic geometry columns against central differences of
-    /// The left Jacobian's series branch (below [`tol::SO3_SERIES_RAD`])
-    /// against the coefficients' series to t⁴ (exact to ε up to 1e-3) on both
-    /// sides of the switch: below it the result is exact to rounding (the
-    /// closed form there would lose ε/t² in a term of size t, 1e-10 at
-    /// t = 1e-6: a switch moved down fails here), above it within the closed
-    /// form's cancellation.
-    #[test]
-    fn left_jacobian_series_switch() {
-        let dir = Vec3::new(0.3, -0.5, 0.8).normalize();
-        for t in [1e-9, 1e-6, 0.999 * tol::SO3_SERIES_RAD, tol::SO3_SERIES_RAD, 1.001 * tol::SO3_SERIES_RAD, 1e-3, 0.5, 2.0] {
-            let phi = dir * t;
-            let k = crate::geom::skew(&phi);
-            // a = (1 − cos t)/t², b = (t − sin t)/t³ by their Taylor series (exact to ε for t ≤ 1e-3; at 0.5 and 2 the closed form is exact)
-            let (a, b) = if t <= 1e-3 {
-                let t2 = t * t;
-                (0.5 - t2 / 24.0 + t2 * t2 / 720.0, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0)
-            } else {
-                ((1.0 - t.cos()) / (t * t), (t - t.sin()) / (t * t * t))
-            };
-            let want = nalgebra::Matrix3::identity() + k * a + k * k * b;
-            let got = left_jacobian(&phi);
-            // the series: to rounding; the closed form: its cancellation, ε/t² relative in a term of size t
-            let allowed = if t < tol::SO3_SERIES_RAD { 4.0 * f64::EPSILON } else { 4.0 * f64::EPSILON * (1.0 + 1.0 / t) };
-            assert!((got - want).norm() <= allowed, "t = {t:e}: {got} vs {want} ({:e})", (got - want).norm());
-        }
-    }
-
-    /// `Chain::predict` (the perturbations the columns name, applied to the
-    /// lines), on a skew 6-joint chain with R and P joints, at large and
-    /// near-zero angles (the left Jacobian's series branch).
-    #[test]
-    fn geometry_columns_match_central_differences() {
-        let lines = [
-            AxisLine::new(Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.01, -0.02, 1.0)),
-            AxisLine::new(Vec3::new(80.0, 10.0, 400.0), Vec3::new(0.03, 1.0, 0.05)),
-            AxisLine::new(Vec3::new(500.0, -20.0, 390.0), Vec3::new(-0.02, 0.99, 0.1)),
-            AxisLine::new(Vec3::new(700.0, 30.0, 420.0), Vec3::new(1.0, 0.2, -0.1)),
-            AxisLine::new(Vec3::new(900.0, 0.0, 300.0), Vec3::new(0.1, 0.0, -1.0)),
-            AxisLine::new(Vec3::new(950.0, 5.0, 250.0), Vec3::new(0.05, 1.0, 0.3)),
-        ];
-        let kinds =
-            [JointKind::Revolute, JointKind::Revolute, JointKind::Prismatic, JointKind::Revolute, JointKind::Revolute, JointKind::Revolute];
-        let chain = Chain { joints: lines.iter().zip(kinds).map(|(l, k)| Joint { kind: k, line: *l }).collect() };
-        let t = Vec3::new(1010.0, 60.0, 180.0);
-        for th in [[0.7, -1.2, 85.0, 2.9, -0.4, 1.6], [1e-6, -3e-5, 0.0, 2e-5, 0.0, -1e-7]] {
-            let cols: usize = kinds.iter().map(|k| if *k == JointKind::Revolute { 4 } else { 2 }).sum();
-            let mut jm = DMatrix::zeros(3, cols);
-            assert_eq!(geometry_columns(&chain, &th, &t, &mut jm), cols);
-            let mut c = 0;
-            for j in 0..6 {
-                let l = lines[j];
-                let (b1, b2) = tangent_basis(&l.dir);
-                let tilt = |a: Vec3, h: f64| AxisLine::new(l.point, UnitQuaternion::from_scaled_axis(a * h) * l.dir);
-                let shift = |d: Vec3, h: f64| AxisLine::new(l.point + d * h, l.dir);
-                let moves: [(&dyn Fn(f64) -> AxisLine, f64); 4] =
-                    [(&|h| tilt(b2, h), 1e-6), (&|h| tilt(-b1, h), 1e-6), (&|h| shift(b1, h), 1e-4), (&|h| shift(b2, h), 1e-4)];
-                let used = if kinds[j] == JointKind::Revolute { 4 } else { 2 };
-                for (mv, h) in &moves[..used] {
-                    let mut cp = chain.clone();
-                    cp.joints[j].line = mv(*h);
-                    let a = cp.predict(&th, &t);
-                    cp.joints[j].line = mv(-*h);
-                    let b = cp.predict(&th, &t);
-                    let fd = (a - b) / (2.0 * h);
-                    let an = Vec3::new(jm[(0, c)], jm[(1, c)], jm[(2, c)]);
-                    // central differences: O(h²) truncation, rounding ~1e-16·|x|/h
-                    assert!((an - fd).norm() <= 1e-6 * (1.0 + fd.norm()), "joint {} column {c}: analytic {an:?} vs FD {fd:?}", j + 1);
-                    c += 1;
-                }
-            }
-        }
     }
 }

@@ -6,8 +6,6 @@
 //! (revolute; `s_k` the point after joints k..n, `R_k` the rotation of
 //! joints 1..k−1) or `R_k n_k` (prismatic).
 
-use crate::geom::{rodrigues, Mat3, Vec3};
-use crate::kin::JointKind;
 use std::sync::Arc;
 
 /// What the fit of a term set needs per pose: its base joint values (the
@@ -77,42 +75,4 @@ impl TermFit {
         }
         th
     }
-}
-
-/// The screw columns `∂r/∂θ_k` of a chain at joint values `theta` (blocks as [`ChainPoint`]'s).
-pub fn screw_columns(kinds: &[JointKind], theta: &[f64], p: &[&[f64]]) -> Vec<Vec3> {
-    let n = kinds.len();
-    let t = Vec3::new(p[n][0], p[n][1], p[n][2]);
-    let joint = |k: usize| -> (Mat3, Vec3, Vec3) {
-        let b = p[k];
-        match kinds[k] {
-            JointKind::Revolute => {
-                let a = Vec3::new(b[3], b[4], b[5]);
-                (rodrigues(&a, theta[k]), Vec3::new(b[0], b[1], b[2]), a)
-            }
-            JointKind::Prismatic => (Mat3::identity(), Vec3::zeros(), Vec3::new(b[0], b[1], b[2])),
-        }
-    };
-    let js: Vec<(Mat3, Vec3, Vec3)> = (0..n).map(joint).collect();
-    // s[k]: the target after joints k..n (0-based), in the frame before joint k.
-    let mut s = vec![Vec3::zeros(); n + 1];
-    s[n] = t;
-    for k in (0..n).rev() {
-        let (rot, c, a) = &js[k];
-        s[k] = match kinds[k] {
-            JointKind::Revolute => rot * (s[k + 1] - c) + c,
-            JointKind::Prismatic => s[k + 1] + a * theta[k],
-        };
-    }
-    let mut pre = Mat3::identity();
-    let mut out = Vec::with_capacity(n);
-    for k in 0..n {
-        let (rot, c, a) = &js[k];
-        out.push(match kinds[k] {
-            JointKind::Revolute => pre * a.cross(&(s[k] - c)),
-            JointKind::Prismatic => pre * a,
-        });
-        pre *= rot;
-    }
-    out
 }

@@ -2,14 +2,14 @@
 //! terms"): the fitted set, each coefficient with its 1σ, the q-only
 //! correction curves with their 1σ band, and `--terms auto`'s record.
 
-use crate::calib::{FittedTerms, TermKind, TermSet};
+use crate::calib::{FittedTerms, TermSet};
 use crate::kin::JointKind;
 use serde::{Deserialize, Serialize};
 
 /// One coefficient, in file units: the joint's correction (degrees for R,
 /// length_unit for P) per unit of φ, where φ is q in radians or mm
 /// (`scale`: dimensionless), sin/cos (`harmonic*`), N·m or N (`gravity*`),
-/// ±1 (`direction`).
+/// ±1 (`direction`): [`TermKind::coefficient_unit`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CoefficientOut {
     pub joint: usize,
@@ -71,20 +71,6 @@ pub struct TermsOut {
     pub selection: Option<SelectionOut>,
 }
 
-/// File units per internal unit of a coefficient of `kind` on a joint of kind `jk`.
-pub(crate) fn factor(kind: TermKind, jk: JointKind, mm_per_unit: f64) -> (f64, String, &'static str) {
-    let (corr, cu) = match jk {
-        JointKind::Revolute => (180.0 / std::f64::consts::PI, "deg".to_string()),
-        JointKind::Prismatic => (1.0 / mm_per_unit, "length_unit".to_string()),
-    };
-    match kind {
-        TermKind::Scale => (1.0, "1".into(), "scale"),
-        TermKind::Harmonic1 | TermKind::Harmonic2 => (corr, cu, "harmonic"),
-        TermKind::Gravity | TermKind::GravityOf(_) => (corr, format!("{cu}/(N·m)"), "gravity"),
-        TermKind::Direction => (corr, cu, "direction"),
-    }
-}
-
 /// The section for a calibration's fitted terms; `joint_range` gives each
 /// joint's (min, max) physical reading (internal units) for the curves.
 pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_range: &[(f64, f64)]) -> TermsOut {
@@ -93,7 +79,7 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
         .iter()
         .enumerate()
         .map(|(i, (j, kind, k))| {
-            let (f, unit, _) = factor(*kind, kinds[*j], mm_per_unit);
+            let (f, unit) = kind.coefficient_unit(*j, kinds, mm_per_unit);
             CoefficientOut {
                 joint: j + 1,
                 term: kind.name(),
@@ -106,9 +92,7 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
         .collect();
     let mut curves = Vec::new();
     for (j, jk) in kinds.iter().enumerate() {
-        let idx: Vec<usize> = (0..layout.len())
-            .filter(|&i| layout[i].0 == j && matches!(layout[i].1, TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2))
-            .collect();
+        let idx: Vec<usize> = (0..layout.len()).filter(|&i| layout[i].0 == j && layout[i].1.reading_only()).collect();
         let Some(&(lo, hi)) = joint_range.get(j) else { continue };
         if idx.is_empty() || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             continue;
@@ -120,16 +104,8 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
         let (mut q, mut correction, mut std) = (vec![], vec![], vec![]);
         for s in 0..=50 {
             let x = lo + (hi - lo) * s as f64 / 50.0;
-            let g: Vec<f64> = idx
-                .iter()
-                .map(|&i| match (layout[i].1, layout[i].2) {
-                    (TermKind::Scale, _) => x,
-                    (TermKind::Harmonic1, 0) => x.sin(),
-                    (TermKind::Harmonic1, _) => x.cos(),
-                    (TermKind::Harmonic2, 0) => (2.0 * x).sin(),
-                    (_, _) => (2.0 * x).cos(),
-                })
-                .collect();
+            // reading-only terms: φ needs neither torques nor a motion sign
+            let g: Vec<f64> = idx.iter().map(|&i| layout[i].1.phi(layout[i].2, j, x, &[], 0.0)).collect();
             let c: f64 = idx.iter().zip(&g).map(|(&i, gi)| t.coefficients[i] * gi).sum();
             let var = t.covariance.as_ref().map_or(0.0, |cov| {
                 idx.iter().zip(&g).map(|(&a, ga)| idx.iter().zip(&g).map(|(&b, gb)| ga * cov[(a, b)] * gb).sum::<f64>()).sum::<f64>()
@@ -174,7 +150,7 @@ pub fn terms_in(t: &TermsOut, kinds: &[JointKind], mm_per_unit: f64) -> Result<(
         if out.joint != j + 1 || out.term != kind.name() || !out.value.is_finite() {
             return Err(format!("terms: coefficient '{}' of joint {} does not match the model '{}'", out.name, out.joint, t.model));
         }
-        c.push(out.value / factor(*kind, kinds[*j], mm_per_unit).0);
+        c.push(out.value / kind.coefficient_unit(*j, kinds, mm_per_unit).0);
     }
     Ok((set, c))
 }

@@ -292,7 +292,7 @@ pub fn injected_terms(items: &[String], robot: &Robot) -> Result<Option<(crate::
         .iter()
         .map(|(j, k, m)| {
             let v = given.iter().find(|(gj, gk, _)| gj == j && gk == k).expect("every term of the set was given").2[*m];
-            v / super::result_terms::factor(*k, robot.joints[*j], s).0
+            v / k.coefficient_unit(*j, &robot.joints, s).0
         })
         .collect();
     Ok(Some((set, c)))

@@ -31,13 +31,13 @@ pub mod output;
 pub mod run;
 pub mod search;
 
-use crate::calib::params::Family;
+use crate::calib::chain_jac::{axis_tangent, ChainFrames};
+use crate::calib::params::{axis_coordinates, target_coordinates, Coord, Family};
 use crate::calib::refine::{cramer_rao, Estimate, Scope};
 use crate::calib::uncertainty::{axis_std, dh_std_of};
 use crate::calib::{AxisStd, Dataset, DhStd, Point, Pose, Robot, Sweep, TrackerModel};
 use crate::error::{Error, Result};
-use crate::fit::residuals::d_rotated_dn;
-use crate::geom::{angle_between, rodrigues, tangent_basis, Mat3, Motion, Vec3};
+use crate::geom::{angle_between, Mat3, Motion, Vec3};
 use crate::kin::{chain_from_dh, Chain, Joint, JointKind};
 use crate::tol;
 use nalgebra::{DMatrix, Point3, Translation3};
@@ -242,7 +242,7 @@ impl Setup {
             .joints
             .iter()
             .map(|k| {
-                let t = if *k == JointKind::Revolute { 4 } else { 2 };
+                let t = axis_tangent(*k);
                 off += t;
                 (off - t, t)
             })
@@ -265,7 +265,8 @@ impl Setup {
 
 /// Position of target `t` (at the reference) at `theta`, its Jacobian with
 /// respect to the layout's coordinates (3 × total, written into `jac` at
-/// row offset `row`), and its derivative with respect to each joint value.
+/// row offset `row`), and its derivative with respect to each joint value
+/// (the chain's columns: [`ChainFrames`]).
 pub fn point_jacobian(
     chain: &Chain,
     lay: &Layout,
@@ -275,61 +276,23 @@ pub fn point_jacobian(
     jac: &mut DMatrix<f64>,
     row: usize,
 ) -> (Vec3, Vec<Vec3>) {
-    let n = chain.len();
-    let mut rot = Vec::with_capacity(n);
-    for k in 0..n {
-        let j = &chain.joints[k];
-        rot.push(match j.kind {
-            JointKind::Revolute => rodrigues(&j.line.dir, theta[k]),
-            JointKind::Prismatic => Mat3::identity(),
-        });
-    }
-    let mut s = vec![Vec3::zeros(); n + 1];
-    s[n] = *t;
-    for k in (0..n).rev() {
-        let l = chain.joints[k].line;
-        s[k] = match chain.joints[k].kind {
-            JointKind::Revolute => rot[k] * (s[k + 1] - l.point) + l.point,
-            JointKind::Prismatic => s[k + 1] + l.dir * theta[k],
-        };
-    }
-    let mut pre = Mat3::identity();
-    let mut dtheta = Vec::with_capacity(n);
-    for k in 0..n {
-        let l = chain.joints[k].line;
-        let (b1, b2) = tangent_basis(&l.dir);
-        let (off, _) = lay.axis[k];
-        let mut put = |c: usize, v: Vec3| {
-            for r in 0..3 {
-                jac[(row + r, off + c)] = v[r];
-            }
-        };
-        match chain.joints[k].kind {
-            JointKind::Revolute => {
-                let v = s[k + 1] - l.point;
-                let dn = pre * d_rotated_dn(&l.dir, theta[k], &v);
-                let dc = pre * (Mat3::identity() - rot[k]);
-                put(0, dn * b1);
-                put(1, dn * b2);
-                put(2, dc * b1);
-                put(3, dc * b2);
-                dtheta.push(pre * l.dir.cross(&(rot[k] * v)));
-            }
-            JointKind::Prismatic => {
-                put(0, pre * b1 * theta[k]);
-                put(1, pre * b2 * theta[k]);
-                dtheta.push(pre * l.dir);
-            }
+    let f = ChainFrames::of_chain(chain, theta, true);
+    let mut s = Vec::new();
+    let x = f.point(t, &mut s);
+    let off = lay.axis.first().map_or(0, |a| a.0);
+    f.axis_columns(&s, |c, v| {
+        for r in 0..3 {
+            jac[(row + r, off + c)] = v[r];
         }
-        pre *= rot[k];
-    }
+    });
+    let pre = f.target_columns();
     let off = lay.target[t_index];
     for r in 0..3 {
         for c in 0..3 {
             jac[(row + r, off + c)] = pre[(r, c)];
         }
     }
-    (s[0], dtheta)
+    (x, (0..f.joints()).map(|k| f.screw(&s, k)).collect())
 }
 
 /// The nuisance-profiled whitened rows of one pose (`Ã`, visible targets × 3 rows).
@@ -511,21 +474,21 @@ pub struct Prediction {
     pub points: usize,
 }
 
-/// Coordinate names in the layout's order.
-pub fn coordinate_names(setup: &Setup) -> Vec<String> {
+/// The coordinates in the layout's order (the family table's axes, then targets).
+pub fn coordinates(setup: &Setup) -> Vec<Coord> {
     let mut v = Vec::new();
     for (j, k) in setup.robot.joints.iter().enumerate() {
-        v.push(format!("axis {} direction (tilt 1)", j + 1));
-        v.push(format!("axis {} direction (tilt 2)", j + 1));
-        if *k == JointKind::Revolute {
-            v.push(format!("axis {} position (across 1)", j + 1));
-            v.push(format!("axis {} position (across 2)", j + 1));
-        }
+        axis_coordinates(j, *k, &mut v);
     }
     for n in &setup.names {
-        v.extend(["x", "y", "z"].iter().map(|c| format!("target {n} {c}")));
+        target_coordinates(n, &mut v);
     }
     v
+}
+
+/// Coordinate names in the layout's order ([`Coord`]'s names).
+pub fn coordinate_names(setup: &Setup) -> Vec<String> {
+    coordinates(setup).iter().map(Coord::to_string).collect()
 }
 
 /// Where each axis' position σ is reported: the foot of the targets' centroid (as `axcal study`).
