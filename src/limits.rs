@@ -74,6 +74,28 @@ pub const MAX_PLAN_POSES: usize = 20_000;
 /// a million is hours, not a plan.
 pub const MAX_PLAN_SEARCH: usize = 1_000_000;
 
+/// Most trials per grid point of a study: a million trials measure an RMS
+/// to 0.07 %, far past any question a study answers.
+pub const MAX_STUDY_TRIALS: usize = 1_000_000;
+
+/// Most grid points of a study (the product of its lists' lengths): each is
+/// a row of the table and a set of trials; ten thousand rows is no table.
+pub const MAX_STUDY_GRID: usize = 10_000;
+
+/// Most simulated poses a study fits (trials × estimators × poses per
+/// trial, validation poses included): one fit costs about 4 µs a pose on
+/// one core (industrial6, chain, 140 poses in 0.53 ms), so 1e10 is about
+/// ten CPU-hours, a cluster's study; beyond it a typo (`trials = 1e12`).
+pub const MAX_STUDY_WORK: f64 = 1e10;
+
+/// Most axes of a study's partials: no serial robot has more than a few
+/// dozen joints; the bound keeps an edited partials file's vectors small.
+pub const MAX_JOINTS: usize = 64;
+
+/// Most worker threads (`--threads`, Python's `threads`): far beyond any
+/// machine's cores; more only costs memory.
+pub const MAX_THREADS: usize = 1024;
+
 /// A number for a message: plain where that is short, else with an exponent
 /// (1e-308 is not three hundred zeros).
 pub fn show(v: f64) -> String {

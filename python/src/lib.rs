@@ -579,7 +579,7 @@ fn simulate(
     }
     let args =
         io::SimulateArgs { seed, noise, tracker, outliers, targets, target_distance, poses, range_deg, range_p, readings, validation };
-    let opts = lib(args.options(r))?;
+    let opts = lib(args.options_named(r, axcal::sim::OptionNames::Python))?;
     // The robot and the data as the CLI's files hold them (coordinates to
     // 1e-9 of the length unit), read back by the file readers: identify on
     // these gives exactly what it gives on `axcal simulate`'s files.
@@ -654,6 +654,9 @@ fn study_run(
     };
     if shard.1 == 0 || shard.0 >= shard.1 {
         return Err(options_err(format!("--shard '{}/{}': use I/N with 0 ≤ I < N", shard.0, shard.1)));
+    }
+    if let Some(t) = threads {
+        axcal::limits::check_count(t, (1, axcal::limits::MAX_THREADS), "threads").map_err(options_err)?;
     }
     let total = study::shard_trials(&cfg, shard);
     let step = (total / 100).max(1);

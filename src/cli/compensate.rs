@@ -128,6 +128,9 @@ pub fn run(a: Args) -> Result<()> {
         check_not_input(out, &[&a.robot, &a.result, &a.targets])?;
     }
     let robot = read_robot(&a.robot)?;
+    if let (Some(out), Some(u)) = (&a.out, &robot.nominal_urdf) {
+        check_not_input(out, &[u.as_path()])?;
+    }
     let res = read_result(&a.result)?;
     res.check_robot(&robot, &a.result, &a.robot)?;
     let rows = read_rows(&a.targets, &robot)?;

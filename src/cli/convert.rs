@@ -54,8 +54,13 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     if let Some(out) = &a.out {
+        // the robot's URDF too (`[nominal_urdf]`): read the robot file for its path
+        let urdf = match &a.robot {
+            Some(p) => axcal::io::read_robot(p)?.nominal_urdf,
+            None => None,
+        };
         let inputs: Vec<&std::path::Path> =
-            [Some(a.from.as_path()), a.robot.as_deref(), a.update.as_deref()].into_iter().flatten().collect();
+            [Some(a.from.as_path()), a.robot.as_deref(), a.update.as_deref(), urdf.as_deref()].into_iter().flatten().collect();
         check_not_input(out, &inputs)?;
     }
     let mut r = read_result(&a.from)?;

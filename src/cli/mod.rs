@@ -169,23 +169,43 @@ pub fn one_stdin(inputs: &[&Path]) -> Result<()> {
 /// regular file or absent (axcal::io::check_out_path).
 pub fn check_not_input(out: &Path, inputs: &[&Path]) -> Result<()> {
     axcal::io::check_out_path(out)?;
+    check_not_input_path(out, inputs)
+}
+
+/// The path a file has after resolving links: the file's own canonical path
+/// when it exists, else its folder's with the file name (None when the
+/// folder does not exist either: no input is there).
+pub fn resolved(p: &Path) -> Option<std::path::PathBuf> {
+    if let Ok(c) = std::fs::canonicalize(p) {
+        return Some(c);
+    }
+    let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+}
+
+/// Refuses an output path that is one of `inputs`, however named: the
+/// paths compared after resolving links (and, on Unix, the same device and
+/// inode when both exist: a hard link). Standard input and output pass.
+pub fn check_not_input_path(out: &Path, inputs: &[&Path]) -> Result<()> {
     if axcal::io::is_stdio(out) {
         return Ok(());
     }
-    // The same file, however named (links included): the same device and
-    // inode on Unix, the same canonical path elsewhere.
     #[cfg(unix)]
     let id = |p: &Path| {
         use std::os::unix::fs::MetadataExt;
         std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()))
     };
     #[cfg(not(unix))]
-    let id = |p: &Path| std::fs::canonicalize(p).ok();
-    if let Some(o) = id(out) {
-        for i in inputs {
-            if id(i).as_ref() == Some(&o) {
-                return Err(Error::Options(format!("--out {} is an input file; axcal never writes its inputs", out.display())));
-            }
+    let id = |_: &Path| None::<()>;
+    let (o, oid) = (resolved(out), id(out));
+    for i in inputs.iter().filter(|i| !axcal::io::is_stdio(i)) {
+        let same = (o.is_some() && resolved(i) == o) || (oid.is_some() && id(i) == oid);
+        if same {
+            return Err(Error::Options(format!(
+                "{} is an input file ({}); axcal never writes its inputs: choose another output",
+                out.display(),
+                i.display()
+            )));
         }
     }
     Ok(())

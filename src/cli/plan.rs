@@ -48,6 +48,10 @@ pub struct Args {
 
 pub fn run(a: Args) -> Result<()> {
     let mut robot = read_robot(&a.robot)?;
+    if let Some(u) = &robot.nominal_urdf {
+        check_not_input(&a.out, &[u.as_path()])?;
+        check_not_input(&a.out.with_extension("json"), &[u.as_path()])?;
+    }
     if let Some(t) = &a.targets {
         robot.cell.targets = read_targets(t, robot.length_unit)?;
     }

@@ -31,9 +31,21 @@ pub fn run(a: Args) -> Result<()> {
         }
     }
     axcal::io::check_out_dir(&a.out)?;
-    let in_paths: Vec<&std::path::Path> = std::iter::once(a.result.as_path()).chain(a.verify.as_deref()).collect();
+    let urdf = match &a.robot {
+        Some(p) => read_robot(p)?.nominal_urdf,
+        None => None,
+    };
+    let in_paths: Vec<&std::path::Path> =
+        std::iter::once(a.result.as_path()).chain(a.verify.as_deref()).chain(a.robot.as_deref()).chain(urdf.as_deref()).collect();
     // (a folder that does not exist yet holds no input)
-    let check = |name: &str| if a.out.is_dir() { super::check_not_input(&a.out.join(name), &in_paths) } else { Ok(()) };
+    let check = |name: &str| {
+        let p = a.out.join(name);
+        if a.out.is_dir() {
+            super::check_not_input(&p, &in_paths)
+        } else {
+            super::check_not_input_path(&p, &in_paths)
+        }
+    };
     check("report.html")?;
     let mut r = read_result(&a.result)?;
     let text = read_text(&a.result)?;

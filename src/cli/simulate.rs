@@ -69,6 +69,9 @@ pub struct Args {
     plan: Option<PathBuf>,
 }
 
+/// The files simulate writes into --out-dir.
+const OUTPUTS: [&str; 4] = ["robot.toml", "measurements.csv", "validation.csv", "truth.json"];
+
 pub fn run(a: Args) -> Result<()> {
     let robot = match (&a.robot, &a.preset) {
         (Some(p), _) => read_robot(p)?,
@@ -81,9 +84,17 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Error::input(a.robot.clone().unwrap_or_default(), None, "simulate needs a [[nominal]] DH model in the robot file"));
     }
     axcal::io::check_out_dir(&a.out_dir)?;
-    // (a folder that does not exist yet holds no input)
-    if let (Some(rp), true) = (&a.robot, a.out_dir.is_dir()) {
-        super::check_not_input(&a.out_dir.join("robot.toml"), &[rp])?;
+    // No output is an input: the robot file, its URDF, the plan.
+    let inputs: Vec<&std::path::Path> =
+        a.robot.as_deref().into_iter().chain(robot.nominal_urdf.as_deref()).chain(a.plan.as_deref()).collect();
+    for name in OUTPUTS {
+        let p = a.out_dir.join(name);
+        // (a folder that does not exist yet holds no file to check)
+        if a.out_dir.is_dir() {
+            super::check_not_input(&p, &inputs)?;
+        } else {
+            super::check_not_input_path(&p, &inputs)?;
+        }
     }
     let args = SimulateArgs {
         seed: a.seed,
@@ -99,17 +110,19 @@ pub fn run(a: Args) -> Result<()> {
         validation: a.validation,
     };
     let mut opts = args.options(&robot)?;
-    if a.free_poses > axcal::limits::MAX_SIM_POSES {
-        return Err(Error::Options(format!("--free-poses {}: at most {}", a.free_poses, axcal::limits::MAX_SIM_POSES)));
-    }
+    opts.free_poses = a.free_poses;
+    axcal::sim::check_options(&opts, robot.length_unit.to_mm(), axcal::sim::OptionNames::Cli).map_err(|(_, m)| Error::Options(m))?;
     if a.free_poses > 0 && a.plan.is_some() {
         return Err(Error::Options("--free-poses and --plan are two designs: give one".into()));
     }
-    opts.free_poses = a.free_poses;
     opts.terms = axcal::io::injected_terms(&a.inject, &robot)?;
     let mut robot = robot;
     if let Some(plan) = &a.plan {
-        let setup = axcal::plan::Setup::new(&robot, a.robot.as_deref().expect("clap requires --robot"))?;
+        // (--preset has no cell: the plan's tracker and targets are in a robot file)
+        let rp = a.robot.as_deref().ok_or_else(|| {
+            Error::Options("--plan needs --robot FILE (the robot file's cell places the tracker and targets), not --preset".into())
+        })?;
+        let setup = axcal::plan::Setup::new(&robot, rp)?;
         let region = axcal::plan::Region { bounds: setup.limits.clone(), poses: a.validation, seed: a.seed }.sample();
         let (design, r) = axcal::plan::load_plan(plan, &robot, a.readings, region)?;
         opts.design = Some(design);

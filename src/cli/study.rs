@@ -53,15 +53,26 @@ pub fn run_cli(a: Args) -> Result<()> {
     }
     let config = a.config.ok_or_else(|| Error::Options("study needs --config STUDY.toml (or: study merge DIR...)".into()))?;
     let out = a.out.ok_or_else(|| Error::Options("study needs --out DIR".into()))?;
-    let (cfg, robot) = read_study_config(&config)?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
+    if let Some(t) = a.threads {
+        axcal::limits::check_count(t, (1, axcal::limits::MAX_THREADS), "--threads").map_err(Error::Options)?;
+    }
+    // The outputs, checked before any trial: an existing non-folder --out,
+    // an output that is an input (the study file, its robot file or plan).
+    axcal::io::check_out_dir(&out)?;
+    let (cfg, robot) = read_study_config(&config)?;
+    let base = config.parent().unwrap_or(Path::new("."));
+    let inputs: Vec<PathBuf> =
+        std::iter::once(config.clone()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();
+    let names = if shard.1 > 1 { vec![format!("partials-{}-of-{}.json", shard.0, shard.1)] } else { output_names() };
+    check_outputs(&out, &names, &inputs)?;
     let total = shard_trials(&cfg, shard);
     let bar = ProgressBar::new(total as u64);
     bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}").expect("template"));
     let progress = |n: usize| bar.set_position(n as u64);
     let parts = match a.threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
-            .num_threads(t.max(1))
+            .num_threads(t)
             .build()
             .map_err(|e| Error::Options(e.to_string()))?
             .install(|| run(&cfg, robot.as_ref(), shard, &progress))?,
@@ -81,7 +92,9 @@ pub fn run_cli(a: Args) -> Result<()> {
 }
 
 fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
-    let mut parts: Vec<Partials> = Vec::new();
+    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dirs[0].clone());
+    axcal::io::check_out_dir(&out)?;
+    let mut parts: Vec<(PathBuf, String, Partials)> = Vec::new();
     for d in dirs {
         let entries = std::fs::read_dir(d).map_err(|source| Error::Io { path: d.clone(), source })?;
         let mut files: Vec<PathBuf> = entries
@@ -92,15 +105,73 @@ fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
             .collect();
         files.sort();
         for f in files {
-            parts.push(parse_partials(&read_text(&f)?, &f)?);
+            let text = read_text(&f)?;
+            let p = parse_partials(&text, &f)?;
+            parts.push((f, text, p));
         }
     }
     if parts.is_empty() {
         return Err(Error::Options("no partials-*.json in the given folders".into()));
     }
-    let table = merge_partials(&parts)?;
-    let out = out.map(Path::to_path_buf).unwrap_or_else(|| dirs[0].clone());
+    let inputs: Vec<PathBuf> = parts.iter().map(|(f, _, _)| f.clone()).collect();
+    let names: Vec<String> = output_names().into_iter().filter(|n| n != "partials.json").collect();
+    check_outputs(&out, &names, &inputs)?;
+    // Shards of one study, each block once (located at the partial's line).
+    let (first, _, fp) = &parts[0];
+    let same = |c: &Option<StudyConfig>| {
+        c.as_ref().and_then(|c| toml::to_string(c).ok()) == fp.config.as_ref().and_then(|c| toml::to_string(c).ok())
+    };
+    let mut seen: std::collections::BTreeMap<(usize, usize, usize), &Path> = std::collections::BTreeMap::new();
+    for (f, text, p) in &parts {
+        if !same(&p.config) {
+            let line = text.find("\"config\"").map_or(1, |o| axcal::io::line_of_offset(text, o));
+            return Err(Error::input(
+                f,
+                Some(line),
+                format!("partials of another study than {} (the configurations differ)", first.display()),
+            ));
+        }
+        for (i, (g, k, b, _)) in p.blocks.iter().enumerate() {
+            if let Some(other) = seen.insert((*g, *k, *b), f) {
+                let line = axcal::io::partials_line(text, i, "trials");
+                return Err(Error::input(
+                    f,
+                    Some(line),
+                    format!("block {b} of grid point {g} (estimator {k}) is also in {}", other.display()),
+                ));
+            }
+        }
+    }
+    let only: Vec<Partials> = parts.iter().map(|(_, _, p)| p.clone()).collect();
+    let table = merge_partials(&only).map_err(|e| match e {
+        // a block no shard holds: the study's folders as a whole
+        Error::Options(m) => Error::input(&dirs[0], None, m),
+        e => e,
+    })?;
     write_outputs(&table.config, &table.aggs, table.n_axes, &out)
+}
+
+/// The files a whole study writes into its folder (`plots` names them).
+fn output_names() -> Vec<String> {
+    let mut v: Vec<String> = ["partials.json", "study.csv", "study.md"].iter().map(|s| s.to_string()).collect();
+    v.extend(["sigma", "range", "poses"].iter().map(|k| format!("study_vs_{k}.svg")));
+    v
+}
+
+/// Refuses an output file in `out` that is one of `inputs` (compared after
+/// resolving links) or a path axcal would not replace (super::check_not_input).
+fn check_outputs(out: &Path, names: &[String], inputs: &[PathBuf]) -> Result<()> {
+    let ins: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    if out.is_dir() {
+        for n in names {
+            super::check_not_input(&out.join(n), &ins)?;
+        }
+    } else {
+        for n in names {
+            super::check_not_input_path(&out.join(n), &ins)?;
+        }
+    }
+    Ok(())
 }
 
 fn write_outputs(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize, out: &Path) -> Result<()> {

@@ -31,11 +31,16 @@ fn stats_json(s: &ErrorStats, k: f64) -> serde_json::Value {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    super::one_stdin(&[&a.robot, &a.result, &a.measurements])?;
+    let mut inputs = vec![a.robot.as_path(), a.result.as_path(), a.measurements.as_path()];
+    inputs.extend(a.import.poses.as_deref());
+    super::one_stdin(&inputs)?;
     if let Some(out) = &a.out {
-        check_not_input(out, &[&a.robot, &a.result, &a.measurements])?;
+        check_not_input(out, &inputs)?;
     }
     let robot = read_robot(&a.robot)?;
+    if let (Some(out), Some(u)) = (&a.out, &robot.nominal_urdf) {
+        check_not_input(out, &[u.as_path()])?;
+    }
     let res = read_result(&a.result)?;
     res.check_robot(&robot, &a.result, &a.robot)?;
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;

@@ -25,11 +25,11 @@ pub use result::{
 };
 pub use robot::{parse_robot, read_robot, read_robot_hashed, read_targets, robot_to_toml};
 pub use sim::{
-    injected_terms, merge_partials, parse_partials, parse_study_config_json, partials_json, read_study_config, truth_file, SimulateArgs,
-    StudyTable,
+    injected_terms, merge_partials, parse_partials, parse_study_config_json, partials_json, partials_line, read_study_config, truth_file,
+    SimulateArgs, StudyTable,
 };
 pub use text::{
-    check_out_dir, check_out_path, is_stdio, read_bytes, read_text, read_text_with, text_of, write_atomic, MAX_FILE_BYTES, MAX_LINE_BYTES,
-    MAX_TOML_BYTES,
+    check_out_dir, check_out_path, is_stdio, line_of_offset, read_bytes, read_text, read_text_with, text_of, write_atomic, MAX_FILE_BYTES,
+    MAX_LINE_BYTES, MAX_TOML_BYTES,
 };
 pub use urdf::{align_chains, at_zero_reading, read_urdf, to_urdf, update_urdf, Urdf, UrdfChain, UrdfJoint, UrdfSpec, NOMINAL_MATCH_MM};

@@ -18,7 +18,19 @@ pub fn read_study_config(path: &Path) -> Result<(StudyConfig, Option<Robot>)> {
     let text = read_text(path)?;
     let cfg: StudyConfig = toml::from_str(&text)
         .map_err(|e| Error::input(path, e.span().map(|s| line_of_offset(&text, s.start)), e.message().trim().to_string()))?;
-    study_robot(cfg, path, path.parent().unwrap_or(Path::new(".")))
+    study_robot(cfg, path, path.parent().unwrap_or(Path::new(".")), &text)
+}
+
+/// Line of the study file's key `key` (`key =` at a line's start, or
+/// `"key":` in JSON); 1 when it is not written (a default).
+fn line_of_key(text: &str, key: &str) -> usize {
+    let json = format!("\"{key}\"");
+    text.lines()
+        .position(|l| {
+            let t = l.trim_start();
+            t.strip_prefix(key).is_some_and(|r| r.trim_start().starts_with('=')) || t.contains(&json) || t.starts_with(&format!("[{key}]"))
+        })
+        .map_or(1, |i| i + 1)
 }
 
 /// A study configuration given as JSON (the study file's fields; the Python
@@ -26,22 +38,41 @@ pub fn read_study_config(path: &Path) -> Result<(StudyConfig, Option<Robot>)> {
 /// `source` names the configuration in errors.
 pub fn parse_study_config_json(text: &str, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
     let cfg: StudyConfig = serde_json::from_str(text).map_err(|e| Error::input(source, None, format!("study configuration: {e}")))?;
-    study_robot(cfg, source, base)
+    study_robot(cfg, source, base, text)
 }
 
-fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> Result<(StudyConfig, Option<Robot>)> {
+    let at = |key: &str, msg: String| Error::input(source, Some(line_of_key(text, key)), msg);
     let mut robot = match &cfg.robot_file {
-        Some(f) => Some(read_robot(&base.join(f))?),
-        None => None,
+        Some(f) => {
+            let r = read_robot(&base.join(f))?;
+            if r.nominal.is_none() {
+                let msg = format!("robot_file {}: has no [[nominal]] model; a study simulates the robot from it", crate::error::quote(f));
+                return Err(at("robot_file", msg));
+            }
+            Some(r)
+        }
+        None => {
+            if crate::sim::presets::by_name(&cfg.robot).is_none() {
+                let msg = format!(
+                    "robot {}: use one of {} or robot_file",
+                    crate::error::quote(&cfg.robot),
+                    crate::sim::presets::NAMES.join(", ")
+                );
+                return Err(at("robot", msg));
+            }
+            None
+        }
     };
-    cfg.validate().map_err(|e| Error::input(source, None, e.to_string()))?;
+    let joints = robot.as_ref().map_or_else(|| crate::sim::presets::by_name(&cfg.robot).map_or(6, |r| r.joints.len()), |r| r.joints.len());
+    cfg.check_for(joints).map_err(|(key, m)| at(key, m))?;
     // A plan as the design (`axcal plan`'s CSV): the robot file holds its cell.
     if let Some(plan) = &cfg.plan {
-        let r = robot.as_ref().ok_or_else(|| Error::input(source, None, "a study of a plan needs robot_file (the plan's cell)"))?;
+        let r = robot.as_ref().ok_or_else(|| at("plan", "a study of a plan needs robot_file (the plan's cell)".into()))?;
         let readings = match cfg.grid.readings.as_slice() {
             [] => false,
             [r] => *r,
-            _ => return Err(Error::input(source, None, "a study of a plan takes one grid.readings value (the plan's mode)")),
+            _ => return Err(at("readings", "a study of a plan takes one grid.readings value (the plan's mode)".into())),
         };
         let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
         let setup = crate::plan::Setup::new(r, &rf)?;
@@ -49,13 +80,119 @@ fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path) -> Result<(Stud
         let (design, r2) = crate::plan::load_plan(&base.join(plan), r, readings, region)?;
         cfg.design = Some(design);
         robot = Some(r2);
+        // the budget again, with the plan's poses
+        cfg.check_for(joints).map_err(|(key, m)| at(key, m))?;
     }
     Ok((cfg, robot))
 }
 
 /// Parses one shard's partials (`partials*.json` as `axcal study` writes it).
+/// Every block is checked against the study it names (grid point,
+/// estimator and block in range, its trial count the block's, failures at
+/// most the trials, one histogram entry per axis and successful trial,
+/// every sum finite and not negative, one axis count throughout); errors
+/// name the line of the block.
 pub fn parse_partials(text: &str, path: &Path) -> Result<Partials> {
-    serde_json::from_str(text).map_err(|e| Error::input(path, Some(e.line()), format!("partials: {e}")))
+    let p: Partials = serde_json::from_str(text).map_err(|e| Error::input(path, Some(e.line()), format!("partials: {e}")))?;
+    check_partials(&p, text).map_err(|(line, m)| Error::input(path, Some(line), format!("partials: {m}")))?;
+    Ok(p)
+}
+
+/// Line of field `field` of block `i` (the (i+1)-th `"trials"` after
+/// `"blocks"`: an Agg's first field), else of the block, else of `"blocks"`.
+pub fn partials_line(text: &str, i: usize, field: &str) -> usize {
+    let Some(start) = text.find("\"blocks\"") else { return 1 };
+    let mut at = start;
+    for _ in 0..=i {
+        match text[at..].find("\"trials\"") {
+            Some(o) => at += o + 1,
+            None => return line_of_offset(text, start),
+        }
+    }
+    let at = at - 1;
+    let f = format!("\"{field}\"");
+    let end = text[at + 1..].find("\"trials\"").map_or(text.len(), |o| at + 1 + o);
+    let off = text[at..end].find(&f).map_or(at, |o| at + o);
+    line_of_offset(text, off)
+}
+
+fn check_partials(p: &Partials, text: &str) -> std::result::Result<(), (usize, String)> {
+    use crate::sim::study::BLOCK;
+    let head = |key: &str| text.find(&format!("\"{key}\"")).map_or(1, |o| line_of_offset(text, o));
+    let cfg = p.config.as_ref().ok_or_else(|| (head("config"), "no study configuration (write partials with axcal study)".to_string()))?;
+    cfg.check().map_err(|(k, m)| (text.find(&format!("\"{k}\"")).map_or(head("config"), |o| line_of_offset(text, o)), m))?;
+    let (si, sn) = p.shard;
+    if sn == 0 || si >= sn {
+        return Err((head("shard"), format!("shard [{si}, {sn}]: must be [I, N] with 0 <= I < N")));
+    }
+    let (points, methods) = (cfg.grid_size(), cfg.estimators.len());
+    let nblocks = cfg.trials.div_ceil(BLOCK);
+    let mut axes = None;
+    for (i, (g, k, b, a)) in p.blocks.iter().enumerate() {
+        let at = |field: &str, m: String| (partials_line(text, i, field), format!("block {i}: {m}"));
+        if *g >= points || *k >= methods || *b >= nblocks {
+            return Err(at(
+                "trials",
+                format!(
+                    "[{g}, {k}, {b}] is not a block of this study (grid points 0..{points}, estimators 0..{methods}, blocks 0..{nblocks})"
+                ),
+            ));
+        }
+        let want = BLOCK.min(cfg.trials - b * BLOCK);
+        if a.trials != want {
+            return Err(at("trials", format!("trials {}: block {b} of a study of {} trials holds {want}", a.trials, cfg.trials)));
+        }
+        if a.failures > a.trials {
+            return Err(at("failures", format!("failures {} exceed the block's {} trials", a.failures, a.trials)));
+        }
+        let n = a.dir2.len();
+        if n == 0 || n > crate::limits::MAX_JOINTS {
+            return Err(at("dir2", format!("{n} axes: a robot has 1 to {} joints", crate::limits::MAX_JOINTS)));
+        }
+        if *axes.get_or_insert(n) != n {
+            return Err(at("dir2", format!("{n} axes, other blocks {}", axes.unwrap_or(n))));
+        }
+        for (field, len) in
+            [("pos2", a.pos2.len()), ("bdir2", a.bdir2.len()), ("bpos2", a.bpos2.len()), ("hdir", a.hdir.len()), ("hpos", a.hpos.len())]
+        {
+            if len != n {
+                return Err(at(field, format!("{field} has {len} entries for {n} axes")));
+            }
+        }
+        let sums = [("dir2", &a.dir2), ("pos2", &a.pos2), ("bdir2", &a.bdir2), ("bpos2", &a.bpos2)];
+        for (field, v) in sums {
+            if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
+                return Err(at(field, format!("{field} holds {}: sums of squares are finite and not negative", crate::limits::show(*x))));
+            }
+        }
+        for (field, x) in [("target2", a.target2), ("val2", a.val2), ("model_val2", a.model_val2), ("seconds", a.seconds)] {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(at(field, format!("{field} is {}: must be finite and not negative", crate::limits::show(x))));
+            }
+        }
+        let ok = (a.trials - a.failures) as u64;
+        for (field, h) in [("hdir", &a.hdir), ("hpos", &a.hpos)] {
+            for (j, m) in h.iter().enumerate() {
+                let count = m.values().try_fold(0u64, |acc, c| acc.checked_add(*c));
+                if count != Some(ok) {
+                    return Err(at(
+                        field,
+                        format!(
+                            "{field}[{j}] counts {} errors for {ok} successful trials",
+                            count.map_or("too many".into(), |c| c.to_string())
+                        ),
+                    ));
+                }
+                if let Some(bin) = m.keys().find(|b| **b > crate::sim::study::MAX_BIN) {
+                    return Err(at(
+                        field,
+                        format!("{field}[{j}] has bin {bin}: the histogram's bins end at {}", crate::sim::study::MAX_BIN),
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The partials as `axcal study` writes them (`io::json` layout, final newline).
@@ -134,51 +271,21 @@ impl Default for SimulateArgs {
 }
 
 impl SimulateArgs {
-    /// The simulator's options for `robot` (internal units), or why not.
+    /// The simulator's options for `robot` (internal units), or why not
+    /// (messages name the CLI's flags).
     pub fn options(&self, robot: &Robot) -> Result<SimOptions> {
+        self.options_named(robot, crate::sim::OptionNames::Cli)
+    }
+
+    /// [`Self::options`] with messages naming the options as `names` does.
+    pub fn options_named(&self, robot: &Robot, names: crate::sim::OptionNames) -> Result<SimOptions> {
         let a = self;
-        // Every option within axcal::limits (lengths in the robot's unit, in mm there).
-        let max_poses = crate::limits::MAX_SIM_POSES;
-        let finite = [a.noise, a.outliers, a.target_distance, a.range_deg, a.range_p].iter().all(|v| v.is_finite());
-        if !finite
-            || !(3..=max_poses).contains(&a.poses)
-            || !(1..=3).contains(&a.targets)
-            || !(0.0..1.0).contains(&a.outliers)
-            || a.validation > max_poses
-            || a.noise < 0.0
-        {
-            return Err(Error::Options(format!(
-                "need finite options, 3 <= --poses <= {max_poses}, --targets 1..3, 0 <= --outliers < 1, --validation <= {max_poses}, --noise >= 0"
-            )));
-        }
-        if !(a.range_deg > 0.0 && a.range_deg <= 360.0) {
-            return Err(Error::Options(format!("--range-deg {}: a sweep turns more than 0 and at most 360 degrees", a.range_deg)));
-        }
-        let s = robot.length_unit.to_mm();
-        let opt = |v: f64, name: &str| crate::limits::check_length(v * s, v, name).map_err(Error::Options);
-        opt(a.noise, "--noise")?;
-        opt(a.target_distance, "--target-distance")?;
-        if a.target_distance < 0.0 {
-            return Err(Error::Options("--target-distance must be >= 0".into()));
-        }
-        if a.range_p <= 0.0 {
-            return Err(Error::Options("--range-p must be > 0".into()));
-        }
-        opt(a.range_p, "--range-p")?;
-        if let Some((r, ang)) = a.tracker {
-            crate::limits::check_sigma(r * s, r, "--tracker-range").map_err(Error::Options)?;
-            let (lo, hi) = (crate::limits::MIN_SIGMA_ANGLE_RAD * 1e6, crate::limits::MAX_SIGMA_ANGLE_RAD * 1e6);
-            crate::limits::check_range(ang, (lo, hi), "--tracker-angle-urad").map_err(Error::Options)?;
-        }
-        if a.noise > 0.0 {
-            crate::limits::check_sigma(a.noise * s, a.noise, "--noise").map_err(Error::Options)?;
-        }
         let s = robot.length_unit.to_mm();
         let noise = match a.tracker {
             Some((r, ang)) => Noise::Tracker(TrackerModel::at_origin(r * s, ang * 1e-6)),
             None => Noise::Isotropic { sigma: a.noise * s },
         };
-        Ok(SimOptions {
+        let o = SimOptions {
             seed: a.seed,
             noise,
             outlier_fraction: a.outliers,
@@ -190,7 +297,9 @@ impl SimulateArgs {
             readings: a.readings,
             validation_poses: a.validation,
             ..Default::default()
-        })
+        };
+        crate::sim::check_options(&o, s, names).map_err(|(_, m)| Error::Options(m))?;
+        Ok(o)
     }
 }
 

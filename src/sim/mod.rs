@@ -104,6 +104,109 @@ impl Default for SimOptions {
     }
 }
 
+/// How a caller names the simulator's options in its messages: the CLI's
+/// flags (`--poses`), the study file's keys (`grid.poses`), the Python
+/// module's keyword arguments (`poses`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OptionNames {
+    Cli,
+    Study,
+    Python,
+}
+
+impl OptionNames {
+    /// The name of option `key` (one of the keys of [`check_options`]).
+    pub fn of(self, key: &str) -> String {
+        let (cli, study, py) = match key {
+            "noise" => ("--noise", "grid.sigma", "noise"),
+            "tracker_range" => ("--tracker-range", "grid.tracker (along the beam)", "tracker[0]"),
+            "tracker_angle" => ("--tracker-angle-urad", "grid.tracker (angle, µrad)", "tracker[1]"),
+            "outliers" => ("--outliers", "grid.outlier_fraction", "outliers"),
+            "outlier_mm" => ("outlier size", "grid.outlier_mm", "outlier size"),
+            "targets" => ("--targets", "grid.targets", "targets"),
+            "target_distance" => ("--target-distance", "grid.target_distance", "target_distance"),
+            "poses" => ("--poses", "grid.poses", "poses"),
+            "range_deg" => ("--range-deg", "grid.range_deg", "range_deg"),
+            "range_p" => ("--range-p", "range_p", "range_p"),
+            "validation" => ("--validation", "validation_poses", "validation"),
+            "free_poses" => ("--free-poses", "free_poses", "free_poses"),
+            other => (other, other, other),
+        };
+        match self {
+            OptionNames::Cli => cli,
+            OptionNames::Study => study,
+            OptionNames::Python => py,
+        }
+        .to_string()
+    }
+}
+
+/// The one check of a simulation's counts and ranges (internal units: mm,
+/// degrees), shared by `axcal simulate`, every trial of a study and the
+/// Python module (limits in [`crate::limits`]). `mm_per_unit` shows lengths
+/// in the caller's unit. Returns (option key, sentence) of the first refusal.
+pub fn check_options(o: &SimOptions, mm_per_unit: f64, names: OptionNames) -> Result<(), (&'static str, String)> {
+    check_options_planned(o, o.design.is_some(), mm_per_unit, names)
+}
+
+/// [`check_options`] for options that will measure a planned design when
+/// `planned` (the sweeps' poses and ranges then do not apply).
+pub fn check_options_planned(o: &SimOptions, planned: bool, mm_per_unit: f64, names: OptionNames) -> Result<(), (&'static str, String)> {
+    use crate::limits::{check_count, check_length, check_range, check_sigma, show, MAX_SIM_POSES};
+    let n = |k: &str| names.of(k);
+    let at = |k: &'static str| move |m: String| (k, m);
+    let unit = |mm: f64| mm / mm_per_unit;
+    let length = |k: &'static str, mm: f64| -> Result<(), (&'static str, String)> {
+        check_length(mm, unit(mm), &n(k)).map_err(at(k))?;
+        if mm < 0.0 {
+            return Err((k, format!("{} is {}: must be >= 0", n(k), show(unit(mm)))));
+        }
+        Ok(())
+    };
+    match o.noise {
+        Noise::Isotropic { sigma } => {
+            length("noise", sigma)?;
+            if sigma > 0.0 {
+                check_sigma(sigma, unit(sigma), &n("noise")).map_err(at("noise"))?;
+            }
+        }
+        Noise::Tracker(t) => {
+            check_sigma(t.sigma_range, unit(t.sigma_range), &n("tracker_range")).map_err(at("tracker_range"))?;
+            let (lo, hi) = (crate::limits::MIN_SIGMA_ANGLE_RAD * 1e6, crate::limits::MAX_SIGMA_ANGLE_RAD * 1e6);
+            check_range(t.sigma_angle * 1e6, (lo, hi), &n("tracker_angle")).map_err(at("tracker_angle"))?;
+        }
+    }
+    let f = o.outlier_fraction;
+    if !(f.is_finite() && (0.0..1.0).contains(&f)) {
+        return Err(("outliers", format!("{} is {}: a fraction in [0, 1)", n("outliers"), show(f))));
+    }
+    let (lo, hi) = o.outlier_mm;
+    length("outlier_mm", lo)?;
+    length("outlier_mm", hi)?;
+    if lo > hi {
+        return Err((
+            "outlier_mm",
+            format!("{} [{}, {}]: the smallest exceeds the largest", n("outlier_mm"), show(unit(lo)), show(unit(hi))),
+        ));
+    }
+    check_count(o.targets, (1, 3), &n("targets")).map_err(at("targets"))?;
+    length("target_distance", o.target_distance)?;
+    if !planned {
+        check_count(o.poses_per_sweep, (3, MAX_SIM_POSES), &n("poses")).map_err(at("poses"))?;
+        let r = o.range_deg;
+        if !(r.is_finite() && r > 0.0 && r <= 360.0) {
+            return Err(("range_deg", format!("{} is {}: a sweep turns more than 0 and at most 360 degrees", n("range_deg"), show(r))));
+        }
+        length("range_p", o.range_mm)?;
+        if o.range_mm <= 0.0 {
+            return Err(("range_p", format!("{} is {}: must be > 0", n("range_p"), show(unit(o.range_mm)))));
+        }
+    }
+    check_count(o.validation_poses, (0, MAX_SIM_POSES), &n("validation")).map_err(at("validation"))?;
+    check_count(o.free_poses, (0, MAX_SIM_POSES), &n("free_poses")).map_err(at("free_poses"))?;
+    Ok(())
+}
+
 /// The truth behind a simulated dataset, at the dataset's reference
 /// configuration (home without readings, the controller's zero with).
 #[derive(Clone, Debug)]

@@ -174,22 +174,104 @@ impl StudyConfig {
         out
     }
 
+    /// Grid points the lists give (their product), saturating; counted
+    /// before [`Self::points`] forms them.
+    pub fn grid_size(&self) -> usize {
+        let g = &self.grid;
+        let k = |n: usize| n.max(1);
+        [
+            k(g.sigma.len() + g.tracker.len()),
+            k(g.range_deg.len()),
+            k(g.poses.len()),
+            k(g.targets.len()),
+            k(g.target_distance.len()),
+            k(g.outlier_fraction.len()),
+            k(g.outlier_mm.len()),
+            k(g.readings.len()),
+        ]
+        .iter()
+        .fold(1usize, |a, &b| a.saturating_mul(b))
+    }
+
+    /// Refuses a study whose options a trial (a `simulate`) would refuse,
+    /// or whose work exceeds [`crate::limits`]' study budget.
     pub fn validate(&self) -> Result<()> {
-        self.methods()?;
-        if self.trials == 0 {
-            return Err(Error::Options("trials must be at least 1".into()));
+        self.check().map_err(|(_, m)| Error::Options(m))
+    }
+
+    /// [`Self::validate`] giving (the study file's key to blame, sentence),
+    /// for a message at the key's line. Each grid point is checked as
+    /// `simulate` checks its options ([`super::check_options`]); the
+    /// robot's joint count enters the budget (`joints`, 6 when unknown).
+    pub fn check_for(&self, joints: usize) -> std::result::Result<(), (&'static str, String)> {
+        use crate::limits::{MAX_STUDY_GRID, MAX_STUDY_TRIALS, MAX_STUDY_WORK};
+        let methods = self.methods().map_err(|e| ("estimators", e.to_string()))?;
+        if methods.is_empty() {
+            return Err(("estimators", "estimators = []: name at least one (closed-form, circle, chain)".into()));
         }
+        if let Some(m) = methods.iter().enumerate().find(|(i, m)| methods[..*i].contains(m)).map(|(_, m)| m) {
+            return Err(("estimators", format!("estimator '{}' is listed twice", m.name())));
+        }
+        crate::limits::check_count(self.trials, (1, MAX_STUDY_TRIALS), "trials").map_err(|m| ("trials", m))?;
+        let cells = self.grid_size();
+        if cells > MAX_STUDY_GRID {
+            return Err(("grid", format!("the grid has {cells} points (the product of its lists' lengths): at most {MAX_STUDY_GRID}")));
+        }
+        let joints = joints.max(1);
+        let mut work = 0f64;
         for p in self.points() {
-            if p.poses < 3
-                || !(1..=3).contains(&p.targets)
-                || !(0.0..0.5).contains(&p.outlier_fraction)
-                || p.sigma() < 0.0
-                || !(p.outlier_mm[0] >= 0.0 && p.outlier_mm[1] >= p.outlier_mm[0])
-            {
-                return Err(Error::Options(format!("grid point {p:?}: need poses ≥ 3, targets 1-3, outlier_fraction in [0, 0.5), σ ≥ 0")));
-            }
+            let o = p.options(0, self.validation_poses, None);
+            super::check_options_planned(&o, self.design.is_some(), 1.0, super::OptionNames::Study).map_err(|(k, m)| {
+                let key = match k {
+                    "noise" => "sigma",
+                    "tracker_range" | "tracker_angle" => "tracker",
+                    "outliers" => "outlier_fraction",
+                    "validation" => "validation_poses",
+                    other => other,
+                };
+                (key, m)
+            })?;
+            let poses = self.design.as_ref().map_or(p.poses * joints, |d| d.poses.len());
+            work += (poses + self.validation_poses) as f64;
+        }
+        let work = work * self.trials as f64 * methods.len() as f64;
+        if work > MAX_STUDY_WORK {
+            return Err((
+                "trials",
+                format!(
+                    "the study fits {} poses (trials × estimators × the grid's poses per trial): at most {} (limits::MAX_STUDY_WORK, hours of CPU); use fewer trials, grid points or poses",
+                    crate::limits::show(work),
+                    crate::limits::show(MAX_STUDY_WORK)
+                ),
+            ));
         }
         Ok(())
+    }
+
+    /// [`Self::check_for`] with the robot the study names (6 joints when
+    /// it is not a preset).
+    pub fn check(&self) -> std::result::Result<(), (&'static str, String)> {
+        self.check_for(presets::by_name(&self.robot).map_or(6, |r| r.joints.len()))
+    }
+}
+
+impl Point {
+    /// The simulator's options of a trial at this grid point.
+    pub fn options(&self, seed: u64, validation: usize, design: Option<&super::SimDesign>) -> SimOptions {
+        SimOptions {
+            design: design.cloned(),
+            seed,
+            noise: self.noise,
+            outlier_fraction: self.outlier_fraction,
+            outlier_mm: (self.outlier_mm[0], self.outlier_mm[1]),
+            targets: self.targets,
+            target_distance: self.target_distance,
+            poses_per_sweep: self.poses,
+            range_deg: self.range_deg,
+            readings: self.readings,
+            validation_poses: validation,
+            ..Default::default()
+        }
     }
 }
 
@@ -203,6 +285,9 @@ pub fn trial_seed(seed: u64, g: usize, i: usize) -> u64 {
 
 const BINS_PER_DECADE: f64 = 200.0;
 const LOG_MIN: f64 = -12.0;
+
+/// The largest bin [`bin_of`] gives (of f64::MAX: (308.25 + 12) × 200).
+pub const MAX_BIN: u32 = 64_050;
 
 fn bin_of(v: f64) -> u32 {
     if v <= 0.0 {
@@ -361,20 +446,7 @@ fn robot_of(cfg: &StudyConfig, file_robot: Option<&Robot>) -> Result<Robot> {
 /// Runs one trial, adding it to the per-estimator sums.
 #[allow(clippy::too_many_arguments)]
 fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: usize, design: Option<&super::SimDesign>, out: &mut [Agg]) {
-    let opts = SimOptions {
-        design: design.cloned(),
-        seed,
-        noise: p.noise,
-        outlier_fraction: p.outlier_fraction,
-        outlier_mm: (p.outlier_mm[0], p.outlier_mm[1]),
-        targets: p.targets,
-        target_distance: p.target_distance,
-        poses_per_sweep: p.poses,
-        range_deg: p.range_deg,
-        readings: p.readings,
-        validation_poses: validation,
-        ..Default::default()
-    };
+    let opts = p.options(seed, validation, design);
     let s = simulate(robot, &opts);
     let n = robot.joints.len();
     // The bound: the true noise model at the truth (isotropic σ carried by the points).
@@ -441,8 +513,11 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
 /// Runs the blocks of shard `shard` = (I, N), in parallel over blocks,
 /// calling `progress` with the number of trials done.
 pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize), progress: &(dyn Fn(usize) + Sync)) -> Result<Partials> {
-    cfg.validate()?;
     let robot = robot_of(cfg, file_robot)?;
+    cfg.check_for(robot.joints.len()).map_err(|(_, m)| Error::Options(m))?;
+    if robot.nominal.is_none() {
+        return Err(Error::Options("a study simulates its robot: the robot needs a [[nominal]] DH model".into()));
+    }
     let methods = cfg.methods()?;
     let points = cfg.points();
     let nblocks = cfg.trials.div_ceil(BLOCK);
@@ -613,4 +688,13 @@ pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> Strin
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn max_bin_is_the_bin_of_the_largest_float() {
+        assert_eq!(super::bin_of(f64::MAX), super::MAX_BIN);
+        assert!(super::bin_of(f64::MAX / 2.0) < super::MAX_BIN);
+    }
 }
