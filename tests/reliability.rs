@@ -560,6 +560,48 @@ fn failed_stderr_write_is_quiet_with_the_runs_own_status() {
     }
 }
 
+/// #25 item 9: one coordinate 5 m off (row 50 of each example) made
+/// closed-form (no readings) and circle (readings) refuse the file, blaming
+/// sweep 4 or 6 as "too short for" 17-100 mm of noise: the bad point was
+/// averaged into its target for every sweep (circle) or never rejected
+/// (closed-form), and the residuals' RMS set the noise estimate. Now every
+/// method exits 0 with that point, and only it, listed as the outlier, and
+/// residuals within 5 % of the clean file's.
+#[test]
+fn one_gross_coordinate_is_an_outlier_for_every_method() {
+    let d = tmp("gross");
+    for fx in ["example", "example-readings"] {
+        let (r, m) = (fixture(&format!("{fx}/robot.toml")), fixture(&format!("{fx}/measurements.csv")));
+        let text = std::fs::read_to_string(&m).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let mut f: Vec<String> = lines[50].split(',').map(String::from).collect();
+        let (pose, target) = (f[0].clone(), f[2].clone());
+        f[3] = format!("{}", f[3].parse::<f64>().unwrap() + 5000.0);
+        lines[50] = f.join(",");
+        let bad = d.join(format!("{fx}.csv"));
+        std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
+        for method in ["chain", "circle", "closed-form"] {
+            let clean = d.join("clean.json");
+            let (code, _, err) = identify(&r, Path::new(&m), &clean, &["--method", method]);
+            assert_eq!(code, 0, "{fx} {method} clean: {err}");
+            let out = d.join("o.json");
+            let (code, _, err) = identify(&r, &bad, &out, &["--method", method]);
+            assert_eq!(code, 0, "{fx} {method} with one point 5 m off: {err}");
+            let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
+            let c: serde_json::Value = serde_json::from_slice(&std::fs::read(&clean).unwrap()).unwrap();
+            let outl = v["residuals"]["outlier_points"].as_array().unwrap();
+            assert_eq!(outl.len(), 1, "{fx} {method}: {outl:?}");
+            assert_eq!(
+                outl[0].to_string().matches(&pose).count() + outl[0].to_string().matches(&target).count(),
+                2,
+                "{fx} {method}: {outl:?}"
+            );
+            let (rb, rc) = (v["residuals"]["rms"].as_f64().unwrap(), c["residuals"]["rms"].as_f64().unwrap());
+            assert!((rb - rc).abs() <= 0.05 * rc, "{fx} {method}: rms {rb} vs clean {rc}");
+        }
+    }
+}
+
 /// #2 (0.01° sweeps): a sweep too short for its noise gave an axis off by
 /// 1.4 rad with σ 46 µrad (circle), 698 µrad (chain); now refused at the
 /// sweep's line for every method, with and without readings. The chords of

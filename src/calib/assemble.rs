@@ -48,12 +48,21 @@ pub(crate) fn pose_thetas(ds: &Dataset, n: usize, reference_q: &[f64], fits: &[S
 
 /// Builds the calibration from sweep fits (one or more per joint).
 pub fn assemble(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method) -> Result<Calibration> {
-    assemble_with(robot, ds, fits, method, true)
+    assemble_with(robot, ds, fits, method, true, &[])
 }
 
 /// [`assemble`], optionally without the residual statistics (for a fit that
-/// only seeds another).
-pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], method: Method, with_residuals: bool) -> Result<Calibration> {
+/// only seeds another), leaving out the points `excluded` (pose, target;
+/// sorted) from the targets' averages and the residual statistics: one gross
+/// error averaged into a target moved it for every sweep (issue #25 item 9).
+pub(crate) fn assemble_with(
+    robot: &Robot,
+    ds: &Dataset,
+    fits: &[SweepFit],
+    method: Method,
+    with_residuals: bool,
+    excluded: &[(usize, usize)],
+) -> Result<Calibration> {
     let n = robot.joints.len();
     let mut warnings = Vec::new();
     let reference_q = if ds.has_readings { vec![0.0; n] } else { robot.home_q.clone() };
@@ -92,6 +101,9 @@ pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], meth
         for sw in &ds.sweeps {
             let poses: &[usize] = if ds.has_readings { &sw.poses } else { &sw.poses[..1] };
             for &p in poses {
+                if excluded.binary_search(&(p, t)).is_ok() {
+                    continue;
+                }
                 if let Some(pt) = ds.poses[p].points[t] {
                     let inv = chain.forward(&thetas[p]).inverse();
                     sum += (inv * Point3::from(pt.pos)).coords;
@@ -113,10 +125,10 @@ pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], meth
         targets.push((name.clone(), sum / cnt as f64));
     }
     if !ds.has_readings {
-        home_check(ds, &targets, &mut warnings);
+        home_check(ds, &targets, excluded, &mut warnings);
     }
     let t_ref: Vec<Vec3> = targets.iter().map(|(_, p)| *p).collect();
-    let (residuals, sweeps) = if with_residuals { residual_stats(ds, &chain, &thetas, &t_ref, &[]) } else { Default::default() };
+    let (residuals, sweeps) = if with_residuals { residual_stats(ds, &chain, &thetas, &t_ref, excluded) } else { Default::default() };
     Ok(Calibration {
         solver: vec![],
         method,
@@ -140,10 +152,14 @@ pub(crate) fn assemble_with(robot: &Robot, ds: &Dataset, fits: &[SweepFit], meth
 
 /// Without readings every sweep's first pose is home: report sweeps whose
 /// home differs from the others' (the robot or tracker may have moved).
-fn home_check(ds: &Dataset, targets: &[(String, Vec3)], warnings: &mut Vec<String>) {
+fn home_check(ds: &Dataset, targets: &[(String, Vec3)], excluded: &[(usize, usize)], warnings: &mut Vec<String>) {
     for sw in &ds.sweeps {
-        let p = &ds.poses[sw.poses[0]];
-        let worst = p.points.iter().zip(targets).filter_map(|(pt, (_, t))| pt.map(|pt| (pt.pos - t).norm())).fold(0.0f64, f64::max);
+        let pi = sw.poses[0];
+        let p = &ds.poses[pi];
+        let worst = (p.points.iter().zip(targets).enumerate())
+            .filter(|(t, _)| excluded.binary_search(&(pi, *t)).is_err())
+            .filter_map(|(_, (pt, (_, t)))| pt.map(|pt| (pt.pos - t).norm()))
+            .fold(0.0f64, f64::max);
         if ds.sweeps.len() > 1 && worst > crate::tol::HOME_MOVED_MM {
             warnings.push(format!(
                 "sweep '{}' starts {:.3} mm from the mean home position (pose '{}'): was the robot or the tracker moved?",

@@ -77,9 +77,11 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
         outliers.extend(r.outliers);
         fits.push(fit);
     }
+    outliers.sort_unstable();
+    outliers.dedup();
     // A circle fit that only seeds the chain needs no residual statistics.
     let for_output = opts.refine.covariance;
-    let mut cal = assemble_with(robot, ds, &fits, Method::Circle, for_output)?;
+    let mut cal = assemble_with(robot, ds, &fits, Method::Circle, for_output, &outliers)?;
     cal.solver = solver;
     // Several sweeps of one joint average: 1/σ² adds.
     cal.axis_std = stds
@@ -92,15 +94,47 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
             AxisStd { direction: comb(|s| s.direction), point: comb(|s| s.point) }
         })
         .collect();
-    outliers.sort_unstable();
-    outliers.dedup();
-    if for_output {
-        finish_residuals(ds, &mut cal, &outliers);
-    }
     if ds.has_readings {
         cal.warnings.push("circle: axis uncertainties are each sweep's own; carrying axes back to the reference through the joints before them adds those joints' errors, which only --method chain accounts for".into());
     }
     Ok(cal)
+}
+
+/// `identify --method closed-form`: every sweep's closed form, assembled,
+/// without the points the circle fits' robust stage rejects (the engine's
+/// outlier tests, as chain's): one gross coordinate pulled its sweep's
+/// closed form and, through the residuals' RMS, the noise estimate that
+/// judges every sweep (issue #25 item 9). The outliers are listed in the
+/// result as chain's are. When the closed form cannot be solved without
+/// them (a pose left with no target shared with its neighbour), it is
+/// solved on every point and the outliers are left out of the targets and
+/// the residual statistics only.
+pub fn identify_closed_form(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    let solve = |d: &Dataset| (0..d.sweeps.len()).map(|si| closed_form_sweep(d, robot, si)).collect::<Result<Vec<_>>>();
+    let mut outliers: Vec<(usize, usize)> = Vec::new();
+    if opts.refine.robust {
+        let ropts = RefineOptions { covariance: false, ..opts.refine.clone() };
+        for si in 0..ds.sweeps.len() {
+            // a sweep the circle cannot fit keeps its points: its closed form says why
+            if let Ok((_, _, r)) = circle_sweep(ds, robot, si, &ropts) {
+                outliers.extend(r.outliers);
+            }
+        }
+        outliers.sort_unstable();
+        outliers.dedup();
+    }
+    if outliers.is_empty() {
+        return assemble_with(robot, ds, &solve(ds)?, Method::ClosedForm, true, &[]);
+    }
+    let mut kept = ds.clone();
+    for &(p, t) in &outliers {
+        kept.poses[p].points[t] = None;
+    }
+    let fits = match solve(&kept) {
+        Ok(f) => f,
+        Err(_) => solve(ds)?,
+    };
+    assemble_with(robot, ds, &fits, Method::ClosedForm, true, &outliers)
 }
 
 fn finish_residuals(ds: &Dataset, cal: &mut Calibration, outliers: &[(usize, usize)]) {

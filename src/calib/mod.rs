@@ -120,10 +120,7 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     crate::limits::check_parallel_deg(opts.parallel_deg).map_err(crate::Error::Options)?;
     ds.validate_for_fit(robot, opts.method != Method::Chain, opts.method.name())?;
     match opts.method {
-        Method::ClosedForm => {
-            let fits = (0..ds.sweeps.len()).map(|si| closed_form_sweep(ds, robot, si)).collect::<Result<Vec<_>>>()?;
-            assemble(robot, ds, &fits, Method::ClosedForm)
-        }
+        Method::ClosedForm => methods::identify_closed_form(robot, ds, opts),
         Method::Circle => identify_circle(robot, ds, opts),
         Method::Chain => identify_chain(robot, ds, opts),
     }
