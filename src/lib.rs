@@ -11,6 +11,7 @@
 pub mod calib;
 pub mod error;
 pub mod fit;
+pub mod formats;
 pub mod geom;
 pub mod io;
 pub mod iso9283;
@@ -19,6 +20,8 @@ pub mod limits;
 pub mod linalg;
 pub mod nlls;
 pub mod plan;
+pub mod plot;
+pub mod report;
 pub mod sim;
 pub mod tol;
 

@@ -12,10 +12,10 @@
 //! mapped back to the source file's line.
 
 use super::measurements::parse_measurements;
-use super::text::{read_bytes, read_text, text_of, MAX_FILE_BYTES, MAX_LINE_BYTES};
 use super::InputOut;
 use crate::calib::{Dataset, Robot};
 use crate::error::{Error, Result};
+use crate::io::text::{read_bytes, read_text, text_of, MAX_FILE_BYTES, MAX_LINE_BYTES};
 use crate::kin::JointKind;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -520,7 +520,7 @@ fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, nat
     }
     let mut rdr =
         csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
-    let mut lines = super::CsvLines::new(text);
+    let mut lines = crate::io::CsvLines::new(text);
     let mut header = csv::StringRecord::new();
     loop {
         match rdr.read_record(&mut header) {
@@ -623,7 +623,7 @@ fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &Impo
     let delim = o.delimiter.unwrap_or_else(|| sniff_delimiter(hl));
     let mut rdr =
         csv::ReaderBuilder::new().has_headers(false).delimiter(delim).comment(Some(b'#')).flexible(true).from_reader(text.as_bytes());
-    let mut lines = super::CsvLines::new(&text);
+    let mut lines = crate::io::CsvLines::new(&text);
     let mut header = csv::StringRecord::new();
     loop {
         match rdr.read_record(&mut header) {

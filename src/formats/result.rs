@@ -1,10 +1,10 @@
 //! Result file (JSON, INTERFACE.md "Result file" and result.schema.json).
 
-use super::text::{read_text_with, write_atomic_with, MAX_FILE_BYTES};
 use crate::calib::{AxisStd, Calibration, LengthUnit, Model, Registration, Residuals, Robot};
 use crate::error::{Error, Result};
 use crate::geom::Motion;
 use crate::geom::{AxisLine, Vec3};
+use crate::io::text::{read_text_with, write_atomic_with, MAX_FILE_BYTES};
 use crate::kin::{dh_from_chain, mdh_from_dh, Chain, Joint, JointKind};
 use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
@@ -243,7 +243,7 @@ impl InputOut {
     /// Reads `path` and records its size and SHA-256 (standard input, `-`,
     /// is consumed by then: recorded with an empty hash).
     pub fn of(role: &str, path: &Path) -> Result<InputOut> {
-        if super::is_stdio(path) {
+        if crate::io::is_stdio(path) {
             return Ok(InputOut { role: role.into(), path: "-".into(), bytes: 0, sha256: String::new() });
         }
         let b = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
@@ -253,14 +253,14 @@ impl InputOut {
     /// The record of an input from the bytes already read for parsing (the
     /// hash is of what was parsed; standard input as in [`InputOut::of`]).
     pub fn of_bytes(role: &str, path: &Path, bytes: &[u8]) -> InputOut {
-        if super::is_stdio(path) {
+        if crate::io::is_stdio(path) {
             return InputOut { role: role.into(), path: "-".into(), bytes: 0, sha256: String::new() };
         }
         InputOut {
             role: role.into(),
             path: path.display().to_string(),
             bytes: bytes.len() as u64,
-            sha256: super::sha256::sha256_hex(bytes),
+            sha256: crate::io::sha256::sha256_hex(bytes),
         }
     }
 }
@@ -625,7 +625,7 @@ pub fn read_result(path: &Path) -> Result<ResultFile> {
 
 /// Line of the first occurrence of `needle` in `text` (1 if absent).
 fn line_of(text: &str, needle: &str) -> usize {
-    text.find(needle).map_or(1, |off| super::text::line_of_offset(text, off))
+    text.find(needle).map_or(1, |off| crate::io::text::line_of_offset(text, off))
 }
 
 fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
@@ -734,18 +734,18 @@ impl ResultFile {
 /// Writes any serialisable value as JSON (`io::json` layout), atomically,
 /// refusing (before anything is written) a value holding a non-finite number.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    if let Some(field) = super::json::first_non_finite(value) {
+    if let Some(field) = crate::io::json::first_non_finite(value) {
         return Err(Error::Degenerate(format!(
             "refusing to write {}: {field} is not a finite number (the data or the geometry is degenerate)",
             path.display()
         )));
     }
-    if super::text::is_stdio(path) {
-        let text = super::json::to_string(value).map_err(|source| Error::Io { path: path.to_path_buf(), source })? + "\n";
-        return super::text::write_atomic(path, text.as_bytes());
+    if crate::io::text::is_stdio(path) {
+        let text = crate::io::json::to_string(value).map_err(|source| Error::Io { path: path.to_path_buf(), source })? + "\n";
+        return crate::io::text::write_atomic(path, text.as_bytes());
     }
     write_atomic_with(path, |w| {
-        super::json::to_writer(&mut *w, value)?;
+        crate::io::json::to_writer(&mut *w, value)?;
         std::io::Write::write_all(w, b"\n")
     })
 }

@@ -1,12 +1,12 @@
 //! Robot file (TOML, INTERFACE.md "Robot file").
 
-use super::text::{line_of_offset, read_text_with, MAX_LINE_BYTES, MAX_TOML_BYTES};
 use super::urdf::Urdf;
 use super::urdf_nominal::{nominal_from_urdf, UrdfRequest};
 use crate::calib::terms::check_term;
 use crate::calib::{Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
+use crate::io::text::{line_of_offset, read_text_with, MAX_LINE_BYTES, MAX_TOML_BYTES};
 use crate::kin::{DhRow, JointKind};
 use crate::limits;
 use crate::tol;
@@ -203,9 +203,9 @@ pub fn read_robot(path: &Path) -> Result<Robot> {
 /// [`read_robot`] and the file's provenance record (role "robot": size and
 /// SHA-256 of the bytes parsed), from one read of the file.
 pub fn read_robot_hashed(path: &Path) -> Result<(Robot, super::InputOut)> {
-    let bytes = super::text::read_bytes(path, MAX_TOML_BYTES)?;
+    let bytes = crate::io::text::read_bytes(path, MAX_TOML_BYTES)?;
     let input = super::InputOut::of_bytes("robot", path, &bytes);
-    Ok((parse_robot(&super::text::text_of(path, bytes, Some(MAX_LINE_BYTES))?, path)?, input))
+    Ok((parse_robot(&crate::io::text::text_of(path, bytes, Some(MAX_LINE_BYTES))?, path)?, input))
 }
 
 /// [`read_robot`] on text already in memory; `path` names it in errors

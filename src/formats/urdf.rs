@@ -26,10 +26,10 @@
 //!
 //! Lengths in metres and angles in radians, as URDF requires.
 
-use super::text::read_text;
 use crate::calib::{JointLimit, Model};
 use crate::error::{Error, Result};
 use crate::geom::{AxisLine, Motion, Vec3};
+use crate::io::text::read_text;
 use crate::kin::{Chain, Joint, JointKind};
 use crate::limits;
 use nalgebra::{Point3, Rotation3, Translation3, UnitQuaternion};

@@ -16,10 +16,10 @@
 //! given, else [`FLAG_LENGTH_MM`]; R is the largest distance of a target
 //! from axis 1's point.
 
-use super::result::ResultFile;
-use super::svg::{heatmap, histogram, polar, Chart, Marker, Style};
+use crate::formats::ResultFile;
 use crate::geom::Vec3;
 use crate::kin::JointKind;
+use crate::plot::{heatmap, histogram, polar, Chart, Marker, Style};
 use crate::tol;
 use std::fmt::Write as _;
 
@@ -950,8 +950,8 @@ fn provenance_html(p: &serde_json::Value) -> String {
     }
 }
 
-/// SHA-256 of the report's input files: the one implementation in [`super::sha256`].
-pub use super::sha256::sha256_hex;
+/// SHA-256 of the report's input files: the one implementation in [`crate::io::sha256`].
+pub use crate::io::sha256::sha256_hex;
 
 /// The current UTC time as "YYYY-MM-DD HH:MM:SS UTC" (civil from days, Hinnant).
 pub fn utc_now() -> String {

@@ -1,9 +1,9 @@
 //! Measurement file (CSV, INTERFACE.md "Measurement file").
 
-use super::text::read_text;
 use crate::calib::{Dataset, Point, Pose, Robot, Sweep};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
+use crate::io::text::read_text;
 use crate::limits;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -33,7 +33,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
     let err = |line: usize, msg: String| Error::input(path, Some(line), msg);
     // Fields borrow the text (trimmed where they are read); one vector of
     // fields reused for every row.
-    let mut rdr = super::records::Records::new(text);
+    let mut rdr = crate::io::records::Records::new(text);
     let mut header = Vec::new();
     let hline = loop {
         match rdr.next_into(&mut header) {

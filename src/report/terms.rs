@@ -4,9 +4,9 @@
 //! recomputed), and `--terms auto`'s selection record.
 
 use super::{c, esc, sig, Table};
-use crate::io::result::ResultFile;
-use crate::io::svg::{Chart, Style};
+use crate::formats::ResultFile;
 use crate::kin::JointKind;
+use crate::plot::{Chart, Style};
 
 /// The section's plots (file name, SVG), tables and HTML; None when the
 /// result carries no terms.

@@ -5,9 +5,9 @@
 
 use super::result::{result_file, ResultFile};
 use super::robot::read_robot;
-use super::text::{line_of_offset, read_text};
 use crate::calib::{AxisStd, Calibration, Method, Residuals, Robot, TrackerModel};
 use crate::error::{Error, Result};
+use crate::io::text::{line_of_offset, read_text};
 use crate::kin::Chain;
 use crate::sim::study::{merge, to_csv, to_markdown, Agg, Partials, StudyConfig};
 use crate::sim::{Noise, SimOptions, Simulation};
@@ -197,7 +197,7 @@ fn check_partials(p: &Partials, text: &str) -> std::result::Result<(), (usize, S
 
 /// The partials as `axcal study` writes them (`io::json` layout, final newline).
 pub fn partials_json(parts: &Partials) -> Result<String> {
-    super::json::to_string(parts).map(|s| s + "\n").map_err(|e| Error::Options(format!("partials: {e}")))
+    crate::io::json::to_string(parts).map(|s| s + "\n").map_err(|e| Error::Options(format!("partials: {e}")))
 }
 
 /// A study's table: the folded sums per grid point and estimator.

@@ -1,0 +1,32 @@
+//! The project's file formats (../shared/spec/INTERFACE.md, docs/formats.md):
+//! what each file holds and how it maps to the engine's types. Units are
+//! converted here; everything inside is mm and radians.
+//!
+//! Owns: the robot TOML ([`robot`]), the native measurement CSV
+//! ([`measurements`]) and the other point layouts ([`import`]), the result
+//! JSON ([`result`], with its terms section [`result_terms`] and base frame
+//! [`base_frame`]), URDF export and nominal models ([`urdf`],
+//! [`urdf_nominal`]), and the simulation/study files ([`sim`]). Reading
+//! bytes, atomic writes and the JSON writer are [`crate::io`]'s.
+
+pub mod base_frame;
+pub mod import;
+pub mod measurements;
+pub mod result;
+pub mod result_terms;
+pub mod robot;
+pub mod sim;
+pub mod urdf;
+pub mod urdf_nominal;
+
+pub use measurements::{parse_measurements, read_measurements, write_measurements};
+pub use result::{
+    parameter_to_file, read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, InputOut,
+    MdhOut, MountingOut, ProvenanceOut, ResidualsOut, ResultFile, SolverStageOut,
+};
+pub use robot::{parse_robot, read_robot, read_robot_hashed, read_targets, robot_to_toml};
+pub use sim::{
+    injected_terms, merge_partials, parse_partials, parse_study_config_json, partials_json, partials_line, read_study_config, truth_file,
+    SimulateArgs, StudyTable,
+};
+pub use urdf::{align_chains, at_zero_reading, read_urdf, to_urdf, update_urdf, Urdf, UrdfChain, UrdfJoint, UrdfSpec, NOMINAL_MATCH_MM};
