@@ -22,10 +22,7 @@ fn main() -> ExitCode {
                 let _ = e.print(); // --help, --version (a write error is ignored)
                 return ExitCode::SUCCESS;
             }
-            // One line (clap adds a usage block): the first line, and where to look.
-            let text = e.render().to_string();
-            let first = text.lines().find(|l| !l.trim().is_empty()).unwrap_or("error: bad usage");
-            eprintln!("axcal: {} (see --help)", first.trim_start_matches("error: "));
+            eprintln!("axcal: {} (see --help)", usage_line(&e.render().to_string()));
             return ExitCode::from(2);
         }
     };
@@ -49,5 +46,40 @@ fn main() -> ExitCode {
             }
             ExitCode::from(e.exit_code())
         }
+    }
+}
+
+/// The parser's whole message on one line: everything before its usage
+/// block, so the missing argument is named (`--out <OUT>`) and a typo keeps
+/// the parser's "a similar argument exists: '--measurements'" tip.
+fn usage_line(text: &str) -> String {
+    let parts: Vec<&str> = text
+        .lines()
+        .map(str::trim)
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .filter(|l| !l.is_empty())
+        .collect();
+    let mut line = String::new();
+    // After a line ending in ':' ("...not provided:") come the names it lists.
+    let mut listing = false;
+    for p in parts {
+        let p = p.trim_start_matches("error: ");
+        let item = listing && !p.starts_with("tip:");
+        if !line.is_empty() {
+            line.push_str(if line.ends_with(':') {
+                " "
+            } else if item {
+                ", "
+            } else {
+                "; "
+            });
+        }
+        line.push_str(p);
+        listing = p.ends_with(':') || item;
+    }
+    if line.is_empty() {
+        "bad usage".into()
+    } else {
+        line
     }
 }

@@ -332,6 +332,7 @@ impl Dataset {
                 }
             }
         }
+        self.check_length_unit(robot)?;
         for sw in &self.sweeps {
             if sw.poses.len() < 3 {
                 return Err(self.err(
@@ -385,6 +386,97 @@ impl Dataset {
         }
         self.check_target_separation()?;
         Ok(())
+    }
+
+    /// The points' extent (bounding-box diagonal, mm) against the nominal
+    /// reach (the sum of the links' lengths sqrt(a² + d²), mm): a file in
+    /// metres read as millimetres (or the reverse) is refused before any fit,
+    /// naming `--length-unit` (without a nominal model: no check). Bounds in
+    /// [`limits::UNIT_REACH_FACTOR_SMALL`] and [`limits::UNIT_REACH_FACTOR_LARGE`].
+    pub fn check_length_unit(&self, robot: &Robot) -> Result<()> {
+        let Some(nominal) = robot.nominal.as_ref() else { return Ok(()) };
+        let reach: f64 = nominal.iter().map(|r| r.a.hypot(r.d)).sum();
+        let (mut lo, mut hi) = (Vec3::repeat(f64::INFINITY), Vec3::repeat(f64::NEG_INFINITY));
+        for pt in self.poses.iter().flat_map(|p| p.points.iter().flatten()) {
+            lo = lo.inf(&pt.pos);
+            hi = hi.sup(&pt.pos);
+        }
+        let extent = (hi - lo).norm();
+        if !(reach > 0.0 && extent.is_finite() && extent > 0.0) {
+            return Ok(());
+        }
+        let (unit, per_mm) = match robot.length_unit {
+            super::LengthUnit::Mm => ("mm", 1.0),
+            super::LengthUnit::M => ("m", 1e-3),
+        };
+        let show = |mm: f64| sig4(mm * per_mm);
+        let line = self.header_line.max(1);
+        if extent * limits::UNIT_REACH_FACTOR_SMALL < reach {
+            return Err(self.err(
+                line,
+                format!(
+                    "the points span {} {unit} but the nominal reach is {} {unit}: is the file in metres? use `--length-unit m`",
+                    show(extent),
+                    show(reach)
+                ),
+            ));
+        }
+        if extent > limits::UNIT_REACH_FACTOR_LARGE * reach {
+            return Err(self.err(
+                line,
+                format!(
+                    "the points span {} {unit} but the nominal reach is {} {unit}: is the file in millimetres? use `--length-unit mm`",
+                    show(extent),
+                    show(reach)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Joint readings in radians read as degrees: every revolute reading
+    /// within ±2π "degrees" while a sweep turns a revolute joint. A calibration's
+    /// sweeps turn a joint by tens of degrees (a sweep of a few degrees
+    /// determines no axis), and a reading in radians never exceeds 2π (one
+    /// turn) on a joint without multi-turn range. The importer calls this
+    /// unless `--angle-unit` was given (then the user said which it is).
+    pub fn check_angle_unit(&self, robot: &Robot) -> Result<()> {
+        if !self.has_readings {
+            return Ok(());
+        }
+        // Internal values are radians: a reading r read as degrees is r·π/180.
+        let bound = std::f64::consts::TAU.to_radians() * (1.0 + 1e-9);
+        let mut largest: Option<(f64, usize)> = None;
+        let mut moved = false;
+        for (k, kind) in robot.joints.iter().enumerate() {
+            if *kind != JointKind::Revolute {
+                continue;
+            }
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            for p in &self.poses {
+                let Some(v) = p.q.as_ref().map(|q| q[k]) else { continue };
+                if v.abs() > bound {
+                    return Ok(());
+                }
+                lo = lo.min(v);
+                hi = hi.max(v);
+                if largest.is_none_or(|(l, _)| v.abs() > l) {
+                    largest = Some((v.abs(), p.line));
+                }
+            }
+            // A sweep of this joint that turns it (free poses alone say nothing).
+            moved |= hi > lo && self.sweeps_of(k + 1).next().is_some();
+        }
+        match largest {
+            Some((l, line)) if moved => Err(self.err(
+                line,
+                format!(
+                    "every revolute joint reading lies within ±6.28 (largest {}): are they radians? use `--angle-unit rad` (or `--angle-unit deg` if they are degrees)",
+                    sig4(l.to_degrees())
+                ),
+            )),
+            _ => Ok(()),
+        }
     }
 
     /// Largest displacement of any target from its first sighting in a sweep (mm).
@@ -572,4 +664,19 @@ mod tests {
             assert!((along - 0.004f64.powi(2)).abs() < 1e-15, "{along}");
         }
     }
+}
+
+/// A length or angle for a message: four significant figures at most.
+fn sig4(x: f64) -> String {
+    let a = x.abs();
+    let decimals = if a >= 1000.0 {
+        0
+    } else if a >= 100.0 {
+        1
+    } else if a >= 10.0 {
+        2
+    } else {
+        3
+    };
+    format!("{x:.decimals$}")
 }

@@ -98,7 +98,7 @@ pub fn run(a: Args) -> Result<()> {
         o.insert("delimiter".into(), a.import.delimiter.clone().into());
         o.insert("decimal_comma".into(), a.import.decimal_comma.into());
         o.insert("length_unit".into(), a.import.length_unit.clone().unwrap_or_else(|| robot.length_unit.name().to_string()).into());
-        o.insert("angle_unit".into(), a.import.angle_unit.clone().into());
+        o.insert("angle_unit".into(), a.import.angle_unit().into());
         o.insert("sa_pose".into(), a.import.sa_pose.clone().into());
         o.insert("sa_target".into(), a.import.sa_target.clone().unwrap_or_else(|| axcal::io::import::DEFAULT_SA_TARGET.into()).into());
         o.insert("sa_split".into(), a.import.sa_split.map(|c| c.to_string()).into());

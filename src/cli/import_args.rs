@@ -26,8 +26,9 @@ pub struct ImportArgs {
     #[arg(long)]
     pub length_unit: Option<String>,
     /// Angle unit of revolute joint values in the points file or joint log (deg, rad).
-    #[arg(long, default_value = "deg")]
-    pub angle_unit: String,
+    /// Default deg; without it, readings that all lie within ±2π are refused as radians read as degrees.
+    #[arg(long)]
+    pub angle_unit: Option<String>,
     /// Controller joint log joined by pose id (delimited, header pose,joint[,sweep][,q1..qN]).
     #[arg(long)]
     pub poses: Option<PathBuf>,
@@ -44,17 +45,24 @@ pub struct ImportArgs {
 
 impl ImportArgs {
     pub fn options(&self) -> Result<ImportOptions> {
-        import_options(
+        let mut o = import_options(
             self.format.as_deref(),
             self.columns.as_deref(),
             self.delimiter.as_deref(),
             self.decimal_comma,
             self.length_unit.as_deref(),
-            &self.angle_unit,
+            self.angle_unit(),
             self.poses.clone(),
             &self.sa_pose,
             self.sa_target.as_deref(),
             self.sa_split,
-        )
+        )?;
+        o.angle_unit_given = self.angle_unit.is_some();
+        Ok(o)
+    }
+
+    /// `--angle-unit`, deg when not given.
+    pub fn angle_unit(&self) -> &str {
+        self.angle_unit.as_deref().unwrap_or("deg")
     }
 }

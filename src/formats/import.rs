@@ -44,6 +44,10 @@ pub struct ImportOptions {
     pub length_unit: Option<FileLength>,
     /// Angle unit of revolute joint values (default degrees).
     pub radians: bool,
+    /// The angle unit was said (`--angle-unit`): readings that look like
+    /// radians read as degrees are then taken as given
+    /// ([`crate::calib::Dataset::check_angle_unit`] is skipped).
+    pub angle_unit_given: bool,
     /// A controller joint log joined by pose id: pose, joint, [sweep], [q1..qN].
     pub poses: Option<PathBuf>,
     /// SA: which name field is the pose (the other named one is the target).
@@ -115,7 +119,19 @@ pub fn import_options(
     if format == Some(Format::Delimited) && columns.is_empty() && columns_given {
         return Err(Error::Options("--columns is empty".into()));
     }
-    Ok(ImportOptions { format, columns, delimiter, decimal_comma, length_unit, radians, poses, sa_pose, sa_target, sa_split })
+    Ok(ImportOptions {
+        format,
+        columns,
+        delimiter,
+        decimal_comma,
+        length_unit,
+        radians,
+        angle_unit_given: false,
+        poses,
+        sa_pose,
+        sa_target,
+        sa_split,
+    })
 }
 
 /// A length unit of an imported file.
@@ -133,6 +149,14 @@ impl FileLength {
             "m" => Some(FileLength::M),
             "in" | "inch" => Some(FileLength::In),
             _ => None,
+        }
+    }
+    /// The unit's `--length-unit` word.
+    pub fn name(self) -> &'static str {
+        match self {
+            FileLength::Mm => "mm",
+            FileLength::M => "m",
+            FileLength::In => "in",
         }
     }
     fn mm(self) -> f64 {
@@ -190,10 +214,85 @@ pub fn read_points_hashed(path: &Path, robot: &Robot, o: &ImportOptions) -> Resu
     Ok((read_points_text(path, &text_of(path, bytes, Some(MAX_LINE_BYTES))?, robot, o)?, input))
 }
 
-/// [`read_points`] on the file's text already in memory.
+/// [`read_points`] on the file's text already in memory; then, unless the
+/// angle unit was given, the radians-read-as-degrees check.
 fn read_points_text(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
+    let ds = read_points_any(path, text, robot, o)?;
+    if !o.radians && !o.angle_unit_given {
+        ds.check_angle_unit(robot)?;
+    }
+    Ok(ds)
+}
+
+/// A robot TOML given as the points file (`--robot` and `--measurements`
+/// swapped): its first line is `key = value` or a `[table]`.
+fn looks_like_toml(path: &Path, text: &str) -> Result<()> {
+    let Some((i, first)) = text.lines().enumerate().map(|(i, l)| (i, l.trim())).find(|(_, l)| !l.is_empty() && !l.starts_with('#')) else {
+        return Ok(());
+    };
+    let key = first.split_once('=').map(|(k, _)| k.trim());
+    let is_key = key.is_some_and(|k| !k.is_empty() && k.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'));
+    if is_key || (first.starts_with('[') && first.ends_with(']')) {
+        return Err(Error::input(
+            path,
+            Some(i + 1),
+            format!("'{}' is a TOML line, not tracker points: are --robot and --measurements swapped?", crate::error::cut(first, 60)),
+        ));
+    }
+    Ok(())
+}
+
+/// The SA export's `// Units: Meters` line (SA writes the working units
+/// there): the unit and its line, None without one.
+fn sa_units(path: &Path, text: &str) -> Result<Option<(FileLength, usize)>> {
+    for (i, l) in text.lines().enumerate() {
+        let Some(c) = l.trim().strip_prefix("//") else { continue };
+        let Some(u) = c.trim().strip_prefix("Units:").map(str::trim) else { continue };
+        let unit = match u.to_ascii_lowercase().as_str() {
+            "millimeters" | "millimetres" | "mm" => FileLength::Mm,
+            "meters" | "metres" | "m" => FileLength::M,
+            "inches" | "inch" | "in" => FileLength::In,
+            _ => {
+                return Err(Error::input(
+                    path,
+                    Some(i + 1),
+                    format!(
+                        "SA export in '{}': axcal reads millimeters, meters or inches (export in one of them, or give --length-unit)",
+                        crate::error::cut(u, 40)
+                    ),
+                ))
+            }
+        };
+        return Ok(Some((unit, i + 1)));
+    }
+    Ok(None)
+}
+
+fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
+    looks_like_toml(path, text)?;
     let format = o.format.unwrap_or_else(|| sniff(text));
-    let to_robot = o.length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
+    // An SA export states its unit: taken when --length-unit is not given,
+    // and a --length-unit that contradicts it is refused.
+    let mut length_unit = o.length_unit;
+    if format == Format::Sa {
+        if let Some((u, line)) = sa_units(path, text)? {
+            match o.length_unit {
+                Some(given) if given != u => {
+                    return Err(Error::input(
+                        path,
+                        Some(line),
+                        format!(
+                            "the export says its unit is {} but --length-unit {} was given: drop --length-unit",
+                            u.name(),
+                            given.name()
+                        ),
+                    ))
+                }
+                _ => length_unit = Some(u),
+            }
+        }
+    }
+    let to_robot = length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
     if format == Format::Axcal && o.poses.is_none() && to_robot == 1.0 && !o.radians && !o.decimal_comma && o.delimiter.is_none() {
         return parse_measurements(text, path, robot).map_err(|e| match e {
             // A file taken as native by default: say what else it could be.
@@ -207,8 +306,15 @@ fn read_points_text(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -
         Format::Sa => read_sa(path, text, o)?,
         Format::Delimited | Format::Axcal => read_delimited(path, text, o, robot, format == Format::Axcal)?,
     };
+    // A misread of the SA names (pose and SMR swapped, or joined in one
+    // name) makes later errors about poses: each then names the option.
+    let hint = if format == Format::Sa { sa_name_hint(&recs, o) } else { None };
+    let with_hint = |e: Error| match (e, &hint) {
+        (Error::Input { file, line, msg }, Some(h)) => Error::Input { file, line, msg: format!("{msg}; {h}") },
+        (e, _) => e,
+    };
     if let Some(log) = &o.poses {
-        join_log(path, &mut recs, log, robot, o)?;
+        join_log(path, &mut recs, log, robot, o).map_err(with_hint)?;
     }
     // Units: lengths to the robot's unit, revolute values to degrees.
     for r in recs.iter_mut() {
@@ -226,7 +332,38 @@ fn read_points_text(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -
             }
         }
     }
-    validate(path, robot, &recs)
+    validate(path, robot, &recs).map_err(with_hint)
+}
+
+/// What the SA names suggest when they look misread: one SMR and pose names
+/// that all share a separator whose tail repeats across names
+/// (`j1p000_S1`: `--sa-split _`), or fewer poses than targets (the SMR in
+/// the group field: `--sa-pose target`). A robot's data have many poses and
+/// a few SMRs, each SMR seen in many poses.
+fn sa_name_hint(recs: &[Rec], o: &ImportOptions) -> Option<String> {
+    use std::collections::HashSet;
+    let poses: HashSet<&str> = recs.iter().map(|r| r.pose.as_str()).collect();
+    let targets: HashSet<&str> = recs.iter().map(|r| r.target.as_str()).collect();
+    if o.sa_split.is_none() && targets.len() == 1 {
+        for c in ['_', '-', '.', ':', '/', '#'] {
+            let tails: Option<HashSet<&str>> = poses.iter().map(|p| p.rsplit_once(c).map(|(_, t)| t)).collect();
+            if tails.is_some_and(|t| !t.is_empty() && 2 * t.len() <= poses.len()) {
+                return Some(format!("the point names look like pose{c}target: give --sa-split '{c}'"));
+            }
+        }
+    }
+    if poses.len() < targets.len() {
+        let (now, other) = match o.sa_pose {
+            SaPose::Group => ("group", "target"),
+            SaPose::Target => ("target", "group"),
+        };
+        return Some(format!(
+            "{} poses but {} targets: the poses look like the {other} names, not the {now} names: give --sa-pose {other}",
+            poses.len(),
+            targets.len()
+        ));
+    }
+    None
 }
 
 /// The native validation over the records, lines mapped back.
@@ -345,6 +482,10 @@ fn number(path: &Path, line: usize, what: &str, f: &str, decimal_comma: bool) ->
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err(Error::input(path, Some(line), format!("{what}: '{f}' is not a finite number"))),
+        // "1,5" and "1.234,5": a number with a decimal comma.
+        Err(_) if !decimal_comma && s.contains(',') && s.replace('.', "").replace(',', ".").parse::<f64>().is_ok() => {
+            Err(Error::input(path, Some(line), format!("{what}: '{f}' is not a number; for a decimal comma give --decimal-comma")))
+        }
         Err(_) => Err(Error::input(path, Some(line), format!("{what}: '{f}' is not a number"))),
     }
 }

@@ -208,10 +208,26 @@ pub fn read_robot_hashed(path: &Path) -> Result<(Robot, super::InputOut)> {
     Ok((parse_robot(&crate::io::text::text_of(path, bytes, Some(MAX_LINE_BYTES))?, path)?, input))
 }
 
+/// A file that failed to parse as TOML and reads as tracker points: its
+/// first line (not blank, not a `#` comment) is an SA `//` comment or a
+/// delimited header or row (two or more separators, no `=`). The line and
+/// what it is.
+fn points_not_toml(text: &str) -> Option<(usize, &'static str)> {
+    let (i, l) = text.lines().enumerate().map(|(i, l)| (i + 1, l.trim())).find(|(_, l)| !l.is_empty() && !l.starts_with('#'))?;
+    if l.starts_with("//") {
+        return Some((i, "this is a SpatialAnalyzer export"));
+    }
+    let seps = l.bytes().filter(|b| matches!(b, b',' | b';' | b'\t')).count();
+    (seps >= 2 && !l.contains('=') && !l.starts_with('[')).then_some((i, "this is a table of tracker points (delimited)"))
+}
+
 /// [`read_robot`] on text already in memory; `path` names it in errors
 /// (the Python module builds robots from values this way).
 pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     let raw: RawRobot = toml::from_str(text).map_err(|e| {
+        if let Some((line, what)) = points_not_toml(text) {
+            return Error::input(path, Some(line), format!("{what}, not a robot TOML: are --robot and --measurements swapped?"));
+        }
         let line = e.span().map(|s| line_of_offset(text, s.start));
         Error::input(path, line, e.message().trim().to_string())
     })?;
