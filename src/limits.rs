@@ -182,6 +182,20 @@ pub fn check_count(v: usize, (lo, hi): (usize, usize), what: &str) -> Result<usi
     }
 }
 
+/// A dataset whose extent (bounding-box diagonal) is below the nominal reach
+/// over this factor is taken for a file in metres read as millimetres. Points
+/// on a robot lie within its reach of its base, so a file in metres spans
+/// at most 2·reach/1000 (the reach over 500); a real calibration spans at
+/// least the circle of one wrist sweep, about a twentieth of the reach. 100
+/// sits between the two (a factor of 5 from each).
+pub const UNIT_REACH_FACTOR_SMALL: f64 = 100.0;
+
+/// A dataset whose extent exceeds the nominal reach times this factor is
+/// taken for a file in millimetres read as metres (or inches). A real one
+/// spans at most 2·(reach + tool) ≈ 4·reach; millimetres read as metres span
+/// 1000 times a twentieth of the reach (50·reach) or more. 15 sits between.
+pub const UNIT_REACH_FACTOR_LARGE: f64 = 15.0;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -203,17 +217,3 @@ mod tests {
         assert!(check_angle_deg(1e300, "q1").is_err());
     }
 }
-
-/// A dataset whose extent (bounding-box diagonal) is below the nominal reach
-/// over this factor is taken for a file in metres read as millimetres. Points
-/// on a robot lie within its reach of its base, so a file in metres spans
-/// at most 2·reach/1000 (the reach over 500); a real calibration spans at
-/// least the circle of one wrist sweep, about a twentieth of the reach. 100
-/// sits between the two (a factor of 5 from each).
-pub const UNIT_REACH_FACTOR_SMALL: f64 = 100.0;
-
-/// A dataset whose extent exceeds the nominal reach times this factor is
-/// taken for a file in millimetres read as metres (or inches). A real one
-/// spans at most 2·(reach + tool) ≈ 4·reach; millimetres read as metres span
-/// 1000 times a twentieth of the reach (50·reach) or more. 15 sits between.
-pub const UNIT_REACH_FACTOR_LARGE: f64 = 15.0;

@@ -616,6 +616,21 @@ impl Dataset {
     }
 }
 
+/// A length or angle for a message: four significant figures at most.
+fn sig4(x: f64) -> String {
+    let a = x.abs();
+    let decimals = if a >= 1000.0 {
+        0
+    } else if a >= 100.0 {
+        1
+    } else if a >= 10.0 {
+        2
+    } else {
+        3
+    };
+    format!("{x:.decimals$}")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -664,19 +679,4 @@ mod tests {
             assert!((along - 0.004f64.powi(2)).abs() < 1e-15, "{along}");
         }
     }
-}
-
-/// A length or angle for a message: four significant figures at most.
-fn sig4(x: f64) -> String {
-    let a = x.abs();
-    let decimals = if a >= 1000.0 {
-        0
-    } else if a >= 100.0 {
-        1
-    } else if a >= 10.0 {
-        2
-    } else {
-        3
-    };
-    format!("{x:.decimals$}")
 }
