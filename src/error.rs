@@ -31,15 +31,15 @@ pub enum Error {
     RotationNear180 { sweep: String, angle_deg: f64 },
 
     /// Something the data cannot give at all.
-    #[error("{0}")]
+    #[error("{}", one_line(.0))]
     Unidentifiable(String),
 
     /// Coincident targets, or other degenerate layout.
-    #[error("{0}")]
+    #[error("{}", one_line(.0))]
     Degenerate(String),
 
     /// An option out of its range.
-    #[error("invalid option: {0}")]
+    #[error("invalid option: {}", one_line(.0))]
     Options(String),
 
     #[error("{}: {source}", path.display())]
@@ -102,9 +102,57 @@ pub fn quote(s: &str) -> String {
     format!("'{}'", cut(s, 40))
 }
 
-/// A whole message on one line, at most a few hundred characters.
+/// A whole message on one line, at most a few hundred characters, its long
+/// numbers in short form (the toml and serde crates echo 1e308 as 309
+/// digits, 4.9e-324 as 324 zeros).
 fn one_line(msg: &str) -> String {
-    cut(msg, 2 * MAX_SHOWN_CHARS)
+    cut(&short_numbers(msg), 2 * MAX_SHOWN_CHARS)
+}
+
+/// Digits a number may have in a message before it is shown with an exponent.
+const MAX_NUMBER_DIGITS: usize = 20;
+
+/// `msg` with every decimal number of more than [`MAX_NUMBER_DIGITS`]
+/// digits written in exponent form (`1e308`, `5e-324`), and nothing else changed.
+///
+/// ```
+/// let long = format!("x = {} and {}", 1e308f64, 5e-324f64);
+/// assert_eq!(axcal::error::short_numbers(&long), "x = 1e308 and 5e-324");
+/// assert_eq!(axcal::error::short_numbers("line 12: 0.25 mm"), "line 12: 0.25 mm");
+/// ```
+pub fn short_numbers(msg: &str) -> String {
+    let b = msg.as_bytes();
+    let mut out = String::with_capacity(msg.len());
+    let mut i = 0;
+    while i < b.len() {
+        let start = i;
+        let mut j = i;
+        if b[j] == b'-' && j + 1 < b.len() && b[j + 1].is_ascii_digit() && (j == 0 || !b[j - 1].is_ascii_alphanumeric()) {
+            j += 1;
+        }
+        if j < b.len() && b[j].is_ascii_digit() && (start == 0 || !(b[start - 1].is_ascii_alphanumeric() || b[start - 1] == b'.')) {
+            let mut digits = 0;
+            while j < b.len() && (b[j].is_ascii_digit() || (b[j] == b'.' && j + 1 < b.len() && b[j + 1].is_ascii_digit())) {
+                digits += usize::from(b[j].is_ascii_digit());
+                j += 1;
+            }
+            let token = &msg[start..j];
+            if digits > MAX_NUMBER_DIGITS {
+                if let Ok(v) = token.parse::<f64>() {
+                    out.push_str(&format!("{v:e}"));
+                    i = j;
+                    continue;
+                }
+            }
+            out.push_str(token);
+            i = j;
+            continue;
+        }
+        let ch = msg[i..].chars().next().expect("inside the text");
+        out.push(ch);
+        i += ch.len_utf8();
+    }
+    out
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -92,6 +92,13 @@ pub const MAX_STUDY_WORK: f64 = 1e10;
 /// dozen joints; the bound keeps an edited partials file's vectors small.
 pub const MAX_JOINTS: usize = 64;
 
+/// Most `[[target]]` tables of a cell (robot file, `plan --targets`): a
+/// flange plate carries one to a dozen reflectors, and `plan`'s time grows
+/// faster than the square of the count (measured at load 8 on 2 cores, free
+/// mode: 3 targets 0.45 s, 8 2.0 s, 16 7.0 s, 32 27 s; 100 took 84 s and
+/// 343 MB, 300 more than 150 s).
+pub const MAX_TARGETS: usize = 16;
+
 /// Most worker threads (`--threads`, Python's `threads`): far beyond any
 /// machine's cores; more only costs memory.
 pub const MAX_THREADS: usize = 1024;
@@ -160,7 +167,7 @@ pub fn check_parallel_deg(deg: f64) -> Result<f64, String> {
     if deg.is_finite() && deg > lo && deg < hi {
         Ok(deg)
     } else {
-        Err(format!("--parallel-deg {deg}: must lie strictly between {lo} and {hi} degrees"))
+        Err(format!("--parallel-deg {}: must lie strictly between {lo} and {hi} degrees", show(deg)))
     }
 }
 

@@ -220,3 +220,157 @@ fn an_output_that_is_an_input_is_refused_before_any_work() {
     refused(&["report", "--result", s(&inside), "--out", s(&rep)], "axcal: error:", "is an input file");
     assert_eq!(std::fs::read(&inside).unwrap(), std::fs::read(&res).unwrap());
 }
+
+fn identify_example(d: &Path) -> PathBuf {
+    let res = d.join("res.json");
+    let (code, _, err) = run(&[
+        "identify",
+        "--robot",
+        &fixture("example/robot.toml"),
+        "--measurements",
+        &fixture("example/measurements.csv"),
+        "--out",
+        s(&res),
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    res
+}
+
+/// #25 item 1: `report` panicked (exit 101, io/svg.rs) when the result's
+/// `parameter_names` and correlation matrix differ in size; every part of
+/// the identifiability section is now checked where the result is read.
+#[test]
+fn report_of_an_inconsistent_identifiability_section_is_refused_at_its_line() {
+    let d = tmp("report-id");
+    let res = identify_example(&d);
+    let text = std::fs::read_to_string(&res).unwrap();
+    let mut v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let id = &mut v["identifiability"];
+    let mut fewer = id.clone();
+    fewer["parameter_names"].as_array_mut().unwrap().truncate(3);
+    let mut longer = id.clone();
+    longer["correlation"][0].as_array_mut().unwrap().push(serde_json::json!(0.5));
+    let mut big = id.clone();
+    big["correlation"][1][0] = serde_json::json!(7.0);
+    let mut neg = id.clone();
+    neg["singular_values"][0] = serde_json::json!(-1.0);
+    for (i, (edited, needle)) in [
+        (fewer, "30 values for 3 parameter_names"),
+        (longer, "correlation row 1 has 31 entries"),
+        (big, "correlation holds 7"),
+        (neg, "singular_values holds -1"),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut r = v.clone();
+        r["identifiability"] = edited;
+        let f = d.join(format!("r{i}.json"));
+        std::fs::write(&f, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+        let (code, _, err) = run(&["report", "--result", s(&f), "--out", s(&d.join(format!("rep{i}")))]);
+        assert_eq!(code, 2, "case {i}: {err}");
+        let rest = err.strip_prefix(&format!("{}:", f.display())).unwrap_or_else(|| panic!("names the file: {err}"));
+        assert!(rest.starts_with(|c: char| c.is_ascii_digit()), "names a line: {err}");
+        assert!(err.contains(needle), "case {i} says '{needle}': {err}");
+    }
+}
+
+/// A plan robot file with `n` targets on the flange (the fixture's three
+/// replaced), and the line of the `k`-th `[[target]]` (1-based).
+fn plan_robot_with_targets(n: usize, k: usize) -> (String, usize) {
+    let base = std::fs::read_to_string(fixture("plan/robot.toml")).unwrap();
+    let mut kept = String::new();
+    let mut skip = false;
+    for l in base.lines() {
+        if l.starts_with('[') {
+            skip = l == "[[target]]";
+        }
+        if !skip {
+            kept.push_str(l);
+            kept.push('\n');
+        }
+    }
+    let mut line = 0;
+    for t in 0..n {
+        if t + 1 == k {
+            line = kept.lines().count() + 2;
+        }
+        let a = t as f64 * 0.7;
+        kept.push_str(&format!(
+            "\n[[target]]\nname = \"T{t}\"\nposition = [{:.3}, {:.3}, {}]\nnormal = [0.0, 0.0, 1.0]\n",
+            100.0 * a.cos(),
+            100.0 * a.sin(),
+            20 + t % 5 * 10
+        ));
+    }
+    (kept, line)
+}
+
+/// #25 item 7: plan's time grew with the cube of the `[[target]]` count,
+/// unbounded (100 targets 84 s and 343 MB in free mode): more than
+/// limits::MAX_TARGETS (16) is refused at the first one too many, at once,
+/// in the robot file and in `--targets`.
+#[test]
+fn plan_refuses_more_targets_than_its_limit_at_once() {
+    let d = tmp("plan-targets");
+    let (text, line) = plan_robot_with_targets(100, axcal::limits::MAX_TARGETS + 1);
+    let robot = d.join("robot.toml");
+    std::fs::write(&robot, &text).unwrap();
+    let out = d.join("plan.csv");
+    refused_within(
+        &["plan", "--robot", s(&robot), "--out", s(&out), "--mode", "free"],
+        &format!("{}:{line}: ", robot.display()),
+        "more than 16 [[target]]",
+        Duration::from_secs(3),
+    );
+    let targets = d.join("targets.toml");
+    let only: String = (0..40).map(|t| format!("[[target]]\nname = \"T{t}\"\nposition = [{t}.0, 50.0, 60.0]\n\n")).collect();
+    std::fs::write(&targets, only).unwrap();
+    refused_within(
+        &["plan", "--robot", &fixture("plan/robot.toml"), "--targets", s(&targets), "--out", s(&out)],
+        &format!("{}:65: ", targets.display()),
+        "more than 16 [[target]]",
+        Duration::from_secs(3),
+    );
+    assert!(!out.exists());
+}
+
+/// #25 item 10: 1e308 and 4.9e-324 were echoed as 300-digit decimals (by
+/// axcal's own messages and the TOML parser's), so the 400-character cut
+/// removed the end of the message; `nominal = []` exited 2 without a line.
+#[test]
+fn extreme_numbers_are_echoed_short_and_messages_end_whole() {
+    let d = tmp("short-numbers");
+    let base = std::fs::read_to_string(fixture("plan/robot.toml")).unwrap();
+    let out = d.join("plan.csv");
+    let cases = [
+        ("max_range = 20000.0", "max_range = -1e308", 11, "max_range = -1e308 must be a positive number"),
+        ("sigma_range = 0.005", "sigma_range = 4.9e-324", 9, "5e-324"),
+        ("joint = 1\n", "joint = 1e308\n", 15, "1e308"),
+        ("joint = 1\n", "joint = -4.9e-324\n", 15, "-5e-324"),
+    ];
+    for (i, (from, to, line, needle)) in cases.iter().enumerate() {
+        assert!(base.contains(from));
+        let robot = d.join(format!("r{i}.toml"));
+        std::fs::write(&robot, base.replacen(from, to, 1)).unwrap();
+        let (code, _, err) = run(&["plan", "--robot", s(&robot), "--out", s(&out)]);
+        assert_eq!(code, 2, "{err}");
+        let err = err.trim_end();
+        assert!(err.starts_with(&format!("{}:{line}: ", robot.display())), "{err}");
+        assert!(err.contains(needle), "says '{needle}': {err}");
+        assert!(!err.ends_with('…'), "cut: {err}");
+        let longest = err.split(|c: char| !c.is_ascii_digit()).map(str::len).max().unwrap_or(0);
+        assert!(longest <= 20, "a {longest}-digit number: {err}");
+    }
+    let ex = std::fs::read_to_string(fixture("example/robot.toml")).unwrap();
+    let head: String = ex.lines().take_while(|l| !l.starts_with("[[nominal]]")).map(|l| format!("{l}\n")).collect();
+    let robot = d.join("empty-nominal.toml");
+    std::fs::write(&robot, format!("{head}nominal = []\n")).unwrap();
+    let line = head.lines().count() + 1;
+    refused(
+        &["identify", "--robot", s(&robot), "--measurements", &fixture("example/measurements.csv"), "--out", s(&d.join("r.json"))],
+        &format!("{}:{line}: ", robot.display()),
+        "0 [[nominal]] rows for 6 joints",
+    );
+}

@@ -143,7 +143,7 @@ pub fn non_negative(s: &str) -> std::result::Result<f64, String> {
     if v.is_finite() && v >= 0.0 {
         Ok(v)
     } else {
-        Err(format!("{v}: must be a finite number >= 0"))
+        Err(format!("{}: must be a finite number >= 0", axcal::limits::show(v)))
     }
 }
 
@@ -153,7 +153,7 @@ pub fn positive(s: &str) -> std::result::Result<f64, String> {
     if v > 0.0 {
         Ok(v)
     } else {
-        Err(format!("{v}: must be > 0"))
+        Err(format!("{}: must be > 0", axcal::limits::show(v)))
     }
 }
 

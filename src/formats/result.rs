@@ -681,6 +681,9 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
             check_range(x.as_f64().ok_or_else(bad)?, (-MAX_ANGLE_DEG, MAX_ANGLE_DEG), "joint value").map_err(|_| bad())?;
         }
     }
+    if let Some(id) = &r.identifiability {
+        check_identifiability(id).map_err(|(k, m)| at(k, m))?;
+    }
     if let Some(reg) = &r.nominal_registration {
         let q = reg.rotation_wxyz;
         let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -693,6 +696,37 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
         for (name, v) in &reg.targets_flange {
             triple(v, &format!("flange target {}", crate::error::quote(name))).map_err(|m| at("\"targets_flange\"", m))?;
         }
+    }
+    Ok(())
+}
+
+/// The identifiability section agrees with itself: one σ per named
+/// coordinate, a square correlation matrix over them with entries in
+/// [−1, 1], every figure finite (a report draws them all).
+fn check_identifiability(id: &IdentifiabilityOut) -> std::result::Result<(), (&'static str, String)> {
+    let n = id.parameter_names.len();
+    if !id.parameter_std.is_empty() && id.parameter_std.len() != n {
+        return Err(("\"parameter_std\"", format!("parameter_std has {} values for {n} parameter_names", id.parameter_std.len())));
+    }
+    if !id.correlation.is_empty() {
+        if id.correlation.len() != n {
+            return Err(("\"correlation\"", format!("correlation has {} rows for {n} parameter_names", id.correlation.len())));
+        }
+        if let Some((i, row)) = id.correlation.iter().enumerate().find(|(_, row)| row.len() != n) {
+            return Err(("\"correlation\"", format!("correlation row {} has {} entries for {n} parameter_names", i + 1, row.len())));
+        }
+        if let Some(v) = id.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= 1.0 + 1e-6)) {
+            return Err(("\"correlation\"", format!("correlation holds {}: a correlation lies in [-1, 1]", crate::limits::show(*v))));
+        }
+    }
+    if let Some(v) = id.parameter_std.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+        return Err(("\"parameter_std\"", format!("parameter_std holds {}: a σ is finite and not negative", crate::limits::show(*v))));
+    }
+    if let Some(v) = id.singular_values.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+        return Err(("\"singular_values\"", format!("singular_values holds {}: must be finite and not negative", crate::limits::show(*v))));
+    }
+    if let Some(v) = id.observability.iter().find(|v| !v.is_finite()) {
+        return Err(("\"observability\"", format!("observability holds {}: must be finite", crate::limits::show(*v))));
     }
     Ok(())
 }

@@ -133,6 +133,13 @@ fn targets_from(raw: &[toml::Spanned<RawTarget>], s: f64, text: &str, path: &Pat
     let mut out: Vec<TargetSpec> = Vec::new();
     for t in raw {
         let line = Some(line_of_offset(text, t.span().start));
+        if out.len() == crate::limits::MAX_TARGETS {
+            let msg = format!(
+                "more than {} [[target]] tables (limits::MAX_TARGETS): plan's time grows faster than the square of the count",
+                crate::limits::MAX_TARGETS
+            );
+            return Err(Error::input(path, line, msg));
+        }
         let spec = target_spec(t.get_ref(), s).map_err(|m| Error::input(path, line, m))?;
         if out.iter().any(|o| o.name == spec.name) {
             return Err(Error::input(path, line, format!("[[target]] {} appears twice", spec.name)));
@@ -323,7 +330,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         robot.tracker = Some(TrackerModel { sigma_range: t.sigma_range * s, sigma_angle: t.sigma_angle_urad * 1e-6, position });
         if let Some(r) = t.max_range {
             if !(r.is_finite() && r > 0.0) {
-                return Err(bad("max_range", format!("[tracker] max_range = {r} must be a positive number")));
+                return Err(bad("max_range", format!("[tracker] max_range = {} must be a positive number", crate::limits::show(r))));
             }
             limits::check_length(r * s, r, "[tracker] max_range").map_err(|m| bad("max_range", m))?;
             robot.cell.max_range = Some(r * s);
@@ -364,7 +371,11 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     }
     if let Some(rows) = raw.nominal {
         if rows.len() != n {
-            return Err(bad("[[nominal]]", format!("{} [[nominal]] rows for {n} joints", rows.len())));
+            return Err(Error::input(
+                path,
+                key_line(text, "[[nominal]]").or_else(|| key_line(text, "nominal")).or(Some(1)),
+                format!("{} [[nominal]] rows for {n} joints", rows.len()),
+            ));
         }
         let mut out = Vec::new();
         for (i, r) in rows.into_iter().enumerate() {

@@ -729,8 +729,9 @@ pub fn heatmap(title: &str, names: &[String], m: &[Vec<f64>], flag: f64) -> Stri
         let cx = x0 + (i as f64 + 0.5) * cell + 3.5;
         let _ = writeln!(out, "<text transform=\"translate({cx:.1},{:.1}) rotate(-90)\">{}</text>", y0 - 4.0, esc(nm));
     }
-    for (i, row) in m.iter().enumerate() {
-        for (j, &r) in row.iter().enumerate() {
+    // (a matrix larger than its names draws the named part only)
+    for (i, row) in m.iter().enumerate().take(n) {
+        for (j, &r) in row.iter().enumerate().take(n) {
             let (x, y) = (x0 + j as f64 * cell, y0 + i as f64 * cell);
             let stroke = if i != j && r.abs() > flag { " stroke=\"#000\" stroke-width=\"1.5\"" } else { "" };
             let _ = writeln!(out, "<rect x=\"{x:.1}\" y=\"{y:.1}\" width=\"{cell:.1}\" height=\"{cell:.1}\" fill=\"{}\"{stroke}><title>{} / {}: {r:.3}</title></rect>", diverging(r), esc(&names[i]), esc(&names[j]));
