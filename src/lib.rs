@@ -1,7 +1,26 @@
 //! axcal: geometric calibration of serial robots from laser-tracker data.
 //!
-//! Layers, lowest first (each imports only from those above it in this list):
-//! [`geom`] → [`linalg`] → [`nlls`] → [`fit`] → [`kin`] → [`calib`] → [`sim`] → [`iso9283`] → [`io`].
+//! Layers, lowest first. A module uses only its own layer and those before it
+//! (tests/architecture.rs fails on a `crate::` path that climbs; the map and
+//! each layer's invariants: docs/architecture.md):
+//!
+//! 1. [`error`]: the error type and its exit codes
+//! 2. [`tol`]: every named threshold, each with its reason
+//! 3. [`io`]: bytes in and out (bounded reads, atomic writes, records, JSON writer, SHA-256)
+//! 4. [`geom`]: points, lines, rotations, motions
+//! 5. [`linalg`]: small dense helpers over nalgebra/faer
+//! 6. [`nlls`]: the one least-squares engine (problems, manifolds, LM, covariance)
+//! 7. [`fit`]: circle, plane and two-pose fits on nlls
+//! 8. [`kin`]: chains of joints, DH/MDH, forward kinematics
+//! 9. [`limits`]: the ranges every input number is checked against
+//! 10. [`calib`]: robots, datasets and the identification (methods, terms, verify, compensate)
+//! 11. [`sim`]: the simulator and Monte Carlo studies
+//! 12. [`plan`]: experiment design against the Cramér–Rao bound
+//! 13. [`iso9283`]: ISO 9283 pose accuracy and repeatability
+//! 14. [`formats`]: the files (robot, measurements, importers, result, URDF, study)
+//! 15. [`plot`]: SVG charts
+//! 16. [`report`]: the HTML report
+//!
 //! The `axcal` binary (`src/main.rs`, `src/cli/`) is glue over these.
 
 // Index loops over joints and parameters mirror the equations; iterator

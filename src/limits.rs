@@ -30,10 +30,8 @@ pub const MAX_ANGLE_DEG: f64 = 36_000.0;
 /// order 1; at 1000 a reading error of 0.001° moves the coupled joint a degree.
 pub const MAX_COUPLING_FACTOR: f64 = 1e3;
 
-/// `--parallel-deg` lies strictly inside (0°, 90°): at 0 exactly parallel
-/// axes have no common normal, at 90 every pair would count as parallel and a
-/// perpendicular pair has no plane crossing for Hayati's frame.
-pub const PARALLEL_DEG_RANGE: (f64, f64) = (0.0, 90.0);
+/// `--parallel-deg`'s range: in crate::tol, as kin (below this module) checks it too.
+pub use crate::tol::PARALLEL_DEG_RANGE;
 
 /// `compensate --tol-um` range (µm): below a nanometre the inverse
 /// kinematics cannot converge in f64 at robot scale; above a metre it is no

@@ -30,6 +30,11 @@ pub const MAX_PAIR_ANGLE_DEG: f64 = 170.0;
 /// common-normal feet are already 30 m away.
 pub const PARALLEL_AXES_DEG: f64 = 1.0;
 
+/// `--parallel-deg` lies strictly inside (0°, 90°): at 0 exactly parallel
+/// axes have no common normal, at 90 every pair would count as parallel and a
+/// perpendicular pair has no plane crossing for Hayati's frame.
+pub const PARALLEL_DEG_RANGE: (f64, f64) = (0.0, 90.0);
+
 /// A URDF's base link frame is taken as DH frame 0 when they differ by less
 /// than this (mm and rad): a typed 0 is exact, and 1e-6 mm is far below
 /// what a tracker resolves, so no real mounting offset hides under it.

@@ -77,7 +77,7 @@ fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> 
         let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
         let setup = crate::plan::Setup::new(r, &rf)?;
         let region = crate::plan::Region { bounds: setup.limits.clone(), poses: cfg.validation_poses, seed: cfg.seed }.sample();
-        let (design, r2) = crate::plan::load_plan(&base.join(plan), r, readings, region)?;
+        let (design, r2) = load_plan(&base.join(plan), r, readings, region)?;
         cfg.design = Some(design);
         robot = Some(r2);
         // the budget again, with the plan's poses
@@ -405,4 +405,12 @@ pub fn injected_terms(items: &[String], robot: &Robot) -> Result<Option<(crate::
         })
         .collect();
     Ok(Some((set, c)))
+}
+
+/// A plan file (`plan.csv`, or any measurement file in its layout) as a
+/// design to simulate with the cell of `robot` ([`crate::plan::design_of`]).
+pub fn load_plan(path: &Path, robot: &Robot, readings: bool, validation: Vec<Vec<f64>>) -> Result<(crate::sim::SimDesign, Robot)> {
+    let setup = crate::plan::Setup::new(robot, path)?;
+    let ds = super::read_measurements(path, robot)?;
+    crate::plan::design_of(&setup, &ds, path, robot, readings, validation)
 }

@@ -159,8 +159,8 @@ fn dh_rows(chain: &Chain, parallel_deg: f64, in_base: bool) -> Result<DhTable> {
         return Err(Error::Degenerate("a DH table needs at least one axis".into()));
     }
     // 0 is allowed here (never Hayati: the UR calibration.conf convention);
-    // the command line's --parallel-deg is (0, 90) (crate::limits).
-    if !(parallel_deg.is_finite() && (0.0..crate::limits::PARALLEL_DEG_RANGE.1).contains(&parallel_deg)) {
+    // the command line's --parallel-deg is (0, 90) (crate::tol).
+    if !(parallel_deg.is_finite() && (0.0..crate::tol::PARALLEL_DEG_RANGE.1).contains(&parallel_deg)) {
         return Err(Error::Options(format!("parallel threshold {parallel_deg} deg: must lie in [0, 90)")));
     }
     let sin_par = parallel_deg.to_radians().sin();

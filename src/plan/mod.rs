@@ -634,14 +634,19 @@ pub fn validation_figures(
     ((sum / count.max(1) as f64).max(0.0).sqrt(), p95)
 }
 
-/// A plan file (`plan.csv`, or any measurement file in its layout) as a
-/// design to simulate: poses, their joint values and the targets each
-/// measures, with the cell of `robot`. Without readings (`readings` false)
-/// every sweep must start at one home, which becomes the returned robot's
-/// `home_q`.
-pub fn load_plan(path: &Path, robot: &Robot, readings: bool, validation: Vec<Vec<f64>>) -> Result<(crate::sim::SimDesign, Robot)> {
-    let setup = Setup::new(robot, path)?;
-    let ds = crate::io::read_measurements(path, robot)?;
+/// A plan (`plan.csv`, or any measurement file in its layout, read as `ds`
+/// from `path`: crate::formats::load_plan) as a design to simulate: poses,
+/// their joint values and the targets each measures, with the cell of
+/// `robot` (`setup`). Without readings (`readings` false) every sweep must
+/// start at one home, which becomes the returned robot's `home_q`.
+pub fn design_of(
+    setup: &Setup,
+    ds: &Dataset,
+    path: &Path,
+    robot: &Robot,
+    readings: bool,
+    validation: Vec<Vec<f64>>,
+) -> Result<(crate::sim::SimDesign, Robot)> {
     if !ds.has_readings {
         return Err(Error::input(path, None, "a plan needs the joint values q1..qN of every pose"));
     }

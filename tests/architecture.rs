@@ -1,0 +1,217 @@
+//! The library's layers (the numbered list in src/lib.rs's doc, lowest
+//! first): a module may use `crate::` paths into its own layer's module and
+//! the layers below it, never one above (docs/architecture.md). The test
+//! reads every `crate::` path in src/ outside the binary (src/main.rs,
+//! src/cli/) and outside `#[cfg(test)]` items (a test may build its data
+//! with the simulator above it), and fails naming FILE:LINE of each climbing
+//! path. It also fails when lib.rs declares a module the list leaves out, or
+//! the list names a module lib.rs does not declare.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Re-exports at old paths kept while the session's other branches move
+/// over (io::read_robot → formats::read_robot, io::report, io::svg); each
+/// entry is one climbing (from, to) pair allowed for now.
+const TEMPORARY: &[(&str, &str)] = &[("io", "formats"), ("io", "plot"), ("io", "report")];
+
+/// The layer list: lines `//! N. [`name`] ...` of src/lib.rs, in order.
+fn layers(lib: &str) -> Vec<String> {
+    lib.lines()
+        .filter_map(|l| {
+            let l = l.strip_prefix("//!")?.trim();
+            let (num, rest) = l.split_once(". ")?;
+            num.parse::<usize>().ok()?;
+            let name = rest.strip_prefix("[`")?.split('`').next()?;
+            Some(name.to_string())
+        })
+        .collect()
+}
+
+/// The modules lib.rs declares.
+fn declared(lib: &str) -> Vec<String> {
+    lib.lines()
+        .filter_map(|l| l.trim().strip_prefix("pub mod ").or(l.trim().strip_prefix("mod "))?.strip_suffix(';').map(String::from))
+        .collect()
+}
+
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let p = e.unwrap().path();
+        if p.is_dir() {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// The lines of `text` outside `#[cfg(test)]` items, with their numbers,
+/// comment lines left out.
+fn code_lines(text: &str) -> Vec<(usize, &str)> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < lines.len() {
+        let t = lines[i].trim_start();
+        if t.starts_with("#[cfg(test)]") {
+            // Skip the item: to the end of its braces, or its one line.
+            i += 1;
+            while i < lines.len() && lines[i].trim_start().starts_with("#[") {
+                i += 1;
+            }
+            let mut depth = 0i64;
+            let mut opened = false;
+            while i < lines.len() {
+                for c in lines[i].chars() {
+                    match c {
+                        '{' => {
+                            depth += 1;
+                            opened = true;
+                        }
+                        '}' => depth -= 1,
+                        _ => {}
+                    }
+                }
+                let ends = (opened && depth <= 0) || (!opened && lines[i].trim_end().ends_with(';'));
+                i += 1;
+                if ends {
+                    break;
+                }
+            }
+            continue;
+        }
+        if !t.starts_with("//") {
+            out.push((i + 1, lines[i]));
+        }
+        i += 1;
+    }
+    out
+}
+
+/// The first path segments after each `crate::` in `line`
+/// (`crate::a::b` → a; `crate::{a, b::c}` → a, b).
+fn crate_paths(line: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut rest = line;
+    while let Some(i) = rest.find("crate::") {
+        let before_ok = i == 0 || !rest.as_bytes()[i - 1].is_ascii_alphanumeric() && rest.as_bytes()[i - 1] != b'_';
+        rest = &rest[i + "crate::".len()..];
+        if !before_ok {
+            continue;
+        }
+        if let Some(group) = rest.strip_prefix('{') {
+            let (mut depth, mut start) = (1, 0);
+            let b = group.as_bytes();
+            for (k, &c) in b.iter().enumerate() {
+                match c {
+                    b'{' => depth += 1,
+                    b'}' => depth -= 1,
+                    _ => {}
+                }
+                if depth == 1 && c == b',' || depth == 0 {
+                    let item = group[start..k].trim().trim_start_matches(',').trim();
+                    let name: String = item.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+                    if !name.is_empty() {
+                        out.push(name);
+                    }
+                    start = k + 1;
+                }
+                if depth == 0 {
+                    break;
+                }
+            }
+        } else {
+            let name: String = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').collect();
+            if !name.is_empty() {
+                out.push(name);
+            }
+        }
+    }
+    out
+}
+
+/// The climbing paths of the library under `src`, as "FILE:LINE: a (layer i)
+/// uses crate::b (layer j)".
+fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
+    let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
+    let order = layers(&lib);
+    let mut problems = Vec::new();
+    let decl = declared(&lib);
+    for d in &decl {
+        if !order.contains(d) {
+            problems.push(format!("src/lib.rs: module {d} is missing from the layer list"));
+        }
+    }
+    for o in &order {
+        if !decl.contains(o) {
+            problems.push(format!("src/lib.rs: the layer list names {o}, which lib.rs does not declare"));
+        }
+    }
+    let rank: BTreeMap<&str, usize> = order.iter().enumerate().map(|(i, m)| (m.as_str(), i)).collect();
+    let mut files = Vec::new();
+    rust_files(src, &mut files);
+    files.sort();
+    let mut allowed_seen = Vec::new();
+    for f in files {
+        let rel = f.strip_prefix(src).unwrap();
+        let top = rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string();
+        // The binary, the crate root, and test-only files.
+        if top == "main" || top == "cli" || top == "lib" || rel.file_name().is_some_and(|n| n == "tests.rs") {
+            continue;
+        }
+        let Some(&mine) = rank.get(top.as_str()) else {
+            problems.push(format!("src/{}: its module {top} is not in the layer list", rel.display()));
+            continue;
+        };
+        let text = std::fs::read_to_string(&f).unwrap();
+        for (n, line) in code_lines(&text) {
+            for m in crate_paths(line) {
+                let Some(&theirs) = rank.get(m.as_str()) else { continue };
+                if theirs > mine {
+                    if TEMPORARY.contains(&(top.as_str(), m.as_str())) {
+                        allowed_seen.push(format!("{top} -> {m}"));
+                        continue;
+                    }
+                    problems.push(format!(
+                        "src/{}:{n}: {top} (layer {}) uses crate::{m} (layer {}), a layer above it",
+                        rel.display(),
+                        mine + 1,
+                        theirs + 1
+                    ));
+                }
+            }
+        }
+    }
+    (problems, allowed_seen)
+}
+
+#[test]
+fn no_module_imports_from_a_layer_above_it() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
+    let order = layers(&lib);
+    assert!(order.len() >= 10, "the layer list in src/lib.rs was not found (lines '//! N. [`module`] ...'): {order:?}");
+    println!("layers, lowest first: {}", order.join(" → "));
+    let (problems, allowed) = climbing(&src);
+    let mut allowed = allowed;
+    allowed.sort();
+    allowed.dedup();
+    if !allowed.is_empty() {
+        println!("allowed for now (old paths re-exported): {}", allowed.join(", "));
+    }
+    assert!(problems.is_empty(), "{} import(s) climb the layers:\n{}", problems.len(), problems.join("\n"));
+}
+
+/// The checker itself: grouped paths, comments and test items.
+#[test]
+fn the_checker_reads_paths_as_written() {
+    assert_eq!(crate_paths("use crate::calib::{Robot, Dataset};"), ["calib"]);
+    assert_eq!(crate_paths("use crate::{geom::Vec3, kin::{Chain, Joint}, tol};"), ["geom", "kin", "tol"]);
+    assert_eq!(crate_paths("let x = crate::io::read(p)? + crate::tol::EPS; // crate::report"), ["io", "tol", "report"]);
+    assert!(crate_paths("use axcal_crate::io;").is_empty());
+    let text =
+        "use crate::geom;\n// use crate::report;\n#[cfg(test)]\nmod tests {\n    use crate::sim;\n    fn f() {}\n}\nuse crate::kin;\n";
+    let lines: Vec<usize> = code_lines(text).into_iter().filter(|(_, l)| !crate_paths(l).is_empty()).map(|(n, _)| n).collect();
+    assert_eq!(lines, [1, 8]);
+}
