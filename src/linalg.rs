@@ -41,6 +41,23 @@ pub fn cholesky_solve(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>
 
 /// Eigen-decomposition of a symmetric matrix: eigenvalues ascending and the
 /// eigenvectors as columns.
+/// The inverse of a symmetric positive definite matrix by Cholesky of its
+/// Jacobi-scaled form `D A D` (`D = diag(A)^-1/2`): accurate to about ε
+/// times the scaled condition number, where an eigen-decomposition of `A`
+/// itself loses ε·κ(A) (mm and rad coordinates make κ(A) large). None
+/// when a diagonal entry is not positive or the factorisation fails.
+pub fn spd_inverse_scaled(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let d: Vec<f64> = (0..n).map(|i| a[(i, i)]).collect();
+    if d.iter().any(|v| !(*v > 0.0 && v.is_finite())) {
+        return None;
+    }
+    let d: Vec<f64> = d.iter().map(|v| 1.0 / v.sqrt()).collect();
+    let scaled = DMatrix::from_fn(n, n, |r, c| a[(r, c)] * d[r] * d[c]);
+    let inv = scaled.cholesky()?.inverse();
+    Some(DMatrix::from_fn(n, n, |r, c| inv[(r, c)] * d[r] * d[c]))
+}
+
 pub fn sym_eigen(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
     let n = a.nrows();
     if n == 0 {

@@ -188,6 +188,9 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         registration = Some(reg);
         (seed, vec![0.0; n])
     };
+    if robot.fix.iter().any(|f| f.from == super::HoldFrom::Nominal) {
+        hold_at_nominal(robot, ds, registration.as_ref(), &mut seed)?;
+    }
     // A circle seed is already a least-squares fit; the nominal one is not.
     let ropts =
         RefineOptions { seed_least_squares: !all_swept, covariance: opts.refine.covariance && opts.full_outputs, ..opts.refine.clone() };
@@ -244,6 +247,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         seed.terms = Some(std::sync::Arc::new(raw.normalised()));
         seed.coefficients = vec![0.0; set.coefficient_count()];
     }
+    check_fixes(robot, ds, &seed)?;
     let r = refine(ds, robot, &seed, Scope::Chain, &ropts)?;
     let est = &r.estimate;
     let fitted_terms = match (&set, &selection) {
@@ -272,7 +276,7 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     }
     let chain = Chain { joints };
     let target_std = (0..est.targets.len()).map(|t| r.sigma(robot, Family::Target, t, &centre).and_then(Sigma::rss)).collect();
-    let ident = if ropts.covariance { identifiability(&r) } else { Default::default() };
+    let ident = if ropts.covariance { identifiability(&r, robot) } else { Default::default() };
     warnings.extend(ident.unidentifiable.iter().cloned());
     let noise_model = ds.has_noise_model(robot);
     if noise_model && r.sigma_hat > super::WARN_NOISE_FACTOR {
@@ -316,6 +320,108 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     };
     finish_residuals(ds, &mut cal, &outliers);
     Ok(cal)
+}
+
+/// Every `[[fix]]` / `--fix` entry holds some coordinate of the chain fit
+/// seeded by `seed`, else the error names it and the names there are.
+fn check_fixes(robot: &Robot, ds: &Dataset, seed: &Estimate) -> Result<()> {
+    if robot.fix.is_empty() {
+        return Ok(());
+    }
+    let cx = super::params::Context::new(ds, robot, Scope::Chain, seed);
+    let mut used = vec![false; robot.fix.len()];
+    for f in Family::ALL {
+        for i in f.instances(&cx) {
+            cx.held(f, i).iter().for_each(|&(_, x)| used[x] = true);
+        }
+    }
+    if let Some(k) = used.iter().position(|u| !u) {
+        let f = &robot.fix[k];
+        return Err(Error::Options(format!(
+            "fix \"{}\" ({}) names no parameter of this fit: hold a coordinate as the result names it (\"axis 2 direction (tilt 1)\"), its start (\"axis 2 direction\", \"axis 2 position\", \"axis 2\", \"target {}\"), a prefix ending in * (\"joint 3 *\" for its terms), or \"axes\", \"targets\", \"terms\"",
+            f.name,
+            f.source,
+            ds.targets.first().map_or("NAME", String::as_str)
+        )));
+    }
+    // half an axis' direction or position is no fixed set of lines (its
+    // tangent basis turns with the direction): held whole or not at all
+    for j in Family::Axis.instances(&cx) {
+        let h = cx.held(Family::Axis, j);
+        for (what, range) in [("direction", 0..2), ("position", 2..4)] {
+            if h.iter().filter(|x| range.contains(&x.0)).count() == 1 {
+                let x = h.iter().find(|x| range.contains(&x.0)).expect("one").1;
+                return Err(Error::Options(format!(
+                    "fix \"{}\" ({}) holds one of axis {}'s two {what} coordinates: hold \"axis {} {what}\" whole",
+                    robot.fix[x].name,
+                    robot.fix[x].source,
+                    j + 1,
+                    j + 1
+                )));
+            }
+        }
+    }
+    if cx.held_count() == parameter_total(&cx) {
+        return Err(Error::Options("every parameter of the fit is held: nothing is left to identify".into()));
+    }
+    Ok(())
+}
+
+fn parameter_total(cx: &super::params::Context) -> usize {
+    Family::ALL
+        .into_iter()
+        .filter(|f| !f.eliminated())
+        .map(|f| f.instances(cx).filter(|&i| f.exists(cx, i)).map(|i| f.manifold(cx, i).tangent_size()).sum::<usize>())
+        .sum()
+}
+
+/// The seed's coordinates held at the nominal (`from = "nominal"`): an
+/// axis' direction and/or position from the nominal model registered to the
+/// tracker (at zero reading, the chain's reference with readings); terms
+/// are zero at the nominal, as in every seed. A target has no nominal.
+fn hold_at_nominal(robot: &Robot, ds: &Dataset, reg: Option<&super::Registration>, seed: &mut Estimate) -> Result<()> {
+    let cx = super::params::Context::new(ds, robot, Scope::Chain, seed);
+    let nominal = |x: usize| robot.fix[x].from == super::HoldFrom::Nominal;
+    let mut axes: Vec<(usize, bool, bool)> = Vec::new();
+    for j in Family::Axis.instances(&cx) {
+        let h = cx.held(Family::Axis, j);
+        let (dir, pos) = (h.iter().any(|&(k, x)| k < 2 && nominal(x)), h.iter().any(|&(k, x)| k >= 2 && nominal(x)));
+        if dir || pos {
+            axes.push((j, dir, pos));
+        }
+    }
+    for t in Family::Target.instances(&cx) {
+        if let Some(&(_, x)) = cx.held(Family::Target, t).iter().find(|&&(_, x)| nominal(x)) {
+            return Err(Error::Options(format!(
+                "fix \"{}\" ({}): target {} has no nominal value: hold it at the seed",
+                robot.fix[x].name, robot.fix[x].source, ds.targets[t]
+            )));
+        }
+    }
+    if axes.is_empty() {
+        return Ok(());
+    }
+    if !ds.has_readings || robot.nominal.is_none() {
+        return Err(Error::Options(
+            "an axis held at the nominal needs the nominal model ([[nominal]] or [nominal_urdf]) and joint readings (the nominal is registered to the tracker through them)".into(),
+        ));
+    }
+    let own;
+    let reg = match reg {
+        Some(r) => r,
+        None => {
+            own = register_nominal(robot, ds)?;
+            &own
+        }
+    };
+    let nom = reg.seed(ds);
+    for (j, dir, pos) in axes {
+        let (n, l) = (nom.lines[j], seed.lines[j]);
+        let d = if dir { n.dir } else { l.dir };
+        let p = if pos { n.point + n.dir * n.dir.dot(&(l.point - n.point)) } else { l.point };
+        seed.lines[j] = crate::geom::AxisLine::new(p, d);
+    }
+    Ok(())
 }
 
 /// Without readings each sweep's first pose is home: a sweep whose home

@@ -7,6 +7,8 @@ pub mod chain_jac;
 mod closed_form;
 mod compensate;
 mod data;
+#[cfg(test)]
+mod fix_tests;
 mod kernel;
 mod methods;
 pub mod params;
@@ -26,10 +28,13 @@ pub use closed_form::{closed_form_sweep, SweepFit};
 pub use compensate::{
     compensate, compensate_row, fit_limits, nominal_ik, position_sigma_min, solve_ik, Compensation, RowResult, RowStatus,
 };
-pub use data::{Cell, Coupling, Dataset, JointLimit, LengthUnit, Point, Pose, Robot, Sweep, TargetSpec, TrackerModel, DEFAULT_CONE_DEG};
+pub use data::{
+    fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, Point, Pose, Robot, Sweep, TargetSpec, TrackerModel,
+    DEFAULT_CONE_DEG,
+};
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
-pub use result::{AxisStd, Calibration, DhStd, Identifiability, Method, Residuals, SolverStage, SweepReport};
+pub use result::{AxisStd, Calibration, DhStd, Held, Identifiability, Method, Residuals, SolverStage, SweepReport};
 pub use terms::{gravity_torques, last_motion_signs, Candidate, FittedTerms, LinkMass, Selection, TermContext, TermKind, TermSet, G};
 pub use verify::{verify, ErrorStats, Model, ModelTerms, PointCheck, Verification};
 
@@ -119,6 +124,14 @@ pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<C
 fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
     crate::limits::check_parallel_deg(opts.parallel_deg).map_err(crate::Error::Options)?;
     ds.validate_for_fit(robot, opts.method != Method::Chain, opts.method.name())?;
+    if let (Some(f), false) = (robot.fix.first(), opts.method == Method::Chain) {
+        return Err(crate::Error::Options(format!(
+            "holding \"{}\" ({}) needs --method chain: the {} method has no held parameters",
+            f.name,
+            f.source,
+            opts.method.name()
+        )));
+    }
     match opts.method {
         Method::ClosedForm => methods::identify_closed_form(robot, ds, opts),
         Method::Circle => identify_circle(robot, ds, opts),

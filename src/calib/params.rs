@@ -144,6 +144,9 @@ pub struct Context<'a> {
     coefficients: usize,
     /// [`parameter_count`], counted when first asked.
     parameters: std::cell::OnceCell<usize>,
+    /// Per family and instance, the tangent coordinates held (`robot.fix`,
+    /// chain scope only) and each one's [`super::Fix`] (index in `robot.fix`).
+    held: [Vec<Vec<(usize, usize)>>; Family::COUNT],
 }
 
 impl<'a> Context<'a> {
@@ -160,7 +163,49 @@ impl<'a> Context<'a> {
         }
         let terms = residual == Residual::Chain && est.terms.is_some();
         let coefficients = if terms { est.coefficients.len() } else { 0 };
-        Context { ds, robot, scope, residual, poses, in_scope, seen, coefficients, parameters: Default::default() }
+        let mut cx = Context {
+            ds,
+            robot,
+            scope,
+            residual,
+            poses,
+            in_scope,
+            seen,
+            coefficients,
+            parameters: Default::default(),
+            held: Default::default(),
+        };
+        if scope == Scope::Chain && !robot.fix.is_empty() {
+            let mut names = Vec::new();
+            let mut held: [Vec<Vec<(usize, usize)>>; Family::COUNT] = Default::default();
+            for f in Family::ALL.into_iter().filter(|f| !f.eliminated()) {
+                let range = f.instances(&cx);
+                held[f.index()] = vec![Vec::new(); range.len()];
+                for i in range.filter(|&i| f.exists(&cx, i)) {
+                    names.clear();
+                    f.coordinates(&cx, est, i, &mut names);
+                    for (k, c) in names.iter().enumerate() {
+                        let name = c.to_string();
+                        if let Some(x) = robot.fix.iter().position(|x| x.matches(&name, f.plural())) {
+                            held[f.index()][i].push((k, x));
+                        }
+                    }
+                }
+            }
+            cx.held = held;
+        }
+        cx
+    }
+
+    /// Instance `i` of family `f`: its held tangent coordinates, each with
+    /// the index of the [`super::Fix`] in `robot.fix` that holds it.
+    pub fn held(&self, f: Family, i: usize) -> &[(usize, usize)] {
+        self.held[f.index()].get(i).map_or(&[], Vec::as_slice)
+    }
+
+    /// Held coordinates in all.
+    pub fn held_count(&self) -> usize {
+        self.held.iter().flatten().map(Vec::len).sum()
     }
 
     /// The poses in scope, in order.
@@ -229,6 +274,16 @@ impl Family {
     fn index(self) -> usize {
         let () = Family::ORDERED;
         self as usize
+    }
+
+    /// The family's name as a `[[fix]]` / `--fix` entry holds all of it.
+    pub fn plural(self) -> &'static str {
+        match self {
+            Family::Axis => "axes",
+            Family::Target => "targets",
+            Family::Value => "values",
+            Family::Terms => "terms",
+        }
     }
 
     /// The range of its instance indices (existing or not).
@@ -306,9 +361,13 @@ impl Family {
     pub fn put(self, cx: &Context, est: &mut Estimate, i: usize, v: &[f64]) {
         match self {
             Family::Axis => {
+                let d = Vec3::new(v[v.len() - 3], v[v.len() - 2], v[v.len() - 1]);
+                // a held direction is kept bit for bit (normalising it again could move its last bit)
+                let dir_held = cx.held(Family::Axis, i).iter().filter(|h| h.0 < 2).count() == 2;
+                let dir = if dir_held { d } else { d.normalize() };
                 est.lines[i] = match cx.robot.joints[i] {
-                    JointKind::Revolute => AxisLine::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5])),
-                    JointKind::Prismatic => AxisLine::new(est.lines[i].point, Vec3::new(v[0], v[1], v[2])),
+                    JointKind::Revolute => AxisLine { point: Vec3::new(v[0], v[1], v[2]), dir },
+                    JointKind::Prismatic => AxisLine { point: est.lines[i].point, dir },
                 }
             }
             Family::Target => est.targets[i] = Vec3::new(v[0], v[1], v[2]),
@@ -457,6 +516,11 @@ impl Table {
                 if f.eliminated() {
                     problem.set_eliminated(id, true);
                 }
+                let held = cx.held(f, i);
+                if !held.is_empty() {
+                    let k: Vec<usize> = held.iter().map(|h| h.0).collect();
+                    problem.set_held(id, &k);
+                }
                 ids[i] = Some(id);
                 tangent[i] = u8::try_from(m.tangent_size()).expect("a block of at most 255 tangent coordinates");
             }
@@ -509,6 +573,24 @@ impl Table {
         }
     }
 
+    /// Per coordinate of [`Table::coordinates`]: the index in `robot.fix`
+    /// of the [`super::Fix`] that holds it (None: fitted).
+    pub fn held_by(&self, cx: &Context) -> Vec<Option<usize>> {
+        let mut out = Vec::new();
+        for f in Family::ALL.into_iter().filter(|f| !f.eliminated()) {
+            for (i, id) in self.of(f).iter().enumerate() {
+                if id.is_some() {
+                    let at = out.len();
+                    out.extend(std::iter::repeat_n(None, self.tangent[f.index()][i] as usize));
+                    for &(k, x) in cx.held(f, i) {
+                        out[at + k] = Some(x);
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// What each coordinate of the covariance is: the non-eliminated
     /// blocks' tangent coordinates in block order.
     pub fn coordinates(&self, cx: &Context, est: &Estimate) -> Vec<Coord> {
@@ -539,7 +621,8 @@ pub fn parameter_count(cx: &Context) -> usize {
         Family::ALL
             .into_iter()
             .map(|f| f.instances(cx).filter(|&i| f.exists(cx, i)).map(|i| f.manifold(cx, i).tangent_size()).sum::<usize>())
-            .sum()
+            .sum::<usize>()
+            - cx.held_count()
     })
 }
 

@@ -84,6 +84,8 @@ pub struct Refined {
     pub summaries: Vec<Summary>,
     /// What each tangent coordinate of `covariance.matrix` is (its name for reports: `to_string`).
     pub coordinates: Vec<Coord>,
+    /// Per coordinate: the index in `robot.fix` of the fix holding it (None: fitted).
+    pub held: Vec<Option<usize>>,
 }
 
 impl Refined {
@@ -278,7 +280,9 @@ pub fn refine(ds: &Dataset, robot: &Robot, seed: &Estimate, scope: Scope, opts: 
         return Err(Error::Degenerate("the covariance of the fit is not finite".into()));
     }
     let coordinates = b.blocks.coordinates(&cx, &est);
+    let held = b.blocks.held_by(&cx);
     Ok(Refined {
+        held,
         estimate: est,
         outliers,
         sigma_hat: if opts.covariance { cov.sigma2.sqrt() } else { f64::NAN },

@@ -85,6 +85,18 @@ pub struct Identifiability {
     pub parameter_std: Vec<f64>,
     /// Correlation matrix of the coordinates (row-major, `parameter_names` order).
     pub correlation: Vec<Vec<f64>>,
+    /// The coordinates held instead of fitted (`[[fix]]`, `--fix`): name,
+    /// where the value came from ("seed", "nominal") and which entry held it.
+    pub held: Vec<Held>,
+}
+
+/// A coordinate held instead of fitted (σ 0: the data decided nothing).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Held {
+    pub name: String,
+    pub from: String,
+    /// The `[[fix]]` / `--fix` entry: its name and where it was given.
+    pub by: String,
 }
 
 /// 1σ of one DH row (radians / mm), propagated from the axes' covariance.

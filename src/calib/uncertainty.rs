@@ -32,8 +32,9 @@ pub fn axis_std(kind: JointKind, cov: &DMatrix<f64>, s: f64) -> AxisStd {
     }
 }
 
-/// Identifiability from the fit's profiled singular values and null space.
-pub fn identifiability(r: &Refined) -> Identifiability {
+/// Identifiability from the fit's profiled singular values and null space;
+/// the held coordinates (`robot.fix`) listed as held.
+pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
     let sv = r.covariance.singular_values.clone();
     let l = sv.len();
     let m = r.covariance.num_residuals as f64;
@@ -71,6 +72,15 @@ pub fn identifiability(r: &Refined) -> Identifiability {
         unidentifiable,
         num_residuals: r.covariance.num_residuals,
         num_parameters: r.covariance.num_parameters,
+        held: r
+            .coordinates
+            .iter()
+            .zip(&r.held)
+            .filter_map(|(c, h)| {
+                let fix = &robot.fix[(*h)?];
+                Some(super::Held { name: c.to_string(), from: fix.from.name().into(), by: format!("\"{}\" ({})", fix.name, fix.source) })
+            })
+            .collect(),
     }
 }
 

@@ -41,6 +41,16 @@ pub struct Args {
     /// Seed of the `--terms auto` fold assignment.
     #[arg(long, default_value_t = 1)]
     cv_seed: u64,
+    /// Parameters to hold instead of fit (chain), comma-separated, named as
+    /// the result names them: "axis 1 direction", "axis 2 position",
+    /// "target S1", "terms", "joint 3 *", "axes", "targets". Added to the
+    /// robot file's [[fix]].
+    #[arg(long)]
+    fix: Option<String>,
+    /// Where --fix takes the held values from: seed (the chain's seed) or
+    /// nominal (the nominal model registered to the tracker; terms: zero).
+    #[arg(long, default_value = "seed")]
+    fix_from: String,
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -53,7 +63,16 @@ pub fn run(a: Args) -> Result<()> {
     super::one_stdin(&inputs)?;
     check_not_input(&a.out, &inputs)?;
     // Each input read once: the provenance hashes the bytes parsed.
-    let (robot, robot_in) = read_robot_hashed(&a.robot)?;
+    let (mut robot, robot_in) = read_robot_hashed(&a.robot)?;
+    let fix_from = axcal::calib::HoldFrom::parse(&a.fix_from)
+        .ok_or_else(|| Error::Options(format!("--fix-from '{}': use seed or nominal", a.fix_from)))?;
+    for name in a.fix.as_deref().map(|l| l.split(',').collect::<Vec<_>>()).unwrap_or_default() {
+        let name = axcal::calib::fix_name(name).map_err(|m| Error::Options(format!("--fix: {m}")))?;
+        if fix_from == axcal::calib::HoldFrom::Nominal && robot.nominal.is_none() {
+            return Err(Error::Options("--fix-from nominal needs the robot file's nominal model ([[nominal]] or [nominal_urdf])".into()));
+        }
+        robot.fix.push(axcal::calib::Fix { name, from: fix_from, source: "--fix".into() });
+    }
     if let Some(u) = &robot.nominal_urdf {
         check_not_input(&a.out, &[u.as_path()])?;
     }
@@ -93,6 +112,10 @@ pub fn run(a: Args) -> Result<()> {
         o.insert("method".into(), method.name().into());
         o.insert("parallel_deg".into(), a.parallel_deg.into());
         o.insert("refuse_moved_home".into(), a.refuse_moved_home.into());
+        if a.fix.is_some() {
+            o.insert("fix".into(), a.fix.clone().into());
+            o.insert("fix_from".into(), a.fix_from.clone().into());
+        }
         o.insert("format".into(), a.import.format.clone().unwrap_or_else(|| "sniffed".into()).into());
         o.insert("columns".into(), a.import.columns.clone().into());
         o.insert("delimiter".into(), a.import.delimiter.clone().into());
@@ -174,6 +197,12 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
         println!("  O1 (geometric mean of σᵢ / √m), O2 (inverse condition number), O3 (smallest σᵢ), O4 (noise amplification σ_L²/σ₁), O5 (harmonic 1/Σ 1/σᵢ)");
         for s in &id.unidentifiable {
             println!("  {s}");
+        }
+        if !id.held.is_empty() {
+            println!("  held, not fitted (σ 0: the data decided nothing about them):");
+            for h in &id.held {
+                println!("    {}: at the {}, by {}", h.parameter, h.from, h.by);
+            }
         }
         let limit = axcal::io::report::FLAG_LENGTH_MM / f.unit().to_mm();
         let flags = axcal::io::report::poorly_determined(f, limit);

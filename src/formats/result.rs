@@ -97,6 +97,22 @@ pub struct IdentifiabilityOut {
     pub parameter_std: Vec<f64>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub correlation: Vec<Vec<f64>>,
+    /// The coordinates held instead of fitted (`[[fix]]`, `--fix`): their σ
+    /// in `parameter_std` is 0 because they were not fitted, not because the
+    /// data determine them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub held: Vec<HeldOut>,
+}
+
+/// A held coordinate (docs/formats.md).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct HeldOut {
+    /// Its name in `parameter_names`.
+    pub parameter: String,
+    /// Where its value came from: "seed" or "nominal".
+    pub from: String,
+    /// The entry that held it, and where it was given.
+    pub by: String,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -535,6 +551,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
             parameter_names: i.parameter_names.clone(),
             parameter_std: i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| parameter_to_file(n, *v, s)).collect(),
             correlation: i.correlation.iter().map(|r| r.iter().map(|v| (v * 1e6).round() / 1e6).collect()).collect(),
+            held: i.held.iter().map(|h| HeldOut { parameter: h.name.clone(), from: h.from.clone(), by: h.by.clone() }).collect(),
         }),
         sigma_hat: cal.sigma_hat.map(|v| if noise_model { v } else { v / s }),
         sigma_hat_unit: cal.sigma_hat.map(|_| if noise_model { "noise model".to_string() } else { unit.name().to_string() }),

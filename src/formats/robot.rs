@@ -3,7 +3,9 @@
 use super::urdf::Urdf;
 use super::urdf_nominal::{nominal_from_urdf, UrdfRequest};
 use crate::calib::terms::check_term;
-use crate::calib::{Coupling, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG};
+use crate::calib::{
+    Coupling, Fix, HoldFrom, JointLimit, LengthUnit, LinkMass, Robot, TargetSpec, TermKind, TermSet, TrackerModel, DEFAULT_CONE_DEG,
+};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::io::text::{line_of_offset, read_text_with, MAX_LINE_BYTES, MAX_TOML_BYTES};
@@ -30,6 +32,15 @@ struct RawRobot {
     terms: Option<Vec<RawTerms>>,
     mass: Option<Vec<RawMass>>,
     gravity: Option<Vec<f64>>,
+    fix: Option<Vec<RawFix>>,
+}
+
+/// `[[fix]]`: a coordinate of the chain fit held (docs/formats.md).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFix {
+    name: String,
+    from: Option<String>,
 }
 
 /// `[nominal_urdf]`: the nominal model from a URDF (docs/formats.md).
@@ -462,6 +473,26 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         }
     }
     robot.terms = terms;
+    for (k, f) in raw.fix.unwrap_or_default().into_iter().enumerate() {
+        let line = table_line(text, "[[fix]]", k);
+        let at = |key: &str, msg: String| Error::input(path, table_key_line(text, "[[fix]]", k, key), msg);
+        let from = match f.from.as_deref() {
+            None => HoldFrom::Seed,
+            Some(v) => HoldFrom::parse(v).ok_or_else(|| at("from", format!("[[fix]] from = \"{v}\": use \"seed\" or \"nominal\"")))?,
+        };
+        let name = crate::calib::fix_name(&f.name).map_err(|m| at("name", format!("[[fix]] {m}")))?;
+        if from == HoldFrom::Nominal && robot.nominal.is_none() {
+            return Err(at(
+                "from",
+                format!("[[fix]] \"{name}\" from = \"nominal\" needs the nominal model ([[nominal]] or [nominal_urdf])"),
+            ));
+        }
+        let source = match line {
+            Some(l) => format!("robot file line {l}"),
+            None => "robot file".into(),
+        };
+        robot.fix.push(Fix { name, from, source });
+    }
     Ok(robot)
 }
 
@@ -565,6 +596,9 @@ pub fn robot_to_toml(r: &Robot) -> String {
                 clean(k.value_to_file(l.max, s))
             );
         }
+    }
+    for f in &r.fix {
+        let _ = writeln!(t, "\n[[fix]]\nname = {}\nfrom = \"{}\"", toml_string(&f.name), f.from.name());
     }
     if let Some(rows) = &r.nominal {
         for row in rows {

@@ -135,6 +135,12 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
     let s_free = if layout.held.is_empty() { s } else { DMatrix::from_fn(free.len(), free.len(), |a, b| s[(free[a], free[b])]) };
     let (vals, vecs) = linalg::sym_eigen(&s_free);
     let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
+    // Of full rank, the inverse by the Jacobi-scaled Cholesky: ε times the
+    // scaled condition number, not ε·κ(S) (a 6-axis chain fit's tilt
+    // variance: 1.7e-9 relative off the dense QR reference by the
+    // eigen-decomposition, within 1e-10 so; calib::fix_tests). The
+    // eigen-decomposition still gives the null space and singular values.
+    let pinv = if null_space.is_empty() { linalg::spd_inverse_scaled(&s_free).unwrap_or(pinv) } else { pinv };
     let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, &free) } else { Vec::new() };
     let (pinv, null_space) = if layout.held.is_empty() {
         (pinv, null_space)

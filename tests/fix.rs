@@ -1,0 +1,76 @@
+//! `identify --fix` and `[[fix]]` through the binary: held coordinates are
+//! listed as held with σ 0 and not counted as parameters, the held axis
+//! keeps the seed's value, and bad entries are refused (exit 2, one line).
+
+mod common;
+use common::{axcal, fixture};
+
+fn run(robot: &str, out: &std::path::Path, extra: &[&str]) -> std::process::Output {
+    let meas = fixture("example-readings/measurements.csv");
+    let mut args = vec!["identify", "--robot", robot, "--measurements", meas.as_str(), "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    axcal(&args)
+}
+
+fn json(p: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+#[test]
+fn fix_holds_and_reports_held_coordinates() {
+    let d = std::env::temp_dir().join(format!("axcal-fix-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let robot = fixture("example-readings/robot.toml");
+    let free = d.join("free.json");
+    assert!(run(&robot, &free, &[]).status.success());
+    let held = d.join("held.json");
+    let o = run(&robot, &held, &["--fix", "axis 3,target S1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (f, h) = (json(&free), json(&held));
+    let (fi, hi) = (&f["identifiability"], &h["identifiability"]);
+    let names: Vec<&str> = hi["held"].as_array().unwrap().iter().map(|x| x["parameter"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "axis 3 direction (tilt 1)",
+            "axis 3 direction (tilt 2)",
+            "axis 3 position (across 1)",
+            "axis 3 position (across 2)",
+            "target S1 x",
+            "target S1 y",
+            "target S1 z"
+        ]
+    );
+    assert!(hi["held"].as_array().unwrap().iter().all(|x| x["from"] == "seed" && x["by"].as_str().unwrap().ends_with("(--fix)")));
+    assert_eq!(hi["parameters"].as_u64().unwrap() + 7, fi["parameters"].as_u64().unwrap());
+    for (n, s) in hi["parameter_names"].as_array().unwrap().iter().zip(hi["parameter_std"].as_array().unwrap()) {
+        assert_eq!(s.as_f64().unwrap() == 0.0, names.contains(&n.as_str().unwrap()), "{n}: {s}");
+    }
+    assert_eq!(h["axes"][2]["direction_std_urad"].as_f64(), Some(0.0));
+    assert!(f["identifiability"].get("held").is_none());
+    // the same from the robot file, and refusals
+    let text = std::fs::read_to_string(&robot).unwrap();
+    let r2 = d.join("robot.toml");
+    std::fs::write(&r2, format!("{text}\n[[fix]]\nname = \"axis 3\"\n\n[[fix]]\nname = \"target S1\"\nfrom = \"seed\"\n")).unwrap();
+    let held2 = d.join("held2.json");
+    assert!(run(r2.to_str().unwrap(), &held2, &[]).status.success());
+    assert_eq!(json(&held2)["axes"], h["axes"]);
+    assert_eq!(json(&held2)["targets"], h["targets"]);
+    for (extra, want) in [
+        (vec!["--fix", "axis 9"], "names no parameter of this fit"),
+        (vec!["--fix", "axis 2 position (across 1)"], "hold \"axis 2 position\" whole"),
+        (vec!["--fix", "targets", "--fix-from", "nominal"], "has no nominal value"),
+        (vec!["--fix", "axis 1", "--method", "circle"], "needs --method chain"),
+    ] {
+        let o = run(&robot, &d.join("bad.json"), &extra);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(want) && err.trim().lines().count() == 1, "{extra:?}: {err}");
+    }
+    std::fs::write(&r2, format!("{text}\n[[fix]]\nname = \"axis 3\"\nfrom = \"sed\"\n")).unwrap();
+    let o = run(r2.to_str().unwrap(), &d.join("bad.json"), &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err.contains("robot.toml:") && err.contains("use \"seed\" or \"nominal\""), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
