@@ -225,8 +225,20 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
             }
             Ok((r.estimate, r.outliers))
         };
-        let (chosen, sel) = super::terms_auto::select(ds, robot, &geo.estimate, &geo.outliers, auto, &refit)?;
+        let (mut chosen, mut sel) = super::terms_auto::select(ds, robot, &geo.estimate, &geo.outliers, auto, &refit)?;
         stages.extend(refits.into_inner());
+        // the honest figure: the whole selection scored on poses it never saw
+        let nested = super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, auto)?;
+        if nested.kept_geometric && !chosen.is_empty() {
+            warnings.push(format!(
+                "--terms auto: the terms chosen ({}) gain {:.4} mm over the geometric model in nested cross-validation, not more than its standard error {:.4} mm: the geometric model is kept",
+                chosen.describe(),
+                nested.gain,
+                nested.gain_se
+            ));
+            chosen = super::TermSet::none(n);
+        }
+        sel.nested = Some(nested);
         seed = geo.estimate;
         set = (!chosen.is_empty()).then_some(chosen);
         selection = Some(sel);

@@ -502,6 +502,9 @@ pub struct Selection {
     /// CV error of the geometric model and of each accepted step (mm).
     pub path: Vec<(String, f64)>,
     pub candidates: Vec<Candidate>,
+    /// The nested cross-validation's estimate of the held-out error (None
+    /// until [`super::terms_nested::nested_cv`] ran).
+    pub nested: Option<super::terms_nested::NestedCv>,
 }
 
 #[cfg(test)]

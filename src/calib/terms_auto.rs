@@ -364,7 +364,7 @@ pub fn select(
         }
     }
     candidates.retain(|(_, k)| !k.needs_masses() || has_masses);
-    let mut sel = Selection { folds: opts.folds, seed: opts.seed, path: vec![], candidates: vec![] };
+    let mut sel = Selection { folds: opts.folds, seed: opts.seed, path: vec![], candidates: vec![], nested: None };
     let mut chosen = TermSet::none(n);
     let mut at = (est.clone(), outliers.to_vec());
     let mut left: Vec<usize> = (0..candidates.len()).collect();

@@ -253,6 +253,19 @@ fn print_terms(t: &axcal::io::result_terms::TermsOut, u: &str) {
         for p in &sel.path {
             println!("  CV mean held-out error {:.4} {u}: {}", p.cv_mean, p.model);
         }
+        if let Some(n) = &sel.nested {
+            println!(
+                "expected held-out error {:.4} ± {:.4} {u} (nested CV), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
+                n.auto_mean,
+                n.auto_se,
+                n.geometric_mean,
+                n.geometric_se,
+                n.gain,
+                n.gain_se,
+                if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
+            );
+            println!("  outer folds chose: {}", n.fold_models.join(" | "));
+        }
     }
     println!("terms ({}): {}", t.source, t.model);
     for c in &t.coefficients {

@@ -49,6 +49,26 @@ pub struct CandidateOut {
     pub verdict: String,
 }
 
+/// The nested cross-validation's expected held-out errors (length_unit;
+/// docs/formats.md "Joint-angle terms").
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct NestedOut {
+    pub folds: usize,
+    pub points: usize,
+    pub auto_mean: f64,
+    pub auto_se: f64,
+    pub geometric_mean: f64,
+    pub geometric_se: f64,
+    pub gain: f64,
+    pub gain_se: f64,
+    pub kept_geometric: bool,
+    /// The set each outer fold chose.
+    pub fold_models: Vec<String>,
+    /// The expected held-out mean point error of the model returned (geometric when kept).
+    pub expected: f64,
+    pub expected_se: f64,
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SelectionOut {
     pub folds: usize,
@@ -56,6 +76,8 @@ pub struct SelectionOut {
     /// CV mean held-out point error (length_unit) of the geometric model and of each accepted step.
     pub path: Vec<PathOut>,
     pub candidates: Vec<CandidateOut>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nested: Option<NestedOut>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -133,6 +155,23 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
                 verdict: c.verdict.clone(),
             })
             .collect(),
+        nested: s.nested.as_ref().map(|n| {
+            let (expected, expected_se) = if n.kept_geometric { (n.geometric_mean, n.geometric_se) } else { (n.auto_mean, n.auto_se) };
+            NestedOut {
+                folds: n.folds,
+                points: n.points,
+                auto_mean: n.auto_mean / mm_per_unit,
+                auto_se: n.auto_se / mm_per_unit,
+                geometric_mean: n.geometric_mean / mm_per_unit,
+                geometric_se: n.geometric_se / mm_per_unit,
+                gain: n.gain / mm_per_unit,
+                gain_se: n.gain_se / mm_per_unit,
+                kept_geometric: n.kept_geometric,
+                fold_models: n.fold_models.clone(),
+                expected: expected / mm_per_unit,
+                expected_se: expected_se / mm_per_unit,
+            }
+        }),
     });
     TermsOut { source: t.source.clone(), model: t.set.describe(), coefficients, curves, selection }
 }

@@ -132,6 +132,23 @@ pub(super) fn section(r: &ResultFile) -> Option<TermsSection> {
         h.push_str(&tcand.html());
         tables.push(tp);
         tables.push(tcand);
+        if let Some(n) = &sel.nested {
+            let mut tn = Table::new(
+                "terms-nested",
+                &format!(
+                    "--terms auto, the honest estimate: {}-fold nested cross-validation (each outer fold calibrated from scratch and its poses predicted; {} points), expected held-out mean point error ({u}) ± 1 standard error; {}",
+                    n.folds,
+                    n.points,
+                    if n.kept_geometric { "the gain is not above its standard error: the geometric model is kept" } else { "the terms are kept" }
+                ),
+                &["model", &format!("expected held-out ({u})"), "1 SE"],
+            );
+            tn.rows.push(vec![c("auto".to_string()), c(sig(n.auto_mean, 5)), c(sig(n.auto_se, 3))]);
+            tn.rows.push(vec![c("geometric".to_string()), c(sig(n.geometric_mean, 5)), c(sig(n.geometric_se, 3))]);
+            tn.rows.push(vec![c("gain".to_string()), c(sig(n.gain, 4)), c(sig(n.gain_se, 3))]);
+            h.push_str(&tn.html());
+            tables.push(tn);
+        }
     }
     h.push_str("</section>\n");
     Some(TermsSection { plots, tables, html: h })
