@@ -22,6 +22,7 @@ mod compensate;
 mod convert;
 mod identify;
 mod import_args;
+mod iso9283;
 mod plan;
 mod report;
 mod simulate;
@@ -57,6 +58,8 @@ enum Command {
     Report(report::Args),
     /// Monte Carlo noise studies against the Cramér–Rao bound (and `study merge`).
     Study(study::Args),
+    /// ISO 9283 acceptance: `iso9283 plan` the test cube, `iso9283 evaluate` AP and RP with uncertainties.
+    Iso9283(iso9283::Args),
     /// Print a shell completion script: `axcal completions bash > /etc/bash_completion.d/axcal`.
     Completions {
         /// bash, zsh, fish, elvish or powershell
@@ -74,6 +77,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Compensate(a) => compensate::run(a),
         Command::Report(a) => report::run(a),
         Command::Study(a) => study::run_cli(a),
+        Command::Iso9283(a) => iso9283::run(a),
         Command::Completions { shell } => {
             let mut cmd = <Cli as clap::CommandFactory>::command();
             let mut script = Vec::new();

@@ -6,4 +6,5 @@
 //! [`formulas`] holds the standard's characteristics as pure functions of
 //! attained positions; the modules beside it bring the data and models to them.
 
+pub mod evaluate;
 pub mod formulas;

@@ -1,0 +1,113 @@
+//! `axcal iso9283 plan|evaluate` (docs/iso9283.md).
+
+use super::check_not_input;
+use axcal::error::Result;
+use axcal::io::{read_result, read_robot, write_json_atomic};
+use axcal::iso9283::evaluate::{commanded_from_plan, evaluate_all, Calibrated, McOptions};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    sub: Sub,
+}
+
+#[derive(clap::Subcommand)]
+enum Sub {
+    /// AP, RP, AD, RD and drift per pose with uncertainties, before and after calibration.
+    Evaluate(EvalArgs),
+}
+
+#[derive(clap::Args)]
+struct EvalArgs {
+    /// Robot file (TOML); its nominal model gives the "before" figures.
+    #[arg(long)]
+    robot: PathBuf,
+    /// The measured ISO run (pose ids P<i>-c<j>), with joint readings unless --commanded is given.
+    #[arg(long)]
+    measurements: PathBuf,
+    /// Result of `axcal identify`: adds the calibrated ("after") figures.
+    #[arg(long)]
+    result: Option<PathBuf>,
+    /// The planned test file (`iso9283 plan --out`): its joint values are the commanded ones.
+    #[arg(long)]
+    commanded: Option<PathBuf>,
+    /// Write the evaluation here (JSON, atomically).
+    #[arg(long)]
+    out: PathBuf,
+    /// Seed of the Monte Carlo.
+    #[arg(long, default_value_t = 9283)]
+    seed: u64,
+    #[command(flatten)]
+    import: super::import_args::ImportArgs,
+}
+
+pub fn run(a: Args) -> Result<()> {
+    match a.sub {
+        Sub::Evaluate(e) => evaluate(e),
+    }
+}
+
+fn evaluate(a: EvalArgs) -> Result<()> {
+    let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
+    inputs.extend(a.result.as_deref());
+    inputs.extend(a.commanded.as_deref());
+    super::one_stdin(&inputs)?;
+    check_not_input(&a.out, &inputs)?;
+    let robot = read_robot(&a.robot)?;
+    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    let commanded = match &a.commanded {
+        Some(p) => Some(commanded_from_plan(&axcal::io::read_measurements(p, &robot)?)?),
+        None => None,
+    };
+    let res = a.result.as_ref().map(|p| read_result(p).and_then(|r| r.check_robot(&robot, p, &a.robot).map(|_| r))).transpose()?;
+    let model = res.as_ref().map(|r| r.model_for(&robot)).transpose()?;
+    let reg = res.as_ref().and_then(|r| r.registration(&robot));
+    let cal = model.as_ref().map(|m| Calibrated { model: m, registration: reg.as_ref() });
+    let o = McOptions { seed: a.seed, ..McOptions::default() };
+    let doc = evaluate_all(&robot, &ds, cal, commanded.as_deref(), &o)?;
+    print_table(&doc);
+    write_json_atomic(&a.out, &doc)
+}
+
+fn print_table(doc: &serde_json::Value) {
+    let u = doc["length_unit"].as_str().unwrap_or("mm");
+    println!("axcal iso9283 evaluate: {} poses x {} cycles ({u}; value ± U, k = 2)", doc["poses"], doc["cycles"]);
+    let models = doc["models"].as_array().cloned().unwrap_or_default();
+    let head: Vec<String> = models
+        .iter()
+        .map(|m| {
+            format!(
+                "{:>24} {:>24}",
+                format!("AP {}", m["model"].as_str().unwrap_or("")),
+                format!("RP {}", m["model"].as_str().unwrap_or(""))
+            )
+        })
+        .collect();
+    println!("{:<5} {:<8} {}", "pose", "target", head.join(" "));
+    let first = models.first().and_then(|m| m["poses"].as_array()).cloned().unwrap_or_default();
+    for (k, p) in first.iter().enumerate() {
+        let mut cells = Vec::new();
+        for m in &models {
+            let q = &m["poses"][k];
+            let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+            cells.push(format!(
+                "{:>24} {:>24}",
+                format!("{:.4} ± {:.4}", f(&q["ap"]["value"]), f(&q["ap"]["U"])),
+                format!(
+                    "{:.4} ± {:.4}{}",
+                    f(&q["rp"]["value"]),
+                    f(&q["rp"]["U"]),
+                    if q["rp"]["at_tracker_noise"] == true { "*" } else { "" }
+                )
+            ));
+        }
+        println!("{:<5} {:<8} {}", p["pose"].as_str().unwrap_or(""), p["target"].as_str().unwrap_or(""), cells.join(" "));
+    }
+    if models.iter().any(|m| m["poses"].as_array().is_some_and(|v| v.iter().any(|q| q["rp"]["at_tracker_noise"] == true))) {
+        println!("* RP not resolved from the tracker's own noise (its 95 % interval reaches the RP of the tracker noise alone)");
+    }
+    for m in &models {
+        println!("{}: {}", m["model"].as_str().unwrap_or(""), m["commanded_from"].as_str().unwrap_or(""));
+    }
+}
