@@ -1,4 +1,5 @@
 //! ISO 9283: the characteristics against an independent implementation
+#![allow(clippy::needless_range_loop)]
 //! written here (plain arrays and a different order of summation, no
 //! nalgebra, none of the module's code), on random clusters; the plan's
 //! cube checked from the standard's geometry; the statistics of simulated runs.
@@ -168,4 +169,151 @@ fn flange_frame_rotation_and_angles_recover_a_known_rotation() {
     // three points on a line fix no rotation
     let line: Vec<Vec3> = (0..3).map(|k| Vec3::new(k as f64, 2.0 * k as f64, 0.0)).collect();
     assert!(f::best_rotation(&line, &line, 1e-9).is_none());
+}
+
+// ---- plan ----
+
+use axcal::iso9283::plan::{plan, Cube, CubeSpec, PlanOptions};
+use std::path::Path;
+
+/// Standard DH forward kinematics written out here: T = Rz(θ) Tz(d) Tx(a) Rx(α), row-major 4x4.
+fn dh_forward(rows: &[(f64, f64, f64, f64)], q: &[f64], p: &P) -> P {
+    let mut t = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]];
+    for (k, &(theta, d, a, alpha)) in rows.iter().enumerate() {
+        let th = theta + q[k];
+        let (st, ct) = th.sin_cos();
+        let (sa, ca) = alpha.sin_cos();
+        let m = [[ct, -st * ca, st * sa, a * ct], [st, ct * ca, -ct * sa, a * st], [0.0, sa, ca, d], [0.0, 0.0, 0.0, 1.0]];
+        let mut n = [[0.0; 4]; 4];
+        for i in 0..4 {
+            for j in 0..4 {
+                n[i][j] = (0..4).map(|l| t[i][l] * m[l][j]).sum();
+            }
+        }
+        t = n;
+    }
+    [0, 1, 2].map(|i| t[i][0] * p[0] + t[i][1] * p[1] + t[i][2] * p[2] + t[i][3])
+}
+
+/// The example robot's DH rows (fixtures/example/robot.toml), radians.
+fn example_dh() -> Vec<(f64, f64, f64, f64)> {
+    let r = |t: f64, d: f64, a: f64, al: f64| (t.to_radians(), d, a, al.to_radians());
+    vec![
+        r(0.0, 445.0, 150.0, -90.0),
+        r(-90.0, 0.0, 700.0, 0.0),
+        r(0.0, 0.0, 115.0, -90.0),
+        r(0.0, 795.0, 0.0, 90.0),
+        r(0.0, 0.0, 0.0, -90.0),
+        r(0.0, 85.0, 0.0, 0.0),
+    ]
+}
+
+const LIMITS: [(f64, f64); 6] = [(-170.0, 170.0), (-65.0, 85.0), (-180.0, 70.0), (-300.0, 300.0), (-130.0, 130.0), (-360.0, 360.0)];
+
+fn example_robot_with_limits() -> axcal::calib::Robot {
+    let mut text = std::fs::read_to_string("fixtures/example/robot.toml").expect("example robot");
+    for (j, (a, b)) in LIMITS.iter().enumerate() {
+        text.push_str(&format!("\n[[limits]]\njoint = {}\nmin = {a}\nmax = {b}\n", j + 1));
+    }
+    axcal::io::parse_robot(&text, Path::new("robot.toml")).expect("robot")
+}
+
+#[test]
+fn cube_geometry_is_the_standards() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for _ in 0..100 {
+        let c = [rng.random_range(-1000.0..1000.0), rng.random_range(-1000.0..1000.0), rng.random_range(0.0..1500.0)];
+        let l = rng.random_range(50.0..1500.0);
+        let cube = Cube { centre: v(&c), edge: l };
+        let p = cube.poses();
+        let diag = l * 3f64.sqrt();
+        // P1 is the centre
+        assert!(ref_dist(&[p[0].x, p[0].y, p[0].z], &c) < 1e-9);
+        // the plane's corners are cube corners: every coordinate at c ± L/2, and y − c_y = z − c_z (the plane holds the edges y = z = ±L/2)
+        let pc = cube.plane();
+        for k in 0..4 {
+            for i in 0..3 {
+                assert!(((pc[k][i] - c[i]).abs() - l / 2.0).abs() < 1e-9);
+            }
+            assert!(((pc[k][1] - c[1]) - (pc[k][2] - c[2])).abs() < 1e-9);
+        }
+        for k in 1..5 {
+            let x = [p[k].x, p[k].y, p[k].z];
+            let corner = [pc[k - 1].x, pc[k - 1].y, pc[k - 1].z];
+            // 10 % of the diagonal from its corner, on the line corner-centre (a space diagonal)
+            assert!((ref_dist(&x, &corner) - 0.1 * diag).abs() < 1e-9, "10 % offset");
+            assert!((ref_dist(&x, &c) + ref_dist(&x, &corner) - diag / 2.0).abs() < 1e-9, "on the diagonal");
+            // in the measuring plane y − c_y = z − c_z
+            assert!(((x[1] - c[1]) - (x[2] - c[2])).abs() < 1e-9, "in the plane");
+        }
+        // P2..P5 distinct corners of the plane's rectangle, the plane's diagonals are P2-P4 and P3-P5
+        assert!((ref_dist(&[p[1].x, p[1].y, p[1].z], &[p[3].x, p[3].y, p[3].z]) - 0.8 * diag).abs() < 1e-9);
+        assert!((ref_dist(&[p[2].x, p[2].y, p[2].z], &[p[4].x, p[4].y, p[4].z]) - 0.8 * diag).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn planned_poses_are_within_limits_and_reach_their_positions() {
+    let robot = example_robot_with_limits();
+    let dh = example_dh();
+    for spec in [CubeSpec::Auto, CubeSpec::Edge(300.0)] {
+        let o = PlanOptions { cube: spec, centre: None, cycles: 30, tcp: None };
+        let p = plan(&robot, Path::new("robot.toml"), None, &o).expect("plan");
+        if let CubeSpec::Edge(l) = spec {
+            assert_eq!(p.cube.edge, l);
+        } else {
+            assert!(p.cube.edge > 100.0, "auto cube of {} mm", p.cube.edge);
+        }
+        for (pp, want) in p.poses.iter().zip(p.cube.poses()) {
+            for (j, v) in pp.q_nominal.iter().enumerate() {
+                let d = v.to_degrees();
+                assert!(d >= LIMITS[j].0 - 1e-9 && d <= LIMITS[j].1 + 1e-9, "joint {} at {d}°", j + 1);
+            }
+            let at = dh_forward(&dh, &pp.q_nominal, &[0.0, 0.0, 0.0]);
+            assert!(ref_dist(&at, &[want.x, want.y, want.z]) < 1e-6, "reached {at:?} for {want:?}");
+        }
+        // the test file: 30 cycles x 5 poses in order P1..P5, ids P<i>-c<jj>
+        let text = axcal::iso9283::plan::test_file(&p, &robot, None, 1.0);
+        let rows: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).skip(1).collect();
+        assert_eq!(rows.len(), 150);
+        assert!(rows[0].starts_with("P1-c01,") && rows[4].starts_with("P5-c01,") && rows[149].starts_with("P5-c30,"));
+        let ds = axcal::io::parse_measurements(&text, Path::new("test.csv"), &robot).expect("the test file reads as measurements");
+        assert_eq!(ds.poses.len(), 150);
+    }
+    // the auto cube is the largest: 5 % larger is refused
+    let p =
+        plan(&robot, Path::new("robot.toml"), None, &PlanOptions { cube: CubeSpec::Auto, centre: None, cycles: 30, tcp: None }).unwrap();
+    assert!(plan(
+        &robot,
+        Path::new("robot.toml"),
+        None,
+        &PlanOptions { cube: CubeSpec::Edge(p.cube.edge * 1.05), centre: None, cycles: 30, tcp: None }
+    )
+    .is_err());
+}
+
+#[test]
+fn calibrated_plan_reaches_the_commanded_positions() {
+    let dir = std::env::temp_dir().join(format!("axcal-iso-plan-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("result.json");
+    let st = std::process::Command::new(env!("CARGO_BIN_EXE_axcal"))
+        .args(["identify", "--robot", "fixtures/example/robot.toml", "--measurements", "fixtures/example/measurements.csv", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let robot = example_robot_with_limits();
+    let res = axcal::io::read_result(&out).unwrap();
+    let model = res.model_for(&robot).unwrap();
+    let reg = res.registration(&robot).unwrap();
+    let o = PlanOptions { cube: CubeSpec::Edge(400.0), centre: None, cycles: 30, tcp: Some("S2".into()) };
+    let p = plan(&robot, Path::new("robot.toml"), Some((&model, &reg)), &o).expect("plan");
+    for pp in &p.poses {
+        let (q, _, _) = pp.calibrated.as_ref().expect("calibrated solution");
+        let goal = reg.tracker_from_base * nalgebra::Point3::from(pp.position);
+        let at = model.predict(q, "S2").unwrap();
+        assert!((at - goal.coords).norm() < 1e-6, "calibrated IK {} mm off", (at - goal.coords).norm());
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

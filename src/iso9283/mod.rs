@@ -8,3 +8,4 @@
 
 pub mod evaluate;
 pub mod formulas;
+pub mod plan;

@@ -1,0 +1,352 @@
+//! `axcal iso9283 plan`: the test cube (edges parallel to the base frame),
+//! its measuring plane on a diagonal, the five poses P1..P5, and the joint
+//! values that reach them under the nominal model and, given a result,
+//! under the calibrated one (docs/iso9283.md §2). The inverse kinematics is
+//! the compensation's ([`crate::calib::nominal_ik`], [`crate::calib::compensate_row`]).
+
+use crate::calib::{compensate_row, fit_limits, nominal_ik, Model, Registration, Robot, RowStatus};
+use crate::error::{Error, Result};
+use crate::geom::{Motion, Vec3};
+use nalgebra::Point3;
+
+/// Where P2..P5 sit: this fraction of the diagonal from its corner (the standard's 10 %).
+pub const CORNER_FRACTION: f64 = 0.1;
+
+/// A planned position counts as reached when the nominal IK's residual is within this (mm): a thousandth of a micrometre, far below any tracker.
+pub const REACH_MM: f64 = 1e-6;
+
+/// Relative precision of the largest edge found by bisection (`--cube auto`).
+pub const EDGE_REL: f64 = 1e-3;
+
+/// Calibrated IK: a solve counts as reached within this (mm; the solve runs
+/// to [`crate::tol::IK_TOL_FRACTION`] of it).
+pub const CALIBRATED_TOL_MM: f64 = 1e-3;
+
+/// Calibrated IK: the position Jacobian's smallest singular value (mm/rad) below which a pose is near a singularity.
+pub const SINGULAR_MM_PER_RAD: f64 = 10.0;
+
+/// The test cube: centre and edge length (base frame, mm).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cube {
+    pub centre: Vec3,
+    pub edge: f64,
+}
+
+impl Cube {
+    /// The eight corners c + (L/2)(±1, ±1, ±1).
+    pub fn corners(&self) -> [Vec3; 8] {
+        let h = self.edge / 2.0;
+        let mut out = [Vec3::zeros(); 8];
+        for (k, o) in out.iter_mut().enumerate() {
+            let s = |b: usize| if k >> b & 1 == 1 { 1.0 } else { -1.0 };
+            *o = self.centre + h * Vec3::new(s(0), s(1), s(2));
+        }
+        out
+    }
+
+    /// The measuring plane: the diagonal plane holding the edge y = z = −L/2
+    /// and the opposite edge y = z = +L/2, its corners in order around it:
+    /// (−,−,−), (+,−,−), (+,+,+), (−,+,+) (times L/2, from the centre).
+    pub fn plane(&self) -> [Vec3; 4] {
+        let h = self.edge / 2.0;
+        [(-1.0, -1.0, -1.0), (1.0, -1.0, -1.0), (1.0, 1.0, 1.0), (-1.0, 1.0, 1.0)].map(|(x, y, z)| self.centre + h * Vec3::new(x, y, z))
+    }
+
+    /// P1 at the centre; P2..P5 on the plane's diagonals, [`CORNER_FRACTION`]
+    /// of the diagonal from the plane's corners in [`Cube::plane`]'s order.
+    pub fn poses(&self) -> [Vec3; 5] {
+        let p = self.plane();
+        let f = 1.0 - 2.0 * CORNER_FRACTION;
+        [
+            self.centre,
+            self.centre + f * (p[0] - self.centre),
+            self.centre + f * (p[1] - self.centre),
+            self.centre + f * (p[2] - self.centre),
+            self.centre + f * (p[3] - self.centre),
+        ]
+    }
+}
+
+/// How the cube is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CubeSpec {
+    Edge(f64),
+    Auto,
+}
+
+/// What to plan.
+#[derive(Clone, Debug)]
+pub struct PlanOptions {
+    pub cube: CubeSpec,
+    /// Cube centre (base frame, mm); default: the TCP at home.
+    pub centre: Option<Vec3>,
+    pub cycles: usize,
+    /// The target that is the TCP (default: the first).
+    pub tcp: Option<String>,
+}
+
+/// One planned pose.
+#[derive(Clone, Debug)]
+pub struct PlannedPose {
+    /// Commanded TCP position, base frame (mm).
+    pub position: Vec3,
+    /// Joint values under the nominal model (physical, rad / mm).
+    pub q_nominal: Vec<f64>,
+    /// Joint values under the calibrated model, and the filtered target (base frame) a nominal controller is sent.
+    pub calibrated: Option<(Vec<f64>, Vec3, f64)>,
+    /// Which targets the tracker sees (None: the robot file has no cell to check).
+    pub visible: Option<Vec<bool>>,
+}
+
+/// A plan.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub cube: Cube,
+    pub tcp: usize,
+    /// Target names and their flange positions (mm).
+    pub targets: Vec<(String, Vec3)>,
+    pub poses: Vec<PlannedPose>,
+    pub cycles: usize,
+    /// Which checks were made ("limits", "tracker range and SMR cones").
+    pub checks: Vec<String>,
+    /// The registration the test file's x, y, z are predicted in (None: base frame).
+    pub in_tracker_frame: bool,
+}
+
+/// Sum of |a| + |d| of the nominal rows: no point of the chain is farther from the base.
+fn reach_bound(robot: &Robot, targets: &[(String, Vec3)]) -> f64 {
+    let dh = robot.nominal.as_ref().map_or(0.0, |rows| rows.iter().map(|r| r.a.abs() + r.d.abs()).sum::<f64>());
+    dh + targets.iter().map(|t| t.1.norm()).fold(0.0, f64::max)
+}
+
+struct Solver<'a> {
+    robot: &'a Robot,
+    reg: Registration,
+    tcp: usize,
+    setup: Option<crate::plan::Setup>,
+}
+
+impl Solver<'_> {
+    /// Nominal joint values that put the TCP at `p` (base frame), within limits and visibility; None when unreachable.
+    fn solve(&self, p: &Vec3, seeds: &[&[f64]]) -> Option<Vec<f64>> {
+        let goal = (self.reg.tracker_from_base * Point3::from(*p)).coords;
+        for s in seeds {
+            let Some(mut q) = nominal_ik(&self.reg, self.tcp, p, s) else { continue };
+            let Some(at) = self.reg.predict(&q, self.tcp) else { continue };
+            if !q.iter().all(|v| v.is_finite()) || (at - goal).norm() > REACH_MM {
+                continue;
+            }
+            if !fit_limits(&mut q, &self.robot.joints, &self.robot.limits) {
+                continue;
+            }
+            if let Some(s) = &self.setup {
+                if !s.visible(&q).iter().all(|v| *v) {
+                    continue;
+                }
+            }
+            return Some(q);
+        }
+        None
+    }
+
+    /// Every corner and pose of the cube reached: the poses' joint values.
+    fn feasible(&self, cube: &Cube, home: &[f64]) -> Option<Vec<Vec<f64>>> {
+        let poses = cube.poses();
+        let q1 = self.solve(&poses[0], &[home])?;
+        let mut out = vec![q1.clone()];
+        for p in &poses[1..] {
+            out.push(self.solve(p, &[&q1, home])?);
+        }
+        for c in cube.corners() {
+            self.solve(&c, &[&q1, home])?;
+        }
+        Some(out)
+    }
+}
+
+/// Plans an ISO 9283 test. `calibrated`: the result's model and its
+/// registration (the base frame in the tracker frame, the flange targets).
+pub fn plan(robot: &Robot, robot_path: &std::path::Path, calibrated: Option<(&Model, &Registration)>, o: &PlanOptions) -> Result<Plan> {
+    if robot.nominal.is_none() {
+        return Err(Error::input(robot_path, None, "iso9283 plan needs the nominal model: [[nominal]] DH rows"));
+    }
+    if o.cycles < 2 {
+        return Err(Error::Options(format!("--cycles {}: repeatability needs at least 2 (the standard's 30)", o.cycles)));
+    }
+    let targets: Vec<(String, Vec3)> = match calibrated {
+        Some((_, reg)) => reg.names.iter().zip(&reg.targets_flange).filter_map(|(n, t)| Some((n.clone(), (*t)?))).collect(),
+        None if !robot.cell.targets.is_empty() => robot.cell.targets.iter().map(|t| (t.name.clone(), t.position)).collect(),
+        None => vec![("TCP".to_string(), Vec3::zeros())],
+    };
+    if targets.is_empty() {
+        return Err(Error::Options("the result's registration places no target on the flange".into()));
+    }
+    let tcp = match &o.tcp {
+        Some(n) => targets.iter().position(|t| &t.0 == n).ok_or_else(|| {
+            Error::Options(format!(
+                "--tcp '{}' is not a target ({})",
+                crate::error::cut(n, 40),
+                targets.iter().map(|t| t.0.as_str()).collect::<Vec<_>>().join(", ")
+            ))
+        })?,
+        None => 0,
+    };
+    let reg = match calibrated {
+        Some((_, r)) => r.clone(),
+        None => Registration::from_parts(
+            robot,
+            Motion::identity(),
+            targets.iter().map(|t| t.0.clone()).collect(),
+            targets.iter().map(|t| Some(t.1)).collect(),
+            0.0,
+        )?,
+    };
+    let setup = crate::plan::Setup::new(robot, robot_path).ok();
+    let mut checks = vec!["reach (nominal IK)".to_string()];
+    if robot.limits.iter().any(|l| l.is_some()) {
+        checks.push("[[limits]]".into());
+    }
+    if setup.is_some() {
+        checks.push("tracker range and SMR cones ([tracker] position_in_base, max_range, [[target]])".into());
+    }
+    let solver = Solver { robot, reg, tcp, setup };
+    let home = robot.home_q.clone();
+    let centre = match o.centre {
+        Some(c) => c,
+        None => {
+            let p =
+                solver.reg.predict(&home, tcp).ok_or_else(|| Error::Degenerate("the nominal model cannot place the TCP at home".into()))?;
+            (solver.reg.tracker_from_base.inverse() * Point3::from(p)).coords
+        }
+    };
+    let (cube, qs) = match o.cube {
+        CubeSpec::Edge(l) => {
+            let cube = Cube { centre, edge: l };
+            let qs = solver.feasible(&cube, &home).ok_or_else(|| {
+                Error::Options(format!("the cube of edge {l:.1} mm about ({:.1}, {:.1}, {:.1}) is not reachable (corners and poses, within limits and seen): try --cube auto", centre.x, centre.y, centre.z))
+            })?;
+            (cube, qs)
+        }
+        CubeSpec::Auto => {
+            let (mut lo, mut hi) = (0.0, 2.0 * reach_bound(robot, &targets));
+            let mut best = None;
+            while hi - lo > EDGE_REL * hi.max(1.0) {
+                let mid = 0.5 * (lo + hi);
+                match solver.feasible(&Cube { centre, edge: mid }, &home) {
+                    Some(q) => {
+                        lo = mid;
+                        best = Some((mid, q));
+                    }
+                    None => hi = mid,
+                }
+            }
+            let (l, qs) = best.ok_or_else(|| {
+                Error::Options(
+                    "no test cube is reachable about the centre (is the TCP at home within limits and seen?): give --centre".into(),
+                )
+            })?;
+            (Cube { centre, edge: l }, qs)
+        }
+    };
+    let mut poses = Vec::new();
+    for (p, q) in cube.poses().iter().zip(qs) {
+        let calibrated = match calibrated {
+            Some((m, r)) => {
+                let row = compensate_row(m, r, robot, tcp, &targets[tcp].0, p, Some(&q), CALIBRATED_TOL_MM, SINGULAR_MM_PER_RAD);
+                match (row.status, row.solution) {
+                    (RowStatus::Ok | RowStatus::NearSingularity, Some(c)) => Some((c.q, c.filtered, c.residual)),
+                    (s, _) => {
+                        return Err(Error::Options(format!(
+                            "the calibrated model does not reach pose ({:.1}, {:.1}, {:.1}): {}",
+                            p.x,
+                            p.y,
+                            p.z,
+                            s.name()
+                        )))
+                    }
+                }
+            }
+            None => None,
+        };
+        let visible = solver.setup.as_ref().map(|s| s.visible(calibrated.as_ref().map_or(&q, |c| &c.0)));
+        poses.push(PlannedPose { position: *p, q_nominal: q, calibrated, visible });
+    }
+    Ok(Plan { cube, tcp, targets, poses, cycles: o.cycles, checks, in_tracker_frame: calibrated.is_some() })
+}
+
+/// The test file in the measurement layout (docs/formats.md): pose ids
+/// `P<i>-c<jj>`, joint 0, each target's predicted x, y, z (the calibrated
+/// model's in the tracker frame with a result, else the nominal model's in
+/// the base frame), the joint values to command (calibrated with a result),
+/// an `order` column (P1 → P5, repeated per cycle), and with a result the
+/// filtered TCP target fx, fy, fz (base frame) a nominal controller is sent.
+/// `k`: mm per length unit.
+pub fn test_file(plan: &Plan, robot: &Robot, calibrated: Option<&Model>, k: f64) -> String {
+    use std::fmt::Write as _;
+    let n = robot.joints.len();
+    let mut s = String::new();
+    let c = plan.cube.centre / k;
+    let _ = writeln!(
+        s,
+        "# axcal iso9283 plan: ISO 9283 cube edge {:.3} {u}, centre ({:.3}, {:.3}, {:.3}) base frame, TCP target {}, {} cycles; checked: {}",
+        plan.cube.edge / k,
+        c.x,
+        c.y,
+        c.z,
+        plan.targets[plan.tcp].0,
+        plan.cycles,
+        plan.checks.join(", "),
+        u = robot.length_unit.name()
+    );
+    let _ = writeln!(
+        s,
+        "# x, y, z: predicted ({}); q: the joint values to command ({})",
+        if plan.in_tracker_frame { "calibrated model, tracker frame" } else { "nominal model, base frame" },
+        if calibrated.is_some() { "calibrated inverse kinematics" } else { "nominal inverse kinematics" }
+    );
+    let qn: Vec<String> = (1..=n).map(|j| format!("q{j}")).collect();
+    let _ = writeln!(s, "pose,joint,target,x,y,z,{},order{}", qn.join(","), if calibrated.is_some() { ",fx,fy,fz" } else { "" });
+    let mut order = 0;
+    for j in 1..=plan.cycles {
+        for (i, p) in plan.poses.iter().enumerate() {
+            let q = p.calibrated.as_ref().map_or(&p.q_nominal, |c| &c.0);
+            let readings = robot.readings_from_physical(q).unwrap_or_else(|| q.clone());
+            let qs: Vec<String> = readings.iter().zip(&robot.joints).map(|(v, kind)| format!("{:.9}", kind.value_to_file(*v, k))).collect();
+            for (t, (name, tf)) in plan.targets.iter().enumerate() {
+                if p.visible.as_ref().is_some_and(|v| !v[t]) {
+                    continue;
+                }
+                let x = match calibrated {
+                    Some(m) => m.predict(q, name).unwrap_or_else(Vec3::zeros),
+                    None => {
+                        let f = robot_flange(robot, q);
+                        (f * Point3::from(*tf)).coords
+                    }
+                } / k;
+                let _ = write!(
+                    s,
+                    "{},0,{},{:.6},{:.6},{:.6},{},{}",
+                    super::evaluate::pose_id(i + 1, j),
+                    name,
+                    x.x,
+                    x.y,
+                    x.z,
+                    qs.join(","),
+                    order
+                );
+                if let Some((_, f, _)) = &p.calibrated {
+                    let _ = write!(s, ",{:.6},{:.6},{:.6}", f.x / k, f.y / k, f.z / k);
+                }
+                s.push('\n');
+            }
+            order += 1;
+        }
+    }
+    s
+}
+
+/// base_from_flange of the nominal model at physical `q`.
+fn robot_flange(robot: &Robot, q: &[f64]) -> Motion {
+    let (chain, frames) = crate::kin::chain_from_dh(robot.nominal.as_ref().expect("checked"), &robot.joints, &Motion::identity());
+    chain.forward(q) * frames.last().copied().expect("flange")
+}
