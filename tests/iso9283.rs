@@ -317,3 +317,84 @@ fn calibrated_plan_reaches_the_commanded_positions() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+// ---- simulated runs: the statistics of AP, RP and the RP Monte Carlo ----
+
+use axcal::iso9283::evaluate::{evaluate, group, Commander, McOptions};
+use axcal::iso9283::simulate::{measure, IsoSim};
+
+/// E[l̄ + 3 S_l] of n points with isotropic σ per coordinate, by a plain Monte Carlo written here.
+fn expected_rp(n: usize, sigma: f64, trials: usize, seed: u64) -> f64 {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut sum = 0.0;
+    for _ in 0..trials {
+        let pts: Vec<P> = (0..n).map(|_| [0, 1, 2].map(|_| sigma * rng.sample::<f64, _>(StandardNormal))).collect();
+        let m = ref_mean(&pts);
+        let l: Vec<f64> = pts.iter().map(|p| ref_dist(p, &m)).collect();
+        let (lm, ls) = ref_sd(&l);
+        sum += lm + 3.0 * ls;
+    }
+    sum / trials as f64
+}
+
+#[test]
+fn simulated_runs_recover_bias_and_repeatability() {
+    let robot = example_robot_with_limits();
+    let o = PlanOptions { cube: CubeSpec::Edge(400.0), centre: None, cycles: 30, tcp: None };
+    let p = plan(&robot, Path::new("robot.toml"), None, &o).expect("plan");
+    let commanded: Vec<Vec<f64>> = p.poses.iter().map(|x| x.q_nominal.clone()).collect();
+    let reg =
+        axcal::calib::Registration::from_parts(&robot, axcal::geom::Motion::identity(), vec!["TCP".into()], vec![Some(Vec3::zeros())], 0.0)
+            .unwrap();
+    let truth = |q: &[f64], t: usize| reg.predict(q, t).unwrap();
+    let (sigma_r, sigma_t, n) = (0.02f64, 0.005f64, 30usize);
+    let sigma = (sigma_r * sigma_r + sigma_t * sigma_t).sqrt();
+    let trials = 200;
+    let mut rng = ChaCha8Rng::seed_from_u64(26);
+    let (mut covered, mut clusters) = (0usize, 0usize);
+    let (mut rps, mut us) = (Vec::new(), Vec::new());
+    for trial in 0..trials {
+        let bias: Vec<Vec3> = (0..5)
+            .map(|_| {
+                let d = Vec3::new(rng.sample(StandardNormal), rng.sample(StandardNormal), rng.sample(StandardNormal));
+                d.normalize() * rng.random_range(0.05..0.5)
+            })
+            .collect();
+        let sim = IsoSim {
+            truth: &truth,
+            targets: vec!["TCP".into()],
+            commanded: commanded.clone(),
+            cycles: n,
+            bias: bias.clone(),
+            repeatability: sigma_r,
+            noise: axcal::sim::Noise::Isotropic { sigma: sigma_t },
+        };
+        let ds = measure(&sim, &mut rng);
+        let run = group(&ds, &robot, Some(&commanded)).unwrap();
+        let mc = McOptions { seed: trial as u64, batch: 500, max_batches: 20, digits: 2 };
+        let m = evaluate(&run, &Commander::Nominal(&reg), "nominal", "truth", &mc, 1.0).unwrap();
+        for (f, b) in m.poses.iter().zip(&bias) {
+            clusters += 1;
+            if (f.ap.value - b.norm()).abs() <= f.ap.expanded {
+                covered += 1;
+            }
+            rps.push(f.rp.value);
+            us.push(f.rp.u);
+        }
+    }
+    // AP within U (k = 2) in 95 % of clusters; the band is wider than 4 binomial σ of this count
+    let cov = covered as f64 / clusters as f64;
+    let sd = (0.95 * 0.05 / clusters as f64).sqrt();
+    assert!(0.03 >= 4.0 * sd, "band 3 % is not 4 σ ({sd}) of {clusters} clusters");
+    assert!((cov - 0.95).abs() <= 0.03, "AP coverage {cov} over {clusters} clusters");
+    // the RP estimator's mean against E[l̄ + 3S] for isotropic σ (a Monte Carlo of 100 000 runs written here)
+    let want = expected_rp(n, sigma, 100_000, 7);
+    let (mean, spread) = ref_sd(&rps);
+    assert!(0.02 * want >= 4.0 * spread / (rps.len() as f64).sqrt(), "2 % is not 4 σ of the mean");
+    assert!((mean / want - 1.0).abs() <= 0.02, "RP mean {mean} vs expected {want}");
+    // the Monte Carlo u of RP against the spread of RP over the clusters
+    let (u_mean, _) = ref_sd(&us);
+    let ratio = u_mean / spread;
+    assert!((0.85..=1.15).contains(&ratio), "MC u {u_mean} vs spread {spread}: ratio {ratio}");
+    eprintln!("coverage {cov:.4}, RP mean {mean:.5} vs {want:.5}, u/spread {ratio:.3} over {clusters} clusters");
+}

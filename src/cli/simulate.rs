@@ -67,6 +67,16 @@ pub struct Args {
     /// poses from the joint limits. With --readings the data carry q.
     #[arg(long, requires = "robot")]
     plan: Option<PathBuf>,
+    /// Also measure this ISO 9283 test file (`iso9283 plan --out`) on the
+    /// true robot: iso.csv and iso_truth.json (docs/iso9283.md §6).
+    #[arg(long, requires = "repeatability")]
+    iso: Option<PathBuf>,
+    /// ISO run: the robot's repeatability, 1 sigma per coordinate of the flange's translation (length unit).
+    #[arg(long, requires = "iso", value_parser = super::non_negative)]
+    repeatability: Option<f64>,
+    /// ISO run: a per-pose bias of this size (length unit) in a random direction, added to the attained mean.
+    #[arg(long, default_value_t = 0.0, requires = "iso", value_parser = super::non_negative)]
+    bias: f64,
 }
 
 /// The files simulate writes into --out-dir.
@@ -138,5 +148,73 @@ pub fn run(a: Args) -> Result<()> {
     let file = truth_file(&sim)?;
     write_json_atomic(&a.out_dir.join("truth.json"), &file)?;
     println!("wrote {} ({} points, {} validation points)", a.out_dir.display(), sim.dataset.point_count(), sim.validation.point_count());
+    if let Some(iso) = &a.iso {
+        if opts.terms.is_some() {
+            return Err(Error::Options("--iso with --inject: the ISO run does not apply joint-angle terms".into()));
+        }
+        iso_run(&a, iso, &sim, noise, &comment)?;
+    }
+    Ok(())
+}
+
+fn iso_run(a: &Args, iso: &std::path::Path, sim: &axcal::sim::Simulation, noise: axcal::sim::Noise, comment: &str) -> Result<()> {
+    use axcal::geom::Vec3;
+    use axcal::iso9283::simulate::{measure, planned, IsoSim};
+    use rand::{RngExt, SeedableRng};
+    let robot = &sim.robot;
+    let s = robot.length_unit.to_mm();
+    let repeatability = a.repeatability.expect("clap requires it") * s;
+    axcal::limits::check_length(repeatability, repeatability / s, "--repeatability").map_err(Error::Options)?;
+    axcal::limits::check_length(a.bias * s, a.bias, "--bias").map_err(Error::Options)?;
+    let (commanded, cycles) = planned(&axcal::io::read_measurements(iso, robot)?)?;
+    let t = &sim.truth;
+    let truth = |q: &[f64], k: usize| t.chain_zero.predict(q, &t.targets_zero[k]);
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(a.seed ^ 0x0150_9283);
+    let bias: Vec<Vec3> = commanded
+        .iter()
+        .map(|_| {
+            let d = Vec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+            if d.norm() > 0.0 {
+                d.normalize() * a.bias * s
+            } else {
+                Vec3::zeros()
+            }
+        })
+        .collect();
+    let run = IsoSim {
+        truth: &truth,
+        targets: sim.dataset.targets.clone(),
+        commanded: commanded.clone(),
+        cycles,
+        bias: bias.clone(),
+        repeatability,
+        noise,
+    };
+    let ds = measure(&run, &mut rng);
+    write_atomic(
+        &a.out_dir.join("iso.csv"),
+        write_measurements(&ds, robot, &format!("{comment}; ISO 9283 run of {}", iso.display())).as_bytes(),
+    )?;
+    let poses: Vec<serde_json::Value> = commanded
+        .iter()
+        .zip(&bias)
+        .enumerate()
+        .map(|(i, (q, b))| {
+            let means: serde_json::Map<String, serde_json::Value> = run
+                .targets
+                .iter()
+                .enumerate()
+                .map(|(k, n)| {
+                    let m = (truth(q, k) + b) / s;
+                    (n.clone(), serde_json::json!([m.x, m.y, m.z]))
+                })
+                .collect();
+            serde_json::json!({"pose": format!("P{}", i + 1), "bias": [b.x / s, b.y / s, b.z / s], "bias_norm": b.norm() / s, "true_mean": means})
+        })
+        .collect();
+    let doc =
+        serde_json::json!({"length_unit": robot.length_unit.name(), "repeatability": repeatability / s, "cycles": cycles, "poses": poses});
+    write_json_atomic(&a.out_dir.join("iso_truth.json"), &doc)?;
+    println!("wrote {} and iso_truth.json ({} poses x {cycles} cycles)", a.out_dir.join("iso.csv").display(), commanded.len());
     Ok(())
 }

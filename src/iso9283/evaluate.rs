@@ -84,9 +84,11 @@ pub fn group(ds: &Dataset, robot: &Robot, commanded: Option<&[Vec<f64>]>) -> Res
     let nt = ds.targets.len();
     let mut poses: Vec<Vec<Vec<Attained>>> = vec![vec![Vec::new(); nt]; m];
     let mut lines = vec![0usize; m];
+    let mut seen = vec![false; m];
     let mut qsum: Vec<Option<(Vec<f64>, usize)>> = vec![None; m];
     for (k, (p, &(i, j))) in ds.poses.iter().zip(&ids).enumerate() {
-        if lines[i - 1] == 0 {
+        if !seen[i - 1] {
+            seen[i - 1] = true;
             lines[i - 1] = p.line;
         }
         if let Some(q) = &p.q {
@@ -107,7 +109,7 @@ pub fn group(ds: &Dataset, robot: &Robot, commanded: Option<&[Vec<f64>]>) -> Res
         }
     }
     for (i, per) in poses.iter_mut().enumerate() {
-        if lines[i] == 0 {
+        if !seen[i] {
             return Err(Error::input(&ds.source, None, format!("pose P{} is missing (poses P1..P{m} are expected)", i + 1)));
         }
         for (t, a) in per.iter_mut().enumerate() {
@@ -298,15 +300,29 @@ fn sqrt_psd(c: &Mat3) -> Mat3 {
     e.eigenvectors * d
 }
 
-/// The RP of `n` points drawn from N(0, L Lᵀ), `trials` times.
+/// The RP of `n` points drawn from N(0, L Lᵀ), `trials` times (the
+/// formula of [`f::position_repeatability`], inlined over reused buffers:
+/// this loop is the evaluation's cost).
 fn rp_draws(rng: &mut ChaCha8Rng, l: &Mat3, n: usize, trials: usize, buf: &mut Vec<Vec3>, out: &mut Vec<f64>) {
+    let mut d = vec![0.0; n];
     for _ in 0..trials {
         buf.clear();
+        let mut c = Vec3::zeros();
         for _ in 0..n {
             let g = Vec3::new(StandardNormal.sample(rng), StandardNormal.sample(rng), StandardNormal.sample(rng));
-            buf.push(l * g);
+            let p = l * g;
+            c += p;
+            buf.push(p);
         }
-        out.push(f::position_repeatability(buf).expect("n >= 2").rp);
+        c /= n as f64;
+        let mut sum = 0.0;
+        for (di, p) in d.iter_mut().zip(buf.iter()) {
+            *di = (p - c).norm();
+            sum += *di;
+        }
+        let m = sum / n as f64;
+        let ss: f64 = d.iter().map(|v| (v - m) * (v - m)).sum();
+        out.push(m + 3.0 * (ss / (n - 1) as f64).sqrt());
     }
 }
 
@@ -411,26 +427,41 @@ pub fn evaluate(run: &Run, cmd: &Commander, name: &str, commanded_from: &str, o:
     let frame = if to_base.is_some() { "base" } else { "tracker" };
     let rb = to_base.unwrap_or_else(Mat3::identity);
     let v3 = |v: &Vec3| [v.x / k, v.y / k, v.z / k];
-    let mut poses = Vec::new();
     let mut commanded: Vec<Vec<Option<Vec3>>> = Vec::new();
+    let mut jobs = Vec::new();
     for (i, per) in run.poses.iter().enumerate() {
         let q = &run.commanded_q[i];
         let mut row = Vec::new();
         for (t, a) in per.iter().enumerate() {
             let c = if a.is_empty() { None } else { cmd.predict(q, &run.targets[t]).filter(|c| c.iter().all(|v| v.is_finite())) };
             row.push(c);
-            let Some(c) = c else {
-                if !a.is_empty() {
+            match c {
+                Some(c) => jobs.push((i, t, c)),
+                None if !a.is_empty() => {
                     return Err(Error::Unidentifiable(format!(
                         "the {name} model does not know target '{}' (pose P{})",
                         run.targets[t],
                         i + 1
-                    )));
+                    )))
                 }
-                continue;
-            };
+                None => {}
+            }
+        }
+        commanded.push(row);
+    }
+    // every pose and target on its own seed: the same figures on any number of threads
+    use rayon::prelude::*;
+    let figures: Vec<_> = jobs
+        .par_iter()
+        .map(|&(i, t, c)| {
             let seed = o.seed ^ ((i as u64) << 32) ^ t as u64;
-            let (ap, ap_xyz, rp, drift) = pose_figures(a, &c, &rb, o, seed);
+            (i, t, c, pose_figures(&run.poses[i][t], &c, &rb, o, seed))
+        })
+        .collect();
+    let mut poses = Vec::new();
+    for (i, t, c, (ap, ap_xyz, rp, drift)) in figures {
+        {
+            let a = &run.poses[i][t];
             let pts: Vec<Vec3> = a.iter().map(|x| x.pos).collect();
             poses.push(PoseFigures {
                 pose: format!("P{}", i + 1),
@@ -453,7 +484,6 @@ pub fn evaluate(run: &Run, cmd: &Commander, name: &str, commanded_from: &str, o:
                 drift: drift.map(|d| DriftFigure { dap: d.dap / k, drp: d.drp / k, ..d }),
             });
         }
-        commanded.push(row);
     }
     // orientation: the flange frame from every target seen in a cycle, when three or more fix it
     let mut orientation = Vec::new();

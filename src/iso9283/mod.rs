@@ -9,3 +9,4 @@
 pub mod evaluate;
 pub mod formulas;
 pub mod plan;
+pub mod simulate;
