@@ -19,8 +19,9 @@ fn centroid(v: &[Vec3]) -> Vec3 {
 }
 
 /// Circle fit of one sweep, seeded by its closed form: returns the refined
-/// sweep fit, the axis' 1σ at its (relocated) point, and the outliers.
-pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions) -> Result<(SweepFit, AxisStd, Refined)> {
+/// sweep fit, the axis' 1σ at its (relocated) point, the refinement (with
+/// its outliers), and a note when the sign check turned the fit's sense.
+pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions) -> Result<(SweepFit, AxisStd, Refined, Option<String>)> {
     let cf = closed_form_sweep(ds, robot, si)?;
     let sw = &ds.sweeps[si];
     let j = sw.joint - 1;
@@ -54,11 +55,123 @@ pub fn circle_sweep(ds: &Dataset, robot: &Robot, si: usize, opts: &RefineOptions
     let seen: Vec<Vec3> =
         r.blocks.of(Family::Target).iter().zip(&r.estimate.targets).filter(|(b, _)| b.is_some()).map(|(_, t)| *t).collect();
     let at = centroid(&seen);
-    let (line, _) = relocate(&r.estimate.lines[j], &at);
+    let mut fitted = r.estimate.lines[j];
+    let mut values: Vec<f64> = sw.poses.iter().map(|&p| r.estimate.thetas[p][j]).collect();
+    let mut outl = r.outliers.clone();
+    outl.sort_unstable();
+    // A fit that only seeds another (no covariance) leaves the refusal to that fit's own check.
+    let note = match sense_check(ds, si, cf.kind, (&mut fitted, &mut values), &r.estimate.targets, &outl, "circle") {
+        Err(e) if opts.covariance => return Err(e),
+        Err(_) => None,
+        Ok(note) => note,
+    };
+    let (line, _) = relocate(&fitted, &at);
     let std = r.sigma(robot, Family::Axis, j, &at).and_then(Sigma::axis).unwrap_or_default();
-    let values = sw.poses.iter().map(|&p| r.estimate.thetas[p][j]).collect();
-    Ok((SweepFit { sweep: si, kind: cf.kind, line, values, conditioning: cf.conditioning }, std, r))
+    Ok((SweepFit { sweep: si, kind: cf.kind, line, values, conditioning: cf.conditioning }, std, r, note))
 }
+
+/// The sign check after every circle fit (issue #25 item 11). An iterative
+/// fit can end on the reversed axis with angles that add whole turns: a
+/// rotation by −θ about −d is one by θ about d, the same circle (one target
+/// 0.3 mm from axis 6: axis 6 returned 3.1 rad off with a 1σ of 0.2 rad).
+/// The fitted angles are unwrapped (consecutive poses turn less than 180°,
+/// INTERFACE.md), and the rotation must turn the way the joint moved
+/// (readings increase, or first → last pose): if it turns the other way by
+/// more than [`MIN_SENSE_SIGMAS`] of its own σ the axis and the angles are
+/// turned to the motion's sense (the same fit; a note says so); if the motion
+/// is within that many σ of zero the sense cannot be told: refused (here, or
+/// by short_sweep::check when the sweep is too short for its noise).
+fn sense_check(
+    ds: &Dataset,
+    si: usize,
+    kind: JointKind,
+    (line, values): (&mut crate::geom::AxisLine, &mut [f64]),
+    targets: &[Vec3],
+    outliers: &[(usize, usize)],
+    who: &str,
+) -> Result<Option<String>> {
+    let sw = &ds.sweeps[si];
+    let j = sw.joint - 1;
+    if kind == JointKind::Revolute {
+        let mut prev = values.first().copied().unwrap_or(0.0);
+        for k in 1..values.len() {
+            let raw = values[k];
+            values[k] = values[k - 1] + crate::geom::wrap_pi(raw - prev);
+            prev = raw;
+        }
+    }
+    // σ of one pose's value: the residual σ per coordinate over the lever
+    // arms (targets' distances from the axis; 1 for a prismatic joint)
+    let (mut e2, mut m, mut lever2, mut poses) = (0.0, 0usize, 0.0, 0usize);
+    for (k, &p) in sw.poses.iter().enumerate() {
+        let motion = match kind {
+            JointKind::Revolute => rotation_about_line(&line.point, &line.dir, values[k]),
+            JointKind::Prismatic => translation_along(&line.dir, values[k]),
+        };
+        let mut any = false;
+        for (t, target) in targets.iter().enumerate() {
+            let Some(x) = pos(ds, p, t) else { continue };
+            if outliers.binary_search(&(p, t)).is_ok() {
+                continue;
+            }
+            e2 += ((motion * Point3::from(*target)).coords - x).norm_squared();
+            m += 1;
+            lever2 += match kind {
+                JointKind::Revolute => (target - line.foot(target)).norm_squared(),
+                JointKind::Prismatic => 1.0,
+            };
+            any = true;
+        }
+        poses += usize::from(any);
+    }
+    if m == 0 || poses == 0 {
+        return Ok(None);
+    }
+    let sigma_value = (e2 / (3.0 * m as f64)).sqrt() / (lever2 / poses as f64).sqrt().max(crate::tol::TINY);
+    // the motion: the readings' change from the first pose, or the last pose
+    let w: Vec<f64> = match ds.poses[sw.poses[0]].q.as_ref() {
+        Some(q0) => sw.poses.iter().map(|&p| ds.poses[p].q.as_ref().map_or(0.0, |q| q[j] - q0[j])).collect(),
+        None => (0..sw.poses.len()).map(|k| f64::from(u8::from(k + 1 == sw.poses.len()))).collect(),
+    };
+    let ww: f64 = w.iter().map(|x| x * x).sum();
+    if ww <= 0.0 {
+        return Ok(None);
+    }
+    // projection of the values on the motion, in σ (each value relative to
+    // the first pose's: √2 σ)
+    let along: f64 = values.iter().zip(&w).map(|(v, w)| v * w).sum::<f64>();
+    let z = along / (std::f64::consts::SQRT_2 * sigma_value * ww.sqrt()).max(crate::tol::TINY);
+    if z.abs() < MIN_SENSE_SIGMAS {
+        // A sweep whose targets move under MIN_CHORD_SIGMAS noise σ, or a
+        // fit that rejected most of it, is refused after the fit by
+        // short_sweep::check, in its own words; any other is refused here.
+        let sigma = (e2 / (3.0 * m as f64)).sqrt();
+        if ds.sweep_spread(sw) < crate::tol::MIN_CHORD_SIGMAS * sigma || 2 * outliers.len() > m {
+            return Ok(None);
+        }
+        return Err(Error::Degenerate(format!(
+            "sweep {} (joint {}): the fitted motion is {:.1} sigma from none, so the axis' sense cannot be told from the noise; sweep farther or move the targets off the axis",
+            crate::error::quote(&sw.label),
+            sw.joint,
+            z.abs()
+        )));
+    }
+    if z > 0.0 {
+        return Ok(None);
+    }
+    line.dir = -line.dir;
+    values.iter_mut().for_each(|v| *v = -*v);
+    Ok(Some(format!(
+        "{who}: sweep {} (joint {})'s fit ended on the reversed axis ({:.1} sigma against the motion's sense); its axis and angles were turned to the motion's sense (the same circle)",
+        crate::error::quote(&sw.label),
+        sw.joint,
+        -z
+    )))
+}
+
+/// Sigmas of motion along the joint's sense below which a sweep's fit
+/// cannot tell the axis' sense (a normal variable beyond 5σ: 3e-7).
+pub const MIN_SENSE_SIGMAS: f64 = 5.0;
 
 /// `identify --method circle`: every sweep fitted on its own, then assembled.
 pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
@@ -66,8 +179,10 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
     let mut stds = vec![Vec::new(); robot.joints.len()];
     let mut outliers = Vec::new();
     let mut solver = Vec::new();
+    let mut notes = Vec::new();
     for si in 0..ds.sweeps.len() {
-        let (fit, std, r) = circle_sweep(ds, robot, si, &opts.refine)?;
+        let (fit, std, r, note) = circle_sweep(ds, robot, si, &opts.refine)?;
+        notes.extend(note);
         let sw = &ds.sweeps[si];
         let k = r.summaries.len();
         for (i, sum) in r.summaries.iter().enumerate() {
@@ -83,6 +198,7 @@ pub fn identify_circle(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> R
     let for_output = opts.refine.covariance;
     let mut cal = assemble_with(robot, ds, &fits, Method::Circle, for_output, &outliers)?;
     cal.solver = solver;
+    cal.warnings.extend(notes);
     // Several sweeps of one joint average: 1/σ² adds.
     cal.axis_std = stds
         .iter()
@@ -116,7 +232,7 @@ pub fn identify_closed_form(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions)
         let ropts = RefineOptions { covariance: false, ..opts.refine.clone() };
         for si in 0..ds.sweeps.len() {
             // a sweep the circle cannot fit keeps its points: its closed form says why
-            if let Ok((_, _, r)) = circle_sweep(ds, robot, si, &ropts) {
+            if let Ok((_, _, r, _)) = circle_sweep(ds, robot, si, &ropts) {
                 outliers.extend(r.outliers);
             }
         }
@@ -262,6 +378,22 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     check_fixes(robot, ds, &seed)?;
     let r = refine(ds, robot, &seed, Scope::Chain, &ropts)?;
     let est = &r.estimate;
+    if !ds.has_readings {
+        // The sign check (issue #25 item 11): without readings each pose's
+        // value is free and the chain could end on a reversed axis; turning
+        // it would leave its covariance and DH σ behind, so it is refused.
+        let mut outl = r.outliers.clone();
+        outl.sort_unstable();
+        for (si, sw) in ds.sweeps.iter().enumerate() {
+            let j = sw.joint - 1;
+            let (mut line, mut values): (_, Vec<f64>) = (est.lines[j], sw.poses.iter().map(|&p| est.thetas[p][j]).collect());
+            if let Some(note) = sense_check(ds, si, robot.joints[j], (&mut line, &mut values), &est.targets, &outl, "chain")? {
+                return Err(Error::Degenerate(format!(
+                    "{note}: refused, as the chain's uncertainties belong to the reversed fit; check the sweep's data"
+                )));
+            }
+        }
+    }
     let fitted_terms = match (&set, &selection) {
         (None, None) => None,
         _ => {

@@ -142,10 +142,42 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         if opts.full_outputs {
             attach_registration(robot, ds, &mut cal);
         }
+        let cal = worse_than_nominal(robot, ds, opts, cal)?;
+        let mut cal = cal;
         noise_check(robot, ds, &mut cal)?;
         short_sweep::check(robot, ds, &cal)?;
         Ok(cal)
     })
+}
+
+/// The guard of issue #25 item 11: a fit should predict its own data better
+/// than the nominal model registered on them (6 parameters against the
+/// fit's dozens). A circle or closed-form fit that does not (readings on 2°
+/// sweeps: 0.150 mm against the nominal's 0.048, axes 3-7 quoted σ off) is
+/// replaced by `--method chain`'s fit, saying so; a chain fit that does not
+/// keeps a warning.
+fn worse_than_nominal(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions, cal: Calibration) -> Result<Calibration> {
+    let Some(nominal) = cal.nominal_rms else { return Ok(cal) };
+    if cal.residuals.rms <= nominal || cal.residuals.count == 0 {
+        return Ok(cal);
+    }
+    let what = format!(
+        "the {} fit predicts its own data worse (RMS {:.4} mm) than the nominal model registered on them (RMS {:.4} mm)",
+        cal.method.name(),
+        cal.residuals.rms,
+        nominal
+    );
+    if cal.method == Method::Chain {
+        let mut cal = cal;
+        cal.warnings.push(format!("{what}: the fit did not converge to the data's minimum; do not use it"));
+        return Ok(cal);
+    }
+    let mut chain = identify_chain(robot, ds, &IdentifyOptions { method: Method::Chain, ..opts.clone() })?;
+    if opts.full_outputs {
+        attach_registration(robot, ds, &mut chain);
+    }
+    chain.warnings.insert(0, format!("{what}, so this result is --method chain's (RMS {:.4} mm)", chain.residuals.rms));
+    Ok(chain)
 }
 
 /// The noise-factor refusal and warning thresholds (reasons at
