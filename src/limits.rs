@@ -101,6 +101,11 @@ pub const MAX_TARGETS: usize = 16;
 /// machine's cores; more only costs memory.
 pub const MAX_THREADS: usize = 1024;
 
+/// Most shards of one study (`study plan --shards`, `--shard I/N`): a
+/// shard is at least one block of trials and a spec file; 100,000 spec
+/// files are more than any batch system's array takes.
+pub const MAX_SHARDS: usize = 100_000;
+
 /// A number for a message: plain where that is short, else with an exponent
 /// (1e-308 is not three hundred zeros).
 pub fn show(v: f64) -> String {

@@ -29,7 +29,7 @@ from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Seque
 
 import numpy as np
 
-from . import _axcal
+from . import _axcal, _distributed
 from ._errors import AxcalError, CalibrationError, FileError, InputError, OptionsError
 
 __version__: str = _axcal.__version__
@@ -42,6 +42,9 @@ __all__ = [
     "Simulation",
     "StudyPart",
     "StudyResult",
+    "StudySpec",
+    "study_plan",
+    "run_shard",
     "identify",
     "simulate",
     "plan",
@@ -196,6 +199,16 @@ class Robot:
         """Nominal standard DH, (n, 5): theta, d, a, alpha, beta (NaN where none); degrees / length unit."""
         rows = self._native.nominal
         return None if rows is None else np.array(rows, dtype=float).reshape(-1, 5)
+
+    def __reduce__(self) -> Any:
+        # the robot file's text (as ``to_toml()``) and its source label
+        return (_distributed.restore_robot, _distributed.robot_state(self))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Robot) and self.to_toml() == other.to_toml()
+
+    def __hash__(self) -> int:
+        return hash(self.to_toml())
 
     def __repr__(self) -> str:
         return repr(self._native)
@@ -396,6 +409,16 @@ class Dataset:
     def sweep(self) -> Optional[np.ndarray]:
         return self._sweep
 
+    def __reduce__(self) -> Any:
+        # the columns as measurement-file text (shortest round-trip numbers), the source, the
+        # robot it is bound to and the native state (its rows' lines in the file it was read from)
+        return (_distributed.restore_dataset, _distributed.dataset_state(self))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Dataset) and _distributed.dataset_eq(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
     def __len__(self) -> int:
         return int(self._points.shape[0])
 
@@ -592,6 +615,15 @@ class Calibration:
             "sigma_min": np.array(smin, dtype=float),
             "status": np.array(st, dtype=object),
         }
+
+    def __reduce__(self) -> Any:
+        # the result file's text, the covariance at full precision, the robot
+        return (_distributed.restore_calibration, _distributed.calibration_state(self))
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Calibration) and _distributed.calibration_eq(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:
         return f"Calibration(method={self.method!r}, {len(self.joint_kinds)} axes, rms {self.rms:.4g} {self.length_unit}, {len(self.outlier_points)} outliers)"
@@ -818,6 +850,11 @@ class StudyResult:
         """The table as a pandas DataFrame (needs pandas)."""
         return _pandas().read_csv(_io.StringIO(self.csv))
 
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, StudyResult) and self.csv == other.csv and self.markdown == other.markdown
+
+    __hash__ = None  # type: ignore[assignment]
+
     def __len__(self) -> int:
         return len(self._rows)
 
@@ -843,10 +880,32 @@ def _shard(shard: Union[None, str, Tuple[int, int]]) -> Tuple[int, int]:
     return (int(shard[0]), int(shard[1]))
 
 
+StudySpec = _axcal.StudySpec
+"""One shard of a study, self-contained and picklable: ``.to_json()`` is the
+``shard-I-of-N.json`` text ``axcal study plan`` writes, ``StudySpec.from_json(text)``,
+``.shard`` (I, N), ``.trials``."""
+
+
+def study_plan(config: Union[Mapping[str, Any], PathLike], shards: int = 1) -> List["_axcal.StudySpec"]:
+    """The ``shards`` shard specs of a study (as ``axcal study plan --shards N``): each is
+    self-contained (the configuration, the robot file's text, the folder a plan is read
+    from) and picklable; :func:`run_shard` runs one anywhere, :func:`study_merge` merges
+    the parts to the bytes of one unsharded run, whatever their order."""
+    return list(_axcal.study_plan(shards=int(shards), **_config_args(config)))
+
+
+def run_shard(spec: "_axcal.StudySpec", threads: Optional[int] = None) -> "_axcal.StudyPart":
+    """Runs one shard spec: a pure function of the spec (each trial seeded from the study
+    seed, its grid point and its index; blocks of trials aggregated in order), the GIL
+    released. ``threads``: worker threads (default all cores; results do not depend on it)."""
+    return _axcal.run_shard(spec, threads)
+
+
 @overload
 def study(
     config: Union[Mapping[str, Any], PathLike], shard: None = None, *, threads: Optional[int] = None,
-    progress: Optional[Callable[[int, int], None]] = None,
+    progress: Optional[Callable[[int, int], None]] = None, executor: Any = None, shards: Optional[int] = None,
+    retries: int = 2, bar: Optional[bool] = None,
 ) -> StudyResult: ...  # fmt: skip
 @overload
 def study(
@@ -859,6 +918,10 @@ def study(
     *,
     threads: Optional[int] = None,
     progress: Optional[Callable[[int, int], None]] = None,
+    executor: Any = None,
+    shards: Optional[int] = None,
+    retries: int = 2,
+    bar: Optional[bool] = None,
 ) -> Any:
     """Runs a Monte Carlo noise study (as ``axcal study``, docs/studies.md).
 
@@ -869,7 +932,24 @@ def study(
     merged with :func:`study_merge` — shards run anywhere (``concurrent.futures``, Dask, Ray)
     and merge to the same bytes as one run. ``threads``: worker threads (default all cores;
     results do not depend on it). ``progress(done, total)``: called about once per percent.
+
+    ``executor``: anything with the ``concurrent.futures.Executor`` interface (a Dask
+    ``Client(...).get_executor()``, ``ProcessPoolExecutor``, a Ray adaptor): the study is cut
+    into ``shards`` shard specs (default 16), each run there by :func:`run_shard` (with
+    ``threads`` threads per shard), a shard that fails is submitted again up to ``retries``
+    times (a retried shard gives the same bits), and the table is the bytes of the
+    single-process run. ``progress(done_trials, total_trials)`` is then called once per
+    completed shard; ``bar``: one progress line on stderr over completed shards (default: when
+    stderr is a terminal and no ``progress`` is given).
     """
+    if executor is not None:
+        if shard is not None:
+            raise OptionsError("invalid option: study: give shard= or executor=, not both")
+        specs = study_plan(config, shards=16 if shards is None else shards)
+        parts = _distributed.run_specs(specs, executor, retries=int(retries), threads=threads, progress=progress, bar=bar)
+        return StudyResult(*_axcal.study_merge(parts))
+    if shards is not None:
+        raise OptionsError("invalid option: study: shards= needs executor= (or use study_plan)")
     part = _axcal.study_run(shard=_shard(shard), threads=threads, progress=progress, **_config_args(config))
     if shard is None:
         return StudyResult(*_axcal.study_merge([part]))

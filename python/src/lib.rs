@@ -14,6 +14,8 @@ use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+mod dist;
+
 /// Raises the library's error as the Python exception of its kind
 /// (`axcal._errors`): file, line and the message the CLI prints.
 fn py_err(e: Error) -> PyErr {
@@ -630,6 +632,14 @@ impl StudyPart {
         let from = slf.get_type().getattr("from_json")?.unbind();
         Ok((from, (slf.get().to_json()?,)))
     }
+
+    /// Equal partials files (the same shard, blocks, sums and timings).
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> R<bool> {
+        match other.cast::<StudyPart>() {
+            Ok(o) => Ok(self.to_json()? == o.get().to_json()?),
+            Err(_) => Ok(false),
+        }
+    }
 }
 
 /// Runs a study (or one shard of it): the configuration as a study file
@@ -730,5 +740,6 @@ fn _axcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(study_run, m)?)?;
     m.add_function(wrap_pyfunction!(study_merge, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
+    dist::register(m)?;
     Ok(())
 }

@@ -1,6 +1,9 @@
 use axcal::error::{Error, Result};
 use axcal::io::svg::{Chart, Style};
-use axcal::io::{merge_partials, parse_partials, read_study_config, read_text, write_atomic, write_json_atomic};
+use axcal::io::{
+    merge_partials, parse_partials, parse_shard_spec, plan_shards, read_study_config, read_text, shard_spec_json, shard_study,
+    write_atomic, write_json_atomic,
+};
 use axcal::sim::study::{merge, run, shard_trials, to_csv, to_markdown, Agg, Partials, StudyConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -35,6 +38,29 @@ enum Sub {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Write N self-contained shard specs (shard-I-of-N.json) for any batch system.
+    Plan {
+        /// Study file (TOML).
+        #[arg(long)]
+        config: PathBuf,
+        /// Number of shards.
+        #[arg(long)]
+        shards: usize,
+        /// Folder for the spec files.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Run one shard spec (from `study plan`): writes partials-I-of-N.json.
+    Run {
+        /// A shard spec file.
+        spec: PathBuf,
+        /// Folder for the partials (and, for a spec 0/1, the study's outputs).
+        #[arg(long)]
+        out: PathBuf,
+        /// Worker threads (default: all cores). Results do not depend on it.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
 
 fn parse_shard(s: &str) -> Result<(usize, usize)> {
@@ -48,15 +74,16 @@ fn parse_shard(s: &str) -> Result<(usize, usize)> {
 }
 
 pub fn run_cli(a: Args) -> Result<()> {
-    if let Some(Sub::Merge { dirs, out }) = a.sub {
-        return merge_cli(&dirs, out.as_deref());
+    match a.sub {
+        Some(Sub::Merge { dirs, out }) => return merge_cli(&dirs, out.as_deref()),
+        Some(Sub::Plan { config, shards, out }) => return plan_cli(&config, shards, &out),
+        Some(Sub::Run { spec, out, threads }) => return run_spec_cli(&spec, &out, threads),
+        None => {}
     }
-    let config = a.config.ok_or_else(|| Error::Options("study needs --config STUDY.toml (or: study merge DIR...)".into()))?;
+    let config = a.config.ok_or_else(|| Error::Options("study needs --config STUDY.toml (or: study merge|plan|run ...)".into()))?;
     let out = a.out.ok_or_else(|| Error::Options("study needs --out DIR".into()))?;
     let shard = a.shard.as_deref().map(parse_shard).transpose()?.unwrap_or((0, 1));
-    if let Some(t) = a.threads {
-        axcal::limits::check_count(t, (1, axcal::limits::MAX_THREADS), "--threads").map_err(Error::Options)?;
-    }
+    check_threads(a.threads)?;
     // The outputs, checked before any trial: an existing non-folder --out,
     // an output that is an input (the study file, its robot file or plan).
     axcal::io::check_out_dir(&out)?;
@@ -66,20 +93,73 @@ pub fn run_cli(a: Args) -> Result<()> {
         std::iter::once(config.clone()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();
     let names = if shard.1 > 1 { vec![format!("partials-{}-of-{}.json", shard.0, shard.1)] } else { output_names() };
     check_outputs(&out, &names, &inputs)?;
-    let total = shard_trials(&cfg, shard);
+    execute(&cfg, robot.as_ref(), shard, a.threads, &out)
+}
+
+fn check_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(t) = threads {
+        axcal::limits::check_count(t, (1, axcal::limits::MAX_THREADS), "--threads").map_err(Error::Options)?;
+    }
+    Ok(())
+}
+
+/// `study run`: one shard spec, its outputs checked as `study --shard`'s.
+fn run_spec_cli(spec: &Path, out: &Path, threads: Option<usize>) -> Result<()> {
+    check_threads(threads)?;
+    axcal::io::check_out_dir(out)?;
+    let s = parse_shard_spec(&read_text(spec)?, spec)?;
+    let (cfg, robot) = shard_study(&s, spec)?;
+    let names = if s.shard.1 > 1 { vec![format!("partials-{}-of-{}.json", s.shard.0, s.shard.1)] } else { output_names() };
+    let mut inputs = vec![spec.to_path_buf()];
+    inputs.extend(cfg.robot_file.iter().chain(&cfg.plan).map(|f| s.base.join(f)));
+    check_outputs(out, &names, &inputs)?;
+    execute(&cfg, robot.as_ref(), s.shard, threads, out)
+}
+
+/// `study plan`: the shard specs, one file each (written atomically).
+fn plan_cli(config: &Path, shards: usize, out: &Path) -> Result<()> {
+    axcal::io::check_out_dir(out)?;
+    let (cfg, _) = read_study_config(config)?;
+    let base = config.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let specs = plan_shards(&cfg, base, shards)?;
+    let names: Vec<String> = specs.iter().map(|s| format!("shard-{}-of-{}.json", s.shard.0, s.shard.1)).collect();
+    let inputs: Vec<PathBuf> =
+        std::iter::once(config.to_path_buf()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();
+    check_outputs(out, &names, &inputs)?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.to_path_buf(), source })?;
+    for (s, name) in specs.iter().zip(&names) {
+        write_atomic(&out.join(name), shard_spec_json(s)?.as_bytes())?;
+    }
+    println!(
+        "wrote {} shard specs to {} ({} trials in all); run each with: axcal study run SPEC --out DIR, then: axcal study merge DIR...",
+        specs.len(),
+        out.display(),
+        shard_trials(&cfg, (0, 1))
+    );
+    Ok(())
+}
+
+fn execute(
+    cfg: &StudyConfig,
+    robot: Option<&axcal::calib::Robot>,
+    shard: (usize, usize),
+    threads: Option<usize>,
+    out: &Path,
+) -> Result<()> {
+    let total = shard_trials(cfg, shard);
     let bar = ProgressBar::new(total as u64);
     bar.set_style(ProgressStyle::with_template("{bar:40} {pos}/{len} trials, {elapsed} elapsed, ETA {eta}").expect("template"));
     let progress = |n: usize| bar.set_position(n as u64);
-    let parts = match a.threads {
+    let parts = match threads {
         Some(t) => rayon::ThreadPoolBuilder::new()
             .num_threads(t)
             .build()
             .map_err(|e| Error::Options(e.to_string()))?
-            .install(|| run(&cfg, robot.as_ref(), shard, &progress))?,
-        None => run(&cfg, robot.as_ref(), shard, &progress)?,
+            .install(|| run(cfg, robot, shard, &progress))?,
+        None => run(cfg, robot, shard, &progress)?,
     };
     bar.finish_and_clear();
-    std::fs::create_dir_all(&out).map_err(|source| Error::Io { path: out.clone(), source })?;
+    std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.to_path_buf(), source })?;
     if shard.1 > 1 {
         let p = out.join(format!("partials-{}-of-{}.json", shard.0, shard.1));
         write_json_atomic(&p, &parts)?;
@@ -87,8 +167,8 @@ pub fn run_cli(a: Args) -> Result<()> {
         return Ok(());
     }
     write_json_atomic(&out.join("partials.json"), &parts)?;
-    let n_axes = robot.as_ref().map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(0, |r| r.joints.len()), |r| r.joints.len());
-    write_outputs(&cfg, &merge(&cfg, &[parts])?, n_axes, &out)
+    let n_axes = robot.map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(0, |r| r.joints.len()), |r| r.joints.len());
+    write_outputs(cfg, &merge(cfg, &[parts])?, n_axes, out)
 }
 
 fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {

@@ -41,11 +41,26 @@ pub fn parse_study_config_json(text: &str, source: &Path, base: &Path) -> Result
     study_robot(cfg, source, base, text)
 }
 
-fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> Result<(StudyConfig, Option<Robot>)> {
+fn study_robot(cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> Result<(StudyConfig, Option<Robot>)> {
+    study_robot_with(cfg, source, base, text, None)
+}
+
+/// [`study_robot`] with the robot file's text already in memory (a shard
+/// spec carries it); a plan is still read from `base`.
+fn study_robot_with(
+    mut cfg: StudyConfig,
+    source: &Path,
+    base: &Path,
+    text: &str,
+    robot_text: Option<&str>,
+) -> Result<(StudyConfig, Option<Robot>)> {
     let at = |key: &str, msg: String| Error::input(source, Some(line_of_key(text, key)), msg);
     let mut robot = match &cfg.robot_file {
         Some(f) => {
-            let r = read_robot(&base.join(f))?;
+            let r = match robot_text {
+                Some(t) => super::robot::parse_robot(t, &base.join(f))?,
+                None => read_robot(&base.join(f))?,
+            };
             if r.nominal.is_none() {
                 let msg = format!("robot_file {}: has no [[nominal]] model; a study simulates the robot from it", crate::error::quote(f));
                 return Err(at("robot_file", msg));
@@ -84,6 +99,78 @@ fn study_robot(mut cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> 
         cfg.check_for(joints).map_err(|(key, m)| at(key, m))?;
     }
     Ok((cfg, robot))
+}
+
+/// The `format` of a shard spec file.
+pub const SHARD_SPEC_FORMAT: &str = "axcal-study-shard";
+
+/// One shard of a study, self-contained (`axcal study plan`, docs/formats.md
+/// "Shard spec"): the study configuration as given, the folder its
+/// `robot_file` and `plan` are relative to (absolute), the robot file's text
+/// as read when the shards were planned, and which shard (I, N). Running it
+/// (`axcal study run`, Python `run_shard`) is a pure function of this.
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShardSpec {
+    pub format: String,
+    pub version: u32,
+    pub shard: (usize, usize),
+    pub base: std::path::PathBuf,
+    pub config: StudyConfig,
+    #[serde(default)]
+    pub robot_text: Option<String>,
+}
+
+/// The N shard specs of a study read from `base` (its `robot_file`'s text
+/// is read here, once, and carried by every spec).
+pub fn plan_shards(cfg: &StudyConfig, base: &Path, shards: usize) -> Result<Vec<ShardSpec>> {
+    if !(1..=crate::limits::MAX_SHARDS).contains(&shards) {
+        return Err(Error::Options(format!("--shards {shards}: use 1 to {}", crate::limits::MAX_SHARDS)));
+    }
+    let base = std::path::absolute(base).map_err(|source| Error::Io { path: base.to_path_buf(), source })?;
+    let robot_text = match &cfg.robot_file {
+        Some(f) => Some(crate::io::read_text_with(&base.join(f), crate::io::MAX_TOML_BYTES, Some(crate::io::MAX_LINE_BYTES))?),
+        None => None,
+    };
+    Ok((0..shards)
+        .map(|i| ShardSpec {
+            format: SHARD_SPEC_FORMAT.into(),
+            version: 1,
+            shard: (i, shards),
+            base: base.clone(),
+            config: cfg.clone(),
+            robot_text: robot_text.clone(),
+        })
+        .collect())
+}
+
+/// A shard spec file's text (`io::json` layout, final newline).
+pub fn shard_spec_json(spec: &ShardSpec) -> Result<String> {
+    crate::io::json::to_string(spec).map(|s| s + "\n").map_err(|e| Error::Options(format!("shard spec: {e}")))
+}
+
+/// Parses a shard spec (`path` names it in errors) and checks its shard.
+pub fn parse_shard_spec(text: &str, path: &Path) -> Result<ShardSpec> {
+    let spec: ShardSpec = serde_json::from_str(text).map_err(|e| Error::input(path, Some(e.line()), format!("shard spec: {e}")))?;
+    if spec.format != SHARD_SPEC_FORMAT || spec.version != 1 {
+        return Err(Error::input(
+            path,
+            None,
+            format!("not a shard spec: format '{}' version {} (want {SHARD_SPEC_FORMAT} 1)", spec.format, spec.version),
+        ));
+    }
+    let (i, n) = spec.shard;
+    if n == 0 || i >= n || n > crate::limits::MAX_SHARDS {
+        return Err(Error::input(path, None, format!("shard {i}/{n}: need 0 ≤ I < N ≤ {}", crate::limits::MAX_SHARDS)));
+    }
+    Ok(spec)
+}
+
+/// The study of a spec, checked as a study file is: (configuration, robot).
+/// The robot comes from the spec's text; a `plan` is read from `base`.
+pub fn shard_study(spec: &ShardSpec, source: &Path) -> Result<(StudyConfig, Option<Robot>)> {
+    let text = crate::io::json::to_string(&spec.config).map_err(|e| Error::Options(format!("shard spec: {e}")))?;
+    study_robot_with(spec.config.clone(), source, &spec.base, &text, spec.robot_text.as_deref())
 }
 
 /// Parses one shard's partials (`partials*.json` as `axcal study` writes it).

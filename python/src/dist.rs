@@ -1,0 +1,241 @@
+//! Studies that travel (#27): shard specs, `run_shard`, and the pickled
+//! states of the module's objects. Every state is the bytes of a file
+//! format the library already reads (the robot file, the measurement file,
+//! the result file, the shard spec and partials files), so an object
+//! unpickled on a worker is read back by the same checks as a file.
+
+use super::{lib, options_err, Calibration, Covariance, Dataset, Robot, StudyPart, R};
+use axcal::error::Error;
+use axcal::io::{self, ResultFile, ShardSpec};
+use axcal::sim::study;
+use pyo3::prelude::*;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// One shard of a study, self-contained (`shard-I-of-N.json`, docs/formats.md).
+#[pyclass(frozen, module = "axcal._axcal")]
+pub struct StudySpec {
+    inner: ShardSpec,
+}
+
+#[pymethods]
+impl StudySpec {
+    /// The spec file text, exactly as `axcal study plan` writes it.
+    fn to_json(&self) -> R<String> {
+        lib(io::shard_spec_json(&self.inner))
+    }
+
+    /// Parses spec text (`source` names it in errors).
+    #[staticmethod]
+    #[pyo3(signature = (text, source="<shard spec>"))]
+    fn from_json(text: &str, source: &str) -> R<StudySpec> {
+        lib(io::parse_shard_spec(text, Path::new(source))).map(|inner| StudySpec { inner })
+    }
+
+    /// (I, N).
+    #[getter]
+    fn shard(&self) -> (usize, usize) {
+        self.inner.shard
+    }
+
+    /// Trials this shard runs.
+    #[getter]
+    fn trials(&self) -> usize {
+        study::shard_trials(&self.inner.config, self.inner.shard)
+    }
+
+    fn __reduce__(slf: &Bound<'_, Self>) -> R<(Py<PyAny>, (String,))> {
+        let from = slf.get_type().getattr("from_json")?.unbind();
+        Ok((from, (slf.get().to_json()?,)))
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> R<bool> {
+        match other.cast::<StudySpec>() {
+            Ok(o) => Ok(self.to_json()? == o.get().to_json()?),
+            Err(_) => Ok(false),
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!("StudySpec(shard={}/{}, trials={})", self.inner.shard.0, self.inner.shard.1, self.trials())
+    }
+}
+
+/// The N shard specs of a study given as a study file path or as JSON of
+/// its fields (`robot_file` relative to `base`).
+#[pyfunction]
+#[pyo3(signature = (path=None, json=None, base=".", shards=1))]
+pub fn study_plan(py: Python<'_>, path: Option<PathBuf>, json: Option<String>, base: &str, shards: usize) -> R<Vec<StudySpec>> {
+    let specs = py.detach(|| -> axcal::error::Result<Vec<ShardSpec>> {
+        match (path, json) {
+            (Some(p), None) => {
+                let (cfg, _) = io::read_study_config(&p)?;
+                let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
+                io::plan_shards(&cfg, dir, shards)
+            }
+            (None, Some(j)) => {
+                let (cfg, _) = io::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base))?;
+                io::plan_shards(&cfg, Path::new(base), shards)
+            }
+            _ => Err(Error::Options("study_plan: give a study file path or a configuration, not both".into())),
+        }
+    });
+    Ok(lib(specs)?.into_iter().map(|inner| StudySpec { inner }).collect())
+}
+
+/// Runs one shard spec: a pure function of the spec (every trial seeded
+/// from the study seed, its grid point and its index), the GIL released.
+/// `threads`: worker threads (default all cores); results do not depend on it.
+#[pyfunction]
+#[pyo3(signature = (spec, threads=None))]
+pub fn run_shard(py: Python<'_>, spec: &StudySpec, threads: Option<usize>) -> R<StudyPart> {
+    let s = spec.inner.clone();
+    let parts = py.detach(move || -> axcal::error::Result<study::Partials> {
+        let (cfg, robot) = io::shard_study(&s, Path::new("<shard spec>"))?;
+        // A pool of its own (not rayon's global one): a worker process
+        // forked from a parent that had started the global pool would find
+        // the pool without its threads.
+        let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| Error::Options(e.to_string()))?;
+        pool.install(|| study::run(&cfg, robot.as_ref(), s.shard, &|_| {}))
+    });
+    lib(parts).map(|inner| StudyPart { inner })
+}
+
+/// A robot's source label (its file, or what made it), for its pickled state.
+#[pyfunction]
+pub fn _robot_source(robot: &Robot) -> String {
+    robot.source.display().to_string()
+}
+
+/// A dataset's pickled state: (measurement-file text with every number in
+/// shortest round-trip form, rows in file order; the header's line; each
+/// row's line in the file it was read from).
+#[pyfunction]
+pub fn _dataset_state(data: &Dataset) -> (String, usize, Vec<usize>) {
+    let (ds, robot) = (&data.inner, &data.robot);
+    let s = robot.length_unit.to_mm();
+    let with_sweep = ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
+    let with_sigma = ds.poses.iter().flat_map(|p| p.points.iter().flatten()).any(|pt| pt.sigma.is_some());
+    let with_time = ds.poses.iter().any(|p| p.time.is_some());
+    let mut out = String::from("pose,joint,");
+    if with_sweep {
+        out.push_str("sweep,");
+    }
+    out.push_str("target,x,y,z");
+    if ds.has_readings {
+        for k in 1..=robot.joints.len() {
+            let _ = write!(out, ",q{k}");
+        }
+    }
+    if with_sigma {
+        out.push_str(",sigma");
+    }
+    if with_time {
+        out.push_str(",time");
+    }
+    out.push('\n');
+    let mut idx: Vec<(usize, usize, usize)> = Vec::new();
+    for (pi, p) in ds.poses.iter().enumerate() {
+        for (t, pt) in p.points.iter().enumerate() {
+            if let Some(pt) = pt {
+                idx.push((pt.line, pi, t));
+            }
+        }
+    }
+    idx.sort_unstable();
+    let field = |f: &str| -> String {
+        if f.contains([',', '"', '\n', '\r']) || f.starts_with('#') || f.trim() != f {
+            format!("\"{}\"", f.replace('"', "\"\""))
+        } else {
+            f.to_string()
+        }
+    };
+    for &(_, pi, t) in &idx {
+        let p = &ds.poses[pi];
+        let pt = p.points[t].as_ref().expect("indexed");
+        let _ = write!(out, "{},{},", field(&p.id), p.joint);
+        if with_sweep {
+            let _ = write!(out, "{},", field(p.sweep.map(|w| ds.sweeps[w].label.as_str()).unwrap_or("")));
+        }
+        let _ = write!(out, "{},{},{},{}", field(&ds.targets[t]), pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
+        if let Some(q) = &p.q {
+            let q = robot.readings_from_physical(q).unwrap_or_else(|| q.clone());
+            for (v, k) in q.iter().zip(&robot.joints) {
+                let _ = write!(out, ",{}", k.value_to_file(*v, s));
+            }
+        }
+        if with_sigma {
+            let _ = match pt.sigma {
+                Some(v) => write!(out, ",{}", v / s),
+                None => write!(out, ","),
+            };
+        }
+        if with_time {
+            let _ = match p.time {
+                Some(v) => write!(out, ",{v}"),
+                None => write!(out, ","),
+            };
+        }
+        out.push('\n');
+    }
+    (out, ds.header_line, idx.iter().map(|r| r.0).collect())
+}
+
+/// A dataset from its pickled state ([`_dataset_state`]): read by the
+/// measurement-file reader, then every line number set back to the line of
+/// the file it was first read from (errors keep naming that file's lines).
+#[pyfunction]
+pub fn _dataset_restore(py: Python<'_>, text: &str, source: &str, header_line: usize, lines: Vec<usize>, robot: &Robot) -> R<Dataset> {
+    let r = robot.inner.clone();
+    let mut ds = lib(py.detach(|| io::parse_measurements(text, Path::new(source), &r)))?;
+    let map = |l: usize| -> R<usize> {
+        l.checked_sub(2)
+            .and_then(|i| lines.get(i).copied())
+            .ok_or_else(|| options_err(format!("{source}: pickled dataset: row on line {l} has no original line")))
+    };
+    if ds.point_count() != lines.len() {
+        return Err(options_err(format!("{source}: pickled dataset: {} rows for {} lines", ds.point_count(), lines.len())));
+    }
+    ds.header_line = header_line;
+    for p in ds.poses.iter_mut() {
+        p.line = map(p.line)?;
+        for pt in p.points.iter_mut().flatten() {
+            pt.line = map(pt.line)?;
+        }
+    }
+    for w in ds.sweeps.iter_mut() {
+        w.line = map(w.line)?;
+    }
+    Ok(Dataset { inner: ds, robot: r })
+}
+
+/// The covariance part of a calibration's pickled state (full precision).
+type CovState = Option<(Vec<String>, Vec<f64>, Vec<Vec<f64>>)>;
+
+/// A calibration's pickled state: (the result file text, the covariance at full precision).
+#[pyfunction]
+pub fn _calibration_state(cal: &Calibration) -> R<(String, CovState)> {
+    let json = io::json::to_string(&cal.file).map_err(|e| options_err(format!("result: {e}")))?;
+    Ok((json, cal.cov.as_ref().map(|c| (c.names.clone(), c.std.clone(), c.correlation.clone()))))
+}
+
+/// A calibration from its pickled state ([`_calibration_state`]) for `robot`.
+#[pyfunction]
+pub fn _calibration_restore(json: &str, cov: CovState, robot: &Robot) -> R<Calibration> {
+    let file: ResultFile = serde_json::from_str(json).map_err(|e| options_err(format!("pickled calibration: result JSON: {e}")))?;
+    Ok(Calibration { file, robot: robot.inner.clone(), cov: cov.map(|(names, std, correlation)| Covariance { names, std, correlation }) })
+}
+
+/// Registers this file's classes and functions.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<StudySpec>()?;
+    m.add_function(wrap_pyfunction!(study_plan, m)?)?;
+    m.add_function(wrap_pyfunction!(run_shard, m)?)?;
+    m.add_function(wrap_pyfunction!(_robot_source, m)?)?;
+    m.add_function(wrap_pyfunction!(_dataset_state, m)?)?;
+    m.add_function(wrap_pyfunction!(_dataset_restore, m)?)?;
+    m.add_function(wrap_pyfunction!(_calibration_state, m)?)?;
+    m.add_function(wrap_pyfunction!(_calibration_restore, m)?)?;
+    Ok(())
+}

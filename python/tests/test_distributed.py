@@ -1,0 +1,278 @@
+"""Studies that outgrow one machine (#27): picklable objects, shard specs,
+run_shard/study_merge, executors (ProcessPoolExecutor, Dask), retries, the
+CLI's `study plan` / `study run`. Every distributed result is compared with
+the single-process run byte for byte (study.csv; its timings excluded by
+design), never with itself."""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import pickle
+import random
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import axcal
+
+ROOT = Path(__file__).resolve().parents[2]
+FIX = ROOT / "fixtures"
+BIN = Path(os.environ.get("AXCAL_BIN", ROOT / "target" / "release" / "axcal"))
+
+# Small and quick (scara, 6 poses a sweep), yet two grid points, two
+# estimators and 5 blocks of 10 trials each with a short last one.
+SMALL = {
+    "seed": 11,
+    "trials": 47,
+    "estimators": ["circle", "chain"],
+    "robot": "scara",
+    "validation_poses": 5,
+    "grid": {"sigma": [0.01, 0.05], "poses": [6]},
+}
+
+
+def cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    assert BIN.is_file(), f"the axcal binary {BIN} is missing: build it with `cargo build --release` (or set AXCAL_BIN)"
+    p = subprocess.run([str(BIN), *args], capture_output=True, text=True, cwd=cwd)
+    assert p.returncode == 0, p.stderr
+    return p
+
+
+@pytest.fixture(scope="module")
+def single() -> axcal.StudyResult:
+    """The single-process run: the reference every distributed run must equal."""
+    return axcal.study(SMALL)
+
+
+# --------------------------------------------------------------------------- pickles
+
+
+def roundtrip(o):
+    return pickle.loads(pickle.dumps(o, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def test_robot_dataset_calibration_pickle_equal():
+    r = axcal.Robot.from_toml(FIX / "example" / "robot.toml")
+    d = axcal.Dataset.from_csv(FIX / "example" / "measurements.csv", r)
+    cal = axcal.identify(r, d)
+    r2, d2, cal2 = roundtrip((r, d, cal))  # one pickle: d2 and cal2 are bound to r2
+    assert r2 == r and r2.to_toml() == r.to_toml() and repr(r2) == repr(r)
+    assert d2 == d and d2.to_csv() == d.to_csv() and d2._source == d._source
+    assert cal2 == cal and cal2.to_json() == cal.to_json()
+    np.testing.assert_array_equal(cal2.covariance, cal.covariance)  # full precision, not the file's 6 decimals
+    # the unpickled objects compute what the originals do, bit for bit
+    # (the result's provenance holds wall times: compared without it)
+    def sans(js):
+        import json
+
+        doc = json.loads(js)
+        doc.pop("provenance")
+        return doc
+
+    assert sans(axcal.identify(r2, d2).to_json()) == sans(axcal.identify(r, d).to_json())
+    assert roundtrip(d) == d and roundtrip(r) == r and roundtrip(cal) == cal  # one at a time
+    # rows keep the lines of the file they were read from (errors name them)
+    assert d2._robot_ref is r2 and cal2._robot is r2
+    nat, nat2 = d._native[id(r._native)], d2._native[id(r2._native)]
+    a, b = nat.rows(), nat2.rows()
+    assert a[:6] == b[:6] and a[7] == b[7] and a[7] != list(range(2, len(a[7]) + 2))
+    np.testing.assert_array_equal(a[6], b[6])  # σ (NaN where none)
+    # inequality is seen: another dataset, another robot
+    other = axcal.simulate("scara", seed=1)
+    assert other.data != d and other.robot != r and roundtrip(other.truth) != cal
+
+
+def test_simulation_and_unbound_dataset_pickle_equal():
+    sim = axcal.simulate("industrial6", seed=5, noise=0.01, readings=True, validation=4)
+    s2 = roundtrip(sim)
+    assert (s2.robot, s2.data, s2.validation, s2.truth) == (sim.robot, sim.data, sim.validation, sim.truth)
+    # a dataset made from arrays, with NaN σ and sweep labels, not bound to a robot
+    pts = np.random.default_rng(3).normal(size=(4, 3)) * 1e3
+    d = axcal.Dataset(pts, pose=["a", "a", "b,c", "b,c"], joint=[1, 1, 1, 1], target=["T1", "T2", "T1", "T2"], sigma=[0.01, float("nan"), 1e-17, 0.02], sweep=["s 1"] * 4)
+    d2 = roundtrip(d)
+    assert d2 == d
+    np.testing.assert_array_equal(d2.points, pts)
+
+
+def test_study_objects_pickle_equal(single):
+    specs = axcal.study_plan(SMALL, shards=3)
+    assert roundtrip(specs) == specs and [s.to_json() for s in roundtrip(specs)] == [s.to_json() for s in specs]
+    parts = [axcal.run_shard(s) for s in specs]
+    assert roundtrip(parts) == parts
+    assert roundtrip(single) == single
+    assert specs[0] != specs[1] and parts[0] != parts[1]
+
+
+# --------------------------------------------------------------------------- plan / run_shard / merge
+
+
+def test_study_plan_run_shard_merge_any_order(single):
+    specs = axcal.study_plan(SMALL, shards=4)
+    assert [s.shard for s in specs] == [(i, 4) for i in range(4)]
+    assert sum(s.trials for s in specs) == 2 * SMALL["trials"]
+    parts = [axcal.run_shard(s, threads=1) for s in specs]
+    assert axcal.study_merge(parts).csv == single.csv
+    for seed in range(3):
+        order = parts[:]
+        random.Random(seed).shuffle(order)
+        assert axcal.study_merge(order).csv == single.csv
+    # run_shard is a pure function of the spec: again, on more threads, from a re-read spec
+    again = axcal.run_shard(axcal.StudySpec.from_json(specs[2].to_json()), threads=3)
+    assert axcal.study_merge(parts[:2] + [again] + parts[3:]).csv == single.csv
+    # a missing shard, a repeated one, a shard of another study: refused
+    with pytest.raises(axcal.OptionsError, match="missing"):
+        axcal.study_merge(parts[:3])
+    with pytest.raises(axcal.OptionsError, match="two shards"):
+        axcal.study_merge(parts + [parts[1]])
+    other = axcal.run_shard(axcal.study_plan({**SMALL, "seed": 12}, shards=4)[0])
+    with pytest.raises(axcal.OptionsError, match="another study"):
+        axcal.study_merge(parts[1:] + [other])
+
+
+def test_more_shards_than_blocks(single):
+    specs = axcal.study_plan(SMALL, shards=13)  # 10 blocks: three shards are empty
+    parts = [axcal.run_shard(s) for s in specs]
+    assert sum(1 for s in specs if s.trials == 0) == 3
+    assert axcal.study_merge(parts).csv == single.csv
+
+
+def test_spec_carries_the_robot_file(tmp_path: Path):
+    """A spec holds the robot file's text: the shard runs where the file is not."""
+    robot = tmp_path / "cell" / "robot.toml"
+    robot.parent.mkdir()
+    robot.write_text(axcal.Robot.preset("scara").to_toml())
+    study_file = robot.parent / "study.toml"
+    study_file.write_text(
+        'seed = 11\ntrials = 12\nestimators = ["circle", "chain"]\nrobot_file = "robot.toml"\nvalidation_poses = 5\n[grid]\nsigma = [0.01, 0.05]\nposes = [6]\n'
+    )
+    ref = axcal.study(study_file)
+    specs = axcal.study_plan(study_file, shards=2)
+    blobs = pickle.dumps(specs)
+    robot.unlink()  # gone from disk
+    parts = [axcal.run_shard(s) for s in pickle.loads(blobs)]
+    assert axcal.study_merge(parts).csv == ref.csv
+
+
+def test_cli_plan_run_merge_matches_python(tmp_path: Path, single):
+    """The Slurm recipe of docs/studies.md without Slurm: `study plan`, one
+    `study run` per array index (a shell loop), `study merge`."""
+    (tmp_path / "study.toml").write_text(
+        'seed = 11\ntrials = 47\nestimators = ["circle", "chain"]\nrobot = "scara"\nvalidation_poses = 5\n[grid]\nsigma = [0.01, 0.05]\nposes = [6]\n'
+    )
+    script = f"""set -euo pipefail
+AXCAL={BIN}
+$AXCAL study plan --config study.toml --shards 3 --out specs
+for SLURM_ARRAY_TASK_ID in 2 0 1; do
+  $AXCAL study run specs/shard-$SLURM_ARRAY_TASK_ID-of-3.json --out parts --threads 1
+done
+$AXCAL study merge parts --out merged
+"""
+    p = subprocess.run(["bash", "-c", script], cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert sorted(f.name for f in (tmp_path / "parts").iterdir()) == [f"partials-{i}-of-3.json" for i in range(3)]
+    assert (tmp_path / "merged" / "study.csv").read_text() == single.csv
+    # the CLI's specs are the Python module's, byte for byte (same base folder)
+    py = axcal.study_plan(tmp_path / "study.toml", shards=3)
+    assert [s.to_json() for s in py] == [(tmp_path / "specs" / f"shard-{i}-of-3.json").read_text() for i in range(3)]
+    # and a part the CLI wrote merges with parts Python ran
+    cli_part = axcal.StudyPart.from_json((tmp_path / "parts" / "partials-1-of-3.json").read_text())
+    assert axcal.study_merge([axcal.run_shard(py[0]), cli_part, axcal.run_shard(py[2])]).csv == single.csv
+
+
+def test_bad_specs_refused(tmp_path: Path):
+    with pytest.raises(axcal.OptionsError, match="shards 0"):
+        axcal.study_plan(SMALL, shards=0)
+    with pytest.raises(axcal.InputError, match="shard spec"):
+        axcal.StudySpec.from_json('{"format": "axcal-study-shard"}')
+    good = axcal.study_plan(SMALL, shards=2)[1].to_json()
+    with pytest.raises(axcal.InputError, match="shard 2/2"):
+        axcal.StudySpec.from_json(good.replace('"shard": [1, 2]', '"shard": [2, 2]'))
+    with pytest.raises(axcal.InputError, match="not a shard spec"):
+        axcal.StudySpec.from_json(good.replace("axcal-study-shard", "axcal-study-partials"))
+
+
+# --------------------------------------------------------------------------- executors
+
+
+class ReverseExecutor(cf.Executor):
+    """Runs nothing until all `n` shards are submitted, then completes them last first."""
+
+    def __init__(self, n: int) -> None:
+        self.n, self.jobs, self.lock = n, [], threading.Lock()
+
+    def submit(self, fn, *args, **kwargs):
+        f: cf.Future = cf.Future()
+        with self.lock:
+            self.jobs.append((f, fn, args, kwargs))
+            if len(self.jobs) == self.n:
+                threading.Thread(target=self._go, daemon=True).start()
+        return f
+
+    def _go(self):
+        for f, fn, args, kwargs in reversed(self.jobs):
+            f.set_result(fn(*args, **kwargs))
+
+
+class FlakyExecutor(cf.Executor):
+    """Wraps an executor; the first attempt at shard `bad` fails (raises, or kills its process)."""
+
+    def __init__(self, inner, marker: Path, bad: int, kill: bool) -> None:
+        self.inner, self.marker, self.bad, self.kill = inner, str(marker), bad, kill
+
+    def submit(self, fn, *args, **kwargs):
+        return self.inner.submit(fail_once, self.marker, self.bad, self.kill, fn, *args, **kwargs)
+
+
+def fail_once(marker: str, bad: int, kill: bool, fn, spec, *args):
+    if spec.shard[0] == bad and not os.path.exists(marker):
+        open(marker, "w").close()
+        if kill:
+            os._exit(3)  # the worker process dies mid-shard
+        raise RuntimeError("injected failure")
+    return fn(spec, *args)
+
+
+def test_process_pool_and_reverse_order_match_single(single):
+    seen = []
+    with cf.ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        got = axcal.study(SMALL, executor=ex, shards=5, threads=1, progress=lambda d, t: seen.append((d, t)))
+    assert got.csv == single.csv
+    total = 2 * SMALL["trials"]
+    assert len(seen) == 5 and seen[-1] == (total, total) and [d for d, _ in seen] == sorted(d for d, _ in seen)
+    order = []
+    ex = ReverseExecutor(4)
+    got = axcal.study(SMALL, executor=ex, shards=4, progress=lambda d, t: order.append(d))
+    assert got.csv == single.csv
+    specs = axcal.study_plan(SMALL, shards=4)
+    assert order == list(np.cumsum([s.trials for s in reversed(specs)]))
+
+
+def test_failed_shard_retried_same_bits(single, tmp_path: Path):
+    with cf.ThreadPoolExecutor(2) as inner:
+        got = axcal.study(SMALL, executor=FlakyExecutor(inner, tmp_path / "failed", 2, kill=False), shards=4)
+    assert (tmp_path / "failed").exists() and got.csv == single.csv
+    # retries exhausted: the shard is named
+    with cf.ThreadPoolExecutor(2) as inner:
+        with pytest.raises(RuntimeError, match="shard 1/4 failed 1 time"):
+            axcal.study(SMALL, executor=FlakyExecutor(inner, tmp_path / "again", 1, kill=False), shards=4, retries=0)
+
+
+def test_dask_local_cluster_matches_single(single, tmp_path: Path):
+    import distributed  # .ci/run installs it (pinned): absent, this test fails
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with distributed.Client(cluster) as client:
+            ex = client.get_executor()
+            assert axcal.study(SMALL, executor=ex, shards=6, threads=1).csv == single.csv
+            # a worker process killed mid-shard: Dask (or study's retry) runs it again
+            flaky = FlakyExecutor(ex, tmp_path / "killed", 3, kill=True)
+            assert axcal.study(SMALL, executor=flaky, shards=6, threads=1).csv == single.csv
+            assert (tmp_path / "killed").exists()
+            # run_shard over client.map (the recipe without the executor adaptor)
+            specs = axcal.study_plan(SMALL, shards=3)
+            parts = client.gather(client.map(axcal.run_shard, specs, pure=False))
+            assert axcal.study_merge(parts[::-1]).csv == single.csv
