@@ -158,9 +158,11 @@ def run_specs(
     attempts: Dict[int, int] = {}
     parts: List[Any] = [None] * len(specs)
 
+    from . import run_shard  # a Python function (Ray's remote takes no builtin), pickled by name
+
     def submit(i: int) -> Any:
         attempts[i] = attempts.get(i, 0) + 1
-        fut = executor.submit(_axcal.run_shard, specs[i], threads) if threads is not None else executor.submit(_axcal.run_shard, specs[i])
+        fut = executor.submit(run_shard, specs[i], threads) if threads is not None else executor.submit(run_shard, specs[i])
         index[fut] = i
         return fut
 

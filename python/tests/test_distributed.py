@@ -11,6 +11,7 @@ import multiprocessing
 import os
 import pickle
 import random
+import re
 import subprocess
 import threading
 from pathlib import Path
@@ -34,6 +35,17 @@ SMALL = {
     "validation_poses": 5,
     "grid": {"sigma": [0.01, 0.05], "poses": [6]},
 }
+
+
+SMALL_TOML = 'seed = 11\ntrials = 47\nestimators = ["circle", "chain"]\nrobot = "scara"\nvalidation_poses = 5\n[grid]\nsigma = [0.01, 0.05]\nposes = [6]\n'
+
+
+def recipe(name: str) -> str:
+    """The code block after `<!-- recipe: NAME -->` in docs/studies.md."""
+    text = (ROOT / "docs" / "studies.md").read_text()
+    m = re.search(r"<!-- recipe: " + name + r" -->\n```\w+\n(.*?)```", text, re.S)
+    assert m, f"docs/studies.md has no recipe '{name}'"
+    return m.group(1)
 
 
 def cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
@@ -161,9 +173,7 @@ def test_spec_carries_the_robot_file(tmp_path: Path):
 def test_cli_plan_run_merge_matches_python(tmp_path: Path, single):
     """The Slurm recipe of docs/studies.md without Slurm: `study plan`, one
     `study run` per array index (a shell loop), `study merge`."""
-    (tmp_path / "study.toml").write_text(
-        'seed = 11\ntrials = 47\nestimators = ["circle", "chain"]\nrobot = "scara"\nvalidation_poses = 5\n[grid]\nsigma = [0.01, 0.05]\nposes = [6]\n'
-    )
+    (tmp_path / "study.toml").write_text(SMALL_TOML)
     script = f"""set -euo pipefail
 AXCAL={BIN}
 $AXCAL study plan --config study.toml --shards 3 --out specs
@@ -276,3 +286,42 @@ def test_dask_local_cluster_matches_single(single, tmp_path: Path):
             specs = axcal.study_plan(SMALL, shards=3)
             parts = client.gather(client.map(axcal.run_shard, specs, pure=False))
             assert axcal.study_merge(parts[::-1]).csv == single.csv
+
+
+def test_ray_recipe(single, tmp_path: Path):
+    import ray  # .ci/run installs it (pinned): absent, this test fails
+
+    (tmp_path / "study.toml").write_text(SMALL_TOML)
+    code = recipe("ray").replace('STUDY = "big.toml"', f"STUDY = {str(tmp_path / 'study.toml')!r}")
+    code = code.replace("ray.init()", "ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)")
+    assert "big.toml" not in code and "num_cpus=2" in code
+    ns: dict = {}
+    try:
+        exec(compile(code, "docs/studies.md (ray recipe)", "exec"), ns)
+    finally:
+        ray.shutdown()
+    assert axcal.study_merge(ns["parts"]).csv == single.csv and ns["table"].csv == single.csv
+
+
+def test_slurm_recipe_by_shell_loop(single, tmp_path: Path):
+    """The array job's script, run once per array index by a shell loop
+    (no Slurm here), between the plan and merge commands the text gives."""
+    script = recipe("slurm")
+    lo, hi = map(int, re.search(r"#SBATCH --array=(\d+)-(\d+)", script).groups())
+    text = (ROOT / "docs" / "studies.md").read_text()
+    plan = re.search(r"`(axcal study plan --config big.toml [^`]+)`", text).group(1)
+    merge = re.search(r"`(axcal study merge parts --out results)`", text).group(1)
+    (tmp_path / "job.sh").write_text(script)
+    (tmp_path / "big.toml").write_text(SMALL_TOML)
+    loop = f"""set -euo pipefail
+export PATH={BIN.parent}:$PATH
+{plan}
+for i in $(seq {hi} -1 {lo}); do
+  SLURM_ARRAY_TASK_ID=$i SLURM_ARRAY_TASK_COUNT={hi - lo + 1} SLURM_CPUS_PER_TASK=1 bash job.sh
+done
+{merge}
+"""
+    p = subprocess.run(["bash", "-c", loop], cwd=tmp_path, capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert len(list((tmp_path / "parts").iterdir())) == hi - lo + 1
+    assert (tmp_path / "results" / "study.csv").read_text() == single.csv
