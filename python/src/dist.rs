@@ -89,6 +89,9 @@ pub fn study_plan(py: Python<'_>, path: Option<PathBuf>, json: Option<String>, b
 #[pyfunction]
 #[pyo3(signature = (spec, threads=None))]
 pub fn run_shard(py: Python<'_>, spec: &StudySpec, threads: Option<usize>) -> R<StudyPart> {
+    if let Some(t) = threads {
+        lib(axcal::limits::check_count(t, (1, axcal::limits::MAX_THREADS), "threads").map_err(Error::Options))?;
+    }
     let s = spec.inner.clone();
     let parts = py.detach(move || -> axcal::error::Result<study::Partials> {
         let (cfg, robot) = io::shard_study(&s, Path::new("<shard spec>"))?;
