@@ -5,7 +5,13 @@
 //! session 5) the importers' inputs (SpatialAnalyzer exports with a joint
 //! log, a semicolon/decimal-comma file), a robot file whose nominal model
 //! is a URDF beside it (the URDF mutated too: attribute values), simulate,
-//! plan and report (their output folders checked file by file).
+//! plan and report (their output folders checked file by file); and (issue
+//! #25) plan's `--targets`, study files (a preset, a robot file), study
+//! partials through `study merge`, report's verification and robot inputs,
+//! and the options of simulate and study (an input of words spliced into
+//! the arguments; refused by the parser on one `axcal: …` line). No run may
+//! leave a temporary file, and no refusal may echo a number of more than 20
+//! digits it was not given, or end cut.
 //!
 //! For every run: the exit status is 0 or 2 and the run ends (20 s cap);
 //! exit 2 → stderr is one line (besides `axcal: warning:` lines) beginning
@@ -15,7 +21,7 @@
 //! [`NULLABLE`] and [`VERIFY_NULLABLE`]); the inputs are byte-identical afterwards.
 //!
 //! `AXCAL_FUZZ_SEED` and `AXCAL_FUZZ_RUNS` change the seed (default 11) and
-//! the count (default 2,000). A failure lists its mutation and leaves the
+//! the count (default 3,000). A failure lists its mutation and leaves the
 //! mutated inputs in a folder named in the message, to rerun by hand.
 
 mod common;
@@ -55,10 +61,21 @@ const WHOLE_FILE: &[&str] = &[
 /// provenance's options that were not given.
 const NULLABLE: &[&str] = &["direction_std_urad", "point_std"];
 
+/// truth.json's injected terms carry no σ: `std` null (docs/formats.md, "simulate").
+const TRUTH_NULLABLE: &[&str] = &["direction_std_urad", "point_std", "std"];
+
 /// Fields of verify's JSON that may be `null` by design (docs/formats.md,
 /// "Verification file"): the "before" figures, absent without a nominal
 /// model or a registration.
 const VERIFY_NULLABLE: &[&str] = &["before"];
+
+/// Study and merge refusals about the study as a whole: a block no
+/// partials file holds (named by the folder, docs/formats.md).
+const WHOLE_STUDY: &[&str] = &["is missing: merge every shard"];
+
+/// Fields of a study's partials that may be `null`: the study file's
+/// optional `robot_file` (a preset robot).
+const PARTIALS_NULLABLE: &[&str] = &["robot_file"];
 
 /// A run that does not end within this is a hang.
 const HANG: Duration = Duration::from_secs(20);
@@ -79,6 +96,11 @@ struct Scenario {
     inputs: Vec<Input>,
     out: &'static str,
 }
+
+/// An input whose words are command-line options (`{@name}` in the
+/// arguments splices them in): its refusals are the option parser's
+/// (`error: …` from clap, `axcal: error: invalid option: …`).
+const OPTIONS: &str = "options";
 
 fn read(p: &str) -> Vec<u8> {
     std::fs::read(fixture(p)).unwrap_or_else(|e| panic!("{p}: {e}"))
@@ -175,7 +197,116 @@ fn scenarios(dir: &Path) -> Vec<Scenario> {
         });
     }
     s.extend(more_scenarios(dir, &exr_robot, &ex_robot, &ex_chain, &exr_chain));
+    s.extend(issue25_scenarios(dir, &ex_robot, &exr_robot, &exr_chain));
     s
+}
+
+/// Issue #25: every input of every subcommand: plan's `--targets`, study
+/// files (with a preset and with a robot file), study partials through
+/// `study merge`, report's verification and robot inputs, and the options
+/// of simulate and study (mutated as text, spliced into the arguments).
+fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &[u8]) -> Vec<Scenario> {
+    let plan_robot = read("plan/robot.toml");
+    let text = String::from_utf8_lossy(&plan_robot).into_owned();
+    let targets: String = text
+        .split("[[target]]")
+        .skip(1)
+        .map(|t| format!("[[target]]{}", t.split("\n\n").next().unwrap_or("")))
+        .collect::<Vec<_>>()
+        .join("\n\n")
+        + "\n";
+    let study = b"seed = 2\ntrials = 2\nestimators = [\"chain\", \"circle\"]\nvalidation_poses = 3\n[grid]\nsigma = [0.01]\nposes = [5]\ntargets = [2]\n".to_vec();
+    let study_file = b"seed = 3\ntrials = 1\nrobot_file = \"robot.toml\"\nestimators = [\"closed-form\", \"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.02, 0.05]\nposes = [4]\nreadings = [true]\n".to_vec();
+    // Partials of a two-shard study, made here by the binary.
+    let cfg = dir.join("merge-study.toml");
+    std::fs::write(&cfg, "seed = 5\ntrials = 12\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.01]\nposes = [4]\n")
+        .unwrap();
+    let shards = dir.join("merge-shards");
+    for sh in ["0/2", "1/2"] {
+        let o = common::axcal(&["study", "--config", cfg.to_str().unwrap(), "--out", shards.to_str().unwrap(), "--shard", sh]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let p0 = std::fs::read(shards.join("partials-0-of-2.json")).unwrap();
+    let p1 = std::fs::read(shards.join("partials-1-of-2.json")).unwrap();
+    // A verification file for report.
+    let vf = dir.join("verify.json");
+    let (r, res, m) = (dir.join("vr.toml"), dir.join("vres.json"), fixture("example-readings/validation.csv"));
+    std::fs::write(&r, exr_robot).unwrap();
+    std::fs::write(&res, exr_chain).unwrap();
+    let o = common::axcal(&[
+        "verify",
+        "--robot",
+        r.to_str().unwrap(),
+        "--result",
+        res.to_str().unwrap(),
+        "--measurements",
+        &m,
+        "--out",
+        vf.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let verify = std::fs::read(&vf).unwrap();
+    let opts = |t: &str| input(OPTIONS, Kind::Text, t.as_bytes().to_vec());
+    vec![
+        Scenario {
+            label: "plan --targets",
+            args: argv(&["plan", "--robot", "{robot}", "--targets", "{targets}", "--out", "{out}", "--mode", "sweeps", "--budget", "18", "--iterations", "10", "--candidates", "4"]),
+            inputs: vec![input("robot", Kind::Toml, plan_robot.clone()), input("targets", Kind::Toml, targets.into_bytes())],
+            out: "plan.csv",
+        },
+        Scenario {
+            label: "study (preset)",
+            args: argv(&["study", "--config", "{study}", "--out", "{out}", "--threads", "1"]),
+            inputs: vec![input("study", Kind::Toml, study)],
+            out: "study",
+        },
+        Scenario {
+            label: "study (robot file)",
+            args: argv(&["study", "--config", "{study}", "--out", "{out}", "--threads", "1"]),
+            inputs: vec![input("study", Kind::Toml, study_file), input("robot", Kind::Toml, exr_robot.to_vec())],
+            out: "study",
+        },
+        Scenario {
+            label: "study merge",
+            args: argv(&["study", "merge", "{dir}", "--out", "{out}"]),
+            inputs: vec![input("partials-0-of-2", Kind::Json, p0), input("partials-1-of-2", Kind::Json, p1)],
+            out: "merged",
+        },
+        Scenario {
+            label: "report (verify, robot)",
+            args: argv(&["report", "--result", "{result}", "--verify", "{verify}", "--robot", "{robot}", "--out", "{out}"]),
+            inputs: vec![
+                input("result", Kind::Json, exr_chain.to_vec()),
+                input("verify", Kind::Json, verify),
+                input("robot", Kind::Toml, exr_robot.to_vec()),
+            ],
+            out: "report",
+        },
+        Scenario {
+            label: "simulate options",
+            args: argv(&["simulate", "--robot", "{robot}", "--out-dir", "{out}", "{@options}"]),
+            inputs: vec![
+                opts("--poses 4 --validation 2 --seed 3 --noise 0.01 --targets 2 --target-distance 100 --range-deg 90 --range-p 50 --outliers 0.1"),
+                input("robot", Kind::Toml, ex_robot.to_vec()),
+            ],
+            out: "sim",
+        },
+        Scenario {
+            label: "simulate options (readings)",
+            args: argv(&["simulate", "--robot", "{robot}", "--out-dir", "{out}", "{@options}"]),
+            inputs: vec![
+                opts("--readings --free-poses 6 --validation 2 --seed 4 --tracker-range 0.01 --tracker-angle-urad 5 --targets 1 --inject 2:scale=3e-4"),
+                input("robot", Kind::Toml, exr_robot.to_vec()),
+            ],
+            out: "sim",
+        },
+        Scenario {
+            label: "study options",
+            args: argv(&["study", "--config", "{study}", "--out", "{out}", "{@options}"]),
+            inputs: vec![opts("--shard 1/3 --threads 2"), input("study", Kind::Toml, b"trials = 25\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nposes = [4]\n".to_vec())],
+            out: "study",
+        },
+    ]
 }
 
 /// Arguments as given (one may hold spaces, as `--columns x=X [in]`).
@@ -359,7 +490,15 @@ fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
             Ok(v) => v,
             Err(e) => return Some(format!("{name} is not JSON: {e}")),
         };
-        let allowed = if name == "verify.json" { VERIFY_NULLABLE } else { NULLABLE };
+        let allowed = if name == "verify.json" {
+            VERIFY_NULLABLE
+        } else if name == "truth.json" {
+            TRUTH_NULLABLE
+        } else if name.starts_with("partials") {
+            PARTIALS_NULLABLE
+        } else {
+            NULLABLE
+        };
         return bad_null(&v, "", allowed).map(|p| format!("{name}: null at {p}"));
     }
     if let Some(w) = non_finite_word(&text) {
@@ -371,13 +510,53 @@ fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
     None
 }
 
+/// A message's own defects: a number echoed in full (more than 20 digits:
+/// 1e308 as 309 digits) or the message cut at its end.
+fn check_message(l: &str) -> Option<String> {
+    let longest = l.split(|c: char| !c.is_ascii_digit()).map(str::len).max().unwrap_or(0);
+    if longest > 20 {
+        return Some(format!("a {longest}-digit number in the message"));
+    }
+    if l.ends_with('…') {
+        return Some("the message is cut".into());
+    }
+    None
+}
+
+/// exit 2 after a mutated option: the parser's refusal (`error: …`, clap's
+/// usage lines after it) or axcal's one line `axcal: error: …`; no panic.
+fn check_option_refusal(stderr: &str, typed: &[u8]) -> Option<String> {
+    let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
+    let first = lines.first().copied().unwrap_or("");
+    if stderr.contains("panicked") {
+        return Some("a panic".into());
+    }
+    // axcal's own refusal, or the parser's on one line (`axcal: unexpected
+    // argument '--x' found (see --help)`)
+    if first.starts_with("axcal: ") && lines.len() == 1 {
+        // (a long number the user typed is echoed as typed, quoted)
+        let typed = String::from_utf8_lossy(typed);
+        let own = first.split(|c: char| !c.is_ascii_digit()).filter(|w| w.len() > 20).all(|w| typed.contains(w));
+        return if own && !first.ends_with('…') { None } else { check_message(first) };
+    }
+    Some(format!("not an option refusal: '{first}'"))
+}
+
 /// exit 2: one line (warnings aside) that begins with an input's path and a line.
-fn check_refusal(stderr: &str, inputs: &[PathBuf]) -> Option<String> {
+fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String> {
     let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
     if lines.len() != 1 {
         return Some(format!("{} lines on stderr", lines.len()));
     }
     let l = lines[0];
+    if let Some(m) = check_message(l) {
+        return Some(m);
+    }
+    if let Some(rest) = l.strip_prefix(&format!("{}: ", dir.display())) {
+        if WHOLE_STUDY.iter().any(|w| rest.contains(w)) {
+            return None;
+        }
+    }
     for p in inputs {
         let Some(rest) = l.strip_prefix(&format!("{}:", p.display())) else { continue };
         let digits = rest.bytes().take_while(u8::is_ascii_digit).count();
@@ -390,6 +569,23 @@ fn check_refusal(stderr: &str, inputs: &[PathBuf]) -> Option<String> {
         return Some("FILE: without a line".into());
     }
     Some("does not begin with an input's path".into())
+}
+
+/// A temporary file of an atomic write (`.NAME.tmpPID`) left in `dir` or
+/// a folder in it.
+fn temp_file_left(dir: &Path) -> Option<String> {
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).ok()?.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if p.file_name().is_some_and(|n| n.to_string_lossy().contains(".tmp")) {
+                return Some(p.display().to_string());
+            }
+        }
+    }
+    None
 }
 
 /// Runs one mutated scenario in `dir`; a failure keeps `dir`.
@@ -413,12 +609,22 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
     let argv: Vec<String> = sc
         .args
         .iter()
-        .map(|a| {
-            let mut a = a.replace("{out}", out.to_str().unwrap());
+        .flat_map(|a| {
+            if let Some(name) = a.strip_prefix("{@").and_then(|r| r.strip_suffix('}')) {
+                // an options input: its words (as a shell would split them)
+                let k = sc.inputs.iter().position(|i| i.name == name).expect("the options input");
+                let bytes: &[u8] = if k == which { mutated } else { &sc.inputs[k].bytes };
+                return String::from_utf8_lossy(bytes)
+                    .split(|c: char| c.is_whitespace() || c == '\0')
+                    .filter(|w| !w.is_empty())
+                    .map(str::to_owned)
+                    .collect::<Vec<_>>();
+            }
+            let mut a = a.replace("{out}", out.to_str().unwrap()).replace("{dir}", dir.to_str().unwrap());
             for (inp, p) in sc.inputs.iter().zip(&paths) {
                 a = a.replace(&format!("{{{}}}", inp.name), p.to_str().unwrap());
             }
-            a
+            vec![a]
         })
         .collect();
     let (so, se) = (dir.join("stdout"), dir.join("stderr"));
@@ -445,7 +651,8 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
     let stderr = String::from_utf8_lossy(&std::fs::read(&se).unwrap()).into_owned();
     let problem = match status.code() {
         Some(0) => check_outputs(&out, &stdout, sc.out),
-        Some(2) => check_refusal(&stderr, &paths),
+        Some(2) if sc.inputs[which].name == OPTIONS => check_option_refusal(&stderr, mutated),
+        Some(2) => check_refusal(&stderr, &paths, dir),
         c => Some(format!("exit {c:?}")),
     };
     let changed = sc.inputs.iter().enumerate().zip(&paths).find(|((i, inp), p)| {
@@ -453,13 +660,14 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
         std::fs::read(p).ok().as_deref() != Some(want)
     });
     let problem = problem.or_else(|| changed.map(|((_, inp), _)| format!("input '{}' changed", inp.name)));
+    let problem = problem.or_else(|| temp_file_left(dir).map(|f| format!("temporary file left: {f}")));
     problem.map(|p| format!("{p}; stderr: {}", axcal::error::cut(stderr.trim_end(), 300)))
 }
 
 #[test]
 fn mutated_inputs_exit_0_or_2_with_clean_output() {
     let seed: u64 = std::env::var("AXCAL_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(11);
-    let runs: usize = std::env::var("AXCAL_FUZZ_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
+    let runs: usize = std::env::var("AXCAL_FUZZ_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(3000);
     let root = std::env::temp_dir().join(format!("axcal-fuzz-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();

@@ -87,7 +87,7 @@ pub fn run(a: Args) -> Result<()> {
     // on those parameters, a pseudo-inverse σ that means nothing: refused at
     // the data's header, naming them (the finite guard refused it unlocated).
     if let Some(id) = cal.identifiability.as_ref().filter(|i| !i.condition_number.is_finite()) {
-        let what = if id.unidentifiable.is_empty() { "a combination of parameters".to_string() } else { id.unidentifiable.join("; ") };
+        let what = if id.unidentifiable.is_empty() { "a combination of parameters".to_string() } else { brief(&id.unidentifiable) };
         return Err(Error::input(
             &ds.source,
             Some(ds.header_line.max(1)),
@@ -272,4 +272,33 @@ fn print_terms(t: &axcal::io::result_terms::TermsOut, u: &str) {
         let sd = c.std.map_or("—".into(), |s| format!("{s:.3e}"));
         println!("  joint {:>2} {:<14} {:>12.4e} ± {sd} {}", c.joint, c.name, c.value, c.unit);
     }
+}
+
+/// The unidentifiable directions for a one-line message that is never cut:
+/// each combination's three largest shares, then as many items as fit in
+/// about 250 characters, and how many more there are.
+fn brief(items: &[String]) -> String {
+    const ROOM: usize = 250;
+    let short: Vec<String> = items
+        .iter()
+        .map(|it| match it.split_once(": ") {
+            Some((head, list)) if list.matches(", ").count() >= 3 => {
+                let parts: Vec<&str> = list.split(", ").collect();
+                format!("{head}: {}, and {} smaller", parts[..3].join(", "), parts.len() - 3)
+            }
+            _ => it.clone(),
+        })
+        .collect();
+    let mut out = String::new();
+    for (k, it) in short.iter().enumerate() {
+        if k > 0 && out.chars().count() + it.chars().count() > ROOM {
+            out.push_str(&format!("; and {} more", short.len() - k));
+            break;
+        }
+        if k > 0 {
+            out.push_str("; ");
+        }
+        out.push_str(it);
+    }
+    out
 }

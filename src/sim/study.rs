@@ -610,16 +610,19 @@ pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
             for j in 0..n_axes.min(a.dir2.len()) {
                 let (d, db, pp, pb) = (a.dir_rms(j), a.dir_bound(j), a.pos_rms(j), a.pos_bound(j));
                 let ratio = |x: f64, b: f64| if b > 0.0 { x / b } else { f64::NAN };
+                // an undefined figure (no bound, no successful trial) is an empty field
+                let e = |v: f64| if v.is_finite() { format!("{v:.6e}") } else { String::new() };
+                let f = |v: f64| if v.is_finite() { format!("{v:.6}") } else { String::new() };
                 s.push_str(&format!(
-                    ",{:.6e},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.6e},{:.6}",
-                    d * 1e6,
-                    a.dir_p95(j) * 1e6,
-                    db * 1e6,
-                    ratio(d, db),
-                    pp,
-                    a.pos_p95(j),
-                    pb,
-                    ratio(pp, pb)
+                    ",{},{},{},{},{},{},{},{}",
+                    e(d * 1e6),
+                    e(a.dir_p95(j) * 1e6),
+                    e(db * 1e6),
+                    f(ratio(d, db)),
+                    e(pp),
+                    e(a.pos_p95(j)),
+                    e(pb),
+                    f(ratio(pp, pb))
                 ));
                 if db > 0.0 {
                     dr += d / db;
@@ -639,6 +642,16 @@ pub fn to_csv(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
         }
     }
     s
+}
+
+/// A ratio for the Markdown table: three decimals, or "–" when undefined
+/// (no bound: σ = 0, or no successful trial).
+fn shown(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.3}")
+    } else {
+        "–".into()
+    }
 }
 
 /// A Markdown summary: per grid point and estimator, the mean ratio to the
@@ -665,7 +678,7 @@ pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> Strin
             let wd = (0..nax).map(|j| a.dir_rms(j)).fold(0.0f64, f64::max);
             let wp = (0..nax).map(|j| a.pos_rms(j)).fold(0.0f64, f64::max);
             s.push_str(&format!(
-                "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.2} | {:.5} | {:.4} | {} | {:.2} |\n",
+                "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.2} | {:.5} | {:.4} | {} | {:.2} |\n",
                 p.noise_label(),
                 p.range_deg,
                 p.poses,
@@ -677,8 +690,8 @@ pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> Strin
                 },
                 p.readings,
                 m.name(),
-                mean(|r| r.0),
-                mean(|r| r.1),
+                shown(mean(|r| r.0)),
+                shown(mean(|r| r.1)),
                 wd * 1e6,
                 wp,
                 a.validation_rms(),
