@@ -327,6 +327,10 @@ pub struct Dataset {
     pub poses: Vec<Pose>,
     pub sweeps: Vec<Sweep>,
     pub has_readings: bool,
+    /// Per pose, each joint's approach direction (−1, 0, +1) as the file's
+    /// `dir1..dirN` columns give it; None: taken from the measuring order
+    /// ([`super::last_motion_signs`]).
+    pub approach: Option<Vec<Vec<f64>>>,
 }
 
 impl Dataset {

@@ -377,7 +377,12 @@ pub use crate::tol::MOVED_EPS;
 /// Per pose (in `ds.poses` order), the sign of each joint's last motion
 /// before it in measurement order (`time`/`order` column, else row order):
 /// +1, −1, or 0 before the joint's first motion.
+///
+/// Where the file gives the approach directions (`dir1..dirN`), those.
 pub fn last_motion_signs(ds: &super::Dataset) -> Vec<Vec<f64>> {
+    if let Some(a) = &ds.approach {
+        return a.clone();
+    }
     let n = ds.poses.first().and_then(|p| p.q.as_ref()).map_or(0, Vec::len);
     let mut order: Vec<usize> = (0..ds.poses.len()).collect();
     if ds.poses.iter().any(|p| p.time.is_some()) {

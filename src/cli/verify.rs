@@ -46,7 +46,23 @@ pub fn run(a: Args) -> Result<()> {
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     ds.validate_for_prediction(&robot)?;
     let reg = res.registration(&robot);
-    let v = verify(&res.model_for(&robot)?, reg.as_ref(), &ds).map_err(|e| ds.locate(e))?;
+    let model = res.model_for(&robot)?;
+    let v = verify(&model, reg.as_ref(), &ds).map_err(|e| ds.locate(e))?;
+    let has_direction =
+        model.terms.as_ref().is_some_and(|t| t.set.per_joint.iter().flatten().any(|k| *k == axcal::calib::TermKind::Direction));
+    if has_direction && ds.approach.is_none() {
+        let first = ds
+            .poses
+            .iter()
+            .filter(|p| p.q.is_some())
+            .min_by(|a, b| a.time.unwrap_or(f64::NEG_INFINITY).total_cmp(&b.time.unwrap_or(f64::NEG_INFINITY)));
+        if let Some(p) = first {
+            eprintln!(
+                "axcal: warning: the direction terms take each joint's approach from this file's measuring order: pose '{}' comes first and is predicted as before any motion (give dir1..dirN columns, -1/0/+1, to state the approach)",
+                p.id
+            );
+        }
+    }
     if let Some(p) = v.points.iter().find(|p| !p.after.is_finite() || p.before.is_some_and(|b| !b.is_finite())) {
         let line = ds.poses.iter().find(|q| q.id == p.pose).map(|q| q.line);
         return Err(axcal::Error::input(

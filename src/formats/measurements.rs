@@ -74,7 +74,20 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             return Err(err(hline, format!("missing column 'q{miss}': joint readings are all (q1..q{n}) or none")));
         }
     }
+    // Approach direction (the `direction` term at prediction): dir1..dirN, all or none, each −1, 0 or +1.
+    let dir_cols: Vec<usize> = col.keys().filter_map(|k| k.strip_prefix("dir").and_then(|d| d.parse::<usize>().ok())).collect();
+    if let Some(bad) = dir_cols.iter().find(|&&k| k < 1 || k > n) {
+        return Err(err(hline, format!("column 'dir{bad}': the robot has {n} joints (dir1..dir{n})")));
+    }
+    if !dir_cols.is_empty() {
+        if let Some(miss) = (1..=n).find(|k| !col.contains_key(&format!("dir{k}"))) {
+            return Err(err(hline, format!("missing column 'dir{miss}': approach directions are all (dir1..dir{n}) or none")));
+        }
+    }
     let idx = |k: &str| col.get(k).copied();
+    let c_dir: Vec<usize> = if dir_cols.is_empty() { vec![] } else { (1..=n).map(|k| idx(&format!("dir{k}")).unwrap()).collect() };
+    let dir_names: Vec<(String, String)> = (1..=c_dir.len()).map(|k| (format!("dir{k}"), format!("column 'dir{k}'"))).collect();
+    let mut approach: Vec<Vec<f64>> = Vec::new();
     let (c_pose, c_joint, c_target) = (idx("pose").unwrap(), idx("joint").unwrap(), idx("target").unwrap());
     let c_xyz = [idx("x").unwrap(), idx("y").unwrap(), idx("z").unwrap()];
     let c_sigma = idx("sigma");
@@ -157,6 +170,14 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
             Some((c, name)) => Some(number(c, name)?),
             None => None,
         };
+        let mut dir = Vec::with_capacity(c_dir.len());
+        for (&c, (name, what)) in c_dir.iter().zip(&dir_names) {
+            let v = number(c, name)?;
+            if v != -1.0 && v != 0.0 && v != 1.0 {
+                return Err(err(line, format!("{what}: {v} is not an approach direction (-1, 0 before any motion, or +1)")));
+            }
+            dir.push(v);
+        }
         let q = if has_q {
             let mut q = Vec::with_capacity(n);
             for (k, (&c, (name, what))) in c_q.iter().zip(&q_names).enumerate() {
@@ -207,6 +228,12 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
                         return Err(err(line, format!("pose '{pose_id}' has q{} = {} here but {} on line {first}", k + 1, b[k], a[k])));
                     }
                 }
+                if let Some(k) = (0..dir.len()).find(|&k| approach[pi][k] != dir[k]) {
+                    return Err(err(
+                        line,
+                        format!("pose '{pose_id}' has dir{} = {} here but {} on line {first}", k + 1, dir[k], approach[pi][k]),
+                    ));
+                }
                 pi
             }
             None => {
@@ -234,6 +261,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
                     robot.apply_coupling(&internal)
                 });
                 poses.push(Pose { id: pose_id.to_string(), joint, sweep, q: qi, points: vec![None; targets.len()], line, time });
+                approach.push(dir.clone());
                 pose_meta.push((joint, sweep_label.map(str::to_string), q.clone()));
                 pose_idx.insert(pose_id.to_string(), poses.len() - 1);
                 if let Some(si) = sweep {
@@ -247,7 +275,8 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         }
         poses[pi].points[ti] = Some(Point { pos, sigma, line });
     }
-    let ds = Dataset { source: path.to_path_buf(), header_line: hline, targets, poses, sweeps, has_readings: has_q };
+    let approach = (!c_dir.is_empty()).then_some(approach);
+    let ds = Dataset { source: path.to_path_buf(), header_line: hline, targets, poses, sweeps, has_readings: has_q, approach };
     ds.validate(robot)?;
     Ok(ds)
 }
@@ -295,8 +324,13 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
     if with_time {
         out.push_str(",time");
     }
+    if ds.approach.is_some() {
+        for k in 1..=n {
+            let _ = write!(out, ",dir{k}");
+        }
+    }
     out.push('\n');
-    for p in &ds.poses {
+    for (pi, p) in ds.poses.iter().enumerate() {
         for (t, pt) in p.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             let _ = write!(out, "{},{},", csv_field(&p.id), p.joint);
@@ -322,6 +356,11 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
                     Some(v) => write!(out, ",{v}"),
                     None => write!(out, ","),
                 };
+            }
+            if let Some(a) = &ds.approach {
+                for v in &a[pi] {
+                    let _ = write!(out, ",{v}");
+                }
             }
             out.push('\n');
         }

@@ -442,6 +442,7 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
         poses,
         sweeps,
         has_readings: design.mode.readings(),
+        approach: None,
         header_line: 1,
     };
     (ds, Estimate { lines: chain.joints.iter().map(|j| j.line).collect(), targets, thetas, ..Default::default() })

@@ -469,6 +469,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         poses,
         sweeps,
         has_readings: opts.readings,
+        approach: None,
     };
 
     // Validation: random configurations around home, with readings.
@@ -501,6 +502,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         poses: vposes,
         sweeps: vec![],
         has_readings: true,
+        approach: None,
     };
 
     let mut robot_out = robot.clone();
