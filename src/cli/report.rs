@@ -1,6 +1,6 @@
 use axcal::error::{Error, Result};
 use axcal::io::report::{build_report, sha256_hex, utc_now, ReportOptions};
-use axcal::io::{read_result, read_robot, read_text, write_atomic};
+use axcal::io::{read_result, read_robot, read_text};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -103,14 +103,35 @@ pub fn run(a: Args) -> Result<()> {
         base_note,
     };
     let rep = build_report(&r, v.as_ref(), &opts);
-    std::fs::create_dir_all(&a.out).map_err(|source| Error::Io { path: a.out.clone(), source })?;
+    let report_html = "report.html".to_string();
     for (name, _) in rep.plots.iter().chain(&rep.tables) {
         check(name)?;
     }
-    for (name, body) in rep.plots.iter().chain(&rep.tables) {
-        write_atomic(&a.out.join(name), body.as_bytes())?;
+    // All or nothing: every file is written into a folder of its own
+    // beside the others, then renamed into place (a rename allocates no
+    // space); on any error the folder goes, and so does --out if this run
+    // made it. A full disk or `ulimit -f` left 13 files of 16 (issue #25 item 12).
+    let made = !a.out.exists();
+    std::fs::create_dir_all(&a.out).map_err(|source| Error::Io { path: a.out.clone(), source })?;
+    let stage = a.out.join(format!(".report.tmp{}", std::process::id()));
+    let files: Vec<(&String, &String)> =
+        rep.plots.iter().chain(&rep.tables).map(|(n, b)| (n, b)).chain(std::iter::once((&report_html, &rep.html))).collect();
+    let written = (|| -> Result<()> {
+        std::fs::create_dir(&stage).map_err(|source| Error::Io { path: stage.clone(), source })?;
+        for (name, body) in &files {
+            let p = stage.join(name);
+            std::fs::write(&p, body.as_bytes()).map_err(|source| Error::Io { path: a.out.join(name), source })?;
+        }
+        for (name, _) in &files {
+            std::fs::rename(stage.join(name), a.out.join(name)).map_err(|source| Error::Io { path: a.out.join(name), source })?;
+        }
+        Ok(())
+    })();
+    let _ = std::fs::remove_dir_all(&stage);
+    if written.is_err() && made {
+        let _ = std::fs::remove_dir(&a.out);
     }
-    write_atomic(&a.out.join("report.html"), rep.html.as_bytes())?;
+    written?;
     println!("wrote {} ({} plots, {} tables as CSV)", a.out.join("report.html").display(), rep.plots.len(), rep.tables.len());
     Ok(())
 }
