@@ -398,3 +398,102 @@ fn simulated_runs_recover_bias_and_repeatability() {
     assert!((0.85..=1.15).contains(&ratio), "MC u {u_mean} vs spread {spread}: ratio {ratio}");
     eprintln!("coverage {cov:.4}, RP mean {mean:.5} vs {want:.5}, u/spread {ratio:.3} over {clusters} clusters");
 }
+
+// ---- end to end: plan -> simulate -> identify -> evaluate -> report, rendered in Chromium ----
+
+fn axcal(args: &[&str]) -> String {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_axcal")).args(args).output().unwrap();
+    assert!(o.status.success(), "axcal {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+#[test]
+fn plan_simulate_evaluate_report_end_to_end() {
+    let d = std::env::temp_dir().join(format!("axcal-iso-e2e-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let p = |n: &str| d.join(n).display().to_string();
+    axcal(&["iso9283", "plan", "--robot", "fixtures/example/robot.toml", "--out", &p("test.csv"), "--cube", "400"]);
+    let sim = p("sim");
+    axcal(&[
+        "simulate",
+        "--robot",
+        "fixtures/example/robot.toml",
+        "--out-dir",
+        &sim,
+        "--seed",
+        "3",
+        "--noise",
+        "0.01",
+        "--readings",
+        "--free-poses",
+        "60",
+        "--iso",
+        &p("test.csv"),
+        "--repeatability",
+        "0.02",
+        "--bias",
+        "0.1",
+    ]);
+    let s = |n: &str| d.join("sim").join(n).display().to_string();
+    axcal(&["identify", "--robot", &s("robot.toml"), "--measurements", &s("measurements.csv"), "--out", &p("result.json")]);
+    axcal(&[
+        "iso9283",
+        "evaluate",
+        "--robot",
+        &s("robot.toml"),
+        "--measurements",
+        &s("iso.csv"),
+        "--result",
+        &s("truth.json"),
+        "--commanded",
+        &p("test.csv"),
+        "--out",
+        &p("iso.json"),
+    ]);
+    // under the true model the AP is the injected bias (0.1 mm) within its U plus a margin for the simulated scatter
+    let iso: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p("iso.json")).unwrap()).unwrap();
+    let cal = iso["models"].as_array().unwrap().iter().find(|m| m["model"] == "calibrated").unwrap();
+    for f in cal["poses"].as_array().unwrap() {
+        let ap = f["ap"]["value"].as_f64().unwrap();
+        let u = f["ap"]["U"].as_f64().unwrap();
+        assert!((ap - 0.1).abs() <= 2.0 * u, "AP {ap} ± {u} vs the injected 0.1");
+    }
+    axcal(&["report", "--result", &p("result.json"), "--iso", &p("iso.json"), "--iso-rp", "0.1", "--iso-ap", "0.2", "--out", &p("report")]);
+    let html = std::fs::read_to_string(d.join("report").join("report.html")).unwrap();
+    assert!(html.contains("<section id=\"iso9283\">") && html.contains("iso9283_plane.svg"));
+    let Some(chrome) =
+        ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| Path::new(p).exists())
+    else {
+        assert!(std::env::var("CI").as_deref() != Ok("true"), "CI=true and chromium is absent");
+        println!("NOT CHECKED in a browser: chromium is not installed here");
+        return;
+    };
+    let o = std::process::Command::new(chrome)
+        .args([
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--no-first-run",
+            "--disable-background-networking",
+            "--disable-component-update",
+            "--disable-sync",
+            "--enable-logging=stderr",
+            "--v=0",
+            "--dump-dom",
+        ])
+        .arg(format!("--user-data-dir={}", d.join("profile").display()))
+        .arg(format!("file://{}", d.join("report").join("report.html").display()))
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&o.stderr);
+    let errors: Vec<&str> = log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR")).collect();
+    assert!(errors.is_empty(), "console errors: {errors:?}");
+    let dom = String::from_utf8_lossy(&o.stdout);
+    assert!(dom.contains("<section id=\"iso9283\">"), "ISO section missing from the rendered DOM");
+    assert!(
+        dom.contains("id=\"t-iso9283-poses\"") && dom.contains("id=\"iso9283_plane.svg\""),
+        "ISO table or plane missing from the rendered DOM"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

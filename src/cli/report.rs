@@ -19,6 +19,15 @@ pub struct Args {
     /// limit for flagging poorly determined parameters; default for those: 1 mm).
     #[arg(long, value_name = "MM")]
     tolerance: Option<f64>,
+    /// `axcal iso9283 evaluate --out` (JSON): adds the ISO 9283 acceptance section.
+    #[arg(long)]
+    iso: Option<PathBuf>,
+    /// The data sheet's pose repeatability RP (the iso file's length unit), for the ISO verdict.
+    #[arg(long, requires = "iso", value_parser = super::positive)]
+    iso_rp: Option<f64>,
+    /// The accepted pose accuracy AP (the iso file's length unit), for the ISO verdict.
+    #[arg(long, requires = "iso", value_parser = super::positive)]
+    iso_ap: Option<f64>,
     /// Folder to write report.html, the SVG plots and the CSV tables into.
     #[arg(long)]
     out: PathBuf,
@@ -35,8 +44,12 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => read_robot(p)?.nominal_urdf,
         None => None,
     };
-    let in_paths: Vec<&std::path::Path> =
-        std::iter::once(a.result.as_path()).chain(a.verify.as_deref()).chain(a.robot.as_deref()).chain(urdf.as_deref()).collect();
+    let in_paths: Vec<&std::path::Path> = std::iter::once(a.result.as_path())
+        .chain(a.verify.as_deref())
+        .chain(a.iso.as_deref())
+        .chain(a.robot.as_deref())
+        .chain(urdf.as_deref())
+        .collect();
     // (a folder that does not exist yet holds no input)
     let check = |name: &str| {
         let p = a.out.join(name);
@@ -64,6 +77,26 @@ pub fn run(a: Args) -> Result<()> {
                 return Err(Error::input(p, None, format!("verification is in {}, the result in {}", v["length_unit"], r.length_unit)));
             }
             Some(v)
+        }
+        None => None,
+    };
+    let iso = match &a.iso {
+        Some(p) => {
+            let text = read_text(p)?;
+            inputs.push(("ISO 9283 evaluation".into(), p.display().to_string(), sha256_hex(text.as_bytes())));
+            let v = serde_json::from_str::<serde_json::Value>(&text)
+                .map_err(|e| Error::input(p, Some(e.line()), format!("ISO 9283 JSON: {e}")))?;
+            if v["kind"].as_str() != Some("iso9283") {
+                return Err(Error::input(p, None, "not an ISO 9283 evaluation (write it with axcal iso9283 evaluate --out)"));
+            }
+            if v["length_unit"].as_str().is_some_and(|vu| vu != r.length_unit) {
+                return Err(Error::input(
+                    p,
+                    None,
+                    format!("the ISO evaluation is in {}, the result in {}", v["length_unit"], r.length_unit),
+                ));
+            }
+            Some((v, axcal::report::IsoLimits { rp: a.iso_rp, ap: a.iso_ap }))
         }
         None => None,
     };
@@ -101,6 +134,7 @@ pub fn run(a: Args) -> Result<()> {
         date: utc_now(),
         nominal,
         base_note,
+        iso,
     };
     let rep = build_report(&r, v.as_ref(), &opts);
     let report_html = "report.html".to_string();

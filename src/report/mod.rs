@@ -23,7 +23,9 @@ use crate::plot::{heatmap, histogram, polar, Chart, Marker, Style};
 use crate::tol;
 use std::fmt::Write as _;
 
+mod iso;
 mod terms;
+pub use iso::IsoLimits;
 pub use terms::curve_plot_name;
 
 /// The report's flagging thresholds (reasons at [`tol::FLAG_LENGTH_MM`], [`tol::FLAG_CORRELATION`]).
@@ -53,6 +55,8 @@ pub struct ReportOptions {
     pub nominal: Option<Vec<crate::kin::DhRow>>,
     /// Why the base-frame table is missing although the robot file was given.
     pub base_note: Option<String>,
+    /// `iso9283 evaluate`'s JSON and the verdict's limits, for the ISO 9283 section.
+    pub iso: Option<(serde_json::Value, IsoLimits)>,
 }
 
 /// One poorly determined parameter (or pair).
@@ -732,6 +736,10 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
     if let Some(ts) = &terms {
         plots.extend(ts.plots.iter().cloned());
     }
+    let iso = o.iso.as_ref().and_then(|(v, l)| iso::section(v, l));
+    if let Some(is) = &iso {
+        plots.extend(is.plots.iter().cloned());
+    }
     // ---- page
     let title = format!("Calibration report{}", o.robot_name.as_ref().map_or(String::new(), |n| format!(": {n}")));
     let mut h = String::new();
@@ -877,6 +885,9 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
     if let Some(ts) = &terms {
         h.push_str(&ts.html);
     }
+    if let Some(is) = &iso {
+        h.push_str(&is.html);
+    }
     if let Some(id) = &r.identifiability {
         let _ = writeln!(h, "<section id=\"correlation\"><h2>Parameter correlations</h2>");
         let pairs = strongest_pairs(r, 3);
@@ -929,7 +940,12 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
         h.push_str(&figure(name));
     }
     h.push_str("</div></section>\n</body></html>\n");
-    let tables = tables.iter().chain(terms.iter().flat_map(|t| &t.tables)).map(|t| (format!("{}.csv", t.id), t.csv())).collect();
+    let tables = tables
+        .iter()
+        .chain(terms.iter().flat_map(|t| &t.tables))
+        .chain(iso.iter().flat_map(|t| &t.tables))
+        .map(|t| (format!("{}.csv", t.id), t.csv()))
+        .collect();
     Report { plots, tables, html: h }
 }
 
