@@ -6,7 +6,7 @@
 //!
 //! 1. [`error`]: the error type and its exit codes
 //! 2. [`tol`]: every named threshold, each with its reason
-//! 3. [`io`]: bytes in and out (bounded reads, atomic writes, records, JSON writer, SHA-256)
+//! 3. [`io`]: bytes in and out (bounded reads, atomic writes, records, JSON writer, hashes, XML escaping)
 //! 4. [`geom`]: points, lines, rotations, motions
 //! 5. [`linalg`]: small dense helpers over nalgebra/faer
 //! 6. [`nlls`]: the one least-squares engine (problems, manifolds, LM, covariance)
@@ -26,6 +26,8 @@
 // Index loops over joints and parameters mirror the equations; iterator
 // chains would hide which index is which.
 #![allow(clippy::needless_range_loop)]
+// SHA-256 is the sha2 crate's (with its own CPU dispatch): no unsafe here.
+#![forbid(unsafe_code)]
 
 pub mod calib;
 pub mod error;

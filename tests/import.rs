@@ -199,7 +199,7 @@ fn result_provenance() {
             assert_eq!(i["bytes"].as_u64().unwrap(), bytes.len() as u64);
             let want = match std::process::Command::new("sha256sum").arg(path).output() {
                 Ok(o) if o.status.success() => String::from_utf8(o.stdout).unwrap().split_whitespace().next().unwrap().to_string(),
-                _ => axcal::io::sha256::sha256_hex(&bytes),
+                _ => axcal::io::hash::sha256_hex(&bytes),
             };
             assert_eq!(i["sha256"].as_str().unwrap(), want, "{path}");
         }

@@ -119,7 +119,7 @@ fn identify_with_a_urdf_nominal_matches_the_dh_nominal() {
     assert!(ra > 0.1 && (ra - rb).abs() < 1e-9 * ra, "registered nominal RMS {ra} vs {rb}");
     let inputs = b["provenance"]["inputs"].as_array().unwrap();
     let urdf = inputs.iter().find(|i| i["role"] == "nominal URDF").expect("the URDF among the inputs");
-    assert_eq!(urdf["sha256"].as_str().unwrap(), axcal::io::sha256::sha256_hex(&std::fs::read(common::fixture("ur5/ur5.urdf")).unwrap()));
+    assert_eq!(urdf["sha256"].as_str().unwrap(), axcal::io::hash::sha256_hex(&std::fs::read(common::fixture("ur5/ur5.urdf")).unwrap()));
 }
 
 /// Bad URDFs and bad [nominal_urdf] tables: exit 2, one line naming the

@@ -276,7 +276,7 @@ impl InputOut {
             role: role.into(),
             path: path.display().to_string(),
             bytes: bytes.len() as u64,
-            sha256: crate::io::sha256::sha256_hex(bytes),
+            sha256: crate::io::hash::sha256_hex(bytes),
         }
     }
 }

@@ -161,9 +161,7 @@ pub fn to_urdf(spec: &UrdfSpec) -> Result<String> {
     Ok(s)
 }
 
-fn xml(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
+use crate::io::xml_escape as xml;
 
 /// One `<joint>` of a URDF.
 #[derive(Clone, Debug)]

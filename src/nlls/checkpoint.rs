@@ -62,22 +62,7 @@ struct Fingerprint {
 }
 
 /// FNV-1a, 64 bits: a stable hash (std's is not promised across releases).
-struct Fnv(u64);
-
-impl Fnv {
-    fn new() -> Fnv {
-        Fnv(0xcbf2_9ce4_8422_2325)
-    }
-    fn bytes(&mut self, b: &[u8]) {
-        for &x in b {
-            self.0 ^= x as u64;
-            self.0 = self.0.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    fn int(&mut self, v: u64) {
-        self.bytes(&v.to_le_bytes());
-    }
-}
+use crate::io::hash::Fnv;
 
 impl Fingerprint {
     fn of(problem: &Problem) -> Fingerprint {

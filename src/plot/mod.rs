@@ -378,7 +378,7 @@ impl Chart {
 }
 
 fn fnv(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3))
+    crate::io::hash::Fnv::of(s.as_bytes())
 }
 
 fn marker_svg(m: Marker, x: f64, y: f64, c: &str, hollow: bool, r: f64) -> String {
@@ -797,9 +797,7 @@ pub fn polar(title: &str, series: &[(&str, Vec<(f64, f64)>)], unit: &str) -> Str
     out
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
-}
+use crate::io::xml_escape as esc;
 
 #[cfg(test)]
 mod tests {

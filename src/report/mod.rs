@@ -212,9 +212,7 @@ pub fn sig(v: f64, n: usize) -> String {
     format!("{v:.dec$}")
 }
 
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
-}
+use crate::io::xml_escape as esc;
 
 fn fixed(v: f64, p: usize) -> String {
     if v.is_finite() {
@@ -966,8 +964,8 @@ fn provenance_html(p: &serde_json::Value) -> String {
     }
 }
 
-/// SHA-256 of the report's input files: the one implementation in [`crate::io::sha256`].
-pub use crate::io::sha256::sha256_hex;
+/// SHA-256 of the report's input files: the one implementation in [`crate::io::hash`].
+pub use crate::io::hash::sha256_hex;
 
 /// The current UTC time as "YYYY-MM-DD HH:MM:SS UTC" (civil from days, Hinnant).
 pub fn utc_now() -> String {
