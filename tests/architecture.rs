@@ -131,6 +131,30 @@ fn crate_paths(line: &str) -> Vec<String> {
     out
 }
 
+/// Files of modules declared `#[cfg(test)] mod NAME;` (NAME.rs or
+/// NAME/mod.rs beside the declaring module).
+fn test_only_files(files: &[PathBuf]) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(f).unwrap();
+        let lines: Vec<&str> = text.lines().map(str::trim).collect();
+        for (i, l) in lines.iter().enumerate() {
+            if !l.starts_with("#[cfg(test)]") {
+                continue;
+            }
+            let Some(item) = lines[i + 1..].iter().find(|l| !l.starts_with("#[")) else { continue };
+            let Some(name) = item.strip_prefix("pub ").unwrap_or(item).strip_prefix("mod ").and_then(|r| r.strip_suffix(';')) else {
+                continue;
+            };
+            let stem = f.file_stem().unwrap();
+            let dir = if stem == "mod" || stem == "lib" { f.parent().unwrap().to_path_buf() } else { f.with_extension("") };
+            out.push(dir.join(format!("{name}.rs")));
+            out.push(dir.join(name).join("mod.rs"));
+        }
+    }
+    out
+}
+
 /// The climbing paths of the library under `src`, as "FILE:LINE: a (layer i)
 /// uses crate::b (layer j)".
 fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
@@ -152,12 +176,16 @@ fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
     let mut files = Vec::new();
     rust_files(src, &mut files);
     files.sort();
+    let test_only = test_only_files(&files);
     let mut allowed_seen = Vec::new();
     for f in files {
+        if test_only.contains(&f) {
+            continue;
+        }
         let rel = f.strip_prefix(src).unwrap();
         let top = rel.components().next().unwrap().as_os_str().to_string_lossy().trim_end_matches(".rs").to_string();
-        // The binary, the crate root, and test-only files.
-        if top == "main" || top == "cli" || top == "lib" || rel.file_name().is_some_and(|n| n == "tests.rs") {
+        // The binary and the crate root.
+        if top == "main" || top == "cli" || top == "lib" {
             continue;
         }
         let Some(&mine) = rank.get(top.as_str()) else {
