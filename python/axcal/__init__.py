@@ -105,12 +105,27 @@ def _robot_toml(fields: Mapping[str, Any]) -> str:
     return "".join(top) + "".join(tables)
 
 
+def _floats(x: Any, what: str) -> np.ndarray:
+    """``x`` as a float array, or :class:`OptionsError` naming ``what``: values that are not
+    real numbers (text, complex, nested of unequal length) are refused, not cast."""
+    try:
+        a = np.asarray(x)
+    except (ValueError, TypeError) as e:
+        raise OptionsError(f"{what}: not an array of numbers ({e})") from None
+    if np.iscomplexobj(a):
+        raise OptionsError(f"{what}: complex values; give real numbers")
+    try:
+        return np.asarray(a, dtype=float)
+    except (ValueError, TypeError, OverflowError) as e:
+        raise OptionsError(f"{what}: not an array of numbers ({str(e)[:80]})") from None
+
+
 def _nominal_rows(nominal: Any) -> Optional[List[Dict[str, float]]]:
     if nominal is None:
         return None
     if isinstance(nominal, (list, tuple)) and nominal and all(isinstance(r, Mapping) for r in nominal):
         return [dict(r) for r in nominal]
-    a = np.asarray(nominal, dtype=float)
+    a = _floats(nominal, "nominal")
     if a.ndim != 2 or a.shape[1] not in (4, 5):
         raise OptionsError(f"nominal: expected rows [theta, d, a, alpha] or [theta, d, a, alpha, beta], got shape {a.shape}")
     rows = []
@@ -148,7 +163,10 @@ class Robot:
     ) -> None:
         fields: Dict[str, Any] = {"name": name, "length_unit": length_unit, "joints": list(joints)}
         if home_q is not None:
-            fields["home_q"] = np.asarray(home_q, dtype=float).tolist()
+            h = _floats(home_q, "home_q")
+            if h.ndim != 1:
+                raise OptionsError(f"home_q: expected one value per joint, got shape {h.shape}")
+            fields["home_q"] = h.tolist()
         fields["tracker"] = dict(tracker) if tracker is not None else None
         fields["coupling"] = [dict(c) for c in coupling] if coupling else None
         fields.update(sections)
@@ -244,21 +262,23 @@ class Dataset:
         sweep: Optional[Sequence[Any]] = None,
         robot: Optional[Robot] = None,
     ) -> None:
-        pts = np.asarray(points, dtype=float)
+        pts = _floats(points, "points")
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise OptionsError(f"points: expected an (N, 3) array, got shape {pts.shape}")
         n = pts.shape[0]
         j = np.asarray(joint)
-        if j.shape != (n,) or not (np.issubdtype(j.dtype, np.integer) or (np.issubdtype(j.dtype, np.floating) and np.all(j == np.round(j)))):
+        if j.shape != (n,) or not (np.issubdtype(j.dtype, np.integer) or (np.issubdtype(j.dtype, np.floating) and np.all(np.isfinite(j)) and np.all(np.abs(j) < 2**31) and np.all(j == np.round(j)))):
             raise OptionsError(f"joint: expected {n} integers (1-based joint, 0 = free pose), got {j.dtype} of shape {j.shape}")
         self._points = pts
         self._pose = np.array([str(p) for p in pose], dtype=object)
         self._joint = j.astype(np.int64)
         self._target = np.array([str(t) for t in target], dtype=object)
-        self._readings = None if readings is None else np.asarray(readings, dtype=float)
+        self._readings = None if readings is None else _floats(readings, "readings")
         if self._readings is not None and (self._readings.ndim != 2 or self._readings.shape[0] != n):
             raise OptionsError(f"readings: expected an (N, n) array with N = {n}, got shape {self._readings.shape}")
-        self._sigma = None if sigma is None else np.asarray(sigma, dtype=float).reshape(-1)
+        self._sigma = None if sigma is None else _floats(sigma, "sigma")
+        if self._sigma is not None and self._sigma.shape != (n,):
+            raise OptionsError(f"sigma: expected {n} values (one per point), got shape {self._sigma.shape}")
         self._sweep = None if sweep is None else np.array([str(s) for s in sweep], dtype=object)
         self._native: Dict[int, Any] = {}
         self._source = "<arrays>"
@@ -605,8 +625,16 @@ class Calibration:
         ``sigma_min`` (length unit per rad) and ``status`` (ok, unreachable,
         near-singularity, outside-limits). ``seeds``: (K, n) readings to start from, else the
         nominal inverse kinematics from home."""
-        pts = np.asarray(points, dtype=float).reshape(-1, 3)
-        sd = None if seeds is None else np.asarray(seeds, dtype=float).tolist()
+        pts = _floats(points, "points")
+        if pts.ndim != 2 or pts.shape[1] != 3:
+            raise OptionsError(f"points: expected a (K, 3) array, got shape {pts.shape}")
+        n = len(self.joint_kinds)
+        sd = None
+        if seeds is not None:
+            s = _floats(seeds, "seeds")
+            if s.shape != (len(pts), n):
+                raise OptionsError(f"seeds: expected a ({len(pts)}, {n}) array (one reading per row and joint), got shape {s.shape}")
+            sd = s.tolist()
         q, f, r, smin, st = self._native.compensate([str(t) for t in targets], pts.tolist(), sd, float(tol_um), float(singular))
         return {
             "q": np.array(q, dtype=float).reshape(len(pts), -1),
