@@ -35,6 +35,7 @@ mod loss;
 mod manifold;
 mod normal;
 mod options;
+mod prior;
 mod problem;
 mod schur;
 mod sized;
@@ -54,6 +55,7 @@ pub use covariance::{covariance, covariance_with, Covariance, CovarianceOptions}
 pub use loss::Loss;
 pub use manifold::Manifold;
 pub use options::{Iteration, LinearSolver, Options, Summary, Termination};
+pub use prior::Prior;
 pub use problem::Problem;
 pub use sized::{Blocks, SizedCostFunction};
 pub use solver::{solve, solve_keeping, LmRun, Solved};

@@ -301,3 +301,88 @@ fn held_coordinates_equal_the_reduced_dense_fit() {
         }
     }
 }
+
+/// A Gaussian prior as residual rows ([`Prior`]): on a linear toy model
+/// (40 blocks of 3 rows over two global blocks, a quadratic in t and a
+/// line, whitened by σ = 0.5) with priors on some coordinates of both
+/// blocks, the solve and the covariance (σ² = 1) equal the closed-form
+/// Bayesian posterior, mean `(JᵀJ + P)⁻¹(Jᵀb + P μ)` and covariance
+/// `(JᵀJ + P)⁻¹` (P = diag(1/σ₀²) on the prior coordinates), to 1e-12
+/// (relative to the coordinate's size and the posterior's σ's); Schur and
+/// dense solves, three seeds.
+#[test]
+fn prior_rows_give_the_closed_form_posterior() {
+    for schur in [true, false] {
+        for seed in 0..3u64 {
+            let mut rng = ChaCha8Rng::seed_from_u64(100 + seed);
+            let mut p = Problem::new();
+            let q = p.add_parameter_block(&[0.1, -0.2, 0.3], Manifold::Euclidean(3));
+            let l = p.add_parameter_block(&[1.0, 0.5], Manifold::Euclidean(2));
+            let (mut j, mut b) = (DMatrix::zeros(120, 5), DVector::zeros(120));
+            for i in 0..40 {
+                let mut a = [DMatrix::zeros(M, 3), DMatrix::zeros(M, 2)];
+                let mut bi = [0.0; M];
+                for row in 0..M {
+                    let t: f64 = rng.random_range(-1.0..1.0);
+                    let u: f64 = rng.random_range(-1.0..1.0);
+                    a[0][(row, 0)] = 1.0;
+                    a[0][(row, 1)] = t;
+                    a[0][(row, 2)] = t * t;
+                    a[1][(row, 0)] = u;
+                    a[1][(row, 1)] = 1.0 - u * t;
+                    bi[row] = 0.4 + 0.1 * t - 0.3 * t * t + 0.2 * u + rng.random_range(-0.5..0.5);
+                    for c in 0..3 {
+                        j[(3 * i + row, c)] = a[0][(row, c)] / 0.5;
+                    }
+                    for c in 0..2 {
+                        j[(3 * i + row, 3 + c)] = a[1][(row, c)] / 0.5;
+                    }
+                    b[3 * i + row] = bi[row] / 0.5;
+                }
+                p.add_sized_residual_block(Linear { a: a.to_vec(), b: bi }, &[q, l], Loss::Trivial, Whitening::Sigma(0.5));
+            }
+            type PriorRows = Vec<(usize, f64, f64)>;
+            let priors: [(ParamId, usize, PriorRows); 2] = [(q, 0, vec![(1, 0.3, 0.05), (2, -0.2, 0.5)]), (l, 3, vec![(0, 0.1, 0.02)])];
+            let mut info = j.transpose() * &j;
+            let mut rhs = j.transpose() * &b;
+            for (id, off, rows) in &priors {
+                for &(k, m, s) in rows {
+                    info[(off + k, off + k)] += 1.0 / (s * s);
+                    rhs[off + k] += m / (s * s);
+                }
+                let size = p.manifold(*id).ambient_size();
+                p.add_residual_block(Box::new(Prior::new(size, rows.clone()).unwrap()), &[*id], Loss::Trivial, Whitening::None);
+            }
+            let post = info.clone().try_inverse().unwrap();
+            let mean = &post * rhs;
+            let opts = Options {
+                function_tolerance: 0.0,
+                gradient_tolerance: 1e-15,
+                parameter_tolerance: 1e-16,
+                // (μ ≈ 0: the first step is the Gauss–Newton solve, exact for a
+                // linear model; a damped LM stops ~1e-10 short, where the cost no
+                // longer resolves its steps)
+                initial_trust_radius: 1e16,
+                linear_solver: if schur { LinearSolver::Schur } else { LinearSolver::Dense },
+                ..Options::default()
+            };
+            let sm = solve(&mut p, &opts).unwrap();
+            assert!(sm.converged());
+            let x: Vec<f64> = [p.values(q), p.values(l)].concat();
+            for c in 0..5 {
+                let tol = 1e-12 * (mean[c].abs() + post[(c, c)].sqrt());
+                assert!((x[c] - mean[c]).abs() <= tol, "coordinate {c}: {} vs {}", x[c], mean[c]);
+            }
+            let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), ..Default::default() }).unwrap();
+            for a in 0..5 {
+                for c in 0..5 {
+                    let scale = (post[(a, a)] * post[(c, c)]).sqrt();
+                    assert!((cov.matrix[(a, c)] - post[(a, c)]).abs() <= 1e-12 * scale, "cov ({a}, {c})");
+                }
+            }
+            // the prior moved the fit: the data alone give another answer
+            assert!((post[(1, 1)].sqrt() - 0.05).abs() < 0.05 * 0.5 && post[(1, 1)] < 0.05 * 0.05);
+        }
+    }
+    assert!(Prior::new(2, vec![(2, 0.0, 1.0)]).is_none() && Prior::new(2, vec![(0, 0.0, 0.0)]).is_none());
+}
