@@ -374,3 +374,39 @@ fn extreme_numbers_are_echoed_short_and_messages_end_whole() {
         "0 [[nominal]] rows for 6 joints",
     );
 }
+
+/// #25 item 6 on the subcommands added since (checked after rebasing):
+/// `simulate --iso D/iso.csv --out-dir D` and `iso9283 evaluate --poses L
+/// --out L` would write over an input; refused before any work.
+#[test]
+fn iso_outputs_that_are_inputs_are_refused() {
+    let d = tmp("iso-out-in");
+    let iso = d.join("iso.csv");
+    let iso_text = "not read: refused first\n";
+    std::fs::write(&iso, iso_text).unwrap();
+    refused(
+        &["simulate", "--robot", &fixture("example/robot.toml"), "--iso", s(&iso), "--repeatability", "0.01", "--out-dir", s(&d)],
+        "axcal: error:",
+        "is an input file",
+    );
+    assert_eq!(std::fs::read_to_string(&iso).unwrap(), iso_text);
+    let log = d.join("log.csv");
+    std::fs::write(&log, "pose,joint\n").unwrap();
+    refused(
+        &[
+            "iso9283",
+            "evaluate",
+            "--robot",
+            &fixture("example-readings/robot.toml"),
+            "--measurements",
+            &fixture("example-readings/validation.csv"),
+            "--poses",
+            s(&log),
+            "--out",
+            s(&log),
+        ],
+        "axcal: error:",
+        "is an input file",
+    );
+    assert_eq!(std::fs::read_to_string(&log).unwrap(), "pose,joint\n");
+}

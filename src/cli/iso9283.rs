@@ -76,6 +76,9 @@ fn plan(a: PlanArgs) -> Result<()> {
     super::one_stdin(&inputs)?;
     check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
+    if let Some(u) = &robot.nominal_urdf {
+        check_not_input(&a.out, &[u.as_path()])?;
+    }
     let k = robot.length_unit.to_mm();
     let cube = match a.cube.trim() {
         "auto" => CubeSpec::Auto,
@@ -153,9 +156,13 @@ fn evaluate(a: EvalArgs) -> Result<()> {
     let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
     inputs.extend(a.result.as_deref());
     inputs.extend(a.commanded.as_deref());
+    inputs.extend(a.import.poses.as_deref());
     super::one_stdin(&inputs)?;
     check_not_input(&a.out, &inputs)?;
     let robot = read_robot(&a.robot)?;
+    if let Some(u) = &robot.nominal_urdf {
+        check_not_input(&a.out, &[u.as_path()])?;
+    }
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     let commanded = match &a.commanded {
         Some(p) => Some(commanded_from_plan(&axcal::io::read_measurements(p, &robot)?)?),

@@ -94,10 +94,11 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Error::input(a.robot.clone().unwrap_or_default(), None, "simulate needs a [[nominal]] DH model in the robot file"));
     }
     axcal::io::check_out_dir(&a.out_dir)?;
-    // No output is an input: the robot file, its URDF, the plan.
+    // No output is an input: the robot file, its URDF, the plan, the ISO test file.
     let inputs: Vec<&std::path::Path> =
-        a.robot.as_deref().into_iter().chain(robot.nominal_urdf.as_deref()).chain(a.plan.as_deref()).collect();
-    for name in OUTPUTS {
+        a.robot.as_deref().into_iter().chain(robot.nominal_urdf.as_deref()).chain(a.plan.as_deref()).chain(a.iso.as_deref()).collect();
+    let iso_outputs: &[&str] = if a.iso.is_some() { &["iso.csv", "iso_truth.json"] } else { &[] };
+    for name in OUTPUTS.iter().chain(iso_outputs) {
         let p = a.out_dir.join(name);
         // (a folder that does not exist yet holds no file to check)
         if a.out_dir.is_dir() {
