@@ -255,7 +255,16 @@ fn poorly_determined_parameters_are_flagged_on_the_wam() {
     let Some((robot, cal, _)) = common::jacobi_wam() else { return };
     let d = tmp("wam");
     let r = d.join("wam.json");
-    let o = axcal(&["identify", "--robot", robot.to_str().unwrap(), "--measurements", cal.to_str().unwrap(), "--out", r.to_str().unwrap()]);
+    let o = axcal(&[
+        "identify",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--measurements",
+        cal.to_str().unwrap(),
+        "--out",
+        r.to_str().unwrap(),
+        "--verbose",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(!stdout.contains("every fitted parameter is determined"), "{stdout}");

@@ -5,6 +5,10 @@
 //! computation. The Python package `axcal` (python/axcal/__init__.py) adds
 //! numpy arrays, pandas and the documented classes on top.
 
+#[path = "../../src/cli/mod.rs"]
+mod cli;
+mod handover;
+
 use axcal::calib::{self, verify, IdentifyOptions, Method};
 use axcal::error::Error;
 use axcal::io::{self, ResultFile};
@@ -741,5 +745,6 @@ fn _axcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(study_merge, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     dist::register(m)?;
+    m.add_function(wrap_pyfunction!(handover::run_cli, m)?)?;
     Ok(())
 }

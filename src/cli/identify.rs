@@ -29,6 +29,10 @@ pub struct Args {
     /// Print nothing but errors.
     #[arg(long)]
     quiet: bool,
+    /// Print every table (axes with 1σ, tracker-frame DH, identifiability,
+    /// terms); by default a short summary (the result file holds everything).
+    #[arg(long, conflicts_with = "quiet")]
+    verbose: bool,
     /// Joint-angle error terms fitted with the chain (needs readings):
     /// `none`, `auto` (chosen per joint by k-fold cross-validation), or a
     /// list such as `2:scale+harmonic1,3:gravity` or `scale,direction` (every
@@ -98,7 +102,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut file = result_file(&cal, robot.length_unit, a.parallel_deg, noise_model).map_err(|e| ds.locate(e))?;
     if let Some(p) = file.provenance.as_mut() {
         p.command = "identify".into();
-        p.argv = std::env::args().collect();
+        p.argv = super::entry::argv();
         p.seconds = seconds;
         p.inputs.push(robot_in);
         p.inputs.push(measurements_in);
@@ -129,7 +133,11 @@ pub fn run(a: Args) -> Result<()> {
     write_json_atomic(&a.out, &file).map_err(|e| ds.locate(e))?;
     // With the result on standard output, the summary would corrupt it.
     if !a.quiet && !axcal::io::is_stdio(&a.out) {
-        print_summary(&file, ds.point_count(), ds.poses.len());
+        if a.verbose {
+            print_summary(&file, ds.point_count(), ds.poses.len());
+        } else {
+            print_short(&file, &robot, &a, ds.point_count(), ds.poses.len());
+        }
     }
     for w in &file.warnings {
         eprintln!("axcal: warning: {w}");
@@ -139,6 +147,72 @@ pub fn run(a: Args) -> Result<()> {
     // cost 0.9 M instructions of the 720-point case (2 % of the process).
     std::mem::forget((file, cal, ds));
     Ok(())
+}
+
+/// The default summary: accuracy on these data against the nominal model,
+/// the model in one line, the base-frame DH against the nominal (when the
+/// robot file has one), what is poorly determined; the warnings follow on
+/// standard error. `--verbose` prints [`print_summary`]'s tables.
+fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: usize, poses: usize) {
+    let u = &f.length_unit;
+    let r = &f.residuals;
+    println!("axcal identify ({}): {points} points, {poses} poses, {} axes, {} targets", f.method, f.axes.len(), f.targets.len());
+    let nominal = f.nominal_rms.map_or(String::new(), |n| format!("; the nominal model (registered) {n:.4} {u}"));
+    println!(
+        "accuracy on these data: rms {:.4} {u}, max {:.4} {u}, {} outliers rejected{nominal} (held-out poses: axcal verify)",
+        r.rms, r.max, r.outliers
+    );
+    let model = match &f.terms {
+        Some(t) if t.model != "none" => format!("geometry + joint-angle terms {} ({})", t.model, t.source),
+        Some(t) => format!("geometry only (joint-angle terms: none, {})", t.source),
+        None => "geometry only (no joint-angle terms)".to_string(),
+    };
+    println!("model: {model}");
+    if robot.nominal.is_some() {
+        match axcal::io::base_frame::BaseModel::new(robot.clone(), &a.robot, f, &a.out).and_then(|b| {
+            let (_, dh, _) = b.tables(f, a.parallel_deg)?;
+            Ok((dh, b.nominal().to_vec()))
+        }) {
+            Ok((dh, nom)) => {
+                let s = f.unit().to_mm();
+                let wrap = |d: f64| axcal::geom::wrap_pi(d.to_radians()).to_degrees();
+                println!("DH in the robot's base frame, calibrated − nominal (deg, {u}; full table: axcal convert --from {} --to dh --frame base --compare-nominal --robot {}):", a.out.display(), a.robot.display());
+                println!("  {:>5} {:>10} {:>10} {:>10} {:>10} {:>10}", "joint", "Δθ", "Δd", "Δa", "Δα", "Δβ");
+                for (row, n) in dh.iter().zip(&nom) {
+                    let b = match (row.beta, n.beta) {
+                        (None, None) => "—".to_string(),
+                        (b, nb) => format!("{:+.4}", b.unwrap_or(0.0) - nb.unwrap_or(0.0).to_degrees()),
+                    };
+                    println!(
+                        "  {:>5} {:>+10.4} {:>+10.4} {:>+10.4} {:>+10.4} {:>10}",
+                        row.joint,
+                        wrap(row.theta - n.theta.to_degrees()),
+                        row.d - n.d / s,
+                        row.a - n.a / s,
+                        wrap(row.alpha - n.alpha.to_degrees()),
+                        b
+                    );
+                }
+                println!("  (mounting and the last row: --compare-nominal; the last row is the nominal flange, which target points do not identify)");
+            }
+            Err(e) => println!("DH in the base frame: not available ({e})"),
+        }
+    } else {
+        println!("DH: the robot file has no [[nominal]] model, so no base frame to compare in (the tracker-frame table: --verbose)");
+    }
+    if let Some(id) = &f.identifiability {
+        let limit = axcal::io::report::FLAG_LENGTH_MM / f.unit().to_mm();
+        let flags = axcal::io::report::poorly_determined(f, limit);
+        if flags.is_empty() && id.unidentifiable.is_empty() {
+            println!("identifiability: every fitted parameter is determined by these data (condition number {:.3e})", id.condition_number);
+        } else {
+            let names: Vec<&str> = id.unidentifiable.iter().map(String::as_str).chain(flags.iter().map(|f| f.what.as_str())).collect();
+            let shown = names.iter().take(4).copied().collect::<Vec<_>>().join("; ");
+            let more = if names.len() > 4 { format!(" and {} more", names.len() - 4) } else { String::new() };
+            println!("identifiability: {} poorly determined: {shown}{more} (--verbose says why)", names.len());
+        }
+    }
+    println!("every table (axes, DH in the tracker frame, terms, identifiability): --verbose, and in {}", a.out.display());
 }
 
 fn print_summary(f: &ResultFile, points: usize, poses: usize) {

@@ -18,8 +18,18 @@ macro_rules! print {
     };
 }
 
+/// Text on standard error. These shadow std's `eprintln!`, which panics
+/// (exit 101) when standard error refuses a write (`2>/dev/full`, or
+/// `2>&1 | head -c 120` once the reader has gone): see [`cli::err`].
+macro_rules! eprintln {
+    ($($arg:tt)*) => {
+        $crate::cli::err(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
 mod compensate;
 mod convert;
+pub mod entry;
 mod identify;
 mod import_args;
 mod iso9283;
