@@ -325,3 +325,23 @@ done
     assert p.returncode == 0, p.stderr
     assert len(list((tmp_path / "parts").iterdir())) == hi - lo + 1
     assert (tmp_path / "results" / "study.csv").read_text() == single.csv
+
+
+def test_adaptive_trials_python_cli_and_one_shard_agree(tmp_path: Path):
+    """trials = "auto": the Python module, the CLI (--trials auto --tolerance) and a
+    one-shard spec give the same table; the count used is each row's `trials`
+    (whole runs of 100, at least 10 runs); a many-shard plan is refused."""
+    cfg = {**SMALL, "trials": "auto", "tolerance": "1 significant digit", "max_trials": 3000}
+    py = axcal.study(cfg)
+    rows = py.to_numpy()
+    assert all(1000 <= t <= 3000 and t % 100 == 0 for t in rows["trials"])
+    (tmp_path / "study.toml").write_text(SMALL_TOML)
+    cli("study", "--config", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out"), "--trials", "auto", "--tolerance", "1 significant digit", "--threads", "1")
+    # the CLI's default cap is limits' 1e6 trials; this study stops long before it
+    assert (tmp_path / "out" / "study.csv").read_text() == axcal.study({k: v for k, v in cfg.items() if k != "max_trials"}).csv
+    (spec,) = axcal.study_plan(cfg, shards=1)
+    assert axcal.study_merge([axcal.run_shard(spec)]).csv == py.csv
+    with pytest.raises(axcal.OptionsError, match="runs in rounds"):
+        axcal.study_plan(cfg, shards=2)
+    with pytest.raises(axcal.InputError, match="needs a tolerance"):
+        axcal.study({**SMALL, "trials": "auto"})

@@ -25,6 +25,13 @@ pub struct Args {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     threads: Option<usize>,
+    /// Trials per grid point instead of the study file's: a count, or `auto`
+    /// (JCGM 101 §7.9's adaptive procedure, with --tolerance).
+    #[arg(long)]
+    trials: Option<String>,
+    /// With --trials auto: "2 significant digits" or "dir_urad=1,pos_mm=0.001".
+    #[arg(long)]
+    tolerance: Option<String>,
 }
 
 #[derive(clap::Subcommand)]
@@ -87,7 +94,19 @@ pub fn run_cli(a: Args) -> Result<()> {
     // The outputs, checked before any trial: an existing non-folder --out,
     // an output that is an input (the study file, its robot file or plan).
     axcal::io::check_out_dir(&out)?;
-    let (cfg, robot) = read_study_config(&config)?;
+    let (mut cfg, robot) = read_study_config(&config)?;
+    if let Some(t) = &a.trials {
+        cfg.trials = axcal::sim::study::Trials::parse(t)?;
+        if cfg.trials != axcal::sim::study::Trials::Auto {
+            cfg.tolerance = None;
+            cfg.max_trials = None;
+        }
+    }
+    if let Some(t) = &a.tolerance {
+        cfg.tolerance = Some(axcal::sim::study::Tolerance::parse(t)?);
+    }
+    let joints = robot.as_ref().map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(6, |r| r.joints.len()), |r| r.joints.len());
+    cfg.check_for(joints).map_err(|(key, m)| Error::Options(format!("{m} (with --trials/--tolerance; the study file's {key})")))?;
     let base = config.parent().unwrap_or(Path::new("."));
     let inputs: Vec<PathBuf> =
         std::iter::once(config.clone()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();

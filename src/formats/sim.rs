@@ -127,6 +127,11 @@ pub fn plan_shards(cfg: &StudyConfig, base: &Path, shards: usize) -> Result<Vec<
     if !(1..=crate::limits::MAX_SHARDS).contains(&shards) {
         return Err(Error::Options(format!("--shards {shards}: use 1 to {}", crate::limits::MAX_SHARDS)));
     }
+    if cfg.trials == crate::sim::study::Trials::Auto && shards > 1 {
+        return Err(Error::Options(format!(
+            "--shards {shards}: trials = \"auto\" runs in rounds, each decided by the ones before; plan it as one shard (or give a trial count)"
+        )));
+    }
     let base = std::path::absolute(base).map_err(|source| Error::Io { path: base.to_path_buf(), source })?;
     let robot_text = match &cfg.robot_file {
         Some(f) => Some(crate::io::read_text_with(&base.join(f), crate::io::MAX_TOML_BYTES, Some(crate::io::MAX_LINE_BYTES))?),
@@ -213,7 +218,12 @@ fn check_partials(p: &Partials, text: &str) -> std::result::Result<(), (usize, S
         return Err((head("shard"), format!("shard [{si}, {sn}]: must be [I, N] with 0 <= I < N")));
     }
     let (points, methods) = (cfg.grid_size(), cfg.estimators.len());
-    let nblocks = cfg.trials.div_ceil(BLOCK);
+    use crate::sim::study::{Trials, MAX_AUTO_TRIALS};
+    // an adaptive study's blocks: any up to its most trials, each full
+    let nblocks = match cfg.trials {
+        Trials::Fixed(n) => n.div_ceil(BLOCK),
+        Trials::Auto => cfg.max_trials.unwrap_or(MAX_AUTO_TRIALS).div_ceil(BLOCK),
+    };
     let mut axes = None;
     for (i, (g, k, b, a)) in p.blocks.iter().enumerate() {
         let at = |field: &str, m: String| (partials_line(text, i, field), format!("block {i}: {m}"));
@@ -225,7 +235,10 @@ fn check_partials(p: &Partials, text: &str) -> std::result::Result<(), (usize, S
                 ),
             ));
         }
-        let want = BLOCK.min(cfg.trials - b * BLOCK);
+        let want = match cfg.trials {
+            Trials::Fixed(n) => BLOCK.min(n - b * BLOCK),
+            Trials::Auto => BLOCK,
+        };
         if a.trials != want {
             return Err(at("trials", format!("trials {}: block {b} of a study of {} trials holds {want}", a.trials, cfg.trials)));
         }

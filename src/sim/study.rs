@@ -35,7 +35,14 @@ pub const BLOCK: usize = 10;
 pub struct StudyConfig {
     #[serde(default = "one")]
     pub seed: u64,
-    pub trials: usize,
+    /// Trials per grid point, or "auto" (with `tolerance`): JCGM 101 §7.9's adaptive procedure.
+    pub trials: Trials,
+    /// With `trials = "auto"`: how stable every reported figure must be.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tolerance: Option<Tolerance>,
+    /// With `trials = "auto"`: the most trials per grid point (default [`MAX_AUTO_TRIALS`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_trials: Option<usize>,
     #[serde(default = "default_estimators")]
     pub estimators: Vec<String>,
     /// A built-in robot (industrial6, ur-like, scara); `robot_file` overrides.
@@ -56,6 +63,171 @@ pub struct StudyConfig {
     #[serde(skip)]
     pub design: Option<super::SimDesign>,
 }
+
+/// A study's trial count: a number per grid point, or adaptive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(try_from = "TrialsRepr", into = "TrialsRepr")]
+pub enum Trials {
+    Fixed(usize),
+    /// Runs of [`RUN_BLOCKS`] blocks until every figure is within its tolerance.
+    Auto,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum TrialsRepr {
+    N(usize),
+    S(String),
+}
+
+impl TryFrom<TrialsRepr> for Trials {
+    type Error = String;
+    fn try_from(r: TrialsRepr) -> std::result::Result<Trials, String> {
+        match r {
+            TrialsRepr::N(n) => Ok(Trials::Fixed(n)),
+            TrialsRepr::S(s) if s.trim() == "auto" => Ok(Trials::Auto),
+            TrialsRepr::S(s) => Err(format!("trials '{s}': a count or \"auto\"")),
+        }
+    }
+}
+
+impl From<Trials> for TrialsRepr {
+    fn from(t: Trials) -> TrialsRepr {
+        match t {
+            Trials::Fixed(n) => TrialsRepr::N(n),
+            Trials::Auto => TrialsRepr::S("auto".into()),
+        }
+    }
+}
+
+impl std::fmt::Display for Trials {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Trials::Fixed(n) => write!(f, "{n}"),
+            Trials::Auto => write!(f, "auto"),
+        }
+    }
+}
+
+impl Trials {
+    /// Parses `--trials`: a count or `auto`.
+    pub fn parse(s: &str) -> Result<Trials> {
+        if s.trim() == "auto" {
+            return Ok(Trials::Auto);
+        }
+        s.trim().parse().map(Trials::Fixed).map_err(|_| Error::Options(format!("--trials '{s}': a count or auto")))
+    }
+}
+
+/// How stable the figures of an adaptive study must be (JCGM 101 §7.9's
+/// numerical tolerance δ): `"2 significant digits"` (δ = ½·10^(l−n+1) for a
+/// figure c·10^l, each figure its own), or absolute, per kind of figure in the
+/// CSV's units (`{ dir_urad = 1.0, pos_mm = 0.0005 }`: directions and bounds of
+/// directions in µrad; positions, targets, validation errors in mm).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "TolRepr", into = "TolRepr")]
+pub enum Tolerance {
+    Digits(u32),
+    Absolute { dir_urad: f64, pos_mm: f64 },
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum TolRepr {
+    S(String),
+    T { dir_urad: f64, pos_mm: f64 },
+}
+
+impl TryFrom<TolRepr> for Tolerance {
+    type Error = String;
+    fn try_from(r: TolRepr) -> std::result::Result<Tolerance, String> {
+        match r {
+            TolRepr::S(s) => Tolerance::parse(&s).map_err(|e| e.to_string()),
+            TolRepr::T { dir_urad, pos_mm } => Tolerance::absolute(dir_urad, pos_mm).map_err(|e| e.to_string()),
+        }
+    }
+}
+
+impl From<Tolerance> for TolRepr {
+    fn from(t: Tolerance) -> TolRepr {
+        match t {
+            Tolerance::Digits(n) => TolRepr::S(format!("{n} significant digits")),
+            Tolerance::Absolute { dir_urad, pos_mm } => TolRepr::T { dir_urad, pos_mm },
+        }
+    }
+}
+
+impl Tolerance {
+    fn absolute(dir_urad: f64, pos_mm: f64) -> Result<Tolerance> {
+        let ok = |v: f64| v.is_finite() && v > 0.0;
+        if !ok(dir_urad) || !ok(pos_mm) {
+            return Err(Error::Options(format!(
+                "tolerance dir_urad = {}, pos_mm = {}: both must be finite and > 0",
+                crate::limits::show(dir_urad),
+                crate::limits::show(pos_mm)
+            )));
+        }
+        Ok(Tolerance::Absolute { dir_urad, pos_mm })
+    }
+
+    /// `"N significant digits"` (N in 1..=6), or `"dir_urad=X,pos_mm=Y"` (the CLI's `--tolerance`).
+    pub fn parse(s: &str) -> Result<Tolerance> {
+        let t = s.trim();
+        let bad =
+            || Error::Options(format!("tolerance '{s}': write \"2 significant digits\" (1 to 6) or absolute \"dir_urad=1,pos_mm=0.001\""));
+        if let Some(n) = t.strip_suffix("significant digits").or_else(|| t.strip_suffix("significant digit")) {
+            let n: u32 = n.trim().parse().map_err(|_| bad())?;
+            return if (1..=6).contains(&n) { Ok(Tolerance::Digits(n)) } else { Err(bad()) };
+        }
+        let (mut d, mut p) = (None, None);
+        for item in t.split(',') {
+            let (k, v) = item.split_once('=').ok_or_else(bad)?;
+            let v: f64 = v.trim().parse().map_err(|_| bad())?;
+            match k.trim() {
+                "dir_urad" => d = Some(v),
+                "pos_mm" => p = Some(v),
+                _ => return Err(bad()),
+            }
+        }
+        match (d, p) {
+            (Some(d), Some(p)) => Tolerance::absolute(d, p),
+            _ => Err(bad()),
+        }
+    }
+
+    /// δ for a figure of value `y`; `dir`: a direction figure (µrad).
+    pub fn delta(&self, y: f64, dir: bool) -> f64 {
+        match *self {
+            Tolerance::Absolute { dir_urad, pos_mm } => {
+                if dir {
+                    dir_urad
+                } else {
+                    pos_mm
+                }
+            }
+            Tolerance::Digits(n) => {
+                if y == 0.0 || !y.is_finite() {
+                    0.0
+                } else {
+                    0.5 * 10f64.powi(y.abs().log10().floor() as i32 - n as i32 + 1)
+                }
+            }
+        }
+    }
+}
+
+/// Blocks per run of an adaptive study (100 trials): JCGM 101 §7.9 runs h
+/// runs of M trials; M = 100 here (not its 10⁴), so that a study of a few
+/// thousand trials per grid point stops at the run it needs.
+pub const RUN_BLOCKS: usize = 10;
+
+/// Fewest runs before an adaptive study may stop: the standard deviation of
+/// the run means, s, has h − 1 degrees of freedom; with 10 runs the 2s
+/// criterion is not fooled by two runs that happen to agree.
+pub const MIN_RUNS: usize = 10;
+
+/// Most trials per grid point of an adaptive study without `max_trials`.
+pub const MAX_AUTO_TRIALS: usize = 1_000_000;
 
 fn one() -> u64 {
     1
@@ -212,7 +384,23 @@ impl StudyConfig {
         if let Some(m) = methods.iter().enumerate().find(|(i, m)| methods[..*i].contains(m)).map(|(_, m)| m) {
             return Err(("estimators", format!("estimator '{}' is listed twice", m.name())));
         }
-        crate::limits::check_count(self.trials, (1, MAX_STUDY_TRIALS), "trials").map_err(|m| ("trials", m))?;
+        let trials = match (self.trials, &self.tolerance) {
+            (Trials::Fixed(_), Some(_)) => return Err(("tolerance", "tolerance applies to trials = \"auto\" only".into())),
+            (Trials::Auto, None) => {
+                return Err(("trials", "trials = \"auto\" needs a tolerance (\"2 significant digits\", or { dir_urad, pos_mm })".into()))
+            }
+            (Trials::Fixed(n), None) => crate::limits::check_count(n, (1, MAX_STUDY_TRIALS), "trials").map_err(|m| ("trials", m))?,
+            (Trials::Auto, Some(_)) => self.max_trials.unwrap_or(MAX_AUTO_TRIALS),
+        };
+        if let Some(m) = self.max_trials {
+            let least = MIN_RUNS * RUN_BLOCKS * BLOCK;
+            if self.trials != Trials::Auto || !(least..=MAX_STUDY_TRIALS).contains(&m) {
+                return Err((
+                    "max_trials",
+                    format!("max_trials {m}: applies to trials = \"auto\", from {least} (the fewest runs) to {MAX_STUDY_TRIALS}"),
+                ));
+            }
+        }
         let cells = self.grid_size();
         if cells > MAX_STUDY_GRID {
             return Err(("grid", format!("the grid has {cells} points (the product of its lists' lengths): at most {MAX_STUDY_GRID}")));
@@ -234,7 +422,7 @@ impl StudyConfig {
             let poses = self.design.as_ref().map_or(p.poses * joints, |d| d.poses.len());
             work += (poses + self.validation_poses) as f64;
         }
-        let work = work * self.trials as f64 * methods.len() as f64;
+        let work = work * trials as f64 * methods.len() as f64;
         if work > MAX_STUDY_WORK {
             return Err((
                 "trials",
@@ -510,9 +698,61 @@ fn trial(robot: &Robot, p: &Point, seed: u64, methods: &[Method], validation: us
     }
 }
 
+/// Trials of block `b` of a grid point.
+fn block_trials(cfg: &StudyConfig, b: usize) -> std::ops::Range<usize> {
+    match cfg.trials {
+        Trials::Fixed(n) => b * BLOCK..((b + 1) * BLOCK).min(n),
+        Trials::Auto => b * BLOCK..(b + 1) * BLOCK,
+    }
+}
+
 /// Runs the blocks of shard `shard` = (I, N), in parallel over blocks,
-/// calling `progress` with the number of trials done.
+/// calling `progress` with the number of trials done. An adaptive study
+/// (`trials = "auto"`) runs as one shard here, round after round
+/// ([`next_round`]); shards of one run by a driver with [`run_blocks`].
 pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize), progress: &(dyn Fn(usize) + Sync)) -> Result<Partials> {
+    let blocks = match cfg.trials {
+        Trials::Fixed(n) => {
+            let nblocks = n.div_ceil(BLOCK);
+            let work: Vec<(usize, usize)> = (0..cfg.points().len())
+                .flat_map(|g| (0..nblocks).map(move |b| (g, b)))
+                .filter(|(g, b)| (g * nblocks + b) % shard.1 == shard.0)
+                .collect();
+            run_blocks(cfg, file_robot, &work, progress)?
+        }
+        Trials::Auto => {
+            if shard != (0, 1) {
+                return Err(Error::Options(
+                    "trials = \"auto\" runs in rounds, each decided by the ones before: run it in one process, or over an executor with axcal.study(config, executor=...); --shard and study plan need a trial count".into(),
+                ));
+            }
+            let mut all: Vec<(usize, usize, usize, Agg)> = Vec::new();
+            let done = std::sync::atomic::AtomicUsize::new(0);
+            loop {
+                let work = next_round(cfg, &all)?;
+                if work.is_empty() {
+                    break;
+                }
+                let base = done.load(std::sync::atomic::Ordering::Relaxed);
+                let more = run_blocks(cfg, file_robot, &work, &|n| progress(base + n))?;
+                done.store(base + work.len() * BLOCK, std::sync::atomic::Ordering::Relaxed);
+                all.extend(more);
+            }
+            all
+        }
+    };
+    Ok(Partials { config: Some(cfg.clone()), shard, blocks })
+}
+
+/// Runs the blocks `work` = [(grid point, block)], in parallel: the block
+/// partials (grid point, estimator, block, sums), a pure function of the
+/// configuration and `work`.
+pub fn run_blocks(
+    cfg: &StudyConfig,
+    file_robot: Option<&Robot>,
+    work: &[(usize, usize)],
+    progress: &(dyn Fn(usize) + Sync),
+) -> Result<Vec<(usize, usize, usize, Agg)>> {
     let robot = robot_of(cfg, file_robot)?;
     cfg.check_for(robot.joints.len()).map_err(|(_, m)| Error::Options(m))?;
     if robot.nominal.is_none() {
@@ -520,15 +760,15 @@ pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize),
     }
     let methods = cfg.methods()?;
     let points = cfg.points();
-    let nblocks = cfg.trials.div_ceil(BLOCK);
-    let work: Vec<(usize, usize)> =
-        (0..points.len()).flat_map(|g| (0..nblocks).map(move |b| (g, b))).filter(|(g, b)| (g * nblocks + b) % shard.1 == shard.0).collect();
+    if let Some(&(g, b)) = work.iter().find(|(g, b)| *g >= points.len() || block_trials(cfg, *b).is_empty()) {
+        return Err(Error::Options(format!("block {b} of grid point {g} is not a block of this study")));
+    }
     let done = std::sync::atomic::AtomicUsize::new(0);
     let results: Vec<(usize, usize, Vec<Agg>)> = work
         .par_iter()
         .map(|&(g, b)| {
             let mut aggs = vec![Agg::default(); methods.len()];
-            for i in b * BLOCK..((b + 1) * BLOCK).min(cfg.trials) {
+            for i in block_trials(cfg, b) {
                 trial(&robot, &points[g], trial_seed(cfg.seed, g, i), &methods, cfg.validation_poses, cfg.design.as_ref(), &mut aggs);
                 progress(done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1);
             }
@@ -541,21 +781,140 @@ pub fn run(cfg: &StudyConfig, file_robot: Option<&Robot>, shard: (usize, usize),
             blocks.push((g, k, b, a));
         }
     }
-    Ok(Partials { config: Some(cfg.clone()), shard, blocks })
+    Ok(blocks)
 }
 
-/// Trials a shard will run.
+/// Trials a shard will run (of an adaptive study: 0, the count is not known before).
 pub fn shard_trials(cfg: &StudyConfig, shard: (usize, usize)) -> usize {
-    let nblocks = cfg.trials.div_ceil(BLOCK);
-    (0..cfg.points().len() * nblocks).filter(|w| w % shard.1 == shard.0).map(|w| (cfg.trials - (w % nblocks) * BLOCK).min(BLOCK)).sum()
+    let Trials::Fixed(n) = cfg.trials else { return 0 };
+    let nblocks = n.div_ceil(BLOCK);
+    (0..cfg.points().len() * nblocks).filter(|w| w % shard.1 == shard.0).map(|w| (n - (w % nblocks) * BLOCK).min(BLOCK)).sum()
+}
+
+/// The figures an adaptive study checks, of one estimator's sums, each with
+/// whether it is a direction (µrad; else mm): per axis the direction and
+/// position error RMS and their bounds, the targets' and the validation RMS.
+fn figures(a: &Agg) -> Vec<(f64, bool)> {
+    let mut f = Vec::new();
+    for j in 0..a.dir2.len() {
+        f.extend([(a.dir_rms(j) * 1e6, true), (a.pos_rms(j), false), (a.dir_bound(j) * 1e6, true), (a.pos_bound(j), false)]);
+    }
+    f.extend([(a.target_rms(), false), (a.validation_rms(), false)]);
+    f
+}
+
+/// Student's t 97.5 % point for `nu` degrees of freedom (Cornish–Fisher
+/// expansion about z = 1.959964; within 0.2 % of the table from ν = 5 on).
+pub fn t975(nu: usize) -> f64 {
+    let (z, n) = (1.959_963_985_f64, nu.max(1) as f64);
+    z + (z.powi(3) + z) / (4.0 * n) + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * n * n)
+}
+
+/// JCGM 101 §7.9.4 on h runs (`runs[r][k]`: run r's sums of estimator k):
+/// every figure y, with y_r its value on run r alone and s the standard
+/// deviation of the mean of the y_r, s² = Σ(y_r − ȳ)²/(h(h − 1)), has
+/// t·s ≤ δ, δ the tolerance of y taken over all h runs. JCGM writes 2s (its
+/// runs are 10⁴ trials and h small); with runs of 100 trials s has h − 1
+/// degrees of freedom and t = [`t975`](h − 1) (2.26 at 10 runs, 2.09 at
+/// 20, → 1.96) keeps the figure within δ of its limit in about 95 % of
+/// studies (tests/study_adaptive.rs).
+pub fn converged(tol: &Tolerance, runs: &[Vec<Agg>]) -> bool {
+    let h = runs.len();
+    if h < 2 {
+        return false;
+    }
+    let t = t975(h - 1);
+    let methods = runs[0].len();
+    (0..methods).all(|k| {
+        let mut all = Agg::default();
+        for r in runs {
+            all.fold(&r[k]);
+        }
+        let per: Vec<Vec<(f64, bool)>> = runs.iter().map(|r| figures(&r[k])).collect();
+        figures(&all).iter().enumerate().all(|(f, &(y, dir))| {
+            let mean = per.iter().map(|p| p[f].0).sum::<f64>() / h as f64;
+            let ss = per.iter().map(|p| (p[f].0 - mean).powi(2)).sum::<f64>();
+            let s = (ss / (h * (h - 1)) as f64).sqrt();
+            s.is_finite() && t * s <= tol.delta(y, dir)
+        })
+    })
+}
+
+/// Runs of grid point `g` in `table` (estimator → block → sums), complete
+/// runs only, in block order.
+fn runs_of(table: &BTreeMap<(usize, usize, usize), &Agg>, g: usize, methods: usize, nruns: usize) -> Option<Vec<Vec<Agg>>> {
+    (0..nruns)
+        .map(|r| {
+            (0..methods)
+                .map(|k| {
+                    let mut a = Agg::default();
+                    for b in r * RUN_BLOCKS..(r + 1) * RUN_BLOCKS {
+                        a.fold(table.get(&(g, k, b))?);
+                    }
+                    Some(a)
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// The run counts at which an adaptive study checks its figures: [`MIN_RUNS`],
+/// then half as many again each time (10, 15, 22, 33, 49, …), up to the cap.
+/// A check after every run would stop, more often than 5 % of the time,
+/// at a run where s happens to be small (and for errors, whose spread grows
+/// with their size, where the figure is low: 90 % coverage in
+/// tests/study_adaptive.rs); few checks keep that selection small, and each
+/// round of a distributed study is then large (one barrier per round).
+fn checkpoints(cap: usize) -> impl Iterator<Item = usize> {
+    std::iter::successors(Some(MIN_RUNS.min(cap)), move |&h| (h < cap).then(|| (h + (h / 2).max(1)).min(cap)))
+}
+
+/// Where an adaptive study stops for one grid point, given its runs in
+/// order: the first checkpoint h at which [`converged`] holds on the first
+/// h runs, or the cap (`max_trials`); None: not yet.
+pub fn stop_run(cfg: &StudyConfig, runs: &[Vec<Agg>]) -> Option<usize> {
+    let tol = cfg.tolerance.as_ref()?;
+    let cap = (cfg.max_trials.unwrap_or(MAX_AUTO_TRIALS) / (RUN_BLOCKS * BLOCK)).max(1);
+    checkpoints(cap).take_while(|&h| h <= runs.len()).find(|&h| h >= cap || converged(tol, &runs[..h]))
+}
+
+/// The run count of an adaptive study's next checkpoint after `nruns` runs.
+fn next_checkpoint(cfg: &StudyConfig, nruns: usize) -> usize {
+    let cap = (cfg.max_trials.unwrap_or(MAX_AUTO_TRIALS) / (RUN_BLOCKS * BLOCK)).max(1);
+    checkpoints(cap).find(|&h| h > nruns).unwrap_or(cap)
+}
+
+/// The next round of an adaptive study: for every grid point that has not
+/// stopped (decided by its completed runs only, in block order), the blocks
+/// up to its next checkpoint; empty when every grid point has stopped.
+pub fn next_round(cfg: &StudyConfig, blocks: &[(usize, usize, usize, Agg)]) -> Result<Vec<(usize, usize)>> {
+    let methods = cfg.methods()?.len();
+    let mut table: BTreeMap<(usize, usize, usize), &Agg> = BTreeMap::new();
+    for (g, k, b, a) in blocks {
+        if table.insert((*g, *k, *b), a).is_some() {
+            return Err(Error::Options(format!("block {b} of grid point {g} appears twice")));
+        }
+    }
+    let mut work = Vec::new();
+    for g in 0..cfg.points().len() {
+        let nblocks = (0..).take_while(|b| table.contains_key(&(g, 0, *b))).count();
+        let nruns = nblocks / RUN_BLOCKS;
+        let runs = runs_of(&table, g, methods, nruns)
+            .ok_or_else(|| Error::Options(format!("grid point {g}: a block of a run is missing for an estimator")))?;
+        if stop_run(cfg, &runs).is_some() {
+            continue;
+        }
+        work.extend((nblocks..next_checkpoint(cfg, nruns) * RUN_BLOCKS).map(|b| (g, b)));
+    }
+    Ok(work)
 }
 
 /// Folds block partials (from one run or many shards) in block order.
-/// Refuses missing or repeated blocks.
+/// Refuses missing or repeated blocks; of an adaptive study, also blocks
+/// that do not end where its rule stops.
 pub fn merge(cfg: &StudyConfig, parts: &[Partials]) -> Result<Vec<Vec<Agg>>> {
     let points = cfg.points().len();
     let methods = cfg.methods()?.len();
-    let nblocks = cfg.trials.div_ceil(BLOCK);
     let mut table: BTreeMap<(usize, usize, usize), &Agg> = BTreeMap::new();
     for p in parts {
         for (g, k, b, a) in &p.blocks {
@@ -565,15 +924,32 @@ pub fn merge(cfg: &StudyConfig, parts: &[Partials]) -> Result<Vec<Vec<Agg>>> {
         }
     }
     let mut out = vec![vec![Agg::default(); methods]; points];
-    for g in 0..points {
-        for k in 0..methods {
+    for (g, row) in out.iter_mut().enumerate() {
+        let nblocks = match cfg.trials {
+            Trials::Fixed(n) => n.div_ceil(BLOCK),
+            Trials::Auto => {
+                let n = (0..).take_while(|b| table.contains_key(&(g, 0, *b))).count();
+                let runs = runs_of(&table, g, methods, n / RUN_BLOCKS);
+                if n % RUN_BLOCKS != 0 || runs.as_ref().and_then(|r| stop_run(cfg, r)) != Some(n / RUN_BLOCKS) {
+                    return Err(Error::Options(format!(
+                        "grid point {g}: its {n} blocks do not end where the adaptive rule stops: merge every round of the study"
+                    )));
+                }
+                n
+            }
+        };
+        for (k, acc) in row.iter_mut().enumerate() {
             for b in 0..nblocks {
                 let a = table
                     .get(&(g, k, b))
                     .ok_or_else(|| Error::Options(format!("block {b} of grid point {g} is missing: merge every shard of the study")))?;
-                out[g][k].fold(a);
+                acc.fold(a);
             }
         }
+    }
+    let expected: usize = out.iter().map(|r| r.first().map_or(0, |a| a.trials.div_ceil(BLOCK))).sum::<usize>() * methods;
+    if table.len() != expected {
+        return Err(Error::Options(format!("{} blocks do not belong to this study", table.len().saturating_sub(expected))));
     }
     Ok(out)
 }
@@ -654,11 +1030,27 @@ fn shown(v: f64) -> String {
     }
 }
 
+/// The trial count as the Markdown summary names it.
+pub fn trials_label(cfg: &StudyConfig) -> String {
+    match (cfg.trials, &cfg.tolerance) {
+        (Trials::Fixed(n), _) => n.to_string(),
+        (Trials::Auto, Some(t)) => format!(
+            "adaptive (JCGM 101 §7.9, runs of {} trials, tolerance {}; the count used is each row's `trials`)",
+            RUN_BLOCKS * BLOCK,
+            match t {
+                Tolerance::Digits(n) => format!("{n} significant digits"),
+                Tolerance::Absolute { dir_urad, pos_mm } => format!("{dir_urad} µrad, {pos_mm} mm"),
+            }
+        ),
+        (Trials::Auto, None) => "adaptive".into(),
+    }
+}
+
 /// A Markdown summary: per grid point and estimator, the mean ratio to the
 /// bound over the axes, the worst axis, validation RMS, failures, time.
 pub fn to_markdown(cfg: &StudyConfig, aggs: &[Vec<Agg>], n_axes: usize) -> String {
     let methods = cfg.methods().unwrap_or_default();
-    let mut s = format!("# axcal study\n\nrobot `{}`, {} trials per grid point, seed {}; errors per axis: direction (µrad), position (mm) at the targets' centroid; ratio = RMS error / Cramér–Rao bound.\n\n", cfg.robot_file.as_deref().unwrap_or(&cfg.robot), cfg.trials, cfg.seed);
+    let mut s = format!("# axcal study\n\nrobot `{}`, {} trials per grid point, seed {}; errors per axis: direction (µrad), position (mm) at the targets' centroid; ratio = RMS error / Cramér–Rao bound.\n\n", cfg.robot_file.as_deref().unwrap_or(&cfg.robot), trials_label(cfg), cfg.seed);
     s.push_str("| noise | range (deg) | poses | targets | outliers | readings | estimator | mean ratio dir | mean ratio pos | worst dir RMS (µrad) | worst pos RMS (mm) | validation RMS (mm) | failures | ms / trial |\n|---|---:|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|---:|\n");
     for (g, p) in cfg.points().iter().enumerate() {
         for (k, m) in methods.iter().enumerate() {
