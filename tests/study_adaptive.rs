@@ -51,7 +51,6 @@ fn block(seed: u64, bi: usize, b: &DMatrix<f64>, sigma: f64) -> Agg {
 fn adaptive(seed: u64, tol: &str) -> (f64, usize) {
     let c = cfg(&format!("seed = {seed}\ntrials = \"auto\"\ntolerance = {tol}\nestimators = [\"chain\"]\n"));
     let (b, sigma, _) = case();
-    let mut runs: Vec<Vec<Agg>> = Vec::new();
     // the study's own rounds: next_round names the blocks, stop_run (inside it) decides
     let mut blocks: Vec<(usize, usize, usize, Agg)> = Vec::new();
     loop {
