@@ -7,7 +7,8 @@
 //! is a URDF beside it (the URDF mutated too: attribute values), simulate,
 //! plan and report (their output folders checked file by file); and (issue
 //! #25) plan's `--targets`, study files (a preset, a robot file), study
-//! partials through `study merge`, report's verification and robot inputs,
+//! partials through `study merge`, report's verification, robot and ISO
+//! 9283 inputs, `iso9283 evaluate` (robot, measurements, commanded test),
 //! and the options of simulate and study (an input of words spliced into
 //! the arguments; refused by the parser on one `axcal: …` line). No run may
 //! leave a temporary file, and no refusal may echo a number of more than 20
@@ -247,7 +248,58 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let verify = std::fs::read(&vf).unwrap();
     let opts = |t: &str| input(OPTIONS, Kind::Text, t.as_bytes().to_vec());
+    // An ISO 9283 run: a test file planned for the plan fixture's cell, its
+    // simulated measurements and their evaluation (made by the binary).
+    let iso = dir.join("iso");
+    let pr = fixture("plan/robot.toml");
+    let (test, sim) = (iso.join("test.csv"), iso.join("sim"));
+    std::fs::create_dir_all(&iso).unwrap();
+    let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--out", test.to_str().unwrap()]));
+    ok(common::axcal(&[
+        "simulate",
+        "--robot",
+        &pr,
+        "--iso",
+        test.to_str().unwrap(),
+        "--repeatability",
+        "0.01",
+        "--out-dir",
+        sim.to_str().unwrap(),
+    ]));
+    let iso_json = iso.join("iso.json");
+    let sim_robot = sim.join("robot.toml");
+    ok(common::axcal(&[
+        "iso9283",
+        "evaluate",
+        "--robot",
+        sim_robot.to_str().unwrap(),
+        "--measurements",
+        sim.join("iso.csv").to_str().unwrap(),
+        "--commanded",
+        test.to_str().unwrap(),
+        "--out",
+        iso_json.to_str().unwrap(),
+    ]));
+    let (iso_robot, iso_meas, iso_test, iso_eval) = (
+        std::fs::read(&sim_robot).unwrap(),
+        std::fs::read(sim.join("iso.csv")).unwrap(),
+        std::fs::read(&test).unwrap(),
+        std::fs::read(&iso_json).unwrap(),
+    );
     vec![
+        Scenario {
+            label: "report (iso)",
+            args: argv(&["report", "--result", "{result}", "--iso", "{iso}", "--out", "{out}"]),
+            inputs: vec![input("result", Kind::Json, exr_chain.to_vec()), input("iso", Kind::Json, iso_eval)],
+            out: "report",
+        },
+        Scenario {
+            label: "iso9283 evaluate",
+            args: argv(&["iso9283", "evaluate", "--robot", "{robot}", "--measurements", "{meas}", "--commanded", "{test}", "--out", "{out}"]),
+            inputs: vec![input("robot", Kind::Toml, iso_robot), input("meas", Kind::Csv, iso_meas), input("test", Kind::Csv, iso_test)],
+            out: "iso.json",
+        },
         Scenario {
             label: "plan --targets",
             args: argv(&["plan", "--robot", "{robot}", "--targets", "{targets}", "--out", "{out}", "--mode", "sweeps", "--budget", "18", "--iterations", "10", "--candidates", "4"]),

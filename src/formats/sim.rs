@@ -59,7 +59,14 @@ fn study_robot_with(
         Some(f) => {
             let r = match robot_text {
                 Some(t) => super::robot::parse_robot(t, &base.join(f))?,
-                None => read_robot(&base.join(f))?,
+                None => {
+                    // a file that is not there: the study file's line names it
+                    if !base.join(f).is_file() {
+                        let msg = format!("robot_file {}: no such file (read relative to the study file's folder)", crate::error::quote(f));
+                        return Err(at("robot_file", msg));
+                    }
+                    read_robot(&base.join(f))?
+                }
             };
             if r.nominal.is_none() {
                 let msg = format!("robot_file {}: has no [[nominal]] model; a study simulates the robot from it", crate::error::quote(f));
@@ -92,6 +99,9 @@ fn study_robot_with(
         let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
         let setup = crate::plan::Setup::new(r, &rf)?;
         let region = crate::plan::Region { bounds: setup.limits.clone(), poses: cfg.validation_poses, seed: cfg.seed }.sample();
+        if !base.join(plan).is_file() {
+            return Err(at("plan", format!("plan {}: no such file (read relative to the study file's folder)", crate::error::quote(plan))));
+        }
         let (design, r2) = load_plan(&base.join(plan), r, readings, region)?;
         cfg.design = Some(design);
         robot = Some(r2);
