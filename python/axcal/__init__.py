@@ -869,7 +869,7 @@ class StudyResult:
         out = np.zeros(len(self._rows), dtype=dt)
         for i, row in enumerate(self._rows):
             out[i] = tuple(
-                v if kind(c) is object else (v == "true" if c == "readings" else (int(v) if kind(c) is np.int64 else float(v)))
+                v if kind(c) is object else (v == "true" if c == "readings" else (int(v) if kind(c) is np.int64 else (float(v) if v else float("nan"))))
                 for c, v in zip(self.columns, row)
             )
         return out
