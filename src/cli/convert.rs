@@ -257,6 +257,21 @@ impl BaseOutputs for BaseModel {
             "# written by axcal {}: calibrated DH as deltas to the robot file's nominal DH, in the layout of Universal Robots'\n# calibration.conf. Per joint i (standard DH, A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha) [Ry(beta)]):\n#   theta_i = q_i + nominal theta_i + delta_theta[i], d_i = nominal d_i + delta_d[i], a_i = nominal a_i + delta_a[i],\n#   alpha_i = nominal alpha_i + delta_alpha[i]; q = physical joint values (controller's zero). Metres and radians.\n# Base frame: the nominal model's base registered on the calibration data; base_from_flange = mounting * A_1 ... A_n.\n# The last row is the nominal flange (not identified by target points): its deltas are 0.",
             env!("CARGO_PKG_VERSION")
         );
+        // Nominally parallel consecutive axes (Hayati's case) in pure DH:
+        // the common normal of two slightly skew axes lies far away, so
+        // delta_d and delta_theta of such rows can be metres and tenths of
+        // a radian; they compensate each other and the chain is exact.
+        let parallel: Vec<String> = (0..n.saturating_sub(1))
+            .filter(|&i| nom[i].alpha.sin().abs() < axcal::tol::PARALLEL_AXES_DEG.to_radians().sin())
+            .map(|i| format!("{}-{}", i + 1, i + 2))
+            .collect();
+        if !parallel.is_empty() {
+            let _ = writeln!(
+                out,
+                "# Joints {} are nominally parallel: pure DH puts the common normal of two slightly skew axes far along them, so\n#   those rows' delta_d / delta_theta (and the next row's) can be metres and tenths of a radian. They cancel: the chain\n#   is the calibrated one (multiplied out, these rows reproduce its predictions to 1e-9 relative: tests/urdf_dh.rs).",
+                parallel.join(", ")
+            );
+        }
         let _ = writeln!(out, "[mounting]");
         let _ = writeln!(out, "delta_theta = [ {} ]", list(&|i| axcal::geom::wrap_pi(t.rows[i].theta - nom[i].theta)));
         let _ = writeln!(out, "delta_a = [ {} ]", list(&|i| (t.rows[i].a - nom[i].a) * m));
