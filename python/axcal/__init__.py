@@ -31,6 +31,7 @@ import numpy as np
 
 from . import _axcal, _distributed
 from ._errors import AxcalError, CalibrationError, FileError, InputError, OptionsError
+from ._iso import IsoEvaluation, IsoModel, IsoPlan, iso9283_evaluate, iso9283_plan
 
 __version__: str = _axcal.__version__
 
@@ -49,6 +50,11 @@ __all__ = [
     "simulate",
     "plan",
     "Plan",
+    "iso9283_plan",
+    "iso9283_evaluate",
+    "IsoPlan",
+    "IsoModel",
+    "IsoEvaluation",
     "study",
     "study_merge",
     "presets",

@@ -1,6 +1,6 @@
 """Type stubs of the native half (axcal._axcal). Use the `axcal` package's classes."""
 
-from typing import Callable, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 __version__: str
 
@@ -131,6 +131,36 @@ def plan(
     candidates: int = 32,
     plan_file: Optional[str] = None,
 ) -> Tuple[str, str, str]: ...
+def iso9283_plan(
+    robot: Robot,
+    result: Union[None, str, Calibration] = None,
+    cube: Optional[float] = None,
+    centre: Optional[List[float]] = None,
+    cycles: int = 30,
+    tcp: Optional[str] = None,
+) -> Dict[str, Any]: ...
+def iso9283_evaluate(
+    robot: Robot,
+    measurements: Union[str, Dataset],
+    result: Union[None, str, Calibration] = None,
+    commanded: Optional[str] = None,
+    seed: int = 9283,
+) -> Tuple[
+    str,
+    List[
+        Tuple[
+            str,
+            List[str],
+            List[str],
+            List[int],
+            List[List[float]],
+            List[List[float]],
+            List[List[float]],
+            List[List[List[float]]],
+            List[List[float]],
+        ]
+    ],
+]: ...
 def study_run(
     path: Optional[str] = None,
     json: Optional[str] = None,

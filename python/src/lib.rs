@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 mod dist;
+mod iso;
 
 /// Raises the library's error as the Python exception of its kind
 /// (`axcal._errors`): file, line and the message the CLI prints.
@@ -746,5 +747,6 @@ fn _axcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     dist::register(m)?;
     m.add_function(wrap_pyfunction!(handover::run_cli, m)?)?;
+    iso::register(m)?;
     Ok(())
 }

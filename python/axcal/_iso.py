@@ -1,0 +1,193 @@
+"""ISO 9283 acceptance (docs/iso9283.md): :func:`iso9283_plan` and :func:`iso9283_evaluate`,
+the library calls ``axcal iso9283 plan|evaluate`` makes, with numpy arrays of the figures."""
+
+from __future__ import annotations
+
+import json as _json
+import os as _os
+from typing import Any, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from . import _axcal
+from ._errors import OptionsError
+
+PathLike = Union[str, "_os.PathLike[str]"]
+
+__all__ = ["IsoPlan", "IsoModel", "IsoEvaluation", "iso9283_plan", "iso9283_evaluate"]
+
+
+def _robot(robot: Any) -> Any:
+    from . import Robot
+
+    if isinstance(robot, Robot):
+        return robot
+    if isinstance(robot, (str, _os.PathLike)):
+        return Robot.from_toml(robot)
+    raise OptionsError(f"invalid option: robot: give a Robot or a robot file path, not {type(robot).__name__}")
+
+
+def _result(result: Any) -> Any:
+    from . import Calibration
+
+    if result is None:
+        return None
+    if isinstance(result, Calibration):
+        return result._native
+    if isinstance(result, (str, _os.PathLike)):
+        return _os.fspath(result)
+    raise OptionsError(f"invalid option: result: give a Calibration or a result file path, not {type(result).__name__}")
+
+
+def _write(path: PathLike, text: str) -> None:
+    tmp = f"{_os.fspath(path)}.tmp{_os.getpid()}"
+    with open(tmp, "w", encoding="utf-8", newline="") as f:
+        f.write(text)
+    _os.replace(tmp, path)
+
+
+class IsoPlan:
+    """An ISO 9283 test plan, as ``axcal iso9283 plan`` writes it: ``csv`` is the test file's
+    text (the bytes ``--out`` writes). Per pose P1..P5 (rows): ``positions`` (5, 3) the commanded
+    TCP position (base frame, length unit), ``q`` (5, n) the joint values to command (the file's
+    q columns at full precision: calibrated IK with a result, else nominal), ``q_nominal`` (5, n)
+    the nominal IK's; with a result ``filtered`` (5, 3) the filtered target a nominal controller
+    is sent and ``ik_residual`` (5,) the calibrated IK's residual (length unit), else None.
+    ``edge``, ``centre`` (3,): the cube (base frame); ``checks``: what was checked."""
+
+    def __init__(self, d: Dict[str, Any]) -> None:
+        self.csv: str = d["csv"]
+        self.edge: float = d["edge"]
+        self.centre = np.array(d["centre"], dtype=float)
+        self.cycles: int = d["cycles"]
+        self.tcp: str = d["tcp"]
+        self.checks: List[str] = list(d["checks"])
+        self.in_tracker_frame: bool = d["in_tracker_frame"]
+        self.length_unit: str = d["length_unit"]
+        self.positions = np.array(d["positions"], dtype=float).reshape(-1, 3)
+        self.q = np.array(d["q"], dtype=float)
+        self.q_nominal = np.array(d["q_nominal"], dtype=float)
+        self.filtered = None if d["filtered"] is None else np.array(d["filtered"], dtype=float).reshape(-1, 3)
+        self.ik_residual = None if d["ik_residual"] is None else np.array(d["ik_residual"], dtype=float)
+
+    def write(self, path: PathLike) -> None:
+        """Writes the test file (atomically), as ``--out``."""
+        _write(path, self.csv)
+
+    def __repr__(self) -> str:
+        c = ", ".join(f"{v:.3f}" for v in self.centre)
+        return f"IsoPlan(edge={self.edge:.3f} {self.length_unit}, centre=({c}), cycles={self.cycles}, tcp={self.tcp!r})"
+
+
+class IsoModel:
+    """The per-pose figures under one model (``models[i]["poses"]`` of the document), one row
+    per pose and target: ``pose``, ``target``, ``cycles``; ``commanded``, ``barycentre`` (k, 3);
+    ``ap``, ``ap_u``, ``ap_U`` (k,) AP with its standard and expanded (k = 2) uncertainty;
+    ``ap_xyz``, ``ap_xyz_u``, ``ap_xyz_U`` (k, 3) APx/APy/APz; ``rp``, ``rp_u``, ``rp_U`` (k,)."""
+
+    def __init__(self, t: Sequence[Any]) -> None:
+        name, pose, target, cycles, commanded, bary, ap, apxyz, rp = t
+        self.model: str = name
+        self.pose: List[str] = list(pose)
+        self.target: List[str] = list(target)
+        self.cycles = np.array(cycles, dtype=np.int64)
+        self.commanded = np.array(commanded, dtype=float).reshape(-1, 3)
+        self.barycentre = np.array(bary, dtype=float).reshape(-1, 3)
+        a = np.array(ap, dtype=float).reshape(-1, 3)
+        self.ap, self.ap_u, self.ap_U = a[:, 0], a[:, 1], a[:, 2]
+        x = np.array(apxyz, dtype=float).reshape(-1, 3, 3)
+        self.ap_xyz, self.ap_xyz_u, self.ap_xyz_U = x[:, :, 0], x[:, :, 1], x[:, :, 2]
+        r = np.array(rp, dtype=float).reshape(-1, 3)
+        self.rp, self.rp_u, self.rp_U = r[:, 0], r[:, 1], r[:, 2]
+
+    def __repr__(self) -> str:
+        return f"IsoModel({self.model!r}, {len(self.pose)} pose/target rows)"
+
+
+class IsoEvaluation:
+    """An ISO 9283 evaluation: ``json`` the document ``axcal iso9283 evaluate --out`` writes
+    (the same bytes for the same inputs; ``doc`` parsed), ``models`` the per-pose figures by
+    model name (``"nominal"``, ``"calibrated"``) as :class:`IsoModel` arrays."""
+
+    def __init__(self, text: str, models: Sequence[Any]) -> None:
+        self.json = text
+        self.doc: Dict[str, Any] = _json.loads(text)
+        self.models: Dict[str, IsoModel] = {m[0]: IsoModel(m) for m in models}
+
+    @property
+    def nominal(self) -> Optional[IsoModel]:
+        return self.models.get("nominal")
+
+    @property
+    def calibrated(self) -> Optional[IsoModel]:
+        return self.models.get("calibrated")
+
+    def write(self, path: PathLike) -> None:
+        """Writes the document (atomically), as ``--out``."""
+        _write(path, self.json)
+
+    def __repr__(self) -> str:
+        return f"IsoEvaluation({self.doc['poses']} poses x {self.doc['cycles']} cycles, models {list(self.models)})"
+
+
+def iso9283_plan(
+    robot: Any,
+    *,
+    result: Any = None,
+    cube: Union[None, str, float] = "auto",
+    centre: Optional[Sequence[float]] = None,
+    cycles: int = 30,
+    tcp: Optional[str] = None,
+) -> IsoPlan:
+    """The ISO 9283 test (``axcal iso9283 plan``, same options): ``robot`` a :class:`Robot` or
+    robot-file path, ``result`` a :class:`Calibration` or result-file path (plan with the
+    calibrated model), ``cube`` the edge (length unit) or ``"auto"``, ``centre`` x, y, z (base
+    frame), ``cycles``, ``tcp`` the target that is the TCP. Bad values raise :class:`OptionsError`
+    (a ValueError) naming the argument."""
+    r = _robot(robot)
+    if cube is None or (isinstance(cube, str) and cube.strip() == "auto"):
+        edge = None
+    else:
+        try:
+            edge = float(cube)
+        except (TypeError, ValueError):
+            raise OptionsError(f"invalid option: cube={cube!r}: give an edge length or 'auto'") from None
+    c = None
+    if centre is not None:
+        try:
+            c = [float(v) for v in centre]
+        except (TypeError, ValueError):
+            raise OptionsError(f"invalid option: centre={centre!r}: give x, y, z (three finite numbers)") from None
+    if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)):
+        raise OptionsError(f"invalid option: cycles={cycles!r}: give an integer (the standard's 30)")
+    return IsoPlan(_axcal.iso9283_plan(r._native, _result(result), edge, c, int(cycles), tcp))
+
+
+def iso9283_evaluate(
+    robot: Any,
+    measurements: Any,
+    *,
+    result: Any = None,
+    commanded: Optional[PathLike] = None,
+    seed: int = 9283,
+) -> IsoEvaluation:
+    """AP, RP, AD, RD and drift per pose with uncertainties (``axcal iso9283 evaluate``, same
+    options): ``robot`` a :class:`Robot` or robot-file path, ``measurements`` a :class:`Dataset`
+    or points-file path (read as the CLI reads it without import options), ``result`` a
+    :class:`Calibration` or result-file path (adds the calibrated figures), ``commanded`` the
+    planned test file, ``seed`` the Monte Carlo's. The document's ``measurements`` field is the
+    dataset's source (the path as given)."""
+    from . import Dataset
+
+    r = _robot(robot)
+    if isinstance(measurements, Dataset):
+        m: Any = measurements._for(r)
+    elif isinstance(measurements, (str, _os.PathLike)):
+        m = _os.fspath(measurements)
+    else:
+        raise OptionsError(f"invalid option: measurements: give a Dataset or a points file path, not {type(measurements).__name__}")
+    cmd = None if commanded is None else _os.fspath(commanded)
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise OptionsError(f"invalid option: seed={seed!r}: give a non-negative integer")
+    text, models = _axcal.iso9283_evaluate(r._native, m, _result(result), cmd, int(seed))
+    return IsoEvaluation(text, models)
