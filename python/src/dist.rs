@@ -9,7 +9,6 @@ use axcal::error::Error;
 use axcal::io::{self, ResultFile, ShardSpec};
 use axcal::sim::study;
 use pyo3::prelude::*;
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// One shard of a study, self-contained (`shard-I-of-N.json`, docs/formats.md).
@@ -116,73 +115,8 @@ pub fn _robot_source(robot: &Robot) -> String {
 /// row's line in the file it was read from).
 #[pyfunction]
 pub fn _dataset_state(data: &Dataset) -> (String, usize, Vec<usize>) {
-    let (ds, robot) = (&data.inner, &data.robot);
-    let s = robot.length_unit.to_mm();
-    let with_sweep = ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
-    let with_sigma = ds.poses.iter().flat_map(|p| p.points.iter().flatten()).any(|pt| pt.sigma.is_some());
-    let with_time = ds.poses.iter().any(|p| p.time.is_some());
-    let mut out = String::from("pose,joint,");
-    if with_sweep {
-        out.push_str("sweep,");
-    }
-    out.push_str("target,x,y,z");
-    if ds.has_readings {
-        for k in 1..=robot.joints.len() {
-            let _ = write!(out, ",q{k}");
-        }
-    }
-    if with_sigma {
-        out.push_str(",sigma");
-    }
-    if with_time {
-        out.push_str(",time");
-    }
-    out.push('\n');
-    let mut idx: Vec<(usize, usize, usize)> = Vec::new();
-    for (pi, p) in ds.poses.iter().enumerate() {
-        for (t, pt) in p.points.iter().enumerate() {
-            if let Some(pt) = pt {
-                idx.push((pt.line, pi, t));
-            }
-        }
-    }
-    idx.sort_unstable();
-    let field = |f: &str| -> String {
-        if f.contains([',', '"', '\n', '\r']) || f.starts_with('#') || f.trim() != f {
-            format!("\"{}\"", f.replace('"', "\"\""))
-        } else {
-            f.to_string()
-        }
-    };
-    for &(_, pi, t) in &idx {
-        let p = &ds.poses[pi];
-        let pt = p.points[t].as_ref().expect("indexed");
-        let _ = write!(out, "{},{},", field(&p.id), p.joint);
-        if with_sweep {
-            let _ = write!(out, "{},", field(p.sweep.map(|w| ds.sweeps[w].label.as_str()).unwrap_or("")));
-        }
-        let _ = write!(out, "{},{},{},{}", field(&ds.targets[t]), pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
-        if let Some(q) = &p.q {
-            let q = robot.readings_from_physical(q).unwrap_or_else(|| q.clone());
-            for (v, k) in q.iter().zip(&robot.joints) {
-                let _ = write!(out, ",{}", k.value_to_file(*v, s));
-            }
-        }
-        if with_sigma {
-            let _ = match pt.sigma {
-                Some(v) => write!(out, ",{}", v / s),
-                None => write!(out, ","),
-            };
-        }
-        if with_time {
-            let _ = match p.time {
-                Some(v) => write!(out, ",{v}"),
-                None => write!(out, ","),
-            };
-        }
-        out.push('\n');
-    }
-    (out, ds.header_line, idx.iter().map(|r| r.0).collect())
+    let (text, lines) = io::write_measurements_exact(&data.inner, &data.robot);
+    (text, data.inner.header_line, lines)
 }
 
 /// A dataset from its pickled state ([`_dataset_state`]): read by the

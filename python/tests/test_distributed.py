@@ -345,3 +345,29 @@ def test_adaptive_trials_python_cli_and_one_shard_agree(tmp_path: Path):
         axcal.study_plan(cfg, shards=2)
     with pytest.raises(axcal.InputError, match="needs a tolerance"):
         axcal.study({**SMALL, "trials": "auto"})
+
+
+def test_dataset_with_approach_columns_pickles_them(tmp_path):
+    # dir1..dirN (approach signs, #21) travel with a pickled dataset: before the
+    # one writer (formats::write_measurements_exact) the pickled text dropped them.
+    r = axcal.Robot.from_toml(FIX / "example-readings" / "robot.toml")
+    lines = (FIX / "example-readings" / "measurements.csv").read_text().splitlines()
+    head = next(i for i, l in enumerate(lines) if l and not l.startswith("#"))
+    n = sum(1 for c in lines[head].split(",") if c.startswith("q"))
+    sign = {}
+    out = []
+    for i, l in enumerate(lines):
+        if i < head or not l or l.startswith("#"):
+            out.append(l)
+        elif i == head:
+            out.append(l + "".join(f",dir{k}" for k in range(1, n + 1)))
+        else:
+            pose = l.split(",")[0]
+            s = sign.setdefault(pose, 1 if len(sign) % 2 else -1)
+            out.append(l + f",{s}" * n)
+    f = tmp_path / "m.csv"
+    f.write_text("\n".join(out) + "\n")
+    d = axcal.Dataset.from_csv(f, r)
+    assert ",dir1" in d.to_csv()
+    d2 = roundtrip(d)
+    assert d2 == d and d2.to_csv() == d.to_csv()

@@ -299,6 +299,20 @@ fn csv_field(f: &str) -> std::borrow::Cow<'_, str> {
 /// `time` are written when the data have them (`time` also for an `order`
 /// column: the same number). Coordinates have 9 decimals, readings 12.
 pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> String {
+    write_rows(ds, robot, header_comment, false).0
+}
+
+/// The dataset as [`write_measurements`] writes it, but every number in
+/// shortest round-trip form and the rows in the order of the lines they were
+/// read from; with each row's line (a pickled dataset's state: read back, it
+/// is the same dataset and its errors name the original lines).
+pub fn write_measurements_exact(ds: &Dataset, robot: &Robot) -> (String, Vec<usize>) {
+    write_rows(ds, robot, "", true)
+}
+
+/// The one measurement writer: `exact` selects shortest round-trip numbers
+/// and rows in source-line order (else fixed decimals, rows pose by pose).
+fn write_rows(ds: &Dataset, robot: &Robot, header_comment: &str, exact: bool) -> (String, Vec<usize>) {
     let s = robot.length_unit.to_mm();
     let n = robot.joints.len();
     let with_sweep = ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
@@ -330,18 +344,34 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
         }
     }
     out.push('\n');
-    for (pi, p) in ds.poses.iter().enumerate() {
-        for (t, pt) in p.points.iter().enumerate() {
-            let Some(pt) = pt else { continue };
+    let mut rows: Vec<(usize, usize, usize)> = ds
+        .poses
+        .iter()
+        .enumerate()
+        .flat_map(|(pi, p)| p.points.iter().enumerate().filter_map(move |(t, pt)| pt.as_ref().map(|pt| (pt.line, pi, t))))
+        .collect();
+    if exact {
+        rows.sort_unstable();
+    }
+    for &(_, pi, t) in &rows {
+        {
+            let p = &ds.poses[pi];
+            let pt = p.points[t].as_ref().expect("listed above");
             let _ = write!(out, "{},{},", csv_field(&p.id), p.joint);
             if with_sweep {
                 let _ = write!(out, "{},", csv_field(p.sweep.map(|w| ds.sweeps[w].label.as_str()).unwrap_or("")));
             }
-            let _ = write!(out, "{},{:.9},{:.9},{:.9}", csv_field(&ds.targets[t]), pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
+            let (x, y, z) = (pt.pos.x / s, pt.pos.y / s, pt.pos.z / s);
+            let _ = if exact {
+                write!(out, "{},{x},{y},{z}", csv_field(&ds.targets[t]))
+            } else {
+                write!(out, "{},{x:.9},{y:.9},{z:.9}", csv_field(&ds.targets[t]))
+            };
             if let Some(q) = &p.q {
                 let q = robot.readings_from_physical(q).unwrap_or_else(|| q.clone());
                 for (v, k) in q.iter().zip(&robot.joints) {
-                    let _ = write!(out, ",{:.12}", k.value_to_file(*v, s));
+                    let v = k.value_to_file(*v, s);
+                    let _ = if exact { write!(out, ",{v}") } else { write!(out, ",{v:.12}") };
                 }
             }
             if with_sigma {
@@ -365,5 +395,5 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
             out.push('\n');
         }
     }
-    out
+    (out, rows.into_iter().map(|r| r.0).collect())
 }

@@ -19,7 +19,7 @@ pub mod sim;
 pub mod urdf;
 pub mod urdf_nominal;
 
-pub use measurements::{parse_measurements, read_measurements, write_measurements};
+pub use measurements::{parse_measurements, read_measurements, write_measurements, write_measurements_exact};
 pub use result::{
     parameter_to_file, read_result, result_file, write_json_atomic, AxisOut, BaseFrameOut, DhOut, DhStdOut, IdentifiabilityOut, InputOut,
     MdhOut, MountingOut, ProvenanceOut, ResidualsOut, ResultFile, SolverStageOut,
