@@ -91,6 +91,28 @@ def iso_run(tmp_path_factory):
     return d, test, str(sim / "robot.toml"), str(sim / "iso.csv"), str(sim / "truth.json")
 
 
+def test_plan_with_a_result_is_the_cli_plan_byte_for_byte(iso_run, tmp_path):
+    """With a result: the calibrated IK's joint values and the filtered targets, as the CLI."""
+    d, _, robot, _, _ = iso_run
+    res = str(tmp_path / "result.json")
+    cli("identify", "--robot", robot, "--measurements", str(d / "sim" / "measurements.csv"), "--out", res)
+    out = tmp_path / "cal.csv"
+    cli("iso9283", "plan", "--robot", robot, "--result", res, "--out", str(out), "--cube", "400", "--cycles", "3")
+    want = out.read_text()
+    p = axcal.iso9283_plan(robot, result=res, cube=400, cycles=3)
+    assert p.csv == want
+    R = axcal.Robot.from_toml(robot)
+    assert axcal.iso9283_plan(R, result=axcal.Calibration.from_json_file(res, R), cube=400, cycles=3).csv == want
+    assert p.filtered is not None and p.ik_residual is not None and p.in_tracker_frame
+    assert np.all(p.ik_residual <= 1e-6)  # calibrated IK reaches the commanded positions (#26: to 1e-6 mm)
+    assert not np.array_equal(p.q, p.q_nominal)
+    n = len(R.joints)
+    for r in rows(want):
+        i = int(r["pose"][1]) - 1
+        assert [r[f"q{j + 1}"] for j in range(n)] == [f"{v:.9f}" for v in p.q[i]], r["pose"]
+        assert [r["fx"], r["fy"], r["fz"]] == [f"{v:.6f}" for v in p.filtered[i]], r["pose"]
+
+
 def check_arrays(ev: axcal.IsoEvaluation) -> None:
     """Every array is the document's number, exactly."""
     names = [m["model"] for m in ev.doc["models"]]
