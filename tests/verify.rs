@@ -49,3 +49,70 @@ fn held_out_error_is_noise_limited_and_before_is_the_injected_error() {
 
 // The Barrett WAM real-data test moved to tests/terms.rs (`wam`), which
 // converts the dataset from ../shared/datasets on the fly.
+
+/// The verification file is one struct (formats::verify::VerifyFile) for the
+/// writer and the reader: a file `axcal verify --out` streams is read back
+/// and re-serialised byte for byte, its numbers are the ones an untyped JSON
+/// parse sees, and the report refuses a file without `points` or in another
+/// unit at FILE:LINE with exit 2.
+#[test]
+fn verify_file_round_trips_through_its_struct() {
+    let d = std::env::temp_dir().join(format!("axcal-verifyfile-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let (r, v) = (d.join("r.json"), d.join("v.json"));
+    assert!(common::identify_example(&r, &["--quiet"]).status.success());
+    let o = common::axcal(&[
+        "verify",
+        "--robot",
+        &common::fixture("example/robot.toml"),
+        "--result",
+        r.to_str().unwrap(),
+        "--measurements",
+        &common::fixture("example/validation.csv"),
+        "--out",
+        v.to_str().unwrap(),
+        "--worst",
+        "3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = std::fs::read_to_string(&v).unwrap();
+    let f = axcal::formats::verify::parse_verify(&text, &v).unwrap();
+    assert_eq!(axcal::io::json::to_string(&f).unwrap() + "\n", text, "re-serialised bytes differ");
+    // The typed read against an independent untyped parse.
+    let raw: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let keys: Vec<&str> = raw.as_object().unwrap().keys().map(String::as_str).collect();
+    assert_eq!(keys, ["length_unit", "after", "before", "per_target", "worst", "points"]);
+    let pts = raw["points"].as_array().unwrap();
+    assert_eq!(f.points.len(), pts.len());
+    assert!(pts.len() > 10, "{} points", pts.len());
+    for (p, q) in f.points.iter().zip(pts) {
+        assert_eq!(Some(p.pose.as_str()), q["pose"].as_str());
+        assert_eq!(Some(p.after), q["after"].as_f64());
+        assert_eq!(p.before, q["before"].as_f64());
+    }
+    assert_eq!(f.worst.len(), 3);
+    assert_eq!(Some(f.after.rms), raw["after"]["rms"].as_f64());
+    assert_eq!(f.before.as_ref().map(|b| b.count as u64), raw["before"]["count"].as_u64());
+    // Refusals: no points, another unit.
+    let report = |file: &std::path::Path| {
+        let out = d.join("rep");
+        common::axcal(&["report", "--result", r.to_str().unwrap(), "--verify", file.to_str().unwrap(), "--out", out.to_str().unwrap()])
+    };
+    let mut cut = raw.clone();
+    cut.as_object_mut().unwrap().shift_remove("points");
+    let bad = d.join("nopoints.json");
+    std::fs::write(&bad, serde_json::to_string_pretty(&cut).unwrap()).unwrap();
+    let o = report(&bad);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains(&format!("{}:", bad.display())) && err.contains("missing field `points`"), "{err}");
+    let mut other = raw.clone();
+    other["length_unit"] = "m".into();
+    let bad = d.join("unit.json");
+    std::fs::write(&bad, serde_json::to_string(&other).unwrap()).unwrap();
+    let o = report(&bad);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("verification is in \"m\", the result in mm"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}

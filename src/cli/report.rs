@@ -68,13 +68,10 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => {
             let text = read_text(p)?;
             inputs.push(("verification file".into(), p.display().to_string(), sha256_hex(text.as_bytes())));
-            let v = serde_json::from_str::<serde_json::Value>(&text)
-                .map_err(|e| Error::input(p, Some(e.line()), format!("verification JSON: {e}")))?;
-            if !v["points"].is_array() {
-                return Err(Error::input(p, None, "verification JSON has no \"points\" array (write it with axcal verify --out)"));
-            }
-            if v["length_unit"].as_str().is_some_and(|vu| vu != r.length_unit) {
-                return Err(Error::input(p, None, format!("verification is in {}, the result in {}", v["length_unit"], r.length_unit)));
+            let v = axcal::formats::verify::parse_verify(&text, p)?;
+            if v.length_unit != r.length_unit {
+                let vu = serde_json::Value::from(v.length_unit.as_str());
+                return Err(Error::input(p, None, format!("verification is in {vu}, the result in {}", r.length_unit)));
             }
             Some(v)
         }

@@ -1,6 +1,7 @@
 use super::check_not_input;
-use axcal::calib::{verify, ErrorStats, PointCheck, Verification};
+use axcal::calib::{verify, ErrorStats, Verification};
 use axcal::error::Result;
+use axcal::formats::verify::VerifyFile;
 use axcal::io::{read_result, read_robot, write_json_atomic};
 use std::path::PathBuf;
 
@@ -23,69 +24,6 @@ pub struct Args {
     /// How many of the worst points to list.
     #[arg(long, default_value_t = 5)]
     worst: usize,
-}
-
-/// The verification file, written as it is serialised: its `points` (one
-/// per measured point: 1.6M in a 250 MB file) are never built as JSON values
-/// (a serde_json::Value per point took 13.7x the input's size, issue #25
-/// item 12). Fields in the order the file has always had.
-#[derive(serde::Serialize)]
-struct Doc<'a> {
-    length_unit: &'a str,
-    after: Stats,
-    before: Option<Stats>,
-    per_target: Vec<TargetOut<'a>>,
-    worst: Vec<PointOut<'a>>,
-    points: Points<'a>,
-}
-
-#[derive(serde::Serialize)]
-struct Stats {
-    count: usize,
-    mean: f64,
-    rms: f64,
-    p95: f64,
-    max: f64,
-}
-
-impl Stats {
-    fn of(s: &ErrorStats, k: f64) -> Stats {
-        Stats { count: s.count, mean: s.mean / k, rms: s.rms / k, p95: s.p95 / k, max: s.max / k }
-    }
-}
-
-#[derive(serde::Serialize)]
-struct TargetOut<'a> {
-    target: &'a str,
-    after: Stats,
-    before: Option<Stats>,
-}
-
-#[derive(serde::Serialize)]
-struct PointOut<'a> {
-    pose: &'a str,
-    target: &'a str,
-    after: f64,
-    before: Option<f64>,
-}
-
-impl<'a> PointOut<'a> {
-    fn of(p: &'a PointCheck, k: f64) -> Self {
-        PointOut { pose: &p.pose, target: &p.target, after: p.after / k, before: p.before.map(|b| b / k) }
-    }
-}
-
-struct Points<'a>(&'a [PointCheck], f64);
-
-impl serde::Serialize for Points<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        use serde::ser::SerializeSeq;
-        let mut seq = s.serialize_seq(Some(self.0.len()))?;
-        for p in self.0 {
-            seq.serialize_element(&PointOut::of(p, self.1))?;
-        }
-        seq.end()
-    }
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -145,18 +83,7 @@ pub fn run(a: Args) -> Result<()> {
         );
     }
     if let Some(out) = &a.out {
-        let doc = Doc {
-            length_unit: u,
-            after: Stats::of(&v.after, k),
-            before: v.before.as_ref().map(|b| Stats::of(b, k)),
-            per_target: v
-                .per_target
-                .iter()
-                .map(|(n, a, b)| TargetOut { target: n, after: Stats::of(a, k), before: b.as_ref().map(|b| Stats::of(b, k)) })
-                .collect(),
-            worst: worst.iter().take(a.worst).map(|p| PointOut::of(p, k)).collect(),
-            points: Points(&v.points, k),
-        };
+        let doc = VerifyFile::of(&v, u, k, &worst[..a.worst.min(worst.len())]);
         write_json_atomic(out, &doc)?;
     }
     Ok(())

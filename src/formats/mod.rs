@@ -18,6 +18,7 @@ pub mod robot;
 pub mod sim;
 pub mod urdf;
 pub mod urdf_nominal;
+pub mod verify;
 
 pub use measurements::{parse_measurements, read_measurements, write_measurements, write_measurements_exact};
 pub use result::{

@@ -16,6 +16,7 @@
 //! given, else [`FLAG_LENGTH_MM`]; R is the largest distance of a target
 //! from axis 1's point.
 
+use crate::formats::verify::VerifyFile;
 use crate::formats::ResultFile;
 use crate::geom::Vec3;
 use crate::kin::JointKind;
@@ -322,7 +323,7 @@ th{background:#f2f2f2}td:first-child,td.t{text-align:left}.bad{color:#C00000;fon
 td,th{font-size:8.5pt;padding:1px 4px}svg{max-width:100%;height:auto}.plots{display:block}figure{margin-bottom:6mm}}";
 
 /// Builds the report. `verify` is the JSON `axcal verify --out` writes.
-pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &ReportOptions) -> Report {
+pub fn build_report(r: &ResultFile, verify: Option<&VerifyFile>, o: &ReportOptions) -> Report {
     let u = r.length_unit.clone();
     let s = r.unit().to_mm();
     let limit = o.tolerance.unwrap_or(FLAG_LENGTH_MM / s);
@@ -413,16 +414,8 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
         }
         plots.push(("residuals_poses.svg".into(), c.render()));
     }
-    let vpts: Vec<(String, String, f64, Option<f64>)> = verify
-        .and_then(|v| v["points"].as_array())
-        .map(|a| {
-            a.iter()
-                .filter_map(|p| {
-                    Some((p["pose"].as_str()?.to_string(), p["target"].as_str()?.to_string(), p["after"].as_f64()?, p["before"].as_f64()))
-                })
-                .collect()
-        })
-        .unwrap_or_default();
+    let vpts: Vec<(String, String, f64, Option<f64>)> =
+        verify.map(|v| v.points.iter().map(|p| (p.pose.clone(), p.target.clone(), p.after, p.before)).collect()).unwrap_or_default();
     if verify.is_some() {
         let after: Vec<f64> = vpts.iter().map(|p| p.2).collect();
         let before: Vec<f64> = vpts.iter().filter_map(|p| p.3).collect();
@@ -712,19 +705,15 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
     if let Some(v) = verify {
         tables.push(t);
         let mut t = Table::new("validation-summary", &format!("Validation summary ({u})"), &["", "points", "mean", "RMS", "p95", "max"]);
-        for (name, key) in [("before (registered nominal)", "before"), ("after calibration", "after")] {
-            let st = &v[key];
-            if st.is_null() {
-                continue;
-            }
-            let g = |k: &str| st[k].as_f64().map_or("—".into(), |x| sig(x, 4));
+        for (name, st) in [("before (registered nominal)", v.before.as_ref()), ("after calibration", Some(&v.after))] {
+            let Some(st) = st else { continue };
             t.rows.push(vec![
                 c(name),
-                c(st["count"].as_u64().map_or("—".into(), |n| n.to_string())),
-                c(g("mean")),
-                c(g("rms")),
-                c(g("p95")),
-                c(g("max")),
+                c(st.count.to_string()),
+                c(sig(st.mean, 4)),
+                c(sig(st.rms, 4)),
+                c(sig(st.p95, 4)),
+                c(sig(st.max, 4)),
             ]);
         }
         tables.push(t);
@@ -818,14 +807,12 @@ pub fn build_report(r: &ResultFile, verify: Option<&serde_json::Value>, o: &Repo
         );
     }
     if let Some(v) = verify {
-        let g = |k: &str, f: &str| v[k][f].as_f64().map(|x| sig(x, 4));
-        if let Some(a) = g("after", "rms") {
-            let _ = writeln!(
-                h,
-                "<li>validation RMS: {}after calibration {a} {u}</li>",
-                g("before", "rms").map_or(String::new(), |b| format!("before {b} {u}, "))
-            );
-        }
+        let _ = writeln!(
+            h,
+            "<li>validation RMS: {}after calibration {} {u}</li>",
+            v.before.as_ref().map_or(String::new(), |b| format!("before {} {u}, ", sig(b.rms, 4))),
+            sig(v.after.rms, 4)
+        );
     }
     let _ = writeln!(
         h,
