@@ -16,11 +16,11 @@ pub struct Args {
     /// dh (standard DH), mdh (modified DH, Craig), dh-deltas (per-joint
     /// deltas to the nominal DH in Universal Robots' calibration.conf
     /// convention; base frame), urdf, or json (the result with every derived field).
-    #[arg(long)]
-    to: String,
+    #[arg(long, value_enum)]
+    to: To,
     /// Table format for dh/mdh: md (Markdown) or csv.
-    #[arg(long, default_value = "md")]
-    format: String,
+    #[arg(long, value_enum, default_value = "md")]
+    format: TableFormat,
     /// Write here instead of standard output (atomically).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -31,8 +31,8 @@ pub struct Args {
     /// frame as registered on the calibration data and stored in the result;
     /// needs --robot). In the base frame DH/MDH tables are anchored to the base
     /// (θ₁, d₁ measured from it) at zero joint values, with a mounting row.
-    #[arg(long, default_value = "tracker")]
-    frame: String,
+    #[arg(long, value_enum, default_value = "tracker")]
+    frame: Frame,
     /// For --to dh: print nominal, calibrated, difference and 1σ per
     /// parameter (base frame; needs --robot with a nominal model).
     #[arg(long)]
@@ -52,6 +52,30 @@ pub struct Args {
     tip: Option<String>,
 }
 
+/// `--to`: the output written.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum To {
+    Dh,
+    Mdh,
+    DhDeltas,
+    Urdf,
+    Json,
+}
+
+/// `--format`: the DH/MDH table's format.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum TableFormat {
+    Md,
+    Csv,
+}
+
+/// `--frame`: the frame of every output.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum Frame {
+    Tracker,
+    Base,
+}
+
 pub fn run(a: Args) -> Result<()> {
     if let Some(out) = &a.out {
         // the robot's URDF too (`[nominal_urdf]`): read the robot file for its path
@@ -68,28 +92,24 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(field) = axcal::io::json::first_non_finite(&r) {
         return Err(Error::input(&a.from, None, format!("the derived {field} is not a finite number (degenerate axes)")));
     }
-    let csv = match a.format.as_str() {
-        "md" => false,
-        "csv" => true,
-        other => return Err(Error::Options(format!("--format '{other}': use md or csv"))),
+    let csv = match a.format {
+        TableFormat::Md => false,
+        TableFormat::Csv => true,
     };
-    if a.frame != "tracker" && a.frame != "base" {
-        return Err(Error::Options(format!("--frame '{}': use tracker or base", a.frame)));
-    }
-    let base = a.frame == "base" || a.compare_nominal || a.to == "dh-deltas";
-    let text = match a.to.as_str() {
-        "json" if base => {
+    let base = a.frame == Frame::Base || a.compare_nominal || a.to == To::DhDeltas;
+    let text = match a.to {
+        To::Json if base => {
             r.base_frame = Some(base_model(&a, &r)?.section(&r, a.parallel_deg)?);
             axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n"
         }
-        "json" => axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
-        "dh" if a.compare_nominal => base_model(&a, &r)?.compare(&r, a.parallel_deg, csv)?,
-        "dh" | "mdh" if base => {
+        To::Json => axcal::io::json::to_string(&r).map_err(|e| Error::Options(e.to_string()))? + "\n",
+        To::Dh if a.compare_nominal => base_model(&a, &r)?.compare(&r, a.parallel_deg, csv)?,
+        To::Dh | To::Mdh if base => {
             let b = base_model(&a, &r)?;
             let (mount, dh, mdh) = b.tables(&r, a.parallel_deg)?;
             let mut rb = r.clone();
             (rb.dh, rb.mdh) = (dh, mdh);
-            let table = if a.to == "dh" { dh_table(&rb, csv) } else { mdh_table(&rb, csv) };
+            let table = if a.to == To::Dh { dh_table(&rb, csv) } else { mdh_table(&rb, csv) };
             let u = &r.length_unit;
             if csv {
                 format!("# {BASE_NOTE}\n# mounting (base_from_frame0): x,y,z {u} = {:.9},{:.9},{:.9}; roll,pitch,yaw deg = {:.9},{:.9},{:.9}\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
@@ -97,16 +117,15 @@ pub fn run(a: Args) -> Result<()> {
                 format!("{BASE_NOTE}\n\nMounting (base_from_frame0): xyz = ({:.6}, {:.6}, {:.6}) {u}, rpy = ({:.6}, {:.6}, {:.6}) deg\n\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
             }
         }
-        "dh" => dh_table(&r, csv),
-        "mdh" => mdh_table(&r, csv),
-        "dh-deltas" => base_model(&a, &r)?.deltas()?,
-        "urdf" => urdf(&a, &r)?,
-        other => return Err(Error::Options(format!("--to '{other}': use dh, mdh, dh-deltas, urdf or json"))),
+        To::Dh => dh_table(&r, csv),
+        To::Mdh => mdh_table(&r, csv),
+        To::DhDeltas => base_model(&a, &r)?.deltas()?,
+        To::Urdf => urdf(&a, &r)?,
     };
-    let text = match terms_note(&r, &a.to) {
+    let text = match terms_note(&r, a.to) {
         Some(note) => {
             eprintln!("axcal: warning: {note}");
-            with_note(&a.to, csv, &text, &note)
+            with_note(a.to, csv, &text, &note)
         }
         None => text,
     };
@@ -122,13 +141,13 @@ pub fn run(a: Args) -> Result<()> {
 /// The warning for an output that cannot carry the result's joint-angle
 /// terms (every `--to` but json, which keeps the `terms` section), naming
 /// them and the largest q-only correction over the calibration readings.
-fn terms_note(r: &ResultFile, to: &str) -> Option<String> {
+fn terms_note(r: &ResultFile, to: To) -> Option<String> {
     let t = r.terms.as_ref().filter(|t| !t.coefficients.is_empty())?;
     let what = match to {
-        "urdf" => "URDF",
-        "dh" | "mdh" => "a DH table",
-        "dh-deltas" => "a DH delta table",
-        _ => return None,
+        To::Urdf => "URDF",
+        To::Dh | To::Mdh => "a DH table",
+        To::DhDeltas => "a DH delta table",
+        To::Json => return None, // the result itself, `terms` kept
     };
     let mut worst: Option<(f64, usize)> = None;
     for c in &t.curves {
@@ -154,9 +173,9 @@ fn terms_note(r: &ResultFile, to: &str) -> Option<String> {
 /// `text` with `note` as a comment the format allows: an XML comment after
 /// the declaration (URDF), `#` lines (CSV tables, dh-deltas), a paragraph
 /// ahead of a Markdown table.
-fn with_note(to: &str, csv: bool, text: &str, note: &str) -> String {
+fn with_note(to: To, csv: bool, text: &str, note: &str) -> String {
     match to {
-        "urdf" => {
+        To::Urdf => {
             let c = format!("<!-- WARNING: {} -->\n", note.replace("--", "- -"));
             match text.strip_prefix("<?xml").and_then(|_| text.find("?>")) {
                 Some(i) => {
@@ -166,9 +185,9 @@ fn with_note(to: &str, csv: bool, text: &str, note: &str) -> String {
                 None => format!("{c}{text}"),
             }
         }
-        "dh-deltas" => format!("# WARNING: {note}\n{text}"),
-        _ if csv => format!("# WARNING: {note}\n{text}"),
-        _ => format!("**Warning:** {note}.\n\n{text}"),
+        To::DhDeltas => format!("# WARNING: {note}\n{text}"),
+        To::Dh | To::Mdh | To::Json if csv => format!("# WARNING: {note}\n{text}"),
+        To::Dh | To::Mdh | To::Json => format!("**Warning:** {note}.\n\n{text}"),
     }
 }
 
@@ -314,9 +333,6 @@ fn urdf(a: &Args, r: &ResultFile) -> Result<String> {
         (c, targets0.iter().map(|(n, t)| (n.clone(), (m * Point3::from(*t)).coords)).collect())
     };
     if let Some(up) = &a.update {
-        if a.frame != "base" && a.frame != "tracker" {
-            return Err(Error::Options(format!("--frame '{}': use tracker or base", a.frame)));
-        }
         let robot = robot.as_ref().ok_or_else(|| Error::Options("--update needs --robot R.toml (the nominal model)".into()))?;
         let u = read_urdf(up)?;
         let uc = u.chain(a.tip.as_deref(), Some(&robot.joints))?;
@@ -339,9 +355,9 @@ fn urdf(a: &Args, r: &ResultFile) -> Result<String> {
         return update_urdf(&u, &uc, &c, &t, &root_from_tracker);
     }
     let limits = robot.as_ref().map(|r| r.limits.clone()).unwrap_or_default();
-    let (export, note, tracker) = match a.frame.as_str() {
-        "tracker" => (Motion::identity(), "the tracker frame".to_string(), None),
-        "base" => {
+    let (export, note, tracker) = match a.frame {
+        Frame::Tracker => (Motion::identity(), "the tracker frame".to_string(), None),
+        Frame::Base => {
             let m = base_from_tracker()?;
             (
                 m,
@@ -350,7 +366,6 @@ fn urdf(a: &Args, r: &ResultFile) -> Result<String> {
                 Some(m),
             )
         }
-        other => return Err(Error::Options(format!("--frame '{other}': use tracker or base"))),
     };
     let (c, t) = in_frame(&export);
     to_urdf(&UrdfSpec { name: "axcal_calibrated", chain: &c, targets: &t, limits: &limits, tracker, frame_note: &note })
