@@ -18,8 +18,8 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Estimator: closed-form (seed paper, two poses per sweep), circle, chain.
-    #[arg(long, default_value = "chain")]
-    method: String,
+    #[arg(long, value_enum, default_value = "chain")]
+    method: MethodArg,
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
     #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG, value_parser = super::parallel_deg)]
     parallel_deg: f64,
@@ -57,9 +57,27 @@ pub struct Args {
     fix_from: String,
 }
 
+/// `--method`: the library's [`Method`] as a closed choice of the parser
+/// (the library stays free of clap; `From` maps every variant).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum MethodArg {
+    ClosedForm,
+    Circle,
+    Chain,
+}
+
+impl From<MethodArg> for Method {
+    fn from(m: MethodArg) -> Method {
+        match m {
+            MethodArg::ClosedForm => Method::ClosedForm,
+            MethodArg::Circle => Method::Circle,
+            MethodArg::Chain => Method::Chain,
+        }
+    }
+}
+
 pub fn run(a: Args) -> Result<()> {
-    let method =
-        Method::parse(&a.method).ok_or_else(|| Error::Options(format!("--method '{}': use closed-form, circle or chain", a.method)))?;
+    let method = Method::from(a.method);
     let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
     if let Some(p) = &a.import.poses {
         inputs.push(p.as_path());
