@@ -4,6 +4,7 @@
 //! nalgebra, none of the module's code), on random clusters; the plan's
 //! cube checked from the standard's geometry; the statistics of simulated runs.
 
+mod common;
 use axcal::geom::Vec3;
 use axcal::iso9283::formulas as f;
 use rand::rngs::ChaCha8Rng;
@@ -462,32 +463,17 @@ fn plan_simulate_evaluate_report_end_to_end() {
     axcal(&["report", "--result", &p("result.json"), "--iso", &p("iso.json"), "--iso-rp", "0.1", "--iso-ap", "0.2", "--out", &p("report")]);
     let html = std::fs::read_to_string(d.join("report").join("report.html")).unwrap();
     assert!(html.contains("<section id=\"iso9283\">") && html.contains("iso9283_plane.svg"));
-    let Some(chrome) =
-        ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| Path::new(p).exists())
-    else {
+    let Some(chrome) = common::chromium() else {
         assert!(std::env::var("CI").as_deref() != Ok("true"), "CI=true and chromium is absent");
         println!("NOT CHECKED in a browser: chromium is not installed here");
         return;
     };
-    let o = std::process::Command::new(chrome)
-        .args([
-            "--headless",
-            "--no-sandbox",
-            "--disable-gpu",
-            "--no-first-run",
-            "--disable-background-networking",
-            "--disable-component-update",
-            "--disable-sync",
-            "--enable-logging=stderr",
-            "--v=0",
-            "--dump-dom",
-        ])
-        .arg(format!("--user-data-dir={}", d.join("profile").display()))
+    let o = common::headless_chromium(chrome, &d.join("profile"))
+        .arg("--dump-dom")
         .arg(format!("file://{}", d.join("report").join("report.html").display()))
         .output()
         .unwrap();
-    let log = String::from_utf8_lossy(&o.stderr);
-    let errors: Vec<&str> = log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR")).collect();
+    let errors = common::console_errors(&o.stderr);
     assert!(errors.is_empty(), "console errors: {errors:?}");
     let dom = String::from_utf8_lossy(&o.stdout);
     assert!(dom.contains("<section id=\"iso9283\">"), "ISO section missing from the rendered DOM");

@@ -5,17 +5,12 @@
 //! console errors (a failure on CI when the browser is absent).
 
 mod common;
-use common::{axcal, fixture, identify_example};
+use common::{axcal, chromium, console_errors, fixture, headless_chromium, identify_example};
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 const SECTIONS: [&str; 9] =
     ["provenance", "summary", "flags", "parameters", "correlation", "identifiability", "outliers", "validation", "plots"];
-
-fn chromium() -> Option<&'static str> {
-    ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| Path::new(p).exists())
-}
 
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("axcal-report-{name}-{}", std::process::id()));
@@ -299,27 +294,13 @@ fn report_renders_in_headless_chromium() {
     };
     let run_page = |page: &Path, extra: &[String]| {
         let profile = d.join(format!("profile-{}-{}", extra.len(), page.display().to_string().len()));
-        let o = Command::new(chrome)
-            .args([
-                "--headless",
-                "--no-sandbox",
-                "--disable-gpu",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-                "--enable-logging=stderr",
-                "--v=0",
-                "--window-size=1300,2400",
-            ])
-            .arg(format!("--user-data-dir={}", profile.display()))
+        let o = headless_chromium(chrome, &profile)
+            .arg("--window-size=1300,2400")
             .args(extra)
             .arg(format!("file://{}", page.display()))
             .output()
             .unwrap();
-        let log = String::from_utf8_lossy(&o.stderr).to_string();
-        let errors: Vec<String> =
-            log.lines().filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR")).map(String::from).collect();
+        let errors = console_errors(&o.stderr);
         assert!(errors.is_empty(), "console errors: {errors:?}");
         String::from_utf8_lossy(&o.stdout).to_string()
     };

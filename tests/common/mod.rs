@@ -104,3 +104,39 @@ pub fn jacobi_wam() -> Option<(std::path::PathBuf, std::path::PathBuf, std::path
     std::fs::copy(root.join("fixtures/jacobi-wam/robot.toml"), &robot).unwrap();
     Some((robot, cal, val))
 }
+
+/// The headless Chromium the browser tests drive (Debian's package), or
+/// `None` where it is not installed (each test then says so, or fails on CI).
+pub fn chromium() -> Option<&'static str> {
+    ["/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome"].into_iter().find(|p| std::path::Path::new(p).exists())
+}
+
+/// Chromium headless with a fresh profile in `profile` and the flags this
+/// closed network needs (no background networking, no component updates,
+/// no sync), its console logged to standard error; add the page and mode.
+pub fn headless_chromium(chrome: &str, profile: &std::path::Path) -> std::process::Command {
+    let mut c = std::process::Command::new(chrome);
+    c.args([
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--enable-logging=stderr",
+        "--v=0",
+    ])
+    .arg(format!("--user-data-dir={}", profile.display()));
+    c
+}
+
+/// The page's console errors, uncaught exceptions and failed loads in
+/// Chromium's standard error.
+pub fn console_errors(stderr: &[u8]) -> Vec<String> {
+    String::from_utf8_lossy(stderr)
+        .lines()
+        .filter(|l| l.contains("CONSOLE") || l.contains("Uncaught") || l.contains("net::ERR"))
+        .map(String::from)
+        .collect()
+}
