@@ -128,7 +128,7 @@ fn iso9283_evaluate(
         Err(_) => {
             let p: PathBuf =
                 measurements.extract().map_err(|_| options_err("measurements: give a points file path or a Dataset".into()))?;
-            let o = lib(io::import::import_options(None, None, None, false, None, "deg", None, "group", None, None))?;
+            let o = io::import::ImportOptions::default();
             (lib(py.detach(|| io::import::read_points(&p, r, &o)))?, Some(p))
         }
     };

@@ -146,7 +146,7 @@ impl Dataset {
     /// Reads a points file through the importers, as `identify`/`verify`
     /// with `--format`, `--columns`, `--delimiter`, `--decimal-comma`,
     /// `--length-unit`, `--angle-unit`, `--poses`, `--sa-pose`, `--sa-target`, `--sa-split` (the same
-    /// words and checks: `io::import::import_options`).
+    /// words and checks: `io::import::import_options_words`).
     #[staticmethod]
     #[pyo3(signature = (path, robot, format=None, columns=None, delimiter=None, decimal_comma=false, length_unit=None, angle_unit="deg", poses=None, sa_pose="group", sa_target=None, sa_split=None))]
     #[allow(clippy::too_many_arguments)]
@@ -165,7 +165,7 @@ impl Dataset {
         sa_target: Option<&str>,
         sa_split: Option<char>,
     ) -> R<Dataset> {
-        let o = lib(io::import::import_options(
+        let o = lib(io::import::import_options_words(
             format,
             columns,
             delimiter,

@@ -1,6 +1,7 @@
 use super::check_not_input;
 use axcal::calib::{identify, HoldFrom, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
+use axcal::formats::import::{Choice, Delimiter, FileLength, Format, SaPose};
 use axcal::io::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
 
@@ -227,13 +228,13 @@ pub fn run(a: Args) -> Result<()> {
             o.insert("fix".into(), a.fix.clone().into());
             o.insert("fix_from".into(), HoldFrom::from(a.fix_from).name().into());
         }
-        o.insert("format".into(), a.import.format.clone().unwrap_or_else(|| "sniffed".into()).into());
+        o.insert("format".into(), a.import.format.map_or("sniffed", |f| Format::from(f).name()).into());
         o.insert("columns".into(), a.import.columns.clone().into());
-        o.insert("delimiter".into(), a.import.delimiter.clone().into());
+        o.insert("delimiter".into(), a.import.delimiter.map(|d| Delimiter::from(d).name()).into());
         o.insert("decimal_comma".into(), a.import.decimal_comma.into());
-        o.insert("length_unit".into(), a.import.length_unit.clone().unwrap_or_else(|| robot.length_unit.name().to_string()).into());
-        o.insert("angle_unit".into(), a.import.angle_unit().into());
-        o.insert("sa_pose".into(), a.import.sa_pose.clone().into());
+        o.insert("length_unit".into(), a.import.length_unit.map_or(robot.length_unit.name(), |u| FileLength::from(u).name()).into());
+        o.insert("angle_unit".into(), a.import.angle_unit().name().into());
+        o.insert("sa_pose".into(), SaPose::from(a.import.sa_pose).name().into());
         o.insert("sa_target".into(), a.import.sa_target.clone().unwrap_or_else(|| axcal::io::import::DEFAULT_SA_TARGET.into()).into());
         o.insert("sa_split".into(), a.import.sa_split.map(|c| c.to_string()).into());
     }

@@ -30,7 +30,9 @@ mod options;
 mod records;
 mod sa;
 
-pub use options::{import_options, parse_columns, FileLength, Format, ImportOptions, SaPose};
+pub use options::{
+    import_options, import_options_words, parse_columns, AngleUnit, Choice, Delimiter, FileLength, Format, ImportOptions, SaPose,
+};
 pub use sa::DEFAULT_SA_TARGET;
 
 use super::measurements::parse_measurements;

@@ -13,6 +13,101 @@ pub enum Format {
     Delimited,
 }
 
+/// A closed choice among the import options: its variants and the words
+/// that name each (the first its name, as the result's options record it).
+/// The CLI's `ValueEnum`s map onto these exhaustively; [`import_options_words`]
+/// (the Python module) reads the same words.
+pub trait Choice: Copy + 'static {
+    /// Every variant.
+    const ALL: &'static [Self];
+    /// The option that gives it and its words in a message ("--format",
+    /// "axcal, sa or delimited").
+    const OPTION: &'static str;
+    const USE: &'static str;
+    /// The words that name a variant, its name first (an exhaustive match).
+    fn words(self) -> &'static [&'static str];
+
+    fn name(self) -> &'static str {
+        self.words()[0]
+    }
+
+    /// The variant a word names, else the option's message.
+    fn from_word(w: &str) -> Result<Self> {
+        Self::ALL
+            .iter()
+            .copied()
+            .find(|c| c.words().contains(&w))
+            .ok_or_else(|| Error::Options(format!("{} '{w}': use {}", Self::OPTION, Self::USE)))
+    }
+}
+
+impl Choice for Format {
+    const ALL: &'static [Format] = &[Format::Axcal, Format::Sa, Format::Delimited];
+    const OPTION: &'static str = "--format";
+    const USE: &'static str = "axcal, sa or delimited";
+    fn words(self) -> &'static [&'static str] {
+        match self {
+            Format::Axcal => &["axcal"],
+            Format::Sa => &["sa"],
+            Format::Delimited => &["delimited"],
+        }
+    }
+}
+
+/// The field separator of a delimited file (`--delimiter`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Delimiter {
+    Comma,
+    Semicolon,
+    Tab,
+    Space,
+}
+
+impl Delimiter {
+    pub fn byte(self) -> u8 {
+        match self {
+            Delimiter::Comma => b',',
+            Delimiter::Semicolon => b';',
+            Delimiter::Tab => b'\t',
+            Delimiter::Space => b' ',
+        }
+    }
+}
+
+impl Choice for Delimiter {
+    const ALL: &'static [Delimiter] = &[Delimiter::Comma, Delimiter::Semicolon, Delimiter::Tab, Delimiter::Space];
+    const OPTION: &'static str = "--delimiter";
+    const USE: &'static str = "',', ';', tab or space";
+    fn words(self) -> &'static [&'static str] {
+        match self {
+            Delimiter::Comma => &["comma", ","],
+            Delimiter::Semicolon => &["semicolon", ";"],
+            Delimiter::Tab => &["tab", "\\t", "\t"],
+            Delimiter::Space => &["space", " "],
+        }
+    }
+}
+
+/// The angle unit of revolute joint values (`--angle-unit`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AngleUnit {
+    #[default]
+    Deg,
+    Rad,
+}
+
+impl Choice for AngleUnit {
+    const ALL: &'static [AngleUnit] = &[AngleUnit::Deg, AngleUnit::Rad];
+    const OPTION: &'static str = "--angle-unit";
+    const USE: &'static str = "deg or rad";
+    fn words(self) -> &'static [&'static str] {
+        match self {
+            AngleUnit::Deg => &["deg"],
+            AngleUnit::Rad => &["rad"],
+        }
+    }
+}
+
 /// How to read a points file (the CLI's import options).
 #[derive(Clone, Debug, Default)]
 pub struct ImportOptions {
@@ -45,10 +140,11 @@ pub struct ImportOptions {
 
 /// The import options from the CLI's words (`--format`, `--columns`,
 /// `--delimiter`, `--decimal-comma`, `--length-unit`, `--angle-unit`,
-/// `--poses`, `--sa-pose`, `--sa-target`, `--sa-split`; None where not given), checked, with the CLI's
-/// messages (the CLI and the Python module).
+/// `--poses`, `--sa-pose`, `--sa-target`, `--sa-split`; None where not
+/// given), each closed choice read by its [`Choice`] words (the Python
+/// module), then [`import_options`].
 #[allow(clippy::too_many_arguments)]
-pub fn import_options(
+pub fn import_options_words(
     format: Option<&str>,
     columns: Option<&str>,
     delimiter: Option<&str>,
@@ -60,39 +156,57 @@ pub fn import_options(
     sa_target: Option<&str>,
     sa_split: Option<char>,
 ) -> Result<ImportOptions> {
+    let format = format.map(Format::from_word).transpose()?;
     let columns_given = columns.is_some();
-    let format = match format {
-        None => None,
-        Some("axcal") => Some(Format::Axcal),
-        Some("sa") => Some(Format::Sa),
-        Some("delimited") => Some(Format::Delimited),
-        Some(o) => return Err(Error::Options(format!("--format '{o}': use axcal, sa or delimited"))),
-    };
     let columns = match columns {
         Some(c) => parse_columns(c).map_err(|e| Error::Options(format!("--columns: {e}")))?,
         None => vec![],
     };
-    let delimiter = match delimiter {
-        None => None,
-        Some(",") | Some("comma") => Some(b','),
-        Some(";") | Some("semicolon") => Some(b';'),
-        Some("\\t") | Some("\t") | Some("tab") => Some(b'\t'),
-        Some(" ") | Some("space") => Some(b' '),
-        Some(o) => return Err(Error::Options(format!("--delimiter '{o}': use ',', ';', tab or space"))),
-    };
-    let length_unit = match length_unit {
-        None => None,
-        Some(u) => Some(FileLength::parse(u).ok_or_else(|| Error::Options(format!("--length-unit '{u}': use mm, m or in")))?),
-    };
+    let delimiter = delimiter.map(Delimiter::from_word).transpose()?;
+    // (any case, as the CLI reads it)
+    let length_unit = length_unit.map(|u| FileLength::from_word(&u.to_ascii_lowercase()).map_err(|_| unit_error(u))).transpose()?;
+    let angle_unit = AngleUnit::from_word(angle_unit)?;
+    let sa_pose = SaPose::from_word(sa_pose)?;
+    import_options(
+        format,
+        columns_given.then_some(columns),
+        delimiter,
+        decimal_comma,
+        length_unit,
+        angle_unit,
+        poses,
+        sa_pose,
+        sa_target,
+        sa_split,
+    )
+}
+
+/// `--length-unit`'s message (the word as given, not lower-cased).
+fn unit_error(u: &str) -> Error {
+    Error::Options(format!("--length-unit '{u}': use mm, m or in"))
+}
+
+/// The import options from their values (`columns`: the `--columns` pairs,
+/// None where not given), checked, with the CLI's messages.
+#[allow(clippy::too_many_arguments)]
+pub fn import_options(
+    format: Option<Format>,
+    columns: Option<Vec<(String, String)>>,
+    delimiter: Option<Delimiter>,
+    decimal_comma: bool,
+    length_unit: Option<FileLength>,
+    angle_unit: AngleUnit,
+    poses: Option<PathBuf>,
+    sa_pose: SaPose,
+    sa_target: Option<&str>,
+    sa_split: Option<char>,
+) -> Result<ImportOptions> {
+    let columns_given = columns.is_some();
+    let columns = columns.unwrap_or_default();
+    let delimiter = delimiter.map(Delimiter::byte);
     let radians = match angle_unit {
-        "deg" => false,
-        "rad" => true,
-        o => return Err(Error::Options(format!("--angle-unit '{o}': use deg or rad"))),
-    };
-    let sa_pose = match sa_pose {
-        "group" => SaPose::Group,
-        "target" => SaPose::Target,
-        o => return Err(Error::Options(format!("--sa-pose '{o}': use group or target"))),
+        AngleUnit::Deg => false,
+        AngleUnit::Rad => true,
     };
     let sa_target = match sa_target.map(str::trim) {
         Some(t) if t.is_empty() || t.contains(',') => {
@@ -119,30 +233,27 @@ pub fn import_options(
 }
 
 /// A length unit of an imported file.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FileLength {
     Mm,
     M,
     In,
 }
 
-impl FileLength {
-    pub fn parse(s: &str) -> Option<FileLength> {
-        match s.to_ascii_lowercase().as_str() {
-            "mm" => Some(FileLength::Mm),
-            "m" => Some(FileLength::M),
-            "in" | "inch" => Some(FileLength::In),
-            _ => None,
-        }
-    }
-    /// The unit's `--length-unit` word.
-    pub fn name(self) -> &'static str {
+impl Choice for FileLength {
+    const ALL: &'static [FileLength] = &[FileLength::Mm, FileLength::M, FileLength::In];
+    const OPTION: &'static str = "--length-unit";
+    const USE: &'static str = "mm, m or in";
+    fn words(self) -> &'static [&'static str] {
         match self {
-            FileLength::Mm => "mm",
-            FileLength::M => "m",
-            FileLength::In => "in",
+            FileLength::Mm => &["mm"],
+            FileLength::M => &["m"],
+            FileLength::In => &["in", "inch"],
         }
     }
+}
+
+impl FileLength {
     pub(super) fn mm(self) -> f64 {
         match self {
             FileLength::Mm => 1.0,
@@ -160,6 +271,18 @@ pub enum SaPose {
     Group,
     /// Target = pose, Group = SMR (one group per SMR).
     Target,
+}
+
+impl Choice for SaPose {
+    const ALL: &'static [SaPose] = &[SaPose::Group, SaPose::Target];
+    const OPTION: &'static str = "--sa-pose";
+    const USE: &'static str = "group or target";
+    fn words(self) -> &'static [&'static str] {
+        match self {
+            SaPose::Group => &["group"],
+            SaPose::Target => &["target"],
+        }
+    }
 }
 
 /// Parses `pose=Point,x=X,...`.
