@@ -89,14 +89,14 @@ fn verify_ratio_lies_in_the_chi2_band_with_the_true_noise() {
         iterations: 0,
         converged: true,
     };
-    let truth = noise_ratio(&with(1.0), &s.robot, &s.validation, &errors).unwrap();
+    let truth = noise_ratio(&with(1.0), &s.robot, &s.validation, &errors, None).unwrap();
     println!(
         "verify ratio: true noise {:.4} (95 % band {:.4}-{:.4}, {} points), estimated components {:.4}",
         truth.ratio, truth.band[0], truth.band[1], truth.points, estimated.ratio
     );
     assert_eq!(truth.points, 360);
     assert!(truth.band[0] <= truth.ratio && truth.ratio <= truth.band[1], "{truth:?}");
-    let doubled = noise_ratio(&with(2.0), &s.robot, &s.validation, &errors).unwrap();
+    let doubled = noise_ratio(&with(2.0), &s.robot, &s.validation, &errors, None).unwrap();
     assert!(doubled.ratio < doubled.band[0], "{doubled:?}");
     assert_eq!(estimated.band, truth.band);
 }

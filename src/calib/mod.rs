@@ -20,6 +20,7 @@ mod held_pull_tests;
 mod kernel;
 mod methods;
 pub mod params;
+pub mod predict_cov;
 #[cfg(test)]
 mod prior_tests;
 pub mod priors;

@@ -240,18 +240,24 @@ pub fn factor_covariance(stats: &GroupStats, names: &[Component]) -> Result<DMat
     Ok(inv)
 }
 
-/// Held-out errors against the noise the components predict (`axcal
-/// verify`): per pose the errors `e` of its points (3T) and their
-/// covariance `V` (each point's measurement covariance, plus the
-/// repeatability's σ² shared by the pose's points), `ratio = √(Σ eᵀV⁻¹e / 3N)`
-/// over the N points: the RMS of the errors in units of their predicted 1σ
-/// (1 when the noise is as estimated; `3N ratio²` is then χ²(3N), whose 95 %
-/// band `band` gives). The calibration's own parameter uncertainty is not
-/// in V (on held-out poses like the calibration's it adds about p/m of
-/// the noise variance, p parameters and m rows).
+/// Held-out errors against the noise the components predict and the
+/// calibration's own uncertainty (`axcal verify`): the errors `e` of all N
+/// points (3N) and their covariance `C = V + B Bᵀ`, `V` block-diagonal per
+/// pose (each point's measurement covariance, plus the repeatability's σ²
+/// shared by the pose's points) and `B Bᵀ = J Σ_p Jᵀ` the result's
+/// parameter covariance propagated to the points
+/// ([`super::predict_cov::prediction_factor`]; shared by all poses, so `C`
+/// is full). `ratio = √(eᵀC⁻¹e / 3N)`: the RMS of the errors in units of
+/// their predicted 1σ (1 when the noise and the calibration's uncertainty
+/// are as estimated; `3N ratio²` is then χ²(3N), whose 95 % band `band`
+/// gives). `eᵀC⁻¹e = eᵀV⁻¹e − gᵀ(I + BᵀV⁻¹B)⁻¹g`, `g = BᵀV⁻¹e` (Woodbury).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NoiseRatio {
     pub ratio: f64,
+    /// The same with `V` alone (the calibration's uncertainty left out).
+    pub noise_only: f64,
+    /// Whether the parameter covariance is in `ratio` (else `ratio == noise_only`).
+    pub with_parameters: bool,
     pub points: usize,
     pub poses: usize,
     /// The 95 % band of `ratio` for χ²(3N) (Wilson–Hilferty).
@@ -259,11 +265,25 @@ pub struct NoiseRatio {
 }
 
 /// [`NoiseRatio`] of the errors `errors` (measured − predicted, mm, one per
-/// point in the order of `ds`'s poses and targets) under components `vc`;
-/// None without points or where a pose's covariance is not positive definite.
-pub fn noise_ratio(vc: &VarianceComponents, robot: &Robot, ds: &Dataset, errors: &[[f64; 3]]) -> Option<NoiseRatio> {
+/// point in the order of `ds`'s poses and targets) under components `vc`
+/// and, when given, the factor `factor` (3N × r) of the prediction's
+/// covariance; None without points, where a pose's covariance is not
+/// positive definite or the factor's rows do not match the points.
+pub fn noise_ratio(
+    vc: &VarianceComponents,
+    robot: &Robot,
+    ds: &Dataset,
+    errors: &[[f64; 3]],
+    factor: Option<&DMatrix<f64>>,
+) -> Option<NoiseRatio> {
     let rep = vc.sigma(Component::Repeatability).unwrap_or(0.0);
+    let r = factor.map_or(0, |b| b.ncols());
+    if factor.is_some_and(|b| b.nrows() != 3 * errors.len()) {
+        return None;
+    }
     let (mut sum, mut points, mut poses) = (0.0, 0usize, 0usize);
+    let mut g = nalgebra::DVector::<f64>::zeros(r);
+    let mut m = DMatrix::<f64>::zeros(r, r);
     let mut next = errors.iter();
     for pose in &ds.poses {
         let pts: Vec<&super::Point> = pose.points.iter().flatten().collect();
@@ -285,7 +305,14 @@ pub fn noise_ratio(vc: &VarianceComponents, robot: &Robot, ds: &Dataset, errors:
             e.rows_mut(3 * a, 3).copy_from_slice(next.next()?);
         }
         let ch = v.cholesky()?;
-        sum += (e.transpose() * ch.solve(&e))[(0, 0)];
+        let ve = ch.solve(&e);
+        sum += e.dot(&ve);
+        if let Some(b) = factor {
+            let bp = b.rows(3 * points, 3 * k);
+            g += bp.transpose() * &ve;
+            let vb = ch.solve(&bp.clone_owned());
+            m += bp.transpose() * vb;
+        }
         points += k;
         poses += 1;
     }
@@ -293,12 +320,27 @@ pub fn noise_ratio(vc: &VarianceComponents, robot: &Robot, ds: &Dataset, errors:
         return None;
     }
     let dof = 3.0 * points as f64;
+    let noise_only = (sum / dof).sqrt();
+    let with = if r > 0 {
+        let im = DMatrix::<f64>::identity(r, r) + m;
+        let w = im.cholesky()?.solve(&g);
+        sum - g.dot(&w)
+    } else {
+        sum
+    };
     // Wilson–Hilferty: χ²_p(k) ≈ k (1 − 2/(9k) + z_p √(2/(9k)))³, z = ±1.959964
     let q = |z: f64| {
         let c = 2.0 / (9.0 * dof);
         (1.0 - c + z * c.sqrt()).powi(3).max(0.0).sqrt()
     };
-    Some(NoiseRatio { ratio: (sum / dof).sqrt(), points, poses, band: [q(-1.959_964), q(1.959_964)] })
+    Some(NoiseRatio {
+        ratio: (with.max(0.0) / dof).sqrt(),
+        noise_only,
+        with_parameters: factor.is_some(),
+        points,
+        poses,
+        band: [q(-1.959_964), q(1.959_964)],
+    })
 }
 
 #[cfg(test)]

@@ -50,8 +50,14 @@ pub fn run(a: Args) -> Result<()> {
     print_table(&v, k, u);
     if let Some(r) = &checked.noise_ratio {
         println!(
-            "errors / predicted 1σ (the result's variance components): RMS {:.3} over {} points of {} poses ({:.3}-{:.3} is the 95 % band were the noise as estimated; the calibration's own uncertainty is not in the σ)",
-            r.ratio, r.points, r.poses, r.band[0], r.band[1]
+            "errors / predicted 1σ (the result's variance components{}): RMS {:.3} over {} points of {} poses ({:.3}-{:.3} is the 95 % band were the noise as estimated){}",
+            if r.with_parameters { " and the calibration's parameter covariance" } else { "" },
+            r.ratio,
+            r.points,
+            r.poses,
+            r.band[0],
+            r.band[1],
+            if r.with_parameters { format!("; with the noise alone {:.3}", r.noise_only) } else { "; the calibration's own uncertainty is not in the σ".into() }
         );
     }
     let worst = axcal::formats::verify::worst_points(&v, a.worst);
@@ -69,6 +75,8 @@ pub fn run(a: Args) -> Result<()> {
         let mut doc = VerifyFile::of(&v, u, k, &worst);
         doc.noise_ratio = checked.noise_ratio.as_ref().map(|r| axcal::formats::verify::NoiseRatioOut {
             rms_error_over_sigma: r.ratio,
+            noise_only: r.with_parameters.then_some(r.noise_only),
+            with_parameter_covariance: r.with_parameters,
             points: r.points,
             poses: r.poses,
             band_95: r.band,

@@ -53,6 +53,13 @@ pub struct VerifyStats {
 #[derive(Serialize, Deserialize, Debug, Clone, PartialEq)]
 pub struct NoiseRatioOut {
     pub rms_error_over_sigma: f64,
+    /// The same with the measurement noise alone (the calibration's own
+    /// uncertainty left out); absent in files written before it was added.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_only: Option<f64>,
+    /// Whether the result's parameter covariance is in `rms_error_over_sigma`.
+    #[serde(default)]
+    pub with_parameter_covariance: bool,
     pub points: usize,
     pub poses: usize,
     pub band_95: [f64; 2],
@@ -240,7 +247,25 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
     let noise_ratio = match res.variance_components() {
         Some(vc) => {
             let errors: Vec<[f64; 3]> = v.points.iter().map(|p| p.after_xyz).collect();
-            let r = crate::calib::variance::noise_ratio(&vc?, robot, ds, &errors);
+            let factor = match parameter_covariance(res, robot) {
+                Some(pc) => match crate::calib::predict_cov::prediction_factor(&model, ds, &pc) {
+                    Ok(b) => Some(b),
+                    Err(e) => {
+                        warnings.push(format!("the calibration's own uncertainty is not in the error/σ ratio: {e}"));
+                        None
+                    }
+                },
+                None => {
+                    warnings.push(
+                        "the result holds no parameter covariance: the error/σ ratio leaves the calibration's own uncertainty out".into(),
+                    );
+                    None
+                }
+            };
+            if model.curves.is_some() && factor.is_some() {
+                warnings.push("the curve tables' uncertainty is not in the error/σ ratio (the result keeps only their band, not their covariance with the geometry)".into());
+            }
+            let r = crate::calib::variance::noise_ratio(&vc?, robot, ds, &errors, factor.as_ref());
             if r.is_none() {
                 warnings.push(
                     "the result's variance components give no positive-definite covariance for these points: no error/σ ratio".into(),
@@ -251,6 +276,22 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
         None => None,
     };
     Ok(Checked { verification: v, warnings, noise_ratio })
+}
+
+/// The result's covariance of its fitted coordinates in internal units (mm,
+/// rad; the file's positions are in its length unit), None without one.
+pub fn parameter_covariance(
+    res: &crate::formats::ResultFile,
+    robot: &crate::calib::Robot,
+) -> Option<crate::calib::predict_cov::ParameterCovariance> {
+    let i = res.identifiability.as_ref()?;
+    if i.parameter_names.is_empty() || i.correlation.len() != i.parameter_names.len() {
+        return None;
+    }
+    let k = robot.length_unit.to_mm();
+    let std =
+        i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| v / crate::formats::result::parameter_to_file(n, 1.0, k)).collect();
+    Some(crate::calib::predict_cov::ParameterCovariance { names: i.parameter_names.clone(), std, correlation: i.correlation.clone() })
 }
 
 /// The `worst` largest errors after calibration, largest first (ties in file order).

@@ -1,0 +1,179 @@
+//! The calibration's own uncertainty at held-out points (`axcal verify`'s
+//! error/σ ratio, issue #21 item 6): the result's covariance of its fitted
+//! coordinates `Σ_p` propagated to each predicted point, `J Σ_p Jᵀ`, with
+//! `J` the prediction's derivative in every coordinate the covariance names
+//! (the axes' tangents, the targets, the joint-angle terms' coefficients,
+//! the drift's coefficients), by central differences of
+//! [`Model::predict_continued`] through the drift at the pose's time, so the
+//! columns are those of the prediction verify scores, whatever it holds.
+//!
+//! What verify needs is the factor `B = J L` (`Σ_p = L Lᵀ`, from the
+//! eigen-decomposition, negative eigenvalues of the file's rounded
+//! correlation clipped to zero): with it the covariance of all held-out
+//! errors, `V + B Bᵀ`, is inverted by Woodbury without a 3N × 3N matrix
+//! ([`super::variance::noise_ratio`]).
+
+use super::params::{axis_coordinates, axis_manifold, target_coordinates, Coord};
+use super::{Dataset, Model};
+use crate::geom::Vec3;
+use crate::kin::JointKind;
+use nalgebra::DMatrix;
+
+/// Central-difference step of a coordinate, as a fraction of its 1σ: the
+/// prediction is smooth on that scale (truncation ~1e-6² of the column),
+/// and the round-off of a 1e3 mm point over a step of 1e-3 σ stays below
+/// 1e-10 σ-units.
+const FD_STEP_OF_SIGMA: f64 = 1e-3;
+
+/// The result's covariance of its fitted coordinates (internal units: mm, rad).
+#[derive(Clone, Debug)]
+pub struct ParameterCovariance {
+    pub names: Vec<String>,
+    pub std: Vec<f64>,
+    /// Correlation, row-major over `names`.
+    pub correlation: Vec<Vec<f64>>,
+}
+
+/// Where a coordinate lives in a [`Model`].
+#[derive(Clone, Copy, Debug)]
+enum Handle {
+    Axis { joint: usize, k: usize },
+    Target { t: usize, c: usize },
+    Term { i: usize },
+    Drift { function: usize, c: usize },
+}
+
+/// Every coordinate of `model` the fit can name, with its handle.
+fn handles(model: &Model) -> Vec<(String, Handle)> {
+    let mut out = Vec::new();
+    for (j, joint) in model.chain.joints.iter().enumerate() {
+        let mut cs = Vec::new();
+        axis_coordinates(j, joint.kind, &mut cs);
+        out.extend(cs.iter().enumerate().map(|(k, c)| (c.to_string(), Handle::Axis { joint: j, k })));
+    }
+    for (t, (name, _)) in model.targets.iter().enumerate() {
+        let mut cs = Vec::new();
+        target_coordinates(name, &mut cs);
+        out.extend(cs.iter().enumerate().map(|(c, n)| (n.to_string(), Handle::Target { t, c })));
+    }
+    if let Some(m) = &model.terms {
+        for (i, (joint, kind, k)) in super::terms::layout(&m.set).into_iter().enumerate() {
+            let c = Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) };
+            out.push((c.to_string(), Handle::Term { i }));
+        }
+    }
+    if let Some(d) = &model.drift {
+        for function in 0..d.coefficients.len() {
+            out.extend((0..6).map(|c| (Coord::Drift { function, c }.to_string(), Handle::Drift { function, c })));
+        }
+    }
+    out
+}
+
+/// Moves coordinate `h` of `model` by `delta` along its tangent.
+fn nudge(model: &mut Model, h: Handle, delta: f64) {
+    match h {
+        Handle::Axis { joint, k } => {
+            let j = &mut model.chain.joints[joint];
+            let man = axis_manifold(j.kind);
+            let mut d = vec![0.0; man.tangent_size()];
+            d[k] = delta;
+            let l = &mut j.line;
+            let x: Vec<f64> = match j.kind {
+                JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
+                JointKind::Prismatic => vec![l.dir.x, l.dir.y, l.dir.z],
+            };
+            let mut out = vec![0.0; x.len()];
+            man.plus(&x, &d, &mut out);
+            if out.len() == 6 {
+                l.point = Vec3::new(out[0], out[1], out[2]);
+                l.dir = Vec3::new(out[3], out[4], out[5]);
+            } else {
+                l.dir = Vec3::new(out[0], out[1], out[2]);
+            }
+        }
+        Handle::Target { t, c } => model.targets[t].1[c] += delta,
+        Handle::Term { i } => {
+            if let Some(m) = model.terms.as_mut() {
+                m.coefficients[i] += delta;
+            }
+        }
+        Handle::Drift { function, c } => {
+            if let Some(d) = model.drift.as_mut() {
+                d.coefficients[function][c] += delta;
+            }
+        }
+    }
+}
+
+/// Per point of `ds` (poses in order, their present targets in order: the
+/// order of [`super::verify`]'s points) the 3 × r factor `B = J L` of its
+/// prediction's covariance `J Σ_p Jᵀ = B Bᵀ` (rows of all points stacked:
+/// 3N × r). Err names a coordinate of the covariance the model does not
+/// hold (the result and its covariance disagree), or a prediction that
+/// fails.
+pub fn prediction_factor(model: &Model, ds: &Dataset, pc: &ParameterCovariance) -> Result<DMatrix<f64>, String> {
+    let p = pc.names.len();
+    if pc.std.len() != p || pc.correlation.len() != p || pc.correlation.iter().any(|r| r.len() != p) {
+        return Err(format!("the parameter covariance has {} names, {} σ and {} correlation rows", p, pc.std.len(), pc.correlation.len()));
+    }
+    let all = handles(model);
+    let hs: Vec<Handle> = pc
+        .names
+        .iter()
+        .map(|n| {
+            all.iter().find(|(m, _)| m == n).map(|x| x.1).ok_or_else(|| format!("the covariance's coordinate '{n}' is not in the model"))
+        })
+        .collect::<Result<_, _>>()?;
+    let dirs = super::last_motion_signs(ds);
+    // the points, in verify's order
+    let mut pts: Vec<(usize, &str)> = Vec::new();
+    for (pi, pose) in ds.poses.iter().enumerate() {
+        for (t, pt) in pose.points.iter().enumerate() {
+            if pt.is_some() {
+                pts.push((pi, ds.targets[t].as_str()));
+            }
+        }
+    }
+    let predict = |m: &Model, out: &mut Vec<Vec3>| -> Result<(), String> {
+        out.clear();
+        for &(pi, name) in &pts {
+            let pose = &ds.poses[pi];
+            let q = pose.q.as_ref().ok_or("a pose without joint readings")?;
+            let y = m
+                .predict_continued(q, &dirs[pi], ds.commanded_of(pi), name)
+                .ok_or_else(|| format!("target '{name}' is not in the result"))?;
+            out.push(m.drifted(pose.time, y));
+        }
+        Ok(())
+    };
+    let mut j = DMatrix::<f64>::zeros(3 * pts.len(), p);
+    let (mut plus, mut minus) = (Vec::new(), Vec::new());
+    let mut m = model.clone();
+    for (k, h) in hs.iter().enumerate() {
+        let s = pc.std[k];
+        if !(s.is_finite() && s > 0.0) {
+            continue; // held (σ 0): no share
+        }
+        let step = FD_STEP_OF_SIGMA * s;
+        nudge(&mut m, *h, step);
+        predict(&m, &mut plus)?;
+        m = model.clone();
+        nudge(&mut m, *h, -step);
+        predict(&m, &mut minus)?;
+        m = model.clone();
+        for (i, (a, b)) in plus.iter().zip(&minus).enumerate() {
+            let col = (a - b) / (2.0 * step);
+            for r in 0..3 {
+                j[(3 * i + r, k)] = col[r];
+            }
+        }
+    }
+    // Σ_p = U D Uᵀ, L = U √D⁺
+    let cov = DMatrix::from_fn(p, p, |r, c| pc.std[r] * pc.std[c] * if r == c { 1.0 } else { pc.correlation[r][c] });
+    let eig = nalgebra::SymmetricEigen::new(cov);
+    let top = eig.eigenvalues.iter().fold(0.0f64, |a, v| a.max(*v));
+    let keep: Vec<usize> = (0..p).filter(|&i| eig.eigenvalues[i] > top * f64::EPSILON * p as f64).collect();
+    let l = DMatrix::from_fn(p, keep.len(), |r, c| eig.eigenvectors[(r, keep[c])] * eig.eigenvalues[keep[c]].sqrt());
+    Ok(j * l)
+}

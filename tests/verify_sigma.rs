@@ -1,0 +1,185 @@
+//! verify's error/σ ratio with the calibration's own uncertainty (issue
+//! #21 item 6): the result's parameter covariance propagated to each
+//! held-out point (`J Σ_p Jᵀ`, calib::predict_cov) beside the measurement
+//! and repeatability covariance. Checked (a) against a dense 3N × 3N
+//! computation written here, with the geometric columns against the
+//! analytic chain columns of `iso9283::evaluate::ModelCovariance` (an
+//! independent implementation), and (b) by Monte Carlo: `3N ratio²` is
+//! χ²(3N) in every trial, so the mean of ratio² over T trials is 1 with sd
+//! √(2 / (3N T)).
+use axcal::calib::drift::DriftOptions;
+use axcal::calib::predict_cov::prediction_factor;
+use axcal::calib::variance::{noise_ratio, Component, VcSpec};
+use axcal::calib::{identify, IdentifyOptions, TermSet};
+use axcal::formats::verify::{parameter_covariance, verify_result};
+use axcal::geom::Vec3;
+use axcal::io::result_file;
+use axcal::sim::{presets, simulate, DriftShape, Noise, SimDrift, SimOptions, Simulation};
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+const SIGMA: f64 = 0.02; // mm
+const REPEAT: f64 = 0.015; // mm
+
+fn sim(seed: u64, poses: usize, validation: usize, drift: bool) -> Simulation {
+    simulate(
+        &presets::industrial6(),
+        &SimOptions {
+            seed,
+            noise: Noise::Isotropic { sigma: SIGMA },
+            repeatability: REPEAT,
+            readings: true,
+            free_poses: poses,
+            targets: 3,
+            validation_poses: validation,
+            drift: drift.then(|| SimDrift {
+                centre: Vec3::zeros(),
+                warmup: [0.05, -0.03, 0.04, 10e-6, -5e-6, 15e-6],
+                shape: DriftShape::Cubic,
+                steps: vec![],
+            }),
+            ..Default::default()
+        },
+    )
+}
+
+/// Geometry, a harmonic on joint 2 and (with `drift`) one drift interval,
+/// the isotropic σ and the repeatability estimated.
+fn options(s: &Simulation, drift: bool) -> IdentifyOptions {
+    let kinds: Vec<_> = s.robot.joints.clone();
+    let mut o = IdentifyOptions {
+        full_outputs: true,
+        terms: Some(TermSet::parse("2:harmonic1", &kinds).unwrap()),
+        drift: drift.then(|| DriftOptions { intervals: Some(1), breaks: vec![], centre: Some(Vec3::zeros()) }),
+        ..Default::default()
+    };
+    o.refine.variance = Some(VcSpec::parse("isotropic,repeatability", &s.robot, &s.dataset).unwrap());
+    o
+}
+
+/// The ratio verify prints against `eᵀ C⁻¹ e` with `C = V + B Bᵀ` formed
+/// densely here (V: σ̂² I per point plus σ̂_rep² between the pose's points,
+/// written from the components directly), to 1e-9; and each point's
+/// geometric share against the analytic chain columns
+/// (`ModelCovariance::prediction`, geometry alone) on a result without
+/// terms or drift, to 1e-6.
+#[test]
+fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
+    let s = sim(5, 30, 12, true);
+    let cal = identify(&s.robot, &s.dataset, &options(&s, true)).unwrap();
+    let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
+    let checked = verify_result(&file, &s.robot, &s.validation).unwrap();
+    let r = checked.noise_ratio.clone().expect("a ratio");
+    assert!(r.with_parameters, "{:?}", checked.warnings);
+    let model = file.model_for(&s.robot).unwrap();
+    let pc = parameter_covariance(&file, &s.robot).unwrap();
+    assert!(pc.names.iter().any(|n| n.starts_with("drift")) && pc.names.iter().any(|n| n.contains("harmonic")), "{:?}", pc.names);
+    let b = prediction_factor(&model, &s.validation, &pc).unwrap();
+    let vc = cal.variance.clone().unwrap();
+    let (si, sr) = (vc.sigma(Component::Isotropic).unwrap(), vc.sigma(Component::Repeatability).unwrap());
+    let n3 = b.nrows();
+    let mut c = &b * b.transpose();
+    let mut e = DVector::zeros(n3);
+    let mut pose_of = Vec::new();
+    for (pi, p) in s.validation.poses.iter().enumerate() {
+        pose_of.extend(p.points.iter().flatten().map(|_| pi));
+    }
+    for (i, pt) in checked.verification.points.iter().enumerate() {
+        for d in 0..3 {
+            e[3 * i + d] = pt.after_xyz[d];
+            for k in 0..pose_of.len() {
+                if pose_of[k] == pose_of[i] {
+                    c[(3 * i + d, 3 * k + d)] += sr * sr;
+                }
+            }
+            c[(3 * i + d, 3 * i + d)] += si * si;
+        }
+    }
+    let dense = e.dot(&c.clone().cholesky().unwrap().solve(&e));
+    let noise_only = e.dot(&(c - &b * b.transpose()).cholesky().unwrap().solve(&e));
+    let engine = r.ratio * r.ratio * n3 as f64;
+    println!(
+        "ratio {:.5} (dense {:.5}), noise alone {:.5} (dense {:.5})",
+        r.ratio,
+        (dense / n3 as f64).sqrt(),
+        r.noise_only,
+        (noise_only / n3 as f64).sqrt()
+    );
+    assert!((engine - dense).abs() <= 1e-9 * dense, "{engine} vs dense {dense}");
+    let engine0 = r.noise_only * r.noise_only * n3 as f64;
+    assert!((engine0 - noise_only).abs() <= 1e-9 * noise_only, "{engine0} vs dense {noise_only}");
+    assert!(dense < noise_only);
+
+    // geometry alone: B_i B_iᵀ against the analytic columns
+    let s = sim(6, 30, 12, false);
+    let mut o = IdentifyOptions { full_outputs: true, ..Default::default() };
+    o.refine.variance = Some(VcSpec::parse("isotropic,repeatability", &s.robot, &s.dataset).unwrap());
+    let cal = identify(&s.robot, &s.dataset, &o).unwrap();
+    let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
+    let cr = axcal::formats::iso::calibrated(&file, &s.robot, None, std::path::Path::new("robot.toml")).unwrap();
+    let mc = cr.covariance.expect("a covariance");
+    assert!(mc.left_out.is_empty(), "{:?}", mc.left_out);
+    let pc = parameter_covariance(&file, &s.robot).unwrap();
+    let b = prediction_factor(&cr.model, &s.validation, &pc).unwrap();
+    let mut i = 0;
+    let mut worst = 0.0f64;
+    for p in &s.validation.poses {
+        for (t, pt) in p.points.iter().enumerate() {
+            if pt.is_none() {
+                continue;
+            }
+            let want = mc.prediction(&cr.model, p.q.as_ref().unwrap(), &s.validation.targets[t]).unwrap();
+            let bi = b.rows(3 * i, 3);
+            let got = bi * bi.transpose();
+            let w = DMatrix::from_fn(3, 3, |r, c| want[(r, c)]);
+            let rel = (&got - &w).norm() / w.norm();
+            worst = worst.max(rel);
+            i += 1;
+        }
+    }
+    println!("per-point J Σ Jᵀ against the analytic columns: worst relative difference {worst:e} over {i} points");
+    assert!(worst <= 1e-6, "{worst:e}");
+}
+
+/// Monte Carlo over 200 seeded calibrations (20 free poses, 3 targets:
+/// m = 180 rows for p = 38 coordinates, so the calibration's own
+/// uncertainty is a large share), each verified on 10 fresh poses (30
+/// points). Under the true noise (σ, σ_rep) and the result's parameter
+/// covariance `3N ratio²` is χ²(90) in every trial, so the mean of ratio²
+/// is 1 with sd √(2/(90·200)) = 0.0105: within ±0.04 (3.8 sd); with the
+/// noise alone it is above 1.15 (the parameters' share, ≈ p/m ≈ 0.2 on
+/// poses like the calibration's, left out). What verify prints (the
+/// estimated components: with 20 poses σ_rep's own estimate is uncertain
+/// by ~40 % in variance, and 1/σ̂² is biased up by it) is printed, not
+/// bounded.
+#[test]
+fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
+    let trials = 200u64;
+    let r: Vec<[f64; 3]> = (0..trials)
+        .into_par_iter()
+        .map(|seed| {
+            let s = sim(500 + seed, 20, 10, false);
+            let cal = identify(&s.robot, &s.dataset, &options(&s, false)).unwrap();
+            let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
+            let c = verify_result(&file, &s.robot, &s.validation).unwrap();
+            let printed = c.noise_ratio.expect("a ratio");
+            assert!(printed.with_parameters && printed.points == 30);
+            let errors: Vec<[f64; 3]> = c.verification.points.iter().map(|p| p.after_xyz).collect();
+            let mut truth = cal.variance.clone().unwrap();
+            for e in &mut truth.components {
+                e.sigma = if e.component == Component::Isotropic { SIGMA } else { REPEAT };
+            }
+            let model = file.model_for(&s.robot).unwrap();
+            let b = prediction_factor(&model, &s.validation, &parameter_covariance(&file, &s.robot).unwrap()).unwrap();
+            let t = noise_ratio(&truth, &s.robot, &s.validation, &errors, Some(&b)).unwrap();
+            [t.ratio * t.ratio, t.noise_only * t.noise_only, printed.ratio * printed.ratio]
+        })
+        .collect();
+    let mean = |k: usize| r.iter().map(|x| x[k]).sum::<f64>() / trials as f64;
+    let (with, alone, printed) = (mean(0), mean(1), mean(2));
+    println!(
+        "mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance, {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
+    );
+    assert!((with - 1.0).abs() <= 0.04, "mean ratio² {with}");
+    assert!(alone > 1.15, "noise alone {alone}");
+}
