@@ -1,6 +1,7 @@
 use axcal::error::{Error, Result};
 use axcal::io::{read_robot, robot_to_toml, truth_file, write_atomic, write_json_atomic, write_measurements, SimulateArgs};
-use axcal::sim::{presets, simulate};
+use axcal::sim::presets::Preset;
+use axcal::sim::simulate;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -9,8 +10,8 @@ pub struct Args {
     #[arg(long, required_unless_present = "preset")]
     robot: Option<PathBuf>,
     /// A built-in robot: industrial6, ur-like, scara.
-    #[arg(long, conflicts_with = "robot")]
-    preset: Option<String>,
+    #[arg(long, value_enum, conflicts_with = "robot")]
+    preset: Option<PresetArg>,
     /// Folder to write robot.toml, measurements.csv, validation.csv, truth.json into.
     #[arg(long)]
     out_dir: PathBuf,
@@ -117,15 +118,31 @@ pub struct Args {
     rotation_repeatability_urad: f64,
 }
 
+/// `--preset`: the library's [`Preset`] as a closed choice of the parser.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum PresetArg {
+    Industrial6,
+    UrLike,
+    Scara,
+}
+
+impl From<PresetArg> for Preset {
+    fn from(p: PresetArg) -> Preset {
+        match p {
+            PresetArg::Industrial6 => Preset::Industrial6,
+            PresetArg::UrLike => Preset::UrLike,
+            PresetArg::Scara => Preset::Scara,
+        }
+    }
+}
+
 /// The files simulate writes into --out-dir.
 const OUTPUTS: [&str; 4] = ["robot.toml", "measurements.csv", "validation.csv", "truth.json"];
 
 pub fn run(a: Args) -> Result<()> {
     let robot = match (&a.robot, &a.preset) {
         (Some(p), _) => read_robot(p)?,
-        (None, Some(name)) => {
-            presets::by_name(name).ok_or_else(|| Error::Options(format!("--preset '{name}': use one of {}", presets::NAMES.join(", "))))?
-        }
+        (None, Some(p)) => Preset::from(*p).robot(),
         _ => unreachable!("clap requires one"),
     };
     if robot.nominal.is_none() {

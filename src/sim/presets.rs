@@ -56,17 +56,50 @@ pub fn scara() -> Robot {
     )
 }
 
-/// A preset by name: `industrial6`, `ur-like`, `scara`.
-pub fn by_name(name: &str) -> Option<Robot> {
-    match name {
-        "industrial6" => Some(industrial6()),
-        "ur-like" => Some(ur_like()),
-        "scara" => Some(scara()),
-        _ => None,
+/// A built-in robot (`simulate --preset`, a study file's `robot`): every
+/// match on it is exhaustive, so a new preset is named in one place.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Preset {
+    Industrial6,
+    UrLike,
+    Scara,
+}
+
+impl Preset {
+    /// Every preset, in [`NAMES`]' order.
+    pub const ALL: [Preset; 3] = [Preset::Industrial6, Preset::UrLike, Preset::Scara];
+
+    /// The preset's name (the robot's `name`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Preset::Industrial6 => "industrial6",
+            Preset::UrLike => "ur-like",
+            Preset::Scara => "scara",
+        }
+    }
+
+    /// The preset's nominal robot.
+    pub fn robot(self) -> Robot {
+        match self {
+            Preset::Industrial6 => industrial6(),
+            Preset::UrLike => ur_like(),
+            Preset::Scara => scara(),
+        }
+    }
+
+    /// The preset a name names.
+    pub fn from_name(name: &str) -> Option<Preset> {
+        Preset::ALL.into_iter().find(|p| p.name() == name)
     }
 }
 
-pub const NAMES: [&str; 3] = ["industrial6", "ur-like", "scara"];
+/// A preset by name: `industrial6`, `ur-like`, `scara`.
+pub fn by_name(name: &str) -> Option<Robot> {
+    Preset::from_name(name).map(Preset::robot)
+}
+
+/// The presets' names.
+pub const NAMES: [&str; 3] = [Preset::ALL[0].name(), Preset::ALL[1].name(), Preset::ALL[2].name()];
 
 /// `r` with a measuring cell for planning (`axcal plan`): joint limits of
 /// its kind, a tracker 3 m off at shoulder height (σ 5 µm along the beam,
