@@ -10,6 +10,7 @@ pub mod compensate_pose;
 pub mod curve;
 pub mod curve_fit;
 mod data;
+mod dh_tangent;
 pub mod drift;
 #[cfg(test)]
 mod fix_tests;

@@ -117,12 +117,12 @@ fn target_priors_give_the_closed_form_posterior() {
 /// normal): the posterior is the closed form, formed here by hand over the
 /// targets and two moves across each axis (σ̂ of the measurement rows
 /// iterated to its fixed point as the engine does). The truth is the
-/// nominal (`perfect`) and the priors 0.2σ and 0.5σ from it: the engine's
-/// DH rows take their Jacobian by central differences (the DH σ's), whose
-/// rounding (~1e-9 of a derivative) moves the mean in proportion to the
-/// prior's pull. Means equal to 1e-12 relative to their size (measured
-/// 4.8e-13; with priors 5σ off the truth and the axes held 0.2° off it,
-/// 1.6e-11), the σ to the differences' rounding (measured 5.6e-10).
+/// nominal (`perfect`) and the priors 0.2σ and 0.5σ from it; the engine's
+/// DH rows take the DH σ's Jacobian, in closed form (calib::dh_tangent).
+/// Means equal to 1e-12 relative to their size (measured 1.7e-15; 4.8e-13
+/// when the Jacobian was central differences), the σ to 3e-12 (measured
+/// 2.3e-12, the same for every σ, targets' as the priors': not the DH
+/// rows'; 5.6e-10 with central differences).
 #[test]
 fn dh_priors_give_the_closed_form_posterior() {
     use nalgebra::{Rotation3, Vector3};
@@ -277,9 +277,8 @@ fn dh_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("DH priors: worst relative difference of the σ {worst_sd:.2e}");
-    // the DH rows' central differences (FD_STEP_MM 1e-4 on lines metres
-    // from the tracker) round at ~1e-9 of a unit derivative (measured 5.6e-10)
-    assert!(worst_sd <= 2e-9, "σ {worst_sd:e}");
+    // (measured 2.3e-12 on every σ alike; 5.6e-10 with central differences)
+    assert!(worst_sd <= 3e-12, "σ {worst_sd:e}");
     let sh = cal.sigma_hat.unwrap();
     assert!((sh * sh / sigma2 - 1.0).abs() <= 1e-9, "σ̂ {sh} vs {}", sigma2.sqrt());
 }

@@ -23,7 +23,7 @@
 //! (`uncertainty::dh_jacobian`).
 
 use super::params::{axis_manifold, Context, Coord, Estimate, Family, Sigma, Table};
-use super::uncertainty::{dh_flat, dh_jacobian};
+use super::uncertainty::{dh_flat, dh_jacobian, DhOf};
 use super::{PriorReport, Robot};
 use crate::error::{Error, Result};
 use crate::geom::{tangent_basis, wrap_pi, AxisLine, Motion, Vec3};
@@ -194,6 +194,13 @@ impl DhFrame {
         };
         let (_, t) = dh_in_base(&base, &self.nominal, crate::tol::PARALLEL_AXES_DEG).ok()?;
         (t.rows[row].beta.is_some() == near_parallel(&self.nominal[row])).then(|| dh_flat(&t.rows))
+    }
+
+    /// The Jacobian of [`DhFrame::table`] over the tangent coordinates of
+    /// the axes `joints` ([`dh_jacobian`], in closed form).
+    fn jacobian(&self, chain: &Chain, joints: &[usize]) -> nalgebra::DMatrix<f64> {
+        let of = DhOf::InBase { base_from_tracker: &self.base_from_tracker, nominal: &self.nominal };
+        dh_jacobian(chain, joints, crate::tol::PARALLEL_AXES_DEG, &of)
     }
 
     /// The chain of the lines `lines` (a prismatic axis at its stored point).
@@ -436,8 +443,8 @@ impl CostFunction for AxisPrior {
 
 /// A DH prior's row `(DH(axes) − μ)/σ` (angles wrapped) over the blocks of
 /// axes `joints` (1 through the row's next axis); its Jacobian the DH σ's
-/// central differences in each block's tangent coordinates
-/// ([`dh_jacobian`]), taken to the ambient ones through the plus-Jacobian
+/// in each block's tangent coordinates ([`dh_jacobian`], closed form),
+/// taken to the ambient ones through the plus-Jacobian
 /// `P` (orthonormal columns: `J_a = J_t Pᵀ` gives back `J_a P = J_t`).
 struct DhPrior {
     row: usize,
@@ -476,8 +483,7 @@ impl CostFunction for DhPrior {
         let d = v[k] - self.mean;
         residuals[0] = if angle { wrap_pi(d) } else { d } / self.sigma;
         if let Some(jac) = jacobians {
-            let row = self.row;
-            let g = dh_jacobian(&chain, &self.joints, &|c: &Chain| self.frame.table(c, row), v.len());
+            let g = self.frame.jacobian(&chain, &self.joints);
             let mut col = 0;
             for (i, &j) in self.joints.iter().enumerate() {
                 let man = axis_manifold(self.frame.kinds[j]);
@@ -544,9 +550,14 @@ pub(crate) fn report(
                     let chain = frame.chain(&est.lines);
                     let k = 5 * row + entry;
                     let joints = dh_joints(*row, frame.kinds.len());
-                    let v = frame.table(&chain, *row).map_or(f64::NAN, |t| t[k]);
+                    let table = frame.table(&chain, *row);
+                    let v = table.as_ref().map_or(f64::NAN, |t| t[k]);
                     let value = if p.unit == "deg" { p.mean + wrap_pi(v - p.mean) } else { v };
-                    let g = dh_jacobian(&chain, &joints, &|c: &Chain| frame.table(c, *row), 5 * frame.kinds.len());
+                    // (no σ where the entry cannot be formed)
+                    let g = match table {
+                        Some(_) => frame.jacobian(&chain, &joints),
+                        None => nalgebra::DMatrix::zeros(5 * frame.kinds.len(), 4 * joints.len()),
+                    };
                     let mut at = Vec::new();
                     for &j in &joints {
                         let id = blocks.get(Family::Axis, j).expect("an axis block");

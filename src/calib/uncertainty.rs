@@ -5,8 +5,8 @@
 use super::params::{axis_manifold, Family};
 use super::refine::Refined;
 use super::{AxisStd, DhStd, Identifiability};
-use crate::geom::{wrap_pi, AxisLine, Vec3};
-use crate::kin::{dh_from_chain, Chain, JointKind};
+use crate::geom::{tangent_basis, AxisLine, Motion, Vec3};
+use crate::kin::{dh_from_chain, Chain, DhRow, JointKind};
 use crate::nlls::{Covariance, Manifold, ParamId};
 use nalgebra::{DMatrix, DVector};
 
@@ -170,8 +170,9 @@ pub fn describe(r: &Refined, dirs: &[DVector<f64>]) -> Vec<Described> {
     out
 }
 
-/// DH 1σ by central differences of the DH conversion over every axis'
-/// tangent coordinates, `J Σ Jᵀ` with Σ the axes' joint covariance.
+/// DH 1σ by linear propagation, `J Σ Jᵀ`: J the DH conversion's Jacobian
+/// over every axis' tangent coordinates ([`dh_jacobian`]), Σ the axes'
+/// joint covariance.
 pub fn dh_std(chain: &Chain, r: &Refined, parallel_deg: f64) -> Vec<DhStd> {
     dh_std_of(chain, &r.covariance, r.blocks.of(Family::Axis), parallel_deg)
 }
@@ -191,12 +192,7 @@ pub fn dh_std_of(chain: &Chain, covariance: &Covariance, axis_blocks: &[Option<P
     }
     let Ok(base) = dh_from_chain(chain, parallel_deg) else { return vec![] };
     let joints: Vec<usize> = coords.iter().map(|c| c.0).collect();
-    // same parameterisation (parallel or not) as the base, else no derivative
-    let table = |ch: &Chain| -> Option<Vec<f64>> {
-        let t = dh_from_chain(ch, parallel_deg).ok()?;
-        t.rows.iter().zip(&base.rows).all(|(a, b)| a.beta.is_some() == b.beta.is_some()).then(|| dh_flat(&t.rows))
-    };
-    let jac = dh_jacobian(chain, &joints, &table, 5 * n);
+    let jac = dh_jacobian(chain, &joints, parallel_deg, &DhOf::Own);
     let idx: Vec<usize> = coords.iter().flat_map(|&(_, off, t)| off..off + t).collect();
     let total = idx.len();
     let sigma = DMatrix::from_fn(total, total, |a, b| covariance.matrix[(idx[a], idx[b])]);
@@ -218,44 +214,59 @@ pub fn dh_flat(rows: &[crate::kin::DhRow]) -> Vec<f64> {
     rows.iter().flat_map(|r| [r.theta, r.d, r.a, r.alpha, r.beta.unwrap_or(0.0)]).collect()
 }
 
-/// The Jacobian of a DH table (`table`: the chain's DH entries in the
-/// [`dh_flat`] layout, `m` of them; None where it cannot be formed or
-/// changes parameterisation) over the tangent coordinates of the axes
+/// Which DH table [`dh_jacobian`] differentiates.
+pub enum DhOf<'a> {
+    /// `kin::dh_from_chain` of the chain itself (the DH σ).
+    Own,
+    /// `kin::dh_in_base` of the chain moved by `base_from_tracker`, laid
+    /// out like `nominal` (the DH priors).
+    InBase { base_from_tracker: &'a Motion, nominal: &'a [DhRow] },
+}
+
+/// The Jacobian of a chain's DH table ([`dh_flat`]'s layout, 5 entries a
+/// row, the last row's zero) over the tangent coordinates of the axes
 /// `joints` (each its manifold's: a revolute line's two tilts and two
 /// moves across at its stored point, a prismatic direction's two tilts),
-/// by central differences ([`crate::tol::FD_STEP_RAD`], [`crate::tol::FD_STEP_MM`]),
-/// angle differences wrapped; a column whose ± step cannot be formed is 0.
-/// The DH σ (`J Σ Jᵀ`) and the DH priors' rows (calib::priors) both use it.
-pub fn dh_jacobian(chain: &Chain, joints: &[usize], table: &dyn Fn(&Chain) -> Option<Vec<f64>>, m: usize) -> DMatrix<f64> {
-    let total: usize = joints.iter().map(|&j| axis_manifold(chain.joints[j].kind).tangent_size()).sum();
-    let mut jac = DMatrix::zeros(m, total);
+/// in closed form: the conversion differentiated step by step
+/// (calib::dh_tangent, forward mode), so the DH σ (`J Σ Jᵀ`) and the DH
+/// priors' rows (calib::priors) are exact to rounding. All zero where the
+/// table cannot be formed.
+pub fn dh_jacobian(chain: &Chain, joints: &[usize], parallel_deg: f64, of: &DhOf) -> DMatrix<f64> {
+    use super::dh_tangent::{dh_in_base, dh_rows, L};
+    let n = chain.len();
+    let kinds: Vec<JointKind> = chain.joints.iter().map(|j| j.kind).collect();
+    let total: usize = joints.iter().map(|&j| axis_manifold(kinds[j]).tangent_size()).sum();
+    let mut jac = DMatrix::zeros(5 * n, total);
     let mut col = 0;
+    let zero = Vec3::zeros();
     for &j in joints {
-        let man = axis_manifold(chain.joints[j].kind);
-        let l = chain.joints[j].line;
-        let x = match man {
-            Manifold::Line => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
-            _ => l.dir.as_slice().to_vec(),
-        };
-        let t = man.tangent_size();
-        for c in 0..t {
-            let h = if man == Manifold::Line && c >= 2 { crate::tol::FD_STEP_MM } else { crate::tol::FD_STEP_RAD };
-            let eval = |sign: f64| -> Option<Vec<f64>> {
-                let mut d = vec![0.0; t];
-                d[c] = sign * h;
-                let mut y = vec![0.0; x.len()];
-                man.plus(&x, &d, &mut y);
-                let mut ch = chain.clone();
-                ch.joints[j].line = match man {
-                    Manifold::Line => AxisLine::new(Vec3::new(y[0], y[1], y[2]), Vec3::new(y[3], y[4], y[5])),
-                    _ => AxisLine::new(ch.joints[j].line.point, Vec3::new(y[0], y[1], y[2])),
-                };
-                table(&ch).filter(|v| v.len() == m)
+        let man = axis_manifold(kinds[j]);
+        let (b1, b2) = tangent_basis(&chain.joints[j].line.dir);
+        for c in 0..man.tangent_size() {
+            // ∂(x ⊞ δ)/∂δ_c at 0 (nlls::Manifold::plus_jacobian): a tilt
+            // turns the direction along b_c, a move shifts the point
+            let (dp, dn) = match (man, c) {
+                (Manifold::Line, 2) => (b1, zero),
+                (Manifold::Line, 3) => (b2, zero),
+                (_, 0) => (zero, b1),
+                _ => (zero, b2),
             };
-            if let (Some(p), Some(q)) = (eval(1.0), eval(-1.0)) {
-                for k in 0..m {
-                    let diff = if k % 5 == 1 || k % 5 == 2 { p[k] - q[k] } else { wrap_pi(p[k] - q[k]) };
-                    jac[(k, col)] = diff / (2.0 * h);
+            let lines: Vec<L> = chain
+                .joints
+                .iter()
+                .enumerate()
+                .map(|(i, jt)| if i == j { L::new(&jt.line, dp, dn) } else { L::new(&jt.line, zero, zero) })
+                .collect();
+            let rows = match of {
+                DhOf::Own => dh_rows(&lines, &kinds, parallel_deg, false),
+                DhOf::InBase { base_from_tracker, nominal } => {
+                    let moved: Vec<L> = lines.iter().map(|l| l.transformed(base_from_tracker)).collect();
+                    dh_in_base(&moved, &kinds, nominal, parallel_deg)
+                }
+            };
+            for (i, r) in rows.iter().flatten().enumerate() {
+                for (k, v) in r.derivatives().into_iter().enumerate() {
+                    jac[(5 * i + k, col)] = v;
                 }
             }
             col += 1;
