@@ -5,6 +5,7 @@
 //! console errors (a failure on CI when the browser is absent).
 
 mod common;
+use common::report::{example_verified, json, report, run};
 use common::{axcal, chromium, console_errors, fixture, headless_chromium, html_table as table, identify_example};
 
 use std::path::{Path, PathBuf};
@@ -13,14 +14,7 @@ const SECTIONS: [&str; 11] =
     ["title", "verdict", "accuracy", "parameters", "validation", "plots", "model", "flags", "identifiability", "correlation", "provenance"];
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-report-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    common::report::tmp("report", name)
 }
 
 /// `text` is `want` as printed: equal within half a unit of its last digit.
@@ -36,25 +30,8 @@ fn same(text: &str, want: f64, what: &str) {
 }
 
 fn example_report(d: &Path, extra: &[&str]) -> (serde_json::Value, serde_json::Value, String, PathBuf) {
-    let (r, v, out) = (d.join("r.json"), d.join("v.json"), d.join("report"));
-    assert!(identify_example(&r, &["--quiet"]).status.success());
-    let o = axcal(&[
-        "verify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--result",
-        r.to_str().unwrap(),
-        "--measurements",
-        &fixture("example/validation.csv"),
-        "--out",
-        v.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut args = vec!["report", "--result", r.to_str().unwrap(), "--verify", v.to_str().unwrap(), "--out", out.to_str().unwrap()];
-    args.extend_from_slice(extra);
-    let o = axcal(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    let (r, v) = example_verified(d);
+    let (html, out) = report(d, &r, &v, extra);
     (json(&r), json(&v), html, out)
 }
 
@@ -169,7 +146,7 @@ fn report_tables_carry_the_result_numbers() {
 fn outliers_are_listed_with_their_size_and_drawn_apart() {
     let d = tmp("outliers");
     let sim = d.join("sim");
-    let o = axcal(&[
+    run(&[
         "simulate",
         "--preset",
         "industrial6",
@@ -182,9 +159,8 @@ fn outliers_are_listed_with_their_size_and_drawn_apart() {
         "--out-dir",
         sim.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let r = d.join("r.json");
-    let o = axcal(&[
+    run(&[
         "identify",
         "--robot",
         sim.join("robot.toml").to_str().unwrap(),
@@ -194,7 +170,6 @@ fn outliers_are_listed_with_their_size_and_drawn_apart() {
         r.to_str().unwrap(),
         "--quiet",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let out = d.join("report");
     assert!(axcal(&["report", "--result", r.to_str().unwrap(), "--out", out.to_str().unwrap()]).status.success());
     let rj = json(&r);
@@ -231,7 +206,7 @@ fn poorly_determined_parameters_are_flagged_on_the_wam() {
     let Some((robot, cal, _)) = common::jacobi_wam() else { return };
     let d = tmp("wam");
     let r = d.join("wam.json");
-    let o = axcal(&[
+    let stdout = run(&[
         "identify",
         "--robot",
         robot.to_str().unwrap(),
@@ -241,8 +216,6 @@ fn poorly_determined_parameters_are_flagged_on_the_wam() {
         r.to_str().unwrap(),
         "--verbose",
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(!stdout.contains("every fitted parameter is determined"), "{stdout}");
     assert!(stdout.contains("POORLY DETERMINED") && stdout.contains("axis 7 direction: 1σ = "), "{stdout}");
     let out = d.join("report");
@@ -316,7 +289,7 @@ fn nominal_vs_calibrated_in_the_base_frame() {
     let (r, rb, out) = (d.join("r.json"), d.join("rb.json"), d.join("report"));
     let robot = fixture("example/robot.toml");
     assert!(identify_example(&r, &["--quiet"]).status.success());
-    let o = axcal(&[
+    run(&[
         "convert",
         "--from",
         r.to_str().unwrap(),
@@ -329,7 +302,6 @@ fn nominal_vs_calibrated_in_the_base_frame() {
         "--out",
         rb.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(axcal(&["report", "--result", rb.to_str().unwrap(), "--robot", &robot, "--out", out.to_str().unwrap()]).status.success());
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let j = json(&rb);
@@ -361,27 +333,11 @@ fn nominal_vs_calibrated_in_the_base_frame() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// identify with joint-angle terms on the example with readings, and its report:
+/// The example with readings identified with terms, and its report:
 /// (result JSON, report HTML, report folder).
 fn terms_report(d: &Path) -> (serde_json::Value, String, PathBuf) {
-    std::fs::create_dir_all(d).unwrap();
-    let (r, out) = (d.join("r.json"), d.join("report"));
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example-readings/robot.toml"),
-        "--measurements",
-        &fixture("example-readings/measurements.csv"),
-        "--terms",
-        "2:scale+harmonic1,3:harmonic2",
-        "--out",
-        r.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = axcal(&["report", "--result", r.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    (json(&r), std::fs::read_to_string(out.join("report.html")).unwrap(), out)
+    let (r, html, out) = common::report::terms_report(d);
+    (json(&r), html, out)
 }
 
 /// A tick label as the plots print it ("−0.002", "2.5×10⁻⁶", "10³") as a number.
@@ -511,13 +467,10 @@ fn nominal_table_from_an_identify_result_equals_convert_compare_nominal() {
     assert!(identify_example(&r, &["--quiet"]).status.success());
     // straight from identify's result (no base_frame section in it)
     assert!(json(&r)["base_frame"].is_null(), "identify writes no base_frame");
-    let o = axcal(&["report", "--result", r.to_str().unwrap(), "--robot", &robot, "--out", out.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run(&["report", "--result", r.to_str().unwrap(), "--robot", &robot, "--out", out.to_str().unwrap()]);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let rows = table(&html, "nominal");
-    let o = axcal(&["convert", "--from", r.to_str().unwrap(), "--to", "dh", "--compare-nominal", "--robot", &robot, "--format", "csv"]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let text = String::from_utf8(o.stdout).unwrap();
+    let text = run(&["convert", "--from", r.to_str().unwrap(), "--to", "dh", "--compare-nominal", "--robot", &robot, "--format", "csv"]);
     let want: Vec<Vec<&str>> = text.lines().filter(|l| !l.starts_with('#')).skip(1).map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), want.len(), "one row per compare-nominal row");
     assert!(rows.len() > 6 + 6 * 4, "mounting x y z roll pitch yaw, θ d a α of six joints and β of the parallel pair");
@@ -543,8 +496,7 @@ fn nominal_table_from_an_identify_result_equals_convert_compare_nominal() {
     let cut = text.find("[[nominal]]").expect("the example robot has a nominal model");
     std::fs::write(&bare, &text[..cut]).unwrap();
     let out2 = d.join("report2");
-    let o = axcal(&["report", "--result", r.to_str().unwrap(), "--robot", bare.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    run(&["report", "--result", r.to_str().unwrap(), "--robot", bare.to_str().unwrap(), "--out", out2.to_str().unwrap()]);
     let html = std::fs::read_to_string(out2.join("report.html")).unwrap();
     assert!(!html.contains("<table id=\"t-nominal\""), "no nominal model: no table");
     assert!(html.contains("give the robot file with its nominal model"));

@@ -10,7 +10,8 @@
 //! checks say so and are skipped; on CI (`CI=true`) that is a failure.
 
 mod common;
-use common::{axcal, chromium, console_errors, fixture, headless_chromium, html_table as table, identify_example};
+use common::report::{example_verified, json, run};
+use common::{axcal, chromium, console_errors, fixture, headless_chromium, html_table as table};
 
 use std::path::{Path, PathBuf};
 
@@ -33,14 +34,7 @@ const ORDER: [&str; 12] = [
 const META: &str = "[report]\ncustomer = \"ACME Robotics GmbH\"\nrobot_model = \"IRB 6700-200/2.60\"\nrobot_serial = \"6700-104233\"\ncontroller = \"IRC5 M2004\"\ntracker_model = \"Leica AT960-MR\"\ntracker_serial = \"AT960-7781\"\noperator = \"J. Doe\"\ndate = 2026-12-21\ntemperature_c = 21.5\n";
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-customer-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+    common::report::tmp("customer", name)
 }
 
 /// The example robot with `extra` appended (a `[report]` table).
@@ -50,37 +44,13 @@ fn robot_with(d: &Path, extra: &str) -> PathBuf {
     p
 }
 
-/// identify + verify on the example, then report with `extra`: (verify JSON, HTML, folder).
+/// identify + verify on the example, then report with `--robot ROBOT EXTRA…`: (verify JSON, HTML, folder).
 fn report(d: &Path, robot: &Path, extra: &[&str]) -> (serde_json::Value, String, PathBuf) {
-    let (r, v, out) = (d.join("r.json"), d.join("v.json"), d.join("report"));
-    assert!(identify_example(&r, &["--quiet"]).status.success());
-    let o = axcal(&[
-        "verify",
-        "--robot",
-        &fixture("example/robot.toml"),
-        "--result",
-        r.to_str().unwrap(),
-        "--measurements",
-        &fixture("example/validation.csv"),
-        "--out",
-        v.to_str().unwrap(),
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let mut args = vec![
-        "report",
-        "--result",
-        r.to_str().unwrap(),
-        "--verify",
-        v.to_str().unwrap(),
-        "--robot",
-        robot.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ];
+    let (r, v) = example_verified(d);
+    let mut args = vec!["--robot", robot.to_str().unwrap()];
     args.extend_from_slice(extra);
-    let o = axcal(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    (json(&v), std::fs::read_to_string(out.join("report.html")).unwrap(), out)
+    let (html, out) = common::report::report(d, &r, &v, &args);
+    (json(&v), html, out)
 }
 
 /// The text of every `<open ...>…</close>` element, tags inside stripped.
@@ -264,9 +234,8 @@ fn the_verdict_is_qualified_in_plain_words_on_the_wam() {
     let Some((robot, cal, val)) = common::jacobi_wam() else { return };
     let d = tmp("wam");
     let (r, v, out) = (d.join("wam.json"), d.join("v.json"), d.join("report"));
-    let o = axcal(&["identify", "--robot", robot.to_str().unwrap(), "--measurements", cal.to_str().unwrap(), "--out", r.to_str().unwrap()]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = axcal(&[
+    run(&["identify", "--robot", robot.to_str().unwrap(), "--measurements", cal.to_str().unwrap(), "--out", r.to_str().unwrap()]);
+    run(&[
         "verify",
         "--robot",
         robot.to_str().unwrap(),
@@ -277,8 +246,7 @@ fn the_verdict_is_qualified_in_plain_words_on_the_wam() {
         "--out",
         v.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = axcal(&[
+    run(&[
         "report",
         "--result",
         r.to_str().unwrap(),
@@ -289,7 +257,6 @@ fn the_verdict_is_qualified_in_plain_words_on_the_wam() {
         "--out",
         out.to_str().unwrap(),
     ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let verdict = &html[html.find("<section id=\"verdict\">").unwrap()..html.find("<section id=\"accuracy\">").unwrap()];
     assert!(verdict.contains("What qualifies the verdict"), "{verdict}");
@@ -431,70 +398,14 @@ fn printed_to_pdf_the_first_page_holds_the_title_block_and_the_verdict() {
     let bad = overflowing(chrome, &html, &d, "report");
     assert!(bad.is_empty(), "elements overflow the printed page: {bad:?}");
     // a result with joint-angle terms (their tables and correction curves)
-    let (rt, outt) = (d.join("terms.json"), d.join("terms-report"));
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example-readings/robot.toml"),
-        "--measurements",
-        &fixture("example-readings/measurements.csv"),
-        "--terms",
-        "2:scale+harmonic1,3:harmonic2",
-        "--out",
-        rt.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(axcal(&["report", "--result", rt.to_str().unwrap(), "--out", outt.to_str().unwrap()]).status.success());
-    let terms_html = std::fs::read_to_string(outt.join("report.html")).unwrap();
+    let (_, terms_html, _) = common::report::terms_report(&d.join("terms"));
     assert!(terms_html.contains("<section id=\"terms\">"));
     let bad = overflowing(chrome, &terms_html, &d, "terms");
     assert!(bad.is_empty(), "terms report: elements overflow the printed page: {bad:?}");
     // a result with a curve table and a drift with a break (their sections' figures and tables)
-    let sim = d.join("sim");
-    let s = sim.to_str().unwrap();
-    let o = axcal(&[
-        "simulate",
-        "--preset",
-        "ur-like",
-        "--out-dir",
-        s,
-        "--readings",
-        "--free-poses",
-        "200",
-        "--targets",
-        "1",
-        "--noise",
-        "0.005",
-        "--inject",
-        "2:curve=0.02,40",
-        "--drift-mm",
-        "0.1",
-        "--drift-step-mm",
-        "0.05",
-        "--drift-step-at",
-        "120",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let (rd, outd) = (d.join("tables.json"), d.join("tables-report"));
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &format!("{s}/robot.toml"),
-        "--measurements",
-        &format!("{s}/measurements.csv"),
-        "--terms",
-        "2:curve:5deg:300arcsec",
-        "--drift",
-        "2",
-        "--drift-breaks",
-        "120",
-        "--out",
-        rd.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(axcal(&["report", "--result", rd.to_str().unwrap(), "--out", outd.to_str().unwrap()]).status.success());
+    let (_, rd) = common::report::tables_and_drift(&d.join("tables"));
+    let outd = d.join("tables-report");
+    run(&["report", "--result", rd.to_str().unwrap(), "--out", outd.to_str().unwrap()]);
     let tables_html = std::fs::read_to_string(outd.join("report.html")).unwrap();
     assert!(tables_html.contains("<section id=\"joint-tables\">") && tables_html.contains("<section id=\"drift\">"));
     let bad = overflowing(chrome, &tables_html, &d, "tables");

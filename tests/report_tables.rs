@@ -6,67 +6,12 @@
 //! the engine), the range bracket and the break are drawn where the file
 //! says.
 mod common;
-use common::{axcal, html_table};
+use common::html_table;
+use common::report::{run, tables_and_drift};
 use std::path::PathBuf;
 
 fn tmp() -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-report-tables-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn run(args: &[&str]) -> String {
-    let o = axcal(args);
-    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-/// simulate + identify with a table and a drift with a break; the result path.
-pub fn tables_and_drift(d: &std::path::Path) -> (PathBuf, PathBuf) {
-    let s = d.to_str().unwrap();
-    run(&[
-        "simulate",
-        "--preset",
-        "ur-like",
-        "--out-dir",
-        s,
-        "--readings",
-        "--free-poses",
-        "300",
-        "--targets",
-        "1",
-        "--noise",
-        "0.005",
-        "--inject",
-        "2:curve=0.02,40",
-        "--drift-mm",
-        "0.1",
-        "--drift-poses",
-        "60",
-        "--drift-step-mm",
-        "0.05",
-        "--drift-step-at",
-        "200",
-    ]);
-    let (robot, res) = (d.join("robot.toml"), d.join("r.json"));
-    run(&[
-        "identify",
-        "--robot",
-        robot.to_str().unwrap(),
-        "--measurements",
-        &format!("{s}/measurements.csv"),
-        "--terms",
-        "2:curve:5deg:300arcsec",
-        "--drift",
-        "2",
-        "--drift-breaks",
-        "200",
-        "--out",
-        res.to_str().unwrap(),
-        "--quiet",
-    ]);
-    (robot, res)
+    common::report::tmp("report-tables", "run")
 }
 
 #[test]

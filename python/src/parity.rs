@@ -1,9 +1,10 @@
 //! What a researcher does in a notebook without going through the CLI
-//! (issue #23 item 4): points predicted at given joint values, the DH/MDH
-//! tables, dh-deltas and URDF `axcal convert` writes, and the verification
-//! file `axcal verify --out` writes. Each calls the library function the
-//! CLI calls (`formats::export::export`, `formats::verify::verify_result`),
-//! so the bytes are the CLI's.
+//! (issue #23 item 4): the DH/MDH tables, dh-deltas and URDF `axcal
+//! convert` writes, and the verification file `axcal verify --out` writes.
+//! Each calls the library function the CLI calls (`formats::export::export`,
+//! `formats::verify::verify_result`), so the bytes are the CLI's. Points
+//! predicted at given joint values are in `models.rs`
+//! (`calibration_predict_at`, which also takes drift times).
 
 use crate::{lib, options_err, Calibration, Dataset, R};
 use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions};
@@ -14,76 +15,6 @@ use std::path::{Path, PathBuf};
 /// The name errors give the in-memory result and robot.
 const RESULT: &str = "<calibration>";
 const ROBOT: &str = "<robot>";
-
-/// Where each named target is at the physical joint values `q` (rows of N
-/// values, degrees / length unit as in the files), under the calibrated
-/// model with its joint-angle terms (as `axcal verify` predicts), in the
-/// tracker frame and the length unit. `dirs`: per row each joint's approach
-/// sign (−1, 0, +1) for `direction` terms; None = before any motion (0).
-/// `commanded`: per row the commanded joint values (file units) for
-/// `commanded` terms; None = the blend is not applied (θ at the readings).
-#[pyfunction]
-#[pyo3(signature = (cal, q, targets, dirs=None, commanded=None))]
-pub fn calibration_predict(
-    py: Python<'_>,
-    cal: &Calibration,
-    q: Vec<Vec<f64>>,
-    targets: Vec<String>,
-    dirs: Option<Vec<Vec<f64>>>,
-    commanded: Option<Vec<Vec<f64>>>,
-) -> R<Vec<[f64; 3]>> {
-    let robot = &cal.robot;
-    let n = robot.joints.len();
-    if targets.len() != q.len() {
-        return Err(options_err(format!("target: expected one name per row of q ({} rows), got {}", q.len(), targets.len())));
-    }
-    if let Some((i, r)) = q.iter().enumerate().find(|(_, r)| r.len() != n) {
-        return Err(options_err(format!("q: row {i} has {} values, the robot {n} joints", r.len())));
-    }
-    if let Some((i, _)) = q.iter().enumerate().find(|(_, r)| r.iter().any(|v| !v.is_finite())) {
-        return Err(options_err(format!("q: row {i} holds a value that is not finite")));
-    }
-    if let Some(d) = &dirs {
-        if d.len() != q.len() || d.iter().any(|r| r.len() != n) {
-            return Err(options_err(format!("dirs: expected a ({}, {n}) array of -1, 0, +1", q.len())));
-        }
-        if let Some((i, _)) = d.iter().enumerate().find(|(_, r)| r.iter().any(|v| ![-1.0, 0.0, 1.0].contains(v))) {
-            return Err(options_err(format!("dirs: row {i} holds a value other than -1, 0, +1")));
-        }
-    }
-    if let Some(c) = &commanded {
-        if c.len() != q.len() || c.iter().any(|r| r.len() != n) {
-            return Err(options_err(format!("commanded: expected a ({}, {n}) array like q", q.len())));
-        }
-        if let Some((i, _)) = c.iter().enumerate().find(|(_, r)| r.iter().any(|v| !v.is_finite())) {
-            return Err(options_err(format!("commanded: row {i} holds a value that is not finite")));
-        }
-    }
-    let model = lib(cal.file.model_for(robot))?;
-    if let Some((i, t)) = targets.iter().enumerate().find(|(_, t)| !model.targets.iter().any(|(m, _)| m == *t)) {
-        let names: Vec<&str> = model.targets.iter().map(|t| t.0.as_str()).collect();
-        return Err(options_err(format!("target: row {i} names '{t}', not in the result ({})", names.join(", "))));
-    }
-    let s = robot.length_unit.to_mm();
-    let out = py.detach(|| {
-        q.iter()
-            .zip(&targets)
-            .enumerate()
-            .map(|(i, (row, t))| {
-                let to_internal = |row: &[f64]| {
-                    let v: Vec<f64> = row.iter().zip(&robot.joints).map(|(v, k)| k.value_from_file(*v, s)).collect();
-                    robot.apply_coupling(&v)
-                };
-                let internal = to_internal(row);
-                let cmd = commanded.as_ref().map(|c| to_internal(&c[i]));
-                let dir = dirs.as_ref().map_or(&[][..], |d| &d[i][..]);
-                let p = model.predict_with(&internal, dir, cmd.as_deref(), t).expect("target checked above");
-                [p.x / s, p.y / s, p.z / s]
-            })
-            .collect()
-    });
-    Ok(out)
-}
 
 /// `axcal convert --from RESULT --to TO` of this calibration: (text,
 /// warning or None). `robot_path`: the robot file named in messages (the
@@ -161,7 +92,6 @@ pub fn calibration_verify_json(py: Python<'_>, cal: &Calibration, data: &Dataset
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    m.add_function(wrap_pyfunction!(calibration_predict, m)?)?;
     m.add_function(wrap_pyfunction!(calibration_export, m)?)?;
     m.add_function(wrap_pyfunction!(calibration_verify_json, m)?)?;
     m.add_function(wrap_pyfunction!(run_command, m)?)?;

@@ -43,6 +43,7 @@ pub fn assert_exact(s: &axcal::sim::Simulation, cal: &axcal::calib::Calibration,
 }
 
 pub mod iso;
+pub mod report;
 pub mod terms;
 
 /// Runs the real `axcal` binary.
