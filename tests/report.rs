@@ -289,19 +289,7 @@ fn nominal_vs_calibrated_in_the_base_frame() {
     let (r, rb, out) = (d.join("r.json"), d.join("rb.json"), d.join("report"));
     let robot = fixture("example/robot.toml");
     assert!(identify_example(&r, &["--quiet"]).status.success());
-    run(&[
-        "convert",
-        "--from",
-        r.to_str().unwrap(),
-        "--to",
-        "json",
-        "--frame",
-        "base",
-        "--robot",
-        &robot,
-        "--out",
-        rb.to_str().unwrap(),
-    ]);
+    run(&["convert", "--from", r.to_str().unwrap(), "--to", "json", "--frame", "base", "--robot", &robot, "--out", rb.to_str().unwrap()]);
     assert!(axcal(&["report", "--result", rb.to_str().unwrap(), "--robot", &robot, "--out", out.to_str().unwrap()]).status.success());
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let j = json(&rb);

@@ -246,17 +246,7 @@ fn the_verdict_is_qualified_in_plain_words_on_the_wam() {
         "--out",
         v.to_str().unwrap(),
     ]);
-    run(&[
-        "report",
-        "--result",
-        r.to_str().unwrap(),
-        "--verify",
-        v.to_str().unwrap(),
-        "--tolerance",
-        "5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    run(&["report", "--result", r.to_str().unwrap(), "--verify", v.to_str().unwrap(), "--tolerance", "5", "--out", out.to_str().unwrap()]);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     let verdict = &html[html.find("<section id=\"verdict\">").unwrap()..html.find("<section id=\"accuracy\">").unwrap()];
     assert!(verdict.contains("What qualifies the verdict"), "{verdict}");

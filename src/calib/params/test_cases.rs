@@ -47,14 +47,7 @@ pub fn drift_case(
     intervals: usize,
     breaks: &[f64],
 ) -> (String, Simulation, Estimate) {
-    let (label, s, est) = if terms.is_empty() {
-        let opts = SimOptions { seed, readings: true, free_poses, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
-        let s = simulate(&robot, &opts);
-        let est = truth(&s);
-        (robot.name.clone(), s, est)
-    } else {
-        terms_case(robot, terms, seed, free_poses)
-    };
+    let (label, s, est) = readings_case(robot, terms, seed, free_poses);
     // rotation about the tracker (3 m off): every rotation column is of the
     // points' size, none below the differences' rounding (the column checker)
     let d =
@@ -66,6 +59,19 @@ pub fn drift_case(
         }
     }
     (format!("{label} drift {intervals} intervals, breaks {breaks:?}"), s, est)
+}
+
+/// Free poses with readings (isotropic 0.02 noise) at the truth, with the
+/// term set `terms` (through [`terms_case`]) when it is not empty.
+fn readings_case(robot: Robot, terms: &str, seed: u64, free_poses: usize) -> (String, Simulation, Estimate) {
+    if terms.is_empty() {
+        let opts = SimOptions { seed, readings: true, free_poses, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
+        let s = simulate(&robot, &opts);
+        let est = truth(&s);
+        (robot.name.clone(), s, est)
+    } else {
+        terms_case(robot, terms, seed, free_poses)
+    }
 }
 
 /// [`terms_case`] with `curve` tables on joints `joints` (0-based, knots
@@ -80,14 +86,7 @@ pub fn curve_case(
     seed: u64,
     free_poses: usize,
 ) -> (String, Simulation, Estimate) {
-    let (label, s, est) = if terms.is_empty() {
-        let opts = SimOptions { seed, readings: true, free_poses, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() };
-        let s = simulate(&robot, &opts);
-        let est = truth(&s);
-        (robot.name.clone(), s, est)
-    } else {
-        terms_case(robot, terms, seed, free_poses)
-    };
+    let (label, s, est) = readings_case(robot, terms, seed, free_poses);
     let ranges = crate::calib::curve_fit::ranges(&s.dataset, s.robot.joints.len());
     let curves = joints
         .iter()
