@@ -46,8 +46,8 @@ pub use compensate::{
     position_sigma_min, solve_ik, Compensation, IkSolution, RowResult, RowStatus,
 };
 pub use data::{
-    fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, Point, Pose, PriorSpec, Robot, Sweep, TargetSpec,
-    TrackerModel, DEFAULT_CONE_DEG,
+    fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, Point, Pose, PriorSpec, ReportMeta, Robot, Sweep, TargetSpec,
+    TrackerModel, UrdfChain, DEFAULT_CONE_DEG,
 };
 pub use methods::{circle_sweep, identify_chain, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};

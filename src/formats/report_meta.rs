@@ -18,21 +18,7 @@ const MAX_FIELD_CHARS: usize = 200;
 /// or a climate chamber, not a typo (trackers are specified for 0-40 °C).
 const TEMPERATURE_RANGE_C: (f64, f64) = (-40.0, 80.0);
 
-/// What the title block shows. Every field optional; a missing one is shown as not given.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ReportMeta {
-    pub customer: Option<String>,
-    pub robot_model: Option<String>,
-    pub robot_serial: Option<String>,
-    pub controller: Option<String>,
-    pub tracker_model: Option<String>,
-    pub tracker_serial: Option<String>,
-    pub operator: Option<String>,
-    /// The date of the measurement, `YYYY-MM-DD`.
-    pub date: Option<String>,
-    /// Ambient temperature during the measurement, °C.
-    pub temperature_c: Option<f64>,
-}
+pub use crate::calib::ReportMeta;
 
 /// `[report]` as written (robot.rs embeds it in the robot file's schema).
 #[derive(Deserialize, Default)]

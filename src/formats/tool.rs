@@ -76,7 +76,13 @@ pub(crate) fn parse_tools(path: &Path, text: &str, raw: Option<Vec<RawTool>>, mm
                 if v.len() != 4 {
                     return Err(err(format!("{} has {} numbers, expected 4 (w, x, y, z)", what("quat"), v.len())));
                 }
-                rotation_from_quaternion(v[0], v[1], v[2], v[3]).map_err(|m| err(format!("{}: {m}", what("quat"))))?
+                let q = nalgebra::Quaternion::new(v[0], v[1], v[2], v[3]);
+                if (q.norm() - 1.0).abs() <= 4.0 * f64::EPSILON {
+                    // Unit to rounding: kept as written (so that write → read is exact, as `gravity`).
+                    UnitQuaternion::new_unchecked(q)
+                } else {
+                    rotation_from_quaternion(v[0], v[1], v[2], v[3]).map_err(|m| err(format!("{}: {m}", what("quat"))))?
+                }
             }
             (None, None) => UnitQuaternion::identity(),
         };

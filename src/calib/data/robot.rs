@@ -109,6 +109,42 @@ pub struct Robot {
     pub tools: Vec<crate::calib::compensate_pose::Tool>,
     /// Gaussian priors on coordinates of the chain fit (`[[prior]]`), in order.
     pub priors: Vec<PriorSpec>,
+    /// How `[nominal_urdf]` chose the chain (when `nominal_urdf` is Some),
+    /// so that the writer gives the table back.
+    pub urdf_chain: UrdfChain,
+    /// The report's title block (`[report]`; the report reads it, with
+    /// `report --meta`'s keys over it).
+    pub report: Option<ReportMeta>,
+}
+
+/// What a `[nominal_urdf]` table said besides its file.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct UrdfChain {
+    /// `base_link` as given (None: the URDF's root).
+    pub base_link: Option<String>,
+    /// `tip_link` as given (None: the leaf with the most movable joints).
+    pub tip_link: Option<String>,
+    /// The joint limits are the URDF's `<limit>`s (the file gave no `[[limits]]`).
+    pub limits_from_urdf: bool,
+}
+
+/// The report's title block (docs/formats.md "Report title block"): who the
+/// calibration is for and what it was measured with. Every field optional;
+/// a missing one is shown as not given. Read and checked by
+/// `formats::report_meta`.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ReportMeta {
+    pub customer: Option<String>,
+    pub robot_model: Option<String>,
+    pub robot_serial: Option<String>,
+    pub controller: Option<String>,
+    pub tracker_model: Option<String>,
+    pub tracker_serial: Option<String>,
+    pub operator: Option<String>,
+    /// The date of the measurement, `YYYY-MM-DD`.
+    pub date: Option<String>,
+    /// Ambient temperature during the measurement, °C.
+    pub temperature_c: Option<f64>,
 }
 
 /// A joint's range of physical values (rad / mm), `min < max`.

@@ -190,9 +190,7 @@ fn points_not_toml(text: &str) -> Option<(usize, &'static str)> {
 /// is a field of [`RawRobot`] and one more call here.
 pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
     let raw = raw_robot(text, path)?;
-    if let Some(rep) = &raw.report {
-        rep.check(text, path)?;
-    }
+    let report = raw.report.as_ref().map(|rep| rep.check(text, path)).transpose()?;
     let length_unit = length_unit(text, path, raw.length_unit.as_deref())?;
     let joints = joint_kinds(text, path, &raw.joints)?;
     let cx = Ctx { text, path, joints: &joints, s: length_unit.to_mm() };
@@ -206,6 +204,7 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         tracker: None,
         couplings: couplings(&cx, raw.coupling.unwrap_or_default())?,
         nominal: None,
+        report,
         ..Default::default()
     };
     if let Some(ls) = raw.limits {
