@@ -16,10 +16,15 @@
 //! drift, verify and compensate of a result with terms, compensate of
 //! whole poses, convert to a joint table and in the base frame, report's
 //! `--meta`, `iso9283 plan` from a result, `study plan` and `study run`.
-//! The runs are dealt evenly over the subcommands (13; the default 3,000
-//! gives each about 230; the count per subcommand is printed). No run may
-//! leave a temporary file, and no refusal may echo a number of more than 20
-//! digits it was not given, or end cut.
+//! The runs are dealt evenly over the subcommands (13; 2,000 each by
+//! default, 26,000 in all; the count, wall and CPU time per subcommand and
+//! the slowest runs are printed). Since session 9 the runs execute the
+//! binary's own entry (`main_code`, src/cli/ compiled into this test) in
+//! worker processes ([`Worker`]), many runs each: starting the binary once a
+//! run cost more than most runs; the setup and an unmutated pass of every
+//! scenario still run the binary itself ([`binary_and_worker_agree`]). No
+//! run may leave a temporary file, and no refusal may echo a number of more
+//! than 20 digits it was not given, or end cut.
 //!
 //! For every run: the exit status is 0 or 2 and the run ends (20 s cap);
 //! exit 2 → stderr is one line (besides `axcal: warning:` lines) beginning
@@ -28,8 +33,8 @@
 //! any output (JSON nulls only at the documented nullable fields of
 //! [`NULLABLE`] and [`VERIFY_NULLABLE`]); the inputs are byte-identical afterwards.
 //!
-//! `AXCAL_FUZZ_SEED` and `AXCAL_FUZZ_RUNS` change the seed (default 11) and
-//! the count (default 3,000). A failure lists its mutation and leaves the
+//! `AXCAL_FUZZ_SEED`, `AXCAL_FUZZ_PER` and `AXCAL_FUZZ_RUNS` change the
+//! seed (default 11), the runs per subcommand (2,000) or the total. A failure lists its mutation and leaves the
 //! mutated inputs in a folder named in the message, to rerun by hand.
 
 mod common;
@@ -395,7 +400,7 @@ fn session8_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], ex_chain: &
             label: "plan options",
             args: argv(&["plan", "--robot", "{robot}", "--out", "{out}", "{@options}"]),
             inputs: vec![
-                opts("--mode sweeps --budget 18 --iterations 10 --candidates 4"),
+                opts("--mode sweeps --budget 18 --iterations 2 --candidates 1 --validation-poses 10"),
                 input("robot", Kind::Toml, read("plan/robot.toml")),
             ],
             out: "plan.csv",
@@ -472,7 +477,7 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
     let (test, sim) = (iso.join("test.csv"), iso.join("sim"));
     std::fs::create_dir_all(&iso).unwrap();
     let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--out", test.to_str().unwrap()]));
+    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--cycles", "4", "--out", test.to_str().unwrap()]));
     ok(common::axcal(&[
         "simulate",
         "--robot",
@@ -497,6 +502,8 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
         test.to_str().unwrap(),
         "--out",
         iso_json.to_str().unwrap(),
+        "--drift-cycles",
+        "2",
     ]));
     let (iso_robot, iso_meas, iso_test, iso_eval) = (
         std::fs::read(&sim_robot).unwrap(),
@@ -513,13 +520,26 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
         },
         Scenario {
             label: "iso9283 evaluate",
-            args: argv(&["iso9283", "evaluate", "--robot", "{robot}", "--measurements", "{meas}", "--commanded", "{test}", "--out", "{out}"]),
+            args: argv(&[
+                "iso9283",
+                "evaluate",
+                "--robot",
+                "{robot}",
+                "--measurements",
+                "{meas}",
+                "--commanded",
+                "{test}",
+                "--out",
+                "{out}",
+                "--drift-cycles",
+                "2",
+            ]),
             inputs: vec![input("robot", Kind::Toml, iso_robot), input("meas", Kind::Csv, iso_meas), input("test", Kind::Csv, iso_test)],
             out: "iso.json",
         },
         Scenario {
             label: "plan --targets",
-            args: argv(&["plan", "--robot", "{robot}", "--targets", "{targets}", "--out", "{out}", "--mode", "sweeps", "--budget", "18", "--iterations", "10", "--candidates", "4"]),
+            args: argv(&["plan", "--robot", "{robot}", "--targets", "{targets}", "--out", "{out}", "--mode", "sweeps", "--budget", "18", "--iterations", "2", "--candidates", "1", "--validation-poses", "10"]),
             inputs: vec![input("robot", Kind::Toml, plan_robot.clone()), input("targets", Kind::Toml, targets.into_bytes())],
             out: "plan.csv",
         },
@@ -714,7 +734,23 @@ fn more_scenarios(dir: &Path, exr_robot: &[u8], ex_robot: &[u8], ex_chain: &[u8]
         },
         Scenario {
             label: "plan",
-            args: argv(&["plan", "--robot", "{robot}", "--out", "{out}", "--mode", "free", "--budget", "18"]),
+            args: argv(&[
+                "plan",
+                "--robot",
+                "{robot}",
+                "--out",
+                "{out}",
+                "--mode",
+                "free",
+                "--budget",
+                "18",
+                "--iterations",
+                "2",
+                "--candidates",
+                "1",
+                "--validation-poses",
+                "10",
+            ]),
             inputs: vec![input("robot", Kind::Toml, read("plan/robot.toml"))],
             out: "plan.csv",
         },
@@ -936,8 +972,221 @@ fn temp_file_left(dir: &Path) -> Option<String> {
     None
 }
 
+/// The command line's own code (src/cli/), compiled into this test as the
+/// Python wheel compiles it (python/src/lib.rs): the fuzz runs it in
+/// worker processes, many runs each, instead of starting the binary once a
+/// run (the start of a process, 2-3 ms, was most of a cheap run's cost).
+#[allow(dead_code)]
+#[path = "../src/cli/mod.rs"]
+mod cli;
+
+/// A worker process: this test binary started again with
+/// `AXCAL_FUZZ_WORKER` set, running [`fuzz_worker`]. It reads one run a
+/// line on standard input (the run's folder, then the arguments, as JSON),
+/// points its standard output and error at `stdout` and `stderr` files in
+/// that folder, calls the binary's `main_code` (what `axcal`'s `main`
+/// calls) and answers with the exit status (101 for a panic, as the
+/// binary's). A run that does not answer within [`HANG`] is killed with its
+/// worker; a worker that dies (abort, stack overflow) names the run it died
+/// in. The worker is started afresh after either, and after a panic.
+struct Worker {
+    child: Option<Running>,
+    /// CPU time the runs took in the workers (ns), for the printed figures.
+    cpu_ns: i64,
+    /// Run the binary itself instead ([`binary_and_worker_agree`]).
+    binary: bool,
+    /// The last run's exit status.
+    last: i32,
+}
+
+/// A running worker: the process, its standard input, and its answers
+/// (exit status and CPU ns; None once it has gone).
+type Running = (std::process::Child, std::process::ChildStdin, std::sync::mpsc::Receiver<Option<(i32, i64)>>);
+
+/// The worker's answer line begins with this (libtest's own lines do not).
+const ANSWER: &str = "@@axcal-fuzz-exit ";
+
+impl Worker {
+    fn new() -> Self {
+        Worker { child: None, cpu_ns: 0, binary: false, last: -1 }
+    }
+
+    #[cfg(unix)]
+    fn start() -> Running {
+        use std::io::BufRead;
+        let mut child = Command::new(std::env::current_exe().expect("the test binary"))
+            .args(["fuzz_worker", "--exact", "--nocapture", "--test-threads=1", "-q"])
+            .env("AXCAL_FUZZ_WORKER", "1")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start a fuzz worker");
+        let (stdin, stdout) = (child.stdin.take().unwrap(), child.stdout.take().unwrap());
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            for l in std::io::BufReader::new(stdout).lines() {
+                let Ok(l) = l else { break };
+                if let Some(c) = l.strip_prefix(ANSWER) {
+                    let mut w = c.split_whitespace().map(|w| w.parse::<i64>().ok());
+                    let (code, ns) = (w.next().flatten(), w.next().flatten().unwrap_or(0));
+                    if tx.send(code.map(|c| (c as i32, ns))).is_err() {
+                        break;
+                    }
+                }
+            }
+            let _ = tx.send(None); // the worker has gone
+        });
+        (child, stdin, rx)
+    }
+
+    fn stop(&mut self) {
+        if let Some((mut c, stdin, _)) = self.child.take() {
+            drop(stdin);
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+
+    /// The binary itself, once a run (and where there are no descriptors to point).
+    fn run_binary(argv: &[String], so: &Path, se: &Path) -> Result<i32, String> {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_axcal"))
+            .args(argv)
+            .stdin(Stdio::null())
+            .stdout(std::fs::File::create(so).unwrap())
+            .stderr(std::fs::File::create(se).unwrap())
+            .spawn()
+            .expect("run axcal");
+        let t0 = Instant::now();
+        loop {
+            if let Some(s) = child.try_wait().unwrap() {
+                return Ok(s.code().unwrap_or(-1));
+            }
+            if t0.elapsed() > HANG {
+                let _ = child.kill();
+                let _ = child.wait();
+                return Err(format!("no exit after {} s: {argv:?}", HANG.as_secs()));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    /// Runs `argv` (without argv[0]) in the worker; its exit status, or what went wrong.
+    fn run(&mut self, argv: &[String], so: &Path, se: &Path) -> Result<i32, String> {
+        let r = if self.binary || cfg!(not(unix)) { Self::run_binary(argv, so, se) } else { self.run_in_worker(argv, so, se) };
+        self.last = *r.as_ref().unwrap_or(&-1);
+        r
+    }
+
+    #[cfg(not(unix))]
+    fn run_in_worker(&mut self, argv: &[String], so: &Path, se: &Path) -> Result<i32, String> {
+        Self::run_binary(argv, so, se)
+    }
+
+    #[cfg(unix)]
+    fn run_in_worker(&mut self, argv: &[String], so: &Path, se: &Path) -> Result<i32, String> {
+        use std::io::Write;
+        if self.child.is_none() {
+            self.child = Some(Self::start());
+        }
+        let (child, stdin, rx) = self.child.as_mut().unwrap();
+        let line = serde_json::json!({ "stdout": so, "stderr": se, "argv": argv }).to_string();
+        if writeln!(stdin, "{line}").and_then(|_| stdin.flush()).is_err() {
+            self.stop();
+            return Err("the fuzz worker took no run (it had gone)".into());
+        }
+        let answer = rx.recv_timeout(HANG);
+        let died = match answer {
+            Ok(Some((c, ns))) => {
+                self.cpu_ns += ns;
+                if c != 0 && c != 2 {
+                    self.stop(); // a panic may leave the worker's state poisoned
+                }
+                return Ok(c);
+            }
+            Ok(None) => {
+                let st = child.wait().ok();
+                format!("the run killed its process ({st:?}): {argv:?}")
+            }
+            Err(_) => format!("no exit after {} s: {argv:?}", HANG.as_secs()),
+        };
+        self.stop();
+        Err(died)
+    }
+}
+
+impl Drop for Worker {
+    fn drop(&mut self) {
+        self.stop();
+    }
+}
+
+/// Not a test: the body of a fuzz worker process ([`Worker`]), and nothing
+/// without `AXCAL_FUZZ_WORKER` (when the test binary runs its tests).
+#[test]
+fn fuzz_worker() {
+    if std::env::var_os("AXCAL_FUZZ_WORKER").is_none() {
+        return;
+    }
+    // The binary's main thread has 8 MiB of stack; libtest's threads 2.
+    std::thread::Builder::new().stack_size(8 << 20).spawn(worker_loop).unwrap().join().unwrap();
+}
+
+#[cfg(unix)]
+fn worker_loop() {
+    use std::io::{BufRead, Write};
+    use std::os::fd::{AsRawFd, FromRawFd};
+    extern "C" {
+        fn dup(fd: i32) -> i32;
+        fn dup2(fd: i32, to: i32) -> i32;
+        fn clock_gettime(clock: i32, t: *mut [i64; 2]) -> i32;
+    }
+    // The worker's CPU time (all its threads), ns: CLOCK_PROCESS_CPUTIME_ID.
+    let cpu = || {
+        let mut t = [0i64; 2];
+        // SAFETY: clock_gettime(2) writes one timespec (two 64-bit fields on Linux x86-64 and aarch64).
+        unsafe { clock_gettime(2, &mut t) };
+        t[0] * 1_000_000_000 + t[1]
+    };
+    // SAFETY: dup(2) of the process's own standard descriptors.
+    let (out1, err2) = unsafe { (dup(1), dup(2)) };
+    assert!(out1 >= 0 && err2 >= 0, "dup");
+    // SAFETY: `out1` is a descriptor this process just made and owns.
+    let mut answers = unsafe { std::fs::File::from_raw_fd(out1) };
+    for line in std::io::stdin().lock().lines() {
+        let Ok(line) = line else { break };
+        let v: serde_json::Value = serde_json::from_str(&line).expect("a run from the fuzz test");
+        let file = |k: &str| std::fs::File::create(v[k].as_str().unwrap()).unwrap();
+        let (so, se) = (file("stdout"), file("stderr"));
+        let mut args: Vec<std::ffi::OsString> = vec!["axcal".into()];
+        args.extend(v["argv"].as_array().unwrap().iter().map(|a| a.as_str().unwrap().into()));
+        let _ = std::io::stdout().flush();
+        // SAFETY: dup2(2) onto this process's descriptors 1 and 2, from files it holds open.
+        unsafe {
+            dup2(so.as_raw_fd(), 1);
+            dup2(se.as_raw_fd(), 2);
+        }
+        let c0 = cpu();
+        let code = std::panic::catch_unwind(|| cli::entry::main_code(args)).map_or(101, i32::from);
+        let used = cpu() - c0;
+        let _ = std::io::stdout().flush();
+        // SAFETY: as above, back to the descriptors saved at the start.
+        unsafe {
+            dup2(out1, 1);
+            dup2(err2, 2);
+        }
+        if writeln!(answers, "{ANSWER}{code} {used}").and_then(|_| answers.flush()).is_err() || code == 101 {
+            break;
+        }
+    }
+}
+
+/// Elsewhere [`Worker`] starts the binary once a run: no worker.
+#[cfg(not(unix))]
+fn worker_loop() {}
+
 /// Runs one mutated scenario in `dir`; a failure keeps `dir`.
-fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<String> {
+fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut Worker) -> Option<String> {
     let _ = std::fs::remove_dir_all(dir);
     std::fs::create_dir_all(dir).unwrap();
     let mut paths = Vec::new();
@@ -977,32 +1226,17 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
         })
         .collect();
     let (so, se) = (dir.join("stdout"), dir.join("stderr"));
-    let mut child = Command::new(env!("CARGO_BIN_EXE_axcal"))
-        .args(&argv)
-        .stdin(Stdio::null())
-        .stdout(std::fs::File::create(&so).unwrap())
-        .stderr(std::fs::File::create(&se).unwrap())
-        .spawn()
-        .expect("run axcal");
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > HANG {
-            let _ = child.kill();
-            let _ = child.wait();
-            return Some(format!("no exit after {} s: {argv:?}", HANG.as_secs()));
-        }
-        std::thread::sleep(Duration::from_millis(1));
+    let status = match worker.run(&argv, &so, &se) {
+        Ok(c) => c,
+        Err(p) => return Some(p),
     };
     let stdout = String::from_utf8_lossy(&std::fs::read(&so).unwrap()).into_owned();
     let stderr = String::from_utf8_lossy(&std::fs::read(&se).unwrap()).into_owned();
-    let problem = match status.code() {
-        Some(0) => check_outputs(&out, &stdout, sc.out),
-        Some(2) if sc.inputs[which].name == OPTIONS => check_option_refusal(&stderr, mutated),
-        Some(2) => check_refusal(&stderr, &paths, dir),
-        c => Some(format!("exit {c:?}")),
+    let problem = match status {
+        0 => check_outputs(&out, &stdout, sc.out),
+        2 if sc.inputs[which].name == OPTIONS => check_option_refusal(&stderr, mutated),
+        2 => check_refusal(&stderr, &paths, dir),
+        c => Some(format!("exit {c}")),
     };
     let changed = sc.inputs.iter().enumerate().zip(&paths).find(|((i, inp), p)| {
         let want: &[u8] = if *i == which { mutated } else { &inp.bytes };
@@ -1013,14 +1247,33 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path) -> Option<St
     problem.map(|p| format!("{p}; stderr: {}", axcal::error::cut(stderr.trim_end(), 300)))
 }
 
+/// Every scenario unmutated, through the binary and through a worker: both
+/// pass the checks (exit 0 with sane outputs) with the same exit status,
+/// so that the worker runs what the binary runs.
+fn binary_and_worker_agree(scen: &[Scenario], root: &Path) {
+    let (mut bin, mut work) = (Worker::new(), Worker::new());
+    bin.binary = true;
+    for sc in scen {
+        let input = sc.inputs[0].bytes.clone();
+        let label = format!("{} [{}]", sc.label, sc.args[..2].join(" "));
+        let b = run_one(sc, 0, &input, &root.join("agree-bin"), &mut bin);
+        let w = run_one(sc, 0, &input, &root.join("agree-worker"), &mut work);
+        assert!(b.is_none() && bin.last == 0, "{label} unmutated, the binary: exit {}, {b:?}", bin.last);
+        assert!(w.is_none() && work.last == 0, "{label} unmutated, a worker: exit {}, {w:?}", work.last);
+    }
+}
+
 #[test]
 fn mutated_inputs_exit_0_or_2_with_clean_output() {
     let seed: u64 = std::env::var("AXCAL_FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(11);
-    let runs: usize = std::env::var("AXCAL_FUZZ_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(3000);
+    let per: usize = std::env::var("AXCAL_FUZZ_PER").ok().and_then(|s| s.parse().ok()).unwrap_or(2000);
     let root = std::env::temp_dir().join(format!("axcal-fuzz-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
+    let t_setup = Instant::now();
     let scen = scenarios(&root);
+    println!("fuzz: setup {:.1} s", t_setup.elapsed().as_secs_f64());
+    binary_and_worker_agree(&scen, &root);
     // The mutations, drawn up front from one seeded stream: the same set on
     // every machine whatever the thread count.
     let mut rng = Rng::new(seed);
@@ -1031,6 +1284,7 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     subs.dedup();
     let options: Vec<Vec<String>> = subs.iter().map(|c| value_options(c)).collect();
     let of_sub: Vec<Vec<usize>> = subs.iter().map(|c| (0..scen.len()).filter(|&i| subcommand(&scen[i].args) == *c).collect()).collect();
+    let runs: usize = std::env::var("AXCAL_FUZZ_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(per * subs.len());
     let plan: Vec<(usize, usize, Vec<u8>, String)> = (0..runs)
         .map(|i| {
             let s = *rng.pick(&of_sub[i % subs.len()]);
@@ -1048,30 +1302,37 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
             (s, w, m, what)
         })
         .collect();
-    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(4);
+    let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(8);
     let next = std::sync::atomic::AtomicUsize::new(0);
     let failures = std::sync::Mutex::new(Vec::<Failure>::new());
+    let times = std::sync::Mutex::new(vec![(0.0f64, 0.0f64, 0usize); runs]);
     let t0 = Instant::now();
     std::thread::scope(|sc| {
         for t in 0..threads {
-            let (plan, scen, next, failures, root) = (&plan, &scen, &next, &failures, &root);
-            sc.spawn(move || loop {
-                let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some((s, w, m, what)) = plan.get(i) else { break };
-                let dir = root.join(format!("w{t}"));
-                if let Some(p) = run_one(&scen[*s], *w, m, &dir) {
-                    let keep = root.join(format!("fail{i:05}"));
-                    let _ = std::fs::rename(&dir, &keep);
-                    let scn = &scen[*s];
-                    failures.lock().unwrap().push(Failure {
-                        what: format!(
-                            "#{i} {} [{}], {} mutated: {what}: {p} (inputs in {})",
-                            scn.label,
-                            scn.args[..2].join(" "),
-                            scn.inputs[*w].name,
-                            keep.display()
-                        ),
-                    });
+            let (plan, scen, next, failures, root, times) = (&plan, &scen, &next, &failures, &root, &times);
+            sc.spawn(move || {
+                let mut worker = Worker::new();
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some((s, w, m, what)) = plan.get(i) else { break };
+                    let dir = root.join(format!("w{t}"));
+                    let (t1, c1) = (Instant::now(), worker.cpu_ns);
+                    let r = run_one(&scen[*s], *w, m, &dir, &mut worker);
+                    times.lock().unwrap()[i] = (t1.elapsed().as_secs_f64(), (worker.cpu_ns - c1) as f64 * 1e-9, *s);
+                    if let Some(p) = r {
+                        let keep = root.join(format!("fail{i:05}"));
+                        let _ = std::fs::rename(&dir, &keep);
+                        let scn = &scen[*s];
+                        failures.lock().unwrap().push(Failure {
+                            what: format!(
+                                "#{i} {} [{}], {} mutated: {what}: {p} (inputs in {})",
+                                scn.label,
+                                scn.args[..2].join(" "),
+                                scn.inputs[*w].name,
+                                keep.display()
+                            ),
+                        });
+                    }
                 }
             });
         }
@@ -1080,7 +1341,18 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     println!("fuzz: {runs} runs, seed {seed}, {threads} threads, {:.1} s, {} failures", t0.elapsed().as_secs_f64(), failures.len());
     for (c, list) in subs.iter().zip(&of_sub) {
         let n = plan.iter().filter(|(s, ..)| list.contains(s)).count();
-        println!("  {c}: {n} runs over {} scenarios", list.len());
+        let tt = times.lock().unwrap();
+        let ts: Vec<(f64, f64)> = tt.iter().filter(|x| list.contains(&x.2)).map(|x| (x.0, x.1)).collect();
+        let tot: f64 = ts.iter().map(|x| x.0).sum();
+        let cpu: f64 = ts.iter().map(|x| x.1).sum();
+        let mx = ts.iter().map(|x| x.0).fold(0.0, f64::max);
+        println!("  {c}: {n} runs over {} scenarios, {tot:.1} s, cpu {cpu:.2} s, max {mx:.2} s", list.len());
+    }
+    let mut slow: Vec<(f64, usize)> = times.lock().unwrap().iter().enumerate().map(|(i, x)| (x.0, i)).collect();
+    slow.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for (t, i) in slow.iter().take(5) {
+        let (s, w, _, what) = &plan[*i];
+        println!("  slowest: #{i} {:.2} s {} ({}: {what})", t, scen[*s].label, scen[*s].inputs[*w].name);
     }
     for f in failures.iter().take(40) {
         println!("  {}", f.what);

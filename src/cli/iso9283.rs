@@ -165,6 +165,14 @@ fn evaluate(a: EvalArgs) -> Result<()> {
     if let Some(u) = &robot.nominal_urdf {
         check_not_input(&a.out, &[u.as_path()])?;
     }
+    if robot.nominal.is_none() && a.result.is_none() {
+        // what the robot file lacks as a whole: no line holds it
+        return Err(Error::input(
+            &a.robot,
+            None,
+            "has no [[nominal]] model and no --result was given: nothing gives the commanded positions",
+        ));
+    }
     let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     let commanded = a.commanded.as_ref().map(|p| axcal::io::read_measurements(p, &robot)).transpose()?;
     let res = a
