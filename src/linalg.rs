@@ -53,9 +53,18 @@ pub fn spd_inverse_scaled(a: &DMatrix<f64>) -> Option<DMatrix<f64>> {
         return None;
     }
     let d: Vec<f64> = d.iter().map(|v| 1.0 / v.sqrt()).collect();
-    let scaled = DMatrix::from_fn(n, n, |r, c| a[(r, c)] * d[r] * d[c]);
-    let inv = scaled.cholesky()?.inverse();
-    Some(DMatrix::from_fn(n, n, |r, c| inv[(r, c)] * d[r] * d[c]))
+    if n <= SMALL {
+        let scaled = DMatrix::from_fn(n, n, |r, c| a[(r, c)] * d[r] * d[c]);
+        let inv = scaled.cholesky()?.inverse();
+        return Some(DMatrix::from_fn(n, n, |r, c| inv[(r, c)] * d[r] * d[c]));
+    }
+    // larger: faer's blocked factorisation and inverse (nalgebra's unblocked
+    // triangular solves took most of a 680-parameter covariance)
+    use faer::linalg::solvers::DenseSolveCore;
+    let scaled = Mat::from_fn(n, n, |r, c| a[(r, c)] * d[r] * d[c]);
+    let inv = scaled.llt(Side::Lower).ok()?.inverse();
+    let out = DMatrix::from_fn(n, n, |r, c| inv[(r, c)] * d[r] * d[c]);
+    out.iter().all(|v| v.is_finite()).then_some(out)
 }
 
 pub fn sym_eigen(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
@@ -78,6 +87,18 @@ pub fn sym_eigen(a: &DMatrix<f64>) -> (DVector<f64>, DMatrix<f64>) {
             (vals, vecs)
         }
     }
+}
+
+/// The eigenvalues alone (ascending) of a symmetric matrix larger than
+/// [`SMALL`], by faer (no eigenvectors: about a fifth of [`sym_eigen`]'s
+/// work); None at or below [`SMALL`] rows or when faer fails (the caller
+/// then decomposes fully).
+pub fn sym_eigenvalues_large(a: &DMatrix<f64>) -> Option<DVector<f64>> {
+    if a.nrows() <= SMALL {
+        return None;
+    }
+    let v = to_faer(a).self_adjoint_eigenvalues(Side::Lower).ok()?;
+    Some(DVector::from_vec(v))
 }
 
 /// Singular values of `a`, descending.
@@ -137,6 +158,13 @@ pub fn sym_pinv_solve(a: &DMatrix<f64>, b: &DVector<f64>, rel_tol: f64) -> (DVec
 pub fn sym_pinv(a: &DMatrix<f64>, rel_tol: f64) -> (DMatrix<f64>, Vec<DVector<f64>>) {
     let (vals, vecs) = sym_eigen(a);
     pinv_from_eigen(&vals, &vecs, rel_tol)
+}
+
+/// The null space of [`pinv_from_eigen`] alone (the same vectors), without
+/// forming the pseudo-inverse (an n³ product).
+pub fn null_from_eigen(vals: &DVector<f64>, vecs: &DMatrix<f64>, rel_tol: f64) -> Vec<DVector<f64>> {
+    let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    (0..vals.len()).filter(|&k| !(vals[k] > rel_tol * max && vals[k] > 0.0)).map(|k| vecs.column(k).into_owned()).collect()
 }
 
 /// [`sym_pinv`] from a [`sym_eigen`] decomposition already at hand:

@@ -185,34 +185,57 @@ impl ChainPoint {
         }
         *r = col(x - self.measured);
         if let Some(j) = jac {
-            let at = sl.col(Family::Axis);
-            sc.frames.axis_columns(&sc.s, |c, v| j[at + c] = col(v));
-            let pre = sc.frames.target_columns();
-            let at = sl.col(Family::Target);
-            for c in 0..3 {
-                j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
-            }
-            let at = sl.col(Family::Terms);
-            if let Some(t) = terms {
-                for (i, (k, f)) in t.iter().enumerate() {
-                    j[at + i] = col(sc.frames.screw(&sc.s, *k) * *f);
-                }
-            }
-            let at = sl.col(Family::Curve);
-            if let Some(cv) = curve {
-                for (i, (_, k, w)) in cv.iter().enumerate() {
-                    j[at + i] = col(sc.frames.screw(&sc.s, *k) * *w);
-                }
-            }
+            self.chain_columns(sc, None, j);
         }
         true
+    }
+
+    /// The chain's columns, the one fill of both residuals: every joint's
+    /// line or direction, the target, the terms' coefficients (`φ_m` × the
+    /// joint's screw) and the curves' (`B_k` × the joint's screw), each at
+    /// its family's column, turned by `rot` (the drift's rotation; None
+    /// without a drift: the columns as they are).
+    #[inline(always)]
+    fn chain_columns(&self, sc: &ChainScratch, rot: Option<&crate::geom::Mat3>, j: &mut [[f64; 3]]) {
+        let sl = &self.slots;
+        let (terms, curve) = match self.extra.as_deref() {
+            Some(e) => (e.terms.as_ref(), e.curve.as_ref()),
+            None => (None, None),
+        };
+        let turned = |v: Vec3| match rot {
+            Some(r) => col(r * v),
+            None => col(v),
+        };
+        let at = sl.col(Family::Axis);
+        sc.frames.axis_columns(&sc.s, |c, v| j[at + c] = turned(v));
+        let pre = sc.frames.target_columns();
+        let pre = match rot {
+            Some(r) => r * pre,
+            None => *pre,
+        };
+        let at = sl.col(Family::Target);
+        for c in 0..3 {
+            j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
+        }
+        let at = sl.col(Family::Terms);
+        if let Some(t) = terms {
+            for (i, (k, f)) in t.iter().enumerate() {
+                j[at + i] = turned(sc.frames.screw(&sc.s, *k) * *f);
+            }
+        }
+        let at = sl.col(Family::Curve);
+        if let Some(cv) = curve {
+            for (i, (_, k, w)) in cv.iter().enumerate() {
+                j[at + i] = turned(sc.frames.screw(&sc.s, *k) * *w);
+            }
+        }
     }
 
     /// The residual and columns through the drift: `x = c₀ + R (y − c₀) + p`
     /// with `(p, ρ) = Σ w_k b_k` over the point's drift blocks; every chain
     /// column is turned by `R`, a block's columns are `w_k` (translation)
-    /// and `w_k ∂R/∂ρ_c (y − c₀) / lever` (rotation); the curves' columns
-    /// are turned like the terms'.
+    /// and `w_k ∂R/∂ρ_c (y − c₀) / lever` (rotation); the chain's columns
+    /// are [`ChainPoint::chain_columns`]'s, turned.
     fn drifted(
         &self,
         p: &Blocks<'_>,
@@ -224,10 +247,6 @@ impl ChainPoint {
     ) -> bool {
         use super::drift::{rotation, DRIFT_LEVER_MM};
         let sl = &self.slots;
-        let (terms, curve) = match self.extra.as_deref() {
-            Some(e) => (e.terms.as_ref(), e.curve.as_ref()),
-            None => (None, None),
-        };
         let (first, count) = (sl.block(Family::Drift), sl.blocks(Family::Drift));
         let mut d = [0.0; 6];
         for k in 0..count {
@@ -242,26 +261,7 @@ impl ChainPoint {
         let x = dr.centre + rot * v + Vec3::new(d[0], d[1], d[2]);
         *r = col(x - self.measured);
         if let Some(j) = jac {
-            let turned = |v: Vec3| col(rot * v);
-            let at = sl.col(Family::Axis);
-            sc.frames.axis_columns(&sc.s, |c, v| j[at + c] = turned(v));
-            let pre = rot * sc.frames.target_columns();
-            let at = sl.col(Family::Target);
-            for c in 0..3 {
-                j[at + c] = [pre[(0, c)], pre[(1, c)], pre[(2, c)]];
-            }
-            let at = sl.col(Family::Terms);
-            if let Some(t) = terms {
-                for (i, (k, f)) in t.iter().enumerate() {
-                    j[at + i] = turned(sc.frames.screw(&sc.s, *k) * *f);
-                }
-            }
-            let at = sl.col(Family::Curve);
-            if let Some(cv) = curve {
-                for (i, (_, k, w)) in cv.iter().enumerate() {
-                    j[at + i] = turned(sc.frames.screw(&sc.s, *k) * *w);
-                }
-            }
+            self.chain_columns(sc, Some(&rot), j);
             let at = sl.col(Family::Drift);
             let dv: [Vec3; 3] = [drot[0] * v / DRIFT_LEVER_MM, drot[1] * v / DRIFT_LEVER_MM, drot[2] * v / DRIFT_LEVER_MM];
             for k in 0..count {

@@ -430,7 +430,8 @@ pub type Gauge = Vec<Vec<(Family, usize, usize, f64)>>;
 /// the fit's determined part as it is and takes from the LM and the
 /// covariance what only damping and a pseudo-inverse would settle.
 fn gauge_of(b: &Built) -> Result<Gauge> {
-    let cov = b.covariance(&CovarianceOptions { sigma2: Some(1.0), singular_values: false, ..Default::default() })?;
+    let cov =
+        b.covariance(&CovarianceOptions { sigma2: Some(1.0), singular_values: false, null_space_only: true, ..Default::default() })?;
     if cov.null_space.is_empty() {
         return Ok(Vec::new());
     }

@@ -87,9 +87,40 @@ struct Layout {
     penalty: Vec<(usize, usize, f64)>,
 }
 
+/// The model's columns M at every point, contiguous (point i's column mi
+/// at `i · m + mi`), raw and whitened: gathered once per scoring of a
+/// joint's grid or the drift's, read by every spacing, σ and fold (the
+/// per-point loops were most of `auto`'s time through the Jacobians' strided
+/// columns).
+struct ModelCols {
+    m: usize,
+    raw: Vec<[f64; 3]>,
+    white: Vec<[f64; 3]>,
+}
+
+impl ModelCols {
+    fn of(lin: &Linear, cols: &[usize]) -> ModelCols {
+        let gather = |j: &DMatrix<f64>, out: &mut Vec<[f64; 3]>| out.extend(cols.iter().map(|&c| [j[(0, c)], j[(1, c)], j[(2, c)]]));
+        let (mut raw, mut white) = (Vec::with_capacity(lin.j.len() * cols.len()), Vec::with_capacity(lin.jw.len() * cols.len()));
+        for (j, jw) in lin.j.iter().zip(&lin.jw) {
+            gather(j, &mut raw);
+            gather(jw, &mut white);
+        }
+        ModelCols { m: cols.len(), raw, white }
+    }
+
+    fn raw(&self, i: usize) -> &[[f64; 3]] {
+        &self.raw[i * self.m..(i + 1) * self.m]
+    }
+
+    fn white(&self, i: usize) -> &[[f64; 3]] {
+        &self.white[i * self.m..(i + 1) * self.m]
+    }
+}
+
 /// The training pieces of every fold (all points minus the fold's own).
-fn accumulate(lin: &Linear, f: &Folds, cols: &[usize], lay: &Layout, entries: &[Entries]) -> Vec<Pieces> {
-    let (m, h, t) = (cols.len(), lay.h, lay.t);
+fn accumulate(lin: &Linear, f: &Folds, mc: &ModelCols, lay: &Layout, entries: &[Entries]) -> Vec<Pieces> {
+    let (m, h, t) = (mc.m, lay.h, lay.t);
     let k = f.a.len();
     let mut own = vec![Pieces::zeros(m, h, t); k];
     for (i, ent) in entries.iter().enumerate() {
@@ -97,11 +128,12 @@ fn accumulate(lin: &Linear, f: &Folds, cols: &[usize], lay: &Layout, entries: &[
             continue;
         }
         let p = &mut own[f.of_point[i]];
-        let jw = &lin.jw[i];
+        let jw = mc.white(i);
         let ew = Vec3::new(lin.ew[i][0], lin.ew[i][1], lin.ew[i][2]);
         for (xi, v, _) in ent {
-            for (mi, &c) in cols.iter().enumerate() {
-                p.mx[(mi, *xi)] += jw[(0, c)] * v.x + jw[(1, c)] * v.y + jw[(2, c)] * v.z;
+            let mut column = p.mx.column_mut(*xi);
+            for (mi, c) in jw.iter().enumerate() {
+                column[mi] += c[0] * v.x + c[1] * v.y + c[2] * v.z;
             }
             p.bx[*xi] += ew.dot(v);
             for (xl, u, _) in ent {
@@ -174,6 +206,36 @@ fn band_solve(l: &[[f64; 4]], b: &mut [f64]) {
     }
 }
 
+/// [`band_solve`] of `w` right-hand sides at once, `b` row-major (t × w:
+/// `b[r·w + c]` is row r of right-hand side c): each one's arithmetic is
+/// exactly [`band_solve`]'s, in the same order, the loop over the
+/// right-hand sides innermost (contiguous; it was most of `auto`'s time on
+/// small data as one allocation and solve per column).
+fn band_solve_rows(l: &[[f64; 4]], b: &mut [f64], w: usize) {
+    let t = l.len();
+    let mut s = vec![0.0; w];
+    for r in 0..t {
+        s.copy_from_slice(&b[r * w..(r + 1) * w]);
+        for d in 1..=3.min(r) {
+            let (lv, prev) = (l[r][d], &b[(r - d) * w..(r - d + 1) * w]);
+            s.iter_mut().zip(prev).for_each(|(sv, pv)| *sv -= lv * pv);
+        }
+        let piv = l[r][0];
+        b[r * w..(r + 1) * w].iter_mut().zip(&s).for_each(|(bv, sv)| *bv = sv / piv);
+    }
+    for r in (0..t).rev() {
+        s.copy_from_slice(&b[r * w..(r + 1) * w]);
+        for d in 1..=3 {
+            if r + d < t {
+                let (lv, next) = (l[r + d][d], &b[(r + d) * w..(r + d + 1) * w]);
+                s.iter_mut().zip(next).for_each(|(sv, nv)| *sv -= lv * nv);
+            }
+        }
+        let piv = l[r][0];
+        b[r * w..(r + 1) * w].iter_mut().zip(&s).for_each(|(bv, sv)| *bv = sv / piv);
+    }
+}
+
 /// One fold's step (δ_M, δ_X) of the model M plus the candidate at penalty weight `lam`.
 fn solve(a_mm: &DMatrix<f64>, b_m: &DVector<f64>, p: &Pieces, lay: &Layout, lam: f64) -> Option<(DVector<f64>, DVector<f64>)> {
     let (m, h, t) = (a_mm.nrows(), lay.h, lay.t);
@@ -212,13 +274,11 @@ fn solve(a_mm: &DMatrix<f64>, b_m: &DVector<f64>, p: &Pieces, lay: &Layout, lam:
             r[0] += tol::TERMS_RIDGE_REL * scale;
         }
         let l = band_cholesky(&band)?;
-        // Z = B⁻¹ A_TD, column by column (one per dense-side column)
-        let mut z = DMatrix::zeros(t, d);
-        for c in 0..d {
-            let mut col: Vec<f64> = adt.row(c).iter().copied().collect();
-            band_solve(&l, &mut col);
-            z.set_column(c, &DVector::from_vec(col));
-        }
+        // Z = B⁻¹ A_TD, every dense-side column at once: A_TD's rows are
+        // the right-hand sides, its column-major storage Z's rows
+        let mut zr = adt.as_slice().to_vec();
+        band_solve_rows(&l, &mut zr, d);
+        let z = DMatrix::from_row_slice(t, d, &zr);
         let s = &add - &adt * &z;
         let mut bt = rt.clone();
         band_solve(&l, &mut bt);
@@ -240,7 +300,17 @@ fn solve(a_mm: &DMatrix<f64>, b_m: &DVector<f64>, p: &Pieces, lay: &Layout, lam:
 }
 
 /// Every point's held-out error (mm) of the model plus the candidate at `lam`.
-fn cv_errors(lin: &Linear, f: &Folds, cols: &[usize], lay: &Layout, pieces: &[Pieces], entries: &[Entries], lam: f64) -> Option<Vec<f64>> {
+#[allow(clippy::too_many_arguments)]
+fn cv_errors(
+    lin: &Linear,
+    f: &Folds,
+    cols: &[usize],
+    mc: &ModelCols,
+    lay: &Layout,
+    pieces: &[Pieces],
+    entries: &[Entries],
+    lam: f64,
+) -> Option<Vec<f64>> {
     let k = f.a.len();
     let mut steps = Vec::with_capacity(k);
     for (fi, p) in pieces.iter().enumerate() {
@@ -253,8 +323,8 @@ fn cv_errors(lin: &Linear, f: &Folds, cols: &[usize], lay: &Layout, pieces: &[Pi
             .map(|i| {
                 let (dm, dx) = &steps[f.of_point[i]];
                 let mut r = Vec3::new(lin.e[i][0], lin.e[i][1], lin.e[i][2]);
-                for (mi, &c) in cols.iter().enumerate() {
-                    r += Vec3::new(lin.j[i][(0, c)], lin.j[i][(1, c)], lin.j[i][(2, c)]) * dm[mi];
+                for (c, d) in mc.raw(i).iter().zip(dm.iter()) {
+                    r += Vec3::new(c[0], c[1], c[2]) * *d;
                 }
                 for (xi, _, raw) in &entries[i] {
                     r += raw * dx[*xi];
@@ -308,6 +378,7 @@ pub(super) fn best_curve(
     let revolute = kind == JointKind::Revolute;
     let (h_unit, s_unit) = if revolute { (1f64.to_radians(), 1f64.to_radians() / 3600.0) } else { (1.0, 1e-3) };
     let mut best: Option<ExtraScore> = None;
+    let mc = ModelCols::of(lin, cols);
     for &hd in &AUTO_SPACINGS_DEG {
         let curve = Curve::new(j, lo, hi, hd * h_unit, revolute, 1.0, hold_linear);
         let n = curve.count();
@@ -351,12 +422,12 @@ pub(super) fn best_curve(
                 basis.iter().filter_map(|(k, w)| pos[*k].map(|p| (p, white * *w, raw * *w))).collect()
             })
             .collect();
-        let pieces = accumulate(lin, f, cols, &lay, &entries);
+        let pieces = accumulate(lin, f, &mc, &lay, &entries);
         let mut best_here: Option<ExtraScore> = None;
         for &sa in &AUTO_CURVE_SIGMA_ARCSEC {
             let sigma_d2 = sa * s_unit;
             let sigma_fit = sigma_d2 / sigma_hat.max(tol::TINY);
-            let Some(errors) = cv_errors(lin, f, cols, &lay, &pieces, &entries, 1.0 / (sigma_fit * sigma_fit)) else { continue };
+            let Some(errors) = cv_errors(lin, f, cols, &mc, &lay, &pieces, &entries, 1.0 / (sigma_fit * sigma_fit)) else { continue };
             let cv = mean(&errors);
             if best_here.as_ref().is_none_or(|b| cv < b.cv) {
                 best_here = Some(ExtraScore { spacing: curve.h(), sigma_fit, sigma_d2, intervals: 0, coefficients: h + t, errors, cv });
@@ -376,6 +447,7 @@ pub(super) fn drift_scores(lin: &Linear, f: &Folds, cols: &[usize], ds: &Dataset
     let one = fit_for(ds, opts, 1);
     let per_segment = ds.poses.len() / one.basis.segments.len().max(1);
     let mut out = Vec::new();
+    let mc = ModelCols::of(lin, cols);
     for &l in AUTO_INTERVALS.iter().filter(|&&l| per_segment >= l * MIN_POSES_PER_INTERVAL) {
         let fit = fit_for(ds, opts, l);
         let count = fit.basis.count();
@@ -405,8 +477,8 @@ pub(super) fn drift_scores(lin: &Linear, f: &Folds, cols: &[usize], ds: &Dataset
                 e
             })
             .collect();
-        let pieces = accumulate(lin, f, cols, &lay, &entries);
-        if let Some(errors) = cv_errors(lin, f, cols, &lay, &pieces, &entries, 0.0) {
+        let pieces = accumulate(lin, f, &mc, &lay, &entries);
+        if let Some(errors) = cv_errors(lin, f, cols, &mc, &lay, &pieces, &entries, 0.0) {
             let cv = mean(&errors);
             out.push(ExtraScore { spacing: 0.0, sigma_fit: 0.0, sigma_d2: 0.0, intervals: l, coefficients: x, errors, cv });
         }
@@ -447,6 +519,18 @@ mod tests {
         band_solve(&l, &mut x);
         for (r, (a, w)) in x.iter().zip(want.iter()).enumerate() {
             assert!((a - w).abs() < 1e-13, "row {r}: {a} vs {w}");
+        }
+        // several right-hand sides at once: each bit for bit the single solve
+        let w = 5;
+        let rhs: Vec<Vec<f64>> = (0..w).map(|_| (0..t).map(|_| rnd()).collect()).collect();
+        let mut rows: Vec<f64> = (0..t).flat_map(|r| rhs.iter().map(move |c| c[r])).collect();
+        band_solve_rows(&l, &mut rows, w);
+        for (c, one) in rhs.iter().enumerate() {
+            let mut x = one.clone();
+            band_solve(&l, &mut x);
+            for r in 0..t {
+                assert_eq!(rows[r * w + c].to_bits(), x[r].to_bits(), "rhs {c} row {r}");
+            }
         }
         // not positive definite: refused
         let mut bad = a.clone();

@@ -27,11 +27,15 @@ pub struct CovarianceOptions {
     pub rel_tol: f64,
     /// Also compute the singular values of the profiled Jacobian.
     pub singular_values: bool,
+    /// Only the null space (and `blocks`): `matrix` is left 0 × 0 (a
+    /// gauge's search: no inverse of S, and for a large S no eigenvectors
+    /// unless it has a null space).
+    pub null_space_only: bool,
 }
 
 impl Default for CovarianceOptions {
     fn default() -> Self {
-        CovarianceOptions { sigma2: None, rel_tol: 1e-12, singular_values: true }
+        CovarianceOptions { sigma2: None, rel_tol: 1e-12, singular_values: true, null_space_only: false }
     }
 }
 
@@ -145,14 +149,40 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
         });
     }
     let s_free = if layout.held.is_empty() { s } else { DMatrix::from_fn(free.len(), free.len(), |a, b| s[(free[a], free[b])]) };
-    let (vals, vecs) = linalg::sym_eigen(&s_free);
-    let (pinv, null_space) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
     // Of full rank, the inverse by the Jacobi-scaled Cholesky: ε times the
     // scaled condition number, not ε·κ(S) (a 6-axis chain fit's tilt
     // variance: 1.7e-9 relative off the dense QR reference by the
     // eigen-decomposition, within 1e-10 so; calib::fix_tests). The
     // eigen-decomposition still gives the null space and singular values.
-    let pinv = if null_space.is_empty() { linalg::spd_inverse_scaled(&s_free).unwrap_or(pinv) } else { pinv };
+    // A gauge's search needs the null space alone: a large S is decomposed
+    // with its eigenvectors only when its eigenvalues show one.
+    if opts.null_space_only && layout.held.is_empty() {
+        let null_space = match linalg::sym_eigenvalues_large(&s_free) {
+            Some(v) if null_count(&v, opts.rel_tol) == 0 => Vec::new(),
+            _ => {
+                let (vals, vecs) = linalg::sym_eigen(&s_free);
+                linalg::null_from_eigen(&vals, &vecs, opts.rel_tol)
+            }
+        };
+        return Ok(Covariance {
+            blocks: global_blocks(layout),
+            matrix: DMatrix::zeros(0, 0),
+            sigma2,
+            num_residuals: m,
+            num_parameters: nparams,
+            singular_values: Vec::new(),
+            null_space,
+        });
+    }
+    let (vals, vecs) = linalg::sym_eigen(&s_free);
+    let null_space = linalg::null_from_eigen(&vals, &vecs, opts.rel_tol);
+    // (the pseudo-inverse, an n³ product, only where the Cholesky cannot
+    // serve; the eigenvalues of the full decomposition, not faer's
+    // eigenvalues-only path, give the singular values: on a 680-parameter
+    // table fit that path's smallest differ by 3e-6 relative, both within
+    // ε·κ(S) of the truth)
+    let scaled = if null_space.is_empty() { linalg::spd_inverse_scaled(&s_free) } else { None };
+    let pinv = scaled.unwrap_or_else(|| linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol).0);
     let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, &free) } else { Vec::new() };
     let (pinv, null_space) = if layout.held.is_empty() {
         (pinv, null_space)
@@ -181,6 +211,12 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
     })
 }
 
+/// How many eigenvalues [`linalg::null_from_eigen`] would count as a null space.
+fn null_count(vals: &DVector<f64>, rel_tol: f64) -> usize {
+    let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    vals.iter().filter(|&&v| !(v > rel_tol * max && v > 0.0)).count()
+}
+
 /// The covariance (σ² = 1), null space and singular values on the
 /// complement of the held coordinates and directions: with `Q` an
 /// orthonormal basis of that complement (n_G × r), `Q (QᵀSQ)⁺ Qᵀ`, the
@@ -205,8 +241,9 @@ fn on_complement(
     let sq = q.transpose() * s * &q;
     let sq = DMatrix::from_fn(sq.nrows(), sq.ncols(), |r, c| 0.5 * (sq[(r, c)] + sq[(c, r)]));
     let (vals, vecs) = linalg::sym_eigen(&sq);
-    let (pinv, null_q) = linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol);
-    let pinv = if null_q.is_empty() { linalg::spd_inverse_scaled(&sq).unwrap_or(pinv) } else { pinv };
+    let null_q = linalg::null_from_eigen(&vals, &vecs, opts.rel_tol);
+    let scaled = if null_q.is_empty() { linalg::spd_inverse_scaled(&sq) } else { None };
+    let pinv = scaled.unwrap_or_else(|| linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol).0);
     let singular_values = if !opts.singular_values {
         Vec::new()
     } else {

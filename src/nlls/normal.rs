@@ -123,7 +123,8 @@ impl Normal {
             }
         };
         let offs = (n.c_off.clone(), n.ge_off.clone(), n.b_off.clone());
-        let results: Vec<Option<ChunkSums>> = {
+        let mut cost = 0.0;
+        {
             let (mut c_rest, mut g_rest, mut b_rest) = (&mut n.c[..], &mut n.ge[..], &mut n.b[..]);
             let (mut c_pos, mut g_pos, mut b_pos) = (0, 0, 0);
             let mut sinks = Vec::with_capacity(layout.chunks.len());
@@ -155,22 +156,27 @@ impl Normal {
                     c0,
                     ge0: g0,
                     b0,
+                    flat: Vec::new(),
                 });
             }
-            let run = |(idx, mut sink): (&Vec<usize>, Sink<'_>)| {
-                sink.a = vec![0.0; ng * ng];
-                sink.g = vec![0.0; ng];
-                let cost = accumulate(idx, &mut sink)?;
-                Some((cost, std::mem::take(&mut sink.a), std::mem::take(&mut sink.g)))
-            };
-            layout.chunks.iter().zip(sinks).map(run).collect()
-        };
-        let mut cost = 0.0;
-        for r in results {
-            let (c, a, g) = r?;
-            cost += c;
-            n.a.iter_mut().zip(&a).for_each(|(x, y)| *x += y);
-            n.g.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
+            // One chunk's A and g at a time, in one pair of buffers zeroed
+            // per chunk and summed into the total in chunk order (the same
+            // sums as a buffer per chunk, without their allocation and page
+            // faults: n_G² per chunk, 3.7 MB each at 680 parameters).
+            let (mut a, mut g) = (vec![0.0; ng * ng], vec![0.0; ng]);
+            for (k, (idx, mut sink)) in layout.chunks.iter().zip(sinks).enumerate() {
+                if k > 0 {
+                    a.fill(0.0);
+                    g.fill(0.0);
+                }
+                sink.a = std::mem::take(&mut a);
+                sink.g = std::mem::take(&mut g);
+                let c = accumulate(idx, &mut sink)?;
+                (a, g) = (std::mem::take(&mut sink.a), std::mem::take(&mut sink.g));
+                cost += c;
+                n.a.iter_mut().zip(&a).for_each(|(x, y)| *x += y);
+                n.g.iter_mut().zip(&g).for_each(|(x, y)| *x += y);
+            }
         }
         // Every off-diagonal pair was accumulated in exactly one of its two
         // cells: the symmetric matrix is their sum in both.
@@ -181,9 +187,6 @@ impl Normal {
         Some((cost, n))
     }
 }
-
-/// A chunk's cost, A and g, to be summed in chunk order.
-type ChunkSums = (f64, Vec<f64>, Vec<f64>);
 
 /// `m[o + r t + c] = m[o + c t + r] = their sum` for r < c.
 fn symmetrise(m: &mut [f64], o: usize, t: usize) {
@@ -214,7 +217,14 @@ pub(crate) struct Sink<'a> {
     c0: usize,
     ge0: usize,
     b0: usize,
+    /// [`Sink::add_sized_flat`]'s (global index, column) of a residual's free columns.
+    flat: Vec<(usize, usize)>,
 }
+
+/// From this many parameter blocks a sized residual block is added column
+/// by column ([`Sink::add_sized_flat`]); fewer (the geometric chain's
+/// axes and target) keep the block-pair path's unrolled products.
+const FLAT_BLOCKS: usize = 12;
 
 /// Where the pair (block a, block b) of residual block i lands: a target
 /// slice, its row stride and the row and column offsets; None when the pair
@@ -307,6 +317,9 @@ impl<'a> Sink<'a> {
         let layout: &'a Layout = self.layout;
         let ng = layout.n_global;
         let slots = &layout.slots;
+        if params.len() >= FLAT_BLOCKS && params.iter().all(|q| !matches!(slots[q.0], Slot::Elim { .. })) {
+            return self.add_sized_flat(params, col, cols, r);
+        }
         for (ka, qa) in params.iter().enumerate() {
             let slot_a = slots[qa.0];
             let ca = &cols[col[ka]..col[ka + 1]];
@@ -339,6 +352,35 @@ impl<'a> Sink<'a> {
                 }
             }
         }
+    }
+
+    /// [`Sink::add_sized`] of a residual block of many parameter blocks, none
+    /// eliminated (a point of a curve table touches four one-value blocks per
+    /// curved joint, a drift four more): column by column instead of block
+    /// pair by block pair, the pair (p, q) of free columns, p before q in
+    /// the block list, into the same cell `A[g_p, g_q]` with the same
+    /// product as the block path (so the same sums, bit for bit), without a
+    /// dispatch per pair of blocks.
+    #[inline(never)]
+    fn add_sized_flat<const M: usize>(&mut self, params: &[ParamId], col: &[usize], cols: &[[f64; M]], r: &[f64; M]) {
+        let layout: &'a Layout = self.layout;
+        let ng = layout.n_global;
+        let mut flat = std::mem::take(&mut self.flat);
+        flat.clear();
+        for (k, q) in params.iter().enumerate() {
+            if let Slot::Global { off, .. } = layout.slots[q.0] {
+                flat.extend((col[k]..col[k + 1]).enumerate().map(|(c, at)| (off + c, at)));
+            }
+        }
+        for (p, &(gp, cp)) in flat.iter().enumerate() {
+            let ca = &cols[cp];
+            self.g[gp] += dot(ca, r);
+            let row = &mut self.a[gp * ng..(gp + 1) * ng];
+            for &(gq, cq) in &flat[p..] {
+                row[gq] += dot(ca, &cols[cq]);
+            }
+        }
+        self.flat = flat;
     }
 
     /// `B_e += J_gᵀ J_e` for the global block at index `kg` of residual i's
