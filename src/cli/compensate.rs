@@ -350,6 +350,23 @@ impl Approach {
     }
 }
 
+/// The warning for a solved row whose status needs one (outside the
+/// limits, near a singularity with its σ_min in `u`/rad, outside a table's
+/// range); None for a plain solution. Shared by positions and poses.
+fn solved_warning(r: &Row, status: &RowStatus, message: Option<&str>, smin: f64, u: &str) -> Option<String> {
+    match status {
+        RowStatus::OutsideLimits => Some(format!("{} (line {}): reached only outside the [[limits]]", r.id, r.line)),
+        RowStatus::NearSingularity => Some(format!("{} (line {}): near a singularity ({smin:.3} {u}/rad)", r.id, r.line)),
+        RowStatus::OutsideTableRange => Some(format!(
+            "{} (line {}): outside-table-range, the solution's {}",
+            r.id,
+            r.line,
+            message.unwrap_or("joint values leave a table's calibrated range")
+        )),
+        _ => None,
+    }
+}
+
 fn positions(a: &Args, robot: &Robot, reg: &Registration, model: &axcal::calib::Model, rows: &[Row]) -> Result<String> {
     let s = robot.length_unit.to_mm();
     let u = robot.length_unit.name();
@@ -385,19 +402,7 @@ fn positions(a: &Args, robot: &Robot, reg: &Registration, model: &axcal::calib::
             }
             continue;
         };
-        match row.status {
-            RowStatus::OutsideLimits => warnings.push(format!("{} (line {}): reached only outside the [[limits]]", r.id, r.line)),
-            RowStatus::NearSingularity => {
-                warnings.push(format!("{} (line {}): near a singularity ({:.3} {u}/rad)", r.id, r.line, smin / s))
-            }
-            RowStatus::OutsideTableRange => warnings.push(format!(
-                "{} (line {}): outside-table-range, the solution's {}",
-                r.id,
-                r.line,
-                row.message.as_deref().unwrap_or("joint values leave a table's calibrated range")
-            )),
-            _ => {}
-        }
+        warnings.extend(solved_warning(r, &row.status, row.message.as_deref(), smin / s, u));
         let _ = writeln!(
             out,
             "{},{},{},{:.6},{:.6},{:.6},{:.4},{:.4},{}",
@@ -480,19 +485,7 @@ fn poses(a: &Args, robot: &Robot, reg: &Registration, model: &axcal::calib::Mode
             );
             continue;
         };
-        match row.status {
-            RowStatus::OutsideLimits => warnings.push(format!("{} (line {}): reached only outside the [[limits]]", r.id, r.line)),
-            RowStatus::NearSingularity => {
-                warnings.push(format!("{} (line {}): near a singularity ({:.3} {u}/rad)", r.id, r.line, smin / s))
-            }
-            RowStatus::OutsideTableRange => warnings.push(format!(
-                "{} (line {}): outside-table-range, the solution's {}",
-                r.id,
-                r.line,
-                row.message.as_deref().unwrap_or("joint values leave a table's calibrated range")
-            )),
-            _ => {}
-        }
+        warnings.extend(solved_warning(r, &row.status, row.message.as_deref(), smin / s, u));
         let p = f.translation.vector / s;
         let rot = match o {
             Orientation::Rpy => rpy_of(&f.rotation).iter().map(|v| format!("{:.9}", v.to_degrees())).collect::<Vec<_>>().join(","),
