@@ -38,6 +38,7 @@ mod options;
 mod prior;
 mod problem;
 mod schur;
+mod serde_num;
 mod sized;
 mod solver;
 #[cfg(test)]

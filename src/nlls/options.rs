@@ -2,10 +2,11 @@
 //! stopped.
 
 use crate::error::{Error, Result};
+use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
 /// How the linear system of each iteration is solved.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub enum LinearSolver {
     /// Eliminate the blocks marked for elimination, then Cholesky on the reduced system.
     Schur,
@@ -14,25 +15,33 @@ pub enum LinearSolver {
 }
 
 /// Solver options. `Options::default()` suits the calibration problems.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Options {
     pub max_iterations: usize,
+    #[serde(with = "super::serde_num::opt_duration")]
     pub max_time: Option<Duration>,
     /// Stop when |Δcost| ≤ function_tolerance · cost. With the default 1e-8
     /// the remaining cost decrease ½δᵀHδ ≤ 1e-8·cost ≈ 1e-8·m/2 (σ² units)
     /// puts the parameters within 1e-4·√m of their own σ of the minimum:
     /// 0.5 % of σ for m = 2,160 residuals, negligible against σ itself.
     /// (Ceres' default is 1e-6.)
+    #[serde(with = "super::serde_num::float")]
     pub function_tolerance: f64,
     /// Stop when max |g| ≤ gradient_tolerance.
+    #[serde(with = "super::serde_num::float")]
     pub gradient_tolerance: f64,
     /// Stop when ‖δ‖ ≤ parameter_tolerance · (‖x‖ + parameter_tolerance).
+    #[serde(with = "super::serde_num::float")]
     pub parameter_tolerance: f64,
     /// μ₀ = 1 / initial_trust_radius.
+    #[serde(with = "super::serde_num::float")]
     pub initial_trust_radius: f64,
+    #[serde(with = "super::serde_num::float")]
     pub min_diagonal: f64,
+    #[serde(with = "super::serde_num::float")]
     pub max_diagonal: f64,
     /// A step is accepted when actual/predicted decrease exceeds this.
+    #[serde(with = "super::serde_num::float")]
     pub min_relative_decrease: f64,
     pub linear_solver: LinearSolver,
     /// Always end linearised at the solution (a covariance follows and can
@@ -80,7 +89,7 @@ impl Options {
 
 /// Why the solver stopped. Not converging is not an error: the last
 /// parameters are kept.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Termination {
     FunctionTolerance,
     GradientTolerance,
@@ -107,25 +116,34 @@ impl Termination {
 }
 
 /// One row of the iteration table.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Iteration {
     pub iteration: usize,
+    #[serde(with = "super::serde_num::float")]
     pub cost: f64,
+    #[serde(with = "super::serde_num::float")]
     pub cost_change: f64,
     /// At the iteration's point; NaN where the converging last step of a
     /// kernel-linearised problem needed no Jacobian.
+    #[serde(with = "super::serde_num::float")]
     pub gradient_max_norm: f64,
+    #[serde(with = "super::serde_num::float")]
     pub step_norm: f64,
+    #[serde(with = "super::serde_num::float")]
     pub mu: f64,
+    #[serde(with = "super::serde_num::float")]
     pub relative_decrease: f64,
     pub accepted: bool,
+    #[serde(with = "super::serde_num::duration")]
     pub time: Duration,
 }
 
 /// What the solver did.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Summary {
+    #[serde(with = "super::serde_num::float")]
     pub initial_cost: f64,
+    #[serde(with = "super::serde_num::float")]
     pub final_cost: f64,
     pub iterations: Vec<Iteration>,
     pub termination: Termination,
@@ -138,6 +156,7 @@ pub struct Summary {
     pub num_residuals: usize,
     pub num_parameters: usize,
     pub num_eliminated_parameters: usize,
+    #[serde(with = "super::serde_num::duration")]
     pub total_time: Duration,
 }
 

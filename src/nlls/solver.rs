@@ -161,16 +161,22 @@ pub struct LmRun {
 /// What an [`LmRun`] needs to continue where it was, apart from what the
 /// problem gives (the layout, and the linearisation at `x`, formed again on
 /// resuming): a file checkpoint's content.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct RunSnapshot {
     /// Every block's values, flattened block after block.
+    #[serde(with = "super::serde_num::floats")]
     pub x: Vec<f64>,
+    #[serde(with = "super::serde_num::float")]
     pub cost: f64,
+    #[serde(with = "super::serde_num::float")]
     pub mu: f64,
+    #[serde(with = "super::serde_num::float")]
     pub nu: f64,
+    #[serde(rename = "gradient_max", with = "super::serde_num::float")]
     pub gmax: f64,
     pub summary: Summary,
     /// Time spent before the snapshot.
+    #[serde(with = "super::serde_num::duration")]
     pub elapsed: Duration,
     pub normal_stale: bool,
     pub done: bool,
