@@ -734,6 +734,27 @@ class Calibration:
         return m[0] if single else m
 
     @property
+    def variance_components(self) -> Optional[Dict[str, Any]]:
+        """The noise estimated from the data (``identify(..., variance_components=...)``):
+        None without; else ``components``, name ("range", "angle", "isotropic",
+        "repeatability") -> ``sigma``, ``std`` (its 1σ), ``unit`` (the length unit; "urad" for
+        the angle), ``redundancy`` and ``rows``; ``correlation`` (K, K) of the estimates in the
+        components' order; ``iterations``; ``converged``."""
+        v = _axcal.calibration_variance_components(self._native)
+        if v is None:
+            return None
+        comps, corr, iterations, converged = v
+        return {
+            "components": {
+                name: {"sigma": float(s), "std": float(sd), "unit": unit, "redundancy": float(red), "rows": float(rows)}
+                for name, s, sd, unit, red, rows in comps
+            },
+            "correlation": np.array(corr, dtype=float).reshape(len(comps), len(comps)),
+            "iterations": int(iterations),
+            "converged": bool(converged),
+        }
+
+    @property
     def drift_span(self) -> Optional[Tuple[Tuple[float, float], List[float]]]:
         """The drift's run (first time, last time) and its breaks (the segments' starts after
         the first); None without a drift."""
@@ -884,6 +905,7 @@ def identify(
     refuse_moved_home: bool = False,
     cv_folds: int = 5,
     cv_seed: int = 1,
+    variance_components: Optional[str] = None,
 ) -> Calibration:
     """Identifies the robot's axes and targets (as ``axcal identify``).
 
@@ -894,14 +916,19 @@ def identify(
     cross-validation by pose, folds seeded by ``cv_seed``), or a list such as
     ``"2:scale+harmonic1,3:gravity"`` or ``["2:scale+harmonic1", "3:gravity"]`` (items
     joined by commas). ``parallel_deg``: consecutive axes within this angle (degrees) of
-    parallel get Hayati's β (default: the CLI's, ``axcal::tol::PARALLEL_AXES_DEG``). The
-    result equals the CLI's result file.
+    parallel get Hayati's β (default: the CLI's, ``axcal::tol::PARALLEL_AXES_DEG``).
+    ``variance_components``: as ``--variance-components``: ``"auto"`` or a list of
+    ``range``, ``angle``, ``isotropic``, ``repeatability`` (the noise estimated from the data,
+    LS-VCE/REML; :attr:`Calibration.variance_components`); None: off. The result equals the
+    CLI's result file.
     """
     r = _robot(robot)
     d = data if isinstance(data, Dataset) else Dataset.from_csv(data, r)
     if terms is not None and not isinstance(terms, str):
         terms = ",".join(str(t) for t in terms)
-    native = _axcal.identify(r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home, int(cv_folds), int(cv_seed))
+    native = _axcal.identify(
+        r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home, int(cv_folds), int(cv_seed), variance_components
+    )
     return _bind(Calibration(native), r)
 
 

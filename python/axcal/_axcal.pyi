@@ -104,6 +104,7 @@ def identify(
     refuse_moved_home: bool = False,
     cv_folds: int = 5,
     cv_seed: int = 1,
+    variance_components: Optional[str] = None,
 ) -> Calibration: ...
 def simulate(
     robot: Robot,
@@ -207,6 +208,9 @@ def calibration_joint_correction(cal: Calibration, joint: int, q: Sequence[float
 def calibration_drift(
     cal: Calibration, times: Optional[Sequence[float]] = None
 ) -> Optional[Tuple[Tuple[float, float], List[float], List[List[List[float]]]]]: ...
+def calibration_variance_components(
+    cal: Calibration,
+) -> Optional[Tuple[List[Tuple[str, float, float, str, float, float]], List[List[float]], int, bool]]: ...
 def calibration_export(
     cal: Calibration,
     to: str,

@@ -22,6 +22,7 @@ mod dist;
 mod iso;
 mod models;
 mod parity;
+mod variance;
 
 /// Raises the library's error as the Python exception of its kind
 /// (`axcal._errors`): file, line and the message the CLI prints.
@@ -498,7 +499,7 @@ impl Calibration {
 /// a list as `--terms` takes it; `cv_folds`, `cv_seed` as `--cv-folds`, `--cv-seed`.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (robot, data, method="chain", terms=None, parallel_deg=None, refuse_moved_home=false, cv_folds=5, cv_seed=1))]
+#[pyo3(signature = (robot, data, method="chain", terms=None, parallel_deg=None, refuse_moved_home=false, cv_folds=5, cv_seed=1, variance_components=None))]
 fn identify(
     py: Python<'_>,
     robot: &Robot,
@@ -509,6 +510,7 @@ fn identify(
     refuse_moved_home: bool,
     cv_folds: usize,
     cv_seed: u64,
+    variance_components: Option<&str>,
 ) -> R<Calibration> {
     let method = Method::parse(method).ok_or_else(|| options_err(format!("--method '{method}': use closed-form, circle or chain")))?;
     let parallel_deg = parallel_deg.unwrap_or(axcal::tol::PARALLEL_AXES_DEG);
@@ -516,6 +518,7 @@ fn identify(
     let ds = &data.inner;
     let mut opts = IdentifyOptions { method, parallel_deg, refuse_moved_home, ..Default::default() };
     lib(opts.set_terms(r, terms, cv_folds, cv_seed))?;
+    opts.refine.variance = variance::spec(variance_components, r, ds)?;
     let (file, cov) = lib(py.detach(|| {
         let cal = calib::identify(r, ds, &opts)?;
         let cov = cal.identifiability.as_ref().map(|id| Covariance::of(id, r.length_unit.to_mm()));
@@ -751,5 +754,6 @@ fn _axcal(m: &Bound<'_, PyModule>) -> PyResult<()> {
     iso::register(m)?;
     parity::register(m)?;
     models::register(m)?;
+    variance::register(m)?;
     Ok(())
 }

@@ -36,6 +36,7 @@ mod table;
 mod terms;
 mod title;
 mod validation;
+mod variance;
 mod verdict;
 
 pub use flags::{flag_rule, poorly_determined, reach, strongest_pairs, Flag};
@@ -232,6 +233,7 @@ const SECTIONS: &[Section] = &[
     Section { id: "terms", build: terms::section },
     Section { id: "joint-tables", build: joint_tables::section },
     Section { id: "drift", build: drift::section },
+    Section { id: "variance", build: variance::section },
     Section { id: "validation", build: validation::section },
     Section { id: "plots", build: plots::section },
     Section { id: "outliers", build: outliers::section },
