@@ -154,12 +154,25 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
 /// bounded.
 #[test]
 fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
+    monte_carlo(false);
+}
+
+/// The same with a drift (a cubic warm-up of 0.07 mm and 19 µrad, one
+/// knot interval fitted; the validation poses at their times): the drift's
+/// coefficients are in Σ_p and their columns in J; same bounds.
+#[test]
+fn monte_carlo_ratio_is_one_with_a_drift() {
+    monte_carlo(true);
+}
+
+fn monte_carlo(drift: bool) {
     let trials = 200u64;
     let r: Vec<[f64; 3]> = (0..trials)
         .into_par_iter()
         .map(|seed| {
-            let s = sim(500 + seed, 20, 10, false);
-            let cal = identify(&s.robot, &s.dataset, &options(&s, false)).unwrap();
+            let s = sim(500 + seed, 20, 10, drift);
+            let cal = identify(&s.robot, &s.dataset, &options(&s, drift)).unwrap();
+            assert_eq!(cal.drift.is_some(), drift);
             let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
             let c = verify_result(&file, &s.robot, &s.validation).unwrap();
             let printed = c.noise_ratio.expect("a ratio");
@@ -178,7 +191,7 @@ fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
     let mean = |k: usize| r.iter().map(|x| x[k]).sum::<f64>() / trials as f64;
     let (with, alone, printed) = (mean(0), mean(1), mean(2));
     println!(
-        "mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance, {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
+        "drift {drift}: mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance, {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
     );
     assert!((with - 1.0).abs() <= 0.04, "mean ratio² {with}");
     assert!(alone > 1.15, "noise alone {alone}");
