@@ -192,6 +192,19 @@ pub fn check_range(v: f64, (lo, hi): (f64, f64), what: &str) -> Result<f64, Stri
     }
 }
 
+/// Most cycles of an ISO 9283 test (`iso9283 plan --cycles`, the standard's
+/// 30): five poses a cycle, so the test is at most [`MAX_SIM_POSES`] poses,
+/// a run `simulate --iso` can simulate (100 million cycles planned for
+/// minutes toward a file of gigabytes).
+pub const MAX_ISO_CYCLES: usize = MAX_SIM_POSES / 5;
+
+/// Largest sum a study's partials file may hold in a block (sums of squared
+/// errors in mm² or rad², seconds): far above any study (a million trials
+/// of errors of a kilometre sum to 1e18 mm²), far below overflow, so that
+/// merging up to [`MAX_SHARDS`] files and scaling for the output stays
+/// finite (1e308 seconds printed as `inf` ms per trial).
+pub const MAX_PARTIAL_SUM: f64 = 1e100;
+
 /// A count option in the closed range `[lo, hi]`.
 pub fn check_count(v: usize, (lo, hi): (usize, usize), what: &str) -> Result<usize, String> {
     if (lo..=hi).contains(&v) {

@@ -702,13 +702,14 @@ fn target_on_an_axis_is_refused() {
 /// Found by tests/fuzz.rs: one coordinate of sweep 6 set to 0 (1.2 m off)
 /// pulled the chain fit into a minimum that rejected 117 of sweep 6's 120
 /// points as "outliers", leaving axis 6 undetermined; the finite guard then
-/// refused with no line. Now refused at the sweep as a failed fit (outliers
-/// are a minority); a coordinate 0.7 m off is still one outlier.
+/// refused with no line; then (session 8) refused at the sweep as a failed
+/// fit. Since session 9 the chain refits from robust circle seeds when its
+/// least-squares seed ends degenerate, and the point is one outlier, as a
+/// coordinate 0.7 m off always was.
 #[test]
-fn a_sweep_mostly_rejected_is_refused() {
+fn a_sweep_pulled_by_one_far_coordinate_keeps_it_as_one_outlier() {
     let d = tmp("rejected");
     let text = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
-    let sweep6 = text.lines().position(|l| l.starts_with("j6p000,")).unwrap() + 1;
     let with_y = |y: &str| -> String {
         text.lines()
             .map(|l| {
@@ -724,11 +725,10 @@ fn a_sweep_mostly_rejected_is_refused() {
     let ms = m.to_str().unwrap();
     let robot = fixture("example/robot.toml");
     std::fs::write(&m, with_y("0")).unwrap();
-    refused(
-        &["identify", "--robot", &robot, "--measurements", ms, "--out", d.join("o.json").to_str().unwrap()],
-        &format!("{ms}:{sweep6}:"),
-        "the fit rejected 117 of its 120 points as outliers",
-    );
+    let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", ms, "--out", d.join("o.json").to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("refitted from robust circle seeds"), "{err}");
+    assert!(out.contains("1 outliers rejected"), "{out}");
     std::fs::write(&m, with_y("500")).unwrap();
     let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", ms, "--out", d.join("o.json").to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");

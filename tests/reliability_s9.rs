@@ -62,3 +62,140 @@ fn iso_evaluate_without_a_nominal_model_names_the_robot_file() {
     assert!(!out.exists());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The example's sweeps (no readings) with one coordinate of one row moved
+/// by `delta` mm (`row`: 0-based among the data rows).
+fn gross(d: &Path, row: usize, coord: &str, delta: f64) -> PathBuf {
+    let text = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let h = lines.iter().position(|l| l.starts_with("pose,")).unwrap();
+    let k = lines[h].split(',').position(|c| c == coord).unwrap();
+    let mut f: Vec<String> = lines[h + 1 + row].split(',').map(str::to_owned).collect();
+    f[k] = format!("{}", f[k].parse::<f64>().unwrap() + delta);
+    lines[h + 1 + row] = f.join(",");
+    let p = d.join(format!("gross-{row}-{coord}.csv"));
+    std::fs::write(&p, lines.join("\n") + "\n").unwrap();
+    p
+}
+
+/// Session 8's found-and-left (#25): one point of a sweep metres off made
+/// `--method chain` refuse the file ("sweep '4' (joint 4)'s fit ended on the
+/// reversed axis (8596 sigma ...): refused", or "the fit rejected 117 of its
+/// 120 points as outliers") where `--method circle` drops the point: the
+/// chain was seeded by least-squares circles, which the point pulls away.
+/// Now the chain refits from robust circle seeds, says so, and drops the
+/// point: its axes agree with the fit of the clean file within 5 quoted σ.
+#[test]
+fn a_gross_coordinate_error_in_one_sweep_point_is_dropped_by_chain() {
+    let d = tmp("gross");
+    let robot = fixture("example/robot.toml");
+    let clean = d.join("clean.json");
+    ok(&["identify", "--robot", &robot, "--measurements", &fixture("example/measurements.csv"), "--out", s(&clean), "--quiet"]);
+    let axes = |p: &Path| -> Vec<(Vec<f64>, f64)> {
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+        v["axes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| {
+                let dir: Vec<f64> = a["direction"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+                (dir, a["direction_std_urad"].as_f64().unwrap() * 1e-6)
+            })
+            .collect()
+    };
+    let want = axes(&clean);
+    for (row, coord, delta) in [(448, "y", 2000.0), (137, "z", 5000.0)] {
+        let m = gross(&d, row, coord, delta);
+        let out = d.join(format!("r{row}.json"));
+        let (code, _, err) = run(&["identify", "--robot", &robot, "--measurements", s(&m), "--out", s(&out), "--method", "chain"]);
+        assert_eq!(code, 0, "row {row} {coord} + {delta}: {err}");
+        assert!(err.contains("refitted from robust circle seeds"), "the refit is said: {err}");
+        for (j, ((a, sa), (b, _))) in axes(&out).iter().zip(&want).enumerate() {
+            let cos = a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>().clamp(-1.0, 1.0);
+            let angle = cos.acos();
+            assert!(angle < 5.0 * sa.max(1e-9), "row {row}: axis {} {angle:e} rad from the clean fit (1σ {sa:e})", j + 1);
+        }
+        let (code, _, err) =
+            run(&["identify", "--robot", &robot, "--measurements", s(&m), "--out", s(&d.join("c.json")), "--method", "circle"]);
+        assert_eq!(code, 0, "circle drops it too: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Session 8's found-and-left (#25): `identify --drift 20` on the example
+/// with readings warned "the data cannot identify this combination: : held
+/// at the seed" (a direction of the drift spline no coordinate holds 5 % of:
+/// an empty list). Every such warning now names coordinates.
+#[test]
+fn a_spread_gauge_direction_is_named() {
+    let d = tmp("spread");
+    let (r, m) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let (code, _, err) = run(&["identify", "--robot", &r, "--measurements", &m, "--out", s(&d.join("r.json")), "--drift", "20"]);
+    assert_eq!(code, 0, "{err}");
+    let gauge: Vec<&str> = err.lines().filter(|l| l.contains("cannot identify this combination")).collect();
+    assert!(!gauge.is_empty(), "the drift has gauge directions: {err}");
+    for l in &gauge {
+        let name = l.split("combination: ").nth(1).and_then(|x| x.split(": held").next()).unwrap_or("");
+        assert!(name.chars().any(|c| c.is_ascii_digit()) && name.contains("drift"), "unnamed: {l}");
+    }
+    assert!(gauge.iter().any(|l| l.contains("spread over")), "the spread direction of --drift 20: {gauge:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The fuzz at 2,000 runs a subcommand, seed 20261224: a partials file
+/// whose `seconds` (or a sum of squares) is 1e308, within the old check
+/// (finite, not negative), was merged and printed as `inf` ms per trial
+/// (exit 0). Sums are now at most limits::MAX_PARTIAL_SUM, refused at their
+/// line.
+#[test]
+fn merge_refuses_sums_that_overflow_when_merged() {
+    let d = tmp("merge-big");
+    let cfg = d.join("study.toml");
+    std::fs::write(&cfg, "seed = 5\ntrials = 12\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.01]\nposes = [4]\n")
+        .unwrap();
+    let shards = d.join("shards");
+    for sh in ["0/2", "1/2"] {
+        ok(&["study", "--config", s(&cfg), "--out", s(&shards), "--shard", sh]);
+    }
+    for field in ["seconds", "val2"] {
+        let p = shards.join("partials-0-of-2.json");
+        let text = std::fs::read_to_string(&p).unwrap();
+        let key = format!("\"{field}\": ");
+        let at = text.find(&key).unwrap_or_else(|| panic!("{field} in {text}")) + key.len();
+        let end = at + text[at..].find([',', '\n', '}']).unwrap();
+        let bad = d.join(format!("bad-{field}"));
+        std::fs::create_dir_all(&bad).unwrap();
+        std::fs::copy(shards.join("partials-1-of-2.json"), bad.join("partials-1-of-2.json")).unwrap();
+        let edited = bad.join("partials-0-of-2.json");
+        std::fs::write(&edited, format!("{}1e308{}", &text[..at], &text[end..])).unwrap();
+        let line = text[..at].lines().count();
+        let (code, out, err) = run(&["study", "merge", s(&bad), "--out", s(&d.join(format!("m-{field}")))]);
+        assert_eq!(code, 2, "{field} = 1e308 merged: {out}{err}");
+        assert!(err.starts_with(&format!("{}:{line}: ", edited.display())), "{err}");
+        assert!(!out.contains("inf") && err.contains("at most 1e100"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Found by the hypothesis tests of the ISO functions (session 9): `iso9283
+/// plan --cycles 100000000` was taken and ran past 20 s toward a test file of
+/// gigabytes (no upper bound); the cycles are now at most
+/// limits::MAX_ISO_CYCLES (five poses a cycle: the most poses simulate
+/// takes), refused before any work.
+#[test]
+fn iso_plan_cycles_are_bounded() {
+    let d = tmp("iso-cycles");
+    let out = d.join("test.csv");
+    let pr = fixture("plan/robot.toml");
+    let t0 = std::time::Instant::now();
+    let (code, _, err) =
+        run(&["iso9283", "plan", "--robot", &pr, "--cycles", "100000000", "--centre", "850,150,1290", "--cube", "auto", "--out", s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with("axcal: error: invalid option: --cycles 100000000: at most 20000"), "{err}");
+    assert!(t0.elapsed() < std::time::Duration::from_secs(10) && !out.exists());
+    let max = axcal::limits::MAX_ISO_CYCLES.to_string();
+    ok(&["iso9283", "plan", "--robot", &pr, "--cycles", &max, "--centre", "850,150,1290", "--cube", "auto", "--out", s(&out)]);
+    let rows = std::fs::read_to_string(&out).unwrap().lines().filter(|l| l.starts_with('P')).count();
+    assert!(rows >= 5 * axcal::limits::MAX_ISO_CYCLES, "{rows} rows");
+    let _ = std::fs::remove_dir_all(&d);
+}

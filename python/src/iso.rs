@@ -79,6 +79,12 @@ fn iso9283_plan<'py>(
     if cycles < 2 {
         return Err(options_err(format!("cycles={cycles}: repeatability needs at least 2 (the standard's 30)")));
     }
+    if cycles as u64 > axcal::limits::MAX_ISO_CYCLES as u64 {
+        return Err(options_err(format!(
+            "cycles={cycles}: at most {} (five poses a cycle, the most poses simulate takes; the standard's 30)",
+            axcal::limits::MAX_ISO_CYCLES
+        )));
+    }
     let res = result_for(py, robot, result)?;
     if tool.is_some() && orientation.is_none() {
         return Err(options_err("tool= is given without orientation=".into()));

@@ -211,11 +211,17 @@ pub fn compensate_approach(
 /// (the seed a controller would use), from `q0`: the joint values when the
 /// solve converged (reached or not: the caller tests the residual).
 pub fn nominal_ik(reg: &Registration, t: usize, desired_base: &Vec3, q0: &[f64]) -> Option<Vec<f64>> {
+    nominal_ik_within(reg, t, desired_base, q0, tol::IK_MAX_ITERATIONS)
+}
+
+/// [`nominal_ik`] with at most `max_iterations` LM iterations a stage (a
+/// position out of reach crawls to the limit in both stages).
+pub fn nominal_ik_within(reg: &Registration, t: usize, desired_base: &Vec3, q0: &[f64], max_iterations: usize) -> Option<Vec<f64>> {
     let goal = (reg.tracker_from_base * Point3::from(*desired_base)).coords;
     let nominal = NominalTcp { chain: reg.chain_base.clone(), flange_zero: reg.flange_zero, tracker_from_base: reg.tracker_from_base };
     let tcp = reg.targets_flange.get(t).copied().flatten()?;
     let f = move |q: &[f64]| position_residual(Some(nominal.point(q, &tcp)), &goal);
-    solve_ik(f, q0, tol::IK_MAX_ITERATIONS).map(|r| r.q)
+    solve_ik(f, q0, max_iterations).map(|r| r.q)
 }
 
 /// The nominal model's flange as a registration holds it (what the IK's

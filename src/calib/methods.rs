@@ -270,6 +270,17 @@ fn finish_residuals(ds: &Dataset, cal: &mut Calibration, outliers: &[(usize, usi
 /// `identify --method chain`: the whole chain at once, seeded by the circle
 /// fits when every joint has a sweep, else by the registered nominal model.
 pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
+    identify_chain_seeded(robot, ds, opts, false)
+}
+
+/// [`identify_chain`]; `robust_seed`: with every joint swept, seed from
+/// robust circle fits (`--method circle`'s own, outliers dropped in rounds)
+/// instead of least-squares ones. A gross error in one point (a coordinate
+/// metres off) pulls a least-squares circle away, and the chain started
+/// there ends reversed or rejects most of the sweep; calib::identify refits
+/// from a robust seed then (the least-squares seed stays the default: it
+/// costs one solve a sweep).
+pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions, robust_seed: bool) -> Result<Calibration> {
     let n = robot.joints.len();
     let all_swept = (1..=n).all(|j| ds.sweeps_of(j).next().is_some());
     let mut nominal_rms = None;
@@ -284,9 +295,13 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         // 1e-4 of the cost (the chain converges from there to its own
         // tolerance; a seed needs to be in the basin, not at the minimum).
         let solver = nlls::Options { function_tolerance: crate::tol::CIRCLE_SEED_FTOL, ..opts.refine.solver.clone() };
-        let seed_opts = IdentifyOptions {
-            refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, solver, ..opts.refine.clone() },
-            ..opts.clone()
+        let seed_opts = if robust_seed {
+            IdentifyOptions { refine: RefineOptions { covariance: false, ..opts.refine.clone() }, ..opts.clone() }
+        } else {
+            IdentifyOptions {
+                refine: RefineOptions { robust: false, max_rounds: 1, covariance: false, solver, ..opts.refine.clone() },
+                ..opts.clone()
+            }
         };
         let c = identify_circle(robot, ds, &seed_opts)?;
         stages.extend(c.solver.iter().map(|st| SolverStage { stage: format!("chain seed: {}", st.stage), ..st.clone() }));

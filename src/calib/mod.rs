@@ -42,7 +42,7 @@ pub use assemble::assemble;
 pub use chain_cost::ChainPoint;
 pub use closed_form::{closed_form_sweep, SweepFit};
 pub use compensate::{
-    compensate, compensate_approach, compensate_row, compensate_row_approach, fit_limits, fit_limits_tables, nominal_ik,
+    compensate, compensate_approach, compensate_row, compensate_row_approach, fit_limits, fit_limits_tables, nominal_ik, nominal_ik_within,
     position_sigma_min, solve_ik, Compensation, IkSolution, RowResult, RowStatus,
 };
 pub use data::{
@@ -175,12 +175,7 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
             opts.method.name()
         )));
     }
-    match opts.method {
-        Method::ClosedForm => methods::identify_closed_form(robot, ds, opts),
-        Method::Circle => identify_circle(robot, ds, opts),
-        Method::Chain => identify_chain(robot, ds, opts),
-    }
-    .and_then(|mut cal| {
+    let finish = |mut cal: Calibration| {
         if opts.full_outputs {
             attach_registration(robot, ds, &mut cal);
         }
@@ -189,7 +184,34 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
         noise_check(robot, ds, &mut cal)?;
         short_sweep::check(robot, ds, &cal)?;
         Ok(cal)
-    })
+    };
+    let first = match opts.method {
+        Method::ClosedForm => methods::identify_closed_form(robot, ds, opts),
+        Method::Circle => identify_circle(robot, ds, opts),
+        Method::Chain => identify_chain(robot, ds, opts),
+    }
+    .and_then(finish);
+    // The chain seeded by least-squares circles, refused as degenerate (a
+    // sweep ended reversed, or most of it rejected): a gross error in one
+    // point can pull such a seed away where --method circle's robust fits
+    // drop the point. Refitted from those robust fits; the first refusal
+    // stands when that fails too.
+    let all_swept = (1..=robot.joints.len()).all(|j| ds.sweeps_of(j).next().is_some());
+    match first {
+        Err(e @ crate::Error::Degenerate(_)) if opts.method == Method::Chain && all_swept => {
+            match methods::identify_chain_seeded(robot, ds, opts, true).and_then(finish) {
+                Ok(mut cal) => {
+                    cal.warnings.insert(
+                        0,
+                        "chain: the fit from least-squares circle seeds was degenerate (a gross error in a sweep pulls them); refitted from robust circle seeds (--method circle's fits, outliers dropped)".into(),
+                    );
+                    Ok(cal)
+                }
+                Err(_) => Err(e),
+            }
+        }
+        r => r,
+    }
 }
 
 /// The guard of issue #25 item 11: a fit should predict its own data better

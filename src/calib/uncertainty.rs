@@ -165,6 +165,23 @@ pub fn describe(r: &Refined, dirs: &[DVector<f64>]) -> Vec<Described> {
             .collect();
         parts.sort_by(|a, b| b.0.total_cmp(&a.0));
         let list: Vec<String> = parts.iter().map(|(w, nm)| format!("{nm} ({:.0}%)", 100.0 * w)).collect();
+        if list.is_empty() {
+            // spread so thin that no coordinate holds NULL_SHARE_MIN of it
+            // (a fine drift spline): the largest three named, and how many share it
+            let mut all: Vec<(f64, usize)> = (0..n).filter(|&i| !covered[i]).map(|i| (v[i] * v[i], i)).collect();
+            all.sort_by(|a, b| b.0.total_cmp(&a.0));
+            let spread = all.iter().filter(|x| x.0 > crate::tol::NULL_SHARE_MIN * 0.01).count();
+            let top: Vec<String> = all.iter().take(3).map(|&(w, i)| format!("{} ({:.1}%)", r.coordinates[i], 100.0 * w)).collect();
+            out.push(Described {
+                name: format!(
+                    "combination: spread over {spread} coordinates (none holds {:.0}%), the largest {}",
+                    100.0 * crate::tol::NULL_SHARE_MIN,
+                    top.join(", ")
+                ),
+                whole: None,
+            });
+            continue;
+        }
         out.push(Described { name: format!("combination: {}", list.join(", ")), whole: None });
     }
     out

@@ -365,14 +365,25 @@ fn check_partials(p: &Partials, text: &str) -> std::result::Result<(), (usize, S
             }
         }
         let sums = [("dir2", &a.dir2), ("pos2", &a.pos2), ("bdir2", &a.bdir2), ("bpos2", &a.bpos2)];
+        let max = crate::limits::MAX_PARTIAL_SUM;
         for (field, v) in sums {
-            if let Some(x) = v.iter().find(|x| !(x.is_finite() && **x >= 0.0)) {
-                return Err(at(field, format!("{field} holds {}: sums of squares are finite and not negative", crate::limits::show(*x))));
+            if let Some(x) = v.iter().find(|x| !(x.is_finite() && (0.0..=max).contains(*x))) {
+                return Err(at(
+                    field,
+                    format!(
+                        "{field} holds {}: sums of squares are finite, not negative and at most {}",
+                        crate::limits::show(*x),
+                        crate::limits::show(max)
+                    ),
+                ));
             }
         }
         for (field, x) in [("target2", a.target2), ("val2", a.val2), ("model_val2", a.model_val2), ("seconds", a.seconds)] {
-            if !(x.is_finite() && x >= 0.0) {
-                return Err(at(field, format!("{field} is {}: must be finite and not negative", crate::limits::show(x))));
+            if !(x.is_finite() && (0.0..=max).contains(&x)) {
+                return Err(at(
+                    field,
+                    format!("{field} is {}: must be finite, not negative and at most {}", crate::limits::show(x), crate::limits::show(max)),
+                ));
             }
         }
         let ok = (a.trials - a.failures) as u64;

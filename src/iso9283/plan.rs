@@ -5,7 +5,7 @@
 //! the compensation's ([`crate::calib::nominal_ik`], [`crate::calib::compensate_row`]).
 
 use crate::calib::compensate_pose::{compensate_pose, nominal_pose_ik, nominal_tool_pose, pose, pose_error, PoseModel, PoseSetup, Tool};
-use crate::calib::{compensate_row, fit_limits, nominal_ik, Model, Registration, Robot, RowStatus};
+use crate::calib::{compensate_row, fit_limits, nominal_ik_within, Model, Registration, Robot, RowStatus};
 use crate::error::{Error, Result};
 use crate::geom::{Motion, Vec3};
 use nalgebra::Point3;
@@ -17,6 +17,12 @@ pub const CORNER_FRACTION: f64 = 0.1;
 
 /// A planned position counts as reached when the nominal IK's residual is within this (mm): a thousandth of a micrometre, far below any tracker.
 pub const REACH_MM: f64 = 1e-6;
+
+/// LM iterations a stage of the plan's nominal IK (compensate's 200,
+/// `tol::IK_MAX_ITERATIONS`, let a position out of reach crawl 2 x 200
+/// iterations from each of three seeds, most of `--cube auto`'s time); a
+/// reachable one from P1's solution or the seeds converges in far fewer.
+pub const PLAN_IK_ITERATIONS: usize = 40;
 
 /// Relative precision of the largest edge found by bisection (`--cube auto`).
 pub const EDGE_REL: f64 = 1e-3;
@@ -160,6 +166,30 @@ fn reach_bound(robot: &Robot, targets: &[(String, Vec3)]) -> f64 {
     dh + targets.iter().map(|t| t.1.norm()).fold(0.0, f64::max)
 }
 
+/// A bound on how far the TCP of an all-revolute chain gets from a point
+/// of the first axis (base frame): with `o_i` a point of axis `i` (each the
+/// foot of the one before on the next axis), joint `i` turns everything
+/// after it rigidly about `o_i`, so `|p - o_1| <= sum |o_(i+1) - o_i| +
+/// |t - o_n|` for the TCP `t` at zero reading, whatever the joint values.
+/// None with a prismatic joint (its travel has no bound here). Returns
+/// (`o_1`, the bound).
+fn reach_sphere(reg: &Registration, tcp: usize) -> Option<(Vec3, f64)> {
+    let joints = &reg.chain_base.joints;
+    if joints.is_empty() || joints.iter().any(|j| j.kind != crate::kin::JointKind::Revolute) {
+        return None;
+    }
+    let t = (reg.flange_zero * Point3::from(reg.targets_flange.get(tcp).copied().flatten()?)).coords;
+    let first = joints[0].line.point;
+    let (mut o, mut bound) = (first, 0.0);
+    for j in &joints[1..] {
+        let next = j.line.foot(&o);
+        bound += (next - o).norm();
+        o = next;
+    }
+    bound += (t - o).norm();
+    bound.is_finite().then_some((first, bound))
+}
+
 struct Solver<'a> {
     robot: &'a Robot,
     reg: Registration,
@@ -167,11 +197,23 @@ struct Solver<'a> {
     setup: Option<crate::plan::Setup>,
     /// The tool and its commanded rotation (base frame), with `--orientation`.
     orientation: Option<(Tool, nalgebra::UnitQuaternion<f64>)>,
+    /// [`reach_sphere`] (without `--orientation`): a position outside it is
+    /// unreachable without an IK solve (which crawls its 2 x 200 iterations
+    /// from every seed before it gives up on a position out of reach).
+    sphere: Option<(Vec3, f64)>,
+    /// The point of the last cube [`Solver::feasible`] refused, tried first
+    /// in the next (the cubes of a bisection fail at the same corner).
+    last_refused: std::cell::Cell<usize>,
 }
 
 impl Solver<'_> {
     /// Nominal joint values that put the TCP at `p` (base frame), within limits and visibility; None when unreachable.
     fn solve(&self, p: &Vec3, seeds: &[&[f64]]) -> Option<Vec<f64>> {
+        if let Some((o, r)) = self.sphere {
+            if (p - o).norm() > r + REACH_MM {
+                return None;
+            }
+        }
         let goal = (self.reg.tracker_from_base * Point3::from(*p)).coords;
         for s in seeds {
             let mut q = match &self.orientation {
@@ -188,7 +230,7 @@ impl Solver<'_> {
                     ik.q
                 }
                 None => {
-                    let Some(q) = nominal_ik(&self.reg, self.tcp, p, s) else { continue };
+                    let Some(q) = nominal_ik_within(&self.reg, self.tcp, p, s, PLAN_IK_ITERATIONS) else { continue };
                     let Some(at) = self.reg.predict(&q, self.tcp) else { continue };
                     if !q.iter().all(|v| v.is_finite()) || (at - goal).norm() > REACH_MM {
                         continue;
@@ -303,13 +345,25 @@ impl Solver<'_> {
         let q1 = self.solve(&poses[0], seeds)?;
         let mut rest: Vec<&[f64]> = vec![&q1];
         rest.extend_from_slice(seeds);
+        // P2..P5 and the corners: each solved from P1's solution and the
+        // seeds alone, so the order they are tried in changes no answer;
+        // the one that refused the last cube goes first.
+        let points: Vec<Vec3> = poses[1..].iter().copied().chain(cube.corners()).collect();
+        let first = self.last_refused.get().min(points.len() - 1);
+        let order = std::iter::once(first).chain((0..points.len()).filter(|&i| i != first));
+        let mut solved: Vec<Option<Vec<f64>>> = vec![None; 4];
+        for i in order {
+            match self.solve(&points[i], &rest) {
+                Some(q) if i < 4 => solved[i] = Some(q),
+                Some(_) => {}
+                None => {
+                    self.last_refused.set(i);
+                    return None;
+                }
+            }
+        }
         let mut out = vec![q1.clone()];
-        for p in &poses[1..] {
-            out.push(self.solve(p, &rest)?);
-        }
-        for c in cube.corners() {
-            self.solve(&c, &rest)?;
-        }
+        out.extend(solved.into_iter().map(|q| q.expect("P2..P5 solved")));
         Some(out)
     }
 }
@@ -322,6 +376,13 @@ pub fn plan(robot: &Robot, robot_path: &std::path::Path, calibrated: Option<(&Mo
     }
     if o.cycles < 2 {
         return Err(Error::Options(format!("--cycles {}: repeatability needs at least 2 (the standard's 30)", o.cycles)));
+    }
+    if o.cycles > crate::limits::MAX_ISO_CYCLES {
+        return Err(Error::Options(format!(
+            "--cycles {}: at most {} (five poses a cycle, the most poses simulate takes; the standard's 30)",
+            o.cycles,
+            crate::limits::MAX_ISO_CYCLES
+        )));
     }
     let targets: Vec<(String, Vec3)> = match calibrated {
         Some((_, reg)) => reg.names.iter().zip(&reg.targets_flange).filter_map(|(n, t)| Some((n.clone(), (*t)?))).collect(),
@@ -369,7 +430,8 @@ pub fn plan(robot: &Robot, robot_path: &std::path::Path, calibrated: Option<(&Mo
     if orientation.is_some() {
         checks.push("the commanded orientation (nominal pose IK)".into());
     }
-    let solver = Solver { robot, reg, tcp, setup, orientation };
+    let sphere = if orientation.is_none() { reach_sphere(&reg, tcp) } else { None };
+    let solver = Solver { robot, reg, tcp, setup, orientation, sphere, last_refused: std::cell::Cell::new(0) };
     let home = robot.home_q.clone();
     let centre = match o.centre {
         Some(c) => c,
