@@ -26,12 +26,14 @@
 //! run may leave a temporary file, and no refusal may echo a number of more
 //! than 20 digits it was not given, or end cut.
 //!
-//! For every run: the exit status is 0 or 2 and the run ends (20 s cap);
+//! For every run: the exit status is 0 or 2 and the run ends (a cap of 20 s
+//! of CPU, 120 s of wall time);
 //! exit 2 → stderr is one line (besides `axcal: warning:` lines) beginning
 //! `FILE:LINE:` for one of the inputs, or `FILE:` for the whole-file errors
-//! of [`WHOLE_FILE`]; exit 0 → no NaN, inf or null where a number belongs in
-//! any output (JSON nulls only at the documented nullable fields of
-//! [`NULLABLE`] and [`VERIFY_NULLABLE`]); the inputs are byte-identical afterwards.
+//! in docs/formats.md's table of refusals without a line; exit 0 → no NaN,
+//! inf or null where a number belongs in any output (JSON nulls only at the
+//! fields docs/formats.md's table "Fields that may be null" lists for that
+//! file, read by [`doc_table`]); the inputs are byte-identical afterwards.
 //!
 //! `AXCAL_FUZZ_SEED`, `AXCAL_FUZZ_PER` and `AXCAL_FUZZ_RUNS` change the
 //! seed (default 11), the runs per subcommand (2,000) or the total. A failure lists its mutation and leaves the
@@ -47,65 +49,85 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Errors about a whole file, reported `FILE: problem` with no line
-/// (docs/formats.md, "Input limits"): what is missing from a file has no
-/// line to point at (a robot file without `[[nominal]]` for compensate; a
-/// result without `nominal_registration`), and a file refused before it is
-/// read (missing, unreadable, a folder, over its size limit).
-const WHOLE_FILE: &[&str] = &[
-    "has no [[nominal]] model",
-    "holds no nominal registration",
-    "cannot read the file",
-    "is a folder, not a file",
-    "MiB: not an axcal input",
-    // plan and simulate need the nominal model (a robot file without one)
-    "plan needs",
-    "needs a [[nominal]] DH model",
-    // plan: the cell the robot file describes admits no design
-    "design found among",
-    "has no admissible design",
-    // a URDF's structure as a whole (docs/formats.md, [nominal_urdf])
-    "more than one chain of",
-    "no movable joint",
-];
+/// A table of docs/formats.md between `<!-- fuzz: NAME -->` and
+/// `<!-- end -->`: per row, per cell, the cell's `backticked` items. The
+/// fuzz's lists of what may be null and of the refusals without a line are
+/// these tables (one documented schema, never copies kept here); a table
+/// missing or empty fails the test.
+fn doc_table(name: &str) -> Vec<Vec<Vec<String>>> {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs").join("formats.md");
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let body = text.split(&format!("<!-- fuzz: {name} -->")).nth(1).unwrap_or_else(|| panic!("docs/formats.md has no table '{name}'"));
+    let rows: Vec<Vec<Vec<String>>> = body
+        .split("<!-- end -->")
+        .next()
+        .unwrap_or("")
+        .lines()
+        .filter(|l| l.trim_start().starts_with('|'))
+        .skip(2) // the header and its rule
+        .map(|l| l.trim().trim_matches('|').split('|').map(|c| c.split('`').skip(1).step_by(2).map(str::to_owned).collect()).collect())
+        .collect();
+    assert!(
+        !rows.is_empty() && rows.iter().all(|r| r.len() >= 2 && !r[0].is_empty() && !r[1].is_empty()),
+        "docs/formats.md table '{name}': {rows:?}"
+    );
+    rows
+}
 
-/// JSON fields that may be `null` by design: the schema's undefined
-/// uncertainties (closed-form gives none; a P joint has no point σ) and the
-/// provenance's options that were not given.
-const NULLABLE: &[&str] = &["direction_std_urad", "point_std"];
+/// docs/formats.md "Fields that may be null": (written by, fields) per row;
+/// "written by" is a subcommand (its `--out` file) or `SUBCOMMAND/NAME` (a
+/// file in its output folder, `*` a wildcard).
+fn nullable_table() -> &'static [(Vec<String>, Vec<String>)] {
+    static T: std::sync::OnceLock<Vec<(Vec<String>, Vec<String>)>> = std::sync::OnceLock::new();
+    T.get_or_init(|| doc_table("nullable fields").into_iter().map(|r| (r[0].clone(), r[1].clone())).collect())
+}
 
-/// truth.json's injected terms carry no σ: `std` null (docs/formats.md, "simulate").
-const TRUTH_NULLABLE: &[&str] = &["direction_std_urad", "point_std", "std"];
+/// docs/formats.md "Input limits": the refusals without a line, as (how the
+/// line begins: `FILE: `, `DIR: ` or an option's prefix; a phrase it holds).
+fn whole_table() -> &'static [(String, String)] {
+    static T: std::sync::OnceLock<Vec<(String, String)>> = std::sync::OnceLock::new();
+    T.get_or_init(|| doc_table("refusals without a line").into_iter().map(|r| (r[0][0].clone(), r[1][0].clone())).collect())
+}
 
-/// Fields of verify's JSON that may be `null` by design (docs/formats.md,
-/// "Verification file"): the "before" figures, absent without a nominal
-/// model or a registration.
-const VERIFY_NULLABLE: &[&str] = &["before", "before_xyz"];
+/// `pattern` (one `*` at most) matches `s`.
+fn glob(pattern: &str, s: &str) -> bool {
+    match pattern.split_once('*') {
+        Some((a, b)) => s.len() >= a.len() + b.len() && s.starts_with(a) && s.ends_with(b),
+        None => pattern == s,
+    }
+}
 
-/// Study and merge refusals about the study as a whole: a block no
-/// partials file holds (named by the folder, docs/formats.md).
-const WHOLE_STUDY: &[&str] = &["is missing: merge every shard"];
+/// The fields of the JSON file `name` that may be null: written by `sub`
+/// as its `--out` (`inside` false) or in its output folder.
+fn nullable_fields(sub: &str, name: &str, inside: bool) -> Vec<&'static str> {
+    nullable_table()
+        .iter()
+        .filter(|(by, _)| {
+            by.iter().any(|w| match w.split_once('/') {
+                Some((s, f)) => inside && s == sub && glob(f, name),
+                None => !inside && w == sub,
+            })
+        })
+        .flat_map(|(_, f)| f.iter().map(String::as_str))
+        .collect()
+}
 
-/// Refusals of an option the inputs make impossible, not of a line
-/// (docs/formats.md, ISO 9283 plan): `--cube EDGE` not reachable by the
-/// (mutated) robot names the cube and suggests `--cube auto`.
-const WHOLE_OPTION: &[&str] = &["axcal: error: invalid option: the cube of edge "];
-
-/// Fields of a study's partials that may be `null`: the study file's
-/// optional `robot_file` (a preset robot).
-const PARTIALS_NULLABLE: &[&str] = &["robot_file"];
-
-/// A `study plan` shard spec's fields that are `null` for a preset robot
-/// (no robot file, no robot text).
-const SPEC_NULLABLE: &[&str] = &["robot_file", "robot_text"];
-
-/// Fields of `iso9283 evaluate`'s JSON that may be `null` by design
-/// (docs/formats.md, ISO 9283): AP's budget parts without a noise model,
-/// a fitted registration or a calibrated model with covariance.
-const ISO_NULLABLE: &[&str] = &["direction_std_urad", "point_std", "tracker_u", "registration_variance", "model_variance"];
-
-/// A run that does not end within this is a hang.
+/// A run that does not end within this is a hang: CPU time of the worker
+/// where /proc gives it (a loaded machine stretches the wall clock: at load
+/// 15 on two cores a 3 s run took 20 s), else wall time.
 const HANG: Duration = Duration::from_secs(20);
+
+/// A run that uses no CPU (blocked) is a hang after this wall time.
+const HANG_WALL: Duration = Duration::from_secs(120);
+
+/// CPU seconds (user + system) process `pid` has used: /proc/PID/stat's
+/// utime and stime, in clock ticks of 1/100 s (Linux's USER_HZ); None
+/// without /proc.
+fn proc_cpu(pid: u32) -> Option<f64> {
+    let s = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let f: Vec<&str> = s.rsplit_once(')')?.1.split_whitespace().collect();
+    Some((f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?) / 100.0)
+}
 
 /// One input file of a scenario.
 #[derive(Clone)]
@@ -848,7 +870,7 @@ fn check_compensate(text: &str) -> Option<String> {
     None
 }
 
-fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
+fn check_outputs(out: &Path, stdout: &str, name: &str, sub: &str, inside: bool) -> Option<String> {
     if let Some(w) = non_finite_word(stdout) {
         return Some(format!("stdout holds '{w}'"));
     }
@@ -858,7 +880,7 @@ fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
         files.sort();
         return files.iter().find_map(|f| {
             let n = f.file_name()?.to_str()?.to_owned();
-            check_outputs(f, "", &n).map(|p| format!("{name}/{p}"))
+            check_outputs(f, "", &n, sub, true).map(|p| format!("{name}/{p}"))
         });
     }
     let text = std::fs::read_to_string(out).ok()?;
@@ -867,20 +889,8 @@ fn check_outputs(out: &Path, stdout: &str, name: &str) -> Option<String> {
             Ok(v) => v,
             Err(e) => return Some(format!("{name} is not JSON: {e}")),
         };
-        let allowed = if name == "verify.json" {
-            VERIFY_NULLABLE
-        } else if name == "truth.json" {
-            TRUTH_NULLABLE
-        } else if name.starts_with("partials") {
-            PARTIALS_NULLABLE
-        } else if name.starts_with("shard-") {
-            SPEC_NULLABLE
-        } else if name == "iso.json" {
-            ISO_NULLABLE
-        } else {
-            NULLABLE
-        };
-        return bad_null(&v, "", allowed).map(|p| format!("{name}: null at {p}"));
+        let allowed = nullable_fields(sub, name, inside);
+        return bad_null(&v, "", &allowed).map(|p| format!("{name}: null at {p}"));
     }
     if let Some(w) = non_finite_word(&text) {
         return Some(format!("{name} holds '{w}'"));
@@ -933,11 +943,14 @@ fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String>
     if let Some(m) = check_message(l) {
         return Some(m);
     }
-    if WHOLE_OPTION.iter().any(|w| l.starts_with(w)) {
-        return None;
+    let whole = |begin: &str, rest: &str| whole_table().iter().any(|(b, w)| b == begin && rest.contains(w.as_str()));
+    for (b, w) in whole_table() {
+        if !b.starts_with("FILE") && !b.starts_with("DIR") && l.starts_with(b.as_str()) && l.contains(w.as_str()) {
+            return None; // an option the inputs make impossible
+        }
     }
     if let Some(rest) = l.strip_prefix(&format!("{}: ", dir.display())) {
-        if WHOLE_STUDY.iter().any(|w| rest.contains(w)) {
+        if whole("DIR: ", rest) {
             return None;
         }
     }
@@ -947,8 +960,10 @@ fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String>
         if digits > 0 && rest[digits..].starts_with(": ") {
             return None;
         }
-        if rest.starts_with(' ') && WHOLE_FILE.iter().any(|w| rest.contains(w)) {
-            return None;
+        if let Some(rest) = rest.strip_prefix(' ') {
+            if whole("FILE: ", rest) {
+                return None;
+            }
         }
         return Some("FILE: without a line".into());
     }
@@ -1095,7 +1110,24 @@ impl Worker {
             self.stop();
             return Err("the fuzz worker took no run (it had gone)".into());
         }
-        let answer = rx.recv_timeout(HANG);
+        let (pid, t0) = (child.id(), Instant::now());
+        let c0 = proc_cpu(pid);
+        let answer = loop {
+            match rx.recv_timeout(Duration::from_millis(500)) {
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                    let cpu = proc_cpu(pid).zip(c0).map(|(a, b)| a - b);
+                    let over = match cpu {
+                        Some(c) => c > HANG.as_secs_f64() || t0.elapsed() > HANG_WALL,
+                        None => t0.elapsed() > HANG,
+                    };
+                    if over {
+                        break Err(());
+                    }
+                }
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => break Ok(None),
+                Ok(a) => break Ok(a),
+            }
+        };
         let died = match answer {
             Ok(Some((c, ns))) => {
                 self.cpu_ns += ns;
@@ -1108,7 +1140,7 @@ impl Worker {
                 let st = child.wait().ok();
                 format!("the run killed its process ({st:?}): {argv:?}")
             }
-            Err(_) => format!("no exit after {} s: {argv:?}", HANG.as_secs()),
+            Err(()) => format!("no exit after {} s of CPU ({:.0} s wall): {argv:?}", HANG.as_secs(), t0.elapsed().as_secs_f64()),
         };
         self.stop();
         Err(died)
@@ -1233,7 +1265,7 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut
     let stdout = String::from_utf8_lossy(&std::fs::read(&so).unwrap()).into_owned();
     let stderr = String::from_utf8_lossy(&std::fs::read(&se).unwrap()).into_owned();
     let problem = match status {
-        0 => check_outputs(&out, &stdout, sc.out),
+        0 => check_outputs(&out, &stdout, sc.out, &subcommand(&sc.args), false),
         2 if sc.inputs[which].name == OPTIONS => check_option_refusal(&stderr, mutated),
         2 => check_refusal(&stderr, &paths, dir),
         c => Some(format!("exit {c}")),
