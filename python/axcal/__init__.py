@@ -674,7 +674,7 @@ class Calibration:
             c = ca.tolist()
         tt = None
         if times is not None:
-            ta = np.asarray(times, dtype=float).reshape(-1)
+            ta = _floats(times, "times").reshape(-1)
             if ta.shape != (k,):
                 raise OptionsError(f"times: expected {k} values (one per row of q), got shape {np.shape(times)}")
             tt = ta.tolist()
@@ -717,7 +717,12 @@ class Calibration:
     def joint_correction(self, joint: int, q: ArrayLike) -> np.ndarray:
         """Joint ``joint``'s (1-based) table at readings ``q`` (degrees / length unit): the
         correction the model adds there, NaN outside the calibrated range."""
-        qa = np.asarray(q, dtype=float)
+        n = len(self.joint_kinds)
+        if isinstance(joint, bool) or not isinstance(joint, (int, np.integer)) or not 1 <= joint <= n:
+            big = isinstance(joint, (int, np.integer)) and not isinstance(joint, bool) and abs(int(joint)) >= 10**20
+            shown = f"{float(joint):.3g}" if big else (repr(joint) if len(repr(joint)) <= 40 else repr(joint)[:39] + "…")
+            raise OptionsError(f"joint={shown}: give a joint number 1..{n}")
+        qa = _floats(q, "q")
         return np.array(_axcal.calibration_joint_correction(self._native, int(joint), qa.reshape(-1).tolist()), dtype=float).reshape(qa.shape)
 
     def drift_at(self, times: Optional[ArrayLike] = None) -> Optional[np.ndarray]:
@@ -725,8 +730,9 @@ class Calibration:
         to the run; None = the run's end): (K, 4, 4) homogeneous transforms of the tracker
         frame (translation in the length unit), a chain point y seen at ``T @ [y, 1]``; (4, 4)
         for a single time or None. None when the result models no drift."""
-        single = times is None or np.ndim(times) == 0
-        tt = None if times is None else np.asarray(times, dtype=float).reshape(-1).tolist()
+        ta = None if times is None else _floats(times, "times")
+        single = ta is None or ta.ndim == 0
+        tt = None if ta is None else ta.reshape(-1).tolist()
         d = _axcal.calibration_drift(self._native, tt)
         if d is None:
             return None

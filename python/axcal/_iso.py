@@ -161,6 +161,14 @@ class IsoEvaluation:
         return f"IsoEvaluation({self.doc['poses']} poses x {self.doc['cycles']} cycles, models {list(self.models)})"
 
 
+def _short(v: Any) -> str:
+    """A value as an option message shows it: numbers of more than 20 digits in short form."""
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool) and abs(int(v)) >= 10**20:
+        return f"{float(v):.3g}"
+    r = " ".join(repr(v).split())  # one line (an array's repr spans several)
+    return r if len(r) <= 40 else r[:39] + "…"
+
+
 def iso9283_plan(
     robot: Any,
     *,
@@ -181,15 +189,20 @@ def iso9283_plan(
     :class:`OptionsError` (a ValueError) naming the argument."""
     r = _robot(robot)
     if cube is not None and not isinstance(cube, (str, int, float, np.integer, np.floating)) or isinstance(cube, bool):
-        raise OptionsError(f"invalid option: cube={cube!r}: give an edge length or 'auto'")
+        raise OptionsError(f"invalid option: cube={_short(cube)}: give an edge length or 'auto'")
     c: Any = centre
     if centre is not None and not isinstance(centre, str):
         try:
-            c = [float(v) for v in centre]
+            vals = list(centre)
+            if any(isinstance(v, (complex, np.complexfloating)) for v in vals):
+                raise TypeError("complex")
+            c = [float(v) for v in vals]
         except (TypeError, ValueError):
-            raise OptionsError(f"invalid option: centre={centre!r}: give x, y, z (three finite numbers)") from None
+            raise OptionsError(f"invalid option: centre={_short(centre)}: give x, y, z (three finite numbers)") from None
     if isinstance(cycles, bool) or not isinstance(cycles, (int, np.integer)):
         raise OptionsError(f"invalid option: cycles={cycles!r}: give an integer (the standard's 30)")
+    if not -(2**63) <= int(cycles) < 2**63:
+        raise OptionsError(f"invalid option: cycles={_short(cycles)}: give at least 2 (the standard's 30)")
     edge: Any = None if cube is None else (cube if isinstance(cube, str) else float(cube))
     o: Optional[str] = None
     if orientation is not None:
@@ -199,7 +212,7 @@ def iso9283_plan(
             try:
                 o = ",".join(repr(float(v)) for v in orientation)
             except (TypeError, ValueError):
-                raise OptionsError(f"invalid option: orientation={orientation!r}: give rx, ry, rz in degrees") from None
+                raise OptionsError(f"invalid option: orientation={_short(orientation)}: give rx, ry, rz in degrees") from None
     return IsoPlan(_axcal.iso9283_plan(r._native, _result(result), edge, c, int(cycles), tcp, o, tool))
 
 
@@ -228,9 +241,9 @@ def iso9283_evaluate(
     else:
         raise OptionsError(f"invalid option: measurements: give a Dataset or a points file path, not {type(measurements).__name__}")
     cmd = None if commanded is None else _os.fspath(commanded)
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise OptionsError(f"invalid option: seed={seed!r}: give a non-negative integer")
-    if isinstance(drift_cycles, bool) or not isinstance(drift_cycles, (int, np.integer)) or drift_cycles < 0:
-        raise OptionsError(f"invalid option: drift_cycles={drift_cycles!r}: give an integer of at least 2")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise OptionsError(f"invalid option: seed={_short(seed)}: give an integer in [0, 2^64)")
+    if isinstance(drift_cycles, bool) or not isinstance(drift_cycles, (int, np.integer)) or not 0 <= drift_cycles < 2**63:
+        raise OptionsError(f"invalid option: drift_cycles={_short(drift_cycles)}: give a non-negative integer (cycles per drift group)")
     text, inputs = _axcal.iso9283_evaluate(r._native, m, _result(result), cmd, int(seed), int(drift_cycles))
     return IsoEvaluation(text, inputs)
