@@ -13,10 +13,9 @@
 //! errors, `V + B Bᵀ`, is inverted by Woodbury without a 3N × 3N matrix
 //! ([`super::variance::noise_ratio`]).
 
-use super::params::{axis_coordinates, axis_manifold, target_coordinates, Coord};
+use super::params::{axis_coordinates, nudge_axis, target_coordinates, Coord};
 use super::{Dataset, Model};
 use crate::geom::Vec3;
-use crate::kin::JointKind;
 use nalgebra::DMatrix;
 
 /// Central-difference step of a coordinate, as a fraction of its 1σ: the
@@ -73,25 +72,7 @@ fn handles(model: &Model) -> Vec<(String, Handle)> {
 /// Moves coordinate `h` of `model` by `delta` along its tangent.
 fn nudge(model: &mut Model, h: Handle, delta: f64) {
     match h {
-        Handle::Axis { joint, k } => {
-            let j = &mut model.chain.joints[joint];
-            let man = axis_manifold(j.kind);
-            let mut d = vec![0.0; man.tangent_size()];
-            d[k] = delta;
-            let l = &mut j.line;
-            let x: Vec<f64> = match j.kind {
-                JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
-                JointKind::Prismatic => vec![l.dir.x, l.dir.y, l.dir.z],
-            };
-            let mut out = vec![0.0; x.len()];
-            man.plus(&x, &d, &mut out);
-            if out.len() == 6 {
-                l.point = Vec3::new(out[0], out[1], out[2]);
-                l.dir = Vec3::new(out[3], out[4], out[5]);
-            } else {
-                l.dir = Vec3::new(out[0], out[1], out[2]);
-            }
-        }
+        Handle::Axis { joint, k } => nudge_axis(&mut model.chain.joints[joint], k, delta),
         Handle::Target { t, c } => model.targets[t].1[c] += delta,
         Handle::Term { i } => {
             if let Some(m) = model.terms.as_mut() {

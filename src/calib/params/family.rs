@@ -245,6 +245,27 @@ pub fn axis_manifold(kind: JointKind) -> Manifold {
     }
 }
 
+/// `joint`'s axis moved by `delta` along coordinate `k` of its
+/// [`axis_manifold`]'s tangent (the manifold's own `plus`, as the fit steps).
+pub fn nudge_axis(joint: &mut crate::kin::Joint, k: usize, delta: f64) {
+    let man = axis_manifold(joint.kind);
+    let mut d = vec![0.0; man.tangent_size()];
+    d[k] = delta;
+    let l = &mut joint.line;
+    let x: Vec<f64> = match joint.kind {
+        JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
+        JointKind::Prismatic => vec![l.dir.x, l.dir.y, l.dir.z],
+    };
+    let mut out = vec![0.0; x.len()];
+    man.plus(&x, &d, &mut out);
+    if out.len() == 6 {
+        l.point = Vec3::new(out[0], out[1], out[2]);
+        l.dir = Vec3::new(out[3], out[4], out[5]);
+    } else {
+        l.dir = Vec3::new(out[0], out[1], out[2]);
+    }
+}
+
 /// The names of joint `joint`'s axis coordinates (the `Line` tangent:
 /// direction, two tilts, then for a revolute joint the point across), appended to `out`.
 pub fn axis_coordinates(joint: usize, kind: JointKind, out: &mut Vec<Coord>) {

@@ -76,7 +76,7 @@ mod tests;
 
 pub use context::{Context, Sigma};
 pub use coord::{Block, Coord};
-pub use family::{axis_coordinates, axis_manifold, target_coordinates, Touched};
+pub use family::{axis_coordinates, axis_manifold, nudge_axis, target_coordinates, Touched};
 pub use table::{parameter_count, Slots, Table};
 
 use super::curve::CurveFit;

@@ -150,21 +150,7 @@ mod tests {
                     let man = crate::calib::params::axis_manifold(joint.kind);
                     let ts = man.tangent_size();
                     if k < at + ts {
-                        let mut d = vec![0.0; ts];
-                        d[k - at] = sign * h;
-                        let l = &mut joint.line;
-                        let x: Vec<f64> = match joint.kind {
-                            crate::kin::JointKind::Revolute => vec![l.point.x, l.point.y, l.point.z, l.dir.x, l.dir.y, l.dir.z],
-                            crate::kin::JointKind::Prismatic => vec![l.dir.x, l.dir.y, l.dir.z],
-                        };
-                        let mut out = vec![0.0; x.len()];
-                        man.plus(&x, &d, &mut out);
-                        if out.len() == 6 {
-                            l.point = Vec3::new(out[0], out[1], out[2]);
-                            l.dir = Vec3::new(out[3], out[4], out[5]);
-                        } else {
-                            l.dir = Vec3::new(out[0], out[1], out[2]);
-                        }
+                        crate::calib::params::nudge_axis(joint, k - at, sign * h);
                         done = true;
                         break;
                     }
