@@ -75,6 +75,32 @@ impl Block {
     }
 }
 
+impl Coord {
+    /// Whether the coordinate is a length (mm inside, the robot's
+    /// `length_unit` in result files): an axis position, a target
+    /// coordinate, a drift translation. Directions and drift rotations are
+    /// in rad; term and curve coefficients keep their internal unit (rad, or
+    /// mm on a prismatic joint: `TermKind::coefficient_unit`); a pose's
+    /// value is never in the covariance.
+    pub fn is_length(&self) -> bool {
+        match self {
+            Coord::AxisAcross { .. } | Coord::Target { .. } => true,
+            Coord::Drift { c, .. } => *c < 3,
+            Coord::AxisTilt { .. } | Coord::Value { .. } | Coord::Term { .. } | Coord::Curve { .. } => false,
+        }
+    }
+}
+
+/// [`Coord::is_length`] of a coordinate given by its name (the result
+/// file's `parameter_names`, [`Coord`]'s `Display`): the readers of result
+/// files convert σs with it. The unit test holds it to `is_length` on every
+/// kind of coordinate.
+pub fn is_length_name(name: &str) -> bool {
+    (name.starts_with("axis ") && name.contains(" position (across "))
+        || name.starts_with("target ")
+        || (name.starts_with("drift ") && !name.contains(" rotation "))
+}
+
 impl fmt::Display for Coord {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
@@ -107,5 +133,43 @@ impl fmt::Display for Block {
             Block::Term(n) => f.write_str(n),
             Block::Drift(k) => write!(f, "drift {}", k + 1),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every kind of coordinate, named as the result file names it, is a
+    /// length by its name exactly when it is one by its type.
+    #[test]
+    fn length_by_name_is_length_by_type() {
+        let mut all = vec![Coord::Value { pose: "p7".into() }];
+        for joint in [0, 5] {
+            all.extend((0..2).map(|k| Coord::AxisTilt { joint, k }));
+            all.extend((0..2).map(|k| Coord::AxisAcross { joint, k }));
+            all.extend((0..3).map(|k| Coord::Curve { joint, k }));
+            for kind in [
+                TermKind::Scale,
+                TermKind::Harmonic1,
+                TermKind::Harmonic2,
+                TermKind::Gravity,
+                TermKind::GravityOf(2),
+                TermKind::Direction,
+                TermKind::Commanded,
+            ] {
+                all.push(Coord::Term { joint, kind, part: None });
+                all.push(Coord::Term { joint, kind, part: Some(0) });
+                all.push(Coord::Term { joint, kind, part: Some(1) });
+            }
+        }
+        for name in ["S1", "flange target", "axis 2 position"] {
+            all.extend((0..3).map(|c| Coord::Target { name: name.into(), c }));
+        }
+        all.extend((0..12).map(|i| Coord::Drift { function: i / 6, c: i % 6 }));
+        for c in &all {
+            assert_eq!(is_length_name(&c.to_string()), c.is_length(), "{c}");
+        }
+        assert_eq!(all.iter().filter(|c| c.is_length()).count(), 2 * 2 + 9 + 6, "axis positions, targets, drift translations");
     }
 }

@@ -10,10 +10,13 @@ use crate::error::{Error, Result};
 use crate::kin::JointKind;
 
 /// A value of the fitted coordinate `name` (`identifiability.parameter_names`,
-/// internal units) in file units: axis and target positions in the length
-/// unit, directions (rad) and term coefficients as they are.
+/// internal units) in file units: lengths ([`Coord::is_length`]: axis and
+/// target positions, drift translations) in the length unit, directions,
+/// rotations (rad) and term coefficients as they are.
+///
+/// [`Coord::is_length`]: crate::calib::params::Coord::is_length
 pub fn parameter_to_file(name: &str, v: f64, mm_per_unit: f64) -> f64 {
-    if name.contains(" position") || name.starts_with("target ") {
+    if crate::calib::params::is_length_name(name) {
         v / mm_per_unit
     } else {
         v

@@ -95,9 +95,10 @@ pub struct IdentifiabilityOut {
     pub unidentifiable: Vec<String>,
     pub residuals: usize,
     pub parameters: usize,
-    /// The fitted (tangent) coordinates: names, 1σ (axis and target
-    /// positions in length_unit, everything else in its internal unit:
-    /// directions in rad) and their correlation matrix (6 decimals).
+    /// The fitted (tangent) coordinates: names, 1σ (lengths in
+    /// length_unit: axis and target positions, drift translations; the rest
+    /// in its internal unit: directions in rad) and their correlation matrix
+    /// (6 decimals).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub parameter_names: Vec<String>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
