@@ -227,6 +227,23 @@ fn cli_drift_end_to_end_and_refusals() {
     assert!(out.contains("drift of the tracker over the run (2 segment(s)"), "{out}");
     let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
     assert_eq!(r["drift"]["source"], "cross-validated");
+    // identifiability's σ of each drift coordinate is the drift section's
+    // (translations in the length unit, rotations in rad; the fit's rotation
+    // coordinate is ρ·1000 mm, which the σ had kept: 1000× the section's)
+    let id = &r["identifiability"];
+    let (names, std) = (id["parameter_names"].as_array().unwrap(), id["parameter_std"].as_array().unwrap());
+    let mut compared = 0;
+    for (name, sd) in names.iter().zip(std) {
+        let name = name.as_str().unwrap();
+        let Some(rest) = name.strip_prefix("drift ") else { continue };
+        let (k, part) = rest.split_once(' ').unwrap();
+        let c = ["x", "y", "z", "rotation x", "rotation y", "rotation z"].iter().position(|p| *p == part).unwrap();
+        let want = r["drift"]["std"][k.parse::<usize>().unwrap() - 1][c].as_f64().unwrap();
+        let got = sd.as_f64().unwrap();
+        assert!((got - want).abs() <= 1e-9 * want, "{name}: identifiability σ {got}, drift section {want}");
+        compared += 1;
+    }
+    assert!(compared >= 6, "the drift's coordinates are in identifiability ({compared})");
     let end = r["drift"]["magnitude"]["end_translation"].as_f64().unwrap();
     // the truth at the end: 0.1 (0.6, 0, 0.8) + 0.07 (0, 0.6, -0.8) = 0.077 mm at the data
     assert!((end - 0.0769).abs() < 0.01, "{end}");

@@ -64,6 +64,17 @@ pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
                 .collect()
         })
         .collect();
+    // the fit's drift rotation coordinates are ρ·DRIFT_LEVER_MM (a rotation
+    // of the size of a translation): their σ in rad, as the drift section's
+    // and the model's coefficients (the correlations are unchanged)
+    let parameter_std: Vec<f64> = parameter_std
+        .iter()
+        .zip(&r.coordinates[..n])
+        .map(|(s, c)| match c {
+            super::params::Coord::Drift { c, .. } if *c >= 3 => s / super::drift::DRIFT_LEVER_MM,
+            _ => *s,
+        })
+        .collect();
     Identifiability {
         parameter_names: r.coordinates[..n].iter().map(|c| c.to_string()).collect(),
         parameter_std,
