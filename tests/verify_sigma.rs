@@ -72,7 +72,7 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
     let r = checked.noise_ratio.clone().expect("a ratio");
     assert!(r.with_parameters, "{:?}", checked.warnings);
     let model = file.model_for(&s.robot).unwrap();
-    let pc = parameter_covariance(&file, &s.robot).unwrap();
+    let pc = parameter_covariance(&file).unwrap();
     assert!(pc.names.iter().any(|n| n.starts_with("drift")) && pc.names.iter().any(|n| n.contains("harmonic")), "{:?}", pc.names);
     let b = prediction_factor(&model, &s.validation, &pc).unwrap();
     let vc = cal.variance.clone().unwrap();
@@ -119,7 +119,7 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
     let cr = axcal::formats::iso::calibrated(&file, &s.robot, None, std::path::Path::new("robot.toml")).unwrap();
     let mc = cr.covariance.expect("a covariance");
     assert!(mc.left_out.is_empty(), "{:?}", mc.left_out);
-    let pc = parameter_covariance(&file, &s.robot).unwrap();
+    let pc = parameter_covariance(&file).unwrap();
     let b = prediction_factor(&cr.model, &s.validation, &pc).unwrap();
     let mut i = 0;
     let mut worst = 0.0f64;
@@ -183,7 +183,7 @@ fn monte_carlo(drift: bool) {
                 e.sigma = if e.component == Component::Isotropic { SIGMA } else { REPEAT };
             }
             let model = file.model_for(&s.robot).unwrap();
-            let b = prediction_factor(&model, &s.validation, &parameter_covariance(&file, &s.robot).unwrap()).unwrap();
+            let b = prediction_factor(&model, &s.validation, &parameter_covariance(&file).unwrap()).unwrap();
             let t = noise_ratio(&truth, &s.robot, &s.validation, &errors, Some(&b)).unwrap();
             [t.ratio * t.ratio, t.noise_only * t.noise_only, printed.ratio * printed.ratio]
         })

@@ -50,10 +50,8 @@ pub fn calibrated(file: &ResultFile, robot: &Robot, result_path: Option<&Path>, 
     file.check_robot(robot, result_path.unwrap_or(robot_path), robot_path)?;
     let model = file.model_for(robot)?;
     let covariance = file.identifiability.as_ref().and_then(|i| {
-        // the file's σ of positions is in the length unit; the covariance is formed in mm and rad
-        let k = robot.length_unit.to_mm();
-        let std: Vec<f64> =
-            i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| v / super::result::parameter_to_file(n, 1.0, k)).collect();
+        // the file's σ of lengths is in its length unit; the covariance is formed in mm and rad
+        let std = file.parameter_std_internal()?;
         ModelCovariance::from_parts(&model, &i.parameter_names, &std, &i.correlation)
     });
     Ok(CalibratedResult { model, registration: file.registration(robot), path: result_path.map(Path::to_path_buf), covariance })

@@ -247,7 +247,7 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
     let noise_ratio = match res.variance_components() {
         Some(vc) => {
             let errors: Vec<[f64; 3]> = v.points.iter().map(|p| p.after_xyz).collect();
-            let factor = match parameter_covariance(res, robot) {
+            let factor = match parameter_covariance(res) {
                 Some(pc) => match crate::calib::predict_cov::prediction_factor(&model, ds, &pc) {
                     Ok(b) => Some(b),
                     Err(e) => {
@@ -280,17 +280,12 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
 
 /// The result's covariance of its fitted coordinates in internal units (mm,
 /// rad; the file's positions are in its length unit), None without one.
-pub fn parameter_covariance(
-    res: &crate::formats::ResultFile,
-    robot: &crate::calib::Robot,
-) -> Option<crate::calib::predict_cov::ParameterCovariance> {
+pub fn parameter_covariance(res: &crate::formats::ResultFile) -> Option<crate::calib::predict_cov::ParameterCovariance> {
     let i = res.identifiability.as_ref()?;
     if i.parameter_names.is_empty() || i.correlation.len() != i.parameter_names.len() {
         return None;
     }
-    let k = robot.length_unit.to_mm();
-    let std =
-        i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| v / crate::formats::result::parameter_to_file(n, 1.0, k)).collect();
+    let std = res.parameter_std_internal()?;
     Some(crate::calib::predict_cov::ParameterCovariance { names: i.parameter_names.clone(), std, correlation: i.correlation.clone() })
 }
 

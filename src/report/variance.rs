@@ -4,7 +4,7 @@
 //! file, the held-out errors over their predicted 1σ (the components and
 //! the calibration's parameter covariance) against the ratio's 95 % band.
 
-use super::table::{c, sig, Table};
+use super::table::{c, esc, sig, Table};
 use super::{Ctx, Part};
 
 /// The section, None when the result holds no variance components.
@@ -12,7 +12,7 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
     let v = cx.r.variance_components.as_ref()?;
     let mut t = Table::new(
         "variance-components",
-        &format!("Noise estimated from the data ({}): each component's σ with its 1σ, the degrees of freedom its rows carry (redundancy) and their count", v.method),
+        &format!("Noise estimated from the data ({}): each component's σ with its 1σ, the degrees of freedom its rows carry (redundancy) and their count", esc(&v.method)),
         &["component", "σ", "1σ", "unit", "redundancy", "rows"],
     );
     for k in &v.components {

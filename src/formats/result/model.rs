@@ -17,6 +17,15 @@ impl ResultFile {
         Some(crate::formats::result_variance::variance_in(v, self.unit().to_mm(), &self.length_unit))
     }
 
+    /// The 1σ of the fitted coordinates (`identifiability.parameter_std`)
+    /// in internal units (mm, rad), the file's lengths read in the file's own
+    /// length unit; None without a covariance.
+    pub fn parameter_std_internal(&self) -> Option<Vec<f64>> {
+        let i = self.identifiability.as_ref()?;
+        let k = self.unit().to_mm();
+        Some(i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| v / super::parameter_to_file(n, 1.0, k)).collect())
+    }
+
     pub fn unit(&self) -> LengthUnit {
         if self.length_unit == "m" {
             LengthUnit::M
