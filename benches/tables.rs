@@ -7,8 +7,8 @@
 //!
 //! - `fit_2800`: `identify` with `commanded,curve:1deg:30arcsec` (a 1° table
 //!   on each of the six joints, 558 coefficients) and `--drift 10`;
-//! - `auto_400`: the nested-CV `--terms auto --drift auto` on the first 400
-//!   of those poses (the 2,800-pose selection takes tens of seconds a run:
+//! - `auto_400`: the nested-CV `--terms auto --drift auto` on 400 poses
+//!   simulated the same way (a set of its own; the 2,800-pose selection takes tens of seconds a run:
 //!   a criterion sample of ten would not be quick; its whole-process figure
 //!   is the CLI's, docs/benchmarks.md).
 //!
