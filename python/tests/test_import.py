@@ -44,9 +44,21 @@ def test_from_file_equals_the_cli(tmp_path, name, path, kw, args):
 def test_from_file_refuses_as_the_cli(tmp_path):
     robot = axcal.Robot.from_toml(ROBOT)
     semi = FIX / "import" / "tracker_semicolon_in.csv"
+    # a closed choice: the CLI refuses it through clap ("invalid value 'xml'
+    # for '--format <FORMAT>'; [possible values: ...]"), Python with the
+    # library's words; both name the bad word and every allowed one
+    for kw, args, words in [
+        (dict(format="xml"), ["--format", "xml"], ["'xml'", "axcal", "sa", "delimited"]),
+        (dict(angle_unit="grad"), ["--angle-unit", "grad"], ["'grad'", "deg", "rad"]),
+    ]:
+        p = cli("identify", "--robot", str(ROBOT), "--measurements", str(semi), *args, "--out", str(tmp_path / "r.json"), ok=False)
+        assert p.returncode == 2, p.stderr
+        with pytest.raises(axcal.OptionsError) as e:
+            axcal.Dataset.from_file(semi, robot, **kw)
+        for w in words:
+            assert w in p.stderr and w in str(e.value), (w, str(e.value), p.stderr)
+    # a refusal of the file: the same line from both
     for kw, args, exc in [
-        (dict(format="xml"), ["--format", "xml"], axcal.OptionsError),
-        (dict(angle_unit="grad"), ["--angle-unit", "grad"], axcal.OptionsError),
         (dict(format="delimited", columns="pose=Point"), ["--format", "delimited", "--columns", "pose=Point"], axcal.InputError),
     ]:
         p = cli("identify", "--robot", str(ROBOT), "--measurements", str(semi), *args, "--out", str(tmp_path / "r.json"), ok=False)
