@@ -10,6 +10,29 @@ use crate::nlls;
 use crate::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{DMatrix, DVector, Matrix3};
 
+/// The chain fit run to its fixed point (the closed forms are compared at
+/// 1e-12): function and parameter tolerances at rounding, no gradient stop.
+fn tight_chain() -> IdentifyOptions {
+    let mut opts = IdentifyOptions { method: Method::Chain, ..Default::default() };
+    opts.refine.solver =
+        nlls::Options { function_tolerance: 1e-20, parameter_tolerance: 1e-16, gradient_tolerance: 0.0, ..Default::default() };
+    opts
+}
+
+/// 60 free poses of industrial6 with readings (`perfect` nominal, 0.02 mm
+/// noise), and its robot with every axis direction held from `from`.
+fn directions_held(seed: u64, from: HoldFrom) -> (crate::sim::Simulation, super::Robot) {
+    let robot = presets::industrial6();
+    let s = simulate(
+        &robot,
+        &SimOptions { seed, readings: true, free_poses: 60, perfect: true, noise: Noise::Isotropic { sigma: 0.02 }, ..Default::default() },
+    );
+    let mut robot = s.robot.clone();
+    let n = robot.joints.len();
+    robot.fix = (1..=n).map(|j| Fix { name: format!("axis {j} direction"), from, source: "test".into() }).collect();
+    (s, robot)
+}
+
 #[test]
 fn target_priors_give_the_closed_form_posterior() {
     let robot = presets::industrial6();
@@ -33,9 +56,7 @@ fn target_priors_give_the_closed_form_posterior() {
             source: "test".into(),
         })
         .collect();
-    let mut opts = IdentifyOptions { method: Method::Chain, ..Default::default() };
-    opts.refine.solver =
-        nlls::Options { function_tolerance: 1e-20, parameter_tolerance: 1e-16, gradient_tolerance: 0.0, ..Default::default() };
+    let opts = tight_chain();
     let cal = identify(&robot, ds, &opts).unwrap();
     assert_eq!(cal.residuals.points.iter().filter(|p| p.3).count(), 0, "no outliers");
     // the reference: the held chain's motion per pose, the normal equations by hand
@@ -125,22 +146,9 @@ fn target_priors_give_the_closed_form_posterior() {
 /// rows'; 5.6e-10 with central differences).
 #[test]
 fn dh_priors_give_the_closed_form_posterior() {
-    let robot = presets::industrial6();
-    let s = simulate(
-        &robot,
-        &SimOptions {
-            seed: 22,
-            readings: true,
-            free_poses: 60,
-            perfect: true,
-            noise: Noise::Isotropic { sigma: 0.02 },
-            ..Default::default()
-        },
-    );
+    let (s, mut robot) = directions_held(22, HoldFrom::Seed);
     let ds = &s.dataset;
-    let mut robot = s.robot.clone();
     let n = robot.joints.len();
-    robot.fix = (1..=n).map(|j| Fix { name: format!("axis {j} direction"), from: HoldFrom::Seed, source: "test".into() }).collect();
     let nom = robot.nominal.clone().unwrap();
     // (row from 0, mean, σ): joints 1 and 3's a (standard rows of industrial6)
     let priors = [(0usize, nom[0].a + 0.01, 0.05), (2usize, nom[2].a - 0.01, 0.02)];
@@ -148,9 +156,7 @@ fn dh_priors_give_the_closed_form_posterior() {
         .iter()
         .map(|&(r, v, sg)| PriorSpec { parameter: format!("joint {} dh a", r + 1), value: v, sigma: sg, source: "test".into() })
         .collect();
-    let mut opts = IdentifyOptions { method: Method::Chain, ..Default::default() };
-    opts.refine.solver =
-        nlls::Options { function_tolerance: 1e-20, parameter_tolerance: 1e-16, gradient_tolerance: 0.0, ..Default::default() };
+    let mut opts = tight_chain();
     // (no robust stage: the held nominal directions leave σ̂ ~1 mm of misfit, a
     // few points of which the robust rounds would reject; the closed form is of all)
     opts.refine.robust = false;
@@ -239,31 +245,16 @@ fn dh_priors_give_the_closed_form_posterior() {
 /// the 1e-12 on the σ is not met here.
 #[test]
 fn axis_position_priors_give_the_closed_form_posterior() {
-    let robot = presets::industrial6();
-    let s = simulate(
-        &robot,
-        &SimOptions {
-            seed: 23,
-            readings: true,
-            free_poses: 60,
-            perfect: true,
-            noise: Noise::Isotropic { sigma: 0.02 },
-            ..Default::default()
-        },
-    );
+    let (s, mut robot) = directions_held(23, HoldFrom::Nominal);
     let ds = &s.dataset;
-    let mut robot = s.robot.clone();
     let n = robot.joints.len();
-    robot.fix = (1..=n).map(|j| Fix { name: format!("axis {j} direction"), from: HoldFrom::Nominal, source: "test".into() }).collect();
     // (joint from 0, σ mm)
     let priors = [(1usize, 0.05), (3usize, 0.01)];
     robot.priors = priors
         .iter()
         .map(|&(j, sg)| PriorSpec { parameter: format!("axis {} position", j + 1), value: 0.0, sigma: sg, source: "test".into() })
         .collect();
-    let mut opts = IdentifyOptions { method: Method::Chain, ..Default::default() };
-    opts.refine.solver =
-        nlls::Options { function_tolerance: 1e-20, parameter_tolerance: 1e-16, gradient_tolerance: 0.0, ..Default::default() };
+    let mut opts = tight_chain();
     opts.refine.robust = false;
     let cal = identify(&robot, ds, &opts).unwrap();
     assert_eq!(cal.residuals.points.iter().filter(|p| p.3).count(), 0, "no outliers");
