@@ -86,10 +86,30 @@ fn decided_section_states_held_values_priors_and_who_decided() {
     let held = html_table(s, "held");
     assert_eq!(held.len(), 1, "{held:?}");
     assert_eq!(held[0][0], "axis 2 direction");
+    // the seed, formed independently: chain starts from the circle fits, so
+    // `--method circle` on the same file gives the held direction (the two
+    // agree to ~1e-11 here; the report prints 7 significant digits: 1e-6)
+    let circle = d.join("circle.json");
+    let plain_robot = fixture("example-readings/robot.toml");
+    run(&[
+        "identify",
+        "--method",
+        "circle",
+        "--robot",
+        &plain_robot,
+        "--measurements",
+        &meas,
+        "--out",
+        circle.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let circle = json(&circle);
     let dir: Vec<f64> = held[0][1].trim_matches(|c| c == '(' || c == ')').split(", ").map(num).collect();
     for (c, v) in dir.iter().enumerate() {
-        let want = r["axes"][1]["direction"][c].as_f64().unwrap();
-        assert!((v - want).abs() <= 1e-6, "held direction {c}: {v} vs {want}");
+        let seed = circle["axes"][1]["direction"][c].as_f64().unwrap();
+        assert!((v - seed).abs() <= 1e-6, "held direction {c}: {v} vs the seed {seed}");
+        let fitted = r["axes"][1]["direction"][c].as_f64().unwrap();
+        assert!((fitted - seed).abs() <= 1e-9, "the result's held direction {c}: {fitted} vs the seed {seed}");
     }
     assert_eq!(held[0][2], "the seed (where the fit started)");
     assert!(held[0][3].starts_with("you: "), "{:?}", held[0][3]);
