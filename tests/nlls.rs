@@ -718,7 +718,8 @@ fn argmin_file_checkpoint_resumes_bit_for_bit() {
     let mut doc: serde_json::Value = serde_json::from_str(&stopped).unwrap();
     doc["run"]["mu"] = serde_json::json!("fast");
     let e = refused(&doc.to_string(), problem().0);
-    assert!(e.contains("\"fast\"") && e.contains("expected a float"), "{e}");
+    // the section it is in, the value and what was expected
+    assert!(e.contains("'run': ") && e.contains("\"fast\"") && e.contains("expected a float"), "{e}");
     // held coordinates and directions, and the values they are held at, are
     // part of the problem: a checkpoint of the free problem does not resume a
     // held one, nor one of a coordinate held at one value a problem held at another

@@ -255,7 +255,16 @@ impl FileCheckpoint {
         if let Some(d) = self.fingerprint.differs(&there) {
             return Err(format!("written for a different problem ({d})"));
         }
-        let file = File::deserialize(&doc).map_err(|e| e.to_string())?;
+        // section by section, so a bad value names the section it is in
+        let section = |key: &str| doc.get(key).ok_or_else(|| format!("missing field '{key}'"));
+        let file = File {
+            format: FORMAT.to_string(),
+            version,
+            problem: there,
+            options: Options::deserialize(section("options")?).map_err(|e| format!("'options': {e}"))?,
+            run: RunSnapshot::deserialize(section("run")?).map_err(|e| format!("'run': {e}"))?,
+            argmin: FileState::deserialize(section("argmin")?).map_err(|e| format!("'argmin': {e}"))?,
+        };
         file.options.validate().map_err(|e| e.to_string())?;
         if file.run.x.len() as u64 != self.fingerprint.parameter_values {
             return Err(format!("it holds {} parameter values, the problem has {}", file.run.x.len(), self.fingerprint.parameter_values));
