@@ -32,6 +32,7 @@ mod short_sweep;
 pub mod terms;
 pub mod terms_auto;
 pub mod terms_cost;
+mod terms_cv;
 pub mod terms_extra;
 pub mod terms_nested;
 pub mod uncertainty;

@@ -39,7 +39,7 @@
 use super::curve::{Curve, AUTO_SPACINGS_DEG};
 use super::curve_fit::MIN_POSES_PER_COEFFICIENT;
 use super::drift::{fit_for, DriftOptions, AUTO_INTERVALS, DRIFT_LEVER_MM, MIN_POSES_PER_INTERVAL};
-use super::terms_auto::{spd_solve, Folds, Linear};
+use super::terms_cv::{spd_solve, Folds, Linear};
 use super::Dataset;
 use crate::geom::Vec3;
 use crate::kin::JointKind;
