@@ -572,6 +572,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     warnings.extend(ident.unidentifiable.iter().cloned());
     if ropts.covariance {
         warnings.extend(super::uncertainty::gauge_warnings(&r));
+        warnings.extend(super::priors::unformed_warnings(&r.priors));
         for p in super::refine::held_pulls(ds, robot, &r, crate::tol::HELD_PULL_SIGMA)? {
             let f = &robot.fix[p.fix];
             let size = p.size.map_or(String::new(), |(s, u)| format!(" {s:.4} {u} away"));

@@ -122,8 +122,8 @@ fn target_priors_give_the_closed_form_posterior() {
         assert!((got - want).abs() <= 1e-12 * want, "{name} σ {got} vs {want}");
         let p = &id.priors[k];
         assert_eq!((p.parameter.as_str(), p.prior_value, p.prior_sigma), (name.as_str(), v, sg));
-        assert!((p.posterior_sigma - want).abs() <= 1e-12 * want && (p.posterior_value - mean[3 * t + c]).abs() <= 1e-9);
-        assert_eq!(p.prior_dominated, p.posterior_sigma > 0.9 * sg, "{p:?}");
+        assert!((p.posterior_sigma.unwrap() - want).abs() <= 1e-12 * want && (p.posterior_value.unwrap() - mean[3 * t + c]).abs() <= 1e-9);
+        assert_eq!(p.prior_dominated, p.posterior_sigma.unwrap() > 0.9 * sg, "{p:?}");
     }
     // σ̂ is not stationary in the mean once priors pull it (dRSS/dt ≠ 0): it
     // follows the mean's 1e-12 to ~1e-10 (measured 7e-11)
@@ -207,10 +207,10 @@ fn dh_priors_give_the_closed_form_posterior() {
         // (a difference of the two axes' points: relative to their size, as the lines above)
         let r = priors[k].0;
         let size = c0[r].norm() + c0[r + 1].norm();
-        assert!((p.posterior_value - want).abs() <= 1e-12 * size, "{}: {} vs {want}", p.parameter, p.posterior_value);
+        assert!((p.posterior_value.unwrap() - want).abs() <= 1e-12 * size, "{}: {} vs {want}", p.parameter, p.posterior_value.unwrap());
         let sd = (g.transpose() * &cov * g)[0].sqrt();
-        worst_sd = worst_sd.max((p.posterior_sigma - sd).abs() / sd);
-        assert_eq!(p.prior_dominated, p.posterior_sigma > 0.9 * sg);
+        worst_sd = worst_sd.max((p.posterior_sigma.unwrap() - sd).abs() / sd);
+        assert_eq!(p.prior_dominated, p.posterior_sigma.unwrap() > 0.9 * sg);
     }
     for t in 0..nt {
         for c in 0..3 {
@@ -306,12 +306,16 @@ fn axis_position_priors_give_the_closed_form_posterior() {
         let (c, d) = (lin.point(&z, j), lin.dirs[j]);
         let across = (c - p0[j]) - d * d.dot(&(c - p0[j]));
         let want = across.norm();
-        assert!((p.posterior_value - want).abs() <= 1e-12 * c.norm(), "{}: {} vs {want}", p.parameter, p.posterior_value);
+        assert!((p.posterior_value.unwrap() - want).abs() <= 1e-12 * c.norm(), "{}: {} vs {want}", p.parameter, p.posterior_value.unwrap());
         let o = 3 * nt + 2 * j;
         let sd = ((cov[(o, o)] + cov[(o + 1, o + 1)]) / 2.0).sqrt();
-        eprintln!("axis {} position: prior σ {sg}, posterior σ {sd:.5} (engine {:.5}), value {want:.5} mm", j + 1, p.posterior_sigma);
-        worst_sd = worst_sd.max((p.posterior_sigma - sd).abs() / sd);
-        assert_eq!(p.prior_dominated, p.posterior_sigma > 0.9 * sg);
+        eprintln!(
+            "axis {} position: prior σ {sg}, posterior σ {sd:.5} (engine {:.5}), value {want:.5} mm",
+            j + 1,
+            p.posterior_sigma.unwrap()
+        );
+        worst_sd = worst_sd.max((p.posterior_sigma.unwrap() - sd).abs() / sd);
+        assert_eq!(p.prior_dominated, p.posterior_sigma.unwrap() > 0.9 * sg);
     }
     for t in 0..nt {
         for c in 0..3 {
@@ -481,12 +485,12 @@ fn short_sweep_prior_posterior_sigma_matches_the_monte_carlo_error() {
         let opts = IdentifyOptions { method: Method::Chain, ..Default::default() };
         let cal = identify(&robot, &s.dataset, &opts).unwrap();
         let p = &cal.identifiability.as_ref().unwrap().priors[0];
-        let err = p.posterior_value - truth;
+        let err = p.posterior_value.unwrap() - truth;
         ss_err += err * err;
-        ss_sd += p.posterior_sigma * p.posterior_sigma;
-        ss_z += (err / p.posterior_sigma).powi(2);
+        ss_sd += p.posterior_sigma.unwrap() * p.posterior_sigma.unwrap();
+        ss_z += (err / p.posterior_sigma.unwrap()).powi(2);
         // the data's own σ of it: 1/σ_d² = 1/σ_post² − 1/σ_p²
-        ss_data += 1.0 / (1.0 / (p.posterior_sigma * p.posterior_sigma) - 1.0 / (sigma_p * sigma_p));
+        ss_data += 1.0 / (1.0 / (p.posterior_sigma.unwrap() * p.posterior_sigma.unwrap()) - 1.0 / (sigma_p * sigma_p));
     }
     let n = trials as f64;
     let (rms_err, rms_sd, rms_z, rms_data) = ((ss_err / n).sqrt(), (ss_sd / n).sqrt(), (ss_z / n).sqrt(), (ss_data / n).sqrt());

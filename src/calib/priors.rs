@@ -219,6 +219,52 @@ impl DhFrame {
     }
 }
 
+/// A DH prior's posterior at the fit: entry `entry` of row `row` of
+/// `chain` and its σ from the covariance `cov` of the tangent coordinates
+/// `at` (one per tangent coordinate of [`dh_joints`]' axes, None where the
+/// axis is not in the covariance: held). None when the fitted axes do not
+/// form the row as the nominal's ([`DhFrame::table`]): then there is
+/// neither a value nor a σ (never a σ of 0, which would read as "perfectly
+/// determined").
+fn dh_posterior(
+    frame: &DhFrame,
+    chain: &Chain,
+    row: usize,
+    entry: usize,
+    at: &[Option<usize>],
+    cov: &nalgebra::DMatrix<f64>,
+) -> Option<(f64, f64)> {
+    let k = 5 * row + entry;
+    let v = frame.table(chain, row)?[k];
+    let g = frame.jacobian(chain, &dh_joints(row, frame.kinds.len()));
+    let mut var = 0.0;
+    for (a, ia) in at.iter().enumerate() {
+        for (b, ib) in at.iter().enumerate() {
+            if let (Some(ia), Some(ib)) = (ia, ib) {
+                var += g[(k, a)] * cov[(*ia, *ib)] * g[(k, b)];
+            }
+        }
+    }
+    Some((v, var.max(0.0).sqrt()))
+}
+
+/// A warning for each prior [`report`] could not evaluate at the fit (its
+/// posterior null in the result).
+pub(crate) fn unformed_warnings(reports: &[PriorReport]) -> Vec<String> {
+    reports
+        .iter()
+        .filter(|r| r.posterior_value.is_none())
+        .map(|r| {
+            format!(
+                "prior \"{}\" ({}): the fitted axes do not form its DH row as the nominal's (Hayati beta where within {}° of parallel, standard otherwise) at the fit's end: its posterior value and σ are null",
+                r.parameter,
+                r.source,
+                crate::tol::PARALLEL_AXES_DEG
+            )
+        })
+        .collect()
+}
+
 /// The axes DH row `row`'s entries may depend on: 1 through the row's next
 /// (frames build from the base; a Hayati row's origin from the one before).
 fn dh_joints(row: usize, n: usize) -> Vec<usize> {
@@ -548,44 +594,87 @@ pub(crate) fn report(
                 }
                 On::Dh { row, entry, frame } => {
                     let chain = frame.chain(&est.lines);
-                    let k = 5 * row + entry;
                     let joints = dh_joints(*row, frame.kinds.len());
-                    let table = frame.table(&chain, *row);
-                    let v = table.as_ref().map_or(f64::NAN, |t| t[k]);
-                    let value = if p.unit == "deg" { p.mean + wrap_pi(v - p.mean) } else { v };
-                    // (no σ where the entry cannot be formed)
-                    let g = match table {
-                        Some(_) => frame.jacobian(&chain, &joints),
-                        None => nalgebra::DMatrix::zeros(5 * frame.kinds.len(), 4 * joints.len()),
-                    };
                     let mut at = Vec::new();
                     for &j in &joints {
                         let id = blocks.get(Family::Axis, j).expect("an axis block");
                         let t = axis_manifold(frame.kinds[j]).tangent_size();
                         at.extend((0..t).map(|c| block_cov(id).map(|(off, _)| off + c)));
                     }
-                    let mut var = 0.0;
-                    for (a, ia) in at.iter().enumerate() {
-                        for (b, ib) in at.iter().enumerate() {
-                            if let (Some(ia), Some(ib)) = (ia, ib) {
-                                var += g[(k, a)] * cov.matrix[(*ia, *ib)] * g[(k, b)];
-                            }
-                        }
+                    match dh_posterior(frame, &chain, *row, *entry, &at, &cov.matrix) {
+                        Some((v, sd)) => (if p.unit == "deg" { p.mean + wrap_pi(v - p.mean) } else { v }, sd),
+                        // the entry cannot be formed at the fit: no value, no σ (null, warned)
+                        None => (f64::NAN, f64::NAN),
                     }
-                    (value, var.max(0.0).sqrt())
                 }
             };
+            if !(value.is_finite() && sd.is_finite()) {
+                return PriorReport {
+                    parameter: spec.parameter.clone(),
+                    unit: p.unit.clone(),
+                    prior_value: spec.value,
+                    prior_sigma: spec.sigma,
+                    posterior_value: None,
+                    posterior_sigma: None,
+                    prior_dominated: false,
+                    source: spec.source.clone(),
+                };
+            }
             let posterior_sigma = sd * p.to_file;
             PriorReport {
                 parameter: spec.parameter.clone(),
                 unit: p.unit.clone(),
                 prior_value: spec.value,
                 prior_sigma: spec.sigma,
-                posterior_value: value * p.to_file,
-                posterior_sigma,
+                posterior_value: Some(value * p.to_file),
+                posterior_sigma: Some(posterior_sigma),
                 prior_dominated: posterior_sigma > crate::tol::PRIOR_DOMINATED_RATIO * spec.sigma,
                 source: spec.source.clone(),
             }
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A DH prior whose row the fitted axes no longer form as the nominal's
+    /// (joint 1's standard row, axis 2 turned parallel to axis 1: a Hayati
+    /// row) has no posterior (None: null in the result, with a warning),
+    /// never a value NaN with σ 0; on the nominal's own axes it has both.
+    #[test]
+    fn an_unformable_dh_prior_has_no_posterior() {
+        let robot = crate::sim::presets::industrial6();
+        let nominal = robot.nominal.clone().unwrap();
+        let base = Motion::identity();
+        let (chain, _) = crate::kin::chain_from_dh(&nominal, &robot.joints, &base);
+        let frame = DhFrame {
+            base_from_tracker: base,
+            nominal: nominal.clone(),
+            kinds: robot.joints.clone(),
+            points: chain.joints.iter().map(|j| j.line.point).collect(),
+        };
+        let at: Vec<Option<usize>> = (0..8).map(Some).collect();
+        let cov = nalgebra::DMatrix::<f64>::identity(8, 8) * 1e-6;
+        // joint 1's a (row 0, entry 2) on the nominal's own axes: 150 mm, a σ > 0
+        let (v, sd) = dh_posterior(&frame, &chain, 0, 2, &at, &cov).expect("formed on the nominal");
+        assert!((v - 150.0).abs() < 1e-9 && sd > 0.0 && sd.is_finite(), "{v} ± {sd}");
+        let mut parallel = chain.clone();
+        parallel.joints[1].line.dir = chain.joints[0].line.dir;
+        assert_eq!(dh_posterior(&frame, &parallel, 0, 2, &at, &cov), None);
+        let r = PriorReport {
+            parameter: "joint 1 dh a".into(),
+            unit: "mm".into(),
+            prior_value: 150.0,
+            prior_sigma: 0.1,
+            posterior_value: None,
+            posterior_sigma: None,
+            prior_dominated: false,
+            source: "test".into(),
+        };
+        let w = unformed_warnings(&[r.clone(), PriorReport { posterior_value: Some(1.0), posterior_sigma: Some(0.1), ..r }]);
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(w[0].contains("\"joint 1 dh a\"") && w[0].contains("null"), "{}", w[0]);
+    }
 }

@@ -99,8 +99,10 @@ pub struct PriorReport {
     pub unit: String,
     pub prior_value: f64,
     pub prior_sigma: f64,
-    pub posterior_value: f64,
-    pub posterior_sigma: f64,
+    /// None (null in the result, with a warning) when the prior's DH
+    /// entry cannot be formed from the fitted axes.
+    pub posterior_value: Option<f64>,
+    pub posterior_sigma: Option<f64>,
     /// posterior σ / prior σ above [`crate::tol::PRIOR_DOMINATED_RATIO`]:
     /// the data add little to the data sheet.
     pub prior_dominated: bool,

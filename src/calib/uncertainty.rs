@@ -10,6 +10,15 @@ use crate::kin::{dh_from_chain, Chain, DhRow, JointKind};
 use crate::nlls::{Covariance, Manifold, ParamId};
 use nalgebra::{DMatrix, DVector};
 
+/// A coordinate counts among the N of "spread over N coordinates" (a null
+/// direction no coordinate holds [`crate::tol::NULL_SHARE_MIN`] of) when it
+/// holds more than this share of the direction's squared weight (a
+/// component above 2.2 % of the unit direction): a direction spread evenly
+/// over m coordinates gives each 1/m, so every one is counted for m up to
+/// 2,000 (a drift spline has far fewer knots), while the rounding-level
+/// components of coordinates outside it (~1e-16 squared) never are.
+const NULL_SPREAD_SHARE_MIN: f64 = 5e-4;
+
 /// Moves a line's point to the foot of `at` (where the axis matters), and
 /// returns the signed distance moved along the line.
 pub fn relocate(line: &AxisLine, at: &Vec3) -> (AxisLine, f64) {
@@ -181,7 +190,7 @@ pub fn describe(r: &Refined, dirs: &[DVector<f64>]) -> Vec<Described> {
             // (a fine drift spline): the largest three named, and how many share it
             let mut all: Vec<(f64, usize)> = (0..n).filter(|&i| !covered[i]).map(|i| (v[i] * v[i], i)).collect();
             all.sort_by(|a, b| b.0.total_cmp(&a.0));
-            let spread = all.iter().filter(|x| x.0 > crate::tol::NULL_SHARE_MIN * 0.01).count();
+            let spread = all.iter().filter(|x| x.0 > NULL_SPREAD_SHARE_MIN).count();
             let top: Vec<String> = all.iter().take(3).map(|&(w, i)| format!("{} ({:.1}%)", r.coordinates[i], 100.0 * w)).collect();
             out.push(Described {
                 name: format!(

@@ -527,14 +527,24 @@ fn print_priors(id: &axcal::formats::result::IdentifiabilityOut) {
     println!("priors ([[prior]]; posterior σ over prior σ above {} flagged):", axcal::tol::PRIOR_DOMINATED_RATIO);
     for p in &id.priors {
         let flag = if p.prior_dominated { ": PRIOR-DOMINATED, the data add little to the data sheet" } else { "" };
+        let (Some(value), Some(sd), Some(ratio)) = (p.posterior_value, p.posterior_sigma, p.ratio) else {
+            println!(
+                "  {}: prior {} ± {} {u}, posterior none (its DH row cannot be formed from the fitted axes)",
+                p.parameter,
+                p.prior_value,
+                p.prior_sigma,
+                u = p.unit
+            );
+            continue;
+        };
         println!(
             "  {}: prior {} ± {} {u}, posterior {:.6} ± {:.6} {u} (ratio {:.3}){flag}",
             p.parameter,
             p.prior_value,
             p.prior_sigma,
-            p.posterior_value,
-            p.posterior_sigma,
-            p.ratio,
+            value,
+            sd,
+            ratio,
             u = p.unit
         );
     }

@@ -83,10 +83,12 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
     );
     let mut dominated = Vec::new();
     for q in &id.priors {
-        let who = if q.prior_dominated {
+        let who = if q.ratio.is_none() {
+            "none: its DH row cannot be formed from the fitted axes (see the warnings)"
+        } else if q.prior_dominated {
             dominated.push(q.parameter.clone());
             "PRIOR-DOMINATED: the data add little to the data sheet"
-        } else if q.ratio > 0.5 {
+        } else if q.ratio.is_some_and(|r| r > 0.5) {
             "both: the data sharpened the data sheet"
         } else {
             "the data (the prior hardly mattered)"
@@ -96,9 +98,9 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             c(q.unit.clone()),
             c(sig(q.prior_value, 7)),
             c(sig(q.prior_sigma, 3)),
-            c(sig(q.posterior_value, 7)),
-            c(sig(q.posterior_sigma, 3)),
-            c(sig(q.ratio, 3)),
+            c(sig(q.posterior_value.unwrap_or(f64::NAN), 7)),
+            c(sig(q.posterior_sigma.unwrap_or(f64::NAN), 3)),
+            c(sig(q.ratio.unwrap_or(f64::NAN), 3)),
             c(who),
         ]);
     }

@@ -175,7 +175,7 @@ fn identifiability_out(i: &Identifiability, s: f64) -> IdentifiabilityOut {
                 prior_sigma: p.prior_sigma,
                 posterior_value: p.posterior_value,
                 posterior_sigma: p.posterior_sigma,
-                ratio: p.posterior_sigma / p.prior_sigma,
+                ratio: p.posterior_sigma.map(|s| s / p.prior_sigma),
                 prior_dominated: p.prior_dominated,
                 source: p.source.clone(),
             })

@@ -122,10 +122,12 @@ pub struct PriorOut {
     pub unit: String,
     pub prior_value: f64,
     pub prior_sigma: f64,
-    pub posterior_value: f64,
-    pub posterior_sigma: f64,
-    /// posterior σ / prior σ
-    pub ratio: f64,
+    /// null when the prior's DH entry cannot be formed from the fitted
+    /// axes (a warning says so): never a σ of 0
+    pub posterior_value: Option<f64>,
+    pub posterior_sigma: Option<f64>,
+    /// posterior σ / prior σ (null with the posterior)
+    pub ratio: Option<f64>,
     /// ratio above tol::PRIOR_DOMINATED_RATIO: the data add little to the data sheet
     pub prior_dominated: bool,
     pub source: String,
