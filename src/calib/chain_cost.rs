@@ -56,6 +56,11 @@ pub struct ChainExtra {
     /// index, joint, basis value), each its own `Curve` block in this order;
     /// the joint values gain `Σ c_k B_k(q)`, the columns are `B_k ∂r/∂θ_j`.
     pub curve: Option<Vec<(usize, usize, f64)>>,
+    /// With latent joint angles ([`super::latent`]): the latent joints; the
+    /// pose's offsets δ are the block after the families' (`Slots::end`),
+    /// the joint values gain `δ_k` at joint `latent[k]`, the columns are the
+    /// joints' screws.
+    pub latent: Option<Arc<[usize]>>,
 }
 
 impl ChainExtra {
@@ -65,7 +70,20 @@ impl ChainExtra {
         drift: Option<DriftAt>,
         curve: Option<Vec<(usize, usize, f64)>>,
     ) -> Option<Arc<ChainExtra>> {
-        (terms.is_some() || drift.is_some() || curve.is_some()).then(|| Arc::new(ChainExtra { terms, drift, curve }))
+        (terms.is_some() || drift.is_some() || curve.is_some()).then(|| Arc::new(ChainExtra { terms, drift, curve, latent: None }))
+    }
+
+    /// [`ChainExtra::of`] with the latent joints `latent` (None: as `of`).
+    pub fn with_latent(
+        terms: Option<Arc<[(usize, f64)]>>,
+        drift: Option<DriftAt>,
+        curve: Option<Vec<(usize, usize, f64)>>,
+        latent: Option<Arc<[usize]>>,
+    ) -> Option<Arc<ChainExtra>> {
+        match latent {
+            None => ChainExtra::of(terms, drift, curve),
+            l => Some(Arc::new(ChainExtra { terms, drift, curve, latent: l })),
+        }
     }
 }
 
@@ -96,6 +114,8 @@ pub struct ChainScratch {
     th: Vec<f64>,
     /// With curves: the curve coefficients the transforms were made for.
     cc: Vec<f64>,
+    /// With latent angles: the offsets the transforms were made for.
+    dl: Vec<f64>,
     /// The joints' kinds, from the point's mask.
     kinds: Vec<JointKind>,
 }
@@ -136,16 +156,18 @@ impl ChainPoint {
         let key = (Arc::as_ptr(&self.theta) as *const f64 as usize, jac.is_some());
         let sl = &self.slots;
         let axis = sl.block(Family::Axis);
-        let (terms, drift, curve) = match self.extra.as_deref() {
-            Some(e) => (e.terms.as_ref(), e.drift.as_ref(), e.curve.as_ref()),
-            None => (None, None, None),
+        let (terms, drift, curve, latent) = match self.extra.as_deref() {
+            Some(e) => (e.terms.as_ref(), e.drift.as_ref(), e.curve.as_ref(), e.latent.as_ref()),
+            None => (None, None, None, None),
         };
         let coefficients = terms.map(|_| p.value(sl.block(Family::Terms)));
         let at_curve = sl.block(Family::Curve);
         let ncurve = curve.map_or(0, |c| c.len());
+        let offsets = latent.map(|_| p.value(sl.end().0));
         let stale = coefficients.is_some_and(|c| c != sc.c.as_slice())
             || sc.cc.len() != ncurve
-            || (0..ncurve).any(|i| p.value(at_curve + i)[0] != sc.cc[i]);
+            || (0..ncurve).any(|i| p.value(at_curve + i)[0] != sc.cc[i])
+            || offsets.is_some_and(|d| d != sc.dl.as_slice());
         if sc.key != Some(key) || stale {
             sc.key = Some(key);
             sc.th.clear();
@@ -163,6 +185,13 @@ impl ChainPoint {
                     let ci = p.value(at_curve + i)[0];
                     sc.cc.push(ci);
                     sc.th[*j] += ci * w;
+                }
+            }
+            sc.dl.clear();
+            if let (Some(l), Some(d)) = (latent, offsets) {
+                sc.dl.extend_from_slice(d);
+                for (j, v) in l.iter().zip(d) {
+                    sc.th[*j] += v;
                 }
             }
             sc.kinds.clear();
@@ -227,6 +256,12 @@ impl ChainPoint {
         if let Some(cv) = curve {
             for (i, (_, k, w)) in cv.iter().enumerate() {
                 j[at + i] = turned(sc.frames.screw(&sc.s, *k) * *w);
+            }
+        }
+        if let Some(l) = self.extra.as_deref().and_then(|e| e.latent.as_ref()) {
+            let at = sl.end().1;
+            for (i, k) in l.iter().enumerate() {
+                j[at + i] = turned(sc.frames.screw(&sc.s, *k));
             }
         }
     }

@@ -491,6 +491,9 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         curve_choice = rows;
     }
     check_fixes(robot, ds, &seed)?;
+    if opts.latent {
+        seed = super::latent::with_latent(robot, ds, seed, opts.refine.variance.as_ref(), &mut warnings)?;
+    }
     let r = super::refine::refine_owned(
         ds,
         robot,

@@ -19,6 +19,9 @@ mod gauge_tests;
 #[cfg(test)]
 mod held_pull_tests;
 mod kernel;
+pub mod latent;
+#[cfg(test)]
+mod latent_tests;
 mod methods;
 pub mod params;
 pub mod predict_cov;
@@ -85,6 +88,9 @@ pub struct IdentifyOptions {
     pub drift_detect: bool,
     /// `curve` tables to fit with the chain (readings only; `calib::curve`).
     pub curves: curve::CurveSpec,
+    /// Each pose's joint angles as unknowns tied to the readings and the
+    /// commands by variance-component σs (`--joint-angles latent`, [`latent`]).
+    pub latent: bool,
 }
 
 impl Default for IdentifyOptions {
@@ -101,6 +107,7 @@ impl Default for IdentifyOptions {
             drift: None,
             drift_detect: false,
             curves: Default::default(),
+            latent: false,
         }
     }
 }

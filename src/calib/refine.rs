@@ -22,6 +22,7 @@ use super::params::{poses_in, Context, Coord, Family, Residual, Sigma, Table};
 use std::sync::Arc;
 
 mod held_pull;
+mod latent;
 mod outliers;
 pub use held_pull::{held_pulls, Pull};
 mod variance;
@@ -224,6 +225,8 @@ struct Built {
     solved: Option<nlls::Solved>,
     /// Each family instance's block.
     blocks: Table,
+    /// With latent joint angles: (pose, its offsets' block), in pose order.
+    latent: Vec<(usize, nlls::ParamId)>,
 }
 
 impl Built {
@@ -294,6 +297,9 @@ fn build_with(
         Residual::Sweep => problem.reserve_sized::<3, SweepPoint>(points, 3),
     }
     let mut offsets = Vec::new();
+    let latent_joints: Option<Arc<[usize]>> =
+        est.latent.as_ref().filter(|_| cx.residual == Residual::Chain).map(|l| l.joints.clone().into());
+    let mut latent_ids = Vec::new();
     for &pi in cx.poses() {
         let pose = &ds.poses[pi];
         // (the chain residual's joint values, shared by the pose's points; none for a sweep point)
@@ -301,7 +307,11 @@ fn build_with(
         let theta: Option<Arc<[f64]>> = match (cx.residual, term_fit) {
             (Residual::Chain, _) if curve.is_some() => curve.map(|c| c.base[pi].clone().into()),
             (Residual::Chain, Some(f)) => Some(f.base[pi].clone().into()),
-            (Residual::Chain, None) => Some(est.thetas[pi].clone().into()),
+            // (with latent offsets the values before them: the cost adds δ itself)
+            (Residual::Chain, None) => match &est.latent {
+                Some(l) => Some(l.base[pi].clone().into()),
+                None => Some(est.thetas[pi].clone().into()),
+            },
             (Residual::Sweep, _) => None,
         };
         // the pose's drift blocks' weights (the run's first function is held: no block)
@@ -315,7 +325,9 @@ fn build_with(
         };
         // (terms, drift and curves shared by the pose's points; none for the geometric model)
         let extra = match cx.residual {
-            Residual::Chain => ChainExtra::of(term_fit.map(|f| f.phi_of(pi)), drift, curve.map(|c| c.rows[pi].to_vec())),
+            Residual::Chain => {
+                ChainExtra::with_latent(term_fit.map(|f| f.phi_of(pi)), drift, curve.map(|c| c.rows[pi].to_vec()), latent_joints.clone())
+            }
             Residual::Sweep => None,
         };
         // the pose's repeatability offset (poses with a point in the fit; their prior rows after every point)
@@ -328,6 +340,19 @@ fn build_with(
             }
             _ => None,
         };
+        // the pose's latent offsets (one eliminated block; its prior rows after every point)
+        let latent = match (&latent_joints, &theta) {
+            (Some(_), Some(_)) if pose.points.iter().enumerate().any(|(t, p)| p.is_some() && excluded.binary_search(&(pi, t)).is_err()) => {
+                let id = latent::add_block(&mut problem, est, pi);
+                latent_ids.push((pi, id));
+                Some(id)
+            }
+            _ => None,
+        };
+        assert!(
+            !(offset.is_some() && latent.is_some()),
+            "latent joint angles with a repeatability offset (refused where the options are read)"
+        );
         for (t, pt) in pose.points.iter().enumerate() {
             let Some(pt) = pt else { continue };
             if excluded.binary_search(&(pi, t)).is_ok() {
@@ -337,6 +362,7 @@ fn build_with(
             let w = if priors.placed.is_empty() { w } else { super::priors::scaled(w, priors.scale) };
             let slots = blocks.for_point(cx, pi, t, &mut ids);
             ids.extend(offset);
+            ids.extend(latent);
             match &theta {
                 Some(theta) => {
                     let cost = ChainPoint {
@@ -362,6 +388,9 @@ fn build_with(
             problem.add_residual_block(Box::new(prior), &[id], Loss::Trivial, Whitening::None);
         }
     }
+    if let Some(l) = est.latent.as_ref().filter(|_| cx.residual == Residual::Chain) {
+        latent::add_priors(&mut problem, l, &latent_ids);
+    }
     super::priors::add(&mut problem, &blocks, &priors.placed);
     if !gauge.is_empty() {
         let dirs = gauge.iter().map(|d| d.iter().map(|&(f, i, k, w)| (blocks.get(f, i).expect("a gauge block"), k, w)).collect()).collect();
@@ -370,7 +399,7 @@ fn build_with(
     if let Some(c) = est.curve.as_ref().filter(|_| cx.residual == Residual::Chain) {
         add_curve_penalties(&mut problem, &blocks, c);
     }
-    Built { problem, solved: None, blocks }
+    Built { problem, solved: None, blocks, latent: latent_ids }
 }
 
 /// Moves each fitted axis line's stored point along the line to the foot of
@@ -459,6 +488,12 @@ fn gauge_of(b: &Built) -> Result<Gauge> {
 }
 
 fn read_back(b: &Built, cx: &Context, out: &mut Estimate) {
+    if !b.latent.is_empty() {
+        for &(pi, id) in &b.latent {
+            out.latent_values[pi].copy_from_slice(b.problem.values(id));
+        }
+        out.refresh_thetas();
+    }
     b.blocks.read_back(&b.problem, cx, out);
 }
 

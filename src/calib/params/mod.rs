@@ -108,16 +108,23 @@ pub struct Estimate {
     /// and their coefficients (global order, held ones zero).
     pub curve: Option<Arc<CurveFit>>,
     pub curve_coefficients: Vec<f64>,
+    /// With latent joint angles (`identify --joint-angles latent`,
+    /// [`super::latent`]): which joints, their priors' σs, and per pose the
+    /// fitted offsets δ of those joints from their readings (added to
+    /// `thetas`; each pose's δ an eliminated block).
+    pub latent: Option<Arc<super::latent::LatentFit>>,
+    pub latent_values: Vec<Vec<f64>>,
 }
 
 impl Estimate {
     /// Every pose's effective joint values from the base values, the terms'
     /// and the curves' coefficients (with neither, left as they are).
     pub fn refresh_thetas(&mut self) {
-        let base = match (&self.curve, &self.terms) {
-            (Some(c), _) => &c.base,
-            (None, Some(t)) => &t.base,
-            (None, None) => return,
+        let base = match (&self.curve, &self.terms, &self.latent) {
+            (Some(c), _, _) => &c.base,
+            (None, Some(t), _) => &t.base,
+            (None, None, Some(l)) => &l.base,
+            (None, None, None) => return,
         };
         for p in 0..base.len() {
             let mut th = base[p].clone();
@@ -128,6 +135,9 @@ impl Estimate {
             }
             if let Some(c) = &self.curve {
                 c.add_to(p, &self.curve_coefficients, &mut th);
+            }
+            if let (Some(l), Some(d)) = (&self.latent, self.latent_values.get(p)) {
+                l.add_to(d, &mut th);
             }
             self.thetas[p] = th;
         }

@@ -1,0 +1,159 @@
+//! Latent joint angles (issue #21 item 3, the general form; docs/theory.md
+//! §8b, `identify --joint-angles latent`): each pose's true joint angle of
+//! the latent joints is an unknown `θ = q + δ` beside its reading `q`, tied
+//! to the reading and, where the file gives one, to the command `c` by two
+//! prior rows per joint, `δ / σ_q` and `(δ − (c − q)) / σ_c`. The pose's
+//! offsets `δ` are one eliminated block (the Schur complement takes them out
+//! of the normal equations, as the joint values of poses without readings);
+//! the geometry and the other terms stay global. The σs are variance
+//! components ([`crate::calib::refine`]'s latent rounds, LS-VCE).
+//!
+//! Prediction at a new pose: the best estimate of θ from a reading and a
+//! command is their precision-weighted mean, `q + w (c − q)` with
+//! `w = σ_q² / (σ_q² + σ_c²)` ([`LatentFit::weight`]); with only a reading,
+//! the reading.
+
+use super::Dataset;
+use crate::kin::JointKind;
+
+/// The latent model of a fit: its joints, the priors' σs and each pose's
+/// command gap.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatentFit {
+    /// The latent joints (0-based), ascending.
+    pub joints: Vec<usize>,
+    /// Per latent joint: the reading's σ (rad, or mm for a prismatic joint).
+    pub sigma_q: Vec<f64>,
+    /// Per latent joint: the command's σ; None without commanded columns
+    /// (only the reading rows).
+    pub sigma_c: Option<Vec<f64>>,
+    /// Per pose and latent joint: `c − q` (None without commanded columns).
+    pub gap: Option<Vec<Vec<f64>>>,
+    /// Per pose, the joint values without the offsets (used by
+    /// `Estimate::refresh_thetas` when there are no terms or curves).
+    pub base: Vec<Vec<f64>>,
+}
+
+/// A start for the σs when the data give no better one: 10″ (reading
+/// noise of industrial encoders as seen through the pose is 5-30″).
+pub const LATENT_START_RAD: f64 = 10.0 / 3600.0 * std::f64::consts::PI / 180.0;
+/// A prismatic joint's start (mm).
+pub const LATENT_START_MM: f64 = 0.01;
+
+impl LatentFit {
+    /// The latent model of `ds` at joint values `thetas` (the estimate's,
+    /// without offsets): with commanded columns, the joints whose commands
+    /// differ from their readings somewhere; without, every joint. σ starts:
+    /// with commands `rms(c − q) / √2` for both (floored at a thousandth
+    /// of [`LATENT_START_RAD`]), else [`LATENT_START_RAD`] (mm joints
+    /// [`LATENT_START_MM`]). None when no joint qualifies.
+    pub fn of(ds: &Dataset, kinds: &[JointKind], thetas: &[Vec<f64>]) -> Option<LatentFit> {
+        let n = kinds.len();
+        let start = |j: usize| if kinds[j] == JointKind::Prismatic { LATENT_START_MM } else { LATENT_START_RAD };
+        let (joints, gap, sigma_c, sigma_q) = if ds.commanded.is_some() {
+            let joints: Vec<usize> = (0..n).filter(|&j| super::terms_auto::commanded_differs(ds, j)).collect();
+            let gap: Vec<Vec<f64>> = (0..ds.poses.len())
+                .map(|p| match (ds.commanded_of(p), &ds.poses[p].q) {
+                    (Some(c), Some(q)) => joints.iter().map(|&j| c[j] - q[j]).collect(),
+                    _ => vec![0.0; joints.len()],
+                })
+                .collect();
+            let s: Vec<f64> = joints
+                .iter()
+                .enumerate()
+                .map(|(k, &j)| {
+                    let ms = gap.iter().map(|g| g[k] * g[k]).sum::<f64>() / gap.len().max(1) as f64;
+                    (ms / 2.0).sqrt().max(start(j) * 1e-3)
+                })
+                .collect();
+            (joints, Some(gap), Some(s.clone()), s)
+        } else {
+            let joints: Vec<usize> = (0..n).collect();
+            let s = joints.iter().map(|&j| start(j)).collect();
+            (joints, None, None, s)
+        };
+        if joints.is_empty() {
+            return None;
+        }
+        Some(LatentFit { joints, sigma_q, sigma_c, gap, base: thetas.to_vec() })
+    }
+
+    /// Adds a pose's offsets `d` (one per latent joint) to its joint values.
+    pub fn add_to(&self, d: &[f64], th: &mut [f64]) {
+        for (&j, v) in self.joints.iter().zip(d) {
+            th[j] += v;
+        }
+    }
+
+    /// A pose's reading rows as (latent coordinate, mean, σ): `δ_k / σ_q,k`.
+    pub fn reading_rows(&self) -> Vec<(usize, f64, f64)> {
+        self.sigma_q.iter().enumerate().map(|(k, &s)| (k, 0.0, s)).collect()
+    }
+
+    /// Pose `p`'s command rows `(δ_k − (c − q)_k) / σ_c,k` (None without commands).
+    pub fn command_rows(&self, p: usize) -> Option<Vec<(usize, f64, f64)>> {
+        let (g, s) = (self.gap.as_ref()?, self.sigma_c.as_ref()?);
+        Some(s.iter().enumerate().map(|(k, &s)| (k, g[p][k], s)).collect())
+    }
+
+    /// Latent joint k's blend of a prediction: `σ_q² / (σ_q² + σ_c²)`
+    /// (the precision-weighted mean of reading and command); 0 without commands.
+    pub fn weight(&self, k: usize) -> f64 {
+        match &self.sigma_c {
+            Some(c) => blend(self.sigma_q[k], c[k]),
+            None => 0.0,
+        }
+    }
+}
+
+/// The precision-weighted mean's weight on the command: `σ_q² / (σ_q² + σ_c²)`.
+pub fn blend(sigma_q: f64, sigma_c: f64) -> f64 {
+    let (a, b) = (sigma_q * sigma_q, sigma_c * sigma_c);
+    if a + b > 0.0 {
+        a / (a + b)
+    } else {
+        0.5
+    }
+}
+
+/// `seed` with the latent model of the data (its offsets zero), or the
+/// reason it cannot be had: no readings, no joint with a command that
+/// differs, a repeatability component asked beside it (both are a block per
+/// pose; not supported together).
+pub fn with_latent(
+    robot: &super::Robot,
+    ds: &Dataset,
+    mut seed: super::refine::Estimate,
+    vc: Option<&super::variance::VcSpec>,
+    warnings: &mut Vec<String>,
+) -> crate::error::Result<super::refine::Estimate> {
+    use crate::error::Error;
+    if !ds.has_readings {
+        return Err(Error::Options(
+            "--joint-angles latent needs joint readings (q1..qN): without them each pose's joint values are free already".into(),
+        ));
+    }
+    if vc.is_some_and(|v| v.has(super::variance::Component::Repeatability)) {
+        return Err(Error::Options(
+            "--joint-angles latent with the repeatability component is not supported: both are an unknown per pose; name the others (--variance-components isotropic, or range,angle)".into(),
+        ));
+    }
+    if seed.terms.as_ref().is_some_and(|t| t.set.per_joint.iter().flatten().any(|k| *k == super::TermKind::Commanded)) {
+        return Err(Error::Options("--joint-angles latent replaces the commanded blend: leave the commanded terms out of --terms".into()));
+    }
+    let Some(l) = LatentFit::of(ds, &robot.joints, &seed.thetas) else {
+        return Err(Error::Options(
+            "--joint-angles latent: the commanded values equal the readings on every joint and pose: there is no reading noise to model"
+                .into(),
+        ));
+    };
+    if ds.commanded.is_none() {
+        warnings.push(
+            "--joint-angles latent: the measurements have no commanded columns (c1..cN): each joint angle is tied to its reading alone"
+                .into(),
+        );
+    }
+    seed.latent_values = vec![vec![0.0; l.joints.len()]; ds.poses.len()];
+    seed.latent = Some(std::sync::Arc::new(l));
+    Ok(seed)
+}

@@ -1,0 +1,215 @@
+//! The latent joint angles' residual rows and their elimination
+//! ([`super::latent`]): the chain point's offset columns and the prior rows
+//! against differences, the Schur-eliminated normal equations against a
+//! dense inverse of the full system, and exact recovery at zero noise.
+
+use super::latent::LatentFit;
+use super::params::test_cases::truth;
+use super::refine::{inspect, Estimate, Scope};
+use crate::nlls::{check_columns, check_gradients, covariance, ColumnOptions, CovarianceOptions, ParamId, Problem};
+use crate::sim::{presets, simulate, Noise, SimOptions, Simulation};
+use nalgebra::DMatrix;
+use std::sync::Arc;
+
+/// `free_poses` free poses with readings of `robot`, points with isotropic
+/// noise `sigma` mm, reading noise `arcsec` (with commanded columns when
+/// above zero), seeded by `seed`.
+pub(crate) fn sim(robot: crate::calib::Robot, seed: u64, free_poses: usize, sigma: f64, arcsec: f64) -> Simulation {
+    let opts = SimOptions {
+        seed,
+        readings: true,
+        free_poses,
+        targets: 3,
+        noise: Noise::Isotropic { sigma },
+        reading_noise: (arcsec / 3600.0f64).to_radians(),
+        ..Default::default()
+    };
+    simulate(&robot, &opts)
+}
+
+/// The truth as a latent estimate: each pose's base values are its readings
+/// (the truth moved by `q − θ`), its offsets `offsets(pose)`; the σs given.
+pub(crate) fn latent_at_truth(s: &Simulation, sq: f64, sc: f64, offsets: impl Fn(usize, &[f64]) -> Vec<f64>) -> Estimate {
+    let mut est = truth(s);
+    let ds = &s.dataset;
+    let mut l = LatentFit::of(ds, &s.robot.joints, &est.thetas).expect("a latent model");
+    // base: the truth less the true offsets (θ = c with reading noise: δ = c − q)
+    let gap = |p: usize| -> Vec<f64> {
+        match (&l.gap, ds.commanded_of(p)) {
+            (Some(g), Some(_)) => g[p].clone(),
+            _ => vec![0.0; l.joints.len()],
+        }
+    };
+    for p in 0..ds.poses.len() {
+        let g = gap(p);
+        for (k, &j) in l.joints.iter().enumerate() {
+            l.base[p][j] -= g[k];
+        }
+    }
+    l.sigma_q = vec![sq; l.joints.len()];
+    if l.sigma_c.is_some() {
+        l.sigma_c = Some(vec![sc; l.joints.len()]);
+    }
+    est.latent_values = (0..ds.poses.len()).map(|p| offsets(p, &gap(p))).collect();
+    est.latent = Some(Arc::new(l));
+    est.refresh_thetas();
+    est
+}
+
+/// Every latent offset column of the chain point (joint screws, turned by a
+/// drift's rotation too) and the prior rows against central differences,
+/// block by block, and against the per-column checker: a 6R arm with
+/// commands, a UR-like arm without (reading rows only), the SCARA's
+/// prismatic joint, and under a drift.
+#[test]
+fn latent_columns_match_differences() {
+    let mut cases: Vec<(String, Problem)> = Vec::new();
+    for (name, robot, arcsec) in [
+        ("industrial6 commands", presets::industrial6(), 20.0),
+        ("ur_like readings", presets::ur_like(), 0.0),
+        ("scara", presets::scara(), 30.0),
+    ] {
+        let s = sim(robot, 3, 12, 0.02, arcsec);
+        let est =
+            latent_at_truth(&s, 4e-5, 2e-5, |p, g| g.iter().enumerate().map(|(k, v)| v + 1e-4 * (1.0 + ((p + k) % 5) as f64)).collect());
+        let (p, ..) = inspect(&s.dataset, &s.robot, &est, Scope::Chain);
+        cases.push((name.into(), p));
+    }
+    {
+        let s = sim(presets::ur_like(), 4, 17, 0.02, 20.0);
+        let est =
+            latent_at_truth(&s, 4e-5, 2e-5, |p, g| g.iter().enumerate().map(|(k, v)| v - 2e-4 * (1.0 + ((p * k) % 3) as f64)).collect());
+        let d = crate::calib::drift::DriftOptions { intervals: Some(2), breaks: vec![], centre: Some(crate::geom::Vec3::zeros()) };
+        let mut est = crate::calib::drift::with_drift(&est, &s.dataset, &d, 2);
+        for (i, b) in est.drift_coefficients.iter_mut().enumerate().skip(1) {
+            for (c, v) in b.iter_mut().enumerate() {
+                *v = 0.02 * (1.0 + (i * 6 + c) as f64 % 5.0) * if c % 2 == 0 { 1.0 } else { -1.0 };
+            }
+        }
+        let (p, ..) = inspect(&s.dataset, &s.robot, &est, Scope::Chain);
+        cases.push(("ur_like drift".into(), p));
+    }
+    for (label, p) in &cases {
+        let mut checked = 0;
+        for c in check_gradients(p, 1e-6) {
+            assert!(c.max_rel_error < 1e-6, "{label}: {c:?}");
+            checked += 1;
+        }
+        for c in check_columns(p, &ColumnOptions::default()) {
+            assert!(c.passed(), "{label}: {c:?}");
+        }
+        assert!(checked > 0, "{label}: nothing checked");
+    }
+}
+
+/// The whole problem's whitened Jacobian, densely, every free block a
+/// global column range in block order (no elimination): per block its
+/// column offset (None: constant).
+fn dense_jacobian(p: &Problem) -> (DMatrix<f64>, Vec<Option<usize>>) {
+    let mut off = Vec::new();
+    let mut n = 0;
+    for i in 0..p.num_parameter_blocks() {
+        let id = ParamId(i);
+        if p.is_constant(id) {
+            off.push(None);
+        } else {
+            off.push(Some(n));
+            n += p.manifold(id).tangent_size();
+        }
+    }
+    let layout = p.layout(false).unwrap();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    p.linearize_dense(&layout, &p.values, |i, r, jac| {
+        let params = p.residual_params(i);
+        let m = r.len();
+        let mut block = vec![vec![0.0; n]; m];
+        for (k, j) in jac {
+            let o = off[params[*k].0].expect("a free block");
+            let t = j.len() / m;
+            for rr in 0..m {
+                for c in 0..t {
+                    block[rr][o + c] += j[rr * t + c];
+                }
+            }
+        }
+        rows.extend(block);
+    })
+    .unwrap();
+    (DMatrix::from_fn(rows.len(), n, |r, c| rows[r][c]), off)
+}
+
+/// The Schur-eliminated normal equations (the latent offsets of every pose
+/// eliminated): the marginal covariance of the geometry nlls forms from
+/// `S = A − Σ_e B_e C_e⁻¹ B_eᵀ` equals the geometry's block of the inverse
+/// of the full dense `JᵀJ` (offsets kept), formed here with nalgebra's LU,
+/// to 1e-10 of its largest entry; with commands (two prior rows a joint)
+/// and without (the reading rows alone).
+#[test]
+fn eliminated_normal_equations_match_a_dense_inverse() {
+    for (label, arcsec) in [("commands", 20.0), ("readings only", 0.0)] {
+        let s = sim(presets::industrial6(), 8, 25, 0.02, arcsec);
+        let est = latent_at_truth(&s, 5e-5, 3e-5, |_, g| g.to_vec());
+        let (p, ..) = inspect(&s.dataset, &s.robot, &est, Scope::Chain);
+        let cov = covariance(&p, &CovarianceOptions { sigma2: Some(1.0), singular_values: false, ..Default::default() }).unwrap();
+        assert!(cov.null_space.is_empty(), "{label}: a full-rank case");
+        let (j, off) = dense_jacobian(&p);
+        let h = j.transpose() * &j;
+        let inv = h.clone().lu().try_inverse().expect("JᵀJ regular");
+        let mut ncheck = 0;
+        let scale = cov.matrix.amax();
+        let mut worst = 0.0f64;
+        for &(a, oa, ta) in &cov.blocks {
+            for &(b, ob, tb) in &cov.blocks {
+                let (da, db) = (off[a.0].unwrap(), off[b.0].unwrap());
+                for x in 0..ta {
+                    for y in 0..tb {
+                        let e = (cov.matrix[(oa + x, ob + y)] - inv[(da + x, db + y)]).abs();
+                        worst = worst.max(e);
+                        ncheck += 1;
+                    }
+                }
+            }
+        }
+        assert!(worst <= 1e-10 * scale, "{label}: marginal covariance off the dense inverse by {worst:e} (scale {scale:e})");
+        // the eliminated blocks are the offsets: one per pose with points, and not in the covariance
+        let globals: usize = cov.blocks.iter().map(|b| b.2).sum();
+        assert_eq!(globals + 25 * est.latent.as_ref().unwrap().joints.len(), h.nrows(), "{label}");
+        println!("{label}: {ncheck} entries, worst {:.2e} of the largest", worst / scale);
+    }
+}
+
+/// Zero noise (points and readings): from a start off the truth (axes
+/// tilted, targets moved, every offset 50″), the chain fit with the latent
+/// offsets recovers every axis and target to 1e-9 of the arm's size, and
+/// the offsets to zero (the readings are the truth).
+#[test]
+fn zero_noise_latent_fit_recovers_the_geometry() {
+    let s = sim(presets::industrial6(), 11, 40, 0.0, 0.0);
+    let mut est = latent_at_truth(&s, 5e-5, 5e-5, |_, g| g.iter().map(|_| 2.4e-4).collect());
+    for (i, l) in est.lines.iter_mut().enumerate() {
+        l.point += crate::geom::Vec3::new(0.3, -0.2, 0.1) * (1.0 + i as f64 * 0.1);
+        l.dir = (l.dir + crate::geom::Vec3::new(1e-3, -2e-3, 1.5e-3)).normalize();
+    }
+    for t in est.targets.iter_mut() {
+        *t += crate::geom::Vec3::new(0.5, 0.2, -0.4);
+    }
+    est.refresh_thetas();
+    let tight =
+        crate::nlls::Options { function_tolerance: 1e-20, parameter_tolerance: 1e-14, gradient_tolerance: 1e-20, ..Default::default() };
+    let ro = super::refine::RefineOptions { robust: false, max_rounds: 1, solver: tight, covariance: false, ..Default::default() };
+    let r = super::refine::refine(&s.dataset, &s.robot, &est, Scope::Chain, &ro).unwrap();
+    let size = 3000.0;
+    let t = truth(&s);
+    for j in 0..t.lines.len() {
+        let (a, b) = (&r.estimate.lines[j], &t.lines[j]);
+        let dir = (a.dir - b.dir).norm();
+        // the same line: the fitted point's distance from the true line
+        let across = (a.point - b.point).cross(&b.dir).norm();
+        assert!(dir < 1e-9 && across < 1e-9 * size, "joint {}: direction {dir:e}, across {across:e} mm", j + 1);
+    }
+    for (a, b) in r.estimate.targets.iter().zip(&t.targets) {
+        assert!((a - b).norm() < 1e-9 * size, "target {:e} mm off", (a - b).norm());
+    }
+    let worst = r.estimate.latent_values.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+    assert!(worst < 1e-10, "offsets {worst:e} rad");
+}
