@@ -13,6 +13,15 @@ fn run(args: &[&str]) -> std::process::Output {
     o
 }
 
+/// industrial6 with readings at free poses, 0.02 mm noise, into `dir`.
+fn simulate(dir: &Path, seed: &str, poses: &str, targets: &str, extra: &[&str]) {
+    let out = dir.to_str().unwrap();
+    let mut args = vec!["simulate", "--preset", "industrial6", "--out-dir", out, "--seed", seed, "--noise", "0.02", "--readings"];
+    args.extend(["--free-poses", poses, "--targets", targets]);
+    args.extend(extra);
+    run(&args);
+}
+
 fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
@@ -27,26 +36,7 @@ fn components_with_auto_terms_and_drift_reach_the_report() {
     let dir = std::env::temp_dir().join(format!("axcal-report-vc-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = |f: &str| dir.join(f).to_str().unwrap().to_string();
-    run(&[
-        "simulate",
-        "--preset",
-        "industrial6",
-        "--out-dir",
-        &d(""),
-        "--seed",
-        "3",
-        "--noise",
-        "0.02",
-        "--readings",
-        "--free-poses",
-        "40",
-        "--targets",
-        "3",
-        "--pose-repeatability",
-        "0.015",
-        "--validation",
-        "15",
-    ]);
+    simulate(&dir, "3", "40", "3", &["--pose-repeatability", "0.015", "--validation", "15"]);
     let (robot, meas, val) = (d("robot.toml"), d("measurements.csv"), d("validation.csv"));
     let id = run(&[
         "identify",
@@ -100,22 +90,7 @@ fn bad_component_lists_are_refused_in_one_line() {
     let dir = std::env::temp_dir().join(format!("axcal-vc-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let d = |f: &str| dir.join(f).to_str().unwrap().to_string();
-    run(&[
-        "simulate",
-        "--preset",
-        "industrial6",
-        "--out-dir",
-        &d(""),
-        "--seed",
-        "1",
-        "--noise",
-        "0.02",
-        "--readings",
-        "--free-poses",
-        "20",
-        "--targets",
-        "1",
-    ]);
+    simulate(&dir, "1", "20", "1", &[]);
     for bad in ["foo", "isotropic,isotropic", "", "range", "range,angle", "repeatability", "isotropic,,repeatability"] {
         let o = axcal(&[
             "identify",
