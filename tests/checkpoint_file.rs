@@ -69,12 +69,12 @@ fn run(ckpt: Option<FileCheckpoint>, max_iters: u64) -> (Vec<u64>, u64) {
     (pb.values(ab).iter().map(|v| v.to_bits()).collect(), iters)
 }
 
-/// Prints the checkpoint this axcal writes after 2 iterations (how OLD was made).
+/// Prints the checkpoint this axcal writes after 2 iterations (how OLD was
+/// made). A tool, not a test (it checks nothing), so ignored: `cargo test
+/// --release --test checkpoint_file capture -- --ignored --nocapture`.
 #[test]
+#[ignore = "prints a checkpoint (how OLD was made); checks nothing"]
 fn capture() {
-    if std::env::var_os("AXCAL_CKPT_CAPTURE").is_none() {
-        return;
-    }
     let path = tmp("capture.json");
     let _ = std::fs::remove_file(&path);
     let (pb, _) = problem();
