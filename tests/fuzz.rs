@@ -57,6 +57,11 @@ use std::time::{Duration, Instant};
 fn doc_table(name: &str) -> Vec<Vec<Vec<String>>> {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs").join("formats.md");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    doc_table_of(&text, name)
+}
+
+/// [`doc_table`] of a text.
+fn doc_table_of(text: &str, name: &str) -> Vec<Vec<Vec<String>>> {
     let body = text.split(&format!("<!-- fuzz: {name} -->")).nth(1).unwrap_or_else(|| panic!("docs/formats.md has no table '{name}'"));
     let rows: Vec<Vec<Vec<String>>> = body
         .split("<!-- end -->")
@@ -83,10 +88,12 @@ fn nullable_table() -> &'static [(Vec<String>, Vec<String>)] {
 }
 
 /// docs/formats.md "Input limits": the refusals without a line, as (how the
-/// line begins: `FILE: `, `DIR: ` or an option's prefix; a phrase it holds).
-fn whole_table() -> &'static [(String, String)] {
-    static T: std::sync::OnceLock<Vec<(String, String)>> = std::sync::OnceLock::new();
-    T.get_or_init(|| doc_table("refusals without a line").into_iter().map(|r| (r[0][0].clone(), r[1][0].clone())).collect())
+/// line begins: `FILE: `, `DIR: ` or an option's prefix, the first column's
+/// first backticked item (the others say where); the phrases it may hold,
+/// every backticked item of the second column).
+fn whole_table() -> &'static [(String, Vec<String>)] {
+    static T: std::sync::OnceLock<Vec<(String, Vec<String>)>> = std::sync::OnceLock::new();
+    T.get_or_init(|| doc_table("refusals without a line").into_iter().map(|r| (r[0][0].clone(), r[1].clone())).collect())
 }
 
 /// `pattern` (one `*` at most) matches `s`.
@@ -943,10 +950,12 @@ fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String>
     if let Some(m) = check_message(l) {
         return Some(m);
     }
-    let whole = |begin: &str, rest: &str| whole_table().iter().any(|(b, w)| b == begin && rest.contains(w.as_str()));
-    for (b, w) in whole_table() {
-        if !b.starts_with("FILE") && !b.starts_with("DIR") && l.starts_with(b.as_str()) && l.contains(w.as_str()) {
-            return None; // an option the inputs make impossible
+    let whole = |begin: &str, rest: &str| whole_table().iter().any(|(b, ws)| b == begin && ws.iter().any(|w| rest.contains(w.as_str())));
+    for (b, ws) in whole_table() {
+        // an option the inputs make impossible: its phrase right after the option's prefix
+        let Some(rest) = l.strip_prefix(b.as_str()) else { continue };
+        if !b.starts_with("FILE") && !b.starts_with("DIR") && ws.iter().any(|w| rest.starts_with(w.as_str())) {
+            return None;
         }
     }
     if let Some(rest) = l.strip_prefix(&format!("{}: ", dir.display())) {
@@ -968,6 +977,26 @@ fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String>
         return Some("FILE: without a line".into());
     }
     Some("does not begin with an input's path".into())
+}
+
+/// The refusal checks read docs/formats.md's table as written: every
+/// phrase of a cell, an option's phrase right after its prefix.
+#[test]
+fn refusal_checks_read_every_phrase_and_the_option_phrase_in_place() {
+    let t = "<!-- fuzz: t -->\n| a | b |\n|---|---|\n| `FILE: ` (`x`) | `one` or `two` |\n<!-- end -->\n";
+    assert_eq!(doc_table_of(t, "t"), [[vec!["FILE: ", "x"], vec!["one", "two"]]]);
+    let dir = Path::new("/nowhere");
+    let opt = whole_table().iter().find(|(b, _)| b.starts_with("axcal: ")).expect("an option's row");
+    let (b, w) = (&opt.0, &opt.1[0]);
+    assert_eq!(check_refusal(&format!("{b}{w}1.0 mm"), &[], dir), None);
+    assert!(check_refusal(&format!("{b}something else; {w}1.0 mm"), &[], dir).is_some(), "the phrase after other words");
+    let input = PathBuf::from("/nowhere/r.toml");
+    for (b, ws) in whole_table().iter().filter(|(b, _)| b == "FILE: ") {
+        for w in ws {
+            assert_eq!(check_refusal(&format!("/nowhere/r.toml: robot: {w} (x)"), std::slice::from_ref(&input), dir), None, "{b}{w}");
+        }
+    }
+    assert!(check_refusal("/nowhere/r.toml: robot: a phrase of no row", &[input], dir).is_some());
 }
 
 /// A temporary file of an atomic write (`.NAME.tmpPID`) left in `dir` or
@@ -1030,7 +1059,7 @@ impl Worker {
     fn start() -> Running {
         use std::io::BufRead;
         let mut child = Command::new(std::env::current_exe().expect("the test binary"))
-            .args(["fuzz_worker", "--exact", "--nocapture", "--test-threads=1", "-q"])
+            .args(["fuzz_worker", "--exact", "--ignored", "--nocapture", "--test-threads=1", "-q"])
             .env("AXCAL_FUZZ_WORKER", "1")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -1153,13 +1182,17 @@ impl Drop for Worker {
     }
 }
 
-/// Not a test: the body of a fuzz worker process ([`Worker`]), and nothing
-/// without `AXCAL_FUZZ_WORKER` (when the test binary runs its tests).
+/// Not a test: the body of a fuzz worker process ([`Worker`]), which the
+/// fuzz test starts by name with `--ignored` and `AXCAL_FUZZ_WORKER` set.
+/// Ignored, so that the test binary's own run never counts it as a pass;
+/// run by hand without the variable it fails, saying why.
 #[test]
+#[ignore = "the fuzz test's worker process, started by mutated_inputs_exit_0_or_2_with_clean_output"]
 fn fuzz_worker() {
-    if std::env::var_os("AXCAL_FUZZ_WORKER").is_none() {
-        return;
-    }
+    assert!(
+        std::env::var_os("AXCAL_FUZZ_WORKER").is_some(),
+        "fuzz_worker is the fuzz test's worker process, not a test: it reads runs on standard input when AXCAL_FUZZ_WORKER is set"
+    );
     // The binary's main thread has 8 MiB of stack; libtest's threads 2.
     std::thread::Builder::new().stack_size(8 << 20).spawn(worker_loop).unwrap().join().unwrap();
 }
@@ -1279,20 +1312,104 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut
     problem.map(|p| format!("{p}; stderr: {}", axcal::error::cut(stderr.trim_end(), 300)))
 }
 
-/// Every scenario unmutated, through the binary and through a worker: both
-/// pass the checks (exit 0 with sane outputs) with the same exit status,
-/// so that the worker runs what the binary runs.
+/// Every scenario unmutated, through the binary and through one worker (all
+/// the scenarios in turn, so that what one run leaves in the process's
+/// statics meets the next): both pass the checks (exit 0 with sane
+/// outputs) with the same standard output and the same output files, byte
+/// for byte once run-to-run fields are masked ([`masked_outputs`]; the
+/// command line is kept, argv[0] named `axcal`), so that the worker runs
+/// what the binary runs.
 fn binary_and_worker_agree(scen: &[Scenario], root: &Path) {
     let (mut bin, mut work) = (Worker::new(), Worker::new());
     bin.binary = true;
+    // the same folder for both, so that paths and their lengths agree
+    let dir = root.join("agree");
     for sc in scen {
         let input = sc.inputs[0].bytes.clone();
         let label = format!("{} [{}]", sc.label, sc.args[..2].join(" "));
-        let b = run_one(sc, 0, &input, &root.join("agree-bin"), &mut bin);
-        let w = run_one(sc, 0, &input, &root.join("agree-worker"), &mut work);
+        let b = run_one(sc, 0, &input, &dir, &mut bin);
         assert!(b.is_none() && bin.last == 0, "{label} unmutated, the binary: exit {}, {b:?}", bin.last);
+        let from_bin = masked_outputs(&dir, sc.out);
+        let w = run_one(sc, 0, &input, &dir, &mut work);
         assert!(w.is_none() && work.last == 0, "{label} unmutated, a worker: exit {}, {w:?}", work.last);
+        let from_worker = masked_outputs(&dir, sc.out);
+        assert_eq!(
+            from_bin.iter().map(|f| &f.0).collect::<Vec<_>>(),
+            from_worker.iter().map(|f| &f.0).collect::<Vec<_>>(),
+            "{label}: the binary and a worker wrote different files"
+        );
+        for ((name, a), (_, b)) in from_bin.iter().zip(&from_worker) {
+            if a != b {
+                let at = a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(0);
+                let line = |t: &str| t.lines().nth(at).unwrap_or("").chars().take(300).collect::<String>();
+                panic!("{label}: {name} differs between the binary and a worker, line {}:\n  binary: {}\n  worker: {}", at + 1, line(a), line(b));
+            }
+        }
     }
+}
+
+/// Keys whose JSON values change from run to run (each on one line of the
+/// pretty layout), as tests/corpus.rs masks them; `argv` is not among them.
+const RUN_TO_RUN_KEYS: &[&str] = &["seconds", "elapsed_seconds", "date"];
+
+/// Standard output and every file of the output `out` (a file, or a folder
+/// and its files) in `dir`, by name, with run-to-run fields masked: the
+/// keys [`RUN_TO_RUN_KEYS`], the report's times, plan's and study's
+/// timings, the binary's path as argv[0] (a worker's is `axcal`), and the
+/// SHA-256 of the files that hold times.
+fn masked_outputs(dir: &Path, out: &str) -> Vec<(String, String)> {
+    let bin = env!("CARGO_BIN_EXE_axcal");
+    let mask = |t: String| -> String {
+        let t = t.replace(&format!("\"{bin}\""), "\"axcal\"").replace(bin, "axcal");
+        let mut o = String::with_capacity(t.len());
+        // the study table's last column, "ms / trial", is a time
+        let mut timed_table = false;
+        for line in t.split_inclusive('\n') {
+            if line.starts_with("| ") && line.trim_end().ends_with("| ms / trial |") {
+                timed_table = true;
+            } else if !line.starts_with('|') {
+                timed_table = false;
+            } else if timed_table && !line.starts_with("|---") {
+                let body = line.trim_end().trim_end_matches('|').trim_end();
+                if let Some(i) = body.rfind('|') {
+                    o.push_str(&format!("{}| <ms> |\n", &body[..i]));
+                    continue;
+                }
+            }
+            let trimmed = line.trim_start();
+            let key = RUN_TO_RUN_KEYS.iter().find(|k| trimmed.starts_with(&format!("\"{k}\": ")));
+            let timed = line.contains("<dt>seconds</dt>")
+                || line.contains(" s)")
+                || line.contains("SHA-256")
+                || line.contains("sha256");
+            match key {
+                Some(k) => o.push_str(&format!("{}\"{k}\": <masked>\n", &line[..line.len() - trimmed.len()])),
+                None if timed => o.push_str("<masked: a time or a hash>\n"),
+                None => o.push_str(line),
+            }
+        }
+        o
+    };
+    let text = |p: &Path| mask(String::from_utf8_lossy(&std::fs::read(p).unwrap_or_default()).into_owned());
+    let mut files = vec![("stdout".to_string(), text(&dir.join("stdout")))];
+    let o = dir.join(out);
+    if o.is_dir() {
+        let mut stack = vec![o.clone()];
+        while let Some(d) = stack.pop() {
+            for e in std::fs::read_dir(&d).unwrap().flatten() {
+                let p = e.path();
+                if p.is_dir() {
+                    stack.push(p);
+                } else {
+                    files.push((p.strip_prefix(dir).unwrap().display().to_string(), text(&p)));
+                }
+            }
+        }
+    } else if o.exists() {
+        files.push((out.to_string(), text(&o)));
+    }
+    files.sort();
+    files
 }
 
 #[test]

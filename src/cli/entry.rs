@@ -7,18 +7,21 @@ use std::ffi::OsString;
 
 /// The arguments the run was started with (argv[0] first), for the result
 /// file's provenance: the process's own arguments would name the Python
-/// interpreter when the wheel's console command runs.
-static ARGV: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+/// interpreter when the wheel's console command runs. Set by every
+/// [`main_code`] call, not only the first: a process may run several
+/// (the wheel's `axcal.main`, the fuzz test's workers).
+static ARGV: std::sync::Mutex<Option<Vec<String>>> = std::sync::Mutex::new(None);
 
 /// The command line of this run, as given to [`main_code`].
 pub fn argv() -> Vec<String> {
-    ARGV.get().cloned().unwrap_or_else(|| std::env::args().collect())
+    ARGV.lock().unwrap_or_else(|p| p.into_inner()).clone().unwrap_or_else(|| std::env::args().collect())
 }
 
 /// Runs `axcal` on `args` (argv[0] first) and returns the exit status: 0
 /// done, 2 bad input or usage (one line `FILE:LINE: problem`), 1 anything else.
 pub fn main_code(args: Vec<OsString>) -> u8 {
-    let _ = ARGV.set(args.iter().map(|a| a.to_string_lossy().into_owned()).collect());
+    *ARGV.lock().unwrap_or_else(|p| p.into_inner()) = Some(args.iter().map(|a| a.to_string_lossy().into_owned()).collect());
+    super::reset_stdout(); // a closed standard output of an earlier run in this process is not this run's
     let args = match super::Cli::try_parse_from(args) {
         Ok(a) => a,
         Err(e) => {

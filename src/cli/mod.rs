@@ -135,6 +135,13 @@ pub fn err(args: std::fmt::Arguments) {
     let _ = e.write_fmt(args).and_then(|_| e.flush());
 }
 
+/// Forgets an earlier run's closed standard output (the start of a run:
+/// [`entry::main_code`] may run several times in one process).
+pub fn reset_stdout() {
+    STDOUT_CLOSED.store(false, std::sync::atomic::Ordering::Relaxed);
+    *STDOUT_ERROR.lock().unwrap_or_else(|p| p.into_inner()) = None;
+}
+
 /// The error that stopped standard output, unless it was a closed pipe.
 pub fn stdout_error() -> Option<std::io::Error> {
     STDOUT_ERROR.lock().unwrap_or_else(|p| p.into_inner()).take()
