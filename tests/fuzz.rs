@@ -1342,7 +1342,12 @@ fn binary_and_worker_agree(scen: &[Scenario], root: &Path) {
             if a != b {
                 let at = a.lines().zip(b.lines()).position(|(x, y)| x != y).unwrap_or(0);
                 let line = |t: &str| t.lines().nth(at).unwrap_or("").chars().take(300).collect::<String>();
-                panic!("{label}: {name} differs between the binary and a worker, line {}:\n  binary: {}\n  worker: {}", at + 1, line(a), line(b));
+                panic!(
+                    "{label}: {name} differs between the binary and a worker, line {}:\n  binary: {}\n  worker: {}",
+                    at + 1,
+                    line(a),
+                    line(b)
+                );
             }
         }
     }
@@ -1378,10 +1383,7 @@ fn masked_outputs(dir: &Path, out: &str) -> Vec<(String, String)> {
             }
             let trimmed = line.trim_start();
             let key = RUN_TO_RUN_KEYS.iter().find(|k| trimmed.starts_with(&format!("\"{k}\": ")));
-            let timed = line.contains("<dt>seconds</dt>")
-                || line.contains(" s)")
-                || line.contains("SHA-256")
-                || line.contains("sha256");
+            let timed = line.contains("<dt>seconds</dt>") || line.contains(" s)") || line.contains("SHA-256") || line.contains("sha256");
             match key {
                 Some(k) => o.push_str(&format!("{}\"{k}\": <masked>\n", &line[..line.len() - trimmed.len()])),
                 None if timed => o.push_str("<masked: a time or a hash>\n"),
