@@ -7,8 +7,10 @@
 //! independent implementation), and (b) by Monte Carlo: `3N ratio²` is
 //! χ²(3N) in every trial, so the mean of ratio² over T trials is 1 with sd
 //! √(2 / (3N T)).
+use axcal::calib::curve::CurveSpec;
 use axcal::calib::drift::DriftOptions;
 use axcal::calib::predict_cov::prediction_factor;
+use axcal::calib::predict_cov::ParameterCovariance;
 use axcal::calib::variance::{noise_ratio, Component, VcSpec};
 use axcal::calib::{identify, IdentifyOptions, TermSet};
 use axcal::formats::verify::{parameter_covariance, verify_result};
@@ -43,14 +45,16 @@ fn sim(seed: u64, poses: usize, validation: usize, drift: bool) -> Simulation {
     )
 }
 
-/// Geometry, a harmonic on joint 2 and (with `drift`) one drift interval,
-/// the isotropic σ and the repeatability estimated.
-fn options(s: &Simulation, drift: bool) -> IdentifyOptions {
+/// Geometry, a harmonic on joint 2, (with `drift`) one drift interval and
+/// (with `curve`) an unpenalised table on joint 3 with knots every 30°, the
+/// isotropic σ and the repeatability estimated.
+fn options(s: &Simulation, drift: bool, curve: bool) -> IdentifyOptions {
     let kinds: Vec<_> = s.robot.joints.clone();
     let mut o = IdentifyOptions {
         full_outputs: true,
         terms: Some(TermSet::parse("2:harmonic1", &kinds).unwrap()),
         drift: drift.then(|| DriftOptions { intervals: Some(1), breaks: vec![], centre: Some(Vec3::zeros()) }),
+        curves: CurveSpec { joints: if curve { vec![(2, Some(30f64.to_radians()), Some(f64::INFINITY))] } else { vec![] } },
         ..Default::default()
     };
     o.refine.variance = Some(VcSpec::parse("isotropic,repeatability", &s.robot, &s.dataset).unwrap());
@@ -66,7 +70,7 @@ fn options(s: &Simulation, drift: bool) -> IdentifyOptions {
 #[test]
 fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
     let s = sim(5, 30, 12, true);
-    let cal = identify(&s.robot, &s.dataset, &options(&s, true)).unwrap();
+    let cal = identify(&s.robot, &s.dataset, &options(&s, true, false)).unwrap();
     let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
     let checked = verify_result(&file, &s.robot, &s.validation).unwrap();
     let r = checked.noise_ratio.clone().expect("a ratio");
@@ -154,7 +158,16 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
 /// bounded.
 #[test]
 fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
-    monte_carlo(false);
+    monte_carlo(false, false);
+}
+
+/// The same with a curve table (joint 3, knots every 30° over its
+/// calibrated range, no penalty: an unbiased fit, so its covariance is the
+/// error's): the table's free coefficients are in Σ_p (the result file's
+/// `joint_tables.covariance`) and their columns in J; same bounds.
+#[test]
+fn monte_carlo_ratio_is_one_with_a_curve_table() {
+    monte_carlo(false, true);
 }
 
 /// The same with a drift (a cubic warm-up of 0.07 mm and 19 µrad, one
@@ -162,37 +175,109 @@ fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
 /// coefficients are in Σ_p and their columns in J; same bounds.
 #[test]
 fn monte_carlo_ratio_is_one_with_a_drift() {
-    monte_carlo(true);
+    monte_carlo(true, false);
 }
 
-fn monte_carlo(drift: bool) {
+fn monte_carlo(drift: bool, curve: bool) {
     let trials = 200u64;
-    let r: Vec<[f64; 3]> = (0..trials)
+    let r: Vec<[f64; 4]> = (0..trials)
         .into_par_iter()
         .map(|seed| {
             let s = sim(500 + seed, 20, 10, drift);
-            let cal = identify(&s.robot, &s.dataset, &options(&s, drift)).unwrap();
+            let cal = identify(&s.robot, &s.dataset, &options(&s, drift, curve)).unwrap();
             assert_eq!(cal.drift.is_some(), drift);
+            assert_eq!(cal.curves.is_some(), curve);
             let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
             let c = verify_result(&file, &s.robot, &s.validation).unwrap();
+            assert!(!c.warnings.iter().any(|w| w.contains("curve tables' uncertainty")), "{:?}", c.warnings);
             let printed = c.noise_ratio.expect("a ratio");
             assert!(printed.with_parameters && printed.points == 30);
+            let pc = parameter_covariance(&file).unwrap();
+            let curves = pc.names.iter().filter(|n| n.contains("curve coefficient")).count();
+            assert_eq!(curves > 0, curve, "{:?}", pc.names);
             let errors: Vec<[f64; 3]> = c.verification.points.iter().map(|p| p.after_xyz).collect();
             let mut truth = cal.variance.clone().unwrap();
             for e in &mut truth.components {
                 e.sigma = if e.component == Component::Isotropic { SIGMA } else { REPEAT };
             }
             let model = file.model_for(&s.robot).unwrap();
-            let b = prediction_factor(&model, &s.validation, &parameter_covariance(&file).unwrap()).unwrap();
+            let b = prediction_factor(&model, &s.validation, &pc).unwrap();
             let t = noise_ratio(&truth, &s.robot, &s.validation, &errors, Some(&b)).unwrap();
-            [t.ratio * t.ratio, t.noise_only * t.noise_only, printed.ratio * printed.ratio]
+            // the tables' share left out (what verify did before their covariance was kept)
+            let keep: Vec<usize> = (0..pc.names.len()).filter(|&i| !pc.names[i].contains("curve coefficient")).collect();
+            let without = ParameterCovariance {
+                names: keep.iter().map(|&i| pc.names[i].clone()).collect(),
+                std: keep.iter().map(|&i| pc.std[i]).collect(),
+                correlation: keep.iter().map(|&i| keep.iter().map(|&k| pc.correlation[i][k]).collect()).collect(),
+            };
+            let b0 = prediction_factor(&model, &s.validation, &without).unwrap();
+            let t0 = noise_ratio(&truth, &s.robot, &s.validation, &errors, Some(&b0)).unwrap();
+            [t.ratio * t.ratio, t.noise_only * t.noise_only, printed.ratio * printed.ratio, t0.ratio * t0.ratio]
         })
         .collect();
     let mean = |k: usize| r.iter().map(|x| x[k]).sum::<f64>() / trials as f64;
-    let (with, alone, printed) = (mean(0), mean(1), mean(2));
+    let (with, alone, printed, no_tables) = (mean(0), mean(1), mean(2), mean(3));
     println!(
-        "drift {drift}: mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance, {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
+        "drift {drift}, curve {curve}: mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance ({no_tables:.4} without the tables' coefficients), {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
     );
     assert!((with - 1.0).abs() <= 0.04, "mean ratio² {with}");
     assert!(alone > 1.15, "noise alone {alone}");
+}
+
+/// An independent reference for J (issue #21 round 2): each column of the
+/// joint-angle terms and of the curve table, formed by central differences
+/// of verify's own prediction (`verify_result`, outside calib::predict_cov)
+/// on result files whose coefficient is edited in the file's units, per 1σ
+/// of the file; against the engine's column (`prediction_factor` of that one
+/// coordinate at its σ), to 1e-6 of the column's norm.
+#[test]
+fn term_and_table_columns_match_differences_of_edited_result_files() {
+    let s = sim(7, 30, 12, false);
+    let cal = identify(&s.robot, &s.dataset, &options(&s, false, true)).unwrap();
+    let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
+    let model = file.model_for(&s.robot).unwrap();
+    let pc = parameter_covariance(&file).unwrap();
+    let predicted = |f: &axcal::formats::ResultFile| -> Vec<f64> {
+        let c = verify_result(f, &s.robot, &s.validation).unwrap();
+        // measured − predicted: the prediction's change is minus the error's
+        c.verification.points.iter().flat_map(|p| p.after_xyz.map(|x| -x)).collect()
+    };
+    let engine_column = |name: &str| -> DVector<f64> {
+        let k = pc.names.iter().position(|n| n == name).unwrap_or_else(|| panic!("{name} not in {:?}", pc.names));
+        let one = ParameterCovariance { names: vec![name.to_string()], std: vec![pc.std[k]], correlation: vec![vec![1.0]] };
+        let b = prediction_factor(&model, &s.validation, &one).unwrap();
+        DVector::from_column_slice(b.column(0).as_slice())
+    };
+    let mut checked = 0;
+    let mut worst = 0.0f64;
+    let mut check = |name: String, edit: &dyn Fn(&mut axcal::formats::ResultFile, f64), sd_file: f64| {
+        let h = 1e-3 * sd_file;
+        let (mut plus, mut minus) = (file.clone(), file.clone());
+        edit(&mut plus, h);
+        edit(&mut minus, -h);
+        let (a, b) = (predicted(&plus), predicted(&minus));
+        let fd = DVector::from_iterator(a.len(), a.iter().zip(&b).map(|(x, y)| (x - y) / (2.0 * h) * sd_file));
+        let e = engine_column(&name);
+        let rel = (&fd - &e).norm() / e.norm();
+        assert!(e.norm() > 0.0, "{name}: a zero column");
+        worst = worst.max(rel);
+        checked += 1;
+        assert!(rel <= 1e-6, "{name}: relative difference {rel:e} (|column| {:e})", e.norm());
+    };
+    let terms = file.terms.as_ref().unwrap();
+    // (the file lists the coefficients in the set's layout, the covariance its coordinates likewise)
+    let term_names: Vec<String> =
+        pc.names.iter().filter(|n| n.starts_with("joint ") && !n.contains("curve coefficient")).cloned().collect();
+    assert_eq!(term_names.len(), terms.coefficients.len(), "{term_names:?}");
+    for (i, c) in terms.coefficients.iter().enumerate() {
+        check(term_names[i].clone(), &|f, d| f.terms.as_mut().unwrap().coefficients[i].value += d, c.std.unwrap());
+    }
+    let tables = file.joint_tables.as_ref().unwrap();
+    let cov = tables.covariance.as_ref().expect("the tables' covariance in the file");
+    assert!(!cov.names.is_empty());
+    for (a, name) in cov.names.iter().enumerate() {
+        let k: usize = name.rsplit(' ').next().unwrap().parse::<usize>().unwrap() - 1;
+        check(name.clone(), &|f, d| f.joint_tables.as_mut().unwrap().tables[0].coefficients[k] += d, cov.std[a]);
+    }
+    println!("{checked} columns of terms and table against edited result files: worst relative difference {worst:e}");
 }

@@ -367,6 +367,39 @@ pub struct FittedCurves {
     /// The GCV grid where it was searched (spacing, σ_Δ, GCV score,
     /// effective parameters of the curves); empty when both were given.
     pub choice: Vec<GcvRow>,
+    /// The free coefficients' covariance with each other and with the
+    /// result's other fitted coordinates (what verify's Σ_p needs), when computed.
+    pub covariance: Option<CurveCovariance>,
+}
+
+/// The tables' free coefficients' joint covariance, in correlation form so
+/// that it is independent of how the fit scales its coordinates: row `i`
+/// holds the correlation of coefficient `names[i]` with each of the
+/// result's `identifiability.parameter_names` (the coordinates before the
+/// tables, `leading` of them), then with every coefficient of `names`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveCovariance {
+    /// `Coord::Curve` names, tables in order, held coefficients left out.
+    pub names: Vec<String>,
+    /// 1σ of each (rad or mm).
+    pub std: Vec<f64>,
+    /// How many coordinates each row's first part covers.
+    pub leading: usize,
+    /// `names.len()` rows of `leading + names.len()` correlations.
+    pub correlation: Vec<Vec<f64>>,
+}
+
+impl CurveCovariance {
+    /// The free coefficients' names of `tables`, in order.
+    pub fn names_of(tables: &[FittedCurve]) -> Vec<(usize, usize, String)> {
+        let mut out = Vec::new();
+        for (t, c) in tables.iter().enumerate() {
+            for k in (0..c.curve.count()).filter(|k| !c.curve.held(*k)) {
+                out.push((t, k, crate::calib::params::Coord::Curve { joint: c.curve.joint, k }.to_string()));
+            }
+        }
+        out
+    }
 }
 
 /// One candidate of the GCV search.

@@ -210,7 +210,47 @@ pub fn fitted(r: &Refined, choice: Vec<GcvRow>) -> FittedCurves {
             FittedCurve { curve: curve.clone(), coefficients, covariance }
         })
         .collect();
-    FittedCurves { tables, choice }
+    let covariance = curve_covariance(r);
+    FittedCurves { tables, choice, covariance }
+}
+
+/// The curve coordinates' correlation with every coordinate of the
+/// covariance (those before the tables, as the result's identifiability
+/// lists them, then the tables'), and their 1σ; None without a covariance.
+fn curve_covariance(r: &Refined) -> Option<super::curve::CurveCovariance> {
+    let c = &r.covariance.matrix;
+    let m = c.nrows().min(r.coordinates.len());
+    if m == 0 {
+        return None;
+    }
+    // (the same split as the identifiability: the tables come last)
+    let leading = r.coordinates[..m].iter().take_while(|x| x.family() != Family::Curve).count();
+    let at: Vec<usize> = (leading..m).filter(|&i| r.coordinates[i].family() == Family::Curve).collect();
+    let cols: Vec<usize> = (0..leading).chain(at.iter().copied()).collect();
+    let sd = |i: usize| c[(i, i)].max(0.0).sqrt();
+    let correlation = at
+        .iter()
+        .map(|&i| {
+            cols.iter()
+                .map(|&k| {
+                    let d = sd(i) * sd(k);
+                    if i == k {
+                        1.0
+                    } else if d > 0.0 {
+                        (c[(i, k)] / d).clamp(-1.0, 1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    Some(super::curve::CurveCovariance {
+        names: at.iter().map(|&i| r.coordinates[i].to_string()).collect(),
+        std: at.iter().map(|&i| sd(i)).collect(),
+        leading,
+        correlation,
+    })
 }
 
 /// Resolves `spec` (GCV where asked) and returns `seed` with the chosen curves.

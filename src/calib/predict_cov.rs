@@ -3,7 +3,7 @@
 //! coordinates `Σ_p` propagated to each predicted point, `J Σ_p Jᵀ`, with
 //! `J` the prediction's derivative in every coordinate the covariance names
 //! (the axes' tangents, the targets, the joint-angle terms' coefficients,
-//! the drift's coefficients), by central differences of
+//! the drift's coefficients, the curve tables' free coefficients), by central differences of
 //! [`Model::predict_continued`] through the drift at the pose's time, so the
 //! columns are those of the prediction verify scores, whatever it holds.
 //!
@@ -40,6 +40,7 @@ enum Handle {
     Target { t: usize, c: usize },
     Term { i: usize },
     Drift { function: usize, c: usize },
+    Curve { table: usize, k: usize },
 }
 
 /// Every coordinate of `model` the fit can name, with its handle.
@@ -60,6 +61,9 @@ fn handles(model: &Model) -> Vec<(String, Handle)> {
             let c = Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) };
             out.push((c.to_string(), Handle::Term { i }));
         }
+    }
+    if let Some(c) = &model.curves {
+        out.extend(super::curve::CurveCovariance::names_of(&c.tables).into_iter().map(|(table, k, n)| (n, Handle::Curve { table, k })));
     }
     if let Some(d) = &model.drift {
         for function in 0..d.coefficients.len() {
@@ -82,6 +86,11 @@ fn nudge(model: &mut Model, h: Handle, delta: f64) {
         Handle::Drift { function, c } => {
             if let Some(d) = model.drift.as_mut() {
                 d.coefficients[function][c] += delta;
+            }
+        }
+        Handle::Curve { table, k } => {
+            if let Some(c) = model.curves.as_mut() {
+                c.tables[table].coefficients[k] += delta;
             }
         }
     }

@@ -75,12 +75,20 @@ pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
         .collect();
     // the fit's drift rotation coordinates are ρ·DRIFT_LEVER_MM (a rotation
     // of the size of a translation): their σ in rad, as the drift section's
-    // and the model's coefficients (the correlations are unchanged)
+    // and the model's coefficients; a term coefficient is fitted normalised
+    // (the physical one times TermFit::scale): its σ in the physical unit,
+    // as the terms section's and the model's (the correlations are unchanged)
+    let term_scale = r.estimate.terms.as_ref().map_or_else(Vec::new, |t| t.scale.clone());
+    let mut term_at = 0;
     let parameter_std: Vec<f64> = parameter_std
         .iter()
         .zip(&r.coordinates[..n])
         .map(|(s, c)| match c {
             super::params::Coord::Drift { c, .. } if *c >= 3 => s / super::drift::DRIFT_LEVER_MM,
+            super::params::Coord::Term { .. } => {
+                term_at += 1;
+                s / term_scale.get(term_at - 1).copied().unwrap_or(1.0)
+            }
             _ => *s,
         })
         .collect();

@@ -3,7 +3,7 @@
 //! coefficients in the fit's gauge, and the table at the knots with its 1σ
 //! band; and the GCV grid that chose the knots and penalty.
 
-use crate::calib::curve::{Curve, FittedCurve, FittedCurves, GcvRow};
+use crate::calib::curve::{Curve, CurveCovariance, FittedCurve, FittedCurves, GcvRow};
 use crate::kin::JointKind;
 use serde::{Deserialize, Serialize};
 
@@ -61,6 +61,20 @@ pub struct JointTablesOut {
     pub tables: Vec<JointTableOut>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub gcv: Vec<GcvRowOut>,
+    /// The free coefficients' covariance with each other and with the
+    /// identifiability's coordinates (docs/formats.md "Curve tables").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub covariance: Option<CurveCovarianceOut>,
+}
+
+/// [`CurveCovariance`] in file units (each σ in its joint's table unit).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CurveCovarianceOut {
+    pub names: Vec<String>,
+    pub std: Vec<f64>,
+    /// Row i: the correlation of `names[i]` with each of
+    /// `identifiability.parameter_names`, then with each of `names`.
+    pub correlation: Vec<Vec<f64>>,
 }
 
 /// The factor from internal units (rad, mm) to file units of joint kind `k`.
@@ -114,11 +128,70 @@ pub fn tables_out(c: &FittedCurves, kinds: &[JointKind], mm_per_unit: f64) -> Jo
             chosen: g.chosen,
         })
         .collect();
-    JointTablesOut { tables, gcv }
+    let covariance = c.covariance.as_ref().map(|cc| {
+        let names = CurveCovariance::names_of(&c.tables);
+        CurveCovarianceOut {
+            names: cc.names.clone(),
+            std: cc
+                .std
+                .iter()
+                .zip(&cc.names)
+                .map(|(s, n)| {
+                    // (the coefficient's joint from its name: the tables' own list)
+                    let t = names.iter().find(|x| x.2 == *n).map_or(0, |x| x.0);
+                    s * factor(kinds[c.tables[t].curve.joint], mm_per_unit).0
+                })
+                .collect(),
+            correlation: cc.correlation.clone(),
+        }
+    });
+    JointTablesOut { tables, gcv, covariance }
 }
 
-/// The curves back from the file (internal units, no covariance: the band is the file's).
-pub fn tables_in(t: &JointTablesOut, kinds: &[JointKind], mm_per_unit: f64) -> Result<FittedCurves, String> {
+/// The covariance section back (internal units), checked against the
+/// tables: the names are their free coefficients in order, one row each of
+/// `leading + names` correlations in [−1, 1], every σ finite and not negative.
+fn covariance_in(
+    t: &JointTablesOut,
+    tables: &[FittedCurve],
+    leading: usize,
+    kinds: &[JointKind],
+    mm_per_unit: f64,
+) -> Result<Option<CurveCovariance>, String> {
+    let Some(c) = &t.covariance else { return Ok(None) };
+    let want = CurveCovariance::names_of(tables);
+    if c.names.len() != want.len() || c.names.iter().zip(&want).any(|(a, b)| *a != b.2) {
+        return Err(format!(
+            "joint_tables.covariance: its names are not the tables' {} free coefficients in order (first expected: {})",
+            want.len(),
+            want.first().map_or("none", |x| x.2.as_str())
+        ));
+    }
+    let n = want.len();
+    if c.std.len() != n || c.correlation.len() != n {
+        return Err(format!("joint_tables.covariance: {} σ and {} correlation rows for {n} names", c.std.len(), c.correlation.len()));
+    }
+    if let Some((i, r)) = c.correlation.iter().enumerate().find(|(_, r)| r.len() != leading + n) {
+        return Err(format!(
+            "joint_tables.covariance: correlation row {} has {} entries for {leading} parameter_names and {n} coefficients",
+            i + 1,
+            r.len()
+        ));
+    }
+    if let Some(v) = c.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= 1.0 + 1e-6)) {
+        return Err(format!("joint_tables.covariance: correlation holds {}: a correlation lies in [-1, 1]", crate::limits::show(*v)));
+    }
+    if let Some(v) = c.std.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+        return Err(format!("joint_tables.covariance: std holds {}: a σ is finite and not negative", crate::limits::show(*v)));
+    }
+    let std = c.std.iter().zip(&want).map(|(s, w)| s / factor(kinds[tables[w.0].curve.joint], mm_per_unit).0).collect();
+    Ok(Some(CurveCovariance { names: c.names.clone(), std, leading, correlation: c.correlation.clone() }))
+}
+
+/// The curves back from the file (internal units; no per-table covariance:
+/// the band is the file's; the joint covariance where the file has it,
+/// `leading` = the identifiability's number of parameter_names).
+pub fn tables_in(t: &JointTablesOut, kinds: &[JointKind], mm_per_unit: f64, leading: usize) -> Result<FittedCurves, String> {
     let mut tables = Vec::new();
     for jt in &t.tables {
         let j = jt
@@ -147,5 +220,6 @@ pub fn tables_in(t: &JointTablesOut, kinds: &[JointKind], mm_per_unit: f64) -> R
         }
         tables.push(FittedCurve { curve, coefficients: jt.coefficients.iter().map(|x| x / f).collect(), covariance: None });
     }
-    Ok(FittedCurves { tables, choice: vec![] })
+    let covariance = covariance_in(t, &tables, leading, kinds, mm_per_unit)?;
+    Ok(FittedCurves { tables, choice: vec![], covariance })
 }

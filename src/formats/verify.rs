@@ -262,8 +262,8 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
                     None
                 }
             };
-            if model.curves.is_some() && factor.is_some() {
-                warnings.push("the curve tables' uncertainty is not in the error/σ ratio (the result keeps only their band, not their covariance with the geometry)".into());
+            if model.curves.as_ref().is_some_and(|c| c.covariance.is_none()) && factor.is_some() {
+                warnings.push("the curve tables' uncertainty is not in the error/σ ratio (this result keeps only their band, not their covariance with the geometry: identify again to write it)".into());
             }
             let r = crate::calib::variance::noise_ratio(&vc?, robot, ds, &errors, factor.as_ref());
             if r.is_none() {
@@ -286,7 +286,28 @@ pub fn parameter_covariance(res: &crate::formats::ResultFile) -> Option<crate::c
         return None;
     }
     let std = res.parameter_std_internal()?;
-    Some(crate::calib::predict_cov::ParameterCovariance { names: i.parameter_names.clone(), std, correlation: i.correlation.clone() })
+    let mut pc =
+        crate::calib::predict_cov::ParameterCovariance { names: i.parameter_names.clone(), std, correlation: i.correlation.clone() };
+    // the curve tables' coefficients, where the file keeps their covariance
+    // (checked against the tables and the names where it is read)
+    if let Some(cc) = res.curves().ok().flatten().and_then(|c| c.covariance) {
+        let n = pc.names.len();
+        if cc.leading != n {
+            return None;
+        }
+        for row in &mut pc.correlation {
+            row.extend(std::iter::repeat_n(0.0, cc.names.len()));
+        }
+        for (a, row) in cc.correlation.iter().enumerate() {
+            for (k, v) in row[..n].iter().enumerate() {
+                pc.correlation[k][n + a] = *v;
+            }
+        }
+        pc.correlation.extend(cc.correlation);
+        pc.names.extend(cc.names);
+        pc.std.extend(cc.std);
+    }
+    Some(pc)
 }
 
 /// The `worst` largest errors after calibration, largest first (ties in file order).

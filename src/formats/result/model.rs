@@ -76,7 +76,8 @@ impl ResultFile {
     /// The file's `curve` tables (internal units; None: none).
     pub fn curves(&self) -> std::result::Result<Option<crate::calib::curve::FittedCurves>, String> {
         let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
-        self.joint_tables.as_ref().map(|t| crate::formats::result_curves::tables_in(t, &kinds, self.unit().to_mm())).transpose()
+        let leading = self.identifiability.as_ref().map_or(0, |i| i.parameter_names.len());
+        self.joint_tables.as_ref().map(|t| crate::formats::result_curves::tables_in(t, &kinds, self.unit().to_mm(), leading)).transpose()
     }
 
     /// [`ResultFile::model`] with the file's joint-angle terms, whose φ need
