@@ -22,6 +22,7 @@ mod kernel;
 pub mod latent;
 #[cfg(test)]
 mod latent_tests;
+mod method_chain;
 mod methods;
 pub mod params;
 pub mod predict_cov;
@@ -53,7 +54,8 @@ pub use data::{
     fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, Point, Pose, PriorSpec, ReportMeta, Robot, Sweep, TargetSpec,
     TrackerModel, UrdfChain, DEFAULT_CONE_DEG,
 };
-pub use methods::{circle_sweep, identify_chain, identify_circle};
+pub use method_chain::identify_chain;
+pub use methods::{circle_sweep, identify_circle};
 pub use register::{register_nominal, register_nominal_at, register_nominal_least_squares, Registration};
 pub use result::{AxisStd, Calibration, DhStd, Held, Identifiability, Method, PriorReport, Residuals, SolverStage, SweepReport};
 pub use terms::{gravity_torques, last_motion_signs, Candidate, FittedTerms, LinkMass, Selection, TermContext, TermKind, TermSet, G};
@@ -207,7 +209,7 @@ fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
     let all_swept = (1..=robot.joints.len()).all(|j| ds.sweeps_of(j).next().is_some());
     match first {
         Err(e @ crate::Error::Degenerate(_)) if opts.method == Method::Chain && all_swept => {
-            match methods::identify_chain_seeded(robot, ds, opts, true).and_then(finish) {
+            match method_chain::identify_chain_seeded(robot, ds, opts, true).and_then(finish) {
                 Ok(mut cal) => {
                     cal.warnings.insert(
                         0,

@@ -47,7 +47,7 @@
 //! (names, σ, correlations, null-space messages: from the table). Only an
 //! output of its own (a new key of the result file) needs a third place,
 //! the result: its `Calibration` field (`result.rs`), filled in
-//! `identify_chain` from `Refined::sigma` (`methods.rs`), written by
+//! `identify_chain` from `Refined::sigma` (`method_chain.rs`), written by
 //! `formats/result/`.
 //!
 //! The unit test (`tests.rs`) walks the table on simulated robots (revolute and
