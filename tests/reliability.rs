@@ -3,6 +3,9 @@
 
 mod common;
 use common::{axcal, fixture};
+#[path = "common/result_axes.rs"]
+mod result_axes;
+use result_axes::{assert_axes_near, axes_of, json};
 use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
@@ -724,15 +727,26 @@ fn a_sweep_pulled_by_one_far_coordinate_keeps_it_as_one_outlier() {
     let m = d.join("m.csv");
     let ms = m.to_str().unwrap();
     let robot = fixture("example/robot.toml");
-    std::fs::write(&m, with_y("0")).unwrap();
-    let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", ms, "--out", d.join("o.json").to_str().unwrap()]);
+    let (clean, o) = (d.join("clean.json"), d.join("o.json"));
+    let (code, _, err) =
+        run(&["identify", "--robot", &robot, "--measurements", &fixture("example/measurements.csv"), "--out", clean.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
-    assert!(err.contains("refitted from robust circle seeds"), "{err}");
-    assert!(out.contains("1 outliers rejected"), "{out}");
-    std::fs::write(&m, with_y("500")).unwrap();
-    let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", ms, "--out", d.join("o.json").to_str().unwrap()]);
-    assert_eq!(code, 0, "{err}");
-    assert!(out.contains("1 outliers rejected"), "{out}");
+    let want = axes_of(&json(&clean));
+    for y in ["0", "500"] {
+        std::fs::write(&m, with_y(y)).unwrap();
+        let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", ms, "--out", o.to_str().unwrap()]);
+        assert_eq!(code, 0, "{err}");
+        if y == "0" {
+            assert!(err.contains("refitted from robust circle seeds"), "{err}");
+        }
+        assert!(out.contains("1 outliers rejected"), "{out}");
+        // the point dropped is the one moved, and every axis (direction and
+        // line) is within 5 quoted σ of the clean file's fit
+        let res = json(&o)["residuals"].clone();
+        assert_eq!(res["outliers"], 1, "y = {y}");
+        assert_eq!(res["outlier_points"], serde_json::json!([{ "pose": "j6p042", "target": "S1" }]), "y = {y}");
+        assert_axes_near(&axes_of(&json(&o)), &want, &format!("y = {y}"));
+    }
 }
 
 /// Found by tests/fuzz.rs: readings data cut after joint 3's sweep (joints

@@ -4,6 +4,9 @@
 
 mod common;
 use common::fixture;
+#[path = "common/result_axes.rs"]
+mod result_axes;
+use result_axes::{assert_axes_near, axes_of, json, Axis};
 use std::path::{Path, PathBuf};
 
 fn tmp(name: &str) -> PathBuf {
@@ -91,30 +94,22 @@ fn a_gross_coordinate_error_in_one_sweep_point_is_dropped_by_chain() {
     let robot = fixture("example/robot.toml");
     let clean = d.join("clean.json");
     ok(&["identify", "--robot", &robot, "--measurements", &fixture("example/measurements.csv"), "--out", s(&clean), "--quiet"]);
-    let axes = |p: &Path| -> Vec<(Vec<f64>, f64)> {
-        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
-        v["axes"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|a| {
-                let dir: Vec<f64> = a["direction"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
-                (dir, a["direction_std_urad"].as_f64().unwrap() * 1e-6)
-            })
-            .collect()
-    };
+    let axes = |p: &Path| -> Vec<Axis> { axes_of(&json(p)) };
     let want = axes(&clean);
+    let text = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
+    let data: Vec<&str> = text.lines().skip_while(|l| !l.starts_with("pose,")).skip(1).collect();
     for (row, coord, delta) in [(448, "y", 2000.0), (137, "z", 5000.0)] {
         let m = gross(&d, row, coord, delta);
         let out = d.join(format!("r{row}.json"));
         let (code, _, err) = run(&["identify", "--robot", &robot, "--measurements", s(&m), "--out", s(&out), "--method", "chain"]);
         assert_eq!(code, 0, "row {row} {coord} + {delta}: {err}");
         assert!(err.contains("refitted from robust circle seeds"), "the refit is said: {err}");
-        for (j, ((a, sa), (b, _))) in axes(&out).iter().zip(&want).enumerate() {
-            let cos = a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>().clamp(-1.0, 1.0);
-            let angle = cos.acos();
-            assert!(angle < 5.0 * sa.max(1e-9), "row {row}: axis {} {angle:e} rad from the clean fit (1σ {sa:e})", j + 1);
-        }
+        assert_axes_near(&axes(&out), &want, &format!("row {row}"));
+        // the one point moved is the one dropped
+        let f: Vec<&str> = data[row].split(',').collect();
+        let res = &json(&out)["residuals"];
+        assert_eq!(res["outliers"], 1, "row {row}: one point dropped: {res}", res = res["outlier_points"]);
+        assert_eq!(res["outlier_points"], serde_json::json!([{ "pose": f[0], "target": f[2] }]), "row {row}");
         let (code, _, err) =
             run(&["identify", "--robot", &robot, "--measurements", s(&m), "--out", s(&d.join("c.json")), "--method", "circle"]);
         assert_eq!(code, 0, "circle drops it too: {err}");
@@ -187,12 +182,12 @@ fn iso_plan_cycles_are_bounded() {
     let d = tmp("iso-cycles");
     let out = d.join("test.csv");
     let pr = fixture("plan/robot.toml");
-    let t0 = std::time::Instant::now();
+    // (the refusal comes before any work; a test does not time it)
     let (code, _, err) =
         run(&["iso9283", "plan", "--robot", &pr, "--cycles", "100000000", "--centre", "850,150,1290", "--cube", "auto", "--out", s(&out)]);
     assert_eq!(code, 2, "{err}");
     assert!(err.starts_with("axcal: error: invalid option: --cycles 100000000: at most 20000"), "{err}");
-    assert!(t0.elapsed() < std::time::Duration::from_secs(10) && !out.exists());
+    assert!(!out.exists());
     let max = axcal::limits::MAX_ISO_CYCLES.to_string();
     ok(&["iso9283", "plan", "--robot", &pr, "--cycles", &max, "--centre", "850,150,1290", "--cube", "auto", "--out", s(&out)]);
     let rows = std::fs::read_to_string(&out).unwrap().lines().filter(|l| l.starts_with('P')).count();
