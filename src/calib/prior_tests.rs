@@ -140,10 +140,10 @@ fn target_priors_give_the_closed_form_posterior() {
 /// iterated to its fixed point as the engine does). The truth is the
 /// nominal (`perfect`) and the priors 0.2σ and 0.5σ from it; the engine's
 /// DH rows take the DH σ's Jacobian, in closed form (calib::dh_tangent).
-/// Means equal to 1e-12 relative to their size (measured 1.7e-15; 4.8e-13
-/// when the Jacobian was central differences), the σ to 3e-12 (measured
-/// 2.3e-12, the same for every σ, targets' as the priors': not the DH
-/// rows'; 5.6e-10 with central differences).
+/// Means equal to 1e-12 relative to their size (measured 8e-16; 4.8e-13
+/// when the Jacobian was central differences), the σ to 2e-12 (measured
+/// 1.45e-12 with nlls::polish, 2.3e-12 before it; 5.6e-10 with central
+/// differences). What is left is σ̂'s: see the σ floor note at the end of this file.
 #[test]
 fn dh_priors_give_the_closed_form_posterior() {
     let (s, mut robot) = directions_held(22, HoldFrom::Seed);
@@ -221,10 +221,12 @@ fn dh_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("DH priors: worst relative difference of the σ {worst_sd:.2e}");
-    // (measured 2.3e-12 on every σ alike; 5.6e-10 with central differences)
-    assert!(worst_sd <= 3e-12, "σ {worst_sd:e}");
+    // (measured 1.45e-12; 2.3e-12 before nlls::polish, 5.6e-10 with central differences)
+    assert!(worst_sd <= 2e-12, "σ {worst_sd:e}");
     let sh = cal.sigma_hat.unwrap();
-    assert!((sh * sh / sigma2 - 1.0).abs() <= 1e-9, "σ̂ {sh} vs {}", sigma2.sqrt());
+    // (measured −5.3e-12)
+    eprintln!("DH priors: σ̂² relative difference {:.2e}", sh * sh / sigma2 - 1.0);
+    assert!((sh * sh / sigma2 - 1.0).abs() <= 2e-11, "σ̂ {sh} vs {}", sigma2.sqrt());
 }
 
 /// `[[prior]]` on axis positions ("axis J position", docs/theory.md §5.4b)
@@ -239,10 +241,11 @@ fn dh_priors_give_the_closed_form_posterior() {
 /// noise's. Means to 1e-12 relative to their size (measured 9.5e-13), the
 /// reported value (the distance across of the fitted line from p₀) to
 /// 1e-12 of the line's distance from the tracker. The σ (the priors' as the
-/// RMS of their two components, the targets') to 1e-9 (measured 5.2e-10,
-/// alike on every target's: σ̂'s difference, 1.04e-9 in σ̂², which follows the
-/// means' ~1e-9 mm, where the last LM stops by its parameter tolerance);
-/// the 1e-12 on the σ is not met here.
+/// RMS of their two components, the targets') to 8e-12 (measured 5.1e-12).
+/// Before nlls::polish the means were 9.5e-13 and the σ 5.2e-10 off: the
+/// last LM stopped ~5e-9 mm from the mode (every trial rejected on a cost
+/// that rounding moves by ~1e-10), and with priors σ̂ follows the mean's
+/// error at first order. What is left is σ̂'s: see the σ floor note at the end of this file.
 #[test]
 fn axis_position_priors_give_the_closed_form_posterior() {
     let (s, mut robot) = directions_held(23, HoldFrom::Nominal);
@@ -326,10 +329,12 @@ fn axis_position_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("axis priors: worst relative difference of the σ {worst_sd:.2e}");
-    assert!(worst_sd <= 1e-9, "σ {worst_sd:e}");
+    // (measured 5.1e-12; 5.2e-10 before nlls::polish)
+    assert!(worst_sd <= 8e-12, "σ {worst_sd:e}");
     let sh = cal.sigma_hat.unwrap();
-    // (measured 1.04e-9 in σ̂², 5.2e-10 in σ̂: the σ's difference above)
-    assert!((sh * sh / sigma2 - 1.0).abs() <= 2e-9, "σ̂ {sh} vs {}", sigma2.sqrt());
+    // (measured 8.5e-12; 1.04e-9 before nlls::polish)
+    eprintln!("axis priors: σ̂² relative difference {:.2e}", sh * sh / sigma2 - 1.0);
+    assert!((sh * sh / sigma2 - 1.0).abs() <= 2e-11, "σ̂ {sh} vs {}", sigma2.sqrt());
 }
 
 /// The chain fit with every axis direction held (at `cal`'s), linear in
@@ -502,3 +507,17 @@ fn short_sweep_prior_posterior_sigma_matches_the_monte_carlo_error() {
     // the prior mattered: the data alone are within a factor 3 of it, neither dominates
     assert!(rms_data > sigma_p / 3.0 && rms_data < 3.0 * sigma_p, "data σ {rms_data}");
 }
+
+// The σ floor (sigma_floor): why the σ of the two DH/axis toys are asserted at a few 1e-12, not 1e-12
+// (documentation only; the figures are the two tests'): with priors the
+// posterior σ scale with the measurement rows' σ̂ (the covariance
+// `(J_mᵀJ_m/σ̂² + P)⁻¹`), and σ̂² = RSS/(3N − p) cannot be formed closer
+// than the residuals' rounding: each chain residual is a point ~1000 mm from
+// the axes formed to ε·1000 mm ≈ 2e-13 mm, 1.2e-11 of σ̂ ≈ 0.018 mm, so over
+// M ≈ 360 rows δRSS/RSS ≈ 2·1.2e-11/√M ≈ 1.3e-12 and δσ̂/σ̂ ≈ 6e-13.
+// Measured: at the fixed point, successive refits' σ̂ (each one polished
+// step) jitter by 3e-13…1.3e-12 relative (tol::PRIOR_SIGMA_REL at 1e-13
+// never settles; it stays at 1e-12). The reference (QR of the column-scaled
+// stacked rows, condition number 5.0-5.7) agrees with a Cholesky and an SVD
+// of the same rows to 6e-15, so the rest is the engine's σ̂, at that floor
+// times the priors' leverage on it.

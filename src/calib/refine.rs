@@ -597,6 +597,13 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
         let mut b = build_with(&cx, &wt, &est, &outliers, Loss::Trivial, &gauge, &pr);
         // the covariance (if asked) takes this solve's last linearisation
         summaries.push(b.solve(&nlls::Options { linearise_at_solution: opts.covariance, ..opts.solver.clone() })?);
+        // with priors the measurement rows' RSS is not stationary at the
+        // mode, so σ̂ (and the posterior) follows the mean's error: the mode
+        // to rounding by one Gauss–Newton step (nlls::polish; the covariance
+        // then re-linearises at the polished values)
+        if with_priors {
+            nlls::polish(&mut b.problem)?;
+        }
         read_back(&b, &cx, &mut est);
         last = Some(b);
         // with priors: σ̂ of the measurement rows alone at this fit (calib::priors), refitted while it moves

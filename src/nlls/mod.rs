@@ -35,6 +35,7 @@ mod loss;
 mod manifold;
 mod normal;
 mod options;
+mod polish;
 mod prior;
 mod problem;
 mod schur;
@@ -57,6 +58,7 @@ pub use covariance::{covariance, covariance_with, Covariance, CovarianceOptions}
 pub use loss::Loss;
 pub use manifold::Manifold;
 pub use options::{Iteration, LinearSolver, Options, Summary, Termination};
+pub use polish::{polish, POLISH_COST_REL, POLISH_MODEL_REL};
 pub use prior::Prior;
 pub use problem::Problem;
 pub use sized::{Blocks, SizedCostFunction};
