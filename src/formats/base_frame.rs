@@ -66,45 +66,43 @@ impl BaseModel {
         dh_in_base(&self.chain, self.nominal(), parallel_deg)
     }
 
-    /// 1σ of row 1's θ and d, which depend on the base frame: propagated by
-    /// central differences from axes 1 and 2's reported σ (each split equally
-    /// over its two components across the axis; the axes taken independent).
-    fn row1_std(&self, r: &ResultFile, parallel_deg: f64) -> Option<(f64, f64)> {
-        let n = self.chain.len();
-        if n < 2 {
+    /// The Jacobian of row 1's θ and d (rad, mm), which depend on the base
+    /// frame, over axes 1 and 2's tangent coordinates (each axis' manifold's:
+    /// a revolute line's two tilts and two moves across, a prismatic
+    /// direction's two tilts), in closed form (`calib::uncertainty::
+    /// dh_jacobian` of the base-frame table, the chain already in the base
+    /// frame). None when the table cannot be formed.
+    fn row1_jacobian(&self, parallel_deg: f64) -> Option<nalgebra::DMatrix<f64>> {
+        use crate::calib::uncertainty::{dh_jacobian, DhOf};
+        if self.chain.len() < 2 {
             return None;
         }
+        dh_in_base(&self.chain, self.nominal(), parallel_deg).ok()?;
+        let at = Motion::identity();
+        let of = DhOf::InBase { base_from_tracker: &at, nominal: self.nominal() };
+        Some(dh_jacobian(&self.chain, &[0, 1], parallel_deg, &of).rows(0, 2).into_owned())
+    }
+
+    /// 1σ of row 1's θ and d, which depend on the base frame: propagated
+    /// through [`BaseModel::row1_jacobian`] from axes 1 and 2's reported σ
+    /// (each split equally over its two components; the axes taken
+    /// independent).
+    fn row1_std(&self, r: &ResultFile, parallel_deg: f64) -> Option<(f64, f64)> {
+        let g = self.row1_jacobian(parallel_deg)?;
         let s = r.unit().to_mm();
         let mut var = (0.0, 0.0);
-        let row0 = |c: &Chain| dh_in_base(c, self.nominal(), parallel_deg).ok().map(|(_, t)| (t.rows[0].theta, t.rows[0].d));
-        row0(&self.chain)?;
+        let mut col = 0;
         for j in 0..2 {
             let ax = r.axes.get(j)?;
             let sd_dir = ax.direction_std_urad? * 1e-6 / 2f64.sqrt();
             let sd_pt = ax.point_std.unwrap_or(0.0) * s / 2f64.sqrt();
-            let l = self.chain.joints[j].line;
-            let (b1, b2) = crate::geom::tangent_basis(&l.dir);
-            for (is_dir, e, sd) in [(true, b1, sd_dir), (true, b2, sd_dir), (false, b1, sd_pt), (false, b2, sd_pt)] {
-                if sd == 0.0 {
-                    continue;
-                }
-                let h = if is_dir { crate::tol::FD_STEP_RAD } else { crate::tol::FD_STEP_MM };
-                let bump = |sign: f64| {
-                    let mut c = self.chain.clone();
-                    let lj = &mut c.joints[j].line;
-                    if is_dir {
-                        lj.dir = (lj.dir + e * (sign * h)).normalize();
-                    } else {
-                        lj.point += e * (sign * h);
-                    }
-                    row0(&c)
-                };
-                let (p, m) = (bump(1.0)?, bump(-1.0)?);
-                let dt = crate::geom::wrap_pi(p.0 - m.0) / (2.0 * h);
-                let dd = (p.1 - m.1) / (2.0 * h);
-                var.0 += (dt * sd).powi(2);
-                var.1 += (dd * sd).powi(2);
+            let t = crate::calib::params::axis_manifold(self.chain.joints[j].kind).tangent_size();
+            for c in 0..t {
+                let sd = if c < 2 { sd_dir } else { sd_pt };
+                var.0 += (g[(0, col + c)] * sd).powi(2);
+                var.1 += (g[(1, col + c)] * sd).powi(2);
             }
+            col += t;
         }
         Some((var.0.sqrt(), var.1.sqrt()))
     }
@@ -152,5 +150,65 @@ impl BaseModel {
     pub fn section(&self, r: &ResultFile, parallel_deg: f64) -> Result<BaseFrameOut> {
         let (mounting, dh, mdh) = self.tables(r, parallel_deg)?;
         Ok(BaseFrameOut { mounting, dh, mdh, note: BASE_NOTE.into() })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Row 1's θ and d by Richardson-extrapolated central differences over
+    /// axis `j`'s tangent coordinate `c` (the manifold's own step,
+    /// calib::params::nudge_axis).
+    fn richardson(m: &BaseModel, j: usize, c: usize, h: f64) -> (f64, f64) {
+        let row0 = |ch: &Chain| dh_in_base(ch, m.nominal(), 1.0).map(|(_, t)| (t.rows[0].theta, t.rows[0].d)).unwrap();
+        let at = |x: f64| {
+            let mut ch = m.chain.clone();
+            crate::calib::params::nudge_axis(&mut ch.joints[j], c, x);
+            row0(&ch)
+        };
+        let central = |h: f64| {
+            let (p, q) = (at(h), at(-h));
+            (crate::geom::wrap_pi(p.0 - q.0) / (2.0 * h), (p.1 - q.1) / (2.0 * h))
+        };
+        let (a, b) = (central(h), central(h / 2.0));
+        ((4.0 * b.0 - a.0) / 3.0, (4.0 * b.1 - a.1) / 3.0)
+    }
+
+    /// The closed-form row-1 Jacobian equals Richardson-extrapolated central
+    /// differences (error O(h⁴)) on a perturbed industrial6 (every axis
+    /// tilted and moved off the nominal, the base moved off the origin), over
+    /// the two axes' eight coordinates.
+    #[test]
+    fn row1_jacobian_matches_richardson_differences() {
+        let robot = crate::sim::presets::industrial6();
+        let nominal = robot.nominal.clone().unwrap();
+        let (mut chain, _) = crate::kin::chain_from_dh(&nominal, &robot.joints, &Motion::identity());
+        for (i, jt) in chain.joints.iter_mut().enumerate() {
+            let k = i as f64 + 1.0;
+            for (c, v) in [0.003 * k, -0.002 * k, 0.3 * k, -0.2].into_iter().enumerate() {
+                crate::calib::params::nudge_axis(jt, c, v);
+            }
+        }
+        let m = BaseModel { robot, chain, targets: vec![] };
+        let g = m.row1_jacobian(1.0).unwrap();
+        assert_eq!(g.shape(), (2, 8));
+        let mut worst = 0.0f64;
+        for j in 0..2 {
+            for c in 0..4 {
+                let h = if c < 2 { 1e-3 } else { 1.0 };
+                let (dt, dd) = richardson(&m, j, c, h);
+                let (gt, gd) = (g[(0, 4 * j + c)], g[(1, 4 * j + c)]);
+                // relative to the entry's column scale (θ in rad per unit, d in mm per unit)
+                let et = (gt - dt).abs() / dt.abs().max(1e-3);
+                let ed = (gd - dd).abs() / dd.abs().max(1.0);
+                worst = worst.max(et).max(ed);
+                assert!(et <= 1e-8 && ed <= 1e-8, "axis {} coordinate {c}: θ {gt} vs {dt}, d {gd} vs {dd}", j + 1);
+            }
+        }
+        // (measured 1.4e-10: the differences' own error)
+        eprintln!("row 1 Jacobian vs Richardson differences: worst {worst:.2e}");
+        // the Jacobian is not zero (the test could pass on an empty one otherwise)
+        assert!(g.iter().any(|v| v.abs() > 0.1), "{g}");
     }
 }
