@@ -150,6 +150,7 @@ pub(crate) fn assemble_with(
         drift: None,
         curves: None,
         variance: None,
+        joint_angles: None,
     })
 }
 

@@ -157,3 +157,43 @@ pub fn with_latent(
     seed.latent = Some(std::sync::Arc::new(l));
     Ok(seed)
 }
+
+/// A σ below this fraction of its start is at the boundary (the data put
+/// it at zero): held there (the prior row then ties the angle to that
+/// source to a thousandth of the other's spread: a blend within 1e-6 of 1).
+pub const LATENT_BOUNDARY: f64 = 1e-3;
+
+/// One latent joint's estimated σs (rad, or mm for a prismatic joint).
+#[derive(Clone, Debug, PartialEq)]
+pub struct JointSigma {
+    /// 0-based.
+    pub joint: usize,
+    pub sigma_q: f64,
+    /// 1σ of `sigma_q` (None: at the boundary, or the σs not told apart).
+    pub sigma_q_std: Option<f64>,
+    /// `sigma_q` is held at the boundary.
+    pub q_boundary: bool,
+    /// The command's σ (None without commanded columns).
+    pub sigma_c: Option<f64>,
+    pub sigma_c_std: Option<f64>,
+    pub c_boundary: bool,
+}
+
+impl JointSigma {
+    /// The prediction's blend toward the command, `σ_q² / (σ_q² + σ_c²)`
+    /// (None without commands).
+    pub fn weight(&self) -> Option<f64> {
+        self.sigma_c.map(|c| blend(self.sigma_q, c))
+    }
+}
+
+/// The latent joints' σs of a fit (`identify --joint-angles latent`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LatentComponents {
+    pub joints: Vec<JointSigma>,
+    /// Re-weight-and-refit rounds.
+    pub iterations: usize,
+    pub converged: bool,
+    /// What the rounds could not estimate (boundaries, σs not told apart).
+    pub warnings: Vec<String>,
+}

@@ -213,3 +213,103 @@ fn zero_noise_latent_fit_recovers_the_geometry() {
     let worst = r.estimate.latent_values.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
     assert!(worst < 1e-10, "offsets {worst:e} rad");
 }
+
+/// The latent fit of a simulation through `identify` (the chain, latent
+/// angles, σs estimated; no report outputs).
+fn fit_latent(s: &Simulation) -> crate::calib::Calibration {
+    let o = crate::calib::IdentifyOptions { latent: true, full_outputs: false, ..Default::default() };
+    crate::calib::identify(&s.robot, &s.dataset, &o).unwrap()
+}
+
+/// Monte Carlo of the reading σ (simulate's reading noise, 20″ on every
+/// joint of the UR-like arm, commands exact, points 0.01 mm; 45 free poses
+/// of 3 targets): over N = 100 trials × 6 joints the estimate is within
+/// twice its quoted 1σ of the truth in at least 95.45 % − 3 binomial σ
+/// (√(p(1−p)/(6N))·3 = 2.55 %, so ≥ 92.9 % ≥ 90 %), and the z-scores'
+/// RMS is 1 within 3 of its standard errors (√(1/(2·6N))): a quoted σ
+/// too small or too large fails.
+#[test]
+fn reading_sigma_within_its_quoted_uncertainty_monte_carlo() {
+    let (trials, arcsec) = (100usize, 20.0);
+    let truth = arcsec;
+    let (mut inside, mut n, mut zz, mut zsum) = (0usize, 0usize, 0.0, 0.0);
+    let mut est_mean = 0.0;
+    for t in 0..trials {
+        let s = sim(presets::ur_like(), 1000 + t as u64, 45, 0.01, arcsec);
+        let cal = fit_latent(&s);
+        let l = cal.joint_angles.as_ref().expect("latent σs");
+        for j in &l.joints {
+            let sq = j.sigma_q * 180.0 / std::f64::consts::PI * 3600.0;
+            let sd = j.sigma_q_std.expect("the reading σ is resolved") * 180.0 / std::f64::consts::PI * 3600.0;
+            let z = (sq - truth) / sd;
+            inside += usize::from(z.abs() <= 2.0);
+            zz += z * z;
+            zsum += z;
+            est_mean += sq;
+            n += 1;
+        }
+    }
+    let p = 0.9545;
+    let frac = inside as f64 / n as f64;
+    let lower = p - 3.0 * (p * (1.0 - p) / n as f64).sqrt();
+    let rms = (zz / n as f64).sqrt();
+    let rms_band = 3.0 * (1.0 / (2.0 * n as f64)).sqrt();
+    println!(
+        "reading σ MC: {n} estimates, {:.1} % within 2 quoted σ (bound {:.1} %), z RMS {rms:.3} (1 ± {rms_band:.3}), mean z {:.3}, mean σ̂ {:.3}″ (true {truth}″)",
+        100.0 * frac,
+        100.0 * lower,
+        zsum / n as f64,
+        est_mean / n as f64
+    );
+    assert!(lower >= 0.90);
+    assert!(frac >= lower, "only {:.1} % within 2 quoted σ", 100.0 * frac);
+    assert!((rms - 1.0).abs() <= rms_band, "z RMS {rms}");
+}
+
+/// RMS of the 3-D errors of a result's predictions on a validation set
+/// (measured − predicted at each pose's readings and commands), recomputed
+/// here from the result file's model.
+fn held_out_rms(cal: &crate::calib::Calibration, s: &Simulation) -> f64 {
+    let f = crate::io::result_file(cal, s.robot.length_unit, crate::tol::PARALLEL_AXES_DEG, false).unwrap();
+    let m = f.model_for(&s.robot).unwrap();
+    let v = &s.validation;
+    let (mut ss, mut k) = (0.0, 0usize);
+    for (pi, pose) in v.poses.iter().enumerate() {
+        let q = pose.q.as_ref().unwrap();
+        for (t, pt) in pose.points.iter().enumerate() {
+            let Some(pt) = pt else { continue };
+            let y = m.predict_with(q, &[], v.commanded_of(pi), &v.targets[t]).unwrap();
+            ss += (m.drifted(None, y) - pt.pos).norm_squared();
+            k += 1;
+        }
+    }
+    (ss / k as f64).sqrt()
+}
+
+/// Held out: on the same simulated data (UR-like, 20″ reading noise,
+/// commands exact, 0.01 mm points, 120 free poses, 200 validation poses
+/// with commands), the latent model's prediction (the precision-weighted
+/// mean of reading and command) is as good as the fitted blend
+/// (`commanded` terms on every joint) within 1 % over 8 seeds, and both
+/// beat the readings alone by far.
+#[test]
+fn latent_held_out_as_good_as_the_blend() {
+    let (mut lat, mut ble, mut geo) = (0.0, 0.0, 0.0);
+    for seed in 0..8u64 {
+        let s = sim(presets::ur_like(), 500 + seed, 120, 0.01, 20.0);
+        let cal = fit_latent(&s);
+        let set = crate::calib::TermSet::parse("1:commanded,2:commanded,3:commanded,4:commanded,5:commanded,6:commanded", &s.robot.joints)
+            .unwrap();
+        let o = crate::calib::IdentifyOptions { terms: Some(set), full_outputs: false, ..Default::default() };
+        let blend = crate::calib::identify(&s.robot, &s.dataset, &o).unwrap();
+        let plain =
+            crate::calib::identify(&s.robot, &s.dataset, &crate::calib::IdentifyOptions { full_outputs: false, ..Default::default() })
+                .unwrap();
+        lat += held_out_rms(&cal, &s) / 8.0;
+        ble += held_out_rms(&blend, &s) / 8.0;
+        geo += held_out_rms(&plain, &s) / 8.0;
+    }
+    println!("held-out RMS over 8 seeds: latent {lat:.5} mm, blend {ble:.5} mm, readings alone {geo:.5} mm");
+    assert!(lat <= 1.01 * ble, "latent {lat} vs blend {ble}");
+    assert!(lat < 0.8 * geo, "latent {lat} vs readings alone {geo}");
+}

@@ -364,7 +364,10 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     let sigma_hat = ropts.covariance.then_some(r.sigma_hat);
     let n_sum = r.summaries.len();
     stages.extend(r.summaries.iter().enumerate().map(|(i, s)| SolverStage::from_summary(format!("chain LM {}/{n_sum}", i + 1), s)));
-    let Refined { estimate, outliers, variance, .. } = r;
+    if let Some(l) = &r.latent {
+        warnings.extend(l.warnings.iter().cloned());
+    }
+    let Refined { estimate, outliers, variance, latent, .. } = r;
     let mut cal = Calibration {
         solver: stages,
         method: Method::Chain,
@@ -386,6 +389,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         drift: fitted_drift,
         curves,
         variance,
+        joint_angles: latent,
     };
     finish_residuals(ds, &mut cal, &outliers);
     Ok(cal)

@@ -105,6 +105,8 @@ pub struct Refined {
     pub priors: Vec<super::PriorReport>,
     /// The variance components the weights came from (`RefineOptions::variance`).
     pub variance: Option<super::variance::VarianceComponents>,
+    /// With latent joint angles: their σs, estimated (`calib::latent`).
+    pub latent: Option<super::latent::LatentComponents>,
 }
 
 /// σ̂ of the measurement rows alone at `est` (the points not `outliers`):
@@ -615,13 +617,18 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     }
     let mut b = last.expect("at least one round");
     // variance components: re-weighted and refitted with them (the outliers as the rounds left them)
-    let (mut wt, mut variance) = (wt, None);
-    if let (Some(spec), Scope::Chain) = (&opts.variance, scope) {
+    let (mut wt, mut variance, mut latent_sigmas) = (wt, None, None);
+    if let (Some(_), Scope::Chain) = (&est.latent, scope) {
+        // the latent joints' σs as variance components, beside the measurement's
+        let v = latent::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, opts.variance.as_ref(), opts)?;
+        (b, wt, variance, latent_sigmas) = (v.built, v.weights, v.measurement, Some(v.joints));
+        summaries.extend(v.summaries);
+    } else if let (Some(spec), Scope::Chain) = (&opts.variance, scope) {
         let v = variance::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, spec, opts)?;
         (b, wt, variance) = (v.built, v.weights, Some(v.components));
         summaries.extend(v.summaries);
     }
-    let absolute = with_priors || variance.is_some();
+    let absolute = with_priors || variance.is_some() || latent_sigmas.is_some();
     // with priors the measurement rows carry σ̂ (of the fit before the last
     // solve; within PRIOR_SIGMA_REL of the last's), with variance components
     // their estimated σs: the covariance unscaled
@@ -644,6 +651,7 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
         gauge,
         priors,
         variance,
+        latent: latent_sigmas,
         estimate: est,
         outliers,
         sigma_hat,

@@ -196,4 +196,7 @@ pub struct Calibration {
     /// rows with (`identify --variance-components`; None: the robot file's
     /// noise model, scaled by σ̂).
     pub variance: Option<super::variance::VarianceComponents>,
+    /// With latent joint angles (`identify --joint-angles latent`): each
+    /// latent joint's reading and command σs, estimated (`calib::latent`).
+    pub joint_angles: Option<super::latent::LatentComponents>,
 }

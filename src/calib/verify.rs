@@ -22,6 +22,10 @@ pub struct Model {
     pub drift: Option<super::drift::FittedDrift>,
     /// Fitted `curve` tables (`calib::curve`): never extrapolated.
     pub curves: Option<super::curve::FittedCurves>,
+    /// Latent joint angles' blends (0-based joint, w): with a command the
+    /// angle is the precision-weighted mean `q + w (c − q)` of reading and
+    /// command (`calib::latent`); without one, the reading. Empty: none.
+    pub latent: Vec<(usize, f64)>,
 }
 
 /// Fitted joint-angle terms: `θ = q − ref + Σ c φ(q, last motion)`.
@@ -43,6 +47,7 @@ impl Model {
             terms: None,
             drift: None,
             curves: None,
+            latent: vec![],
         }
     }
 
@@ -98,6 +103,11 @@ impl Model {
         if let Some(m) = &self.terms {
             for (th, c) in theta.iter_mut().zip(m.ctx.correction(&m.set, &m.coefficients, q, dir, cmd)) {
                 *th += c;
+            }
+        }
+        if let Some(c) = cmd {
+            for &(j, w) in &self.latent {
+                theta[j] += w * (c[j] - q[j]);
             }
         }
         if let Some(c) = &self.curves {

@@ -85,6 +85,19 @@ pub struct Args {
     /// Off by default: the robot file's noise model scaled by σ̂.
     #[arg(long, value_name = "SET")]
     variance_components: Option<String>,
+    /// The joint angles of each pose (chain method, readings): `readings`
+    /// (the default: the readings, with any terms) or `latent` (an unknown
+    /// per pose and joint tied to its reading and, where the file has
+    /// c1..cN, its command by σs estimated from the data; eliminated).
+    #[arg(long, value_enum, default_value = "readings")]
+    joint_angles: JointAnglesArg,
+}
+
+/// `--joint-angles`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+enum JointAnglesArg {
+    Readings,
+    Latent,
 }
 
 /// `--fix-from`: the library's [`HoldFrom`] as a closed choice of the parser.
@@ -185,6 +198,10 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(v) = &a.variance_components {
         opts.refine.variance = Some(axcal::calib::variance::VcSpec::parse(v, &robot, &ds).map_err(Error::Options)?);
     }
+    opts.latent = a.joint_angles == JointAnglesArg::Latent;
+    if opts.latent && method != Method::Chain {
+        return Err(Error::Options("--joint-angles latent needs --method chain".into()));
+    }
     let t0 = std::time::Instant::now();
     let cal = identify(&robot, &ds, &opts)?;
     let seconds = t0.elapsed().as_secs_f64();
@@ -223,6 +240,9 @@ pub fn run(a: Args) -> Result<()> {
         }
         if let Some(v) = &a.variance_components {
             o.insert("variance_components".into(), v.clone().into());
+        }
+        if opts.latent {
+            o.insert("joint_angles".into(), "latent".into());
         }
         if a.fix.is_some() {
             o.insert("fix".into(), a.fix.clone().into());

@@ -19,6 +19,7 @@ pub mod report_meta;
 pub mod result;
 pub mod result_curves;
 pub mod result_drift;
+pub mod result_latent;
 pub mod result_terms;
 pub mod result_variance;
 pub mod robot;

@@ -542,6 +542,7 @@ pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
         // (an injected table is a sinusoid, not a spline: it is not in the truth file)
         curves: None,
         variance: None,
+        joint_angles: None,
         terms: t.terms.as_ref().map(|(set, c)| crate::calib::FittedTerms {
             set: set.clone(),
             coefficients: c.clone(),

@@ -229,6 +229,12 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
             ds.source.display()
         ));
     }
+    if !model.latent.is_empty() && ds.commanded.is_none() {
+        warnings.push(format!(
+            "the result's joint angles are latent (the precision-weighted mean of reading and command), but {} has no commanded columns c1..cN: predicted at the readings",
+            ds.source.display()
+        ));
+    }
     if has_blend && ds.commanded.is_none() {
         warnings.push(format!(
             "the result blends each reading toward its commanded value (commanded terms), but {} has no commanded columns c1..cN: the blend is not applied (predicted at the readings)",

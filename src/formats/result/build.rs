@@ -58,6 +58,7 @@ pub fn result_file(cal: &Calibration, unit: LengthUnit, parallel_deg: f64, noise
         identifiability: cal.identifiability.as_ref().map(|i| identifiability_out(i, s)),
         sigma_hat: cal.sigma_hat.map(|v| if noise_model { v } else { v / s }),
         variance_components: cal.variance.as_ref().map(|v| crate::formats::result_variance::variance_out(v, s, unit.name())),
+        joint_angles: cal.joint_angles.as_ref().map(|l| crate::formats::result_latent::joint_angles_out(l, &kinds, s, unit.name())),
         sigma_hat_unit: cal.sigma_hat.map(|_| if noise_model { "noise model".to_string() } else { unit.name().to_string() }),
         nominal_rms: cal.nominal_rms.map(|v| v / s),
         nominal_registration: cal.registration.as_ref().map(|r| registration_out(r, s)),

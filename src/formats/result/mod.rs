@@ -259,6 +259,9 @@ pub struct ResultFile {
     /// Variance components estimated from the data (docs/formats.md "Variance components").
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub variance_components: Option<super::result_variance::VarianceOut>,
+    /// Latent joint angles' σs and blends (docs/formats.md "Latent joint angles").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_angles: Option<super::result_latent::JointAnglesOut>,
     /// DH/MDH in the base frame, written by `convert --to json --frame base` only.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub base_frame: Option<BaseFrameOut>,

@@ -70,7 +70,14 @@ impl ResultFile {
         };
         // (a malformed table is refused where the file is read: ResultFile::curves)
         let curves = self.curves().ok().flatten();
-        Model { chain: self.chain(), reference_q, targets: self.target_list(), terms: None, drift: None, curves }
+        let latent = self.latent_blends().ok().unwrap_or_default();
+        Model { chain: self.chain(), reference_q, targets: self.target_list(), terms: None, drift: None, curves, latent }
+    }
+
+    /// The latent joint angles' blends toward the command (0-based joint,
+    /// w; empty without a `joint_angles` section or commands at the fit).
+    pub fn latent_blends(&self) -> std::result::Result<Vec<(usize, f64)>, String> {
+        self.joint_angles.as_ref().map_or(Ok(Vec::new()), |j| crate::formats::result_latent::blends_in(j, self.axes.len()))
     }
 
     /// The file's `curve` tables (internal units; None: none).
@@ -84,6 +91,7 @@ impl ResultFile {
     /// the robot file (nominal model and masses for gravity).
     pub fn model_for(&self, robot: &Robot) -> Result<Model> {
         self.curves().map_err(Error::Options)?;
+        self.latent_blends().map_err(Error::Options)?;
         let mut m = self.model();
         if let Some(t) = &self.terms {
             let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();

@@ -122,6 +122,7 @@ mod tests {
             terms: None,
             drift: None,
             curves: None,
+            latent: vec![],
         };
         let mut names = Vec::new();
         for (j, joint) in model.chain.joints.iter().enumerate() {
