@@ -205,6 +205,14 @@ pub const MAX_ISO_CYCLES: usize = MAX_SIM_POSES / 5;
 /// finite (1e308 seconds printed as `inf` ms per trial).
 pub const MAX_PARTIAL_SUM: f64 = 1e100;
 
+/// Largest 1σ of a fitted coordinate a result file may give
+/// (`identifiability.parameter_std`, internal units: mm, rad, or a term's
+/// own unit): [`MAX_LENGTH_MM`], since a σ wider than the range any length
+/// may have is no fit's (a coordinate the data cannot determine is held,
+/// σ 0), and it keeps verify's Σ_p = diag(σ) C diag(σ) and the predictions'
+/// J Σ_p Jᵀ far from overflow (a σ of 1e300 was read and squared to inf).
+pub const MAX_PARAMETER_STD: f64 = MAX_LENGTH_MM;
+
 /// A count option in the closed range `[lo, hi]`.
 pub fn check_count(v: usize, (lo, hi): (usize, usize), what: &str) -> Result<usize, String> {
     if (lo..=hi).contains(&v) {

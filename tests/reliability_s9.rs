@@ -194,3 +194,51 @@ fn iso_plan_cycles_are_bounded() {
     assert!(rows >= 5 * axcal::limits::MAX_ISO_CYCLES, "{rows} rows");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// #25 review: a result's `identifiability.parameter_std` was only checked
+/// finite and not negative when read, so a σ of 1e300 reached verify's
+/// parameter covariance (squared to inf). Each σ is now at most
+/// limits::MAX_PARAMETER_STD (1 km for a length, in the file's length unit;
+/// 1e6 for an angle or a term), refused at the field's line; the limit
+/// itself is accepted.
+#[test]
+fn parameter_std_is_bounded_when_a_result_is_read() {
+    let d = tmp("pstd");
+    let (robot, meas, val) =
+        (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"), fixture("example-readings/validation.csv"));
+    let res = d.join("r.json");
+    ok(&["identify", "--robot", &robot, "--measurements", &meas, "--out", s(&res), "--quiet"]);
+    let v = json(&res);
+    let names: Vec<String> =
+        v["identifiability"]["parameter_names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap().to_owned()).collect();
+    let length = names.iter().position(|n| n == "axis 2 position (across 1)").expect("a length coordinate");
+    let angle = names.iter().position(|n| n == "axis 2 direction (tilt 1)").expect("an angle coordinate");
+    for (k, value, refused) in [(length, 1.0001e6, true), (angle, 2e6, true), (length, 1e6, false), (angle, 1e6, false)] {
+        let mut e = v.clone();
+        e["identifiability"]["parameter_std"][k] = serde_json::json!(value);
+        let text = serde_json::to_string_pretty(&e).unwrap();
+        let edited = d.join("edited.json");
+        std::fs::write(&edited, &text).unwrap();
+        let line = text[..text.find("\"parameter_std\"").unwrap()].lines().count(); // (the key's line counts: indented)
+        let out = d.join("v.json");
+        let _ = std::fs::remove_file(&out);
+        let (code, _, err) = run(&["verify", "--robot", &robot, "--result", s(&edited), "--measurements", &val, "--out", s(&out)]);
+        if refused {
+            assert_eq!(code, 2, "{} = {value}: {err}", names[k]);
+            let unit = if k == length { " mm" } else { "" };
+            let want = format!(
+                "{}:{line}: parameter_std of '{}' is {}{unit}: a σ is at most {}{unit}",
+                edited.display(),
+                names[k],
+                axcal::limits::show(value),
+                axcal::limits::show(1e6)
+            );
+            assert!(err.starts_with(&want), "{err}\nwant {want}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+            assert!(!out.exists());
+        } else {
+            assert_eq!(code, 0, "{} = {value} (the limit) is taken: {err}", names[k]);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

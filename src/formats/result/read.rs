@@ -78,7 +78,7 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
         }
     }
     if let Some(id) = &r.identifiability {
-        check_identifiability(id).map_err(|(k, m)| at(k, m))?;
+        check_identifiability(id, s, &r.length_unit).map_err(|(k, m)| at(k, m))?;
     }
     if let Some(reg) = &r.nominal_registration {
         let q = reg.rotation_wxyz;
@@ -98,8 +98,10 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
 
 /// The identifiability section agrees with itself: one σ per named
 /// coordinate, a square correlation matrix over them with entries in
-/// [−1, 1], every figure finite (a report draws them all).
-fn check_identifiability(id: &IdentifiabilityOut) -> std::result::Result<(), (&'static str, String)> {
+/// [−1, 1], every figure finite (a report draws them all), each σ at most
+/// [`crate::limits::MAX_PARAMETER_STD`] (`s` mm per `unit`, the file's
+/// length unit, for the σs of lengths).
+fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::result::Result<(), (&'static str, String)> {
     let n = id.parameter_names.len();
     if !id.parameter_std.is_empty() && id.parameter_std.len() != n {
         return Err(("\"parameter_std\"", format!("parameter_std has {} values for {n} parameter_names", id.parameter_std.len())));
@@ -117,6 +119,22 @@ fn check_identifiability(id: &IdentifiabilityOut) -> std::result::Result<(), (&'
     }
     if let Some(v) = id.parameter_std.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
         return Err(("\"parameter_std\"", format!("parameter_std holds {}: a σ is finite and not negative", crate::limits::show(*v))));
+    }
+    let max = crate::limits::MAX_PARAMETER_STD;
+    for (name, v) in id.parameter_names.iter().zip(&id.parameter_std) {
+        let length = crate::calib::params::is_length_name(name);
+        let (internal, limit, u) = if length { (v * s, max / s, format!(" {unit}")) } else { (*v, max, String::new()) };
+        if internal > max {
+            return Err((
+                "\"parameter_std\"",
+                format!(
+                    "parameter_std of {} is {}{u}: a σ is at most {}{u} (no fit's σ is wider than the range of any length, 1 km)",
+                    crate::error::quote(name),
+                    crate::limits::show(*v),
+                    crate::limits::show(limit)
+                ),
+            ));
+        }
     }
     if let Some(v) = id.singular_values.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
         return Err(("\"singular_values\"", format!("singular_values holds {}: must be finite and not negative", crate::limits::show(*v))));
