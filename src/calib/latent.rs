@@ -1,5 +1,5 @@
-//! Latent joint angles (issue #21 item 3, the general form; docs/theory.md
-//! §8b, `identify --joint-angles latent`): each pose's true joint angle of
+//! Latent joint angles (issue #21 item 3, the general form; docs/formats.md
+//! "Latent joint angles", `identify --joint-angles latent`): each pose's true joint angle of
 //! the latent joints is an unknown `θ = q + δ` beside its reading `q`, tied
 //! to the reading and, where the file gives one, to the command `c` by two
 //! prior rows per joint, `δ / σ_q` and `(δ − (c − q)) / σ_c`. The pose's
