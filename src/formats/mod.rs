@@ -6,7 +6,7 @@
 //! ([`measurements`]) and the other point layouts ([`import`]), the result
 //! JSON ([`result`], with its terms section [`result_terms`] and base frame
 //! [`base_frame`]), URDF export and nominal models ([`urdf`],
-//! [`urdf_nominal`]), and the simulation/study files ([`sim`]). Reading
+//! [`urdf_nominal`]), and the simulation and study files ([`sim`], [`study`]). Reading
 //! bytes, atomic writes and the JSON writer are [`crate::io`]'s.
 
 pub mod base_frame;
@@ -24,6 +24,7 @@ pub mod result_terms;
 pub mod result_variance;
 pub mod robot;
 pub mod sim;
+pub mod study;
 pub mod tool;
 pub mod urdf;
 pub mod urdf_nominal;
@@ -35,9 +36,9 @@ pub use result::{
     MdhOut, MountingOut, ProvenanceOut, ResidualsOut, ResultFile, SolverStageOut,
 };
 pub use robot::{parse_robot, read_robot, read_robot_hashed, read_targets, robot_to_toml};
-pub use sim::{
-    injected_curves, injected_terms, load_plan, merge_partials, parse_partials, parse_shard_spec, parse_study_config_json, partials_json,
-    partials_line, plan_round, plan_shards, read_study_config, run_spec, shard_spec_json, shard_study, truth_file, ShardSpec, SimulateArgs,
-    StudyTable, SHARD_SPEC_FORMAT,
+pub use sim::{injected_curves, injected_terms, load_plan, truth_file, SimulateArgs};
+pub use study::{
+    merge_partials, parse_partials, parse_shard_spec, parse_study_config_json, partials_json, partials_line, plan_round, plan_shards,
+    read_study_config, run_spec, shard_spec_json, shard_study, ShardSpec, StudyTable, SHARD_SPEC_FORMAT,
 };
 pub use urdf::{align_chains, at_zero_reading, read_urdf, to_urdf, update_urdf, Urdf, UrdfChain, UrdfJoint, UrdfSpec, NOMINAL_MATCH_MM};
