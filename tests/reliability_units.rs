@@ -1,0 +1,140 @@
+//! #25 review: a result in mm checked against the same robot's file in m.
+//! Until af2698d verify's parameter covariance read the result's lengths in
+//! the robot file's unit, so its σs were 1000 times off in exactly this
+//! case, which no test ran. Here the mm result is verified against the
+//! robot and validation points in metres (the same numbers / 1000): every
+//! point's error and the error/σ ratio with the parameter covariance must
+//! be the all-mm run's to 1e-9 relative.
+
+mod common;
+use common::fixture;
+use std::path::{Path, PathBuf};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("axcal-rel-units-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run_ok(args: &[&str]) {
+    let o = common::axcal(args);
+    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+/// The example robot in metres: `length_unit` and every `d`, `a` / 1000.
+fn robot_in_m(d: &Path) -> PathBuf {
+    let text = std::fs::read_to_string(fixture("example-readings/robot.toml")).unwrap();
+    assert!(text.contains("length_unit = \"mm\""));
+    let mut lengths = 0;
+    let out: Vec<String> = text
+        .lines()
+        .map(|l| match l.split_once(" = ") {
+            Some((k, v)) if k == "d" || k == "a" => {
+                lengths += 1;
+                format!("{k} = {}", v.parse::<f64>().unwrap() / 1000.0)
+            }
+            Some(("length_unit", _)) => "length_unit = \"m\"".into(),
+            _ => l.to_string(),
+        })
+        .collect();
+    assert_eq!(lengths, 12, "every d and a of the six joints");
+    let p = d.join("robot_m.toml");
+    std::fs::write(&p, out.join("\n") + "\n").unwrap();
+    p
+}
+
+/// A measurement file in metres: x, y, z / 1000 (joint readings in degrees unchanged).
+fn points_in_m(src: &str, d: &Path, name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(src).unwrap();
+    let mut out = String::new();
+    let mut cols = None;
+    for l in text.lines() {
+        if l.starts_with('#') || l.trim().is_empty() {
+        } else if cols.is_none() {
+            let h: Vec<&str> = l.split(',').collect();
+            cols = Some(["x", "y", "z"].map(|c| h.iter().position(|x| *x == c).unwrap()));
+        } else {
+            let mut f: Vec<String> = l.split(',').map(str::to_owned).collect();
+            for c in cols.unwrap() {
+                f[c] = format!("{}", f[c].parse::<f64>().unwrap() / 1000.0);
+            }
+            out.push_str(&f.join(","));
+            out.push('\n');
+            continue;
+        }
+        out.push_str(l);
+        out.push('\n');
+    }
+    let p = d.join(name);
+    std::fs::write(&p, out).unwrap();
+    p
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+}
+
+#[test]
+fn a_result_in_mm_verifies_against_the_robot_in_m_as_in_mm() {
+    let d = tmp("verify");
+    let (robot, meas, val) =
+        (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"), fixture("example-readings/validation.csv"));
+    let res = d.join("r.json");
+    // variance components: verify's error/σ ratio with the parameter covariance
+    run_ok(&[
+        "identify",
+        "--robot",
+        &robot,
+        "--measurements",
+        &meas,
+        "--out",
+        res.to_str().unwrap(),
+        "--quiet",
+        "--variance-components",
+        "auto",
+    ]);
+    assert_eq!(json(&res)["length_unit"], "mm");
+    let (rm, vm) = (robot_in_m(&d), points_in_m(&val, &d, "validation_m.csv"));
+    let (a, b) = (d.join("v_mm.json"), d.join("v_m.json"));
+    run_ok(&["verify", "--robot", &robot, "--result", res.to_str().unwrap(), "--measurements", &val, "--out", a.to_str().unwrap()]);
+    run_ok(&[
+        "verify",
+        "--robot",
+        rm.to_str().unwrap(),
+        "--result",
+        res.to_str().unwrap(),
+        "--measurements",
+        vm.to_str().unwrap(),
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    let (a, b) = (json(&a), json(&b));
+    assert_eq!((a["length_unit"].as_str(), b["length_unit"].as_str()), (Some("mm"), Some("m")));
+    let (na, nb) = (&a["noise_ratio"], &b["noise_ratio"]);
+    assert_eq!(na["with_parameter_covariance"], true, "{na}");
+    assert_eq!(nb["with_parameter_covariance"], true, "{nb}");
+    for k in ["rms_error_over_sigma", "noise_only"] {
+        let (x, y) = (na[k].as_f64().unwrap(), nb[k].as_f64().unwrap());
+        assert!(rel(x, y) <= 1e-9, "{k}: {x} (all mm) vs {y} (robot in m)");
+    }
+    // the ratio with the parameter covariance differs from the noise alone:
+    // the σs are in it (1000 times off they were not: ratio = noise only)
+    let (with, alone) = (na["rms_error_over_sigma"].as_f64().unwrap(), na["noise_only"].as_f64().unwrap());
+    assert!(rel(with, alone) > 0.01, "{with} vs {alone}");
+    let (pa, pb) = (a["points"].as_array().unwrap(), b["points"].as_array().unwrap());
+    assert_eq!(pa.len(), pb.len());
+    assert!(!pa.is_empty());
+    for (p, q) in pa.iter().zip(pb) {
+        assert_eq!((&p["pose"], &p["target"]), (&q["pose"], &q["target"]));
+        for k in ["after", "before"] {
+            let (x, y) = (p[k].as_f64().unwrap(), q[k].as_f64().unwrap() * 1000.0);
+            assert!(rel(x, y) <= 1e-9, "{} {}: {k} {x} mm vs {y} mm", p["pose"], p["target"]);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
