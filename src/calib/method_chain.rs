@@ -167,12 +167,22 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         seed.terms = Some(std::sync::Arc::new(raw.normalised()));
         seed.coefficients = vec![0.0; set.coefficient_count()];
     }
-    let mut drift_choice: Option<(String, Vec<(usize, f64)>)> = None;
+    let mut drift_choice: Option<(String, Vec<(usize, Option<f64>, f64)>)> = None;
     let mut detected = Vec::new();
     if opts.drift_detect && auto_model.is_some() {
         return Err(Error::Options(
             "--drift-breaks auto with --terms auto is not supported yet: give the break times, or name the terms (--terms LIST)".into(),
         ));
+    }
+    if let Some(k) = opts.drift_stiffness {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(Error::Options(format!("--drift-stiffness {k}: give a positive σ of a second difference (length unit)")));
+        }
+        if opts.drift.as_ref().is_none_or(|d| d.intervals.is_none()) || auto_model.is_some() {
+            return Err(Error::Options(
+                "--drift-stiffness needs --drift N (given intervals) and named terms: --drift auto chooses its own stiffness by cross-validation".into(),
+            ));
+        }
     }
     if let (Some(d), Some(m)) = (&opts.drift, &auto_model) {
         if m.drift.is_some() {
@@ -185,6 +195,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         }
         let folds = 5;
         let mut base_outliers = Vec::new();
+        let mut stiffness: Option<f64>;
         let mut intervals = match d.intervals {
             Some(l) => {
                 // a knot interval per few poses: the spline follows the
@@ -199,12 +210,14 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                     )));
                 }
                 drift_choice = Some(("given".into(), vec![]));
+                stiffness = opts.drift_stiffness;
                 l
             }
             None => {
                 // the fit without drift first: the candidates start there, and its outliers are not scored
                 let base = refine(ds, robot, &seed, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?;
-                let (l, cv) = super::drift::choose_intervals(ds, robot, &base.estimate, &base.outliers, &d, &ropts, (folds, 1))?;
+                let (l, k, cv) = super::drift::choose_intervals(ds, robot, &base.estimate, &base.outliers, &d, &ropts, (folds, 1))?;
+                stiffness = k;
                 seed = base.estimate;
                 base_outliers = base.outliers;
                 drift_choice = Some(("cross-validated".into(), cv));
@@ -218,9 +231,9 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
             d.breaks.sort_by(f64::total_cmp);
             if !detected.is_empty() {
                 if d.intervals.is_none() {
-                    let (l, cv) = super::drift::choose_intervals(ds, robot, &seed, &base_outliers, &d, &ropts, (folds, 1))?;
+                    let (l, k, cv) = super::drift::choose_intervals(ds, robot, &seed, &base_outliers, &d, &ropts, (folds, 1))?;
                     drift_choice = Some(("cross-validated".into(), cv));
-                    intervals = l.max(1);
+                    (intervals, stiffness) = if l == 0 { (1, None) } else { (l, k) };
                 }
                 for b in &detected {
                     warnings.push(format!(
@@ -234,7 +247,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                 }
             }
         }
-        seed = super::drift::with_drift(&seed, ds, &d, intervals);
+        seed = super::drift::with_drift_stiffness(&seed, ds, &d, intervals, stiffness);
         if intervals == 0 {
             warnings.push("--drift auto: cross-validation kept the model without drift (no candidate predicted held-out poses better by more than its standard error)".into());
         }
@@ -311,6 +324,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                 std,
                 source,
                 cv,
+                stiffness: d.stiffness,
                 detected,
             })
         }

@@ -88,6 +88,10 @@ pub struct IdentifyOptions {
     pub drift: Option<drift::DriftOptions>,
     /// Find steps of the drift in the data (`--drift-breaks auto`): [`drift::detect_breaks`].
     pub drift_detect: bool,
+    /// The drift spline's stiffness with given intervals (`--drift-stiffness`,
+    /// mm: [`drift::DriftFit::stiffness`]); None: unpenalised (`--drift auto`
+    /// chooses its own).
+    pub drift_stiffness: Option<f64>,
     /// `curve` tables to fit with the chain (readings only; `calib::curve`).
     pub curves: curve::CurveSpec,
     /// Each pose's joint angles as unknowns tied to the readings and the
@@ -108,6 +112,7 @@ impl Default for IdentifyOptions {
             terms_source: String::new(),
             drift: None,
             drift_detect: false,
+            drift_stiffness: None,
             curves: Default::default(),
             latent: false,
         }

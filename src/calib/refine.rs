@@ -401,6 +401,9 @@ fn build_with(
     if let Some(c) = est.curve.as_ref().filter(|_| cx.residual == Residual::Chain) {
         add_curve_penalties(&mut problem, &blocks, c);
     }
+    if let Some(d) = est.drift.as_ref().filter(|_| cx.residual == Residual::Chain) {
+        add_drift_penalties(&mut problem, &blocks, d);
+    }
     Built { problem, solved: None, blocks, latent: latent_ids }
 }
 
@@ -444,6 +447,24 @@ fn add_curve_penalties(problem: &mut Problem, blocks: &Table, c: &super::curve::
                 let cost = Box::new(super::curve::SecondDifference { w });
                 problem.add_residual_block(cost, &ids, Loss::Trivial, Whitening::None);
             }
+        }
+    }
+}
+
+/// The drift's second-difference rows (`calib::drift::DriftPenalty`) when
+/// it has a stiffness; the held first function left out of its rows.
+fn add_drift_penalties(problem: &mut Problem, blocks: &Table, d: &super::drift::DriftFit) {
+    let Some(k) = d.stiffness.filter(|k| k.is_finite() && *k > 0.0) else { return };
+    for row in super::drift::penalty_triples(&d.basis) {
+        let (mut w, mut ids) = (Vec::new(), Vec::new());
+        for (i, a) in row.iter().zip([1.0, -2.0, 1.0]) {
+            if let Some(id) = blocks.get(Family::Drift, *i) {
+                w.push(a / k);
+                ids.push(id);
+            }
+        }
+        if !ids.is_empty() {
+            problem.add_residual_block(Box::new(super::drift::DriftPenalty { w }), &ids, Loss::Trivial, Whitening::None);
         }
     }
 }

@@ -65,11 +65,17 @@ pub struct Args {
     #[arg(long)]
     free_unidentifiable: bool,
     /// Model the tracker's drift over the run (readings; the measurement
-    /// order from the `time`/`order` column, else the rows): `auto` (knot
-    /// intervals chosen by cross-validation by pose, none kept when no
+    /// order from the `time`/`order` column, else the rows): `auto` (a cubic
+    /// spline in time with the most knot intervals the run allows and its
+    /// stiffness chosen by cross-validation by pose, none kept when no
     /// drift pays) or N knot intervals of a cubic spline in time per segment.
     #[arg(long)]
     drift: Option<String>,
+    /// With --drift N: the spline's stiffness, the prior σ of a second
+    /// difference of its coefficients (length unit; a rotation as its arc
+    /// at 1000 mm); without it the spline is unpenalised.
+    #[arg(long, requires = "drift")]
+    drift_stiffness: Option<String>,
     /// With --drift: times (the `time`/`order` column's units, or pose
     /// index without one) where the drift may step (a re-initialised
     /// tracker, a bumped stand), comma-separated; `auto` among them: also
@@ -195,6 +201,12 @@ pub fn run(a: Args) -> Result<()> {
     opts.set_terms(&robot, a.terms.as_deref(), a.cv_folds, a.cv_seed)?;
     opts.refine.gauge = !a.free_unidentifiable;
     (opts.drift, opts.drift_detect) = drift_options(a.drift.as_deref(), a.drift_breaks.as_deref())?;
+    if let Some(k) = &a.drift_stiffness {
+        let v = k.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0).ok_or_else(|| {
+            Error::Options(format!("--drift-stiffness '{}': give a positive finite number (length unit)", axcal::error::cut(k, 40)))
+        })?;
+        opts.drift_stiffness = Some(v * robot.length_unit.to_mm());
+    }
     if let Some(v) = &a.variance_components {
         opts.refine.variance = Some(axcal::calib::variance::VcSpec::parse(v, &robot, &ds).map_err(Error::Options)?);
     }
@@ -312,9 +324,10 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
     if let Some(d) = &f.drift {
         let l: Vec<String> = d.segments.iter().map(|s| s.intervals.to_string()).collect();
         println!(
-            "drift of the tracker over the run ({} segment(s), {} knot intervals, {}): up to {:.4} {u} and {:.1} µrad, {:.4} {u} and {:.1} µrad at the run's end",
+            "drift of the tracker over the run ({} segment(s), {} knot intervals, {}, {}): up to {:.4} {u} and {:.1} µrad, {:.4} {u} and {:.1} µrad at the run's end",
             d.segments.len(),
             l.join("+"),
+            d.stiffness.map_or("unpenalised".to_string(), |k| format!("stiffness {k:.3e} {u}")),
             d.source,
             d.magnitude.max_translation,
             d.magnitude.max_rotation_urad,

@@ -18,6 +18,10 @@ pub struct SegmentOut {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CvOut {
     pub intervals: usize,
+    /// The spline's stiffness (σ of a second difference, length_unit;
+    /// absent: unpenalised).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
     pub cv_mean: f64,
 }
 
@@ -45,6 +49,11 @@ pub struct DriftOut {
     pub magnitude: MagnitudeOut,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cv: Vec<CvOut>,
+    /// The stiffness the spline was fitted with (σ of a second difference of
+    /// its coefficients, length_unit; a rotation as its arc at 1000 mm);
+    /// absent: unpenalised.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiffness: Option<f64>,
     /// `--drift-breaks auto`: the steps found (each a segment's start).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub detected: Vec<DetectedOut>,
@@ -80,7 +89,8 @@ pub fn drift_out(d: &FittedDrift, mm_per_unit: f64) -> DriftOut {
             max_rotation_urad: m.max_rotation * 1e6,
             end_rotation_urad: m.end_rotation * 1e6,
         },
-        cv: d.cv.iter().map(|(l, e)| CvOut { intervals: *l, cv_mean: e / mm_per_unit }).collect(),
+        cv: d.cv.iter().map(|(l, k, e)| CvOut { intervals: *l, stiffness: k.map(|k| k / mm_per_unit), cv_mean: e / mm_per_unit }).collect(),
+        stiffness: d.stiffness.map(|k| k / mm_per_unit),
         detected: d
             .detected
             .iter()
@@ -131,7 +141,8 @@ pub fn drift_in(o: &DriftOut, mm_per_unit: f64) -> Result<FittedDrift, String> {
         coefficients: o.coefficients.iter().map(mm).collect(),
         std: o.std.iter().map(mm).collect(),
         source: o.source.clone(),
-        cv: o.cv.iter().map(|c| (c.intervals, c.cv_mean * mm_per_unit)).collect(),
+        cv: o.cv.iter().map(|c| (c.intervals, c.stiffness.map(|k| k * mm_per_unit), c.cv_mean * mm_per_unit)).collect(),
+        stiffness: o.stiffness.map(|k| k * mm_per_unit),
         detected: o
             .detected
             .iter()
