@@ -167,7 +167,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         seed.terms = Some(std::sync::Arc::new(raw.normalised()));
         seed.coefficients = vec![0.0; set.coefficient_count()];
     }
-    let mut drift_choice: Option<(String, Vec<(usize, Option<f64>, f64)>)> = None;
+    let mut drift_choice: Option<(String, Vec<super::drift::CvRow>)> = None;
     let mut detected = Vec::new();
     if opts.drift_detect && auto_model.is_some() {
         return Err(Error::Options(

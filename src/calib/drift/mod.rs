@@ -26,7 +26,7 @@ mod stiffness;
 pub use breaks::{
     chi2_6_isf, chi2_6_sf, detect_breaks, scan, scan_points, DetectedBreak, ScanPoint, BREAK_ALPHA, MAX_DETECTED_BREAKS, MIN_POSES_PER_SIDE,
 };
-pub use stiffness::{candidates, choose_intervals, penalty_triples, DriftPenalty, STIFFNESS_GRID};
+pub use stiffness::{candidates, choose_intervals, penalty_triples, CvRow, DriftPenalty, STIFFNESS_GRID};
 
 /// The unit of a rotation coordinate: mm of arc at this lever (the
 /// rotation's coordinates are ρ × 1000 mm, the size of their effect on a

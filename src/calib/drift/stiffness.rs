@@ -56,6 +56,9 @@ pub const STIFFNESS_GRID: [f64; 5] = [1e-4, 1e-3, 1e-2, 1e-1, 1.0];
 /// Separates the drift's fold shuffle from the terms' (same user seed).
 const DRIFT_SEED: u64 = 0x6472_6966_7400_0001;
 
+/// One candidate of `--drift auto`'s CV: (intervals, stiffness, CV mean held-out point error mm).
+pub type CvRow = (usize, Option<f64>, f64);
+
 /// `--drift auto`'s candidates, least flexible first: no drift, then the
 /// spline with the most knot intervals the run allows (at most the last of
 /// [`AUTO_INTERVALS`], each interval keeping [`MIN_POSES_PER_INTERVAL`]
@@ -89,7 +92,7 @@ pub fn choose_intervals(
     opts: &DriftOptions,
     ropts: &super::super::refine::RefineOptions,
     (folds, seed): (usize, u64),
-) -> crate::error::Result<(usize, Option<f64>, Vec<(usize, Option<f64>, f64)>)> {
+) -> crate::error::Result<(usize, Option<f64>, Vec<CvRow>)> {
     use rand::seq::SliceRandom;
     use rand::SeedableRng;
     let chain_of = |est: &super::super::refine::Estimate| crate::kin::Chain {
