@@ -10,14 +10,18 @@ for array data as ``<arrays>:LINE``) — never another exception, a crash or
 a hang — and the caller's arrays are left as they were.
 
 Seeded (``derandomize``) so every run draws the same cases; about a hundred
-cases per input, a few seconds in all.
+cases per input, a few seconds in all. Hypothesis' own ``deadline`` is off
+(one slow case must not be called flaky), so a hang is caught by ``call``'s
+watchdog instead: every module call has ``CALL_TIMEOUT_S`` to return.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import math
 import pathlib
 import pickle
+import threading
 
 import numpy as np
 import pytest
@@ -106,13 +110,43 @@ def unchanged(before, after) -> None:
     assert pickle.dumps(after) == before, "the caller's array was changed"
 
 
+# Per-call bound of the watchdog: generous (the slowest call here, identify or
+# iso9283_evaluate on a fixture, takes well under 1 s in release; a loaded CI
+# machine may be ten times slower), so only a hang reaches it.
+CALL_TIMEOUT_S = 30.0
+# The backstop after it, for a call that hangs holding the GIL (the worker
+# thread then never lets `join` return): faulthandler's C watchdog dumps every
+# thread's stack and ends the process with exit 1 (the run fails, never blocks).
+HARD_TIMEOUT_S = CALL_TIMEOUT_S + 30.0
+
+
 def call(fn, *args, **kw):
-    """fn's result, or None after one of axcal's errors (checked)."""
+    """fn's result, or None after one of axcal's errors (checked); a test failure
+    when fn does not return within CALL_TIMEOUT_S (a hang)."""
+    out: dict = {}
+
+    def run():
+        try:
+            out["value"] = fn(*args, **kw)
+        except BaseException as e:  # handed to the caller's thread below
+            out["error"] = e
+
+    worker = threading.Thread(target=run, name=f"axcal-call-{getattr(fn, '__name__', fn)}", daemon=True)
+    faulthandler.dump_traceback_later(HARD_TIMEOUT_S, exit=True)
     try:
-        return fn(*args, **kw)
-    except axcal.AxcalError as e:
-        one_line(e)
-        return None
+        worker.start()
+        worker.join(CALL_TIMEOUT_S)
+    finally:
+        faulthandler.cancel_dump_traceback_later()
+    if worker.is_alive():
+        pytest.fail(f"{getattr(fn, '__qualname__', fn)} did not return within {CALL_TIMEOUT_S:g} s (a hang)", pytrace=False)
+    if "error" in out:
+        e = out["error"]
+        if isinstance(e, axcal.AxcalError):
+            one_line(e)
+            return None
+        raise e
+    return out["value"]
 
 
 def dataset_columns(d: axcal.Dataset):
