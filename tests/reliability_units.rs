@@ -4,7 +4,8 @@
 //! case, which no test ran. Here the mm result is verified against the
 //! robot and validation points in metres (the same numbers / 1000): every
 //! point's error and the error/σ ratio with the parameter covariance must
-//! be the all-mm run's to 1e-9 relative.
+//! be the all-mm run's to 1e-9 relative. The same for `iso9283 evaluate
+//! --result`: every length, σ and prediction of both models' pose entries.
 
 mod common;
 use common::fixture;
@@ -136,5 +137,114 @@ fn a_result_in_mm_verifies_against_the_robot_in_m_as_in_mm() {
             assert!(rel(x, y) <= 1e-9, "{} {}: {k} {x} mm vs {y} mm", p["pose"], p["target"]);
         }
     }
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Every length of an iso9283 evaluation's pose entry that scales with the unit,
+/// by name: each quoted value and its u and U, the RP's parts, the commanded
+/// position (the calibrated model's prediction) and the barycentre; and the
+/// model variance of the AP budget (a length squared).
+fn iso_lengths(p: &serde_json::Value) -> Vec<(String, f64, i32)> {
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"));
+    let mut out = Vec::new();
+    for k in ["value", "u", "U"] {
+        out.push((format!("ap.{k}"), f(&p["ap"][k]), 1));
+        for (i, c) in p["ap_xyz"].as_array().unwrap().iter().enumerate() {
+            out.push((format!("ap_xyz[{i}].{k}"), f(&c[k]), 1));
+        }
+    }
+    for k in ["value", "l_mean", "s_l", "u", "U"] {
+        out.push((format!("rp.{k}"), f(&p["rp"][k]), 1));
+    }
+    for (i, x) in p["rp"]["interval95"].as_array().unwrap().iter().enumerate() {
+        out.push((format!("rp.interval95[{i}]"), f(x), 1));
+    }
+    for k in ["commanded", "barycentre"] {
+        for (i, x) in p[k].as_array().unwrap().iter().enumerate() {
+            out.push((format!("{k}[{i}]"), f(x), 1));
+        }
+    }
+    if let Some(v) = p["ap_budget"]["model_variance"].as_f64() {
+        out.push(("ap_budget.model_variance".into(), v, 2));
+    }
+    out
+}
+
+#[test]
+fn iso9283_evaluate_with_a_result_in_mm_against_the_robot_in_m_is_the_all_mm_run() {
+    let d = tmp("iso");
+    let robot = fixture("example-readings/robot.toml");
+    let s = |n: &str| d.join(n).to_str().unwrap().to_owned();
+    run_ok(&["iso9283", "plan", "--robot", &robot, "--cube", "400", "--out", &s("test.csv")]);
+    run_ok(&["simulate", "--robot", &robot, "--seed", "3", "--iso", &s("test.csv"), "--repeatability", "0.02", "--out-dir", &s("sim")]);
+    // the result identified on the same simulated cell (its tracker frame is the ISO run's)
+    let res = s("r.json");
+    run_ok(&[
+        "identify",
+        "--robot",
+        &robot,
+        "--measurements",
+        &s("sim/measurements.csv"),
+        "--out",
+        &res,
+        "--quiet",
+        "--variance-components",
+        "auto",
+    ]);
+    assert_eq!(json(Path::new(&res))["length_unit"], "mm");
+    let (rm, im) = (robot_in_m(&d), points_in_m(&s("sim/iso.csv"), &d, "iso_m.csv"));
+    let (a, b) = (d.join("iso_mm.json"), d.join("iso_m.json"));
+    run_ok(&[
+        "iso9283",
+        "evaluate",
+        "--robot",
+        &robot,
+        "--measurements",
+        &s("sim/iso.csv"),
+        "--result",
+        &res,
+        "--out",
+        a.to_str().unwrap(),
+    ]);
+    run_ok(&[
+        "iso9283",
+        "evaluate",
+        "--robot",
+        rm.to_str().unwrap(),
+        "--measurements",
+        im.to_str().unwrap(),
+        "--result",
+        &res,
+        "--out",
+        b.to_str().unwrap(),
+    ]);
+    let (a, b) = (json(&a), json(&b));
+    assert_eq!((a["length_unit"].as_str(), b["length_unit"].as_str()), (Some("mm"), Some("m")));
+    let (ma, mb) = (a["models"].as_array().unwrap(), b["models"].as_array().unwrap());
+    let names = |m: &[serde_json::Value]| m.iter().map(|x| x["model"].as_str().unwrap().to_owned()).collect::<Vec<_>>();
+    assert_eq!(names(ma), ["nominal", "calibrated"]);
+    assert_eq!(names(ma), names(mb));
+    let (mut checked, mut worst) = (0, 0.0f64);
+    for (x, y) in ma.iter().zip(mb) {
+        let (pa, pb) = (x["poses"].as_array().unwrap(), y["poses"].as_array().unwrap());
+        assert_eq!(pa.len(), pb.len());
+        assert!(!pa.is_empty());
+        for (p, q) in pa.iter().zip(pb) {
+            assert_eq!((&p["pose"], &p["target"]), (&q["pose"], &q["target"]));
+            // a length near zero (one AP component) is compared on the scale of its pose's AP
+            let scale = p["ap"]["value"].as_f64().unwrap();
+            for ((k, u, e), (_, v, _)) in iso_lengths(p).into_iter().zip(iso_lengths(q)) {
+                let (v, s) = (v * 1000f64.powi(e), scale.powi(e));
+                let dev = (u - v).abs() / u.abs().max(v.abs()).max(s);
+                assert!(dev <= 1e-9, "{} {} {} {k}: {u} (all mm) vs {v} (m run, in mm)", x["model"], p["pose"], p["target"]);
+                (checked, worst) = (checked + 1, worst.max(dev));
+            }
+        }
+    }
+    // the calibrated model's AP is about its own residual (the result fits this cell),
+    // the nominal's about the injected model error: the result was used
+    let ap = |m: &serde_json::Value| m["poses"].as_array().unwrap().iter().map(|p| p["ap"]["value"].as_f64().unwrap()).fold(0.0, f64::max);
+    assert!(ap(&ma[1]) < ap(&ma[0]), "calibrated AP {} vs nominal {}", ap(&ma[1]), ap(&ma[0]));
+    println!("{checked} lengths of {} models compared, largest relative deviation {worst:.1e}", ma.len());
     let _ = std::fs::remove_dir_all(&d);
 }
