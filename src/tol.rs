@@ -2,7 +2,7 @@
 //! with its reason (solver settings a caller may change are options:
 //! `nlls::Options`, `nlls::CovarianceOptions`, `calib::RefineOptions`,
 //! `calib::terms_auto::AutoOptions`). Some are re-exported where they are
-//! used (`calib::short_sweep::MIN_CHORD_SIGMAS`, `io::report::FLAG_*`, ...).
+//! used (`calib::short_sweep::MIN_CHORD_SIGMAS`, `report::FLAG_*`, ...).
 //!
 //! Kept elsewhere, each documented beside its use: the input plausibility
 //! limits of the file formats (`limits`), the file size limits (`io::text`),
@@ -10,7 +10,7 @@
 //! coefficients in `calib::terms_auto::normal_tail`), Nielsen's damping
 //! constants (`nlls::solver::Damper`), sizes that tune speed only
 //! (`nlls::layout::CHUNK`, `linalg::SMALL`), and the plots' layout
-//! (`io::svg`).
+//! (`plot`).
 
 /// Below this chord length (mm) a pose pair is taken not to have moved.
 /// A laser tracker resolves about 1 µm; 1e-6 mm is far below anything real.
@@ -380,7 +380,7 @@ pub const TOUR_MIN_GAIN: f64 = 1e-12;
 /// ordering poses: about a radian's time on a typical arm.
 pub const TRAVEL_MM_PER_RAD: f64 = 100.0;
 
-// ---- input checks (io::robot, io::urdf, io::result) -----------------------
+// ---- input checks (formats::robot, formats::urdf, formats::result) ---------
 
 /// A direction typed in a robot file or a URDF (a target's normal, gravity,
 /// a joint axis) with a norm below this is the zero vector: typed
@@ -397,7 +397,7 @@ pub const MAX_LINK_KG: f64 = 1e5;
 /// about 1e-6 m, and any real disagreement (a zero offset, a sense) is far larger.
 pub const NOMINAL_MATCH_MM: f64 = 1e-2;
 
-// ---- report (io::report) ---------------------------------------------------
+// ---- report ----------------------------------------------------------------
 
 /// Default length limit (mm) for "poorly determined": a parameter whose 1σ
 /// alone moves a point by a millimetre is not calibrated, for a tracker-based

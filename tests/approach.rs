@@ -4,7 +4,7 @@
 mod common;
 use axcal::calib::{identify, last_motion_signs, verify, Dataset, IdentifyOptions, TermKind, TermSet};
 use axcal::error::Error;
-use axcal::io::{parse_measurements, result_file, write_measurements};
+use axcal::formats::{parse_measurements, result_file, write_measurements};
 use axcal::sim::{simulate, Noise, SimOptions};
 use std::path::Path;
 

@@ -10,11 +10,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// Re-exports at old paths kept while the session's other branches move
-/// over (io::read_robot → formats::read_robot, io::report, io::svg); each
-/// entry is one climbing (from, to) pair allowed for now.
-const TEMPORARY: &[(&str, &str)] = &[("io", "formats"), ("io", "plot"), ("io", "report")];
-
 /// The layer list: lines `//! N. [`name`] ...` of src/lib.rs, in order.
 fn layers(lib: &str) -> Vec<String> {
     lib.lines()
@@ -159,7 +154,7 @@ fn test_only_files(files: &[PathBuf]) -> Vec<PathBuf> {
 
 /// The climbing paths of the library under `src`, as "FILE:LINE: a (layer i)
 /// uses crate::b (layer j)".
-fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
+fn climbing(src: &Path) -> Vec<String> {
     let lib = std::fs::read_to_string(src.join("lib.rs")).unwrap();
     let order = layers(&lib);
     let mut problems = Vec::new();
@@ -179,7 +174,6 @@ fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
     rust_files(src, &mut files);
     files.sort();
     let test_only = test_only_files(&files);
-    let mut allowed_seen = Vec::new();
     for f in files {
         if test_only.contains(&f) {
             continue;
@@ -199,10 +193,6 @@ fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
             for m in crate_paths(line) {
                 let Some(&theirs) = rank.get(m.as_str()) else { continue };
                 if theirs > mine {
-                    if TEMPORARY.contains(&(top.as_str(), m.as_str())) {
-                        allowed_seen.push(format!("{top} -> {m}"));
-                        continue;
-                    }
                     problems.push(format!(
                         "src/{}:{n}: {top} (layer {}) uses crate::{m} (layer {}), a layer above it",
                         rel.display(),
@@ -213,7 +203,7 @@ fn climbing(src: &Path) -> (Vec<String>, Vec<String>) {
             }
         }
     }
-    (problems, allowed_seen)
+    problems
 }
 
 #[test]
@@ -223,13 +213,7 @@ fn no_module_imports_from_a_layer_above_it() {
     let order = layers(&lib);
     assert!(order.len() >= 10, "the layer list in src/lib.rs was not found (lines '//! N. [`module`] ...'): {order:?}");
     println!("layers, lowest first: {}", order.join(" → "));
-    let (problems, allowed) = climbing(&src);
-    let mut allowed = allowed;
-    allowed.sort();
-    allowed.dedup();
-    if !allowed.is_empty() {
-        println!("allowed for now (old paths re-exported): {}", allowed.join(", "));
-    }
+    let problems = climbing(&src);
     assert!(problems.is_empty(), "{} import(s) climb the layers:\n{}", problems.len(), problems.join("\n"));
 }
 

@@ -5,7 +5,7 @@
 mod common;
 use axcal::calib::{identify, verify, Dataset, IdentifyOptions, TermKind, TermSet};
 use axcal::error::Error;
-use axcal::io::{parse_measurements, result_file, write_measurements};
+use axcal::formats::{parse_measurements, result_file, write_measurements};
 use axcal::sim::{presets, simulate, Noise, SimOptions, Simulation};
 use std::path::Path;
 

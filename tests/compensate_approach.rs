@@ -63,8 +63,8 @@ fn approach_from_columns_and_from_file_order() {
         "--quiet",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let robot = axcal::io::read_robot(&robot_p).unwrap();
-    let res = axcal::io::read_result(&res_p).unwrap();
+    let robot = axcal::formats::read_robot(&robot_p).unwrap();
+    let res = axcal::formats::read_result(&res_p).unwrap();
     let reg = res.registration(&robot).unwrap();
     let model = res.model_for(&robot).unwrap();
     // the validation run's S1 points in its order, and the true approach signs

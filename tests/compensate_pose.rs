@@ -199,8 +199,8 @@ fn poses_are_reached_and_filtered() {
         goals.push(g);
     }
     let reg = {
-        let robot = axcal::io::read_robot(&st.robot).unwrap();
-        let res = axcal::io::read_result(&st.result).unwrap();
+        let robot = axcal::formats::read_robot(&st.robot).unwrap();
+        let res = axcal::formats::read_result(&st.result).unwrap();
         (res.registration(&robot).unwrap(), robot)
     };
     let tool = reg.1.tools.iter().find(|t| t.name == "gripper").unwrap().clone();

@@ -196,7 +196,7 @@ fn monte_carlo_table_errors_match_the_band() {
 fn extrapolation_is_flagged_not_extrapolated() {
     let (s, _) = spline_sim(3, 60, 0.05, 0.0);
     let cal = identify(&s.robot, &s.dataset, &curve_options(&s, "2:curve:15deg:inf,3:curve:15deg:inf")).unwrap();
-    let file = axcal::io::result_file(&cal, s.robot.length_unit, 1.0, false).unwrap();
+    let file = axcal::formats::result_file(&cal, s.robot.length_unit, 1.0, false).unwrap();
     let model = file.model();
     assert!(model.curves.is_some(), "the result file carries the table");
     let ok = verify(&model, None, &s.dataset).unwrap();

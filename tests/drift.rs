@@ -5,8 +5,8 @@
 mod common;
 use axcal::calib::drift::DriftOptions;
 use axcal::calib::{identify, verify, Dataset, IdentifyOptions};
+use axcal::formats::result_file;
 use axcal::geom::Vec3;
-use axcal::io::result_file;
 use axcal::sim::{presets, simulate, DriftShape, Noise, SimDrift, SimOptions, Simulation};
 use nalgebra::{Point3, Rotation3};
 

@@ -4,8 +4,8 @@ mod common;
 use common::{axcal, fixture, identify_example};
 
 use axcal::calib::{identify, IdentifyOptions};
+use axcal::formats::{to_urdf, UrdfSpec};
 use axcal::geom::{rotation_about_line, Motion, Vec3};
-use axcal::io::{to_urdf, UrdfSpec};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{Point3, Translation3};
 

@@ -187,7 +187,7 @@ fn planned_poses_are_within_limits_and_reach_their_positions() {
         let rows: Vec<&str> = text.lines().filter(|l| !l.starts_with('#')).skip(1).collect();
         assert_eq!(rows.len(), 150);
         assert!(rows[0].starts_with("P1-c01,") && rows[4].starts_with("P5-c01,") && rows[149].starts_with("P5-c30,"));
-        let ds = axcal::io::parse_measurements(&text, Path::new("test.csv"), &robot).expect("the test file reads as measurements");
+        let ds = axcal::formats::parse_measurements(&text, Path::new("test.csv"), &robot).expect("the test file reads as measurements");
         assert_eq!(ds.poses.len(), 150);
     }
     // the auto cube is the largest: 5 % larger is refused
@@ -219,7 +219,7 @@ fn calibrated_plan_reaches_the_commanded_positions() {
         .unwrap();
     assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
     let robot = example_robot_with_limits();
-    let res = axcal::io::read_result(&out).unwrap();
+    let res = axcal::formats::read_result(&out).unwrap();
     let model = res.model_for(&robot).unwrap();
     let reg = res.registration(&robot).unwrap();
     let o = PlanOptions { cube: CubeSpec::Edge(400.0), centre: None, cycles: 30, tcp: Some("S2".into()), orientation: None };
@@ -405,12 +405,12 @@ fn a_cell_that_cannot_be_checked_is_refused_and_no_cell_is_said() {
     let j = i + full[i..].find("\n\n").expect("block end") + 2;
     let mut text = full.clone();
     text.replace_range(i..j, "");
-    let robot = axcal::io::parse_robot(&text, Path::new("cell.toml")).unwrap();
+    let robot = axcal::formats::parse_robot(&text, Path::new("cell.toml")).unwrap();
     let o = PlanOptions { cube: CubeSpec::Edge(40.0), centre: None, cycles: 30, tcp: None, orientation: None };
     let e = plan(&robot, Path::new("cell.toml"), None, &o).unwrap_err().to_string();
     assert!(e.starts_with("cell.toml: ") && e.contains("no [[limits]] for joint 6") && e.contains("position_in_base"), "{e}");
     // with the whole cell: visibility checked, nothing left unchecked
-    let robot = axcal::io::parse_robot(&full, Path::new("cell.toml")).unwrap();
+    let robot = axcal::formats::parse_robot(&full, Path::new("cell.toml")).unwrap();
     let p = plan(&robot, Path::new("cell.toml"), None, &o).expect("plan in the cell");
     assert!(p.not_checked.is_empty() && p.checks.iter().any(|c| c.contains("SMR cones")), "{:?} {:?}", p.checks, p.not_checked);
     assert!(p.poses.iter().all(|x| x.visible.as_ref().is_some_and(|v| v.iter().all(|s| *s))));

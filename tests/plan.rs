@@ -3,7 +3,7 @@
 //! `simulate --plan` and `identify`.
 
 use axcal::calib::JointLimit;
-use axcal::io::{read_robot, robot_to_toml};
+use axcal::formats::{read_robot, robot_to_toml};
 use std::path::PathBuf;
 
 fn tmpdir(name: &str) -> PathBuf {

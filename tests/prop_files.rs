@@ -20,7 +20,7 @@
 //! PROPTEST_CASES override).
 
 use axcal::calib::{identify, Dataset, IdentifyOptions, Method, Robot};
-use axcal::io::{parse_measurements, parse_robot, read_result, result_file, robot_to_toml, write_json_atomic, write_measurements};
+use axcal::formats::{parse_measurements, parse_robot, read_result, result_file, robot_to_toml, write_json_atomic, write_measurements};
 use axcal::kin::JointKind;
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use proptest::prelude::*;

@@ -8,7 +8,7 @@
 
 mod common;
 use axcal::calib::Robot;
-use axcal::io::{parse_robot, robot_to_toml};
+use axcal::formats::{parse_robot, robot_to_toml};
 use std::path::Path;
 
 /// Every table and key of the robot file (length unit m, so every length
@@ -203,7 +203,7 @@ fn every_table_round_trips() {
 #[test]
 fn a_nominal_urdf_is_written_as_its_table() {
     let path = Path::new(&common::fixture("ur5/robot-urdf.toml")).to_path_buf();
-    let r = axcal::io::read_robot(&path).unwrap();
+    let r = axcal::formats::read_robot(&path).unwrap();
     assert!(r.urdf_chain.limits_from_urdf && r.limits.iter().all(Option::is_some));
     let text = round_trip(&r, &path);
     let urdf = std::path::absolute(common::fixture("ur5/ur5.urdf")).unwrap();

@@ -4,8 +4,8 @@
 mod common;
 use axcal::calib::{gravity_torques, LinkMass, TermKind, TermSet};
 use axcal::error::Error;
+use axcal::formats::{read_robot, robot_to_toml};
 use axcal::geom::Vec3;
-use axcal::io::{read_robot, robot_to_toml};
 use axcal::kin::{DhRow, JointKind};
 use std::path::PathBuf;
 
@@ -266,7 +266,7 @@ mod fit {
 mod wam {
     use super::common;
     use axcal::calib::{identify, terms_auto::AutoOptions, verify, ErrorStats, IdentifyOptions, Robot};
-    use axcal::io::{read_measurements, read_robot, result_file};
+    use axcal::formats::{read_measurements, read_robot, result_file};
 
     fn held_out(
         robot: &Robot,

@@ -112,17 +112,17 @@ fn outputs_without_terms_say_so() {
 fn compensate_inverts_the_terms() {
     let d = terms_case("comp");
     let robot_path = d.join("robot.toml");
-    let robot = axcal::io::read_robot(&robot_path).unwrap();
-    let res = axcal::io::read_result(&d.join("r.json")).unwrap();
+    let robot = axcal::formats::read_robot(&robot_path).unwrap();
+    let res = axcal::formats::read_result(&d.join("r.json")).unwrap();
     let reg = res.registration(&robot).expect("a nominal registration");
-    let truth_file = axcal::io::read_result(&d.join("truth.json")).unwrap();
+    let truth_file = axcal::formats::read_result(&d.join("truth.json")).unwrap();
     assert!(truth_file.terms.is_some(), "truth.json records the injected terms");
     let truth = truth_file.model_for(&robot).unwrap();
     assert!(truth.terms.is_some());
     let mut geometric = truth.clone();
     geometric.terms = None;
     // Desired positions: the validation points (zero noise), base frame.
-    let val = axcal::io::read_measurements(&d.join("validation.csv"), &robot).unwrap();
+    let val = axcal::formats::read_measurements(&d.join("validation.csv"), &robot).unwrap();
     let mut csv = String::from("id,target,x,y,z\n");
     let mut desired = Vec::new();
     for (k, pose) in val.poses.iter().enumerate().take(12) {

@@ -6,7 +6,7 @@
 mod common;
 use axcal::calib::terms_auto::AutoOptions;
 use axcal::calib::{identify, verify, Calibration, IdentifyOptions, Robot, TermKind, TermSet};
-use axcal::io::result_file;
+use axcal::formats::result_file;
 use axcal::sim::{simulate, Noise, SimOptions};
 use common::terms::{six, truth_terms};
 use rayon::prelude::*;

@@ -90,17 +90,17 @@ fn coupling_turns_readings_into_joint_values() {
     )
     .unwrap();
     std::fs::write(d.join("m.csv"), "pose,joint,target,x,y,z,q1,q2,q3\np,1,S,1,2,3,10,20,50\n").unwrap();
-    let robot = axcal::io::read_robot(&d.join("r.toml")).unwrap();
+    let robot = axcal::formats::read_robot(&d.join("r.toml")).unwrap();
     // home_q is physical too: q3 = 5 − 10
     assert!((robot.home_q[2].to_degrees() + 5.0).abs() < 1e-12);
-    let err = axcal::io::read_measurements(&d.join("m.csv"), &robot).unwrap_err();
+    let err = axcal::formats::read_measurements(&d.join("m.csv"), &robot).unwrap_err();
     assert!(err.to_string().contains("at least 3"), "one pose is not a sweep: {err}");
     std::fs::write(
         d.join("m.csv"),
         "pose,joint,target,x,y,z,q1,q2,q3\np0,1,S,1,2,3,10,20,50\np1,1,S,1,2,4,11,20,50\np2,1,S,1,2,5,12,20,50\n",
     )
     .unwrap();
-    let ds = axcal::io::read_measurements(&d.join("m.csv"), &robot).unwrap();
+    let ds = axcal::formats::read_measurements(&d.join("m.csv"), &robot).unwrap();
     let q = ds.poses[0].q.as_ref().unwrap();
     assert!((q[2].to_degrees() - 30.0).abs() < 1e-12, "physical q3 = 50 − 20 = 30, got {}", q[2].to_degrees());
     assert!((q[1].to_degrees() - 20.0).abs() < 1e-12);

@@ -2,8 +2,8 @@
 //! table (convert), checked with the test's own DH products.
 
 mod common;
+use axcal::formats::{read_result, robot_to_toml, write_measurements};
 use axcal::geom::{Motion, Vec3};
-use axcal::io::{read_result, robot_to_toml, write_measurements};
 use axcal::kin::{dh_in_base, Chain, Joint};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{Matrix4, Quaternion, Translation3, UnitQuaternion};

@@ -31,8 +31,8 @@ fn assert_same_line(a: &AxisLine, b: &AxisLine, tol: f64, what: &str) {
 /// the table turned by Rz(π).
 #[test]
 fn urdf_nominal_equals_the_published_dh_table() {
-    let dh = axcal::io::read_robot(std::path::Path::new(&common::fixture("ur5/robot.toml"))).unwrap();
-    let ur = axcal::io::read_robot(std::path::Path::new(&common::fixture("ur5/robot-urdf.toml"))).unwrap();
+    let dh = axcal::formats::read_robot(std::path::Path::new(&common::fixture("ur5/robot.toml"))).unwrap();
+    let ur = axcal::formats::read_robot(std::path::Path::new(&common::fixture("ur5/robot-urdf.toml"))).unwrap();
     assert!(dh.nominal_urdf.is_none());
     assert!(ur.nominal_urdf.as_ref().unwrap().ends_with("ur5.urdf"));
     let (c_dh, f_dh) = chain_from_dh(dh.nominal.as_ref().unwrap(), &dh.joints, &Motion::identity());
@@ -53,7 +53,7 @@ fn urdf_nominal_equals_the_published_dh_table() {
     std::fs::copy(common::fixture("ur5/ur5.urdf"), d.join("ur5.urdf")).unwrap();
     let p = d.join("r.toml");
     std::fs::write(&p, "joints = [\"R\", \"R\", \"R\", \"R\", \"R\", \"R\"]\n[nominal_urdf]\nfile = \"ur5.urdf\"\n").unwrap();
-    let root = axcal::io::read_robot(&p).unwrap();
+    let root = axcal::formats::read_robot(&p).unwrap();
     let (c_root, _) = chain_from_dh(root.nominal.as_ref().unwrap(), &root.joints, &Motion::identity());
     let turn = Motion::rotation(Vec3::z() * std::f64::consts::PI);
     for (j, (a, b)) in c_dh.joints.iter().zip(&c_root.joints).enumerate() {
@@ -187,10 +187,10 @@ fn bad_urdf_nominal_is_refused_with_file_and_line() {
     let robot = d.join("both.toml");
     std::fs::write(&robot, "joints = [\"R\"]\n\n[nominal_urdf]\nfile = \"bad.urdf\"\n\n[[nominal]]\ntheta = 0\nd = 0\na = 0\nalpha = 0\n")
         .unwrap();
-    let e = axcal::io::read_robot(&robot).unwrap_err().to_string();
+    let e = axcal::formats::read_robot(&robot).unwrap_err().to_string();
     assert!(e.contains("both.toml:3:") && e.contains("not both"), "{e}");
     // A missing URDF file: its path.
     std::fs::write(&robot, "joints = [\"R\"]\n[nominal_urdf]\nfile = \"nowhere.urdf\"\n").unwrap();
-    let e = axcal::io::read_robot(&robot).unwrap_err().to_string();
+    let e = axcal::formats::read_robot(&robot).unwrap_err().to_string();
     assert!(e.contains("nowhere.urdf"), "{e}");
 }

@@ -5,7 +5,7 @@
 //! estimator on a linear model is in `calib::variance`'s unit tests.)
 use axcal::calib::variance::{noise_ratio, Component, ComponentEstimate, VarianceComponents, VcSpec};
 use axcal::calib::{identify, IdentifyOptions, TrackerModel};
-use axcal::io::result_file;
+use axcal::formats::result_file;
 use axcal::sim::{presets, simulate, Noise, SimOptions, Simulation};
 use rayon::prelude::*;
 

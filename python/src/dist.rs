@@ -6,7 +6,8 @@
 
 use super::{lib, options_err, Calibration, Covariance, Dataset, Robot, StudyPart, R};
 use axcal::error::Error;
-use axcal::io::{self, ResultFile, ShardSpec};
+use axcal::formats::{self, ResultFile, ShardSpec};
+use axcal::io;
 use axcal::sim::study;
 use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
@@ -21,14 +22,14 @@ pub struct StudySpec {
 impl StudySpec {
     /// The spec file text, exactly as `axcal study plan` writes it.
     fn to_json(&self) -> R<String> {
-        lib(io::shard_spec_json(&self.inner))
+        lib(formats::shard_spec_json(&self.inner))
     }
 
     /// Parses spec text (`source` names it in errors).
     #[staticmethod]
     #[pyo3(signature = (text, source="<shard spec>"))]
     fn from_json(text: &str, source: &str) -> R<StudySpec> {
-        lib(io::parse_shard_spec(text, Path::new(source))).map(|inner| StudySpec { inner })
+        lib(formats::parse_shard_spec(text, Path::new(source))).map(|inner| StudySpec { inner })
     }
 
     /// (I, N).
@@ -79,13 +80,13 @@ pub fn study_plan(py: Python<'_>, path: Option<PathBuf>, json: Option<String>, b
     let specs = py.detach(|| -> axcal::error::Result<Vec<ShardSpec>> {
         match (path, json) {
             (Some(p), None) => {
-                let (cfg, _) = io::read_study_config(&p)?;
+                let (cfg, _) = formats::read_study_config(&p)?;
                 let dir = p.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(Path::new("."));
-                io::plan_shards(&cfg, dir, shards)
+                formats::plan_shards(&cfg, dir, shards)
             }
             (None, Some(j)) => {
-                let (cfg, _) = io::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base))?;
-                io::plan_shards(&cfg, Path::new(base), shards)
+                let (cfg, _) = formats::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base))?;
+                formats::plan_shards(&cfg, Path::new(base), shards)
             }
             _ => Err(Error::Options("study_plan: give a study file path or a configuration, not both".into())),
         }
@@ -109,7 +110,7 @@ pub fn run_shard(py: Python<'_>, spec: &StudySpec, threads: Option<usize>) -> R<
         // the pool without its threads.
         let n = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())).max(1);
         let pool = rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| Error::Options(e.to_string()))?;
-        pool.install(|| io::run_spec(&s, Path::new("<shard spec>"), &|_| {}))
+        pool.install(|| formats::run_spec(&s, Path::new("<shard spec>"), &|_| {}))
     });
     lib(parts).map(|inner| StudyPart { inner })
 }
@@ -121,7 +122,7 @@ pub fn run_shard(py: Python<'_>, spec: &StudySpec, threads: Option<usize>) -> R<
 pub fn study_round(py: Python<'_>, spec: &StudySpec, parts: Vec<Py<StudyPart>>, shards: usize) -> R<Vec<StudySpec>> {
     let done: Vec<study::Partials> = parts.iter().map(|p| p.get().inner.clone()).collect();
     let s = spec.inner.clone();
-    let specs = lib(py.detach(move || io::plan_round(&s, &done, shards)))?;
+    let specs = lib(py.detach(move || formats::plan_round(&s, &done, shards)))?;
     Ok(specs.into_iter().map(|inner| StudySpec { inner }).collect())
 }
 
@@ -136,7 +137,7 @@ pub fn _robot_source(robot: &Robot) -> String {
 /// row's line in the file it was read from).
 #[pyfunction]
 pub fn _dataset_state(data: &Dataset) -> (String, usize, Vec<usize>) {
-    let (text, lines) = io::write_measurements_exact(&data.inner, &data.robot);
+    let (text, lines) = formats::write_measurements_exact(&data.inner, &data.robot);
     (text, data.inner.header_line, lines)
 }
 
@@ -146,7 +147,7 @@ pub fn _dataset_state(data: &Dataset) -> (String, usize, Vec<usize>) {
 #[pyfunction]
 pub fn _dataset_restore(py: Python<'_>, text: &str, source: &str, header_line: usize, lines: Vec<usize>, robot: &Robot) -> R<Dataset> {
     let r = robot.inner.clone();
-    let mut ds = lib(py.detach(|| io::parse_measurements(text, Path::new(source), &r)))?;
+    let mut ds = lib(py.detach(|| formats::parse_measurements(text, Path::new(source), &r)))?;
     let map = |l: usize| -> R<usize> {
         l.checked_sub(2)
             .and_then(|i| lines.get(i).copied())

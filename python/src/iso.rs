@@ -7,6 +7,7 @@
 
 use super::{lib, options_err, Calibration, Dataset, Robot, R};
 use axcal::calib;
+use axcal::formats;
 use axcal::formats::iso::{calibrated, parse_centre, parse_cube, parse_orientation, run_evaluate, run_plan, CalibratedResult};
 use axcal::io;
 use axcal::iso9283::evaluate::{EvalOptions, McOptions};
@@ -22,7 +23,7 @@ fn result_for(py: Python<'_>, robot: &Robot, result: Option<&Bound<'_, PyAny>>) 
         return lib(calibrated(&c.get().file, &robot.inner, None, &robot.source)).map(Some);
     }
     let p: PathBuf = r.extract().map_err(|_| options_err("result: give a result file path or a Calibration".into()))?;
-    lib(py.detach(|| io::read_result(&p).and_then(|f| calibrated(&f, &robot.inner, Some(&p), &robot.source)))).map(Some)
+    lib(py.detach(|| formats::read_result(&p).and_then(|f| calibrated(&f, &robot.inner, Some(&p), &robot.source)))).map(Some)
 }
 
 /// The input files an output must not overwrite: the robot file, its URDF, and the others given.
@@ -134,12 +135,12 @@ fn iso9283_evaluate(
         Err(_) => {
             let p: PathBuf =
                 measurements.extract().map_err(|_| options_err("measurements: give a points file path or a Dataset".into()))?;
-            let o = io::import::ImportOptions::default();
-            (lib(py.detach(|| io::import::read_points(&p, r, &o)))?, Some(p))
+            let o = formats::import::ImportOptions::default();
+            (lib(py.detach(|| formats::import::read_points(&p, r, &o)))?, Some(p))
         }
     };
     let cmd = match &commanded {
-        Some(p) => Some(lib(py.detach(|| io::read_measurements(p, r)))?),
+        Some(p) => Some(lib(py.detach(|| formats::read_measurements(p, r)))?),
         None => None,
     };
     let res = result_for(py, robot, result)?;

@@ -11,7 +11,8 @@ mod handover;
 
 use axcal::calib::{self, IdentifyOptions, Method};
 use axcal::error::Error;
-use axcal::io::{self, ResultFile};
+use axcal::formats::{self, ResultFile};
+use axcal::io;
 use axcal::sim::study::{self, Partials};
 use pyo3::exceptions::PyRuntimeError;
 use pyo3::prelude::*;
@@ -65,13 +66,13 @@ impl Robot {
     /// Reads a robot file (TOML).
     #[staticmethod]
     fn from_toml(py: Python<'_>, path: PathBuf) -> R<Robot> {
-        lib(py.detach(|| io::read_robot(&path))).map(|inner| Robot { inner, source: path.clone() })
+        lib(py.detach(|| formats::read_robot(&path))).map(|inner| Robot { inner, source: path.clone() })
     }
 
     /// Parses robot-file text; `source` names it in errors.
     #[staticmethod]
     fn from_toml_str(text: &str, source: &str) -> R<Robot> {
-        lib(io::parse_robot(text, Path::new(source))).map(|inner| Robot { inner, source: PathBuf::from(source) })
+        lib(formats::parse_robot(text, Path::new(source))).map(|inner| Robot { inner, source: PathBuf::from(source) })
     }
 
     /// A built-in robot: industrial6, ur-like, scara.
@@ -84,7 +85,7 @@ impl Robot {
 
     /// The robot file text (`axcal simulate` writes this).
     fn to_toml(&self) -> String {
-        io::robot_to_toml(&self.inner)
+        formats::robot_to_toml(&self.inner)
     }
 
     #[getter]
@@ -141,13 +142,13 @@ impl Dataset {
     #[staticmethod]
     fn from_csv(py: Python<'_>, path: PathBuf, robot: &Robot) -> R<Dataset> {
         let r = robot.inner.clone();
-        lib(py.detach(|| io::read_measurements(&path, &r))).map(|inner| Dataset { inner, robot: r })
+        lib(py.detach(|| formats::read_measurements(&path, &r))).map(|inner| Dataset { inner, robot: r })
     }
 
     /// Reads a points file through the importers, as `identify`/`verify`
     /// with `--format`, `--columns`, `--delimiter`, `--decimal-comma`,
     /// `--length-unit`, `--angle-unit`, `--poses`, `--sa-pose`, `--sa-target`, `--sa-split` (the same
-    /// words and checks: `io::import::import_options_words`).
+    /// words and checks: `formats::import::import_options_words`).
     #[staticmethod]
     #[pyo3(signature = (path, robot, format=None, columns=None, delimiter=None, decimal_comma=false, length_unit=None, angle_unit="deg", poses=None, sa_pose="group", sa_target=None, sa_split=None))]
     #[allow(clippy::too_many_arguments)]
@@ -166,7 +167,7 @@ impl Dataset {
         sa_target: Option<&str>,
         sa_split: Option<char>,
     ) -> R<Dataset> {
-        let o = lib(io::import::import_options_words(
+        let o = lib(formats::import::import_options_words(
             format,
             columns,
             delimiter,
@@ -179,14 +180,14 @@ impl Dataset {
             sa_split,
         ))?;
         let r = robot.inner.clone();
-        lib(py.detach(|| io::import::read_points(&path, &r, &o))).map(|inner| Dataset { inner, robot: r })
+        lib(py.detach(|| formats::import::read_points(&path, &r, &o))).map(|inner| Dataset { inner, robot: r })
     }
 
     /// Parses measurement-file text; `source` names it in errors.
     #[staticmethod]
     fn from_csv_str(py: Python<'_>, text: &str, source: &str, robot: &Robot) -> R<Dataset> {
         let r = robot.inner.clone();
-        lib(py.detach(|| io::parse_measurements(text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
+        lib(py.detach(|| formats::parse_measurements(text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
     }
 
     /// A dataset from columns (the measurement file's columns, one entry per
@@ -266,12 +267,12 @@ impl Dataset {
         });
         let text = text.map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
         let r = robot.inner.clone();
-        lib(py.detach(|| io::parse_measurements(&text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
+        lib(py.detach(|| formats::parse_measurements(&text, Path::new(source), &r))).map(|inner| Dataset { inner, robot: r })
     }
 
     /// The measurement file text (`axcal simulate` writes this).
     fn to_csv(&self) -> String {
-        io::write_measurements(&self.inner, &self.robot, "")
+        formats::write_measurements(&self.inner, &self.robot, "")
     }
 
     /// Columns in file order: pose, joint, sweep, target, points (flat x,y,z),
@@ -341,7 +342,7 @@ pub struct Calibration {
 }
 
 /// The fitted coordinates' 1σ and correlation in file units
-/// ([`io::parameter_to_file`]), `identifiability.parameter_names` order.
+/// ([`formats::parameter_to_file`]), `identifiability.parameter_names` order.
 struct Covariance {
     names: Vec<String>,
     std: Vec<f64>,
@@ -351,7 +352,7 @@ struct Covariance {
 impl Covariance {
     /// At full precision, from identify's own output.
     fn of(id: &calib::Identifiability, mm_per_unit: f64) -> Covariance {
-        let std = id.parameter_names.iter().zip(&id.parameter_std).map(|(n, v)| io::parameter_to_file(n, *v, mm_per_unit)).collect();
+        let std = id.parameter_names.iter().zip(&id.parameter_std).map(|(n, v)| formats::parameter_to_file(n, *v, mm_per_unit)).collect();
         Covariance { names: id.parameter_names.clone(), std, correlation: id.correlation.clone() }
     }
 
@@ -372,7 +373,7 @@ impl Calibration {
     /// Reads a result file (JSON) for `robot`.
     #[staticmethod]
     fn from_json_file(py: Python<'_>, path: PathBuf, robot: &Robot) -> R<Calibration> {
-        let mut file = lib(py.detach(|| io::read_result(&path)))?;
+        let mut file = lib(py.detach(|| formats::read_result(&path)))?;
         lib(file.fill_derived(axcal::tol::PARALLEL_AXES_DEG))?;
         let cov = Covariance::of_file(&file);
         Ok(Calibration { file, robot: robot.inner.clone(), cov })
@@ -522,7 +523,7 @@ fn identify(
     let (file, cov) = lib(py.detach(|| {
         let cal = calib::identify(r, ds, &opts)?;
         let cov = cal.identifiability.as_ref().map(|id| Covariance::of(id, r.length_unit.to_mm()));
-        Ok((io::result_file(&cal, r.length_unit, parallel_deg, ds.has_noise_model(r))?, cov))
+        Ok((formats::result_file(&cal, r.length_unit, parallel_deg, ds.has_noise_model(r))?, cov))
     }))?;
     Ok(Calibration { file, robot: r.clone(), cov })
 }
@@ -589,17 +590,18 @@ fn simulate(
         return Err(options_err("simulate needs a robot with a [[nominal]] DH model".into()));
     }
     let args =
-        io::SimulateArgs { seed, noise, tracker, outliers, targets, target_distance, poses, range_deg, range_p, readings, validation };
+        formats::SimulateArgs { seed, noise, tracker, outliers, targets, target_distance, poses, range_deg, range_p, readings, validation };
     let opts = lib(args.options_named(r, axcal::sim::OptionNames::Python))?;
     // The robot and the data as the CLI's files hold them (coordinates to
     // 1e-9 of the length unit), read back by the file readers: identify on
     // these gives exactly what it gives on `axcal simulate`'s files.
     let (robot, data, validation, truth) = lib(py.detach(|| {
         let sim = axcal::sim::simulate(r, &opts);
-        let truth = io::truth_file(&sim)?;
-        let robot = io::parse_robot(&io::robot_to_toml(&sim.robot), Path::new("robot.toml"))?;
-        let reread =
-            |ds: &calib::Dataset, name: &str| io::parse_measurements(&io::write_measurements(ds, &sim.robot, ""), Path::new(name), &robot);
+        let truth = formats::truth_file(&sim)?;
+        let robot = formats::parse_robot(&formats::robot_to_toml(&sim.robot), Path::new("robot.toml"))?;
+        let reread = |ds: &calib::Dataset, name: &str| {
+            formats::parse_measurements(&formats::write_measurements(ds, &sim.robot, ""), Path::new(name), &robot)
+        };
         let data = reread(&sim.dataset, "measurements.csv")?;
         let validation = reread(&sim.validation, "validation.csv")?;
         Ok((robot, data, validation, truth))
@@ -622,14 +624,14 @@ pub struct StudyPart {
 impl StudyPart {
     /// The partials file text, exactly as `axcal study --shard` writes it.
     fn to_json(&self) -> R<String> {
-        lib(io::partials_json(&self.inner))
+        lib(formats::partials_json(&self.inner))
     }
 
     /// Parses partials text (`source` names it in errors).
     #[staticmethod]
     #[pyo3(signature = (text, source="<partials>"))]
     fn from_json(text: &str, source: &str) -> R<StudyPart> {
-        lib(io::parse_partials(text, Path::new(source))).map(|inner| StudyPart { inner })
+        lib(formats::parse_partials(text, Path::new(source))).map(|inner| StudyPart { inner })
     }
 
     #[getter]
@@ -667,8 +669,8 @@ fn study_run(
     progress: Option<Py<PyAny>>,
 ) -> R<StudyPart> {
     let (cfg, robot) = match (path, json) {
-        (Some(p), None) => lib(io::read_study_config(&p))?,
-        (None, Some(j)) => lib(io::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base)))?,
+        (Some(p), None) => lib(formats::read_study_config(&p))?,
+        (None, Some(j)) => lib(formats::parse_study_config_json(&j, Path::new("<study config>"), Path::new(base)))?,
         _ => return Err(options_err("study: give a study file path or a configuration, not both".into())),
     };
     if shard.1 == 0 || shard.0 >= shard.1 {
@@ -726,7 +728,7 @@ fn study_run(
 #[pyfunction]
 fn study_merge(py: Python<'_>, parts: Vec<Py<StudyPart>>) -> R<(String, String)> {
     let inner: Vec<Partials> = parts.iter().map(|p| p.get().inner.clone()).collect();
-    let table = lib(py.detach(|| io::merge_partials(&inner)))?;
+    let table = lib(py.detach(|| formats::merge_partials(&inner)))?;
     Ok((table.csv(), table.markdown()))
 }
 

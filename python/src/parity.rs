@@ -53,7 +53,7 @@ pub fn calibration_export(
         let mut r = cal.file.clone();
         let from = Path::new(RESULT);
         prepare(&mut r, from, parallel_deg)?;
-        let u = update.as_ref().map(|p| axcal::io::read_urdf(p).map(|u| (u, p.as_path()))).transpose()?;
+        let u = update.as_ref().map(|p| axcal::formats::read_urdf(p).map(|u| (u, p.as_path()))).transpose()?;
         let e = export(
             &r,
             from,

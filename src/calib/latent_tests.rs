@@ -270,7 +270,7 @@ fn reading_sigma_within_its_quoted_uncertainty_monte_carlo() {
 /// (measured − predicted at each pose's readings and commands), recomputed
 /// here from the result file's model.
 fn held_out_rms(cal: &crate::calib::Calibration, s: &Simulation) -> f64 {
-    let f = crate::io::result_file(cal, s.robot.length_unit, crate::tol::PARALLEL_AXES_DEG, false).unwrap();
+    let f = crate::formats::result_file(cal, s.robot.length_unit, crate::tol::PARALLEL_AXES_DEG, false).unwrap();
     let m = f.model_for(&s.robot).unwrap();
     let v = &s.validation;
     let (mut ss, mut k) = (0.0, 0usize);

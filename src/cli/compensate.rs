@@ -4,8 +4,9 @@ use axcal::calib::compensate_pose::{
 };
 use axcal::calib::{compensate_row_approach, nominal_ik, Registration, Robot, RowStatus};
 use axcal::error::{quote, Error, Result};
+use axcal::formats::{read_result, read_robot};
 use axcal::geom::Vec3;
-use axcal::io::{read_result, read_robot, read_text, write_atomic};
+use axcal::io::{read_text, write_atomic};
 use axcal::kin::JointKind;
 use nalgebra::UnitQuaternion;
 use std::fmt::Write as _;

@@ -1,7 +1,8 @@
 use super::check_not_input;
 use axcal::error::Result;
 use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions};
-use axcal::io::{read_result, read_urdf, write_atomic};
+use axcal::formats::{read_result, read_urdf};
+use axcal::io::write_atomic;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -75,7 +76,7 @@ enum Frame {
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let read_robot = || a.robot.as_ref().map(|p| axcal::io::read_robot(p)).transpose();
+    let read_robot = || a.robot.as_ref().map(|p| axcal::formats::read_robot(p)).transpose();
     let mut robot = None;
     if let Some(out) = &a.out {
         // the robot's URDF too (`[nominal_urdf]`) is an input

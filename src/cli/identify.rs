@@ -2,7 +2,7 @@ use super::check_not_input;
 use axcal::calib::{identify, HoldFrom, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
 use axcal::formats::import::{Choice, Delimiter, FileLength, Format, SaPose};
-use axcal::io::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
+use axcal::formats::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -196,7 +196,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(u) = &robot.nominal_urdf {
         check_not_input(&a.out, &[u.as_path()])?;
     }
-    let (ds, measurements_in) = axcal::io::import::read_points_hashed(&a.measurements, &robot, &a.import.options()?)?;
+    let (ds, measurements_in) = axcal::formats::import::read_points_hashed(&a.measurements, &robot, &a.import.options()?)?;
     let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     opts.set_terms(&robot, a.terms.as_deref(), a.cv_folds, a.cv_seed)?;
     opts.refine.gauge = !a.free_unidentifiable;
@@ -267,7 +267,7 @@ pub fn run(a: Args) -> Result<()> {
         o.insert("length_unit".into(), a.import.length_unit.map_or(robot.length_unit.name(), |u| FileLength::from(u).name()).into());
         o.insert("angle_unit".into(), a.import.angle_unit().name().into());
         o.insert("sa_pose".into(), SaPose::from(a.import.sa_pose).name().into());
-        o.insert("sa_target".into(), a.import.sa_target.clone().unwrap_or_else(|| axcal::io::import::DEFAULT_SA_TARGET.into()).into());
+        o.insert("sa_target".into(), a.import.sa_target.clone().unwrap_or_else(|| axcal::formats::import::DEFAULT_SA_TARGET.into()).into());
         o.insert("sa_split".into(), a.import.sa_split.map(|c| c.to_string()).into());
     }
     write_json_atomic(&a.out, &file).map_err(|e| ds.locate(e))?;
@@ -342,7 +342,7 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
         }
     }
     if robot.nominal.is_some() {
-        match axcal::io::base_frame::BaseModel::new(robot.clone(), &a.robot, f, &a.out).and_then(|b| {
+        match axcal::formats::base_frame::BaseModel::new(robot.clone(), &a.robot, f, &a.out).and_then(|b| {
             let (_, dh, _) = b.tables(f, a.parallel_deg)?;
             Ok((dh, b.nominal().to_vec()))
         }) {
@@ -375,8 +375,8 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
     }
     if let Some(id) = &f.identifiability {
         print_priors(id);
-        let limit = axcal::io::report::FLAG_LENGTH_MM / f.unit().to_mm();
-        let flags = axcal::io::report::poorly_determined(f, limit);
+        let limit = axcal::report::FLAG_LENGTH_MM / f.unit().to_mm();
+        let flags = axcal::report::poorly_determined(f, limit);
         if flags.is_empty() && id.unidentifiable.is_empty() {
             println!("identifiability: every fitted parameter is determined by these data (condition number {:.3e})", id.condition_number);
         } else {
@@ -453,15 +453,15 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
                 println!("    {}: at the {}, by {}", h.parameter, h.from, h.by);
             }
         }
-        let limit = axcal::io::report::FLAG_LENGTH_MM / f.unit().to_mm();
-        let flags = axcal::io::report::poorly_determined(f, limit);
+        let limit = axcal::report::FLAG_LENGTH_MM / f.unit().to_mm();
+        let flags = axcal::report::poorly_determined(f, limit);
         if flags.is_empty() && id.unidentifiable.is_empty() {
             println!(
                 "  every fitted parameter is determined by these data (none is poorly determined: {})",
-                axcal::io::report::flag_rule(f, limit)
+                axcal::report::flag_rule(f, limit)
             );
         } else if !flags.is_empty() {
-            println!("  POORLY DETERMINED ({}):", axcal::io::report::flag_rule(f, limit));
+            println!("  POORLY DETERMINED ({}):", axcal::report::flag_rule(f, limit));
             for fl in flags.iter().take(12) {
                 println!("    {}: {}", fl.what, fl.why);
             }
@@ -478,7 +478,7 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
     }
 }
 
-fn print_terms(t: &axcal::io::result_terms::TermsOut, u: &str) {
+fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
     if let Some(sel) = &t.selection {
         println!(
             "joint-angle terms, chosen by {}-fold cross-validation by pose (seed {}), linearised at the geometric fit:",

@@ -2,7 +2,7 @@
 
 use super::check_not_input;
 use axcal::error::{Error, Result};
-use axcal::io::{read_result, read_robot};
+use axcal::formats::{read_result, read_robot};
 use axcal::iso9283::evaluate::{EvalOptions, McOptions};
 use std::path::PathBuf;
 
@@ -173,8 +173,8 @@ fn evaluate(a: EvalArgs) -> Result<()> {
             "has no [[nominal]] model and no --result was given: nothing gives the commanded positions",
         ));
     }
-    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
-    let commanded = a.commanded.as_ref().map(|p| axcal::io::read_measurements(p, &robot)).transpose()?;
+    let ds = axcal::formats::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    let commanded = a.commanded.as_ref().map(|p| axcal::formats::read_measurements(p, &robot)).transpose()?;
     let res = a
         .result
         .as_ref()

@@ -1,6 +1,7 @@
 use super::check_not_input;
 use axcal::error::{Error, Result};
-use axcal::io::{read_robot, read_targets, write_atomic, write_json_atomic};
+use axcal::formats::{read_robot, read_targets, write_json_atomic};
+use axcal::io::write_atomic;
 use axcal::plan::run::PlanRequest;
 use axcal::plan::{Criterion, Mode};
 use std::path::PathBuf;

@@ -1,6 +1,7 @@
 use axcal::error::{Error, Result};
-use axcal::io::report::{build_report, sha256_hex, utc_now, ReportOptions};
-use axcal::io::{read_result, read_robot, read_text};
+use axcal::formats::{read_result, read_robot};
+use axcal::io::read_text;
+use axcal::report::{build_report, sha256_hex, utc_now, ReportOptions};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -125,7 +126,7 @@ pub fn run(a: Args) -> Result<()> {
             if r.base_frame.is_none() && robot.nominal.is_some() {
                 let mut derived = r.clone();
                 derived.fill_derived(axcal::tol::PARALLEL_AXES_DEG).map_err(|e| e.located(&a.result, None))?;
-                match axcal::io::base_frame::BaseModel::new(robot.clone(), p, &derived, &a.result) {
+                match axcal::formats::base_frame::BaseModel::new(robot.clone(), p, &derived, &a.result) {
                     Ok(b) => r.base_frame = Some(b.section(&derived, axcal::tol::PARALLEL_AXES_DEG)?),
                     Err(e) => base_note = Some(format!("Nominal vs calibrated: not available ({e}).")),
                 }

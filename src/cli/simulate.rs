@@ -1,5 +1,6 @@
 use axcal::error::{Error, Result};
-use axcal::io::{read_robot, robot_to_toml, truth_file, write_atomic, write_json_atomic, write_measurements, SimulateArgs};
+use axcal::formats::{read_robot, robot_to_toml, truth_file, write_json_atomic, write_measurements, SimulateArgs};
+use axcal::io::write_atomic;
 use axcal::sim::presets::Preset;
 use axcal::sim::simulate;
 use std::path::PathBuf;
@@ -204,8 +205,8 @@ pub fn run(a: Args) -> Result<()> {
     if a.free_poses > 0 && a.plan.is_some() {
         return Err(Error::Options("--free-poses and --plan are two designs: give one".into()));
     }
-    opts.terms = axcal::io::injected_terms(&a.inject, &robot)?;
-    opts.curves = axcal::io::injected_curves(&a.inject, &robot)?;
+    opts.terms = axcal::formats::injected_terms(&a.inject, &robot)?;
+    opts.curves = axcal::formats::injected_curves(&a.inject, &robot)?;
     let mut robot = robot;
     if let Some(plan) = &a.plan {
         // (--preset has no cell: the plan's tracker and targets are in a robot file)
@@ -246,7 +247,7 @@ fn iso_run(a: &Args, iso: &std::path::Path, sim: &axcal::sim::Simulation, noise:
     let repeatability = a.repeatability.expect("clap requires it") * s;
     axcal::limits::check_length(repeatability, repeatability / s, "--repeatability").map_err(Error::Options)?;
     axcal::limits::check_length(a.bias * s, a.bias, "--bias").map_err(Error::Options)?;
-    let (commanded, cycles) = planned(&axcal::io::read_measurements(iso, robot)?)?;
+    let (commanded, cycles) = planned(&axcal::formats::read_measurements(iso, robot)?)?;
     let t = &sim.truth;
     let truth = |q: &[f64], k: usize| t.chain_zero.predict(q, &t.targets_zero[k]);
     let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(a.seed ^ 0x0150_9283);

@@ -1,9 +1,9 @@
 use axcal::error::{Error, Result};
-use axcal::io::svg::{Chart, Style};
-use axcal::io::{
-    merge_partials, parse_partials, parse_shard_spec, plan_shards, read_study_config, read_text, shard_spec_json, shard_study,
-    write_atomic, write_json_atomic,
+use axcal::formats::{
+    merge_partials, parse_partials, parse_shard_spec, plan_shards, read_study_config, shard_spec_json, shard_study, write_json_atomic,
 };
+use axcal::io::{read_text, write_atomic};
+use axcal::plot::{Chart, Style};
 use axcal::sim::study::{merge, run, shard_trials, to_csv, to_markdown, Agg, Partials, StudyConfig};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -241,7 +241,7 @@ fn merge_cli(dirs: &[PathBuf], out: Option<&Path>) -> Result<()> {
         }
         for (i, (g, k, b, _)) in p.blocks.iter().enumerate() {
             if let Some(other) = seen.insert((*g, *k, *b), f) {
-                let line = axcal::io::partials_line(text, i, "trials");
+                let line = axcal::formats::partials_line(text, i, "trials");
                 return Err(Error::input(
                     f,
                     Some(line),

@@ -2,7 +2,7 @@ use super::check_not_input;
 use axcal::calib::{ErrorStats, Verification};
 use axcal::error::Result;
 use axcal::formats::verify::VerifyFile;
-use axcal::io::{read_result, read_robot, write_json_atomic};
+use axcal::formats::{read_result, read_robot, write_json_atomic};
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -39,7 +39,7 @@ pub fn run(a: Args) -> Result<()> {
     }
     let res = read_result(&a.result)?;
     res.check_robot(&robot, &a.result, &a.robot)?;
-    let ds = axcal::io::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
+    let ds = axcal::formats::import::read_points(&a.measurements, &robot, &a.import.options()?)?;
     let checked = axcal::formats::verify::verify_result(&res, &robot, &ds)?;
     for w in &checked.warnings {
         eprintln!("axcal: warning: {w}");

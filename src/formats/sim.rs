@@ -129,7 +129,7 @@ pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
 /// None when there are no items.
 ///
 /// ```
-/// use axcal::io::injected_terms;
+/// use axcal::formats::injected_terms;
 /// use axcal::sim::presets;
 /// let robot = presets::industrial6();
 /// let items = ["2:scale=3e-4".to_string(), "3:harmonic1=0.01,-0.02".to_string()];
@@ -203,7 +203,7 @@ fn is_curve_item(item: &str) -> bool {
 /// length_unit (P), period in degrees or length_unit, phase in degrees.
 ///
 /// ```
-/// use axcal::io::injected_curves;
+/// use axcal::formats::injected_curves;
 /// let robot = axcal::sim::presets::industrial6();
 /// let c = injected_curves(&["2:curve=0.02,30".to_string(), "2:scale=1e-4".to_string()], &robot).unwrap();
 /// assert_eq!(c.len(), 1);

@@ -20,11 +20,3 @@ pub use text::{
 pub fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
 }
-
-// The old paths (io::read_robot, io::report, io::svg, ...), kept while the
-// other branches of this session move to crate::formats, crate::report and
-// crate::plot; removed once they have.
-pub use crate::formats::*;
-pub use crate::formats::{base_frame, import, result_terms};
-pub use crate::plot as svg;
-pub use crate::report;

@@ -101,7 +101,7 @@ pub fn example_robot_with_limits() -> axcal::calib::Robot {
     for (j, (a, b)) in LIMITS.iter().enumerate() {
         text.push_str(&format!("\n[[limits]]\njoint = {}\nmin = {a}\nmax = {b}\n", j + 1));
     }
-    axcal::io::parse_robot(&text, Path::new("robot.toml")).expect("robot")
+    axcal::formats::parse_robot(&text, Path::new("robot.toml")).expect("robot")
 }
 
 /// The example robot with limits planned on a 400 mm cube about the default

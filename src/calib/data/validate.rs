@@ -387,7 +387,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let rp = dir.join("r.toml");
         std::fs::write(&rp, "joints = [\"R\"]\n").unwrap();
-        let robot = crate::io::read_robot(&rp).unwrap();
+        let robot = crate::formats::read_robot(&rp).unwrap();
         let xy = [(100.0, 0.0), (0.0, 100.0), (-100.0, 0.0), (0.0, -100.0), (64.0, 64.0)];
         // Rows: pose k's A on line 2 + 2k, its B on 3 + 2k (the line named).
         // All gaps 3 mm: the tie's middle is pose 2 (line 7); gaps 3, 1, 4, 2,
@@ -397,7 +397,7 @@ mod tests {
             for (k, (x, y)) in xy.iter().enumerate() {
                 t += &format!("p{k},1,A,{x},{y},0\np{k},1,B,{},{y},0\n", x + gap[k]);
             }
-            match crate::io::parse_measurements(&t, &dir.join("m.csv"), &robot) {
+            match crate::formats::parse_measurements(&t, &dir.join("m.csv"), &robot) {
                 Err(Error::Input { line, msg, .. }) => {
                     assert_eq!(line, Some(want), "{msg}");
                     assert!(msg.contains("apart"), "{msg}");

@@ -27,8 +27,8 @@ use std::path::Path;
 /// std::fs::write(&rp, "joints = [\"R\"]\n").unwrap();
 /// let mp = dir.join("m.csv");
 /// std::fs::write(&mp, "pose,joint,target,x,y,z\np0,1,A,1,0,0\np1,1,A,0,1,0\np2,1,A,-1,0,0\n").unwrap();
-/// let robot = axcal::io::read_robot(&rp).unwrap();
-/// let ds = axcal::io::read_measurements(&mp, &robot).unwrap();
+/// let robot = axcal::formats::read_robot(&rp).unwrap();
+/// let ds = axcal::formats::read_measurements(&mp, &robot).unwrap();
 /// assert_eq!(ds.sweeps[0].poses.len(), 3);
 /// ```
 pub fn read_measurements(path: &Path, robot: &Robot) -> Result<Dataset> {

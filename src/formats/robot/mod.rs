@@ -153,7 +153,7 @@ fn table_line(text: &str, table: &str, i: usize) -> Option<usize> {
 /// std::fs::create_dir_all(&dir).unwrap();
 /// let p = dir.join("r.toml");
 /// std::fs::write(&p, "joints = [\"R\", \"P\"]\nlength_unit = \"m\"\nhome_q = [90.0, 0.5]\n").unwrap();
-/// let r = axcal::io::read_robot(&p).unwrap();
+/// let r = axcal::formats::read_robot(&p).unwrap();
 /// assert!((r.home_q[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
 /// assert_eq!(r.home_q[1], 500.0); // mm inside
 /// ```

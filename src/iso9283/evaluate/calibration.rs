@@ -113,7 +113,7 @@ mod tests {
     /// under each coordinate moved along the fit's tangent (Manifold::plus).
     #[test]
     fn columns_match_central_differences() {
-        let robot = crate::io::read_robot(std::path::Path::new("fixtures/example/robot.toml")).unwrap();
+        let robot = crate::formats::read_robot(std::path::Path::new("fixtures/example/robot.toml")).unwrap();
         let sim = crate::sim::simulate(&robot, &crate::sim::SimOptions { seed: 4, ..Default::default() });
         let model = Model {
             chain: sim.truth.chain.clone(),

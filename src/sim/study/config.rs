@@ -38,7 +38,7 @@ pub struct StudyConfig {
     /// then do not apply); needs `robot_file` with the plan's cell.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub plan: Option<String>,
-    /// The plan, loaded (by `io::read_study_config`).
+    /// The plan, loaded (by `formats::read_study_config`).
     #[serde(skip)]
     pub design: Option<crate::sim::SimDesign>,
 }
