@@ -12,6 +12,7 @@ use crate::calib::variance::{
 };
 use crate::error::Result;
 use crate::geom::Vec3;
+use crate::kin::JointKind;
 use crate::nlls::{self, GroupRows, GroupStats, Loss, Manifold, ParamId, Prior, Problem, Summary, Whitening};
 use nalgebra::DMatrix;
 
@@ -217,9 +218,16 @@ pub(super) fn estimate(
                     Sigma::Command(k) => format!("command's σ of joint {} (the angle follows the command)", l0.joints[*k] + 1),
                     Sigma::Measurement(c) => format!("measurement's {} σ (the points are fitted exactly)", c.name()),
                 };
+                // the held value in the unit a user reads (internal rad as arcsec, internal lengths in mm)
+                let held = match n {
+                    Sigma::Reading(k) | Sigma::Command(k) if robot.joints[l0.joints[*k]] == JointKind::Revolute => {
+                        format!("{:.3e}″", sigma[i].to_degrees() * 3600.0)
+                    }
+                    Sigma::Measurement(Component::Angle) => format!("{:.3e} rad", sigma[i]),
+                    _ => format!("{:.3e} mm", sigma[i]),
+                };
                 warnings.push(format!(
-                    "--joint-angles latent: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {:.3e} ({} of its start), not estimated",
-                    sigma[i],
+                    "--joint-angles latent: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {held} ({} of its start), not estimated",
                     crate::limits::show(LATENT_BOUNDARY)
                 ));
             }

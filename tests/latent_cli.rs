@@ -1,0 +1,141 @@
+//! `identify --joint-angles latent` end to end through the binary (issue #21
+//! item 3, the general form): simulate 120 free poses of the UR-like preset
+//! with 20″ reading noise and exact commanded angles, identify with the
+//! latent angles, check the result's σs against the simulated truth, verify
+//! on 100 fresh poses against the fitted blend (`--terms commanded`) and the
+//! readings alone, and the refusals. The model's own numerics (Jacobian
+//! against differences, the eliminated system against a dense inverse, zero
+//! noise, the σ_q Monte Carlo) are in src/calib/latent_tests.rs.
+mod common;
+use common::{axcal, fixture};
+use std::path::{Path, PathBuf};
+
+fn run(args: &[&str]) -> std::process::Output {
+    let o = axcal(args);
+    assert!(o.status.success(), "axcal {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    o
+}
+
+fn json(p: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("axcal-latent-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The simulated reading noise (simulate --reading-noise-arcsec), ″.
+const READING_ARCSEC: f64 = 20.0;
+
+#[test]
+fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
+    let d = dir("fit");
+    let p = |f: &str| d.join(f).to_str().unwrap().to_string();
+    let noise = READING_ARCSEC.to_string();
+    run(&[
+        "simulate",
+        "--preset",
+        "ur-like",
+        "--seed",
+        "7",
+        "--noise",
+        "0.005",
+        "--readings",
+        "--free-poses",
+        "120",
+        "--targets",
+        "1",
+        "--reading-noise-arcsec",
+        &noise,
+        "--validation",
+        "100",
+        "--out-dir",
+        &p(""),
+    ]);
+    let (robot, meas, val) = (p("robot.toml"), p("measurements.csv"), p("validation.csv"));
+    let identify = |extra: &[&str], out: &str| {
+        let mut a = vec!["identify", "--robot", &robot, "--measurements", &meas, "--out", out, "--quiet"];
+        a.extend(extra);
+        run(&a)
+    };
+    let (latent, blend, plain) = (p("latent.json"), p("blend.json"), p("plain.json"));
+    identify(&["--joint-angles", "latent"], &latent);
+    identify(&["--terms", "commanded"], &blend);
+    identify(&[], &plain);
+    let r = json(Path::new(&latent));
+    let ja = &r["joint_angles"];
+    assert_eq!(ja["model"], "latent");
+    let joints = ja["joints"].as_array().unwrap();
+    assert_eq!(joints.len(), 6, "every joint's command differs from its reading");
+    for j in joints {
+        assert_eq!(j["unit"], "arcsec");
+        let (s, sd) = (j["sigma_reading"].as_f64().unwrap(), j["sigma_reading_std"].as_f64().expect("σ_q estimated"));
+        // 120 poses: σ_q's own 1σ ≈ 20″/√(2·120) ≈ 1.3″; 4σ is ~1 in 16,000 per joint
+        assert!((s - READING_ARCSEC).abs() <= 4.0 * sd, "joint {}: σ_q {s}″ ± {sd}″ vs {READING_ARCSEC}″", j["joint"]);
+        // the simulated angle is the command exactly: the prediction must follow it
+        let w = j["weight"].as_f64().unwrap();
+        assert!(w >= 0.99, "joint {}: weight {w}", j["joint"]);
+    }
+    let verify = |res: &str, out: &str| {
+        run(&["verify", "--robot", &robot, "--result", res, "--measurements", &val, "--out", out]);
+        json(Path::new(out))
+    };
+    let (vl, vb, vp) = (verify(&latent, &p("vl.json")), verify(&blend, &p("vb.json")), verify(&plain, &p("vp.json")));
+    let rms = |v: &serde_json::Value| v["after"]["rms"].as_f64().unwrap();
+    eprintln!("held-out RMS: latent {:.5}, blend {:.5}, readings {:.5} mm", rms(&vl), rms(&vb), rms(&vp));
+    // the two models of the same truth predict alike (measured 0.00872 vs 0.00880 mm); readings alone carry the 20″
+    assert!(rms(&vl) <= 1.02 * rms(&vb), "latent {} vs blend {}", rms(&vl), rms(&vb));
+    assert!(rms(&vl) <= 0.2 * rms(&vp), "latent {} vs readings alone {}", rms(&vl), rms(&vp));
+    // verify's error/σ ratio with the latent σs and the parameter covariance (measured 0.955)
+    let nr = &vl["noise_ratio"];
+    let (ratio, band) = (nr["rms_error_over_sigma"].as_f64().unwrap(), nr["band_95"].as_array().unwrap());
+    assert!(ratio >= band[0].as_f64().unwrap() && ratio <= band[1].as_f64().unwrap(), "ratio {ratio} outside {band:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn latent_angles_are_refused_where_they_cannot_apply() {
+    let d = dir("refused");
+    let out = d.join("x.json");
+    let o = out.to_str().unwrap();
+    let p = |f: &str| d.join(f).to_str().unwrap().to_string();
+    run(&[
+        "simulate",
+        "--preset",
+        "ur-like",
+        "--seed",
+        "8",
+        "--noise",
+        "0.005",
+        "--readings",
+        "--free-poses",
+        "30",
+        "--targets",
+        "1",
+        "--reading-noise-arcsec",
+        "20",
+        "--out-dir",
+        &p(""),
+    ]);
+    let (rr, rm) = (p("robot.toml"), p("measurements.csv"));
+    let (er, em) = (fixture("example/robot.toml"), fixture("example/measurements.csv"));
+    let cases: [(&[&str], &str); 3] = [
+        (&["--robot", &rr, "--measurements", &rm, "--method", "circle"], "chain"),
+        (&["--robot", &rr, "--measurements", &rm, "--terms", "commanded"], "commanded"),
+        (&["--robot", &er, "--measurements", &em], "readings"),
+    ];
+    for (args, word) in cases {
+        let mut a = vec!["identify", "--joint-angles", "latent", "--out", o];
+        a.extend(args);
+        let r = axcal(&a);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.contains("--joint-angles") && err.contains(word), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?}: no output");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
