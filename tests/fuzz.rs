@@ -1383,7 +1383,11 @@ fn masked_outputs(dir: &Path, out: &str) -> Vec<(String, String)> {
             }
             let trimmed = line.trim_start();
             let key = RUN_TO_RUN_KEYS.iter().find(|k| trimmed.starts_with(&format!("\"{k}\": ")));
-            let timed = line.contains("<dt>seconds</dt>") || line.contains(" s)") || line.contains("SHA-256") || line.contains("sha256");
+            let timed = line.contains("<dt>seconds</dt>")
+                || line.contains("report date (UTC)")
+                || line.contains(" s)")
+                || line.contains("SHA-256")
+                || line.contains("sha256");
             match key {
                 Some(k) => o.push_str(&format!("{}\"{k}\": <masked>\n", &line[..line.len() - trimmed.len()])),
                 None if timed => o.push_str("<masked: a time or a hash>\n"),
@@ -1422,7 +1426,35 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     let _ = std::fs::remove_dir_all(&root);
     std::fs::create_dir_all(&root).unwrap();
     let t_setup = Instant::now();
-    let scen = scenarios(&root);
+    let mut scen = scenarios(&root);
+    // plan's multi-candidate search: "plan" (free) and "plan --targets"
+    // (sweeps) run with 1 candidate and 2 iterations; each has a twin with 4
+    // and 4, the same inputs, which takes every other run drawn for it
+    // (chosen by the run's index after its mutation is drawn, so the seeded
+    // stream and every other run are the same as without the twins).
+    let n0 = scen.len();
+    for i in 0..n0 {
+        let label = match scen[i].label {
+            "plan" => "plan (4 candidates, 4 iterations)",
+            "plan --targets" => "plan --targets (4 candidates, 4 iterations)",
+            _ => continue,
+        };
+        let mut args = scen[i].args.clone();
+        for k in 1..args.len() {
+            if args[k - 1] == "--candidates" || args[k - 1] == "--iterations" {
+                args[k] = "4".into();
+            }
+        }
+        assert_ne!(args, scen[i].args, "{}: no --candidates/--iterations to raise", scen[i].label);
+        let twin = Scenario { label, args, inputs: scen[i].inputs.clone(), out: scen[i].out };
+        scen.push(twin);
+    }
+    let twin_of = |s: usize| {
+        (n0..scen.len()).find(|&t| {
+            scen[t].inputs.len() == scen[s].inputs.len() && scen[t].label.starts_with(&format!("{} (4 candidates", scen[s].label))
+        })
+    };
+    assert_eq!(scen.len() - n0, 2, "the plan scenarios with twins");
     println!("fuzz: setup {:.1} s", t_setup.elapsed().as_secs_f64());
     binary_and_worker_agree(&scen, &root);
     // The mutations, drawn up front from one seeded stream: the same set on
@@ -1434,11 +1466,13 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     subs.sort();
     subs.dedup();
     let options: Vec<Vec<String>> = subs.iter().map(|c| value_options(c)).collect();
+    // the draw picks among the scenarios without the twins; the twins count with their subcommand's runs
+    let pick_of: Vec<Vec<usize>> = subs.iter().map(|c| (0..n0).filter(|&i| subcommand(&scen[i].args) == *c).collect()).collect();
     let of_sub: Vec<Vec<usize>> = subs.iter().map(|c| (0..scen.len()).filter(|&i| subcommand(&scen[i].args) == *c).collect()).collect();
     let runs: usize = std::env::var("AXCAL_FUZZ_RUNS").ok().and_then(|s| s.parse().ok()).unwrap_or(per * subs.len());
     let plan: Vec<(usize, usize, Vec<u8>, String)> = (0..runs)
         .map(|i| {
-            let s = *rng.pick(&of_sub[i % subs.len()]);
+            let s = *rng.pick(&pick_of[i % subs.len()]);
             let w = rng.below(scen[s].inputs.len());
             let inp = &scen[s].inputs[w];
             let own = &options[subs.iter().position(|c| *c == subcommand(&scen[s].args)).unwrap()];
@@ -1450,7 +1484,10 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
                 return (s, w, m, format!("added {o} {v}"));
             }
             let (m, what) = mutate::mutate(&mut rng, &inp.bytes, inp.kind);
-            (s, w, m, what)
+            match twin_of(s) {
+                Some(t) if (i / subs.len()) % 2 == 1 => (t, w, m, what),
+                _ => (s, w, m, what),
+            }
         })
         .collect();
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(8);
