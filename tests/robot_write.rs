@@ -204,7 +204,7 @@ fn every_table_round_trips() {
 fn a_nominal_urdf_is_written_as_its_table() {
     let path = Path::new(&common::fixture("ur5/robot-urdf.toml")).to_path_buf();
     let r = axcal::formats::read_robot(&path).unwrap();
-    assert!(r.urdf_chain.limits_from_urdf && r.limits.iter().all(Option::is_some));
+    assert!(r.nominal_urdf_table.limits_from_urdf && r.limits.iter().all(Option::is_some));
     let text = round_trip(&r, &path);
     let urdf = std::path::absolute(common::fixture("ur5/ur5.urdf")).unwrap();
     assert!(

@@ -51,8 +51,8 @@ pub use compensate::{
     position_sigma_min, solve_ik, Compensation, IkSolution, RowResult, RowStatus,
 };
 pub use data::{
-    fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, Point, Pose, PriorSpec, ReportMeta, Robot, Sweep, TargetSpec,
-    TrackerModel, UrdfChain, DEFAULT_CONE_DEG,
+    fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, NominalUrdf, Point, Pose, PriorSpec, ReportMeta, Robot,
+    Sweep, TargetSpec, TrackerModel, DEFAULT_CONE_DEG,
 };
 pub use method_chain::identify_chain;
 pub use methods::{circle_sweep, identify_circle};

@@ -14,5 +14,5 @@ mod validate;
 
 pub use dataset::{Dataset, Point, Pose, Sweep};
 pub use fix::{fix_name, Fix, HoldFrom, PriorSpec};
-pub use robot::{Cell, Coupling, JointLimit, LengthUnit, ReportMeta, Robot, TargetSpec, UrdfChain, DEFAULT_CONE_DEG};
+pub use robot::{Cell, Coupling, JointLimit, LengthUnit, NominalUrdf, ReportMeta, Robot, TargetSpec, DEFAULT_CONE_DEG};
 pub use tracker::TrackerModel;

@@ -111,15 +111,17 @@ pub struct Robot {
     pub priors: Vec<PriorSpec>,
     /// How `[nominal_urdf]` chose the chain (when `nominal_urdf` is Some),
     /// so that the writer gives the table back.
-    pub urdf_chain: UrdfChain,
+    pub nominal_urdf_table: NominalUrdf,
     /// The report's title block (`[report]`; the report reads it, with
     /// `report --meta`'s keys over it).
     pub report: Option<ReportMeta>,
 }
 
-/// What a `[nominal_urdf]` table said besides its file.
+/// What a `[nominal_urdf]` table said besides its file: which links bound the
+/// chain and where the joint limits came from (the chain itself, read from the
+/// URDF, is `formats::UrdfChain`).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
-pub struct UrdfChain {
+pub struct NominalUrdf {
     /// `base_link` as given (None: the URDF's root).
     pub base_link: Option<String>,
     /// `tip_link` as given (None: the leaf with the most movable joints).

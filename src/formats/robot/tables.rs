@@ -3,7 +3,7 @@
 
 use super::{key_line, table_line, Ctx, RawCoupling, RawDh, RawFix, RawLimit, RawMass, RawNominalUrdf, RawTerms, RawTracker};
 use crate::calib::terms::check_term;
-use crate::calib::{Coupling, Fix, HoldFrom, JointLimit, LengthUnit, LinkMass, Robot, TermKind, TermSet, TrackerModel, UrdfChain};
+use crate::calib::{Coupling, Fix, HoldFrom, JointLimit, LengthUnit, LinkMass, NominalUrdf, Robot, TermKind, TermSet, TrackerModel};
 use crate::error::{Error, Result};
 use crate::formats::urdf::Urdf;
 use crate::formats::urdf_nominal::{nominal_from_urdf, UrdfRequest};
@@ -152,7 +152,7 @@ pub(super) fn nominal_urdf(cx: &Ctx, u: &RawNominalUrdf, robot: &mut Robot) -> R
     if limits_from_urdf {
         robot.limits = nom.limits;
     }
-    robot.urdf_chain = UrdfChain { base_link: u.base_link.clone(), tip_link: u.tip_link.clone(), limits_from_urdf };
+    robot.nominal_urdf_table = NominalUrdf { base_link: u.base_link.clone(), tip_link: u.tip_link.clone(), limits_from_urdf };
     robot.nominal = Some(nom.rows);
     robot.nominal_urdf = Some(nom.file);
     Ok(())

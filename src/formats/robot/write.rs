@@ -225,7 +225,7 @@ fn file_robot(r: &Robot) -> FileRobot<'_> {
         position_in_base: r.cell.tracker_in_base.map(|p| clean3(p / s)),
     });
     let urdf = r.nominal_urdf.as_deref();
-    let limits_written = !(urdf.is_some() && r.urdf_chain.limits_from_urdf);
+    let limits_written = !(urdf.is_some() && r.nominal_urdf_table.limits_from_urdf);
     FileRobot {
         name: &r.name,
         length_unit: r.length_unit.name(),
@@ -281,8 +281,8 @@ fn file_robot(r: &Robot) -> FileRobot<'_> {
         },
         nominal_urdf: urdf.map(|u| FileNominalUrdf {
             file: std::path::absolute(u).unwrap_or_else(|_| u.to_path_buf()).display().to_string(),
-            base_link: r.urdf_chain.base_link.as_deref(),
-            tip_link: r.urdf_chain.tip_link.as_deref(),
+            base_link: r.nominal_urdf_table.base_link.as_deref(),
+            tip_link: r.nominal_urdf_table.tip_link.as_deref(),
         }),
         tool: r
             .tools
