@@ -313,3 +313,30 @@ fn latent_held_out_as_good_as_the_blend() {
     assert!(lat <= 1.01 * ble, "latent {lat} vs blend {ble}");
     assert!(lat < 0.8 * geo, "latent {lat} vs readings alone {geo}");
 }
+
+/// σ̂ of a latent fit (UR-like, 20″ reading noise, 0.01 mm points, 40 free
+/// poses, the isotropic σ and the reading σs estimated) is 1 as
+/// docs/formats.md's `sigma_hat` promises: σ̂² within 3 of its standard
+/// errors √(2/r) of 1 (r ≥ 3N − `num_parameters`, which counts the per-pose
+/// offsets), and, the isotropic σ having converged, equal to its group's
+/// q/r to 1e-3. Before the fix (σ̂² over 3N − p): 0.962 on seed 0 (the
+/// second check fails; the reviewer's 0.693 is not reproduced here).
+#[test]
+fn latent_sigma_hat_is_one_over_the_redundancy() {
+    for seed in 0..3u64 {
+        let s = sim(presets::ur_like(), 700 + seed, 40, 0.01, 20.0);
+        let o = crate::calib::IdentifyOptions { latent: true, ..Default::default() };
+        let cal = crate::calib::identify(&s.robot, &s.dataset, &o).unwrap();
+        let id = cal.identifiability.as_ref().expect("a covariance");
+        let rows = 3 * s.dataset.poses.iter().flat_map(|p| p.points.iter().flatten()).count();
+        // (num_parameters counts the per-pose offsets too: 6 per pose here)
+        let r = (rows - id.num_parameters) as f64;
+        let s2 = cal.sigma_hat.expect("σ̂").powi(2);
+        let band = 3.0 * (2.0 / r).sqrt();
+        println!("seed {seed}: σ̂² {s2:.4}, rows {rows}, parameters {}, redundancy ≥ {r}, band ±{band:.3}", id.num_parameters);
+        assert!((s2 - 1.0).abs() <= band, "σ̂² {s2} not within 1 ± {band}");
+        // the isotropic σ converged (its factor q/r within LATENT_FACTOR_TOL = 1e-4 of 1): σ̂² is that q/r, to 10× it
+        assert!(cal.joint_angles.as_ref().expect("latent σs").converged);
+        assert!((s2 - 1.0).abs() <= 1e-3, "σ̂² {s2}: not the converged q/r");
+    }
+}

@@ -638,11 +638,11 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     }
     let mut b = last.expect("at least one round");
     // variance components: re-weighted and refitted with them (the outliers as the rounds left them)
-    let (mut wt, mut variance, mut latent_sigmas) = (wt, None, None);
+    let (mut wt, mut variance, mut latent_sigmas, mut latent_points) = (wt, None, None, None);
     if let (Some(_), Scope::Chain) = (&est.latent, scope) {
         // the latent joints' σs as variance components, beside the measurement's
         let v = latent::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, opts.variance.as_ref(), opts)?;
-        (b, wt, variance, latent_sigmas) = (v.built, v.weights, v.measurement, Some(v.joints));
+        (b, wt, variance, latent_sigmas, latent_points) = (v.built, v.weights, v.measurement, Some(v.joints), Some(v.points));
         summaries.extend(v.summaries);
     } else if let (Some(spec), Scope::Chain) = (&opts.variance, scope) {
         let v = variance::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, spec, opts)?;
@@ -664,7 +664,11 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     let sigma_hat = match (opts.covariance, absolute) {
         (false, _) => f64::NAN,
         (true, false) => cov.sigma2.sqrt(),
-        (true, true) => measurement_sigma(&cx, &wt, &est, &outliers, gauge.len()),
+        // with latent angles over the rows' redundancy (the per-pose offsets absorb degrees of freedom too)
+        (true, true) => match latent_points {
+            Some(n) => latent::measurement_sigma(&b, n)?,
+            None => measurement_sigma(&cx, &wt, &est, &outliers, gauge.len()),
+        },
     };
     let priors = if opts.covariance { super::priors::report(robot, &pr.placed, &est, &b.blocks, &cov, &b.problem) } else { Vec::new() };
     Ok(Refined {

@@ -58,6 +58,8 @@ pub(super) struct Estimated {
     pub measurement: Option<VarianceComponents>,
     pub joints: LatentComponents,
     pub summaries: Vec<Summary>,
+    /// The point residual blocks (the first ones of `built`; [`measurement_sigma`]).
+    pub points: usize,
 }
 
 /// One σ of the rounds: a measurement component or a joint's reading or command σ.
@@ -173,7 +175,7 @@ pub(super) fn estimate(
         let count = idx.iter().flatten().count();
         if count == 0 {
             warnings.push("--joint-angles latent: every σ is at its boundary (the data are fitted exactly): none is estimated".into());
-            return Ok(finish(b, wt, &names, &sigma, &active, None, iteration, false, warnings, summaries, &l0));
+            return Ok(finish(b, wt, &names, &sigma, &active, None, iteration, false, warnings, summaries, &l0, points.len()));
         }
         let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
             if i < points.len() {
@@ -242,7 +244,7 @@ pub(super) fn estimate(
                     .push(format!("--joint-angles latent: the σs did not settle in {VC_MAX_ITERATIONS} rounds; the last round's are used"));
             }
             let cov = cov.map(|c| (c, idx, stats));
-            return Ok(finish(b, wt, &names, &sigma, &active, cov, iteration, converged, warnings, summaries, &l0));
+            return Ok(finish(b, wt, &names, &sigma, &active, cov, iteration, converged, warnings, summaries, &l0, points.len()));
         }
         for (i, _) in names.iter().enumerate() {
             if let Some(k) = idx[i] {
@@ -252,6 +254,21 @@ pub(super) fn estimate(
             }
         }
     }
+}
+
+/// σ̂ of the measurement rows (the first `points` residual blocks of `b`,
+/// solved) with latent angles: `√(Σ q / Σ r)`, the rows' whitened squares
+/// over their redundancy `tr(I − H)` (nlls::group_stats), which leaves out
+/// the degrees of freedom the per-pose offsets absorb as well as the global
+/// coordinates' (`3N − p` would not: biased low). 1 when no row is redundant.
+pub(super) fn measurement_sigma(b: &Built, points: usize) -> Result<f64> {
+    let stats = nlls::group_stats(&b.problem, b.solved.as_ref(), 1, |i, m, out| {
+        if i < points {
+            out.push((0, (0..m * m).map(|k| f64::from(u8::from(k / m == k % m))).collect()));
+        }
+    })?;
+    let (q, r) = (stats.quadratic[0], stats.redundancy[0]);
+    Ok(if r > crate::tol::TINY { (q / r).sqrt().max(crate::tol::TINY) } else { 1.0 })
 }
 
 /// `N⁻¹` of the factors, None when `N` is singular or two estimates are
@@ -283,6 +300,7 @@ fn finish(
     warnings: Vec<String>,
     summaries: Vec<Summary>,
     l0: &LatentFit,
+    points: usize,
 ) -> Estimated {
     let std = |i: usize| -> Option<f64> {
         let (c, idx, _) = cov.as_ref()?;
@@ -332,5 +350,5 @@ fn finish(
             }
         })
         .collect();
-    Estimated { built, weights, measurement, joints: LatentComponents { joints, iterations, converged, warnings }, summaries }
+    Estimated { built, weights, measurement, joints: LatentComponents { joints, iterations, converged, warnings }, summaries, points }
 }
