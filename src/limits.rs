@@ -213,6 +213,13 @@ pub const MAX_PARTIAL_SUM: f64 = 1e100;
 /// J Σ_p Jᵀ far from overflow (a σ of 1e300 was read and squared to inf).
 pub const MAX_PARAMETER_STD: f64 = MAX_LENGTH_MM;
 
+/// Largest |correlation| a result file may give: 1 and the rounding of a
+/// correlation written in shortest round-trip form from σs formed apart
+/// (an entry of a positive semi-definite covariance divided by the product
+/// of its σs lands above 1 by a few ulp; 1e-6 leaves room for files a user
+/// rounded to 7 digits, and anything wider is not a correlation).
+pub const MAX_CORRELATION_ABS: f64 = 1.0 + 1e-6;
+
 /// A count option in the closed range `[lo, hi]`.
 pub fn check_count(v: usize, (lo, hi): (usize, usize), what: &str) -> Result<usize, String> {
     if (lo..=hi).contains(&v) {

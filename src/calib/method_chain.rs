@@ -175,8 +175,14 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         ));
     }
     if let Some(k) = opts.drift_stiffness {
-        if !(k.is_finite() && k > 0.0) {
-            return Err(Error::Options(format!("--drift-stiffness {k}: give a positive σ of a second difference (length unit)")));
+        // a σ like any other (mm internally): 1e-300 once reached the LM as a zero held direction
+        if !(k.is_finite() && (crate::limits::MIN_SIGMA_MM..=crate::limits::MAX_LENGTH_MM).contains(&k)) {
+            return Err(Error::Options(format!(
+                "--drift-stiffness {}: give the σ of a second difference, within [{}, {}] mm (length unit)",
+                crate::limits::show(k),
+                crate::limits::show(crate::limits::MIN_SIGMA_MM),
+                crate::limits::show(crate::limits::MAX_LENGTH_MM)
+            )));
         }
         if opts.drift.as_ref().is_none_or(|d| d.intervals.is_none()) || auto_model.is_some() {
             return Err(Error::Options(

@@ -178,13 +178,22 @@ fn covariance_in(
             r.len()
         ));
     }
-    if let Some(v) = c.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= 1.0 + 1e-6)) {
+    if let Some(v) = c.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_CORRELATION_ABS)) {
         return Err(format!("joint_tables.covariance: correlation holds {}: a correlation lies in [-1, 1]", crate::limits::show(*v)));
     }
     if let Some(v) = c.std.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
         return Err(format!("joint_tables.covariance: std holds {}: a σ is finite and not negative", crate::limits::show(*v)));
     }
-    let std = c.std.iter().zip(&want).map(|(s, w)| s / factor(kinds[tables[w.0].curve.joint], mm_per_unit).0).collect();
+    let std: Vec<f64> = c.std.iter().zip(&want).map(|(s, w)| s / factor(kinds[tables[w.0].curve.joint], mm_per_unit).0).collect();
+    // the bound identifiability's σs have (verify squares them into Σ_p)
+    if let Some((i, _)) = std.iter().enumerate().find(|(_, v)| **v > crate::limits::MAX_PARAMETER_STD) {
+        return Err(format!(
+            "joint_tables.covariance: std of {} is {}: a table coefficient's σ this wide says the data do not determine it at all (at most {} internal units)",
+            crate::error::quote(&c.names[i]),
+            crate::limits::show(c.std[i]),
+            crate::limits::show(crate::limits::MAX_PARAMETER_STD)
+        ));
+    }
     Ok(Some(CurveCovariance { names: c.names.clone(), std, leading, correlation: c.correlation.clone() }))
 }
 

@@ -80,6 +80,17 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     if let Some(id) = &r.identifiability {
         check_identifiability(id, s, &r.length_unit).map_err(|(k, m)| at(k, m))?;
     }
+    // the model's sections against the axes, here so a bad one is refused at
+    // its line (verify and compensate read them again when they build the model)
+    let kinds: Vec<crate::kin::JointKind> = r.axes.iter().map(|a| a.kind).collect();
+    if let Some(t) = &r.terms {
+        crate::formats::result_terms::terms_in(t, &kinds, s).map_err(|m| at("\"terms\"", m))?;
+    }
+    if let Some(d) = &r.drift {
+        crate::formats::result_drift::drift_in(d, s).map_err(|m| at("\"drift\"", m))?;
+    }
+    r.curves().map_err(|m| at("\"joint_tables\"", m))?;
+    r.latent_blends().map_err(|m| at("\"joint_angles\"", m))?;
     if let Some(reg) = &r.nominal_registration {
         let q = reg.rotation_wxyz;
         let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -113,7 +124,7 @@ fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::re
         if let Some((i, row)) = id.correlation.iter().enumerate().find(|(_, row)| row.len() != n) {
             return Err(("\"correlation\"", format!("correlation row {} has {} entries for {n} parameter_names", i + 1, row.len())));
         }
-        if let Some(v) = id.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= 1.0 + 1e-6)) {
+        if let Some(v) = id.correlation.iter().flatten().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_CORRELATION_ABS)) {
             return Err(("\"correlation\"", format!("correlation holds {}: a correlation lies in [-1, 1]", crate::limits::show(*v))));
         }
     }
@@ -125,10 +136,15 @@ fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::re
         let length = crate::calib::params::is_length_name(name);
         let (internal, limit, u) = if length { (v * s, max / s, format!(" {unit}")) } else { (*v, max, String::new()) };
         if internal > max {
+            let why = if length {
+                "no fit's σ is wider than the range of any length, 1 km"
+            } else {
+                "an angle's or a coefficient's σ this wide says the data do not determine it at all"
+            };
             return Err((
                 "\"parameter_std\"",
                 format!(
-                    "parameter_std of {} is {}{u}: a σ is at most {}{u} (no fit's σ is wider than the range of any length, 1 km)",
+                    "parameter_std of {} is {}{u}: a σ is at most {}{u} ({why})",
                     crate::error::quote(name),
                     crate::limits::show(*v),
                     crate::limits::show(limit)

@@ -1,0 +1,88 @@
+//! A result's model sections are checked where the file is read, so a bad
+//! one is refused at its line (`FILE:LINE: problem`, exit 2) and not later as
+//! an "invalid option" without a place (found by the session-10 fuzz and
+//! review): a terms coefficient that does not match its model, a table
+//! coefficient's σ beyond [`axcal::limits::MAX_PARAMETER_STD`]; and
+//! `--drift-stiffness` bounded like any σ.
+mod common;
+use common::{axcal, fixture};
+use std::path::Path;
+
+fn refused(args: &[&str], file: &Path, words: &[&str]) {
+    let o = axcal(args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    let at = format!("{}:", file.display());
+    let line: Option<usize> = err.strip_prefix(&at).and_then(|r| r.split(':').next()).and_then(|n| n.parse().ok());
+    assert!(line.is_some_and(|l| l > 1), "FILE:LINE: {err}");
+    for w in words {
+        assert!(err.contains(w), "{w:?} in {err}");
+    }
+}
+
+#[test]
+fn model_sections_are_refused_at_their_line() {
+    let d = std::env::temp_dir().join(format!("axcal-result-sections-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    let (robot, meas) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let res = d.join("r.json");
+    let o = axcal(&[
+        "identify",
+        "--robot",
+        &robot,
+        "--measurements",
+        &meas,
+        "--terms",
+        "2:scale,curve:10deg:30arcsec",
+        "--out",
+        res.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let verify = |r: &Path| {
+        let out = d.join("v.json");
+        let a = ["verify", "--robot", &robot, "--result", r.to_str().unwrap(), "--measurements", &meas, "--out", out.to_str().unwrap()];
+        a.map(str::to_string)
+    };
+    // the terms coefficient's joint moved: the model says joint 2
+    let mut r = good.clone();
+    r["terms"]["coefficients"][0]["joint"] = serde_json::json!(3);
+    let bad = d.join("terms.json");
+    std::fs::write(&bad, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+    let a = verify(&bad);
+    refused(&a.iter().map(String::as_str).collect::<Vec<_>>(), &bad, &["terms: coefficient", "does not match the model"]);
+    // a table coefficient's σ of 1e300 (it was read and Σ_p silently lost)
+    let mut r = good.clone();
+    r["joint_tables"]["covariance"]["std"][0] = serde_json::json!(1e300);
+    let bad = d.join("table.json");
+    std::fs::write(&bad, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+    let a = verify(&bad);
+    refused(&a.iter().map(String::as_str).collect::<Vec<_>>(), &bad, &["joint_tables.covariance", "1e300"]);
+    // the unedited file still verifies
+    let a = verify(&res);
+    let o = axcal(&a.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // --drift-stiffness 1e-300 reached the LM as a zero held direction
+    for k in ["1e-300", "1e-10", "2e6"] {
+        let o = axcal(&[
+            "identify",
+            "--robot",
+            &robot,
+            "--measurements",
+            &meas,
+            "--drift",
+            "2",
+            "--drift-stiffness",
+            k,
+            "--out",
+            d.join("x.json").to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{k}: {err}");
+        assert!(err.trim_end().lines().count() == 1 && err.contains("--drift-stiffness") && err.contains("within [1e-9"), "{k}: {err}");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
