@@ -937,6 +937,12 @@ fn check_option_refusal(stderr: &str, typed: &[u8]) -> Option<String> {
         let own = first.split(|c: char| !c.is_ascii_digit()).filter(|w| w.len() > 20).all(|w| typed.contains(w));
         return if own && !first.ends_with('…') { None } else { check_message(first) };
     }
+    // an option naming a file that cannot be read (`--poses 0`): the file
+    // refusal `PATH: problem`, PATH a word of the typed options
+    let typed = String::from_utf8_lossy(typed);
+    if lines.len() == 1 && first.split_once(": ").is_some_and(|(p, _)| !p.is_empty() && typed.split_whitespace().any(|w| w == p)) {
+        return check_message(first);
+    }
     Some(format!("not an option refusal: '{first}'"))
 }
 
