@@ -224,7 +224,11 @@ fn monte_carlo(drift: bool, curve: bool) {
     assert!(alone > 1.15, "noise alone {alone}");
 }
 
-/// An independent reference for J (issue #21 round 2): each column of the
+/// A check of J through the result file (issue #21 round 2; not an
+/// independent differencing: predict_cov forms its columns by the same
+/// central differences of the same prediction, so this checks the mapping
+/// from file coordinates to model handles and the σ units, which is where
+/// 26768e0's bug was): each column of the
 /// joint-angle terms and of the curve table, formed by central differences
 /// of verify's own prediction (`verify_result`, outside calib::predict_cov)
 /// on result files whose coefficient is edited in the file's units, per 1σ

@@ -221,8 +221,12 @@ fn dh_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("DH priors: worst relative difference of the σ {worst_sd:.2e}");
-    // (measured 1.45e-12; 2.3e-12 before nlls::polish, 5.6e-10 with central differences)
-    assert!(worst_sd <= 2e-12, "σ {worst_sd:e}");
+    // (measured 1.45e-12; 2.3e-12 before nlls::polish, 5.6e-10 with central
+    // differences). Bound 4e-12: the posterior σs scale with σ̂, which moves
+    // by up to 1.3e-12 between refits already at the fixed point (the note at
+    // the end of this file); three times that, so another libm's rounding
+    // does not fail a correct fit
+    assert!(worst_sd <= 4e-12, "σ {worst_sd:e}");
     let sh = cal.sigma_hat.unwrap();
     // (measured −5.3e-12)
     eprintln!("DH priors: σ̂² relative difference {:.2e}", sh * sh / sigma2 - 1.0);
