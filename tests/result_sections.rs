@@ -61,6 +61,20 @@ fn model_sections_are_refused_at_their_line() {
     std::fs::write(&bad, serde_json::to_string_pretty(&r).unwrap()).unwrap();
     let a = verify(&bad);
     refused(&a.iter().map(String::as_str).collect::<Vec<_>>(), &bad, &["joint_tables.covariance", "1e300"]);
+    // an axis σ of −1e308 (convert printed it as `± inf`)
+    for (field, v) in [("direction_std_urad", -1e308), ("point_std", 1e300), ("direction_std_urad", -1.0)] {
+        let mut r = good.clone();
+        r["axes"][0][field] = serde_json::json!(v);
+        let bad = d.join("axis.json");
+        std::fs::write(&bad, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+        let c = d.join("c.md");
+        refused(
+            &["convert", "--from", bad.to_str().unwrap(), "--to", "dh", "--frame", "base", "--robot", &robot, "--out", c.to_str().unwrap()],
+            &bad,
+            &["axis 1", field],
+        );
+        assert!(!c.exists());
+    }
     // the unedited file still verifies
     let a = verify(&res);
     let o = axcal(&a.iter().map(String::as_str).collect::<Vec<_>>());

@@ -46,6 +46,23 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
         for v in a.point {
             check_length(v * s, v, &format!("axis {} point", a.joint)).map_err(|m| at(&needle, m))?;
         }
+        // the axis' σs, bounded as identifiability's (a direction σ of −1e308 was printed as `± inf` by convert)
+        let max = crate::limits::MAX_PARAMETER_STD;
+        for (what, v, limit, u) in
+            [("direction_std_urad", a.direction_std_urad, max * 1e6, " µrad"), ("point_std", a.point_std, max / s, "")]
+        {
+            if let Some(v) = v.filter(|v| !(v.is_finite() && (0.0..=limit).contains(v))) {
+                return Err(at(
+                    &needle,
+                    format!(
+                        "axis {} {what} is {}: a σ is finite, not negative and at most {}{u}",
+                        a.joint,
+                        crate::limits::show(v),
+                        crate::limits::show(limit)
+                    ),
+                ));
+            }
+        }
     }
     if !r.reference_q.is_empty() {
         if r.reference_q.len() != n {
