@@ -93,6 +93,29 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     let nr = &vl["noise_ratio"];
     let (ratio, band) = (nr["rms_error_over_sigma"].as_f64().unwrap(), nr["band_95"].as_array().unwrap());
     assert!(ratio >= band[0].as_f64().unwrap() && ratio <= band[1].as_f64().unwrap(), "ratio {ratio} outside {band:?}");
+    // an edited section is refused at its line (a joint listed twice was
+    // accepted and its blend applied twice; a negative σ was accepted)
+    let good = r.clone();
+    let edits: [(&str, fn(&mut serde_json::Value)); 4] = [
+        ("listed twice", |r| {
+            let j = r["joint_angles"]["joints"][0].clone();
+            r["joint_angles"]["joints"].as_array_mut().unwrap().push(j);
+        }),
+        ("sigma_reading -5 is not a positive number", |r| r["joint_angles"]["joints"][1]["sigma_reading"] = serde_json::json!(-5.0)),
+        ("is not σ_q²/(σ_q² + σ_c²)", |r| r["joint_angles"]["joints"][2]["weight"] = serde_json::json!(0.5)),
+        ("weight 1.5 is not within 0..1", |r| r["joint_angles"]["joints"][0]["weight"] = serde_json::json!(1.5)),
+    ];
+    for (words, edit) in edits {
+        let mut r = good.clone();
+        edit(&mut r);
+        let bad = d.join("edited.json");
+        std::fs::write(&bad, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+        let o = axcal(&["verify", "--robot", &robot, "--result", bad.to_str().unwrap(), "--measurements", &val, "--out", &p("ve.json")]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{words}: {err}");
+        assert!(err.starts_with(&format!("{}:", bad.display())) && err.contains(words), "{words}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

@@ -68,17 +68,49 @@ pub fn joint_angles_out(l: &LatentComponents, kinds: &[JointKind], mm_per_unit: 
     }
 }
 
+/// How far a file's blend may be from σ_q²/(σ_q² + σ_c²) of its own σs:
+/// both are written in shortest round-trip form from the same fit, so they
+/// agree to rounding; 1e-9 leaves room for σs a user rounded to 10 digits.
+const WEIGHT_READ_TOL: f64 = 1e-9;
+
 /// The prediction's blends (0-based joint, w) of a file's section; a
-/// malformed one (a joint out of range, a weight outside [0, 1]) is refused.
+/// malformed one is refused: a joint out of range or listed twice (its
+/// blend would be applied twice), a σ not finite or not positive, a weight
+/// outside [0, 1], without a command σ, or not the one its σs give.
 pub fn blends_in(j: &JointAnglesOut, joints: usize) -> std::result::Result<Vec<(usize, f64)>, String> {
+    use crate::limits::show;
     let mut out = Vec::new();
+    let mut seen = vec![false; joints];
     for r in &j.joints {
         if r.joint == 0 || r.joint > joints {
             return Err(format!("joint_angles: joint {} does not exist (the result has {joints} joints)", r.joint));
         }
+        if std::mem::replace(&mut seen[r.joint - 1], true) {
+            return Err(format!("joint_angles: joint {} is listed twice", r.joint));
+        }
+        let positive = |v: f64| v.is_finite() && v > 0.0;
+        if !positive(r.sigma_reading) {
+            return Err(format!("joint_angles: joint {}'s sigma_reading {} is not a positive number", r.joint, show(r.sigma_reading)));
+        }
+        if let Some(c) = r.sigma_command.filter(|c| !positive(*c)) {
+            return Err(format!("joint_angles: joint {}'s sigma_command {} is not a positive number", r.joint, show(c)));
+        }
         if let Some(w) = r.weight {
             if !(0.0..=1.0).contains(&w) {
-                return Err(format!("joint_angles: joint {}'s weight {w} is not within 0..1", r.joint));
+                return Err(format!("joint_angles: joint {}'s weight {} is not within 0..1", r.joint, show(w)));
+            }
+            let Some(c) = r.sigma_command else {
+                return Err(format!("joint_angles: joint {} has a weight but no sigma_command", r.joint));
+            };
+            let (q2, c2) = (r.sigma_reading * r.sigma_reading, c * c);
+            let want = q2 / (q2 + c2);
+            if (w - want).abs() > WEIGHT_READ_TOL {
+                return Err(format!(
+                    "joint_angles: joint {}'s weight {} is not σ_q²/(σ_q² + σ_c²) = {} of its σs",
+                    r.joint,
+                    show(w),
+                    show(want)
+                ));
             }
             out.push((r.joint - 1, w));
         }
