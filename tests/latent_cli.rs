@@ -27,6 +27,9 @@ fn dir(name: &str) -> PathBuf {
     d
 }
 
+/// An edit of a result file's JSON.
+type Edit = fn(&mut serde_json::Value);
+
 /// The simulated reading noise (simulate --reading-noise-arcsec), ″.
 const READING_ARCSEC: f64 = 20.0;
 
@@ -96,7 +99,7 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     // an edited section is refused at its line (a joint listed twice was
     // accepted and its blend applied twice; a negative σ was accepted)
     let good = r.clone();
-    let edits: [(&str, fn(&mut serde_json::Value)); 4] = [
+    let edits: [(&str, Edit); 4] = [
         ("listed twice", |r| {
             let j = r["joint_angles"]["joints"][0].clone();
             r["joint_angles"]["joints"].as_array_mut().unwrap().push(j);
