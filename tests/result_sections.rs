@@ -28,18 +28,12 @@ fn model_sections_are_refused_at_their_line() {
     std::fs::create_dir_all(&d).unwrap();
     let (robot, meas) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
     let res = d.join("r.json");
-    let o = axcal(&[
-        "identify",
-        "--robot",
-        &robot,
-        "--measurements",
-        &meas,
-        "--terms",
-        "2:scale,curve:10deg:30arcsec",
-        "--out",
-        res.to_str().unwrap(),
-        "--quiet",
-    ]);
+    let identify = |extra: &[&str], out: &Path| {
+        let mut a = vec!["identify", "--robot", &robot, "--measurements", &meas, "--out", out.to_str().unwrap()];
+        a.extend(extra);
+        axcal(&a)
+    };
+    let o = identify(&["--terms", "2:scale,curve:10deg:30arcsec", "--quiet"], &res);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
     let verify = |r: &Path| {
@@ -81,19 +75,7 @@ fn model_sections_are_refused_at_their_line() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // --drift-stiffness 1e-300 reached the LM as a zero held direction
     for k in ["1e-300", "1e-10", "2e6"] {
-        let o = axcal(&[
-            "identify",
-            "--robot",
-            &robot,
-            "--measurements",
-            &meas,
-            "--drift",
-            "2",
-            "--drift-stiffness",
-            k,
-            "--out",
-            d.join("x.json").to_str().unwrap(),
-        ]);
+        let o = identify(&["--drift", "2", "--drift-stiffness", k], &d.join("x.json"));
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{k}: {err}");
         assert!(err.trim_end().lines().count() == 1 && err.contains("--drift-stiffness") && err.contains("within [1e-9"), "{k}: {err}");
