@@ -248,3 +248,72 @@ fn iso9283_evaluate_with_a_result_in_mm_against_the_robot_in_m_is_the_all_mm_run
     println!("{checked} lengths of {} models compared, largest relative deviation {worst:.1e}", ma.len());
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The m-file branch of reliability_s9's `parameter_std` bound (review: only
+/// a result in mm was tried). The bound is 1 km for a length, so in a result
+/// whose length_unit is m a position σ of 1000 is the limit and 1000.1 is
+/// refused, quoted in m; an angle's bound (1e6) does not scale with the unit.
+/// A reader that took the file's lengths as mm would take 1000.1 (below its
+/// 1e6), so the first case fails it.
+#[test]
+fn parameter_std_bound_is_in_the_result_files_unit() {
+    let d = tmp("pstd-m");
+    let (rm, mm) = (robot_in_m(&d), points_in_m(&fixture("example-readings/measurements.csv"), &d, "measurements_m.csv"));
+    let vm = points_in_m(&fixture("example-readings/validation.csv"), &d, "validation_m.csv");
+    let res = d.join("r.json");
+    run_ok(&[
+        "identify",
+        "--robot",
+        rm.to_str().unwrap(),
+        "--measurements",
+        mm.to_str().unwrap(),
+        "--out",
+        res.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let v = json(&res);
+    assert_eq!(v["length_unit"], "m");
+    let names: Vec<String> =
+        v["identifiability"]["parameter_names"].as_array().unwrap().iter().map(|n| n.as_str().unwrap().to_owned()).collect();
+    let length = names.iter().position(|n| n == "axis 2 position (across 1)").expect("a length coordinate");
+    let angle = names.iter().position(|n| n == "axis 2 direction (tilt 1)").expect("an angle coordinate");
+    for (k, value, refused) in [(length, 1000.1, true), (length, 1000.0, false), (angle, 2e6, true), (angle, 1e6, false)] {
+        let mut e = v.clone();
+        e["identifiability"]["parameter_std"][k] = serde_json::json!(value);
+        let text = serde_json::to_string_pretty(&e).unwrap();
+        let edited = d.join("edited.json");
+        std::fs::write(&edited, &text).unwrap();
+        let line = text[..text.find("\"parameter_std\"").unwrap()].lines().count();
+        let out = d.join("v.json");
+        let _ = std::fs::remove_file(&out);
+        let o = common::axcal(&[
+            "verify",
+            "--robot",
+            rm.to_str().unwrap(),
+            "--result",
+            edited.to_str().unwrap(),
+            "--measurements",
+            vm.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        if refused {
+            assert_eq!(o.status.code(), Some(2), "{} = {value}: {err}", names[k]);
+            let (limit, unit) = if k == length { (1000.0, " m") } else { (1e6, "") };
+            let want = format!(
+                "{}:{line}: parameter_std of '{}' is {}{unit}: a σ is at most {}{unit}",
+                edited.display(),
+                names[k],
+                axcal::limits::show(value),
+                axcal::limits::show(limit)
+            );
+            assert!(err.starts_with(&want), "{err}\nwant {want}");
+            assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+            assert!(!out.exists());
+        } else {
+            assert!(o.status.success(), "{} = {value} (the limit) is taken: {err}", names[k]);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
