@@ -36,6 +36,8 @@ mod manifold;
 mod normal;
 mod options;
 mod polish;
+#[cfg(test)]
+mod polish_tests;
 mod prior;
 mod problem;
 mod schur;
