@@ -180,6 +180,39 @@ fn breaks_detected_at_the_step_and_not_without_one() {
     assert!(false_alarms.len() <= 5, "{false_alarms:?}");
 }
 
+/// `--drift-breaks auto` with `--terms auto` (refused until this test's
+/// commit): the step of `breaks_detected_at_the_step_and_not_without_one`
+/// is found before the selection, at pose 70 exactly, its size within
+/// 0.01 mm of the truth; the selection then keeps a drift (the warm-up is
+/// there too) whose segments break at the step, and the fit's residual RMS
+/// (of the points' 3-D errors) is at the simulated noise, √3 · 0.005 mm
+/// within 10 % (the χ² spread of 1,200 residuals is 2 %, the parameters'
+/// share of the degrees of freedom under 7 %), where the same selection
+/// without the breaks leaves the step in the residuals.
+#[test]
+fn breaks_detected_before_terms_auto() {
+    use axcal::calib::terms_auto::AutoOptions;
+    let s = sim(41, 0.005, 200, &drift(true));
+    let auto = AutoOptions { curves: false, ..Default::default() };
+    let drift_auto = Some(DriftOptions { intervals: None, breaks: vec![], centre: Some(Vec3::zeros()) });
+    let o = IdentifyOptions { auto_terms: Some(auto.clone()), drift: drift_auto.clone(), drift_detect: true, ..Default::default() };
+    let cal = identify(&s.robot, &s.dataset, &o).unwrap();
+    let fd = cal.drift.as_ref().expect("the selection keeps a drift");
+    assert_eq!(fd.detected.len(), 1, "{:?}", fd.detected);
+    let b = &fd.detected[0];
+    assert_eq!(b.time, 70.0, "the step's pose");
+    let st = drift(true).steps[0].1;
+    let truth = Vec3::new(st[0], st[1], st[2]).norm();
+    assert!((b.translation - truth).abs() < 0.01, "{} vs {truth}", b.translation);
+    assert_eq!(fd.basis.segments.len(), 2, "segments break at the step");
+    assert!(cal.warnings.iter().any(|w| w.contains("--drift-breaks auto: a step") && w.contains("at time 70 ")), "{:?}", cal.warnings);
+    let rms = |c: &axcal::calib::Calibration| c.residuals.rms;
+    let without = identify(&s.robot, &s.dataset, &IdentifyOptions { drift_detect: false, ..o }).unwrap();
+    println!("RMS with the step found {:.5} mm, without {:.5} mm", rms(&cal), rms(&without));
+    assert!((rms(&cal) / (0.005 * 3f64.sqrt()) - 1.0).abs() < 0.1, "{}", rms(&cal));
+    assert!(rms(&without) > 1.1 * rms(&cal), "{} vs {}", rms(&without), rms(&cal));
+}
+
 fn run(args: &[&str]) -> (i32, String, String) {
     let o = common::axcal(args);
     (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
@@ -275,11 +308,8 @@ fn cli_drift_end_to_end_and_refusals() {
         (vec!["--drift", "x"], "--drift 'x'"),
         (vec!["--drift", "2", "--drift-breaks", "3,abc"], "--drift-breaks: 'abc' is not a finite number"),
         (vec!["--drift", "2", "--drift-breaks", "30,20"], "--drift-breaks: the times must increase"),
-        // (--drift with --terms auto is allowed since 872772f: the nested CV weighs the drift)
-        (
-            vec!["--drift", "auto", "--drift-breaks", "auto", "--terms", "auto"],
-            "--drift-breaks auto with --terms auto is not supported yet",
-        ),
+        // (--drift with --terms auto is allowed since 872772f, --drift-breaks auto with it since
+        // breaks_detected_before_terms_auto's commit)
     ] {
         let out2 = format!("{d}/x.json");
         let mut a = vec!["identify", "--robot", &robot, "--measurements", &meas, "--out", &out2];

@@ -102,11 +102,25 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     let mut set = opts.terms.clone().filter(|t| !t.is_empty());
     // what --terms auto chose, curves and drift included
     let mut auto_model: Option<super::terms_auto::AutoModel> = None;
+    let mut detected = Vec::new();
     if let Some(auto) = &opts.auto_terms {
         if opts.drift.is_some() && !ds.has_readings {
             return Err(Error::Options("--drift needs joint readings (q1..qN): without them each pose's joint value is free".into()));
         }
-        let auto = super::terms_auto::AutoOptions { drift: opts.drift.clone(), ..auto.clone() };
+        let mut drift = opts.drift.clone();
+        if let (true, Some(d)) = (opts.drift_detect, drift.as_mut()) {
+            // Steps first, at the geometric fit with the smooth drift (the
+            // given intervals, one under `auto`): the selection then weighs
+            // every model, and every drift candidate, with them known. A
+            // step is a jump in time; the terms are functions of the angles,
+            // which a run visits in no order of time, so leaving them out
+            // widens the scan's σ̂ (fewer steps found), never invents one.
+            detected = super::drift::detect_breaks(ds, robot, &seed, d, &ropts, d.intervals.unwrap_or(1))?;
+            d.breaks.extend(detected.iter().map(|b| b.time));
+            d.breaks.sort_by(f64::total_cmp);
+            break_warnings(&detected, &mut warnings);
+        }
+        let auto = super::terms_auto::AutoOptions { drift, ..auto.clone() };
         let base = super::terms_auto::AutoModel::base(n, &auto);
         // The geometric fit first (with a given drift): the selection
         // linearises at it, and the final fit starts from it.
@@ -168,12 +182,6 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         seed.coefficients = vec![0.0; set.coefficient_count()];
     }
     let mut drift_choice: Option<(String, Vec<super::drift::CvRow>)> = None;
-    let mut detected = Vec::new();
-    if opts.drift_detect && auto_model.is_some() {
-        return Err(Error::Options(
-            "--drift-breaks auto with --terms auto is not supported yet: give the break times, or name the terms (--terms LIST)".into(),
-        ));
-    }
     if let Some(k) = opts.drift_stiffness {
         // a σ like any other (mm internally): 1e-300 once reached the LM as a zero held direction
         if !(k.is_finite() && (crate::limits::MIN_SIGMA_MM..=crate::limits::MAX_LENGTH_MM).contains(&k)) {
@@ -241,16 +249,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                     drift_choice = Some(("cross-validated".into(), cv));
                     (intervals, stiffness) = if l == 0 { (1, None) } else { (l, k) };
                 }
-                for b in &detected {
-                    warnings.push(format!(
-                        "--drift-breaks auto: a step of the tracker-to-base transform at time {} ({:.4} mm, {:.1} µrad; likelihood ratio {:.1} > {:.1})",
-                        b.time,
-                        b.translation,
-                        b.rotation * 1e6,
-                        b.statistic,
-                        b.threshold
-                    ));
-                }
+                break_warnings(&detected, &mut warnings);
             }
         }
         seed = super::drift::with_drift_stiffness(&seed, ds, &d, intervals, stiffness);
@@ -542,4 +541,18 @@ fn home_check(ds: &Dataset, r: &Refined, opts: &IdentifyOptions, warnings: &mut 
         }
     }
     Ok(())
+}
+
+/// One warning per step `--drift-breaks auto` found.
+fn break_warnings(detected: &[super::drift::DetectedBreak], warnings: &mut Vec<String>) {
+    for b in detected {
+        warnings.push(format!(
+            "--drift-breaks auto: a step of the tracker-to-base transform at time {} ({:.4} mm, {:.1} µrad; likelihood ratio {:.1} > {:.1})",
+            b.time,
+            b.translation,
+            b.rotation * 1e6,
+            b.statistic,
+            b.threshold
+        ));
+    }
 }
