@@ -96,6 +96,35 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     let nr = &vl["noise_ratio"];
     let (ratio, band) = (nr["rms_error_over_sigma"].as_f64().unwrap(), nr["band_95"].as_array().unwrap());
     assert!(ratio >= band[0].as_f64().unwrap() && ratio <= band[1].as_f64().unwrap(), "ratio {ratio} outside {band:?}");
+    // the same poses without their commanded columns: predicted at the
+    // readings, whose 20″ the predicted σ must now carry (σ_q per latent
+    // joint through the pose's J_θ). Before, V held the points' noise alone:
+    // ratio 11.8 (measured; the reviewer's 7.0 on another draw).
+    let noc = d.join("val_noc.csv");
+    let text = std::fs::read_to_string(&val).unwrap();
+    let mut cut = String::new();
+    for line in text.lines() {
+        let f: Vec<&str> = line.split(',').collect();
+        cut.push_str(&if line.starts_with('#') { line.to_string() } else { f[..12].join(",") });
+        cut.push('\n');
+    }
+    assert!(text.contains(",c1,") && !cut.contains(",c1,"), "the commanded columns cut");
+    std::fs::write(&noc, cut).unwrap();
+    let vn = {
+        let out = p("vn.json");
+        run(&["verify", "--robot", &robot, "--result", &latent, "--measurements", noc.to_str().unwrap(), "--out", &out]);
+        json(Path::new(&out))
+    };
+    let nn = &vn["noise_ratio"];
+    let (ratio_n, points) = (nn["rms_error_over_sigma"].as_f64().unwrap(), nn["points"].as_f64().unwrap());
+    eprintln!("error/σ ratio: with commands {ratio:.4}, without {ratio_n:.4} (held-out RMS {:.5} mm)", rms(&vn));
+    // The errors are now the readings' noise (0.106 mm against 0.009), so the
+    // ratio is (σ_q true / σ_q fitted) · √(χ²(3N)/3N): its relative spread
+    // is √(1/(2·3N) + s²), s the fitted σ_q's own relative 1σ (the largest
+    // of the joints', from the file); 4 of those is ~1 in 16,000.
+    let s = joints.iter().map(|j| j["sigma_reading_std"].as_f64().unwrap() / j["sigma_reading"].as_f64().unwrap()).fold(0.0f64, f64::max);
+    let spread = (1.0 / (6.0 * points) + s * s).sqrt();
+    assert!((ratio_n - 1.0).abs() <= 4.0 * spread, "ratio without commands {ratio_n}: 1 ± {}", 4.0 * spread);
     // an edited section is refused at its line (a joint listed twice was
     // accepted and its blend applied twice; a negative σ was accepted)
     let good = r.clone();

@@ -197,3 +197,30 @@ pub struct LatentComponents {
     /// What the rounds could not estimate (boundaries, σs not told apart).
     pub warnings: Vec<String>,
 }
+
+/// A latent joint's angle σs in internal units (rad, or mm for a prismatic
+/// joint): what the prediction's angle error carries (read from a result by
+/// `formats::result_latent::angle_sigmas_in`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AngleSigma {
+    /// 0-based.
+    pub joint: usize,
+    pub sigma_q: f64,
+    /// None without commands at the fit.
+    pub sigma_c: Option<f64>,
+}
+
+impl AngleSigma {
+    /// The σ of the predicted angle's error: with a command the
+    /// precision-weighted mean's, `σ_q σ_c / √(σ_q² + σ_c²)`; with the
+    /// reading alone (no command at the pose, or none at the fit), `σ_q`.
+    pub fn effective(&self, has_command: bool) -> f64 {
+        match self.sigma_c.filter(|_| has_command) {
+            Some(c) => {
+                let (q2, c2) = (self.sigma_q * self.sigma_q, c * c);
+                (q2 * c2 / (q2 + c2)).sqrt()
+            }
+            None => self.sigma_q,
+        }
+    }
+}

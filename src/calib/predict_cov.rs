@@ -167,3 +167,49 @@ pub fn prediction_factor(model: &Model, ds: &Dataset, pc: &ParameterCovariance) 
     let l = DMatrix::from_fn(p, keep.len(), |r, c| eig.eigenvectors[(r, keep[c])] * eig.eigenvalues[keep[c]].sqrt());
     Ok(j * l)
 }
+
+/// Per point of `ds` (verify's order, as [`prediction_factor`]) the 3 × L
+/// factor `F = J_θ diag(σ_eff)` of the latent joint angles' share of its
+/// error's covariance, `F Fᵀ`: `J_θ` the point's derivative in the chain's
+/// angle of each latent joint of `sigmas` (central differences at the
+/// predicted angles, through the drift at the pose's time) and `σ_eff` the
+/// σ of that angle's error at the prediction
+/// ([`super::latent::AngleSigma::effective`]: with the
+/// pose's command or without). A pose's points share its angles: the
+/// factor's rows of one pose are correlated, those of two poses are not
+/// (3N × L; zero columns without latent joints). Err as [`prediction_factor`].
+pub fn latent_factor(model: &Model, ds: &Dataset, sigmas: &[super::latent::AngleSigma]) -> Result<DMatrix<f64>, String> {
+    let dirs = super::last_motion_signs(ds);
+    let l = sigmas.len();
+    let mut rows: Vec<Vec<f64>> = Vec::new();
+    for (pi, pose) in ds.poses.iter().enumerate() {
+        let q = pose.q.as_ref().ok_or("a pose without joint readings")?;
+        let cmd = ds.commanded_of(pi);
+        let theta = model.thetas(q, &dirs[pi], cmd, true).ok_or("a prediction outside a curve table's range")?;
+        for (t, pt) in pose.points.iter().enumerate() {
+            if pt.is_none() {
+                continue;
+            }
+            let name = ds.targets[t].as_str();
+            let target = model.targets.iter().find(|(n, _)| n == name).ok_or_else(|| format!("target '{name}' is not in the result"))?.1;
+            let at = |th: &[f64]| model.drifted(pose.time, model.chain.predict(th, &target));
+            let base = rows.len();
+            rows.extend(std::iter::repeat_n(vec![0.0; l], 3));
+            for (k, s) in sigmas.iter().enumerate() {
+                if s.joint >= theta.len() {
+                    return Err(format!("the latent joint {} is not in the model", s.joint + 1));
+                }
+                let sigma = s.effective(cmd.is_some());
+                let step = FD_STEP_OF_SIGMA * sigma;
+                let (mut a, mut b) = (theta.clone(), theta.clone());
+                a[s.joint] += step;
+                b[s.joint] -= step;
+                let col = (at(&a) - at(&b)) / (2.0 * step) * sigma;
+                for r in 0..3 {
+                    rows[base + r][k] = col[r];
+                }
+            }
+        }
+    }
+    Ok(DMatrix::from_fn(rows.len(), l, |r, c| rows[r][c]))
+}

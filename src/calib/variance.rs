@@ -276,9 +276,24 @@ pub fn noise_ratio(
     errors: &[[f64; 3]],
     factor: Option<&DMatrix<f64>>,
 ) -> Option<NoiseRatio> {
+    noise_ratio_with(vc, robot, ds, errors, factor, None)
+}
+
+/// [`noise_ratio`] with each pose's block of `V` also holding `F_p F_pᵀ`,
+/// `F_p` the pose's rows of `per_pose` (3N × L, the latent joint angles'
+/// share: [`super::predict_cov::latent_factor`]); None also where its rows
+/// do not match the points.
+pub fn noise_ratio_with(
+    vc: &VarianceComponents,
+    robot: &Robot,
+    ds: &Dataset,
+    errors: &[[f64; 3]],
+    factor: Option<&DMatrix<f64>>,
+    per_pose: Option<&DMatrix<f64>>,
+) -> Option<NoiseRatio> {
     let rep = vc.sigma(Component::Repeatability).unwrap_or(0.0);
     let r = factor.map_or(0, |b| b.ncols());
-    if factor.is_some_and(|b| b.nrows() != 3 * errors.len()) {
+    if factor.is_some_and(|b| b.nrows() != 3 * errors.len()) || per_pose.is_some_and(|f| f.nrows() != 3 * errors.len()) {
         return None;
     }
     let (mut sum, mut points, mut poses) = (0.0, 0usize, 0usize);
@@ -303,6 +318,10 @@ pub fn noise_ratio(
                 }
             }
             e.rows_mut(3 * a, 3).copy_from_slice(next.next()?);
+        }
+        if let Some(f) = per_pose {
+            let fp = f.rows(3 * points, 3 * k);
+            v += &fp * fp.transpose();
         }
         let ch = v.cholesky()?;
         let ve = ch.solve(&e);

@@ -117,3 +117,24 @@ pub fn blends_in(j: &JointAnglesOut, joints: usize) -> std::result::Result<Vec<(
     }
     Ok(out)
 }
+
+/// The section's σs in internal units (the file's prismatic lengths in its
+/// unit of `mm_per_unit` mm), the section checked by [`blends_in`] first.
+pub fn angle_sigmas_in(
+    j: &JointAnglesOut,
+    kinds: &[JointKind],
+    mm_per_unit: f64,
+) -> std::result::Result<Vec<crate::calib::latent::AngleSigma>, String> {
+    blends_in(j, kinds.len())?;
+    Ok(j.joints
+        .iter()
+        .map(|r| {
+            let kind = kinds[r.joint - 1];
+            let v = |x: f64| match kind {
+                JointKind::Revolute => (x / 3600.0).to_radians(),
+                JointKind::Prismatic => x * mm_per_unit,
+            };
+            crate::calib::latent::AngleSigma { joint: r.joint - 1, sigma_q: v(r.sigma_reading), sigma_c: r.sigma_command.map(v) }
+        })
+        .collect())
+}

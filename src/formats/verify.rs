@@ -271,7 +271,18 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
             if model.curves.as_ref().is_some_and(|c| c.covariance.is_none()) && factor.is_some() {
                 warnings.push("the curve tables' uncertainty is not in the error/σ ratio (this result keeps only their band, not their covariance with the geometry: identify again to write it)".into());
             }
-            let r = crate::calib::variance::noise_ratio(&vc?, robot, ds, &errors, factor.as_ref());
+            // the latent joint angles' noise at the prediction (per pose)
+            let latent = match res.latent_sigmas().map_err(Error::Options)? {
+                s if s.is_empty() => None,
+                s => match crate::calib::predict_cov::latent_factor(&model, ds, &s) {
+                    Ok(f) => Some(f),
+                    Err(e) => {
+                        warnings.push(format!("the latent joint angles' noise is not in the error/σ ratio: {e}"));
+                        None
+                    }
+                },
+            };
+            let r = crate::calib::variance::noise_ratio_with(&vc?, robot, ds, &errors, factor.as_ref(), latent.as_ref());
             if r.is_none() {
                 warnings.push(
                     "the result's variance components give no positive-definite covariance for these points: no error/σ ratio".into(),

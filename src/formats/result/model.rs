@@ -80,6 +80,15 @@ impl ResultFile {
         self.joint_angles.as_ref().map_or(Ok(Vec::new()), |j| crate::formats::result_latent::blends_in(j, self.axes.len()))
     }
 
+    /// The latent joint angles' σs (internal units; empty without a
+    /// `joint_angles` section): what verify's error/σ ratio adds per pose.
+    pub fn latent_sigmas(&self) -> std::result::Result<Vec<crate::calib::latent::AngleSigma>, String> {
+        let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
+        self.joint_angles
+            .as_ref()
+            .map_or(Ok(Vec::new()), |j| crate::formats::result_latent::angle_sigmas_in(j, &kinds, self.unit().to_mm()))
+    }
+
     /// The file's `curve` tables (internal units; None: none).
     pub fn curves(&self) -> std::result::Result<Option<crate::calib::curve::FittedCurves>, String> {
         let kinds: Vec<JointKind> = self.axes.iter().map(|a| a.kind).collect();
