@@ -321,7 +321,7 @@ pub fn noise_ratio_with(
         }
         if let Some(f) = per_pose {
             let fp = f.rows(3 * points, 3 * k);
-            v += &fp * fp.transpose();
+            v += fp * fp.transpose();
         }
         let ch = v.cholesky()?;
         let ve = ch.solve(&e);
