@@ -3,16 +3,19 @@
 //! with the most knot intervals the run allows and a second-difference
 //! penalty whose σ (the stiffness) is chosen by 5-fold CV by pose among
 //! five decades of the residuals' σ, unpenalised, and no drift. On
-//! simulated warm-ups its held-out error is compared with every fixed
-//! choice's, each fitted on the same data and scored on the same fresh
-//! poses (at their own times).
+//! simulated runs where a penalty must win (many intervals, few points per
+//! interval, a smooth true drift) its held-out error is compared with the
+//! unpenalised spline's and with every fixed choice's, each fitted on the
+//! same data and scored on the same fresh poses (at their own times).
 use axcal::calib::drift::{DriftOptions, STIFFNESS_GRID};
 use axcal::calib::{identify, verify, IdentifyOptions, Model};
 use axcal::geom::Vec3;
 use axcal::sim::{presets, simulate, DriftShape, Noise, SimDrift, SimOptions, Simulation};
 use rayon::prelude::*;
 
-const NOISE: f64 = 0.01; // mm
+const NOISE: f64 = 0.02; // mm
+const POSES: usize = 320; // 16 intervals of 20 poses: `--drift auto`'s most
+const TRIALS: usize = 8;
 
 fn sim(seed: u64, tau: f64) -> Simulation {
     simulate(
@@ -21,8 +24,9 @@ fn sim(seed: u64, tau: f64) -> Simulation {
             seed,
             noise: Noise::Isotropic { sigma: NOISE },
             readings: true,
-            free_poses: 320,
-            targets: 2,
+            free_poses: POSES,
+            // one point a pose: 20 points (60 rows) against each basis function's 6 coefficients
+            targets: 1,
             validation_poses: 60,
             drift: Some(SimDrift {
                 centre: Vec3::zeros(),
@@ -38,9 +42,6 @@ fn sim(seed: u64, tau: f64) -> Simulation {
 /// Mean held-out point error of a calibration of `s` (the validation poses at their times).
 fn held_out(s: &Simulation, o: &IdentifyOptions) -> (f64, Option<f64>, usize) {
     let cal = identify(&s.robot, &s.dataset, o).unwrap();
-    if let Some(d) = cal.drift.as_ref().filter(|d| !d.cv.is_empty()) {
-        println!("CV cv: {:?}", d.cv.iter().map(|(l, k, e)| format!("{l}/{k:?}:{e:.5}")).collect::<Vec<_>>());
-    }
     let mut m = Model::geometric(&cal);
     m.drift = cal.drift.clone();
     let v = verify(&m, None, &s.validation).unwrap();
@@ -52,57 +53,63 @@ fn drift(intervals: Option<usize>) -> Option<DriftOptions> {
     Some(DriftOptions { intervals, breaks: vec![], centre: Some(Vec3::zeros()) })
 }
 
-/// Over 8 seeded runs (320 poses, 2 targets, σ 0.01 mm; exponential
-/// warm-ups of 0.11 mm with τ = 15-60 poses, sharper than the cubic the
-/// spline's pieces carry exactly), the CV choice's held-out mean error
-/// against the best of the fixed choices (the same 16 intervals at each
-/// stiffness of the grid × the CV's σ, unpenalised, one unpenalised
-/// interval, none), each run scored on its 60 fresh poses. The CV choice
-/// is at most one CV standard error worse by design (the least flexible
-/// candidate within one SE of the best: ≈ 0.52 × mean / √(2 × 320) ≈ 2 %
-/// of the mean error, poses as clusters); bounded at 3 % on the
-/// runs' mean ratio and 8 % on any run (its fresh poses' own sampling of
-/// the difference, 120 points). Measured: mean 1.0126, worst 1.0557 (the
-/// one-SE rule keeping a 1σ stiffness at τ 50 and 60); 1.0644 / 1.2070
-/// while the CV left the fit without drift's outliers (the warm-up's own
-/// points) out of its scores.
+/// Over 8 seeded runs (320 poses, one target, σ 0.02 mm; smooth
+/// exponential warm-ups of 0.11 mm with τ = 80-220 poses, the run's span
+/// 320), `--drift auto` (16 intervals of 20 poses) against the same 16
+/// intervals unpenalised (19 × 6 − 6 = 108 drift coefficients on 960 rows:
+/// the held-out mean square error ≈ 1 + 108/960 of the noise's, against
+/// ≈ 1 + 12/960 for a nearly straight spline, so ≈ 5 % on the mean error)
+/// and against the best fixed choice (each stiffness of the grid × the
+/// residuals' σ at 16 intervals, unpenalised, one interval, none).
+///
+/// The penalty must win: d = ln(unpenalised / CV) per run, its mean over the
+/// runs above 3 standard errors of that mean (sd/√8, from the runs' own
+/// scatter) and above 1 % (a fifth of the predicted gain). A build that
+/// ignored the stiffness fits every candidate but "none" as the unpenalised
+/// spline, so d = 0 on every run and both bounds fail. The CV choice stays
+/// within 3 % of the best fixed on the runs' mean ratio (one CV standard
+/// error by design: the least flexible candidate within one SE of the
+/// best) and 8 % on any run (the fresh poses' own sampling, 60 points).
 #[test]
-fn cv_stiffness_is_no_worse_than_fixed_stiffnesses() {
-    let taus = [15.0, 20.0, 25.0, 30.0, 40.0, 45.0, 50.0, 60.0];
-    let rows: Vec<(f64, f64, Option<f64>, usize)> = taus
+fn cv_stiffness_beats_unpenalised_and_is_near_the_best_fixed() {
+    let taus: Vec<f64> = (0..TRIALS).map(|i| 80.0 + 20.0 * i as f64).collect();
+    let rows: Vec<(f64, f64, f64, Option<f64>)> = taus
         .par_iter()
         .enumerate()
         .map(|(i, &tau)| {
-            let s = sim(300 + i as u64, tau);
+            let s = sim(700 + i as u64, tau);
             let (cv, k, l) = held_out(&s, &IdentifyOptions { drift: drift(None), ..Default::default() });
-            // the fixed choices: the grid over the residuals' σ of the fit without drift, at the most intervals
+            assert_eq!(l, 16, "auto's intervals");
+            // the fixed choices: the grid over the residuals' σ of the fit without drift, at 16 intervals
             let geo = identify(&s.robot, &s.dataset, &IdentifyOptions { full_outputs: false, ..Default::default() }).unwrap();
             let sigma = geo.residuals.rms / 3f64.sqrt();
-            let (mut best, none) = (f64::INFINITY, held_out(&s, &IdentifyOptions::default()).0);
             let mut table = Vec::new();
             for g in STIFFNESS_GRID.iter().map(|g| Some(g * sigma)).chain([None]) {
                 let o = IdentifyOptions { drift: drift(Some(16)), drift_stiffness: g, ..Default::default() };
-                let e = held_out(&s, &o).0;
-                table.push((g.map(|g| g / sigma), e));
-                best = best.min(e);
+                table.push((g.map(|g| g / sigma), held_out(&s, &o).0));
             }
-            println!("FRESH tau {tau}: none {none:.5} fixed {:?}", table.iter().map(|(g, e)| format!("{g:?}:{e:.5}")).collect::<Vec<_>>());
-            best = best.min(none).min(held_out(&s, &IdentifyOptions { drift: drift(Some(1)), ..Default::default() }).0);
-            (cv, best, k, l)
+            let unpenalised = table.last().expect("the unpenalised spline").1;
+            let none = held_out(&s, &IdentifyOptions::default()).0;
+            let one = held_out(&s, &IdentifyOptions { drift: drift(Some(1)), ..Default::default() }).0;
+            let best = table.iter().map(|t| t.1).fold(none.min(one), f64::min);
+            println!(
+                "τ {tau}: CV stiffness {:?} σ: {cv:.5}; none {none:.5}, one interval {one:.5}, 16: {:?}",
+                k.map(|k| k / sigma),
+                table.iter().map(|(g, e)| format!("{g:?}:{e:.5}")).collect::<Vec<_>>()
+            );
+            (cv, unpenalised, best, k)
         })
         .collect();
-    let mut sum = 0.0;
-    for (i, (cv, best, k, l)) in rows.iter().enumerate() {
-        println!(
-            "τ {:>4}: CV choice {l} intervals, stiffness {k:?}: held-out {cv:.5} mm; best fixed {best:.5} mm; ratio {:.4}",
-            taus[i],
-            cv / best
-        );
-        sum += cv / best;
-    }
-    let mean = sum / rows.len() as f64;
-    println!("mean ratio {mean:.4}");
-    assert!(mean <= 1.03, "{mean}");
-    let worst = rows.iter().map(|r| r.0 / r.1).fold(0.0f64, f64::max);
+    let d: Vec<f64> = rows.iter().map(|r| (r.1 / r.0).ln()).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let sd = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let se = sd / n.sqrt();
+    let ratio = rows.iter().map(|r| r.0 / r.2).sum::<f64>() / n;
+    let worst = rows.iter().map(|r| r.0 / r.2).fold(0.0f64, f64::max);
+    println!("ln(unpenalised / CV): mean {mean:.4} ± {se:.4} (SE of {TRIALS}); CV / best fixed: mean {ratio:.4}, worst {worst:.4}");
+    assert!(rows.iter().all(|r| r.3.is_some()), "a penalised choice on every run: {rows:?}");
+    assert!(mean > 3.0 * se && mean > 0.01, "the penalty did not win: {mean} ± {se}");
+    assert!(ratio <= 1.03, "CV / best fixed {ratio}");
     assert!(worst <= 1.08, "worst run {worst}");
 }
