@@ -140,10 +140,16 @@ fn target_priors_give_the_closed_form_posterior() {
 /// iterated to its fixed point as the engine does). The truth is the
 /// nominal (`perfect`) and the priors 0.2σ and 0.5σ from it; the engine's
 /// DH rows take the DH σ's Jacobian, in closed form (calib::dh_tangent).
-/// Means equal to 1e-12 relative to their size (measured 8e-16; 4.8e-13
-/// when the Jacobian was central differences), the σ to 2e-12 (measured
-/// 1.45e-12 with nlls::polish, 2.3e-12 before it; 5.6e-10 with central
-/// differences). What is left is σ̂'s: see the σ floor note at the end of this file.
+/// The means and σ are compared with the closed form at the engine's σ̂
+/// (the posterior of a known measurement σ), σ̂ with the closed form's
+/// fixed point: means to 1e-12 relative to their size (measured 1.3e-15),
+/// the σ to 1e-12 (measured 7.5e-13; against the fixed point's posterior
+/// 1.45e-12, which is σ̂'s rounding floor: the note at the end of this
+/// file). The bound is [`crate::tol::PRIOR_SIGMA_REL`], plus rounding:
+/// the engine's covariance is formed with the σ̂ of the round before its
+/// last, which the refits' stop leaves within PRIOR_SIGMA_REL of the
+/// reported σ̂, and a posterior σ moves with the measurement σ at most in
+/// proportion; the closed form's own rounding (QR, condition ~5) is ~1e-15.
 #[test]
 fn dh_priors_give_the_closed_form_posterior() {
     let (s, mut robot) = directions_held(22, HoldFrom::Seed);
@@ -182,7 +188,12 @@ fn dh_priors_give_the_closed_form_posterior() {
             (g, s * u.dot(&(c0[r + 1] - c0[r])), v, sg)
         })
         .collect();
-    let (z, cov, sigma2) = lin.posterior(&prior_rows);
+    let (_, _, sigma2) = lin.posterior(&prior_rows);
+    // the mean and σ against the posterior at the engine's σ̂ (a known
+    // measurement σ), σ̂ itself against the fixed point: its rounding floor
+    // (the note at the end of this file) then does not enter the σ
+    let sh = cal.sigma_hat.unwrap();
+    let (z, cov, _) = lin.posterior_at(&prior_rows, Some(sh * sh));
     let mut worst = 0.0f64;
     for t in 0..nt {
         for c in 0..3 {
@@ -221,13 +232,8 @@ fn dh_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("DH priors: worst relative difference of the σ {worst_sd:.2e}");
-    // (measured 1.45e-12; 2.3e-12 before nlls::polish, 5.6e-10 with central
-    // differences). Bound 4e-12: the posterior σs scale with σ̂, which moves
-    // by up to 1.3e-12 between refits already at the fixed point (the note at
-    // the end of this file); three times that, so another libm's rounding
-    // does not fail a correct fit
-    assert!(worst_sd <= 4e-12, "σ {worst_sd:e}");
-    let sh = cal.sigma_hat.unwrap();
+    // (measured 7.5e-13 at the engine's σ̂; bound: the doc comment)
+    assert!(worst_sd <= crate::tol::PRIOR_SIGMA_REL + 1e-14, "σ {worst_sd:e}");
     // (measured −5.3e-12)
     eprintln!("DH priors: σ̂² relative difference {:.2e}", sh * sh / sigma2 - 1.0);
     assert!((sh * sh / sigma2 - 1.0).abs() <= 2e-11, "σ̂ {sh} vs {}", sigma2.sqrt());
@@ -244,12 +250,16 @@ fn dh_priors_give_the_closed_form_posterior() {
 /// (`perfect`); what the priors pull against is the registration's and the
 /// noise's. Means to 1e-12 relative to their size (measured 9.5e-13), the
 /// reported value (the distance across of the fitted line from p₀) to
-/// 1e-12 of the line's distance from the tracker. The σ (the priors' as the
-/// RMS of their two components, the targets') to 8e-12 (measured 5.1e-12).
-/// Before nlls::polish the means were 9.5e-13 and the σ 5.2e-10 off: the
-/// last LM stopped ~5e-9 mm from the mode (every trial rejected on a cost
-/// that rounding moves by ~1e-10), and with priors σ̂ follows the mean's
-/// error at first order. What is left is σ̂'s: see the σ floor note at the end of this file.
+/// 1e-12 of the line's distance from the tracker. The means and σ (the
+/// priors' as the RMS of their two components, the targets') are compared
+/// with the closed form at the engine's σ̂ (a known measurement σ; bound
+/// as in [`dh_priors_give_the_closed_form_posterior`]), σ̂ with the fixed
+/// point: means measured 6.4e-16, σ 2.7e-13 (5.1e-12 against the fixed
+/// point's posterior: σ̂'s rounding floor, the note at the end of this
+/// file). Before nlls::polish the means were 9.5e-13 and the σ 5.2e-10
+/// off: the last LM stopped ~5e-9 mm from the mode (every trial rejected
+/// on a cost that rounding moves by ~1e-10), and with priors σ̂ follows the
+/// mean's error at first order.
 #[test]
 fn axis_position_priors_give_the_closed_form_posterior() {
     let (s, mut robot) = directions_held(23, HoldFrom::Nominal);
@@ -286,7 +296,12 @@ fn axis_position_priors_give_the_closed_form_posterior() {
             prior_rows.push((g, lin.basis[j][k].dot(&(lin.c0[j] - p0[j])), 0.0, sg));
         }
     }
-    let (z, cov, sigma2) = lin.posterior(&prior_rows);
+    let (_, _, sigma2) = lin.posterior(&prior_rows);
+    // the mean and σ against the posterior at the engine's σ̂ (a known
+    // measurement σ), σ̂ itself against the fixed point: its rounding floor
+    // (the note at the end of this file) then does not enter the σ
+    let sh = cal.sigma_hat.unwrap();
+    let (z, cov, _) = lin.posterior_at(&prior_rows, Some(sh * sh));
     let mut worst = 0.0f64;
     for t in 0..nt {
         for c in 0..3 {
@@ -333,9 +348,8 @@ fn axis_position_priors_give_the_closed_form_posterior() {
         }
     }
     eprintln!("axis priors: worst relative difference of the σ {worst_sd:.2e}");
-    // (measured 5.1e-12; 5.2e-10 before nlls::polish)
-    assert!(worst_sd <= 8e-12, "σ {worst_sd:e}");
-    let sh = cal.sigma_hat.unwrap();
+    // (measured 2.7e-13 at the engine's σ̂; 5.2e-10 before nlls::polish)
+    assert!(worst_sd <= crate::tol::PRIOR_SIGMA_REL + 1e-14, "σ {worst_sd:e}");
     // (measured 8.5e-12; 1.04e-9 before nlls::polish)
     eprintln!("axis priors: σ̂² relative difference {:.2e}", sh * sh / sigma2 - 1.0);
     assert!((sh * sh / sigma2 - 1.0).abs() <= 2e-11, "σ̂ {sh} vs {}", sigma2.sqrt());
@@ -399,8 +413,14 @@ impl Linear {
     /// μ)/σ`, each `(g, h, μ, σ)`: σ̂² = RSS/(3N − np) of the measurement
     /// rows iterated to its fixed point, as the engine does.
     fn posterior(&self, prior_rows: &[(DVector<f64>, f64, f64, f64)]) -> (DVector<f64>, DMatrix<f64>, f64) {
+        self.posterior_at(prior_rows, None)
+    }
+
+    /// [`Linear::posterior`] with σ̂² given (`Some`: one solve, the
+    /// posterior of a known measurement σ) or iterated to its fixed point.
+    fn posterior_at(&self, prior_rows: &[(DVector<f64>, f64, f64, f64)], known: Option<f64>) -> (DVector<f64>, DMatrix<f64>, f64) {
         let (rows, np) = (&self.rows, self.np);
-        let mut sigma2: f64 = 1.0;
+        let mut sigma2: f64 = known.unwrap_or(1.0);
         let (mut z, mut cov) = (DVector::zeros(np), DMatrix::zeros(np, np));
         // (the stacked whitened rows solved by QR with the columns scaled: the
         // normal equations would square a condition number of the axes' points)
@@ -423,6 +443,9 @@ impl Linear {
             z = &d * &rinv * (qr.q().transpose() * &b);
             cov = &d * &rinv * rinv.transpose() * &d;
             let rss: f64 = rows.iter().map(|(ai, bi, m)| (ai * &z + DVector::from_column_slice((bi - m).as_slice())).norm_squared()).sum();
+            if known.is_some() {
+                break;
+            }
             let next = rss / (3 * rows.len() - np) as f64;
             let done = (next / sigma2 - 1.0).abs() < 1e-15;
             sigma2 = next;
@@ -512,8 +535,8 @@ fn short_sweep_prior_posterior_sigma_matches_the_monte_carlo_error() {
     assert!(rms_data > sigma_p / 3.0 && rms_data < 3.0 * sigma_p, "data σ {rms_data}");
 }
 
-// The σ floor (sigma_floor): why the σ of the two DH/axis toys are asserted at a few 1e-12, not 1e-12
-// (documentation only; the figures are the two tests'): with priors the
+// The σ floor (sigma_floor): why the two DH/axis toys compare their σ at the engine's σ̂ and
+// σ̂ itself with the fixed point at 2e-11 (documentation only; the figures are the two tests'): with priors the
 // posterior σ scale with the measurement rows' σ̂ (the covariance
 // `(J_mᵀJ_m/σ̂² + P)⁻¹`), and σ̂² = RSS/(3N − p) cannot be formed closer
 // than the residuals' rounding: each chain residual is a point ~1000 mm from
