@@ -145,3 +145,43 @@ fn verify_compensate_and_urdf_from_the_cli() {
     let o = axcal(&["convert", "--from", r, "--to", "urdf", "--frame", "base"]);
     assert_eq!(o.status.code(), Some(2), "--frame base without --robot is a usage error");
 }
+
+/// A SCARA's axes 1-4 are near-parallel: DH rows 1-3 are Hayati frames
+/// placed from frame 0, which the base frame moves, so their base-frame
+/// entries are not the tracker-frame table's (formats::base_frame::
+/// carried_rows) and `convert --frame base` gives them no 1σ, with a
+/// warning naming them; the tracker-frame table keeps its σ.
+#[test]
+fn scara_base_frame_rows_without_a_sigma_are_named() {
+    let d = std::env::temp_dir().join(format!("axcal-export-scara-{}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    let p = |f: &str| d.join(f).to_str().unwrap().to_string();
+    let o = axcal(&["simulate", "--preset", "scara", "--seed", "3", "--noise", "0.02", "--out-dir", &p("s")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (robot, meas, res) = (p("s/robot.toml"), p("s/measurements.csv"), p("r.json"));
+    let o = axcal(&["identify", "--quiet", "--robot", &robot, "--measurements", &meas, "--out", &res]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let row =
+        |s: &str, j: usize| s.lines().find(|l| l.starts_with(&format!("| {j} |"))).unwrap_or_else(|| panic!("row {j}: {s}")).to_string();
+    let o = axcal(&["convert", "--from", &res, "--to", "dh"]);
+    let tracker = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(!tracker.contains("Warning"), "{tracker}");
+    let o = axcal(&["convert", "--from", &res, "--to", "dh", "--frame", "base", "--robot", &robot]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let base = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(base.contains("**Warning:** DH rows 1, 2, 3: no 1σ in the base frame"), "{base}");
+    for j in 1..=3 {
+        assert!(row(&tracker, j).contains('±'), "tracker row {j} has its σ: {tracker}");
+        assert!(!row(&base, j).contains('±'), "base row {j} has no σ: {base}");
+    }
+    let o = axcal(&["convert", "--from", &res, "--to", "dh", "--compare-nominal", "--robot", &robot, "--format", "csv"]);
+    let cmp = String::from_utf8_lossy(&o.stdout).to_string();
+    assert!(cmp.contains("# WARNING: DH rows 1, 2, 3"), "{cmp}");
+    assert!(cmp.lines().filter(|l| l.starts_with("3,a,")).all(|l| l.ends_with(',')), "no σ for row 3's a: {cmp}");
+    let o = axcal(&["convert", "--from", &res, "--to", "json", "--frame", "base", "--robot", &robot]);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let dh = v["base_frame"]["dh"].as_array().unwrap();
+    assert!(dh[..3].iter().all(|r| r["std"].is_null()), "{dh:?}");
+    assert!(v["base_frame"]["note"].as_str().unwrap().contains("DH rows 1, 2, 3"));
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -108,18 +108,20 @@ impl BaseModel {
     }
 
     /// Mounting, DH and MDH rows in the base frame (result units), with 1σ
-    /// where the result gives it: rows 2..n−1 and row 1's a, α are the same
-    /// geometric quantities as the tracker-frame table's (common normals
-    /// between consecutive axes), so they carry its propagated σ; row 1's θ
-    /// and d are propagated by [`BaseModel::row1_std`]; the last row is
-    /// the nominal convention (no σ).
+    /// where the result gives it: a row that is the same geometric
+    /// quantities as the tracker-frame table's ([`carried_rows`]: common
+    /// normals between consecutive axes) carries its propagated σ; row 1's θ
+    /// and d are propagated by [`BaseModel::row1_std`]; a row placed from
+    /// frame 0 through Hayati frames has none ([`BaseModel::uncarried_note`]
+    /// says which); the last row is the nominal convention (no σ).
     pub fn tables(&self, r: &ResultFile, parallel_deg: f64) -> Result<(MountingOut, Vec<DhOut>, Vec<MdhOut>)> {
         let s = r.unit().to_mm();
         let (mount, t) = self.table(parallel_deg)?;
         let n = t.rows.len();
         let row1 = self.row1_std(r, parallel_deg);
+        let carried = carried_rows(&t.rows);
         let std_of = |i: usize| -> Option<DhStdOut> {
-            if i + 1 == n {
+            if i + 1 == n || !carried[i] {
                 return None;
             }
             let sd = r.dh.get(i)?.std.clone()?;
@@ -149,8 +151,50 @@ impl BaseModel {
     /// The result file's `base_frame` section (what `convert --to json --frame base` writes).
     pub fn section(&self, r: &ResultFile, parallel_deg: f64) -> Result<BaseFrameOut> {
         let (mounting, dh, mdh) = self.tables(r, parallel_deg)?;
-        Ok(BaseFrameOut { mounting, dh, mdh, note: BASE_NOTE.into() })
+        let note = match self.uncarried_note(parallel_deg)? {
+            Some(w) => format!("{BASE_NOTE} {w}"),
+            None => BASE_NOTE.into(),
+        };
+        Ok(BaseFrameOut { mounting, dh, mdh, note })
     }
+
+    /// Which rows of the base-frame table have no 1σ although the
+    /// tracker-frame table gives one (rows before the last that
+    /// [`carried_rows`] does not carry), as one sentence naming them; None
+    /// when every row is carried.
+    pub fn uncarried_note(&self, parallel_deg: f64) -> Result<Option<String>> {
+        let (_, t) = self.table(parallel_deg)?;
+        let n = t.rows.len();
+        let rows: Vec<String> =
+            carried_rows(&t.rows).iter().enumerate().filter(|&(i, c)| !c && i + 1 < n).map(|(i, _)| (i + 1).to_string()).collect();
+        Ok((!rows.is_empty()).then(|| {
+            format!(
+                "DH rows {}: no 1σ in the base frame. Their frames are placed from frame 0 through near-parallel (Hayati) pairs, so their entries depend on where the base puts frame 0 and are not the tracker-frame table's, whose σ does not apply (the result's per-axis σ cannot form theirs).",
+                rows.join(", ")
+            )
+        }))
+    }
+}
+
+/// Per row of a base-frame DH table (`kin::dh_in_base`), whether its
+/// entries are the tracker-frame table's (`kin::dh_from_chain`, the result's
+/// `dh` with its σ), the two differing only in frame 0 and the sign flips
+/// that follow the nominal (which leave a σ as it is). Frame 0 differs (its
+/// origin the base origin's foot on axis 1, its x the base's). A common-
+/// normal frame (origin at the foot of the common normal, x along it) is
+/// the same in both; a Hayati frame (a near-parallel pair: origin where the
+/// next axis crosses the plane through the frame before's origin, x through
+/// that point) differs when the frame before does. Row i (from 0) goes from
+/// frame i (its θ, d) to frame i + 1 (its a, α, β): row 0's θ and d are
+/// propagated apart ([`BaseModel::row1_std`]), so row 0 is carried when
+/// frame 1 is the same, row i ≥ 1 when frame i is (frame i + 1 then is).
+pub fn carried_rows(rows: &[DhRow]) -> Vec<bool> {
+    let mut differs = vec![true];
+    for r in rows {
+        let before = *differs.last().expect("frame 0");
+        differs.push(before && r.beta.is_some());
+    }
+    (0..rows.len()).map(|i| !differs[i.max(1)]).collect()
 }
 
 #[cfg(test)]
@@ -210,5 +254,73 @@ mod tests {
         eprintln!("row 1 Jacobian vs Richardson differences: worst {worst:.2e}");
         // the Jacobian is not zero (the test could pass on an empty one otherwise)
         assert!(g.iter().any(|v| v.abs() > 0.1), "{g}");
+    }
+
+    /// [`carried_rows`] against the two tables' values, formed apart (the
+    /// base-frame table and `kin::dh_from_chain`'s of the same axes): on
+    /// robots near each preset (every DH entry moved at random, the robot
+    /// placed at random), every carried row's entries agree to rounding
+    /// (a, α, β up to the sign flip that follows the nominal; θ up to π and
+    /// d from row 2 on), and scara's rows 1-3 (axes 1-4 parallel: Hayati
+    /// frames from frame 0; row 3 the prismatic axis placed through axis 4)
+    /// are not carried and differ by far more than rounding.
+    #[test]
+    fn carried_rows_are_the_tracker_frame_tables_rows() {
+        use nalgebra::{Translation3, UnitQuaternion};
+        use rand::rngs::ChaCha8Rng;
+        use rand::{RngExt, SeedableRng};
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let (mut worst_same, mut least_differing) = (0.0f64, f64::INFINITY);
+        for name in crate::sim::presets::NAMES {
+            let robot = crate::sim::presets::by_name(name).unwrap();
+            let nominal = robot.nominal.clone().unwrap();
+            for _ in 0..4 {
+                let mut r = |s: f64| rng.random_range(-s..s);
+                let rows: Vec<DhRow> = nominal
+                    .iter()
+                    .map(|d| DhRow {
+                        theta: d.theta + r(0.5f64.to_radians()),
+                        d: d.d + r(2.0),
+                        a: d.a + r(2.0),
+                        alpha: d.alpha + r(0.5f64.to_radians()),
+                        beta: None,
+                    })
+                    .collect();
+                let place = Motion::from_parts(
+                    Translation3::new(r(300.0), r(300.0), r(300.0)),
+                    UnitQuaternion::from_scaled_axis(Vec3::new(r(0.2), r(0.2), r(0.2))),
+                );
+                let (chain, _) = crate::kin::chain_from_dh(&rows, &robot.joints, &place);
+                let m = BaseModel { robot: robot.clone(), chain, targets: vec![] };
+                let (_, base) = m.table(1.0).unwrap();
+                let own = crate::kin::dh_from_chain(&m.chain, 1.0).unwrap();
+                let carried = carried_rows(&base.rows);
+                let n = base.rows.len();
+                let want: Vec<bool> = (0..n - 1).map(|i| !(name == "scara" && i < 3)).collect();
+                assert_eq!(&carried[..n - 1], &want[..], "{name}: carried rows");
+                for i in 0..n - 1 {
+                    let (b, t) = (base.rows[i], own.rows[i]);
+                    let th = crate::geom::wrap_pi(b.theta - t.theta).abs();
+                    let mut d = vec![
+                        (b.a.abs() - t.a.abs()).abs(),
+                        (b.alpha.abs() - t.alpha.abs()).abs(),
+                        (b.beta.unwrap_or(0.0).abs() - t.beta.unwrap_or(0.0).abs()).abs(),
+                    ];
+                    if i > 0 {
+                        d.extend([th.min(std::f64::consts::PI - th), (b.d - t.d).abs()]);
+                    }
+                    let worst = d.into_iter().fold(0.0, f64::max);
+                    if carried[i] {
+                        worst_same = worst_same.max(worst);
+                        assert!(worst < 1e-9, "{name} row {}: carried but differs by {worst:e}", i + 1);
+                    } else {
+                        least_differing = least_differing.min(worst);
+                        assert!(worst > 1e-6, "{name} row {}: not carried but the same to {worst:e}", i + 1);
+                    }
+                }
+            }
+        }
+        // (measured: the carried rows to 5.6e-16, scara's others by at least 1.9e-5)
+        eprintln!("carried rows: worst difference {worst_same:.2e}; not carried: least difference {least_differing:.2e}");
     }
 }

@@ -96,10 +96,18 @@ pub fn export(r: &ResultFile, from: &Path, o: &ExportOptions) -> Result<Export> 
             (rb.dh, rb.mdh) = (dh, mdh);
             let table = if o.to == ExportKind::Dh { dh_table(&rb, csv) } else { mdh_table(&rb, csv) };
             let u = &r.length_unit;
+            let note = match b.uncarried_note(o.parallel_deg)? {
+                Some(w) if csv => format!("{BASE_NOTE}\n# WARNING: {w}"),
+                Some(w) => format!("{BASE_NOTE}\n\n**Warning:** {w}"),
+                None => BASE_NOTE.to_string(),
+            };
             if csv {
-                format!("# {BASE_NOTE}\n# mounting (base_from_frame0): x,y,z {u} = {:.9},{:.9},{:.9}; roll,pitch,yaw deg = {:.9},{:.9},{:.9}\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
+                format!("# {note}\n# mounting (base_from_frame0): x,y,z {u} = {:.9},{:.9},{:.9}; roll,pitch,yaw deg = {:.9},{:.9},{:.9}\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
             } else {
-                format!("{BASE_NOTE}\n\nMounting (base_from_frame0): xyz = ({:.6}, {:.6}, {:.6}) {u}, rpy = ({:.6}, {:.6}, {:.6}) deg\n\n{table}", mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2])
+                format!(
+                    "{note}\n\nMounting (base_from_frame0): xyz = ({:.6}, {:.6}, {:.6}) {u}, rpy = ({:.6}, {:.6}, {:.6}) deg\n\n{table}",
+                    mount.xyz[0], mount.xyz[1], mount.xyz[2], mount.rpy_deg[0], mount.rpy_deg[1], mount.rpy_deg[2]
+                )
             }
         }
         ExportKind::Dh => dh_table(r, csv),
@@ -296,6 +304,7 @@ fn compare(base: &BaseModel, r: &ResultFile, parallel_deg: f64, csv: bool) -> Re
     let s = r.unit().to_mm();
     let u = r.length_unit.clone();
     let (mount, dh, _) = base.tables(r, parallel_deg)?;
+    let warn = base.uncarried_note(parallel_deg)?;
     let wrap = |d: f64| crate::geom::wrap_pi(d.to_radians()).to_degrees();
     let mut rows: Vec<CompareRow> = Vec::new();
     for (k, nm) in ["x", "y", "z"].iter().enumerate() {
@@ -321,12 +330,18 @@ fn compare(base: &BaseModel, r: &ResultFile, parallel_deg: f64, csv: bool) -> Re
     let mut out = String::new();
     if csv {
         let _ = writeln!(out, "# {BASE_NOTE}");
+        if let Some(w) = &warn {
+            let _ = writeln!(out, "# WARNING: {w}");
+        }
         let _ = writeln!(out, "joint,parameter,unit,nominal,calibrated,difference,std");
         for (j, p, un, n, c, d, sd) in &rows {
             let _ = writeln!(out, "{j},{p},{un},{n:.9},{c:.9},{d:.9},{}", sd.map_or(String::new(), |v| format!("{v:.9}")));
         }
     } else {
         let _ = writeln!(out, "{BASE_NOTE}\n");
+        if let Some(w) = &warn {
+            let _ = writeln!(out, "**Warning:** {w}\n");
+        }
         let _ = writeln!(out, "| joint | parameter | unit | nominal | calibrated | difference | 1σ |\n|---:|---|---|---:|---:|---:|---:|");
         for (j, p, un, n, c, d, sd) in &rows {
             let _ =
