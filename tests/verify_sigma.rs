@@ -45,6 +45,14 @@ fn sim(seed: u64, poses: usize, validation: usize, drift: bool) -> Simulation {
     )
 }
 
+/// The curve tables of the Monte Carlo's `curve` case: (joint, 0-based;
+/// knot spacing °). Joint 3 every 20° over its calibrated range,
+/// unpenalised: its coefficients are a large share of the predicted
+/// variance (the 30° table tested before was 2.4 % of the mean ratio²,
+/// which the bound could not tell from zero). Finer (15°, a coefficient per
+/// ~3 poses) the linearised Σ_p no longer holds: mean ratio² 1.38.
+const CURVES: &[(usize, f64)] = &[(2, 20.0)];
+
 /// Geometry, a harmonic on joint 2, (with `drift`) one drift interval and
 /// (with `curve`) an unpenalised table on joint 3 with knots every 30°, the
 /// isotropic σ and the repeatability estimated.
@@ -150,7 +158,7 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
 /// uncertainty is a large share), each verified on 10 fresh poses (30
 /// points). Under the true noise (σ, σ_rep) and the result's parameter
 /// covariance `3N ratio²` is χ²(90) in every trial, so the mean of ratio²
-/// is 1 with sd √(2/(90·200)) = 0.0105: within ±0.04 (3.8 sd); with the
+/// is 1 with sd √(2/(90·200)) = 0.0105: within ±4 sd (0.042); with the
 /// noise alone it is above 1.15 (the parameters' share, ≈ p/m ≈ 0.2 on
 /// poses like the calibration's, left out). What verify prints (the
 /// estimated components: with 20 poses σ_rep's own estimate is uncertain
@@ -161,10 +169,14 @@ fn monte_carlo_ratio_is_one_with_the_parameter_covariance() {
     monte_carlo(false, false);
 }
 
-/// The same with a curve table (joint 3, knots every 30° over its
-/// calibrated range, no penalty: an unbiased fit, so its covariance is the
-/// error's): the table's free coefficients are in Σ_p (the result file's
-/// `joint_tables.covariance`) and their columns in J; same bounds.
+/// The same with a curve table ([`CURVES`]: joint 3, knots every 20° over
+/// its calibrated range, no penalty: an unbiased fit, so its
+/// covariance is the error's): the tables' free coefficients are in Σ_p
+/// (the result file's `joint_tables.covariance`) and their columns in J;
+/// same bounds. Discriminating: with the tables' coefficients left out of
+/// Σ_p the mean ratio² must miss the bound by more than the bound again
+/// (above 1 + 2 × 4 sd = 1.084), so a verify that dropped them fails here.
+/// Measured: 1.0258 with them, 2.6934 without, 5.3820 with the noise alone.
 #[test]
 fn monte_carlo_ratio_is_one_with_a_curve_table() {
     monte_carlo(false, true);
@@ -184,7 +196,11 @@ fn monte_carlo(drift: bool, curve: bool) {
         .into_par_iter()
         .map(|seed| {
             let s = sim(500 + seed, 20, 10, drift);
-            let cal = identify(&s.robot, &s.dataset, &options(&s, drift, curve)).unwrap();
+            let mut o = options(&s, drift, curve);
+            if curve {
+                o.curves = CurveSpec { joints: CURVES.iter().map(|&(j, h)| (j, Some(h.to_radians()), Some(f64::INFINITY))).collect() };
+            }
+            let cal = identify(&s.robot, &s.dataset, &o).unwrap();
             assert_eq!(cal.drift.is_some(), drift);
             assert_eq!(cal.curves.is_some(), curve);
             let file = result_file(&cal, s.robot.length_unit, axcal::tol::PARALLEL_AXES_DEG, true).unwrap();
@@ -220,8 +236,13 @@ fn monte_carlo(drift: bool, curve: bool) {
     println!(
         "drift {drift}, curve {curve}: mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance ({no_tables:.4} without the tables' coefficients), {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
     );
-    assert!((with - 1.0).abs() <= 0.04, "mean ratio² {with}");
+    // ratio² × 3N is χ²(3N) per trial (3N = 90): the mean's sd √(2/(3N T)), bounded at 4 sd
+    let bound = 4.0 * (2.0 / (90.0 * trials as f64)).sqrt();
+    assert!((with - 1.0).abs() <= bound, "mean ratio² {with}: not within 1 ± {bound:.4}");
     assert!(alone > 1.15, "noise alone {alone}");
+    if curve {
+        assert!(no_tables - 1.0 > 2.0 * bound, "without the tables' coefficients {no_tables}: the tables' share is too small to test");
+    }
 }
 
 /// A check of J through the result file (issue #21 round 2; not an
