@@ -5,21 +5,22 @@
 //! each layer's invariants: docs/architecture.md):
 //!
 //! 1. [`error`]: the error type and its exit codes
-//! 2. [`tol`]: every named threshold, each with its reason
-//! 3. [`io`]: bytes in and out (bounded reads, atomic writes, records, JSON writer, hashes, XML escaping)
-//! 4. [`geom`]: points, lines, rotations, motions
-//! 5. [`linalg`]: small dense helpers over nalgebra/faer
-//! 6. [`nlls`]: the one least-squares engine (problems, manifolds, LM, covariance)
-//! 7. [`fit`]: circle, plane and two-pose fits on nlls
-//! 8. [`kin`]: chains of joints, DH/MDH, forward kinematics
-//! 9. [`limits`]: the ranges every input number is checked against
-//! 10. [`calib`]: robots, datasets and the identification (methods, terms, verify, compensate)
-//! 11. [`sim`]: the simulator and Monte Carlo studies
-//! 12. [`plan`]: experiment design against the Cramér–Rao bound
-//! 13. [`iso9283`]: ISO 9283 pose accuracy and repeatability
-//! 14. [`formats`]: the files (robot, measurements, importers, result, URDF, study)
-//! 15. [`plot`]: SVG charts
-//! 16. [`report`]: the HTML report
+//! 2. [`choice`]: closed choices from one table (variants, their words, every-variant list)
+//! 3. [`tol`]: every named threshold, each with its reason
+//! 4. [`io`]: bytes in and out (bounded reads, atomic writes, records, JSON writer, hashes, XML escaping)
+//! 5. [`geom`]: points, lines, rotations, motions
+//! 6. [`linalg`]: small dense helpers over nalgebra/faer
+//! 7. [`nlls`]: the one least-squares engine (problems, manifolds, LM, covariance)
+//! 8. [`fit`]: circle, plane and two-pose fits on nlls
+//! 9. [`kin`]: chains of joints, DH/MDH, forward kinematics
+//! 10. [`limits`]: the ranges every input number is checked against
+//! 11. [`calib`]: robots, datasets and the identification (methods, terms, verify, compensate)
+//! 12. [`sim`]: the simulator and Monte Carlo studies
+//! 13. [`plan`]: experiment design against the Cramér–Rao bound
+//! 14. [`iso9283`]: ISO 9283 pose accuracy and repeatability
+//! 15. [`formats`]: the files (robot, measurements, importers, result, URDF, study)
+//! 16. [`plot`]: SVG charts
+//! 17. [`report`]: the HTML report
 //!
 //! The `axcal` binary (`src/main.rs`, `src/cli/`) is glue over these.
 
@@ -30,6 +31,7 @@
 #![forbid(unsafe_code)]
 
 pub mod calib;
+pub mod choice;
 pub mod error;
 pub mod fit;
 pub mod formats;

@@ -1,7 +1,6 @@
 use super::check_not_input;
 use axcal::calib::{identify, HoldFrom, IdentifyOptions, Method};
 use axcal::error::{Error, Result};
-use axcal::formats::import::{Choice, Delimiter, FileLength, Format, SaPose};
 use axcal::formats::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
 
@@ -260,13 +259,13 @@ pub fn run(a: Args) -> Result<()> {
             o.insert("fix".into(), a.fix.clone().into());
             o.insert("fix_from".into(), HoldFrom::from(a.fix_from).name().into());
         }
-        o.insert("format".into(), a.import.format.map_or("sniffed", |f| Format::from(f).name()).into());
+        o.insert("format".into(), a.import.format.map_or("sniffed", |f| f.name()).into());
         o.insert("columns".into(), a.import.columns.clone().into());
-        o.insert("delimiter".into(), a.import.delimiter.map(|d| Delimiter::from(d).name()).into());
+        o.insert("delimiter".into(), a.import.delimiter.map(|d| d.name()).into());
         o.insert("decimal_comma".into(), a.import.decimal_comma.into());
-        o.insert("length_unit".into(), a.import.length_unit.map_or(robot.length_unit.name(), |u| FileLength::from(u).name()).into());
+        o.insert("length_unit".into(), a.import.length_unit.map_or(robot.length_unit.name(), |u| u.name()).into());
         o.insert("angle_unit".into(), a.import.angle_unit().name().into());
-        o.insert("sa_pose".into(), SaPose::from(a.import.sa_pose).name().into());
+        o.insert("sa_pose".into(), a.import.sa_pose.name().into());
         o.insert("sa_target".into(), a.import.sa_target.clone().unwrap_or_else(|| axcal::formats::import::DEFAULT_SA_TARGET.into()).into());
         o.insert("sa_split".into(), a.import.sa_split.map(|c| c.to_string()).into());
     }

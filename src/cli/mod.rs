@@ -27,6 +27,7 @@ macro_rules! eprintln {
     };
 }
 
+mod choice_arg;
 mod compensate;
 mod convert;
 pub mod entry;

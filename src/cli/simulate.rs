@@ -11,8 +11,8 @@ pub struct Args {
     #[arg(long, required_unless_present = "preset")]
     robot: Option<PathBuf>,
     /// A built-in robot: industrial6, ur-like, scara.
-    #[arg(long, value_enum, conflicts_with = "robot")]
-    preset: Option<PresetArg>,
+    #[arg(long, value_parser = super::choice_arg::choice::<Preset>(), conflicts_with = "robot")]
+    preset: Option<Preset>,
     /// Folder to write robot.toml, measurements.csv, validation.csv, truth.json into.
     #[arg(long)]
     out_dir: PathBuf,
@@ -119,31 +119,13 @@ pub struct Args {
     rotation_repeatability_urad: f64,
 }
 
-/// `--preset`: the library's [`Preset`] as a closed choice of the parser.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum PresetArg {
-    Industrial6,
-    UrLike,
-    Scara,
-}
-
-impl From<PresetArg> for Preset {
-    fn from(p: PresetArg) -> Preset {
-        match p {
-            PresetArg::Industrial6 => Preset::Industrial6,
-            PresetArg::UrLike => Preset::UrLike,
-            PresetArg::Scara => Preset::Scara,
-        }
-    }
-}
-
 /// The files simulate writes into --out-dir.
 const OUTPUTS: [&str; 4] = ["robot.toml", "measurements.csv", "validation.csv", "truth.json"];
 
 pub fn run(a: Args) -> Result<()> {
     let robot = match (&a.robot, &a.preset) {
         (Some(p), _) => read_robot(p)?,
-        (None, Some(p)) => Preset::from(*p).robot(),
+        (None, Some(p)) => p.robot(),
         _ => unreachable!("clap requires one"),
     };
     if robot.nominal.is_none() {

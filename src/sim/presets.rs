@@ -56,28 +56,20 @@ pub fn scara() -> Robot {
     )
 }
 
-/// A built-in robot (`simulate --preset`, a study file's `robot`): every
-/// match on it is exhaustive, so a new preset is named in one place.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Preset {
-    Industrial6,
-    UrLike,
-    Scara,
+crate::choice! {
+    /// A built-in robot (`simulate --preset`, a study file's `robot`),
+    /// named (the robot's `name`) in this one table: `Preset::ALL`, the
+    /// names and the CLI's `--preset` values come from it, and every match
+    /// on it is exhaustive.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Preset ("--preset", "industrial6, ur-like or scara") {
+        Industrial6 => ["industrial6"],
+        UrLike => ["ur-like"],
+        Scara => ["scara"],
+    }
 }
 
 impl Preset {
-    /// Every preset, in [`NAMES`]' order.
-    pub const ALL: [Preset; 3] = [Preset::Industrial6, Preset::UrLike, Preset::Scara];
-
-    /// The preset's name (the robot's `name`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Preset::Industrial6 => "industrial6",
-            Preset::UrLike => "ur-like",
-            Preset::Scara => "scara",
-        }
-    }
-
     /// The preset's nominal robot.
     pub fn robot(self) -> Robot {
         match self {
@@ -89,7 +81,7 @@ impl Preset {
 
     /// The preset a name names.
     pub fn from_name(name: &str) -> Option<Preset> {
-        Preset::ALL.into_iter().find(|p| p.name() == name)
+        Preset::ALL.iter().copied().find(|p| p.name() == name)
     }
 }
 
@@ -99,7 +91,15 @@ pub fn by_name(name: &str) -> Option<Robot> {
 }
 
 /// The presets' names.
-pub const NAMES: [&str; 3] = [Preset::ALL[0].name(), Preset::ALL[1].name(), Preset::ALL[2].name()];
+pub const NAMES: [&str; Preset::ALL.len()] = {
+    let mut names = [""; Preset::ALL.len()];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = Preset::ALL[i].name();
+        i += 1;
+    }
+    names
+};
 
 /// `r` with a measuring cell for planning (`axcal plan`): joint limits of
 /// its kind, a tracker 3 m off at shoulder height (σ 5 µm along the beam,

@@ -5,62 +5,27 @@
 use crate::error::{Error, Result};
 use std::path::PathBuf;
 
-/// Which layout a points file has.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Format {
-    Axcal,
-    Sa,
-    Delimited,
-}
+pub use crate::choice::Choice;
 
-/// A closed choice among the import options: its variants and the words
-/// that name each (the first its name, as the result's options record it).
-/// The CLI's `ValueEnum`s map onto these exhaustively; [`import_options_words`]
-/// (the Python module) reads the same words.
-pub trait Choice: Copy + 'static {
-    /// Every variant.
-    const ALL: &'static [Self];
-    /// The option that gives it and its words in a message ("--format",
-    /// "axcal, sa or delimited").
-    const OPTION: &'static str;
-    const USE: &'static str;
-    /// The words that name a variant, its name first (an exhaustive match).
-    fn words(self) -> &'static [&'static str];
-
-    fn name(self) -> &'static str {
-        self.words()[0]
-    }
-
-    /// The variant a word names, else the option's message.
-    fn from_word(w: &str) -> Result<Self> {
-        Self::ALL
-            .iter()
-            .copied()
-            .find(|c| c.words().contains(&w))
-            .ok_or_else(|| Error::Options(format!("{} '{w}': use {}", Self::OPTION, Self::USE)))
+crate::choice! {
+    /// Which layout a points file has.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Format ("--format", "axcal, sa or delimited") {
+        Axcal => ["axcal"],
+        Sa => ["sa"],
+        Delimited => ["delimited"],
     }
 }
 
-impl Choice for Format {
-    const ALL: &'static [Format] = &[Format::Axcal, Format::Sa, Format::Delimited];
-    const OPTION: &'static str = "--format";
-    const USE: &'static str = "axcal, sa or delimited";
-    fn words(self) -> &'static [&'static str] {
-        match self {
-            Format::Axcal => &["axcal"],
-            Format::Sa => &["sa"],
-            Format::Delimited => &["delimited"],
-        }
+crate::choice! {
+    /// The field separator of a delimited file (`--delimiter`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Delimiter ("--delimiter", "',', ';', tab or space") {
+        Comma => ["comma", ","],
+        Semicolon => ["semicolon", ";"],
+        Tab => ["tab", "\\t", "\t"],
+        Space => ["space", " "],
     }
-}
-
-/// The field separator of a delimited file (`--delimiter`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Delimiter {
-    Comma,
-    Semicolon,
-    Tab,
-    Space,
 }
 
 impl Delimiter {
@@ -74,37 +39,13 @@ impl Delimiter {
     }
 }
 
-impl Choice for Delimiter {
-    const ALL: &'static [Delimiter] = &[Delimiter::Comma, Delimiter::Semicolon, Delimiter::Tab, Delimiter::Space];
-    const OPTION: &'static str = "--delimiter";
-    const USE: &'static str = "',', ';', tab or space";
-    fn words(self) -> &'static [&'static str] {
-        match self {
-            Delimiter::Comma => &["comma", ","],
-            Delimiter::Semicolon => &["semicolon", ";"],
-            Delimiter::Tab => &["tab", "\\t", "\t"],
-            Delimiter::Space => &["space", " "],
-        }
-    }
-}
-
-/// The angle unit of revolute joint values (`--angle-unit`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum AngleUnit {
-    #[default]
-    Deg,
-    Rad,
-}
-
-impl Choice for AngleUnit {
-    const ALL: &'static [AngleUnit] = &[AngleUnit::Deg, AngleUnit::Rad];
-    const OPTION: &'static str = "--angle-unit";
-    const USE: &'static str = "deg or rad";
-    fn words(self) -> &'static [&'static str] {
-        match self {
-            AngleUnit::Deg => &["deg"],
-            AngleUnit::Rad => &["rad"],
-        }
+crate::choice! {
+    /// The angle unit of revolute joint values (`--angle-unit`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+    pub enum AngleUnit ("--angle-unit", "deg or rad") {
+        #[default]
+        Deg => ["deg"],
+        Rad => ["rad"],
     }
 }
 
@@ -232,24 +173,13 @@ pub fn import_options(
     })
 }
 
-/// A length unit of an imported file.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FileLength {
-    Mm,
-    M,
-    In,
-}
-
-impl Choice for FileLength {
-    const ALL: &'static [FileLength] = &[FileLength::Mm, FileLength::M, FileLength::In];
-    const OPTION: &'static str = "--length-unit";
-    const USE: &'static str = "mm, m or in";
-    fn words(self) -> &'static [&'static str] {
-        match self {
-            FileLength::Mm => &["mm"],
-            FileLength::M => &["m"],
-            FileLength::In => &["in", "inch"],
-        }
+crate::choice! {
+    /// A length unit of an imported file.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum FileLength ("--length-unit", "mm, m or in") {
+        Mm => ["mm"],
+        M => ["m"],
+        In => ["in", "inch"],
     }
 }
 
@@ -263,25 +193,15 @@ impl FileLength {
     }
 }
 
-/// In a SpatialAnalyzer `Collection Group Target` name, which part is the pose.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum SaPose {
-    /// Group = pose, Target = SMR (one group per robot pose).
-    #[default]
-    Group,
-    /// Target = pose, Group = SMR (one group per SMR).
-    Target,
-}
-
-impl Choice for SaPose {
-    const ALL: &'static [SaPose] = &[SaPose::Group, SaPose::Target];
-    const OPTION: &'static str = "--sa-pose";
-    const USE: &'static str = "group or target";
-    fn words(self) -> &'static [&'static str] {
-        match self {
-            SaPose::Group => &["group"],
-            SaPose::Target => &["target"],
-        }
+crate::choice! {
+    /// In a SpatialAnalyzer `Collection Group Target` name, which part is the pose.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+    pub enum SaPose ("--sa-pose", "group or target") {
+        /// Group = pose, Target = SMR (one group per robot pose).
+        #[default]
+        Group => ["group"],
+        /// Target = pose, Group = SMR (one group per SMR).
+        Target => ["target"],
     }
 }
 
