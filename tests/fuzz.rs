@@ -946,6 +946,15 @@ fn check_option_refusal(stderr: &str, typed: &[u8]) -> Option<String> {
     Some(format!("not an option refusal: '{first}'"))
 }
 
+/// exit 2 after a mutated option: the option's refusal
+/// ([`check_option_refusal`]), or an input's refusal at its line
+/// ([`check_refusal`]): an option may change how an input is read
+/// (`--decimal-comma` on a file with decimal points is refused at FILE:2).
+fn check_options_run(stderr: &str, typed: &[u8], inputs: &[PathBuf], dir: &Path) -> Option<String> {
+    let problem = check_option_refusal(stderr, typed)?;
+    check_refusal(stderr, inputs, dir).map(|_| problem)
+}
+
 /// exit 2: one line (warnings aside) that begins with an input's path and a line.
 fn check_refusal(stderr: &str, inputs: &[PathBuf], dir: &Path) -> Option<String> {
     let lines: Vec<&str> = stderr.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
@@ -1003,6 +1012,25 @@ fn refusal_checks_read_every_phrase_and_the_option_phrase_in_place() {
         }
     }
     assert!(check_refusal("/nowhere/r.toml: robot: a phrase of no row", &[input], dir).is_some());
+}
+
+/// After a mutated option, an input's refusal at its line passes (it was
+/// rejected: `--decimal-comma` added to a convert of a file separated by
+/// ',' is refused at FILE:2, seen in a draw); a line of no input, a
+/// whole-file message of no row, a panic do not.
+#[test]
+fn an_option_may_make_an_input_refused_at_its_line() {
+    let dir = Path::new("/nowhere");
+    let input = PathBuf::from("/nowhere/sa.csv");
+    let inputs = std::slice::from_ref(&input);
+    let typed = b"--from spatial-analyzer --decimal-comma";
+    let at2 = "/nowhere/sa.csv:2: the header is separated by ',' but --decimal-comma needs another delimiter (give --delimiter ';' or tab)";
+    assert_eq!(check_options_run(at2, typed, inputs, dir), None);
+    assert_eq!(check_options_run(&format!("axcal: warning: w\n{at2}\n"), typed, inputs, dir), None);
+    assert_eq!(check_options_run("axcal: error: --cycles must be at least 2", typed, inputs, dir), None);
+    assert!(check_options_run("/nowhere/other.csv:2: x", typed, inputs, dir).is_some());
+    assert!(check_options_run("/nowhere/sa.csv: a phrase of no row", typed, inputs, dir).is_some());
+    assert!(check_options_run(&format!("{at2}\nthread 'main' panicked at src/x.rs:1:1"), typed, inputs, dir).is_some());
 }
 
 /// A temporary file of an atomic write (`.NAME.tmpPID`) left in `dir` or
@@ -1305,7 +1333,7 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut
     let stderr = String::from_utf8_lossy(&std::fs::read(&se).unwrap()).into_owned();
     let problem = match status {
         0 => check_outputs(&out, &stdout, sc.out, &subcommand(&sc.args), false),
-        2 if sc.inputs[which].name == OPTIONS => check_option_refusal(&stderr, mutated),
+        2 if sc.inputs[which].name == OPTIONS => check_options_run(&stderr, mutated, &paths, dir),
         2 => check_refusal(&stderr, &paths, dir),
         c => Some(format!("exit {c}")),
     };
@@ -1363,11 +1391,65 @@ fn binary_and_worker_agree(scen: &[Scenario], root: &Path) {
 /// pretty layout), as tests/corpus.rs masks them; `argv` is not among them.
 const RUN_TO_RUN_KEYS: &[&str] = &["seconds", "elapsed_seconds", "date"];
 
+/// A line with its run-to-run figures masked, the rest kept: every time
+/// in seconds before ` s)` (plan's "(412 evaluations, 0.53 s)") and, on a
+/// line naming SHA-256, every hash value (64 hex digits: the hash of a file
+/// that holds times).
+fn mask_figures(line: &str) -> String {
+    let mut o = String::with_capacity(line.len());
+    let mut rest = line;
+    while let Some(i) = rest.find(" s)") {
+        let head = &rest[..i];
+        let figure = head.len() - head.trim_end_matches(|c: char| c.is_ascii_digit() || c == '.').len();
+        o.push_str(&head[..head.len() - figure]);
+        o.push_str(if figure > 0 { "<s>" } else { "" });
+        o.push_str(" s)");
+        rest = &rest[i + 3..];
+    }
+    o.push_str(rest);
+    if !(o.contains("sha256") || o.contains("SHA-256")) {
+        return o;
+    }
+    let mut m = String::with_capacity(o.len());
+    let mut run = String::new();
+    for c in o.chars().chain(std::iter::once('\0')) {
+        if c.is_ascii_hexdigit() {
+            run.push(c);
+            continue;
+        }
+        m.push_str(if run.len() == 64 { "<sha256>" } else { &run });
+        run.clear();
+        if c != '\0' {
+            m.push(c);
+        }
+    }
+    m
+}
+
+/// The masks hide only the figure: a line that differs elsewhere (the
+/// evaluation count, the file a hash is of) still differs (the whole line
+/// was masked, hiding such a difference).
+#[test]
+fn masks_hide_the_time_and_the_hash_only() {
+    let a = mask_figures("wrote p.csv and p.json (412 evaluations, 0.53 s)\n");
+    assert_eq!(a, "wrote p.csv and p.json (412 evaluations, <s> s)\n");
+    assert_eq!(a, mask_figures("wrote p.csv and p.json (412 evaluations, 12.0 s)\n"));
+    assert_ne!(a, mask_figures("wrote p.csv and p.json (413 evaluations, 0.53 s)\n"));
+    let h = |c: char| c.to_string().repeat(64);
+    let j = mask_figures(&format!("    \"sha256\": \"{}\", \"path\": \"r.json\"", h('a')));
+    assert_eq!(j, "    \"sha256\": \"<sha256>\", \"path\": \"r.json\"");
+    assert_eq!(j, mask_figures(&format!("    \"sha256\": \"{}\", \"path\": \"r.json\"", h('0'))));
+    assert_ne!(j, mask_figures(&format!("    \"sha256\": \"{}\", \"path\": \"v.json\"", h('0'))));
+    // a hex run of another length, or a hash on a line not naming one, is kept
+    assert_eq!(mask_figures("sha256 abc12"), "sha256 abc12");
+    assert_eq!(mask_figures(&h('b')), h('b'));
+}
+
 /// Standard output and every file of the output `out` (a file, or a folder
 /// and its files) in `dir`, by name, with run-to-run fields masked: the
 /// keys [`RUN_TO_RUN_KEYS`], the report's times, plan's and study's
 /// timings, the binary's path as argv[0] (a worker's is `axcal`), and the
-/// SHA-256 of the files that hold times.
+/// SHA-256 values of the files that hold times ([`mask_figures`]).
 fn masked_outputs(dir: &Path, out: &str) -> Vec<(String, String)> {
     let bin = env!("CARGO_BIN_EXE_axcal");
     let mask = |t: String| -> String {
@@ -1389,15 +1471,11 @@ fn masked_outputs(dir: &Path, out: &str) -> Vec<(String, String)> {
             }
             let trimmed = line.trim_start();
             let key = RUN_TO_RUN_KEYS.iter().find(|k| trimmed.starts_with(&format!("\"{k}\": ")));
-            let timed = line.contains("<dt>seconds</dt>")
-                || line.contains("report date (UTC)")
-                || line.contains(" s)")
-                || line.contains("SHA-256")
-                || line.contains("sha256");
+            let timed = line.contains("<dt>seconds</dt>") || line.contains("report date (UTC)");
             match key {
                 Some(k) => o.push_str(&format!("{}\"{k}\": <masked>\n", &line[..line.len() - trimmed.len()])),
-                None if timed => o.push_str("<masked: a time or a hash>\n"),
-                None => o.push_str(line),
+                None if timed => o.push_str("<masked: a time>\n"),
+                None => o.push_str(&mask_figures(line)),
             }
         }
         o
