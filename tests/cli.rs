@@ -4,13 +4,8 @@
 mod common;
 use common::{axcal, fixture, identify_example};
 
-use std::path::PathBuf;
-
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-cli-{name}-{}", std::process::id()))
 }
 
 const ROBOT: &str = "joints = [\"R\", \"R\"]\n";
@@ -20,7 +15,7 @@ a1,1,S1,0,100,0\na1,1,S2,-100,0,50\n\
 a2,1,S1,-100,0,0\na2,1,S2,0,-100,50\n";
 
 /// Runs identify on a measurement text; returns (exit code, stderr).
-fn identify_text(name: &str, robot: &str, meas: &[u8]) -> (i32, String, PathBuf) {
+fn identify_text(name: &str, robot: &str, meas: &[u8]) -> (i32, String, common::TempDir) {
     let d = tmpdir(name);
     let r = d.join("robot.toml");
     let m = d.join("m.csv");

@@ -1012,6 +1012,10 @@ fn refusal_checks_read_every_phrase_and_the_option_phrase_in_place() {
         }
     }
     assert!(check_refusal("/nowhere/r.toml: robot: a phrase of no row", &[input], dir).is_some());
+    // seed 5, run #17944: `iso9283 plan --result` of a robot file whose
+    // nominal model the result's calibrated model does not follow (d = 4e5)
+    let far = "axcal: error: invalid option: the calibrated model does not reach pose (855.9, 153.2, 400837.6): unreachable";
+    assert_eq!(check_refusal(far, &[], dir), None, "the documented row");
 }
 
 /// After a mutated option, an input's refusal at its line passes (it was

@@ -8,13 +8,10 @@
 mod common;
 use common::{axcal, fixture};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-guide-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-guide-{name}-{}", std::process::id()))
 }
 
 /// The guide with every run of whitespace folded to one space.

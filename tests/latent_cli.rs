@@ -8,7 +8,7 @@
 //! noise, the σ_q Monte Carlo) are in src/calib/latent_tests.rs.
 mod common;
 use common::{axcal, fixture};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 fn run(args: &[&str]) -> std::process::Output {
     let o = axcal(args);
@@ -20,11 +20,8 @@ fn json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-latent-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn dir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-latent-{name}-{}", std::process::id()))
 }
 
 /// An edit of a result file's JSON.

@@ -5,14 +5,10 @@ mod common;
 #[path = "common/peak.rs"]
 mod peak;
 use common::{axcal, fixture};
-use std::path::PathBuf;
 use std::process::Command;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-mem-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-mem-{}-{name}", std::process::id()))
 }
 
 /// `verify --out` on 500,000 rows (78 MB) peaked at 1.08 GB, 13.7x the

@@ -7,19 +7,17 @@
 mod common;
 use common::{axcal, fixture};
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-messages-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-messages-{name}-{}", std::process::id()))
 }
 
 /// Runs identify with `robot`, `meas` and `extra`; asserts exit 2, one
 /// line of standard error holding every needle, no result file; returns it.
 fn refused(name: &str, robot: &str, meas: &str, extra: &[&str], needles: &[&str]) -> String {
-    let out = tmpdir(&format!("{name}-out")).join("result.json");
+    let d = tmpdir(&format!("{name}-out"));
+    let out = d.join("result.json");
     let mut args = vec!["identify", "--robot", robot, "--measurements", meas, "--out", out.to_str().unwrap(), "--quiet"];
     args.extend_from_slice(extra);
     let o = axcal(&args);

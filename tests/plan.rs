@@ -4,13 +4,9 @@
 
 use axcal::calib::JointLimit;
 use axcal::formats::{read_robot, robot_to_toml};
-use std::path::PathBuf;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-plan-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-plan-{name}-{}", std::process::id()))
 }
 
 const CELL: &str = "length_unit = \"m\"\njoints = [\"R\", \"P\"]\n\

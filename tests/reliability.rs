@@ -8,11 +8,8 @@ mod result_axes;
 use result_axes::{assert_axes_near, axes_of, json};
 use std::path::{Path, PathBuf};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-rel-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-rel-{}-{name}", std::process::id()))
 }
 
 fn run(args: &[&str]) -> (i32, String, String) {

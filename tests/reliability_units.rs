@@ -11,11 +11,8 @@ mod common;
 use common::fixture;
 use std::path::{Path, PathBuf};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-rel-units-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmp(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-rel-units-{}-{name}", std::process::id()))
 }
 
 fn run_ok(args: &[&str]) {

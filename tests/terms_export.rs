@@ -7,13 +7,10 @@
 mod common;
 use axcal::geom::Vec3;
 use nalgebra::Point3;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-terms-export-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-terms-export-{}-{name}", std::process::id()))
 }
 
 fn s(p: &Path) -> &str {
@@ -22,7 +19,7 @@ fn s(p: &Path) -> &str {
 
 /// simulate (zero noise, readings, 60 free poses, scale on joint 2 and a
 /// first harmonic on joint 3) → identify with those terms. Returns the folder.
-fn terms_case(name: &str) -> PathBuf {
+fn terms_case(name: &str) -> common::TempDir {
     let d = tmpdir(name);
     let o = common::axcal(&[
         "simulate",

@@ -5,11 +5,8 @@ mod common;
 
 use std::path::PathBuf;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-terms-sim-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-terms-sim-{}-{name}", std::process::id()))
 }
 
 fn run(args: &[&str]) -> (i32, String) {

@@ -257,10 +257,8 @@ fn check_against_verify(
     n
 }
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-urdf-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-urdf-{}-{name}", std::process::id()))
 }
 
 fn identify(robot: &str, meas: &str, out: &std::path::Path) {

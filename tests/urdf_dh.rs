@@ -7,12 +7,10 @@ use axcal::geom::{Motion, Vec3};
 use axcal::kin::{dh_in_base, Chain, Joint};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
 use nalgebra::{Matrix4, Quaternion, Translation3, UnitQuaternion};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-dh-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-dh-{}-{name}", std::process::id()))
 }
 
 fn run_ok(args: &[&str]) -> String {
@@ -59,7 +57,7 @@ fn xyz_rpy(t: [f64; 3], rpy: [f64; 3]) -> Matrix4<f64> {
 
 /// A simulated robot with readings written out, identified by the CLI.
 struct Case {
-    dir: PathBuf,
+    dir: common::TempDir,
     sim: axcal::sim::Simulation,
 }
 

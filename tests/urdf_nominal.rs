@@ -7,12 +7,9 @@
 mod common;
 use axcal::geom::{AxisLine, Motion, Vec3};
 use axcal::kin::chain_from_dh;
-use std::path::PathBuf;
 
-fn tmpdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-urdf-nominal-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-urdf-nominal-{}-{name}", std::process::id()))
 }
 
 /// Lines equal: directions to `tol`, and each point on the other line to

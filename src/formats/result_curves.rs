@@ -227,6 +227,26 @@ pub fn tables_in(t: &JointTablesOut, kinds: &[JointKind], mm_per_unit: f64, lead
                 jt.coefficients.len()
             ));
         }
+        // the table's rows, drawn by report: each knot's reading within the
+        // range (one width either side), the values finite and bounded (a
+        // reading of -1e308 drew `inf` in report's joint_table_N.svg)
+        let (lo, hi) = (jt.range[0], jt.range[1]);
+        let max = crate::limits::MAX_LENGTH_MM;
+        let bad = jt.table.iter().find(|r| {
+            !(r.q >= lo - (hi - lo) && r.q <= hi + (hi - lo))
+                || [r.correction, r.shape, r.std.unwrap_or(0.0)].iter().any(|v| v.is_nan() || v.abs() > max)
+                || r.std.is_some_and(|v| v < 0.0)
+        });
+        if let Some(r) = bad {
+            return Err(format!(
+                "joint_tables: joint {}'s table row at q = {} is out of range (q within the range [{}, {}], values finite within ±{}, std ≥ 0)",
+                jt.joint,
+                crate::limits::show(r.q),
+                crate::limits::show(lo),
+                crate::limits::show(hi),
+                crate::limits::show(max)
+            ));
+        }
         tables.push(FittedCurve { curve, coefficients: jt.coefficients.iter().map(|x| x / f).collect(), covariance: None });
     }
     let covariance = covariance_in(t, &tables, leading, kinds, mm_per_unit)?;

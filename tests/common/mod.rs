@@ -1,6 +1,10 @@
 #![allow(dead_code)]
 //! Helpers shared by the integration tests.
 
+pub mod tempdir;
+#[allow(unused_imports)]
+pub use tempdir::TempDir;
+
 use axcal::geom::{angle_between, Vec3};
 use axcal::kin::{Chain, JointKind};
 

@@ -3,7 +3,7 @@
 
 use super::columns::Row;
 use crate::calib::{Point, Pose, Robot, Sweep};
-use crate::error::{Error, Result};
+use crate::error::{quote, Error, Result};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -35,7 +35,11 @@ impl Builder {
         let (pose, target, pos, sigma) = (row.pose, row.target, row.pos, row.sigma);
         let pi = self.pose(row, line, robot, path)?;
         if let Some(prev) = &self.poses[pi].points[ti] {
-            return Err(Error::input(path, Some(line), format!("pose '{pose}' has target '{target}' twice (first on line {})", prev.line)));
+            return Err(Error::input(
+                path,
+                Some(line),
+                format!("pose {} has target {} twice (first on line {})", quote(pose), quote(target), prev.line),
+            ));
         }
         self.poses[pi].points[ti] = Some(Point { pos, sigma, line });
         Ok(())
@@ -79,28 +83,29 @@ impl Builder {
         let (pose, joint, first) = (row.pose, row.joint, self.poses[pi].line);
         let pj = self.poses[pi].joint;
         if pj != joint {
-            return Err(format!("pose '{pose}' has joint {joint} here but joint {pj} on line {first}"));
+            return Err(format!("pose {} has joint {joint} here but joint {pj} on line {first}", quote(pose)));
         }
         if ps.as_deref() != row.sweep {
             return Err(format!(
-                "pose '{pose}' has sweep '{}' here but '{}' on line {first}",
-                row.sweep.unwrap_or(""),
-                ps.as_deref().unwrap_or("")
+                "pose {} has sweep {} here but {} on line {first}",
+                quote(pose),
+                quote(row.sweep.unwrap_or("")),
+                quote(ps.as_deref().unwrap_or(""))
             ));
         }
         if let (Some(a), Some(b)) = (pq, &row.q) {
             if let Some(k) = (0..a.len()).find(|&k| a[k] != b[k]) {
-                return Err(format!("pose '{pose}' has q{} = {} here but {} on line {first}", k + 1, b[k], a[k]));
+                return Err(format!("pose {} has q{} = {} here but {} on line {first}", quote(pose), k + 1, b[k], a[k]));
             }
         }
         // Every pose has commanded values when the file has c columns.
         let cmd = &row.cmd;
         if let Some(k) = (0..cmd.len()).find(|&k| self.commanded_raw[pi][k] != cmd[k]) {
-            return Err(format!("pose '{pose}' has c{} = {} here but {} on line {first}", k + 1, cmd[k], self.commanded_raw[pi][k]));
+            return Err(format!("pose {} has c{} = {} here but {} on line {first}", quote(pose), k + 1, cmd[k], self.commanded_raw[pi][k]));
         }
         let (before, dir) = (&self.approach[pi], &row.dir);
         if let Some(k) = (0..dir.len()).find(|&k| before[k] != dir[k]) {
-            return Err(format!("pose '{pose}' has dir{} = {} here but {} on line {first}", k + 1, dir[k], before[k]));
+            return Err(format!("pose {} has dir{} = {} here but {} on line {first}", quote(pose), k + 1, dir[k], before[k]));
         }
         Ok(())
     }
@@ -138,7 +143,7 @@ impl Builder {
             Some(&si) => {
                 let w = &self.sweeps[si];
                 if w.joint != joint {
-                    return Err(format!("sweep '{label}' moves joint {} (line {}), not joint {joint}", w.joint, w.line));
+                    return Err(format!("sweep {} moves joint {} (line {}), not joint {joint}", quote(label), w.joint, w.line));
                 }
                 Ok(si)
             }

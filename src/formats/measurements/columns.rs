@@ -153,8 +153,8 @@ impl<'r> Row<'r> {
             let f = field(c, name)?;
             match f.parse::<f64>() {
                 Ok(v) if v.is_finite() => Ok(v),
-                Ok(_) => Err(err(format!("column '{name}': '{f}' is not a finite number"))),
-                Err(_) => Err(err(format!("column '{name}': '{f}' is not a number"))),
+                Ok(_) => Err(err(format!("column '{name}': {} is not a finite number", crate::error::quote(f)))),
+                Err(_) => Err(err(format!("column '{name}': {} is not a number", crate::error::quote(f)))),
             }
         };
         let pose = field(cols.pose, "pose")?;
@@ -162,7 +162,12 @@ impl<'r> Row<'r> {
         let joint: usize = match jtxt.parse::<usize>() {
             Ok(j) if j <= n => j,
             Ok(j) => return Err(err(format!("column 'joint': joint {j} does not exist (the robot has {n} joints; 0 = free pose)"))),
-            Err(_) => return Err(err(format!("column 'joint': '{jtxt}' is not a joint number (1..{n}, or 0 for a free pose)"))),
+            Err(_) => {
+                return Err(err(format!(
+                    "column 'joint': {} is not a joint number (1..{n}, or 0 for a free pose)",
+                    crate::error::quote(jtxt)
+                )))
+            }
         };
         let target = field(cols.target, "target")?;
         // `what` is the message's "column 'x'", spelled out: no string is formatted per value.

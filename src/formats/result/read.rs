@@ -94,6 +94,21 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
             check_range(*x, (-MAX_ANGLE_DEG, MAX_ANGLE_DEG), "joint value").map_err(|_| bad())?;
         }
     }
+    // the sweeps' joints index the axes (`joint: 0` panicked in report's plots)
+    for sw in &r.sweeps {
+        let needle = format!("\"sweep\": {}", serde_json::Value::from(sw.sweep.as_str()));
+        if !(1..=n).contains(&sw.joint) {
+            return Err(at(&needle, format!("sweep {} has joint {}: the joints are 1..{n}", crate::error::quote(&sw.sweep), sw.joint)));
+        }
+        for (what, v) in [("range", sw.range), ("rms", sw.rms)] {
+            if !v.is_finite() || v.abs() > crate::limits::MAX_LENGTH_MM {
+                return Err(at(
+                    &needle,
+                    format!("sweep {} {what} is {}: must be finite, within ±1e6", crate::error::quote(&sw.sweep), crate::limits::show(v)),
+                ));
+            }
+        }
+    }
     if let Some(id) = &r.identifiability {
         check_identifiability(id, s, &r.length_unit).map_err(|(k, m)| at(k, m))?;
     }

@@ -1,0 +1,98 @@
+//! Regression tests for issue #25 found by the fuzz on fresh seeds
+//! (session 10: seeds 20261224, 5, 777), through the real binary; each
+//! failed on the binary before its fix (said in each test's doc).
+
+mod common;
+use common::{fixture, TempDir};
+use std::path::Path;
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let o = common::axcal(args);
+    (o.status.code().unwrap_or(-1), String::from_utf8_lossy(&o.stdout).into_owned(), String::from_utf8_lossy(&o.stderr).into_owned())
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Exit 2, one stderr line beginning `FILE:LINE:`, the message whole (not
+/// ending cut, '…') and saying `needle`.
+fn refused_at(args: &[&str], file: &Path, line: usize, needle: &str) {
+    let (code, _, err) = run(args);
+    assert_eq!(code, 2, "{args:?}: {err}");
+    let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
+    assert_eq!(lines.len(), 1, "{err}");
+    assert!(lines[0].starts_with(&format!("{}:{line}: ", file.display())), "{err}");
+    assert!(lines[0].contains(needle) && !lines[0].ends_with('…'), "{err}");
+}
+
+/// Seed 5, run #1874: a `"` opening a joint reading (q6 of line 222 of
+/// example-readings) makes the CSV field run on over the next rows; the
+/// refusal echoed the whole field (rows and newlines) and was cut at 400
+/// characters, its end lost. Now the field is quoted short (40
+/// characters) and the message ends whole.
+#[test]
+fn a_field_running_over_rows_is_echoed_short() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-quote", std::process::id()));
+    let text = std::fs::read_to_string(fixture("example-readings/measurements.csv")).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    let l = &mut lines[221];
+    let at = l.rfind(',').unwrap() + 1;
+    l.insert(at, '"');
+    let meas = d.join("m.csv");
+    std::fs::write(&meas, lines.join("\n") + "\n").unwrap();
+    let robot = fixture("example-readings/robot.toml");
+    let out = d.join("r.json");
+    refused_at(&["identify", "--robot", &robot, "--measurements", s(&meas), "--out", s(&out)], &meas, 222, "is not a number");
+    assert!(!out.exists());
+}
+
+/// Seed 5, run #4153: a result whose sweep names joint 0 panicked in
+/// `report` (exit 101, report/plots.rs: `joint - 1` out of bounds); now
+/// every sweep's joint (1..N) and its range and RMS are checked where the
+/// result is read, refused at the sweep's line.
+#[test]
+fn a_result_sweep_of_joint_0_is_refused_at_its_line() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-sweep", std::process::id()));
+    let res = d.join("r.json");
+    let o = common::identify_example(&res, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let sweeps = v["sweeps"].as_array_mut().expect("the result's sweeps");
+    let k = sweeps.len() - 1;
+    let name = sweeps[k]["sweep"].as_str().unwrap().to_owned();
+    sweeps[k]["joint"] = 0.into();
+    let text = serde_json::to_string_pretty(&v).unwrap();
+    std::fs::write(&res, &text).unwrap();
+    let line = 1 + text[..text.find(&format!("\"sweep\": \"{name}\"")).unwrap()].matches('\n').count();
+    let out = d.join("report");
+    refused_at(&["report", "--result", s(&res), "--out", s(&out)], &res, line, "has joint 0");
+    // a range beyond any joint's, refused alike
+    v["sweeps"][k]["joint"] = 1.into();
+    v["sweeps"][k]["range"] = 1e300.into();
+    std::fs::write(&res, serde_json::to_string_pretty(&v).unwrap()).unwrap();
+    refused_at(&["report", "--result", s(&res), "--out", s(&out)], &res, line, "range is 1e300");
+}
+
+/// Seed 20261225, run #23653: a curve table's row with `q = -1e308` drew
+/// `inf` into report's joint_table_3.svg (exit 0); the rows of
+/// `joint_tables` were not checked. Now each row's reading lies within
+/// its table's range (one width either side) and its values are bounded,
+/// refused at the section's line.
+#[test]
+fn a_curve_table_row_out_of_its_range_is_refused() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-table", std::process::id()));
+    let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let res = d.join("r.json");
+    let (code, _, err) =
+        run(&["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&res), "--terms", "2:scale,3:curve", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    v["joint_tables"]["tables"][0]["table"][1]["q"] = (-1e308).into();
+    let text = serde_json::to_string_pretty(&v).unwrap();
+    std::fs::write(&res, &text).unwrap();
+    let line = 1 + text[..text.find("\"joint_tables\"").unwrap()].matches('\n').count();
+    let out = d.join("report");
+    refused_at(&["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)], &res, line, "q = -1e308 is out of range");
+    assert!(!out.exists());
+}
