@@ -212,7 +212,7 @@ impl Chart {
         let (x0, x1) = plot_range(xe.0, xe.1, self.x.log, self.x.range.is_some(), false);
         let (y0, y1) = plot_range(ye.0, ye.1, self.y.log, self.y.range.is_some(), true);
         let (f, xt, yt) = self.layout((x0, x1), (y0, y1));
-        let clip = format!("clip{:x}", fnv(&format!("{}{}{}", self.title, self.x.label, self.series.len())));
+        let clip = format!("clip{:x}", crate::io::hash::Fnv::of(format!("{}{}{}", self.title, self.x.label, self.series.len()).as_bytes()));
         self.axes_svg(&mut out, &f, &xt, &yt, &clip);
         let _ = writeln!(out, "<g clip-path=\"url(#{clip})\">");
         self.data_svg(&mut out, &f);
@@ -446,10 +446,6 @@ fn tr(v: f64, log: bool) -> f64 {
     } else {
         v
     }
-}
-
-fn fnv(s: &str) -> u64 {
-    crate::io::hash::Fnv::of(s.as_bytes())
 }
 
 fn marker_svg(m: Marker, x: f64, y: f64, c: &str, hollow: bool, r: f64) -> String {
