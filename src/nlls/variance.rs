@@ -140,20 +140,41 @@ pub fn group_stats(
     })
     .ok_or_else(|| Error::Degenerate("variance components: a residual cannot be evaluated at the solution".into()))?;
     let spm: Vec<DMatrix<f64>> = mk.iter().map(|m| sp * m).collect();
+    let mut t2 = DMatrix::<f64>::zeros(kk, kk);
+    for k in 0..kk {
+        for l in k..kk {
+            t2[(k, l)] = (&spm[l] * &spm[k]).trace();
+        }
+    }
+    // per eliminated block, each group's S⁺ F_ke and F_ke C_e⁻¹ once (not per
+    // pair: ng² t per group instead of per pair of groups), then
+    // tr(S⁺ F_ke C_e⁻¹ F_leᵀ) = Σ_ij (S⁺ F_ke)_ij (F_le C_e⁻¹)_ij (C_e⁻¹ symmetric)
+    let mut sf: Vec<Option<DMatrix<f64>>> = vec![None; kk];
+    let mut fc: Vec<Option<DMatrix<f64>>> = vec![None; kk];
+    let mut cg: Vec<Option<DMatrix<f64>>> = vec![None; kk];
+    for e in 0..ne {
+        for k in 0..kk {
+            sf[k] = fk[k][e].as_ref().map(|f| sp * f);
+            fc[k] = fk[k][e].as_ref().map(|f| f * &cinv[e]);
+            cg[k] = gk[k][e].as_ref().map(|g| &cinv[e] * g);
+        }
+        for k in 0..kk {
+            for l in k..kk {
+                if let (Some(a), Some(b)) = (&sf[k], &fc[l]) {
+                    t2[(k, l)] += 2.0 * a.component_mul(b).sum();
+                }
+                // tr(C⁻¹ G_le C⁻¹ G_ke) = Σ_ij (C⁻¹G_le)_ij (C⁻¹G_ke)_ji
+                if let (Some(a), Some(b)) = (&cg[l], &cg[k]) {
+                    t2[(k, l)] += a.component_mul(&b.transpose()).sum();
+                }
+            }
+        }
+    }
     let mut fisher = DMatrix::zeros(kk, kk);
     for k in 0..kk {
         for l in k..kk {
-            let mut t2 = (&spm[l] * &spm[k]).trace();
-            for e in 0..ne {
-                if let (Some(fke), Some(fle)) = (&fk[k][e], &fk[l][e]) {
-                    t2 += 2.0 * (sp * fke * &cinv[e] * fle.transpose()).trace();
-                }
-                if let (Some(gke), Some(gle)) = (&gk[k][e], &gk[l][e]) {
-                    t2 += (&cinv[e] * gle * &cinv[e] * gke).trace();
-                }
-            }
             let diag = if k == l { rows[k] - 2.0 * t1[k] } else { 0.0 };
-            fisher[(k, l)] = 0.5 * (diag + t2);
+            fisher[(k, l)] = 0.5 * (diag + t2[(k, l)]);
             fisher[(l, k)] = fisher[(k, l)];
         }
     }

@@ -20,10 +20,17 @@ use nalgebra::DMatrix;
 /// under 5e-5 of itself, far below its own uncertainty (≥ 1 % with
 /// thousands of rows); Fisher scoring takes 4-10 rounds to it.
 pub const LATENT_FACTOR_TOL: f64 = 1e-4;
+/// ... or within this fraction of the factor's own 1σ (√(N⁻¹)_kk): a step
+/// of a hundredth of what the data can tell moves no estimate, weight or
+/// prediction by anything a user could see (with thousands of poses the
+/// 1e-4 alone took 30 refits of the whole problem).
+pub const LATENT_STEP_OF_STD: f64 = 1e-2;
 /// A σ² falling while its own 1σ (√(N⁻¹)_kk in factor units) exceeds this
-/// many times itself is not told from zero by the data: at its boundary
-/// (Fisher scoring would creep toward zero for dozens of rounds).
-pub const LATENT_ZERO_SIGMAS: f64 = 1.0;
+/// many times itself is not told from zero by the data (zero within 2σ):
+/// at its boundary (Fisher scoring would creep toward zero for dozens of
+/// rounds; at 1, one σ, it crept for 11-13 of them on 700 poses whose
+/// command σ was zero, and held the same σs there).
+pub const LATENT_ZERO_SIGMAS: f64 = 0.5;
 
 /// Pose `pi`'s offsets' block (eliminated) at the estimate's values.
 pub(super) fn add_block(problem: &mut Problem, est: &Estimate, pi: usize) -> ParamId {
@@ -203,9 +210,13 @@ pub(super) fn estimate(
         };
         let stats = nlls::group_stats(&b.problem, b.solved.as_ref(), count, groups)?;
         let f = variance::step(&stats)?;
-        let converged = f.iter().all(|f| (f - 1.0).abs() < LATENT_FACTOR_TOL);
-        // (the factors' covariance N⁻¹: a σ² whose own 1σ is LATENT_ZERO_SIGMAS times it cannot be told from zero)
+        // (the factors' covariance N⁻¹: a σ² whose own 1σ is LATENT_ZERO_SIGMAS times it or more cannot be told from zero)
         let inv = stats.fisher.clone().cholesky().map(|c| c.inverse());
+        let settled = |k: usize, f: f64| {
+            let own = inv.as_ref().map_or(0.0, |v| v[(k, k)].max(0.0).sqrt());
+            (f - 1.0).abs() < LATENT_FACTOR_TOL.max(LATENT_STEP_OF_STD * own)
+        };
+        let converged = f.iter().enumerate().all(|(k, f)| settled(k, *f));
         let mut moved = false;
         for (i, n) in names.iter().enumerate() {
             let Some(k) = idx[i] else { continue };
