@@ -11,6 +11,8 @@
 //! (tests/nlls.rs checks the resumed run of a fresh checkpoint and the
 //! refusals.)
 
+#[path = "common/tempdir.rs"]
+mod tempdir;
 use argmin::core::checkpointing::{Checkpoint, CheckpointingFrequency};
 use argmin::core::{Executor, State};
 use argmin::core::{TerminationReason, TerminationStatus};
@@ -48,10 +50,11 @@ fn problem() -> (Problem, ParamId) {
     (pb, ab)
 }
 
-fn tmp(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-ckpt-file-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// A file `name` in a folder of its own, removed with the guard.
+fn tmp(name: &str) -> (tempdir::TempDir, std::path::PathBuf) {
+    let d = tempdir::TempDir::new(&format!("axcal-ckpt-file-{}-{name}", std::process::id()));
+    let p = d.join(name);
+    (d, p)
 }
 
 /// The run from the start, or from `ckpt`, to argmin's 50 iterations: the values' bits.
@@ -75,7 +78,7 @@ fn run(ckpt: Option<FileCheckpoint>, max_iters: u64) -> (Vec<u64>, u64) {
 #[test]
 #[ignore = "prints a checkpoint (how OLD was made); checks nothing"]
 fn capture() {
-    let path = tmp("capture.json");
+    let (_dir, path) = tmp("capture.json");
     let _ = std::fs::remove_file(&path);
     let (pb, _) = problem();
     let c = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &pb);
@@ -88,7 +91,7 @@ const OLD: &str = r#"{"format":"axcal nlls LM checkpoint","version":1,"problem":
 
 #[test]
 fn a_file_of_the_hand_written_encoder_resumes_bit_for_bit() {
-    let path = tmp("old.json");
+    let (_dir, path) = tmp("old.json");
     std::fs::write(&path, OLD).unwrap();
     let (pb, _) = problem();
     let c = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &pb).with_max_iters(50);
@@ -101,7 +104,7 @@ fn a_file_of_the_hand_written_encoder_resumes_bit_for_bit() {
 
 #[test]
 fn non_finite_floats_come_back_bit_for_bit() {
-    let path = tmp("nonfinite.json");
+    let (_dir, path) = tmp("nonfinite.json");
     std::fs::write(&path, OLD).unwrap();
     let (pb, _) = problem();
     let c = FileCheckpoint::new(&path, CheckpointingFrequency::Always, &pb);

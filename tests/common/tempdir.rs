@@ -17,19 +17,6 @@ impl TempDir {
         std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display()));
         TempDir(d)
     }
-
-    /// `temp_dir()/NAME` created if absent, kept as it is (a folder shared
-    /// by the tests of one process: the last guard to drop removes it only
-    /// if it is empty).
-    pub fn shared(name: &str) -> Self {
-        let d = std::env::temp_dir().join(name);
-        std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display()));
-        TempDir(d)
-    }
-
-    pub fn path(&self) -> &Path {
-        &self.0
-    }
 }
 
 impl std::ops::Deref for TempDir {

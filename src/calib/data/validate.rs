@@ -405,5 +405,6 @@ mod tests {
                 other => panic!("{other:?}"),
             }
         }
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
