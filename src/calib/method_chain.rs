@@ -158,6 +158,12 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         }
         if auto.drift.as_ref().is_some_and(|d| d.intervals.is_none()) && chosen.drift.is_none() {
             warnings.push("--drift auto with --terms auto: the selection kept the model without drift (no interval count predicted held-out poses better by more than twice its standard error)".into());
+            if !detected.is_empty() {
+                warnings.push(format!(
+                    "--drift-breaks auto with --terms auto: the {} step(s) found above are not in the model (it has no drift to carry them); to fit them, give --drift N with the terms",
+                    detected.len()
+                ));
+            }
         }
         sel.nested = Some(nested);
         seed = super::terms_auto::model_seed(ds, robot, &geo.estimate, &warm, &chosen, auto.drift.as_ref())?;
