@@ -32,6 +32,9 @@ fn drift_penalty_jacobian_against_central_differences() {
             // poisoned: every entry must be written
             let mut jac: Vec<Vec<f64>> = vec![vec![f64::NAN; 36]; blocks];
             let r = eval(&x, Some(&mut jac));
+            // residuals: a sum of ≤ 3 products |w| ≤ 50, |x| ≤ 1, rounded to ~1e-14: 1e-12 is a
+            // hundred times that; the differences: the cost is linear, so central differences
+            // err by rounding only, ε·|r|/h ≈ 2.2e-16 · 150 / 1e-6 ≈ 3e-8: 1e-7 is three times it
             for c in 0..6 {
                 let want: f64 = (0..blocks).map(|k| w[k] * x[k][c]).sum();
                 assert!((r[c] - want).abs() <= 1e-12 * (1.0 + want.abs()), "residual {c}: {} vs {want}", r[c]);

@@ -69,7 +69,10 @@ fn drift(intervals: Option<usize>) -> Option<DriftOptions> {
 /// spline, so d = 0 on every run and both bounds fail. The CV choice stays
 /// within 3 % of the best fixed on the runs' mean ratio (one CV standard
 /// error by design: the least flexible candidate within one SE of the
-/// best) and 8 % on any run (the fresh poses' own sampling, 60 points).
+/// best) and 8 % on any run. The 8 % is a margin, not derived: "best" is
+/// the minimum of ~10 candidates scored on the same 60 fresh points, so it
+/// is biased low by that choice as well as scattered by the points'
+/// sampling (measured worst 1.050 when this test was written).
 #[test]
 fn cv_stiffness_beats_unpenalised_and_is_near_the_best_fixed() {
     let taus: Vec<f64> = (0..TRIALS).map(|i| 80.0 + 20.0 * i as f64).collect();

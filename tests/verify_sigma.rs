@@ -22,6 +22,9 @@ use rayon::prelude::*;
 
 const SIGMA: f64 = 0.02; // mm
 const REPEAT: f64 = 0.015; // mm
+const TARGETS: usize = 3;
+/// The Monte Carlo's fresh poses per trial (its χ² has 3 · this · TARGETS degrees of freedom).
+const MC_VALIDATION_POSES: usize = 10;
 
 fn sim(seed: u64, poses: usize, validation: usize, drift: bool) -> Simulation {
     simulate(
@@ -32,7 +35,7 @@ fn sim(seed: u64, poses: usize, validation: usize, drift: bool) -> Simulation {
             repeatability: REPEAT,
             readings: true,
             free_poses: poses,
-            targets: 3,
+            targets: TARGETS,
             validation_poses: validation,
             drift: drift.then(|| SimDrift {
                 centre: Vec3::zeros(),
@@ -195,7 +198,7 @@ fn monte_carlo(drift: bool, curve: bool) {
     let r: Vec<[f64; 4]> = (0..trials)
         .into_par_iter()
         .map(|seed| {
-            let s = sim(500 + seed, 20, 10, drift);
+            let s = sim(500 + seed, 20, MC_VALIDATION_POSES, drift);
             let mut o = options(&s, drift, curve);
             if curve {
                 o.curves = CurveSpec { joints: CURVES.iter().map(|&(j, h)| (j, Some(h.to_radians()), Some(f64::INFINITY))).collect() };
@@ -207,7 +210,7 @@ fn monte_carlo(drift: bool, curve: bool) {
             let c = verify_result(&file, &s.robot, &s.validation).unwrap();
             assert!(!c.warnings.iter().any(|w| w.contains("curve tables' uncertainty")), "{:?}", c.warnings);
             let printed = c.noise_ratio.expect("a ratio");
-            assert!(printed.with_parameters && printed.points == 30);
+            assert!(printed.with_parameters && printed.points == MC_VALIDATION_POSES * TARGETS);
             let pc = parameter_covariance(&file).unwrap();
             let curves = pc.names.iter().filter(|n| n.contains("curve coefficient")).count();
             assert_eq!(curves > 0, curve, "{:?}", pc.names);
@@ -236,8 +239,9 @@ fn monte_carlo(drift: bool, curve: bool) {
     println!(
         "drift {drift}, curve {curve}: mean ratio² over {trials} trials, true noise: {with:.4} with the parameter covariance ({no_tables:.4} without the tables' coefficients), {alone:.4} with the noise alone; verify's (estimated components) {printed:.4}"
     );
-    // ratio² × 3N is χ²(3N) per trial (3N = 90): the mean's sd √(2/(3N T)), bounded at 4 sd
-    let bound = 4.0 * (2.0 / (90.0 * trials as f64)).sqrt();
+    // ratio² × 3N is χ²(3N) per trial (N points): the mean's sd √(2/(3N T)), bounded at 4 sd
+    let dof = (3 * MC_VALIDATION_POSES * TARGETS) as f64;
+    let bound = 4.0 * (2.0 / (dof * trials as f64)).sqrt();
     assert!((with - 1.0).abs() <= bound, "mean ratio² {with}: not within 1 ± {bound:.4}");
     assert!(alone > 1.15, "noise alone {alone}");
     if curve {

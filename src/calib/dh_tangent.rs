@@ -343,7 +343,7 @@ mod tests {
     use super::super::params::axis_manifold;
     use super::super::uncertainty::{dh_flat, dh_jacobian, DhOf};
     use crate::geom::{wrap_pi, AxisLine, Motion, Vec3};
-    use crate::kin::{chain_from_dh, dh_from_chain, dh_in_base, Chain, DhRow};
+    use crate::kin::{chain_from_dh, dh_from_chain, dh_in_base, Chain};
     use crate::nlls::Manifold;
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
@@ -438,16 +438,7 @@ mod tests {
             let nominal = robot.nominal.clone().unwrap();
             for _ in 0..8 {
                 let mut r = |s: f64| rng.random_range(-s..s);
-                let rows: Vec<DhRow> = nominal
-                    .iter()
-                    .map(|d| DhRow {
-                        theta: d.theta + r(0.5f64.to_radians()),
-                        d: d.d + r(2.0),
-                        a: d.a + r(2.0),
-                        alpha: d.alpha + r(0.5f64.to_radians()),
-                        beta: None,
-                    })
-                    .collect();
+                let rows = crate::kin::perturbed_rows(&nominal, &mut r);
                 let place = Motion::from_parts(
                     nalgebra::Translation3::new(r(2000.0), r(2000.0), r(500.0)),
                     nalgebra::UnitQuaternion::from_scaled_axis(Vec3::new(r(3.0), r(3.0), r(3.0))),

@@ -276,16 +276,7 @@ mod tests {
             let nominal = robot.nominal.clone().unwrap();
             for _ in 0..4 {
                 let mut r = |s: f64| rng.random_range(-s..s);
-                let rows: Vec<DhRow> = nominal
-                    .iter()
-                    .map(|d| DhRow {
-                        theta: d.theta + r(0.5f64.to_radians()),
-                        d: d.d + r(2.0),
-                        a: d.a + r(2.0),
-                        alpha: d.alpha + r(0.5f64.to_radians()),
-                        beta: None,
-                    })
-                    .collect();
+                let rows = crate::kin::perturbed_rows(&nominal, &mut r);
                 let place = Motion::from_parts(
                     Translation3::new(r(300.0), r(300.0), r(300.0)),
                     UnitQuaternion::from_scaled_axis(Vec3::new(r(0.2), r(0.2), r(0.2))),
@@ -310,6 +301,9 @@ mod tests {
                         d.extend([th.min(std::f64::consts::PI - th), (b.d - t.d).abs()]);
                     }
                     let worst = d.into_iter().fold(0.0, f64::max);
+                    // carried: the same numbers by two routes (mm-size lengths, rad), equal to
+                    // rounding (measured ≤ 6e-16): 1e-9; not carried: moved by frame 0's change
+                    // (measured ≥ 1.9e-5): 1e-6 keeps a wide gap to both
                     if carried[i] {
                         worst_same = worst_same.max(worst);
                         assert!(worst < 1e-9, "{name} row {}: carried but differs by {worst:e}", i + 1);

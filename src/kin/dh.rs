@@ -285,6 +285,22 @@ pub fn mdh_from_dh(rows: &[DhRow]) -> Vec<MdhRow> {
         .collect()
 }
 
+/// Test helper: the nominal rows each moved by a draw of `r(s)` (uniform in
+/// ±s): θ and α by up to 0.5°, d and a by up to 2 (length unit), β none.
+#[cfg(test)]
+pub(crate) fn perturbed_rows(nominal: &[DhRow], r: &mut impl FnMut(f64) -> f64) -> Vec<DhRow> {
+    nominal
+        .iter()
+        .map(|d| DhRow {
+            theta: d.theta + r(0.5f64.to_radians()),
+            d: d.d + r(2.0),
+            a: d.a + r(2.0),
+            alpha: d.alpha + r(0.5f64.to_radians()),
+            beta: None,
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -48,7 +48,8 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             let sd = row.std.as_ref();
             let j = row.joint.to_string();
             let mut push = |p: &str, unit: &str, nv: f64, cv: f64, diff: f64, s1: Option<f64>, key: &str, prec: usize| {
-                let f = flagged(&format!("DH row {} {key}", row.joint));
+                // the flags are the tracker frame's; a base-frame row without a σ is not that quantity
+                let f = s1.is_some() && flagged(&format!("DH row {} {key}", row.joint));
                 t.rows.push(vec![
                     c(j.clone()),
                     c(p),
