@@ -25,12 +25,19 @@ pub const LATENT_FACTOR_TOL: f64 = 1e-4;
 /// prediction by anything a user could see (with thousands of poses the
 /// 1e-4 alone took 30 refits of the whole problem).
 pub const LATENT_STEP_OF_STD: f64 = 1e-2;
+/// ... but never more than this (a σ² factor's step of 1 %, σ's of 0.5 %):
+/// a poorly determined σ's own 1σ can be 50, which would pass a 45 % step
+/// as settled (review of fad511a).
+pub const LATENT_STEP_MAX: f64 = 1e-2;
 /// A σ² falling while its own 1σ (√(N⁻¹)_kk in factor units) exceeds this
-/// many times itself is not told from zero by the data (zero within 2σ):
+/// many times itself is not told from zero by the data (zero within 1σ):
 /// at its boundary (Fisher scoring would creep toward zero for dozens of
-/// rounds; at 1, one σ, it crept for 11-13 of them on 700 poses whose
-/// command σ was zero, and held the same σs there).
-pub const LATENT_ZERO_SIGMAS: f64 = 0.5;
+/// rounds). fad511a set it to 0.5 (zero within 2σ) to stop a zero command
+/// σ's creep 2-4 rounds sooner; review: that also holds a real σ about 2σ
+/// from zero at 1e-3 of its start, so verify would carry almost none of its
+/// noise (a small σ on a wrong value). Back at 1, the value session 10's
+/// Monte Carlo was run with.
+pub const LATENT_ZERO_SIGMAS: f64 = 1.0;
 
 /// Pose `pi`'s offsets' block (eliminated) at the estimate's values.
 pub(super) fn add_block(problem: &mut Problem, est: &Estimate, pi: usize) -> ParamId {
@@ -214,7 +221,7 @@ pub(super) fn estimate(
         let inv = stats.fisher.clone().cholesky().map(|c| c.inverse());
         let settled = |k: usize, f: f64| {
             let own = inv.as_ref().map_or(0.0, |v| v[(k, k)].max(0.0).sqrt());
-            (f - 1.0).abs() < LATENT_FACTOR_TOL.max(LATENT_STEP_OF_STD * own)
+            (f - 1.0).abs() < LATENT_FACTOR_TOL.max((LATENT_STEP_OF_STD * own).min(LATENT_STEP_MAX))
         };
         let converged = f.iter().enumerate().all(|(k, f)| settled(k, *f));
         let mut moved = false;
