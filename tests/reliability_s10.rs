@@ -96,3 +96,31 @@ fn a_curve_table_row_out_of_its_range_is_refused() {
     refused_at(&["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)], &res, line, "q = -1e308 is out of range");
     assert!(!out.exists());
 }
+
+/// Review of e574029: the table's range itself was checked only finite and
+/// increasing, so [-1e308, 1e308] made the rows' bound (one width either
+/// side) infinite and report's axis ±inf. The range is now within ±36000°
+/// (limits::MAX_ANGLE_DEG), refused at the section's line; on the binary
+/// before this test's commit the same file ran on (exit 0).
+#[test]
+fn a_curve_table_range_beyond_any_reading_is_refused() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-range", std::process::id()));
+    let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let res = d.join("r.json");
+    let (code, _, err) =
+        run(&["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&res), "--terms", "2:scale,3:curve", "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    v["joint_tables"]["tables"][0]["range"] = serde_json::json!([-1e308, 1e308]);
+    let text = serde_json::to_string_pretty(&v).unwrap();
+    std::fs::write(&res, &text).unwrap();
+    let line = 1 + text[..text.find("\"joint_tables\"").unwrap()].matches('\n').count();
+    let out = d.join("report");
+    refused_at(
+        &["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)],
+        &res,
+        line,
+        "joint_tables: joint 3's range [-1e308, 1e308] is beyond ±36000 deg",
+    );
+    assert!(!out.exists());
+}

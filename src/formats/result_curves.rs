@@ -218,6 +218,22 @@ pub fn tables_in(t: &JointTablesOut, kinds: &[JointKind], mm_per_unit: f64, lead
             sigma_d2: jt.penalty_std.map_or(f64::INFINITY, |s| s / f),
             hold_linear: jt.linear_held,
         };
+        // the range within the limits of any joint reading (a range of ±1e308 made the rows'
+        // bound below and report's axis infinite: review of e574029)
+        let limit = match kinds[j] {
+            JointKind::Revolute => crate::limits::MAX_ANGLE_DEG.to_radians(),
+            JointKind::Prismatic => crate::limits::MAX_LENGTH_MM,
+        };
+        if !(curve.lo.abs() <= limit && curve.hi.abs() <= limit) {
+            return Err(format!(
+                "joint_tables: joint {}'s range [{}, {}] is beyond ±{} {}, the limit of any joint reading",
+                jt.joint,
+                crate::limits::show(jt.range[0]),
+                crate::limits::show(jt.range[1]),
+                crate::limits::show(limit * f),
+                if kinds[j] == JointKind::Revolute { "deg" } else { "(length unit)" }
+            ));
+        }
         let ok = curve.lo.is_finite() && curve.hi > curve.lo && curve.spans >= 1 && (!curve.periodic || curve.spans >= 4);
         if !ok || jt.coefficients.len() != curve.count() || jt.coefficients.iter().any(|x| !x.is_finite()) {
             return Err(format!(
