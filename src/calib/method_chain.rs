@@ -225,7 +225,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                 let most = ds.poses.len() / (MIN_POSES_PER_GIVEN_INTERVAL * segments);
                 if l > most {
                     return Err(Error::Options(format!(
-                        "--drift {l}: the run has {} poses in {segments} segment(s): at most {most} knot intervals per segment ({MIN_POSES_PER_GIVEN_INTERVAL} poses each; a spline piece on fewer follows the noise)",
+                        "--drift: too few poses for {l} knot intervals: the run has {} poses in {segments} segment(s), at most {most} intervals per segment ({MIN_POSES_PER_GIVEN_INTERVAL} poses each; a spline piece on fewer follows the noise)",
                         ds.poses.len()
                     )));
                 }

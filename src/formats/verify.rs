@@ -271,18 +271,20 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
             if model.curves.as_ref().is_some_and(|c| c.covariance.is_none()) && factor.is_some() {
                 warnings.push("the curve tables' uncertainty is not in the error/σ ratio (this result keeps only their band, not their covariance with the geometry: identify again to write it)".into());
             }
-            // the latent joint angles' noise at the prediction (per pose)
+            // the latent joint angles' noise at the prediction (per pose); without it
+            // the ratio would be mostly that noise (11.8 against 1.09 in tests/latent_cli.rs),
+            // so a latent result whose share cannot be formed gets no ratio (review of 0da9055)
             let latent = match res.latent_sigmas().map_err(Error::Options)? {
-                s if s.is_empty() => None,
-                s => match crate::calib::predict_cov::latent_factor(&model, ds, &s) {
-                    Ok(f) => Some(f),
-                    Err(e) => {
-                        warnings.push(format!("the latent joint angles' noise is not in the error/σ ratio: {e}"));
-                        None
-                    }
-                },
+                s if s.is_empty() => Ok(None),
+                s => crate::calib::predict_cov::latent_factor(&model, ds, &s).map(Some),
             };
-            let r = crate::calib::variance::noise_ratio_with(&vc?, robot, ds, &errors, factor.as_ref(), latent.as_ref());
+            let r = match latent {
+                Ok(latent) => crate::calib::variance::noise_ratio_with(&vc?, robot, ds, &errors, factor.as_ref(), latent.as_ref()),
+                Err(e) => {
+                    warnings.push(format!("the latent joint angles' noise at these poses cannot be formed ({e}): no error/σ ratio"));
+                    return Ok(Checked { verification: v, warnings, noise_ratio: None });
+                }
+            };
             if r.is_none() {
                 warnings.push(
                     "the result's variance components give no positive-definite covariance for these points: no error/σ ratio".into(),
