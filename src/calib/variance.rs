@@ -375,7 +375,8 @@ mod tests {
     /// `x` and (some blocks) a per-"pose" block `z` that nlls eliminates.
     struct Lin {
         ag: DMatrix<f64>,
-        az: Option<DVector<f64>>,
+        /// the block's columns on its pose's eliminated unknown (3 × its dimension)
+        az: Option<DMatrix<f64>>,
         y: DVector<f64>,
     }
 
@@ -387,7 +388,7 @@ mod tests {
             let x = DVector::from_column_slice(p[0]);
             let mut v = &self.ag * x - &self.y;
             if let Some(az) = &self.az {
-                v += az * p[1][0];
+                v += az * DVector::from_column_slice(p[1]);
             }
             r.copy_from_slice(v.as_slice());
             if let Some(j) = jac {
@@ -396,7 +397,9 @@ mod tests {
                         j[0][i * self.ag.ncols() + c] = self.ag[(i, c)];
                     }
                     if let Some(az) = &self.az {
-                        j[1][i] = az[i];
+                        for c in 0..az.ncols() {
+                            j[1][i * az.ncols() + c] = az[(i, c)];
+                        }
                     }
                 }
             }
@@ -406,57 +409,82 @@ mod tests {
 
     /// The LS-VCE step and the groups' statistics of nlls against Teunissen
     /// & Amiri-Simkooei's formulas written out densely here, on a linear
-    /// model with two groups of rows of known variance: each 3-row block's
-    /// `e eᵀ` rows (group 0, σ₀) and `I − e eᵀ` rows (group 1, σ₁), half the
-    /// blocks also on an eliminated per-pose unknown. With `Q_y = Σ σ_k² Q_k`,
-    /// `P = W − W A (AᵀWA)⁻¹ AᵀW` (W = Q_y⁻¹): `N_kl = ½ tr(P Q_k P Q_l)`,
-    /// `l_k = ½ yᵀ P Q_k P y`, the estimate `σ̂² = N⁻¹ l`; the redundancy
-    /// `σ_k² tr(P Q_k)`. Agreement to 1e-10 relative.
+    /// model with groups of rows of known variance: each 3-row block split
+    /// by an orthonormal frame (e₁, e₂, e₃) of its own into the groups'
+    /// projectors (two groups: e₁e₁ᵀ and I − e₁e₁ᵀ; three: each eₖeₖᵀ),
+    /// half the blocks also on an eliminated per-pose unknown of dimension
+    /// 1 or 3 (the latent fit's blocks are 6: a dimension above 1 is what
+    /// can show a transpose or a block-index error in group_stats' products,
+    /// review of fad511a). With `Q_y = Σ σ_k² Q_k`, `P = W − W A (AᵀWA)⁻¹
+    /// AᵀW` (W = Q_y⁻¹): `N_kl = ½ tr(P Q_k P Q_l)`, `l_k = ½ yᵀ P Q_k P y`,
+    /// the estimate `σ̂² = N⁻¹ l`; the redundancy `σ_k² tr(P Q_k)`.
+    /// Agreement to 1e-10 relative (on draws whose dense normal matrix is
+    /// conditioned below 1e6, asserted).
     #[test]
     fn ls_vce_step_matches_the_dense_formulas_on_a_linear_model() {
-        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        for (dz, groups, seed) in [(1, 2, 21), (3, 2, 23), (3, 3, 23), (3, 3, 24)] {
+            ls_vce_against_dense(dz, groups, seed);
+        }
+    }
+
+    fn ls_vce_against_dense(dz: usize, ng: usize, seed: u64) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let g = |rng: &mut ChaCha8Rng| -> f64 { rng.sample(StandardNormal) };
         let (nx, blocks, poses) = (4, 40, 12);
-        let (s0, s1) = (0.3, 1.7); // the true σs
-        let (w0, w1) = (0.5, 1.1); // the weights' σs the step starts from
+        let truth = [0.3, 1.7, 0.8]; // the true σs
+        let start = [0.5, 1.1, 1.4]; // the weights' σs the step starts from
+                                     // group k's basis vectors of a block's frame
+        let sets: Vec<Vec<usize>> = if ng == 2 { vec![vec![0], vec![1, 2]] } else { vec![vec![0], vec![1], vec![2]] };
         let xt = DVector::from_fn(nx, |_, _| g(&mut rng));
-        let zt: Vec<f64> = (0..poses).map(|_| g(&mut rng)).collect();
+        let zt: Vec<DVector<f64>> = (0..poses).map(|_| DVector::from_fn(dz, |_, _| g(&mut rng))).collect();
         let mut rows = Vec::new();
         for b in 0..blocks {
             let ag = DMatrix::from_fn(3, nx, |_, _| g(&mut rng));
-            let az = (b % 2 == 0).then(|| DVector::from_fn(3, |_, _| g(&mut rng)));
-            let e = DVector::from_fn(3, |_, _| g(&mut rng)).normalize();
-            let ee = &e * e.transpose();
-            let noise = &e * (s0 * g(&mut rng)) + (DMatrix::identity(3, 3) - &ee) * DVector::from_fn(3, |_, _| s1 * g(&mut rng));
+            let az = (b % 2 == 0).then(|| DMatrix::from_fn(3, dz, |_, _| g(&mut rng)));
+            let frame = DMatrix::from_fn(3, 3, |_, _| g(&mut rng)).qr().q();
+            let proj: Vec<DMatrix<f64>> = sets
+                .iter()
+                .map(|set| set.iter().fold(DMatrix::zeros(3, 3), |acc, &c| acc + frame.column(c) * frame.column(c).transpose()))
+                .collect();
+            let noise = proj.iter().zip(truth).fold(DVector::zeros(3), |acc, (q, s)| acc + q * DVector::from_fn(3, |_, _| s * g(&mut rng)));
             let pose = b / 2 % poses;
             let mut y = &ag * &xt + noise;
             if let Some(a) = &az {
-                y += a * zt[pose];
+                y += a * &zt[pose];
             }
-            rows.push((ag, az, y, ee, pose));
+            rows.push((ag, az, y, proj, pose));
         }
         // dense: A over (x, z_0..z_p), the cofactors Q_k, y
-        let (m, n) = (3 * blocks, nx + poses);
+        let (m, n) = (3 * blocks, nx + dz * poses);
         let mut a = DMatrix::zeros(m, n);
         let mut y = DVector::zeros(m);
-        let mut q = [DMatrix::zeros(m, m), DMatrix::zeros(m, m)];
-        for (b, (ag, az, yb, ee, pose)) in rows.iter().enumerate() {
+        let mut q = vec![DMatrix::zeros(m, m); ng];
+        for (b, (ag, az, yb, proj, pose)) in rows.iter().enumerate() {
             a.view_mut((3 * b, 0), (3, nx)).copy_from(ag);
             if let Some(v) = az {
-                a.view_mut((3 * b, nx + pose), (3, 1)).copy_from(v);
+                a.view_mut((3 * b, nx + dz * pose), (3, dz)).copy_from(v);
             }
             y.rows_mut(3 * b, 3).copy_from(yb);
-            q[0].view_mut((3 * b, 3 * b), (3, 3)).copy_from(ee);
-            q[1].view_mut((3 * b, 3 * b), (3, 3)).copy_from(&(DMatrix::identity(3, 3) - ee));
+            for k in 0..ng {
+                q[k].view_mut((3 * b, 3 * b), (3, 3)).copy_from(&proj[k]);
+            }
         }
-        let qy = &q[0] * (w0 * w0) + &q[1] * (w1 * w1);
+        let ws: Vec<f64> = start[..ng].iter().map(|w| w * w).collect();
+        let qy = (0..ng).fold(DMatrix::zeros(m, m), |acc, k| acc + &q[k] * ws[k]);
         let w = qy.clone().try_inverse().unwrap();
-        let nrm = (a.transpose() * &w * &a).try_inverse().unwrap();
+        let normal = a.transpose() * &w * &a;
+        // 1e-10 holds while the normal matrix is conditioned below 1e6 (these seeds: 5.7e3-5.7e4,
+        // errors ≤ 1.1e-13); a draw at 1.4e7 (seed 22, three groups) agreed to 2.1e-10, its
+        // rounding (≈ 70 ε·cond), which is why the seeds are chosen and the premise asserted
+        let sv = normal.clone().singular_values();
+        let cond = sv.max() / sv.min();
+        assert!(cond < 1e6, "seed {seed}: the dense reference's condition {cond:e} is beyond the tolerance's premise");
+        let nrm = normal.try_inverse().unwrap();
         let xhat = &nrm * a.transpose() * &w * &y;
         let p = &w - &w * &a * &nrm * a.transpose() * &w;
         let py = &p * &y;
-        let l = DVector::from_fn(2, |k, _| 0.5 * (py.transpose() * &q[k] * &py)[(0, 0)]);
-        let nn = DMatrix::from_fn(2, 2, |k, j| 0.5 * (&p * &q[k] * &p * &q[j]).trace());
+        let l = DVector::from_fn(ng, |k, _| 0.5 * (py.transpose() * &q[k] * &py)[(0, 0)]);
+        let nn = DMatrix::from_fn(ng, ng, |k, j| 0.5 * (&p * &q[k] * &p * &q[j]).trace());
         let dense = nn.clone().try_inverse().unwrap() * &l;
         // nlls at the dense solution (set, not solved: the comparison is of the statistics)
         let mut prob = Problem::new();
@@ -464,13 +492,13 @@ mod tests {
         prob.set_values(x, xhat.rows(0, nx).as_slice());
         let z: Vec<_> = (0..poses)
             .map(|k| {
-                let id = prob.add_parameter_block(&[xhat[nx + k]], Manifold::Euclidean(1));
+                let id = prob.add_parameter_block(xhat.rows(nx + dz * k, dz).as_slice(), Manifold::Euclidean(dz));
                 prob.set_eliminated(id, true);
                 id
             })
             .collect();
-        for (ag, az, yb, ee, pose) in &rows {
-            let sqrt_info = ee / w0 + (DMatrix::identity(3, 3) - ee) / w1;
+        for (ag, az, yb, proj, pose) in &rows {
+            let sqrt_info = (0..ng).fold(DMatrix::zeros(3, 3), |acc, k| acc + &proj[k] / start[k]);
             let wh = Whitening::SqrtInformation(sqrt_info.transpose().as_slice().to_vec());
             let cost = Box::new(Lin { ag: ag.clone(), az: az.clone(), y: yb.clone() });
             match az {
@@ -478,24 +506,24 @@ mod tests {
                 None => prob.add_residual_block(cost, &[x], Loss::Trivial, wh),
             };
         }
-        let stats = group_stats(&prob, None, 2, |i, _, out| {
-            let ee = &rows[i].3;
-            out.push((0, ee.transpose().as_slice().to_vec()));
-            out.push((1, (DMatrix::identity(3, 3) - ee).transpose().as_slice().to_vec()));
+        let stats = group_stats(&prob, None, ng, |i, _, out| {
+            for (k, pk) in rows[i].3.iter().enumerate() {
+                out.push((k, pk.transpose().as_slice().to_vec()));
+            }
         })
         .unwrap();
         let f = step(&stats).unwrap();
-        let close = |a: f64, b: f64, what: &str| assert!((a - b).abs() <= 1e-10 * b.abs().max(1e-300), "{what}: {a:e} vs dense {b:e}");
-        let ws = [w0 * w0, w1 * w1];
-        for k in 0..2 {
+        let what = format!("eliminated blocks of {dz}, {ng} groups, seed {seed}");
+        let close = |a: f64, b: f64, it: &str| assert!((a - b).abs() <= 1e-10 * b.abs().max(1e-300), "{what}: {it}: {a:e} vs dense {b:e}");
+        for k in 0..ng {
             close(f[k] * ws[k], dense[k], &format!("σ̂²_{k}"));
             close(stats.redundancy[k], ws[k] * (&p * &q[k]).trace(), &format!("redundancy {k}"));
             close(stats.quadratic[k], 2.0 * ws[k] * l[k], &format!("quadratic {k}"));
-            for j in 0..2 {
+            for j in 0..ng {
                 close(stats.fisher[(k, j)], ws[k] * ws[j] * nn[(k, j)], &format!("information {k}{j}"));
             }
         }
         close(stats.redundancy.iter().sum::<f64>(), (m - n) as f64, "total redundancy m − n");
-        println!("LS-VCE one step: σ̂ = {:.4}, {:.4} (true {s0}, {s1})", dense[0].sqrt(), dense[1].sqrt());
+        println!("LS-VCE one step ({what}): σ̂ = {:?} (true {:?})", dense.iter().map(|v| v.sqrt()).collect::<Vec<_>>(), &truth[..ng]);
     }
 }
