@@ -81,20 +81,7 @@ fn a_result_sweep_of_joint_0_is_refused_at_its_line() {
 /// refused at the section's line.
 #[test]
 fn a_curve_table_row_out_of_its_range_is_refused() {
-    let d = TempDir::new(&format!("axcal-rel-s10-{}-table", std::process::id()));
-    let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
-    let res = d.join("r.json");
-    let (code, _, err) =
-        run(&["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&res), "--terms", "2:scale,3:curve", "--quiet"]);
-    assert_eq!(code, 0, "{err}");
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
-    v["joint_tables"]["tables"][0]["table"][1]["q"] = (-1e308).into();
-    let text = serde_json::to_string_pretty(&v).unwrap();
-    std::fs::write(&res, &text).unwrap();
-    let line = 1 + text[..text.find("\"joint_tables\"").unwrap()].matches('\n').count();
-    let out = d.join("report");
-    refused_at(&["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)], &res, line, "q = -1e308 is out of range");
-    assert!(!out.exists());
+    edited_table_refused("table", |v| v["table"][1]["q"] = (-1e308).into(), "q = -1e308 is out of range");
 }
 
 /// Review of e574029: the table's range itself was checked only finite and
@@ -104,23 +91,29 @@ fn a_curve_table_row_out_of_its_range_is_refused() {
 /// before this test's commit the same file ran on (exit 0).
 #[test]
 fn a_curve_table_range_beyond_any_reading_is_refused() {
-    let d = TempDir::new(&format!("axcal-rel-s10-{}-range", std::process::id()));
+    edited_table_refused(
+        "range",
+        |v| v["range"] = serde_json::json!([-1e308, 1e308]),
+        "joint_tables: joint 3's range [-1e308, 1e308] is beyond ±36000 deg",
+    );
+}
+
+/// example-readings identified with a table on joint 3, its table edited by
+/// `edit`: report refuses the result at the `joint_tables` line, saying
+/// `needle`, and writes nothing.
+fn edited_table_refused(name: &str, edit: impl Fn(&mut serde_json::Value), needle: &str) {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-{name}", std::process::id()));
     let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
     let res = d.join("r.json");
     let (code, _, err) =
         run(&["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&res), "--terms", "2:scale,3:curve", "--quiet"]);
     assert_eq!(code, 0, "{err}");
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
-    v["joint_tables"]["tables"][0]["range"] = serde_json::json!([-1e308, 1e308]);
+    edit(&mut v["joint_tables"]["tables"][0]);
     let text = serde_json::to_string_pretty(&v).unwrap();
     std::fs::write(&res, &text).unwrap();
     let line = 1 + text[..text.find("\"joint_tables\"").unwrap()].matches('\n').count();
     let out = d.join("report");
-    refused_at(
-        &["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)],
-        &res,
-        line,
-        "joint_tables: joint 3's range [-1e308, 1e308] is beyond ±36000 deg",
-    );
+    refused_at(&["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)], &res, line, needle);
     assert!(!out.exists());
 }
