@@ -216,7 +216,8 @@ fn outputs_match_the_golden_files() {
     let _ = std::fs::remove_dir_all(&scratch);
     std::fs::create_dir_all(&scratch).unwrap();
     let scratch = scratch.canonicalize().unwrap();
-    let wam = common::jacobi_wam().map(|(robot, _, _)| robot.parent().unwrap().to_path_buf());
+    let wam_files = common::jacobi_wam();
+    let wam = wam_files.as_ref().map(|(_, robot, _, _)| robot.parent().unwrap().to_path_buf());
     if wam.is_none() {
         println!("the WAM dataset is absent: the {} wam-* cases are not run", CASES.iter().filter(|c| c.0.starts_with("wam-")).count());
     }

@@ -52,7 +52,7 @@ fn the_example_figures_are_the_programs() {
 /// Sections 5 and 7: the Barrett WAM, geometric and `--terms auto`.
 #[test]
 fn the_wam_figures_are_the_programs() {
-    let Some((robot, cal, val)) = common::jacobi_wam() else { return };
+    let Some((_wam, robot, cal, val)) = common::jacobi_wam() else { return };
     let d = tmpdir("wam");
     let (robot, cal, val) = (robot.to_str().unwrap(), cal.to_str().unwrap(), val.to_str().unwrap());
     let run = |name: &str, extra: &[&str]| {

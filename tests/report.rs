@@ -203,7 +203,7 @@ fn outliers_are_listed_with_their_size_and_drawn_apart() {
 #[test]
 fn poorly_determined_parameters_are_flagged_on_the_wam() {
     // the real data are converted from ../shared/datasets on the fly (absent: said and skipped)
-    let Some((robot, cal, _)) = common::jacobi_wam() else { return };
+    let Some((_wam, robot, cal, _)) = common::jacobi_wam() else { return };
     let d = tmp("wam");
     let r = d.join("wam.json");
     let stdout = run(&[

@@ -231,7 +231,7 @@ fn title_block_keys_are_checked_and_meta_replaces_the_robot_files() {
 
 #[test]
 fn the_verdict_is_qualified_in_plain_words_on_the_wam() {
-    let Some((robot, cal, val)) = common::jacobi_wam() else { return };
+    let Some((_wam, robot, cal, val)) = common::jacobi_wam() else { return };
     let d = tmp("wam");
     let (r, v, out) = (d.join("wam.json"), d.join("v.json"), d.join("report"));
     run(&["identify", "--robot", robot.to_str().unwrap(), "--measurements", cal.to_str().unwrap(), "--out", r.to_str().unwrap()]);

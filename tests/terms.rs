@@ -9,12 +9,12 @@ use axcal::geom::Vec3;
 use axcal::kin::{DhRow, JointKind};
 use std::path::PathBuf;
 
-fn write(name: &str, text: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("axcal-terms-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// `text` as robot.toml in a scratch folder, removed when the guard drops.
+fn write(name: &str, text: &str) -> (common::TempDir, PathBuf) {
+    let dir = common::TempDir::new(&format!("axcal-terms-{}-{name}", std::process::id()));
     let p = dir.join("robot.toml");
     std::fs::write(&p, text).unwrap();
-    p
+    (dir, p)
 }
 
 const NOMINAL3: &str = "
@@ -43,7 +43,8 @@ fn terms_masses_gravity_and_tracker_position_are_read() {
         "joints = [\"R\", \"R\", \"R\"]\nlength_unit = \"m\"\ngravity = [0.0, 0.0, -2.0]\n\n[tracker]\nsigma_range = 0.00001\nsigma_angle_urad = 5.0\nposition = [1.0, -2.0, 0.5]\n\n[[terms]]\njoint = 2\nuse = [\"scale\", \"harmonic1\", \"gravity\", \"gravity@3\"]\n\n[[terms]]\njoint = 3\nuse = [\"direction\"]\n\n[[mass]]\nlink = 2\nkg = 8.0\ncom = [-0.25, 0.0, 0.01]\n\n[[mass]]\nlink = 3\nkg = 3.0\ncom = [-0.2, 0.0, 0.0]\n{}",
         NOMINAL3.replace("300.0", "0.3").replace("500.0", "0.5").replace("400.0", "0.4")
     );
-    let r = read_robot(&write("ok", &text)).unwrap();
+    let (_d, p) = write("ok", &text);
+    let r = read_robot(&p).unwrap();
     assert_eq!(r.tracker.unwrap().position, Vec3::new(1000.0, -2000.0, 500.0));
     assert_eq!(r.gravity, Some(Vec3::new(0.0, 0.0, -1.0)));
     assert_eq!(r.terms.of(0), &[] as &[TermKind]);
@@ -58,7 +59,8 @@ fn terms_masses_gravity_and_tracker_position_are_read() {
         ]
     );
     // what simulate writes reads back the same
-    let again = read_robot(&write("again", &robot_to_toml(&r))).unwrap();
+    let (_d2, p2) = write("again", &robot_to_toml(&r));
+    let again = read_robot(&p2).unwrap();
     assert_eq!(again.terms, r.terms);
     assert_eq!(again.masses, r.masses);
     assert_eq!(again.tracker, r.tracker);
@@ -86,7 +88,7 @@ fn bad_terms_and_masses_name_their_line() {
         ("[tracker]\nsigma_range = 0.01\nsigma_angle_urad = 2.0\nposition = [1.0, 2.0, nan]\n", 5, "position must be three"),
     ];
     for (i, (body, line, needle)) in cases.iter().enumerate() {
-        let p = write(&format!("bad{i}"), &format!("{head}{body}"));
+        let (_d, p) = write(&format!("bad{i}"), &format!("{head}{body}"));
         match read_robot(&p) {
             Err(Error::Input { line: l, msg, .. }) => {
                 assert_eq!(l, Some(*line), "case {i} ({needle}): {msg}");
@@ -95,7 +97,7 @@ fn bad_terms_and_masses_name_their_line() {
             other => panic!("case {i} ({needle}) accepted: {:?}", other.map(|r| r.terms)),
         }
     }
-    let p = write("badg", "gravity = [0.0, 0.0, 0.0]\njoints = [\"R\"]\n");
+    let (_d, p) = write("badg", "gravity = [0.0, 0.0, 0.0]\njoints = [\"R\"]\n");
     assert!(matches!(read_robot(&p), Err(Error::Input { line: Some(1), .. })));
 }
 
@@ -290,7 +292,7 @@ mod wam {
     /// these data: 2.92 mm) and beat the geometric model.
     #[test]
     fn barrett_wam_held_out() {
-        let Some((robot_toml, cal, val)) = common::jacobi_wam() else { return };
+        let Some((_wam, robot_toml, cal, val)) = common::jacobi_wam() else { return };
         let robot = read_robot(&robot_toml).unwrap();
         assert!(robot.tracker.is_none(), "no tracker model: the points are in the base frame");
         let (geo, before, _) = held_out(&robot, &cal, &val, false);
@@ -311,7 +313,7 @@ mod wam {
     /// masses 2.12 mm: on these data the masses buy nothing held-out).
     #[test]
     fn barrett_wam_held_out_with_masses() {
-        let Some((robot_toml, cal, val)) = common::jacobi_wam() else { return };
+        let Some((_wam, robot_toml, cal, val)) = common::jacobi_wam() else { return };
         let masses = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/jacobi-wam/robot-masses.toml");
         let plain = read_robot(&robot_toml).unwrap();
         let robot = read_robot(&masses).unwrap();

@@ -75,7 +75,10 @@ pub fn identify_example(out: &std::path::Path, extra: &[&str]) -> std::process::
 /// robot's base frame. Returns (robot.toml, calibration.csv,
 /// validation.csv) in a temporary folder, or None, saying so, when the
 /// dataset is absent; on CI (`CI=true`) an absent dataset is a failure.
-pub fn jacobi_wam() -> Option<(std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)> {
+///
+/// The first item is the folder's guard: hold it while the files are used
+/// (it removes the folder when dropped).
+pub fn jacobi_wam() -> Option<(TempDir, std::path::PathBuf, std::path::PathBuf, std::path::PathBuf)> {
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let src = root.join("../shared/datasets/jacobi-wam");
     let grid = src.join("3D_WAM_uncalibrated_grid_cleaned.csv");
@@ -85,8 +88,7 @@ pub fn jacobi_wam() -> Option<(std::path::PathBuf, std::path::PathBuf, std::path
         eprintln!("SKIPPED: the WAM dataset is absent ({} not found)", src.display());
         return None;
     }
-    let dir = std::env::temp_dir().join(format!("axcal-wam-{}-{:?}", std::process::id(), std::thread::current().id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = TempDir::new(&format!("axcal-wam-{}-{:?}", std::process::id(), std::thread::current().id()));
     let convert = |from: &std::path::Path, to: &std::path::Path| {
         let text = std::fs::read_to_string(from).unwrap();
         let mut lines = text.lines();
@@ -108,7 +110,7 @@ pub fn jacobi_wam() -> Option<(std::path::PathBuf, std::path::PathBuf, std::path
     convert(&random, &val);
     let robot = dir.join("robot.toml");
     std::fs::copy(root.join("fixtures/jacobi-wam/robot.toml"), &robot).unwrap();
-    Some((robot, cal, val))
+    Some((dir, robot, cal, val))
 }
 
 /// The headless Chromium the browser tests drive (Debian's package), or
