@@ -117,3 +117,26 @@ fn edited_table_refused(name: &str, edit: impl Fn(&mut serde_json::Value), needl
     refused_at(&["report", "--result", s(&res), "--robot", &rr, "--out", s(&out)], &res, line, needle);
     assert!(!out.exists());
 }
+
+/// Fuzz seed 20261225, run #25486 (re-run at the end of session 11): an
+/// ISO 9283 evaluation whose `"kind"` key was mutated (`"kint"`) was
+/// refused by report as `FILE: not an ISO 9283 evaluation`, without a line,
+/// because the line was looked up at the key. Now at the key, or line 1
+/// (the object's start) when the key is missing.
+#[test]
+fn an_iso_file_without_its_kind_key_is_refused_at_a_line() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-iso-kind", std::process::id()));
+    let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
+    let res = d.join("r.json");
+    let (code, _, err) = run(&["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&res), "--quiet"]);
+    assert_eq!(code, 0, "{err}");
+    let iso = d.join("iso.json");
+    std::fs::write(&iso, "{\n  \"axcal_version\": \"0.1.0\",\n  \"kint\": \"iso9283\"\n}\n").unwrap();
+    let out = d.join("report");
+    let args = ["report", "--result", s(&res), "--robot", &rr, "--iso", s(&iso), "--out", s(&out)];
+    refused_at(&args, &iso, 1, "not an ISO 9283 evaluation");
+    // with the key, at its line
+    std::fs::write(&iso, "{\n  \"axcal_version\": \"0.1.0\",\n  \"kind\": \"verify\"\n}\n").unwrap();
+    refused_at(&args, &iso, 3, "not an ISO 9283 evaluation");
+    assert!(!out.exists());
+}

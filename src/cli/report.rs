@@ -92,8 +92,9 @@ pub fn run(a: Args) -> Result<()> {
             let v = serde_json::from_str::<serde_json::Value>(&text)
                 .map_err(|e| Error::input(p, Some(e.line()), format!("ISO 9283 JSON: {e}")))?;
             if v["kind"].as_str() != Some("iso9283") {
-                let line = text.find("\"kind\"").map(|o| axcal::io::text::line_of_offset(&text, o));
-                return Err(Error::input(p, line, "not an ISO 9283 evaluation (write it with axcal iso9283 evaluate --out)"));
+                // at the "kind" key, or the object's first line where the key is missing (fuzz seed 20261225 #25486: "kint")
+                let line = text.find("\"kind\"").map_or(1, |o| axcal::io::text::line_of_offset(&text, o));
+                return Err(Error::input(p, Some(line), "not an ISO 9283 evaluation (write it with axcal iso9283 evaluate --out)"));
             }
             if v["length_unit"].as_str().is_some_and(|vu| vu != r.length_unit) {
                 return Err(Error::input(
