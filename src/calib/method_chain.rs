@@ -112,9 +112,12 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
             // Steps first, at the geometric fit with the smooth drift (the
             // given intervals, one under `auto`): the selection then weighs
             // every model, and every drift candidate, with them known. A
-            // step is a jump in time; the terms are functions of the angles,
-            // which a run visits in no order of time, so leaving them out
-            // widens the scan's σ̂ (fewer steps found), never invents one.
+            // step is a jump in time; the terms are functions of the angles:
+            // where a run visits the angles in no order of time, leaving
+            // them out widens the scan's σ̂ (fewer steps found). A program
+            // that moves a joint steadily with time could make a term's
+            // error look like a step; the scan's 1 % false-alarm rate does
+            // not cover that case.
             detected = super::drift::detect_breaks(ds, robot, &seed, d, &ropts, d.intervals.unwrap_or(1))?;
             d.breaks.extend(detected.iter().map(|b| b.time));
             d.breaks.sort_by(f64::total_cmp);
