@@ -520,7 +520,12 @@ fn drift_intervals_beyond_the_data_are_refused_at_once() {
     let out = d.join("r.json");
     let (rr, rm) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
     let args = |n: &'static str| vec!["identify", "--robot", &rr, "--measurements", &rm, "--out", s(&out), "--quiet", "--drift", n];
-    refused_within(&args("255"), "axcal: error: invalid option: --drift 255", "at most 30 knot intervals", Duration::from_secs(10));
+    refused_within(
+        &args("255"),
+        "axcal: error: invalid option: --drift: too few poses for 255 knot intervals",
+        "at most 30 intervals per segment",
+        Duration::from_secs(10),
+    );
     let (code, _, err) = run(&args("30"));
     assert_eq!(code, 0, "{err}");
 }
