@@ -140,3 +140,43 @@ fn an_iso_file_without_its_kind_key_is_refused_at_a_line() {
     refused_at(&args, &iso, 3, "not an ISO 9283 evaluation");
     assert!(!out.exists());
 }
+
+/// Fresh fuzz seed 424242, run #4894 (end of session 11): an ISO 9283
+/// evaluation whose `commanded_base` x was -1e308 passed report's reading
+/// (finite) and drew `inf` into iso9283_plane.svg (exit 0). The commanded
+/// and attained positions are now lengths within ±limits::MAX_LENGTH_MM,
+/// refused at their section's line, the number in short form. Main's
+/// binary takes this test's file (exit 0; checked by hand), and drew `inf`
+/// for the fuzz's own file.
+#[test]
+fn an_iso_position_beyond_any_length_is_refused_at_its_section() {
+    let d = TempDir::new(&format!("axcal-rel-s10-{}-iso-base", std::process::id()));
+    let robot = fixture("example-readings/robot.toml");
+    let f = |n: &str| d.join(n).to_str().unwrap().to_owned();
+    let ok = |args: &[&str]| {
+        let (code, _, err) = run(args);
+        assert_eq!(code, 0, "{args:?}: {err}");
+    };
+    ok(&["iso9283", "plan", "--robot", &robot, "--cube", "400", "--out", &f("test.csv")]);
+    ok(&["simulate", "--robot", &robot, "--seed", "3", "--iso", &f("test.csv"), "--repeatability", "0.02", "--out-dir", &f("sim")]);
+    ok(&["identify", "--robot", &robot, "--measurements", &f("sim/measurements.csv"), "--out", &f("r.json"), "--quiet"]);
+    ok(&["iso9283", "evaluate", "--robot", &robot, "--measurements", &f("sim/iso.csv"), "--result", &f("r.json"), "--out", &f("iso.json")]);
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(f("iso.json")).unwrap()).unwrap();
+    assert!(v["commanded_base"].as_array().is_some_and(|a| !a.is_empty()), "the evaluation has commanded positions");
+    // the plot's target's P4, as in the fuzz's case
+    let first = v["targets"][0].as_str().unwrap().to_owned();
+    let k = v["commanded_base"].as_array().unwrap().iter().position(|e| e["pose"] == "P4" && e["target"] == first.as_str()).unwrap();
+    v["commanded_base"][k]["base"][0] = (-1e308).into();
+    let text = serde_json::to_string_pretty(&v).unwrap();
+    let iso = d.join("iso.json");
+    std::fs::write(&iso, &text).unwrap();
+    let line = 1 + text[..text.find("\"commanded_base\"").unwrap()].matches('\n').count();
+    let out = d.join("report");
+    refused_at(
+        &["report", "--result", &f("r.json"), "--iso", s(&iso), "--out", s(&out)],
+        &iso,
+        line,
+        "commanded_base holds -1e308: a position is a finite number within ±1000000",
+    );
+    assert!(!out.exists());
+}

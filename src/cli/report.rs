@@ -103,6 +103,29 @@ pub fn run(a: Args) -> Result<()> {
                     format!("the ISO evaluation is in {}, the result in {}", v["length_unit"], r.length_unit),
                 ));
             }
+            // the commanded and attained positions the plane plot draws: lengths within the
+            // limit of any length (fuzz seed 424242 #4894: a base x of -1e308 drew 'inf')
+            let mm = if v["length_unit"].as_str() == Some("m") { 1000.0 } else { 1.0 };
+            for key in ["commanded_base", "attained_base"] {
+                let bad = v[key]
+                    .as_array()
+                    .into_iter()
+                    .flatten()
+                    .flat_map(|e| e["base"].as_array().into_iter().flatten())
+                    .find(|x| x.as_f64().is_none_or(|x| !(x.is_finite() && (x * mm).abs() <= axcal::limits::MAX_LENGTH_MM)));
+                if let Some(x) = bad {
+                    let line = text.find(&format!("\"{key}\"")).map_or(1, |o| axcal::io::text::line_of_offset(&text, o));
+                    return Err(Error::input(
+                        p,
+                        Some(line),
+                        format!(
+                            "{key} holds {}: a position is a finite number within ±{} (length unit)",
+                            x.as_f64().map_or_else(|| x.to_string(), axcal::limits::show),
+                            axcal::limits::show(axcal::limits::MAX_LENGTH_MM / mm)
+                        ),
+                    ));
+                }
+            }
             Some((v, axcal::report::IsoLimits { rp: a.iso_rp, ap: a.iso_ap }))
         }
         None => None,
