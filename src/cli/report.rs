@@ -105,7 +105,8 @@ pub fn run(a: Args) -> Result<()> {
             }
             // the commanded and attained positions the plane plot draws: lengths within the
             // limit of any length (fuzz seed 424242 #4894: a base x of -1e308 drew 'inf')
-            let mm = if v["length_unit"].as_str() == Some("m") { 1000.0 } else { 1.0 };
+            // (the file's length_unit is the result's: checked above)
+            let mm = r.unit().to_mm();
             for key in ["commanded_base", "attained_base"] {
                 let bad = v[key]
                     .as_array()
