@@ -48,7 +48,8 @@ pub trait Choice: Copy + Send + Sync + 'static {
 /// ```
 ///
 /// gives the enum, `Format::ALL` (every variant, declaration order), the
-/// `const fn`s `words` and `name`, and the [`Choice`] impl.
+/// `const fn`s `words` and `name`, `parse` (a word to its variant) and the
+/// [`Choice`] impl.
 #[macro_export]
 macro_rules! choice {
     (
@@ -76,6 +77,11 @@ macro_rules! choice {
             /// The variant's name (its first word).
             pub const fn name(self) -> &'static str {
                 self.words()[0]
+            }
+
+            /// The variant one of its words names (exactly), else None.
+            pub fn parse(w: &str) -> Option<$name> {
+                <$name>::ALL.iter().copied().find(|c| c.words().contains(&w))
             }
         }
 

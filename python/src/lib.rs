@@ -10,6 +10,7 @@ mod cli;
 mod handover;
 
 use axcal::calib::{self, IdentifyOptions, Method};
+use axcal::choice::Choice;
 use axcal::error::Error;
 use axcal::formats::{self, ResultFile};
 use axcal::io;
@@ -547,9 +548,9 @@ fn plan(
     plan_file: Option<String>,
 ) -> R<(String, String, String)> {
     let req = axcal::plan::run::PlanRequest {
-        mode: axcal::plan::Mode::parse(mode).ok_or_else(|| options_err(format!("--mode '{mode}': use sweeps, sweeps-readings or free")))?,
+        mode: lib(<axcal::plan::Mode as Choice>::from_word(mode))?,
         budget,
-        criterion: axcal::plan::Criterion::parse(criterion).ok_or_else(|| options_err(format!("--criterion '{criterion}': use i or d")))?,
+        criterion: lib(<axcal::plan::Criterion as Choice>::from_word(criterion))?,
         seed,
         validation_region: validation_region.into(),
         validation_poses,

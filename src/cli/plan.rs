@@ -1,4 +1,5 @@
 use super::check_not_input;
+use super::choice_arg::choice;
 use axcal::error::{Error, Result};
 use axcal::formats::{read_robot, read_targets, write_json_atomic};
 use axcal::io::write_atomic;
@@ -19,8 +20,8 @@ pub struct Args {
     out: PathBuf,
     /// sweeps (no readings: one home, each sweep moving one joint up from it),
     /// sweeps-readings, or free (poses with readings).
-    #[arg(long, value_enum, default_value_t = ModeArg::Sweeps)]
-    mode: ModeArg,
+    #[arg(long, value_parser = choice::<Mode>(), default_value = "sweeps")]
+    mode: Mode,
     /// Poses in all (default 20 per joint).
     #[arg(long)]
     budget: Option<usize>,
@@ -36,8 +37,8 @@ pub struct Args {
     #[arg(long, default_value_t = 200)]
     validation_poses: usize,
     /// i (mean squared position error over the region) or d (determinant).
-    #[arg(long, value_enum, ignore_case = true, default_value_t = CriterionArg::I)]
-    criterion: CriterionArg,
+    #[arg(long, value_parser = choice::<Criterion>(), ignore_case = true, default_value = "i")]
+    criterion: Criterion,
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Nelder–Mead iterations per continuous refinement.
@@ -46,40 +47,6 @@ pub struct Args {
     /// Random admissible homes tried by the greedy start.
     #[arg(long, default_value_t = 32)]
     candidates: usize,
-}
-
-/// `--mode`: the library's [`Mode`] as a closed choice of the parser.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum ModeArg {
-    Sweeps,
-    SweepsReadings,
-    Free,
-}
-
-impl From<ModeArg> for Mode {
-    fn from(m: ModeArg) -> Mode {
-        match m {
-            ModeArg::Sweeps => Mode::Sweeps,
-            ModeArg::SweepsReadings => Mode::SweepsReadings,
-            ModeArg::Free => Mode::Free,
-        }
-    }
-}
-
-/// `--criterion`: the library's [`Criterion`] (`i` or `d`, either case).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum CriterionArg {
-    I,
-    D,
-}
-
-impl From<CriterionArg> for Criterion {
-    fn from(c: CriterionArg) -> Criterion {
-        match c {
-            CriterionArg::I => Criterion::I,
-            CriterionArg::D => Criterion::D,
-        }
-    }
 }
 
 pub fn run(a: Args) -> Result<()> {
@@ -102,9 +69,9 @@ pub fn run(a: Args) -> Result<()> {
         return Err(Error::Options("--out must not end in .json: the summary goes beside it as .json".into()));
     }
     let req = PlanRequest {
-        mode: a.mode.into(),
+        mode: a.mode,
         budget: a.budget,
-        criterion: a.criterion.into(),
+        criterion: a.criterion,
         seed: a.seed,
         validation_region: a.validation_region,
         validation_poses: a.validation_poses,

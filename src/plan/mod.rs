@@ -47,62 +47,34 @@ use rand::rngs::ChaCha8Rng;
 use rand::{RngExt, SeedableRng};
 use std::path::Path;
 
-/// What the plan's fit will estimate.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Mode {
-    /// Sweeps from one home without readings (controller-free, axis-invariant).
-    Sweeps,
-    /// Sweeps with controller readings.
-    SweepsReadings,
-    /// Free poses with readings.
-    Free,
+crate::choice! {
+    /// What the plan's fit will estimate (`plan --mode`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Mode ("--mode", "sweeps, sweeps-readings or free") {
+        /// Sweeps from one home without readings (controller-free, axis-invariant).
+        Sweeps => ["sweeps"],
+        /// Sweeps with controller readings.
+        SweepsReadings => ["sweeps-readings"],
+        /// Free poses with readings.
+        Free => ["free"],
+    }
 }
 
 impl Mode {
-    pub fn parse(s: &str) -> Option<Mode> {
-        match s {
-            "sweeps" => Some(Mode::Sweeps),
-            "sweeps-readings" => Some(Mode::SweepsReadings),
-            "free" => Some(Mode::Free),
-            _ => None,
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Mode::Sweeps => "sweeps",
-            Mode::SweepsReadings => "sweeps-readings",
-            Mode::Free => "free",
-        }
-    }
     /// Whether the fit uses controller readings.
     pub fn readings(self) -> bool {
         self != Mode::Sweeps
     }
 }
 
-/// The design criterion.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Criterion {
-    /// Mean predicted squared position error over the validation region.
-    I,
-    /// Determinant of the information.
-    D,
-}
-
-impl Criterion {
-    /// `i` or `d` (either case).
-    pub fn parse(s: &str) -> Option<Criterion> {
-        match s {
-            "i" | "I" => Some(Criterion::I),
-            "d" | "D" => Some(Criterion::D),
-            _ => None,
-        }
-    }
-    pub fn name(self) -> &'static str {
-        match self {
-            Criterion::I => "i",
-            Criterion::D => "d",
-        }
+crate::choice! {
+    /// The design criterion (`plan --criterion`: `i` or `d`, either case).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Criterion ("--criterion", "i or d") {
+        /// Mean predicted squared position error over the validation region.
+        I => ["i", "I"],
+        /// Determinant of the information.
+        D => ["d", "D"],
     }
 }
 
