@@ -7,7 +7,8 @@
 //! (`calibration_predict_at`, which also takes drift times).
 
 use crate::{lib, options_err, Calibration, Dataset, R};
-use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions};
+use axcal::choice::Choice;
+use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions, TableFormat};
 use axcal::formats::verify::{verify_result, worst_points, VerifyFile};
 use pyo3::prelude::*;
 use std::path::{Path, PathBuf};
@@ -15,6 +16,14 @@ use std::path::{Path, PathBuf};
 /// The name errors give the in-memory result and robot.
 const RESULT: &str = "<calibration>";
 const ROBOT: &str = "<robot>";
+
+/// The variant of a closed choice `w` names, else "what: 'w' is not one of ...".
+fn one_of<T: Choice>(what: &str, w: &str) -> R<T> {
+    T::ALL.iter().copied().find(|c| c.words().contains(&w)).ok_or_else(|| {
+        let names: Vec<&str> = T::ALL.iter().map(|c| c.name()).collect();
+        options_err(format!("{what}: '{w}' is not one of {}", names.join(", ")))
+    })
+}
 
 /// `axcal convert --from RESULT --to TO` of this calibration: (text,
 /// warning or None). `robot_path`: the robot file named in messages (the
@@ -33,19 +42,8 @@ pub fn calibration_export(
     update: Option<PathBuf>,
     tip: Option<String>,
 ) -> R<(String, Option<String>)> {
-    let to = match to {
-        "dh" => ExportKind::Dh,
-        "mdh" => ExportKind::Mdh,
-        "dh-deltas" => ExportKind::DhDeltas,
-        "urdf" => ExportKind::Urdf,
-        "json" => ExportKind::Json,
-        other => return Err(options_err(format!("to: '{other}' is not one of dh, mdh, dh-deltas, urdf, json"))),
-    };
-    let frame = match frame {
-        "tracker" => ExportFrame::Tracker,
-        "base" => ExportFrame::Base,
-        other => return Err(options_err(format!("frame: '{other}' is not one of tracker, base"))),
-    };
+    let to: ExportKind = one_of("to", to)?;
+    let frame: ExportFrame = one_of("frame", frame)?;
     let parallel_deg = parallel_deg.unwrap_or(axcal::tol::PARALLEL_AXES_DEG);
     axcal::limits::check_parallel_deg(parallel_deg).map_err(|e| options_err(e.replace("--parallel-deg ", "parallel_deg: ")))?;
     let frame = if update.is_some() { ExportFrame::Base } else { frame };
@@ -59,7 +57,7 @@ pub fn calibration_export(
             from,
             &ExportOptions {
                 to,
-                csv,
+                format: if csv { TableFormat::Csv } else { TableFormat::Md },
                 frame,
                 compare_nominal,
                 parallel_deg,

@@ -1,6 +1,7 @@
 use super::check_not_input;
+use super::choice_arg::choice;
 use axcal::error::Result;
-use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions};
+use axcal::formats::export::{export, prepare, ExportFrame, ExportKind, ExportOptions, TableFormat};
 use axcal::formats::{read_result, read_urdf};
 use axcal::io::write_atomic;
 use std::path::PathBuf;
@@ -14,10 +15,10 @@ pub struct Args {
     /// deltas to the nominal DH in Universal Robots' calibration.conf
     /// convention; base frame), urdf, json (the result with every derived field),
     /// or joint-table (the `curve` tables at their knots with 1σ: CSV).
-    #[arg(long, value_enum)]
-    to: To,
+    #[arg(long, value_parser = choice::<ExportKind>())]
+    to: ExportKind,
     /// Table format for dh/mdh: md (Markdown) or csv.
-    #[arg(long, value_enum, default_value = "md")]
+    #[arg(long, value_parser = choice::<TableFormat>(), default_value = "md")]
     format: TableFormat,
     /// Write here instead of standard output (atomically).
     #[arg(long)]
@@ -29,8 +30,8 @@ pub struct Args {
     /// frame as registered on the calibration data and stored in the result;
     /// needs --robot). In the base frame DH/MDH tables are anchored to the base
     /// (θ₁, d₁ measured from it) at zero joint values, with a mounting row.
-    #[arg(long, value_enum, default_value = "tracker")]
-    frame: Frame,
+    #[arg(long, value_parser = choice::<ExportFrame>(), default_value = "tracker")]
+    frame: ExportFrame,
     /// For --to dh: print nominal, calibrated, difference and 1σ per
     /// parameter (base frame; needs --robot with a nominal model).
     #[arg(long)]
@@ -50,31 +51,6 @@ pub struct Args {
     tip: Option<String>,
 }
 
-/// `--to`: the output written.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum To {
-    Dh,
-    Mdh,
-    DhDeltas,
-    Urdf,
-    Json,
-    JointTable,
-}
-
-/// `--format`: the DH/MDH table's format.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum TableFormat {
-    Md,
-    Csv,
-}
-
-/// `--frame`: the frame of every output.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum Frame {
-    Tracker,
-    Base,
-}
-
 pub fn run(a: Args) -> Result<()> {
     let read_robot = || a.robot.as_ref().map(|p| axcal::formats::read_robot(p)).transpose();
     let mut robot = None;
@@ -89,34 +65,18 @@ pub fn run(a: Args) -> Result<()> {
     let mut r = read_result(&a.from)?;
     prepare(&mut r, &a.from, a.parallel_deg)?;
     // the robot file is read only by the outputs that use it
-    let uses_robot = a.frame == Frame::Base || a.compare_nominal || matches!(a.to, To::DhDeltas | To::Urdf);
+    let uses_robot = a.frame == ExportFrame::Base || a.compare_nominal || matches!(a.to, ExportKind::DhDeltas | ExportKind::Urdf);
     if robot.is_none() && uses_robot {
         robot = read_robot()?;
     }
     let update = a.update.as_ref().map(|p| read_urdf(p).map(|u| (u, p.as_path()))).transpose()?;
-    let to = match a.to {
-        To::Dh => ExportKind::Dh,
-        To::Mdh => ExportKind::Mdh,
-        To::DhDeltas => ExportKind::DhDeltas,
-        To::Urdf => ExportKind::Urdf,
-        To::Json => ExportKind::Json,
-        To::JointTable => ExportKind::JointTable,
-    };
-    let frame = match a.frame {
-        Frame::Tracker => ExportFrame::Tracker,
-        Frame::Base => ExportFrame::Base,
-    };
-    let csv = match a.format {
-        TableFormat::Md => false,
-        TableFormat::Csv => true,
-    };
     let e = export(
         &r,
         &a.from,
         &ExportOptions {
-            to,
-            csv,
-            frame,
+            to: a.to,
+            format: a.format,
+            frame: a.frame,
             compare_nominal: a.compare_nominal,
             parallel_deg: a.parallel_deg,
             robot: robot.as_ref().zip(a.robot.as_deref()),

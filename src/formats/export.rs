@@ -15,37 +15,52 @@ use nalgebra::Point3;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// What is written (`convert --to`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ExportKind {
-    /// Standard DH (Hayati's β on nearly parallel axes).
-    Dh,
-    /// Modified DH (Craig).
-    Mdh,
-    /// Per-joint deltas to the nominal DH, Universal Robots' calibration.conf layout.
-    DhDeltas,
-    /// URDF.
-    Urdf,
-    /// The result with every derived field.
-    Json,
-    /// The `curve` tables, one row per knot: a per-axis compensation table (CSV).
-    JointTable,
+crate::choice! {
+    /// What is written (`convert --to`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum ExportKind ("--to", "dh, mdh, dh-deltas, urdf, json or joint-table") {
+        /// Standard DH (Hayati's β on nearly parallel axes).
+        Dh => ["dh"],
+        /// Modified DH (Craig).
+        Mdh => ["mdh"],
+        /// Per-joint deltas to the nominal DH, Universal Robots' calibration.conf layout.
+        DhDeltas => ["dh-deltas"],
+        /// URDF.
+        Urdf => ["urdf"],
+        /// The result with every derived field.
+        Json => ["json"],
+        /// The `curve` tables, one row per knot: a per-axis compensation table (CSV).
+        JointTable => ["joint-table"],
+    }
 }
 
-/// The frame of every output (`convert --frame`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum ExportFrame {
-    /// The tracker's frame, as identified.
-    Tracker,
-    /// The robot file's nominal base frame as registered on the calibration data.
-    Base,
+crate::choice! {
+    /// The format of a DH/MDH table (`convert --format`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum TableFormat ("--format", "md or csv") {
+        /// Markdown.
+        Md => ["md"],
+        /// Comma-separated values.
+        Csv => ["csv"],
+    }
+}
+
+crate::choice! {
+    /// The frame of every output (`convert --frame`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum ExportFrame ("--frame", "tracker or base") {
+        /// The tracker's frame, as identified.
+        Tracker => ["tracker"],
+        /// The robot file's nominal base frame as registered on the calibration data.
+        Base => ["base"],
+    }
 }
 
 /// The options of one export; paths only name files in messages.
 pub struct ExportOptions<'a> {
     pub to: ExportKind,
-    /// DH/MDH tables as CSV (else Markdown).
-    pub csv: bool,
+    /// The DH/MDH tables' format.
+    pub format: TableFormat,
     pub frame: ExportFrame,
     /// For DH: nominal, calibrated, difference and 1σ per parameter.
     pub compare_nominal: bool,
@@ -78,7 +93,10 @@ pub fn prepare(r: &mut ResultFile, from: &Path, parallel_deg: f64) -> Result<()>
 
 /// The text `convert` writes for `r` (already [`prepare`]d), read from `from`.
 pub fn export(r: &ResultFile, from: &Path, o: &ExportOptions) -> Result<Export> {
-    let csv = o.csv;
+    let csv = match o.format {
+        TableFormat::Md => false,
+        TableFormat::Csv => true,
+    };
     let base = o.frame == ExportFrame::Base || o.compare_nominal || o.to == ExportKind::DhDeltas;
     let json = |r: &ResultFile| crate::io::json::to_string(r).map_err(|e| Error::Options(e.to_string())).map(|s| s + "\n");
     let text = match o.to {
