@@ -119,6 +119,29 @@ impl Default for IdentifyOptions {
     }
 }
 
+crate::choice! {
+    /// What a pose's joint angles are in the chain fit (`identify
+    /// --joint-angles`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+    pub enum JointAngles ("--joint-angles", "readings or latent") {
+        /// The controller's readings, taken as exact.
+        #[default]
+        Readings => ["readings"],
+        /// Unknowns tied to the readings and the commands ([`IdentifyOptions::latent`]).
+        Latent => ["latent"],
+    }
+}
+
+impl JointAngles {
+    /// [`IdentifyOptions::latent`] for this choice.
+    pub const fn latent(self) -> bool {
+        match self {
+            JointAngles::Readings => false,
+            JointAngles::Latent => true,
+        }
+    }
+}
+
 impl IdentifyOptions {
     /// Sets the joint-angle terms as `identify --terms` names them: `None`
     /// (the robot file's `[[terms]]`, else none), `"none"`, `"auto"`

@@ -3,30 +3,14 @@
 use crate::geom::Vec3;
 use crate::kin::Chain;
 
-/// Which estimator produced a result.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Method {
-    ClosedForm,
-    Circle,
-    Chain,
-}
-
-impl Method {
-    pub fn name(self) -> &'static str {
-        match self {
-            Method::ClosedForm => "closed-form",
-            Method::Circle => "circle",
-            Method::Chain => "chain",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<Method> {
-        match s {
-            "closed-form" => Some(Method::ClosedForm),
-            "circle" => Some(Method::Circle),
-            "chain" => Some(Method::Chain),
-            _ => None,
-        }
+crate::choice! {
+    /// Which estimator produced a result (`identify --method`, a study's
+    /// `estimators`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+    pub enum Method ("--method", "closed-form, circle or chain") {
+        ClosedForm => ["closed-form"],
+        Circle => ["circle"],
+        Chain => ["chain"],
     }
 }
 

@@ -1,5 +1,6 @@
 use super::check_not_input;
-use axcal::calib::{identify, HoldFrom, IdentifyOptions, Method};
+use super::choice_arg::choice;
+use axcal::calib::{identify, HoldFrom, IdentifyOptions, JointAngles, Method};
 use axcal::error::{Error, Result};
 use axcal::formats::{read_robot_hashed, result_file, write_json_atomic, InputOut, ResultFile};
 use std::path::PathBuf;
@@ -18,8 +19,8 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Estimator: closed-form (seed paper, two poses per sweep), circle, chain.
-    #[arg(long, value_enum, default_value = "chain")]
-    method: MethodArg,
+    #[arg(long, value_parser = choice::<Method>(), default_value = "chain")]
+    method: Method,
     /// Consecutive axes within this angle (deg) of parallel get Hayati's beta.
     #[arg(long, default_value_t = axcal::tol::PARALLEL_AXES_DEG, value_parser = super::parallel_deg)]
     parallel_deg: f64,
@@ -57,8 +58,8 @@ pub struct Args {
     fix: Option<String>,
     /// Where --fix takes the held values from: seed (the chain's seed) or
     /// nominal (the nominal model registered to the tracker; terms: zero).
-    #[arg(long, value_enum, default_value_t = FixFromArg::Seed)]
-    fix_from: FixFromArg,
+    #[arg(long, value_parser = choice::<HoldFrom>(), default_value = "seed")]
+    fix_from: HoldFrom,
     /// Fit the directions these data cannot determine too (the chain holds
     /// them at the seed by default, the gauge: reported as held).
     #[arg(long)]
@@ -94,50 +95,8 @@ pub struct Args {
     /// (the default: the readings, with any terms) or `latent` (an unknown
     /// per pose and joint tied to its reading and, where the file has
     /// c1..cN, its command by σs estimated from the data; eliminated).
-    #[arg(long, value_enum, default_value = "readings")]
-    joint_angles: JointAnglesArg,
-}
-
-/// `--joint-angles`.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum JointAnglesArg {
-    Readings,
-    Latent,
-}
-
-/// `--fix-from`: the library's [`HoldFrom`] as a closed choice of the parser.
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum FixFromArg {
-    Seed,
-    Nominal,
-}
-
-impl From<FixFromArg> for HoldFrom {
-    fn from(f: FixFromArg) -> HoldFrom {
-        match f {
-            FixFromArg::Seed => HoldFrom::Seed,
-            FixFromArg::Nominal => HoldFrom::Nominal,
-        }
-    }
-}
-
-/// `--method`: the library's [`Method`] as a closed choice of the parser
-/// (the library stays free of clap; `From` maps every variant).
-#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
-enum MethodArg {
-    ClosedForm,
-    Circle,
-    Chain,
-}
-
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Method {
-        match m {
-            MethodArg::ClosedForm => Method::ClosedForm,
-            MethodArg::Circle => Method::Circle,
-            MethodArg::Chain => Method::Chain,
-        }
-    }
+    #[arg(long, value_parser = choice::<JointAngles>(), default_value = "readings")]
+    joint_angles: JointAngles,
 }
 
 /// `--drift auto|N` and `--drift-breaks T1,T2,...` (or `auto` among them:
@@ -175,7 +134,7 @@ fn drift_options(spec: Option<&str>, breaks: Option<&str>) -> Result<(Option<axc
 }
 
 pub fn run(a: Args) -> Result<()> {
-    let method = Method::from(a.method);
+    let method = a.method;
     let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
     if let Some(p) = &a.import.poses {
         inputs.push(p.as_path());
@@ -184,7 +143,7 @@ pub fn run(a: Args) -> Result<()> {
     check_not_input(&a.out, &inputs)?;
     // Each input read once: the provenance hashes the bytes parsed.
     let (mut robot, robot_in) = read_robot_hashed(&a.robot)?;
-    let fix_from = HoldFrom::from(a.fix_from);
+    let fix_from = a.fix_from;
     for name in a.fix.as_deref().map(|l| l.split(',').collect::<Vec<_>>()).unwrap_or_default() {
         let name = axcal::calib::fix_name(name).map_err(|m| Error::Options(format!("--fix: {m}")))?;
         if fix_from == HoldFrom::Nominal && robot.nominal.is_none() {
@@ -209,7 +168,7 @@ pub fn run(a: Args) -> Result<()> {
     if let Some(v) = &a.variance_components {
         opts.refine.variance = Some(axcal::calib::variance::VcSpec::parse(v, &robot, &ds).map_err(Error::Options)?);
     }
-    opts.latent = a.joint_angles == JointAnglesArg::Latent;
+    opts.latent = a.joint_angles.latent();
     if opts.latent && method != Method::Chain {
         return Err(Error::Options("--joint-angles latent needs --method chain".into()));
     }
@@ -257,7 +216,7 @@ pub fn run(a: Args) -> Result<()> {
         }
         if a.fix.is_some() {
             o.insert("fix".into(), a.fix.clone().into());
-            o.insert("fix_from".into(), HoldFrom::from(a.fix_from).name().into());
+            o.insert("fix_from".into(), a.fix_from.name().into());
         }
         o.insert("format".into(), a.import.format.map_or("sniffed", |f| f.name()).into());
         o.insert("columns".into(), a.import.columns.clone().into());

@@ -16,30 +16,16 @@ pub struct PriorSpec {
     pub source: String,
 }
 
-/// Where a held coordinate's value comes from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum HoldFrom {
-    /// The chain fit's seed (the circle fits, or the registered nominal).
-    #[default]
-    Seed,
-    /// The nominal model registered to the tracker (axes), zero (terms).
-    Nominal,
-}
-
-impl HoldFrom {
-    pub fn name(self) -> &'static str {
-        match self {
-            HoldFrom::Seed => "seed",
-            HoldFrom::Nominal => "nominal",
-        }
-    }
-
-    pub fn parse(s: &str) -> Option<HoldFrom> {
-        match s {
-            "seed" => Some(HoldFrom::Seed),
-            "nominal" => Some(HoldFrom::Nominal),
-            _ => None,
-        }
+crate::choice! {
+    /// Where a held coordinate's value comes from (`[[fix]]`'s `from`,
+    /// `identify --fix-from`).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+    pub enum HoldFrom ("--fix-from", "seed or nominal") {
+        /// The chain fit's seed (the circle fits, or the registered nominal).
+        #[default]
+        Seed => ["seed"],
+        /// The nominal model registered to the tracker (axes), zero (terms).
+        Nominal => ["nominal"],
     }
 }
 
