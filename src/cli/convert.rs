@@ -65,7 +65,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut r = read_result(&a.from)?;
     prepare(&mut r, &a.from, a.parallel_deg)?;
     // the robot file is read only by the outputs that use it
-    let uses_robot = a.frame == ExportFrame::Base || a.compare_nominal || matches!(a.to, ExportKind::DhDeltas | ExportKind::Urdf);
+    let uses_robot = a.frame == ExportFrame::Base || a.compare_nominal || a.to.uses_robot();
     if robot.is_none() && uses_robot {
         robot = read_robot()?;
     }

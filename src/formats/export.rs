@@ -34,6 +34,26 @@ crate::choice! {
     }
 }
 
+impl ExportKind {
+    /// Whether the output is always in the robot file's base frame (else
+    /// in `--frame`'s).
+    pub const fn always_base(self) -> bool {
+        match self {
+            ExportKind::DhDeltas => true,
+            ExportKind::Dh | ExportKind::Mdh | ExportKind::Urdf | ExportKind::Json | ExportKind::JointTable => false,
+        }
+    }
+
+    /// Whether the output reads the robot file whatever the frame (the
+    /// base frame's nominal, URDF joint limits).
+    pub const fn uses_robot(self) -> bool {
+        match self {
+            ExportKind::DhDeltas | ExportKind::Urdf => true,
+            ExportKind::Dh | ExportKind::Mdh | ExportKind::Json | ExportKind::JointTable => false,
+        }
+    }
+}
+
 crate::choice! {
     /// The format of a DH/MDH table (`convert --format`).
     #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -97,7 +117,7 @@ pub fn export(r: &ResultFile, from: &Path, o: &ExportOptions) -> Result<Export> 
         TableFormat::Md => false,
         TableFormat::Csv => true,
     };
-    let base = o.frame == ExportFrame::Base || o.compare_nominal || o.to == ExportKind::DhDeltas;
+    let base = o.frame == ExportFrame::Base || o.compare_nominal || o.to.always_base();
     let json = |r: &ResultFile| crate::io::json::to_string(r).map_err(|e| Error::Options(e.to_string())).map(|s| s + "\n");
     let text = match o.to {
         ExportKind::Json if base => {

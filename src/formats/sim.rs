@@ -170,7 +170,7 @@ pub fn injected_terms(items: &[String], robot: &Robot) -> Result<Option<(crate::
             let x: f64 = x.trim().parse().map_err(|_| bad(item, format!("'{}' is not a number", x.trim())))?;
             let max = if kind == TermKind::Scale { crate::limits::MAX_INJECTED_SCALE } else { crate::limits::MAX_INJECTED_CORRECTION };
             // the bound in degrees (R) or mm (P)
-            let dimensionless = matches!(kind, TermKind::Scale | TermKind::Commanded);
+            let dimensionless = kind.phi_unit(j, &robot.joints) == terms::PhiUnit::Reading;
             let internal = if robot.joints[j] == crate::kin::JointKind::Prismatic && !dimensionless { x * s } else { x };
             crate::limits::check_range(internal, (-max, max), kind.name().as_str()).map_err(|e| bad(item, e))?;
             v.push(x);
