@@ -265,14 +265,12 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     let mut b = last.expect("at least one round");
     // variance components: re-weighted and refitted with them (the outliers as the rounds left them)
     let (mut wt, mut variance, mut latent_sigmas, mut latent_points) = (wt, None, None, None);
-    if let (Some(_), Scope::Chain) = (&est.latent, scope) {
-        // the latent joints' σs as variance components, beside the measurement's
-        let v = latent::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, opts.variance.as_ref(), opts)?;
-        (b, wt, variance, latent_sigmas, latent_points) = (v.built, v.weights, v.measurement, Some(v.joints), Some(v.points));
-        summaries.extend(v.summaries);
-    } else if let (Some(spec), Scope::Chain) = (&opts.variance, scope) {
-        let v = variance::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, spec, opts)?;
-        (b, wt, variance) = (v.built, v.weights, Some(v.components));
+    if scope == Scope::Chain && (est.latent.is_some() || opts.variance.is_some()) {
+        // the measurement components and, with latent angles, the joints' σs beside them (one LS-VCE)
+        let latent = est.latent.is_some();
+        let v = variance::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, opts.variance.as_ref(), opts)?;
+        (b, wt, variance, latent_sigmas) = (v.built, v.weights, v.measurement, v.joints);
+        latent_points = latent.then_some(v.points);
         summaries.extend(v.summaries);
     }
     let absolute = with_priors || variance.is_some() || latent_sigmas.is_some();

@@ -214,26 +214,17 @@ pub fn step(stats: &GroupStats) -> Result<Vec<f64>> {
         .collect())
 }
 
-/// The components' covariance in factors, `N⁻¹`, with the names of two
-/// components the data cannot tell apart (|ρ| > [`VC_MAX_CORRELATION`] or
-/// `N` singular) as an error.
-pub fn factor_covariance(stats: &GroupStats, names: &[Component]) -> Result<DMatrix<f64>> {
-    let k = names.len();
-    let inv = stats.fisher.clone().cholesky().map(|c| c.inverse());
-    let bad = |a: usize, b: usize| {
-        Error::Degenerate(format!(
-            "variance components: these data cannot tell the {} component from the {} one (their estimates are correlated beyond {}): estimate fewer (--variance-components LIST)",
-            names[a].name(),
-            names[b].name(),
-            crate::limits::show(VC_MAX_CORRELATION)
-        ))
-    };
-    let Some(inv) = inv else { return Err(bad(0, k.saturating_sub(1))) };
+/// The components' covariance in factors, `N⁻¹`, or the two components
+/// (their groups) the data cannot tell apart: |ρ| > [`VC_MAX_CORRELATION`],
+/// or `N` singular (then the first and the last).
+pub fn factor_inverse(stats: &GroupStats) -> std::result::Result<DMatrix<f64>, (usize, usize)> {
+    let k = stats.fisher.nrows();
+    let Some(inv) = stats.fisher.clone().cholesky().map(|c| c.inverse()) else { return Err((0, k.saturating_sub(1))) };
     for a in 0..k {
         for b in a + 1..k {
             let r = inv[(a, b)] / (inv[(a, a)] * inv[(b, b)]).sqrt();
             if r.is_nan() || r.abs() > VC_MAX_CORRELATION {
-                return Err(bad(a, b));
+                return Err((a, b));
             }
         }
     }

@@ -1,57 +1,150 @@
-//! The variance components' rounds of the chain fit ([`crate::calib::variance`]):
-//! re-weight, refit with the one nlls engine, take an LS-VCE step, until
-//! the factors settle. The outlier set is the robust rounds'.
+//! The variance components' rounds of the chain fit, the one LS-VCE
+//! implementation ([`crate::calib::variance`]): the measurement components
+//! (`--variance-components`) and, with latent joint angles
+//! ([`crate::calib::latent`]), each latent joint's reading and command σ
+//! beside them. Re-weight, refit with the one nlls engine, take an LS-VCE
+//! step ([`variance::step`]) from the groups' statistics
+//! ([`nlls::group_stats`]), until the factors settle ([`Rule`]); the
+//! components' covariance is [`variance::factor_inverse`]'s `N⁻¹`. The
+//! outlier set is the robust rounds'.
 
 use super::outliers::all_norms;
 use super::{build_with, read_back, Built, Estimate, Gauge, Priors, RefineOptions, Scope, Weights};
+use crate::calib::latent::{JointSigma, LatentComponents};
 use crate::calib::params::Context;
 use crate::calib::variance::{
     self, Component, ComponentEstimate, VarianceComponents, VcSpec, VC_FACTOR_TOL, VC_MAX_ITERATIONS, VC_MIN_FACTOR,
 };
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::geom::Vec3;
-use crate::nlls::{self, GroupRows, Loss, Summary};
+use crate::kin::JointKind;
+use crate::nlls::{self, GroupRows, GroupStats, Loss, Summary};
+use nalgebra::DMatrix;
 
-/// What the rounds leave: the last problem (solved at the final weights,
-/// for the covariance), those weights, the components, the solves.
+/// The latent rounds stop when every σ² factor is within this of 1: σ
+/// moves by under 5e-5 of itself, far below its own uncertainty (≥ 1 % with
+/// thousands of rows); Fisher scoring takes 4-10 rounds to it.
+pub const LATENT_FACTOR_TOL: f64 = 1e-4;
+/// ... or within this fraction of the factor's own 1σ (√(N⁻¹)_kk): a step
+/// of a hundredth of what the data can tell moves no estimate, weight or
+/// prediction by anything a user could see (with thousands of poses the
+/// 1e-4 alone took 30 refits of the whole problem).
+pub const LATENT_STEP_OF_STD: f64 = 1e-2;
+/// ... but never more than this (a σ² factor's step of 1 %, σ's of 0.5 %):
+/// a poorly determined σ's own 1σ can be 50, which would pass a 45 % step
+/// as settled (review of fad511a).
+pub const LATENT_STEP_MAX: f64 = 1e-2;
+/// A σ² falling while its own 1σ (√(N⁻¹)_kk in factor units) exceeds this
+/// many times itself is not told from zero by the data (zero within 1σ):
+/// at its boundary (Fisher scoring would creep toward zero for dozens of
+/// rounds). fad511a set it to 0.5 (zero within 2σ) to stop a zero command
+/// σ's creep 2-4 rounds sooner; review: that also holds a real σ about 2σ
+/// from zero at 1e-3 of its start, so verify would carry almost none of its
+/// noise (a small σ on a wrong value). Back at 1, the value session 10's
+/// Monte Carlo was run with.
+pub const LATENT_ZERO_SIGMAS: f64 = 1.0;
+
+/// What the rounds leave: the last problem (solved at the final σs, for
+/// the covariance), the points' weights, the measurement components (as
+/// `--variance-components` reports them), with latent angles the joints'
+/// σs, the solves.
 pub(super) struct Estimated {
     pub built: Built,
     pub weights: Weights,
-    pub components: VarianceComponents,
+    pub measurement: Option<VarianceComponents>,
+    pub joints: Option<LatentComponents>,
     pub summaries: Vec<Summary>,
+    /// The point residual blocks (the first ones of `built`; [`super::latent::measurement_sigma`]).
+    pub points: usize,
 }
 
-/// The components of `spec` for the chain fit at `est` (refitted in place).
+/// One σ of the rounds: a measurement component or a latent joint's reading or command σ.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Sigma {
+    Measurement(Component),
+    Reading(usize),
+    Command(usize),
+}
+
+/// When the rounds stop and what becomes of a σ the data drive to zero.
+/// The measurement components alone (`--variance-components`): every
+/// factor within [`VC_FACTOR_TOL`] of 1, a σ floored at [`VC_MIN_FACTOR`]
+/// of its start, components not told apart refused. With latent angles:
+/// within [`LATENT_FACTOR_TOL`] or a hundredth of the factor's own 1σ
+/// ([`LATENT_STEP_OF_STD`], at most [`LATENT_STEP_MAX`]); a σ below
+/// [`crate::calib::latent::LATENT_BOUNDARY`] of its start or not told from
+/// zero ([`LATENT_ZERO_SIGMAS`]) held at the boundary; σs not told apart
+/// kept without a 1σ, warned.
+#[derive(Clone, Copy, Debug)]
+struct Rule {
+    tol: f64,
+    of_std: f64,
+    boundary: bool,
+    refuse_inseparable: bool,
+}
+
+impl Rule {
+    fn of(latent: bool) -> Rule {
+        if latent {
+            Rule { tol: LATENT_FACTOR_TOL, of_std: LATENT_STEP_OF_STD, boundary: true, refuse_inseparable: false }
+        } else {
+            Rule { tol: VC_FACTOR_TOL, of_std: 0.0, boundary: false, refuse_inseparable: true }
+        }
+    }
+}
+
+/// The variance components of the chain fit at `est` (refitted in place):
+/// the measurement components of `spec` (with latent angles and no `spec`:
+/// the tracker's range and angle, else isotropic where a point has no row
+/// σ, else none) and, where `est` has a latent model, its joints' σs.
 pub(super) fn estimate(
     cx: &Context,
     est: &mut Estimate,
     outliers: &[(usize, usize)],
     gauge: &Gauge,
     pr: &mut Priors,
-    spec: &VcSpec,
+    spec: Option<&VcSpec>,
     opts: &RefineOptions,
 ) -> Result<Estimated> {
     let (ds, robot) = (cx.ds, cx.robot);
-    let names = &spec.components;
-    let at = |c: Component| names.iter().position(|x| *x == c);
-    // starts: the robot file's tracker σs; the residuals' RMS per coordinate (isotropic, half of it for the repeatability)
+    let l0 = est.latent.clone();
+    let nl = l0.as_ref().map_or(0, |l| l.joints.len());
+    let commands = l0.as_ref().is_some_and(|l| l.sigma_c.is_some());
+    let rule = Rule::of(l0.is_some());
+    let meas: Vec<Component> = match spec {
+        Some(s) => s.components.clone(),
+        None if robot.tracker.is_some() => vec![Component::Range, Component::Angle],
+        None if ds.poses.iter().flat_map(|p| p.points.iter().flatten()).any(|p| p.sigma.is_none()) => vec![Component::Isotropic],
+        None => vec![],
+    };
+    // starts: the robot file's tracker σs; the residuals' RMS per coordinate (isotropic, half of it for the
+    // repeatability); the latent model's σs
     let (norms, _) = all_norms(cx, &Weights::new(ds, robot, Scope::Chain), est);
     let kept: Vec<f64> = norms.iter().filter(|n| outliers.binary_search(&(n.0, n.1)).is_err()).map(|n| n.3).collect();
     let rms = (kept.iter().map(|e| e * e).sum::<f64>() / (3 * kept.len().max(1)) as f64).sqrt().max(crate::limits::MIN_SIGMA_MM);
+    let mut names: Vec<Sigma> = meas.iter().map(|c| Sigma::Measurement(*c)).collect();
+    names.extend((0..nl).map(Sigma::Reading));
+    if commands {
+        names.extend((0..nl).map(Sigma::Command));
+    }
     let start: Vec<f64> = names
         .iter()
         .map(|c| match c {
-            Component::Range => robot.tracker.map_or(rms, |t| t.sigma_range),
-            Component::Angle => robot.tracker.map_or(1e-6, |t| t.sigma_angle),
-            Component::Isotropic => rms,
-            Component::Repeatability => 0.5 * rms,
+            Sigma::Measurement(Component::Range) => robot.tracker.map_or(rms, |t| t.sigma_range),
+            Sigma::Measurement(Component::Angle) => robot.tracker.map_or(1e-6, |t| t.sigma_angle),
+            Sigma::Measurement(Component::Isotropic) => rms,
+            Sigma::Measurement(Component::Repeatability) => 0.5 * rms,
+            Sigma::Reading(k) => l0.as_ref().expect("latent").sigma_q[*k],
+            Sigma::Command(k) => l0.as_ref().expect("latent").sigma_c.as_ref().expect("commands")[*k],
         })
         .collect();
     let mut sigma = start.clone();
-    // residual blocks in build order: the points (their position where a component weighs them), then the offsets' prior rows
-    let weighed = at(Component::Range).is_some() || at(Component::Isotropic).is_some();
+    let mut active: Vec<bool> = vec![true; names.len()];
+    // residual blocks in build order: the points (their position where a component weighs them), then per
+    // pose with a point its repeatability offset's prior rows, or its latent reading (and command) rows
+    let weighed = meas.iter().any(|c| matches!(c, Component::Range | Component::Isotropic));
     let mut points: Vec<Option<Vec3>> = Vec::new();
-    let mut offsets = 0;
+    let mut poses = 0;
     for &pi in cx.poses() {
         let mut any = false;
         for (t, pt) in ds.poses[pi].points.iter().enumerate() {
@@ -61,64 +154,246 @@ pub(super) fn estimate(
                 any = true;
             }
         }
-        offsets += usize::from(any);
+        poses += usize::from(any);
     }
+    let per_pose = if commands { 2 } else { 1 };
     let tracker = robot.tracker.map_or(Vec3::zeros(), |t| t.position);
-    let (range, angle, iso, rep) = (at(Component::Range), at(Component::Angle), at(Component::Isotropic), at(Component::Repeatability));
-    let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
-        if i < points.len() {
-            let Some(p) = points[i] else { return };
-            if let (Some(r), Some(a)) = (range, angle) {
-                let d = p - tracker;
-                let e = if d.norm() > 0.0 { d / d.norm() } else { Vec3::x() };
-                let radial: Vec<f64> = (0..9).map(|k| e[k / 3] * e[k % 3]).collect();
-                out.push((r, radial.clone()));
-                out.push((a, (0..9).map(|k| f64::from(u8::from(k / 3 == k % 3)) - radial[k]).collect()));
-            } else if let Some(s) = iso {
-                out.push((s, identity(m)));
-            }
-        } else if let (Some(k), true) = (rep, i < points.len() + offsets) {
-            out.push((k, identity(m)));
-        }
-    };
-    pr.scale = 1.0;
+    let find = |s: Sigma| names.iter().position(|x| *x == s);
+    let (range, angle, iso, rep) = (
+        find(Sigma::Measurement(Component::Range)),
+        find(Sigma::Measurement(Component::Angle)),
+        find(Sigma::Measurement(Component::Isotropic)),
+        find(Sigma::Measurement(Component::Repeatability)),
+    );
     let mut summaries = Vec::new();
+    let mut warnings = Vec::new();
     let mut iteration = 0;
+    pr.scale = 1.0;
     loop {
         iteration += 1;
         let ra = range.zip(angle).map(|(r, a)| (sigma[r], sigma[a]));
         pr.repeat = rep.map(|k| sigma[k]);
         let wt = Weights::with_model(ds, robot, Scope::Chain, ra, iso.map(|k| sigma[k]));
+        if let Some(l0) = &l0 {
+            let mut l = (**l0).clone();
+            for (i, n) in names.iter().enumerate() {
+                match n {
+                    Sigma::Reading(k) => l.sigma_q[*k] = sigma[i],
+                    Sigma::Command(k) => l.sigma_c.as_mut().expect("commands")[*k] = sigma[i],
+                    Sigma::Measurement(_) => {}
+                }
+            }
+            est.latent = Some(std::sync::Arc::new(l));
+        }
         let mut b = build_with(cx, &wt, est, outliers, Loss::Trivial, gauge, pr);
         summaries.push(b.solve(&nlls::Options { linearise_at_solution: true, ..opts.solver.clone() })?);
         read_back(&b, cx, est);
-        let stats = nlls::group_stats(&b.problem, b.solved.as_ref(), names.len(), groups)?;
-        let f = variance::step(&stats)?;
-        let converged = f.iter().all(|f| (f - 1.0).abs() < VC_FACTOR_TOL);
-        if converged || iteration >= VC_MAX_ITERATIONS {
-            let cov = variance::factor_covariance(&stats, names)?;
-            let k = names.len();
-            let components = (0..k)
-                .map(|i| ComponentEstimate {
-                    component: names[i],
-                    sigma: sigma[i],
-                    std: sigma[i] * cov[(i, i)].max(0.0).sqrt() / 2.0,
-                    redundancy: stats.redundancy[i],
-                    rows: stats.rows[i],
+        // the active σs' groups, in their order
+        let idx: Vec<Option<usize>> = {
+            let mut k = 0;
+            active
+                .iter()
+                .map(|&a| {
+                    k += usize::from(a);
+                    a.then(|| k - 1)
                 })
-                .collect();
-            let correlation = (0..k).map(|a| (0..k).map(|c| cov[(a, c)] / (cov[(a, a)] * cov[(c, c)]).sqrt()).collect()).collect();
-            return Ok(Estimated {
-                built: b,
-                weights: wt,
-                components: VarianceComponents { components, correlation, iterations: iteration, converged },
-                summaries,
-            });
+                .collect()
+        };
+        let count = idx.iter().flatten().count();
+        let done = |b: Built,
+                    wt: Weights,
+                    cov: Option<&Cov>,
+                    sigma: &[f64],
+                    active: &[bool],
+                    converged: bool,
+                    warnings: Vec<String>,
+                    summaries: Vec<Summary>| Estimated {
+            built: b,
+            weights: wt,
+            measurement: measurement_of(&names, sigma, cov, iteration, converged),
+            joints: l0.as_ref().map(|l| LatentComponents {
+                joints: joints_of(&names, sigma, active, cov, &l.joints),
+                iterations: iteration,
+                converged,
+                warnings,
+            }),
+            summaries,
+            points: points.len(),
+        };
+        if count == 0 {
+            warnings.push("--joint-angles latent: every σ is at its boundary (the data are fitted exactly): none is estimated".into());
+            return Ok(done(b, wt, None, &sigma, &active, false, warnings, summaries));
         }
-        for i in 0..names.len() {
-            sigma[i] = (sigma[i] * f[i].max(VC_MIN_FACTOR).sqrt()).max(start[i] * VC_MIN_FACTOR);
+        let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
+            if i < points.len() {
+                let Some(p) = points[i] else { return };
+                if let (Some(r), Some(a)) = (range.and_then(|r| idx[r]), angle.and_then(|a| idx[a])) {
+                    let d = p - tracker;
+                    let e = if d.norm() > 0.0 { d / d.norm() } else { Vec3::x() };
+                    let radial: Vec<f64> = (0..9).map(|k| e[k / 3] * e[k % 3]).collect();
+                    out.push((r, radial.clone()));
+                    out.push((a, (0..9).map(|k| f64::from(u8::from(k / 3 == k % 3)) - radial[k]).collect()));
+                } else if let Some(s) = iso.and_then(|s| idx[s]) {
+                    out.push((s, identity(m)));
+                }
+            } else if i < points.len() + per_pose * poses {
+                if let Some(g) = rep.and_then(|r| idx[r]) {
+                    out.push((g, identity(m)));
+                    return;
+                }
+                let command = (i - points.len()) % per_pose == 1;
+                for k in 0..m.min(nl) {
+                    let who = if command { Sigma::Command(k) } else { Sigma::Reading(k) };
+                    if let Some(g) = find(who).and_then(|g| idx[g]) {
+                        let mut d = vec![0.0; m * m];
+                        d[k * m + k] = 1.0;
+                        out.push((g, d));
+                    }
+                }
+            }
+        };
+        let stats = nlls::group_stats(&b.problem, b.solved.as_ref(), count, groups)?;
+        let f = variance::step(&stats)?;
+        // (the factors' covariance N⁻¹: a σ² whose own 1σ is LATENT_ZERO_SIGMAS times it or more cannot be told from zero)
+        let inv = stats.fisher.clone().cholesky().map(|c| c.inverse());
+        let own = |k: usize| inv.as_ref().map_or(0.0, |v| v[(k, k)].max(0.0).sqrt());
+        let settled = |k: usize, f: f64| (f - 1.0).abs() < rule.tol.max((rule.of_std * own(k)).min(LATENT_STEP_MAX));
+        let converged = f.iter().enumerate().all(|(k, f)| settled(k, *f));
+        let mut moved = false;
+        if rule.boundary {
+            for (i, n) in names.iter().enumerate() {
+                let Some(k) = idx[i] else { continue };
+                let next = sigma[i] * f[k].max(VC_MIN_FACTOR).sqrt();
+                let unresolved = f[k] < 1.0 && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
+                if next < start[i] * crate::calib::latent::LATENT_BOUNDARY || unresolved {
+                    sigma[i] = start[i] * crate::calib::latent::LATENT_BOUNDARY;
+                    active[i] = false;
+                    moved = true;
+                    warnings.push(boundary_warning(robot, l0.as_deref().map_or(&[][..], |l| &l.joints), *n, sigma[i]));
+                }
+            }
+        }
+        if (converged && !moved) || iteration >= VC_MAX_ITERATIONS {
+            let cov = match variance::factor_inverse(&stats) {
+                Ok(c) => Some(c),
+                Err((a, c)) if rule.refuse_inseparable => {
+                    let of = |k: usize| names[idx.iter().position(|x| *x == Some(k)).expect("an active σ")];
+                    return Err(inseparable(of(a), of(c)));
+                }
+                Err(_) => {
+                    warnings.push("--joint-angles latent: these data cannot tell the σs apart (their information is singular or two are correlated beyond 0.999): they are kept at the last round's values, without an uncertainty".into());
+                    None
+                }
+            };
+            if !converged && l0.is_some() {
+                warnings
+                    .push(format!("--joint-angles latent: the σs did not settle in {VC_MAX_ITERATIONS} rounds; the last round's are used"));
+            }
+            let cov = cov.map(|c| (c, idx, stats));
+            return Ok(done(b, wt, cov.as_ref(), &sigma, &active, converged, warnings, summaries));
+        }
+        for (i, k) in idx.iter().enumerate() {
+            if let (Some(k), true) = (k, active[i]) {
+                sigma[i] = (sigma[i] * f[*k].max(VC_MIN_FACTOR).sqrt()).max(start[i] * VC_MIN_FACTOR);
+            }
         }
     }
+}
+
+/// The components' covariance at the last round: `N⁻¹`, each σ's group in
+/// it (None: at its boundary), the groups' statistics.
+type Cov = (DMatrix<f64>, Vec<Option<usize>>, GroupStats);
+
+/// The warning of a σ held at its boundary, the held value in the unit a
+/// user reads (internal rad as arcsec, internal lengths in mm).
+fn boundary_warning(robot: &crate::calib::Robot, joints: &[usize], n: Sigma, held: f64) -> String {
+    let what = match n {
+        Sigma::Reading(k) => format!("reading's σ of joint {} (the angle follows the reading)", joints[k] + 1),
+        Sigma::Command(k) => format!("command's σ of joint {} (the angle follows the command)", joints[k] + 1),
+        Sigma::Measurement(c) => format!("measurement's {} σ (the points are fitted exactly)", c.name()),
+    };
+    let held = match n {
+        Sigma::Reading(k) | Sigma::Command(k) if robot.joints[joints[k]] == JointKind::Revolute => {
+            format!("{:.3e}″", held.to_degrees() * 3600.0)
+        }
+        Sigma::Measurement(Component::Angle) => format!("{held:.3e} rad"),
+        _ => format!("{held:.3e} mm"),
+    };
+    format!(
+        "--joint-angles latent: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {held} ({} of its start), not estimated",
+        crate::limits::show(crate::calib::latent::LATENT_BOUNDARY)
+    )
+}
+
+/// The refusal of two components the data cannot tell apart.
+fn inseparable(a: Sigma, b: Sigma) -> Error {
+    let name = |s: Sigma| match s {
+        Sigma::Measurement(c) => c.name().to_string(),
+        Sigma::Reading(k) => format!("latent reading {}", k + 1),
+        Sigma::Command(k) => format!("latent command {}", k + 1),
+    };
+    Error::Degenerate(format!(
+        "variance components: these data cannot tell the {} component from the {} one (their estimates are correlated beyond {}): estimate fewer (--variance-components LIST)",
+        name(a),
+        name(b),
+        crate::limits::show(variance::VC_MAX_CORRELATION)
+    ))
+}
+
+/// The measurement components as `--variance-components` reports them,
+/// where each has its own σ (None: none asked, one at its boundary, or no
+/// covariance).
+fn measurement_of(names: &[Sigma], sigma: &[f64], cov: Option<&Cov>, iterations: usize, converged: bool) -> Option<VarianceComponents> {
+    let meas: Vec<usize> = (0..names.len()).filter(|&i| matches!(names[i], Sigma::Measurement(_))).collect();
+    let (c, idx, st) = cov?;
+    if meas.is_empty() || !meas.iter().all(|&i| idx[i].is_some()) {
+        return None;
+    }
+    let at: Vec<usize> = meas.iter().map(|&i| idx[i].expect("active")).collect();
+    let components = meas
+        .iter()
+        .zip(&at)
+        .map(|(&i, &k)| {
+            let Sigma::Measurement(component) = names[i] else { unreachable!("a measurement component") };
+            ComponentEstimate {
+                component,
+                sigma: sigma[i],
+                std: sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0,
+                redundancy: st.redundancy[k],
+                rows: st.rows[k],
+            }
+        })
+        .collect();
+    let correlation = at.iter().map(|&a| at.iter().map(|&b| c[(a, b)] / (c[(a, a)] * c[(b, b)]).sqrt()).collect()).collect();
+    Some(VarianceComponents { components, correlation, iterations, converged })
+}
+
+/// The latent joints' σs, their 1σ and boundaries.
+fn joints_of(names: &[Sigma], sigma: &[f64], active: &[bool], cov: Option<&Cov>, joints: &[usize]) -> Vec<JointSigma> {
+    let std = |i: usize| -> Option<f64> {
+        let (c, idx, _) = cov?;
+        let k = idx[i]?;
+        Some(sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0)
+    };
+    let joint = |s: Sigma| -> Option<(f64, Option<f64>, bool)> {
+        let i = names.iter().position(|x| *x == s)?;
+        Some((sigma[i], std(i), !active[i]))
+    };
+    (0..joints.len())
+        .map(|k| {
+            let (sq, sq_std, sq_b) = joint(Sigma::Reading(k)).expect("a reading σ per joint");
+            let c = joint(Sigma::Command(k));
+            JointSigma {
+                joint: joints[k],
+                sigma_q: sq,
+                sigma_q_std: sq_std,
+                q_boundary: sq_b,
+                sigma_c: c.map(|c| c.0),
+                sigma_c_std: c.and_then(|c| c.1),
+                c_boundary: c.is_some_and(|c| c.2),
+            }
+        })
+        .collect()
 }
 
 fn identity(m: usize) -> Vec<f64> {
