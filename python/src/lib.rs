@@ -514,7 +514,7 @@ fn identify(
     cv_seed: u64,
     variance_components: Option<&str>,
 ) -> R<Calibration> {
-    let method = Method::parse(method).ok_or_else(|| options_err(format!("--method '{method}': use closed-form, circle or chain")))?;
+    let method = lib(Method::from_word(method))?;
     let parallel_deg = parallel_deg.unwrap_or(axcal::tol::PARALLEL_AXES_DEG);
     let r = &robot.inner;
     let ds = &data.inner;

@@ -194,7 +194,10 @@ impl TermKind {
 
     /// Whether the kind needs the mass table and the nominal model.
     pub fn needs_masses(self) -> bool {
-        matches!(self, TermKind::Gravity | TermKind::GravityOf(_))
+        match self {
+            TermKind::Gravity | TermKind::GravityOf(_) => true,
+            TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Direction | TermKind::Commanded => false,
+        }
     }
 }
 

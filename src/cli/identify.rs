@@ -212,7 +212,7 @@ pub fn run(a: Args) -> Result<()> {
             o.insert("variance_components".into(), v.clone().into());
         }
         if opts.latent {
-            o.insert("joint_angles".into(), "latent".into());
+            o.insert("joint_angles".into(), a.joint_angles.name().into());
         }
         if a.fix.is_some() {
             o.insert("fix".into(), a.fix.clone().into());

@@ -4,6 +4,7 @@
 use super::adaptive::{Tolerance, Trials, MAX_AUTO_TRIALS, MIN_RUNS, RUN_BLOCKS};
 use super::BLOCK;
 use crate::calib::{Method, TrackerModel};
+use crate::choice::Choice;
 use crate::error::{Error, Result};
 use crate::sim::{presets, Noise, SimOptions};
 use serde::{Deserialize, Serialize};
@@ -117,7 +118,7 @@ impl StudyConfig {
     pub fn methods(&self) -> Result<Vec<Method>> {
         self.estimators
             .iter()
-            .map(|e| Method::parse(e).ok_or_else(|| Error::Options(format!("estimator '{e}': use closed-form, circle or chain"))))
+            .map(|e| Method::parse(e).ok_or_else(|| Error::Options(format!("estimator '{e}': use {}", <Method as Choice>::USE))))
             .collect()
     }
 
