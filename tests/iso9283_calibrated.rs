@@ -37,7 +37,7 @@ fn calibrated_ap_uncertainty_holds_the_calibrations_covariance() {
         let cal = identify(&truth_sim.robot, &ds, &IdentifyOptions::default()).expect("identify");
         let model = Model::geometric(&cal);
         let id = cal.identifiability.as_ref().expect("identifiability");
-        let mc = ModelCovariance::from_parts(&model, &id.parameter_names, &id.parameter_std, &id.correlation).expect("covariance");
+        let mc = ModelCovariance::from_parts(&model, &id.coordinates, &id.parameter_std, &id.correlation).expect("covariance");
         assert!(mc.left_out.is_empty(), "{:?}", mc.left_out);
         let names = ds.targets.clone();
         let t = &truth_sim.truth;

@@ -69,6 +69,25 @@ fn model_sections_are_refused_at_their_line() {
         );
         assert!(!c.exists());
     }
+    // a coordinate name no coordinate displays as: refused where the name
+    // is read (Coord::parse), at the name's own line; once units were
+    // guessed from such names' words
+    let last = good["identifiability"]["parameter_names"].as_array().unwrap().len() - 1;
+    assert_eq!(good["identifiability"]["parameter_names"][last], "joint 2 gear-ratio scale");
+    for (k, name) in [(3, "axis 1 position (across 3)"), (last, "joint 2 gear-ratio scal"), (0, "target S1 w")] {
+        let mut r = good.clone();
+        r["identifiability"]["parameter_names"][k] = serde_json::json!(name);
+        let bad = d.join("names.json");
+        let text = serde_json::to_string_pretty(&r).unwrap();
+        std::fs::write(&bad, &text).unwrap();
+        let line = text.lines().position(|l| l.contains(&format!("\"{name}\""))).unwrap() + 1;
+        let a = verify(&bad);
+        refused(
+            &a.iter().map(String::as_str).collect::<Vec<_>>(),
+            &bad,
+            &[&format!("{}:{line}: ", bad.display()), name, "is not a coordinate's name"],
+        );
+    }
     // the unedited file still verifies
     let a = verify(&res);
     let o = axcal(&a.iter().map(String::as_str).collect::<Vec<_>>());

@@ -353,14 +353,15 @@ struct Covariance {
 impl Covariance {
     /// At full precision, from identify's own output.
     fn of(id: &calib::Identifiability, mm_per_unit: f64) -> Covariance {
-        let std = id.parameter_names.iter().zip(&id.parameter_std).map(|(n, v)| formats::parameter_to_file(n, *v, mm_per_unit)).collect();
-        Covariance { names: id.parameter_names.clone(), std, correlation: id.correlation.clone() }
+        let std = id.coordinates.iter().zip(&id.parameter_std).map(|(c, v)| formats::parameter_to_file(c, *v, mm_per_unit)).collect();
+        Covariance { names: id.coordinates.iter().map(|c| c.to_string()).collect(), std, correlation: id.correlation.clone() }
     }
 
     /// From a result file (its correlations carry 6 decimals).
     fn of_file(f: &ResultFile) -> Option<Covariance> {
         let id = f.identifiability.as_ref()?;
-        Some(Covariance { names: id.parameter_names.clone(), std: id.parameter_std.clone(), correlation: id.correlation.clone() })
+        let names = id.parameter_names.iter().map(|c| c.to_string()).collect();
+        Some(Covariance { names, std: id.parameter_std.clone(), correlation: id.correlation.clone() })
     }
 }
 

@@ -173,8 +173,8 @@ fn held_coordinates_equal_the_dense_reduced_fit() {
     let want: Vec<String> = names.iter().zip(&held).filter(|(_, h)| **h).map(|(n, _)| n.to_string()).collect();
     assert_eq!(held_names, want.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(id.held.iter().all(|h| h.from == "seed"));
-    for (n, sd) in id.parameter_names.iter().zip(&id.parameter_std) {
-        assert_eq!(*sd == 0.0, want.contains(n), "{n}: σ {sd}");
+    for (n, sd) in id.coordinates.iter().zip(&id.parameter_std) {
+        assert_eq!(*sd == 0.0, want.contains(&n.to_string()), "{n}: σ {sd}");
     }
     assert!(id.unidentifiable.is_empty(), "{:?}", id.unidentifiable);
     assert_eq!(id.num_parameters, names.len() - 7);

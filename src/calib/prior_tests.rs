@@ -116,7 +116,7 @@ fn target_priors_give_the_closed_form_posterior() {
     assert_eq!(id.priors.len(), 2);
     for (k, &(t, c, v, sg)) in priors.iter().enumerate() {
         let name = format!("target {} {}", [&t1, &t2][t], ["x", "y", "z"][c]);
-        let i = id.parameter_names.iter().position(|x| *x == name).unwrap();
+        let i = id.coordinates.iter().position(|x| x.to_string() == name).unwrap();
         let want = cov[(3 * t + c, 3 * t + c)].sqrt();
         let got = id.parameter_std[i];
         assert!((got - want).abs() <= 1e-12 * want, "{name} σ {got} vs {want}");
@@ -226,7 +226,7 @@ fn dh_priors_give_the_closed_form_posterior() {
     for t in 0..nt {
         for c in 0..3 {
             let name = format!("target {} {}", ds.targets[t], ["x", "y", "z"][c]);
-            let i = id.parameter_names.iter().position(|x| *x == name).unwrap();
+            let i = id.coordinates.iter().position(|x| x.to_string() == name).unwrap();
             let want = cov[(3 * t + c, 3 * t + c)].sqrt();
             worst_sd = worst_sd.max((id.parameter_std[i] - want).abs() / want);
         }
@@ -342,7 +342,7 @@ fn axis_position_priors_give_the_closed_form_posterior() {
     for t in 0..nt {
         for c in 0..3 {
             let name = format!("target {} {}", ds.targets[t], ["x", "y", "z"][c]);
-            let i = id.parameter_names.iter().position(|x| *x == name).unwrap();
+            let i = id.coordinates.iter().position(|x| x.to_string() == name).unwrap();
             let want = cov[(3 * t + c, 3 * t + c)].sqrt();
             worst_sd = worst_sd.max((id.parameter_std[i] - want).abs() / want);
         }

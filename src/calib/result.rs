@@ -63,11 +63,12 @@ pub struct Identifiability {
     pub unidentifiable: Vec<String>,
     pub num_residuals: usize,
     pub num_parameters: usize,
-    /// Names of the fitted (tangent) coordinates, in covariance order.
-    pub parameter_names: Vec<String>,
+    /// The fitted (tangent) coordinates, in covariance order (their
+    /// `Display` is the result file's `parameter_names`).
+    pub coordinates: Vec<super::params::Coord>,
     /// 1σ of each coordinate (rad for directions, mm for positions).
     pub parameter_std: Vec<f64>,
-    /// Correlation matrix of the coordinates (row-major, `parameter_names` order).
+    /// Correlation matrix of the coordinates (row-major, `coordinates` order).
     pub correlation: Vec<Vec<f64>>,
     /// The coordinates held instead of fitted (`[[fix]]`, `--fix`): name,
     /// where the value came from ("seed", "nominal") and which entry held it.

@@ -162,6 +162,29 @@ impl TermKind {
         }
     }
 
+    /// The kind [`TermKind::describe`] gives `text` for (None for any other
+    /// text): the inverse of `describe`, for [`crate::calib::params::Coord::parse`].
+    pub fn from_description(text: &str) -> Option<TermKind> {
+        // the compiler lists a new kind here: add it to `fixed` or parse it below
+        let _every_kind = |k: TermKind| match k {
+            TermKind::Scale
+            | TermKind::Harmonic1
+            | TermKind::Harmonic2
+            | TermKind::Gravity
+            | TermKind::GravityOf(_)
+            | TermKind::Direction
+            | TermKind::Commanded => (),
+        };
+        let fixed =
+            [TermKind::Scale, TermKind::Harmonic1, TermKind::Harmonic2, TermKind::Gravity, TermKind::Direction, TermKind::Commanded];
+        if let Some(k) = fixed.into_iter().find(|k| k.describe() == text) {
+            return Some(k);
+        }
+        let k = text.strip_prefix("compliance to joint ")?.strip_suffix("'s gravity torque")?.parse::<usize>().ok()?;
+        let kind = TermKind::GravityOf(k.checked_sub(1)?);
+        (kind.describe() == text).then_some(kind)
+    }
+
     /// Name of coefficient `k` of the kind (for the result file and tables).
     pub fn coefficient_name(self, k: usize) -> String {
         match (self, k) {

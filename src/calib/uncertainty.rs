@@ -93,7 +93,7 @@ pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
         })
         .collect();
     Identifiability {
-        parameter_names: r.coordinates[..n].iter().map(|c| c.to_string()).collect(),
+        coordinates: r.coordinates[..n].to_vec(),
         parameter_std,
         correlation,
         condition_number: r.covariance.condition_number(),

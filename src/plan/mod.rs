@@ -34,7 +34,7 @@ pub mod run;
 pub mod search;
 
 pub use information::{criterion_value, first_of_sweep, information, inverse, point_jacobian, pose_rows, validation_moment};
-pub use predict::{coordinate_names, coordinates, design_dataset, predict, report_point, validation_figures, ParamReport, Prediction};
+pub use predict::{coordinates, design_dataset, predict, report_point, validation_figures, ParamReport, Prediction};
 
 use crate::calib::chain_jac::axis_tangent;
 use crate::calib::{Dataset, Robot, TrackerModel};

@@ -73,8 +73,9 @@ pub fn prediction_json(setup: &Setup, p: &Prediction) -> Value {
         .params
         .iter()
         .map(|q| {
-            let unit_scale = if q.name.contains("direction") { 1e6 } else { 1.0 / s };
-            json!({"name": q.name, "sigma": num(q.sigma * unit_scale), "unit": if q.name.contains("direction") { "urad" } else { setup.robot.length_unit.name() },
+            // plan's coordinates are lengths (mm) or axis tilts (rad)
+            let (unit_scale, unit) = if q.coord.is_length() { (1.0 / s, setup.robot.length_unit.name()) } else { (1e6, "urad") };
+            json!({"name": q.coord.to_string(), "sigma": num(q.sigma * unit_scale), "unit": unit,
                    "inflation": num(q.inflation), "status": if !q.sigma.is_finite() { "unidentifiable" } else if q.inflation > super::WEAK_INFLATION { "weak" } else { "identifiable" }})
         })
         .collect();
@@ -120,7 +121,7 @@ pub fn prediction_text(setup: &Setup, title: &str, p: &Prediction) -> String {
     for (n, v) in setup.names.iter().zip(&p.targets) {
         let _ = writeln!(t, "  target {n}: 1σ x {:.5}, y {:.5}, z {:.5} {u}", v.x / s, v.y / s, v.z / s);
     }
-    let weak: Vec<&str> = p.params.iter().filter(|q| q.inflation > super::WEAK_INFLATION).map(|q| q.name.as_str()).collect();
+    let weak: Vec<String> = p.params.iter().filter(|q| q.inflation > super::WEAK_INFLATION).map(|q| q.coord.to_string()).collect();
     let _ = writeln!(
         t,
         "  identifiability: every parameter identifiable (condition number {:.3e}){}",

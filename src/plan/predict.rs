@@ -64,7 +64,8 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
 /// One parameter's predicted 1σ and how well the design separates it.
 #[derive(Clone, Debug)]
 pub struct ParamReport {
-    pub name: String,
+    /// An axis' tilt (rad) or move across (mm), a target's x, y or z (mm).
+    pub coord: Coord,
     pub sigma: f64,
     /// `Σᵢᵢ Fᵢᵢ`: 1 when uncorrelated with the rest.
     pub inflation: f64,
@@ -100,11 +101,6 @@ pub fn coordinates(setup: &Setup) -> Vec<Coord> {
     v
 }
 
-/// Coordinate names in the layout's order ([`Coord`]'s names).
-pub fn coordinate_names(setup: &Setup) -> Vec<String> {
-    coordinates(setup).iter().map(Coord::to_string).collect()
-}
-
 /// Where each axis' position σ is reported: the foot of the targets' centroid (as `axcal study`).
 pub fn report_point(targets: &[Vec3]) -> Vec3 {
     targets.iter().sum::<Vec3>() / targets.len().max(1) as f64
@@ -114,7 +110,7 @@ pub fn report_point(targets: &[Vec3]) -> Vec3 {
 /// noise-free dataset at the nominal model.
 pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Prediction {
     let lay = setup.layout();
-    let names = coordinate_names(setup);
+    let coords = coordinates(setup);
     let f = information(setup, design);
     let (ds, est) = design_dataset(setup, design);
     let mut robot = setup.robot.clone();
@@ -139,7 +135,7 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
     };
     // What the information cannot see, named from F's diagonal and its inverse.
     if inverse(&f).is_none() {
-        let mut why: Vec<String> = (0..lay.total).filter(|&i| f[(i, i)] <= 0.0).map(|i| names[i].clone()).collect();
+        let mut why: Vec<String> = (0..lay.total).filter(|&i| f[(i, i)] <= 0.0).map(|i| coords[i].to_string()).collect();
         if why.is_empty() {
             why.push("a combination of parameters (the information matrix is singular)".into());
         }
@@ -176,7 +172,7 @@ pub fn predict(setup: &Setup, design: &Design, region: &[Vec<f64>]) -> Predictio
     let tstd = lay.target.iter().map(|&o| Vec3::new(sig[(o, o)].sqrt(), sig[(o + 1, o + 1)].sqrt(), sig[(o + 2, o + 2)].sqrt())).collect();
     let dh = dh_std_of(&chain, &cov, axis_blocks, crate::tol::PARALLEL_AXES_DEG);
     let params = (0..lay.total)
-        .map(|i| ParamReport { name: names[i].clone(), sigma: sig[(i, i)].max(0.0).sqrt(), inflation: sig[(i, i)] * f[(i, i)] })
+        .map(|i| ParamReport { coord: coords[i].clone(), sigma: sig[(i, i)].max(0.0).sqrt(), inflation: sig[(i, i)] * f[(i, i)] })
         .collect();
     // Condition number of the correlation-scaled information.
     let s: Vec<f64> = (0..lay.total).map(|i| 1.0 / f[(i, i)].sqrt()).collect();

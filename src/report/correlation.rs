@@ -12,10 +12,9 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
     let id = r.identifiability.as_ref()?;
     let mut p = Part::default();
     if !id.correlation.is_empty() {
-        p.plots.push((
-            "correlation.svg".into(),
-            heatmap("correlation of the fitted coordinates", &id.parameter_names, &id.correlation, FLAG_CORRELATION),
-        ));
+        let names: Vec<String> = id.parameter_names.iter().map(|c| c.to_string()).collect();
+        p.plots
+            .push(("correlation.svg".into(), heatmap("correlation of the fitted coordinates", &names, &id.correlation, FLAG_CORRELATION)));
     }
     let mut t =
         Table::new("correlations", "Strongest correlations between fitted coordinates (ρ, dimensionless)", &["coordinate", "with", "ρ"]);

@@ -158,7 +158,7 @@ pub fn strongest_pairs(r: &ResultFile, n: usize) -> Vec<(String, String, f64)> {
     let mut p: Vec<(String, String, f64)> = Vec::new();
     for i in 0..names.len().min(c.len()) {
         for j in 0..i.min(c[i].len()) {
-            p.push((names[i].clone(), names[j].clone(), c[i][j]));
+            p.push((names[i].to_string(), names[j].to_string(), c[i][j]));
         }
     }
     p.sort_by(|a, b| b.2.abs().total_cmp(&a.2.abs()));

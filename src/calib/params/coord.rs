@@ -91,14 +91,74 @@ impl Coord {
     }
 }
 
-/// [`Coord::is_length`] of a coordinate given by its name (the result
-/// file's `parameter_names`, [`Coord`]'s `Display`): the readers of result
-/// files convert σs with it. The unit test holds it to `is_length` on every
-/// kind of coordinate.
-pub fn is_length_name(name: &str) -> bool {
-    (name.starts_with("axis ") && name.contains(" position (across "))
-        || name.starts_with("target ")
-        || (name.starts_with("drift ") && !name.contains(" rotation "))
+impl Coord {
+    /// The coordinate a result file names `text` ([`Coord`]'s `Display`,
+    /// `identifiability.parameter_names`): the one parser of those names,
+    /// the inverse of `Display` (`Coord::parse(&c.to_string()) == Ok(c)`
+    /// for every coordinate; the property test holds it over random robots).
+    /// Err says what the name is not.
+    pub fn parse(text: &str) -> Result<Coord, String> {
+        let bad = || {
+            format!(
+                "{} is not a coordinate's name (axis J direction (tilt K), axis J position (across K), target NAME x|y|z, \
+                 pose ID joint value, joint J TERM, drift F x|y|z|rotation x|y|z, joint J curve coefficient K)",
+                crate::error::quote(text)
+            )
+        };
+        let parsed = Self::parse_parts(text).ok_or_else(bad)?;
+        // numbers as the engine writes them (no "01", "+1"): the name is the display
+        if parsed.to_string() == text {
+            Ok(parsed)
+        } else {
+            Err(bad())
+        }
+    }
+
+    fn parse_parts(text: &str) -> Option<Coord> {
+        // a 1-based number as Display writes it, 0-based
+        let index = |s: &str| s.parse::<usize>().ok().and_then(|n| n.checked_sub(1));
+        let xyz = |s: &str| ["x", "y", "z"].iter().position(|a| *a == s);
+        if let Some(rest) = text.strip_prefix("axis ") {
+            let (j, what) = rest.split_once(' ')?;
+            let joint = index(j)?;
+            let (k, across) = if let Some(k) = what.strip_prefix("direction (tilt ") {
+                (k, false)
+            } else {
+                (what.strip_prefix("position (across ")?, true)
+            };
+            // an axis has two tilts and two moves across (its line's tangent)
+            let k = index(k.strip_suffix(')')?).filter(|k| *k < 2)?;
+            return Some(if across { Coord::AxisAcross { joint, k } } else { Coord::AxisTilt { joint, k } });
+        }
+        if let Some(rest) = text.strip_prefix("target ") {
+            let (name, c) = rest.rsplit_once(' ')?;
+            return Some(Coord::Target { name: name.to_string(), c: xyz(c)? });
+        }
+        if let Some(rest) = text.strip_prefix("pose ") {
+            return Some(Coord::Value { pose: rest.strip_suffix(" joint value")?.to_string() });
+        }
+        if let Some(rest) = text.strip_prefix("drift ") {
+            let (f, what) = rest.split_once(' ')?;
+            let c = match what.strip_prefix("rotation ") {
+                Some(r) => 3 + xyz(r)?,
+                None => xyz(what)?,
+            };
+            return Some(Coord::Drift { function: index(f)?, c });
+        }
+        let (j, what) = text.strip_prefix("joint ")?.split_once(' ')?;
+        let joint = index(j)?;
+        if let Some(k) = what.strip_prefix("curve coefficient ") {
+            return Some(Coord::Curve { joint, k: index(k)? });
+        }
+        // a two-coefficient term's part, else the whole description is the kind
+        // (backlash's own description ends in a parenthesis)
+        for (suffix, part) in [(" (sin)", Some(0)), (" (cos)", Some(1)), ("", None)] {
+            if let Some(kind) = what.strip_suffix(suffix).and_then(TermKind::from_description) {
+                return Some(Coord::Term { joint, kind, part });
+            }
+        }
+        None
+    }
 }
 
 impl fmt::Display for Coord {
@@ -136,40 +196,155 @@ impl fmt::Display for Block {
     }
 }
 
+/// A coordinate in a file is its name: written as its `Display`, read
+/// through [`Coord::parse`], the one place a file's coordinate names become
+/// coordinates (an unknown name is refused as it is read, at its line).
+impl serde::Serialize for Coord {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Coord {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Coord, D::Error> {
+        struct Name;
+        impl serde::de::Visitor<'_> for Name {
+            type Value = Coord;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a coordinate's name")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Coord, E> {
+                Coord::parse(v).map_err(E::custom)
+            }
+        }
+        d.deserialize_str(Name)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calib::params::{axis_coordinates, target_coordinates};
+    use crate::calib::terms::{layout, TermSet};
+    use crate::kin::JointKind;
+    use proptest::prelude::*;
 
-    /// Every kind of coordinate, named as the result file names it, is a
-    /// length by its name exactly when it is one by its type.
-    #[test]
-    fn length_by_name_is_length_by_type() {
-        let mut all = vec![Coord::Value { pose: "p7".into() }];
-        for joint in [0, 5] {
-            all.extend((0..2).map(|k| Coord::AxisTilt { joint, k }));
-            all.extend((0..2).map(|k| Coord::AxisAcross { joint, k }));
-            all.extend((0..3).map(|k| Coord::Curve { joint, k }));
-            for kind in [
-                TermKind::Scale,
-                TermKind::Harmonic1,
-                TermKind::Harmonic2,
-                TermKind::Gravity,
-                TermKind::GravityOf(2),
-                TermKind::Direction,
-                TermKind::Commanded,
-            ] {
-                all.push(Coord::Term { joint, kind, part: None });
-                all.push(Coord::Term { joint, kind, part: Some(0) });
-                all.push(Coord::Term { joint, kind, part: Some(1) });
+    /// Every coordinate of a robot of `kinds` with targets `targets`, terms
+    /// `terms[j]` (indices into the kinds below, `GravityOf` of every other
+    /// joint), `drift` basis functions, `curve[j]` coefficients and the
+    /// poses `poses`: built as the engine builds them (the family table's
+    /// axis and target coordinates, the term layout).
+    fn coordinates(
+        kinds: &[JointKind],
+        targets: &[String],
+        terms: &[Vec<usize>],
+        drift: usize,
+        curve: &[usize],
+        poses: &[String],
+    ) -> Vec<Coord> {
+        let n = kinds.len();
+        let mut all = Vec::new();
+        for (j, kind) in kinds.iter().enumerate() {
+            axis_coordinates(j, *kind, &mut all);
+        }
+        for t in targets {
+            target_coordinates(t, &mut all);
+        }
+        let per_joint = (0..n)
+            .map(|j| {
+                let mut kinds = vec![
+                    TermKind::Scale,
+                    TermKind::Harmonic1,
+                    TermKind::Harmonic2,
+                    TermKind::Gravity,
+                    TermKind::Direction,
+                    TermKind::Commanded,
+                ];
+                kinds.extend((0..n).filter(|&k| k != j).map(TermKind::GravityOf));
+                terms[j].iter().map(|&i| kinds[i % kinds.len()]).collect()
+            })
+            .collect();
+        for (joint, kind, k) in layout(&TermSet { per_joint }) {
+            all.push(Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) });
+        }
+        all.extend((0..6 * drift).map(|i| Coord::Drift { function: i / 6, c: i % 6 }));
+        for (joint, &m) in curve.iter().enumerate() {
+            all.extend((0..m).map(|k| Coord::Curve { joint, k }));
+        }
+        all.extend(poses.iter().map(|p| Coord::Value { pose: p.clone() }));
+        all
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// Every coordinate of a random robot displays as a name that
+        /// parses back to the coordinate (names of targets and poses with
+        /// spaces, digits, parentheses and the words the parser looks for).
+        #[test]
+        fn every_coordinate_parses_back_from_its_name(
+            revolute in proptest::collection::vec(any::<bool>(), 1..12),
+            targets in proptest::collection::vec("[a-zA-Z0-9 ()_µ'-]{1,12}|target x|S1 y|pose|axis 2 position", 0..5),
+            terms in proptest::collection::vec(proptest::collection::vec(0usize..20, 0..4), 12),
+            drift in 0usize..4,
+            curve in proptest::collection::vec(0usize..5, 0..12),
+            poses in proptest::collection::vec("[a-zA-Z0-9 _-]{1,10}|joint value", 0..3),
+        ) {
+            let kinds: Vec<JointKind> = revolute.iter().map(|r| if *r { JointKind::Revolute } else { JointKind::Prismatic }).collect();
+            let curve = &curve[..curve.len().min(kinds.len())];
+            for c in coordinates(&kinds, &targets, &terms, drift, curve, &poses) {
+                prop_assert_eq!(Coord::parse(&c.to_string()), Ok(c.clone()), "{}", c);
             }
         }
-        for name in ["S1", "flange target", "axis 2 position"] {
-            all.extend((0..3).map(|c| Coord::Target { name: name.into(), c }));
+    }
+
+    /// Names no coordinate displays as are refused, with the name in the message.
+    #[test]
+    fn a_name_of_no_coordinate_is_refused() {
+        for bad in [
+            "",
+            "axis 0 direction (tilt 1)",
+            "axis 01 direction (tilt 1)",
+            "axis 1 direction (tilt 1",
+            "axis 1 position (across +1)",
+            "axis 1 position (across 3)",
+            "axis 2 direction (tilt 0)",
+            "axis one direction (tilt 1)",
+            "target S1 w",
+            "target x",
+            "joint 2 gear ratio scale",
+            "joint 2 gear-ratio scale (tan)",
+            "joint 2 compliance to joint 0's gravity torque",
+            "joint 2 curve coefficient 0",
+            "drift 1 rotation w",
+            "drift 0 x",
+            "pose p1 joint",
+            "Axis 1 direction (tilt 1)",
+            "axis 1 direction (tilt 99999999999999999999999)",
+        ] {
+            let e = Coord::parse(bad).expect_err(bad);
+            assert!(e.starts_with(&format!("{} is not a coordinate's name", crate::error::quote(bad))), "{e}");
         }
-        all.extend((0..12).map(|i| Coord::Drift { function: i / 6, c: i % 6 }));
-        for c in &all {
-            assert_eq!(is_length_name(&c.to_string()), c.is_length(), "{c}");
+    }
+
+    /// The lengths among the coordinates: axis positions, target
+    /// coordinates, drift translations (what a result file writes in its
+    /// length unit).
+    #[test]
+    fn lengths_are_positions_targets_and_drift_translations() {
+        let all = coordinates(
+            &[JointKind::Revolute, JointKind::Prismatic],
+            &["S1".into(), "flange target".into(), "axis 2 position".into()],
+            &[vec![0, 1, 3, 4, 5, 6], vec![0, 2]],
+            2,
+            &[3, 2],
+            &["p7".into()],
+        );
+        let lengths: Vec<String> = all.iter().filter(|c| c.is_length()).map(|c| c.to_string()).collect();
+        let mut want = vec!["axis 1 position (across 1)".to_string(), "axis 1 position (across 2)".into()];
+        for t in ["S1", "flange target", "axis 2 position"] {
+            want.extend(["x", "y", "z"].map(|c| format!("target {t} {c}")));
         }
-        assert_eq!(all.iter().filter(|c| c.is_length()).count(), 2 * 2 + 9 + 6, "axis positions, targets, drift translations");
+        want.extend((1..=2).flat_map(|f| ["x", "y", "z"].map(|c| format!("drift {f} {c}"))));
+        assert_eq!(lengths, want);
     }
 }

@@ -75,7 +75,7 @@ pub(crate) mod test_cases;
 mod tests;
 
 pub use context::{Context, Sigma};
-pub use coord::{is_length_name, Block, Coord};
+pub use coord::{Block, Coord};
 pub use family::{axis_coordinates, axis_manifold, nudge_axis, target_coordinates, Touched};
 pub use table::{parameter_count, Slots, Table};
 

@@ -5,18 +5,17 @@ use super::{
     v3, AxisOut, DhStdOut, HeldOut, IdentifiabilityOut, OutlierOut, PointResidualOut, PriorOut, ProvenanceOut, RegistrationOut,
     ResidualsOut, ResultFile, SolverStageOut, SweepOut,
 };
+use crate::calib::params::Coord;
 use crate::calib::{AxisStd, Calibration, Identifiability, LengthUnit, Registration, Residuals};
 use crate::error::{Error, Result};
 use crate::kin::JointKind;
 
-/// A value of the fitted coordinate `name` (`identifiability.parameter_names`,
-/// internal units) in file units: lengths ([`Coord::is_length`]: axis and
-/// target positions, drift translations) in the length unit, directions,
-/// rotations (rad) and term coefficients as they are.
-///
-/// [`Coord::is_length`]: crate::calib::params::Coord::is_length
-pub fn parameter_to_file(name: &str, v: f64, mm_per_unit: f64) -> f64 {
-    if crate::calib::params::is_length_name(name) {
+/// A value of the fitted coordinate `c` (internal units) in file units:
+/// lengths ([`Coord::is_length`]: axis and target positions, drift
+/// translations) in the length unit, directions, rotations (rad) and term
+/// coefficients as they are.
+pub fn parameter_to_file(c: &Coord, v: f64, mm_per_unit: f64) -> f64 {
+    if c.is_length() {
         v / mm_per_unit
     } else {
         v
@@ -162,8 +161,8 @@ fn identifiability_out(i: &Identifiability, s: f64) -> IdentifiabilityOut {
         unidentifiable: i.unidentifiable.clone(),
         residuals: i.num_residuals,
         parameters: i.num_parameters,
-        parameter_names: i.parameter_names.clone(),
-        parameter_std: i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| parameter_to_file(n, *v, s)).collect(),
+        parameter_names: i.coordinates.clone(),
+        parameter_std: i.coordinates.iter().zip(&i.parameter_std).map(|(n, v)| parameter_to_file(n, *v, s)).collect(),
         correlation: i.correlation.iter().map(|r| r.iter().map(|v| (v * 1e6).round() / 1e6).collect()).collect(),
         held: i.held.iter().map(|h| HeldOut { parameter: h.name.clone(), from: h.from.clone(), by: h.by.clone() }).collect(),
         priors: i

@@ -10,6 +10,7 @@ mod read;
 pub use build::{parameter_to_file, result_file};
 pub use read::read_result;
 
+use crate::calib::params::Coord;
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
 use crate::io::text::write_atomic_with;
@@ -99,8 +100,10 @@ pub struct IdentifiabilityOut {
     /// length_unit: axis and target positions, drift translations; the rest
     /// in its internal unit: directions in rad) and their correlation matrix
     /// (6 decimals).
+    /// Written as their names; read through [`Coord::parse`] (serde of
+    /// [`Coord`]: an unknown name is refused at its line).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub parameter_names: Vec<String>,
+    pub parameter_names: Vec<Coord>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub parameter_std: Vec<f64>,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]

@@ -23,7 +23,7 @@ impl ResultFile {
     pub fn parameter_std_internal(&self) -> Option<Vec<f64>> {
         let i = self.identifiability.as_ref()?;
         let k = self.unit().to_mm();
-        Some(i.parameter_names.iter().zip(&i.parameter_std).map(|(n, v)| v / super::parameter_to_file(n, 1.0, k)).collect())
+        Some(i.parameter_names.iter().zip(&i.parameter_std).map(|(c, v)| if c.is_length() { v * k } else { *v }).collect())
     }
 
     pub fn unit(&self) -> LengthUnit {

@@ -164,8 +164,8 @@ fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::re
         return Err(("\"parameter_std\"", format!("parameter_std holds {}: a σ is finite and not negative", crate::limits::show(*v))));
     }
     let max = crate::limits::MAX_PARAMETER_STD;
-    for (name, v) in id.parameter_names.iter().zip(&id.parameter_std) {
-        let length = crate::calib::params::is_length_name(name);
+    for (c, v) in id.parameter_names.iter().zip(&id.parameter_std) {
+        let length = c.is_length();
         let (internal, limit, u) = if length { (v * s, max / s, format!(" {unit}")) } else { (*v, max, String::new()) };
         if internal > max {
             let why = if length {
@@ -177,7 +177,7 @@ fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::re
                 "\"parameter_std\"",
                 format!(
                     "parameter_std of {} is {}{u}: a σ is at most {}{u} ({why})",
-                    crate::error::quote(name),
+                    crate::error::quote(&c.to_string()),
                     crate::limits::show(*v),
                     crate::limits::show(limit)
                 ),

@@ -25,10 +25,10 @@ pub struct ModelCovariance {
 }
 
 impl ModelCovariance {
-    /// From the result's `parameter_names`, their 1σ (mm for positions, rad
+    /// From the result's coordinates (`parameter_names`), their 1σ (mm for positions, rad
     /// for directions) and correlation matrix, for the chain and targets of
     /// `model`. None when the sizes disagree or a number is not finite.
-    pub fn from_parts(model: &Model, names: &[String], std: &[f64], corr: &[Vec<f64>]) -> Option<ModelCovariance> {
+    pub fn from_parts(model: &Model, names: &[Coord], std: &[f64], corr: &[Vec<f64>]) -> Option<ModelCovariance> {
         let p = names.len();
         if std.len() != p || corr.len() != p || corr.iter().any(|r| r.len() != p) {
             return None;
@@ -36,7 +36,7 @@ impl ModelCovariance {
         if std.iter().chain(corr.iter().flatten()).any(|v| !v.is_finite()) {
             return None;
         }
-        let at = |c: &Coord| names.iter().position(|n| *n == c.to_string());
+        let at = |c: &Coord| names.iter().position(|n| n == c);
         let mut axis = Vec::new();
         let mut used = vec![false; p];
         for (j, joint) in model.chain.joints.iter().enumerate() {
@@ -61,7 +61,7 @@ impl ModelCovariance {
             targets.push((name.clone(), ks));
         }
         let cov = DMatrix::from_fn(p, p, |r, c| std[r] * std[c] * if r == c { 1.0 } else { corr[r][c] });
-        let left_out = names.iter().zip(&used).filter(|(_, u)| !**u).map(|(n, _)| n.clone()).collect();
+        let left_out = names.iter().zip(&used).filter(|(_, u)| !**u).map(|(n, _)| n.to_string()).collect();
         Some(ModelCovariance { axis, targets, cov, left_out })
     }
 
@@ -131,7 +131,6 @@ mod tests {
         for (n, _) in &model.targets {
             target_coordinates(n, &mut names);
         }
-        let names: Vec<String> = names.iter().map(|c| c.to_string()).collect();
         let p = names.len();
         // unit σ, no correlation: J Σ Jᵀ = J Jᵀ, and each column alone with one σ
         let q: Vec<f64> = model.reference_q.iter().enumerate().map(|(k, v)| v + 0.3 * (k as f64 + 1.0).sin()).collect();
