@@ -56,7 +56,7 @@ fn trial(robot: &Robot, set: &TermSet, c: &[f64], seed: u64, poses: usize, targe
     // kept: no term, no table, no drift (a model of tables alone has an empty term set)
     let kept = t.set.is_empty() && auto.curves.is_none() && auto.drift.is_none();
     assert_eq!(kept, nested.kept_geometric || t.selection.as_ref().unwrap().path.len() == 1, "seed {seed}");
-    let estimate = if nested.kept_geometric { nested.geometric_mean } else { nested.auto_mean };
+    let estimate = nested.expected().0;
     (held_out(&auto), held_out(&geo), estimate, kept)
 }
 
@@ -198,10 +198,14 @@ fn auto_finds_tables_drift_and_commanded_blends() {
         assert!(!nested.kept_geometric, "seed {seed}: the gain is large and real");
         assert!(curves.contains(&2) && curves.contains(&3), "seed {seed}: the tables on joints 2 and 3 are found: {curves:?}");
         assert!(auto.drift.is_some(), "seed {seed}: the drift is found");
-        assert!(blends >= 4, "seed {seed}: the commanded blends are found on {blends} joints");
+        // the latent angles (weighed by the nested CV where blends are chosen) replace the blends when kept
+        assert!(blends >= 4 || nested.latent_chosen(), "seed {seed}: the commanded blends are found on {blends} joints");
         // NOT asserted yet: within 10 % of the expert's model (issue #21's clause). Measured on
         // seed 41: auto 0.0197 mm vs the expert's 0.0165 (19 % above; the noise floor is 0.016).
         println!("seed {seed}: auto / expert = {:.3} (the issue asks ≤ 1.10; not met yet)", a / e);
-        assert!((nested.auto_mean / a - 1.0).abs() <= 0.20, "seed {seed}: nested estimate {:.4} vs measured {a:.4}", nested.auto_mean);
+        // the figure of the model returned (the latent model's when kept)
+        let expected = nested.expected().0;
+        println!("seed {seed}: latent {:?}", nested.latent);
+        assert!((expected / a - 1.0).abs() <= 0.20, "seed {seed}: nested estimate {expected:.4} vs measured {a:.4}");
     }
 }

@@ -103,6 +103,10 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     // what --terms auto chose, curves and drift included
     let mut auto_model: Option<super::terms_auto::AutoModel> = None;
     let mut detected = Vec::new();
+    // --terms auto chose the latent angles (the nested CV's outer folds)
+    let mut auto_latent = false;
+    // the latent model's σs fitted on all the data by --terms auto (the final fit's rounds start there)
+    let mut latent_start: Option<std::sync::Arc<super::latent::LatentFit>> = None;
     if let Some(auto) = &opts.auto_terms {
         if opts.drift.is_some() && !ds.has_readings {
             return Err(Error::Options("--drift needs joint readings (q1..qN): without them each pose's joint value is free".into()));
@@ -123,7 +127,16 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
             d.breaks.sort_by(f64::total_cmp);
             break_warnings(&detected, &mut warnings);
         }
-        let auto = super::terms_auto::AutoOptions { drift, ..auto.clone() };
+        use super::terms_auto::LatentCandidate;
+        // the latent angles: asked (then always in the model), or weighed by the nested CV; never beside a repeatability component
+        let latent = if opts.refine.variance.as_ref().is_some_and(|v| v.has(super::variance::Component::Repeatability)) {
+            LatentCandidate::Off
+        } else if opts.latent {
+            LatentCandidate::Forced
+        } else {
+            auto.latent
+        };
+        let auto = super::terms_auto::AutoOptions { drift, latent, ..auto.clone() };
         let base = super::terms_auto::AutoModel::base(n, &auto);
         // The geometric fit first (with a given drift): the selection
         // linearises at it, and the final fit starts from it.
@@ -148,8 +161,43 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         let (mut chosen, mut sel, mut warm) = super::terms_auto::select(ds, robot, &geo.estimate, &geo.outliers, &auto, &refit)?;
         stages.extend(refits.into_inner());
         // the honest figure: the whole selection scored on poses it never saw
-        let nested = super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &auto)?;
-        if nested.kept_geometric && !chosen.same_as(&base) {
+        // the latent model beside the selection on all the data first: its σs start the folds' and the final fit's rounds
+        let weighs = super::terms_nested::weighs_latent(ds, robot, &auto) && super::terms_nested::latent_beside(&chosen, &auto);
+        let full = if weighs {
+            // (a start from the selection's blends, σ_q² = w ms(c − q), σ_c² = (1 − w) ms, was tried: 60 rounds against 31 on 2,800 poses, a σ started near zero crawls)
+            match super::terms_nested::fit_latent(ds, robot, &geo.estimate, &warm, &chosen, &ropts, &auto, None) {
+                Ok(e) => e.latent,
+                Err(e) if opts.latent => return Err(e),
+                Err(e) => {
+                    warnings
+                        .push(format!("--terms auto: the latent joint angles were not weighed: their fit on all the poses failed ({e})"));
+                    None
+                }
+            }
+        } else {
+            None
+        };
+        latent_start = full.clone();
+        let nested = if weighs && full.is_none() {
+            let no = super::terms_auto::AutoOptions { latent: LatentCandidate::Off, ..auto.clone() };
+            super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &no, None)?
+        } else {
+            super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &auto, full.as_deref())?
+        };
+        if let Some(why) = &nested.latent_skipped {
+            warnings.push(format!("--terms auto: the latent joint angles were not weighed: their fit failed in an outer fold ({why})"));
+        }
+        if let Some(l) = nested.latent.as_ref().filter(|l| l.chosen) {
+            if !l.forced {
+                warnings.push(format!(
+                    "--terms auto: the latent joint angles (each pose's angle between its reading and its command, as --joint-angles latent) predict held-out poses better by {:.4} mm (nested cross-validation, standard error {:.4} mm): kept, the commanded blends replaced by them",
+                    l.gain, l.gain_se
+                ));
+                auto_latent = true;
+            }
+            // the outer folds scored the selection's model with the latent angles: it is returned so, whatever the geometric model's score
+            chosen = super::terms_nested::without_blends(&chosen);
+        } else if nested.kept_geometric && !chosen.same_as(&base) {
             warnings.push(format!(
                 "--terms auto: the model chosen ({}) gains {:.4} mm over the geometric model in nested cross-validation, not more than its standard error {:.4} mm: the geometric model is kept",
                 chosen.describe(&robot.joints),
@@ -273,8 +321,9 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         curve_choice = rows;
     }
     check_fixes(robot, ds, &seed)?;
-    if opts.latent {
+    if opts.latent || auto_latent {
         seed = super::latent::with_latent(robot, ds, seed, opts.refine.variance.as_ref(), &mut warnings)?;
+        super::terms_nested::warm_sigmas(&mut seed, latent_start.as_deref());
     }
     let r = super::refine::refine_owned(
         ds,

@@ -64,6 +64,25 @@ pub struct AutoOptions {
     /// geometric one too) carries that drift; `--drift auto`: the drift is
     /// a candidate.
     pub drift: Option<DriftOptions>,
+    /// The latent joint angles (`--joint-angles latent`): weighed by the
+    /// nested cross-validation's outer folds where the file has commanded
+    /// columns ([`super::terms_nested`]), forced, or not weighed.
+    pub latent: LatentCandidate,
+}
+
+/// Whether `--terms auto` weighs the latent joint angles ([`AutoOptions::latent`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LatentCandidate {
+    /// A candidate where the file has commanded columns: kept when its
+    /// outer-fold gain exceeds its standard error.
+    #[default]
+    Weighed,
+    /// `--joint-angles latent` given: always in the model (the `commanded`
+    /// blends are then no candidates; the outer folds still score it).
+    Forced,
+    /// Not weighed (a repeatability component asked beside it: both are a
+    /// block per pose).
+    Off,
 }
 
 impl Default for AutoOptions {
@@ -75,6 +94,7 @@ impl Default for AutoOptions {
             max_correlation: tol::TERMS_MAX_CORRELATION,
             curves: true,
             drift: None,
+            latent: LatentCandidate::Weighed,
         }
     }
 }
@@ -330,6 +350,10 @@ pub fn select(
         }
     }
     candidates.retain(|(_, k)| !k.needs_masses() || has_masses);
+    // the latent angles replace the blends
+    if opts.latent == LatentCandidate::Forced {
+        candidates.retain(|(_, k)| *k != TermKind::Commanded);
+    }
     let poses = ds.poses.iter().filter(|p| p.q.is_some() && p.points.iter().any(Option::is_some)).count();
     let drift_candidate = opts.drift.as_ref().filter(|d| d.intervals.is_none() && ds.has_readings);
     let mut sel = Selection { folds: opts.folds, seed: opts.seed, path: vec![], candidates: vec![], nested: None };

@@ -24,10 +24,25 @@
 //! auto`, the drift ([`super::terms_extra`]): the outer folds score their
 //! choice too. With a given `--drift N` every model, the geometric one
 //! included, carries that drift.
+//!
+//! The latent joint angles ([`super::latent`], `--joint-angles latent`)
+//! are weighed here when the file has commanded columns: in each outer
+//! fold the model its selection chose is fitted again, its `commanded`
+//! blends left out, with each pose's angle latent between reading and
+//! command (σs as variance components on the fold's poses, nonlinear, as
+//! identify fits it), and the fold's poses are predicted as verify
+//! predicts them, from their readings and commands (`q + w (c − q)`, w
+//! from the fold's σs). It is fitted where the fold's selection chose a
+//! `commanded` blend ([`latent_beside`]; elsewhere its prediction is the
+//! selection's), each fold's σs started at the full data's. The latent
+//! model is kept only when its paired gain over the model otherwise
+//! returned (auto's, or the geometric one) exceeds [`LATENT_GAIN_SE`]
+//! standard errors; the expected held-out error printed is then its own.
 
 use super::chain_jac::ChainFrames;
 use super::refine::{refine, Estimate, RefineOptions, Scope};
-use super::terms_auto::{model_seed, select, AutoModel, AutoOptions};
+use super::terms::TermKind;
+use super::terms_auto::{model_seed, select, AutoModel, AutoOptions, LatentCandidate};
 use super::{Dataset, Robot};
 use crate::error::Result;
 use crate::kin::{Chain, Joint};
@@ -57,6 +72,114 @@ pub struct NestedCv {
     pub fold_models: Vec<String>,
     /// Held-out points scored.
     pub points: usize,
+    /// The latent joint angles on top of each fold's selection, where weighed (module doc).
+    pub latent: Option<LatentCv>,
+    /// Why the latent model, weighed, has no score (its fit failed in a fold).
+    pub latent_skipped: Option<String>,
+}
+
+/// The latent model's outer-fold score (lengths in mm).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct LatentCv {
+    /// Expected held-out mean point error of the selection with latent angles, and its standard error.
+    pub mean: f64,
+    pub se: f64,
+    /// The error of the model otherwise returned (auto's, or geometric when kept) minus the latent's, paired, and its standard error.
+    pub gain: f64,
+    pub gain_se: f64,
+    /// Whether the latent model is returned: its gain above its standard error, or asked for (`forced`).
+    pub chosen: bool,
+    /// `--joint-angles latent` given with `--terms auto`: returned whatever its gain.
+    pub forced: bool,
+}
+
+impl NestedCv {
+    /// The expected held-out mean point error of the model returned, and
+    /// its standard error: the latent model's when chosen, else auto's, or
+    /// the geometric model's when kept.
+    pub fn expected(&self) -> (f64, f64) {
+        match &self.latent {
+            Some(l) if l.chosen => (l.mean, l.se),
+            _ if self.kept_geometric => (self.geometric_mean, self.geometric_se),
+            _ => (self.auto_mean, self.auto_se),
+        }
+    }
+
+    /// Whether the latent joint angles are in the model returned.
+    pub fn latent_chosen(&self) -> bool {
+        self.latent.as_ref().is_some_and(|l| l.chosen)
+    }
+}
+
+/// `model` without its `commanded` blends (the latent angles replace them).
+pub fn without_blends(model: &AutoModel) -> AutoModel {
+    let mut m = model.clone();
+    for v in m.set.per_joint.iter_mut() {
+        v.retain(|k| *k != TermKind::Commanded);
+    }
+    m
+}
+
+/// Whether `--terms auto` weighs the latent model on `ds`: asked (not
+/// [`LatentCandidate::Off`]), readings with commanded columns, and a joint
+/// whose command differs from its reading somewhere.
+pub fn weighs_latent(ds: &Dataset, robot: &Robot, auto: &AutoOptions) -> bool {
+    auto.latent != LatentCandidate::Off
+        && ds.has_readings
+        && ds.commanded.is_some()
+        && (0..robot.joints.len()).any(|j| super::terms_auto::commanded_differs(ds, j))
+}
+
+/// Whether the latent model is fitted beside a selection's `model`: asked
+/// ([`LatentCandidate::Forced`]), or the selection chose a `commanded`
+/// blend (the latent model predicts by a blend too; where the selection
+/// finds none worth its coefficient, the data show no reading noise the
+/// commands explain, and the latent model's prediction is the reading's).
+pub fn latent_beside(model: &AutoModel, auto: &AutoOptions) -> bool {
+    auto.latent == LatentCandidate::Forced || model.set.per_joint.iter().flatten().any(|k| *k == TermKind::Commanded)
+}
+
+/// The latent model's gain over the model otherwise returned must exceed
+/// this many standard errors: it is weighed after the selection, on the
+/// same outer folds that score it, so no outer level covers the choice
+/// (one-sided 2.3 % false choice; the curve and drift candidates ask the
+/// same of their grids).
+pub const LATENT_GAIN_SE: f64 = 2.0;
+
+/// `est` (with latent angles) started at the σs of `from` where both have
+/// the same latent joints (a fit of the same data, or a fold of them): the
+/// variance-component rounds then begin near their end.
+pub fn warm_sigmas(est: &mut Estimate, from: Option<&super::latent::LatentFit>) {
+    let (Some(l), Some(f)) = (est.latent.as_ref(), from) else { return };
+    if l.joints != f.joints || l.sigma_c.is_some() != f.sigma_c.is_some() {
+        return;
+    }
+    let mut l = (**l).clone();
+    l.sigma_q = f.sigma_q.clone();
+    l.sigma_c = f.sigma_c.clone();
+    est.latent = Some(std::sync::Arc::new(l));
+}
+
+/// The chain fitted on `ds` with `model`'s blends left out and latent
+/// angles (their σs estimated, started at `start`'s where given), from
+/// the fit `warm` of `model` (`base` the geometric fit), least squares as
+/// `ropts` without covariance.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_latent(
+    ds: &Dataset,
+    robot: &Robot,
+    base: &Estimate,
+    warm: &Estimate,
+    model: &AutoModel,
+    ropts: &RefineOptions,
+    auto: &AutoOptions,
+    start: Option<&super::latent::LatentFit>,
+) -> Result<Estimate> {
+    let m = without_blends(model);
+    let s = model_seed(ds, robot, base, warm, &m, auto.drift.as_ref())?;
+    let mut s = super::latent::with_latent(robot, ds, s, None, &mut Vec::new())?;
+    warm_sigmas(&mut s, start);
+    Ok(refine(ds, robot, &s, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?.estimate)
 }
 
 /// Mean of `e` (per point) and its standard error with the points of one
@@ -81,10 +204,26 @@ pub fn clustered_mean(e: &[f64], pose: &[usize]) -> (f64, f64) {
     (mean, (ss * k as f64 / (k - 1) as f64).sqrt() / n as f64)
 }
 
-/// The points of pose `p` predicted by `est`: (target, error norm) of each measured one.
+/// The points of pose `p` predicted by `est`: (target, error norm) of each
+/// measured one. With latent angles, as verify predicts a new pose: the
+/// pose's joint values without offsets, each latent joint blended toward
+/// its command by the fit's weight (the reading alone without a command).
 fn pose_errors(ds: &Dataset, robot: &Robot, est: &Estimate, p: usize, out: &mut Vec<(usize, f64)>) {
     let chain = Chain { joints: est.lines.iter().zip(&robot.joints).map(|(l, k)| Joint { kind: *k, line: *l }).collect() };
-    let f = ChainFrames::of_chain(&chain, &est.thetas[p], false);
+    let mut theta = est.thetas[p].clone();
+    if let Some(l) = &est.latent {
+        if let Some(d) = est.latent_values.get(p) {
+            for (&j, v) in l.joints.iter().zip(d) {
+                theta[j] -= v;
+            }
+        }
+        if let (Some(c), Some(q)) = (ds.commanded_of(p), &ds.poses[p].q) {
+            for (k, &j) in l.joints.iter().enumerate() {
+                theta[j] += l.weight(k) * (c[j] - q[j]);
+            }
+        }
+    }
+    let f = ChainFrames::of_chain(&chain, &theta, false);
     let mut s = Vec::new();
     for (t, pt) in ds.poses[p].points.iter().enumerate() {
         if let Some(pt) = pt {
@@ -108,10 +247,13 @@ fn fit_with(
     refine(ds, robot, &s, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })
 }
 
-/// One outer fold's held-out point errors (geometric, auto, their poses) and the model its selection chose.
+/// One outer fold's held-out point errors (geometric, auto, the latent
+/// model's where weighed, their poses) and the model its selection chose.
 struct FoldOut {
     geo: Vec<f64>,
     auto: Vec<f64>,
+    /// Err: the latent fit failed on this fold (the reason).
+    latent: std::result::Result<Vec<f64>, String>,
     pose: Vec<usize>,
     model: String,
 }
@@ -127,6 +269,7 @@ fn outer_fold(
     auto: &AutoOptions,
     order: &[usize],
     fold: usize,
+    latent_start: Option<&super::latent::LatentFit>,
 ) -> Result<FoldOut> {
     let k = auto.folds;
     let held: Vec<usize> = order.iter().enumerate().filter(|(i, _)| i % k == fold).map(|(_, p)| *p).collect();
@@ -142,19 +285,33 @@ fn outer_fold(
     };
     // the selection's last refit is the chosen model's fit
     let (chosen, _, model) = select(&train, robot, &g.estimate, &g.outliers, auto, &refit)?;
-    let mut out = FoldOut { geo: vec![], auto: vec![], pose: vec![], model: chosen.describe(&robot.joints) };
-    let (mut buf, mut geo_errors) = (Vec::new(), Vec::new());
+    // the latent model beside the fold's selection where the procedure fits it (else its prediction is the selection's)
+    let latent = (weighs_latent(ds, robot, auto) && latent_beside(&chosen, auto))
+        .then(|| fit_latent(&train, robot, &g.estimate, &model, &chosen, ropts, auto, latent_start).map_err(|e| e.to_string()));
+    let mut out = FoldOut { geo: vec![], auto: vec![], latent: Ok(vec![]), pose: vec![], model: chosen.describe(&robot.joints) };
+    if let Some(Err(e)) = &latent {
+        out.latent = Err(e.clone());
+    }
+    let latent = latent.and_then(|l| l.ok());
+    let (mut buf, mut geo_errors, mut lat) = (Vec::new(), Vec::new(), Vec::new());
     for &p in &held {
         geo_errors.clear();
         pose_errors(ds, robot, &g.estimate, p, &mut geo_errors);
         buf.clear();
         pose_errors(ds, robot, &model, p, &mut buf);
-        for ((t, eg), (_, ea)) in geo_errors.iter().zip(&buf) {
+        lat.clear();
+        if let Some(l) = &latent {
+            pose_errors(ds, robot, l, p, &mut lat);
+        }
+        for (i, ((t, eg), (_, ea))) in geo_errors.iter().zip(&buf).enumerate() {
             if outliers.binary_search(&(p, *t)).is_ok() {
                 continue;
             }
             out.geo.push(*eg);
             out.auto.push(*ea);
+            if let Ok(v) = &mut out.latent {
+                v.push(if latent.is_some() { lat.get(i).map_or(f64::NAN, |x| x.1) } else { *ea });
+            }
             out.pose.push(p);
         }
     }
@@ -164,7 +321,9 @@ fn outer_fold(
 /// Nested cross-validation (module doc) of the selection `auto` on `ds`
 /// (readings), starting every fold's fits from the full geometric fit
 /// `geo` (base joint values, no terms; the given drift, if any); points in
-/// `outliers` (the full fit's) are not scored.
+/// `outliers` (the full fit's) are not scored. `latent_start`: the latent
+/// model's fit on all of `ds` (its σs start each fold's variance-component
+/// rounds near their end; each fold estimates its own).
 pub fn nested_cv(
     ds: &Dataset,
     robot: &Robot,
@@ -172,21 +331,30 @@ pub fn nested_cv(
     outliers: &[(usize, usize)],
     ropts: &RefineOptions,
     auto: &AutoOptions,
+    latent_start: Option<&super::latent::LatentFit>,
 ) -> Result<NestedCv> {
     let k = auto.folds;
     let mut order: Vec<usize> = (0..ds.poses.len()).collect();
     order.shuffle(&mut ChaCha8Rng::seed_from_u64(auto.seed ^ OUTER_SEED));
     // the outer folds are independent: in parallel, combined in fold order
     use rayon::prelude::*;
-    let per_fold: Vec<FoldOut> =
-        (0..k).into_par_iter().map(|fold| outer_fold(ds, robot, geo, outliers, ropts, auto, &order, fold)).collect::<Result<_>>()?;
+    let per_fold: Vec<FoldOut> = (0..k)
+        .into_par_iter()
+        .map(|fold| outer_fold(ds, robot, geo, outliers, ropts, auto, &order, fold, latent_start))
+        .collect::<Result<_>>()?;
     let (mut e_geo, mut e_auto, mut pose_of) = (Vec::new(), Vec::new(), Vec::new());
+    let mut e_latent: std::result::Result<Vec<f64>, String> = Ok(Vec::new());
     let mut fold_models = Vec::with_capacity(k);
     for f in per_fold {
         e_geo.extend(f.geo);
         e_auto.extend(f.auto);
         pose_of.extend(f.pose);
         fold_models.push(f.model);
+        match (&mut e_latent, f.latent) {
+            (Ok(v), Ok(l)) => v.extend(l),
+            (Ok(_), Err(e)) => e_latent = Err(e),
+            (Err(_), _) => {}
+        }
     }
     let (geometric_mean, geometric_se) = clustered_mean(&e_geo, &pose_of);
     let (auto_mean, auto_se) = clustered_mean(&e_auto, &pose_of);
@@ -194,6 +362,31 @@ pub fn nested_cv(
     let (gain, gain_se) = clustered_mean(&d, &pose_of);
     // a NaN standard error (a single pose) never lets the terms in
     let kept_geometric = gain.partial_cmp(&gain_se) != Some(std::cmp::Ordering::Greater);
+    let forced = auto.latent == LatentCandidate::Forced;
+    let mut latent_skipped = None;
+    let latent = match e_latent {
+        _ if !weighs_latent(ds, robot, auto) => None,
+        Err(e) if forced => {
+            return Err(crate::error::Error::Degenerate(format!("--joint-angles latent in an outer fold of --terms auto: {e}")))
+        }
+        // a fold where the latent fit fails: the latent model is not weighed (identify says so)
+        Err(e) => {
+            latent_skipped = Some(e);
+            None
+        }
+        Ok(e_lat) if e_lat.len() != e_geo.len() || e_lat.iter().any(|e| !e.is_finite()) => {
+            latent_skipped = Some("a fold's latent model predicted fewer points".into());
+            None
+        }
+        Ok(e_lat) => {
+            let (mean, se) = clustered_mean(&e_lat, &pose_of);
+            let other = if kept_geometric { &e_geo } else { &e_auto };
+            let d: Vec<f64> = other.iter().zip(&e_lat).map(|(a, b)| a - b).collect();
+            let (gain, gain_se) = clustered_mean(&d, &pose_of);
+            let chosen = forced || gain.partial_cmp(&(LATENT_GAIN_SE * gain_se)) == Some(std::cmp::Ordering::Greater);
+            Some(LatentCv { mean, se, gain, gain_se, chosen, forced })
+        }
+    };
     Ok(NestedCv {
         folds: k,
         auto_mean,
@@ -205,6 +398,8 @@ pub fn nested_cv(
         kept_geometric,
         fold_models,
         points: e_geo.len(),
+        latent,
+        latent_skipped,
     })
 }
 

@@ -471,6 +471,23 @@ fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
                 n.gain_se,
                 if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
             );
+            if let Some(l) = &n.latent {
+                // the model returned with them: this is its figure
+                println!(
+                    "expected held-out error with latent joint angles {:.4} ± {:.4} {u} (nested CV); gain over the model above {:.4} ± {:.4} {u}: {}",
+                    l.mean,
+                    l.se,
+                    l.gain,
+                    l.gain_se,
+                    if l.forced {
+                        "kept (--joint-angles latent)"
+                    } else if l.chosen {
+                        "the latent joint angles are kept"
+                    } else {
+                        "not kept"
+                    }
+                );
+            }
             println!("  outer folds chose: {}", n.fold_models.join(" | "));
         }
     }

@@ -64,9 +64,24 @@ pub struct NestedOut {
     pub kept_geometric: bool,
     /// The set each outer fold chose.
     pub fold_models: Vec<String>,
-    /// The expected held-out mean point error of the model returned (geometric when kept).
+    /// The expected held-out mean point error of the model returned (geometric when kept, the latent model's when chosen).
     pub expected: f64,
     pub expected_se: f64,
+    /// The latent joint angles on top of each fold's selection, where the file has commanded columns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub latent: Option<LatentCvOut>,
+}
+
+/// The latent model's outer-fold score (length_unit; docs/formats.md "Joint-angle terms").
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct LatentCvOut {
+    pub mean: f64,
+    pub se: f64,
+    /// The model otherwise returned minus the latent model, paired, and its standard error.
+    pub gain: f64,
+    pub gain_se: f64,
+    pub chosen: bool,
+    pub forced: bool,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -157,7 +172,7 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
             })
             .collect(),
         nested: s.nested.as_ref().map(|n| {
-            let (expected, expected_se) = if n.kept_geometric { (n.geometric_mean, n.geometric_se) } else { (n.auto_mean, n.auto_se) };
+            let (expected, expected_se) = n.expected();
             NestedOut {
                 folds: n.folds,
                 points: n.points,
@@ -171,6 +186,14 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
                 fold_models: n.fold_models.clone(),
                 expected: expected / mm_per_unit,
                 expected_se: expected_se / mm_per_unit,
+                latent: n.latent.as_ref().map(|l| LatentCvOut {
+                    mean: l.mean / mm_per_unit,
+                    se: l.se / mm_per_unit,
+                    gain: l.gain / mm_per_unit,
+                    gain_se: l.gain_se / mm_per_unit,
+                    chosen: l.chosen,
+                    forced: l.forced,
+                }),
             }
         }),
     });

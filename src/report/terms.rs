@@ -141,6 +141,17 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             tn.rows.push(vec![c("auto".to_string()), c(sig(n.auto_mean, 5)), c(sig(n.auto_se, 3))]);
             tn.rows.push(vec![c("geometric".to_string()), c(sig(n.geometric_mean, 5)), c(sig(n.geometric_se, 3))]);
             tn.rows.push(vec![c("gain".to_string()), c(sig(n.gain, 4)), c(sig(n.gain_se, 3))]);
+            if let Some(l) = &n.latent {
+                let what = if l.forced {
+                    "auto with latent joint angles (asked: returned)"
+                } else if l.chosen {
+                    "auto with latent joint angles (returned: gain above its SE)"
+                } else {
+                    "auto with latent joint angles (not kept)"
+                };
+                tn.rows.push(vec![c(what.to_string()), c(sig(l.mean, 5)), c(sig(l.se, 3))]);
+                tn.rows.push(vec![c("latent angles' gain over the model above".to_string()), c(sig(l.gain, 4)), c(sig(l.gain_se, 3))]);
+            }
             h.push_str(&tn.html());
             tables.push(tn);
         }
