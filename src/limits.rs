@@ -198,6 +198,12 @@ pub fn check_range(v: f64, (lo, hi): (f64, f64), what: &str) -> Result<f64, Stri
 /// minutes toward a file of gigabytes).
 pub const MAX_ISO_CYCLES: usize = MAX_SIM_POSES / 5;
 
+/// Most commanded poses of an ISO 9283 run (`P<i>` of a pose id, i ≤ this):
+/// the standard's test has five; a thousand is far beyond any test, and
+/// bounds the run's table of poses × targets, made before a missing pose is
+/// found (a pose id `P1000000000-c01` asked for a billion rows of it).
+pub const MAX_ISO_POSES: usize = 1000;
+
 /// Largest sum a study's partials file may hold in a block (sums of squared
 /// errors in mm² or rad², seconds): far above any study (a million trials
 /// of errors of a kilometre sum to 1e18 mm²), far below overflow, so that

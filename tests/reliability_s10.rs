@@ -147,7 +147,8 @@ fn an_iso_file_without_its_kind_key_is_refused_at_a_line() {
 /// and attained positions are now lengths within ±limits::MAX_LENGTH_MM,
 /// refused at their section's line, the number in short form. Main's
 /// binary takes this test's file (exit 0; checked by hand), and drew `inf`
-/// for the fuzz's own file.
+/// for the fuzz's own file. Since session 12 the typed reader
+/// (formats::iso_file) refuses it at the number's line.
 #[test]
 fn an_iso_position_beyond_any_length_is_refused_at_its_section() {
     let d = TempDir::new(&format!("axcal-rel-s10-{}-iso-base", std::process::id()));
@@ -170,13 +171,14 @@ fn an_iso_position_beyond_any_length_is_refused_at_its_section() {
     let text = serde_json::to_string_pretty(&v).unwrap();
     let iso = d.join("iso.json");
     std::fs::write(&iso, &text).unwrap();
-    let line = 1 + text[..text.find("\"commanded_base\"").unwrap()].matches('\n').count();
+    // (since session 12 at the number's own line, formats::iso_file)
+    let line = 1 + text[..text.find("e+308").or(text.find("e308")).unwrap()].matches('\n').count();
     let out = d.join("report");
     refused_at(
         &["report", "--result", &f("r.json"), "--iso", s(&iso), "--out", s(&out)],
         &iso,
         line,
-        "commanded_base holds -1e308: a position is a finite number within ±1000000",
+        "length -1e308: must lie in [-1000000, 1000000]",
     );
     assert!(!out.exists());
 }

@@ -89,44 +89,8 @@ pub fn run(a: Args) -> Result<()> {
         Some(p) => {
             let text = read_text(p)?;
             inputs.push(("ISO 9283 evaluation".into(), p.display().to_string(), sha256_hex(text.as_bytes())));
-            let v = serde_json::from_str::<serde_json::Value>(&text)
-                .map_err(|e| Error::input(p, Some(e.line()), format!("ISO 9283 JSON: {e}")))?;
-            if v["kind"].as_str() != Some("iso9283") {
-                // at the "kind" key, or the object's first line where the key is missing (fuzz seed 20261225 #25486: "kint")
-                let line = text.find("\"kind\"").map_or(1, |o| axcal::io::text::line_of_offset(&text, o));
-                return Err(Error::input(p, Some(line), "not an ISO 9283 evaluation (write it with axcal iso9283 evaluate --out)"));
-            }
-            if v["length_unit"].as_str().is_some_and(|vu| vu != r.length_unit) {
-                return Err(Error::input(
-                    p,
-                    text.find("\"length_unit\"").map(|o| axcal::io::text::line_of_offset(&text, o)),
-                    format!("the ISO evaluation is in {}, the result in {}", v["length_unit"], r.length_unit),
-                ));
-            }
-            // the commanded and attained positions the plane plot draws: lengths within the
-            // limit of any length (fuzz seed 424242 #4894: a base x of -1e308 drew 'inf')
-            // (the file's length_unit is the result's: checked above)
-            let mm = r.unit().to_mm();
-            for key in ["commanded_base", "attained_base"] {
-                let bad = v[key]
-                    .as_array()
-                    .into_iter()
-                    .flatten()
-                    .flat_map(|e| e["base"].as_array().into_iter().flatten())
-                    .find(|x| x.as_f64().is_none_or(|x| !(x.is_finite() && (x * mm).abs() <= axcal::limits::MAX_LENGTH_MM)));
-                if let Some(x) = bad {
-                    let line = text.find(&format!("\"{key}\"")).map_or(1, |o| axcal::io::text::line_of_offset(&text, o));
-                    return Err(Error::input(
-                        p,
-                        Some(line),
-                        format!(
-                            "{key} holds {}: a position is a finite number within ±{} (length unit)",
-                            x.as_f64().map_or_else(|| x.to_string(), axcal::limits::show),
-                            axcal::limits::show(axcal::limits::MAX_LENGTH_MM / mm)
-                        ),
-                    ));
-                }
-            }
+            // every number bounded at its line, in the result's unit (formats::iso_file)
+            let v = axcal::formats::iso_file::parse_evaluation(&text, p, Some(&r.length_unit))?;
             Some((v, axcal::report::IsoLimits { rp: a.iso_rp, ap: a.iso_ap }))
         }
         None => None,

@@ -134,6 +134,13 @@ pub fn run_evaluate(
     if o.drift_cycles < 2 {
         return Err(Error::Options(format!("drift cycles {}: a group needs at least 2 cycles (RP)", o.drift_cycles)));
     }
+    if o.drift_cycles > crate::limits::MAX_ISO_CYCLES {
+        return Err(Error::Options(format!(
+            "drift cycles {}: a group has at most {} cycles (the most of an ISO test)",
+            o.drift_cycles,
+            crate::limits::MAX_ISO_CYCLES
+        )));
+    }
     let commanded = commanded.map(commanded_from_plan).transpose()?;
     let cal = result.map(|r| Calibrated { model: &r.model, registration: r.registration.as_ref(), covariance: r.covariance.as_ref() });
     let doc = evaluate_all(robot, ds, cal, commanded.as_deref(), o)?;

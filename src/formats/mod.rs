@@ -13,6 +13,7 @@ pub mod base_frame;
 pub mod export;
 pub mod import;
 pub mod iso;
+pub mod iso_file;
 pub mod joint_values;
 pub mod measurements;
 pub mod report_meta;

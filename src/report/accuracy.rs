@@ -23,28 +23,23 @@ fn axis_stats(v: &[f64]) -> Option<(f64, f64, f64)> {
 }
 
 /// The ISO 9283 figures of each model: the largest AP and RP over the poses, the largest AD.
-fn iso_summary(iso: &serde_json::Value, u: &str) -> Option<Table> {
-    let models = iso["models"].as_array()?;
+fn iso_summary(iso: &crate::formats::iso_file::Evaluation, u: &str) -> Option<Table> {
     let mut t = Table::new(
         "iso9283-summary",
         &format!("ISO 9283 figures per model: the largest over the test poses ({u}; k = 2 expanded uncertainty U beside each)"),
         &["model", &format!("AP max ± U ({u})"), &format!("RP max ± U ({u})"), &format!("AD max ± U ({u})")],
     );
-    let worst = |items: Vec<&serde_json::Value>| -> String {
-        let best = items
-            .into_iter()
-            .filter_map(|q| Some((q["value"].as_f64()?, q["U"].as_f64().unwrap_or(f64::NAN))))
-            .max_by(|a, b| a.0.total_cmp(&b.0));
+    // (value, U) pairs: the largest value with its U
+    let worst = |items: Vec<(f64, f64)>| -> String {
+        let best = items.into_iter().max_by(|a, b| a.0.total_cmp(&b.0));
         best.map_or("—".into(), |(v, uu)| format!("{} ± {}", sig(v, 4), sig(uu, 2)))
     };
-    for m in models {
-        let poses = m["poses"].as_array().map(|p| p.iter().collect::<Vec<_>>()).unwrap_or_default();
-        let dists = m["distances"].as_array().map(|p| p.iter().collect::<Vec<_>>()).unwrap_or_default();
+    for m in &iso.models {
         t.rows.push(vec![
-            c(m["model"].as_str().unwrap_or("?")),
-            c(worst(poses.iter().map(|p| &p["ap"]).collect())),
-            c(worst(poses.iter().map(|p| &p["rp"]).collect())),
-            c(worst(dists.iter().map(|d| &d["ad"]).collect())),
+            c(&m.model),
+            c(worst(m.poses.iter().map(|p| (p.ap.value, p.ap.expanded)).collect())),
+            c(worst(m.poses.iter().map(|p| (p.rp.value, p.rp.expanded)).collect())),
+            c(worst(m.distances.iter().map(|d| (d.ad.value, d.ad.expanded)).collect())),
         ]);
     }
     Some(t)
@@ -123,7 +118,7 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             let _ = writeln!(
                 h,
                 "<p>ISO 9283 pose accuracy AP, repeatability RP and distance accuracy AD ({}), detailed in the section \"ISO 9283 acceptance\".</p>",
-                esc(iso["measurements"].as_str().unwrap_or("the ISO test cycles"))
+                esc(&iso.measurements)
             );
             h.push_str(&t.html());
             p.tables.push(t);

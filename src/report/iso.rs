@@ -7,7 +7,7 @@
 
 use super::table::{bad, c, esc, sig, Table};
 use super::{figure, Ctx, Part};
-use serde_json::Value;
+use crate::formats::iso_file::Evaluation;
 use std::fmt::Write as _;
 
 /// The limits the verdict is taken against (the iso.json's length unit).
@@ -17,10 +17,6 @@ pub struct IsoLimits {
     pub rp: Option<f64>,
     /// The accepted pose accuracy AP.
     pub ap: Option<f64>,
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or(f64::NAN)
 }
 
 /// Conformance with the uncertainty as a guard band: "pass" when value + U
@@ -40,20 +36,11 @@ fn plane_uv(p: &[f64; 3], c: &[f64; 3]) -> (f64, f64) {
     (p[0] - c[0], ((p[1] - c[1]) + (p[2] - c[2])) / 2f64.sqrt())
 }
 
-fn xyz(v: &Value) -> Option<[f64; 3]> {
-    let a = v.as_array()?;
-    (a.len() == 3).then(|| [num(&a[0]), num(&a[1]), num(&a[2])]).filter(|p| p.iter().all(|x| x.is_finite()))
-}
-
 /// The plane, P1..P5 and the attained points of the first target, deviations magnified.
-fn plane_svg(iso: &Value) -> Option<String> {
-    let target = iso["targets"].as_array()?.first()?.as_str()?.to_string();
-    let cmd: Vec<(String, [f64; 3])> = iso["commanded_base"]
-        .as_array()?
-        .iter()
-        .filter(|e| e["target"].as_str() == Some(target.as_str()))
-        .filter_map(|e| Some((e["pose"].as_str()?.to_string(), xyz(&e["base"])?)))
-        .collect();
+fn plane_svg(iso: &Evaluation) -> Option<String> {
+    let target = iso.targets.first()?.clone();
+    let cmd: Vec<(String, [f64; 3])> =
+        iso.commanded_base.as_ref()?.iter().filter(|e| e.target == target).map(|e| (e.pose.clone(), e.base)).collect();
     let p1 = cmd.iter().find(|e| e.0 == "P1")?.1;
     let p2 = cmd.iter().find(|e| e.0 == "P2")?.1;
     // the cube from P1 and P2 (P2 = P1 + 0.8 (C − P1), |C − P1| = L √3 / 2)
@@ -62,12 +49,8 @@ fn plane_svg(iso: &Value) -> Option<String> {
     if edge.is_nan() || edge <= 0.0 {
         return None;
     }
-    let att: Vec<(String, [f64; 3])> = iso["attained_base"]
-        .as_array()?
-        .iter()
-        .filter(|e| e["target"].as_str() == Some(target.as_str()))
-        .filter_map(|e| Some((e["pose"].as_str()?.to_string(), xyz(&e["base"])?)))
-        .collect();
+    let att: Vec<(String, [f64; 3])> =
+        iso.attained_base.as_ref()?.iter().filter(|e| e.target == target).map(|e| (e.pose.clone(), e.base)).collect();
     let dev = |a: &[f64; 3], pose: &str| -> Option<(f64, f64)> {
         let c0 = cmd.iter().find(|e| e.0 == pose)?.1;
         let (u0, v0) = plane_uv(&c0, &p1);
@@ -121,7 +104,7 @@ fn plane_svg(iso: &Value) -> Option<String> {
         let _ = writeln!(s, "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"4\" fill=\"none\" stroke=\"#024\" stroke-width=\"1.5\"/>", sx(u), sy(v));
         let _ = writeln!(s, "<text x=\"{:.1}\" y=\"{:.1}\">{}</text>", sx(u) + 7.0, sy(v) - 7.0, esc(pose));
     }
-    let u = iso["length_unit"].as_str().unwrap_or("mm");
+    let u = iso.length_unit.as_str();
     let _ = writeln!(
         s,
         "<text x=\"40\" y=\"{:.0}\">measuring plane (x across, (y+z)/√2 up) through P1 of {}, edge {} {} as its P1–P2 imply;</text>",
@@ -146,15 +129,12 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
     evaluation(iso, limits)
 }
 
-/// The section, or None when `iso` is not an `iso9283 evaluate` document.
-fn evaluation(iso: &Value, limits: &IsoLimits) -> Option<Part> {
-    if iso["kind"].as_str() != Some("iso9283") {
-        return None;
-    }
-    let u = iso["length_unit"].as_str().unwrap_or("mm").to_string();
-    let models = iso["models"].as_array()?;
-    let judged = models.iter().find(|m| m["model"] == "calibrated").or(models.first())?;
-    let names: Vec<String> = models.iter().map(|m| m["model"].as_str().unwrap_or("?").to_string()).collect();
+/// The section (None when the evaluation has no model: the reader refuses that).
+fn evaluation(iso: &Evaluation, limits: &IsoLimits) -> Option<Part> {
+    let u = iso.length_unit.clone();
+    let models = &iso.models;
+    let judged = models.iter().find(|m| m.model == "calibrated").or(models.first())?;
+    let names: Vec<String> = models.iter().map(|m| m.model.clone()).collect();
     let mut head = vec!["pose".to_string(), "target".into(), "cycles".into()];
     for n in &names {
         head.push(format!("AP {n} ± U ({u})"));
@@ -165,34 +145,31 @@ fn evaluation(iso: &Value, limits: &IsoLimits) -> Option<Part> {
     let head_ref: Vec<&str> = head.iter().map(|s| s.as_str()).collect();
     let mut t = Table::new(
         "iso9283-poses",
-        &format!(
-            "ISO 9283 pose accuracy AP and repeatability RP per pose ({}; k = 2; verdicts on the {} model)",
-            u,
-            esc(judged["model"].as_str().unwrap_or(""))
-        ),
+        &format!("ISO 9283 pose accuracy AP and repeatability RP per pose ({}; k = 2; verdicts on the {} model)", u, esc(&judged.model)),
         &head_ref,
     );
-    let first = models[0]["poses"].as_array()?;
+    let first = &models[0].poses;
     let (mut n_fail, mut n_open, mut n_checked) = (0, 0, 0);
     let mut unresolved = false;
     for (k, p) in first.iter().enumerate() {
-        let mut row = vec![c(p["pose"].as_str().unwrap_or("")), c(p["target"].as_str().unwrap_or("")), c(p["cycles"].to_string())];
+        let mut row = vec![c(&p.pose), c(&p.target), c(p.cycles.to_string())];
+        // (every model lists the same poses in the same order: the reader checks it)
         for m in models {
-            let q = &m["poses"][k];
-            let star = if q["rp"]["at_tracker_noise"] == true {
+            let q = &m.poses[k];
+            let star = if q.rp.at_tracker_noise == Some(true) {
                 unresolved = true;
                 " *"
             } else {
                 ""
             };
-            row.push(c(format!("{} ± {}", sig(num(&q["ap"]["value"]), 4), sig(num(&q["ap"]["U"]), 2))));
-            row.push(c(format!("{} ± {}{star}", sig(num(&q["rp"]["value"]), 4), sig(num(&q["rp"]["U"]), 2))));
+            row.push(c(format!("{} ± {}", sig(q.ap.value, 4), sig(q.ap.expanded, 2))));
+            row.push(c(format!("{} ± {}{star}", sig(q.rp.value, 4), sig(q.rp.expanded, 2))));
         }
-        let j = &judged["poses"][k];
-        for (lim, key) in [(limits.ap, "ap"), (limits.rp, "rp")] {
+        let j = &judged.poses[k];
+        for (lim, (value, expanded)) in [(limits.ap, (j.ap.value, j.ap.expanded)), (limits.rp, (j.rp.value, j.rp.expanded))] {
             match lim {
                 Some(l) => {
-                    let v = verdict(num(&j[key]["value"]), num(&j[key]["U"]), l);
+                    let v = verdict(value, expanded, l);
                     n_checked += 1;
                     n_fail += usize::from(v == "FAIL");
                     n_open += usize::from(v == "not proven");
@@ -209,15 +186,15 @@ fn evaluation(iso: &Value, limits: &IsoLimits) -> Option<Part> {
         &["model", "from", "to", "target", "commanded", "AD ± U", "RD"],
     );
     for m in models {
-        for d in m["distances"].as_array().into_iter().flatten() {
+        for d in &m.distances {
             td.rows.push(vec![
-                c(m["model"].as_str().unwrap_or("")),
-                c(d["from"].as_str().unwrap_or("")),
-                c(d["to"].as_str().unwrap_or("")),
-                c(d["target"].as_str().unwrap_or("")),
-                c(sig(num(&d["commanded"]), 6)),
-                c(format!("{} ± {}", sig(num(&d["ad"]["value"]), 4), sig(num(&d["ad"]["U"]), 2))),
-                c(sig(num(&d["rd"]), 4)),
+                c(&m.model),
+                c(&d.from),
+                c(&d.to),
+                c(&d.target),
+                c(sig(d.commanded, 6)),
+                c(format!("{} ± {}", sig(d.ad.value, 4), sig(d.ad.expanded, 2))),
+                c(sig(d.rd, 4)),
             ]);
         }
     }
@@ -226,15 +203,14 @@ fn evaluation(iso: &Value, limits: &IsoLimits) -> Option<Part> {
     let _ = writeln!(
         h,
         "<p>{} poses × {} cycles ({}). Uncertainties: {}; {}. Formulas and their limits: docs/iso9283.md.</p>",
-        iso["poses"],
-        iso["cycles"],
-        esc(iso["measurements"].as_str().unwrap_or("")),
-        esc(iso["uncertainty"]["ap"].as_str().unwrap_or("")),
-        esc(iso["uncertainty"]["rp"].as_str().unwrap_or(""))
+        iso.poses,
+        iso.cycles,
+        esc(&iso.measurements),
+        esc(&iso.uncertainty.ap),
+        esc(&iso.uncertainty.rp)
     );
     for m in models {
-        let _ =
-            writeln!(h, "<p><b>{}</b>: {}</p>", esc(m["model"].as_str().unwrap_or("")), esc(m["commanded_from"].as_str().unwrap_or("")));
+        let _ = writeln!(h, "<p><b>{}</b>: {}</p>", esc(&m.model), esc(&m.commanded_from));
     }
     let lim_text = format!(
         "data-sheet RP {}, AP tolerance {}",

@@ -74,7 +74,7 @@ pub struct ReportOptions {
     /// Why the base-frame table is missing although the robot file was given.
     pub base_note: Option<String>,
     /// `iso9283 evaluate`'s JSON and the verdict's limits, for the ISO 9283 section.
-    pub iso: Option<(serde_json::Value, IsoLimits)>,
+    pub iso: Option<(crate::formats::iso_file::Evaluation, IsoLimits)>,
     /// The title block: customer, robot model and serial, tracker, operator, date, temperature.
     pub meta: ReportMeta,
 }

@@ -4,6 +4,7 @@
 //! with its uncertainty (docs/iso9283.md §4): by linearisation (GUM) for
 //! AP and AD, by an adaptive Monte Carlo (JCGM 101 §7.9) for RP.
 
+pub mod bounds;
 mod calibration;
 mod figures;
 mod monte_carlo;
@@ -326,7 +327,7 @@ pub fn evaluate_shared(
         orientation.push(OrientationFigures {
             pose: format!("P{}", i + 1),
             cycles: ang.len(),
-            ap_abc_deg: ap,
+            ap_abc_deg: ap.map(QuotedAngle::from),
             rp_abc_deg: or.rp.map(|x| x.to_degrees()),
         });
     }
@@ -455,10 +456,15 @@ pub fn evaluate_all(
         ));
     }
     let base = nominal_reg.as_ref().or(calibrated.as_ref().and_then(|c| c.registration));
-    let attained = base.map(|r| {
+    let attained_base = base.map(|r| {
         attained_in_base(&run, r)
             .into_iter()
-            .map(|(i, t, c, p)| serde_json::json!({"pose": format!("P{}", i + 1), "target": run.targets[t], "cycle": c, "base": [p.x / k, p.y / k, p.z / k]}))
+            .map(|(i, t, c, p)| AttainedBase {
+                pose: format!("P{}", i + 1),
+                target: run.targets[t].clone(),
+                cycle: c,
+                base: [p.x / k, p.y / k, p.z / k],
+            })
             .collect::<Vec<_>>()
     });
     let commanded_base = nominal_reg.as_ref().map(|r| {
@@ -471,31 +477,32 @@ pub fn evaluate_all(
                 }
                 if let Some(p) = r.predict_named(q, name) {
                     let b = (inv * Point3::from(p)).coords;
-                    v.push(serde_json::json!({"pose": format!("P{}", i + 1), "target": name, "base": [b.x / k, b.y / k, b.z / k]}));
+                    v.push(CommandedBase { pose: format!("P{}", i + 1), target: name.clone(), base: [b.x / k, b.y / k, b.z / k] });
                 }
             }
         }
         v
     });
     let cycles = run.poses.iter().flatten().map(|a| a.len()).max().unwrap_or(0);
-    Ok(serde_json::json!({
-        "axcal_version": env!("CARGO_PKG_VERSION"),
-        "kind": "iso9283",
-        "standard": "ISO 9283:1998 (docs/iso9283.md)",
-        "length_unit": robot.length_unit.name(),
-        "measurements": ds.source.display().to_string(),
-        "poses": run.poses.len(),
-        "cycles": cycles,
-        "targets": run.targets,
-        "uncertainty": {
-            "coverage_factor": 2,
-            "ap": "GUM linearisation of ‖x̄ − x_c‖ (ap_budget per pose): the scatter of the barycentre S/n (type A: robot repeatability and the tracker's random noise; the tracker's noise model accounts for tracker_u of it, not added again), plus, for the nominal model registered on these data, the registration's covariance and its correlation with the barycentres (linearised registration estimator), plus, for the calibrated model, the result's covariance of its axes and targets propagated into x_c through the chain's Jacobian (model_variance)",
-            "rp": "adaptive Monte Carlo (JCGM 101 §7.9): n points drawn from N(x̄, S) per trial, with the bootstrap bias correction for the sample covariance's shape (u² = 2 s² − v, v from resampled covariances), batches until u is stable to the stated digits",
-            "mc": {"seed": o.seed, "batch": o.batch, "max_batches": o.max_batches, "digits": o.digits},
+    let doc = Evaluation {
+        axcal_version: env!("CARGO_PKG_VERSION").into(),
+        kind: "iso9283".into(),
+        standard: "ISO 9283:1998 (docs/iso9283.md)".into(),
+        length_unit: robot.length_unit.name().into(),
+        measurements: ds.source.display().to_string(),
+        poses: run.poses.len(),
+        cycles,
+        targets: run.targets.clone(),
+        uncertainty: UncertaintyMethods {
+            coverage_factor: 2,
+            ap: "GUM linearisation of ‖x̄ − x_c‖ (ap_budget per pose): the scatter of the barycentre S/n (type A: robot repeatability and the tracker's random noise; the tracker's noise model accounts for tracker_u of it, not added again), plus, for the nominal model registered on these data, the registration's covariance and its correlation with the barycentres (linearised registration estimator), plus, for the calibrated model, the result's covariance of its axes and targets propagated into x_c through the chain's Jacobian (model_variance)".into(),
+            rp: "adaptive Monte Carlo (JCGM 101 §7.9): n points drawn from N(x̄, S) per trial, with the bootstrap bias correction for the sample covariance's shape (u² = 2 s² − v, v from resampled covariances), batches until u is stable to the stated digits".into(),
+            mc: McSettings { seed: o.seed, batch: o.batch, max_batches: o.max_batches, digits: o.digits },
         },
-        "drift_cycles": eo.drift_cycles.max(2),
-        "models": models,
-        "attained_base": attained,
-        "commanded_base": commanded_base,
-    }))
+        drift_cycles: eo.drift_cycles.max(2),
+        models,
+        attained_base,
+        commanded_base,
+    };
+    serde_json::to_value(&doc).map_err(|e| Error::Options(format!("iso9283 evaluation: {e}")))
 }

@@ -62,6 +62,15 @@ pub fn group(ds: &Dataset, robot: &Robot, commanded: Option<&[Vec<f64>]>) -> Res
                 format!("pose id '{}' is not of the ISO form P<i>-c<j> (e.g. P1-c01)", crate::error::cut(&p.id, 40)),
             )
         })?;
+        // the run's table is poses × targets: bounded before it is made
+        let (mp, mc) = (crate::limits::MAX_ISO_POSES, crate::limits::MAX_ISO_CYCLES);
+        if i > mp || j > mc {
+            return Err(Error::input(
+                &ds.source,
+                Some(p.line),
+                format!("pose id '{}': an ISO run has poses P1..P{mp} and cycles c1..c{mc}", crate::error::cut(&p.id, 40)),
+            ));
+        }
         m = m.max(i);
         ids.push((i, j));
     }
