@@ -17,7 +17,8 @@ pub fn spec(v: Option<&str>, robot: &Robot, ds: &Dataset) -> R<Option<VcSpec>> {
 }
 
 /// One component: (name, σ, 1σ of σ, unit, redundancy, rows).
-type ComponentOut = (String, f64, f64, String, f64, f64);
+/// (name, σ, its 1σ: None at the boundary, unit, redundancy, rows)
+type ComponentOut = (String, f64, Option<f64>, String, f64, f64);
 
 /// The result's variance components: None when it holds none; else the
 /// components, the correlation of their estimates, the rounds and whether

@@ -158,10 +158,8 @@ pub fn with_latent(
     Ok(seed)
 }
 
-/// A σ below this fraction of its start is at the boundary (the data put
-/// it at zero): held there (the prior row then ties the angle to that
-/// source to a thousandth of the other's spread: a blend within 1e-6 of 1).
-pub const LATENT_BOUNDARY: f64 = 1e-3;
+/// The boundary of a latent σ: the one rule of every variance component.
+pub use super::variance::VC_BOUNDARY as LATENT_BOUNDARY;
 
 /// One latent joint's estimated σs (rad, or mm for a prismatic joint).
 #[derive(Clone, Debug, PartialEq)]

@@ -444,6 +444,7 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     if let Some(l) = &r.latent {
         warnings.extend(l.warnings.iter().cloned());
     }
+    warnings.extend(r.variance_warnings.iter().cloned());
     let Refined { estimate, outliers, variance, latent, .. } = r;
     let mut cal = Calibration {
         solver: stages,

@@ -116,6 +116,9 @@ pub struct Refined {
     pub variance: Option<super::variance::VarianceComponents>,
     /// With latent joint angles: their σs, estimated (`calib::latent`).
     pub latent: Option<super::latent::LatentComponents>,
+    /// What the variance components' rounds could not estimate (without
+    /// latent angles; with them in `latent`).
+    pub variance_warnings: Vec<String>,
 }
 
 /// σ̂ of the measurement rows alone at `est` (the points not `outliers`):
@@ -265,12 +268,14 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     let mut b = last.expect("at least one round");
     // variance components: re-weighted and refitted with them (the outliers as the rounds left them)
     let (mut wt, mut variance, mut latent_sigmas, mut latent_points) = (wt, None, None, None);
+    let mut vc_warnings = Vec::new();
     if scope == Scope::Chain && (est.latent.is_some() || opts.variance.is_some()) {
         // the measurement components and, with latent angles, the joints' σs beside them (one LS-VCE)
         let latent = est.latent.is_some();
         let v = variance::estimate(&cx, &mut est, &outliers, &gauge, &mut pr, opts.variance.as_ref(), opts)?;
         (b, wt, variance, latent_sigmas) = (v.built, v.weights, v.measurement, v.joints);
         latent_points = latent.then_some(v.points);
+        vc_warnings = v.warnings;
         summaries.extend(v.summaries);
     }
     let absolute = with_priors || variance.is_some() || latent_sigmas.is_some();
@@ -301,6 +306,7 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
         priors,
         variance,
         latent: latent_sigmas,
+        variance_warnings: vc_warnings,
         estimate: est,
         outliers,
         sigma_hat,

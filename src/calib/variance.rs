@@ -31,6 +31,13 @@ pub const VC_MAX_ITERATIONS: usize = 60;
 /// A component's σ is not taken below this fraction of its start: a
 /// component the data say is zero ends there (at the boundary), named.
 pub const VC_MIN_FACTOR: f64 = 1e-6;
+/// A σ below this fraction of its start is at the boundary (the data put
+/// it at zero): held there, not estimated, named (the one rule of every
+/// component, measurement or latent joint: `refine`'s variance rounds).
+/// Held at a thousandth of its start the σ still weighs its rows: a latent
+/// prior row then ties the angle to that source to a thousandth of the
+/// other's spread (a blend within 1e-6 of 1).
+pub const VC_BOUNDARY: f64 = 1e-3;
 /// Two components correlated beyond this (|ρ| of their estimates) are not
 /// told apart by the data: refused, named.
 pub const VC_MAX_CORRELATION: f64 = 0.999;
@@ -141,11 +148,15 @@ pub struct ComponentEstimate {
     pub component: Component,
     /// σ (mm; rad for the angle).
     pub sigma: f64,
-    /// 1σ of `sigma` (REML's information).
+    /// 1σ of `sigma` (REML's information; 0 at the boundary: not estimated).
     pub std: f64,
-    /// The group's redundancy `tr(D (I − H))` and its row count.
+    /// The group's redundancy `tr(D (I − H))` and its row count (at the
+    /// boundary: of the last round it was estimated in).
     pub redundancy: f64,
     pub rows: f64,
+    /// Held at its boundary ([`VC_BOUNDARY`] of its start): the data cannot
+    /// tell it from zero.
+    pub at_boundary: bool,
 }
 
 /// The estimated components of a fit.

@@ -250,7 +250,14 @@ pub fn run(a: Args) -> Result<()> {
 /// The variance components in one line (`--variance-components`).
 fn print_variance(f: &ResultFile) {
     let Some(v) = &f.variance_components else { return };
-    let parts: Vec<String> = v.components.iter().map(|c| format!("{} {:.4} ± {:.4} {}", c.component, c.sigma, c.std, c.unit)).collect();
+    let parts: Vec<String> = v
+        .components
+        .iter()
+        .map(|c| match c.std {
+            Some(s) => format!("{} {:.4} ± {:.4} {}", c.component, c.sigma, s, c.unit),
+            None => format!("{} {:.3e} {} (at its boundary: not told from zero)", c.component, c.sigma, c.unit),
+        })
+        .collect();
     println!(
         "noise from the data (variance components, 1σ): {} ({} rounds{}; the weights and every σ use them)",
         parts.join(", "),

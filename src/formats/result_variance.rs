@@ -12,12 +12,15 @@ pub struct ComponentOut {
     pub component: String,
     /// σ in `unit` (the length unit; µrad for the angle).
     pub sigma: f64,
-    /// 1σ of `sigma` (REML's information).
-    pub std: f64,
+    /// 1σ of `sigma` (REML's information); null at the boundary.
+    pub std: Option<f64>,
     pub unit: String,
     /// The group's redundancy (its share of the degrees of freedom) and rows.
     pub redundancy: f64,
     pub rows: f64,
+    /// Held at its boundary (the data cannot tell it from zero; written only when true).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub at_boundary: bool,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -54,10 +57,11 @@ pub fn variance_out(v: &VarianceComponents, mm_per_unit: f64, unit: &str) -> Var
                 ComponentOut {
                     component: e.component.name().into(),
                     sigma: e.sigma * k,
-                    std: e.std * k,
+                    std: (!e.at_boundary).then_some(e.std * k),
                     unit: u,
                     redundancy: e.redundancy,
                     rows: e.rows,
+                    at_boundary: e.at_boundary,
                 }
             })
             .collect(),
@@ -74,10 +78,22 @@ pub fn variance_in(v: &VarianceOut, mm_per_unit: f64, unit: &str) -> Result<Vari
         let k = Component::parse(&c.component)
             .ok_or_else(|| Error::Options(format!("variance_components: unknown component \"{}\"", c.component)))?;
         let (f, _) = scale(k, mm_per_unit, unit);
-        if !(c.sigma.is_finite() && c.sigma >= 0.0 && c.std.is_finite() && c.std >= 0.0) {
+        let std = match (c.std, c.at_boundary) {
+            (Some(s), false) => s,
+            (None, true) => 0.0,
+            _ => return Err(Error::Options(format!("variance_components: {}'s std is null exactly when it is at_boundary", c.component))),
+        };
+        if !(c.sigma.is_finite() && c.sigma >= 0.0 && std.is_finite() && std >= 0.0) {
             return Err(Error::Options(format!("variance_components: {}'s sigma and std must be finite and not negative", c.component)));
         }
-        components.push(ComponentEstimate { component: k, sigma: c.sigma / f, std: c.std / f, redundancy: c.redundancy, rows: c.rows });
+        components.push(ComponentEstimate {
+            component: k,
+            sigma: c.sigma / f,
+            std: std / f,
+            redundancy: c.redundancy,
+            rows: c.rows,
+            at_boundary: c.at_boundary,
+        });
     }
     Ok(VarianceComponents { components, correlation: v.correlation.clone(), iterations: v.iterations, converged: v.converged })
 }

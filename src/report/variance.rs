@@ -19,7 +19,7 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
         t.rows.push(vec![
             c(k.component.clone()),
             c(sig(k.sigma, 4)),
-            c(sig(k.std, 2)),
+            c(k.std.map_or("at its boundary".into(), |s| sig(s, 2))),
             c(k.unit.clone()),
             c(sig(k.redundancy, 5)),
             c(format!("{}", k.rows)),

@@ -13,7 +13,7 @@ use super::{build_with, read_back, Built, Estimate, Gauge, Priors, RefineOptions
 use crate::calib::latent::{JointSigma, LatentComponents};
 use crate::calib::params::Context;
 use crate::calib::variance::{
-    self, Component, ComponentEstimate, VarianceComponents, VcSpec, VC_FACTOR_TOL, VC_MAX_ITERATIONS, VC_MIN_FACTOR,
+    self, Component, ComponentEstimate, VarianceComponents, VcSpec, VC_BOUNDARY, VC_FACTOR_TOL, VC_MAX_ITERATIONS, VC_MIN_FACTOR,
 };
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
@@ -54,6 +54,9 @@ pub(super) struct Estimated {
     pub measurement: Option<VarianceComponents>,
     pub joints: Option<LatentComponents>,
     pub summaries: Vec<Summary>,
+    /// Without latent angles, what the rounds could not estimate (with
+    /// them: in `joints`).
+    pub warnings: Vec<String>,
     /// The point residual blocks (the first ones of `built`; [`super::latent::measurement_sigma`]).
     pub points: usize,
 }
@@ -66,29 +69,31 @@ enum Sigma {
     Command(usize),
 }
 
-/// When the rounds stop and what becomes of a σ the data drive to zero.
-/// The measurement components alone (`--variance-components`): every
-/// factor within [`VC_FACTOR_TOL`] of 1, a σ floored at [`VC_MIN_FACTOR`]
-/// of its start, components not told apart refused. With latent angles:
-/// within [`LATENT_FACTOR_TOL`] or a hundredth of the factor's own 1σ
-/// ([`LATENT_STEP_OF_STD`], at most [`LATENT_STEP_MAX`]); a σ below
-/// [`crate::calib::latent::LATENT_BOUNDARY`] of its start or not told from
-/// zero ([`LATENT_ZERO_SIGMAS`]) held at the boundary; σs not told apart
-/// kept without a 1σ, warned.
+/// When the rounds stop and what becomes of σs the data cannot tell
+/// apart. The measurement components alone (`--variance-components`):
+/// every factor within [`VC_FACTOR_TOL`] of 1, components not told apart
+/// refused. With latent angles: within [`LATENT_FACTOR_TOL`] or a
+/// hundredth of the factor's own 1σ ([`LATENT_STEP_OF_STD`], at most
+/// [`LATENT_STEP_MAX`]); σs not told apart kept without a 1σ, warned.
+/// The boundary is one rule for every σ, measurement or joint: a σ whose
+/// step takes it below [`VC_BOUNDARY`] of its start, or falling while
+/// zero is within [`LATENT_ZERO_SIGMAS`] of its own 1σ, is held at
+/// [`VC_BOUNDARY`] of its start, not estimated, named.
 #[derive(Clone, Copy, Debug)]
 struct Rule {
     tol: f64,
     of_std: f64,
-    boundary: bool,
     refuse_inseparable: bool,
+    /// The warnings' prefix (the option that asked).
+    what: &'static str,
 }
 
 impl Rule {
     fn of(latent: bool) -> Rule {
         if latent {
-            Rule { tol: LATENT_FACTOR_TOL, of_std: LATENT_STEP_OF_STD, boundary: true, refuse_inseparable: false }
+            Rule { tol: LATENT_FACTOR_TOL, of_std: LATENT_STEP_OF_STD, refuse_inseparable: false, what: "--joint-angles latent" }
         } else {
-            Rule { tol: VC_FACTOR_TOL, of_std: 0.0, boundary: false, refuse_inseparable: true }
+            Rule { tol: VC_FACTOR_TOL, of_std: 0.0, refuse_inseparable: true, what: "--variance-components" }
         }
     }
 }
@@ -140,6 +145,8 @@ pub(super) fn estimate(
         .collect();
     let mut sigma = start.clone();
     let mut active: Vec<bool> = vec![true; names.len()];
+    // each σ's group's (redundancy, rows) at the last round it was estimated in
+    let mut last_stats: Vec<(f64, f64)> = vec![(0.0, 0.0); names.len()];
     // residual blocks in build order: the points (their position where a component weighs them), then per
     // pose with a point its repeatability offset's prior rows, or its latent reading (and command) rows
     let weighed = meas.iter().any(|c| matches!(c, Component::Range | Component::Isotropic));
@@ -200,29 +207,35 @@ pub(super) fn estimate(
                 .collect()
         };
         let count = idx.iter().flatten().count();
+        #[allow(clippy::too_many_arguments)]
         let done = |b: Built,
                     wt: Weights,
                     cov: Option<&Cov>,
                     sigma: &[f64],
                     active: &[bool],
+                    last: &[(f64, f64)],
                     converged: bool,
                     warnings: Vec<String>,
-                    summaries: Vec<Summary>| Estimated {
-            built: b,
-            weights: wt,
-            measurement: measurement_of(&names, sigma, cov, iteration, converged),
-            joints: l0.as_ref().map(|l| LatentComponents {
-                joints: joints_of(&names, sigma, active, cov, &l.joints),
-                iterations: iteration,
-                converged,
-                warnings,
-            }),
-            summaries,
-            points: points.len(),
+                    summaries: Vec<Summary>| {
+            let latent = l0.is_some();
+            Estimated {
+                built: b,
+                weights: wt,
+                measurement: measurement_of(&names, sigma, active, last, cov, iteration, converged),
+                joints: l0.as_ref().map(|l| LatentComponents {
+                    joints: joints_of(&names, sigma, active, cov, &l.joints),
+                    iterations: iteration,
+                    converged,
+                    warnings: if latent { warnings.clone() } else { Vec::new() },
+                }),
+                summaries,
+                warnings: if latent { Vec::new() } else { warnings },
+                points: points.len(),
+            }
         };
         if count == 0 {
-            warnings.push("--joint-angles latent: every σ is at its boundary (the data are fitted exactly): none is estimated".into());
-            return Ok(done(b, wt, None, &sigma, &active, false, warnings, summaries));
+            warnings.push(format!("{}: every σ is at its boundary (the data are fitted exactly): none is estimated", rule.what));
+            return Ok(done(b, wt, None, &sigma, &active, &last_stats, false, warnings, summaries));
         }
         let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
             if i < points.len() {
@@ -253,6 +266,11 @@ pub(super) fn estimate(
             }
         };
         let stats = nlls::group_stats(&b.problem, b.solved.as_ref(), count, groups)?;
+        for (i, k) in idx.iter().enumerate() {
+            if let Some(k) = k {
+                last_stats[i] = (stats.redundancy[*k], stats.rows[*k]);
+            }
+        }
         let f = variance::step(&stats)?;
         // (the factors' covariance N⁻¹: a σ² whose own 1σ is LATENT_ZERO_SIGMAS times it or more cannot be told from zero)
         let inv = stats.fisher.clone().cholesky().map(|c| c.inverse());
@@ -260,17 +278,15 @@ pub(super) fn estimate(
         let settled = |k: usize, f: f64| (f - 1.0).abs() < rule.tol.max((rule.of_std * own(k)).min(LATENT_STEP_MAX));
         let converged = f.iter().enumerate().all(|(k, f)| settled(k, *f));
         let mut moved = false;
-        if rule.boundary {
-            for (i, n) in names.iter().enumerate() {
-                let Some(k) = idx[i] else { continue };
-                let next = sigma[i] * f[k].max(VC_MIN_FACTOR).sqrt();
-                let unresolved = f[k] < 1.0 && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
-                if next < start[i] * crate::calib::latent::LATENT_BOUNDARY || unresolved {
-                    sigma[i] = start[i] * crate::calib::latent::LATENT_BOUNDARY;
-                    active[i] = false;
-                    moved = true;
-                    warnings.push(boundary_warning(robot, l0.as_deref().map_or(&[][..], |l| &l.joints), *n, sigma[i]));
-                }
+        for (i, n) in names.iter().enumerate() {
+            let Some(k) = idx[i] else { continue };
+            let next = sigma[i] * f[k].max(VC_MIN_FACTOR).sqrt();
+            let unresolved = f[k] < 1.0 && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
+            if next < start[i] * VC_BOUNDARY || unresolved {
+                sigma[i] = start[i] * VC_BOUNDARY;
+                active[i] = false;
+                moved = true;
+                warnings.push(boundary_warning(robot, rule.what, l0.as_deref().map_or(&[][..], |l| &l.joints), *n, sigma[i]));
             }
         }
         if (converged && !moved) || iteration >= VC_MAX_ITERATIONS {
@@ -290,7 +306,7 @@ pub(super) fn estimate(
                     .push(format!("--joint-angles latent: the σs did not settle in {VC_MAX_ITERATIONS} rounds; the last round's are used"));
             }
             let cov = cov.map(|c| (c, idx, stats));
-            return Ok(done(b, wt, cov.as_ref(), &sigma, &active, converged, warnings, summaries));
+            return Ok(done(b, wt, cov.as_ref(), &sigma, &active, &last_stats, converged, warnings, summaries));
         }
         for (i, k) in idx.iter().enumerate() {
             if let (Some(k), true) = (k, active[i]) {
@@ -306,11 +322,14 @@ type Cov = (DMatrix<f64>, Vec<Option<usize>>, GroupStats);
 
 /// The warning of a σ held at its boundary, the held value in the unit a
 /// user reads (internal rad as arcsec, internal lengths in mm).
-fn boundary_warning(robot: &crate::calib::Robot, joints: &[usize], n: Sigma, held: f64) -> String {
+fn boundary_warning(robot: &crate::calib::Robot, option: &str, joints: &[usize], n: Sigma, held: f64) -> String {
     let what = match n {
         Sigma::Reading(k) => format!("reading's σ of joint {} (the angle follows the reading)", joints[k] + 1),
         Sigma::Command(k) => format!("command's σ of joint {} (the angle follows the command)", joints[k] + 1),
-        Sigma::Measurement(c) => format!("measurement's {} σ (the points are fitted exactly)", c.name()),
+        Sigma::Measurement(Component::Repeatability) => {
+            "repeatability σ (the poses show no offset of their own beyond the points' noise)".to_string()
+        }
+        Sigma::Measurement(c) => format!("measurement's {} σ (the points are fitted within the other σs' noise)", c.name()),
     };
     let held = match n {
         Sigma::Reading(k) | Sigma::Command(k) if robot.joints[joints[k]] == JointKind::Revolute => {
@@ -320,8 +339,8 @@ fn boundary_warning(robot: &crate::calib::Robot, joints: &[usize], n: Sigma, hel
         _ => format!("{held:.3e} mm"),
     };
     format!(
-        "--joint-angles latent: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {held} ({} of its start), not estimated",
-        crate::limits::show(crate::calib::latent::LATENT_BOUNDARY)
+        "{option}: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {held} ({} of its start), not estimated",
+        crate::limits::show(VC_BOUNDARY)
     )
 }
 
@@ -340,31 +359,52 @@ fn inseparable(a: Sigma, b: Sigma) -> Error {
     ))
 }
 
-/// The measurement components as `--variance-components` reports them,
-/// where each has its own σ (None: none asked, one at its boundary, or no
-/// covariance).
-fn measurement_of(names: &[Sigma], sigma: &[f64], cov: Option<&Cov>, iterations: usize, converged: bool) -> Option<VarianceComponents> {
+/// The measurement components as `--variance-components` reports them
+/// (None: none asked, or no covariance); one at its boundary with
+/// `at_boundary`, std 0, the redundancy of its last estimated round, and
+/// correlation 0 with the others.
+fn measurement_of(
+    names: &[Sigma],
+    sigma: &[f64],
+    active: &[bool],
+    last: &[(f64, f64)],
+    cov: Option<&Cov>,
+    iterations: usize,
+    converged: bool,
+) -> Option<VarianceComponents> {
     let meas: Vec<usize> = (0..names.len()).filter(|&i| matches!(names[i], Sigma::Measurement(_))).collect();
-    let (c, idx, st) = cov?;
-    if meas.is_empty() || !meas.iter().all(|&i| idx[i].is_some()) {
+    if meas.is_empty() {
         return None;
     }
-    let at: Vec<usize> = meas.iter().map(|&i| idx[i].expect("active")).collect();
+    let held = |i: usize| !active[i];
+    let (c, idx) = match cov {
+        Some((c, idx, _)) => (Some(c), idx.clone()),
+        // every σ at its boundary: nothing estimated, nothing to correlate
+        None if meas.iter().all(|&i| held(i)) => (None, vec![None; names.len()]),
+        None => return None,
+    };
     let components = meas
         .iter()
-        .zip(&at)
-        .map(|(&i, &k)| {
+        .map(|&i| {
             let Sigma::Measurement(component) = names[i] else { unreachable!("a measurement component") };
-            ComponentEstimate {
-                component,
-                sigma: sigma[i],
-                std: sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0,
-                redundancy: st.redundancy[k],
-                rows: st.rows[k],
-            }
+            let std = match (c, idx[i]) {
+                (Some(c), Some(k)) => sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0,
+                _ => 0.0,
+            };
+            ComponentEstimate { component, sigma: sigma[i], std, redundancy: last[i].0, rows: last[i].1, at_boundary: held(i) }
         })
         .collect();
-    let correlation = at.iter().map(|&a| at.iter().map(|&b| c[(a, b)] / (c[(a, a)] * c[(b, b)]).sqrt()).collect()).collect();
+    let correlation = meas
+        .iter()
+        .map(|&a| {
+            meas.iter()
+                .map(|&b| match (c, idx[a], idx[b]) {
+                    (Some(c), Some(x), Some(y)) => c[(x, y)] / (c[(x, x)] * c[(y, y)]).sqrt(),
+                    _ => f64::from(u8::from(a == b)),
+                })
+                .collect()
+        })
+        .collect();
     Some(VarianceComponents { components, correlation, iterations, converged })
 }
 
