@@ -164,3 +164,88 @@ fn a_latent_fit_reports_a_measurement_component_at_its_boundary() {
     let joints = r["joint_angles"]["joints"].as_array().unwrap();
     assert!(joints.iter().all(|j| j["command_at_boundary"] == true), "exact commands: every command σ at its boundary");
 }
+
+/// `path`'s measurement file without its commanded columns `c1..cN`, written to `out`.
+fn without_commands(path: &str, out: &str) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut keep: Vec<bool> = Vec::new();
+    let mut lines = Vec::new();
+    for l in text.lines() {
+        if l.starts_with('#') {
+            lines.push(l.to_string());
+            continue;
+        }
+        let f: Vec<&str> = l.split(',').collect();
+        if keep.is_empty() {
+            keep = f.iter().map(|h| !(h.starts_with('c') && h.len() > 1 && h[1..].chars().all(|c| c.is_ascii_digit()))).collect();
+            assert!(keep.iter().any(|k| !k), "the file has commanded columns");
+        }
+        lines.push(f.iter().zip(&keep).filter(|(_, k)| **k).map(|(v, _)| *v).collect::<Vec<_>>().join(","));
+    }
+    std::fs::write(out, lines.join("\n") + "\n").unwrap();
+}
+
+/// The degenerate case named before the rounds (shortcoming 3): one target
+/// per pose and no commanded columns (UR-like, 60 poses, 20″ reading noise,
+/// 0.005 mm points, the file's c columns cut): the warning says what is
+/// weakly told apart (the readings' noise from the points') and why (3
+/// coordinates a pose for 6 angles), once; the rounds still settle and the
+/// measurement σ is reported. With the commands kept, or with three
+/// targets, that warning is absent.
+#[test]
+fn one_target_without_commands_is_named_before_the_rounds() {
+    let d = common::TempDir::new(&format!("axcal-latent-boundary-one-{}", std::process::id()));
+    let p = |f: &str| d.join(f).to_str().unwrap().to_string();
+    let sim = |dir: &str, targets: &str| {
+        run(&[
+            "simulate",
+            "--preset",
+            "ur-like",
+            "--seed",
+            "7",
+            "--noise",
+            "0.005",
+            "--readings",
+            "--free-poses",
+            "60",
+            "--targets",
+            targets,
+            "--reading-noise-arcsec",
+            "20",
+            "--out-dir",
+            &p(dir),
+        ]);
+        without_commands(&p(&format!("{dir}/measurements.csv")), &p(&format!("{dir}/nocmd.csv")));
+    };
+    sim("one", "1");
+    sim("three", "3");
+    let fit = |dir: &str, file: &str| {
+        let out = p(&format!("{dir}/{file}.json"));
+        let o = run(&[
+            "identify",
+            "--robot",
+            &p(&format!("{dir}/robot.toml")),
+            "--measurements",
+            &p(&format!("{dir}/{file}.csv")),
+            "--joint-angles",
+            "latent",
+            "--out",
+            &out,
+        ]);
+        (String::from_utf8_lossy(&o.stderr).to_string(), json(Path::new(&out)))
+    };
+    const NAMED: &str = "one target per pose and no commanded columns (c1..cN): each pose gives 3 coordinates for 6 joint angles";
+    let (err, r) = fit("one", "nocmd");
+    assert_eq!(err.matches(NAMED).count(), 1, "{err}");
+    assert!(err.contains("measure two or more targets per pose, or give the commanded columns"), "{err}");
+    assert!(!err.contains("each joint angle is tied to its reading alone"), "the specific warning replaces the general one: {err}");
+    let ja = &r["joint_angles"];
+    assert_eq!(ja["converged"], true, "{ja}");
+    assert!(ja["iterations"].as_u64().unwrap() < 60, "{ja}");
+    assert!(r["variance_components"]["components"][0]["sigma"].as_f64().is_some(), "the measurement σ is reported: {r}");
+    let (err, _) = fit("one", "measurements");
+    assert!(!err.contains("one target per pose"), "with commands: {err}");
+    let (err, _) = fit("three", "nocmd");
+    assert!(!err.contains("one target per pose"), "three targets: {err}");
+    assert!(err.contains("each joint angle is tied to its reading alone"), "{err}");
+}

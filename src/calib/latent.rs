@@ -147,7 +147,9 @@ pub fn with_latent(
                 .into(),
         ));
     };
-    if ds.commanded.is_none() {
+    if let Some(w) = weakly_separated(ds, l.joints.len()) {
+        warnings.push(w);
+    } else if ds.commanded.is_none() {
         warnings.push(
             "--joint-angles latent: the measurements have no commanded columns (c1..cN): each joint angle is tied to its reading alone"
                 .into(),
@@ -156,6 +158,30 @@ pub fn with_latent(
     seed.latent_values = vec![vec![0.0; l.joints.len()]; ds.poses.len()];
     seed.latent = Some(std::sync::Arc::new(l));
     Ok(seed)
+}
+
+/// The case the latent σs and the points' σ are told apart least, named
+/// before the rounds: no commanded columns and at most one target on every
+/// pose. Each pose then gives 3 coordinates for `joints` unknown angles
+/// tied to their readings alone: after the angles are eliminated the pose's
+/// residual is 3-dimensional with covariance `σ_m² I + Σ_k σ_q,k² j_k j_kᵀ`
+/// (`j_k` joint k's screw at the point), so a joint's reading noise differs
+/// from the points' noise only in how the posture turns `j_k` from pose to
+/// pose. Not degenerate (the information stays regular: the rounds run and
+/// quote their 1σ), but a joint whose lever to the target is short (the
+/// wrist's) looks like point noise: its σ may end at the boundary with the
+/// measurement σ taking its share (measured: UR-like, 60 poses, 20″ on
+/// every joint, 0.005 mm points: joints 4-6 at the boundary, isotropic
+/// 0.0165 ± 0.0062 mm). No refusal: the fitted pair still describes the
+/// noise the pose shows (verify's ratio uses both), but the split is the
+/// weak part, said.
+pub fn weakly_separated(ds: &Dataset, joints: usize) -> Option<String> {
+    let one_target = ds.poses.iter().all(|p| p.points.iter().flatten().count() <= 1);
+    (ds.commanded.is_none() && one_target && joints > 0).then(|| {
+        format!(
+            "--joint-angles latent: one target per pose and no commanded columns (c1..cN): each pose gives 3 coordinates for {joints} joint angles tied to their readings alone, so a joint's reading noise and the points' noise are told apart only by how the posture turns that joint's screw from pose to pose; a joint with a short lever to the target (the wrist's) looks like point noise: its reading σ may end at its boundary and the measurement σ take its share. The split of the noise between readings and points is weakly determined (their sum is not); measure two or more targets per pose, or give the commanded columns, to separate them"
+        )
+    })
 }
 
 /// The boundary of a latent σ: the one rule of every variance component.
