@@ -40,8 +40,9 @@ pub struct Args {
     /// joint). `curve` items fit a smooth correction table per joint in its
     /// own angle (cubic B-spline): `curve` (every joint), `J:curve` (knots
     /// and penalty by GCV), `J:curve:2deg` (knots every 2°),
-    /// `J:curve:2deg:30arcsec` (and the prior σ of a second difference; inf:
-    /// none). Default: the robot file's [[terms]], else none.
+    /// `J:curve:2deg:30arcsec` (and the penalty σ_Δ of a second difference,
+    /// relative to the noise: its effective prior σ is σ_Δ·σ̂, σ̂ the fit's
+    /// sigma_hat; inf: none). Default: the robot file's [[terms]], else none.
     #[arg(long)]
     terms: Option<String>,
     /// Folds of the `--terms auto` cross-validation (by pose).
@@ -71,9 +72,11 @@ pub struct Args {
     /// drift pays) or N knot intervals of a cubic spline in time per segment.
     #[arg(long)]
     drift: Option<String>,
-    /// With --drift N: the spline's stiffness, the prior σ of a second
+    /// With --drift N: the spline's stiffness K, a penalty Δ/K on each second
     /// difference of its coefficients (length unit; a rotation as its arc
-    /// at 1000 mm); without it the spline is unpenalised.
+    /// at 1000 mm), relative to the noise: its effective prior σ is K·σ̂
+    /// (σ̂ the fit's sigma_hat: K with right point σs, K times the points'
+    /// scatter in mm without); without it the spline is unpenalised.
     #[arg(long, requires = "drift")]
     drift_stiffness: Option<String>,
     /// With --drift: times (the `time`/`order` column's units, or pose

@@ -18,8 +18,8 @@ pub struct SegmentOut {
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CvOut {
     pub intervals: usize,
-    /// The spline's stiffness (σ of a second difference, length_unit;
-    /// absent: unpenalised).
+    /// The spline's stiffness K (length_unit; the effective prior σ of a
+    /// second difference is K·σ̂, σ̂ the result's sigma_hat; absent: unpenalised).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stiffness: Option<f64>,
     pub cv_mean: f64,
@@ -49,9 +49,9 @@ pub struct DriftOut {
     pub magnitude: MagnitudeOut,
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cv: Vec<CvOut>,
-    /// The stiffness the spline was fitted with (σ of a second difference of
-    /// its coefficients, length_unit; a rotation as its arc at 1000 mm);
-    /// absent: unpenalised.
+    /// The stiffness K the spline was fitted with (length_unit; a rotation
+    /// as its arc at 1000 mm): the effective prior σ of a second difference
+    /// of its coefficients is K·σ̂, σ̂ the result's sigma_hat; absent: unpenalised.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stiffness: Option<f64>,
     /// `--drift-breaks auto`: the steps found (each a segment's start).

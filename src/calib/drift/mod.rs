@@ -41,10 +41,12 @@ pub const DRIFT_LEVER_MM: f64 = 1000.0;
 pub struct DriftFit {
     pub basis: DriftBasis,
     pub times: Vec<f64>,
-    /// The spline's stiffness: the prior σ (mm, the fit's coordinates: a
-    /// rotation as its arc at [`DRIFT_LEVER_MM`]) of a second difference of
-    /// consecutive coefficients within a segment ([`DriftPenalty`]); None:
-    /// unpenalised.
+    /// The spline's stiffness K (mm, the fit's coordinates: a rotation as
+    /// its arc at [`DRIFT_LEVER_MM`]): a row Δ/K per second difference of
+    /// consecutive coefficients within a segment ([`DriftPenalty`]), beside
+    /// the measurement rows whitened by their assumed σ, so the effective
+    /// prior σ is K·σ̂ (σ̂ the fit's; relative to the noise, as a P-spline's
+    /// λ = σ²/τ²); None: unpenalised.
     pub stiffness: Option<f64>,
 }
 
