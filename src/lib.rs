@@ -18,7 +18,7 @@
 //! 12. [`sim`]: the simulator and Monte Carlo studies
 //! 13. [`plan`]: experiment design against the Cramér–Rao bound
 //! 14. [`iso9283`]: ISO 9283 pose accuracy and repeatability
-//! 15. [`formats`]: the files (robot, measurements, importers, result, URDF, study)
+//! 15. [`formats`]: the files (robot, measurements, importers, result, URDF, study, a plan's files and its one library call)
 //! 16. [`plot`]: SVG charts
 //! 17. [`report`]: the HTML report
 //!

@@ -548,7 +548,7 @@ fn plan(
     candidates: usize,
     plan_file: Option<String>,
 ) -> R<(String, String, String)> {
-    let req = axcal::plan::run::PlanRequest {
+    let req = axcal::formats::plan::PlanRequest {
         mode: lib(<axcal::plan::Mode as Choice>::from_word(mode))?,
         budget,
         criterion: lib(<axcal::plan::Criterion as Choice>::from_word(criterion))?,
@@ -559,7 +559,7 @@ fn plan(
         candidates,
         plan_file,
     };
-    let run = lib(py.detach(|| axcal::plan::run::run(&robot.inner, &robot.source, &req)))?;
+    let run = lib(py.detach(|| axcal::formats::plan::run(&robot.inner, &robot.source, &req)))?;
     // The CLI's JSON layout and its finite guard, byte for byte.
     if let Some(field) = io::json::first_non_finite(&run.summary) {
         return Err(options_err(format!("plan summary: {field} is not a finite number")));

@@ -1,9 +1,9 @@
 use super::check_not_input;
 use super::choice_arg::choice;
 use axcal::error::{Error, Result};
+use axcal::formats::plan::PlanRequest;
 use axcal::formats::{read_robot, read_targets, write_json_atomic};
 use axcal::io::write_atomic;
-use axcal::plan::run::PlanRequest;
 use axcal::plan::{Criterion, Mode};
 use std::path::PathBuf;
 
@@ -81,7 +81,7 @@ pub fn run(a: Args) -> Result<()> {
     };
     // What the search cannot do (no admissible or no regular design) is a
     // property of the cell the robot file describes: named at that file.
-    let p = axcal::plan::run::run(&robot, &a.robot, &req).map_err(|e| e.located(&a.robot, None))?;
+    let p = axcal::formats::plan::run(&robot, &a.robot, &req).map_err(|e| e.located(&a.robot, None))?;
     write_atomic(&a.out, p.csv.as_bytes())?;
     write_json_atomic(&summary_path, &p.summary)?;
     print!("{}", p.text);

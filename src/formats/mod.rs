@@ -6,7 +6,8 @@
 //! ([`measurements`]) and the other point layouts ([`import`]), the result
 //! JSON ([`result`], with its terms section [`result_terms`] and base frame
 //! [`base_frame`]), URDF export and nominal models ([`urdf`],
-//! [`urdf_nominal`]), and the simulation and study files ([`sim`], [`study`]). Reading
+//! [`urdf_nominal`]), the simulation and study files ([`sim`], [`study`]) and a
+//! plan's files with `axcal plan`'s one library call ([`plan`]). Reading
 //! bytes, atomic writes and the JSON writer are [`crate::io`]'s.
 
 pub mod base_frame;
@@ -16,6 +17,7 @@ pub mod iso;
 pub mod iso_file;
 pub mod joint_values;
 pub mod measurements;
+pub mod plan;
 pub mod report_meta;
 pub mod result;
 pub mod result_curves;

@@ -28,9 +28,7 @@
 //! exchange (between sweeps, or against a candidate pool for free poses).
 
 mod information;
-pub mod output;
 mod predict;
-pub mod run;
 pub mod search;
 
 pub use information::{criterion_value, first_of_sweep, information, inverse, point_jacobian, pose_rows, validation_moment};

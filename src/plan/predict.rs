@@ -27,12 +27,14 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
     for (i, dp) in design.poses.iter().enumerate() {
         let line = i + 2;
         let pts = setup.predict(&dp.q);
+        // labelled as the plan file labels them (s1, s2, …)
         let sweep = dp.sweep.map(|s| {
-            if let Some(k) = sweeps.iter().position(|w| w.label == format!("s{s}")) {
+            let label = format!("s{}", s + 1);
+            if let Some(k) = sweeps.iter().position(|w| w.label == label) {
                 sweeps[k].poses.push(i);
                 k
             } else {
-                sweeps.push(Sweep { label: format!("s{s}"), joint: dp.joint, poses: vec![i], line });
+                sweeps.push(Sweep { label, joint: dp.joint, poses: vec![i], line });
                 sweeps.len() - 1
             }
         });

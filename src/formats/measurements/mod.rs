@@ -6,7 +6,7 @@ mod builder;
 mod columns;
 mod write;
 
-pub use write::{write_measurements, write_measurements_exact};
+pub use write::{write_measurements, write_measurements_exact, write_measurements_styled, Style};
 
 use crate::calib::{Dataset, Robot};
 use crate::error::{Error, Result};

@@ -21,7 +21,24 @@ fn csv_field(f: &str) -> std::borrow::Cow<'_, str> {
 /// `time` are written when the data have them (`time` also for an `order`
 /// column: the same number). Coordinates have 9 decimals, readings 12.
 pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> String {
-    write_rows(ds, robot, header_comment, false).0
+    write_rows(ds, robot, header_comment, Style { decimals: Some((9, 12)), sweep_column: false }).0
+}
+
+/// How [`write_measurements_styled`] writes a dataset.
+#[derive(Clone, Copy, Debug)]
+pub struct Style {
+    /// Decimals of the coordinates and of the joint values; None: every
+    /// number in shortest round-trip form, rows in source-line order.
+    pub decimals: Option<(usize, usize)>,
+    /// The sweep column even where no sweep has a label of its own (a
+    /// plan's free poses: the column empty).
+    pub sweep_column: bool,
+}
+
+/// The dataset as [`write_measurements`] writes it, in `style` (a plan's
+/// file: 6 decimals, the sweep column always).
+pub fn write_measurements_styled(ds: &Dataset, robot: &Robot, header_comment: &str, style: Style) -> String {
+    write_rows(ds, robot, header_comment, style).0
 }
 
 /// The dataset as [`write_measurements`] writes it, but every number in
@@ -29,15 +46,18 @@ pub fn write_measurements(ds: &Dataset, robot: &Robot, header_comment: &str) -> 
 /// read from; with each row's line (a pickled dataset's state: read back, it
 /// is the same dataset and its errors name the original lines).
 pub fn write_measurements_exact(ds: &Dataset, robot: &Robot) -> (String, Vec<usize>) {
-    write_rows(ds, robot, "", true)
+    write_rows(ds, robot, "", Style { decimals: None, sweep_column: false })
 }
 
-/// The one measurement writer: `exact` selects shortest round-trip numbers
-/// and rows in source-line order (else fixed decimals, rows pose by pose).
-fn write_rows(ds: &Dataset, robot: &Robot, header_comment: &str, exact: bool) -> (String, Vec<usize>) {
+/// The one measurement writer: `style.decimals` None selects shortest
+/// round-trip numbers and rows in source-line order (else fixed decimals,
+/// rows pose by pose).
+fn write_rows(ds: &Dataset, robot: &Robot, header_comment: &str, style: Style) -> (String, Vec<usize>) {
     let s = robot.length_unit.to_mm();
     let n = robot.joints.len();
-    let with_sweep = ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
+    let exact = style.decimals.is_none();
+    let (dx, dq) = style.decimals.unwrap_or((0, 0));
+    let with_sweep = style.sweep_column || ds.sweeps.iter().any(|w| w.label != w.joint.to_string());
     let with_sigma = ds.poses.iter().flat_map(|p| p.points.iter().flatten()).any(|pt| pt.sigma.is_some());
     let with_time = ds.poses.iter().any(|p| p.time.is_some());
     let mut out = String::new();
@@ -92,13 +112,13 @@ fn write_rows(ds: &Dataset, robot: &Robot, header_comment: &str, exact: bool) ->
             let _ = if exact {
                 write!(out, "{},{x},{y},{z}", csv_field(&ds.targets[t]))
             } else {
-                write!(out, "{},{x:.9},{y:.9},{z:.9}", csv_field(&ds.targets[t]))
+                write!(out, "{},{x:.dx$},{y:.dx$},{z:.dx$}", csv_field(&ds.targets[t]))
             };
             if let Some(q) = &p.q {
                 let q = robot.readings_from_physical(q).unwrap_or_else(|| q.clone());
                 for (v, k) in q.iter().zip(&robot.joints) {
                     let v = k.value_to_file(*v, s);
-                    let _ = if exact { write!(out, ",{v}") } else { write!(out, ",{v:.12}") };
+                    let _ = if exact { write!(out, ",{v}") } else { write!(out, ",{v:.dq$}") };
                 }
             }
             if with_sigma {
@@ -123,7 +143,7 @@ fn write_rows(ds: &Dataset, robot: &Robot, header_comment: &str, exact: bool) ->
                 let c = robot.readings_from_physical(c).unwrap_or_else(|| c.to_vec());
                 for (v, k) in c.iter().zip(&robot.joints) {
                     let v = k.value_to_file(*v, s);
-                    let _ = if exact { write!(out, ",{v}") } else { write!(out, ",{v:.12}") };
+                    let _ = if exact { write!(out, ",{v}") } else { write!(out, ",{v:.dq$}") };
                 }
             }
             out.push('\n');

@@ -1,14 +1,18 @@
 //! `axcal plan` as one library call, shared by the CLI and the Python
 //! module: the request as the command line's options spell it, checked
 //! where it enters; out come the plan file's text, the summary JSON and the
-//! printed report, so every front end gives the same bytes.
+//! printed report, so every front end gives the same bytes. The design
+//! itself is [`crate::plan`]'s; here are its files (`output.rs`: the plan
+//! CSV through the one measurement writer, the summary, the report text).
 
-use super::output::{plan_csv, prediction_json, prediction_text};
-use super::search::{plan, total_travel, PlanOptions};
-use super::{predict, Criterion, Mode, Region, Setup};
+mod output;
+
 use crate::calib::Robot;
 use crate::error::{Error, Result};
 use crate::limits::{check_count, MAX_PLAN_POSES, MAX_PLAN_SEARCH, MAX_SIM_POSES};
+use crate::plan::search::{plan, total_travel, PlanOptions};
+use crate::plan::{predict, Criterion, Mode, Region, Setup};
+use output::{plan_csv, prediction_json, prediction_text};
 use serde_json::json;
 use std::path::Path;
 use std::time::Instant;

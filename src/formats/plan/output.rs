@@ -1,37 +1,29 @@
 //! A plan's files: `plan.csv` (the measurement file's layout, x/y/z
-//! predicted) and the summary (JSON, and the text printed).
+//! predicted, written by the one measurement writer) and the summary (JSON,
+//! and the text printed).
 
-use super::{Design, Prediction, Setup};
+use crate::formats::measurements::{write_measurements_styled, Style};
 use crate::kin::JointKind;
+use crate::plan::{design_dataset, Design, Prediction, Setup, WEAK_INFLATION};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 
 /// `plan.csv`: one row per pose and visible target, poses in measuring
 /// order; x/y/z predicted at the nominal model in the robot's base frame;
-/// q1..qN the joint values to command (degrees / length unit).
+/// q1..qN the joint values to command (degrees / length unit), in every
+/// mode (without readings too: they say where to move); the sweep column
+/// always (empty for free poses). 6 decimals.
 pub fn plan_csv(setup: &Setup, d: &Design, comment: &str) -> String {
-    let s = setup.robot.length_unit.to_mm();
-    let n = setup.joints();
-    let mut out = String::new();
-    for l in comment.lines() {
-        let _ = writeln!(out, "# {l}");
-    }
-    let qs: Vec<String> = (1..=n).map(|j| format!("q{j}")).collect();
-    let _ = writeln!(out, "pose,joint,sweep,target,x,y,z,{}", qs.join(","));
-    for (i, p) in d.poses.iter().enumerate() {
-        let pts = setup.predict(&p.q);
-        let q: Vec<String> = p.q.iter().zip(&setup.robot.joints).map(|(v, k)| format!("{:.6}", k.value_to_file(*v, s))).collect();
-        for (t, pt) in pts.iter().enumerate() {
-            if !p.visible[t] {
-                continue;
-            }
-            let b = (pt + setup.tracker_in_base) / s;
-            let sweep = p.sweep.map_or(String::new(), |w| format!("s{}", w + 1));
-            let _ =
-                writeln!(out, "p{:04},{},{},{},{:.6},{:.6},{:.6},{}", i + 1, p.joint, sweep, setup.names[t], b.x, b.y, b.z, q.join(","));
+    // the design's own dataset (tracker-centred), moved to the base frame, every pose with its q
+    let (mut ds, _) = design_dataset(setup, d);
+    for (pose, dp) in ds.poses.iter_mut().zip(&d.poses) {
+        pose.q = Some(dp.q.clone());
+        for pt in pose.points.iter_mut().flatten() {
+            pt.pos += setup.tracker_in_base;
         }
     }
-    out
+    ds.has_readings = true;
+    write_measurements_styled(&ds, &setup.robot, comment, Style { decimals: Some((6, 6)), sweep_column: true })
 }
 
 fn num(v: f64) -> Value {
@@ -76,7 +68,7 @@ pub fn prediction_json(setup: &Setup, p: &Prediction) -> Value {
             // plan's coordinates are lengths (mm) or axis tilts (rad)
             let (unit_scale, unit) = if q.coord.is_length() { (1.0 / s, setup.robot.length_unit.name()) } else { (1e6, "urad") };
             json!({"name": q.coord.to_string(), "sigma": num(q.sigma * unit_scale), "unit": unit,
-                   "inflation": num(q.inflation), "status": if !q.sigma.is_finite() { "unidentifiable" } else if q.inflation > super::WEAK_INFLATION { "weak" } else { "identifiable" }})
+                   "inflation": num(q.inflation), "status": if !q.sigma.is_finite() { "unidentifiable" } else if q.inflation > WEAK_INFLATION { "weak" } else { "identifiable" }})
         })
         .collect();
     json!({
@@ -121,7 +113,7 @@ pub fn prediction_text(setup: &Setup, title: &str, p: &Prediction) -> String {
     for (n, v) in setup.names.iter().zip(&p.targets) {
         let _ = writeln!(t, "  target {n}: 1σ x {:.5}, y {:.5}, z {:.5} {u}", v.x / s, v.y / s, v.z / s);
     }
-    let weak: Vec<String> = p.params.iter().filter(|q| q.inflation > super::WEAK_INFLATION).map(|q| q.coord.to_string()).collect();
+    let weak: Vec<String> = p.params.iter().filter(|q| q.inflation > WEAK_INFLATION).map(|q| q.coord.to_string()).collect();
     let _ = writeln!(
         t,
         "  identifiability: every parameter identifiable (condition number {:.3e}){}",
