@@ -7,12 +7,15 @@ use crate::calib::terms::{LinkMass, TermSet};
 use crate::geom::Vec3;
 use crate::kin::{DhRow, JointKind};
 
-/// Length unit of a robot file; internal computations are in mm.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
-pub enum LengthUnit {
-    #[default]
-    Mm,
-    M,
+crate::choice! {
+    /// Length unit of a robot file (its `length_unit`, and a result's);
+    /// internal computations are in mm.
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+    pub enum LengthUnit ("length_unit", "\"mm\" or \"m\"") {
+        #[default]
+        Mm => ["mm"],
+        M => ["m"],
+    }
 }
 
 impl LengthUnit {
@@ -21,13 +24,6 @@ impl LengthUnit {
         match self {
             LengthUnit::Mm => 1.0,
             LengthUnit::M => 1000.0,
-        }
-    }
-
-    pub fn name(self) -> &'static str {
-        match self {
-            LengthUnit::Mm => "mm",
-            LengthUnit::M => "m",
         }
     }
 }

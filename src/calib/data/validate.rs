@@ -145,10 +145,7 @@ impl Dataset {
         if !(reach > 0.0 && extent.is_finite() && extent > 0.0) {
             return Ok(());
         }
-        let (unit, per_mm) = match robot.length_unit {
-            crate::calib::LengthUnit::Mm => ("mm", 1.0),
-            crate::calib::LengthUnit::M => ("m", 1e-3),
-        };
+        let (unit, per_mm) = (robot.length_unit.name(), 1.0 / robot.length_unit.to_mm());
         let show = |mm: f64| sig4(mm * per_mm);
         let line = self.header_line.max(1);
         if extent * limits::UNIT_REACH_FACTOR_SMALL < reach {

@@ -27,11 +27,8 @@ impl ResultFile {
     }
 
     pub fn unit(&self) -> LengthUnit {
-        if self.length_unit == "m" {
-            LengthUnit::M
-        } else {
-            LengthUnit::Mm
-        }
+        // (read_result has refused any other word)
+        LengthUnit::parse(&self.length_unit).unwrap_or_default()
     }
 
     /// The chain the file's axes describe (internal units).

@@ -16,11 +16,9 @@ use std::path::Path;
 /// `length_unit`: "mm" (the default) or "m", any case.
 pub(super) fn length_unit(text: &str, path: &Path, v: Option<&str>) -> Result<LengthUnit> {
     match v.map(str::to_ascii_lowercase).as_deref() {
-        None | Some("mm") => Ok(LengthUnit::Mm),
-        Some("m") => Ok(LengthUnit::M),
-        Some(other) => {
-            Err(Error::input(path, key_line(text, "length_unit"), format!("length_unit must be \"mm\" or \"m\", not \"{other}\"")))
-        }
+        None => Ok(LengthUnit::Mm),
+        Some(w) => LengthUnit::parse(w)
+            .ok_or_else(|| Error::input(path, key_line(text, "length_unit"), format!("length_unit must be \"mm\" or \"m\", not \"{w}\""))),
     }
 }
 
