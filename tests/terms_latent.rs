@@ -15,7 +15,7 @@
 //! can gain over the blend: the blend's prediction `q + w (c − q)` is the
 //! latent model's too, but the latent fit ties each pose's angles to its
 //! points, so its geometry is not fitted through the angle noise.
-use axcal::calib::terms_auto::AutoOptions;
+use axcal::calib::terms_auto::{AutoOptions, LatentCandidate};
 use axcal::calib::{identify, verify, Calibration, Dataset, IdentifyOptions};
 use axcal::formats::result_file;
 use axcal::sim::{presets, simulate, Noise, SimOptions};
@@ -46,9 +46,11 @@ fn exact_readings(ds: &mut Dataset) {
 }
 
 struct Trial {
-    /// True held-out mean point error of auto, of the geometric model, and of the blends alone.
+    /// True held-out mean point error of auto, of the geometric model, and
+    /// of auto with the latent angles not weighed (its blends alone; NaN where not run).
     auto: f64,
     geometric: f64,
+    blend: f64,
     /// The nested CV's expected held-out error of the model returned.
     expected: f64,
     latent: bool,
@@ -58,7 +60,7 @@ struct Trial {
 /// 0.005 mm, reading noise `sq`, command noise `sc` added here; `swap`:
 /// readings exact, commands noisy), identified with `--terms auto` and
 /// with the geometric model, both verified on 300 fresh poses.
-fn trial(seed: u64, poses: usize, sq: f64, sc: f64, swap: bool) -> Trial {
+fn trial(seed: u64, poses: usize, sq: f64, sc: f64, swap: bool, blend: bool) -> Trial {
     let robot = presets::ur_like();
     let mut s = simulate(
         &robot,
@@ -91,7 +93,13 @@ fn trial(seed: u64, poses: usize, sq: f64, sc: f64, swap: bool) -> Trial {
     let nested = auto.terms.as_ref().and_then(|t| t.selection.as_ref()).and_then(|s| s.nested.clone()).expect("nested CV ran");
     let latent = auto.joint_angles.is_some();
     assert_eq!(latent, nested.latent_chosen(), "seed {seed}: the model returned carries the latent angles the nested CV chose");
-    Trial { auto: held_out(&auto), geometric: held_out(&geo), expected: nested.expected().0, latent }
+    let blend = if blend {
+        let off = AutoOptions { curves: false, latent: LatentCandidate::Off, ..AutoOptions::default() };
+        held_out(&identify(&s.robot, &s.dataset, &IdentifyOptions { auto_terms: Some(off), ..Default::default() }).unwrap())
+    } else {
+        f64::NAN
+    };
+    Trial { auto: held_out(&auto), geometric: held_out(&geo), blend, expected: nested.expected().0, latent }
 }
 
 /// Reading noise and command noise of 40″ each (the true angle between
@@ -99,8 +107,10 @@ fn trial(seed: u64, poses: usize, sq: f64, sc: f64, swap: bool) -> Trial {
 /// 0.15 mm at the arm's reach, is 30 times the tracker's, so the blend's
 /// geometry is fitted through it and the latent fit's is not.
 ///
-/// - auto keeps the latent angles in at least 6 of 10 trials (measured
-///   beforehand: chosen where its fold gain exceeds 2 SE);
+/// - auto keeps the latent angles in at least 6 of 10 trials (measured:
+///   10 of 10), and its true held-out error is below that of auto with
+///   the latent angles not weighed (the blends alone) by more than twice
+///   the paired difference's standard error over the trials;
 /// - auto's true held-out error is below the geometric model's in every
 ///   trial (the blends alone halve it);
 /// - the nested-CV estimate is within ±20 % of the true held-out error on
@@ -108,17 +118,33 @@ fn trial(seed: u64, poses: usize, sq: f64, sc: f64, swap: bool) -> Trial {
 ///   poses give the true error to about 2 %).
 #[test]
 fn auto_keeps_latent_angles_where_reading_and_command_are_both_noisy() {
-    let trials: Vec<Trial> = (0..10u64).into_par_iter().map(|k| trial(71_000 + k, 60, 40.0 * ARCSEC, 40.0 * ARCSEC, false)).collect();
+    let trials: Vec<Trial> = (0..10u64).into_par_iter().map(|k| trial(71_000 + k, 60, 40.0 * ARCSEC, 40.0 * ARCSEC, false, true)).collect();
     let chosen = trials.iter().filter(|t| t.latent).count();
     let ratio = trials.iter().map(|t| t.expected / t.auto).sum::<f64>() / trials.len() as f64;
     for (k, t) in trials.iter().enumerate() {
-        println!("seed {}: latent {} auto {:.4} geometric {:.4} expected {:.4} mm", 71_000 + k, t.latent, t.auto, t.geometric, t.expected);
+        println!(
+            "seed {}: latent {} auto {:.4} (blends alone {:.4}) geometric {:.4} expected {:.4} mm",
+            71_000 + k,
+            t.latent,
+            t.auto,
+            t.blend,
+            t.geometric,
+            t.expected
+        );
     }
-    println!("latent kept in {chosen}/10; nested estimate / true held-out {ratio:.3} on average");
+    // the latent model's gain over the blends, paired per trial, and its standard error over the trials
+    let d: Vec<f64> = trials.iter().map(|t| t.blend - t.auto).collect();
+    let dm = d.iter().sum::<f64>() / d.len() as f64;
+    let dse = (d.iter().map(|x| (x - dm).powi(2)).sum::<f64>() / (d.len() - 1) as f64 / d.len() as f64).sqrt();
+    println!(
+        "latent kept in {chosen}/10; nested estimate / true held-out {ratio:.3} on average; blends alone − auto {dm:.4} ± {dse:.4} mm"
+    );
     for t in &trials {
         assert!(t.auto < t.geometric, "auto {:.4} not below geometric {:.4}", t.auto, t.geometric);
     }
     assert!(chosen >= 6, "the latent angles kept in only {chosen}/10");
+    // kept because they predict better: auto's true held-out error below the blends' alone, by more than 2 SE over the trials
+    assert!(dm > 2.0 * dse, "auto with latent angles gains {dm:.4} ± {dse:.4} mm over the blends alone on fresh poses");
     assert!((0.8..=1.2).contains(&ratio), "nested estimate / true held-out error {ratio:.3} on average");
 }
 
@@ -132,11 +158,55 @@ fn auto_keeps_latent_angles_where_reading_and_command_are_both_noisy() {
 /// than the geometric model by more than 2 %.
 #[test]
 fn auto_leaves_latent_angles_out_without_reading_noise() {
-    let trials: Vec<Trial> = (0..40u64).into_par_iter().map(|k| trial(72_000 + k, 40, 40.0 * ARCSEC, 0.0, true)).collect();
+    let trials: Vec<Trial> = (0..40u64).into_par_iter().map(|k| trial(72_000 + k, 40, 40.0 * ARCSEC, 0.0, true, false)).collect();
     let chosen = trials.iter().filter(|t| t.latent).count();
     println!("without reading noise the latent angles kept in {chosen}/40");
     assert!(chosen <= 1, "latent angles kept in {chosen}/40 trials without reading noise");
     for t in &trials {
         assert!(t.auto <= 1.02 * t.geometric, "auto {:.4} worse than geometric {:.4}", t.auto, t.geometric);
     }
+}
+
+/// `--terms auto --joint-angles latent`: the latent angles asked for are in
+/// the model whatever their gain, the blends are no candidates (before
+/// this session a chosen blend made the latent fit refuse), and the
+/// nested CV's expected error is the latent model's, scored on its outer
+/// folds, within ±20 % of the true held-out error of that very model on
+/// fresh poses (one trial: 300 poses give it to about 2 %; the fold
+/// estimate's own spread on 60 poses is about 6 %).
+#[test]
+fn auto_with_latent_asked_scores_the_latent_model() {
+    let robot = presets::ur_like();
+    let mut s = simulate(
+        &robot,
+        &SimOptions {
+            seed: 73_001,
+            noise: Noise::Isotropic { sigma: 0.005 },
+            readings: true,
+            free_poses: 60,
+            targets: 3,
+            validation_poses: 300,
+            reading_noise: 40.0 * ARCSEC,
+            ..Default::default()
+        },
+    );
+    noisy_commands(&mut s.dataset, 40.0 * ARCSEC, 1);
+    noisy_commands(&mut s.validation, 40.0 * ARCSEC, 2);
+    let opts =
+        IdentifyOptions { auto_terms: Some(AutoOptions { curves: false, ..AutoOptions::default() }), latent: true, ..Default::default() };
+    let cal = identify(&s.robot, &s.dataset, &opts).unwrap();
+    let t = cal.terms.as_ref().unwrap();
+    let nested = t.selection.as_ref().and_then(|s| s.nested.clone()).unwrap();
+    let l = nested.latent.clone().expect("the latent model scored");
+    assert!(l.forced && l.chosen && cal.joint_angles.is_some());
+    assert!(
+        (0..6).all(|j| !t.set.of(j).contains(&axcal::calib::TermKind::Commanded)),
+        "no blends beside the latent angles: {}",
+        t.set.describe()
+    );
+    let file = result_file(&cal, s.robot.length_unit, 0.5, false).unwrap();
+    let true_mean = verify(&file.model_for(&s.robot).unwrap(), None, &s.validation).unwrap().after.mean;
+    println!("forced latent: expected {:.4} ± {:.4} mm, true {true_mean:.4} mm", l.mean, l.se);
+    assert_eq!(nested.expected().0, l.mean);
+    assert!((l.mean / true_mean - 1.0).abs() <= 0.2, "expected {:.4} vs true {true_mean:.4}", l.mean);
 }

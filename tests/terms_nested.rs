@@ -133,7 +133,9 @@ fn nested_cv_is_honest_and_auto_never_loses_to_geometry() {
 /// "within 10 % of the model an expert would fit knowing the families"
 /// (the blends on every joint, the two tables with their spacing and
 /// penalty chosen by GCV, one drift interval: the cubic exactly) is
-/// printed, not asserted: it is not met yet (seed 41: 19 % above). One
+/// asserted too (seed 41: 19 % above before auto weighed the latent
+/// angles, 1.7 % above with them: the expert's blends are fitted through
+/// the 20″ reading noise, the latent fit is not). One
 /// seed (the validation mean over 200 poses has a relative standard error
 /// near 1 %, so the bounds hold per trial). The fresh poses are scored where
 /// every joint's reading lies inside the calibration poses' range: a
@@ -200,9 +202,11 @@ fn auto_finds_tables_drift_and_commanded_blends() {
         assert!(auto.drift.is_some(), "seed {seed}: the drift is found");
         // the latent angles (weighed by the nested CV where blends are chosen) replace the blends when kept
         assert!(blends >= 4 || nested.latent_chosen(), "seed {seed}: the commanded blends are found on {blends} joints");
-        // NOT asserted yet: within 10 % of the expert's model (issue #21's clause). Measured on
-        // seed 41: auto 0.0197 mm vs the expert's 0.0165 (19 % above; the noise floor is 0.016).
-        println!("seed {seed}: auto / expert = {:.3} (the issue asks ≤ 1.10; not met yet)", a / e);
+        // within 10 % of the expert's model (issue #21's clause). Measured on seed 41: auto
+        // 0.0197 mm vs the expert's 0.0165 before auto weighed the latent angles (19 % above),
+        // 0.0168 with them (1.7 % above; the noise floor is 0.016).
+        println!("seed {seed}: auto / expert = {:.3} (the issue asks ≤ 1.10)", a / e);
+        assert!(a <= 1.10 * e, "seed {seed}: auto {a:.4} mm more than 10 % above the expert's {e:.4}");
         // the figure of the model returned (the latent model's when kept)
         let expected = nested.expected().0;
         println!("seed {seed}: latent {:?}", nested.latent);

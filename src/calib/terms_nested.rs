@@ -87,6 +87,9 @@ pub struct LatentCv {
     /// The error of the model otherwise returned (auto's, or geometric when kept) minus the latent's, paired, and its standard error.
     pub gain: f64,
     pub gain_se: f64,
+    /// The geometric model's error minus the latent's, paired, and its standard error.
+    pub over_geometric: f64,
+    pub over_geometric_se: f64,
     /// Whether the latent model is returned: its gain above its standard error, or asked for (`forced`).
     pub chosen: bool,
     /// `--joint-angles latent` given with `--terms auto`: returned whatever its gain.
@@ -384,7 +387,9 @@ pub fn nested_cv(
             let d: Vec<f64> = other.iter().zip(&e_lat).map(|(a, b)| a - b).collect();
             let (gain, gain_se) = clustered_mean(&d, &pose_of);
             let chosen = forced || gain.partial_cmp(&(LATENT_GAIN_SE * gain_se)) == Some(std::cmp::Ordering::Greater);
-            Some(LatentCv { mean, se, gain, gain_se, chosen, forced })
+            let dg: Vec<f64> = e_geo.iter().zip(&e_lat).map(|(a, b)| a - b).collect();
+            let (over_geometric, over_geometric_se) = clustered_mean(&dg, &pose_of);
+            Some(LatentCv { mean, se, gain, gain_se, over_geometric, over_geometric_se, chosen, forced })
         }
     };
     Ok(NestedCv {

@@ -471,32 +471,42 @@ fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
             println!("  CV mean held-out error {:.4} {u}: {}", p.cv_mean, p.model);
         }
         if let Some(n) = &sel.nested {
-            println!(
-                "expected held-out error {:.4} ± {:.4} {u} (nested CV), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
-                n.auto_mean,
-                n.auto_se,
-                n.geometric_mean,
-                n.geometric_se,
-                n.gain,
-                n.gain_se,
-                if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
-            );
-            if let Some(l) = &n.latent {
-                // the model returned with them: this is its figure
+            let auto_line = |lead: &str| {
                 println!(
-                    "expected held-out error with latent joint angles {:.4} ± {:.4} {u} (nested CV); gain over the model above {:.4} ± {:.4} {u}: {}",
-                    l.mean,
-                    l.se,
-                    l.gain,
-                    l.gain_se,
-                    if l.forced {
-                        "kept (--joint-angles latent)"
-                    } else if l.chosen {
-                        "the latent joint angles are kept"
-                    } else {
-                        "not kept"
-                    }
-                );
+                    "{lead} {:.4} ± {:.4} {u} (nested CV), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
+                    n.auto_mean,
+                    n.auto_se,
+                    n.geometric_mean,
+                    n.geometric_se,
+                    n.gain,
+                    n.gain_se,
+                    if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
+                )
+            };
+            match &n.latent {
+                // the model returned carries the latent angles: the first figure is theirs
+                Some(l) if l.chosen => {
+                    println!(
+                        "expected held-out error {:.4} ± {:.4} {u} (nested CV, with latent joint angles), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
+                        l.mean,
+                        l.se,
+                        n.geometric_mean,
+                        n.geometric_se,
+                        l.over_geometric,
+                        l.over_geometric_se,
+                        if l.forced { "the latent joint angles are kept (--joint-angles latent)" } else { "the latent joint angles are kept" }
+                    );
+                    auto_line("  without latent joint angles:");
+                    println!("  the latent joint angles' gain over that model {:.4} ± {:.4} {u}", l.gain, l.gain_se);
+                }
+                Some(l) => {
+                    auto_line("expected held-out error");
+                    println!(
+                        "  with latent joint angles {:.4} ± {:.4} {u}; gain over the model above {:.4} ± {:.4} {u}: not kept (not above 2 standard errors)",
+                        l.mean, l.se, l.gain, l.gain_se
+                    );
+                }
+                None => auto_line("expected held-out error"),
             }
             println!("  outer folds chose: {}", n.fold_models.join(" | "));
         }

@@ -80,6 +80,9 @@ pub struct LatentCvOut {
     /// The model otherwise returned minus the latent model, paired, and its standard error.
     pub gain: f64,
     pub gain_se: f64,
+    /// The geometric model minus the latent model, paired, and its standard error.
+    pub over_geometric: f64,
+    pub over_geometric_se: f64,
     pub chosen: bool,
     pub forced: bool,
 }
@@ -191,6 +194,8 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
                     se: l.se / mm_per_unit,
                     gain: l.gain / mm_per_unit,
                     gain_se: l.gain_se / mm_per_unit,
+                    over_geometric: l.over_geometric / mm_per_unit,
+                    over_geometric_se: l.over_geometric_se / mm_per_unit,
                     chosen: l.chosen,
                     forced: l.forced,
                 }),
