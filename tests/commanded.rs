@@ -164,8 +164,7 @@ fn commanded_columns_round_trip_and_refuse_bad_values() {
 /// when the validation file has no commanded columns.
 #[test]
 fn cli_simulate_identify_verify_with_commanded_columns() {
-    let dir = std::env::temp_dir().join(format!("axcal-commanded-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::TempDir::new(&format!("axcal-commanded-{}", std::process::id()));
     let d = dir.to_str().unwrap();
     let out = common::axcal(&[
         "simulate",

@@ -25,9 +25,7 @@ fn s(p: &Path) -> &str {
 /// joints absorb it, the point IK being redundant).
 #[test]
 fn approach_from_columns_and_from_file_order() {
-    let d = std::env::temp_dir().join(format!("axcal-comp-dir-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-comp-dir-{}", std::process::id()));
     let sim = d.join("sim");
     let o = axcal(&[
         "simulate",

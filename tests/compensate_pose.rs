@@ -60,7 +60,7 @@ fn diff(a: &Matrix4<f64>, b: &Matrix4<f64>) -> (f64, f64) {
 }
 
 struct Setup {
-    d: PathBuf,
+    d: common::TempDir,
     robot: PathBuf,
     result: PathBuf,
     /// calibrated: mounting, base-frame DH rows, scale coefficient of joint 2
@@ -86,9 +86,7 @@ impl Setup {
 const TOOLS: &str = "\n[[tool]]\nname = \"gripper\"\nxyz = [10.0, -20.0, 150.0]\nrpy_deg = [5.0, 80.0, -30.0]\n\n[[tool]]\nname = \"probe\"\nxyz = [0.0, 0.0, 60.0]\nquat = [0.9238795325112867, 0.0, 0.3826834323650898, 0.0]\n";
 
 fn setup(tag: &str) -> Setup {
-    let d = std::env::temp_dir().join(format!("axcal-pose-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-pose-{tag}-{}", std::process::id()));
     let sim = d.join("sim");
     let o = axcal(&[
         "simulate",

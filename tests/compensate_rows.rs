@@ -10,8 +10,7 @@ fn cols(line: &str) -> Vec<&str> {
 
 #[test]
 fn one_unreachable_row_among_valid_ones() {
-    let d = std::env::temp_dir().join(format!("axcal-comp-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-comp-{}", std::process::id()));
     let res = d.join("r.json");
     let o = identify_example(&res, &["--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

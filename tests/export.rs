@@ -89,8 +89,7 @@ fn urdf_round_trip() {
 
 #[test]
 fn verify_compensate_and_urdf_from_the_cli() {
-    let d = std::env::temp_dir().join(format!("axcal-export-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-export-{}", std::process::id()));
     let res = d.join("r.json");
     let r = res.to_str().unwrap();
     let o = identify_example(std::path::Path::new(r), &["--quiet"]);
@@ -153,8 +152,7 @@ fn verify_compensate_and_urdf_from_the_cli() {
 /// warning naming them; the tracker-frame table keeps its σ.
 #[test]
 fn scara_base_frame_rows_without_a_sigma_are_named() {
-    let d = std::env::temp_dir().join(format!("axcal-export-scara-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-export-scara-{}", std::process::id()));
     let p = |f: &str| d.join(f).to_str().unwrap().to_string();
     let o = axcal(&["simulate", "--preset", "scara", "--seed", "3", "--noise", "0.02", "--out-dir", &p("s")]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -18,8 +18,7 @@ fn json(p: &std::path::Path) -> serde_json::Value {
 
 #[test]
 fn fix_holds_and_reports_held_coordinates() {
-    let d = std::env::temp_dir().join(format!("axcal-fix-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-fix-{}", std::process::id()));
     let robot = fixture("example-readings/robot.toml");
     let free = d.join("free.json");
     assert!(run(&robot, &free, &[]).status.success());
@@ -81,8 +80,7 @@ fn fix_holds_and_reports_held_coordinates() {
 /// refused at their robot file line (exit 2, one line).
 #[test]
 fn priors_from_the_robot_file() {
-    let d = std::env::temp_dir().join(format!("axcal-prior-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-prior-{}", std::process::id()));
     let robot = fixture("example-readings/robot.toml");
     let free = d.join("free.json");
     assert!(run(&robot, &free, &[]).status.success());

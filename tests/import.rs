@@ -5,12 +5,10 @@
 
 mod common;
 use common::{axcal, fixture};
-use std::path::PathBuf;
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-import-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d.join(name)
+/// The folder of one test (or one [`expect_error_in`] call), removed when it ends.
+fn tmpdir(name: &str) -> common::TempDir {
+    common::TempDir::new(&format!("axcal-import-{name}-{}", std::process::id()))
 }
 
 fn identify(out: &std::path::Path, meas: &str, extra: &[&str]) -> serde_json::Value {
@@ -35,6 +33,8 @@ fn axes(v: &serde_json::Value) -> Vec<f64> {
 
 #[test]
 fn every_format_gives_the_native_result() {
+    let dir = tmpdir("every_format_gives_the_native_result");
+    let tmp = |name: &str| dir.join(name);
     let native = identify(&tmp("native.json"), &fixture("example-readings/measurements.csv"), &[]);
     let want = axes(&native);
     let sa = identify(
@@ -86,7 +86,10 @@ fn expect_error(files: &[(&str, &str)], extra: &[&str], want: &str) {
 /// [`expect_error`] with every file named `{prefix}{name}`: tests running at
 /// the same time don't write each other's files.
 fn expect_error_in(prefix: &str, files: &[(&str, &str)], extra: &[&str], want: &str) {
-    let tmp = |name: &str| tmp(&format!("{prefix}{name}"));
+    // a folder per call: calls of one test run one after another, tests at the same time differ in prefix
+    static CALL: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let dir = tmpdir(&format!("err-{prefix}{}", CALL.fetch_add(1, std::sync::atomic::Ordering::Relaxed)));
+    let tmp = |name: &str| dir.join(format!("{prefix}{name}"));
     for (name, text) in files {
         std::fs::write(tmp(name), text).unwrap();
     }
@@ -156,6 +159,8 @@ fn malformed_files_name_their_line() {
 /// their options; bash's (and zsh's, where installed) parse (`-n`).
 #[test]
 fn shell_completions() {
+    let dir = tmpdir("shell_completions");
+    let tmp = |name: &str| dir.join(name);
     for shell in ["bash", "zsh", "fish"] {
         let o = axcal(&["completions", shell]);
         assert!(o.status.success(), "{shell}");
@@ -180,6 +185,8 @@ fn shell_completions() {
 /// NIST-tested implementation), units and the chain's solver stages.
 #[test]
 fn result_provenance() {
+    let dir = tmpdir("result_provenance");
+    let tmp = |name: &str| dir.join(name);
     // Also a copy with a byte-order mark: the parser drops it, the hash
     // (of the bytes read once for both) keeps it.
     let bom = tmp("bom.csv");
@@ -229,6 +236,8 @@ fn result_provenance() {
 /// 1e-12 relative.
 #[test]
 fn sa_one_name_and_extra_columns_give_the_native_result() {
+    let dir = tmpdir("sa_one_name_and_extra_columns_give_the_native_result");
+    let tmp = |name: &str| dir.join(name);
     let native_text = std::fs::read_to_string(fixture("example-readings/measurements.csv")).unwrap();
     let log = fixture("import/joint_log_rad.csv");
     let log_args = ["--poses", log.as_str(), "--angle-unit", "rad"];
@@ -319,6 +328,8 @@ fn sa_one_name_and_extra_columns_give_the_native_result() {
 /// line before the row, and in a CR LF file the line before it.
 #[test]
 fn every_reader_names_the_exact_line_after_comments_and_in_crlf() {
+    let dir = tmpdir("every_reader_names_the_exact_line_after_comments_and_in_crlf");
+    let tmp = |name: &str| dir.join(name);
     let line_of = |text: &str, needle: &str| 1 + text.lines().position(|l| l.contains(needle)).unwrap();
     let semi = ["--format", "delimited", "--decimal-comma", "--columns", "pose=P,joint=J,target=T,x=X,y=Y,z=Z"];
     let sa_ok = "// SA\n# c\n\nC p0 S1 1 0 0\nC p1 S1 0 1 0\n\nC p2 S1 -1 0 0\n";

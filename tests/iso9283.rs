@@ -209,8 +209,7 @@ fn planned_poses_are_within_limits_and_reach_their_positions() {
 
 #[test]
 fn calibrated_plan_reaches_the_commanded_positions() {
-    let dir = std::env::temp_dir().join(format!("axcal-iso-plan-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new(&format!("axcal-iso-plan-{}", std::process::id()));
     let out = dir.join("result.json");
     let st = std::process::Command::new(env!("CARGO_BIN_EXE_axcal"))
         .args(["identify", "--robot", "fixtures/example/robot.toml", "--measurements", "fixtures/example/measurements.csv", "--out"])
@@ -323,9 +322,7 @@ fn axcal(args: &[&str]) -> String {
 
 #[test]
 fn plan_simulate_evaluate_report_end_to_end() {
-    let d = std::env::temp_dir().join(format!("axcal-iso-e2e-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-iso-e2e-{}", std::process::id()));
     let p = |n: &str| d.join(n).display().to_string();
     axcal(&["iso9283", "plan", "--robot", "fixtures/example/robot.toml", "--out", &p("test.csv"), "--cube", "400"]);
     let sim = p("sim");

@@ -1,5 +1,6 @@
 //! The nlls engine: axioms of manifolds and losses, Schur = dense,
 //! covariance, the gradient checker, a robust 3-D circle, NIST StRD.
+mod common;
 
 mod nist_data;
 
@@ -623,8 +624,7 @@ fn argmin_file_checkpoint_resumes_bit_for_bit() {
     use argmin::core::observers::ObserverMode;
     use argmin::core::{Executor, State};
     use std::sync::{Arc, Mutex};
-    let dir = std::env::temp_dir().join(format!("axcal-file-ckpt-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new(&format!("axcal-file-ckpt-{}", std::process::id()));
     let path = dir.join("lm.json");
     let _ = std::fs::remove_file(&path);
     let (c, _) = circle(17, 200, 0.01, 0.05);

@@ -17,7 +17,8 @@ fn refused(args: &[&str], needle: &str) {
 #[test]
 fn plan_counts_are_bounded() {
     let robot = fixture("plan/robot.toml");
-    let out = std::env::temp_dir().join(format!("axcal-options-{}.csv", std::process::id()));
+    let d = common::TempDir::new(&format!("axcal-options-plan-{}", std::process::id()));
+    let out = d.join("plan.csv");
     let out = out.to_str().unwrap();
     for (flag, value) in [
         ("--budget", "100000000"),
@@ -37,7 +38,8 @@ fn plan_counts_are_bounded() {
 fn cv_folds_are_bounded() {
     let robot = fixture("example-readings/robot.toml");
     let meas = fixture("example-readings/measurements.csv");
-    let out = std::env::temp_dir().join(format!("axcal-options-{}.json", std::process::id()));
+    let d = common::TempDir::new(&format!("axcal-options-cv-{}", std::process::id()));
+    let out = d.join("r.json");
     for folds in ["0", "1", "101"] {
         refused(
             &[

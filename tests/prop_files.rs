@@ -18,6 +18,7 @@
 //!
 //! Case counts: [`CASES`] files per format, fixed seed (PROPTEST_RNG_SEED,
 //! PROPTEST_CASES override).
+mod common;
 
 use axcal::calib::{identify, Dataset, IdentifyOptions, Method, Robot};
 use axcal::formats::{parse_measurements, parse_robot, read_result, result_file, robot_to_toml, write_json_atomic, write_measurements};
@@ -493,8 +494,7 @@ proptest! {
         let method = if circle { Method::Circle } else { Method::Chain };
         let cal = identify(&s.robot, &s.dataset, &IdentifyOptions { method, ..Default::default() }).map_err(|e| TestCaseError::fail(e.to_string()))?;
         let file = result_file(&cal, robot.length_unit, 1.0, false).map_err(|e| TestCaseError::fail(e.to_string()))?;
-        let dir = std::env::temp_dir().join(format!("axcal-prop-files-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
+        let dir = common::TempDir::new(&format!("axcal-prop-files-{}", std::process::id()));
         let (p1, p2) = (dir.join("a.json"), dir.join("b.json"));
         write_json_atomic(&p1, &file).map_err(|e| TestCaseError::fail(e.to_string()))?;
         let r1 = read_result(&p1).map_err(|e| TestCaseError::fail(e.to_string()))?;

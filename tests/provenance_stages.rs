@@ -42,8 +42,7 @@ fn close(a: f64, b: f64) -> bool {
 
 #[test]
 fn every_solve_is_listed_for_every_method() {
-    let d = std::env::temp_dir().join(format!("axcal-prov-stages-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-prov-stages-{}", std::process::id()));
     let (robot, meas) = (fixture("example/robot.toml"), fixture("example/measurements.csv"));
     let sweeps = ["1", "2", "3", "4", "5", "6"];
     for method in ["chain", "circle", "closed-form"] {

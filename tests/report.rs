@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 const SECTIONS: [&str; 11] =
     ["title", "verdict", "accuracy", "parameters", "validation", "plots", "model", "flags", "identifiability", "correlation", "provenance"];
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TempDir {
     common::report::tmp("report", name)
 }
 

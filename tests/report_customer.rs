@@ -33,7 +33,7 @@ const ORDER: [&str; 12] = [
 
 const META: &str = "[report]\ncustomer = \"ACME Robotics GmbH\"\nrobot_model = \"IRB 6700-200/2.60\"\nrobot_serial = \"6700-104233\"\ncontroller = \"IRC5 M2004\"\ntracker_model = \"Leica AT960-MR\"\ntracker_serial = \"AT960-7781\"\noperator = \"J. Doe\"\ndate = 2026-12-21\ntemperature_c = 21.5\n";
 
-fn tmp(name: &str) -> PathBuf {
+fn tmp(name: &str) -> common::TempDir {
     common::report::tmp("customer", name)
 }
 

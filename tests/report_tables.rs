@@ -8,9 +8,8 @@
 mod common;
 use common::html_table;
 use common::report::{run, tables_and_drift};
-use std::path::PathBuf;
 
-fn tmp() -> PathBuf {
+fn tmp() -> common::TempDir {
     common::report::tmp("report-tables", "run")
 }
 

@@ -33,8 +33,7 @@ fn json(p: &Path) -> serde_json::Value {
 /// ratio as verify printed it (3 digits).
 #[test]
 fn components_with_auto_terms_and_drift_reach_the_report() {
-    let dir = std::env::temp_dir().join(format!("axcal-report-vc-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+    let dir = common::TempDir::new(&format!("axcal-report-vc-{}", std::process::id()));
     let d = |f: &str| dir.join(f).to_str().unwrap().to_string();
     simulate(&dir, "3", "40", "3", &["--pose-repeatability", "0.015", "--validation", "15"]);
     let (robot, meas, val) = (d("robot.toml"), d("measurements.csv"), d("validation.csv"));
@@ -87,8 +86,7 @@ fn components_with_auto_terms_and_drift_reach_the_report() {
 /// Bad `--variance-components` values: one line naming the option, exit 2.
 #[test]
 fn bad_component_lists_are_refused_in_one_line() {
-    let dir = std::env::temp_dir().join(format!("axcal-vc-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = common::TempDir::new(&format!("axcal-vc-bad-{}", std::process::id()));
     let d = |f: &str| dir.join(f).to_str().unwrap().to_string();
     simulate(&dir, "1", "20", "1", &[]);
     for bad in ["foo", "isotropic,isotropic", "", "range", "range,angle", "repeatability", "isotropic,,repeatability"] {

@@ -23,9 +23,7 @@ fn refused(args: &[&str], file: &Path, words: &[&str]) {
 
 #[test]
 fn model_sections_are_refused_at_their_line() {
-    let d = std::env::temp_dir().join(format!("axcal-result-sections-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-result-sections-{}", std::process::id()));
     let (robot, meas) = (fixture("example-readings/robot.toml"), fixture("example-readings/measurements.csv"));
     let res = d.join("r.json");
     let identify = |extra: &[&str], out: &Path| {

@@ -1,5 +1,6 @@
 //! axcal study: statistics against the bound, reproducibility under
 //! sharding and threads, linear scaling with σ.
+mod common;
 
 use axcal::sim::study::{merge, run, StudyConfig};
 use std::path::PathBuf;
@@ -63,9 +64,7 @@ fn axcal(args: &[&str]) -> std::process::Output {
 /// exactly what 2 threads give.
 #[test]
 fn shards_and_threads_give_identical_bits() {
-    let d: PathBuf = std::env::temp_dir().join(format!("axcal-study-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-study-{}", std::process::id()));
     let conf = d.join("s.toml");
     std::fs::write(&conf, "seed = 9\ntrials = 25\nestimators = [\"circle\", \"chain\"]\n[grid]\nsigma = [0.01, 0.03]\nposes = [8, 12]\n")
         .unwrap();

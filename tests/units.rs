@@ -10,8 +10,7 @@ use std::path::Path;
 #[test]
 fn metres_give_the_millimetre_result_scaled() {
     let fix = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/example-readings");
-    let d = std::env::temp_dir().join(format!("axcal-units-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-units-{}", std::process::id()));
     // The same data in metres: robot file and coordinates divided by 1000.
     let robot = std::fs::read_to_string(fix.join("robot.toml")).unwrap().replace("length_unit = \"mm\"", "length_unit = \"m\"");
     let robot: String = robot
@@ -82,8 +81,7 @@ fn metres_give_the_millimetre_result_scaled() {
 
 #[test]
 fn coupling_turns_readings_into_joint_values() {
-    let d = std::env::temp_dir().join(format!("axcal-coupling-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-coupling-{}", std::process::id()));
     std::fs::write(
         d.join("r.toml"),
         "joints = [\"R\", \"R\", \"R\"]\nhome_q = [0, 10, 5]\n[[coupling]]\njoint = 3\nwith = 2\nfactor = -1.0\n",

@@ -57,8 +57,7 @@ fn held_out_error_is_noise_limited_and_before_is_the_injected_error() {
 /// unit at FILE:LINE with exit 2.
 #[test]
 fn verify_file_round_trips_through_its_struct() {
-    let d = std::env::temp_dir().join(format!("axcal-verifyfile-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
+    let d = common::TempDir::new(&format!("axcal-verifyfile-{}", std::process::id()));
     let (r, v) = (d.join("r.json"), d.join("v.json"));
     assert!(common::identify_example(&r, &["--quiet"]).status.success());
     let o = common::axcal(&[

@@ -6,12 +6,10 @@
 use super::{axcal, fixture, identify_example};
 use std::path::{Path, PathBuf};
 
-/// An empty folder `axcal-PREFIX-NAME-PID` under the temporary directory.
-pub fn tmp(prefix: &str, name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("axcal-{prefix}-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+/// An empty folder `axcal-PREFIX-NAME-PID` under the temporary directory,
+/// removed when the test ends ([`super::TempDir`]).
+pub fn tmp(prefix: &str, name: &str) -> super::TempDir {
+    super::TempDir::new(&format!("axcal-{prefix}-{name}-{}", std::process::id()))
 }
 
 pub fn json(p: &Path) -> serde_json::Value {
