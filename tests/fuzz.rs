@@ -506,7 +506,8 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
     let (test, sim) = (iso.join("test.csv"), iso.join("sim"));
     std::fs::create_dir_all(&iso).unwrap();
     let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--cycles", "4", "--out", test.to_str().unwrap()]));
+    // 8 cycles, drift groups of 3: two groups and a trailing 2 cycles left out
+    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--cycles", "8", "--out", test.to_str().unwrap()]));
     ok(common::axcal(&[
         "simulate",
         "--robot",
@@ -532,7 +533,7 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
         "--out",
         iso_json.to_str().unwrap(),
         "--drift-cycles",
-        "2",
+        "3",
     ]));
     let (iso_robot, iso_meas, iso_test, iso_eval) = (
         std::fs::read(&sim_robot).unwrap(),
@@ -544,7 +545,7 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
         Scenario {
             label: "report (iso)",
             args: argv(&["report", "--result", "{result}", "--iso", "{iso}", "--out", "{out}"]),
-            inputs: vec![input("result", Kind::Json, exr_chain.to_vec()), input("iso", Kind::Json, iso_eval)],
+            inputs: vec![input("result", Kind::Json, exr_chain.to_vec()), input("iso", Kind::JsonFields, iso_eval)],
             out: "report",
         },
         Scenario {
@@ -561,7 +562,7 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
                 "--out",
                 "{out}",
                 "--drift-cycles",
-                "2",
+                "3",
             ]),
             inputs: vec![input("robot", Kind::Toml, iso_robot), input("meas", Kind::Csv, iso_meas), input("test", Kind::Csv, iso_test)],
             out: "iso.json",
@@ -1297,7 +1298,7 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut
         let ext = match inp.kind {
             Kind::Csv => "csv",
             Kind::Toml => "toml",
-            Kind::Json => "json",
+            Kind::Json | Kind::JsonFields => "json",
             Kind::Text => "txt",
             Kind::Xml => "urdf",
         };

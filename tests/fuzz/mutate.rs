@@ -31,6 +31,11 @@ pub enum Kind {
     Csv,
     Toml,
     Json,
+    /// JSON whose every field is mutated about equally often: the JSON
+    /// mutations plus [`json_field_op`] (the ISO 9283 evaluation, a file
+    /// mostly of its points' lines, whose few figures a mutation of a
+    /// random line seldom reaches).
+    JsonFields,
     /// Whitespace-separated text (a SpatialAnalyzer export): byte, line and number mutations.
     Text,
     /// XML (a URDF): byte, line and number mutations and attribute values.
@@ -106,6 +111,7 @@ pub fn mutate(rng: &mut Rng, data: &[u8], kind: Kind) -> (Vec<u8>, String) {
         Kind::Csv => 16,
         Kind::Toml => 13,
         Kind::Json => 13,
+        Kind::JsonFields => 17,
         Kind::Text => 9,
         Kind::Xml => 11,
     };
@@ -152,6 +158,8 @@ pub fn mutate(rng: &mut Rng, data: &[u8], kind: Kind) -> (Vec<u8>, String) {
                 }
             }
             Kind::Json => value_op(rng, &text(), ':', JSON_VALUES, "json"),
+            Kind::JsonFields if op < 13 => value_op(rng, &text(), ':', JSON_VALUES, "json"),
+            Kind::JsonFields => json_field_op(rng, &text()),
             Kind::Xml => xml_attribute_op(rng, &text()),
             Kind::Text => unreachable!("text has {n_ops} operations"),
         },
@@ -225,7 +233,7 @@ fn number_spans(t: &str) -> Vec<(usize, usize)> {
 
 fn number_op(rng: &mut Rng, t: &str, kind: Kind) -> (Vec<u8>, String) {
     let mut spans = number_spans(t);
-    if kind == Kind::Json {
+    if matches!(kind, Kind::Json | Kind::JsonFields) {
         // a digit inside a JSON string (a name such as "axis 3 direction
         // (tilt 1)") is text: "nan" there is a name, not a number
         spans.retain(|&(s, _)| !inside_json_string(t, s));
@@ -234,7 +242,7 @@ fn number_op(rng: &mut Rng, t: &str, kind: Kind) -> (Vec<u8>, String) {
         return (t.as_bytes().to_vec(), "no-op (no number)".into());
     }
     let mut v = *rng.pick(EXTREMES);
-    if kind == Kind::Json && !v.starts_with(|c: char| c.is_ascii_digit() || c == '-') {
+    if matches!(kind, Kind::Json | Kind::JsonFields) && !v.starts_with(|c: char| c.is_ascii_digit() || c == '-') {
         v = *rng.pick(&["1e308", "-1e308", "5e-324", "1e-320", "1e300", "-0", "1e400", "-1e400"]);
     }
     let (s, e) = *rng.pick(&spans);
@@ -413,6 +421,87 @@ fn value_op(rng: &mut Rng, t: &str, sep: char, values: &[&str], what: &str) -> (
     let old = l[i].clone();
     l[i] = format!("{}{sep} {v}{trail}", &old[..p]);
     (join(&l), format!("{what} value of line {} ('{}') := {v}", i + 1, old.trim()))
+}
+
+/// Values of any type for [`json_field_op`]: counts at and beyond their
+/// edges, lengths beyond any, the edges of f64, pose and target names
+/// inside and outside the fuzz's run (P1..P5, S1 and S2), units, containers.
+const FIELD_VALUES: &[&str] = &[
+    "-1",
+    "0",
+    "1",
+    "2",
+    "3",
+    "6",
+    "1000",
+    "1e6",
+    "1e9",
+    "-1e308",
+    "1e308",
+    "5e-324",
+    "0.5",
+    "-0.5",
+    "18446744073709551616",
+    "null",
+    "true",
+    "\"\"",
+    "\"P0\"",
+    "\"P1\"",
+    "\"P6\"",
+    "\"P01\"",
+    "\"S1\"",
+    "\"S9\"",
+    "\"nominal\"",
+    "\"calibrated\"",
+    "\"m\"",
+    "\"in\"",
+    "[]",
+    "[1, 2]",
+    "{}",
+];
+
+/// A JSON field chosen by its key's name (every name equally likely,
+/// however often it occurs), one of its lines, and its value (or one
+/// element of a one-line array) set to one of [`FIELD_VALUES`]. Keys
+/// opening an object or an array over lines are left to the other
+/// mutations.
+fn json_field_op(rng: &mut Rng, t: &str) -> (Vec<u8>, String) {
+    let mut l = lines_of(t);
+    let mut names: Vec<(String, Vec<usize>)> = Vec::new();
+    for (i, line) in l.iter().enumerate() {
+        let Some(rest) = line.trim_start().strip_prefix('"') else { continue };
+        let Some((key, value)) = rest.split_once("\": ") else { continue };
+        let v = value.trim_end().trim_end_matches(',');
+        if v.is_empty() || v == "{" || v == "[" {
+            continue;
+        }
+        match names.iter_mut().find(|(k, _)| k == key) {
+            Some((_, at)) => at.push(i),
+            None => names.push((key.to_string(), vec![i])),
+        }
+    }
+    if names.is_empty() {
+        return (t.as_bytes().to_vec(), "no-op (no field)".into());
+    }
+    let (key, at) = rng.pick(&names).clone();
+    let i = *rng.pick(&at);
+    let new = *rng.pick(FIELD_VALUES);
+    let line = l[i].clone();
+    let p = line.find("\": ").unwrap() + 3;
+    let trail = if line.trim_end().ends_with(',') { "," } else { "" };
+    let v = line[p..].trim_end().trim_end_matches(',');
+    let inner = v.strip_prefix('[').and_then(|x| x.strip_suffix(']')).filter(|x| !x.is_empty());
+    let value = match inner {
+        Some(x) if rng.below(2) == 0 => {
+            let mut el: Vec<&str> = x.split(", ").collect();
+            let k = rng.below(el.len());
+            el[k] = new;
+            format!("[{}]", el.join(", "))
+        }
+        _ => new.to_string(),
+    };
+    l[i] = format!("{}{value}{trail}", &line[..p]);
+    (join(&l), format!("field '{key}' of line {} := {value}", i + 1))
 }
 
 /// TOML structure: tables renamed, arrays of tables turned into tables, keys
