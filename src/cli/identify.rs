@@ -282,10 +282,13 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
         "accuracy on these data: rms {:.4} {u}, max {:.4} {u}, {} outliers rejected{nominal} (held-out poses: axcal verify)",
         r.rms, r.max, r.outliers
     );
-    let model = match &f.terms {
-        Some(t) if t.model != "none" => format!("geometry + joint-angle terms {} ({})", t.model, t.source),
-        Some(t) => format!("geometry only (joint-angle terms: none, {})", t.source),
-        None => "geometry only (no joint-angle terms)".to_string(),
+    let model = match (&f.terms, &f.joint_angles) {
+        (Some(t), Some(_)) if t.model != "none" => format!("geometry + joint-angle terms {} ({}) + latent joint angles", t.model, t.source),
+        (Some(t), None) if t.model != "none" => format!("geometry + joint-angle terms {} ({})", t.model, t.source),
+        // --terms auto kept the latent angles and no term beside them
+        (Some(t), Some(_)) => format!("geometry + latent joint angles (joint-angle terms: none, {})", t.source),
+        (Some(t), None) => format!("geometry only (joint-angle terms: none, {})", t.source),
+        (None, _) => "geometry only (no joint-angle terms)".to_string(),
     };
     println!("model: {model}");
     print_variance(f);
