@@ -151,3 +151,25 @@ fn every_number_of_an_iso_evaluation_is_refused_at_its_line() {
     // and in mm the same numbers are read
     axcal::formats::iso_file::parse_evaluation(&text, &bad, None).unwrap();
 }
+
+/// Fresh fuzz seed 31337, run #12599: `identify --fix 'axis 2' --fix-from
+/// nominal` with a robot file truncated before its `[[nominal]]` rows was
+/// refused as an option (`axcal: error: invalid option: --fix-from nominal
+/// needs ...`), not naming the file that lacks the model; now `ROBOT: has
+/// no [[nominal]] model ...` (a whole-file refusal of docs/formats.md's
+/// table). Main's binary (0415df8) printed the option refusal.
+#[test]
+fn fix_from_nominal_without_a_nominal_model_names_the_robot_file() {
+    let d = TempDir::new(&format!("axcal-rel-s12-{}-fix-from", std::process::id()));
+    let text = std::fs::read_to_string(fixture("example-readings/robot.toml")).unwrap();
+    let cut = text.find("[[nominal]]").unwrap();
+    let robot = d.join("robot.toml");
+    std::fs::write(&robot, &text[..cut]).unwrap();
+    let out = d.join("r.json");
+    let meas = fixture("example-readings/measurements.csv");
+    let (code, _, err) =
+        run(&["identify", "--robot", s(&robot), "--measurements", &meas, "--fix", "axis 2", "--fix-from", "nominal", "--out", s(&out)]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.starts_with(&format!("{}: has no [[nominal]] model", robot.display())), "{err}");
+    assert!(!out.exists());
+}

@@ -150,7 +150,8 @@ pub fn run(a: Args) -> Result<()> {
     for name in a.fix.as_deref().map(|l| l.split(',').collect::<Vec<_>>()).unwrap_or_default() {
         let name = axcal::calib::fix_name(name).map_err(|m| Error::Options(format!("--fix: {m}")))?;
         if fix_from == HoldFrom::Nominal && robot.nominal.is_none() {
-            return Err(Error::Options("--fix-from nominal needs the robot file's nominal model ([[nominal]] or [nominal_urdf])".into()));
+            // what the robot file lacks as a whole: no line holds it (fuzz seed 31337 #12599)
+            return Err(Error::input(&a.robot, None, "has no [[nominal]] model (or [nominal_urdf]): --fix-from nominal needs it"));
         }
         robot.fix.push(axcal::calib::Fix { name, from: fix_from, source: "--fix".into() });
     }
