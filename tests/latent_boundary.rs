@@ -163,6 +163,25 @@ fn a_latent_fit_reports_a_measurement_component_at_its_boundary() {
     assert!(err.contains("--joint-angles latent: the measurement's isotropic σ") && err.contains("at its boundary"), "{err}");
     let joints = r["joint_angles"]["joints"].as_array().unwrap();
     assert!(joints.iter().all(|j| j["command_at_boundary"] == true), "exact commands: every command σ at its boundary");
+    // verify names the held σs: the angle's predicted σ is then a lower bound
+    let o = run(&[
+        "verify",
+        "--robot",
+        &p("robot.toml"),
+        "--result",
+        &p("r.json"),
+        "--measurements",
+        &p("measurements.csv"),
+        "--out",
+        &p("v.json"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("joint 1's command σ, joint 2's command σ")
+            && err.contains("held at the boundary in the fit")
+            && err.contains("lower bound"),
+        "{err}"
+    );
 }
 
 /// `path`'s measurement file without its commanded columns `c1..cN`, written to `out`.

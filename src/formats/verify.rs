@@ -278,6 +278,31 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
                 s if s.is_empty() => Ok(None),
                 s => crate::calib::predict_cov::latent_factor(&model, ds, &s).map(Some),
             };
+            // a σ held at its boundary is one the data could not tell from zero:
+            // the prediction quotes it (tiny) though its true value may be
+            // several arcseconds (tests/latent_mc.rs counts 3 of 600 command σs
+            // so held), so the ratio and the predicted σ say so here
+            if let Some(j) = &res.joint_angles {
+                let held: Vec<String> = j
+                    .joints
+                    .iter()
+                    .filter(|j| j.reading_at_boundary || j.command_at_boundary)
+                    .map(|j| {
+                        let which = match (j.reading_at_boundary, j.command_at_boundary) {
+                            (true, true) => "reading and command σs",
+                            (true, false) => "reading σ",
+                            _ => "command σ",
+                        };
+                        format!("joint {}'s {which}", j.joint)
+                    })
+                    .collect();
+                if !held.is_empty() {
+                    warnings.push(format!(
+                        "{} held at the boundary in the fit (the data could not tell it from zero): the predicted σ of that angle is a lower bound, and the error/σ ratio may exceed 1 for it",
+                        held.join(", ")
+                    ));
+                }
+            }
             let r = match latent {
                 Ok(latent) => crate::calib::variance::noise_ratio_with(&vc?, robot, ds, &errors, factor.as_ref(), latent.as_ref()),
                 Err(e) => {
