@@ -292,6 +292,9 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
         (None, _) => "geometry only (no joint-angle terms)".to_string(),
     };
     println!("model: {model}");
+    if let Some(n) = f.terms.as_ref().and_then(|t| t.selection.as_ref()).and_then(|s| s.nested.as_ref()) {
+        println!("{}", expected_line(n, u));
+    }
     print_variance(f);
     if let Some(d) = &f.drift {
         let l: Vec<String> = d.segments.iter().map(|s| s.intervals.to_string()).collect();
@@ -450,6 +453,39 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
     }
 }
 
+/// The nested CV's line of the model `--terms auto` chose without the latent angles.
+fn auto_line(n: &axcal::formats::result_terms::NestedOut, u: &str, lead: &str) -> String {
+    format!(
+        "{lead} {:.4} ± {:.4} {u} (nested CV), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
+        n.auto_mean,
+        n.auto_se,
+        n.geometric_mean,
+        n.geometric_se,
+        n.gain,
+        n.gain_se,
+        if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
+    )
+}
+
+/// `--terms auto`'s expected held-out error of the model it returned (the
+/// short summary prints it under "model:", `--verbose` above its details).
+fn expected_line(n: &axcal::formats::result_terms::NestedOut, u: &str) -> String {
+    match &n.latent {
+        // the model returned carries the latent angles: the first figure is theirs
+        Some(l) if l.chosen => format!(
+            "expected held-out error {:.4} ± {:.4} {u} (nested CV, with latent joint angles), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
+            l.mean,
+            l.se,
+            n.geometric_mean,
+            n.geometric_se,
+            l.over_geometric,
+            l.over_geometric_se,
+            if l.forced { "the latent joint angles are kept (--joint-angles latent)" } else { "the latent joint angles are kept" }
+        ),
+        _ => auto_line(n, u, "expected held-out error"),
+    }
+}
+
 fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
     if let Some(sel) = &t.selection {
         println!(
@@ -475,42 +511,17 @@ fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
             println!("  CV mean held-out error {:.4} {u}: {}", p.cv_mean, p.model);
         }
         if let Some(n) = &sel.nested {
-            let auto_line = |lead: &str| {
-                println!(
-                    "{lead} {:.4} ± {:.4} {u} (nested CV), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
-                    n.auto_mean,
-                    n.auto_se,
-                    n.geometric_mean,
-                    n.geometric_se,
-                    n.gain,
-                    n.gain_se,
-                    if n.kept_geometric { "the geometric model is kept" } else { "the terms are kept" }
-                )
-            };
+            println!("{}", expected_line(n, u));
             match &n.latent {
-                // the model returned carries the latent angles: the first figure is theirs
                 Some(l) if l.chosen => {
-                    println!(
-                        "expected held-out error {:.4} ± {:.4} {u} (nested CV, with latent joint angles), geometric {:.4} ± {:.4} {u}; gain {:.4} ± {:.4} {u}: {}",
-                        l.mean,
-                        l.se,
-                        n.geometric_mean,
-                        n.geometric_se,
-                        l.over_geometric,
-                        l.over_geometric_se,
-                        if l.forced { "the latent joint angles are kept (--joint-angles latent)" } else { "the latent joint angles are kept" }
-                    );
-                    auto_line("  without latent joint angles:");
+                    println!("{}", auto_line(n, u, "  without latent joint angles:"));
                     println!("  the latent joint angles' gain over that model {:.4} ± {:.4} {u}", l.gain, l.gain_se);
                 }
-                Some(l) => {
-                    auto_line("expected held-out error");
-                    println!(
-                        "  with latent joint angles {:.4} ± {:.4} {u}; gain over the model above {:.4} ± {:.4} {u}: not kept (not above 2 standard errors)",
-                        l.mean, l.se, l.gain, l.gain_se
-                    );
-                }
-                None => auto_line("expected held-out error"),
+                Some(l) => println!(
+                    "  with latent joint angles {:.4} ± {:.4} {u}; gain over the model above {:.4} ± {:.4} {u}: not kept (not above 2 standard errors)",
+                    l.mean, l.se, l.gain, l.gain_se
+                ),
+                None => {}
             }
             println!("  outer folds chose: {}", n.fold_models.join(" | "));
         }
