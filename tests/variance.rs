@@ -100,3 +100,64 @@ fn verify_ratio_lies_in_the_chi2_band_with_the_true_noise() {
     assert!(doubled.ratio < doubled.band[0], "{doubled:?}");
     assert_eq!(estimated.band, truth.band);
 }
+
+/// One tracker σ held at its boundary leaves the other its rows (review of
+/// 7fceebc: with the angle held, range got none and the next round refused
+/// "a group has no redundancy"): a tracker of true angle σ 0 and range σ
+/// 0.01 mm, `range,angle` asked; the angle is held, the range estimated
+/// within 25 % of the truth, the rounds settled.
+#[test]
+fn a_held_angle_sigma_leaves_the_range_its_rows() {
+    let s = simulate(
+        &presets::industrial6(),
+        &SimOptions {
+            seed: 5,
+            noise: Noise::Tracker(TrackerModel::at_origin(RANGE, 0.0)),
+            readings: true,
+            free_poses: 40,
+            targets: 3,
+            ..Default::default()
+        },
+    );
+    // the robot file's tracker model (the rounds' start) quotes an angle σ the data lack
+    let mut s = s;
+    s.robot.tracker = Some(TrackerModel::at_origin(RANGE, ANGLE));
+    let mut o = IdentifyOptions::default();
+    o.refine.variance = Some(VcSpec::parse("range,angle", &s.robot, &s.dataset).unwrap());
+    let cal = identify(&s.robot, &s.dataset, &o).expect("a held angle σ leaves a fit");
+    let v = cal.variance.expect("components");
+    let get = |c: Component| v.components.iter().find(|e| e.component == c).expect("a component").clone();
+    let (r, a) = (get(Component::Range), get(Component::Angle));
+    assert!(a.at_boundary, "true angle σ 0: held, {a:?}");
+    // (measured over seeds 1-8: 0.0077-0.0106 mm, z −4.3 to +0.8: biased low by
+    // ~1.5 quoted σ on average with the angle held, a finding left open; the
+    // bound here is the estimate being formed at all, within 25 % of the truth)
+    assert!(!r.at_boundary && (r.sigma - RANGE).abs() <= 0.25 * RANGE, "range {r:?} against {RANGE}");
+    assert!(v.converged, "settled");
+}
+
+/// Every σ asked held at its boundary is a finished estimate, not an
+/// unsettled one (review of 7fceebc: repeatability alone on data without
+/// any wrote converged: false and "the data are fitted exactly").
+#[test]
+fn a_lone_component_at_its_boundary_is_settled() {
+    let s = simulate(
+        &presets::industrial6(),
+        &SimOptions {
+            seed: 6,
+            noise: Noise::Tracker(TrackerModel::at_origin(RANGE, ANGLE)),
+            readings: true,
+            free_poses: 40,
+            targets: 3,
+            ..Default::default()
+        },
+    );
+    let mut o = IdentifyOptions::default();
+    o.refine.variance = Some(VcSpec::parse("repeatability", &s.robot, &s.dataset).unwrap());
+    let cal = identify(&s.robot, &s.dataset, &o).expect("a fit");
+    let v = cal.variance.expect("components");
+    let rep = v.components.iter().find(|e| e.component == Component::Repeatability).expect("repeatability");
+    assert!(rep.at_boundary, "no true repeatability: held, {rep:?}");
+    assert!(v.converged, "every σ asked at its boundary is settled");
+    assert!(!cal.warnings.iter().any(|w| w.contains("fitted exactly")), "{:?}", cal.warnings);
+}

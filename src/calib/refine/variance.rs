@@ -234,18 +234,28 @@ pub(super) fn estimate(
             }
         };
         if count == 0 {
-            warnings.push(format!("{}: every σ is at its boundary (the data are fitted exactly): none is estimated", rule.what));
-            return Ok(done(b, wt, None, &sigma, &active, &last_stats, false, warnings, summaries));
+            // every σ asked held: the rounds are over (settled), not failed (review of 7fceebc)
+            warnings.push(format!(
+                "{}: every σ it estimates is at its boundary (the data cannot tell them from zero): none is estimated",
+                rule.what
+            ));
+            return Ok(done(b, wt, None, &sigma, &active, &last_stats, true, warnings, summaries));
         }
         let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
             if i < points.len() {
                 let Some(p) = points[i] else { return };
-                if let (Some(r), Some(a)) = (range.and_then(|r| idx[r]), angle.and_then(|a| idx[a])) {
+                // range and angle each while active: one held at its boundary leaves the other its rows (review of 7fceebc)
+                let (r, a) = (range.and_then(|r| idx[r]), angle.and_then(|a| idx[a]));
+                if r.is_some() || a.is_some() {
                     let d = p - tracker;
                     let e = if d.norm() > 0.0 { d / d.norm() } else { Vec3::x() };
                     let radial: Vec<f64> = (0..9).map(|k| e[k / 3] * e[k % 3]).collect();
-                    out.push((r, radial.clone()));
-                    out.push((a, (0..9).map(|k| f64::from(u8::from(k / 3 == k % 3)) - radial[k]).collect()));
+                    if let Some(a) = a {
+                        out.push((a, (0..9).map(|k| f64::from(u8::from(k / 3 == k % 3)) - radial[k]).collect()));
+                    }
+                    if let Some(r) = r {
+                        out.push((r, radial));
+                    }
                 } else if let Some(s) = iso.and_then(|s| idx[s]) {
                     out.push((s, identity(m)));
                 }
