@@ -743,7 +743,7 @@ class Calibration:
     def variance_components(self) -> Optional[Dict[str, Any]]:
         """The noise estimated from the data (``identify(..., variance_components=...)``):
         None without; else ``components``, name ("range", "angle", "isotropic",
-        "repeatability") -> ``sigma``, ``std`` (its 1σ), ``unit`` (the length unit; "urad" for
+        "repeatability") -> ``sigma``, ``std`` (its 1σ; None when ``at_boundary``: held, the data cannot tell it from zero), ``unit`` (the length unit; "urad" for
         the angle), ``redundancy`` and ``rows``; ``correlation`` (K, K) of the estimates in the
         components' order; ``iterations``; ``converged``."""
         v = _axcal.calibration_variance_components(self._native)
@@ -752,7 +752,7 @@ class Calibration:
         comps, corr, iterations, converged = v
         return {
             "components": {
-                name: {"sigma": float(s), "std": float(sd), "unit": unit, "redundancy": float(red), "rows": float(rows)}
+                name: {"sigma": float(s), "std": None if sd is None else float(sd), "at_boundary": sd is None, "unit": unit, "redundancy": float(red), "rows": float(rows)}
                 for name, s, sd, unit, red, rows in comps
             },
             "correlation": np.array(corr, dtype=float).reshape(len(comps), len(comps)),

@@ -60,3 +60,18 @@ def test_off_by_default_and_bad_lists_refused(run):
     for bad in ["foo", "isotropic,isotropic", "range,angle"]:
         with pytest.raises(axcal.OptionsError, match="--variance-components"):
             axcal.identify(r, d / "measurements.csv", variance_components=bad)
+
+
+def test_a_component_at_its_boundary_has_no_std(tmp_path):
+    # no simulated repeatability: "auto" asks for it, the rounds hold it at
+    # its boundary; its std is None (a TypeError before the review of 7fceebc)
+    cli(
+        "simulate", "--preset", "industrial6", "--out-dir", str(tmp_path), "--seed", "3", "--noise", "0.02",
+        "--readings", "--free-poses", "40", "--targets", "3",
+    )  # fmt: skip
+    r = axcal.Robot.from_toml(tmp_path / "robot.toml")
+    v = axcal.identify(r, tmp_path / "measurements.csv", variance_components="auto").variance_components
+    rep = v["components"]["repeatability"]
+    assert rep["at_boundary"] and rep["std"] is None
+    iso = v["components"]["isotropic"]
+    assert not iso["at_boundary"] and 0 < iso["std"] < iso["sigma"]
