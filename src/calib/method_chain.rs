@@ -178,7 +178,9 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
             None
         };
         latent_start = full.clone();
-        let nested = if weighs && full.is_none() {
+        // the full data's procedure weighs the latent model only beside a chosen blend: the
+        // outer folds then score that procedure, else the latent model is not a candidate (review)
+        let nested = if !weighs || full.is_none() {
             let no = super::terms_auto::AutoOptions { latent: LatentCandidate::Off, ..auto.clone() };
             super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &no, None)?
         } else {
