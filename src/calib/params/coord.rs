@@ -153,7 +153,10 @@ impl Coord {
         // a two-coefficient term's part, else the whole description is the kind
         // (backlash's own description ends in a parenthesis)
         for (suffix, part) in [(" (sin)", Some(0)), (" (cos)", Some(1)), ("", None)] {
-            if let Some(kind) = what.strip_suffix(suffix).and_then(TermKind::from_description) {
+            // a part exactly where the kind has two coefficients (review: "scale (sin)" displays back too)
+            if let Some(kind) =
+                what.strip_suffix(suffix).and_then(TermKind::from_description).filter(|k| part.is_some() == (k.width() == 2))
+            {
                 return Some(Coord::Term { joint, kind, part });
             }
         }
@@ -313,6 +316,8 @@ mod tests {
             "target x",
             "joint 2 gear ratio scale",
             "joint 2 gear-ratio scale (tan)",
+            "joint 1 gear-ratio scale (sin)",
+            "joint 1 first harmonic (encoder eccentricity)",
             "joint 2 compliance to joint 0's gravity torque",
             "joint 2 curve coefficient 0",
             "drift 1 rotation w",
