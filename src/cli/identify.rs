@@ -289,7 +289,8 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
         // --terms auto kept the latent angles and no term beside them
         (Some(t), Some(_)) => format!("geometry + latent joint angles (joint-angle terms: none, {})", t.source),
         (Some(t), None) => format!("geometry only (joint-angle terms: none, {})", t.source),
-        (None, _) => "geometry only (no joint-angle terms)".to_string(),
+        (None, Some(_)) => "geometry + latent joint angles (no joint-angle terms)".to_string(),
+        (None, None) => "geometry only (no joint-angle terms)".to_string(),
     };
     println!("model: {model}");
     if let Some(n) = f.terms.as_ref().and_then(|t| t.selection.as_ref()).and_then(|s| s.nested.as_ref()) {
