@@ -113,6 +113,20 @@ fn a_measurement_component_of_true_value_zero_is_held_at_its_boundary() {
     ]);
     assert_eq!(o.status.code(), Some(2), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("at_boundary"), "{}", String::from_utf8_lossy(&o.stderr));
+    // ... at the component's own line, for either disagreement, by any reader of the result
+    for (k, at_boundary) in [(1usize, false), (0usize, true)] {
+        let mut bad = r.clone();
+        bad["variance_components"]["components"][k]["at_boundary"] = at_boundary.into();
+        let text = serde_json::to_string_pretty(&bad).unwrap();
+        std::fs::write(p("bad.json"), &text).unwrap();
+        let name = bad["variance_components"]["components"][k]["component"].as_str().unwrap().to_string();
+        let needle = format!("\"component\": \"{name}\"");
+        let line = text[..text.find(&needle).unwrap()].lines().count() + usize::from(text[..text.find(&needle).unwrap()].ends_with('\n'));
+        let o = axcal(&["convert", "--from", &p("bad.json"), "--to", "dh", "--out", &p("dh.csv")]);
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains(&format!("bad.json:{line}: variance_components: {name}'s std is null exactly when it is at_boundary")), "line {line}: {err}");
+    }
 }
 
 /// Case 2: the latent angles with exact points (simulate --noise 0, 20″

@@ -123,6 +123,26 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     }
     r.curves().map_err(|m| at("\"joint_tables\"", m))?;
     r.latent_blends().map_err(|m| at("\"joint_angles\"", m))?;
+    // the variance components at read, each at its own line (verify used to
+    // find a std/at_boundary disagreement only after reading its poses, with no line: review)
+    if let Some(v) = &r.variance_components {
+        for c in &v.components {
+            let needle = format!("\"component\": {}", serde_json::Value::from(c.component.as_str()));
+            if let Err(e) = crate::formats::result_variance::variance_in(
+                &crate::formats::result_variance::VarianceOut { components: vec![c.clone()], ..v.clone() },
+                s,
+                &r.length_unit,
+            ) {
+                return Err(at(
+                    &needle,
+                    match e {
+                        crate::error::Error::Options(m) => m,
+                        other => other.to_string(),
+                    },
+                ));
+            }
+        }
+    }
     if let Some(reg) = &r.nominal_registration {
         let q = reg.rotation_wxyz;
         let qn = q.iter().map(|v| v * v).sum::<f64>().sqrt();
