@@ -125,7 +125,10 @@ fn a_measurement_component_of_true_value_zero_is_held_at_its_boundary() {
         let o = axcal(&["convert", "--from", &p("bad.json"), "--to", "dh", "--out", &p("dh.csv")]);
         let err = String::from_utf8_lossy(&o.stderr).to_string();
         assert_eq!(o.status.code(), Some(2), "{err}");
-        assert!(err.contains(&format!("bad.json:{line}: variance_components: {name}'s std is null exactly when it is at_boundary")), "line {line}: {err}");
+        assert!(
+            err.contains(&format!("bad.json:{line}: variance_components: {name}'s std is null exactly when it is at_boundary")),
+            "line {line}: {err}"
+        );
     }
 }
 
