@@ -73,27 +73,29 @@ pub fn variance_out(v: &VarianceComponents, mm_per_unit: f64, unit: &str) -> Var
 
 /// The components back in internal units (mm, rad); a malformed section is refused.
 pub fn variance_in(v: &VarianceOut, mm_per_unit: f64, unit: &str) -> Result<VarianceComponents> {
-    let mut components = Vec::new();
-    for c in &v.components {
-        let k = Component::parse(&c.component)
-            .ok_or_else(|| Error::Options(format!("variance_components: unknown component \"{}\"", c.component)))?;
-        let (f, _) = scale(k, mm_per_unit, unit);
-        let std = match (c.std, c.at_boundary) {
-            (Some(s), false) => s,
-            (None, true) => 0.0,
-            _ => return Err(Error::Options(format!("variance_components: {}'s std is null exactly when it is at_boundary", c.component))),
-        };
-        if !(c.sigma.is_finite() && c.sigma >= 0.0 && std.is_finite() && std >= 0.0) {
-            return Err(Error::Options(format!("variance_components: {}'s sigma and std must be finite and not negative", c.component)));
-        }
-        components.push(ComponentEstimate {
-            component: k,
-            sigma: c.sigma / f,
-            std: std / f,
-            redundancy: c.redundancy,
-            rows: c.rows,
-            at_boundary: c.at_boundary,
-        });
-    }
+    let components = v.components.iter().map(|c| component_in(c, mm_per_unit, unit).map_err(Error::Options)).collect::<Result<_>>()?;
     Ok(VarianceComponents { components, correlation: v.correlation.clone(), iterations: v.iterations, converged: v.converged })
+}
+
+/// One component of the section in internal units, checked (the result
+/// reader calls it per component, to refuse at the component's line).
+pub fn component_in(c: &ComponentOut, mm_per_unit: f64, unit: &str) -> std::result::Result<ComponentEstimate, String> {
+    let k = Component::parse(&c.component).ok_or_else(|| format!("variance_components: unknown component \"{}\"", c.component))?;
+    let (f, _) = scale(k, mm_per_unit, unit);
+    let std = match (c.std, c.at_boundary) {
+        (Some(s), false) => s,
+        (None, true) => 0.0,
+        _ => return Err(format!("variance_components: {}'s std is null exactly when it is at_boundary", c.component)),
+    };
+    if !(c.sigma.is_finite() && c.sigma >= 0.0 && std.is_finite() && std >= 0.0) {
+        return Err(format!("variance_components: {}'s sigma and std must be finite and not negative", c.component));
+    }
+    Ok(ComponentEstimate {
+        component: k,
+        sigma: c.sigma / f,
+        std: std / f,
+        redundancy: c.redundancy,
+        rows: c.rows,
+        at_boundary: c.at_boundary,
+    })
 }

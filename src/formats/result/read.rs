@@ -128,19 +128,7 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     if let Some(v) = &r.variance_components {
         for c in &v.components {
             let needle = format!("\"component\": {}", serde_json::Value::from(c.component.as_str()));
-            if let Err(e) = crate::formats::result_variance::variance_in(
-                &crate::formats::result_variance::VarianceOut { components: vec![c.clone()], ..v.clone() },
-                s,
-                &r.length_unit,
-            ) {
-                return Err(at(
-                    &needle,
-                    match e {
-                        crate::error::Error::Options(m) => m,
-                        other => other.to_string(),
-                    },
-                ));
-            }
+            crate::formats::result_variance::component_in(c, s, &r.length_unit).map_err(|m| at(&needle, m))?;
         }
     }
     if let Some(reg) = &r.nominal_registration {
