@@ -108,121 +108,14 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
     // the latent model's σs fitted on all the data by --terms auto (the final fit's rounds start there)
     let mut latent_start: Option<std::sync::Arc<super::latent::LatentFit>> = None;
     if let Some(auto) = &opts.auto_terms {
-        if opts.drift.is_some() && !ds.has_readings {
-            return Err(Error::Options("--drift needs joint readings (q1..qN): without them each pose's joint value is free".into()));
-        }
-        let mut drift = opts.drift.clone();
-        if let (true, Some(d)) = (opts.drift_detect, drift.as_mut()) {
-            // Steps first, at the geometric fit with the smooth drift (the
-            // given intervals, one under `auto`): the selection then weighs
-            // every model, and every drift candidate, with them known. A
-            // step is a jump in time; the terms are functions of the angles:
-            // where a run visits the angles in no order of time, leaving
-            // them out widens the scan's σ̂ (fewer steps found). A program
-            // that moves a joint steadily with time could make a term's
-            // error look like a step; the scan's 1 % false-alarm rate does
-            // not cover that case.
-            detected = super::drift::detect_breaks(ds, robot, &seed, d, &ropts, d.intervals.unwrap_or(1))?;
-            d.breaks.extend(detected.iter().map(|b| b.time));
-            d.breaks.sort_by(f64::total_cmp);
-            break_warnings(&detected, &mut warnings);
-        }
-        use super::terms_auto::LatentCandidate;
-        // the latent angles: asked (then always in the model), or weighed by the nested CV; never beside a repeatability component
-        let latent = if opts.refine.variance.as_ref().is_some_and(|v| v.has(super::variance::Component::Repeatability)) {
-            LatentCandidate::Off
-        } else if opts.latent {
-            LatentCandidate::Forced
-        } else {
-            auto.latent
-        };
-        let auto = super::terms_auto::AutoOptions { drift, latent, ..auto.clone() };
-        let base = super::terms_auto::AutoModel::base(n, &auto);
-        // The geometric fit first (with a given drift): the selection
-        // linearises at it, and the final fit starts from it.
-        let start = super::terms_auto::model_seed(ds, robot, &seed, &seed, &base, auto.drift.as_ref())?;
-        let geo = refine(ds, robot, &start, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?;
-        let k = geo.summaries.len();
-        for (i, sum) in geo.summaries.iter().enumerate() {
-            stages.push(SolverStage::from_summary(format!("chain LM, geometric (for --terms auto) {}/{k}", i + 1), sum));
-        }
-        // the chain refitted with a candidate model, from the geometric fit (the selection relinearises there)
-        let refits = std::cell::RefCell::new(Vec::new());
-        let refit = |m: &super::terms_auto::AutoModel| -> Result<(Estimate, Vec<(usize, usize)>)> {
-            let s = super::terms_auto::model_seed(ds, robot, &geo.estimate, &geo.estimate, m, auto.drift.as_ref())?;
-            let r = refine(ds, robot, &s, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?;
-            let k = r.summaries.len();
-            for (i, sum) in r.summaries.iter().enumerate() {
-                let name = format!("chain LM, --terms auto step with {} {}/{k}", m.describe(&robot.joints), i + 1);
-                refits.borrow_mut().push(SolverStage::from_summary(name, sum));
-            }
-            Ok((r.estimate, r.outliers))
-        };
-        let (mut chosen, mut sel, mut warm) = super::terms_auto::select(ds, robot, &geo.estimate, &geo.outliers, &auto, &refit)?;
-        stages.extend(refits.into_inner());
-        // the honest figure: the whole selection scored on poses it never saw
-        // the latent model beside the selection on all the data first: its σs start the folds' and the final fit's rounds
-        let weighs = super::terms_nested::weighs_latent(ds, robot, &auto) && super::terms_nested::latent_beside(&chosen, &auto);
-        let full = if weighs {
-            // (a start from the selection's blends, σ_q² = w ms(c − q), σ_c² = (1 − w) ms, was tried: 60 rounds against 31 on 2,800 poses, a σ started near zero crawls)
-            match super::terms_nested::fit_latent(ds, robot, &geo.estimate, &warm, &chosen, &ropts, &auto, None) {
-                Ok(e) => e.latent,
-                Err(e) if opts.latent => return Err(e),
-                Err(e) => {
-                    warnings
-                        .push(format!("--terms auto: the latent joint angles were not weighed: their fit on all the poses failed ({e})"));
-                    None
-                }
-            }
-        } else {
-            None
-        };
-        latent_start = full.clone();
-        // the full data's procedure weighs the latent model only beside a chosen blend: the
-        // outer folds then score that procedure, else the latent model is not a candidate (review)
-        let nested = if !weighs || full.is_none() {
-            let no = super::terms_auto::AutoOptions { latent: LatentCandidate::Off, ..auto.clone() };
-            super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &no, None)?
-        } else {
-            super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, &ropts, &auto, full.as_deref())?
-        };
-        if let Some(why) = &nested.latent_skipped {
-            warnings.push(format!("--terms auto: the latent joint angles were not weighed: their fit failed in an outer fold ({why})"));
-        }
-        if let Some(l) = nested.latent.as_ref().filter(|l| l.chosen) {
-            if !l.forced {
-                warnings.push(format!(
-                    "--terms auto: the latent joint angles (each pose's angle between its reading and its command, as --joint-angles latent) predict held-out poses better by {:.4} mm (nested cross-validation, standard error {:.4} mm): kept, the commanded blends replaced by them",
-                    l.gain, l.gain_se
-                ));
-                auto_latent = true;
-            }
-            // the outer folds scored the selection's model with the latent angles: it is returned so, whatever the geometric model's score
-            chosen = super::terms_nested::without_blends(&chosen);
-        } else if nested.kept_geometric && !chosen.same_as(&base) {
-            warnings.push(format!(
-                "--terms auto: the model chosen ({}) gains {:.4} mm over the geometric model in nested cross-validation, not more than its standard error {:.4} mm: the geometric model is kept",
-                chosen.describe(&robot.joints),
-                nested.gain,
-                nested.gain_se
-            ));
-            chosen = base.clone();
-            warm = geo.estimate.clone();
-        }
-        if auto.drift.as_ref().is_some_and(|d| d.intervals.is_none()) && chosen.drift.is_none() {
-            warnings.push("--drift auto with --terms auto: the selection kept the model without drift (no interval count predicted held-out poses better by more than twice its standard error)".into());
-            if !detected.is_empty() {
-                warnings.push(format!(
-                    "--drift-breaks auto with --terms auto: the {} step(s) found above are not in the model (it has no drift to carry them); to fit them, give --drift N with the terms",
-                    detected.len()
-                ));
-            }
-        }
-        sel.nested = Some(nested);
-        seed = super::terms_auto::model_seed(ds, robot, &geo.estimate, &warm, &chosen, auto.drift.as_ref())?;
-        set = (!chosen.set.is_empty()).then(|| chosen.set.clone());
-        selection = Some(sel);
-        auto_model = Some(chosen);
+        let c = super::chain_auto::choose(robot, ds, opts, auto, &seed, &ropts, &mut stages, &mut warnings)?;
+        seed = c.seed;
+        set = c.set;
+        selection = Some(c.selection);
+        auto_model = Some(c.model);
+        detected = c.detected;
+        auto_latent = c.latent;
+        latent_start = c.latent_start;
     }
     if let (Some(set), None) = (&set, &auto_model) {
         let raw = super::terms_auto::term_fit(robot, ds, set, &seed.thetas);
@@ -605,7 +498,7 @@ fn home_check(ds: &Dataset, r: &Refined, opts: &IdentifyOptions, warnings: &mut 
 }
 
 /// One warning per step `--drift-breaks auto` found.
-fn break_warnings(detected: &[super::drift::DetectedBreak], warnings: &mut Vec<String>) {
+pub(super) fn break_warnings(detected: &[super::drift::DetectedBreak], warnings: &mut Vec<String>) {
     for b in detected {
         warnings.push(format!(
             "--drift-breaks auto: a step of the tracker-to-base transform at time {} ({:.4} mm, {:.1} µrad; likelihood ratio {:.1} > {:.1})",

@@ -2,6 +2,7 @@
 //! refinement → result (docs/theory.md §6).
 
 mod assemble;
+mod chain_auto;
 mod chain_cost;
 pub mod chain_jac;
 mod closed_form;
