@@ -24,27 +24,103 @@ use crate::geom::Vec3;
 use crate::kin::{dh_transform, DhRow, JointKind};
 use nalgebra::Point3;
 
-/// One kind of term of one joint (a family of one or two coefficients).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum TermKind {
-    Scale,
-    Harmonic1,
-    Harmonic2,
-    Gravity,
-    /// The gravity torque about another joint (0-based), for coupled joints.
-    GravityOf(usize),
-    Direction,
-    /// The blend toward the commanded angle: φ = c − q (the pose's commanded
-    /// joint value `c1..cN` less its reading; 0 where the file has no
-    /// commanded columns), so θ = q + w (c − q) with w the fitted blend.
-    Commanded,
+/// Declares [`TermKind`] and [`TermKind::EVERY`] from one list, so a new
+/// kind is in `EVERY` by construction; what differs per kind is a method with
+/// an exhaustive `match` (the compiler lists each), and every list of kinds
+/// (`parse`'s words, [`TermKind::AUTO`], `from_description`) walks `EVERY`.
+/// A kind with a parameter names the value that stands for it in `EVERY`
+/// (`GravityOf(usize) = 0`).
+macro_rules! term_kinds {
+    (
+        $(#[$m:meta])*
+        pub enum $name:ident { $( $(#[$vm:meta])* $var:ident $(($t:ty) = $rep:expr)? ),+ $(,)? }
+    ) => {
+        $(#[$m])*
+        pub enum $name {
+            $( $(#[$vm])* $var $(($t))? ),+
+        }
+
+        impl $name {
+            /// Every kind once, in declaration order (a kind with a parameter
+            /// once, by a representative: `GravityOf(0)` stands for every
+            /// cross term `gravity@K`).
+            pub const EVERY: &'static [$name] = &[$( $name::$var $(($rep))? ),+];
+        }
+    };
 }
+
+term_kinds! {
+    /// One kind of term of one joint (a family of one or two coefficients).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+    pub enum TermKind {
+        Scale,
+        Harmonic1,
+        Harmonic2,
+        Gravity,
+        /// The gravity torque about another joint (0-based), for coupled joints.
+        GravityOf(usize) = 0,
+        Direction,
+        /// The blend toward the commanded angle: φ = c − q (the pose's commanded
+        /// joint value `c1..cN` less its reading; 0 where the file has no
+        /// commanded columns), so θ = q + w (c − q) with w the fitted blend.
+        Commanded,
+    }
+}
+
+/// How many kinds of `EVERY` `--terms auto` tries (for [`TermKind::AUTO`]'s length).
+const AUTO_COUNT: usize = {
+    let mut n = 0;
+    let mut i = 0;
+    while i < TermKind::EVERY.len() {
+        if TermKind::EVERY[i].auto() {
+            n += 1;
+        }
+        i += 1;
+    }
+    n
+};
 
 impl TermKind {
     /// The candidate kinds `--terms auto` tries, in that order (harmonic2
     /// and the cross terms only when named; `commanded` only where the data
-    /// give commanded values that differ from the readings).
-    pub const AUTO: [TermKind; 5] = [TermKind::Scale, TermKind::Harmonic1, TermKind::Gravity, TermKind::Direction, TermKind::Commanded];
+    /// give commanded values that differ from the readings): the kinds
+    /// whose [`TermKind::auto`] is true, in `EVERY`'s order.
+    pub const AUTO: [TermKind; AUTO_COUNT] = {
+        let mut out = [TermKind::Scale; AUTO_COUNT];
+        let (mut i, mut o) = (0, 0);
+        while i < TermKind::EVERY.len() {
+            if TermKind::EVERY[i].auto() {
+                out[o] = TermKind::EVERY[i];
+                o += 1;
+            }
+            i += 1;
+        }
+        out
+    };
+
+    /// Whether `--terms auto` tries the kind ([`TermKind::AUTO`]): not the
+    /// second harmonic nor the cross terms (only when named).
+    pub const fn auto(self) -> bool {
+        match self {
+            TermKind::Scale | TermKind::Harmonic1 | TermKind::Gravity | TermKind::Direction | TermKind::Commanded => true,
+            TermKind::Harmonic2 | TermKind::GravityOf(_) => false,
+        }
+    }
+
+    /// The largest |value| `simulate --inject` takes for a coefficient of the
+    /// kind, in its file units for a revolute joint (degrees per unit of φ;
+    /// `scale` dimensionless) and in mm for a prismatic one.
+    pub fn injected_limit(self) -> f64 {
+        match self {
+            TermKind::Scale => crate::limits::MAX_INJECTED_SCALE,
+            TermKind::Harmonic1
+            | TermKind::Harmonic2
+            | TermKind::Gravity
+            | TermKind::GravityOf(_)
+            | TermKind::Direction
+            | TermKind::Commanded => crate::limits::MAX_INJECTED_CORRECTION,
+        }
+    }
 
     /// Number of coefficients (φ functions) of the kind.
     pub fn width(self) -> usize {
@@ -130,23 +206,38 @@ impl TermKind {
     /// ```
     pub fn parse(s: &str, n: usize) -> Result<TermKind, String> {
         let s = s.trim().to_ascii_lowercase();
-        Ok(match s.as_str() {
-            "scale" => TermKind::Scale,
-            "harmonic1" => TermKind::Harmonic1,
-            "harmonic2" => TermKind::Harmonic2,
-            "gravity" => TermKind::Gravity,
-            "direction" => TermKind::Direction,
-            "commanded" => TermKind::Commanded,
-            other => match other.strip_prefix("gravity@").map(str::parse::<usize>) {
-                Some(Ok(k)) if (1..=n).contains(&k) => TermKind::GravityOf(k - 1),
-                Some(_) => return Err(format!("term '{other}': gravity@K needs a joint K in 1..{n}")),
-                None => {
-                    return Err(format!(
-                        "unknown term '{other}' (terms: scale, harmonic1, harmonic2, gravity, gravity@K, direction, commanded)"
-                    ))
+        for &kind in TermKind::EVERY {
+            match kind {
+                TermKind::GravityOf(_) => match s.strip_prefix("gravity@").map(str::parse::<usize>) {
+                    Some(Ok(k)) if (1..=n).contains(&k) => return Ok(TermKind::GravityOf(k - 1)),
+                    Some(_) => return Err(format!("term '{s}': gravity@K needs a joint K in 1..{n}")),
+                    None => {}
+                },
+                TermKind::Scale
+                | TermKind::Harmonic1
+                | TermKind::Harmonic2
+                | TermKind::Gravity
+                | TermKind::Direction
+                | TermKind::Commanded => {
+                    if kind.name() == s {
+                        return Ok(kind);
+                    }
                 }
-            },
-        })
+            }
+        }
+        let words: Vec<String> = TermKind::EVERY.iter().map(|k| k.word()).collect();
+        Err(format!("unknown term '{s}' (terms: {})", words.join(", ")))
+    }
+
+    /// The kind's word in `parse`'s list of kinds: its name, `gravity@K`
+    /// for the cross terms.
+    fn word(self) -> String {
+        match self {
+            TermKind::GravityOf(_) => "gravity@K".into(),
+            TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Gravity | TermKind::Direction | TermKind::Commanded => {
+                self.name()
+            }
+        }
     }
 
     /// Plain words for messages: "joint 2's gear-ratio scale".
@@ -165,24 +256,16 @@ impl TermKind {
     /// The kind [`TermKind::describe`] gives `text` for (None for any other
     /// text): the inverse of `describe`, for [`crate::calib::params::Coord::parse`].
     pub fn from_description(text: &str) -> Option<TermKind> {
-        // the compiler lists a new kind here: add it to `fixed` or parse it below
-        let _every_kind = |k: TermKind| match k {
-            TermKind::Scale
-            | TermKind::Harmonic1
-            | TermKind::Harmonic2
-            | TermKind::Gravity
-            | TermKind::GravityOf(_)
-            | TermKind::Direction
-            | TermKind::Commanded => (),
-        };
-        let fixed =
-            [TermKind::Scale, TermKind::Harmonic1, TermKind::Harmonic2, TermKind::Gravity, TermKind::Direction, TermKind::Commanded];
-        if let Some(k) = fixed.into_iter().find(|k| k.describe() == text) {
-            return Some(k);
-        }
-        let k = text.strip_prefix("compliance to joint ")?.strip_suffix("'s gravity torque")?.parse::<usize>().ok()?;
-        let kind = TermKind::GravityOf(k.checked_sub(1)?);
-        (kind.describe() == text).then_some(kind)
+        TermKind::EVERY.iter().find_map(|&kind| match kind {
+            TermKind::GravityOf(_) => {
+                let k = text.strip_prefix("compliance to joint ")?.strip_suffix("'s gravity torque")?.parse::<usize>().ok()?;
+                let kind = TermKind::GravityOf(k.checked_sub(1)?);
+                (kind.describe() == text).then_some(kind)
+            }
+            TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Gravity | TermKind::Direction | TermKind::Commanded => {
+                (kind.describe() == text).then_some(kind)
+            }
+        })
     }
 
     /// Name of coefficient `k` of the kind (for the result file and tables).
@@ -581,6 +664,34 @@ mod tests {
         assert_eq!(TermKind::Scale.coefficient_unit(1, &kinds, 2.0), (1.0, "1".to_string()));
         assert_eq!(TermKind::Direction.coefficient_unit(1, &kinds, 2.0), (0.5, "length_unit".to_string()));
         assert_eq!(TermKind::Harmonic1.coefficient_unit(0, &kinds, 2.0), (deg, "deg".to_string()));
+    }
+
+    /// The lists walked from `EVERY` say what the hand-written lists said:
+    /// `--terms auto`'s candidates and order, `parse`'s message, and every
+    /// kind's name and description read back (cross terms on every joint).
+    #[test]
+    fn lists_from_every() {
+        use TermKind::*;
+        assert_eq!(TermKind::AUTO, [Scale, Harmonic1, Gravity, Direction, Commanded]);
+        assert_eq!(
+            TermKind::parse(" Wobble ", 6),
+            Err("unknown term 'wobble' (terms: scale, harmonic1, harmonic2, gravity, gravity@K, direction, commanded)".into())
+        );
+        assert_eq!(TermKind::parse("gravity@7", 6), Err("term 'gravity@7': gravity@K needs a joint K in 1..6".into()));
+        assert_eq!(TermKind::parse("gravity@x", 6), Err("term 'gravity@x': gravity@K needs a joint K in 1..6".into()));
+        let every: Vec<TermKind> =
+            [Scale, Harmonic1, Harmonic2, Gravity, Direction, Commanded].into_iter().chain((0..6).map(GravityOf)).collect();
+        for k in every {
+            assert_eq!(TermKind::parse(&k.name().to_ascii_uppercase(), 6), Ok(k));
+            assert_eq!(TermKind::from_description(&k.describe()), Some(k));
+        }
+        assert_eq!(TermKind::from_description("compliance to joint 0's gravity torque"), None);
+        assert_eq!(TermKind::from_description("compliance to joint 02's gravity torque"), None);
+        assert_eq!(TermKind::from_description("gear-ratio"), None);
+        assert_eq!(
+            (Scale.injected_limit(), Direction.injected_limit()),
+            (crate::limits::MAX_INJECTED_SCALE, crate::limits::MAX_INJECTED_CORRECTION)
+        );
     }
 
     /// Every kind's φ, as the fit sees it, against its definition written out.

@@ -168,7 +168,7 @@ pub fn injected_terms(items: &[String], robot: &Robot) -> Result<Option<(crate::
         let mut v = Vec::new();
         for x in values.split(',') {
             let x: f64 = x.trim().parse().map_err(|_| bad(item, format!("'{}' is not a number", x.trim())))?;
-            let max = if kind == TermKind::Scale { crate::limits::MAX_INJECTED_SCALE } else { crate::limits::MAX_INJECTED_CORRECTION };
+            let max = kind.injected_limit();
             // the bound in degrees (R) or mm (P)
             let dimensionless = kind.phi_unit(j, &robot.joints) == terms::PhiUnit::Reading;
             let internal = if robot.joints[j] == crate::kin::JointKind::Prismatic && !dimensionless { x * s } else { x };
