@@ -180,7 +180,7 @@ fn a_latent_fit_reports_a_measurement_component_at_its_boundary() {
     assert!(err.contains("--joint-angles latent: the measurement's isotropic σ") && err.contains("at its boundary"), "{err}");
     let joints = r["joint_angles"]["joints"].as_array().unwrap();
     assert!(joints.iter().all(|j| j["command_at_boundary"] == true), "exact commands: every command σ at its boundary");
-    // verify names the held σs: the angle's predicted σ is then a lower bound
+    // verify names the held σs: the angle's predicted σ uses each one's upper bound, written in the result
     let o = run(&[
         "verify",
         "--robot",
@@ -194,11 +194,17 @@ fn a_latent_fit_reports_a_measurement_component_at_its_boundary() {
     ]);
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("joint 1's command σ, joint 2's command σ")
+        err.contains("joint 1's command σ (upper bound ")
             && err.contains("held at the boundary in the fit")
-            && err.contains("lower bound"),
+            && err.contains("the predicted σ uses its one-sided 95 % upper bound")
+            && !err.contains("lower bound"),
         "{err}"
     );
+    for j in joints {
+        let (held, upper) = (j["sigma_command"].as_f64().unwrap(), j["sigma_command_upper"].as_f64());
+        // (the points exact here, the angles are pinned: a bound may equal the held value)
+        assert!(upper.is_some_and(|u| u >= held), "a held command σ has its upper bound: {j}");
+    }
 }
 
 /// `path`'s measurement file without its commanded columns `c1..cN`, written to `out`.

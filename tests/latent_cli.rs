@@ -89,10 +89,29 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     // the two models of the same truth predict alike (measured 0.00872 vs 0.00880 mm); readings alone carry the 20″
     assert!(rms(&vl) <= 1.02 * rms(&vb), "latent {} vs blend {}", rms(&vl), rms(&vb));
     assert!(rms(&vl) <= 0.2 * rms(&vp), "latent {} vs readings alone {}", rms(&vl), rms(&vp));
-    // verify's error/σ ratio with the latent σs and the parameter covariance (measured 0.955)
+    // verify's error/σ ratio with the latent σs and the parameter covariance. The commands are
+    // exact: every command σ (true 0) is held at its boundary, and the predicted σ takes its
+    // one-sided 95 % upper bound (the data cannot tell 0 from a few ″: one target per pose), so
+    // the ratio is at most its band's top (measured 0.748). At the held values (the upper
+    // bounds cut from the file, as results were written before them: the true σ here) it is
+    // in its χ² band (measured 0.955).
     let nr = &vl["noise_ratio"];
     let (ratio, band) = (nr["rms_error_over_sigma"].as_f64().unwrap(), nr["band_95"].as_array().unwrap());
-    assert!(ratio >= band[0].as_f64().unwrap() && ratio <= band[1].as_f64().unwrap(), "ratio {ratio} outside {band:?}");
+    let band = [band[0].as_f64().unwrap(), band[1].as_f64().unwrap()];
+    assert!(joints.iter().all(|j| j["command_at_boundary"] == true && j["sigma_command_upper"].as_f64().is_some()), "{joints:?}");
+    assert!(ratio <= band[1], "ratio {ratio} above {band:?}");
+    let mut cut = r.clone();
+    for j in cut["joint_angles"]["joints"].as_array_mut().unwrap() {
+        j.as_object_mut().unwrap().remove("sigma_command_upper");
+    }
+    let held_file = d.join("held.json");
+    std::fs::write(&held_file, serde_json::to_string_pretty(&cut).unwrap()).unwrap();
+    let o = run(&["verify", "--robot", &robot, "--result", held_file.to_str().unwrap(), "--measurements", &val, "--out", &p("vh.json")]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("has no upper bound of it") && err.contains("a lower bound"), "{err}");
+    let at_held = json(Path::new(&p("vh.json")))["noise_ratio"]["rms_error_over_sigma"].as_f64().unwrap();
+    eprintln!("error/σ ratio: {ratio:.4} (held command σs by their upper bounds), {at_held:.4} at the held values, band {band:?}");
+    assert!(at_held >= band[0] && at_held <= band[1] && ratio <= at_held, "ratio {at_held} at the held values outside {band:?}");
     // the same poses without their commanded columns: predicted at the
     // readings, whose 20″ the predicted σ must now carry (σ_q per latent
     // joint through the pose's J_θ). Before, V held the points' noise alone:

@@ -82,7 +82,7 @@ fn verify_ratio_lies_in_the_chi2_band_with_the_true_noise() {
     let checked = axcal::formats::verify::verify_result(&file, &s.robot, &s.validation).unwrap();
     let estimated = checked.noise_ratio.clone().expect("a ratio from the result's components");
     let errors: Vec<[f64; 3]> = checked.verification.points.iter().map(|p| p.after_xyz).collect();
-    let comp = |c, sigma| ComponentEstimate { component: c, sigma, std: 0.0, redundancy: 0.0, rows: 0.0, at_boundary: false };
+    let comp = |c, sigma| ComponentEstimate { component: c, sigma, std: 0.0, redundancy: 0.0, rows: 0.0, at_boundary: false, upper: None };
     let with = |k: f64| VarianceComponents {
         components: vec![comp(Component::Range, k * RANGE), comp(Component::Angle, k * ANGLE), comp(Component::Repeatability, k * REPEAT)],
         correlation: vec![],

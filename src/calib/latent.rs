@@ -197,10 +197,14 @@ pub struct JointSigma {
     pub sigma_q_std: Option<f64>,
     /// `sigma_q` is held at the boundary.
     pub q_boundary: bool,
+    /// At the boundary: `sigma_q`'s one-sided upper bound
+    /// ([`super::variance::boundary_upper`]), what a prediction's σ uses.
+    pub sigma_q_upper: Option<f64>,
     /// The command's σ (None without commanded columns).
     pub sigma_c: Option<f64>,
     pub sigma_c_std: Option<f64>,
     pub c_boundary: bool,
+    pub sigma_c_upper: Option<f64>,
 }
 
 impl JointSigma {
@@ -229,22 +233,41 @@ pub struct LatentComponents {
 pub struct AngleSigma {
     /// 0-based.
     pub joint: usize,
+    /// The fitted σs (they set the prediction's blend).
     pub sigma_q: f64,
     /// None without commands at the fit.
     pub sigma_c: Option<f64>,
+    /// A σ held at its boundary: its upper bound (what the error's σ uses
+    /// for it; None: estimated, or a file without the bound).
+    pub sigma_q_upper: Option<f64>,
+    pub sigma_c_upper: Option<f64>,
 }
 
 impl AngleSigma {
-    /// The σ of the predicted angle's error: with a command the
-    /// precision-weighted mean's, `σ_q σ_c / √(σ_q² + σ_c²)`; with the
-    /// reading alone (no command at the pose, or none at the fit), `σ_q`.
+    /// The σ of the predicted angle's error. With a command, the fit's blend
+    /// `w = σ_q² / (σ_q² + σ_c²)` of reading and command (independent
+    /// errors): `√((1 − w)² σ̄_q² + w² σ̄_c²)`, σ̄ each σ or, held at its
+    /// boundary, its upper bound (with both estimated, the precision-weighted
+    /// mean's `σ_q σ_c / √(σ_q² + σ_c²)`). With the reading alone (no
+    /// command at the pose, or none at the fit), σ̄_q.
     pub fn effective(&self, has_command: bool) -> f64 {
+        let q = self.sigma_q_upper.unwrap_or(self.sigma_q);
         match self.sigma_c.filter(|_| has_command) {
             Some(c) => {
-                let (q2, c2) = (self.sigma_q * self.sigma_q, c * c);
-                (q2 * c2 / (q2 + c2)).sqrt()
+                let w = blend(self.sigma_q, c);
+                let cu = self.sigma_c_upper.unwrap_or(c);
+                if self.sigma_q_upper.is_none() && self.sigma_c_upper.is_none() {
+                    let (q2, c2) = (q * q, c * c);
+                    return (q2 * c2 / (q2 + c2)).sqrt();
+                }
+                ((1.0 - w) * (1.0 - w) * q * q + w * w * cu * cu).sqrt()
             }
-            None => self.sigma_q,
+            None => q,
         }
+    }
+
+    /// Whether a σ it uses is an upper bound (a σ held at its boundary).
+    pub fn bounded(&self) -> bool {
+        self.sigma_q_upper.is_some() || self.sigma_c_upper.is_some()
     }
 }

@@ -28,8 +28,11 @@ pub const VC_FACTOR_TOL: f64 = 1e-6;
 /// At most this many re-weight-and-refit rounds (Fisher scoring converges
 /// in 4-8 from the robot file's or the residuals' σ).
 pub const VC_MAX_ITERATIONS: usize = 60;
-/// A component's σ is not taken below this fraction of its start: a
-/// component the data say is zero ends there (at the boundary), named.
+/// One round's σ² factor is floored at this (σ falls by at most 1000× in a
+/// round: a step to zero or below, where Fisher scoring's factor is not
+/// positive and Förstner's is 0, stays finite). A step that takes σ below
+/// [`VC_BOUNDARY`] of its start holds it there first, so a σ never falls
+/// to this fraction of its start; the rounds' floor at it is a guard only.
 pub const VC_MIN_FACTOR: f64 = 1e-6;
 /// A σ below this fraction of its start is at the boundary (the data put
 /// it at zero): held there, not estimated, named (the one rule of every
@@ -38,6 +41,10 @@ pub const VC_MIN_FACTOR: f64 = 1e-6;
 /// prior row then ties the angle to that source to a thousandth of the
 /// other's spread (a blend within 1e-6 of 1).
 pub const VC_BOUNDARY: f64 = 1e-3;
+/// The one-sided confidence of a held component's upper bound
+/// ([`boundary_upper`]): what a prediction's σ uses for a σ the data could
+/// not tell from zero.
+pub const VC_UPPER_CONFIDENCE: f64 = 0.95;
 /// Two components correlated beyond this (|ρ| of their estimates) are not
 /// told apart by the data: refused, named.
 pub const VC_MAX_CORRELATION: f64 = 0.999;
@@ -157,6 +164,10 @@ pub struct ComponentEstimate {
     /// Held at its boundary ([`VC_BOUNDARY`] of its start): the data cannot
     /// tell it from zero.
     pub at_boundary: bool,
+    /// At the boundary: its one-sided upper bound ([`boundary_upper`]), what
+    /// a prediction's σ uses (None: not at the boundary, or a result file
+    /// written before the bound was).
+    pub upper: Option<f64>,
 }
 
 /// The estimated components of a fit.
@@ -173,6 +184,18 @@ pub struct VarianceComponents {
 impl VarianceComponents {
     pub fn sigma(&self, c: Component) -> Option<f64> {
         self.components.iter().find(|e| e.component == c).map(|e| e.sigma)
+    }
+
+    /// The components a prediction's σ uses: each held at its boundary
+    /// replaced by its upper bound where it has one ([`ComponentEstimate::upper`]).
+    pub fn bounded(&self) -> VarianceComponents {
+        let mut v = self.clone();
+        for c in &mut v.components {
+            if let (true, Some(u)) = (c.at_boundary, c.upper) {
+                c.sigma = u;
+            }
+        }
+        v
     }
 
     /// The noise covariance (mm²) of a measured point at `p` (not of the
@@ -195,6 +218,141 @@ impl VarianceComponents {
         let rep = self.sigma(Component::Repeatability).unwrap_or(0.0);
         Some(meas + Matrix3::identity() * rep * rep)
     }
+}
+
+/// The one-sided [`VC_UPPER_CONFIDENCE`] upper bound of a component held at
+/// its boundary, from the LS-VCE statistics of the round that held it (its
+/// σ there `s`, component k of `stats`), or None where they give none (its
+/// redundancy or information not positive, `N` singular).
+///
+/// The group's scalar equivalent: n independent contrasts `u_i ~ N(0, σ²
+/// + b)` (σ² the component's true variance, b what the rest of the model,
+/// the other components and the fitted parameters, adds to each). At
+/// weights σ² = s² the fit shrinks each row's residual to `ρ u_i`, `ρ = s²
+/// / (s² + b)` (the precision-weighted mean's share), whitened by `1/s`:
+/// redundancy `r = n ρ`, own information `N_kk = n ρ² / 2`, so `ρ = 2
+/// N_kk / r` and `b = s² (1 − ρ) / ρ`. The estimate `σ̂² = s² f` (f the
+/// unconstrained Fisher-scoring factor `1 + [N⁻¹ (q − r) / 2]_k`, the other
+/// components estimated beside it) has variance `s⁴ (N⁻¹)_kk`; taking `σ̂² +
+/// b` as `(σ² + b) χ²(ν) / ν` with that variance at σ² = s² (Satterthwaite)
+/// gives `ν = 2 / (ρ² (N⁻¹)_kk)` (ν = n when the others are known: N⁻¹ =
+/// 1/N_kk), and with probability 0.95 `σ² ≤ (σ̂² + b) ν / χ²₀.₀₅(ν) − b`.
+/// (With ρ = 1, the group alone, the textbook `σ² ≤ q s² / χ²₀.₀₅(n)`.)
+/// Where poses differ, n, ρ and ν are the moments' equivalents;
+/// tests/latent_mc.rs checks what the bound gives a prediction by Monte Carlo.
+pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats) -> Option<f64> {
+    let (r, own) = (stats.redundancy[k], stats.fisher[(k, k)]);
+    if !(r > 0.0 && own > 0.0 && s > 0.0) {
+        return None;
+    }
+    let inv = stats.fisher.clone().cholesky()?.inverse();
+    let g = nalgebra::DVector::from_fn(stats.quadratic.len(), |i, _| 0.5 * (stats.quadratic[i] - stats.redundancy[i]));
+    let f = 1.0 + (inv.row(k) * g)[0];
+    let rho = (2.0 * own / r).min(1.0);
+    let nu = 2.0 / (rho * rho * inv[(k, k)]);
+    let chi = chi2_quantile(1.0 - VC_UPPER_CONFIDENCE, nu)?;
+    let b = (1.0 - rho) / rho;
+    let v = s * s * ((f + b).max(0.0) * nu / chi - b);
+    Some(v.max(0.0).sqrt()).filter(|v| v.is_finite())
+}
+
+/// The `p` quantile of χ²(k), k > 0 real (bisection on the regularised
+/// lower incomplete gamma [`gamma_p`]; relative 1e-12), None outside 0 < p < 1.
+pub fn chi2_quantile(p: f64, k: f64) -> Option<f64> {
+    if !(p > 0.0 && p < 1.0 && k > 0.0 && k.is_finite()) {
+        return None;
+    }
+    let cdf = |x: f64| gamma_p(0.5 * k, 0.5 * x);
+    let mut hi = k.max(1.0);
+    while cdf(hi) < p {
+        hi *= 2.0;
+    }
+    let mut lo = 0.0;
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if cdf(mid) < p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+        if hi - lo <= 1e-12 * hi {
+            break;
+        }
+    }
+    Some(0.5 * (lo + hi))
+}
+
+/// The regularised lower incomplete gamma `P(a, x)`, a > 0, x ≥ 0: its
+/// series below `a + 1`, Lentz's continued fraction of `1 − P` above
+/// (Numerical Recipes §6.2), to 1e-15.
+pub fn gamma_p(a: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    let front = (-x + a * x.ln() - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut term, mut sum) = (1.0 / a, 1.0 / a);
+        for n in 1..10_000 {
+            term *= x / (a + n as f64);
+            sum += term;
+            if term.abs() < sum.abs() * 1e-16 {
+                break;
+            }
+        }
+        (sum * front).min(1.0)
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..10_000 {
+            let an = -(i as f64) * (i as f64 - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let del = d * c;
+            h *= del;
+            if (del - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        (1.0 - front * h).max(0.0)
+    }
+}
+
+/// `ln Γ(x)`, x > 0 (Lanczos, g = 7, 9 terms: relative 1e-15).
+fn ln_gamma(x: f64) -> f64 {
+    const G: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // reflection
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let mut a = G[0];
+    let t = x + 7.5;
+    for (i, g) in G.iter().enumerate().skip(1) {
+        a += g / (x + i as f64);
+    }
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + a.ln()
 }
 
 /// One LS-VCE (Fisher-scoring) step from the groups' statistics at the
@@ -372,6 +530,28 @@ mod tests {
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
     use rand_distr::StandardNormal;
+
+    /// χ² quantiles against tabulated values (Abramowitz & Stegun 26.8 /
+    /// R's qchisq, 7 digits) and `P(a, x)` at a closed form (a = 1: `1 − e⁻ˣ`).
+    #[test]
+    fn chi2_quantiles_match_the_tables() {
+        use super::{chi2_quantile, gamma_p};
+        for (p, k, want) in [
+            (0.05, 1.0, 0.003_932_140),
+            (0.05, 3.0, 0.351_846_3),
+            (0.05, 10.0, 3.940_299),
+            (0.05, 40.0, 26.509_30),
+            (0.95, 2.0, 5.991_465),
+            (0.05, 0.5, 8.437_151e-6), // (x/2)^¼ ≈ 0.05 Γ(1.25) to first order: 8.4372e-6
+        ] {
+            let got = chi2_quantile(p, k).unwrap();
+            assert!((got - want).abs() <= 1e-6 * want.max(1e-3) + 1e-9, "χ²_{p}({k}) = {got}, table {want}");
+        }
+        for x in [0.1, 1.0, 2.5, 10.0] {
+            assert!((gamma_p(1.0, x) - (1.0 - (-x).exp())).abs() < 1e-14, "P(1, {x})");
+        }
+        assert!(chi2_quantile(0.0, 3.0).is_none() && chi2_quantile(0.5, 0.0).is_none());
+    }
 
     /// A linear 3-row residual `r = A_g x + a_z z − y` over a global block
     /// `x` and (some blocks) a per-"pose" block `z` that nlls eliminates.

@@ -17,10 +17,16 @@ pub struct LatentJointOut {
     /// 1σ of `sigma_reading` (null: at the boundary, or not told apart).
     pub sigma_reading_std: Option<f64>,
     pub reading_at_boundary: bool,
+    /// At the boundary: `sigma_reading`'s one-sided 95 % upper bound, what a
+    /// prediction's σ uses (written only then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_reading_upper: Option<f64>,
     /// null without commanded columns.
     pub sigma_command: Option<f64>,
     pub sigma_command_std: Option<f64>,
     pub command_at_boundary: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_command_upper: Option<f64>,
     /// The prediction's blend toward the command (null without commands).
     pub weight: Option<f64>,
 }
@@ -52,9 +58,11 @@ pub fn joint_angles_out(l: &LatentComponents, kinds: &[JointKind], mm_per_unit: 
                 sigma_reading: j.sigma_q * k,
                 sigma_reading_std: j.sigma_q_std.map(|v| v * k),
                 reading_at_boundary: j.q_boundary,
+                sigma_reading_upper: j.sigma_q_upper.map(|v| v * k),
                 sigma_command: j.sigma_c.map(|v| v * k),
                 sigma_command_std: j.sigma_c_std.map(|v| v * k),
                 command_at_boundary: j.c_boundary,
+                sigma_command_upper: j.sigma_c_upper.map(|v| v * k),
                 weight: j.weight(),
             }
         })
@@ -95,6 +103,22 @@ pub fn blends_in(j: &JointAnglesOut, joints: usize) -> std::result::Result<Vec<(
         if let Some(c) = r.sigma_command.filter(|c| !positive(*c)) {
             return Err(format!("joint_angles: joint {}'s sigma_command {} is not a positive number", r.joint, show(c)));
         }
+        for (name, upper, at, sigma) in [
+            ("reading", r.sigma_reading_upper, r.reading_at_boundary, Some(r.sigma_reading)),
+            ("command", r.sigma_command_upper, r.command_at_boundary, r.sigma_command),
+        ] {
+            let Some(u) = upper else { continue };
+            if !at {
+                return Err(format!("joint_angles: joint {}'s sigma_{name}_upper is given but its {name} σ is not at_boundary", r.joint));
+            }
+            if !(positive(u) && sigma.is_some_and(|s| u >= s)) {
+                return Err(format!(
+                    "joint_angles: joint {}'s sigma_{name}_upper {} is not a positive number at least its sigma_{name}",
+                    r.joint,
+                    show(u)
+                ));
+            }
+        }
         if let Some(w) = r.weight {
             if !(0.0..=1.0).contains(&w) {
                 return Err(format!("joint_angles: joint {}'s weight {} is not within 0..1", r.joint, show(w)));
@@ -134,7 +158,13 @@ pub fn angle_sigmas_in(
                 JointKind::Revolute => (x / 3600.0).to_radians(),
                 JointKind::Prismatic => x * mm_per_unit,
             };
-            crate::calib::latent::AngleSigma { joint: r.joint - 1, sigma_q: v(r.sigma_reading), sigma_c: r.sigma_command.map(v) }
+            crate::calib::latent::AngleSigma {
+                joint: r.joint - 1,
+                sigma_q: v(r.sigma_reading),
+                sigma_c: r.sigma_command.map(v),
+                sigma_q_upper: r.sigma_reading_upper.map(v),
+                sigma_c_upper: r.sigma_command_upper.map(v),
+            }
         })
         .collect())
 }

@@ -21,6 +21,10 @@ pub struct ComponentOut {
     /// Held at its boundary (the data cannot tell it from zero; written only when true).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub at_boundary: bool,
+    /// At the boundary: the σ's one-sided 95 % upper bound in `unit`, what a
+    /// prediction's σ uses (written only then).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub upper: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -62,6 +66,7 @@ pub fn variance_out(v: &VarianceComponents, mm_per_unit: f64, unit: &str) -> Var
                     redundancy: e.redundancy,
                     rows: e.rows,
                     at_boundary: e.at_boundary,
+                    upper: e.upper.filter(|_| e.at_boundary).map(|u| u * k),
                 }
             })
             .collect(),
@@ -90,6 +95,14 @@ pub fn component_in(c: &ComponentOut, mm_per_unit: f64, unit: &str) -> std::resu
     if !(c.sigma.is_finite() && c.sigma >= 0.0 && std.is_finite() && std >= 0.0) {
         return Err(format!("variance_components: {}'s sigma and std must be finite and not negative", c.component));
     }
+    if let Some(u) = c.upper {
+        if !c.at_boundary {
+            return Err(format!("variance_components: {}'s upper is given but it is not at_boundary", c.component));
+        }
+        if !(u.is_finite() && u >= c.sigma) {
+            return Err(format!("variance_components: {}'s upper must be finite and at least its sigma", c.component));
+        }
+    }
     Ok(ComponentEstimate {
         component: k,
         sigma: c.sigma / f,
@@ -97,5 +110,6 @@ pub fn component_in(c: &ComponentOut, mm_per_unit: f64, unit: &str) -> std::resu
         redundancy: c.redundancy,
         rows: c.rows,
         at_boundary: c.at_boundary,
+        upper: c.upper.map(|u| u / f),
     })
 }

@@ -278,33 +278,52 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
                 s if s.is_empty() => Ok(None),
                 s => crate::calib::predict_cov::latent_factor(&model, ds, &s).map(Some),
             };
-            // a σ held at its boundary is one the data could not tell from zero:
-            // the prediction quotes it (tiny) though its true value may be
-            // several arcseconds (tests/latent_mc.rs counts 3 of 600 command σs
-            // so held), so the ratio and the predicted σ say so here
+            // a σ held at its boundary is one the data could not tell from zero, though its
+            // true value may be several arcseconds (tests/latent_mc.rs: 3 of 600 command σs
+            // of a true 10″ held at ~0.02″): the predicted σ uses its upper bound where the
+            // result has one (else the held value, a lower bound), said here
+            let mut held: Vec<String> = Vec::new();
+            let mut unbounded: Vec<String> = Vec::new();
             if let Some(j) = &res.joint_angles {
-                let held: Vec<String> = j
-                    .joints
-                    .iter()
-                    .filter(|j| j.reading_at_boundary || j.command_at_boundary)
-                    .map(|j| {
-                        let which = match (j.reading_at_boundary, j.command_at_boundary) {
-                            (true, true) => "reading and command σs",
-                            (true, false) => "reading σ",
-                            _ => "command σ",
-                        };
-                        format!("joint {}'s {which}", j.joint)
-                    })
-                    .collect();
-                if !held.is_empty() {
-                    warnings.push(format!(
-                        "{} held at the boundary in the fit (the data could not tell it from zero): the predicted σ of that angle is a lower bound, and the error/σ ratio may exceed 1 for it",
-                        held.join(", ")
-                    ));
+                for j in &j.joints {
+                    for (at, upper, which) in [
+                        (j.reading_at_boundary, j.sigma_reading_upper, "reading σ"),
+                        (j.command_at_boundary, j.sigma_command_upper, "command σ"),
+                    ] {
+                        match (at, upper) {
+                            (true, Some(u)) => {
+                                held.push(format!("joint {}'s {which} (upper bound {} {})", j.joint, crate::limits::show(u), j.unit))
+                            }
+                            (true, None) => unbounded.push(format!("joint {}'s {which}", j.joint)),
+                            _ => {}
+                        }
+                    }
                 }
             }
+            if let Some(v) = &res.variance_components {
+                for c in v.components.iter().filter(|c| c.at_boundary) {
+                    match c.upper {
+                        Some(u) => held.push(format!("the {} σ (upper bound {} {})", c.component, crate::limits::show(u), c.unit)),
+                        None => unbounded.push(format!("the {} σ", c.component)),
+                    }
+                }
+            }
+            if !held.is_empty() {
+                warnings.push(format!(
+                    "{} held at the boundary in the fit (the data could not tell it from zero): the predicted σ uses its one-sided 95 % upper bound, so the error/σ ratio is at most what it would be at the true σ for it",
+                    held.join(", ")
+                ));
+            }
+            if !unbounded.is_empty() {
+                warnings.push(format!(
+                    "{} held at the boundary in the fit (the data could not tell it from zero) and the result has no upper bound of it (identify again to write one): the predicted σ uses the held value, a lower bound, and the error/σ ratio may exceed 1 for it",
+                    unbounded.join(", ")
+                ));
+            }
             let r = match latent {
-                Ok(latent) => crate::calib::variance::noise_ratio_with(&vc?, robot, ds, &errors, factor.as_ref(), latent.as_ref()),
+                Ok(latent) => {
+                    crate::calib::variance::noise_ratio_with(&vc?.bounded(), robot, ds, &errors, factor.as_ref(), latent.as_ref())
+                }
                 Err(e) => {
                     warnings.push(format!("the latent joint angles' noise at these poses cannot be formed ({e}): no error/σ ratio"));
                     return Ok(Checked { verification: v, warnings, noise_ratio: None });

@@ -147,6 +147,8 @@ pub(super) fn estimate(
     let mut active: Vec<bool> = vec![true; names.len()];
     // each σ's group's (redundancy, rows) at the last round it was estimated in
     let mut last_stats: Vec<(f64, f64)> = vec![(0.0, 0.0); names.len()];
+    // each σ held at its boundary: its one-sided upper bound (variance::boundary_upper)
+    let mut upper: Vec<Option<f64>> = vec![None; names.len()];
     // residual blocks in build order: the points (their position where a component weighs them), then per
     // pose with a point its repeatability offset's prior rows, or its latent reading (and command) rows
     let weighed = meas.iter().any(|c| matches!(c, Component::Range | Component::Isotropic));
@@ -214,6 +216,7 @@ pub(super) fn estimate(
                     sigma: &[f64],
                     active: &[bool],
                     last: &[(f64, f64)],
+                    upper: &[Option<f64>],
                     converged: bool,
                     warnings: Vec<String>,
                     summaries: Vec<Summary>| {
@@ -221,9 +224,9 @@ pub(super) fn estimate(
             Estimated {
                 built: b,
                 weights: wt,
-                measurement: measurement_of(&names, sigma, active, last, cov, iteration, converged),
+                measurement: measurement_of(&names, sigma, active, last, upper, cov, iteration, converged),
                 joints: l0.as_ref().map(|l| LatentComponents {
-                    joints: joints_of(&names, sigma, active, cov, &l.joints),
+                    joints: joints_of(&names, sigma, active, upper, cov, &l.joints),
                     iterations: iteration,
                     converged,
                     warnings: if latent { warnings.clone() } else { Vec::new() },
@@ -239,7 +242,7 @@ pub(super) fn estimate(
                 "{}: every σ it estimates is at its boundary (the data cannot tell them from zero): none is estimated",
                 rule.what
             ));
-            return Ok(done(b, wt, None, &sigma, &active, &last_stats, true, warnings, summaries));
+            return Ok(done(b, wt, None, &sigma, &active, &last_stats, &upper, true, warnings, summaries));
         }
         let groups = |i: usize, m: usize, out: &mut Vec<GroupRows>| {
             if i < points.len() {
@@ -292,11 +295,15 @@ pub(super) fn estimate(
             let Some(k) = idx[i] else { continue };
             let next = sigma[i] * f[k].max(VC_MIN_FACTOR).sqrt();
             let unresolved = f[k] < 1.0 && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
-            if next < start[i] * VC_BOUNDARY || unresolved {
-                sigma[i] = start[i] * VC_BOUNDARY;
+            let below = next < start[i] * VC_BOUNDARY;
+            if below || unresolved {
+                let held = start[i] * VC_BOUNDARY;
+                upper[i] = variance::boundary_upper(sigma[i], k, &stats).map(|u| u.max(held));
+                sigma[i] = held;
                 active[i] = false;
                 moved = true;
-                warnings.push(boundary_warning(robot, rule.what, l0.as_deref().map_or(&[][..], |l| &l.joints), *n, sigma[i]));
+                let why = if below { Held::Below } else { Held::WithinOneSigma };
+                warnings.push(boundary_warning(robot, rule.what, l0.as_deref().map_or(&[][..], |l| &l.joints), *n, held, why, upper[i]));
             }
         }
         if (converged && !moved) || iteration >= VC_MAX_ITERATIONS {
@@ -316,7 +323,7 @@ pub(super) fn estimate(
                     .push(format!("--joint-angles latent: the σs did not settle in {VC_MAX_ITERATIONS} rounds; the last round's are used"));
             }
             let cov = cov.map(|c| (c, idx, stats));
-            return Ok(done(b, wt, cov.as_ref(), &sigma, &active, &last_stats, converged, warnings, summaries));
+            return Ok(done(b, wt, cov.as_ref(), &sigma, &active, &last_stats, &upper, converged, warnings, summaries));
         }
         for (i, k) in idx.iter().enumerate() {
             if let (Some(k), true) = (k, active[i]) {
@@ -330,9 +337,27 @@ pub(super) fn estimate(
 /// it (None: at its boundary), the groups' statistics.
 type Cov = (DMatrix<f64>, Vec<Option<usize>>, GroupStats);
 
-/// The warning of a σ held at its boundary, the held value in the unit a
-/// user reads (internal rad as arcsec, internal lengths in mm).
-fn boundary_warning(robot: &crate::calib::Robot, option: &str, joints: &[usize], n: Sigma, held: f64) -> String {
+/// Why a σ was held at its boundary.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Held {
+    /// Its step would take it below [`VC_BOUNDARY`] of its start.
+    Below,
+    /// Falling while its σ²'s own 1σ exceeds [`LATENT_ZERO_SIGMAS`] times itself.
+    WithinOneSigma,
+}
+
+/// The warning of a σ held at its boundary (why, and its upper bound), the
+/// held value in the unit a user reads (internal rad as arcsec, internal
+/// lengths in mm).
+fn boundary_warning(
+    robot: &crate::calib::Robot,
+    option: &str,
+    joints: &[usize],
+    n: Sigma,
+    held: f64,
+    why: Held,
+    upper: Option<f64>,
+) -> String {
     let what = match n {
         Sigma::Reading(k) => format!("reading's σ of joint {} (the angle follows the reading)", joints[k] + 1),
         Sigma::Command(k) => format!("command's σ of joint {} (the angle follows the command)", joints[k] + 1),
@@ -341,15 +366,28 @@ fn boundary_warning(robot: &crate::calib::Robot, option: &str, joints: &[usize],
         }
         Sigma::Measurement(c) => format!("measurement's {} σ (the points are fitted within the other σs' noise)", c.name()),
     };
-    let held = match n {
+    let show = |v: f64| match n {
         Sigma::Reading(k) | Sigma::Command(k) if robot.joints[joints[k]] == JointKind::Revolute => {
-            format!("{:.3e}″", held.to_degrees() * 3600.0)
+            format!("{:.3e}″", v.to_degrees() * 3600.0)
         }
-        Sigma::Measurement(Component::Angle) => format!("{held:.3e} rad"),
-        _ => format!("{held:.3e} mm"),
+        Sigma::Measurement(Component::Angle) => format!("{v:.3e} rad"),
+        _ => format!("{v:.3e} mm"),
+    };
+    let why = match why {
+        Held::Below => format!("its estimate fell below {} of its start", crate::limits::show(VC_BOUNDARY)),
+        Held::WithinOneSigma => "its variance, still falling, is within its own 1σ of zero".to_string(),
+    };
+    let bound = match upper {
+        Some(u) => format!(
+            "; its one-sided {} % upper bound {} is what a prediction's σ uses",
+            crate::limits::show(100.0 * variance::VC_UPPER_CONFIDENCE),
+            show(u)
+        ),
+        None => "; no upper bound could be formed (a prediction's σ uses the held value: a lower bound)".to_string(),
     };
     format!(
-        "{option}: the {what} is at its boundary: the data cannot tell it from zero (its variance's 1σ exceeds itself); held at {held} ({} of its start), not estimated",
+        "{option}: the {what} is at its boundary: the data cannot tell it from zero ({why}); held at {} ({} of its start), not estimated{bound}",
+        show(held),
         crate::limits::show(VC_BOUNDARY)
     )
 }
@@ -373,11 +411,13 @@ fn inseparable(a: Sigma, b: Sigma) -> Error {
 /// (None: none asked, or no covariance); one at its boundary with
 /// `at_boundary`, std 0, the redundancy of its last estimated round, and
 /// correlation 0 with the others.
+#[allow(clippy::too_many_arguments)]
 fn measurement_of(
     names: &[Sigma],
     sigma: &[f64],
     active: &[bool],
     last: &[(f64, f64)],
+    upper: &[Option<f64>],
     cov: Option<&Cov>,
     iterations: usize,
     converged: bool,
@@ -401,7 +441,15 @@ fn measurement_of(
                 (Some(c), Some(k)) => sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0,
                 _ => 0.0,
             };
-            ComponentEstimate { component, sigma: sigma[i], std, redundancy: last[i].0, rows: last[i].1, at_boundary: held(i) }
+            ComponentEstimate {
+                component,
+                sigma: sigma[i],
+                std,
+                redundancy: last[i].0,
+                rows: last[i].1,
+                at_boundary: held(i),
+                upper: upper[i].filter(|_| held(i)),
+            }
         })
         .collect();
     let correlation = meas
@@ -419,28 +467,37 @@ fn measurement_of(
 }
 
 /// The latent joints' σs, their 1σ and boundaries.
-fn joints_of(names: &[Sigma], sigma: &[f64], active: &[bool], cov: Option<&Cov>, joints: &[usize]) -> Vec<JointSigma> {
+fn joints_of(
+    names: &[Sigma],
+    sigma: &[f64],
+    active: &[bool],
+    upper: &[Option<f64>],
+    cov: Option<&Cov>,
+    joints: &[usize],
+) -> Vec<JointSigma> {
     let std = |i: usize| -> Option<f64> {
         let (c, idx, _) = cov?;
         let k = idx[i]?;
         Some(sigma[i] * c[(k, k)].max(0.0).sqrt() / 2.0)
     };
-    let joint = |s: Sigma| -> Option<(f64, Option<f64>, bool)> {
+    let joint = |s: Sigma| -> Option<(f64, Option<f64>, bool, Option<f64>)> {
         let i = names.iter().position(|x| *x == s)?;
-        Some((sigma[i], std(i), !active[i]))
+        Some((sigma[i], std(i), !active[i], upper[i].filter(|_| !active[i])))
     };
     (0..joints.len())
         .map(|k| {
-            let (sq, sq_std, sq_b) = joint(Sigma::Reading(k)).expect("a reading σ per joint");
+            let (sq, sq_std, sq_b, sq_u) = joint(Sigma::Reading(k)).expect("a reading σ per joint");
             let c = joint(Sigma::Command(k));
             JointSigma {
                 joint: joints[k],
                 sigma_q: sq,
                 sigma_q_std: sq_std,
                 q_boundary: sq_b,
+                sigma_q_upper: sq_u,
                 sigma_c: c.map(|c| c.0),
                 sigma_c_std: c.and_then(|c| c.1),
                 c_boundary: c.is_some_and(|c| c.2),
+                sigma_c_upper: c.and_then(|c| c.3),
             }
         })
         .collect()
