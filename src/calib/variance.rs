@@ -225,21 +225,22 @@ impl VarianceComponents {
 /// σ there `s`, component k of `stats`), or None where they give none (its
 /// redundancy or information not positive, `N` singular).
 ///
-/// The group's scalar equivalent: n independent contrasts `u_i ~ N(0, σ²
-/// + b)` (σ² the component's true variance, b what the rest of the model,
-/// the other components and the fitted parameters, adds to each). At
-/// weights σ² = s² the fit shrinks each row's residual to `ρ u_i`, `ρ = s²
-/// / (s² + b)` (the precision-weighted mean's share), whitened by `1/s`:
-/// redundancy `r = n ρ`, own information `N_kk = n ρ² / 2`, so `ρ = 2
-/// N_kk / r` and `b = s² (1 − ρ) / ρ`. The estimate `σ̂² = s² f` (f the
-/// unconstrained Fisher-scoring factor `1 + [N⁻¹ (q − r) / 2]_k`, the other
-/// components estimated beside it) has variance `s⁴ (N⁻¹)_kk`; taking `σ̂² +
-/// b` as `(σ² + b) χ²(ν) / ν` with that variance at σ² = s² (Satterthwaite)
-/// gives `ν = 2 / (ρ² (N⁻¹)_kk)` (ν = n when the others are known: N⁻¹ =
-/// 1/N_kk), and with probability 0.95 `σ² ≤ (σ̂² + b) ν / χ²₀.₀₅(ν) − b`.
-/// (With ρ = 1, the group alone, the textbook `σ² ≤ q s² / χ²₀.₀₅(n)`.)
-/// Where poses differ, n, ρ and ν are the moments' equivalents;
-/// tests/latent_mc.rs checks what the bound gives a prediction by Monte Carlo.
+/// The group's scalar equivalent: n independent contrasts `u_i ~ N(0,
+/// σ² + b)` (σ² the component's true variance, b what the rest of the
+/// model, the other components and the fitted parameters, adds to each).
+/// At weights σ² = s² the fit shrinks each row's residual to `ρ u_i`, with
+/// `ρ = s² / (s² + b)` (the precision-weighted mean's share), whitened by
+/// `1/s`: redundancy `r = n ρ`, own information `N_kk = n ρ² / 2`, so
+/// `ρ = 2 N_kk / r` and `b = s² (1 − ρ) / ρ`. The estimate `σ̂² = s² f`
+/// (f the unconstrained Fisher-scoring factor `1 + [N⁻¹ (q − r) / 2]_k`,
+/// the other components estimated beside it) has variance `s⁴ (N⁻¹)_kk`;
+/// taking `σ̂² + b` as `(σ² + b) χ²(ν) / ν` with that variance at σ² = s²
+/// (Satterthwaite) gives `ν = 2 / (ρ² (N⁻¹)_kk)` (ν = n when the others
+/// are known, `N⁻¹ = 1 / N_kk`), and with probability 0.95
+/// `σ² ≤ (σ̂² + b) ν / χ²₀.₀₅(ν) − b`. With ρ = 1 (the group alone) that
+/// is the textbook `σ² ≤ q s² / χ²₀.₀₅(n)`. Where poses differ, n, ρ and
+/// ν are the moments' equivalents; tests/latent_mc.rs checks what the
+/// bound gives a prediction by Monte Carlo.
 pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats) -> Option<f64> {
     let (r, own) = (stats.redundancy[k], stats.fisher[(k, k)]);
     if !(r > 0.0 && own > 0.0 && s > 0.0) {
