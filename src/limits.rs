@@ -81,6 +81,14 @@ pub const MAX_PLAN_POSES: usize = 20_000;
 /// a million is hours, not a plan.
 pub const MAX_PLAN_SEARCH: usize = 1_000_000;
 
+/// Most validation-pose evaluations of `plan`'s search: (`--candidates` +
+/// `--iterations` + 1) × `--validation-poses` × targets, each home and
+/// Nelder–Mead step a validation moment over every validation pose and
+/// target. About 9 µs each on one core (industrial6, 3 targets:
+/// `--candidates 100000 --validation-poses 10` took 26 s), so 2e6 is about
+/// 20 s; the defaults are 1.1e5 (182 × 200 × 3).
+pub const MAX_PLAN_WORK: f64 = 2e6;
+
 /// Most trials per grid point of a study: a million trials measure an RMS
 /// to 0.07 %, far past any question a study answers.
 pub const MAX_STUDY_TRIALS: usize = 1_000_000;

@@ -187,6 +187,10 @@ fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
     };
     if let Some((u, up)) = o.update {
         let robot = robot.ok_or_else(|| Error::Options("--update needs --robot R.toml (the nominal model)".into()))?;
+        if let Some(t) = o.tip.filter(|t| !u.links.iter().any(|l| l == t)) {
+            // an option's word, not the URDF's fault: refused as the option
+            return Err(Error::Options(format!("--tip '{}': {} has no link of that name", crate::error::cut(t, 40), up.display())));
+        }
         let uc = u.chain(o.tip, Some(&robot.joints))?;
         let (nominal_root, _, _) = u.nominal(&uc);
         let reg = r.registration(robot).ok_or_else(|| {

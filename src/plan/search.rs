@@ -435,6 +435,19 @@ fn plan_free(ev: &Evaluator, opts: &PlanOptions) -> Result<(Design, f64)> {
     Ok((design, value))
 }
 
+/// Passes of the free tour's 2-opt.
+const TOUR_2OPT_PASSES: usize = 8;
+
+/// Most 2-opt move evaluations of the free tour (passes × poses × window):
+/// 4e7 (about 3 s) keeps the full 2-opt on tours of up to 2,236 poses, the
+/// same tour as without a bound; beyond that each pose tries the reversals
+/// of the next `window` poses only (at `plan --budget 20000` the full 2-opt
+/// took more than 2 minutes, measured: it was the whole run's time).
+const TOUR_2OPT_WORK: usize = 40_000_000;
+
+/// The shortest window of the bounded 2-opt.
+const TOUR_2OPT_MIN_WINDOW: usize = 16;
+
 /// Joint-space distance for ordering: the largest joint move (revolute in
 /// radians, prismatic per 100 mm: about a radian's time on a typical arm).
 fn travel(setup: &Setup, a: &[f64], b: &[f64]) -> f64 {
@@ -493,12 +506,17 @@ pub fn order(setup: &Setup, d: &mut Design, start: &[f64]) {
                 at = p.q.clone();
                 tour.push(p);
             }
-            // 2-opt on the open path from `start`.
+            // 2-opt on the open path from `start`: every reversal of
+            // `tour[i..=k]` up to `window` poses long (all of them on a tour
+            // short enough for TOUR_2OPT_WORK; on a longer one its work
+            // stays bounded, where the full 2-opt grows with the square of the
+            // budget or faster).
             let dist = |a: &[f64], b: &[f64]| travel(setup, a, b);
-            for _ in 0..8 {
+            let window = (TOUR_2OPT_WORK / (TOUR_2OPT_PASSES * tour.len().max(1))).max(TOUR_2OPT_MIN_WINDOW);
+            for _ in 0..TOUR_2OPT_PASSES {
                 let mut better = false;
                 for i in 0..tour.len().saturating_sub(1) {
-                    for k in i + 1..tour.len() {
+                    for k in i + 1..tour.len().min(i + 1 + window) {
                         let prev = if i == 0 { start } else { &tour[i - 1].q[..] };
                         let before = dist(prev, &tour[i].q) + if k + 1 < tour.len() { dist(&tour[k].q, &tour[k + 1].q) } else { 0.0 };
                         let after = dist(prev, &tour[k].q) + if k + 1 < tour.len() { dist(&tour[i].q, &tour[k + 1].q) } else { 0.0 };

@@ -9,7 +9,7 @@ mod output;
 
 use crate::calib::Robot;
 use crate::error::{Error, Result};
-use crate::limits::{check_count, MAX_PLAN_POSES, MAX_PLAN_SEARCH, MAX_SIM_POSES};
+use crate::limits::{check_count, MAX_PLAN_POSES, MAX_PLAN_SEARCH, MAX_PLAN_WORK, MAX_SIM_POSES};
 use crate::plan::search::{plan, total_travel, PlanOptions};
 use crate::plan::{predict, Criterion, Mode, Region, Setup};
 use output::{plan_csv, prediction_json, prediction_text};
@@ -94,6 +94,23 @@ pub fn run(robot: &Robot, robot_path: &Path, req: &PlanRequest) -> Result<PlanRu
     opt(check_count(req.validation_poses, (1, MAX_SIM_POSES), "--validation-poses"))?;
     opt(check_count(req.iterations, (0, MAX_PLAN_SEARCH), "--iterations"))?;
     opt(check_count(req.candidates, (1, MAX_PLAN_SEARCH), "--candidates"))?;
+    // Each random home and each Nelder–Mead step is a design at a new
+    // reference, whose validation moment sums over every validation pose
+    // and target: the search's work is their product, bounded before it
+    // starts (each option within its own range, the product was not:
+    // `--candidates 1000000` ran for half an hour).
+    let work = (req.candidates as f64 + req.iterations as f64 + 1.0) * req.validation_poses as f64 * setup.targets_zero.len().max(1) as f64;
+    if work > MAX_PLAN_WORK {
+        return Err(Error::Options(format!(
+            "--candidates {} + --iterations {} with --validation-poses {} and {} targets: {} validation-pose evaluations, at most {} (limits::MAX_PLAN_WORK, about 20 s of CPU); use fewer candidates, iterations or validation poses",
+            req.candidates,
+            req.iterations,
+            req.validation_poses,
+            setup.targets_zero.len(),
+            crate::limits::show(work),
+            crate::limits::show(MAX_PLAN_WORK)
+        )));
+    }
     let reg = region(&req.validation_region, &setup, req.validation_poses, req.seed)?;
     let samples = reg.sample();
     let t0 = Instant::now();
