@@ -1,0 +1,787 @@
+#!/usr/bin/env python3
+"""A long mutation campaign over every subcommand (issue #25, session 13).
+
+Not part of the suite: run by hand with fresh seeds, at low priority, for
+as long as there is time (`nice -n 19 python3 tests/fuzz/campaign.py
+--bin target/release/axcal --seed 7 --runs 5000 --jobs 2`). It runs the
+release binary itself (a process a run) on mutations tests/fuzz.rs does
+not make: CSV structure (duplicated, missing, renamed and reordered header
+names, a BOM, CR or CRLF endings, blank and whitespace lines, unicode,
+very long lines, thousands of columns or rows), numbers at the edges of
+f64 and of integer types, TOML and JSON structure (wrong types, nested
+tables, duplicate keys and tables, arrays one short or one long, deep
+nesting) and option values at and past every limit. The contract checked
+is the fuzz test's: exit 0 with finite outputs, or exit 2 with one line
+(warnings aside) naming an input (`FILE:LINE: problem` or a whole-file
+`FILE: problem`) or the option (`axcal: ...`); never another exit, a run
+past its time (60 s of CPU) or memory (4 GB of address space), an input
+changed, a temporary file left. Each failure is kept in a folder under
+--keep with its command line, to rerun by hand.
+"""
+import argparse
+import concurrent.futures as cf
+import json
+import os
+import random
+import re
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+FIX = ROOT / "fixtures"
+
+
+def fx(p):
+    return (FIX / p).read_bytes()
+
+
+# ---------------------------------------------------------------- mutations
+
+EDGE_NUMBERS = [
+    "1e308", "-1e308", "1.7976931348623157e308", "2.2250738585072014e-308", "4.9e-324", "-4.9e-324",
+    "1e-310", "-0", "-0.0", "+0", "0e0", "1e+308", "9223372036854775807", "-9223372036854775808",
+    "9223372036854775808", "18446744073709551615", "4294967295", "4294967296", "2147483648", "-2147483649",
+    "1e19", "1e20", "1e6", "1e7", "1e9", "1e12", "1e15", "1e-9", "1e-15", "0.000000000000000000000000001",
+    "123456789012345678901234567890", "1.", ".5", "5.", "1e5.5", "0x1p3", "1_000", "١٢٣", "１２", "1e", "e5",
+    " 5", "5 ", "\t5", "+-5", "--5", "5e-324", "nan", "inf", "-inf", "NaN", "Infinity", "1.0e+00000000000000000001",
+]
+
+UNICODE = ["é", "ß", "\u200b", "\u202e", "\ufeff", "日本", "🙂", "\u0301", "Ａ", "\u2028", "\x7f", "\x1b[31m"]
+
+INT_EDGES = ["0", "1", "2", "-1", "-0", "3", "4294967295", "4294967296", "9223372036854775807", "18446744073709551616",
+             "1e3", "1e6", "1e9", "1e12", "2.5", "0.5", "1.0", "1e308"]
+
+
+def lines(t):
+    return t.split("\n")
+
+
+def csv_mut(rng, data):
+    """One CSV mutation tests/fuzz.rs lacks; (bytes, description)."""
+    t = data.decode("utf-8", "replace")
+    L = t.split("\n")
+    hdr = next((i for i, l in enumerate(L) if l and not l.startswith("#") and not l.startswith("//")), 0)
+    sep = ";" if L[hdr].count(";") > L[hdr].count(",") else ","
+    names = L[hdr].split(sep)
+    rows = [i for i in range(hdr + 1, len(L)) if L[i].strip() and not L[i].startswith("#")]
+    k = rng.randrange(24)
+    w = len(names)
+    a, b = rng.randrange(w), rng.randrange(w)
+    if k == 0:
+        names2 = list(names)
+        names2[a] = names[b]
+        L[hdr] = sep.join(names2)
+        return "\n".join(L).encode(), f"header name {a+1} := '{names[b]}' (duplicate)"
+    if k == 1:
+        names2 = list(names)
+        names2[a], names2[b] = names2[b], names2[a]
+        L[hdr] = sep.join(names2)
+        return "\n".join(L).encode(), f"header names {a+1} and {b+1} swapped (data kept)"
+    if k == 2:
+        del L[hdr]
+        return "\n".join(L).encode(), "header line removed"
+    if k == 3:
+        names2 = [n for i, n in enumerate(names) if i != a]
+        L[hdr] = sep.join(names2)
+        return "\n".join(L).encode(), f"header name {a+1} removed (data kept)"
+    if k == 4:
+        return b"\xef\xbb\xbf" + data, "UTF-8 BOM"
+    if k == 5:
+        return t.replace("\n", "\r").encode(), "CR line endings"
+    if k == 6:
+        return t.replace("\n", "\r\n").encode(), "CRLF"
+    if k == 7:
+        i = rng.randrange(hdr + 1, len(L) + 1)
+        L.insert(i, rng.choice(["", " ", "\t", sep * (w - 1), "   " + sep, "#", "\r"]))
+        return "\n".join(L).encode(), f"blank/whitespace line at {i+1}"
+    if k == 8 and rows:
+        r = rng.choice(rows)
+        f = L[r].split(sep)
+        u = rng.choice(UNICODE)
+        j = rng.randrange(len(f))
+        f[j] = f[j] + u if rng.random() < 0.5 else u + f[j]
+        L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"unicode {u!r} in field {j+1} of line {r+1}"
+    if k == 9:
+        names2 = list(names)
+        u = rng.choice(UNICODE)
+        names2[a] = names2[a] + u
+        L[hdr] = sep.join(names2)
+        return "\n".join(L).encode(), f"unicode {u!r} after header name {a+1}"
+    if k == 10 and rows:
+        r = rng.choice(rows)
+        n = rng.choice([10_000, 1_000_000, 3_000_000])
+        L[r] = L[r] + sep + "1" * n
+        return "\n".join(L).encode(), f"line {r+1} + a {n}-char field"
+    if k == 11:
+        n = rng.choice([100, 5000, 40000])
+        L[hdr] = L[hdr] + "".join(f"{sep}c{i}" for i in range(n))
+        for r in rows:
+            L[r] = L[r] + (sep + "0") * n
+        return "\n".join(L).encode(), f"{n} more columns"
+    if k == 12 and rows:
+        col = rng.randrange(w)
+        v = rng.choice(EDGE_NUMBERS)
+        for r in rows:
+            f = L[r].split(sep)
+            if col < len(f):
+                f[col] = v
+            L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"column {col+1} := {v!r} on every row"
+    if k == 13 and rows:
+        r = rng.choice(rows)
+        f = L[r].split(sep)
+        j = rng.randrange(len(f))
+        v = rng.choice(EDGE_NUMBERS)
+        f[j] = v
+        L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"field {j+1} of line {r+1} := {v!r}"
+    if k == 14 and rows:
+        times = rng.choice([20, 200, 2000])
+        body = [L[r] for r in rows]
+        return ("\n".join(L[: hdr + 1] + body * times) + "\n").encode(), f"data rows repeated {times}x"
+    if k == 15 and rows:
+        return "\n".join(l + sep if i >= hdr else l for i, l in enumerate(L) if l).encode(), "trailing separator on every line"
+    if k == 16 and rows:
+        r = rng.choice(rows)
+        f = L[r].split(sep)
+        j = rng.randrange(len(f))
+        f[j] = '"' + f[j] + '"'
+        L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"field {j+1} of line {r+1} quoted"
+    if k == 17:
+        names2 = list(names)
+        names2[a] = rng.choice([" " + names2[a], names2[a] + " ", names2[a].upper(), "", '"' + names2[a] + '"'])
+        L[hdr] = sep.join(names2)
+        return "\n".join(L).encode(), f"header name {a+1} := {names2[a]!r}"
+    if k == 18 and rows:
+        # every row's field at a column swapped for a different row's (ids shuffled)
+        col = rng.randrange(w)
+        vals = [L[r].split(sep)[col] if col < len(L[r].split(sep)) else "" for r in rows]
+        rng.shuffle(vals)
+        for r, v in zip(rows, vals):
+            f = L[r].split(sep)
+            if col < len(f):
+                f[col] = v
+            L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"column {col+1} shuffled"
+    if k == 19 and rows:
+        keep = rng.choice([1, 2, 3, 5])
+        return ("\n".join(L[: hdr + 1] + [L[r] for r in rows[:keep]]) + "\n").encode(), f"only {keep} data rows"
+    if k == 20:
+        return (t.rstrip("\n")).encode(), "no final newline"
+    if k == 21:
+        return data.replace(b"\n", b"\n\n"), "blank line after every line"
+    if k == 22 and rows:
+        r = rng.choice(rows)
+        f = L[r].split(sep)
+        del f[rng.randrange(len(f))]
+        L[r] = sep.join(f)
+        return "\n".join(L).encode(), f"line {r+1} one field short"
+    if k == 23 and rows:
+        # the numbers of one row scaled to the edges of f64
+        r = rng.choice(rows)
+        s = rng.choice(["e300", "e-300", "e30", "e-30"])
+        L[r] = re.sub(r"(?<![\w.])(-?\d+\.\d+)(?![\w.])", lambda m: m.group(1) + s, L[r])
+        return "\n".join(L).encode(), f"line {r+1}'s decimals *{s}"
+    return num_mut(rng, data)
+
+
+def num_mut(rng, data):
+    t = data.decode("utf-8", "replace")
+    spans = [m.span() for m in re.finditer(r"(?<![\w.\"])-?\d+(\.\d+)?([eE][-+]?\d+)?(?![\w.])", t)]
+    if not spans:
+        return data, "no-op"
+    s, e = rng.choice(spans)
+    v = rng.choice(EDGE_NUMBERS + INT_EDGES)
+    return (t[:s] + v + t[e:]).encode(), f"number {t[s:e]!r} at {s} := {v!r}"
+
+
+TOML_VALS = ["[]", "[1]", "[1, 2]", "[1, 2, 3, 4, 5, 6, 7]", "[[1, 2], [3, 4]]", "{}", "{ a = 1 }", "\"\"", "\"é\"",
+             "true", "1979-05-27T07:32:00Z", "-1", "0", "9223372036854775807", "-9223372036854775808", "1e308",
+             "-1e308", "5e-324", "-0.0", "nan", "inf", "-inf", "2.5", "1e6", "1e9", "[\"a\", 1]", "[nan]", "[inf, 0, 0]",
+             "[1e308, 1e308, 1e308]", "[0, 0, 0]", "[-0.0, 0, 0]", "\"\"\"multi\nline\"\"\""]
+
+
+def toml_mut(rng, data):
+    t = data.decode("utf-8", "replace")
+    L = t.split("\n")
+    keys = [i for i, l in enumerate(L) if "=" in l and not l.lstrip().startswith("#")]
+    tables = [i for i, l in enumerate(L) if l.strip().startswith("[")]
+    k = rng.randrange(16)
+    if k <= 3 and keys:
+        i = rng.choice(keys)
+        key = L[i].split("=")[0]
+        v = rng.choice(TOML_VALS)
+        L[i] = f"{key}= {v}"
+        return "\n".join(L).encode(), f"line {i+1} {key.strip()} := {v}"
+    if k == 4 and keys:
+        i = rng.choice(keys)
+        key, val = L[i].split("=", 1)
+        val = val.split("#")[0].strip()
+        if val.startswith("["):
+            items = [x for x in val.strip("[]").split(",") if x.strip()]
+            op = rng.randrange(3)
+            if op == 0 and items:
+                items = items[:-1]
+            elif op == 1:
+                items = items + [items[-1] if items else "1"]
+            else:
+                items = items * 3
+            L[i] = f"{key}= [{', '.join(x.strip() for x in items)}]"
+            return "\n".join(L).encode(), f"array at line {i+1} length {len(items)}"
+        L[i] = f"{key}= [{val}]"
+        return "\n".join(L).encode(), f"line {i+1} value wrapped in an array"
+    if k == 5 and tables:
+        i = rng.choice(tables)
+        h = L[i].strip()
+        nh = rng.choice([h.replace("[[", "[").replace("]]", "]"), "[" + h + "]" if not h.startswith("[[") else h,
+                         h.rstrip("]") + ".x" + "]" * (2 if h.startswith("[[") else 1), h.upper()])
+        L[i] = nh
+        return "\n".join(L).encode(), f"table line {i+1} := {nh}"
+    if k == 6 and tables:
+        i = rng.choice(tables)
+        j = next((x for x in tables if x > i), len(L))
+        block = L[i:j]
+        return "\n".join(L[:j] + block + L[j:]).encode(), f"table at line {i+1} duplicated"
+    if k == 7 and tables:
+        i = rng.choice(tables)
+        j = next((x for x in tables if x > i), len(L))
+        return "\n".join(L[:i] + L[j:]).encode(), f"table at line {i+1} removed"
+    if k == 8 and keys:
+        i = rng.choice(keys)
+        return "\n".join(L[:i] + L[i + 1:]).encode(), f"key line {i+1} removed"
+    if k == 9:
+        depth = rng.choice([64, 1000, 100000])
+        s = "x = " + "[" * depth + "]" * depth + "\n"
+        return (s + t).encode() if rng.random() < 0.5 else (t + "\n" + s).encode(), f"array nested {depth} deep"
+    if k == 10:
+        extra = rng.choice([
+            "\n[unknown]\nx = 1\n", "\nunknown_key = 1\n", "\n[[nominal]]\n", "\n[[nominal]]\ntheta = 0\n",
+            "\n[grid]\n", "\n[tracker]\nsigma_range = -1\n", "\n[[target]]\nname = \"S1\"\nposition = [0, 0, 0]\n",
+            "\n[[target]]\nname = \"\"\nposition = [1e308, 0, 0]\nnormal = [0, 0, 0]\n",
+            "\n[[tool]]\nname = \"g\"\nxyz = [0, 0]\nrpy_deg = [0, 0, 0]\n", "\n[report]\ncustomer = 5\n",
+            "\n[report]\ndate = \"x\"\n", "\n[[limits]]\njoint = 0\nmin = 0\nmax = 0\n",
+            "\n[[limits]]\njoint = 1\nmin = -1e308\nmax = 1e308\n", "\n[[limits]]\njoint = 1\nmin = 5\nmax = 5\n",
+        ])
+        return (t + extra).encode(), f"append {extra!r}"
+    if k == 11:
+        return b"\xef\xbb\xbf" + data, "UTF-8 BOM"
+    if k == 12:
+        return t.replace("\n", "\r\n").encode(), "CRLF"
+    if k == 13 and keys:
+        i = rng.choice(keys)
+        key, val = L[i].split("=", 1)
+        L[i] = f"{key.strip()} = {val.strip()}\n{key.strip()} = {val.strip()}"
+        return "\n".join(L).encode(), f"key at line {i+1} twice"
+    if k == 14 and keys:
+        i = rng.choice(keys)
+        key, val = L[i].split("=", 1)
+        nk = rng.choice([key.strip() + "é", '"' + key.strip() + '"', key.strip().upper(), key.strip() + "_"])
+        L[i] = f"{nk} = {val.strip()}"
+        return "\n".join(L).encode(), f"key at line {i+1} := {nk}"
+    return num_mut(rng, data)
+
+
+def json_mut(rng, data):
+    try:
+        v = json.loads(data)
+    except Exception:
+        return num_mut(rng, data)
+    paths = []
+
+    def walk(x, p):
+        paths.append(p)
+        if isinstance(x, dict):
+            for kk, vv in x.items():
+                walk(vv, p + [kk])
+        elif isinstance(x, list):
+            for i, vv in enumerate(x[:8]):
+                walk(vv, p + [i])
+            if len(x) > 8:
+                i = random.Random(len(paths)).randrange(len(x))
+                walk(x[i], p + [i])
+
+    walk(v, [])
+    p = rng.choice(paths[1:] or paths)
+
+    def get(x, p):
+        for s in p:
+            x = x[s]
+        return x
+
+    parent = get(v, p[:-1]) if p else None
+    last = p[-1] if p else None
+    cur = get(v, p)
+    k = rng.randrange(12)
+    desc = "/".join(map(str, p))
+    if k == 0 and parent is not None:
+        if isinstance(parent, dict):
+            del parent[last]
+        else:
+            del parent[last]
+        return json.dumps(v, indent=2).encode(), f"remove {desc}"
+    if k == 1:
+        new = rng.choice([None, "x", "", True, [], {}, [1], 0, -1, 1e308, -1e308, 5e-324, -0.0, 2 ** 64, 2 ** 63, 1.5,
+                          "NaN", [None], {"a": 1}])
+        if parent is None:
+            v = new
+        else:
+            parent[last] = new
+        return json.dumps(v, indent=2).encode(), f"{desc} := {new!r}"
+    if k == 2 and isinstance(cur, list):
+        op = rng.randrange(4)
+        if op == 0 and cur:
+            cur.pop()
+        elif op == 1:
+            cur.append(cur[-1] if cur else 0)
+        elif op == 2:
+            cur.clear()
+        else:
+            cur.extend(cur * 3)
+        return json.dumps(v, indent=2).encode(), f"array {desc} resized to {len(cur)}"
+    if k == 3 and isinstance(cur, (int, float)) and not isinstance(cur, bool):
+        new = rng.choice([0, -cur, cur * 1e300, cur * 1e-300, 2 ** 64, -0.0, 5e-324, 1e308, cur + 1, -1, 1e9])
+        parent[last] = new
+        return json.dumps(v, indent=2).encode(), f"{desc} := {new!r}"
+    if k == 4 and isinstance(cur, str):
+        new = rng.choice(["", cur + "é", cur * 1000, "x" * 100000, "\u0000", cur.upper(), "P0", "S9", "1", "nominal",
+                          "R", "P", "mm", "m", "chain", "circle"])
+        parent[last] = new
+        return json.dumps(v, indent=2).encode(), f"{desc} := {new[:20]!r}"
+    if k == 5:
+        depth = rng.choice([100, 200, 5000])
+        s = data.decode("utf-8", "replace")
+        i = s.rfind("}")
+        return (s[:i] + ', "deep": ' + "[" * depth + "]" * depth + s[i:]).encode(), f"array nested {depth}"
+    if k == 6 and isinstance(parent, dict):
+        s = json.dumps(v, indent=2)
+        key = json.dumps(last)
+        i = s.find(key + ":")
+        if i >= 0:
+            return (s[:i] + key + ": " + json.dumps(rng.choice([0, "x", None, []])) + ",\n" + s[i:]).encode(), f"{desc} key twice"
+    if k == 7:
+        return b"\xef\xbb\xbf" + data, "UTF-8 BOM"
+    if k == 8 and isinstance(cur, dict):
+        cur[rng.choice(["extra", "zzz", ""])] = rng.choice([1, None, {}, []])
+        return json.dumps(v, indent=2).encode(), f"extra key in {desc}"
+    if k == 9 and isinstance(cur, list) and cur:
+        rng.shuffle(cur)
+        return json.dumps(v, indent=2).encode(), f"array {desc} shuffled"
+    if k == 10 and isinstance(cur, list) and len(cur) >= 2 and isinstance(parent, (dict, list)):
+        # element of a row-list swapped with another row's
+        i, j = rng.randrange(len(cur)), rng.randrange(len(cur))
+        cur[i] = cur[j]
+        return json.dumps(v, indent=2).encode(), f"{desc}[{i}] := [{j}]"
+    return num_mut(rng, data)
+
+
+def text_mut(rng, data):
+    k = rng.randrange(3)
+    if k == 0:
+        return csv_mut(rng, data)
+    return num_mut(rng, data)
+
+
+def opt_mut(rng, words, sub_opts):
+    """Options: a value at or past a limit; an option of the subcommand added."""
+    w = list(words)
+    k = rng.randrange(4)
+    vals = INT_EDGES + EDGE_NUMBERS[:30] + ["auto", "none", "", "all", "1/0", "0/1", "2/2", "-1/2", "1/18446744073709551616",
+                                          "1:scale", "7:scale", "0:scale", "1:scale=nan", "2:curve=1e308", "joint 1",
+                                          "axis 9", "target S9", "dir_urad=0,pos_mm=0", "dir_urad=nan", "1,1,1", "0.0.0"]
+    if k <= 1 and sub_opts:
+        o = rng.choice(sub_opts)
+        v = rng.choice(vals)
+        if rng.random() < 0.5:
+            return w + [f"{o}={v}"], f"added {o}={v!r}"
+        return w + [o, v], f"added {o} {v!r}"
+    vi = [i for i, x in enumerate(w) if not x.startswith("--")]
+    if k == 2 and vi:
+        i = rng.choice(vi)
+        v = rng.choice(vals)
+        old = w[i]
+        w[i] = v
+        if i > 0 and w[i - 1].startswith("--") and rng.random() < 0.5:
+            w[i - 1 : i + 1] = [f"{w[i - 1]}={v}"]
+        return w, f"value {old!r} := {v!r}"
+    if k == 3 and sub_opts:
+        o = rng.choice(sub_opts)
+        v1, v2 = rng.choice(vals), rng.choice(vals)
+        return w + [o, v1, o, v2], f"added {o} twice ({v1!r}, {v2!r})"
+    return w, "no-op"
+
+
+MUT = {"csv": csv_mut, "toml": toml_mut, "json": json_mut, "text": text_mut}
+
+
+# ---------------------------------------------------------------- scenarios
+
+def run(bin_, args, cwd=None, timeout=120):
+    return subprocess.run([bin_] + args, capture_output=True, cwd=cwd, timeout=timeout)
+
+
+def must(bin_, args):
+    o = run(bin_, [str(a) for a in args])
+    if o.returncode != 0:
+        sys.exit(f"setup failed: {args}: {o.stderr.decode()}")
+    return o
+
+
+def setup(bin_, d):
+    """Inputs made by the binary: results, verification, ISO files, partials."""
+    d = Path(d)
+    d.mkdir(parents=True, exist_ok=True)
+    P = lambda n: str(d / n)
+    (d / "ex-robot.toml").write_bytes(fx("example/robot.toml"))
+    (d / "exr-robot.toml").write_bytes(fx("example-readings/robot.toml"))
+    must(bin_, ["identify", "--robot", FIX / "example/robot.toml", "--measurements", FIX / "example/measurements.csv", "--out", P("ex-chain.json"), "--quiet"])
+    must(bin_, ["identify", "--robot", FIX / "example-readings/robot.toml", "--measurements", FIX / "example-readings/measurements.csv", "--out", P("exr-chain.json"), "--quiet"])
+    must(bin_, ["identify", "--robot", FIX / "example-readings/robot.toml", "--measurements", FIX / "example-readings/measurements.csv", "--out", P("exr-terms.json"), "--quiet", "--terms", "2:scale,3:curve"])
+    must(bin_, ["verify", "--robot", FIX / "example-readings/robot.toml", "--result", P("exr-chain.json"), "--measurements", FIX / "example-readings/validation.csv", "--out", P("verify.json")])
+    must(bin_, ["iso9283", "plan", "--robot", FIX / "plan/robot.toml", "--cycles", "8", "--out", P("iso-test.csv")])
+    must(bin_, ["simulate", "--robot", FIX / "plan/robot.toml", "--iso", P("iso-test.csv"), "--repeatability", "0.01", "--out-dir", P("isosim")])
+    must(bin_, ["iso9283", "evaluate", "--robot", P("isosim/robot.toml"), "--measurements", P("isosim/iso.csv"), "--commanded", P("iso-test.csv"), "--out", P("iso.json"), "--drift-cycles", "3"])
+    must(bin_, ["plan", "--robot", FIX / "plan/robot.toml", "--out", P("plan.csv"), "--mode", "sweeps", "--budget", "18", "--iterations", "1", "--candidates", "1", "--validation-poses", "4"])
+    (d / "cfg.toml").write_text("seed = 5\ntrials = 6\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.01]\nposes = [4]\n")
+    for sh in ["0/2", "1/2"]:
+        must(bin_, ["study", "--config", P("cfg.toml"), "--out", P("shards"), "--shard", sh, "--threads", "1"])
+    must(bin_, ["study", "plan", "--config", P("cfg.toml"), "--shards", "2", "--out", P("specs")])
+    must(bin_, ["simulate", "--robot", FIX / "example-readings/robot.toml", "--readings", "--poses", "5", "--targets", "1", "--noise", "0.01", "--validation", "3", "--seed", "2", "--drift-mm", "0.01", "--drift-poses", "3", "--out-dir", P("driftsim")])
+    R = lambda n: (d / n).read_bytes()
+    plan_robot = fx("plan/robot.toml")
+    txt = plan_robot.decode()
+    targets = "\n\n".join("[[target]]" + t.split("\n\n")[0] for t in txt.split("[[target]]")[1:]) + "\n"
+    tool_robot = fx("example/robot.toml") + b"\n[[tool]]\nname = \"g\"\nxyz = [10.0, -20.0, 150.0]\nrpy_deg = [5.0, 80.0, -30.0]\n"
+    I = lambda name, kind, b: (name, kind, b)
+    rr, rm, rv = fx("example-readings/robot.toml"), fx("example-readings/measurements.csv"), fx("example-readings/validation.csv")
+    er, em, ev = fx("example/robot.toml"), fx("example/measurements.csv"), fx("example/validation.csv")
+    idr = ["identify", "--robot", "{robot}", "--measurements", "{meas}", "--out", "{out}", "--quiet"]
+    S = []
+
+    def sc(label, argv, inputs, out, opts=None):
+        S.append(dict(label=label, argv=argv, inputs=inputs, out=out, opts=opts))
+
+    for m in ["chain", "circle", "closed-form"]:
+        sc(f"identify {m}", idr + ["--method", m], [I("robot", "toml", er), I("meas", "csv", em)], "result.json")
+        sc(f"identify {m} (readings)", idr + ["--method", m], [I("robot", "toml", rr), I("meas", "csv", rm)], "result.json")
+    sc("identify options", idr + ["{@opts}"], [I("robot", "toml", rr), I("meas", "csv", rm)], "result.json",
+       ["--terms", "2:scale,3:curve", "--cv-folds", "3"])
+    sc("identify fix", idr + ["{@opts}"], [I("robot", "toml", rr), I("meas", "csv", rm)], "result.json",
+       ["--fix", "axis 2", "--fix-from", "nominal"])
+    sc("identify drift", idr + ["{@opts}"], [I("robot", "toml", rr), I("meas", "csv", R("driftsim/measurements.csv"))], "result.json",
+       ["--drift", "2"])
+    sc("identify variance", idr + ["{@opts}"], [I("robot", "toml", rr), I("meas", "csv", rm)], "result.json",
+       ["--variance-components", "auto"])
+    sc("identify joint-angles", idr + ["{@opts}"], [I("robot", "toml", rr), I("meas", "csv", rm)], "result.json",
+       ["--joint-angles", "latent"])
+    sc("identify priors", idr + ["{@opts}"], [I("robot", "toml", rr + b"\n[[prior]]\nparameter = \"axis 6 direction\"\nsigma = 0.01\n\n[[prior]]\nparameter = \"joint 2 dh a\"\nvalue = 700\nsigma = 0.1\n\n[[prior]]\nparameter = \"target S1 x\"\nvalue = 0\nsigma = 1000\n"), I("meas", "csv", rm)], "result.json", [])
+    sc("identify sa", idr + ["--length-unit", "m", "--poses", "{log}", "--angle-unit", "rad"],
+       [I("robot", "toml", rr), I("meas", "text", fx("import/sa_export_m.txt")), I("log", "csv", fx("import/joint_log_rad.csv"))], "result.json")
+    sc("identify sa one-name", idr + ["--sa-split", "_", "--poses", "{log}", "--angle-unit", "rad"],
+       [I("robot", "toml", rr), I("meas", "text", fx("import/sa_one_name_unc.txt")), I("log", "csv", fx("import/joint_log_rad.csv"))], "result.json")
+    sc("identify sa comma", idr + ["--sa-pose", "target", "--poses", "{log}", "--angle-unit", "rad"],
+       [I("robot", "toml", rr), I("meas", "csv", fx("import/sa_comma_extras.txt")), I("log", "csv", fx("import/joint_log_rad.csv"))], "result.json")
+    sc("identify delimited", idr + ["--format", "delimited", "--decimal-comma", "--length-unit", "in", "--columns",
+                                    "pose=Point,joint=Axis,target=SMR,x=X [in],y=Y [in],z=Z [in],q1=A1,q2=A2,q3=A3,q4=A4,q5=A5,q6=A6"],
+       [I("robot", "toml", rr), I("meas", "csv", fx("import/tracker_semicolon_in.csv"))], "result.json")
+    # commanded columns (c1..cN) and reading noise: the latent joint angles, variance components, terms auto
+    must(bin_, ["simulate", "--preset", "ur-like", "--seed", "3", "--readings", "--free-poses", "30", "--targets", "1",
+                "--reading-noise-arcsec", "20", "--inject", "3:commanded=0.5", "--validation", "6", "--out-dir", P("cmd")])
+    cr, cm, cv = R("cmd/robot.toml"), R("cmd/measurements.csv"), R("cmd/validation.csv")
+    must(bin_, ["identify", "--robot", P("cmd/robot.toml"), "--measurements", P("cmd/measurements.csv"), "--out", P("latent.json"), "--quiet", "--joint-angles", "latent"])
+    for lab, o in [("latent", ["--joint-angles", "latent"]), ("commanded", ["--terms", "commanded"]),
+                   ("vc", ["--variance-components", "isotropic,repeatability"]), ("drift auto", ["--drift", "auto", "--drift-breaks", "auto"]),
+                   ("terms auto", ["--terms", "auto", "--cv-folds", "3"])]:
+        sc(f"identify {lab} (commanded)", idr + ["{@opts}"], [I("robot", "toml", cr), I("meas", "csv", cm)], "result.json", o)
+    sc("verify latent", ["verify", "--robot", "{robot}", "--result", "{result}", "--measurements", "{meas}", "--out", "{out}"],
+       [I("robot", "toml", cr), I("result", "json", R("latent.json")), I("meas", "csv", cv)], "verify.json")
+    sc("report latent", ["report", "--result", "{result}", "--robot", "{robot}", "--out", "{out}"],
+       [I("result", "json", R("latent.json")), I("robot", "toml", cr)], "report")
+    sc("convert latent", ["convert", "--from", "{result}", "--robot", "{robot}", "--to", "json", "--out", "{out}"],
+       [I("result", "json", R("latent.json")), I("robot", "toml", cr)], "conv.txt")
+    sc("compensate latent", ["compensate", "--robot", "{robot}", "--result", "{result}", "--targets", "{targets}", "--out", "{out}"],
+       [I("robot", "toml", cr), I("result", "json", R("latent.json")), I("targets", "csv", b"id,target,x,y,z\nA,S1,300,200,400\n")], "comp.csv")
+    sc("study auto", ["study", "--config", "{study}", "--out", "{out}", "--threads", "1", "{@opts}"],
+       [I("study", "toml", b"seed = 2\ntrials = 4\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.01]\nposes = [4]\n")], "study",
+       ["--trials", "auto", "--tolerance", "dir_urad=50,pos_mm=0.05"])
+    must(bin_, ["simulate", "--robot", FIX / "ur5/robot.toml", "--readings", "--poses", "6", "--targets", "1", "--noise", "0.01",
+                "--validation", "3", "--seed", "2", "--out-dir", P("ur5sim")])
+    must(bin_, ["identify", "--robot", FIX / "ur5/robot-urdf.toml", "--measurements", P("ur5sim/measurements.csv"), "--out", P("ur5.json"), "--quiet"])
+    u = fx("ur5/robot-urdf.toml")
+    sc("convert update", ["convert", "--from", "{result}", "--robot", "{robot}", "--to", "urdf", "--update", "{ur5}", "--out", "{out}", "{@opts}"],
+       [I("result", "json", R("ur5.json")), I("robot", "toml", u), I("ur5", "text", fx("ur5/ur5.urdf"))], "out.urdf", ["--tip", "tool0"])
+    sc("identify urdf", idr, [I("robot", "toml", u), I("ur5", "text", fx("ur5/ur5.urdf")), I("meas", "csv", R("ur5sim/measurements.csv"))], "result.json")
+    sc("verify urdf", ["verify", "--robot", "{robot}", "--result", "{result}", "--measurements", "{meas}", "--out", "{out}"],
+       [I("robot", "toml", u), I("ur5", "text", fx("ur5/ur5.urdf")), I("result", "json", R("ur5.json")), I("meas", "csv", R("ur5sim/validation.csv"))], "verify.json")
+    sc("iso plan orientation", ["iso9283", "plan", "--robot", "{robot}", "--out", "{out}", "{@opts}"], [I("robot", "toml", tool_robot)], "test.csv",
+       ["--cycles", "2", "--cube", "100", "--orientation", "0,180,0", "--tool", "g"])
+    sc("iso evaluate result", ["iso9283", "evaluate", "--robot", "{robot}", "--measurements", "{meas}", "--commanded", "{test}", "--result", "{result}", "--out", "{out}", "{@opts}"],
+       [I("robot", "toml", R("isosim/robot.toml")), I("meas", "csv", R("isosim/iso.csv")), I("test", "csv", R("iso-test.csv")), I("result", "json", R("exr-chain.json"))], "iso.json", ["--drift-cycles", "2"])
+    vr = ["verify", "--robot", "{robot}", "--result", "{result}", "--measurements", "{meas}", "--out", "{out}", "{@opts}"]
+    sc("verify", vr, [I("robot", "toml", rr), I("result", "json", R("exr-chain.json")), I("meas", "csv", rv)], "verify.json", ["--worst", "3"])
+    sc("verify terms", vr, [I("robot", "toml", rr), I("result", "json", R("exr-terms.json")), I("meas", "csv", rv)], "verify.json", [])
+    sc("verify sweeps", vr, [I("robot", "toml", er), I("result", "json", R("ex-chain.json")), I("meas", "csv", ev)], "verify.json", [])
+    cp = ["compensate", "--robot", "{robot}", "--result", "{result}", "--targets", "{targets}", "--out", "{out}", "{@opts}"]
+    sc("compensate", cp, [I("robot", "toml", er), I("result", "json", R("ex-chain.json")),
+                          I("targets", "csv", b"id,target,x,y,z\nA,S1,700,100,900\nB,S2,650,-50,1000\nC,S1,800,0,1100\n")], "comp.csv", [])
+    sc("compensate seeded", cp, [I("robot", "toml", er), I("result", "json", R("ex-chain.json")),
+                                 I("targets", "csv", b"id,target,x,y,z,q1,q2,q3,q4,q5,q6,dir1,dir2,dir3,dir4,dir5,dir6\nA,S1,700,100,900,10,-20,15,20,40,0,1,1,-1,1,1,1\n")], "comp.csv", [])
+    sc("compensate poses", cp, [I("robot", "toml", tool_robot), I("result", "json", R("ex-chain.json")),
+                                I("targets", "csv", b"id,tool,x,y,z,rx,ry,rz\nA,g,700,100,900,10,20,30\nB,g,650,-50,1000,0,90,0\n")], "comp.csv", ["--tol-um", "1"])
+    sc("compensate quat", cp, [I("robot", "toml", tool_robot), I("result", "json", R("ex-chain.json")),
+                               I("targets", "csv", b"id,tool,x,y,z,qw,qx,qy,qz\nA,g,700,100,900,1,0,0,0\n")], "comp.csv", [])
+    sc("compensate terms", cp, [I("robot", "toml", rr), I("result", "json", R("exr-terms.json")),
+                                I("targets", "csv", b"id,target,x,y,z\nA,S1,700,100,900\n")], "comp.csv", [])
+    for to in ["dh", "mdh", "dh-deltas", "urdf", "json", "joint-table"]:
+        sc(f"convert {to}", ["convert", "--from", "{result}", "--robot", "{robot}", "--to", to, "--out", "{out}", "{@opts}"],
+           [I("result", "json", R("exr-terms.json") if to == "joint-table" else R("exr-chain.json")), I("robot", "toml", rr)], "conv.txt", [])
+    sc("convert base", ["convert", "--from", "{result}", "--robot", "{robot}", "--out", "{out}", "{@opts}"],
+       [I("result", "json", R("exr-chain.json")), I("robot", "toml", rr)], "conv.txt", ["--to", "dh", "--frame", "base", "--compare-nominal"])
+    sc("simulate", ["simulate", "--robot", "{robot}", "--out-dir", "{out}", "{@opts}"], [I("robot", "toml", er)], "sim",
+       ["--poses", "4", "--validation", "2", "--seed", "3", "--noise", "0.01", "--targets", "2"])
+    sc("simulate readings", ["simulate", "--robot", "{robot}", "--out-dir", "{out}", "{@opts}"], [I("robot", "toml", rr)], "sim",
+       ["--readings", "--free-poses", "6", "--validation", "2", "--inject", "2:scale=3e-4"])
+    sc("simulate drift", ["simulate", "--robot", "{robot}", "--out-dir", "{out}", "{@opts}"], [I("robot", "toml", rr)], "sim",
+       ["--readings", "--poses", "4", "--validation", "2", "--drift-mm", "0.01", "--drift-poses", "3", "--pose-repeatability", "0.01"])
+    sc("simulate preset", ["simulate", "--out-dir", "{out}", "{@opts}"], [], "sim", ["--preset", "industrial6", "--poses", "4", "--validation", "2"])
+    sc("simulate plan", ["simulate", "--robot", "{robot}", "--plan", "{plan}", "--out-dir", "{out}", "{@opts}"],
+       [I("robot", "toml", plan_robot), I("plan", "csv", R("plan.csv"))], "sim", ["--validation", "2"])
+    sc("simulate iso", ["simulate", "--robot", "{robot}", "--iso", "{test}", "--out-dir", "{out}", "{@opts}"],
+       [I("robot", "toml", plan_robot), I("test", "csv", R("iso-test.csv"))], "sim", ["--repeatability", "0.01", "--bias", "0.02"])
+    pl = ["plan", "--robot", "{robot}", "--out", "{out}", "{@opts}"]
+    sc("plan sweeps", pl, [I("robot", "toml", plan_robot)], "plan.csv", ["--mode", "sweeps", "--budget", "18", "--iterations", "1", "--candidates", "1", "--validation-poses", "4"])
+    sc("plan free", pl, [I("robot", "toml", plan_robot)], "plan.csv", ["--mode", "free", "--budget", "18", "--iterations", "1", "--candidates", "1", "--validation-poses", "4"])
+    sc("plan targets", pl + ["--targets", "{targets}"], [I("robot", "toml", plan_robot), I("targets", "toml", targets.encode())], "plan.csv",
+       ["--mode", "sweeps", "--budget", "18", "--iterations", "1", "--candidates", "1", "--validation-poses", "4"])
+    rp = ["report", "--result", "{result}", "--out", "{out}", "{@opts}"]
+    sc("report", rp, [I("result", "json", R("exr-chain.json"))], "report", [])
+    sc("report terms meta", rp + ["--robot", "{robot}", "--meta", "{meta}"],
+       [I("result", "json", R("exr-terms.json")), I("robot", "toml", rr), I("meta", "toml", fx("example/report-meta.toml"))], "report", ["--tolerance", "0.5"])
+    sc("report verify", rp + ["--verify", "{verify}", "--robot", "{robot}"],
+       [I("result", "json", R("exr-chain.json")), I("verify", "json", R("verify.json")), I("robot", "toml", rr)], "report", [])
+    sc("report iso", rp + ["--iso", "{iso}"], [I("result", "json", R("exr-chain.json")), I("iso", "json", R("iso.json"))], "report",
+       ["--iso-rp", "0.05", "--iso-ap", "0.1"])
+    sc("iso plan", ["iso9283", "plan", "--robot", "{robot}", "--out", "{out}", "{@opts}"], [I("robot", "toml", plan_robot)], "test.csv", ["--cycles", "3"])
+    sc("iso plan result", ["iso9283", "plan", "--robot", "{robot}", "--result", "{result}", "--out", "{out}", "{@opts}"],
+       [I("robot", "toml", er), I("result", "json", R("ex-chain.json"))], "test.csv", ["--cycles", "2", "--cube", "200"])
+    sc("iso evaluate", ["iso9283", "evaluate", "--robot", "{robot}", "--measurements", "{meas}", "--commanded", "{test}", "--out", "{out}", "{@opts}"],
+       [I("robot", "toml", R("isosim/robot.toml")), I("meas", "csv", R("isosim/iso.csv")), I("test", "csv", R("iso-test.csv"))], "iso.json", ["--drift-cycles", "3"])
+    st = ["study", "--config", "{study}", "--out", "{out}", "--threads", "1", "{@opts}"]
+    sc("study preset", st, [I("study", "toml", b"seed = 2\ntrials = 2\nestimators = [\"chain\", \"circle\"]\nvalidation_poses = 3\n[grid]\nsigma = [0.01]\nposes = [5]\ntargets = [2]\n")], "study", [])
+    (d / "robot.toml").write_bytes(rr)
+    sc("study robot", st, [I("study", "toml", b"seed = 3\ntrials = 1\nrobot_file = \"robot.toml\"\nestimators = [\"closed-form\", \"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.02, 0.05]\nposes = [4]\nreadings = [true]\n"),
+                           I("robot", "toml", rr)], "study", [])
+    sc("study merge", ["study", "merge", "{dir}", "--out", "{out}"],
+       [I("partials-0-of-2", "json", R("shards/partials-0-of-2.json")), I("partials-1-of-2", "json", R("shards/partials-1-of-2.json"))], "merged")
+    sc("study plan", ["study", "plan", "--config", "{study}", "--out", "{out}", "{@opts}"], [I("study", "toml", R("cfg.toml"))], "specs", ["--shards", "2"])
+    sc("study run", ["study", "run", "{spec}", "--out", "{out}", "--threads", "1"], [I("spec", "json", R("specs/shard-1-of-2.json"))], "run")
+    return S
+
+
+def help_opts(bin_, sub):
+    o = run(bin_, sub.split() + ["--help"])
+    out = []
+    for l in o.stdout.decode().splitlines():
+        m = re.match(r"\s+(?:-\w, )?(--[\w-]+)( <)?", l)
+        if m and m.group(1) not in ("--help", "--out", "--out-dir", "--robot", "--result", "--measurements", "--config",
+                                    "--from", "--plan", "--iso", "--verify", "--meta", "--commanded", "--update", "--poses", "--targets"):
+            out.append(m.group(1))
+    return out
+
+
+# ---------------------------------------------------------------- checks
+
+NONFINITE = re.compile(r"(?<![A-Za-z_])(nan|NaN|inf|-inf|Infinity|infinity)(?![A-Za-z_])")
+
+
+def check_out(p):
+    if p.is_dir():
+        for f in sorted(p.rglob("*")):
+            if f.is_file():
+                r = check_out(f)
+                if r:
+                    return r
+        return None
+    if not p.exists():
+        return None
+    b = p.read_bytes()
+    try:
+        t = b.decode()
+    except UnicodeDecodeError:
+        return None if p.suffix in (".png",) else f"{p.name}: not UTF-8"
+    if p.suffix == ".json":
+        try:
+            json.loads(t)
+        except Exception as e:
+            return f"{p.name}: not JSON: {e}"
+        return None  # nulls are judged by tests/fuzz.rs's documented table
+    if p.suffix in (".csv", ".md", ".txt", ".toml", ".urdf"):
+        m = NONFINITE.search(t)
+        if m:
+            i = m.start()
+            return f"{p.name}: non-finite {m.group(0)!r} near {t[max(0, i-80):i+20]!r}"
+    return None
+
+
+def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
+    d = Path(tempfile.mkdtemp(dir=work))
+    paths = {}
+    for i, (name, kind, b) in enumerate(sc["inputs"]):
+        ext = {"csv": "csv", "toml": "toml", "json": "json", "text": "txt"}[kind]
+        if name == "ur5":
+            ext = "urdf"
+        p = d / (name + "." + ext)
+        p.write_bytes(mutated if i == which else b)
+        paths[name] = p
+    out = d / sc["out"]
+    argv = []
+    for a in sc["argv"]:
+        if a == "{@opts}":
+            argv += argv_words
+            continue
+        a = a.replace("{out}", str(out)).replace("{dir}", str(d))
+        for n, p in paths.items():
+            a = a.replace("{" + n + "}", str(p))
+        argv.append(a)
+
+    def pre():
+        os.nice(19)
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+        resource.setrlimit(resource.RLIMIT_CPU, (limit_s, limit_s + 5))
+
+    t0 = time.time()
+    try:
+        o = subprocess.run([bin_] + argv, capture_output=True, cwd=d, timeout=limit_s * 4, preexec_fn=pre)
+        code, se, so = o.returncode, o.stderr.decode("utf-8", "replace"), o.stdout.decode("utf-8", "replace")
+    except subprocess.TimeoutExpired:
+        code, se, so = "timeout", "", ""
+    dt = time.time() - t0
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    prob = None
+    if code == 0:
+        prob = check_out(out)
+        if not prob and NONFINITE.search(so):
+            prob = "stdout non-finite: " + so[:200]
+    elif code == 2:
+        ls = [l for l in se.splitlines() if not l.startswith("axcal: warning:")]
+        if len(ls) != 1:
+            prob = f"{len(ls)} stderr lines"
+        else:
+            l = ls[0]
+            ok = l.startswith("axcal: ") or l.startswith("error: ")
+            for p in list(paths.values()) + [d]:
+                if l.startswith(str(p) + ":"):
+                    ok = True
+            if not ok and argv_words:
+                ok = any(l.startswith(w + ":") for w in argv_words)
+            if not ok:
+                prob = "refusal names no input"
+            elif any(len(n) > 20 and not any(n in w for w in argv) for n in re.findall(r"\d+", l)):
+                prob = "long number echoed"
+            elif "panicked" in se:
+                prob = "panic text"
+    elif code == -24 or code == "timeout":
+        prob = f"over {limit_s} s CPU ({dt:.0f} s wall)"
+    else:
+        prob = f"exit {code}"
+    if prob is None:
+        for i, (name, kind, b) in enumerate(sc["inputs"]):
+            want = mutated if i == which else b
+            if paths[name].read_bytes() != want:
+                prob = f"input {name} changed"
+        for f in d.rglob("*"):
+            if ".tmp" in f.name:
+                prob = f"temp file left: {f.name}"
+    # the refusal's form, for a look by hand (FILE:LINE, FILE:, axcal:)
+    form = None
+    if code == 2:
+        l = [l for l in se.splitlines() if not l.startswith("axcal: warning:")][:1]
+        l = l[0] if l else ""
+        for n, p in paths.items():
+            if l.startswith(str(p) + ":"):
+                rest = l[len(str(p)) + 1:]
+                form = f"{n}:LINE" if re.match(r"\d+:", rest) else f"{n}:whole"
+        form = form or ("axcal" if l.startswith("axcal:") else "other")
+    res = dict(label=sc["label"], desc=desc, code=code, dt=dt, prob=prob, form=form,
+               first=(se.splitlines() or [""])[-1][:300].replace(str(d), "D"), argv=argv)
+    if prob:
+        k = Path(keep) / f"{sc['label'].replace(' ', '_')}-{os.getpid()}-{time.time_ns()}"
+        shutil.copytree(d, k)
+        (k / "cmd.json").write_text(json.dumps(dict(argv=argv, desc=desc, stderr=se[-3000:], code=str(code))))
+        res["kept"] = str(k)
+    shutil.rmtree(d, ignore_errors=True)
+    return res
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bin", default=str(ROOT / "target/release/axcal"))
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--runs", type=int, default=1000)
+    ap.add_argument("--start", type=int, default=0, help="the first run's index")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--only", default="")
+    ap.add_argument("--keep", default="/tmp/axcal-campaign-fail")
+    ap.add_argument("--log", default="")
+    ap.add_argument("--limit", type=int, default=60, help="CPU seconds a run may take")
+    a = ap.parse_args()
+    bin_ = str(Path(a.bin).resolve())
+    work = tempfile.mkdtemp(prefix="axcal-campaign-")
+    S = setup(bin_, Path(work) / "setup")
+    if a.only:
+        S = [s for s in S if re.search(a.only, s["label"])]
+    subs = {}
+    for s in S:
+        sub = " ".join(w for w in s["argv"][:2] if not w.startswith("-") and not w.startswith("{"))
+        subs.setdefault(sub, help_opts(bin_, sub))
+        s["sub"] = sub
+    def draw(i):
+        """Run i's mutation, from its own stream (seed, i): drawn in the worker."""
+        rng = random.Random(a.seed * 1_000_003 + i)
+        sc = S[i % len(S)]
+        n_in = len(sc["inputs"]) + (1 if sc["opts"] is not None else 0)
+        which = rng.randrange(n_in)
+        words = list(sc["opts"] or [])
+        if which == len(sc["inputs"]):
+            words, desc = opt_mut(rng, words, subs[sc["sub"]])
+            return sc, -1, None, words, f"#{i} opts: {desc}"
+        name, kind, b = sc["inputs"][which]
+        m, desc = MUT[kind](rng, b)
+        return sc, which, m, words, f"#{i} {name}: {desc}"
+
+    def job(i):
+        return one(bin_, *draw(i), work, a.keep, a.limit)
+
+    Path(a.keep).mkdir(parents=True, exist_ok=True)
+    logf = open(a.log, "a") if a.log else None
+    t0 = time.time()
+    stats = {}
+    fails = 0
+    with cf.ThreadPoolExecutor(a.jobs) as ex:
+        futs = [ex.submit(job, i) for i in range(a.start, a.start + a.runs)]
+        for f in cf.as_completed(futs):
+            r = f.result()
+            st = stats.setdefault(r["label"], [0, 0.0, 0, 0.0])
+            st[0] += 1
+            st[1] += r["dt"]
+            st[3] = max(st[3], r["dt"])
+            if r["prob"]:
+                st[2] += 1
+                fails += 1
+                print(f"FAIL {r['label']}: {r['desc']}: {r['prob']}: {r['first']} ({r.get('kept')})", flush=True)
+            if logf:
+                logf.write(json.dumps({k: v for k, v in r.items() if k != "argv"}) + "\n")
+    print(f"seed {a.seed}: {a.runs} runs in {time.time()-t0:.0f} s, {fails} failures")
+    for k, (n, t, fl, mx) in sorted(stats.items()):
+        print(f"  {k}: {n} runs, {t:.0f} s, max {mx:.1f} s, {fl} failures")
+    shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
