@@ -33,6 +33,9 @@ enum Open {
     },
 }
 
+/// `,`, a line break and 16 levels of indentation, sliced by [`Layout::comma_newline`].
+const INDENT: &[u8; 34] = b",\n                                ";
+
 #[derive(Default)]
 struct Layout {
     open: Vec<Open>,
@@ -42,7 +45,18 @@ struct Layout {
 
 impl Layout {
     fn newline(&self, w: &mut (impl Write + ?Sized)) -> io::Result<()> {
-        w.write_all(b"\n")?;
+        self.comma_newline(w, false)
+    }
+
+    /// `,` (with `comma`), a line break and the indentation: one write
+    /// while the depth fits [`INDENT`] (the result file's always does; two
+    /// spaces a level), else the break and two spaces at a time.
+    fn comma_newline(&self, w: &mut (impl Write + ?Sized), comma: bool) -> io::Result<()> {
+        let (from, to) = (usize::from(!comma), 2 + 2 * self.open.len());
+        if let Some(s) = INDENT.get(from..to) {
+            return w.write_all(s);
+        }
+        w.write_all(&b",\n"[from..])?;
         for _ in 0..self.open.len() {
             w.write_all(b"  ")?;
         }
@@ -151,10 +165,7 @@ impl Formatter for Layout {
     }
 
     fn begin_object_key<W: ?Sized + Write>(&mut self, w: &mut W, first: bool) -> io::Result<()> {
-        if !first {
-            w.write_all(b",")?;
-        }
-        self.newline(w)
+        self.comma_newline(w, !first)
     }
 
     fn begin_object_value<W: ?Sized + Write>(&mut self, w: &mut W) -> io::Result<()> {
@@ -414,6 +425,20 @@ mod tests {
         assert_eq!(s, want);
         let back: serde_json::Value = serde_json::from_str(&s).unwrap();
         assert_eq!(back, v);
+    }
+
+    /// Objects nest deeper than the one-write indentation (16 levels): the
+    /// same text as serde_json's own pretty printer at every depth (objects
+    /// of objects are laid out alike by both).
+    #[test]
+    fn deep_objects_indent_as_serde_json_pretty() {
+        for depth in [1, 15, 16, 17, 40] {
+            let mut v = json!({"x": 1, "y": "s"});
+            for k in 0..depth {
+                v = json!({"k": k, "inner": v, "z": null});
+            }
+            assert_eq!(super::to_string(&v).unwrap(), serde_json::to_string_pretty(&v).unwrap(), "depth {depth}");
+        }
     }
 
     #[test]

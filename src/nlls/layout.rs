@@ -106,7 +106,11 @@ impl Layout {
                                     2 * params.iter().map(|q| if let Slot::Global { t, .. } = slots[q.0] { t } else { 0 }).sum::<usize>(),
                                 );
                             }
-                            rows.splice(at..at, off..off + t);
+                            if at == rows.len() {
+                                rows.extend(off..off + t); // (the common case: blocks in order)
+                            } else {
+                                rows.splice(at..at, off..off + t);
+                            }
                         }
                     }
                 }
@@ -129,14 +133,15 @@ impl Layout {
         }
         // Chunks: a residual joins the chunk of its eliminated block if that
         // block already has one, else the current chunk.
-        let mut chunks: Vec<Vec<usize>> = vec![Vec::new()];
+        // (each chunk's list sized for a full chunk: no regrowth as it fills)
+        let mut chunks: Vec<Vec<usize>> = vec![Vec::with_capacity(CHUNK.min(nres))];
         let mut e_chunk = vec![usize::MAX; elim.len()];
         for (i, e) in res_elim.iter().enumerate() {
             match e.map(|e| (e, e_chunk[e])) {
                 Some((_, c)) if c != usize::MAX => chunks[c].push(i),
                 other => {
                     if chunks.last().is_some_and(|c| c.len() >= CHUNK) {
-                        chunks.push(Vec::new());
+                        chunks.push(Vec::with_capacity(CHUNK.min(nres - i)));
                     }
                     let cur = chunks.len() - 1;
                     if let Some((e, _)) = other {
