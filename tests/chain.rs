@@ -419,7 +419,7 @@ fn unidentifiable_axis_is_named() {
     let cal = identify(&s.robot, &s.validation, &opts(Method::Chain)).unwrap();
     let id = cal.identifiability.as_ref().unwrap();
     assert!(id.unidentifiable.is_empty(), "held, so no null space is left: {:?}", id.unidentifiable);
-    assert_eq!(id.held.iter().map(|h| (h.name.as_str(), h.from.as_str())).collect::<Vec<_>>(), vec![("axis 6", "seed")]);
+    assert_eq!(id.held.iter().map(|h| (h.name.as_str(), h.from.name())).collect::<Vec<_>>(), vec![("axis 6", "seed")]);
     assert!(id.condition_number.is_finite());
     assert!(cal.warnings.iter().any(|w| w
         == "the data cannot identify axis 6 at all (4 parameters) (does joint 6 move in these data?): held at the seed (the gauge; identify --free-unidentifiable fits it)"));

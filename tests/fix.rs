@@ -66,6 +66,33 @@ fn fix_holds_and_reports_held_coordinates() {
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
         assert!(err.contains(want) && err.trim().lines().count() == 1, "{extra:?}: {err}");
     }
+    // a result whose held coordinate came "from" a word no HoldFrom has: refused
+    // where the file is read, at that line (the report printed the word as given)
+    let mut bad = h.clone();
+    bad["identifiability"]["held"][0]["from"] = serde_json::json!("later");
+    let bad_text = serde_json::to_string_pretty(&bad).unwrap();
+    let bad_file = d.join("held-from.json");
+    std::fs::write(&bad_file, &bad_text).unwrap();
+    let line = bad_text.lines().position(|l| l.contains("\"later\"")).unwrap() + 1;
+    let c = d.join("c.md");
+    let o = axcal(&[
+        "convert",
+        "--from",
+        bad_file.to_str().unwrap(),
+        "--to",
+        "dh",
+        "--frame",
+        "base",
+        "--robot",
+        &robot,
+        "--out",
+        c.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    let at = format!("{}:{line}: ", bad_file.display());
+    assert!(err.starts_with(&at) && err.contains("held from 'later': use seed or nominal") && err.trim().lines().count() == 1, "{err}");
+    assert!(!c.exists());
     std::fs::write(&r2, format!("{text}\n[[fix]]\nname = \"axis 3\"\nfrom = \"sed\"\n")).unwrap();
     let o = run(r2.to_str().unwrap(), &d.join("bad.json"), &[]);
     let err = String::from_utf8_lossy(&o.stderr);

@@ -172,7 +172,7 @@ fn held_coordinates_equal_the_dense_reduced_fit() {
     let held_names: Vec<&str> = id.held.iter().map(|h| h.name.as_str()).collect();
     let want: Vec<String> = names.iter().zip(&held).filter(|(_, h)| **h).map(|(n, _)| n.to_string()).collect();
     assert_eq!(held_names, want.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(id.held.iter().all(|h| h.from == "seed"));
+    assert!(id.held.iter().all(|h| h.from == super::HoldFrom::Seed));
     for (n, sd) in id.coordinates.iter().zip(&id.parameter_std) {
         assert_eq!(*sd == 0.0, want.contains(&n.to_string()), "{n}: σ {sd}");
     }

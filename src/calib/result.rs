@@ -71,7 +71,7 @@ pub struct Identifiability {
     /// Correlation matrix of the coordinates (row-major, `coordinates` order).
     pub correlation: Vec<Vec<f64>>,
     /// The coordinates held instead of fitted (`[[fix]]`, `--fix`): name,
-    /// where the value came from ("seed", "nominal") and which entry held it.
+    /// where the value came from (the seed, the nominal) and which entry held it.
     pub held: Vec<Held>,
     /// Every `[[prior]]`: prior against posterior.
     pub priors: Vec<PriorReport>,
@@ -98,7 +98,7 @@ pub struct PriorReport {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Held {
     pub name: String,
-    pub from: String,
+    pub from: super::HoldFrom,
     /// The `[[fix]]` / `--fix` entry: its name and where it was given.
     pub by: String,
 }

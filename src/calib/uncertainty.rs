@@ -108,9 +108,13 @@ pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
             .zip(&r.held)
             .filter_map(|(c, h)| {
                 let fix = &robot.fix[(*h)?];
-                Some(super::Held { name: c.to_string(), from: fix.from.name().into(), by: format!("\"{}\" ({})", fix.name, fix.source) })
+                Some(super::Held { name: c.to_string(), from: fix.from, by: format!("\"{}\" ({})", fix.name, fix.source) })
             })
-            .chain(describe(r, &r.gauge).into_iter().map(|d| super::Held { name: d.name, from: "seed".into(), by: GAUGE_BY.into() }))
+            .chain(describe(r, &r.gauge).into_iter().map(|d| super::Held {
+                name: d.name,
+                from: super::HoldFrom::Seed,
+                by: GAUGE_BY.into(),
+            }))
             .collect(),
         priors: r.priors.clone(),
     }

@@ -426,7 +426,7 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
         if !id.held.is_empty() {
             println!("  held, not fitted (σ 0: the data decided nothing about them):");
             for h in &id.held {
-                println!("    {}: at the {}, by {}", h.parameter, h.from, h.by);
+                println!("    {}: at the {}, by {}", h.parameter, h.from.name(), h.by);
             }
         }
         let limit = axcal::report::FLAG_LENGTH_MM / f.unit().to_mm();

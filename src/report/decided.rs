@@ -7,6 +7,7 @@
 use super::table::{c, sig, Table};
 use super::{Ctx, Part};
 use crate::calib::uncertainty::GAUGE_BY;
+use crate::calib::HoldFrom;
 use std::fmt::Write as _;
 
 /// A held coordinate's value as the result states it: an axis' direction
@@ -52,11 +53,11 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
         &["parameter", "held at", "value from", "held by"],
     );
     let (mut gauge, mut user) = (0usize, 0usize);
-    let mut last: Option<(String, String, String)> = None;
+    let mut last: Option<(String, HoldFrom, String)> = None;
     for h in &id.held {
         let is_gauge = h.by == GAUGE_BY;
         let name = if is_gauge { h.parameter.clone() } else { group(&h.parameter).to_string() };
-        let key = (name.clone(), h.from.clone(), h.by.clone());
+        let key = (name.clone(), h.from, h.by.clone());
         if last.as_ref() == Some(&key) {
             continue;
         }
@@ -66,10 +67,9 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             "the seed: the gauge (not determined by these data)".to_string()
         } else {
             user += 1;
-            match h.from.as_str() {
-                "nominal" => "the nominal model registered to the tracker".to_string(),
-                "seed" => "the seed (where the fit started)".to_string(),
-                other => other.to_string(),
+            match h.from {
+                HoldFrom::Nominal => "the nominal model registered to the tracker".to_string(),
+                HoldFrom::Seed => "the seed (where the fit started)".to_string(),
             }
         };
         let by = if is_gauge { "axcal (identify --free-unidentifiable fits it)".to_string() } else { format!("you: {}", h.by) };

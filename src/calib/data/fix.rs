@@ -29,6 +29,23 @@ crate::choice! {
     }
 }
 
+/// A result file holds a held coordinate's `from` as its word (`"seed"`,
+/// `"nominal"`); another word is refused where it is read, at its line.
+impl serde::Serialize for HoldFrom {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for HoldFrom {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<HoldFrom, D::Error> {
+        let w = String::deserialize(d)?;
+        HoldFrom::parse(&w).ok_or_else(|| {
+            serde::de::Error::custom(format!("held from {}: use {}", crate::error::quote(&w), <HoldFrom as crate::choice::Choice>::USE))
+        })
+    }
+}
+
 /// One held name (docs/formats.md `[[fix]]`): a fitted coordinate as the
 /// result names it (`identifiability.parameter_names`), a prefix of such
 /// names at a word boundary ("axis 1 direction", "target S1", "axis 2"),

@@ -164,7 +164,7 @@ fn identifiability_out(i: &Identifiability, s: f64) -> IdentifiabilityOut {
         parameter_names: i.coordinates.clone(),
         parameter_std: i.coordinates.iter().zip(&i.parameter_std).map(|(n, v)| parameter_to_file(n, *v, s)).collect(),
         correlation: i.correlation.iter().map(|r| r.iter().map(|v| (v * 1e6).round() / 1e6).collect()).collect(),
-        held: i.held.iter().map(|h| HeldOut { parameter: h.name.clone(), from: h.from.clone(), by: h.by.clone() }).collect(),
+        held: i.held.iter().map(|h| HeldOut { parameter: h.name.clone(), from: h.from, by: h.by.clone() }).collect(),
         priors: i
             .priors
             .iter()

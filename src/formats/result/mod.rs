@@ -141,8 +141,8 @@ pub struct PriorOut {
 pub struct HeldOut {
     /// Its name in `parameter_names`.
     pub parameter: String,
-    /// Where its value came from: "seed" or "nominal".
-    pub from: String,
+    /// Where its value came from: "seed" or "nominal" (its word in the file).
+    pub from: crate::calib::HoldFrom,
     /// The entry that held it, and where it was given.
     pub by: String,
 }
