@@ -86,6 +86,24 @@ fn model_sections_are_refused_at_their_line() {
             &[&format!("{}:{line}: ", bad.display()), name, "is not a coordinate's name"],
         );
     }
+    // a table coefficient's name in the curve covariance is a coordinate
+    // too: one no coordinate displays as is refused at its line
+    let first = good["joint_tables"]["covariance"]["names"][0].as_str().unwrap().to_string();
+    let (head, k) = first.rsplit_once(' ').unwrap();
+    assert!(head.ends_with(" curve coefficient") && k.parse::<usize>().is_ok(), "{first}");
+    let name = format!("{head} x");
+    let mut r = good.clone();
+    r["joint_tables"]["covariance"]["names"][0] = serde_json::json!(name);
+    let bad = d.join("curve-names.json");
+    let text = serde_json::to_string_pretty(&r).unwrap();
+    std::fs::write(&bad, &text).unwrap();
+    let line = text.lines().position(|l| l.contains(&format!("\"{name}\""))).unwrap() + 1;
+    let a = verify(&bad);
+    refused(
+        &a.iter().map(String::as_str).collect::<Vec<_>>(),
+        &bad,
+        &[&format!("{}:{line}: ", bad.display()), "is not a coordinate's name"],
+    );
     // the unedited file still verifies
     let a = verify(&res);
     let o = axcal(&a.iter().map(String::as_str).collect::<Vec<_>>());

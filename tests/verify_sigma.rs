@@ -9,10 +9,11 @@
 //! √(2 / (3N T)).
 use axcal::calib::curve::CurveSpec;
 use axcal::calib::drift::DriftOptions;
+use axcal::calib::params::Coord;
 use axcal::calib::predict_cov::prediction_factor;
 use axcal::calib::predict_cov::ParameterCovariance;
 use axcal::calib::variance::{noise_ratio, Component, VcSpec};
-use axcal::calib::{identify, IdentifyOptions, TermSet};
+use axcal::calib::{identify, IdentifyOptions, TermKind, TermSet};
 use axcal::formats::result_file;
 use axcal::formats::verify::{parameter_covariance, verify_result};
 use axcal::geom::Vec3;
@@ -88,7 +89,12 @@ fn ratio_matches_a_dense_computation_and_the_analytic_columns() {
     assert!(r.with_parameters, "{:?}", checked.warnings);
     let model = file.model_for(&s.robot).unwrap();
     let pc = parameter_covariance(&file).unwrap();
-    assert!(pc.names.iter().any(|n| n.starts_with("drift")) && pc.names.iter().any(|n| n.contains("harmonic")), "{:?}", pc.names);
+    assert!(
+        pc.names.iter().any(|n| matches!(n, Coord::Drift { .. }))
+            && pc.names.iter().any(|n| matches!(n, Coord::Term { kind: TermKind::Harmonic1 | TermKind::Harmonic2, .. })),
+        "{:?}",
+        pc.names
+    );
     let b = prediction_factor(&model, &s.validation, &pc).unwrap();
     let vc = cal.variance.clone().unwrap();
     let (si, sr) = (vc.sigma(Component::Isotropic).unwrap(), vc.sigma(Component::Repeatability).unwrap());
@@ -212,7 +218,7 @@ fn monte_carlo(drift: bool, curve: bool) {
             let printed = c.noise_ratio.expect("a ratio");
             assert!(printed.with_parameters && printed.points == MC_VALIDATION_POSES * TARGETS);
             let pc = parameter_covariance(&file).unwrap();
-            let curves = pc.names.iter().filter(|n| n.contains("curve coefficient")).count();
+            let curves = pc.names.iter().filter(|n| matches!(n, Coord::Curve { .. })).count();
             assert_eq!(curves > 0, curve, "{:?}", pc.names);
             let errors: Vec<[f64; 3]> = c.verification.points.iter().map(|p| p.after_xyz).collect();
             let mut truth = cal.variance.clone().unwrap();
@@ -223,7 +229,7 @@ fn monte_carlo(drift: bool, curve: bool) {
             let b = prediction_factor(&model, &s.validation, &pc).unwrap();
             let t = noise_ratio(&truth, &s.robot, &s.validation, &errors, Some(&b)).unwrap();
             // the tables' share left out (what verify did before their covariance was kept)
-            let keep: Vec<usize> = (0..pc.names.len()).filter(|&i| !pc.names[i].contains("curve coefficient")).collect();
+            let keep: Vec<usize> = (0..pc.names.len()).filter(|&i| !matches!(pc.names[i], Coord::Curve { .. })).collect();
             let without = ParameterCovariance {
                 names: keep.iter().map(|&i| pc.names[i].clone()).collect(),
                 std: keep.iter().map(|&i| pc.std[i]).collect(),
@@ -272,8 +278,8 @@ fn term_and_table_columns_match_differences_of_edited_result_files() {
         c.verification.points.iter().flat_map(|p| p.after_xyz.map(|x| -x)).collect()
     };
     let engine_column = |name: &str| -> DVector<f64> {
-        let k = pc.names.iter().position(|n| n == name).unwrap_or_else(|| panic!("{name} not in {:?}", pc.names));
-        let one = ParameterCovariance { names: vec![name.to_string()], std: vec![pc.std[k]], correlation: vec![vec![1.0]] };
+        let k = pc.names.iter().position(|n| n.to_string() == name).unwrap_or_else(|| panic!("{name} not in {:?}", pc.names));
+        let one = ParameterCovariance { names: vec![pc.names[k].clone()], std: vec![pc.std[k]], correlation: vec![vec![1.0]] };
         let b = prediction_factor(&model, &s.validation, &one).unwrap();
         DVector::from_column_slice(b.column(0).as_slice())
     };
@@ -295,8 +301,7 @@ fn term_and_table_columns_match_differences_of_edited_result_files() {
     };
     let terms = file.terms.as_ref().unwrap();
     // (the file lists the coefficients in the set's layout, the covariance its coordinates likewise)
-    let term_names: Vec<String> =
-        pc.names.iter().filter(|n| n.starts_with("joint ") && !n.contains("curve coefficient")).cloned().collect();
+    let term_names: Vec<String> = pc.names.iter().filter(|n| matches!(n, Coord::Term { .. })).map(|n| n.to_string()).collect();
     assert_eq!(term_names.len(), terms.coefficients.len(), "{term_names:?}");
     for (i, c) in terms.coefficients.iter().enumerate() {
         check(term_names[i].clone(), &|f, d| f.terms.as_mut().unwrap().coefficients[i].value += d, c.std.unwrap());
@@ -305,8 +310,8 @@ fn term_and_table_columns_match_differences_of_edited_result_files() {
     let cov = tables.covariance.as_ref().expect("the tables' covariance in the file");
     assert!(!cov.names.is_empty());
     for (a, name) in cov.names.iter().enumerate() {
-        let k: usize = name.rsplit(' ').next().unwrap().parse::<usize>().unwrap() - 1;
-        check(name.clone(), &|f, d| f.joint_tables.as_mut().unwrap().tables[0].coefficients[k] += d, cov.std[a]);
+        let Coord::Curve { k, .. } = *name else { panic!("{name} is not a table coefficient") };
+        check(name.to_string(), &|f, d| f.joint_tables.as_mut().unwrap().tables[0].coefficients[k] += d, cov.std[a]);
     }
     println!("{checked} columns of terms and table against edited result files: worst relative difference {worst:e}");
 }

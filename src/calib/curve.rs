@@ -253,8 +253,8 @@ pub struct FittedCurves {
 /// tables, `leading` of them), then with every coefficient of `names`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CurveCovariance {
-    /// `Coord::Curve` names, tables in order, held coefficients left out.
-    pub names: Vec<String>,
+    /// The coefficients (`Coord::Curve`), tables in order, held ones left out.
+    pub names: Vec<crate::calib::params::Coord>,
     /// 1σ of each (rad or mm).
     pub std: Vec<f64>,
     /// How many coordinates each row's first part covers.
@@ -264,12 +264,12 @@ pub struct CurveCovariance {
 }
 
 impl CurveCovariance {
-    /// The free coefficients' names of `tables`, in order.
-    pub fn names_of(tables: &[FittedCurve]) -> Vec<(usize, usize, String)> {
+    /// The free coefficients of `tables`, in order: (table, coefficient, its coordinate).
+    pub fn names_of(tables: &[FittedCurve]) -> Vec<(usize, usize, crate::calib::params::Coord)> {
         let mut out = Vec::new();
         for (t, c) in tables.iter().enumerate() {
             for k in (0..c.curve.count()).filter(|k| !c.curve.held(*k)) {
-                out.push((t, k, crate::calib::params::Coord::Curve { joint: c.curve.joint, k }.to_string()));
+                out.push((t, k, crate::calib::params::Coord::Curve { joint: c.curve.joint, k }));
             }
         }
         out

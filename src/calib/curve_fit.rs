@@ -246,7 +246,7 @@ fn curve_covariance(r: &Refined) -> Option<super::curve::CurveCovariance> {
         })
         .collect();
     Some(super::curve::CurveCovariance {
-        names: at.iter().map(|&i| r.coordinates[i].to_string()).collect(),
+        names: at.iter().map(|&i| r.coordinates[i].clone()).collect(),
         std: at.iter().map(|&i| sd(i)).collect(),
         leading,
         correlation,

@@ -27,7 +27,9 @@ const FD_STEP_OF_SIGMA: f64 = 1e-3;
 /// The result's covariance of its fitted coordinates (internal units: mm, rad).
 #[derive(Clone, Debug)]
 pub struct ParameterCovariance {
-    pub names: Vec<String>,
+    /// The coordinates, as the result's `identifiability.parameter_names`
+    /// then its curve tables' free coefficients.
+    pub names: Vec<Coord>,
     pub std: Vec<f64>,
     /// Correlation, row-major over `names`.
     pub correlation: Vec<Vec<f64>>,
@@ -44,22 +46,22 @@ enum Handle {
 }
 
 /// Every coordinate of `model` the fit can name, with its handle.
-fn handles(model: &Model) -> Vec<(String, Handle)> {
+fn handles(model: &Model) -> Vec<(Coord, Handle)> {
     let mut out = Vec::new();
     for (j, joint) in model.chain.joints.iter().enumerate() {
         let mut cs = Vec::new();
         axis_coordinates(j, joint.kind, &mut cs);
-        out.extend(cs.iter().enumerate().map(|(k, c)| (c.to_string(), Handle::Axis { joint: j, k })));
+        out.extend(cs.into_iter().enumerate().map(|(k, c)| (c, Handle::Axis { joint: j, k })));
     }
     for (t, (name, _)) in model.targets.iter().enumerate() {
         let mut cs = Vec::new();
         target_coordinates(name, &mut cs);
-        out.extend(cs.iter().enumerate().map(|(c, n)| (n.to_string(), Handle::Target { t, c })));
+        out.extend(cs.into_iter().enumerate().map(|(c, n)| (n, Handle::Target { t, c })));
     }
     if let Some(m) = &model.terms {
         for (i, (joint, kind, k)) in super::terms::layout(&m.set).into_iter().enumerate() {
             let c = Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) };
-            out.push((c.to_string(), Handle::Term { i }));
+            out.push((c, Handle::Term { i }));
         }
     }
     if let Some(c) = &model.curves {
@@ -67,7 +69,7 @@ fn handles(model: &Model) -> Vec<(String, Handle)> {
     }
     if let Some(d) = &model.drift {
         for function in 0..d.coefficients.len() {
-            out.extend((0..6).map(|c| (Coord::Drift { function, c }.to_string(), Handle::Drift { function, c })));
+            out.extend((0..6).map(|c| (Coord::Drift { function, c }, Handle::Drift { function, c })));
         }
     }
     out

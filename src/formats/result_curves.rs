@@ -4,6 +4,7 @@
 //! band; and the GCV grid that chose the knots and penalty.
 
 use crate::calib::curve::{Curve, CurveCovariance, FittedCurve, FittedCurves, GcvRow};
+use crate::calib::params::Coord;
 use crate::kin::JointKind;
 use serde::{Deserialize, Serialize};
 
@@ -70,7 +71,9 @@ pub struct JointTablesOut {
 /// [`CurveCovariance`] in file units (each σ in its joint's table unit).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CurveCovarianceOut {
-    pub names: Vec<String>,
+    /// Written as their names; read through `Coord::parse` (an unknown name
+    /// is refused at its line).
+    pub names: Vec<Coord>,
     pub std: Vec<f64>,
     /// Row i: the correlation of `names[i]` with each of
     /// `identifiability.parameter_names`, then with each of `names`.
@@ -164,7 +167,7 @@ fn covariance_in(
         return Err(format!(
             "joint_tables.covariance: its names are not the tables' {} free coefficients in order (first expected: {})",
             want.len(),
-            want.first().map_or("none", |x| x.2.as_str())
+            want.first().map_or("none".into(), |x| x.2.to_string())
         ));
     }
     let n = want.len();
@@ -189,7 +192,7 @@ fn covariance_in(
     if let Some((i, _)) = std.iter().enumerate().find(|(_, v)| **v > crate::limits::MAX_PARAMETER_STD) {
         return Err(format!(
             "joint_tables.covariance: std of {} is {}: a table coefficient's σ this wide says the data do not determine it at all (at most {} internal units)",
-            crate::error::quote(&c.names[i]),
+            crate::error::quote(&c.names[i].to_string()),
             crate::limits::show(c.std[i]),
             crate::limits::show(crate::limits::MAX_PARAMETER_STD)
         ));

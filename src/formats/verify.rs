@@ -349,11 +349,8 @@ pub fn parameter_covariance(res: &crate::formats::ResultFile) -> Option<crate::c
         return None;
     }
     let std = res.parameter_std_internal()?;
-    let mut pc = crate::calib::predict_cov::ParameterCovariance {
-        names: i.parameter_names.iter().map(|c| c.to_string()).collect(),
-        std,
-        correlation: i.correlation.clone(),
-    };
+    let mut pc =
+        crate::calib::predict_cov::ParameterCovariance { names: i.parameter_names.clone(), std, correlation: i.correlation.clone() };
     // the curve tables' coefficients, where the file keeps their covariance
     // (checked against the tables and the names where it is read)
     if let Some(cc) = res.curves().ok().flatten().and_then(|c| c.covariance) {
