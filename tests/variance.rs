@@ -104,36 +104,64 @@ fn verify_ratio_lies_in_the_chi2_band_with_the_true_noise() {
 /// One tracker σ held at its boundary leaves the other its rows (review of
 /// 7fceebc: with the angle held, range got none and the next round refused
 /// "a group has no redundancy"): a tracker of true angle σ 0 and range σ
-/// 0.01 mm, `range,angle` asked; the angle is held, the range estimated
-/// within 25 % of the truth, the rounds settled.
+/// 0.01 mm, `range,angle` asked, 40 poses of 3 targets, seeds 1-8; the angle
+/// is held, the range estimated, the rounds settled.
+///
+/// The range σ's low bias (measured 0.0077-0.0106 mm, z −4.3..+0.8) is the
+/// robust stage's, not LS-VCE's: the outlier tests run before the variance
+/// rounds, under the robot file's model, whose angle σ the data lack. The
+/// whitened norms are then ~χ₁ (the range alone), not the χ₃ the median
+/// scale σ̂ assumes (median ÷ 1.538), so σ̂ is ~0.44 of its χ₃ value and the
+/// tests cut the true tail of the range noise: 0-10 of the 120 points, and
+/// a σ estimated from a truncated normal is low (the seeds cutting 7-10
+/// points give z ≈ −4.3). With the robust stage off every point is kept
+/// (redundancy 119-120 of 120 rows) and the range is unbiased as REML's
+/// should be: each seed within 3.5 of its quoted 1σ (8 seeds: a false
+/// failure 8 × 4.7e-4 = 0.4 %), their mean z within ±3/√8 (measured z
+/// −2.0..+0.9, mean −0.26). With it on, the estimate is still formed and
+/// bounded as before (within 25 % of the truth): the cut is left to the
+/// outlier tests' owners (named in the report), not hidden.
 #[test]
 fn a_held_angle_sigma_leaves_the_range_its_rows() {
-    let s = simulate(
-        &presets::industrial6(),
-        &SimOptions {
-            seed: 5,
-            noise: Noise::Tracker(TrackerModel::at_origin(RANGE, 0.0)),
-            readings: true,
-            free_poses: 40,
-            targets: 3,
-            ..Default::default()
-        },
-    );
-    // the robot file's tracker model (the rounds' start) quotes an angle σ the data lack
-    let mut s = s;
-    s.robot.tracker = Some(TrackerModel::at_origin(RANGE, ANGLE));
-    let mut o = IdentifyOptions::default();
-    o.refine.variance = Some(VcSpec::parse("range,angle", &s.robot, &s.dataset).unwrap());
-    let cal = identify(&s.robot, &s.dataset, &o).expect("a held angle σ leaves a fit");
-    let v = cal.variance.expect("components");
-    let get = |c: Component| v.components.iter().find(|e| e.component == c).expect("a component").clone();
-    let (r, a) = (get(Component::Range), get(Component::Angle));
-    assert!(a.at_boundary, "true angle σ 0: held, {a:?}");
-    // (measured over seeds 1-8: 0.0077-0.0106 mm, z −4.3 to +0.8: biased low by
-    // ~1.5 quoted σ on average with the angle held, a finding left open; the
-    // bound here is the estimate being formed at all, within 25 % of the truth)
-    assert!(!r.at_boundary && (r.sigma - RANGE).abs() <= 0.25 * RANGE, "range {r:?} against {RANGE}");
-    assert!(v.converged, "settled");
+    let fit = |seed: u64, robust: bool| {
+        let mut s = simulate(
+            &presets::industrial6(),
+            &SimOptions {
+                seed,
+                noise: Noise::Tracker(TrackerModel::at_origin(RANGE, 0.0)),
+                readings: true,
+                free_poses: 40,
+                targets: 3,
+                ..Default::default()
+            },
+        );
+        // the robot file's tracker model (the rounds' start) quotes an angle σ the data lack
+        s.robot.tracker = Some(TrackerModel::at_origin(RANGE, ANGLE));
+        let mut o = IdentifyOptions::default();
+        o.refine.robust = robust;
+        o.refine.variance = Some(VcSpec::parse("range,angle", &s.robot, &s.dataset).unwrap());
+        let cal = identify(&s.robot, &s.dataset, &o).expect("a held angle σ leaves a fit");
+        let v = cal.variance.expect("components");
+        let get = |c: Component| v.components.iter().find(|e| e.component == c).expect("a component").clone();
+        let (r, a) = (get(Component::Range), get(Component::Angle));
+        assert!(a.at_boundary, "seed {seed}: true angle σ 0: held, {a:?}");
+        assert!(!r.at_boundary && r.std > 0.0, "seed {seed}: range {r:?}");
+        assert!(v.converged, "seed {seed}: settled");
+        r
+    };
+    let mut zs = Vec::new();
+    for seed in 1..=8 {
+        let r = fit(seed, true);
+        assert!((r.sigma - RANGE).abs() <= 0.25 * RANGE, "seed {seed}, robust: range {r:?} against {RANGE}");
+        let r = fit(seed, false);
+        let z = (r.sigma - RANGE) / r.std;
+        assert!(r.rows == 120.0, "seed {seed}: every point kept without the robust stage: {r:?}");
+        assert!(z.abs() <= 3.5, "seed {seed}, all points: range {} ± {} (z {z:.2}) against {RANGE}", r.sigma, r.std);
+        zs.push(z);
+    }
+    let mean = zs.iter().sum::<f64>() / zs.len() as f64;
+    println!("range σ with the angle held, all points kept: z {zs:.2?}, mean {mean:.2}");
+    assert!(mean.abs() <= 3.0 / (zs.len() as f64).sqrt(), "mean z {mean:.2} over {} seeds", zs.len());
 }
 
 /// Every σ asked held at its boundary is a finished estimate, not an
