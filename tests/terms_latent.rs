@@ -210,3 +210,52 @@ fn auto_with_latent_asked_scores_the_latent_model() {
     assert_eq!(nested.expected().0, l.mean);
     assert!((l.mean / true_mean - 1.0).abs() <= 0.2, "expected {:.4} vs true {true_mean:.4}", l.mean);
 }
+
+/// The latent model's gain must be material, not only significant
+/// (terms_nested::LATENT_MIN_GAIN): 700 poses, one target, 0.01 mm, 20″
+/// reading noise and exact commands. The blend then predicts as the latent
+/// model does (w = 1 where the command is exact) and the latent angles gain
+/// a fraction of a per cent, beyond 2 SE (docs/benchmarks.md measured
+/// 4.5e-5 ± 2.0e-5 mm, 0.28 %: main kept them, doubling the fit's cost).
+/// Asserted: the gain is above 2 SE here (so the size rule is what decides)
+/// and below 1 % of auto's error; the latent angles are not returned, the
+/// blends are, and the expected error printed is auto's.
+#[test]
+fn auto_leaves_out_latent_angles_whose_gain_is_significant_but_immaterial() {
+    use axcal::calib::terms_nested::{LATENT_GAIN_SE, LATENT_MIN_GAIN};
+    let s = simulate(
+        &presets::ur_like(),
+        &SimOptions {
+            seed: 41,
+            noise: Noise::Isotropic { sigma: 0.01 },
+            readings: true,
+            free_poses: 700,
+            targets: 1,
+            reading_noise: 20.0 * ARCSEC,
+            ..Default::default()
+        },
+    );
+    let opts = IdentifyOptions { auto_terms: Some(AutoOptions { curves: false, ..AutoOptions::default() }), ..Default::default() };
+    let cal = identify(&s.robot, &s.dataset, &opts).unwrap();
+    let t = cal.terms.as_ref().unwrap();
+    let n = t.selection.as_ref().and_then(|s| s.nested.clone()).expect("nested CV ran");
+    let l = n.latent.clone().expect("the latent model weighed (the selection chose blends)");
+    println!(
+        "latent gain {:.3e} ± {:.3e} mm over auto {:.4} mm ({:.2} SE, {:.3} %)",
+        l.gain,
+        l.gain_se,
+        n.auto_mean,
+        l.gain / l.gain_se,
+        100.0 * l.gain / n.auto_mean
+    );
+    assert!(
+        l.gain > LATENT_GAIN_SE * l.gain_se,
+        "the gain {:.3e} ± {:.3e} is not significant here: the case tests nothing",
+        l.gain,
+        l.gain_se
+    );
+    assert!(l.gain < LATENT_MIN_GAIN * n.auto_mean, "the gain {:.3e} is material ({:.4} mm)", l.gain, n.auto_mean);
+    assert!(!l.chosen && cal.joint_angles.is_none(), "latent angles returned on an immaterial gain");
+    assert!((0..6).any(|j| t.set.of(j).contains(&axcal::calib::TermKind::Commanded)), "the blends returned: {}", t.set.describe());
+    assert_eq!(n.expected(), (n.auto_mean, n.auto_se));
+}

@@ -37,7 +37,9 @@
 //! selection's), each fold's σs started at the full data's. The latent
 //! model is kept only when its paired gain over the model otherwise
 //! returned (auto's, or the geometric one) exceeds [`LATENT_GAIN_SE`]
-//! standard errors; the expected held-out error printed is then its own.
+//! standard errors and [`LATENT_MIN_GAIN`] of that model's expected
+//! error ([`latent_gain_kept`]); the expected held-out error printed is
+//! then its own.
 
 use super::chain_jac::ChainFrames;
 use super::refine::{refine, Estimate, RefineOptions, Scope};
@@ -148,6 +150,23 @@ pub fn latent_beside(model: &AutoModel, auto: &AutoOptions) -> bool {
 /// (one-sided 2.3 % false choice; the curve and drift candidates ask the
 /// same of their grids).
 pub const LATENT_GAIN_SE: f64 = 2.0;
+
+/// ... and exceed this fraction of the held-out error of the model
+/// otherwise returned: a tenth of the smallest margin by which a model is
+/// judged (an expert's fit within 10 %, the printed estimate within
+/// ±20 %), so a gain below it is no gain a user can see, while the latent
+/// model doubles the fit's cost and makes the prediction depend on two
+/// more σs per joint (exact commands gave 0.06 % at 2.3 SE on 2,800 poses).
+pub const LATENT_MIN_GAIN: f64 = 0.01;
+
+/// Whether the latent model's paired `gain` (standard error `gain_se`)
+/// over the model otherwise returned, whose expected error is `other`,
+/// keeps it: above [`LATENT_GAIN_SE`] standard errors and above
+/// [`LATENT_MIN_GAIN`] of `other` (a NaN never keeps it).
+pub fn latent_gain_kept(gain: f64, gain_se: f64, other: f64) -> bool {
+    use std::cmp::Ordering::Greater;
+    gain.partial_cmp(&(LATENT_GAIN_SE * gain_se)) == Some(Greater) && gain.partial_cmp(&(LATENT_MIN_GAIN * other)) == Some(Greater)
+}
 
 /// `est` (with latent angles) started at the σs of `from` where both have
 /// the same latent joints (a fit of the same data, or a fold of them): the
@@ -383,10 +402,10 @@ pub fn nested_cv(
         }
         Ok(e_lat) => {
             let (mean, se) = clustered_mean(&e_lat, &pose_of);
-            let other = if kept_geometric { &e_geo } else { &e_auto };
+            let (other, other_mean) = if kept_geometric { (&e_geo, geometric_mean) } else { (&e_auto, auto_mean) };
             let d: Vec<f64> = other.iter().zip(&e_lat).map(|(a, b)| a - b).collect();
             let (gain, gain_se) = clustered_mean(&d, &pose_of);
-            let chosen = forced || gain.partial_cmp(&(LATENT_GAIN_SE * gain_se)) == Some(std::cmp::Ordering::Greater);
+            let chosen = forced || latent_gain_kept(gain, gain_se, other_mean);
             let dg: Vec<f64> = e_geo.iter().zip(&e_lat).map(|(a, b)| a - b).collect();
             let (over_geometric, over_geometric_se) = clustered_mean(&dg, &pose_of);
             Some(LatentCv { mean, se, gain, gain_se, over_geometric, over_geometric_se, chosen, forced })
@@ -410,7 +429,24 @@ pub fn nested_cv(
 
 #[cfg(test)]
 mod tests {
-    use super::clustered_mean;
+    use super::{clustered_mean, latent_gain_kept, LATENT_GAIN_SE, LATENT_MIN_GAIN};
+
+    /// The latent model's rule, both sides of each bound: a gain must beat
+    /// 2 SE and 1 % of the other model's error; the 2,800-pose exact-command
+    /// case of docs/benchmarks.md (9.0e-6 ± 4.2e-6 mm over 0.0160 mm: 2.15 SE
+    /// but 0.06 %) is not kept; 60 poses with 30″ + 30″ noise (0.0076 ± 0.0033 over 0.1019) is.
+    #[test]
+    fn latent_gain_needs_both_significance_and_size() {
+        assert_eq!((LATENT_GAIN_SE, LATENT_MIN_GAIN), (2.0, 0.01));
+        assert!(!latent_gain_kept(9.0e-6, 4.2e-6, 0.0160));
+        assert!(latent_gain_kept(0.0076, 0.0033, 0.1019));
+        // significant but under 1 % of the error / over 1 % but not significant
+        assert!(!latent_gain_kept(0.0009, 0.0001, 0.1));
+        assert!(latent_gain_kept(0.0011, 0.0001, 0.1));
+        assert!(!latent_gain_kept(0.01, 0.0051, 0.1));
+        assert!(latent_gain_kept(0.01, 0.0049, 0.1));
+        assert!(!latent_gain_kept(f64::NAN, 0.001, 0.1) && !latent_gain_kept(0.01, f64::NAN, 0.1));
+    }
 
     /// The clustered standard error against its definition worked by hand:
     /// poses {0: 1, 3}, {1: 2}, {2: 6}; mean 3; cluster residual sums

@@ -519,7 +519,7 @@ fn print_terms(t: &axcal::formats::result_terms::TermsOut, u: &str) {
                     println!("  the latent joint angles' gain over that model {:.4} ± {:.4} {u}", l.gain, l.gain_se);
                 }
                 Some(l) => println!(
-                    "  with latent joint angles {:.4} ± {:.4} {u}; gain over the model above {:.4} ± {:.4} {u}: not kept (not above 2 standard errors)",
+                    "  with latent joint angles {:.4} ± {:.4} {u}; gain over the model above {:.4} ± {:.4} {u}: not kept (it must exceed 2 standard errors and 1 % of that model's error)",
                     l.mean, l.se, l.gain, l.gain_se
                 ),
                 None => {}

@@ -145,7 +145,7 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
                 let what = if l.forced {
                     "auto with latent joint angles (asked: returned)"
                 } else if l.chosen {
-                    "auto with latent joint angles (returned: gain above 2 SE)"
+                    "auto with latent joint angles (returned: gain above 2 SE and 1 % of the error)"
                 } else {
                     "auto with latent joint angles (not kept)"
                 };
