@@ -229,3 +229,48 @@ fn the_checker_reads_paths_as_written() {
     let lines: Vec<usize> = code_lines(text).into_iter().filter(|(_, l)| !crate_paths(l).is_empty()).map(|(n, _)| n).collect();
     assert_eq!(lines, [1, 8]);
 }
+
+/// The file paths docs/architecture.md names (`a/b.rs`, `docs/x.md`, ...):
+/// words with a `/` ending in a file extension, as written (backticks,
+/// parentheses and trailing punctuation stripped).
+fn doc_paths(doc: &str) -> Vec<(usize, String)> {
+    let mut out = Vec::new();
+    for (i, line) in doc.lines().enumerate() {
+        for w in line.split(|c: char| c.is_whitespace() || "`(),;:*".contains(c)) {
+            let w = w.trim_end_matches(['.', '\'']);
+            let ext = w.rsplit_once('.').map(|x| x.1);
+            if w.contains('/') && matches!(ext, Some("rs" | "py" | "md" | "toml" | "csv")) && !w.contains("NAME") && !w.contains("<") {
+                out.push((i + 1, w.to_string()));
+            }
+        }
+    }
+    out
+}
+
+/// docs/architecture.md is the map: every path it names exists (from the
+/// repository, from src/, or as the tail of a file under src/), and every
+/// file under src/ is named in it (a new file's place is written down).
+#[test]
+fn the_map_names_every_file_and_only_files_that_exist() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let doc = std::fs::read_to_string(root.join("docs/architecture.md")).unwrap();
+    let mut files = Vec::new();
+    rust_files(&root.join("src"), &mut files);
+    let rel: Vec<String> = files.iter().map(|f| f.strip_prefix(root).unwrap().to_string_lossy().replace('\\', "/")).collect();
+    let paths = doc_paths(&doc);
+    assert!(paths.len() > 30, "too few paths read from the map: {paths:?}");
+    let missing: Vec<String> = paths
+        .iter()
+        .filter(|(_, p)| !(root.join(p).exists() || root.join("src").join(p).exists() || rel.iter().any(|r| r.ends_with(&format!("/{p}")))))
+        .map(|(l, p)| format!("docs/architecture.md:{l}: {p} does not exist"))
+        .collect();
+    assert!(missing.is_empty(), "{}", missing.join("\n"));
+    let unnamed: Vec<&String> = rel
+        .iter()
+        .filter(|r| {
+            let name = r.rsplit('/').next().unwrap();
+            name != "mod.rs" && name != "lib.rs" && name != "main.rs" && !doc.contains(name)
+        })
+        .collect();
+    assert!(unnamed.is_empty(), "files under src/ docs/architecture.md does not name: {unnamed:?}");
+}
