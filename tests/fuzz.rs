@@ -419,7 +419,12 @@ fn session8_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], ex_chain: &
             label: "iso9283 plan (result)",
             args: argv(&["iso9283", "plan", "--robot", "{robot}", "--result", "{result}", "--out", "{out}", "{@options}"]),
             inputs: vec![
-                opts("--cycles 2 --cube 200"),
+                // the cube first: a truncation that drops `--cube 200`
+                // leaves `--cube auto`, the workspace search (legitimate
+                // and bounded, about 1 s of CPU: 49 centres, a bisection
+                // each and a pattern search), which most of this
+                // scenario's time went to with the cycles first
+                opts("--cube 200 --cycles 2"),
                 input("robot", Kind::Toml, ex_robot.to_vec()),
                 input("result", Kind::Json, ex_chain.to_vec()),
             ],
@@ -931,8 +936,12 @@ fn check_option_refusal(stderr: &str, typed: &[u8]) -> Option<String> {
         return Some("a panic".into());
     }
     // axcal's own refusal, or the parser's on one line (`axcal: unexpected
-    // argument '--x' found (see --help)`)
-    if first.starts_with("axcal: ") && lines.len() == 1 {
+    // argument '--x' found (see --help)`), about what was typed: an option
+    // the options name (`--cube`, also as `--cube=…`) or a typed word quoted
+    // (`'-2'`). Any other `axcal: …` line (a degenerate fit's message, a
+    // refusal of something no option says) is judged as an input run's
+    // refusal is ([`check_refusal`]: a documented row or an input's line).
+    if first.starts_with("axcal: ") && lines.len() == 1 && names_typed(first, typed) {
         // (a long number the user typed is echoed as typed, quoted)
         let typed = String::from_utf8_lossy(typed);
         let own = first.split(|c: char| !c.is_ascii_digit()).filter(|w| w.len() > 20).all(|w| typed.contains(w));
@@ -945,6 +954,27 @@ fn check_option_refusal(stderr: &str, typed: &[u8]) -> Option<String> {
         return check_message(first);
     }
     Some(format!("not an option refusal: '{first}'"))
+}
+
+/// Whether the refusal `line` is about what the options `typed` say: it
+/// holds an option they name (a word beginning `--`, before any `=`) or a
+/// typed word (or the value after an option's `=`) in quotes.
+fn names_typed(line: &str, typed: &[u8]) -> bool {
+    // the parser's refusal of an option the command line lacks (one the
+    // typed options need, `--tool` without `--orientation`, or one they
+    // dropped) names no typed word
+    if line.starts_with("axcal: the following required arguments were not provided: --") {
+        return true;
+    }
+    let typed = String::from_utf8_lossy(typed);
+    let words = typed.split(|c: char| c.is_whitespace() || c == '\0').filter(|w| !w.is_empty()).map(|w| w.replace('\u{1f}', " "));
+    words.into_iter().any(|w| {
+        let (opt, value) = w.split_once('=').map_or((w.as_str(), None), |(o, v)| (o, Some(v)));
+        let option = opt.len() > 2 && opt.starts_with("--") && line.split(|c: char| !(c.is_alphanumeric() || c == '-')).any(|t| t == opt);
+        // the parser reads a word `-X…` as the short flag `-X` (`-inf`: '-i')
+        let short = w.starts_with('-') && !w.starts_with("--") && line.contains(&format!("'{}'", w.chars().take(2).collect::<String>()));
+        option || short || line.contains(&format!("'{w}'")) || value.is_some_and(|v| line.contains(&format!("'{v}'")))
+    })
 }
 
 /// exit 2 after a mutated option: the option's refusal
@@ -1032,7 +1062,22 @@ fn an_option_may_make_an_input_refused_at_its_line() {
     let at2 = "/nowhere/sa.csv:2: the header is separated by ',' but --decimal-comma needs another delimiter (give --delimiter ';' or tab)";
     assert_eq!(check_options_run(at2, typed, inputs, dir), None);
     assert_eq!(check_options_run(&format!("axcal: warning: w\n{at2}\n"), typed, inputs, dir), None);
-    assert_eq!(check_options_run("axcal: error: --cycles must be at least 2", typed, inputs, dir), None);
+    assert!(
+        check_options_run("axcal: error: invalid option: --cycles 1: must be at least 2", typed, inputs, dir).is_some(),
+        "an option not typed"
+    );
+    let cycles = b"--cycles 1 --cube 200";
+    assert_eq!(check_options_run("axcal: error: invalid option: --cycles 1: must be at least 2", cycles, inputs, dir), None);
+    assert_eq!(check_options_run("axcal: invalid value 'x' for '--cube <CUBE>' (see --help)", b"--cube=x", inputs, dir), None);
+    assert_eq!(check_options_run("axcal: unexpected argument '-2' found (see --help)", b"--cube -2", inputs, dir), None);
+    assert_eq!(check_options_run("axcal: unexpected argument '-i' found (see --help)", b"--cube -inf", inputs, dir), None);
+    assert!(check_options_run("axcal: unexpected argument '-i' found (see --help)", b"--cube 1", inputs, dir).is_some());
+    assert_eq!(check_options_run("axcal: unexpected argument '-'' found (see --help)", b"-'shards 2", inputs, dir), None);
+    let missing = "axcal: the following required arguments were not provided: --orientation <ORIENTATION> (see --help)";
+    assert_eq!(check_options_run(missing, b"--tool g", inputs, dir), None);
+    // a refusal naming nothing typed: a degenerate fit's message is no option's refusal
+    assert!(check_options_run("axcal: error: sweep 'j1': the targets move too little", cycles, inputs, dir).is_some());
+    assert!(check_options_run("axcal: error: invalid option: --cubes 1", cycles, inputs, dir).is_some(), "a longer option's name");
     assert!(check_options_run("/nowhere/other.csv:2: x", typed, inputs, dir).is_some());
     assert!(check_options_run("/nowhere/sa.csv: a phrase of no row", typed, inputs, dir).is_some());
     assert!(check_options_run(&format!("{at2}\nthread 'main' panicked at src/x.rs:1:1"), typed, inputs, dir).is_some());

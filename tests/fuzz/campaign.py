@@ -727,6 +727,7 @@ def main():
     ap.add_argument("--start", type=int, default=0, help="the first run's index")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", default="")
+    ap.add_argument("--stack", action="store_true", help="stack mutations (each further one with probability 1/2)")
     ap.add_argument("--keep", default="/tmp/axcal-campaign-fail")
     ap.add_argument("--log", default="")
     ap.add_argument("--limit", type=int, default=60, help="CPU seconds a run may take")
@@ -753,6 +754,9 @@ def main():
             return sc, -1, None, words, f"#{i} opts: {desc}"
         name, kind, b = sc["inputs"][which]
         m, desc = MUT[kind](rng, b)
+        while a.stack and rng.random() < 0.5 and len(m) < 4_000_000:
+            m, d2 = MUT[kind](rng, m)
+            desc += " + " + d2
         return sc, which, m, words, f"#{i} {name}: {desc}"
 
     def job(i):
