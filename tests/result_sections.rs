@@ -86,6 +86,23 @@ fn model_sections_are_refused_at_their_line() {
             &[&format!("{}:{line}: ", bad.display()), name, "is not a coordinate's name"],
         );
     }
+    // a name of a coordinate the result's robot does not have: refused at its line
+    for (k, name, why) in [
+        (last, "joint 9 gear-ratio scale", "names joint 9: the robot has joints 1..6"),
+        (0, "axis 7 direction (tilt 1)", "names joint 7: the robot has joints 1..6"),
+        (last, "joint 2 compliance to joint 8's gravity torque", "names joint 8"),
+        (last, "joint 2 compliance to joint 2's gravity torque", "joint 2's own gravity term"),
+        (0, "target S9 x", "names target 'S9': the result has no such target"),
+    ] {
+        let mut r = good.clone();
+        r["identifiability"]["parameter_names"][k] = serde_json::json!(name);
+        let bad = d.join("robot-names.json");
+        let text = serde_json::to_string_pretty(&r).unwrap();
+        std::fs::write(&bad, &text).unwrap();
+        let line = text.lines().position(|l| l.contains(&format!("\"{name}\""))).unwrap() + 1;
+        let a = verify(&bad);
+        refused(&a.iter().map(String::as_str).collect::<Vec<_>>(), &bad, &[&format!("{}:{line}: ", bad.display()), why]);
+    }
     // a table coefficient's name in the curve covariance is a coordinate
     // too: one no coordinate displays as is refused at its line
     let first = good["joint_tables"]["covariance"]["names"][0].as_str().unwrap().to_string();

@@ -92,6 +92,49 @@ impl Coord {
 }
 
 impl Coord {
+    /// Where the robot is known (a result file's axes and targets): Err
+    /// where the coordinate names a joint the robot does not have (an axis,
+    /// a term's joint or the joint of its `gravity@K`, a curve table), an
+    /// axis position of a prismatic joint, a term its joint cannot take, or
+    /// a target `has_target` does not know. Drift functions and poses are
+    /// not the robot's and pass.
+    pub fn check_in(&self, kinds: &[crate::kin::JointKind], has_target: impl Fn(&str) -> bool) -> Result<(), String> {
+        let n = kinds.len();
+        let name = || crate::error::quote(&self.to_string());
+        let joint = |j: usize| {
+            if j < n {
+                Ok(())
+            } else {
+                Err(format!("{} names joint {}: the robot has joints 1..{n}", name(), j + 1))
+            }
+        };
+        match self {
+            Coord::AxisTilt { joint: j, .. } | Coord::Curve { joint: j, .. } => joint(*j),
+            Coord::AxisAcross { joint: j, .. } => {
+                joint(*j)?;
+                if kinds[*j] == crate::kin::JointKind::Prismatic {
+                    return Err(format!("{}: joint {} is prismatic, its axis has no position across", name(), j + 1));
+                }
+                Ok(())
+            }
+            Coord::Term { joint: j, kind, .. } => {
+                joint(*j)?;
+                if let TermKind::GravityOf(k) = kind {
+                    joint(*k)?;
+                }
+                crate::calib::terms::check_term(*j, *kind, kinds).map_err(|e| format!("{}: {e}", name()))
+            }
+            Coord::Target { name: t, .. } => {
+                if has_target(t) {
+                    Ok(())
+                } else {
+                    Err(format!("{} names target {}: the result has no such target", name(), crate::error::quote(t)))
+                }
+            }
+            Coord::Value { .. } | Coord::Drift { .. } => Ok(()),
+        }
+    }
+
     /// The coordinate a result file names `text` ([`Coord`]'s `Display`,
     /// `identifiability.parameter_names`): the one parser of those names,
     /// the inverse of `Display` (`Coord::parse(&c.to_string()) == Ok(c)`

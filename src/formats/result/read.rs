@@ -111,6 +111,14 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     }
     if let Some(id) = &r.identifiability {
         check_identifiability(id, s, &r.length_unit).map_err(|(k, m)| at(k, m))?;
+        // each name against the result's robot (its axes and targets), at the name's line
+        let kinds: Vec<crate::kin::JointKind> = r.axes.iter().map(|a| a.kind).collect();
+        for c in &id.parameter_names {
+            c.check_in(&kinds, |t| r.targets.contains_key(t)).map_err(|m| {
+                let needle = serde_json::Value::from(c.to_string()).to_string();
+                at(&needle, format!("identifiability.parameter_names: {m}"))
+            })?;
+        }
     }
     // the model's sections against the axes, here so a bad one is refused at
     // its line (verify and compensate read them again when they build the model)
