@@ -339,6 +339,19 @@ mod tests {
             let curve = &curve[..curve.len().min(kinds.len())];
             for c in coordinates(&kinds, &targets, &terms, drift, curve, &poses) {
                 prop_assert_eq!(Coord::parse(&c.to_string()), Ok(c.clone()), "{}", c);
+                // every coordinate the engine forms passes its robot's check (a
+                // term its joint cannot take is not formed); the robot without
+                // its last joint refuses those naming that joint
+                let formed = match &c { Coord::Term { joint, kind, .. } => crate::calib::terms::check_term(*joint, *kind, &kinds).is_ok(), _ => true };
+                if formed {
+                    prop_assert_eq!(c.check_in(&kinds, |t| targets.iter().any(|x| x == t)), Ok(()), "{}", c);
+                    let last = kinds.len();
+                    let names_last = [format!("axis {last} "), format!("joint {last} "), format!("to joint {last}'s")].iter().any(|w| c.to_string().contains(w.as_str()));
+                    let is_pose_or_target = matches!(c, Coord::Value { .. } | Coord::Target { .. } | Coord::Drift { .. });
+                    if !is_pose_or_target {
+                        prop_assert_eq!(c.check_in(&kinds[..last - 1], |_| true).is_err(), names_last, "{}", c);
+                    }
+                }
             }
         }
     }
