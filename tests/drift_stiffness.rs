@@ -116,3 +116,24 @@ fn cv_stiffness_beats_unpenalised_and_is_near_the_best_fixed() {
     assert!(ratio <= 1.03, "CV / best fixed {ratio}");
     assert!(worst <= 1.08, "worst run {worst}");
 }
+
+/// `--drift auto`'s grid is a second difference's prior σ `K·σ̂` of g × the
+/// residuals' σ (docs/formats.md): for points without a σ (whitened by
+/// 1 mm, σ̂ then their scatter in mm) K is the grid value g itself
+/// (K = g σ_r / σ_w with σ_w = σ_r), not g σ_r in mm (main's: 2.63e-6 for
+/// g = 1e-4, σ_r = 0.026 mm: an effective prior σ of g σ_r²/mm, 38× stiffer
+/// than documented, and a number in mm).
+#[test]
+fn auto_grid_is_relative_to_the_points_own_scatter_without_row_sigmas() {
+    let mut s = sim(3, 60.0);
+    for p in &mut s.dataset.poses {
+        p.points.iter_mut().flatten().for_each(|pt| pt.sigma = None);
+    }
+    let cal = identify(&s.robot, &s.dataset, &IdentifyOptions { drift: drift(None), ..Default::default() }).unwrap();
+    let d = cal.drift.as_ref().expect("a drift");
+    let ks: Vec<f64> = d.cv.iter().filter_map(|c| c.1).collect();
+    assert_eq!(ks.len(), STIFFNESS_GRID.len(), "{:?}", d.cv);
+    for (k, g) in ks.iter().zip(STIFFNESS_GRID) {
+        assert!((k / g - 1.0).abs() < 1e-9, "candidate stiffness {k} against the grid's {g}");
+    }
+}

@@ -63,7 +63,9 @@ pub type CvRow = (usize, Option<f64>, f64);
 /// spline with the most knot intervals the run allows (at most the last of
 /// [`AUTO_INTERVALS`], each interval keeping [`MIN_POSES_PER_INTERVAL`]
 /// poses) at each stiffness of [`STIFFNESS_GRID`] × `sigma` (the residuals'
-/// σ per coordinate without drift), then unpenalised.
+/// σ per coordinate without drift over their whitened σ: the prior σ
+/// `K·σ̂` of a second difference is then the grid × the residuals' σ in
+/// the data's own length), then unpenalised.
 pub fn candidates(ds: &super::super::Dataset, opts: &DriftOptions, sigma: f64) -> Vec<(usize, Option<f64>)> {
     let segments = fit_for(ds, opts, 1).basis.segments.len().max(1);
     let per_segment = ds.poses.len() / segments;
@@ -98,8 +100,9 @@ pub fn choose_intervals(
     let chain_of = |est: &super::super::refine::Estimate| crate::kin::Chain {
         joints: est.lines.iter().zip(&robot.joints).map(|(l, k)| crate::kin::Joint { kind: *k, line: *l }).collect(),
     };
-    // the residuals' σ per coordinate at the start (no drift), outliers left out
-    let (mut ss, mut n) = (0.0, 0usize);
+    // the residuals' σ per coordinate at the start (no drift), outliers left out: in mm (σ_r)
+    // and whitened as the fit's rows are (σ_w, what the fit's σ̂ will be near)
+    let (mut ss, mut sw, mut n) = (0.0, 0.0, 0usize);
     let chain = chain_of(start);
     for (p, pose) in ds.poses.iter().enumerate() {
         let m = chain.forward(&start.thetas[p]);
@@ -108,12 +111,19 @@ pub fn choose_intervals(
             if outliers.binary_search(&(p, t)).is_ok() {
                 continue;
             }
-            ss += (start.drifted(p, (m * nalgebra::Point3::from(start.targets[t])).coords) - pt.pos).norm_squared();
+            let e = start.drifted(p, (m * nalgebra::Point3::from(start.targets[t])).coords) - pt.pos;
+            let mut w = [e.x, e.y, e.z];
+            super::super::refine::whitening(robot, pt).apply_to(&mut w);
+            ss += e.norm_squared();
+            sw += w.iter().map(|v| v * v).sum::<f64>();
             n += 3;
         }
     }
-    let sigma = (ss / n.max(1) as f64).sqrt();
-    let candidates = candidates(ds, opts, sigma);
+    let (sigma_r, sigma_w) = ((ss / n.max(1) as f64).sqrt(), (sw / n.max(1) as f64).sqrt());
+    // K·σ̂ is a second difference's prior σ (docs/formats.md): K = g σ_r / σ_w makes it g σ_r
+    // whatever the points' σs (before, K = g σ_r gave g σ_r² per mm for points without one:
+    // stiffer than documented, and a number in mm)
+    let candidates = candidates(ds, opts, sigma_r / sigma_w);
     let mut order: Vec<usize> = (0..ds.poses.len()).collect();
     order.shuffle(&mut rand::rngs::ChaCha8Rng::seed_from_u64(seed ^ DRIFT_SEED));
     let ropts = super::super::refine::RefineOptions { covariance: false, ..ropts.clone() };
