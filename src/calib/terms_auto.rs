@@ -373,7 +373,7 @@ pub fn select(
         // a curved joint's reading-only terms would repeat its table
         left.retain(|&g| {
             let (j, k, _, _) = lin.groups[g];
-            !(model.curves.iter().any(|c| c.joint == j) && matches!(k, TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2))
+            !(model.curves.iter().any(|c| c.joint == j) && k.reading_only())
         });
         let first_row = sel.candidates.len();
         let qualifying = step_of(&lin, &f, &cols, &current, &left, step, opts, &mut sel)?;
@@ -412,7 +412,7 @@ pub fn select(
                 let rival = qualifying
                     .iter()
                     .filter(|q| {
-                        lin.groups[q.0].0 == j && matches!(lin.groups[q.0].1, TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2)
+                        lin.groups[q.0].0 == j && lin.groups[q.0].1.reading_only()
                     })
                     .max_by(|a, b| a.1.total_cmp(&b.1));
                 if let Some(r) = rival {
