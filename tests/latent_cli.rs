@@ -92,7 +92,7 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     // verify's error/σ ratio with the latent σs and the parameter covariance. The commands are
     // exact: every command σ (true 0) is held at its boundary, and the predicted σ takes its
     // one-sided 95 % upper bound (the data cannot tell 0 from a few ″: one target per pose), so
-    // the ratio is at most its band's top (measured 0.748). At the held values (the upper
+    // the ratio is at most its band's top (measured 0.690 with the bound at the hold's threshold). At the held values (the upper
     // bounds cut from the file, as results were written before them: the true σ here) it is
     // in its χ² band (measured 0.955).
     let nr = &vl["noise_ratio"];
@@ -100,6 +100,15 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     let band = [band[0].as_f64().unwrap(), band[1].as_f64().unwrap()];
     assert!(joints.iter().all(|j| j["command_at_boundary"] == true && j["sigma_command_upper"].as_f64().is_some()), "{joints:?}");
     assert!(ratio <= band[1], "ratio {ratio} above {band:?}");
+    // and the file says so, so that the report judges it by the band's top only (before,
+    // the report called this 'outside, the held-out errors are not described by the quoted σs')
+    assert_eq!(nr["upper_bounds"], true, "{nr}");
+    run(&["report", "--result", &latent, "--verify", &p("vl.json"), "--out", &p("rep")]);
+    let html = std::fs::read_to_string(d.join("rep/report.html")).unwrap();
+    assert!(
+        html.contains("below the band, as expected where some σs are the upper bounds") && !html.contains("outside, the held-out errors"),
+        "the report's judgement of ratio {ratio}"
+    );
     let mut cut = r.clone();
     for j in cut["joint_angles"]["joints"].as_array_mut().unwrap() {
         j.as_object_mut().unwrap().remove("sigma_command_upper");
@@ -110,6 +119,7 @@ fn latent_angles_recover_the_reading_noise_and_predict_as_the_blend() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("has no upper bound of it") && err.contains("a lower bound"), "{err}");
     let at_held = json(Path::new(&p("vh.json")))["noise_ratio"]["rms_error_over_sigma"].as_f64().unwrap();
+    assert!(json(Path::new(&p("vh.json")))["noise_ratio"].get("upper_bounds").is_none(), "no bound in the file: none used");
     eprintln!("error/σ ratio: {ratio:.4} (held command σs by their upper bounds), {at_held:.4} at the held values, band {band:?}");
     assert!(at_held >= band[0] && at_held <= band[1] && ratio <= at_held, "ratio {at_held} at the held values outside {band:?}");
     // the same poses without their commanded columns: predicted at the

@@ -241,19 +241,32 @@ impl VarianceComponents {
 /// is the textbook `σ² ≤ q s² / χ²₀.₀₅(n)`. Where poses differ, n, ρ and
 /// ν are the moments' equivalents; tests/latent_mc.rs checks what the
 /// bound gives a prediction by Monte Carlo.
-pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats) -> Option<f64> {
+///
+/// The bound is formed at `f.max(f_hold)`, `f_hold` the factor below which
+/// the rule holds the σ (1 for "within its own 1σ while falling", `(held /
+/// s)²` for "fell below the boundary"), not at the realised estimate: a
+/// bound of the realised estimate is applied only when that estimate is
+/// low, so given the hold it would cover less than 95 %. At the threshold
+/// it is a fixed number: if the true σ exceeded it, the hold (σ̂ below the
+/// threshold) would have had a probability under 5 %, so it covers the true
+/// σ whenever a hold was not itself a rarer than 5 % event; it can still
+/// miss in those rare holds.
+pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats, f_hold: f64) -> Option<f64> {
     let (r, own) = (stats.redundancy[k], stats.fisher[(k, k)]);
     if !(r > 0.0 && own > 0.0 && s > 0.0) {
         return None;
     }
     let inv = stats.fisher.clone().cholesky()?.inverse();
     let g = nalgebra::DVector::from_fn(stats.quadratic.len(), |i, _| 0.5 * (stats.quadratic[i] - stats.redundancy[i]));
-    let f = 1.0 + (inv.row(k) * g)[0];
+    let f = (1.0 + (inv.row(k) * g)[0]).max(f_hold);
     let rho = (2.0 * own / r).min(1.0);
     let nu = 2.0 / (rho * rho * inv[(k, k)]);
     let chi = chi2_quantile(1.0 - VC_UPPER_CONFIDENCE, nu)?;
     let b = (1.0 - rho) / rho;
-    let v = s * s * ((f + b).max(0.0) * nu / chi - b);
+    if !(f + b > 0.0) {
+        return None;
+    }
+    let v = s * s * ((f + b) * nu / chi - b);
     Some(v.max(0.0).sqrt()).filter(|v| v.is_finite())
 }
 
@@ -423,6 +436,9 @@ pub struct NoiseRatio {
     pub poses: usize,
     /// The 95 % band of `ratio` for χ²(3N) (Wilson–Hilferty).
     pub band: [f64; 2],
+    /// Whether a σ in it is the upper bound of one held at its boundary:
+    /// then the ratio is conservative and only the band's top judges it.
+    pub upper_bounds: bool,
 }
 
 /// [`NoiseRatio`] of the errors `errors` (measured − predicted, mm, one per
@@ -520,17 +536,47 @@ pub fn noise_ratio_with(
         points,
         poses,
         band: [q(-1.959_964), q(1.959_964)],
+        upper_bounds: false,
     })
 }
 
 #[cfg(test)]
 mod tests {
     use super::step;
-    use crate::nlls::{group_stats, CostFunction, Loss, Manifold, Problem, Whitening};
+    use crate::nlls::{group_stats, GroupStats, CostFunction, Loss, Manifold, Problem, Whitening};
     use nalgebra::{DMatrix, DVector};
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
     use rand_distr::StandardNormal;
+
+    /// [`super::boundary_upper`] against the textbook bound: one group alone
+    /// (ρ = 1: redundancy n, information n/2) gives `σ² ≤ q s² / χ²₀.₀₅(n)`
+    /// with R's `qchisq(0.05, 10)` = 3.940299 typed in, at the estimate and,
+    /// where the estimate is below it, at the hold's threshold; a group
+    /// sharing its rows (ρ = ½, b = 1) gives `s² ((f + b) n / χ² − b)`.
+    #[test]
+    fn the_boundary_bound_is_the_textbook_one_at_the_threshold() {
+        let chi = 3.940_299;
+        let group = |r: f64, own: f64, q: f64| GroupStats {
+            rows: vec![10.0],
+            quadratic: vec![q],
+            redundancy: vec![r],
+            fisher: DMatrix::from_element(1, 1, own),
+        };
+        let (s, n) = (2.0_f64, 10.0_f64);
+        let close = |got: Option<f64>, want2: f64| {
+            let got = got.expect("a bound");
+            assert!((got - want2.sqrt()).abs() <= 1e-6 * want2.sqrt(), "bound {got}, want {}", want2.sqrt());
+        };
+        // q = 5: f = q/n = 0.5 above a 0.25 threshold: the estimate's bound
+        close(super::boundary_upper(s, 0, &group(n, n / 2.0, 5.0), 0.25), s * s * 5.0 / chi);
+        // the same data held by the 1σ rule (threshold f = 1): the bound at σ̂ = s
+        close(super::boundary_upper(s, 0, &group(n, n / 2.0, 5.0), 1.0), s * s * n / chi);
+        // ρ = ½: r = nρ = 5, N = nρ²/2 = 1.25, ν = 2N/ρ² = n, b = 1; q = 2.5 → f = 0, held at 0.1
+        close(super::boundary_upper(s, 0, &group(5.0, 1.25, 2.5), 0.1), s * s * ((0.1 + 1.0) * n / chi - 1.0));
+        // no information: none
+        assert!(super::boundary_upper(s, 0, &group(0.0, 0.0, 1.0), 1.0).is_none());
+    }
 
     /// χ² quantiles against tabulated values (Abramowitz & Stegun 26.8 /
     /// R's qchisq, 7 digits) and `P(a, x)` at a closed form (a = 1: `1 − e⁻ˣ`).

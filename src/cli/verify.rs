@@ -50,13 +50,14 @@ pub fn run(a: Args) -> Result<()> {
     print_table(&v, k, u);
     if let Some(r) = &checked.noise_ratio {
         println!(
-            "errors / predicted 1σ (the result's variance components{}): RMS {:.3} over {} points of {} poses ({:.3}-{:.3} is the 95 % band were the noise as estimated){}",
+            "errors / predicted 1σ (the result's variance components{}): RMS {:.3} over {} points of {} poses ({:.3}-{:.3} is the 95 % band were the noise as estimated{}){}",
             if r.with_parameters { " and the calibration's parameter covariance" } else { "" },
             r.ratio,
             r.points,
             r.poses,
             r.band[0],
             r.band[1],
+            if r.upper_bounds { "; some σs are upper bounds of held ones, so only the band's top applies" } else { "" },
             if r.with_parameters { format!("; with the noise alone {:.3}", r.noise_only) } else { "; the calibration's own uncertainty is not in the σ".into() }
         );
     }
@@ -80,6 +81,7 @@ pub fn run(a: Args) -> Result<()> {
             points: r.points,
             poses: r.poses,
             band_95: r.band,
+            upper_bounds: r.upper_bounds,
         });
         write_json_atomic(out, &doc)?;
     }

@@ -63,6 +63,11 @@ pub struct NoiseRatioOut {
     pub points: usize,
     pub poses: usize,
     pub band_95: [f64; 2],
+    /// Whether a σ in the ratio is the upper bound of one held at its
+    /// boundary (the ratio is then conservative: below the band is
+    /// expected, only its top judges the σs); absent when false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub upper_bounds: bool,
 }
 
 /// One target's statistics.
@@ -310,7 +315,7 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
             }
             if !held.is_empty() {
                 warnings.push(format!(
-                    "{} held at the boundary in the fit (the data could not tell it from zero): the predicted σ uses its one-sided 95 % upper bound, so the error/σ ratio is at most what it would be at the true σ for it",
+                    "{} held at the boundary in the fit (the data could not tell it from zero): the predicted σ uses its one-sided 95 % upper bound (it can still fall short where such a hold was rare), so the error/σ ratio is conservative for it",
                     held.join(", ")
                 ));
             }
@@ -334,7 +339,7 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
                     "the result's variance components give no positive-definite covariance for these points: no error/σ ratio".into(),
                 );
             }
-            r
+            r.map(|r| crate::calib::variance::NoiseRatio { upper_bounds: !held.is_empty(), ..r })
         }
         None => None,
     };

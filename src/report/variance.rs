@@ -33,7 +33,8 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
     ));
     h.push_str(&t.html());
     if let Some(r) = cx.verify.and_then(|f| f.noise_ratio.as_ref()) {
-        let inside = r.band_95[0] <= r.rms_error_over_sigma && r.rms_error_over_sigma <= r.band_95[1];
+        // with upper bounds of held σs in it the ratio is conservative: only the band's top judges it
+        let inside = (r.upper_bounds || r.band_95[0] <= r.rms_error_over_sigma) && r.rms_error_over_sigma <= r.band_95[1];
         h.push_str(&format!(
             "<p>On the {} held-out points of {} poses the errors over their predicted 1σ ({}) have RMS {} (95 % band {}-{} were the noise as estimated): {}.{}</p>\n",
             r.points,
@@ -42,7 +43,11 @@ pub(super) fn section(cx: &Ctx) -> Option<Part> {
             sig(r.rms_error_over_sigma, 3),
             sig(r.band_95[0], 3),
             sig(r.band_95[1], 3),
-            if inside { "inside, the quoted σs describe the held-out errors" } else { "outside, the held-out errors are not described by the quoted σs" },
+            match (inside, r.upper_bounds && r.rms_error_over_sigma < r.band_95[0]) {
+                (true, true) => "below the band, as expected where some σs are the upper bounds of ones held at their boundary: the quoted σs are conservative",
+                (true, false) => "inside, the quoted σs describe the held-out errors",
+                (false, _) => "outside, the held-out errors are not described by the quoted σs",
+            },
             r.noise_only.map_or(String::new(), |n| format!(" With the measurement noise alone: {}.", sig(n, 3)))
         ));
     }

@@ -298,7 +298,9 @@ pub(super) fn estimate(
             let below = next < start[i] * VC_BOUNDARY;
             if below || unresolved {
                 let held = start[i] * VC_BOUNDARY;
-                upper[i] = variance::boundary_upper(sigma[i], k, &stats).map(|u| u.max(held));
+                // the bound at the rule's threshold (see boundary_upper): any f < 1 holds an unresolved σ
+                let f_hold = if unresolved { 1.0 } else { (held / sigma[i]).powi(2) };
+                upper[i] = variance::boundary_upper(sigma[i], k, &stats, f_hold).map(|u| u.max(held));
                 sigma[i] = held;
                 active[i] = false;
                 moved = true;
