@@ -411,9 +411,7 @@ pub fn select(
                 // a parametric term of the joint that qualifies goes first unless the table beats it by more than the paired SE
                 let rival = qualifying
                     .iter()
-                    .filter(|q| {
-                        lin.groups[q.0].0 == j && lin.groups[q.0].1.reading_only()
-                    })
+                    .filter(|q| lin.groups[q.0].0 == j && lin.groups[q.0].1.reading_only())
                     .max_by(|a, b| a.1.total_cmp(&b.1));
                 if let Some(r) = rival {
                     let (d, se) = paired(&r.2, &sc.errors);

@@ -543,7 +543,7 @@ pub fn noise_ratio_with(
 #[cfg(test)]
 mod tests {
     use super::step;
-    use crate::nlls::{group_stats, GroupStats, CostFunction, Loss, Manifold, Problem, Whitening};
+    use crate::nlls::{group_stats, CostFunction, GroupStats, Loss, Manifold, Problem, Whitening};
     use nalgebra::{DMatrix, DVector};
     use rand::rngs::ChaCha8Rng;
     use rand::{RngExt, SeedableRng};
