@@ -263,7 +263,7 @@ pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats, f_hold: f64) -> Opti
     let nu = 2.0 / (rho * rho * inv[(k, k)]);
     let chi = chi2_quantile(1.0 - VC_UPPER_CONFIDENCE, nu)?;
     let b = (1.0 - rho) / rho;
-    if !(f + b > 0.0) {
+    if f + b <= 0.0 || (f + b).is_nan() {
         return None;
     }
     let v = s * s * ((f + b) * nu / chi - b);
