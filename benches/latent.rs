@@ -46,7 +46,7 @@ fn bench(c: &mut Criterion) {
     };
     let a = identify(&s.robot, &small, &auto).expect("auto fit");
     let weighed = a.terms.as_ref().and_then(|t| t.selection.as_ref()).and_then(|s| s.nested.as_ref()).is_some_and(|n| n.latent.is_some());
-    eprintln!("latent bench: terms_auto_latent_300 weighs the latent model: {weighed}");
+    assert!(weighed, "latent bench: terms_auto_latent_300 must weigh the latent model, or it measures another path");
     let mut g = c.benchmark_group("latent");
     g.sample_size(10);
     g.bench_function("latent_700", |b| b.iter(|| identify(&s.robot, &s.dataset, &opts).expect("fit")));

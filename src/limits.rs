@@ -86,7 +86,10 @@ pub const MAX_PLAN_SEARCH: usize = 1_000_000;
 /// Nelder–Mead step a validation moment over every validation pose and
 /// target. About 9 µs each on one core (industrial6, 3 targets:
 /// `--candidates 100000 --validation-poses 10` took 26 s), so 2e6 is about
-/// 20 s; the defaults are 1.1e5 (182 × 200 × 3).
+/// 20 s at 3 targets (measured there only: the work per evaluation grows
+/// with the parameter count, so more targets make it slower; a Nelder–Mead
+/// iteration may take several evaluations); the defaults are 1.1e5 (183 ×
+/// 200 × 3).
 pub const MAX_PLAN_WORK: f64 = 2e6;
 
 /// Most trials per grid point of a study: a million trials measure an RMS

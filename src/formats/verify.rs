@@ -321,7 +321,7 @@ pub fn verify_result(res: &crate::formats::ResultFile, robot: &crate::calib::Rob
             }
             if !unbounded.is_empty() {
                 warnings.push(format!(
-                    "{} held at the boundary in the fit (the data could not tell it from zero) and the result has no upper bound of it (identify again to write one): the predicted σ uses the held value, a lower bound, and the error/σ ratio may exceed 1 for it",
+                    "{} held at the boundary in the fit (the data could not tell it from zero) and the result has no upper bound of it (written before bounds were, or the fit's statistics gave none): the predicted σ uses the held value, a lower bound, and the error/σ ratio may exceed 1 for it",
                     unbounded.join(", ")
                 ));
             }
