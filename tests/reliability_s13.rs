@@ -160,3 +160,30 @@ fn convert_update_tip_of_no_link_is_the_options_refusal() {
     let (code, _, err) = run(&a.iter().map(String::as_str).collect::<Vec<_>>());
     assert_eq!(code, Some(0), "--tip tool0: {err}");
 }
+
+/// A measurement file (or robot file) whose lines end in a carriage return
+/// alone (classic Mac OS line endings) was refused as `FILE:1: empty file:
+/// expected a header row` (its one "line" begins with the `#` comment), and
+/// a longer one as a line too long: now said as what it is, at line 1, for
+/// the CSV and the TOML alike. On the binary before the fix: "empty file".
+#[test]
+fn carriage_return_only_line_endings_are_named() {
+    let d = TempDir::new(&format!("axcal-s13-cr-{}", std::process::id()));
+    let cr = |from: &str, to: &str| {
+        let text = std::fs::read_to_string(fixture(from)).unwrap().replace("\r\n", "\n").replace('\n', "\r");
+        let p = d.join(to);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_owned()
+    };
+    let (meas, robot) = (cr("example/measurements.csv", "m.csv"), cr("example/robot.toml", "r.toml"));
+    let out = d.join("res.json");
+    let good_robot = fixture("example/robot.toml");
+    for (r, bad) in [(good_robot.as_str(), &meas), (robot.as_str(), &robot)] {
+        refused(
+            &["identify", "--robot", r, "--measurements", &meas, "--out", out.to_str().unwrap()],
+            &format!("{bad}:1: "),
+            &["carriage return alone", "LF or CRLF"],
+        );
+    }
+    assert!(!out.exists(), "no result written");
+}

@@ -88,6 +88,17 @@ pub fn text_of(path: &Path, mut bytes: Vec<u8>, max_line: Option<usize>) -> Resu
             None => Ok(()),
         }
     };
+    // A CSV or TOML file whose lines end in a carriage return alone (classic
+    // Mac OS) is one line to every reader here: said as such, not as the
+    // "empty file" or "line too long" it would otherwise be (issue #25).
+    // JSON (no line limit) takes any whitespace, so it is left alone.
+    if max_line.is_some() && !bytes.contains(&b'\n') && bytes.trim_ascii_end().contains(&b'\r') {
+        return Err(Error::input(
+            path,
+            Some(1),
+            "its lines end in a carriage return alone (classic Mac OS line endings): save it with LF or CRLF line endings",
+        ));
+    }
     // (A file no longer than the limit has no line longer than it.)
     let max_line = max_line.filter(|&max| bytes.len() > max);
     match String::from_utf8(bytes) {
