@@ -5,6 +5,7 @@ mod assemble;
 mod chain_auto;
 mod chain_cost;
 pub mod chain_jac;
+pub mod chi2;
 mod closed_form;
 mod compensate;
 pub mod compensate_pose;
