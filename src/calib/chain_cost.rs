@@ -10,6 +10,23 @@ use crate::kin::JointKind;
 use crate::nlls::{Blocks, SizedCostFunction};
 use std::sync::Arc;
 
+/// Whether the chain residual reads the family's blocks, and where: every
+/// family says (the compiler lists this match). The family table's walk
+/// (`params/tests.rs`) fails where a residual's slots hold a family this
+/// says it does not read, or this says it reads one no residual holds.
+pub const fn reads(f: Family) -> bool {
+    match f {
+        // the joints' lines or directions (`ChainFrames::axis_columns`), the target
+        Family::Axis | Family::Target => true,
+        // the sweep residual's: with readings a pose's values are the readings
+        Family::Value => false,
+        // Σ c φ and Σ c B added to the joint values, columns φ or B × the screw
+        Family::Terms | Family::Curve => true,
+        // the point moved by the pose's drift (`ChainPoint::drifted`)
+        Family::Drift => true,
+    }
+}
+
 /// One point of a pose with readings. Parameter blocks (found through
 /// `slots`, the family table's order): the family `Axis`, one per joint
 /// (revolute: line `[c, n]`; prismatic: direction `n`), the `Target` `t`,

@@ -224,7 +224,7 @@ fn curve_covariance(r: &Refined) -> Option<super::curve::CurveCovariance> {
         return None;
     }
     // (the same split as the identifiability: the tables come last)
-    let leading = r.coordinates[..m].iter().take_while(|x| x.family() != Family::Curve).count();
+    let leading = r.coordinates[..m].iter().take_while(|x| !x.family().own_table()).count();
     let at: Vec<usize> = (leading..m).filter(|&i| r.coordinates[i].family() == Family::Curve).collect();
     let cols: Vec<usize> = (0..leading).chain(at.iter().copied()).collect();
     let sd = |i: usize| c[(i, i)].max(0.0).sqrt();

@@ -13,6 +13,18 @@ use super::params::{Family, Slots};
 use crate::geom::{tangent_basis, Vec3};
 use crate::nlls::{Blocks, ParamId, SizedCostFunction};
 
+/// Whether the sweep residual reads the family's blocks: every family says
+/// (the compiler lists this match; the family table's walk,
+/// `params/tests.rs`, holds it to the residuals' slots).
+pub const fn reads(f: Family) -> bool {
+    match f {
+        // the swept joint's line or direction, the target, the pose's value
+        Family::Axis | Family::Target | Family::Value => true,
+        // the chain residual's (readings): a sweep without them has no terms, drift or curves
+        Family::Terms | Family::Drift | Family::Curve => false,
+    }
+}
+
 /// One measured point of a sweep. Blocks (found through `slots`): the
 /// family `Axis`'s line (revolute, `Manifold::Line`) or direction
 /// (prismatic, `Manifold::UnitVector3`), the `Target` (`Euclidean(3)`) and,

@@ -227,7 +227,6 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
         Scope::Chain,
         &RefineOptions { variance: opts.refine.variance.clone(), ..ropts.clone() },
     )?;
-    let curves = (!opts.curves.is_empty() || r.estimate.curve.is_some()).then(|| super::curve_fit::fitted(&r, curve_choice));
     let est = &r.estimate;
     if !ds.has_readings {
         // The sign check (issue #25 item 11): without readings each pose's
@@ -245,59 +244,83 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
             }
         }
     }
-    let fitted_terms = match (&set, &selection) {
-        (None, None) => None,
-        _ => {
-            // in physical units (params::Family::sigma)
-            let cov = r.sigma(robot, Family::Terms, 0, &Vec3::zeros()).and_then(Sigma::covariance);
-            let m = est.coefficients.len();
-            Some(super::FittedTerms {
-                set: set.clone().unwrap_or_else(|| super::TermSet::none(n)),
-                coefficients: est.terms.as_ref().map_or_else(Vec::new, |f| f.to_physical(&est.coefficients)),
-                std: (0..m).map(|i| cov.as_ref().map(|c| c[(i, i)].max(0.0).sqrt())).collect(),
-                covariance: cov,
-                selection,
-                source: if opts.auto_terms.is_some() { "auto".into() } else { opts.terms_source.clone() },
-            })
-        }
-    };
-    let fitted_drift = match (&est.drift, drift_choice) {
-        (Some(d), Some((source, cv))) => {
-            use super::drift::{physical, DRIFT_LEVER_MM};
-            let std = (0..d.basis.count())
-                .map(|i| {
-                    let c = r.sigma(robot, Family::Drift, i, &Vec3::zeros()).and_then(Sigma::covariance);
-                    let mut s = [0.0; 6];
-                    if let Some(c) = c {
-                        for k in 0..6 {
-                            s[k] = c[(k, k)].max(0.0).sqrt() / if k >= 3 { DRIFT_LEVER_MM } else { 1.0 };
-                        }
-                    }
-                    s
-                })
-                .collect();
-            Some(super::drift::FittedDrift {
-                basis: d.basis.clone(),
-                coefficients: est.drift_coefficients.iter().map(|b| physical(*b)).collect(),
-                std,
-                source,
-                cv,
-                stiffness: d.stiffness,
-                detected,
-            })
-        }
-        _ => None,
-    };
+    // each family's fitted values and 1σ into the result: every family
+    // says where they go (the compiler lists this match)
     let centre = centroid(&est.targets);
-    let mut joints = Vec::with_capacity(n);
-    let mut stds = Vec::with_capacity(n);
-    for j in 0..n {
-        let (line, _) = relocate(&est.lines[j], &centre);
-        stds.push(r.sigma(robot, Family::Axis, j, &centre).and_then(Sigma::axis).unwrap_or_default());
-        joints.push(Joint { kind: robot.joints[j], line: if robot.joints[j] == JointKind::Revolute { line } else { est.lines[j] } });
+    let (mut fitted_terms, mut fitted_drift, mut curves) = (None, None, None);
+    let (mut joints, mut stds, mut target_std) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::new());
+    for f in Family::ALL {
+        match f {
+            Family::Axis => {
+                for j in 0..n {
+                    let (line, _) = relocate(&est.lines[j], &centre);
+                    stds.push(r.sigma(robot, Family::Axis, j, &centre).and_then(Sigma::axis).unwrap_or_default());
+                    joints.push(Joint {
+                        kind: robot.joints[j],
+                        line: if robot.joints[j] == JointKind::Revolute { line } else { est.lines[j] },
+                    });
+                }
+            }
+            Family::Target => {
+                target_std = (0..est.targets.len()).map(|t| r.sigma(robot, Family::Target, t, &centre).and_then(Sigma::rss)).collect();
+            }
+            // eliminated: each pose's value is in the result's joint values, with no σ
+            Family::Value => {}
+            Family::Terms => {
+                fitted_terms = match (&set, &selection) {
+                    (None, None) => None,
+                    _ => {
+                        // in physical units (params::Family::sigma)
+                        let cov = r.sigma(robot, Family::Terms, 0, &Vec3::zeros()).and_then(Sigma::covariance);
+                        let m = est.coefficients.len();
+                        Some(super::FittedTerms {
+                            set: set.clone().unwrap_or_else(|| super::TermSet::none(n)),
+                            coefficients: est.terms.as_ref().map_or_else(Vec::new, |f| f.to_physical(&est.coefficients)),
+                            std: (0..m).map(|i| cov.as_ref().map(|c| c[(i, i)].max(0.0).sqrt())).collect(),
+                            covariance: cov,
+                            selection: selection.take(),
+                            source: if opts.auto_terms.is_some() { "auto".into() } else { opts.terms_source.clone() },
+                        })
+                    }
+                };
+            }
+            Family::Drift => {
+                fitted_drift = match (&est.drift, drift_choice.take()) {
+                    (Some(d), Some((source, cv))) => {
+                        use super::drift::{physical, DRIFT_LEVER_MM};
+                        let std = (0..d.basis.count())
+                            .map(|i| {
+                                let c = r.sigma(robot, Family::Drift, i, &Vec3::zeros()).and_then(Sigma::covariance);
+                                let mut s = [0.0; 6];
+                                if let Some(c) = c {
+                                    for k in 0..6 {
+                                        s[k] = c[(k, k)].max(0.0).sqrt() / if k >= 3 { DRIFT_LEVER_MM } else { 1.0 };
+                                    }
+                                }
+                                s
+                            })
+                            .collect();
+                        Some(super::drift::FittedDrift {
+                            basis: d.basis.clone(),
+                            coefficients: est.drift_coefficients.iter().map(|b| physical(*b)).collect(),
+                            std,
+                            source,
+                            cv,
+                            stiffness: d.stiffness,
+                            detected: std::mem::take(&mut detected),
+                        })
+                    }
+                    _ => None,
+                };
+            }
+            // the tables, their σ and covariance (curve_fit::fitted)
+            Family::Curve => {
+                curves = (!opts.curves.is_empty() || est.curve.is_some())
+                    .then(|| super::curve_fit::fitted(&r, std::mem::take(&mut curve_choice)));
+            }
+        }
     }
     let chain = Chain { joints };
-    let target_std = (0..est.targets.len()).map(|t| r.sigma(robot, Family::Target, t, &centre).and_then(Sigma::rss)).collect();
     let ident = if ropts.covariance { identifiability(&r, robot) } else { Default::default() };
     warnings.extend(ident.unidentifiable.iter().cloned());
     if ropts.covariance {
@@ -384,10 +407,11 @@ fn check_fixes(robot: &Robot, ds: &Dataset, seed: &Estimate) -> Result<()> {
     if let Some(k) = used.iter().position(|u| !u) {
         let f = &robot.fix[k];
         return Err(Error::Options(format!(
-            "fix \"{}\" ({}) names no parameter of this fit: hold a coordinate as the result names it (\"axis 2 direction (tilt 1)\"), its start (\"axis 2 direction\", \"axis 2 position\", \"axis 2\", \"target {}\"), a prefix ending in * (\"joint 3 *\" for its terms), or \"axes\", \"targets\", \"terms\"",
+            "fix \"{}\" ({}) names no parameter of this fit: hold a coordinate as the result names it (\"axis 2 direction (tilt 1)\"), its start (\"axis 2 direction\", \"axis 2 position\", \"axis 2\", \"target {}\"), a prefix ending in * (\"joint 3 *\" for its terms), or a family: {}",
             f.name,
             f.source,
-            ds.targets.first().map_or("NAME", String::as_str)
+            ds.targets.first().map_or("NAME", String::as_str),
+            Family::ALL.iter().filter(|f| !f.eliminated()).map(|f| format!("\"{}\"", f.plural())).collect::<Vec<_>>().join(", ")
         )));
     }
     // half an axis' direction or position is no fixed set of lines (its
@@ -429,19 +453,32 @@ fn hold_at_nominal(robot: &Robot, ds: &Dataset, reg: Option<&super::Registration
     let cx = super::params::Context::new(ds, robot, Scope::Chain, seed);
     let nominal = |x: usize| robot.fix[x].from == super::HoldFrom::Nominal;
     let mut axes: Vec<(usize, bool, bool)> = Vec::new();
-    for j in Family::Axis.instances(&cx) {
-        let h = cx.held(Family::Axis, j);
-        let (dir, pos) = (h.iter().any(|&(k, x)| k < 2 && nominal(x)), h.iter().any(|&(k, x)| k >= 2 && nominal(x)));
-        if dir || pos {
-            axes.push((j, dir, pos));
-        }
-    }
-    for t in Family::Target.instances(&cx) {
-        if let Some(&(_, x)) = cx.held(Family::Target, t).iter().find(|&&(_, x)| nominal(x)) {
-            return Err(Error::Options(format!(
-                "fix \"{}\" ({}): target {} has no nominal value: hold it at the seed",
-                robot.fix[x].name, robot.fix[x].source, ds.targets[t]
-            )));
+    // what each family's nominal is (the compiler lists this match)
+    for f in Family::ALL {
+        match f {
+            Family::Axis => {
+                for j in f.instances(&cx) {
+                    let h = cx.held(f, j);
+                    let (dir, pos) = (h.iter().any(|&(k, x)| k < 2 && nominal(x)), h.iter().any(|&(k, x)| k >= 2 && nominal(x)));
+                    if dir || pos {
+                        axes.push((j, dir, pos));
+                    }
+                }
+            }
+            Family::Target => {
+                for t in f.instances(&cx) {
+                    if let Some(&(_, x)) = cx.held(f, t).iter().find(|&&(_, x)| nominal(x)) {
+                        return Err(Error::Options(format!(
+                            "fix \"{}\" ({}): target {} has no nominal value: hold it at the seed",
+                            robot.fix[x].name, robot.fix[x].source, ds.targets[t]
+                        )));
+                    }
+                }
+            }
+            // zero at the nominal, as in every seed: held where the seed has them
+            Family::Terms | Family::Drift | Family::Curve => {}
+            // eliminated: never held
+            Family::Value => {}
         }
     }
     if axes.is_empty() {

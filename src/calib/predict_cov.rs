@@ -13,7 +13,7 @@
 //! errors, `V + B Bᵀ`, is inverted by Woodbury without a 3N × 3N matrix
 //! ([`super::variance::noise_ratio`]).
 
-use super::params::{axis_coordinates, nudge_axis, target_coordinates, Coord};
+use super::params::{axis_coordinates, nudge_axis, target_coordinates, Coord, Family};
 use super::{Dataset, Model};
 use crate::geom::Vec3;
 use nalgebra::DMatrix;
@@ -45,31 +45,51 @@ enum Handle {
     Curve { table: usize, k: usize },
 }
 
-/// Every coordinate of `model` the fit can name, with its handle.
+/// Every coordinate of `model` the fit can name, with its handle: every
+/// family says what of it the result's model holds (the compiler lists
+/// this match).
 fn handles(model: &Model) -> Vec<(Coord, Handle)> {
     let mut out = Vec::new();
-    for (j, joint) in model.chain.joints.iter().enumerate() {
-        let mut cs = Vec::new();
-        axis_coordinates(j, joint.kind, &mut cs);
-        out.extend(cs.into_iter().enumerate().map(|(k, c)| (c, Handle::Axis { joint: j, k })));
-    }
-    for (t, (name, _)) in model.targets.iter().enumerate() {
-        let mut cs = Vec::new();
-        target_coordinates(name, &mut cs);
-        out.extend(cs.into_iter().enumerate().map(|(c, n)| (n, Handle::Target { t, c })));
-    }
-    if let Some(m) = &model.terms {
-        for (i, (joint, kind, k)) in super::terms::layout(&m.set).into_iter().enumerate() {
-            let c = Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) };
-            out.push((c, Handle::Term { i }));
-        }
-    }
-    if let Some(c) = &model.curves {
-        out.extend(super::curve::CurveCovariance::names_of(&c.tables).into_iter().map(|(table, k, n)| (n, Handle::Curve { table, k })));
-    }
-    if let Some(d) = &model.drift {
-        for function in 0..d.coefficients.len() {
-            out.extend((0..6).map(|c| (Coord::Drift { function, c }, Handle::Drift { function, c })));
+    for f in Family::ALL {
+        match f {
+            Family::Axis => {
+                for (j, joint) in model.chain.joints.iter().enumerate() {
+                    let mut cs = Vec::new();
+                    axis_coordinates(j, joint.kind, &mut cs);
+                    out.extend(cs.into_iter().enumerate().map(|(k, c)| (c, Handle::Axis { joint: j, k })));
+                }
+            }
+            Family::Target => {
+                for (t, (name, _)) in model.targets.iter().enumerate() {
+                    let mut cs = Vec::new();
+                    target_coordinates(name, &mut cs);
+                    out.extend(cs.into_iter().enumerate().map(|(c, n)| (n, Handle::Target { t, c })));
+                }
+            }
+            // eliminated: never in the covariance
+            Family::Value => {}
+            Family::Terms => {
+                if let Some(m) = &model.terms {
+                    for (i, (joint, kind, k)) in super::terms::layout(&m.set).into_iter().enumerate() {
+                        let c = Coord::Term { joint, kind, part: (kind.width() == 2).then_some(k) };
+                        out.push((c, Handle::Term { i }));
+                    }
+                }
+            }
+            Family::Drift => {
+                if let Some(d) = &model.drift {
+                    for function in 0..d.coefficients.len() {
+                        out.extend((0..6).map(|c| (Coord::Drift { function, c }, Handle::Drift { function, c })));
+                    }
+                }
+            }
+            Family::Curve => {
+                if let Some(c) = &model.curves {
+                    out.extend(
+                        super::curve::CurveCovariance::names_of(&c.tables).into_iter().map(|(table, k, n)| (n, Handle::Curve { table, k })),
+                    );
+                }
+            }
         }
     }
     out

@@ -54,8 +54,8 @@ pub fn identifiability(r: &Refined, robot: &super::Robot) -> Identifiability {
     let unidentifiable = name_null_space(r);
     let c = &r.covariance.matrix;
     // (the curve tables' coefficients, last in the table's order, carry their
-    // covariance in the tables: hundreds of neighbours correlate by design)
-    let n = c.nrows().min(r.coordinates.iter().take_while(|c| c.family() != Family::Curve).count());
+    // covariance in the tables: Family::own_table)
+    let n = c.nrows().min(r.coordinates.iter().take_while(|c| !c.family().own_table()).count());
     let parameter_std: Vec<f64> = (0..n).map(|i| c[(i, i)].max(0.0).sqrt()).collect();
     let correlation = (0..n)
         .map(|i| {

@@ -70,7 +70,7 @@ impl Block {
     pub fn hint(&self) -> String {
         match self {
             Block::Axis(j) => format!(" (does joint {} move in these data?)", j + 1),
-            _ => String::new(),
+            Block::Target(_) | Block::Value(_) | Block::Term(_) | Block::Drift(_) => String::new(),
         }
     }
 }
@@ -157,42 +157,47 @@ impl Coord {
         }
     }
 
+    /// Each family's names tried in turn (every family says how its
+    /// coordinates are written back: the compiler lists this match).
     fn parse_parts(text: &str) -> Option<Coord> {
-        // a 1-based number as Display writes it, 0-based
-        let index = |s: &str| s.parse::<usize>().ok().and_then(|n| n.checked_sub(1));
-        let xyz = |s: &str| ["x", "y", "z"].iter().position(|a| *a == s);
-        if let Some(rest) = text.strip_prefix("axis ") {
-            let (j, what) = rest.split_once(' ')?;
-            let joint = index(j)?;
-            let (k, across) = if let Some(k) = what.strip_prefix("direction (tilt ") {
-                (k, false)
-            } else {
-                (what.strip_prefix("position (across ")?, true)
-            };
-            // an axis has two tilts and two moves across (its line's tangent)
-            let k = index(k.strip_suffix(')')?).filter(|k| *k < 2)?;
-            return Some(if across { Coord::AxisAcross { joint, k } } else { Coord::AxisTilt { joint, k } });
-        }
-        if let Some(rest) = text.strip_prefix("target ") {
-            let (name, c) = rest.rsplit_once(' ')?;
-            return Some(Coord::Target { name: name.to_string(), c: xyz(c)? });
-        }
-        if let Some(rest) = text.strip_prefix("pose ") {
-            return Some(Coord::Value { pose: rest.strip_suffix(" joint value")?.to_string() });
-        }
-        if let Some(rest) = text.strip_prefix("drift ") {
-            let (f, what) = rest.split_once(' ')?;
-            let c = match what.strip_prefix("rotation ") {
-                Some(r) => 3 + xyz(r)?,
-                None => xyz(what)?,
-            };
-            return Some(Coord::Drift { function: index(f)?, c });
-        }
+        Family::ALL.into_iter().find_map(|f| match f {
+            Family::Axis => Self::parse_axis(text),
+            Family::Target => {
+                let (name, c) = text.strip_prefix("target ")?.rsplit_once(' ')?;
+                Some(Coord::Target { name: name.to_string(), c: xyz(c)? })
+            }
+            Family::Value => Some(Coord::Value { pose: text.strip_prefix("pose ")?.strip_suffix(" joint value")?.to_string() }),
+            Family::Terms => Self::parse_term(text),
+            Family::Drift => {
+                let (f, what) = text.strip_prefix("drift ")?.split_once(' ')?;
+                let c = match what.strip_prefix("rotation ") {
+                    Some(r) => 3 + xyz(r)?,
+                    None => xyz(what)?,
+                };
+                Some(Coord::Drift { function: index(f)?, c })
+            }
+            Family::Curve => {
+                let (j, what) = text.strip_prefix("joint ")?.split_once(' ')?;
+                Some(Coord::Curve { joint: index(j)?, k: index(what.strip_prefix("curve coefficient ")?)? })
+            }
+        })
+    }
+
+    /// "axis J direction (tilt K)", "axis J position (across K)".
+    fn parse_axis(text: &str) -> Option<Coord> {
+        let (j, what) = text.strip_prefix("axis ")?.split_once(' ')?;
+        let joint = index(j)?;
+        let (k, across) =
+            if let Some(k) = what.strip_prefix("direction (tilt ") { (k, false) } else { (what.strip_prefix("position (across ")?, true) };
+        // an axis has two tilts and two moves across (its line's tangent)
+        let k = index(k.strip_suffix(')')?).filter(|k| *k < 2)?;
+        Some(if across { Coord::AxisAcross { joint, k } } else { Coord::AxisTilt { joint, k } })
+    }
+
+    /// "joint J DESCRIPTION", with " (sin)" / " (cos)" for a two-coefficient kind.
+    fn parse_term(text: &str) -> Option<Coord> {
         let (j, what) = text.strip_prefix("joint ")?.split_once(' ')?;
         let joint = index(j)?;
-        if let Some(k) = what.strip_prefix("curve coefficient ") {
-            return Some(Coord::Curve { joint, k: index(k)? });
-        }
         // a two-coefficient term's part, else the whole description is the kind
         // (backlash's own description ends in a parenthesis)
         for (suffix, part) in [(" (sin)", Some(0)), (" (cos)", Some(1)), ("", None)] {
@@ -205,6 +210,16 @@ impl Coord {
         }
         None
     }
+}
+
+/// A 1-based number as `Display` writes it, 0-based.
+fn index(s: &str) -> Option<usize> {
+    s.parse::<usize>().ok().and_then(|n| n.checked_sub(1))
+}
+
+/// "x", "y", "z" as 0, 1, 2.
+fn xyz(s: &str) -> Option<usize> {
+    ["x", "y", "z"].iter().position(|a| *a == s)
 }
 
 impl fmt::Display for Coord {

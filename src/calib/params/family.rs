@@ -15,9 +15,6 @@ use std::ops::Range;
 use std::sync::Arc;
 
 impl Family {
-    /// Every family, in the order of their blocks in the problem and in each
-    /// residual's block list (so in the covariance).
-    pub const ALL: [Family; 6] = [Family::Axis, Family::Target, Family::Value, Family::Terms, Family::Drift, Family::Curve];
     pub const COUNT: usize = Family::ALL.len();
     /// `ALL` lists the variants in their declaration order (a family's index
     /// is its place in every block list; checked when compiling).
@@ -25,6 +22,7 @@ impl Family {
         let mut i = 0;
         while i < Family::COUNT {
             assert!(Family::ALL[i] as usize == i, "Family::ALL must list the variants in declaration order");
+            assert!(i == 0 || !Family::ALL[i - 1].own_table() || Family::ALL[i].own_table(), "the own_table families come last");
             i += 1;
         }
     };
@@ -86,10 +84,25 @@ impl Family {
         }
     }
 
+    /// Whether the result reports the family's covariance in a table of its
+    /// own (the curve tables' `joint_tables.covariance`: hundreds of
+    /// neighbours correlate by design) instead of identifiability's
+    /// correlation matrix. These come last in `ALL` (checked when
+    /// compiling), so identifiability's coordinates lead the covariance.
+    pub const fn own_table(self) -> bool {
+        match self {
+            Family::Curve => true,
+            Family::Axis | Family::Target | Family::Value | Family::Terms | Family::Drift => false,
+        }
+    }
+
     /// Whether the Schur complement eliminates its blocks (a nuisance per
     /// pose, each residual touching at most one; not in the covariance).
     pub fn eliminated(self) -> bool {
-        matches!(self, Family::Value)
+        match self {
+            Family::Value => true,
+            Family::Axis | Family::Target | Family::Terms | Family::Drift | Family::Curve => false,
+        }
     }
 
     /// The instances the residual of point (`pose`, `target`) depends on

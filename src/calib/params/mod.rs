@@ -153,30 +153,53 @@ impl Estimate {
     }
 }
 
-/// A family of parameter blocks of the fit (module doc).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub enum Family {
-    /// Per joint (instance = joint, from 0): revolute the line `[c, n]`
-    /// (`Manifold::Line`), prismatic the direction `n` (`UnitVector3`).
-    Axis,
-    /// Per target (instance = target): its position at the reference
-    /// (`Euclidean(3)`), where the scope sees it.
-    Target,
-    /// Per pose (instance = pose), without readings: the swept joint's value
-    /// (`Euclidean(1)`, eliminated), except at a sweep's first pose.
-    Value,
-    /// With readings and a term set: the terms' coefficients, one block
-    /// (instance 0, `Euclidean(k)`).
-    Terms,
-    /// With readings and a drift model: per basis function of the drift in
-    /// time (instance = function, `Euclidean(6)`: translation mm, rotation
-    /// × [`super::drift::DRIFT_LEVER_MM`]), but the first (held at zero: the
-    /// chain absorbs a constant transform).
-    Drift,
-    /// With readings and `curve` tables: each spline coefficient its own
-    /// block (instance = global coefficient index, `Euclidean(1)`), the held
-    /// (gauge) ones absent; a point touches the four of each curve at its reading.
-    Curve,
+/// Declares [`Family`] and [`Family::ALL`] from one list, so a new family
+/// is in `ALL` by construction (in declaration order: a family's index is
+/// its place in every block list).
+macro_rules! families {
+    (
+        $(#[$m:meta])*
+        pub enum $name:ident { $( $(#[$vm:meta])* $var:ident ),+ $(,)? }
+    ) => {
+        $(#[$m])*
+        pub enum $name {
+            $( $(#[$vm])* $var ),+
+        }
+
+        impl $name {
+            /// Every family, in the order of their blocks in the problem and in each
+            /// residual's block list (so in the covariance).
+            pub const ALL: [$name; [$( stringify!($var) ),+].len()] = [$( $name::$var ),+];
+        }
+    };
+}
+
+families! {
+    /// A family of parameter blocks of the fit (module doc).
+    #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+    pub enum Family {
+        /// Per joint (instance = joint, from 0): revolute the line `[c, n]`
+        /// (`Manifold::Line`), prismatic the direction `n` (`UnitVector3`).
+        Axis,
+        /// Per target (instance = target): its position at the reference
+        /// (`Euclidean(3)`), where the scope sees it.
+        Target,
+        /// Per pose (instance = pose), without readings: the swept joint's value
+        /// (`Euclidean(1)`, eliminated), except at a sweep's first pose.
+        Value,
+        /// With readings and a term set: the terms' coefficients, one block
+        /// (instance 0, `Euclidean(k)`).
+        Terms,
+        /// With readings and a drift model: per basis function of the drift in
+        /// time (instance = function, `Euclidean(6)`: translation mm, rotation
+        /// × [`super::drift::DRIFT_LEVER_MM`]), but the first (held at zero: the
+        /// chain absorbs a constant transform).
+        Drift,
+        /// With readings and `curve` tables: each spline coefficient its own
+        /// block (instance = global coefficient index, `Euclidean(1)`), the held
+        /// (gauge) ones absent; a point touches the four of each curve at its reading.
+        Curve,
+    }
 }
 
 /// The residuals the families enter: which cost function a point is.

@@ -54,6 +54,12 @@ fn cases() -> Vec<(String, Simulation, Estimate)> {
 #[test]
 fn the_family_table_describes_the_problem() {
     let mut families_seen = [0usize; Family::COUNT];
+    // per residual (chain, sweep): the families some residual's slots held
+    let mut read = [[false; Family::COUNT]; 2];
+    let reads = |r: Residual| match r {
+        Residual::Chain => crate::calib::chain_cost::reads,
+        Residual::Sweep => crate::calib::kernel::reads,
+    };
     for (label, s, est) in &cases() {
         let (ds, robot) = (&s.dataset, &s.robot);
         let scopes = std::iter::once(Scope::Chain).chain((0..ds.sweeps.len()).map(Scope::Sweep));
@@ -95,6 +101,11 @@ fn the_family_table_describes_the_problem() {
                     assert!(fam.windows(2).all(|w| w[0] <= w[1]), "{at}: residual {r}'s blocks out of table order");
                     for f in Family::ALL {
                         assert_eq!(fam.iter().filter(|&&k| k == f.index()).count(), slots.blocks(f), "{at}: {f:?} slots");
+                        if slots.blocks(f) > 0 {
+                            // the cost function says it reads what its slots hold
+                            assert!(reads(cx.residual)(f), "{at}: the {:?} residual holds {f:?} blocks it does not read", cx.residual);
+                            read[(cx.residual == Residual::Sweep) as usize][f.index()] = true;
+                        }
                         let before: usize = ids[..slots.block(f)].iter().map(|id| problem.manifold(*id).tangent_size()).sum();
                         assert_eq!(slots.col(f), before, "{at}: {f:?} columns");
                     }
@@ -147,6 +158,12 @@ fn the_family_table_describes_the_problem() {
     }
     // every family was exercised
     assert!(families_seen.iter().all(|&n| n > 0), "{families_seen:?}");
+    // and each residual reads only families some case gives it
+    for (k, r) in [Residual::Chain, Residual::Sweep].into_iter().enumerate() {
+        for f in Family::ALL {
+            assert!(!reads(r)(f) || read[k][f.index()], "the {r:?} residual says it reads {f:?}, which no case gave it");
+        }
+    }
 }
 
 /// The names are the result file's (and the blocks those the messages use).

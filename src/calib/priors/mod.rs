@@ -55,6 +55,21 @@ pub enum PriorName {
     Dh { row: usize, entry: usize },
 }
 
+/// Whether a `[[prior]]` names the family's coordinates one by one
+/// ([`PriorName::Coordinate`]): every family says (the compiler lists this
+/// match).
+fn by_name(f: Family) -> bool {
+    match f {
+        Family::Target | Family::Terms => true,
+        // a tilt's basis turns with the direction: "axis J direction" whole (PriorName::Axis)
+        Family::Axis => false,
+        // eliminated, one per pose
+        Family::Value => false,
+        // their second differences are their priors (`--drift-stiffness`, a curve's σ)
+        Family::Drift | Family::Curve => false,
+    }
+}
+
 impl PriorName {
     /// Parses and checks a `[[prior]]` name against the robot (`joints`,
     /// the nominal's rows): "axis J direction", "axis J position", "joint
@@ -339,7 +354,7 @@ pub(crate) fn place(cx: &Context, est: &Estimate) -> Result<Vec<Placed>> {
         match what {
             PriorName::Coordinate => {
                 let mut found = None;
-                for f in [Family::Target, Family::Terms] {
+                for f in Family::ALL.into_iter().filter(|&f| by_name(f)) {
                     for i in f.instances(cx).filter(|&i| f.exists(cx, i)) {
                         names.clear();
                         f.coordinates(cx, est, i, &mut names);

@@ -157,6 +157,12 @@ pub(super) fn build_with(
             let w = wt.at(pi, t);
             let w = if priors.placed.is_empty() { w } else { crate::calib::priors::scaled(w, priors.scale) };
             let slots = blocks.for_point(cx, pi, t, &mut ids);
+            // (the family table's walk holds this in every case: params/tests.rs)
+            debug_assert!(Family::ALL.into_iter().all(|f| slots.blocks(f) == 0
+                || match cx.residual {
+                    Residual::Chain => crate::calib::chain_cost::reads(f),
+                    Residual::Sweep => crate::calib::kernel::reads(f),
+                }));
             ids.extend(offset);
             ids.extend(latent);
             match &theta {
@@ -192,11 +198,24 @@ pub(super) fn build_with(
         let dirs = gauge.iter().map(|d| d.iter().map(|&(f, i, k, w)| (blocks.get(f, i).expect("a gauge block"), k, w)).collect()).collect();
         problem.set_held_directions(dirs);
     }
-    if let Some(c) = est.curve.as_ref().filter(|_| cx.residual == Residual::Chain) {
-        add_curve_penalties(&mut problem, &blocks, c);
-    }
-    if let Some(d) = est.drift.as_ref().filter(|_| cx.residual == Residual::Chain) {
-        add_drift_penalties(&mut problem, &blocks, d);
+    // each family's rows of its own beyond the residuals' (the compiler
+    // lists this match); in reverse table order, the curves' rows before
+    // the drift's as they always were (the rows' order is the sums')
+    for f in Family::ALL.into_iter().rev() {
+        match f {
+            Family::Curve => {
+                if let Some(c) = est.curve.as_ref().filter(|_| cx.residual == Residual::Chain) {
+                    add_curve_penalties(&mut problem, &blocks, c);
+                }
+            }
+            Family::Drift => {
+                if let Some(d) = est.drift.as_ref().filter(|_| cx.residual == Residual::Chain) {
+                    add_drift_penalties(&mut problem, &blocks, d);
+                }
+            }
+            // none (a `[[prior]]`'s rows are calib::priors')
+            Family::Axis | Family::Target | Family::Value | Family::Terms => {}
+        }
     }
     Built { problem, solved: None, blocks, latent: latent_ids }
 }
