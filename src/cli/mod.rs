@@ -53,6 +53,22 @@ pub struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    #[command(flatten)]
+    Leaf(Leaf),
+    #[command(flatten)]
+    Nested(Nested),
+}
+
+/// The subcommands without subcommands of their own, `defer`red: each
+/// one's arguments are built only when it is invoked (or its help shown, or
+/// completions generated), not all of them on every start (clap built and
+/// dropped the whole tree again: 0.5 M of `axcal --version`'s 1.1 M
+/// instructions). Help, error and completion text are unchanged: the
+/// listing and `axcal help` read a subcommand's name and about, which are
+/// not deferred.
+#[derive(Subcommand)]
+#[command(defer = true)]
+enum Leaf {
     /// Identify axes, targets, joint values and DH parameters from tracker data.
     Identify(identify::Args),
     /// Design the sweeps or poses to measure and predict the accuracy they give.
@@ -67,6 +83,13 @@ enum Command {
     Compensate(compensate::Args),
     /// A self-contained HTML report with SVG plots.
     Report(report::Args),
+}
+
+/// Not deferred: `axcal help`'s tree (and the completion scripts built
+/// from it) copies the nested subcommands as they stand before a deferred
+/// subcommand is built, so a deferred `study` would lose `help study run`.
+#[derive(Subcommand)]
+enum Nested {
     /// Monte Carlo noise studies against the Cramér–Rao bound (and `study merge`).
     Study(study::Args),
     /// ISO 9283 acceptance: `iso9283 plan` the test cube, `iso9283 evaluate` AP and RP with uncertainties.
@@ -80,16 +103,16 @@ enum Command {
 
 pub fn run(cli: Cli) -> Result<()> {
     match cli.cmd {
-        Command::Identify(a) => identify::run(a),
-        Command::Plan(a) => plan::run(a),
-        Command::Convert(a) => convert::run(a),
-        Command::Simulate(a) => simulate::run(a),
-        Command::Verify(a) => verify::run(a),
-        Command::Compensate(a) => compensate::run(a),
-        Command::Report(a) => report::run(a),
-        Command::Study(a) => study::run_cli(a),
-        Command::Iso9283(a) => iso9283::run(a),
-        Command::Completions { shell } => {
+        Command::Leaf(Leaf::Identify(a)) => identify::run(a),
+        Command::Leaf(Leaf::Plan(a)) => plan::run(a),
+        Command::Leaf(Leaf::Convert(a)) => convert::run(a),
+        Command::Leaf(Leaf::Simulate(a)) => simulate::run(a),
+        Command::Leaf(Leaf::Verify(a)) => verify::run(a),
+        Command::Leaf(Leaf::Compensate(a)) => compensate::run(a),
+        Command::Leaf(Leaf::Report(a)) => report::run(a),
+        Command::Nested(Nested::Study(a)) => study::run_cli(a),
+        Command::Nested(Nested::Iso9283(a)) => iso9283::run(a),
+        Command::Nested(Nested::Completions { shell }) => {
             let mut cmd = <Cli as clap::CommandFactory>::command();
             let mut script = Vec::new();
             clap_complete::generate(shell, &mut cmd, "axcal", &mut script);

@@ -372,20 +372,36 @@ fn v3(v: &Vec3, s: f64) -> [f64; 3] {
 }
 
 /// Writes any serialisable value as JSON (`io::json` layout), atomically,
-/// refusing (before anything is written) a value holding a non-finite number.
+/// refusing a value holding a non-finite number: the check runs within the
+/// one serialisation (`io::json::to_writer_finite`), into the temporary
+/// file, which is removed; the path itself is never written.
 pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    if let Some(field) = crate::io::json::first_non_finite(value) {
-        return Err(Error::Degenerate(format!(
+    use crate::io::json::Unwritten;
+    let refused = |field: String| {
+        Error::Degenerate(format!(
             "refusing to write {}: {field} is not a finite number (the data or the geometry is degenerate)",
             path.display()
-        )));
-    }
+        ))
+    };
     if crate::io::text::is_stdio(path) {
-        let text = crate::io::json::to_string(value).map_err(|source| Error::Io { path: path.to_path_buf(), source })? + "\n";
+        let text = match crate::io::json::to_string_finite(value) {
+            Ok(t) => t + "\n",
+            Err(Unwritten::NonFinite(field)) => return Err(refused(field)),
+            Err(Unwritten::Io(source)) => return Err(Error::Io { path: path.to_path_buf(), source }),
+        };
         return crate::io::text::write_atomic(path, text.as_bytes());
     }
-    write_atomic_with(path, |w| {
-        crate::io::json::to_writer(&mut *w, value)?;
-        std::io::Write::write_all(w, b"\n")
-    })
+    let mut non_finite = None;
+    let written = write_atomic_with(path, |w| match crate::io::json::to_writer_finite(&mut *w, value) {
+        Ok(()) => std::io::Write::write_all(w, b"\n"),
+        Err(Unwritten::NonFinite(field)) => {
+            non_finite = Some(field);
+            Err(std::io::Error::other("a non-finite number"))
+        }
+        Err(Unwritten::Io(e)) => Err(e),
+    });
+    match non_finite {
+        Some(field) => Err(refused(field)),
+        None => written,
+    }
 }
