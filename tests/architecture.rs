@@ -7,7 +7,7 @@
 //! path. It also fails when lib.rs declares a module the list leaves out, or
 //! the list names a module lib.rs does not declare.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The layer list: lines `//! N. [`name`] ...` of src/lib.rs, in order.
@@ -230,26 +230,104 @@ fn the_checker_reads_paths_as_written() {
     assert_eq!(lines, [1, 8]);
 }
 
-/// The file paths docs/architecture.md names (`a/b.rs`, `docs/x.md`, ...):
-/// words with a `/` ending in a file extension, as written (backticks,
-/// parentheses and trailing punctuation stripped).
-fn doc_paths(doc: &str) -> Vec<(usize, String)> {
-    let mut out = Vec::new();
+/// What docs/architecture.md's map names, each path word resolved to one
+/// file: `named` (repository-relative paths) and the words that resolve to
+/// none or to two (`errors`, `docs/architecture.md:LINE: …`).
+struct Map {
+    named: BTreeSet<String>,
+    errors: Vec<String>,
+    words: usize,
+}
+
+/// Reads the map `doc` against the files under src/ (`files`,
+/// repository-relative, as `src/calib/variance.rs`) and the rest of the
+/// repository (`exists`, for a path from its root). Words are paths ending
+/// in .rs (or .py, .md, .toml, .csv with a `/`), or folders ending in `/`
+/// (backticks, bold, parentheses and trailing punctuation stripped).
+///
+/// A folder word in a list item (`refine/`, `**calib/**`) is the folder its
+/// later names are read in, and its sub-items' names (until the next item
+/// at its depth, a heading, or a paragraph at the margin). A name is looked
+/// for in that folder, then in each folder above it (`linalg.rs` after
+/// `geom/` is src/linalg.rs), then from the repository's root; else it is
+/// the one file under src/ whose path ends with it. Two such files: it is
+/// ambiguous (an error: write its folder, `refine/variance.rs`); none: it
+/// does not exist (an error).
+fn read_map(doc: &str, files: &[String], exists: impl Fn(&str) -> bool) -> Map {
+    let dirs: BTreeSet<String> =
+        files.iter().flat_map(|f| f.match_indices('/').map(move |(i, _)| f[..i].to_string()).collect::<Vec<_>>()).collect();
+    let is_file = |p: &str| files.iter().any(|f| f == p) || (!p.starts_with("src/") && exists(p));
+    let mut map = Map { named: BTreeSet::new(), errors: Vec::new(), words: 0 };
+    // (indent of the list item, the folder it reads names in)
+    let mut items: Vec<(usize, Option<String>)> = Vec::new();
+    let (mut fenced, mut blank) = (false, false);
     for (i, line) in doc.lines().enumerate() {
+        let t = line.trim_start();
+        let indent = line.len() - t.len();
+        if t.starts_with("```") {
+            fenced = !fenced;
+            items.clear();
+            continue;
+        }
+        let item = !fenced
+            && (t.starts_with("- ") || t.split_once(". ").is_some_and(|(n, _)| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit())));
+        if t.starts_with('#') || (!item && indent == 0 && blank) {
+            items.clear();
+        }
+        blank = t.is_empty();
+        if item {
+            while items.last().is_some_and(|(d, _)| *d >= indent) {
+                items.pop();
+            }
+            items.push((indent, None));
+        }
         for w in line.split(|c: char| c.is_whitespace() || "`(),;:*".contains(c)) {
             let w = w.trim_end_matches(['.', '\'']);
+            if w.is_empty() || w.contains("NAME") || w.contains('<') || w.contains("..") && !w.starts_with("../") {
+                continue;
+            }
+            // the folder the item reads names in, and those above it, then the root
+            let here = items.iter().rev().find_map(|(_, c)| c.clone()).unwrap_or_else(|| "src".to_string());
+            let mut bases: Vec<String> = here.match_indices('/').map(|(k, _)| here[..k].to_string()).collect();
+            bases.push(here.clone());
+            bases.reverse();
+            bases.push(String::new());
+            let join = |b: &str, w: &str| if b.is_empty() { w.to_string() } else { format!("{b}/{w}") };
+            if let Some(folder) = w.strip_suffix('/') {
+                if let (Some(d), Some(last)) = (bases.iter().map(|b| join(b, folder)).find(|d| dirs.contains(d)), items.last_mut()) {
+                    last.1 = Some(d);
+                }
+                continue;
+            }
             let ext = w.rsplit_once('.').map(|x| x.1);
-            if w.contains('/') && matches!(ext, Some("rs" | "py" | "md" | "toml" | "csv")) && !w.contains("NAME") && !w.contains("<") {
-                out.push((i + 1, w.to_string()));
+            if !(ext == Some("rs") || w.contains('/') && matches!(ext, Some("py" | "md" | "toml" | "csv"))) || w.starts_with('.') {
+                continue;
+            }
+            map.words += 1;
+            if let Some(p) = bases.iter().map(|b| join(b, w)).find(|p| is_file(p)) {
+                map.named.insert(p);
+                continue;
+            }
+            let tails: Vec<&String> = files.iter().filter(|f| f.ends_with(&format!("/{w}"))).collect();
+            match tails.as_slice() {
+                [one] => {
+                    map.named.insert(one.to_string());
+                }
+                [] => map.errors.push(format!("docs/architecture.md:{}: {w} does not exist", i + 1)),
+                many => map.errors.push(format!(
+                    "docs/architecture.md:{}: {w} is ambiguous ({}): write its folder, or name it under its folder's heading",
+                    i + 1,
+                    many.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                )),
             }
         }
     }
-    out
+    map
 }
 
-/// docs/architecture.md is the map: every path it names exists (from the
-/// repository, from src/, or as the tail of a file under src/), and every
-/// file under src/ is named in it (a new file's place is written down).
+/// docs/architecture.md is the map: every path it names exists and names
+/// one file ([`read_map`]), and every file under src/ is named in it (a new
+/// file's place is written down).
 #[test]
 fn the_map_names_every_file_and_only_files_that_exist() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -257,20 +335,33 @@ fn the_map_names_every_file_and_only_files_that_exist() {
     let mut files = Vec::new();
     rust_files(&root.join("src"), &mut files);
     let rel: Vec<String> = files.iter().map(|f| f.strip_prefix(root).unwrap().to_string_lossy().replace('\\', "/")).collect();
-    let paths = doc_paths(&doc);
-    assert!(paths.len() > 30, "too few paths read from the map: {paths:?}");
-    let missing: Vec<String> = paths
-        .iter()
-        .filter(|(_, p)| !(root.join(p).exists() || root.join("src").join(p).exists() || rel.iter().any(|r| r.ends_with(&format!("/{p}")))))
-        .map(|(l, p)| format!("docs/architecture.md:{l}: {p} does not exist"))
-        .collect();
-    assert!(missing.is_empty(), "{}", missing.join("\n"));
-    let unnamed: Vec<&String> = rel
-        .iter()
-        .filter(|r| {
-            let name = r.rsplit('/').next().unwrap();
-            name != "mod.rs" && name != "lib.rs" && name != "main.rs" && !doc.contains(name)
-        })
-        .collect();
-    assert!(unnamed.is_empty(), "files under src/ docs/architecture.md does not name: {unnamed:?}");
+    let map = read_map(&doc, &rel, |p| root.join(p).exists());
+    assert!(map.words > 100, "too few paths read from the map: {}", map.words);
+    let mut errors = map.errors;
+    errors.extend(rel.iter().filter(|r| !map.named.contains(*r)).map(|r| format!("{r}: docs/architecture.md does not name it")));
+    assert!(errors.is_empty(), "{}", errors.join("\n"));
+}
+
+/// The map's reader resolves a name in its item's folder and refuses one
+/// it cannot place: a second `variance.rs` is unnamed until written down,
+/// and a bare name two folders hold is ambiguous.
+#[test]
+fn the_map_reader_places_each_name_in_its_folder() {
+    let files: Vec<String> =
+        ["src/lib.rs", "src/a/mod.rs", "src/a/variance.rs", "src/b/mod.rs", "src/b/variance.rs", "src/b/c/d.rs", "src/e.rs"]
+            .map(String::from)
+            .to_vec();
+    let doc =
+        "`src/lib.rs`\n\n- **a/**: `mod.rs`, `variance.rs`\n- `b/`:\n  - `c/` (`d.rs`), `e.rs` and `mod.rs`\n\ntests in `tests/x.rs`\n";
+    let map = read_map(doc, &files, |p| p == "tests/x.rs");
+    let named: Vec<&str> = map.named.iter().map(String::as_str).collect();
+    // in the sub-item `e.rs` is looked for in c/, b/, then src/; `mod.rs` is b/'s;
+    // src/b/variance.rs is named nowhere
+    assert_eq!(named, ["src/a/mod.rs", "src/a/variance.rs", "src/b/c/d.rs", "src/b/mod.rs", "src/e.rs", "src/lib.rs", "tests/x.rs"]);
+    assert!(map.errors.is_empty(), "{:?}", map.errors);
+    let map = read_map("- `b/`: `mod.rs`\n\n`variance.rs` and `nothing.rs`\n", &files, |_| false);
+    assert_eq!(map.named.iter().map(String::as_str).collect::<Vec<_>>(), ["src/b/mod.rs"]);
+    assert_eq!(map.errors.len(), 2, "{:?}", map.errors);
+    assert!(map.errors[0].contains(":3: variance.rs is ambiguous (src/a/variance.rs, src/b/variance.rs)"), "{}", map.errors[0]);
+    assert!(map.errors[1].contains(":3: nothing.rs does not exist"), "{}", map.errors[1]);
 }
