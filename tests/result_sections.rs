@@ -134,3 +134,105 @@ fn model_sections_are_refused_at_their_line() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The identifiability section's names are refused at their own entry, and
+/// its `held` and `priors` names are checked against the result's robot too
+/// (review, session 13): the line was found by searching for the name's
+/// text, so an earlier occurrence of that text (a `held` entry written
+/// before `parameter_names`: a JSON object's keys may come in any order)
+/// was blamed instead; a held or prior name that is no coordinate of the
+/// robot was read without a word. The gauge's descriptions keep their form.
+#[test]
+fn names_are_refused_at_their_own_entry_held_and_priors_included() {
+    let d = common::TempDir::new(&format!("axcal-result-names-{}", std::process::id()));
+    let meas = fixture("example-readings/measurements.csv");
+    let robot = d.join("robot.toml");
+    let mut toml = std::fs::read_to_string(fixture("example-readings/robot.toml")).unwrap();
+    toml.push_str("\n[[prior]]\nparameter = \"axis 6 direction\"\nsigma = 0.01\n\n[[prior]]\nparameter = \"joint 2 dh a\"\nvalue = 700\nsigma = 0.1\n");
+    std::fs::write(&robot, toml).unwrap();
+    let robot = robot.to_str().unwrap().to_string();
+    let res = d.join("r.json");
+    let o =
+        axcal(&["identify", "--robot", &robot, "--measurements", &meas, "--out", res.to_str().unwrap(), "--fix", "target S1", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let good: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&res).unwrap()).unwrap();
+    let id = &good["identifiability"];
+    assert_eq!(id["held"][0]["parameter"], "target S1 x", "{}", id["held"]);
+    assert_eq!(id["priors"][0]["parameter"], "axis 6 direction", "{}", id["priors"]);
+    assert_eq!(id["priors"][1]["parameter"], "joint 2 dh a", "{}", id["priors"]);
+    let names = id["parameter_names"].as_array().unwrap();
+    let s1x = names.iter().position(|n| n == "target S1 x").unwrap();
+    let verify = |r: &Path| {
+        let out = d.join("v.json");
+        let a = ["verify", "--robot", &robot, "--result", r.to_str().unwrap(), "--measurements", &meas, "--out", out.to_str().unwrap()];
+        axcal(&a)
+    };
+    // the line of the k-th entry of the array `"KEY": [` (written one entry,
+    // or an object's first line, a line two spaces in)
+    let expect_line = |text: &str, key: &str, k: usize| -> usize {
+        let lines: Vec<&str> = text.lines().collect();
+        let indent = |l: &str| l.len() - l.trim_start().len();
+        let head = lines.iter().position(|l| l.trim_start().starts_with(&format!("\"{key}\": ["))).unwrap();
+        let entries: Vec<usize> = (head + 1..lines.len())
+            .take_while(|&i| indent(lines[i]) > indent(lines[head]))
+            .filter(|&i| indent(lines[i]) == indent(lines[head]) + 2 && !lines[i].trim_start().starts_with(['}', ']']))
+            .collect();
+        entries[k] + 1
+    };
+    let check = |r: &serde_json::Value, key: &str, k: usize, why: &str| {
+        let bad = d.join("names.json");
+        let text = serde_json::to_string_pretty(r).unwrap();
+        std::fs::write(&bad, &text).unwrap();
+        let line = expect_line(&text, key, k);
+        let o = verify(&bad);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{key}[{k}] {why}: {err}");
+        assert!(err.starts_with(&format!("{}:{line}: identifiability.{key}: ", bad.display())), "{key}[{k}] at line {line}: {err}");
+        assert!(err.contains(why), "{why:?} in {err}");
+    };
+    // held written before parameter_names, holding the same bad text: the name's own line is blamed
+    let mut r = good.clone();
+    let mut reordered = serde_json::Map::new();
+    reordered.insert("held".into(), id["held"].clone());
+    for (k, v) in id.as_object().unwrap() {
+        reordered.entry(k.clone()).or_insert_with(|| v.clone());
+    }
+    reordered["held"][0]["parameter"] = serde_json::json!("target S9 x");
+    reordered["parameter_names"][s1x] = serde_json::json!("target S9 x");
+    r["identifiability"] = serde_json::Value::Object(reordered);
+    check(&r, "parameter_names", s1x, "names target 'S9': the result has no such target");
+    // held names: coordinates of the robot, at their line
+    for (bad, why) in [
+        ("target S9 x", "names target 'S9': the result has no such target"),
+        ("axis 7 direction (tilt 1)", "names joint 7: the robot has joints 1..6"),
+        ("target S1 w", "is not a coordinate's name"),
+    ] {
+        let mut r = good.clone();
+        r["identifiability"]["held"][2]["parameter"] = serde_json::json!(bad);
+        check(&r, "held", 2, why);
+    }
+    // prior names: a coordinate's, an axis' or a DH entry's, of this robot
+    for (k, bad, why) in [
+        (0, "axis 7 direction", "joint \"7\" is not one of 1..6"),
+        (1, "joint 9 dh a", "joint \"9\" is not one of 1..6"),
+        (1, "joint 6 dh a", "the last DH row"),
+        (0, "target S9 x", "names target 'S9'"),
+        (0, "target S1 w", "is not a coordinate's name"),
+    ] {
+        let mut r = good.clone();
+        r["identifiability"]["priors"][k]["parameter"] = serde_json::json!(bad);
+        check(&r, "priors", k, why);
+    }
+    // the gauge's descriptions are read as they are written (docs/formats.md), and the file verifies
+    let mut r = good.clone();
+    r["identifiability"]["held"].as_array_mut().unwrap().push(serde_json::json!({
+        "parameter": "combination: axis 6 direction (tilt 1) (74%), axis 6 direction (tilt 2) (26%)",
+        "from": "seed",
+        "by": "the gauge: not determined by these data (identify --free-unidentifiable fits it)"
+    }));
+    let ok = d.join("gauge.json");
+    std::fs::write(&ok, serde_json::to_string_pretty(&r).unwrap()).unwrap();
+    let o = verify(&ok);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&d);
+}

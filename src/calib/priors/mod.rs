@@ -77,74 +77,19 @@ impl PriorName {
     /// MDH α, a, β of joint J are DH row J − 1's), else a coordinate's name.
     /// The message says what is wrong (the robot file adds its line).
     pub fn parse(name: &str, joints: &[JointKind], nominal: Option<&[DhRow]>) -> std::result::Result<PriorName, String> {
-        let w: Vec<&str> = name.split_whitespace().collect();
-        let n = joints.len();
-        let joint = |s: &str| -> std::result::Result<usize, String> {
-            match s.parse::<usize>() {
-                Ok(j) if (1..=n).contains(&j) => Ok(j - 1),
-                _ => Err(format!("\"{name}\": joint \"{s}\" is not one of 1..{n}")),
-            }
-        };
+        let what = PriorName::shape(name, joints)?;
         let need_nominal = || -> std::result::Result<&[DhRow], String> {
             nominal.ok_or_else(|| {
                 format!("\"{name}\": a prior on an axis or a DH entry is one on the nominal model: the robot file needs [[nominal]] rows or [nominal_urdf]")
             })
         };
-        if w.first() == Some(&"axis") {
-            let (j, what) = match w.as_slice() {
-                [_, j, what] => (joint(j)?, *what),
-                _ => {
-                    return Err(format!(
-                        "\"{name}\": an axis prior is \"axis J direction\" or \"axis J position\" (both components: half a direction has no fixed meaning)"
-                    ))
-                }
-            };
-            let position = match what {
-                "direction" => false,
-                "position" => true,
-                _ => return Err(format!("\"{name}\": an axis prior is \"axis J direction\" or \"axis J position\" (both components: half a direction has no fixed meaning)")),
-            };
-            if position && joints[j] == JointKind::Prismatic {
-                return Err(format!("\"{name}\": joint {} is prismatic: its axis is a direction, with no position", j + 1));
+        let PriorName::Dh { row, entry } = what else {
+            if what != PriorName::Coordinate {
+                need_nominal()?;
             }
-            need_nominal()?;
-            return Ok(PriorName::Axis { joint: j, position });
-        }
-        let (j, mdh, entry) = match w.as_slice() {
-            ["joint", j, kind @ ("dh" | "mdh"), e] => {
-                let entry = DH_ENTRIES
-                    .iter()
-                    .position(|x| x == e)
-                    .ok_or_else(|| format!("\"{name}\": \"{e}\" is no DH entry: use theta, d, a, alpha or beta"))?;
-                (joint(j)?, *kind == "mdh", entry)
-            }
-            ["joint", _, "dh" | "mdh", ..] => {
-                return Err(format!("\"{name}\": a DH prior is \"joint J dh ENTRY\" (or mdh), ENTRY theta, d, a, alpha or beta"))
-            }
-            _ => return Ok(PriorName::Coordinate),
+            return Ok(what);
         };
         let rows = need_nominal()?;
-        // MDH row J = (α, a, β of DH row J − 1; θ, d of DH row J)
-        let row = match (mdh, entry) {
-            (true, 2..=4) if j == 0 => {
-                return Err(format!(
-                    "\"{name}\": joint 1's MDH {} is 0 by the convention (frame 0 is the base): no parameter",
-                    DH_ENTRIES[entry]
-                ))
-            }
-            (true, 2..=4) => j - 1,
-            _ => j,
-        };
-        if row + 1 == n {
-            return Err(format!(
-                "\"{name}\": the last DH row (joint {n}) is the nominal's flange convention: target points do not identify it"
-            ));
-        }
-        if row == 0 && entry <= 1 {
-            return Err(format!(
-                "\"{name}\": joint 1's DH theta and d are measured from the robot's base frame, which the tracker sees only through the nominal's registration: no property of the axes the fit can weigh"
-            ));
-        }
         let hayati = near_parallel(&rows[row]);
         if entry == 4 && !hayati {
             return Err(format!(
@@ -169,6 +114,76 @@ impl PriorName {
                 "\"{name}\": joint {} is prismatic: its axis has no position, so its row's {} is the convention's",
                 row + 1,
                 DH_ENTRIES[entry]
+            ));
+        }
+        Ok(what)
+    }
+
+    /// What `name` is, checked against the joints alone (no nominal model:
+    /// a result file's priors are read this way): an axis' direction or
+    /// position, a DH entry of a row the axes can identify, else a
+    /// coordinate's name. The nominal's own checks (a row's beta or d) are
+    /// [`PriorName::parse`]'s.
+    pub fn shape(name: &str, joints: &[JointKind]) -> std::result::Result<PriorName, String> {
+        let w: Vec<&str> = name.split_whitespace().collect();
+        let n = joints.len();
+        let joint = |s: &str| -> std::result::Result<usize, String> {
+            match s.parse::<usize>() {
+                Ok(j) if (1..=n).contains(&j) => Ok(j - 1),
+                _ => Err(format!("\"{name}\": joint \"{s}\" is not one of 1..{n}")),
+            }
+        };
+        if w.first() == Some(&"axis") {
+            let (j, what) = match w.as_slice() {
+                [_, j, what] => (joint(j)?, *what),
+                _ => {
+                    return Err(format!(
+                        "\"{name}\": an axis prior is \"axis J direction\" or \"axis J position\" (both components: half a direction has no fixed meaning)"
+                    ))
+                }
+            };
+            let position = match what {
+                "direction" => false,
+                "position" => true,
+                _ => return Err(format!("\"{name}\": an axis prior is \"axis J direction\" or \"axis J position\" (both components: half a direction has no fixed meaning)")),
+            };
+            if position && joints[j] == JointKind::Prismatic {
+                return Err(format!("\"{name}\": joint {} is prismatic: its axis is a direction, with no position", j + 1));
+            }
+            return Ok(PriorName::Axis { joint: j, position });
+        }
+        let (j, mdh, entry) = match w.as_slice() {
+            ["joint", j, kind @ ("dh" | "mdh"), e] => {
+                let entry = DH_ENTRIES
+                    .iter()
+                    .position(|x| x == e)
+                    .ok_or_else(|| format!("\"{name}\": \"{e}\" is no DH entry: use theta, d, a, alpha or beta"))?;
+                (joint(j)?, *kind == "mdh", entry)
+            }
+            ["joint", _, "dh" | "mdh", ..] => {
+                return Err(format!("\"{name}\": a DH prior is \"joint J dh ENTRY\" (or mdh), ENTRY theta, d, a, alpha or beta"))
+            }
+            _ => return Ok(PriorName::Coordinate),
+        };
+        // MDH row J = (α, a, β of DH row J − 1; θ, d of DH row J)
+        let row = match (mdh, entry) {
+            (true, 2..=4) if j == 0 => {
+                return Err(format!(
+                    "\"{name}\": joint 1's MDH {} is 0 by the convention (frame 0 is the base): no parameter",
+                    DH_ENTRIES[entry]
+                ))
+            }
+            (true, 2..=4) => j - 1,
+            _ => j,
+        };
+        if row + 1 == n {
+            return Err(format!(
+                "\"{name}\": the last DH row (joint {n}) is the nominal's flange convention: target points do not identify it"
+            ));
+        }
+        if row == 0 && entry <= 1 {
+            return Err(format!(
+                "\"{name}\": joint 1's DH theta and d are measured from the robot's base frame, which the tracker sees only through the nominal's registration: no property of the axes the fit can weigh"
             ));
         }
         Ok(PriorName::Dh { row, entry })

@@ -14,6 +14,10 @@ pub fn read_result(path: &Path) -> Result<ResultFile> {
     let text = read_text_with(path, MAX_FILE_BYTES, None)?;
     let r: ResultFile = serde_json::from_str(&text).map_err(|e| Error::input(path, Some(e.line()), format!("result JSON: {e}")))?;
     check_result(&r).map_err(|(needle, msg)| Error::input(path, Some(line_of(&text, &needle)), msg))?;
+    check_names(&r).map_err(|(at, msg)| {
+        let line = offset_of(&text, &at).map_or(1, |off| crate::io::text::line_of_offset(&text, off));
+        Error::input(path, Some(line), msg)
+    })?;
     Ok(r)
 }
 
@@ -111,14 +115,6 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     }
     if let Some(id) = &r.identifiability {
         check_identifiability(id, s, &r.length_unit).map_err(|(k, m)| at(k, m))?;
-        // each name against the result's robot (its axes and targets), at the name's line
-        let kinds: Vec<crate::kin::JointKind> = r.axes.iter().map(|a| a.kind).collect();
-        for c in &id.parameter_names {
-            c.check_in(&kinds, |t| r.targets.contains_key(t)).map_err(|m| {
-                let needle = serde_json::Value::from(c.to_string()).to_string();
-                at(&needle, format!("identifiability.parameter_names: {m}"))
-            })?;
-        }
     }
     // the model's sections against the axes, here so a bad one is refused at
     // its line (verify and compensate read them again when they build the model)
@@ -153,6 +149,133 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
         }
     }
     Ok(())
+}
+
+/// A step of a path into the result's JSON: an object's key, an array's element.
+enum Step {
+    Key(&'static str),
+    At(usize),
+}
+
+/// The coordinates the identifiability section names, against the result's
+/// robot (its axes and targets, [`Coord::check_in`]), each refused at its
+/// own entry (its place in its array, not the first text like it: review):
+/// every `parameter_names` entry; every `held` entry but the gauge's (a
+/// description of a direction, `combination: …` or a block, docs/formats.md),
+/// which must be a coordinate's name; every `priors` entry, a coordinate's
+/// name or an axis' or a DH entry's (`calib::priors::PriorName::shape`).
+fn check_names(r: &ResultFile) -> std::result::Result<(), (Vec<Step>, String)> {
+    use crate::calib::params::Coord;
+    use crate::calib::priors::PriorName;
+    let Some(id) = &r.identifiability else { return Ok(()) };
+    let kinds: Vec<crate::kin::JointKind> = r.axes.iter().map(|a| a.kind).collect();
+    let has_target = |t: &str| r.targets.contains_key(t);
+    let at = |key, k, m: String| (vec![Step::Key("identifiability"), Step::Key(key), Step::At(k)], format!("identifiability.{key}: {m}"));
+    for (k, c) in id.parameter_names.iter().enumerate() {
+        c.check_in(&kinds, has_target).map_err(|m| at("parameter_names", k, m))?;
+    }
+    for (k, h) in id.held.iter().enumerate().filter(|(_, h)| h.by != crate::calib::uncertainty::GAUGE_BY) {
+        Coord::parse(&h.parameter).and_then(|c| c.check_in(&kinds, has_target)).map_err(|m| at("held", k, m))?;
+    }
+    for (k, p) in id.priors.iter().enumerate() {
+        match PriorName::shape(&p.parameter, &kinds).map_err(|m| at("priors", k, m))? {
+            PriorName::Coordinate => {
+                Coord::parse(&p.parameter).and_then(|c| c.check_in(&kinds, has_target)).map_err(|m| at("priors", k, m))?
+            }
+            PriorName::Axis { .. } | PriorName::Dh { .. } => {}
+        }
+    }
+    Ok(())
+}
+
+/// The byte offset of the value at `path` in `text` (JSON that serde has
+/// read: well formed), None where the path is not there. Keys are matched
+/// as written (the result's own keys hold no escapes).
+fn offset_of(text: &str, path: &[Step]) -> Option<usize> {
+    let b = text.as_bytes();
+    let mut i = skip_space(b, 0);
+    for step in path {
+        match (step, *b.get(i)?) {
+            (Step::Key(key), b'{') => loop {
+                i = skip_space(b, i + 1);
+                // (a '}': the key is not there)
+                let end = (*b.get(i)? == b'"').then(|| string_end(b, i))??;
+                let name = &text[i + 1..end - 1];
+                i = skip_space(b, end);
+                (*b.get(i)? == b':').then_some(())?;
+                i = skip_space(b, i + 1);
+                if name == *key {
+                    break;
+                }
+                i = skip_space(b, value_end(b, i)?);
+                (*b.get(i)? == b',').then_some(())?;
+            },
+            (Step::At(k), b'[') => {
+                i = skip_space(b, i + 1);
+                for _ in 0..*k {
+                    i = skip_space(b, value_end(b, i)?);
+                    (*b.get(i)? == b',').then_some(())?;
+                    i = skip_space(b, i + 1);
+                }
+                (*b.get(i)? != b']').then_some(())?;
+            }
+            _ => return None,
+        }
+    }
+    Some(i)
+}
+
+fn skip_space(b: &[u8], mut i: usize) -> usize {
+    while b.get(i).is_some_and(u8::is_ascii_whitespace) {
+        i += 1;
+    }
+    i
+}
+
+/// One past the closing quote of the string that opens at `i`.
+fn string_end(b: &[u8], i: usize) -> Option<usize> {
+    let mut k = i + 1;
+    loop {
+        match *b.get(k)? {
+            b'\\' => k += 2,
+            b'"' => return Some(k + 1),
+            _ => k += 1,
+        }
+    }
+}
+
+/// One past the end of the value that starts at `i`.
+fn value_end(b: &[u8], i: usize) -> Option<usize> {
+    match *b.get(i)? {
+        b'"' => string_end(b, i),
+        b'{' | b'[' => {
+            let (mut depth, mut k) = (0usize, i);
+            loop {
+                match *b.get(k)? {
+                    b'"' => {
+                        k = string_end(b, k)?;
+                        continue;
+                    }
+                    b'{' | b'[' => depth += 1,
+                    b'}' | b']' => {
+                        depth -= 1;
+                        if depth == 0 {
+                            return Some(k + 1);
+                        }
+                    }
+                    _ => {}
+                }
+                k += 1;
+            }
+        }
+        _ => {
+            let mut k = i;
+            while b.get(k).is_some_and(|c| !(matches!(c, b',' | b']' | b'}') || c.is_ascii_whitespace())) {
+                k += 1;
+            }
+            Some(k)
+        }
+    }
 }
 
 /// The identifiability section agrees with itself: one σ per named
@@ -207,4 +330,23 @@ fn check_identifiability(id: &IdentifiabilityOut, s: f64, unit: &str) -> std::re
         return Err(("\"observability\"", format!("observability holds {}: must be finite", crate::limits::show(*v))));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{offset_of, Step};
+
+    /// The path finds its own value, not an earlier one with the same text,
+    /// through nested values, strings holding brackets and escapes.
+    #[test]
+    fn offset_of_finds_the_entry_itself() {
+        let text = r#"{"a": {"x": ["k"]}, "s": "]}\"[", "id": {"held": [{"p": "k"}], "names": ["j", "k"]}}"#;
+        let path = [Step::Key("id"), Step::Key("names"), Step::At(1)];
+        let off = offset_of(text, &path).unwrap();
+        assert_eq!(&text[off..off + 3], r#""k""#);
+        assert_eq!(off, text.rfind(r#""k""#).unwrap());
+        assert_eq!(offset_of(text, &[Step::Key("id"), Step::Key("names"), Step::At(2)]), None);
+        assert_eq!(offset_of(text, &[Step::Key("nope")]), None);
+        assert_eq!(offset_of(text, &[Step::Key("a"), Step::At(0)]), None);
+    }
 }
