@@ -176,14 +176,30 @@ type CovState = Option<(Vec<String>, Vec<f64>, Vec<Vec<f64>>)>;
 #[pyfunction]
 pub fn _calibration_state(cal: &Calibration) -> R<(String, CovState)> {
     let json = io::json::to_string(&cal.file).map_err(|e| options_err(format!("result: {e}")))?;
-    Ok((json, cal.cov.as_ref().map(|c| (c.names.clone(), c.std.clone(), c.correlation.clone()))))
+    Ok((json, cal.cov.as_ref().map(|c| (c.names.iter().map(ToString::to_string).collect(), c.std.clone(), c.correlation.clone()))))
 }
 
 /// A calibration from its pickled state ([`_calibration_state`]) for `robot`.
 #[pyfunction]
 pub fn _calibration_restore(json: &str, cov: CovState, robot: &Robot) -> R<Calibration> {
     let file: ResultFile = serde_json::from_str(json).map_err(|e| options_err(format!("pickled calibration: result JSON: {e}")))?;
-    Ok(Calibration { file, robot: robot.inner.clone(), cov: cov.map(|(names, std, correlation)| Covariance { names, std, correlation }) })
+    // each name through the one parser of coordinate names, and against the result's axes and targets
+    let kinds: Vec<axcal::kin::JointKind> = file.axes.iter().map(|a| a.kind).collect();
+    let cov = cov
+        .map(|(names, std, correlation)| -> R<Covariance> {
+            let names = names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    axcal::calib::params::Coord::parse(n)
+                        .and_then(|c| c.check_in(&kinds, |t| file.targets.contains_key(t)).map(|()| c))
+                        .map_err(|m| options_err(format!("pickled calibration: covariance name {} of {}: {m}", i + 1, names.len())))
+                })
+                .collect::<R<Vec<_>>>()?;
+            Ok(Covariance { names, std, correlation })
+        })
+        .transpose()?;
+    Ok(Calibration { file, robot: robot.inner.clone(), cov })
 }
 
 /// Registers this file's classes and functions.

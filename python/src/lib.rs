@@ -345,7 +345,9 @@ pub struct Calibration {
 /// The fitted coordinates' 1σ and correlation in file units
 /// ([`formats::parameter_to_file`]), `identifiability.parameter_names` order.
 struct Covariance {
-    names: Vec<String>,
+    /// Typed: from identify or a result file as they are, from a pickle
+    /// through [`calib::params::Coord::parse`] (`dist.rs`).
+    names: Vec<calib::params::Coord>,
     std: Vec<f64>,
     correlation: Vec<Vec<f64>>,
 }
@@ -354,14 +356,13 @@ impl Covariance {
     /// At full precision, from identify's own output.
     fn of(id: &calib::Identifiability, mm_per_unit: f64) -> Covariance {
         let std = id.coordinates.iter().zip(&id.parameter_std).map(|(c, v)| formats::parameter_to_file(c, *v, mm_per_unit)).collect();
-        Covariance { names: id.coordinates.iter().map(|c| c.to_string()).collect(), std, correlation: id.correlation.clone() }
+        Covariance { names: id.coordinates.clone(), std, correlation: id.correlation.clone() }
     }
 
     /// From a result file (its correlations carry 6 decimals).
     fn of_file(f: &ResultFile) -> Option<Covariance> {
         let id = f.identifiability.as_ref()?;
-        let names = id.parameter_names.iter().map(|c| c.to_string()).collect();
-        Some(Covariance { names, std: id.parameter_std.clone(), correlation: id.correlation.clone() })
+        Some(Covariance { names: id.parameter_names.clone(), std: id.parameter_std.clone(), correlation: id.correlation.clone() })
     }
 }
 
@@ -395,7 +396,7 @@ impl Calibration {
         }
         // ρ from the upper triangle both ways: exactly symmetric
         let rows = (0..n).map(|i| (0..n).map(|j| c.std[i] * c.std[j] * c.correlation[i.min(j)][i.max(j)]).collect()).collect();
-        Some((c.names.clone(), rows))
+        Some((c.names.iter().map(ToString::to_string).collect(), rows))
     }
 
     /// Errors on held-out poses (with readings), as `axcal verify`: per point

@@ -99,6 +99,32 @@ def test_robot_dataset_calibration_pickle_equal():
     assert other.data != d and other.robot != r and roundtrip(other.truth) != cal
 
 
+def test_calibration_pickle_refuses_a_malformed_covariance_name():
+    # the covariance's names are typed coordinates: a pickled state whose names
+    # were edited is refused with the name's place and what is wrong, not carried
+    # as a string (before, any text came back as a parameter name)
+    from axcal import _axcal
+
+    r = axcal.Robot.from_toml(FIX / "example" / "robot.toml")
+    d = axcal.Dataset.from_csv(FIX / "example" / "measurements.csv", r)
+    cal = axcal.identify(r, d)
+    json_text, (names, std, corr) = _axcal._calibration_state(cal._native)
+    assert names == cal.parameter_names and names[0] == "axis 1 direction (tilt 1)"
+    same = _axcal._calibration_restore(json_text, (names, std, corr), r._native)
+    assert same.covariance()[0] == names
+    cases = [
+        ("axis 1 drection (tilt 1)", "is not a coordinate's name"),
+        ("axis 01 direction (tilt 1)", "is not a coordinate's name"),
+        ("axis 9 direction (tilt 1)", "names joint 9: the robot has joints 1..6"),
+        ("target NOPE x", "names target 'NOPE': the result has no such target"),
+    ]
+    for bad, why in cases:
+        edited = [bad] + names[1:]
+        with pytest.raises(axcal.OptionsError) as e:
+            _axcal._calibration_restore(json_text, (edited, std, corr), r._native)
+        assert f"pickled calibration: covariance name 1 of {len(names)}:" in str(e.value) and why in str(e.value), str(e.value)
+
+
 def test_simulation_and_unbound_dataset_pickle_equal():
     sim = axcal.simulate("industrial6", seed=5, noise=0.01, readings=True, validation=4)
     s2 = roundtrip(sim)
