@@ -540,7 +540,7 @@ fn step_of(
             }
             None => (f64::NAN, f64::NAN, f64::NAN),
         };
-        let need = if kind == TermKind::Harmonic2 { 2.0 } else { 1.0 };
+        let need = kind.auto_gain_se();
         let verdict = if errs.is_none() || free < tol::TERM_UNOBSERVABLE {
             "unobservable (its lever is too small: the data cannot tell it from the geometry)".to_string()
         } else if corr > opts.max_correlation {

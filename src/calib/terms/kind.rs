@@ -241,6 +241,21 @@ impl TermKind {
             TermKind::Scale | TermKind::Harmonic1 | TermKind::Harmonic2 | TermKind::Direction | TermKind::Commanded => false,
         }
     }
+
+    /// How many standard errors its fall of the CV error must exceed for
+    /// `--terms auto` to add the kind (`terms_auto`'s verdict; docs/theory.md
+    /// §8): two for the second harmonic, one for the others.
+    pub fn auto_gain_se(self) -> f64 {
+        match self {
+            TermKind::Harmonic2 => 2.0,
+            TermKind::Scale
+            | TermKind::Harmonic1
+            | TermKind::Gravity
+            | TermKind::GravityOf(_)
+            | TermKind::Direction
+            | TermKind::Commanded => 1.0,
+        }
+    }
 }
 
 /// The unit of a term's φ.
