@@ -81,16 +81,23 @@ pub const MAX_PLAN_POSES: usize = 20_000;
 /// a million is hours, not a plan.
 pub const MAX_PLAN_SEARCH: usize = 1_000_000;
 
-/// Most validation-pose evaluations of `plan`'s search: (`--candidates` +
-/// `--iterations` + 1) × `--validation-poses` × targets, each home and
-/// Nelder–Mead step a validation moment over every validation pose and
-/// target. About 9 µs each on one core (industrial6, 3 targets:
-/// `--candidates 100000 --validation-poses 10` took 26 s), so 2e6 is about
-/// 20 s at 3 targets (measured there only: the work per evaluation grows
-/// with the parameter count, so more targets make it slower; a Nelder–Mead
-/// iteration may take several evaluations); the defaults are 1.1e5 (183 ×
-/// 200 × 3).
-pub const MAX_PLAN_WORK: f64 = 2e6;
+/// Most point evaluations (a target's position and Jacobian at one
+/// configuration) of `plan`'s search, counted before it starts
+/// (`formats::plan::plan_work`: per random home and Nelder–Mead
+/// evaluation the proxy design's poses × targets, and under the
+/// I-criterion without readings, where each design has its own home, the
+/// validation poses × targets too; the D-criterion and the readings modes
+/// form the validation moment once). About 4-7 µs each on one core, the
+/// sweeps' construction included (plan fixture, 3 targets, session 14 at
+/// load 8: 2,000 candidates with 200 validation poses, 1.3e6, 5.5 s;
+/// 20,000 candidates under `--criterion d`, 1.1e6, 7.5 s; the defaults
+/// 2.6e5, 1.2 s), so 3e6 is about 20 s. (Session 13 counted every
+/// evaluation at its validation poses, and refused `--criterion d
+/// --validation-poses 100000`, a 6 s run.)
+pub const MAX_PLAN_WORK: f64 = 3e6;
+
+/// About how many CPU seconds [`MAX_PLAN_WORK`] is (said in its refusal).
+pub const PLAN_WORK_SECONDS: u32 = 20;
 
 /// Most trials per grid point of a study: a million trials measure an RMS
 /// to 0.07 %, far past any question a study answers.
@@ -101,10 +108,21 @@ pub const MAX_STUDY_TRIALS: usize = 1_000_000;
 pub const MAX_STUDY_GRID: usize = 10_000;
 
 /// Most simulated poses a study fits (trials × estimators × poses per
-/// trial, validation poses included): one fit costs about 4 µs a pose on
-/// one core (industrial6, chain, 140 poses in 0.53 ms), so 1e10 is about
-/// ten CPU-hours, a cluster's study; beyond it a typo (`trials = 1e12`).
+/// trial, validation poses and [`STUDY_FIT_OVERHEAD_POSES`] a fit
+/// included; an adaptive study counted at its cap, `max_trials` or
+/// 1e6): one fit costs about 16 µs a pose on one core (industrial6,
+/// chain, 120 poses in 2.6 ms, 600 in 10 ms; session 14, load 1), so 1e10
+/// is about two CPU-days, a cluster's study; beyond it a typo
+/// (`trials = 1e12`) or an adaptive study whose cap was not thought of.
 pub const MAX_STUDY_WORK: f64 = 1e10;
+
+/// A study fit's fixed cost, in fitted poses: a trial of 3 poses a sweep
+/// (18 poses, 2 validation poses) took 0.8 ms a fit, about 50 poses'
+/// time (industrial6, chain, circle and closed-form alike, session 14):
+/// the seeding, the covariance and the bound cost about that whatever the
+/// poses, so a study of few poses and many trials is counted at what it
+/// costs (`--trials auto` on 4 poses a sweep ran 70 s uncounted).
+pub const STUDY_FIT_OVERHEAD_POSES: usize = 50;
 
 /// Most axes of a study's partials: no serial robot has more than a few
 /// dozen joints; the bound keeps an edited partials file's vectors small.

@@ -76,7 +76,7 @@ fn plan_search_work_is_bounded_before_it_starts() {
     for extra in [&["--candidates", "1000000"][..], &["--validation-poses", "100000"]] {
         let mut a = vec!["plan", "--robot", &robot, "--out", out];
         a.extend_from_slice(extra);
-        refused(&a, "axcal: error: invalid option: ", &["MAX_PLAN_WORK", "validation-pose evaluations"]);
+        refused(&a, "axcal: error: invalid option: ", &["MAX_PLAN_WORK", "point evaluations"]);
         assert!(!d.join("plan.csv").exists(), "{extra:?}: a plan was written");
     }
     // a search within the bound still plans

@@ -81,7 +81,14 @@ pub fn run(a: Args) -> Result<()> {
     };
     // What the search cannot do (no admissible or no regular design) is a
     // property of the cell the robot file describes: named at that file.
-    let p = axcal::formats::plan::run(&robot, &a.robot, &req).map_err(|e| e.located(&a.robot, None))?;
+    // With --targets the cell is the robot file's and the targets file's:
+    // both named (the targets' normals and cones are in the second).
+    let p = axcal::formats::plan::run(&robot, &a.robot, &req).map_err(|e| match (&a.targets, e) {
+        (Some(t), e @ (Error::Unidentifiable(_) | Error::Degenerate(_))) => {
+            Error::input(&a.robot, None, format!("{e} (the targets, their normals and cones from {})", t.display()))
+        }
+        (_, e) => e.located(&a.robot, None),
+    })?;
     write_atomic(&a.out, p.csv.as_bytes())?;
     write_json_atomic(&summary_path, &p.summary)?;
     print!("{}", p.text);

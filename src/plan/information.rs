@@ -45,13 +45,21 @@ pub fn point_jacobian(
 
 /// The nuisance-profiled whitened rows of one pose (`Ã`, visible targets × 3 rows).
 pub fn pose_rows(setup: &Setup, chain: &Chain, targets: &[Vec3], lay: &Layout, design: &Design, pose: usize) -> DMatrix<f64> {
+    let nuisance = !design.mode.readings() && !first_of_sweep(design, pose);
+    rows_of(setup, chain, targets, lay, design, pose, nuisance)
+}
+
+/// [`pose_rows`] with whether the swept joint's value is a nuisance of
+/// this pose given ([`information`] finds every sweep's first pose once:
+/// asked pose by pose, [`first_of_sweep`]'s scan made a design's
+/// information quadratic in its poses, most of `plan --budget 20000`).
+fn rows_of(setup: &Setup, chain: &Chain, targets: &[Vec3], lay: &Layout, design: &Design, pose: usize, nuisance: bool) -> DMatrix<f64> {
     let dp = &design.poses[pose];
     let theta: Vec<f64> = dp.q.iter().zip(&design.reference).map(|(a, b)| a - b).collect();
     let vis: Vec<usize> = (0..targets.len()).filter(|&t| dp.visible[t]).collect();
     let mut a = DMatrix::zeros(3 * vis.len(), lay.total);
     let mut b = nalgebra::DVector::zeros(3 * vis.len());
     let mut raw = DMatrix::zeros(3, lay.total);
-    let nuisance = !design.mode.readings() && !first_of_sweep(design, pose);
     for (i, &t) in vis.iter().enumerate() {
         raw.fill(0.0);
         let (p, dth) = point_jacobian(chain, lay, t, &targets[t], &theta, &mut raw, 0);
@@ -109,8 +117,11 @@ pub fn information(setup: &Setup, design: &Design) -> DMatrix<f64> {
     let (chain, targets) = setup.model_at(&design.reference);
     let lay = setup.layout();
     let mut f = DMatrix::zeros(lay.total, lay.total);
-    for i in 0..design.poses.len() {
-        let a = pose_rows(setup, &chain, &targets, &lay, design, i);
+    let mut seen = std::collections::HashSet::new();
+    for (i, p) in design.poses.iter().enumerate() {
+        // a sweep's first pose is where its joint's value is fixed (first_of_sweep)
+        let first = p.sweep.is_some_and(|s| seen.insert(s));
+        let a = rows_of(setup, &chain, &targets, &lay, design, i, !design.mode.readings() && !first);
         f.gemm_tr(1.0, &a, &a, 1.0);
     }
     f

@@ -84,6 +84,32 @@ pub fn region(spec: &str, setup: &Setup, poses: usize, seed: u64) -> Result<Regi
     Ok(Region { bounds, poses, seed })
 }
 
+/// Nelder–Mead evaluations counted per iteration: a reflection and, most
+/// often, an expansion or a contraction (1.6 an iteration measured at the
+/// defaults, industrial6; a rare shrink takes one a variable).
+const NM_EVALUATIONS_PER_ITERATION: f64 = 2.0;
+
+/// The search's work before it starts, in point evaluations (one target's
+/// position and Jacobian at one configuration, 4-7 µs with the designs'
+/// construction: [`MAX_PLAN_WORK`]): each
+/// random home and Nelder–Mead evaluation is a design of the proxy's
+/// poses (at most [`crate::plan::search::PROXY`] a sweep) at every target,
+/// plus, under the I-criterion without readings (each design at its own
+/// home), the validation moment over every validation pose and target
+/// (with readings the reference is fixed and the moment is formed once;
+/// the D-criterion needs none); the moment and the predicted figures of
+/// the plan and its baseline once more. The full-size evaluations (pose
+/// exchange, the free poses' pool, the tour) grow with `--budget` alone,
+/// bounded by [`MAX_PLAN_POSES`].
+pub fn plan_work(setup: &Setup, req: &PlanRequest, budget: usize) -> f64 {
+    let t = setup.targets_zero.len().max(1) as f64;
+    let v = req.validation_poses as f64;
+    let proxy: usize = crate::plan::search::split(budget, setup.joints()).iter().map(|&k| k.min(crate::plan::search::PROXY)).sum();
+    let moment = if req.criterion == Criterion::I && req.mode == Mode::Sweeps { v } else { 0.0 };
+    let evaluations = req.candidates as f64 + NM_EVALUATIONS_PER_ITERATION * req.iterations as f64 + 1.0;
+    evaluations * t * (proxy as f64 + moment) + 3.0 * t * v
+}
+
 /// Plans the poses for `robot` (read from `robot_path`, named in errors).
 pub fn run(robot: &Robot, robot_path: &Path, req: &PlanRequest) -> Result<PlanRun> {
     let (mode, criterion) = (req.mode, req.criterion);
@@ -94,21 +120,22 @@ pub fn run(robot: &Robot, robot_path: &Path, req: &PlanRequest) -> Result<PlanRu
     opt(check_count(req.validation_poses, (1, MAX_SIM_POSES), "--validation-poses"))?;
     opt(check_count(req.iterations, (0, MAX_PLAN_SEARCH), "--iterations"))?;
     opt(check_count(req.candidates, (1, MAX_PLAN_SEARCH), "--candidates"))?;
-    // Each random home and each Nelder–Mead step is a design at a new
-    // reference, whose validation moment sums over every validation pose
-    // and target: the search's work is their product, bounded before it
-    // starts (each option within its own range, the product was not:
-    // `--candidates 1000000` ran for half an hour).
-    let work = (req.candidates as f64 + req.iterations as f64 + 1.0) * req.validation_poses as f64 * setup.targets_zero.len().max(1) as f64;
+    // The search's work, bounded before it starts (each option within its
+    // own range, their product was not: `--candidates 1000000` ran for half
+    // an hour): plan_work counts what each evaluation really costs.
+    let work = plan_work(&setup, req, budget);
     if work > MAX_PLAN_WORK {
         return Err(Error::Options(format!(
-            "--candidates {} + --iterations {} with --validation-poses {} and {} targets: {} validation-pose evaluations, at most {} (limits::MAX_PLAN_WORK, about 20 s of CPU); use fewer candidates, iterations or validation poses",
+            "--candidates {} + --iterations {} with --validation-poses {}, --criterion {}, --mode {} and {} targets: {} point evaluations, at most {} (limits::MAX_PLAN_WORK, about {} s of CPU); use fewer candidates, iterations or validation poses",
             req.candidates,
             req.iterations,
             req.validation_poses,
+            criterion.name(),
+            mode.name(),
             setup.targets_zero.len(),
             crate::limits::show(work),
-            crate::limits::show(MAX_PLAN_WORK)
+            crate::limits::show(MAX_PLAN_WORK),
+            crate::limits::PLAN_WORK_SECONDS
         )));
     }
     let reg = region(&req.validation_region, &setup, req.validation_poses, req.seed)?;

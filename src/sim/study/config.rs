@@ -191,7 +191,7 @@ impl StudyConfig {
     /// `simulate` checks its options ([`super::check_options`]); the
     /// robot's joint count enters the budget (`joints`, 6 when unknown).
     pub fn check_for(&self, joints: usize) -> std::result::Result<(), (&'static str, String)> {
-        use crate::limits::{MAX_STUDY_GRID, MAX_STUDY_TRIALS, MAX_STUDY_WORK};
+        use crate::limits::{MAX_STUDY_GRID, MAX_STUDY_TRIALS, MAX_STUDY_WORK, STUDY_FIT_OVERHEAD_POSES};
         let methods = self.methods().map_err(|e| ("estimators", e.to_string()))?;
         if methods.is_empty() {
             return Err(("estimators", "estimators = []: name at least one (closed-form, circle, chain)".into()));
@@ -235,14 +235,32 @@ impl StudyConfig {
                 (key, m)
             })?;
             let poses = self.design.as_ref().map_or(p.poses * joints, |d| d.poses.len());
-            work += (poses + self.validation_poses) as f64;
+            work += (poses + self.validation_poses + STUDY_FIT_OVERHEAD_POSES) as f64;
         }
         let work = work * trials as f64 * methods.len() as f64;
         if work > MAX_STUDY_WORK {
+            // an adaptive study may run to its cap: the budget is of the most it may reach
+            let (key, counted, fewer) = if self.trials == Trials::Auto {
+                (
+                    if self.max_trials.is_some() { "max_trials" } else { "trials" },
+                    format!(
+                        "trials = \"auto\" may reach {} trials per grid point (max_trials{})",
+                        crate::limits::show(trials as f64),
+                        if self.max_trials.is_some() { "" } else { ", by default" }
+                    ),
+                    "set a smaller max_trials, or use fewer grid points or poses",
+                )
+            } else {
+                (
+                    "trials",
+                    format!("{} trials per grid point", crate::limits::show(trials as f64)),
+                    "use fewer trials, grid points or poses",
+                )
+            };
             return Err((
-                "trials",
+                key,
                 format!(
-                    "the study fits {} poses (trials × estimators × the grid's poses per trial): at most {} (limits::MAX_STUDY_WORK, hours of CPU); use fewer trials, grid points or poses",
+                    "{counted}: the study would fit {} poses (trials × estimators × the grid's poses per trial, {STUDY_FIT_OVERHEAD_POSES} more a fit for its fixed cost), at most {} (limits::MAX_STUDY_WORK, about two CPU-days); {fewer}",
                     crate::limits::show(work),
                     crate::limits::show(MAX_STUDY_WORK)
                 ),
