@@ -11,9 +11,12 @@ very long lines, thousands of columns or rows), numbers at the edges of
 f64 and of integer types, TOML and JSON structure (wrong types, nested
 tables, duplicate keys and tables, arrays one short or one long, deep
 nesting) and option values at and past every limit. The contract checked
-is the fuzz test's: exit 0 with finite outputs, or exit 2 with one line
-(warnings aside) naming an input (`FILE:LINE: problem` or a whole-file
-`FILE: problem`) or the option (`axcal: ...`); never another exit, a run
+is the fuzz test's (since session 14 as strictly): exit 0 with finite
+outputs, or exit 2 with one line (warnings aside): after a mutated file,
+`FILE:LINE: problem` naming that file, or a whole-file refusal or an
+option's refusal docs/formats.md's table "refusals without a line" lists
+(`refusal_problem`); after mutated options, the option's refusal naming
+what was typed, or an input's refusal; never another exit, a run
 past its time (60 s of CPU) or memory (4 GB of address space), an input
 changed, a temporary file left. Each failure is kept in a folder under
 --keep with its command line, to rerun by hand.
@@ -491,7 +494,7 @@ def setup(bin_, d):
                                     "pose=Point,joint=Axis,target=SMR,x=X [in],y=Y [in],z=Z [in],q1=A1,q2=A2,q3=A3,q4=A4,q5=A5,q6=A6"],
        [I("robot", "toml", rr), I("meas", "csv", fx("import/tracker_semicolon_in.csv"))], "result.json")
     # commanded columns (c1..cN) and reading noise: the latent joint angles, variance components, terms auto
-    must(bin_, ["simulate", "--preset", "ur-like", "--seed", "3", "--readings", "--free-poses", "30", "--targets", "1",
+    must(bin_, ["simulate", "--preset", "ur-like", "--seed", "3", "--readings", "--free-poses", "30", "--targets", "2",
                 "--reading-noise-arcsec", "20", "--inject", "3:commanded=0.5", "--validation", "6", "--out-dir", P("cmd")])
     cr, cm, cv = R("cmd/robot.toml"), R("cmd/measurements.csv"), R("cmd/validation.csv")
     must(bin_, ["identify", "--robot", P("cmd/robot.toml"), "--measurements", P("cmd/measurements.csv"), "--out", P("latent.json"), "--quiet", "--joint-angles", "latent"])
@@ -629,6 +632,118 @@ def check_out(p):
     return None
 
 
+def whole_table():
+    """docs/formats.md's table "refusals without a line" (as tests/fuzz.rs
+    reads it): per row, how the line begins (`FILE: `, `DIR: ` or an
+    option's prefix) and the phrases it may hold."""
+    t = (ROOT / "docs/formats.md").read_text()
+    a = t.index("<!-- fuzz: refusals without a line -->")
+    b = t.index("<!-- end -->", a)
+    rows = []
+    for l in t[a:b].splitlines():
+        if not l.startswith("|") or l.startswith("|---") or "begins with" in l:
+            continue
+        cells = l.strip().strip("|").split("|")
+        if len(cells) < 2:
+            continue
+        begin = re.findall(r"`([^`]*)`", cells[0])
+        phrases = re.findall(r"`([^`]*)`", cells[1])
+        if begin and phrases:
+            rows.append((begin[0], phrases))
+    if not rows:
+        sys.exit("docs/formats.md: the table 'refusals without a line' is missing or empty")
+    return rows
+
+
+WHOLE = None
+
+
+def message_problem(l, argv):
+    """A number of more than 20 digits nobody typed, or a message cut."""
+    if any(len(n) > 20 and not any(n in w for w in argv) for n in re.findall(r"\d+", l)):
+        return "long number echoed"
+    if l.endswith("\u2026"):
+        return "message cut"
+    return None
+
+
+def names_typed(l, words):
+    """The refusal is about what the options say (tests/fuzz.rs names_typed):
+    an option they name, or a typed word (or an option's value) quoted."""
+    if l.startswith("axcal: the following required arguments were not provided: --"):
+        return True
+    toks = set(re.split(r"[^\w-]", l))
+    for w in words:
+        opt, _, value = w.partition("=")
+        if len(opt) > 2 and opt.startswith("--") and opt in toks:
+            return True
+        if w.startswith("-") and not w.startswith("--") and f"'{w[:2]}'" in l:
+            return True
+        if f"'{w}'" in l or (value and f"'{value}'" in l):
+            return True
+    return False
+
+
+def refusal_problem(l, paths, d, mutated, words, argv):
+    """The contract of an exit 2 (one line, warnings aside), or None.
+
+    A mutated file: the line begins with that file's path and a line
+    (`FILE:LINE: problem`), or with its path and a phrase of
+    docs/formats.md's table of refusals without a line (`FILE: ...`), or
+    (for a folder of partials) the run's folder and such a phrase, or an
+    option's prefix and its documented phrase (an option the inputs make
+    impossible). Naming another input (at its line) is a failure of its
+    own kind, "names input X, not the mutated Y", to judge by hand: a
+    mutation can make another file wrong (a robot file's joints against
+    the measurement's columns), but the reader must be told which file
+    to fix. Mutated options: the option's refusal (`axcal: ...` naming a
+    typed option or word, or the parser's `error: ...`), or an input's
+    refusal as above (an option may change how an input is read)."""
+    global WHOLE
+    if WHOLE is None:
+        WHOLE = whole_table()
+    m = message_problem(l, argv)
+    if m:
+        return m
+
+    def whole(begin, rest):
+        return any(b == begin and any(p in rest for p in ps) for b, ps in WHOLE)
+
+    for b, ps in WHOLE:
+        if not b.startswith("FILE") and not b.startswith("DIR") and l.startswith(b) and any(l[len(b):].startswith(p) for p in ps):
+            return None
+    if l.startswith(f"{d}: ") and whole("DIR: ", l[len(str(d)) + 2:]):
+        return None
+    named = None
+    for n, p in sorted(paths.items(), key=lambda x: -len(str(x[1]))):
+        if not l.startswith(f"{p}:"):
+            continue
+        rest = l[len(str(p)) + 1:]
+        at_line = re.match(r"\d+: ", rest) is not None
+        if not at_line and not (rest.startswith(" ") and whole("FILE: ", rest[1:])):
+            return f"{n}: without a line (not a documented whole-file refusal)"
+        named = n
+        break
+    if words is not None:
+        # options mutated
+        if named is not None:
+            return None
+        if l.startswith("axcal: ") and names_typed(l, words):
+            return None
+        if l.startswith("error: "):
+            return None
+        # an option naming a file that cannot be read: `PATH: problem`, PATH a typed word
+        head = l.split(": ", 1)[0]
+        if head and head in words:
+            return None
+        return "not a refusal of the typed options: " + l[:120]
+    if named is None:
+        return "refusal names no input" if not l.startswith("axcal: ") else "an 'axcal:' refusal after a file was mutated"
+    if named != mutated and not (mutated and str(paths[mutated]) in l):
+        return f"names input {named}, not the mutated {mutated}"
+    return None
+
+
 def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
     d = Path(tempfile.mkdtemp(dir=work))
     paths = {}
@@ -670,22 +785,14 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
             prob = "stdout non-finite: " + so[:200]
     elif code == 2:
         ls = [l for l in se.splitlines() if not l.startswith("axcal: warning:")]
-        if len(ls) != 1:
+        if "panicked" in se:
+            prob = "panic text"
+        elif len(ls) != 1:
             prob = f"{len(ls)} stderr lines"
         else:
-            l = ls[0]
-            ok = l.startswith("axcal: ") or l.startswith("error: ")
-            for p in list(paths.values()) + [d]:
-                if l.startswith(str(p) + ":"):
-                    ok = True
-            if not ok and argv_words:
-                ok = any(l.startswith(w + ":") for w in argv_words)
-            if not ok:
-                prob = "refusal names no input"
-            elif any(len(n) > 20 and not any(n in w for w in argv) for n in re.findall(r"\d+", l)):
-                prob = "long number echoed"
-            elif "panicked" in se:
-                prob = "panic text"
+            names = [n for n, _, _ in sc["inputs"]]
+            mutated_name = names[which] if which >= 0 else None
+            prob = refusal_problem(ls[0], paths, d, mutated_name, argv_words if which < 0 else None, argv)
     elif code == -24 or code == "timeout":
         prob = f"over {limit_s} s CPU ({dt:.0f} s wall)"
     else:
@@ -742,6 +849,13 @@ def main():
         sub = " ".join(w for w in s["argv"][:2] if not w.startswith("-") and not w.startswith("{"))
         subs.setdefault(sub, help_opts(bin_, sub))
         s["sub"] = sub
+    # every scenario unmutated first: exit 0 (a scenario its own options
+    # make impossible would fail every run, or pass them for the wrong reason)
+    for sc in S:
+        r = one(bin_, sc, -2, None, list(sc["opts"] or []), "unmutated", work, a.keep, a.limit)
+        if r["code"] != 0 or r["prob"]:
+            sys.exit(f"scenario {sc['label']} unmutated: exit {r['code']}, {r['prob']}: {r['first']}")
+
     def draw(i):
         """Run i's mutation, from its own stream (seed, i): drawn in the worker."""
         rng = random.Random(a.seed * 1_000_003 + i)
