@@ -107,20 +107,21 @@ fn verify_ratio_lies_in_the_chi2_band_with_the_true_noise() {
 /// 0.01 mm, `range,angle` asked, 40 poses of 3 targets, seeds 1-8; the angle
 /// is held, the range estimated, the rounds settled.
 ///
-/// The range σ's low bias (measured 0.0077-0.0106 mm, z −4.3..+0.8) is the
-/// robust stage's, not LS-VCE's: the outlier tests run before the variance
-/// rounds, under the robot file's model, whose angle σ the data lack. The
-/// whitened norms are then ~χ₁ (the range alone), not the χ₃ the median
-/// scale σ̂ assumes (median ÷ 1.538), so σ̂ is ~0.44 of its χ₃ value and the
-/// tests cut the true tail of the range noise: 0-10 of the 120 points, and
-/// a σ estimated from a truncated normal is low (the seeds cutting 7-10
-/// points give z ≈ −4.3). With the robust stage off every point is kept
-/// (redundancy 119-120 of 120 rows) and the range is unbiased as REML's
-/// should be: each seed within 3.5 of its quoted 1σ (8 seeds: a false
-/// failure 8 × 4.7e-4 = 0.4 %), their mean z within ±3/√8 (measured z
-/// −2.0..+0.9, mean −0.26). With it on, the estimate is still formed and
-/// bounded as before (within 25 % of the truth): the cut is left to the
-/// outlier tests' owners (named in the report), not hidden.
+/// The range σ was biased low here (measured 0.0077-0.0106 mm, z −4.3..+0.8,
+/// before `refine::outliers::Cut`): the outlier tests run before the
+/// variance rounds, under the robot file's model, whose angle σ the data
+/// lack, so a point's whitened norm is ~χ₁ (the range alone), and the χ₃
+/// median scale (÷ 1.538) took σ̂ as ~0.44 of its value: the tests cut the
+/// true tail of the range noise (0-10 of the 120 points) and a σ
+/// estimated from a truncated normal is low. The cut now follows each
+/// whitened coordinate's own robust variance (range χ₁, across-beam χ₂):
+/// the quantile of `f_r χ²₁ + f_a χ²₂` at the false-alarm rate 5σ̂ means
+/// for a χ₃ norm, 1.54e-5 a point. So, robust stage on or off, the range is
+/// unbiased as REML's should be: each seed within 3.5 of its quoted 1σ
+/// (16 fits: a false failure 16 × 4.7e-4 = 0.8 %), each set's mean z within
+/// ±3/√8; and with it on at most one point a seed is cut (a false cut is
+/// 1.54e-5 a point: two among 120 have probability 120² / 2 × (1.54e-5)² ≈
+/// 2e-6). On main the robust-on seeds cut up to 10 points, z −4.3.
 #[test]
 fn a_held_angle_sigma_leaves_the_range_its_rows() {
     let fit = |seed: u64, robust: bool| {
@@ -147,21 +148,25 @@ fn a_held_angle_sigma_leaves_the_range_its_rows() {
         assert!(a.at_boundary, "seed {seed}: true angle σ 0: held, {a:?}");
         assert!(!r.at_boundary && r.std > 0.0, "seed {seed}: range {r:?}");
         assert!(v.converged, "seed {seed}: settled");
-        r
+        (r, cal.residuals.outlier_points.len())
     };
-    let mut zs = Vec::new();
-    for seed in 1..=8 {
-        let r = fit(seed, true);
-        assert!((r.sigma - RANGE).abs() <= 0.25 * RANGE, "seed {seed}, robust: range {r:?} against {RANGE}");
-        let r = fit(seed, false);
-        let z = (r.sigma - RANGE) / r.std;
-        assert!(r.rows == 120.0, "seed {seed}: every point kept without the robust stage: {r:?}");
-        assert!(z.abs() <= 3.5, "seed {seed}, all points: range {} ± {} (z {z:.2}) against {RANGE}", r.sigma, r.std);
-        zs.push(z);
+    for robust in [true, false] {
+        let mut zs = Vec::new();
+        for seed in 1..=8 {
+            let (r, cut) = fit(seed, robust);
+            let z = (r.sigma - RANGE) / r.std;
+            if robust {
+                assert!(cut <= 1, "seed {seed}: {cut} of 120 points cut as outliers (none is one)");
+            } else {
+                assert!(cut == 0 && r.rows == 120.0, "seed {seed}: every point kept without the robust stage: {r:?}");
+            }
+            assert!(z.abs() <= 3.5, "seed {seed}, robust {robust}: range {} ± {} (z {z:.2}) against {RANGE}, {cut} cut", r.sigma, r.std);
+            zs.push(z);
+        }
+        let mean = zs.iter().sum::<f64>() / zs.len() as f64;
+        println!("range σ with the angle held, robust stage {robust}: z {zs:.2?}, mean {mean:.2}");
+        assert!(mean.abs() <= 3.0 / (zs.len() as f64).sqrt(), "robust {robust}: mean z {mean:.2} over {} seeds", zs.len());
     }
-    let mean = zs.iter().sum::<f64>() / zs.len() as f64;
-    println!("range σ with the angle held, all points kept: z {zs:.2?}, mean {mean:.2}");
-    assert!(mean.abs() <= 3.0 / (zs.len() as f64).sqrt(), "mean z {mean:.2} over {} seeds", zs.len());
 }
 
 /// Every σ asked held at its boundary is a finished estimate, not an

@@ -4,9 +4,12 @@
 //! 1. A robust solve (Cauchy, scale 3σ̂ with σ̂ from the seed's residuals).
 //! 2. σ̂ re-estimated from all whitened residual norms, robustly:
 //!    `σ̂ = median ‖r_w‖ / 1.5382` (the median of a χ₃ variable is 1.5382).
-//! 3. Points beyond `reject_sigma · σ̂` are outliers; the rest are fitted by
-//!    plain least squares (efficient: it reaches the Cramér–Rao bound), and
-//!    2-3 repeat while the outlier set changes.
+//! 3. Points beyond their cut are outliers (`outliers::Cut`: `reject_sigma ·
+//!    σ̂`, or for a tracker-whitened point the quantile of its range and
+//!    across-beam variances' `f_r χ²₁ + f_a χ²₂` at a χ₃ norm's tail beyond
+//!    `reject_sigma`); the rest are fitted by plain least squares
+//!    (efficient: it reaches the Cramér–Rao bound), and 2-3 repeat while
+//!    the outlier set changes.
 //! 4. The covariance of the final fit, scaled by the a-posteriori σ².
 //!
 //! This file owns the stages above ([`refine_owned`]), their options and
@@ -35,7 +38,7 @@ pub use held_pull::{held_pulls, Pull};
 pub use weights::whitening;
 use weights::Weights;
 mod variance;
-use outliers::{all_norms, refit_pose_values, robust_sigma, select_outliers};
+use outliers::{all_norms, norms_along, refit_pose_values, robust_sigma, select_outliers, Cut};
 
 /// Median of ‖r‖ for r ~ N(0, I₃): √(χ²₃ median) = √2.36597.
 pub const CHI3_MEDIAN: f64 = 1.538_170;
@@ -200,7 +203,7 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
                 gauge = gauge_of(&b)?;
             }
         }
-        let (norms, dof) = all_norms(&cx, &wt, &est);
+        let (norms, dof, radial) = norms_along(&cx, &wt, &est);
         let s0 = robust_sigma(&norms, dof);
         // (with priors the rows are whitened by σ̂: the loss' scale in those units)
         let loss_unit = if with_priors {
@@ -213,8 +216,8 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
         // least-squares fit lies beyond the rejection threshold (judged on
         // its own circle, immune to the pull of an outlier), it would keep
         // every point, and the rounds below start from the same place.
-        clean = select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s0).is_empty();
-        drop(norms); // not alive beside the robust stage's problem (peak memory)
+        clean = select_outliers(ds, robot, &wt, &est, scope, &norms, &Cut::of(&norms, &radial, dof, opts.reject_sigma)).is_empty();
+        drop((norms, radial)); // not alive beside the robust stage's problem (peak memory)
         if !clean {
             let mut b = build_with(&cx, &wt, &est, &[], Loss::Cauchy(opts.robust_scale * s0 / loss_unit), &gauge, &pr);
             summaries.push(b.solve(&loose)?);
@@ -232,9 +235,8 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
             if clean && last.is_none() {
                 Vec::new()
             } else {
-                let (norms, dof) = all_norms(&cx, &wt, &est);
-                let s = robust_sigma(&norms, dof);
-                select_outliers(ds, robot, &wt, &est, scope, &norms, opts.reject_sigma * s)
+                let (norms, dof, radial) = norms_along(&cx, &wt, &est);
+                select_outliers(ds, robot, &wt, &est, scope, &norms, &Cut::of(&norms, &radial, dof, opts.reject_sigma))
             }
         } else {
             vec![]

@@ -1,6 +1,7 @@
 //! The outlier tests of the robust refinement (docs/theory.md §5.2): whitened
-//! residual norms, the robust scale σ̂, each pose's value refitted to its
-//! inliers, and the two tests that name outliers.
+//! residual norms, the robust scale σ̂, the cut each point is judged by
+//! ([`Cut`]), each pose's value refitted to its inliers, and the two tests
+//! that name outliers.
 
 use super::{Estimate, Scope, Weights, CHI3_MEDIAN};
 use crate::calib::params::{parameter_count, poses_in, uses_readings, Context};
@@ -14,6 +15,21 @@ use crate::tol;
 /// `est` (outliers included), and the degrees-of-freedom factor `√(m/(m−p))`
 /// that makes the median of fitted residuals an unbiased scale.
 pub(super) fn all_norms(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usize, usize, f64, f64)>, f64) {
+    norms_of(cx, wt, est, None)
+}
+
+/// [`all_norms`] and, per point, its whitened residual's coordinate along
+/// the line of sight where the tracker model whitens it (NaN elsewhere):
+/// the model's square root information is symmetric with the line of sight
+/// an eigenvector, so that coordinate is the range's alone and the rest of
+/// the norm the two across-beam angles' ([`Cut`]).
+pub(super) fn norms_along(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usize, usize, f64, f64)>, f64, Vec<f64>) {
+    let mut radial = Vec::new();
+    let (norms, dof) = norms_of(cx, wt, est, Some(&mut radial));
+    (norms, dof, radial)
+}
+
+fn norms_of(cx: &Context, wt: &Weights, est: &Estimate, mut radial: Option<&mut Vec<f64>>) -> (Vec<(usize, usize, f64, f64)>, f64) {
     let (ds, robot, scope) = (cx.ds, cx.robot, cx.scope);
     // Straight from the model (no nlls problem is built): the same residuals
     // as `build`'s, prediction − measurement, whitened in place.
@@ -40,8 +56,20 @@ pub(super) fn all_norms(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usi
             };
             let e = pred - pt.pos;
             let mut w = [e.x, e.y, e.z];
-            wt.at(pi, t).apply_to(&mut w);
+            let wh = wt.at(pi, t);
+            wh.apply_to(&mut w);
             norms.push((pi, t, (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt(), e.norm()));
+            if let Some(r) = radial.as_deref_mut() {
+                r.push(match (&wh, &robot.tracker) {
+                    (Whitening::SqrtInformation3(_), Some(tr)) => {
+                        // the line of sight as the model's whitening took it (tracker::sqrt_information)
+                        let d = pt.pos - tr.position;
+                        let u = if d.norm() > 0.0 { d / d.norm() } else { Vec3::x() };
+                        u.x * w[0] + u.y * w[1] + u.z * w[2]
+                    }
+                    _ => f64::NAN,
+                });
+            }
         }
     }
     // the fit's parameters, as the family table declares them (eliminated values included)
@@ -111,6 +139,61 @@ pub(super) fn robust_sigma(norms: &[(usize, usize, f64, f64)], dof_factor: f64) 
     (median(norms.iter().map(|x| x.2).collect()) / CHI3_MEDIAN * dof_factor).max(tol::TINY)
 }
 
+/// Median of |z| for z ~ N(0, 1): √(χ²₁ median) = Φ⁻¹(¾).
+pub const CHI1_MEDIAN: f64 = 0.674_489_750_196;
+/// Median of ‖z‖ for z ~ N(0, I₂): √(χ²₂ median) = √(2 ln 2).
+pub const CHI2_MEDIAN: f64 = 1.177_410_022_515;
+
+/// The whitened norm beyond which a point is an outlier, by how it is
+/// whitened (docs/theory.md §5.2). The robot file's model need not be the
+/// data's: where it whitens a point (the tracker model), the point's
+/// whitened residual has the range coordinate and the two across-beam ones
+/// of variances `f_r` and `f_a` (1 when the model is right), each estimated
+/// robustly from its own coordinates (`f = (median / χ_d median · √(m/(m−p)))²`,
+/// d = 1 and 2). Its squared norm is then `f_r χ²₁ + f_a χ²₂`, not
+/// `σ̂² χ²₃`: with a tracker whose angle σ the data lack, ‖r_w‖ is ~χ₁ and
+/// the χ₃ median took σ̂ as 0.44 of its value, cutting the range noise's
+/// own tail (tests/variance.rs). The cut is that variable's quantile at the
+/// tail probability `reject_sigma` means for a χ₃ norm
+/// (`P(χ²₃ > 5²)` = 1.54e-5), so every point is judged at the same false
+/// alarm rate whatever its residual's effective dimension. A point with a
+/// row σ or without a model keeps σ̂ of a χ₃ norm over those points
+/// (`reject_sigma · σ̂`, as before).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Cut {
+    /// The cut of a point whitened by its row σ or not at all.
+    single: f64,
+    /// The cut of a point whitened by the tracker model.
+    tracker: f64,
+}
+
+impl Cut {
+    /// From the fitted norms and their radial coordinates ([`norms_along`]).
+    pub(super) fn of(norms: &[(usize, usize, f64, f64)], radial: &[f64], dof_factor: f64, reject_sigma: f64) -> Cut {
+        let single: Vec<(usize, usize, f64, f64)> = norms.iter().zip(radial).filter(|(_, r)| r.is_nan()).map(|(n, _)| *n).collect();
+        let single = reject_sigma * robust_sigma(&single, dof_factor);
+        let (range, across): (Vec<f64>, Vec<f64>) =
+            norms.iter().zip(radial).filter(|(_, r)| !r.is_nan()).map(|(n, r)| (r.abs(), (n.2 * n.2 - r * r).max(0.0).sqrt())).unzip();
+        let tracker = if range.is_empty() {
+            f64::INFINITY
+        } else {
+            let f = |v: Vec<f64>, m: f64| (median(v) / m * dof_factor).powi(2).max(tol::TINY);
+            let (fr, fa) = (f(range, CHI1_MEDIAN), f(across, CHI2_MEDIAN));
+            let tail = crate::calib::chi2::gamma_q(1.5, 0.5 * reject_sigma * reject_sigma);
+            crate::calib::chi2::range_angle_quantile_upper(tail, fr, fa).map_or(reject_sigma * (fr.max(fa) * 3.0).sqrt(), f64::sqrt)
+        };
+        Cut { single, tracker }
+    }
+
+    /// The cut of a point whitened by `w`.
+    pub(super) fn at(&self, w: &Whitening) -> f64 {
+        match w {
+            Whitening::SqrtInformation3(_) => self.tracker,
+            _ => self.single,
+        }
+    }
+}
+
 /// Outliers at `est`, in two tests (docs/theory.md §5.2):
 ///
 /// (a) a point far from its own circle (its pose's angle profiled out for
@@ -127,20 +210,21 @@ pub(super) fn select_outliers(
     est: &Estimate,
     scope: Scope,
     full: &[(usize, usize, f64, f64)],
-    threshold: f64,
+    cut: &Cut,
 ) -> Vec<(usize, usize)> {
     let readings = uses_readings(ds, scope);
     let mut out: Vec<(usize, usize)> = Vec::new();
     let free = |p: usize| !readings && ds.poses[p].sweep.is_none_or(|s| ds.sweeps[s].poses[0] != p);
     for &(p, t, w, mm) in full {
-        let (w, mm) = if free(p) { circle_distance(ds, robot, &wt.at(p, t), est, p, t) } else { (w, mm) };
-        if w > threshold && mm >= tol::MIN_OUTLIER_MM {
+        let wh = wt.at(p, t);
+        let (w, mm) = if free(p) { circle_distance(ds, robot, &wh, est, p, t) } else { (w, mm) };
+        if w > cut.at(&wh) && mm >= tol::MIN_OUTLIER_MM {
             out.push((p, t));
         }
     }
     let mut worst: Vec<(usize, usize, f64)> = Vec::new();
     for &(p, t, w, mm) in full {
-        if !free(p) || w <= threshold || mm < tol::MIN_OUTLIER_MM || out.iter().any(|o| o.0 == p) {
+        if !free(p) || w <= cut.at(&wt.at(p, t)) || mm < tol::MIN_OUTLIER_MM || out.iter().any(|o| o.0 == p) {
             continue;
         }
         match worst.iter_mut().find(|o| o.0 == p) {
