@@ -20,27 +20,42 @@
 //! at most √13 × that = 2.2 % if fully dependent): ±3 % is 5 sd independent,
 //! 1.4 sd fully dependent. A quoted σ 25 % too small gives ~88 % coverage, outside.
 //!
-//! The z band. A joint's z = e / σ̂, e ~ N(0, v(w)) the blended angle's
-//! error at the fit's blend w, v(w) = (1 − w)² σ_q² + w² σ_c², and σ̂ the
-//! quoted σ. Given the fit, z² = κ χ²₁ with κ = v(w) / σ̂². An honest σ̂,
-//! estimated with relative errors ε_q, ε_c (sd r_q, r_c: the quoted 1σ of
-//! σ_q and σ_c over themselves), has to second order (delta method)
-//! E[κ] = 1 + 3 s² + 4 w (1 − w) (r_q² + r_c²): 3 s² from E[(1 + ε)⁻²]
-//! (s² = a² r_q² + b² r_c², a, b the shares of d ln σ̂), the second term the
-//! misweighting, v(w) − v(w*) = (w − w*)² (σ_q² + σ_c²) with
-//! dw = 2 w (1 − w)(ε_q − ε_c). A joint held at its boundary quotes an upper
-//! bound: its κ lies in [0, ~1], counted 1 in the upper expectation and 0
-//! in the lower. The mean of z² over the n z-scores has variance 2 E[κ²] / n
-//! (the χ²₁ draws, independent given the fits) plus the fits' own: κ's sd
-//! ≈ 2 s per joint, the 6 of a trial taken fully dependent (the widest),
-//! (mean over joints of 2 s)² / TRIALS. The band is ±3 sd of that (two-sided
-//! 0.27 %), from the trial count alone: at 100 trials ±0.095 about
-//! E ≈ 1.10, so a σ quoted 7 % small (RMS² × 1.15 ≈ 1.26) is outside.
+//! The z band. A joint's z = e / σ̂, e ~ N(0, v(ŵ)) the blended angle's
+//! error at the fit's blend ŵ, v(w) = (1 − w)² σ_q² + w² σ_c², and σ̂ the
+//! quoted σ (`AngleSigma::effective`): σ̂_e² = σ̂_q² σ̂_c² / (σ̂_q² + σ̂_c²)
+//! plus the estimated blend's own error, M̂ σ̂_e² (Kackar–Harville: v(ŵ) =
+//! v(w) + (ŵ − w)² (σ_q² + σ_c²), dw = 2 w (1 − w)(ε_q − ε_c), so
+//! E[v(ŵ)] = v(w)(1 + M), M = 4 w (1 − w)(r_q² + r_c² − 2 ρ r_q r_c), r the
+//! quoted 1σ of σ_q and σ_c over themselves, ρ their correlation from
+//! LS-VCE's N⁻¹). Given the fit, z² = κ χ²₁ with κ = v(ŵ) / σ̂². LS-VCE's
+//! σ² estimates are unbiased, so E[σ²/σ̂²] = 1 + 4 r² to second order, and
+//! 1/σ̂_e² = 1/σ̂_q² + 1/σ̂_c² is linear in them: E[v(w)/σ̂_e²] = 1 +
+//! 4 ((1 − w) r_q² + w r_c²). With M̂ ≈ M the expectation is E[κ] = 1 +
+//! 4 ((1 − w) r_q² + w r_c²) (the correlation cancels in it; it enters
+//! M̂ and the spread). κ's sd over fits ≈ 2 s, s² = (1 − w)² r_q² + w² r_c²
+//! + 2 w (1 − w) ρ r_q r_c (d ln σ̂_e = (1 − w) ε_q + w ε_c). The mean of z²
+//! over the n z-scores has variance 2 E[κ²] / n (the χ²₁ draws, independent
+//! given the fits) plus the fits' own, the 6 joints of a trial taken fully
+//! dependent (the widest): (mean over joints of 2 s)² / TRIALS. The band is
+//! ±3 sd of that (two-sided 0.27 %), from the trial count alone: at 100
+//! trials about ±0.1, so a σ quoted 7 % small (RMS² × 1.15) is outside.
 //!
-//! The boundary: a joint whose σ_c (true 10″) is held at its boundary (its
-//! estimate within 1σ of zero while falling) quoted ~0.02″ for a real ~10″
-//! error before its upper bound was (z ≈ 600, RMS² ≈ 5e4 over all joints,
-//! printed as "held value"); 3 of 600 joints here, bounded at 2 %.
+//! The joints with a σ held at its boundary are not in the band: their
+//! quoted σ uses that σ's one-sided upper bound, which covers the truth
+//! unless the hold itself was an event rarer than 5 %
+//! (`variance::boundary_upper`), and the holds here are such rare events
+//! (≈ 0.5 % of joints): their bounds (7.8-9.0″) fall below the true 10″,
+//! and their κ, printed from the simulated truth, is 1.24-1.63, not the
+//! "[0, ~1]" an earlier doc claimed. Counted in the band at κ ≤ 1 they
+//! biased it low.
+//!
+//! Measured (seeds 9000-9099): z RMS² 1.128 over 11,940 z-scores of the
+//! estimated joints, E 1.109, band 1.017-1.200; the σ_q/σ_c correlation is
+//! small here (median −0.034, −0.21 to −0.01), so it moves the quoted σ
+//! little; the earlier excess (1.161 against E ≈ 1.10, 1.9 sd) was the
+//! held joints counted at κ ≤ 1 and the expectation's E[(σ/σ̂)²] taken for
+//! unbiased σ (1 + 3 r²) rather than LS-VCE's unbiased σ² (1 + 4 r²). A held joint quoted its held value (~0.02″ for a real ~10″, z ≈ 600)
+//! before the bound existed; 3 of 600 joints here, bounded at 2 %.
 use axcal::calib::latent::AngleSigma;
 use axcal::calib::{identify, IdentifyOptions};
 use axcal::sim::{presets, simulate, Noise, SimOptions};
@@ -97,48 +112,46 @@ fn trial(seed: u64) -> (usize, usize, Zs, usize) {
     }
     let iso = cal.variance.as_ref().expect("the isotropic σ").components.iter().find(|c| !c.at_boundary).expect("estimated");
     check(iso.sigma, Some(iso.std), SIGMA_M_MM);
-    // the prediction's angle on fresh draws, against its quoted σ (every joint: a held σ by its upper bound)
+    // the prediction's angle on fresh draws, against its quoted σ (a held σ by its upper bound)
     let mut z = Zs::default();
     let held = ja.joints.iter().filter(|j| j.q_boundary || j.c_boundary).count();
     let (tq, tc) = (rad(SIGMA_Q_ARCSEC), rad(SIGMA_C_ARCSEC));
     for j in &ja.joints {
-        let a = AngleSigma {
-            joint: j.joint,
-            sigma_q: j.sigma_q,
-            sigma_c: j.sigma_c,
-            sigma_q_upper: j.sigma_q_upper,
-            sigma_c_upper: j.sigma_c_upper,
-        };
+        let a = j.angle_sigma();
         let bounded = j.q_boundary || j.c_boundary;
         assert_eq!(a.bounded(), bounded, "joint {}: a held σ has its upper bound: {j:?}", j.joint + 1);
         let sigma = a.effective(true);
-        let at_held = AngleSigma { sigma_q_upper: None, sigma_c_upper: None, ..a }.effective(true);
         let w = j.weight().expect("a blend");
         let (sq, sc) = (j.sigma_q, j.sigma_c.expect("commands"));
+        // κ given the fit, from the simulated truth
+        let kappa = ((1.0 - w).powi(2) * tq * tq + w * w * tc * tc) / (sigma * sigma);
         if bounded {
+            let at_held = AngleSigma { sigma_q_upper: None, sigma_c_upper: None, ..a }.effective(true);
             let arcsec = |v: f64| v.to_degrees() * 3600.0;
-            println!("seed {seed}, joint {}: a σ held (truth {SIGMA_Q_ARCSEC}″, {SIGMA_C_ARCSEC}″): σ_q {:.2}″, σ_c {:.3}″, upper bounds {:?}″, {:?}″: quoted σ {:.2}″ (at the held values {:.3}″)", j.joint + 1, arcsec(sq), arcsec(sc), j.sigma_q_upper.map(arcsec), j.sigma_c_upper.map(arcsec), arcsec(sigma), arcsec(at_held));
+            println!("seed {seed}, joint {}: a σ held (truth {SIGMA_Q_ARCSEC}″, {SIGMA_C_ARCSEC}″): σ_q {:.2}″, σ_c {:.3}″, upper bounds {:?}″, {:?}″: quoted σ {:.2}″ (at the held values {:.3}″), κ {kappa:.3}", j.joint + 1, arcsec(sq), arcsec(sc), j.sigma_q_upper.map(arcsec), j.sigma_c_upper.map(arcsec), arcsec(sigma), arcsec(at_held));
         }
+        let mut zz = 0.0;
         for _ in 0..DRAWS {
             let theta = g(1.0);
             let (q, c) = (theta + g(tq), theta + g(tc));
             let e = q + w * (c - q) - theta;
-            z.zz += (e / sigma).powi(2);
-            z.held_zz += (e / at_held).powi(2);
-            z.n += 1;
+            zz += (e / sigma).powi(2);
+        }
+        if bounded {
+            z.held_zz += zz;
+            z.held_kappa += kappa;
+            continue;
         }
         // the expectation of κ and its sd (module doc), per joint
-        let (a, b) = (sc * sc / (sq * sq + sc * sc), sq * sq / (sq * sq + sc * sc));
-        if bounded {
-            z.expect_hi += DRAWS as f64;
-        } else {
-            let (rq, rc) = (j.sigma_q_std.unwrap_or(0.0) / sq, j.sigma_c_std.unwrap_or(0.0) / sc);
-            let s2 = a * a * rq * rq + b * b * rc * rc;
-            let e = 1.0 + 3.0 * s2 + 4.0 * w * (1.0 - w) * (rq * rq + rc * rc);
-            z.expect_hi += DRAWS as f64 * e;
-            z.expect_lo += DRAWS as f64 * e;
-            z.two_s += 2.0 * s2.sqrt() / ja.joints.len() as f64;
-        }
+        // (σs not told apart carry no 1σ: counted at E[κ] = 1)
+        let (rq, rc) = (j.sigma_q_std.unwrap_or(0.0) / sq, j.sigma_c_std.unwrap_or(0.0) / sc);
+        let rho = j.qc_correlation.unwrap_or(0.0);
+        let s2 = (1.0 - w).powi(2) * rq * rq + w * w * rc * rc + 2.0 * w * (1.0 - w) * rho * rq * rc;
+        z.zz += zz;
+        z.n += DRAWS;
+        z.expect += DRAWS as f64 * (1.0 + 4.0 * ((1.0 - w) * rq * rq + w * rc * rc));
+        z.two_s += 2.0 * s2.max(0.0).sqrt() / ja.joints.len() as f64;
+        z.rho.push(rho);
     }
     (inside, count, z, held)
 }
@@ -146,18 +159,19 @@ fn trial(seed: u64) -> (usize, usize, Zs, usize) {
 /// Fresh draws per joint and trial.
 const DRAWS: usize = 20;
 
-/// One trial's z-scores: Σ z² (the quoted σ), Σ z² at the held values (as
-/// before the upper bound), their count, Σ E[κ] per z-score (a held joint
-/// counted 1 in `expect_hi`, 0 in `expect_lo`), the mean over the trial's
-/// joints of κ's sd ≈ 2 s.
+/// One trial's z-scores over its estimated joints: Σ z², their count, Σ
+/// E[κ] per z-score, the mean over the trial's joints of κ's sd ≈ 2 s,
+/// each joint's σ_q/σ_c correlation; and over its held joints Σ z² and Σ κ
+/// (from the truth).
 #[derive(Default)]
 struct Zs {
     zz: f64,
-    held_zz: f64,
     n: usize,
-    expect_hi: f64,
-    expect_lo: f64,
+    expect: f64,
     two_s: f64,
+    rho: Vec<f64>,
+    held_zz: f64,
+    held_kappa: f64,
 }
 
 #[test]
@@ -169,17 +183,22 @@ fn latent_components_with_noisy_commands_within_their_quoted_uncertainty() {
     let n: usize = r.iter().map(|t| t.2.n).sum();
     let sum = |f: fn(&Zs) -> f64| r.iter().map(|t| f(&t.2)).sum::<f64>();
     let rms2 = sum(|z| z.zz) / n as f64;
-    let at_held = sum(|z| z.held_zz) / n as f64;
-    let (hi, lo) = (sum(|z| z.expect_hi) / n as f64, sum(|z| z.expect_lo) / n as f64);
+    let e = sum(|z| z.expect) / n as f64;
     // the band (module doc): 3 sd of the mean of z², the χ²₁ draws' and the fits' own
     let fits = r.iter().map(|t| t.2.two_s * t.2.two_s).sum::<f64>() / TRIALS as f64 / TRIALS as f64;
-    let sd = (2.0 * hi * hi / n as f64 + fits).sqrt();
-    let band = [lo - 3.0 * sd, hi + 3.0 * sd];
+    let sd = (2.0 * e * e / n as f64 + fits).sqrt();
+    let band = [e - 3.0 * sd, e + 3.0 * sd];
+    let mut rho: Vec<f64> = r.iter().flat_map(|t| t.2.rho.iter().copied()).collect();
+    rho.sort_by(f64::total_cmp);
+    let (held_zz, held_kappa) = (sum(|z| z.held_zz) / (held * DRAWS).max(1) as f64, sum(|z| z.held_kappa) / held.max(1) as f64);
     println!(
-        "latent MC, {TRIALS} trials (σ_q {SIGMA_Q_ARCSEC}″, σ_c {SIGMA_C_ARCSEC}″, σ_m {SIGMA_M_MM} mm): {inside}/{count} = {:.1} % within 1.96 quoted σ (95 ± 3 %); prediction angle z RMS² {rms2:.4} over {n} z-scores, every joint (E {lo:.4}-{hi:.4}, sd {sd:.4}: band {:.4}-{:.4}); at the held values (no upper bound) {at_held:.4}; {held} of {} joints with a σ held at its boundary",
+        "latent MC, {TRIALS} trials (σ_q {SIGMA_Q_ARCSEC}″, σ_c {SIGMA_C_ARCSEC}″, σ_m {SIGMA_M_MM} mm): {inside}/{count} = {:.1} % within 1.96 quoted σ (95 ± 3 %); prediction angle z RMS² {rms2:.4} over {n} z-scores of the estimated joints (E {e:.4}, sd {sd:.4}: band {:.4}-{:.4}); σ_q/σ_c correlation median {:.3} (range {:.3} to {:.3}); {held} of {} joints with a σ held at its boundary: z RMS² {held_zz:.3}, mean κ from the truth {held_kappa:.3}",
         100.0 * frac,
         band[0],
         band[1],
+        rho[rho.len() / 2],
+        rho[0],
+        rho[rho.len() - 1],
         6 * TRIALS
     );
     assert!(held * 50 <= 6 * TRIALS, "{held} joints with a σ at its boundary (bound 2 %)");

@@ -205,6 +205,12 @@ pub struct JointSigma {
     pub sigma_c_std: Option<f64>,
     pub c_boundary: bool,
     pub sigma_c_upper: Option<f64>,
+    /// The correlation of the `sigma_q` and `sigma_c` estimates (LS-VCE's
+    /// `N⁻¹`; None unless both are estimated with a 1σ). Told apart by the
+    /// points alone (their sum by `c − q`), the two are usually negatively
+    /// correlated, which widens the blend's uncertainty
+    /// ([`AngleSigma::effective`]).
+    pub qc_correlation: Option<f64>,
 }
 
 impl JointSigma {
@@ -212,6 +218,20 @@ impl JointSigma {
     /// (None without commands).
     pub fn weight(&self) -> Option<f64> {
         self.sigma_c.map(|c| blend(self.sigma_q, c))
+    }
+
+    /// The σs a prediction's angle error carries.
+    pub fn angle_sigma(&self) -> AngleSigma {
+        AngleSigma {
+            joint: self.joint,
+            sigma_q: self.sigma_q,
+            sigma_c: self.sigma_c,
+            sigma_q_upper: self.sigma_q_upper,
+            sigma_c_upper: self.sigma_c_upper,
+            sigma_q_std: self.sigma_q_std,
+            sigma_c_std: self.sigma_c_std,
+            qc_correlation: self.qc_correlation,
+        }
     }
 }
 
@@ -241,15 +261,28 @@ pub struct AngleSigma {
     /// for it; None: estimated, or a file without the bound).
     pub sigma_q_upper: Option<f64>,
     pub sigma_c_upper: Option<f64>,
+    /// Both estimated: their 1σ and the correlation of the two estimates
+    /// (None: held, an older file, or not told apart).
+    pub sigma_q_std: Option<f64>,
+    pub sigma_c_std: Option<f64>,
+    pub qc_correlation: Option<f64>,
 }
 
 impl AngleSigma {
     /// The σ of the predicted angle's error. With a command, the fit's blend
     /// `w = σ_q² / (σ_q² + σ_c²)` of reading and command (independent
     /// errors): `√((1 − w)² σ̄_q² + w² σ̄_c²)`, σ̄ each σ or, held at its
-    /// boundary, its upper bound (with both estimated, the precision-weighted
-    /// mean's `σ_q σ_c / √(σ_q² + σ_c²)`). With the reading alone (no
-    /// command at the pose, or none at the fit), σ̄_q.
+    /// boundary, its upper bound. With both estimated that is the
+    /// precision-weighted mean's `σ_q σ_c / √(σ_q² + σ_c²)` at the estimated
+    /// σs, which is the least error variance over every blend, so it
+    /// under-quotes the error of the blend the estimates chose: that blend
+    /// is off the true one by `dw = 2 w (1 − w)(ε_q − ε_c)` (ε the σs'
+    /// relative errors, sd r = 1σ / σ, correlation ρ), which adds
+    /// `E[dw²] (σ_q² + σ_c²)` with `E[dw²] = 4 w² (1 − w)² (r_q² + r_c² −
+    /// 2 ρ r_q r_c)` (Kackar & Harville's correction of a prediction with
+    /// estimated variance components, to second order); an older file
+    /// without ρ takes ρ = 0. With the reading alone (no command at the
+    /// pose, or none at the fit), σ̄_q.
     pub fn effective(&self, has_command: bool) -> f64 {
         let q = self.sigma_q_upper.unwrap_or(self.sigma_q);
         match self.sigma_c.filter(|_| has_command) {
@@ -258,7 +291,15 @@ impl AngleSigma {
                 let cu = self.sigma_c_upper.unwrap_or(c);
                 if self.sigma_q_upper.is_none() && self.sigma_c_upper.is_none() {
                     let (q2, c2) = (q * q, c * c);
-                    return (q2 * c2 / (q2 + c2)).sqrt();
+                    let misweighted = match (self.sigma_q_std, self.sigma_c_std) {
+                        (Some(sq), Some(sc)) => {
+                            let (rq, rc) = (sq / q, sc / c);
+                            let rho = self.qc_correlation.unwrap_or(0.0);
+                            4.0 * (w * (1.0 - w)).powi(2) * (rq * rq + rc * rc - 2.0 * rho * rq * rc).max(0.0) * (q2 + c2)
+                        }
+                        _ => 0.0,
+                    };
+                    return (q2 * c2 / (q2 + c2) + misweighted).sqrt();
                 }
                 ((1.0 - w) * (1.0 - w) * q * q + w * w * cu * cu).sqrt()
             }

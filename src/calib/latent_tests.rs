@@ -340,3 +340,43 @@ fn latent_sigma_hat_is_one_over_the_redundancy() {
         assert!((s2 - 1.0).abs() <= 1e-3, "σ̂² {s2}: not the converged q/r");
     }
 }
+
+/// The predicted angle σ with both σs estimated carries the blend's own
+/// error (Kackar–Harville, `AngleSigma::effective`): against a reference
+/// formed independently, the blend's derivatives in ln σ_q and ln σ_c by
+/// central differences of `blend`, `E[dw²] = g_q² r_q² + g_c² r_c² +
+/// 2 ρ g_q g_c r_q r_c` and `v = σ_e² + E[dw²] (σ_q² + σ_c²)`; without 1σ
+/// (an older file) the precision-weighted mean's σ exactly, and a negative
+/// correlation widens it.
+#[test]
+fn predicted_angle_sigma_carries_the_blends_uncertainty() {
+    use crate::calib::latent::{blend, AngleSigma};
+    let (q, c) = (2e-4, 1e-4);
+    let (sq, sc) = (0.3 * q, 0.25 * c);
+    let h = 1e-6;
+    let g = |dq: f64, dc: f64| blend(q * dq.exp(), c * dc.exp());
+    let (gq, gc) = ((g(h, 0.0) - g(-h, 0.0)) / (2.0 * h), (g(0.0, h) - g(0.0, -h)) / (2.0 * h));
+    let base = AngleSigma {
+        joint: 0,
+        sigma_q: q,
+        sigma_c: Some(c),
+        sigma_q_upper: None,
+        sigma_c_upper: None,
+        sigma_q_std: None,
+        sigma_c_std: None,
+        qc_correlation: None,
+    };
+    let e2 = q * q * c * c / (q * q + c * c);
+    assert!((base.effective(true) - e2.sqrt()).abs() <= 1e-15 * e2.sqrt(), "without 1σ: σ_q σ_c / √(σ_q² + σ_c²)");
+    for rho in [-0.8, 0.0, 0.5] {
+        let a = AngleSigma { sigma_q_std: Some(sq), sigma_c_std: Some(sc), qc_correlation: Some(rho), ..base };
+        let (rq, rc) = (sq / q, sc / c);
+        let dw2 = gq * gq * rq * rq + gc * gc * rc * rc + 2.0 * rho * gq * gc * rq * rc;
+        let want = (e2 + dw2 * (q * q + c * c)).sqrt();
+        // (central differences: relative 1e-9 in the derivatives)
+        assert!((a.effective(true) / want - 1.0).abs() < 1e-8, "ρ {rho}: {} against {want}", a.effective(true));
+    }
+    let wide = |rho: f64| AngleSigma { sigma_q_std: Some(sq), sigma_c_std: Some(sc), qc_correlation: Some(rho), ..base }.effective(true);
+    assert!(wide(-0.8) > wide(0.0) && wide(0.0) > base.effective(true), "a negative correlation widens the blend's error");
+    assert_eq!(AngleSigma { sigma_q_std: Some(sq), ..base }.effective(false), q, "the reading alone: σ_q");
+}

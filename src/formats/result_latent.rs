@@ -27,6 +27,11 @@ pub struct LatentJointOut {
     pub command_at_boundary: bool,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_command_upper: Option<f64>,
+    /// The correlation of the `sigma_reading` and `sigma_command` estimates
+    /// (written only when both have a 1σ): what widens the blend's
+    /// uncertainty in a prediction's σ (`calib::latent::AngleSigma::effective`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reading_command_correlation: Option<f64>,
     /// The prediction's blend toward the command (null without commands).
     pub weight: Option<f64>,
 }
@@ -63,6 +68,7 @@ pub fn joint_angles_out(l: &LatentComponents, kinds: &[JointKind], mm_per_unit: 
                 sigma_command_std: j.sigma_c_std.map(|v| v * k),
                 command_at_boundary: j.c_boundary,
                 sigma_command_upper: j.sigma_c_upper.map(|v| v * k),
+                reading_command_correlation: j.qc_correlation,
                 weight: j.weight(),
             }
         })
@@ -119,6 +125,22 @@ pub fn blends_in(j: &JointAnglesOut, joints: usize) -> std::result::Result<Vec<(
                 ));
             }
         }
+        if let Some(rho) = r.reading_command_correlation {
+            if !(-1.0..=1.0).contains(&rho) {
+                return Err(format!("joint_angles: joint {}'s reading_command_correlation {} is not within -1..1", r.joint, show(rho)));
+            }
+            if r.sigma_reading_std.is_none() || r.sigma_command_std.is_none() {
+                return Err(format!(
+                    "joint_angles: joint {}'s reading_command_correlation is given but its sigma_reading_std or sigma_command_std is not",
+                    r.joint
+                ));
+            }
+        }
+        for (name, sd) in [("reading", r.sigma_reading_std), ("command", r.sigma_command_std)] {
+            if let Some(sd) = sd.filter(|v| !(v.is_finite() && *v >= 0.0)) {
+                return Err(format!("joint_angles: joint {}'s sigma_{name}_std {} is not a non-negative number", r.joint, show(sd)));
+            }
+        }
         if let Some(w) = r.weight {
             if !(0.0..=1.0).contains(&w) {
                 return Err(format!("joint_angles: joint {}'s weight {} is not within 0..1", r.joint, show(w)));
@@ -164,6 +186,9 @@ pub fn angle_sigmas_in(
                 sigma_c: r.sigma_command.map(v),
                 sigma_q_upper: r.sigma_reading_upper.map(v),
                 sigma_c_upper: r.sigma_command_upper.map(v),
+                sigma_q_std: r.sigma_reading_std.map(v),
+                sigma_c_std: r.sigma_command_std.map(v),
+                qc_correlation: r.reading_command_correlation,
             }
         })
         .collect())

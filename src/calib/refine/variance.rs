@@ -486,11 +486,20 @@ fn joints_of(
         let i = names.iter().position(|x| *x == s)?;
         Some((sigma[i], std(i), !active[i], upper[i].filter(|_| !active[i])))
     };
+    // the correlation of a joint's two σ² estimates in N⁻¹ (both estimated): σ_q's and σ_c's to first order
+    let correlation = |k: usize| -> Option<f64> {
+        let (c, idx, _) = cov?;
+        let at = |s: Sigma| names.iter().position(|x| *x == s).and_then(|i| idx[i]);
+        let (a, b) = (at(Sigma::Reading(k))?, at(Sigma::Command(k))?);
+        let r = c[(a, b)] / (c[(a, a)] * c[(b, b)]).sqrt();
+        r.is_finite().then(|| r.clamp(-1.0, 1.0))
+    };
     (0..joints.len())
         .map(|k| {
             let (sq, sq_std, sq_b, sq_u) = joint(Sigma::Reading(k)).expect("a reading σ per joint");
             let c = joint(Sigma::Command(k));
             JointSigma {
+                qc_correlation: correlation(k),
                 joint: joints[k],
                 sigma_q: sq,
                 sigma_q_std: sq_std,
