@@ -251,6 +251,18 @@ impl VarianceComponents {
 /// threshold) would have had a probability under 5 %, so it covers the true
 /// σ whenever a hold was not itself a rarer than 5 % event; it can still
 /// miss in those rare holds.
+///
+/// That limit is the bound's, not its approximation's: the guarantee is
+/// over all fits (a true σ is missed with probability at most 5 %, the
+/// holds that miss it included), not given that a hold happened. No bound
+/// formed from the data can promise the latter: a true σ whose hold has
+/// probability p < 5 % is held only on data that look like a σ near zero,
+/// and covering it in 95 % of those holds, for every σ however large (p → 0),
+/// would need an unbounded bound. A bound from the profile of the REML
+/// likelihood does not help either: it follows the realised data, which in
+/// such a hold say "small", so it lies below this one (formed at the
+/// largest estimate that still holds). Measured (tests/latent_mc.rs: true
+/// command σ 10″, held in 3 of 600 joints, ≈ 0.5 % each): bounds 7.8-9.0″.
 pub fn boundary_upper(s: f64, k: usize, stats: &GroupStats, f_hold: f64) -> Option<f64> {
     let (r, own) = (stats.redundancy[k], stats.fisher[(k, k)]);
     if !(r > 0.0 && own > 0.0 && s > 0.0) {

@@ -381,9 +381,10 @@ fn boundary_warning(
     };
     let bound = match upper {
         Some(u) => format!(
-            "; its one-sided {} % upper bound {} is what a prediction's σ uses",
+            "; its one-sided {} % upper bound {} is what a prediction's σ uses (it covers the true σ unless this hold was itself a rarer than {} % chance, in which case the true σ may exceed it)",
             crate::limits::show(100.0 * variance::VC_UPPER_CONFIDENCE),
-            show(u)
+            show(u),
+            crate::limits::show(100.0 - 100.0 * variance::VC_UPPER_CONFIDENCE)
         ),
         None => "; no upper bound could be formed (a prediction's σ uses the held value: a lower bound)".to_string(),
     };
