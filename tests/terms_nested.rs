@@ -131,11 +131,14 @@ fn nested_cv_is_honest_and_auto_never_loses_to_geometry() {
 /// and its nested-CV estimate must lie within ±20 % of the error measured
 /// on fresh poses (their own times, readings and commands). The issue's
 /// "within 10 % of the model an expert would fit knowing the families"
-/// (the blends on every joint, the two tables with their spacing and
-/// penalty chosen by GCV, one drift interval: the cubic exactly) is
-/// asserted too (seed 41: 19 % above before auto weighed the latent
-/// angles, 1.7 % above with them: the expert's blends are fitted through
-/// the 20″ reading noise, the latent fit is not). One
+/// (the two tables with their spacing and penalty chosen by GCV, one drift
+/// interval: the cubic exactly, and for the reading noise either the blends
+/// on every joint or the latent angles between reading and command, the
+/// better of the two held out) is asserted too (seed 41: auto 19 % above
+/// the blends' expert before it weighed the latent angles; now the expert
+/// with latent angles and the one with blends both 0.0165 mm, auto 0.0168,
+/// 1.9 % above: the latent expert buys nothing over the blends at 400
+/// poses, so the earlier figure was not flattered by it). One
 /// seed (the validation mean over 200 poses has a relative standard error
 /// near 1 %, so the bounds hold per trial). The fresh poses are scored where
 /// every joint's reading lies inside the calibration poses' range: a
@@ -181,11 +184,19 @@ fn auto_finds_tables_drift_and_commanded_blends() {
         let drift = |intervals: Option<usize>| Some(DriftOptions { intervals, ..Default::default() });
         let auto_opts = IdentifyOptions { auto_terms: Some(AutoOptions::default()), drift: drift(None), ..Default::default() };
         let auto = identify(&s.robot, &s.dataset, &auto_opts).unwrap();
-        let mut expert = IdentifyOptions { drift: drift(Some(1)), ..Default::default() };
-        expert.set_terms(&s.robot, Some("commanded,2:curve,3:curve"), 5, 1).unwrap();
-        let expert = identify(&s.robot, &s.dataset, &expert).unwrap();
+        // the expert knows the families: the tables and one drift interval, and for the reading
+        // noise with commands beside the readings either the blends or the latent angles (the
+        // better of the two, as one fitting by hand would keep)
+        let expert_with = |terms: &str, latent: bool| {
+            let mut o = IdentifyOptions { drift: drift(Some(1)), latent, ..Default::default() };
+            o.set_terms(&s.robot, Some(terms), 5, 1).unwrap();
+            identify(&s.robot, &s.dataset, &o).unwrap()
+        };
+        let (e_blend, e_latent) =
+            (held_out(&expert_with("commanded,2:curve,3:curve", false)), held_out(&expert_with("2:curve,3:curve", true)));
         let geo = identify(&s.robot, &s.dataset, &IdentifyOptions::default()).unwrap();
-        let (a, e, g) = (held_out(&auto), held_out(&expert), held_out(&geo));
+        let (a, e, g) = (held_out(&auto), e_blend.min(e_latent), held_out(&geo));
+        println!("seed {seed}: the expert's blends {e_blend:.4} mm, its latent angles {e_latent:.4} mm");
         let t = auto.terms.as_ref().unwrap();
         let nested = t.selection.as_ref().and_then(|s| s.nested.clone()).unwrap();
         let curves: Vec<usize> = auto.curves.as_ref().map_or(vec![], |c| c.tables.iter().map(|x| x.curve.joint + 1).collect());
@@ -204,7 +215,8 @@ fn auto_finds_tables_drift_and_commanded_blends() {
         assert!(blends >= 4 || nested.latent_chosen(), "seed {seed}: the commanded blends are found on {blends} joints");
         // within 10 % of the expert's model (issue #21's clause). Measured on seed 41: auto
         // 0.0197 mm vs the expert's 0.0165 before auto weighed the latent angles (19 % above),
-        // 0.0168 with them (1.7 % above; the noise floor is 0.016).
+        // 0.0168 with them; the expert's latent angles 0.0165 as its blends (1.9 % above; the
+        // noise floor is 0.016).
         println!("seed {seed}: auto / expert = {:.3} (the issue asks ≤ 1.10)", a / e);
         assert!(a <= 1.10 * e, "seed {seed}: auto {a:.4} mm more than 10 % above the expert's {e:.4}");
         // the figure of the model returned (the latent model's when kept)
