@@ -18,12 +18,15 @@ pub(super) fn all_norms(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usi
     norms_of(cx, wt, est, None)
 }
 
+/// A point's (pose, target, whitened norm, norm in mm), as [`all_norms`] gives it.
+type Norm = (usize, usize, f64, f64);
+
 /// [`all_norms`] and, per point, its whitened residual's coordinate along
 /// the line of sight where the tracker model whitens it (NaN elsewhere):
 /// the model's square root information is symmetric with the line of sight
 /// an eigenvector, so that coordinate is the range's alone and the rest of
 /// the norm the two across-beam angles' ([`Cut`]).
-pub(super) fn norms_along(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<(usize, usize, f64, f64)>, f64, Vec<f64>) {
+pub(super) fn norms_along(cx: &Context, wt: &Weights, est: &Estimate) -> (Vec<Norm>, f64, Vec<f64>) {
     let mut radial = Vec::new();
     let (norms, dof) = norms_of(cx, wt, est, Some(&mut radial));
     (norms, dof, radial)
