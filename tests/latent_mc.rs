@@ -32,8 +32,8 @@
 //! 1/σ̂_e² = 1/σ̂_q² + 1/σ̂_c² is linear in them: E[v(w)/σ̂_e²] = 1 +
 //! 4 ((1 − w) r_q² + w r_c²). With M̂ ≈ M the expectation is E[κ] = 1 +
 //! 4 ((1 − w) r_q² + w r_c²) (the correlation cancels in it; it enters
-//! M̂ and the spread). κ's sd over fits ≈ 2 s, s² = (1 − w)² r_q² + w² r_c²
-//! + 2 w (1 − w) ρ r_q r_c (d ln σ̂_e = (1 − w) ε_q + w ε_c). The mean of z²
+//! M̂ and the spread). κ's sd over fits ≈ 2 s, s² = (1 − w)² r_q² +
+//! w² r_c² + 2 w (1 − w) ρ r_q r_c (d ln σ̂_e = (1 − w) ε_q + w ε_c). The mean of z²
 //! over the n z-scores has variance 2 E[κ²] / n (the χ²₁ draws, independent
 //! given the fits) plus the fits' own, the 6 joints of a trial taken fully
 //! dependent (the widest): (mean over joints of 2 s)² / TRIALS. The band is
