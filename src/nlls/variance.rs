@@ -37,6 +37,9 @@ pub struct GroupStats {
     pub fisher: DMatrix<f64>,
 }
 
+/// One row of a group in an eliminated block ([`group_stats`]): the group, `y_a = u_aᵀ Z_i`, `x_a = u_aᵀ E_i`.
+type GroupRow = (usize, Vec<f64>, Vec<f64>);
+
 /// One residual block's rows of one group: the group and its m × m
 /// projection (row-major, symmetric idempotent; a block's projections
 /// mutually orthogonal).
@@ -48,6 +51,14 @@ pub type GroupRows = (usize, Vec<f64>);
 /// ([`Problem`] order) groups into `out` (none: the block's rows are in no
 /// group, their variance known). `solved`: a solve of `p` left as it left
 /// it (its linearisation serves the covariance).
+///
+/// One linearisation. Each group's projection `D = U Uᵀ` with `U` its
+/// non-zero columns (`D` symmetric idempotent: `D = D Dᵀ`), so a group of
+/// one row (a latent prior row) costs one row: per group row `a`, `y_a =
+/// u_aᵀ Z_i` (1 × n_G) and `x_a = u_aᵀ E_i`. Then `tr(D_k H) = Σ_a (y_a S⁺
+/// y_aᵀ + x_a C_e⁻¹ x_aᵀ)`, `M_k = Σ y_aᵀ y_a`, and per eliminated block,
+/// with `P = Y S⁺ Yᵀ` and `Q = X C_e⁻¹ Xᵀ` over its rows, the pair terms
+/// `2 Σ_{a∈k, b∈l} P_ab Q_ab + Σ_{a∈k, b∈l} Q_ab²`.
 pub fn group_stats(
     p: &Problem,
     solved: Option<&Solved>,
@@ -60,32 +71,61 @@ pub fn group_stats(
     let ng = layout.n_global;
     let ne = layout.elim.len();
     let sp = &cov.matrix;
-    // each residual block's rows as (elim block, E_i, dense G_i)
-    let split = |params: &[super::values::ParamId], jac: &[(usize, Vec<f64>)], m: usize| {
-        let mut g = DMatrix::zeros(m, ng);
+    // each residual block once: its whitened residual, eliminated block and E_i (m × t row-major), dense G_i (m × n_G
+    // row-major; None: no global column); B_e = Σ G_iᵀ E_i and C_e = Σ E_iᵀ E_i on the way
+    struct Block {
+        r: Vec<f64>,
+        e: Option<(usize, Vec<f64>)>,
+        g: Option<Vec<f64>>,
+        groups: Vec<GroupRows>,
+    }
+    let mut blocks: Vec<Block> = Vec::new();
+    let mut b: Vec<DMatrix<f64>> = layout.elim.iter().map(|e| DMatrix::zeros(ng, e.t)).collect();
+    let mut c: Vec<DMatrix<f64>> = layout.elim.iter().map(|e| DMatrix::zeros(e.t, e.t)).collect();
+    let mut list = Vec::new();
+    p.linearize_dense(&layout, x, |i, r, jac| {
+        let m = r.len();
+        list.clear();
+        of(i, m, &mut list);
+        let params = p.residual_params(i);
+        let mut g: Option<Vec<f64>> = None;
         let mut e = None;
         for (k, j) in jac {
             match layout.slots[params[*k].0] {
                 Slot::Global { off, t } => {
-                    for r in 0..m {
-                        for c in 0..t {
-                            g[(r, off + c)] += j[r * t + c];
+                    let g = g.get_or_insert_with(|| vec![0.0; m * ng]);
+                    for rr in 0..m {
+                        for cc in 0..t {
+                            g[rr * ng + off + cc] += j[rr * t + cc];
                         }
                     }
                 }
-                Slot::Elim { e: ei, t } => e = Some((ei, DMatrix::from_row_slice(m, t, j))),
+                Slot::Elim { e: ei, t } => e = Some((ei, t, j.clone())),
                 Slot::Const => {}
             }
         }
-        (e, g)
-    };
-    // pass 1: B_e = Σ G_iᵀ E_i and C_e = Σ E_iᵀ E_i
-    let mut b: Vec<DMatrix<f64>> = layout.elim.iter().map(|e| DMatrix::zeros(ng, e.t)).collect();
-    let mut c: Vec<DMatrix<f64>> = layout.elim.iter().map(|e| DMatrix::zeros(e.t, e.t)).collect();
-    p.linearize_dense(&layout, x, |i, r, jac| {
-        if let (Some((ei, ej)), g) = split(p.residual_params(i), jac, r.len()) {
-            b[ei] += g.transpose() * &ej;
-            c[ei] += ej.transpose() * &ej;
+        if let Some((ei, t, ej)) = &e {
+            let (t, be, ce) = (*t, &mut b[*ei], &mut c[*ei]);
+            for rr in 0..m {
+                let er = &ej[rr * t..(rr + 1) * t];
+                for a in 0..t {
+                    for bb in 0..t {
+                        ce[(a, bb)] += er[a] * er[bb];
+                    }
+                }
+                if let Some(g) = &g {
+                    for (col, gv) in g[rr * ng..(rr + 1) * ng].iter().enumerate() {
+                        if *gv != 0.0 {
+                            for a in 0..t {
+                                be[(col, a)] += gv * er[a];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        if !list.is_empty() {
+            blocks.push(Block { r: r.to_vec(), e: e.map(|(ei, _, ej)| (ei, ej)), g, groups: std::mem::take(&mut list) });
         }
     })
     .ok_or_else(|| Error::Degenerate("variance components: a residual cannot be evaluated at the solution".into()))?;
@@ -94,80 +134,112 @@ pub fn group_stats(
         let (vals, vecs) = crate::linalg::sym_eigen(ce);
         cinv.push(crate::linalg::pinv_from_eigen(&vals, &vecs, CovarianceOptions::default().rel_tol).0);
     }
-    // pass 2: the groups' sums
+    // W_e = C_e⁻¹ B_eᵀ (t × n_G, row-major), once per eliminated block: Z_i = G_i − E_i W_e
+    let w: Vec<Vec<f64>> = (0..ne).map(|e| (&cinv[e] * b[e].transpose()).transpose().as_slice().to_vec()).collect();
     let kk = groups;
     let mut rows = vec![0.0; kk];
     let mut quad = vec![0.0; kk];
     let mut t1 = vec![0.0; kk];
-    let mut mk: Vec<DMatrix<f64>> = vec![DMatrix::zeros(ng, ng); kk];
-    let mut fk: Vec<Vec<Option<DMatrix<f64>>>> = vec![vec![None; ne]; kk];
-    let mut gk: Vec<Vec<Option<DMatrix<f64>>>> = vec![vec![None; ne]; kk];
-    let mut list = Vec::new();
-    p.linearize_dense(&layout, x, |i, r, jac| {
-        let m = r.len();
-        list.clear();
-        of(i, m, &mut list);
-        if list.is_empty() {
-            return;
+    // M_k's upper triangles (row-major n_G × n_G)
+    let mut mk: Vec<Vec<f64>> = vec![vec![0.0; ng * ng]; kk];
+    // per eliminated block, its group rows: (group, y_a, x_a)
+    let mut per_e: Vec<Vec<GroupRow>> = vec![Vec::new(); ne];
+    let mut z = Vec::new();
+    let mut spy = vec![0.0; ng];
+    for blk in &blocks {
+        let m = blk.r.len();
+        // Z_i (m × n_G row-major)
+        z.clear();
+        match &blk.g {
+            Some(g) => z.extend_from_slice(g),
+            None => z.resize(m * ng, 0.0),
         }
-        let (e, g) = split(p.residual_params(i), jac, m);
-        let (z, he) = match &e {
-            Some((ei, ej)) => (&g - ej * (&cinv[*ei] * b[*ei].transpose()), ej * &cinv[*ei] * ej.transpose()),
-            None => (g, DMatrix::zeros(m, m)),
-        };
-        let h = he + &z * sp * z.transpose();
-        let rv = nalgebra::DVector::from_column_slice(r);
-        for (k, d) in list.iter() {
-            let d = DMatrix::from_row_slice(m, m, d);
-            rows[*k] += d.trace();
-            quad[*k] += (rv.transpose() * &d * &rv)[(0, 0)];
-            t1[*k] += (&d * &h).trace();
-            let dz = &d * &z;
-            mk[*k] += z.transpose() * &dz;
-            if let Some((ei, ej)) = &e {
-                let f = dz.transpose() * ej;
-                let gg = ej.transpose() * &d * ej;
-                match &mut fk[*k][*ei] {
-                    Some(a) => *a += f,
-                    x => *x = Some(f),
-                }
-                match &mut gk[*k][*ei] {
-                    Some(a) => *a += gg,
-                    x => *x = Some(gg),
+        if let Some((ei, ej)) = &blk.e {
+            let t = layout.elim[*ei].t;
+            let we = &w[*ei];
+            for rr in 0..m {
+                for a in 0..t {
+                    let v = ej[rr * t + a];
+                    if v != 0.0 {
+                        let (zr, wr) = (&mut z[rr * ng..(rr + 1) * ng], &we[a * ng..(a + 1) * ng]);
+                        zr.iter_mut().zip(wr).for_each(|(zv, wv)| *zv -= v * wv);
+                    }
                 }
             }
         }
-    })
-    .ok_or_else(|| Error::Degenerate("variance components: a residual cannot be evaluated at the solution".into()))?;
-    let spm: Vec<DMatrix<f64>> = mk.iter().map(|m| sp * m).collect();
-    let mut t2 = DMatrix::<f64>::zeros(kk, kk);
-    for k in 0..kk {
-        for l in k..kk {
-            t2[(k, l)] = (&spm[l] * &spm[k]).trace();
+        for (k, d) in blk.groups.iter() {
+            let k = *k;
+            // tr D and r̃ᵀ D r̃ of the block first, then added (the order of the sums before: a count of rows stays exact)
+            rows[k] += (0..m).map(|rr| d[rr * m + rr]).sum::<f64>();
+            quad[k] += (0..m).map(|rr| blk.r[rr] * (0..m).map(|cc| d[rr * m + cc] * blk.r[cc]).sum::<f64>()).sum::<f64>();
+            // U's columns: D's non-zero columns
+            for col in (0..m).filter(|&cc| (0..m).any(|rr| d[rr * m + cc] != 0.0)) {
+                let u = |rr: usize| d[rr * m + col];
+                let mut y = vec![0.0; ng];
+                for rr in 0..m {
+                    let ur = u(rr);
+                    if ur != 0.0 {
+                        y.iter_mut().zip(&z[rr * ng..(rr + 1) * ng]).for_each(|(yv, zv)| *yv += ur * zv);
+                    }
+                }
+                // y S⁺ yᵀ and M_k += yᵀ y
+                let mkk = &mut mk[k];
+                for (a, ya) in y.iter().enumerate() {
+                    if *ya != 0.0 {
+                        let row = &mut mkk[a * ng..(a + 1) * ng];
+                        for bb in a..ng {
+                            row[bb] += ya * y[bb];
+                        }
+                    }
+                }
+                for (a, s) in spy.iter_mut().enumerate() {
+                    *s = sp.column(a).iter().zip(&y).map(|(sv, yv)| sv * yv).sum();
+                }
+                t1[k] += spy.iter().zip(&y).map(|(s, yv)| s * yv).sum::<f64>();
+                if let Some((ei, ej)) = &blk.e {
+                    let t = layout.elim[*ei].t;
+                    let xr: Vec<f64> = (0..t).map(|a| (0..m).map(|rr| u(rr) * ej[rr * t + a]).sum()).collect();
+                    let ci = &cinv[*ei];
+                    t1[k] += (0..t).map(|a| xr[a] * (0..t).map(|bb| ci[(a, bb)] * xr[bb]).sum::<f64>()).sum::<f64>();
+                    per_e[*ei].push((k, y, xr));
+                }
+            }
         }
     }
-    // per eliminated block, each group's S⁺ F_ke and F_ke C_e⁻¹ once (not per
-    // pair: ng² t per group instead of per pair of groups), then
-    // tr(S⁺ F_ke C_e⁻¹ F_leᵀ) = Σ_ij (S⁺ F_ke)_ij (F_le C_e⁻¹)_ij (C_e⁻¹ symmetric)
-    let mut sf: Vec<Option<DMatrix<f64>>> = vec![None; kk];
-    let mut fc: Vec<Option<DMatrix<f64>>> = vec![None; kk];
-    let mut cg: Vec<Option<DMatrix<f64>>> = vec![None; kk];
-    for e in 0..ne {
-        for k in 0..kk {
-            sf[k] = fk[k][e].as_ref().map(|f| sp * f);
-            fc[k] = fk[k][e].as_ref().map(|f| f * &cinv[e]);
-            cg[k] = gk[k][e].as_ref().map(|g| &cinv[e] * g);
+    let mut t2 = DMatrix::<f64>::zeros(kk, kk);
+    // per eliminated block: P = Y S⁺ Yᵀ, Q = X C_e⁻¹ Xᵀ over its group rows;
+    // tr(S⁺ F_ke C_e⁻¹ F_leᵀ) = Σ_{a∈k, b∈l} P_ab Q_ab, tr(C_e⁻¹ G_le C_e⁻¹ G_ke) = Σ_{a∈k, b∈l} Q_ab²
+    for (e, list) in per_e.iter().enumerate() {
+        let n = list.len();
+        if n == 0 {
+            continue;
         }
-        for k in 0..kk {
-            for l in k..kk {
-                if let (Some(a), Some(b)) = (&sf[k], &fc[l]) {
-                    t2[(k, l)] += 2.0 * a.component_mul(b).sum();
-                }
-                // tr(C⁻¹ G_le C⁻¹ G_ke) = Σ_ij (C⁻¹G_le)_ij (C⁻¹G_ke)_ji
-                if let (Some(a), Some(b)) = (&cg[l], &cg[k]) {
-                    t2[(k, l)] += a.component_mul(&b.transpose()).sum();
+        let t = layout.elim[e].t;
+        let ym = DMatrix::from_fn(n, ng, |a, cc| list[a].1[cc]);
+        let xm = DMatrix::from_fn(n, t, |a, cc| list[a].2[cc]);
+        let pm = &ym * sp * ym.transpose();
+        let qm = &xm * &cinv[e] * xm.transpose();
+        for a in 0..n {
+            for bb in 0..n {
+                let (ka, kb) = (list[a].0, list[bb].0);
+                if ka <= kb {
+                    let q = qm[(a, bb)];
+                    t2[(ka, kb)] += 2.0 * pm[(a, bb)] * q + q * q;
                 }
             }
+        }
+    }
+    // tr(S⁺ M_l S⁺ M_k) = Σ_ij (S⁺M_l)_ij (S⁺M_k)_ji
+    let spm: Vec<DMatrix<f64>> = mk
+        .iter()
+        .map(|u| {
+            let full = DMatrix::from_fn(ng, ng, |a, bb| if a <= bb { u[a * ng + bb] } else { u[bb * ng + a] });
+            sp * full
+        })
+        .collect();
+    for k in 0..kk {
+        for l in k..kk {
+            t2[(k, l)] += spm[l].component_mul(&spm[k].transpose()).sum();
         }
     }
     let mut fisher = DMatrix::zeros(kk, kk);
