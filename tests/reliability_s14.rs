@@ -283,7 +283,14 @@ fn scaled_example(dir: &std::path::Path, k: f64) -> (std::path::PathBuf, std::pa
 /// reader's 1 km) no combination is named, and the result's
 /// `unidentifiable` and `held` lists are empty. Failed on main's binary (×300: four
 /// warnings).
+///
+/// Ignored: the scale-invariant rule (f2950b1) was reverted because it left the
+/// drift spline's gauge directions free (`identify --drift 20` on
+/// fixtures/example-readings: drift 10.4 mm instead of 0.55 mm, and
+/// tests/reliability_s9.rs a_spread_gauge_direction_is_named failed). The ×300
+/// false warning is open again (#25).
 #[test]
+#[ignore = "the scale-invariant identifiability rule was reverted: it un-held the drift's gauge (see the doc)"]
 fn identifiability_verdict_does_not_depend_on_the_robot_s_scale() {
     let dir = TempDir::new("axcal-s14-scale");
     for k in [0.05, 0.3, 1.0, 3.0, 30.0, 100.0, 300.0, 400.0] {

@@ -158,10 +158,10 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
     // with its eigenvectors only when its eigenvalues show one.
     if opts.null_space_only && layout.held.is_empty() {
         let null_space = match linalg::sym_eigenvalues_large(&s_free) {
-            Some(v) if null_count(&v, opts.rel_tol) == 0 && !scaling_may_hide(&s_free, &v, opts.rel_tol) => Vec::new(),
+            Some(v) if null_count(&v, opts.rel_tol) == 0 => Vec::new(),
             _ => {
                 let (vals, vecs) = linalg::sym_eigen(&s_free);
-                scale_invariant_null(&s_free, &vals, &vecs, opts.rel_tol)
+                linalg::null_from_eigen(&vals, &vecs, opts.rel_tol)
             }
         };
         return Ok(Covariance {
@@ -175,14 +175,14 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
         });
     }
     let (vals, vecs) = linalg::sym_eigen(&s_free);
-    let null_space = scale_invariant_null(&s_free, &vals, &vecs, opts.rel_tol);
+    let null_space = linalg::null_from_eigen(&vals, &vecs, opts.rel_tol);
     // (the pseudo-inverse, an n³ product, only where the Cholesky cannot
     // serve; the eigenvalues of the full decomposition, not faer's
     // eigenvalues-only path, give the singular values: on a 680-parameter
     // table fit that path's smallest differ by 3e-6 relative, both within
     // ε·κ(S) of the truth)
     let scaled = if null_space.is_empty() { linalg::spd_inverse_scaled(&s_free) } else { None };
-    let pinv = scaled.unwrap_or_else(|| pinv_on_complement(&s_free, &vals, &vecs, &null_space, opts.rel_tol));
+    let pinv = scaled.unwrap_or_else(|| linalg::pinv_from_eigen(&vals, &vecs, opts.rel_tol).0);
     let singular_values = if opts.singular_values { singular_values_of_j(&vals, p, layout, x, &cinv, &free) } else { Vec::new() };
     let (pinv, null_space) = if layout.held.is_empty() {
         (pinv, null_space)
@@ -215,82 +215,6 @@ pub fn covariance_with(p: &Problem, solved: Option<&Solved>, opts: &CovarianceOp
 fn null_count(vals: &DVector<f64>, rel_tol: f64) -> usize {
     let max = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     vals.iter().filter(|&&v| !(v > rel_tol * max && v > 0.0)).count()
-}
-
-/// `S`'s Jacobi scaling `D S D`, `D = diag(1/√Sᵢᵢ)` (1 where `Sᵢᵢ` is not
-/// positive: a coordinate nothing moves stays a zero row), and `D`.
-fn jacobi_scaled(s: &DMatrix<f64>) -> (DMatrix<f64>, Vec<f64>) {
-    let d: Vec<f64> = (0..s.nrows()).map(|i| s[(i, i)]).map(|v| if v > 0.0 && v.is_finite() { 1.0 / v.sqrt() } else { 1.0 }).collect();
-    (DMatrix::from_fn(s.nrows(), s.ncols(), |r, c| s[(r, c)] * d[r] * d[c]), d)
-}
-
-/// Whether the Jacobi-scaled `S` may have a null space where `S` itself
-/// (eigenvalues `vals`) has none: not when `n·max Sᵢᵢ / λ_min(S)`, a bound
-/// on the scaled matrix's condition (its largest eigenvalue is at most its
-/// trace `n`, its smallest at least `λ_min(S)/max Sᵢᵢ`), is within
-/// `1/rel_tol`. A well-conditioned fit is then not decomposed twice.
-fn scaling_may_hide(s: &DMatrix<f64>, vals: &DVector<f64>, rel_tol: f64) -> bool {
-    let min = vals.iter().fold(f64::INFINITY, |m, v| m.min(*v));
-    let dmax = (0..s.nrows()).map(|i| s[(i, i)]).fold(0.0f64, f64::max);
-    !(min > 0.0 && s.nrows() as f64 * dmax / min * rel_tol < 1.0)
-}
-
-/// The null space of the symmetric `S` (eigen-decomposition `vals`,
-/// `vecs`), decided on its Jacobi scaling: a coordinate's unit (rad, mm,
-/// m) or the robot's size scales its column of the Jacobian, and `S`'s
-/// eigenvalues with it, so `rel_tol` of `S`'s largest eigenvalue is no
-/// rank decision (the example's chain fit, its lengths ×300: four
-/// "across" combinations below 1e-12 of a tilt's eigenvalue, all of them
-/// determined); on `D S D`, whose columns have unit norm in the whitened
-/// Jacobian, the count is the same at every scale. Where that count is
-/// `S`'s own, the null space is `S`'s eigenvectors as before (the same
-/// span where the null space is exact); else the scaled null vectors `u`
-/// mapped back (`D u`: `S D u = D⁻¹ (D S D) u = 0`), orthonormalised.
-fn scale_invariant_null(s: &DMatrix<f64>, vals: &DVector<f64>, vecs: &DMatrix<f64>, rel_tol: f64) -> Vec<DVector<f64>> {
-    let own = linalg::null_from_eigen(vals, vecs, rel_tol);
-    if own.is_empty() && !scaling_may_hide(s, vals, rel_tol) {
-        return own;
-    }
-    let (c, d) = jacobi_scaled(s);
-    let (cv, cvecs) = linalg::sym_eigen(&c);
-    let scaled = linalg::null_from_eigen(&cv, &cvecs, rel_tol);
-    if scaled.len() == own.len() {
-        return own;
-    }
-    let mut out: Vec<DVector<f64>> = Vec::new();
-    for u in scaled {
-        let mut v = DVector::from_fn(u.len(), |i, _| u[i] * d[i]);
-        for w in &out {
-            let k = w.dot(&v);
-            v.axpy(-k, w, 1.0);
-        }
-        let n = v.norm();
-        if n > 0.0 {
-            out.push(v / n);
-        }
-    }
-    out
-}
-
-/// `S⁺` restricted to the complement of `null` (orthonormal): `(P S P +
-/// N Nᵀ)⁻¹ − N Nᵀ`, `P = I − N Nᵀ`; from `S`'s own decomposition where
-/// `null` is what its own threshold gives.
-fn pinv_on_complement(s: &DMatrix<f64>, vals: &DVector<f64>, vecs: &DMatrix<f64>, null: &[DVector<f64>], rel_tol: f64) -> DMatrix<f64> {
-    if null.len() == null_count(vals, rel_tol) {
-        return linalg::pinv_from_eigen(vals, vecs, rel_tol).0;
-    }
-    let n = s.nrows();
-    let mut nn = DMatrix::zeros(n, n);
-    for v in null {
-        nn += v * v.transpose();
-    }
-    let p = DMatrix::identity(n, n) - &nn;
-    let psp = &p * s * &p;
-    let a = DMatrix::from_fn(n, n, |r, c| 0.5 * (psp[(r, c)] + psp[(c, r)])) + &nn;
-    match linalg::spd_inverse_scaled(&a) {
-        Some(inv) => inv - nn,
-        None => linalg::pinv_from_eigen(vals, vecs, rel_tol).0,
-    }
 }
 
 /// The covariance (σ² = 1), null space and singular values on the
@@ -403,62 +327,4 @@ fn profiled_jacobian(p: &Problem, layout: &Layout, x: &Values, cinv: &[DMatrix<f
         }
     }
     jg
-}
-
-#[cfg(test)]
-mod scale_tests {
-    use super::*;
-
-    /// A 40 × 6 Jacobian of random columns with one exact null direction
-    /// (column 5 = column 0 − 2 × column 3), its columns then scaled by
-    /// `s` (a change of units: rad against mm, a robot 1000 × larger).
-    fn information(scales: &[f64; 6], exact_null: bool) -> DMatrix<f64> {
-        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
-        let mut next = || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let mut j = DMatrix::from_fn(40, 6, |_, _| next());
-        if exact_null {
-            for r in 0..40 {
-                j[(r, 5)] = j[(r, 0)] - 2.0 * j[(r, 3)];
-            }
-        }
-        for (c, s) in scales.iter().enumerate() {
-            j.column_mut(c).scale_mut(*s);
-        }
-        j.transpose() * j
-    }
-
-    /// The null count on the Jacobi-scaled information is the same for
-    /// every column scaling from 1e-3 to 1e3 (a spread of 1e6 between
-    /// columns, 1e12 in the information's eigenvalues): none for full
-    /// rank, one for the exact null direction, which maps back to the
-    /// direction the columns' scaling makes of it. The unscaled rule
-    /// (rel_tol of the largest eigenvalue) counts a null direction in the
-    /// full-rank case at the widest spread, the defect this guards.
-    #[test]
-    fn null_count_does_not_depend_on_column_scaling() {
-        let rel = CovarianceOptions::default().rel_tol;
-        let mut unscaled_counts = Vec::new();
-        for k in [1e-3, 1e-2, 1e-1, 1.0, 1e1, 1e2, 1e3] {
-            let scales = [1.0, k, 1.0, 1.0 / k, k, 1.0];
-            let s = information(&scales, false);
-            let (vals, vecs) = linalg::sym_eigen(&s);
-            assert!(scale_invariant_null(&s, &vals, &vecs, rel).is_empty(), "×{k}: full rank named rank-deficient");
-            unscaled_counts.push(null_count(&vals, rel));
-            let s = information(&scales, true);
-            let (vals, vecs) = linalg::sym_eigen(&s);
-            let null = scale_invariant_null(&s, &vals, &vecs, rel);
-            assert_eq!(null.len(), 1, "×{k}: one null direction");
-            // the null direction of the scaled columns: x with J diag(s) x = 0
-            let mut want = DVector::from_vec(vec![1.0 / scales[0], 0.0, 0.0, -2.0 / scales[3], 0.0, -1.0 / scales[5]]);
-            want /= want.norm();
-            assert!((null[0].dot(&want).abs() - 1.0).abs() < 1e-6, "×{k}: null {:?} vs {:?}", null[0].as_slice(), want.as_slice());
-            assert!((&s * &null[0]).norm() <= 1e-9 * s.norm(), "×{k}: S v = 0");
-        }
-        assert!(unscaled_counts.iter().any(|&c| c > 0), "the unscaled rule did not fail anywhere: {unscaled_counts:?} (no test)");
-    }
 }
