@@ -18,19 +18,26 @@ pub fn chi2_quantile(p: f64, k: f64) -> Option<f64> {
     while cdf(hi) < p {
         hi *= 2.0;
     }
-    let mut lo = 0.0;
+    Some(bisect(0.0, hi, 1e-12, |x| cdf(x) < p))
+}
+
+/// The edge of a monotone predicate in `[lo, hi]` by bisection: `left(x)`
+/// holds left of the edge and not right of it. At most 200 halvings,
+/// stopping once `hi − lo ≤ rel·hi` (`rel = 0`: all 200, to the last bit).
+/// The one bisection of the quantiles here and of the drift's break test.
+pub fn bisect(mut lo: f64, mut hi: f64, rel: f64, left: impl Fn(f64) -> bool) -> f64 {
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if cdf(mid) < p {
+        if left(mid) {
             lo = mid;
         } else {
             hi = mid;
         }
-        if hi - lo <= 1e-12 * hi {
+        if hi - lo <= rel * hi {
             break;
         }
     }
-    Some(0.5 * (lo + hi))
+    0.5 * (lo + hi)
 }
 
 /// The regularised lower incomplete gamma `P(a, x)`, a > 0, x ≥ 0: its
@@ -175,19 +182,7 @@ pub fn range_angle_quantile_upper(p: f64, a: f64, b: f64) -> Option<f64> {
     while range_angle_sf(hi, a, b) > p {
         hi *= 2.0;
     }
-    let mut lo = 0.0;
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if range_angle_sf(mid, a, b) > p {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-        if hi - lo <= 1e-12 * hi {
-            break;
-        }
-    }
-    Some(0.5 * (lo + hi))
+    Some(bisect(0.0, hi, 1e-12, |x| range_angle_sf(x, a, b) > p))
 }
 
 /// `ln Γ(x)`, x > 0 (Lanczos, g = 7, 9 terms: relative 1e-15).

@@ -1,6 +1,7 @@
 #![allow(dead_code)]
 //! Helpers shared by the integration tests.
 
+pub mod run;
 pub mod tempdir;
 #[allow(unused_imports)]
 pub use tempdir::TempDir;

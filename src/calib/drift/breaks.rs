@@ -46,16 +46,7 @@ pub fn chi2_6_sf(x: f64) -> f64 {
 
 /// The x with [`chi2_6_sf`]`(x) = p` (0 < p < 1), by bisection.
 pub fn chi2_6_isf(p: f64) -> f64 {
-    let (mut lo, mut hi) = (0.0f64, 2000.0f64);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if chi2_6_sf(mid) > p {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
+    crate::calib::chi2::bisect(0.0, 2000.0, 0.0, |x| chi2_6_sf(x) > p)
 }
 
 /// One point of the scan: its pose's time, where the model puts it
