@@ -125,6 +125,76 @@ fn fix_sense(ds: &Dataset, si: usize, line: &mut AxisLine, values: &mut [f64]) {
     }
 }
 
+/// The pose pair of largest rotation `d = |angles[k] − angles[i]|` within
+/// `max_pair`, over `idx` (i before k): the first such pair in the order
+/// (i, then k) when several have the same `d` (`(d, i, k)`, None when
+/// every pair is beyond), and the smallest `d` beyond `max_pair` (for the
+/// error). Every pair: n²/2 of them (80,000 a sweep of 400 poses).
+fn widest_pair_all(angles: &[f64], idx: &[usize], max_pair: f64) -> (Option<(f64, usize, usize)>, f64) {
+    let mut pair: Option<(f64, usize, usize)> = None;
+    let mut smallest_over = f64::INFINITY;
+    for (ii, &i) in idx.iter().enumerate() {
+        for &k in &idx[ii + 1..] {
+            let d = (angles[k] - angles[i]).abs();
+            if d <= max_pair {
+                if pair.is_none_or(|(b, _, _)| d > b) {
+                    pair = Some((d, i, k));
+                }
+            } else {
+                smallest_over = smallest_over.min(d);
+            }
+        }
+    }
+    (pair, smallest_over)
+}
+
+/// [`widest_pair_all`]'s pair when the angles over `idx` are monotone (a
+/// sweep that turns one way, the usual case), in n log n: for each i the
+/// rounded `d` grows with k (rounding is monotone, and `x − y = −(y − x)`
+/// exactly, so `|·|` changes nothing), so its largest `d` within
+/// `max_pair` and the first k reaching it are binary searches; the pairs
+/// of the largest `d` over i, the first i. The same pair, bit for bit
+/// (tests). None when the angles are not monotone (or not comparable) or
+/// no pair is within `max_pair`: the caller then takes [`widest_pair_all`].
+fn widest_pair_monotone(angles: &[f64], idx: &[usize], max_pair: f64) -> Option<(f64, usize, usize)> {
+    let a: Vec<f64> = idx.iter().map(|&i| angles[i]).collect();
+    let up = a.windows(2).all(|w| w[0] <= w[1]);
+    if !a.iter().all(|x| x.is_finite()) || (!up && !a.windows(2).all(|w| w[0] >= w[1])) {
+        return None;
+    }
+    let mut pair: Option<(f64, usize, usize)> = None;
+    for ii in 0..a.len() {
+        let d = |kk: usize| (a[kk] - a[ii]).abs();
+        let rest = ii + 1..a.len();
+        // positions ii+1.. with d ≤ max_pair come first
+        let n_within = partition(rest.clone(), |kk| d(kk) <= max_pair);
+        if n_within == 0 {
+            continue;
+        }
+        let best = d(rest.start + n_within - 1);
+        let first = rest.start + partition(rest.start..rest.start + n_within, |kk| d(kk) < best);
+        if pair.is_none_or(|(b, _, _)| best > b) {
+            pair = Some((best, idx[ii], idx[first]));
+        }
+    }
+    pair
+}
+
+/// How many of `range` (in order) satisfy `pred`, for a `pred` true on a
+/// prefix and false after it (a binary search).
+fn partition(range: std::ops::Range<usize>, pred: impl Fn(usize) -> bool) -> usize {
+    let (mut lo, mut hi) = (range.start, range.end);
+    while lo < hi {
+        let mid = lo + (hi - lo) / 2;
+        if pred(mid) {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    lo - range.start
+}
+
 /// The seed paper's closed form on one sweep. For more than two poses the
 /// pair with the largest rotation below 170° is used (first found from
 /// consecutive poses); with one target, the circle through three poses.
@@ -221,21 +291,9 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
             None => true,
         })
         .collect();
-    let mut pair: Option<(f64, usize, usize)> = None;
-    let mut smallest_over = f64::INFINITY;
-    for (ii, &i) in idx.iter().enumerate() {
-        for &k in &idx[ii + 1..] {
-            let d = (angles[k] - angles[i]).abs();
-            if d <= max_pair {
-                if pair.is_none_or(|(b, _, _)| d > b) {
-                    pair = Some((d, i, k));
-                }
-            } else {
-                smallest_over = smallest_over.min(d);
-            }
-        }
-    }
+    let pair = widest_pair_monotone(&angles, &idx, max_pair).or_else(|| widest_pair_all(&angles, &idx, max_pair).0);
     let Some((_, i, k)) = pair else {
+        let smallest_over = widest_pair_all(&angles, &idx, max_pair).1;
         return Err(Error::RotationNear180 { sweep: sw.label.clone(), angle_deg: smallest_over.to_degrees() });
     };
     let mut conditioning = None;
@@ -265,4 +323,61 @@ pub fn closed_form_sweep(ds: &Dataset, robot: &Robot, si: usize) -> Result<Sweep
     let mut values = unwrapped_angles(ds, si, &line)?;
     fix_sense(ds, si, &mut line, &mut values);
     Ok(SweepFit { sweep: si, kind, line, values, conditioning })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{widest_pair_all, widest_pair_monotone};
+
+    /// The monotone search picks the quadratic loop's pair, bit for bit, on
+    /// 3,000 random sweeps turning either way: steps of whole multiples of
+    /// 2.5° (many pairs tie on the same rotation, so the first-pair rule is
+    /// exercised) or of random size, some past 170° in all (pairs beyond
+    /// the limit), a third with every step beyond it (no pair); subsets of poses (idx with
+    /// gaps). Non-monotone angles are left to the loop (None).
+    #[test]
+    fn monotone_search_picks_the_loops_pair() {
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        let max_pair = crate::tol::MAX_PAIR_ANGLE_DEG.to_radians();
+        let (mut found, mut none) = (0, 0);
+        for case in 0..3000 {
+            let n = 2 + (next() % 60) as usize;
+            let mut angles = vec![0.0f64];
+            for _ in 1..n {
+                let step = match case % 3 {
+                    0 => (next() % 4) as f64 * 2.5f64.to_radians(),
+                    1 => (next() % 1000) as f64 * 1e-3 * 0.3,
+                    _ => 3.0 + (next() % 3) as f64,
+                };
+                angles.push(angles.last().unwrap() + step);
+            }
+            if case % 2 == 1 {
+                angles.iter_mut().for_each(|a| *a = 0.7 - *a);
+            }
+            let idx: Vec<usize> = (0..n).filter(|_| next() % 5 != 0).collect();
+            let fast = widest_pair_monotone(&angles, &idx, max_pair);
+            let (all, _) = widest_pair_all(&angles, &idx, max_pair);
+            assert_eq!(
+                fast.map(|(d, i, k)| (d.to_bits(), i, k)),
+                all.map(|(d, i, k)| (d.to_bits(), i, k)),
+                "case {case}: {angles:?} {idx:?}"
+            );
+            if all.is_some() {
+                found += 1;
+            } else {
+                none += 1;
+            }
+        }
+        assert!(found > 1500 && none > 500, "{found} cases with a pair, {none} without");
+        // turning back: not monotone, the loop's
+        let angles = [0.0, 1.0, 0.5, 2.0];
+        assert_eq!(widest_pair_monotone(&angles, &[0, 1, 2, 3], max_pair), None);
+        assert_eq!(widest_pair_all(&angles, &[0, 1, 2, 3], max_pair).0, Some((2.0, 0, 3)));
+    }
 }

@@ -151,15 +151,23 @@ impl Layout {
                 }
             }
         }
-        let mut e_order = Vec::with_capacity(elim.len());
-        let mut chunk_e = Vec::with_capacity(chunks.len());
-        for k in 0..chunks.len() {
-            let start = e_order.len();
-            e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == k));
-            chunk_e.push(start..e_order.len());
+        // chunk by chunk, ascending within a chunk; blocks touched by no
+        // residual stored last, owned by no chunk (a counting sort: one pass
+        // over the blocks, not one per chunk; 2,400 blocks in 29 chunks)
+        let mut start = vec![0usize; chunks.len() + 2];
+        for &c in &e_chunk {
+            start[if c == usize::MAX { chunks.len() } else { c } + 2] += 1;
         }
-        // blocks touched by no residual: stored last, owned by no chunk
-        e_order.extend((0..elim.len()).filter(|&e| e_chunk[e] == usize::MAX));
+        for k in 2..start.len() {
+            start[k] += start[k - 1];
+        }
+        let chunk_e: Vec<std::ops::Range<usize>> = (0..chunks.len()).map(|k| start[k + 1]..start[k + 2]).collect();
+        let mut e_order = vec![0usize; elim.len()];
+        for (e, &c) in e_chunk.iter().enumerate() {
+            let slot = &mut start[if c == usize::MAX { chunks.len() } else { c } + 1];
+            e_order[*slot] = e;
+            *slot += 1;
+        }
         Ok(Layout { schur, slots, n_global, elim, n_elim, held, held_dirs: Vec::new(), res_brow, res_brow_off, chunks, e_order, chunk_e })
     }
 
