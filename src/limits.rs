@@ -14,6 +14,13 @@ pub const MIN_SIGMA_MM: f64 = 1e-9;
 /// the bound keeps squares and products of lengths far from overflow.
 pub const MAX_LENGTH_MM: f64 = 1e6;
 
+/// Largest nominal reach of a robot (mm; the sum of its DH rows'
+/// sqrt(a² + d²)): the longest-range laser trackers reach 160 m, so a
+/// robot longer than that is not calibrated with one; a row that makes
+/// the reach longer is a unit or typing mistake (`d = 1e6`), named in the
+/// robot file before a measurement file is blamed for its extent.
+pub const MAX_REACH_MM: f64 = 160e3;
+
 /// Smallest angular σ of a tracker (rad): a nanoradian, a thousandth of the
 /// best tracker's angular noise (across-beam σ = this × distance).
 pub const MIN_SIGMA_ANGLE_RAD: f64 = 1e-9;
@@ -116,13 +123,28 @@ pub const MAX_STUDY_GRID: usize = 10_000;
 /// (`trials = 1e12`) or an adaptive study whose cap was not thought of.
 pub const MAX_STUDY_WORK: f64 = 1e10;
 
-/// A study fit's fixed cost, in fitted poses: a trial of 3 poses a sweep
-/// (18 poses, 2 validation poses) took 0.8 ms a fit, about 50 poses'
-/// time (industrial6, chain, circle and closed-form alike, session 14):
-/// the seeding, the covariance and the bound cost about that whatever the
-/// poses, so a study of few poses and many trials is counted at what it
-/// costs (`--trials auto` on 4 poses a sweep ran 70 s uncounted).
-pub const STUDY_FIT_OVERHEAD_POSES: usize = 50;
+/// A study fit's fixed cost, in fitted poses: the part of a fit's time
+/// that does not grow with its poses (the seeding, the covariance, the
+/// bound), counted beside the poses themselves. Measured (session 15, one
+/// thread, load 6-7, the three estimators of industrial6 alike, each trial
+/// a simulate and its fit): fits of 20, 62 and 242 poses (3, 10 and 40 a
+/// sweep, 2 validation poses) took 0.55, 1.09 and 3.2 ms, a line of
+/// 11.7 µs a pose plus 0.36 ms, 31 poses' time. (Session 14 counted 50,
+/// the whole cost of a 20-pose fit, on top of its 20 poses: 40 % over.)
+/// A study of few poses and many trials is so counted at what it costs
+/// (`--trials auto` on 4 poses a sweep ran 70 s uncounted).
+pub const STUDY_FIT_OVERHEAD_POSES: usize = 30;
+
+/// CPU seconds of one fitted pose of a study (the slope measured for
+/// [`STUDY_FIT_OVERHEAD_POSES`], 11.7 µs): what a study's warning of its
+/// length says its work costs.
+pub const STUDY_SECONDS_PER_POSE: f64 = 11.7e-6;
+
+/// A study whose most work (an adaptive one at its cap) exceeds this many
+/// fitted poses, about ten CPU-minutes, says so before its first trial
+/// (within [`MAX_STUDY_WORK`] it runs: the budget bounds the work, the
+/// warning says how long it may be).
+pub const STUDY_WARN_WORK: f64 = 5e7;
 
 /// Most axes of a study's partials: no serial robot has more than a few
 /// dozen joints; the bound keeps an edited partials file's vectors small.

@@ -97,6 +97,20 @@ fn plan(a: PlanArgs) -> Result<()> {
         .map(|s| parse_centre(s, k).map_err(|e| Error::Options(format!("--{}", e.to_string().trim_start_matches("invalid option: ")))))
         .transpose()?;
     let res = a.result.as_ref().map(|p| read_result(p).and_then(|r| calibrated(&r, &robot, Some(p), &a.robot))).transpose()?;
+    // a tool the robot file lacks: the file is named (it may have no
+    // [[tool]] at all: a whole-file refusal; campaign seed 15)
+    if let Some(name) = a.tool.as_deref().filter(|n| !robot.tools.iter().any(|t| t.name == *n)) {
+        let known: Vec<&str> = robot.tools.iter().map(|t| t.name.as_str()).collect();
+        return Err(Error::input(
+            &a.robot,
+            None,
+            format!(
+                "--tool {} is not a [[tool]] of this file ({})",
+                axcal::error::quote(name),
+                if known.is_empty() { "it has none".to_string() } else { axcal::error::cut(&known.join(", "), 120) }
+            ),
+        ));
+    }
     let orientation = a
         .orientation
         .as_deref()

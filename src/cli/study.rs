@@ -108,11 +108,30 @@ pub fn run_cli(a: Args) -> Result<()> {
     let joints = robot.as_ref().map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(6, |r| r.joints.len()), |r| r.joints.len());
     cfg.check_for(joints).map_err(|(key, m)| Error::Options(format!("{m} (with --trials/--tolerance; the study file's {key})")))?;
     let base = config.parent().unwrap_or(Path::new("."));
-    let inputs: Vec<PathBuf> =
-        std::iter::once(config.clone()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();
+    let inputs: Vec<PathBuf> = std::iter::once(config.clone())
+        .chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f)))
+        .chain(robot.as_ref().and_then(|r| r.nominal_urdf.clone()))
+        .collect();
     let names = if shard.1 > 1 { vec![format!("partials-{}-of-{}.json", shard.0, shard.1)] } else { output_names() };
     check_outputs(&out, &names, &inputs)?;
+    warn_long(&cfg, joints);
     execute(&cfg, robot.as_ref(), shard, a.threads, &out)
+}
+
+/// A study that may run long (its most work, an adaptive one at its cap,
+/// beyond [`axcal::limits::STUDY_WARN_WORK`]) says so before the first
+/// trial, in CPU time at the measured cost of a fitted pose.
+fn warn_long(cfg: &StudyConfig, joints: usize) {
+    let w = cfg.most_work(joints);
+    if w > axcal::limits::STUDY_WARN_WORK {
+        let cpu = w * axcal::limits::STUDY_SECONDS_PER_POSE;
+        let (n, unit) = if cpu < 7200.0 { (cpu / 60.0, "minutes") } else { (cpu / 3600.0, "hours") };
+        eprintln!(
+            "axcal: warning: this study may fit up to {} poses{}, about {n:.0} CPU-{unit}",
+            axcal::limits::show(w),
+            if cfg.trials == axcal::sim::study::Trials::Auto { " (trials = \"auto\" at its cap: set max_trials to bound it)" } else { "" }
+        );
+    }
 }
 
 fn check_threads(threads: Option<usize>) -> Result<()> {
@@ -140,6 +159,7 @@ fn run_spec_cli(spec: &Path, out: &Path, threads: Option<usize>) -> Result<()> {
     let names = if s.shard.1 > 1 { vec![format!("partials-{}-of-{}.json", s.shard.0, s.shard.1)] } else { output_names() };
     let mut inputs = vec![spec.to_path_buf()];
     inputs.extend(cfg.robot_file.iter().chain(&cfg.plan).map(|f| s.base.join(f)));
+    inputs.extend(robot.as_ref().and_then(|r| r.nominal_urdf.clone()));
     check_outputs(out, &names, &inputs)?;
     execute(&cfg, robot.as_ref(), s.shard, threads, out)
 }
@@ -147,12 +167,14 @@ fn run_spec_cli(spec: &Path, out: &Path, threads: Option<usize>) -> Result<()> {
 /// `study plan`: the shard specs, one file each (written atomically).
 fn plan_cli(config: &Path, shards: usize, out: &Path) -> Result<()> {
     axcal::io::check_out_dir(out)?;
-    let (cfg, _) = read_study_config(config)?;
+    let (cfg, robot) = read_study_config(config)?;
     let base = config.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     let specs = plan_shards(&cfg, base, shards)?;
     let names: Vec<String> = specs.iter().map(|s| format!("shard-{}-of-{}.json", s.shard.0, s.shard.1)).collect();
-    let inputs: Vec<PathBuf> =
-        std::iter::once(config.to_path_buf()).chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f))).collect();
+    let inputs: Vec<PathBuf> = std::iter::once(config.to_path_buf())
+        .chain(cfg.robot_file.iter().chain(&cfg.plan).map(|f| base.join(f)))
+        .chain(robot.and_then(|r| r.nominal_urdf))
+        .collect();
     check_outputs(out, &names, &inputs)?;
     std::fs::create_dir_all(out).map_err(|source| Error::Io { path: out.to_path_buf(), source })?;
     for (s, name) in specs.iter().zip(&names) {

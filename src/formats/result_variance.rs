@@ -85,12 +85,13 @@ pub fn variance_in(v: &VarianceOut, mm_per_unit: f64, unit: &str) -> Result<Vari
 /// One component of the section in internal units, checked (the result
 /// reader calls it per component, to refuse at the component's line).
 pub fn component_in(c: &ComponentOut, mm_per_unit: f64, unit: &str) -> std::result::Result<ComponentEstimate, String> {
-    let k = Component::parse(&c.component).ok_or_else(|| format!("variance_components: unknown component \"{}\"", c.component))?;
+    let k = Component::parse(&c.component)
+        .ok_or_else(|| format!("variance_components: unknown component {}", crate::error::quote(&c.component)))?;
     let (f, _) = scale(k, mm_per_unit, unit);
     let std = match (c.std, c.at_boundary) {
         (Some(s), false) => s,
         (None, true) => 0.0,
-        _ => return Err(format!("variance_components: {}'s std is null exactly when it is at_boundary", c.component)),
+        _ => return Err(format!("variance_components: {}'s std is null exactly when it is at_boundary", k.name())),
     };
     if !(c.sigma.is_finite() && c.sigma >= 0.0 && std.is_finite() && std >= 0.0) {
         return Err(format!("variance_components: {}'s sigma and std must be finite and not negative", c.component));

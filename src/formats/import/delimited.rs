@@ -136,6 +136,7 @@ fn read_delimited(path: &Path, text: &str, o: &ImportOptions, robot: &Robot, nat
             sigma,
             q,
             line,
+            log_line: None,
         });
     }
     Ok(out)

@@ -11,11 +11,22 @@ use std::path::Path;
 /// A joint log row: joint, sweep, readings, line.
 type LogRow = (String, Option<String>, Option<Vec<f64>>, usize);
 
+/// What a joint log gave the records: a refusal about these fields names
+/// the log, at the pose's line there (campaign seed 15: a mutated log was
+/// blamed on the points file's line).
+pub(super) struct LogSource {
+    pub(super) path: std::path::PathBuf,
+    /// The log has q1..qN (the records' readings are the log's).
+    pub(super) readings: bool,
+    /// The log has a sweep column.
+    pub(super) sweeps: bool,
+}
+
 /// Joins a controller joint log (delimited, header with pose, joint,
 /// optional sweep, optional q1..qN; same delimiter/decimal options) to the
 /// points by pose id. Every point's pose must be in the log; log rows
 /// without points are ignored.
-pub(super) fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &ImportOptions) -> Result<()> {
+pub(super) fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robot, o: &ImportOptions) -> Result<LogSource> {
     let n = robot.joints.len();
     let text = read_text(log)?;
     let lo = ImportOptions { columns: vec![], poses: None, ..o.clone() };
@@ -74,7 +85,7 @@ pub(super) fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robo
         by_pose.insert(pose, (g(cj), cs.map(g).filter(|s| !s.is_empty()), q, line));
     }
     for r in recs.iter_mut() {
-        let (j, s, q, _) = by_pose
+        let (j, s, q, line) = by_pose
             .get(&r.pose)
             .ok_or_else(|| Error::input(points, Some(r.line), format!("pose '{}' is not in the joint log {}", r.pose, log.display())))?;
         r.joint = Some(j.clone());
@@ -84,6 +95,7 @@ pub(super) fn join_log(points: &Path, recs: &mut [Rec], log: &Path, robot: &Robo
         if q.is_some() {
             r.q = q.clone();
         }
+        r.log_line = Some(*line);
     }
-    Ok(())
+    Ok(LogSource { path: log.to_path_buf(), readings: has_q, sweeps: cs.is_some() })
 }

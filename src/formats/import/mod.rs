@@ -81,6 +81,8 @@ pub(crate) struct Rec {
     sigma: Option<f64>,
     q: Option<Vec<f64>>,
     line: usize,
+    /// The joint log's line of the pose (`--poses`), None without a log.
+    log_line: Option<usize>,
 }
 
 /// Reads a points file in any supported layout into a checked dataset.
@@ -161,9 +163,10 @@ fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) ->
         (Error::Input { file, line, msg }, Some(h)) => Error::Input { file, line, msg: format!("{msg}; {h}") },
         (e, _) => e,
     };
-    if let Some(log) = &o.poses {
-        joint_log::join_log(path, &mut recs, log, robot, o).map_err(with_hint)?;
-    }
+    let log = match &o.poses {
+        Some(log) => Some(joint_log::join_log(path, &mut recs, log, robot, o).map_err(with_hint)?),
+        None => None,
+    };
     // Units: lengths to the robot's unit, revolute values to degrees.
     for r in recs.iter_mut() {
         for v in r.xyz.iter_mut() {
@@ -180,7 +183,7 @@ fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) ->
             }
         }
     }
-    records::validate(path, robot, &recs).map_err(with_hint)
+    records::validate(path, robot, &recs, log.as_ref()).map_err(with_hint)
 }
 
 /// The layout of a points file: SA when it has `//` comments or starts

@@ -2,6 +2,7 @@
 //! the native CSV, parsed by [`parse_measurements`], every line a message or
 //! the dataset names mapped back to the source file's.
 
+use super::joint_log::LogSource;
 use super::Rec;
 use crate::calib::{Dataset, Robot};
 use crate::error::{Error, Result};
@@ -9,8 +10,17 @@ use crate::formats::measurements::parse_measurements;
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The native validation over the records, lines mapped back.
-pub(super) fn validate(path: &Path, robot: &Robot, recs: &[Rec]) -> Result<Dataset> {
+/// Whether a refusal of the native validation is about a field the joint
+/// log gave (the joint, and the sweep and readings when the log has them).
+fn about_log(msg: &str, log: &LogSource) -> bool {
+    msg.starts_with("column 'joint'")
+        || (log.sweeps && msg.starts_with("column 'sweep'"))
+        || (log.readings && (msg.starts_with("column 'q") || msg.contains("the reading q")))
+}
+
+/// The native validation over the records, lines mapped back; a refusal
+/// about what the joint log gave names the log at the pose's line there.
+pub(super) fn validate(path: &Path, robot: &Robot, recs: &[Rec], log: Option<&LogSource>) -> Result<Dataset> {
     let n = robot.joints.len();
     let has_q = recs.iter().any(|r| r.q.is_some());
     if let Some(r) = recs.iter().find(|r| r.q.is_some() != has_q) {
@@ -54,7 +64,15 @@ pub(super) fn validate(path: &Path, robot: &Robot, recs: &[Rec]) -> Result<Datas
         lines.push(r.line);
     }
     let map = |l: usize| lines.get(l).copied().unwrap_or(l);
+    // the record of a canonical line (the header is line 1)
+    let rec_of = |l: usize| l.checked_sub(2).and_then(|i| recs.get(i));
     let mut ds = parse_measurements(&t, path, robot).map_err(|e| match e {
+        Error::Input { line: Some(l), msg, .. }
+            if log.is_some_and(|g| about_log(&msg, g)) && rec_of(l).and_then(|r| r.log_line).is_some() =>
+        {
+            let log = log.expect("checked");
+            Error::Input { file: log.path.clone(), line: rec_of(l).and_then(|r| r.log_line), msg: remap_lines(&msg, &map) }
+        }
         Error::Input { file, line, msg } => Error::Input {
             file,
             line: line.map(|l| if l <= 1 { recs.first().map_or(1, |r| r.line) } else { map(l) }),

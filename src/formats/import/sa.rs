@@ -207,7 +207,7 @@ fn read_sa(path: &Path, text: &str, o: &ImportOptions) -> Result<Vec<Rec>> {
             }
             None => None,
         };
-        out.push(Rec { pose, joint: None, sweep: None, target: smr, xyz, sigma, q: None, line });
+        out.push(Rec { pose, joint: None, sweep: None, target: smr, xyz, sigma, q: None, line, log_line: None });
     }
     if out.is_empty() {
         return Err(Error::input(path, Some(1), "SA export: no points"));

@@ -400,8 +400,12 @@ pub fn write_json_atomic<T: Serialize>(path: &Path, value: &T) -> Result<()> {
         }
         Err(Unwritten::Io(e)) => Err(e),
     });
-    match non_finite {
-        Some(field) => Err(refused(field)),
-        None => written,
+    match (non_finite, written) {
+        (Some(field), _) => Err(refused(field)),
+        // The output failed before the serialisation reached the number
+        // (a folder that does not exist): the refusal of the value still
+        // wins, as with any output (exit 2, not the I/O error's 1).
+        (None, Err(e)) => Err(crate::io::json::first_non_finite(value).map_or(e, refused)),
+        (None, Ok(())) => Ok(()),
     }
 }

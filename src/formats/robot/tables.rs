@@ -146,6 +146,9 @@ pub(super) fn nominal_urdf(cx: &Ctx, u: &RawNominalUrdf, robot: &mut Robot) -> R
         kinds: cx.joints,
     };
     let nom = nominal_from_urdf(&req, &at)?;
+    if let Some((i, m)) = reach_refusal(&nom.rows, 1.0) {
+        return Err(at("file", format!("the URDF's joint {} (as a DH row, mm): {m}", i + 1)));
+    }
     let limits_from_urdf = robot.limits.iter().all(Option::is_none);
     if limits_from_urdf {
         robot.limits = nom.limits;
@@ -183,7 +186,33 @@ pub(super) fn nominal_rows(cx: &Ctx, rows: Vec<RawDh>) -> Result<Vec<DhRow>> {
             beta: r.beta.map(f64::to_radians),
         });
     }
+    if let Some((i, m)) = reach_refusal(&out, s) {
+        return Err(cx.at_table("[[nominal]]", i, format!("[[nominal]] row {}: {m}", i + 1)));
+    }
     Ok(out)
+}
+
+/// A nominal model longer than any tracker reaches ([`limits::MAX_REACH_MM`]):
+/// the longest row (whose length makes it so) and the sentence. Checked
+/// where the rows enter, so the robot file is named, not the measurements
+/// whose extent the reach is later compared with (campaign seed 15: a
+/// `d = 1e6` was blamed on the measurement file as a unit mistake).
+pub(super) fn reach_refusal(rows: &[DhRow], mm_per_unit: f64) -> Option<(usize, String)> {
+    let reach: f64 = rows.iter().map(|r| r.a.hypot(r.d)).sum();
+    if reach <= limits::MAX_REACH_MM {
+        return None;
+    }
+    let (i, r) = rows.iter().enumerate().max_by(|x, y| x.1.a.hypot(x.1.d).total_cmp(&y.1.a.hypot(y.1.d)))?;
+    Some((
+        i,
+        format!(
+            "d = {}, a = {} make the nominal reach {} mm, beyond {} mm (limits::MAX_REACH_MM, the longest tracker's range): a unit or typing mistake?",
+            limits::show(r.d / mm_per_unit),
+            limits::show(r.a / mm_per_unit),
+            limits::show(reach),
+            limits::show(limits::MAX_REACH_MM)
+        ),
+    ))
 }
 
 /// `gravity`: a non-zero direction, normalised.

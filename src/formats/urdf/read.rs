@@ -70,6 +70,66 @@ fn parse_floats(s: &str, n: usize) -> Option<Vec<f64>> {
     (v.len() == n && v.iter().all(|x| x.is_finite())).then_some(v)
 }
 
+/// The URDF attributes that hold numbers (urdfdom's, and Gazebo's
+/// `<limit>`/`<dynamics>`/`<safety_controller>` ones).
+const NUMERIC_ATTRIBUTES: &[&str] = &[
+    "xyz",
+    "rpy",
+    "rgba",
+    "value",
+    "ixx",
+    "ixy",
+    "ixz",
+    "iyy",
+    "iyz",
+    "izz",
+    "lower",
+    "upper",
+    "effort",
+    "velocity",
+    "damping",
+    "friction",
+    "radius",
+    "length",
+    "size",
+    "scale",
+    "soft_lower_limit",
+    "soft_upper_limit",
+    "k_position",
+    "k_velocity",
+    "multiplier",
+    "offset",
+    "rising",
+    "falling",
+];
+
+/// Every number of the file finite, checked where it enters: `--update`
+/// copies the parts kinematics does not read (colours, inertias, meshes'
+/// scales) into its output as they are, so a `nan` in a colour would be
+/// written (campaign seed 15). A token that is no number at all is left
+/// to the URDF's own readers; one that reads as a non-finite f64 (`nan`,
+/// `inf`, `1e999`) is refused at its element's line.
+fn numbers_finite(path: &Path, doc: &roxmltree::Document) -> Result<()> {
+    for el in doc.descendants().filter(roxmltree::Node::is_element) {
+        for a in el.attributes().filter(|a| NUMERIC_ATTRIBUTES.contains(&a.name())) {
+            if let Some(t) = a.value().split_whitespace().find(|t| t.parse::<f64>().is_ok_and(|v| !v.is_finite())) {
+                return Err(Error::input(
+                    path,
+                    Some(doc.text_pos_at(el.range().start).row as usize),
+                    format!(
+                        "URDF <{}>: {} = {} holds {}, not a finite number",
+                        el.tag_name().name(),
+                        a.name(),
+                        crate::error::quote(a.value()),
+                        crate::error::quote(t)
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Reads a URDF file (the parts kinematics needs; the rest is kept as text).
 pub fn read_urdf(path: &Path) -> Result<Urdf> {
     let text = read_text(path)?;
@@ -83,6 +143,7 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
     if root.tag_name().name() != "robot" {
         return Err(Error::input(path, Some(line(&root)), "URDF: the root element is not <robot>"));
     }
+    numbers_finite(path, &doc)?;
     let name = root.attribute("name").unwrap_or("").to_string();
     let mut links = Vec::new();
     let mut link_lines = Vec::new();

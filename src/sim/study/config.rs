@@ -234,8 +234,7 @@ impl StudyConfig {
                 };
                 (key, m)
             })?;
-            let poses = self.design.as_ref().map_or(p.poses * joints, |d| d.poses.len());
-            work += (poses + self.validation_poses + STUDY_FIT_OVERHEAD_POSES) as f64;
+            work += self.fit_work(p.poses, joints);
         }
         let work = work * trials as f64 * methods.len() as f64;
         if work > MAX_STUDY_WORK {
@@ -267,6 +266,26 @@ impl StudyConfig {
             ));
         }
         Ok(())
+    }
+
+    /// One fit's work at a grid point of `poses` a sweep, in fitted poses:
+    /// its poses, validation poses and the fixed cost
+    /// ([`crate::limits::STUDY_FIT_OVERHEAD_POSES`]).
+    fn fit_work(&self, poses: usize, joints: usize) -> f64 {
+        let poses = self.design.as_ref().map_or(poses.saturating_mul(joints.max(1)), |d| d.poses.len());
+        poses as f64 + self.validation_poses as f64 + crate::limits::STUDY_FIT_OVERHEAD_POSES as f64
+    }
+
+    /// The most work the study may do, in fitted poses (what
+    /// [`Self::check_for`] bounds: an adaptive study at its cap), for a
+    /// study that check accepts.
+    pub fn most_work(&self, joints: usize) -> f64 {
+        let trials = match self.trials {
+            Trials::Fixed(n) => n,
+            Trials::Auto => self.max_trials.unwrap_or(MAX_AUTO_TRIALS),
+        };
+        let methods = self.methods().map_or(0, |m| m.len());
+        self.points().iter().map(|p| self.fit_work(p.poses, joints)).sum::<f64>() * trials as f64 * methods as f64
     }
 
     /// [`Self::check_for`] with the robot the study names (6 joints when
