@@ -306,7 +306,11 @@ fn session8_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], ex_chain: &
             label: "identify options (terms)",
             args: argv(&id),
             inputs: vec![
-                opts("--terms 2:scale,3:curve --cv-folds 3 --parallel-deg 1"),
+                // `3:curve:10deg`: knots every 10°, the penalty by GCV;
+                // the knot search of a bare `3:curve` (221 ms a run, 22 of
+                // its 42 ms here) was most of the fuzz's identify time and
+                // is a fit's choice, not an input's reading (tests/curve.rs)
+                opts("--terms 2:scale,3:curve:10deg --cv-folds 3 --parallel-deg 1"),
                 robot_r(),
                 input("meas", Kind::Csv, read("example-readings/measurements.csv")),
             ],
@@ -417,13 +421,27 @@ fn session8_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], ex_chain: &
         },
         Scenario {
             label: "iso9283 plan (result)",
-            args: argv(&["iso9283", "plan", "--robot", "{robot}", "--result", "{result}", "--out", "{out}", "{@options}"]),
+            // `--centre` (the TCP at home, the default's point) given: a
+            // truncation that drops `--cube 200` leaves `--cube auto`,
+            // which about a centre is a bisection (31 ms) and without one
+            // the workspace search (legitimate and bounded, 1.6 s of CPU:
+            // 49 centres, a bisection each and a pattern search), the
+            // longest runs of the fuzz (6-9 s of wall at load 4)
+            args: argv(&[
+                "iso9283",
+                "plan",
+                "--robot",
+                "{robot}",
+                "--result",
+                "{result}",
+                "--out",
+                "{out}",
+                "--centre",
+                "855.873,153.181,1282.650",
+                "{@options}",
+            ]),
             inputs: vec![
-                // the cube first: a truncation that drops `--cube 200`
-                // leaves `--cube auto`, the workspace search (legitimate
-                // and bounded, about 1 s of CPU: 49 centres, a bisection
-                // each and a pattern search), which most of this
-                // scenario's time went to with the cycles first
+                // the cube first: a truncation keeps it before the cycles
                 opts("--cube 200 --cycles 2"),
                 input("robot", Kind::Toml, ex_robot.to_vec()),
                 input("result", Kind::Json, ex_chain.to_vec()),
@@ -434,7 +452,10 @@ fn session8_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], ex_chain: &
             label: "plan options",
             args: argv(&["plan", "--robot", "{robot}", "--out", "{out}", "{@options}"]),
             inputs: vec![
-                opts("--mode sweeps --budget 18 --iterations 2 --candidates 1 --validation-poses 10"),
+                // the search's bounds first: a truncation that dropped
+                // them (most did) ran the defaults' 32 candidates of 150
+                // iterations, up to 9 s of wall at load 13
+                opts("--candidates 1 --iterations 2 --budget 18 --mode sweeps --validation-poses 10"),
                 input("robot", Kind::Toml, read("plan/robot.toml")),
             ],
             out: "plan.csv",
@@ -1334,6 +1355,24 @@ fn worker_loop() {
 #[cfg(not(unix))]
 fn worker_loop() {}
 
+/// The calling thread's CPU time (s): CLOCK_THREAD_CPUTIME_ID (0 elsewhere).
+fn thread_cpu() -> f64 {
+    #[cfg(unix)]
+    {
+        extern "C" {
+            fn clock_gettime(clock: i32, t: *mut [i64; 2]) -> i32;
+        }
+        let mut t = [0i64; 2];
+        // SAFETY: clock_gettime(2) writes one timespec (two 64-bit fields on Linux x86-64 and aarch64).
+        unsafe { clock_gettime(3, &mut t) };
+        t[0] as f64 + t[1] as f64 * 1e-9
+    }
+    #[cfg(not(unix))]
+    {
+        0.0
+    }
+}
+
 /// Runs one mutated scenario in `dir`; a failure keeps `dir`.
 fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut Worker) -> Option<String> {
     let _ = std::fs::remove_dir_all(dir);
@@ -1396,18 +1435,33 @@ fn run_one(sc: &Scenario, which: usize, mutated: &[u8], dir: &Path, worker: &mut
     problem.map(|p| format!("{p}; stderr: {}", axcal::error::cut(stderr.trim_end(), 300)))
 }
 
-/// Every scenario unmutated, through the binary and through one worker (all
-/// the scenarios in turn, so that what one run leaves in the process's
-/// statics meets the next): both pass the checks (exit 0 with sane
+/// Every scenario unmutated, through the binary and through a worker (in
+/// two halves at once, each half's scenarios in turn through one worker,
+/// so that what one run leaves in the process's statics meets the next):
+/// both pass the checks (exit 0 with sane
 /// outputs) with the same standard output and the same output files, byte
 /// for byte once run-to-run fields are masked ([`masked_outputs`]; the
 /// command line is kept, argv[0] named `axcal`), so that the worker runs
 /// what the binary runs.
 fn binary_and_worker_agree(scen: &[Scenario], root: &Path) {
+    // two halves at once (a binary and a worker each), as the runs go
+    let half = scen.len().div_ceil(2);
+    std::thread::scope(|t| {
+        let (a, b) = scen.split_at(half);
+        let h = t.spawn(|| agree_in(a, &root.join("agree0")));
+        agree_in(b, &root.join("agree1"));
+        if let Err(e) = h.join() {
+            std::panic::resume_unwind(e);
+        }
+    });
+}
+
+/// [`binary_and_worker_agree`] of some scenarios, in the folder `dir`.
+fn agree_in(scen: &[Scenario], dir: &Path) {
     let (mut bin, mut work) = (Worker::new(), Worker::new());
     bin.binary = true;
     // the same folder for both, so that paths and their lengths agree
-    let dir = root.join("agree");
+    let dir = dir.to_path_buf();
     for sc in scen {
         let input = sc.inputs[0].bytes.clone();
         let label = format!("{} [{}]", sc.label, sc.args[..2].join(" "));
@@ -1627,7 +1681,8 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     let threads = std::thread::available_parallelism().map_or(2, |n| n.get()).min(8);
     let next = std::sync::atomic::AtomicUsize::new(0);
     let failures = std::sync::Mutex::new(Vec::<Failure>::new());
-    let times = std::sync::Mutex::new(vec![(0.0f64, 0.0f64, 0usize); runs]);
+    // per run: wall s, the worker's CPU s, the harness thread's CPU s (writing and checking the files), scenario
+    let times = std::sync::Mutex::new(vec![(0.0f64, 0.0f64, 0.0f64, 0usize); runs]);
     let t0 = Instant::now();
     std::thread::scope(|sc| {
         for t in 0..threads {
@@ -1638,9 +1693,9 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
                     let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     let Some((s, w, m, what)) = plan.get(i) else { break };
                     let dir = root.join(format!("w{t}"));
-                    let (t1, c1) = (Instant::now(), worker.cpu_ns);
+                    let (t1, c1, h1) = (Instant::now(), worker.cpu_ns, thread_cpu());
                     let r = run_one(&scen[*s], *w, m, &dir, &mut worker);
-                    times.lock().unwrap()[i] = (t1.elapsed().as_secs_f64(), (worker.cpu_ns - c1) as f64 * 1e-9, *s);
+                    times.lock().unwrap()[i] = (t1.elapsed().as_secs_f64(), (worker.cpu_ns - c1) as f64 * 1e-9, thread_cpu() - h1, *s);
                     if let Some(p) = r {
                         let keep = root.join(format!("fail{i:05}"));
                         let _ = std::fs::rename(&dir, &keep);
@@ -1664,11 +1719,21 @@ fn mutated_inputs_exit_0_or_2_with_clean_output() {
     for (c, list) in subs.iter().zip(&of_sub) {
         let n = plan.iter().filter(|(s, ..)| list.contains(s)).count();
         let tt = times.lock().unwrap();
-        let ts: Vec<(f64, f64)> = tt.iter().filter(|x| list.contains(&x.2)).map(|x| (x.0, x.1)).collect();
+        let ts: Vec<(f64, f64, f64)> = tt.iter().filter(|x| list.contains(&x.3)).map(|x| (x.0, x.1, x.2)).collect();
         let tot: f64 = ts.iter().map(|x| x.0).sum();
         let cpu: f64 = ts.iter().map(|x| x.1).sum();
+        let harness: f64 = ts.iter().map(|x| x.2).sum();
         let mx = ts.iter().map(|x| x.0).fold(0.0, f64::max);
-        println!("  {c}: {n} runs over {} scenarios, {tot:.1} s, cpu {cpu:.2} s, max {mx:.2} s", list.len());
+        println!("  {c}: {n} runs over {} scenarios, {tot:.1} s, cpu {cpu:.2} s (harness {harness:.2} s), max {mx:.2} s", list.len());
+    }
+    if std::env::var_os("AXCAL_FUZZ_SCENARIOS").is_some() {
+        // per scenario: runs, the worker's CPU, the harness's CPU
+        let tt = times.lock().unwrap();
+        for (k, sc) in scen.iter().enumerate() {
+            let ts: Vec<&(f64, f64, f64, usize)> = tt.iter().filter(|x| x.3 == k).collect();
+            let (cpu, h): (f64, f64) = (ts.iter().map(|x| x.1).sum(), ts.iter().map(|x| x.2).sum());
+            println!("    {} [{}]: {} runs, cpu {cpu:.2} s, harness {h:.2} s", sc.label, subcommand(&sc.args), ts.len());
+        }
     }
     let mut slow: Vec<(f64, usize)> = times.lock().unwrap().iter().enumerate().map(|(i, x)| (x.0, i)).collect();
     slow.sort_by(|a, b| b.0.total_cmp(&a.0));

@@ -17,7 +17,8 @@ outputs, or exit 2 with one line (warnings aside): after a mutated file,
 option's refusal docs/formats.md's table "refusals without a line" lists
 (`refusal_problem`); after mutated options, the option's refusal naming
 what was typed, or an input's refusal; never another exit, a run
-past its time (60 s of CPU) or memory (4 GB of address space), an input
+past its time (60 s of CPU; a study that warned it may run long, within
+its work budget, excepted) or memory (4 GB of address space), an input
 changed, a temporary file left. Each failure is kept in a folder under
 --keep with its command line, to rerun by hand.
 """
@@ -600,6 +601,9 @@ def help_opts(bin_, sub):
 
 # ---------------------------------------------------------------- checks
 
+# The warning of a study that may run long (src/cli/study.rs warn_long).
+LONG_STUDY = "axcal: warning: this study may fit up to "
+
 NONFINITE = re.compile(r"(?<![A-Za-z_])(nan|NaN|inf|-inf|Infinity|infinity)(?![A-Za-z_])")
 
 
@@ -774,8 +778,8 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
     try:
         o = subprocess.run([bin_] + argv, capture_output=True, cwd=d, timeout=limit_s * 4, preexec_fn=pre)
         code, se, so = o.returncode, o.stderr.decode("utf-8", "replace"), o.stdout.decode("utf-8", "replace")
-    except subprocess.TimeoutExpired:
-        code, se, so = "timeout", "", ""
+    except subprocess.TimeoutExpired as e:
+        code, se, so = "timeout", (e.stderr or b"").decode("utf-8", "replace"), ""
     dt = time.time() - t0
     ru = resource.getrusage(resource.RUSAGE_CHILDREN)
     prob = None
@@ -793,6 +797,10 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
             names = [n for n, _, _ in sc["inputs"]]
             mutated_name = names[which] if which >= 0 else None
             prob = refusal_problem(ls[0], paths, d, mutated_name, argv_words if which < 0 else None, argv)
+    elif (code == -24 or code == "timeout") and LONG_STUDY in se:
+        # a study the budget admits and that said, before its first
+        # trial, how long it may run (limits::STUDY_WARN_WORK): not a hang
+        prob = None
     elif code == -24 or code == "timeout":
         prob = f"over {limit_s} s CPU ({dt:.0f} s wall)"
     else:
