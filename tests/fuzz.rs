@@ -992,9 +992,11 @@ fn names_typed(line: &str, typed: &[u8]) -> bool {
     words.into_iter().any(|w| {
         let (opt, value) = w.split_once('=').map_or((w.as_str(), None), |(o, v)| (o, Some(v)));
         let option = opt.len() > 2 && opt.starts_with("--") && line.split(|c: char| !(c.is_alphanumeric() || c == '-')).any(|t| t == opt);
+        // `--=x` (a long option of no name): the parser names it '--'
+        let nameless = opt == "--" && value.is_some() && line.contains("'--'");
         // the parser reads a word `-X…` as the short flag `-X` (`-inf`: '-i')
         let short = w.starts_with('-') && !w.starts_with("--") && line.contains(&format!("'{}'", w.chars().take(2).collect::<String>()));
-        option || short || line.contains(&format!("'{w}'")) || value.is_some_and(|v| line.contains(&format!("'{v}'")))
+        option || nameless || short || line.contains(&format!("'{w}'")) || value.is_some_and(|v| line.contains(&format!("'{v}'")))
     })
 }
 
@@ -1094,6 +1096,10 @@ fn an_option_may_make_an_input_refused_at_its_line() {
     assert_eq!(check_options_run("axcal: unexpected argument '-i' found (see --help)", b"--cube -inf", inputs, dir), None);
     assert!(check_options_run("axcal: unexpected argument '-i' found (see --help)", b"--cube 1", inputs, dir).is_some());
     assert_eq!(check_options_run("axcal: unexpected argument '-'' found (see --help)", b"-'shards 2", inputs, dir), None);
+    // seed 11, run #6050 (session 15): `--=terations 2`, named '--' by the parser
+    let nameless = "axcal: unexpected argument '--' found (see --help)";
+    assert_eq!(check_options_run(nameless, b"--candidates 1 --=terations 2", inputs, dir), None);
+    assert!(check_options_run(nameless, b"--candidates 1", inputs, dir).is_some());
     let missing = "axcal: the following required arguments were not provided: --orientation <ORIENTATION> (see --help)";
     assert_eq!(check_options_run(missing, b"--tool g", inputs, dir), None);
     // a refusal naming nothing typed: a degenerate fit's message is no option's refusal
