@@ -126,9 +126,9 @@ pub(super) fn choose(
     // outer folds then score that procedure, else the latent model is not a candidate (review)
     let nested = if !weighs || full.is_none() {
         let no = super::terms_auto::AutoOptions { latent: LatentCandidate::Off, ..auto.clone() };
-        super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, ropts, &no, None)?
+        super::terms_nested::nested_cv(ds, robot, &geo.estimate, ropts, &no, None)?
     } else {
-        super::terms_nested::nested_cv(ds, robot, &geo.estimate, &geo.outliers, ropts, &auto, full.as_deref())?
+        super::terms_nested::nested_cv(ds, robot, &geo.estimate, ropts, &auto, full.as_deref())?
     };
     if let Some(why) = &nested.latent_skipped {
         warnings.push(format!("--terms auto: the latent joint angles were not weighed: their fit failed in an outer fold ({why})"));

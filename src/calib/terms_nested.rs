@@ -72,7 +72,7 @@ pub struct NestedCv {
     pub kept_geometric: bool,
     /// The set each outer fold's selection chose (`--terms` form).
     pub fold_models: Vec<String>,
-    /// Held-out points scored.
+    /// Held-out points scored (every point of the held-out poses, the full fit's outliers too).
     pub points: usize,
     /// The latent joint angles on top of each fold's selection, where weighed (module doc).
     pub latent: Option<LatentCv>,
@@ -286,7 +286,6 @@ fn outer_fold(
     ds: &Dataset,
     robot: &Robot,
     geo: &Estimate,
-    outliers: &[(usize, usize)],
     ropts: &RefineOptions,
     auto: &AutoOptions,
     order: &[usize],
@@ -325,10 +324,9 @@ fn outer_fold(
         if let Some(l) = &latent {
             pose_errors(ds, robot, l, p, &mut lat);
         }
-        for (i, ((t, eg), (_, ea))) in geo_errors.iter().zip(&buf).enumerate() {
-            if outliers.binary_search(&(p, *t)).is_ok() {
-                continue;
-            }
+        // every point of the held-out pose is scored, the full fit's outliers too: verify scores
+        // every point of a pose it never saw, and the run's gross points recur there at their rate
+        for (i, ((_, eg), (_, ea))) in geo_errors.iter().zip(&buf).enumerate() {
             out.geo.push(*eg);
             out.auto.push(*ea);
             if let Ok(v) = &mut out.latent {
@@ -342,15 +340,17 @@ fn outer_fold(
 
 /// Nested cross-validation (module doc) of the selection `auto` on `ds`
 /// (readings), starting every fold's fits from the full geometric fit
-/// `geo` (base joint values, no terms; the given drift, if any); points in
-/// `outliers` (the full fit's) are not scored. `latent_start`: the latent
+/// `geo` (base joint values, no terms; the given drift, if any); every
+/// held-out point is scored, the full fit's outliers too (a scorer's
+/// verify of poses it never saw scores every point; leaving them out made
+/// the estimate 0.75-0.81 of the error measured on a run with 2 % gross
+/// points, tests/terms_outliers.rs). `latent_start`: the latent
 /// model's fit on all of `ds` (its σs start each fold's variance-component
 /// rounds near their end; each fold estimates its own).
 pub fn nested_cv(
     ds: &Dataset,
     robot: &Robot,
     geo: &Estimate,
-    outliers: &[(usize, usize)],
     ropts: &RefineOptions,
     auto: &AutoOptions,
     latent_start: Option<&super::latent::LatentFit>,
@@ -360,10 +360,8 @@ pub fn nested_cv(
     order.shuffle(&mut ChaCha8Rng::seed_from_u64(auto.seed ^ OUTER_SEED));
     // the outer folds are independent: in parallel, combined in fold order
     use rayon::prelude::*;
-    let per_fold: Vec<FoldOut> = (0..k)
-        .into_par_iter()
-        .map(|fold| outer_fold(ds, robot, geo, outliers, ropts, auto, &order, fold, latent_start))
-        .collect::<Result<_>>()?;
+    let per_fold: Vec<FoldOut> =
+        (0..k).into_par_iter().map(|fold| outer_fold(ds, robot, geo, ropts, auto, &order, fold, latent_start)).collect::<Result<_>>()?;
     let (mut e_geo, mut e_auto, mut pose_of) = (Vec::new(), Vec::new(), Vec::new());
     let mut e_latent: std::result::Result<Vec<f64>, String> = Ok(Vec::new());
     let mut fold_models = Vec::with_capacity(k);
