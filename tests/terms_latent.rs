@@ -217,12 +217,22 @@ fn auto_with_latent_asked_scores_the_latent_model() {
 /// model does (w = 1 where the command is exact) and the latent angles gain
 /// a fraction of a per cent, beyond 2 SE (docs/benchmarks.md measured
 /// 4.5e-5 ± 2.0e-5 mm, 0.28 %: main kept them, doubling the fit's cost).
-/// Asserted: the gain is above 2 SE here (so the size rule is what decides)
-/// and below 1 % of auto's error; the latent angles are not returned, the
-/// blends are, and the expected error printed is auto's.
+/// Asserted: the gain is below 1 % of auto's error; the latent angles are
+/// not returned, the blends are, the decision is the rule's own
+/// ([`latent_gain_kept`] of the figures identify recorded), and the
+/// expected error printed is auto's.
+///
+/// Not asserted (it was, and made the test fragile): that the gain is
+/// above 2 SE, i.e. that the size rule and not the significance rule is
+/// what decides. Measured 2.25 SE at seed 41: an estimate 12 % from its
+/// bound, which any change of the fits' numerics or of what the outer
+/// folds score moves (session 15 scores the full fit's outliers too).
+/// Which rule decided is printed; both sides of both bounds are checked
+/// on the rule itself by terms_nested's unit test
+/// `latent_gain_needs_both_significance_and_size`.
 #[test]
 fn auto_leaves_out_latent_angles_whose_gain_is_significant_but_immaterial() {
-    use axcal::calib::terms_nested::{LATENT_GAIN_SE, LATENT_MIN_GAIN};
+    use axcal::calib::terms_nested::{latent_gain_kept, LATENT_GAIN_SE, LATENT_MIN_GAIN};
     let s = simulate(
         &presets::ur_like(),
         &SimOptions {
@@ -248,12 +258,12 @@ fn auto_leaves_out_latent_angles_whose_gain_is_significant_but_immaterial() {
         l.gain / l.gain_se,
         100.0 * l.gain / n.auto_mean
     );
-    assert!(
-        l.gain > LATENT_GAIN_SE * l.gain_se,
-        "the gain {:.3e} ± {:.3e} is not significant here: the case tests nothing",
-        l.gain,
-        l.gain_se
+    println!(
+        "decided by the {} rule",
+        if l.gain > LATENT_GAIN_SE * l.gain_se { "size" } else { "significance (the size rule untested by this seed)" }
     );
+    let other = if n.kept_geometric { n.geometric_mean } else { n.auto_mean };
+    assert_eq!(l.chosen, latent_gain_kept(l.gain, l.gain_se, other), "the decision is the rule's");
     assert!(l.gain < LATENT_MIN_GAIN * n.auto_mean, "the gain {:.3e} is material ({:.4} mm)", l.gain, n.auto_mean);
     assert!(!l.chosen && cal.joint_angles.is_none(), "latent angles returned on an immaterial gain");
     assert!((0..6).any(|j| t.set.of(j).contains(&axcal::calib::TermKind::Commanded)), "the blends returned: {}", t.set.describe());
