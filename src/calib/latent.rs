@@ -32,6 +32,15 @@ pub struct LatentFit {
     /// Per pose, the joint values without the offsets (used by
     /// `Estimate::refresh_thetas` when there are no terms or curves).
     pub base: Vec<Vec<f64>>,
+    /// Per latent joint, whether the variance-component rounds that set
+    /// `sigma_q` / `sigma_c` held it at its boundary (empty: none held, or
+    /// not estimated yet). A fit started at these σs
+    /// ([`crate::calib::terms_nested::warm_sigmas`]) keeps that boundary:
+    /// a held σ starts there and is held again at its first round when
+    /// its data cannot tell it from zero (`refine/variance.rs`).
+    pub held_q: Vec<bool>,
+    /// ... the same for `sigma_c`.
+    pub held_c: Vec<bool>,
 }
 
 /// A start for the σs when the data give no better one: 10″ (reading
@@ -75,7 +84,7 @@ impl LatentFit {
         if joints.is_empty() {
             return None;
         }
-        Some(LatentFit { joints, sigma_q, sigma_c, gap, base: thetas.to_vec() })
+        Some(LatentFit { joints, sigma_q, sigma_c, gap, base: thetas.to_vec(), held_q: Vec::new(), held_c: Vec::new() })
     }
 
     /// Adds a pose's offsets `d` (one per latent joint) to its joint values.

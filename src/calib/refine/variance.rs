@@ -144,7 +144,25 @@ pub(super) fn estimate(
         })
         .collect();
     let mut sigma = start.clone();
+    // a σ started where an earlier fit's rounds held it (LatentFit::held_q/held_c, a warm start): its
+    // boundary is that fit's (the held value), and its first round holds it again when its data cannot tell
+    // it from zero, whichever way its step points (from the held value Fisher scoring's first step is
+    // ×940-2,100 on σ², own 1σ in the thousands, and falls back over 4-5 rounds: docs/benchmarks.md, session 15)
+    let from_boundary: Vec<bool> = names
+        .iter()
+        .map(|n| {
+            let l = l0.as_deref();
+            match n {
+                Sigma::Reading(k) => l.is_some_and(|l| l.held_q.get(*k) == Some(&true)),
+                Sigma::Command(k) => l.is_some_and(|l| l.held_c.get(*k) == Some(&true)),
+                Sigma::Measurement(_) => false,
+            }
+        })
+        .collect();
+    let start: Vec<f64> = start.iter().zip(&from_boundary).map(|(&s, &b)| if b { s / VC_BOUNDARY } else { s }).collect();
     let mut active: Vec<bool> = vec![true; names.len()];
+    // each σ's last plain round (log σ², log factor, log own 1σ): the Aitken step's history
+    let mut creep: Vec<Option<(f64, f64, f64)>> = vec![None; names.len()];
     // each σ's group's (redundancy, rows) at the last round it was estimated in
     let mut last_stats: Vec<(f64, f64)> = vec![(0.0, 0.0); names.len()];
     // each σ held at its boundary: its one-sided upper bound (variance::boundary_upper)
@@ -185,10 +203,12 @@ pub(super) fn estimate(
         let wt = Weights::with_model(ds, robot, Scope::Chain, ra, iso.map(|k| sigma[k]));
         if let Some(l0) = &l0 {
             let mut l = (**l0).clone();
+            l.held_q = vec![false; nl];
+            l.held_c = if commands { vec![false; nl] } else { Vec::new() };
             for (i, n) in names.iter().enumerate() {
                 match n {
-                    Sigma::Reading(k) => l.sigma_q[*k] = sigma[i],
-                    Sigma::Command(k) => l.sigma_c.as_mut().expect("commands")[*k] = sigma[i],
+                    Sigma::Reading(k) => (l.sigma_q[*k], l.held_q[*k]) = (sigma[i], !active[i]),
+                    Sigma::Command(k) => (l.sigma_c.as_mut().expect("commands")[*k], l.held_c[*k]) = (sigma[i], !active[i]),
                     Sigma::Measurement(_) => {}
                 }
             }
@@ -294,7 +314,7 @@ pub(super) fn estimate(
         for (i, n) in names.iter().enumerate() {
             let Some(k) = idx[i] else { continue };
             let next = sigma[i] * f[k].max(VC_MIN_FACTOR).sqrt();
-            let unresolved = f[k] < 1.0 && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
+            let unresolved = (f[k] < 1.0 || (from_boundary[i] && iteration == 1)) && inv.is_some() && own(k) > LATENT_ZERO_SIGMAS;
             let below = next < start[i] * VC_BOUNDARY;
             if below || unresolved {
                 let held = start[i] * VC_BOUNDARY;
@@ -329,10 +349,66 @@ pub(super) fn estimate(
         }
         for (i, k) in idx.iter().enumerate() {
             if let (Some(k), true) = (k, active[i]) {
-                sigma[i] = (sigma[i] * f[*k].max(VC_MIN_FACTOR).sqrt()).max(start[i] * VC_MIN_FACTOR);
+                let d = f[*k].max(VC_MIN_FACTOR).ln();
+                let x = 2.0 * sigma[i].ln();
+                // a latent joint's σ falling slowly: the Aitken step (capped), else Fisher scoring's own
+                let jump = match (names[i], inv.is_some()) {
+                    (Sigma::Reading(_) | Sigma::Command(_), true) => creep[i].and_then(|c| aitken(c, (x, d, own(*k).ln()))),
+                    _ => None,
+                };
+                creep[i] = if jump.is_some() || inv.is_none() { None } else { Some((x, d, own(*k).ln())) };
+                let plain = sigma[i] * f[*k].max(VC_MIN_FACTOR).sqrt();
+                let next = match jump {
+                    // never past the boundary (the hold rule, not the step, puts a σ there)
+                    Some(t) => (sigma[i] * (0.5 * t).exp()).max(start[i] * VC_BOUNDARY).min(plain),
+                    None => plain,
+                };
+                sigma[i] = next.max(start[i] * VC_MIN_FACTOR);
             }
         }
     }
+}
+
+/// A latent σ's step is accelerated when its σ² falls slowly (Fisher
+/// scoring's creep toward a boundary: factors 0.78 → 0.965 a round for
+/// 20-28 rounds on exact commands, docs/benchmarks.md session 14) once its
+/// successive log-factors shrink by less than this ratio a round (a linear
+/// rate slower than ½).
+pub const LATENT_AITKEN_RATIO: f64 = 0.5;
+/// The accelerated step stops where its own 1σ is predicted to reach
+/// this many times [`LATENT_ZERO_SIGMAS`] (a secant of log own 1σ against
+/// log σ² over the last round), just past the hold rule's threshold, so
+/// the next round holds it as the creep would have a round after crossing
+/// it (the creep's last step crosses it by 0-7 %).
+pub const LATENT_AITKEN_PAST: f64 = 1.02;
+
+/// The Aitken step on `x = log σ²` from the round before (`prev`) and this
+/// one (`now`), each `(x, d, o)`: `d` the log of Fisher scoring's factor,
+/// `o` the log of the factor's own 1σ. Only a σ heading for the hold
+/// threshold: both factors below 1, its own 1σ rising as σ² falls and not
+/// yet at the threshold, and `r = d/d_prev` above [`LATENT_AITKEN_RATIO`].
+/// Then the sequence's limit `d / (1 − r)` (−∞ from a ratio of 1 or more:
+/// no limit above zero), capped where the own 1σ is predicted to reach the
+/// threshold ([`LATENT_AITKEN_PAST`]); None: Fisher scoring's step `d`.
+/// The rule that holds a σ and the value it holds at are untouched: the
+/// step only skips the rounds of the creep.
+fn aitken(prev: (f64, f64, f64), now: (f64, f64, f64)) -> Option<f64> {
+    let ((x0, d0, o0), (x, d, o)) = (prev, now);
+    if !(d < 0.0 && d0 < 0.0 && x < x0) {
+        return None;
+    }
+    let r = d / d0;
+    if r.is_nan() || r <= LATENT_AITKEN_RATIO {
+        return None;
+    }
+    let b = (o - o0) / (x - x0);
+    let threshold = (LATENT_AITKEN_PAST * LATENT_ZERO_SIGMAS).ln();
+    if !(b < 0.0 && o < threshold) {
+        return None;
+    }
+    let limit = if r < 1.0 { d / (1.0 - r) } else { f64::NEG_INFINITY };
+    let total = limit.max((threshold - o) / b);
+    (total.is_finite() && total < d).then_some(total)
 }
 
 /// The components' covariance at the last round: `N⁻¹`, each σ's group in
@@ -517,4 +593,47 @@ fn joints_of(
 
 fn identity(m: usize) -> Vec<f64> {
     (0..m * m).map(|k| f64::from(u8::from(k / m == k % m))).collect()
+}
+
+#[cfg(test)]
+mod aitken_tests {
+    use super::{aitken, LATENT_AITKEN_PAST, LATENT_ZERO_SIGMAS};
+
+    /// A σ² converging linearly to a positive fixed point x*: the log
+    /// factors d_n = x_{n+1} − x_n = −c rⁿ, own 1σ still small. The step
+    /// lands on x* (the closed form of the geometric series), to rounding.
+    #[test]
+    fn a_linear_sequence_lands_on_its_limit() {
+        let (x_star, c, r): (f64, f64, f64) = (-3.0, 0.4, 0.8);
+        let x = |n: i32| x_star + c * r.powi(n) / (1.0 - r);
+        let d = |n: i32| x(n + 1) - x(n);
+        // own 1σ rising slowly as σ² falls, far from the threshold
+        let o = |n: i32| -2.0 - 0.5 * (x(n) - x(0));
+        let total = aitken((x(3), d(3), o(3)), (x(4), d(4), o(4))).expect("a slow linear rate is accelerated");
+        assert!((x(4) + total - x_star).abs() < 1e-12, "{} vs {x_star}", x(4) + total);
+    }
+
+    /// A σ² creeping to zero (factors → 1 from below too slowly to have a
+    /// limit: ratio ≥ 1 here), own 1σ ∝ σ^-1.8: the step stops where own
+    /// 1σ reaches LATENT_AITKEN_PAST × the hold threshold.
+    #[test]
+    fn a_creep_stops_just_past_the_hold_threshold() {
+        let b = -0.9; // d log own / d log σ² (own ∝ σ^-1.8)
+        let own = |x: f64| 0.14_f64.ln() + b * x;
+        let (x0, x1) = (0.0, -0.05);
+        let (d0, d1) = (-0.05, -0.05);
+        let total = aitken((x0, d0, own(x0)), (x1, d1, own(x1))).expect("accelerated");
+        let landed = own(x1 + total).exp();
+        assert!((landed - LATENT_AITKEN_PAST * LATENT_ZERO_SIGMAS).abs() < 1e-12, "{landed}");
+    }
+
+    /// No acceleration: a fast rate (ratio ≤ ½), a rising σ², an own 1σ
+    /// that does not rise as σ² falls, or one already past the threshold.
+    #[test]
+    fn no_step_outside_the_creep() {
+        assert_eq!(aitken((0.0, -0.4, -2.0), (-0.4, -0.1, -1.8)), None);
+        assert_eq!(aitken((0.0, 0.1, -2.0), (0.1, 0.09, -2.1)), None);
+        assert_eq!(aitken((0.0, -0.1, -2.0), (-0.1, -0.09, -2.1)), None);
+        assert_eq!(aitken((0.0, -0.1, 0.1), (-0.1, -0.09, 0.2)), None);
+    }
 }
