@@ -353,3 +353,43 @@ fn plan_with_a_targets_file_names_it_when_no_design_is_admissible() {
     );
     assert!(!out.exists());
 }
+
+/// A chain fit on sweeps (no readings) in which the outlier test rejects
+/// every point of one pose: that pose's angle block is then touched by no
+/// residual, and `nlls::Layout::new`'s counting sort of the eliminated
+/// blocks (00b7d6d) indexed one past its end for it ("index out of
+/// bounds", exit 101, on seeds 1-6 of this simulation; found by review).
+/// Exit 0 with the rejection listed; fails on 00b7d6d's binary.
+#[test]
+fn a_pose_whose_every_point_is_rejected_is_fitted_without_it() {
+    let dir = TempDir::new("axcal-s14-unowned");
+    let d = dir.join("sim");
+    let (code, _, err) = run(&[
+        "simulate",
+        "--robot",
+        &fixture("example/robot.toml"),
+        "--targets",
+        "1",
+        "--outliers",
+        "0.05",
+        "--seed",
+        "1",
+        "--out-dir",
+        d.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    let out = dir.join("result.json");
+    let (code, _, err) = run(&[
+        "identify",
+        "--robot",
+        d.join("robot.toml").to_str().unwrap(),
+        "--measurements",
+        d.join("measurements.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code, Some(0), "{err}");
+    assert!(err.contains("outlier"), "the rejection is listed: {err}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(!text.contains("NaN") && !text.contains("inf"), "finite result");
+}

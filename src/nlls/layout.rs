@@ -153,8 +153,11 @@ impl Layout {
         }
         // chunk by chunk, ascending within a chunk; blocks touched by no
         // residual stored last, owned by no chunk (a counting sort: one pass
-        // over the blocks, not one per chunk; 2,400 blocks in 29 chunks)
-        let mut start = vec![0usize; chunks.len() + 2];
+        // over the blocks, not one per chunk; 2,400 blocks in 29 chunks).
+        // Groups 0..chunks.len() are the chunks, group chunks.len() the
+        // unowned blocks; group g's count goes to start[g + 2], so after the
+        // prefix sums start[g + 1] is its first place: chunks.len() + 3 slots
+        let mut start = vec![0usize; chunks.len() + 3];
         for &c in &e_chunk {
             start[if c == usize::MAX { chunks.len() } else { c } + 2] += 1;
         }
