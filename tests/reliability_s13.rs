@@ -22,7 +22,7 @@ fn run(args: &[&str]) -> (Option<i32>, String, String) {
 /// Exit 2 with one stderr line (warnings aside) beginning `begins` and
 /// holding every one of `needles`, the message whole.
 fn refused(args: &[&str], begins: &str, needles: &[&str]) {
-    common::run::assert_refused("AXCAL_S13_BIN", WATCHDOG, args, begins, needles)
+    common::run::assert_refused("AXCAL_S13_BIN", WATCHDOG, args, begins, needles);
 }
 
 /// `plan`'s search options were each bounded (`--candidates`,

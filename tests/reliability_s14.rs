@@ -25,7 +25,7 @@ fn run(args: &[&str]) -> (Option<i32>, String, String) {
 /// Exit 2 with one stderr line (warnings aside) beginning `begins` and
 /// holding every one of `needles`, the message whole.
 fn refused(args: &[&str], begins: &str, needles: &[&str]) {
-    common::run::assert_refused("AXCAL_S14_BIN", WATCHDOG, args, begins, needles)
+    common::run::assert_refused("AXCAL_S14_BIN", WATCHDOG, args, begins, needles);
 }
 
 /// `study --trials auto` counted each fit at its poses only, at 16 µs a

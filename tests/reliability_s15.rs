@@ -18,45 +18,13 @@ const WATCHDOG: Duration = Duration::from_secs(120);
 /// Runs the binary (this build's, or `AXCAL_S15_BIN`): exit status (None
 /// when the watchdog killed it), stdout, stderr.
 fn run(args: &[&str]) -> (Option<i32>, String, String) {
-    let bin = std::env::var("AXCAL_S15_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_axcal").to_string());
-    let dir = TempDir::new(&format!("axcal-s15-run-{}-{:?}", std::process::id(), std::thread::current().id()));
-    let (so, se) = (dir.join("stdout"), dir.join("stderr"));
-    let mut child = std::process::Command::new(bin)
-        .args(args)
-        .stdin(std::process::Stdio::null())
-        .stdout(std::fs::File::create(&so).unwrap())
-        .stderr(std::fs::File::create(&se).unwrap())
-        .spawn()
-        .expect("run axcal");
-    let t0 = Instant::now();
-    let code = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s.code();
-        }
-        if t0.elapsed() > WATCHDOG {
-            let _ = child.kill();
-            let _ = child.wait();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    };
-    let text = |p: &Path| String::from_utf8_lossy(&std::fs::read(p).unwrap_or_default()).into_owned();
-    (code, text(&so), text(&se))
+    common::run::run_bin("AXCAL_S15_BIN", WATCHDOG, args)
 }
 
 /// Exit 2 with one stderr line (warnings aside) beginning `begins` and
-/// holding every one of `needles`, the message whole.
+/// holding every one of `needles`, the message whole: the line.
 fn refused(args: &[&str], begins: &str, needles: &[&str]) -> String {
-    let (code, _, err) = run(args);
-    assert_eq!(code, Some(2), "{args:?} (None: still running after {} s): {err}", WATCHDOG.as_secs());
-    let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
-    assert_eq!(lines.len(), 1, "{err}");
-    assert!(lines[0].starts_with(begins), "begins '{begins}': {err}");
-    for n in needles {
-        assert!(lines[0].contains(n), "'{n}' in: {err}");
-    }
-    assert!(!lines[0].ends_with('…'), "cut: {err}");
-    lines[0].to_string()
+    common::run::assert_refused("AXCAL_S15_BIN", WATCHDOG, args, begins, needles)
 }
 
 /// Session 14's review: with a non-finite number in the value and an

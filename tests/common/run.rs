@@ -38,8 +38,9 @@ pub fn run_bin(env_var: &str, watchdog: Duration, args: &[&str]) -> (Option<i32>
 }
 
 /// Exit 2 with one stderr line (warnings aside) beginning `begins` and
-/// holding every one of `needles`, the message whole (not cut with '…').
-pub fn assert_refused(env_var: &str, watchdog: Duration, args: &[&str], begins: &str, needles: &[&str]) {
+/// holding every one of `needles`, the message whole (not cut with '…');
+/// the line.
+pub fn assert_refused(env_var: &str, watchdog: Duration, args: &[&str], begins: &str, needles: &[&str]) -> String {
     let (code, _, err) = run_bin(env_var, watchdog, args);
     assert_eq!(code, Some(2), "{args:?} (None: still running after {} s): {err}", watchdog.as_secs());
     let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
@@ -49,4 +50,5 @@ pub fn assert_refused(env_var: &str, watchdog: Duration, args: &[&str], begins: 
         assert!(lines[0].contains(n), "'{n}' in: {err}");
     }
     assert!(!lines[0].ends_with('…'), "cut: {err}");
+    lines[0].to_string()
 }
