@@ -182,22 +182,25 @@ pub fn warm_sigmas(est: &mut Estimate, from: Option<&super::latent::LatentFit>) 
     est.latent = Some(std::sync::Arc::new(l));
 }
 
-/// A fold's latent fit started at `from`'s σs ([`warm_sigmas`]): a σ
-/// `from`'s rounds held at its boundary keeps that boundary (its held
-/// value), not one 10⁻³ below it, and its first round holds it again when
-/// the fold's data cannot tell it from zero (`refine/variance.rs`). Started
-/// from the held value with a boundary of its own below it, a fold's first
-/// Fisher step multiplied its σ² by 940-2,100 and took 4-5 rounds to fall
-/// back (docs/benchmarks.md, session 15). Folds only: their score uses the
-/// blend, not a held σ's upper bound (which, formed at the held value,
-/// would be far below the one formed where its fall crossed the hold
-/// threshold; the final fit's rounds form it so).
-fn warm_boundaries(est: &mut Estimate, from: Option<&super::latent::LatentFit>) {
+/// A fold's latent fit started at `from`'s σs (as [`warm_sigmas`]), where
+/// also a σ `from`'s rounds held at its boundary keeps that boundary (its
+/// held value), not one 10⁻³ below it, and its first round holds it again
+/// when the fold's data cannot tell it from zero (`refine/variance.rs`).
+/// Started from the held value with a boundary of its own below it, a
+/// fold's first Fisher step multiplied its σ² by 940-2,100 and took 4-5
+/// rounds to fall back (docs/benchmarks.md, session 15). Folds only: their
+/// score uses the blend, not a held σ's upper bound (which, formed at the
+/// held value, would be far below the one formed where its fall crossed
+/// the hold threshold; the final fit's rounds form it so). One check and
+/// one copy of the fit for both.
+fn warm_fold(est: &mut Estimate, from: Option<&super::latent::LatentFit>) {
     let (Some(l), Some(f)) = (est.latent.as_ref(), from) else { return };
     if l.joints != f.joints || l.sigma_c.is_some() != f.sigma_c.is_some() {
         return;
     }
     let mut l = (**l).clone();
+    l.sigma_q = f.sigma_q.clone();
+    l.sigma_c = f.sigma_c.clone();
     l.held_q = f.held_q.clone();
     l.held_c = f.held_c.clone();
     est.latent = Some(std::sync::Arc::new(l));
@@ -221,8 +224,7 @@ pub fn fit_latent(
     let m = without_blends(model);
     let s = model_seed(ds, robot, base, warm, &m, auto.drift.as_ref())?;
     let mut s = super::latent::with_latent(robot, ds, s, None, &mut Vec::new())?;
-    warm_sigmas(&mut s, start);
-    warm_boundaries(&mut s, start);
+    warm_fold(&mut s, start);
     Ok(refine(ds, robot, &s, Scope::Chain, &RefineOptions { covariance: false, ..ropts.clone() })?.estimate)
 }
 
