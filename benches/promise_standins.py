@@ -86,7 +86,9 @@ def expected_of(result_json):
         "expected": n["expected"],
         "expected_se": n["expected_se"],
         "kept_geometric": n["kept_geometric"],
-        "model": ",".join(x for x in [t.get("model") if t.get("model") != "none" else ""]
+        # terms.model names auto's tables and drift too (since session 16): its terms only here, the sections after
+        "model": ",".join(x for x in [i for i in (t.get("model") or "").split(",")
+                                       if i and i != "none" and not i.startswith("drift:") and ":curve" not in i]
                           + [f"{c['joint']}:curve" for c in (r.get("joint_tables") or {}).get("tables", [])]
                           + (["drift"] if r.get("drift") else []) + (["latent"] if r.get("joint_angles") else []) if x) or "none",
         "geometric_mean": n["geometric_mean"],

@@ -280,6 +280,10 @@ pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions
                             covariance: cov,
                             selection: selection.take(),
                             source: if opts.auto_terms.is_some() { "auto".into() } else { opts.terms_source.clone() },
+                            // curves and a drift auto chose are in the label too (an empty set alone reads `none`)
+                            model: auto_model
+                                .as_ref()
+                                .map(|m| m.chosen(&robot.joints, opts.drift.as_ref().is_some_and(|d| d.intervals.is_some()))),
                         })
                     }
                 };

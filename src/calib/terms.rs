@@ -75,7 +75,8 @@ impl TermSet {
         }
     }
 
-    /// `2:scale+harmonic1 3:gravity`, or `none`.
+    /// `2:scale+harmonic1,3:gravity`, or `none`: the terms only (a model's
+    /// curves and drift: [`FittedTerms::label`]).
     pub fn describe(&self) -> String {
         let parts: Vec<String> = self
             .per_joint
@@ -256,9 +257,21 @@ pub struct FittedTerms {
     pub selection: Option<Selection>,
     /// How the set was chosen: "none", "robot file", "list", "auto".
     pub source: String,
+    /// `--terms auto`: the whole model it returned, terms, `J:curve:…`
+    /// tables and a drift it chose (`drift:N`), as
+    /// [`super::terms_auto::AutoModel::chosen`] names it; None: the set alone.
+    /// A model of tables or a drift alone has an empty set, so the set's
+    /// own label (`none`) would name the geometric model.
+    pub model: Option<String>,
 }
 
 impl FittedTerms {
+    /// The model's label (the result's `terms.model`): [`FittedTerms::model`],
+    /// else the set's ([`TermSet::describe`], `none` when empty).
+    pub fn label(&self) -> String {
+        self.model.clone().unwrap_or_else(|| self.set.describe())
+    }
+
     /// (joint, kind, coefficient index within the kind) of every coefficient.
     pub fn layout(&self) -> Vec<(usize, TermKind, usize)> {
         layout(&self.set)

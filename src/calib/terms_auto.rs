@@ -146,6 +146,13 @@ impl AutoModel {
             parts.join(",")
         }
     }
+
+    /// What `--terms auto` chose, the result's `terms.model`:
+    /// [`AutoModel::describe`] without a drift the user gave (`--drift N`,
+    /// `given_drift`: every model carries it, the drift section says so).
+    pub fn chosen(&self, kinds: &[JointKind], given_drift: bool) -> String {
+        AutoModel { drift: if given_drift { None } else { self.drift }, ..self.clone() }.describe(kinds)
+    }
 }
 
 /// `J:curve:4deg:30arcsec` (prismatic: mm and µm); without the joint when `joint` is false.

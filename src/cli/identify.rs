@@ -283,16 +283,7 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
         "accuracy on these data: rms {:.4} {u}, max {:.4} {u}, {} outliers rejected{nominal} (held-out poses: axcal verify)",
         r.rms, r.max, r.outliers
     );
-    let model = match (&f.terms, &f.joint_angles) {
-        (Some(t), Some(_)) if t.model != "none" => format!("geometry + joint-angle terms {} ({}) + latent joint angles", t.model, t.source),
-        (Some(t), None) if t.model != "none" => format!("geometry + joint-angle terms {} ({})", t.model, t.source),
-        // --terms auto kept the latent angles and no term beside them
-        (Some(t), Some(_)) => format!("geometry + latent joint angles (joint-angle terms: none, {})", t.source),
-        (Some(t), None) => format!("geometry only (joint-angle terms: none, {})", t.source),
-        (None, Some(_)) => "geometry + latent joint angles (no joint-angle terms)".to_string(),
-        (None, None) => "geometry only (no joint-angle terms)".to_string(),
-    };
-    println!("model: {model}");
+    println!("model: {}", model_line(f));
     if let Some(n) = f.terms.as_ref().and_then(|t| t.selection.as_ref()).and_then(|s| s.nested.as_ref()) {
         println!("{}", expected_line(n, u));
     }
@@ -451,6 +442,46 @@ fn print_summary(f: &ResultFile, points: usize, poses: usize) {
     }
     if let Some(n) = f.nominal_rms {
         println!("nominal model (registered) on these data: rms {n:.4} {u}");
+    }
+}
+
+/// What the result's model is, for the short summary's "model:" line: the
+/// geometry and what it carries beside it, each named as the result names
+/// it: the joint-angle terms, the curve tables and a drift `--terms auto`
+/// chose (all three in `terms.model`), the latent joint angles. A model of
+/// tables or a drift alone has no term: before, it read "geometry only".
+fn model_line(f: &ResultFile) -> String {
+    let mut words = Vec::new();
+    if let Some(t) = &f.terms {
+        // (the label was checked when the result was formed; a piece it cannot split is shown whole)
+        match axcal::formats::result_terms::model_parts(&t.model) {
+            Ok((terms, curves, drift)) => {
+                if terms != "none" {
+                    words.push(format!("joint-angle terms {terms}"));
+                }
+                if !curves.is_empty() {
+                    words.push(format!("curve tables {}", curves.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(",")));
+                }
+                if let Some(l) = drift {
+                    words.push(format!("tracker drift ({l} knot intervals)"));
+                }
+            }
+            Err(_) => words.push(format!("joint-angle terms {}", t.model)),
+        }
+    } else if let Some(tables) = f.joint_tables.as_ref().filter(|t| !t.tables.is_empty()) {
+        // tables given without terms (`--terms J:curve`): the result has no terms section
+        let j: Vec<String> = tables.tables.iter().map(|t| t.joint.to_string()).collect();
+        words.push(format!("curve tables on joint(s) {}", j.join(", ")));
+    }
+    let latent = if f.joint_angles.is_some() { " + latent joint angles" } else { "" };
+    match (&f.terms, words.is_empty()) {
+        (Some(t), false) => format!("geometry + {} ({}){latent}", words.join(" + "), t.source),
+        (None, false) => format!("geometry + {}{latent}", words.join(" + ")),
+        // --terms auto kept the latent angles and no term beside them
+        (Some(t), true) if f.joint_angles.is_some() => format!("geometry + latent joint angles (joint-angle terms: none, {})", t.source),
+        (Some(t), true) => format!("geometry only (joint-angle terms: none, {})", t.source),
+        (None, true) if f.joint_angles.is_some() => "geometry + latent joint angles (no joint-angle terms)".to_string(),
+        (None, true) => "geometry only (no joint-angle terms)".to_string(),
     }
 }
 

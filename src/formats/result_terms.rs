@@ -202,13 +202,47 @@ pub fn terms_out(t: &FittedTerms, kinds: &[JointKind], mm_per_unit: f64, joint_r
             }
         }),
     });
-    TermsOut { source: t.source.clone(), model: t.set.describe(), coefficients, curves, selection }
+    TermsOut { source: t.source.clone(), model: t.label(), coefficients, curves, selection }
+}
+
+/// A `terms.model` label's pieces: its terms (as `--terms` takes them,
+/// `none`), its `J:curve:…` tables (1-based joint, the item) and its
+/// `drift:N` intervals (`--terms auto` names what it chose: docs/formats.md
+/// "Joint-angle terms").
+pub type ModelParts = (String, Vec<(usize, String)>, Option<usize>);
+
+/// A `terms.model` label split ([`ModelParts`]).
+pub fn model_parts(model: &str) -> Result<ModelParts, String> {
+    let (mut terms, mut curves, mut drift) = (Vec::new(), Vec::new(), None);
+    for item in model.split(',').map(str::trim).filter(|x| !x.is_empty() && *x != "none") {
+        if let Some(l) = item.strip_prefix("drift:") {
+            match l.parse::<usize>() {
+                Ok(l) if l >= 1 && drift.is_none() => drift = Some(l),
+                _ => {
+                    return Err(format!(
+                        "terms: model item '{}': a drift is drift:N, N ≥ 1 knot intervals, once",
+                        crate::error::cut(item, 40)
+                    ))
+                }
+            }
+        } else if let Some((j, _)) = item.split_once(':').filter(|(_, r)| r.trim_start().starts_with("curve")) {
+            match j.trim().parse::<usize>() {
+                Ok(j) if j >= 1 && !curves.iter().any(|c: &(usize, String)| c.0 == j) => curves.push((j, item.to_string())),
+                _ => return Err(format!("terms: model item '{}': a table is J:curve:…, each joint once", crate::error::cut(item, 40))),
+            }
+        } else {
+            terms.push(item);
+        }
+    }
+    Ok((if terms.is_empty() { "none".into() } else { terms.join(",") }, curves, drift))
 }
 
 /// The set and internal coefficients of a result file's section (for
 /// `verify` and `compensate`).
 pub fn terms_in(t: &TermsOut, kinds: &[JointKind], mm_per_unit: f64) -> Result<(TermSet, Vec<f64>), String> {
-    let set = if t.model == "none" { TermSet::none(kinds.len()) } else { TermSet::parse(&t.model, kinds)? };
+    // the tables and drift the label names are in their own sections (read.rs checks they are there)
+    let (terms, _, _) = model_parts(&t.model)?;
+    let set = if terms == "none" { TermSet::none(kinds.len()) } else { TermSet::parse(&terms, kinds)? };
     let layout = crate::calib::terms::layout(&set);
     if layout.len() != t.coefficients.len() {
         return Err(format!("terms: model '{}' has {} coefficients, the file lists {}", t.model, layout.len(), t.coefficients.len()));

@@ -113,6 +113,7 @@ pub fn truth_file(sim: &Simulation) -> Result<ResultFile> {
             covariance: None,
             selection: None,
             source: "truth".into(),
+            model: None,
         }),
         drift: None,
     };

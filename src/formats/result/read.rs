@@ -121,6 +121,21 @@ fn check_result(r: &ResultFile) -> std::result::Result<(), (String, String)> {
     let kinds: Vec<crate::kin::JointKind> = r.axes.iter().map(|a| a.kind).collect();
     if let Some(t) = &r.terms {
         crate::formats::result_terms::terms_in(t, &kinds, s).map_err(|m| at("\"terms\"", m))?;
+        // what the label names beside the terms is in its own section
+        let (_, curves, drift) = crate::formats::result_terms::model_parts(&t.model).map_err(|m| at("\"terms\"", m))?;
+        let tables: Vec<usize> = r.joint_tables.as_ref().map_or(vec![], |x| x.tables.iter().map(|t| t.joint).collect());
+        if let Some((j, _)) = curves.iter().find(|(j, _)| !tables.contains(j)) {
+            return Err(at(
+                "\"terms\"",
+                format!("terms.model '{}' names a table on joint {j}, and joint_tables has none", crate::error::cut(&t.model, 80)),
+            ));
+        }
+        if drift.is_some() && r.drift.is_none() {
+            return Err(at(
+                "\"terms\"",
+                format!("terms.model '{}' names a drift, and the result has no drift section", crate::error::cut(&t.model, 80)),
+            ));
+        }
     }
     if let Some(d) = &r.drift {
         crate::formats::result_drift::drift_in(d, s).map_err(|m| at("\"drift\"", m))?;
