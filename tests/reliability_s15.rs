@@ -75,26 +75,47 @@ fn not_over_input(label: &str, args: &[String], d: &Path) {
     let a: Vec<&str> = args.iter().map(String::as_str).collect();
     let (code, _, err) = run(&a);
     let lines: Vec<&str> = err.lines().filter(|l| !l.starts_with("axcal: warning:")).collect();
-    // (an output path that is a link is refused as one: axcal would replace the link)
+    // An output path that is itself a link may be refused as one (axcal
+    // would replace the link); any other name of an input, the input's
+    // (session 16: `d-link/NAME`, no link itself, passes only when the
+    // paths are compared after resolving links, or by inode).
+    let as_link = |l: &str| {
+        l.strip_prefix("axcal: error: invalid option: --out ")
+            .and_then(|r| {
+                r.strip_suffix(": is a symbolic link; axcal replaces files atomically and would replace the link, so give the real path")
+            })
+            .is_some_and(|p| Path::new(p).is_symlink())
+    };
     assert!(
         code == Some(2)
             && lines.len() == 1
             && lines[0].starts_with("axcal: error: invalid option: ")
-            && (lines[0].contains("is an input file") || lines[0].contains("is a symbolic link")),
+            && (lines[0].contains("is an input file") || as_link(lines[0])),
         "{label}: exit {code:?}, {err} ({args:?})"
     );
     assert_eq!(snapshot(d), before, "{label}: the folder changed ({args:?})");
 }
 
-/// The three names of one path `p` in `d`: itself, a link to it (made
-/// here, `link-N`: refused as a link, or as the input it resolves to),
-/// and the path through a sub-folder and `..`.
-fn three_names(d: &Path, p: &Path, k: &mut usize) -> [String; 3] {
+/// The names of one path `p` in `d`: itself, a link to it (made here,
+/// `link-N`), the path through a link to `d` (`d-link/NAME`: a name that
+/// is no link itself), a hard link to it (`hard-N`: another file name of
+/// the same file, equal after no resolution of names) and the path through
+/// a sub-folder and `..`. Each must be refused as the input (session 16:
+/// the link was accepted as refused for being a link, so no case tested
+/// that the names are compared after resolving links).
+fn names(d: &Path, p: &Path, k: &mut usize) -> [String; 5] {
     *k += 1;
     let link = d.join(format!("link-{k}"));
     std::os::unix::fs::symlink(p, &link).unwrap();
-    let dotdot = d.join("sub").join("..").join(p.file_name().unwrap());
-    [p.display().to_string(), link.display().to_string(), dotdot.display().to_string()]
+    let dlink = d.join("d-link");
+    if !dlink.exists() {
+        std::os::unix::fs::symlink(d, &dlink).unwrap();
+    }
+    let hard = d.join(format!("hard-{k}"));
+    std::fs::hard_link(p, &hard).unwrap();
+    let name = p.file_name().unwrap();
+    let dotdot = d.join("sub").join("..").join(name);
+    [p, &link, &dlink.join(name), &hard, &dotdot].map(|x| x.display().to_string())
 }
 
 /// A subcommand with an `--out` file: its label, the arguments before
@@ -108,9 +129,11 @@ type FileCase<'a> = (&'a str, Vec<String>, Vec<&'a std::path::PathBuf>, Vec<Stri
 /// simulate, study, study run, study plan, study merge and report: files
 /// in a folder) given each of its inputs (the robot file and its URDF,
 /// measurements, joint log, result, targets, commanded test, study file,
-/// shard spec, partials) as its output, by the same path, through a link
-/// and through `sub/..` (a folder output: the input under an output's
-/// name in the folder, named those three ways). Each must exit 2 with the
+/// shard spec, partials) as its output, by the same path, through a link,
+/// through a link to its folder, by a hard link and through `sub/..` (a
+/// folder output: the input under an output's name in the folder, the
+/// folder named directly, through a link and through `sub/..`; one input
+/// hard-linked into it). Each must exit 2 with the
 /// refusal, the folder unchanged (the input byte-identical, no output
 /// begun). Failed on main's binary: `study --config` whose robot file's
 /// `[nominal_urdf]` is in the output folder under an output's name ran
@@ -214,7 +237,7 @@ fn no_subcommand_writes_over_an_input() {
     ];
     for (label, before, ins, after) in &file_cases {
         for i in ins {
-            for out in three_names(dp, i, &mut k) {
+            for out in names(dp, i, &mut k) {
                 let mut a = before.clone();
                 if a[0].contains(' ') {
                     let w: Vec<String> = a[0].split(' ').map(str::to_string).collect();
@@ -229,10 +252,10 @@ fn no_subcommand_writes_over_an_input() {
     // plan's summary (OUT.json beside OUT): the robot file under that name
     let summary = dp.join("summary.json");
     std::fs::copy(&plan_robot, &summary).unwrap();
-    for out in three_names(dp, &summary, &mut k) {
+    for out in names(dp, &summary, &mut k) {
         let out = out.trim_end_matches(".json").to_string() + ".csv";
         // (a link's name has no .json: its summary is link-N.json, no input)
-        if !out.contains("link-") {
+        if out.ends_with("summary.csv") {
             not_over_input("plan summary", &v(&["plan", "--robot", &s(&summary), "--mode", "free", "--budget", "18", "--out", &out]), dp);
         }
     }
@@ -268,6 +291,12 @@ fn no_subcommand_writes_over_an_input() {
     for name in ["truth.json", "robot-urdf.toml", "validation.csv"] {
         std::fs::remove_file(o.join(name)).unwrap();
     }
+    // an input named outside the folder, hard-linked into it under an output's name
+    std::fs::hard_link(&robot, o.join("truth.json")).unwrap();
+    for dir in &dirs {
+        not_over_input("simulate (hard link)", &v(&["simulate", "--robot", &s(&robot), "--poses", "5", "--out-dir", dir]), &o);
+    }
+    std::fs::remove_file(o.join("truth.json")).unwrap();
     // study: its study file, its robot file and that file's URDF under output names
     let study_cfg = "seed = 1\ntrials = 2\nestimators = [\"chain\"]\nvalidation_poses = 2\n[grid]\nsigma = [0.01]\nposes = [4]\n";
     std::fs::write(o.join("study.csv"), study_cfg).unwrap();
@@ -479,9 +508,10 @@ fn an_unknown_component_is_quoted_short() {
 /// (`<color rgba="0.7 0.7 0.7 nan"/>`) was copied into `convert --update`'s
 /// output, exit 0. The URDF's numbers are checked where they enter:
 /// refused at the element's line. Failed on main's binary (exit 0, a
-/// `nan` in the output).
+/// `nan` in the output). (Session 16: `--update` refuses it, as the
+/// output would hold it; reading the URDF as a nominal model does not.)
 #[test]
-fn a_non_finite_number_anywhere_in_a_urdf_is_refused() {
+fn a_non_finite_number_anywhere_in_a_urdf_is_refused_by_update() {
     let d = TempDir::new(&format!("axcal-s15-urdf-{}", std::process::id()));
     std::fs::copy(fixture("ur5/robot-urdf.toml"), d.join("robot.toml")).unwrap();
     let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
@@ -514,12 +544,8 @@ fn a_non_finite_number_anywhere_in_a_urdf_is_refused() {
         &["rgba", "'nan'", "not a finite number"],
     );
     assert!(!out.exists());
-    // the robot file's own URDF: refused as it is read
-    refused(
-        &["identify", "--robot", &robot, "--measurements", &s(&sim.join("measurements.csv")), "--out", &s(&res), "--quiet"],
-        &format!("{}:{line}: ", u.display()),
-        &["rgba"],
-    );
+    // (the robot file's own URDF is read: axcal reads no colour, and
+    // urdfdom takes a nan there; session 16's a_urdf_is_checked_where_axcal_reads_it)
 }
 
 /// Campaign seed 15 (`iso_plan_orientation`): `iso9283 plan --tool g` of a

@@ -67,6 +67,21 @@ pub fn run(a: Args) -> Result<()> {
         }
     };
     check("report.html")?;
+    // Before the inputs are read (the robot file aside, for its URDF) or any
+    // part built: a file of the folder the
+    // report may replace (report.html, a plot *.svg, a table *.csv; their
+    // exact names are known only once the report is built) that is an
+    // input, however named (a link, a hard link, through a linked folder).
+    // The exact names are checked again below, as written.
+    if let Ok(entries) = std::fs::read_dir(&a.out) {
+        let mut names: Vec<std::ffi::OsString> = entries.filter_map(|e| e.ok().map(|e| e.file_name())).collect();
+        names.sort();
+        for n in names.iter().filter_map(|n| n.to_str()) {
+            if n == "report.html" || n.ends_with(".svg") || n.ends_with(".csv") {
+                super::check_not_input_path(&a.out.join(n), &in_paths)?;
+            }
+        }
+    }
     let mut r = read_result(&a.result)?;
     let text = read_text(&a.result)?;
     let mut inputs = vec![("result file".to_string(), a.result.display().to_string(), sha256_hex(text.as_bytes()))];

@@ -114,22 +114,24 @@ pub fn run_cli(a: Args) -> Result<()> {
         .collect();
     let names = if shard.1 > 1 { vec![format!("partials-{}-of-{}.json", shard.0, shard.1)] } else { output_names() };
     check_outputs(&out, &names, &inputs)?;
-    warn_long(&cfg, joints);
+    warn_long(&cfg, joints, shard.1);
     execute(&cfg, robot.as_ref(), shard, a.threads, &out)
 }
 
 /// A study that may run long (its most work, an adaptive one at its cap,
 /// beyond [`axcal::limits::STUDY_WARN_WORK`]) says so before the first
-/// trial, in CPU time at the measured cost of a fitted pose.
-fn warn_long(cfg: &StudyConfig, joints: usize) {
+/// trial, in CPU time at the measured cost of a fitted pose. Of one shard
+/// of `shards` (`--shard`, `study run`), the figure is the whole study's.
+fn warn_long(cfg: &StudyConfig, joints: usize, shards: usize) {
     let w = cfg.most_work(joints);
     if w > axcal::limits::STUDY_WARN_WORK {
         let cpu = w * axcal::limits::STUDY_SECONDS_PER_POSE;
         let (n, unit) = if cpu < 7200.0 { (cpu / 60.0, "minutes") } else { (cpu / 3600.0, "hours") };
         eprintln!(
-            "axcal: warning: this study may fit up to {} poses{}, about {n:.0} CPU-{unit}",
+            "axcal: warning: this study may fit up to {} poses{}, about {n:.0} CPU-{unit}{}",
             axcal::limits::show(w),
-            if cfg.trials == axcal::sim::study::Trials::Auto { " (trials = \"auto\" at its cap: set max_trials to bound it)" } else { "" }
+            if cfg.trials == axcal::sim::study::Trials::Auto { " (trials = \"auto\" at its cap: set max_trials to bound it)" } else { "" },
+            if shards > 1 { format!(" (the whole study: this shard runs about 1/{shards} of it)") } else { String::new() }
         );
     }
 }
@@ -161,6 +163,9 @@ fn run_spec_cli(spec: &Path, out: &Path, threads: Option<usize>) -> Result<()> {
     inputs.extend(cfg.robot_file.iter().chain(&cfg.plan).map(|f| s.base.join(f)));
     inputs.extend(robot.as_ref().and_then(|r| r.nominal_urdf.clone()));
     check_outputs(out, &names, &inputs)?;
+    // as `study` does: a long run says so before its first trial
+    let joints = robot.as_ref().map_or_else(|| axcal::sim::presets::by_name(&cfg.robot).map_or(6, |r| r.joints.len()), |r| r.joints.len());
+    warn_long(&cfg, joints, s.shard.1);
     execute(&cfg, robot.as_ref(), s.shard, threads, out)
 }
 

@@ -87,6 +87,11 @@ pub struct Robot {
     /// The URDF `nominal` was read from (robot file `[nominal_urdf]`), for
     /// the result's input list; `None` for `[[nominal]]` rows.
     pub nominal_urdf: Option<std::path::PathBuf>,
+    /// Where the nominal model's lengths were stated, for a message that
+    /// blames the nominal reach: the robot file, the line of its longest
+    /// `[[nominal]]` row (or of `[nominal_urdf]`'s `file`) and what is
+    /// there ("[[nominal]] row 2"); None when not read from a file.
+    pub nominal_at: Option<(std::path::PathBuf, Option<usize>, String)>,
     /// Joint limits (`[[limits]]`), physical values, rad / mm; indexed by
     /// 0-based joint (empty, or one entry per joint). See [`Robot::limit`].
     pub limits: Vec<Option<JointLimit>>,

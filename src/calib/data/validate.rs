@@ -148,7 +148,34 @@ impl Dataset {
         let (unit, per_mm) = (robot.length_unit.name(), 1.0 / robot.length_unit.to_mm());
         let show = |mm: f64| sig4(mm * per_mm);
         let line = self.header_line.max(1);
-        if extent * limits::UNIT_REACH_FACTOR_SMALL < reach {
+        let small = extent * limits::UNIT_REACH_FACTOR_SMALL < reach;
+        if small || extent > limits::UNIT_REACH_FACTOR_LARGE * reach {
+            // The other unit (×1000 or ÷1000) must explain the span: within the
+            // factors of the reach, and no wider than a tracker measures (points
+            // within its range span at most twice it). Else the reach is wrong:
+            // the robot file that states it is named (a length of 1e5 mm was
+            // blamed on the measurements as a unit mistake).
+            let other = if small { extent * 1e3 } else { extent * 1e-3 };
+            let explains = other * limits::UNIT_REACH_FACTOR_SMALL >= reach
+                && other <= limits::UNIT_REACH_FACTOR_LARGE * reach
+                && other <= 2.0 * limits::MAX_REACH_MM;
+            if let (false, Some((file, at, what))) = (explains, &robot.nominal_at) {
+                return Err(Error::input(
+                    file,
+                    *at,
+                    format!(
+                        "{what}: the nominal reach is {} {unit}, but the points of {} span {} {unit}, and no length unit of theirs explains it (read in {} they would span {} {unit}{}): is a length of this model mistyped or in the wrong unit?",
+                        show(reach),
+                        self.source.display(),
+                        show(extent),
+                        if small { "metres" } else { "millimetres" },
+                        show(other),
+                        if other > 2.0 * limits::MAX_REACH_MM { ", beyond any tracker's range: limits::MAX_REACH_MM" } else { "" }
+                    ),
+                ));
+            }
+        }
+        if small {
             return Err(self.err(
                 line,
                 format!(

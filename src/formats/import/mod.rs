@@ -87,7 +87,7 @@ pub(crate) struct Rec {
 
 /// Reads a points file in any supported layout into a checked dataset.
 pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
-    read_points_text(path, &read_text(path)?, robot, o)
+    read_points_any(path, &read_text(path)?, robot, o)
 }
 
 /// [`read_points`] and the file's provenance record (role "measurements":
@@ -95,16 +95,24 @@ pub fn read_points(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<Data
 pub fn read_points_hashed(path: &Path, robot: &Robot, o: &ImportOptions) -> Result<(Dataset, InputOut)> {
     let bytes = read_bytes(path, MAX_FILE_BYTES)?;
     let input = InputOut::of_bytes("measurements", path, &bytes);
-    Ok((read_points_text(path, &text_of(path, bytes, Some(MAX_LINE_BYTES))?, robot, o)?, input))
+    Ok((read_points_any(path, &text_of(path, bytes, Some(MAX_LINE_BYTES))?, robot, o)?, input))
 }
 
-/// [`read_points`] on the file's text already in memory; then, unless the
-/// angle unit was given, the radians-read-as-degrees check.
-fn read_points_text(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
-    let ds = read_points_any(path, text, robot, o)?;
-    if !o.radians && !o.angle_unit_given {
-        ds.check_angle_unit(robot)?;
+/// Unless the angle unit was given, the radians-read-as-degrees check
+/// ([`Dataset::check_angle_unit`]); its refusal names the joint log at the
+/// pose's line there when the readings are the log's (`--poses` with
+/// q1..qN), not the points file that holds none.
+fn angle_unit(ds: Dataset, robot: &Robot, o: &ImportOptions, recs: &[Rec], log: Option<&joint_log::LogSource>) -> Result<Dataset> {
+    if o.radians || o.angle_unit_given {
+        return Ok(ds);
     }
+    ds.check_angle_unit(robot).map_err(|e| match (e, log) {
+        (Error::Input { line: Some(l), msg, .. }, Some(log)) if log.readings => {
+            let at = recs.iter().find(|r| r.line == l).and_then(|r| r.log_line);
+            Error::Input { file: log.path.clone(), line: at, msg }
+        }
+        (e, _) => e,
+    })?;
     Ok(ds)
 }
 
@@ -126,6 +134,8 @@ fn looks_like_toml(path: &Path, text: &str) -> Result<()> {
     Ok(())
 }
 
+/// [`read_points`] on the file's text already in memory; then, unless the
+/// angle unit was given, the radians-read-as-degrees check ([`angle_unit`]).
 fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) -> Result<Dataset> {
     looks_like_toml(path, text)?;
     let format = o.format.unwrap_or_else(|| sniff(text));
@@ -147,13 +157,14 @@ fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) ->
     }
     let to_robot = length_unit.map_or(1.0, |u| u.mm() / robot.length_unit.to_mm());
     if format == Format::Axcal && o.poses.is_none() && to_robot == 1.0 && !o.radians && !o.decimal_comma && o.delimiter.is_none() {
-        return parse_measurements(text, path, robot).map_err(|e| match e {
+        let ds = parse_measurements(text, path, robot).map_err(|e| match e {
             // A file taken as native by default: say what else it could be.
             Error::Input { file, line, msg } if o.format.is_none() && msg.starts_with("missing column") => {
                 Error::Input { file, line, msg: format!("{msg}; for another layout give --format sa, or delimited with --columns") }
             }
             other => other,
-        });
+        })?;
+        return angle_unit(ds, robot, o, &[], None);
     }
     let mut recs = imp.records(path, text, o, robot)?;
     // A misread of the names (SA: pose and SMR swapped, or joined in one
@@ -183,7 +194,8 @@ fn read_points_any(path: &Path, text: &str, robot: &Robot, o: &ImportOptions) ->
             }
         }
     }
-    records::validate(path, robot, &recs, log.as_ref()).map_err(with_hint)
+    let ds = records::validate(path, robot, &recs, log.as_ref()).map_err(with_hint)?;
+    angle_unit(ds, robot, o, &recs, log.as_ref())
 }
 
 /// The layout of a points file: SA when it has `//` comments or starts

@@ -226,7 +226,10 @@ pub fn parse_robot(text: &str, path: &Path) -> Result<Robot> {
         nominal_urdf(&cx, u, &mut robot)?;
     }
     if let Some(rows) = raw.nominal {
-        robot.nominal = Some(nominal_rows(&cx, rows)?);
+        let rows = nominal_rows(&cx, rows)?;
+        robot.nominal_at = tables::longest_row(&rows)
+            .map(|i| (path.to_path_buf(), table_line(text, "[[nominal]]", i), format!("[[nominal]] row {}", i + 1)));
+        robot.nominal = Some(rows);
     }
     if let Some(g) = raw.gravity {
         robot.gravity = Some(gravity(&cx, &g)?);

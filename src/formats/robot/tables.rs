@@ -1,7 +1,9 @@
 //! The robot file's tables and keys, each checked and converted to mm and
 //! radians by one function that [`super::parse_robot`] calls.
 
-use super::{key_line, table_line, Ctx, RawCoupling, RawDh, RawFix, RawLimit, RawMass, RawNominalUrdf, RawTerms, RawTracker};
+use super::{
+    key_line, table_key_line, table_line, Ctx, RawCoupling, RawDh, RawFix, RawLimit, RawMass, RawNominalUrdf, RawTerms, RawTracker,
+};
 use crate::calib::terms::check_term;
 use crate::calib::{Coupling, Fix, HoldFrom, JointLimit, LengthUnit, LinkMass, NominalUrdf, Robot, TermKind, TermSet, TrackerModel};
 use crate::error::{Error, Result};
@@ -154,6 +156,13 @@ pub(super) fn nominal_urdf(cx: &Ctx, u: &RawNominalUrdf, robot: &mut Robot) -> R
         robot.limits = nom.limits;
     }
     robot.nominal_urdf_table = NominalUrdf { base_link: u.base_link.clone(), tip_link: u.tip_link.clone(), limits_from_urdf };
+    robot.nominal_at = longest_row(&nom.rows).map(|i| {
+        (
+            cx.path.to_path_buf(),
+            table_key_line(cx.text, "[nominal_urdf]", 0, "file"),
+            format!("[nominal_urdf] file (the URDF's joint {} as a DH row)", i + 1),
+        )
+    });
     robot.nominal = Some(nom.rows);
     robot.nominal_urdf = Some(nom.file);
     Ok(())
@@ -192,6 +201,11 @@ pub(super) fn nominal_rows(cx: &Ctx, rows: Vec<RawDh>) -> Result<Vec<DhRow>> {
     Ok(out)
 }
 
+/// The index of the row of most length sqrt(a² + d²) (None: no rows).
+pub(super) fn longest_row(rows: &[DhRow]) -> Option<usize> {
+    rows.iter().enumerate().max_by(|x, y| x.1.a.hypot(x.1.d).total_cmp(&y.1.a.hypot(y.1.d))).map(|(i, _)| i)
+}
+
 /// A nominal model longer than any tracker reaches ([`limits::MAX_REACH_MM`]):
 /// the longest row (whose length makes it so) and the sentence. Checked
 /// where the rows enter, so the robot file is named, not the measurements
@@ -202,7 +216,8 @@ pub(super) fn reach_refusal(rows: &[DhRow], mm_per_unit: f64) -> Option<(usize, 
     if reach <= limits::MAX_REACH_MM {
         return None;
     }
-    let (i, r) = rows.iter().enumerate().max_by(|x, y| x.1.a.hypot(x.1.d).total_cmp(&y.1.a.hypot(y.1.d)))?;
+    let i = longest_row(rows)?;
+    let r = &rows[i];
     Some((
         i,
         format!(

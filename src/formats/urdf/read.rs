@@ -103,21 +103,42 @@ const NUMERIC_ATTRIBUTES: &[&str] = &[
     "falling",
 ];
 
-/// Every number of the file finite, checked where it enters: `--update`
-/// copies the parts kinematics does not read (colours, inertias, meshes'
-/// scales) into its output as they are, so a `nan` in a colour would be
-/// written (campaign seed 15). A token that is no number at all is left
-/// to the URDF's own readers; one that reads as a non-finite f64 (`nan`,
-/// `inf`, `1e999`) is refused at its element's line.
-fn numbers_finite(path: &Path, doc: &roxmltree::Document) -> Result<()> {
+/// The numbers axcal reads from a `<joint>` of the root, by element: the
+/// origin and axis of every joint, and the limits of a revolute or
+/// prismatic one (a continuous joint's are ignored, as URDF says).
+fn read_attributes(el: &roxmltree::Node) -> &'static [&'static str] {
+    // (a joint of the root <robot>: a <transmission>'s <joint> is not one)
+    let of_root = |j: &roxmltree::Node| j.parent().and_then(|r| r.parent()).is_some_and(|d| d.is_root());
+    let Some(joint) = el.parent().filter(|p| p.tag_name().name() == "joint" && of_root(p)) else {
+        return &[];
+    };
+    match el.tag_name().name() {
+        "origin" => &["xyz", "rpy"],
+        "axis" => &["xyz"],
+        "limit" if matches!(joint.attribute("type"), Some("revolute" | "prismatic")) => &["lower", "upper"],
+        _ => &[],
+    }
+}
+
+/// The first attribute of `names` on an element of `doc` that holds a
+/// token reading as a non-finite f64 (`nan`, `inf`, `1e999`): refused at
+/// its element's line. A token that is no number at all is left to the
+/// URDF's own readers. `why` ends the message.
+fn first_non_finite(
+    path: &Path,
+    doc: &roxmltree::Document,
+    names: fn(&roxmltree::Node) -> &'static [&'static str],
+    why: &str,
+) -> Result<()> {
     for el in doc.descendants().filter(roxmltree::Node::is_element) {
-        for a in el.attributes().filter(|a| NUMERIC_ATTRIBUTES.contains(&a.name())) {
+        let wanted = names(&el);
+        for a in el.attributes().filter(|a| wanted.contains(&a.name())) {
             if let Some(t) = a.value().split_whitespace().find(|t| t.parse::<f64>().is_ok_and(|v| !v.is_finite())) {
                 return Err(Error::input(
                     path,
                     Some(doc.text_pos_at(el.range().start).row as usize),
                     format!(
-                        "URDF <{}>: {} = {} holds {}, not a finite number",
+                        "URDF <{}>: {} = {} holds {}, not a finite number{why}",
                         el.tag_name().name(),
                         a.name(),
                         crate::error::quote(a.value()),
@@ -128,6 +149,30 @@ fn numbers_finite(path: &Path, doc: &roxmltree::Document) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// What axcal reads finite: a joint's origin, axis and (revolute,
+/// prismatic) limits, refused at the element's line. The rest of the file
+/// is not axcal's to judge: urdfdom (its `boost::lexical_cast` readers)
+/// takes `effort="inf"` or a `nan` in a colour, so such a URDF is read.
+fn read_numbers_finite(path: &Path, doc: &roxmltree::Document) -> Result<()> {
+    first_non_finite(path, doc, read_attributes, "")
+}
+
+/// Every number of the file finite, for `--update`, which copies the
+/// parts kinematics does not read (colours, inertias, limits' efforts)
+/// into its output as they are: a `nan` in a colour would be written
+/// (campaign seed 15), and axcal's outputs hold finite numbers only.
+/// Refused at the element's line, saying why.
+pub(super) fn copied_numbers_finite(urdf: &Urdf) -> Result<()> {
+    let doc =
+        roxmltree::Document::parse(&urdf.text).map_err(|e| Error::input(&urdf.path, Some(e.pos().row as usize), format!("URDF: {e}")))?;
+    first_non_finite(
+        &urdf.path,
+        &doc,
+        |_| NUMERIC_ATTRIBUTES,
+        " (--update copies it into its output as it is, and axcal writes finite numbers only: make it a number or remove it)",
+    )
 }
 
 /// Reads a URDF file (the parts kinematics needs; the rest is kept as text).
@@ -143,7 +188,7 @@ fn parse_urdf(path: &Path, text: String) -> Result<Urdf> {
     if root.tag_name().name() != "robot" {
         return Err(Error::input(path, Some(line(&root)), "URDF: the root element is not <robot>"));
     }
-    numbers_finite(path, &doc)?;
+    read_numbers_finite(path, &doc)?;
     let name = root.attribute("name").unwrap_or("").to_string();
     let mut links = Vec::new();
     let mut link_lines = Vec::new();

@@ -23,6 +23,7 @@ fn minimal_rotation(a: &Vec3, b: &Vec3) -> UnitQuaternion<f64> {
 /// `chain`/`targets`: calibrated, zero joint values, in the URDF's root frame (mm);
 /// `root_from_tracker` places the tracker frame.
 pub fn update_urdf(urdf: &Urdf, c: &UrdfChain, chain: &Chain, targets: &[(String, Vec3)], root_from_tracker: &Motion) -> Result<String> {
+    super::read::copied_numbers_finite(urdf)?;
     if chain.len() != c.movable.len() {
         return Err(urdf.err(format!("the chain has {} movable joints, the result {} axes", c.movable.len(), chain.len())));
     }
