@@ -115,9 +115,10 @@ fn readings_in_radians_are_told_to_use_angle_unit_rad() {
     // Said to be degrees: taken as given (and then too short to determine an axis).
     let e = refused("degrees-said", &robot, &m, &["--angle-unit", "deg"], &["m.csv:"]);
     assert!(!e.contains("are they radians"), "{e}");
-    // A joint log in radians with an SA export: the same message.
+    // A joint log in radians with an SA export: the same message, at the
+    // joint log that holds the readings (session 16; reliability_s16).
     let (sa, log) = (fixture("import/sa_export_m.txt"), fixture("import/joint_log_rad.csv"));
-    refused("log-radians", &robot, &sa, &["--poses", &log], &["sa_export_m.txt:", "use `--angle-unit rad`"]);
+    refused("log-radians", &robot, &sa, &["--poses", &log], &["joint_log_rad.csv:", "use `--angle-unit rad`"]);
 }
 
 #[test]
