@@ -8,11 +8,14 @@
 //! - `fit_2800`: `identify` with `commanded,curve:1deg:30arcsec` (a 1° table
 //!   on each of the six joints, 558 coefficients) and `--drift 10`;
 //! - `auto_400`: the nested-CV `--terms auto --drift auto` on 400 poses
-//!   simulated the same way (a set of its own; the 2,800-pose selection takes tens of seconds a run:
-//!   a criterion sample of ten would not be quick; its whole-process figure
-//!   is the CLI's, docs/benchmarks.md).
+//!   simulated the same way (a set of its own);
+//! - `auto_2800`: the same selection on the 2,800 poses of `fit_2800` (issue
+//!   #21 item 8's "nested-CV `auto` ≤ 15 s"; tens of seconds a run, so a
+//!   sample of ten takes minutes: run it by name, alone, `cargo bench
+//!   --bench tables -- auto_2800`; the others skip it).
 //!
-//! Quick: `cargo bench --bench tables -- --warm-up-time 1 --measurement-time 2`.
+//! Quick: `cargo bench --bench tables -- --warm-up-time 1 --measurement-time 2 'fit_2800|auto_400'`
+//! (the two quick ones).
 
 use axcal::calib::drift::DriftOptions;
 use axcal::calib::terms_auto::AutoOptions;
@@ -74,6 +77,8 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.bench_function("fit_2800", |b| b.iter(|| identify(&robot, &ds, &fit).expect("fit")));
     g.bench_function("auto_400", |b| b.iter(|| identify(&small_robot, &small, &auto).expect("auto")));
+    // (the closure runs only when the filter selects it: its 2,800-pose fit is not paid otherwise)
+    g.bench_function("auto_2800", |b| b.iter(|| identify(&robot, &ds, &auto).expect("auto on 2,800 poses")));
     g.finish();
 }
 

@@ -37,6 +37,13 @@ pub struct GroupStats {
     pub fisher: DMatrix<f64>,
 }
 
+/// Group rows gathered per matrix product in [`group_stats`]: M_k's rank-one
+/// updates and each row's `S⁺ y` were one pass over an n_G × n_G matrix per
+/// row (memory-bound: 65 % of `--terms auto` with latent angles and tables,
+/// n_G ≈ 600); a product of 64 rows reads it once (the rounding of the sums
+/// changes, not what they add).
+const GEMM_ROWS: usize = 64;
+
 /// One row of a group in an eliminated block ([`group_stats`]): the group, `y_a = u_aᵀ Z_i`, `x_a = u_aᵀ E_i`.
 type GroupRow = (usize, Vec<f64>, Vec<f64>);
 
@@ -140,12 +147,19 @@ pub fn group_stats(
     let mut rows = vec![0.0; kk];
     let mut quad = vec![0.0; kk];
     let mut t1 = vec![0.0; kk];
-    // M_k's upper triangles (row-major n_G × n_G)
-    let mut mk: Vec<Vec<f64>> = vec![vec![0.0; ng * ng]; kk];
+    // M_k (n_G × n_G), each added as Y_kᵀ Y_k over chunks of GEMM_ROWS of its group rows y_a (the columns of yt[k])
+    let mut mk: Vec<DMatrix<f64>> = vec![DMatrix::zeros(ng, ng); kk];
+    let mut yt: Vec<(DMatrix<f64>, usize)> = (0..kk).map(|_| (DMatrix::zeros(ng, GEMM_ROWS), 0)).collect();
+    let flush = |m: &mut DMatrix<f64>, y: &mut (DMatrix<f64>, usize)| {
+        if y.1 > 0 {
+            let v = y.0.columns(0, y.1);
+            m.gemm(1.0, &v, &v.transpose(), 1.0);
+            y.1 = 0;
+        }
+    };
     // per eliminated block, its group rows: (group, y_a, x_a)
     let mut per_e: Vec<Vec<GroupRow>> = vec![Vec::new(); ne];
     let mut z = Vec::new();
-    let mut spy = vec![0.0; ng];
     for blk in &blocks {
         let m = blk.r.len();
         // Z_i (m × n_G row-major)
@@ -175,68 +189,79 @@ pub fn group_stats(
             // U's columns: D's non-zero columns
             for col in (0..m).filter(|&cc| (0..m).any(|rr| d[rr * m + cc] != 0.0)) {
                 let u = |rr: usize| d[rr * m + col];
-                let mut y = vec![0.0; ng];
+                if yt[k].1 == GEMM_ROWS {
+                    flush(&mut mk[k], &mut yt[k]);
+                }
+                let (buf, used) = &mut yt[k];
+                let mut y = buf.column_mut(*used);
+                y.fill(0.0);
+                *used += 1;
                 for rr in 0..m {
                     let ur = u(rr);
                     if ur != 0.0 {
                         y.iter_mut().zip(&z[rr * ng..(rr + 1) * ng]).for_each(|(yv, zv)| *yv += ur * zv);
                     }
                 }
-                // y S⁺ yᵀ and M_k += yᵀ y
-                let mkk = &mut mk[k];
-                for (a, ya) in y.iter().enumerate() {
-                    if *ya != 0.0 {
-                        let row = &mut mkk[a * ng..(a + 1) * ng];
-                        for bb in a..ng {
-                            row[bb] += ya * y[bb];
-                        }
-                    }
-                }
-                for (a, s) in spy.iter_mut().enumerate() {
-                    *s = sp.column(a).iter().zip(&y).map(|(sv, yv)| sv * yv).sum();
-                }
-                t1[k] += spy.iter().zip(&y).map(|(s, yv)| s * yv).sum::<f64>();
+                // y S⁺ yᵀ summed over the group's rows is tr(S⁺ M_k), taken once M_k is complete
                 if let Some((ei, ej)) = &blk.e {
                     let t = layout.elim[*ei].t;
                     let xr: Vec<f64> = (0..t).map(|a| (0..m).map(|rr| u(rr) * ej[rr * t + a]).sum()).collect();
                     let ci = &cinv[*ei];
                     t1[k] += (0..t).map(|a| xr[a] * (0..t).map(|bb| ci[(a, bb)] * xr[bb]).sum::<f64>()).sum::<f64>();
-                    per_e[*ei].push((k, y, xr));
+                    per_e[*ei].push((k, y.iter().copied().collect(), xr));
                 }
             }
         }
+    }
+    for (m, y) in mk.iter_mut().zip(yt.iter_mut()) {
+        flush(m, y);
+    }
+    drop(yt);
+    for (t, m) in t1.iter_mut().zip(&mk) {
+        *t += sp.dot(m);
     }
     let mut t2 = DMatrix::<f64>::zeros(kk, kk);
     // per eliminated block: P = Y S⁺ Yᵀ, Q = X C_e⁻¹ Xᵀ over its group rows;
-    // tr(S⁺ F_ke C_e⁻¹ F_leᵀ) = Σ_{a∈k, b∈l} P_ab Q_ab, tr(C_e⁻¹ G_le C_e⁻¹ G_ke) = Σ_{a∈k, b∈l} Q_ab²
-    for (e, list) in per_e.iter().enumerate() {
-        let n = list.len();
-        if n == 0 {
-            continue;
+    // tr(S⁺ F_ke C_e⁻¹ F_leᵀ) = Σ_{a∈k, b∈l} P_ab Q_ab, tr(C_e⁻¹ G_le C_e⁻¹ G_ke) = Σ_{a∈k, b∈l} Q_ab².
+    // S⁺ Yᵀ for several blocks' rows at once (one product of GEMM_ROWS or more columns, not one per block)
+    let mut e0 = 0;
+    while e0 < ne {
+        let mut e1 = e0;
+        let mut width = 0;
+        while e1 < ne && (width < GEMM_ROWS || e1 == e0) {
+            width += per_e[e1].len();
+            e1 += 1;
         }
-        let t = layout.elim[e].t;
-        let ym = DMatrix::from_fn(n, ng, |a, cc| list[a].1[cc]);
-        let xm = DMatrix::from_fn(n, t, |a, cc| list[a].2[cc]);
-        let pm = &ym * sp * ym.transpose();
-        let qm = &xm * &cinv[e] * xm.transpose();
-        for a in 0..n {
-            for bb in 0..n {
-                let (ka, kb) = (list[a].0, list[bb].0);
-                if ka <= kb {
-                    let q = qm[(a, bb)];
-                    t2[(ka, kb)] += 2.0 * pm[(a, bb)] * q + q * q;
+        let yb = DMatrix::from_fn(ng, width, {
+            let cols: Vec<&Vec<f64>> = per_e[e0..e1].iter().flatten().map(|r| &r.1).collect();
+            move |a, c| cols[c][a]
+        });
+        let sy = sp * &yb;
+        let mut at = 0;
+        for (e, list) in per_e.iter().enumerate().take(e1).skip(e0) {
+            let n = list.len();
+            if n == 0 {
+                continue;
+            }
+            let t = layout.elim[e].t;
+            let xm = DMatrix::from_fn(n, t, |a, cc| list[a].2[cc]);
+            let qm = &xm * &cinv[e] * xm.transpose();
+            for a in 0..n {
+                for bb in 0..n {
+                    let (ka, kb) = (list[a].0, list[bb].0);
+                    if ka <= kb {
+                        let p = yb.column(at + a).dot(&sy.column(at + bb));
+                        let q = qm[(a, bb)];
+                        t2[(ka, kb)] += 2.0 * p * q + q * q;
+                    }
                 }
             }
+            at += n;
         }
+        e0 = e1;
     }
     // tr(S⁺ M_l S⁺ M_k) = Σ_ij (S⁺M_l)_ij (S⁺M_k)_ji
-    let spm: Vec<DMatrix<f64>> = mk
-        .iter()
-        .map(|u| {
-            let full = DMatrix::from_fn(ng, ng, |a, bb| if a <= bb { u[a * ng + bb] } else { u[bb * ng + a] });
-            sp * full
-        })
-        .collect();
+    let spm: Vec<DMatrix<f64>> = mk.iter().map(|full| sp * full).collect();
     for k in 0..kk {
         for l in k..kk {
             t2[(k, l)] += spm[l].component_mul(&spm[k].transpose()).sum();
