@@ -71,6 +71,15 @@ pub const HELD_PULL_SIGMA: f64 = 4.0;
 /// relative rank tolerance (`nlls::CovarianceOptions::rel_tol`).
 pub const HELD_PULL_PINV_REL: f64 = 1e-12;
 
+/// The reference lever (mm) at which the identifiability decision is the
+/// information's own in mm and rad (calib::refine::build::decision_units):
+/// the metre a tilt in rad and a drift rotation (calib::drift::DRIFT_LEVER_MM)
+/// are arcs at; each angle is brought from its own lever (the points'
+/// distance from its axis, at least their spread; the spread for a drift
+/// rotation) to it, so
+/// the decision does not depend on the unit of length (docs/theory.md §5.4a).
+pub const RANK_SPREAD_MM: f64 = 1000.0;
+
 /// A posterior σ above this fraction of its prior's marks the parameter
 /// prior-dominated ("the data add little to the data sheet"): σ_post/σ_0 =
 /// (1 + I_data σ_0²)^(-1/2) > 0.9 means the data's information about it is

@@ -210,16 +210,39 @@ fn windowed_two_opt_matches_the_plain_one_and_stays_close_above_its_window() {
 /// fixtures/example (robot file and measurements) with every length
 /// scaled by `k`: the DH rows' d and a, the measured x, y, z.
 fn scaled_example(dir: &std::path::Path, k: f64) -> (std::path::PathBuf, std::path::PathBuf) {
-    let robot = std::fs::read_to_string(fixture("example/robot.toml")).unwrap();
+    scaled_fixture(dir, "example", k)
+}
+
+/// [`scaled_example`] of fixtures/`name` (its readings, in degrees, as they
+/// are). Where the scaled nominal would reach beyond the reader's
+/// `limits::MAX_REACH_MM` (160 m: the example ×74 and more) its
+/// `[[nominal]]` rows are dropped (the chain fit does not need them; the
+/// limit is the robot file's, not the engine's): so ×300 still runs.
+fn scaled_fixture(dir: &std::path::Path, name: &str, k: f64) -> (std::path::PathBuf, std::path::PathBuf) {
+    let robot = std::fs::read_to_string(fixture(&format!("{name}/robot.toml"))).unwrap();
+    let mut row = [0.0f64; 2];
+    let mut reach = 0.0;
+    for l in robot.lines() {
+        match l.split_once(" = ") {
+            Some(("d", v)) => row[0] = v.trim().parse::<f64>().unwrap() * k,
+            Some(("a", v)) => {
+                row[1] = v.trim().parse::<f64>().unwrap() * k;
+                reach += row[0].hypot(row[1]);
+            }
+            _ => {}
+        }
+    }
+    let keep_nominal = reach <= axcal::limits::MAX_REACH_MM;
     let robot: String = robot
         .lines()
+        .take_while(|l| keep_nominal || !l.starts_with("[[nominal]]"))
         .map(|l| match l.split_once(" = ") {
             Some((key @ ("d" | "a"), v)) => format!("{key} = {:?}", v.trim().parse::<f64>().unwrap() * k),
             _ => l.to_string(),
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let meas = std::fs::read_to_string(fixture("example/measurements.csv")).unwrap();
+    let meas = std::fs::read_to_string(fixture(&format!("{name}/measurements.csv"))).unwrap();
     let meas: String = meas
         .lines()
         .map(|l| {
@@ -235,7 +258,7 @@ fn scaled_example(dir: &std::path::Path, k: f64) -> (std::path::PathBuf, std::pa
         })
         .collect::<Vec<_>>()
         .join("\n");
-    let (r, m) = (dir.join(format!("robot-{k}.toml")), dir.join(format!("meas-{k}.csv")));
+    let (r, m) = (dir.join(format!("robot-{name}-{k}.toml")), dir.join(format!("meas-{name}-{k}.csv")));
     std::fs::write(&r, robot + "\n").unwrap();
     std::fs::write(&m, meas + "\n").unwrap();
     (r, m)
@@ -247,19 +270,17 @@ fn scaled_example(dir: &std::path::Path, k: f64) -> (std::path::PathBuf, std::pa
 /// and held them (the rank decision compared eigenvalues of the unscaled
 /// information, whose tilt and across columns scale apart by the square of
 /// the robot's size); at ×1 and ×100 it named none. The decision is now on
-/// the Jacobi-scaled information: at every scale from ×0.05 (targets 8 mm
-/// apart, near the 5 mm the reader allows) to ×400 (coordinates near the
-/// reader's 1 km) no combination is named, and the result's
-/// `unidentifiable` and `held` lists are empty. Failed on main's binary (×300: four
-/// warnings).
-///
-/// Ignored: the scale-invariant rule (f2950b1) was reverted because it left the
-/// drift spline's gauge directions free (`identify --drift 20` on
-/// fixtures/example-readings: drift 10.4 mm instead of 0.55 mm, and
-/// tests/reliability_s9.rs a_spread_gauge_direction_is_named failed). The ×300
-/// false warning is open again (#25).
+/// the information with every angle measured by its own lever (an axis's
+/// tilts by the points' RMS distance from its line, at least their spread:
+/// calib::refine::build::decision_units), the same matrix up to one factor
+/// at every scale: from ×0.05 (targets 8 mm apart,
+/// near the 5 mm the reader allows) to ×400 (coordinates near the reader's
+/// 1 km) no combination is named, and the result's `unidentifiable` and
+/// `held` lists are empty. Failed on main's binary (×300: four warnings).
+/// (f2950b1 decided on the Jacobi scaling instead and was reverted: it
+/// unheld the drift spline's gauge, tests/reliability_s9.rs
+/// a_spread_gauge_direction_is_named; that test passes with this rule.)
 #[test]
-#[ignore = "the scale-invariant identifiability rule was reverted: it un-held the drift's gauge (see the doc)"]
 fn identifiability_verdict_does_not_depend_on_the_robot_s_scale() {
     let dir = TempDir::new("axcal-s14-scale");
     for k in [0.05, 0.3, 1.0, 3.0, 30.0, 100.0, 300.0, 400.0] {
@@ -284,6 +305,61 @@ fn identifiability_verdict_does_not_depend_on_the_robot_s_scale() {
         let held = &v["identifiability"]["held"];
         assert!(held.is_null() || held.as_array().is_some_and(|a| a.is_empty()), "×{k}: held {held}");
     }
+}
+
+/// The drift spline's gauge at every scale: `identify --drift 20` on
+/// fixtures/example-readings (two targets: a rotation of the tracker about
+/// the line through them moves neither, so the unpenalised spline's
+/// rotations near the run's end are determined by its smoothness alone)
+/// holds four directions at ×0.3, ×1, ×30 and ×300 (main's binary: 5, 6,
+/// 27 and 72), each named by drift coordinates (the held directions'
+/// shares in the decision's units, the same at every scale: one spread
+/// over 126 coordinates), nothing else named undetermined, and the drift
+/// quoted is k × the same figure at each to 1e-3. (×1 held six on main, at
+/// 6e-16 to 1e-12 of S's largest eigenvalue, the last at the cut: with
+/// each angle measured by its own lever, 550-920 mm here against a 510 mm
+/// spread, two of them are above it; the drift quoted moves from 0.5458 to
+/// 0.5452 mm.) The scaled nominal beyond the reader's reach limit is
+/// dropped ([`scaled_fixture`]).
+#[test]
+fn the_drift_gauge_does_not_depend_on_the_robot_s_scale() {
+    let dir = TempDir::new("axcal-s14-drift-scale");
+    let mut drift = Vec::new();
+    let mut names = Vec::new();
+    for k in [0.3, 1.0, 30.0, 300.0] {
+        let (r, m) = scaled_fixture(&dir, "example-readings", k);
+        let out = dir.join(format!("d-{k}.json"));
+        let (code, text, err) = run(&[
+            "identify",
+            "--robot",
+            r.to_str().unwrap(),
+            "--measurements",
+            m.to_str().unwrap(),
+            "--drift",
+            "20",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code, Some(0), "×{k}: {err}");
+        let mut held: Vec<&str> =
+            err.lines().filter(|l| l.contains("cannot identify this combination") && l.contains("held at the seed")).collect();
+        assert_eq!(held.len(), 4, "×{k}: {held:#?}");
+        assert!(held.iter().all(|l| l.contains("drift")), "×{k}: {held:#?}");
+        assert!(held.iter().any(|l| l.contains("spread over")), "×{k}: {held:#?}");
+        held.sort_unstable();
+        names.push(held.iter().map(|l| l.to_string()).collect::<Vec<_>>());
+        assert!(!err.contains("poorly determined: the data cannot identify"), "×{k}: nothing else undetermined: {err}");
+        let line = text.lines().chain(err.lines()).find(|l| l.starts_with("drift of the tracker")).unwrap_or_else(|| panic!("×{k}: {err}"));
+        let up_to: f64 = line.split("up to ").nth(1).and_then(|x| x.split(' ').next()).and_then(|x| x.parse().ok()).unwrap();
+        drift.push(up_to / k);
+    }
+    // the same held set at every scale: the same names, the same fit
+    for (i, k) in [(0, 0.3), (2, 30.0), (3, 300.0)] {
+        assert_eq!(names[i], names[1], "×{k} against ×1");
+        assert!((drift[i] / drift[1] - 1.0).abs() < 1e-3, "×{k}: {drift:?}");
+    }
+    // (measured: 0.5452-0.5453 mm per unit of k; main's binary at ×1 0.5458)
+    assert!((drift[1] / 0.5458 - 1.0).abs() < 0.01, "{drift:?}");
 }
 
 /// `plan`'s work budget (limits::MAX_PLAN_WORK) counted every random home

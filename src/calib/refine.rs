@@ -111,7 +111,9 @@ pub struct Refined {
     pub coordinates: Vec<Coord>,
     /// Per coordinate: the index in `robot.fix` of the fix holding it (None: fitted).
     pub held: Vec<Option<usize>>,
-    /// The directions held by the gauge, over `coordinates` (unit vectors).
+    /// The directions held by the gauge (those the data do not determine,
+    /// not the normals the fit is held by: build::Gauge), over
+    /// `coordinates` (unit vectors).
     pub gauge: Vec<nalgebra::DVector<f64>>,
     /// Every `[[prior]]`, prior against posterior (chain fits with a covariance).
     pub priors: Vec<super::PriorReport>,
@@ -177,8 +179,11 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
         pr.scale = robust_sigma(&norms, dof);
     }
     let with_priors = !pr.placed.is_empty();
-    let mut gauge =
-        if gauged && !seed_stage { gauge_of(&build_with(&cx, &wt, &est, &[], Loss::Trivial, &Vec::new(), &pr))? } else { Vec::new() };
+    let mut gauge = if gauged && !seed_stage {
+        gauge_of(&build_with(&cx, &wt, &est, &[], Loss::Trivial, &Gauge::default(), &pr))?
+    } else {
+        Gauge::default()
+    };
     let mut summaries = Vec::new();
     let mut outliers: Vec<(usize, usize)> = Vec::new();
     // The robust stage only has to come close enough for the outlier tests:
@@ -291,7 +296,9 @@ pub fn refine_owned(ds: &Dataset, robot: &Robot, seed: Estimate, scope: Scope, o
     }
     let coordinates = b.blocks.coordinates(&cx, &est);
     let held = b.blocks.held_by(&cx);
-    let gauge: Vec<nalgebra::DVector<f64>> = b.problem.held_directions().iter().map(|d| direction_over(&b, d, coordinates.len())).collect();
+    // (named as the directions the data do not determine, not the normals
+    // the problem is held by: build::Gauge::named)
+    let gauge: Vec<nalgebra::DVector<f64>> = b.named.iter().map(|d| direction_over(&b, d, coordinates.len())).collect();
     let sigma_hat = match (opts.covariance, absolute) {
         (false, _) => f64::NAN,
         (true, false) => cov.sigma2.sqrt(),
@@ -351,7 +358,7 @@ pub fn data_rss(ds: &Dataset, robot: &Robot, est: &Estimate) -> (f64, usize) {
 /// The fit's least-squares problem at `est` with every point included and
 /// no robust loss (for gradient checks and bounds).
 pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> Problem {
-    build(&Context::new(ds, robot, scope, est), &Weights::new(ds, robot, scope), est, &[], Loss::Trivial, &Vec::new()).problem
+    build(&Context::new(ds, robot, scope, est), &Weights::new(ds, robot, scope), est, &[], Loss::Trivial, &Gauge::default()).problem
 }
 
 /// The Cramér–Rao bound of a scope at the truth: the covariance of the
@@ -361,7 +368,7 @@ pub fn problem_at(ds: &Dataset, robot: &Robot, est: &Estimate, scope: Scope) -> 
 /// instance's block in it.
 pub fn cramer_rao(ds: &Dataset, robot: &Robot, truth: &Estimate, scope: Scope, sigma2: f64) -> Result<(Covariance, Table)> {
     let wt = Weights::new(ds, robot, scope);
-    let b = build(&Context::new(ds, robot, scope, truth), &wt, truth, &[], Loss::Trivial, &Vec::new());
+    let b = build(&Context::new(ds, robot, scope, truth), &wt, truth, &[], Loss::Trivial, &Gauge::default());
     let cov = b.covariance(&CovarianceOptions { sigma2: Some(sigma2), singular_values: false, ..Default::default() })?;
     Ok((cov, b.blocks))
 }
@@ -378,7 +385,7 @@ pub(crate) fn inspect<'a>(
 ) -> (Problem, Table, Context<'a>, Vec<Coord>, f64) {
     let wt = Weights::new(ds, robot, scope);
     let cx = Context::new(ds, robot, scope, est);
-    let b = build(&cx, &wt, est, &[], Loss::Trivial, &Vec::new());
+    let b = build(&cx, &wt, est, &[], Loss::Trivial, &Gauge::default());
     let coordinates = b.blocks.coordinates(&cx, est);
     let (_, dof) = all_norms(&cx, &wt, est);
     (b.problem, b.blocks, cx, coordinates, dof)

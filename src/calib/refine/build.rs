@@ -23,6 +23,12 @@ pub(super) struct Built {
     pub(super) blocks: Table,
     /// With latent joint angles: (pose, its offsets' block), in pose order.
     pub(super) latent: Vec<(usize, nlls::ParamId)>,
+    /// The identifiability decision's units of each block's tangent
+    /// coordinates ([`CovarianceOptions::units`], [`decision_units`]).
+    pub(super) units: Vec<Vec<f64>>,
+    /// The gauge's directions as the warnings name them ([`Gauge::named`]),
+    /// beside the normals the problem holds (`Problem::held_directions`).
+    pub(super) named: Vec<Vec<(nlls::ParamId, usize, f64)>>,
 }
 
 impl Built {
@@ -42,9 +48,11 @@ impl Built {
         })
     }
 
-    /// The covariance at the last solve (reusing its final linearisation).
+    /// The covariance at the last solve (reusing its final linearisation),
+    /// its null space decided in the fit's units ([`decision_units`]).
     pub(super) fn covariance(&self, opts: &CovarianceOptions) -> Result<Covariance> {
-        nlls::covariance_with(&self.problem, self.solved.as_ref(), opts)
+        let opts = CovarianceOptions { units: self.units.clone(), ..opts.clone() };
+        nlls::covariance_with(&self.problem, self.solved.as_ref(), &opts)
     }
 }
 
@@ -194,9 +202,12 @@ pub(super) fn build_with(
         latent::add_priors(&mut problem, l, &latent_ids);
     }
     crate::calib::priors::add(&mut problem, &blocks, &priors.placed);
+    let over = |dirs: &[Direction]| -> Vec<Vec<(nlls::ParamId, usize, f64)>> {
+        dirs.iter().map(|d| d.iter().map(|&(f, i, k, w)| (blocks.get(f, i).expect("a gauge block"), k, w)).collect()).collect()
+    };
+    let named = over(&gauge.named);
     if !gauge.is_empty() {
-        let dirs = gauge.iter().map(|d| d.iter().map(|&(f, i, k, w)| (blocks.get(f, i).expect("a gauge block"), k, w)).collect()).collect();
-        problem.set_held_directions(dirs);
+        problem.set_held_directions(over(&gauge.held));
     }
     // each family's rows of its own beyond the residuals' (the compiler
     // lists this match); in reverse table order, the curves' rows before
@@ -217,7 +228,100 @@ pub(super) fn build_with(
             Family::Axis | Family::Target | Family::Value | Family::Terms => {}
         }
     }
-    Built { problem, solved: None, blocks, latent: latent_ids }
+    let units = decision_units(cx, est, &blocks, problem.num_parameter_blocks());
+    Built { problem, solved: None, blocks, latent: latent_ids, units, named }
+}
+
+/// The calibration points' RMS distance (mm) from `centre` (a point) or,
+/// with `dir` (unit), from the line through `centre` along it; over every
+/// point of the calibration poses (the same for every problem of a
+/// refinement). None where it is no positive finite length (every point on
+/// the line, or all coinciding: no lever to measure by).
+fn rms_lever(cx: &Context, centre: &Vec3, dir: Option<&Vec3>) -> Option<f64> {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for pt in cx.poses().iter().flat_map(|&p| cx.ds.poses[p].points.iter().flatten()) {
+        let r = pt.pos - centre;
+        sum += match dir {
+            Some(d) => r.cross(d).norm_squared(),
+            None => r.norm_squared(),
+        };
+        n += 1;
+    }
+    let l = (sum / n.max(1) as f64).sqrt();
+    (n > 0 && l > 0.0 && l.is_finite()).then_some(l)
+}
+
+/// The data's spread: the RMS distance of the calibration points from
+/// their centroid (mm; [`rms_lever`]); None for no points or all coinciding.
+fn spread(cx: &Context) -> Option<f64> {
+    let (mut sum, mut n) = (Vec3::zeros(), 0usize);
+    for pt in cx.poses().iter().flat_map(|&p| cx.ds.poses[p].points.iter().flatten()) {
+        sum += pt.pos;
+        n += 1;
+    }
+    if n == 0 {
+        return None;
+    }
+    rms_lever(cx, &(sum / n as f64), None)
+}
+
+/// The units in which the fit's identifiability is decided
+/// ([`CovarianceOptions::units`], docs/theory.md §5.4a): per block (by its
+/// index), what one unit of each tangent coordinate amounts to at the
+/// reference lever [`crate::tol::RANK_SPREAD_MM`] (1 m, where the rule
+/// `rel_tol` of the largest eigenvalue was set in mm and rad). An angle's
+/// unit is its own lever over that metre: an axis tilt's and a revolute
+/// joint's term or curve correction's, the RMS distance of the calibration
+/// points from that axis line (what the angle moves them by, per rad); a
+/// drift rotation's, the points' RMS distance from their centroid (the
+/// tracker's rotation moves them about it). A length (a move across, a
+/// target coordinate, a drift translation, a prismatic joint's correction)
+/// is 1. An angle whose own lever is shorter than the spread is measured
+/// at the spread: a lever small against the data's extent (a target near
+/// the axis) is what leaves that angle weakly determined, the very thing
+/// the decision is to see, and scaling it out would call a column that
+/// barely moves the points determined (the Jacobi scaling's failure,
+/// f2950b1). A change of the unit of length (or the robot and its data
+/// built k times larger) multiplies every lever and the spread by k and
+/// leaves the angles: every column of `J D` then changes by one factor,
+/// which a relative cut does not see. No spread (no points, or all
+/// coinciding) leaves every unit at 1, as without units. Eliminated blocks
+/// are none of the covariance's (no entry).
+fn decision_units(cx: &Context, est: &Estimate, blocks: &Table, n_blocks: usize) -> Vec<Vec<f64>> {
+    use crate::calib::params::Coord;
+    let Some(spread) = spread(cx) else { return Vec::new() };
+    let unit = |lever: Option<f64>| lever.map_or(spread, |l| l.max(spread)) / crate::tol::RANK_SPREAD_MM;
+    let levers: Vec<f64> = (0..cx.robot.joints.len())
+        .map(|j| match (cx.robot.joints[j], est.lines.get(j)) {
+            (JointKind::Revolute, Some(line)) => unit(rms_lever(cx, &line.point, Some(&line.dir))),
+            (JointKind::Revolute, None) => unit(None),
+            (JointKind::Prismatic, _) => 1.0,
+        })
+        .collect();
+    let lever = |joint: usize| levers.get(joint).copied().unwrap_or(1.0);
+    let drift = spread / crate::tol::RANK_SPREAD_MM;
+    let mut units = vec![Vec::new(); n_blocks];
+    let mut coords = Vec::new();
+    for f in Family::ALL.into_iter().filter(|f| !f.eliminated()) {
+        for (i, id) in blocks.of(f).iter().enumerate() {
+            let Some(id) = id else { continue };
+            coords.clear();
+            f.coordinates(cx, est, i, &mut coords);
+            units[id.0] = coords
+                .iter()
+                .map(|c| match c {
+                    Coord::AxisTilt { joint, .. } => lever(*joint),
+                    Coord::AxisAcross { .. } | Coord::Target { .. } => 1.0,
+                    Coord::Drift { c, .. } if *c < 3 => 1.0,
+                    Coord::Drift { .. } => drift,
+                    Coord::Term { joint, .. } | Coord::Curve { joint, .. } => lever(*joint),
+                    // (eliminated: never in the covariance)
+                    Coord::Value { .. } => 1.0,
+                })
+                .collect();
+        }
+    }
+    units
 }
 
 /// Moves each fitted axis line's stored point along the line to the foot of
@@ -282,9 +386,37 @@ fn add_drift_penalties(problem: &mut Problem, blocks: &Table, d: &crate::calib::
     }
 }
 
-/// Held directions as (family, instance, tangent coordinate, weight) lists:
-/// the same for every problem a refinement builds.
-pub type Gauge = Vec<Vec<(Family, usize, usize, f64)>>;
+/// A direction over the fit's coordinates as (family, instance, tangent
+/// coordinate, weight): the same for every problem a refinement builds.
+pub type Direction = Vec<(Family, usize, usize, f64)>;
+
+/// The gauge of a refinement ([`gauge_of`]): what each problem is held
+/// orthogonal to, and the directions that holds, as the warnings name them.
+#[derive(Clone, Debug, Default)]
+pub struct Gauge {
+    /// The normals the fit is held orthogonal to
+    /// ([`crate::nlls::Covariance::gauge_normals`]).
+    pub held: Vec<Direction>,
+    /// The directions the data do not determine, as the warnings name
+    /// them (as many as `held`): S's own null vectors where the decision's
+    /// units do not change them (then `held` too); else `U`, the null
+    /// vectors of `D S D` (the null space is `D U`, held by `D⁻¹ U`;
+    /// docs/theory.md §5.4a): their shares are the same at every unit of
+    /// length, where `D U`'s in mm and rad move to the lengths as the robot
+    /// grows and `D⁻¹ U`'s name lengths for an angle's direction.
+    pub named: Vec<Direction>,
+}
+
+impl Gauge {
+    /// How many directions are held.
+    pub fn len(&self) -> usize {
+        self.held.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.held.is_empty()
+    }
+}
 
 /// The gauge of a chain fit at the last solve of `b` (or at its values when
 /// it was not solved): the directions the data cannot determine there, the
@@ -297,8 +429,10 @@ pub type Gauge = Vec<Vec<(Family, usize, usize, f64)>>;
 pub(super) fn gauge_of(b: &Built) -> Result<Gauge> {
     let cov =
         b.covariance(&CovarianceOptions { sigma2: Some(1.0), singular_values: false, null_space_only: true, ..Default::default() })?;
-    if cov.null_space.is_empty() {
-        return Ok(Vec::new());
+    // (held by the normals that keep the fit orthogonal to the null space
+    // in the decision's units: Covariance::gauge_normals)
+    if cov.gauge_normals.is_empty() {
+        return Ok(Gauge::default());
     }
     // (family, instance) of each block of the covariance
     let mut owner = std::collections::HashMap::new();
@@ -309,18 +443,48 @@ pub(super) fn gauge_of(b: &Built) -> Result<Gauge> {
             }
         }
     }
-    Ok(cov
-        .null_space
-        .iter()
-        .map(|v| {
-            let mut d = Vec::new();
-            for &(id, off, t) in &cov.blocks {
-                let (f, i) = owner[&id];
-                d.extend((0..t).filter(|&k| v[off + k] != 0.0).map(|k| (f, i, k, v[off + k])));
+    let over = |vs: &[nalgebra::DVector<f64>]| -> Vec<Direction> {
+        vs.iter()
+            .map(|v| {
+                let mut d = Vec::new();
+                for &(id, off, t) in &cov.blocks {
+                    let (f, i) = owner[&id];
+                    d.extend((0..t).filter(|&k| v[off + k] != 0.0).map(|k| (f, i, k, v[off + k])));
+                }
+                d
+            })
+            .collect()
+    };
+    // Named in the decision's units: where the units changed the decision
+    // (the null space `D U`, held by `D⁻¹ U`) by `U` itself, the same
+    // directions at every unit of length (shares in mm and rad of `D U`
+    // would move to the lengths as the robot grows); else by S's own.
+    let named = if cov.null_space == cov.gauge_normals {
+        over(&cov.null_space)
+    } else {
+        let mut inv = Vec::new();
+        for &(id, _, t) in &cov.blocks {
+            let u = b.units.get(id.0).map_or(&[][..], |u| &u[..]);
+            inv.extend((0..t).map(|k| u.get(k).copied().filter(|u| *u > 0.0 && u.is_finite()).unwrap_or(1.0)));
+        }
+        let dinv = nalgebra::DVector::from_vec(inv);
+        let mut basis: Vec<nalgebra::DVector<f64>> = Vec::new();
+        for v in &cov.null_space {
+            let mut w = v.component_mul(&dinv);
+            for _ in 0..2 {
+                for e in &basis {
+                    let c = e.dot(&w);
+                    w.axpy(-c, e, 1.0);
+                }
             }
-            d
-        })
-        .collect())
+            let n = w.norm();
+            if n > 0.0 && n.is_finite() {
+                basis.push(w / n);
+            }
+        }
+        over(&basis)
+    };
+    Ok(Gauge { held: over(&cov.gauge_normals), named })
 }
 
 pub(super) fn read_back(b: &Built, cx: &Context, out: &mut Estimate) {

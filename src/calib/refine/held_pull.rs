@@ -65,7 +65,7 @@ pub fn held_pulls(ds: &Dataset, robot: &Robot, r: &Refined, threshold: f64) -> R
     };
     let mut outliers = r.outliers.clone();
     outliers.sort_unstable();
-    let b = build_with(&cx, &wt, est, &outliers, Loss::Trivial, &Vec::new(), &pr);
+    let b = build_with(&cx, &wt, est, &outliers, Loss::Trivial, &super::Gauge::default(), &pr);
     let p = &b.problem;
     let coords = b.blocks.coordinates(&cx, est);
     let nb = p.num_parameter_blocks();
