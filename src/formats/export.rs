@@ -168,6 +168,18 @@ fn base_model(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<BaseMode
     BaseModel::new(robot.clone(), rp, r, from)
 }
 
+/// A robot file without `[[nominal]]` rows is refused as that file: the
+/// result's registration is to the nominal model, so without one it has
+/// none to give (campaign seed 17: the result was blamed).
+fn no_nominal(o: &ExportOptions) -> Result<()> {
+    match o.robot {
+        Some((rb, rp)) if rb.nominal.is_none() => {
+            Err(Error::input(rp, None, "has no [[nominal]] model: --frame base and --update need the base frame, the nominal model's"))
+        }
+        _ => Ok(()),
+    }
+}
+
 fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
     if let Some((rb, rp)) = o.robot {
         r.check_robot(rb, from, rp)?;
@@ -176,6 +188,7 @@ fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
     let (chain0, targets0) = at_zero_reading(&r.model());
     let base_from_tracker = || -> Result<Motion> {
         let robot = robot.ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
+        no_nominal(o)?;
         Ok(r.registration(robot)
             .ok_or_else(|| Error::input(from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): the base frame is not available"))?
             .tracker_from_base
@@ -193,6 +206,7 @@ fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
         }
         let uc = u.chain(o.tip, Some(&robot.joints))?;
         let (nominal_root, _, _) = u.nominal(&uc);
+        no_nominal(o)?;
         let reg = r.registration(robot).ok_or_else(|| {
             Error::input(from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): --update needs the base frame")
         })?;

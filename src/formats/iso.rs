@@ -100,6 +100,10 @@ pub struct PlanRun {
 /// `iso9283 plan`: with a result, planning needs its registration (the base frame).
 pub fn run_plan(robot: &Robot, robot_path: &Path, result: Option<&CalibratedResult>, o: &PlanOptions) -> Result<PlanRun> {
     let k = robot.length_unit.to_mm();
+    if result.is_some() && robot.nominal.is_none() {
+        // the registration is to the nominal model: the robot file lacks it, not the result (campaign seed 17)
+        return Err(Error::input(robot_path, None, "iso9283 plan needs the nominal model: [[nominal]] DH rows"));
+    }
     let reg = match result {
         Some(r) => Some(r.registration.as_ref().ok_or_else(|| {
             let msg = "the result holds no nominal registration (identify with [[nominal]] rows): planning with it needs the base frame";

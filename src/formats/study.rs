@@ -67,8 +67,10 @@ fn study_robot_with(
                     other => other,
                 })?,
                 None => {
-                    // a file that is not there: the study file's line names it
-                    if !base.join(f).is_file() {
+                    // a file that is not there: the study file's line names it (a
+                    // folder or a link that cannot be followed is there: the
+                    // reader names it and says why; campaign seed 17)
+                    if std::fs::symlink_metadata(base.join(f)).is_err() {
                         let msg = format!("robot_file {}: no such file (read relative to the study file's folder)", crate::error::quote(f));
                         return Err(at("robot_file", msg));
                     }
@@ -106,7 +108,7 @@ fn study_robot_with(
         let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
         let setup = crate::plan::Setup::new(r, &rf)?;
         let region = crate::plan::Region { bounds: setup.limits.clone(), poses: cfg.validation_poses, seed: cfg.seed }.sample();
-        if !base.join(plan).is_file() {
+        if std::fs::symlink_metadata(base.join(plan)).is_err() {
             return Err(at("plan", format!("plan {}: no such file (read relative to the study file's folder)", crate::error::quote(plan))));
         }
         let (design, r2) = load_plan(&base.join(plan), r, readings, region)?;
