@@ -17,10 +17,37 @@ outputs, or exit 2 with one line (warnings aside): after a mutated file,
 option's refusal docs/formats.md's table "refusals without a line" lists
 (`refusal_problem`); after mutated options, the option's refusal naming
 what was typed, or an input's refusal; never another exit, a run
-past its time (60 s of CPU; a study that warned it may run long, within
-its work budget, excepted) or memory (4 GB of address space), an input
-changed, a temporary file left. Each failure is kept in a folder under
---keep with its command line, to rerun by hand.
+past its time (60 s of CPU, --limit) or memory (4 GB of address space),
+an input changed, a temporary file left. Each failure is kept in a folder
+under --keep with its command line, to rerun by hand.
+
+Since session 16 (camp8) it also puts at an input's path what no text
+mutation makes (an empty file, NUL, invalid UTF-8, UTF-16, a file cut at a
+byte, a folder, nothing, links to /dev/null, to nowhere, to themselves and
+to a good copy, a sparse 3 GiB file, standard input), at the output's path
+a folder, a FIFO, a link, a read-only file, an input under another name
+(`..`, a linked folder, a hard link) or a missing folder (refused, nothing
+there touched), adds two to four options at once and scales typed numbers
+far out, and runs 4 % of the cases again with standard error or output at
+/dev/full (docs/guide.md: the same exit; 0, 1 or 2). Running as root, an
+unreadable file cannot be made (root reads it): not tried.
+
+A study is timed strictly (session 16; until then any timeout after its
+"this study may fit up to ..." warning passed, which hid a hang in any
+study the work budget admits): one that warns gets, while it runs, twice
+its own estimate and 30 s of CPU (the estimate is its most work at
+limits::STUDY_SECONDS_PER_POSE, read from src/limits.rs), and past that
+it fails. One whose allowance is beyond --long-cap (300 s), or that runs
+past --limit without a warning (a study under limits::STUDY_WARN_WORK may
+take ten CPU-minutes unannounced), is run again at one trial a grid point
+(`--trials 1`, every grid point and estimator still fitted) under the same
+rule, and a timeout there fails. Only a study beyond --long-cap even at one
+trial is left unchecked: counted, kept and listed in the summary.
+In short: a timeout is a failure unless the study's own warned figure
+(its "may fit up to W poses", times STUDY_SECONDS_PER_POSE) puts it beyond
+the time the campaign gives (--limit, raised to twice that estimate and
+30 s up to --long-cap) even at one trial; the warning alone excuses
+nothing.
 """
 import argparse
 import concurrent.futures as cf
@@ -395,10 +422,28 @@ def text_mut(rng, data):
 def opt_mut(rng, words, sub_opts):
     """Options: a value at or past a limit; an option of the subcommand added."""
     w = list(words)
-    k = rng.randrange(4)
+    k = rng.randrange(6)
     vals = INT_EDGES + EDGE_NUMBERS[:30] + ["auto", "none", "", "all", "1/0", "0/1", "2/2", "-1/2", "1/18446744073709551616",
                                           "1:scale", "7:scale", "0:scale", "1:scale=nan", "2:curve=1e308", "joint 1",
-                                          "axis 9", "target S9", "dir_urad=0,pos_mm=0", "dir_urad=nan", "1,1,1", "0.0.0"]
+                                          "axis 9", "target S9", "dir_urad=0,pos_mm=0", "dir_urad=nan", "1,1,1", "0.0.0",
+                                          # session 16: tiny and huge values, overflow to inf, odd forms
+                                          "1e-300", "-1e-300", "1e300", "1e309", "-1e309", "1e-7", "99999999999999999999",
+                                          "00001", "1/1", "3/2", "0/0", "0x10", "1,", ",1", "1e3,1e3,1e3", "-0/2"]
+    if k == 4 and sub_opts:
+        # odd combinations: two to four of the subcommand's options at once
+        add = []
+        for o in rng.sample(sub_opts, min(len(sub_opts), rng.randrange(2, 5))):
+            add += [o, rng.choice(vals)]
+        return w + add, f"added {' '.join(add)!r}"
+    if k == 5:
+        # a typed number scaled far out (1e-12 ... 1e12 times)
+        ni = [i for i, x in enumerate(w) if re.fullmatch(r"-?\d+(\.\d+)?", x)]
+        if ni:
+            i = rng.choice(ni)
+            s = rng.choice([1e-12, 1e-6, 1e-3, 1e3, 1e6, 1e12, -1.0])
+            old = w[i]
+            w[i] = repr(float(old) * s) if "." in old or s < 1 else str(int(float(old) * s))
+            return w, f"value {old!r} := {w[i]!r}"
     if k <= 1 and sub_opts:
         o = rng.choice(sub_opts)
         v = rng.choice(vals)
@@ -422,6 +467,89 @@ def opt_mut(rng, words, sub_opts):
 
 
 MUT = {"csv": csv_mut, "toml": toml_mut, "json": json_mut, "text": text_mut}
+
+
+class Placed:
+    """An input put in place otherwise than as a file of its bytes (session
+    16, camp8): a folder, nothing, a link (to /dev/null, to nowhere, to
+    itself, to a good copy elsewhere), a sparse file past the size limit, or
+    standard input ('-' typed for the path, the bytes piped in)."""
+
+    def __init__(self, how, data):
+        self.how, self.data = how, data
+
+    def __len__(self):
+        return len(self.data)
+
+
+PLACES = ["dir", "missing", "devnull", "dangling", "loop", "symlink", "sparse", "stdin"]
+
+
+def fs_mut(rng, data):
+    """A mutation of what the path holds rather than of its text: bytes no
+    text mutation makes (empty, NUL, invalid UTF-8, UTF-16, cut at a byte)
+    or a [`Placed`] input."""
+    k = rng.randrange(13)
+    if k == 0:
+        return b"", "empty file"
+    if k == 1 and data:
+        i = rng.randrange(len(data))
+        return data[:i] + b"\0" + data[i:], f"NUL byte at {i}"
+    if k == 2 and data:
+        i = rng.randrange(len(data))
+        b = rng.choice([b"\xff", b"\xc3", b"\xe9", b"\xed\xa0\x80", b"\xf4\x90\x80\x80"])
+        return data[:i] + b + data[i:], f"invalid UTF-8 {b!r} at {i}"
+    if k == 3:
+        return data.decode("utf-8", "replace").encode("utf-16"), "UTF-16 (with its BOM)"
+    if k == 4 and data:
+        i = rng.randrange(len(data))
+        return data[:i], f"cut at byte {i}"
+    how = PLACES[(k - 5) % len(PLACES)]
+    return Placed(how, data), f"placed: {how}"
+
+
+def place(p, m, d):
+    """Puts the [`Placed`] input `m` at `p` (in the run's folder `d`)."""
+    if m.how == "dir":
+        p.mkdir()
+        (p / "x.csv").write_bytes(m.data)
+    elif m.how == "devnull":
+        p.symlink_to("/dev/null")
+    elif m.how == "dangling":
+        p.symlink_to(d / "nowhere" / p.name)
+    elif m.how == "loop":
+        p.symlink_to(p)
+    elif m.how == "symlink":
+        (d / "real").mkdir(exist_ok=True)
+        (d / "real" / p.name).write_bytes(m.data)
+        p.symlink_to(d / "real" / p.name)
+    elif m.how == "sparse":
+        with open(p, "wb") as f:
+            f.truncate(3 << 30)  # 3 GiB of nothing on disk: past every input's size limit
+
+
+def placed_intact(p, m, d):
+    """The [`Placed`] input as it was put (None), or what changed."""
+    if m.how == "dir":
+        return None if p.is_dir() and (p / "x.csv").read_bytes() == m.data else "the folder changed"
+    if m.how in ("missing", "stdin"):
+        return None if not os.path.lexists(p) else "a file was made at the path"
+    if m.how == "sparse":
+        return None if p.is_file() and p.stat().st_size == 3 << 30 and not p.is_symlink() else "the sparse file changed"
+    if not p.is_symlink():
+        return "the link was replaced"
+    if m.how == "symlink" and (d / "real" / p.name).read_bytes() != m.data:
+        return "the link's file changed"
+    return None
+
+
+# Where an output may be put instead of a fresh path (session 16, camp8):
+# each must be refused, none may be written through, except where said.
+OUT_FILE = ["dir", "fifo", "symlink", "dangling", "noparent", "readonly", "input", "input-dotdot", "input-linkdir", "hardlink", "slash"]
+OUT_DIR = ["file", "fifo", "noparent", "inputs-dir", "symlink-dir"]
+# exit 0 is right for these: a folder of the inputs (the outputs' names are
+# not the inputs'), and a link to an empty folder
+OUT_MAY_WRITE = {"inputs-dir", "symlink-dir", "hardlink"}
 
 
 # ---------------------------------------------------------------- scenarios
@@ -743,48 +871,268 @@ def refusal_problem(l, paths, d, mutated, words, argv):
         return "not a refusal of the typed options: " + l[:120]
     if named is None:
         return "refusal names no input" if not l.startswith("axcal: ") else "an 'axcal:' refusal after a file was mutated"
-    if named != mutated and not (mutated and str(paths[mutated]) in l):
+    # another input's line that quotes the mutated file's name is where that
+    # name was written (a study's `robot_file = "robot.toml"` at its line,
+    # the file missing: seed 17 #1135), and names the file to fix
+    if named != mutated and not (mutated and (str(paths[mutated]) in l or f"'{paths[mutated].name}'" in l)):
         return f"names input {named}, not the mutated {mutated}"
     return None
 
 
-def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
+def seconds_per_pose():
+    """limits::STUDY_SECONDS_PER_POSE, read from src/limits.rs (the figure
+    the warning's CPU time is computed with; one figure, never a copy)."""
+    m = re.search(r"pub const STUDY_SECONDS_PER_POSE: f64 = ([0-9.eE+-]+);", (ROOT / "src/limits.rs").read_text())
+    if not m:
+        sys.exit("src/limits.rs: STUDY_SECONDS_PER_POSE not found")
+    return float(m.group(1))
+
+
+SPP = seconds_per_pose()
+
+
+def study_estimate(se):
+    """The CPU seconds a study's warning says its most work is (its
+    "may fit up to W poses" times STUDY_SECONDS_PER_POSE), or None."""
+    m = re.search(re.escape(LONG_STUDY) + r"([0-9][0-9.eE+]*) poses", se)
+    return float(m.group(1)) * SPP if m else None
+
+
+def allowed_cpu(estimate, limit_s):
+    """The CPU a study that warned may take: twice its own estimate (the
+    estimate is its most work, an adaptive study at its cap, at the slope
+    measured for limits::STUDY_FIT_OVERHEAD_POSES; twice for a fit that
+    costs more a pose than the measured ones) and 30 s, never below the
+    campaign's --limit."""
+    return max(limit_s, int(2 * estimate + 30))
+
+
+def launch(bin_, argv, cwd, io, limit_s, long_cap=None, stdin=None, stderr_to=None, stdout_to=None):
+    """Runs the binary once, standard output and error into files in `io`
+    (outside the run's folder). A study (`long_cap` given) that warns it
+    may run long has its CPU limit raised, while it runs, to
+    [`allowed_cpu`] of its own estimate; beyond `long_cap` it is stopped
+    at once ("beyond": the caller runs it smaller). Returns (exit status,
+    or "timeout" / "beyond"; stdout; stderr; wall s; the CPU limit used;
+    the estimate or None)."""
+    io.mkdir(parents=True, exist_ok=True)
+    so_p, se_p = io / "stdout", io / "stderr"
+    lim = limit_s
+
+    # the hard limit leaves room for the soft one to be raised (no privilege needed)
+    hard = max(limit_s, long_cap or 0) + 5
+
+    def pre():
+        os.nice(19)
+        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
+        resource.setrlimit(resource.RLIMIT_CPU, (limit_s, hard))
+
+    t0 = time.time()
+    est = None
+    with open(stdout_to or so_p, "wb") as so, open(stderr_to or se_p, "wb") as se:
+        pr = subprocess.Popen([bin_] + argv, cwd=cwd, preexec_fn=pre, stdout=so, stderr=se,
+                              stdin=subprocess.PIPE if stdin is not None else subprocess.DEVNULL)
+    if stdin is not None:
+        def feed():
+            try:
+                pr.stdin.write(stdin)
+                pr.stdin.close()
+            except OSError:
+                pass
+        import threading
+        threading.Thread(target=feed, daemon=True).start()
+    while True:
+        try:
+            code = pr.wait(timeout=0.1)
+            break
+        except subprocess.TimeoutExpired:
+            pass
+        if long_cap is not None and est is None and stderr_to is None:
+            e = study_estimate(se_p.read_bytes().decode("utf-8", "replace"))
+            if e is not None:
+                est = e
+                want = allowed_cpu(e, limit_s)
+                if want > long_cap:
+                    pr.kill()
+                    pr.wait()
+                    code = "beyond"
+                    break
+                if want > lim:
+                    lim = want
+                    try:
+                        resource.prlimit(pr.pid, resource.RLIMIT_CPU, (lim, hard))
+                    except OSError:
+                        pass
+        if time.time() - t0 > lim * 4:
+            pr.kill()
+            pr.wait()
+            code = "timeout"
+            break
+    if code in (-24, -9) and code != "beyond":
+        code = "timeout"  # SIGXCPU at the soft limit, SIGKILL at the hard one
+    rd = lambda f, q: (q.read_bytes().decode("utf-8", "replace") if f is None else "")
+    return code, rd(stdout_to, so_p), rd(stderr_to, se_p), time.time() - t0, lim, est
+
+
+def smaller_study(argv):
+    """A study's command line at one trial a grid point (its --trials,
+    --tolerance and --shard dropped): what a study too long for the
+    campaign is run as instead, so that a hang in it still shows."""
+    out, skip = [], False
+    for w in argv:
+        if skip:
+            skip = False
+            continue
+        if w in ("--trials", "--tolerance", "--shard"):
+            skip = True
+            continue
+        if w.startswith(("--trials=", "--tolerance=", "--shard=")):
+            continue
+        out.append(w)
+    return out + ["--trials", "1"]
+
+
+def place_out(how, out, d, paths):
+    """Puts something at the output path (an output mutation); the path to
+    give the run."""
+    real = [p for p in paths.values() if p.is_file() and not p.is_symlink()]
+    inp = real[0] if real else None
+    if how in ("input", "input-dotdot", "input-linkdir", "hardlink") and inp is None:
+        how = "noparent"
+    if how == "dir":
+        out.mkdir()
+        (out / "keep.txt").write_bytes(b"keep\n")
+    elif how == "fifo":
+        os.mkfifo(out)
+    elif how == "symlink":
+        (d / "elsewhere.txt").write_bytes(b"keep\n")
+        out.symlink_to(d / "elsewhere.txt")
+    elif how == "dangling":
+        out.symlink_to(d / "nowhere" / out.name)
+    elif how == "noparent":
+        return str(d / "nowhere" / out.name)
+    elif how == "readonly" or how == "file":
+        out.write_bytes(b"keep\n")
+        if how == "readonly":
+            os.chmod(out, 0o444)
+    elif how == "input":
+        return str(inp)
+    elif how == "input-dotdot":
+        (d / "sub").mkdir()
+        return f"{d}/sub/../{inp.name}"
+    elif how == "input-linkdir":
+        (d / "ln").symlink_to(d)
+        return f"{d}/ln/{inp.name}"
+    elif how == "hardlink":
+        os.link(inp, out)
+    elif how == "slash":
+        return str(out) + "/"
+    elif how == "inputs-dir":
+        return str(d)
+    elif how == "symlink-dir":
+        (d / "target").mkdir()
+        out.symlink_to(d / "target")
+    return str(out)
+
+
+def out_intact(how, out, d):
+    """What an output mutation put in place is still there as it was (None), or what changed."""
+    if how == "dir":
+        return None if out.is_dir() and not out.is_symlink() and (out / "keep.txt").read_bytes() == b"keep\n" else "the folder at --out changed"
+    if how == "fifo":
+        import stat
+        return None if stat.S_ISFIFO(os.lstat(out).st_mode) else "the FIFO at --out was replaced"
+    if how in ("symlink", "dangling", "symlink-dir"):
+        if not out.is_symlink():
+            return "the link at --out was replaced"
+        if how == "symlink" and (d / "elsewhere.txt").read_bytes() != b"keep\n":
+            return "written through the link at --out"
+    if how in ("readonly", "file"):
+        return None if out.is_file() and out.read_bytes() == b"keep\n" else f"the {how} file at --out was replaced"
+    return None
+
+
+def keep_run(d, k):
+    """Copies the run's folder for a look by hand: links as links, no FIFO,
+    a sparse file as a note."""
+    import stat
+    k.mkdir(parents=True)
+    for f in d.rglob("*"):
+        rel = k / f.relative_to(d)
+        st = os.lstat(f)
+        if stat.S_ISLNK(st.st_mode):
+            rel.parent.mkdir(parents=True, exist_ok=True)
+            rel.symlink_to(os.readlink(f))
+        elif stat.S_ISDIR(st.st_mode):
+            rel.mkdir(parents=True, exist_ok=True)
+        elif stat.S_ISREG(st.st_mode):
+            rel.parent.mkdir(parents=True, exist_ok=True)
+            if st.st_size > 100 << 20:
+                rel.write_text(f"a sparse file of {st.st_size} bytes\n")
+            else:
+                shutil.copy2(f, rel)
+        else:
+            rel.parent.mkdir(parents=True, exist_ok=True)
+            rel.write_text(f"not a file (mode {st.st_mode:o})\n")
+
+
+def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s, out_how=None, std=None, long_cap=300):
+    """One run: `which` the mutated input (-1 the options, -2 none, -3 the
+    output's path: `out_how`); `std` "stderr-full" or "stdout-full" runs it
+    a second time with that stream at /dev/full."""
     d = Path(tempfile.mkdtemp(dir=work))
-    paths = {}
+    io = Path(str(d) + ".io")
+    paths, named, stdin = {}, {}, None
     for i, (name, kind, b) in enumerate(sc["inputs"]):
         ext = {"csv": "csv", "toml": "toml", "json": "json", "text": "txt"}[kind]
         if name == "ur5":
             ext = "urdf"
         p = d / (name + "." + ext)
-        p.write_bytes(mutated if i == which else b)
+        m = mutated if i == which else b
+        if isinstance(m, Placed):
+            place(p, m, d)
+            if m.how == "stdin":
+                stdin = m.data
+        else:
+            p.write_bytes(m)
         paths[name] = p
+        named[name] = Path("-") if isinstance(m, Placed) and m.how == "stdin" else p
     out = d / sc["out"]
+    out_arg = place_out(out_how, out, d, paths) if out_how else str(out)
     argv = []
     for a in sc["argv"]:
         if a == "{@opts}":
             argv += argv_words
             continue
-        a = a.replace("{out}", str(out)).replace("{dir}", str(d))
-        for n, p in paths.items():
+        a = a.replace("{out}", out_arg).replace("{dir}", str(d))
+        for n, p in named.items():
             a = a.replace("{" + n + "}", str(p))
         argv.append(a)
+    if stdin is not None and not any(a == "-" for a in argv):
+        stdin = None  # an input read through another (a URDF beside its robot file): simply missing
 
-    def pre():
-        os.nice(19)
-        resource.setrlimit(resource.RLIMIT_AS, (4 << 30, 4 << 30))
-        resource.setrlimit(resource.RLIMIT_CPU, (limit_s, limit_s + 5))
-
-    t0 = time.time()
-    try:
-        o = subprocess.run([bin_] + argv, capture_output=True, cwd=d, timeout=limit_s * 4, preexec_fn=pre)
-        code, se, so = o.returncode, o.stderr.decode("utf-8", "replace"), o.stdout.decode("utf-8", "replace")
-    except subprocess.TimeoutExpired as e:
-        code, se, so = "timeout", (e.stderr or b"").decode("utf-8", "replace"), ""
-    dt = time.time() - t0
-    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    study = sc.get("sub") == "study"
+    code, so, se, dt, lim, est = launch(bin_, argv, d, io, limit_s, long_cap if study else None, stdin)
+    note = None
+    if study and code in ("beyond", "timeout"):
+        # A study the campaign cannot run whole (its own estimate beyond
+        # --long-cap, or past --limit without a warning: a study under
+        # limits::STUDY_WARN_WORK may take ten CPU-minutes) is run again at
+        # one trial a grid point, every grid point and estimator still
+        # fitted, under the same rule: a hang shows there, and a timeout
+        # there is a failure. Only a study too long even so is left
+        # unchecked, counted and listed in the summary (never passed).
+        first = (code, est)
+        small = smaller_study(argv)
+        shutil.rmtree(out, ignore_errors=True) if out.is_dir() else None
+        code, so, se, dt, lim, est = launch(bin_, small, d, io, limit_s, long_cap, stdin)
+        note = f"rerun at 1 trial (first run: {first[0]}, estimate {first[1] and round(first[1])} s)"
+        argv = small
     prob = None
     if code == 0:
-        prob = check_out(out)
+        prob = check_out(Path(out_arg.rstrip("/"))) if out_how not in ("inputs-dir",) else None
+        if out_how and out_how not in OUT_MAY_WRITE and not (out_how == "noparent" and "." not in sc["out"]):
+            prob = prob or f"exit 0 with --out {out_how}"
         if not prob and NONFINITE.search(so):
             prob = "stdout non-finite: " + so[:200]
     elif code == 2:
@@ -793,23 +1141,46 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
             prob = "panic text"
         elif len(ls) != 1:
             prob = f"{len(ls)} stderr lines"
+        elif out_how:
+            l = ls[0]
+            prob = message_problem(l, argv) or (None if l.startswith("axcal: ") or l.startswith(str(d)) else "not a refusal: " + l[:120])
         else:
             names = [n for n, _, _ in sc["inputs"]]
             mutated_name = names[which] if which >= 0 else None
-            prob = refusal_problem(ls[0], paths, d, mutated_name, argv_words if which < 0 else None, argv)
-    elif (code == -24 or code == "timeout") and LONG_STUDY in se:
-        # a study the budget admits and that said, before its first
-        # trial, how long it may run (limits::STUDY_WARN_WORK): not a hang
-        prob = None
-    elif code == -24 or code == "timeout":
-        prob = f"over {limit_s} s CPU ({dt:.0f} s wall)"
+            prob = refusal_problem(ls[0], named, d, mutated_name, argv_words if which == -1 else None, argv)
+    elif code == "beyond":
+        note = (note or "") + "; unchecked: beyond --long-cap even at 1 trial"
+    elif code == "timeout":
+        prob = f"over {lim} s CPU ({dt:.0f} s wall)" + (f", its own estimate {est:.0f} s" if est else "") + (f"; {note}" if note else "")
     else:
         prob = f"exit {code}"
+    if prob is None and std and code in (0, 2):
+        # the same run with a standard stream at /dev/full (docs/guide.md):
+        # stderr refused -> the same exit, quietly; stdout refused -> 0, 1 or 2
+        shutil.rmtree(out, ignore_errors=True) if out.is_dir() and not out.is_symlink() and out_how is None else None
+        if out.is_file() and out_how is None:
+            out.unlink()
+        full = {"stderr_to" if std == "stderr-full" else "stdout_to": "/dev/full"}
+        c2, _, se2, _, _, _ = launch(bin_, argv, d, io, limit_s, None, stdin, **full)
+        if std == "stderr-full" and c2 != code:
+            prob = f"stderr at /dev/full: exit {c2}, not {code}"
+        elif std == "stdout-full" and c2 not in (0, 1, 2):
+            prob = f"stdout at /dev/full: exit {c2}"
+        elif std == "stdout-full" and "panicked" in se2:
+            prob = "stdout at /dev/full: panic text"
     if prob is None:
         for i, (name, kind, b) in enumerate(sc["inputs"]):
             want = mutated if i == which else b
-            if paths[name].read_bytes() != want:
+            if isinstance(want, Placed):
+                r = placed_intact(paths[name], want, d)
+                if r:
+                    prob = f"input {name}: {r}"
+            elif not paths[name].is_file() or paths[name].is_symlink() or paths[name].read_bytes() != want:
                 prob = f"input {name} changed"
+        if out_how and not prob:
+            r = out_intact(out_how, out, d)
+            if r:
+                prob = r
         for f in d.rglob("*"):
             if ".tmp" in f.name:
                 prob = f"temp file left: {f.name}"
@@ -818,19 +1189,28 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s):
     if code == 2:
         l = [l for l in se.splitlines() if not l.startswith("axcal: warning:")][:1]
         l = l[0] if l else ""
-        for n, p in paths.items():
+        for n, p in named.items():
             if l.startswith(str(p) + ":"):
                 rest = l[len(str(p)) + 1:]
                 form = f"{n}:LINE" if re.match(r"\d+:", rest) else f"{n}:whole"
         form = form or ("axcal" if l.startswith("axcal:") else "other")
-    res = dict(label=sc["label"], desc=desc, code=code, dt=dt, prob=prob, form=form,
+    res = dict(label=sc["label"], desc=desc, code=code, dt=dt, prob=prob, form=form, note=note,
                first=(se.splitlines() or [""])[-1][:300].replace(str(d), "D"), argv=argv)
-    if prob:
+    if prob or (note and "unchecked" in note):
         k = Path(keep) / f"{sc['label'].replace(' ', '_')}-{os.getpid()}-{time.time_ns()}"
-        shutil.copytree(d, k)
-        (k / "cmd.json").write_text(json.dumps(dict(argv=argv, desc=desc, stderr=se[-3000:], code=str(code))))
+        keep_run(d, k)
+        (k / "cmd.json").write_text(json.dumps(dict(argv=argv, desc=desc, stderr=se[-3000:], code=str(code), note=note)))
+        if stdin is not None:
+            (k / "stdin").write_bytes(stdin)
         res["kept"] = str(k)
+    for f in list(d.rglob("*")):
+        try:
+            if f.is_dir() and not f.is_symlink():
+                os.chmod(f, 0o755)
+        except OSError:
+            pass
     shutil.rmtree(d, ignore_errors=True)
+    shutil.rmtree(io, ignore_errors=True)
     return res
 
 
@@ -846,6 +1226,8 @@ def main():
     ap.add_argument("--keep", default="/tmp/axcal-campaign-fail")
     ap.add_argument("--log", default="")
     ap.add_argument("--limit", type=int, default=60, help="CPU seconds a run may take")
+    ap.add_argument("--long-cap", type=int, default=300,
+                    help="CPU seconds a study that warned it may run long may be given (twice its own estimate); beyond, it runs at 1 trial")
     a = ap.parse_args()
     bin_ = str(Path(a.bin).resolve())
     work = tempfile.mkdtemp(prefix="axcal-campaign-")
@@ -865,30 +1247,46 @@ def main():
             sys.exit(f"scenario {sc['label']} unmutated: exit {r['code']}, {r['prob']}: {r['first']}")
 
     def draw(i):
-        """Run i's mutation, from its own stream (seed, i): drawn in the worker."""
+        """Run i's mutation, from its own stream (seed, i): drawn in the
+        worker. Since session 16 (camp8) a run may instead put something at
+        the output's path (6 %), place an input otherwise than as a file of
+        its bytes or give it bytes no text mutation makes (12 % of the
+        input mutations, [`fs_mut`]), and 4 % of runs are run again with
+        standard error or output at /dev/full: seeds up to 16 drew from the
+        file before that change (git history)."""
         rng = random.Random(a.seed * 1_000_003 + i)
         sc = S[i % len(S)]
+        std = rng.choice(["stderr-full", "stdout-full"]) if rng.random() < 0.04 else None
+        tag = f" [{std}]" if std else ""
+        words = list(sc["opts"] or [])
+        if rng.random() < 0.06:
+            how = rng.choice(OUT_FILE if "." in sc["out"] else OUT_DIR)
+            return sc, -3, None, words, f"#{i} --out: {how}{tag}", how, std
         n_in = len(sc["inputs"]) + (1 if sc["opts"] is not None else 0)
         which = rng.randrange(n_in)
-        words = list(sc["opts"] or [])
         if which == len(sc["inputs"]):
             words, desc = opt_mut(rng, words, subs[sc["sub"]])
-            return sc, -1, None, words, f"#{i} opts: {desc}"
+            return sc, -1, None, words, f"#{i} opts: {desc}{tag}", None, std
         name, kind, b = sc["inputs"][which]
+        if rng.random() < 0.12:
+            m, desc = fs_mut(rng, b)
+            return sc, which, m, words, f"#{i} {name}: {desc}{tag}", None, std
         m, desc = MUT[kind](rng, b)
         while a.stack and rng.random() < 0.5 and len(m) < 4_000_000:
             m, d2 = MUT[kind](rng, m)
             desc += " + " + d2
-        return sc, which, m, words, f"#{i} {name}: {desc}"
+        return sc, which, m, words, f"#{i} {name}: {desc}{tag}", None, std
 
     def job(i):
-        return one(bin_, *draw(i), work, a.keep, a.limit)
+        sc, which, m, words, desc, how, std = draw(i)
+        return one(bin_, sc, which, m, words, desc, work, a.keep, a.limit, out_how=how, std=std, long_cap=a.long_cap)
 
     Path(a.keep).mkdir(parents=True, exist_ok=True)
     logf = open(a.log, "a") if a.log else None
     t0 = time.time()
     stats = {}
     fails = 0
+    unchecked = []
     with cf.ThreadPoolExecutor(a.jobs) as ex:
         futs = [ex.submit(job, i) for i in range(a.start, a.start + a.runs)]
         for f in cf.as_completed(futs):
@@ -901,11 +1299,17 @@ def main():
                 st[2] += 1
                 fails += 1
                 print(f"FAIL {r['label']}: {r['desc']}: {r['prob']}: {r['first']} ({r.get('kept')})", flush=True)
+            if r.get("note") and "unchecked" in r["note"]:
+                unchecked.append(f"{r['label']}: {r['desc']} ({r.get('kept')})")
             if logf:
                 logf.write(json.dumps({k: v for k, v in r.items() if k != "argv"}) + "\n")
     print(f"seed {a.seed}: {a.runs} runs in {time.time()-t0:.0f} s, {fails} failures")
     for k, (n, t, fl, mx) in sorted(stats.items()):
         print(f"  {k}: {n} runs, {t:.0f} s, max {mx:.1f} s, {fl} failures")
+    # never passed silently: a study too long for --long-cap even at one trial
+    print(f"  unchecked (a study beyond --long-cap {a.long_cap} s even at 1 trial): {len(unchecked)}")
+    for u in unchecked:
+        print(f"    {u}")
     shutil.rmtree(work, ignore_errors=True)
 
 
