@@ -113,10 +113,10 @@ fn a_robot_file_without_nominal_is_blamed_by_iso_plan_with_a_result() {
 /// Campaign seed 17, run #1001 (`study robot`, the robot file a link to
 /// itself): a study's `robot_file` (and `plan`) that is there but is no
 /// readable file (a folder, a link loop) was refused at the study file's
-/// line as "no such file"; the reader names the file and says why now
-/// ("is a folder, not a file", "cannot read the file: ..."), and only a
-/// path with nothing at it is "no such file". Failed on main's binary
-/// (`study.toml:3: robot_file 'robot.toml': no such file`).
+/// line as "no such file"; now a folder is "is a folder, not a file" at
+/// that line, a link loop the reader's "cannot read the file: ..." naming
+/// the file, and only a path with nothing at it is "no such file". Failed
+/// on main's binary (`study.toml:3: robot_file 'robot.toml': no such file`).
 #[test]
 fn a_study_robot_file_that_is_a_folder_or_a_loop_is_named_as_it_is() {
     let d = TempDir::new(&format!("axcal-camp8-studyrobot-{}", std::process::id()));
@@ -125,9 +125,15 @@ fn a_study_robot_file_that_is_a_folder_or_a_loop_is_named_as_it_is() {
     let robot = d.join("robot.toml");
     let out = d.join("out");
     let args = ["study", "--config", study.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", "1"];
+    // a folder: the study's line (the value names a folder); the fuzz test's
+    // seed 11 #21224 had `robot_file = ""` named as the study's own folder
     std::fs::create_dir(&robot).unwrap();
-    refused(&args, &format!("{}: ", robot.display()), &["is a folder, not a file"]);
+    refused(&args, &format!("{}:3: ", study.display()), &["robot_file 'robot.toml': is a folder, not a file"]);
     std::fs::remove_dir(&robot).unwrap();
+    let text = std::fs::read_to_string(&study).unwrap();
+    std::fs::write(&study, text.replace("robot_file = \"robot.toml\"", "robot_file = \"\"")).unwrap();
+    refused(&args, &format!("{}:3: ", study.display()), &["robot_file '': is a folder, not a file"]);
+    std::fs::write(&study, text).unwrap();
     #[cfg(unix)]
     {
         std::os::unix::fs::symlink(&robot, &robot).unwrap();

@@ -44,6 +44,23 @@ fn study_robot(cfg: StudyConfig, source: &Path, base: &Path, text: &str) -> Resu
     study_robot_with(cfg, source, base, text, None)
 }
 
+/// What is wrong with a file a study file names (`robot_file`, `plan`)
+/// that the study file's line says: nothing at the path, or a folder
+/// there (a folder's name, `""` or `.`: the study's own folder). Anything
+/// else there (a link that cannot be followed, an unreadable file) is the
+/// reader's to name, the file and why (campaign seed 17; the fuzz test's
+/// seed 11 #21224 found `robot_file = ""` named as the folder).
+fn not_a_file(base: &Path, f: &str, key: &str) -> Option<String> {
+    let p = base.join(f);
+    if std::fs::symlink_metadata(&p).is_err() {
+        Some(format!("{key} {}: no such file (read relative to the study file's folder)", crate::error::quote(f)))
+    } else if p.is_dir() {
+        Some(format!("{key} {}: is a folder, not a file", crate::error::quote(f)))
+    } else {
+        None
+    }
+}
+
 /// [`study_robot`] with the robot file's text already in memory (a shard
 /// spec carries it); a plan is still read from `base`.
 fn study_robot_with(
@@ -67,11 +84,7 @@ fn study_robot_with(
                     other => other,
                 })?,
                 None => {
-                    // a file that is not there: the study file's line names it (a
-                    // folder or a link that cannot be followed is there: the
-                    // reader names it and says why; campaign seed 17)
-                    if std::fs::symlink_metadata(base.join(f)).is_err() {
-                        let msg = format!("robot_file {}: no such file (read relative to the study file's folder)", crate::error::quote(f));
+                    if let Some(msg) = not_a_file(base, f, "robot_file") {
                         return Err(at("robot_file", msg));
                     }
                     read_robot(&base.join(f))?
@@ -108,8 +121,8 @@ fn study_robot_with(
         let rf = base.join(cfg.robot_file.as_deref().unwrap_or_default());
         let setup = crate::plan::Setup::new(r, &rf)?;
         let region = crate::plan::Region { bounds: setup.limits.clone(), poses: cfg.validation_poses, seed: cfg.seed }.sample();
-        if std::fs::symlink_metadata(base.join(plan)).is_err() {
-            return Err(at("plan", format!("plan {}: no such file (read relative to the study file's folder)", crate::error::quote(plan))));
+        if let Some(msg) = not_a_file(base, plan, "plan") {
+            return Err(at("plan", msg));
         }
         let (design, r2) = load_plan(&base.join(plan), r, readings, region)?;
         cfg.design = Some(design);
