@@ -589,6 +589,14 @@ fn issue25_scenarios(dir: &Path, ex_robot: &[u8], exr_robot: &[u8], exr_chain: &
                 "{out}",
                 "--drift-cycles",
                 "3",
+                // a Monte Carlo of 50 trials a batch, at most 4 batches (the
+                // default 1,000 and 100): the same code on every input, at
+                // a twentieth of the cost that was most of these runs' CPU
+                // (session 17; the default's figures are tests/iso9283.rs's)
+                "--mc-batch",
+                "50",
+                "--mc-max-batches",
+                "4",
             ]),
             inputs: vec![input("robot", Kind::Toml, iso_robot), input("meas", Kind::Csv, iso_meas), input("test", Kind::Csv, iso_test)],
             out: "iso.json",

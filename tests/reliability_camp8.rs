@@ -144,3 +144,71 @@ fn a_study_robot_file_that_is_a_folder_or_a_loop_is_named_as_it_is() {
     refused(&args, &format!("{}:3: ", study.display()), &["robot_file 'robot.toml': no such file"]);
     assert!(!out.exists());
 }
+
+/// `iso9283 evaluate --mc-batch B --mc-max-batches M` (session 17: the
+/// fuzz test's ISO runs were mostly this Monte Carlo): without them the
+/// file is byte-identical to one asked for with the defaults (1000, 100);
+/// with 50 and 4 the file states them (`mc`), every RP quotes at most
+/// 50 × 4 trials and at least the two batches the stop rule compares, and
+/// RP's value (the points' own, no Monte Carlo in it) is the default run's.
+/// Out of range (a batch below one shape group, one batch, a product past
+/// 1,000,000) is refused naming the option, before any input is read.
+#[test]
+fn iso_evaluate_takes_a_smaller_monte_carlo_and_states_it() {
+    let d = TempDir::new(&format!("axcal-camp8-mc-{}", std::process::id()));
+    let p = |n: &str| d.join(n).display().to_string();
+    let pr = fixture("plan/robot.toml");
+    let ok = |o: std::process::Output| assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    ok(common::axcal(&["iso9283", "plan", "--robot", &pr, "--cycles", "8", "--out", &p("test.csv")]));
+    ok(common::axcal(&["simulate", "--robot", &pr, "--iso", &p("test.csv"), "--repeatability", "0.01", "--out-dir", &p("sim")]));
+    let s = |n: &str| d.join("sim").join(n).display().to_string();
+    let (robot, meas, test) = (s("robot.toml"), s("iso.csv"), p("test.csv"));
+    let eval = |out: &str, extra: &[&str]| {
+        let mut a = vec!["iso9283", "evaluate", "--robot", &robot, "--measurements", &meas, "--commanded", &test, "--out", out];
+        a.extend_from_slice(extra);
+        ok(common::axcal(&a));
+        std::fs::read(out).unwrap()
+    };
+    let (a, b, c) = (p("a.json"), p("b.json"), p("c.json"));
+    let default = eval(&a, &[]);
+    assert_eq!(default, eval(&b, &["--mc-batch", "1000", "--mc-max-batches", "100"]), "the defaults asked for change the file");
+    let small: serde_json::Value = serde_json::from_slice(&eval(&c, &["--mc-batch", "50", "--mc-max-batches", "4"])).unwrap();
+    let full: serde_json::Value = serde_json::from_slice(&default).unwrap();
+    let mc = &small["uncertainty"]["mc"];
+    assert_eq!((mc["batch"].as_u64(), mc["max_batches"].as_u64()), (Some(50), Some(4)), "{mc}");
+    let rps = |v: &serde_json::Value| -> Vec<(f64, u64)> {
+        let mut out = Vec::new();
+        for m in v["models"].as_array().unwrap() {
+            for f in m["poses"].as_array().unwrap() {
+                out.push((f["rp"]["value"].as_f64().unwrap(), f["rp"]["mc_trials"].as_u64().unwrap()));
+            }
+        }
+        out
+    };
+    let (rs, rf) = (rps(&small), rps(&full));
+    assert!(!rs.is_empty() && rs.len() == rf.len());
+    for ((vs, ts), (vf, tf)) in rs.iter().zip(&rf) {
+        assert_eq!(vs, vf, "RP's value depends on the points alone");
+        assert!((100..=200).contains(ts), "{ts} trials at 50 x 4");
+        assert!(*tf >= 2000, "{tf} trials at the default");
+    }
+    let args = |b: &'static str, m: &'static str| {
+        vec![
+            "iso9283",
+            "evaluate",
+            "--robot",
+            "/nonexistent/r.toml",
+            "--measurements",
+            "/nonexistent/m.csv",
+            "--out",
+            "/nonexistent/o.json",
+            "--mc-batch",
+            b,
+            "--mc-max-batches",
+            m,
+        ]
+    };
+    refused(&args("4", "100"), "axcal: ", &["--mc-batch 4"]);
+    refused(&args("1000", "1"), "axcal: ", &["--mc-max-batches 1"]);
+    refused(&args("10000", "101"), "axcal: ", &["--mc-batch 10000 x --mc-max-batches 101", "1000000"]);
+}

@@ -40,6 +40,12 @@ struct EvalArgs {
     /// Seed of the Monte Carlo.
     #[arg(long, default_value_t = 9283)]
     seed: u64,
+    /// Monte Carlo trials per batch (at least 5, one shape group; docs/iso9283.md §5).
+    #[arg(long, default_value_t = McOptions::default().batch)]
+    mc_batch: usize,
+    /// Most Monte Carlo batches (at least 2; --mc-batch x this at most 1,000,000).
+    #[arg(long, default_value_t = McOptions::default().max_batches)]
+    mc_max_batches: usize,
     /// Cycles per drift group at P1 (consecutive in measurement order; drift compares the first group with the last).
     #[arg(long, default_value_t = axcal::iso9283::evaluate::DRIFT_CYCLES)]
     drift_cycles: usize,
@@ -169,6 +175,8 @@ pub fn run(a: Args) -> Result<()> {
 }
 
 fn evaluate(a: EvalArgs) -> Result<()> {
+    // options first: refused before any input is read
+    let mc = McOptions::asked(a.seed, a.mc_batch, a.mc_max_batches).map_err(Error::Options)?;
     let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
     inputs.extend(a.result.as_deref());
     inputs.extend(a.commanded.as_deref());
@@ -194,7 +202,7 @@ fn evaluate(a: EvalArgs) -> Result<()> {
         .as_ref()
         .map(|p| read_result(p).and_then(|r| axcal::formats::iso::calibrated(&r, &robot, Some(p), &a.robot)))
         .transpose()?;
-    let o = EvalOptions { mc: McOptions { seed: a.seed, ..McOptions::default() }, drift_cycles: a.drift_cycles };
+    let o = EvalOptions { mc, drift_cycles: a.drift_cycles };
     let (doc, text) = axcal::formats::iso::run_evaluate(&robot, &ds, res.as_ref(), commanded.as_ref(), &o).map_err(|e| match e {
         Error::Options(m) if m.starts_with("drift cycles") => Error::Options(format!("--{}", m.replacen(' ', "-", 1))),
         e => e,

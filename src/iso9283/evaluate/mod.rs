@@ -13,7 +13,7 @@ mod run;
 
 pub use calibration::ModelCovariance;
 pub use figures::*;
-pub use monte_carlo::McOptions;
+pub use monte_carlo::{McOptions, MAX_MC_ASKED, NOISE_RP_BATCHES, SHAPE_TRIALS};
 pub use registration::registration_terms;
 pub use run::{commanded_from_plan, group, parse_pose_id, pose_id, Attained, Run};
 
@@ -130,7 +130,7 @@ pub fn rp_figure(a: &[Attained], o: &McOptions, seed: u64) -> RpFigure {
     let pts: Vec<Vec3> = a.iter().map(|x| x.pos).collect();
     let rep = f::position_repeatability(&pts).expect("two cycles (group)");
     let (u, interval95, trials, stable) = rp_monte_carlo(&pts, o, seed);
-    let tracker_rp = tracker_cov(a).map(|c| noise_rp(&c, pts.len(), seed ^ 0x5eed));
+    let tracker_rp = tracker_cov(a).map(|c| noise_rp(&c, pts.len(), seed ^ 0x5eed, o.batch));
     RpFigure {
         value: rep.rp,
         l_mean: rep.l_mean,

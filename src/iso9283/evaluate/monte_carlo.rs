@@ -26,6 +26,31 @@ impl Default for McOptions {
     }
 }
 
+/// Most trials `--mc-batch` × `--mc-max-batches` may ask for: ten times the
+/// defaults' 100,000 (a scatter that does not settle within the default
+/// cap), about a CPU-second an RP of a few cycles; the file's own bound
+/// ([`super::bounds::MAX_MC_TRIALS`]) is the reader's, far above.
+pub const MAX_MC_ASKED: usize = 1_000_000;
+
+impl McOptions {
+    /// The Monte Carlo `--mc-batch` and `--mc-max-batches` ask for (the
+    /// default digits): a batch holds at least one shape group
+    /// ([`SHAPE_TRIALS`]), two batches are the fewest the stop rule
+    /// compares, and their product is at most [`MAX_MC_ASKED`]. Errors
+    /// name the option and echo the value.
+    pub fn asked(seed: u64, batch: usize, max_batches: usize) -> Result<McOptions, String> {
+        crate::limits::check_count(batch, (SHAPE_TRIALS, MAX_MC_ASKED / 2), "--mc-batch")?;
+        crate::limits::check_count(max_batches, (2, MAX_MC_ASKED / SHAPE_TRIALS), "--mc-max-batches")?;
+        if batch.saturating_mul(max_batches) > MAX_MC_ASKED {
+            return Err(format!(
+                "--mc-batch {batch} x --mc-max-batches {max_batches}: at most {} Monte Carlo trials",
+                crate::limits::show(MAX_MC_ASKED as f64)
+            ));
+        }
+        Ok(McOptions { seed, batch, max_batches, ..McOptions::default() })
+    }
+}
+
 /// Sample covariance (n − 1) of points.
 pub(super) fn sample_cov(p: &[Vec3]) -> Mat3 {
     let c = f::barycentre(p);
@@ -42,7 +67,7 @@ pub(super) fn sqrt_psd(c: &Mat3) -> Mat3 {
 /// Trials per resampled covariance in [`rp_monte_carlo`]'s shape correction
 /// (the within-group variances are unbiased for any count ≥ 2; few trials per
 /// shape and many shapes average the spread between shapes down fastest).
-const SHAPE_TRIALS: usize = 5;
+pub const SHAPE_TRIALS: usize = 5;
 
 /// RP of the points `l · z_i` (the formula of [`f::position_repeatability`], over reused buffers).
 fn rp_of(l: &Mat3, z: &[Vec3], buf: &mut Vec<Vec3>, d: &mut [f64]) -> f64 {
@@ -154,12 +179,18 @@ fn standard_points(rng: &mut ChaCha8Rng, n: usize, z: &mut Vec<Vec3>) {
     }
 }
 
-/// Expected RP of `n` points scattered by covariance `c` alone (the tracker), by Monte Carlo (fixed seed, 4000 trials).
-pub(super) fn noise_rp(c: &Mat3, n: usize, seed: u64) -> f64 {
+/// Batches' worth of trials of [`noise_rp`]: 4000 at the default batch
+/// (its figure before `--mc-batch`; a smaller Monte Carlo asked for is
+/// smaller here too).
+pub const NOISE_RP_BATCHES: usize = 4;
+
+/// Expected RP of `n` points scattered by covariance `c` alone (the
+/// tracker), by Monte Carlo (fixed seed, [`NOISE_RP_BATCHES`] × `batch` trials).
+pub(super) fn noise_rp(c: &Mat3, n: usize, seed: u64, batch: usize) -> f64 {
     let l = sqrt_psd(c);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut buf, mut z, mut d) = (Vec::with_capacity(n), Vec::with_capacity(n), vec![0.0; n]);
-    let trials = 4000;
+    let trials = NOISE_RP_BATCHES * batch.max(1);
     let mut sum = 0.0;
     for _ in 0..trials {
         standard_points(&mut rng, n, &mut z);
