@@ -133,3 +133,177 @@ fn a_model_of_tables_alone_is_named_and_applied() {
     assert_eq!(code, Some(2), "{err}");
     assert!(err.contains("names a table on joint 2, and joint_tables has none"), "{err}");
 }
+
+/// A simulation of the industrial arm (free poses, 2 targets, 0.01 mm,
+/// validation poses with their times): `warmup` the tracker's cubic
+/// warm-up over the run (mm and rad; zeros: no drift, and every pose still
+/// carries its time, as a file with a `time` column).
+fn sim_timed(seed: u64, poses: usize, warmup: [f64; 6], validation: usize) -> axcal::sim::Simulation {
+    use axcal::sim::{presets, simulate, DriftShape, Noise, SimDrift, SimOptions};
+    simulate(
+        &presets::industrial6(),
+        &SimOptions {
+            seed,
+            noise: Noise::Isotropic { sigma: 0.01 },
+            readings: true,
+            free_poses: poses,
+            targets: 2,
+            validation_poses: validation,
+            drift: Some(SimDrift { centre: axcal::geom::Vec3::zeros(), warmup, shape: DriftShape::Cubic, steps: vec![] }),
+            ..Default::default()
+        },
+    )
+}
+
+/// `--terms auto` as the CLI runs it without `--drift` (`weigh`), or with `--drift none`.
+fn auto_opts(weigh: bool) -> axcal::calib::IdentifyOptions {
+    use axcal::calib::terms_auto::AutoOptions;
+    axcal::calib::IdentifyOptions { auto_terms: Some(AutoOptions { weigh_drift: weigh, ..AutoOptions::default() }), ..Default::default() }
+}
+
+/// Whether the selection weighed a drift (a `drift:N` row among its candidates).
+fn weighed(cal: &axcal::calib::Calibration) -> bool {
+    cal.terms.as_ref().and_then(|t| t.selection.as_ref()).is_some_and(|s| s.candidates.iter().any(|c| c.label.starts_with("drift:")))
+}
+
+/// Mean held-out point error of a calibration on the validation poses (their times: the drift at each).
+fn validation_mean(s: &axcal::sim::Simulation, cal: &axcal::calib::Calibration) -> f64 {
+    let file = axcal::formats::result_file(cal, s.robot.length_unit, 0.5, false).unwrap();
+    axcal::calib::verify(&file.model_for(&s.robot).unwrap(), None, &s.validation).unwrap().after.mean
+}
+
+/// No true drift, a time on every pose: over 120 datasets (40 poses, 2
+/// targets: the drift's candidates are 1 and 2 knot intervals, each
+/// interval keeping 20 poses) `--terms auto` weighs the drift in every one
+/// (checked: a test of a candidate never offered would pass vacuously) and
+/// keeps it in at most 5 %. A rule that keeps a drift of no use with
+/// probability 0.02 per trial fails this with probability
+/// P(Bin(120, 0.02) ≥ 7) ≈ 1.1 %; one at 0.10 passes with
+/// P(Bin(120, 0.10) ≤ 6) ≈ 3.8 %. The selection's own rule for a drift
+/// is a fall of its CV error above 2 standard errors (one-sided 2.3 %
+/// under normality), then the nested cross-validation's gain above 1 SE.
+/// Failed on main's library (it has no `weigh_drift`: a drift was never
+/// weighed without `--drift auto`).
+#[test]
+fn no_true_drift_is_kept_out() {
+    use rayon::prelude::*;
+    const TRIALS: u64 = 120;
+    let res: Vec<(bool, bool)> = (0..TRIALS)
+        .into_par_iter()
+        .map(|k| {
+            let s = sim_timed(16_000 + k, 40, [0.0; 6], 0);
+            assert!(s.dataset.poses.iter().all(|p| p.time.is_some()), "every pose has its time");
+            let cal = axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(true)).unwrap();
+            (weighed(&cal), cal.drift.is_some())
+        })
+        .collect();
+    let (w, kept) = (res.iter().filter(|r| r.0).count(), res.iter().filter(|r| r.1).count());
+    println!("no true drift: weighed in {w}/{TRIALS}, kept in {kept}/{TRIALS}");
+    assert_eq!(w as u64, TRIALS, "the drift is weighed in every trial");
+    assert!(kept as f64 <= 0.05 * TRIALS as f64, "a drift of no use kept in {kept}/{TRIALS}");
+}
+
+/// A true drift (a cubic warm-up of 0.1 mm and 30 µrad over the run, 80
+/// poses, 2 targets, 0.01 mm): `--terms auto` without `--drift` keeps it
+/// in each of 4 datasets, and the held-out error (100 validation poses,
+/// their times spread over the run: the drift at each) falls to the noise:
+/// at most 1.25 × 2√(2/π)·σ = 0.020 mm (the right model's held-out point
+/// error is the noise's norm, 0.016, plus a few % of prediction error),
+/// and at most half that of `--drift none` (which cannot follow the
+/// warm-up: ~0.05 mm). Failed on main's library (no drift without
+/// `--drift auto`).
+#[test]
+fn a_true_drift_is_chosen_and_the_held_out_error_falls() {
+    use rayon::prelude::*;
+    let res: Vec<(u64, bool, f64, f64)> = (0..4u64)
+        .into_par_iter()
+        .map(|k| {
+            let s = sim_timed(16_500 + k, 80, [0.06, -0.05, 0.06, 20e-6, -10e-6, 20e-6], 100);
+            let with = axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(true)).unwrap();
+            let without = axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(false)).unwrap();
+            assert!(!weighed(&without), "--drift none weighs no drift");
+            (16_500 + k, with.drift.is_some(), validation_mean(&s, &with), validation_mean(&s, &without))
+        })
+        .collect();
+    for (seed, kept, a, b) in &res {
+        println!("seed {seed}: drift kept {kept}, held out {a:.4} mm, with --drift none {b:.4} mm");
+        assert!(*kept, "seed {seed}: the true drift is kept");
+        assert!(*a <= 1.25 * norm_mean(0.01), "seed {seed}: held out {a:.4} mm, above the noise's 1.25 × {:.4}", norm_mean(0.01));
+        assert!(*a <= 0.5 * b, "seed {seed}: the drift halves the held-out error ({a:.4} vs {b:.4})");
+    }
+}
+
+/// Without a time or order column nothing changes: the same 40 poses with
+/// their times taken away give the same result whether the drift may be
+/// weighed or not (`--drift none`), byte for byte, and no drift is weighed;
+/// with the times it is weighed (so the comparison is not vacuous).
+#[test]
+fn without_a_time_column_the_result_is_unchanged() {
+    let mut s = sim_timed(16_900, 40, [0.0; 6], 0);
+    let timed = axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(true)).unwrap();
+    assert!(weighed(&timed), "with times the drift is weighed");
+    for p in s.dataset.poses.iter_mut() {
+        p.time = None;
+    }
+    let text = |c: &axcal::calib::Calibration| {
+        let mut f = axcal::formats::result_file(c, s.robot.length_unit, 0.5, false).unwrap();
+        f.provenance = None;
+        serde_json::to_string_pretty(&f).unwrap()
+    };
+    let (on, off) = (
+        axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(true)).unwrap(),
+        axcal::calib::identify(&s.robot, &s.dataset, &auto_opts(false)).unwrap(),
+    );
+    assert!(!weighed(&on), "no time column: no drift weighed");
+    assert_eq!(text(&on), text(&off), "no time column: the same result with or without the default drift");
+}
+
+/// The CLI: a file with a `time` column and no true drift: `--terms auto`
+/// weighs a drift (its candidates in the result), keeps none and says so on
+/// stdout, with no warning; `--drift none` weighs none and says nothing of
+/// it; `--drift none` beside `--drift-breaks` or `--drift-stiffness` is
+/// refused (exit 2, one line).
+#[test]
+fn cli_weighs_a_drift_by_default_and_drift_none_opts_out() {
+    let dir = TempDir::new(&format!("axcal-s16-default-drift-{}", std::process::id()));
+    let d = |p: &str| dir.join(p).to_string_lossy().into_owned();
+    let s = sim_timed(16_000, 40, [0.0; 6], 0);
+    std::fs::write(dir.join("robot.toml"), axcal::formats::robot_to_toml(&s.robot)).unwrap();
+    let csv = axcal::formats::write_measurements_exact(&s.dataset, &s.robot).0;
+    assert!(csv.lines().find(|l| !l.starts_with('#')).unwrap().split(',').any(|c| c == "time"), "a time column");
+    std::fs::write(dir.join("m.csv"), csv).unwrap();
+    let (robot, meas) = (d("robot.toml"), d("m.csv"));
+    let drift_rows = |p: &str| {
+        json(&dir.join(p))["terms"]["selection"]["candidates"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .filter(|c| c["term"].as_str().unwrap().starts_with("drift:"))
+            .count()
+    };
+    let (code, out, err) = run(&["identify", "--robot", &robot, "--measurements", &meas, "--out", &d("a.json"), "--terms", "auto"]);
+    assert_eq!(code, Some(0), "{err}");
+    println!("{out}{err}");
+    assert!(drift_rows("a.json") > 0, "the drift is weighed by default");
+    assert!(json(&dir.join("a.json")).get("drift").is_none_or(|x| x.is_null()), "no true drift: none kept");
+    assert!(out.contains("drift of the tracker: weighed by --terms auto"), "{out}");
+    assert!(!err.contains("drift"), "a default drift not kept is no warning: {err}");
+    let (code, out, err) =
+        run(&["identify", "--robot", &robot, "--measurements", &meas, "--out", &d("n.json"), "--terms", "auto", "--drift", "none"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(drift_rows("n.json"), 0, "--drift none weighs no drift");
+    assert!(!out.contains("drift of the tracker"), "{out}");
+    let x = d("x.json");
+    for extra in [["--drift-breaks", "20"], ["--drift-stiffness", "0.01"]] {
+        let mut args = vec!["identify", "--robot", &robot, "--measurements", &meas, "--out", &x, "--terms", "auto", "--drift", "none"];
+        args.extend_from_slice(&extra);
+        common::run::assert_refused(
+            "AXCAL_S16_TERMS_BIN",
+            WATCHDOG,
+            &args,
+            "axcal: ",
+            &["--drift none with --drift-breaks or --drift-stiffness"],
+        );
+        assert!(!dir.join("x.json").exists(), "nothing written");
+    }
+}

@@ -153,7 +153,8 @@ pub(super) fn choose(
         chosen = base.clone();
         warm = geo.estimate.clone();
     }
-    if auto.drift.as_ref().is_some_and(|d| d.intervals.is_none()) && chosen.drift.is_none() {
+    // (a drift weighed by default and not kept is said in the summary, not warned)
+    if auto.drift.as_ref().is_some_and(|d| d.intervals.is_none()) && chosen.drift.is_none() && !auto.drift_by_default {
         warnings.push("--drift auto with --terms auto: the selection kept the model without drift (no interval count predicted held-out poses better by more than twice its standard error)".into());
         if !detected.is_empty() {
             warnings.push(format!(

@@ -36,6 +36,9 @@ pub fn identify_chain(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Re
 /// from a robust seed then (the least-squares seed stays the default: it
 /// costs one solve a sweep).
 pub fn identify_chain_seeded(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions, robust_seed: bool) -> Result<Calibration> {
+    // --terms auto weighs a drift by default where the file has a time or order column
+    let defaulted = super::terms_auto::with_default_drift(opts, ds);
+    let opts = defaulted.as_ref().unwrap_or(opts);
     let n = robot.joints.len();
     let all_swept = (1..=n).all(|j| ds.sweeps_of(j).next().is_some());
     let mut nominal_rms = None;

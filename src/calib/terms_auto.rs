@@ -68,6 +68,13 @@ pub struct AutoOptions {
     /// nested cross-validation's outer folds where the file has commanded
     /// columns ([`super::terms_nested`]), forced, or not weighed.
     pub latent: LatentCandidate,
+    /// Weigh the tracker's drift as `--drift auto` does where the
+    /// measurements have a `time` or `order` column and no `--drift` was
+    /// given ([`with_default_drift`]); false: `--drift none`.
+    pub weigh_drift: bool,
+    /// The drift candidate is [`AutoOptions::weigh_drift`]'s (no `--drift`
+    /// given): the summary says so, and a drift not kept is no warning.
+    pub drift_by_default: bool,
 }
 
 /// Whether `--terms auto` weighs the latent joint angles ([`AutoOptions::latent`]).
@@ -95,8 +102,32 @@ impl Default for AutoOptions {
             curves: true,
             drift: None,
             latent: LatentCandidate::Weighed,
+            weigh_drift: true,
+            drift_by_default: false,
         }
     }
+}
+
+/// `--terms auto`'s drift by default: the options with the drift a
+/// candidate, as `--drift auto` makes it (a cubic spline in time, the
+/// knot intervals and the stiffness chosen by the same cross-validation
+/// as every other family, no step found: `--drift-breaks auto` needs
+/// `--drift`), where `--terms auto` runs with [`AutoOptions::weigh_drift`],
+/// no `--drift` was given and some pose has a time (a `time` or `order`
+/// column: without one the drift's clock would be the rows' order, which a
+/// file need not keep). None: the options as they are. Whether a run is
+/// long enough is the candidates' own rule: an interval count is weighed
+/// only where each of its knot intervals keeps
+/// [`super::drift::MIN_POSES_PER_INTERVAL`] poses (`terms_extra::drift_scores`).
+pub fn with_default_drift(opts: &super::IdentifyOptions, ds: &Dataset) -> Option<super::IdentifyOptions> {
+    let auto = opts.auto_terms.as_ref()?;
+    if !auto.weigh_drift || opts.drift.is_some() || !ds.has_readings || !ds.poses.iter().any(|p| p.time.is_some()) {
+        return None;
+    }
+    let mut o = opts.clone();
+    o.drift = Some(DriftOptions::default());
+    o.auto_terms = Some(AutoOptions { drift_by_default: true, ..auto.clone() });
+    Some(o)
 }
 
 /// One curve `auto` chose: its joint (0-based), knot spacing (rad or mm),

@@ -69,7 +69,10 @@ pub struct Args {
     /// order from the `time`/`order` column, else the rows): `auto` (a cubic
     /// spline in time with the most knot intervals the run allows and its
     /// stiffness chosen by cross-validation by pose, none kept when no
-    /// drift pays) or N knot intervals of a cubic spline in time per segment.
+    /// drift pays), N knot intervals of a cubic spline in time per segment,
+    /// or `none`. With --terms auto and a `time` or `order` column a drift
+    /// is weighed by default, as `auto` among the selection's candidates;
+    /// `--drift none` leaves it out.
     #[arg(long)]
     drift: Option<String>,
     /// With --drift N: the spline's stiffness K, a penalty Δ/K on each second
@@ -112,7 +115,7 @@ fn drift_options(spec: Option<&str>, breaks: Option<&str>) -> Result<(Option<axc
             Ok(k) if (1..=axcal::calib::drift::MAX_INTERVALS).contains(&k) => Some(k),
             _ => {
                 return Err(Error::Options(format!(
-                    "--drift '{n}': use auto or a number of knot intervals in 1..{}",
+                    "--drift '{n}': use auto, none or a number of knot intervals in 1..{}",
                     axcal::calib::drift::MAX_INTERVALS
                 )))
             }
@@ -162,7 +165,15 @@ pub fn run(a: Args) -> Result<()> {
     let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     opts.set_terms(&robot, a.terms.as_deref(), a.cv_folds, a.cv_seed)?;
     opts.refine.gauge = !a.free_unidentifiable;
-    (opts.drift, opts.drift_detect) = drift_options(a.drift.as_deref(), a.drift_breaks.as_deref())?;
+    // --drift none: no drift, and --terms auto weighs none (by default it weighs one where the data have a time)
+    let no_drift = a.drift.as_deref().map(str::trim) == Some("none");
+    if no_drift && (a.drift_breaks.is_some() || a.drift_stiffness.is_some()) {
+        return Err(Error::Options("--drift none with --drift-breaks or --drift-stiffness: those need a drift (--drift auto or N)".into()));
+    }
+    (opts.drift, opts.drift_detect) = drift_options(a.drift.as_deref().filter(|_| !no_drift), a.drift_breaks.as_deref())?;
+    if let (true, Some(t)) = (no_drift, opts.auto_terms.as_mut()) {
+        t.weigh_drift = false;
+    }
     if let Some(k) = &a.drift_stiffness {
         let v = k.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0).ok_or_else(|| {
             Error::Options(format!("--drift-stiffness '{}': give a positive finite number (length unit)", axcal::error::cut(k, 40)))
@@ -307,6 +318,12 @@ fn print_short(f: &ResultFile, robot: &axcal::calib::Robot, a: &Args, points: us
                 b.time, b.translation, b.rotation_urad, b.statistic, b.threshold
             );
         }
+    }
+    // a drift --terms auto weighed by default (a time or order column, no --drift) and did not keep
+    let weighed =
+        f.terms.as_ref().and_then(|t| t.selection.as_ref()).is_some_and(|s| s.candidates.iter().any(|c| c.term.starts_with("drift")));
+    if f.drift.is_none() && a.drift.is_none() && weighed {
+        println!("drift of the tracker: weighed by --terms auto (the measurements have a time or order column; --drift none leaves it out), not kept");
     }
     if robot.nominal.is_some() {
         match axcal::formats::base_frame::BaseModel::new(robot.clone(), &a.robot, f, &a.out).and_then(|b| {
