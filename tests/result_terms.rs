@@ -327,3 +327,21 @@ fn auto_blend_applied() {
     assert!(line.contains("commanded") || line.contains("latent joint angles"), "{line}");
     held_out(&c, "auto.json", "geo.json", false);
 }
+
+/// A `--terms` list with terms and a table (`2:scale,3:curve:10deg`): the
+/// list's label is its terms (`terms.model` "2:scale", as before), and the
+/// model line names the table on joint 3 beside them (review of d9c38c2:
+/// it read "geometry + joint-angle terms 2:scale (list)" with a table in
+/// `joint_tables`). Fails on 5632370's binary (`AXCAL_S16_RESULT_BIN`).
+#[test]
+fn a_list_of_terms_and_a_table_names_both() {
+    let mut o = base(5, 100);
+    o.curves = vec![SimCurve { joint: 2, amplitude: 0.05f64.to_radians(), period: 30f64.to_radians(), phase: 0.4 }];
+    let c = Case::new("list", o);
+    let out = c.identify("list.json", &["--terms", "2:scale,3:curve:10deg"]);
+    let line = out.lines().find(|l| l.starts_with("model:")).expect("a model line");
+    let r = json(&c.dir.join("list.json"));
+    let tables: Vec<u64> = r["joint_tables"]["tables"].as_array().expect("a joint_tables section").iter().map(|t| t["joint"].as_u64().unwrap()).collect();
+    assert_eq!(tables, vec![3], "the list fits one table, on joint 3");
+    assert!(line.contains("joint-angle terms 2:scale") && line.contains("curve tables on joint(s) 3"), "{line}");
+}

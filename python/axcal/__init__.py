@@ -912,6 +912,9 @@ def identify(
     cv_folds: int = 5,
     cv_seed: int = 1,
     variance_components: Optional[str] = None,
+    drift: Union[None, str, int] = None,
+    drift_breaks: Union[None, str, Sequence[Union[str, float]]] = None,
+    drift_stiffness: Optional[float] = None,
 ) -> Calibration:
     """Identifies the robot's axes and targets (as ``axcal identify``).
 
@@ -925,15 +928,32 @@ def identify(
     parallel get Hayati's β (default: the CLI's, ``axcal::tol::PARALLEL_AXES_DEG``).
     ``variance_components``: as ``--variance-components``: ``"auto"`` or a list of
     ``range``, ``angle``, ``isotropic``, ``repeatability`` (the noise estimated from the data,
-    LS-VCE/REML; :attr:`Calibration.variance_components`); None: off. The result equals the
-    CLI's result file.
+    LS-VCE/REML; :attr:`Calibration.variance_components`); None: off. ``drift``: the tracker's
+    drift over the run (data with a ``time`` or ``order`` column), as ``--drift``: ``"auto"``,
+    a number of knot intervals, or ``"none"``; None: none, except that ``terms="auto"`` weighs
+    one where the data have a time or order column (``"none"`` leaves it out).
+    ``drift_breaks`` (times, or ``"auto"`` among them) and ``drift_stiffness`` (length unit) as
+    ``--drift-breaks`` and ``--drift-stiffness``. The result equals the CLI's result file.
     """
     r = _robot(robot)
     d = data if isinstance(data, Dataset) else Dataset.from_csv(data, r)
     if terms is not None and not isinstance(terms, str):
         terms = ",".join(str(t) for t in terms)
+    if drift_breaks is not None and not isinstance(drift_breaks, str):
+        drift_breaks = ",".join(repr(float(t)) if not isinstance(t, str) else t for t in drift_breaks)
     native = _axcal.identify(
-        r._native, d._for(r), method, terms, parallel_deg, refuse_moved_home, int(cv_folds), int(cv_seed), variance_components
+        r._native,
+        d._for(r),
+        method,
+        terms,
+        parallel_deg,
+        refuse_moved_home,
+        int(cv_folds),
+        int(cv_seed),
+        variance_components,
+        None if drift is None else str(drift),
+        drift_breaks,
+        None if drift_stiffness is None else repr(float(drift_stiffness)),
     )
     return _bind(Calibration(native), r)
 

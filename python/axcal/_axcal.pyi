@@ -105,6 +105,9 @@ def identify(
     cv_folds: int = 5,
     cv_seed: int = 1,
     variance_components: Optional[str] = None,
+    drift: Optional[str] = None,
+    drift_breaks: Optional[str] = None,
+    drift_stiffness: Optional[str] = None,
 ) -> Calibration: ...
 def simulate(
     robot: Robot,

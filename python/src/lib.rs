@@ -500,10 +500,12 @@ impl Calibration {
 
 /// `identify`: as `axcal identify`, in memory.
 /// `terms`: None (the robot file's [[terms]], else none), "none", "auto" or
-/// a list as `--terms` takes it; `cv_folds`, `cv_seed` as `--cv-folds`, `--cv-seed`.
+/// a list as `--terms` takes it; `cv_folds`, `cv_seed` as `--cv-folds`, `--cv-seed`;
+/// `drift`, `drift_breaks`, `drift_stiffness` as `--drift` (auto, none or N),
+/// `--drift-breaks`, `--drift-stiffness` (the CLI's check: IdentifyOptions::set_drift).
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (robot, data, method="chain", terms=None, parallel_deg=None, refuse_moved_home=false, cv_folds=5, cv_seed=1, variance_components=None))]
+#[pyo3(signature = (robot, data, method="chain", terms=None, parallel_deg=None, refuse_moved_home=false, cv_folds=5, cv_seed=1, variance_components=None, drift=None, drift_breaks=None, drift_stiffness=None))]
 fn identify(
     py: Python<'_>,
     robot: &Robot,
@@ -515,6 +517,9 @@ fn identify(
     cv_folds: usize,
     cv_seed: u64,
     variance_components: Option<&str>,
+    drift: Option<&str>,
+    drift_breaks: Option<&str>,
+    drift_stiffness: Option<&str>,
 ) -> R<Calibration> {
     let method = lib(Method::from_word(method))?;
     let parallel_deg = parallel_deg.unwrap_or(axcal::tol::PARALLEL_AXES_DEG);
@@ -522,6 +527,7 @@ fn identify(
     let ds = &data.inner;
     let mut opts = IdentifyOptions { method, parallel_deg, refuse_moved_home, ..Default::default() };
     lib(opts.set_terms(r, terms, cv_folds, cv_seed))?;
+    lib(opts.set_drift(drift, drift_breaks, drift_stiffness, r.length_unit.to_mm()))?;
     opts.refine.variance = variance::spec(variance_components, r, ds)?;
     let (file, cov) = lib(py.detach(|| {
         let cal = calib::identify(r, ds, &opts)?;

@@ -180,6 +180,43 @@ impl IdentifyOptions {
         }
         Ok(())
     }
+
+    /// Sets the tracker's drift as `identify --drift SPEC --drift-breaks B
+    /// --drift-stiffness K` takes them (the CLI and the Python module share
+    /// this check): `auto`, a number of knot intervals in
+    /// 1..[`drift::MAX_INTERVALS`], or `none` (no drift, and `--terms auto`
+    /// weighs none; without a spec it weighs one where the data have a time
+    /// or order column). `breaks`: increasing times, or `auto` among them to
+    /// find steps in the data; `stiffness` in the robot's length unit
+    /// (`unit_mm` of it is a millimetre). Call after [`Self::set_terms`].
+    pub fn set_drift(&mut self, spec: Option<&str>, breaks: Option<&str>, stiffness: Option<&str>, unit_mm: f64) -> Result<()> {
+        use crate::Error::Options;
+        let spec = spec.map(str::trim);
+        if spec.is_none() && (breaks.is_some() || stiffness.is_some()) {
+            // the CLI's `requires = "drift"` says so first; the Python module reaches this
+            return Err(Options("--drift-breaks and --drift-stiffness need --drift (auto or N)".into()));
+        }
+        if spec == Some("none") {
+            if breaks.is_some() || stiffness.is_some() {
+                return Err(Options(
+                    "--drift none with --drift-breaks or --drift-stiffness: those need a drift (--drift auto or N)".into(),
+                ));
+            }
+            (self.drift, self.drift_detect) = (None, false);
+            if let Some(t) = self.auto_terms.as_mut() {
+                t.weigh_drift = false;
+            }
+            return Ok(());
+        }
+        (self.drift, self.drift_detect) = drift::parse_options(spec, breaks).map_err(Options)?;
+        if let Some(k) = stiffness {
+            let v = k.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0).ok_or_else(|| {
+                Options(format!("--drift-stiffness '{}': give a positive finite number (length unit)", crate::error::cut(k, 40)))
+            })?;
+            self.drift_stiffness = Some(v * unit_mm);
+        }
+        Ok(())
+    }
 }
 
 /// Identifies the robot's axes and targets from a dataset.

@@ -105,40 +105,6 @@ pub struct Args {
     joint_angles: JointAngles,
 }
 
-/// `--drift auto|N` and `--drift-breaks T1,T2,...` (or `auto` among them:
-/// find steps in the data) checked; and whether to find steps.
-fn drift_options(spec: Option<&str>, breaks: Option<&str>) -> Result<(Option<axcal::calib::drift::DriftOptions>, bool)> {
-    let Some(spec) = spec.map(str::trim) else { return Ok((None, false)) };
-    let intervals = match spec {
-        "auto" => None,
-        n => match n.parse::<usize>() {
-            Ok(k) if (1..=axcal::calib::drift::MAX_INTERVALS).contains(&k) => Some(k),
-            _ => {
-                return Err(Error::Options(format!(
-                    "--drift '{n}': use auto, none or a number of knot intervals in 1..{}",
-                    axcal::calib::drift::MAX_INTERVALS
-                )))
-            }
-        },
-    };
-    let mut b = Vec::new();
-    let mut detect = false;
-    for x in breaks.unwrap_or("").split(',').map(str::trim).filter(|x| !x.is_empty()) {
-        if x == "auto" {
-            detect = true;
-            continue;
-        }
-        match x.parse::<f64>() {
-            Ok(v) if v.is_finite() => b.push(v),
-            _ => return Err(Error::Options(format!("--drift-breaks: '{x}' is not a finite number"))),
-        }
-    }
-    if b.windows(2).any(|w| w[1] <= w[0]) {
-        return Err(Error::Options("--drift-breaks: the times must increase".into()));
-    }
-    Ok((Some(axcal::calib::drift::DriftOptions { intervals, breaks: b, centre: None }), detect))
-}
-
 pub fn run(a: Args) -> Result<()> {
     let method = a.method;
     let mut inputs = vec![a.robot.as_path(), a.measurements.as_path()];
@@ -165,21 +131,7 @@ pub fn run(a: Args) -> Result<()> {
     let mut opts = IdentifyOptions { method, parallel_deg: a.parallel_deg, refuse_moved_home: a.refuse_moved_home, ..Default::default() };
     opts.set_terms(&robot, a.terms.as_deref(), a.cv_folds, a.cv_seed)?;
     opts.refine.gauge = !a.free_unidentifiable;
-    // --drift none: no drift, and --terms auto weighs none (by default it weighs one where the data have a time)
-    let no_drift = a.drift.as_deref().map(str::trim) == Some("none");
-    if no_drift && (a.drift_breaks.is_some() || a.drift_stiffness.is_some()) {
-        return Err(Error::Options("--drift none with --drift-breaks or --drift-stiffness: those need a drift (--drift auto or N)".into()));
-    }
-    (opts.drift, opts.drift_detect) = drift_options(a.drift.as_deref().filter(|_| !no_drift), a.drift_breaks.as_deref())?;
-    if let (true, Some(t)) = (no_drift, opts.auto_terms.as_mut()) {
-        t.weigh_drift = false;
-    }
-    if let Some(k) = &a.drift_stiffness {
-        let v = k.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0).ok_or_else(|| {
-            Error::Options(format!("--drift-stiffness '{}': give a positive finite number (length unit)", axcal::error::cut(k, 40)))
-        })?;
-        opts.drift_stiffness = Some(v * robot.length_unit.to_mm());
-    }
+    opts.set_drift(a.drift.as_deref(), a.drift_breaks.as_deref(), a.drift_stiffness.as_deref(), robot.length_unit.to_mm())?;
     if let Some(v) = &a.variance_components {
         opts.refine.variance = Some(axcal::calib::variance::VcSpec::parse(v, &robot, &ds).map_err(Error::Options)?);
     }
@@ -485,8 +437,11 @@ fn model_line(f: &ResultFile) -> String {
             }
             Err(_) => words.push(format!("joint-angle terms {}", t.model)),
         }
-    } else if let Some(tables) = f.joint_tables.as_ref().filter(|t| !t.tables.is_empty()) {
-        // tables given without terms (`--terms J:curve`): the result has no terms section
+    }
+    // tables the label does not name: given without terms (`--terms J:curve`: no terms
+    // section) or beside terms in a list (`--terms 2:scale,3:curve`: the label is the list's terms)
+    let named = words.iter().any(|w| w.starts_with("curve tables"));
+    if let (false, Some(tables)) = (named, f.joint_tables.as_ref().filter(|t| !t.tables.is_empty())) {
         let j: Vec<String> = tables.tables.iter().map(|t| t.joint.to_string()).collect();
         words.push(format!("curve tables on joint(s) {}", j.join(", ")));
     }

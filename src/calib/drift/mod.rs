@@ -68,6 +68,36 @@ pub struct DriftOptions {
     pub centre: Option<Vec3>,
 }
 
+/// `--drift auto|N` and `--drift-breaks T1,T2,...` (or `auto` among them:
+/// find steps in the data) checked; and whether to find steps. `none` is
+/// the caller's ([`crate::calib::IdentifyOptions::set_drift`]).
+pub fn parse_options(spec: Option<&str>, breaks: Option<&str>) -> Result<(Option<DriftOptions>, bool), String> {
+    let Some(spec) = spec.map(str::trim) else { return Ok((None, false)) };
+    let intervals = match spec {
+        "auto" => None,
+        n => match n.parse::<usize>() {
+            Ok(k) if (1..=MAX_INTERVALS).contains(&k) => Some(k),
+            _ => return Err(format!("--drift '{n}': use auto, none or a number of knot intervals in 1..{MAX_INTERVALS}")),
+        },
+    };
+    let mut b = Vec::new();
+    let mut detect = false;
+    for x in breaks.unwrap_or("").split(',').map(str::trim).filter(|x| !x.is_empty()) {
+        if x == "auto" {
+            detect = true;
+            continue;
+        }
+        match x.parse::<f64>() {
+            Ok(v) if v.is_finite() => b.push(v),
+            _ => return Err(format!("--drift-breaks: '{x}' is not a finite number")),
+        }
+    }
+    if b.windows(2).any(|w| w[1] <= w[0]) {
+        return Err("--drift-breaks: the times must increase".into());
+    }
+    Ok((Some(DriftOptions { intervals, breaks: b, centre: None }), detect))
+}
+
 /// The intervals `--drift auto` tries (each segment's; capped so that an
 /// interval holds at least [`MIN_POSES_PER_INTERVAL`] poses).
 pub const AUTO_INTERVALS: [usize; 6] = [1, 2, 4, 8, 16, 32];
