@@ -341,7 +341,8 @@ fn a_list_of_terms_and_a_table_names_both() {
     let out = c.identify("list.json", &["--terms", "2:scale,3:curve:10deg"]);
     let line = out.lines().find(|l| l.starts_with("model:")).expect("a model line");
     let r = json(&c.dir.join("list.json"));
-    let tables: Vec<u64> = r["joint_tables"]["tables"].as_array().expect("a joint_tables section").iter().map(|t| t["joint"].as_u64().unwrap()).collect();
+    let tables: Vec<u64> =
+        r["joint_tables"]["tables"].as_array().expect("a joint_tables section").iter().map(|t| t["joint"].as_u64().unwrap()).collect();
     assert_eq!(tables, vec![3], "the list fits one table, on joint 3");
     assert!(line.contains("joint-angle terms 2:scale") && line.contains("curve tables on joint(s) 3"), "{line}");
 }
