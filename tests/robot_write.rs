@@ -151,6 +151,11 @@ fn read(text: &str, path: &Path) -> Robot {
 fn fields(r: &Robot) -> String {
     let mut r = r.clone();
     r.joints_line = None;
+    // where the nominal's lengths were stated (bd28dd0: the reach's blame) is the read file and
+    // its line; what is there ("[[nominal]] row 2") is the robot's
+    if let Some(at) = &mut r.nominal_at {
+        (at.0, at.1) = (Default::default(), None);
+    }
     for f in &mut r.fix {
         f.source.clear();
     }
