@@ -37,17 +37,9 @@ fn robot_without_nominal(at: &Path) {
     std::fs::write(at, keep).unwrap();
 }
 
-/// Campaign seed 17, run #227 (`convert update`, the robot file's
-/// `[nominal_urdf]` table removed): a robot file without a nominal model
-/// under `convert --frame base` or `--update` was answered by blaming the
-/// result ("the result holds no nominal registration"), whose registration
-/// is there: the nominal model it is a registration to is what is missing.
-/// The robot file is named now, as `convert --to dh --frame base` and
-/// `compensate` name it. Failed on main's binary (the line began with the
-/// result's path).
-#[test]
-fn a_robot_file_without_nominal_is_blamed_by_convert_to_urdf_in_the_base_frame() {
-    let d = TempDir::new(&format!("axcal-camp8-urdf-{}", std::process::id()));
+/// In `d`: `r.json`, the example-readings fit (with its nominal
+/// registration), and `robot.toml`, that robot without its nominal model.
+fn result_and_robot_without_nominal(d: &Path) -> (std::path::PathBuf, std::path::PathBuf) {
     let (res, robot) = (d.join("r.json"), d.join("robot.toml"));
     let o = common::axcal(&[
         "identify",
@@ -61,6 +53,21 @@ fn a_robot_file_without_nominal_is_blamed_by_convert_to_urdf_in_the_base_frame()
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     robot_without_nominal(&robot);
+    (res, robot)
+}
+
+/// Campaign seed 17, run #227 (`convert update`, the robot file's
+/// `[nominal_urdf]` table removed): a robot file without a nominal model
+/// under `convert --frame base` or `--update` was answered by blaming the
+/// result ("the result holds no nominal registration"), whose registration
+/// is there: the nominal model it is a registration to is what is missing.
+/// The robot file is named now, as `convert --to dh --frame base` and
+/// `compensate` name it. Failed on main's binary (the line began with the
+/// result's path).
+#[test]
+fn a_robot_file_without_nominal_is_blamed_by_convert_to_urdf_in_the_base_frame() {
+    let d = TempDir::new(&format!("axcal-camp8-urdf-{}", std::process::id()));
+    let (res, robot) = result_and_robot_without_nominal(&d);
     let out = d.join("x.urdf");
     let args = ["convert", "--from", res.to_str().unwrap(), "--robot", robot.to_str().unwrap(), "--to", "urdf", "--frame", "base"];
     let mut a = args.to_vec();
@@ -77,19 +84,7 @@ fn a_robot_file_without_nominal_is_blamed_by_convert_to_urdf_in_the_base_frame()
 #[test]
 fn a_robot_file_without_nominal_is_blamed_by_iso_plan_with_a_result() {
     let d = TempDir::new(&format!("axcal-camp8-isoplan-{}", std::process::id()));
-    let (res, robot) = (d.join("r.json"), d.join("robot.toml"));
-    let o = common::axcal(&[
-        "identify",
-        "--robot",
-        &fixture("example-readings/robot.toml"),
-        "--measurements",
-        &fixture("example-readings/measurements.csv"),
-        "--out",
-        res.to_str().unwrap(),
-        "--quiet",
-    ]);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    robot_without_nominal(&robot);
+    let (res, robot) = result_and_robot_without_nominal(&d);
     let out = d.join("test.csv");
     refused(
         &[
