@@ -61,7 +61,10 @@ fn verify_peak_rss_is_within_4x_of_its_input() {
 /// the result, 72 bytes each; the nominal registration's per-point copy of
 /// its pose's flange; an 80-byte whitening per point; the last round's
 /// problem alive beside the next); now within 4x (3.85x when this test was
-/// written). The result is checked to be a real fit of every row.
+/// written). glibc's moving mmap threshold made the peak timing-dependent
+/// (3.93x on most runs, 4.17x on one in six, session 17's CI); with the
+/// threshold fixed (src/main.rs) it is 3.73x on every run. The result is
+/// checked to be a real fit of every row.
 #[test]
 fn identify_peak_rss_is_within_4x_of_its_input() {
     if let Some(why) = peak::unavailable() {
