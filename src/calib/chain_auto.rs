@@ -164,6 +164,17 @@ pub(super) fn choose(
         }
     }
     sel.nested = Some(nested);
+    // the steps the selection kept, sized by the chosen model's fit (each a segment's start)
+    if let (Some(d), false) = (warm.drift.as_ref().filter(|_| chosen.drift.is_some()), chosen.steps.is_empty()) {
+        let sizes = super::drift::step_sizes(&d.basis, &warm.drift_coefficients, &chosen.step_times());
+        for (b, size) in chosen.steps.iter_mut().zip(sizes) {
+            if let Some((t, r)) = size {
+                (b.translation, b.rotation) = (t, r);
+            }
+        }
+    }
+    detected.extend(chosen.steps.iter().cloned());
+    detected.sort_by(|a, b| a.time.total_cmp(&b.time));
     Ok(AutoChoice {
         seed: super::terms_auto::model_seed(ds, robot, &geo.estimate, &warm, &chosen, auto.drift.as_ref())?,
         set: (!chosen.set.is_empty()).then(|| chosen.set.clone()),

@@ -111,8 +111,8 @@ impl Default for AutoOptions {
 /// `--terms auto`'s drift by default: the options with the drift a
 /// candidate, as `--drift auto` makes it (a cubic spline in time, the
 /// knot intervals and the stiffness chosen by the same cross-validation
-/// as every other family, no step found: `--drift-breaks auto` needs
-/// `--drift`), where `--terms auto` runs with [`AutoOptions::weigh_drift`],
+/// as every other family), with steps found in the data as candidates too
+/// ([`super::drift::step_candidates`], [`AutoOptions::drift_by_default`]), where `--terms auto` runs with [`AutoOptions::weigh_drift`],
 /// no `--drift` was given and some pose has a time (a `time` or `order`
 /// column: without one the drift's clock would be the rows' order, which a
 /// file need not keep). None: the options as they are. Whether a run is
@@ -146,12 +146,15 @@ pub struct AutoModel {
     pub set: TermSet,
     pub curves: Vec<AutoCurve>,
     pub drift: Option<usize>,
+    /// Steps of the drift the selection found and kept (the default drift's
+    /// candidates, [`super::drift::step_candidates`]), sorted by time: breaks of its segments.
+    pub steps: Vec<super::drift::DetectedBreak>,
 }
 
 impl AutoModel {
     /// The geometric model (with the user's given drift, if any).
     pub fn base(n: usize, opts: &AutoOptions) -> AutoModel {
-        AutoModel { set: TermSet::none(n), curves: vec![], drift: opts.drift.as_ref().and_then(|d| d.intervals) }
+        AutoModel { set: TermSet::none(n), curves: vec![], drift: opts.drift.as_ref().and_then(|d| d.intervals), steps: vec![] }
     }
 
     /// Whether it adds nothing to `base`.
@@ -159,7 +162,8 @@ impl AutoModel {
         self == base
     }
 
-    /// `--terms` style: `2:harmonic1,1:curve:4deg:30arcsec,drift:8` (`none`).
+    /// `--terms` style: `2:harmonic1,1:curve:4deg:30arcsec,drift:8` (`none`;
+    /// a drift with steps the selection found: `drift:1+step@203`).
     pub fn describe(&self, kinds: &[JointKind]) -> String {
         let mut parts = Vec::new();
         if !self.set.is_empty() {
@@ -169,13 +173,18 @@ impl AutoModel {
             parts.push(curve_label(c.joint, kinds[c.joint], c.spacing, c.sigma_d2, true));
         }
         if let Some(l) = self.drift {
-            parts.push(format!("drift:{l}"));
+            parts.push(super::drift::label(l, &self.step_times()));
         }
         if parts.is_empty() {
             "none".into()
         } else {
             parts.join(",")
         }
+    }
+
+    /// The times of [`AutoModel::steps`].
+    pub fn step_times(&self) -> Vec<f64> {
+        self.steps.iter().map(|b| b.time).collect()
     }
 
     /// What `--terms auto` chose, the result's `terms.model`:
@@ -226,7 +235,7 @@ pub fn model_seed(
     }
     match (model.drift, drift) {
         (Some(l), Some(opts)) => {
-            let fresh = super::drift::with_drift(&s, ds, opts, l);
+            let fresh = super::drift::with_drift(&s, ds, &super::drift::with_steps(opts, &model.step_times()), l);
             let same = warm.drift.as_ref().zip(fresh.drift.as_ref()).is_some_and(|(a, b)| a.basis == b.basis);
             s = fresh;
             if same {
@@ -332,7 +341,7 @@ fn paired(before: &[f64], after: &[f64]) -> (f64, f64) {
 enum Pick {
     Term(usize),
     Curve(usize, ExtraScore),
-    Drift(ExtraScore),
+    Drift(ExtraScore, Vec<super::drift::DetectedBreak>),
 }
 
 /// Chooses the model (module doc) from the base fit `est` (the geometric
@@ -467,15 +476,18 @@ pub fn select(
                 offer(Pick::Curve(j, sc.clone()), &sc, &mut sel, j, label);
             }
         }
+        // the smooth drift's pick at this step (a step must beat it)
+        let mut smooth: Option<(usize, Vec<f64>)> = None;
         if let (Some(d), None) = (drift_candidate, model.drift) {
             let scores = drift_scores(&lin, &f, &cols, ds, d);
             // the fewest intervals within one standard error of the best
             if let Some(best) = scores.iter().min_by(|a, b| a.cv.total_cmp(&b.cv)) {
                 let se = paired(&current, &best.errors).1;
                 let pick = scores.iter().find(|s| s.cv <= best.cv + se).unwrap_or(best);
+                smooth = Some((pick.intervals, pick.errors.clone()));
                 for s in &scores {
                     if s.intervals == pick.intervals {
-                        offer(Pick::Drift(s.clone()), s, &mut sel, 0, format!("drift:{}", s.intervals));
+                        offer(Pick::Drift(s.clone(), vec![]), s, &mut sel, 0, format!("drift:{}", s.intervals));
                     } else {
                         let (gain, gse) = paired(&current, &s.errors);
                         let verdict =
@@ -492,6 +504,52 @@ pub fn select(
                         });
                     }
                 }
+            }
+        }
+        // steps of the default drift found in the data (binary segmentation, one per step)
+        let steps_open = model.steps.len() < super::drift::MAX_DETECTED_BREAKS && opts.drift_by_default;
+        if let Some(c) =
+            drift_candidate.filter(|_| steps_open).and_then(|d| super::drift::step_candidates(&lin, &f, &cols, ds, d, &model.step_times()))
+        {
+            let mut steps = model.steps.clone();
+            steps.push(c.found.clone());
+            steps.sort_by(|a, b| a.time.total_cmp(&b.time));
+            let times: Vec<f64> = steps.iter().map(|b| b.time).collect();
+            let best = c.scores.iter().min_by(|a, b| a.cv.total_cmp(&b.cv)).expect("a step candidate");
+            let se = paired(&current, &best.errors).1;
+            let pick = c.scores.iter().find(|s| s.cv <= best.cv + se).unwrap_or(best);
+            for s in &c.scores {
+                let label = super::drift::label(s.intervals, &times);
+                let (gain, gse) = paired(&current, &s.errors);
+                let row = |verdict: String| Candidate {
+                    step,
+                    joint: 0,
+                    kind: None,
+                    label: label.clone(),
+                    cv_error: s.cv,
+                    gain,
+                    gain_se: gse,
+                    verdict,
+                };
+                if s.intervals != pick.intervals {
+                    sel.candidates.push(row(format!(
+                        "not the fewest intervals within one standard error of the best ({} intervals)",
+                        pick.intervals
+                    )));
+                    continue;
+                }
+                // beside the smooth drift of this step: only if it beats it by more than the paired standard error
+                if let Some((l, e)) = &smooth {
+                    let (d, dse) = paired(e, &s.errors);
+                    if d.partial_cmp(&dse) != Some(std::cmp::Ordering::Greater) {
+                        sel.candidates.push(row(format!(
+                            "beats drift:{l} by {d:.4} mm, not more than the paired standard error {dse:.4} mm (the step at time {} is not needed)",
+                            c.found.time
+                        )));
+                        continue;
+                    }
+                }
+                offer(Pick::Drift(s.clone(), steps.clone()), s, &mut sel, 0, label);
             }
         }
         // a curve or drift against a qualifying term: it must beat it by more than the paired standard error
@@ -527,9 +585,13 @@ pub fn select(
                 model.curves.push(AutoCurve { joint: j, spacing: sc.spacing, sigma_fit: sc.sigma_fit, sigma_d2: sc.sigma_d2 });
                 model.curves.sort_by_key(|c| c.joint);
             }
-            Pick::Drift(sc) => {
-                mark(&mut sel, 0, None, Some(&format!("drift:{}", sc.intervals)));
+            Pick::Drift(sc, steps) => {
+                let times: Vec<f64> = steps.iter().map(|b| b.time).collect();
+                mark(&mut sel, 0, None, Some(&super::drift::label(sc.intervals, &times)));
                 model.drift = Some(sc.intervals);
+                if !steps.is_empty() {
+                    model.steps = steps;
+                }
             }
         }
         at = refit(&model)?;

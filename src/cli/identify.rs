@@ -432,7 +432,13 @@ fn model_line(f: &ResultFile) -> String {
                     words.push(format!("curve tables {}", curves.iter().map(|c| c.1.as_str()).collect::<Vec<_>>().join(",")));
                 }
                 if let Some(l) = drift {
-                    words.push(format!("tracker drift ({l} knot intervals)"));
+                    // steps --terms auto found and kept (drift:N+step@T…)
+                    let steps = t.model.split(',').find_map(|i| axcal::calib::drift::parse_label(i.trim())).map_or(vec![], |x| x.1);
+                    let at: Vec<String> = steps.iter().map(|t| format!("a step at time {t}")).collect();
+                    match at.is_empty() {
+                        true => words.push(format!("tracker drift ({l} knot intervals)")),
+                        false => words.push(format!("tracker drift ({l} knot intervals per segment, {})", at.join(", "))),
+                    }
                 }
             }
             Err(_) => words.push(format!("joint-angle terms {}", t.model)),

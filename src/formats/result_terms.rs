@@ -215,12 +215,13 @@ pub type ModelParts = (String, Vec<(usize, String)>, Option<usize>);
 pub fn model_parts(model: &str) -> Result<ModelParts, String> {
     let (mut terms, mut curves, mut drift) = (Vec::new(), Vec::new(), None);
     for item in model.split(',').map(str::trim).filter(|x| !x.is_empty() && *x != "none") {
-        if let Some(l) = item.strip_prefix("drift:") {
-            match l.parse::<usize>() {
-                Ok(l) if l >= 1 && drift.is_none() => drift = Some(l),
+        if item.starts_with("drift:") {
+            // drift:N, or drift:N+step@T… with the steps --terms auto found (each a segment's start)
+            match crate::calib::drift::parse_label(item) {
+                Some((l, _)) if drift.is_none() => drift = Some(l),
                 _ => {
                     return Err(format!(
-                        "terms: model item '{}': a drift is drift:N, N ≥ 1 knot intervals, once",
+                        "terms: model item '{}': a drift is drift:N (N ≥ 1 knot intervals, then +step@T per step found, increasing), once",
                         crate::error::cut(item, 40)
                     ))
                 }

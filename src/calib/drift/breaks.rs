@@ -68,6 +68,12 @@ pub struct ScanPoint {
 /// [`MIN_POSES_PER_SIDE`] poses on each side; the best is reported when it
 /// passes χ²₆'s quantile at [`BREAK_ALPHA`] over the number of splits.
 pub fn scan(points: &[ScanPoint], sigma2: f64, centre: &Vec3) -> Option<DetectedBreak> {
+    scan_sides(points, sigma2, centre, MIN_POSES_PER_SIDE)
+}
+
+/// [`scan`] with at least `min_side` poses (distinct times) on either side
+/// of a split.
+pub fn scan_sides(points: &[ScanPoint], sigma2: f64, centre: &Vec3, min_side: usize) -> Option<DetectedBreak> {
     use nalgebra::{Matrix6, Vector6};
     let mut pts = points.to_vec();
     pts.sort_by(|a, b| a.time.total_cmp(&b.time));
@@ -101,8 +107,7 @@ pub fn scan(points: &[ScanPoint], sigma2: f64, centre: &Vec3) -> Option<Detected
         }
     }
     let poses = poses_before + 1;
-    let candidates: Vec<(usize, usize)> =
-        splits.into_iter().filter(|&(_, b)| b >= MIN_POSES_PER_SIDE && poses - b >= MIN_POSES_PER_SIDE).collect();
+    let candidates: Vec<(usize, usize)> = splits.into_iter().filter(|&(_, b)| b >= min_side && poses - b >= min_side).collect();
     let noise_known = sigma2 > 0.0;
     if candidates.is_empty() || !noise_known {
         return None;

@@ -22,10 +22,14 @@
 use crate::geom::{Mat3, Vec3};
 
 mod breaks;
+mod steps;
 mod stiffness;
 pub use breaks::{
-    chi2_6_isf, chi2_6_sf, detect_breaks, scan, scan_points, DetectedBreak, ScanPoint, BREAK_ALPHA, MAX_DETECTED_BREAKS, MIN_POSES_PER_SIDE,
+    chi2_6_isf, chi2_6_sf, detect_breaks, scan, scan_points, scan_sides, DetectedBreak, ScanPoint, BREAK_ALPHA, MAX_DETECTED_BREAKS,
+    MIN_POSES_PER_SIDE,
 };
+pub(in crate::calib) use steps::step_candidates;
+pub use steps::{label, parse_label, step_sizes, with_steps};
 pub use stiffness::{candidates, choose_intervals, penalty_triples, CvRow, DriftPenalty, STIFFNESS_GRID};
 
 /// The unit of a rotation coordinate: mm of arc at this lever (the
