@@ -296,6 +296,62 @@ mod tests {
         assert!(unscaled_wrong > 0, "the rule without units never failed: no test");
     }
 
+    /// [`own_certain`] (the eigenvalues-only shortcut) answers only where
+    /// the full decomposition's decision ([`same_null`]) is the same: `D S
+    /// D = Q diag(λ) Qᵀ` of 90 coordinates (above linalg::SMALL: faer's
+    /// two paths), the smallest eigenvalue log-uniform over 1e-15..1e-9 of
+    /// the largest (the cut at 1e-12), `own` empty or the smallest's
+    /// direction; where it says true, `same_null` on `sym_eigen` must too.
+    /// It must answer in most trials (else no shortcut) and refuse an
+    /// eigenvalue at the cut itself (1e-12·(1 ± 1e-6)).
+    #[test]
+    fn the_eigenvalues_decide_only_where_the_full_decomposition_agrees() {
+        let mut rng = ChaCha8Rng::seed_from_u64(24);
+        let n = 90;
+        let rel = CovarianceOptions::default().rel_tol;
+        let mut answered = 0;
+        let case = |rng: &mut ChaCha8Rng, smallest: f64| -> [Option<bool>; 2] {
+            let q = DMatrix::from_fn(n, n, |_, _| gauss(rng)).qr().q();
+            let lambda: Vec<f64> = (0..n)
+                .map(|i| match i {
+                    0 => smallest,
+                    1 => 1.0,
+                    _ => 10f64.powf(rng.random_range(-8.0..0.0)),
+                })
+                .collect();
+            let mut c = &q * DMatrix::from_diagonal(&DVector::from_vec(lambda)) * q.transpose();
+            c = DMatrix::from_fn(n, n, |r, k| 0.5 * (c[(r, k)] + c[(k, r)]));
+            let d: Vec<f64> = (0..n).map(|_| 10f64.powf(rng.random_range(-1.0..1.0))).collect();
+            // S with D S D = C
+            let s = DMatrix::from_fn(n, n, |r, k| c[(r, k)] / (d[r] * d[k]));
+            let c = scaled(&s, &d);
+            let dir = q.column(0).component_mul(&DVector::from_column_slice(&d));
+            let (cv_full, cvecs) = linalg::sym_eigen(&c);
+            let found = linalg::null_from_eigen(&cv_full, &cvecs, rel);
+            let cv = linalg::sym_eigenvalues_large(&c).expect("faer's eigenvalues");
+            [vec![], vec![dir.normalize()]].map(|own| {
+                let certain = own_certain(&s, &own, &cv, &d, rel);
+                if certain {
+                    assert!(
+                        same_null(&s, &own, &found, &cv_full, &d, rel),
+                        "smallest {smallest:e}, own {}: the full decomposition differs",
+                        own.len()
+                    );
+                }
+                certain.then_some(true)
+            })
+        };
+        for _ in 0..40 {
+            let smallest = 10f64.powf(rng.random_range(-15.0..-9.0));
+            answered += case(&mut rng, smallest).iter().flatten().count();
+        }
+        // (`own` empty is the answer wherever the smallest is clear above the cut: half the trials)
+        assert!(answered >= 15, "the eigenvalues answered {answered} of 80: no shortcut");
+        for at in [rel * (1.0 - 1e-6), rel * (1.0 + 1e-6)] {
+            assert_eq!(case(&mut rng, at), [None, None], "an eigenvalue at the cut ({at:e}) decided by the eigenvalues alone");
+        }
+    }
+
     /// A uniform cubic B-spline's basis function at `x` (knot intervals from its support's start).
     fn bspline(x: f64) -> f64 {
         match x {
