@@ -102,11 +102,17 @@ pub fn quote(s: &str) -> String {
     format!("'{}'", cut(s, 40))
 }
 
-/// A whole message on one line, at most a few hundred characters, its long
+/// Longest whole message (characters): room for axcal's own text, a few
+/// quoted fields and a second file's name (a joint log's sweep names the
+/// points file: 380 characters of a short sweep's message and the note,
+/// campaign seed 18), while a huge field echoed by a parser is still cut.
+pub const MAX_MESSAGE_CHARS: usize = 3 * MAX_SHOWN_CHARS;
+
+/// A whole message on one line, at most [`MAX_MESSAGE_CHARS`], its long
 /// numbers in short form (the toml and serde crates echo 1e308 as 309
 /// digits, 4.9e-324 as 324 zeros).
 fn one_line(msg: &str) -> String {
-    cut(&short_numbers(msg), 2 * MAX_SHOWN_CHARS)
+    cut(&short_numbers(msg), MAX_MESSAGE_CHARS)
 }
 
 /// Digits a number may have in a message before it is shown with an exponent.

@@ -78,8 +78,10 @@ fn a_robot_file_without_nominal_is_blamed_by_convert_to_urdf_in_the_base_frame()
 
 /// Campaign seed 17: `iso9283 plan --result` with a robot file without
 /// `[[nominal]]` rows blamed the result ("holds no nominal registration");
-/// the robot file is named now, with plan's own whole-file refusal
-/// ("iso9283 plan needs the nominal model", docs/formats.md's table).
+/// the robot file is named now, with the whole-file refusal every command
+/// needing the base frame gives since session 18 ("has no [[nominal]]
+/// model (nor a [nominal_urdf] table): iso9283 plan ...", docs/formats.md's
+/// table; tests/reliability_s18.rs).
 /// Failed on main's binary (the line began with the result's path).
 #[test]
 fn a_robot_file_without_nominal_is_blamed_by_iso_plan_with_a_result() {
@@ -100,7 +102,7 @@ fn a_robot_file_without_nominal_is_blamed_by_iso_plan_with_a_result() {
             out.to_str().unwrap(),
         ],
         &format!("{}: ", robot.display()),
-        &["plan needs the nominal model"],
+        &["has no [[nominal]] model", "iso9283 plan"],
     );
     assert!(!out.exists());
 }

@@ -506,12 +506,13 @@ fn an_unknown_component_is_quoted_short() {
 
 /// Campaign seed 15 (`convert_update`): a `nan` in a colour of the URDF
 /// (`<color rgba="0.7 0.7 0.7 nan"/>`) was copied into `convert --update`'s
-/// output, exit 0. The URDF's numbers are checked where they enter:
-/// refused at the element's line. Failed on main's binary (exit 0, a
-/// `nan` in the output). (Session 16: `--update` refuses it, as the
-/// output would hold it; reading the URDF as a nominal model does not.)
+/// output, exit 0. Session 16 refused it; session 17's review found that
+/// refusal wrong (the file is valid as urdfdom reads it, and --update
+/// copies what kinematics does not read as it is), so since session 18 it
+/// is copied again, the calibrated origins still finite
+/// (tests/reliability_s18.rs `convert_update_copies_an_infinite_effort`).
 #[test]
-fn a_non_finite_number_anywhere_in_a_urdf_is_refused_by_update() {
+fn a_non_finite_number_axcal_does_not_read_is_copied_by_update() {
     let d = TempDir::new(&format!("axcal-s15-urdf-{}", std::process::id()));
     std::fs::copy(fixture("ur5/robot-urdf.toml"), d.join("robot.toml")).unwrap();
     let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
@@ -538,12 +539,12 @@ fn a_non_finite_number_anywhere_in_a_urdf_is_refused_by_update() {
         run(&["identify", "--robot", &rg, "--measurements", &s(&sim.join("measurements.csv")), "--out", &s(&res), "--quiet"]);
     assert_eq!(code, Some(0), "{err}");
     let out = d.join("out.urdf");
-    refused(
-        &["convert", "--from", &s(&res), "--robot", &rg, "--to", "urdf", "--update", &s(&u), "--out", &s(&out), "--tip", "tool0"],
-        &format!("{}:{line}: ", u.display()),
-        &["rgba", "'nan'", "not a finite number"],
-    );
-    assert!(!out.exists());
+    let (code, _, err) = run(&["convert", "--from", &s(&res), "--robot", &rg, "--to", "urdf", "--update", &s(&u), "--out", &s(&out), "--tip", "tool0"]);
+    assert_eq!(code, Some(0), "{err}");
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.contains("<color rgba=\"0.7 0.7 0.7 nan\"/>"), "the colour copied as it is");
+    // and nothing axcal wrote is non-finite: the only nan is the copied one
+    assert_eq!(text.matches("nan").count(), 1, "{text}");
     // (the robot file's own URDF is read: axcal reads no colour, and
     // urdfdom takes a nan there; session 16's a_urdf_is_checked_where_axcal_reads_it)
 }

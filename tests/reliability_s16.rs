@@ -43,9 +43,11 @@ fn line_of(text: &str, after: usize, needle: &str) -> usize {
 /// colour, and axcal reads neither: a valid URDF was refused. Now what
 /// axcal reads is checked (a joint's origin, axis, and a revolute or
 /// prismatic joint's limits), refused at its element's line; the rest is
-/// read as urdfdom reads it, and `convert --update`, which copies it into
-/// its output, refuses it saying so. Failed on main's binary (`identify`
-/// refused `effort="inf"` at the `<limit>` line).
+/// read as urdfdom reads it, and `convert --update` copies it into its
+/// output as it is (session 18: it refused it until then, which session
+/// 17's review found). Failed on main's binary (`identify` refused
+/// `effort="inf"` at the `<limit>` line; since 5f117df, `--update` refused
+/// the colour's nan).
 #[test]
 fn a_urdf_is_checked_where_axcal_reads_it() {
     let d = TempDir::new(&format!("axcal-s16-urdf-{}", std::process::id()));
@@ -89,15 +91,29 @@ fn a_urdf_is_checked_where_axcal_reads_it() {
         v
     };
     assert_eq!(fit(&res), fit(&res2));
-    // --update copies those numbers into its output: refused at their line, saying so
+    // --update copies those numbers into its output as they are (session 17's
+    // review: it refused them, though they are valid where they came from);
+    // what it writes, the calibrated origins, is the fixture URDF's update
     let u = s(&d.join("unread.urdf"));
-    let out = d.join("out.urdf");
-    refused(
-        &["convert", "--from", &res, "--robot", &good, "--to", "urdf", "--update", &u, "--out", &s(&out), "--tip", "tool0"],
-        &format!("{u}:{color}: "),
-        &["rgba", "'nan'", "not a finite number", "--update copies it into its output"],
-    );
-    assert!(!out.exists());
+    let (out, out_good) = (d.join("out.urdf"), d.join("out-good.urdf"));
+    let good_urdf = s(&d.join("good.urdf"));
+    for (from, to) in [(&u, &out), (&good_urdf, &out_good)] {
+        let (code, _, err) = run(&["convert", "--from", &res, "--robot", &good, "--to", "urdf", "--update", from, "--out", &s(to), "--tip", "tool0"]);
+        assert_eq!(code, Some(0), "{err}");
+    }
+    let (updated, updated_good) = (std::fs::read_to_string(&out).unwrap(), std::fs::read_to_string(&out_good).unwrap());
+    for (k, l) in unread.lines().enumerate() {
+        if [lim, color, fixed].contains(&(k + 1)) {
+            assert!(updated.contains(l.trim()), "line {} copied: {l}", k + 1);
+        }
+    }
+    // every other line as the fixture's update writes it (the note naming the source aside)
+    let differ: Vec<(&str, &str)> = updated
+        .lines()
+        .zip(updated_good.lines())
+        .filter(|(a, b)| a != b && !a.starts_with("<!-- updated by axcal"))
+        .collect();
+    assert_eq!(differ.len(), 3, "only the three edited lines differ: {differ:?}");
 
     // Read by axcal: refused at the element's line (the robot file's URDF and --update's).
     let axis = line_of(&urdf, lim.saturating_sub(3), "<axis");

@@ -54,7 +54,7 @@ pub use compensate::{
 };
 pub use data::{
     fix_name, Cell, Coupling, Dataset, Fix, HoldFrom, JointLimit, LengthUnit, NominalUrdf, Point, Pose, PriorSpec, ReportMeta, Robot,
-    Sweep, TargetSpec, TrackerModel, DEFAULT_CONE_DEG,
+    Sweep, SweepsFrom, TargetSpec, TrackerModel, DEFAULT_CONE_DEG,
 };
 pub use method_chain::identify_chain;
 pub use methods::{circle_sweep, identify_circle};
@@ -224,7 +224,39 @@ impl IdentifyOptions {
 /// The dataset is checked first ([`Dataset::validate_for_fit`]), and every
 /// error is placed in the dataset's file ([`Dataset::locate`]).
 pub fn identify(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {
-    identify_unlocated(robot, ds, opts).map_err(|e| ds.locate(e))
+    identify_unlocated(robot, ds, opts).map_err(|e| held_at_nominal(robot, ds, e).unwrap_or_else(|e| ds.locate(e)))
+}
+
+/// A fit that failed on a sweep whose axis is held at the nominal model
+/// (`--fix` with `--fix-from nominal`): the nominal, which placed the axis,
+/// is named (the file that states its lengths, [`Robot::nominal_at`]),
+/// whole, with the sweep's refusal and the measurement file quoted: a
+/// nominal length far off (campaign seed 18: `a = 5e-324` for 700) puts the
+/// held axis where no point of its sweep is, and the sweep was blamed.
+/// `Err(e)`: not such a failure.
+fn held_at_nominal(robot: &Robot, ds: &Dataset, e: crate::Error) -> std::result::Result<crate::Error, crate::Error> {
+    use params::Coord;
+    let Some(k) = ds.sweep_named(&e) else { return Err(e) };
+    let (j, Some((file, _, _))) = (ds.sweeps[k].joint, &robot.nominal_at) else { return Err(e) };
+    if matches!(e, crate::Error::Input { .. } | crate::Error::Options(_) | crate::Error::Io { .. }) || j == 0 {
+        return Err(e);
+    }
+    let coords: Vec<String> =
+        (0..2).flat_map(|c| [Coord::AxisTilt { joint: j - 1, k: c }, Coord::AxisAcross { joint: j - 1, k: c }]).map(|c| c.to_string()).collect();
+    let Some(fix) = robot.fix.iter().find(|f| f.from == HoldFrom::Nominal && coords.iter().any(|c| f.matches(c, "axes"))) else {
+        return Err(e);
+    };
+    let name = ds.source.file_name().map_or_else(|| ds.source.display().to_string(), |n| n.to_string_lossy().into_owned());
+    Ok(crate::Error::input(
+        file,
+        None,
+        format!(
+            "the nominal model holds axis {j} ({} \"{}\", --fix-from nominal) and the fit fails on its sweep in {}: {e}; check the nominal model's lengths (one far off places the held axis away from the data)",
+            fix.source,
+            crate::error::cut(&fix.name, 40),
+            crate::error::quote(&name)
+        ),
+    ))
 }
 
 fn identify_unlocated(robot: &Robot, ds: &Dataset, opts: &IdentifyOptions) -> Result<Calibration> {

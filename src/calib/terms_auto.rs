@@ -362,12 +362,21 @@ pub fn select(
     refit: &Refit,
 ) -> Result<(AutoModel, Selection, Estimate)> {
     let n = robot.joints.len();
-    if opts.folds < 2 || ds.poses.len() < 2 * opts.folds {
-        return Err(Error::Options(format!(
-            "--terms auto needs at least {} poses for {}-fold cross-validation",
-            2 * opts.folds,
-            opts.folds
-        )));
+    if opts.folds < 2 {
+        return Err(Error::Options(format!("--terms auto needs at least 2 folds for cross-validation, not {}", opts.folds)));
+    }
+    if ds.poses.len() < 2 * opts.folds {
+        // what the data lack, not the option: named at the data's header (campaign seed 18)
+        return Err(Error::input(
+            &ds.source,
+            Some(ds.header_line.max(1)),
+            format!(
+                "{} poses: --terms auto needs at least {} poses for {}-fold cross-validation (measure more poses, or give fewer --cv-folds)",
+                ds.poses.len(),
+                2 * opts.folds,
+                opts.folds
+            ),
+        ));
     }
     let has_masses = !robot.masses.is_empty() && robot.nominal.is_some();
     let moved = last_motion_signs(ds);

@@ -91,12 +91,41 @@ pub struct VcSpec {
     pub components: Vec<Component>,
 }
 
+/// A refusal of [`VcSpec::parse_for`], by the input at fault.
+#[derive(Clone, Debug, PartialEq)]
+pub enum VcRefusal {
+    /// The option's words (unknown, repeated or clashing components).
+    Option(String),
+    /// The robot file lacks what the components need (a `[tracker]`).
+    Robot(String),
+    /// The data lack what the components need.
+    Data(String),
+}
+
+impl VcRefusal {
+    /// The message alone.
+    pub fn message(self) -> String {
+        match self {
+            VcRefusal::Option(m) | VcRefusal::Robot(m) | VcRefusal::Data(m) => m,
+        }
+    }
+}
+
 impl VcSpec {
     /// `auto` (the tracker's range and angle where the robot file has a
     /// `[tracker]`, else isotropic; plus repeatability where the poses have
     /// readings and some pose two or more points) or a comma list of
     /// `range`, `angle`, `isotropic`, `repeatability`.
     pub fn parse(spec: &str, robot: &Robot, ds: &Dataset) -> std::result::Result<VcSpec, String> {
+        Self::parse_for(spec, robot, ds).map_err(VcRefusal::message)
+    }
+
+    /// [`VcSpec::parse`], its refusal saying which input is at fault: the
+    /// option's words, the robot file (range and angle without a
+    /// `[tracker]`) or the data (repeatability without a pose of two or
+    /// more points with readings): a file that lacks what the option needs
+    /// is named, not the option (campaign seed 19).
+    pub fn parse_for(spec: &str, robot: &Robot, ds: &Dataset) -> std::result::Result<VcSpec, VcRefusal> {
         let spec = spec.trim();
         let repeat_ok = ds.has_readings && ds.poses.iter().any(|p| p.points.iter().flatten().count() >= 2);
         let components = if spec == "auto" {
@@ -112,10 +141,12 @@ impl VcSpec {
             let mut c = Vec::new();
             for w in spec.split(',').map(str::trim) {
                 let k = Component::parse(w).ok_or_else(|| {
-                    format!("--variance-components: unknown component \"{w}\" (auto, or a list of range, angle, isotropic, repeatability)")
+                    VcRefusal::Option(format!(
+                        "--variance-components: unknown component \"{w}\" (auto, or a list of range, angle, isotropic, repeatability)"
+                    ))
                 })?;
                 if c.contains(&k) {
-                    return Err(format!("--variance-components: \"{w}\" is named twice"));
+                    return Err(VcRefusal::Option(format!("--variance-components: \"{w}\" is named twice")));
                 }
                 c.push(k);
             }
@@ -124,22 +155,27 @@ impl VcSpec {
         };
         let has = |k| components.contains(&k);
         if has(Component::Range) != has(Component::Angle) {
-            return Err("--variance-components: the tracker's range and angle are estimated together (name both)".into());
+            return Err(VcRefusal::Option("--variance-components: the tracker's range and angle are estimated together (name both)".into()));
         }
         if has(Component::Range) && robot.tracker.is_none() {
-            return Err("--variance-components: range and angle need a [tracker] model in the robot file (its position and starting σs); use isotropic".into());
+            return Err(VcRefusal::Robot(
+                "has no [tracker] model: --variance-components range and angle need one (its position and starting σs); add it, or use isotropic".into(),
+            ));
         }
         if has(Component::Range) && has(Component::Isotropic) {
-            return Err("--variance-components: isotropic replaces the tracker's range and angle: name one or the other".into());
+            return Err(VcRefusal::Option(
+                "--variance-components: isotropic replaces the tracker's range and angle: name one or the other".into(),
+            ));
         }
         if has(Component::Repeatability) && !repeat_ok {
-            return Err("--variance-components: repeatability (a random offset per pose) needs joint readings and two or more points on some pose: with one point a pose's offset is its measurement noise".into());
+            let lacks = if ds.has_readings { "no pose has two or more points" } else { "no joint readings (q1..qN)" };
+            return Err(VcRefusal::Data(format!("{lacks}: --variance-components repeatability (a random offset per pose) needs joint readings and two or more points on some pose: with one point a pose's offset is its measurement noise")));
         }
         if components == [Component::Repeatability] && !ds.has_noise_model(robot) {
-            return Err(
+            return Err(VcRefusal::Option(
                 "--variance-components: repeatability alone needs a noise model for the points (a [tracker] or row sigma); add isotropic"
                     .into(),
-            );
+            ));
         }
         Ok(VcSpec { components })
     }

@@ -263,14 +263,7 @@ pub fn run(a: Args) -> Result<()> {
     let res = read_result(&a.result)?;
     res.check_robot(&robot, &a.result, &a.robot)?;
     let Rows { rows, orientation } = read_rows(&a.targets, &robot)?;
-    if robot.nominal.is_none() {
-        return Err(Error::input(
-            &a.robot,
-            None,
-            "the robot file has no [[nominal]] model: compensate needs the controller's nominal model",
-        ));
-    }
-    let reg = res.registration(&robot).ok_or_else(|| Error::input(&a.result, None, "the result holds no nominal registration (identify with a robot file that has [[nominal]] rows): compensate needs the base frame"))?;
+    let reg = res.base_registration(&robot, &a.robot, Some(&a.result), "compensate needs the base frame")?;
     let model = res.model_for(&robot)?;
     if model.drift.is_some() && rows.iter().any(|r| r.time.is_none()) {
         eprintln!(
@@ -450,12 +443,18 @@ fn poses(a: &Args, robot: &Robot, reg: &Registration, model: &axcal::calib::Mode
         .iter()
         .map(|r| {
             robot.tools.iter().find(|t| t.name == r.target).ok_or_else(|| {
-                let have = if robot.tools.is_empty() {
-                    "the robot file has no [[tool]] tables".to_string()
-                } else {
-                    format!("the robot file's [[tool]]s: {}", robot.tools.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", "))
-                };
-                Error::input(&a.targets, Some(r.line), format!("tool {} is not defined ({have})", quote(&r.target)))
+                if robot.tools.is_empty() {
+                    // a pose file needs the robot file's tools and it has none: the robot
+                    // file is named, the row asking for one quoted (campaign seed 19)
+                    let name = a.targets.file_name().map_or_else(|| a.targets.display().to_string(), |n| n.to_string_lossy().into_owned());
+                    return Error::input(
+                        &a.robot,
+                        None,
+                        format!("has no [[tool]] tables: {} line {} asks for tool {} (a pose row's tool is a [[tool]] of the robot file)", quote(&name), r.line, quote(&r.target)),
+                    );
+                }
+                let have = robot.tools.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
+                Error::input(&a.targets, Some(r.line), format!("tool {} is not defined (the robot file's [[tool]]s: {have})", quote(&r.target)))
             })
         })
         .collect::<Result<Vec<_>>>()?;

@@ -49,7 +49,7 @@ pub fn main_code(args: Vec<OsString>) -> u8 {
             // annotators jump there); anything else says it is axcal's.
             match e {
                 axcal::Error::Input { .. } => eprintln!("{e}"),
-                _ => eprintln!("axcal: error: {}", axcal::error::cut(&e.to_string(), 2 * axcal::error::MAX_SHOWN_CHARS)),
+                _ => eprintln!("axcal: error: {}", axcal::error::cut(&e.to_string(), axcal::error::MAX_MESSAGE_CHARS)),
             }
             e.exit_code()
         }

@@ -133,7 +133,13 @@ pub fn run(a: Args) -> Result<()> {
     opts.refine.gauge = !a.free_unidentifiable;
     opts.set_drift(a.drift.as_deref(), a.drift_breaks.as_deref(), a.drift_stiffness.as_deref(), robot.length_unit.to_mm())?;
     if let Some(v) = &a.variance_components {
-        opts.refine.variance = Some(axcal::calib::variance::VcSpec::parse(v, &robot, &ds).map_err(Error::Options)?);
+        use axcal::calib::variance::{VcRefusal, VcSpec};
+        // a file that lacks what the components need is named, whole or at the data's header
+        opts.refine.variance = Some(VcSpec::parse_for(v, &robot, &ds).map_err(|e| match e {
+            VcRefusal::Option(m) => Error::Options(m),
+            VcRefusal::Robot(m) => Error::input(&a.robot, None, m),
+            VcRefusal::Data(m) => Error::input(&ds.source, Some(ds.header_line.max(1)), m),
+        })?);
     }
     opts.latent = a.joint_angles.latent();
     if opts.latent && method != Method::Chain {

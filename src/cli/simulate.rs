@@ -197,7 +197,7 @@ pub fn run(a: Args) -> Result<()> {
         })?;
         let setup = axcal::plan::Setup::new(&robot, rp)?;
         let region = axcal::plan::Region { bounds: setup.limits.clone(), poses: a.validation, seed: a.seed }.sample();
-        let (design, r) = axcal::formats::load_plan(plan, &robot, a.readings, region)?;
+        let (design, r) = axcal::formats::load_plan(plan, &robot, rp, a.readings, region)?;
         opts.design = Some(design);
         robot = r;
     }

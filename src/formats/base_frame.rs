@@ -36,12 +36,7 @@ impl BaseModel {
     /// calibration data (the result's `nominal_registration`).
     pub fn new(robot: Robot, robot_path: &Path, r: &ResultFile, result: &Path) -> Result<BaseModel> {
         let rp = robot_path;
-        if robot.nominal.is_none() {
-            return Err(Error::input(rp, None, "no nominal model ([[nominal]]): the base frame is the nominal model's"));
-        }
-        let reg = r.registration(&robot).ok_or_else(|| {
-            Error::input(result, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): the base frame is not available")
-        })?;
+        let reg = r.base_registration(&robot, rp, Some(result), "the base frame is not available")?;
         if reg.chain_base.len() != r.axes.len() {
             return Err(Error::input(
                 rp,

@@ -168,48 +168,28 @@ fn base_model(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<BaseMode
     BaseModel::new(robot.clone(), rp, r, from)
 }
 
-/// A robot file without `[[nominal]]` rows is refused as that file: the
-/// result's registration is to the nominal model, so without one it has
-/// none to give (campaign seed 17: the result was blamed).
-fn no_nominal(o: &ExportOptions) -> Result<()> {
-    match o.robot {
-        Some((rb, rp)) if rb.nominal.is_none() => {
-            Err(Error::input(rp, None, "has no [[nominal]] model: --frame base and --update need the base frame, the nominal model's"))
-        }
-        _ => Ok(()),
-    }
-}
-
 fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
     if let Some((rb, rp)) = o.robot {
         r.check_robot(rb, from, rp)?;
     }
-    let robot = o.robot.map(|(r, _)| r);
     let (chain0, targets0) = at_zero_reading(&r.model());
     let base_from_tracker = || -> Result<Motion> {
-        let robot = robot.ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
-        no_nominal(o)?;
-        Ok(r.registration(robot)
-            .ok_or_else(|| Error::input(from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): the base frame is not available"))?
-            .tracker_from_base
-            .inverse())
+        let (robot, rp) = o.robot.ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
+        Ok(r.base_registration(robot, rp, Some(from), "--frame base needs the base frame")?.tracker_from_base.inverse())
     };
     let in_frame = |m: &Motion| -> (Chain, Vec<(String, Vec3)>) {
         let c = Chain { joints: chain0.joints.iter().map(|j| Joint { kind: j.kind, line: j.line.transformed(m) }).collect() };
         (c, targets0.iter().map(|(n, t)| (n.clone(), (m * Point3::from(*t)).coords)).collect())
     };
     if let Some((u, up)) = o.update {
-        let robot = robot.ok_or_else(|| Error::Options("--update needs --robot R.toml (the nominal model)".into()))?;
+        let (robot, rp) = o.robot.ok_or_else(|| Error::Options("--update needs --robot R.toml (the nominal model)".into()))?;
         if let Some(t) = o.tip.filter(|t| !u.links.iter().any(|l| l == t)) {
             // an option's word, not the URDF's fault: refused as the option
             return Err(Error::Options(format!("--tip '{}': {} has no link of that name", crate::error::cut(t, 40), up.display())));
         }
         let uc = u.chain(o.tip, Some(&robot.joints))?;
         let (nominal_root, _, _) = u.nominal(&uc);
-        no_nominal(o)?;
-        let reg = r.registration(robot).ok_or_else(|| {
-            Error::input(from, None, "the result holds no nominal registration (identify with a robot file that has a nominal model): --update needs the base frame")
-        })?;
+        let reg = r.base_registration(robot, rp, Some(from), "--update needs the base frame")?;
         // base_from_root: the URDF's nominal chain on the robot file's.
         let (base_from_root, worst) = align_chains(&nominal_root, &reg.chain_base)
             .ok_or_else(|| Error::Degenerate("cannot align the URDF's chain with the robot file's nominal model".into()))?;
@@ -224,7 +204,7 @@ fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
         let (c, t) = in_frame(&root_from_tracker);
         return update_urdf(u, &uc, &c, &t, &root_from_tracker);
     }
-    let limits = robot.map(|r| r.limits.clone()).unwrap_or_default();
+    let limits = o.robot.map(|(r, _)| r.limits.clone()).unwrap_or_default();
     let (export, note, tracker) = match o.frame {
         ExportFrame::Tracker => (Motion::identity(), "the tracker frame".to_string(), None),
         ExportFrame::Base => {

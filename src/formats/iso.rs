@@ -4,7 +4,7 @@
 //! its registration, and the output text (the test file, the evaluation
 //! document with the writer's finite guard), so the two callers are glue.
 
-use super::result::ResultFile;
+use super::result::{NoBaseFrame, ResultFile};
 use crate::calib::{Dataset, Model, Registration, Robot};
 use crate::error::{Error, Result};
 use crate::geom::Vec3;
@@ -34,11 +34,12 @@ pub fn parse_centre(s: &str, k: f64) -> Result<Vec3> {
     Ok(Vec3::new(v[0], v[1], v[2]) * k)
 }
 
-/// A result for a robot: its calibrated model and, when the result holds
-/// one, the nominal registration (the base frame), and where it came from.
+/// A result for a robot: its calibrated model and the nominal registration
+/// (the base frame) or why there is none ([`ResultFile::registration_for`]),
+/// and where it came from.
 pub struct CalibratedResult {
     pub model: Model,
-    pub registration: Option<Registration>,
+    pub registration: std::result::Result<Registration, NoBaseFrame>,
     /// The result file (None: given in memory).
     pub path: Option<PathBuf>,
     /// The result's covariance of the model's coordinates (None: the result has none).
@@ -54,7 +55,7 @@ pub fn calibrated(file: &ResultFile, robot: &Robot, result_path: Option<&Path>, 
         let std = file.parameter_std_internal()?;
         ModelCovariance::from_parts(&model, &i.parameter_names, &std, &i.correlation)
     });
-    Ok(CalibratedResult { model, registration: file.registration(robot), path: result_path.map(Path::to_path_buf), covariance })
+    Ok(CalibratedResult { model, registration: file.registration_for(robot), path: result_path.map(Path::to_path_buf), covariance })
 }
 
 /// The orientation argument: `rx,ry,rz` (degrees, fixed axes, R = Rz(rz)
@@ -100,18 +101,9 @@ pub struct PlanRun {
 /// `iso9283 plan`: with a result, planning needs its registration (the base frame).
 pub fn run_plan(robot: &Robot, robot_path: &Path, result: Option<&CalibratedResult>, o: &PlanOptions) -> Result<PlanRun> {
     let k = robot.length_unit.to_mm();
-    if result.is_some() && robot.nominal.is_none() {
-        // the registration is to the nominal model: the robot file lacks it, not the result (campaign seed 17)
-        return Err(Error::input(robot_path, None, "iso9283 plan needs the nominal model: [[nominal]] DH rows"));
-    }
     let reg = match result {
-        Some(r) => Some(r.registration.as_ref().ok_or_else(|| {
-            let msg = "the result holds no nominal registration (identify with [[nominal]] rows): planning with it needs the base frame";
-            match &r.path {
-                Some(p) => Error::input(p, None, msg),
-                None => Error::Options(format!("result: {msg}")),
-            }
-        })?),
+        // the registration is to the nominal model: a robot file without one is blamed, not the result (campaign seed 17)
+        Some(r) => Some(r.registration.as_ref().map_err(|e| e.refusal(robot_path, r.path.as_deref(), "iso9283 plan with a result needs the base frame"))?),
         None => None,
     };
     let model = result.map(|r| &r.model);
@@ -146,7 +138,7 @@ pub fn run_evaluate(
         )));
     }
     let commanded = commanded.map(commanded_from_plan).transpose()?;
-    let cal = result.map(|r| Calibrated { model: &r.model, registration: r.registration.as_ref(), covariance: r.covariance.as_ref() });
+    let cal = result.map(|r| Calibrated { model: &r.model, registration: r.registration.as_ref().ok(), covariance: r.covariance.as_ref() });
     let doc = evaluate_all(robot, ds, cal, commanded.as_deref(), o)?;
     if let Some(field) = crate::io::json::first_non_finite(&doc) {
         return Err(Error::Degenerate(format!(

@@ -249,9 +249,37 @@ pub fn injected_curves(items: &[String], robot: &Robot) -> Result<Vec<crate::sim
 }
 
 /// A plan file (`plan.csv`, or any measurement file in its layout) as a
-/// design to simulate with the cell of `robot` ([`crate::plan::design_of`]).
-pub fn load_plan(path: &Path, robot: &Robot, readings: bool, validation: Vec<Vec<f64>>) -> Result<(crate::sim::SimDesign, Robot)> {
-    let setup = crate::plan::Setup::new(robot, path)?;
+/// design to simulate with the cell of `robot`, read from `robot_path`
+/// ([`crate::plan::design_of`]). A target the plan measures on more than
+/// one pose that the robot file lacks is the robot file's fault (a plan is
+/// made for a robot file's cell: its `[[target]]` renamed or removed since,
+/// campaign seed 18), named whole, the plan's line quoted; a target on one
+/// pose only is the plan's own (a row's typo), at its line.
+pub fn load_plan(
+    path: &Path,
+    robot: &Robot,
+    robot_path: &Path,
+    readings: bool,
+    validation: Vec<Vec<f64>>,
+) -> Result<(crate::sim::SimDesign, Robot)> {
+    let setup = crate::plan::Setup::new(robot, robot_path)?;
     let ds = super::read_measurements(path, robot)?;
+    for (ti, t) in ds.targets.iter().enumerate().filter(|(_, t)| !setup.names.contains(t)) {
+        let seen: Vec<usize> = ds.poses.iter().filter_map(|p| p.points.get(ti).copied().flatten().map(|x| x.line)).collect();
+        if let (true, Some(&line)) = (seen.len() > 1, seen.first()) {
+            let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+            let have = if setup.names.is_empty() { "none".to_string() } else { setup.names.join(", ") };
+            return Err(Error::input(
+                robot_path,
+                None,
+                format!(
+                    "has no [[target]] {}, which the plan {} measures on {} poses (from line {line}); its [[target]]s: {have} (give the robot file the plan was made for)",
+                    crate::error::quote(t),
+                    crate::error::quote(&name),
+                    seen.len()
+                ),
+            ));
+        }
+    }
     crate::plan::design_of(&setup, &ds, path, robot, readings, validation)
 }

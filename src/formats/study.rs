@@ -124,7 +124,7 @@ fn study_robot_with(
         if let Some(msg) = not_a_file(base, plan, "plan") {
             return Err(at("plan", msg));
         }
-        let (design, r2) = load_plan(&base.join(plan), r, readings, region)?;
+        let (design, r2) = load_plan(&base.join(plan), r, &rf, readings, region)?;
         cfg.design = Some(design);
         robot = Some(r2);
         // the budget again, with the plan's poses

@@ -76,7 +76,12 @@ pub fn planned(ds: &Dataset) -> Result<(Vec<Vec<f64>>, usize)> {
     let q = super::evaluate::commanded_from_plan(ds)?;
     let cycles = ds.poses.iter().filter_map(|p| parse_pose_id(&p.id)).map(|(_, j)| j).max().unwrap_or(0);
     if cycles < 2 {
-        return Err(Error::input(&ds.source, None, "the test file has fewer than two cycles"));
+        // at the header: the file's rows as a whole (docs/formats.md: every refusal FILE:LINE; campaign seed 18)
+        return Err(Error::input(
+            &ds.source,
+            Some(ds.header_line.max(1)),
+            format!("the test file has {cycles} cycle(s) of P1..P5: an ISO 9283 test needs at least two (iso9283 plan --cycles)"),
+        ));
     }
     Ok((q, cycles))
 }

@@ -59,6 +59,7 @@ pub fn design_dataset(setup: &Setup, design: &Design) -> (Dataset, Estimate) {
         approach: None,
         commanded: None,
         header_line: 1,
+        sweeps_from: None,
     };
     (ds, Estimate { lines: chain.joints.iter().map(|j| j.line).collect(), targets, thetas, ..Default::default() })
 }

@@ -329,6 +329,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         has_readings: opts.readings,
         approach: None,
         commanded: (!commanded.is_empty()).then_some(commanded),
+        sweeps_from: None,
     };
 
     // Validation: random configurations around home, with readings.
@@ -369,6 +370,7 @@ pub fn simulate(robot: &Robot, opts: &SimOptions) -> Simulation {
         has_readings: true,
         approach: None,
         commanded: (!vcommanded.is_empty()).then_some(vcommanded),
+        sweeps_from: None,
     };
 
     let mut robot_out = robot.clone();

@@ -735,11 +735,15 @@ LONG_STUDY = "axcal: warning: this study may fit up to "
 NONFINITE = re.compile(r"(?<![A-Za-z_])(nan|NaN|inf|-inf|Infinity|infinity)(?![A-Za-z_])")
 
 
-def check_out(p):
+def check_out(p, copied=""):
+    """A problem of output `p` (a file, or every file of a folder), or None.
+    `copied`: the inputs' text; a URDF's `name="value"` attribute found
+    there as it is may hold a non-finite number (`convert --update` copies
+    what kinematics does not read, `effort="inf"`, as urdfdom reads it)."""
     if p.is_dir():
         for f in sorted(p.rglob("*")):
             if f.is_file():
-                r = check_out(f)
+                r = check_out(f, copied)
                 if r:
                     return r
         return None
@@ -756,6 +760,8 @@ def check_out(p):
         except Exception as e:
             return f"{p.name}: not JSON: {e}"
         return None  # nulls are judged by tests/fuzz.rs's documented table
+    if p.suffix == ".urdf":
+        t = re.sub(r'[\w:]+="[^"]*"', lambda a: "" if a.group(0) in copied else a.group(0), t)
     if p.suffix in (".csv", ".md", ".txt", ".toml", ".urdf"):
         m = NONFINITE.search(t)
         if m:
@@ -1130,7 +1136,10 @@ def one(bin_, sc, which, mutated, argv_words, desc, work, keep, limit_s, out_how
         argv = small
     prob = None
     if code == 0:
-        prob = check_out(Path(out_arg.rstrip("/"))) if out_how not in ("inputs-dir",) else None
+        copied = "".join(b.decode("utf-8", "replace") for _, kind, b in sc["inputs"] if kind == "text" and isinstance(b, bytes))
+        if which >= 0 and isinstance(mutated, bytes):
+            copied += mutated.decode("utf-8", "replace")
+        prob = check_out(Path(out_arg.rstrip("/")), copied) if out_how not in ("inputs-dir",) else None
         if out_how and out_how not in OUT_MAY_WRITE and not (out_how == "noparent" and "." not in sc["out"]):
             prob = prob or f"exit 0 with --out {out_how}"
         if not prob and NONFINITE.search(so):
@@ -1222,6 +1231,8 @@ def main():
     ap.add_argument("--start", type=int, default=0, help="the first run's index")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--only", default="")
+    ap.add_argument("--pick", default="",
+                    help="run only the runs whose scenario's label matches (regex), numbered and drawn as in the whole campaign: reproduces a seed's finds in part")
     ap.add_argument("--stack", action="store_true", help="stack mutations (each further one with probability 1/2)")
     ap.add_argument("--keep", default="/tmp/axcal-campaign-fail")
     ap.add_argument("--log", default="")
@@ -1242,6 +1253,8 @@ def main():
     # every scenario unmutated first: exit 0 (a scenario its own options
     # make impossible would fail every run, or pass them for the wrong reason)
     for sc in S:
+        if a.pick and not re.search(a.pick, sc["label"]):
+            continue
         r = one(bin_, sc, -2, None, list(sc["opts"] or []), "unmutated", work, a.keep, a.limit)
         if r["code"] != 0 or r["prob"]:
             sys.exit(f"scenario {sc['label']} unmutated: exit {r['code']}, {r['prob']}: {r['first']}")
@@ -1288,7 +1301,8 @@ def main():
     fails = 0
     unchecked = []
     with cf.ThreadPoolExecutor(a.jobs) as ex:
-        futs = [ex.submit(job, i) for i in range(a.start, a.start + a.runs)]
+        idx = [i for i in range(a.start, a.start + a.runs) if not a.pick or re.search(a.pick, S[i % len(S)]["label"])]
+        futs = [ex.submit(job, i) for i in idx]
         for f in cf.as_completed(futs):
             r = f.result()
             st = stats.setdefault(r["label"], [0, 0.0, 0, 0.0])
@@ -1303,7 +1317,7 @@ def main():
                 unchecked.append(f"{r['label']}: {r['desc']} ({r.get('kept')})")
             if logf:
                 logf.write(json.dumps({k: v for k, v in r.items() if k != "argv"}) + "\n")
-    print(f"seed {a.seed}: {a.runs} runs in {time.time()-t0:.0f} s, {fails} failures")
+    print(f"seed {a.seed}: {len(idx)} runs in {time.time()-t0:.0f} s, {fails} failures")
     for k, (n, t, fl, mx) in sorted(stats.items()):
         print(f"  {k}: {n} runs, {t:.0f} s, max {mx:.1f} s, {fl} failures")
     # never passed silently: a study too long for --long-cap even at one trial

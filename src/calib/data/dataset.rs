@@ -43,6 +43,20 @@ pub struct Sweep {
     pub line: usize,
 }
 
+/// Where a dataset's sweeps were made when not by its own file: a
+/// controller joint log joined to the points (`--poses`) gives each pose
+/// its joint (and its sweep and readings, where the log has them), so a
+/// refusal of a sweep names the log ([`Dataset::locate`]; campaign seed
+/// 18: a shuffled column of the log was blamed on the points file).
+#[derive(Clone, Debug)]
+pub struct SweepsFrom {
+    pub path: PathBuf,
+    /// Per sweep (as `Dataset::sweeps`), the log's line of its first pose.
+    pub lines: Vec<usize>,
+    /// The log gives the readings too.
+    pub readings: bool,
+}
+
 /// A measurement file, parsed and checked.
 ///
 /// Every importer (the CSV reader, the tracker-software importers) fills
@@ -70,6 +84,8 @@ pub struct Dataset {
     /// the file has no commanded columns (a `commanded` term's blend is then
     /// not applied: θ = q).
     pub commanded: Option<Vec<Vec<f64>>>,
+    /// The joint log that made the sweeps (None: this file made them).
+    pub sweeps_from: Option<SweepsFrom>,
 }
 
 impl Dataset {

@@ -12,7 +12,7 @@ mod robot;
 mod tracker;
 mod validate;
 
-pub use dataset::{Dataset, Point, Pose, Sweep};
+pub use dataset::{Dataset, Point, Pose, Sweep, SweepsFrom};
 pub use fix::{fix_name, Fix, HoldFrom, PriorSpec};
 pub use robot::{Cell, Coupling, JointLimit, LengthUnit, NominalUrdf, ReportMeta, Robot, TargetSpec, DEFAULT_CONE_DEG};
 pub use tracker::TrackerModel;

@@ -142,7 +142,10 @@ impl Dataset {
             hi = hi.sup(&pt.pos);
         }
         let extent = (hi - lo).norm();
-        if !(reach > 0.0 && extent.is_finite() && extent > 0.0) {
+        // (two or more points that coincide exactly, extent 0, are "small":
+        // named below as coinciding; one point spans nothing and is no unit's sign)
+        let several = self.poses.iter().flat_map(|p| p.points.iter().flatten()).nth(1).is_some();
+        if !(reach > 0.0 && extent.is_finite() && (extent > 0.0 || several)) {
             return Ok(());
         }
         let (unit, per_mm) = (robot.length_unit.name(), 1.0 / robot.length_unit.to_mm());
@@ -156,6 +159,20 @@ impl Dataset {
             // the robot file that states it is named (a length of 1e5 mm was
             // blamed on the measurements as a unit mistake).
             let other = if small { extent * 1e3 } else { extent * 1e-3 };
+            if small && other * limits::UNIT_REACH_FACTOR_SMALL < reach {
+                // Too small even in metres: the points span nothing a robot of
+                // any reach within limits::MAX_REACH_MM sweeps (under 1.6 mm
+                // at most): they coincide, and the measurement file is named,
+                // not the robot file's reach (session 17's review).
+                return Err(self.err(
+                    line,
+                    format!(
+                        "the points span {:.2e} {unit}, nothing near the nominal reach of {} {unit} in millimetres or metres: do they coincide (one position measured throughout, a target that never moved)?",
+                        extent * per_mm,
+                        show(reach)
+                    ),
+                ));
+            }
             let explains = other * limits::UNIT_REACH_FACTOR_SMALL >= reach
                 && other <= limits::UNIT_REACH_FACTOR_LARGE * reach
                 && other <= 2.0 * limits::MAX_REACH_MM;
@@ -363,23 +380,48 @@ impl Dataset {
         Ok(())
     }
 
-    /// Places an error of the pipeline in this dataset's file: at the line of
-    /// the sweep it names, else the file alone.
-    pub fn locate(&self, e: Error) -> Error {
-        let sweep_line = |label: &str| self.sweeps.iter().find(|s| s.label == label).map(|s| s.line);
-        let line = match &e {
+    /// The sweep (index into `sweeps`) an error of the pipeline names, if any.
+    pub fn sweep_named(&self, e: &Error) -> Option<usize> {
+        let sweep_of = |label: &str| self.sweeps.iter().position(|s| s.label == label);
+        match e {
             Error::DegenerateSweep { sweep, .. } | Error::ParallelChords { sweep, .. } | Error::RotationNear180 { sweep, .. } => {
-                sweep_line(sweep)
+                sweep_of(sweep)
             }
             // "sweep 'S' …", or an estimator's "chain: sweep 'S' …"
             Error::Degenerate(m) | Error::Unidentifiable(m) => m
                 .strip_prefix("sweep '")
                 .or_else(|| m.split_once(": sweep '").filter(|(who, _)| !who.contains(' ')).map(|(_, r)| r))
                 .and_then(|r| r.split_once('\''))
-                .and_then(|(l, _)| sweep_line(l)),
+                .and_then(|(l, _)| sweep_of(l)),
             _ => None,
-        };
-        e.located(&self.source, line)
+        }
+    }
+
+    /// Places an error of the pipeline in this dataset's file: at the line of
+    /// the sweep it names, else the file alone. A sweep a joint log made
+    /// ([`Dataset::sweeps_from`]) is placed at the log's line of its first
+    /// pose, the points file named in the message: the log decides which
+    /// poses the sweep holds (and their readings), the points file where
+    /// they were.
+    pub fn locate(&self, e: Error) -> Error {
+        let sweep = self.sweep_named(&e);
+        match (sweep, &self.sweeps_from) {
+            (Some(k), Some(log)) if !matches!(e, Error::Input { .. } | Error::Options(_) | Error::Io { .. }) => {
+                let sw = &self.sweeps[k];
+                let name = self.source.file_name().map_or_else(|| self.source.display().to_string(), |n| n.to_string_lossy().into_owned());
+                Error::input(
+                    &log.path,
+                    log.lines.get(k).copied().filter(|l| *l > 0),
+                    format!(
+                        "{e} (the sweep as this joint log makes it, its poses' joint{}; their points at {} line {})",
+                        if log.readings { " and readings" } else { "" },
+                        quote(&name),
+                        sw.line
+                    ),
+                )
+            }
+            _ => e.located(&self.source, sweep.map(|k| self.sweeps[k].line)),
+        }
     }
 }
 

@@ -4,7 +4,7 @@
 
 use super::joint_log::LogSource;
 use super::Rec;
-use crate::calib::{Dataset, Robot};
+use crate::calib::{Dataset, Robot, SweepsFrom};
 use crate::error::{Error, Result};
 use crate::formats::measurements::parse_measurements;
 use std::fmt::Write as _;
@@ -89,6 +89,12 @@ pub(super) fn validate(path: &Path, robot: &Robot, recs: &[Rec], log: Option<&Lo
     }
     for s in ds.sweeps.iter_mut() {
         s.line = map(s.line);
+    }
+    if let Some(log) = log {
+        // the log made the sweeps: a sweep's refusal names it, at its first pose's line there
+        let log_line = |l: usize| recs.iter().find(|r| r.line == l).and_then(|r| r.log_line).unwrap_or(0);
+        let lines = ds.sweeps.iter().map(|s| s.poses.first().map_or(0, |&p| log_line(ds.poses[p].line))).collect();
+        ds.sweeps_from = Some(SweepsFrom { path: log.path.clone(), lines, readings: log.readings });
     }
     Ok(ds)
 }

@@ -70,6 +70,7 @@ pub fn parse_measurements(text: &str, path: &Path, robot: &Robot) -> Result<Data
         has_readings: !cols.q.is_empty(),
         approach,
         commanded: (!cols.cmd.is_empty()).then_some(data.commanded),
+        sweeps_from: None,
     };
     ds.validate(robot)?;
     Ok(ds)

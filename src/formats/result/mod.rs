@@ -8,6 +8,7 @@ mod model;
 mod read;
 
 pub use build::{parameter_to_file, result_file};
+pub use model::NoBaseFrame;
 pub use read::read_result;
 
 use crate::calib::params::Coord;

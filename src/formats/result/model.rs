@@ -10,6 +10,40 @@ use crate::kin::{dh_from_chain, mdh_from_dh, Chain, Joint, JointKind};
 use nalgebra::{Quaternion, Translation3, UnitQuaternion};
 use std::path::Path;
 
+/// Why a result gives no base frame for a robot ([`ResultFile::registration_for`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NoBaseFrame {
+    /// The robot has no nominal model (`[[nominal]]` rows or `[nominal_urdf]`).
+    NoNominalModel,
+    /// The result holds no nominal registration (for this robot).
+    NoRegistration,
+}
+
+impl NoBaseFrame {
+    /// The refusal, a whole-file one (docs/formats.md's table): the robot
+    /// file for a robot without a nominal model (both of its forms named),
+    /// else the result (`result_path`; None, a result given in memory: as
+    /// the option `result`). `why` ends the message (what needs the base frame).
+    ///
+    /// ```
+    /// use axcal::formats::result::NoBaseFrame;
+    /// let e = NoBaseFrame::NoNominalModel.refusal("r.toml".as_ref(), Some("x.json".as_ref()), "compensate needs the base frame");
+    /// assert_eq!(e.to_string(), "r.toml: has no [[nominal]] model (nor a [nominal_urdf] table): compensate needs the base frame");
+    /// ```
+    pub fn refusal(self, robot_path: &Path, result_path: Option<&Path>, why: &str) -> Error {
+        match self {
+            NoBaseFrame::NoNominalModel => Error::input(robot_path, None, format!("has no [[nominal]] model (nor a [nominal_urdf] table): {why}")),
+            NoBaseFrame::NoRegistration => {
+                let msg = format!("the result holds no nominal registration (identify with a robot file that has a nominal model): {why}");
+                match result_path {
+                    Some(p) => Error::input(p, None, msg),
+                    None => Error::Options(format!("result: {msg}")),
+                }
+            }
+        }
+    }
+}
+
 impl ResultFile {
     /// The variance components the fit estimated (None: none in the file).
     pub fn variance_components(&self) -> Option<Result<crate::calib::variance::VarianceComponents>> {
@@ -116,6 +150,27 @@ impl ResultFile {
             m.drift = Some(crate::formats::result_drift::drift_in(d, self.unit().to_mm()).map_err(crate::error::Error::Options)?);
         }
         Ok(m)
+    }
+
+    /// The stored nominal registration for `robot` (the base frame), or
+    /// why there is none: the one place where a result's registration is
+    /// looked up against a robot for a command that needs the base frame
+    /// (`convert --frame base`, `--update`, the base-frame tables,
+    /// `compensate`, `iso9283 plan --result`). The registration is to the
+    /// robot's nominal model, so a robot without one is the robot file's
+    /// fault, whatever the result holds (campaign seed 17: the result was
+    /// blamed).
+    pub fn registration_for(&self, robot: &Robot) -> std::result::Result<Registration, NoBaseFrame> {
+        if robot.nominal.is_none() {
+            return Err(NoBaseFrame::NoNominalModel);
+        }
+        self.registration(robot).ok_or(NoBaseFrame::NoRegistration)
+    }
+
+    /// [`ResultFile::registration_for`], refused as the file at fault
+    /// ([`NoBaseFrame::refusal`]; `why` ends the message).
+    pub fn base_registration(&self, robot: &Robot, robot_path: &Path, result_path: Option<&Path>, why: &str) -> Result<Registration> {
+        self.registration_for(robot).map_err(|e| e.refusal(robot_path, result_path, why))
     }
 
     /// The stored nominal registration, rebuilt for `robot` (None if absent).

@@ -70,39 +70,6 @@ fn parse_floats(s: &str, n: usize) -> Option<Vec<f64>> {
     (v.len() == n && v.iter().all(|x| x.is_finite())).then_some(v)
 }
 
-/// The URDF attributes that hold numbers (urdfdom's, and Gazebo's
-/// `<limit>`/`<dynamics>`/`<safety_controller>` ones).
-const NUMERIC_ATTRIBUTES: &[&str] = &[
-    "xyz",
-    "rpy",
-    "rgba",
-    "value",
-    "ixx",
-    "ixy",
-    "ixz",
-    "iyy",
-    "iyz",
-    "izz",
-    "lower",
-    "upper",
-    "effort",
-    "velocity",
-    "damping",
-    "friction",
-    "radius",
-    "length",
-    "size",
-    "scale",
-    "soft_lower_limit",
-    "soft_upper_limit",
-    "k_position",
-    "k_velocity",
-    "multiplier",
-    "offset",
-    "rising",
-    "falling",
-];
-
 /// The numbers axcal reads from a `<joint>` of the root, by element: the
 /// origin and axis of every joint, and the limits of a revolute or
 /// prismatic one (a continuous joint's are ignored, as URDF says).
@@ -157,22 +124,6 @@ fn first_non_finite(
 /// takes `effort="inf"` or a `nan` in a colour, so such a URDF is read.
 fn read_numbers_finite(path: &Path, doc: &roxmltree::Document) -> Result<()> {
     first_non_finite(path, doc, read_attributes, "")
-}
-
-/// Every number of the file finite, for `--update`, which copies the
-/// parts kinematics does not read (colours, inertias, limits' efforts)
-/// into its output as they are: a `nan` in a colour would be written
-/// (campaign seed 15), and axcal's outputs hold finite numbers only.
-/// Refused at the element's line, saying why.
-pub(super) fn copied_numbers_finite(urdf: &Urdf) -> Result<()> {
-    let doc =
-        roxmltree::Document::parse(&urdf.text).map_err(|e| Error::input(&urdf.path, Some(e.pos().row as usize), format!("URDF: {e}")))?;
-    first_non_finite(
-        &urdf.path,
-        &doc,
-        |_| NUMERIC_ATTRIBUTES,
-        " (--update copies it into its output as it is, and axcal writes finite numbers only: make it a number or remove it)",
-    )
 }
 
 /// Reads a URDF file (the parts kinematics needs; the rest is kept as text).

@@ -23,7 +23,11 @@ fn minimal_rotation(a: &Vec3, b: &Vec3) -> UnitQuaternion<f64> {
 /// `chain`/`targets`: calibrated, zero joint values, in the URDF's root frame (mm);
 /// `root_from_tracker` places the tracker frame.
 pub fn update_urdf(urdf: &Urdf, c: &UrdfChain, chain: &Chain, targets: &[(String, Vec3)], root_from_tracker: &Motion) -> Result<String> {
-    super::read::copied_numbers_finite(urdf)?;
+    // The parts kinematics does not read (colours, inertias, limits' efforts)
+    // are copied as they are, as urdfdom reads them: `effort="inf"` (no
+    // limit) or a `nan` in a colour is the user's file, valid where it came
+    // from, and read already (session 17's review: --update refused them).
+    // What axcal writes into it, the calibrated origins, is finite.
     if chain.len() != c.movable.len() {
         return Err(urdf.err(format!("the chain has {} movable joints, the result {} axes", c.movable.len(), chain.len())));
     }
