@@ -539,7 +539,8 @@ fn a_non_finite_number_axcal_does_not_read_is_copied_by_update() {
         run(&["identify", "--robot", &rg, "--measurements", &s(&sim.join("measurements.csv")), "--out", &s(&res), "--quiet"]);
     assert_eq!(code, Some(0), "{err}");
     let out = d.join("out.urdf");
-    let (code, _, err) = run(&["convert", "--from", &s(&res), "--robot", &rg, "--to", "urdf", "--update", &s(&u), "--out", &s(&out), "--tip", "tool0"]);
+    let (code, _, err) =
+        run(&["convert", "--from", &s(&res), "--robot", &rg, "--to", "urdf", "--update", &s(&u), "--out", &s(&out), "--tip", "tool0"]);
     assert_eq!(code, Some(0), "{err}");
     let text = std::fs::read_to_string(&out).unwrap();
     assert!(text.contains("<color rgba=\"0.7 0.7 0.7 nan\"/>"), "the colour copied as it is");

@@ -98,7 +98,8 @@ fn a_urdf_is_checked_where_axcal_reads_it() {
     let (out, out_good) = (d.join("out.urdf"), d.join("out-good.urdf"));
     let good_urdf = s(&d.join("good.urdf"));
     for (from, to) in [(&u, &out), (&good_urdf, &out_good)] {
-        let (code, _, err) = run(&["convert", "--from", &res, "--robot", &good, "--to", "urdf", "--update", from, "--out", &s(to), "--tip", "tool0"]);
+        let (code, _, err) =
+            run(&["convert", "--from", &res, "--robot", &good, "--to", "urdf", "--update", from, "--out", &s(to), "--tip", "tool0"]);
         assert_eq!(code, Some(0), "{err}");
     }
     let (updated, updated_good) = (std::fs::read_to_string(&out).unwrap(), std::fs::read_to_string(&out_good).unwrap());
@@ -108,11 +109,8 @@ fn a_urdf_is_checked_where_axcal_reads_it() {
         }
     }
     // every other line as the fixture's update writes it (the note naming the source aside)
-    let differ: Vec<(&str, &str)> = updated
-        .lines()
-        .zip(updated_good.lines())
-        .filter(|(a, b)| a != b && !a.starts_with("<!-- updated by axcal"))
-        .collect();
+    let differ: Vec<(&str, &str)> =
+        updated.lines().zip(updated_good.lines()).filter(|(a, b)| a != b && !a.starts_with("<!-- updated by axcal")).collect();
     assert_eq!(differ.len(), 3, "only the three edited lines differ: {differ:?}");
 
     // Read by axcal: refused at the element's line (the robot file's URDF and --update's).

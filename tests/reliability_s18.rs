@@ -143,7 +143,8 @@ fn edited_log(at: &Path, edit: &dyn Fn(&mut [Vec<String>])) {
     let text = std::fs::read_to_string(fixture("import/joint_log_rad.csv")).unwrap();
     let lines: Vec<&str> = text.lines().collect();
     let hdr = lines.iter().position(|l| l.starts_with("pose,")).unwrap();
-    let mut rows: Vec<Vec<String>> = lines[hdr + 1..].iter().filter(|l| !l.trim().is_empty()).map(|l| l.split(',').map(String::from).collect()).collect();
+    let mut rows: Vec<Vec<String>> =
+        lines[hdr + 1..].iter().filter(|l| !l.trim().is_empty()).map(|l| l.split(',').map(String::from).collect()).collect();
     let before = rows.clone();
     edit(&mut rows);
     assert_ne!(rows, before, "the edit changes the log");
@@ -288,7 +289,16 @@ fn every_command_needing_the_base_frame_refuses_a_robot_without_a_nominal_model_
         s(&sim),
     ]);
     let res = d.join("ur5.json");
-    ok(&["identify", "--robot", &fixture("ur5/robot-urdf.toml"), "--measurements", s(&sim.join("measurements.csv")), "--out", s(&res), "--quiet"]);
+    ok(&[
+        "identify",
+        "--robot",
+        &fixture("ur5/robot-urdf.toml"),
+        "--measurements",
+        s(&sim.join("measurements.csv")),
+        "--out",
+        s(&res),
+        "--quiet",
+    ]);
     let robot = d.join("robot.toml");
     urdf_robot_without_nominal(&robot);
     let (r, rs) = (s(&res), s(&robot));
@@ -298,9 +308,21 @@ fn every_command_needing_the_base_frame_refuses_a_robot_without_a_nominal_model_
     let (o1, o2, o3, o4, o5) = (out("a.urdf"), out("b.urdf"), out("c.txt"), out("test.csv"), out("comp.csv"));
     let urdf = fixture("ur5/ur5.urdf");
     let cases: [(&str, Vec<&str>, &str); 5] = [
-        ("convert --frame base", vec!["convert", "--from", r, "--robot", rs, "--to", "urdf", "--frame", "base", "--out", &o1], "--frame base"),
-        ("convert --update", vec!["convert", "--from", r, "--robot", rs, "--to", "urdf", "--update", &urdf, "--tip", "tool0", "--out", &o2], "--update"),
-        ("convert --to dh --frame base", vec!["convert", "--from", r, "--robot", rs, "--to", "dh", "--frame", "base", "--out", &o3], "the base frame"),
+        (
+            "convert --frame base",
+            vec!["convert", "--from", r, "--robot", rs, "--to", "urdf", "--frame", "base", "--out", &o1],
+            "--frame base",
+        ),
+        (
+            "convert --update",
+            vec!["convert", "--from", r, "--robot", rs, "--to", "urdf", "--update", &urdf, "--tip", "tool0", "--out", &o2],
+            "--update",
+        ),
+        (
+            "convert --to dh --frame base",
+            vec!["convert", "--from", r, "--robot", rs, "--to", "dh", "--frame", "base", "--out", &o3],
+            "the base frame",
+        ),
         ("iso9283 plan --result", vec!["iso9283", "plan", "--robot", rs, "--result", r, "--cycles", "8", "--out", &o4], "iso9283 plan"),
         ("compensate", vec!["compensate", "--robot", rs, "--result", r, "--targets", s(&targets), "--out", &o5], "compensate"),
     ];
@@ -347,7 +369,23 @@ fn a_plan_target_the_robot_file_lacks_names_the_robot_file() {
     let d = TempDir::new(&format!("axcal-s18-plan-{}", std::process::id()));
     let plan = d.join("plan.csv");
     let fx = fixture("plan/robot.toml");
-    ok(&["plan", "--robot", &fx, "--out", s(&plan), "--mode", "sweeps", "--budget", "18", "--iterations", "1", "--candidates", "1", "--validation-poses", "4"]);
+    ok(&[
+        "plan",
+        "--robot",
+        &fx,
+        "--out",
+        s(&plan),
+        "--mode",
+        "sweeps",
+        "--budget",
+        "18",
+        "--iterations",
+        "1",
+        "--candidates",
+        "1",
+        "--validation-poses",
+        "4",
+    ]);
     let text = std::fs::read_to_string(&fx).unwrap();
     for (what, name, to) in [("renamed", "S2", Some("é")), ("removed", "S1", None)] {
         let robot = d.join(format!("robot-{what}.toml"));
@@ -363,7 +401,8 @@ fn a_plan_target_the_robot_file_lacks_names_the_robot_file() {
     // one plan row naming a target the robot file lacks: the plan's typo, at its line
     let ptext = std::fs::read_to_string(&plan).unwrap();
     let row = ptext.lines().position(|l| l.contains(",S2,")).unwrap();
-    let typo: Vec<String> = ptext.lines().enumerate().map(|(i, l)| if i == row { l.replace(",S2,", ",S9,") } else { l.to_string() }).collect();
+    let typo: Vec<String> =
+        ptext.lines().enumerate().map(|(i, l)| if i == row { l.replace(",S2,", ",S9,") } else { l.to_string() }).collect();
     let plan2 = d.join("plan-typo.csv");
     std::fs::write(&plan2, typo.join("\n") + "\n").unwrap();
     refused(
@@ -400,7 +439,8 @@ fn a_pose_file_on_a_robot_file_without_tools_names_the_robot_file() {
     assert!(!out.exists());
     // a robot file with another tool: the row is what names a wrong one
     let robot = d.join("robot.toml");
-    let text = std::fs::read_to_string(&example).unwrap() + "\n[[tool]]\nname = \"h\"\nxyz = [10.0, -20.0, 150.0]\nrpy_deg = [5.0, 80.0, -30.0]\n";
+    let text =
+        std::fs::read_to_string(&example).unwrap() + "\n[[tool]]\nname = \"h\"\nxyz = [10.0, -20.0, 150.0]\nrpy_deg = [5.0, 80.0, -30.0]\n";
     std::fs::write(&robot, text).unwrap();
     refused(
         &["compensate", "--robot", s(&robot), "--result", s(&res), "--targets", s(&targets), "--out", s(&out)],
@@ -422,20 +462,47 @@ fn a_sweep_failing_at_an_axis_held_at_a_far_nominal_names_the_robot_file() {
     let text = std::fs::read_to_string(fixture("example-readings/robot.toml")).unwrap();
     let row2 = text.lines().enumerate().filter(|(_, l)| l.trim() == "[[nominal]]").nth(1).unwrap().0;
     let a = text.lines().enumerate().skip(row2).find(|(_, l)| l.starts_with("a = ")).unwrap().0;
-    let edited: Vec<String> = text.lines().enumerate().map(|(i, l)| if i == a { "a = 5e-324".to_string() } else { l.to_string() }).collect();
+    let edited: Vec<String> =
+        text.lines().enumerate().map(|(i, l)| if i == a { "a = 5e-324".to_string() } else { l.to_string() }).collect();
     assert_eq!(text.lines().nth(a), Some("a = 700"));
     let robot = d.join("robot.toml");
     std::fs::write(&robot, edited.join("\n") + "\n").unwrap();
     let out = d.join("r.json");
     let meas = fixture("example-readings/measurements.csv");
     refused(
-        &["identify", "--robot", s(&robot), "--measurements", &meas, "--out", s(&out), "--quiet", "--fix", "axis 2", "--fix-from", "nominal"],
+        &[
+            "identify",
+            "--robot",
+            s(&robot),
+            "--measurements",
+            &meas,
+            "--out",
+            s(&out),
+            "--quiet",
+            "--fix",
+            "axis 2",
+            "--fix-from",
+            "nominal",
+        ],
         &format!("{}: ", robot.display()),
         &["the nominal model holds axis 2", "--fix-from nominal", "'measurements.csv'", "sweep '2'"],
     );
     assert!(!out.exists());
     // the same run on the fixture's robot file fits
-    ok(&["identify", "--robot", &fixture("example-readings/robot.toml"), "--measurements", &meas, "--out", s(&out), "--quiet", "--fix", "axis 2", "--fix-from", "nominal"]);
+    ok(&[
+        "identify",
+        "--robot",
+        &fixture("example-readings/robot.toml"),
+        "--measurements",
+        &meas,
+        "--out",
+        s(&out),
+        "--quiet",
+        "--fix",
+        "axis 2",
+        "--fix-from",
+        "nominal",
+    ]);
 }
 
 /// Session 17's review: when every measured point coincides (a spread of
@@ -469,16 +536,22 @@ fn points_that_coincide_name_the_measurement_file_not_the_reach() {
     let meas = d.join("m.csv");
     std::fs::write(&meas, &out).unwrap();
     let exact = d.join("exact.csv");
-    std::fs::write(&exact, out.lines().map(|l| {
-        // every coordinate exactly 1000, 1100, 1200
-        let mut f: Vec<String> = l.split(',').map(String::from).collect();
-        if f.len() == head.len() && !l.starts_with('#') && f[xyz[0]] != "x" {
-            for (k, &c) in xyz.iter().enumerate() {
-                f[c] = format!("{}", 1000 + 100 * k);
-            }
-        }
-        f.join(",") + "\n"
-    }).collect::<String>()).unwrap();
+    std::fs::write(
+        &exact,
+        out.lines()
+            .map(|l| {
+                // every coordinate exactly 1000, 1100, 1200
+                let mut f: Vec<String> = l.split(',').map(String::from).collect();
+                if f.len() == head.len() && !l.starts_with('#') && f[xyz[0]] != "x" {
+                    for (k, &c) in xyz.iter().enumerate() {
+                        f[c] = format!("{}", 1000 + 100 * k);
+                    }
+                }
+                f.join(",") + "\n"
+            })
+            .collect::<String>(),
+    )
+    .unwrap();
     for m in [&meas, &exact] {
         let res = d.join("r.json");
         refused(
@@ -518,7 +591,16 @@ fn convert_update_copies_an_infinite_effort() {
         s(&sim),
     ]);
     let res = d.join("ur5.json");
-    ok(&["identify", "--robot", &fixture("ur5/robot-urdf.toml"), "--measurements", s(&sim.join("measurements.csv")), "--out", s(&res), "--quiet"]);
+    ok(&[
+        "identify",
+        "--robot",
+        &fixture("ur5/robot-urdf.toml"),
+        "--measurements",
+        s(&sim.join("measurements.csv")),
+        "--out",
+        s(&res),
+        "--quiet",
+    ]);
     let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
     assert!(urdf.contains("effort=\"150.0\""));
     let inf = d.join("inf.urdf");
@@ -527,7 +609,21 @@ fn convert_update_copies_an_infinite_effort() {
     let (code, _, err) = common::run::run_bin(
         "AXCAL_S18_BIN",
         WATCHDOG,
-        &["convert", "--from", s(&res), "--robot", &fixture("ur5/robot-urdf.toml"), "--to", "urdf", "--update", s(&inf), "--tip", "tool0", "--out", s(&out)],
+        &[
+            "convert",
+            "--from",
+            s(&res),
+            "--robot",
+            &fixture("ur5/robot-urdf.toml"),
+            "--to",
+            "urdf",
+            "--update",
+            s(&inf),
+            "--tip",
+            "tool0",
+            "--out",
+            s(&out),
+        ],
     );
     assert_eq!(code, Some(0), "{err}");
     assert!(std::fs::read_to_string(&out).unwrap().contains("effort=\"inf\""));

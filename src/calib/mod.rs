@@ -241,8 +241,10 @@ fn held_at_nominal(robot: &Robot, ds: &Dataset, e: crate::Error) -> std::result:
     if matches!(e, crate::Error::Input { .. } | crate::Error::Options(_) | crate::Error::Io { .. }) || j == 0 {
         return Err(e);
     }
-    let coords: Vec<String> =
-        (0..2).flat_map(|c| [Coord::AxisTilt { joint: j - 1, k: c }, Coord::AxisAcross { joint: j - 1, k: c }]).map(|c| c.to_string()).collect();
+    let coords: Vec<String> = (0..2)
+        .flat_map(|c| [Coord::AxisTilt { joint: j - 1, k: c }, Coord::AxisAcross { joint: j - 1, k: c }])
+        .map(|c| c.to_string())
+        .collect();
     let Some(fix) = robot.fix.iter().find(|f| f.from == HoldFrom::Nominal && coords.iter().any(|c| f.matches(c, "axes"))) else {
         return Err(e);
     };

@@ -155,7 +155,9 @@ impl VcSpec {
         };
         let has = |k| components.contains(&k);
         if has(Component::Range) != has(Component::Angle) {
-            return Err(VcRefusal::Option("--variance-components: the tracker's range and angle are estimated together (name both)".into()));
+            return Err(VcRefusal::Option(
+                "--variance-components: the tracker's range and angle are estimated together (name both)".into(),
+            ));
         }
         if has(Component::Range) && robot.tracker.is_none() {
             return Err(VcRefusal::Robot(

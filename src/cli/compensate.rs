@@ -450,11 +450,20 @@ fn poses(a: &Args, robot: &Robot, reg: &Registration, model: &axcal::calib::Mode
                     return Error::input(
                         &a.robot,
                         None,
-                        format!("has no [[tool]] tables: {} line {} asks for tool {} (a pose row's tool is a [[tool]] of the robot file)", quote(&name), r.line, quote(&r.target)),
+                        format!(
+                            "has no [[tool]] tables: {} line {} asks for tool {} (a pose row's tool is a [[tool]] of the robot file)",
+                            quote(&name),
+                            r.line,
+                            quote(&r.target)
+                        ),
                     );
                 }
                 let have = robot.tools.iter().map(|t| t.name.as_str()).collect::<Vec<_>>().join(", ");
-                Error::input(&a.targets, Some(r.line), format!("tool {} is not defined (the robot file's [[tool]]s: {have})", quote(&r.target)))
+                Error::input(
+                    &a.targets,
+                    Some(r.line),
+                    format!("tool {} is not defined (the robot file's [[tool]]s: {have})", quote(&r.target)),
+                )
             })
         })
         .collect::<Result<Vec<_>>>()?;

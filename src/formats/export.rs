@@ -174,7 +174,8 @@ fn urdf(o: &ExportOptions, r: &ResultFile, from: &Path) -> Result<String> {
     }
     let (chain0, targets0) = at_zero_reading(&r.model());
     let base_from_tracker = || -> Result<Motion> {
-        let (robot, rp) = o.robot.ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
+        let (robot, rp) =
+            o.robot.ok_or_else(|| Error::Options("--frame base and --update need --robot R.toml (the nominal model)".into()))?;
         Ok(r.base_registration(robot, rp, Some(from), "--frame base needs the base frame")?.tracker_from_base.inverse())
     };
     let in_frame = |m: &Motion| -> (Chain, Vec<(String, Vec3)>) {

@@ -103,7 +103,11 @@ pub fn run_plan(robot: &Robot, robot_path: &Path, result: Option<&CalibratedResu
     let k = robot.length_unit.to_mm();
     let reg = match result {
         // the registration is to the nominal model: a robot file without one is blamed, not the result (campaign seed 17)
-        Some(r) => Some(r.registration.as_ref().map_err(|e| e.refusal(robot_path, r.path.as_deref(), "iso9283 plan with a result needs the base frame"))?),
+        Some(r) => Some(
+            r.registration
+                .as_ref()
+                .map_err(|e| e.refusal(robot_path, r.path.as_deref(), "iso9283 plan with a result needs the base frame"))?,
+        ),
         None => None,
     };
     let model = result.map(|r| &r.model);

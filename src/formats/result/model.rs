@@ -32,7 +32,9 @@ impl NoBaseFrame {
     /// ```
     pub fn refusal(self, robot_path: &Path, result_path: Option<&Path>, why: &str) -> Error {
         match self {
-            NoBaseFrame::NoNominalModel => Error::input(robot_path, None, format!("has no [[nominal]] model (nor a [nominal_urdf] table): {why}")),
+            NoBaseFrame::NoNominalModel => {
+                Error::input(robot_path, None, format!("has no [[nominal]] model (nor a [nominal_urdf] table): {why}"))
+            }
             NoBaseFrame::NoRegistration => {
                 let msg = format!("the result holds no nominal registration (identify with a robot file that has a nominal model): {why}");
                 match result_path {
