@@ -2,12 +2,14 @@
 //! point (issue #24 item 3: ≤ 3×): `identify --method chain` in-process on
 //! (a) 6 sweeps × 60 poses × 2 targets of the 6R arm (720 points, no
 //! readings) and (n) 1,000 free UR5-like poses with readings, one target
-//! 0.1 mm off axis 6 (1,000 points). Also `tables_drift_738`: the
+//! 0.1 mm off axis 6 (1,000 points). Also `tables_drift`: the
 //! identifiability decision's cost on a full-rank table + drift fit,
 //! `identify --terms curve:1deg:30arcsec --drift 20` on `simulate --preset
 //! ur-like --seed 42 --readings --free-poses 600 --targets 2 --inject
 //! 1:curve=0.02,20 --inject 2:curve=0.017,20,17 --inject 3:curve=0.011,30,63
-//! --drift-mm 0.1 --drift-urad 30` (738 table coefficients; `D S D`'s
+//! --drift-mm 0.1 --drift-urad 30` rebuilt in the library (558 table
+//! coefficients here, the CLI's run 738: the simulations differ in what
+//! the CLI adds to SimOptions' defaults; `D S D`'s
 //! eigenvalues decide there, src/nlls/covariance/units.rs). Run quickly:
 //! `cargo bench --bench gauge -- --warm-up-time 1 --measurement-time 2`.
 //! Figures: docs/benchmarks.md.
@@ -79,12 +81,8 @@ fn bench(c: &mut Criterion) {
     fit.set_terms(&tables.robot, Some("curve:1deg:30arcsec"), 5, 1).expect("a valid list");
     let cal = identify(&tables.robot, &tables.dataset, &fit).expect("tables + drift fit");
     let coefficients: usize = cal.curves.as_ref().map_or(0, |c| c.tables.iter().map(|t| t.coefficients.len()).sum());
-    eprintln!(
-        "tables_drift_738: {} points, {coefficients} table coefficients, drift {}",
-        tables.dataset.point_count(),
-        cal.drift.is_some()
-    );
-    g.bench_function("tables_drift_738", |b| b.iter(|| identify(&tables.robot, &tables.dataset, &fit).expect("fit")));
+    eprintln!("tables_drift: {} points, {coefficients} table coefficients, drift {}", tables.dataset.point_count(), cal.drift.is_some());
+    g.bench_function("tables_drift", |b| b.iter(|| identify(&tables.robot, &tables.dataset, &fit).expect("fit")));
     g.finish();
 }
 
