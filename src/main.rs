@@ -31,7 +31,7 @@ fn ignore_sigxfsz() {}
 /// Setting the threshold turns the raise off: every buffer of 1 MiB or more
 /// is mapped, and unmapped when freed, so the peak is the live set (3.73x on
 /// every run). Smaller buffers, all of a typical fit's (7,200 points), stay
-/// in the arenas: no cost measured there (docs/benchmarks.md, "Peak memory").
+/// in the arenas: their cost is within noise (docs/benchmarks.md, peak memory).
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 fn fix_mmap_threshold() {
     extern "C" {

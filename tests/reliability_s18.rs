@@ -231,6 +231,42 @@ fn a_test_file_of_one_cycle_is_refused_at_its_header() {
     assert!(!sim.join("iso.csv").exists());
 }
 
+/// A UR5 fit with its nominal registration (from the URDF) in `d`: six
+/// simulated free poses with readings, one target; the result's path.
+fn ur5_fit(d: &Path) -> PathBuf {
+    let sim = d.join("sim");
+    ok(&[
+        "simulate",
+        "--robot",
+        &fixture("ur5/robot.toml"),
+        "--readings",
+        "--poses",
+        "6",
+        "--targets",
+        "1",
+        "--noise",
+        "0.01",
+        "--validation",
+        "3",
+        "--seed",
+        "2",
+        "--out-dir",
+        s(&sim),
+    ]);
+    let res = d.join("ur5.json");
+    ok(&[
+        "identify",
+        "--robot",
+        &fixture("ur5/robot-urdf.toml"),
+        "--measurements",
+        s(&sim.join("measurements.csv")),
+        "--out",
+        s(&res),
+        "--quiet",
+    ]);
+    res
+}
+
 /// `fixtures/ur5/robot-urdf.toml` (its nominal from `[nominal_urdf]`, no
 /// `[[nominal]]` rows) with that table removed, at `at`.
 fn urdf_robot_without_nominal(at: &Path) {
@@ -269,36 +305,7 @@ fn urdf_robot_without_nominal(at: &Path) {
 fn every_command_needing_the_base_frame_refuses_a_robot_without_a_nominal_model_alike() {
     let d = TempDir::new(&format!("axcal-s18-nonom-{}", std::process::id()));
     // a UR5 fit with its nominal registration (from the URDF), then the robot file without the URDF
-    let sim = d.join("sim");
-    ok(&[
-        "simulate",
-        "--robot",
-        &fixture("ur5/robot.toml"),
-        "--readings",
-        "--poses",
-        "6",
-        "--targets",
-        "1",
-        "--noise",
-        "0.01",
-        "--validation",
-        "3",
-        "--seed",
-        "2",
-        "--out-dir",
-        s(&sim),
-    ]);
-    let res = d.join("ur5.json");
-    ok(&[
-        "identify",
-        "--robot",
-        &fixture("ur5/robot-urdf.toml"),
-        "--measurements",
-        s(&sim.join("measurements.csv")),
-        "--out",
-        s(&res),
-        "--quiet",
-    ]);
+    let res = ur5_fit(&d);
     let robot = d.join("robot.toml");
     urdf_robot_without_nominal(&robot);
     let (r, rs) = (s(&res), s(&robot));
@@ -571,36 +578,7 @@ fn points_that_coincide_name_the_measurement_file_not_the_reach() {
 #[test]
 fn convert_update_copies_an_infinite_effort() {
     let d = TempDir::new(&format!("axcal-s18-effort-{}", std::process::id()));
-    let sim = d.join("sim");
-    ok(&[
-        "simulate",
-        "--robot",
-        &fixture("ur5/robot.toml"),
-        "--readings",
-        "--poses",
-        "6",
-        "--targets",
-        "1",
-        "--noise",
-        "0.01",
-        "--validation",
-        "3",
-        "--seed",
-        "2",
-        "--out-dir",
-        s(&sim),
-    ]);
-    let res = d.join("ur5.json");
-    ok(&[
-        "identify",
-        "--robot",
-        &fixture("ur5/robot-urdf.toml"),
-        "--measurements",
-        s(&sim.join("measurements.csv")),
-        "--out",
-        s(&res),
-        "--quiet",
-    ]);
+    let res = ur5_fit(&d);
     let urdf = std::fs::read_to_string(fixture("ur5/ur5.urdf")).unwrap();
     assert!(urdf.contains("effort=\"150.0\""));
     let inf = d.join("inf.urdf");
